@@ -1,0 +1,1 @@
+"""The physical world of quadpilot: pure, deterministic given a seed, no IO."""
