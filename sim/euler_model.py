@@ -33,7 +33,7 @@ class EulerModelParams:
     jzz_kg_m2: float
 
     @classmethod
-    def from_vehicle(cls, vehicle: Vehicle) -> "EulerModelParams":
+    def from_vehicle(cls, vehicle: Vehicle) -> EulerModelParams:
         j = vehicle.airframe.inertia
         return cls(
             mass_kg=vehicle.airframe.mass_kg,

@@ -52,12 +52,12 @@ def esc_voltage(omega_cmd, omega, v_bus, r, k_t, k_b, eta, r_gear, b_eq, c_r, kp
 
 
 @_jit
-def advance_current(current, u, omega, dt, r, l, k_b, r_gear, i_max):
+def advance_current(current, u, omega, dt, r, inductance, k_b, r_gear, i_max):
     """Exact current after ``dt`` for L di/dt = u - R i - K_b r Omega (Omega frozen), A.
 
     Clipped to the power stage's limit ``i_max``.
     """
-    decay = math.exp(-dt * r / l)
+    decay = math.exp(-dt * r / inductance)
     out = np.empty(4)
     for i in range(4):
         i_ss = (u[i] - k_b * r_gear * omega[i]) / r

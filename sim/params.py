@@ -353,7 +353,7 @@ class Vehicle:
         a, r, e = self.airframe, self.rotors, self.environment
         return math.sqrt(a.mass_kg * e.gravity_m_s2 / (4.0 * r.thrust_coeff_n_s2))
 
-    def replace(self, **sections) -> "Vehicle":
+    def replace(self, **sections) -> Vehicle:
         """A copy with whole sections replaced, e.g. ``v.replace(motors=m)``."""
         return dataclasses.replace(self, **sections)
 
@@ -390,7 +390,7 @@ def _convert(tp, value, field: str):
             return tuple(_convert(args[0], v, f"{field}[{i}]") for i, v in enumerate(value))
         if len(value) != len(args):
             raise ParameterError(field, f"must have {len(args)} elements, got {len(value)}")
-        return tuple(_convert(a, v, f"{field}[{i}]") for i, (a, v) in enumerate(zip(args, value)))
+        return tuple(_convert(a, v, f"{field}[{i}]") for i, (a, v) in enumerate(zip(args, value, strict=True)))
     if isinstance(tp, types.UnionType):  # pragma: no cover - not used yet
         raise TypeError(f"unsupported annotation {tp}")
     raise TypeError(f"unsupported annotation {tp} for {field}")

@@ -85,6 +85,6 @@ class Controller(Protocol):
         """Forget integrator and warm-start state (on arming)."""
         ...
 
-    def handover(self, other: "Controller") -> None:
+    def handover(self, other: Controller) -> None:
         """Take over ``other``'s integrator state so switching makes no jump."""
         ...

@@ -10,7 +10,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from sim.motors import advance_current, mechanical_time_constant_s, steady_state
-from sim.plant import Plant, hover_trim, initial_state
+from sim.plant import Plant, initial_state
+from sim.trim import hover_trim
 
 
 def _step_response(vehicle, omega0, omega1, seconds=0.5, rate_hz=1000.0):
