@@ -1,0 +1,28 @@
+"""The project's own promises: the README's commands are what CI runs."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_ci_runs_the_readme_test_command():
+    readme = (ROOT / "README.md").read_text()
+    ci = (ROOT / ".ci" / "run").read_text()
+    command = 'pip install -e ".[test]" && python -m pytest'
+    assert command in readme
+    assert command in ci.splitlines()[-1]
+
+
+def test_sim_imports_nothing_else_of_the_project():
+    for path in (ROOT / "sim").rglob("*.py"):
+        text = path.read_text()
+        for other in ("autopilot", "groundstation"):
+            assert f"import {other}" not in text and f"from {other}" not in text, path
+
+
+def test_autopilot_never_imports_the_ground_station():
+    for path in (ROOT / "autopilot").rglob("*.py"):
+        text = path.read_text()
+        assert "import groundstation" not in text and "from groundstation" not in text, path
