@@ -1,0 +1,859 @@
+"""A fast solver of the continuous algebraic Riccati equation (CARE).
+
+The SDRE controller solves, at every control sample,
+
+.. math::
+
+    A^T P + P A + Q - P B R^{-1} B^T P = 0, \\qquad K = R^{-1} B^T P,
+
+for a system of 12 or 13 states and 4 inputs whose coefficients change little
+from one sample to the next.  ``scipy.linalg.solve_continuous_are`` solves it
+from scratch (a QZ decomposition of a 2n x 2n pencil) in about 0.7 ms; this
+module does it in a few tens of microseconds by
+
+1. **warm-started Newton-Kleinman iteration** on the correction: with
+   :math:`P` the previous sample's solution (a stabilising start), each step
+   solves the Lyapunov equation
+   :math:`A_{cl}^T \\Delta + \\Delta A_{cl} = -\\mathcal{R}(P)` with
+   :math:`A_{cl} = A - B R^{-1} B^T P` and the residual
+   :math:`\\mathcal{R}(P)` on the right, and sets :math:`P \\leftarrow P +
+   \\Delta`.  The new residual is :math:`-\\Delta B R^{-1} B^T \\Delta`
+   (quadratic convergence); from a neighbouring sample's solution two steps
+   usually reach 1e-10 relative residual.  Solving for the (small)
+   correction rather than for :math:`P` itself keeps the rounding error of
+   the Lyapunov solve relative to the correction;
+2. **the Lyapunov equation by a Cayley transform and squared Smith
+   (doubling) iteration**, compiled with numba: one n x n inverse and three
+   n x n products per doubling, 6-9 doublings for the quad-rotor.  It needs no
+   Schur decomposition (numba cannot call scipy's) and it doubles as the
+   check that the warm start is stabilising: the iteration converges if and
+   only if :math:`A_{cl}` is Hurwitz, so a warm start that is not stabilising
+   is detected and rejected instead of converging to a wrong solution;
+3. **fallbacks**: the Hamiltonian Schur method (``scipy.linalg.schur`` of the
+   2n x 2n Hamiltonian, ordered by the left half-plane,
+   :math:`P = U_{21} U_{11}^{-1}`), refined by Newton steps, and finally
+   ``scipy.linalg.solve_continuous_are``.
+
+:class:`CareSolver` keeps the last solution as the next warm start.
+:func:`is_stabilizable` is the cheap pointwise PBH check the SDRE runs on
+:math:`(A(x), B(x))`.
+
+Numbers measured on the project's quad-rotor matrices are printed by
+``benchmarks/riccati_solvers.py``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numba
+import numpy as np
+import scipy.linalg
+
+__all__ = [
+    "CareSolution",
+    "CareSolver",
+    "CareSolverStats",
+    "RiccatiError",
+    "controllable_dimension",
+    "is_stabilizable",
+    "solve_care",
+]
+
+_jit = numba.njit(cache=True, nogil=True)
+
+_EPS = float(np.finfo(float).eps)
+# Relative asymmetry accepted in Q and R (rounding of e.g. C^T C is ~eps).
+_SYM_TOL = math.sqrt(_EPS)
+# The squared Smith iteration stops when ||A_d^(2^j)||_F^2 <= this: the
+# neglected tail of the series is then below it relative to the solution.
+_SMITH_TAIL = 1e-17
+_SMITH_MAX_DOUBLINGS = 50  # 2^50 terms: only a nearly marginal A_cl needs more
+_SMITH_BLOWUP = 1e30  # ||A_d^(2^j)|| beyond this: A_cl is not Hurwitz
+
+# Status codes of the compiled kernels.
+_OK = 0
+_NOT_STABILISING = 1  # A - B K is not Hurwitz (Smith diverged / trace test)
+_NOT_CONVERGED = 2  # max_iter Newton steps without reaching tol
+_NOT_FINITE = 3  # an iterate became non-finite
+# Input errors (negative): mapped to ValueError messages naming the argument.
+_INPUT_ERRORS = {
+    -1: "A: must be finite (no NaN or inf)",
+    -2: "B: must be finite (no NaN or inf)",
+    -3: "Q: must be finite (no NaN or inf)",
+    -4: "Q: must be symmetric",
+    -5: "R: must be finite (no NaN or inf)",
+    -6: "R: must be symmetric",
+    -7: "R: must be positive-definite",
+    -8: "P0: must be finite (no NaN or inf)",
+}
+
+
+class RiccatiError(RuntimeError):
+    """The CARE has no stabilising solution, or no method could find it.
+
+    Raised when ``(A, B)`` is not stabilisable, when the Hamiltonian has
+    eigenvalues on the imaginary axis (e.g. ``(Q, A)`` has an unobservable
+    mode on it), or when every method (Newton, Schur, scipy) failed.
+    """
+
+
+@dataclass(frozen=True)
+class CareSolution:
+    """A solution of the CARE.
+
+    Attributes
+    ----------
+    P : ndarray, shape (n, n)
+        The stabilising solution (symmetric).
+    K : ndarray, shape (m, n)
+        The gain ``R^{-1} B^T P``; ``A - B K`` is Hurwitz.
+    iterations : int
+        Newton steps (Lyapunov solves) taken, including refinement steps
+        after the Schur method; 0 for the scipy fallback.
+    residual : float
+        Relative residual ``||A^T P + P A + Q - P B R^-1 B^T P||_F / ||Q||_F``
+        (absolute if ``Q`` is zero).
+    method : str
+        ``"newton"`` (warm-started Newton-Kleinman), ``"schur"`` (Hamiltonian
+        Schur method, refined by Newton) or ``"scipy"``
+        (``scipy.linalg.solve_continuous_are``).
+    """
+
+    P: np.ndarray
+    K: np.ndarray
+    iterations: int
+    residual: float
+    method: str
+
+
+# ---------------------------------------------------------------------------
+# Compiled kernels
+# ---------------------------------------------------------------------------
+
+
+@_jit
+def _check_values(A, B, Q, R):
+    """0, or the negative code of the first bad argument (see _INPUT_ERRORS)."""
+    n, m = B.shape
+    for i in range(n):
+        for j in range(n):
+            if not np.isfinite(A[i, j]):
+                return -1
+        for j in range(m):
+            if not np.isfinite(B[i, j]):
+                return -2
+    qmax = 0.0
+    for i in range(n):
+        for j in range(n):
+            if not np.isfinite(Q[i, j]):
+                return -3
+            qmax = max(qmax, abs(Q[i, j]))
+    for i in range(n):
+        for j in range(i):
+            if abs(Q[i, j] - Q[j, i]) > 1.4901161193847656e-08 * qmax:
+                return -4
+    rmax = 0.0
+    for i in range(m):
+        for j in range(m):
+            if not np.isfinite(R[i, j]):
+                return -5
+            rmax = max(rmax, abs(R[i, j]))
+    for i in range(m):
+        for j in range(i):
+            if abs(R[i, j] - R[j, i]) > 1.4901161193847656e-08 * rmax:
+                return -6
+    return 0
+
+
+@_jit
+def _cholesky_lower(R):
+    """Lower Cholesky factor of the symmetrised R, and whether R is PD."""
+    m = R.shape[0]
+    L = np.zeros((m, m))
+    for j in range(m):
+        s = R[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return L, False
+        d = math.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, m):
+            s = 0.5 * (R[i, j] + R[j, i])
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / d
+    # Positive pivots can still hide a numerically singular R.
+    dmin = L[0, 0]
+    dmax = L[0, 0]
+    for j in range(m):
+        dmin = min(dmin, L[j, j])
+        dmax = max(dmax, L[j, j])
+    if dmin * dmin <= 1e-14 * dmax * dmax:
+        return L, False
+    return L, True
+
+
+@_jit
+def _scaled_input(B, L):
+    """Bl = B L^-T, so that Bl Bl^T = B R^-1 B^T and K = L^-T Bl^T P."""
+    n, m = B.shape
+    Bl = np.empty((n, m))
+    for i in range(n):
+        for j in range(m):
+            s = B[i, j]
+            for k in range(j):
+                s -= Bl[i, k] * L[j, k]
+            Bl[i, j] = s / L[j, j]
+    return Bl
+
+
+@_jit
+def _gain(Bl, L, P):
+    """K = R^-1 B^T P = L^-T (Bl^T P)."""
+    m = L.shape[0]
+    Y = Bl.T @ P
+    n = Y.shape[1]
+    for c in range(n):
+        for i in range(m - 1, -1, -1):
+            s = Y[i, c]
+            for k in range(i + 1, m):
+                s -= L[k, i] * Y[k, c]
+            Y[i, c] = s / L[i, i]
+    return Y
+
+
+@_jit
+def _fro(X):
+    s = 0.0
+    for v in X.flat:
+        s += v * v
+    return math.sqrt(s)
+
+
+@_jit
+def _symmetrise(X):
+    n = X.shape[0]
+    for i in range(n):
+        for j in range(i):
+            v = 0.5 * (X[i, j] + X[j, i])
+            X[i, j] = v
+            X[j, i] = v
+
+
+@_jit
+def _lyap_smith(Acl, W):
+    """Solve Acl^T X + X Acl + W = 0 by Cayley transform + squared Smith.
+
+    With a shift q > 0 and M = (q I - Acl)^-1, the equation becomes the Stein
+    equation X = Ad^T X Ad + 2q M^T W M with Ad = (q I + Acl) M, whose
+    eigenvalues (q + l)/(q - l) lie inside the unit circle exactly when those
+    of Acl lie in the open left half-plane.  X is the sum of the series
+    sum_k (Ad^T)^k W_d Ad^k, summed by doubling: X <- X + Ak^T X Ak,
+    Ak <- Ak^2.
+
+    Returns (X, ok, doublings); ok is False when Acl is not Hurwitz (the
+    trace test fails, q I - Acl is singular, or the powers of Ad do not go to
+    zero) or an iterate becomes non-finite.
+    """
+    n = Acl.shape[0]
+    X = np.zeros((n, n))
+    tr = 0.0
+    for i in range(n):
+        tr += Acl[i, i]
+    # A Hurwitz matrix has a negative trace; its mean |Re(lambda)| is the
+    # shift.  The doubling makes the cost depend on log(log(1/rho)) only, so a
+    # rough shift is as good as the optimal sqrt(|l_min l_max|).
+    q = -tr / n
+    if not q > 0.0:
+        return X, False, 0
+    S = -Acl.copy()
+    for i in range(n):
+        S[i, i] += q
+    # A singular q I - Acl means q > 0 is an eigenvalue: not Hurwitz.
+    lu_ok = True
+    try:
+        M = np.linalg.inv(S)
+    except Exception:  # noqa: BLE001 - numba raises a generic error
+        lu_ok = False
+    if not lu_ok:
+        return X, False, 0
+    Ak = Acl @ M
+    for i in range(n):
+        for j in range(n):
+            Ak[i, j] += q * M[i, j]
+    X = (2.0 * q) * (M.T @ (W @ M))
+    for j in range(_SMITH_MAX_DOUBLINGS):
+        X = X + Ak.T @ (X @ Ak)
+        Ak = Ak @ Ak
+        a = _fro(Ak)
+        if not a < _SMITH_BLOWUP:  # also catches NaN
+            return X, False, j + 1
+        if a * a <= _SMITH_TAIL:
+            _symmetrise(X)
+            if not np.isfinite(_fro(X)):
+                return X, False, j + 1
+            return X, True, j + 1
+    return X, False, _SMITH_MAX_DOUBLINGS
+
+
+@_jit
+def _care_residual(A, Q, G, P):
+    """R(P) = A^T P + P A + Q - P G P (symmetric), and G P."""
+    AtP = A.T @ P
+    GP = G @ P
+    Res = AtP + AtP.T + Q - P @ GP
+    _symmetrise(Res)
+    return Res, GP
+
+
+@_jit
+def _newton_kernel(A, B, Q, R, P0, tol, max_iter, check_inputs):
+    """Newton-Kleinman on the correction, from P0 (which must be stabilising).
+
+    Returns (status, P, K, iterations, relative residual).  At least one
+    Newton step is taken, so that the Smith iteration has verified that the
+    closed loop of the last-but-one iterate is Hurwitz; a status of _OK thus
+    also means the warm start was stabilising.
+    """
+    n, m = B.shape
+    P = np.empty((n, n))
+    K = np.zeros((m, n))
+    if check_inputs:
+        code = _check_values(A, B, Q, R)
+        if code != 0:
+            return code, P, K, 0, np.inf
+        for v in P0.flat:
+            if not np.isfinite(v):
+                return -8, P, K, 0, np.inf
+    L, pd = _cholesky_lower(R)
+    if not pd:
+        return -7, P, K, 0, np.inf
+    Bl = _scaled_input(B, L)
+    G = Bl @ Bl.T
+    for i in range(n):
+        for j in range(n):
+            P[i, j] = 0.5 * (P0[i, j] + P0[j, i])
+    qn = _fro(Q)
+    if not qn > 0.0:
+        qn = 1.0
+    an = _fro(A)
+    status = _NOT_CONVERGED
+    iters = 0
+    rel = np.inf
+    for it in range(max_iter + 1):
+        Res, GP = _care_residual(A, Q, G, P)
+        rel = _fro(Res) / qn
+        if not np.isfinite(rel):
+            status = _NOT_FINITE
+            break
+        if it > 0:
+            # The residual cannot be computed more accurately than the
+            # rounding of its largest terms; accept it at that floor.
+            pn = _fro(P)
+            floor = 32.0 * _EPS * (2.0 * an * pn + pn * _fro(GP) + qn) / qn
+            if rel <= tol or rel <= floor:
+                status = _OK
+                break
+        if it == max_iter:
+            break
+        Acl = A - GP
+        D, ok, _ = _lyap_smith(Acl, Res)
+        if not ok:
+            status = _NOT_STABILISING
+            break
+        P += D
+        iters += 1
+    K = _gain(Bl, L, P)
+    return status, P, K, iters, rel
+
+
+# ---------------------------------------------------------------------------
+# Input handling
+# ---------------------------------------------------------------------------
+
+
+def _as_matrix(x, name):
+    """x as a C-contiguous float64 2-D array, or ValueError naming it."""
+    if type(x) is np.ndarray and x.dtype == np.float64 and x.flags.c_contiguous and x.ndim == 2:
+        return x
+    try:
+        arr = np.asarray(x)
+    except Exception as exc:  # noqa: BLE001 - any conversion failure
+        raise ValueError(f"{name}: cannot be read as a real matrix ({exc})") from None
+    if arr.dtype.kind == "c":
+        raise ValueError(f"{name}: must be real, got a complex array")
+    if arr.dtype.kind not in "fiub":
+        raise ValueError(f"{name}: must be a real numeric matrix, got dtype {arr.dtype}")
+    if arr.ndim != 2:
+        raise ValueError(f"{name}: must be a 2-D matrix, got shape {arr.shape}")
+    return np.ascontiguousarray(arr, dtype=np.float64)
+
+
+def _prepare(A, B, Q, R, P0=None):
+    """Convert and check the shapes; values are checked by the kernels."""
+    A = _as_matrix(A, "A")
+    n = A.shape[0]
+    if n == 0 or A.shape[1] != n:
+        raise ValueError(f"A: must be square and non-empty, got shape {A.shape}")
+    B = _as_matrix(B, "B")
+    if B.shape[0] != n or B.shape[1] == 0:
+        raise ValueError(f"B: must have shape ({n}, m) with m >= 1, got {B.shape}")
+    m = B.shape[1]
+    Q = _as_matrix(Q, "Q")
+    if Q.shape != (n, n):
+        raise ValueError(f"Q: must have shape ({n}, {n}), got {Q.shape}")
+    R = _as_matrix(R, "R")
+    if R.shape != (m, m):
+        raise ValueError(f"R: must have shape ({m}, {m}), got {R.shape}")
+    if P0 is not None:
+        P0 = _as_matrix(P0, "P0")
+        if P0.shape != (n, n):
+            raise ValueError(f"P0: must have shape ({n}, {n}), got {P0.shape}")
+    return A, B, Q, R, P0
+
+
+def _raise_input_error(code):
+    raise ValueError(_INPUT_ERRORS[code])
+
+
+def _check_inputs(A, B, Q, R, P0=None):
+    code = _check_values(A, B, Q, R)
+    if code == 0 and P0 is not None and not np.isfinite(P0).all():
+        code = -8
+    if code == 0 and not _cholesky_lower(R)[1]:
+        code = -7
+    if code != 0:
+        _raise_input_error(code)
+
+
+# ---------------------------------------------------------------------------
+# Methods
+# ---------------------------------------------------------------------------
+
+
+def _residual(A, B, Q, R, P):
+    """Relative CARE residual of P (Python, for the fallbacks)."""
+    K = np.linalg.solve(R, B.T @ P)
+    res = A.T @ P + P @ A + Q - P @ B @ K
+    qn = np.linalg.norm(Q)
+    return float(np.linalg.norm(res) / (qn if qn > 0 else 1.0)), K
+
+
+def _newton(A, B, Q, R, P0, tol, max_iter, check_inputs=True):
+    status, P, K, iters, rel = _newton_kernel(A, B, Q, R, P0, float(tol), int(max_iter), check_inputs)
+    if status < 0:
+        _raise_input_error(status)
+    return status, P, K, iters, rel
+
+
+def _schur_initial(A, B, Q, R):
+    """P from the stable invariant subspace of the Hamiltonian, or None."""
+    n = A.shape[0]
+    G = B @ np.linalg.solve(R, B.T)
+    G = 0.5 * (G + G.T)
+    H = np.block([[A, -G], [-Q, -A.T]])
+    try:
+        _, U, sdim = scipy.linalg.schur(H, output="real", sort="lhp")
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    if sdim != n:  # eigenvalues on (or numerically at) the imaginary axis
+        return None
+    U11 = U[:n, :n]
+    U21 = U[n:, :n]
+    if not np.all(np.isfinite(U11)) or np.linalg.cond(U11) > 1.0 / (1e3 * _EPS):
+        return None
+    P = np.linalg.solve(U11.T, U21.T).T
+    return 0.5 * (P + P.T)
+
+
+def _solve_schur(A, B, Q, R, tol, max_iter):
+    """Hamiltonian Schur method refined by Newton; a CareSolution or None."""
+    P = _schur_initial(A, B, Q, R)
+    if P is None:
+        return None
+    status, P, K, iters, rel = _newton(A, B, Q, R, P, tol, max_iter, check_inputs=False)
+    if status != _OK:
+        return None
+    return CareSolution(P=P, K=K, iterations=iters, residual=float(rel), method="schur")
+
+
+def _is_hurwitz(M):
+    return bool(np.all(np.linalg.eigvals(M).real < 0.0))
+
+
+def _solve_scipy(A, B, Q, R):
+    """scipy.linalg.solve_continuous_are, checked; a CareSolution or None."""
+    try:
+        P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+    if not np.all(np.isfinite(P)):
+        return None
+    P = 0.5 * (P + P.T)
+    rel, K = _residual(A, B, Q, R, P)
+    if not _is_hurwitz(A - B @ K):
+        return None
+    return CareSolution(P=P, K=K, iterations=0, residual=rel, method="scipy")
+
+
+def _fallbacks(A, B, Q, R, tol, max_iter):
+    sol = _solve_schur(A, B, Q, R, tol, max_iter)
+    if sol is None:
+        sol = _solve_scipy(A, B, Q, R)
+    return sol
+
+
+def solve_care(A, B, Q, R, P0=None, *, tol=1e-10, max_iter=20) -> CareSolution:
+    """Solve the CARE ``A^T P + P A + Q - P B R^-1 B^T P = 0``.
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+        State matrix.
+    B : array_like, shape (n, m)
+        Input matrix.
+    Q : array_like, shape (n, n)
+        State weight, symmetric (to a relative 1.5e-8; it is symmetrised).
+        For the Newton iteration's convergence guarantee it should be
+        positive semi-definite with ``(Q, A)`` detectable.
+    R : array_like, shape (m, m)
+        Input weight, symmetric positive-definite.
+    P0 : array_like, shape (n, n), optional
+        Warm start, e.g. the solution for a neighbouring system.  It must be
+        stabilising (``A - B R^-1 B^T P0`` Hurwitz); if it is not, the
+        Newton iteration detects it (its Lyapunov solver does not converge)
+        and the Schur method is used instead.  Without it the Schur method
+        is used.
+    tol : float, optional
+        Target relative residual ``||res||_F / ||Q||_F``.  A residual at the
+        rounding floor of its own evaluation (about
+        ``eps (2||A|| ||P|| + ||P|| ||G P||) / ||Q||``) is accepted too.
+    max_iter : int, optional
+        Maximum Newton steps.
+
+    Returns
+    -------
+    CareSolution
+        ``P``, ``K = R^-1 B^T P``, the Newton steps taken, the relative
+        residual and the method that succeeded (``"newton"``, ``"schur"`` or
+        ``"scipy"``).
+
+    Raises
+    ------
+    ValueError
+        If an argument has the wrong shape, is not finite, ``Q`` or ``R`` is
+        not symmetric, or ``R`` is not positive-definite; the message starts
+        with the argument's name.
+    RiccatiError
+        If there is no stabilising solution (``(A, B)`` not stabilisable, or
+        Hamiltonian eigenvalues on the imaginary axis) or no method found it.
+    """
+    if not (isinstance(tol, (int, float)) and tol > 0 and math.isfinite(tol)):
+        raise ValueError(f"tol: must be a positive finite number, got {tol!r}")
+    if not (isinstance(max_iter, (int, np.integer)) and max_iter >= 1):
+        raise ValueError(f"max_iter: must be an integer >= 1, got {max_iter!r}")
+    A, B, Q, R, P0 = _prepare(A, B, Q, R, P0)
+    if P0 is not None:
+        status, P, K, iters, rel = _newton(A, B, Q, R, P0, tol, max_iter)
+        if status == _OK:
+            return CareSolution(P=P, K=K, iterations=iters, residual=float(rel), method="newton")
+    else:
+        _check_inputs(A, B, Q, R)
+    sol = _fallbacks(A, B, Q, R, tol, max_iter)
+    if sol is None:
+        raise RiccatiError(
+            "no stabilising solution found: (A, B) may not be stabilisable, or the "
+            "Hamiltonian has eigenvalues on the imaginary axis"
+        )
+    return sol
+
+
+@dataclass
+class CareSolverStats:
+    """What :class:`CareSolver` has done so far.
+
+    Attributes
+    ----------
+    newton, schur, scipy : int
+        Solves that succeeded with each method.
+    warm_start_rejected : int
+        Warm-started Newton attempts that failed (warm start not
+        stabilising, no convergence in ``max_iter``) and fell back.
+    failures : int
+        Solves that raised :class:`RiccatiError`.
+    """
+
+    newton: int = 0
+    schur: int = 0
+    scipy: int = 0
+    warm_start_rejected: int = 0
+    failures: int = 0
+
+    def as_dict(self) -> dict:
+        return dict(self.__dict__)
+
+
+@dataclass
+class CareSolver:
+    """CARE solver that warm-starts each solve from the last solution.
+
+    Parameters
+    ----------
+    tol : float, optional
+        Target relative residual (see :func:`solve_care`).
+    max_iter : int, optional
+        Maximum Newton steps per solve.
+
+    Notes
+    -----
+    The first solve (and any after :meth:`reset`, a failure, or a change of
+    dimensions) uses the Hamiltonian Schur method; later ones the Newton
+    iteration from the previous ``P``, falling back to Schur and then scipy
+    when it fails.  A failed solve keeps the previous warm start.
+    """
+
+    tol: float = 1e-10
+    max_iter: int = 20
+    stats: CareSolverStats = field(default_factory=CareSolverStats)
+    _P: np.ndarray | None = field(default=None, repr=False)
+
+    def __post_init__(self):
+        if not (isinstance(self.tol, (int, float)) and self.tol > 0 and math.isfinite(self.tol)):
+            raise ValueError(f"tol: must be a positive finite number, got {self.tol!r}")
+        if not (isinstance(self.max_iter, (int, np.integer)) and self.max_iter >= 1):
+            raise ValueError(f"max_iter: must be an integer >= 1, got {self.max_iter!r}")
+        self.tol = float(self.tol)
+        self.max_iter = int(self.max_iter)
+
+    @property
+    def last_solution(self) -> np.ndarray | None:
+        """The warm start of the next solve (a copy), or None."""
+        return None if self._P is None else self._P.copy()
+
+    def solve(self, A, B, Q, R) -> CareSolution:
+        """Solve the CARE, warm-started from the last good solution.
+
+        Parameters
+        ----------
+        A, B, Q, R : array_like
+            As for :func:`solve_care`.
+
+        Returns
+        -------
+        CareSolution
+
+        Raises
+        ------
+        ValueError
+            On bad inputs (the message names the argument).
+        RiccatiError
+            If no method finds a stabilising solution.
+        """
+        A, B, Q, R, _ = _prepare(A, B, Q, R)
+        P0 = self._P
+        if P0 is not None and P0.shape == A.shape:
+            status, P, K, iters, rel = _newton(A, B, Q, R, P0, self.tol, self.max_iter)
+            if status == _OK:
+                self._P = P
+                self.stats.newton += 1
+                return CareSolution(P=P, K=K, iterations=iters, residual=float(rel), method="newton")
+            self.stats.warm_start_rejected += 1
+        else:
+            _check_inputs(A, B, Q, R)
+        sol = _fallbacks(A, B, Q, R, self.tol, self.max_iter)
+        if sol is None:
+            self.stats.failures += 1
+            raise RiccatiError(
+                "no stabilising solution found: (A, B) may not be stabilisable, or the "
+                "Hamiltonian has eigenvalues on the imaginary axis"
+            )
+        setattr(self.stats, sol.method, getattr(self.stats, sol.method) + 1)
+        self._P = sol.P
+        return sol
+
+    def reset(self) -> None:
+        """Forget the warm start (the next solve starts cold)."""
+        self._P = None
+
+
+def is_stabilizable(A, B, tol=1e-8) -> bool:
+    """Whether ``(A, B)`` is stabilisable (numerically, to ``tol``).
+
+    ``(A, B)`` is stabilisable iff every eigenvalue ``lambda`` of ``A`` with
+    ``Re(lambda) >= 0`` passes the PBH test ``rank [A - lambda I, B] = n``,
+    i.e. iff every uncontrollable mode is stable.  Rather than computing the
+    eigenvalues of ``A`` and one SVD per unstable one (about 25 us each at
+    n = 12 with LAPACK), the uncontrollable modes are isolated directly by the
+    orthogonal controllability staircase (Van Dooren): Householder QR with
+    column pivoting of ``B``, then of the coupling block to the remaining
+    states, and so on, which brings ``A`` to ``[[A_c, *], [0, A_u]]``.  A
+    controllable pair (the usual case) costs a few microseconds and no
+    eigenvalue at all; otherwise the eigenvalues of ``A_u`` (the
+    uncontrollable modes, the eigenvalues that fail the PBH test) must all
+    satisfy ``Re(lambda) < -sqrt(tol) max(1, ||A||_F)``; the margin covers the
+    scatter of computed eigenvalues of integrator chains around 0.
+
+    A rank is deficient where the pivot is ``<= tol * ||[A, B']||_F``, with
+    ``B' = B ||A||_F / ||B||_F`` (scaling ``B`` does not change the rank).
+
+    Parameters
+    ----------
+    A : array_like, shape (n, n)
+    B : array_like, shape (n, m)
+    tol : float, optional
+        Relative rank tolerance.
+
+    Returns
+    -------
+    bool
+
+    Raises
+    ------
+    ValueError
+        On wrong shapes or non-finite entries (the message names the
+        argument).
+    """
+    A = _as_matrix(A, "A")
+    n = A.shape[0]
+    if n == 0 or A.shape[1] != n:
+        raise ValueError(f"A: must be square and non-empty, got shape {A.shape}")
+    B = _as_matrix(B, "B")
+    if B.shape[0] != n or B.shape[1] == 0:
+        raise ValueError(f"B: must have shape ({n}, m) with m >= 1, got {B.shape}")
+    if not (isinstance(tol, (int, float)) and 0 < tol < 1):
+        raise ValueError(f"tol: must be a number in (0, 1), got {tol!r}")
+    code = _stabilizable_kernel(A, B, float(tol))
+    if code < 0:
+        raise ValueError(("A", "B")[-code - 1] + ": must be finite (no NaN or inf)")
+    return code == 1
+
+
+def controllable_dimension(A, B, tol=1e-8) -> int:
+    """Dimension of the controllable subspace of ``(A, B)`` (staircase).
+
+    Parameters and tolerance as for :func:`is_stabilizable`.
+    """
+    A = _as_matrix(A, "A")
+    B = _as_matrix(B, "B")
+    if A.ndim != 2 or A.shape[0] != A.shape[1] or B.shape[0] != A.shape[0]:
+        raise ValueError(f"A, B: shapes {A.shape}, {B.shape} do not match")
+    if not (np.isfinite(A).all() and np.isfinite(B).all()):
+        raise ValueError("A, B: must be finite (no NaN or inf)")
+    return int(_staircase(A, _scaled_b(A, B), float(tol))[0])
+
+
+@_jit
+def _scaled_b(A, B):
+    an = _fro(A)
+    bn = _fro(B)
+    if bn == 0.0:
+        return B.copy()
+    return B * (max(an, 1.0) / bn)
+
+
+@_jit
+def _staircase(A, Bs, tol):
+    """Orthogonal controllability staircase; (controllable dim k, T^T A T).
+
+    The trailing (n-k) x (n-k) block of the returned matrix is the
+    uncontrollable part.
+    """
+    n = A.shape[0]
+    A = A.copy()
+    thresh = tol * math.sqrt(_fro(A) ** 2 + _fro(Bs) ** 2)
+    Z = Bs.copy()  # current input block; its rows are the states k..n-1
+    v = np.empty(n)
+    k = 0
+    while k < n:
+        rows = n - k
+        p = Z.shape[1]
+        r = 0
+        for j in range(min(rows, p)):
+            # Pivot: the remaining column of largest norm.
+            piv = -1
+            best = -1.0
+            for c in range(j, p):
+                s = 0.0
+                for i in range(j, rows):
+                    s += Z[i, c] * Z[i, c]
+                if s > best:
+                    best = s
+                    piv = c
+            nrm = math.sqrt(best)
+            if not nrm > thresh:
+                break
+            if piv != j:
+                for i in range(rows):
+                    t = Z[i, j]
+                    Z[i, j] = Z[i, piv]
+                    Z[i, piv] = t
+            # Householder reflector H = I - 2 v v^T / (v^T v) taking
+            # Z[j:, j] to -sign(x0) ||x|| e_1.
+            x0 = Z[j, j]
+            alpha = -nrm if x0 >= 0.0 else nrm
+            nv = rows - j
+            for i in range(nv):
+                v[i] = Z[j + i, j]
+            v[0] -= alpha
+            beta = 0.0
+            for i in range(nv):
+                beta += v[i] * v[i]
+            if beta == 0.0:
+                r += 1
+                continue
+            f = 2.0 / beta
+            # Z[j:, j:] <- H Z[j:, j:]
+            for c in range(j, p):
+                s = 0.0
+                for i in range(nv):
+                    s += v[i] * Z[j + i, c]
+                s *= f
+                for i in range(nv):
+                    Z[j + i, c] -= s * v[i]
+            # A <- H A H on the global rows/columns k+j..n-1.
+            o = k + j
+            for c in range(n):
+                s = 0.0
+                for i in range(nv):
+                    s += v[i] * A[o + i, c]
+                s *= f
+                for i in range(nv):
+                    A[o + i, c] -= s * v[i]
+            for rr in range(n):
+                s = 0.0
+                for i in range(nv):
+                    s += A[rr, o + i] * v[i]
+                s *= f
+                for i in range(nv):
+                    A[rr, o + i] -= s * v[i]
+            r += 1
+        if r == 0:
+            break
+        k += r
+        Z = A[k:, k - r : k].copy()
+    return k, A
+
+
+@_jit
+def _stabilizable_kernel(A, B, tol):
+    """1 stabilisable, 0 not, -1/-2 A/B not finite."""
+    for v in A.flat:
+        if not np.isfinite(v):
+            return -1
+    for v in B.flat:
+        if not np.isfinite(v):
+            return -2
+    n = A.shape[0]
+    k, T = _staircase(A, _scaled_b(A, B), tol)
+    if k == n:
+        return 1
+    Au = np.ascontiguousarray(T[k:, k:]).astype(np.complex128)
+    lam = np.linalg.eigvals(Au)
+    margin = math.sqrt(tol) * max(1.0, _fro(A))
+    for z in lam:
+        if not z.real < -margin:
+            return 0
+    return 1
