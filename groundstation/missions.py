@@ -585,9 +585,7 @@ def _item_problems(item: MissionItem) -> list[tuple[str, str]]:
         return [("frame", f"unsupported frame {item.frame}; supported: {_frame_list()}")]
     positional = item.command in POSITIONAL_COMMANDS
     if positional and item.frame == FRAME_MISSION:
-        problems.append(
-            ("frame", f"{name} needs a position, so frame 2 (MISSION) is not allowed; use 0, 1, 3 or 6")
-        )
+        problems.append(("frame", f"{name} needs a position, so frame 2 (MISSION) is not allowed; use 0, 1, 3 or 6"))
 
     for i, (label, nan_ok, check) in enumerate(_PARAM_RULES[item.command], start=1):
         field = f"param{i}"
@@ -759,7 +757,7 @@ def parse_wpl(text: str, path: str = "<string>") -> Mission:
                 path, lineno, "row", f"expected {len(_WPL_COLUMNS)} tab-separated columns, got {len(cols)}"
             )
         values: dict[str, Any] = {}
-        for col, ((name, kind), token) in enumerate(zip(_WPL_COLUMNS, cols), start=1):
+        for col, ((name, kind), token) in enumerate(zip(_WPL_COLUMNS, cols, strict=True), start=1):
             if kind is int:
                 if not _INT_RE.match(token):
                     raise MissionFileError(path, lineno, name, f"column {col}: expected an integer, got {token!r}")
@@ -956,7 +954,9 @@ class _PlanReader:
             lambda v: isinstance(v, list) and len(v) == 3,
             "an array [latitude, longitude, altitude]",
         )
-        for j, (v, label, limit) in enumerate(zip(php, ("latitude", "longitude", "altitude"), (90.0, 180.0, None))):
+        for j, (v, label, limit) in enumerate(
+            zip(php, ("latitude", "longitude", "altitude"), (90.0, 180.0, None), strict=True)
+        ):
             if not _is_number(v):
                 raise self.error(f"{where}[{j}]", label, f"home {label} must be a number, got {_json_type(v)}")
             if limit is not None and not -limit <= v <= limit:
