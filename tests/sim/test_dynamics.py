@@ -54,6 +54,7 @@ def test_hover_trim_holds_the_vehicle_still(vehicle, model):
 
 
 def test_free_fall_at_g_with_rotors_stopped(vehicle):
+    vehicle = lag_vehicle(vehicle, linear_drag_n_s_m=(0.0, 0.0, 0.0))  # in vacuo: no drag
     plant = Plant(vehicle, state=initial_state(vehicle, position_m=(0, 0, 100.0), rotor_speed_rad_s=[0] * 4))
     for _ in range(2000):
         truth = plant.step([0.0] * 4)
@@ -210,7 +211,7 @@ def test_full_and_euler_models_agree_away_from_gimbal_lock(vehicle, euler, rates
 
 def test_full_and_euler_trajectories_agree(vehicle):
     """Integrated side by side for 1 s from a tilted, rotating state: same trajectory."""
-    v = lag_vehicle(vehicle)
+    v = lag_vehicle(vehicle, linear_drag_n_s_m=(0.0, 0.0, 0.0))  # eq. 6 has no drag
     p = EulerModelParams.from_vehicle(v)
     omega = np.array([230.0, 228.0, 222.0, 226.0])
     x0 = initial_state(v, position_m=(0, 0, 50.0), euler_rad=(0.3, -0.2, 0.5), omega_rad_s=(0.4, -0.3, 0.2),
@@ -263,7 +264,7 @@ def test_takeoff_leaves_the_ground(vehicle):
 
 # ------------------------------------------------------------ disturbances and determinism
 def test_a_scheduled_toss_gives_the_impulse_it_carries(vehicle):
-    v = lag_vehicle(vehicle)
+    v = lag_vehicle(vehicle, linear_drag_n_s_m=(0.0, 0.0, 0.0))
     toss = Toss(time_s=0.1, torque_n_m=(0.05, 0.0, 0.0), duration_s=0.05)
     env = WindAndTosses(v.environment, np.random.default_rng(0), schedule=[toss])
     plant = Plant(v, environment=env, state=initial_state(v, position_m=(0, 0, 5.0)))

@@ -1,0 +1,94 @@
+"""The simulated world as the onboard computer meets it: plant, environment, sensors.
+
+:class:`World` advances the plant a whole control period at once with the
+rotor commands held (zero-order hold, as a real ESC holds its last command)
+and gathers the sensor readings that arrived meanwhile.  Randomness: one
+``np.random.Generator`` handed in, split into independent streams for the
+environment and the sensors so that switching one on or off does not change
+the other's noise.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from .environment import Toss, WindAndTosses
+from .params import Vehicle
+from .plant import Plant, Truth, initial_state
+from .sensors import SensorReadings, SensorSuite
+
+
+def _merge(a: SensorReadings | None, b: SensorReadings) -> SensorReadings:
+    """Readings of one period: the latest of each sensor."""
+    if a is None:
+        return b
+    return SensorReadings(
+        imu=b.imu if b.imu is not None else a.imu,
+        ultrasonic=b.ultrasonic if b.ultrasonic is not None else a.ultrasonic,
+        position=b.position if b.position is not None else a.position,
+    )
+
+
+class World:
+    """Plant + wind and tosses + sensors, stepped per control period.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    rng : np.random.Generator
+    plant_rate_hz : float
+    state : initial plant state vector (see :func:`sim.plant.initial_state`); resting if None.
+    position_sensor : bool or None
+        Override of the vehicle's ``sensors.position.enabled``.
+    tosses : sequence of Toss
+        Scheduled tosses (random ones follow ``environment.toss_rate_per_s``).
+    """
+
+    def __init__(self, vehicle: Vehicle, rng: np.random.Generator, plant_rate_hz: float = 1000.0, state=None,
+                 position_sensor: bool | None = None, tosses: tuple[Toss, ...] = ()):  # fmt: skip
+        if not isinstance(rng, np.random.Generator):
+            raise TypeError(f"rng: must be a numpy.random.Generator, got {type(rng).__name__}")
+        env_rng, sensor_rng = rng.spawn(2)
+        self.vehicle = vehicle
+        self.environment = WindAndTosses(vehicle.environment, env_rng, schedule=tosses)
+        self.plant = Plant(vehicle, rate_hz=plant_rate_hz, environment=self.environment, state=state)
+        self.sensors = SensorSuite(vehicle.sensors, vehicle.environment.gravity_m_s2, sensor_rng,
+                                   position_enabled=position_sensor)  # fmt: skip
+        self.truth: Truth = self.plant.truth()
+
+    @property
+    def time_s(self) -> float:
+        return self.plant.time_s
+
+    def advance(self, rotor_speed_cmd_rad_s, duration_s: float) -> SensorReadings:
+        """Run the plant for ``duration_s`` (a whole number of plant steps) on held commands."""
+        n = max(1, round(duration_s / self.plant.dt_s))
+        readings = None
+        for _ in range(n):
+            self.truth = self.plant.step(rotor_speed_cmd_rad_s)
+            readings = _merge(readings, self.sensors.sample(self.truth))
+        return readings
+
+
+def with_overrides(vehicle: Vehicle, *, wind_m_s: float | None = None, toss_rate_per_s: float | None = None,
+                   position_sensor: bool | None = None) -> Vehicle:  # fmt: skip
+    """The vehicle with the command-line overrides of wind, tosses and the position sensor."""
+    env = vehicle.environment
+    if wind_m_s is not None:
+        if not math.isfinite(wind_m_s):
+            raise ValueError(f"wind_m_s: must be finite, got {wind_m_s!r}")
+        env = dataclasses.replace(env, wind_mean_m_s=(wind_m_s, 0.0, 0.0), turbulence_sigma_m_s=0.2 * abs(wind_m_s))
+    if toss_rate_per_s is not None:
+        if not (math.isfinite(toss_rate_per_s) and toss_rate_per_s >= 0):
+            raise ValueError(f"toss_rate_per_s: must be a finite number >= 0, got {toss_rate_per_s!r}")
+        env = dataclasses.replace(env, toss_rate_per_s=toss_rate_per_s)
+    sensors = vehicle.sensors
+    if position_sensor is not None:
+        sensors = dataclasses.replace(sensors, position=dataclasses.replace(sensors.position, enabled=position_sensor))
+    return vehicle.replace(environment=env, sensors=sensors)
+
+
+__all__ = ["World", "with_overrides", "initial_state"]
