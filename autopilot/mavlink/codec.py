@@ -1,0 +1,260 @@
+"""Bytes in, messages out (and back): a sans-IO wrapper around pymavlink's codec.
+
+pymavlink's generated ``MAVLink`` object already parses a byte stream and packs
+messages; what it lacks for a socket-free core is a place to put the bytes it
+writes and a guarantee never to raise on hostile input.  `Codec` adds both:
+
+* `Codec.decode` feeds any bytes to the parser in robust mode and returns the
+  well-formed messages of known types.  Everything else (bad CRC, bytes that
+  do not start a frame, bad signatures, unknown message ids, an incomplete
+  frame at the end of a datagram) is counted in `ParseCounters` and dropped.
+  No exception escapes.
+* `Codec.encode` packs with ``MAVLink.send`` semantics: the sequence number
+  increments and the send counters move, exactly as on a real link.
+
+The underlying ``MAVLink`` object stays reachable as `Codec.mav`, so signing
+can be configured later (``codec.mav.signing.secret_key`` and friends) without
+changing this module.
+"""
+
+from __future__ import annotations
+
+import logging
+from dataclasses import dataclass, fields
+
+from autopilot.mavlink._dialect import mavlink
+
+__all__ = ["Codec", "ParseCounters"]
+
+_log = logging.getLogger(__name__)
+
+
+@dataclass
+class ParseCounters:
+    """What `Codec.decode` has seen, by kind.
+
+    Attributes
+    ----------
+    bytes_received : int
+        All bytes handed to `Codec.decode`.
+    messages : int
+        Well-formed messages of known types returned to the caller.
+    mavlink1 : int
+        Of those, how many came in MAVLink 1 frames.
+    bad_crc : int
+        Frames whose checksum did not match (corruption, or a message whose
+        definition differs from ours).
+    bad_magic : int
+        Runs of bytes that did not start with a frame marker (0xFD / 0xFE).
+    bad_signature : int
+        Frames rejected by the signing check (only once signing is set up).
+    bad_header : int
+        Frames with unknown incompatibility flags.
+    truncated : int
+        Incomplete frames left over at the end of a datagram (datagram mode).
+    unknown_id : int
+        Frames with a message id this dialect does not define (their CRC
+        cannot be checked, so they are dropped).
+    other_errors : int
+        Anything else the parser complained about.
+    """
+
+    bytes_received: int = 0
+    messages: int = 0
+    mavlink1: int = 0
+    bad_crc: int = 0
+    bad_magic: int = 0
+    bad_signature: int = 0
+    bad_header: int = 0
+    truncated: int = 0
+    unknown_id: int = 0
+    other_errors: int = 0
+
+    @property
+    def errors(self) -> int:
+        """Everything that was not a good message: the sum of the error counters."""
+        return (
+            self.bad_crc
+            + self.bad_magic
+            + self.bad_signature
+            + self.bad_header
+            + self.truncated
+            + self.unknown_id
+            + self.other_errors
+        )
+
+    def as_dict(self) -> dict[str, int]:
+        """The counters as a plain dict (for telemetry or logs)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+
+class _Sink:
+    """The "file" pymavlink writes packed frames to: keeps the last frame."""
+
+    __slots__ = ("frames",)
+
+    def __init__(self) -> None:
+        self.frames: list[bytes] = []
+
+    def write(self, data: bytes) -> None:
+        self.frames.append(bytes(data))
+
+    def take(self) -> bytes:
+        data = b"".join(self.frames)
+        self.frames.clear()
+        return data
+
+
+class Codec:
+    """MAVLink 2 encoder/decoder for one component, with no IO.
+
+    Parameters
+    ----------
+    system_id : int
+        Our MAVLink system id (1...255), written into every frame we encode.
+    component_id : int
+        Our MAVLink component id, e.g. ``MAV_COMP_ID_AUTOPILOT1`` (1).
+    datagram : bool
+        True (the default) for UDP: every `decode` call is one datagram, and
+        an incomplete frame at its end is counted as truncated and discarded
+        instead of waiting for more bytes.  False for byte streams (serial,
+        TCP), where a frame may span several reads.
+
+    Attributes
+    ----------
+    counters : ParseCounters
+        Running counts of what `decode` has seen.
+
+    Examples
+    --------
+    >>> a, b = Codec(1, 1), Codec(255, 190)
+    >>> data = a.encode(mavlink.MAVLink_heartbeat_message(2, 12, 0, 0, 0, 3))
+    >>> [m.get_type() for m in b.decode(data)]
+    ['HEARTBEAT']
+    """
+
+    def __init__(self, system_id: int, component_id: int, *, datagram: bool = True) -> None:
+        if not (0 <= system_id <= 255 and 0 <= component_id <= 255):
+            raise ValueError(f"system/component id out of range: {system_id}/{component_id}")
+        self._sink = _Sink()
+        self._mav = mavlink.MAVLink(self._sink, system_id, component_id)
+        self._mav.robust_parsing = True
+        self._datagram = datagram
+        self.counters = ParseCounters()
+
+    # ------------------------------------------------------------ properties
+    @property
+    def mav(self):
+        """The underlying ``pymavlink`` ``MAVLink`` object (signing lives on ``mav.signing``)."""
+        return self._mav
+
+    @property
+    def system_id(self) -> int:
+        """Our system id."""
+        return self._mav.srcSystem
+
+    @property
+    def component_id(self) -> int:
+        """Our component id."""
+        return self._mav.srcComponent
+
+    # ------------------------------------------------------------ decoding
+    def decode(self, data: bytes) -> list:
+        """Parse bytes into messages; never raises.
+
+        Parameters
+        ----------
+        data : bytes
+            One datagram (or, with ``datagram=False``, the next piece of a
+            byte stream).  Any content is accepted.
+
+        Returns
+        -------
+        list of pymavlink messages
+            The well-formed messages of known types, in arrival order.  Bad
+            and unknown frames are counted in `counters` and left out.
+        """
+        data = bytes(data)
+        self.counters.bytes_received += len(data)
+        out: list = []
+        chunk = data
+        while True:
+            try:
+                msg = self._mav.parse_char(chunk)
+            except Exception:  # noqa: BLE001 - hostile bytes must never escape
+                _log.debug("parser raised; resynchronising", exc_info=True)
+                self.counters.other_errors += 1
+                self._reset_parser()
+                break
+            chunk = b""
+            if msg is None:
+                break
+            self._classify(msg, out)
+        if self._datagram and self._mav.buf_len() > 0:
+            self.counters.truncated += 1
+            self._reset_parser()
+        return out
+
+    def _classify(self, msg, out: list) -> None:
+        if isinstance(msg, mavlink.MAVLink_bad_data):
+            reason = str(getattr(msg, "reason", ""))
+            if reason.startswith("Bad prefix"):
+                self.counters.bad_magic += 1
+            elif "CRC" in reason:
+                self.counters.bad_crc += 1
+            elif "signature" in reason.lower():
+                self.counters.bad_signature += 1
+            elif "incompat" in reason:
+                self.counters.bad_header += 1
+            else:
+                self.counters.other_errors += 1
+            return
+        if isinstance(msg, mavlink.MAVLink_unknown):
+            self.counters.unknown_id += 1
+            return
+        self.counters.messages += 1
+        buf = msg.get_msgbuf()
+        if buf and buf[0] == mavlink.PROTOCOL_MARKER_V1:
+            self.counters.mavlink1 += 1
+        out.append(msg)
+
+    def _reset_parser(self) -> None:
+        mav = self._mav
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        mav.have_prefix_error = False
+
+    # ------------------------------------------------------------ encoding
+    def encode(self, msg) -> bytes:
+        """Pack one message into a frame, as ``MAVLink.send`` would.
+
+        The frame carries our system/component id and the next sequence
+        number; the send counters of `mav` advance; signing applies if it has
+        been enabled on `mav`.
+
+        Parameters
+        ----------
+        msg : pymavlink message
+            A message object, e.g. ``mavlink.MAVLink_heartbeat_message(...)``.
+
+        Returns
+        -------
+        bytes
+            The complete frame.
+        """
+        self._mav.send(msg)
+        return self._sink.take()
+
+    def encode_many(self, msgs) -> list[bytes]:
+        """Pack several messages, one frame each, in order.
+
+        Parameters
+        ----------
+        msgs : iterable of pymavlink messages
+
+        Returns
+        -------
+        list of bytes
+        """
+        return [self.encode(m) for m in msgs]

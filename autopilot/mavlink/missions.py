@@ -1,0 +1,902 @@
+"""The MAVLink mission protocol, vehicle side, without IO.
+
+`MissionServer` receives missions (upload), serves them back (download),
+clears them, and tracks the current item.  It works on messages in and
+messages out; `MissionServer.tick` drives the retry timer.
+
+Behaviour and its sources (mavlink.io/en/services/mission.html, PX4's
+``mavlink_mission.cpp``, ArduPilot's ``MissionItemProtocol.cpp``):
+
+Upload (GCS -> vehicle)
+    MISSION_COUNT starts it; we request every item in order with
+    MISSION_REQUEST_INT and accept MISSION_ITEM_INT or the deprecated
+    MISSION_ITEM in reply.  The old mission stays active until the last item
+    has arrived and passed validation ("a new mission should be fully
+    uploaded and accepted before the old mission is replaced"); then
+    MISSION_ACK ACCEPTED.  Any error ends the upload with a MISSION_ACK
+    carrying the error and leaves the old mission untouched.
+
+    * Lost messages: a request not answered within ``item_timeout_s``
+      (spec: 250 ms for mission items, PX4 retries at the same 250 ms) is
+      sent again; after ``max_retries`` (spec: 5) unanswered re-sends the
+      upload is cancelled with MISSION_ACK MAV_MISSION_OPERATION_CANCELLED
+      and a STATUSTEXT.  The spec's 1500 ms default timeout is the client's
+      wait for our first request, not ours.
+    * Out-of-sequence items are dropped and the expected item re-requested
+      at once (spec); a repeat of the item just received is dropped silently
+      (the request for the next one is already out, and re-requesting would
+      make every duplicate cascade).  Re-requests count as retries, so a
+      client stuck on a wrong item cannot keep the upload open forever.
+    * MISSION_COUNT again from the same client restarts the upload (a lost
+      first request, or a client starting over: ArduPilot does the same);
+      from another client while one is uploading: MISSION_ACK DENIED.
+    * The last item again after the final ACK (our ACK was lost): the ACK is
+      repeated (PX4).  Other items outside an upload get MISSION_ACK ERROR.
+    * If the client answers a request with MISSION_ACK UNSUPPORTED we fall
+      back to the deprecated MISSION_REQUEST (as PX4 does); any other error
+      ACK from the client cancels the upload.
+    * MISSION_COUNT of 0 is the same as clearing (spec).
+
+Download (vehicle -> GCS)
+    MISSION_REQUEST_LIST -> MISSION_COUNT; then any MISSION_REQUEST_INT or
+    deprecated MISSION_REQUEST for an existing ``seq`` is answered with
+    MISSION_ITEM_INT (the spec says to answer MISSION_REQUEST with
+    MISSION_ITEM_INT too).  Requests are served in any order (MAVProxy asks
+    for several at once).  The list snapshot taken at MISSION_REQUEST_LIST
+    is served until the client's MISSION_ACK, a new request list, or
+    ``protocol_timeout_s`` (5 s, PX4's value) without a request.  The vehicle
+    does not retry: the client drives a download.
+
+Mission types
+    Only MAV_MISSION_TYPE_MISSION is stored.  Geofence and rally points are
+    not implemented and the autopilot should not announce
+    MAV_PROTOCOL_CAPABILITY_MISSION_FENCE / _RALLY.  So that clients that ask
+    anyway (QGC and MAVSDK can) see a consistent empty plan rather than an
+    error: downloads of FENCE/RALLY report 0 items, clearing them (or ALL)
+    and uploading 0 items is ACCEPTED, like PX4 with an empty fence.
+    Uploading any fence/rally item is refused with MAV_MISSION_UNSUPPORTED.
+
+Current item
+    MISSION_SET_CURRENT (and MAV_CMD_DO_SET_MISSION_CURRENT, via
+    `MissionServer.handle_set_mission_current`) sets it and broadcasts
+    MISSION_CURRENT; an invalid ``seq`` gets a STATUSTEXT (spec).
+
+Timers use the ``now_s`` passed in.  They are link timeouts: when the
+simulation runs faster than real time, feed them a clock the ground station
+shares (wall-clock seconds), or they expire too early.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+from autopilot.mavlink._dialect import mavlink
+from autopilot.mavlink.commands import Command, CommandResult
+from autopilot.mavlink.util import addressed_to, command_name, statustext
+
+__all__ = [
+    "MissionCounters",
+    "MissionItem",
+    "MissionItemError",
+    "MissionServer",
+    "basic_item_validator",
+]
+
+_log = logging.getLogger(__name__)
+
+MISSION = mavlink.MAV_MISSION_TYPE_MISSION
+FENCE = mavlink.MAV_MISSION_TYPE_FENCE
+RALLY = mavlink.MAV_MISSION_TYPE_RALLY
+ALL = mavlink.MAV_MISSION_TYPE_ALL
+ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
+
+_UINT16_MAX = 0xFFFF
+_INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
+
+
+def _frames(*names: str) -> frozenset[int]:
+    return frozenset(getattr(mavlink, n) for n in names if hasattr(mavlink, n))
+
+
+#: Frames whose x/y are latitude/longitude (degrees * 1e7 in the int fields).
+GLOBAL_FRAMES = _frames(
+    "MAV_FRAME_GLOBAL",
+    "MAV_FRAME_GLOBAL_RELATIVE_ALT",
+    "MAV_FRAME_GLOBAL_INT",
+    "MAV_FRAME_GLOBAL_RELATIVE_ALT_INT",
+    "MAV_FRAME_GLOBAL_TERRAIN_ALT",
+    "MAV_FRAME_GLOBAL_TERRAIN_ALT_INT",
+)
+#: Frames whose x/y are metres (metres * 1e4 in the int fields).
+LOCAL_FRAMES = _frames(
+    "MAV_FRAME_LOCAL_NED",
+    "MAV_FRAME_LOCAL_ENU",
+    "MAV_FRAME_LOCAL_OFFSET_NED",
+    "MAV_FRAME_BODY_NED",
+    "MAV_FRAME_BODY_OFFSET_NED",
+    "MAV_FRAME_BODY_FRD",
+    "MAV_FRAME_LOCAL_FRD",
+    "MAV_FRAME_LOCAL_FLU",
+)
+_GLOBAL_SCALE = 1e7
+_LOCAL_SCALE = 1e4
+
+
+class MissionItemError(ValueError):
+    """A mission item message cannot be turned into a `MissionItem`.
+
+    Attributes
+    ----------
+    result : int
+        The MAV_MISSION_RESULT to answer with.
+    """
+
+    def __init__(self, result: int, reason: str):
+        self.result = result
+        super().__init__(reason)
+
+
+def _float_key(value: float):
+    return "nan" if math.isnan(value) else value
+
+
+@dataclass(frozen=True, eq=False)
+class MissionItem:
+    """One stored mission item, as MISSION_ITEM_INT carries it.
+
+    Attributes
+    ----------
+    seq : int
+        Position in the mission, from 0.
+    frame : int
+        MAV_FRAME of x/y/z.
+    command : int
+        MAV_CMD.
+    current : int
+        1 if the uploader marked it as the item to start at.
+    autocontinue : int
+        1 to continue to the next item when done.
+    param1, param2, param3, param4 : float
+        Command parameters; NaN is legitimate ("use the default / keep").
+    x, y : int
+        Latitude/longitude * 1e7 in global frames, metres * 1e4 in local
+        frames, the raw integer otherwise (MAV_FRAME_MISSION).
+    z : float
+        Altitude or local z (metres), or param7.
+    mission_type : int
+        MAV_MISSION_TYPE.
+
+    Notes
+    -----
+    Equality treats NaN as equal to NaN (items are data, and an item must
+    equal itself after a round trip).
+    """
+
+    seq: int
+    frame: int
+    command: int
+    current: int = 0
+    autocontinue: int = 1
+    param1: float = 0.0
+    param2: float = 0.0
+    param3: float = 0.0
+    param4: float = 0.0
+    x: int = 0
+    y: int = 0
+    z: float = 0.0
+    mission_type: int = MISSION
+
+    def _key(self) -> tuple:
+        return (
+            self.seq,
+            self.frame,
+            self.command,
+            self.current,
+            self.autocontinue,
+            _float_key(self.param1),
+            _float_key(self.param2),
+            _float_key(self.param3),
+            _float_key(self.param4),
+            self.x,
+            self.y,
+            _float_key(self.z),
+            self.mission_type,
+        )
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, MissionItem):
+            return NotImplemented
+        return self._key() == other._key()
+
+    def __hash__(self) -> int:
+        return hash(self._key())
+
+    def replace(self, **changes) -> MissionItem:
+        """A copy with some fields changed."""
+        return dataclasses.replace(self, **changes)
+
+    @property
+    def name(self) -> str:
+        """Short command name, e.g. ``"NAV_WAYPOINT"``."""
+        return command_name(self.command)
+
+    def coordinates(self) -> tuple[float, float, float]:
+        """``(x, y, z)`` in natural units.
+
+        Degrees for global frames, metres for local frames, the raw values
+        otherwise; z is always returned as stored.
+        """
+        if self.frame in GLOBAL_FRAMES:
+            return self.x / _GLOBAL_SCALE, self.y / _GLOBAL_SCALE, self.z
+        if self.frame in LOCAL_FRAMES:
+            return self.x / _LOCAL_SCALE, self.y / _LOCAL_SCALE, self.z
+        return float(self.x), float(self.y), self.z
+
+    @classmethod
+    def from_message(cls, msg) -> MissionItem:
+        """Build an item from MISSION_ITEM_INT or the deprecated MISSION_ITEM.
+
+        MISSION_ITEM's float x/y are scaled into the integer representation:
+        * 1e7 for global frames, * 1e4 for local frames (spec, "Frames &
+        Positional Information"), rounded otherwise.
+
+        Raises
+        ------
+        MissionItemError
+            If MISSION_ITEM's x or y is not finite or does not fit an int32
+            (result MAV_MISSION_INVALID_PARAM5_X / _PARAM6_Y).
+        TypeError
+            For any other message type.
+        """
+        kind = msg.get_type()
+        if kind == "MISSION_ITEM_INT":
+            x, y = int(msg.x), int(msg.y)
+        elif kind == "MISSION_ITEM":
+            x = _scale_float_coordinate(msg.frame, msg.x, mavlink.MAV_MISSION_INVALID_PARAM5_X, "x")
+            y = _scale_float_coordinate(msg.frame, msg.y, mavlink.MAV_MISSION_INVALID_PARAM6_Y, "y")
+        else:
+            raise TypeError(f"not a mission item message: {kind}")
+        return cls(
+            seq=msg.seq,
+            frame=msg.frame,
+            command=msg.command,
+            current=msg.current,
+            autocontinue=msg.autocontinue,
+            param1=float(msg.param1),
+            param2=float(msg.param2),
+            param3=float(msg.param3),
+            param4=float(msg.param4),
+            x=x,
+            y=y,
+            z=float(msg.z),
+            mission_type=getattr(msg, "mission_type", MISSION),
+        )
+
+    def to_message(self, target_system: int, target_component: int, *, current: int | None = None):
+        """This item as a MISSION_ITEM_INT addressed to ``(target_system, target_component)``.
+
+        Parameters
+        ----------
+        target_system, target_component : int
+        current : int, optional
+            Override the ``current`` flag (downloads report the vehicle's
+            current item there).
+        """
+        return mavlink.MAVLink_mission_item_int_message(
+            target_system,
+            target_component,
+            self.seq,
+            self.frame,
+            self.command,
+            self.current if current is None else current,
+            self.autocontinue,
+            self.param1,
+            self.param2,
+            self.param3,
+            self.param4,
+            self.x,
+            self.y,
+            self.z,
+            self.mission_type,
+        )
+
+
+def _scale_float_coordinate(frame: int, value: float, error: int, label: str) -> int:
+    value = float(value)
+    if not math.isfinite(value):
+        raise MissionItemError(error, f"{label} is {value!r}; MISSION_ITEM_INT needs a finite value")
+    if frame in GLOBAL_FRAMES:
+        scaled = round(value * _GLOBAL_SCALE)
+    elif frame in LOCAL_FRAMES:
+        scaled = round(value * _LOCAL_SCALE)
+    else:
+        scaled = round(value)
+    if not _INT32_MIN <= scaled <= _INT32_MAX:
+        raise MissionItemError(error, f"{label} = {value!r} out of range")
+    return scaled
+
+
+# ==================================================================== validation
+ItemValidator = Callable[[MissionItem], "int | tuple[int, str] | None"]
+MissionValidator = Callable[[tuple[MissionItem, ...]], "int | tuple[int, str] | None"]
+
+_POSITIONAL = frozenset(
+    {
+        mavlink.MAV_CMD_NAV_TAKEOFF,
+        mavlink.MAV_CMD_NAV_WAYPOINT,
+        mavlink.MAV_CMD_NAV_LOITER_TIME,
+        mavlink.MAV_CMD_NAV_LAND,
+    }
+)
+_NON_POSITIONAL = frozenset({mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_DO_CHANGE_SPEED})
+#: Commands `basic_item_validator` accepts.
+SUPPORTED_COMMANDS = _POSITIONAL | _NON_POSITIONAL
+#: Frames accepted for commands with a position.
+POSITION_FRAMES = frozenset(
+    {mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
+)
+
+
+def basic_item_validator(item: MissionItem) -> tuple[int, str]:
+    """The item check for the commands and frames the autopilot flies.
+
+    * Commands: NAV_TAKEOFF, NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND,
+      NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED; others MAV_MISSION_UNSUPPORTED.
+    * Frames: LOCAL_NED, GLOBAL_RELATIVE_ALT(_INT) for commands with a
+      position; RTL and DO_CHANGE_SPEED also accept MAV_FRAME_MISSION (what
+      QGC and MAVSDK send for them).  Others MAV_MISSION_UNSUPPORTED_FRAME.
+    * Positions: latitude within +-90 deg, longitude within +-180 deg
+      (INVALID_PARAM5_X / PARAM6_Y); z finite (INVALID_PARAM7).
+    * NAV_LOITER_TIME: param1 (seconds) finite and >= 0 (INVALID_PARAM1).
+    * DO_CHANGE_SPEED: param2 (speed, m/s) > 0, or -1 / -2 (no change /
+      default) (INVALID_PARAM2).
+
+    Parameters
+    ----------
+    item : MissionItem
+
+    Returns
+    -------
+    (int, str)
+        MAV_MISSION_ACCEPTED and "" when fine, else the error and a reason.
+    """
+    name = item.name
+    if item.command not in SUPPORTED_COMMANDS:
+        return mavlink.MAV_MISSION_UNSUPPORTED, f"item {item.seq}: {name} not supported"
+    allowed = POSITION_FRAMES if item.command in _POSITIONAL else POSITION_FRAMES | {mavlink.MAV_FRAME_MISSION}
+    if item.frame not in allowed:
+        return mavlink.MAV_MISSION_UNSUPPORTED_FRAME, f"item {item.seq}: frame {item.frame} not supported for {name}"
+    if item.command in _POSITIONAL:
+        if item.frame in GLOBAL_FRAMES:
+            if abs(item.x) > 90 * _GLOBAL_SCALE:
+                return mavlink.MAV_MISSION_INVALID_PARAM5_X, f"item {item.seq}: latitude out of range"
+            if abs(item.y) > 180 * _GLOBAL_SCALE:
+                return mavlink.MAV_MISSION_INVALID_PARAM6_Y, f"item {item.seq}: longitude out of range"
+        if not math.isfinite(item.z):
+            return mavlink.MAV_MISSION_INVALID_PARAM7, f"item {item.seq}: altitude must be finite"
+    if item.command == mavlink.MAV_CMD_NAV_LOITER_TIME and not (math.isfinite(item.param1) and item.param1 >= 0):
+        return mavlink.MAV_MISSION_INVALID_PARAM1, f"item {item.seq}: loiter time must be >= 0 s"
+    if item.command == mavlink.MAV_CMD_DO_CHANGE_SPEED:
+        speed = item.param2
+        if not (math.isfinite(speed) and (speed > 0 or speed in (-1.0, -2.0))):
+            return mavlink.MAV_MISSION_INVALID_PARAM2, f"item {item.seq}: speed must be > 0 m/s"
+    return ACCEPTED, ""
+
+
+def _run_validator(validator, arg, what: str) -> tuple[int, str]:
+    try:
+        outcome = validator(arg)
+    except Exception as exc:  # noqa: BLE001 - a validator bug refuses the mission, never crashes
+        _log.exception("mission validator raised on %s", what)
+        return mavlink.MAV_MISSION_ERROR, f"{what}: check failed ({type(exc).__name__})"
+    if outcome is None:
+        return ACCEPTED, ""
+    if isinstance(outcome, tuple):
+        result, reason = outcome
+        return int(result), str(reason or "")
+    return int(outcome), ""
+
+
+# ==================================================================== server
+@dataclass
+class MissionCounters:
+    """What `MissionServer` has done.
+
+    Attributes
+    ----------
+    uploads_started, uploads_completed, uploads_failed : int
+        Upload outcomes (failed: refused, invalid, cancelled or timed out).
+    downloads : int
+        MISSION_REQUEST_LIST answered.
+    items_received, items_sent : int
+        Mission items taken during uploads / served during downloads.
+    retries : int
+        Requests sent again (after a timeout or an out-of-sequence item).
+    out_of_sequence : int
+        Items dropped because they were not the one expected.
+    ignored : int
+        Mission messages addressed to another system or component.
+    """
+
+    uploads_started: int = 0
+    uploads_completed: int = 0
+    uploads_failed: int = 0
+    downloads: int = 0
+    items_received: int = 0
+    items_sent: int = 0
+    retries: int = 0
+    out_of_sequence: int = 0
+    ignored: int = 0
+
+
+@dataclass
+class _Upload:
+    partner: tuple[int, int]
+    mission_type: int
+    count: int
+    items: list[MissionItem] = field(default_factory=list)
+    last_sent_s: float = 0.0
+    retries: int = 0
+    use_int: bool = True
+
+    @property
+    def expected(self) -> int:
+        return len(self.items)
+
+
+@dataclass
+class _Download:
+    items: tuple[MissionItem, ...]
+    current_seq: int
+    last_rx_s: float
+
+
+class MissionServer:
+    """Vehicle-side mission protocol: upload, download, clear, current item.
+
+    Parameters
+    ----------
+    system_id, component_id : int
+        Our address.  Messages for other targets are ignored (0 = broadcast).
+    item_validator : callable, optional
+        ``item_validator(item) -> MAV_MISSION_RESULT`` or ``(result, reason)``
+        (or None = accepted), run on every uploaded item as it arrives; an
+        error ends the upload with that result.  E.g. `basic_item_validator`.
+        Default: accept everything.
+    mission_validator : callable, optional
+        Same, on the complete mission (tuple of items) before it replaces
+        the active one, for rules across items.
+    on_new_mission : callable, optional
+        ``on_new_mission(items)`` after a mission was replaced (upload
+        completed, cleared, or set with `replace_mission`).  Exceptions are
+        logged, not propagated.
+    max_items : int
+        Larger uploads are refused with MAV_MISSION_NO_SPACE.
+    item_timeout_s : float
+        Re-send an unanswered item request after this long (spec: 0.25 s).
+    max_retries : int
+        Give up after this many re-sends without progress (spec: 5).
+    protocol_timeout_s : float
+        Forget a download after this long without a request (PX4: 5 s).
+    statustext : callable
+        ``statustext(text, severity) -> list of messages``.
+
+    Attributes
+    ----------
+    mission_state : int
+        MISSION_STATE reported in MISSION_CURRENT, set by the autopilot
+        (reset to NOT_STARTED when a new mission arrives, NO_MISSION is
+        reported whenever the mission is empty).
+    mission_mode : int
+        MISSION_CURRENT.mission_mode (0 unknown, 1 in mission mode,
+        2 suspended), set by the autopilot.
+    counters : MissionCounters
+    """
+
+    #: The message types `handle` acts on.
+    MESSAGE_TYPES = frozenset(
+        {
+            "MISSION_COUNT",
+            "MISSION_ITEM_INT",
+            "MISSION_ITEM",
+            "MISSION_REQUEST_LIST",
+            "MISSION_REQUEST_INT",
+            "MISSION_REQUEST",
+            "MISSION_ACK",
+            "MISSION_CLEAR_ALL",
+            "MISSION_SET_CURRENT",
+        }
+    )
+
+    def __init__(
+        self,
+        system_id: int,
+        component_id: int,
+        *,
+        item_validator: ItemValidator | None = None,
+        mission_validator: MissionValidator | None = None,
+        on_new_mission: Callable[[tuple[MissionItem, ...]], None] | None = None,
+        max_items: int = 500,
+        item_timeout_s: float = 0.25,
+        max_retries: int = 5,
+        protocol_timeout_s: float = 5.0,
+        statustext: Callable[[str, int], list] = statustext,
+    ) -> None:
+        if max_items < 0 or max_items > _UINT16_MAX - 1:
+            raise ValueError("max_items must be within 0..65534")
+        self.system_id = system_id
+        self.component_id = component_id
+        self._item_validator = item_validator
+        self._mission_validator = mission_validator
+        self._on_new_mission = on_new_mission
+        self.max_items = max_items
+        self.item_timeout_s = item_timeout_s
+        self.max_retries = max_retries
+        self.protocol_timeout_s = protocol_timeout_s
+        self._statustext = statustext
+        self._mission: tuple[MissionItem, ...] = ()
+        self._current_seq = 0
+        self._upload: _Upload | None = None
+        self._last_upload: tuple[tuple[int, int], int, int] | None = None  # partner, type, count
+        self._downloads: dict[tuple[int, int], _Download] = {}
+        self.mission_state = mavlink.MISSION_STATE_NO_MISSION
+        self.mission_mode = 0
+        self.counters = MissionCounters()
+
+    # ------------------------------------------------------------ state for the autopilot
+    @property
+    def mission(self) -> tuple[MissionItem, ...]:
+        """The active mission (seq = index)."""
+        return self._mission
+
+    @property
+    def current_seq(self) -> int:
+        """The current item's seq (0 when the mission is empty)."""
+        return self._current_seq
+
+    @property
+    def uploading(self) -> bool:
+        """Whether an upload is in progress."""
+        return self._upload is not None
+
+    def replace_mission(self, items: Iterable[MissionItem]) -> None:
+        """Make ``items`` the active mission (e.g. restored from disk at start-up).
+
+        Items are renumbered 0..n-1 and typed MISSION; validators run.
+
+        Raises
+        ------
+        ValueError
+            If a validator refuses an item or the mission, or there are too many.
+        """
+        items = tuple(
+            item.replace(seq=i, mission_type=MISSION) for i, item in enumerate(items)
+        )
+        if len(items) > self.max_items:
+            raise ValueError(f"{len(items)} items exceed the maximum of {self.max_items}")
+        for item in items:
+            result, reason = self._check_item(item)
+            if result != ACCEPTED:
+                raise ValueError(reason or f"item {item.seq} refused ({result})")
+        result, reason = self._check_mission(items)
+        if result != ACCEPTED:
+            raise ValueError(reason or f"mission refused ({result})")
+        self._commit(items)
+
+    def set_current(self, seq: int) -> list:
+        """Make ``seq`` the current item; returns the MISSION_CURRENT to broadcast.
+
+        Raises
+        ------
+        ValueError
+            If ``seq`` is not an item of the mission.
+        """
+        if not 0 <= seq < len(self._mission):
+            raise ValueError(f"mission item {seq} does not exist ({len(self._mission)} items)")
+        self._current_seq = seq
+        return [self.mission_current_msg()]
+
+    def item_reached(self, seq: int) -> list:
+        """The MISSION_ITEM_REACHED to broadcast when item ``seq`` is reached.
+
+        Raises
+        ------
+        ValueError
+            If ``seq`` is not an item of the mission.
+        """
+        if not 0 <= seq < len(self._mission):
+            raise ValueError(f"mission item {seq} does not exist ({len(self._mission)} items)")
+        return [mavlink.MAVLink_mission_item_reached_message(seq)]
+
+    def mission_current_msg(self):
+        """MISSION_CURRENT for the current state (also meant for periodic streaming)."""
+        if self._mission:
+            total, state = len(self._mission), self.mission_state
+        else:
+            total, state = _UINT16_MAX, mavlink.MISSION_STATE_NO_MISSION
+        return mavlink.MAVLink_mission_current_message(self._current_seq, total, state, self.mission_mode)
+
+    def handle_set_mission_current(self, cmd: Command, now_s: float) -> CommandResult:
+        """Handler for MAV_CMD_DO_SET_MISSION_CURRENT (param1 = seq, -1 = keep).
+
+        Accepted: ACK then MISSION_CURRENT.  An invalid seq is DENIED.
+        param2 (reset mission) is left to the autopilot.
+        """
+        value = cmd.param1
+        if not (math.isfinite(value) and float(value).is_integer()):
+            return CommandResult.denied(f"bad mission seq {value!r}")
+        seq = int(value)
+        if seq == -1:
+            return CommandResult.accepted(followups=(self.mission_current_msg(),))
+        if not 0 <= seq < len(self._mission):
+            return CommandResult.denied(f"mission item {seq} does not exist ({len(self._mission)} items)")
+        return CommandResult.accepted(followups=tuple(self.set_current(seq)))
+
+    # ------------------------------------------------------------ messages
+    def handle(self, msg, now_s: float) -> list:
+        """React to one incoming message.
+
+        Parameters
+        ----------
+        msg : pymavlink message
+            Any message; those not in `MESSAGE_TYPES` are ignored.
+        now_s : float
+            Current time in seconds (link timers).
+
+        Returns
+        -------
+        list of pymavlink messages
+            Replies in sending order.
+        """
+        kind = msg.get_type()
+        if kind not in self.MESSAGE_TYPES:
+            return []
+        if not addressed_to(msg, self.system_id, self.component_id):
+            self.counters.ignored += 1
+            return []
+        partner = (msg.get_srcSystem(), msg.get_srcComponent())
+        if kind == "MISSION_COUNT":
+            return self._on_count(msg, partner, now_s)
+        if kind in ("MISSION_ITEM_INT", "MISSION_ITEM"):
+            return self._on_item(msg, partner, now_s)
+        if kind == "MISSION_REQUEST_LIST":
+            return self._on_request_list(msg, partner, now_s)
+        if kind in ("MISSION_REQUEST_INT", "MISSION_REQUEST"):
+            return self._on_request(msg, partner, now_s)
+        if kind == "MISSION_ACK":
+            return self._on_ack(msg, partner, now_s)
+        if kind == "MISSION_CLEAR_ALL":
+            return self._on_clear(msg, partner)
+        return self._on_set_current(msg)
+
+    def tick(self, now_s: float) -> list:
+        """Drive the timers: re-send a lost item request, give up, expire downloads.
+
+        Call regularly (e.g. every loop iteration).
+
+        Parameters
+        ----------
+        now_s : float
+            Current time in seconds (non-decreasing).
+
+        Returns
+        -------
+        list of pymavlink messages
+        """
+        out: list = []
+        up = self._upload
+        if up is not None and now_s - up.last_sent_s >= self.item_timeout_s:
+            out += self._resend_request(up, now_s, "timed out")
+        for partner, session in list(self._downloads.items()):
+            if now_s - session.last_rx_s >= self.protocol_timeout_s:
+                del self._downloads[partner]
+        return out
+
+    # ------------------------------------------------------------ upload
+    def _ack(self, partner: tuple[int, int], result: int, mission_type: int):
+        return mavlink.MAVLink_mission_ack_message(partner[0], partner[1], result, mission_type)
+
+    def _request(self, up: _Upload):
+        cls = mavlink.MAVLink_mission_request_int_message if up.use_int else mavlink.MAVLink_mission_request_message
+        return cls(up.partner[0], up.partner[1], up.expected, up.mission_type)
+
+    def _fail_upload(self, result: int, reason: str, severity: int = mavlink.MAV_SEVERITY_WARNING) -> list:
+        up = self._upload
+        assert up is not None
+        self._upload = None
+        self.counters.uploads_failed += 1
+        out = [self._ack(up.partner, result, up.mission_type)]
+        if reason:
+            out += self._statustext(reason, severity)
+        return out
+
+    def _resend_request(self, up: _Upload, now_s: float, why: str) -> list:
+        up.retries += 1
+        if up.retries > self.max_retries:
+            return self._fail_upload(
+                mavlink.MAV_MISSION_OPERATION_CANCELLED,
+                f"Mission upload {why}: no item {up.expected} after {self.max_retries} retries",
+            )
+        self.counters.retries += 1
+        up.last_sent_s = now_s
+        return [self._request(up)]
+
+    def _on_count(self, msg, partner: tuple[int, int], now_s: float) -> list:
+        mission_type = getattr(msg, "mission_type", MISSION)
+        count = msg.count
+        up = self._upload
+        if up is not None and up.partner != partner:
+            return [self._ack(partner, mavlink.MAV_MISSION_DENIED, mission_type)] + self._statustext(
+                "Mission upload refused: another upload in progress", mavlink.MAV_SEVERITY_WARNING
+            )
+        if up is not None:  # same partner: restart (a resend of COUNT, or starting over)
+            self._upload = None
+            self.counters.uploads_failed += 1
+        self._last_upload = None
+        if mission_type != MISSION:
+            if count == 0 and mission_type in (FENCE, RALLY):
+                return [self._ack(partner, ACCEPTED, mission_type)]
+            return [self._ack(partner, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)] + self._statustext(
+                f"{_type_name(mission_type)} upload not supported", mavlink.MAV_SEVERITY_WARNING
+            )
+        self.counters.uploads_started += 1
+        if count > self.max_items:
+            self.counters.uploads_failed += 1
+            return [self._ack(partner, mavlink.MAV_MISSION_NO_SPACE, mission_type)] + self._statustext(
+                f"Mission too long: {count} items, max {self.max_items}", mavlink.MAV_SEVERITY_WARNING
+            )
+        if count == 0:
+            return self._complete(partner, mission_type, ())
+        self._upload = _Upload(partner, mission_type, count, last_sent_s=now_s)
+        return [self._request(self._upload)]
+
+    def _on_item(self, msg, partner: tuple[int, int], now_s: float) -> list:
+        mission_type = getattr(msg, "mission_type", MISSION)
+        up = self._upload
+        if up is None or up.partner != partner:
+            last = self._last_upload
+            if up is None and last == (partner, mission_type, msg.seq + 1):
+                # the last item again: our final ACK was lost
+                return [self._ack(partner, ACCEPTED, mission_type)]
+            result = mavlink.MAV_MISSION_DENIED if up is not None else mavlink.MAV_MISSION_ERROR
+            return [self._ack(partner, result, mission_type)]
+        if mission_type != up.mission_type or msg.seq != up.expected:
+            self.counters.out_of_sequence += 1
+            if mission_type == up.mission_type and msg.seq == up.expected - 1:
+                return []  # a repeat of the item just taken; its successor is requested already
+            return self._resend_request(up, now_s, "out of sequence")
+        try:
+            item = MissionItem.from_message(msg)
+        except MissionItemError as exc:
+            return self._fail_upload(exc.result, f"Mission item {msg.seq} refused: {exc}")
+        result, reason = self._check_item(item)
+        if result != ACCEPTED:
+            return self._fail_upload(result, f"Mission refused: {reason or _result_name(result)}")
+        up.items.append(item)
+        up.retries = 0
+        self.counters.items_received += 1
+        if up.expected < up.count:
+            up.last_sent_s = now_s
+            return [self._request(up)]
+        items = tuple(up.items)
+        result, reason = self._check_mission(items)
+        if result != ACCEPTED:
+            return self._fail_upload(result, f"Mission refused: {reason or _result_name(result)}")
+        self._upload = None
+        return self._complete(partner, mission_type, items)
+
+    def _complete(self, partner: tuple[int, int], mission_type: int, items: tuple[MissionItem, ...]) -> list:
+        self._commit(items)
+        self.counters.uploads_completed += 1
+        self._last_upload = (partner, mission_type, len(items))
+        return [self._ack(partner, ACCEPTED, mission_type)]
+
+    def _check_item(self, item: MissionItem) -> tuple[int, str]:
+        if self._item_validator is None:
+            return ACCEPTED, ""
+        return _run_validator(self._item_validator, item, f"item {item.seq}")
+
+    def _check_mission(self, items: tuple[MissionItem, ...]) -> tuple[int, str]:
+        if self._mission_validator is None:
+            return ACCEPTED, ""
+        return _run_validator(self._mission_validator, items, "mission")
+
+    def _commit(self, items: tuple[MissionItem, ...]) -> None:
+        self._mission = items
+        self._current_seq = next((i.seq for i in items if i.current), 0)
+        self.mission_state = mavlink.MISSION_STATE_NOT_STARTED if items else mavlink.MISSION_STATE_NO_MISSION
+        if self._on_new_mission is not None:
+            try:
+                self._on_new_mission(items)
+            except Exception:  # noqa: BLE001
+                _log.exception("on_new_mission callback raised")
+
+    # ------------------------------------------------------------ download
+    def _on_request_list(self, msg, partner: tuple[int, int], now_s: float) -> list:
+        mission_type = getattr(msg, "mission_type", MISSION)
+        if mission_type in (FENCE, RALLY):
+            return [mavlink.MAVLink_mission_count_message(partner[0], partner[1], 0, mission_type)]
+        if mission_type != MISSION:
+            return [self._ack(partner, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)]
+        self.counters.downloads += 1
+        items = self._mission
+        if items:
+            self._downloads[partner] = _Download(items, self._current_seq, now_s)
+        else:
+            self._downloads.pop(partner, None)
+        return [mavlink.MAVLink_mission_count_message(partner[0], partner[1], len(items), mission_type)]
+
+    def _on_request(self, msg, partner: tuple[int, int], now_s: float) -> list:
+        mission_type = getattr(msg, "mission_type", MISSION)
+        if mission_type in (FENCE, RALLY):
+            return [self._ack(partner, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)]
+        if mission_type != MISSION:
+            return [self._ack(partner, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)]
+        session = self._downloads.get(partner)
+        if session is not None:
+            session.last_rx_s = now_s
+            items, current = session.items, session.current_seq
+        else:
+            items, current = self._mission, self._current_seq
+        seq = msg.seq
+        if not 0 <= seq < len(items):
+            self._downloads.pop(partner, None)
+            return [self._ack(partner, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)]
+        self.counters.items_sent += 1
+        return [items[seq].to_message(partner[0], partner[1], current=int(seq == current))]
+
+    def _on_ack(self, msg, partner: tuple[int, int], now_s: float) -> list:
+        self._downloads.pop(partner, None)  # the client ends its download (whatever the result)
+        up = self._upload
+        if up is None or up.partner != partner or msg.type == ACCEPTED:
+            return []
+        if msg.type == mavlink.MAV_MISSION_UNSUPPORTED and up.use_int:
+            up.use_int = False  # legacy client: fall back to MISSION_REQUEST
+            up.last_sent_s = now_s
+            return [self._request(up)]
+        # the client cancelled or gave up
+        self._upload = None
+        self.counters.uploads_failed += 1
+        return []
+
+    # ------------------------------------------------------------ clear / current
+    def _on_clear(self, msg, partner: tuple[int, int]) -> list:
+        mission_type = getattr(msg, "mission_type", MISSION)
+        up = self._upload
+        if up is not None and up.partner != partner:
+            return [self._ack(partner, mavlink.MAV_MISSION_DENIED, mission_type)] + self._statustext(
+                "Mission clear refused: upload in progress", mavlink.MAV_SEVERITY_WARNING
+            )
+        if mission_type in (MISSION, ALL):
+            if up is not None:
+                self._upload = None
+                self.counters.uploads_failed += 1
+            self._commit(())
+            return [self._ack(partner, ACCEPTED, mission_type)]
+        if mission_type in (FENCE, RALLY):
+            return [self._ack(partner, ACCEPTED, mission_type)]  # nothing stored, nothing to clear
+        return [self._ack(partner, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)]
+
+    def _on_set_current(self, msg) -> list:
+        seq = msg.seq
+        if not 0 <= seq < len(self._mission):
+            return self._statustext(
+                f"Mission item {seq} does not exist ({len(self._mission)} items)", mavlink.MAV_SEVERITY_WARNING
+            )
+        return self.set_current(seq)
+
+
+def _type_name(mission_type: int) -> str:
+    entry = mavlink.enums["MAV_MISSION_TYPE"].get(mission_type)
+    name = getattr(entry, "name", "") if entry is not None else ""
+    return name.removeprefix("MAV_MISSION_TYPE_").capitalize() if name else f"Mission type {mission_type}"
+
+
+def _result_name(result: int) -> str:
+    entry = mavlink.enums["MAV_MISSION_RESULT"].get(result)
+    name = getattr(entry, "name", "") if entry is not None else ""
+    return name.removeprefix("MAV_MISSION_") if name else f"error {result}"
