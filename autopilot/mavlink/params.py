@@ -974,10 +974,8 @@ class ParamProtocol:
         reason = None
         value = None
         declared = msg.param_type
-        if spec.is_integer and declared not in _INT_TYPES:
-            reason = f"{name}: is an integer, got type {_type_label(declared)}"
-        elif not spec.is_integer and declared != _REAL32:
-            reason = f"{name}: is REAL32, got type {_type_label(declared)}"
+        if (spec.is_integer and declared not in _INT_TYPES) or (not spec.is_integer and declared != _REAL32):
+            reason = f"{name}: wrong type {_type_label(declared)} (is {_TYPE_NAMES[spec.param_type]})"
         else:
             value = decode_param_bytes(param_value_bytes(msg), declared, self.encoding)
         if reason is None:
@@ -988,7 +986,7 @@ class ParamProtocol:
             self.counters.sets_accepted += 1
         else:
             self.counters.sets_refused += 1
-            replies += self.statustext(f"Param refused: {reason}", mavlink.MAV_SEVERITY_WARNING)
+            replies += self.statustext(reason, mavlink.MAV_SEVERITY_WARNING)
         return replies
 
 
