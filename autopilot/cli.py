@@ -38,6 +38,71 @@ def cmd_trim(args) -> int:
     return 0
 
 
+def _rates(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected P,Q,R (three rad/s values), got {text!r}")
+    return tuple(finite_float(p) for p in parts)
+
+
+def _positive(text: str) -> float:
+    value = finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    value = finite_float(text)
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return value
+
+
+def cmd_fly(args) -> int:
+    from autopilot.headless import FlightCase, fly
+
+    vehicle = load_vehicle(args.vehicle)
+    try:
+        case = FlightCase(
+            controller=args.controller, estimator=args.estimator, roll0_deg=args.roll0, pitch0_deg=args.pitch0,
+            yaw0_deg=args.yaw0, rates0_rad_s=args.rates0, alt0_m=args.alt0, duration_s=args.duration,
+            control_rate_hz=args.rate, plant_rate_hz=args.plant_rate, position_sensor=args.position_sensor,
+            toss_rate_per_s=args.tosses, wind_m_s=args.wind, seed=args.seed,
+        )  # fmt: skip
+    except ValueError as err:
+        raise CliError(str(err)) from None
+    result = fly(case, vehicle, log_path=args.log)
+    if args.json:
+        print(json.dumps(result.to_dict(), indent=2))
+    else:
+        _print_flight(result)
+    return 0 if result.recovered else 1
+
+
+def _print_flight(r) -> None:
+    c = r.case
+    est = c["estimator"] or ("kalman" if c["controller"] == "lqg" else "truth")
+    print(f"{c['controller'].upper()} ({est} estimate), start roll {c['roll0_deg']:g} deg pitch {c['pitch0_deg']:g} deg "
+          f"yaw {c['yaw0_deg']:g} deg at {c['alt0_m']:g} m, {c['duration_s']:g} s at {c['control_rate_hz']:g} Hz")  # fmt: skip
+    verdict = "RECOVERED" if r.recovered else "NOT RECOVERED"
+    settle = f"settled after {r.settle_time_s:.2f} s" if r.settle_time_s is not None else "did not settle"
+    print(f"  {verdict}: {settle}; worst altitude loss {r.worst_altitude_loss_m:.3f} m"
+          f"{'; touched the ground' if r.touched_ground else ''}")  # fmt: skip
+    print(f"  criterion: {r.criterion}")
+    f = r.final_state
+    print("  final: position " + " ".join(f"{v:+.3f}" for v in f["position_m"]) + " m, attitude "
+          + " ".join(f"{v:+.2f}" for v in f["euler_deg"]) + " deg")  # fmt: skip
+    print(f"  horizontal drift {r.horizontal_drift_m:.3f} m (max {r.max_horizontal_drift_m:.3f} m)")
+    e = r.estimator_error_rms
+    print(f"  estimator RMS error: xy {e['horizontal_position_m']:.3f} m, z {e['altitude_m']:.3f} m, "
+          f"v {e['velocity_m_s']:.3f} m/s, attitude {e['attitude_deg']:.2f} deg, rates {e['rates_rad_s']:.3f} rad/s")
+    ct = r.controller_time_us
+    print(f"  controller {ct['median']:.0f} us median, {ct['p99']:.0f} us p99; fallbacks {r.fallbacks}; "
+          f"saturated {100 * r.saturated_fraction:.1f}% of samples")
+    print(f"  {r.simulated_s:.2f} s simulated in {r.wall_s:.2f} s: {r.real_time_factor:.1f}x real time")
+
+
 def build_quad_sim_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="quad-sim", description="The quadpilot simulator, without MAVLink.")
     sub = parser.add_subparsers(dest="command", required=True)
@@ -45,6 +110,28 @@ def build_quad_sim_parser() -> argparse.ArgumentParser:
     trim.add_argument("--vehicle", default="default", help="shipped vehicle name or a vehicle .toml file")
     trim.add_argument("--json", action="store_true", help="print one JSON object")
     trim.set_defaults(func=cmd_trim)
+
+    fly = sub.add_parser("fly", help="fly one closed-loop case headless, as fast as possible")
+    fly.add_argument("--controller", choices=("lqr", "lqg", "sdre"), default="lqg")
+    fly.add_argument("--estimator", choices=("truth", "kalman"), default=None,
+                     help="default: kalman for lqg, truth for lqr and sdre")  # fmt: skip
+    fly.add_argument("--roll0", type=finite_float, default=0.0, metavar="DEG", help="initial roll, deg")
+    fly.add_argument("--pitch0", type=finite_float, default=0.0, metavar="DEG", help="initial pitch, deg")
+    fly.add_argument("--yaw0", type=finite_float, default=0.0, metavar="DEG", help="initial yaw, deg")
+    fly.add_argument("--rates0", type=_rates, default=(0.0, 0.0, 0.0), metavar="P,Q,R",
+                     help="initial body rates, rad/s")  # fmt: skip
+    fly.add_argument("--alt0", type=_positive, default=2.0, metavar="M", help="initial altitude and setpoint, m")
+    fly.add_argument("--duration", type=_positive, default=5.0, metavar="S", help="simulated seconds")
+    fly.add_argument("--rate", type=_positive, default=500.0, metavar="HZ", help="control rate")
+    fly.add_argument("--plant-rate", type=_positive, default=1000.0, metavar="HZ", help="plant integration rate")
+    fly.add_argument("--vehicle", default="default", help="shipped vehicle name or a vehicle .toml file")
+    fly.add_argument("--position-sensor", action="store_true", help="fit the position sensor (position hold)")
+    fly.add_argument("--tosses", type=_non_negative, default=0.0, metavar="PER_S", help="random tosses per second")
+    fly.add_argument("--wind", type=finite_float, default=0.0, metavar="M_S", help="mean wind from the south, m/s")
+    fly.add_argument("--seed", type=int, default=0)
+    fly.add_argument("--log", metavar="FILE.csv", help="flight log at the control rate")
+    fly.add_argument("--json", action="store_true", help="print one JSON object")
+    fly.set_defaults(func=cmd_fly)
     return parser
 
 

@@ -1,0 +1,236 @@
+"""One closed-loop flight without MAVLink, as fast as the machine allows (``quad-sim fly``).
+
+The vehicle starts in the air at ``alt0_m`` with the given attitude and body
+rates (as a toss would leave it), its IMU fusion and estimator having tracked
+it there (they start from the true state: the question is whether the loop
+recovers, not whether a filter can be initialised upside down).  The
+setpoint is to hold ``alt0_m`` at yaw 0, level; with a position sensor also
+to hold the start point.
+
+Recovery criterion (:data:`CRITERION`): from some time on until the end, the
+true attitude stays within 2 deg of the setpoint (roll, pitch and yaw) and the
+true altitude within 0.1 m of it, for at least the last 0.5 s, and the
+vehicle never touched the ground after the start.  The settle time is the
+first time from which the criterion holds to the end.
+"""
+
+from __future__ import annotations
+
+import csv
+import math
+import time
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from autopilot.control.interface import Setpoint
+from autopilot.onboard import Onboard
+from sim.environment import Toss
+from sim.frames import wrap_pi
+from sim.params import Vehicle
+from sim.plant import initial_state
+from sim.world import World, with_overrides
+
+ATTITUDE_TOLERANCE_RAD = math.radians(2.0)
+ALTITUDE_TOLERANCE_M = 0.1
+HOLD_AT_END_S = 0.5
+CRITERION = (
+    "attitude within 2 deg and altitude within 0.1 m of the setpoint from the settle time to the end "
+    "(at least the last 0.5 s), and never touched the ground after the start"
+)
+
+
+@dataclass(frozen=True)
+class FlightCase:
+    """Everything that defines one headless flight."""
+
+    controller: str = "lqg"  # lqr, lqg, sdre
+    estimator: str | None = None  # truth, kalman; None = kalman for lqg, truth otherwise
+    roll0_deg: float = 0.0
+    pitch0_deg: float = 0.0
+    yaw0_deg: float = 0.0
+    rates0_rad_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    alt0_m: float = 2.0
+    duration_s: float = 5.0
+    control_rate_hz: float = 500.0
+    plant_rate_hz: float = 1000.0
+    position_sensor: bool = False
+    toss_rate_per_s: float = 0.0
+    wind_m_s: float = 0.0
+    seed: int = 0
+    tosses: tuple[Toss, ...] = ()
+    kalman_kind: str = "time_varying"
+
+    def __post_init__(self):
+        for name in ("roll0_deg", "pitch0_deg", "yaw0_deg", "alt0_m", "duration_s", "control_rate_hz",
+                     "plant_rate_hz", "toss_rate_per_s", "wind_m_s"):  # fmt: skip
+            if not math.isfinite(getattr(self, name)):
+                raise ValueError(f"{name}: must be finite, got {getattr(self, name)!r}")
+        if self.duration_s <= 0:
+            raise ValueError(f"duration_s: must be > 0, got {self.duration_s}")
+        if self.alt0_m <= 0.2:
+            raise ValueError(f"alt0_m: must be > 0.2 m (start in the air), got {self.alt0_m}")
+        ratio = self.plant_rate_hz / self.control_rate_hz
+        if self.control_rate_hz <= 0 or abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise ValueError(
+                f"control_rate_hz: the plant rate ({self.plant_rate_hz} Hz) must be a whole multiple of it, "
+                f"got {self.control_rate_hz} Hz"
+            )
+        if len(self.rates0_rad_s) != 3 or not all(math.isfinite(r) for r in self.rates0_rad_s):
+            raise ValueError(f"rates0_rad_s: must be three finite numbers, got {self.rates0_rad_s!r}")
+
+
+@dataclass(frozen=True)
+class FlightResult:
+    recovered: bool
+    criterion: str
+    touched_ground: bool
+    settle_time_s: float | None
+    worst_altitude_loss_m: float
+    final_state: dict
+    horizontal_drift_m: float
+    max_horizontal_drift_m: float
+    estimator_error_rms: dict
+    controller_time_us: dict
+    estimator_time_us: dict
+    fallbacks: int
+    fallback_reasons: dict
+    saturated_fraction: float
+    simulated_s: float
+    wall_s: float
+    real_time_factor: float
+    case: dict = field(default_factory=dict)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+LOG_COLUMNS = (
+    ["time_s"]
+    + [f"true_{n}" for n in ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r")]
+    + [f"est_{n}" for n in ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r")]
+    + ["sp_x", "sp_y", "sp_z", "sp_yaw"]
+    + [f"rotor{i}_cmd_rad_s" for i in range(1, 5)]
+    + ["controller_us", "estimator_us", "fallback"]
+)
+
+
+def fly(case: FlightCase, vehicle: Vehicle, log_path=None) -> FlightResult:
+    """Fly ``case`` on ``vehicle`` (the onboard model is the same vehicle) and judge it."""
+    plant_vehicle = with_overrides(vehicle, wind_m_s=case.wind_m_s or None, toss_rate_per_s=case.toss_rate_per_s,
+                                   position_sensor=case.position_sensor)  # fmt: skip
+    return fly_with(case, plant_vehicle, vehicle, log_path)
+
+
+def fly_with(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle, log_path=None) -> FlightResult:
+    """Fly ``case`` with the plant built from ``plant_vehicle`` and the controller from ``model_vehicle``."""
+    euler0 = tuple(math.radians(a) for a in (case.roll0_deg, case.pitch0_deg, case.yaw0_deg))
+    x0 = initial_state(plant_vehicle, position_m=(0.0, 0.0, case.alt0_m), euler_rad=euler0,
+                       omega_rad_s=case.rates0_rad_s)  # fmt: skip
+    world = World(plant_vehicle, np.random.default_rng(case.seed), case.plant_rate_hz, state=x0,
+                  position_sensor=case.position_sensor, tosses=case.tosses)  # fmt: skip
+    if hasattr(world.sensors.imu, "reset_fusion"):
+        world.sensors.imu.reset_fusion(world.truth.quaternion)  # it tracked the vehicle into this attitude
+    truth0 = world.truth
+    onboard = Onboard(model_vehicle, case.controller, case.estimator, case.control_rate_hz,
+                      initial_state=truth0.euler_state(), kalman_kind=case.kalman_kind,
+                      position_sensor=case.position_sensor)  # fmt: skip
+    mode = "position" if case.position_sensor else "altitude"
+    setpoint = Setpoint(mode=mode, position_m=(0.0, 0.0, case.alt0_m), yaw_rad=0.0)
+    n = int(round(case.duration_s * case.control_rate_hz))
+    dt = 1.0 / case.control_rate_hz
+
+    times = np.empty(n)
+    true_x = np.empty((n, 12))
+    est_x = np.empty((n, 12))
+    ctrl_s = np.empty(n)
+    est_s = np.empty(n)
+    fallbacks: dict[str, int] = {}
+    saturated = 0
+    touched = False
+    cmd = np.asarray(truth0.rotor_speed_rad_s, dtype=float)
+    readings = None
+    writer = None
+    log_file = open(log_path, "w", newline="") if log_path else None  # noqa: SIM115 - closed below
+    try:
+        if log_file:
+            writer = csv.writer(log_file)
+            writer.writerow(LOG_COLUMNS)
+        wall0 = time.perf_counter()
+        for k in range(n):
+            t = k * dt
+            onboard.observe_truth(world.truth)
+            cmd = onboard.step(t, readings, setpoint)
+            out = onboard.last_output
+            if out.fallback:
+                fallbacks[out.fallback] = fallbacks.get(out.fallback, 0) + 1
+            saturated += bool(out.saturated)
+            readings = world.advance(cmd, dt)
+            truth = world.truth
+            touched |= truth.on_ground or truth.position_m[2] <= plant_vehicle.airframe.landing_gear_height_m + 1e-6
+            times[k] = truth.time_s
+            true_x[k] = truth.euler_state()
+            est_x[k] = onboard.estimator.estimate.x
+            ctrl_s[k] = onboard.last_stats.controller_s
+            est_s[k] = onboard.last_stats.estimator_s
+            if writer:
+                writer.writerow([f"{truth.time_s:.6f}", *(f"{v:.6g}" for v in true_x[k]), *(f"{v:.6g}" for v in est_x[k]),
+                                 *setpoint.position_m, setpoint.yaw_rad, *(f"{v:.3f}" for v in cmd),
+                                 f"{ctrl_s[k] * 1e6:.1f}", f"{est_s[k] * 1e6:.1f}", out.fallback or ""])  # fmt: skip
+        wall = time.perf_counter() - wall0
+    finally:
+        if log_file:
+            log_file.close()
+    return _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall)
+
+
+def _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall) -> FlightResult:
+    att_err = np.abs(np.stack([true_x[:, 6] - setpoint.roll_rad, true_x[:, 7] - setpoint.pitch_rad,
+                               np.vectorize(wrap_pi)(true_x[:, 8] - setpoint.yaw_rad)], axis=1)).max(axis=1)  # fmt: skip
+    alt_err = np.abs(true_x[:, 2] - setpoint.position_m[2])
+    ok = (att_err <= ATTITUDE_TOLERANCE_RAD) & (alt_err <= ALTITUDE_TOLERANCE_M) & np.all(np.isfinite(true_x), axis=1)
+    # settle: first index from which ok holds to the end
+    bad = np.flatnonzero(~ok)
+    settle_idx = 0 if bad.size == 0 else bad[-1] + 1
+    settle_time = float(times[settle_idx] - times[0] + (times[1] - times[0])) if settle_idx < len(times) else None
+    held = settle_idx < len(times) and times[-1] - times[settle_idx] >= HOLD_AT_END_S - 1e-9
+    recovered = bool(held and not touched)
+    drift = np.hypot(true_x[:, 0] - true_x[0, 0], true_x[:, 1] - true_x[0, 1])
+    err = est_x - true_x
+    err[:, 6:9] = np.vectorize(wrap_pi)(err[:, 6:9])
+
+    def rms(cols):
+        return float(np.sqrt(np.mean(np.sum(err[:, cols] ** 2, axis=1))))
+
+    final = true_x[-1]
+    return FlightResult(
+        recovered=recovered,
+        criterion=CRITERION,
+        touched_ground=bool(touched),
+        settle_time_s=settle_time if recovered else None,
+        worst_altitude_loss_m=float(max(0.0, setpoint.position_m[2] - true_x[:, 2].min())),
+        final_state={
+            "position_m": final[0:3].tolist(),
+            "velocity_m_s": final[3:6].tolist(),
+            "euler_deg": np.degrees(final[6:9]).tolist(),
+            "omega_rad_s": final[9:12].tolist(),
+        },
+        horizontal_drift_m=float(drift[-1]),
+        max_horizontal_drift_m=float(drift.max()),
+        estimator_error_rms={
+            "horizontal_position_m": rms([0, 1]),
+            "altitude_m": rms([2]),
+            "velocity_m_s": rms([3, 4, 5]),
+            "attitude_deg": math.degrees(rms([6, 7, 8])),
+            "rates_rad_s": rms([9, 10, 11]),
+        },
+        controller_time_us={"median": float(np.median(ctrl_s) * 1e6), "p99": float(np.percentile(ctrl_s, 99) * 1e6)},
+        estimator_time_us={"median": float(np.median(est_s) * 1e6), "p99": float(np.percentile(est_s, 99) * 1e6)},
+        fallbacks=int(sum(fallbacks.values())),
+        fallback_reasons=dict(fallbacks),
+        saturated_fraction=float(saturated / len(times)),
+        simulated_s=float(times[-1] - times[0] + (times[1] - times[0])),
+        wall_s=float(wall),
+        real_time_factor=float(case.duration_s / wall) if wall > 0 else math.inf,
+        case={k: v for k, v in asdict(case).items() if k != "tosses"},
+    )

@@ -1,0 +1,137 @@
+"""The onboard control sample: estimator, then controller (LQR/LQG or SDRE), then mixer.
+
+:class:`Onboard` is what runs on the paper's DSP every sampling interval; the
+headless flight (``quad-sim fly``) and the autopilot process both drive it.
+It owns the estimator and the controllers, switches between the controllers
+without a jump in the rotor commands (the new one takes over the integrator
+state), and keeps the per-sample cost the paper worries about.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.control.interface import ControlOutput, Setpoint
+from autopilot.control.linearize import hover_wrench
+from autopilot.control.lqr import LqrController, LqrWeights
+from autopilot.control.mixer import Mixer
+from autopilot.control.sdre import SdreController
+from autopilot.estimation.kalman import KalmanEstimator, TruthEstimator
+from sim.euler_model import EulerModelParams
+from sim.params import Vehicle
+
+CONTROLLERS = ("lqr", "lqg", "sdre")
+ESTIMATORS = ("truth", "kalman")
+
+
+@dataclass(frozen=True)
+class SampleStats:
+    """Cost of one sample, s."""
+
+    estimator_s: float
+    controller_s: float
+
+
+class Onboard:
+    """Estimator + controllers + mixer, one control sample at a time.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+        The model the onboard software is designed on (it may differ from the plant's).
+    controller : {"lqr", "lqg", "sdre"}
+        ``lqg`` is LQR on the Kalman estimate; the estimator is chosen by ``estimator``.
+    estimator : {"truth", "kalman"} or None
+        None: ``kalman`` for ``lqg``, ``truth`` otherwise.
+    rate_hz : float
+        Control rate.
+    initial_state : (12,) array, the estimator's starting point.
+    kalman_kind : {"time_varying", "steady"}
+    """
+
+    def __init__(self, vehicle: Vehicle, controller: str = "lqg", estimator: str | None = None,
+                 rate_hz: float = 500.0, initial_state=None, kalman_kind: str = "time_varying",
+                 weights: LqrWeights | None = None, position_sensor: bool | None = None):  # fmt: skip
+        if controller not in CONTROLLERS:
+            raise ValueError(f"controller: must be one of {CONTROLLERS}, got {controller!r}")
+        if estimator is None:
+            estimator = "kalman" if controller == "lqg" else "truth"
+        if estimator not in ESTIMATORS:
+            raise ValueError(f"estimator: must be one of {ESTIMATORS}, got {estimator!r}")
+        self.vehicle = vehicle
+        self.rate_hz = float(rate_hz)
+        self.dt_s = 1.0 / self.rate_hz
+        self.estimator_name = estimator
+        if estimator == "kalman":
+            self.estimator = KalmanEstimator(vehicle, rate_hz=rate_hz, kind=kalman_kind,
+                                             position_sensor=position_sensor, initial_state=initial_state)  # fmt: skip
+        else:
+            self.estimator = TruthEstimator(initial_state)
+        self.mixer = Mixer(vehicle)
+        self._weights = weights
+        self._controllers: dict[str, object] = {}
+        self.controller_name = "sdre" if controller == "sdre" else "lqr"
+        self.controller = self._controller(self.controller_name)
+        self._hover = hover_wrench(EulerModelParams.from_vehicle(vehicle))
+        self._wrench_applied = self._hover.copy()
+        self.last_output: ControlOutput | None = None
+        self.last_stats = SampleStats(0.0, 0.0)
+
+    @property
+    def label(self) -> str:
+        """``lqg`` for LQR on the Kalman estimate, else the controller's name."""
+        if self.controller_name == "lqr" and self.estimator_name == "kalman":
+            return "lqg"
+        return self.controller_name
+
+    def _controller(self, name: str):
+        if name not in self._controllers:
+            cls = SdreController if name == "sdre" else LqrController
+            self._controllers[name] = cls(self.vehicle, self._weights, self.rate_hz, self.mixer)
+        return self._controllers[name]
+
+    def switch_controller(self, name: str) -> None:
+        """Switch in flight to ``"lqr"``/``"lqg"`` or ``"sdre"`` without a jump (bumpless)."""
+        name = "lqr" if name == "lqg" else name
+        if name not in ("lqr", "sdre"):
+            raise ValueError(f"name: must be one of {CONTROLLERS}, got {name!r}")
+        if name == self.controller_name:
+            return
+        new = self._controller(name)
+        new.handover(self.controller)
+        self.controller, self.controller_name = new, name
+
+    def reset(self) -> None:
+        """Forget integrators (on arming / before takeoff)."""
+        self.controller.reset()
+
+    def observe_truth(self, truth) -> None:
+        """Hand the true state to a truth estimator (ignored by the Kalman filter)."""
+        if self.estimator_name == "truth":
+            self.estimator.observe_truth(truth)
+
+    def step(self, time_s: float, readings, setpoint: Setpoint | None) -> np.ndarray:
+        """One sample: predict, fuse ``readings``, control.  Returns the rotor commands (rad/s).
+
+        ``setpoint`` None means idle on the ground: the rotors get 0 and the
+        estimator is told the ground carries the weight.
+        """
+        t0 = time.perf_counter()
+        self.estimator.predict(self._wrench_applied, self.dt_s)
+        self.estimator.update(readings)
+        x_hat = self.estimator.estimate.x
+        t1 = time.perf_counter()
+        if setpoint is None:
+            self._wrench_applied = self._hover.copy()
+            self.last_output = None
+            self.last_stats = SampleStats(t1 - t0, 0.0)
+            return np.zeros(4)
+        out = self.controller.compute(time_s, x_hat, setpoint, self.dt_s)
+        t2 = time.perf_counter()
+        self._wrench_applied = out.wrench_applied
+        self.last_output = out
+        self.last_stats = SampleStats(t1 - t0, t2 - t1)
+        return out.rotor_speed_cmd_rad_s
