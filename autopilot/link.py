@@ -508,7 +508,9 @@ class RadioChannel:
             self.queue_capacity = max(self._MIN_QUEUE_BYTES, int(self.baud / self.bits_per_byte * queue_s))
         self.stats = ChannelStats()
         self._queues: dict[int, deque] = {}  # priority -> deque of (data, meta, lost)
+        self._bytes_by_priority: dict[int, int] = {}
         self._queued_bytes = 0
+        self._queued_packets = 0
         self._free_at = -math.inf  # when the transmitter finishes its current packet
         self._arrivals: list = []  # heap of (due_s, seq, data, meta)
         self._seq = 0
@@ -560,14 +562,17 @@ class RadioChannel:
         if self.baud is None:
             self._launch(data, meta, lost, now_s)
             return True
-        if self._free_at <= now_s and not self._queued_bytes:  # idle transmitter: straight on the air
+        if self._free_at <= now_s and not self._queued_packets:  # idle transmitter: straight on the air
             self._launch(data, meta, lost, now_s)
             return True
         if self._queued_bytes + n > self.queue_capacity and not self._evict_for(n, priority):
             self._count_drop(priority)
             return False
-        self._queues.setdefault(int(priority), deque()).append((data, meta, lost))
+        p = int(priority)
+        self._queues.setdefault(p, deque()).append((data, meta, lost))
+        self._bytes_by_priority[p] = self._bytes_by_priority.get(p, 0) + n
         self._queued_bytes += n
+        self._queued_packets += 1
         return True
 
     def poll(self, now_s: float) -> list[tuple[bytes, object]]:
@@ -598,7 +603,7 @@ class RadioChannel:
         times = []
         if self._arrivals:
             times.append(self._arrivals[0][0])
-        if self._queued_bytes:
+        if self._queued_packets:
             times.append(self._free_at)
         return min(times) if times else None
 
@@ -619,10 +624,9 @@ class RadioChannel:
         i.e. before the current ``_free_at``, so choosing among all of them
         at ``_free_at`` never picks one from the future.
         """
-        while self._queued_bytes and self._free_at <= now_s:
+        while self._queued_packets and self._free_at <= now_s:
             prio = max(p for p, q in self._queues.items() if q)
-            data, meta, lost = self._queues[prio].popleft()
-            self._queued_bytes -= len(data)
+            data, meta, lost = self._dequeue(prio)
             self._launch(data, meta, lost, self._free_at)
 
     def _evict_for(self, n: int, priority: int) -> bool:
@@ -631,18 +635,24 @@ class RadioChannel:
         if n > self.queue_capacity:
             return False
         lower = sorted(p for p, q in self._queues.items() if q and p < priority)
-        if sum(len(d) for p in lower for d, _, _ in self._queues[p]) < need:
+        if sum(self._bytes_by_priority[p] for p in lower) < need:
             return False
         for p in lower:
-            q = self._queues[p]
-            while q and need > 0:
-                data, _, _ = q.popleft()
-                self._queued_bytes -= len(data)
+            while self._queues[p] and need > 0:
+                data, _, _ = self._dequeue(p)
                 need -= len(data)
                 self._count_drop(p)
             if need <= 0:
                 break
         return True
+
+    def _dequeue(self, priority: int) -> tuple:
+        item = self._queues[priority].popleft()
+        n = len(item[0])
+        self._bytes_by_priority[priority] -= n
+        self._queued_bytes -= n
+        self._queued_packets -= 1
+        return item
 
     def _count_drop(self, priority: int) -> None:
         d = self.stats.dropped_queue
@@ -1088,6 +1098,8 @@ class Link:
         except BaseException:
             self.close()
             raise
+        if self.radio is not None and self.auto_pump:
+            self._schedule()  # anything handed to the radio before opening
         return self
 
     def close(self) -> None:

@@ -557,3 +557,31 @@ def test_radio_status_fields():
     (msg,) = _decode(frame)
     assert msg.rxerrors == fields["rxerrors"]
     assert Radio().radio_status_fields()["rssi"] == 254  # a perfect link; 255 would mean "unknown"
+
+
+def test_zero_length_packets_do_not_confuse_the_queue():
+    ch = RadioChannel(baud=1000)
+    ch.offer(b"x" * 100, Priority.BULK, 0.0)  # on the air for 1 s
+    ch.offer(b"", Priority.BULK, 0.0, "empty")
+    ch.offer(b"y", Priority.BULK, 0.0, "y")
+    assert ch.next_event_s() == pytest.approx(1.0)
+    assert [m for _, m in ch.poll(2.0)] == [None, "empty", "y"]
+    assert ch.next_event_s() is None
+
+
+async def test_manual_pump_for_a_lockstep_scheduler():
+    now = [0.0]
+    radio = Radio(latency_s=5.0)  # in the scheduler's time, not the wall clock's
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as ground:
+        ground.bind(("127.0.0.1", 0))
+        ground.settimeout(TIMEOUT)
+        url = f"udpout:127.0.0.1:{ground.getsockname()[1]}"
+        async with Link([url], radio=radio, auto_pump=False, clock=lambda: now[0]) as link:
+            link.send(b"tick")
+            now[0] = 4.9
+            link.pump()
+            assert radio.downlink.stats.delivered == 0
+            link.pump(5.0)
+            assert radio.downlink.stats.delivered == 1
+            data, _ = await asyncio.to_thread(ground.recvfrom, 2048)
+            assert data == b"tick"
