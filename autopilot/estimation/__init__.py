@@ -1,0 +1,26 @@
+"""State estimation for the LQG loop (paper section 4.1, eq. 11-15).
+
+:class:`KalmanEstimator` (steady-state ``dlqe`` gains or a time-varying
+filterpy Kalman filter) and :class:`TruthEstimator`, behind the
+:class:`Estimator` protocol; see :mod:`autopilot.estimation.kalman`.
+"""
+
+from .gating import ChiSquareGate, EstimatorCounters
+from .kalman import KINDS, Estimator, KalmanEstimator, StateEstimate, TruthEstimator
+from .model import EstimatorModel, EstimatorNoise, SteadyGain, height_from_range, steady_gains, wrap_angle
+
+__all__ = [
+    "KINDS",
+    "ChiSquareGate",
+    "Estimator",
+    "EstimatorCounters",
+    "EstimatorModel",
+    "EstimatorNoise",
+    "KalmanEstimator",
+    "StateEstimate",
+    "SteadyGain",
+    "TruthEstimator",
+    "height_from_range",
+    "steady_gains",
+    "wrap_angle",
+]
