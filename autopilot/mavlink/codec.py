@@ -177,25 +177,38 @@ class Codec:
         data = bytes(data)
         self.counters.bytes_received += len(data)
         out: list = []
+        self._feed(data, out, count_errors=True)
+        if self._datagram and self._mav.buf_len() > 0:
+            # An incomplete frame at the end of a datagram will never be
+            # completed.  Its length byte may simply be corrupt, so look for
+            # frames in what it swallowed, one byte further each time
+            # (errors met while resynchronising are not counted again).
+            self.counters.truncated += 1
+            while self._mav.buf_len() > 0:
+                rest = bytes(self._mav.buf[self._mav.buf_index + 1 :])
+                self._reset_parser()
+                self._feed(rest, out, count_errors=False)
+        return out
+
+    def _feed(self, data: bytes, out: list, *, count_errors: bool) -> None:
         chunk = data
         while True:
             try:
                 msg = self._mav.parse_char(chunk)
             except Exception:  # noqa: BLE001 - hostile bytes must never escape
                 _log.debug("parser raised; resynchronising", exc_info=True)
-                self.counters.other_errors += 1
+                if count_errors:
+                    self.counters.other_errors += 1
                 self._reset_parser()
-                break
+                return
             chunk = b""
             if msg is None:
-                break
-            self._classify(msg, out)
-        if self._datagram and self._mav.buf_len() > 0:
-            self.counters.truncated += 1
-            self._reset_parser()
-        return out
+                return
+            self._classify(msg, out, count_errors)
 
-    def _classify(self, msg, out: list) -> None:
+    def _classify(self, msg, out: list, count_errors: bool = True) -> None:
+        if not count_errors and isinstance(msg, (mavlink.MAVLink_bad_data, mavlink.MAVLink_unknown)):
+            return
         if isinstance(msg, mavlink.MAVLink_bad_data):
             reason = str(getattr(msg, "reason", ""))
             if reason.startswith("Bad prefix"):

@@ -406,7 +406,11 @@ class CommandDispatcher:
             text = result.reason or f"{cmd.name} {word}"
             if not text.startswith(cmd.name):
                 text = f"{cmd.name}: {text}"
-            severity = mavlink.MAV_SEVERITY_ERROR if result.result == mavlink.MAV_RESULT_FAILED else mavlink.MAV_SEVERITY_WARNING
+            severity = (
+                mavlink.MAV_SEVERITY_ERROR
+                if result.result == mavlink.MAV_RESULT_FAILED
+                else mavlink.MAV_SEVERITY_WARNING
+            )
             out += self._statustext(text, severity)
         out += list(result.followups)
         return out

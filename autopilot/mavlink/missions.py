@@ -17,11 +17,16 @@ Upload (GCS -> vehicle)
     carrying the error and leaves the old mission untouched.
 
     * Lost messages: a request not answered within ``item_timeout_s``
-      (spec: 250 ms for mission items, PX4 retries at the same 250 ms) is
-      sent again; after ``max_retries`` (spec: 5) unanswered re-sends the
-      upload is cancelled with MISSION_ACK MAV_MISSION_OPERATION_CANCELLED
-      and a STATUSTEXT.  The spec's 1500 ms default timeout is the client's
-      wait for our first request, not ours.
+      (spec: 250 ms for mission items; PX4 retries at the same 250 ms) is
+      sent again; after ``max_retries`` unanswered re-sends the upload is
+      cancelled with MISSION_ACK MAV_MISSION_OPERATION_CANCELLED and a
+      STATUSTEXT.  The default of 20 re-sends gives up after 5 s of silence,
+      PX4's behaviour (it re-requests every 250 ms until its 5 s protocol
+      timeout), rather than the spec's suggested 5 retries (1.5 s): on a
+      link losing half its datagrams the spec's numbers restart the whole
+      upload so often that it takes ~2.7x longer (measured with the lossy
+      link of ``tests/autopilot/mavlink/test_integration.py``).  The spec's
+      1500 ms default timeout is the client's wait, not ours.
     * Out-of-sequence items are dropped and the expected item re-requested
       at once (spec); a repeat of the item just received is dropped silently
       (the request for the next one is already out, and re-requesting would
@@ -477,9 +482,11 @@ class MissionServer:
     max_items : int
         Larger uploads are refused with MAV_MISSION_NO_SPACE.
     item_timeout_s : float
-        Re-send an unanswered item request after this long (spec: 0.25 s).
+        Re-send an unanswered item request after this long (spec and PX4:
+        0.25 s).
     max_retries : int
-        Give up after this many re-sends without progress (spec: 5).
+        Give up after this many re-sends without progress (default 20, i.e.
+        5 s of silence as on PX4; the spec suggests 5).
     protocol_timeout_s : float
         Forget a download after this long without a request (PX4: 5 s).
     statustext : callable
@@ -522,7 +529,7 @@ class MissionServer:
         on_new_mission: Callable[[tuple[MissionItem, ...]], None] | None = None,
         max_items: int = 500,
         item_timeout_s: float = 0.25,
-        max_retries: int = 5,
+        max_retries: int = 20,
         protocol_timeout_s: float = 5.0,
         statustext: Callable[[str, int], list] = statustext,
     ) -> None:
@@ -573,9 +580,7 @@ class MissionServer:
         ValueError
             If a validator refuses an item or the mission, or there are too many.
         """
-        items = tuple(
-            item.replace(seq=i, mission_type=MISSION) for i, item in enumerate(items)
-        )
+        items = tuple(item.replace(seq=i, mission_type=MISSION) for i, item in enumerate(items))
         if len(items) > self.max_items:
             raise ValueError(f"{len(items)} items exceed the maximum of {self.max_items}")
         for item in items:
@@ -719,7 +724,7 @@ class MissionServer:
         if up.retries > self.max_retries:
             return self._fail_upload(
                 mavlink.MAV_MISSION_OPERATION_CANCELLED,
-                f"Mission upload {why}: no item {up.expected} after {self.max_retries} retries",
+                f"Mission upload {why} at item {up.expected}",
             )
         self.counters.retries += 1
         up.last_sent_s = now_s

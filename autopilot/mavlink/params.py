@@ -556,7 +556,7 @@ class ParamStore:
 
     def values(self) -> dict[str, Number]:
         """A copy of all values, in index order."""
-        return {s.name: v for s, v in zip(self._specs, self._values)}
+        return {s.name: v for s, v in zip(self._specs, self._values, strict=True)}
 
     # ------------------------------------------------------------ writing
     def check(self, name: str, value) -> str | None:
@@ -669,7 +669,7 @@ class ParamStore:
             "# One NAME = value per parameter; unknown names are an error when loading.",
             "",
         ]
-        for spec, value in zip(self._specs, self._values):
+        for spec, value in zip(self._specs, self._values, strict=True):
             text = spec.description.replace("\n", " ").strip()
             unit = f" [{spec.unit}]" if spec.unit else ""
             about = f"{text}{unit}: " if text or unit else ""
@@ -886,9 +886,7 @@ class ParamProtocol:
         """The PARAM_VALUE message reporting ``name`` (KeyError if unknown)."""
         spec = self.store.spec(name)
         raw = encode_param_bytes(self.store.get(name), spec.param_type, self.encoding)
-        return _ParamValueMessage(
-            name.encode("ascii"), raw, spec.param_type, len(self.store), self.store.index(name)
-        )
+        return _ParamValueMessage(name.encode("ascii"), raw, spec.param_type, len(self.store), self.store.index(name))
 
     def all_value_messages(self) -> list:
         """PARAM_VALUE for every parameter, in index order."""

@@ -133,10 +133,7 @@ class StatusTextChunker:
         pieces = pieces[:_MAX_CHUNKS]
         text_id = self._next_id
         self._next_id = self._next_id % 0xFFFF + 1
-        return [
-            mavlink.MAVLink_statustext_message(severity, piece, text_id, seq)
-            for seq, piece in enumerate(pieces)
-        ]
+        return [mavlink.MAVLink_statustext_message(severity, piece, text_id, seq) for seq, piece in enumerate(pieces)]
 
 
 _default_chunker = StatusTextChunker()
@@ -172,8 +169,7 @@ def join_statustext(messages: Sequence) -> str:
     str
     """
     raw = b"".join(
-        (m._text_raw if isinstance(getattr(m, "_text_raw", None), bytes) else m.text.encode())
-        .split(b"\x00", 1)[0]
+        (m._text_raw if isinstance(getattr(m, "_text_raw", None), bytes) else m.text.encode()).split(b"\x00", 1)[0]
         for m in sorted(messages, key=lambda m: m.chunk_seq)
     )
     return raw.decode("utf-8", errors="replace")

@@ -75,6 +75,15 @@ def test_truncated_frame_at_end_of_datagram_is_counted_and_does_not_poison_the_n
     assert [m.get_type() for m in gcs.decode(vehicle.encode(heartbeat()))] == ["HEARTBEAT"]
 
 
+def test_frame_after_a_corrupted_length_byte_in_the_same_datagram_is_recovered():
+    vehicle, gcs = Codec(1, 1), Codec(255, 190)
+    broken = bytearray(vehicle.encode(heartbeat()))
+    broken[1] = 200  # claims 200 payload bytes: swallows the next frame, never completes
+    msgs = gcs.decode(bytes(broken) + vehicle.encode(statustext_msg(b"after")))
+    assert [m.get_type() for m in msgs] == ["STATUSTEXT"] and msgs[0].text == "after"
+    assert gcs.counters.truncated == 1 and gcs.counters.messages == 1
+
+
 def test_stream_mode_reassembles_a_frame_split_across_reads():
     vehicle, gcs = Codec(1, 1), Codec(255, 190, datagram=False)
     frame = vehicle.encode(heartbeat())

@@ -99,7 +99,9 @@ def test_commands_for_other_systems_are_ignored_broadcast_accepted(wire, dispatc
 
 def test_resent_command_is_executed_and_answered_again(wire, dispatcher):
     calls = []
-    dispatcher.register(ARM, lambda cmd, now_s: calls.append(cmd.confirmation) or CommandResult.accepted(), replace=True)
+    dispatcher.register(
+        ARM, lambda cmd, now_s: calls.append(cmd.confirmation) or CommandResult.accepted(), replace=True
+    )
     first = wire.exchange(dispatcher.handle, long_msg(ARM, 1), 1.0)
     again = wire.exchange(dispatcher.handle, long_msg(ARM, 1, confirmation=1), 1.5)
     assert types(first) == types(again) == ["COMMAND_ACK"]
@@ -141,7 +143,9 @@ def test_followups_come_after_the_ack(wire, dispatcher):
 
 
 def test_result_param2_and_progress_on_refusal(wire, dispatcher):
-    dispatcher.register(ARM, lambda c, t: CommandResult(M.MAV_RESULT_DENIED, "no", progress=7, result_param2=-3), replace=True)
+    dispatcher.register(
+        ARM, lambda c, t: CommandResult(M.MAV_RESULT_DENIED, "no", progress=7, result_param2=-3), replace=True
+    )
     ack = wire.exchange(dispatcher.handle, long_msg(ARM, 1))[0]
     assert (ack.progress, ack.result_param2) == (7, -3)
 

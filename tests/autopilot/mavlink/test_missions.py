@@ -83,10 +83,26 @@ def test_old_mission_stays_active_until_the_new_one_is_complete(wire, server):
 def test_legacy_mission_item_float_coordinates_are_scaled(wire, server):
     (req,) = wire.exchange(server.handle, count_msg(2))
     legacy = M.MAVLink_mission_item_message(
-        1, 1, 0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_NAV_TAKEOFF, 0, 1, 0, 0, 0, math.nan, 47.397742, 8.545594, 10.0, 0
+        1,
+        1,
+        0,
+        M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+        M.MAV_CMD_NAV_TAKEOFF,
+        0,
+        1,
+        0,
+        0,
+        0,
+        math.nan,
+        47.397742,
+        8.545594,
+        10.0,
+        0,
     )
     (req,) = wire.exchange(server.handle, legacy)
-    local = M.MAVLink_mission_item_message(1, 1, 1, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_LAND, 0, 1, 0, 0, 0, 0, 5.0, -2.5, 0.0, 0)
+    local = M.MAVLink_mission_item_message(
+        1, 1, 1, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_LAND, 0, 1, 0, 0, 0, 0, 5.0, -2.5, 0.0, 0
+    )
     (ack,) = wire.exchange(server.handle, local)
     assert ack.type == M.MAV_MISSION_ACCEPTED
     takeoff, land = server.mission
@@ -99,7 +115,9 @@ def test_legacy_mission_item_float_coordinates_are_scaled(wire, server):
 
 def test_legacy_mission_item_with_nan_position_is_refused(wire, server):
     wire.exchange(server.handle, count_msg(1))
-    bad = M.MAVLink_mission_item_message(1, 1, 0, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_LAND, 0, 1, 0, 0, 0, 0, math.nan, 0, 0, 0)
+    bad = M.MAVLink_mission_item_message(
+        1, 1, 0, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_LAND, 0, 1, 0, 0, 0, 0, math.nan, 0, 0, 0
+    )
     out = wire.exchange(server.handle, bad)
     assert types(out)[0] == "MISSION_ACK" and out[0].type == M.MAV_MISSION_INVALID_PARAM5_X
 
@@ -134,7 +152,8 @@ def test_upload_gives_up_after_max_retries_and_keeps_old_mission(wire, server):
     out = wire.down(server.tick(t))
     assert types(out)[0] == "MISSION_ACK" and out[0].type == M.MAV_MISSION_OPERATION_CANCELLED
     assert "STATUSTEXT" in types(out)
-    assert resent == 5 and not server.uploading
+    assert resent == server.max_retries == 20 and not server.uploading
+    assert t == pytest.approx(5.25)  # 5 s of silence after the last request, as on PX4
     assert server.mission == tuple(old)
     assert server.tick(t + 10) == []
 

@@ -57,7 +57,9 @@ def set_msg_raw(name: str, raw: bytes, param_type: int, target=(1, 1)):
 
     class _Raw(mavlink.MAVLink_param_set_message):
         def pack(self, mav, force_mavlink1=False):
-            payload = self.unpacker.pack(0.0, self.target_system, self.target_component, self._param_id_raw, self.param_type)
+            payload = self.unpacker.pack(
+                0.0, self.target_system, self.target_component, self._param_id_raw, self.param_type
+            )
             return self._pack(mav, self.crc_extra, raw + payload[4:], force_mavlink1=force_mavlink1)
 
     return _Raw(target[0], target[1], name.encode(), 0.0, param_type)
@@ -305,7 +307,10 @@ def proto(store):
 
 def test_capability_flag_matches_encoding(store):
     assert ParamProtocol(store, 1, 1).capability_flags == mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
-    assert ParamProtocol(store, 1, 1, encoding=C_CAST).capability_flags == mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+    assert (
+        ParamProtocol(store, 1, 1, encoding=C_CAST).capability_flags
+        == mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST
+    )
     with pytest.raises(ValueError):
         ParamProtocol(store, 1, 1, encoding="union")
 

@@ -126,7 +126,7 @@ def test_grid_property_one_emission_per_slot_none_missed_none_early(interval_us,
     assert slots == sorted(set(slots))  # at most one per grid slot, in order
     # never early: each emission is at or after its slot on the grid (no drift, so a late
     # emission may be followed by a punctual one less than an interval later)
-    assert all(t >= anchor + k * interval_us for t, k in zip(emitted, slots))
+    assert all(t >= anchor + k * interval_us for t, k in zip(emitted, slots, strict=True))
     # and none missed: every slot that a call landed in produced an emission
     assert set(slots) == {(t - anchor) // interval_us for t in times}
 
