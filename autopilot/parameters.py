@@ -1,0 +1,161 @@
+"""Every tunable of the autopilot as a MAVLink parameter.
+
+Names follow PX4 where a client reads them (MAVSDK writes ``MIS_TAKEOFF_ALT``,
+reads ``MPC_XY_CRUISE`` and ``RTL_RETURN_ALT``); our own carry a ``QP_``,
+``LQR_``, ``KF_``, ``SDRE_`` or ``SIM_`` prefix.  The order of this table fixes
+the protocol's ``param_index``: append, never insert.
+
+LQR weights are Bryson's-rule maximum deviations (``Q = diag(1/x_max^2)``,
+``R = diag(1/u_max^2)``), the form a control engineer tunes by.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from autopilot.control.lqr import LqrWeights
+from autopilot.estimation.model import EstimatorNoise
+from autopilot.mavlink._dialect import mavlink
+from autopilot.mavlink.params import ParamSpec, ParamStore
+from autopilot.modes import ModeConfig
+
+REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
+INT32 = mavlink.MAV_PARAM_TYPE_INT32
+UINT8 = mavlink.MAV_PARAM_TYPE_UINT8
+
+CONTROLLER_IDS = {0: "lqg", 1: "sdre"}
+FAILSAFE_ACTIONS = {0: "none", 1: "hold", 2: "rtl", 3: "land"}
+
+_W = LqrWeights()
+_M = ModeConfig()
+
+
+def _r(name, default, low, high, unit, description):
+    return ParamSpec(name, REAL32, default, low, high, description, unit)
+
+
+def _i(name, default, low, high, description, unit=""):
+    return ParamSpec(name, INT32, default, low, high, description, unit)
+
+
+SPECS: tuple[ParamSpec, ...] = (
+    # --- controller
+    _i("QP_CTRL", 0, 0, 1, "active controller: 0 LQG (LQR on the Kalman estimate), 1 SDRE"),
+    _r("QP_CTRL_RATE", 500.0, 50.0, 2000.0, "Hz", "control (sampling) rate; takes effect at once"),
+    # --- LQR / SDRE weights (Bryson maximum deviations)
+    _r("LQR_MAX_XY", _W.horizontal_position_m, 0.01, 100.0, "m", "Q: horizontal position deviation"),
+    _r("LQR_MAX_Z", _W.altitude_m, 0.01, 100.0, "m", "Q: altitude deviation"),
+    _r("LQR_MAX_VXY", _W.horizontal_velocity_m_s, 0.01, 100.0, "m/s", "Q: horizontal velocity deviation"),
+    _r("LQR_MAX_VZ", _W.vertical_velocity_m_s, 0.01, 100.0, "m/s", "Q: vertical velocity deviation"),
+    _r("LQR_MAX_ATT", _W.roll_pitch_rad, 0.01, 3.0, "rad", "Q: roll and pitch deviation"),
+    _r("LQR_MAX_YAW", _W.yaw_rad, 0.01, 3.2, "rad", "Q: yaw deviation"),
+    _r("LQR_MAX_RATE", _W.roll_pitch_rate_rad_s, 0.01, 50.0, "rad/s", "Q: roll and pitch rate"),
+    _r("LQR_MAX_YAWRATE", _W.yaw_rate_rad_s, 0.01, 50.0, "rad/s", "Q: yaw rate"),
+    _r("LQR_MAX_ZINT", _W.altitude_integral_m_s, 0.01, 100.0, "m s", "Q: altitude-error integral"),
+    _r("LQR_MAX_THR", _W.collective_n, 0.01, 100.0, "N", "R: collective thrust deviation"),
+    _r("LQR_MAX_TRP", _W.roll_pitch_torque_n_m, 1e-4, 10.0, "N m", "R: roll and pitch torque"),
+    _r("LQR_MAX_TYAW", _W.yaw_torque_n_m, 1e-4, 10.0, "N m", "R: yaw torque"),
+    # --- Kalman filter noise figures
+    _r("KF_ACC_XY", 0.3, 1e-4, 100.0, "m/s^2/sqrt(Hz)", "process noise: horizontal acceleration"),
+    _r("KF_ACC_Z", 0.1, 1e-4, 100.0, "m/s^2/sqrt(Hz)", "process noise: vertical acceleration"),
+    _r("KF_ANG_ACC", 1.0, 1e-4, 1000.0, "rad/s^2/sqrt(Hz)", "process noise: angular acceleration"),
+    _r("KF_ATT_NOISE", 0.0, 0.0, 1.0, "rad", "fusion attitude sigma (0: derived from the IMU)"),
+    _r("KF_SONAR_NOISE", 0.0, 0.0, 1.0, "m", "ultrasonic sigma (0: derived from the sensor)"),
+    _r("KF_GATE", 0.999, 0.5, 0.999999, "", "chi-square gate probability for innovations"),
+    # --- SDRE
+    _r("SDRE_TOL", 1e-10, 1e-14, 1e-3, "", "Riccati solver relative residual"),
+    _i("SDRE_MAX_IT", 20, 1, 100, "Riccati solver Newton iterations per sample"),
+    # --- flight (PX4 names)
+    _r("MIS_TAKEOFF_ALT", _M.takeoff_altitude_m, 0.3, 30.0, "m", "takeoff altitude above home"),
+    _r("MPC_XY_CRUISE", _M.cruise_speed_m_s, 0.1, 15.0, "m/s", "horizontal cruise speed"),
+    _r("MPC_Z_VEL_MAX_UP", _M.climb_speed_m_s, 0.1, 5.0, "m/s", "climb speed"),
+    _r("MPC_LAND_SPEED", _M.land_speed_m_s, 0.1, 3.0, "m/s", "landing descent speed"),
+    _r("RTL_RETURN_ALT", _M.rtl_altitude_m, 0.5, 30.0, "m", "return altitude above home"),
+    _r("NAV_ACC_RAD", _M.acceptance_radius_m, 0.05, 10.0, "m", "default waypoint acceptance radius"),
+    _r("MPC_MAN_TILT_MAX", math.degrees(_M.manual_tilt_max_rad), 5.0, 60.0, "deg", "manual tilt at full stick"),
+    # --- failsafes
+    _r("COM_DL_LOSS_T", 5.0, 1.0, 300.0, "s", "ground-station heartbeat loss timeout"),
+    _i("NAV_DLL_ACT", 2, 0, 3, "GCS loss action: 0 none, 1 hold, 2 return, 3 land"),
+    _r("COM_OF_LOSS_T", _M.offboard_timeout_s, 0.1, 60.0, "s", "offboard setpoint loss timeout (then hold)"),
+    _r("COM_RC_LOSS_T", _M.rc_timeout_s, 0.1, 60.0, "s", "RC override timeout (then sticks released)"),
+    _r("BAT_LOW_THR", 0.2, 0.05, 0.5, "", "low battery state of charge"),
+    _i("COM_LOW_BAT_ACT", 2, 0, 3, "low battery action: 0 none, 1 hold, 2 return, 3 land"),
+    _r("SONAR_LOSS_T", 2.0, 0.1, 30.0, "s", "ultrasonic loss: predict this long, then land"),
+    _r("COM_DISARM_LAND", _M.disarm_after_land_s, 0.0, 60.0, "s", "auto-disarm after landing"),
+    _r("COM_DISARM_PRFLT", _M.disarm_preflight_s, 0.0, 600.0, "s", "auto-disarm when not taking off"),
+    # --- geofence
+    _r("GF_MAX_HOR_DIST", _M.geofence_radius_m, 0.0, 10000.0, "m", "fence radius around home (0: off)"),
+    _r("GF_MAX_VER_DIST", _M.geofence_altitude_m, 0.0, 1000.0, "m", "fence height above home (0: off)"),
+    _i("GF_ACTION", 2, 0, 3, "fence breach action: 0 none, 1 hold, 2 return, 3 land"),
+    # --- link
+    _i("MAV_GCS_SYSID", 255, 1, 255, "the only system allowed to send RC override and manual control"),
+    # --- simulator
+    _r("SIM_WIND_SPD", 0.0, 0.0, 30.0, "m/s", "mean wind speed"),
+    _r("SIM_WIND_DIR", 0.0, 0.0, 360.0, "deg", "direction the wind blows from, clockwise from north"),
+    _r("SIM_WIND_TURB", 0.0, 0.0, 10.0, "m/s", "turbulence sigma"),
+    _r("SIM_TOSS_RATE", 0.0, 0.0, 10.0, "1/s", "random tosses per second"),
+    _r("SIM_TOSS_TORQ", 0.05, 0.0, 2.0, "N m", "toss torque"),
+    _r("SIM_NOISE_SCALE", 1.0, 0.0, 10.0, "", "scale of every sensor noise figure"),
+)
+
+
+def make_store() -> ParamStore:
+    """A fresh parameter store with every default."""
+    return ParamStore(SPECS)
+
+
+def lqr_weights(store: ParamStore) -> LqrWeights:
+    """The LQR/SDRE weights the parameters describe."""
+    g = store.get
+    return dataclasses.replace(
+        LqrWeights(),
+        horizontal_position_m=g("LQR_MAX_XY"),
+        altitude_m=g("LQR_MAX_Z"),
+        horizontal_velocity_m_s=g("LQR_MAX_VXY"),
+        vertical_velocity_m_s=g("LQR_MAX_VZ"),
+        roll_pitch_rad=g("LQR_MAX_ATT"),
+        yaw_rad=g("LQR_MAX_YAW"),
+        roll_pitch_rate_rad_s=g("LQR_MAX_RATE"),
+        yaw_rate_rad_s=g("LQR_MAX_YAWRATE"),
+        altitude_integral_m_s=g("LQR_MAX_ZINT"),
+        collective_n=g("LQR_MAX_THR"),
+        roll_pitch_torque_n_m=g("LQR_MAX_TRP"),
+        yaw_torque_n_m=g("LQR_MAX_TYAW"),
+    )
+
+
+def mode_config(store: ParamStore) -> ModeConfig:
+    """The mode machine's configuration the parameters describe."""
+    g = store.get
+    return dataclasses.replace(
+        ModeConfig(),
+        takeoff_altitude_m=g("MIS_TAKEOFF_ALT"),
+        cruise_speed_m_s=g("MPC_XY_CRUISE"),
+        climb_speed_m_s=g("MPC_Z_VEL_MAX_UP"),
+        land_speed_m_s=g("MPC_LAND_SPEED"),
+        rtl_altitude_m=g("RTL_RETURN_ALT"),
+        acceptance_radius_m=g("NAV_ACC_RAD"),
+        manual_tilt_max_rad=math.radians(g("MPC_MAN_TILT_MAX")),
+        offboard_timeout_s=g("COM_OF_LOSS_T"),
+        rc_timeout_s=g("COM_RC_LOSS_T"),
+        disarm_after_land_s=g("COM_DISARM_LAND"),
+        disarm_preflight_s=g("COM_DISARM_PRFLT"),
+        geofence_radius_m=g("GF_MAX_HOR_DIST"),
+        geofence_altitude_m=g("GF_MAX_VER_DIST"),
+    )
+
+
+def estimator_noise(store: ParamStore, vehicle) -> EstimatorNoise:
+    """The Kalman filter's noise figures (0 = derived from the sensor)."""
+    g = store.get
+    overrides = {
+        "accel_horizontal_m_s2_sqrt_hz": g("KF_ACC_XY"),
+        "accel_vertical_m_s2_sqrt_hz": g("KF_ACC_Z"),
+        "angular_accel_rad_s2_sqrt_hz": g("KF_ANG_ACC"),
+    }
+    if g("KF_ATT_NOISE") > 0:
+        overrides["attitude_rad"] = (g("KF_ATT_NOISE"),) * 3
+    if g("KF_SONAR_NOISE") > 0:
+        overrides["ultrasonic_m"] = g("KF_SONAR_NOISE")
+    return EstimatorNoise.from_vehicle(vehicle, **overrides)
