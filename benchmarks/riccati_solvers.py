@@ -18,16 +18,23 @@ were considered for the Newton step (see ``lyapunov_methods``).
 
 from __future__ import annotations
 
-import gc
-import json
-import math
 import os
-import sys
-import time
 
-import numba
-import numpy as np
-import scipy.linalg
+# One BLAS thread, as in a control loop: on these 12 x 12 to 26 x 26
+# matrices OpenBLAS threads only add synchronisation, and with other
+# processes competing for the cores they make scipy up to 10x slower (the
+# comparison would flatter us).  Set OPENBLAS_NUM_THREADS to override.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import gc  # noqa: E402
+import json  # noqa: E402
+import math  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+
+import numba  # noqa: E402
+import numpy as np  # noqa: E402
+import scipy.linalg  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
@@ -74,17 +81,19 @@ def with_altitude_integrator(A, B, Q, q_int=1.0):
     return A13, B13, Q13
 
 
-def roll_oscillation_sequence(n_samples=2000, dt=0.002, roll0_deg=60.0, freq_hz=1.0, integrator=False):
+def roll_oscillation_sequence(
+    n_samples=2000, dt=0.002, roll0_deg=60.0, freq_hz=1.0, decay_per_s=1.5, integrator=False
+):
     """(A, B, Q, R) along a decaying roll oscillation phi0 e^{-s t} cos(w t).
 
-    The decay rate takes phi to ~0.25% of phi0 at the end.  The attitude is
+    With the defaults phi decays to 0.25% of phi0 (0.15 deg) in the 4 s of
+    the 2000 samples.  The attitude is
     (phi, 0, 0) with roll rate phi', the rotor speeds give the collective
     thrust m g / cos(phi) and the differential (rotors 2 and 4) that makes
     phi''.
     """
     p = EulerModelParams.from_vehicle(load_vehicle("default"))
-    duration = n_samples * dt
-    sigma = 6.0 / duration
+    sigma = decay_per_s
     w = 2.0 * math.pi * freq_hz
     phi0 = math.radians(roll0_deg)
     dcf = p.arm_length_m * p.thrust_coeff_n_s2
@@ -122,7 +131,7 @@ def _percentiles(ns):
     return float(np.median(us)), float(np.percentile(us, 99))
 
 
-def compare(sequence, warmup=True):
+def compare(sequence, warmup=True, extrapolation=2):
     """Time the warm-started solver and scipy on a sequence of CAREs.
 
     Parameters
@@ -133,6 +142,10 @@ def compare(sequence, warmup=True):
     warmup : bool, optional
         Solve the first system a few times first (numba compilation or cache
         load, LAPACK first-call costs).
+    extrapolation : int, optional
+        Passed to :class:`~autopilot.control.riccati.CareSolver` (0: the
+        previous P as warm start; 2: the best of it and its linear and
+        quadratic extrapolations).
 
     Returns
     -------
@@ -154,25 +167,26 @@ def compare(sequence, warmup=True):
         for _ in range(20):
             riccati.solve_care(A, B, Q, R, P0=sol.P)
             scipy.linalg.solve_continuous_are(A, B, Q, R)
-    solver = riccati.CareSolver()
-    # Our solver along the sequence (the first solve is a cold Schur start).
+    solver = riccati.CareSolver(extrapolation=extrapolation)
+    # Ours and scipy alternate sample by sample, so that both see the same
+    # machine load.  Our first solve is a cold (Schur) start.
     ours_ns, gains, residuals, iterations, methods = [], [], [], [], {}
+    scipy_ns, scipy_gains = [], []
     gc_was = gc.isenabled()
     gc.disable()
     try:
         for A, B, Q, R in sequence:
             t0 = time.perf_counter_ns()
             sol = solver.solve(A, B, Q, R)
-            ours_ns.append(time.perf_counter_ns() - t0)
+            t1 = time.perf_counter_ns()
+            P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+            t2 = time.perf_counter_ns()
+            ours_ns.append(t1 - t0)
+            scipy_ns.append(t2 - t1)
             gains.append(sol.K)
             residuals.append(sol.residual)
             iterations.append(sol.iterations)
             methods[sol.method] = methods.get(sol.method, 0) + 1
-        scipy_ns, scipy_gains = [], []
-        for A, B, Q, R in sequence:
-            t0 = time.perf_counter_ns()
-            P = scipy.linalg.solve_continuous_are(A, B, Q, R)
-            scipy_ns.append(time.perf_counter_ns() - t0)
             scipy_gains.append(np.linalg.solve(R, B.T @ P))
     finally:
         if gc_was:
@@ -185,6 +199,7 @@ def compare(sequence, warmup=True):
     flops = SCHUR_FLOPS_PER_N3 * n**3
     return {
         "samples": len(sequence),
+        "extrapolation": extrapolation,
         "n": int(n),
         "m": int(sequence[0][1].shape[1]),
         "ours": {
@@ -285,10 +300,15 @@ def main():
         "sequence": "decaying roll oscillation 60 deg -> ~0, 2000 samples at 500 Hz, "
         "Jacobians of sim.euler_model (rotor-speed inputs), Bryson Q, R = I/50^2",
         "n12": compare(seq12),
+        "n12_no_extrapolation": compare(seq12, extrapolation=0),
         "n13_altitude_integrator": compare(seq13),
         "lyapunov_methods_n12": lyapunov_methods(A, B, Q, R),
         "is_stabilizable_us": _time_us(lambda: riccati.is_stabilizable(A, B), 2000),
-        "threads": {"numba": numba.get_num_threads(), "cpu_count": os.cpu_count()},
+        "threads": {
+            "OPENBLAS_NUM_THREADS": os.environ.get("OPENBLAS_NUM_THREADS"),
+            "cpu_count": os.cpu_count(),
+            "load_average_1min": round(os.getloadavg()[0], 2),
+        },
     }
     print(json.dumps(report, indent=2))
 

@@ -45,7 +45,7 @@ Numbers measured on the project's quad-rotor matrices are printed by
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numba
 import numpy as np
@@ -244,6 +244,52 @@ def _symmetrise(X):
 
 
 @_jit
+def _inverse(S):
+    """Inverse by Gauss-Jordan elimination with partial pivoting.
+
+    For n ~ 12 this is several times faster than LAPACK's getrf/getri, whose
+    call overhead dominates at this size.  Returns (inverse, ok); ok is
+    False for a (numerically) singular S.
+    """
+    n = S.shape[0]
+    W = S.copy()
+    X = np.eye(n)
+    smax = 0.0
+    for v in S.flat:
+        smax = max(smax, abs(v))
+    thresh = n * 2.220446049250313e-16 * smax
+    for c in range(n):
+        piv = c
+        best = abs(W[c, c])
+        for r in range(c + 1, n):
+            if abs(W[r, c]) > best:
+                best = abs(W[r, c])
+                piv = r
+        if not best > thresh:
+            return X, False
+        if piv != c:
+            for j in range(n):
+                t = W[c, j]
+                W[c, j] = W[piv, j]
+                W[piv, j] = t
+                t = X[c, j]
+                X[c, j] = X[piv, j]
+                X[piv, j] = t
+        d = 1.0 / W[c, c]
+        for j in range(n):
+            W[c, j] *= d
+            X[c, j] *= d
+        for r in range(n):
+            if r != c:
+                f = W[r, c]
+                if f != 0.0:
+                    for j in range(n):
+                        W[r, j] -= f * W[c, j]
+                        X[r, j] -= f * X[c, j]
+    return X, True
+
+
+@_jit
 def _lyap_smith(Acl, W):
     """Solve Acl^T X + X Acl + W = 0 by Cayley transform + squared Smith.
 
@@ -273,12 +319,8 @@ def _lyap_smith(Acl, W):
     for i in range(n):
         S[i, i] += q
     # A singular q I - Acl means q > 0 is an eigenvalue: not Hurwitz.
-    lu_ok = True
-    try:
-        M = np.linalg.inv(S)
-    except Exception:  # noqa: BLE001 - numba raises a generic error
-        lu_ok = False
-    if not lu_ok:
+    M, ok = _inverse(S)
+    if not ok:
         return X, False, 0
     Ak = Acl @ M
     for i in range(n):
@@ -310,41 +352,23 @@ def _care_residual(A, Q, G, P):
 
 
 @_jit
-def _newton_kernel(A, B, Q, R, P0, tol, max_iter, check_inputs):
-    """Newton-Kleinman on the correction, from P0 (which must be stabilising).
+def _newton_core(A, Q, G, P0, Res, GP, tol, max_iter, qn, an):
+    """Newton-Kleinman on the correction from P0 (which must be stabilising).
 
-    Returns (status, P, K, iterations, relative residual).  At least one
-    Newton step is taken, so that the Smith iteration has verified that the
-    closed loop of the last-but-one iterate is Hurwitz; a status of _OK thus
-    also means the warm start was stabilising.
+    Returns (status, P, iterations, relative residual).  At least one Newton
+    step is taken, so that the Smith iteration has verified that the closed
+    loop of the last-but-one iterate is Hurwitz: a status of _OK also means
+    the start was stabilising (an anti-stabilising solution of the CARE,
+    whose residual is zero, is rejected).  ``Res, GP`` are the residual of
+    P0 and G P0 (P0 symmetric).
     """
-    n, m = B.shape
-    P = np.empty((n, n))
-    K = np.zeros((m, n))
-    if check_inputs:
-        code = _check_values(A, B, Q, R)
-        if code != 0:
-            return code, P, K, 0, np.inf
-        for v in P0.flat:
-            if not np.isfinite(v):
-                return -8, P, K, 0, np.inf
-    L, pd = _cholesky_lower(R)
-    if not pd:
-        return -7, P, K, 0, np.inf
-    Bl = _scaled_input(B, L)
-    G = Bl @ Bl.T
-    for i in range(n):
-        for j in range(n):
-            P[i, j] = 0.5 * (P0[i, j] + P0[j, i])
-    qn = _fro(Q)
-    if not qn > 0.0:
-        qn = 1.0
-    an = _fro(A)
+    P = P0.copy()
     status = _NOT_CONVERGED
     iters = 0
     rel = np.inf
     for it in range(max_iter + 1):
-        Res, GP = _care_residual(A, Q, G, P)
+        if it > 0:
+            Res, GP = _care_residual(A, Q, G, P)
         rel = _fro(Res) / qn
         if not np.isfinite(rel):
             status = _NOT_FINITE
@@ -366,7 +390,79 @@ def _newton_kernel(A, B, Q, R, P0, tol, max_iter, check_inputs):
             break
         P += D
         iters += 1
+    return status, P, iters, rel
+
+
+@_jit
+def _sym_copy(X):
+    n = X.shape[0]
+    Y = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            Y[i, j] = 0.5 * (X[i, j] + X[j, i])
+    return Y
+
+
+@_jit
+def _newton_kernel(A, B, Q, R, history, n_hist, tol, max_iter, check_inputs, update_history):
+    """Warm-started Newton from the previous solutions ``history[:n_hist]``.
+
+    ``history[0]`` is the most recent solution.  With more than one, the
+    linear (2 P0 - P1) and quadratic (3 P0 - 3 P1 + P2) extrapolations are
+    candidate starts too; the candidate of smallest CARE residual is used,
+    and if Newton fails from an extrapolation it is restarted from
+    ``history[0]``.  With ``update_history``, on success the history is
+    shifted by one and the solution written to ``history[0]``.
+
+    Returns (status, P, K, iterations, relative residual); a negative status
+    is an input error (see _INPUT_ERRORS).
+    """
+    n, m = B.shape
+    K = np.zeros((m, n))
+    if check_inputs:
+        code = _check_values(A, B, Q, R)
+        if code != 0:
+            return code, np.empty((n, n)), K, 0, np.inf
+        for h in range(n_hist):
+            for i in range(n):
+                for j in range(n):
+                    if not np.isfinite(history[h, i, j]):
+                        return -8, np.empty((n, n)), K, 0, np.inf
+    L, pd = _cholesky_lower(R)
+    if not pd:
+        return -7, np.empty((n, n)), K, 0, np.inf
+    Bl = _scaled_input(B, L)
+    G = Bl @ Bl.T
+    qn = _fro(Q)
+    if not qn > 0.0:
+        qn = 1.0
+    an = _fro(A)
+    P0 = _sym_copy(history[0])
+    Res0, GP0 = _care_residual(A, Q, G, P0)
+    start, Res, GP = P0, Res0, GP0
+    if n_hist >= 2:
+        best = _fro(Res0)
+        c1 = _sym_copy(2.0 * history[0] - history[1])
+        Res1, GP1 = _care_residual(A, Q, G, c1)
+        r1 = _fro(Res1)
+        if r1 < best:
+            best = r1
+            start, Res, GP = c1, Res1, GP1
+        if n_hist >= 3:
+            c2 = _sym_copy(3.0 * (history[0] - history[1]) + history[2])
+            Res2, GP2 = _care_residual(A, Q, G, c2)
+            if _fro(Res2) < best:
+                start, Res, GP = c2, Res2, GP2
+    status, P, iters, rel = _newton_core(A, Q, G, start, Res, GP, tol, max_iter, qn, an)
+    if status != _OK and start is not P0:
+        # A bad extrapolation (or a bad pick): retry from the last solution.
+        status, P, it2, rel = _newton_core(A, Q, G, P0, Res0, GP0, tol, max_iter, qn, an)
+        iters += it2
     K = _gain(Bl, L, P)
+    if update_history and status == _OK:
+        for h in range(history.shape[0] - 1, 0, -1):
+            history[h, :, :] = history[h - 1]
+        history[0, :, :] = P
     return status, P, K, iters, rel
 
 
@@ -442,8 +538,13 @@ def _residual(A, B, Q, R, P):
     return float(np.linalg.norm(res) / (qn if qn > 0 else 1.0)), K
 
 
-def _newton(A, B, Q, R, P0, tol, max_iter, check_inputs=True):
-    status, P, K, iters, rel = _newton_kernel(A, B, Q, R, P0, float(tol), int(max_iter), check_inputs)
+def _newton(A, B, Q, R, P0, tol, max_iter, check_inputs=True, history=None, n_hist=1, update=False):
+    """Run the Newton kernel from P0, or from ``history[:n_hist]`` if given."""
+    if history is None:
+        history = P0.reshape((1,) + P0.shape)
+    status, P, K, iters, rel = _newton_kernel(
+        A, B, Q, R, history, n_hist, float(tol), int(max_iter), check_inputs, update
+    )
     if status < 0:
         _raise_input_error(status)
     return status, P, K, iters, rel
@@ -484,8 +585,14 @@ def _is_hurwitz(M):
     return bool(np.all(np.linalg.eigvals(M).real < 0.0))
 
 
-def _solve_scipy(A, B, Q, R):
-    """scipy.linalg.solve_continuous_are, checked; a CareSolution or None."""
+def _solve_scipy(A, B, Q, R, tol):
+    """scipy.linalg.solve_continuous_are, checked; a CareSolution or None.
+
+    scipy's result is accepted if its closed loop is Hurwitz and its
+    residual is within ``max(tol, 1000 x the rounding floor)``: on problems
+    without a stabilising solution scipy can return a finite but meaningless
+    P (residual 1e24) whose computed closed-loop eigenvalues look stable.
+    """
     try:
         P = scipy.linalg.solve_continuous_are(A, B, Q, R)
     except (np.linalg.LinAlgError, ValueError):
@@ -494,6 +601,11 @@ def _solve_scipy(A, B, Q, R):
         return None
     P = 0.5 * (P + P.T)
     rel, K = _residual(A, B, Q, R, P)
+    qn = float(np.linalg.norm(Q)) or 1.0
+    pn = float(np.linalg.norm(P))
+    floor = 32.0 * _EPS * (2.0 * np.linalg.norm(A) * pn + pn * np.linalg.norm(B @ K) + qn) / qn
+    if not rel <= max(tol, 1e3 * floor):
+        return None
     if not _is_hurwitz(A - B @ K):
         return None
     return CareSolution(P=P, K=K, iterations=0, residual=rel, method="scipy")
@@ -502,7 +614,7 @@ def _solve_scipy(A, B, Q, R):
 def _fallbacks(A, B, Q, R, tol, max_iter):
     sol = _solve_schur(A, B, Q, R, tol, max_iter)
     if sol is None:
-        sol = _solve_scipy(A, B, Q, R)
+        sol = _solve_scipy(A, B, Q, R, tol)
     return sol
 
 
@@ -596,9 +708,8 @@ class CareSolverStats:
         return dict(self.__dict__)
 
 
-@dataclass
 class CareSolver:
-    """CARE solver that warm-starts each solve from the last solution.
+    """CARE solver that warm-starts each solve from the last solutions.
 
     Parameters
     ----------
@@ -606,35 +717,69 @@ class CareSolver:
         Target relative residual (see :func:`solve_care`).
     max_iter : int, optional
         Maximum Newton steps per solve.
+    extrapolation : {0, 1, 2}, optional
+        Order of the polynomial extrapolation of the warm start from the
+        last ``extrapolation + 1`` solutions: 0 uses the last ``P`` as is,
+        1 also tries ``2 P[k-1] - P[k-2]``, 2 also ``3 P[k-1] - 3 P[k-2] +
+        P[k-3]``.  Of the candidates, the one with the smallest CARE residual
+        for the new system starts the Newton iteration (if it fails, Newton is
+        restarted from ``P[k-1]``).  Along a smooth trajectory sampled at
+        500 Hz this cuts the Newton steps from 2-3 to 1; on a jumpy sequence
+        the residual test picks the plain last ``P``, so it costs only the
+        residual evaluations (about 1 us each).
+
+    Attributes
+    ----------
+    stats : CareSolverStats
+        Counts of the methods used, rejected warm starts and failures.
 
     Notes
     -----
-    The first solve (and any after :meth:`reset`, a failure, or a change of
+    The first solve (and any after :meth:`reset`, or after a change of
     dimensions) uses the Hamiltonian Schur method; later ones the Newton
-    iteration from the previous ``P``, falling back to Schur and then scipy
-    when it fails.  A failed solve keeps the previous warm start.
+    iteration from the previous solutions, falling back to Schur and then
+    scipy when it fails.  A fallback restarts the extrapolation history from
+    its solution; a failed solve (RiccatiError) keeps the previous history.
     """
 
-    tol: float = 1e-10
-    max_iter: int = 20
-    stats: CareSolverStats = field(default_factory=CareSolverStats)
-    _P: np.ndarray | None = field(default=None, repr=False)
+    def __init__(self, tol=1e-10, max_iter=20, *, extrapolation=2):
+        if not (isinstance(tol, (int, float)) and tol > 0 and math.isfinite(tol)):
+            raise ValueError(f"tol: must be a positive finite number, got {tol!r}")
+        if not (isinstance(max_iter, (int, np.integer)) and max_iter >= 1):
+            raise ValueError(f"max_iter: must be an integer >= 1, got {max_iter!r}")
+        if extrapolation not in (0, 1, 2):
+            raise ValueError(f"extrapolation: must be 0, 1 or 2, got {extrapolation!r}")
+        self.tol = float(tol)
+        self.max_iter = int(max_iter)
+        self.extrapolation = int(extrapolation)
+        self.stats = CareSolverStats()
+        self._hist = None  # (extrapolation + 1, n, n), most recent first
+        self._n_hist = 0
 
-    def __post_init__(self):
-        if not (isinstance(self.tol, (int, float)) and self.tol > 0 and math.isfinite(self.tol)):
-            raise ValueError(f"tol: must be a positive finite number, got {self.tol!r}")
-        if not (isinstance(self.max_iter, (int, np.integer)) and self.max_iter >= 1):
-            raise ValueError(f"max_iter: must be an integer >= 1, got {self.max_iter!r}")
-        self.tol = float(self.tol)
-        self.max_iter = int(self.max_iter)
+    def __repr__(self):
+        return (
+            f"CareSolver(tol={self.tol!r}, max_iter={self.max_iter!r}, "
+            f"extrapolation={self.extrapolation!r}, stats={self.stats!r})"
+        )
 
     @property
     def last_solution(self) -> np.ndarray | None:
-        """The warm start of the next solve (a copy), or None."""
-        return None if self._P is None else self._P.copy()
+        """The last solution (a copy), or None."""
+        return None if self._n_hist == 0 else self._hist[0].copy()
+
+    def _remember(self, P, restart):
+        n = P.shape[0]
+        if restart or self._hist is None or self._hist.shape[1] != n:
+            self._hist = np.empty((self.extrapolation + 1, n, n))
+            self._n_hist = 0
+        h = self._hist
+        if h.shape[0] > 1:
+            h[1:] = h[:-1]
+        h[0] = P
+        self._n_hist = min(self._n_hist + 1, h.shape[0])
 
     def solve(self, A, B, Q, R) -> CareSolution:
-        """Solve the CARE, warm-started from the last good solution.
+        """Solve the CARE, warm-started from the last good solutions.
 
         Parameters
         ----------
@@ -653,11 +798,13 @@ class CareSolver:
             If no method finds a stabilising solution.
         """
         A, B, Q, R, _ = _prepare(A, B, Q, R)
-        P0 = self._P
-        if P0 is not None and P0.shape == A.shape:
-            status, P, K, iters, rel = _newton(A, B, Q, R, P0, self.tol, self.max_iter)
-            if status == _OK:
-                self._P = P
+        if self._n_hist > 0 and self._hist.shape[1] == A.shape[0]:
+            status, P, K, iters, rel = _newton(
+                A, B, Q, R, None, self.tol, self.max_iter, history=self._hist, n_hist=self._n_hist, update=True
+            )
+            if status == _OK:  # the kernel has pushed P onto the history
+                if self._n_hist < self._hist.shape[0]:
+                    self._n_hist += 1
                 self.stats.newton += 1
                 return CareSolution(P=P, K=K, iterations=iters, residual=float(rel), method="newton")
             self.stats.warm_start_rejected += 1
@@ -671,12 +818,13 @@ class CareSolver:
                 "Hamiltonian has eigenvalues on the imaginary axis"
             )
         setattr(self.stats, sol.method, getattr(self.stats, sol.method) + 1)
-        self._P = sol.P
+        self._remember(sol.P, restart=True)
         return sol
 
     def reset(self) -> None:
-        """Forget the warm start (the next solve starts cold)."""
-        self._P = None
+        """Forget the warm starts (the next solve starts cold)."""
+        self._hist = None
+        self._n_hist = 0
 
 
 def is_stabilizable(A, B, tol=1e-8) -> bool:
@@ -725,10 +873,15 @@ def is_stabilizable(A, B, tol=1e-8) -> bool:
         raise ValueError(f"B: must have shape ({n}, m) with m >= 1, got {B.shape}")
     if not (isinstance(tol, (int, float)) and 0 < tol < 1):
         raise ValueError(f"tol: must be a number in (0, 1), got {tol!r}")
-    code = _stabilizable_kernel(A, B, float(tol))
+    code, k, T = _stabilizable_kernel(A, B, float(tol))
     if code < 0:
         raise ValueError(("A", "B")[-code - 1] + ": must be finite (no NaN or inf)")
-    return code == 1
+    if k == n:
+        return True
+    # The uncontrollable modes: all must be stable (with a margin).
+    lam = np.linalg.eigvals(T[k:, k:])
+    margin = math.sqrt(tol) * max(1.0, float(np.linalg.norm(A)))
+    return bool(np.all(lam.real < -margin))
 
 
 def controllable_dimension(A, B, tol=1e-8) -> int:
@@ -839,21 +992,13 @@ def _staircase(A, Bs, tol):
 
 @_jit
 def _stabilizable_kernel(A, B, tol):
-    """1 stabilisable, 0 not, -1/-2 A/B not finite."""
+    """(code, k, T): code -1/-2 if A/B is not finite, else 0; k and T as
+    returned by _staircase."""
     for v in A.flat:
         if not np.isfinite(v):
-            return -1
+            return -1, 0, A
     for v in B.flat:
         if not np.isfinite(v):
-            return -2
-    n = A.shape[0]
+            return -2, 0, A
     k, T = _staircase(A, _scaled_b(A, B), tol)
-    if k == n:
-        return 1
-    Au = np.ascontiguousarray(T[k:, k:]).astype(np.complex128)
-    lam = np.linalg.eigvals(Au)
-    margin = math.sqrt(tol) * max(1.0, _fro(A))
-    for z in lam:
-        if not z.real < -margin:
-            return 0
-    return 1
+    return 0, k, T
