@@ -81,9 +81,7 @@ def with_altitude_integrator(A, B, Q, q_int=1.0):
     return A13, B13, Q13
 
 
-def roll_oscillation_sequence(
-    n_samples=2000, dt=0.002, roll0_deg=60.0, freq_hz=1.0, decay_per_s=1.5, integrator=False
-):
+def roll_oscillation_sequence(n_samples=2000, dt=0.002, roll0_deg=60.0, freq_hz=1.0, decay_per_s=1.5, integrator=False):
     """(A, B, Q, R) along a decaying roll oscillation phi0 e^{-s t} cos(w t).
 
     With the defaults phi decays to 0.25% of phi0 (0.15 deg) in the 4 s of
@@ -150,8 +148,10 @@ def compare(sequence, warmup=True, extrapolation=2):
     Returns
     -------
     dict
-        ``ours`` / ``scipy``: median and p99 wall time per solve (us);
-        ``speedup_median`` (scipy median / ours) and ``speedup_p99``;
+        ``interleaved`` (ours and scipy alternating sample by sample) and
+        ``alone`` (each over the whole sequence by itself): median and p99
+        wall time per solve (us) and the speedups (scipy / ours); our first
+        (cold) solve is left out of our statistics;
         ``max_rel_gain_diff`` (max over samples of ||K - K_scipy||_F /
         ||K_scipy||_F) and ``max_elementwise_gain_diff`` (max |K - K_scipy| /
         max |K_scipy|); our residuals, Newton steps and methods used; and
@@ -191,36 +191,71 @@ def compare(sequence, warmup=True, extrapolation=2):
     finally:
         if gc_was:
             gc.enable()
-    rel = [np.linalg.norm(k - ks) / np.linalg.norm(ks) for k, ks in zip(gains, scipy_gains)]
-    elem = [np.max(np.abs(k - ks)) / np.max(np.abs(ks)) for k, ks in zip(gains, scipy_gains)]
+    # Each alone, back to back: the loop's code and data stay in the caches.
+    alone_solver = riccati.CareSolver(extrapolation=extrapolation)
+    alone_solver.solve(*sequence[0])
+    ours_alone_ns, scipy_alone_ns = [], []
+    gc.disable()
+    try:
+        for A, B, Q, R in sequence[1:]:
+            t0 = time.perf_counter_ns()
+            alone_solver.solve(A, B, Q, R)
+            ours_alone_ns.append(time.perf_counter_ns() - t0)
+        for A, B, Q, R in sequence:
+            t0 = time.perf_counter_ns()
+            scipy.linalg.solve_continuous_are(A, B, Q, R)
+            scipy_alone_ns.append(time.perf_counter_ns() - t0)
+    finally:
+        if gc_was:
+            gc.enable()
+    rel = [np.linalg.norm(k - ks) / np.linalg.norm(ks) for k, ks in zip(gains, scipy_gains, strict=True)]
+    elem = [np.max(np.abs(k - ks)) / np.max(np.abs(ks)) for k, ks in zip(gains, scipy_gains, strict=True)]
     # Steady state: without the first (cold, Schur) solve.
     o_med, o_p99 = _percentiles(ours_ns[1:] if len(ours_ns) > 1 else ours_ns)
     s_med, s_p99 = _percentiles(scipy_ns)
+    oa_med, oa_p99 = _percentiles(ours_alone_ns or ours_ns)
+    sa_med, sa_p99 = _percentiles(scipy_alone_ns)
     flops = SCHUR_FLOPS_PER_N3 * n**3
     return {
         "samples": len(sequence),
         "extrapolation": extrapolation,
         "n": int(n),
         "m": int(sequence[0][1].shape[1]),
+        "interleaved": {
+            "note": "ours and scipy alternate sample by sample (same machine load; "
+            "scipy's call evicts ours from the caches, as other work in a control loop would)",
+            "ours_median_us": round(o_med, 2),
+            "ours_p99_us": round(o_p99, 2),
+            "scipy_median_us": round(s_med, 2),
+            "scipy_p99_us": round(s_p99, 2),
+            "speedup_median": round(s_med / o_med, 2),
+            "speedup_p99": round(s_p99 / o_p99, 2),
+        },
+        "alone": {
+            "note": "each solver alone over the whole sequence (warm caches)",
+            "ours_median_us": round(oa_med, 2),
+            "ours_p99_us": round(oa_p99, 2),
+            "scipy_median_us": round(sa_med, 2),
+            "scipy_p99_us": round(sa_p99, 2),
+            "speedup_median": round(sa_med / oa_med, 2),
+            "speedup_p99": round(sa_p99 / oa_p99, 2),
+        },
         "ours": {
-            "median_us": round(o_med, 2),
-            "p99_us": round(o_p99, 2),
-            "max_us": round(max(ours_ns) / 1e3, 2),
             "cold_first_solve_us": round(ours_ns[0] / 1e3, 2),
+            "max_us": round(max(ours_ns) / 1e3, 2),
             "methods": methods,
             "newton_steps_histogram": {str(k): int(v) for k, v in enumerate(np.bincount(iterations)) if v},
             "max_residual": float(max(residuals)),
             "stats": solver.stats.as_dict(),
         },
-        "scipy": {"median_us": round(s_med, 2), "p99_us": round(s_p99, 2)},
-        "speedup_median": round(s_med / o_med, 2),
-        "speedup_p99": round(s_p99 / o_p99, 2),
         "max_rel_gain_diff": float(max(rel)),
         "max_elementwise_gain_diff": float(max(elem)),
         "flops": {
             "schur_75n3": int(flops),
             "ours_median_us": round(o_med, 2),
             "implied_gflop_s": round(flops / (o_med * 1e-6) / 1e9, 3),
+            "ours_alone_median_us": round(oa_med, 2),
+            "implied_gflop_s_alone": round(flops / (oa_med * 1e-6) / 1e9, 3),
             "scipy_median_us": round(s_med, 2),
             "scipy_implied_gflop_s": round(flops / (s_med * 1e-6) / 1e9, 3),
         },

@@ -1,45 +1,53 @@
-"""A fast solver of the continuous algebraic Riccati equation (CARE).
+r"""A fast solver of the continuous algebraic Riccati equation (CARE).
 
 The SDRE controller solves, at every control sample,
 
 .. math::
 
-    A^T P + P A + Q - P B R^{-1} B^T P = 0, \\qquad K = R^{-1} B^T P,
+    A^T P + P A + Q - P B R^{-1} B^T P = 0, \qquad K = R^{-1} B^T P,
 
 for a system of 12 or 13 states and 4 inputs whose coefficients change little
 from one sample to the next.  ``scipy.linalg.solve_continuous_are`` solves it
 from scratch (a QZ decomposition of a 2n x 2n pencil) in about 0.7 ms; this
 module does it in a few tens of microseconds by
 
-1. **warm-started Newton-Kleinman iteration** on the correction: with
-   :math:`P` the previous sample's solution (a stabilising start), each step
-   solves the Lyapunov equation
-   :math:`A_{cl}^T \\Delta + \\Delta A_{cl} = -\\mathcal{R}(P)` with
-   :math:`A_{cl} = A - B R^{-1} B^T P` and the residual
-   :math:`\\mathcal{R}(P)` on the right, and sets :math:`P \\leftarrow P +
-   \\Delta`.  The new residual is :math:`-\\Delta B R^{-1} B^T \\Delta`
-   (quadratic convergence); from a neighbouring sample's solution two steps
-   usually reach 1e-10 relative residual.  Solving for the (small)
-   correction rather than for :math:`P` itself keeps the rounding error of
-   the Lyapunov solve relative to the correction;
-2. **the Lyapunov equation by a Cayley transform and squared Smith
+1. **warm-started Newton-Kleinman iteration** on the correction: from a
+   stabilising start :math:`P`, each step solves the Lyapunov equation
+   :math:`A_{cl}^T \Delta + \Delta A_{cl} = -\mathcal{R}(P)` with
+   :math:`A_{cl} = A - B R^{-1} B^T P` and the CARE residual
+   :math:`\mathcal{R}(P)` on the right, and sets :math:`P \leftarrow P +
+   \Delta`; the new residual is :math:`-\Delta B R^{-1} B^T \Delta`
+   (quadratic convergence).  Solving for the (small) correction rather than
+   for :math:`P` itself keeps the rounding error of the Lyapunov solve
+   relative to the correction;
+2. **extrapolated warm starts** (:class:`CareSolver`): the start is the
+   previous sample's solution or its linear or quadratic extrapolation from
+   the last three, whichever has the smallest residual for the new system.
+   On the quad-rotor sampled at 500 Hz the previous solution needs 2-3
+   Newton steps to reach 1e-10, the quadratic extrapolation 1;
+3. **the Lyapunov equation by a Cayley transform and squared Smith
    (doubling) iteration**, compiled with numba: one n x n inverse and three
-   n x n products per doubling, 6-9 doublings for the quad-rotor.  It needs no
-   Schur decomposition (numba cannot call scipy's) and it doubles as the
-   check that the warm start is stabilising: the iteration converges if and
-   only if :math:`A_{cl}` is Hurwitz, so a warm start that is not stabilising
-   is detected and rejected instead of converging to a wrong solution;
-3. **fallbacks**: the Hamiltonian Schur method (``scipy.linalg.schur`` of the
+   n x n products per doubling, 7 doublings for the quad-rotor (about 9 us
+   at n = 12, against 40 us for the Kronecker form on the 78 symmetric
+   unknowns and 50 us for scipy's Bartels-Stewart).  It needs no Schur
+   decomposition (numba cannot call scipy's) and doubles as the check that
+   the start is stabilising: the powers of the Cayley transform go to zero
+   if and only if :math:`A_{cl}` is Hurwitz, so a start that is not
+   stabilising is detected and rejected instead of converging to a wrong
+   solution;
+4. **fallbacks**: the Hamiltonian Schur method (``scipy.linalg.schur`` of the
    2n x 2n Hamiltonian, ordered by the left half-plane,
    :math:`P = U_{21} U_{11}^{-1}`), refined by Newton steps, and finally
-   ``scipy.linalg.solve_continuous_are``.
+   ``scipy.linalg.solve_continuous_are`` (its result checked).
 
-:class:`CareSolver` keeps the last solution as the next warm start.
-:func:`is_stabilizable` is the cheap pointwise PBH check the SDRE runs on
-:math:`(A(x), B(x))`.
+:func:`is_stabilizable` is the cheap pointwise check the SDRE runs on
+:math:`(A(x), B(x))`: a controllability staircase, then the PBH condition on
+the uncontrollable modes it isolates (a few microseconds).
 
-Numbers measured on the project's quad-rotor matrices are printed by
-``benchmarks/riccati_solvers.py``.
+``benchmarks/riccati_solvers.py`` measures all of this on the project's
+quad-rotor matrices.  Small-matrix LAPACK/BLAS calls are slowed down a lot by
+OpenBLAS threads when other processes compete for the cores; a control loop
+should run with ``OPENBLAS_NUM_THREADS=1``.
 """
 
 from __future__ import annotations
@@ -827,6 +835,19 @@ class CareSolver:
         self._n_hist = 0
 
 
+def _prepare_pair(A, B, tol):
+    A = _as_matrix(A, "A")
+    n = A.shape[0]
+    if n == 0 or A.shape[1] != n:
+        raise ValueError(f"A: must be square and non-empty, got shape {A.shape}")
+    B = _as_matrix(B, "B")
+    if B.shape[0] != n or B.shape[1] == 0:
+        raise ValueError(f"B: must have shape ({n}, m) with m >= 1, got {B.shape}")
+    if not (isinstance(tol, (int, float)) and 0 < tol < 1):
+        raise ValueError(f"tol: must be a number in (0, 1), got {tol!r}")
+    return A, B
+
+
 def is_stabilizable(A, B, tol=1e-8) -> bool:
     """Whether ``(A, B)`` is stabilisable (numerically, to ``tol``).
 
@@ -864,15 +885,8 @@ def is_stabilizable(A, B, tol=1e-8) -> bool:
         On wrong shapes or non-finite entries (the message names the
         argument).
     """
-    A = _as_matrix(A, "A")
+    A, B = _prepare_pair(A, B, tol)
     n = A.shape[0]
-    if n == 0 or A.shape[1] != n:
-        raise ValueError(f"A: must be square and non-empty, got shape {A.shape}")
-    B = _as_matrix(B, "B")
-    if B.shape[0] != n or B.shape[1] == 0:
-        raise ValueError(f"B: must have shape ({n}, m) with m >= 1, got {B.shape}")
-    if not (isinstance(tol, (int, float)) and 0 < tol < 1):
-        raise ValueError(f"tol: must be a number in (0, 1), got {tol!r}")
     code, k, T = _stabilizable_kernel(A, B, float(tol))
     if code < 0:
         raise ValueError(("A", "B")[-code - 1] + ": must be finite (no NaN or inf)")
@@ -887,15 +901,13 @@ def is_stabilizable(A, B, tol=1e-8) -> bool:
 def controllable_dimension(A, B, tol=1e-8) -> int:
     """Dimension of the controllable subspace of ``(A, B)`` (staircase).
 
-    Parameters and tolerance as for :func:`is_stabilizable`.
+    Parameters, tolerance and errors as for :func:`is_stabilizable`.
     """
-    A = _as_matrix(A, "A")
-    B = _as_matrix(B, "B")
-    if A.ndim != 2 or A.shape[0] != A.shape[1] or B.shape[0] != A.shape[0]:
-        raise ValueError(f"A, B: shapes {A.shape}, {B.shape} do not match")
-    if not (np.isfinite(A).all() and np.isfinite(B).all()):
-        raise ValueError("A, B: must be finite (no NaN or inf)")
-    return int(_staircase(A, _scaled_b(A, B), float(tol))[0])
+    A, B = _prepare_pair(A, B, tol)
+    code, k, _ = _stabilizable_kernel(A, B, float(tol))
+    if code < 0:
+        raise ValueError(("A", "B")[-code - 1] + ": must be finite (no NaN or inf)")
+    return int(k)
 
 
 @_jit

@@ -241,6 +241,42 @@ def test_slowly_varying_sequence_with_warm_starts():
     np.testing.assert_array_equal(solver.last_solution, sol.P)
 
 
+@pytest.mark.parametrize("extrapolation", [0, 1, 2])
+def test_jumpy_sequence_with_extrapolation(tilted_systems, extrapolation):
+    """Alternating systems: extrapolated starts are poor and must not hurt."""
+    solver = CareSolver(extrapolation=extrapolation)
+    systems = [sys_[1:3] for sys_ in tilted_systems[:3]]
+    seq = [systems[k % 3] for k in range(3)] + [systems[(k * 2) % 3] for k in range(6)]
+    for A, B in seq:
+        sol = solver.solve(A, B, Q12, R4)
+        assert_matches_scipy(sol, A, B, Q12, R4)
+    assert solver.stats.failures == 0
+
+
+def test_extrapolation_reduces_newton_steps():
+    seq = roll_oscillation(60)
+    steps = {}
+    for order in (0, 2):
+        solver = CareSolver(extrapolation=order)
+        steps[order] = [solver.solve(A, B, Q12, R4).iterations for A, B in seq][3:]
+    assert sum(steps[2]) < sum(steps[0])
+
+
+def test_scipy_fallback(monkeypatch, tilted_systems):
+    import autopilot.control.riccati as riccati
+
+    monkeypatch.setattr(riccati, "_solve_schur", lambda *args: None)
+    _, A, B, *_ = tilted_systems[4]
+    sol = solve_care(A, B, Q12, R4)
+    assert sol.method == "scipy"
+    assert sol.iterations == 0
+    assert_matches_scipy(sol, A, B, Q12, R4)
+    solver = CareSolver()
+    assert solver.solve(A, B, Q12, R4).method == "scipy"
+    assert solver.solve(A, B, Q12, R4).method == "newton"
+    assert solver.stats.scipy == 1
+
+
 def test_solver_reset_and_dimension_change(tilted_systems):
     _, A, B, *_ = tilted_systems[3]
     solver = CareSolver()
@@ -513,6 +549,10 @@ def test_other_bad_inputs():
         CareSolver(tol=0.0)
     with pytest.raises(ValueError, match=r"^tol:"):
         is_stabilizable(A, B, tol=2.0)
+    with pytest.raises(ValueError, match=r"^extrapolation:"):
+        CareSolver(extrapolation=3)
+    with pytest.raises(ValueError, match=r"^max_iter:"):
+        CareSolver(max_iter=0)
 
 
 def test_accepts_lists_ints_and_fortran_order():
