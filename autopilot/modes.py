@@ -12,7 +12,19 @@ the modes alike (see :data:`PX4_MODES`).
 Positions are in the paper's inertial frame (K0: x north, y west, z up, m),
 relative to the point where the simulation started; the ground is z = 0.
 Setpoints move toward their goal at bounded speed (a "carrot"): the linear
-controllers see small errors even for a far goal.
+controllers see small errors even for a far goal.  The carrot moves at most
+the cruise speed horizontally and the climb (or, landing, the land) speed
+vertically per second, and does not jump when the mode changes while flying
+(hold, land, RTL, reposition and mission steps start from where the carrot
+is); it is placed on the estimate only when it was not being flown (after
+MANUAL, attitude offboard setpoints, on the ground).  Offboard position
+setpoints are flown as given (the client's trajectory).
+
+Landing is detected in every mode, as PX4 does: near the ground, no vertical
+motion, low collective thrust and no setpoint asking to climb, for 0.5 s.
+Armed on the ground, the rotors idle (``update`` returns None) except in
+MANUAL, until a takeoff command, a mission, the throttle stick (ALTCTL,
+POSCTL, above 60 %) or an offboard setpoint above the ground lifts off.
 """
 
 from __future__ import annotations
@@ -74,7 +86,7 @@ def mode_from_px4(custom_mode: int) -> Mode | None:
 
 def mode_from_px4_main_sub(main: int, sub: int) -> Mode | None:
     """The mode for PX4 main/sub mode numbers (as DO_SET_MODE param2/param3 carry them)."""
-    if (main, sub) == _PX4_STABILIZED:
+    if main == _PX4_STABILIZED[0]:  # PX4 ignores the sub mode outside AUTO
         return Mode.MANUAL
     if (main, sub) == _PX4_AUTO_READY:
         return Mode.LOITER
@@ -191,6 +203,26 @@ class _Carrot:
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
+_LAND_NEAR_M = 0.08  # landed: CG within this of its resting height...
+_LAND_VZ_M_S = 0.25  # ...moving vertically slower than this...
+_LAND_THRUST = 0.9  # ...with the collective below this fraction of hover...
+_LAND_TIME_S = 0.5  # ...for this long
+_AIRBORNE_M = 0.15  # lifted off: CG this far above its resting height
+_CLIMB_WANTED_M = 0.1  # a setpoint this far above the resting height asks to climb
+_STICK_TAKEOFF = 0.6  # throttle stick above this lifts off (ALTCTL, POSCTL, MANUAL)
+_BELOW_GROUND_M = 0.5  # landing aims this far below the resting height: touch down for sure
+_OFFBOARD_SPEED_MAX_M_S = 20.0  # velocity-only offboard setpoints are clipped to this
+
+
+def _finite(v) -> bool:
+    return v is not None and bool(np.all(np.isfinite(np.asarray(v, dtype=float))))
+
+
+def _coord(v: float | None, default: float) -> float:
+    """``v`` unless it is None or not finite (mission coordinates: keep the current)."""
+    return default if v is None or not math.isfinite(v) else float(v)
+
+
 class ModeMachine:
     """Arming, flight modes and their setpoints.
 
@@ -219,11 +251,14 @@ class ModeMachine:
         self.mission: tuple[MissionStep, ...] = ()
         self.mission_index = 0
         self.reached: list[int] = []  # mission seqs reached since last drained
-        self._mission_started_at: float | None = None
+        self._mission_running = False
+        self._implicit_takeoff = False  # mission started on the ground: climbing before the current step
         self._hold_until: float | None = None
         self._carrot: _Carrot | None = None
+        self._carrot_valid = False  # the carrot is what was flown last sample (continuous)
         self._goal: np.ndarray | None = None
-        self._speed = config.cruise_speed_m_s
+        self._descending = False  # landing: vertical carrot speed is the land speed
+        self._cruise_override: float | None = None  # DO_CHANGE_SPEED (until disarm or a new mission)
         self._yaw_sp = 0.0
         self._rtl_phase = ""
         self._sticks: Sticks | None = None
@@ -231,8 +266,10 @@ class ModeMachine:
         self._offboard: OffboardTarget | None = None
         self._offboard_time = -math.inf
         self._ground_since: float | None = None
-        self._armed_at = 0.0
+        self._landed_at: float | None = None  # landing detected (since arming), for COM_DISARM_LAND
+        self._armed_at: float | None = None
         self._now = 0.0
+        self._last_update: float | None = None
         self._last_estimate: Estimate | None = None
         self.needs_controller_reset = False
 
@@ -260,18 +297,46 @@ class ModeMachine:
     def offboard_active(self) -> bool:
         return self._offboard is not None and self._now - self._offboard_time <= self.config.offboard_timeout_s
 
+    @property
+    def cruise_speed_m_s(self) -> float:
+        """Horizontal speed of automatic moves: DO_CHANGE_SPEED's, else MPC_XY_CRUISE."""
+        return self._cruise_override if self._cruise_override is not None else self.config.cruise_speed_m_s
+
     def _est_position(self) -> np.ndarray:
         if self._last_estimate is None:
             return self.home_m.copy()
         return np.asarray(self._last_estimate.position_m, dtype=float).copy()
 
+    def _ref(self) -> np.ndarray:
+        """Where the vehicle is meant to be: the carrot when it is being flown, else the estimate."""
+        if self._carrot_valid and self._carrot is not None:
+            return self._carrot.position.copy()
+        return self._est_position()
+
+    def _reset_carrot(self, p) -> None:
+        """Put the carrot (and the goal) at ``p``, heading where the vehicle heads."""
+        self._carrot = _Carrot(np.array(p, dtype=float))
+        self._carrot_valid = True
+        self._set_goal(self._carrot.position.copy())
+        if self._last_estimate is not None:
+            self._yaw_sp = float(self._last_estimate.euler_rad[2])
+
+    def _ensure_carrot(self) -> None:
+        if not self._carrot_valid or self._carrot is None:
+            self._reset_carrot(self._est_position())
+
+    def _set_goal(self, goal, descending: bool = False) -> None:
+        self._goal = np.array(goal, dtype=float)
+        self._descending = descending
+
     def _hold_here(self) -> None:
-        """Set the goal to where the vehicle is (or, not flying, to the ground)."""
-        p = self._est_position()
-        if self._carrot is None:
-            self._carrot = _Carrot(p.copy())
-        self._goal = p.copy() if self.flying else np.array([p[0], p[1], self.ground_z_m])
-        self._carrot.position = self._goal.copy()
+        """Hold: stop the carrot where it is (or, not flying, put it on the ground)."""
+        if not self.flying:
+            p = self._est_position()
+            self._reset_carrot([p[0], p[1], self.ground_z_m])
+            return
+        self._ensure_carrot()
+        self._set_goal(self._carrot.position.copy())
         self._carrot.velocity = np.zeros(3)
 
     def _check_position(self, what: str) -> Outcome | None:
@@ -297,10 +362,20 @@ class ModeMachine:
             return Outcome(Result.DENIED, "Arming denied: not landed")
         if self.mode in NEEDS_STICKS and not self.sticks_active and not force:
             return Outcome(Result.DENIED, "Arming denied: manual mode needs RC input")
+        if self._last_estimate is not None and not force:
+            roll, pitch = float(self._last_estimate.euler_rad[0]), float(self._last_estimate.euler_rad[1])
+            tilt = math.acos(max(-1.0, min(1.0, math.cos(roll) * math.cos(pitch))))
+            if tilt > self.config.arm_max_tilt_rad:
+                return Outcome(Result.DENIED, f"Arming denied: tilted {math.degrees(tilt):.0f} deg "
+                                              f"(max {math.degrees(self.config.arm_max_tilt_rad):.0f})")  # fmt: skip
         self.armed = True
-        self._armed_at = self._now
+        self._armed_at = self._now if self._last_update is not None else None
+        self._landed_at = None
+        self._ground_since = None
+        self._cruise_override = None
         p = self._est_position()
         self.home_m = np.array([p[0], p[1], self.ground_z_m])
+        self._carrot_valid = False
         self._hold_here()
         self.needs_controller_reset = True
         self._say("Armed")
@@ -309,11 +384,18 @@ class ModeMachine:
     def disarm(self, force: bool = False) -> Outcome:
         if not self.armed:
             return ACCEPTED
-        if self.flying and not force:
+        in_air = self.flying
+        if in_air and not force:
             return Outcome(Result.DENIED, "Disarming denied: flying (land first, or force)")
         self.armed = False
-        self.landed_state = LandedState.ON_GROUND if not self.flying else self.landed_state
-        self._say("Disarmed")
+        self._ground_since = None
+        self._carrot_valid = False
+        if in_air:
+            # falling: ON_GROUND once the estimate rests on the ground (see update)
+            self.landed_state = LandedState.IN_AIR
+            self._say("Disarmed in flight", "WARNING")
+        else:
+            self._say("Disarmed")
         return ACCEPTED
 
     def takeoff(self, altitude_m: float | None = None) -> Outcome:
@@ -324,14 +406,13 @@ class ModeMachine:
             return Outcome(Result.DENIED, f"Takeoff denied: altitude {alt:.2f} m outside [0.3, fence]")
         if not self.armed:
             return Outcome(Result.DENIED, "Takeoff denied: not armed")
-        if self.mode == Mode.TAKEOFF:
+        if self.mode == Mode.TAKEOFF and self.landed_state == LandedState.TAKEOFF:
             return ACCEPTED  # a client re-sending the command while climbing
         if self.flying:
             return Outcome(Result.TEMPORARILY_REJECTED, "Takeoff rejected: already flying")
         p = self._est_position()
-        self._goal = np.array([p[0], p[1], self.home_m[2] + alt])
-        self._carrot = _Carrot(np.array([p[0], p[1], self.ground_z_m]))
-        self._speed = c.climb_speed_m_s
+        self._reset_carrot([p[0], p[1], self.ground_z_m])
+        self._set_goal([p[0], p[1], self.home_m[2] + alt])
         self.needs_controller_reset = True
         self._enter(Mode.TAKEOFF)
         self.landed_state = LandedState.TAKEOFF
@@ -342,17 +423,15 @@ class ModeMachine:
             return Outcome(Result.DENIED, "Land denied: not armed")
         if self.mode == Mode.LAND:
             return ACCEPTED
+        self._enter(Mode.LAND)
         self._start_land()
         return ACCEPTED
 
     def _start_land(self) -> None:
-        p = self._est_position()
-        if self._carrot is None:
-            self._carrot = _Carrot(p.copy())
-        self._goal = np.array([p[0], p[1], self.ground_z_m - 0.5])  # aim below the ground: touch down for sure
-        self._carrot.position = p.copy()
-        self._speed = self.config.land_speed_m_s
-        self._enter(Mode.LAND)
+        """Descend from where the carrot is (the mode is the caller's: LAND, RTL or MISSION)."""
+        self._ensure_carrot()
+        p = self._carrot.position
+        self._set_goal([p[0], p[1], self.ground_z_m - _BELOW_GROUND_M], descending=True)
         if self.flying:
             self.landed_state = LandedState.LANDING
 
@@ -363,23 +442,26 @@ class ModeMachine:
             return Outcome(Result.DENIED, "RTL denied: not flying")
         if self.mode == Mode.RTL:
             return ACCEPTED
-        p = self._est_position()
-        self._rtl_phase = "climb"
-        self._goal = np.array([p[0], p[1], max(p[2], self.home_m[2] + self.config.rtl_altitude_m)])
-        self._speed = self.config.climb_speed_m_s
         self._enter(Mode.RTL)
+        self._start_rtl()
         return ACCEPTED
+
+    def _start_rtl(self) -> None:
+        self._ensure_carrot()
+        p = self._carrot.position
+        self._rtl_phase = "climb"
+        self._set_goal([p[0], p[1], max(p[2], self.home_m[2] + self.config.rtl_altitude_m)])
 
     def hold(self) -> Outcome:
         if not self.flying:
             return Outcome(Result.DENIED, "Hold denied: not flying")
-        self._hold_here()
         self._enter(Mode.LOITER)
+        self._hold_here()
         return ACCEPTED
 
     def set_mode(self, mode: Mode) -> Outcome:
         """Switch to ``mode`` (DO_SET_MODE / SET_MODE)."""
-        if mode == self.mode:
+        if mode == self.mode and mode != Mode.MISSION:  # MISSION again: (re)start a finished mission
             return ACCEPTED
         if mode in NEEDS_POSITION and (refusal := self._check_position(f"{mode.value} mode")) is not None:
             return refusal
@@ -396,13 +478,15 @@ class ModeMachine:
         if mode == Mode.OFFBOARD:
             if not self.offboard_active:
                 return Outcome(Result.DENIED, "Offboard denied: no setpoint stream (send setpoints first)")
+            self._ensure_carrot() if self.flying else None
             self._enter(Mode.OFFBOARD)
             return ACCEPTED
         if mode == Mode.MANUAL and self.armed and not self.sticks_active:
             return Outcome(Result.DENIED, "Manual mode denied: no RC input")
         # ALTCTL, POSCTL, MANUAL: hold where we are
+        self._enter(mode)
         self._hold_here()
-        return self._set_simple(mode)
+        return ACCEPTED
 
     def _set_simple(self, mode: Mode) -> Outcome:
         self._enter(mode)
@@ -411,6 +495,10 @@ class ModeMachine:
     def _enter(self, mode: Mode) -> None:
         if mode != self.mode:
             self._say(f"Mode {self.mode.value} -> {mode.value}")
+            if self.landed_state == LandedState.LANDING:
+                self.landed_state = LandedState.IN_AIR  # a landing given up (a new landing says LANDING again)
+            self._rtl_phase = ""
+            self._implicit_takeoff = False
         self.mode = mode
 
     def reposition(self, x_m: float | None, y_m: float | None, z_m: float | None, yaw_rad: float | None) -> Outcome:
@@ -419,39 +507,40 @@ class ModeMachine:
             return refusal
         if not self.flying:
             return Outcome(Result.DENIED, "Reposition denied: not flying")
-        here = self._est_position()
-        goal = np.array([here[i] if v is None else v for i, v in enumerate((x_m, y_m, z_m))])
+        here = self._ref()
+        goal = np.array([here[i] if v is None else v for i, v in enumerate((x_m, y_m, z_m))], dtype=float)
         if not np.all(np.isfinite(goal)) or (yaw_rad is not None and not math.isfinite(yaw_rad)):
             return Outcome(Result.DENIED, "Reposition denied: non-finite target")
         if goal[2] < self.ground_z_m + 0.2:
             return Outcome(Result.DENIED, "Reposition denied: target below 0.2 m (use land)")
         if not self._inside_fence(goal):
             return Outcome(Result.DENIED, "Reposition denied: target outside the geofence")
-        if self._carrot is None:
-            self._hold_here()
-        self._goal = goal
-        self._speed = self.config.cruise_speed_m_s
-        if yaw_rad is not None:
-            self._yaw_sp = yaw_rad
         self._enter(Mode.LOITER)
+        self._ensure_carrot()
+        self._set_goal(goal)
+        if yaw_rad is not None:
+            self._yaw_sp = float(yaw_rad)
         return ACCEPTED
 
     def change_speed(self, speed_m_s: float) -> Outcome:
+        """DO_CHANGE_SPEED: the horizontal speed of automatic moves until disarm or a new mission."""
         if not (math.isfinite(speed_m_s) and 0.05 <= speed_m_s <= 15.0):
             return Outcome(Result.DENIED, f"Speed {speed_m_s} m/s outside [0.05, 15]")
-        self._speed = speed_m_s
-        self.config = _replace(self.config, cruise_speed_m_s=speed_m_s)
+        self._cruise_override = float(speed_m_s)
         return ACCEPTED
 
     def set_mission(self, steps: tuple[MissionStep, ...]) -> None:
         """A new mission (already validated and converted to K0)."""
         self.mission = tuple(steps)
         self.mission_index = 0
+        self._mission_running = False
+        self._cruise_override = None
         if self.mode == Mode.MISSION:
-            self.hold()
+            self.hold() if self.flying else self._enter(Mode.LOITER)
 
     def set_mission_current(self, index: int) -> None:
-        self.mission_index = max(0, min(index, len(self.mission)))
+        """Make step ``index`` (an index into :attr:`mission`) the current one."""
+        self.mission_index = max(0, min(int(index), len(self.mission)))
         if self.mode == Mode.MISSION:
             self._begin_step()
 
@@ -462,90 +551,128 @@ class ModeMachine:
             return Outcome(Result.DENIED, "Mission denied: no mission uploaded")
         if not self.armed:
             return Outcome(Result.DENIED, "Mission denied: not armed")
+        if self.mode == Mode.MISSION and self._mission_running:
+            return ACCEPTED
         if self.mission_index >= len(self.mission):
             self.mission_index = 0
-        if self.mode == Mode.MISSION:
-            return ACCEPTED
         self._enter(Mode.MISSION)
+        self._mission_running = True
         self._begin_step()
         return ACCEPTED
 
     def sticks(self, sticks: Sticks | None, now_s: float) -> None:
-        """RC input (None releases the sticks)."""
+        """RC input (None releases the sticks). Out-of-range values are clipped, non-finite ones centred."""
+        if sticks is not None:
+
+            def clip(v: float, lo: float, hi: float, centre: float) -> float:
+                return min(max(float(v), lo), hi) if math.isfinite(v) else centre
+
+            sticks = Sticks(roll=clip(sticks.roll, -1.0, 1.0, 0.0), pitch=clip(sticks.pitch, -1.0, 1.0, 0.0),
+                            yaw=clip(sticks.yaw, -1.0, 1.0, 0.0), throttle=clip(sticks.throttle, 0.0, 1.0, 0.5))  # fmt: skip
         self._sticks = sticks
         self._sticks_time = now_s if sticks is not None else -math.inf
 
     def offboard_setpoint(self, target: OffboardTarget, now_s: float) -> None:
-        self._offboard = target
+        """A setpoint of the offboard stream (fields with a non-finite value are taken as not given)."""
+
+        def ok(v):
+            return v if _finite(v) else None
+
+        thrust = ok(target.thrust_n)
+        self._offboard = OffboardTarget(
+            position_m=ok(target.position_m),
+            velocity_m_s=ok(target.velocity_m_s),
+            yaw_rad=ok(target.yaw_rad),
+            attitude=ok(target.attitude),
+            thrust_n=None if thrust is None else max(float(thrust), 0.0),
+        )
         self._offboard_time = now_s
 
     # ------------------------------------------------------------ mission steps
     def _begin_step(self) -> None:
         self._hold_until = None
-        if self.mission_index >= len(self.mission):
-            self._say("Mission finished")
-            self.hold() if self.flying else None
-            return
-        step = self.mission[self.mission_index]
-        here = self._est_position()
-        if step.kind == "speed":
-            if step.speed_m_s:
-                self.change_speed(step.speed_m_s)
-            self.reached.append(step.seq)
+        self._rtl_phase = ""
+        self._implicit_takeoff = False
+        if self.landed_state == LandedState.LANDING:
+            self.landed_state = LandedState.IN_AIR  # a land step left (set_mission_current)
+        if self.flying:
+            self._ensure_carrot()
+        while self.mission_index < len(self.mission) and self._skip_step(self.mission[self.mission_index]):
+            self.reached.append(self.mission[self.mission_index].seq)
             self.mission_index += 1
-            self._begin_step()
-            return
-        if step.kind == "takeoff":
-            alt = step.target_m[2] if step.target_m[2] is not None else self.home_m[2] + self.config.takeoff_altitude_m
-            if not self.flying:
-                self._carrot = _Carrot(np.array([here[0], here[1], self.ground_z_m]))
-                self.needs_controller_reset = True
-                self.landed_state = LandedState.TAKEOFF
-            self._goal = np.array([here[0], here[1], alt])
-            self._speed = self.config.climb_speed_m_s
-        elif step.kind in ("waypoint", "loiter_time"):
-            goal = np.array([here[i] if v is None else v for i, v in enumerate(step.target_m)])
-            self._goal = goal
-            self._speed = self.config.cruise_speed_m_s
-        elif step.kind == "land":
-            x, y = (step.target_m[0], step.target_m[1])
-            self._goal = np.array([here[0] if x is None else x, here[1] if y is None else y, here[2]])
-            self._speed = self.config.cruise_speed_m_s
-        elif step.kind == "rtl":
-            self._goal = np.array([here[0], here[1], max(here[2], self.home_m[2] + self.config.rtl_altitude_m)])
-            self._rtl_phase = "climb"
-            self._speed = self.config.climb_speed_m_s
-        if step.yaw_rad is not None and math.isfinite(step.yaw_rad):
-            self._yaw_sp = step.yaw_rad
-        if self._carrot is None:
-            self._carrot = _Carrot(here.copy())
-
-    def _mission_tick(self, est: Estimate) -> None:
         if self.mission_index >= len(self.mission):
+            self._mission_running = False
+            self._say("Mission finished")
+            if self.flying:
+                self.hold()
             return
         step = self.mission[self.mission_index]
         c = self.config
+        if step.kind == "takeoff" or not self.flying:
+            # a takeoff step, or a mission started on the ground: climb first (as PX4 does)
+            if step.kind == "takeoff":
+                alt = _coord(step.target_m[2], self.home_m[2] + c.takeoff_altitude_m)
+            else:
+                alt = max(self.home_m[2] + c.takeoff_altitude_m, _coord(step.target_m[2], -math.inf))
+                self._implicit_takeoff = True
+            if not self.flying:
+                p = self._est_position()
+                self._reset_carrot([p[0], p[1], self.ground_z_m])
+                self.needs_controller_reset = True
+                self.landed_state = LandedState.TAKEOFF
+            here = self._ref()
+            self._set_goal([here[0], here[1], alt])
+        else:
+            here = self._ref()
+            if step.kind in ("waypoint", "loiter_time"):
+                self._set_goal([_coord(v, here[i]) for i, v in enumerate(step.target_m)])
+            elif step.kind == "land":
+                self._set_goal([_coord(step.target_m[0], here[0]), _coord(step.target_m[1], here[1]), here[2]])
+            elif step.kind == "rtl":
+                self._start_rtl()
+        if step.yaw_rad is not None and math.isfinite(step.yaw_rad):
+            self._yaw_sp = float(step.yaw_rad)
+
+    def _skip_step(self, step: MissionStep) -> bool:
+        """Steps done as soon as they begin: speed changes, unknown kinds, land/RTL on the ground."""
+        if step.kind == "speed":
+            if step.speed_m_s is not None:
+                self.change_speed(step.speed_m_s)  # out of range (e.g. -1, "no change"): ignored
+            return True
+        if step.kind in ("land", "rtl"):
+            return not self.flying
+        return step.kind not in ("takeoff", "waypoint", "loiter_time")
+
+    def _mission_tick(self, est: Estimate) -> None:
+        if not self._mission_running or self.mission_index >= len(self.mission):
+            return
+        step = self.mission[self.mission_index]
         pos = np.asarray(est.position_m, dtype=float)
         arrived = self._arrived(pos, step.acceptance_radius_m)
+        if self._implicit_takeoff:
+            if arrived:
+                self._implicit_takeoff = False
+                if self.landed_state == LandedState.TAKEOFF:
+                    self.landed_state = LandedState.IN_AIR
+                self._begin_step()  # now the step itself
+            return
         if step.kind == "land":
-            if self.mode == Mode.MISSION and arrived and self._rtl_phase != "descend":
+            if arrived and self._rtl_phase != "descend":
                 self._rtl_phase = "descend"
                 self._start_land()
-                self.mode = Mode.MISSION  # stay in mission while it lands
-            if self.landed_state == LandedState.ON_GROUND and self._rtl_phase == "descend":
-                self._rtl_phase = ""
+            elif self.landed_state == LandedState.ON_GROUND and self._rtl_phase == "descend":
                 self._advance(step)
             return
         if step.kind == "rtl":
-            self._rtl_step(pos, arrived, mission=True)
-            if self.landed_state == LandedState.ON_GROUND and self._rtl_phase == "done":
-                self._rtl_phase = ""
+            self._rtl_step(arrived)
+            if self._rtl_phase == "done":
                 self._advance(step)
             return
         if not arrived:
             return
         if step.kind == "takeoff":
-            self.landed_state = LandedState.IN_AIR
+            if self.landed_state == LandedState.TAKEOFF:
+                self.landed_state = LandedState.IN_AIR
             self._advance(step)
         elif step.kind in ("waypoint", "loiter_time"):
             if self._hold_until is None:
@@ -553,7 +680,6 @@ class ModeMachine:
                 self._hold_until = self._now + max(hold, 0.0)
             if self._now >= self._hold_until:
                 self._advance(step)
-        _ = c
 
     def _advance(self, step: MissionStep) -> None:
         self.reached.append(step.seq)
@@ -569,15 +695,14 @@ class ModeMachine:
         horizontal_ok = math.hypot(d[0], d[1]) <= r or not self.position_sensor
         return carrot_there and horizontal_ok and abs(d[2]) <= self.config.altitude_acceptance_m
 
-    def _rtl_step(self, pos, arrived, mission: bool = False) -> None:
+    def _rtl_step(self, arrived: bool) -> None:
+        """RTL's phases: climb, return (at altitude), descend, done (landed)."""
         if self._rtl_phase == "climb" and arrived:
             self._rtl_phase = "return"
-            self._goal = np.array([self.home_m[0], self.home_m[1], self._goal[2]])
-            self._speed = self.config.cruise_speed_m_s
+            self._set_goal([self.home_m[0], self.home_m[1], self._goal[2]])
         elif self._rtl_phase == "return" and arrived:
             self._rtl_phase = "descend"
             self._start_land()
-            self.mode = Mode.MISSION if mission else Mode.RTL
         elif self._rtl_phase == "descend" and self.landed_state == LandedState.ON_GROUND:
             self._rtl_phase = "done"
 
@@ -585,90 +710,170 @@ class ModeMachine:
     def update(self, now_s: float, est: Estimate, thrust_cmd_n: float | None = None) -> Setpoint | None:
         """One control sample: the setpoint to fly, or None when the rotors should idle/stop.
 
-        ``thrust_cmd_n`` is the collective thrust last commanded (landed detection).
+        ``thrust_cmd_n`` is the collective thrust last commanded (landed detection;
+        None: unknown, taken as low).  An estimate with non-finite numbers is
+        ignored (the last finite one stands in).
         """
-        dt = now_s - self._now if self._now else 0.0
+        dt = now_s - self._last_update if self._last_update is not None else 0.0
+        self._last_update = now_s
         self._now = now_s
-        self._last_estimate = est
+        if _finite(est.position_m) and _finite(est.velocity_m_s) and _finite(est.euler_rad):
+            self._last_estimate = est
+        elif self._last_estimate is not None:
+            est = self._last_estimate
+        else:
+            est = Estimate(self.home_m.copy(), np.zeros(3), np.zeros(3), position_valid=False)
+            self._last_estimate = est
         c = self.config
         if self._carrot is None:
-            self._hold_here()
+            self._reset_carrot(self._est_position())
+            self._carrot_valid = False
         if not self.armed:
             self._ground_since = None
+            self._carrot_valid = False
+            self._landed_while_disarmed(est)
             return None
-        self._detect_landing(now_s, est, thrust_cmd_n)
-        if not self.armed:
-            return None
-        if self.landed_state == LandedState.ON_GROUND and self.mode not in (Mode.MANUAL,):
-            if now_s - self._armed_at > c.disarm_preflight_s and self.mode != Mode.TAKEOFF:
-                self.armed = False
-                self._say("Disarmed: no takeoff within the pre-flight timeout")
-            return None
-        # offboard stream lost: hold
+        if self._armed_at is None:
+            self._armed_at = now_s
+        # failsafes
         if self.mode == Mode.OFFBOARD and not self.offboard_active:
             self._say("Offboard setpoints lost: holding", "WARNING")
-            self._hold_here()
             self._enter(Mode.LOITER)
-        # RC lost in manual: altitude hold
+            self._hold_here()
         if self.mode == Mode.MANUAL and not self.sticks_active:
             self._say("RC lost in manual: holding altitude", "WARNING")
-            self._hold_here()
             self._enter(Mode.ALTCTL)
+            self._hold_here()
+        self._detect_landing(now_s, est, thrust_cmd_n)
+        if self.landed_state == LandedState.ON_GROUND and self.mode == Mode.MISSION and self._mission_running:
+            if self.mission_index < len(self.mission) and self.mission[self.mission_index].kind in ("land", "rtl"):
+                self._mission_tick(est)  # a land (or RTL) step is reached on touchdown (the next may take off)
+        if self.landed_state == LandedState.ON_GROUND:
+            if self._landed_at is None:
+                if c.disarm_preflight_s > 0 and now_s - self._armed_at > c.disarm_preflight_s:
+                    self._auto_disarm("Disarmed: no takeoff within the pre-flight timeout")
+            elif c.disarm_after_land_s > 0 and now_s - self._landed_at >= c.disarm_after_land_s:
+                self._auto_disarm("Disarmed after landing")
+            if not self.armed or self.mode != Mode.MANUAL:
+                self._carrot_valid = False
+                return None
         if self.mode == Mode.MANUAL:
+            self._yaw_sp = float(est.euler_rad[2])  # leaving MANUAL holds the heading flown
+            self._carrot_valid = False
             return self._manual_setpoint()
-        if self.mode in (Mode.ALTCTL, Mode.POSCTL) and self.sticks_active:
+        if self.mode == Mode.OFFBOARD and self._offboard.attitude is not None:
+            self._carrot_valid = False
+            return self._offboard_attitude_setpoint()
+        self._ensure_carrot()  # after MANUAL, attitude setpoints, lift-off from the ground
+        pos = np.asarray(est.position_m, dtype=float)
+        if self.mode in (Mode.ALTCTL, Mode.POSCTL) and self.sticks_active and dt > 0:
             self._stick_goal(dt)
         if self.mode == Mode.OFFBOARD:
-            return self._offboard_setpoint()
-        if self.mode == Mode.TAKEOFF and self._arrived(np.asarray(est.position_m), None):
+            self._offboard_carrot(dt)
+        if self.mode == Mode.TAKEOFF and self._arrived(pos, None):
             self.landed_state = LandedState.IN_AIR
             self._say("Takeoff complete")
-            self._hold_here()
-            self._enter(Mode.LOITER)
+            self._enter(Mode.LOITER)  # holding the takeoff goal the carrot is at
         if self.mode == Mode.RTL:
-            self._rtl_step(np.asarray(est.position_m), self._arrived(np.asarray(est.position_m), None))
+            self._rtl_step(self._arrived(pos, None))
         if self.mode == Mode.MISSION:
             self._mission_tick(est)
-        if self.mode in (Mode.LOITER, Mode.ALTCTL, Mode.POSCTL) and self.landed_state == LandedState.TAKEOFF:
-            self.landed_state = LandedState.IN_AIR
-        self._move_carrot(dt)
+        if self.mode != Mode.OFFBOARD:
+            self._move_carrot(dt)
+        self._carrot_valid = True
         return self._carrot_setpoint()
 
+    def _auto_disarm(self, text: str) -> None:
+        self.armed = False
+        self._ground_since = None
+        self._carrot_valid = False
+        self._mission_running = False
+        self._say(text)
+
+    def _landed_while_disarmed(self, est: Estimate) -> None:
+        """Disarmed, the rotors are off: on the ground once the estimate rests there, in the air while it is high or falls."""
+        z, vz = float(est.position_m[2]), float(est.velocity_m_s[2])
+        if z > self.ground_z_m + 0.5 or abs(vz) > 0.5:
+            self.landed_state = LandedState.IN_AIR
+        elif z < self.ground_z_m + 0.3 and abs(vz) < _LAND_VZ_M_S:
+            self.landed_state = LandedState.ON_GROUND
+
+    def _commanded_thrust(self, thrust_cmd_n: float | None) -> float | None:
+        if thrust_cmd_n is not None and math.isfinite(thrust_cmd_n):
+            return thrust_cmd_n
+        if self.mode == Mode.MANUAL and self._sticks is not None:
+            return self._manual_thrust()
+        return None
+
+    def _wants_climb(self) -> bool:
+        """Whether what is being flown asks to go up (or, on the ground, to lift off)."""
+        g = self.ground_z_m
+        s = self._sticks if self.sticks_active else None
+        if self.mode == Mode.MANUAL:
+            return s is not None and s.throttle > _STICK_TAKEOFF
+        if self.mode in (Mode.ALTCTL, Mode.POSCTL) and s is not None and s.throttle > _STICK_TAKEOFF:
+            return True
+        if self.mode == Mode.OFFBOARD and self.offboard_active:
+            t = self._offboard
+            if t.attitude is not None:
+                return (t.thrust_n if t.thrust_n is not None else self.hover_thrust_n) > self.hover_thrust_n
+            if t.position_m is not None:
+                return t.position_m[2] > g + _CLIMB_WANTED_M
+            if t.velocity_m_s is not None and t.velocity_m_s[2] > 0.1:
+                return True
+        return (
+            self.landed_state != LandedState.ON_GROUND
+            and self._carrot_valid
+            and self._carrot.position[2] > g + _CLIMB_WANTED_M
+        )
+
     def _detect_landing(self, now_s: float, est: Estimate, thrust_cmd_n: float | None) -> None:
-        c = self.config
-        low = est.position_m[2] < self.ground_z_m + 0.08 and abs(est.velocity_m_s[2]) < 0.25
-        descending = self.mode in (Mode.LAND, Mode.RTL, Mode.MISSION) and self.landed_state == LandedState.LANDING
-        weak = thrust_cmd_n is None or thrust_cmd_n < 0.9 * self.hover_thrust_n
-        if descending and low and weak:
+        """PX4's land detector, in every mode: low, still, low thrust, not asked to climb, for 0.5 s."""
+        g = self.ground_z_m
+        wants_climb = self._wants_climb()
+        if self.landed_state == LandedState.ON_GROUND:
+            self._ground_since = None
+            lifted = self.mode == Mode.MANUAL and est.position_m[2] > g + _AIRBORNE_M
+            if wants_climb or lifted:
+                self.landed_state = LandedState.IN_AIR if lifted else LandedState.TAKEOFF
+                self.needs_controller_reset = True
+            return
+        if (
+            self.landed_state == LandedState.TAKEOFF
+            and self.mode not in (Mode.TAKEOFF, Mode.MISSION)  # those finish their takeoff themselves
+            and est.position_m[2] > g + _AIRBORNE_M
+        ):
+            self.landed_state = LandedState.IN_AIR
+        low = est.position_m[2] < g + _LAND_NEAR_M and abs(est.velocity_m_s[2]) < _LAND_VZ_M_S
+        thrust = self._commanded_thrust(thrust_cmd_n)
+        weak = thrust is None or thrust < _LAND_THRUST * self.hover_thrust_n
+        if low and weak and not wants_climb:
             if self._ground_since is None:
                 self._ground_since = now_s
-            if now_s - self._ground_since >= 0.5 and self.landed_state != LandedState.ON_GROUND:
+            if now_s - self._ground_since >= _LAND_TIME_S:
                 self.landed_state = LandedState.ON_GROUND
-                self._say("Landing detected")
+                self._ground_since = None
                 self._landed_at = now_s
+                self._say("Landing detected")
         else:
             self._ground_since = None
-        if (
-            self.landed_state == LandedState.ON_GROUND
-            and self.mode in (Mode.LAND, Mode.RTL, Mode.MISSION)
-            and now_s - getattr(self, "_landed_at", now_s) >= c.disarm_after_land_s
-        ):
-            self.armed = False
-            self._say("Disarmed after landing")
-            self._hold_here()
 
     def _move_carrot(self, dt: float) -> None:
+        """Toward the goal on a straight line, at most the cruise speed horizontally, climb (land) speed vertically."""
         carrot, goal = self._carrot, self._goal
         if goal is None or dt <= 0:
             return
+        c = self.config
         d = goal - carrot.position
-        dist = float(np.linalg.norm(d))
-        step = self._speed * dt
-        if dist <= step or dist == 0.0:
+        dh, dv = math.hypot(d[0], d[1]), abs(d[2])
+        vh = max(self.cruise_speed_m_s, 1e-3)
+        vv = max(c.land_speed_m_s if self._descending else c.climb_speed_m_s, 1e-3)
+        t_need = max(dh / vh, dv / vv)
+        if t_need <= dt:
             carrot.position = goal.copy()
             carrot.velocity = np.zeros(3)
         else:
-            carrot.velocity = d / dist * self._speed
+            carrot.velocity = d / t_need
             carrot.position = carrot.position + carrot.velocity * dt
 
     def _carrot_setpoint(self) -> Setpoint:
@@ -678,60 +883,77 @@ class ModeMachine:
                         yaw_rad=self._yaw_sp)  # fmt: skip
 
     def _stick_goal(self, dt: float) -> None:
+        """ALTCTL/POSCTL: the sticks move the carrot (and goal) at up to the climb and manual speeds."""
         s, c = self._sticks, self.config
         climb = (s.throttle - 0.5) * 2.0 * c.climb_speed_m_s
         if abs(s.throttle - 0.5) < 0.05:
             climb = 0.0
-        goal = self._carrot.position.copy()
-        goal[2] = max(goal[2] + climb * dt, self.ground_z_m + 0.3)
+        old = self._carrot.position
+        goal = old.copy()
+        goal[2] = max(goal[2] + climb * dt, min(old[2], self.ground_z_m - _BELOW_GROUND_M))
+        if c.geofence_altitude_m > 0 and goal[2] > max(old[2], self.ground_z_m + c.geofence_altitude_m):
+            goal[2] = old[2]  # not up through the fence
         if self.mode == Mode.POSCTL:
             # sticks command velocity in the heading frame: pitch forward (+x), roll right (-y in K0)
-            fwd, right = s.pitch * c.manual_speed_max_m_s, s.roll * c.manual_speed_max_m_s
+            fwd, right = s.pitch, s.roll
+            n = math.hypot(fwd, right)
+            if n > 1.0:
+                fwd, right = fwd / n, right / n
+            fwd, right = fwd * c.manual_speed_max_m_s, right * c.manual_speed_max_m_s
             cy, sy = math.cos(self._yaw_sp), math.sin(self._yaw_sp)
             goal[0] += (fwd * cy + right * sy) * dt
             goal[1] += (fwd * sy - right * cy) * dt
+            if c.geofence_radius_m > 0:
+                r_new = math.hypot(goal[0] - self.home_m[0], goal[1] - self.home_m[1])
+                r_old = math.hypot(old[0] - self.home_m[0], old[1] - self.home_m[1])
+                if r_new > max(r_old, c.geofence_radius_m):
+                    goal[0:2] = old[0:2]  # not out through the fence
         self._yaw_sp = _wrap(self._yaw_sp - s.yaw * c.manual_yaw_rate_max_rad_s * dt)  # yaw stick right: clockwise
-        self._goal = goal
+        self._set_goal(goal)
+        self._carrot.velocity = (goal - old) / dt
         self._carrot.position = goal.copy()
-        self._carrot.velocity = np.zeros(3)
+
+    def _manual_thrust(self) -> float:
+        return self.hover_thrust_n * 2.0 * min(max(self._sticks.throttle, 0.0), 1.0)
 
     def _manual_setpoint(self) -> Setpoint:
         s, c = self._sticks, self.config
-        thrust = self.hover_thrust_n * 2.0 * min(max(s.throttle, 0.0), 1.0)
         return Setpoint(
             mode="attitude",
             roll_rad=s.roll * c.manual_tilt_max_rad,
             pitch_rad=s.pitch * c.manual_tilt_max_rad,  # stick forward = nose down = +theta (paper)
             yaw_rad=self._yaw_sp,
             yaw_rate_rad_s=-s.yaw * c.manual_yaw_rate_max_rad_s,
-            thrust_n=thrust,
+            thrust_n=self._manual_thrust(),
         )
 
-    def _offboard_setpoint(self) -> Setpoint:
+    def _offboard_attitude_setpoint(self) -> Setpoint:
         t = self._offboard
-        if t.attitude is not None:
-            return Setpoint(mode="attitude", roll_rad=t.attitude[0], pitch_rad=t.attitude[1], yaw_rad=t.attitude[2],
-                            thrust_n=t.thrust_n)  # fmt: skip
-        here = self._est_position()
-        pos = t.position_m if t.position_m is not None else tuple(here)
-        vel = t.velocity_m_s if t.velocity_m_s is not None else (0.0, 0.0, 0.0)
+        return Setpoint(mode="attitude", roll_rad=t.attitude[0], pitch_rad=t.attitude[1], yaw_rad=t.attitude[2],
+                        thrust_n=t.thrust_n)  # fmt: skip
+
+    def _offboard_carrot(self, dt: float) -> None:
+        """Offboard position (and velocity) setpoints as given; velocity-only ones integrated into the carrot."""
+        t, carrot = self._offboard, self._carrot
         if t.yaw_rad is not None:
-            self._yaw_sp = t.yaw_rad
-        if t.position_m is None and t.velocity_m_s is not None:
-            # velocity-only: integrate the carrot along the commanded velocity
-            self._carrot.position = self._carrot.position + np.asarray(vel) * 0.0
-        self._carrot.position = np.asarray(pos, dtype=float)
-        self._carrot.velocity = np.asarray(vel, dtype=float)
-        self._goal = self._carrot.position.copy()
-        return Setpoint(mode="position", position_m=tuple(map(float, pos)), velocity_m_s=tuple(map(float, vel)),
-                        yaw_rad=self._yaw_sp)  # fmt: skip
+            self._yaw_sp = float(t.yaw_rad)
+        if t.position_m is not None:
+            carrot.position = np.asarray(t.position_m, dtype=float).copy()
+            carrot.velocity = np.asarray(t.velocity_m_s if t.velocity_m_s is not None else (0.0, 0.0, 0.0), dtype=float)
+        elif t.velocity_m_s is not None:
+            vel = np.asarray(t.velocity_m_s, dtype=float)
+            speed = float(np.linalg.norm(vel))
+            if speed > _OFFBOARD_SPEED_MAX_M_S:
+                vel = vel * (_OFFBOARD_SPEED_MAX_M_S / speed)
+            p = carrot.position + vel * max(dt, 0.0)
+            floor = self.ground_z_m - _BELOW_GROUND_M
+            if p[2] < floor:  # do not bury the carrot: climbing again starts at once
+                p[2], vel = floor, np.array([vel[0], vel[1], 0.0])
+            carrot.position, carrot.velocity = p, vel
+        else:
+            carrot.velocity = np.zeros(3)  # yaw only: hold where the carrot is
+        self._set_goal(carrot.position.copy())
 
 
 def _wrap(a: float) -> float:
     return math.remainder(a, 2 * math.pi)
-
-
-def _replace(cfg: ModeConfig, **changes) -> ModeConfig:
-    import dataclasses
-
-    return dataclasses.replace(cfg, **changes)
