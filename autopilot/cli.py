@@ -11,6 +11,7 @@ import argparse
 import json
 import math
 import sys
+from pathlib import Path
 
 from sim.params import ParameterError, load_vehicle
 
@@ -147,6 +148,155 @@ def _run(parser: argparse.ArgumentParser, argv) -> int:
 def quad_sim_main(argv=None) -> int:
     """Entry point of ``quad-sim``."""
     return _run(build_quad_sim_parser(), argv)
+
+
+# ---------------------------------------------------------------- quad-autopilot
+def _speedup(text: str) -> float | None:
+    if text == "max":
+        return None
+    value = finite_float(text)
+    if value <= 0:
+        raise argparse.ArgumentTypeError(f"must be > 0 or 'max', got {text!r}")
+    return value
+
+
+def _home(text: str) -> tuple[float, float, float]:
+    parts = text.split(",")
+    if len(parts) != 3:
+        raise argparse.ArgumentTypeError(f"expected LAT,LON,ALT, got {text!r}")
+    lat, lon, alt = (finite_float(p) for p in parts)
+    if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+        raise argparse.ArgumentTypeError(f"latitude/longitude out of range in {text!r}")
+    return lat, lon, alt
+
+
+def _probability(text: str) -> float:
+    value = finite_float(text)
+    if not 0 <= value < 1:
+        raise argparse.ArgumentTypeError(f"must be in [0, 1), got {text!r}")
+    return value
+
+
+def _sysid(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if not 1 <= value <= 254:
+        raise argparse.ArgumentTypeError(f"must be in 1..254, got {text!r}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
+    return value
+
+
+def build_quad_autopilot_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="quad-autopilot",
+                                description="The quadpilot autopilot: simulated vehicle, LQG/SDRE, MAVLink 2 over UDP.")  # fmt: skip
+    p.add_argument("--vehicle", default="default", help="shipped vehicle name or a vehicle .toml file")
+    p.add_argument("--controller", choices=("lqg", "sdre"), default="lqg")
+    p.add_argument("--rate", type=_positive, default=500.0, metavar="HZ", help="control rate (default 500)")
+    p.add_argument("--plant-rate", type=_positive, default=1000.0, metavar="HZ", help="plant rate (default 1000)")
+    p.add_argument("--mavlink", action="append", metavar="URL",
+                   help="udpout:HOST:PORT or udpin:HOST:PORT, repeatable (default udpout:127.0.0.1:14550)")  # fmt: skip
+    p.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (default 1)")
+    p.add_argument("--instance", type=_count, default=0, metavar="N",
+                   help="run as instance N: system id + N, every port + 10 N")  # fmt: skip
+    p.add_argument("--speedup", type=_speedup, default=1.0, metavar="X|max", help="1 real time, N faster, max lockstep")
+    p.add_argument("--duration", type=_positive, default=None, metavar="S", help="simulated seconds, then exit")
+    p.add_argument("--params", type=Path, default=None, metavar="FILE", help="parameter file: loaded, changes saved")
+    p.add_argument("--log-dir", type=Path, default=None, metavar="DIR", help="write a .tlog and a flight log here")
+    p.add_argument("--home", type=_home, default=(47.397742, 8.545594, 488.0), metavar="LAT,LON,ALT",
+                   help="geodetic position of the start point (ground altitude AMSL)")  # fmt: skip
+    p.add_argument("--position-sensor", action="store_true", help="fit the position sensor")
+    p.add_argument("--radio-loss", type=_probability, default=0.0, metavar="P", help="packet loss each way, 0..1")
+    p.add_argument("--radio-latency", type=_non_negative, default=0.0, metavar="MS", help="one-way latency, ms")
+    p.add_argument("--radio-baud", type=_count, default=0, metavar="N", help="radio bandwidth in baud (0 = unlimited)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("-v", "--verbose", action="store_true")
+    return p
+
+
+def cmd_autopilot(args) -> int:
+    import asyncio
+    import logging
+    import time as _time
+
+    import numpy as np
+
+    from autopilot.flight_log import FlightLog
+    from autopilot.link import Link, Radio, offset_url
+    from autopilot.loop import Runner
+    from autopilot.mavlink.params import ParamFileError
+    from autopilot.tlog import TlogWriter
+    from autopilot.vehicle import Autopilot, AutopilotOptions
+
+    logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
+                        format="%(asctime)s %(name)s %(levelname)s %(message)s")  # fmt: skip
+    vehicle = load_vehicle(args.vehicle)
+    ratio = args.plant_rate / args.rate
+    if abs(ratio - round(ratio)) > 1e-9:
+        raise CliError(f"--rate: the plant rate ({args.plant_rate:g} Hz) must be a whole multiple of it")
+    sysid = args.sysid + args.instance
+    if sysid > 254:
+        raise CliError(f"--instance: system id {sysid} exceeds 254")
+    urls = args.mavlink or ["udpout:127.0.0.1:14550"]
+    try:
+        urls = [offset_url(u, args.instance) for u in urls]
+    except ValueError as err:
+        raise CliError(f"--mavlink: {err}") from None
+    options = AutopilotOptions(controller=args.controller, rate_hz=args.rate, plant_rate_hz=args.plant_rate,
+                               system_id=sysid, home=args.home, position_sensor=args.position_sensor,
+                               seed=args.seed, params_file=args.params)  # fmt: skip
+    try:
+        autopilot = Autopilot(vehicle, options)
+    except ParamFileError as err:
+        raise CliError(str(err)) from None
+    radio = None
+    if args.radio_loss or args.radio_latency or args.radio_baud:
+        radio = Radio(args.radio_loss, args.radio_latency / 1000.0, args.radio_baud or None,
+                      np.random.default_rng(args.seed + 1))  # fmt: skip
+    tlog = flight_log = None
+    if args.log_dir is not None:
+        args.log_dir.mkdir(parents=True, exist_ok=True)
+        stamp = _time.strftime("%Y%m%d-%H%M%S")
+        tlog = TlogWriter(args.log_dir / f"quadpilot-{stamp}.tlog")
+        flight_log = FlightLog(args.log_dir / f"quadpilot-{stamp}.csv")
+
+    async def main() -> None:
+        try:
+            link = Link(urls, radio=radio)
+        except ValueError as err:
+            raise CliError(f"--mavlink: {err}") from None
+        async with link:
+            runner = Runner(autopilot, link, args.speedup, args.duration, tlog, flight_log)
+            autopilot.radio_fields = radio.radio_status_fields() if radio else {}
+            print(f"quad-autopilot: system {sysid}, {args.controller.upper()} at {args.rate:g} Hz, "
+                  f"MAVLink on {', '.join(urls)}", file=sys.stderr, flush=True)  # fmt: skip
+            await runner.run()
+
+    try:
+        asyncio.run(main())
+    except OSError as err:
+        raise CliError(f"--mavlink: {err}") from None
+    finally:
+        if tlog is not None:
+            tlog.close()
+    return 0
+
+
+def quad_autopilot_main(argv=None) -> int:
+    """Entry point of ``quad-autopilot``."""
+    parser = build_quad_autopilot_parser()
+    parser.set_defaults(func=cmd_autopilot)
+    return _run(parser, argv)
 
 
 def finite_float(text: str) -> float:

@@ -77,6 +77,14 @@ class WindAndTosses:
             not np.any(self._mean) and params.turbulence_sigma_m_s == 0 and params.toss_rate_per_s == 0
         )
 
+    def reconfigure(self, params: EnvironmentParams) -> None:
+        """New wind and toss figures from now on (the gust state is kept)."""
+        self.params = params
+        self._mean = np.asarray(params.wind_mean_m_s, dtype=float)
+        self._calm = (
+            not np.any(self._mean) and params.turbulence_sigma_m_s == 0 and params.toss_rate_per_s == 0
+        )
+
     def _random_toss(self, time_s: float) -> None:
         p = self.params
         direction = self._rng.standard_normal(6)

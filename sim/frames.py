@@ -87,3 +87,30 @@ def wrap_pi(angle_rad: float) -> float:
     if a <= 0.0:
         a += 2.0 * math.pi
     return a - math.pi
+
+
+# ---------------------------------------------------------------- geodetic
+EARTH_RADIUS_M = 6378137.0  # WGS-84 equatorial radius
+
+
+def ned_to_geodetic(north_m: float, east_m: float, down_m: float, lat0_deg: float, lon0_deg: float,
+                    alt0_m: float) -> tuple[float, float, float]:  # fmt: skip
+    """Latitude, longitude (deg) and altitude (m, AMSL) of a local NED offset from a home point.
+
+    A flat-earth (equirectangular) approximation about home: good to
+    centimetres within a few kilometres, which is all a small vehicle flies.
+    """
+    lat = lat0_deg + math.degrees(north_m / EARTH_RADIUS_M)
+    lon = lon0_deg + math.degrees(east_m / (EARTH_RADIUS_M * math.cos(math.radians(lat0_deg))))
+    if abs(lon) > 180.0:
+        lon = math.remainder(lon, 360.0)
+    return lat, lon, alt0_m - down_m
+
+
+def geodetic_to_ned(lat_deg: float, lon_deg: float, alt_m: float, lat0_deg: float, lon0_deg: float,
+                    alt0_m: float) -> tuple[float, float, float]:  # fmt: skip
+    """The inverse of :func:`ned_to_geodetic`: local NED metres from home."""
+    north = math.radians(lat_deg - lat0_deg) * EARTH_RADIUS_M
+    dlon = math.remainder(lon_deg - lon0_deg, 360.0)
+    east = math.radians(dlon) * EARTH_RADIUS_M * math.cos(math.radians(lat0_deg))
+    return north, east, alt0_m - alt_m

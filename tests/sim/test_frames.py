@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -62,3 +63,17 @@ def test_wrap_pi(a):
     w = frames.wrap_pi(a)
     assert -math.pi < w <= math.pi
     assert abs(math.remainder(w - a, 2 * math.pi)) < 1e-9
+
+
+@given(st.floats(-5000, 5000), st.floats(-5000, 5000), st.floats(-100, 100), st.floats(-80, 80), st.floats(-180, 180))
+def test_geodetic_round_trip(n, e, d, lat0, lon0):
+    lat, lon, alt = frames.ned_to_geodetic(n, e, d, lat0, lon0, 100.0)
+    assert -180.0 <= lon <= 180.0
+    back = frames.geodetic_to_ned(lat, lon, alt, lat0, lon0, 100.0)
+    assert np.allclose(back, (n, e, d), atol=1e-6)
+
+
+def test_geodetic_scale():
+    # one degree of latitude is about 111.3 km
+    lat, _, _ = frames.ned_to_geodetic(111_319.49, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert lat == pytest.approx(1.0, abs=1e-6)

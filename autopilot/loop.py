@@ -1,0 +1,117 @@
+"""The scheduler: runs the autopilot's control samples in real time, N x faster, or lockstep.
+
+All MAVLink timestamps follow simulated time.  At ``speedup`` S the k-th
+sample is due at wall time ``start + k dt / S``; a sample that ends after the
+next one was due is a deadline miss (the paper's worry for embedded
+processing), counted and telemetered.  ``speedup=None`` (``max``) runs the
+samples back to back, yielding to the event loop every few samples so the
+link is served.  IO happens here only: datagrams in, datagrams out, the tlog.
+"""
+
+from __future__ import annotations
+
+import asyncio
+import logging
+import math
+import signal
+import time
+
+from autopilot.link import Link
+from autopilot.tlog import TlogWriter
+from autopilot.vehicle import Autopilot
+
+_log = logging.getLogger(__name__)
+
+
+class Runner:
+    """Paces an :class:`Autopilot` and connects it to a :class:`Link`.
+
+    Parameters
+    ----------
+    autopilot : Autopilot
+    link : Link (opened by :meth:`run`)
+    speedup : float or None
+        None runs as fast as possible (lockstep).
+    duration_s : float or None
+        Simulated seconds to run; None runs until stopped.
+    tlog : TlogWriter or None
+    flight_log : object with ``write(autopilot)`` and ``maybe_flush(now_s)`` or None
+    """
+
+    def __init__(self, autopilot: Autopilot, link: Link, speedup: float | None = 1.0,
+                 duration_s: float | None = None, tlog: TlogWriter | None = None, flight_log=None):  # fmt: skip
+        if speedup is not None and not (math.isfinite(speedup) and speedup > 0):
+            raise ValueError(f"speedup: must be a finite number > 0 or None (max), got {speedup!r}")
+        self.autopilot = autopilot
+        self.link = link
+        self.speedup = speedup
+        self.duration_s = duration_s
+        self.tlog = tlog
+        self.flight_log = flight_log
+        self._stop = asyncio.Event()
+        self.wall_s = 0.0
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    def _send(self, frames: list[bytes]) -> None:
+        for frame in frames:
+            self.link.send(frame)
+            if self.tlog is not None:
+                self.tlog.write_datagram(frame)
+
+    def _serve_link(self) -> None:
+        q = self.link.received
+        while not q.empty():
+            data, _endpoint, _addr = q.get_nowait()
+            if self.tlog is not None:
+                self.tlog.write_datagram(data)
+            self._send(self.autopilot.receive(data, time.monotonic()))
+
+    async def run(self) -> None:
+        """Run until the duration is reached or :meth:`stop` is called (SIGINT/SIGTERM)."""
+        ap = self.autopilot
+        loop = asyncio.get_running_loop()
+        for sig in (signal.SIGINT, signal.SIGTERM):
+            try:
+                loop.add_signal_handler(sig, self.stop)
+            except (NotImplementedError, RuntimeError):  # not the main thread
+                pass
+        start = time.monotonic()
+        first_sample = ap.samples
+        try:
+            while not self._stop.is_set():
+                if self.duration_s is not None and ap.time_s >= self.duration_s - 1e-9:
+                    break
+                self._serve_link()
+                wall = time.monotonic()
+                self._send(ap.step(wall))
+                if self.flight_log is not None:
+                    self.flight_log.write(ap)
+                    self.flight_log.maybe_flush(wall)
+                if self.tlog is not None:
+                    self.tlog.maybe_flush(wall)
+                k = ap.samples - first_sample
+                if self.speedup is None:
+                    if k % 10 == 0:
+                        await asyncio.sleep(0)
+                    continue
+                due_next = start + k * ap.dt_s / self.speedup
+                now = time.monotonic()
+                if now > due_next:
+                    ap.deadline_misses += 1  # this sample finished after the next one was due
+                if due_next > now:
+                    await asyncio.sleep(due_next - now)
+                elif k % 10 == 0:
+                    await asyncio.sleep(0)
+        finally:
+            self.wall_s = time.monotonic() - start
+            for sig in (signal.SIGINT, signal.SIGTERM):
+                try:
+                    loop.remove_signal_handler(sig)
+                except (NotImplementedError, RuntimeError):
+                    pass
+            if self.tlog is not None:
+                self.tlog.flush()
+            if self.flight_log is not None:
+                self.flight_log.close()

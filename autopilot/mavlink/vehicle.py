@@ -1,0 +1,494 @@
+"""The vehicle's MAVLink protocol core: bytes in, bytes out, no sockets.
+
+:class:`VehicleProtocol` composes the codec, the command dispatcher, the
+parameter and mission protocols and the telemetry streams, and maps what
+arrives onto the flight-mode machine:
+
+* commands (COMMAND_LONG and COMMAND_INT) to arming, takeoff, modes...,
+  each answered by exactly one COMMAND_ACK (and a STATUSTEXT on refusal);
+* RC_CHANNELS_OVERRIDE and MANUAL_CONTROL to sticks (only from the
+  ground-station system id ``MAV_GCS_SYSID``);
+* SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET to offboard targets;
+* uploaded missions to mission steps in the paper's frame.
+
+Conventions worth knowing (see the README):
+
+* ``custom_mode`` uses PX4's layout and numbers, so QGroundControl, MAVProxy
+  and MAVSDK name the modes alike; ``autopilot_type`` is MAV_AUTOPILOT_PX4.
+* LOCAL_NED positions are relative to the *origin*: where the vehicle rested
+  when the autopilot started (z = 0 on the ground); the origin's geodetic
+  position is ``--home``.  HOME_POSITION is where the vehicle last armed.
+* NAV_TAKEOFF param7: COMMAND_LONG and relative-altitude frames read it as
+  metres above home; COMMAND_INT in an AMSL frame (GLOBAL, GLOBAL_INT) as
+  AMSL.  NaN means MIS_TAKEOFF_ALT.
+* DO_REPOSITION: latitude/longitude NaN mean "here"; altitude AMSL unless the
+  COMMAND_INT frame is relative; NaN keeps the altitude.
+* RC_CHANNELS_OVERRIDE: ch1 roll, ch2 pitch (1000 = stick forward, nose
+  down, as ArduPilot and MAVProxy), ch3 throttle (1500 = hover), ch4 yaw;
+  0 releases a channel, UINT16_MAX leaves it unchanged.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from autopilot.mavlink._dialect import mavlink
+from autopilot.mavlink.codec import Codec
+from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
+from autopilot.mavlink.missions import MissionItem, MissionServer, basic_item_validator
+from autopilot.mavlink.params import ParamProtocol, ParamStore
+from autopilot.mavlink.streams import StreamScheduler
+from autopilot.mavlink.telemetry import DEFAULT_RATES_HZ, VehicleSnapshot, build
+from autopilot.mavlink.util import addressed_to, statustext
+from autopilot.modes import (
+    MissionStep,
+    Mode,
+    ModeMachine,
+    OffboardTarget,
+    Outcome,
+    Result,
+    Sticks,
+    mode_from_px4,
+    mode_from_px4_main_sub,
+)
+from sim import frames
+
+M = mavlink
+FORCE_MAGIC = 21196
+UINT16_MAX = 65535
+INT16_MAX = 32767
+CAPABILITIES = (
+    M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+    | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+)
+_SEVERITY = {"INFO": M.MAV_SEVERITY_INFO, "WARNING": M.MAV_SEVERITY_WARNING, "ERROR": M.MAV_SEVERITY_ERROR,
+             "CRITICAL": M.MAV_SEVERITY_CRITICAL, "NOTICE": M.MAV_SEVERITY_NOTICE}  # fmt: skip
+_AMSL_FRAMES = {M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT}
+_RELATIVE_FRAMES = {M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
+_KIND_OF_COMMAND = {
+    M.MAV_CMD_NAV_TAKEOFF: "takeoff",
+    M.MAV_CMD_NAV_WAYPOINT: "waypoint",
+    M.MAV_CMD_NAV_LOITER_TIME: "loiter_time",
+    M.MAV_CMD_NAV_LAND: "land",
+    M.MAV_CMD_NAV_RETURN_TO_LAUNCH: "rtl",
+    M.MAV_CMD_DO_CHANGE_SPEED: "speed",
+}
+
+
+@dataclass
+class InputCounters:
+    """What arrived, by class, including what was refused (telemetered and shown)."""
+
+    messages: int = 0
+    wrong_target: int = 0
+    own_echo: int = 0
+    rc_override: int = 0
+    rc_refused_sysid: int = 0
+    manual_control: int = 0
+    setpoints: int = 0
+    setpoints_refused: int = 0
+    gcs_heartbeats: int = 0
+    unhandled: int = 0
+    handler_errors: int = 0
+
+    def as_dict(self) -> dict[str, int]:
+        return dict(self.__dict__)
+
+
+@dataclass
+class _Stick:
+    channels: list = field(default_factory=lambda: [0] * 18)  # µs, 0 = released
+
+
+class VehicleProtocol:
+    """The vehicle side of MAVLink, sans IO.
+
+    Parameters
+    ----------
+    modes : ModeMachine
+        The flight modes commands act on.
+    params : ParamStore
+    system_id : int
+    preflight : callable
+        ``preflight() -> list[str]``: the failed pre-arm checks (empty when ready).
+    origin_geodetic : (lat deg, lon deg, alt m AMSL) of the local origin.
+    local_origin_m : (3,) the K0 point LOCAL_NED calls zero: the CG resting at the start.
+    """
+
+    def __init__(self, modes: ModeMachine, params: ParamStore, system_id: int = 1, *,
+                 preflight: Callable[[], list[str]] = list,
+                 origin_geodetic: tuple[float, float, float] = (47.397742, 8.545594, 488.0),
+                 local_origin_m=(0.0, 0.0, 0.0)):  # fmt: skip
+        self.modes = modes
+        self.params = params
+        self.system_id = system_id
+        self.component_id = M.MAV_COMP_ID_AUTOPILOT1
+        self.preflight = preflight
+        self.origin_geodetic = origin_geodetic
+        self.origin_m = np.asarray(local_origin_m, dtype=float)
+        self.codec = Codec(system_id, self.component_id)
+        self.commands = CommandDispatcher(system_id, self.component_id, announce_unsupported=True)
+        self.param_protocol = ParamProtocol(params, system_id, self.component_id)
+        self.missions = MissionServer(system_id, self.component_id, item_validator=basic_item_validator,
+                                      on_new_mission=self._on_new_mission)  # fmt: skip
+        self.streams = StreamScheduler(DEFAULT_RATES_HZ)
+        self.counters = InputCounters()
+        self.gcs_last_heartbeat_s: float | None = None
+        self.gcs_system_id: int | None = None
+        self._sticks = _Stick()
+        self._pending: list = []  # messages produced outside handle() (events, reached items)
+        self._snapshot: VehicleSnapshot | None = None
+        self.capabilities = CAPABILITIES | self.param_protocol.capability_flags
+        self._register_commands()
+
+    # ------------------------------------------------------------ commands
+    def _register_commands(self) -> None:
+        r = self.commands.register
+        r(M.MAV_CMD_COMPONENT_ARM_DISARM, self._cmd_arm)
+        r(M.MAV_CMD_NAV_TAKEOFF, self._cmd_takeoff)
+        r(M.MAV_CMD_NAV_LAND, self._cmd_land)
+        r(M.MAV_CMD_NAV_RETURN_TO_LAUNCH, lambda c, t: self._result(self.modes.return_to_launch()))
+        r(M.MAV_CMD_NAV_LOITER_UNLIM, lambda c, t: self._result(self.modes.hold()))
+        r(M.MAV_CMD_DO_SET_MODE, self._cmd_set_mode)
+        r(M.MAV_CMD_MISSION_START, self._cmd_mission_start)
+        r(M.MAV_CMD_DO_REPOSITION, self._cmd_reposition)
+        r(M.MAV_CMD_DO_CHANGE_SPEED, self._cmd_change_speed)
+        r(M.MAV_CMD_DO_SET_MISSION_CURRENT, self._cmd_set_mission_current)
+        r(M.MAV_CMD_SET_MESSAGE_INTERVAL, self.streams.handle_set_message_interval)
+        r(M.MAV_CMD_GET_MESSAGE_INTERVAL, self.streams.handle_get_message_interval)
+        r(M.MAV_CMD_REQUEST_MESSAGE, self._cmd_request_message)
+        r(M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, self._cmd_request_capabilities)
+
+    @staticmethod
+    def _result(outcome: Outcome) -> CommandResult:
+        if outcome.ok:
+            return CommandResult.accepted()
+        return CommandResult(int(outcome.result), outcome.reason)
+
+    def _cmd_arm(self, cmd: Command, now_s: float) -> CommandResult:
+        force = int(round(cmd.param2)) == FORCE_MAGIC if math.isfinite(cmd.param2) else False
+        if cmd.param1 == 1.0:
+            return self._result(self.modes.arm(self.preflight(), force=force))
+        if cmd.param1 == 0.0:
+            return self._result(self.modes.disarm(force=force))
+        return CommandResult.denied(f"arm/disarm: param1 must be 0 or 1, got {cmd.param1!r}")
+
+    def _relative_altitude(self, cmd: Command, value: float) -> float | None:
+        """param7 as metres above home (None: NaN = use the default)."""
+        if not math.isfinite(value):
+            return None
+        if cmd.frame in _AMSL_FRAMES:
+            home_amsl = self.origin_geodetic[2] + (self.modes.home_m[2] - self.origin_m[2])
+            return value - home_amsl
+        return value
+
+    def _cmd_takeoff(self, cmd: Command, now_s: float) -> CommandResult:
+        return self._result(self.modes.takeoff(self._relative_altitude(cmd, cmd.param7)))
+
+    def _cmd_land(self, cmd: Command, now_s: float) -> CommandResult:
+        return self._result(self.modes.land())
+
+    def _cmd_set_mode(self, cmd: Command, now_s: float) -> CommandResult:
+        if not all(math.isfinite(p) for p in (cmd.param1, cmd.param2, cmd.param3)):
+            return CommandResult.denied("set mode: non-finite parameters")
+        base = int(cmd.param1)
+        if not base & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED:
+            return CommandResult.unsupported("set mode: only custom (PX4) modes are supported")
+        mode = mode_from_px4_main_sub(int(cmd.param2), int(cmd.param3))
+        if mode is None:
+            return CommandResult.denied(f"set mode: unknown PX4 mode {int(cmd.param2)}/{int(cmd.param3)}")
+        return self._result(self.modes.set_mode(mode))
+
+    def _cmd_mission_start(self, cmd: Command, now_s: float) -> CommandResult:
+        first = cmd.param1
+        if math.isfinite(first) and first > 0:
+            self._set_current(int(first))
+        return self._result(self.modes.start_mission())
+
+    def _cmd_reposition(self, cmd: Command, now_s: float) -> CommandResult:
+        if cmd.is_int:
+            lat = None if cmd.x in (None, 0x7FFFFFFF) else cmd.x / 1e7
+            lon = None if cmd.y in (None, 0x7FFFFFFF) else cmd.y / 1e7
+        else:
+            lat = cmd.param5 if math.isfinite(cmd.param5) else None
+            lon = cmd.param6 if math.isfinite(cmd.param6) else None
+        x = y = z = None
+        if lat is not None and lon is not None:
+            if not (-90 <= lat <= 90 and -180 <= lon <= 180):
+                return CommandResult.denied(f"reposition: latitude/longitude out of range ({lat}, {lon})")
+            n, e, _ = frames.geodetic_to_ned(lat, lon, 0.0, *self.origin_geodetic[:2], 0.0)
+            x, y = self.origin_m[0] + n, self.origin_m[1] - e
+        elif (lat is None) != (lon is None):
+            return CommandResult.denied("reposition: give both latitude and longitude, or neither")
+        if math.isfinite(cmd.param7):
+            if cmd.frame in _RELATIVE_FRAMES:
+                z = self.modes.home_m[2] + cmd.param7
+            else:
+                z = self.origin_m[2] + (cmd.param7 - self.origin_geodetic[2])
+        yaw = None if not math.isfinite(cmd.param4) else -math.radians(cmd.param4)  # NED heading -> K0 yaw
+        if math.isfinite(cmd.param1) and cmd.param1 > 0:
+            self.modes.change_speed(cmd.param1)
+        return self._result(self.modes.reposition(x, y, z, yaw))
+
+    def _cmd_change_speed(self, cmd: Command, now_s: float) -> CommandResult:
+        if not math.isfinite(cmd.param2) or cmd.param2 == -1:
+            return CommandResult.accepted()  # -1: no change
+        return self._result(self.modes.change_speed(cmd.param2))
+
+    def _cmd_set_mission_current(self, cmd: Command, now_s: float) -> CommandResult:
+        result = self.missions.handle_set_mission_current(cmd, now_s)
+        if result.result == M.MAV_RESULT_ACCEPTED:
+            self.modes.set_mission_current(self._step_index(self.missions.current_seq))
+        return result
+
+    def _cmd_request_message(self, cmd: Command, now_s: float) -> CommandResult:
+        return self.streams.handle_request_message(cmd, now_s)
+
+    def _cmd_request_capabilities(self, cmd: Command, now_s: float) -> CommandResult:
+        self.streams.request_once(M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
+        return CommandResult.accepted()
+
+    # ------------------------------------------------------------ missions
+    def _to_k0(self, item: MissionItem) -> tuple[float | None, float | None, float | None]:
+        """A mission item's position in K0 (None where the item leaves it free)."""
+        if item.frame == M.MAV_FRAME_LOCAL_NED:
+            n, e, d = item.x / 1e4, item.y / 1e4, item.z
+            o = self.origin_m
+            return o[0] + n, o[1] - e, o[2] - d
+        if item.frame in (M.MAV_FRAME_MISSION,):
+            return None, None, None
+        lat, lon = item.x / 1e7, item.y / 1e7
+        x = y = None
+        if item.x != 0 or item.y != 0:
+            n, e, _ = frames.geodetic_to_ned(lat, lon, 0.0, *self.origin_geodetic[:2], 0.0)
+            x, y = self.origin_m[0] + n, self.origin_m[1] - e
+        if item.frame in _RELATIVE_FRAMES or item.frame == M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT:
+            z = self.modes.home_m[2] + item.z
+        else:
+            z = self.origin_m[2] + item.z - self.origin_geodetic[2]
+        return x, y, z
+
+    def mission_steps(self, items: tuple[MissionItem, ...]) -> tuple[MissionStep, ...]:
+        steps = []
+        for item in items:
+            kind = _KIND_OF_COMMAND.get(item.command)
+            if kind is None:
+                continue
+            if kind == "speed":
+                steps.append(MissionStep(item.seq, "speed", speed_m_s=item.param2 if item.param2 > 0 else None))
+                continue
+            target = self._to_k0(item) if kind != "rtl" else (None, None, None)
+            if kind == "takeoff" and target[2] is not None and item.frame != M.MAV_FRAME_LOCAL_NED and item.z <= 0:
+                target = (target[0], target[1], None)  # 0 altitude in a takeoff item: the default
+            hold = item.param1 if kind in ("waypoint", "loiter_time") and math.isfinite(item.param1) else 0.0
+            radius = item.param2 if kind == "waypoint" and math.isfinite(item.param2) and item.param2 > 0 else None
+            yaw = -math.radians(item.param4) if math.isfinite(item.param4) and kind == "waypoint" else None
+            steps.append(MissionStep(item.seq, kind, target, hold, radius, None, yaw))
+        return tuple(steps)
+
+    def _on_new_mission(self, items) -> None:
+        self._steps = self.mission_steps(tuple(items))
+        self.modes.set_mission(self._steps)
+
+    def _step_index(self, seq: int) -> int:
+        steps = getattr(self, "_steps", ())
+        for i, s in enumerate(steps):
+            if s.seq >= seq:
+                return i
+        return len(steps)
+
+    def _set_current(self, seq: int) -> None:
+        self._pending.extend(self.missions.set_current(seq))
+        self.modes.set_mission_current(self._step_index(seq))
+
+    # ------------------------------------------------------------ manual and offboard
+    def _gcs_allowed(self, msg) -> bool:
+        return msg.get_srcSystem() == int(self.params.get("MAV_GCS_SYSID"))
+
+    def _rc_override(self, msg, now_s: float) -> list:
+        if not self._gcs_allowed(msg):
+            self.counters.rc_refused_sysid += 1
+            return []
+        self.counters.rc_override += 1
+        ch = self._sticks.channels
+        for i in range(18):
+            v = getattr(msg, f"chan{i + 1}_raw", UINT16_MAX)
+            if i < 8:
+                if v == UINT16_MAX:
+                    continue
+                ch[i] = 0 if v == 0 else int(v)
+            else:
+                if v in (0, UINT16_MAX):
+                    continue
+                ch[i] = 0 if v == UINT16_MAX - 1 else int(v)
+        if not any(ch[:4]):
+            self.modes.sticks(None, now_s)
+            return []
+
+        def norm(v, default=1500):
+            v = v or default
+            return max(-1.0, min(1.0, (v - 1500) / 500.0))
+
+        throttle = (ch[2] - 1000) / 1000.0 if ch[2] else 0.5
+        self.modes.sticks(Sticks(roll=norm(ch[0]), pitch=-norm(ch[1]), yaw=norm(ch[3]),
+                                 throttle=max(0.0, min(1.0, throttle))), now_s)  # fmt: skip
+        return []
+
+    def _manual_control(self, msg, now_s: float) -> list:
+        if not self._gcs_allowed(msg):
+            self.counters.rc_refused_sysid += 1
+            return []
+        self.counters.manual_control += 1
+
+        def axis(v, scale=1000.0):
+            return 0.0 if v == INT16_MAX else max(-1.0, min(1.0, v / scale))
+
+        throttle = 0.5 if msg.z == INT16_MAX else max(0.0, min(1.0, msg.z / 1000.0))
+        self.modes.sticks(Sticks(roll=axis(msg.y), pitch=axis(msg.x), yaw=axis(msg.r), throttle=throttle), now_s)
+        return []
+
+    def _refuse_setpoint(self, reason: str) -> list:
+        self.counters.setpoints_refused += 1
+        return statustext(f"Setpoint refused: {reason}", M.MAV_SEVERITY_WARNING)
+
+    def _position_target(self, msg, now_s: float) -> list:
+        if msg.coordinate_frame not in (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_OFFSET_NED):
+            return self._refuse_setpoint(f"frame {msg.coordinate_frame} not supported (use LOCAL_NED)")
+        mask = msg.type_mask
+        pos = None if mask & 0b111 == 0b111 else (msg.x, msg.y, msg.z)
+        vel = None if mask & 0b111000 == 0b111000 else (msg.vx, msg.vy, msg.vz)
+        yaw = None if mask & 0x400 else msg.yaw
+        used = [v for v in (pos or ()) + (vel or ()) + ((yaw,) if yaw is not None else ())]
+        if not all(math.isfinite(v) for v in used):
+            return self._refuse_setpoint("non-finite value")
+        if pos is None and vel is None:
+            return self._refuse_setpoint("neither position nor velocity given")
+        self.counters.setpoints += 1
+        base = self.origin_m
+        if msg.coordinate_frame == M.MAV_FRAME_LOCAL_OFFSET_NED:
+            base = np.asarray(self.modes._est_position(), dtype=float)
+        target = OffboardTarget(
+            position_m=None if pos is None else tuple(base + frames.ned_to_zup(pos)),
+            velocity_m_s=None if vel is None else tuple(frames.ned_to_zup(vel)),
+            yaw_rad=None if yaw is None else -yaw,
+        )
+        if target.position_m is not None and not self.modes._inside_fence(target.position_m):
+            return self._refuse_setpoint("outside the geofence")
+        self.modes.offboard_setpoint(target, now_s)
+        return []
+
+    def _attitude_target(self, msg, now_s: float) -> list:
+        q = tuple(msg.q)
+        if msg.type_mask & 0x80 or not all(math.isfinite(v) for v in q + (msg.thrust,)):
+            return self._refuse_setpoint("attitude target needs a finite quaternion and thrust")
+        norm = math.sqrt(sum(v * v for v in q))
+        if not 0.5 < norm < 1.5:
+            return self._refuse_setpoint("quaternion is not of unit length")
+        from sim.rotations import quat_to_euler
+
+        euler = quat_to_euler(frames.quaternion_ned_to_zup(np.asarray(q) / norm))
+        thrust = max(0.0, min(1.0, msg.thrust)) * 2.0 * self.modes.hover_thrust_n
+        self.counters.setpoints += 1
+        self.modes.offboard_setpoint(OffboardTarget(attitude=tuple(map(float, euler)), thrust_n=thrust), now_s)
+        return []
+
+    # ------------------------------------------------------------ the core
+    def handle(self, msg, now_s: float) -> list:
+        """Act on one decoded message; returns the messages to send back."""
+        self.counters.messages += 1
+        if msg.get_srcSystem() == self.system_id and msg.get_srcComponent() == self.component_id:
+            self.counters.own_echo += 1
+            return []
+        if not addressed_to(msg, self.system_id, self.component_id):
+            self.counters.wrong_target += 1
+            return []
+        kind = msg.get_type()
+        try:
+            if kind == "HEARTBEAT":
+                if msg.type == M.MAV_TYPE_GCS:
+                    self.counters.gcs_heartbeats += 1
+                    self.gcs_last_heartbeat_s = now_s
+                    self.gcs_system_id = msg.get_srcSystem()
+                return []
+            if kind in CommandDispatcher.MESSAGE_TYPES:
+                return self.commands.handle(msg, now_s)
+            if kind in ParamProtocol.MESSAGE_TYPES:
+                return self.param_protocol.handle(msg, now_s)
+            if kind in MissionServer.MESSAGE_TYPES:
+                out = self.missions.handle(msg, now_s)
+                if kind == "MISSION_SET_CURRENT":
+                    self.modes.set_mission_current(self._step_index(self.missions.current_seq))
+                return out
+            if kind == "RC_CHANNELS_OVERRIDE":
+                return self._rc_override(msg, now_s)
+            if kind == "MANUAL_CONTROL":
+                return self._manual_control(msg, now_s)
+            if kind == "SET_POSITION_TARGET_LOCAL_NED":
+                return self._position_target(msg, now_s)
+            if kind == "SET_ATTITUDE_TARGET":
+                return self._attitude_target(msg, now_s)
+            if kind == "SET_MODE":
+                mode = mode_from_px4(msg.custom_mode)
+                if mode is None:
+                    return statustext(f"SET_MODE: unknown custom mode {msg.custom_mode}", M.MAV_SEVERITY_WARNING)
+                outcome = self.modes.set_mode(mode)
+                return [] if outcome.ok else statustext(outcome.reason or "mode refused", M.MAV_SEVERITY_WARNING)
+        except Exception as err:  # a bad message must never take the vehicle down
+            self.counters.handler_errors += 1
+            return statustext(f"Error handling {kind}: {type(err).__name__}", M.MAV_SEVERITY_ERROR)
+        self.counters.unhandled += 1
+        return []
+
+    def receive(self, data: bytes, now_s: float) -> list[bytes]:
+        """Decode a datagram, act on it, and encode the answers."""
+        out: list[bytes] = []
+        for msg in self.codec.decode(data):
+            for reply in self.handle(msg, now_s):
+                out.append(self.codec.encode(reply))
+        return out
+
+    @property
+    def sticks_us(self) -> tuple[int, ...]:
+        return tuple(self._sticks.channels)
+
+    def tick(self, snapshot: VehicleSnapshot, now_s: float, link_now_s: float | None = None) -> list[bytes]:
+        """Periodic output: events, mission progress, parameter changes and due telemetry.
+
+        ``link_now_s`` drives the mission protocol's timeouts (wall-clock
+        seconds when the simulation runs faster than real time).
+        """
+        msgs = list(self._pending)
+        self._pending.clear()
+        for severity, text in self.modes.drain_events():
+            msgs.extend(statustext(text, _SEVERITY.get(severity, M.MAV_SEVERITY_INFO)))
+        for seq in self.modes.drain_reached():
+            msgs.extend(self.missions.item_reached(seq))
+            nxt = self._next_seq(seq)
+            if nxt is not None:
+                msgs.extend(self.missions.set_current(nxt))
+        msgs.extend(self.missions.tick(now_s if link_now_s is None else link_now_s))
+        msgs.extend(self.param_protocol.pending_messages())
+        for msg_id in self.streams.due(now_s):
+            msgs.extend(build(msg_id, snapshot))
+        return [self.codec.encode(m) for m in msgs]
+
+    def _next_seq(self, seq: int) -> int | None:
+        steps = getattr(self, "_steps", ())
+        for s in steps:
+            if s.seq > seq:
+                return s.seq
+        return None
+
+    def announce(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
+        """Queue a STATUSTEXT for the next tick."""
+        self._pending.extend(statustext(text, severity))
+
+
+__all__ = ["CAPABILITIES", "InputCounters", "Result", "VehicleProtocol", "Mode"]

@@ -1,0 +1,292 @@
+"""The onboard autopilot as one object: world, estimator and controllers, modes, MAVLink.
+
+:class:`Autopilot` is sans IO: :meth:`receive` takes datagrams, :meth:`step`
+runs one control sample and returns the datagrams to send.  The scheduler in
+:mod:`autopilot.loop` paces it (real time, N x, lockstep) and does the IO.
+
+One control sample, in order (ARCHITECTURE.md):
+modes pick the setpoint -> estimator and controller (:class:`Onboard`) ->
+rotor commands -> the world advances one period and the sensors report ->
+the MAVLink core reads the same snapshot and emits telemetry.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from autopilot import parameters as P
+from autopilot.control.linearize import hover_wrench
+from autopilot.mavlink._dialect import mavlink
+from autopilot.mavlink.telemetry import VehicleSnapshot
+from autopilot.mavlink.vehicle import VehicleProtocol
+from autopilot.modes import Estimate, LandedState, ModeMachine, px4_custom_mode
+from autopilot.onboard import Onboard
+from sim.euler_model import EulerModelParams
+from sim.params import Vehicle
+from sim.world import World
+
+_log = logging.getLogger(__name__)
+M = mavlink
+S = M  # sensor bits live in the dialect too
+
+_SENSORS_PRESENT = (
+    M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | M.MAV_SYS_STATUS_SENSOR_LASER_POSITION  # the ultrasonic height sensor (no sonar bit in MAVLink)
+    | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | M.MAV_SYS_STATUS_SENSOR_BATTERY
+    | M.MAV_SYS_STATUS_AHRS
+    | M.MAV_SYS_STATUS_PREARM_CHECK
+)
+
+
+@dataclass(frozen=True)
+class AutopilotOptions:
+    """What the command line configures (see ``quad-autopilot --help``)."""
+
+    controller: str = "lqg"  # lqg or sdre
+    rate_hz: float = 500.0
+    plant_rate_hz: float = 1000.0
+    system_id: int = 1
+    home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)  # lat deg, lon deg, ground AMSL m
+    position_sensor: bool = False
+    seed: int = 0
+    params_file: Path | None = None
+
+
+class Autopilot:
+    """Plant, sensors, estimator, controllers, modes and the MAVLink core.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    options : AutopilotOptions
+    """
+
+    def __init__(self, vehicle: Vehicle, options: AutopilotOptions = AutopilotOptions()):
+        if options.controller not in ("lqg", "sdre"):
+            raise ValueError(f"controller: must be lqg or sdre, got {options.controller!r}")
+        self.vehicle = vehicle
+        self.options = options
+        self.params = P.make_store()
+        if options.params_file is not None and Path(options.params_file).exists():
+            self.params.load(options.params_file)  # raises ParamFileError naming the entry
+        self.params.set("QP_CTRL", 1 if options.controller == "sdre" else 0)
+        self.params.set("QP_CTRL_RATE", options.rate_hz)
+        self.world = World(vehicle, np.random.default_rng(options.seed), options.plant_rate_hz,
+                           position_sensor=options.position_sensor)  # fmt: skip
+        self.ground_z_m = vehicle.airframe.landing_gear_height_m
+        em = EulerModelParams.from_vehicle(vehicle)
+        self.hover_thrust_n = float(hover_wrench(em)[0])
+        self._build_onboard()
+        self.modes = ModeMachine(P.mode_config(self.params), options.position_sensor, self.ground_z_m,
+                                 self.hover_thrust_n)  # fmt: skip
+        self.protocol = VehicleProtocol(self.modes, self.params, options.system_id, preflight=self.preflight_problems,
+                                        origin_geodetic=options.home,
+                                        local_origin_m=tuple(self.world.truth.position_m))  # fmt: skip
+        self.params.add_validator(self._validate_param)
+        self.params.subscribe(self._param_changed)
+        self.time_s = 0.0
+        self.samples = 0
+        self.deadline_misses = 0
+        self.loop_compute_s = 0.0
+        self._ctrl_us_window: list[float] = []
+        self.fallbacks = 0
+        self._readings = None
+        self._last_imu = None
+        self._last_imu_time = -math.inf
+        self._last_sonar = None
+        self._last_sonar_time = -math.inf
+        self._cmd = np.zeros(4)
+        self.radio_fields: dict = {}
+        self.failsafe_text = ""
+
+    # ------------------------------------------------------------ configuration
+    def _build_onboard(self) -> None:
+        self.rate_hz = float(self.params.get("QP_CTRL_RATE"))
+        self.dt_s = 1.0 / self.rate_hz
+        self.onboard = Onboard(self.vehicle, "sdre" if self.params.get("QP_CTRL") == 1 else "lqg", "kalman",
+                               self.rate_hz, initial_state=self.world.truth.euler_state(),
+                               weights=P.lqr_weights(self.params),
+                               position_sensor=self.options.position_sensor)  # fmt: skip
+
+    def _validate_param(self, name: str, value) -> str | None:
+        if name == "QP_CTRL_RATE":
+            if self.modes.armed:
+                return "QP_CTRL_RATE can only change while disarmed"
+            ratio = self.options.plant_rate_hz / float(value)
+            if abs(ratio - round(ratio)) > 1e-6:
+                return f"QP_CTRL_RATE must divide the plant rate ({self.options.plant_rate_hz:g} Hz)"
+        return None
+
+    def _param_changed(self, name: str, value) -> None:
+        if name == "QP_CTRL":
+            label = "SDRE" if value == 1 else "LQG"
+            self.onboard.switch_controller("sdre" if value == 1 else "lqr")
+            self.protocol.announce(f"Controller switched to {label}")
+        elif name.startswith("LQR_"):
+            weights = P.lqr_weights(self.params)
+            for ctrl in self.onboard._controllers.values():
+                ctrl.set_weights(weights)
+        elif name == "QP_CTRL_RATE":
+            self._build_onboard()
+        elif name in ("MIS_TAKEOFF_ALT", "MPC_XY_CRUISE", "MPC_Z_VEL_MAX_UP", "MPC_LAND_SPEED", "RTL_RETURN_ALT",
+                      "NAV_ACC_RAD", "MPC_MAN_TILT_MAX", "COM_OF_LOSS_T", "COM_RC_LOSS_T", "COM_DISARM_LAND",
+                      "COM_DISARM_PRFLT", "GF_MAX_HOR_DIST", "GF_MAX_VER_DIST"):  # fmt: skip
+            self.modes.config = P.mode_config(self.params)
+        elif name.startswith("SIM_"):
+            self._apply_sim_params()
+        if self.options.params_file is not None:
+            try:
+                self.params.save(self.options.params_file)
+            except OSError as err:  # the vehicle keeps flying; the operator is told
+                self.protocol.announce(f"Could not save parameters: {err.strerror}", M.MAV_SEVERITY_ERROR)
+
+    def _apply_sim_params(self) -> None:
+        g = self.params.get
+        speed, direction = g("SIM_WIND_SPD"), math.radians(g("SIM_WIND_DIR"))
+        # wind blowing *from* direction (clockwise from north): velocity points the other way; K0 y is west
+        wind = (-speed * math.cos(direction), speed * math.sin(direction), 0.0)
+        env = dataclasses.replace(self.world.environment.params, wind_mean_m_s=wind,
+                                  turbulence_sigma_m_s=g("SIM_WIND_TURB"), toss_rate_per_s=g("SIM_TOSS_RATE"),
+                                  toss_torque_n_m=g("SIM_TOSS_TORQ"))  # fmt: skip
+        self.world.environment.reconfigure(env)
+
+    # ------------------------------------------------------------ checks
+    def preflight_problems(self) -> list[str]:
+        """The failed pre-arm checks, in words."""
+        problems = []
+        if self.time_s - self._last_imu_time > 0.1:
+            problems.append("IMU not responding")
+        if self.time_s - self._last_sonar_time > 0.5:
+            problems.append("ultrasonic sensor not responding")
+        x = self.onboard.estimator.estimate.x
+        if max(abs(x[6]), abs(x[7])) > self.modes.config.arm_max_tilt_rad:
+            problems.append("not level")
+        if self.world.truth.battery_soc < self.params.get("BAT_LOW_THR"):
+            problems.append(f"battery low ({100 * self.world.truth.battery_soc:.0f}%)")
+        return problems
+
+    # ------------------------------------------------------------ IO, sans IO
+    def receive(self, data: bytes, link_now_s: float | None = None) -> list[bytes]:
+        """A datagram from a ground station; returns the replies."""
+        return self.protocol.receive(data, self.time_s)
+
+    def step(self, link_now_s: float | None = None) -> list[bytes]:
+        """One control sample; returns the datagrams to send."""
+        t0 = time.perf_counter()
+        est = self.onboard.estimator.estimate
+        estimate = Estimate(est.x[0:3], est.x[3:6], est.x[6:9], position_valid=self.options.position_sensor)
+        thrust_cmd = None if self.onboard.last_output is None else float(self.onboard.last_output.wrench_applied[0])
+        setpoint = self.modes.update(self.time_s, estimate, thrust_cmd)
+        if self.modes.needs_controller_reset:
+            self.onboard.reset()
+            self.modes.needs_controller_reset = False
+        cmd = self.onboard.step(self.time_s, self._readings, setpoint)
+        if not self.modes.armed:
+            cmd = np.zeros(4)
+        elif setpoint is None:
+            cmd = np.full(4, self.vehicle.rotors.speed_min_rad_s)  # armed on the ground: idle
+        out = self.onboard.last_output
+        if out is not None and out.fallback:
+            self.fallbacks += 1
+        if out is not None:
+            self._ctrl_us_window.append(out.compute_time_s * 1e6)
+            if len(self._ctrl_us_window) > 250:
+                del self._ctrl_us_window[:125]
+        self._cmd = cmd
+        self._readings = self.world.advance(cmd, self.dt_s)
+        self._note_readings(self._readings)
+        self.time_s += self.dt_s
+        self.samples += 1
+        self.loop_compute_s = time.perf_counter() - t0
+        return self.protocol.tick(self.snapshot(), self.time_s, link_now_s)
+
+    def _note_readings(self, r) -> None:
+        if r is None:
+            return
+        if r.imu is not None:
+            self._last_imu, self._last_imu_time = r.imu, self.time_s
+        if r.ultrasonic is not None:
+            self._last_sonar, self._last_sonar_time = r.ultrasonic, self.time_s
+
+    # ------------------------------------------------------------ telemetry
+    def sensor_health(self) -> int:
+        health = _SENSORS_PRESENT
+        if self.time_s - self._last_imu_time > 0.1:
+            health &= ~(M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                        | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_AHRS)  # fmt: skip
+        if self.time_s - self._last_sonar_time > 0.5:
+            health &= ~M.MAV_SYS_STATUS_SENSOR_LASER_POSITION
+        if self.world.truth.battery_soc < self.params.get("BAT_LOW_THR"):
+            health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
+        if self.preflight_problems():
+            health &= ~M.MAV_SYS_STATUS_PREARM_CHECK
+        return health
+
+    def snapshot(self) -> VehicleSnapshot:
+        est = self.onboard.estimator.estimate
+        truth = self.world.truth
+        imu = self._last_imu
+        sonar = self._last_sonar
+        us = self.vehicle.sensors.ultrasonic
+        nis = [v for v in est.nis.values() if math.isfinite(v)]
+        window = self._ctrl_us_window
+        return VehicleSnapshot(
+            time_s=self.time_s,
+            position_m=est.x[0:3],
+            velocity_m_s=est.x[3:6],
+            euler_rad=est.x[6:9],
+            omega_rad_s=est.x[9:12],
+            home_m=self.modes.home_m,
+            local_origin_m=self.protocol.origin_m,
+            origin_geodetic=self.options.home,
+            custom_mode=px4_custom_mode(self.modes.mode),
+            armed=self.modes.armed,
+            landed_state=int(self.modes.landed_state if self.modes.armed else LandedState.ON_GROUND),
+            rotor_cmd_rad_s=self._cmd,
+            rotor_speed_max_rad_s=self.vehicle.rotors.speed_max_rad_s,
+            battery_voltage_v=truth.battery_voltage_v,
+            battery_current_a=truth.battery_current_a,
+            battery_soc=truth.battery_soc,
+            accel_m_s2=None if imu is None else imu.accel_m_s2,
+            gyro_rad_s=None if imu is None else imu.gyro_rad_s,
+            mag_t=None if imu is None else imu.mag_t,
+            ultrasonic_range_m=None if sonar is None else sonar.range_m,
+            ultrasonic_min_m=us.range_min_m,
+            ultrasonic_max_m=us.range_max_m,
+            controller=self.onboard.label.upper(),
+            controller_time_us=float(np.median(window)) if window else 0.0,
+            controller_fallbacks=self.fallbacks,
+            deadline_miss_pct=100.0 * self.deadline_misses / max(self.samples, 1),
+            loop_compute_us=self.loop_compute_s * 1e6,
+            control_period_us=self.dt_s * 1e6,
+            innovation_nis=max(nis) if nis else 0.0,
+            sensors_present=_SENSORS_PRESENT,
+            sensors_enabled=_SENSORS_PRESENT,
+            sensors_health=self.sensor_health(),
+            truth_quaternion=truth.quaternion,
+            truth_position_m=truth.position_m,
+            truth_velocity_m_s=truth.velocity_m_s,
+            truth_omega_rad_s=truth.omega_rad_s,
+            truth_specific_force_m_s2=truth.specific_force_m_s2,
+            rc_channels_us=self.protocol.sticks_us,
+            radio=self.radio_fields,
+            mission_seq=self.protocol.missions.current_seq,
+            mission_total=len(self.protocol.missions.mission),
+            failsafe_text=self.failsafe_text,
+            errors_comm=self.protocol.codec.counters.errors & 0xFFFF,
+            capabilities=self.protocol.capabilities,
+            sysid=self.options.system_id,
+        )
