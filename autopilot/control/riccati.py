@@ -79,6 +79,9 @@ _SYM_TOL = math.sqrt(_EPS)
 _SMITH_TAIL = 1e-17
 _SMITH_MAX_DOUBLINGS = 50  # 2^50 terms: only a nearly marginal A_cl needs more
 _SMITH_BLOWUP = 1e30  # ||A_d^(2^j)|| beyond this: A_cl is not Hurwitz
+# Newton accepts a residual above tol that is at the rounding floor of its
+# evaluation only up to this.
+_FLOOR_CAP = 1e-6
 
 # Status codes of the compiled kernels.
 _OK = 0
@@ -160,7 +163,7 @@ def _check_values(A, B, Q, R):
             qmax = max(qmax, abs(Q[i, j]))
     for i in range(n):
         for j in range(i):
-            if abs(Q[i, j] - Q[j, i]) > 1.4901161193847656e-08 * qmax:
+            if abs(Q[i, j] - Q[j, i]) > _SYM_TOL * qmax:
                 return -4
     rmax = 0.0
     for i in range(m):
@@ -170,7 +173,7 @@ def _check_values(A, B, Q, R):
             rmax = max(rmax, abs(R[i, j]))
     for i in range(m):
         for j in range(i):
-            if abs(R[i, j] - R[j, i]) > 1.4901161193847656e-08 * rmax:
+            if abs(R[i, j] - R[j, i]) > _SYM_TOL * rmax:
                 return -6
     return 0
 
@@ -383,10 +386,11 @@ def _newton_core(A, Q, G, P0, Res, GP, tol, max_iter, qn, an):
             break
         if it > 0:
             # The residual cannot be computed more accurately than the
-            # rounding of its largest terms; accept it at that floor.
+            # rounding of its largest terms; accept it at that floor (if
+            # that is below _FLOOR_CAP: beyond, the fallbacks decide).
             pn = _fro(P)
             floor = 32.0 * _EPS * (2.0 * an * pn + pn * _fro(GP) + qn) / qn
-            if rel <= tol or rel <= floor:
+            if rel <= tol or (rel <= floor and rel <= _FLOOR_CAP):
                 status = _OK
                 break
         if it == max_iter:
@@ -448,6 +452,7 @@ def _newton_kernel(A, B, Q, R, history, n_hist, tol, max_iter, check_inputs, upd
     P0 = _sym_copy(history[0])
     Res0, GP0 = _care_residual(A, Q, G, P0)
     start, Res, GP = P0, Res0, GP0
+    extrapolated = False
     if n_hist >= 2:
         best = _fro(Res0)
         c1 = _sym_copy(2.0 * history[0] - history[1])
@@ -456,13 +461,15 @@ def _newton_kernel(A, B, Q, R, history, n_hist, tol, max_iter, check_inputs, upd
         if r1 < best:
             best = r1
             start, Res, GP = c1, Res1, GP1
+            extrapolated = True
         if n_hist >= 3:
             c2 = _sym_copy(3.0 * (history[0] - history[1]) + history[2])
             Res2, GP2 = _care_residual(A, Q, G, c2)
             if _fro(Res2) < best:
                 start, Res, GP = c2, Res2, GP2
+                extrapolated = True
     status, P, iters, rel = _newton_core(A, Q, G, start, Res, GP, tol, max_iter, qn, an)
-    if status != _OK and start is not P0:
+    if status != _OK and extrapolated:
         # A bad extrapolation (or a bad pick): retry from the last solution.
         status, P, it2, rel = _newton_core(A, Q, G, P0, Res0, GP0, tol, max_iter, qn, an)
         iters += it2
@@ -650,7 +657,9 @@ def solve_care(A, B, Q, R, P0=None, *, tol=1e-10, max_iter=20) -> CareSolution:
     tol : float, optional
         Target relative residual ``||res||_F / ||Q||_F``.  A residual at the
         rounding floor of its own evaluation (about
-        ``eps (2||A|| ||P|| + ||P|| ||G P||) / ||Q||``) is accepted too.
+        ``eps (2||A|| ||P|| + ||P|| ||G P||) / ||Q||``, ``G = B R^-1 B^T``) is
+        accepted too, if below 1e-6: on badly scaled problems ``tol`` may be
+        out of reach of any method in double precision.
     max_iter : int, optional
         Maximum Newton steps.
 

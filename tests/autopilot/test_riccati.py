@@ -327,6 +327,26 @@ def test_anti_stabilising_solution_as_warm_start_is_rejected():
     assert_matches_scipy(sol, A, B, Q, R)
 
 
+def test_bad_extrapolation_is_retried_from_last_solution():
+    rng = np.random.default_rng(5)
+    n, m = 5, 2
+    A0 = rng.standard_normal((n, n))
+    B = rng.standard_normal((n, m))
+    Q, R = np.eye(n), np.eye(m)
+    A = A0 + 0.01 * rng.standard_normal((n, n))
+    P_star = scipy.linalg.solve_continuous_are(A0, B, Q, R)  # neighbour's solution
+    P_anti = -scipy.linalg.solve_continuous_are(-A, B, Q, R)  # solves this CARE exactly
+    solver = CareSolver(extrapolation=2)
+    solver.solve(A0, B, Q, R)
+    # History (newest first) whose quadratic extrapolation 3 P0 - 3 P1 + P2
+    # is the anti-stabilising solution: the smallest residual, the wrong start.
+    solver._hist[:] = np.stack([P_star, P_star, P_anti])
+    solver._n_hist = 3
+    sol = solver.solve(A, B, Q, R)
+    assert sol.method == "newton"
+    assert_matches_scipy(sol, A, B, Q, R)
+
+
 def test_solver_counts_rejected_warm_start():
     rng = np.random.default_rng(11)
     A1 = rng.standard_normal((4, 4))
