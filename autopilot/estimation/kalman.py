@@ -169,9 +169,10 @@ class KalmanEstimator:
         Chi-square gate probability of a valid measurement (per group).
     gate_reset_s : float or None
         When the gate has rejected every reading of a group for this long,
-        the covariance of the states the group measures is re-initialised and
-        the next reading fused (counted as ``"reset"``), so the estimate cannot
-        lock itself out for good.  None: never.
+        the states the group measures are reset to the next reading (counted
+        as ``"reset"``), so the estimate cannot lock itself out for good.
+        None: never (a persistent jump is then rejected until the covariance
+        has grown enough, and fused with a large correction).
     initial_state : array_like (12,), optional
         Default: level, at rest on the ground (``z`` = landing-gear height).
     vertical_disturbance : bool
@@ -191,7 +192,7 @@ class KalmanEstimator:
         noise: EstimatorNoise | None = None,
         position_sensor: bool | None = None,
         gate_probability: float = 0.999,
-        gate_reset_s: float | None = 1.0,
+        gate_reset_s: float | None = 0.5,
         initial_state=None,
         vertical_disturbance: bool = True,
         gyro_bias: bool = True,
@@ -229,7 +230,6 @@ class KalmanEstimator:
         self.steady = steady_gains(model, self.rates_hz) if kind == "steady" else None
         self._counter = RejectionCounter(GROUPS)
         self._eye = np.eye(self.layout.n)
-        self._initial_var = model.initial_std() ** 2
         self._reset_states = {g: model.reset_states(g) for g in GROUPS}
         if gate_reset_s is not None and not (
             isinstance(gate_reset_s, (int, float)) and math.isfinite(gate_reset_s) and gate_reset_s > 0
@@ -336,17 +336,32 @@ class KalmanEstimator:
             kf = self._kf
             kf.predict(u=u, B=self._gamma, F=self._phi, Q=self._qd)
             kf.x[YAW] = _wrap(kf.x[YAW])
+            if kf.x[2] < self._ground_z_m:
+                self._on_ground(kf.x)
         else:
             phi = self._phi
             x = phi.dot(self._x)
             x += self._gamma.dot(u)
             x[YAW] = _wrap(x[YAW])
+            if x[2] < self._ground_z_m:
+                self._on_ground(x)
             self._x = x
             p = phi.dot(self._p).dot(self._phi_t)
             p += self._qd
             self._p = p
         self._time_s += dt_s
         self._estimate = None
+
+    def _on_ground(self, x) -> None:
+        """The ground holds the vehicle up: ``z`` no lower than the landing-gear height, no descent.
+
+        Without it, the prediction of a vehicle resting with its rotors
+        stopped falls through the floor (nothing measures the height below
+        the ultrasonic's minimum range).
+        """
+        x[2] = self._ground_z_m
+        if x[5] < 0.0:
+            x[5] = 0.0
 
     # ------------------------------------------------------------ update
     def _measure_imu(self, reading, x, p):
@@ -390,11 +405,10 @@ class KalmanEstimator:
         return z, self._r["position"]
 
     def _innovation(self, group: str, reading, x, p):
-        """Validate a reading: ``(nu, R, reason)`` to fuse, or the rejection reason.
+        """Validate a reading: ``(nu, R)`` to fuse, or the reason it is not fused.
 
-        ``reason`` is ``"ok"``, or ``"reset"`` when the gate had rejected the
-        group for ``gate_reset_s`` and the covariance of the states it
-        measures was re-initialised (see :meth:`_reset_covariance`).
+        ``"reset"``: the gate had rejected the group for ``gate_reset_s``, and
+        the measured states were reset to this reading (:meth:`_reset_to`).
         """
         measured = getattr(self, f"_measure_{group}")(reading, x, p)
         if isinstance(measured, str):
@@ -410,34 +424,43 @@ class KalmanEstimator:
         self._nis[group] = nis
         if self.gate.accepts(nis, nu.size):
             self._gate_since[group] = None
-            return nu, r, ACCEPTED
+            return nu, r
         since = self._gate_since[group]
         if since is None:
             self._gate_since[group] = self._time_s
             return "gate"
         if self.gate_reset_s is None or self._time_s - since < self.gate_reset_s:
             return "gate"
-        self._reset_covariance(group)
         self._gate_since[group] = None
-        return nu, r, "reset"
+        self._reset_to(group, nu, r)
+        return "reset"
 
-    def _reset_covariance(self, group: str) -> None:
-        """Re-initialise the covariance of the states ``group`` measures (rows, columns, initial variance).
+    def _reset_to(self, group: str, nu: np.ndarray, r: np.ndarray) -> None:
+        """Take the states ``group`` measures from the measurement itself.
 
         After a run of gate rejections as long as ``gate_reset_s`` the
         estimate has most likely lost the measurement (an unmodelled push,
-        the ground changing height), not the other way round: the next
-        reading is fused as if those states were unknown.
+        the ground changing height), not the other way round.  Fusing it
+        then would be worse than rejecting it: the covariance has grown
+        meanwhile, its correlations would turn the jump into a large
+        velocity (and ``dz``) correction, and the gate would lock out again.
+        So the measured states are set to the measurement (``x += nu`` on
+        them: exact, as every row of ``H`` reads one state, plus the gyro
+        bias for the rates), their variance to the measurement's and their
+        correlations to zero; the other states keep their estimate.
         """
         idx = self._reset_states[group]
+        x = self.x.copy()
+        x[idx] += nu
+        x[YAW] = _wrap(x[YAW])
         p = self.covariance.copy()
         p[idx, :] = 0.0
         p[:, idx] = 0.0
-        p[idx, idx] = self._initial_var[idx]
+        p[idx, idx] = np.diag(r)
         if self.kind == "time_varying":
-            self._kf.P = p
+            self._kf.x, self._kf.P = x, p
         else:
-            self._p = p
+            self._x, self._p = x, p
 
     def update(self, readings) -> None:
         """Fuse what arrived: a :class:`sim.sensors.SensorReadings` (None fields skipped), or None.
@@ -475,23 +498,22 @@ class KalmanEstimator:
             if isinstance(result, str):
                 self._counter.count(group, result)
                 continue
-            nu, r, reason = result
+            nu, r = result
             h = self._h[group]
             # filterpy forms nu = z - H x itself: hand it H x + nu, so the yaw innovation stays wrapped
             kf.update(h.dot(kf.x) + nu, R=r, H=h)
             kf.x[YAW] = _wrap(kf.x[YAW])
-            self._counter.count(group, reason)
+            self._counter.count(group, ACCEPTED)
 
     def _update_simultaneous(self, present) -> None:
-        x = self._x
         dx = None
-        for group, reading in present:
-            result = self._innovation(group, reading, x, self._p)
+        for group, reading in present:  # (a gate reset of one group changes self._x, self._p)
+            result = self._innovation(group, reading, self._x, self._p)
             if isinstance(result, str):
                 self._counter.count(group, result)
                 continue
-            nu, r, reason = result
-            self._counter.count(group, reason)
+            nu, r = result
+            self._counter.count(group, ACCEPTED)
             krk = self._krk[group]
             if group == "ultrasonic":  # R follows the attitude: rescale K R K^T
                 krk = krk * (r[0, 0] / self._r[group][0, 0])
@@ -502,7 +524,7 @@ class KalmanEstimator:
                 dx, kh, noise = dx + step, kh + self._kh[group], noise + krk
         if dx is None:
             return
-        x = x + dx
+        x = self._x + dx
         x[YAW] = _wrap(x[YAW])
         # Joseph form with the fixed gain: P = (I - K H) P (I - K H)^T + K R K^T
         i_kh = self._eye - kh

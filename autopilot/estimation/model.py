@@ -86,6 +86,8 @@ YAW = 8
 # correlated in time, so a smaller figure would make the estimator trust its
 # average too much).
 DEFAULT_ATTITUDE_NOISE_RAD = (math.radians(1.0), math.radians(1.0), math.radians(2.0))
+# process noise of the gyro-bias state against the IMU's own bias random walk (see EstimatorNoise.from_vehicle)
+GYRO_BIAS_WALK_FACTOR = 10.0
 
 
 def wrap_angle(angle_rad):
@@ -165,7 +167,7 @@ class EstimatorNoise:
     accel_vertical_m_s2_sqrt_hz: float = 0.1
     angular_accel_rad_s2_sqrt_hz: float = 1.0
     vertical_disturbance_m_s3_sqrt_hz: float = 0.05
-    gyro_bias_rad_s2_sqrt_hz: float = 1.0e-4
+    gyro_bias_rad_s2_sqrt_hz: float = 1.0e-3
     attitude_rad: tuple[float, float, float] = DEFAULT_ATTITUDE_NOISE_RAD
     gyro_rad_s: float = 8.7e-3
     ultrasonic_m: float = 5.8e-3
@@ -198,7 +200,14 @@ class EstimatorNoise:
           quantisation ``resolution^2 / 12``;
         * ultrasonic: ``sqrt(noise^2 + resolution^2 / 12)``;
         * position sensor: its stated sigmas;
-        * gyro bias: the IMU's bias random walk and turn-on bias;
+        * gyro bias: the turn-on bias as the initial sigma, and
+          :data:`GYRO_BIAS_WALK_FACTOR` times the IMU's bias random walk: the
+          bias is seen against the fusion's attitude, whose own error decays
+          only as fast as the fusion's integral gain lets it (a minute for
+          the default IMU), and that slow error looks like a drifting bias.
+          With the sensor's figure alone the steady filter's bias gain is so
+          small that its attitude lags the fusion's by half a degree for
+          minutes;
         * fusion attitude: :data:`DEFAULT_ATTITUDE_NOISE_RAD` (the sensor
           parameters give no figure for the fusion's output).
 
@@ -216,7 +225,7 @@ class EstimatorNoise:
             ultrasonic_m=math.sqrt(us.noise_m**2 + us.resolution_m**2 / 12.0),
             position_m=max(pos.noise_m, 1e-6),
             velocity_m_s=max(pos.velocity_noise_m_s, 1e-6),
-            gyro_bias_rad_s2_sqrt_hz=max(imu.gyro_bias_random_walk_rad_s2_sqrt_hz, 1e-9),
+            gyro_bias_rad_s2_sqrt_hz=max(GYRO_BIAS_WALK_FACTOR * imu.gyro_bias_random_walk_rad_s2_sqrt_hz, 1e-9),
             initial_gyro_bias_rad_s=max(imu.gyro_initial_bias_rad_s, 1e-6),
         )
         unknown = sorted(set(overrides) - {f.name for f in fields(cls)})
@@ -422,23 +431,18 @@ class EstimatorModel:
         return np.array(sorted(inside))
 
     def reset_states(self, group: str) -> np.ndarray:
-        """States whose covariance a gate reset of ``group`` re-initialises.
+        """The states a group's measurement reads, one per row of :meth:`h` (gyro bias aside).
 
-        ``imu``: attitude, rates, gyro bias; ``ultrasonic``: ``z``, ``vz``,
-        ``dz``; ``position``: position, velocity, ``dz``.
+        ``imu``: roll, pitch, yaw, rates; ``ultrasonic``: ``z``;
+        ``position``: position, velocity.
         """
-        lay = self.layout
         if group == "imu":
-            idx = list(range(6, 12)) + (list(range(lay.n))[lay.gyro_bias_slice] if lay.gyro_bias else [])
-        elif group == "ultrasonic":
-            idx = [2, 5]
-        elif group == "position":
-            idx = list(range(0, 6))
-        else:
-            raise ValueError(f"group: must be one of {GROUPS}, got {group!r}")
-        if group != "imu" and lay.vertical_disturbance:
-            idx.append(lay.dz)
-        return np.array(idx)
+            return np.arange(6, 12)
+        if group == "ultrasonic":
+            return np.array([2])
+        if group == "position":
+            return np.arange(0, 6)
+        raise ValueError(f"group: must be one of {GROUPS}, got {group!r}")
 
     def initial_std(self) -> np.ndarray:
         """Diagonal of the initial covariance, 1 sigma."""
