@@ -245,6 +245,15 @@ def _fro(X):
 
 
 @_jit
+def _axpy(a, X, b, Y):
+    """X <- a X + b Y in place (2-D arrays of equal shape)."""
+    r, c = X.shape
+    for i in range(r):
+        for j in range(c):
+            X[i, j] = a * X[i, j] + b * Y[i, j]
+
+
+@_jit
 def _symmetrise(X):
     n = X.shape[0]
     for i in range(n):
@@ -337,9 +346,10 @@ def _lyap_smith(Acl, W):
     for i in range(n):
         for j in range(n):
             Ak[i, j] += q * M[i, j]
-    X = (2.0 * q) * (M.T @ (W @ M))
+    X = M.T @ (W @ M)
+    _axpy(0.0, X, 2.0 * q, X)
     for j in range(_SMITH_MAX_DOUBLINGS):
-        X = X + Ak.T @ (X @ Ak)
+        _axpy(1.0, X, 1.0, Ak.T @ (X @ Ak))
         Ak = Ak @ Ak
         a = _fro(Ak)
         if not a < _SMITH_BLOWUP:  # also catches NaN
@@ -357,8 +367,13 @@ def _care_residual(A, Q, G, P):
     """R(P) = A^T P + P A + Q - P G P (symmetric), and G P."""
     AtP = A.T @ P
     GP = G @ P
-    Res = AtP + AtP.T + Q - P @ GP
-    _symmetrise(Res)
+    Res = P @ GP
+    n = P.shape[0]
+    for i in range(n):
+        for j in range(i + 1):
+            v = AtP[i, j] + AtP[j, i] + 0.5 * (Q[i, j] + Q[j, i]) - 0.5 * (Res[i, j] + Res[j, i])
+            Res[i, j] = v
+            Res[j, i] = v
     return Res, GP
 
 
@@ -395,12 +410,13 @@ def _newton_core(A, Q, G, P0, Res, GP, tol, max_iter, qn, an):
                 break
         if it == max_iter:
             break
-        Acl = A - GP
+        Acl = A.copy()
+        _axpy(1.0, Acl, -1.0, GP)
         D, ok, _ = _lyap_smith(Acl, Res)
         if not ok:
             status = _NOT_STABILISING
             break
-        P += D
+        _axpy(1.0, P, 1.0, D)
         iters += 1
     return status, P, iters, rel
 
@@ -455,7 +471,8 @@ def _newton_kernel(A, B, Q, R, history, n_hist, tol, max_iter, check_inputs, upd
     extrapolated = False
     if n_hist >= 2:
         best = _fro(Res0)
-        c1 = _sym_copy(2.0 * history[0] - history[1])
+        c1 = _sym_copy(history[0])
+        _axpy(2.0, c1, -1.0, _sym_copy(history[1]))
         Res1, GP1 = _care_residual(A, Q, G, c1)
         r1 = _fro(Res1)
         if r1 < best:
@@ -463,7 +480,9 @@ def _newton_kernel(A, B, Q, R, history, n_hist, tol, max_iter, check_inputs, upd
             start, Res, GP = c1, Res1, GP1
             extrapolated = True
         if n_hist >= 3:
-            c2 = _sym_copy(3.0 * (history[0] - history[1]) + history[2])
+            c2 = _sym_copy(history[2])
+            _axpy(1.0, c2, 3.0, P0)
+            _axpy(1.0, c2, -3.0, _sym_copy(history[1]))
             Res2, GP2 = _care_residual(A, Q, G, c2)
             if _fro(Res2) < best:
                 start, Res, GP = c2, Res2, GP2
@@ -476,8 +495,12 @@ def _newton_kernel(A, B, Q, R, history, n_hist, tol, max_iter, check_inputs, upd
     K = _gain(Bl, L, P)
     if update_history and status == _OK:
         for h in range(history.shape[0] - 1, 0, -1):
-            history[h, :, :] = history[h - 1]
-        history[0, :, :] = P
+            for i in range(n):
+                for j in range(n):
+                    history[h, i, j] = history[h - 1, i, j]
+        for i in range(n):
+            for j in range(n):
+                history[0, i, j] = P[i, j]
     return status, P, K, iters, rel
 
 
@@ -923,9 +946,13 @@ def controllable_dimension(A, B, tol=1e-8) -> int:
 def _scaled_b(A, B):
     an = _fro(A)
     bn = _fro(B)
-    if bn == 0.0:
-        return B.copy()
-    return B * (max(an, 1.0) / bn)
+    Bs = B.copy()
+    if bn > 0.0:
+        f = max(an, 1.0) / bn
+        for i in range(B.shape[0]):
+            for j in range(B.shape[1]):
+                Bs[i, j] *= f
+    return Bs
 
 
 @_jit
