@@ -215,7 +215,13 @@ _OFFBOARD_SPEED_MAX_M_S = 20.0  # velocity-only offboard setpoints are clipped t
 
 
 def _finite(v) -> bool:
-    return v is not None and bool(np.all(np.isfinite(np.asarray(v, dtype=float))))
+    """A finite number, or a sequence of finite numbers (cheap: called every sample)."""
+    if v is None:
+        return False
+    try:
+        return all(math.isfinite(x) for x in v)
+    except TypeError:
+        return math.isfinite(v)
 
 
 def _coord(v: float | None, default: float) -> float:
@@ -478,7 +484,8 @@ class ModeMachine:
         if mode == Mode.OFFBOARD:
             if not self.offboard_active:
                 return Outcome(Result.DENIED, "Offboard denied: no setpoint stream (send setpoints first)")
-            self._ensure_carrot() if self.flying else None
+            if self.flying:
+                self._ensure_carrot()
             self._enter(Mode.OFFBOARD)
             return ACCEPTED
         if mode == Mode.MANUAL and self.armed and not self.sticks_active:
@@ -536,7 +543,10 @@ class ModeMachine:
         self._mission_running = False
         self._cruise_override = None
         if self.mode == Mode.MISSION:
-            self.hold() if self.flying else self._enter(Mode.LOITER)
+            if self.flying:
+                self.hold()
+            else:
+                self._enter(Mode.LOITER)
 
     def set_mission_current(self, index: int) -> None:
         """Make step ``index`` (an index into :attr:`mission`) the current one."""
@@ -691,7 +701,7 @@ class ModeMachine:
             return True
         r = radius if radius is not None and math.isfinite(radius) and radius > 0 else self.config.acceptance_radius_m
         d = self._goal - pos
-        carrot_there = self._carrot is not None and np.allclose(self._carrot.position, self._goal)
+        carrot_there = self._carrot is not None and bool(np.array_equal(self._carrot.position, self._goal))
         horizontal_ok = math.hypot(d[0], d[1]) <= r or not self.position_sensor
         return carrot_there and horizontal_ok and abs(d[2]) <= self.config.altitude_acceptance_m
 
@@ -803,6 +813,8 @@ class ModeMachine:
             return thrust_cmd_n
         if self.mode == Mode.MANUAL and self._sticks is not None:
             return self._manual_thrust()
+        if self.mode == Mode.OFFBOARD and self._offboard is not None and self._offboard.attitude is not None:
+            return self._offboard.thrust_n if self._offboard.thrust_n is not None else self.hover_thrust_n
         return None
 
     def _wants_climb(self) -> bool:

@@ -9,6 +9,7 @@ low thrust once the setpoint is below the ground.  No sockets, no simulator.
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import replace
 
@@ -142,6 +143,25 @@ class Sim:
         self.run(0.5)
         return self
 
+    def clone(self) -> Sim:
+        """An independent copy (the log rows are never mutated: shared)."""
+        sim = copy.copy(self)
+        sim.mm, sim.fake = copy.deepcopy(self.mm), copy.deepcopy(self.fake)
+        sim.log, sim.events, sim.reached = list(self.log), list(self.events), list(self.reached)
+        sim.each = None
+        return sim
+
+
+_FLYING: dict = {}
+
+
+def flying(z_above_ground: float = 2.0, position_sensor: bool = True, config: ModeConfig = CFG) -> Sim:
+    """A vehicle armed, taken off to ``z_above_ground`` and holding (one flight, copied per test)."""
+    key = (z_above_ground, position_sensor, config)
+    if key not in _FLYING:
+        _FLYING[key] = Sim(position_sensor=position_sensor, config=config).flying_at(z_above_ground)
+    return _FLYING[key].clone()
+
 
 def carrot_steps(log, start=0):
     """(dt, delta position) between consecutive carrot setpoints of the log from ``start``."""
@@ -231,6 +251,12 @@ def test_px4_decode_law(cm):
         assert mode_from_px4(px4_custom_mode(mode)) == mode
 
 
+@given(st.sampled_from(list(Mode)), st.integers(0, 0xFFFF))
+def test_px4_round_trip(mode, low_bits):
+    assert mode_from_px4(px4_custom_mode(mode) | low_bits) == mode
+    assert mode_from_px4_main_sub(*PX4_MODES[mode]) == mode
+
+
 # ---------------------------------------------------------------- arming
 def test_arm_refused_with_preflight_problems_unless_forced():
     sim = Sim()
@@ -293,7 +319,7 @@ def test_arm_sets_home_and_heading():
 
 # ---------------------------------------------------------------- disarming
 def test_disarm_refused_in_flight_unless_forced():
-    sim = Sim().flying_at(3.0)
+    sim = flying(3.0)
     out = sim.mm.disarm()
     assert out.result == Result.DENIED and "flying" in out.reason
     assert sim.mm.armed
@@ -402,7 +428,7 @@ def test_first_update_at_time_zero_still_moves_the_carrot():
 
 # ---------------------------------------------------------------- landing and disarming
 def test_land_detect_and_auto_disarm():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     sim.texts()
     assert sim.mm.land().ok
     assert sim.mm.mode == Mode.LAND and sim.mm.landed_state == LandedState.LANDING
@@ -426,7 +452,7 @@ def test_land_detect_and_auto_disarm():
 
 
 def test_flight_longer_than_the_preflight_timeout_disarms_after_landing_time():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     sim.run(CFG.disarm_preflight_s + 1)
     sim.mm.land()
     assert sim.run(20, until=lambda s: s.mm.landed_state == LandedState.ON_GROUND)
@@ -438,7 +464,7 @@ def test_flight_longer_than_the_preflight_timeout_disarms_after_landing_time():
 
 
 def test_retake_off_after_landing_before_disarm():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     sim.mm.land()
     assert sim.run(20, until=lambda s: s.mm.landed_state == LandedState.ON_GROUND)
     assert sim.mm.takeoff(1.5).ok
@@ -469,7 +495,7 @@ def test_auto_disarm_can_be_switched_off():
 
 
 def test_no_landing_detected_while_hovering_low_or_climbing():
-    sim = Sim().flying_at(0.5)
+    sim = flying(0.5)
     sim.mm.reposition(None, None, G + 0.2, None)
     sim.run(4)
     assert sim.mm.landed_state == LandedState.IN_AIR
@@ -495,7 +521,7 @@ def test_position_modes_need_a_position_sensor(mode):
 
 
 def test_position_commands_need_a_position_sensor():
-    sim = Sim(position_sensor=False).flying_at(2.0)
+    sim = flying(2.0, position_sensor=False)
     sim.mm.set_mission((MissionStep(0, "waypoint", (1.0, 0.0, 2.0)),))
     for out in (sim.mm.start_mission(), sim.mm.return_to_launch(), sim.mm.reposition(3.0, None, None, None),
                 sim.mm.reposition(None, 1.0, 2.0, None)):  # fmt: skip
@@ -507,7 +533,7 @@ def test_position_commands_need_a_position_sensor():
 
 
 def test_takeoff_and_land_without_position_sensor():
-    sim = Sim(position_sensor=False).flying_at(2.0)
+    sim = flying(2.0, position_sensor=False)
     sim.mm.land()
     assert sim.run(20, until=lambda s: not s.mm.armed)
 
@@ -537,7 +563,7 @@ def test_reposition_refusals():
 
 
 def test_reposition_flies_there_at_bounded_speed_and_holds():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     start = len(sim.log)
     assert sim.mm.reposition(8.0, -6.0, G + 4.0, 0.7).ok
     assert sim.run(30, until=lambda s: np.allclose(setpoint_now(s).position_m, (8.0, -6.0, G + 4.0)))
@@ -554,35 +580,39 @@ def test_reposition_flies_there_at_bounded_speed_and_holds():
 
 
 def test_reposition_keeps_none_coordinates():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     assert sim.mm.reposition(3.0, None, None, None).ok
     sim.run(5)
     assert setpoint_now(sim).position_m == pytest.approx((3.0, 0.0, G + 2.0))
 
 
-@settings(max_examples=8, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=15, suppress_health_check=[HealthCheck.too_slow])
 @given(
-    x=st.floats(-15, 15),
-    y=st.floats(-15, 15),
-    z=st.floats(0.2, 8),
+    x=st.floats(-30, 30),
+    y=st.floats(-30, 30),
+    z=st.floats(0.2, 20),
     speed=st.one_of(st.none(), st.floats(0.05, 15)),
 )
 def test_reposition_law(x, y, z, speed):
-    """For every reachable target: the carrot moves within the speed limits and gets there."""
-    sim = Sim().flying_at(1.0)
+    """For every reachable target: the carrot goes straight there, as fast as the speed limits allow, no faster."""
+    sim = flying(1.0)
     if speed is not None:
         assert sim.mm.change_speed(speed).ok
     vh = speed if speed is not None else CFG.cruise_speed_m_s
     start = len(sim.log)
+    p0 = np.array(setpoint_now(sim).position_m)
+    goal = np.array([x, y, G + z])
     assert sim.mm.reposition(x, y, G + z, None).ok
-    t_need = max(math.hypot(x, y) / vh, abs(G + z - (G + 1.0)) / CFG.climb_speed_m_s)
-    assert sim.run(t_need + 0.1, until=lambda s: np.allclose(setpoint_now(s).position_m, (x, y, G + z)))
+    t_need = max(math.hypot(*(goal - p0)[0:2]) / vh, abs(goal[2] - p0[2]) / CFG.climb_speed_m_s)
+    sim.run(1.5)
+    expected = p0 + (goal - p0) * (min(1.5 / t_need, 1.0) if t_need > 0 else 1.0)
+    assert np.array(setpoint_now(sim).position_m) == pytest.approx(expected, abs=1e-6)
     assert_carrot_bounded(sim.log, vh, CFG.climb_speed_m_s, start=start)
 
 
 # ---------------------------------------------------------------- speed
 def test_change_speed_does_not_touch_the_config():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     cfg = sim.mm.config
     for bad in (0.0, -1.0, 20.0, math.nan, math.inf):
         assert sim.mm.change_speed(bad).result == Result.DENIED
@@ -602,7 +632,7 @@ def test_change_speed_does_not_touch_the_config():
 
 
 def test_change_speed_applies_to_the_move_in_progress():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     sim.mm.reposition(30.0, 0.0, None, None)
     sim.run(1)
     sim.mm.change_speed(0.5)
@@ -613,7 +643,7 @@ def test_change_speed_applies_to_the_move_in_progress():
 
 # ---------------------------------------------------------------- RTL
 def test_rtl_climbs_returns_lands_and_disarms():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     sim.mm.reposition(12.0, 6.0, G + 3.0, None)
     assert sim.run(20, until=lambda s: np.allclose(setpoint_now(s).position_m, (12.0, 6.0, G + 3.0)))
     sim.run(1)
@@ -638,7 +668,7 @@ def test_rtl_climbs_returns_lands_and_disarms():
 
 
 def test_rtl_above_the_rtl_altitude_returns_at_its_altitude():
-    sim = Sim().flying_at(8.0)
+    sim = flying(8.0)
     sim.mm.reposition(5.0, 0.0, None, None)
     sim.run(5)
     start = len(sim.log)
@@ -669,9 +699,19 @@ MISSION = (
 )
 
 
-def run_mission(steps=MISSION, **kw):
+_MISSIONS: dict = {}
+
+
+def run_mission(steps=MISSION):
     """Fly ``steps`` from the ground to disarming; the log index at which each seq was reached."""
-    sim = Sim(**kw)
+    if steps not in _MISSIONS:
+        _MISSIONS[steps] = _run_mission(steps)
+    sim, reached_at = _MISSIONS[steps]
+    return sim.clone(), dict(reached_at)
+
+
+def _run_mission(steps):
+    sim = Sim()
     sim.tick()
     sim.mm.set_mission(steps)
     assert sim.mm.arm([]).ok
@@ -696,7 +736,7 @@ def test_mission_runs_in_order_each_item_once():
         for row in sim.log
         if row[1] is not None and np.allclose(row[1].position_m, wp1) and np.linalg.norm(row[5] - wp1) < 0.3
     )  # the carrot there and the vehicle within the acceptance radius
-    assert sim.log[reached_at[1]][0] - arrive_1 == pytest.approx(2.0, abs=2 * DT)
+    assert sim.log[reached_at[1]][0] - arrive_1 == pytest.approx(2.0, abs=5 * DT)  # (arrival is judged a tick late)
     # the speed item applied from item 3 on: 4 m/s horizontally, never faster
     i2, i3 = reached_at[2], reached_at[3]
     assert reached_at[1] == i2  # the speed item is done as soon as it begins
@@ -826,7 +866,7 @@ def test_new_mission_while_flying_one_holds():
 
 # ---------------------------------------------------------------- offboard
 def test_offboard_needs_a_stream():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     out = sim.mm.set_mode(Mode.OFFBOARD)
     assert out.result == Result.DENIED and "stream" in out.reason
     sim.mm.offboard_setpoint(OffboardTarget(position_m=(1.0, 2.0, G + 3.0), yaw_rad=0.5), sim.t)
@@ -839,7 +879,7 @@ def test_offboard_needs_a_stream():
 
 
 def test_offboard_stream_loss_holds():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     target = OffboardTarget(position_m=(1.0, 0.0, G + 2.0))
     sim.each = lambda s: s.mm.offboard_setpoint(target, s.t)
     sim.mm.offboard_setpoint(target, sim.t)
@@ -858,7 +898,7 @@ def test_offboard_stream_loss_holds():
 
 
 def test_offboard_velocity_only_integrates_the_carrot():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     target = OffboardTarget(velocity_m_s=(1.0, -0.5, 0.25))
     sim.each = lambda s: s.mm.offboard_setpoint(target, s.t)
     sim.mm.offboard_setpoint(target, sim.t)
@@ -897,7 +937,7 @@ def test_offboard_from_the_ground_takes_off_and_lands():
 
 
 def test_offboard_attitude_target():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     target = OffboardTarget(attitude=(0.1, -0.05, 0.3), thrust_n=HOVER)
     sim.each = lambda s: s.mm.offboard_setpoint(target, s.t)
     sim.mm.offboard_setpoint(target, sim.t)
@@ -915,7 +955,7 @@ def test_offboard_attitude_target():
 
 
 def test_offboard_ignores_non_finite_fields():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     bad = OffboardTarget(position_m=(math.nan, 0.0, 3.0), velocity_m_s=(math.inf, 0, 0), yaw_rad=math.nan)
     sim.each = lambda s: s.mm.offboard_setpoint(bad, s.t)
     sim.mm.offboard_setpoint(bad, sim.t)
@@ -927,7 +967,7 @@ def test_offboard_ignores_non_finite_fields():
 
 # ---------------------------------------------------------------- RC
 def test_manual_attitude_from_sticks():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     sim.mm.sticks(Sticks(roll=0.5, pitch=-0.25, yaw=1.0, throttle=0.5), sim.t)
     sim.tick()
     assert sim.mm.set_mode(Mode.MANUAL).ok
@@ -946,13 +986,13 @@ def test_manual_attitude_from_sticks():
 
 
 def test_manual_denied_without_rc_when_armed():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     out = sim.mm.set_mode(Mode.MANUAL)
     assert out.result == Result.DENIED and "RC" in out.reason
 
 
 def test_rc_loss_in_manual_holds_altitude_and_heading():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     sim.each = lambda s: s.mm.sticks(Sticks(yaw=0.5, throttle=0.5), s.t)
     sim.tick()
     sim.mm.set_mode(Mode.MANUAL)
@@ -967,8 +1007,24 @@ def test_rc_loss_in_manual_holds_altitude_and_heading():
     assert sp.yaw_rad == pytest.approx(sim.fake.e[2], abs=0.01)  # holds the heading it had, not the old one
 
 
+def test_manual_landing_is_detected_in_manual_and_disarms():
+    sim = flying(1.0)
+    sim.each = lambda s: s.mm.sticks(Sticks(throttle=0.3), s.t)  # below hover: sinks
+    sim.tick()
+    assert sim.mm.set_mode(Mode.MANUAL).ok
+    assert sim.run(10, until=lambda s: s.mm.landed_state == LandedState.ON_GROUND)
+    assert sim.mm.mode == Mode.MANUAL and "Landing detected" in sim.texts()
+    assert sim.tick().mode == "attitude"  # the pilot keeps the rotors
+    sim.each = lambda s: s.mm.sticks(Sticks(throttle=0.8), s.t)  # and can lift off again
+    assert sim.run(2, until=lambda s: s.mm.landed_state == LandedState.IN_AIR)
+    sim.each = lambda s: s.mm.sticks(Sticks(throttle=0.0), s.t)
+    assert sim.run(10, until=lambda s: s.mm.landed_state == LandedState.ON_GROUND)
+    assert sim.run(CFG.disarm_after_land_s + 0.1, until=lambda s: not s.mm.armed)
+    assert "Disarmed after landing" in sim.texts()
+
+
 def test_altctl_throttle_moves_the_altitude_goal():
-    sim = Sim(position_sensor=False).flying_at(2.0)
+    sim = flying(2.0, position_sensor=False)
     assert sim.mm.set_mode(Mode.ALTCTL).ok
     sim.each = lambda s: s.mm.sticks(Sticks(throttle=1.0, pitch=1.0), s.t)
     sim.run(0.01)
@@ -984,7 +1040,7 @@ def test_altctl_throttle_moves_the_altitude_goal():
 
 
 def test_altctl_stick_landing_is_detected_and_stick_takeoff_works():
-    sim = Sim(position_sensor=False).flying_at(1.0)
+    sim = flying(1.0, position_sensor=False)
     assert sim.mm.set_mode(Mode.ALTCTL).ok
     sim.each = lambda s: s.mm.sticks(Sticks(throttle=0.0), s.t)
     assert sim.run(10, until=lambda s: s.mm.landed_state == LandedState.ON_GROUND)
@@ -1000,7 +1056,7 @@ def test_altctl_stick_landing_is_detected_and_stick_takeoff_works():
 
 
 def test_posctl_sticks_move_the_goal_in_the_heading_frame():
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     sim.mm.reposition(None, None, None, math.pi / 2)  # face +y (west)
     sim.run(2)
     sim.mm.set_mode(Mode.POSCTL)
@@ -1026,7 +1082,7 @@ def test_posctl_sticks_move_the_goal_in_the_heading_frame():
 
 def test_posctl_sticks_stop_at_the_geofence():
     cfg = replace(CFG, geofence_radius_m=5.0, geofence_altitude_m=4.0)
-    sim = Sim(config=cfg).flying_at(2.0)
+    sim = flying(2.0, config=cfg)
     sim.mm.set_mode(Mode.POSCTL)
     sim.each = lambda s: s.mm.sticks(Sticks(pitch=1.0, throttle=1.0), s.t)
     sim.run(6)
@@ -1075,6 +1131,21 @@ def test_mode_switch_same_mode_says_nothing():
     assert sim.texts() == []
     assert sim.mm.set_mode(Mode.ALTCTL).ok
     assert sim.texts() == ["Mode POSCTL -> ALTCTL"]
+
+
+def test_non_finite_estimate_is_ignored():
+    sim = flying(2.0)
+    good = setpoint_now(sim)
+    bad = Estimate(np.array([math.nan, 0.0, 2.0]), np.zeros(3), np.zeros(3), True)
+    for _ in range(10):
+        sp = sim.mm.update(sim.t, bad, HOVER)
+        sim.t += DT
+    assert sp.position_m == pytest.approx(good.position_m)
+    assert sim.mm.flying
+    fresh = ModeMachine(CFG, True, G, HOVER)
+    assert fresh.update(0.0, bad) is None  # nothing to go on yet: on the ground, at home
+    assert fresh.arm([]).ok and fresh.takeoff().ok
+    assert all(math.isfinite(v) for v in fresh.update(DT, bad).position_m)
 
 
 # ---------------------------------------------------------------- laws over command sequences
@@ -1149,10 +1220,15 @@ def test_setpoints_always_finite(commands, position_sensor):
         assert out is None or (isinstance(out, Outcome) and (out.ok or out.reason))  # refusals say why
         sim.run(0.05)
     sim.run(0.2)
-    for _, sp, *_ in sim.log:
+    for _, sp, mode, landed, armed, *_ in sim.log:
         if sp is not None:
             assert isinstance(sp, Setpoint)  # its constructor checks every number is finite
             assert all(math.isfinite(v) for v in (*sp.position_m, *sp.velocity_m_s, sp.yaw_rad))
+            assert sp.mode == "attitude" or sp.mode == ("position" if position_sensor else "altitude")
+        if not armed or (landed == LandedState.ON_GROUND and mode != Mode.MANUAL):
+            assert sp is None  # disarmed, or waiting on the ground: the rotors idle
+        if not position_sensor:
+            assert mode not in (Mode.POSCTL, Mode.OFFBOARD, Mode.MISSION, Mode.RTL)
     assert sim.mm.landed_state in set(LandedState)
 
 
@@ -1175,7 +1251,7 @@ FLYING_COMMANDS = st.one_of(
 @given(st.lists(FLYING_COMMANDS, min_size=1, max_size=8))
 def test_carrot_never_jumps(commands):
     """Flying automatic modes, the setpoint moves at most speed * dt per sample, across mode changes too."""
-    sim = Sim().flying_at(2.0)
+    sim = flying(2.0)
     start = len(sim.log) - 1
     vh = CFG.cruise_speed_m_s
     for cmd in commands:
