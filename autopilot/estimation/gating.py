@@ -9,19 +9,21 @@ below the chi-square quantile of the gate probability for the measurement's
 dimension (``scipy.stats.chi2.ppf``, computed once).  For a consistent filter
 the NIS of a valid measurement is chi-square distributed, so a gate of
 probability 0.999 rejects one valid measurement in a thousand.  A rejected
-measurement is counted under its reason and not fused.  Recovery after a long
-run of rejections needs no special case: while a group is rejected the
-covariance of what it measures grows, ``S`` with it, and a persistent change
-(e.g. the ground rising under the vehicle) is accepted again once it is
-statistically plausible.
+measurement is counted under its reason and not fused.  While a group is
+rejected the covariance of what it measures grows, and ``S`` with it; a
+persistent change (the ground rising under the vehicle) would eventually pass
+the gate, but the grown correlations would then turn it into a large velocity
+correction.  The estimator therefore resets the measured states to the
+measurement once the gate has rejected a group for a while
+(``KalmanEstimator(gate_reset_s=...)``).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Mapping
 
 import numpy as np
 import scipy.stats
@@ -76,8 +78,10 @@ class EstimatorCounters:
     ``"ok"`` counts the fused ones.  Reasons are ``"gate"`` (innovation failed
     the chi-square gate), ``"non_finite"`` (NaN or inf in the reading),
     ``"saturated"`` (a gyro axis at its range), ``"unused"`` (position
-    readings while the estimator does not use the position sensor), and the
-    ultrasonic's own reasons for a missing echo (``"out_of_range"``,
+    readings while the estimator does not use the position sensor),
+    ``"reset"`` (not fused: the gate had rejected the group for
+    ``gate_reset_s`` and the states it reads were reset to this reading), and
+    the ultrasonic's own reasons for a missing echo (``"out_of_range"``,
     ``"beyond_cone"``, ``"dropout"``, ...).
     """
 

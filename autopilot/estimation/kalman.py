@@ -30,7 +30,20 @@ sensors") and their std grows; with the position sensor it stays bounded.
 
 A measurement is fused only when valid (:mod:`autopilot.estimation.gating`);
 the rest are counted by group and reason.  Yaw innovations are wrapped to
-(-pi, pi], and so is the yaw estimate.
+(-pi, pi], and so is the yaw estimate.  When the chi-square gate has rejected
+every reading of a group for ``gate_reset_s`` (default 0.5 s), the states
+that group reads are reset to its next reading (counted as ``"reset"``): a
+persistent jump (the ground rising under the ultrasonic, a lost estimate)
+cannot lock the filter out for good.  Both kinds gate on their own
+covariance; a fixed-gain filter applies its steady gains to whatever it
+accepts, so a large accepted innovation gives the steady filter a larger
+velocity kick than the time-varying one (the reset comes before the grown
+covariance would let a 0.5 m jump through).
+
+The ground holds the vehicle: a predicted height below the landing-gear
+height is clamped to it, and a descent to zero (a vehicle resting with its
+rotors stopped would otherwise fall through the floor in the prediction, the
+ultrasonic being below its minimum range there).
 
 Timing: a reading is fused at the estimator's current time (the latest
 prediction), whatever its ``time_s``; with predictions at 500 Hz this is at
@@ -40,9 +53,10 @@ most one control period late.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Mapping, Protocol, runtime_checkable
+from typing import Protocol, runtime_checkable
 
 import numpy as np
 
@@ -182,6 +196,17 @@ class KalmanEstimator:
     yaw_scheduling : bool
         Rotate the horizontal rows of the model with the estimated heading
         (default True); False keeps the heading-0 model.
+
+    Attributes
+    ----------
+    kind : str
+    model : EstimatorModel
+        Matrices, noise and state layout (``model.layout``).
+    rates_hz : dict
+        The groups fused and their nominal rates (the steady gains' design rates).
+    steady : dict of SteadyGain or None
+        The steady gains (heading 0), for ``kind="steady"``.
+    gate : ChiSquareGate
     """
 
     def __init__(
@@ -202,6 +227,11 @@ class KalmanEstimator:
             raise ValueError(f"kind: must be one of {KINDS}, got {kind!r}")
         if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
             raise ValueError(f"rate_hz: must be a finite number > 0, got {rate_hz!r}")
+        if gate_reset_s is not None and not (
+            isinstance(gate_reset_s, (int, float)) and math.isfinite(gate_reset_s) and gate_reset_s > 0
+        ):
+            raise ValueError(f"gate_reset_s: must be a finite number > 0 or None, got {gate_reset_s!r}")
+        self.gate_reset_s = None if gate_reset_s is None else float(gate_reset_s)
         noise = EstimatorNoise.from_vehicle(vehicle) if noise is None else noise
         if not isinstance(noise, EstimatorNoise):
             raise TypeError(f"noise: must be an EstimatorNoise or None, got {type(noise).__name__}")
@@ -216,7 +246,6 @@ class KalmanEstimator:
         self.rates_hz = {"imu": s.imu.rate_hz, "ultrasonic": s.ultrasonic.rate_hz}
         if self.position_sensor:
             self.rates_hz["position"] = s.position.rate_hz
-        self._groups = tuple(self.rates_hz)
         self._h = {g: model.h(g) for g in GROUPS}
         self._ht = {g: np.ascontiguousarray(h.T) for g, h in self._h.items()}
         self._r = {g: model.r(g) for g in GROUPS}
@@ -231,11 +260,6 @@ class KalmanEstimator:
         self._counter = RejectionCounter(GROUPS)
         self._eye = np.eye(self.layout.n)
         self._reset_states = {g: model.reset_states(g) for g in GROUPS}
-        if gate_reset_s is not None and not (
-            isinstance(gate_reset_s, (int, float)) and math.isfinite(gate_reset_s) and gate_reset_s > 0
-        ):
-            raise ValueError(f"gate_reset_s: must be a finite number > 0 or None, got {gate_reset_s!r}")
-        self.gate_reset_s = None if gate_reset_s is None else float(gate_reset_s)
         if kind == "time_varying":
             from filterpy.kalman import KalmanFilter
 
@@ -268,6 +292,7 @@ class KalmanEstimator:
         self._gate_since = {g: None for g in GROUPS}
         self._sched_yaw = math.nan
         self._sched_dt = math.nan
+        self._schedule(self._nominal_dt)  # the steady gains are needed before the first prediction
         self._estimate = None
 
     @property
@@ -399,7 +424,9 @@ class KalmanEstimator:
             return "missing"
         z = np.concatenate((pos, vel)).astype(float, copy=False)
         if z.shape != (6,):
-            raise ValueError(f"readings.position: position_m and velocity_m_s must have 3 elements each, got {z.size} in all")
+            raise ValueError(
+                f"readings.position: position_m and velocity_m_s must have 3 elements each, got {z.size} in all"
+            )
         if not np.isfinite(z).all():
             return "non_finite"
         return z, self._r["position"]

@@ -16,10 +16,12 @@ Two optional augmentations follow, in this order:
     An unknown constant vertical acceleration, ``dv_z/dt = (U - m g)/m + dz``,
     modelled as a random walk.  A vehicle 10 % heavier than its parameters
     needs 10 % more thrust to hover; without ``dz`` the model would predict a
-    climb of ``0.1 g`` that only the 20 Hz ultrasonic contradicts, so the
-    estimates of ``z`` and ``vz`` would carry a standing bias.  ``dz`` absorbs
-    it (mass error, thrust-coefficient error, battery sag, ground effect).
-    It is observable through the ultrasonic (or the position sensor).
+    climb of ``0.1 g`` (ten times the vertical process noise over a second)
+    that only the 20 Hz ultrasonic contradicts: the estimates of ``z`` and
+    ``vz`` carry a bias, and in the test flight the gate ends up rejecting
+    the ultrasonic and the height estimate runs off by metres.  ``dz``
+    absorbs it (mass error, thrust-coefficient error, battery sag, ground
+    effect).  It is observable through the ultrasonic (or the position sensor).
 
 ``gyro_bias`` (three states, ``b``, rad/s)
     The gyroscope's turn-on bias (``Imu.gyro_initial_bias_rad_s``, 1 deg/s for
@@ -32,9 +34,10 @@ Model
 ``dx/dt = A x + B w + G n`` with ``A, B`` of
 :func:`autopilot.control.linearize.hover_linearization` (wrench input
 ``w = [U - m g, tau_x, tau_y, tau_z]``), plus the airframe's linear drag
-``-D v / m`` (still air; wind is left to the process noise), and white
-process noise ``n`` of
-spectral densities given by :class:`EstimatorNoise`: horizontal and vertical
+``-D v / m`` (still air, wind is left to the process noise; the horizontal
+coefficient is the mean of the x and y ones, so that it does not depend on
+the heading), and white process noise ``n`` of spectral densities given by
+:class:`EstimatorNoise`: horizontal and vertical
 acceleration, angular acceleration, and the random walks of ``dz`` and ``b``.
 It is discretised exactly (zero-order hold for the input, Van Loan for the
 noise).  The horizontal rows depend on the heading (``v_x = g (theta cos psi
@@ -131,7 +134,9 @@ def height_variance(range_m, roll_rad, pitch_rad, offset_below_cg_m, range_var_m
     cp, sp = math.cos(roll_rad), math.sin(roll_rad)
     ct, st = math.cos(pitch_rad), math.sin(pitch_rad)
     lever = range_m + offset_below_cg_m
-    return (cp * ct) ** 2 * range_var_m2 + lever * lever * ((sp * ct) ** 2 * roll_var_rad2 + (cp * st) ** 2 * pitch_var_rad2)
+    return (cp * ct) ** 2 * range_var_m2 + lever * lever * (
+        (sp * ct) ** 2 * roll_var_rad2 + (cp * st) ** 2 * pitch_var_rad2
+    )
 
 
 def _check_positive(name: str, value: float) -> None:
@@ -192,7 +197,7 @@ class EstimatorNoise:
                 _check_positive(f.name, value)
 
     @classmethod
-    def from_vehicle(cls, vehicle, **overrides) -> "EstimatorNoise":
+    def from_vehicle(cls, vehicle, **overrides) -> EstimatorNoise:
         """Measurement figures derived from ``vehicle.sensors``.
 
         * gyro: ``density * sqrt(rate)`` (white noise of density ``N`` sampled
@@ -220,7 +225,8 @@ class EstimatorNoise:
         imu, us, pos = vehicle.sensors.imu, vehicle.sensors.ultrasonic, vehicle.sensors.position
         figures = dict(
             gyro_rad_s=math.sqrt(
-                (imu.gyro_noise_density_rad_s_sqrt_hz * math.sqrt(imu.rate_hz)) ** 2 + imu.gyro_resolution_rad_s**2 / 12.0
+                (imu.gyro_noise_density_rad_s_sqrt_hz * math.sqrt(imu.rate_hz)) ** 2
+                + imu.gyro_resolution_rad_s**2 / 12.0
             ),
             ultrasonic_m=math.sqrt(us.noise_m**2 + us.resolution_m**2 / 12.0),
             position_m=max(pos.noise_m, 1e-6),
@@ -312,8 +318,9 @@ class EstimatorModel:
         a = np.zeros((n, n))
         a[:12, :12] = a12
         # the airframe's linear drag (still air), which the controllers' Euler model leaves out
-        drag = np.asarray(vehicle.airframe.linear_drag_n_s_m, dtype=float) / p.mass_kg
-        a[3, 3], a[4, 4], a[5, 5] = -drag
+        dx, dy, dz = vehicle.airframe.linear_drag_n_s_m
+        a[3, 3] = a[4, 4] = -0.5 * (dx + dy) / p.mass_kg
+        a[5, 5] = -dz / p.mass_kg
         b = np.zeros((n, 4))
         b[:12] = b12
         # process noise inputs: ax, ay, az, alpha x/y/z, [dz], [b x/y/z]

@@ -93,7 +93,9 @@ def fly(kind, seconds, *, plant_vehicle=VEHICLE, seed=0, position_sensor=False, 
             f_t.append(truth.time_s)
         if readings is not None and readings.ultrasonic is not None:
             reasons.append(readings.ultrasonic.reason)
-    return Flight(est, world, np.array(times), np.array(errors), np.array(stds), np.array(f_err), np.array(f_t), reasons)
+    return Flight(
+        est, world, np.array(times), np.array(errors), np.array(stds), np.array(f_err), np.array(f_t), reasons
+    )
 
 
 @pytest.fixture(scope="module", params=KINDS)
@@ -128,7 +130,11 @@ def run_synthetic(est, seconds, *, height_m=HOVER_M, euler=(0.0, 0.0, 0.0), posi
         est.predict(wrench, DT)
         imu = imu_reading(k * DT, euler) if k % 5 == 0 else None
         us = us_reading(height_m, k * DT) if k % 25 == 0 else None
-        pos = PositionReading(k * DT, np.asarray(position, float), np.zeros(3)) if (position is not None and k % 25 == 0) else None
+        pos = (
+            PositionReading(k * DT, np.asarray(position, float), np.zeros(3))
+            if (position is not None and k % 25 == 0)
+            else None
+        )
         est.update(SensorReadings(imu, us, pos))
     return start_step + n
 
@@ -137,7 +143,9 @@ def run_synthetic(est, seconds, *, height_m=HOVER_M, euler=(0.0, 0.0, 0.0), posi
 def test_noise_derived_from_sensor_parameters():
     s = VEHICLE.sensors
     noise = EstimatorNoise.from_vehicle(VEHICLE)
-    gyro = math.hypot(s.imu.gyro_noise_density_rad_s_sqrt_hz * math.sqrt(s.imu.rate_hz), s.imu.gyro_resolution_rad_s / math.sqrt(12))
+    gyro = math.hypot(
+        s.imu.gyro_noise_density_rad_s_sqrt_hz * math.sqrt(s.imu.rate_hz), s.imu.gyro_resolution_rad_s / math.sqrt(12)
+    )
     assert noise.gyro_rad_s == pytest.approx(gyro)
     assert noise.ultrasonic_m == pytest.approx(math.sqrt(s.ultrasonic.noise_m**2 + s.ultrasonic.resolution_m**2 / 12))
     assert noise.position_m == s.position.noise_m and noise.velocity_m_s == s.position.velocity_noise_m_s
@@ -195,7 +203,9 @@ def test_height_from_range_inverts_the_sensor_geometry():
         z = rng.uniform(0.3, 4.0)
         slant, reason = us.slant_range_m(np.array([0.0, 0.0, z]), euler_to_quat(roll, pitch, rng.uniform(-3, 3)))
         assert reason == "ok"
-        assert height_from_range(slant, roll, pitch, VEHICLE.sensors.ultrasonic.offset_below_cg_m) == pytest.approx(z, abs=1e-12)
+        assert height_from_range(slant, roll, pitch, VEHICLE.sensors.ultrasonic.offset_below_cg_m) == pytest.approx(
+            z, abs=1e-12
+        )
 
 
 def test_wrap_angle_range():
@@ -359,7 +369,7 @@ def test_vertical_disturbance_absorbs_a_heavier_vehicle(kind):
 
 @kinds
 def test_yaw_scheduling_turns_the_horizontal_model_with_the_heading(kind):
-    """Pitched nose-down... up at heading 90 deg: the thrust pushes along K0 +y, not +x."""
+    """Nose down (pitch > 0, FLU) at heading 90 deg: the thrust pushes along K0 +y (west), not +x."""
     x0 = X0.copy()
     x0[7], x0[8] = 0.05, math.pi / 2
     for scheduled in (True, False):
@@ -547,7 +557,11 @@ def test_other_time_steps_are_discretised_on_demand():
 
 
 def test_truth_estimator_passes_the_state_through():
-    world = World(VEHICLE, np.random.default_rng(0), state=initial_state(VEHICLE, position_m=(0.3, -0.2, 1.0), euler_rad=(0.1, -0.05, 0.7)))
+    world = World(
+        VEHICLE,
+        np.random.default_rng(0),
+        state=initial_state(VEHICLE, position_m=(0.3, -0.2, 1.0), euler_rad=(0.1, -0.05, 0.7)),
+    )
     est = TruthEstimator()
     assert isinstance(est, Estimator)
     readings = world.advance([VEHICLE.hover_rotor_speed_rad_s] * 4, DT)
