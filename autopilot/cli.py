@@ -7,7 +7,12 @@ the bad argument or field.
 
 from __future__ import annotations
 
-import argparse
+import os
+
+# 12x12 matrices at 500 Hz: OpenBLAS threads only cost (up to 10x on a busy machine). Before numpy loads.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import argparse  # noqa: E402
 import json
 import math
 import sys

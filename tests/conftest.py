@@ -6,6 +6,7 @@ import os
 
 os.environ.setdefault("MAVLINK20", "1")  # before any pymavlink import
 os.environ.setdefault("TEXTUAL_ANIMATIONS", "none")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small matrices: threads only cost
 
 import pytest  # noqa: E402
 from hypothesis import settings  # noqa: E402
