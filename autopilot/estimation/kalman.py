@@ -40,10 +40,11 @@ accepts, so a large accepted innovation gives the steady filter a larger
 velocity kick than the time-varying one (the reset comes before the grown
 covariance would let a 0.5 m jump through).
 
-The ground holds the vehicle: a predicted height below the landing-gear
-height is clamped to it, and a descent to zero (a vehicle resting with its
-rotors stopped would otherwise fall through the floor in the prediction, the
-ultrasonic being below its minimum range there).
+The ground holds the vehicle: a predicted height at or below the
+landing-gear height is clamped to it with a 1 cm sigma, and a descent to
+zero (a vehicle resting with its rotors stopped would otherwise fall through
+the floor in the prediction, and its height variance would grow without
+bound, the ultrasonic being below its minimum range there).
 
 Timing: a reading is fused at the estimator's current time (the latest
 prediction), whatever its ``time_s``; with predictions at 500 Hz this is at
@@ -77,6 +78,8 @@ __all__ = ["KINDS", "Estimator", "KalmanEstimator", "StateEstimate", "TruthEstim
 KINDS = ("steady", "time_varying")
 _RESCHEDULE_YAW_RAD = math.radians(0.5)  # re-rotate the model when the heading moved this much
 _GYRO_SATURATION = 0.999  # a gyro axis within this fraction of its range is saturated
+_GROUND_TOLERANCE_M = 1e-3  # a height estimate this close to the landing-gear height rests on the ground
+_GROUND_STD_M = 0.01  # sigma of the height while resting (gear and ground compliance)
 
 
 def _frozen(a) -> np.ndarray:
@@ -361,32 +364,40 @@ class KalmanEstimator:
             kf = self._kf
             kf.predict(u=u, B=self._gamma, F=self._phi, Q=self._qd)
             kf.x[YAW] = _wrap(kf.x[YAW])
-            if kf.x[2] < self._ground_z_m:
-                self._on_ground(kf.x)
+            if kf.x[2] <= self._ground_z_m + _GROUND_TOLERANCE_M:
+                kf.P = self._on_ground(kf.x, kf.P)
         else:
             phi = self._phi
             x = phi.dot(self._x)
             x += self._gamma.dot(u)
             x[YAW] = _wrap(x[YAW])
-            if x[2] < self._ground_z_m:
-                self._on_ground(x)
-            self._x = x
             p = phi.dot(self._p).dot(self._phi_t)
             p += self._qd
-            self._p = p
+            if x[2] <= self._ground_z_m + _GROUND_TOLERANCE_M:
+                p = self._on_ground(x, p)
+            self._x, self._p = x, p
         self._time_s += dt_s
         self._estimate = None
 
-    def _on_ground(self, x) -> None:
-        """The ground holds the vehicle up: ``z`` no lower than the landing-gear height, no descent.
+    def _on_ground(self, x, p) -> np.ndarray:
+        """The ground holds the vehicle up (``x`` in place; returns the new covariance).
 
-        Without it, the prediction of a vehicle resting with its rotors
-        stopped falls through the floor (nothing measures the height below
-        the ultrasonic's minimum range).
+        At or below the landing-gear height the estimate rests on the
+        ground: ``z`` is the landing-gear height (sigma
+        :data:`_GROUND_STD_M`, uncorrelated) and it does not descend.
+        Without this, the prediction of a vehicle resting with its rotors
+        stopped falls through the floor, and nothing bounds the height's
+        variance (the ultrasonic is below its minimum range there), so the
+        estimate never looks settled before take-off.
         """
         x[2] = self._ground_z_m
         if x[5] < 0.0:
             x[5] = 0.0
+        p = p.copy()
+        p[2, :] = 0.0
+        p[:, 2] = 0.0
+        p[2, 2] = _GROUND_STD_M**2
+        return p
 
     # ------------------------------------------------------------ update
     def _measure_imu(self, reading, x, p):

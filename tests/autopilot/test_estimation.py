@@ -411,7 +411,9 @@ def test_ultrasonic_out_of_range_and_beyond_cone_from_the_simulator(kind):
     ground = fly(kind, 1.0, state=initial_state(VEHICLE), x0=None, rotor_speed=[0.0] * 4)
     c = ground.estimator.counters["ultrasonic"]
     assert c == {"out_of_range": 20}
-    assert ground.std[-1, 2] > ground.std[0, 2]  # nothing measures the height
+    # the ground holds it: the height stays at the landing gear's, with a bounded std (it can arm)
+    np.testing.assert_allclose(ground.error[:, 2], 0.0, atol=1e-9)
+    assert ground.std[-1, 2] <= 0.011
     # tilted past the beam's half angle
     tilted = initial_state(VEHICLE, position_m=(0.0, 0.0, 2.0), euler_rad=(0.6, 0.0, 0.0))
     x0 = np.r_[0.0, 0.0, 2.0, 0.6, np.zeros(8)]
