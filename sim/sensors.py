@@ -439,6 +439,15 @@ class Imu:
     turn-on biases are drawn once, 1-sigma ``*_initial_bias_*`` per axis.
     The fusion starts from the first sample (level from the accelerometer,
     yaw from the magnetometer or 0) and then runs :func:`mahony_update`.
+
+    The fused estimate carries the physical errors of the raw readings: an
+    accelerometer bias ``b_a`` tilts it by about ``b_a / g``; a gyro bias
+    ``b`` tilts it by about ``b / kp`` until the integral term has learnt
+    ``b`` (time constant about ``kp / ki``); a sustained horizontal
+    acceleration pulls it towards the apparent vertical (time constant
+    ``1 / kp``); with the magnetometer, a tilt error ``e`` becomes a heading
+    error of about ``e tan(dip)`` (the field's vertical part leaks into the
+    horizontal); without it, yaw integrates the vertical gyro bias.
     """
 
     def __init__(self, params, gravity_m_s2: float, rng, *, accel_gate_fraction: float = ACCEL_GATE_FRACTION):
@@ -760,6 +769,11 @@ class SensorSuite:
         self.ultrasonic = Ultrasonic(sensors.ultrasonic, rng_us)
         self.position = PositionSensor(position_params, rng_pos)
         self._due_s = -math.inf
+
+    @property
+    def next_due_s(self) -> float:
+        """Earliest ``truth.time_s`` at which some sensor of the suite reports."""
+        return min(self.imu.next_due_s, self.ultrasonic.next_due_s, self.position.next_due_s)
 
     def sample(self, truth) -> SensorReadings:
         """What each sensor reports at this plant step (None for the quiet ones).

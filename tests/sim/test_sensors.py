@@ -43,8 +43,6 @@ IDEAL_IMU = dataclasses.replace(
     mag_noise_t=0.0,
     mag_resolution_t=0.0,
 )
-# the default IMU without its turn-on gyro bias (noise and walk kept)
-UNBIASED_IMU = dataclasses.replace(IMU, gyro_initial_bias_rad_s=0.0)
 # noise and quantisation only: no bias, no walk (an accelerometer bias tilts the fused estimate,
 # and through the field's dip a tilt error turns into a heading error of about tan(dip) times it)
 NOISE_ONLY_IMU = dataclasses.replace(
@@ -228,7 +226,7 @@ def test_readings_saturate_at_range_and_are_quantised(f, w, seed):
         (r.accel_m_s2, f, IMU.accel_range_m_s2, IMU.accel_resolution_m_s2),
         (r.gyro_rad_s, w, IMU.gyro_range_rad_s, IMU.gyro_resolution_rad_s),
     ):
-        for v, t in zip(value, true):
+        for v, t in zip(value, true, strict=True):
             if abs(t) > limit + 1.0:  # far beyond the range: pinned at full scale
                 assert abs(v) == pytest.approx(limit, abs=res) and np.sign(v) == np.sign(t)
 
@@ -288,10 +286,12 @@ def test_fusion_initialises_from_the_first_reading():
 def test_fusion_converges_to_the_true_attitude_at_rest():
     """Started level, the estimate is then 8 deg roll, -6 deg pitch, 15 deg yaw off (the truth jumps).
 
-    (A much larger jump winds up the integral term, whose error then decays
+    No turn-on biases here: a gyro bias b adds a tilt error of about b/kp
+    until the integral term learns it (next test), an accelerometer bias b_a
+    one of b_a/g.  (A much larger jump winds up the integral term, whose error then decays
     with kp/ki = 50 s: physical for a Mahony filter, but not "a few seconds".)
     """
-    imu = S.Imu(UNBIASED_IMU, G, np.random.default_rng(12))
+    imu = S.Imu(NOISE_ONLY_IMU, G, np.random.default_rng(12))
     run_imu(imu, 10)
     target = (8 * DEG, -6 * DEG, 15 * DEG)
     readings = run_imu(imu, 800, start_index=10, euler_rad=target)  # 8 s: e^-8 of the initial error left
@@ -301,7 +301,7 @@ def test_fusion_converges_to_the_true_attitude_at_rest():
     assert abs(wrap(final.euler_rad[2] - target[2])) < 1.0 * DEG
     assert abs(np.dot(final.quaternion, q_true)) > math.cos(0.5 * 1.0 * DEG)
     # level at rest too, within a few seconds
-    imu = S.Imu(UNBIASED_IMU, G, np.random.default_rng(13))
+    imu = S.Imu(NOISE_ONLY_IMU, G, np.random.default_rng(13))
     readings = run_imu(imu, 300)
     assert np.all(np.abs(stack(readings[100:], "euler_rad")[:, :2]) < 0.5 * DEG)
 
@@ -350,7 +350,7 @@ def _accelerating_run(imu: S.Imu, altitude_hold: bool, theta_rad: float = 10 * D
 
 def test_fusion_tilt_error_under_sustained_horizontal_acceleration():
     theta = 10 * DEG
-    accelerating = _accelerating_run(S.Imu(UNBIASED_IMU, G, np.random.default_rng(15)), True, theta)
+    accelerating = _accelerating_run(S.Imu(NOISE_ONLY_IMU, G, np.random.default_rng(15)), True, theta)
     pitch_true, reading = accelerating[-1]
     assert abs(reading.euler_rad[1] - pitch_true) > 0.8 * theta  # it believes it is nearly level
     assert tilt_angle(reading.quaternion) < 0.2 * theta
@@ -358,7 +358,7 @@ def test_fusion_tilt_error_under_sustained_horizontal_acceleration():
     pitch_true, reading = accelerating[int(4.0 * IMU.rate_hz)]
     assert abs(reading.euler_rad[1] - pitch_true) < 0.5 * theta
     # same attitude history, but at rest on a slope: no error
-    resting = _accelerating_run(S.Imu(UNBIASED_IMU, G, np.random.default_rng(15)), False, theta)
+    resting = _accelerating_run(S.Imu(NOISE_ONLY_IMU, G, np.random.default_rng(15)), False, theta)
     pitch_true, reading = resting[-1]
     assert abs(reading.euler_rad[1] - pitch_true) < 0.5 * DEG
 
@@ -404,7 +404,7 @@ def test_mahony_functions_are_pure():
     copies = [a.copy() for a in (q, integral, gyro, accel, mag, mref)]
     q1, i1 = S.mahony_update(q, integral, gyro, accel, mag, mref, 0.01, 1.0, 0.02, G, 0.2, True)
     q2, i2 = S.mahony_update(q, integral, gyro, accel, mag, mref, 0.01, 1.0, 0.02, G, 0.2, True)
-    for a, b in zip((q, integral, gyro, accel, mag, mref), copies):
+    for a, b in zip((q, integral, gyro, accel, mag, mref), copies, strict=True):
         np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(q1, q2)
     np.testing.assert_array_equal(i1, i2)
@@ -483,7 +483,11 @@ def test_suite_rates_in_a_hovering_plant():
             assert isinstance(r, S.SensorReadings)
             for name in counts:
                 counts[name] += getattr(r, name) is not None
-        assert counts == {"imu": 2 * round(IMU.rate_hz), "ultrasonic": 2 * round(US.rate_hz), "position": position_count}
+        assert counts == {
+            "imu": 2 * round(IMU.rate_hz),
+            "ultrasonic": 2 * round(US.rate_hz),
+            "position": position_count,
+        }
 
 
 def test_position_sensor_silent_when_disabled_noisy_when_enabled():
@@ -528,7 +532,7 @@ def test_ultrasonic_slant_range_within_the_cone(z, tilt, azimuth, yaw):
             q_tilt[0] * q_yaw[3] + q_tilt[3] * q_yaw[0],
         ]
     )
-    assert tilt_angle(q) == pytest.approx(tilt, abs=1e-9)
+    assert tilt_angle(q) == pytest.approx(tilt, abs=1e-7)  # acos loses digits near 0
     us = S.Ultrasonic(IDEAL_US, np.random.default_rng(24))
     r = us.sample(truth(position_m=(0.0, 0.0, z), quaternion=q))
     height = z - US.offset_below_cg_m * math.cos(tilt)
@@ -652,8 +656,8 @@ def _collect(suite: S.SensorSuite, truths) -> list:
 def _same(a, b) -> bool:
     if len(a) != len(b):
         return False
-    for x, y in zip(a, b):
-        for u, v in zip(x, y):
+    for x, y in zip(a, b, strict=True):
+        for u, v in zip(x, y, strict=True):
             if isinstance(u, np.ndarray):
                 if not np.array_equal(u, v):
                     return False
@@ -732,7 +736,8 @@ def test_bad_arguments_are_named():
 
 
 def test_readings_keep_the_interface_types():
-    suite = S.SensorSuite(VEHICLE.sensors, G, np.random.default_rng(9), position_enabled=True)
+    sensors = dataclasses.replace(VEHICLE.sensors, ultrasonic=IDEAL_US)  # no dropout
+    suite = S.SensorSuite(sensors, G, np.random.default_rng(9), position_enabled=True)
     r = suite.sample(truth(0.0))
     assert isinstance(r.imu, S.ImuReading) and isinstance(r.ultrasonic, S.UltrasonicReading)
     assert isinstance(r.position, S.PositionReading)
