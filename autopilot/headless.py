@@ -2,8 +2,10 @@
 
 The vehicle starts in the air at ``alt0_m`` with the given attitude and body
 rates (as a toss would leave it), its IMU fusion and estimator having tracked
-it there (they start from the true state: the question is whether the loop
-recovers, not whether a filter can be initialised upside down).  The
+it there: the IMU's fusion starts from the true attitude with the gyro bias
+learnt (as after minutes of running), the estimator from the true state.
+The question is whether the loop recovers, not whether a filter can be
+initialised upside down.  The
 setpoint is to hold ``alt0_m`` at yaw 0, level; with a position sensor also
 to hold the start point.
 
@@ -129,8 +131,8 @@ def fly_with(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle, l
                        omega_rad_s=case.rates0_rad_s)  # fmt: skip
     world = World(plant_vehicle, np.random.default_rng(case.seed), case.plant_rate_hz, state=x0,
                   position_sensor=case.position_sensor, tosses=case.tosses)  # fmt: skip
-    if hasattr(world.sensors.imu, "reset_fusion"):
-        world.sensors.imu.reset_fusion(world.truth.quaternion)  # it tracked the vehicle into this attitude
+    imu = world.sensors.imu
+    imu.reset_fusion(world.truth.quaternion, imu.gyro_bias_rad_s)  # powered up long ago: converged, tracking
     truth0 = world.truth
     onboard = Onboard(model_vehicle, case.controller, case.estimator, case.control_rate_hz,
                       initial_state=truth0.euler_state(), kalman_kind=case.kalman_kind,

@@ -528,6 +528,25 @@ class Imu:
             raise TypeError(f"stuck: must be a bool, got {type(stuck).__name__}")
         self._s[_S_STUCK] = 1.0 if stuck else 0.0
 
+    def reset_fusion(self, quaternion, gyro_bias_estimate_rad_s=None) -> None:
+        """Set the fusion's attitude (and its learnt gyro bias) as if it had tracked the vehicle there.
+
+        Parameters
+        ----------
+        quaternion : (4,) w, x, y, z, body to K0; normalised here.
+        gyro_bias_estimate_rad_s : (3,) or None
+            The bias the integral term has learnt (e.g. :attr:`gyro_bias_rad_s`
+            for a fusion that has run for minutes); None keeps the current one.
+        """
+        q = np.asarray(quaternion, dtype=float)
+        norm = float(np.linalg.norm(q)) if q.shape == (4,) else 0.0
+        if not (math.isfinite(norm) and norm > 0.5):
+            raise ValueError(f"quaternion: must be 4 finite numbers of about unit norm, got {quaternion!r}")
+        self._s[_S_Q : _S_Q + 4] = q / norm
+        self._s[_S_INIT] = 1.0
+        if gyro_bias_estimate_rad_s is not None:
+            self._s[_S_INT : _S_INT + 3] = -_check_vector(gyro_bias_estimate_rad_s, "gyro_bias_estimate_rad_s")
+
     # -- sampling
     def sample(self, truth) -> ImuReading | None:
         """The reading taken at this plant step, or None when none is due.

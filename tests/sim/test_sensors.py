@@ -747,3 +747,28 @@ def test_readings_keep_the_interface_types():
     keep = r.imu.accel_m_s2.copy()
     suite.sample(truth(0.01, specific_force_m_s2=(1.0, 2.0, 3.0)))
     np.testing.assert_array_equal(r.imu.accel_m_s2, keep)
+
+
+def test_reset_fusion_sets_attitude_and_learnt_bias():
+    from sim.params import load_vehicle
+    from sim.plant import Plant, initial_state
+    from sim.rotations import euler_to_quat, quat_to_euler
+    from sim.sensors import Imu
+
+    v = load_vehicle("default")
+    plant = Plant(v, state=initial_state(v, position_m=(0, 0, 2.0), euler_rad=(0.4, -0.2, 0.3)))
+    imu = Imu(v.sensors.imu, v.environment.gravity_m_s2, np.random.default_rng(3))
+    imu.reset_fusion(euler_to_quat(0.4, -0.2, 0.3), imu.gyro_bias_rad_s)
+    assert np.allclose(imu.fusion_gyro_bias_estimate_rad_s, imu.gyro_bias_rad_s)
+    omega = v.hover_rotor_speed_rad_s
+    errors = []
+    for _ in range(200):
+        reading = imu.sample(plant.step([omega] * 4))
+        if reading is not None:
+            errors.append(np.abs(reading.euler_rad - quat_to_euler(plant.truth().quaternion)).max())
+    # it does not re-initialise from the accelerometer (which reads "level" in tilted hovering flight) ...
+    assert errors[0] < np.radians(0.5)
+    # ... but the accelerometer then pulls it toward level at about kp x tilt: the physical error
+    assert errors[-1] == pytest.approx(v.sensors.imu.fusion_kp * 0.45 * 0.2, rel=0.5)
+    with pytest.raises(ValueError, match="quaternion"):
+        imu.reset_fusion([0, 0, 0, 0])
