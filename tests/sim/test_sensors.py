@@ -24,7 +24,9 @@ from sim.rotations import euler_to_quat, quat_to_euler, quat_to_rotmat, tilt_ang
 
 VEHICLE = load_vehicle("default")
 G = VEHICLE.environment.gravity_m_s2
-IMU = VEHICLE.sensors.imu
+# The fusion laws are tested with the classic Mahony gains (kp 1/s, kp/ki = 50 s), whose time
+# constants fit a short test; the shipped vehicles use gentler ones (see default.toml).
+IMU = dataclasses.replace(VEHICLE.sensors.imu, fusion_kp=1.0, fusion_ki=0.02)
 US = VEHICLE.sensors.ultrasonic
 POS = VEHICLE.sensors.position
 DEG = math.pi / 180.0
