@@ -240,7 +240,7 @@ def cmd_autopilot(args) -> int:
     from autopilot.link import Link, Radio, offset_url
     from autopilot.loop import Runner
     from autopilot.mavlink.params import ParamFileError
-    from autopilot.tlog import TlogWriter
+    from autopilot.tlog import TlogWriter, sim_epoch_clock
     from autopilot.vehicle import Autopilot, AutopilotOptions
 
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
@@ -272,7 +272,8 @@ def cmd_autopilot(args) -> int:
     if args.log_dir is not None:
         args.log_dir.mkdir(parents=True, exist_ok=True)
         stamp = _time.strftime("%Y%m%d-%H%M%S")
-        tlog = TlogWriter(args.log_dir / f"quadpilot-{stamp}.tlog")
+        # record timestamps follow simulated time, as every MAVLink timestamp does
+        tlog = TlogWriter(args.log_dir / f"quadpilot-{stamp}.tlog", clock_us=sim_epoch_clock(lambda: autopilot.time_s))
         flight_log = FlightLog(args.log_dir / f"quadpilot-{stamp}.csv")
 
     async def main() -> None:

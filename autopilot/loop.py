@@ -22,6 +22,8 @@ from autopilot.vehicle import Autopilot
 
 _log = logging.getLogger(__name__)
 
+RADIO_STATUS_REFRESH_S = 1.0  # simulated seconds between refreshes of the RADIO_STATUS fields
+
 
 class Runner:
     """Paces an :class:`Autopilot` and connects it to a :class:`Link`.
@@ -50,6 +52,15 @@ class Runner:
         self.flight_log = flight_log
         self._stop = asyncio.Event()
         self.wall_s = 0.0
+        self._radio_refresh_s = -math.inf
+
+    def _refresh_radio(self) -> None:
+        """Keep RADIO_STATUS live: the radio's counters (txbuf, rxerrors) move as traffic flows."""
+        radio = getattr(self.link, "radio", None)
+        if radio is None or self.autopilot.time_s < self._radio_refresh_s:
+            return
+        self.autopilot.radio_fields = radio.radio_status_fields()
+        self._radio_refresh_s = self.autopilot.time_s + RADIO_STATUS_REFRESH_S
 
     def stop(self) -> None:
         self._stop.set()
@@ -84,6 +95,7 @@ class Runner:
                 if self.duration_s is not None and ap.time_s >= self.duration_s - 1e-9:
                     break
                 self._serve_link()
+                self._refresh_radio()
                 wall = time.monotonic()
                 self._send(ap.step(wall))
                 if self.flight_log is not None:

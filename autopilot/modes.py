@@ -658,7 +658,8 @@ class ModeMachine:
             return
         step = self.mission[self.mission_index]
         pos = np.asarray(est.position_m, dtype=float)
-        arrived = self._arrived(pos, step.acceptance_radius_m)
+        climbing = step.kind == "takeoff" or self._implicit_takeoff  # a takeoff is judged by altitude (PX4)
+        arrived = self._arrived(pos, step.acceptance_radius_m, horizontal=not climbing)
         if self._implicit_takeoff:
             if arrived:
                 self._implicit_takeoff = False
@@ -696,13 +697,14 @@ class ModeMachine:
         self.mission_index += 1
         self._begin_step()
 
-    def _arrived(self, pos: np.ndarray, radius: float | None) -> bool:
+    def _arrived(self, pos: np.ndarray, radius: float | None, horizontal: bool = True) -> bool:
+        """Carrot at the goal and the vehicle near it (``horizontal`` False: by altitude only, as takeoffs)."""
         if self._goal is None:
             return True
         r = radius if radius is not None and math.isfinite(radius) and radius > 0 else self.config.acceptance_radius_m
         d = self._goal - pos
         carrot_there = self._carrot is not None and bool(np.array_equal(self._carrot.position, self._goal))
-        horizontal_ok = math.hypot(d[0], d[1]) <= r or not self.position_sensor
+        horizontal_ok = not horizontal or not self.position_sensor or math.hypot(d[0], d[1]) <= r
         return carrot_there and horizontal_ok and abs(d[2]) <= self.config.altitude_acceptance_m
 
     def _rtl_step(self, arrived: bool) -> None:
@@ -780,7 +782,7 @@ class ModeMachine:
             self._stick_goal(dt)
         if self.mode == Mode.OFFBOARD:
             self._offboard_carrot(dt)
-        if self.mode == Mode.TAKEOFF and self._arrived(pos, None):
+        if self.mode == Mode.TAKEOFF and self._arrived(pos, None, horizontal=False):
             self.landed_state = LandedState.IN_AIR
             self._say("Takeoff complete")
             self._enter(Mode.LOITER)  # holding the takeoff goal the carrot is at

@@ -36,6 +36,9 @@ _log = logging.getLogger(__name__)
 M = mavlink
 S = M  # sensor bits live in the dialect too
 
+_SETTLE_S = 2.0  # the estimator's start-up transient: no arming before this much time has run
+_SETTLED_ALT_STD_M = 0.05  # ...nor while the altitude estimate is this uncertain
+
 _SENSORS_PRESENT = (
     M.MAV_SYS_STATUS_SENSOR_3D_GYRO
     | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -171,7 +174,10 @@ class Autopilot:
             problems.append("IMU not responding")
         if self.time_s - self._last_sonar_time > 0.5:
             problems.append("ultrasonic sensor not responding")
-        x = self.onboard.estimator.estimate.x
+        est = self.onboard.estimator.estimate
+        if self.time_s < _SETTLE_S or not est.std[2] <= _SETTLED_ALT_STD_M:
+            problems.append("estimator not settled")
+        x = est.x
         if max(abs(x[6]), abs(x[7])) > self.modes.config.arm_max_tilt_rad:
             problems.append("not level")
         if self.world.truth.battery_soc < self.params.get("BAT_LOW_THR"):
@@ -181,7 +187,7 @@ class Autopilot:
     # ------------------------------------------------------------ IO, sans IO
     def receive(self, data: bytes, link_now_s: float | None = None) -> list[bytes]:
         """A datagram from a ground station; returns the replies."""
-        return self.protocol.receive(data, self.time_s)
+        return self.protocol.receive(data, self.time_s, link_now_s)
 
     def step(self, link_now_s: float | None = None) -> list[bytes]:
         """One control sample; returns the datagrams to send."""
@@ -222,8 +228,16 @@ class Autopilot:
             self._last_sonar, self._last_sonar_time = r.ultrasonic, self.time_s
 
     # ------------------------------------------------------------ telemetry
+    def sensors_present(self) -> int:
+        """SYS_STATUS present (and enabled) bits: the sensors and controllers, and the geofence when it is on."""
+        c = self.modes.config
+        fence = c.geofence_radius_m > 0 or c.geofence_altitude_m > 0
+        return _SENSORS_PRESENT | (M.MAV_SYS_STATUS_GEOFENCE if fence else 0)
+
     def sensor_health(self) -> int:
-        health = _SENSORS_PRESENT
+        health = self.sensors_present()
+        if health & M.MAV_SYS_STATUS_GEOFENCE and not self.modes._inside_fence(self.onboard.estimator.estimate.x[0:3]):
+            health &= ~M.MAV_SYS_STATUS_GEOFENCE  # breached (clients read a clear health bit as a breach)
         if self.time_s - self._last_imu_time > 0.1:
             health &= ~(M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                         | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_AHRS)  # fmt: skip
@@ -273,8 +287,8 @@ class Autopilot:
             loop_compute_us=self.loop_compute_s * 1e6,
             control_period_us=self.dt_s * 1e6,
             innovation_nis=max(nis) if nis else 0.0,
-            sensors_present=_SENSORS_PRESENT,
-            sensors_enabled=_SENSORS_PRESENT,
+            sensors_present=self.sensors_present(),
+            sensors_enabled=self.sensors_present(),
             sensors_health=self.sensor_health(),
             truth_quaternion=truth.quaternion,
             truth_position_m=truth.position_m,

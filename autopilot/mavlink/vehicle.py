@@ -145,6 +145,7 @@ class VehicleProtocol:
         self._sticks = _Stick()
         self._pending: list = []  # messages produced outside handle() (events, reached items)
         self._snapshot: VehicleSnapshot | None = None
+        self._mission_started = False  # MISSION mode entered since the mission was uploaded
         self.capabilities = CAPABILITIES | self.param_protocol.capability_flags
         self._register_commands()
 
@@ -295,7 +296,24 @@ class VehicleProtocol:
 
     def _on_new_mission(self, items) -> None:
         self._steps = self.mission_steps(tuple(items))
+        self._mission_started = False
         self.modes.set_mission(self._steps)
+
+    def _update_mission_state(self) -> None:
+        """MISSION_CURRENT's mission_state and mission_mode from what the modes do with the mission."""
+        ms, modes = self.missions, self.modes
+        in_mission = modes.mode == Mode.MISSION
+        if not ms.mission:
+            ms.mission_state, ms.mission_mode = M.MISSION_STATE_NO_MISSION, 0
+            return
+        self._mission_started = self._mission_started or in_mission
+        ms.mission_mode = 1 if in_mission else 2  # 2: suspended (not in mission mode)
+        if not self._mission_started:
+            ms.mission_state = M.MISSION_STATE_NOT_STARTED
+        elif modes.mission_index >= len(modes.mission):
+            ms.mission_state = M.MISSION_STATE_COMPLETE
+        else:
+            ms.mission_state = M.MISSION_STATE_ACTIVE if in_mission else M.MISSION_STATE_PAUSED
 
     def _step_index(self, seq: int) -> int:
         steps = getattr(self, "_steps", ())
@@ -400,8 +418,12 @@ class VehicleProtocol:
         return []
 
     # ------------------------------------------------------------ the core
-    def handle(self, msg, now_s: float) -> list:
-        """Act on one decoded message; returns the messages to send back."""
+    def handle(self, msg, now_s: float, link_now_s: float | None = None) -> list:
+        """Act on one decoded message; returns the messages to send back.
+
+        ``link_now_s`` is the clock of the mission protocol's timers, the same
+        one :meth:`tick` is given (default ``now_s``).
+        """
         self.counters.messages += 1
         if msg.get_srcSystem() == self.system_id and msg.get_srcComponent() == self.component_id:
             self.counters.own_echo += 1
@@ -422,7 +444,7 @@ class VehicleProtocol:
             if kind in ParamProtocol.MESSAGE_TYPES:
                 return self.param_protocol.handle(msg, now_s)
             if kind in MissionServer.MESSAGE_TYPES:
-                out = self.missions.handle(msg, now_s)
+                out = self.missions.handle(msg, now_s if link_now_s is None else link_now_s)
                 if kind == "MISSION_SET_CURRENT":
                     self.modes.set_mission_current(self._step_index(self.missions.current_seq))
                 return out
@@ -446,11 +468,11 @@ class VehicleProtocol:
         self.counters.unhandled += 1
         return []
 
-    def receive(self, data: bytes, now_s: float) -> list[bytes]:
-        """Decode a datagram, act on it, and encode the answers."""
+    def receive(self, data: bytes, now_s: float, link_now_s: float | None = None) -> list[bytes]:
+        """Decode a datagram, act on it, and encode the answers (``link_now_s``: see :meth:`tick`)."""
         out: list[bytes] = []
         for msg in self.codec.decode(data):
-            for reply in self.handle(msg, now_s):
+            for reply in self.handle(msg, now_s, link_now_s):
                 out.append(self.codec.encode(reply))
         return out
 
@@ -474,8 +496,12 @@ class VehicleProtocol:
             if nxt is not None:
                 msgs.extend(self.missions.set_current(nxt))
         msgs.extend(self.missions.tick(now_s if link_now_s is None else link_now_s))
+        self._update_mission_state()
         msgs.extend(self.param_protocol.pending_messages())
         for msg_id in self.streams.due(now_s):
+            if msg_id == M.MAVLINK_MSG_ID_MISSION_CURRENT:
+                msgs.append(self.missions.mission_current_msg())  # the mission server's own state
+                continue
             msgs.extend(build(msg_id, snapshot))
         return [self.codec.encode(m) for m in msgs]
 

@@ -1,0 +1,179 @@
+"""MAVProxy as a real ground station against the autopilot process.
+
+The autopilot sends to two UDP ports: MAVProxy's master (``udpin``) and a
+pymavlink listener that watches what the vehicle does (its HEARTBEATs,
+PARAM_VALUEs).  MAVProxy runs interactively with its stdin on a pipe: that
+works headless (``--non-interactive`` ignores stdin, and ``--cmd`` runs
+before the vehicle is even heard), so each command is written when the
+previous one has had its effect.  ``HOME``, the working directory and
+``--state-basedir`` are a temporary directory, so MAVProxy's logs and
+parameter dumps land there.  The ``ftp`` module is left out: this
+autopilot does not offer MAVFTP (AUTOPILOT_VERSION says so) and MAVProxy
+would time out on it before falling back to PARAM_REQUEST_LIST.
+
+Known client limitation (MAVProxy 1.8.75 with pymavlink 2.4.50): for a PX4
+vehicle, ``mode ALTCTL`` fails inside MAVProxy ("required argument is not a
+float": it hands pymavlink's ``(base, main, sub)`` tuple to
+``set_mode``), whatever the vehicle does; so the modes are changed with
+MAVProxy's ``long DO_SET_MODE 1 <main> <sub>``, which is what ``set_mode``
+would have sent, and MAVProxy's naming of the PX4 modes from the HEARTBEAT
+is checked in its output.
+"""
+
+from __future__ import annotations
+
+import os
+import re
+import socket
+import subprocess
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.autopilot.test_autopilot_e2e import (
+    PX4_ALTCTL,
+    PX4_LOITER,
+    PX4_POSCTL,
+    AutopilotProcess,
+    M,
+    armed,
+    param_name,
+    venv_script,
+    wait_prearm_ok,
+)
+
+MODULES = "log,signing,wp,rally,fence,param,relay,tuneopt,arm,mode,calibration,rc,auxopt,misc,cmdlong,battery,output"
+
+
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class MavProxy:
+    """``mavproxy.py`` with its stdin on a pipe and its output in a file."""
+
+    def __init__(self, workdir: Path, master: str):
+        workdir.mkdir(parents=True, exist_ok=True)
+        self.workdir = workdir
+        self.out_path = workdir / "mavproxy.out"
+        self._out = open(self.out_path, "w")  # noqa: SIM115 - closed in stop()
+        env = dict(os.environ, HOME=str(workdir), PYTHONUNBUFFERED="1", MAVLINK20="1")
+        cmd = venv_script("mavproxy.py") + [f"--master={master}", f"--state-basedir={workdir}",
+                                            f"--default-modules={MODULES}", "--nowait"]  # fmt: skip
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stdout=self._out, stderr=subprocess.STDOUT,
+                                     env=env, cwd=workdir, text=True)  # fmt: skip
+        self._seen = 0
+
+    def output(self) -> str:
+        return self.out_path.read_text(errors="replace")
+
+    def send(self, line: str) -> None:
+        self._seen = len(self.output())  # expect() looks at what comes after this command
+        self.proc.stdin.write(line + "\n")
+        self.proc.stdin.flush()
+
+    def expect(self, pattern: str, timeout: float = 15.0, pump=None) -> re.Match:
+        """The first match of ``pattern`` in MAVProxy's output since the last command."""
+        deadline = time.monotonic() + timeout
+        while True:
+            text = self.output()
+            match = re.search(pattern, text[self._seen:])
+            if match:
+                return match
+            if self.proc.poll() is not None:
+                raise AssertionError(f"MAVProxy exited ({self.proc.returncode}): {text[-2000:]}")
+            if time.monotonic() >= deadline:
+                raise AssertionError(f"MAVProxy did not print {pattern!r} within {timeout} s: {text[-2000:]}")
+            if pump is not None:
+                pump(0.1)
+            else:
+                time.sleep(0.1)
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            try:
+                self.proc.stdin.close()  # EOF: MAVProxy stops
+                self.proc.wait(10)
+            except (subprocess.TimeoutExpired, OSError):
+                self.proc.kill()
+                self.proc.wait(5)
+        self._out.close()
+
+
+@pytest.fixture(scope="module")
+def setup(tmp_path_factory):
+    base = tmp_path_factory.mktemp("mavproxy")
+    port = free_udp_port()
+    ap = AutopilotProcess(base / "autopilot", "--position-sensor", speedup=1, log_dir=False,
+                          extra_urls=(f"udpout:127.0.0.1:{port}",))  # fmt: skip
+    mp = MavProxy(base / "mavproxy", f"udpin:127.0.0.1:{port}")
+    try:
+        ap.connect()
+        yield ap, mp
+    finally:
+        mp.stop()
+        ap.stop()
+
+
+def test_mavproxy_connects_lists_params_changes_mode_and_arms(setup):
+    ap, mp = setup
+    gcs = ap.gcs  # the listener: what the vehicle does
+    pump = gcs.poll
+    mp.expect(r"online system 1", timeout=30, pump=pump)
+    mp.expect(r"POSCTL>", pump=pump)  # MAVProxy names the PX4 mode from HEARTBEAT's custom_mode
+
+    # parameters: the whole list, then one by name, then a write the vehicle confirms
+    mp.send("param fetch")
+    count = int(mp.expect(r"Received (\d+) parameters", timeout=30, pump=pump).group(1))
+    assert count == len(gcs.download_params())
+    mp.send("param show MIS_TAKEOFF_ALT")
+    assert float(mp.expect(r"MIS_TAKEOFF_ALT\s+([-\d.]+)", pump=pump).group(1)) == pytest.approx(2.5)
+    mp.send("param set MIS_TAKEOFF_ALT 3.5")
+    echo = gcs.wait("PARAM_VALUE", lambda m: param_name(m) == "MIS_TAKEOFF_ALT", 10)
+    assert echo.param_value == pytest.approx(3.5)
+    assert echo.param_type == M.MAV_PARAM_TYPE_REAL32
+
+    # mode change: POSCTL -> ALTCTL
+    assert gcs.wait("HEARTBEAT", timeout=10).custom_mode == PX4_POSCTL
+    mp.send(f"long DO_SET_MODE {M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED} 2 0")
+    mp.expect(r"DO_SET_MODE: ACCEPTED", pump=pump)
+    gcs.wait("HEARTBEAT", lambda m: m.custom_mode == PX4_ALTCTL, 10, "ALTCTL HEARTBEAT")
+    mp.expect(r"ALTCTL>", pump=pump)
+
+    # arm (once the estimator has settled)
+    wait_prearm_ok(gcs)
+    mp.send("arm throttle")
+    mp.expect(r"COMPONENT_ARM_DISARM: ACCEPTED", pump=pump)
+    gcs.wait("HEARTBEAT", armed, 10, "armed HEARTBEAT")
+    mp.expect(r"ARMED", pump=pump)
+
+    # AUTO/LOITER while armed on the ground, then disarm
+    mp.send(f"long DO_SET_MODE {M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED} 4 3")
+    gcs.wait("HEARTBEAT", lambda m: m.custom_mode == PX4_LOITER and armed(m), 10, "LOITER HEARTBEAT")
+    mp.expect(r"LOITER>", pump=pump)
+    mp.send("disarm")
+    gcs.wait("HEARTBEAT", lambda m: not armed(m), 10, "disarmed HEARTBEAT")
+    mp.expect(r"DISARMED", pump=pump)
+
+    # the vehicle's refusals reach MAVProxy's console as STATUSTEXT
+    mp.send("long DO_SET_SERVO 5 1500")
+    mp.expect(r"DO_SET_SERVO not supported", pump=pump)
+    out = mp.output()
+    assert "fence breach" not in out  # SYS_STATUS reports the geofence, healthy
+    assert "Traceback" not in out, out[-3000:]
+
+    # MAVProxy's own state went to the temporary directory
+    assert (mp.workdir / "mav.tlog").stat().st_size > 0
+    assert (mp.workdir / "mav.parm").exists()
+
+
+@pytest.mark.xfail(strict=True, reason="MAVProxy 1.8.75 + pymavlink 2.4.50: `mode NAME` passes the px4_map tuple to "
+                   "set_mode for PX4 vehicles and fails client-side ('required argument is not a float')")
+def test_mavproxy_mode_by_name(setup):
+    ap, mp = setup
+    assert ap.gcs.wait("HEARTBEAT", timeout=10).custom_mode != PX4_POSCTL
+    mp.send("mode POSCTL")
+    ap.gcs.wait("HEARTBEAT", lambda m: m.custom_mode == PX4_POSCTL, 4, "POSCTL HEARTBEAT")

@@ -1,0 +1,388 @@
+"""`VehicleProtocol` inside a real `Autopilot`, sans IO: bytes in with `receive`, control samples with `step`.
+
+The ground station is a separate pymavlink ``MAVLink`` object (its own
+sequence numbers, its own parser), so every message crosses real MAVLink 2
+bytes both ways; no sockets, no threads, simulated time only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.modes import Mode
+from autopilot.vehicle import Autopilot, AutopilotOptions
+from sim import frames
+
+M = mavlink
+UINT16_MAX = 65535
+INT16_MAX = 32767
+VEHICLE = (1, 1)
+POSITION_ONLY = 0b110111111000
+#: How near a position target counts as there (also MISSION_ITEM param2, the acceptance radius), m.
+#: Generous: these tests are about the protocol, and with the IMU fusion gains of sim/vehicles/default.toml
+#: at the time of writing (kp 0.2, ki 0.005) the attitude estimate keeps a ~2 deg bias for tens of seconds
+#: after start, which holds the vehicle ~0.35 m off its position setpoint (NAV_ACC_RAD is 0.3 m).
+ACCEPT_M = 0.6
+
+
+class _Sink:
+    def __init__(self) -> None:
+        self.frames: list[bytes] = []
+
+    def write(self, data: bytes) -> None:
+        self.frames.append(bytes(data))
+
+
+class Ground:
+    """A ground station (and, optionally, an intruder with another system id) talking to one `Autopilot`."""
+
+    def __init__(self, vehicle, position_sensor: bool = True, sysid: int = 255):
+        self.ap = Autopilot(vehicle, AutopilotOptions(position_sensor=position_sensor))
+        self._sink = _Sink()
+        self.mav = M.MAVLink(self._sink, sysid, 190)
+        self.parser = M.MAVLink(None)
+        self.parser.robust_parsing = True
+        self.log: list = []  # every message from the vehicle, in order
+
+    def _decode(self, datagrams) -> list:
+        out = []
+        for data in datagrams:
+            for msg in self.parser.parse_buffer(data) or ():
+                if msg.get_type() != "BAD_DATA":
+                    out.append(msg)
+        self.log += out
+        return out
+
+    def send(self, msg, mav=None) -> list:
+        """Send ``msg`` (from ``mav``, our GCS by default); the vehicle's immediate replies."""
+        (mav or self.mav).send(msg)
+        data = self._sink.frames.pop()
+        return self._decode(self.ap.receive(data))
+
+    def command(self, command: int, *params: float):
+        p = list(params) + [0.0] * (7 - len(params))
+        replies = self.send(M.MAVLink_command_long_message(*VEHICLE, command, 0, *p))
+        acks = [m for m in replies if m.get_type() == "COMMAND_ACK"]
+        assert len(acks) == 1, replies
+        return acks[0], texts_of(replies)
+
+    def step(self, n: int = 1) -> list:
+        out = []
+        for _ in range(n):
+            out += self._decode(self.ap.step())
+        return out
+
+    def run(self, seconds: float) -> list:
+        return self.step(int(round(seconds * self.ap.rate_hz)))
+
+    def run_until(self, pred, max_s: float, what: str = "") -> list:
+        """Step until ``pred(msg)`` holds for a message; all messages up to then."""
+        out = []
+        for _ in range(int(max_s * self.ap.rate_hz)):
+            msgs = self._decode(self.ap.step())
+            out += msgs
+            if any(pred(m) for m in msgs):
+                return out
+        texts = texts_of(self.log)[-10:]
+        raise AssertionError(f"not within {max_s} s simulated: {what}; texts {texts}")
+
+    def settle_and_arm(self) -> None:
+        self.run(2.1)  # the estimator's start-up (pre-arm check)
+        ack, texts = self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        assert ack.result == M.MAV_RESULT_ACCEPTED, texts
+
+    def take_off(self) -> None:
+        self.settle_and_arm()
+        ack, _ = self.command(M.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 7)
+        assert ack.result == M.MAV_RESULT_ACCEPTED
+        self.run_until(lambda m: m.get_type() == "STATUSTEXT" and "Takeoff complete" in m.text, 15, "takeoff")
+
+    def next_heartbeat(self):
+        """The next HEARTBEAT (1 Hz)."""
+        msgs = self.run_until(lambda m: m.get_type() == "HEARTBEAT", 1.5, "HEARTBEAT")
+        return msgs[-1] if msgs[-1].get_type() == "HEARTBEAT" else self.last("HEARTBEAT")
+
+    def last(self, kind: str):
+        return next(m for m in reversed(self.log) if m.get_type() == kind)
+
+    def texts(self) -> list[str]:
+        return texts_of(self.log)
+
+
+def texts_of(msgs) -> list[str]:
+    """The STATUSTEXTs among ``msgs``, chunked ones (MAVLink 2 ``id``/``chunk_seq``) joined."""
+    out: list[str] = []
+    chunks: dict[int, dict[int, str]] = {}
+    for m in msgs:
+        if m.get_type() != "STATUSTEXT":
+            continue
+        if m.id == 0:
+            out.append(m.text)
+            continue
+        parts = chunks.setdefault(m.id, {})
+        parts[m.chunk_seq] = m.text
+        if len(m.text.encode()) < 50:  # the last chunk (it holds the NUL)
+            out.append("".join(parts[k] for k in sorted(parts)))
+            del chunks[m.id]
+    return out
+
+
+def rc_override(*channels: int):
+    """RC_CHANNELS_OVERRIDE with ``channels`` in 1.., the rest of 1-8 ignored (UINT16_MAX), 9-18 ignored (0)."""
+    ch = list(channels) + [UINT16_MAX] * (8 - len(channels)) if len(channels) <= 8 else list(channels)
+    ch += [0] * (18 - len(ch))
+    return M.MAVLink_rc_channels_override_message(*VEHICLE, *ch)
+
+
+@pytest.fixture
+def ground(vehicle) -> Ground:
+    return Ground(vehicle)
+
+
+# ---------------------------------------------------------------------- arming
+def test_arming_waits_for_the_estimator_to_settle(ground):
+    ground.run(0.5)
+    ack, texts = ground.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert ack.result == M.MAV_RESULT_DENIED
+    assert any("estimator not settled" in t for t in texts), texts
+    status = ground.last("SYS_STATUS")
+    assert not status.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK
+    ground.run(1.7)
+    assert ground.last("SYS_STATUS").onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK
+    ack, texts = ground.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert ack.result == M.MAV_RESULT_ACCEPTED, texts
+    ack, _ = ground.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)  # again: idempotent
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+
+
+# ---------------------------------------------------------------------- RC override and manual control
+def test_rc_override_from_another_system_is_ignored_and_counted(ground, vehicle):
+    intruder = M.MAVLink(ground._sink, 42, 190)
+    assert ground.send(rc_override(1600, 1400, 1700, 1500), intruder) == []
+    assert ground.ap.protocol.counters.rc_refused_sysid == 1
+    assert ground.ap.protocol.counters.rc_override == 0
+    assert ground.ap.protocol.sticks_us[:4] == (0, 0, 0, 0)
+    assert not ground.ap.modes.sticks_active
+    ground.send(rc_override(1600, 1400, 1700, 1500))  # the GCS (MAV_GCS_SYSID 255)
+    assert ground.ap.protocol.counters.rc_override == 1
+    assert ground.ap.protocol.sticks_us[:4] == (1600, 1400, 1700, 1500)
+    assert ground.ap.modes.sticks_active
+
+
+def test_rc_override_zero_releases_uint16_max_ignores(ground):
+    p = ground.ap.protocol
+    ground.send(rc_override(1600, 1400, 1700, 1550, 1200))
+    assert p.sticks_us[:5] == (1600, 1400, 1700, 1550, 1200)
+    ground.send(rc_override(UINT16_MAX, 1450))  # ch1 unchanged, ch2 new, 3-8 unchanged
+    assert p.sticks_us[:5] == (1600, 1450, 1700, 1550, 1200)
+    ground.send(rc_override(0, UINT16_MAX, UINT16_MAX, UINT16_MAX, 0))  # ch1 and ch5 released
+    assert p.sticks_us[:5] == (0, 1450, 1700, 1550, 0)
+    # channels 9-18: 0 and UINT16_MAX ignore, UINT16_MAX - 1 releases
+    ch = [UINT16_MAX] * 8 + [1300] + [0] * 9
+    ground.send(M.MAVLink_rc_channels_override_message(*VEHICLE, *ch))
+    assert p.sticks_us[8] == 1300
+    ch[8] = 0
+    ground.send(M.MAVLink_rc_channels_override_message(*VEHICLE, *ch))
+    ch[8] = UINT16_MAX
+    ground.send(M.MAVLink_rc_channels_override_message(*VEHICLE, *ch))
+    assert p.sticks_us[8] == 1300
+    ch[8] = UINT16_MAX - 1
+    ground.send(M.MAVLink_rc_channels_override_message(*VEHICLE, *ch))
+    assert p.sticks_us[8] == 0
+    # the sticks are what RC_CHANNELS reports
+    ground.run(0.3)
+    rc = ground.last("RC_CHANNELS")
+    assert (rc.chan1_raw, rc.chan2_raw, rc.chan3_raw, rc.chan4_raw, rc.chan5_raw) == (0, 1450, 1700, 1550, 0)
+    # all four sticks released: no RC input any more
+    assert ground.ap.modes.sticks_active
+    ground.send(rc_override(0, 0, 0, 0))
+    assert not ground.ap.modes.sticks_active
+
+
+def test_rc_override_times_out(ground):
+    ground.send(rc_override(1500, 1500, 1500, 1500))
+    assert ground.ap.modes.sticks_active
+    ground.run(ground.ap.modes.config.rc_timeout_s + 0.1)
+    assert not ground.ap.modes.sticks_active
+
+
+def test_manual_control_gives_rc_input_for_manual_mode(ground):
+    ground.run(2.1)
+    ack, _ = ground.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 1)  # PX4 MANUAL
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    assert ground.next_heartbeat().custom_mode == 1 << 16
+    ack, texts = ground.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert ack.result == M.MAV_RESULT_DENIED and any("RC input" in t for t in texts), texts
+    # MANUAL_CONTROL from another system: ignored, counted
+    intruder = M.MAVLink(ground._sink, 42, 190)
+    ground.send(M.MAVLink_manual_control_message(1, 0, 0, 500, 0, 0), intruder)
+    assert ground.ap.protocol.counters.rc_refused_sysid == 1 and not ground.ap.modes.sticks_active
+    # from the GCS: x pitch, y roll, z throttle (0..1000), r yaw; INT16_MAX = axis invalid
+    ground.send(M.MAVLink_manual_control_message(1, 200, -400, 300, INT16_MAX, 0))
+    assert ground.ap.protocol.counters.manual_control == 1
+    sticks = ground.ap.modes._sticks
+    assert (sticks.pitch, sticks.roll, sticks.throttle, sticks.yaw) == pytest.approx((0.2, -0.4, 0.3, 0.0))
+    ack, texts = ground.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert ack.result == M.MAV_RESULT_ACCEPTED, texts
+
+
+# ---------------------------------------------------------------------- offboard setpoints
+def test_non_finite_setpoint_refused_with_statustext(ground):
+    nan = math.nan
+    replies = ground.send(M.MAVLink_set_position_target_local_ned_message(
+        0, *VEHICLE, M.MAV_FRAME_LOCAL_NED, POSITION_ONLY, nan, 0.0, -2.0, 0, 0, 0, 0, 0, 0, 0, 0))  # fmt: skip
+    texts = texts_of(replies)
+    assert any("non-finite" in t for t in texts), texts
+    assert ground.ap.protocol.counters.setpoints_refused == 1
+    assert not ground.ap.modes.offboard_active
+    # NaN in a field the type mask ignores is fine
+    replies = ground.send(M.MAVLink_set_position_target_local_ned_message(
+        0, *VEHICLE, M.MAV_FRAME_LOCAL_NED, POSITION_ONLY, 1.0, 0.0, -2.0, nan, nan, nan, nan, nan, nan, nan, nan))  # fmt: skip
+    assert replies == []
+    assert ground.ap.protocol.counters.setpoints == 1
+    assert ground.ap.modes.offboard_active
+    # attitude targets too
+    replies = ground.send(M.MAVLink_set_attitude_target_message(0, *VEHICLE, 0, [nan, 0, 0, 0], 0, 0, 0, 0.5))
+    assert any("quaternion" in t for t in texts_of(replies)), replies
+    assert ground.ap.protocol.counters.setpoints_refused == 2
+
+
+# ---------------------------------------------------------------------- DO_REPOSITION
+def test_command_int_do_reposition_flies_to_lat_lon(ground):
+    ground.take_off()
+    lat0, lon0, alt0 = ground.ap.options.home
+    lat, lon, _ = frames.ned_to_geodetic(2.0, 1.0, 0.0, lat0, lon0, alt0)  # 2 m north, 1 m east of the origin
+    msg = M.MAVLink_command_int_message(*VEHICLE, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0,
+                                        -1, 0, 0, math.nan, int(round(lat * 1e7)), int(round(lon * 1e7)), 3.0)  # fmt: skip
+    replies = ground.send(msg)
+    acks = [m for m in replies if m.get_type() == "COMMAND_ACK"]
+    assert len(acks) == 1 and acks[0].result == M.MAV_RESULT_ACCEPTED, replies
+    assert acks[0].command == M.MAV_CMD_DO_REPOSITION
+
+    def settled_there(m):  # (the position loop overshoots a 2 m move by ~0.7 m and rings: wait it out)
+        return (m.get_type() == "LOCAL_POSITION_NED" and math.dist((m.x, m.y, m.z), (2.0, 1.0, -3.0)) < ACCEPT_M
+                and math.hypot(m.vx, m.vy, m.vz) < 0.1)  # fmt: skip
+
+    ground.run_until(settled_there, 20, "settled at the reposition target")
+    ground.run(0.1)
+    local, gp = ground.last("LOCAL_POSITION_NED"), ground.last("GLOBAL_POSITION_INT")
+    n, e, d = frames.geodetic_to_ned(gp.lat / 1e7, gp.lon / 1e7, gp.alt / 1e3, lat0, lon0, alt0)
+    assert (n, e, d) == pytest.approx((local.x, local.y, local.z), abs=0.03)  # one position, two frames
+    north, east, _ = frames.geodetic_to_ned(lat, lon, alt0, lat0, lon0, alt0)
+    assert math.hypot(n - north, e - east) < ACCEPT_M  # GLOBAL_POSITION_INT near the commanded lat/lon
+    assert gp.relative_alt == pytest.approx(3000, abs=150)
+    assert ground.ap.modes.mode == Mode.LOITER
+    # latitude without longitude: refused
+    bad = M.MAVLink_command_int_message(*VEHICLE, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_DO_REPOSITION, 0, 0,
+                                        -1, 0, 0, math.nan, int(round(lat * 1e7)), 0x7FFFFFFF, 3.0)  # fmt: skip
+    replies = ground.send(bad)
+    assert [m.result for m in replies if m.get_type() == "COMMAND_ACK"] == [M.MAV_RESULT_DENIED]
+    assert any(m.get_type() == "STATUSTEXT" for m in replies)
+
+
+# ---------------------------------------------------------------------- missions
+MISSION = [  # LOCAL_NED (x, y metres; z down): take off to 1.5 m, two waypoints
+    (M.MAV_CMD_NAV_TAKEOFF, 0.0, 0.0, -1.5),
+    (M.MAV_CMD_NAV_WAYPOINT, 1.0, 0.0, -1.5),
+    (M.MAV_CMD_NAV_WAYPOINT, 1.0, 1.0, -2.0),
+]
+
+
+def upload(ground: Ground, items=MISSION) -> None:
+    replies = ground.send(M.MAVLink_mission_count_message(*VEHICLE, len(items), M.MAV_MISSION_TYPE_MISSION))
+    for seq, (command, x, y, z) in enumerate(items):
+        (request,) = [m for m in replies if m.get_type() == "MISSION_REQUEST_INT"]
+        assert request.seq == seq
+        replies = ground.send(M.MAVLink_mission_item_int_message(
+            *VEHICLE, seq, M.MAV_FRAME_LOCAL_NED, command, 0, 1, 0, ACCEPT_M, 0, math.nan, int(round(x * 1e4)),
+            int(round(y * 1e4)), z, M.MAV_MISSION_TYPE_MISSION))  # fmt: skip
+    (ack,) = [m for m in replies if m.get_type() == "MISSION_ACK"]
+    assert ack.type == M.MAV_MISSION_ACCEPTED
+
+
+def fly_mission(ground: Ground, max_s: float = 25.0) -> list:
+    """Step until the mission finishes; the messages of the flight."""
+    return ground.run_until(lambda m: m.get_type() == "STATUSTEXT" and "Mission finished" in m.text, max_s,
+                            "mission finished")  # fmt: skip
+
+
+def check_flown(ground: Ground, since: int) -> None:
+    """The mission flown, judged by what the vehicle sent since ``ground.log[since]``."""
+    fly_mission(ground)
+    msgs = ground.log[since:]
+    reached = [m.seq for m in msgs if m.get_type() == "MISSION_ITEM_REACHED"]
+    assert reached == [0, 1, 2]
+    currents = [m.seq for m in msgs if m.get_type() == "MISSION_CURRENT"]
+    assert currents[0] == 0 and currents[-1] == 2, currents
+    assert sorted(currents) == currents and {0, 1, 2} <= set(currents)  # in order, never back
+    # each item reached where it is
+    local = [m for m in msgs if m.get_type() == "LOCAL_POSITION_NED"]
+    pos = local[-1]
+    assert math.dist((pos.x, pos.y, pos.z), MISSION[-1][1:]) < ACCEPT_M + 0.1
+    ground.run_until(lambda m: m.get_type() == "MISSION_CURRENT", 1.5, "MISSION_CURRENT")
+    assert ground.last("MISSION_CURRENT").mission_state == M.MISSION_STATE_COMPLETE
+    assert ground.ap.modes.mode == Mode.LOITER  # holding after the last item
+
+
+def test_mission_upload_start_reached_in_order(ground):
+    upload(ground)
+    ground.run(0.1)
+    assert ground.last("MISSION_CURRENT").total == len(MISSION)
+    assert ground.last("MISSION_CURRENT").mission_state == M.MISSION_STATE_NOT_STARTED
+    ground.settle_and_arm()
+    since = len(ground.log)
+    ack, texts = ground.command(M.MAV_CMD_MISSION_START, 0, 0)
+    assert ack.result == M.MAV_RESULT_ACCEPTED, texts
+    assert ground.next_heartbeat().custom_mode == (4 << 16) | (4 << 24)  # AUTO/MISSION
+    assert ground.last("MISSION_CURRENT").mission_state == M.MISSION_STATE_ACTIVE
+    check_flown(ground, since)
+
+
+def test_mavsdk_mission_start_via_do_set_mode(ground):
+    upload(ground)
+    ground.settle_and_arm()
+    since = len(ground.log)
+    ack, texts = ground.command(M.MAV_CMD_DO_SET_MODE, 129, 4, 4)  # MAVSDK: custom | safety armed, AUTO, MISSION
+    assert ack.result == M.MAV_RESULT_ACCEPTED, texts
+    assert ground.next_heartbeat().custom_mode == (4 << 16) | (4 << 24)
+    check_flown(ground, since)
+
+
+def test_mission_start_refused_without_position_sensor(vehicle):
+    ground = Ground(vehicle, position_sensor=False)
+    upload(ground)
+    ground.settle_and_arm()
+    ack, texts = ground.command(M.MAV_CMD_MISSION_START, 0, 0)
+    assert ack.result == M.MAV_RESULT_DENIED and any("position sensor" in t for t in texts), texts
+
+
+def test_outputs_are_valid_frames_from_the_autopilot(ground):
+    msgs = ground.run(1.5)
+    assert msgs and all((m.get_srcSystem(), m.get_srcComponent()) == VEHICLE for m in msgs)
+    kinds = {m.get_type() for m in msgs}
+    assert {"HEARTBEAT", "SYS_STATUS", "ATTITUDE", "LOCAL_POSITION_NED", "GLOBAL_POSITION_INT",
+            "EXTENDED_SYS_STATE", "MISSION_CURRENT"} <= kinds  # fmt: skip
+    assert "RADIO_STATUS" not in kinds  # no radio emulated: nothing to report
+    seqs = [m.get_seq() for m in msgs]
+    assert all((b - a) % 256 == 1 for a, b in zip(seqs, seqs[1:], strict=False))
+    assert np.isfinite([m.roll for m in msgs if m.get_type() == "ATTITUDE"]).all()
+
+
+def test_disarm_in_flight_needs_the_force_magic(ground):
+    ground.take_off()
+    ack, texts = ground.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0)
+    assert ack.result == M.MAV_RESULT_DENIED and any("flying" in t for t in texts), texts
+    ack, texts = ground.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 12345)  # not the magic number
+    assert ack.result == M.MAV_RESULT_DENIED
+    ack, _ = ground.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 21196)
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    hb = ground.next_heartbeat()
+    assert not hb.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED
+    assert "Disarmed in flight" in ground.texts()
+    # it falls; on the ground it says so
+    ground.run_until(lambda m: m.get_type() == "EXTENDED_SYS_STATE" and m.landed_state == M.MAV_LANDED_STATE_ON_GROUND,
+                     5, "ON_GROUND after the fall")  # fmt: skip
