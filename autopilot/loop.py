@@ -23,6 +23,9 @@ from autopilot.vehicle import Autopilot
 _log = logging.getLogger(__name__)
 
 RADIO_STATUS_REFRESH_S = 1.0  # simulated seconds between refreshes of the RADIO_STATUS fields
+# asyncio's sleeps end up to a millisecond late (epoll rounds the timeout up to whole ms): wake this much
+# early, or at a 1 ms period (500 Hz at 2 x) nearly every sample would start late and count as a miss.
+_TIMER_SLACK_S = 0.001
 
 
 class Runner:
@@ -112,8 +115,8 @@ class Runner:
                 now = time.monotonic()
                 if now > due_next:
                     ap.deadline_misses += 1  # this sample finished after the next one was due
-                if due_next > now:
-                    await asyncio.sleep(due_next - now)
+                if due_next - now > _TIMER_SLACK_S:
+                    await asyncio.sleep(due_next - now - _TIMER_SLACK_S)
                 elif k % 10 == 0:
                     await asyncio.sleep(0)
         finally:

@@ -658,7 +658,8 @@ class ModeMachine:
             return
         step = self.mission[self.mission_index]
         pos = np.asarray(est.position_m, dtype=float)
-        climbing = step.kind == "takeoff" or self._implicit_takeoff  # a takeoff is judged by altitude (PX4)
+        # a takeoff (or RTL's climb) is judged by altitude alone, as PX4 does
+        climbing = step.kind == "takeoff" or self._implicit_takeoff or (step.kind == "rtl" and self._rtl_phase == "climb")
         arrived = self._arrived(pos, step.acceptance_radius_m, horizontal=not climbing)
         if self._implicit_takeoff:
             if arrived:
@@ -787,7 +788,7 @@ class ModeMachine:
             self._say("Takeoff complete")
             self._enter(Mode.LOITER)  # holding the takeoff goal the carrot is at
         if self.mode == Mode.RTL:
-            self._rtl_step(self._arrived(pos, None))
+            self._rtl_step(self._arrived(pos, None, horizontal=self._rtl_phase != "climb"))
         if self.mode == Mode.MISSION:
             self._mission_tick(est)
         if self.mode != Mode.OFFBOARD:

@@ -42,7 +42,7 @@ from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
 from autopilot.mavlink.missions import MissionItem, MissionServer, basic_item_validator
 from autopilot.mavlink.params import ParamProtocol, ParamStore
 from autopilot.mavlink.streams import StreamScheduler
-from autopilot.mavlink.telemetry import DEFAULT_RATES_HZ, VehicleSnapshot, build
+from autopilot.mavlink.telemetry import BUILDERS, DEFAULT_RATES_HZ, VehicleSnapshot, build
 from autopilot.mavlink.util import addressed_to, statustext
 from autopilot.modes import (
     MissionStep,
@@ -250,6 +250,10 @@ class VehicleProtocol:
         return result
 
     def _cmd_request_message(self, cmd: Command, now_s: float) -> CommandResult:
+        msg_id = int(cmd.param1) if math.isfinite(cmd.param1) and float(cmd.param1).is_integer() else None
+        if msg_id in BUILDERS and self._snapshot is not None and not build(msg_id, self._snapshot):
+            # e.g. RADIO_STATUS without a radio: accepting would promise a message that never comes
+            return CommandResult(M.MAV_RESULT_DENIED, f"message {msg_id} not available", announce=False)
         return self.streams.handle_request_message(cmd, now_s)
 
     def _cmd_request_capabilities(self, cmd: Command, now_s: float) -> CommandResult:
@@ -486,6 +490,7 @@ class VehicleProtocol:
         ``link_now_s`` drives the mission protocol's timeouts (wall-clock
         seconds when the simulation runs faster than real time).
         """
+        self._snapshot = snapshot
         msgs = list(self._pending)
         self._pending.clear()
         for severity, text in self.modes.drain_events():

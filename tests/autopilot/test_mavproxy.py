@@ -176,4 +176,4 @@ def test_mavproxy_mode_by_name(setup):
     ap, mp = setup
     assert ap.gcs.wait("HEARTBEAT", timeout=10).custom_mode != PX4_POSCTL
     mp.send("mode POSCTL")
-    ap.gcs.wait("HEARTBEAT", lambda m: m.custom_mode == PX4_POSCTL, 4, "POSCTL HEARTBEAT")
+    ap.gcs.wait("HEARTBEAT", lambda m: m.custom_mode == PX4_POSCTL, 3, "POSCTL HEARTBEAT")

@@ -386,3 +386,86 @@ def test_disarm_in_flight_needs_the_force_magic(ground):
     # it falls; on the ground it says so
     ground.run_until(lambda m: m.get_type() == "EXTENDED_SYS_STATE" and m.landed_state == M.MAV_LANDED_STATE_ON_GROUND,
                      5, "ON_GROUND after the fall")  # fmt: skip
+
+
+# ---------------------------------------------------------------------- offboard flight, requests, RTL
+def test_offboard_velocity_and_attitude_targets(ground):
+    ground.take_off()
+    start = ground.last("LOCAL_POSITION_NED")
+    velocity_only = 0b110111000111  # type_mask: velocity given; position, accel, yaw, yaw rate ignored
+    north = M.MAVLink_set_position_target_local_ned_message(0, *VEHICLE, M.MAV_FRAME_LOCAL_NED, velocity_only,
+                                                            0, 0, 0, 0.5, 0, 0, 0, 0, 0, 0, 0)  # fmt: skip
+    assert ground.send(north) == []
+    ack, texts = ground.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6)
+    assert ack.result == M.MAV_RESULT_ACCEPTED, texts
+    for _ in range(30):  # 3 s of setpoints at 10 Hz
+        ground.send(north)
+        ground.run(0.1)
+    pos = ground.last("LOCAL_POSITION_NED")
+    assert pos.vx == pytest.approx(0.5, abs=0.15)
+    assert pos.x - start.x == pytest.approx(1.25, abs=0.4)  # 3 s at 0.5 m/s, less the acceleration
+    assert pos.z == pytest.approx(start.z, abs=0.15)  # vz 0: the altitude is kept
+    # an attitude target: 10 deg roll right (MAVLink NED/FRD quaternion), hover thrust
+    roll = math.radians(10.0)
+    q = [math.cos(roll / 2), math.sin(roll / 2), 0.0, 0.0]
+    tilt = M.MAVLink_set_attitude_target_message(0, *VEHICLE, 0b00000111, q, 0, 0, 0, 0.5)  # body rates ignored
+    for _ in range(5):
+        assert ground.send(tilt) == []
+        ground.run(0.1)
+    assert ground.ap.modes.mode == Mode.OFFBOARD
+    assert ground.last("ATTITUDE").roll == pytest.approx(roll, abs=math.radians(3))
+    assert ground.last("LOCAL_POSITION_NED").vy > 0.1  # rolled right: accelerating east
+    # the stream stops: OFFBOARD gives up and holds
+    ground.run(ground.ap.modes.config.offboard_timeout_s + 0.2)
+    assert ground.ap.modes.mode == Mode.LOITER
+    assert any("Offboard setpoints lost" in t for t in ground.texts())
+
+
+def test_request_message_and_message_interval(ground):
+    ground.run(0.2)
+    ack, _ = ground.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HOME_POSITION)
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    home = [m for m in ground.step(1) if m.get_type() == "HOME_POSITION"]
+    assert len(home) == 1 and home[0].latitude == round(ground.ap.options.home[0] * 1e7)
+    # not streamed by default, but available on request
+    ack, _ = ground.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_SYSTEM_TIME)
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    assert [m.get_type() for m in ground.step(1) if m.get_type() == "SYSTEM_TIME"] == ["SYSTEM_TIME"]
+    # no radio is emulated: RADIO_STATUS is not promised
+    ack, _ = ground.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_RADIO_STATUS)
+    assert ack.result == M.MAV_RESULT_DENIED
+    # a message the autopilot does not produce at all
+    ack, _ = ground.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_GPS_RAW_INT)
+    assert ack.result == M.MAV_RESULT_DENIED
+    # the interval, asked and changed
+    replies = ground.send(M.MAVLink_command_long_message(*VEHICLE, M.MAV_CMD_GET_MESSAGE_INTERVAL, 0,
+                                                         M.MAVLINK_MSG_ID_ATTITUDE, 0, 0, 0, 0, 0, 0))  # fmt: skip
+    (interval,) = [m for m in replies if m.get_type() == "MESSAGE_INTERVAL"]
+    assert interval.interval_us == 20_000  # 50 Hz
+    ack, _ = ground.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, -1)  # off
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    assert not [m for m in ground.run(0.5) if m.get_type() == "ATTITUDE"]
+
+
+def test_return_to_launch_and_change_speed(ground):
+    # NAV_ACC_RAD: RTL's return leg ends within it of home (generous: see ACCEPT_M)
+    replies = ground.send(M.MAVLink_param_set_message(*VEHICLE, b"NAV_ACC_RAD", ACCEPT_M, M.MAV_PARAM_TYPE_REAL32))
+    assert [m.param_value for m in replies if m.get_type() == "PARAM_VALUE"] == [pytest.approx(ACCEPT_M)]
+    assert ground.ap.modes.config.acceptance_radius_m == pytest.approx(ACCEPT_M)
+    ground.take_off()
+    ack, _ = ground.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 1.5, -1)
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    assert ground.ap.modes.cruise_speed_m_s == 1.5
+    ack, texts = ground.command(M.MAV_CMD_DO_CHANGE_SPEED, 1, 99.0, -1)
+    assert ack.result == M.MAV_RESULT_DENIED and texts
+    ack, _ = ground.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    ack, _ = ground.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)  # again: idempotent
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    hb = ground.next_heartbeat()
+    assert hb.custom_mode == (4 << 16) | (5 << 24)  # AUTO/RTL
+    # climbs to RTL_RETURN_ALT (5 m), comes back (it is home already), lands and disarms
+    ground.run_until(lambda m: m.get_type() == "GLOBAL_POSITION_INT" and m.relative_alt > 4800, 10, "RTL climb")
+    ground.run_until(lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, 20,
+                     "disarmed after RTL")  # fmt: skip
+    assert "Disarmed after landing" in ground.texts()
