@@ -91,8 +91,9 @@ class Runner:
                 loop.add_signal_handler(sig, self.stop)
             except (NotImplementedError, RuntimeError):  # not the main thread
                 pass
-        start = time.monotonic()
+        began = start = time.monotonic()
         first_sample = ap.samples
+        dt = ap.dt_s
         try:
             while not self._stop.is_set():
                 if self.duration_s is not None and ap.time_s >= self.duration_s - 1e-9:
@@ -106,12 +107,14 @@ class Runner:
                     self.flight_log.maybe_flush(wall)
                 if self.tlog is not None:
                     self.tlog.maybe_flush(wall)
+                if ap.dt_s != dt:  # the control rate changed (QP_CTRL_RATE): a new grid from this sample on
+                    dt, start, first_sample = ap.dt_s, wall, ap.samples - 1
                 k = ap.samples - first_sample
                 if self.speedup is None:
                     if k % 10 == 0:
                         await asyncio.sleep(0)
                     continue
-                due_next = start + k * ap.dt_s / self.speedup
+                due_next = start + k * dt / self.speedup
                 now = time.monotonic()
                 if now > due_next:
                     ap.deadline_misses += 1  # this sample finished after the next one was due
@@ -120,7 +123,7 @@ class Runner:
                 elif k % 10 == 0:
                     await asyncio.sleep(0)
         finally:
-            self.wall_s = time.monotonic() - start
+            self.wall_s = time.monotonic() - began
             for sig in (signal.SIGINT, signal.SIGTERM):
                 try:
                     loop.remove_signal_handler(sig)

@@ -412,6 +412,29 @@ def test_param_set_out_of_range_keeps_old_value(ap):
     gcs.wait_text("QP_CTRL", since=mark)
 
 
+def test_control_rate_change_keeps_the_pace(ap):
+    """QP_CTRL_RATE (disarmed): the loop keeps running at ``speedup`` x real time at the new rate."""
+    gcs = ap.gcs
+
+    def pace(sim_seconds: float) -> float:
+        gcs.wait_sim(0.2, timeout=10)
+        t0, s0 = time.monotonic(), gcs.sim_s
+        gcs.wait_sim(sim_seconds, timeout=10)
+        return (gcs.sim_s - s0) / (time.monotonic() - t0)
+
+    try:
+        echo = gcs.set_param("QP_CTRL_RATE", 250.0)
+        assert echo.param_value == pytest.approx(250.0)
+        assert pace(2.0) == pytest.approx(SPEEDUP, rel=0.25)
+    finally:
+        assert gcs.set_param("QP_CTRL_RATE", 500.0).param_value == pytest.approx(500.0)
+    assert pace(2.0) == pytest.approx(SPEEDUP, rel=0.25)
+    # not a divisor of the plant rate: refused, the old value stays
+    mark = len(gcs.texts)
+    assert gcs.set_param("QP_CTRL_RATE", 300.0).param_value == pytest.approx(500.0)
+    gcs.wait_text("divide the plant rate", since=mark)
+
+
 def test_unknown_command_unsupported_once(ap):
     gcs = ap.gcs
     mark = len(gcs.texts)
