@@ -1,0 +1,450 @@
+"""SDRE control (paper section 4.2, eq. 17-20, with the notes of ERRATA.md).
+
+Deviation coordinates
+---------------------
+The SDC form ``e_dot = A(x) e + B(x) u`` needs ``f(0) = 0``; gravity and the
+hover thrust break it in absolute coordinates.  The state and input are
+therefore deviations from the hover equilibrium at the setpoint: the
+augmented deviation ``e`` (13) of :mod:`autopilot.control.lqr` (position,
+velocity, attitude and rate errors plus the altitude integral) and an input
+deviation ``u = [u_1, tau_x, tau_y, tau_z]`` whose thrust component ``u_1``
+depends on the factorisation (below).  Hover at any position and heading is
+an equilibrium, so ``f(x_ref, 0) = 0`` and the deviation dynamics are
+``e_dot = f(x_ref + e, u) - f(x_ref, 0)``.  The coefficients depend on the
+*actual* state x (angles, rates) and on the rotor speeds of the last sample
+(the gyroscopic term).  Horizontal errors stay in K0: the coefficients carry
+the actual heading, and with the isotropic horizontal weights of
+:class:`~autopilot.control.lqr.LqrWeights` the gain at hover equals the
+LQR's heading-rotated gain.
+
+Common rows (both factorisations, exact)
+----------------------------------------
+* ``r_dot = v``: ``A_rv = I``.
+* ``eta_dot = W(eta) omega``: ``A_eta_omega = W(eta)``, singular at
+  theta = +-90 deg (the controller falls back there).
+* ``omega_dot = -J^-1 (omega x J omega) - J_r J^-1 [omega_y, -omega_x, 0] Omega_r
+  + J^-1 tau``: ``A_omega_omega = -J^-1 S(omega) J + J_r Omega_r J^-1 E`` with
+  ``S`` the skew matrix and ``E = [[0, -1, 0], [1, 0, 0], [0, 0, 0]]``;
+  ``Omega_r = O2 + O4 - O1 - O3`` of the last commanded rotor speeds.
+  ``B_omega = J^-1``: the rates are fully actuated, so the rate block can
+  never cost stabilisability.
+* ``d/dt int(z - z_ref) = e_z``.
+
+Translational rows: two factorisations
+--------------------------------------
+``factorization="wrench"`` -- the input is the wrench deviation
+``u_1 = U - m g``, and
+``v_dot = g (R e3 - e3) + R e3 u_1 / m``: ``B_v(x) = R(eta) e3 / m`` and, with
+``sin a = a sinc a`` and ``1 - cos a = a h(a)``, ``h(a) = sin(a/2) sinc(a/2)``::
+
+    (R e3)_x      = theta (c_phi sinc_theta c_psi) + phi (sinc_phi s_psi)
+    (R e3)_y      = theta (c_phi sinc_theta s_psi) - phi (sinc_phi c_psi)
+    (R e3)_z - 1  = -phi (c_theta h(phi)) - theta h(theta)
+
+Exact everywhere off theta = +-90 deg.  But the lift lost to tilt, an *even*
+function of the angles, can only be written on the tilt columns, and the
+frozen model then reads "rolling further (even through level) gives lift":
+the SDRE uses roll as an altitude actuator.  Under the rotors' torque limit
+this drives large roll rates and overshoots (measured: it recovers from
+at most 70 deg of roll in altitude mode against the LQR's 155 deg).
+
+``factorization="vertical_thrust"`` (default) -- the thrust input is the
+*vertical* thrust deviation ``u_1 = U c - m g`` with
+``c = max(cos phi cos theta, c_min)``, i.e. the collective is
+``U = (m g + u_1) / c`` (tilt compensation).  Where ``cos phi cos theta >=
+c_min`` (tilt below ``acos(c_min)``, 78 deg for the default 0.2):
+
+* ``v_z_dot = u_1 / m`` exactly: no tilt terms in the vertical row;
+* ``v_h_dot = (R e3)_h (m g + u_1) / (m c)``: the horizontal rows of the
+  wrench factorisation divided by ``c``.
+
+Beyond it (near 90 deg and inverted) ``v_z_dot = rho (m g + u_1)/m - g``,
+``rho = cos phi cos theta / c_min``: ``B_vz = rho / m`` is kept (the SDRE
+knows the collective pushes down when inverted) but the lift deficit
+``(rho - 1) g`` is left out of A -- its only exact SDC form is again the tilt
+columns, with the pathology above -- so there the model is knowingly
+inexact (an unmodelled, bounded disturbance).  At x = 0 both factorisations
+equal the hover linearisation.
+
+Stabilisability: the blocks other than the rates form a chain with no
+self-dynamics, so the pair is stabilisable unless ``[A(x), B(x)]`` loses rank
+at lambda = 0, which happens only on thin sets: theta = +-90 deg (W
+singular); in position mode, where the thrust direction and the two tilt
+columns become dependent (phi = +-90 deg with theta = 0); with
+``"vertical_thrust"`` also where ``cos phi cos theta = 0`` in altitude mode.
+:func:`autopilot.control.riccati.is_stabilizable` decides each sample.
+
+Each sample
+-----------
+1. build ``A(x), B(x)`` (13 x 13, 13 x 4) and slice the mode's reduced model
+   (the same reductions as the LQR: altitude mode drops x, y, v_x, v_y;
+   attitude mode keeps attitude and rates);
+2. stabilisability check (controllability staircase, then PBH on the
+   uncontrollable modes);
+3. solve the CARE (eq. 19) with ``Q(x)``, ``R(x)`` -- constant by default,
+   hooks ``q_of_x(x, e) -> (13, 13)``, ``r_of_x(x, e) -> (4, 4)`` (see
+   :func:`tilt_scheduled_q` for one that helps recovery) -- with a
+   warm-started :class:`autopilot.control.riccati.CareSolver`, one per mode;
+4. accept the gain if it is finite and ``A - B K`` is Hurwitz;
+5. otherwise use the last accepted gain of this mode (``fallback =
+   "last_good"``), and without one the hover LQR gain (``"lqr"``); every
+   fallback is counted in :attr:`SdreController.fallback_counts` and its
+   reason in :attr:`SdreController.failure_counts`.  With the vertical-thrust
+   factorisation a fallback gain's thrust output is read as ``u_1`` too (the
+   same at hover).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Callable
+
+import numpy as np
+
+from sim.euler_model import EulerModelParams
+from sim.params import Vehicle
+
+from . import riccati
+from .lqr import (
+    GAIN_MODES,
+    I_INT,
+    N_AUG,
+    LqrWeights,
+    _embed,
+    _StateFeedbackController,
+    reduce,
+)
+from .mixer import Mixer
+
+__all__ = [
+    "FACTORIZATIONS",
+    "SdreController",
+    "sdc_matrices",
+    "sdc_matrices_vertical_thrust",
+    "tilt_scheduled_q",
+    "vertical_thrust_collective_n",
+]
+
+FACTORIZATIONS = ("vertical_thrust", "wrench")
+TRANSLATIONAL_STATES = (0, 1, 2, 3, 4, 5, I_INT)
+
+
+def _sinc(a: float) -> float:
+    """sin(a) / a, 1 at 0."""
+    if abs(a) < 1e-4:
+        return 1.0 - a * a / 6.0
+    return math.sin(a) / a
+
+
+def _h(a: float) -> float:
+    """(1 - cos a) / a, 0 at 0: ``sin(a/2) sinc(a/2)``."""
+    return math.sin(0.5 * a) * _sinc(0.5 * a)
+
+
+def _check_x(x) -> np.ndarray:
+    x = np.asarray(x, dtype=float)
+    if x.shape != (12,):
+        raise ValueError(f"x: must have shape (12,), got {x.shape}")
+    return x
+
+
+def sdc_matrices(params: EulerModelParams, x, rotor_imbalance_rad_s: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """SDC coefficients of the deviation dynamics, wrench input ``u_1 = U - m g``.
+
+    Parameters
+    ----------
+    params : sim.euler_model.EulerModelParams
+    x : (12,) array_like
+        The actual state (angles and rates are used; position and velocity
+        do not enter the coefficients).
+    rotor_imbalance_rad_s : float
+        ``Omega_r = O2 + O4 - O1 - O3`` for the gyroscopic term, rad/s.
+
+    Returns
+    -------
+    A : (13, 13) ndarray
+    B : (13, 4) ndarray
+        With ``e`` the augmented deviation and ``u = [U - m g, tau]``,
+        ``A @ e + B @ u`` equals the Euler model's deviation dynamics (and the
+        altitude-integral row) exactly; at x = 0 they are the hover model.
+    """
+    x = _check_x(x)
+    phi, theta, psi = x[6], x[7], x[8]
+    g, m = params.gravity_m_s2, params.mass_kg
+    jxx, jyy, jzz = params.jxx_kg_m2, params.jyy_kg_m2, params.jzz_kg_m2
+    cphi, sphi = math.cos(phi), math.sin(phi)
+    cth, sth = math.cos(theta), math.sin(theta)
+    cpsi, spsi = math.cos(psi), math.sin(psi)
+    sinc_phi, sinc_th = _sinc(phi), _sinc(theta)
+
+    a = np.zeros((N_AUG, N_AUG))
+    b = np.zeros((N_AUG, 4))
+    a[0, 3] = a[1, 4] = a[2, 5] = 1.0
+    # v rows: g (R e3 - e3) = A_v_eta eta
+    a[3, 6] = g * sinc_phi * spsi
+    a[3, 7] = g * cphi * sinc_th * cpsi
+    a[4, 6] = -g * sinc_phi * cpsi
+    a[4, 7] = g * cphi * sinc_th * spsi
+    a[5, 6] = -g * cth * _h(phi)
+    a[5, 7] = -g * _h(theta)
+    # B_v = R e3 / m
+    b[3, 0] = (cphi * sth * cpsi + sphi * spsi) / m
+    b[4, 0] = (cphi * sth * spsi - sphi * cpsi) / m
+    b[5, 0] = cphi * cth / m
+    # eta rows: W(eta)
+    tth = sth / cth
+    a[6, 9], a[6, 10], a[6, 11] = 1.0, sphi * tth, cphi * tth
+    a[7, 10], a[7, 11] = cphi, -sphi
+    a[8, 10], a[8, 11] = sphi / cth, cphi / cth
+    # omega rows: -J^-1 S(omega) J (omega x J omega = S(omega) J omega) + gyroscopic
+    wx, wy, wz = x[9], x[10], x[11]
+    a[9, 10] = wz * jyy / jxx
+    a[9, 11] = -wy * jzz / jxx
+    a[10, 9] = -wz * jxx / jyy
+    a[10, 11] = wx * jzz / jyy
+    a[11, 9] = wy * jxx / jzz
+    a[11, 10] = -wx * jyy / jzz
+    jr_or = params.rotor_inertia_kg_m2 * rotor_imbalance_rad_s
+    a[9, 10] -= jr_or / jxx
+    a[10, 9] += jr_or / jyy
+    b[9, 1], b[10, 2], b[11, 3] = 1.0 / jxx, 1.0 / jyy, 1.0 / jzz
+    # altitude integral
+    a[I_INT, 2] = 1.0
+    return a, b
+
+
+def sdc_matrices_vertical_thrust(
+    params: EulerModelParams, x, rotor_imbalance_rad_s: float = 0.0, tilt_cos_min: float = 0.2
+) -> tuple[np.ndarray, np.ndarray]:
+    """SDC coefficients with the vertical-thrust input ``u_1 = U c - m g``.
+
+    ``c = max(cos phi cos theta, tilt_cos_min)``; the collective is
+    ``U = (m g + u_1) / c`` (:func:`vertical_thrust_collective_n`).
+
+    Returns
+    -------
+    A : (13, 13) ndarray
+    B : (13, 4) ndarray
+        Exact (like :func:`sdc_matrices`) where ``cos phi cos theta >=
+        tilt_cos_min``; beyond, the vertical row leaves out the lift deficit
+        ``(rho - 1) g``, ``rho = cos phi cos theta / tilt_cos_min`` (module
+        docstring).
+    """
+    if not (0.0 < tilt_cos_min <= 1.0):
+        raise ValueError(f"tilt_cos_min: must lie in (0, 1], got {tilt_cos_min!r}")
+    x = _check_x(x)
+    a, b = sdc_matrices(params, x, rotor_imbalance_rad_s)
+    cc = math.cos(x[6]) * math.cos(x[7])
+    c = max(cc, tilt_cos_min)
+    a[3:5, 6:8] /= c
+    b[3:5, 0] /= c
+    a[5, 6] = a[5, 7] = 0.0
+    b[5, 0] = (cc / c) / params.mass_kg
+    return a, b
+
+
+def vertical_thrust_collective_n(params: EulerModelParams, x, u1_n: float, tilt_cos_min: float = 0.2) -> float:
+    """Collective ``U = (m g + u_1) / max(cos phi cos theta, tilt_cos_min)``, N."""
+    c = max(math.cos(x[6]) * math.cos(x[7]), tilt_cos_min)
+    return (params.mass_kg * params.gravity_m_s2 + u1_n) / c
+
+
+def tilt_scheduled_q(weights: LqrWeights, tilt_start_rad: float = math.radians(20.0), floor: float = 1e-3):
+    """A ``q_of_x`` hook that lets attitude come first when the vehicle is tilted.
+
+    The translational weights (position, velocity, altitude integral) are
+    scaled by ``k = (cos(tilt) / cos(tilt_start_rad))^2`` beyond
+    ``tilt_start_rad`` (1 below it), never below ``floor`` (at and beyond
+    90 deg of tilt), with ``cos(tilt) = cos phi cos theta``.  Far from level
+    the CARE then spends its effort on attitude, as a pilot would, and the
+    translational errors are taken up as the vehicle comes level.
+
+    Parameters
+    ----------
+    weights : LqrWeights
+        The constant weights it scales.
+    tilt_start_rad : float
+        Tilt up to which the weights are unchanged, in [0, pi/2).
+    floor : float
+        Smallest scale, in (0, 1] (a zero weight would leave the position
+        modes undetectable and the CARE without a stabilising solution).
+
+    Returns
+    -------
+    callable
+        ``q_of_x(x_hat, e) -> (13, 13)``.
+    """
+    if not isinstance(weights, LqrWeights):
+        raise TypeError(f"weights: must be an LqrWeights, got {type(weights).__name__}")
+    if not (0.0 <= tilt_start_rad < math.pi / 2):
+        raise ValueError(f"tilt_start_rad: must lie in [0, pi/2), got {tilt_start_rad!r}")
+    if not (0.0 < floor <= 1.0):
+        raise ValueError(f"floor: must lie in (0, 1], got {floor!r}")
+    q0 = weights.Q
+    c0 = math.cos(tilt_start_rad)
+    idx = np.array(TRANSLATIONAL_STATES)
+
+    def q_of_x(x_hat, e=None) -> np.ndarray:
+        cc = math.cos(x_hat[6]) * math.cos(x_hat[7])
+        k = 1.0 if cc >= c0 else max((max(cc, 0.0) / c0) ** 2, floor)
+        q = q0.copy()
+        q[idx, idx] *= k
+        return q
+
+    return q_of_x
+
+
+class SdreController(_StateFeedbackController):
+    """SDRE controller (module docstring): a CARE per sample on ``A(x), B(x)``.
+
+    Parameters
+    ----------
+    vehicle : sim.params.Vehicle
+        The nominal model.
+    weights : LqrWeights, optional
+        The constant Q, R (Bryson's rule), also those of the fallback LQR.
+    rate_hz : float
+        Control rate, Hz.
+    mixer : Mixer, optional
+    q_of_x, r_of_x : callable, optional
+        ``q_of_x(x_hat, e) -> (13, 13)`` and ``r_of_x(x_hat, e) -> (4, 4)``,
+        symmetric positive (semi-)definite, for the augmented deviation ``e``;
+        the mode's rows and columns are sliced out.  Constant when omitted.
+    factorization : {"vertical_thrust", "wrench"}
+        The SDC form of the translational rows (module docstring).
+    tilt_cos_min : float
+        ``c_min`` of the vertical-thrust factorisation, in (0, 1].
+    care_solver : callable, optional
+        ``(A, B, Q, R) -> (P, K)`` (or an object with a ``K`` attribute),
+        raising on failure.  By default a warm-started
+        :class:`autopilot.control.riccati.CareSolver` per mode.
+
+    Attributes
+    ----------
+    fallback_counts : dict
+        ``{"last_good": n, "lqr": n}``: samples that used another gain.
+    failure_counts : dict
+        Why: ``"not_stabilizable"``, ``"care_failed"``, ``"not_hurwitz"``,
+        ``"singular"`` (theta near +-90 deg or non-finite coefficients).
+    """
+
+    name = "sdre"
+
+    def __init__(
+        self,
+        vehicle: Vehicle,
+        weights: LqrWeights | None = None,
+        rate_hz: float = 500.0,
+        mixer: Mixer | None = None,
+        q_of_x: Callable | None = None,
+        r_of_x: Callable | None = None,
+        *,
+        factorization: str = "vertical_thrust",
+        tilt_cos_min: float = 0.2,
+        care_solver: Callable | None = None,
+    ):
+        super().__init__(vehicle, weights, rate_hz, mixer)
+        for name, fn in (("q_of_x", q_of_x), ("r_of_x", r_of_x), ("care_solver", care_solver)):
+            if fn is not None and not callable(fn):
+                raise TypeError(f"{name}: must be callable or None, got {type(fn).__name__}")
+        if factorization not in FACTORIZATIONS:
+            raise ValueError(f"factorization: must be one of {FACTORIZATIONS}, got {factorization!r}")
+        if not (isinstance(tilt_cos_min, (int, float)) and 0.0 < tilt_cos_min <= 1.0):
+            raise ValueError(f"tilt_cos_min: must lie in (0, 1], got {tilt_cos_min!r}")
+        self.q_of_x = q_of_x
+        self.r_of_x = r_of_x
+        self.factorization = factorization
+        self.tilt_cos_min = float(tilt_cos_min)
+        self.care_solver = care_solver
+        self._solvers = {mode: riccati.CareSolver() for mode in GAIN_MODES}
+        self.fallback_counts = {"last_good": 0, "lqr": 0}
+        self.failure_counts = {"not_stabilizable": 0, "care_failed": 0, "not_hurwitz": 0, "singular": 0}
+        self._last_good: dict[str, np.ndarray] = {}
+
+    def reset(self) -> None:
+        """Forget integrator, last sample, last good gains and warm starts; keep the counters."""
+        super().reset()
+        self._last_good.clear()
+        for s in self._solvers.values():
+            s.reset()
+
+    def set_weights(self, weights: LqrWeights) -> None:
+        """Replace the weights; the last good gains are dropped with the old ones."""
+        super().set_weights(weights)
+        self._last_good.clear()
+
+    def rotor_imbalance_rad_s(self) -> float:
+        """``Omega_r = O2 + O4 - O1 - O3`` of the last commanded rotor speeds."""
+        o = self.last_rotor_speed_rad_s
+        return float(o[1] + o[3] - o[0] - o[2])
+
+    def sdc(self, x_hat) -> tuple[np.ndarray, np.ndarray]:
+        """``A(x), B(x)`` (13 x 13, 13 x 4) of the configured factorisation."""
+        if self.factorization == "wrench":
+            return sdc_matrices(self.params, x_hat, self.rotor_imbalance_rad_s())
+        return sdc_matrices_vertical_thrust(self.params, x_hat, self.rotor_imbalance_rad_s(), self.tilt_cos_min)
+
+    def _collective_n(self, u0: float, x_hat: np.ndarray) -> float:
+        if self.factorization == "wrench":
+            return self.hover_thrust_n + u0
+        return vertical_thrust_collective_n(self.params, x_hat, u0, self.tilt_cos_min)
+
+    def _solve(self, mode, a, b, q, r):
+        if self.care_solver is None:
+            sol = self._solvers[mode].solve(a, b, q, r)
+            return sol.K, {"care_method": sol.method, "care_iterations": sol.iterations, "care_residual": sol.residual}
+        out = self.care_solver(a, b, q, r)
+        k = out.K if hasattr(out, "K") else out[1]
+        return k, {}
+
+    def sdre_gain(self, mode: str, x_hat, e=None) -> tuple[np.ndarray | None, str | dict]:
+        """The SDRE gain of ``mode`` at ``x_hat``.
+
+        Returns
+        -------
+        (K, info) or (None, reason)
+            ``K`` (4, 13) embedded like the LQR gains, with the solver's
+            figures; or None and why it failed (a key of ``failure_counts``).
+        """
+        if mode not in GAIN_MODES:
+            raise ValueError(f"mode: must be one of {GAIN_MODES}, got {mode!r}")
+        x_hat = _check_x(x_hat)
+        if abs(math.cos(x_hat[7])) < 1e-6:
+            return None, "singular"
+        a, b = self.sdc(x_hat)
+        if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
+            return None, "singular"
+        q = self.weights.Q if self.q_of_x is None else np.asarray(self.q_of_x(x_hat, e), dtype=float)
+        r = self.weights.R if self.r_of_x is None else np.asarray(self.r_of_x(x_hat, e), dtype=float)
+        if q.shape != (N_AUG, N_AUG) or r.shape != (4, 4):
+            raise ValueError(f"q_of_x/r_of_x: must return (13, 13) and (4, 4), got {q.shape} and {r.shape}")
+        ar, br, qr, rr = reduce(mode, a, b, q, r)
+        if not riccati.is_stabilizable(ar, br):
+            return None, "not_stabilizable"
+        try:
+            k, info = self._solve(mode, ar, br, qr, rr)
+        except Exception:  # noqa: BLE001 - any solver failure means: fall back
+            return None, "care_failed"
+        k = np.asarray(k, dtype=float)
+        if k.shape != (br.shape[1], ar.shape[0]) or not np.all(np.isfinite(k)):
+            return None, "care_failed"
+        if np.linalg.eigvals(ar - br @ k).real.max() >= 0.0:
+            return None, "not_hurwitz"
+        return _embed(k, mode), info
+
+    def _control(self, mode, e, x_hat):
+        k, info = self.sdre_gain(mode, x_hat, e)
+        fallback = None
+        if k is None:
+            self.failure_counts[info] += 1
+            info = {"failure": info}
+            if mode in self._last_good:
+                k = self._last_good[mode]
+                fallback = "last_good"
+            else:
+                k = self.lqr_gains[mode]
+                fallback = "lqr"
+            self.fallback_counts[fallback] += 1
+        else:
+            self._last_good[mode] = k
+        return -(k @ e), fallback, info
