@@ -119,8 +119,8 @@ def build_quad_sim_parser() -> argparse.ArgumentParser:
 
     fly = sub.add_parser("fly", help="fly one closed-loop case headless, as fast as possible")
     fly.add_argument("--controller", choices=("lqr", "lqg", "sdre"), default="lqg")
-    fly.add_argument("--estimator", choices=("truth", "kalman"), default=None,
-                     help="default: kalman for lqg, truth for lqr and sdre")  # fmt: skip
+    fly.add_argument("--estimator", choices=("truth", "kalman", "ekf"), default=None,
+                     help="default: kalman for lqg, truth for lqr and sdre; ekf: kalman with the nonlinear thrust projection")  # fmt: skip
     fly.add_argument("--roll0", type=finite_float, default=0.0, metavar="DEG", help="initial roll, deg")
     fly.add_argument("--pitch0", type=finite_float, default=0.0, metavar="DEG", help="initial pitch, deg")
     fly.add_argument("--yaw0", type=finite_float, default=0.0, metavar="DEG", help="initial yaw, deg")

@@ -10,9 +10,11 @@ setpoint is to hold ``alt0_m`` at yaw 0, level; with a position sensor also
 to hold the start point.
 
 Recovery criterion (:data:`CRITERION`): from some time on until the end, the
-true attitude stays within 2 deg of the setpoint (roll, pitch and yaw) and the
-true altitude within 0.1 m of it, for at least the last 0.5 s, and the
-vehicle never touched the ground after the start.  The settle time is the
+true roll and pitch stay within 2 deg of the setpoint, the true yaw within
+5 deg (with the paper's sensors the heading comes from a magnetometer that
+turns tilt errors into heading errors of about twice their size) and the
+true altitude within 0.1 m, for at least the last 0.5 s, and the vehicle
+never touched the ground after the start.  The settle time is the
 first time from which the criterion holds to the end.
 """
 
@@ -33,12 +35,13 @@ from sim.params import Vehicle
 from sim.plant import initial_state
 from sim.world import World, with_overrides
 
-ATTITUDE_TOLERANCE_RAD = math.radians(2.0)
+ATTITUDE_TOLERANCE_RAD = math.radians(2.0)  # roll and pitch
+YAW_TOLERANCE_RAD = math.radians(5.0)
 ALTITUDE_TOLERANCE_M = 0.1
 HOLD_AT_END_S = 0.5
 CRITERION = (
-    "attitude within 2 deg and altitude within 0.1 m of the setpoint from the settle time to the end "
-    "(at least the last 0.5 s), and never touched the ground after the start"
+    "roll and pitch within 2 deg, yaw within 5 deg and altitude within 0.1 m of the setpoint from the "
+    "settle time to the end (at least the last 0.5 s), and never touched the ground after the start"
 )
 
 
@@ -187,10 +190,11 @@ def fly_with(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle, l
 
 
 def _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall) -> FlightResult:
-    att_err = np.abs(np.stack([true_x[:, 6] - setpoint.roll_rad, true_x[:, 7] - setpoint.pitch_rad,
-                               np.vectorize(wrap_pi)(true_x[:, 8] - setpoint.yaw_rad)], axis=1)).max(axis=1)  # fmt: skip
+    tilt_err = np.maximum(np.abs(true_x[:, 6] - setpoint.roll_rad), np.abs(true_x[:, 7] - setpoint.pitch_rad))
+    yaw_err = np.abs(np.remainder(true_x[:, 8] - setpoint.yaw_rad + np.pi, 2 * np.pi) - np.pi)
     alt_err = np.abs(true_x[:, 2] - setpoint.position_m[2])
-    ok = (att_err <= ATTITUDE_TOLERANCE_RAD) & (alt_err <= ALTITUDE_TOLERANCE_M) & np.all(np.isfinite(true_x), axis=1)
+    ok = ((tilt_err <= ATTITUDE_TOLERANCE_RAD) & (yaw_err <= YAW_TOLERANCE_RAD) & (alt_err <= ALTITUDE_TOLERANCE_M)
+          & np.all(np.isfinite(true_x), axis=1))  # fmt: skip
     # settle: first index from which ok holds to the end
     bad = np.flatnonzero(~ok)
     settle_idx = 0 if bad.size == 0 else bad[-1] + 1

@@ -24,7 +24,7 @@ from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
 
 CONTROLLERS = ("lqr", "lqg", "sdre")
-ESTIMATORS = ("truth", "kalman")
+ESTIMATORS = ("truth", "kalman", "ekf")  # ekf: the Kalman filter with the nonlinear thrust projection
 
 
 @dataclass(frozen=True)
@@ -44,8 +44,9 @@ class Onboard:
         The model the onboard software is designed on (it may differ from the plant's).
     controller : {"lqr", "lqg", "sdre"}
         ``lqg`` is LQR on the Kalman estimate; the estimator is chosen by ``estimator``.
-    estimator : {"truth", "kalman"} or None
-        None: ``kalman`` for ``lqg``, ``truth`` otherwise.
+    estimator : {"truth", "kalman", "ekf"} or None
+        None: ``kalman`` for ``lqg``, ``truth`` otherwise.  ``ekf`` is the
+        same Kalman filter predicting with the nonlinear thrust projection.
     rate_hz : float
         Control rate.
     initial_state : (12,) array, the estimator's starting point.
@@ -65,9 +66,10 @@ class Onboard:
         self.rate_hz = float(rate_hz)
         self.dt_s = 1.0 / self.rate_hz
         self.estimator_name = estimator
-        if estimator == "kalman":
+        if estimator in ("kalman", "ekf"):
             self.estimator = KalmanEstimator(vehicle, rate_hz=rate_hz, kind=kalman_kind,
-                                             position_sensor=position_sensor, initial_state=initial_state)  # fmt: skip
+                                             position_sensor=position_sensor, initial_state=initial_state,
+                                             nonlinear_prediction=estimator == "ekf")  # fmt: skip
         else:
             self.estimator = TruthEstimator(initial_state)
         self.mixer = Mixer(vehicle)
@@ -83,7 +85,7 @@ class Onboard:
     @property
     def label(self) -> str:
         """``lqg`` for LQR on the Kalman estimate, else the controller's name."""
-        if self.controller_name == "lqr" and self.estimator_name == "kalman":
+        if self.controller_name == "lqr" and self.estimator_name in ("kalman", "ekf"):
             return "lqg"
         return self.controller_name
 

@@ -199,6 +199,11 @@ class KalmanEstimator:
     yaw_scheduling : bool
         Rotate the horizontal rows of the model with the estimated heading
         (default True); False keeps the heading-0 model.
+    nonlinear_prediction : bool
+        Predict position and velocity with the thrust projected by the
+        estimated attitude (``R(eta) e3 U/m - g e3``) instead of the hover
+        linearisation; the covariance still follows the linear model.  Off
+        by default: the paper's LQG estimator is the linear one.
 
     Attributes
     ----------
@@ -225,6 +230,7 @@ class KalmanEstimator:
         vertical_disturbance: bool = True,
         gyro_bias: bool = True,
         yaw_scheduling: bool = True,
+        nonlinear_prediction: bool = False,
     ):
         if kind not in KINDS:
             raise ValueError(f"kind: must be one of {KINDS}, got {kind!r}")
@@ -245,6 +251,9 @@ class KalmanEstimator:
         self.position_sensor = bool(vehicle.sensors.position.enabled if position_sensor is None else position_sensor)
         self.gate = ChiSquareGate(gate_probability, max_dim=6)
         self.yaw_scheduling = bool(yaw_scheduling)
+        self.nonlinear_prediction = bool(nonlinear_prediction)
+        self._mass_kg = vehicle.airframe.mass_kg
+        self._gravity_m_s2 = vehicle.environment.gravity_m_s2
         s = vehicle.sensors
         self.rates_hz = {"imu": s.imu.rate_hz, "ultrasonic": s.ultrasonic.rate_hz}
         if self.position_sensor:
@@ -357,12 +366,17 @@ class KalmanEstimator:
         dt_s : float
             Time step, s.
         """
-        u = _check_wrench(wrench_applied) - self.model.hover_wrench
+        w = _check_wrench(wrench_applied)
+        u = w - self.model.hover_wrench
         dt_s = _check_dt(dt_s)
         self._schedule(dt_s)
+        correction = self._thrust_projection_error(w[0]) if self.nonlinear_prediction else None
         if self.kind == "time_varying":
             kf = self._kf
             kf.predict(u=u, B=self._gamma, F=self._phi, Q=self._qd)
+            if correction is not None:
+                kf.x[0:3] += 0.5 * dt_s * dt_s * correction
+                kf.x[3:6] += dt_s * correction
             kf.x[YAW] = _wrap(kf.x[YAW])
             if kf.x[2] <= self._ground_z_m + _GROUND_TOLERANCE_M:
                 kf.P = self._on_ground(kf.x, kf.P)
@@ -370,6 +384,9 @@ class KalmanEstimator:
             phi = self._phi
             x = phi.dot(self._x)
             x += self._gamma.dot(u)
+            if correction is not None:
+                x[0:3] += 0.5 * dt_s * dt_s * correction
+                x[3:6] += dt_s * correction
             x[YAW] = _wrap(x[YAW])
             p = phi.dot(self._p).dot(self._phi_t)
             p += self._qd
@@ -378,6 +395,29 @@ class KalmanEstimator:
             self._x, self._p = x, p
         self._time_s += dt_s
         self._estimate = None
+
+    def _thrust_projection_error(self, thrust_n: float) -> np.ndarray:
+        """Nonlinear minus linearised acceleration of the thrust at the estimated attitude, m/s^2 (K0).
+
+        The hover model has ``v' = g (theta cos psi + phi sin psi, ...)`` and
+        ``vz' = (U - m g) / m``; the rigid body has ``v' = R(eta) e3 U / m - g e3``.
+        At 60 deg of roll the two differ by half the weight: the linear
+        prediction then believes the vehicle holds altitude while it falls.
+        """
+        x = self.x
+        phi, theta, psi = float(x[6]), float(x[7]), float(x[8])
+        cphi, sphi = math.cos(phi), math.sin(phi)
+        cth, sth = math.cos(theta), math.sin(theta)
+        cpsi, spsi = math.cos(psi), math.sin(psi)
+        a = thrust_n / self._mass_kg
+        g = self._gravity_m_s2
+        nonlinear = np.array([
+            (cphi * sth * cpsi + sphi * spsi) * a,
+            (cphi * sth * spsi - sphi * cpsi) * a,
+            cphi * cth * a - g,
+        ])  # fmt: skip
+        linear = np.array([g * (theta * cpsi + phi * spsi), g * (theta * spsi - phi * cpsi), a - g])
+        return nonlinear - linear
 
     def _on_ground(self, x, p) -> np.ndarray:
         """The ground holds the vehicle up (``x`` in place; returns the new covariance).

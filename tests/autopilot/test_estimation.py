@@ -575,3 +575,25 @@ def test_truth_estimator_passes_the_state_through():
     np.testing.assert_array_equal(e.std, np.zeros(12))
     assert e.time_s == world.truth.time_s
     assert e.counters.accepted("imu") == (1 if readings.imu is not None else 0)
+
+
+@pytest.mark.parametrize("kind", ["time_varying", "steady"])
+def test_nonlinear_prediction_projects_thrust_with_the_estimated_attitude(kind):
+    """Tilted 40 deg with the thrust that holds altitude there: the linear model believes it climbs."""
+    import math
+
+    from sim.params import load_vehicle as _load
+
+    vehicle = _load("default")
+    m, g = vehicle.airframe.mass_kg, vehicle.environment.gravity_m_s2
+    x0 = np.zeros(12)
+    x0[2], x0[6] = 2.0, math.radians(40.0)
+    thrust = np.array([m * g / math.cos(x0[6]), 0.0, 0.0, 0.0])
+    vz = {}
+    for nonlinear in (False, True):
+        est = KalmanEstimator(vehicle, kind=kind, initial_state=x0, nonlinear_prediction=nonlinear)
+        for _ in range(100):  # 0.2 s, no measurements
+            est.predict(thrust, 0.002)
+        vz[nonlinear] = est.estimate.x[5]
+    assert vz[False] > 0.5  # (1/cos 40 - 1) g t = 0.6 m/s of imaginary climb
+    assert abs(vz[True]) < 0.01
