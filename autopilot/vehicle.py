@@ -54,6 +54,9 @@ _SENSORS_PRESENT = (
 )
 
 
+GYRO_CALIBRATION_S = 1.0  # at power-up, at rest
+
+
 @dataclass(frozen=True)
 class AutopilotOptions:
     """What the command line configures (see ``quad-autopilot --help``)."""
@@ -89,6 +92,8 @@ class Autopilot:
         self.params.set("QP_CTRL_RATE", options.rate_hz)
         self.world = World(vehicle, np.random.default_rng(options.seed), options.plant_rate_hz,
                            position_sensor=options.position_sensor)  # fmt: skip
+        # at power-up, at rest on the ground: measure the gyro bias (as PX4 and ArduPilot do at boot)
+        self.world.sensors.imu.calibrate_gyro(GYRO_CALIBRATION_S)
         self.ground_z_m = vehicle.airframe.landing_gear_height_m
         em = EulerModelParams.from_vehicle(vehicle)
         self.hover_thrust_n = float(hover_wrench(em)[0])
@@ -172,6 +177,8 @@ class Autopilot:
         problems = []
         if self.time_s - self._last_imu_time > 0.1:
             problems.append("IMU not responding")
+        elif self.world.sensors.imu.calibrating:
+            problems.append("gyro calibrating")
         if self.time_s - self._last_sonar_time > 0.5:
             problems.append("ultrasonic sensor not responding")
         est = self.onboard.estimator.estimate

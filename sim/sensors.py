@@ -490,6 +490,9 @@ class Imu:
         self._s = s
         self._noise = rng.standard_normal((_BLOCK, _N_NOISE))
         self._row = 0
+        self._cal_left = 0  # samples of a gyro calibration still to average
+        self._cal_sum = np.zeros(3)
+        self._cal_n = 0
 
     # -- what the tests and the fault injector look at
     @property
@@ -527,6 +530,25 @@ class Imu:
         if not isinstance(stuck, (bool, np.bool_)):
             raise TypeError(f"stuck: must be a bool, got {type(stuck).__name__}")
         self._s[_S_STUCK] = 1.0 if stuck else 0.0
+
+    def calibrate_gyro(self, duration_s: float) -> None:
+        """Average the gyroscope over the next ``duration_s`` and give the fusion that bias.
+
+        The at-rest gyro calibration autopilots run at power-up (the
+        vehicle must not rotate meanwhile): the fusion then starts with its
+        integral term at the measured bias instead of learning it over
+        ``kp/ki`` seconds.  :attr:`calibrating` is True until it is done.
+        """
+        if not (math.isfinite(duration_s) and duration_s > 0):
+            raise ValueError(f"duration_s: must be a finite number > 0, got {duration_s!r}")
+        self._cal_left = max(1, round(duration_s * self.params.rate_hz))
+        self._cal_sum[:] = 0.0
+        self._cal_n = 0
+
+    @property
+    def calibrating(self) -> bool:
+        """A gyro calibration is in progress."""
+        return self._cal_left > 0
 
     def reset_fusion(self, quaternion, gyro_bias_estimate_rad_s=None) -> None:
         """Set the fusion's attitude (and its learnt gyro bias) as if it had tracked the vehicle there.
@@ -573,6 +595,12 @@ class Imu:
             self._noise, self._row, float(index - last if last >= 0 else 1),
         )  # fmt: skip
         self._row += 1
+        if self._cal_left > 0:
+            self._cal_sum += out[3:6]
+            self._cal_n += 1
+            self._cal_left -= 1
+            if self._cal_left == 0:
+                self._s[_S_INT : _S_INT + 3] = -self._cal_sum / self._cal_n
         return ImuReading(index / clock.rate_hz, out[0:3], out[3:6], out[6:9], out[9:13], out[13:16])
 
 

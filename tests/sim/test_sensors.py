@@ -774,3 +774,16 @@ def test_reset_fusion_sets_attitude_and_learnt_bias():
     assert errors[-1] == pytest.approx(v.sensors.imu.fusion_kp * 0.45 * 0.2, rel=0.5)
     with pytest.raises(ValueError, match="quaternion"):
         imu.reset_fusion([0, 0, 0, 0])
+
+
+def test_gyro_calibration_at_rest_gives_the_fusion_the_bias():
+    imu = S.Imu(IMU, G, np.random.default_rng(21))
+    imu.calibrate_gyro(1.0)
+    assert imu.calibrating
+    run_imu(imu, 100)
+    assert not imu.calibrating
+    # the average of 100 samples: within the noise of the mean (sigma sqrt(rate) / sqrt(100))
+    sigma_mean = IMU.gyro_noise_density_rad_s_sqrt_hz * math.sqrt(IMU.rate_hz) / 10
+    assert np.all(np.abs(imu.fusion_gyro_bias_estimate_rad_s - imu.gyro_bias_rad_s) < 5 * sigma_mean + 2e-4)
+    with pytest.raises(ValueError, match="duration_s"):
+        imu.calibrate_gyro(0.0)
