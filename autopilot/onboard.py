@@ -55,7 +55,8 @@ class Onboard:
 
     def __init__(self, vehicle: Vehicle, controller: str = "lqg", estimator: str | None = None,
                  rate_hz: float = 500.0, initial_state=None, kalman_kind: str = "time_varying",
-                 weights: LqrWeights | None = None, position_sensor: bool | None = None):  # fmt: skip
+                 weights: LqrWeights | None = None, position_sensor: bool | None = None,
+                 estimator_noise=None, gate_probability: float = 0.999):  # fmt: skip
         if controller not in CONTROLLERS:
             raise ValueError(f"controller: must be one of {CONTROLLERS}, got {controller!r}")
         if estimator is None:
@@ -66,10 +67,11 @@ class Onboard:
         self.rate_hz = float(rate_hz)
         self.dt_s = 1.0 / self.rate_hz
         self.estimator_name = estimator
+        self._kalman_options = dict(rate_hz=rate_hz, kind=kalman_kind, position_sensor=position_sensor,
+                                    nonlinear_prediction=estimator == "ekf")  # fmt: skip
         if estimator in ("kalman", "ekf"):
-            self.estimator = KalmanEstimator(vehicle, rate_hz=rate_hz, kind=kalman_kind,
-                                             position_sensor=position_sensor, initial_state=initial_state,
-                                             nonlinear_prediction=estimator == "ekf")  # fmt: skip
+            self.estimator = KalmanEstimator(vehicle, initial_state=initial_state, noise=estimator_noise,
+                                             gate_probability=gate_probability, **self._kalman_options)  # fmt: skip
         else:
             self.estimator = TruthEstimator(initial_state)
         self.mixer = Mixer(vehicle)
@@ -105,6 +107,14 @@ class Onboard:
         new = self._controller(name)
         new.handover(self.controller)
         self.controller, self.controller_name = new, name
+
+    def retune_estimator(self, noise, gate_probability: float) -> None:
+        """A new Kalman filter with other noise figures, started from the current estimate."""
+        if self.estimator_name == "truth":
+            return
+        x = np.array(self.estimator.estimate.x)
+        self.estimator = KalmanEstimator(self.vehicle, initial_state=x, noise=noise, gate_probability=gate_probability,
+                                         **self._kalman_options)  # fmt: skip
 
     def reset(self) -> None:
         """Forget integrators (on arming / before takeoff)."""

@@ -2,7 +2,7 @@
 
 Names follow PX4 where a client reads them (MAVSDK writes ``MIS_TAKEOFF_ALT``,
 reads ``MPC_XY_CRUISE`` and ``RTL_RETURN_ALT``); our own carry a ``QP_``,
-``LQR_``, ``KF_``, ``SDRE_`` or ``SIM_`` prefix.  The order of this table fixes
+``LQR_``, ``KF_`` or ``SIM_`` prefix.  The order of this table fixes
 the protocol's ``param_index``: append, never insert.
 
 LQR weights are Bryson's-rule maximum deviations (``Q = diag(1/x_max^2)``,
@@ -25,7 +25,6 @@ INT32 = mavlink.MAV_PARAM_TYPE_INT32
 UINT8 = mavlink.MAV_PARAM_TYPE_UINT8
 
 CONTROLLER_IDS = {0: "lqg", 1: "sdre"}
-FAILSAFE_ACTIONS = {0: "none", 1: "hold", 2: "rtl", 3: "land"}
 
 _W = LqrWeights()
 _M = ModeConfig()
@@ -63,9 +62,6 @@ SPECS: tuple[ParamSpec, ...] = (
     _r("KF_ATT_NOISE", 0.0, 0.0, 1.0, "rad", "fusion attitude sigma (0: derived from the IMU)"),
     _r("KF_SONAR_NOISE", 0.0, 0.0, 1.0, "m", "ultrasonic sigma (0: derived from the sensor)"),
     _r("KF_GATE", 0.999, 0.5, 0.999999, "", "chi-square gate probability for innovations"),
-    # --- SDRE
-    _r("SDRE_TOL", 1e-10, 1e-14, 1e-3, "", "Riccati solver relative residual"),
-    _i("SDRE_MAX_IT", 20, 1, 100, "Riccati solver Newton iterations per sample"),
     # --- flight (PX4 names)
     _r("MIS_TAKEOFF_ALT", _M.takeoff_altitude_m, 0.3, 30.0, "m", "takeoff altitude above home"),
     _r("MPC_XY_CRUISE", _M.cruise_speed_m_s, 0.1, 15.0, "m/s", "horizontal cruise speed"),
@@ -74,20 +70,15 @@ SPECS: tuple[ParamSpec, ...] = (
     _r("RTL_RETURN_ALT", _M.rtl_altitude_m, 0.5, 30.0, "m", "return altitude above home"),
     _r("NAV_ACC_RAD", _M.acceptance_radius_m, 0.05, 10.0, "m", "default waypoint acceptance radius"),
     _r("MPC_MAN_TILT_MAX", math.degrees(_M.manual_tilt_max_rad), 5.0, 60.0, "deg", "manual tilt at full stick"),
-    # --- failsafes
-    _r("COM_DL_LOSS_T", 5.0, 1.0, 300.0, "s", "ground-station heartbeat loss timeout"),
-    _i("NAV_DLL_ACT", 2, 0, 3, "GCS loss action: 0 none, 1 hold, 2 return, 3 land"),
+    # --- failsafes (more come with the failsafe work: GCS loss, low battery, sensor loss)
     _r("COM_OF_LOSS_T", _M.offboard_timeout_s, 0.1, 60.0, "s", "offboard setpoint loss timeout (then hold)"),
     _r("COM_RC_LOSS_T", _M.rc_timeout_s, 0.1, 60.0, "s", "RC override timeout (then sticks released)"),
     _r("BAT_LOW_THR", 0.2, 0.05, 0.5, "", "low battery state of charge"),
-    _i("COM_LOW_BAT_ACT", 2, 0, 3, "low battery action: 0 none, 1 hold, 2 return, 3 land"),
-    _r("SONAR_LOSS_T", 2.0, 0.1, 30.0, "s", "ultrasonic loss: predict this long, then land"),
     _r("COM_DISARM_LAND", _M.disarm_after_land_s, 0.0, 60.0, "s", "auto-disarm after landing"),
     _r("COM_DISARM_PRFLT", _M.disarm_preflight_s, 0.0, 600.0, "s", "auto-disarm when not taking off"),
     # --- geofence
     _r("GF_MAX_HOR_DIST", _M.geofence_radius_m, 0.0, 10000.0, "m", "fence radius around home (0: off)"),
     _r("GF_MAX_VER_DIST", _M.geofence_altitude_m, 0.0, 1000.0, "m", "fence height above home (0: off)"),
-    _i("GF_ACTION", 2, 0, 3, "fence breach action: 0 none, 1 hold, 2 return, 3 land"),
     # --- link
     _i("MAV_GCS_SYSID", 255, 1, 255, "the only system allowed to send RC override and manual control"),
     # --- simulator
@@ -96,7 +87,6 @@ SPECS: tuple[ParamSpec, ...] = (
     _r("SIM_WIND_TURB", 0.0, 0.0, 10.0, "m/s", "turbulence sigma"),
     _r("SIM_TOSS_RATE", 0.0, 0.0, 10.0, "1/s", "random tosses per second"),
     _r("SIM_TOSS_TORQ", 0.05, 0.0, 2.0, "N m", "toss torque"),
-    _r("SIM_NOISE_SCALE", 1.0, 0.0, 10.0, "", "scale of every sensor noise figure"),
 )
 
 

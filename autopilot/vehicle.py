@@ -127,9 +127,13 @@ class Autopilot:
         self.onboard = Onboard(self.vehicle, "sdre" if self.params.get("QP_CTRL") == 1 else "lqg", "kalman",
                                self.rate_hz, initial_state=self.world.truth.euler_state(),
                                weights=P.lqr_weights(self.params),
-                               position_sensor=self.options.position_sensor)  # fmt: skip
+                               position_sensor=self.options.position_sensor,
+                               estimator_noise=P.estimator_noise(self.params, self.vehicle),
+                               gate_probability=float(self.params.get("KF_GATE")))  # fmt: skip
 
     def _validate_param(self, name: str, value) -> str | None:
+        if name.startswith("KF_") and self.modes.armed:
+            return f"{name} can only change while disarmed (the filter is rebuilt)"
         if name == "QP_CTRL_RATE":
             if self.modes.armed:
                 return "QP_CTRL_RATE can only change while disarmed"
@@ -149,6 +153,8 @@ class Autopilot:
                 ctrl.set_weights(weights)
         elif name == "QP_CTRL_RATE":
             self._build_onboard()
+        elif name.startswith("KF_"):
+            self.onboard.retune_estimator(P.estimator_noise(self.params, self.vehicle), float(self.params.get("KF_GATE")))
         elif name in ("MIS_TAKEOFF_ALT", "MPC_XY_CRUISE", "MPC_Z_VEL_MAX_UP", "MPC_LAND_SPEED", "RTL_RETURN_ALT",
                       "NAV_ACC_RAD", "MPC_MAN_TILT_MAX", "COM_OF_LOSS_T", "COM_RC_LOSS_T", "COM_DISARM_LAND",
                       "COM_DISARM_PRFLT", "GF_MAX_HOR_DIST", "GF_MAX_VER_DIST"):  # fmt: skip
