@@ -265,16 +265,28 @@ def lqr_gain(a, b, q, r) -> np.ndarray:
     return np.asarray(k, dtype=float)
 
 
+# index grids of each mode's reduced model (np.ix_ costs ~10 us a call: build them once)
+_IX = {
+    mode: (
+        np.ix_(MODE_STATES[mode], MODE_STATES[mode]),
+        np.ix_(MODE_STATES[mode], MODE_INPUTS[mode]),
+        np.ix_(MODE_INPUTS[mode], MODE_INPUTS[mode]),
+        np.ix_(MODE_INPUTS[mode], MODE_STATES[mode]),
+    )
+    for mode in GAIN_MODES
+}
+
+
 def _embed(k_red: np.ndarray, mode: str) -> np.ndarray:
     k = np.zeros((4, N_AUG))
-    k[np.ix_(MODE_INPUTS[mode], MODE_STATES[mode])] = k_red
+    k[_IX[mode][3]] = k_red
     return k
 
 
 def reduce(mode: str, a: np.ndarray, b: np.ndarray, q: np.ndarray, r: np.ndarray):
     """The (A, B, Q, R) of ``mode``'s reduced model, sliced from the 13-state ones."""
-    s, i = MODE_STATES[mode], MODE_INPUTS[mode]
-    return a[np.ix_(s, s)], b[np.ix_(s, i)], q[np.ix_(s, s)], r[np.ix_(i, i)]
+    ss, si, ii, _ = _IX[mode]
+    return a[ss], b[si], q[ss], r[ii]
 
 
 def design_gains(params: EulerModelParams, weights: LqrWeights) -> dict[str, np.ndarray]:
@@ -370,6 +382,7 @@ class _StateFeedbackController:
         self.mixer = mixer
         self.hover_thrust_n = self.params.mass_kg * self.params.gravity_m_s2
         self.weights = weights
+        self._q, self._r = weights.Q, weights.R
         self.lqr_gains = design_gains(self.params, weights)
         self.altitude_integral_m_s = 0.0
         self.last_rotor_speed_rad_s = np.full(4, self.params.hover_rotor_speed_rad_s)
@@ -382,6 +395,7 @@ class _StateFeedbackController:
         if not isinstance(weights, LqrWeights):
             raise TypeError(f"weights: must be an LqrWeights, got {type(weights).__name__}")
         self.weights = weights
+        self._q, self._r = weights.Q, weights.R
         self.lqr_gains = design_gains(self.params, weights)
 
     def gain(self, mode: str) -> np.ndarray:

@@ -44,9 +44,10 @@ Translational rows: two factorisations
 Exact everywhere off theta = +-90 deg.  But the lift lost to tilt, an *even*
 function of the angles, can only be written on the tilt columns, and the
 frozen model then reads "rolling further (even through level) gives lift":
-the SDRE uses roll as an altitude actuator.  Under the rotors' torque limit
-this drives large roll rates and overshoots (measured: it recovers from
-at most 70 deg of roll in altitude mode against the LQR's 155 deg).
+the SDRE uses roll as an altitude actuator (and, above the setpoint, as an
+altitude *brake*, a negative roll stiffness).  Under the rotors' torque
+limit this drives large roll rates and overshoots: with true state it
+recovers from at most 75 deg of initial roll in altitude mode (LQR: 155 deg).
 
 ``factorization="vertical_thrust"`` (default) -- the thrust input is the
 *vertical* thrust deviation ``u_1 = U c - m g`` with
@@ -65,6 +66,32 @@ knows the collective pushes down when inverted) but the lift deficit
 columns, with the pathology above -- so there the model is knowingly
 inexact (an unmodelled, bounded disturbance).  At x = 0 both factorisations
 equal the hover linearisation.
+
+Measured recovery (full plant, true state, default weights, start at 2 m,
+roll swept in 5 deg steps; attitude within 2 deg and altitude within 0.1 m
+after 5 s, never touching the ground), largest roll with every smaller one
+recovered:
+
+====================================  ==============  ==============
+controller                            altitude mode   position mode
+====================================  ==============  ==============
+LQR                                   155 deg         115 deg
+SDRE, vertical_thrust (default)       160 deg          70 deg
+SDRE, vertical_thrust + tilt Q        150 deg         145 deg
+SDRE, wrench                           75 deg          60 deg
+SDRE, wrench + tilt Q                  80 deg          65 deg
+====================================  ==============  ==============
+
+In position mode the remaining coupling is physical: tilted, the collective
+pushes sideways (``B_v_h``, magnified by ``1 / c``), so with constant weights
+the CARE answers a horizontal error with collective and attitude at once,
+and the saturated attitude loop overshoots.  :func:`tilt_scheduled_q`
+(translational weights faded out beyond 20 deg of tilt) puts attitude first
+and beats the LQR there; it is a hook, not the default.  Pitch upsets beyond
+90 deg go through the Euler angles' gimbal lock (the state jumps to roll
+180 deg, pitch < 90 deg, yaw 180 deg) and W(eta) blows up near it: there
+the SDRE recovers from 90 deg of initial pitch against the LQR's 125 deg
+(the LQR, ignoring W, happens to rotate the short way).
 
 Stabilisability: the blocks other than the rates form a chain with no
 self-dynamics, so the pair is stabilisable unless ``[A(x), B(x)]`` loses rank
@@ -97,7 +124,7 @@ Each sample
 from __future__ import annotations
 
 import math
-from typing import Callable
+from collections.abc import Callable
 
 import numpy as np
 
@@ -414,8 +441,8 @@ class SdreController(_StateFeedbackController):
         a, b = self.sdc(x_hat)
         if not (np.all(np.isfinite(a)) and np.all(np.isfinite(b))):
             return None, "singular"
-        q = self.weights.Q if self.q_of_x is None else np.asarray(self.q_of_x(x_hat, e), dtype=float)
-        r = self.weights.R if self.r_of_x is None else np.asarray(self.r_of_x(x_hat, e), dtype=float)
+        q = self._q if self.q_of_x is None else np.asarray(self.q_of_x(x_hat, e), dtype=float)
+        r = self._r if self.r_of_x is None else np.asarray(self.r_of_x(x_hat, e), dtype=float)
         if q.shape != (N_AUG, N_AUG) or r.shape != (4, 4):
             raise ValueError(f"q_of_x/r_of_x: must return (13, 13) and (4, 4), got {q.shape} and {r.shape}")
         ar, br, qr, rr = reduce(mode, a, b, q, r)
