@@ -1,0 +1,76 @@
+"""The paper's claims, flown on the full closed loop (default vehicle, its sensors, 500 Hz / 1 kHz).
+
+* The LQG controller stabilises near-hover flight, also under tosses.
+* With only the IMU and the ultrasonic sensor, the horizontal position drifts
+  without bound; a position sensor makes position regulation possible.
+* LQG recovers from small roll and pitch offsets.
+
+The measured recovery limits (where LQG and SDRE stop recovering) are in the
+README, with the commands that reproduce them; here the flights are short.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from autopilot.headless import FlightCase, fly
+from sim.environment import Toss
+
+POSITION_HOLD_BOUND_M = 0.3  # stated in the README
+
+
+def test_lqg_holds_hover_under_random_tosses_for_60_s(vehicle):
+    r = fly(FlightCase(controller="lqg", duration_s=60.0, toss_rate_per_s=0.5, seed=7), vehicle)
+    assert r.recovered, r
+    assert not r.touched_ground
+    assert r.worst_altitude_loss_m < 0.1
+    assert r.fallbacks == 0
+
+
+def test_lqg_recovers_from_a_hard_scheduled_toss(vehicle):
+    # 0.3 N m for 50 ms about roll: about 2 rad/s of roll rate, a hand slap
+    tosses = (Toss(time_s=1.0, torque_n_m=(0.3, 0.0, 0.0), duration_s=0.05),)
+    r = fly(FlightCase(controller="lqg", duration_s=6.0, tosses=tosses), vehicle)
+    assert r.recovered, r
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_without_a_position_sensor_the_position_drifts_without_bound(vehicle, seed):
+    """IMU + ultrasonic only: nothing observes the horizontal position, so it random-walks away."""
+    short = fly(FlightCase(controller="lqg", duration_s=15.0, seed=seed), vehicle)
+    long = fly(FlightCase(controller="lqg", duration_s=60.0, seed=seed), vehicle)
+    assert short.recovered and long.recovered  # attitude and altitude are held all the while
+    assert long.max_horizontal_drift_m > 1.0
+    assert long.max_horizontal_drift_m > 1.5 * short.max_horizontal_drift_m
+    # and the estimator knows it does not know: its horizontal error grows too
+    assert long.estimator_error_rms["horizontal_position_m"] > short.estimator_error_rms["horizontal_position_m"]
+
+
+def test_with_the_position_sensor_position_hold_keeps_it_within_the_bound(vehicle):
+    r = fly(FlightCase(controller="lqg", duration_s=60.0, position_sensor=True, seed=3), vehicle)
+    assert r.recovered
+    assert r.max_horizontal_drift_m < POSITION_HOLD_BOUND_M
+
+
+@pytest.mark.parametrize("axis", ["roll", "pitch"])
+@pytest.mark.parametrize("angle_deg", [10.0, 20.0])
+def test_lqg_recovers_from_small_roll_and_pitch_offsets(vehicle, axis, angle_deg):
+    kwargs = {"roll0_deg": angle_deg} if axis == "roll" else {"pitch0_deg": angle_deg}
+    r = fly(FlightCase(controller="lqg", duration_s=5.0, **kwargs), vehicle)
+    assert r.recovered, r
+    assert r.settle_time_s < 3.0
+
+
+def test_sdre_recovers_with_the_same_sensors_and_estimator(vehicle):
+    r = fly(FlightCase(controller="sdre", estimator="kalman", roll0_deg=30.0, duration_s=5.0), vehicle)
+    assert r.recovered, r
+    assert r.fallbacks == 0
+
+
+def test_headless_flights_repeat_bit_for_bit(vehicle):
+    a = fly(FlightCase(controller="lqg", duration_s=2.0, roll0_deg=15.0, toss_rate_per_s=2.0, seed=5), vehicle)
+    b = fly(FlightCase(controller="lqg", duration_s=2.0, roll0_deg=15.0, toss_rate_per_s=2.0, seed=5), vehicle)
+    assert a.final_state == b.final_state
+    c = fly(FlightCase(controller="lqg", duration_s=2.0, roll0_deg=15.0, toss_rate_per_s=2.0, seed=6), vehicle)
+    assert not np.allclose(a.final_state["position_m"], c.final_state["position_m"], rtol=0, atol=1e-12)
