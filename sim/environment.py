@@ -93,6 +93,20 @@ class WindAndTosses:
         self._active.append((time_s + p.toss_duration_s, force, torque))
         self.tosses_applied += 1
 
+    def calm_until_s(self) -> float:
+        """Start time before which every step is calm, as far as is known now.
+
+        For a step starting at ``time_s`` below this, :meth:`sample` returns
+        zero wind, force and torque, draws no random number and changes
+        nothing, so a caller may skip it (the plant's batched steps do).
+        ``-inf`` while there is wind, turbulence, random tosses or a toss
+        acting; the next scheduled toss's start when only those are due;
+        ``inf`` when nothing will ever come.
+        """
+        if not self._calm or self._active:
+            return -math.inf
+        return self._pending[0].time_s if self._pending else math.inf
+
     def sample(self, time_s: float, dt_s: float) -> Disturbance:
         """Wind, force and torque over the step ``[time_s, time_s + dt_s)``."""
         if self._calm and not self._pending and not self._active:
@@ -126,6 +140,10 @@ class Calm:
     """No wind, no tosses: an environment for tests that want none."""
 
     tosses_applied = 0
+
+    def calm_until_s(self) -> float:
+        """Always calm: ``inf`` (see :meth:`WindAndTosses.calm_until_s`)."""
+        return math.inf
 
     def sample(self, time_s: float, dt_s: float) -> Disturbance:
         return Disturbance(_ZERO3, _ZERO3, _ZERO3)

@@ -10,8 +10,12 @@ One step reads like a recipe (after ArduPilot SITL's ``update()``):
 4. the quaternion is renormalised and the ground pushes back;
 5. the battery gives up the charge the motors drew.
 
-The arithmetic of 2-5 is one compiled kernel (numba): on 13 + 8 states the
-cost of a numpy call dwarfs the arithmetic, so the whole step is compiled.
+The arithmetic of 2-5 is one compiled kernel (numba), written on scalars:
+on 13 + 8 states the cost of a numpy call, or even of a small temporary
+array, dwarfs the arithmetic.  :meth:`Plant.advance` runs many steps as one
+compiled loop (:func:`plant_run`) while the environment is calm, and builds
+no :class:`Truth` for them; the steps are the same, bit for bit, as one
+:meth:`Plant.step` at a time.
 The physics knows nothing of MAVLink, controllers or the wall clock.
 """
 
@@ -25,18 +29,14 @@ import numpy as np
 
 from . import battery as _battery
 from .environment import Calm
-from .motors import (
-    advance_current,
-    equivalent_inertia_kg_m2,
-    esc_voltage,
-    rotor_acceleration_dc,
-    rotor_acceleration_lag,
-)
+from .motors import advance_current, equivalent_inertia_kg_m2, esc_voltage
 from .params import Vehicle
-from .rigid_body import rigid_body_derivative, rotor_wrench
 from .rotations import euler_to_quat, quat_to_euler, quat_to_rotmat
 
 _jit = numba.njit(cache=True, nogil=True)
+
+_ZERO3 = np.zeros(3)  # the disturbance of a calm step
+_ZERO3.setflags(write=False)
 
 # --- layout of the plant state vector
 POS, VEL, QUAT, RATE, ROTOR, CURRENT, SOC = (
@@ -117,52 +117,110 @@ def pack_parameters(vehicle: Vehicle) -> np.ndarray:
 
 
 @_jit
-def _derivative(y, current, omega_cmd, f_ext, tau_ext, wind, p, inertia, inertia_inv):
-    """d/dt of [rigid body (13), rotor speeds (4)] with motor currents held."""
-    omega = y[13:17]
+def _derivative(y, current, omega_cmd, f_ext, tau_ext, wind, p, inertia, inertia_inv, out):
+    """d/dt of [rigid body (13), rotor speeds (4)] with motor currents held, into ``out`` (17,).
+
+    The arithmetic of :func:`sim.rigid_body.rotor_wrench`,
+    :func:`sim.rigid_body.rigid_body_derivative` and the rotor models of
+    :mod:`sim.motors`, written out on scalars: it runs four times per
+    step, and small temporary arrays cost more than the arithmetic.
+    """
+    o1, o2, o3, o4 = y[13], y[14], y[15], y[16]
     if p[P_DC_MODEL] > 0.5:
-        rotor_acc = rotor_acceleration_dc(omega, current, p[P_KT], p[P_ETA], p[P_GEAR], p[P_BEQ], p[P_CR], p[P_JEQ])
+        k_t, eta, r_gear, b_eq, c_r, j_eq = p[P_KT], p[P_ETA], p[P_GEAR], p[P_BEQ], p[P_CR], p[P_JEQ]
+        a1 = (eta * r_gear * k_t * current[0] - b_eq * o1 - c_r * o1 * o1) / j_eq
+        a2 = (eta * r_gear * k_t * current[1] - b_eq * o2 - c_r * o2 * o2) / j_eq
+        a3 = (eta * r_gear * k_t * current[2] - b_eq * o3 - c_r * o3 * o3) / j_eq
+        a4 = (eta * r_gear * k_t * current[3] - b_eq * o4 - c_r * o4 * o4) / j_eq
     else:
-        rotor_acc = rotor_acceleration_lag(omega, omega_cmd, p[P_TAU])
-    thrust, torque = rotor_wrench(omega, y[10:13], rotor_acc, p[P_CF], p[P_CR], p[P_ARM], p[P_JR])
-    force = f_ext.copy()
-    force[0] -= p[P_DX] * (y[3] - wind[0])
-    force[1] -= p[P_DY] * (y[4] - wind[1])
-    force[2] -= p[P_DZ] * (y[5] - wind[2])
-    out = np.empty(17)
-    out[0:13] = rigid_body_derivative(y[0:13], thrust, torque + tau_ext, force, p[P_MASS], inertia, inertia_inv, p[P_G])
-    out[13:17] = rotor_acc
-    return out
+        tau = p[P_TAU]
+        a1 = (omega_cmd[0] - o1) / tau
+        a2 = (omega_cmd[1] - o2) / tau
+        a3 = (omega_cmd[2] - o3) / tau
+        a4 = (omega_cmd[3] - o4) / tau
+    # rotor wrench (paper eq. 3 and 4), as rigid_body.rotor_wrench
+    c_f, c_r, arm, j_r = p[P_CF], p[P_CR], p[P_ARM], p[P_JR]
+    s1, s2, s3, s4 = o1 * o1, o2 * o2, o3 * o3, o4 * o4
+    thrust = c_f * (s1 + s2 + s3 + s4)
+    omega_r = o2 + o4 - o1 - o3
+    wx, wy, wz = y[10], y[11], y[12]
+    t0 = arm * c_f * (s2 - s4) - j_r * wy * omega_r
+    t1 = arm * c_f * (s3 - s1) + j_r * wx * omega_r
+    spin_accel = a2 + a4 - a1 - a3
+    t2 = c_r * (s1 + s3 - s2 - s4) - j_r * spin_accel
+    t0 += tau_ext[0]
+    t1 += tau_ext[1]
+    t2 += tau_ext[2]
+    # external force: tosses plus translational drag against the air
+    f0 = f_ext[0] - p[P_DX] * (y[3] - wind[0])
+    f1 = f_ext[1] - p[P_DY] * (y[4] - wind[1])
+    f2 = f_ext[2] - p[P_DZ] * (y[5] - wind[2])
+    # rigid body (paper eq. 2), as rigid_body.rigid_body_derivative
+    qw, qx, qy, qz = y[6], y[7], y[8], y[9]
+    mass = p[P_MASS]
+    out[0] = y[3]
+    out[1] = y[4]
+    out[2] = y[5]
+    out[3] = (2.0 * (qx * qz + qw * qy) * thrust + f0) / mass
+    out[4] = (2.0 * (qy * qz - qw * qx) * thrust + f1) / mass
+    out[5] = ((1.0 - 2.0 * (qx * qx + qy * qy)) * thrust + f2) / mass - p[P_G]
+    out[6] = 0.5 * (-qx * wx - qy * wy - qz * wz)
+    out[7] = 0.5 * (qw * wx + qy * wz - qz * wy)
+    out[8] = 0.5 * (qw * wy + qz * wx - qx * wz)
+    out[9] = 0.5 * (qw * wz + qx * wy - qy * wx)
+    jw0 = inertia[0, 0] * wx + inertia[0, 1] * wy + inertia[0, 2] * wz
+    jw1 = inertia[1, 0] * wx + inertia[1, 1] * wy + inertia[1, 2] * wz
+    jw2 = inertia[2, 0] * wx + inertia[2, 1] * wy + inertia[2, 2] * wz
+    m0 = t0 - (wy * jw2 - wz * jw1)  # torque minus omega x J omega
+    m1 = t1 - (wz * jw0 - wx * jw2)
+    m2 = t2 - (wx * jw1 - wy * jw0)
+    out[10] = inertia_inv[0, 0] * m0 + inertia_inv[0, 1] * m1 + inertia_inv[0, 2] * m2
+    out[11] = inertia_inv[1, 0] * m0 + inertia_inv[1, 1] * m1 + inertia_inv[1, 2] * m2
+    out[12] = inertia_inv[2, 0] * m0 + inertia_inv[2, 1] * m1 + inertia_inv[2, 2] * m2
+    out[13] = a1
+    out[14] = a2
+    out[15] = a3
+    out[16] = a4
 
 
 @_jit
-def plant_step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_points, ocv_points, aux):
-    """Advance the plant state ``x`` (in place) by ``dt`` seconds.
-
-    ``aux`` receives the specific force (body), bus voltage, pack current and
-    the ground-contact flag of the new state.
-    """
-    omega = x[13:17].copy()
-    cmd = np.maximum(omega_cmd, 0.0)
-    current = x[17:21].copy()
+def _step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_points, ocv_points, aux, work):
+    """One plant step in place (see :func:`plant_step`); ``work`` is a (7, 17) scratch array."""
+    cmd = work[6, 0:4]
+    for i in range(4):
+        c = omega_cmd[i]
+        cmd[i] = c if c > 0.0 else 0.0
+    omega = x[13:17]
+    current = work[6, 4:8]
     i_bat = 0.0
     if p[P_DC_MODEL] > 0.5:
         v_bus = _battery.terminal_voltage(x[21], aux[A_IBAT], soc_points, ocv_points, p[P_CELLS], p[P_RINT])
         u = esc_voltage(cmd, omega, v_bus, p[P_R], p[P_KT], p[P_KB], p[P_ETA], p[P_GEAR], p[P_BEQ], p[P_CR], p[P_KP])
-        current = advance_current(current, u, omega, dt, p[P_R], p[P_L], p[P_KB], p[P_GEAR], p[P_IMAX])
+        current[:] = advance_current(x[17:21], u, omega, dt, p[P_R], p[P_L], p[P_KB], p[P_GEAR], p[P_IMAX])
         if v_bus > 0.0:
             for i in range(4):
                 i_bat += max(u[i] / v_bus * current[i], 0.0)  # PWM stage: duty x motor current
     else:
         v_bus = _battery.open_circuit_voltage(x[21], soc_points, ocv_points, p[P_CELLS])
+        current[:] = x[17:21]
 
     # RK4 on rigid body + rotor speeds
-    y = x[0:17].copy()
-    k1 = _derivative(y, current, cmd, f_ext, tau_ext, wind, p, inertia, inertia_inv)
-    k2 = _derivative(y + 0.5 * dt * k1, current, cmd, f_ext, tau_ext, wind, p, inertia, inertia_inv)
-    k3 = _derivative(y + 0.5 * dt * k2, current, cmd, f_ext, tau_ext, wind, p, inertia, inertia_inv)
-    k4 = _derivative(y + dt * k3, current, cmd, f_ext, tau_ext, wind, p, inertia, inertia_inv)
-    y = y + (dt / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+    y, k1, k2, k3, k4, yt = work[0], work[1], work[2], work[3], work[4], work[5]
+    y[:] = x[0:17]
+    h = 0.5 * dt
+    _derivative(y, current, cmd, f_ext, tau_ext, wind, p, inertia, inertia_inv, k1)
+    for i in range(17):
+        yt[i] = y[i] + h * k1[i]
+    _derivative(yt, current, cmd, f_ext, tau_ext, wind, p, inertia, inertia_inv, k2)
+    for i in range(17):
+        yt[i] = y[i] + h * k2[i]
+    _derivative(yt, current, cmd, f_ext, tau_ext, wind, p, inertia, inertia_inv, k3)
+    for i in range(17):
+        yt[i] = y[i] + dt * k3[i]
+    _derivative(yt, current, cmd, f_ext, tau_ext, wind, p, inertia, inertia_inv, k4)
+    sixth = dt / 6.0
+    for i in range(17):
+        y[i] = y[i] + sixth * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
 
     qn = math.sqrt(y[6] * y[6] + y[7] * y[7] + y[8] * y[8] + y[9] * y[9])
     for i in range(6, 10):
@@ -172,16 +230,24 @@ def plant_step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, 
             y[i] = 0.0
 
     # specific force at the new state: non-gravitational forces over mass, body axes
-    o = y[13:17]
-    thrust = p[P_CF] * (o[0] * o[0] + o[1] * o[1] + o[2] * o[2] + o[3] * o[3])
-    rot = quat_to_rotmat(y[6:10])
-    f_in = f_ext.copy()
-    f_in[0] -= p[P_DX] * (y[3] - wind[0])
-    f_in[1] -= p[P_DY] * (y[4] - wind[1])
-    f_in[2] -= p[P_DZ] * (y[5] - wind[2])
-    f_body = rot.T @ f_in
-    f_body[2] += thrust
-    f_body /= p[P_MASS]
+    thrust = p[P_CF] * (y[13] * y[13] + y[14] * y[14] + y[15] * y[15] + y[16] * y[16])
+    qw, qx, qy, qz = y[6], y[7], y[8], y[9]
+    r00 = 1.0 - 2.0 * (qy * qy + qz * qz)
+    r01 = 2.0 * (qx * qy - qw * qz)
+    r02 = 2.0 * (qx * qz + qw * qy)
+    r10 = 2.0 * (qx * qy + qw * qz)
+    r11 = 1.0 - 2.0 * (qx * qx + qz * qz)
+    r12 = 2.0 * (qy * qz - qw * qx)
+    r20 = 2.0 * (qx * qz - qw * qy)
+    r21 = 2.0 * (qy * qz + qw * qx)
+    r22 = 1.0 - 2.0 * (qx * qx + qy * qy)
+    f0 = f_ext[0] - p[P_DX] * (y[3] - wind[0])
+    f1 = f_ext[1] - p[P_DY] * (y[4] - wind[1])
+    f2 = f_ext[2] - p[P_DZ] * (y[5] - wind[2])
+    mass = p[P_MASS]
+    fb0 = (r00 * f0 + r10 * f1 + r20 * f2) / mass  # R^T f
+    fb1 = (r01 * f0 + r11 * f1 + r21 * f2) / mass
+    fb2 = (r02 * f0 + r12 * f1 + r22 * f2 + thrust) / mass
 
     # ground: the CG rests landing-gear height above z = 0 and never sinks below it
     on_ground = 0.0
@@ -190,8 +256,8 @@ def plant_step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, 
         y[2] = rest
         if y[5] < 0.0:
             y[5] = 0.0
-        lift = rot[2, 2] * thrust + f_ext[2]
-        if lift < p[P_MASS] * p[P_G]:
+        lift = r22 * thrust + f_ext[2]
+        if lift < mass * p[P_G]:
             # pressed onto the ground: it stops and sits level on its gear, yaw kept
             on_ground = 1.0
             y[3] = 0.0
@@ -200,23 +266,66 @@ def plant_step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, 
             y[10] = 0.0
             y[11] = 0.0
             y[12] = 0.0
-            yaw = math.atan2(rot[1, 0], rot[0, 0])
+            yaw = math.atan2(r10, r00)
             y[6] = math.cos(0.5 * yaw)
             y[7] = 0.0
             y[8] = 0.0
             y[9] = math.sin(0.5 * yaw)
             # resting: the accelerometer reads the ground's push, +g along body z
-            f_body[0] = 0.0
-            f_body[1] = 0.0
-            f_body[2] = p[P_G]
+            fb0 = 0.0
+            fb1 = 0.0
+            fb2 = p[P_G]
 
     x[0:17] = y
     x[17:21] = current
     x[21] = _battery.soc_after(x[21], i_bat, dt, p[P_CAP])
-    aux[0:3] = f_body
+    aux[0] = fb0
+    aux[1] = fb1
+    aux[2] = fb2
     aux[A_VBUS] = v_bus
     aux[A_IBAT] = i_bat
     aux[A_GROUND] = on_ground
+
+
+@_jit
+def plant_step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_points, ocv_points, aux):
+    """Advance the plant state ``x`` (in place) by ``dt`` seconds.
+
+    ``aux`` receives the specific force (body), bus voltage, pack current and
+    the ground-contact flag of the new state.
+    """
+    _step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_points, ocv_points, aux,
+          np.empty((7, 17)))  # fmt: skip
+
+
+@_jit
+def plant_run(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_points, ocv_points, aux,
+              time_s, n_steps, until_s):  # fmt: skip
+    """Up to ``n_steps`` of :func:`plant_step` on a held command and a held disturbance.
+
+    The clock advances as in :meth:`Plant.step` (``time_s += dt`` per step,
+    so the times are bit-identical to stepping one at a time); the run
+    stops after the first step whose end time reaches ``until_s``.
+
+    Returns
+    -------
+    steps : int
+        Steps taken; -1 (and no step) when a command is not finite.
+    time_s : float
+        The clock after them.
+    """
+    for i in range(4):
+        if not math.isfinite(omega_cmd[i]):
+            return -1, time_s
+    work = np.empty((7, 17))
+    steps = 0
+    while steps < n_steps:
+        _step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_points, ocv_points, aux, work)
+        time_s += dt
+        steps += 1
+        if time_s >= until_s:
+            break
+    return steps, time_s
 
 
 @dataclass(frozen=True, slots=True)
@@ -326,32 +435,76 @@ class Plant:
 
     def step(self, rotor_speed_cmd_rad_s) -> Truth:
         """Advance one plant step with the given rotor-speed commands (rad/s)."""
-        cmd = self._cmd
-        cmd[:] = rotor_speed_cmd_rad_s
-        if not np.all(np.isfinite(cmd)):
-            raise ValueError(f"rotor_speed_cmd_rad_s: must be finite, got {cmd}")
-        d = self.environment.sample(self.time_s, self.dt_s)
-        plant_step(
-            self._x, cmd, d.force_n, d.torque_n_m, d.wind_m_s, self.dt_s,
-            self._p, self._inertia, self._inertia_inv, self._soc_points, self._ocv_points, self._aux,
-        )  # fmt: skip
-        self.time_s += self.dt_s
+        self.advance(rotor_speed_cmd_rad_s, 1)
         return self.truth()
 
+    def advance(self, rotor_speed_cmd_rad_s, n_steps: int, until_s: float = math.inf) -> int:
+        """Up to ``n_steps`` plant steps on held rotor-speed commands (rad/s), no :class:`Truth` built.
+
+        The same steps, bit for bit, as ``n_steps`` calls of :meth:`step`,
+        but the calm stretches run as one compiled loop: while the
+        environment's ``calm_until_s()`` (see
+        :meth:`sim.environment.WindAndTosses.calm_until_s`) says the next
+        steps see no wind, force or torque, it is not sampled.  Otherwise
+        (or for an environment without ``calm_until_s``) it is sampled
+        before every step, as :meth:`step` does.
+
+        Parameters
+        ----------
+        rotor_speed_cmd_rad_s : (4,) array_like
+            Finite commands, held over the steps.
+        n_steps : int
+            Most steps to take (>= 1).
+        until_s : float
+            Stop after the first step whose end time (:attr:`time_s`)
+            reaches this, e.g. the next sensor sample's time.
+
+        Returns
+        -------
+        int
+            The steps taken.
+        """
+        cmd = self._cmd
+        cmd[:] = rotor_speed_cmd_rad_s
+        env = self.environment
+        calm_until = getattr(env, "calm_until_s", None)
+        args = (self._p, self._inertia, self._inertia_inv, self._soc_points, self._ocv_points, self._aux)
+        done = 0
+        while done < n_steps:
+            calm = calm_until() if calm_until is not None else -math.inf
+            if self.time_s < calm:  # calm: one compiled run up to the first step starting at or after `calm`
+                k, t = plant_run(self._x, cmd, _ZERO3, _ZERO3, _ZERO3, self.dt_s, *args, self.time_s,
+                                 n_steps - done, min(until_s, calm))  # fmt: skip
+            else:
+                if not math.isfinite(cmd[0] + cmd[1] + cmd[2] + cmd[3]) and not np.isfinite(cmd).all():
+                    k = -1  # checked before the environment draws anything
+                else:
+                    d = env.sample(self.time_s, self.dt_s)
+                    k, t = plant_run(self._x, cmd, d.force_n, d.torque_n_m, d.wind_m_s, self.dt_s, *args,
+                                     self.time_s, 1, until_s)  # fmt: skip
+            if k < 0:
+                raise ValueError(f"rotor_speed_cmd_rad_s: must be finite, got {cmd}")
+            self.time_s = t
+            done += k
+            if t >= until_s:
+                break
+        return done
+
     def truth(self) -> Truth:
-        """The current true state."""
-        x, aux = self._x, self._aux
+        """The current true state (its arrays are views of one private copy)."""
+        aux = self._aux
+        buf = np.concatenate((self._x, aux))
         return Truth(
-            time_s=self.time_s,
-            position_m=x[0:3].copy(),
-            velocity_m_s=x[3:6].copy(),
-            quaternion=x[6:10].copy(),
-            omega_rad_s=x[10:13].copy(),
-            rotor_speed_rad_s=x[13:17].copy(),
-            motor_current_a=x[17:21].copy(),
-            specific_force_m_s2=aux[0:3].copy(),
-            battery_voltage_v=float(aux[A_VBUS]),
-            battery_current_a=float(aux[A_IBAT]),
-            battery_soc=float(x[SOC]),
-            on_ground=bool(aux[A_GROUND] > 0.5),
+            self.time_s,
+            buf[0:3],  # position_m
+            buf[3:6],  # velocity_m_s
+            buf[6:10],  # quaternion
+            buf[10:13],  # omega_rad_s
+            buf[13:17],  # rotor_speed_rad_s
+            buf[17:21],  # motor_current_a
+            buf[N_STATE : N_STATE + 3],  # specific_force_m_s2
+            float(aux[A_VBUS]),
+            float(aux[A_IBAT]),
+            float(buf[SOC]),
+            bool(aux[A_GROUND] > 0.5),
         )

@@ -18,7 +18,7 @@ import numpy as np
 from .environment import Toss, WindAndTosses
 from .params import Vehicle
 from .plant import Plant, Truth, initial_state
-from .sensors import SensorReadings, SensorSuite
+from .sensors import _NO_READINGS, SensorReadings, SensorSuite
 
 
 def _merge(a: SensorReadings | None, b: SensorReadings) -> SensorReadings:
@@ -57,20 +57,46 @@ class World:
         self.plant = Plant(vehicle, rate_hz=plant_rate_hz, environment=self.environment, state=state)
         self.sensors = SensorSuite(vehicle.sensors, vehicle.environment.gravity_m_s2, sensor_rng,
                                    position_enabled=position_sensor)  # fmt: skip
-        self.truth: Truth = self.plant.truth()
+        self._truth: Truth | None = self.plant.truth()
 
     @property
     def time_s(self) -> float:
         return self.plant.time_s
 
+    @property
+    def truth(self) -> Truth:
+        """The true state at the end of the last :meth:`advance` (built on first use)."""
+        if self._truth is None:
+            self._truth = self.plant.truth()
+        return self._truth
+
     def advance(self, rotor_speed_cmd_rad_s, duration_s: float) -> SensorReadings:
-        """Run the plant for ``duration_s`` (a whole number of plant steps) on held commands."""
-        n = max(1, round(duration_s / self.plant.dt_s))
+        """Run the plant for ``duration_s`` (a whole number of plant steps) on held commands.
+
+        The sensors see the true state after every step at which one of them
+        is due (:attr:`sim.sensors.SensorSuite.next_due_s`); the steps in
+        between run as one compiled loop (:meth:`sim.plant.Plant.advance`),
+        and no :class:`~sim.plant.Truth` is built for them.  The result is
+        the same, bit for bit, as sampling the sensors after every step.
+
+        Returns
+        -------
+        SensorReadings
+            The latest reading of each sensor that reported meanwhile.
+        """
+        plant, sensors = self.plant, self.sensors
+        n = max(1, round(duration_s / plant.dt_s))
         readings = None
-        for _ in range(n):
-            self.truth = self.plant.step(rotor_speed_cmd_rad_s)
-            readings = _merge(readings, self.sensors.sample(self.truth))
-        return readings
+        self._truth = None
+        while n > 0:
+            due = sensors.next_due_s
+            n -= plant.advance(rotor_speed_cmd_rad_s, n, due)
+            if plant.time_s >= due:
+                self._truth = truth = plant.truth()
+                readings = _merge(readings, sensors.sample(truth))
+            else:
+                self._truth = None  # built when asked for
+        return _NO_READINGS if readings is None else readings
 
 
 def with_overrides(vehicle: Vehicle, *, wind_m_s: float | None = None, toss_rate_per_s: float | None = None,
