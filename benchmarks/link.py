@@ -1,0 +1,258 @@
+"""The autopilot process over real UDP: pacing, stream rates, command latency, parameter download.
+
+Prints one JSON object, every figure measured in this run against a real
+``quad-autopilot`` process on loopback, with pymavlink as the ground station:
+
+* deadline misses at ``--speedup 1`` with SDRE at 500 Hz (target < 0.5 %);
+* achieved ATTITUDE rate against the requested 50 Hz and 200 Hz (within 2 %),
+  counted on the vehicle's own ``time_boot_ms``;
+* COMMAND_LONG -> COMMAND_ACK round trip, median and p99 (target median < 10 ms);
+* time to download all parameters (target < 0.3 s);
+* real-time factor at ``--speedup max`` with telemetry on, LQG (target >= 20x).
+
+Run: ``python benchmarks/link.py [--duration S]`` (default 60 s for the pacing run).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("MAVLINK20", "1")
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+from pymavlink import mavutil  # noqa: E402
+
+M = mavutil.mavlink
+AUTOPILOT = [sys.executable, "-c", "import sys; from autopilot.cli import quad_autopilot_main; sys.exit(quad_autopilot_main())"]
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Vehicle:
+    """A quad-autopilot subprocess and a pymavlink ground station listening for it."""
+
+    def __init__(self, *args: str):
+        self.port = free_port()
+        self.gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{self.port}", source_system=255, source_component=190)
+        self.proc = subprocess.Popen([*AUTOPILOT, "--mavlink", f"udpout:127.0.0.1:{self.port}", *args],
+                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)  # fmt: skip
+        if self.gcs.wait_heartbeat(timeout=30) is None:
+            self.close()
+            raise RuntimeError("no heartbeat from the autopilot")
+
+    def recv(self, kinds, timeout=2.0):
+        return self.gcs.recv_match(type=kinds, blocking=True, timeout=timeout)
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+        self.gcs.close()
+
+
+def drain(v: Vehicle) -> None:
+    """Drop what has queued up in the socket, so the next message read is current."""
+    while v.gcs.recv_match(blocking=False) is not None:
+        pass
+
+
+def take_off(v: Vehicle, altitude_m: float = 2.5, timeout: float = 60.0) -> None:
+    """Wait for the pre-arm checks, arm, take off (MAVSDK style: NaN parameters) and climb."""
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        s = v.recv("SYS_STATUS", 1.0)
+        if s is not None and s.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK:
+            break
+    nan = float("nan")
+    for command, params in ((M.MAV_CMD_COMPONENT_ARM_DISARM, (1, 0, 0, 0, 0, 0, 0)),
+                            (M.MAV_CMD_NAV_TAKEOFF, (nan, nan, nan, nan, nan, nan, altitude_m))):  # fmt: skip
+        v.gcs.mav.command_long_send(v.gcs.target_system, 1, command, 0, *params)
+        while True:
+            ack = v.recv("COMMAND_ACK", 5.0)
+            if ack is None:
+                raise RuntimeError(f"no ACK for command {command}")
+            if ack.command == command:
+                if ack.result != M.MAV_RESULT_ACCEPTED:
+                    raise RuntimeError(f"command {command} refused: {ack}")
+                break
+    while time.monotonic() < end:
+        msg = v.recv("GLOBAL_POSITION_INT", 1.0)
+        if msg is not None and msg.relative_alt > (altitude_m - 0.2) * 1000:
+            return
+    raise RuntimeError("did not reach the takeoff altitude")
+
+
+def named_value(v: Vehicle, name: str, timeout: float = 3.0) -> float:
+    end = time.monotonic() + timeout
+    while time.monotonic() < end:
+        msg = v.recv("NAMED_VALUE_FLOAT", 0.5)
+        if msg is not None and msg.name == name:
+            return float(msg.value)
+    raise RuntimeError(f"no NAMED_VALUE_FLOAT {name}")
+
+
+def set_interval(v: Vehicle, msg_id: int, interval_us: int) -> None:
+    v.gcs.mav.command_long_send(v.gcs.target_system, 1, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, msg_id, interval_us,
+                                0, 0, 0, 0, 0)  # fmt: skip
+    ack = v.recv("COMMAND_ACK", 3)
+    if ack is None or ack.result != M.MAV_RESULT_ACCEPTED:
+        raise RuntimeError(f"SET_MESSAGE_INTERVAL refused: {ack}")
+
+
+def attitude_rate(v: Vehicle, rate_hz: float, seconds: float = 10.0) -> dict:
+    set_interval(v, M.MAVLINK_MSG_ID_ATTITUDE, int(round(1e6 / rate_hz)))
+    time.sleep(0.5)  # let the new rate settle
+    drain(v)
+    first = last = None
+    count = 0
+    end = time.monotonic() + seconds
+    while time.monotonic() < end:
+        msg = v.recv("ATTITUDE", 1.0)
+        if msg is None:
+            continue
+        if first is None:
+            first = msg.time_boot_ms
+        else:
+            count += 1
+        last = msg.time_boot_ms
+    achieved = count / ((last - first) / 1000.0)
+    return {"requested_hz": rate_hz, "achieved_hz": achieved, "error_pct": 100 * (achieved - rate_hz) / rate_hz}
+
+
+def command_round_trip(v: Vehicle, n: int = 200) -> dict:
+    times = []
+    for _ in range(n):
+        t0 = time.perf_counter()
+        v.gcs.mav.command_long_send(v.gcs.target_system, 1, M.MAV_CMD_REQUEST_MESSAGE, 0,
+                                    M.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)  # fmt: skip
+        while True:
+            ack = v.recv("COMMAND_ACK", 2.0)
+            if ack is None:
+                raise RuntimeError("no COMMAND_ACK")
+            if ack.command == M.MAV_CMD_REQUEST_MESSAGE:
+                break
+        times.append(time.perf_counter() - t0)
+        time.sleep(0.005)
+    t = np.array(times) * 1e3
+    return {"n": n, "median_ms": float(np.median(t)), "p99_ms": float(np.percentile(t, 99))}
+
+
+def parameter_download(v: Vehicle) -> dict:
+    t0 = time.perf_counter()
+    v.gcs.mav.param_request_list_send(v.gcs.target_system, 1)
+    seen: set[int] = set()
+    count = None
+    while count is None or len(seen) < count:
+        msg = v.recv("PARAM_VALUE", 2.0)
+        if msg is None:
+            raise RuntimeError(f"parameter download stalled at {len(seen)}/{count}")
+        count = msg.param_count
+        seen.add(msg.param_index)
+    return {"count": count, "seconds": time.perf_counter() - t0}
+
+
+def _sim_time_and_misses(v: Vehicle) -> tuple[float, float]:
+    """(simulated s, deadline misses so far) from the vehicle's own telemetry."""
+    drain(v)
+    pct = None
+    while pct is None:
+        msg = v.recv("NAMED_VALUE_FLOAT", 2.0)
+        if msg is None:
+            raise RuntimeError("no NAMED_VALUE_FLOAT")
+        if msg.name == "miss_pct":
+            pct, t = float(msg.value), msg.time_boot_ms / 1000.0
+    return t, pct / 100.0 * t * 500.0  # misses = pct x samples (500 Hz)
+
+
+def pacing(duration_s: float) -> dict:
+    """SDRE at 500 Hz in real time, hovering at 2.5 m: the misses over ``duration_s`` of flight."""
+    v = Vehicle("--controller", "sdre", "--rate", "500", "--speedup", "1")
+    try:
+        take_off(v)
+        t0, m0 = _sim_time_and_misses(v)
+        time.sleep(duration_s)
+        t1, m1 = _sim_time_and_misses(v)
+        ctrl_us = named_value(v, "ctrl_us")
+        rates = [attitude_rate(v, 50.0), attitude_rate(v, 200.0)]
+        rtt = command_round_trip(v)
+        params = parameter_download(v)
+    finally:
+        v.close()
+    samples = (t1 - t0) * 500.0
+    return {"flight_s": t1 - t0, "deadline_misses": round(m1 - m0), "deadline_miss_pct": 100 * (m1 - m0) / samples,
+            "controller_us_median": ctrl_us, "attitude_rates": rates, "command_round_trip": rtt,
+            "parameter_download": params}  # fmt: skip
+
+
+def lockstep(duration_s: float = 20.0) -> dict:
+    """LQG at --speedup max with the default telemetry streams, flying: simulated over wall time."""
+    v = Vehicle("--controller", "lqg", "--speedup", "max", "--duration", str(duration_s + 30.0))
+    try:
+        take_off(v)
+        drain(v)
+        first = v.recv("ATTITUDE", 2.0)
+        w0 = time.perf_counter()
+        received = 0
+        last = first
+        while time.perf_counter() - w0 < 3.0 and last.time_boot_ms - first.time_boot_ms < duration_s * 1000:
+            msg = v.gcs.recv_match(blocking=True, timeout=1.0)
+            if msg is None:
+                break
+            received += 1
+            if msg.get_type() == "ATTITUDE":
+                last = msg
+        wall = time.perf_counter() - w0
+    finally:
+        v.close()
+    simulated = (last.time_boot_ms - first.time_boot_ms) / 1000.0
+    return {"simulated_s": simulated, "wall_s": wall, "real_time_factor": simulated / wall,
+            "telemetry_messages_received": received}  # fmt: skip
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="seconds of the real-time SDRE pacing run")
+    args = parser.parse_args(argv)
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+    p = pacing(args.duration)
+    ls = lockstep()
+    result = {
+        "benchmark": "link",
+        "pacing_sdre_500hz_speedup_1": p,
+        "lockstep_lqg": ls,
+        "targets": {
+            "deadline_miss_pct_below": 0.5,
+            "attitude_rate_error_pct_within": 2.0,
+            "command_round_trip_median_ms_below": 10.0,
+            "parameter_download_s_below": 0.3,
+            "lockstep_real_time_factor_at_least": 20.0,
+        },
+    }
+    result["meets"] = {
+        "deadline_misses": p["deadline_miss_pct"] < 0.5,
+        "attitude_rates": all(abs(r["error_pct"]) <= 2.0 for r in p["attitude_rates"]),
+        "command_round_trip": p["command_round_trip"]["median_ms"] < 10.0,
+        "parameter_download": p["parameter_download"]["seconds"] < 0.3,
+        "lockstep": ls["real_time_factor"] >= 20.0,
+    }
+    print(json.dumps(result, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
