@@ -224,6 +224,8 @@ def build_quad_autopilot_parser() -> argparse.ArgumentParser:
     p.add_argument("--radio-loss", type=_probability, default=0.0, metavar="P", help="packet loss each way, 0..1")
     p.add_argument("--radio-latency", type=_non_negative, default=0.0, metavar="MS", help="one-way latency, ms")
     p.add_argument("--radio-baud", type=_count, default=0, metavar="N", help="radio bandwidth in baud (0 = unlimited)")
+    p.add_argument("--identity", choices=("px4", "generic"), default="px4",
+                   help="HEARTBEAT autopilot type; custom_mode keeps PX4's layout (what MAVSDK decodes for both)")  # fmt: skip
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("-v", "--verbose", action="store_true")
     return p
@@ -259,7 +261,7 @@ def cmd_autopilot(args) -> int:
         raise CliError(f"--mavlink: {err}") from None
     options = AutopilotOptions(controller=args.controller, rate_hz=args.rate, plant_rate_hz=args.plant_rate,
                                system_id=sysid, home=args.home, position_sensor=args.position_sensor,
-                               seed=args.seed, params_file=args.params)  # fmt: skip
+                               seed=args.seed, params_file=args.params, identity=args.identity)  # fmt: skip
     try:
         autopilot = Autopilot(vehicle, options)
     except ParamFileError as err:

@@ -69,6 +69,7 @@ class AutopilotOptions:
     position_sensor: bool = False
     seed: int = 0
     params_file: Path | None = None
+    identity: str = "px4"  # HEARTBEAT autopilot type: "px4" (default) or "generic"; custom_mode is PX4's either way
 
 
 class Autopilot:
@@ -81,6 +82,8 @@ class Autopilot:
     """
 
     def __init__(self, vehicle: Vehicle, options: AutopilotOptions = AutopilotOptions()):
+        if options.identity not in ("px4", "generic"):
+            raise ValueError(f"identity: must be px4 or generic, got {options.identity!r}")
         if options.controller not in ("lqg", "sdre"):
             raise ValueError(f"controller: must be lqg or sdre, got {options.controller!r}")
         self.vehicle = vehicle
@@ -315,5 +318,6 @@ class Autopilot:
             failsafe_text=self.failsafe_text,
             errors_comm=self.protocol.codec.counters.errors & 0xFFFF,
             capabilities=self.protocol.capabilities,
+            autopilot_type=M.MAV_AUTOPILOT_PX4 if self.options.identity == "px4" else M.MAV_AUTOPILOT_GENERIC,
             sysid=self.options.system_id,
         )

@@ -469,3 +469,21 @@ def test_return_to_launch_and_change_speed(ground):
     ground.run_until(lambda m: m.get_type() == "HEARTBEAT" and not m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, 20,
                      "disarmed after RTL")  # fmt: skip
     assert "Disarmed after landing" in ground.texts()
+
+
+def test_generic_identity_keeps_the_px4_mode_layout():
+    from autopilot.mavlink._dialect import mavlink as mav
+    from autopilot.vehicle import Autopilot, AutopilotOptions
+    from sim.params import load_vehicle
+
+    ap = Autopilot(load_vehicle("default"), AutopilotOptions(identity="generic"))
+    decoder = mav.MAVLink(None)
+    decoder.robust_parsing = True
+    beats = []
+    for _ in range(600):
+        for data in ap.step():
+            for m in decoder.parse_buffer(data) or ():
+                if m.get_type() == "HEARTBEAT":
+                    beats.append(m)
+    assert beats and all(b.autopilot == mav.MAV_AUTOPILOT_GENERIC for b in beats)
+    assert beats[0].custom_mode == (2 << 16)  # ALTCTL in PX4's layout (no position sensor)
