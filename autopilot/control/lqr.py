@@ -95,6 +95,7 @@ import time
 from dataclasses import dataclass, fields
 
 import control
+import numba
 import numpy as np
 import scipy.optimize
 
@@ -356,11 +357,80 @@ def _mode_key(setpoint: Setpoint) -> str:
     return setpoint.mode
 
 
+# ---------------------------------------------------------------------------
+# Compiled per-sample kernels.  On arrays of 4 to 13 elements numpy spends
+# its time in per-call overhead (about 1 us per ufunc or reduction); one
+# numba call (~0.3 us) does the whole error or feedback law.
+# ---------------------------------------------------------------------------
+
+_jit = numba.njit(cache=True, nogil=True)
+
+# setpoint codes of the kernels, and the layout of the setpoint vector
+_MODE_CODES = {"position": 0, "altitude": 1, "attitude": 2, "attitude_yaw_rate": 3}
+
+
+def _setpoint_vector(setpoint: Setpoint) -> np.ndarray:
+    """[position (3), velocity (3), yaw, roll, pitch, yaw rate (0 if None)] of ``setpoint``."""
+    rate = setpoint.yaw_rate_rad_s
+    return np.array([*setpoint.position_m, *setpoint.velocity_m_s, setpoint.yaw_rad, setpoint.roll_rad,
+                     setpoint.pitch_rad, 0.0 if rate is None else rate], dtype=float)  # fmt: skip
+
+
+@_jit
+def _wrap(a):
+    # the same expression as wrap_angle (numba's float % follows Python's)
+    return -((-a + math.pi) % (2.0 * math.pi) - math.pi)
+
+
+@_jit
+def _error_kernel(x, sp, code, integral, e):
+    """Write the augmented deviation into ``e`` (13,); False if ``x`` is not finite."""
+    finite = True
+    for i in range(12):
+        if not math.isfinite(x[i]):
+            finite = False
+    for i in range(6):
+        e[i] = x[i] - sp[i]
+    if code >= 2:  # attitude: roll and pitch relative to their setpoints
+        e[6] = _wrap(x[6] - sp[7])
+        e[7] = _wrap(x[7] - sp[8])
+    else:
+        e[6] = _wrap(x[6])
+        e[7] = x[7]
+    e[8] = _wrap(x[8] - sp[6])
+    for i in range(9, 12):
+        e[i] = x[i]
+    if code == 3:  # yaw rate instead of heading
+        e[8] = 0.0
+        e[11] = x[11] - sp[9]
+    e[12] = integral
+    return finite
+
+
+@_jit
+def _feedback_kernel(k, e, psi, rotate, u):
+    """``u = -K e`` (4,), with the horizontal errors first rotated into the heading frame if ``rotate``."""
+    n = e.shape[0]
+    er = e.copy()
+    if rotate:
+        c, s = math.cos(psi), math.sin(psi)
+        for i in (0, 3):  # R_z(psi)^T
+            ex, ey = e[i], e[i + 1]
+            er[i] = c * ex + s * ey
+            er[i + 1] = -s * ex + c * ey
+    for r in range(4):
+        acc = 0.0
+        for j in range(n):
+            acc += k[r, j] * er[j]
+        u[r] = -acc
+
+
 class _StateFeedbackController:
     """What LQR and SDRE share: errors, integrator, mixer, output, handover.
 
     Subclasses implement ``_control(mode, e, x_hat) -> (u_dev (4,), fallback, info)``
-    with ``e`` the augmented deviation (13,) in K0.
+    with ``e`` the augmented deviation (13,) in K0; ``u_dev`` must be a new
+    array (it becomes the sample's ``wrench_demand``).
     """
 
     name = "state-feedback"
@@ -384,9 +454,16 @@ class _StateFeedbackController:
         self.weights = weights
         self._q, self._r = weights.Q, weights.R
         self.lqr_gains = design_gains(self.params, weights)
+        self._k_int, self._int_lim = self._integrator_constants()
         self.altitude_integral_m_s = 0.0
         self.last_rotor_speed_rad_s = np.full(4, self.params.hover_rotor_speed_rad_s)
         self.last_mix = None  # the last sample's MixerResult
+        # the last setpoint seen by compute() and what was derived from it
+        # (Setpoint is frozen: the same object always means the same values)
+        self._sp = None
+        self._sp_mode = "altitude"
+        self._sp_code = 1
+        self._sp_vec = np.zeros(10)
 
     # ------------------------------------------------------------ weights
     def set_weights(self, weights: LqrWeights) -> None:
@@ -396,6 +473,7 @@ class _StateFeedbackController:
         self.weights = weights
         self._q, self._r = weights.Q, weights.R
         self.lqr_gains = design_gains(self.params, weights)
+        self._k_int, self._int_lim = self._integrator_constants()
 
     def gain(self, mode: str) -> np.ndarray:
         """The (4, 13) hover LQR gain of ``mode`` (a key of ``MODE_STATES``)."""
@@ -410,24 +488,26 @@ class _StateFeedbackController:
             return 0.0
         return self.weights.integral_limit_fraction * self.hover_thrust_n / k
 
+    def _integrator_constants(self) -> tuple[float, float]:
+        """The altitude gain's integral entry and the integrator limit (per design)."""
+        return float(self.lqr_gains["altitude"][0, I_INT]), float(self._integral_limit())
+
     # ------------------------------------------------------------ errors
     def error(self, x_hat: np.ndarray, setpoint: Setpoint) -> np.ndarray:
-        """The augmented deviation ``e`` (13,) in K0 for ``setpoint``."""
+        """The augmented deviation ``e`` (13,) in K0 for ``setpoint``.
+
+        ``[r - r_ref, v - v_ref, wrap(phi - phi_ref), theta - theta_ref,
+        wrap(psi - psi_ref), omega, int(z - z_ref)]``: outside attitude mode
+        the roll and pitch references are level (and pitch is not wrapped);
+        with ``Setpoint.yaw_rate_rad_s`` set (attitude mode) the heading
+        error is 0 and the yaw-rate error replaces ``omega_z``.
+        """
+        x = np.ascontiguousarray(x_hat, dtype=float)
+        if x.shape != (12,):
+            raise ValueError(f"x_hat: must have shape (12,), got {x.shape}")
         e = np.empty(N_AUG)
-        e[0:3] = x_hat[0:3] - np.asarray(setpoint.position_m)
-        e[3:6] = x_hat[3:6] - np.asarray(setpoint.velocity_m_s)
-        if setpoint.mode == "attitude":
-            e[6] = wrap_angle(x_hat[6] - setpoint.roll_rad)
-            e[7] = wrap_angle(x_hat[7] - setpoint.pitch_rad)
-        else:
-            e[6] = wrap_angle(x_hat[6])
-            e[7] = x_hat[7]
-        e[8] = wrap_angle(x_hat[8] - setpoint.yaw_rad)
-        e[9:12] = x_hat[9:12]
-        if setpoint.mode == "attitude" and setpoint.yaw_rate_rad_s is not None:
-            e[8] = 0.0
-            e[11] = x_hat[11] - setpoint.yaw_rate_rad_s
-        e[I_INT] = self.altitude_integral_m_s
+        code = _MODE_CODES[_mode_key(setpoint)]
+        _error_kernel(x, _setpoint_vector(setpoint), code, float(self.altitude_integral_m_s), e)
         return e
 
     # ------------------------------------------------------------ protocol
@@ -450,30 +530,35 @@ class _StateFeedbackController:
         x_hat = np.asarray(x_hat, dtype=float)
         if x_hat.shape != (12,):
             raise ValueError(f"x_hat: must have shape (12,), got {x_hat.shape}")
-        if not isinstance(setpoint, Setpoint):
-            raise TypeError(f"setpoint: must be a Setpoint, got {type(setpoint).__name__}")
+        if setpoint is not self._sp:
+            if not isinstance(setpoint, Setpoint):
+                raise TypeError(f"setpoint: must be a Setpoint, got {type(setpoint).__name__}")
+            self._sp_mode = _mode_key(setpoint)
+            self._sp_code = _MODE_CODES[self._sp_mode]
+            self._sp_vec = _setpoint_vector(setpoint)
+            self._sp = setpoint
         if not (math.isfinite(dt_s) and dt_s >= 0.0):
             raise ValueError(f"dt_s: must be a finite number >= 0, got {dt_s!r}")
-        mode = _mode_key(setpoint)
+        mode = self._sp_mode
         fallback = None
         info: dict = {"mode": mode}
-        if not np.all(np.isfinite(x_hat)):
+        e = np.empty(N_AUG)
+        if not x_hat.flags.c_contiguous:
+            x_hat = np.ascontiguousarray(x_hat)
+        if not _error_kernel(x_hat, self._sp_vec, self._sp_code, float(self.altitude_integral_m_s), e):
             info["bad_estimate"] = True
             demand = np.full(4, np.nan)
             e = None
-            u_dev = np.zeros(4)
         else:
-            e = self.error(x_hat, setpoint)
-            u_dev, fallback, extra = self._control(mode, e, x_hat)
-            info.update(extra)
-            demand = np.empty(4)
-            demand[1:] = u_dev[1:]
-            if setpoint.mode == "attitude":
+            demand, fallback, extra = self._control(mode, e, x_hat)
+            if extra:
+                info.update(extra)
+            if self._sp_code >= 2:  # attitude
                 demand[0] = self.hover_thrust_n if setpoint.thrust_n is None else setpoint.thrust_n
             else:
-                demand[0] = self._collective_n(u_dev[0], x_hat)
+                demand[0] = self._collective_n(demand[0], x_hat)
         mix = self.mixer.mix(demand)
-        if e is not None and setpoint.mode != "attitude":
+        if e is not None and self._sp_code < 2:
             self._integrate(e[2], dt_s, mix, demand)
         self.last_rotor_speed_rad_s = mix.rotor_speed_rad_s
         self.last_mix = mix
@@ -489,12 +574,12 @@ class _StateFeedbackController:
         )
 
     def _integrate(self, z_err: float, dt_s: float, mix, demand) -> None:
-        k_int = self.lqr_gains["altitude"][0, I_INT]
-        push = -k_int * z_err  # sign of the change integration makes to U
-        cut = mix.wrench_applied[0] - demand[0]  # < 0: collective was cut down
+        z_err = float(z_err)
+        push = -self._k_int * z_err  # sign of the change integration makes to U
+        cut = float(mix.wrench_applied[0] - demand[0])  # < 0: collective was cut down
         if (cut < -1e-9 and push > 0) or (cut > 1e-9 and push < 0):
             return
-        lim = self._integral_limit()
+        lim = self._int_lim
         self.altitude_integral_m_s = min(max(self.altitude_integral_m_s + z_err * dt_s, -lim), lim)
 
     def reset(self) -> None:
@@ -564,10 +649,7 @@ class LqrController(_StateFeedbackController):
         super().__init__(vehicle, weights, rate_hz, mixer)
 
     def _control(self, mode, e, x_hat):
-        if mode == "position":
-            e = e.copy()
-            c, s = math.cos(x_hat[8]), math.sin(x_hat[8])
-            for i in (0, 3):  # into the heading frame: R_z(psi)^T
-                ex, ey = e[i], e[i + 1]
-                e[i], e[i + 1] = c * ex + s * ey, -s * ex + c * ey
-        return -(self.lqr_gains[mode] @ e), None, {}
+        # position mode: the horizontal errors into the heading frame, R_z(psi)^T
+        u = np.empty(4)
+        _feedback_kernel(self.lqr_gains[mode], e, float(x_hat[8]), mode == "position", u)
+        return u, None, None

@@ -30,6 +30,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 
 from sim.euler_model import EulerModelParams
@@ -113,6 +114,10 @@ class Mixer:
         ).T  # fmt: skip
         self.wrench_bound = np.abs(corners).max(axis=1)
         self._clip_bound = 1e6 * self.wrench_bound
+        # everything the compiled mix needs, in one array (see _mix)
+        self._table = np.ascontiguousarray(
+            np.column_stack([self.allocation, self._col_u, self._col_rp, self._col_yaw, self._clip_bound])
+        )
 
     # ------------------------------------------------------------ helpers
     def rotor_speed_to_wrench(self, rotor_speed_rad_s) -> np.ndarray:
@@ -124,9 +129,7 @@ class Mixer:
 
     def _collective_interval(self, s_diff: np.ndarray) -> tuple[float, float]:
         """Collective thrusts U for which ``col_u U + s_diff`` lies inside the limits."""
-        low = np.max((self._s_min - s_diff) / self._col_u)
-        high = np.min((self._s_max - s_diff) / self._col_u)
-        return float(low), float(high)
+        return _collective_interval(self._col_u, np.asarray(s_diff, dtype=float), self._s_min, self._s_max)
 
     def _roll_pitch_scale_limit(self, s_rp: np.ndarray) -> float:
         """Largest beta in [0, 1] for which some collective fits ``beta * s_rp``.
@@ -134,14 +137,7 @@ class Mixer:
         Feasible iff for every pair (i, j):
         ``(s_min - beta r_i) / c_i <= (s_max - beta r_j) / c_j``.
         """
-        c = self._col_u
-        beta = 1.0
-        for i in range(4):
-            for j in range(4):
-                slope = s_rp[j] * c[i] - s_rp[i] * c[j]
-                if slope > 0.0:
-                    beta = min(beta, (self._s_max * c[i] - self._s_min * c[j]) / slope)
-        return max(beta, 0.0)
+        return _roll_pitch_scale_limit(self._col_u, np.asarray(s_rp, dtype=float), self._s_min, self._s_max)
 
     # ------------------------------------------------------------ the mix
     def mix(self, wrench) -> MixerResult:
@@ -157,66 +153,122 @@ class Mixer:
         -------
         MixerResult
         """
-        w = np.array(wrench, dtype=float, copy=True).reshape(-1)
-        if w.shape != (4,):
-            raise ValueError(f"wrench: must have 4 elements [U, tau_x, tau_y, tau_z], got shape {w.shape}")
-        saturated = False
-        if not np.all(np.abs(w) <= self._clip_bound):  # NaN, inf or absurdly large
+        if type(wrench) is np.ndarray and wrench.dtype == np.float64 and wrench.shape == (4,):
+            w = wrench  # the kernel does not write to it
+        else:
+            w = np.array(wrench, dtype=float, copy=True).reshape(-1)
+            if w.shape != (4,):
+                raise ValueError(f"wrench: must have 4 elements [U, tau_x, tau_y, tau_z], got shape {w.shape}")
+        speeds = np.empty(4)
+        applied = np.empty(4)
+        saturated, shift, alpha, beta = _mix(w, self._table, self._s_min, self._s_max, self.hover_thrust_n,
+                                             speeds, applied)  # fmt: skip
+        return MixerResult(speeds, applied, saturated, shift, alpha, beta)
+
+    __call__ = mix
+
+
+# ---------------------------------------------------------------------------
+# Compiled kernels (one call per sample: numpy's per-call overhead on (4,)
+# arrays, ~1 us per reduction, was most of the mixer's 13 us)
+# ---------------------------------------------------------------------------
+
+# error_model="numpy": a ratio with a zero denominator is +-inf (which min()
+# discards), as under np.errstate(divide="ignore"), not ZeroDivisionError.
+_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+
+
+@_jit
+def _collective_interval(col_u, s_diff, s_min, s_max):
+    low = -math.inf
+    high = math.inf
+    for i in range(4):
+        low = max(low, (s_min - s_diff[i]) / col_u[i])
+        high = min(high, (s_max - s_diff[i]) / col_u[i])
+    return low, high
+
+
+@_jit
+def _roll_pitch_scale_limit(c, s_rp, s_min, s_max):
+    beta = 1.0
+    for i in range(4):
+        for j in range(4):
+            slope = s_rp[j] * c[i] - s_rp[i] * c[j]
+            if slope > 0.0:
+                beta = min(beta, (s_max * c[i] - s_min * c[j]) / slope)
+    return max(beta, 0.0)
+
+
+@_jit
+def _mix(w_in, table, s_min, s_max, hover_thrust, speeds, applied):
+    """The mix of the module docstring, written into ``speeds`` and ``applied``.
+
+    ``table`` (4, 9) holds, by columns, the allocation M (0-3), the columns
+    of M^-1 for the collective (4), roll/pitch (5-6) and yaw (7), and the
+    clip bound of each wrench component (8).  Returns (saturated, collective
+    shift, yaw scale, roll/pitch scale).
+    """
+    scratch = np.empty((5, 4))
+    w, s_rp, s_yaw, s, s0 = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
+    saturated = False
+    for i in range(4):
+        w[i] = w_in[i]
+        if not abs(w[i]) <= table[i, 8]:  # NaN, inf or absurdly large
             saturated = True
-            if math.isnan(w[0]):
-                w[0] = self.hover_thrust_n
-            w[1:][np.isnan(w[1:])] = 0.0
-            w = np.clip(w, -self._clip_bound, self._clip_bound)
-        u_demand = float(w[0])
-        tau_rp = w[1:3]
-        s_rp = self._col_rp @ tau_rp
-        s_yaw = self._col_yaw * w[3]
-
-        s = self._col_u * u_demand + s_rp + s_yaw
-        if np.all(s >= self._s_min) and np.all(s <= self._s_max):
-            speeds = np.sqrt(s)
-            return MixerResult(speeds, self.allocation @ s, saturated)
-
-        with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
-            # ratios with tiny denominators overflow to inf, which min() discards
-            return self._saturate(u_demand, s_rp, s_yaw, float(w[3]))
-
-    def _saturate(self, u_demand: float, s_rp: np.ndarray, s_yaw: np.ndarray, yaw: float) -> MixerResult:
-        """The priority cut of the module docstring for a demand that does not fit."""
+    if saturated:
+        if math.isnan(w[0]):
+            w[0] = hover_thrust
+        for i in range(1, 4):
+            if math.isnan(w[i]):
+                w[i] = 0.0
+        for i in range(4):
+            w[i] = min(max(w[i], -table[i, 8]), table[i, 8])
+    u_demand = w[0]
+    col_u = table[:, 4]
+    fits = True
+    for i in range(4):
+        s_rp[i] = table[i, 5] * w[1] + table[i, 6] * w[2]
+        s_yaw[i] = table[i, 7] * w[3]
+        s[i] = col_u[i] * u_demand + s_rp[i] + s_yaw[i]
+        if not (s[i] >= s_min and s[i] <= s_max):
+            fits = False
+    shift = 0.0
+    alpha = 1.0
+    beta = 1.0
+    if not fits:
+        # the priority cut
         saturated = True
-        beta = 1.0
-        alpha = 1.0
-        low, high = self._collective_interval(s_rp)
+        low, high = _collective_interval(col_u, s_rp, s_min, s_max)
         if low > high:
             # 3. roll/pitch wider than the rotors' range: scale it, drop yaw
-            beta = self._roll_pitch_scale_limit(s_rp)
-            s_rp = beta * s_rp
+            beta = _roll_pitch_scale_limit(col_u, s_rp, s_min, s_max)
+            for i in range(4):
+                s_rp[i] = beta * s_rp[i]
             alpha = 0.0
-            low, high = self._collective_interval(s_rp)
+            low, high = _collective_interval(col_u, s_rp, s_min, s_max)
             if low > high:  # rounding at the edge: take the midpoint
                 low = high = 0.5 * (low + high)
         # 1. collective as close to the demand as the roll/pitch differential allows
         u = min(max(u_demand, low), high)
-        s0 = self._col_u * u + s_rp
-        if alpha > 0.0 and yaw != 0.0:
+        for i in range(4):
+            s0[i] = col_u[i] * u + s_rp[i]
+        if alpha > 0.0 and w[3] != 0.0:
             # 2. the largest share of yaw that fits at this collective
             for i in range(4):
                 y = s_yaw[i]
                 if y > 0.0:
-                    alpha = min(alpha, (self._s_max - s0[i]) / y)
+                    alpha = min(alpha, (s_max - s0[i]) / y)
                 elif y < 0.0:
-                    alpha = min(alpha, (self._s_min - s0[i]) / y)
+                    alpha = min(alpha, (s_min - s0[i]) / y)
             alpha = min(max(alpha, 0.0), 1.0)
-        s = np.clip(s0 + alpha * s_yaw, self._s_min, self._s_max)
-        speeds = np.sqrt(s)
-        applied = self.allocation @ s
-        return MixerResult(
-            rotor_speed_rad_s=speeds,
-            wrench_applied=applied,
-            saturated=saturated,
-            collective_shift_n=float(applied[0] - u_demand),
-            yaw_scale=float(alpha),
-            roll_pitch_scale=float(beta),
-        )
-
-    __call__ = mix
+        for i in range(4):
+            s[i] = min(max(s0[i] + alpha * s_yaw[i], s_min), s_max)
+    for i in range(4):
+        speeds[i] = math.sqrt(s[i])
+        acc = 0.0
+        for j in range(4):
+            acc += table[i, j] * s[j]
+        applied[i] = acc
+    if not fits:
+        shift = applied[0] - u_demand
+    return saturated, shift, alpha, beta

@@ -40,6 +40,19 @@ module does it in a few tens of microseconds by
    :math:`P = U_{21} U_{11}^{-1}`), refined by Newton steps, and finally
    ``scipy.linalg.solve_continuous_are`` (its result checked).
 
+**Subnormal numbers.**  Entries of the solution that are zero in exact
+arithmetic (in the SDRE's altitude mode the vertical subsystem z, v_z,
+int z is decoupled from the attitude: 36 of the 81 entries of P) come out
+of the Schur start as rounding noise (~1e-32), and every warm-started
+Newton step shrinks them further, until after a few hundred samples they
+sit in the subnormal range (below 2.2e-308), where each floating-point
+operation costs ~100 cycles.  That made the 9-state solve take ~150 us
+against ~17 us.  The iterates, the closed loop handed to the Lyapunov
+solver and the powers of its Cayley transform are therefore flushed: an
+entry below ``eps^2`` times the largest of its matrix is set to zero (a
+change ~1e16 times smaller than the rounding error every entry already
+carries; the residual test is made on the flushed iterate).
+
 :func:`is_stabilizable` is the cheap pointwise check the SDRE runs on
 :math:`(A(x), B(x))`: a controllability staircase, then the PBH condition on
 the uncontrollable modes it isolates (a few microseconds).
@@ -79,6 +92,9 @@ _SYM_TOL = math.sqrt(_EPS)
 _SMITH_TAIL = 1e-17
 _SMITH_MAX_DOUBLINGS = 50  # 2^50 terms: only a nearly marginal A_cl needs more
 _SMITH_BLOWUP = 1e30  # ||A_d^(2^j)|| beyond this: A_cl is not Hurwitz
+# Entries of a solution below this times its largest are set to zero (they
+# are rounding noise ~1e16 times below its accuracy; see _flush_tiny).
+_FLUSH_REL = _EPS * _EPS
 # Newton accepts a residual above tol that is at the rounding floor of its
 # evaluation only up to this.
 _FLOOR_CAP = 1e-6
@@ -254,6 +270,27 @@ def _axpy(a, X, b, Y):
 
 
 @_jit
+def _flush_tiny(X):
+    """Set the entries of X below ``_FLUSH_REL * max|X|`` to exactly zero, in place.
+
+    Such entries are far below the rounding error every entry of X carries
+    (about eps ||X||); left alone they can decay, sample after sample, into
+    the subnormal range, where each floating-point operation costs ~100
+    cycles (see the module docstring).
+    """
+    r, c = X.shape
+    xmax = 0.0
+    for i in range(r):
+        for j in range(c):
+            xmax = max(xmax, abs(X[i, j]))
+    thresh = _FLUSH_REL * xmax
+    for i in range(r):
+        for j in range(c):
+            if abs(X[i, j]) < thresh:
+                X[i, j] = 0.0
+
+
+@_jit
 def _symmetrise(X):
     n = X.shape[0]
     for i in range(n):
@@ -351,6 +388,7 @@ def _lyap_smith(Acl, W):
     for j in range(_SMITH_MAX_DOUBLINGS):
         _axpy(1.0, X, 1.0, Ak.T @ (X @ Ak))
         Ak = Ak @ Ak
+        _flush_tiny(Ak)
         a = _fro(Ak)
         if not a < _SMITH_BLOWUP:  # also catches NaN
             return X, False, j + 1
@@ -412,11 +450,13 @@ def _newton_core(A, Q, G, P0, Res, GP, tol, max_iter, qn, an):
             break
         Acl = A.copy()
         _axpy(1.0, Acl, -1.0, GP)
+        _flush_tiny(Acl)
         D, ok, _ = _lyap_smith(Acl, Res)
         if not ok:
             status = _NOT_STABILISING
             break
         _axpy(1.0, P, 1.0, D)
+        _flush_tiny(P)
         iters += 1
     return status, P, iters, rel
 

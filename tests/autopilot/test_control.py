@@ -2,15 +2,14 @@
 
 The closed-loop tests fly the full nonlinear simulator (``sim.plant.Plant`` at
 1 kHz, DC motors, rotor limits) with the controller at 500 Hz fed the true
-state.  The recovery sweep that measures each controller's largest
-recoverable roll runs only with ``QUADPILOT_SLOW=1``.
+state.  The sweep that measures each controller's largest recoverable roll
+is ``benchmarks/recovery_limits.py``, not a test.
 """
 
 from __future__ import annotations
 
 import dataclasses
 import math
-import os
 
 import numpy as np
 import pytest
@@ -209,6 +208,32 @@ def test_yaw_error_is_wrapped():
     x[8] = -math.pi + 0.05
     e = ctrl.error(x, Setpoint(mode="altitude", yaw_rad=math.pi - 0.05))
     assert e[8] == pytest.approx(0.1)
+
+
+def test_error_in_every_setpoint_mode():
+    ctrl = LqrController(VEHICLE)
+    ctrl.altitude_integral_m_s = 0.03
+    x = np.arange(1.0, 13.0) / 10.0
+    sp = Setpoint(mode="position", position_m=(0.1, -0.2, 1.0), velocity_m_s=(0.3, 0.0, -0.1), yaw_rad=0.2)
+    e = ctrl.error(x, sp)
+    np.testing.assert_allclose(e[0:6], x[0:6] - [0.1, -0.2, 1.0, 0.3, 0.0, -0.1])
+    np.testing.assert_allclose(e[6:12], [x[6], x[7], x[8] - 0.2, x[9], x[10], x[11]])
+    assert e[12] == 0.03
+    att = ctrl.error(x, Setpoint(mode="attitude", roll_rad=0.5, pitch_rad=-0.1, yaw_rad=0.0))
+    np.testing.assert_allclose(att[6:9], [x[6] - 0.5, x[7] + 0.1, x[8]])
+    rate = ctrl.error(x, Setpoint(mode="attitude", yaw_rate_rad_s=0.4))
+    assert rate[8] == 0.0 and rate[11] == pytest.approx(x[11] - 0.4)
+
+
+def test_a_new_setpoint_takes_effect_at_once_and_views_are_accepted():
+    ctrl = LqrController(VEHICLE)
+    x = np.zeros(12)
+    x[2] = 2.0
+    a = ctrl.compute(0.0, x, Setpoint(position_m=(0, 0, 2)), 0.0)
+    b = ctrl.compute(0.0, x, Setpoint(position_m=(0, 0, 2), yaw_rad=0.3), 0.0)
+    assert a.wrench_demand[3] == pytest.approx(0.0) and b.wrench_demand[3] > 0.0  # yaw error -0.3: positive torque
+    c = ctrl.compute(0.0, np.stack([x, x], axis=1)[:, 0], Setpoint(position_m=(0, 0, 2), yaw_rad=0.3), 0.0)
+    np.testing.assert_array_equal(c.wrench_demand, b.wrench_demand)  # a strided view gives the same
 
 
 def test_heading_rotation_matches_the_hover_model_at_that_heading():
@@ -419,6 +444,57 @@ def test_failed_solve_falls_back_to_lqr_then_to_the_last_good_gain():
     assert out.fallback == "lqr"
 
 
+def test_gain_from_a_solver_hook_is_checked_for_stability():
+    """A ``care_solver`` hook's gain is checked (eigenvalues); K = 0 leaves the integrators marginal."""
+
+    def no_feedback(a, b, q, r):
+        return np.zeros_like(a), np.zeros((b.shape[1], a.shape[0]))
+
+    ctrl = SdreController(VEHICLE, care_solver=no_feedback)
+    x = np.zeros(12)
+    x[2] = 1.0
+    out = ctrl.compute(0.0, x, Setpoint(mode="altitude", position_m=(0, 0, 1)), 0.002)
+    assert out.fallback == "lqr" and out.info["failure"] == "not_hurwitz"
+    assert ctrl.failure_counts["not_hurwitz"] == 1
+
+
+class CheckedSdre(SdreController):
+    """Checks every gain the SDRE accepts: ``A(x) - B(x) K`` Hurwitz (the controller itself does not compute it)."""
+
+    worst = -math.inf
+
+    def _gain_reduced(self, mode, x_hat, e):
+        k, info = super()._gain_reduced(mode, x_hat, e)
+        if k is not None:
+            a, b = self.sdc(x_hat)
+            ar, br, _, _ = reduce(mode, a, b, self.weights.Q, self.weights.R)
+            self.worst = max(self.worst, np.linalg.eigvals(ar - br @ k).real.max())
+        return k, info
+
+
+@pytest.mark.parametrize("mode", ["altitude", "position"])
+def test_accepted_sdre_gains_are_stabilising_along_a_large_upset(mode):
+    ctrl = CheckedSdre(VEHICLE)
+    f = fly(ctrl, Setpoint(mode=mode, position_m=(0, 0, 2)), 1.5, euler_rad=(math.radians(120), math.radians(30), 0))
+    assert f.fallbacks == 0
+    assert ctrl.worst < 0.0
+
+
+def test_warm_start_history_never_goes_subnormal():
+    """Altitude mode: the vertical subsystem is decoupled, so P has exact zeros that Newton must not
+    shrink into subnormal numbers (each operation on one costs ~100 cycles: the solve took 9x longer)."""
+    ctrl = SdreController(VEHICLE)
+    for k in range(400):
+        t = 0.002 * k
+        x = np.zeros(12)
+        x[6] = math.radians(60) * math.exp(-2 * t) * math.cos(3 * t)
+        x[7], x[9] = 0.1 * x[6], -2 * x[6]
+        assert ctrl.sdre_gain("altitude", x)[0] is not None
+    p = ctrl._solvers["altitude"].last_solution
+    assert not np.any((p != 0) & (np.abs(p) < np.finfo(float).tiny))
+    assert np.count_nonzero(p == 0) == 36  # (z, v_z, int z) x (attitude, rates), both triangles
+
+
 def test_pitch_at_90_deg_is_singular_and_falls_back():
     ctrl = SdreController(VEHICLE)
     x = np.zeros(12)
@@ -546,7 +622,7 @@ def test_attitude_mode_tracks_a_yaw_rate():
 
 @pytest.mark.parametrize("kind", KINDS)
 def test_recovers_from_60_deg_roll(kind):
-    """Far beyond the paper's 30 deg, with true state (the full sweep is below)."""
+    """Far beyond the paper's 30 deg, with true state (the full sweep: benchmarks/recovery_limits.py)."""
     f = fly(make(kind), Setpoint(mode="altitude", position_m=(0, 0, 2)), 5.0, euler_rad=(math.radians(60), 0, 0))
     att, alt = _final_errors(f)
     assert att < 2.0 and alt < 0.1 and not f.touched_ground
@@ -586,36 +662,6 @@ def test_switching_during_a_small_upset_is_smooth(order):
 def test_handover_rejects_foreign_objects():
     with pytest.raises(TypeError, match="other"):
         LqrController(VEHICLE).handover(object())
-
-
-# ---------------------------------------------------------------- the recovery sweep (slow)
-def largest_recoverable_roll_deg(ctrl, mode="altitude", angles=range(10, 95, 5), t_end_s=5.0):
-    """Largest initial roll (deg) from which ``ctrl`` recovers, every smaller one included.
-
-    Criterion: at the end of ``t_end_s`` attitude within 2 deg and altitude
-    within 0.1 m of the setpoint, never touching the ground, from 2 m.
-    """
-    limit = 0
-    for deg in angles:
-        ctrl.reset()
-        f = fly(ctrl, Setpoint(mode=mode, position_m=(0, 0, 2)), t_end_s, euler_rad=(math.radians(deg), 0, 0))
-        att = np.degrees(np.abs(f.x[-1, 6:9])).max()
-        alt = abs(f.x[-1, 2] - 2.0)
-        if att < 2.0 and alt < 0.1 and not f.touched_ground:
-            limit = deg
-        else:
-            break
-    return limit
-
-
-@pytest.mark.skipif(not os.environ.get("QUADPILOT_SLOW"), reason="slow sweep: set QUADPILOT_SLOW=1")
-@pytest.mark.parametrize("mode", ["altitude", "position"])
-def test_recovery_sweep(mode, capsys):
-    lqr = largest_recoverable_roll_deg(LqrController(VEHICLE), mode, angles=range(10, 185, 5))
-    sdre = largest_recoverable_roll_deg(SdreController(VEHICLE), mode, angles=range(10, 185, 5))
-    with capsys.disabled():
-        print(f"\n{mode}: largest recoverable roll, true state: LQR {lqr} deg, SDRE {sdre} deg")
-    assert lqr > 30 and sdre > 30  # both far beyond the paper's ~30 deg with true state
 
 
 def test_mixer_is_shared_and_reported():

@@ -144,3 +144,17 @@ def test_bad_shapes_are_named():
         MIXER.rotor_speed_to_wrench([1.0, 2.0])
     with pytest.raises(TypeError, match="vehicle"):
         Mixer("default")
+
+
+def test_the_demand_array_is_left_alone_and_results_are_fresh():
+    w = np.array([math.nan, 5.0, -math.inf, 0.2])
+    a = MIXER.mix(w)
+    np.testing.assert_array_equal(w, [math.nan, 5.0, -math.inf, 0.2])
+    b = MIXER.mix(np.array([MG, 0.0, 0.0, 0.0]))
+    assert a.rotor_speed_rad_s is not b.rotor_speed_rad_s and a.wrench_applied is not b.wrench_applied
+    assert a.saturated and not b.saturated
+    # a strided view and a list give the same as a contiguous array
+    w = np.array([MG, 0.05, -0.02, 0.01])
+    view = np.stack([w, w], axis=1)[:, 0]
+    for other in (MIXER.mix(view), MIXER.mix(list(w))):
+        np.testing.assert_array_equal(other.rotor_speed_rad_s, MIXER.mix(w).rotor_speed_rad_s)
