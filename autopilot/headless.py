@@ -127,8 +127,23 @@ def fly(case: FlightCase, vehicle: Vehicle, log_path=None) -> FlightResult:
     return fly_with(case, plant_vehicle, vehicle, log_path)
 
 
-def fly_with(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle, log_path=None) -> FlightResult:
-    """Fly ``case`` with the plant built from ``plant_vehicle`` and the controller from ``model_vehicle``."""
+def prepare(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle) -> tuple[World, Onboard, Setpoint]:
+    """The world, the onboard software and the setpoint of ``case``, ready for its first sample.
+
+    Parameters
+    ----------
+    case : FlightCase
+    plant_vehicle : Vehicle
+        What the world is built from (with the case's overrides applied, see :func:`fly`).
+    model_vehicle : Vehicle
+        What the onboard estimator and controllers are designed on.
+
+    Returns
+    -------
+    world : sim.world.World
+    onboard : autopilot.onboard.Onboard
+    setpoint : Setpoint
+    """
     euler0 = tuple(math.radians(a) for a in (case.roll0_deg, case.pitch0_deg, case.yaw0_deg))
     x0 = initial_state(plant_vehicle, position_m=(0.0, 0.0, case.alt0_m), euler_rad=euler0,
                        omega_rad_s=case.rates0_rad_s)  # fmt: skip
@@ -136,12 +151,18 @@ def fly_with(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle, l
                   position_sensor=case.position_sensor, tosses=case.tosses)  # fmt: skip
     imu = world.sensors.imu
     imu.reset_fusion(world.truth.quaternion, imu.gyro_bias_rad_s)  # powered up long ago: converged, tracking
-    truth0 = world.truth
     onboard = Onboard(model_vehicle, case.controller, case.estimator, case.control_rate_hz,
-                      initial_state=truth0.euler_state(), kalman_kind=case.kalman_kind,
+                      initial_state=world.truth.euler_state(), kalman_kind=case.kalman_kind,
                       position_sensor=case.position_sensor)  # fmt: skip
     mode = "position" if case.position_sensor else "altitude"
     setpoint = Setpoint(mode=mode, position_m=(0.0, 0.0, case.alt0_m), yaw_rad=0.0)
+    return world, onboard, setpoint
+
+
+def fly_with(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle, log_path=None) -> FlightResult:
+    """Fly ``case`` with the plant built from ``plant_vehicle`` and the controller from ``model_vehicle``."""
+    world, onboard, setpoint = prepare(case, plant_vehicle, model_vehicle)
+    truth0 = world.truth
     n = int(round(case.duration_s * case.control_rate_hz))
     dt = 1.0 / case.control_rate_hz
 
@@ -161,25 +182,28 @@ def fly_with(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle, l
         if log_file:
             writer = csv.writer(log_file)
             writer.writerow(LOG_COLUMNS)
+        plant = world.plant
+        ground_z = plant_vehicle.airframe.landing_gear_height_m + 1e-6
+        truth_estimator = onboard.estimator_name == "truth"
         wall0 = time.perf_counter()
         for k in range(n):
-            t = k * dt
-            onboard.observe_truth(world.truth)
-            cmd = onboard.step(t, readings, setpoint)
+            if truth_estimator:
+                onboard.observe_truth(world.truth)
+            cmd = onboard.step(k * dt, readings, setpoint)
             out = onboard.last_output
             if out.fallback:
                 fallbacks[out.fallback] = fallbacks.get(out.fallback, 0) + 1
             saturated += bool(out.saturated)
             readings = world.advance(cmd, dt)
-            truth = world.truth
-            touched |= truth.on_ground or truth.position_m[2] <= plant_vehicle.airframe.landing_gear_height_m + 1e-6
-            times[k] = truth.time_s
-            true_x[k] = truth.euler_state()
-            est_x[k] = onboard.estimator.estimate.x
-            ctrl_s[k] = onboard.last_stats.controller_s
-            est_s[k] = onboard.last_stats.estimator_s
+            times[k] = plant.time_s
+            xk = plant.euler_state(true_x[k])  # the true state without building a Truth
+            touched |= plant.on_ground or xk[2] <= ground_z
+            est_x[k] = onboard.last_estimate.x
+            stats = onboard.last_stats
+            ctrl_s[k] = stats.controller_s
+            est_s[k] = stats.estimator_s
             if writer:
-                writer.writerow([f"{truth.time_s:.6f}", *(f"{v:.6g}" for v in true_x[k]), *(f"{v:.6g}" for v in est_x[k]),
+                writer.writerow([f"{times[k]:.6f}", *(f"{v:.6g}" for v in true_x[k]), *(f"{v:.6g}" for v in est_x[k]),
                                  *setpoint.position_m, setpoint.yaw_rad, *(f"{v:.3f}" for v in cmd),
                                  f"{ctrl_s[k] * 1e6:.1f}", f"{est_s[k] * 1e6:.1f}", out.fallback or ""])  # fmt: skip
         wall = time.perf_counter() - wall0

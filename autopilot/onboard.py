@@ -51,6 +51,15 @@ class Onboard:
         Control rate.
     initial_state : (12,) array, the estimator's starting point.
     kalman_kind : {"time_varying", "steady"}
+
+    Attributes
+    ----------
+    last_output : ControlOutput or None
+        The last sample's controller output (None while idle).
+    last_stats : SampleStats
+        The last sample's estimator and controller wall time.
+    last_estimate : StateEstimate
+        The estimate the last sample controlled on (``estimator.estimate`` then).
     """
 
     def __init__(self, vehicle: Vehicle, controller: str = "lqg", estimator: str | None = None,
@@ -83,6 +92,7 @@ class Onboard:
         self._wrench_applied = self._hover.copy()
         self.last_output: ControlOutput | None = None
         self.last_stats = SampleStats(0.0, 0.0)
+        self.last_estimate = self.estimator.estimate  # the estimate the last sample controlled on
 
     @property
     def label(self) -> str:
@@ -115,6 +125,7 @@ class Onboard:
         x = np.array(self.estimator.estimate.x)
         self.estimator = KalmanEstimator(self.vehicle, initial_state=x, noise=noise, gate_probability=gate_probability,
                                          **self._kalman_options)  # fmt: skip
+        self.last_estimate = self.estimator.estimate
 
     def reset(self) -> None:
         """Forget integrators (on arming / before takeoff)."""
@@ -131,18 +142,20 @@ class Onboard:
         ``setpoint`` None means idle on the ground: the rotors get 0 and the
         estimator is told the ground carries the weight.
         """
-        t0 = time.perf_counter()
-        self.estimator.predict(self._wrench_applied, self.dt_s)
-        self.estimator.update(readings)
-        x_hat = self.estimator.estimate.x
-        t1 = time.perf_counter()
+        clock = time.perf_counter
+        estimator = self.estimator
+        t0 = clock()
+        estimator.predict(self._wrench_applied, self.dt_s)
+        estimator.update(readings)
+        self.last_estimate = estimate = estimator.estimate
+        t1 = clock()
         if setpoint is None:
             self._wrench_applied = self._hover.copy()
             self.last_output = None
             self.last_stats = SampleStats(t1 - t0, 0.0)
             return np.zeros(4)
-        out = self.controller.compute(time_s, x_hat, setpoint, self.dt_s)
-        t2 = time.perf_counter()
+        out = self.controller.compute(time_s, estimate.x, setpoint, self.dt_s)
+        t2 = clock()
         self._wrench_applied = out.wrench_applied
         self.last_output = out
         self.last_stats = SampleStats(t1 - t0, t2 - t1)

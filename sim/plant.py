@@ -328,6 +328,20 @@ def plant_run(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, s
     return steps, time_s
 
 
+@_jit
+def euler_state_of(position, velocity, quaternion, omega, out):
+    """The 12-state of the Euler model (r, v, roll/pitch/yaw, omega) into ``out`` (12,); returns ``out``."""
+    for i in range(3):
+        out[i] = position[i]
+        out[3 + i] = velocity[i]
+        out[9 + i] = omega[i]
+    e = quat_to_euler(quaternion)
+    out[6] = e[0]
+    out[7] = e[1]
+    out[8] = e[2]
+    return out
+
+
 @dataclass(frozen=True, slots=True)
 class Truth:
     """The simulator's true state after a step. K0 z-up, body FLU, SI units."""
@@ -352,7 +366,11 @@ class Truth:
 
     def euler_state(self) -> np.ndarray:
         """The 12-state vector of the Euler model: r, v, (phi, theta, psi), omega."""
-        return np.concatenate((self.position_m, self.velocity_m_s, quat_to_euler(self.quaternion), self.omega_rad_s))
+        return euler_state_of(
+            np.asarray(self.position_m, dtype=np.float64), np.asarray(self.velocity_m_s, dtype=np.float64),
+            np.asarray(self.quaternion, dtype=np.float64), np.asarray(self.omega_rad_s, dtype=np.float64),
+            np.empty(12),
+        )  # fmt: skip
 
 
 def initial_state(
@@ -489,6 +507,22 @@ class Plant:
             if t >= until_s:
                 break
         return done
+
+    @property
+    def on_ground(self) -> bool:
+        """Resting on the ground now (:attr:`Truth.on_ground` without building a Truth)."""
+        return bool(self._aux[A_GROUND] > 0.5)
+
+    def euler_state(self, out=None) -> np.ndarray:
+        """The current 12-state of the Euler model (:meth:`Truth.euler_state` without building a Truth).
+
+        Parameters
+        ----------
+        out : (12,) float64 C-contiguous ndarray, optional
+            Written in place and returned; a new array when omitted.
+        """
+        x = self._x
+        return euler_state_of(x[0:3], x[3:6], x[6:10], x[10:13], np.empty(12) if out is None else out)
 
     def truth(self) -> Truth:
         """The current true state (its arrays are views of one private copy)."""

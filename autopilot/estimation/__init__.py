@@ -1,7 +1,7 @@
 """State estimation for the LQG loop (paper section 4.1, eq. 11-15).
 
 :class:`KalmanEstimator` (steady-state ``dlqe`` gains or a time-varying
-filterpy Kalman filter) and :class:`TruthEstimator`, behind the
+Kalman filter, filterpy's equations compiled) and :class:`TruthEstimator`, behind the
 :class:`Estimator` protocol; see :mod:`autopilot.estimation.kalman`.
 """
 

@@ -107,14 +107,22 @@ class RejectionCounter:
 
     def __init__(self, groups):
         self._counts = {g: {} for g in groups}
+        self._snapshot: EstimatorCounters | None = None
 
     def count(self, group: str, reason: str) -> None:
         c = self._counts.setdefault(group, {})
         c[reason] = c.get(reason, 0) + 1
+        self._snapshot = None
 
     def snapshot(self) -> EstimatorCounters:
-        return EstimatorCounters(MappingProxyType({g: MappingProxyType(dict(c)) for g, c in self._counts.items()}))
+        """The counts now (immutable; the same object until the next :meth:`count` or :meth:`reset`)."""
+        if self._snapshot is None:
+            self._snapshot = EstimatorCounters(
+                MappingProxyType({g: MappingProxyType(dict(c)) for g, c in self._counts.items()})
+            )
+        return self._snapshot
 
     def reset(self) -> None:
         for c in self._counts.values():
             c.clear()
+        self._snapshot = None

@@ -20,8 +20,15 @@ Two filters share the model, the validation and the interface:
     reported std and the gates' ``S``, and it shows the horizontal position
     growing without bound when nothing measures it.
 ``kind="time_varying"``
-    A :class:`filterpy.kalman.KalmanFilter`, predicted with the model and
-    updated per group with that group's ``H`` and ``R``.
+    The Kalman filter of :class:`filterpy.kalman.KalmanFilter`, predicted
+    with the model and updated per group with that group's ``H`` and ``R``
+    (``K = P H^T S^-1``, Joseph form), its equations compiled.
+
+Cost: on 16 states a numpy call costs more than its arithmetic, and ``Phi``,
+``H`` and ``K H`` are mostly zeros; predict, innovation, gate statistics and
+update are therefore numba kernels that skip the zeros (about 1.5 us of
+arithmetic for a prediction).  They give filterpy's and numpy's results to
+rounding (``tests/autopilot/test_estimation_kernels.py``).
 
 Neither pretends to know what it cannot: with only the IMU and the
 ultrasonic, horizontal position and velocity are not observable (the paper's
@@ -59,6 +66,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Protocol, runtime_checkable
 
+import numba
 import numpy as np
 
 from .gating import ACCEPTED, ChiSquareGate, EstimatorCounters, RejectionCounter
@@ -166,6 +174,263 @@ def _wrap(angle_rad: float) -> float:
     return math.pi - (math.pi - float(angle_rad)) % _TWO_PI
 
 
+# ------------------------------------------------------------ compiled kernels
+# On 16 states a numpy call costs more than its arithmetic, and Phi, H and K H
+# are mostly zeros: the filter's products are compiled loops that skip them.
+_jit = numba.njit(cache=True, nogil=True)
+
+
+@_jit
+def _wrap_nb(angle_rad):
+    """:func:`_wrap`, bit for bit (numba's float ``%`` is CPython's: ``fmod`` moved to the divisor's sign)."""
+    return math.pi - (math.pi - angle_rad) % _TWO_PI
+
+
+@_jit
+def _rowsparse_matmul(a, b):
+    """``a @ b`` (square, C-contiguous), skipping the zeros of ``a`` (contiguous rows of ``b``)."""
+    n = b.shape[0]
+    out = np.zeros((n, n))
+    for i in range(n):
+        for k in range(n):
+            aik = a[i, k]
+            if aik != 0.0:
+                for j in range(n):
+                    out[i, j] += aik * b[k, j]
+    return out
+
+
+@_jit
+def _sandwich(a, p, q):
+    """``a @ p @ a.T + q`` (square, C-contiguous), skipping the zeros of ``a``.
+
+    ``W = a (a p)^T = (a p a^T)^T``, so the result is ``W^T + q``: both
+    products run along contiguous rows.
+    """
+    m = _rowsparse_matmul(a, p)
+    w = _rowsparse_matmul(a, np.ascontiguousarray(m.T))
+    return w.T + q
+
+
+@_jit
+def _solve(s, b):
+    """``s^-1 b`` for a small square ``s`` (Gaussian elimination, partial pivoting); ``ok`` False when singular."""
+    m = s.shape[0]
+    a = s.copy()
+    x = b.copy()
+    cols = x.shape[1]
+    for c in range(m):
+        piv = c
+        big = abs(a[c, c])
+        for r in range(c + 1, m):
+            if abs(a[r, c]) > big:
+                big = abs(a[r, c])
+                piv = r
+        if big == 0.0 or not math.isfinite(big):
+            return False, x
+        if piv != c:
+            for j in range(m):
+                a[c, j], a[piv, j] = a[piv, j], a[c, j]
+            for j in range(cols):
+                x[c, j], x[piv, j] = x[piv, j], x[c, j]
+        d = a[c, c]
+        for r in range(c + 1, m):
+            f = a[r, c] / d
+            if f != 0.0:
+                for j in range(c, m):
+                    a[r, j] -= f * a[c, j]
+                for j in range(cols):
+                    x[r, j] -= f * x[c, j]
+    for c in range(m - 1, -1, -1):
+        d = a[c, c]
+        for j in range(cols):
+            acc = x[c, j]
+            for k in range(c + 1, m):
+                acc -= a[c, k] * x[k, j]
+            x[c, j] = acc / d
+    return True, x
+
+
+@_jit
+def _predict_kernel(x, p, phi, gamma, qd, w, hover, yaw):
+    """``x- = Phi x + Gamma (w - hover)`` (yaw wrapped), ``P- = Phi P Phi^T + Q``; ``ok`` False for a non-finite ``w``."""
+    for j in range(4):
+        if not math.isfinite(w[j]):
+            return False, x, p
+    n = x.size
+    xo = np.empty(n)
+    for i in range(n):
+        acc = 0.0
+        for k in range(n):
+            a = phi[i, k]
+            if a != 0.0:
+                acc += a * x[k]
+        xo[i] = acc
+    for i in range(n):
+        acc = 0.0
+        for j in range(4):
+            g = gamma[i, j]
+            if g != 0.0:
+                acc += g * (w[j] - hover[j])
+        xo[i] += acc
+    xo[yaw] = _wrap_nb(xo[yaw])
+    return True, xo, _sandwich(phi, p, qd)
+
+
+@_jit
+def _innovation_kernel(z, x, p, h, r, wrap_index):
+    """Innovation ``nu = z - H x`` (``nu[wrap_index]`` wrapped when >= 0), ``P H^T``, ``S = H P H^T + R``
+    and the NIS ``nu^T S^-1 nu`` (inf when ``S`` is singular or the NIS not finite, as :meth:`ChiSquareGate.nis`)."""
+    m, n = h.shape
+    nu = np.empty(m)
+    for a in range(m):
+        acc = 0.0
+        for k in range(n):
+            hk = h[a, k]
+            if hk != 0.0:
+                acc += hk * x[k]
+        nu[a] = z[a] - acc
+    if wrap_index >= 0:
+        nu[wrap_index] = _wrap_nb(nu[wrap_index])
+    pht = np.zeros((n, m))
+    for a in range(m):
+        for k in range(n):
+            hk = h[a, k]
+            if hk != 0.0:
+                for i in range(n):
+                    pht[i, a] += p[i, k] * hk
+    s = np.zeros((m, m))
+    for a in range(m):
+        for k in range(n):
+            hk = h[a, k]
+            if hk != 0.0:
+                for b in range(m):
+                    s[a, b] += hk * pht[k, b]
+    for a in range(m):
+        for b in range(m):
+            s[a, b] += r[a, b]
+    ok, sol = _solve(s, nu.reshape(m, 1))
+    nis = math.inf
+    if ok:
+        v = 0.0
+        for a in range(m):
+            v += nu[a] * sol[a, 0]
+        if math.isfinite(v):
+            nis = v
+    return nu, pht, s, nis
+
+
+@_jit
+def _fuse_kernel(x, p, h, r, nu, pht, s, yaw):
+    """Kalman update with ``K = P H^T S^-1``: ``x+ = x + K nu`` (yaw wrapped) and the Joseph form
+    ``P+ = (I - K H) P (I - K H)^T + K R K^T`` (filterpy's ``KalmanFilter.update``).  ``ok`` False when ``S`` is singular.
+
+    The Joseph form is evaluated as ``T = P - K (H P)``, ``P+ = T - (T H^T - K R) K^T``
+    (the same products, grouped so that every loop runs along contiguous rows).
+    """
+    m, n = h.shape
+    hp = np.ascontiguousarray(pht.T)  # H P (P symmetric)
+    ok, kt = _solve(s, hp)  # K^T = S^-1 H P (S symmetric)
+    if not ok:
+        return False, x, p, np.ascontiguousarray(kt.T)
+    k = np.ascontiguousarray(kt.T)
+    xo = x.copy()
+    for i in range(n):
+        acc = 0.0
+        for a in range(m):
+            acc += k[i, a] * nu[a]
+        xo[i] += acc
+    xo[yaw] = _wrap_nb(xo[yaw])
+    t = p.copy()
+    for i in range(n):
+        for a in range(m):
+            kia = k[i, a]
+            if kia != 0.0:
+                for j in range(n):
+                    t[i, j] -= kia * hp[a, j]
+    v = np.zeros((n, m))  # T H^T - K R
+    for a in range(m):
+        for c in range(n):
+            hc = h[a, c]
+            if hc != 0.0:
+                for i in range(n):
+                    v[i, a] += t[i, c] * hc
+    for i in range(n):
+        for a in range(m):
+            acc = 0.0
+            for b in range(m):
+                acc += k[i, b] * r[b, a]
+            v[i, a] -= acc
+    for i in range(n):
+        for a in range(m):
+            via = v[i, a]
+            if via != 0.0:
+                for j in range(n):
+                    t[i, j] -= via * kt[a, j]
+    return True, xo, t, k
+
+
+@_jit
+def _imu_measurement(euler, gyro, gyro_limit):
+    """``z = [euler, gyro]`` and 0, or 1 (not finite), or 2 (a gyro axis at ``gyro_limit``)."""
+    z = np.empty(6)
+    for i in range(3):
+        z[i] = euler[i]
+        z[3 + i] = gyro[i]
+    for i in range(6):
+        if not math.isfinite(z[i]):
+            return 1, z
+    for i in range(3, 6):
+        if abs(z[i]) >= gyro_limit:
+            return 2, z
+    return 0, z
+
+
+@_jit
+def _joseph_fixed_kernel(p, kh, noise):
+    """``(I - KH) P (I - KH)^T + noise`` for a fixed gain (``noise`` = the summed ``K R K^T``)."""
+    n = p.shape[0]
+    i_kh = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            i_kh[i, j] = (1.0 if i == j else 0.0) - kh[i, j]
+    return _sandwich(i_kh, p, noise)
+
+
+@_jit
+def _estimate_kernel(x, p, dz, bias):
+    """One buffer (32,): ``x[:12]``, its std, gyro bias and std (NaN without), ``dz`` and std (NaN without)."""
+    out = np.empty(32)
+    for i in range(12):
+        out[i] = x[i]
+        out[12 + i] = math.sqrt(max(p[i, i], 0.0))
+    for i in range(3):
+        if bias >= 0:
+            out[24 + i] = x[bias + i]
+            out[27 + i] = math.sqrt(max(p[bias + i, bias + i], 0.0))
+        else:
+            out[24 + i] = math.nan
+            out[27 + i] = math.nan
+    if dz >= 0:
+        out[30] = x[dz]
+        out[31] = math.sqrt(max(p[dz, dz], 0.0))
+    else:
+        out[30] = math.nan
+        out[31] = math.nan
+    return out
+
+
+class _FilterState:
+    """The time-varying filter's state: ``x``, ``P`` and the last update's gain ``K``."""
+
+    __slots__ = ("x", "P", "K")
+
+    def __init__(self, n: int):
+        self.x = np.zeros(n)
+        self.P = np.eye(n)
+        self.K = np.zeros((n, 1))
+
+
 class KalmanEstimator:
     """Kalman estimator of the 12-state (plus ``dz`` and gyro bias) at hover.
 
@@ -177,7 +442,7 @@ class KalmanEstimator:
         Nominal prediction (control) rate; the discretisation for ``1/rate_hz``
         is precomputed, other steps are discretised on first use and cached.
     kind : {"steady", "time_varying"}
-        Fixed ``dlqe`` gains, or a time-varying filterpy Kalman filter.
+        Fixed ``dlqe`` gains, or the time-varying Kalman filter (filterpy's equations).
     noise : EstimatorNoise, optional
         Default: :meth:`EstimatorNoise.from_vehicle`.
     position_sensor : bool, optional
@@ -270,12 +535,11 @@ class KalmanEstimator:
         self._discretization(self._nominal_dt)
         self.steady = steady_gains(model, self.rates_hz) if kind == "steady" else None
         self._counter = RejectionCounter(GROUPS)
-        self._eye = np.eye(self.layout.n)
         self._reset_states = {g: model.reset_states(g) for g in GROUPS}
+        self._bias_index = -1 if self.layout.gyro_bias_slice is None else self.layout.gyro_bias_slice.start
+        self._dz_index = -1 if self.layout.dz is None else self.layout.dz
         if kind == "time_varying":
-            from filterpy.kalman import KalmanFilter
-
-            self._kf = KalmanFilter(dim_x=self.layout.n, dim_z=6)
+            self._kf = _FilterState(self.layout.n)
         self.reset(initial_state)
 
     # ------------------------------------------------------------ state
@@ -301,6 +565,7 @@ class KalmanEstimator:
         self._time_s = 0.0
         self._counter.reset()
         self._nis = {g: math.nan for g in GROUPS}
+        self._nis_view = None
         self._gate_since = {g: None for g in GROUPS}
         self._sched_yaw = math.nan
         self._sched_dt = math.nan
@@ -338,7 +603,6 @@ class KalmanEstimator:
         else:
             t = self.model.heading_rotation(yaw)
             self._phi, self._gamma, self._qd = t @ phi @ t.T, t @ gamma, t @ qd @ t.T
-        self._phi_t = np.ascontiguousarray(self._phi.T)
         if self.steady is not None:
             # per group: K, K H and K R K^T (R at level flight; the ultrasonic's is rescaled per reading)
             self._gain, self._kh, self._krk = {}, {}, {}
@@ -366,32 +630,26 @@ class KalmanEstimator:
         dt_s : float
             Time step, s.
         """
-        w = _check_wrench(wrench_applied)
-        u = w - self.model.hover_wrench
+        w = wrench_applied
+        if type(w) is not np.ndarray or w.dtype != np.float64 or w.shape != (4,):
+            w = _check_wrench(w)
         dt_s = _check_dt(dt_s)
         self._schedule(dt_s)
         correction = self._thrust_projection_error(w[0]) if self.nonlinear_prediction else None
-        if self.kind == "time_varying":
-            kf = self._kf
-            kf.predict(u=u, B=self._gamma, F=self._phi, Q=self._qd)
-            if correction is not None:
-                kf.x[0:3] += 0.5 * dt_s * dt_s * correction
-                kf.x[3:6] += dt_s * correction
-            kf.x[YAW] = _wrap(kf.x[YAW])
-            if kf.x[2] <= self._ground_z_m + _GROUND_TOLERANCE_M:
-                kf.P = self._on_ground(kf.x, kf.P)
+        tv = self.kind == "time_varying"
+        kf = self._kf if tv else None
+        x, p = (kf.x, kf.P) if tv else (self._x, self._p)
+        ok, x, p = _predict_kernel(x, p, self._phi, self._gamma, self._qd, w, self.model.hover_wrench, YAW)
+        if not ok:
+            _check_wrench(w)  # raises: not finite
+        if correction is not None:
+            x[0:3] += 0.5 * dt_s * dt_s * correction
+            x[3:6] += dt_s * correction
+        if x[2] <= self._ground_z_m + _GROUND_TOLERANCE_M:
+            p = self._on_ground(x, p)
+        if tv:
+            kf.x, kf.P = x, p
         else:
-            phi = self._phi
-            x = phi.dot(self._x)
-            x += self._gamma.dot(u)
-            if correction is not None:
-                x[0:3] += 0.5 * dt_s * dt_s * correction
-                x[3:6] += dt_s * correction
-            x[YAW] = _wrap(x[YAW])
-            p = phi.dot(self._p).dot(self._phi_t)
-            p += self._qd
-            if x[2] <= self._ground_z_m + _GROUND_TOLERANCE_M:
-                p = self._on_ground(x, p)
             self._x, self._p = x, p
         self._time_s += dt_s
         self._estimate = None
@@ -445,6 +703,10 @@ class KalmanEstimator:
         euler, gyro = reading.euler_rad, reading.gyro_rad_s
         if euler is None or gyro is None:
             return "missing"
+        if (type(euler) is np.ndarray and type(gyro) is np.ndarray and euler.shape == (3,) and gyro.shape == (3,)
+                and euler.dtype == np.float64 and gyro.dtype == np.float64):  # fmt: skip
+            code, z = _imu_measurement(euler, gyro, self._gyro_limit)
+            return (z, self._r["imu"]) if code == 0 else ("non_finite" if code == 1 else "saturated")
         z = np.concatenate((euler, gyro)).astype(float, copy=False)
         if z.shape != (6,):
             raise ValueError(f"readings.imu: euler_rad and gyro_rad_s must have 3 elements each, got {z.size} in all")
@@ -483,7 +745,7 @@ class KalmanEstimator:
         return z, self._r["position"]
 
     def _innovation(self, group: str, reading, x, p):
-        """Validate a reading: ``(nu, R)`` to fuse, or the reason it is not fused.
+        """Validate a reading: ``(nu, R, P H^T, S)`` to fuse, or the reason it is not fused.
 
         ``"reset"``: the gate had rejected the group for ``gate_reset_s``, and
         the measured states were reset to this reading (:meth:`_reset_to`).
@@ -492,17 +754,12 @@ class KalmanEstimator:
         if isinstance(measured, str):
             return measured
         z, r = measured
-        h, ht = self._h[group], self._ht[group]
-        nu = z - h.dot(x)
-        if group == "imu":
-            nu[2] = _wrap(nu[2])
-        s = h.dot(p).dot(ht)
-        s += r
-        nis = self.gate.nis(nu, s)
+        nu, pht, s, nis = _innovation_kernel(z, x, p, self._h[group], r, 2 if group == "imu" else -1)
         self._nis[group] = nis
+        self._nis_view = None
         if self.gate.accepts(nis, nu.size):
             self._gate_since[group] = None
-            return nu, r
+            return nu, r, pht, s
         since = self._gate_since[group]
         if since is None:
             self._gate_since[group] = self._time_s
@@ -576,11 +833,12 @@ class KalmanEstimator:
             if isinstance(result, str):
                 self._counter.count(group, result)
                 continue
-            nu, r = result
-            h = self._h[group]
-            # filterpy forms nu = z - H x itself: hand it H x + nu, so the yaw innovation stays wrapped
-            kf.update(h.dot(kf.x) + nu, R=r, H=h)
-            kf.x[YAW] = _wrap(kf.x[YAW])
+            nu, r, pht, s = result
+            ok, x, p, k = _fuse_kernel(kf.x, kf.P, self._h[group], r, nu, pht, s, YAW)
+            if not ok:  # S singular: the gate has already refused it (its NIS is inf)
+                self._counter.count(group, "gate")
+                continue
+            kf.x, kf.P, kf.K = x, p, k
             self._counter.count(group, ACCEPTED)
 
     def _update_simultaneous(self, present) -> None:
@@ -590,7 +848,7 @@ class KalmanEstimator:
             if isinstance(result, str):
                 self._counter.count(group, result)
                 continue
-            nu, r = result
+            nu, r = result[0], result[1]
             self._counter.count(group, ACCEPTED)
             krk = self._krk[group]
             if group == "ultrasonic":  # R follows the attitude: rescale K R K^T
@@ -605,10 +863,7 @@ class KalmanEstimator:
         x = self._x + dx
         x[YAW] = _wrap(x[YAW])
         # Joseph form with the fixed gain: P = (I - K H) P (I - K H)^T + K R K^T
-        i_kh = self._eye - kh
-        p = i_kh.dot(self._p).dot(i_kh.T)
-        p += noise
-        self._x, self._p = x, p
+        self._x, self._p = x, _joseph_fixed_kernel(self._p, kh, noise)
 
     # ------------------------------------------------------------ output
     @property
@@ -620,27 +875,20 @@ class KalmanEstimator:
     def estimate(self) -> StateEstimate:
         """The current estimate (built once per change)."""
         if self._estimate is None:
-            x, p = self.x, self.covariance
-            std = np.sqrt(np.maximum(np.diag(p), 0.0))
-            lay = self.layout
-            if lay.dz is not None:
-                dz, dz_std = float(x[lay.dz]), float(std[lay.dz])
-            else:
-                dz, dz_std = math.nan, math.nan
-            if lay.gyro_bias_slice is not None:
-                b, b_std = x[lay.gyro_bias_slice], std[lay.gyro_bias_slice]
-            else:
-                b = b_std = np.full(3, math.nan)
+            buf = _estimate_kernel(self.x, self.covariance, self._dz_index, self._bias_index)
+            buf.setflags(write=False)  # the views below are read-only too
+            if self._nis_view is None:
+                self._nis_view = MappingProxyType(dict(self._nis))
             self._estimate = StateEstimate(
-                time_s=self._time_s,
-                x=_frozen(x[:12]),
-                std=_frozen(std[:12]),
-                vertical_disturbance_m_s2=dz,
-                vertical_disturbance_std_m_s2=dz_std,
-                gyro_bias_rad_s=_frozen(b),
-                gyro_bias_std_rad_s=_frozen(b_std),
-                counters=self._counter.snapshot(),
-                nis=MappingProxyType(dict(self._nis)),
+                self._time_s,
+                buf[0:12],  # x
+                buf[12:24],  # std
+                float(buf[30]),  # vertical disturbance
+                float(buf[31]),
+                buf[24:27],  # gyro bias
+                buf[27:30],
+                self._counter.snapshot(),
+                self._nis_view,
             )
         return self._estimate
 

@@ -1,0 +1,201 @@
+"""Closed-loop speed of ``quad-sim fly``: real-time factor and where the time goes.
+
+Prints one JSON object.  For LQG (LQR on the Kalman estimate) and SDRE (on
+the same Kalman estimator), at a 500 Hz control rate and a 1 kHz plant, single
+threaded, each of two 20 s flights:
+
+* ``hover``: start level at 2 m, hold it;
+* ``roll40``: start at 40 deg of roll (a toss), recover and hold.
+
+``real_time_factor`` is :func:`autopilot.headless.fly`'s own figure
+(simulated seconds over the wall time of its loop), the median of
+``--runs`` runs, against the issue's targets (LQG >= 50x, SDRE >= 10x).
+
+The per-stage breakdown (microseconds per control sample, means, so they add
+up to the total) comes from a separate, instrumented copy of ``fly``'s loop
+with ``time.perf_counter`` around each stage, so the product's own loop
+carries no probes:
+
+* ``plant_sensors``: ``World.advance`` (plant steps, environment, sensors);
+* ``estimator``: predict + update + the estimate (``Onboard.last_stats.estimator_s``);
+* ``controller``: ``controller.compute``, mixer included (``Onboard.last_stats.controller_s``);
+  ``mixer`` is the mixer alone, the same demands replayed through ``Mixer.mix``;
+* ``other``: the rest of the sample (``Onboard.step`` outside those two, the
+  flight's bookkeeping, the probes themselves).
+
+Numba is warmed up (every kernel compiled or loaded from its cache) before
+anything is timed.  Run: ``.venv/bin/python benchmarks/closed_loop.py``
+(``--runs``, ``--duration``, ``--pin CPU`` to pin the process to one CPU).
+"""
+
+from __future__ import annotations
+
+import os
+
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ[_var] = "1"  # one core: set before numpy (and its BLAS) is imported
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import platform  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+from pathlib import Path  # noqa: E402
+
+import numpy as np  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
+
+from autopilot.headless import FlightCase, fly, prepare  # noqa: E402
+from sim.params import load_vehicle  # noqa: E402
+from sim.world import with_overrides  # noqa: E402
+
+CONTROL_RATE_HZ = 500.0
+PLANT_RATE_HZ = 1000.0
+TARGETS = {"lqg": 50.0, "sdre": 10.0}
+CONTROLLERS = {"lqg": dict(controller="lqg", estimator="kalman"), "sdre": dict(controller="sdre", estimator="kalman")}
+FLIGHTS = {"hover": dict(roll0_deg=0.0), "roll40": dict(roll0_deg=40.0)}
+
+
+def flight_case(controller: str, flight: str, duration_s: float) -> FlightCase:
+    return FlightCase(**CONTROLLERS[controller], **FLIGHTS[flight], duration_s=duration_s,
+                      control_rate_hz=CONTROL_RATE_HZ, plant_rate_hz=PLANT_RATE_HZ)  # fmt: skip
+
+
+def instrumented(case: FlightCase, vehicle) -> dict:
+    """``fly``'s loop (autopilot.headless.fly_with) with a clock around each stage; us per sample."""
+    plant_vehicle = with_overrides(vehicle, wind_m_s=case.wind_m_s or None, toss_rate_per_s=case.toss_rate_per_s,
+                                   position_sensor=case.position_sensor)  # fmt: skip
+    world, onboard, setpoint = prepare(case, plant_vehicle, vehicle)
+    n = int(round(case.duration_s * case.control_rate_hz))
+    dt = 1.0 / case.control_rate_hz
+    times, true_x, est_x = np.empty(n), np.empty((n, 12)), np.empty((n, 12))
+    plant_s, est_s, ctrl_s = np.empty(n), np.empty(n), np.empty(n)
+    demands = np.empty((n, 4))
+    fallbacks: dict[str, int] = {}
+    saturated, touched = 0, False
+    plant = world.plant
+    ground_z = plant_vehicle.airframe.landing_gear_height_m + 1e-6
+    truth_estimator = onboard.estimator_name == "truth"
+    readings = None
+    clock = time.perf_counter
+    wall0 = clock()
+    for k in range(n):
+        if truth_estimator:
+            onboard.observe_truth(world.truth)
+        cmd = onboard.step(k * dt, readings, setpoint)
+        out = onboard.last_output
+        if out.fallback:
+            fallbacks[out.fallback] = fallbacks.get(out.fallback, 0) + 1
+        saturated += bool(out.saturated)
+        t_b = clock()
+        readings = world.advance(cmd, dt)
+        t_c = clock()
+        times[k] = plant.time_s
+        xk = plant.euler_state(true_x[k])
+        touched |= plant.on_ground or xk[2] <= ground_z
+        est_x[k] = onboard.last_estimate.x
+        stats = onboard.last_stats
+        plant_s[k] = t_c - t_b
+        est_s[k] = stats.estimator_s
+        ctrl_s[k] = stats.controller_s
+        demands[k] = out.wrench_demand
+    wall = clock() - wall0
+    mixer = onboard.mixer
+    mix_s = np.empty(n)
+    for k in range(n):  # the mixer alone, on the same demands
+        t0 = clock()
+        mixer.mix(demands[k])
+        mix_s[k] = clock() - t0
+    us = 1e6
+    stages = {
+        "plant_sensors": float(plant_s.mean() * us),
+        "estimator": float(est_s.mean() * us),
+        "controller": float(ctrl_s.mean() * us),
+    }
+    total = wall / n * us
+    stages["other"] = total - sum(stages.values())
+    stages["total"] = total
+    return {
+        "mean_us": {k: round(v, 2) for k, v in stages.items()},
+        "median_us": {
+            "plant_sensors": round(float(np.median(plant_s) * us), 2),
+            "estimator": round(float(np.median(est_s) * us), 2),
+            "controller": round(float(np.median(ctrl_s) * us), 2),
+        },
+        "mixer_mean_us": round(float(mix_s.mean() * us), 2),
+        "instrumented_real_time_factor": round(case.duration_s / wall, 2),
+        "fallbacks": int(sum(fallbacks.values())),
+        "touched_ground": bool(touched),
+    }
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=3, help="runs of fly() per flight (median)")
+    parser.add_argument("--duration", type=float, default=20.0, help="simulated seconds per flight")
+    parser.add_argument("--pin", type=int, default=None, metavar="CPU", help="pin the process to this CPU")
+    parser.add_argument("--vehicle", default="default")
+    args = parser.parse_args(argv)
+    if args.pin is not None:
+        os.sched_setaffinity(0, {args.pin})
+    vehicle = load_vehicle(args.vehicle)
+
+    for controller in CONTROLLERS:  # warm-up: compile (or load) every numba kernel on the path
+        for flight in FLIGHTS:
+            fly(flight_case(controller, flight, 0.5), vehicle)
+
+    results = []
+    breakdown: dict[str, dict] = {}
+    for controller in CONTROLLERS:
+        breakdown[controller] = {}
+        for flight in FLIGHTS:
+            case = flight_case(controller, flight, args.duration)
+            runs = [fly(case, vehicle) for _ in range(args.runs)]
+            rtf = [r.real_time_factor for r in runs]
+            median = statistics.median(rtf)
+            results.append({
+                "controller": controller,
+                "estimator": case.estimator,
+                "flight": flight,
+                "real_time_factor_runs": [round(x, 2) for x in rtf],
+                "real_time_factor": round(median, 2),
+                "target": TARGETS[controller],
+                "pass": bool(median >= TARGETS[controller]),
+                "recovered": all(r.recovered for r in runs),
+                "controller_time_us_median": round(statistics.median(r.controller_time_us["median"] for r in runs), 2),
+                "estimator_time_us_median": round(statistics.median(r.estimator_time_us["median"] for r in runs), 2),
+            })  # fmt: skip
+            breakdown[controller][flight] = instrumented(case, vehicle)
+
+    try:
+        load = os.getloadavg()
+    except OSError:
+        load = None
+    report = {
+        "benchmark": "closed_loop",
+        "control_rate_hz": CONTROL_RATE_HZ,
+        "plant_rate_hz": PLANT_RATE_HZ,
+        "duration_s": args.duration,
+        "runs": args.runs,
+        "targets": {"lqg_min_real_time_factor": TARGETS["lqg"], "sdre_min_real_time_factor": TARGETS["sdre"]},
+        "pass": all(r["pass"] for r in results),
+        "results": results,
+        "breakdown_us_per_sample": breakdown,
+        "machine": {
+            "python": platform.python_version(),
+            "numpy": np.__version__,
+            "numba": __import__("numba").__version__,
+            "processor": platform.machine(),
+            "cpus_visible": os.cpu_count(),
+            "pinned_cpu": args.pin,
+            "load_average": load,
+        },
+    }
+    print(json.dumps(report, indent=2))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

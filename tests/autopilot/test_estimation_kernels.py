@@ -1,0 +1,125 @@
+"""The Kalman estimator's compiled kernels against filterpy and numpy (the equations they replace)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from filterpy.kalman import KalmanFilter
+
+from autopilot.estimation import kalman as kal
+from autopilot.estimation.gating import ChiSquareGate
+from sim.params import load_vehicle
+
+VEHICLE = load_vehicle("default")
+
+
+def _spd(rng, n):
+    a = rng.normal(size=(n, n))
+    return a @ a.T + n * np.eye(n) * 1e-2
+
+
+@pytest.fixture(scope="module")
+def estimator():
+    est = kal.KalmanEstimator(VEHICLE, kind="time_varying", initial_state=np.r_[0.0, 0.0, 1.0, np.zeros(9)])
+    x = est.x.copy()
+    x[kal.YAW] = 0.9  # a rotated model: Phi has its heading terms
+    est._kf.x = x
+    est._schedule(0.002)
+    return est
+
+
+def test_wrap_kernel_is_the_python_wrap_bit_for_bit():
+    rng = np.random.default_rng(0)
+    values = np.concatenate([rng.normal(scale=s, size=2000) for s in (1e-9, 1.0, 4.0, 1e4)])
+    values = np.concatenate((values, [0.0, -0.0, math.pi, -math.pi, 3 * math.pi, np.nextafter(-math.pi, 0.0)]))
+    for v in values:
+        assert np.float64(kal._wrap_nb(v)).tobytes() == np.float64(kal._wrap(v)).tobytes(), v
+
+
+def test_sandwich_is_a_p_a_transpose_plus_q(estimator):
+    rng = np.random.default_rng(1)
+    n = estimator.layout.n
+    p, q = _spd(rng, n), _spd(rng, n)
+    for a in (estimator._phi, rng.normal(size=(n, n)), np.zeros((n, n))):
+        np.testing.assert_allclose(kal._sandwich(np.ascontiguousarray(a), p, q), a @ p @ a.T + q, rtol=1e-12, atol=1e-12)
+
+
+def test_predict_kernel_is_filterpys_predict(estimator):
+    rng = np.random.default_rng(2)
+    n = estimator.layout.n
+    kf = KalmanFilter(dim_x=n, dim_z=6)
+    kf.x, kf.P = rng.normal(size=n), _spd(rng, n)
+    w = estimator.model.hover_wrench + rng.normal(size=4)
+    ok, x, p = kal._predict_kernel(kf.x, kf.P, estimator._phi, estimator._gamma, estimator._qd, w,
+                                   estimator.model.hover_wrench, kal.YAW)  # fmt: skip
+    kf.predict(u=w - estimator.model.hover_wrench, B=estimator._gamma, F=estimator._phi, Q=estimator._qd)
+    assert ok
+    want = kf.x.copy()
+    want[kal.YAW] = kal._wrap(want[kal.YAW])
+    np.testing.assert_allclose(x, want, rtol=1e-12, atol=1e-14)
+    np.testing.assert_allclose(p, kf.P, rtol=1e-12, atol=1e-14)
+    bad = w.copy()
+    bad[2] = np.nan
+    assert not kal._predict_kernel(kf.x, kf.P, estimator._phi, estimator._gamma, estimator._qd, bad,
+                                   estimator.model.hover_wrench, kal.YAW)[0]  # fmt: skip
+
+
+@pytest.mark.parametrize("group", ["imu", "ultrasonic", "position"])
+def test_innovation_and_fuse_kernels_are_filterpys_update(estimator, group):
+    rng = np.random.default_rng(3)
+    n = estimator.layout.n
+    h, r = estimator._h[group], estimator._r[group]
+    gate = ChiSquareGate()
+    for _ in range(5):
+        kf = KalmanFilter(dim_x=n, dim_z=h.shape[0])
+        kf.x, kf.P = rng.normal(size=n), _spd(rng, n) * 1e-2
+        z = h @ kf.x + rng.normal(size=h.shape[0]) * 0.1
+        nu, pht, s, nis = kal._innovation_kernel(z, kf.x, kf.P, h, r, 2 if group == "imu" else -1)
+        want_nu = z - h @ kf.x
+        if group == "imu":
+            want_nu[2] = kal._wrap(want_nu[2])
+        np.testing.assert_allclose(nu, want_nu, rtol=1e-12, atol=1e-14)
+        np.testing.assert_allclose(s, h @ kf.P @ h.T + r, rtol=1e-12)
+        np.testing.assert_allclose(pht, kf.P @ h.T, rtol=1e-12)
+        assert nis == pytest.approx(gate.nis(nu, h @ kf.P @ h.T + r), rel=1e-10)
+        ok, x, p, k = kal._fuse_kernel(kf.x, kf.P, h, r, nu, pht, s, kal.YAW)
+        kf.update(h @ kf.x + nu, R=r, H=h)  # filterpy: Joseph form
+        assert ok
+        want_x = kf.x.copy()
+        want_x[kal.YAW] = kal._wrap(want_x[kal.YAW])
+        np.testing.assert_allclose(x, want_x, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(k, kf.K, rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(p, kf.P, rtol=1e-9, atol=1e-13)
+
+
+def test_a_singular_innovation_covariance_gives_an_infinite_nis():
+    h = np.zeros((2, 4))
+    h[0, 0] = h[1, 0] = 1.0  # two rows reading the same state, no noise: S singular
+    p = np.eye(4)
+    nu, pht, s, nis = kal._innovation_kernel(np.array([1.0, 2.0]), np.zeros(4), p, h, np.zeros((2, 2)), -1)
+    assert nis == math.inf
+    assert not kal._fuse_kernel(np.zeros(4), p, h, np.zeros((2, 2)), nu, pht, s, 2)[0]
+
+
+def test_fixed_gain_joseph_kernel(estimator):
+    rng = np.random.default_rng(4)
+    n = estimator.layout.n
+    p, noise = _spd(rng, n), _spd(rng, n)
+    kh = np.zeros((n, n))
+    kh[:, 6:12] = rng.normal(size=(n, 6)) * 0.1
+    i_kh = np.eye(n) - kh
+    np.testing.assert_allclose(kal._joseph_fixed_kernel(p, kh, noise), i_kh @ p @ i_kh.T + noise, rtol=1e-12)
+
+
+def test_estimate_arrays_are_read_only_and_match_the_covariance(estimator):
+    e = estimator.estimate
+    np.testing.assert_array_equal(e.x, estimator.x[:12])
+    np.testing.assert_allclose(e.std, np.sqrt(np.diag(estimator.covariance)[:12]), rtol=1e-15)
+    b = estimator.layout.gyro_bias_slice
+    np.testing.assert_array_equal(e.gyro_bias_rad_s, estimator.x[b])
+    assert e.vertical_disturbance_m_s2 == estimator.x[estimator.layout.dz]
+    for a in (e.x, e.std, e.gyro_bias_rad_s, e.gyro_bias_std_rad_s):
+        assert not a.flags.writeable
+    assert estimator.estimate is e  # built once per change
