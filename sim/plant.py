@@ -29,14 +29,14 @@ import numpy as np
 
 from . import battery as _battery
 from .environment import Calm
-from .motors import advance_current, equivalent_inertia_kg_m2, esc_voltage
+from .motors import equivalent_inertia_kg_m2
 from .params import Vehicle
 from .rotations import euler_to_quat, quat_to_euler, quat_to_rotmat
 
 _jit = numba.njit(cache=True, nogil=True)
 
-_ZERO3 = np.zeros(3)  # the disturbance of a calm step
-_ZERO3.setflags(write=False)
+_CALM = np.zeros(9)  # the disturbance of a calm step: toss force, toss torque, wind
+_CALM.setflags(write=False)
 
 # --- layout of the plant state vector
 POS, VEL, QUAT, RATE, ROTOR, CURRENT, SOC = (
@@ -116,7 +116,7 @@ def pack_parameters(vehicle: Vehicle) -> np.ndarray:
     return p
 
 
-@_jit
+@numba.njit(cache=True, nogil=True, inline="always")
 def _derivative(y, current, omega_cmd, f_ext, tau_ext, wind, p, inertia, inertia_inv, out):
     """d/dt of [rigid body (13), rotor speeds (4)] with motor currents held, into ``out`` (17,).
 
@@ -190,16 +190,32 @@ def _step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_p
     for i in range(4):
         c = omega_cmd[i]
         cmd[i] = c if c > 0.0 else 0.0
-    omega = x[13:17]
     current = work[6, 4:8]
     i_bat = 0.0
     if p[P_DC_MODEL] > 0.5:
         v_bus = _battery.terminal_voltage(x[21], aux[A_IBAT], soc_points, ocv_points, p[P_CELLS], p[P_RINT])
-        u = esc_voltage(cmd, omega, v_bus, p[P_R], p[P_KT], p[P_KB], p[P_ETA], p[P_GEAR], p[P_BEQ], p[P_CR], p[P_KP])
-        current[:] = advance_current(x[17:21], u, omega, dt, p[P_R], p[P_L], p[P_KB], p[P_GEAR], p[P_IMAX])
-        if v_bus > 0.0:
-            for i in range(4):
-                i_bat += max(u[i] / v_bus * current[i], 0.0)  # PWM stage: duty x motor current
+        # the power stage and the motor current: motors.esc_voltage and motors.advance_current on scalars
+        r, k_t, k_b, eta, r_gear = p[P_R], p[P_KT], p[P_KB], p[P_ETA], p[P_GEAR]
+        b_eq, c_r, kp, i_max = p[P_BEQ], p[P_CR], p[P_KP], p[P_IMAX]
+        decay = math.exp(-dt * r / p[P_L])
+        for i in range(4):
+            oc = cmd[i]
+            o = x[13 + i]
+            i_ff = (c_r * oc * oc + b_eq * oc) / (eta * r_gear * k_t)
+            u = r * i_ff + k_b * r_gear * oc + kp * (oc - o)
+            if u < 0.0:
+                u = 0.0
+            elif u > v_bus:
+                u = v_bus
+            i_ss = (u - k_b * r_gear * o) / r
+            c = i_ss + (x[17 + i] - i_ss) * decay
+            if c > i_max:
+                c = i_max
+            elif c < -i_max:
+                c = -i_max
+            current[i] = c
+            if v_bus > 0.0:
+                i_bat += max(u / v_bus * c, 0.0)  # PWM stage: duty x motor current
     else:
         v_bus = _battery.open_circuit_voltage(x[21], soc_points, ocv_points, p[P_CELLS])
         current[:] = x[17:21]
@@ -299,10 +315,13 @@ def plant_step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, 
 
 
 @_jit
-def plant_run(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_points, ocv_points, aux,
-              time_s, n_steps, until_s):  # fmt: skip
+def plant_run(state, omega_cmd, disturbance, packed, dt, time_s, n_steps, until_s):
     """Up to ``n_steps`` of :func:`plant_step` on a held command and a held disturbance.
 
+    The arguments are packed (a compiled call costs per argument): ``state``
+    is the state vector followed by the auxiliary outputs (``N_STATE +
+    N_AUX``), ``disturbance`` the toss force (K0), toss torque (body) and
+    wind (K0), 3 each, and ``packed`` what :func:`pack_run_parameters` makes.
     The clock advances as in :meth:`Plant.step` (``time_s += dt`` per step,
     so the times are bit-identical to stepping one at a time); the run
     stops after the first step whose end time reaches ``until_s``.
@@ -317,6 +336,15 @@ def plant_run(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, s
     for i in range(4):
         if not math.isfinite(omega_cmd[i]):
             return -1, time_s
+    x = state[0:N_STATE]
+    aux = state[N_STATE : N_STATE + N_AUX]
+    f_ext, tau_ext, wind = disturbance[0:3], disturbance[3:6], disturbance[6:9]
+    p = packed[0:N_PARAM]
+    inertia = packed[N_PARAM : N_PARAM + 9].reshape(3, 3)
+    inertia_inv = packed[N_PARAM + 9 : N_PARAM + 18].reshape(3, 3)
+    k = (packed.size - N_PARAM - 18) // 2
+    soc_points = packed[N_PARAM + 18 : N_PARAM + 18 + k]
+    ocv_points = packed[N_PARAM + 18 + k :]
     work = np.empty((7, 17))
     steps = 0
     while steps < n_steps:
@@ -326,6 +354,14 @@ def plant_run(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, s
         if time_s >= until_s:
             break
     return steps, time_s
+
+
+def pack_run_parameters(p, inertia, inertia_inv, soc_points, ocv_points) -> np.ndarray:
+    """The constant arguments of :func:`plant_step` as one vector for :func:`plant_run`."""
+    soc_points, ocv_points = np.ravel(soc_points), np.ravel(ocv_points)
+    if soc_points.size != ocv_points.size:
+        raise ValueError("soc_points, ocv_points: must have the same length")
+    return np.concatenate((p, np.ravel(inertia), np.ravel(inertia_inv), soc_points, ocv_points)).astype(np.float64)
 
 
 @_jit
@@ -432,15 +468,21 @@ class Plant:
         self.dt_s = 1.0 / rate_hz
         self.environment = environment if environment is not None else Calm()
         self.time_s = 0.0
-        self._x = (initial_state(vehicle) if state is None else np.array(state, dtype=float)).copy()
-        if self._x.shape != (N_STATE,):
-            raise ValueError(f"state: must have shape ({N_STATE},), got {self._x.shape}")
+        x0 = initial_state(vehicle) if state is None else np.array(state, dtype=float)
+        if x0.shape != (N_STATE,):
+            raise ValueError(f"state: must have shape ({N_STATE},), got {x0.shape}")
+        self._state = np.zeros(N_STATE + N_AUX)  # state vector and auxiliary outputs, one buffer for plant_run
+        self._x = self._state[:N_STATE]
+        self._aux = self._state[N_STATE:]
+        self._x[:] = x0
         self._p = pack_parameters(vehicle)
         self._inertia = vehicle.airframe.inertia.copy()
         self._inertia_inv = np.linalg.inv(self._inertia)
         self._soc_points = np.asarray(vehicle.battery.soc_points, dtype=float)
         self._ocv_points = np.asarray(vehicle.battery.ocv_per_cell_v, dtype=float)
-        self._aux = np.zeros(N_AUX)
+        self._packed = pack_run_parameters(self._p, self._inertia, self._inertia_inv, self._soc_points,
+                                           self._ocv_points)  # fmt: skip
+        self._disturbance = np.zeros(9)
         self._aux[A_VBUS] = vehicle.battery.open_circuit_voltage_v(self._x[SOC])
         self._aux[A_FSP] = quat_to_rotmat(self._x[QUAT])[2, :] * vehicle.environment.gravity_m_s2
         self._aux[A_GROUND] = 1.0 if self._x[2] <= vehicle.airframe.landing_gear_height_m else 0.0
@@ -484,29 +526,29 @@ class Plant:
         """
         cmd = self._cmd
         cmd[:] = rotor_speed_cmd_rad_s
-        env = self.environment
-        calm_until = getattr(env, "calm_until_s", None)
-        args = (self._p, self._inertia, self._inertia_inv, self._soc_points, self._ocv_points, self._aux)
+        calm_until = getattr(self.environment, "calm_until_s", None)
+        state, packed, dt = self._state, self._packed, self.dt_s
         done = 0
-        while done < n_steps:
+        while True:
             calm = calm_until() if calm_until is not None else -math.inf
             if self.time_s < calm:  # calm: one compiled run up to the first step starting at or after `calm`
-                k, t = plant_run(self._x, cmd, _ZERO3, _ZERO3, _ZERO3, self.dt_s, *args, self.time_s,
-                                 n_steps - done, min(until_s, calm))  # fmt: skip
+                k, t = plant_run(state, cmd, _CALM, packed, dt, self.time_s, n_steps - done,
+                                 until_s if until_s < calm else calm)  # fmt: skip
+            elif not math.isfinite(cmd[0] + cmd[1] + cmd[2] + cmd[3]) and not np.isfinite(cmd).all():
+                k = -1  # checked before the environment draws anything
             else:
-                if not math.isfinite(cmd[0] + cmd[1] + cmd[2] + cmd[3]) and not np.isfinite(cmd).all():
-                    k = -1  # checked before the environment draws anything
-                else:
-                    d = env.sample(self.time_s, self.dt_s)
-                    k, t = plant_run(self._x, cmd, d.force_n, d.torque_n_m, d.wind_m_s, self.dt_s, *args,
-                                     self.time_s, 1, until_s)  # fmt: skip
+                d = self.environment.sample(self.time_s, dt)
+                dist = self._disturbance
+                dist[0:3] = d.force_n
+                dist[3:6] = d.torque_n_m
+                dist[6:9] = d.wind_m_s
+                k, t = plant_run(state, cmd, dist, packed, dt, self.time_s, 1, until_s)
             if k < 0:
                 raise ValueError(f"rotor_speed_cmd_rad_s: must be finite, got {cmd}")
             self.time_s = t
             done += k
-            if t >= until_s:
-                break
-        return done
+            if done >= n_steps or t >= until_s:
+                return done
 
     @property
     def on_ground(self) -> bool:
