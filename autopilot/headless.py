@@ -198,7 +198,7 @@ def fly_with(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle, l
             times[k] = plant.time_s
             xk = plant.euler_state(true_x[k])  # the true state without building a Truth
             touched |= plant.on_ground or xk[2] <= ground_z
-            est_x[k] = onboard.last_estimate.x
+            est_x[k] = onboard.last_x_hat
             stats = onboard.last_stats
             ctrl_s[k] = stats.controller_s
             est_s[k] = stats.estimator_s

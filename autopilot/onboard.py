@@ -58,8 +58,8 @@ class Onboard:
         The last sample's controller output (None while idle).
     last_stats : SampleStats
         The last sample's estimator and controller wall time.
-    last_estimate : StateEstimate
-        The estimate the last sample controlled on (``estimator.estimate`` then).
+    last_x_hat : ndarray (12,)
+        The state estimate the last sample controlled on (read-only).
     """
 
     def __init__(self, vehicle: Vehicle, controller: str = "lqg", estimator: str | None = None,
@@ -92,7 +92,7 @@ class Onboard:
         self._wrench_applied = self._hover.copy()
         self.last_output: ControlOutput | None = None
         self.last_stats = SampleStats(0.0, 0.0)
-        self.last_estimate = self.estimator.estimate  # the estimate the last sample controlled on
+        self.last_x_hat = self.estimator.estimate.x  # the state estimate the last sample controlled on
 
     @property
     def label(self) -> str:
@@ -125,7 +125,11 @@ class Onboard:
         x = np.array(self.estimator.estimate.x)
         self.estimator = KalmanEstimator(self.vehicle, initial_state=x, noise=noise, gate_probability=gate_probability,
                                          **self._kalman_options)  # fmt: skip
-        self.last_estimate = self.estimator.estimate
+
+    @property
+    def last_estimate(self):
+        """The estimate the last sample controlled on (``estimator.estimate``, built when asked for)."""
+        return self.estimator.estimate
 
     def reset(self) -> None:
         """Forget integrators (on arming / before takeoff)."""
@@ -147,14 +151,15 @@ class Onboard:
         t0 = clock()
         estimator.predict(self._wrench_applied, self.dt_s)
         estimator.update(readings)
-        self.last_estimate = estimate = estimator.estimate
+        fast = getattr(estimator, "current_x", None)  # x alone: no std, counters, NIS per sample
+        self.last_x_hat = x_hat = fast() if fast is not None else estimator.estimate.x
         t1 = clock()
         if setpoint is None:
             self._wrench_applied = self._hover.copy()
             self.last_output = None
             self.last_stats = SampleStats(t1 - t0, 0.0)
             return np.zeros(4)
-        out = self.controller.compute(time_s, estimate.x, setpoint, self.dt_s)
+        out = self.controller.compute(time_s, x_hat, setpoint, self.dt_s)
         t2 = clock()
         self._wrench_applied = out.wrench_applied
         self.last_output = out

@@ -95,7 +95,7 @@ def instrumented(case: FlightCase, vehicle) -> dict:
         times[k] = plant.time_s
         xk = plant.euler_state(true_x[k])
         touched |= plant.on_ground or xk[2] <= ground_z
-        est_x[k] = onboard.last_estimate.x
+        est_x[k] = onboard.last_x_hat
         stats = onboard.last_stats
         plant_s[k] = t_c - t_b
         est_s[k] = stats.estimator_s

@@ -167,6 +167,7 @@ def _check_dt(dt_s) -> float:
 
 
 _TWO_PI = 2.0 * math.pi
+YAW_INDEX = YAW  # (a plain int the kernels can read)
 
 
 def _wrap(angle_rad: float) -> float:
@@ -253,10 +254,13 @@ def _solve(s, b):
 
 @_jit
 def _predict_kernel(x, p, phi, gamma, qd, w, hover, yaw):
-    """``x- = Phi x + Gamma (w - hover)`` (yaw wrapped), ``P- = Phi P Phi^T + Q``; ``ok`` False for a non-finite ``w``."""
+    """In place: ``x <- Phi x + Gamma (w - hover)`` (yaw wrapped), ``P <- Phi P Phi^T + Q``.
+
+    False, and nothing changed, when ``w`` is not finite.
+    """
     for j in range(4):
         if not math.isfinite(w[j]):
-            return False, x, p
+            return False
     n = x.size
     xo = np.empty(n)
     for i in range(n):
@@ -272,9 +276,10 @@ def _predict_kernel(x, p, phi, gamma, qd, w, hover, yaw):
             g = gamma[i, j]
             if g != 0.0:
                 acc += g * (w[j] - hover[j])
-        xo[i] += acc
-    xo[yaw] = _wrap_nb(xo[yaw])
-    return True, xo, _sandwich(phi, p, qd)
+        x[i] = xo[i] + acc
+    x[yaw] = _wrap_nb(x[yaw])
+    p[:, :] = _sandwich(phi, p, qd)
+    return True
 
 
 @_jit
@@ -387,14 +392,35 @@ def _imu_measurement(euler, gyro, gyro_limit):
 
 
 @_jit
+def _group_update(z, x, p, h, r, wrap_index, gate, fuse, nu, k):
+    """One measurement group: innovation, gate statistic and (``fuse``) the Kalman update, in place.
+
+    Writes ``nu = z - H x`` (``nu[wrap_index]`` wrapped when >= 0) into
+    ``nu`` and returns the NIS ``nu^T S^-1 nu``, ``S = H P H^T + R`` (inf
+    when ``S`` is singular or the NIS not finite, as :meth:`ChiSquareGate.nis`).
+    When ``fuse`` and ``NIS <= gate``: ``x`` and ``P`` are updated
+    (:func:`_fuse_kernel`) and the gain written into ``k`` (n, m).
+    """
+    nu_, pht, s, nis = _innovation_kernel(z, x, p, h, r, wrap_index)
+    nu[:] = nu_
+    if fuse and nis <= gate:
+        ok, xo, po, ko = _fuse_kernel(x, p, h, r, nu_, pht, s, YAW_INDEX)
+        if ok:
+            x[:] = xo
+            p[:, :] = po
+            k[:, :] = ko
+    return nis
+
+
+@_jit
 def _joseph_fixed_kernel(p, kh, noise):
-    """``(I - KH) P (I - KH)^T + noise`` for a fixed gain (``noise`` = the summed ``K R K^T``)."""
+    """In place: ``P <- (I - KH) P (I - KH)^T + noise`` for a fixed gain (``noise`` = the summed ``K R K^T``)."""
     n = p.shape[0]
     i_kh = np.empty((n, n))
     for i in range(n):
         for j in range(n):
             i_kh[i, j] = (1.0 if i == j else 0.0) - kh[i, j]
-    return _sandwich(i_kh, p, noise)
+    p[:, :] = _sandwich(i_kh, p, noise)
 
 
 @_jit
@@ -536,6 +562,10 @@ class KalmanEstimator:
         self.steady = steady_gains(model, self.rates_hz) if kind == "steady" else None
         self._counter = RejectionCounter(GROUPS)
         self._reset_states = {g: model.reset_states(g) for g in GROUPS}
+        self._tv = kind == "time_varying"
+        self._nu = {g: np.empty(h.shape[0]) for g, h in self._h.items()}  # innovation and gain buffers
+        self._k = {g: np.zeros((self.layout.n, h.shape[0])) for g, h in self._h.items()}
+        self._gate_threshold = {g: self.gate.threshold(h.shape[0]) for g, h in self._h.items()}
         self._bias_index = -1 if self.layout.gyro_bias_slice is None else self.layout.gyro_bias_slice.start
         self._dz_index = -1 if self.layout.dz is None else self.layout.dz
         if kind == "time_varying":
@@ -633,24 +663,19 @@ class KalmanEstimator:
         w = wrench_applied
         if type(w) is not np.ndarray or w.dtype != np.float64 or w.shape != (4,):
             w = _check_wrench(w)
-        dt_s = _check_dt(dt_s)
+        if dt_s != self._sched_dt:  # (the scheduled step was checked when it was scheduled)
+            dt_s = _check_dt(dt_s)
         self._schedule(dt_s)
         correction = self._thrust_projection_error(w[0]) if self.nonlinear_prediction else None
-        tv = self.kind == "time_varying"
-        kf = self._kf if tv else None
-        x, p = (kf.x, kf.P) if tv else (self._x, self._p)
-        ok, x, p = _predict_kernel(x, p, self._phi, self._gamma, self._qd, w, self.model.hover_wrench, YAW)
-        if not ok:
-            _check_wrench(w)  # raises: not finite
+        tv = self._tv
+        x, p = (self._kf.x, self._kf.P) if tv else (self._x, self._p)
+        if not _predict_kernel(x, p, self._phi, self._gamma, self._qd, w, self.model.hover_wrench, YAW):
+            _check_wrench(w)  # raises: not finite (nothing was changed)
         if correction is not None:
             x[0:3] += 0.5 * dt_s * dt_s * correction
             x[3:6] += dt_s * correction
         if x[2] <= self._ground_z_m + _GROUND_TOLERANCE_M:
-            p = self._on_ground(x, p)
-        if tv:
-            kf.x, kf.P = x, p
-        else:
-            self._x, self._p = x, p
+            self._on_ground(x, p)
         self._time_s += dt_s
         self._estimate = None
 
@@ -677,8 +702,8 @@ class KalmanEstimator:
         linear = np.array([g * (theta * cpsi + phi * spsi), g * (theta * spsi - phi * cpsi), a - g])
         return nonlinear - linear
 
-    def _on_ground(self, x, p) -> np.ndarray:
-        """The ground holds the vehicle up (``x`` in place; returns the new covariance).
+    def _on_ground(self, x, p) -> None:
+        """The ground holds the vehicle up (``x`` and ``p`` in place).
 
         At or below the landing-gear height the estimate rests on the
         ground: ``z`` is the landing-gear height (sigma
@@ -691,11 +716,9 @@ class KalmanEstimator:
         x[2] = self._ground_z_m
         if x[5] < 0.0:
             x[5] = 0.0
-        p = p.copy()
         p[2, :] = 0.0
         p[:, 2] = 0.0
         p[2, 2] = _GROUND_STD_M**2
-        return p
 
     # ------------------------------------------------------------ update
     def _measure_imu(self, reading, x, p):
@@ -744,8 +767,11 @@ class KalmanEstimator:
             return "non_finite"
         return z, self._r["position"]
 
-    def _innovation(self, group: str, reading, x, p):
-        """Validate a reading: ``(nu, R, P H^T, S)`` to fuse, or the reason it is not fused.
+    def _innovation(self, group: str, reading, x, p, fuse: bool):
+        """Validate a reading: ``(nu, R)`` when it passes the gate, or the reason it is not fused.
+
+        With ``fuse`` an accepted reading is also fused into ``x`` and ``p``
+        (in place, the time-varying filter's update).
 
         ``"reset"``: the gate had rejected the group for ``gate_reset_s``, and
         the measured states were reset to this reading (:meth:`_reset_to`).
@@ -754,12 +780,16 @@ class KalmanEstimator:
         if isinstance(measured, str):
             return measured
         z, r = measured
-        nu, pht, s, nis = _innovation_kernel(z, x, p, self._h[group], r, 2 if group == "imu" else -1)
+        nu, k = self._nu[group], self._k[group]
+        nis = _group_update(z, x, p, self._h[group], r, 2 if group == "imu" else -1, self._gate_threshold[group],
+                            fuse, nu, k)  # fmt: skip
         self._nis[group] = nis
         self._nis_view = None
-        if self.gate.accepts(nis, nu.size):
+        if self.gate.accepts(nis, nu.size):  # the kernel fused it when nis <= the same threshold
             self._gate_since[group] = None
-            return nu, r, pht, s
+            if fuse:
+                self._kf.K = k
+            return nu, r
         since = self._gate_since[group]
         if since is None:
             self._gate_since[group] = self._time_s
@@ -808,18 +838,15 @@ class KalmanEstimator:
         """
         if readings is None:
             return
-        present = []
-        for group in GROUPS:
-            try:
-                reading = getattr(readings, group)
-            except AttributeError:
-                raise TypeError(
-                    f"readings: must be a SensorReadings (fields imu, ultrasonic, position), got {type(readings).__name__}"
-                ) from None
-            if reading is not None:
-                present.append((group, reading))
-        if not present:
+        try:
+            imu, ultrasonic, position = readings.imu, readings.ultrasonic, readings.position
+        except AttributeError:
+            raise TypeError(
+                f"readings: must be a SensorReadings (fields imu, ultrasonic, position), got {type(readings).__name__}"
+            ) from None
+        if imu is None and ultrasonic is None and position is None:
             return
+        present = [(g, r) for g, r in zip(GROUPS, (imu, ultrasonic, position), strict=True) if r is not None]
         self._estimate = None
         if self.kind == "time_varying":
             self._update_sequential(present)
@@ -828,27 +855,18 @@ class KalmanEstimator:
 
     def _update_sequential(self, present) -> None:
         kf = self._kf
-        for group, reading in present:
-            result = self._innovation(group, reading, kf.x, kf.P)
-            if isinstance(result, str):
-                self._counter.count(group, result)
-                continue
-            nu, r, pht, s = result
-            ok, x, p, k = _fuse_kernel(kf.x, kf.P, self._h[group], r, nu, pht, s, YAW)
-            if not ok:  # S singular: the gate has already refused it (its NIS is inf)
-                self._counter.count(group, "gate")
-                continue
-            kf.x, kf.P, kf.K = x, p, k
-            self._counter.count(group, ACCEPTED)
+        for group, reading in present:  # (a gate reset replaces kf.x, kf.P)
+            result = self._innovation(group, reading, kf.x, kf.P, True)
+            self._counter.count(group, result if isinstance(result, str) else ACCEPTED)
 
     def _update_simultaneous(self, present) -> None:
         dx = None
         for group, reading in present:  # (a gate reset of one group changes self._x, self._p)
-            result = self._innovation(group, reading, self._x, self._p)
+            result = self._innovation(group, reading, self._x, self._p, False)
             if isinstance(result, str):
                 self._counter.count(group, result)
                 continue
-            nu, r = result[0], result[1]
+            nu, r = result
             self._counter.count(group, ACCEPTED)
             krk = self._krk[group]
             if group == "ultrasonic":  # R follows the attitude: rescale K R K^T
@@ -860,12 +878,23 @@ class KalmanEstimator:
                 dx, kh, noise = dx + step, kh + self._kh[group], noise + krk
         if dx is None:
             return
-        x = self._x + dx
+        x = self._x
+        x += dx
         x[YAW] = _wrap(x[YAW])
         # Joseph form with the fixed gain: P = (I - K H) P (I - K H)^T + K R K^T
-        self._x, self._p = x, _joseph_fixed_kernel(self._p, kh, noise)
+        _joseph_fixed_kernel(self._p, kh, noise)
 
     # ------------------------------------------------------------ output
+    def current_x(self) -> np.ndarray:
+        """``estimate.x`` (a new read-only (12,) array) without building the whole :attr:`estimate`.
+
+        What a control sample needs; the std, counters and NIS are left for
+        whoever asks for :attr:`estimate`.
+        """
+        x = self.x[:12].copy()
+        x.flags.writeable = False
+        return x
+
     @property
     def counters(self) -> EstimatorCounters:
         """Accepted / rejected measurements per group and reason."""
@@ -938,6 +967,12 @@ class TruthEstimator:
             if getattr(readings, group, None) is not None:
                 self._counter.count(group, ACCEPTED)
         self._estimate = None
+
+    def current_x(self) -> np.ndarray:
+        """``estimate.x`` (a new read-only (12,) array) without building the whole :attr:`estimate`."""
+        x = self._x.copy()
+        x.flags.writeable = False
+        return x
 
     @property
     def estimate(self) -> StateEstimate:

@@ -52,8 +52,9 @@ def test_predict_kernel_is_filterpys_predict(estimator):
     kf = KalmanFilter(dim_x=n, dim_z=6)
     kf.x, kf.P = rng.normal(size=n), _spd(rng, n)
     w = estimator.model.hover_wrench + rng.normal(size=4)
-    ok, x, p = kal._predict_kernel(kf.x, kf.P, estimator._phi, estimator._gamma, estimator._qd, w,
-                                   estimator.model.hover_wrench, kal.YAW)  # fmt: skip
+    x, p = kf.x.copy(), kf.P.copy()
+    ok = kal._predict_kernel(x, p, estimator._phi, estimator._gamma, estimator._qd, w, estimator.model.hover_wrench,
+                             kal.YAW)  # fmt: skip  (in place)
     kf.predict(u=w - estimator.model.hover_wrench, B=estimator._gamma, F=estimator._phi, Q=estimator._qd)
     assert ok
     want = kf.x.copy()
@@ -62,8 +63,10 @@ def test_predict_kernel_is_filterpys_predict(estimator):
     np.testing.assert_allclose(p, kf.P, rtol=1e-12, atol=1e-14)
     bad = w.copy()
     bad[2] = np.nan
-    assert not kal._predict_kernel(kf.x, kf.P, estimator._phi, estimator._gamma, estimator._qd, bad,
-                                   estimator.model.hover_wrench, kal.YAW)[0]  # fmt: skip
+    before = x.copy(), p.copy()
+    assert not kal._predict_kernel(x, p, estimator._phi, estimator._gamma, estimator._qd, bad,
+                                   estimator.model.hover_wrench, kal.YAW)  # fmt: skip
+    assert np.array_equal(x, before[0]) and np.array_equal(p, before[1])  # nothing changed
 
 
 @pytest.mark.parametrize("group", ["imu", "ultrasonic", "position"])
@@ -94,6 +97,27 @@ def test_innovation_and_fuse_kernels_are_filterpys_update(estimator, group):
         np.testing.assert_allclose(p, kf.P, rtol=1e-9, atol=1e-13)
 
 
+@pytest.mark.parametrize("group", ["imu", "ultrasonic"])
+def test_group_update_fuses_in_place_only_what_passes_the_gate(estimator, group):
+    rng = np.random.default_rng(5)
+    n = estimator.layout.n
+    h, r = estimator._h[group], estimator._r[group]
+    m = h.shape[0]
+    x0, p0 = rng.normal(size=n), _spd(rng, n) * 1e-2
+    z = h @ x0 + rng.normal(size=m) * 0.1
+    wrap = 2 if group == "imu" else -1
+    nu_ref, pht, s, nis_ref = kal._innovation_kernel(z, x0, p0, h, r, wrap)
+    ok, x_ref, p_ref, k_ref = kal._fuse_kernel(x0, p0, h, r, nu_ref, pht, s, kal.YAW)
+    for fuse, gate, fused in ((True, nis_ref, True), (False, np.inf, False), (True, 0.5 * nis_ref, False)):
+        x, p, nu, k = x0.copy(), p0.copy(), np.empty(m), np.zeros((n, m))
+        nis = kal._group_update(z, x, p, h, r, wrap, gate, fuse, nu, k)
+        assert nis == nis_ref and np.array_equal(nu, nu_ref)
+        if fused:
+            assert np.array_equal(x, x_ref) and np.array_equal(p, p_ref) and np.array_equal(k, k_ref)
+        else:
+            assert np.array_equal(x, x0) and np.array_equal(p, p0)
+
+
 def test_a_singular_innovation_covariance_gives_an_infinite_nis():
     h = np.zeros((2, 4))
     h[0, 0] = h[1, 0] = 1.0  # two rows reading the same state, no noise: S singular
@@ -110,7 +134,9 @@ def test_fixed_gain_joseph_kernel(estimator):
     kh = np.zeros((n, n))
     kh[:, 6:12] = rng.normal(size=(n, 6)) * 0.1
     i_kh = np.eye(n) - kh
-    np.testing.assert_allclose(kal._joseph_fixed_kernel(p, kh, noise), i_kh @ p @ i_kh.T + noise, rtol=1e-12)
+    want = i_kh @ p @ i_kh.T + noise
+    kal._joseph_fixed_kernel(p, kh, noise)  # in place
+    np.testing.assert_allclose(p, want, rtol=1e-12)
 
 
 def test_estimate_arrays_are_read_only_and_match_the_covariance(estimator):
