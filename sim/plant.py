@@ -378,6 +378,12 @@ def euler_state_of(position, velocity, quaternion, omega, out):
     return out
 
 
+@_jit
+def _euler_state_into(x, out):
+    """:func:`euler_state_of` of the plant state vector ``x``, into ``out`` (nothing returned: no boxing)."""
+    euler_state_of(x[0:3], x[3:6], x[6:10], x[10:13], out)
+
+
 @dataclass(frozen=True, slots=True)
 class Truth:
     """The simulator's true state after a step. K0 z-up, body FLU, SI units."""
@@ -563,8 +569,10 @@ class Plant:
         out : (12,) float64 C-contiguous ndarray, optional
             Written in place and returned; a new array when omitted.
         """
-        x = self._x
-        return euler_state_of(x[0:3], x[3:6], x[6:10], x[10:13], np.empty(12) if out is None else out)
+        if out is None:
+            out = np.empty(12)
+        _euler_state_into(self._x, out)
+        return out
 
     def truth(self) -> Truth:
         """The current true state (its arrays are views of one private copy)."""
