@@ -820,7 +820,7 @@ class SensorSuite:
     @property
     def next_due_s(self) -> float:
         """Earliest ``truth.time_s`` at which some sensor of the suite reports."""
-        return min(self.imu.next_due_s, self.ultrasonic.next_due_s, self.position.next_due_s)
+        return min(self.imu._clock.due_s, self.ultrasonic._clock.due_s, self.position._clock.due_s)
 
     def sample(self, truth) -> SensorReadings:
         """What each sensor reports at this plant step (None for the quiet ones).

@@ -604,12 +604,12 @@ class KalmanEstimator:
 
     @property
     def x(self) -> np.ndarray:
-        """The full state vector (n,) (a view: do not modify)."""
+        """The full state vector (n,): the live array, updated in place by predict and update (copy it to keep it)."""
         return self._kf.x if self.kind == "time_varying" else self._x
 
     @property
     def covariance(self) -> np.ndarray:
-        """The full covariance (n, n) (a view: do not modify)."""
+        """The full covariance (n, n): the live array, updated in place by predict and update (copy it to keep it)."""
         return self._kf.P if self.kind == "time_varying" else self._p
 
     # ------------------------------------------------------------ model
