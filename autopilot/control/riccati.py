@@ -359,7 +359,8 @@ def _lyap_smith(Acl, W):
 
     Returns (X, ok, doublings); ok is False when Acl is not Hurwitz (the
     trace test fails, q I - Acl is singular, or the powers of Ad do not go to
-    zero) or an iterate becomes non-finite.
+    zero) or an iterate becomes non-finite.  The powers of Ad are flushed
+    (:func:`_flush_tiny`) so that they never hold subnormal numbers.
     """
     n = Acl.shape[0]
     X = np.zeros((n, n))
@@ -401,11 +402,18 @@ def _lyap_smith(Acl, W):
 
 
 @_jit
-def _care_residual(A, Q, G, P):
-    """R(P) = A^T P + P A + Q - P G P (symmetric), and G P."""
+def _care_residual(A, Q, Bl, P):
+    """R(P) = A^T P + P A + Q - P G P (symmetric) with G = Bl Bl^T, and G P.
+
+    The quadratic term is formed as Y^T Y with Y = Bl^T P (m x n), like
+    numpy's ``P B (R^-1 B^T P)``: forming G P and then P (G P) instead costs
+    twice the flops and, when P G P is large against the residual, rounds
+    it up to ~40x worse (residuals of 4e-8 where scipy's P shows 1e-9).
+    """
     AtP = A.T @ P
-    GP = G @ P
-    Res = P @ GP
+    Y = Bl.T @ P
+    GP = Bl @ Y
+    Res = Y.T @ Y
     n = P.shape[0]
     for i in range(n):
         for j in range(i + 1):
@@ -416,7 +424,7 @@ def _care_residual(A, Q, G, P):
 
 
 @_jit
-def _newton_core(A, Q, G, P0, Res, GP, tol, max_iter, qn, an):
+def _newton_core(A, Q, Bl, P0, Res, GP, tol, max_iter, qn, an):
     """Newton-Kleinman on the correction from P0 (which must be stabilising).
 
     Returns (status, P, iterations, relative residual).  At least one Newton
@@ -424,29 +432,49 @@ def _newton_core(A, Q, G, P0, Res, GP, tol, max_iter, qn, an):
     loop of the last-but-one iterate is Hurwitz: a status of _OK also means
     the start was stabilising (an anti-stabilising solution of the CARE,
     whose residual is zero, is rejected).  ``Res, GP`` are the residual of
-    P0 and G P0 (P0 symmetric).
+    P0 and G P0 (P0 symmetric).  Each iterate (and the closed loop handed to
+    the Lyapunov solver) is flushed by :func:`_flush_tiny` before its
+    residual is tested.  A residual above ``tol`` but at the rounding floor
+    of its evaluation is accepted once a further step no longer halves it
+    (or at ``max_iter``), with the better of the last two iterates; each
+    returned iterate came out of a step whose Smith iteration converged.
     """
     P = P0.copy()
     status = _NOT_CONVERGED
     iters = 0
     rel = np.inf
+    # the last iterate found at the rounding floor (see below), if any
+    floor_P = P0
+    floor_rel = np.inf
     for it in range(max_iter + 1):
         if it > 0:
-            Res, GP = _care_residual(A, Q, G, P)
+            Res, GP = _care_residual(A, Q, Bl, P)
         rel = _fro(Res) / qn
         if not np.isfinite(rel):
             status = _NOT_FINITE
             break
         if it > 0:
-            # The residual cannot be computed more accurately than the
-            # rounding of its largest terms; accept it at that floor (if
-            # that is below _FLOOR_CAP: beyond, the fallbacks decide).
-            pn = _fro(P)
-            floor = 32.0 * _EPS * (2.0 * an * pn + pn * _fro(GP) + qn) / qn
-            if rel <= tol or (rel <= floor and rel <= _FLOOR_CAP):
+            if rel <= tol:
                 status = _OK
                 break
+            # The residual cannot be computed more accurately than the
+            # rounding of its largest terms; accept it at that floor (if
+            # that is below _FLOOR_CAP: beyond, the fallbacks decide) once
+            # Newton stops improving on it (less than halving it).
+            pn = _fro(P)
+            floor = 32.0 * _EPS * (2.0 * an * pn + pn * _fro(GP) + qn) / qn
+            if rel <= floor and rel <= _FLOOR_CAP:
+                if floor_rel < np.inf and not rel < 0.5 * floor_rel:
+                    if floor_rel < rel:
+                        P, rel = floor_P, floor_rel
+                    status = _OK
+                    break
+                floor_P, floor_rel = P.copy(), rel
         if it == max_iter:
+            if floor_rel < np.inf:  # the best iterate seen at the floor
+                if floor_rel < rel:
+                    P, rel = floor_P, floor_rel
+                status = _OK
             break
         Acl = A.copy()
         _axpy(1.0, Acl, -1.0, GP)
@@ -500,20 +528,19 @@ def _newton_kernel(A, B, Q, R, history, n_hist, tol, max_iter, check_inputs, upd
     if not pd:
         return -7, np.empty((n, n)), K, 0, np.inf
     Bl = _scaled_input(B, L)
-    G = Bl @ Bl.T
     qn = _fro(Q)
     if not qn > 0.0:
         qn = 1.0
     an = _fro(A)
     P0 = _sym_copy(history[0])
-    Res0, GP0 = _care_residual(A, Q, G, P0)
+    Res0, GP0 = _care_residual(A, Q, Bl, P0)
     start, Res, GP = P0, Res0, GP0
     extrapolated = False
     if n_hist >= 2:
         best = _fro(Res0)
         c1 = _sym_copy(history[0])
         _axpy(2.0, c1, -1.0, _sym_copy(history[1]))
-        Res1, GP1 = _care_residual(A, Q, G, c1)
+        Res1, GP1 = _care_residual(A, Q, Bl, c1)
         r1 = _fro(Res1)
         if r1 < best:
             best = r1
@@ -523,14 +550,14 @@ def _newton_kernel(A, B, Q, R, history, n_hist, tol, max_iter, check_inputs, upd
             c2 = _sym_copy(history[2])
             _axpy(1.0, c2, 3.0, P0)
             _axpy(1.0, c2, -3.0, _sym_copy(history[1]))
-            Res2, GP2 = _care_residual(A, Q, G, c2)
+            Res2, GP2 = _care_residual(A, Q, Bl, c2)
             if _fro(Res2) < best:
                 start, Res, GP = c2, Res2, GP2
                 extrapolated = True
-    status, P, iters, rel = _newton_core(A, Q, G, start, Res, GP, tol, max_iter, qn, an)
+    status, P, iters, rel = _newton_core(A, Q, Bl, start, Res, GP, tol, max_iter, qn, an)
     if status != _OK and extrapolated:
         # A bad extrapolation (or a bad pick): retry from the last solution.
-        status, P, it2, rel = _newton_core(A, Q, G, P0, Res0, GP0, tol, max_iter, qn, an)
+        status, P, it2, rel = _newton_core(A, Q, Bl, P0, Res0, GP0, tol, max_iter, qn, an)
         iters += it2
     K = _gain(Bl, L, P)
     if update_history and status == _OK:
@@ -721,8 +748,9 @@ def solve_care(A, B, Q, R, P0=None, *, tol=1e-10, max_iter=20) -> CareSolution:
         Target relative residual ``||res||_F / ||Q||_F``.  A residual at the
         rounding floor of its own evaluation (about
         ``eps (2||A|| ||P|| + ||P|| ||G P||) / ||Q||``, ``G = B R^-1 B^T``) is
-        accepted too, if below 1e-6: on badly scaled problems ``tol`` may be
-        out of reach of any method in double precision.
+        accepted too, if below 1e-6, once a further Newton step no longer
+        halves it: on badly scaled problems ``tol`` may be out of reach of
+        any method in double precision.
     max_iter : int, optional
         Maximum Newton steps.
 

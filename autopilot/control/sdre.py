@@ -414,15 +414,20 @@ class SdreController(_StateFeedbackController):
     q_of_x, r_of_x : callable, optional
         ``q_of_x(x_hat, e) -> (13, 13)`` and ``r_of_x(x_hat, e) -> (4, 4)``,
         symmetric positive (semi-)definite, for the augmented deviation ``e``;
-        the mode's rows and columns are sliced out.  Constant when omitted.
+        the mode's rows and columns are sliced out.  Constant when omitted
+        (sliced once per weights).  With ``q_of_x`` every gain's closed loop
+        is checked by its eigenvalues (the solver's guarantee assumes
+        ``Q >= 0``, which a hook's ``Q`` is not known to be).
     factorization : {"vertical_thrust", "wrench"}
         The SDC form of the translational rows (module docstring).
     tilt_cos_min : float
         ``c_min`` of the vertical-thrust factorisation, in (0, 1].
     care_solver : callable, optional
         ``(A, B, Q, R) -> (P, K)`` (or an object with a ``K`` attribute),
-        raising on failure.  By default a warm-started
-        :class:`autopilot.control.riccati.CareSolver` per mode.
+        raising on failure; its ``K`` is checked each sample (shape, finite,
+        ``A - B K`` Hurwitz by its eigenvalues).  By default a warm-started
+        :class:`autopilot.control.riccati.CareSolver` per mode, whose
+        solutions need no such check (``_gain_reduced``).
 
     Attributes
     ----------

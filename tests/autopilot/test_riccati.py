@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 import scipy.linalg
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from autopilot.control.riccati import (
@@ -394,6 +394,8 @@ def random_system(seed, n, m):
 
 @settings(max_examples=60, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 9), m=st.integers(1, 4))
+# ||P|| = 1.3e4: with P G P formed as P (G P) the residual stalled at 4e-8, scipy's is 1.1e-9
+@example(seed=708, n=8, m=1)
 def test_random_stabilisable_systems(seed, n, m):
     A, B, Q, R = random_system(seed, n, m)
     assume(reference_pbh_margin(A, B) > 1e-2)
