@@ -107,6 +107,21 @@ class Onboard:
             self._controllers[name] = cls(self.vehicle, self._weights, self.rate_hz, self.mixer)
         return self._controllers[name]
 
+    def warm_up(self) -> None:
+        """Build both controllers and run each once on a hover state, so that nothing compiles in flight.
+
+        The compiled kernels (numba) are built on first use; a controller
+        switch in flight must not stall the loop for the seconds a cold
+        compile takes.  The controllers are reset afterwards.
+        """
+        x = np.zeros(12)
+        x[2] = 1.0
+        for name in ("lqr", "sdre"):
+            ctrl = self._controller(name)
+            for mode in ("altitude", "position", "attitude"):
+                ctrl.compute(0.0, x, Setpoint(mode=mode, position_m=(0.0, 0.0, 1.0)), self.dt_s)
+            ctrl.reset()
+
     def switch_controller(self, name: str) -> None:
         """Switch in flight to ``"lqr"``/``"lqg"`` or ``"sdre"`` without a jump (bumpless)."""
         name = "lqr" if name == "lqg" else name

@@ -101,6 +101,7 @@ class Autopilot:
         em = EulerModelParams.from_vehicle(vehicle)
         self.hover_thrust_n = float(hover_wrench(em)[0])
         self._build_onboard()
+        self.onboard.warm_up()  # compile both controllers now, not at the first switch in flight
         self.modes = ModeMachine(P.mode_config(self.params), options.position_sensor, self.ground_z_m,
                                  self.hover_thrust_n)  # fmt: skip
         self.protocol = VehicleProtocol(self.modes, self.params, options.system_id, preflight=self.preflight_problems,

@@ -22,3 +22,22 @@ settings.load_profile("quadpilot")
 def vehicle():
     """The default vehicle (OS4-like)."""
     return load_vehicle("default")
+
+
+@pytest.fixture(scope="session", autouse=True)
+def warm_numba_cache():
+    """Compile every numba kernel once, before any test starts an autopilot subprocess.
+
+    On a fresh clone the on-disk cache is empty: a subprocess would otherwise
+    spend its first tens of seconds compiling while a test waits for it.
+    """
+    from autopilot.headless import FlightCase, fly
+    from autopilot.vehicle import Autopilot
+
+    v = load_vehicle("default")
+    for controller in ("lqg", "sdre"):
+        fly(FlightCase(controller=controller, estimator="kalman", duration_s=0.05, roll0_deg=5.0), v)
+        fly(FlightCase(controller=controller, estimator="kalman", duration_s=0.05, position_sensor=True), v)
+    ap = Autopilot(v)
+    for _ in range(10):
+        ap.step()
