@@ -114,6 +114,7 @@ class Autopilot:
         self.deadline_misses = 0
         self.loop_compute_s = 0.0
         self._ctrl_us_window: list[float] = []
+        self._median_us, self._median_at = 0.0, -1000  # cached median of the window, and when it was taken
         self.fallbacks = 0
         self._readings = None
         self._last_imu = None
@@ -234,7 +235,7 @@ class Autopilot:
         self.time_s += self.dt_s
         self.samples += 1
         self.loop_compute_s = time.perf_counter() - t0
-        return self.protocol.tick(self.snapshot(), self.time_s, link_now_s)
+        return self.protocol.tick(self.snapshot, self.time_s, link_now_s)  # built only when telemetry is due
 
     def _note_readings(self, r) -> None:
         if r is None:
@@ -265,6 +266,15 @@ class Autopilot:
         if self.preflight_problems():
             health &= ~M.MAV_SYS_STATUS_PREARM_CHECK
         return health
+
+    def _controller_median_us(self, window: list[float]) -> float:
+        """Median controller time of the recent samples, recomputed every 50 samples (telemetry needs no more)."""
+        if not window:
+            return 0.0
+        if self.samples - self._median_at >= 50:
+            self._median_us = float(np.median(window))
+            self._median_at = self.samples
+        return self._median_us
 
     def snapshot(self) -> VehicleSnapshot:
         est = self.onboard.estimator.estimate
@@ -298,7 +308,7 @@ class Autopilot:
             ultrasonic_min_m=us.range_min_m,
             ultrasonic_max_m=us.range_max_m,
             controller=self.onboard.label.upper(),
-            controller_time_us=float(np.median(window)) if window else 0.0,
+            controller_time_us=self._controller_median_us(window),
             controller_fallbacks=self.fallbacks,
             deadline_miss_pct=100.0 * self.deadline_misses / max(self.samples, 1),
             loop_compute_us=self.loop_compute_s * 1e6,

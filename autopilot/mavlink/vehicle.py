@@ -484,13 +484,15 @@ class VehicleProtocol:
     def sticks_us(self) -> tuple[int, ...]:
         return tuple(self._sticks.channels)
 
-    def tick(self, snapshot: VehicleSnapshot, now_s: float, link_now_s: float | None = None) -> list[bytes]:
+    def tick(self, snapshot, now_s: float, link_now_s: float | None = None) -> list[bytes]:
         """Periodic output: events, mission progress, parameter changes and due telemetry.
 
-        ``link_now_s`` drives the mission protocol's timeouts (wall-clock
-        seconds when the simulation runs faster than real time).
+        ``snapshot`` is a :class:`VehicleSnapshot`, or a callable returning
+        one: then it is built only when some telemetry is due (most control
+        samples send none).  ``link_now_s`` drives the mission protocol's
+        timeouts (wall-clock seconds when the simulation runs faster than
+        real time).
         """
-        self._snapshot = snapshot
         msgs = list(self._pending)
         self._pending.clear()
         for severity, text in self.modes.drain_events():
@@ -503,7 +505,12 @@ class VehicleProtocol:
         msgs.extend(self.missions.tick(now_s if link_now_s is None else link_now_s))
         self._update_mission_state()
         msgs.extend(self.param_protocol.pending_messages())
-        for msg_id in self.streams.due(now_s):
+        due = self.streams.due(now_s)
+        if due and callable(snapshot):
+            snapshot = snapshot()
+        if due:
+            self._snapshot = snapshot
+        for msg_id in due:
             if msg_id == M.MAVLINK_MSG_ID_MISSION_CURRENT:
                 msgs.append(self.missions.mission_current_msg())  # the mission server's own state
                 continue
