@@ -18,7 +18,7 @@ from autopilot.control.interface import ControlOutput, Setpoint
 from autopilot.control.linearize import hover_wrench
 from autopilot.control.lqr import LqrController, LqrWeights
 from autopilot.control.mixer import Mixer
-from autopilot.control.sdre import SdreController
+from autopilot.control.sdre import FACTORIZATIONS, SdreController, tilt_scheduled_q
 from autopilot.estimation.kalman import KalmanEstimator, TruthEstimator
 from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
@@ -85,6 +85,7 @@ class Onboard:
             self.estimator = TruthEstimator(initial_state)
         self.mixer = Mixer(vehicle)
         self._weights = weights
+        self._sdre_options = {"factorization": "vertical_thrust", "tilt_scheduled_q": False}
         self._controllers: dict[str, object] = {}
         self.controller_name = "sdre" if controller == "sdre" else "lqr"
         self.controller = self._controller(self.controller_name)
@@ -103,9 +104,30 @@ class Onboard:
 
     def _controller(self, name: str):
         if name not in self._controllers:
-            cls = SdreController if name == "sdre" else LqrController
-            self._controllers[name] = cls(self.vehicle, self._weights, self.rate_hz, self.mixer)
+            if name == "sdre":
+                o = self._sdre_options
+                weights = self._weights or LqrWeights()
+                q_of_x = tilt_scheduled_q(weights) if o["tilt_scheduled_q"] else None
+                self._controllers[name] = SdreController(self.vehicle, weights, self.rate_hz, self.mixer, q_of_x,
+                                                         factorization=o["factorization"])  # fmt: skip
+            else:
+                self._controllers[name] = LqrController(self.vehicle, self._weights, self.rate_hz, self.mixer)
         return self._controllers[name]
+
+    def configure_sdre(self, factorization: str = "vertical_thrust", tilt_scheduled_q: bool = False) -> None:
+        """Rebuild the SDRE controller with another SDC factorisation or the tilt-scheduled Q(x) hook.
+
+        In flight the new controller takes over the old one's integrator (bumpless).
+        """
+        if factorization not in FACTORIZATIONS:
+            raise ValueError(f"factorization: must be one of {FACTORIZATIONS}, got {factorization!r}")
+        self._sdre_options = {"factorization": factorization, "tilt_scheduled_q": bool(tilt_scheduled_q)}
+        old = self._controllers.pop("sdre", None)
+        new = self._controller("sdre")
+        if old is not None:
+            new.handover(old)
+            if self.controller is old:
+                self.controller = new
 
     def warm_up(self) -> None:
         """Build both controllers and run each once on a hover state, so that nothing compiles in flight.

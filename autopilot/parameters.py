@@ -62,6 +62,9 @@ SPECS: tuple[ParamSpec, ...] = (
     _r("KF_ATT_NOISE", 0.0, 0.0, 1.0, "rad", "fusion attitude sigma (0: derived from the IMU)"),
     _r("KF_SONAR_NOISE", 0.0, 0.0, 1.0, "m", "ultrasonic sigma (0: derived from the sensor)"),
     _r("KF_GATE", 0.999, 0.5, 0.999999, "", "chi-square gate probability for innovations"),
+    # --- SDRE options
+    _i("SDRE_FACTOR", 0, 0, 1, "SDC factorisation: 0 vertical thrust (default), 1 wrench"),
+    _i("SDRE_TILT_Q", 0, 0, 1, "1: fade the translational weights beyond 20 deg of tilt (Q(x) hook)"),
     # --- flight (PX4 names)
     _r("MIS_TAKEOFF_ALT", _M.takeoff_altitude_m, 0.3, 30.0, "m", "takeoff altitude above home"),
     _r("MPC_XY_CRUISE", _M.cruise_speed_m_s, 0.1, 15.0, "m/s", "horizontal cruise speed"),

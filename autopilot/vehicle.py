@@ -158,6 +158,9 @@ class Autopilot:
                 ctrl.set_weights(weights)
         elif name == "QP_CTRL_RATE":
             self._build_onboard()
+        elif name in ("SDRE_FACTOR", "SDRE_TILT_Q"):
+            self.onboard.configure_sdre("wrench" if self.params.get("SDRE_FACTOR") == 1 else "vertical_thrust",
+                                        bool(self.params.get("SDRE_TILT_Q")))  # fmt: skip
         elif name.startswith("KF_"):
             self.onboard.retune_estimator(P.estimator_noise(self.params, self.vehicle), float(self.params.get("KF_GATE")))
         elif name in ("MIS_TAKEOFF_ALT", "MPC_XY_CRUISE", "MPC_Z_VEL_MAX_UP", "MPC_LAND_SPEED", "RTL_RETURN_ALT",

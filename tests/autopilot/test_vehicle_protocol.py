@@ -487,3 +487,21 @@ def test_generic_identity_keeps_the_px4_mode_layout():
                     beats.append(m)
     assert beats and all(b.autopilot == mav.MAV_AUTOPILOT_GENERIC for b in beats)
     assert beats[0].custom_mode == (2 << 16)  # ALTCTL in PX4's layout (no position sensor)
+
+
+def test_sdre_options_are_parameters_and_rebuild_the_controller():
+    from autopilot.control.sdre import SdreController
+    from autopilot.vehicle import Autopilot, AutopilotOptions
+    from sim.params import load_vehicle
+
+    ap = Autopilot(load_vehicle("default"), AutopilotOptions(controller="sdre"))
+    before = ap.onboard.controller
+    assert isinstance(before, SdreController) and before.q_of_x is None
+    assert ap.params.set("SDRE_TILT_Q", 1).accepted
+    after = ap.onboard.controller
+    assert after is not before and after.q_of_x is not None  # the tilt-scheduled Q(x) hook
+    assert ap.params.set("SDRE_FACTOR", 1).accepted
+    assert ap.onboard.controller.factorization == "wrench"
+    assert not ap.params.set("SDRE_FACTOR", 2).accepted  # out of range
+    for _ in range(50):
+        ap.step()  # and it keeps flying the loop
