@@ -39,6 +39,7 @@ import scipy.linalg  # noqa: E402
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from autopilot.control import riccati  # noqa: E402
+from autopilot.control.linearize import numerical_jacobian  # noqa: E402
 from sim.euler_model import EulerModelParams, euler_model  # noqa: E402
 from sim.params import load_vehicle  # noqa: E402
 
@@ -51,21 +52,8 @@ SCHUR_FLOPS_PER_N3 = 75.0  # the paper's "Schur method ~ 75 n^3 flops"
 
 def jacobians(x, rotor_speed, params, rel_step=1e-6):
     """Central-difference A = df/dx, B = df/d(rotor speed) of the Euler model."""
-    x = np.asarray(x, dtype=float)
-    u = np.asarray(rotor_speed, dtype=float)
-    A = np.empty((12, 12))
-    B = np.empty((12, 4))
-    for i in range(12):
-        h = rel_step * max(1.0, abs(x[i]))
-        e = np.zeros(12)
-        e[i] = h
-        A[:, i] = (euler_model(x + e, u, params) - euler_model(x - e, u, params)) / (2.0 * h)
-    for j in range(4):
-        h = rel_step * max(1.0, abs(u[j]))
-        e = np.zeros(4)
-        e[j] = h
-        B[:, j] = (euler_model(x, u + e, params) - euler_model(x, u - e, params)) / (2.0 * h)
-    return A, B
+    return numerical_jacobian(lambda xx, uu: euler_model(xx, uu, params), x, rotor_speed, rel_step, rel_step,
+                              relative=True)  # fmt: skip
 
 
 def with_altitude_integrator(A, B, Q, q_int=1.0):

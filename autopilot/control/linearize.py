@@ -93,8 +93,14 @@ def wrench_to_rotor_speed(p: EulerModelParams, wrench) -> np.ndarray:
     return np.sqrt(np.maximum(sq, 0.0))
 
 
-def numerical_jacobian(f, x0, u0, eps_x: float = 1e-6, eps_u: float = 1e-6):
+def numerical_jacobian(f, x0, u0, eps_x: float = 1e-6, eps_u: float = 1e-6, relative: bool = False):
     """Central-difference Jacobians of ``f(x, u)`` at ``(x0, u0)``.
+
+    Parameters
+    ----------
+    eps_x, eps_u : float
+        Step sizes; with ``relative`` the step of component ``i`` is
+        ``eps * max(1, |value_i|)`` (for states of very different scales).
 
     Returns
     -------
@@ -106,13 +112,15 @@ def numerical_jacobian(f, x0, u0, eps_x: float = 1e-6, eps_u: float = 1e-6):
     a = np.empty((n, n))
     b = np.empty((n, m))
     for i in range(n):
+        h = eps_x * max(1.0, abs(x0[i])) if relative else eps_x
         dx = np.zeros(n)
-        dx[i] = eps_x
-        a[:, i] = (f(x0 + dx, u0) - f(x0 - dx, u0)) / (2 * eps_x)
+        dx[i] = h
+        a[:, i] = (f(x0 + dx, u0) - f(x0 - dx, u0)) / (2 * h)
     for j in range(m):
+        h = eps_u * max(1.0, abs(u0[j])) if relative else eps_u
         du = np.zeros(m)
-        du[j] = eps_u
-        b[:, j] = (f(x0, u0 + du) - f(x0, u0 - du)) / (2 * eps_u)
+        du[j] = h
+        b[:, j] = (f(x0, u0 + du) - f(x0, u0 - du)) / (2 * h)
     return a, b
 
 

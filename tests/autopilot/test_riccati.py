@@ -15,6 +15,7 @@ import scipy.linalg
 from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
+from autopilot.control.linearize import numerical_jacobian
 from autopilot.control.riccati import (
     CareSolution,
     CareSolver,
@@ -38,21 +39,8 @@ R4 = np.eye(4) / 50.0**2
 
 def jacobians(x, rotor_speed, rel_step=1e-6):
     """Central-difference A = df/dx (12 x 12), B = df/dOmega (12 x 4)."""
-    x = np.asarray(x, dtype=float)
-    u = np.asarray(rotor_speed, dtype=float)
-    A = np.empty((12, 12))
-    B = np.empty((12, 4))
-    for i in range(12):
-        h = rel_step * max(1.0, abs(x[i]))
-        e = np.zeros(12)
-        e[i] = h
-        A[:, i] = (euler_model(x + e, u, PARAMS) - euler_model(x - e, u, PARAMS)) / (2 * h)
-    for j in range(4):
-        h = rel_step * max(1.0, abs(u[j]))
-        e = np.zeros(4)
-        e[j] = h
-        B[:, j] = (euler_model(x, u + e, PARAMS) - euler_model(x, u - e, PARAMS)) / (2 * h)
-    return A, B
+    return numerical_jacobian(lambda xx, uu: euler_model(xx, uu, PARAMS), x, rotor_speed, rel_step, rel_step,
+                              relative=True)  # fmt: skip
 
 
 def tilted_state(roll_deg, pitch_deg, yaw_deg=0.0, rates=(0.0, 0.0, 0.0), velocity=(0.0, 0.0, 0.0)):
