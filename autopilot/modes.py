@@ -308,7 +308,8 @@ class ModeMachine:
         """Horizontal speed of automatic moves: DO_CHANGE_SPEED's, else MPC_XY_CRUISE."""
         return self._cruise_override if self._cruise_override is not None else self.config.cruise_speed_m_s
 
-    def _est_position(self) -> np.ndarray:
+    def estimated_position(self) -> np.ndarray:
+        """The last estimated position (K0, m); home before the first tick."""
         if self._last_estimate is None:
             return self.home_m.copy()
         return np.asarray(self._last_estimate.position_m, dtype=float).copy()
@@ -317,7 +318,7 @@ class ModeMachine:
         """Where the vehicle is meant to be: the carrot when it is being flown, else the estimate."""
         if self._carrot_valid and self._carrot is not None:
             return self._carrot.position.copy()
-        return self._est_position()
+        return self.estimated_position()
 
     def _reset_carrot(self, p) -> None:
         """Put the carrot (and the goal) at ``p``, heading where the vehicle heads."""
@@ -329,7 +330,7 @@ class ModeMachine:
 
     def _ensure_carrot(self) -> None:
         if not self._carrot_valid or self._carrot is None:
-            self._reset_carrot(self._est_position())
+            self._reset_carrot(self.estimated_position())
 
     def _set_goal(self, goal, descending: bool = False) -> None:
         self._goal = np.array(goal, dtype=float)
@@ -338,7 +339,7 @@ class ModeMachine:
     def _hold_here(self) -> None:
         """Hold: stop the carrot where it is (or, not flying, put it on the ground)."""
         if not self.flying:
-            p = self._est_position()
+            p = self.estimated_position()
             self._reset_carrot([p[0], p[1], self.ground_z_m])
             return
         self._ensure_carrot()
@@ -350,7 +351,8 @@ class ModeMachine:
             return Outcome(Result.DENIED, f"{what} needs a position sensor (start with --position-sensor)")
         return None
 
-    def _inside_fence(self, goal) -> bool:
+    def inside_fence(self, goal) -> bool:
+        """Whether ``goal`` (K0, m) lies inside the geofence around home."""
         c = self.config
         rel = np.asarray(goal, dtype=float) - self.home_m
         if c.geofence_radius_m > 0 and math.hypot(rel[0], rel[1]) > c.geofence_radius_m:
@@ -379,7 +381,7 @@ class ModeMachine:
         self._landed_at = None
         self._ground_since = None
         self._cruise_override = None
-        p = self._est_position()
+        p = self.estimated_position()
         self.home_m = np.array([p[0], p[1], self.ground_z_m])
         self._carrot_valid = False
         self._hold_here()
@@ -416,7 +418,7 @@ class ModeMachine:
             return ACCEPTED  # a client re-sending the command while climbing
         if self.flying:
             return Outcome(Result.TEMPORARILY_REJECTED, "Takeoff rejected: already flying")
-        p = self._est_position()
+        p = self.estimated_position()
         self._reset_carrot([p[0], p[1], self.ground_z_m])
         self._set_goal([p[0], p[1], self.home_m[2] + alt])
         self.needs_controller_reset = True
@@ -520,7 +522,7 @@ class ModeMachine:
             return Outcome(Result.DENIED, "Reposition denied: non-finite target")
         if goal[2] < self.ground_z_m + 0.2:
             return Outcome(Result.DENIED, "Reposition denied: target below 0.2 m (use land)")
-        if not self._inside_fence(goal):
+        if not self.inside_fence(goal):
             return Outcome(Result.DENIED, "Reposition denied: target outside the geofence")
         self._enter(Mode.LOITER)
         self._ensure_carrot()
@@ -626,7 +628,7 @@ class ModeMachine:
                 alt = max(self.home_m[2] + c.takeoff_altitude_m, _coord(step.target_m[2], -math.inf))
                 self._implicit_takeoff = True
             if not self.flying:
-                p = self._est_position()
+                p = self.estimated_position()
                 self._reset_carrot([p[0], p[1], self.ground_z_m])
                 self.needs_controller_reset = True
                 self.landed_state = LandedState.TAKEOFF
@@ -739,7 +741,7 @@ class ModeMachine:
             self._last_estimate = est
         c = self.config
         if self._carrot is None:
-            self._reset_carrot(self._est_position())
+            self._reset_carrot(self.estimated_position())
             self._carrot_valid = False
         if not self.armed:
             self._ground_since = None

@@ -34,7 +34,6 @@ from sim.world import World
 
 _log = logging.getLogger(__name__)
 M = mavlink
-S = M  # sensor bits live in the dialect too
 
 _SETTLE_S = 2.0  # the estimator's start-up transient: no arming before this much time has run
 _SETTLED_ALT_STD_M = 0.05  # ...nor while the altitude estimate is this uncertain
@@ -257,7 +256,7 @@ class Autopilot:
 
     def sensor_health(self) -> int:
         health = self.sensors_present()
-        if health & M.MAV_SYS_STATUS_GEOFENCE and not self.modes._inside_fence(self.onboard.estimator.estimate.x[0:3]):
+        if health & M.MAV_SYS_STATUS_GEOFENCE and not self.modes.inside_fence(self.onboard.estimator.estimate.x[0:3]):
             health &= ~M.MAV_SYS_STATUS_GEOFENCE  # breached (clients read a clear health bit as a breach)
         if self.time_s - self._last_imu_time > 0.1:
             health &= ~(M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL

@@ -17,6 +17,7 @@ import numpy as np
 
 from autopilot.mavlink._dialect import mavlink
 from sim import frames
+from sim.rotations import euler_to_quat, quat_to_euler
 
 M = mavlink
 
@@ -110,10 +111,6 @@ class VehicleSnapshot:
         return int(self.time_s * 1e6)
 
 
-def _ned(s: VehicleSnapshot, vec_zup) -> np.ndarray:
-    return frames.zup_to_ned(vec_zup)
-
-
 def _local_ned(s: VehicleSnapshot, position_zup) -> np.ndarray:
     """A K0 position in LOCAL_NED (relative to the local origin)."""
     return frames.zup_to_ned(np.asarray(position_zup) - np.asarray(s.local_origin_m))
@@ -156,8 +153,6 @@ def attitude(s: VehicleSnapshot):
 
 
 def attitude_quaternion(s: VehicleSnapshot):
-    from sim.rotations import euler_to_quat
-
     q = frames.quaternion_zup_to_ned(euler_to_quat(*map(float, s.euler_rad)))
     p, qq, r = frames.flu_to_frd(s.omega_rad_s)
     return M.MAVLink_attitude_quaternion_message(s.time_boot_ms, *map(float, q), float(p), float(qq), float(r),
@@ -166,7 +161,7 @@ def attitude_quaternion(s: VehicleSnapshot):
 
 def local_position_ned(s: VehicleSnapshot):
     n, e, d = _local_ned(s, s.position_m)
-    vn, ve, vd = _ned(s, s.velocity_m_s)
+    vn, ve, vd = frames.zup_to_ned(s.velocity_m_s)
     return M.MAVLink_local_position_ned_message(s.time_boot_ms, float(n), float(e), float(d), float(vn), float(ve),
                                                 float(vd))  # fmt: skip
 
@@ -174,7 +169,7 @@ def local_position_ned(s: VehicleSnapshot):
 def global_position_int(s: VehicleSnapshot):
     lat, lon, alt = _geodetic(s, s.position_m)
     rel = float(s.position_m[2] - s.home_m[2])
-    vn, ve, vd = _ned(s, s.velocity_m_s)
+    vn, ve, vd = frames.zup_to_ned(s.velocity_m_s)
     hdg = int(round(math.degrees(frames.wrap_pi(-float(s.euler_rad[2]))) % 360 * 100)) % 36000
     return M.MAVLink_global_position_int_message(
         s.time_boot_ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)), int(round(rel * 1000)),
@@ -253,8 +248,6 @@ def radio_status(s: VehicleSnapshot):
 
 def sim_state(s: VehicleSnapshot):
     q = frames.quaternion_zup_to_ned(s.truth_quaternion)
-    from sim.rotations import quat_to_euler
-
     roll, pitch, yaw = frames.euler_zup_to_ned(*map(float, quat_to_euler(s.truth_quaternion)))
     ax, ay, az = frames.flu_to_frd(s.truth_specific_force_m_s2)
     gx, gy, gz = frames.flu_to_frd(s.truth_omega_rad_s)

@@ -56,6 +56,7 @@ from autopilot.modes import (
     mode_from_px4_main_sub,
 )
 from sim import frames
+from sim.rotations import quat_to_euler
 
 M = mavlink
 FORCE_MAGIC = 21196
@@ -395,13 +396,13 @@ class VehicleProtocol:
         self.counters.setpoints += 1
         base = self.origin_m
         if msg.coordinate_frame == M.MAV_FRAME_LOCAL_OFFSET_NED:
-            base = np.asarray(self.modes._est_position(), dtype=float)
+            base = np.asarray(self.modes.estimated_position(), dtype=float)
         target = OffboardTarget(
             position_m=None if pos is None else tuple(base + frames.ned_to_zup(pos)),
             velocity_m_s=None if vel is None else tuple(frames.ned_to_zup(vel)),
             yaw_rad=None if yaw is None else -yaw,
         )
-        if target.position_m is not None and not self.modes._inside_fence(target.position_m):
+        if target.position_m is not None and not self.modes.inside_fence(target.position_m):
             return self._refuse_setpoint("outside the geofence")
         self.modes.offboard_setpoint(target, now_s)
         return []
@@ -413,8 +414,6 @@ class VehicleProtocol:
         norm = math.sqrt(sum(v * v for v in q))
         if not 0.5 < norm < 1.5:
             return self._refuse_setpoint("quaternion is not of unit length")
-        from sim.rotations import quat_to_euler
-
         euler = quat_to_euler(frames.quaternion_ned_to_zup(np.asarray(q) / norm))
         thrust = max(0.0, min(1.0, msg.thrust)) * 2.0 * self.modes.hover_thrust_n
         self.counters.setpoints += 1
