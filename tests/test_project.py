@@ -26,3 +26,31 @@ def test_autopilot_never_imports_the_ground_station():
     for path in (ROOT / "autopilot").rglob("*.py"):
         text = path.read_text()
         assert "import groundstation" not in text and "from groundstation" not in text, path
+
+
+#: What the ground station may share with the autopilot (ARCHITECTURE.md: it reaches the vehicle only over
+#: MAVLink, sharing at most the transport): the UDP transport, the generated dialect and codec, the signing
+#: key format, and the one frame-conversion module.
+GROUNDSTATION_MAY_IMPORT = {
+    "autopilot.link",
+    "autopilot.mavlink._dialect",
+    "autopilot.mavlink.codec",
+    "autopilot.mavlink.signing",
+    "sim.frames",
+}
+
+
+def test_ground_station_shares_only_the_transport():
+    import ast
+
+    for path in (ROOT / "groundstation").rglob("*.py"):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+                names = [node.module]
+            elif isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            else:
+                continue
+            for name in names:
+                if name.split(".")[0] in ("autopilot", "sim"):
+                    assert name in GROUNDSTATION_MAY_IMPORT, f"{path}: imports {name}"

@@ -23,7 +23,6 @@ import os
 import signal
 import struct
 import subprocess
-import sys
 import time
 from collections.abc import Callable
 from pathlib import Path
@@ -33,11 +32,12 @@ os.environ.setdefault("MAVLINK20", "1")  # before pymavlink's first import
 import pytest  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
+from tests.processes import START_TIMEOUT_S, AutopilotSubprocess, autopilot_command, venv_script  # noqa: E402,F401
+
 M = mavutil.mavlink
 SPEEDUP = 2
 VEHICLE = (1, 1)
 GCS_SYSID, GCS_COMPID = 255, 190
-START_TIMEOUT_S = 60.0  # wall: process start (imports, numba caches) on a loaded machine
 PX4_POSCTL = 3 << 16
 PX4_ALTCTL = 2 << 16
 PX4_OFFBOARD = 6 << 16
@@ -50,22 +50,6 @@ NEAR_M = 0.45
 
 
 # ---------------------------------------------------------------------- helpers
-def autopilot_command() -> list[str]:
-    """How to start ``quad-autopilot`` with the interpreter running the tests."""
-    exe = Path(sys.executable).with_name("quad-autopilot")
-    if exe.exists():
-        return [str(exe)]
-    return [sys.executable, "-c", "import sys; from autopilot.cli import quad_autopilot_main as m; sys.exit(m())"]
-
-
-def venv_script(name: str) -> list[str]:
-    """A pymavlink/MAVProxy script installed next to the interpreter, run by it."""
-    path = Path(sys.executable).with_name(name)
-    if not path.exists():
-        pytest.skip(f"{name} not installed next to {sys.executable}")
-    return [sys.executable, str(path)]
-
-
 def int_param_bits(value: int) -> float:
     """An INT32 parameter value in PARAM_SET/PARAM_VALUE's float field, bytewise encoding."""
     return struct.unpack("<f", struct.pack("<i", int(value)))[0]
@@ -238,21 +222,12 @@ class AutopilotProcess:
 
     def __init__(self, workdir: Path, *args: str, speedup: float = SPEEDUP, log_dir: bool = True,
                  extra_urls: tuple[str, ...] = ()):  # fmt: skip
-        workdir.mkdir(parents=True, exist_ok=True)
         self.gcs = Gcs()
-        self.log_dir = workdir / "logs" if log_dir else None
-        cmd = autopilot_command() + ["--mavlink", f"udpout:127.0.0.1:{self.gcs.port}", "--speedup", str(speedup),
-                                     "--duration", "900"]  # fmt: skip
-        for url in extra_urls:
-            cmd += ["--mavlink", url]
-        if self.log_dir is not None:
-            cmd += ["--log-dir", str(self.log_dir)]
-        cmd += list(args)
-        self.stderr_path = workdir / "autopilot.stderr"
-        self._stderr = open(self.stderr_path, "wb")  # noqa: SIM115 - closed in stop()
-        env = dict(os.environ, MAVLINK20="1", PYTHONUNBUFFERED="1")
-        self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=self._stderr, stderr=self._stderr,
-                                     env=env, cwd=workdir)  # fmt: skip
+        more = [arg for url in extra_urls for arg in ("--mavlink", url)]
+        self.sub = AutopilotSubprocess(workdir, self.gcs.port, *more, *args, speedup=speedup, log_dir=log_dir)
+        self.proc = self.sub.proc
+        self.log_dir = self.sub.log_dir
+        self.stderr_path = self.sub.stderr_path
 
     def connect(self, timeout: float = START_TIMEOUT_S):
         """The first HEARTBEAT (the process is up and its loop runs)."""
@@ -266,20 +241,12 @@ class AutopilotProcess:
         raise AssertionError(f"no HEARTBEAT within {timeout} s: {self.stderr()}")
 
     def stderr(self) -> str:
-        self._stderr.flush()
-        return self.stderr_path.read_text(errors="replace")[-3000:]
+        return self.sub.stderr()
 
     def stop(self) -> None:
         (self.stderr_path.parent / "statustext.txt").write_text("\n".join(self.gcs.texts) + "\n")
-        if self.proc.poll() is None:
-            self.proc.send_signal(signal.SIGTERM)
-            try:
-                self.proc.wait(10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-                self.proc.wait(5)
+        self.sub.stop()
         self.gcs.close()
-        self._stderr.close()
 
 
 def wait_prearm_ok(gcs: Gcs, timeout: float = 20.0):
