@@ -230,7 +230,10 @@ def main(argv=None) -> int:
     args = parser.parse_args(argv)
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     p = pacing(args.duration)
-    ls = lockstep()
+    # the machine is shared and noisy: three lockstep runs, judged by their median
+    runs = [lockstep() for _ in range(3)]
+    ls = dict(sorted(runs, key=lambda r: r["real_time_factor"])[1])
+    ls["real_time_factor_runs"] = [r["real_time_factor"] for r in runs]
     result = {
         "benchmark": "link",
         "pacing_sdre_500hz_speedup_1": p,

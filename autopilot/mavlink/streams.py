@@ -35,6 +35,9 @@ DISABLED = -1
 NOT_AVAILABLE = 0
 
 
+_NEVER_US = 1 << 62  # later than any simulated time
+
+
 def _to_us(seconds: float) -> int:
     return round(seconds * 1_000_000)
 
@@ -83,6 +86,8 @@ class StreamScheduler:
             default_us = self._clamp(_rate_to_interval_us(rate_hz))
             self._streams[int(msg_id)] = _Stream(default_us, default_us)
         self._once: dict[int, None] = {}
+        # earliest time any stream is due, µs: most control samples send nothing, and `due` returns at once
+        self._next_due_us = 0
 
     def _clamp(self, interval_us: int) -> int:
         return interval_us if interval_us <= 0 else max(interval_us, self._min_interval_us)
@@ -145,6 +150,7 @@ class StreamScheduler:
         if new != stream.interval_us:
             stream.interval_us = new
             stream.anchor_us = None
+            self._next_due_us = 0
         return True
 
     def reset(self) -> None:
@@ -153,6 +159,7 @@ class StreamScheduler:
             stream.interval_us = stream.default_us
             stream.anchor_us = None
         self._once.clear()
+        self._next_due_us = 0
 
     def request_once(self, msg_id: int) -> bool:
         """Have ``msg_id`` included once in the next `due` result (MAV_CMD_REQUEST_MESSAGE).
@@ -188,7 +195,10 @@ class StreamScheduler:
             Message ids, in the order of ``defaults``.
         """
         now_us = _to_us(now_s)
+        if now_us < self._next_due_us and not self._once:
+            return []
         out: list[int] = []
+        next_due = _NEVER_US
         for msg_id, stream in self._streams.items():
             if stream.interval_us <= 0:
                 continue
@@ -196,12 +206,13 @@ class StreamScheduler:
                 stream.anchor_us = now_us
                 stream.next_slot = 1
                 out.append(msg_id)
-                continue
-            elapsed = now_us - stream.anchor_us
-            if elapsed < stream.next_slot * stream.interval_us:
-                continue
-            out.append(msg_id)
-            stream.next_slot = elapsed // stream.interval_us + 1
+            else:
+                elapsed = now_us - stream.anchor_us
+                if elapsed >= stream.next_slot * stream.interval_us:
+                    out.append(msg_id)
+                    stream.next_slot = elapsed // stream.interval_us + 1
+            next_due = min(next_due, stream.anchor_us + stream.next_slot * stream.interval_us)
+        self._next_due_us = next_due
         for msg_id in self._once:
             if msg_id not in out:
                 out.append(msg_id)
