@@ -96,6 +96,8 @@ class VehicleSnapshot:
     mission_state: int = 0
     mission_mode: int = 0
     failsafe_text: str = ""
+    failsafe_flags: int = 0  # active failsafes (autopilot.failsafes.Failsafe bits): SYS_STATUS errors_count1
+    extra_values: tuple[tuple[bytes, float], ...] = ()  # more NAMED_VALUE_FLOATs (name <= 10 bytes, value)
     drop_rate_comm: int = 0  # SYS_STATUS, centi-percent
     errors_comm: int = 0
     autopilot_type: int = M.MAV_AUTOPILOT_PX4
@@ -142,7 +144,8 @@ def sys_status(s: VehicleSnapshot):
     current_ca = int(min(32767, max(-1, s.battery_current_a * 100)))
     return M.MAVLink_sys_status_message(
         s.sensors_present, s.sensors_enabled, s.sensors_health, load, voltage_mv, current_ca,
-        int(max(0, min(100, round(s.battery_soc * 100)))), s.drop_rate_comm, s.errors_comm, 0, 0, 0, 0,
+        int(max(0, min(100, round(s.battery_soc * 100)))), s.drop_rate_comm, s.errors_comm,
+        s.failsafe_flags & 0xFFFF, 0, 0, 0,
     )  # fmt: skip
 
 
@@ -282,7 +285,7 @@ def named_values(s: VehicleSnapshot) -> list:
         M.MAVLink_named_value_float_message(t, b"loop_us", float(s.loop_compute_us)),
         M.MAVLink_named_value_float_message(t, b"innov_nis", float(s.innovation_nis)),
         M.MAVLink_named_value_float_message(t, b"ctrl_sdre", 1.0 if s.controller == "SDRE" else 0.0),
-    ]
+    ] + [M.MAVLink_named_value_float_message(t, name, float(value)) for name, value in s.extra_values]
 
 
 def autopilot_version(s: VehicleSnapshot):
