@@ -1,0 +1,550 @@
+"""The ground station's MAVLink core, sans IO: bytes or messages in with a time, messages out.
+
+`ClientCore` is everything `groundstation.client.VehicleClient` does except
+the socket and the event loop, so that it can be tested, fuzzed and driven
+from recorded traffic (a ``.tlog``) deterministically::
+
+    core = ClientCore()
+    for msg in messages_from_a_tlog:           # pymavlink messages, or raw datagrams
+        core.receive(msg, now_s=msg._timestamp)
+    core.state.mode, core.state.altitude_m, core.state.link.packets_lost
+
+What it does with traffic:
+
+* **Vehicle discovery.** The first HEARTBEAT from something that is not a
+  ground station (and is ``target_system``, if given) is the vehicle; from
+  then on only its system's messages count.  Our own echoes are ignored.
+* **Telemetry.** A `groundstation.telemetry.TelemetryTracker` keeps the latest
+  of each message; `state` is a frozen `VehicleState` of it all.
+* **Link health.** Packets received and lost (from each component's
+  sequence numbers), bad frames (the codec's counters), heartbeat age, link
+  lost/regained, and autopilot restarts (``time_boot_ms`` going back by more
+  than 2 s): a restart resets the sequence tracking, the parameter cache and
+  the capabilities, and is logged.
+* **Event log.** STATUSTEXT (long texts joined from their MAVLink 2 chunks)
+  and COMMAND_ACK (with the result's name), plus link events, as `Event` in
+  `events` and to `event_listeners`.
+* **Transactions.** Commands, parameters and missions
+  (`groundstation.transactions`) run here: `submit` starts one, `receive`
+  and `tick` drive them.
+* **Periodic output.** `tick` sends our GCS HEARTBEAT at 1 Hz and any
+  repeated message (`set_repeat`: offboard setpoints, RC override).
+
+Nothing here raises on what arrives: malformed frames are counted by the
+codec, a message that trips a handler is counted in `handler_errors`.
+"""
+
+from __future__ import annotations
+
+import logging
+import time as _time
+from collections import deque
+from collections.abc import Callable
+from dataclasses import dataclass
+from types import MappingProxyType
+
+from autopilot.mavlink._dialect import mavlink
+from autopilot.mavlink.codec import Codec
+from groundstation.errors import NotConnected, enum_name
+from groundstation.modes import is_ardupilot
+from groundstation.params import ParamValue, decode_param_value, encoding_from_capabilities
+from groundstation.telemetry import LinkHealth, TelemetryTracker, VehicleState
+from groundstation.transactions import CommandTransaction, Transaction
+
+__all__ = ["ClientCore", "Event", "SIGNING_EPOCH_UNIX_S"]
+
+_log = logging.getLogger(__name__)
+M = mavlink
+
+#: MAVLink 2 signing timestamps count 10 µs units since 2015-01-01 00:00 UTC.
+SIGNING_EPOCH_UNIX_S = 1420070400.0
+_RESTART_BACKSTEP_MS = 2000  # time_boot_ms going back by more than this: the autopilot restarted
+_LARGE_GAP = 16  # a sequence gap this large may be a restart (undone if one is detected)
+_STATUSTEXT_LEN = 50
+_CHUNK_TIMEOUT_S = 2.0
+_MAX_PENDING_TEXTS = 16
+
+
+@dataclass(frozen=True)
+class Event:
+    """One entry of the event log.
+
+    Attributes
+    ----------
+    time_s : float
+        Receiver clock.
+    kind : str
+        ``"text"`` (STATUSTEXT), ``"ack"`` (COMMAND_ACK) or ``"link"``
+        (vehicle found, lost, regained, restarted).
+    severity : int
+        MAV_SEVERITY (0 emergency ... 7 debug); ACKs: INFO when accepted,
+        WARNING when refused.
+    text : str
+        What to show, e.g. ``"NAV_TAKEOFF: DENIED"`` or the STATUSTEXT.
+    command, result : int or None
+        For ACKs: the MAV_CMD and MAV_RESULT.
+    """
+
+    time_s: float
+    kind: str
+    severity: int
+    text: str
+    command: int | None = None
+    result: int | None = None
+
+    @property
+    def severity_name(self) -> str:
+        """E.g. ``"WARNING"``."""
+        return enum_name("MAV_SEVERITY", self.severity)
+
+    @property
+    def result_name(self) -> str | None:
+        """For ACKs, e.g. ``"ACCEPTED"``, ``"DENIED"``."""
+        return None if self.result is None else enum_name("MAV_RESULT", self.result)
+
+    @property
+    def refused(self) -> bool:
+        """An ACK with a result other than ACCEPTED or IN_PROGRESS."""
+        return self.kind == "ack" and self.result not in (M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_IN_PROGRESS)
+
+
+class _SequenceTracker:
+    """Packets lost, from one sender's 8-bit MAVLink sequence numbers."""
+
+    __slots__ = ("last",)
+
+    def __init__(self) -> None:
+        self.last: int | None = None
+
+    def gap(self, seq: int) -> int:
+        """Packets missing before ``seq`` (0 for a duplicate or a late packet, which are not counted)."""
+        if self.last is None:
+            self.last = seq
+            return 0
+        gap = (seq - self.last - 1) & 0xFF
+        if gap >= 128:  # behind us: a duplicate or reordered packet
+            return 0
+        self.last = seq
+        return gap
+
+
+class ClientCore:
+    """The ground station's MAVLink protocol, without IO.
+
+    Parameters
+    ----------
+    system_id, component_id : int
+        Our address (255/190: QGroundControl's, which quadpilot's autopilot
+        accepts RC override from).
+    target_system : int, optional
+        Only a vehicle with this system id is adopted (default: the first heard).
+    lost_after_s : float
+        Heartbeat silence after which the link counts as lost.
+    heartbeat_period_s : float
+        Our GCS HEARTBEAT period.
+    event_log_size : int
+        Events kept in `events`.
+
+    Attributes
+    ----------
+    codec : Codec
+        Encoder/decoder (with its parse counters; signing lives on ``codec.mav``).
+    telemetry : TelemetryTracker
+    events : deque of Event
+    vehicle : (int, int) or None
+        The vehicle's (system id, component id) once adopted.
+    capabilities : int or None
+        AUTOPILOT_VERSION ``capabilities``, once received.
+    params : dict of str to ParamValue
+        Every PARAM_VALUE seen, by name (cleared when the autopilot restarts).
+    listeners : list of callable
+        ``fn(msg, now_s)`` for every message from the vehicle's system.
+    event_listeners : list of callable
+        ``fn(event)`` for every new event.
+    """
+
+    def __init__(self, system_id: int = 255, component_id: int = 190, *, target_system: int | None = None,
+                 lost_after_s: float = 3.0, heartbeat_period_s: float = 1.0, event_log_size: int = 500):  # fmt: skip
+        if target_system is not None and not 1 <= target_system <= 255:
+            raise ValueError(f"target_system must be 1..255, got {target_system!r}")
+        self.codec = Codec(system_id, component_id)
+        self.system_id, self.component_id = system_id, component_id
+        self.target_system = target_system
+        self.lost_after_s = lost_after_s
+        self.heartbeat_period_s = heartbeat_period_s
+        self.telemetry = TelemetryTracker()
+        self.events: deque[Event] = deque(maxlen=event_log_size)
+        self.listeners: list[Callable] = []
+        self.event_listeners: list[Callable[[Event], None]] = []
+        self.vehicle: tuple[int, int] | None = None
+        self.capabilities: int | None = None
+        self.params: dict[str, ParamValue] = {}
+        self.handler_errors = 0
+        self.other_traffic = 0  # messages from systems other than the vehicle
+        self._now = 0.0
+        self._transactions: list[Transaction] = []
+        self._repeats: dict[str, list] = {}  # name -> [build, period_s, next_due_s]
+        self._next_heartbeat_s: float | None = None
+        self._last_heartbeat_s: float | None = None
+        self._connected = False
+        self._seq: dict[tuple[int, int], _SequenceTracker] = {}
+        self._received = 0
+        self._lost = 0
+        self._recent_large_gap: tuple[int, float] | None = None
+        self._boot_ms: int | None = None
+        self._restarts = 0
+        self._link_losses = 0
+        self._chunks: dict[tuple[int, int, int], tuple[float, dict[int, bytes]]] = {}
+        self._state_cache: tuple[tuple, VehicleState] | None = None
+
+    # ------------------------------------------------------------ signing
+    def set_signing(self, key: bytes | None, unix_time_s: float | None = None, *, link_id: int = 0,
+                    accept_unsigned: bool = True) -> None:  # fmt: skip
+        """Sign what we send with ``key`` (32 bytes), or stop signing (None).
+
+        Parameters
+        ----------
+        key : bytes or None
+        unix_time_s : float, optional
+            Wall-clock time (``time.time()``) to start the signing timestamp
+            from: a vehicle rejects a new stream far behind its own clock.
+        link_id : int
+            Our signing link id (0-255).
+        accept_unsigned : bool
+            Also accept unsigned packets from the vehicle (a vehicle that signs
+            nothing, e.g. without its own key); they are counted as unsigned.
+        """
+        signing = self.codec.mav.signing
+        if key is None:
+            signing.secret_key, signing.sign_outgoing, signing.allow_unsigned_callback = None, False, None
+            return
+        key = bytes(key)
+        if len(key) != 32:
+            raise ValueError(f"a MAVLink 2 signing key has 32 bytes, got {len(key)}")
+        if unix_time_s is None:
+            unix_time_s = _time.time()
+        signing.secret_key = key
+        signing.sign_outgoing = True
+        signing.link_id = int(link_id) & 0xFF
+        signing.timestamp = max(signing.timestamp, int((unix_time_s - SIGNING_EPOCH_UNIX_S) * 1e5))
+        signing.allow_unsigned_callback = (lambda mav, msg_id: True) if accept_unsigned else None
+
+    # ------------------------------------------------------------ addressing
+    @property
+    def target(self) -> tuple[int, int]:
+        """The vehicle's (system id, component id); `NotConnected` before it is heard."""
+        if self.vehicle is None:
+            raise NotConnected("no vehicle heard yet")
+        return self.vehicle
+
+    @property
+    def autopilot(self) -> int | None:
+        """The vehicle's MAV_AUTOPILOT (from its HEARTBEAT)."""
+        hb = self.telemetry.heartbeat
+        return None if hb is None else hb.autopilot
+
+    @property
+    def is_ardupilot(self) -> bool:
+        return is_ardupilot(self.autopilot)
+
+    @property
+    def param_encoding(self) -> str:
+        """How the vehicle puts integers into PARAM_VALUE's float (``"bytewise"`` or ``"c_cast"``)."""
+        return encoding_from_capabilities(self.capabilities, self.is_ardupilot)
+
+    # ------------------------------------------------------------ input
+    def receive(self, data, now_s: float) -> list:
+        """Take a datagram (bytes) or one decoded pymavlink message.
+
+        Parameters
+        ----------
+        data : bytes or pymavlink message
+            Raw bytes are decoded (bad frames counted); a message (e.g. from
+            a ``.tlog`` read with pymavlink) is taken as is.
+        now_s : float
+            Receiver clock, seconds (non-decreasing).
+
+        Returns
+        -------
+        list of pymavlink messages
+            What to send in reply (transactions reacting).
+        """
+        if isinstance(data, bytes | bytearray | memoryview):
+            msgs = self.codec.decode(bytes(data))
+        else:
+            msgs = [data]
+        out: list = []
+        for msg in msgs:
+            try:
+                out += self._handle(msg, now_s)
+            except Exception:  # noqa: BLE001 - nothing a vehicle sends may take the ground station down
+                self.handler_errors += 1
+                _log.debug("error handling %s", msg, exc_info=True)
+        return out
+
+    def _handle(self, msg, now_s: float) -> list:
+        self._now = max(self._now, now_s)
+        kind = msg.get_type()
+        if kind in ("BAD_DATA", "UNKNOWN") or kind.startswith("UNKNOWN_"):
+            self.codec.counters.other_errors += 1  # bad frames handed in by a reader that parsed them itself
+            return []
+        src = (msg.get_srcSystem(), msg.get_srcComponent())
+        if src == (self.system_id, self.component_id):
+            return []  # our own echo
+        if self.vehicle is None:
+            if not self._adopt(msg, src, now_s):
+                self.other_traffic += 1
+                return []
+        elif src[0] != self.vehicle[0]:
+            self.other_traffic += 1
+            return []
+        out: list = []
+        self._received += 1
+        self._count_sequence(src, msg.get_seq(), now_s)
+        from_vehicle = src == self.vehicle
+        if from_vehicle:
+            out += self._check_restart(msg, now_s)
+        if kind == "HEARTBEAT":
+            if not from_vehicle:
+                return out  # another component's heartbeat (camera, gimbal): not the vehicle's mode
+            self._last_heartbeat_s = now_s
+            if not self._connected:
+                self._connected = True
+                if self._link_losses:
+                    self._event(now_s, "link", M.MAV_SEVERITY_NOTICE, "Vehicle link regained")
+        self.telemetry.update(msg, now_s)
+        if kind == "STATUSTEXT":
+            text = self._statustext(msg, src, now_s)
+            if text is not None:
+                out += self._text(text, msg.severity, now_s)
+        elif kind == "COMMAND_ACK":
+            if getattr(msg, "target_system", 0) in (0, self.system_id):
+                refused = msg.result not in (M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_IN_PROGRESS)
+                name = enum_name("MAV_CMD", msg.command)
+                self._event(now_s, "ack", M.MAV_SEVERITY_WARNING if refused else M.MAV_SEVERITY_INFO,
+                            f"{name}: {enum_name('MAV_RESULT', msg.result)}", msg.command, msg.result)  # fmt: skip
+        elif kind == "AUTOPILOT_VERSION" and from_vehicle:
+            self.capabilities = int(msg.capabilities)
+        elif kind == "PARAM_VALUE":
+            try:
+                value = decode_param_value(msg, self.param_encoding)
+            except ValueError:
+                pass
+            else:
+                if len(self.params) < 10000 or value.name in self.params:
+                    self.params[value.name] = value
+        for t in list(self._transactions):
+            if not t.done:
+                out += t.handle(self, msg, now_s)
+        self._reap()
+        for fn in list(self.listeners):
+            fn(msg, now_s)
+        return out
+
+    def _adopt(self, msg, src: tuple[int, int], now_s: float) -> bool:
+        if msg.get_type() != "HEARTBEAT" or msg.type == M.MAV_TYPE_GCS or msg.autopilot == M.MAV_AUTOPILOT_INVALID:
+            return False
+        if self.target_system is not None and src[0] != self.target_system:
+            return False
+        self.vehicle = src
+        self._event(now_s, "link", M.MAV_SEVERITY_INFO, f"Vehicle {src[0]}/{src[1]} found")
+        return True
+
+    def _count_sequence(self, src: tuple[int, int], seq: int, now_s: float) -> None:
+        tracker = self._seq.get(src)
+        if tracker is None:
+            if len(self._seq) >= 64:
+                return  # a hostile sender inventing components: stop tracking new ones
+            tracker = self._seq[src] = _SequenceTracker()
+        gap = tracker.gap(seq)
+        self._lost += gap
+        if gap >= _LARGE_GAP and src == self.vehicle:
+            self._recent_large_gap = (gap, now_s)
+
+    def _check_restart(self, msg, now_s: float) -> list:
+        boot_ms = getattr(msg, "time_boot_ms", None)
+        if not isinstance(boot_ms, int):
+            return []
+        last = self._boot_ms
+        if last is None or boot_ms + _RESTART_BACKSTEP_MS >= last:
+            self._boot_ms = boot_ms if last is None else max(last, boot_ms)  # a late packet does not move it back
+            return []
+        self._boot_ms = boot_ms
+        self._restarts += 1
+        gap = self._recent_large_gap
+        if gap is not None and now_s - gap[1] <= 5.0:
+            self._lost -= gap[0]  # the jump to the new process's sequence numbers was no loss
+        self._recent_large_gap = None
+        self._seq = {k: v for k, v in self._seq.items() if k == (msg.get_srcSystem(), msg.get_srcComponent())}
+        self.params.clear()
+        self.capabilities = None
+        self._event(now_s, "link", M.MAV_SEVERITY_WARNING,
+                    f"Vehicle restarted (its clock went from {last / 1000:.1f} s to {boot_ms / 1000:.1f} s)")  # fmt: skip
+        return self.request_capabilities(now_s)
+
+    def _statustext(self, msg, src: tuple[int, int], now_s: float) -> str | None:
+        raw = getattr(msg, "_text_raw", None)
+        if not isinstance(raw, bytes):
+            raw = str(msg.text).encode("utf-8", errors="replace")
+        raw = raw.split(b"\x00", 1)[0]
+        text_id = int(getattr(msg, "id", 0) or 0)
+        if text_id == 0:
+            return raw.decode("utf-8", errors="replace")
+        key = (src[0], src[1], text_id)
+        if key not in self._chunks and len(self._chunks) >= _MAX_PENDING_TEXTS:
+            self._chunks.pop(next(iter(self._chunks)))
+        started, parts = self._chunks.setdefault(key, (now_s, {}))
+        parts[int(msg.chunk_seq)] = raw
+        if len(raw) < _STATUSTEXT_LEN:  # the last chunk: it holds the terminating NUL
+            del self._chunks[key]
+            return b"".join(parts[k] for k in sorted(parts)).decode("utf-8", errors="replace")
+        return None
+
+    def _text(self, text: str, severity: int, now_s: float) -> list:
+        self._event(now_s, "text", int(severity), text)
+        out: list = []
+        for t in list(self._transactions):
+            if not t.done:
+                out += t.on_text(text, now_s)
+        self._reap()
+        return out
+
+    def _event(self, now_s: float, kind: str, severity: int, text: str, command=None, result=None) -> None:
+        event = Event(now_s, kind, severity, text, command, result)
+        self.events.append(event)
+        for fn in list(self.event_listeners):
+            fn(event)
+
+    # ------------------------------------------------------------ output
+    def tick(self, now_s: float) -> list:
+        """Drive timers: our heartbeat, repeated messages, transaction retries, link-loss detection.
+
+        Call often (every 20-50 ms).
+
+        Returns
+        -------
+        list of pymavlink messages
+        """
+        self._now = max(self._now, now_s)
+        out: list = []
+        if self._next_heartbeat_s is None or now_s >= self._next_heartbeat_s:
+            out.append(
+                M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE, 3)
+            )
+            self._next_heartbeat_s = now_s + self.heartbeat_period_s
+        if self.vehicle is not None:
+            for entry in self._repeats.values():
+                build, period, due = entry
+                if now_s >= due:
+                    try:
+                        out.append(build())
+                    except Exception:  # noqa: BLE001 - a bad builder must not stop the heartbeat
+                        _log.exception("repeated message builder raised")
+                    entry[2] = max(due + period, now_s)  # on a grid, without bursts after a stall
+        for t in list(self._transactions):
+            if not t.done:
+                out += t.tick(self, now_s)
+        self._reap()
+        if (
+            self._connected
+            and self._last_heartbeat_s is not None
+            and now_s - self._last_heartbeat_s > self.lost_after_s
+        ):
+            self._connected = False
+            self._link_losses += 1
+            self._event(now_s, "link", M.MAV_SEVERITY_WARNING,
+                        f"Vehicle link lost (no heartbeat for {now_s - self._last_heartbeat_s:.1f} s)")  # fmt: skip
+        for key, (started, parts) in list(self._chunks.items()):
+            if now_s - started > _CHUNK_TIMEOUT_S:  # the last chunk never came: show what did
+                del self._chunks[key]
+                text = b"".join(parts[k] for k in sorted(parts)).decode("utf-8", errors="replace")
+                out += self._text(text + " [...]", M.MAV_SEVERITY_INFO, now_s)
+        return out
+
+    def set_repeat(self, name: str, build: Callable[[], object], period_s: float) -> None:
+        """Send ``build()`` every ``period_s`` from the next `tick` on (replacing a repeat of that name).
+
+        Used for streams the vehicle times out without: offboard setpoints
+        (COM_OF_LOSS_T), RC override (COM_RC_LOSS_T).  Repeats pause while no
+        vehicle is known.
+        """
+        if not period_s > 0:
+            raise ValueError(f"period_s must be > 0, got {period_s!r}")
+        self._repeats[name] = [build, float(period_s), -float("inf")]
+
+    def clear_repeat(self, name: str) -> bool:
+        """Stop a repeat; whether there was one."""
+        return self._repeats.pop(name, None) is not None
+
+    @property
+    def repeats(self) -> tuple[str, ...]:
+        """Names of the active repeats."""
+        return tuple(self._repeats)
+
+    # ------------------------------------------------------------ transactions
+    def submit(self, transaction: Transaction, now_s: float) -> list:
+        """Start a transaction; returns its first messages.  `NotConnected` without a vehicle."""
+        _ = self.target
+        out = transaction.start(self, now_s)
+        if not transaction.done:
+            self._transactions.append(transaction)
+        return out
+
+    def cancel(self, transaction: Transaction, error: Exception) -> list:
+        """Abandon a transaction (its waiter gave up); returns what to tell the vehicle."""
+        out = transaction.cancel(error) if not transaction.done else []
+        self._reap()
+        return out
+
+    @property
+    def pending(self) -> tuple[Transaction, ...]:
+        """The transactions running."""
+        return tuple(self._transactions)
+
+    def _reap(self) -> None:
+        if any(t.done for t in self._transactions):
+            self._transactions = [t for t in self._transactions if not t.done]
+
+    def request_capabilities(self, now_s: float) -> list:
+        """Ask for AUTOPILOT_VERSION (parameter encoding, MISSION_INT...); the answer lands in `capabilities`."""
+        if self.vehicle is None:
+            return []
+        return self.submit(CommandTransaction(M.MAV_CMD_REQUEST_MESSAGE, (M.MAVLINK_MSG_ID_AUTOPILOT_VERSION,),
+                                              retries=2), now_s)  # fmt: skip
+
+    # ------------------------------------------------------------ state
+    def link_health(self, now_s: float | None = None) -> LinkHealth:
+        """The link's figures at ``now_s`` (default: the latest time seen)."""
+        now = self._now if now_s is None else now_s
+        age = None if self._last_heartbeat_s is None else max(0.0, now - self._last_heartbeat_s)
+        connected = self._connected and age is not None and age <= self.lost_after_s
+        s = self.codec.mav.signing
+        signing = {}
+        if s.secret_key is not None:
+            signing = {"good": s.goodsig_count, "bad": s.badsig_count, "unsigned": s.unsigned_count,
+                       "rejected": s.reject_count}  # fmt: skip
+        counters = self.codec.counters
+        return LinkHealth(self.vehicle, connected, age, self._received, self._lost, counters.errors, self._restarts,
+                          self._link_losses, MappingProxyType(counters.as_dict()), MappingProxyType(signing))  # fmt: skip
+
+    @property
+    def state(self) -> VehicleState:
+        """A frozen snapshot of everything known, at the latest time seen."""
+        counters = self.codec.counters
+        key = (self.telemetry.version, self._now, self._received, self._lost, counters.errors, self._restarts,
+               self._link_losses, self._connected)  # fmt: skip
+        cached = self._state_cache
+        if cached is not None and cached[0] == key:
+            return cached[1]
+        state = self.telemetry.snapshot(self._now, self.link_health())
+        self._state_cache = (key, state)
+        return state
+
+    @property
+    def now_s(self) -> float:
+        """The latest time given to `receive` or `tick`."""
+        return self._now
+
+    def encode(self, msg) -> bytes:
+        """Pack one outgoing message (our sequence number; signed if signing is on)."""
+        return self.codec.encode(msg)
