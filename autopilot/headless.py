@@ -28,9 +28,9 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from autopilot.control.interface import Setpoint
+from autopilot.control.riccati import solve_care_scipy
 from autopilot.onboard import Onboard
 from sim.environment import Toss
-from sim.frames import wrap_pi
 from sim.params import Vehicle
 from sim.plant import initial_state
 from sim.world import World, with_overrides
@@ -43,6 +43,7 @@ CRITERION = (
     "roll and pitch within 2 deg, yaw within 5 deg and altitude within 0.1 m of the setpoint from the "
     "settle time to the end (at least the last 0.5 s), and never touched the ground after the start"
 )
+CARE_SOLVERS = ("riccati", "scipy")  # autopilot.control.riccati.CareSolver, scipy.linalg.solve_continuous_are
 
 
 @dataclass(frozen=True)
@@ -65,6 +66,7 @@ class FlightCase:
     seed: int = 0
     tosses: tuple[Toss, ...] = ()
     kalman_kind: str = "time_varying"
+    care_solver: str = "riccati"  # the SDRE's CARE solver: riccati (ours, warm-started) or scipy (from scratch)
 
     def __post_init__(self):
         for name in ("roll0_deg", "pitch0_deg", "yaw0_deg", "alt0_m", "duration_s", "control_rate_hz",
@@ -81,6 +83,8 @@ class FlightCase:
                 f"control_rate_hz: the plant rate ({self.plant_rate_hz} Hz) must be a whole multiple of it, "
                 f"got {self.control_rate_hz} Hz"
             )
+        if self.care_solver not in CARE_SOLVERS:
+            raise ValueError(f"care_solver: must be one of {CARE_SOLVERS}, got {self.care_solver!r}")
         if len(self.rates0_rad_s) != 3 or not all(math.isfinite(r) for r in self.rates0_rad_s):
             raise ValueError(f"rates0_rad_s: must be three finite numbers, got {self.rates0_rad_s!r}")
 
@@ -110,6 +114,27 @@ class FlightResult:
         return asdict(self)
 
 
+@dataclass(frozen=True)
+class FlightTrace:
+    """The per-sample record of a flight (one row per control sample), as :func:`fly_traced` returns it.
+
+    Attributes
+    ----------
+    time_s : (n,) ndarray
+        Plant time at the end of each control period, s.
+    true_x, est_x : (n, 12) ndarray
+        True and estimated Euler state (x, y, z m; vx, vy, vz m/s; roll, pitch, yaw rad; p, q, r rad/s; z up).
+    controller_s, estimator_s : (n,) ndarray
+        Wall time of the controller (mixer included) and of the estimator in each sample, s.
+    """
+
+    time_s: np.ndarray
+    true_x: np.ndarray
+    est_x: np.ndarray
+    controller_s: np.ndarray
+    estimator_s: np.ndarray
+
+
 LOG_COLUMNS = (
     ["time_s"]
     + [f"true_{n}" for n in ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r")]
@@ -122,9 +147,20 @@ LOG_COLUMNS = (
 
 def fly(case: FlightCase, vehicle: Vehicle, log_path=None) -> FlightResult:
     """Fly ``case`` on ``vehicle`` (the onboard model is the same vehicle) and judge it."""
-    plant_vehicle = with_overrides(vehicle, wind_m_s=case.wind_m_s or None, toss_rate_per_s=case.toss_rate_per_s,
-                                   position_sensor=case.position_sensor)  # fmt: skip
-    return fly_with(case, plant_vehicle, vehicle, log_path)
+    return fly_with(case, _plant_vehicle(case, vehicle), vehicle, log_path)
+
+
+def fly_traced(case: FlightCase, vehicle: Vehicle) -> tuple[FlightResult, FlightTrace]:
+    """:func:`fly`, and the flight's per-sample record (trajectories, per-sample costs).
+
+    The same loop and the same judgement as :func:`fly`: the result is identical.
+    """
+    return _fly(case, _plant_vehicle(case, vehicle), vehicle, None)
+
+
+def _plant_vehicle(case: FlightCase, vehicle: Vehicle) -> Vehicle:
+    return with_overrides(vehicle, wind_m_s=case.wind_m_s or None, toss_rate_per_s=case.toss_rate_per_s,
+                          position_sensor=case.position_sensor)  # fmt: skip
 
 
 def prepare(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle) -> tuple[World, Onboard, Setpoint]:
@@ -154,6 +190,8 @@ def prepare(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle) ->
     onboard = Onboard(model_vehicle, case.controller, case.estimator, case.control_rate_hz,
                       initial_state=world.truth.euler_state(), kalman_kind=case.kalman_kind,
                       position_sensor=case.position_sensor)  # fmt: skip
+    if case.care_solver == "scipy" and onboard.controller_name == "sdre":
+        onboard.controller.care_solver = solve_care_scipy  # a hook: its gains are checked by their eigenvalues
     mode = "position" if case.position_sensor else "altitude"
     setpoint = Setpoint(mode=mode, position_m=(0.0, 0.0, case.alt0_m), yaw_rad=0.0)
     return world, onboard, setpoint
@@ -161,6 +199,10 @@ def prepare(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle) ->
 
 def fly_with(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle, log_path=None) -> FlightResult:
     """Fly ``case`` with the plant built from ``plant_vehicle`` and the controller from ``model_vehicle``."""
+    return _fly(case, plant_vehicle, model_vehicle, log_path)[0]
+
+
+def _fly(case, plant_vehicle, model_vehicle, log_path) -> tuple[FlightResult, FlightTrace]:
     world, onboard, setpoint = prepare(case, plant_vehicle, model_vehicle)
     truth0 = world.truth
     n = int(round(case.duration_s * case.control_rate_hz))
@@ -210,7 +252,15 @@ def fly_with(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle, l
     finally:
         if log_file:
             log_file.close()
-    return _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall)
+    result = _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall)
+    return result, FlightTrace(times, true_x, est_x, ctrl_s, est_s)
+
+
+def _wrap_pi_array(angle_rad: np.ndarray) -> np.ndarray:
+    """:func:`sim.frames.wrap_pi` elementwise (the same C ``fmod``, so the same bits), without a call per element."""
+    a = np.fmod(angle_rad + np.pi, 2.0 * np.pi)
+    a = np.where(a <= 0.0, a + 2.0 * np.pi, a)
+    return a - np.pi
 
 
 def _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall) -> FlightResult:
@@ -227,7 +277,7 @@ def _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, satur
     recovered = bool(held and not touched)
     drift = np.hypot(true_x[:, 0] - true_x[0, 0], true_x[:, 1] - true_x[0, 1])
     err = est_x - true_x
-    err[:, 6:9] = np.vectorize(wrap_pi)(err[:, 6:9])
+    err[:, 6:9] = _wrap_pi_array(err[:, 6:9])
 
     def rms(cols):
         return float(np.sqrt(np.mean(np.sum(err[:, cols] ** 2, axis=1))))

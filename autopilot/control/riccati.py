@@ -80,6 +80,7 @@ __all__ = [
     "controllable_dimension",
     "is_stabilizable",
     "solve_care",
+    "solve_care_scipy",
 ]
 
 _jit = numba.njit(cache=True, nogil=True)
@@ -789,6 +790,37 @@ def solve_care(A, B, Q, R, P0=None, *, tol=1e-10, max_iter=20) -> CareSolution:
             "Hamiltonian has eigenvalues on the imaginary axis"
         )
     return sol
+
+
+def solve_care_scipy(A, B, Q, R) -> CareSolution:
+    """``scipy.linalg.solve_continuous_are`` as it comes: no warm start, no residual, no closed-loop check.
+
+    The baseline the SDRE can be run on (``SdreController(care_solver=solve_care_scipy)``,
+    ``quad-study cost``): every sample solves from scratch by scipy's QZ method.  Being a
+    ``care_solver`` hook, its gain is checked by the controller (finite, ``A - B K`` Hurwitz
+    by its eigenvalues), as a user of scipy would have to.
+
+    Parameters
+    ----------
+    A, B, Q, R : array_like
+        As for :func:`solve_care`.
+
+    Returns
+    -------
+    CareSolution
+        ``method="scipy"``, ``iterations=0``, ``residual`` NaN (not computed).
+
+    Raises
+    ------
+    RiccatiError
+        When scipy fails (it raises ``LinAlgError`` or ``ValueError``).
+    """
+    try:
+        P = scipy.linalg.solve_continuous_are(A, B, Q, R)
+    except (np.linalg.LinAlgError, ValueError) as err:
+        raise RiccatiError(f"scipy.linalg.solve_continuous_are failed: {err}") from err
+    K = np.linalg.solve(R, B.T @ P)
+    return CareSolution(P=P, K=K, iterations=0, residual=math.nan, method="scipy")
 
 
 @dataclass

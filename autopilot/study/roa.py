@@ -1,0 +1,354 @@
+"""``quad-study roa``: the region of attraction, swept over initial roll and/or pitch (and body rates).
+
+Each trial is a ``quad-sim fly`` flight (:func:`autopilot.headless.fly`): the
+vehicle starts in the air at ``alt0_m`` with the grid point's attitude and
+body rates, with the full sensor and estimator chain unless the estimator is
+``truth``, and is judged by :data:`autopilot.headless.CRITERION`.  Repeats of
+a grid point differ by their seed (sensor noise).
+
+Per controller and initial rate the study reports the *largest recovered
+angle*: the largest grid angle ``A`` such that every trial with a tilt of at
+most ``A`` recovered (tilt = ``|roll|`` or ``|pitch|``; for the roll×pitch map
+``max(|roll|, |pitch|)``, i.e. the largest square around level that is
+recovered), the first angle with a failure, the success rate against the
+angle, settle times, and the worst altitude loss of the recovered flights.
+
+Initial body rates (``rates_rad_s``) turn the vehicle further away from
+level: ``p = rate sgn(roll)`` when roll is swept, ``q = rate sgn(pitch)``
+when pitch is (both for the map), ``sgn(0) = +1``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from autopilot.headless import CRITERION, FlightCase, fly_traced
+from sim.params import Vehicle
+
+from . import report
+from .trials import Trial, make_trial, trial_seed, vehicle_fingerprint
+
+AXES = ("roll", "pitch", "roll+pitch")
+CONTROLLERS = ("lqg", "sdre", "lqr")
+ESTIMATORS = ("kalman", "ekf", "truth")
+
+
+def flight_controller(controller: str, estimator: str) -> tuple[str, str]:
+    """``(FlightCase.controller, FlightCase.estimator)`` of a study's controller name.
+
+    ``lqg`` and ``sdre`` fly on ``estimator``; ``lqr`` is the LQR on the true state.
+    """
+    if controller == "lqr":
+        return "lqr", "truth"
+    if controller == "lqg" and estimator == "truth":
+        raise ValueError("--estimator: truth turns lqg into the LQR on the true state; ask for --controller lqr")
+    return controller, estimator
+
+
+@dataclass(frozen=True)
+class RoaParams:
+    controllers: tuple[str, ...] = ("lqg", "sdre")
+    axis: str = "roll"
+    angles_deg: tuple[float, ...] = tuple(float(a) for a in range(0, 91, 5))
+    rates_rad_s: tuple[float, ...] = (0.0,)
+    trials_per_point: int = 3
+    seed: int = 0
+    estimator: str = "kalman"
+    duration_s: float = 5.0
+    alt0_m: float = 2.0
+    control_rate_hz: float = 500.0
+    plant_rate_hz: float = 1000.0
+
+    def __post_init__(self):
+        if self.axis not in AXES:
+            raise ValueError(f"--axis: must be one of {', '.join(AXES)}, got {self.axis!r}")
+        for c in self.controllers:
+            if c not in CONTROLLERS:
+                raise ValueError(f"--controller: unknown {c!r} (choose from {', '.join(CONTROLLERS)})")
+        if not self.controllers:
+            raise ValueError("--controller: at least one")
+        if self.estimator not in ESTIMATORS:
+            raise ValueError(f"--estimator: must be one of {', '.join(ESTIMATORS)}, got {self.estimator!r}")
+        for c in self.controllers:
+            flight_controller(c, self.estimator)
+        if not self.angles_deg or any(abs(a) > 180 for a in self.angles_deg):
+            raise ValueError(f"--angles: need at least one angle, each within [-180, 180] deg, got {self.angles_deg}")
+        if self.trials_per_point < 1:
+            raise ValueError(f"--trials-per-point: must be >= 1, got {self.trials_per_point}")
+
+
+def _sgn(a: float) -> float:
+    return -1.0 if a < 0 else 1.0
+
+
+def _tilt(p: dict) -> float:
+    return max(abs(p["roll0_deg"]), abs(p["pitch0_deg"]))
+
+
+class RoaStudy:
+    name = "roa"
+
+    def __init__(self, params: RoaParams, vehicle: Vehicle):
+        self.p = params
+        self.vehicle = vehicle
+
+    def grid(self) -> list[tuple[float, float]]:
+        a = self.p.angles_deg
+        if self.p.axis == "roll":
+            return [(x, 0.0) for x in a]
+        if self.p.axis == "pitch":
+            return [(0.0, x) for x in a]
+        return [(r, q) for q in a for r in a]
+
+    def case(self, controller: str, roll: float, pitch: float, rate: float, repeat: int) -> FlightCase:
+        p = self.p
+        ctrl, est = flight_controller(controller, p.estimator)
+        prate = rate * _sgn(roll) if p.axis in ("roll", "roll+pitch") else 0.0
+        qrate = rate * _sgn(pitch) if p.axis in ("pitch", "roll+pitch") else 0.0
+        return FlightCase(controller=ctrl, estimator=est, roll0_deg=roll, pitch0_deg=pitch,
+                          rates0_rad_s=(prate, qrate, 0.0), alt0_m=p.alt0_m, duration_s=p.duration_s,
+                          control_rate_hz=p.control_rate_hz, plant_rate_hz=p.plant_rate_hz,
+                          seed=trial_seed(p.seed, repeat))  # fmt: skip
+
+    def plan(self) -> list[Trial]:
+        fp = vehicle_fingerprint(self.vehicle)
+        out = []
+        for c in self.p.controllers:
+            for rate in self.p.rates_rad_s:
+                for roll, pitch in self.grid():
+                    for r in range(self.p.trials_per_point):
+                        point = {"controller": c, "rate_rad_s": rate, "roll0_deg": roll, "pitch0_deg": pitch,
+                                 "repeat": r}  # fmt: skip
+                        out.append(make_trial("roa", len(out), point, self.case(c, roll, pitch, rate, r), fp))
+        return out
+
+    # ------------------------------------------------------------ summary
+    def summarise(self, plan: list[Trial], results: dict) -> dict:
+        groups: dict[tuple, list[tuple[Trial, dict]]] = {}
+        for t in plan:
+            if t.trial_id in results:
+                c = t.coords
+                groups.setdefault((c["controller"], c["rate_rad_s"]), []).append((t, results[t.trial_id]))
+        rows = []
+        for (controller, rate), items in groups.items():
+            levels = sorted({_tilt(t.coords) for t, _ in items})
+            curve = []
+            limit, first_failure, all_ok = None, None, True
+            for level in levels:
+                at = [r for t, r in items if _tilt(t.coords) == level]
+                ok = [r for r in at if r["recovered"]]
+                settles = [r["settle_time_s"] for r in ok if r.get("settle_time_s") is not None]
+                losses = [r["worst_altitude_loss_m"] for r in ok if r.get("worst_altitude_loss_m") is not None]
+                curve.append({
+                    "angle_deg": level, "trials": len(at), "recovered": len(ok), "success_rate": len(ok) / len(at),
+                    "settle_time_s_median": float(np.median(settles)) if settles else None,
+                    "settle_time_s_max": max(settles) if settles else None,
+                    "worst_altitude_loss_m": max(losses) if losses else None,
+                    "fallbacks": sum(r.get("fallbacks") or 0 for r in at),
+                    "errors": sum(1 for r in at if "error" in r),
+                })  # fmt: skip
+                if all_ok and len(ok) == len(at):
+                    limit = level
+                elif all_ok:
+                    all_ok, first_failure = False, level
+            upto = [e for e in curve if limit is not None and e["angle_deg"] <= limit]
+            rows.append({
+                "controller": controller,
+                "estimator": flight_controller(controller, self.p.estimator)[1],
+                "rate_rad_s": rate,
+                "largest_recovered_deg": limit,
+                "first_failure_deg": first_failure,
+                "settle_time_s_at_limit_max": upto[-1]["settle_time_s_max"] if upto else None,
+                "worst_altitude_loss_m_to_limit": max((e["worst_altitude_loss_m"] or 0.0 for e in upto), default=None),
+                "trials": len(items),
+                "curve": curve,
+            })  # fmt: skip
+        return {"study": "roa", "axis": self.p.axis, "criterion": CRITERION,
+                "limit_definition": self._limit_definition(), "limits": rows}  # fmt: skip
+
+    def _limit_definition(self) -> str:
+        if self.p.axis == "roll+pitch":
+            return "largest A such that every trial with max(|roll0|, |pitch0|) <= A recovered"
+        return f"largest A such that every trial with |{self.p.axis}0| <= A recovered"
+
+    # ------------------------------------------------------------ report
+    def title(self) -> str:
+        return f"quad-study roa: recovery from initial {self.p.axis}"
+
+    def intro(self) -> str:
+        p = self.p
+        reps = f"{p.trials_per_point} trial{'s' if p.trials_per_point > 1 else ''} per point (seeds differ)"
+        return (f"Vehicle `{self.vehicle.name}`, {p.control_rate_hz:g} Hz control, {p.plant_rate_hz:g} Hz plant, "
+                f"{p.duration_s:g} s flights from {p.alt0_m:g} m, estimator `{p.estimator}` for LQG and SDRE "
+                f"(LQR: the true state), {reps}. Criterion: {CRITERION}. Largest recovered: "
+                f"{self._limit_definition()}.")  # fmt: skip
+
+    def sections(self, plan: list[Trial], results: dict, summary: dict, out_dir: Path) -> list[str]:
+        rows = summary["limits"]
+        out = ["## Recovery limits", "",
+               report.md_table(
+                   ["controller", "estimator", "initial rate (rad/s)", "largest recovered (deg)",
+                    "first failure (deg)", "settle time at the limit, max (s)", "worst altitude loss to the limit (m)",
+                    "trials"],
+                   [[r["controller"].upper(), r["estimator"], r["rate_rad_s"], r["largest_recovered_deg"],
+                     r["first_failure_deg"], r["settle_time_s_at_limit_max"], r["worst_altitude_loss_m_to_limit"],
+                     r["trials"]] for r in rows])]  # fmt: skip
+        self._plot_success(rows, out_dir / "success_vs_angle.png")
+        out += ["## Success rate against the initial angle", "", "![success rate](success_vs_angle.png)", ""]
+        levels = sorted({e["angle_deg"] for r in rows for e in r["curve"]})
+        for rate in sorted({r["rate_rad_s"] for r in rows}):
+            these = [r for r in rows if r["rate_rad_s"] == rate]
+            table = []
+            for level in levels:
+                cells = [level]
+                for r in these:
+                    e = next((e for e in r["curve"] if e["angle_deg"] == level), None)
+                    cells.append("—" if e is None else f"{e['recovered']}/{e['trials']}")
+                table.append(cells)
+            out += [f"Recovered trials, initial rate {rate:g} rad/s:", "",
+                    report.md_table(["angle (deg)", *(r["controller"].upper() for r in these)], table)]  # fmt: skip
+        if self.p.axis == "roll+pitch":
+            self._plot_map(plan, results, out_dir / "roa_map.png")
+            out += ["## Roll × pitch map", "", "Success rate per (roll, pitch) start, first initial rate.", "",
+                    "![roll-pitch map](roa_map.png)", ""]  # fmt: skip
+        consistency = self._plot_trajectories(plan, results, rows, out_dir / "recovery_trajectory.png")
+        out += ["## A recovery", "",
+                "Repeat 0 at each controller's largest recovered angle (solid) and at its first failure (dashed), "
+                "flown again here with its trace: " + consistency, "",
+                "![recovery trajectories](recovery_trajectory.png)", ""]  # fmt: skip
+        detail = [[r["controller"].upper(), r["rate_rad_s"], e["angle_deg"], e["trials"], e["recovered"],
+                   e["settle_time_s_median"], e["settle_time_s_max"], e["worst_altitude_loss_m"], e["fallbacks"]]
+                  for r in rows for e in r["curve"]]  # fmt: skip
+        out += ["## Per angle", "",
+                report.md_table(["controller", "initial rate (rad/s)", "angle (deg)", "trials", "recovered",
+                                 "settle median (s)", "settle max (s)", "worst altitude loss, recovered (m)",
+                                 "SDRE fallbacks"], detail)]  # fmt: skip
+        errors = [(t, results[t.trial_id]) for t in plan if "error" in results.get(t.trial_id, {})]
+        if errors:
+            out += ["## Trials that raised", "",
+                    report.md_table(["trial", "point", "error"],
+                                    [[t.trial_id, str(t.coords), r["error"]] for t, r in errors[:50]])]  # fmt: skip
+        return out
+
+    def _plot_success(self, rows, path: Path) -> None:
+        plt = report.figure()
+        fig, ax = plt.subplots(figsize=(7, 4))
+        for r in rows:
+            xs = [e["angle_deg"] for e in r["curve"]]
+            ys = [100 * e["success_rate"] for e in r["curve"]]
+            label = f"{r['controller'].upper()} ({r['estimator']})"
+            if len({x["rate_rad_s"] for x in rows}) > 1:
+                label += f", {r['rate_rad_s']:g} rad/s"
+            ax.plot(xs, ys, marker="o", label=label)
+        ax.set_xlabel("initial tilt (deg)" if self.p.axis == "roll+pitch" else f"initial {self.p.axis} (deg)")
+        ax.set_ylabel("trials recovered (%)")
+        ax.set_ylim(-5, 105)
+        ax.grid(True, alpha=0.3)
+        ax.legend()
+        ax.set_title("Recovery against the initial angle")
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+
+    def _plot_map(self, plan, results, path: Path) -> None:
+        plt = report.figure()
+        rate0 = self.p.rates_rad_s[0]
+        angles = sorted(set(self.p.angles_deg))
+        n = len(self.p.controllers)
+        fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False)
+        for ax, c in zip(axes[0], self.p.controllers, strict=True):
+            grid = np.full((len(angles), len(angles)), np.nan)
+            counts = np.zeros_like(grid)
+            for t in plan:
+                co = t.coords
+                r = results.get(t.trial_id)
+                if r is None or co["controller"] != c or co["rate_rad_s"] != rate0:
+                    continue
+                i, j = angles.index(co["pitch0_deg"]), angles.index(co["roll0_deg"])
+                grid[i, j] = (0.0 if np.isnan(grid[i, j]) else grid[i, j]) + float(r["recovered"])
+                counts[i, j] += 1
+            with np.errstate(invalid="ignore"):
+                rate = 100 * grid / counts
+            step = (angles[1] - angles[0]) if len(angles) > 1 else 1.0
+            extent = (angles[0] - step / 2, angles[-1] + step / 2, angles[0] - step / 2, angles[-1] + step / 2)
+            im = ax.imshow(rate, origin="lower", extent=extent, vmin=0, vmax=100, cmap="RdYlGn", aspect="auto")
+            ax.set_title(c.upper())
+            ax.set_xlabel("initial roll (deg)")
+            ax.set_ylabel("initial pitch (deg)")
+        fig.colorbar(im, ax=axes[0].tolist(), label="recovered (%)")
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+
+    def _plot_trajectories(self, plan, results, rows, path: Path) -> str:
+        """Fly the limit and first-failure trials of each controller again with their traces; plot them."""
+        plt = report.figure()
+        fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+        checked, mismatched = 0, []
+        rate0 = self.p.rates_rad_s[0]
+        for i, r in enumerate(x for x in rows if x["rate_rad_s"] == rate0):
+            color = f"C{i}"
+            for level, style in ((r["largest_recovered_deg"], "-"), (r["first_failure_deg"], "--")):
+                if level is None:
+                    continue
+                t = self._representative(plan, r["controller"], rate0, level)
+                if t is None:
+                    continue
+                res, trace = fly_traced(t.case, self.vehicle)
+                checked += 1
+                if res.recovered != results[t.trial_id]["recovered"]:
+                    mismatched.append(t.trial_id)
+                tt = trace.time_s - trace.time_s[0]
+                tilt = np.degrees(np.maximum(np.abs(trace.true_x[:, 6]), np.abs(trace.true_x[:, 7])))
+                label = (f"{r['controller'].upper()} from {t.coords['roll0_deg']:g}/{t.coords['pitch0_deg']:g} deg "
+                         f"({'recovered' if res.recovered else 'not recovered'})")  # fmt: skip
+                a1.plot(tt, tilt, style, color=color, label=label)
+                a2.plot(tt, trace.true_x[:, 2], style, color=color)
+        a1.set_ylabel("true tilt max(|roll|, |pitch|) (deg)")
+        a1.grid(True, alpha=0.3)
+        a1.legend(fontsize=8)
+        a2.axhline(self.p.alt0_m, color="k", lw=0.5)
+        a2.set_ylabel("true altitude (m)")
+        a2.set_xlabel("time (s)")
+        a2.grid(True, alpha=0.3)
+        fig.tight_layout()
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        if mismatched:
+            return (
+                f"**{len(mismatched)} of {checked} re-flown trials disagree with the sweep** ({', '.join(mismatched)})."
+            )
+        return f"all {checked} agree with the sweep's verdicts."
+
+    def _representative(self, plan, controller, rate, level) -> Trial | None:
+        """Repeat 0 at ``level``: the diagonal point on the map, the positive angle in one dimension."""
+        best = None
+        for t in plan:
+            c = t.coords
+            if c["controller"] != controller or c["rate_rad_s"] != rate or c["repeat"] != 0 or _tilt(c) != level:
+                continue
+            score = (c["roll0_deg"] == c["pitch0_deg"], c["roll0_deg"] + c["pitch0_deg"] >= 0)
+            if best is None or score > best[0]:
+                best = (score, t)
+        return None if best is None else best[1]
+
+    def text(self, summary: dict) -> str:
+        lines = [f"largest recovered initial {self.p.axis} ({summary['limit_definition']}):"]
+        for r in summary["limits"]:
+            lim = r["largest_recovered_deg"]
+            lines.append(f"  {r['controller'].upper():5s} ({r['estimator']}), initial rate {r['rate_rad_s']:g} rad/s: "
+                         f"{'none' if lim is None else f'{lim:g} deg'}"
+                         + (f", first failure {r['first_failure_deg']:g} deg" if r["first_failure_deg"] is not None
+                            else ", no failure in the grid"))  # fmt: skip
+        return "\n".join(lines)
+
+    def resolved_options(self) -> list[str]:
+        p = self.p
+        return ["--controller", ",".join(p.controllers), "--axis", p.axis,
+                "--angles", ",".join(f"{a:g}" for a in p.angles_deg),
+                "--rates", ",".join(f"{r:g}" for r in p.rates_rad_s),
+                "--trials-per-point", str(p.trials_per_point), "--seed", str(p.seed), "--estimator", p.estimator,
+                "--duration", f"{p.duration_s:g}", "--alt0", f"{p.alt0_m:g}", "--rate", f"{p.control_rate_hz:g}",
+                "--plant-rate", f"{p.plant_rate_hz:g}"]  # fmt: skip
