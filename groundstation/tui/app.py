@@ -1,0 +1,584 @@
+"""``quad-gcs``: the terminal ground station (Textual), keyboard first.
+
+All MAVLink goes through `groundstation.client.VehicleClient` (its sans-IO
+`groundstation.core.ClientCore` underneath); the app only reads the client's
+latest-value state, listens to its messages and events, and calls its
+commands from workers, so the UI never waits for the link:
+
+* a 10 Hz timer turns the state into the widgets' views (each widget redraws
+  only when its view changed);
+* the plots are rebuilt on a 2 Hz timer from a `History` that the core's
+  message listener fills (cheap appends, in the vehicle's clock);
+* events (STATUSTEXT, COMMAND_ACK, link found/lost/restarted) go to the log
+  as they arrive, refusals highlighted;
+* commands run as workers; a refusal shows in the log (the ACK and the
+  vehicle's reason), a timeout too.
+
+``GcsApp(core=...)`` without a client shows a core that someone else feeds
+(the snapshot tests replay a recorded ``.tlog`` into it): the screen is the
+same, commands report that there is no link.
+"""
+
+from __future__ import annotations
+
+import argparse
+import asyncio
+import contextlib
+import math
+import signal
+import sys
+import time
+from collections.abc import Awaitable, Callable
+from pathlib import Path
+
+from textual import work
+from textual.app import App, ComposeResult
+from textual.binding import Binding
+from textual.containers import Horizontal
+from textual.widgets import Footer
+
+from autopilot.link import parse_url
+from autopilot.mavlink._dialect import mavlink
+from groundstation.core import ClientCore, Event
+from groundstation.errors import CommandError, VehicleError
+from groundstation.modes import ARDUCOPTER_MODES, PX4_MODES, is_ardupilot
+from groundstation.tui.history import History
+from groundstation.tui.rc import RcSticks
+from groundstation.tui.screens import (
+    ChoiceScreen,
+    ConfirmScreen,
+    HelpScreen,
+    MissionScreen,
+    ParamEntry,
+    ParamScreen,
+    ParamSetOutcome,
+    SetpointScreen,
+)
+from groundstation.tui.setpoint import Fence, LocalTarget
+from groundstation.tui.views import link_view, status_view, telemetry_view
+from groundstation.tui.widgets import (
+    AttitudePanel,
+    HistoryPlot,
+    LinkBar,
+    LogLine,
+    MessageLog,
+    RcBar,
+    StatusBar,
+    TelemetryPanel,
+)
+
+__all__ = ["DEFAULT_URL", "RC_RATE_HZ", "GcsApp", "build_parser", "load_key_or_exit", "main"]
+
+DEFAULT_URL = "udpin:0.0.0.0:14550"
+#: RC override send rate (the autopilot releases the sticks after COM_RC_LOSS_T, 0.5 s by default).
+RC_RATE_HZ = 20.0
+#: How often the views are rebuilt from the client's state, and the plots redrawn.
+VIEW_PERIOD_S = 0.1
+PLOT_PERIOD_S = 0.5
+#: The modes our autopilot flies, in the order a pilot looks for them (PX4 names).
+PX4_MENU = ("MANUAL", "ALTCTL", "POSCTL", "AUTO.LOITER", "AUTO.TAKEOFF", "AUTO.LAND", "AUTO.RTL", "AUTO.MISSION",
+            "OFFBOARD", "STABILIZED")  # fmt: skip
+CONTROLLERS = ("LQG", "SDRE")
+_STICK_KEYS = {  # key: (axis, direction)
+    "w": ("throttle", 1), "x": ("throttle", -1), "q": ("yaw", -1), "e": ("yaw", 1),
+    "up": ("pitch", 1), "down": ("pitch", -1), "left": ("roll", -1), "right": ("roll", 1),
+}  # fmt: skip
+
+
+#: Actions that only the main screen takes (a key in a dialog must not arm or fly).
+_MAIN_ACTIONS = frozenset({"arm", "takeoff", "land", "hold", "rtl", "mode", "controller", "setpoint", "rc_toggle",
+                           "params", "mission", "help", "stick", "centre_sticks"})  # fmt: skip
+
+
+class GcsApp(App):
+    """The ground station.
+
+    Parameters
+    ----------
+    url : str
+        Where to listen or send (``udpin:HOST:PORT`` or ``udpout:HOST:PORT``).
+    sysid : int, optional
+        Only adopt the vehicle with this system id (default: the first heard).
+    signing_key : bytes, optional
+        Sign what we send (MAVLink 2 signing, 32 bytes).
+    core : ClientCore, optional
+        Show this core, fed by someone else, instead of connecting (replay).
+    companion : object, optional
+        A `groundstation.sitl.Sitl` whose autopilot this app watches (its
+        exit is logged with the end of its log).
+    wall_clock : callable
+        ``wall_clock(event_time_s) -> Unix seconds`` for the log's time
+        stamps (default: now; a replay passes the recorded time through).
+    """
+
+    CSS_PATH = "app.tcss"
+    TITLE = "quadpilot GCS"
+    ENABLE_COMMAND_PALETTE = False
+
+    BINDINGS = [
+        Binding("a", "arm", "arm"),
+        Binding("t", "takeoff", "takeoff"),
+        Binding("l", "land", "land"),
+        Binding("h", "hold", "hold"),
+        Binding("r", "rtl", "RTL"),
+        Binding("m", "mode", "mode"),
+        Binding("c", "controller", "ctrl"),
+        Binding("s", "setpoint", "goto"),
+        Binding("o", "rc_toggle", "RC"),
+        Binding("p", "params", "param"),
+        Binding("n", "mission", "mission"),
+        Binding("question_mark", "help", "help", show=False),  # named in the log's title: the footer is full at 80
+        Binding("ctrl+q", "quit", "quit", show=False, priority=True),
+        *(
+            Binding(
+                key,
+                f"stick('{axis}', {direction})",
+                f"{axis}{'+' if direction > 0 else '-'}",
+                show=False,
+                priority=True,
+            )
+            for key, (axis, direction) in _STICK_KEYS.items()
+        ),  # fmt: skip
+        Binding("space", "centre_sticks", "centre", show=False, priority=True),
+    ]
+
+    def __init__(self, url: str = DEFAULT_URL, sysid: int | None = None, signing_key: bytes | None = None, *,
+                 core: ClientCore | None = None, companion=None,
+                 wall_clock: Callable[[float], float] | None = None):  # fmt: skip
+        super().__init__()
+        self.url = url
+        self.sysid = sysid
+        self.signing_key = signing_key
+        self.companion = companion
+        self.client = None  # the VehicleClient, once the link worker made it
+        self.replay = core is not None
+        self.core: ClientCore | None = None
+        self.history = History(window_s=30.0, max_rate_hz=10.0)
+        self.sticks = RcSticks()
+        self.rc_on = False
+        self._rc_channels: tuple[int, ...] | None = None  # what the client repeats
+        self._wall_clock = wall_clock or (lambda _t: time.time())
+        self._pending_log: list[LogLine] = []
+        self._companion_reported = False
+        self.link_opened = asyncio.Event()  # set once the socket is bound (tests read client.local_address)
+        if core is not None:
+            self.attach(core)
+
+    # ------------------------------------------------------------ the core's feed
+    def attach(self, core: ClientCore) -> None:
+        """Listen to a core: its messages fill the plot history, its events the log."""
+        self.core = core
+        core.listeners.append(self._core_message)
+        core.event_listeners.append(self._core_event)
+        for event in core.events:
+            self._core_event(event)
+
+    def _core_message(self, msg, _now_s: float) -> None:
+        kind = msg.get_type()
+        if kind == "LOCAL_POSITION_NED":
+            self.history.add("alt", msg.time_boot_ms / 1000.0, -msg.z)
+        elif kind == "ATTITUDE":
+            t = msg.time_boot_ms / 1000.0
+            self.history.add("roll", t, math.degrees(msg.roll))
+            self.history.add("pitch", t, math.degrees(msg.pitch))
+        elif kind == "DISTANCE_SENSOR":
+            if msg.min_distance <= msg.current_distance <= msg.max_distance:
+                self.history.add("sonar", msg.time_boot_ms / 1000.0, msg.current_distance / 100.0)
+
+    def _core_event(self, event: Event) -> None:
+        if event.refused:
+            level = "refusal"
+        elif event.severity <= mavlink.MAV_SEVERITY_ERROR:
+            level = "refusal"
+        elif event.severity <= mavlink.MAV_SEVERITY_WARNING:
+            level = "warning"
+        else:
+            level = "info"
+        self.log_line(event.text, level, self._wall_clock(event.time_s))
+
+    def log_line(self, text: str, level: str = "info", when: float | None = None) -> None:
+        """Add a line to the message log (kept until the log is mounted)."""
+        line = LogLine(time.time() if when is None else when, text, level)
+        try:
+            log = self.main.query_one("#log", MessageLog)
+        except Exception:  # noqa: BLE001 - no screen yet, or not composed yet
+            self._pending_log.append(line)
+            return
+        log.add(line)
+
+    # ------------------------------------------------------------ layout
+    @property
+    def main(self):
+        """The main screen (the bottom of the stack: dialogs come and go above it)."""
+        return self.screen_stack[0]
+
+    def compose(self) -> ComposeResult:
+        yield LinkBar(id="linkbar")
+        yield StatusBar(id="statusbar")
+        yield RcBar(id="rcbar")
+        with Horizontal(id="top"):
+            yield AttitudePanel(id="attitude")
+            yield TelemetryPanel(id="telemetry")
+        with Horizontal(id="plots"):
+            yield HistoryPlot(self.history, {"alt": "estimate", "sonar": "sonar"}, "m", id="alt-plot")
+            yield HistoryPlot(self.history, {"roll": "roll", "pitch": "pitch"}, "deg", id="att-plot")
+        yield MessageLog(id="log")
+        yield Footer(compact=True)
+
+    def on_mount(self) -> None:
+        self.main.query_one("#attitude").border_title = "attitude"
+        self.main.query_one("#telemetry").border_title = "position (local NED)"
+        self.main.query_one("#alt-plot").border_title = "altitude m, last 30 s"
+        self.main.query_one("#att-plot").border_title = "roll / pitch deg, last 30 s"
+        self.main.query_one("#log").border_title = "messages ── ? help ── ctrl+q quit"
+        log = self.main.query_one("#log", MessageLog)
+        for line in self._pending_log:
+            log.add(line)
+        self._pending_log.clear()
+        self.refresh_views()
+        self.set_interval(VIEW_PERIOD_S, self.refresh_views)
+        self.set_interval(PLOT_PERIOD_S, self.redraw_plots)
+        if not self.replay:
+            self.link_worker()
+        with contextlib.suppress(NotImplementedError, RuntimeError, ValueError):
+            # SIGTERM (quad-sitl stopped, the terminal closed) ends the app cleanly, so the RC sticks are released
+            asyncio.get_running_loop().add_signal_handler(signal.SIGTERM, self.exit)
+
+    def on_resize(self) -> None:
+        self.main.set_class(self.size.height >= 32, "-tall")
+        self.main.set_class(self.size.width >= 110, "-wide")
+
+    # ------------------------------------------------------------ timers
+    def refresh_views(self) -> None:
+        """Rebuild the views from the client's state (10 Hz; widgets redraw only on change)."""
+        state = None if self.core is None else self.core.state
+        if self.rc_on:
+            self.sticks.tick(time.monotonic())  # the springs bring the sticks back
+            self._send_sticks()
+        self.main.query_one(LinkBar).view = link_view(state, self.url)
+        self.main.query_one(StatusBar).view = status_view(state, self.rc_on)
+        view = telemetry_view(state)
+        self.main.query_one(TelemetryPanel).view = view
+        self.main.query_one(AttitudePanel).show(view)
+        bar = self.main.query_one(RcBar)
+        bar.sending = self.rc_on
+        bar.channels_us = self.sticks.state.channels_us()[:4]
+        self._check_companion()
+
+    def redraw_plots(self) -> None:
+        for plot in self.main.query(HistoryPlot):
+            plot.redraw()
+
+    def _check_companion(self) -> None:
+        c = self.companion
+        if c is None or self._companion_reported or c.proc is None or c.proc.poll() is None:
+            return
+        self._companion_reported = True
+        tail = c.log_tail(300).strip().splitlines()[-1:] or [""]
+        self.log_line(f"the autopilot exited (status {c.proc.returncode}): {tail[0]}  log: {c.log_path}", "refusal")
+
+    # ------------------------------------------------------------ the link
+    @work(exclusive=True, group="link")
+    async def link_worker(self) -> None:
+        """Open the link and keep it: the client reconnects by itself when the autopilot restarts."""
+        from groundstation.client import VehicleClient
+
+        client = VehicleClient(url=self.url)
+        self.attach(client.core)
+        self.client = client
+        while not client.closed:
+            try:
+                await client.connect(self.url, target_system=self.sysid, timeout_s=5.0, signing_key=self.signing_key)
+            except TimeoutError:
+                self._link_is_open(client)
+                continue  # still no heartbeat: keep listening (the link bar says so)
+            except (OSError, ValueError) as exc:
+                self.log_line(f"cannot open {self.url}: {exc}", "refusal")
+                return
+            self._link_is_open(client)
+            break
+        self.fetch_fence()
+
+    def _link_is_open(self, client) -> None:
+        if client.local_address is None or self.link_opened.is_set():
+            return
+        self.link_opened.set()
+        host, port = client.local_address[:2]
+        where = "listening on" if parse_url(self.url).is_server else "sending to"
+        self.log_line(f"{where} {self.url} (local {host}:{port})")
+
+    def _vehicle_or_none(self):
+        if self.client is None or self.core is None or self.core.vehicle is None:
+            self.log_line("no vehicle: nothing sent" + (" (replay)" if self.replay else ""), "warning")
+            return None
+        return self.client
+
+    def command(self, label: str, call: Callable[[object], Awaitable[object]]) -> None:
+        """Run ``call(client)`` in a worker; failures that are not already in the log get a line."""
+        client = self._vehicle_or_none()
+        if client is None:
+            return
+
+        async def run() -> None:
+            try:
+                await call(client)
+            except CommandError as exc:
+                if exc.result is None:  # a timeout: no ACK in the log
+                    self.log_line(f"{label}: {exc}", "refusal")
+                # a refusal is in the log already (the ACK, then the vehicle's reason)
+            except VehicleError as exc:
+                self.log_line(f"{label}: {exc}", "refusal")
+            except Exception as exc:  # noqa: BLE001 - the UI stays up whatever the link does
+                self.log_line(f"{label}: {type(exc).__name__}: {exc}", "refusal")
+
+        self.run_worker(run(), group="commands", exit_on_error=False)
+
+    # ------------------------------------------------------------ actions
+    def action_arm(self) -> None:
+        state = None if self.core is None else self.core.state
+        armed = state is not None and state.armed
+        in_air = state is not None and state.landed_state_value not in (None, mavlink.MAV_LANDED_STATE_ON_GROUND)
+        if armed:
+            question = "DISARM in the air? The rotors stop and it falls." if in_air else "Disarm?"
+        else:
+            question = "Arm? The rotors will spin."
+
+        def answered(yes: bool | None) -> None:
+            if yes:
+                self.command("disarm" if armed else "arm", lambda c: c.disarm() if armed else c.arm())
+
+        self.push_screen(ConfirmScreen(question), answered)
+
+    def action_takeoff(self) -> None:
+        self.command("takeoff", lambda c: c.takeoff())
+
+    def action_land(self) -> None:
+        self.command("land", lambda c: c.land())
+
+    def action_hold(self) -> None:
+        self.command("hold", lambda c: c.hold())
+
+    def action_rtl(self) -> None:
+        self.command("return to launch", lambda c: c.return_to_launch())
+
+    def action_mode(self) -> None:
+        autopilot = None if self.core is None else self.core.autopilot
+        names = list(ARDUCOPTER_MODES) if is_ardupilot(autopilot) else [m for m in PX4_MENU if m in PX4_MODES]
+        current = None if self.core is None else self.core.state.mode
+
+        def chosen(name: str | None) -> None:
+            if name:
+                self.command(f"mode {name}", lambda c: c.set_mode(name))
+
+        self.push_screen(ChoiceScreen("Flight mode", names, current), chosen)
+
+    def action_controller(self) -> None:
+        ctrl = None if self.core is None else self.core.state.controller
+        current = None if ctrl is None else ctrl.name
+
+        def chosen(name: str | None) -> None:
+            if name:
+                self.command(f"controller {name}", lambda c: c.set_controller(name))
+
+        self.push_screen(ChoiceScreen("Controller (QP_CTRL, switched without a jump)", list(CONTROLLERS), current),
+                         chosen)  # fmt: skip
+
+    def fence(self) -> Fence | None:
+        """The autopilot's geofence from its GF_MAX_* parameters (None until both were read)."""
+        if self.core is None:
+            return None
+        radius, height = self.core.params.get("GF_MAX_HOR_DIST"), self.core.params.get("GF_MAX_VER_DIST")
+        if radius is None or height is None:
+            return None
+        home = self.core.state.home
+        home_ned = (home.north_m, home.east_m, home.down_m) if home is not None else (0.0, 0.0, 0.0)
+        return Fence(float(radius.value), float(height.value), home_ned)
+
+    def action_setpoint(self) -> None:
+        defaults = {"x": "0", "y": "0", "alt": "2", "yaw": "0"}
+        state = None if self.core is None else self.core.state
+        if state is not None and state.local_position is not None:
+            p = state.local_position
+            defaults.update(x=f"{p.north_m:.1f}", y=f"{p.east_m:.1f}", alt=f"{max(0.0, -p.down_m):.1f}")
+        if state is not None and state.attitude is not None:
+            defaults["yaw"] = f"{math.degrees(state.attitude.yaw_rad):.0f}"
+        if self.fence() is None:
+            self.fetch_fence()
+
+        def chosen(target: LocalTarget | None) -> None:
+            if target is not None:
+                self.command("goto", lambda c: c.goto_local(target.north_m, target.east_m, target.down_m,
+                                                             math.degrees(target.yaw_rad)))  # fmt: skip
+
+        self.push_screen(SetpointScreen(self.fence, defaults), chosen)
+
+    @work(group="params-fetch", exclusive=True, exit_on_error=False)
+    async def fetch_fence(self) -> None:
+        if self.client is None or self.core is None or self.core.vehicle is None:
+            return
+        for name in ("GF_MAX_HOR_DIST", "GF_MAX_VER_DIST"):
+            with contextlib.suppress(VehicleError, TimeoutError):
+                await self.client.get_param(name)
+
+    def param_entries(self) -> dict[str, ParamEntry]:
+        if self.core is None:
+            return {}
+        return {name: ParamEntry(name, float(p.value), p.is_integer) for name, p in self.core.params.items()}
+
+    async def _refresh_params(self) -> None:
+        client = self._vehicle_or_none()
+        if client is None:
+            raise VehicleError("no vehicle")
+        await client.list_params()
+
+    async def _set_param(self, name: str, value: float) -> ParamSetOutcome:
+        client = self._vehicle_or_none()
+        if client is None:
+            raise VehicleError("no vehicle")
+        entry = self.core.params.get(name)
+        typed = int(value) if entry is not None and entry.is_integer else value
+        try:
+            actual = await client.set_param(name, typed)
+        except VehicleError as exc:
+            if getattr(exc, "actual", None) is not None or getattr(exc, "reason", ""):
+                return ParamSetOutcome(False, getattr(exc, "actual", None), getattr(exc, "reason", "") or str(exc))
+            raise
+        return ParamSetOutcome(True, float(getattr(actual, "value", actual)))
+
+    def action_params(self) -> None:
+        self.push_screen(ParamScreen(self.param_entries, self._refresh_params, self._set_param))
+
+    def action_mission(self) -> None:
+        async def upload(mission) -> None:
+            client = self._vehicle_or_none()
+            if client is None:
+                raise VehicleError("no vehicle")
+            await client.upload_mission(mission)
+
+        async def start() -> None:
+            client = self._vehicle_or_none()
+            if client is None:
+                raise VehicleError("no vehicle")
+            await client.start_mission()
+
+        self.push_screen(MissionScreen(upload, start))
+
+    def action_help(self) -> None:
+        self.push_screen(HelpScreen())
+
+    # ------------------------------------------------------------ RC override
+    def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
+        if action not in _MAIN_ACTIONS:
+            return True
+        on_main = self.screen is self.screen_stack[0]  # a dialog has the keys: no flying by accident
+        if action in ("stick", "centre_sticks"):
+            return self.rc_on and on_main
+        return on_main
+
+    def action_rc_toggle(self) -> None:
+        if self.rc_on:
+            self.rc_off()
+            return
+        client = self._vehicle_or_none()
+        if client is None:
+            return
+        state = self.core.state
+        in_air = state.landed_state_value not in (None, mavlink.MAV_LANDED_STATE_ON_GROUND)
+        self.sticks.reset(throttle=0.5 if in_air else 0.0)  # hover in the air, idle on the ground
+        self.sticks.tick(time.monotonic())
+        self.rc_on = True
+        self._send_sticks(force=True)
+        self.main.add_class("rc-on")
+        self.refresh_bindings()
+        self.log_line(f"RC override ON ({RC_RATE_HZ:g} Hz): w/x throttle, q/e yaw, arrows pitch/roll", "warning")
+        self.refresh_views()
+
+    def _send_sticks(self, force: bool = False) -> None:
+        """Hand the sticks to the client, which repeats them at RC_RATE_HZ until they change or are released."""
+        channels = self.sticks.state.channels_us()[:4]
+        if self.client is None or (channels == self._rc_channels and not force):
+            return
+        self._rc_channels = channels
+        try:
+            self.client.rc_override(dict(enumerate(channels, start=1)), rate_hz=RC_RATE_HZ)
+        except VehicleError as exc:  # the vehicle went away: stop overriding
+            self.log_line(f"RC override: {exc}", "refusal")
+            self.rc_off()
+
+    def rc_off(self) -> None:
+        """Stop overriding: the client releases channels 1-8 (0 = back to the radio), three times."""
+        self.rc_on = False
+        self._rc_channels = None
+        if self.client is not None and self.client.rc_override_active:
+            with contextlib.suppress(VehicleError):
+                self.client.release_rc()
+        self.main.remove_class("rc-on")
+        self.refresh_bindings()
+        self.log_line("RC override OFF: channels released", "info")
+        self.refresh_views()
+
+    def action_stick(self, axis: str, direction: int) -> None:
+        self.sticks.nudge(axis, direction, time.monotonic())
+        self._send_sticks()
+        self.main.query_one(RcBar).channels_us = self.sticks.state.channels_us()[:4]
+
+    def action_centre_sticks(self) -> None:
+        self.sticks.centre()
+        self._send_sticks()
+
+    async def action_quit(self) -> None:
+        if self.rc_on:
+            self.rc_off()
+        self.exit()
+
+    async def on_unmount(self) -> None:
+        if self.client is not None:
+            with contextlib.suppress(Exception):
+                await self.client.close()
+
+
+# ---------------------------------------------------------------- command line
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="quad-gcs", description="The quadpilot ground station, in the terminal.")
+    p.add_argument("--connect", default=DEFAULT_URL, metavar="URL",
+                   help=f"udpin:HOST:PORT (listen) or udpout:HOST:PORT (send); default {DEFAULT_URL}")  # fmt: skip
+    p.add_argument(
+        "--sysid", type=int, default=None, metavar="N", help="the vehicle's system id (default: first heard)"
+    )
+    p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+                   help="MAVLink 2 signing key (32 raw bytes or 64 hex characters)")  # fmt: skip
+    return p
+
+
+def load_key_or_exit(path: Path, prog: str) -> bytes | None:
+    """The signing key in ``path``, or None after printing why it cannot be used."""
+    from autopilot.mavlink.signing import SigningKeyError, load_signing_key
+
+    try:
+        return load_signing_key(path)
+    except (SigningKeyError, OSError) as err:
+        print(f"{prog}: error: --signing-key: {err}", file=sys.stderr)
+        return None
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of ``quad-gcs``."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        parse_url(args.connect)
+    except ValueError as err:
+        parser.error(f"--connect: {err}")
+    if args.sysid is not None and not 1 <= args.sysid <= 255:
+        parser.error(f"--sysid: must be in 1..255, got {args.sysid}")
+    key = None
+    if args.signing_key is not None:
+        key = load_key_or_exit(args.signing_key, parser.prog)
+        if key is None:
+            return 2
+    GcsApp(args.connect, args.sysid, key).run()
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

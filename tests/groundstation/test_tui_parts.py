@@ -1,0 +1,175 @@
+"""The ground station's pure parts: sticks, setpoint rules, horizon, plot history, views."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from groundstation.tui.attitude import horizon_cells
+from groundstation.tui.history import History
+from groundstation.tui.rc import RELEASE_CHANNELS, UINT16_MAX, RcSticks, StickState
+from groundstation.tui.setpoint import Fence, parse_setpoint
+from groundstation.tui.views import LinkView, StatusView, format_link, format_status
+
+# ------------------------------------------------------------------ sticks
+
+
+def test_centred_sticks_are_the_autopilots_hover_channels():
+    ch = StickState().channels_us()
+    assert len(ch) == 18
+    assert ch[:4] == (1500, 1500, 1500, 1500)  # roll, pitch, throttle (hover), yaw
+    assert ch[4:8] == (UINT16_MAX,) * 4  # ch5-8 left alone
+    assert ch[8:] == (0,) * 10  # ch9-18: 0 = ignore
+
+
+def test_pitch_forward_is_1000_as_the_autopilot_reads_it():
+    ch = StickState(roll=1.0, pitch=1.0, yaw=-1.0, throttle=1.0).channels_us()
+    assert ch[:4] == (2000, 1000, 2000, 1000)
+
+
+def test_release_is_zero_on_channels_1_to_8():
+    assert RELEASE_CHANNELS[:8] == (0,) * 8
+    assert all(v == UINT16_MAX for v in RELEASE_CHANNELS[8:])  # 9-18: leave alone
+
+
+def test_sprung_sticks_hold_then_centre_and_throttle_stays():
+    s = RcSticks(step=0.25, hold_s=0.5, return_per_s=1.0)
+    s.tick(0.0)
+    s.nudge("pitch", +1, 0.0)
+    s.nudge("pitch", +1, 0.1)
+    s.nudge("throttle", +1, 0.1)
+    assert s.state.pitch == pytest.approx(0.5)
+    assert s.state.throttle == pytest.approx(0.75)
+    assert s.tick(0.5).pitch == pytest.approx(0.5)  # held for hold_s after the last press
+    assert s.tick(0.8).pitch == pytest.approx(0.3)  # then back at 1 full deflection per second
+    assert s.tick(5.0).pitch == 0.0  # and stays centred, never overshoots
+    assert s.state.throttle == pytest.approx(0.75)  # throttle is not sprung
+
+
+def test_sticks_clip_and_centre_on_demand():
+    s = RcSticks(step=0.5)
+    for _ in range(5):
+        s.nudge("roll", -1, 0.0)
+        s.nudge("throttle", -1, 0.0)
+    assert s.state.roll == -1.0 and s.state.throttle == 0.0
+    s.centre()
+    assert s.state.roll == 0.0 and s.state.throttle == 0.0
+
+
+@pytest.mark.parametrize("axis, direction", [("elevator", 1), ("roll", 0), ("roll", 2)])
+def test_bad_nudges_are_refused(axis, direction):
+    with pytest.raises(ValueError, match="axis|direction"):
+        RcSticks().nudge(axis, direction, 0.0)
+
+
+# ------------------------------------------------------------------ setpoint form
+
+
+FENCE = Fence(radius_m=10.0, height_m=5.0, home_ned_m=(1.0, 0.0, 0.0))
+
+
+def test_a_good_setpoint_becomes_a_local_ned_target():
+    target, errors = parse_setpoint({"x": "2", "y": "-3.5", "alt": "2.5", "yaw": "90"}, FENCE)
+    assert errors == {}
+    assert (target.north_m, target.east_m, target.down_m) == (2.0, -3.5, -2.5)
+    assert target.yaw_rad == pytest.approx(math.pi / 2)
+
+
+@pytest.mark.parametrize(
+    "values, field, words",
+    [
+        ({"x": "abc", "y": "0", "alt": "1", "yaw": "0"}, "x", "not a number"),
+        ({"x": "0", "y": "nan", "alt": "1", "yaw": "0"}, "y", "finite"),
+        ({"x": "0", "y": "0", "alt": "", "yaw": "0"}, "alt", "required"),
+        ({"x": "0", "y": "0", "alt": "-1", "yaw": "0"}, "alt", "below the ground"),
+        ({"x": "0", "y": "0", "alt": "1", "yaw": "720"}, "yaw", "-360..360"),
+        ({"x": "12", "y": "0", "alt": "1", "yaw": "0"}, "x", "GF_MAX_HOR_DIST"),
+        ({"x": "1", "y": "-11", "alt": "1", "yaw": "0"}, "y", "GF_MAX_HOR_DIST"),
+        ({"x": "0", "y": "0", "alt": "6", "yaw": "0"}, "alt", "GF_MAX_VER_DIST"),
+    ],
+)
+def test_bad_setpoints_name_the_field(values, field, words):
+    target, errors = parse_setpoint(values, FENCE)
+    assert target is None
+    assert words in errors[field]
+
+
+def test_a_fence_of_zero_is_off():
+    target, errors = parse_setpoint({"x": "500", "y": "0", "alt": "100", "yaw": "0"}, Fence(0.0, 0.0))
+    assert errors == {} and target.north_m == 500.0
+
+
+def test_no_target_while_the_fence_is_unknown():
+    target, errors = parse_setpoint({"x": "0", "y": "0", "alt": "1", "yaw": "0"}, None)
+    assert target is None and "fence unknown" in errors["form"]
+
+
+# ------------------------------------------------------------------ horizon
+
+
+def _sky_rows(cells):
+    """Per column, how many half-rows of sky from the top."""
+    cols = len(cells[0])
+    out = []
+    for c in range(cols):
+        column = [half for row in cells for half in row[c]]
+        out.append(column.index(False) if False in column else len(column))
+    return out
+
+
+def test_level_horizon_splits_the_picture_in_half():
+    sky = _sky_rows(horizon_cells(20, 6, 0.0, 0.0))
+    assert set(sky) == {6}  # 6 of the 12 half-rows
+
+
+def test_pitch_up_moves_the_horizon_down_and_roll_right_raises_it_on_the_right():
+    up = _sky_rows(horizon_cells(20, 6, 0.0, math.radians(20)))
+    assert min(up) > 6
+    right = _sky_rows(horizon_cells(21, 6, math.radians(20), 0.0))
+    assert right[0] > right[10] > right[-1]  # less sky on the right: the right wing is down
+
+
+def test_inverted_shows_the_ground_on_top():
+    cells = horizon_cells(10, 4, math.pi, 0.0)
+    assert cells[0][5] == (False, False) and cells[-1][5] == (True, True)
+
+
+def test_non_finite_attitude_draws_level():
+    assert horizon_cells(8, 4, math.nan, math.inf) == horizon_cells(8, 4, 0.0, 0.0)
+
+
+# ------------------------------------------------------------------ plot history
+
+
+def test_history_keeps_the_window_and_decimates():
+    h = History(window_s=30.0, max_rate_hz=10.0)
+    for i in range(0, 1000):
+        h.add("alt", i * 0.05, float(i))  # 20 Hz for 50 s
+    t, v = h.series("alt")
+    assert t[0] >= -30.0 and t[-1] == 0.0
+    assert 290 <= len(t) <= 301  # 10 Hz over 30 s
+    h.add("alt", 1.0, 5.0)  # the vehicle's clock went back: it restarted
+    assert h.series("alt") == ([0.0], [5.0])
+
+
+def test_history_ignores_non_finite_samples():
+    h = History()
+    h.add("x", 0.0, math.nan)
+    h.add("x", math.inf, 1.0)
+    assert h.series("x") == ([], [])
+
+
+# ------------------------------------------------------------------ wording
+
+
+def test_link_bar_says_when_the_link_is_lost():
+    text = format_link(LinkView(url="udpin:0.0.0.0:14550", sysid=1, connected=False, heartbeat_age_s=7.0)).plain
+    assert "LINK LOST" in text and "7 s ago" in text
+    text = format_link(LinkView(url="u", connected=True, heartbeat_age_s=0.3, received=990, lost=10)).plain
+    assert "LINK ●" in text and "lost 10 (1.0%)" in text
+
+
+def test_status_bar_shows_rc_override_and_armed():
+    text = format_status(StatusView(mode="ALTCTL", armed=True, rc_override=True)).plain
+    assert "ARMED" in text and "RC  OVERRIDE" in text
