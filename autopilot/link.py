@@ -5,7 +5,9 @@ Three pieces, from the outside in:
 * **URLs** (`parse_url`, `offset_url`): pymavlink-style connection strings.
   ``udpout:HOST:PORT`` sends to ``HOST:PORT`` from one socket bound to an
   ephemeral local port and receives the answers on that same socket (the
-  ground station replies to the vehicle's source port).  ``udpin:HOST:PORT``
+  ground station replies to the vehicle's source port); for a loopback
+  destination that socket is bound to loopback too, so nothing off the
+  machine can reach it (`LinkUrl.is_loopback`).  ``udpin:HOST:PORT``
   binds ``HOST:PORT``, accepts datagrams from anyone and answers every peer it
   has heard from, like ``mavutil``'s ``udpin`` with its ``clients`` set.
   ``udp:`` is an alias of ``udpin:`` (as in ``mavutil``).  TCP is recognised
@@ -120,6 +122,22 @@ class LinkUrl:
     def is_server(self) -> bool:
         """True for ``udpin`` (answers whoever talks to it)."""
         return self.scheme == "udpin"
+
+    @property
+    def is_loopback(self) -> bool:
+        """Whether this link stays on the machine: a loopback address (or ``localhost``) to bind or send to.
+
+        ``udpin`` with an empty host or ``0.0.0.0`` / ``::`` listens on every
+        interface and is not loopback; a host name other than ``localhost``
+        is taken as reaching the network (it is not resolved here).
+        """
+        host = self.host.lower()
+        if host == "localhost":
+            return True
+        try:
+            return ipaddress.ip_address(host).is_loopback
+        except ValueError:
+            return False
 
 
 def parse_url(url: str) -> LinkUrl:
@@ -904,7 +922,11 @@ class UdpEndpoint:
                 infos = await loop.getaddrinfo(url.host, url.port, type=socket.SOCK_DGRAM)
                 family, _, _, _, sockaddr = infos[0]
                 self._destination = sockaddr
-                local = "::" if family == socket.AF_INET6 else "0.0.0.0"
+                # a loopback destination gets a loopback socket: nobody on the network can reach it
+                if url.is_loopback:
+                    local = "::1" if family == socket.AF_INET6 else "127.0.0.1"
+                else:
+                    local = "::" if family == socket.AF_INET6 else "0.0.0.0"
                 transport, _ = await loop.create_datagram_endpoint(
                     lambda: _Protocol(self), local_addr=(local, 0), family=family
                 )

@@ -146,6 +146,7 @@ class ModeConfig:
     disarm_after_land_s: float = 2.0  # COM_DISARM_LAND
     disarm_preflight_s: float = 10.0  # COM_DISARM_PRFLT
     offboard_timeout_s: float = 0.5  # COM_OF_LOSS_T
+    offboard_loss_action: int = 5  # COM_OBL_RC_ACT: 0 position, 1 altitude, 3 return, 4 land, 5 hold (PX4 numbers)
     rc_timeout_s: float = 0.5  # COM_RC_LOSS_T
     arm_max_tilt_rad: float = math.radians(10.0)
     geofence_radius_m: float = 50.0  # GF_MAX_HOR_DIST (0 = off)
@@ -212,6 +213,9 @@ _CLIMB_WANTED_M = 0.1  # a setpoint this far above the resting height asks to cl
 _STICK_TAKEOFF = 0.6  # throttle stick above this lifts off (ALTCTL, POSCTL, MANUAL)
 _BELOW_GROUND_M = 0.5  # landing aims this far below the resting height: touch down for sure
 _OFFBOARD_SPEED_MAX_M_S = 20.0  # velocity-only offboard setpoints are clipped to this
+_FENCE_MARGIN_M = 0.5  # RTL returns at least this far below the geofence's ceiling
+#: COM_OBL_RC_ACT values this mode machine flies (PX4's 2 manual, 6 terminate, 7 disarm are not offered).
+OFFBOARD_LOSS_ACTIONS = {0: "position", 1: "altitude", 3: "return", 4: "land", 5: "hold"}
 
 
 def _finite(v) -> bool:
@@ -271,6 +275,8 @@ class ModeMachine:
         self._sticks_time = -math.inf
         self._offboard: OffboardTarget | None = None
         self._offboard_time = -math.inf
+        self.offboard_lost = False  # the offboard stream stopped while flying OFFBOARD (until re-entered/disarmed)
+        self.rc_lost = False  # RC override timed out while armed (until sticks come back or disarm)
         self._ground_since: float | None = None
         self._landed_at: float | None = None  # landing detected (since arming), for COM_DISARM_LAND
         self._armed_at: float | None = None
@@ -396,6 +402,7 @@ class ModeMachine:
         if in_air and not force:
             return Outcome(Result.DENIED, "Disarming denied: flying (land first, or force)")
         self.armed = False
+        self.offboard_lost = self.rc_lost = False
         self._ground_since = None
         self._carrot_valid = False
         if in_air:
@@ -455,10 +462,15 @@ class ModeMachine:
         return ACCEPTED
 
     def _start_rtl(self) -> None:
+        """Climb (never above the geofence's ceiling: descend below it first), return, land."""
         self._ensure_carrot()
         p = self._carrot.position
+        c = self.config
         self._rtl_phase = "climb"
-        self._set_goal([p[0], p[1], max(p[2], self.home_m[2] + self.config.rtl_altitude_m)])
+        alt = max(p[2], self.home_m[2] + c.rtl_altitude_m)
+        if c.geofence_altitude_m > 0:
+            alt = max(min(alt, self.ground_z_m + c.geofence_altitude_m - _FENCE_MARGIN_M), self.home_m[2] + 0.3)
+        self._set_goal([p[0], p[1], alt])
 
     def hold(self) -> Outcome:
         if not self.flying:
@@ -489,6 +501,7 @@ class ModeMachine:
             if self.flying:
                 self._ensure_carrot()
             self._enter(Mode.OFFBOARD)
+            self.offboard_lost = False
             return ACCEPTED
         if mode == Mode.MANUAL and self.armed and not self.sticks_active:
             return Outcome(Result.DENIED, "Manual mode denied: no RC input")
@@ -583,6 +596,8 @@ class ModeMachine:
                             yaw=clip(sticks.yaw, -1.0, 1.0, 0.0), throttle=clip(sticks.throttle, 0.0, 1.0, 0.5))  # fmt: skip
         self._sticks = sticks
         self._sticks_time = now_s if sticks is not None else -math.inf
+        if sticks is not None:
+            self.rc_lost = False
 
     def offboard_setpoint(self, target: OffboardTarget, now_s: float) -> None:
         """A setpoint of the offboard stream (fields with a non-finite value are taken as not given)."""
@@ -661,7 +676,9 @@ class ModeMachine:
         step = self.mission[self.mission_index]
         pos = np.asarray(est.position_m, dtype=float)
         # a takeoff (or RTL's climb) is judged by altitude alone, as PX4 does
-        climbing = step.kind == "takeoff" or self._implicit_takeoff or (step.kind == "rtl" and self._rtl_phase == "climb")
+        climbing = (
+            step.kind == "takeoff" or self._implicit_takeoff or (step.kind == "rtl" and self._rtl_phase == "climb")
+        )
         arrived = self._arrived(pos, step.acceptance_radius_m, horizontal=not climbing)
         if self._implicit_takeoff:
             if arrived:
@@ -743,6 +760,8 @@ class ModeMachine:
         if self._carrot is None:
             self._reset_carrot(self.estimated_position())
             self._carrot_valid = False
+        if self._sticks is not None and now_s - self._sticks_time > c.rc_timeout_s:
+            self._rc_timed_out()
         if not self.armed:
             self._ground_since = None
             self._carrot_valid = False
@@ -750,11 +769,9 @@ class ModeMachine:
             return None
         if self._armed_at is None:
             self._armed_at = now_s
-        # failsafes
+        # failsafes of the mode machine's own (the rest: autopilot.failsafes)
         if self.mode == Mode.OFFBOARD and not self.offboard_active:
-            self._say("Offboard setpoints lost: holding", "WARNING")
-            self._enter(Mode.LOITER)
-            self._hold_here()
+            self._offboard_lost()
         if self.mode == Mode.MANUAL and not self.sticks_active:
             self._say("RC lost in manual: holding altitude", "WARNING")
             self._enter(Mode.ALTCTL)
@@ -798,8 +815,45 @@ class ModeMachine:
         self._carrot_valid = True
         return self._carrot_setpoint()
 
+    def _rc_timed_out(self) -> None:
+        """COM_RC_LOSS_T without RC override: the sticks are released (centred: altitude held)."""
+        self._sticks = None
+        self._sticks_time = -math.inf
+        if not self.armed:
+            return
+        self.rc_lost = True
+        if self.mode == Mode.MANUAL:
+            self._say("RC lost in manual: holding altitude", "WARNING")
+            self._enter(Mode.ALTCTL)
+            self._hold_here()
+        else:
+            self._say(f"RC override lost for {self.config.rc_timeout_s:g} s: sticks released, altitude held",
+                      "WARNING")  # fmt: skip
+
+    def _offboard_lost(self) -> None:
+        """COM_OF_LOSS_T without a setpoint in OFFBOARD: COM_OBL_RC_ACT (hold by default)."""
+        action = OFFBOARD_LOSS_ACTIONS.get(self.config.offboard_loss_action, "hold")
+        self.offboard_lost = True
+        if action == "return" and not (self.position_sensor and self.flying):
+            action = "land" if self.flying else "hold"
+        if action == "position" and not self.position_sensor:
+            action = "altitude"
+        verb = {"land": "landing", "return": "returning", "hold": "holding"}.get(action, f"{action} hold")
+        self._say(f"Offboard setpoints lost: {verb}", "WARNING")
+        if action == "land":
+            self.land()
+        elif action == "return":
+            self.return_to_launch()
+        elif action in ("position", "altitude"):
+            self._enter(Mode.POSCTL if action == "position" else Mode.ALTCTL)
+            self._hold_here()
+        else:
+            self._enter(Mode.LOITER)
+            self._hold_here()
+
     def _auto_disarm(self, text: str) -> None:
         self.armed = False
+        self.offboard_lost = self.rc_lost = False
         self._ground_since = None
         self._carrot_valid = False
         self._mission_running = False

@@ -16,9 +16,10 @@ import math
 
 from autopilot.control.lqr import LqrWeights
 from autopilot.estimation.model import EstimatorNoise
+from autopilot.failsafes import BATTERY_ACTIONS, GEOFENCE_ACTIONS, Action, FailsafeConfig
 from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.params import ParamSpec, ParamStore
-from autopilot.modes import ModeConfig
+from autopilot.modes import OFFBOARD_LOSS_ACTIONS, ModeConfig
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 INT32 = mavlink.MAV_PARAM_TYPE_INT32
@@ -28,6 +29,7 @@ CONTROLLER_IDS = {0: "lqg", 1: "sdre"}
 
 _W = LqrWeights()
 _M = ModeConfig()
+_F = FailsafeConfig()
 
 
 def _r(name, default, low, high, unit, description):
@@ -73,7 +75,7 @@ SPECS: tuple[ParamSpec, ...] = (
     _r("RTL_RETURN_ALT", _M.rtl_altitude_m, 0.5, 30.0, "m", "return altitude above home"),
     _r("NAV_ACC_RAD", _M.acceptance_radius_m, 0.05, 10.0, "m", "default waypoint acceptance radius"),
     _r("MPC_MAN_TILT_MAX", math.degrees(_M.manual_tilt_max_rad), 5.0, 60.0, "deg", "manual tilt at full stick"),
-    # --- failsafes (more come with the failsafe work: GCS loss, low battery, sensor loss)
+    # --- failsafes of the mode machine
     _r("COM_OF_LOSS_T", _M.offboard_timeout_s, 0.1, 60.0, "s", "offboard setpoint loss timeout (then hold)"),
     _r("COM_RC_LOSS_T", _M.rc_timeout_s, 0.1, 60.0, "s", "RC override timeout (then sticks released)"),
     _r("BAT_LOW_THR", 0.2, 0.05, 0.5, "", "low battery state of charge"),
@@ -90,6 +92,47 @@ SPECS: tuple[ParamSpec, ...] = (
     _r("SIM_WIND_TURB", 0.0, 0.0, 10.0, "m/s", "turbulence sigma"),
     _r("SIM_TOSS_RATE", 0.0, 0.0, 10.0, "1/s", "random tosses per second"),
     _r("SIM_TOSS_TORQ", 0.05, 0.0, 2.0, "N m", "toss torque"),
+    # --- failsafes (autopilot.failsafes; PX4 names and numbers where PX4 has them)
+    _r("COM_DL_LOSS_T", _F.gcs_timeout_s, 1.0, 300.0, "s", "GCS heartbeat loss timeout, link (wall-clock) time"),
+    _i("NAV_DLL_ACT", int(_F.gcs_action), 0, 3, "GCS loss action after the hold: 0 none, 1 hold, 2 return, 3 land"),
+    _r("COM_FAIL_ACT_T", _F.action_delay_s, 0.0, 25.0, "s", "hold this long before the GCS-loss/battery action"),
+    _i(
+        "COM_LOW_BAT_ACT",
+        _F.battery_action,
+        0,
+        3,
+        "battery: 0 warning, 1 return, 2 land, 3 return at critical and land at emergency charge",
+    ),  # fmt: skip
+    _r("BAT_CRIT_THR", _F.battery_critical, 0.05, 0.5, "", "critical battery state of charge (COM_LOW_BAT_ACT)"),
+    _r("BAT_EMERGEN_THR", _F.battery_emergency, 0.03, 0.5, "", "emergency battery state of charge (land)"),
+    _i("GF_ACTION", _F.geofence_action, 0, 5, "geofence breach: 0 none, 1 warning, 2 hold, 3 return, 5 land"),
+    _i(
+        "COM_OBL_RC_ACT",
+        _M.offboard_loss_action,
+        0,
+        5,
+        "offboard loss: 0 position hold, 1 altitude hold, 3 return, 4 land, 5 hold",
+    ),  # fmt: skip
+    _r("QP_SONAR_LOSS_T", _F.ultrasonic_timeout_s, 0.1, 30.0, "s", "no ultrasonic ranging this long: land"),
+    _r(
+        "QP_EST_REJ",
+        _F.estimator_reject_fraction,
+        0.05,
+        1.0,
+        "",
+        "estimator failsafe (land): fraction of IMU/ultrasonic readings gated out (1: off)",
+    ),  # fmt: skip
+    _r("QP_EST_WIN_T", _F.estimator_window_s, 0.2, 10.0, "s", "estimator failsafe: over this window"),
+    # --- fault injection (simulator; durations in simulated seconds)
+    _r("SIM_NOISE_SCALE", 1.0, 0.0, 10.0, "", "every sensor's white noise times this"),
+    _r("SIM_GYR_BIAS_X", 0.0, -2.0, 2.0, "rad/s", "gyro bias added, body FRD x (a step when changed)"),
+    _r("SIM_GYR_BIAS_Y", 0.0, -2.0, 2.0, "rad/s", "gyro bias added, body FRD y"),
+    _r("SIM_GYR_BIAS_Z", 0.0, -2.0, 2.0, "rad/s", "gyro bias added, body FRD z"),
+    _i("SIM_ACC_STUCK", 0, 0, 1, "1: the accelerometer repeats its last reading"),
+    _i("SIM_SONAR_FAIL", 0, 0, 1, "1: every ultrasonic ranging is lost"),
+    _i("SIM_ENGINE_FAIL", 0, 0, 15, "motors losing thrust, bitmask (bit 0 = motor 1)"),
+    _r("SIM_ENGINE_MUL", 1.0, 0.0, 1.0, "", "fraction of its thrust a failed motor still gives"),
+    _r("SIM_LINK_BLK", 0.0, 0.0, 600.0, "s", "radio blackout for this long from when set (back to 0 after)"),
 )
 
 
@@ -136,7 +179,37 @@ def mode_config(store: ParamStore) -> ModeConfig:
         disarm_preflight_s=g("COM_DISARM_PRFLT"),
         geofence_radius_m=g("GF_MAX_HOR_DIST"),
         geofence_altitude_m=g("GF_MAX_VER_DIST"),
+        offboard_loss_action=g("COM_OBL_RC_ACT"),
     )
+
+
+def failsafe_config(store: ParamStore) -> FailsafeConfig:
+    """The failsafe monitor's configuration the parameters describe."""
+    g = store.get
+    return FailsafeConfig(
+        gcs_timeout_s=g("COM_DL_LOSS_T"),
+        gcs_action=Action(g("NAV_DLL_ACT")),
+        action_delay_s=g("COM_FAIL_ACT_T"),
+        battery_low=g("BAT_LOW_THR"),
+        battery_critical=g("BAT_CRIT_THR"),
+        battery_emergency=g("BAT_EMERGEN_THR"),
+        battery_action=g("COM_LOW_BAT_ACT"),
+        geofence_action=g("GF_ACTION"),
+        ultrasonic_timeout_s=g("QP_SONAR_LOSS_T"),
+        estimator_reject_fraction=g("QP_EST_REJ"),
+        estimator_window_s=g("QP_EST_WIN_T"),
+    )
+
+
+def validate(name: str, value) -> str | None:
+    """Values inside a parameter's range that still mean nothing here (a ParamStore validator)."""
+    if name == "GF_ACTION" and value not in GEOFENCE_ACTIONS:
+        return f"GF_ACTION {value} (terminate) is not supported: use 0, 1, 2, 3 or 5"
+    if name == "COM_OBL_RC_ACT" and value not in OFFBOARD_LOSS_ACTIONS:
+        return f"COM_OBL_RC_ACT {value} is not supported: use 0, 1, 3, 4 or 5"
+    if name == "COM_LOW_BAT_ACT" and value not in BATTERY_ACTIONS:
+        return f"COM_LOW_BAT_ACT {value} is not supported: use 0..3"
+    return None
 
 
 def estimator_noise(store: ParamStore, vehicle) -> EstimatorNoise:

@@ -5,9 +5,20 @@ runs one control sample and returns the datagrams to send.  The scheduler in
 :mod:`autopilot.loop` paces it (real time, N x, lockstep) and does the IO.
 
 One control sample, in order (ARCHITECTURE.md):
-modes pick the setpoint -> estimator and controller (:class:`Onboard`) ->
-rotor commands -> the world advances one period and the sensors report ->
-the MAVLink core reads the same snapshot and emits telemetry.
+scheduled faults -> failsafes (:mod:`autopilot.failsafes`) -> modes pick the
+setpoint -> estimator and controller (:class:`Onboard`) -> rotor commands ->
+the world advances one period and the sensors report -> the MAVLink core
+reads the same snapshot and emits telemetry.
+
+Hostile traffic cannot stall the loop: :meth:`Autopilot.receive` stops
+decoding once the datagrams of one control period have cost
+`RX_BUDGET_FRACTION` of the period (the rest are dropped and counted as a
+flood); the first datagram of a period is always decoded.
+
+Fault injection: the ``SIM_*`` fault parameters (gyro bias step, stuck
+accelerometer, ultrasonic dropout, motor thrust loss, radio blackout, noise
+scale) act on the simulated world, and ``AutopilotOptions.faults`` schedules
+parameter changes at simulated times (``quad-autopilot --fault``).
 """
 
 from __future__ import annotations
@@ -16,6 +27,7 @@ import dataclasses
 import logging
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -23,11 +35,14 @@ import numpy as np
 
 from autopilot import parameters as P
 from autopilot.control.linearize import hover_wrench
+from autopilot.failsafes import Failsafe, FailsafeInputs, FailsafeMonitor
 from autopilot.mavlink._dialect import mavlink
-from autopilot.mavlink.telemetry import VehicleSnapshot
+from autopilot.mavlink.signing import MessageSigning
+from autopilot.mavlink.telemetry import DEFAULT_RATES_HZ, VehicleSnapshot
 from autopilot.mavlink.vehicle import VehicleProtocol
 from autopilot.modes import Estimate, LandedState, ModeMachine, px4_custom_mode
 from autopilot.onboard import Onboard
+from sim import frames
 from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
 from sim.world import World
@@ -54,6 +69,13 @@ _SENSORS_PRESENT = (
 
 
 GYRO_CALIBRATION_S = 1.0  # at power-up, at rest
+#: Share of a control period the datagrams received in it may cost before the rest are dropped (a flood).
+RX_BUDGET_FRACTION = 0.25
+_ESTIMATOR_COUNTS_S = 0.1  # how often the estimator's gate counters are read for the failsafe
+_SONAR_HEALTH_S = 0.5  # no valid ranging this long: the ultrasonic's SYS_STATUS health bit clears
+#: NAMED_VALUE_FLOATs of input and signing counters sent per NAMED_VALUE_FLOAT emission, in rotation.
+_COUNTERS_PER_EMISSION = 4
+DEFAULT_NAMED_VALUE_HZ = DEFAULT_RATES_HZ[M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT]
 
 
 @dataclass(frozen=True)
@@ -69,6 +91,9 @@ class AutopilotOptions:
     seed: int = 0
     params_file: Path | None = None
     identity: str = "px4"  # HEARTBEAT autopilot type: "px4" (default) or "generic"; custom_mode is PX4's either way
+    signing_key: bytes | None = None  # MAVLink 2 signing: sign all we send, act only on signed input
+    signing_link_id: int = 0
+    faults: tuple[tuple[float, str, float], ...] = ()  # (simulated s, parameter, value): set at that time
 
 
 class Autopilot:
@@ -78,15 +103,19 @@ class Autopilot:
     ----------
     vehicle : Vehicle
     options : AutopilotOptions
+    clock : callable
+        Unix seconds, the clock of the signing timestamps (``time.time``).
     """
 
-    def __init__(self, vehicle: Vehicle, options: AutopilotOptions = AutopilotOptions()):
+    def __init__(self, vehicle: Vehicle, options: AutopilotOptions = AutopilotOptions(),
+                 clock: Callable[[], float] = time.time):  # fmt: skip
         if options.identity not in ("px4", "generic"):
             raise ValueError(f"identity: must be px4 or generic, got {options.identity!r}")
         if options.controller not in ("lqg", "sdre"):
             raise ValueError(f"controller: must be lqg or sdre, got {options.controller!r}")
         self.vehicle = vehicle
         self.options = options
+        self.time_s = 0.0
         self.params = P.make_store()
         if options.params_file is not None and Path(options.params_file).exists():
             self.params.load(options.params_file)  # raises ParamFileError naming the entry
@@ -106,9 +135,23 @@ class Autopilot:
         self.protocol = VehicleProtocol(self.modes, self.params, options.system_id, preflight=self.preflight_problems,
                                         origin_geodetic=options.home,
                                         local_origin_m=tuple(self.world.truth.position_m))  # fmt: skip
+        if options.signing_key is not None:
+            self.protocol.codec.enable_signing(MessageSigning(options.signing_key, options.signing_link_id, clock))
+        self.failsafes = FailsafeMonitor(P.failsafe_config(self.params), self.modes)
+        for t, name, value in options.faults:
+            if (reason := self.params.check(name, value)) is not None:
+                raise ValueError(f"faults: {name} = {value} at {t} s: {reason}")
+        self._faults = sorted(options.faults)
+        self._gyro_bias_injected = np.zeros(3)  # FLU, rad/s: what SIM_GYR_BIAS_* added so far
+        self.blackout_until_s = -math.inf
+        self.blackout_dropped = 0  # datagrams in and out lost to SIM_LINK_BLK
+        self.rx_flood_dropped = 0  # datagrams dropped for the receive budget
+        self._rx_spent_s = 0.0
+        self._rx_count = 0
+        self._apply_sim_params()  # a parameter file may have set wind, tosses, faults
+        self.params.add_validator(P.validate)
         self.params.add_validator(self._validate_param)
         self.params.subscribe(self._param_changed)
-        self.time_s = 0.0
         self.samples = 0
         self.deadline_misses = 0
         self.loop_compute_s = 0.0
@@ -120,9 +163,13 @@ class Autopilot:
         self._last_imu_time = -math.inf
         self._last_sonar = None
         self._last_sonar_time = -math.inf
+        self._last_sonar_valid_time = -math.inf
         self._cmd = np.zeros(4)
         self.radio_fields: dict = {}
-        self.failsafe_text = ""
+        self._fallback: str | None = None  # the SDRE's fallback in the last sample, with its reason
+        self._estimator_counts = (0, 0)
+        self._estimator_counts_at = -math.inf
+        self._rc_seen = False
 
     # ------------------------------------------------------------ configuration
     def _build_onboard(self) -> None:
@@ -161,21 +208,38 @@ class Autopilot:
             self.onboard.configure_sdre("wrench" if self.params.get("SDRE_FACTOR") == 1 else "vertical_thrust",
                                         bool(self.params.get("SDRE_TILT_Q")))  # fmt: skip
         elif name.startswith("KF_"):
-            self.onboard.retune_estimator(P.estimator_noise(self.params, self.vehicle), float(self.params.get("KF_GATE")))
-        elif name in ("MIS_TAKEOFF_ALT", "MPC_XY_CRUISE", "MPC_Z_VEL_MAX_UP", "MPC_LAND_SPEED", "RTL_RETURN_ALT",
-                      "NAV_ACC_RAD", "MPC_MAN_TILT_MAX", "COM_OF_LOSS_T", "COM_RC_LOSS_T", "COM_DISARM_LAND",
-                      "COM_DISARM_PRFLT", "GF_MAX_HOR_DIST", "GF_MAX_VER_DIST"):  # fmt: skip
-            self.modes.config = P.mode_config(self.params)
+            self.onboard.retune_estimator(
+                P.estimator_noise(self.params, self.vehicle), float(self.params.get("KF_GATE"))
+            )
         elif name.startswith("SIM_"):
-            self._apply_sim_params()
+            self._apply_sim_params(name)
+        # the mode machine's and the failsafes' configuration: cheap to rebuild, so always (nothing to forget)
+        self.modes.config = P.mode_config(self.params)
+        self.failsafes.config = P.failsafe_config(self.params)
         if self.options.params_file is not None:
             try:
                 self.params.save(self.options.params_file)
             except OSError as err:  # the vehicle keeps flying; the operator is told
                 self.protocol.announce(f"Could not save parameters: {err.strerror}", M.MAV_SEVERITY_ERROR)
 
-    def _apply_sim_params(self) -> None:
+    def _apply_sim_params(self, changed: str | None = None) -> None:
+        """The simulator's parameters: wind and tosses, sensor noise, and the faults."""
         g = self.params.get
+        sensors = self.world.sensors
+        sensors.set_noise_scale(float(g("SIM_NOISE_SCALE")))
+        bias_flu = frames.frd_to_flu(np.array([g("SIM_GYR_BIAS_X"), g("SIM_GYR_BIAS_Y"), g("SIM_GYR_BIAS_Z")]))
+        if np.any(bias_flu != self._gyro_bias_injected):
+            sensors.imu.inject_gyro_bias_step(bias_flu - self._gyro_bias_injected)
+            self._gyro_bias_injected = bias_flu
+        sensors.imu.stick_accelerometer(bool(g("SIM_ACC_STUCK")))
+        sensors.ultrasonic.force_dropout(bool(g("SIM_SONAR_FAIL")))
+        failed, mul = int(g("SIM_ENGINE_FAIL")), float(g("SIM_ENGINE_MUL"))
+        self.world.set_motor_thrust_fraction([mul if failed >> i & 1 else 1.0 for i in range(4)])
+        if changed == "SIM_LINK_BLK" or changed is None:
+            blackout = float(g("SIM_LINK_BLK"))
+            self.blackout_until_s = self.time_s + blackout if blackout > 0 else -math.inf
+        if changed is not None and changed.startswith(("SIM_GYR", "SIM_ACC", "SIM_SONAR", "SIM_ENGINE", "SIM_LINK")):
+            self.protocol.announce(f"Fault injection: {changed} = {g(changed):g}", M.MAV_SEVERITY_WARNING)
         speed, direction = g("SIM_WIND_SPD"), math.radians(g("SIM_WIND_DIR"))
         # wind blowing *from* direction (clockwise from north): velocity points the other way; K0 y is west
         wind = (-speed * math.cos(direction), speed * math.sin(direction), 0.0)
@@ -206,14 +270,32 @@ class Autopilot:
 
     # ------------------------------------------------------------ IO, sans IO
     def receive(self, data: bytes, link_now_s: float | None = None) -> list[bytes]:
-        """A datagram from a ground station; returns the replies."""
-        return self.protocol.receive(data, self.time_s, link_now_s)
+        """A datagram from a ground station; returns the replies.
+
+        Dropped unread during a radio blackout (``SIM_LINK_BLK``), and once
+        this control period's datagrams have cost `RX_BUDGET_FRACTION` of
+        the period (a flood: counted in ``rx_flood_dropped``).
+        """
+        if self.time_s < self.blackout_until_s:
+            self.blackout_dropped += 1
+            return []
+        if self._rx_count and self._rx_spent_s > RX_BUDGET_FRACTION * self.dt_s:
+            self.rx_flood_dropped += 1
+            return []
+        t0 = time.perf_counter()
+        out = self.protocol.receive(data, self.time_s, link_now_s)
+        self._rx_spent_s += time.perf_counter() - t0
+        self._rx_count += 1
+        return out
 
     def step(self, link_now_s: float | None = None) -> list[bytes]:
         """One control sample; returns the datagrams to send."""
         t0 = time.perf_counter()
+        self._rx_spent_s, self._rx_count = 0.0, 0
+        self._run_fault_schedule()
         est = self.onboard.estimator.estimate
         estimate = Estimate(est.x[0:3], est.x[3:6], est.x[6:9], position_valid=self.options.position_sensor)
+        self.failsafes.update(self._failsafe_inputs(est.x, link_now_s))
         thrust_cmd = None if self.onboard.last_output is None else float(self.onboard.last_output.wrench_applied[0])
         setpoint = self.modes.update(self.time_s, estimate, thrust_cmd)
         if self.modes.needs_controller_reset:
@@ -225,8 +307,10 @@ class Autopilot:
         elif setpoint is None:
             cmd = np.full(4, self.vehicle.rotors.speed_min_rad_s)  # armed on the ground: idle
         out = self.onboard.last_output
+        self._fallback = None
         if out is not None and out.fallback:
             self.fallbacks += 1
+            self._fallback = f"the {out.fallback.replace('_', ' ')} gain ({out.info.get('failure', '?')})"
         if out is not None:
             self._ctrl_us_window.append(out.compute_time_s * 1e6)
             if len(self._ctrl_us_window) > 250:
@@ -237,7 +321,49 @@ class Autopilot:
         self.time_s += self.dt_s
         self.samples += 1
         self.loop_compute_s = time.perf_counter() - t0
-        return self.protocol.tick(self.snapshot, self.time_s, link_now_s)  # built only when telemetry is due
+        frames_out = self.protocol.tick(self.snapshot, self.time_s, link_now_s)  # built only when telemetry is due
+        if self.time_s < self.blackout_until_s:
+            self.blackout_dropped += len(frames_out)
+            return []
+        if self.blackout_until_s > -math.inf and self.params.get("SIM_LINK_BLK") > 0:
+            self.params.set("SIM_LINK_BLK", 0.0)  # the blackout is over (announced, PARAM_VALUE next tick)
+        return frames_out
+
+    def _run_fault_schedule(self) -> None:
+        """Parameter changes scheduled by ``AutopilotOptions.faults`` that are due."""
+        while self._faults and self._faults[0][0] <= self.time_s + 1e-9:
+            _, name, value = self._faults.pop(0)
+            result = self.params.set(name, value)
+            if not result.accepted:
+                self.protocol.announce(f"Scheduled {name} = {value:g} refused: {result.reason}", M.MAV_SEVERITY_ERROR)
+
+    def _failsafe_inputs(self, x: np.ndarray, link_now_s: float | None) -> FailsafeInputs:
+        if self.time_s >= self._estimator_counts_at + _ESTIMATOR_COUNTS_S:
+            counts = self.onboard.estimator.counters
+            imu, sonar = counts["imu"], counts["ultrasonic"]
+            rejected = sum(c.get(k, 0) for c in (imu, sonar) for k in ("gate", "reset", "non_finite"))
+            self._estimator_counts = (rejected, rejected + imu.get("ok", 0) + sonar.get("ok", 0))
+            self._estimator_counts_at = self.time_s
+        fence = None
+        if self.modes.flying:
+            c, home = self.modes.config, self.modes.home_m
+            if c.geofence_altitude_m > 0 and x[2] - self.ground_z_m > c.geofence_altitude_m:
+                fence = "above its ceiling"
+            elif (self.options.position_sensor and c.geofence_radius_m > 0
+                  and math.hypot(x[0] - home[0], x[1] - home[1]) > c.geofence_radius_m):  # fmt: skip
+                fence = "beyond its radius"  # without a position sensor the horizontal position is not known
+        return FailsafeInputs(
+            time_s=self.time_s,
+            link_time_s=self.time_s if link_now_s is None else link_now_s,
+            gcs_last_s=self.protocol.gcs_last_link_s,
+            battery_soc=self.world.truth.battery_soc,
+            ultrasonic_valid_s=self._last_sonar_valid_time,
+            estimator_rejected=self._estimator_counts[0],
+            estimator_readings=self._estimator_counts[1],
+            estimate_finite=bool(np.isfinite(x).all()),
+            controller_fallback=self._fallback,
+            outside_fence=fence,
+        )
 
     def _note_readings(self, r) -> None:
         if r is None:
@@ -246,28 +372,74 @@ class Autopilot:
             self._last_imu, self._last_imu_time = r.imu, self.time_s
         if r.ultrasonic is not None:
             self._last_sonar, self._last_sonar_time = r.ultrasonic, self.time_s
+            if r.ultrasonic.range_m is not None:
+                self._last_sonar_valid_time = self.time_s
 
     # ------------------------------------------------------------ telemetry
     def sensors_present(self) -> int:
         """SYS_STATUS present (and enabled) bits: the sensors and controllers, and the geofence when it is on."""
         c = self.modes.config
         fence = c.geofence_radius_m > 0 or c.geofence_altitude_m > 0
-        return _SENSORS_PRESENT | (M.MAV_SYS_STATUS_GEOFENCE if fence else 0)
+        rc = self._rc_seen or self.protocol.counters.rc_override > 0 or self.protocol.counters.manual_control > 0
+        self._rc_seen = rc
+        return (_SENSORS_PRESENT | (M.MAV_SYS_STATUS_GEOFENCE if fence else 0)
+                | (M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER if rc else 0))  # fmt: skip
 
     def sensor_health(self) -> int:
+        """SYS_STATUS health bits: a clear bit is a failed sensor or an active failsafe (see the README table)."""
         health = self.sensors_present()
+        active = self.failsafes.active
+        if Failsafe.RC in active:
+            health &= ~M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
+        if Failsafe.ESTIMATOR in active:
+            health &= ~M.MAV_SYS_STATUS_AHRS
+        if Failsafe.CONTROLLER in active:
+            health &= ~M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+        if Failsafe.ULTRASONIC in active:
+            health &= ~(M.MAV_SYS_STATUS_SENSOR_LASER_POSITION | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL)
+        if active & (Failsafe.BATTERY_CRITICAL | Failsafe.BATTERY_EMERGENCY):
+            health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
         if health & M.MAV_SYS_STATUS_GEOFENCE and not self.modes.inside_fence(self.onboard.estimator.estimate.x[0:3]):
             health &= ~M.MAV_SYS_STATUS_GEOFENCE  # breached (clients read a clear health bit as a breach)
         if self.time_s - self._last_imu_time > 0.1:
             health &= ~(M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                         | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_AHRS)  # fmt: skip
-        if self.time_s - self._last_sonar_time > 0.5:
+        if self.time_s - self._last_sonar_time > _SONAR_HEALTH_S or (
+            self.modes.flying and self.time_s - self._last_sonar_valid_time > _SONAR_HEALTH_S
+        ):
             health &= ~M.MAV_SYS_STATUS_SENSOR_LASER_POSITION
         if self.world.truth.battery_soc < self.params.get("BAT_LOW_THR"):
             health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
         if self.preflight_problems():
             health &= ~M.MAV_SYS_STATUS_PREARM_CHECK
         return health
+
+    def input_counters(self) -> dict[str, int]:
+        """Every class of input, good and refused, as NAMED_VALUE_FLOAT names (10 characters at most)."""
+        p, c, cmd = self.protocol.counters, self.protocol.codec.counters, self.protocol.commands.counters
+        out = {
+            "rx_msgs": c.messages, "rx_badcrc": c.bad_crc, "rx_badmag": c.bad_magic, "rx_trunc": c.truncated,
+            "rx_unkid": c.unknown_id, "rx_badhdr": c.bad_header + c.other_errors, "rx_wrongtg": p.wrong_target,
+            "rx_badval": p.bad_values + cmd.bad_params, "rx_rcsysid": p.rc_refused_sysid, "rx_flood": self.rx_flood_dropped,
+            "rx_blkout": self.blackout_dropped, "cmd_refuse": cmd.refused, "sp_refuse": p.setpoints_refused,
+            "par_refuse": self.protocol.param_protocol.counters.sets_refused, "rx_errors": p.handler_errors,
+        }  # fmt: skip
+        signing = self.protocol.codec.signing
+        if signing is not None:
+            s = signing.counters
+            out.update(sig_ok=s.good, sig_bad=s.bad_signature, sig_replay=s.replay, sig_unsign=s.unsigned)
+        return out
+
+    def _counter_values(self) -> tuple[tuple[bytes, float], ...]:
+        """``fs_flags`` and, in rotation, a few of `input_counters` (all of them every few emissions)."""
+        items = list(self.input_counters().items())
+        k = int(self.time_s * DEFAULT_NAMED_VALUE_HZ + 1e-6)  # consecutive emissions take the next slice
+        n = _COUNTERS_PER_EMISSION
+        start = (k * n) % len(items)
+        chosen = (items + items)[start : start + n]
+        return ((b"fs_flags", float(int(self.failsafes.active))),) + tuple(
+            (name.encode(), float(v)) for name, v in chosen
+        )
 
     def _controller_median_us(self, window: list[float]) -> float:
         """Median controller time of the recent samples, recomputed every 50 samples (telemetry needs no more)."""
@@ -328,7 +500,9 @@ class Autopilot:
             radio=self.radio_fields,
             mission_seq=self.protocol.missions.current_seq,
             mission_total=len(self.protocol.missions.mission),
-            failsafe_text=self.failsafe_text,
+            failsafe_text=self.failsafes.text,
+            failsafe_flags=int(self.failsafes.active),
+            extra_values=self._counter_values(),
             errors_comm=self.protocol.codec.counters.errors & 0xFFFF,
             capabilities=self.protocol.capabilities,
             autopilot_type=M.MAV_AUTOPILOT_PX4 if self.options.identity == "px4" else M.MAV_AUTOPILOT_GENERIC,

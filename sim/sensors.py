@@ -46,6 +46,13 @@ Every draw comes from the ``numpy.random.Generator`` handed in; noise is drawn
 in blocks (deterministic), so the same seed gives bit-identical readings.
 Draws do not depend on the sensor's outputs or on faults, so a fault or a
 dropout never shifts the noise sequence.
+
+Faults (for failsafe tests; ``SIM_*`` parameters of the autopilot drive them)
+-------------------------------------------------------------------------------
+:meth:`Imu.inject_gyro_bias_step` (a gyro bias step), :meth:`Imu.stick_accelerometer`
+(the accelerometer repeats its last reading), :meth:`Ultrasonic.force_dropout`
+(every ranging lost) and :meth:`SensorSuite.set_noise_scale` (every white-noise
+figure times a factor; the same draws, scaled, so the sequence is unchanged).
 """
 
 from __future__ import annotations
@@ -483,6 +490,8 @@ class Imu:
         p[_P_DT] = dt
         p[_P_MREF : _P_MREF + 3] = mag_field_k0_t(params.mag_field_ned_t)
         self._p = p
+        self._nominal_sigma = (p[_P_GYRO_SIGMA], p[_P_ACC_SIGMA], p[_P_MAG_SIGMA])
+        self.noise_scale = 1.0
         s = np.zeros(_N_S)
         s[_S_GYRO_BIAS : _S_GYRO_BIAS + 3] = params.gyro_initial_bias_rad_s * rng.standard_normal(3)
         s[_S_ACC_BIAS : _S_ACC_BIAS + 3] = params.accel_initial_bias_m_s2 * rng.standard_normal(3)
@@ -524,6 +533,14 @@ class Imu:
     def inject_gyro_bias_step(self, step_rad_s) -> None:
         """Add ``step_rad_s`` (3 numbers, rad/s, body FLU) to the gyroscope's bias, from now on."""
         self._s[_S_GYRO_BIAS : _S_GYRO_BIAS + 3] += _check_vector(step_rad_s, "step_rad_s")
+
+    def set_noise_scale(self, scale: float) -> None:
+        """Multiply the white noise of gyro, accelerometer and magnetometer by ``scale`` (>= 0; 1 = as specified)."""
+        if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale >= 0):
+            raise ValueError(f"scale: must be a finite number >= 0, got {scale!r}")
+        self.noise_scale = float(scale)
+        gyro, accel, mag = self._nominal_sigma
+        self._p[_P_GYRO_SIGMA], self._p[_P_ACC_SIGMA], self._p[_P_MAG_SIGMA] = gyro * scale, accel * scale, mag * scale
 
     def stick_accelerometer(self, stuck: bool = True) -> None:
         """While ``stuck``, the accelerometer repeats its last reading (the fusion sees it too)."""
@@ -636,6 +653,7 @@ class Ultrasonic:
         self._clock = _Clock(params.rate_hz)
         self._cos_cone = math.cos(params.beam_half_angle_rad)
         self._forced_dropout = False
+        self.noise_scale = 1.0
         self._draw()
 
     def _draw(self) -> None:
@@ -652,6 +670,12 @@ class Ultrasonic:
     def next_due_s(self) -> float:
         """Earliest ``truth.time_s`` at which :meth:`sample` returns a reading."""
         return self._clock.due_s
+
+    def set_noise_scale(self, scale: float) -> None:
+        """Multiply the ranging noise by ``scale`` (>= 0; 1 = as specified)."""
+        if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale >= 0):
+            raise ValueError(f"scale: must be a finite number >= 0, got {scale!r}")
+        self.noise_scale = float(scale)
 
     def force_dropout(self, on: bool = True) -> None:
         """While ``on``, every ranging is lost (reason "dropout")."""
@@ -703,7 +727,7 @@ class Ultrasonic:
         if lost or self._forced_dropout:
             return UltrasonicReading(time_s, None, "dropout")
         res = self.params.resolution_m
-        value = round((slant_m + self.params.noise_m * noise) / res) * res
+        value = round((slant_m + self.params.noise_m * self.noise_scale * noise) / res) * res
         return UltrasonicReading(time_s, max(value, 0.0), "ok")
 
 
@@ -735,6 +759,7 @@ class PositionSensor:
         self._noise = None
         self._row = _BLOCK
         self._sigma = np.array([params.noise_m] * 3 + [params.velocity_noise_m_s] * 3)
+        self.noise_scale = 1.0
 
     @property
     def rate_hz(self) -> float:
@@ -763,6 +788,8 @@ class PositionSensor:
             self._noise = self._rng.standard_normal((_BLOCK, 6)) * self._sigma
             self._row = 0
         nz = self._noise[self._row]
+        if self.noise_scale != 1.0:
+            nz = nz * self.noise_scale
         self._row += 1
         return PositionReading(
             index / self._clock.rate_hz,
@@ -816,6 +843,14 @@ class SensorSuite:
         self.ultrasonic = Ultrasonic(sensors.ultrasonic, rng_us)
         self.position = PositionSensor(position_params, rng_pos)
         self._due_s = -math.inf
+
+    def set_noise_scale(self, scale: float) -> None:
+        """Every sensor's white noise times ``scale`` (>= 0; 1 = as the vehicle file says)."""
+        if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale >= 0):
+            raise ValueError(f"scale: must be a finite number >= 0, got {scale!r}")
+        self.imu.set_noise_scale(scale)
+        self.ultrasonic.set_noise_scale(scale)
+        self.position.noise_scale = float(scale)
 
     @property
     def next_due_s(self) -> float:

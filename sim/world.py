@@ -58,6 +58,27 @@ class World:
         self.sensors = SensorSuite(vehicle.sensors, vehicle.environment.gravity_m_s2, sensor_rng,
                                    position_enabled=position_sensor)  # fmt: skip
         self._truth: Truth | None = self.plant.truth()
+        self._speed_factor = np.ones(4)  # per rotor: sqrt of the thrust fraction a failing motor still gives
+        self._motor_fault = False
+
+    @property
+    def motor_thrust_fraction(self) -> np.ndarray:
+        """Per rotor, the fraction of the commanded thrust it gives (1 = healthy; a copy)."""
+        return self._speed_factor**2
+
+    def set_motor_thrust_fraction(self, fraction) -> None:
+        """A motor losing thrust: rotor ``i`` gives only ``fraction[i]`` (0...1) of the thrust commanded.
+
+        The fault sits between the onboard computer and the rotor: the ESC
+        spins the rotor at ``sqrt(fraction)`` times the commanded speed (thrust
+        is quadratic in speed), as a motor that cannot deliver its torque
+        would; the controller is not told.
+        """
+        f = np.asarray(fraction, dtype=float)
+        if f.shape != (4,) or not np.all(np.isfinite(f)) or np.any(f < 0) or np.any(f > 1):
+            raise ValueError(f"fraction: must be 4 numbers in [0, 1], got {fraction!r}")
+        self._speed_factor = np.sqrt(f)
+        self._motor_fault = bool(np.any(f < 1.0))
 
     @property
     def time_s(self) -> float:
@@ -85,6 +106,8 @@ class World:
             The latest reading of each sensor that reported meanwhile.
         """
         plant, sensors = self.plant, self.sensors
+        if self._motor_fault:
+            rotor_speed_cmd_rad_s = np.asarray(rotor_speed_cmd_rad_s, dtype=float) * self._speed_factor
         n = max(1, round(duration_s / plant.dt_s))
         readings = None
         self._truth = None

@@ -12,9 +12,16 @@ writes and a guarantee never to raise on hostile input.  `Codec` adds both:
 * `Codec.encode` packs with ``MAVLink.send`` semantics: the sequence number
   increments and the send counters move, exactly as on a real link.
 
-The underlying ``MAVLink`` object stays reachable as `Codec.mav`, so signing
-can be configured later (``codec.mav.signing.secret_key`` and friends) without
-changing this module.
+Signing: `Codec.enable_signing` hands the codec a
+`~autopilot.mavlink.signing.MessageSigning`: every frame it encodes is signed
+(timestamps from that object's clock), and every frame it decodes must pass
+`MessageSigning.verify` (signature first, then replay) or is dropped and
+counted (``bad_signature``, ``replayed``, ``unsigned``).  Decoding then runs
+on a second, keyless parser, so pymavlink's own check (which records a
+frame's timestamp before checking its signature) never runs.  The underlying
+encoder stays reachable as `Codec.mav`; setting ``codec.mav.signing`` by hand
+still works as pymavlink does it (for both directions) if `enable_signing`
+is not used.
 """
 
 from __future__ import annotations
@@ -22,6 +29,7 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, fields
 
+from autopilot.mavlink import signing as _signing
 from autopilot.mavlink._dialect import mavlink
 
 __all__ = ["Codec", "ParseCounters"]
@@ -48,6 +56,10 @@ class ParseCounters:
         Runs of bytes that did not start with a frame marker (0xFD / 0xFE).
     bad_signature : int
         Frames rejected by the signing check (only once signing is set up).
+    replayed : int
+        Correctly signed frames refused as replays (old timestamp), with `Codec.enable_signing`.
+    unsigned : int
+        Unsigned frames refused, with `Codec.enable_signing`.
     bad_header : int
         Frames with unknown incompatibility flags.
     truncated : int
@@ -65,6 +77,8 @@ class ParseCounters:
     bad_crc: int = 0
     bad_magic: int = 0
     bad_signature: int = 0
+    replayed: int = 0
+    unsigned: int = 0
     bad_header: int = 0
     truncated: int = 0
     unknown_id: int = 0
@@ -77,6 +91,8 @@ class ParseCounters:
             self.bad_crc
             + self.bad_magic
             + self.bad_signature
+            + self.replayed
+            + self.unsigned
             + self.bad_header
             + self.truncated
             + self.unknown_id
@@ -139,7 +155,9 @@ class Codec:
         self._sink = _Sink()
         self._mav = mavlink.MAVLink(self._sink, system_id, component_id)
         self._mav.robust_parsing = True
+        self._rx = self._mav  # the parser; a separate keyless one once enable_signing is called
         self._datagram = datagram
+        self._signing: _signing.MessageSigning | None = None
         self.counters = ParseCounters()
 
     # ------------------------------------------------------------ properties
@@ -147,6 +165,28 @@ class Codec:
     def mav(self):
         """The underlying ``pymavlink`` ``MAVLink`` object (signing lives on ``mav.signing``)."""
         return self._mav
+
+    @property
+    def signing(self) -> _signing.MessageSigning | None:
+        """The signing state set by `enable_signing` (None: signing off)."""
+        return self._signing
+
+    def enable_signing(self, signing: _signing.MessageSigning) -> None:
+        """Sign every frame from now on and accept only frames `MessageSigning.verify` accepts.
+
+        Parameters
+        ----------
+        signing : MessageSigning
+            The key, our link id and clock, and the replay state.
+        """
+        self._signing = signing
+        s = self._mav.signing
+        s.secret_key = signing.key
+        s.link_id = signing.link_id
+        s.sign_outgoing = True
+        if self._rx is self._mav:
+            self._rx = mavlink.MAVLink(None, self._mav.srcSystem, self._mav.srcComponent)
+            self._rx.robust_parsing = True
 
     @property
     def system_id(self) -> int:
@@ -178,14 +218,14 @@ class Codec:
         self.counters.bytes_received += len(data)
         out: list = []
         self._feed(data, out, count_errors=True)
-        if self._datagram and self._mav.buf_len() > 0:
+        if self._datagram and self._rx.buf_len() > 0:
             # An incomplete frame at the end of a datagram will never be
             # completed.  Its length byte may simply be corrupt, so look for
             # frames in what it swallowed, one byte further each time
             # (errors met while resynchronising are not counted again).
             self.counters.truncated += 1
-            while self._mav.buf_len() > 0:
-                rest = bytes(self._mav.buf[self._mav.buf_index + 1 :])
+            while self._rx.buf_len() > 0:
+                rest = bytes(self._rx.buf[self._rx.buf_index + 1 :])
                 self._reset_parser()
                 self._feed(rest, out, count_errors=False)
         return out
@@ -194,7 +234,7 @@ class Codec:
         chunk = data
         while True:
             try:
-                msg = self._mav.parse_char(chunk)
+                msg = self._rx.parse_char(chunk)
             except Exception:  # noqa: BLE001 - hostile bytes must never escape
                 _log.debug("parser raised; resynchronising", exc_info=True)
                 if count_errors:
@@ -225,14 +265,23 @@ class Codec:
         if isinstance(msg, mavlink.MAVLink_unknown):
             self.counters.unknown_id += 1
             return
-        self.counters.messages += 1
         buf = msg.get_msgbuf()
+        if self._signing is not None:
+            outcome = self._signing.verify(buf)
+            if outcome not in (_signing.OK, _signing.UNSIGNED_ALLOWED):
+                if count_errors:
+                    field = {_signing.REPLAY: "replayed", _signing.UNSIGNED: "unsigned"}.get(outcome, "bad_signature")
+                    setattr(self.counters, field, getattr(self.counters, field) + 1)
+                return
+            if outcome == _signing.OK:
+                msg._signed, msg._link_id = True, buf[-13]
+        self.counters.messages += 1
         if buf and buf[0] == mavlink.PROTOCOL_MARKER_V1:
             self.counters.mavlink1 += 1
         out.append(msg)
 
     def _reset_parser(self) -> None:
-        mav = self._mav
+        mav = self._rx
         mav.buf = bytearray()
         mav.buf_index = 0
         mav.expected_length = mavlink.HEADER_LEN_V1 + 2
@@ -256,6 +305,8 @@ class Codec:
         bytes
             The complete frame.
         """
+        if self._signing is not None:
+            self._mav.signing.timestamp = self._signing.next_timestamp()
         self._mav.send(msg)
         return self._sink.take()
 

@@ -14,6 +14,8 @@ Rules (command protocol spec, mavlink.io/en/services/command.html):
   is broadcast and accepted.
 * A command re-sent by the client (``confirmation`` > 0 after a lost ACK) is
   executed and answered again: handlers must be idempotent, as on PX4.
+* A parameter of ±infinity is ``MAV_RESULT_DENIED`` before any handler runs:
+  the spec gives NaN a meaning ("use the default") but never infinity.
 * A handler that raises produces ``MAV_RESULT_FAILED`` with the exception as
   the reason; the exception is logged and counted, never propagated.
 * Long-running commands may answer ``MAV_RESULT_IN_PROGRESS``; the autopilot
@@ -228,6 +230,8 @@ class CommandCounters:
         Of the refused, those with no handler.
     handler_errors : int
         Handlers that raised or returned something that is not a CommandResult.
+    bad_params : int
+        Of the refused, those denied for an infinite parameter.
     ignored : int
         Commands addressed to another system or component.
     """
@@ -238,6 +242,7 @@ class CommandCounters:
     refused: int = 0
     unsupported: int = 0
     handler_errors: int = 0
+    bad_params: int = 0
     ignored: int = 0
 
 
@@ -344,6 +349,9 @@ class CommandDispatcher:
         list of pymavlink messages
         """
         self.counters.received += 1
+        if any(math.isinf(p) for p in cmd.params):
+            self.counters.bad_params += 1
+            return self.ack(cmd, CommandResult.denied(f"{cmd.name}: infinite parameter"))
         handler = self._handlers.get(cmd.command)
         if handler is None:
             self.counters.unsupported += 1

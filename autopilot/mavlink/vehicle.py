@@ -25,7 +25,17 @@ Conventions worth knowing (see the README):
   COMMAND_INT frame is relative; NaN keeps the altitude.
 * RC_CHANNELS_OVERRIDE: ch1 roll, ch2 pitch (1000 = stick forward, nose
   down, as ArduPilot and MAVProxy), ch3 throttle (1500 = hover), ch4 yaw;
-  0 releases a channel, UINT16_MAX leaves it unchanged.
+  0 releases a channel, UINT16_MAX leaves it unchanged; a channel value
+  outside 800...2200 us refuses the whole message (counted, not flown), as
+  does a MANUAL_CONTROL axis outside -1000...1000 (INT16_MAX: axis unused).
+
+Hostile input: every class of refused input is counted (`InputCounters`,
+the codec's `ParseCounters`, the signing counters) and telemetered.
+STATUSTEXTs that answer refused input (bad setpoints, refused commands) are
+limited to `REFUSAL_TEXTS_PER_S` a second (bursts of `REFUSAL_TEXT_BURST`), so a flood of bad packets cannot
+turn the vehicle into an amplifier; COMMAND_ACKs are never suppressed.
+With signing on (`Codec.enable_signing`), unsigned and badly signed frames
+never reach `handle`; the first refusal of each kind is announced.
 """
 
 from __future__ import annotations
@@ -62,6 +72,11 @@ M = mavlink
 FORCE_MAGIC = 21196
 UINT16_MAX = 65535
 INT16_MAX = 32767
+RC_MIN_US, RC_MAX_US = 800, 2200  # a plausible RC pulse; anything else is not a stick position
+MANUAL_AXIS_MAX = 1000
+#: At most this many STATUSTEXTs a second answer refused input, in bursts of up to `REFUSAL_TEXT_BURST`.
+REFUSAL_TEXTS_PER_S = 10.0
+REFUSAL_TEXT_BURST = 20.0
 CAPABILITIES = (
     M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT
@@ -96,8 +111,10 @@ class InputCounters:
     setpoints: int = 0
     setpoints_refused: int = 0
     gcs_heartbeats: int = 0
+    bad_values: int = 0  # messages refused for NaN, infinite or out-of-range fields
     unhandled: int = 0
     handler_errors: int = 0
+    texts_suppressed: int = 0  # refusal STATUSTEXTs not sent (rate limit)
 
     def as_dict(self) -> dict[str, int]:
         return dict(self.__dict__)
@@ -142,7 +159,12 @@ class VehicleProtocol:
         self.streams = StreamScheduler(DEFAULT_RATES_HZ)
         self.counters = InputCounters()
         self.gcs_last_heartbeat_s: float | None = None
+        self.gcs_last_link_s: float | None = None  # the same, on the link's clock (the GCS-loss failsafe)
         self.gcs_system_id: int | None = None
+        self._text_tokens = REFUSAL_TEXT_BURST
+        self._text_refill_s: float | None = None
+        self._signing_announced: set[str] = set()
+        self._link_now_s: float | None = None
         self._sticks = _Stick()
         self._pending: list = []  # messages produced outside handle() (events, reached items)
         self._snapshot: VehicleSnapshot | None = None
@@ -339,18 +361,25 @@ class VehicleProtocol:
         if not self._gcs_allowed(msg):
             self.counters.rc_refused_sysid += 1
             return []
-        self.counters.rc_override += 1
-        ch = self._sticks.channels
+        new = {}
         for i in range(18):
             v = getattr(msg, f"chan{i + 1}_raw", UINT16_MAX)
             if i < 8:
                 if v == UINT16_MAX:
                     continue
-                ch[i] = 0 if v == 0 else int(v)
+                new[i] = 0 if v == 0 else int(v)
             else:
                 if v in (0, UINT16_MAX):
                     continue
-                ch[i] = 0 if v == UINT16_MAX - 1 else int(v)
+                new[i] = 0 if v == UINT16_MAX - 1 else int(v)
+        if any(v and not RC_MIN_US <= v <= RC_MAX_US for v in new.values()):
+            self.counters.bad_values += 1
+            return []
+        self.counters.rc_override += 1
+        self._heard_gcs(now_s)
+        ch = self._sticks.channels
+        for i, v in new.items():
+            ch[i] = v
         if not any(ch[:4]):
             self.modes.sticks(None, now_s)
             return []
@@ -368,7 +397,12 @@ class VehicleProtocol:
         if not self._gcs_allowed(msg):
             self.counters.rc_refused_sysid += 1
             return []
+        axes = (msg.x, msg.y, msg.z, msg.r)
+        if any(v != INT16_MAX and abs(v) > MANUAL_AXIS_MAX for v in axes):
+            self.counters.bad_values += 1
+            return []
         self.counters.manual_control += 1
+        self._heard_gcs(now_s)
 
         def axis(v, scale=1000.0):
             return 0.0 if v == INT16_MAX else max(-1.0, min(1.0, v / scale))
@@ -377,9 +411,16 @@ class VehicleProtocol:
         self.modes.sticks(Sticks(roll=axis(msg.y), pitch=axis(msg.x), yaw=axis(msg.r), throttle=throttle), now_s)
         return []
 
-    def _refuse_setpoint(self, reason: str) -> list:
+    def _refuse_setpoint(self, reason: str, bad_value: bool = False) -> list:
         self.counters.setpoints_refused += 1
+        if bad_value:
+            self.counters.bad_values += 1
         return statustext(f"Setpoint refused: {reason}", M.MAV_SEVERITY_WARNING)
+
+    def _heard_gcs(self, now_s: float) -> None:
+        """The ground station is alive (HEARTBEAT, RC override, MANUAL_CONTROL), on both clocks."""
+        self.gcs_last_heartbeat_s = now_s
+        self.gcs_last_link_s = now_s if self._link_now_s is None else self._link_now_s
 
     def _position_target(self, msg, now_s: float) -> list:
         if msg.coordinate_frame not in (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_OFFSET_NED):
@@ -390,7 +431,7 @@ class VehicleProtocol:
         yaw = None if mask & 0x400 else msg.yaw
         used = [v for v in (pos or ()) + (vel or ()) + ((yaw,) if yaw is not None else ())]
         if not all(math.isfinite(v) for v in used):
-            return self._refuse_setpoint("non-finite value")
+            return self._refuse_setpoint("non-finite value", bad_value=True)
         if pos is None and vel is None:
             return self._refuse_setpoint("neither position nor velocity given")
         self.counters.setpoints += 1
@@ -410,10 +451,10 @@ class VehicleProtocol:
     def _attitude_target(self, msg, now_s: float) -> list:
         q = tuple(msg.q)
         if msg.type_mask & 0x80 or not all(math.isfinite(v) for v in q + (msg.thrust,)):
-            return self._refuse_setpoint("attitude target needs a finite quaternion and thrust")
+            return self._refuse_setpoint("attitude target needs a finite quaternion and thrust", bad_value=True)
         norm = math.sqrt(sum(v * v for v in q))
         if not 0.5 < norm < 1.5:
-            return self._refuse_setpoint("quaternion is not of unit length")
+            return self._refuse_setpoint("quaternion is not of unit length", bad_value=True)
         euler = quat_to_euler(frames.quaternion_ned_to_zup(np.asarray(q) / norm))
         thrust = max(0.0, min(1.0, msg.thrust)) * 2.0 * self.modes.hover_thrust_n
         self.counters.setpoints += 1
@@ -428,6 +469,7 @@ class VehicleProtocol:
         one :meth:`tick` is given (default ``now_s``).
         """
         self.counters.messages += 1
+        self._link_now_s = link_now_s
         if msg.get_srcSystem() == self.system_id and msg.get_srcComponent() == self.component_id:
             self.counters.own_echo += 1
             return []
@@ -439,7 +481,7 @@ class VehicleProtocol:
             if kind == "HEARTBEAT":
                 if msg.type == M.MAV_TYPE_GCS:
                     self.counters.gcs_heartbeats += 1
-                    self.gcs_last_heartbeat_s = now_s
+                    self._heard_gcs(now_s)
                     self.gcs_system_id = msg.get_srcSystem()
                 return []
             if kind in CommandDispatcher.MESSAGE_TYPES:
@@ -474,10 +516,42 @@ class VehicleProtocol:
     def receive(self, data: bytes, now_s: float, link_now_s: float | None = None) -> list[bytes]:
         """Decode a datagram, act on it, and encode the answers (``link_now_s``: see :meth:`tick`)."""
         out: list[bytes] = []
+        rejected = self.codec.counters.unsigned + self.codec.counters.bad_signature + self.codec.counters.replayed
         for msg in self.codec.decode(data):
             for reply in self.handle(msg, now_s, link_now_s):
+                if reply.get_type() == "STATUSTEXT" and not self._refusal_text_allowed(now_s):
+                    self.counters.texts_suppressed += 1
+                    continue
                 out.append(self.codec.encode(reply))
+        c = self.codec.counters
+        if c.unsigned + c.bad_signature + c.replayed != rejected:
+            self._announce_signing_refusal()
         return out
+
+    def _refusal_text_allowed(self, now_s: float) -> bool:
+        """Token bucket: `REFUSAL_TEXTS_PER_S` a second, bursts of `REFUSAL_TEXT_BURST`."""
+        if self._text_refill_s is not None:
+            self._text_tokens = min(REFUSAL_TEXT_BURST,
+                                    self._text_tokens + (now_s - self._text_refill_s) * REFUSAL_TEXTS_PER_S)  # fmt: skip
+        self._text_refill_s = now_s
+        if self._text_tokens < 1.0:
+            return False
+        self._text_tokens -= 1.0
+        return True
+
+    def _announce_signing_refusal(self) -> None:
+        """The first refusal of each kind (unsigned, bad signature, replay) is announced; the rest are counted."""
+        signing = self.codec.signing
+        if signing is None or signing.last_rejection is None:
+            return
+        kind, msgid, sysid, compid = signing.last_rejection
+        if kind in self._signing_announced:
+            return
+        self._signing_announced.add(kind)
+        what = {"unsigned": "unsigned", "bad_signature": "badly signed", "replay": "replayed (old timestamp)"}[kind]
+        name = M.mavlink_map[msgid].msgname if msgid in M.mavlink_map else f"message {msgid}"
+        self.announce(f"Signing: ignored a {what} {name} from {sysid}/{compid} (more are only counted)",
+                      M.MAV_SEVERITY_WARNING)  # fmt: skip
 
     @property
     def sticks_us(self) -> tuple[int, ...]:

@@ -1,0 +1,375 @@
+"""Failsafes: what the vehicle does on its own when a link, a sensor, the battery or the estimator fails.
+
+:class:`FailsafeMonitor` is sans IO and ticked once per control sample,
+before the mode machine, with a :class:`FailsafeInputs`; it acts through the
+mode machine's own commands (hold, return, land, disarm), so a failsafe is
+flown exactly as the same command from a ground station would be, and the
+operator can take over again by changing mode.  Each failsafe is a bit of
+:class:`Failsafe` while it holds (SYS_STATUS ``errors_count1``), and announces
+itself by STATUSTEXT when it triggers and when it clears.
+
+The conditions and actions (parameter names as in PX4 where PX4 has one):
+
+=====================  =============================================  ==============================
+failsafe               condition                                      action
+=====================  =============================================  ==============================
+GCS link               no GCS heartbeat (RC override and              hold, then after COM_FAIL_ACT_T
+                       MANUAL_CONTROL count) for COM_DL_LOSS_T,       NAV_DLL_ACT (return); none if
+                       armed, after a GCS was heard                   no GCS was ever heard; disarm
+                                                                      if landed
+battery                charge below BAT_LOW_THR / BAT_CRIT_THR /      warning / COM_LOW_BAT_ACT
+                       BAT_EMERGEN_THR                                (after COM_FAIL_ACT_T) / land
+ultrasonic             no valid ranging for QP_SONAR_LOSS_T in        land (the estimator predicts
+                       flight                                         the altitude meanwhile)
+estimator              more than QP_EST_REJ of the IMU and            land
+                       ultrasonic readings refused by the gate
+                       over QP_EST_WIN_T, or a non-finite estimate
+controller             the SDRE used a fallback gain (last good,      keep flying on it (announced)
+                       then hover LQR) in the last second
+geofence               estimate outside GF_MAX_HOR_DIST (with a       GF_ACTION (return)
+                       position sensor) or GF_MAX_VER_DIST
+=====================  =============================================  ==============================
+
+Offboard-stream loss (COM_OF_LOSS_T, COM_OBL_RC_ACT) and the RC override
+timeout (COM_RC_LOSS_T) need the mode machine's internals and live there
+(:class:`autopilot.modes.ModeMachine`); this monitor reports them in the same
+flags.  "Return" needs a position sensor: without one it lands instead.  An
+action never takes the vehicle out of a safer automatic mode it is already
+in (land is safer than return, return than hold).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections import deque
+from dataclasses import dataclass
+
+from autopilot.modes import Mode, ModeMachine
+
+__all__ = ["Action", "Failsafe", "FailsafeConfig", "FailsafeInputs", "FailsafeMonitor"]
+
+
+class Failsafe(enum.IntFlag):
+    """The failsafes, as bits (SYS_STATUS ``errors_count1``, NAMED_VALUE_FLOAT ``fs_flags``)."""
+
+    GCS_LINK = 1
+    OFFBOARD = 2
+    RC = 4
+    BATTERY_LOW = 8
+    BATTERY_CRITICAL = 16
+    BATTERY_EMERGENCY = 32
+    ULTRASONIC = 64
+    ESTIMATOR = 128
+    CONTROLLER = 256
+    GEOFENCE = 512
+
+
+class Action(enum.IntEnum):
+    """What a failsafe does (PX4's NAV_DLL_ACT numbers: 0 none, 1 hold, 2 return, 3 land)."""
+
+    NONE = 0
+    HOLD = 1
+    RETURN = 2
+    LAND = 3
+
+
+#: COM_LOW_BAT_ACT (PX4): 0 warning, 1 return, 2 land, 3 return at critical charge and land at emergency.
+BATTERY_ACTIONS = {0: Action.NONE, 1: Action.RETURN, 2: Action.LAND, 3: Action.RETURN}
+#: GF_ACTION (PX4): 0 none, 1 warning, 2 hold, 3 return, 5 land (4, terminate, is not supported).
+GEOFENCE_ACTIONS = {0: Action.NONE, 1: Action.NONE, 2: Action.HOLD, 3: Action.RETURN, 5: Action.LAND}
+
+_SAFETY = {Mode.LAND: 3, Mode.RTL: 2, Mode.LOITER: 1}  # how safe an automatic mode is, for "never step down"
+_CONTROLLER_EPISODE_S = 1.0  # a fallback within this long counts as the same episode
+_ESTIMATOR_SAMPLE_S = 0.1  # the gate statistics are sampled this often
+_MIN_READINGS = 10  # fewer readings in the window than this: no verdict
+
+
+@dataclass(frozen=True)
+class FailsafeConfig:
+    """Thresholds and actions (the parameters in brackets; defaults as shipped)."""
+
+    gcs_timeout_s: float = 10.0  # COM_DL_LOSS_T
+    gcs_action: Action = Action.RETURN  # NAV_DLL_ACT
+    action_delay_s: float = 5.0  # COM_FAIL_ACT_T: hold this long first (GCS link, battery critical)
+    battery_low: float = 0.2  # BAT_LOW_THR, state of charge
+    battery_critical: float = 0.1  # BAT_CRIT_THR
+    battery_emergency: float = 0.05  # BAT_EMERGEN_THR
+    battery_action: int = 3  # COM_LOW_BAT_ACT
+    geofence_action: int = 3  # GF_ACTION
+    ultrasonic_timeout_s: float = 1.0  # QP_SONAR_LOSS_T
+    estimator_reject_fraction: float = 0.5  # QP_EST_REJ
+    estimator_window_s: float = 1.0  # QP_EST_WIN_T
+
+
+@dataclass
+class FailsafeInputs:
+    """What the monitor looks at, once per control sample.
+
+    Attributes
+    ----------
+    time_s : float
+        Simulated time.
+    link_time_s : float
+        The link's clock (wall-clock seconds when the simulation runs faster
+        than real time): the GCS heartbeat timeout is a property of the link.
+    gcs_last_s : float or None
+        When the ground station was last heard, on the link's clock (None: never).
+    battery_soc : float
+        State of charge, 0...1.
+    ultrasonic_valid_s : float
+        When the ultrasonic sensor last gave a valid range.
+    estimator_rejected, estimator_readings : int
+        Running counts of IMU and ultrasonic readings refused by the estimator's
+        gate (or reset after a run of refusals), and of all such readings judged.
+    estimate_finite : bool
+        The state estimate is finite.
+    controller_fallback : str or None
+        The SDRE's fallback this sample ("last_good", "lqr") with the reason, or None.
+    outside_fence : str or None
+        Why the estimate is outside the geofence ("horizontal", "vertical"), or None.
+    """
+
+    time_s: float
+    link_time_s: float = 0.0
+    gcs_last_s: float | None = None
+    battery_soc: float = 1.0
+    ultrasonic_valid_s: float = -math.inf
+    estimator_rejected: int = 0
+    estimator_readings: int = 0
+    estimate_finite: bool = True
+    controller_fallback: str | None = None
+    outside_fence: str | None = None
+
+
+class FailsafeMonitor:
+    """Watches the inputs and flies the failsafe actions through the mode machine.
+
+    Parameters
+    ----------
+    config : FailsafeConfig
+    modes : ModeMachine
+
+    Attributes
+    ----------
+    active : Failsafe
+        The failsafes that hold now.
+    triggered : dict of str to int
+        How many times each failsafe has triggered (telemetered).
+    """
+
+    def __init__(self, config: FailsafeConfig, modes: ModeMachine):
+        self.config = config
+        self.modes = modes
+        self.active = Failsafe(0)
+        self.triggered: dict[str, int] = {f.name: 0 for f in Failsafe}
+        self._gcs_lost_at: float | None = None
+        self._gcs_acted = False
+        self._battery_critical_at: float | None = None
+        self._battery_acted = False
+        self._controller_last_s = -math.inf
+        self._estimator_window: deque[tuple[float, int, int]] = deque()
+        self._estimator_next_s = -math.inf
+        self._was_armed = False
+        self._flying_since: float | None = None  # when the vehicle last lifted off (the ultrasonic may be blind below)
+
+    # ------------------------------------------------------------ helpers
+    def _say(self, text: str, severity: str = "WARNING") -> None:
+        """Announce (STATUSTEXT) through the mode machine's events, in order with its mode changes."""
+        self.modes.events.append((severity, text))
+
+    def _raise(self, flag: Failsafe, text: str, severity: str = "CRITICAL") -> None:
+        """Set ``flag`` (announcing ``text`` and counting the trigger) unless it is already set."""
+        if flag in self.active:
+            return
+        self.active |= flag
+        self.triggered[flag.name] += 1
+        self._say(f"Failsafe: {text}", severity)
+
+    def _clear(self, flag: Failsafe, text: str | None = None) -> None:
+        if flag in self.active:
+            self.active &= ~flag
+            if text:
+                self._say(text, "NOTICE")
+
+    @property
+    def text(self) -> str:
+        """The most important active failsafe in words ('' when none): HEARTBEAT goes CRITICAL while set."""
+        for flag in (Failsafe.ESTIMATOR, Failsafe.BATTERY_EMERGENCY, Failsafe.ULTRASONIC, Failsafe.GCS_LINK,
+                     Failsafe.BATTERY_CRITICAL, Failsafe.GEOFENCE, Failsafe.OFFBOARD, Failsafe.RC,
+                     Failsafe.CONTROLLER, Failsafe.BATTERY_LOW):  # fmt: skip
+            if flag in self.active:
+                return flag.name.lower().replace("_", " ")
+        return ""
+
+    def act(self, action: Action, why: str) -> None:
+        """Fly ``action`` (through the mode machine), never stepping down from a safer automatic mode."""
+        m = self.modes
+        if action == Action.NONE or not m.armed or not m.flying:
+            return
+        if action == Action.RETURN and not m.position_sensor:
+            self._say(f"{why}: no position sensor to return with, landing", "WARNING")
+            action = Action.LAND
+        target = {Action.HOLD: Mode.LOITER, Action.RETURN: Mode.RTL, Action.LAND: Mode.LAND}[action]
+        if m.mode == target or (m.mode in (Mode.LAND, Mode.RTL) and _SAFETY[m.mode] >= _SAFETY[target]):
+            return
+        if action == Action.HOLD:
+            m.hold()
+        elif action == Action.RETURN:
+            m.return_to_launch()
+        else:
+            m.land()
+
+    # ------------------------------------------------------------ the tick
+    def update(self, inputs: FailsafeInputs) -> None:
+        """One control sample: evaluate every failsafe and act."""
+        m = self.modes
+        if not m.armed:
+            if self._was_armed:
+                self._disarmed()
+            self._was_armed = False
+            self._battery(inputs, act=False)
+            self._gcs(inputs)
+            return
+        self._was_armed = True
+        self._gcs(inputs)
+        self._battery(inputs, act=True)
+        self._ultrasonic(inputs)
+        self._estimator(inputs)
+        self._controller(inputs)
+        self._geofence(inputs)
+        self._mode_machine_flags()
+
+    def _disarmed(self) -> None:
+        """Latched failsafes end with the flight."""
+        for flag in (Failsafe.ESTIMATOR, Failsafe.ULTRASONIC, Failsafe.GEOFENCE, Failsafe.CONTROLLER,
+                     Failsafe.OFFBOARD, Failsafe.RC):  # fmt: skip
+            self._clear(flag)
+        self._estimator_window.clear()
+        self._battery_acted = False
+        self._gcs_acted = False
+
+    def _gcs(self, i: FailsafeInputs) -> None:
+        c, m = self.config, self.modes
+        lost = i.gcs_last_s is not None and i.link_time_s - i.gcs_last_s > c.gcs_timeout_s
+        if not lost:
+            if Failsafe.GCS_LINK in self.active:
+                self._clear(Failsafe.GCS_LINK, "GCS link regained")
+            self._gcs_lost_at, self._gcs_acted = None, False
+            return
+        if not m.armed:
+            self._gcs_lost_at = None
+            return
+        if Failsafe.GCS_LINK not in self.active:
+            self._gcs_lost_at = i.time_s
+            if not m.flying:
+                self._raise(Failsafe.GCS_LINK, f"GCS link lost for {c.gcs_timeout_s:g} s on the ground: disarming")
+                m.disarm()
+                return
+            if c.gcs_action == Action.NONE:
+                self._raise(Failsafe.GCS_LINK, f"GCS link lost for {c.gcs_timeout_s:g} s (no action set)")
+                return
+            then = c.gcs_action.name.lower()
+            self._raise(Failsafe.GCS_LINK, f"GCS link lost for {c.gcs_timeout_s:g} s: holding, then {then}")
+            self.act(Action.HOLD, "GCS link lost")
+        if not self._gcs_acted and i.time_s - self._gcs_lost_at >= c.action_delay_s:
+            self._gcs_acted = True
+            if m.flying and c.gcs_action not in (Action.NONE, Action.HOLD):
+                self._say(f"GCS link still lost: {c.gcs_action.name.lower()}", "CRITICAL")
+                self.act(c.gcs_action, "GCS link lost")
+            elif not m.flying and m.armed:
+                m.disarm()
+
+    def _battery(self, i: FailsafeInputs, act: bool) -> None:
+        c, m = self.config, self.modes
+        soc = i.battery_soc
+        pct = f"{100 * soc:.0f}%"
+        if soc < c.battery_low:
+            self._raise(Failsafe.BATTERY_LOW, f"battery low ({pct})", "WARNING")
+        if soc < c.battery_critical:
+            if Failsafe.BATTERY_CRITICAL not in self.active:
+                action = BATTERY_ACTIONS.get(c.battery_action, Action.NONE)
+                then = f": holding, then {action.name.lower()}" if act and action != Action.NONE and m.flying else ""
+                self._raise(Failsafe.BATTERY_CRITICAL, f"battery critical ({pct}){then}")
+                self._battery_critical_at = i.time_s
+                if act and action != Action.NONE:
+                    self.act(Action.HOLD, "Battery critical")
+            elif (act and not self._battery_acted and self._battery_critical_at is not None
+                  and i.time_s - self._battery_critical_at >= c.action_delay_s):  # fmt: skip
+                self._battery_acted = True
+                self.act(BATTERY_ACTIONS.get(c.battery_action, Action.NONE), "Battery critical")
+        if soc < c.battery_emergency:
+            self._raise(Failsafe.BATTERY_EMERGENCY, f"battery emergency ({pct}): landing")
+            if act and c.battery_action != 0:
+                self.act(Action.LAND, "Battery emergency")
+
+    def _ultrasonic(self, i: FailsafeInputs) -> None:
+        c, m = self.config, self.modes
+        if not m.flying:
+            self._flying_since = None
+        elif self._flying_since is None:
+            self._flying_since = i.time_s
+        # on the ground the sensor is below its minimum range: the clock starts at lift-off
+        missing_s = i.time_s - max(
+            i.ultrasonic_valid_s, self._flying_since if self._flying_since is not None else i.time_s
+        )
+        if missing_s <= c.ultrasonic_timeout_s:
+            self._clear(Failsafe.ULTRASONIC, "Ultrasonic sensor back")
+            return
+        if m.flying and Failsafe.ULTRASONIC not in self.active:
+            self._raise(Failsafe.ULTRASONIC, f"no ultrasonic ranging for {c.ultrasonic_timeout_s:g} s "
+                                             "(altitude from the prediction): landing")  # fmt: skip
+            self.act(Action.LAND, "Ultrasonic lost")
+
+    def _estimator(self, i: FailsafeInputs) -> None:
+        c, m = self.config, self.modes
+        if Failsafe.ESTIMATOR in self.active:
+            return  # latched until disarmed: the estimate is not trusted again in this flight
+        if not i.estimate_finite:
+            self._raise(Failsafe.ESTIMATOR, "state estimate not finite: landing")
+            self.act(Action.LAND, "Estimator failed")
+            return
+        if i.time_s < self._estimator_next_s:
+            return
+        self._estimator_next_s = i.time_s + _ESTIMATOR_SAMPLE_S
+        w = self._estimator_window
+        w.append((i.time_s, i.estimator_rejected, i.estimator_readings))
+        while len(w) > 1 and i.time_s - w[0][0] > c.estimator_window_s + 1e-9:
+            w.popleft()
+        if not m.flying or i.time_s - w[0][0] < c.estimator_window_s - _ESTIMATOR_SAMPLE_S / 2:
+            return
+        rejected, readings = i.estimator_rejected - w[0][1], i.estimator_readings - w[0][2]
+        if readings >= _MIN_READINGS and rejected > c.estimator_reject_fraction * readings:
+            self._raise(Failsafe.ESTIMATOR, f"estimator innovations out of bounds ({100 * rejected / readings:.0f}% "
+                                            f"of readings refused over {c.estimator_window_s:g} s): landing")  # fmt: skip
+            self.act(Action.LAND, "Estimator diverged")
+
+    def _controller(self, i: FailsafeInputs) -> None:
+        if i.controller_fallback is not None:
+            if Failsafe.CONTROLLER not in self.active:
+                self._raise(Failsafe.CONTROLLER, f"SDRE solve failed, flying on {i.controller_fallback}", "WARNING")
+            self._controller_last_s = i.time_s
+        elif Failsafe.CONTROLLER in self.active and i.time_s - self._controller_last_s > _CONTROLLER_EPISODE_S:
+            self._clear(Failsafe.CONTROLLER, "SDRE solving again")
+
+    def _geofence(self, i: FailsafeInputs) -> None:
+        m = self.modes
+        if i.outside_fence is None or not m.flying:
+            self._clear(Failsafe.GEOFENCE, "Back inside the geofence")
+            return
+        if Failsafe.GEOFENCE in self.active:
+            return
+        action = GEOFENCE_ACTIONS.get(self.config.geofence_action, Action.NONE)
+        what = {Action.NONE: "", Action.HOLD: ": holding", Action.RETURN: ": returning", Action.LAND: ": landing"}
+        self._raise(Failsafe.GEOFENCE, f"geofence breached ({i.outside_fence}){what[action]}")
+        self.act(action, "Geofence breached")
+
+    def _mode_machine_flags(self) -> None:
+        """Report the failsafes the mode machine flies itself (offboard loss, RC timeout)."""
+        m = self.modes
+        for flag, on in ((Failsafe.OFFBOARD, m.offboard_lost), (Failsafe.RC, m.rc_lost)):
+            if on and flag not in self.active:
+                self.active |= flag
+                self.triggered[flag.name] += 1  # the mode machine announced it
+            elif not on:
+                self.active &= ~flag
