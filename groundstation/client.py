@@ -158,6 +158,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import functools
 import math
 import time
 from collections.abc import AsyncIterator, Callable, Mapping, Sequence
@@ -191,7 +192,7 @@ from groundstation.transactions import (
     ParamSet,
     Transaction,
 )
-from sim import frames
+from sim.frames import ned_to_geodetic
 
 __all__ = [
     "CommandError",
@@ -220,6 +221,22 @@ _IGNORE_YAW_RATE = 1 << 11
 CONTROLLERS = {"lqg": 0, "sdre": 1}
 
 
+def _class_or_instance_method(func):
+    """``func(cls, self_or_None, ...)``: callable on the class (self None) or on an instance."""
+
+    class _Descriptor:
+        __doc__ = func.__doc__
+
+        def __get__(self, obj, owner):
+            @functools.wraps(func)
+            def bound(*args, **kwargs):
+                return func(owner, obj, *args, **kwargs)
+
+            return bound
+
+    return _Descriptor()
+
+
 class VehicleClient:
     """One vehicle over MAVLink: telemetry, commands, parameters, missions (see the module docs).
 
@@ -235,9 +252,10 @@ class VehicleClient:
         Period of the timer task (heartbeat, retries, streams).
     """
 
-    def __init__(self, core: ClientCore, url: str, *, tick_s: float = 0.02) -> None:
+    def __init__(self, core: ClientCore | None = None, url: str = "udpin:0.0.0.0:14550", *,
+                 tick_s: float = 0.02) -> None:  # fmt: skip
         parse_url(url)  # a bad URL fails here, naming itself
-        self.core = core
+        self.core = core if core is not None else ClientCore()
         self.url = url
         self.tick_s = tick_s
         self._link: Link | None = None
@@ -250,8 +268,8 @@ class VehicleClient:
         self._offboard_target: tuple | None = None
         self._boot_s = time.monotonic()
         self._closed = False
-        core.listeners.append(self._on_message)
-        core.event_listeners.append(self._on_event)
+        self.core.listeners.append(self._on_message)
+        self.core.event_listeners.append(self._on_event)
 
     # ================================================================ life cycle
     @classmethod
@@ -259,18 +277,31 @@ class VehicleClient:
                      target_system: int | None = None, signing_key: bytes | None = None, lost_after_s: float = 3.0,
                      tick_s: float = 0.02) -> VehicleClient:  # fmt: skip
         """Open the link without waiting for a vehicle (see `connect` for the parameters)."""
-        core = ClientCore(sysid, compid, target_system=target_system, lost_after_s=lost_after_s)
-        if signing_key is not None:
-            core.set_signing(signing_key, time.time())
-        client = cls(core, url, tick_s=tick_s)
+        client = cls(ClientCore(sysid, compid), url, tick_s=tick_s)
+        client._configure(target_system, signing_key, lost_after_s)
         await client._open()
         return client
 
-    @classmethod
-    async def connect(cls, url: str = "udpin:0.0.0.0:14550", *, sysid: int = 255, compid: int = 190,
+    def _configure(self, target_system, signing_key, lost_after_s) -> None:
+        core = self.core
+        if target_system is not None and not 1 <= target_system <= 255:
+            raise ValueError(f"target_system must be 1..255, got {target_system!r}")
+        core.target_system = target_system
+        core.lost_after_s = lost_after_s
+        if signing_key is not None:
+            core.set_signing(signing_key, time.time())
+
+    @_class_or_instance_method
+    async def connect(cls, self, url: str = "udpin:0.0.0.0:14550", *, sysid: int = 255, compid: int = 190,
                       target_system: int | None = None, timeout_s: float = 10.0, signing_key: bytes | None = None,
                       lost_after_s: float = 3.0, tick_s: float = 0.02) -> VehicleClient:  # fmt: skip
         """Open the link and wait for the vehicle's first HEARTBEAT.
+
+        ``await VehicleClient.connect(url, ...)`` builds a client (closed
+        again if no vehicle answers); ``await client.connect(url, ...)`` on a
+        client made with ``VehicleClient()`` opens that one (whose ``core``
+        a UI may already watch) and keeps it listening after a timeout, so
+        it can be called again.
 
         Parameters
         ----------
@@ -297,20 +328,31 @@ class VehicleClient:
         Raises
         ------
         ConnectionTimeout
-            No vehicle heartbeat within ``timeout_s``.
+            No vehicle heartbeat within ``timeout_s`` (a `TimeoutError`).
         ValueError
             A bad URL or argument.
         OSError
             The socket cannot be opened (e.g. the port is taken); names the URL.
         """
-        client = await cls.listen(url, sysid=sysid, compid=compid, target_system=target_system,
-                                  signing_key=signing_key, lost_after_s=lost_after_s, tick_s=tick_s)  # fmt: skip
-        try:
-            await client.wait_heartbeat(timeout_s)
-        except BaseException:
-            await client.close()
-            raise
-        return client
+        if self is None:
+            client = await cls.listen(url, sysid=sysid, compid=compid, target_system=target_system,
+                                      signing_key=signing_key, lost_after_s=lost_after_s, tick_s=tick_s)  # fmt: skip
+            try:
+                await client.wait_heartbeat(timeout_s)
+            except BaseException:
+                await client.close()
+                raise
+            return client
+        if self._closed:
+            raise NotConnected("client closed")
+        if self._link is None:
+            parse_url(url)
+            self.url, self.tick_s = url, tick_s
+            self.core.set_address(sysid, compid)
+            self._configure(target_system, signing_key, lost_after_s)
+            await self._open()
+        await self.wait_heartbeat(timeout_s)
+        return self
 
     async def _open(self) -> None:
         self._loop = asyncio.get_running_loop()
@@ -385,6 +427,14 @@ class VehicleClient:
             return
         for msg in msgs:
             self._link.send(self.core.encode(msg))
+
+    def send(self, *msgs) -> None:
+        """Send pymavlink messages as they are (our address and sequence; signed if signing is on).
+
+        For what the client has no method for; fill the target fields from ``core.target``.
+        """
+        for msg in msgs:
+            self._send(msg if isinstance(msg, list | tuple) else [msg])
 
     def _on_datagram(self, data: bytes, endpoint_id: int, addr) -> None:
         self._send(self.core.receive(data, self._now()))
@@ -680,7 +730,7 @@ class VehicleClient:
         home = self.state.home
         if home is None:
             raise VehicleError("the vehicle's home position is not known yet (no HOME_POSITION)")
-        return frames.ned_to_geodetic(-home.north_m, -home.east_m, -home.down_m, home.latitude_deg,
+        return ned_to_geodetic(-home.north_m, -home.east_m, -home.down_m, home.latitude_deg,
                                       home.longitude_deg, home.altitude_amsl_m)  # fmt: skip
 
     async def _ensure_home(self, timeout_s: float = 3.0) -> None:
@@ -694,7 +744,7 @@ class VehicleClient:
         _check_finite(north_m=north_m, east_m=east_m, down_m=down_m)
         await self._ensure_home()
         lat0, lon0, alt0 = self.local_origin()
-        lat, lon, alt = frames.ned_to_geodetic(north_m, east_m, down_m, lat0, lon0, alt0)
+        lat, lon, alt = ned_to_geodetic(north_m, east_m, down_m, lat0, lon0, alt0)
         return await self._reposition(lat, lon, alt, M.MAV_FRAME_GLOBAL, yaw_deg)
 
     async def goto_global(self, lat_deg: float, lon_deg: float, rel_alt_m: float, yaw_deg: float | None = None):
@@ -861,8 +911,13 @@ class VehicleClient:
         return await self._run(t)
 
     async def list_params(self) -> dict[str, ParamValue]:
-        """Every parameter (PARAM_REQUEST_LIST, then the missing ones by index): name -> `ParamValue`."""
+        """Every parameter (PARAM_REQUEST_LIST, then the missing ones by index): name -> `ParamValue`.
+
+        The values also land in ``core.params`` (which every PARAM_VALUE updates).
+        """
         return await self._run(ParamList(encoding=self.core.param_encoding))
+
+    get_params = list_params
 
     # ================================================================ missions
     def _mission_offset(self) -> int:

@@ -197,6 +197,13 @@ class ClientCore:
         self._chunks: dict[tuple[int, int, int], tuple[float, dict[int, bytes]]] = {}
         self._state_cache: tuple[tuple, VehicleState] | None = None
 
+    def set_address(self, system_id: int, component_id: int) -> None:
+        """Change our own MAVLink address (before the link is in use)."""
+        if not (1 <= system_id <= 255 and 0 <= component_id <= 255):
+            raise ValueError(f"system/component id out of range: {system_id}/{component_id}")
+        self.system_id, self.component_id = system_id, component_id
+        self.codec.mav.srcSystem, self.codec.mav.srcComponent = system_id, component_id
+
     # ------------------------------------------------------------ signing
     def set_signing(self, key: bytes | None, unix_time_s: float | None = None, *, link_id: int = 0,
                     accept_unsigned: bool = True) -> None:  # fmt: skip
@@ -440,7 +447,8 @@ class ClientCore:
                         out.append(build())
                     except Exception:  # noqa: BLE001 - a bad builder must not stop the heartbeat
                         _log.exception("repeated message builder raised")
-                    entry[2] = max(due + period, now_s)  # on a grid, without bursts after a stall
+                    # on a grid; after a stall (or the first time) restart the grid from now, without bursts
+                    entry[2] = due + period if now_s - due < period else now_s + period
         for t in list(self._transactions):
             if not t.done:
                 out += t.tick(self, now_s)

@@ -59,14 +59,18 @@ import math
 import operator
 import os
 import re
+import struct
 import warnings
 from dataclasses import dataclass, fields
 from decimal import Decimal
 from pathlib import Path
 from typing import Any
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink.dialects.v20 import common as mavlink  # noqa: E402
+from autopilot.mavlink._dialect import mavlink
+from autopilot.mavlink.mission_item import INT32_MAX, scale_coordinate, unscale_coordinate, xy_scale
+from autopilot.mavlink.mission_item import MissionItem as WireItem
+from sim.frames import EARTH_RADIUS_M as _EARTH_RADIUS_M
+from sim.frames import geodetic_to_ned, ned_to_geodetic
 
 __all__ = [
     "COMMAND_NAMES",
@@ -86,6 +90,7 @@ __all__ = [
     "parse_wpl",
     "read_mission",
     "to_mission_item_int",
+    "as_transmitted",
     "validate",
     "write_mission",
 ]
@@ -131,14 +136,11 @@ LOCAL_FRAMES = frozenset({FRAME_LOCAL_NED})
 #: Commands whose x/y/z are a position the vehicle flies to.
 POSITIONAL_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND, NAV_TAKEOFF})
 
-#: Mean equatorial radius of the WGS-84 ellipsoid, used by the flat-earth
-#: conversions :func:`local_to_global` and :func:`global_to_local`.
-EARTH_RADIUS_M = 6_378_137.0
+#: Equatorial radius of the WGS-84 ellipsoid, used by the flat-earth conversions
+#: :func:`local_to_global` and :func:`global_to_local` (those of :mod:`sim.frames`).
+EARTH_RADIUS_M = _EARTH_RADIUS_M
 
-INT32_MAX = 2**31 - 1
-_SCALE_GLOBAL = 1e7  # MISSION_ITEM_INT x/y: degrees * 1e7
-_SCALE_LOCAL = 1e4  # MISSION_ITEM_INT x/y: metres * 1e4
-_MAX_LOCAL_M = INT32_MAX / _SCALE_LOCAL  # ~214.7 km
+_MAX_LOCAL_M = INT32_MAX / xy_scale(FRAME_LOCAL_NED)  # ~214.7 km: MISSION_ITEM_INT's reach
 
 _DEFAULT_CRUISE_SPEED = 15.0  # QGroundControl's defaults
 _DEFAULT_HOVER_SPEED = 5.0
@@ -410,24 +412,34 @@ class MissionItem(_NanEqual):
         ValueError
             If the frame is not supported or a scaled x/y does not fit int32.
         """
-        scale = _xy_scale(self.frame)
-        return mavlink.MAVLink_mission_item_int_message(
-            target_system,
-            target_component,
-            seq,
-            self.frame,
-            self.command,
-            current,
-            int(self.autocontinue),
-            self.param1,
-            self.param2,
-            self.param3,
-            self.param4,
-            _encode_xy("x", self.x, scale),
-            _encode_xy("y", self.y, scale),
-            self.z,
-            mission_type,
-        )
+        return self.to_wire(seq, current, mission_type).to_message(target_system, target_component)
+
+    def to_wire(self, seq: int, current: int = 0, mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION) -> WireItem:
+        """This item in MISSION_ITEM_INT's representation (`autopilot.mavlink.mission_item.MissionItem`).
+
+        Raises
+        ------
+        ValueError
+            If the frame is not supported or a scaled x/y does not fit int32.
+        """
+        _check_frame(self.frame)
+        return WireItem(seq, self.frame, self.command, current, int(self.autocontinue), self.param1, self.param2,
+                        self.param3, self.param4, _encode_xy("x", self.x, self.frame),
+                        _encode_xy("y", self.y, self.frame), self.z, mission_type)  # fmt: skip
+
+    @classmethod
+    def from_wire(cls, item: WireItem) -> MissionItem:
+        """The file model of a MISSION_ITEM_INT-representation item (``INT32_MAX`` x/y read as NaN).
+
+        Raises
+        ------
+        ValueError
+            If the item's frame is not supported.
+        """
+        _check_frame(item.frame)
+        return cls(item.command, item.frame, item.param1, item.param2, item.param3, item.param4,
+                   _decode_xy(item.x, item.frame), _decode_xy(item.y, item.frame), item.z,
+                   bool(item.autocontinue))  # fmt: skip
 
     @classmethod
     def from_mission_item_int(cls, msg: Any) -> MissionItem:
@@ -451,19 +463,7 @@ class MissionItem(_NanEqual):
         ValueError
             If the message's frame is not supported.
         """
-        scale = _xy_scale(msg.frame)
-        return cls(
-            command=msg.command,
-            frame=msg.frame,
-            param1=msg.param1,
-            param2=msg.param2,
-            param3=msg.param3,
-            param4=msg.param4,
-            x=_decode_xy(msg.x, scale),
-            y=_decode_xy(msg.y, scale),
-            z=msg.z,
-            autocontinue=bool(msg.autocontinue),
-        )
+        return cls.from_wire(WireItem.from_message(msg))
 
 
 @dataclass(frozen=True, eq=False)
@@ -517,32 +517,54 @@ class Mission:
 # --------------------------------------------------------------------------
 
 
-def _xy_scale(frame: int) -> float:
-    if frame in GLOBAL_FRAMES:
-        return _SCALE_GLOBAL
-    if frame in LOCAL_FRAMES:
-        return _SCALE_LOCAL
-    if frame == FRAME_MISSION:
-        return 1.0
-    raise ValueError(f"unsupported frame {frame} for MISSION_ITEM_INT; supported: {_frame_list()}")
+def _check_frame(frame: int) -> None:
+    if frame not in FRAME_NAMES:
+        raise ValueError(f"unsupported frame {frame} for MISSION_ITEM_INT; supported: {_frame_list()}")
 
 
-def _encode_xy(name: str, value: float, scale: float) -> int:
+def _encode_xy(name: str, value: float, frame: int) -> int:
     if math.isnan(value):
         return INT32_MAX
-    if math.isinf(value):
-        raise ValueError(f"{name} must be finite or NaN, got {value!r}")
-    scaled = round(value * scale)
+    try:
+        scaled = scale_coordinate(frame, value)
+    except ValueError as exc:
+        raise ValueError(f"{name}: {exc}") from None
     # INT32_MAX itself means "not set", so a value may not map onto it.
     if not -INT32_MAX <= scaled < INT32_MAX:
-        raise ValueError(f"{name}={value!r} scaled by {scale:g} does not fit in int32")
+        raise ValueError(f"{name}={value!r} scaled by {xy_scale(frame):g} does not fit in int32")
     return scaled
 
 
-def _decode_xy(value: int, scale: float) -> float:
+def _decode_xy(value: int, frame: int) -> float:
     if value == INT32_MAX:
         return math.nan
-    return value / scale
+    return unscale_coordinate(frame, value)
+
+
+def _f32(value: float) -> float:
+    try:
+        return struct.unpack("<f", struct.pack("<f", value))[0]
+    except OverflowError:
+        return math.copysign(math.inf, value)
+
+
+def as_transmitted(mission: Mission) -> Mission:
+    """The mission as it arrives after MISSION_ITEM_INT: params and z in float32, x/y on the 1e-7 deg / 1e-4 m grid.
+
+    What a download of an upload equals (MAVLink carries no more precision).
+
+    Raises
+    ------
+    ValueError
+        If an item cannot be encoded (see :meth:`MissionItem.to_mission_item_int`).
+    """
+    items = []
+    for seq, it in enumerate(mission.items):
+        wire = it.to_wire(seq)
+        items.append(MissionItem.from_wire(wire.replace(
+            param1=_f32(wire.param1), param2=_f32(wire.param2), param3=_f32(wire.param3),
+            param4=_f32(wire.param4), z=_f32(wire.z))))  # fmt: skip
+    return Mission(tuple(items), mission.home)
 
 
 def to_mission_item_int(
@@ -1232,10 +1254,6 @@ def _resolve_home(mission: Mission, home: Home | None) -> Home:
     return home
 
 
-def _wrap_lon(lon: float) -> float:
-    return (lon + 180.0) % 360.0 - 180.0 if not -180.0 <= lon <= 180.0 else lon
-
-
 def local_to_global(mission: Mission, home: Home | None = None) -> Mission:
     """Convert ``MAV_FRAME_LOCAL_NED`` items to ``MAV_FRAME_GLOBAL_RELATIVE_ALT``.
 
@@ -1260,7 +1278,7 @@ def local_to_global(mission: Mission, home: Home | None = None) -> Mission:
     Notes
     -----
     Flat-earth (equirectangular) approximation about home on a sphere of
-    radius :data:`EARTH_RADIUS_M`::
+    radius :data:`EARTH_RADIUS_M` (:func:`sim.ned_to_geodetic`)::
 
         lat = lat0 + degrees(north / R)
         lon = lon0 + degrees(east / (R cos(lat0)))
@@ -1271,13 +1289,10 @@ def local_to_global(mission: Mission, home: Home | None = None) -> Mission:
     mission spans.  Longitude is wrapped into [-180, 180].
     """
     home = _resolve_home(mission, home)
-    lat0 = home.latitude_deg
-    coslat = math.cos(math.radians(lat0))
     out = []
     for it in mission.items:
         if it.frame == FRAME_LOCAL_NED and it.is_positional:
-            lat = lat0 + math.degrees(it.x / EARTH_RADIUS_M)
-            lon = _wrap_lon(home.longitude_deg + math.degrees(it.y / (EARTH_RADIUS_M * coslat)))
+            lat, lon, _ = ned_to_geodetic(it.x, it.y, 0.0, home.latitude_deg, home.longitude_deg, 0.0)
             it = MissionItem(
                 it.command, FRAME_GLOBAL_RELATIVE_ALT, it.param1, it.param2, it.param3, it.param4,
                 lat, lon, -it.z, it.autocontinue,
@@ -1309,7 +1324,7 @@ def global_to_local(mission: Mission, home: Home | None = None) -> Mission:
 
     Notes
     -----
-    The inverse of :func:`local_to_global` (same flat-earth approximation)::
+    The inverse of :func:`local_to_global` (:func:`sim.geodetic_to_ned`)::
 
         north = radians(lat - lat0) R
         east = radians(lon - lon0) R cos(lat0)
@@ -1318,14 +1333,12 @@ def global_to_local(mission: Mission, home: Home | None = None) -> Mission:
     The longitude difference is wrapped into [-180, 180) first.
     """
     home = _resolve_home(mission, home)
-    coslat = math.cos(math.radians(home.latitude_deg))
     out = []
     for it in mission.items:
         if it.frame in GLOBAL_FRAMES and it.is_positional:
-            north = math.radians(it.x - home.latitude_deg) * EARTH_RADIUS_M
-            dlon = (it.y - home.longitude_deg + 180.0) % 360.0 - 180.0
-            east = math.radians(dlon) * EARTH_RADIUS_M * coslat
-            down = home.altitude_m - it.z if it.frame == FRAME_GLOBAL else -it.z
+            origin_alt = home.altitude_m if it.frame == FRAME_GLOBAL else 0.0  # AMSL, or above home
+            north, east, down = geodetic_to_ned(it.x, it.y, it.z, home.latitude_deg, home.longitude_deg,
+                                                       origin_alt)  # fmt: skip
             it = MissionItem(
                 it.command, FRAME_LOCAL_NED, it.param1, it.param2, it.param3, it.param4,
                 north, east, down, it.autocontinue,

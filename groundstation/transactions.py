@@ -40,6 +40,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from autopilot.mavlink._dialect import mavlink
+from autopilot.mavlink.mission_item import scale_coordinate
 from groundstation.errors import (
     CommandError,
     CommandTimeout,
@@ -558,23 +559,19 @@ class MissionUpload(_MissionTransaction):
         return f"no answer to {where} after {self._attempt + 1} attempts"
 
 
+def _wire_coordinate(frame: int, value: float) -> int:
+    try:
+        return scale_coordinate(frame, value)
+    except ValueError:
+        return _INT32_MAX  # not finite, or beyond int32: "not set"
+
+
 def _item_int_from_item(msg):
-    """A deprecated MISSION_ITEM (float x/y) as MISSION_ITEM_INT (scaled ints) for the same item."""
-    frame = msg.frame
-    global_frames = (M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_INT,
-                     M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT,
-                     M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT)  # fmt: skip
-    scale = 1e7 if frame in global_frames else 1e4 if frame != M.MAV_FRAME_MISSION else 1.0
-
-    def conv(v: float) -> int:
-        if not math.isfinite(v):
-            return _INT32_MAX
-        return max(-_INT32_MAX, min(_INT32_MAX, round(v * scale)))
-
+    """A deprecated MISSION_ITEM (float x/y) as the MISSION_ITEM_INT for the same item."""
     return M.MAVLink_mission_item_int_message(
-        msg.target_system, msg.target_component, msg.seq, frame, msg.command, msg.current, msg.autocontinue,
-        msg.param1, msg.param2, msg.param3, msg.param4, conv(msg.x), conv(msg.y), msg.z,
-        getattr(msg, "mission_type", _MISSION),
+        msg.target_system, msg.target_component, msg.seq, msg.frame, msg.command, msg.current, msg.autocontinue,
+        msg.param1, msg.param2, msg.param3, msg.param4, _wire_coordinate(msg.frame, msg.x),
+        _wire_coordinate(msg.frame, msg.y), msg.z, getattr(msg, "mission_type", _MISSION),
     )  # fmt: skip
 
 

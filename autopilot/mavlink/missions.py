@@ -66,6 +66,9 @@ Current item
     `MissionServer.handle_set_mission_current`) sets it and broadcasts
     MISSION_CURRENT; an invalid ``seq`` gets a STATUSTEXT (spec).
 
+Items are `autopilot.mavlink.mission_item.MissionItem` (MISSION_ITEM_INT's
+representation), the model the ground station converts its mission files to.
+
 Timers use the ``now_s`` passed in.  They are link timeouts: when the
 simulation runs faster than real time, feed them a clock the ground station
 shares (wall-clock seconds), or they expire too early.
@@ -73,7 +76,6 @@ shares (wall-clock seconds), or they expire too early.
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 from collections.abc import Callable, Iterable
@@ -81,9 +83,12 @@ from dataclasses import dataclass, field
 
 from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.commands import Command, CommandResult
-from autopilot.mavlink.util import addressed_to, command_name, statustext
+from autopilot.mavlink.mission_item import GLOBAL_FRAMES, GLOBAL_SCALE, LOCAL_FRAMES, MissionItem, MissionItemError
+from autopilot.mavlink.util import addressed_to, statustext
 
 __all__ = [
+    "GLOBAL_FRAMES",
+    "LOCAL_FRAMES",
     "MissionCounters",
     "MissionItem",
     "MissionItemError",
@@ -100,229 +105,7 @@ ALL = mavlink.MAV_MISSION_TYPE_ALL
 ACCEPTED = mavlink.MAV_MISSION_ACCEPTED
 
 _UINT16_MAX = 0xFFFF
-_INT32_MIN, _INT32_MAX = -(2**31), 2**31 - 1
-
-
-def _frames(*names: str) -> frozenset[int]:
-    return frozenset(getattr(mavlink, n) for n in names if hasattr(mavlink, n))
-
-
-#: Frames whose x/y are latitude/longitude (degrees * 1e7 in the int fields).
-GLOBAL_FRAMES = _frames(
-    "MAV_FRAME_GLOBAL",
-    "MAV_FRAME_GLOBAL_RELATIVE_ALT",
-    "MAV_FRAME_GLOBAL_INT",
-    "MAV_FRAME_GLOBAL_RELATIVE_ALT_INT",
-    "MAV_FRAME_GLOBAL_TERRAIN_ALT",
-    "MAV_FRAME_GLOBAL_TERRAIN_ALT_INT",
-)
-#: Frames whose x/y are metres (metres * 1e4 in the int fields).
-LOCAL_FRAMES = _frames(
-    "MAV_FRAME_LOCAL_NED",
-    "MAV_FRAME_LOCAL_ENU",
-    "MAV_FRAME_LOCAL_OFFSET_NED",
-    "MAV_FRAME_BODY_NED",
-    "MAV_FRAME_BODY_OFFSET_NED",
-    "MAV_FRAME_BODY_FRD",
-    "MAV_FRAME_LOCAL_FRD",
-    "MAV_FRAME_LOCAL_FLU",
-)
-_GLOBAL_SCALE = 1e7
-_LOCAL_SCALE = 1e4
-
-
-class MissionItemError(ValueError):
-    """A mission item message cannot be turned into a `MissionItem`.
-
-    Attributes
-    ----------
-    result : int
-        The MAV_MISSION_RESULT to answer with.
-    """
-
-    def __init__(self, result: int, reason: str):
-        self.result = result
-        super().__init__(reason)
-
-
-def _float_key(value: float):
-    return "nan" if math.isnan(value) else value
-
-
-@dataclass(frozen=True, eq=False)
-class MissionItem:
-    """One stored mission item, as MISSION_ITEM_INT carries it.
-
-    Attributes
-    ----------
-    seq : int
-        Position in the mission, from 0.
-    frame : int
-        MAV_FRAME of x/y/z.
-    command : int
-        MAV_CMD.
-    current : int
-        1 if the uploader marked it as the item to start at.
-    autocontinue : int
-        1 to continue to the next item when done.
-    param1, param2, param3, param4 : float
-        Command parameters; NaN is legitimate ("use the default / keep").
-    x, y : int
-        Latitude/longitude * 1e7 in global frames, metres * 1e4 in local
-        frames, the raw integer otherwise (MAV_FRAME_MISSION).
-    z : float
-        Altitude or local z (metres), or param7.
-    mission_type : int
-        MAV_MISSION_TYPE.
-
-    Notes
-    -----
-    Equality treats NaN as equal to NaN (items are data, and an item must
-    equal itself after a round trip).
-    """
-
-    seq: int
-    frame: int
-    command: int
-    current: int = 0
-    autocontinue: int = 1
-    param1: float = 0.0
-    param2: float = 0.0
-    param3: float = 0.0
-    param4: float = 0.0
-    x: int = 0
-    y: int = 0
-    z: float = 0.0
-    mission_type: int = MISSION
-
-    def _key(self) -> tuple:
-        return (
-            self.seq,
-            self.frame,
-            self.command,
-            self.current,
-            self.autocontinue,
-            _float_key(self.param1),
-            _float_key(self.param2),
-            _float_key(self.param3),
-            _float_key(self.param4),
-            self.x,
-            self.y,
-            _float_key(self.z),
-            self.mission_type,
-        )
-
-    def __eq__(self, other: object) -> bool:
-        if not isinstance(other, MissionItem):
-            return NotImplemented
-        return self._key() == other._key()
-
-    def __hash__(self) -> int:
-        return hash(self._key())
-
-    def replace(self, **changes) -> MissionItem:
-        """A copy with some fields changed."""
-        return dataclasses.replace(self, **changes)
-
-    @property
-    def name(self) -> str:
-        """Short command name, e.g. ``"NAV_WAYPOINT"``."""
-        return command_name(self.command)
-
-    def coordinates(self) -> tuple[float, float, float]:
-        """``(x, y, z)`` in natural units.
-
-        Degrees for global frames, metres for local frames, the raw values
-        otherwise; z is always returned as stored.
-        """
-        if self.frame in GLOBAL_FRAMES:
-            return self.x / _GLOBAL_SCALE, self.y / _GLOBAL_SCALE, self.z
-        if self.frame in LOCAL_FRAMES:
-            return self.x / _LOCAL_SCALE, self.y / _LOCAL_SCALE, self.z
-        return float(self.x), float(self.y), self.z
-
-    @classmethod
-    def from_message(cls, msg) -> MissionItem:
-        """Build an item from MISSION_ITEM_INT or the deprecated MISSION_ITEM.
-
-        MISSION_ITEM's float x/y are scaled into the integer representation:
-        * 1e7 for global frames, * 1e4 for local frames (spec, "Frames &
-        Positional Information"), rounded otherwise.
-
-        Raises
-        ------
-        MissionItemError
-            If MISSION_ITEM's x or y is not finite or does not fit an int32
-            (result MAV_MISSION_INVALID_PARAM5_X / _PARAM6_Y).
-        TypeError
-            For any other message type.
-        """
-        kind = msg.get_type()
-        if kind == "MISSION_ITEM_INT":
-            x, y = int(msg.x), int(msg.y)
-        elif kind == "MISSION_ITEM":
-            x = _scale_float_coordinate(msg.frame, msg.x, mavlink.MAV_MISSION_INVALID_PARAM5_X, "x")
-            y = _scale_float_coordinate(msg.frame, msg.y, mavlink.MAV_MISSION_INVALID_PARAM6_Y, "y")
-        else:
-            raise TypeError(f"not a mission item message: {kind}")
-        return cls(
-            seq=msg.seq,
-            frame=msg.frame,
-            command=msg.command,
-            current=msg.current,
-            autocontinue=msg.autocontinue,
-            param1=float(msg.param1),
-            param2=float(msg.param2),
-            param3=float(msg.param3),
-            param4=float(msg.param4),
-            x=x,
-            y=y,
-            z=float(msg.z),
-            mission_type=getattr(msg, "mission_type", MISSION),
-        )
-
-    def to_message(self, target_system: int, target_component: int, *, current: int | None = None):
-        """This item as a MISSION_ITEM_INT addressed to ``(target_system, target_component)``.
-
-        Parameters
-        ----------
-        target_system, target_component : int
-        current : int, optional
-            Override the ``current`` flag (downloads report the vehicle's
-            current item there).
-        """
-        return mavlink.MAVLink_mission_item_int_message(
-            target_system,
-            target_component,
-            self.seq,
-            self.frame,
-            self.command,
-            self.current if current is None else current,
-            self.autocontinue,
-            self.param1,
-            self.param2,
-            self.param3,
-            self.param4,
-            self.x,
-            self.y,
-            self.z,
-            self.mission_type,
-        )
-
-
-def _scale_float_coordinate(frame: int, value: float, error: int, label: str) -> int:
-    value = float(value)
-    if not math.isfinite(value):
-        raise MissionItemError(error, f"{label} is {value!r}; MISSION_ITEM_INT needs a finite value")
-    if frame in GLOBAL_FRAMES:
-        scaled = round(value * _GLOBAL_SCALE)
-    elif frame in LOCAL_FRAMES:
-        scaled = round(value * _LOCAL_SCALE)
-    else:
-        scaled = round(value)
-    if not _INT32_MIN <= scaled <= _INT32_MAX:
-        raise MissionItemError(error, f"{label} = {value!r} out of range")
-    return scaled
+_GLOBAL_SCALE = GLOBAL_SCALE
 
 
 # ==================================================================== validation
