@@ -73,8 +73,10 @@ for the final ACK).  A refusal raises `CommandError` with ``result`` (the
 MAV_RESULT), ``result_name`` and the vehicle's STATUSTEXT ``reason``; no
 answer raises `CommandTimeout`.
 
-``arm(force=False)``, ``disarm(force=False)``
-    MAV_CMD_COMPONENT_ARM_DISARM (force: param2 = 21196).
+``arm(force=False, wait_ready_s=0)``, ``disarm(force=False)``
+    MAV_CMD_COMPONENT_ARM_DISARM (force: param2 = 21196); ``wait_ready_s``
+    keeps trying while pre-arm checks still refuse (sensors settling after
+    start-up).
 ``takeoff(alt_m=None)``
     To ``alt_m`` above home (None: the vehicle's default, MIS_TAKEOFF_ALT).
 ``land()``, ``return_to_launch()``, ``hold()``, ``set_mode(name)``
@@ -626,14 +628,14 @@ class VehicleClient:
 
     async def wait_mission_item_reached(self, seq: int, timeout_s: float = 60.0) -> VehicleState:
         """Wait until MISSION_ITEM_REACHED for item ``seq`` (numbered as in the uploaded mission, from 0)."""
-        vseq = seq + self._mission_offset()
+        vseq = seq + self.mission_seq_offset
         return await self.wait_for(lambda s: s.mission is not None and vseq in s.mission.reached, timeout_s,
                                    f"mission item {seq} reached",
                                    lambda s: f"current item {None if s.mission is None else s.mission.current_seq}")  # fmt: skip
 
     async def wait_mission_complete(self, count: int, timeout_s: float = 300.0) -> VehicleState:
         """Wait until every one of ``count`` items was reached."""
-        off = self._mission_offset()
+        off = self.mission_seq_offset
         want = set(range(off, off + count))
         return await self.wait_for(lambda s: s.mission is not None and want <= s.mission.reached, timeout_s,
                                    f"all {count} mission items reached",
@@ -667,9 +669,26 @@ class VehicleClient:
                                retries=retries)  # fmt: skip
         return await self._run(t)
 
-    async def arm(self, force: bool = False):
-        """Arm (``force``: skip the pre-arm checks, param2 = 21196)."""
-        return await self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, FORCE_MAGIC if force else 0.0)
+    async def arm(self, force: bool = False, *, wait_ready_s: float = 0.0, retry_period_s: float = 1.0):
+        """Arm (``force``: skip the pre-arm checks, param2 = 21196).
+
+        Parameters
+        ----------
+        wait_ready_s : float
+            Keep trying for this long while the vehicle refuses (pre-arm checks
+            still settling after start-up: gyro calibration, estimator), every
+            ``retry_period_s``; the last refusal is raised after that.
+        """
+        loop = asyncio.get_running_loop()
+        deadline = loop.time() + wait_ready_s
+        while True:
+            try:
+                return await self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0, FORCE_MAGIC if force else 0.0)
+            except CommandError as exc:
+                refused = exc.result in (M.MAV_RESULT_DENIED, M.MAV_RESULT_TEMPORARILY_REJECTED)
+                if not refused or loop.time() + retry_period_s > deadline:
+                    raise
+            await asyncio.sleep(retry_period_s)
 
     async def disarm(self, force: bool = False):
         """Disarm (``force``: even in flight; the vehicle falls)."""
@@ -733,7 +752,13 @@ class VehicleClient:
         return ned_to_geodetic(-home.north_m, -home.east_m, -home.down_m, home.latitude_deg,
                                       home.longitude_deg, home.altitude_amsl_m)  # fmt: skip
 
-    async def _ensure_home(self, timeout_s: float = 3.0) -> None:
+    async def wait_home(self, timeout_s: float = 3.0) -> None:
+        """Make sure HOME_POSITION is known: ask for it if it is not, wait up to ``timeout_s``.
+
+        Raises
+        ------
+        WaitTimeout
+        """
         if self.state.home is None:
             with contextlib.suppress(CommandError):
                 await self.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_HOME_POSITION)
@@ -742,7 +767,7 @@ class VehicleClient:
     async def goto_local(self, north_m: float, east_m: float, down_m: float, yaw_deg: float | None = None):
         """Fly to a point of the local NED frame (m) and hold there (DO_REPOSITION in AMSL)."""
         _check_finite(north_m=north_m, east_m=east_m, down_m=down_m)
-        await self._ensure_home()
+        await self.wait_home()
         lat0, lon0, alt0 = self.local_origin()
         lat, lon, alt = ned_to_geodetic(north_m, east_m, down_m, lat0, lon0, alt0)
         return await self._reposition(lat, lon, alt, M.MAV_FRAME_GLOBAL, yaw_deg)
@@ -920,8 +945,9 @@ class VehicleClient:
     get_params = list_params
 
     # ================================================================ missions
-    def _mission_offset(self) -> int:
-        """ArduPilot keeps home as item 0: the file's item k is the vehicle's k + 1."""
+    @property
+    def mission_seq_offset(self) -> int:
+        """The vehicle's seq of a mission's first item: 1 on ArduPilot (which keeps home as item 0), else 0."""
         return 1 if self.core.is_ardupilot else 0
 
     async def upload_mission(self, mission: Mission | Sequence[MissionItem], *, timeout_s: float = 1.5,
@@ -950,14 +976,14 @@ class VehicleClient:
         result = await self._run(MissionUpload(wire, timeout_s=timeout_s, item_timeout_s=item_timeout_s,
                                                retries=retries))  # fmt: skip
         self.core.telemetry.reset_mission_progress()
-        return result - self._mission_offset()
+        return result - self.mission_seq_offset
 
     async def download_mission(self, *, timeout_s: float = 1.5, item_timeout_s: float = 0.25,
                                retries: int = 10) -> Mission:  # fmt: skip
         """Download the vehicle's mission, with its home (HOME_POSITION) when known."""
         wire = await self._run(MissionDownload(timeout_s=timeout_s, item_timeout_s=item_timeout_s, retries=retries))
         items = []
-        for msg in wire[self._mission_offset() :]:
+        for msg in wire[self.mission_seq_offset :]:
             try:
                 items.append(MissionItem.from_mission_item_int(msg))
             except ValueError as exc:
@@ -977,14 +1003,14 @@ class VehicleClient:
         if not isinstance(first_seq, int) or first_seq < 0:
             raise ValueError(f"first_seq must be an integer >= 0, got {first_seq!r}")
         self.core.telemetry.reset_mission_progress()
-        off = self._mission_offset()
+        off = self.mission_seq_offset
         if self.core.is_ardupilot and (self.state.mode or "") != "AUTO":
             await self.set_mode("AUTO")
         return await self.command(M.MAV_CMD_MISSION_START, first_seq + off, 0)
 
     async def set_current_mission_item(self, seq: int):
         """Make ``seq`` the item to fly next (MAV_CMD_DO_SET_MISSION_CURRENT)."""
-        return await self.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, seq + self._mission_offset())
+        return await self.command(M.MAV_CMD_DO_SET_MISSION_CURRENT, seq + self.mission_seq_offset)
 
 
 def _put_dropping(q: asyncio.Queue, item) -> None:
