@@ -90,6 +90,7 @@ cut the collective in the direction the integration would push
 
 from __future__ import annotations
 
+import functools
 import math
 import time
 from dataclasses import dataclass, fields
@@ -297,12 +298,21 @@ def design_gains(params: EulerModelParams, weights: LqrWeights) -> dict[str, np.
     columns of states a mode does not feed back, and rows of inputs it does
     not set, are zero.
     """
+    return {mode: k.copy() for mode, k in _design_gains_cached(params, weights)}
+
+
+@functools.lru_cache(maxsize=32)
+def _design_gains_cached(params: EulerModelParams, weights: LqrWeights) -> tuple[tuple[str, np.ndarray], ...]:
+    # a pure function of two frozen dataclasses: a study building thousands of controllers for one vehicle
+    # solves the four CAREs once (about 4 ms of each 5 s flight otherwise)
     a, b = augmented_hover_model(params)
-    out = {}
+    out = []
     for mode in GAIN_MODES:
         ar, br, qr, rr = reduce(mode, a, b, weights.Q, weights.R)
-        out[mode] = _embed(lqr_gain(ar, br, qr, rr), mode)
-    return out
+        k = _embed(lqr_gain(ar, br, qr, rr), mode)
+        k.setflags(write=False)
+        out.append((mode, k))
+    return tuple(out)
 
 
 def compare_continuous_discrete(vehicle: Vehicle, weights: LqrWeights | None = None, rate_hz: float = 500.0) -> dict:

@@ -38,7 +38,7 @@ FIRST_TOSS_S = 0.5  # the estimator and controller hold hover before the first t
 @dataclass(frozen=True)
 class TossParams:
     controllers: tuple[str, ...] = ("lqg", "sdre")
-    scales: tuple[float, ...] = tuple(float(s) for s in range(0, 41, 4))
+    scales: tuple[float, ...] = tuple(float(s) for s in range(0, 13))
     trials_per_point: int = 5
     tosses_per_trial: int = 1
     seed: int = 0
