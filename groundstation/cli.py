@@ -133,6 +133,8 @@ async def _connect(args):
     try:
         return await VehicleClient.connect(args.connect, sysid=args.sysid, target_system=args.target_system,
                                            timeout_s=args.connect_timeout, signing_key=key)  # fmt: skip
+    except VehicleError:
+        raise  # no heartbeat (a TimeoutError, hence an OSError too): the job failed, the input was fine
     except OSError as exc:
         raise _BadInput(f"--connect: {exc}") from None
 
