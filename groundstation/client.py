@@ -35,8 +35,9 @@ compid=190, target_system=None, timeout_s=10.0, signing_key=None)``
     parameter encoding).  ``target_system`` picks one vehicle among several.
     ``signing_key`` (32 bytes; load a key file with
     ``autopilot.mavlink.signing.load_signing_key``) signs everything we send
-    (MAVLink 2 signing); unsigned packets from the vehicle are still accepted
-    and counted in ``state.link.signing``.
+    (MAVLink 2 signing, the autopilot's own ``MessageSigning``) and drops
+    what arrives unsigned (but RADIO_STATUS), badly signed or replayed,
+    counted in ``state.link.signing`` and ``state.link.parse_errors``.
 ``await VehicleClient.listen(url, ...)``
     The same without waiting: a ground-station UI starts before the vehicle
     does.  ``await client.wait_heartbeat(timeout_s)`` waits later.
@@ -291,7 +292,7 @@ class VehicleClient:
         core.target_system = target_system
         core.lost_after_s = lost_after_s
         if signing_key is not None:
-            core.set_signing(signing_key, time.time())
+            core.set_signing(signing_key)
 
     @_class_or_instance_method
     async def connect(cls, self, url: str = "udpin:0.0.0.0:14550", *, sysid: int = 255, compid: int = 190,
@@ -373,9 +374,15 @@ class VehicleClient:
             try:
                 await self.wait_for(lambda s: s.heartbeat is not None, timeout_s, "vehicle heartbeat")
             except WaitTimeout:
-                others = self.core.other_traffic
-                detail = f"{others} messages from other systems" if others else ""
-                raise ConnectionTimeout(self.url, timeout_s, detail) from None
+                c = self.core.codec.counters
+                details = []
+                if self.core.other_traffic:
+                    details.append(f"{self.core.other_traffic} messages from other systems")
+                refused = c.unsigned + c.bad_signature + c.replayed
+                if refused:
+                    details.append(f"{refused} packets refused by signing (unsigned {c.unsigned}, bad signature "
+                                   f"{c.bad_signature}, replayed {c.replayed}): does the vehicle use this key?")  # fmt: skip
+                raise ConnectionTimeout(self.url, timeout_s, "; ".join(details)) from None
             self._send(self.core.request_capabilities(self._now()))
 
     async def close(self) -> None:
@@ -404,6 +411,8 @@ class VehicleClient:
             _put_dropping(q, None)
         if self._link is not None:
             self._link.close()
+            for _ in range(2):  # the transport closes its socket on a later loop iteration: let it, so the port is free
+                await asyncio.sleep(0)
 
     async def __aenter__(self) -> VehicleClient:
         return self

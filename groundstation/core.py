@@ -45,19 +45,18 @@ from types import MappingProxyType
 
 from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.codec import Codec
+from autopilot.mavlink.signing import DEFAULT_ALLOW_UNSIGNED, MessageSigning
 from groundstation.errors import NotConnected, enum_name
 from groundstation.modes import is_ardupilot
 from groundstation.params import ParamValue, decode_param_value, encoding_from_capabilities
 from groundstation.telemetry import LinkHealth, TelemetryTracker, VehicleState
 from groundstation.transactions import CommandTransaction, Transaction
 
-__all__ = ["ClientCore", "Event", "SIGNING_EPOCH_UNIX_S"]
+__all__ = ["ClientCore", "Event"]
 
 _log = logging.getLogger(__name__)
 M = mavlink
 
-#: MAVLink 2 signing timestamps count 10 µs units since 2015-01-01 00:00 UTC.
-SIGNING_EPOCH_UNIX_S = 1420070400.0
 _RESTART_BACKSTEP_MS = 2000  # time_boot_ms going back by more than this: the autopilot restarted
 _LARGE_GAP = 16  # a sequence gap this large may be a restart (undone if one is detected)
 _STATUSTEXT_LEN = 50
@@ -205,36 +204,33 @@ class ClientCore:
         self.codec.mav.srcSystem, self.codec.mav.srcComponent = system_id, component_id
 
     # ------------------------------------------------------------ signing
-    def set_signing(self, key: bytes | None, unix_time_s: float | None = None, *, link_id: int = 0,
-                    accept_unsigned: bool = True) -> None:  # fmt: skip
-        """Sign what we send with ``key`` (32 bytes), or stop signing (None).
+    def set_signing(self, key: bytes, *, link_id: int = 0, clock: Callable[[], float] = _time.time,
+                    accept_unsigned: bool = False) -> MessageSigning:  # fmt: skip
+        """Sign what we send with ``key`` and verify what arrives (``autopilot.mavlink.signing``).
 
         Parameters
         ----------
-        key : bytes or None
-        unix_time_s : float, optional
-            Wall-clock time (``time.time()``) to start the signing timestamp
-            from: a vehicle rejects a new stream far behind its own clock.
+        key : bytes
+            The 32-byte secret (``load_signing_key`` reads key files).
         link_id : int
             Our signing link id (0-255).
+        clock : callable
+            Unix seconds for the signing timestamps (``time.time``).
         accept_unsigned : bool
-            Also accept unsigned packets from the vehicle (a vehicle that signs
-            nothing, e.g. without its own key); they are counted as unsigned.
+            Also accept unsigned packets (counted); by default only RADIO_STATUS
+            (injected by radio modems) may come unsigned, and unsigned, badly
+            signed or replayed packets are dropped and counted in the link's
+            parse errors (``unsigned``, ``bad_signature``, ``replayed``).
+
+        Returns
+        -------
+        MessageSigning
+            The signing state (its ``counters`` are in `link_health`).
         """
-        signing = self.codec.mav.signing
-        if key is None:
-            signing.secret_key, signing.sign_outgoing, signing.allow_unsigned_callback = None, False, None
-            return
-        key = bytes(key)
-        if len(key) != 32:
-            raise ValueError(f"a MAVLink 2 signing key has 32 bytes, got {len(key)}")
-        if unix_time_s is None:
-            unix_time_s = _time.time()
-        signing.secret_key = key
-        signing.sign_outgoing = True
-        signing.link_id = int(link_id) & 0xFF
-        signing.timestamp = max(signing.timestamp, int((unix_time_s - SIGNING_EPOCH_UNIX_S) * 1e5))
-        signing.allow_unsigned_callback = (lambda mav, msg_id: True) if accept_unsigned else None
+        allow = frozenset(mavlink.mavlink_map) if accept_unsigned else DEFAULT_ALLOW_UNSIGNED
+        signing = MessageSigning(bytes(key), link_id, clock, allow_unsigned=allow)
+        self.codec.enable_signing(signing)
+        return signing
 
     # ------------------------------------------------------------ addressing
     @property
@@ -526,11 +522,7 @@ class ClientCore:
         now = self._now if now_s is None else now_s
         age = None if self._last_heartbeat_s is None else max(0.0, now - self._last_heartbeat_s)
         connected = self._connected and age is not None and age <= self.lost_after_s
-        s = self.codec.mav.signing
-        signing = {}
-        if s.secret_key is not None:
-            signing = {"good": s.goodsig_count, "bad": s.badsig_count, "unsigned": s.unsigned_count,
-                       "rejected": s.reject_count}  # fmt: skip
+        signing = {} if self.codec.signing is None else self.codec.signing.counters.as_dict()
         counters = self.codec.counters
         return LinkHealth(self.vehicle, connected, age, self._received, self._lost, counters.errors, self._restarts,
                           self._link_losses, MappingProxyType(counters.as_dict()), MappingProxyType(signing))  # fmt: skip

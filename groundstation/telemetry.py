@@ -326,7 +326,8 @@ class LinkHealth:
     link_losses : int
         Times the heartbeat stopped for longer than ``lost_after_s``.
     signing : Mapping[str, int]
-        pymavlink's signature counters (``good``, ``bad``, ``unsigned``, ``rejected``) when signing is on.
+        The signature counters (``good``, ``bad_signature``, ``replay``, ``unsigned``, ``unsigned_allowed``)
+        when signing is on.
     """
 
     vehicle: tuple[int, int] | None
