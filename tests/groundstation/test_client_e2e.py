@@ -74,8 +74,18 @@ async def test_connect_timeout_names_the_url():
 
 async def test_telemetry_snapshot_on_the_ground(autopilot):
     async with await connect(autopilot) as vehicle:
+
         def complete(s) -> bool:
-            records = (s.home, s.controller, s.distance_sensor, s.sys_status, s.rotors, s.sim, s.battery, s.landed_state)
+            records = (
+                s.home,
+                s.controller,
+                s.distance_sensor,
+                s.sys_status,
+                s.rotors,
+                s.sim,
+                s.battery,
+                s.landed_state,
+            )
             return None not in records and None not in (s.controller.name, s.controller.innovation_nis)
 
         s = await vehicle.wait_for(complete, 20, "every record")
