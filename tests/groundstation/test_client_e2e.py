@@ -1,7 +1,7 @@
 """The Python client, ``quad-mission`` and the examples against a real autopilot on loopback.
 
 One autopilot with the position sensor is shared by the module, at
-``--speedup 4``.  It sends to two ground-station ports: the tests' own
+``--speedup 5``.  It sends to two ground-station ports: the tests' own
 `VehicleClient` listens on the first (one per test), the subprocesses under
 test (``quad-mission``, the examples) on the second, one at a time.  Tests
 run in file order: on the ground (telemetry, parameters, commands, mission
@@ -28,7 +28,7 @@ from tests.processes import START_TIMEOUT_S, AutopilotSubprocess, console_script
 
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
-SPEEDUP = 4
+SPEEDUP = 5
 RUN_TIMEOUT_S = 180.0  # wall-clock bound on any subprocess
 
 
@@ -253,6 +253,45 @@ def test_examples_run(autopilot, script, args):
         assert [i["seq"] for i in out] == list(range(6))
     else:
         assert abs(out["altitude_estimate_m"] - 1.5) < 0.2 and out["estimate_minus_truth_max_m"] < 0.3
+
+
+async def test_offboard_goto_hold_and_rc_override_flight(autopilot):
+    """One flight through the client's other ways of steering: offboard setpoints, DO_REPOSITION, RC override."""
+
+    def near(target, tol=0.45):
+        return lambda s: s.position_ned_m is not None and math.dist(s.position_ned_m, target) < tol
+
+    async with await connect(autopilot) as v:
+        await v.wait_disarmed(30)
+        await v.arm(wait_ready_s=60)
+        await v.takeoff(2.0)
+        await v.wait_altitude(2.0, tolerance_m=0.2, timeout_s=60)
+        n0, e0, _ = v.state.position_ned_m
+        # offboard: the stream first, then the mode; the vehicle flies the setpoints as given
+        await v.start_offboard(n0 + 1.0, e0, -2.0, rate_hz=25)
+        await v.wait_mode("OFFBOARD")
+        await v.wait_for(near((n0 + 1.0, e0, -2.0)), 30, "offboard setpoint 1")
+        v.update_offboard(n0 + 1.0, e0 + 1.0, -2.5, rate_hz=25)
+        await v.wait_for(near((n0 + 1.0, e0 + 1.0, -2.5)), 30, "offboard setpoint 2")
+        v.stop_offboard()  # the stream stops: the vehicle holds by itself (COM_OF_LOSS_T)
+        await v.wait_mode("AUTO.LOITER", timeout_s=20)
+        # DO_REPOSITION to a latitude/longitude 1.5 m north of the origin, 2 m above home
+        lat0, lon0, _ = v.local_origin()
+        await v.goto_global(lat0 + 1.5 / 111_320.0, lon0, 2.0)
+        await v.wait_for(near((1.5, 0.0, -2.0)), 30, "reposition")
+        await v.hold()
+        # RC override in ALTCTL: throttle up climbs; released, the altitude is held
+        await v.set_mode("ALTCTL")
+        start_alt = v.state.altitude_m
+        v.rc_sticks(throttle=0.75, rate_hz=25)
+        assert v.rc_override_active
+        await v.wait_for(lambda s: s.altitude_m > start_alt + 0.5, 30, "climb on the throttle stick")
+        await v.wait_for(lambda s: s.rc is not None and s.rc.channels_us[2] == 1750, 10, "RC echoed")
+        v.release_rc()
+        await v.wait_for(lambda s: s.rc is not None and s.rc.channels_us[2] in (0, 1500), 10, "RC released")
+        await v.land()
+        await v.wait_landed(60)
+        await v.wait_disarmed(30)
 
 
 # ---------------------------------------------------------------------- the autopilot restarts
