@@ -17,6 +17,7 @@ import asyncio
 import math
 import os
 import socket
+import subprocess
 
 import numpy as np
 import pytest
@@ -25,7 +26,7 @@ from pymavlink.dialects.v20 import common as pymav
 from autopilot.mavlink._dialect import mavlink as M
 from groundstation.client import CommandTimeout, ConnectionTimeout, VehicleClient
 from groundstation.missions import Mission, MissionItem, as_transmitted
-from tests.processes import START_TIMEOUT_S, AutopilotSubprocess
+from tests.processes import START_TIMEOUT_S, AutopilotSubprocess, console_script
 
 
 def free_udp_port() -> int:
@@ -158,3 +159,16 @@ async def test_signing_with_the_key_without_it_and_with_another(signed):
     # another key: every packet is refused, and the timeout says so
     with pytest.raises(ConnectionTimeout, match="refused by signing.*does the vehicle use this key"):
         await VehicleClient.connect(signed.url, timeout_s=2.0, signing_key=bytes(32))
+
+
+def test_quad_mission_signs_with_a_key_file(signed, tmp_path):
+    r = subprocess.run(console_script("quad-mission") + ["clear", "--connect", signed.url, "--connect-timeout", "30",
+                                                         "--signing-key", str(signed.key_path)],
+                       capture_output=True, text=True, timeout=120)  # fmt: skip
+    assert r.returncode == 0 and "mission cleared" in r.stderr, r.stderr
+    loose = tmp_path / "loose.key"
+    loose.write_text(signed.key.hex())
+    os.chmod(loose, 0o644)
+    r = subprocess.run(console_script("quad-mission") + ["clear", "--connect", signed.url, "--signing-key", str(loose)],
+                       capture_output=True, text=True, timeout=60)  # fmt: skip
+    assert r.returncode == 2 and f"--signing-key: signing key {loose}: permissions" in r.stderr, r.stderr
