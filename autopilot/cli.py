@@ -202,6 +202,34 @@ def _count(text: str) -> int:
     return value
 
 
+def _fault(text: str) -> tuple[float, str, float]:
+    """``NAME=VALUE@T``: a parameter change at simulated time T (fault injection)."""
+    assignment, at, when = text.partition("@")
+    name, eq, value = assignment.partition("=")
+    if not (at and eq and name.strip()):
+        raise argparse.ArgumentTypeError(f"expected NAME=VALUE@T (e.g. SIM_SONAR_FAIL=1@20), got {text!r}")
+    t = finite_float(when)
+    if t < 0:
+        raise argparse.ArgumentTypeError(f"time must be >= 0 s, got {when!r} in {text!r}")
+    return t, name.strip().upper(), finite_float(value)
+
+
+def _link_warnings(urls: list[str], signing: bool) -> list[str]:
+    """Warnings for links that reach beyond this machine (the URL itself is the explicit choice)."""
+    from autopilot.link import parse_url
+
+    out = []
+    for url in urls:
+        if parse_url(url).is_loopback:
+            continue
+        if signing:
+            out.append(f"note: --mavlink {url} reaches beyond this machine; only signed commands are accepted")
+        else:
+            out.append(f"warning: --mavlink {url} reaches beyond this machine and signing is off: anyone who can "
+                       "send to it can arm and fly the vehicle (use --signing-key FILE)")  # fmt: skip
+    return out
+
+
 def build_quad_autopilot_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="quad-autopilot",
                                 description="The quadpilot autopilot: simulated vehicle, LQG/SDRE, MAVLink 2 over UDP.")  # fmt: skip
@@ -226,6 +254,11 @@ def build_quad_autopilot_parser() -> argparse.ArgumentParser:
     p.add_argument("--radio-baud", type=_count, default=0, metavar="N", help="radio bandwidth in baud (0 = unlimited)")
     p.add_argument("--identity", choices=("px4", "generic"), default="px4",
                    help="HEARTBEAT autopilot type; custom_mode keeps PX4's layout (what MAVSDK decodes for both)")  # fmt: skip
+    p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+                   help="MAVLink 2 signing key (32 raw bytes or 64 hex characters, chmod 600): sign everything "
+                        "sent, act only on signed input")  # fmt: skip
+    p.add_argument("--fault", action="append", type=_fault, default=[], metavar="NAME=VALUE@T",
+                   help="set parameter NAME (e.g. SIM_SONAR_FAIL) to VALUE at simulated time T s; repeatable")  # fmt: skip
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("-v", "--verbose", action="store_true")
     return p
@@ -247,6 +280,14 @@ def cmd_autopilot(args) -> int:
 
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")  # fmt: skip
+    signing_key = None
+    if args.signing_key is not None:
+        from autopilot.mavlink.signing import SigningKeyError, load_signing_key
+
+        try:
+            signing_key = load_signing_key(args.signing_key)
+        except SigningKeyError as err:
+            raise CliError(f"--signing-key: {err}") from None
     vehicle = load_vehicle(args.vehicle)
     ratio = args.plant_rate / args.rate
     if abs(ratio - round(ratio)) > 1e-9:
@@ -259,13 +300,18 @@ def cmd_autopilot(args) -> int:
         urls = [offset_url(u, args.instance) for u in urls]
     except ValueError as err:
         raise CliError(f"--mavlink: {err}") from None
+    for text in _link_warnings(urls, signing_key is not None):
+        print(f"quad-autopilot: {text}", file=sys.stderr, flush=True)
     options = AutopilotOptions(controller=args.controller, rate_hz=args.rate, plant_rate_hz=args.plant_rate,
                                system_id=sysid, home=args.home, position_sensor=args.position_sensor,
-                               seed=args.seed, params_file=args.params, identity=args.identity)  # fmt: skip
+                               seed=args.seed, params_file=args.params, identity=args.identity,
+                               signing_key=signing_key, faults=tuple(args.fault))  # fmt: skip
     try:
         autopilot = Autopilot(vehicle, options)
     except ParamFileError as err:
         raise CliError(str(err)) from None
+    except ValueError as err:  # a bad --fault (unknown parameter, value out of range)
+        raise CliError(f"--fault: {err}") from None
     radio = None
     if args.radio_loss or args.radio_latency or args.radio_baud:
         radio = Radio(args.radio_loss, args.radio_latency / 1000.0, args.radio_baud or None,
@@ -287,7 +333,8 @@ def cmd_autopilot(args) -> int:
             runner = Runner(autopilot, link, args.speedup, args.duration, tlog, flight_log)
             autopilot.radio_fields = radio.radio_status_fields() if radio else {}
             print(f"quad-autopilot: system {sysid}, {args.controller.upper()} at {args.rate:g} Hz, "
-                  f"MAVLink on {', '.join(urls)}", file=sys.stderr, flush=True)  # fmt: skip
+                  f"MAVLink on {', '.join(urls)}{', signed' if signing_key else ''}", file=sys.stderr,
+                  flush=True)  # fmt: skip
             await runner.run()
 
     try:

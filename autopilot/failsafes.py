@@ -172,6 +172,7 @@ class FailsafeMonitor:
         self._estimator_next_s = -math.inf
         self._was_armed = False
         self._flying_since: float | None = None  # when the vehicle last lifted off (the ultrasonic may be blind below)
+        self._ultrasonic_lost_at = math.inf
 
     # ------------------------------------------------------------ helpers
     def _say(self, text: str, severity: str = "WARNING") -> None:
@@ -305,18 +306,18 @@ class FailsafeMonitor:
 
     def _ultrasonic(self, i: FailsafeInputs) -> None:
         c, m = self.config, self.modes
+        if Failsafe.ULTRASONIC in self.active:
+            if i.ultrasonic_valid_s > self._ultrasonic_lost_at:  # a valid ranging since the failsafe
+                self._clear(Failsafe.ULTRASONIC, "Ultrasonic sensor back")
+            return
         if not m.flying:
             self._flying_since = None
-        elif self._flying_since is None:
+            return
+        if self._flying_since is None:
             self._flying_since = i.time_s
         # on the ground the sensor is below its minimum range: the clock starts at lift-off
-        missing_s = i.time_s - max(
-            i.ultrasonic_valid_s, self._flying_since if self._flying_since is not None else i.time_s
-        )
-        if missing_s <= c.ultrasonic_timeout_s:
-            self._clear(Failsafe.ULTRASONIC, "Ultrasonic sensor back")
-            return
-        if m.flying and Failsafe.ULTRASONIC not in self.active:
+        if i.time_s - max(i.ultrasonic_valid_s, self._flying_since) > c.ultrasonic_timeout_s:
+            self._ultrasonic_lost_at = i.time_s
             self._raise(Failsafe.ULTRASONIC, f"no ultrasonic ranging for {c.ultrasonic_timeout_s:g} s "
                                              "(altitude from the prediction): landing")  # fmt: skip
             self.act(Action.LAND, "Ultrasonic lost")

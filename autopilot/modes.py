@@ -208,6 +208,7 @@ _LAND_NEAR_M = 0.08  # landed: CG within this of its resting height...
 _LAND_VZ_M_S = 0.25  # ...moving vertically slower than this...
 _LAND_THRUST = 0.9  # ...with the collective below this fraction of hover...
 _LAND_TIME_S = 0.5  # ...for this long
+_LAND_STILL_S = 2.0  # in LAND, low and still this long is landed even without low thrust
 _AIRBORNE_M = 0.15  # lifted off: CG this far above its resting height
 _CLIMB_WANTED_M = 0.1  # a setpoint this far above the resting height asks to climb
 _STICK_TAKEOFF = 0.6  # throttle stick above this lifts off (ALTCTL, POSCTL, MANUAL)
@@ -278,6 +279,7 @@ class ModeMachine:
         self.offboard_lost = False  # the offboard stream stopped while flying OFFBOARD (until re-entered/disarmed)
         self.rc_lost = False  # RC override timed out while armed (until sticks come back or disarm)
         self._ground_since: float | None = None
+        self._low_since: float | None = None  # low and still (LAND mode's thrust-free landing criterion)
         self._landed_at: float | None = None  # landing detected (since arming), for COM_DISARM_LAND
         self._armed_at: float | None = None
         self._now = 0.0
@@ -918,16 +920,26 @@ class ModeMachine:
         low = est.position_m[2] < g + _LAND_NEAR_M and abs(est.velocity_m_s[2]) < _LAND_VZ_M_S
         thrust = self._commanded_thrust(thrust_cmd_n)
         weak = thrust is None or thrust < _LAND_THRUST * self.hover_thrust_n
+        if low and not wants_climb:
+            if self._low_since is None:
+                self._low_since = now_s
+        else:
+            self._low_since = None
         if low and weak and not wants_climb:
             if self._ground_since is None:
                 self._ground_since = now_s
-            if now_s - self._ground_since >= _LAND_TIME_S:
-                self.landed_state = LandedState.ON_GROUND
-                self._ground_since = None
-                self._landed_at = now_s
-                self._say("Landing detected")
         else:
             self._ground_since = None
+        # landing, low and still for long: down, whatever the thrust (a controller fighting a failed attitude
+        # estimate on the ground does not command low thrust)
+        landed_still = (
+            self.mode == Mode.LAND and self._low_since is not None and now_s - self._low_since >= _LAND_STILL_S
+        )
+        if (self._ground_since is not None and now_s - self._ground_since >= _LAND_TIME_S) or landed_still:
+            self.landed_state = LandedState.ON_GROUND
+            self._ground_since = self._low_since = None
+            self._landed_at = now_s
+            self._say("Landing detected")
 
     def _move_carrot(self, dt: float) -> None:
         """Toward the goal on a straight line, at most the cruise speed horizontally, climb (land) speed vertically."""

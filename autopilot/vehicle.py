@@ -13,7 +13,8 @@ reads the same snapshot and emits telemetry.
 Hostile traffic cannot stall the loop: :meth:`Autopilot.receive` stops
 decoding once the datagrams of one control period have cost
 `RX_BUDGET_FRACTION` of the period (the rest are dropped and counted as a
-flood); the first datagram of a period is always decoded.
+flood); the first `RX_ALWAYS` datagrams of a period are always decoded (a
+ground station sends far fewer), so a slow moment never costs a command.
 
 Fault injection: the ``SIM_*`` fault parameters (gyro bias step, stuck
 accelerometer, ultrasonic dropout, motor thrust loss, radio blackout, noise
@@ -71,6 +72,8 @@ _SENSORS_PRESENT = (
 GYRO_CALIBRATION_S = 1.0  # at power-up, at rest
 #: Share of a control period the datagrams received in it may cost before the rest are dropped (a flood).
 RX_BUDGET_FRACTION = 0.25
+#: Datagrams per control period decoded whatever they cost (a ground station sends one or two).
+RX_ALWAYS = 8
 _ESTIMATOR_COUNTS_S = 0.1  # how often the estimator's gate counters are read for the failsafe
 _SONAR_HEALTH_S = 0.5  # no valid ranging this long: the ultrasonic's SYS_STATUS health bit clears
 #: NAMED_VALUE_FLOATs of input and signing counters sent per NAMED_VALUE_FLOAT emission, in rotation.
@@ -140,7 +143,7 @@ class Autopilot:
         self.failsafes = FailsafeMonitor(P.failsafe_config(self.params), self.modes)
         for t, name, value in options.faults:
             if (reason := self.params.check(name, value)) is not None:
-                raise ValueError(f"faults: {name} = {value} at {t} s: {reason}")
+                raise ValueError(f"{name}={value:g}@{t:g}: {reason}")
         self._faults = sorted(options.faults)
         self._gyro_bias_injected = np.zeros(3)  # FLU, rad/s: what SIM_GYR_BIAS_* added so far
         self.blackout_until_s = -math.inf
@@ -279,7 +282,7 @@ class Autopilot:
         if self.time_s < self.blackout_until_s:
             self.blackout_dropped += 1
             return []
-        if self._rx_count and self._rx_spent_s > RX_BUDGET_FRACTION * self.dt_s:
+        if self._rx_count >= RX_ALWAYS and self._rx_spent_s > RX_BUDGET_FRACTION * self.dt_s:
             self.rx_flood_dropped += 1
             return []
         t0 = time.perf_counter()

@@ -1,0 +1,156 @@
+"""A sans-IO flight for the reliability tests: one `Autopilot`, a pymavlink ground station, simulated time only.
+
+Like ``test_vehicle_protocol.Ground``, every message crosses real MAVLink 2
+bytes both ways (its own ``MAVLink`` objects); on top of it: any
+`AutopilotOptions` (signing, scheduled faults) and vehicle, a GCS heartbeat
+that can be switched off, optional MAVLink 2 signing on the ground side, and
+the true altitude recorded every sample.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.mavlink.signing import signing_timestamp
+from autopilot.vehicle import Autopilot, AutopilotOptions
+from tests.autopilot.test_vehicle_protocol import texts_of
+
+M = mavlink
+VEHICLE = (1, 1)
+
+
+class _Sink:
+    def __init__(self) -> None:
+        self.frames: list[bytes] = []
+
+    def write(self, data: bytes) -> None:
+        self.frames.append(bytes(data))
+
+
+def ground_mav(sysid: int = 255, compid: int = 190, key: bytes | None = None, link_id: int = 0):
+    """A pymavlink MAVLink object writing to a sink, signing with ``key`` when given."""
+    mav = M.MAVLink(_Sink(), sysid, compid)
+    if key is not None:
+        mav.signing.secret_key = key
+        mav.signing.sign_outgoing = True
+        mav.signing.link_id = link_id
+        mav.signing.timestamp = signing_timestamp(time.time())
+    return mav
+
+
+class Flight:
+    """One `Autopilot` and its ground station.
+
+    Parameters
+    ----------
+    vehicle : Vehicle
+    options : AutopilotOptions
+    key : bytes or None
+        Sign what the ground station sends (and verify what it receives) with this key.
+    heartbeat : bool
+        Send a GCS HEARTBEAT every simulated second while stepping.
+    """
+
+    def __init__(self, vehicle, options: AutopilotOptions | None = None, key: bytes | None = None,
+                 heartbeat: bool = True):  # fmt: skip
+        self.ap = Autopilot(vehicle, options or AutopilotOptions(position_sensor=True))
+        self.mav = ground_mav(key=key)
+        self.parser = M.MAVLink(None)
+        self.parser.robust_parsing = True
+        if key is not None:
+            self.parser.signing.secret_key = key
+        self.heartbeat = heartbeat
+        self._next_heartbeat_s = 0.0
+        self.last_heartbeat_s: float | None = None
+        self.log: list = []  # every message from the vehicle
+        self.z_true: list[tuple[float, float]] = []  # (time, true altitude) every sample
+
+    # ------------------------------------------------------------ traffic
+    def decode(self, datagrams) -> list:
+        out = []
+        for data in datagrams:
+            for msg in self.parser.parse_buffer(data) or ():
+                if msg.get_type() != "BAD_DATA":
+                    out.append(msg)
+        self.log += out
+        return out
+
+    def frame(self, msg, mav=None) -> bytes:
+        """``msg`` packed by ``mav`` (the ground station by default)."""
+        mav = mav or self.mav
+        mav.send(msg)
+        return mav.file.frames.pop()
+
+    def send(self, msg, mav=None) -> list:
+        """Send ``msg``; the vehicle's immediate replies."""
+        return self.decode(self.ap.receive(self.frame(msg, mav)))
+
+    def command(self, command: int, *params: float, mav=None):
+        """COMMAND_LONG; (the ACKs, the STATUSTEXTs) of the immediate replies."""
+        p = list(params) + [0.0] * (7 - len(params))
+        replies = self.send(M.MAVLink_command_long_message(*VEHICLE, command, 0, *p), mav)
+        return [m for m in replies if m.get_type() == "COMMAND_ACK"], texts_of(replies)
+
+    def set_param(self, name: str, value: float) -> list:
+        """PARAM_SET (INT32 parameters bytewise, as the vehicle declares); asserts it took. The replies."""
+        spec = self.ap.params.spec(name)
+        if spec.is_integer:
+            wire, kind = struct.unpack("<f", struct.pack("<i", int(value)))[0], M.MAV_PARAM_TYPE_INT32
+        else:
+            wire, kind = float(value), M.MAV_PARAM_TYPE_REAL32
+        replies = self.send(M.MAVLink_param_set_message(*VEHICLE, name.encode(), wire, kind))
+        now = self.ap.params.get(name)
+        assert now == value or math.isclose(now, value, rel_tol=1e-6), (name, value, texts_of(replies))
+        return replies
+
+    # ------------------------------------------------------------ time
+    def step(self, n: int = 1) -> list:
+        out = []
+        for _ in range(n):
+            if self.heartbeat and self.ap.time_s >= self._next_heartbeat_s:
+                self.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
+                self.last_heartbeat_s = self.ap.time_s
+                self._next_heartbeat_s = self.ap.time_s + 1.0
+            out += self.decode(self.ap.step())
+            self.z_true.append((self.ap.time_s, float(self.ap.world.truth.position_m[2])))
+        return out
+
+    def run(self, seconds: float) -> list:
+        return self.step(int(round(seconds * self.ap.rate_hz)))
+
+    def run_until(self, pred, max_s: float, what: str = "") -> list:
+        """Step until ``pred()`` holds (checked every sample); the messages meanwhile."""
+        out = []
+        for _ in range(int(max_s * self.ap.rate_hz)):
+            out += self.step()
+            if pred():
+                return out
+        raise AssertionError(f"not within {max_s} s simulated: {what}; texts {texts_of(self.log)[-12:]}")
+
+    # ------------------------------------------------------------ flying
+    def take_off(self) -> None:
+        self.run(2.1)  # the estimator's start-up (pre-arm check)
+        acks, texts = self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
+        acks, texts = self.command(M.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 7)
+        assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
+        self.run_until(lambda: any("Takeoff complete" in t for t in self.texts()[-3:]), 15, "takeoff")
+        self.run(1.0)
+
+    def texts(self) -> list[str]:
+        return texts_of(self.log)
+
+    def last(self, kind: str):
+        return next(m for m in reversed(self.log) if m.get_type() == kind)
+
+    def named(self, name: str) -> float:
+        """The latest NAMED_VALUE_FLOAT ``name``."""
+        return next(m.value for m in reversed(self.log) if m.get_type() == "NAMED_VALUE_FLOAT" and m.name == name)
+
+    def altitude_range(self, since_s: float) -> tuple[float, float]:
+        zs = [z for t, z in self.z_true if t >= since_s]
+        return min(zs), max(zs)
