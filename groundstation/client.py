@@ -268,7 +268,6 @@ class VehicleClient:
         self._event_subscribers: list[asyncio.Queue] = []
         self._waiters: list[tuple[Callable[[VehicleState], bool], asyncio.Future]] = []
         self._rc_channels_used: set[int] = set()
-        self._offboard_target: tuple | None = None
         self._boot_s = time.monotonic()
         self._closed = False
         self.core.listeners.append(self._on_message)
@@ -825,7 +824,6 @@ class VehicleClient:
             _check_finite(yaw_rad=yaw_rad)
         _ = self.core.target
         target = (north_m, east_m, down_m, yaw_rad, None if velocity_m_s is None else tuple(velocity_m_s))
-        self._offboard_target = target
         self.core.set_repeat("offboard", lambda: self._position_target(*target), 1.0 / rate_hz)
         self._send(self.core.tick(self._now()))  # the first setpoint now
 
@@ -839,7 +837,11 @@ class VehicleClient:
     def stop_offboard(self) -> None:
         """Stop the setpoint stream (the vehicle holds after its offboard timeout)."""
         self.core.clear_repeat("offboard")
-        self._offboard_target = None
+
+    @property
+    def offboard_active(self) -> bool:
+        """Whether a setpoint stream is running."""
+        return "offboard" in self.core.repeats
 
     # ------------------------------------------------------------ RC override
     def _rc_message(self, values: Mapping[int, int]):
@@ -941,7 +943,6 @@ class VehicleClient:
             cached = self.core.params.get(name)
             param_type = cached.param_type if cached is not None else (await self.get_param_value(name)).param_type
         t = ParamSet(name, value, param_type, encoding=self.core.param_encoding, timeout_s=timeout_s, retries=retries)
-        t._request(self.core)  # a bad value raises ValueError here, before anything is sent
         return await self._run(t)
 
     async def list_params(self) -> dict[str, ParamValue]:

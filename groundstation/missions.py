@@ -3,7 +3,9 @@
 This module reads and writes the two mission file formats that
 QGroundControl, Mission Planner and MAVProxy exchange, holds missions in a
 small immutable data model, and converts mission items to and from the
-MAVLink 2 ``MISSION_ITEM_INT`` message.
+MAVLink 2 ``MISSION_ITEM_INT`` message, through the wire model the vehicle
+stores (``autopilot.mavlink.mission_item.MissionItem``: :meth:`MissionItem.to_wire`,
+:meth:`MissionItem.from_wire`).
 
 Formats
 -------

@@ -339,13 +339,11 @@ class ParamSet(_ParamTransaction):
         super().__init__(name, **kwargs)
         self.value = value
         self.param_type = param_type
-        self._message = None
+        param_set_message(0, 0, name, value, param_type, self.encoding)  # a bad value: ValueError now, nothing sent
 
     def _request(self, core):
         ts, tc = core.target
-        if self._message is None:  # raises ValueError on a bad value, before anything is sent
-            self._message = param_set_message(ts, tc, self.name, self.value, self.param_type, self.encoding)
-        return self._message
+        return param_set_message(ts, tc, self.name, self.value, self.param_type, self.encoding)
 
     def handle(self, core, msg, now_s: float) -> list:
         value = self._decode(msg)
