@@ -101,11 +101,15 @@ def _print_flight(r) -> None:
           + " ".join(f"{v:+.2f}" for v in f["euler_deg"]) + " deg")  # fmt: skip
     print(f"  horizontal drift {r.horizontal_drift_m:.3f} m (max {r.max_horizontal_drift_m:.3f} m)")
     e = r.estimator_error_rms
-    print(f"  estimator RMS error: xy {e['horizontal_position_m']:.3f} m, z {e['altitude_m']:.3f} m, "
-          f"v {e['velocity_m_s']:.3f} m/s, attitude {e['attitude_deg']:.2f} deg, rates {e['rates_rad_s']:.3f} rad/s")
+    print(
+        f"  estimator RMS error: xy {e['horizontal_position_m']:.3f} m, z {e['altitude_m']:.3f} m, "
+        f"v {e['velocity_m_s']:.3f} m/s, attitude {e['attitude_deg']:.2f} deg, rates {e['rates_rad_s']:.3f} rad/s"
+    )
     ct = r.controller_time_us
-    print(f"  controller {ct['median']:.0f} us median, {ct['p99']:.0f} us p99; fallbacks {r.fallbacks}; "
-          f"saturated {100 * r.saturated_fraction:.1f}% of samples")
+    print(
+        f"  controller {ct['median']:.0f} us median, {ct['p99']:.0f} us p99; fallbacks {r.fallbacks}; "
+        f"saturated {100 * r.saturated_fraction:.1f}% of samples"
+    )
     print(f"  {r.simulated_s:.2f} s simulated in {r.wall_s:.2f} s: {r.real_time_factor:.1f}x real time")
 
 

@@ -117,23 +117,23 @@ def test_radio_blackout_fault_triggers_the_gcs_failsafe(vehicle):
 
 
 # ---------------------------------------------------------------------- offboard and RC
-def test_offboard_stream_loss_holds_by_default_or_lands_per_com_obl_rc_act(vehicle):
-    for action, mode in ((5, Mode.LOITER), (4, Mode.LAND)):
-        f = flying(vehicle)
-        f.set_param("COM_OBL_RC_ACT", action)
-        target = M.MAVLink_set_position_target_local_ned_message(0, *VEHICLE, M.MAV_FRAME_LOCAL_NED, 0b110111111000,
-                                                                 0.0, 0.0, -2.5, 0, 0, 0, 0, 0, 0, 0, 0)  # fmt: skip
+@pytest.mark.parametrize("action, mode", [(5, Mode.LOITER), (4, Mode.LAND)])
+def test_offboard_stream_loss_holds_by_default_or_lands_per_com_obl_rc_act(vehicle, action, mode):
+    f = flying(vehicle)
+    f.set_param("COM_OBL_RC_ACT", action)
+    target = M.MAVLink_set_position_target_local_ned_message(0, *VEHICLE, M.MAV_FRAME_LOCAL_NED, 0b110111111000,
+                                                             0.0, 0.0, -2.5, 0, 0, 0, 0, 0, 0, 0, 0)  # fmt: skip
+    f.send(target)
+    acks, _ = f.command(M.MAV_CMD_DO_SET_MODE, 129, 6, 0)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED
+    for _ in range(10):
         f.send(target)
-        acks, _ = f.command(M.MAV_CMD_DO_SET_MODE, 129, 6, 0)
-        assert acks[0].result == M.MAV_RESULT_ACCEPTED
-        for _ in range(10):
-            f.send(target)
-            f.run(0.1)
-        f.run_until(lambda: f.ap.modes.mode != Mode.OFFBOARD, 1.0, "offboard lost")
-        assert f.ap.modes.mode == mode
-        assert has_text(f, "Offboard setpoints lost")
-        f.run(0.6)
-        assert sys_status_flags(f) & Failsafe.OFFBOARD
+        f.run(0.1)
+    f.run_until(lambda: f.ap.modes.mode != Mode.OFFBOARD, 1.0, "offboard lost")
+    assert f.ap.modes.mode == mode
+    assert has_text(f, "Offboard setpoints lost")
+    f.run(0.6)
+    assert sys_status_flags(f) & Failsafe.OFFBOARD
 
 
 def test_rc_override_timeout_releases_the_sticks_and_holds_altitude(vehicle):
