@@ -63,7 +63,10 @@ class RcSticks:
     Parameters
     ----------
     step : float
-        Deflection per key press, as a fraction of full stick (0 < step <= 1).
+        Deflection of a sprung stick per key press, as a fraction of full stick (0 < step <= 1).
+    throttle_step : float
+        Throttle change per key press, fraction of its travel (0.1 = 100 µs; in
+        ALTCTL a tenth of the climb speed).
     hold_s : float
         Seconds a sprung stick stays put after its last key press (covers the
         terminal's key-repeat delay), in the caller's clock.
@@ -71,14 +74,17 @@ class RcSticks:
         Centering speed afterwards, full deflections per second.
     """
 
-    def __init__(self, step: float = 0.2, hold_s: float = 0.6, return_per_s: float = 2.0) -> None:
-        if not 0 < step <= 1:
-            raise ValueError(f"step must be in (0, 1], got {step!r}")
+    def __init__(self, step: float = 0.2, hold_s: float = 0.6, return_per_s: float = 2.0,
+                 throttle_step: float = 0.1) -> None:  # fmt: skip
+        for name, value in (("step", step), ("throttle_step", throttle_step)):
+            if not 0 < value <= 1:
+                raise ValueError(f"{name} must be in (0, 1], got {value!r}")
         if not (math.isfinite(hold_s) and hold_s >= 0):
             raise ValueError(f"hold_s must be >= 0, got {hold_s!r}")
         if not (math.isfinite(return_per_s) and return_per_s > 0):
             raise ValueError(f"return_per_s must be > 0, got {return_per_s!r}")
         self.step = step
+        self.throttle_step = throttle_step
         self.hold_s = hold_s
         self.return_per_s = return_per_s
         self._pos = {"roll": 0.0, "pitch": 0.0, "yaw": 0.0, "throttle": 0.5}
@@ -100,7 +106,8 @@ class RcSticks:
             raise ValueError(f"direction must be +1 or -1, got {direction!r}")
         self.tick(now_s)
         low = 0.0 if axis == "throttle" else -1.0
-        self._pos[axis] = min(1.0, max(low, self._pos[axis] + direction * self.step))
+        step = self.throttle_step if axis == "throttle" else self.step
+        self._pos[axis] = min(1.0, max(low, self._pos[axis] + direction * step))
         self._touched[axis] = now_s
         return self.state
 

@@ -43,21 +43,21 @@ class HelpScreen(ModalScreen[None]):
 
     TEXT = """\
 [b]Flying[/b]
-  a  arm / disarm (asks first)        t  take off (MIS_TAKEOFF_ALT)
-  l  land                             h  hold (AUTO.LOITER)
-  r  return to launch                 m  flight mode...
-  c  controller LQG / SDRE (QP_CTRL)  s  setpoint x, y, alt, yaw (local frame)
-  n  mission: load, upload, start     p  parameters: list, filter, edit
-[b]RC override[/b]  (o toggles; the border turns red while it is on)
-  w / x  throttle up / down (stays)   q / e  yaw left / right
-  ↑ / ↓  pitch forward / back         ← / →  roll left / right
-  space  centre the sprung sticks     roll, pitch and yaw spring back by themselves
-  Sent at 20 Hz as RC_CHANNELS_OVERRIDE; off releases channels 1-8 (0 = back to the radio).
+ a  arm / disarm (asks first)        t  take off to MIS_TAKEOFF_ALT
+ l  land                             h  hold (AUTO.LOITER)
+ r  return to launch                 m  flight mode...
+ c  controller LQG / SDRE (QP_CTRL)  s  go to x, y, altitude, yaw (local)
+ n  mission: load, upload, start     p  parameters: filter, edit
+[b]RC override[/b]: o toggles it; the screen's border turns red while on
+ w / x  throttle up / down (stays)   q / e  yaw left / right
+ ↑ / ↓  pitch forward / back         ← / →  roll left / right
+ space  centre the sticks now        (roll, pitch, yaw spring back)
+ RC_CHANNELS_OVERRIDE at 20 Hz; off releases channels 1-8 to the radio.
 [b]Screen[/b]
-  top: link (heartbeat age, packets lost from sequence numbers, radio RSSI)
-  then mode, armed, landed, controller time, deadline misses, battery
-  plots: the last 30 s of altitude and attitude; log: STATUSTEXT and acks,
-  refusals highlighted.       ?  this help        ctrl+q  quit
+ link: heartbeat age, packets lost (sequence numbers), radio RSSI
+ state: mode, armed, landed, controller time, deadline misses, battery
+ plots: last 30 s of altitude and attitude; log: STATUSTEXT and acks,
+ refusals highlighted.         ?  this help         ctrl+q  quit
 """
 
     def compose(self) -> ComposeResult:
@@ -151,8 +151,8 @@ class SetpointScreen(ModalScreen[LocalTarget | None]):
                 with Horizontal(classes="field"):
                     yield Label(label, classes="field-label")
                     yield Input(self.defaults.get(name, ""), id=f"sp-{name}", select_on_focus=True)
-                yield Label("", id=f"err-{name}", classes="error")
-            yield Label("", id="err-form", classes="error")
+                yield Label("", id=f"err-{name}", classes="field-error")
+            yield Label("", id="err-form", classes="field-error")
             yield Label(self._fence_text(), id="fence", classes="hint")
             with Horizontal(classes="buttons"):
                 yield Button("Send (enter)", id="send", variant="primary")
@@ -282,11 +282,13 @@ class ParamScreen(ModalScreen[None]):
             if wanted in name:
                 table.add_row(name, _format_param(entry.value, entry.is_integer),
                               "int" if entry.is_integer else "float", key=name)  # fmt: skip
+        if self.selected is not None and self.selected in table.rows:
+            table.move_cursor(row=table.get_row_index(self.selected))
 
     def _status(self, text: str, error: bool = False) -> None:
         label = self.query_one("#param-status", Label)
         label.update(text)
-        label.set_class(error, "error")
+        label.set_class(error, "field-error")
 
     @on(Input.Changed, "#param-filter")
     def _filter(self) -> None:
@@ -301,7 +303,8 @@ class ParamScreen(ModalScreen[None]):
 
     @on(DataTable.RowHighlighted)
     def _highlighted(self, event: DataTable.RowHighlighted) -> None:
-        if event.row_key.value is not None:
+        # moving through the table previews a parameter; a refill must not replace what is being typed
+        if event.row_key.value is not None and not self.query_one("#param-value", Input).has_focus:
             self.select(event.row_key.value, focus=False)
 
     @on(DataTable.RowSelected)
@@ -429,7 +432,7 @@ class MissionScreen(ModalScreen[None]):
     def _status(self, text: str, error: bool = False) -> None:
         label = self.query_one("#mission-status", Label)
         label.update(text)
-        label.set_class(error, "error")
+        label.set_class(error, "field-error")
 
     @on(Input.Submitted, "#mission-path")
     @on(Button.Pressed, "#load")

@@ -110,13 +110,16 @@ def parse_setpoint(values: dict[str, str], fence: Fence | None) -> tuple[LocalTa
         errors["alt"] = f"altitude up (m): {parsed['alt']:g} m is below the ground (z = 0 where the vehicle started)"
     if "yaw" in parsed and not -360 <= parsed["yaw"] <= 360:
         errors["yaw"] = f"yaw (deg): {parsed['yaw']:g} is outside -360..360"
+    if all(name in parsed and name not in errors for name in ("x", "y", "alt")):
+        # the fence is judged as soon as the point is known, whatever the yaw field says
+        if fence is None:
+            errors["form"] = "fence unknown: GF_MAX_HOR_DIST / GF_MAX_VER_DIST not read from the vehicle yet"
+        else:
+            bad = fence.violation(parsed["x"], parsed["y"], -parsed["alt"])
+            if bad is not None:
+                errors[bad[0]] = bad[1]
     if errors:
         return None, errors
     north, east, down = parsed["x"], parsed["y"], -parsed["alt"]
-    if fence is None:
-        return None, {"form": "fence unknown: GF_MAX_HOR_DIST / GF_MAX_VER_DIST not read from the vehicle yet"}
-    bad = fence.violation(north, east, down)
-    if bad is not None:
-        return None, {bad[0]: bad[1]}
     yaw = math.remainder(math.radians(parsed["yaw"]), 2 * math.pi)
     return LocalTarget(north, east, down, yaw), {}

@@ -123,7 +123,9 @@ async def test_a_bad_setpoint_is_an_inline_error_and_nothing_is_sent(autopilot):
         await until(pilot, lambda: "DO_REPOSITION" in log_text(app), "the reposition's ACK")
     await asyncio.sleep(1.5)  # the autopilot's tlog flushes every second
     repositions = [m for m in tlog_messages(autopilot, "COMMAND_INT") if m.command == 192]
-    assert len(repositions) == 1, repositions  # only the good one (and its ACK, whatever the vehicle said)
+    # only the good one went out (re-sent if an ACK was late: the same command, the same point)
+    assert repositions, "the good setpoint never reached the vehicle"
+    assert {(m.x, m.y, m.z) for m in repositions} == {(repositions[0].x, repositions[0].y, repositions[0].z)}
     assert abs(repositions[0].z - (488.0 + 2.0)) < 0.5  # AMSL: --home altitude + 2 m
 
 
@@ -133,7 +135,9 @@ async def test_edits_a_parameter_and_the_vehicle_reports_it(autopilot):
         await connected(pilot, app)
         await pilot.press("p")
         screen = await until(pilot, lambda: isinstance(app.screen, ParamScreen) and app.screen, "the screen")
-        await until(pilot, lambda: len(app.param_entries()) > 30, "the parameter list")
+        status = screen.query_one("#param-status")
+        await until(pilot, lambda: "parameters" in str(status.render()), "the parameter download")
+        assert len(app.param_entries()) > 30
         screen.query_one("#param-filter").value = "MPC_XY"
         await pilot.pause()
         assert screen.query_one("#param-table").row_count == 1
@@ -141,7 +145,6 @@ async def test_edits_a_parameter_and_the_vehicle_reports_it(autopilot):
         box = screen.query_one("#param-value")
         box.value = "99"  # outside 0.1..15: the vehicle refuses and keeps its value
         await pilot.press("enter")
-        status = screen.query_one("#param-status")
         await until(pilot, lambda: "refused" in str(status.render()), "the refusal")
         assert "MPC_XY_CRUISE" in str(status.render())
         box.value = "3.5"
@@ -194,9 +197,11 @@ async def test_rc_override_moves_a_stick_and_the_vehicle_sees_it(autopilot):
         await until(pilot, lambda: app.core.state.rc.channels_us[2] == 1600, "the raised throttle echoed")
         await until(pilot, lambda: app.core.state.local_position.vd_m_s < -0.1, "the climb the stick commands")
         await pilot.press("x")
-        # a pitch stick springs back to centre by itself
+        # a pitch stick springs back to centre by itself once let go (held "forever" first: no timing here)
+        app.sticks.hold_s = 3600.0
         await pilot.press("up")
         await until(pilot, lambda: app.core.state.rc.channels_us[1] == 1400, "pitch forward echoed")
+        app.sticks.hold_s = 0.0
         await until(pilot, lambda: app.core.state.rc.channels_us[1] == 1500, "the pitch stick centred")
         await pilot.press("o")
         assert not app.rc_on and not app.screen.has_class("rc-on")

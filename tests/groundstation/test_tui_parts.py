@@ -34,7 +34,7 @@ def test_release_is_zero_on_channels_1_to_8():
 
 
 def test_sprung_sticks_hold_then_centre_and_throttle_stays():
-    s = RcSticks(step=0.25, hold_s=0.5, return_per_s=1.0)
+    s = RcSticks(step=0.25, hold_s=0.5, return_per_s=1.0, throttle_step=0.25)
     s.tick(0.0)
     s.nudge("pitch", +1, 0.0)
     s.nudge("pitch", +1, 0.1)
@@ -48,7 +48,7 @@ def test_sprung_sticks_hold_then_centre_and_throttle_stays():
 
 
 def test_sticks_clip_and_centre_on_demand():
-    s = RcSticks(step=0.5)
+    s = RcSticks(step=0.5, throttle_step=0.5)
     for _ in range(5):
         s.nudge("roll", -1, 0.0)
         s.nudge("throttle", -1, 0.0)
@@ -93,6 +93,11 @@ def test_bad_setpoints_name_the_field(values, field, words):
     target, errors = parse_setpoint(values, FENCE)
     assert target is None
     assert words in errors[field]
+
+
+def test_the_fence_is_judged_even_when_the_yaw_is_bad():
+    target, errors = parse_setpoint({"x": "60", "y": "0", "alt": "1", "yaw": "north"}, FENCE)
+    assert target is None and "not a number" in errors["yaw"] and "GF_MAX_HOR_DIST" in errors["x"]
 
 
 def test_a_fence_of_zero_is_off():

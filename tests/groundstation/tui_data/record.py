@@ -50,6 +50,8 @@ def main() -> None:
     records = []
     script = [  # (wall seconds after the first heartbeat, message)
         (0.5, lambda: mav.command_long_encode(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)),
+        (1.0, lambda: mav.param_request_read_encode(1, 1, b"GF_MAX_HOR_DIST", -1)),  # the setpoint form's fence
+        (1.1, lambda: mav.param_request_read_encode(1, 1, b"GF_MAX_VER_DIST", -1)),
         (4.0, lambda: mav.command_long_encode(1, 1, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)),
         (4.5, lambda: mav.command_long_encode(1, 1, mavlink.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, math_nan, 0, 0, 2.5)),
         (11.0, lambda: mav.command_long_encode(1, 1, mavlink.MAV_CMD_DO_SET_MODE, 0, 1, 3, 0, 0, 0, 0, 0)),
