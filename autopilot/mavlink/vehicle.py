@@ -74,6 +74,9 @@ UINT16_MAX = 65535
 INT16_MAX = 32767
 RC_MIN_US, RC_MAX_US = 800, 2200  # a plausible RC pulse; anything else is not a stick position
 MANUAL_AXIS_MAX = 1000
+SETPOINT_POSITION_MAX_M = 1e5  # |x|, |y|, |z| of a position setpoint beyond this is not a place to fly to
+SETPOINT_SPEED_MAX_M_S = 100.0  # nor a velocity setpoint beyond this a speed to fly at
+SETPOINT_BELOW_GROUND_M = 1.0  # a position setpoint deeper than this below the ground is refused
 #: At most this many STATUSTEXTs a second answer refused input, in bursts of up to `REFUSAL_TEXT_BURST`.
 REFUSAL_TEXTS_PER_S = 10.0
 REFUSAL_TEXT_BURST = 20.0
@@ -434,6 +437,10 @@ class VehicleProtocol:
             return self._refuse_setpoint("non-finite value", bad_value=True)
         if pos is None and vel is None:
             return self._refuse_setpoint("neither position nor velocity given")
+        if pos is not None and max(abs(v) for v in pos) > SETPOINT_POSITION_MAX_M:
+            return self._refuse_setpoint("position out of range", bad_value=True)
+        if vel is not None and max(abs(v) for v in vel) > SETPOINT_SPEED_MAX_M_S:
+            return self._refuse_setpoint("velocity out of range", bad_value=True)
         self.counters.setpoints += 1
         base = self.origin_m
         if msg.coordinate_frame == M.MAV_FRAME_LOCAL_OFFSET_NED:
@@ -445,6 +452,8 @@ class VehicleProtocol:
         )
         if target.position_m is not None and not self.modes.inside_fence(target.position_m):
             return self._refuse_setpoint("outside the geofence")
+        if target.position_m is not None and target.position_m[2] < self.modes.ground_z_m - SETPOINT_BELOW_GROUND_M:
+            return self._refuse_setpoint("below the ground")
         self.modes.offboard_setpoint(target, now_s)
         return []
 
