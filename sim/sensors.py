@@ -542,6 +542,11 @@ class Imu:
         gyro, accel, mag = self._nominal_sigma
         self._p[_P_GYRO_SIGMA], self._p[_P_ACC_SIGMA], self._p[_P_MAG_SIGMA] = gyro * scale, accel * scale, mag * scale
 
+    @property
+    def accelerometer_stuck(self) -> bool:
+        """Whether the accelerometer is stuck (:meth:`stick_accelerometer`)."""
+        return bool(self._s[_S_STUCK] > 0.5)
+
     def stick_accelerometer(self, stuck: bool = True) -> None:
         """While ``stuck``, the accelerometer repeats its last reading (the fusion sees it too)."""
         if not isinstance(stuck, (bool, np.bool_)):
@@ -676,6 +681,11 @@ class Ultrasonic:
         if not (isinstance(scale, (int, float)) and math.isfinite(scale) and scale >= 0):
             raise ValueError(f"scale: must be a finite number >= 0, got {scale!r}")
         self.noise_scale = float(scale)
+
+    @property
+    def dropout_forced(self) -> bool:
+        """Whether every ranging is being lost (:meth:`force_dropout`)."""
+        return self._forced_dropout
 
     def force_dropout(self, on: bool = True) -> None:
         """While ``on``, every ranging is lost (reason "dropout")."""
