@@ -28,6 +28,7 @@ import math
 import signal
 import sys
 import time
+from collections import deque
 from collections.abc import Awaitable, Callable
 from pathlib import Path
 
@@ -159,6 +160,7 @@ class GcsApp(App):
         self._rc_channels: tuple[int, ...] | None = None  # what the client repeats
         self._wall_clock = wall_clock or (lambda _t: time.time())
         self._pending_log: list[LogLine] = []
+        self.messages: deque[LogLine] = deque(maxlen=500)  # what the log shows, untruncated
         self._companion_reported = False
         self.link_opened = asyncio.Event()  # set once the socket is bound (tests read client.local_address)
         if core is not None:
@@ -198,7 +200,10 @@ class GcsApp(App):
 
     def log_line(self, text: str, level: str = "info", when: float | None = None) -> None:
         """Add a line to the message log (kept until the log is mounted)."""
-        line = LogLine(time.time() if when is None else when, text, level)
+        if when is None:  # our own lines: now (a replay's "now" is its last recorded time)
+            when = self._wall_clock(self.core.now_s if self.core is not None else 0.0)
+        line = LogLine(when, text, level)
+        self.messages.append(line)
         try:
             log = self.main.query_one("#log", MessageLog)
         except Exception:  # noqa: BLE001 - no screen yet, or not composed yet
@@ -276,8 +281,12 @@ class GcsApp(App):
         if c is None or self._companion_reported or c.proc is None or c.proc.poll() is None:
             return
         self._companion_reported = True
-        tail = c.log_tail(300).strip().splitlines()[-1:] or [""]
-        self.log_line(f"the autopilot exited (status {c.proc.returncode}): {tail[0]}  log: {c.log_path}", "refusal")
+        rc = c.proc.returncode
+        how = f"killed by signal {-rc}" if rc < 0 else f"status {rc}"
+        self.log_line(f"the autopilot exited ({how}); its log: {c.log_path}", "refusal")
+        tail = c.log_tail(300).strip().splitlines()
+        if tail:
+            self.log_line(f"  {tail[-1]}", "warning")
 
     # ------------------------------------------------------------ the link
     @work(exclusive=True, group="link")

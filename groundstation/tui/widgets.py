@@ -175,7 +175,7 @@ class MessageLog(RichLog):
     can_focus = False  # arrow keys belong to the sticks, not to scrolling
 
     def __init__(self, *, id: str | None = None) -> None:
-        super().__init__(max_lines=500, wrap=False, markup=False, id=id)
+        super().__init__(max_lines=500, min_width=20, wrap=False, markup=False, id=id)
 
     def add(self, line: LogLine) -> None:
         stamp = time.strftime("%H:%M:%S", time.localtime(line.time_s))

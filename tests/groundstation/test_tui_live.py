@@ -23,7 +23,7 @@ from textual.widgets import OptionList  # noqa: E402
 
 from groundstation.tui.app import GcsApp  # noqa: E402
 from groundstation.tui.screens import ChoiceScreen, ConfirmScreen, ParamScreen, SetpointScreen  # noqa: E402
-from groundstation.tui.widgets import MessageLog, TelemetryPanel  # noqa: E402
+from groundstation.tui.widgets import TelemetryPanel  # noqa: E402
 from tests.processes import AutopilotSubprocess  # noqa: E402
 
 SIZE = (100, 32)
@@ -54,7 +54,7 @@ async def until(pilot, predicate, what: str, timeout_s: float = WAIT_S):
 
 
 def log_text(app) -> str:
-    return "\n".join(line.text for line in app.query_one(MessageLog).lines)
+    return "\n".join(line.text for line in app.messages)
 
 
 def tlog_messages(ap, kind: str) -> list:
@@ -136,7 +136,7 @@ async def test_edits_a_parameter_and_the_vehicle_reports_it(autopilot):
         await pilot.press("p")
         screen = await until(pilot, lambda: isinstance(app.screen, ParamScreen) and app.screen, "the screen")
         status = screen.query_one("#param-status")
-        await until(pilot, lambda: "parameters" in str(status.render()), "the parameter download")
+        await until(pilot, lambda: str(status.render()).endswith(" parameters"), "the parameter download")
         assert len(app.param_entries()) > 30
         screen.query_one("#param-filter").value = "MPC_XY"
         await pilot.pause()

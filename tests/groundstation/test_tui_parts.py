@@ -178,3 +178,15 @@ def test_link_bar_says_when_the_link_is_lost():
 def test_status_bar_shows_rc_override_and_armed():
     text = format_status(StatusView(mode="ALTCTL", armed=True, rc_override=True)).plain
     assert "ARMED" in text and "RC  OVERRIDE" in text
+
+
+def test_refused_acks_and_warnings_are_highlighted_in_the_log():
+    from groundstation.core import ClientCore, Event
+    from groundstation.tui.app import GcsApp
+
+    app = GcsApp(core=ClientCore())
+    app._core_event(Event(0.0, "ack", 4, "NAV_TAKEOFF: DENIED", 22, 2))
+    app._core_event(Event(0.0, "text", 4, "Takeoff denied: not armed"))
+    app._core_event(Event(0.0, "ack", 6, "NAV_TAKEOFF: ACCEPTED", 22, 0))
+    app._core_event(Event(0.0, "text", 2, "Battery critical"))
+    assert [line.level for line in app.messages] == ["refusal", "warning", "info", "refusal"]

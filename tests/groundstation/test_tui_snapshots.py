@@ -22,6 +22,7 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
+from groundstation.client import VehicleClient
 from groundstation.core import ClientCore
 from groundstation.tui.app import GcsApp
 
@@ -105,6 +106,18 @@ def test_mission_screen_lists_a_loaded_file(snap_compare):
         await pilot.pause()
 
     assert snap_compare(replayed_app(), terminal_size=(80, 24), run_before=load)
+
+
+def test_rc_override_is_unmistakable(snap_compare):
+    app = replayed_app()
+    app.client = VehicleClient(app.core)  # no socket: the client's RC repeat runs, nothing goes out
+
+    async def sticks(pilot):
+        pilot.app.sticks.hold_s = 3600.0  # no spring-back while the picture is taken
+        await pilot.press("o", "w", "right", "right", "up")
+        assert pilot.app.client.rc_override_active
+
+    assert snap_compare(app, terminal_size=(80, 24), run_before=sticks)
 
 
 def test_help_fits_80x24(snap_compare):

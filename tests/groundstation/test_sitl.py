@@ -1,0 +1,150 @@
+"""``quad-sitl``: the autopilot and the ground station in one terminal, stopped together.
+
+Three ways in: the launcher driven headless (``Sitl`` + ``App.run_test``),
+``main`` with bad options, and the real console script in a pseudo-terminal,
+quit with ctrl+q like a user would, leaving no autopilot behind.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import os
+import pty
+import re
+import select
+import signal
+import struct
+import subprocess
+import termios
+import time
+
+import pytest
+
+from groundstation.sitl import Sitl, main
+from groundstation.tui.widgets import MessageLog
+from tests.processes import START_TIMEOUT_S, console_script
+
+
+def _gone(pid: int) -> bool:
+    """The process no longer runs (reaped, or a zombie waiting for init)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            return f.read().rsplit(")", 1)[1].split()[0] == "Z"
+    except FileNotFoundError:
+        return True
+
+
+def _autopilot_pid(log_path) -> int | None:
+    m = (
+        re.search(r"quad-sitl: autopilot pid (\d+)", log_path.read_text(errors="replace"))
+        if log_path.exists()
+        else None
+    )
+    return int(m.group(1)) if m else None
+
+
+async def test_the_launcher_attaches_the_gcs_and_stops_the_autopilot(tmp_path):
+    sitl = Sitl(["--speedup", "3", "--duration", "300", "--sysid", "7"], log_path=tmp_path / "ap.log")
+    try:
+        sitl.start(timeout_s=START_TIMEOUT_S)
+        assert sitl.alive() and f"udpout:127.0.0.1:{sitl.gcs_port}" in " ".join(sitl.command)
+        app = sitl.app()
+        assert app.sysid == 7 and app.url == f"udpin:127.0.0.1:{sitl.gcs_port}"
+        async with app.run_test(size=(100, 32)) as pilot:
+            deadline = time.monotonic() + 30
+            while app.core is None or app.core.state.heartbeat is None:
+                assert time.monotonic() < deadline, sitl.log_tail()
+                await pilot.pause(0.1)
+            assert app.core.vehicle == (7, 1)
+            await pilot.press("ctrl+q")
+        assert app.return_code == 0
+    finally:
+        status = sitl.stop()
+    assert not sitl.alive() and status == 0  # it stopped cleanly on SIGTERM
+    log = (tmp_path / "ap.log").read_text()
+    assert "quad-autopilot: system 7" in log and "autopilot stopped, status 0" in log
+
+
+async def test_the_gcs_says_when_the_autopilot_dies(tmp_path):
+    sitl = Sitl(["--speedup", "3"], log_path=tmp_path / "ap.log")
+    try:
+        sitl.start(timeout_s=START_TIMEOUT_S)
+        app = sitl.app()
+        async with app.run_test(size=(80, 24)) as pilot:
+            sitl.proc.kill()
+            deadline = time.monotonic() + 30
+            while not any("the autopilot exited" in line.text for line in app.messages):
+                assert time.monotonic() < deadline
+                await pilot.pause(0.1)
+            assert any(f"killed by signal 9); its log: {sitl.log_path}" in line.text for line in app.messages)
+            assert app.main.query_one(MessageLog).lines  # and the widget shows it
+    finally:
+        sitl.stop()
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["--bogus"], "unrecognized arguments: --bogus"),
+        (["--speedup", "0"], "--speedup: must be > 0"),
+        (["--controller", "pid"], "invalid choice: 'pid'"),
+    ],
+)
+def test_bad_autopilot_options_are_its_own_clear_error(argv, words, tmp_path, capsys):
+    log = tmp_path / "ap.log"
+    assert main([*argv, "--autopilot-log", str(log)]) == 2
+    err = capsys.readouterr().err
+    assert "quad-sitl: error: quad-autopilot exited with status 2" in err and words in err
+    pid = _autopilot_pid(log)
+    assert pid is not None and _gone(pid)
+
+
+def test_bad_sitl_options_exit_non_zero(capsys, tmp_path):
+    assert main(["--gcs-port", "70000", "--autopilot-log", str(tmp_path / "x.log")]) == 2
+    assert "--gcs-port: 70000 is out of range" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:
+        main(["--gcs-port", "many"])
+    assert exc.value.code == 2
+
+
+def test_quad_sitl_in_a_terminal_quits_with_ctrl_q_and_leaves_no_autopilot(tmp_path):
+    log = tmp_path / "ap.log"
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 32, 100, 0, 0))
+    env = dict(os.environ, TERM="xterm-256color", COLUMNS="100", LINES="32")
+    proc = subprocess.Popen(console_script("quad-sitl") + ["--speedup", "3", "--autopilot-log", str(log)],
+                            stdin=slave, stdout=slave, stderr=slave, env=env, start_new_session=True)  # fmt: skip
+    os.close(slave)
+    screen = b""
+
+    def read_until(pattern: bytes, timeout_s: float) -> bool:
+        nonlocal screen
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            ready, _, _ = select.select([master], [], [], 0.1)
+            if ready:
+                try:
+                    screen += os.read(master, 65536)
+                except OSError:  # the child closed the terminal
+                    return pattern in screen
+            if pattern in screen:
+                return True
+        return False
+
+    try:
+        assert read_until(b"LINK \xe2\x97\x8f", START_TIMEOUT_S), screen[-2000:]  # "LINK ●": a heartbeat arrived
+        pid = _autopilot_pid(log)
+        assert pid is not None and not _gone(pid)
+        os.write(master, b"\x11")  # ctrl+q
+        proc.wait(30)
+        read_until(b"autopilot stopped", 5)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait(10)
+        os.close(master)
+    assert proc.returncode == 0, screen[-2000:]
+    assert _gone(pid), f"autopilot {pid} still running"
+    assert b"quad-sitl: autopilot stopped (status 0)" in screen
+    assert "quad-autopilot: system 1" in log.read_text()  # its output went to the log, not the terminal
+    assert b"quad-autopilot: system" not in screen
