@@ -99,10 +99,15 @@ class Sitl:
         The autopilot's stdout and stderr (default: a new file in the temp directory).
     command : list of str, optional
         How to run the autopilot (default `autopilot_command`).
+    signing_key : bytes, optional
+        The key in ``signing_key_path``, for the ground station.
+    signing_key_path : Path, optional
+        Both ends sign with this key file (the autopilot gets ``--signing-key``).
     """
 
     def __init__(self, autopilot_args: list[str], gcs_port: int = 0, log_path: Path | None = None,
-                 command: list[str] | None = None):  # fmt: skip
+                 command: list[str] | None = None, *, signing_key: bytes | None = None,
+                 signing_key_path: Path | None = None):  # fmt: skip
         if not 0 <= gcs_port <= 65535:
             raise SitlError(f"--gcs-port: {gcs_port} is out of range 0..65535", 2)
         self.autopilot_args = list(autopilot_args)
@@ -114,6 +119,11 @@ class Sitl:
                             f"{_INSTANCE_PORT_STRIDE * self.instance} to port {send_port}", 2)  # fmt: skip
         self.command = (command or autopilot_command()) + self.autopilot_args
         self.command += ["--mavlink", f"udpout:127.0.0.1:{send_port}"]
+        if (signing_key is None) != (signing_key_path is None):
+            raise ValueError("give both signing_key and signing_key_path, or neither")
+        self.signing_key = signing_key
+        if signing_key_path is not None:
+            self.command += ["--signing-key", str(signing_key_path)]
         if log_path is None:
             fd, name = tempfile.mkstemp(prefix=f"quad-sitl-{time.strftime('%Y%m%d-%H%M%S')}-", suffix=".log")
             os.close(fd)
@@ -193,7 +203,7 @@ class Sitl:
         """The ground station attached to this autopilot (a `groundstation.tui.app.GcsApp`)."""
         from groundstation.tui.app import GcsApp
 
-        return GcsApp(url=self.gcs_url, sysid=self.target_sysid, companion=self, **kwargs)
+        return GcsApp(url=self.gcs_url, sysid=self.target_sysid, signing_key=self.signing_key, companion=self, **kwargs)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -208,7 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--autopilot-log", type=Path, default=None, metavar="FILE",
                    help="the autopilot's output (default: a new quad-sitl-*.log in the temp directory)")  # fmt: skip
     p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
-                   help="the ground station signs with this key (see quad-gcs --signing-key)")  # fmt: skip
+                   help="both ends sign with this MAVLink 2 key file (32 raw bytes or 64 hex characters, chmod 600)")  # fmt: skip
     return p
 
 
@@ -226,7 +236,8 @@ def main(argv: list[str] | None = None) -> int:
         if key is None:
             return 2
     try:
-        sitl = Sitl(autopilot_args, ours.gcs_port, ours.autopilot_log)
+        sitl = Sitl(autopilot_args, ours.gcs_port, ours.autopilot_log, signing_key=key,
+                    signing_key_path=ours.signing_key if key is not None else None)  # fmt: skip
     except SitlError as err:
         print(f"quad-sitl: error: {err}", file=sys.stderr)
         return err.status
@@ -238,7 +249,7 @@ def main(argv: list[str] | None = None) -> int:
         sitl.stop()
         return err.status
     try:
-        sitl.app(signing_key=key).run()
+        sitl.app().run()
     finally:
         status = sitl.stop()
     print(f"quad-sitl: autopilot stopped (status {status}); its log: {sitl.log_path}", file=sys.stderr)

@@ -11,6 +11,7 @@ import fcntl
 import os
 import pty
 import re
+import secrets
 import select
 import signal
 import struct
@@ -20,6 +21,7 @@ import time
 
 import pytest
 
+from autopilot.mavlink.signing import load_signing_key
 from groundstation.sitl import Sitl, main
 from groundstation.tui.widgets import MessageLog
 from tests.processes import START_TIMEOUT_S, console_script
@@ -44,7 +46,11 @@ def _autopilot_pid(log_path) -> int | None:
 
 
 async def test_the_launcher_attaches_the_gcs_and_stops_the_autopilot(tmp_path):
-    sitl = Sitl(["--speedup", "3", "--duration", "300", "--sysid", "7"], log_path=tmp_path / "ap.log")
+    key_file = tmp_path / "key"
+    key_file.write_text(secrets.token_hex(32))
+    key_file.chmod(0o600)
+    sitl = Sitl(["--speedup", "3", "--duration", "300", "--sysid", "7"], log_path=tmp_path / "ap.log",
+                signing_key=load_signing_key(key_file), signing_key_path=key_file)  # fmt: skip
     try:
         sitl.start(timeout_s=START_TIMEOUT_S)
         assert sitl.alive() and f"udpout:127.0.0.1:{sitl.gcs_port}" in " ".join(sitl.command)
@@ -56,6 +62,11 @@ async def test_the_launcher_attaches_the_gcs_and_stops_the_autopilot(tmp_path):
                 assert time.monotonic() < deadline, sitl.log_tail()
                 await pilot.pause(0.1)
             assert app.core.vehicle == (7, 1)
+            await pilot.press("p")  # a signed request the autopilot must accept to answer
+            while len(app.core.params) < 30:
+                assert time.monotonic() < deadline, sitl.log_tail()
+                await pilot.pause(0.1)
+            assert app.core.state.link.signing["good"] > 0  # the vehicle signs too, with the same key
             await pilot.press("ctrl+q")
         assert app.return_code == 0
     finally:

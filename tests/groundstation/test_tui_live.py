@@ -21,12 +21,20 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 from textual.widgets import OptionList  # noqa: E402
 
+from groundstation.missions import read_mission  # noqa: E402
 from groundstation.tui.app import GcsApp  # noqa: E402
-from groundstation.tui.screens import ChoiceScreen, ConfirmScreen, ParamScreen, SetpointScreen  # noqa: E402
+from groundstation.tui.screens import (  # noqa: E402
+    ChoiceScreen,
+    ConfirmScreen,
+    MissionScreen,
+    ParamScreen,
+    SetpointScreen,
+)
 from groundstation.tui.widgets import TelemetryPanel  # noqa: E402
 from tests.processes import AutopilotSubprocess  # noqa: E402
 
 SIZE = (100, 32)
+MISSION = Path(__file__).parent / "tui_data" / "square.waypoints"
 WAIT_S = 30.0  # wall-clock bound of every wait (shared, loaded machine)
 
 
@@ -154,6 +162,29 @@ async def test_edits_a_parameter_and_the_vehicle_reports_it(autopilot):
         assert await app.client.get_param("MPC_XY_CRUISE") == pytest.approx(3.5)  # read back from the vehicle
 
 
+async def test_loads_uploads_and_starts_a_mission_file(autopilot):
+    app = app_for(autopilot)
+    async with app.run_test(size=SIZE) as pilot:
+        await connected(pilot, app)
+        await pilot.press("n")
+        screen = await until(pilot, lambda: isinstance(app.screen, MissionScreen) and app.screen, "the screen")
+        screen.query_one("#mission-path").value = str(MISSION)
+        await pilot.press("enter")
+        status = screen.query_one("#mission-status")
+        assert "6 items loaded" in str(status.render())
+        await pilot.click("#upload")
+        await until(pilot, lambda: "uploaded 6 items" in str(status.render()), "the upload")
+        on_board = await app.client.download_mission()  # what the vehicle now holds
+
+        def where(mission):  # MISSION_ITEM_INT carries params as float32: compare what flies
+            return [(it.command, it.frame, it.x, it.y, it.z) for it in mission.items]
+
+        assert where(on_board) == where(read_mission(MISSION))
+        await pilot.click("#start")  # refused: a mission needs the position sensor
+        await until(pilot, lambda: "start refused" in str(status.render()), "the refusal")
+        assert "position sensor" in str(status.render())
+
+
 async def test_arms_takes_off_and_shows_the_altitude_rising(autopilot):
     app = app_for(autopilot)
     async with app.run_test(size=SIZE) as pilot:
@@ -175,6 +206,12 @@ async def test_arms_takes_off_and_shows_the_altitude_rising(autopilot):
         _, alts = app.history.series("alt")
         assert alts[-1] - min(alts) > 0.9  # the plot's series climbs
         await until(pilot, lambda: (app.core.state.altitude_m or 0) > 2.0, "most of the climb")
+        await pilot.press("c")  # the controller, switched in flight
+        choices = await until(pilot, lambda: isinstance(app.screen, ChoiceScreen) and app.screen, "the menu")
+        choices.query_one(OptionList).highlighted = choices.choices.index("SDRE")
+        await pilot.press("enter")
+        await until(pilot, lambda: app.core.state.controller.name == "SDRE", "SDRE")
+        await until(pilot, lambda: "SDRE" in app.query_one("#statusbar").render().plain, "SDRE on the status bar")
 
 
 async def test_rc_override_moves_a_stick_and_the_vehicle_sees_it(autopilot):
@@ -206,3 +243,11 @@ async def test_rc_override_moves_a_stick_and_the_vehicle_sees_it(autopilot):
         await pilot.press("o")
         assert not app.rc_on and not app.screen.has_class("rc-on")
         await until(pilot, lambda: app.core.state.rc.channels_us[:4] == (0, 0, 0, 0), "the channels released")
+        # hold, return (refused without a position sensor: highlighted), land
+        await pilot.press("h")
+        await until(pilot, lambda: app.core.state.mode == "AUTO.LOITER", "hold")
+        await pilot.press("r")
+        await until(pilot, lambda: any(m.level == "refusal" and "RETURN_TO_LAUNCH" in m.text for m in app.messages),
+                    "the refused RTL")  # fmt: skip
+        await pilot.press("l")
+        await until(pilot, lambda: app.core.state.mode == "AUTO.LAND", "land")

@@ -190,3 +190,35 @@ def test_refused_acks_and_warnings_are_highlighted_in_the_log():
     app._core_event(Event(0.0, "ack", 6, "NAV_TAKEOFF: ACCEPTED", 22, 0))
     app._core_event(Event(0.0, "text", 2, "Battery critical"))
     assert [line.level for line in app.messages] == ["refusal", "warning", "info", "refusal"]
+
+
+# ------------------------------------------------------------------ quad-gcs command line
+
+
+@pytest.mark.parametrize(
+    "argv, words",
+    [
+        (["--connect", "tcp:127.0.0.1:5760"], "TCP links are not supported"),
+        (["--connect", "udpin:0.0.0.0:99999"], "out of range"),
+        (["--sysid", "0"], "--sysid: must be in 1..255"),
+        (["--sysid", "one"], "invalid int value"),
+    ],
+)
+def test_quad_gcs_refuses_bad_options(argv, words, capsys):
+    from groundstation.tui.app import main
+
+    with pytest.raises(SystemExit) as exc:
+        main(argv)
+    assert exc.value.code == 2 and words in capsys.readouterr().err
+
+
+def test_quad_gcs_refuses_a_bad_signing_key(tmp_path, capsys):
+    from groundstation.tui.app import main
+
+    key = tmp_path / "key"
+    key.write_text("not a key")
+    key.chmod(0o600)
+    assert main(["--signing-key", str(key)]) == 2
+    assert "--signing-key" in capsys.readouterr().err
+    assert main(["--signing-key", str(tmp_path / "missing")]) == 2
+    assert "--signing-key" in capsys.readouterr().err
