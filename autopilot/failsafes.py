@@ -244,11 +244,11 @@ class FailsafeMonitor:
     def _disarmed(self) -> None:
         """Latched failsafes end with the flight."""
         for flag in (Failsafe.ESTIMATOR, Failsafe.ULTRASONIC, Failsafe.GEOFENCE, Failsafe.CONTROLLER,
-                     Failsafe.OFFBOARD, Failsafe.RC):  # fmt: skip
+                     Failsafe.OFFBOARD, Failsafe.RC, Failsafe.GCS_LINK):  # fmt: skip
             self._clear(flag)
         self._estimator_window.clear()
         self._battery_acted = False
-        self._gcs_acted = False
+        self._gcs_lost_at, self._gcs_acted = None, False
 
     def _gcs(self, i: FailsafeInputs) -> None:
         c, m = self.config, self.modes
@@ -259,10 +259,9 @@ class FailsafeMonitor:
             self._gcs_lost_at, self._gcs_acted = None, False
             return
         if not m.armed:
-            self._gcs_lost_at = None
-            return
-        if Failsafe.GCS_LINK not in self.active:
-            self._gcs_lost_at = i.time_s
+            return  # nothing to protect; the failsafe is a flight's (cleared on disarming)
+        if Failsafe.GCS_LINK not in self.active or self._gcs_lost_at is None:
+            self._gcs_lost_at, self._gcs_acted = i.time_s, False
             if not m.flying:
                 self._raise(Failsafe.GCS_LINK, f"GCS link lost for {c.gcs_timeout_s:g} s on the ground: disarming")
                 m.disarm()

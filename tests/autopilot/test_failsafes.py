@@ -338,3 +338,18 @@ def test_failsafe_never_steps_down_from_a_safer_mode(vehicle):
     f.set_param("GF_MAX_VER_DIST", 1.0)  # breach while landing: return would be a step down from LAND
     f.run(0.2)
     assert f.ap.modes.mode == Mode.LAND and Failsafe.GEOFENCE in f.ap.failsafes.active
+
+
+def test_arming_while_the_gcs_link_is_lost_disarms_again_without_error(vehicle):
+    """Regression: the link lost while disarmed, then an arm command (its heartbeats still lost)."""
+    f = Flight(vehicle)
+    f.ap.params.set("COM_DL_LOSS_T", 1.0)
+    f.run(2.2)
+    f.heartbeat = False
+    f.run(1.5)  # lost, on the ground, disarmed: nothing to do
+    assert not f.ap.failsafes.active & Failsafe.GCS_LINK
+    for _ in range(3):
+        acks, _ = f.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+        assert acks[0].result == M.MAV_RESULT_ACCEPTED
+        f.run(0.1)
+        assert not f.ap.modes.armed and has_text(f, "on the ground: disarming")
