@@ -279,7 +279,7 @@ def run(args, argv: list[str]) -> int:
                   f"{args.out / 'trials.jsonl'}", file=sys.stderr)  # fmt: skip
 
     try:
-        options = dict(progress=show_progress, description=f"{args.study} ({backend.describe()})", on_start=on_start)
+        options = dict(progress=show_progress, description=f"quad-study {args.study}", on_start=on_start)
         staged = getattr(study, "next_stage", None)
         if staged is None:
             results, stats = run_plan(plan, vehicle, backend, args.out, **options)

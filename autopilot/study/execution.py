@@ -139,13 +139,25 @@ def _mp_context():
     return multiprocessing.get_context(method)
 
 
-def _run_pool(todo, vehicle, workers, on_rows) -> int:
-    chunks = chunked(todo, workers)
+def _noop() -> None:
+    return None
+
+
+def _start_pool(workers: int) -> ProcessPoolExecutor | None:
+    """The worker processes, all started now (before any thread of this process, e.g. the progress bar's)."""
     if workers == 1:
+        return None
+    executor = ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(), initializer=_ignore_sigint)
+    executor.submit(_noop).result()  # with fork, the first submit starts every worker
+    return executor
+
+
+def _run_pool(todo, vehicle, executor: ProcessPoolExecutor | None, workers: int, on_rows) -> int:
+    chunks = chunked(todo, workers)
+    if executor is None:
         for chunk in chunks:
             on_rows(run_chunk(vehicle, chunk))
         return 1
-    executor = ProcessPoolExecutor(max_workers=workers, mp_context=_mp_context(), initializer=_ignore_sigint)
     pending = set()
     try:
         pending = {executor.submit(run_chunk, vehicle, c) for c in chunks}
@@ -174,7 +186,7 @@ def _run_pool(todo, vehicle, workers, on_rows) -> int:
 
 
 def _terminate(executor: ProcessPoolExecutor) -> None:
-    processes = list(getattr(executor, "_processes", {}).values())  # no public way to stop running work
+    processes = list((getattr(executor, "_processes", None) or {}).values())  # no public way to stop running work
     executor.shutdown(wait=False, cancel_futures=True)
     for p in processes:
         if p.is_alive():
@@ -276,8 +288,10 @@ def run_plan(plan: list[Trial], vehicle: Vehicle, backend: Backend, store_dir, *
         stats.load_average["start"] = _load()
         if on_start is not None:
             on_start(stats)
+        executor = None
         if todo and backend.kind == "pool":
             warm_up(vehicle, todo)
+            executor = _start_pool(backend.workers)
         slots = 0
         wall0 = time.perf_counter()
         with TrialProgress(len(by_id), len(results), description, enabled=progress) as bar:
@@ -293,9 +307,13 @@ def run_plan(plan: list[Trial], vehicle: Vehicle, backend: Backend, store_dir, *
                 if not todo:
                     pass
                 elif backend.kind == "pool":
-                    slots = _run_pool(todo, vehicle, backend.workers, on_rows)
+                    slots = _run_pool(todo, vehicle, executor, backend.workers, on_rows)
                 else:
                     slots = _run_dask(todo, vehicle, backend, on_rows)
+            except BaseException:
+                if executor is not None:
+                    _terminate(executor)
+                raise
             finally:
                 stats.wall_s = time.perf_counter() - wall0
                 stats.slots = slots
