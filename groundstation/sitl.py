@@ -211,7 +211,9 @@ def build_parser() -> argparse.ArgumentParser:
         prog="quad-sitl",
         description="Start quad-autopilot (every option not listed here is passed to it) and the quad-gcs "
         "ground station attached to it, in this terminal; stop the autopilot when the ground station exits.",
-        epilog="Example: quad-sitl --controller sdre --position-sensor --speedup 1",
+        epilog="Autopilot options: see quad-autopilot --help (--mavlink adds more links, e.g. "
+        "udpout:127.0.0.1:14550 for QGroundControl too). Example: quad-sitl --controller sdre --position-sensor",
+        allow_abbrev=False,  # an abbreviation must never swallow an autopilot option
     )
     p.add_argument("--gcs-port", type=int, default=0, metavar="PORT",
                    help="local UDP port for the ground station (default: a free one)")  # fmt: skip

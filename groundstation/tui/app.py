@@ -225,8 +225,8 @@ class GcsApp(App):
             yield AttitudePanel(id="attitude")
             yield TelemetryPanel(id="telemetry")
         with Horizontal(id="plots"):
-            yield HistoryPlot(self.history, {"alt": "estimate", "sonar": "sonar"}, "m", id="alt-plot")
-            yield HistoryPlot(self.history, {"roll": "roll", "pitch": "pitch"}, "deg", id="att-plot")
+            yield HistoryPlot(self.history, {"alt": "estimate", "sonar": "sonar"}, id="alt-plot")
+            yield HistoryPlot(self.history, {"roll": "roll", "pitch": "pitch"}, id="att-plot")
         yield MessageLog(id="log")
         yield Footer(compact=True)
 
@@ -269,7 +269,7 @@ class GcsApp(App):
         self.main.query_one(AttitudePanel).show(view)
         bar = self.main.query_one(RcBar)
         bar.sending = self.rc_on
-        bar.channels_us = self.sticks.state.channels_us()[:4]
+        bar.channels_us = self.sticks.state.channels_us()
         self._check_companion()
 
     def redraw_plots(self) -> None:
@@ -506,7 +506,7 @@ class GcsApp(App):
 
     def _send_sticks(self, force: bool = False) -> None:
         """Hand the sticks to the client, which repeats them at RC_RATE_HZ until they change or are released."""
-        channels = self.sticks.state.channels_us()[:4]
+        channels = self.sticks.state.channels_us()
         if self.client is None or (channels == self._rc_channels and not force):
             return
         self._rc_channels = channels
@@ -531,7 +531,7 @@ class GcsApp(App):
     def action_stick(self, axis: str, direction: int) -> None:
         self.sticks.nudge(axis, direction, time.monotonic())
         self._send_sticks()
-        self.main.query_one(RcBar).channels_us = self.sticks.state.channels_us()[:4]
+        self.main.query_one(RcBar).channels_us = self.sticks.state.channels_us()
 
     def action_centre_sticks(self) -> None:
         self.sticks.centre()

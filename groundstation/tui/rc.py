@@ -9,8 +9,8 @@ a mode-2 transmitter): it stays where it was put.
 Channels follow the autopilot's RC_CHANNELS_OVERRIDE convention (README):
 ch1 roll (2000 = right), ch2 pitch (1000 = stick forward, nose down), ch3
 throttle (1000 = idle, 1500 = hover / hold altitude, 2000 = full), ch4 yaw
-(2000 = right).  Released channels are 0 for 1-8 (MAVLink: "release back to
-the RC radio"); UINT16_MAX means "leave this channel as it is".
+(2000 = right).  Sending, repeating and releasing them is the client's job
+(`VehicleClient.rc_override`, `VehicleClient.release_rc`).
 """
 
 from __future__ import annotations
@@ -18,11 +18,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-__all__ = ["AXES", "RELEASE_CHANNELS", "UINT16_MAX", "RcSticks", "StickState"]
+__all__ = ["AXES", "RcSticks", "StickState"]
 
-UINT16_MAX = 65535
-#: Channels 1-8 released to the radio, 9-18 left alone (the spec's values).
-RELEASE_CHANNELS: tuple[int, ...] = (0,) * 8 + (UINT16_MAX,) * 10
 #: The four axes a key can move.
 AXES = ("roll", "pitch", "yaw", "throttle")
 
@@ -39,18 +36,14 @@ class StickState:
     yaw: float = 0.0
     throttle: float = 0.5
 
-    def channels_us(self) -> tuple[int, ...]:
-        """RC_CHANNELS_OVERRIDE ``chan1_raw``..``chan18_raw``: sticks on 1-4, the rest left alone."""
+    def channels_us(self) -> tuple[int, int, int, int]:
+        """RC channels 1-4 (µs): roll, pitch, throttle, yaw."""
         return (
-            (
-                _pwm(1500 + 500 * self.roll),
-                _pwm(1500 - 500 * self.pitch),  # 1000 = stick forward
-                _pwm(1000 + 1000 * self.throttle),
-                _pwm(1500 + 500 * self.yaw),
-            )
-            + (UINT16_MAX,) * 4
-            + (0,) * 10
-        )  # ch9-18: 0 = ignore
+            _pwm(1500 + 500 * self.roll),
+            _pwm(1500 - 500 * self.pitch),  # 1000 = stick forward
+            _pwm(1000 + 1000 * self.throttle),
+            _pwm(1500 + 500 * self.yaw),
+        )
 
 
 def _pwm(us: float) -> int:

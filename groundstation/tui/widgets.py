@@ -110,16 +110,13 @@ class HistoryPlot(PlotextPlot):
     ----------
     history : History
     series : dict
-        Series name to legend label.
-    unit : str
-        Y axis label.
+        Series name to legend label (the unit goes in the border title).
     """
 
-    def __init__(self, history: History, series: dict[str, str], unit: str, *, id: str | None = None) -> None:
+    def __init__(self, history: History, series: dict[str, str], *, id: str | None = None) -> None:
         super().__init__(id=id)
         self.history = history
         self.series_labels = series
-        self.unit = unit
         self._drawn_version = -1
 
     def on_mount(self) -> None:
@@ -133,8 +130,10 @@ class HistoryPlot(PlotextPlot):
         plt = self.plt
         plt.clear_data()
         plt.clear_figure()
-        plt.xlim(-self.history.window_s, 0)
-        plt.xticks([-30, -20, -10, 0], ["-30 s", "-20", "-10", "0"]) if self.history.window_s == 30.0 else None
+        window = self.history.window_s
+        plt.xlim(-window, 0)
+        ticks = [-window, -2 * window / 3, -window / 3, 0.0]  # seconds before now; the unit on the first
+        plt.xticks(ticks, [f"{ticks[0]:g} s"] + [f"{t:g}" for t in ticks[1:]])
         plotted = False
         markers = ("braille", "dot", "fhd")
         for i, (name, label) in enumerate(self.series_labels.items()):

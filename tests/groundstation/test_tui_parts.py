@@ -8,7 +8,7 @@ import pytest
 
 from groundstation.tui.attitude import horizon_cells
 from groundstation.tui.history import History
-from groundstation.tui.rc import RELEASE_CHANNELS, UINT16_MAX, RcSticks, StickState
+from groundstation.tui.rc import RcSticks, StickState
 from groundstation.tui.setpoint import Fence, parse_setpoint
 from groundstation.tui.views import LinkView, StatusView, format_link, format_status
 
@@ -16,21 +16,12 @@ from groundstation.tui.views import LinkView, StatusView, format_link, format_st
 
 
 def test_centred_sticks_are_the_autopilots_hover_channels():
-    ch = StickState().channels_us()
-    assert len(ch) == 18
-    assert ch[:4] == (1500, 1500, 1500, 1500)  # roll, pitch, throttle (hover), yaw
-    assert ch[4:8] == (UINT16_MAX,) * 4  # ch5-8 left alone
-    assert ch[8:] == (0,) * 10  # ch9-18: 0 = ignore
+    assert StickState().channels_us() == (1500, 1500, 1500, 1500)  # roll, pitch, throttle (hover), yaw
 
 
 def test_pitch_forward_is_1000_as_the_autopilot_reads_it():
     ch = StickState(roll=1.0, pitch=1.0, yaw=-1.0, throttle=1.0).channels_us()
-    assert ch[:4] == (2000, 1000, 2000, 1000)
-
-
-def test_release_is_zero_on_channels_1_to_8():
-    assert RELEASE_CHANNELS[:8] == (0,) * 8
-    assert all(v == UINT16_MAX for v in RELEASE_CHANNELS[8:])  # 9-18: leave alone
+    assert ch == (2000, 1000, 2000, 1000)
 
 
 def test_sprung_sticks_hold_then_centre_and_throttle_stays():
