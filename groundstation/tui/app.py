@@ -294,7 +294,11 @@ class GcsApp(App):
         """Open the link and keep it: the client reconnects by itself when the autopilot restarts."""
         from groundstation.client import VehicleClient
 
-        client = VehicleClient(url=self.url)
+        try:
+            client = VehicleClient(url=self.url)
+        except ValueError as exc:
+            self.log_line(str(exc), "refusal")
+            return
         self.attach(client.core)
         self.client = client
         while not client.closed:
@@ -349,14 +353,14 @@ class GcsApp(App):
         state = None if self.core is None else self.core.state
         armed = state is not None and state.armed
         in_air = state is not None and state.landed_state_value not in (None, mavlink.MAV_LANDED_STATE_ON_GROUND)
-        if armed:
-            question = "DISARM in the air? The rotors stop and it falls." if in_air else "Disarm?"
+        if armed:  # in the air only a forced disarm stops the rotors (the vehicle refuses a plain one)
+            question = "FORCE DISARM in the air? The rotors stop and it falls." if in_air else "Disarm?"
         else:
             question = "Arm? The rotors will spin."
 
         def answered(yes: bool | None) -> None:
             if yes:
-                self.command("disarm" if armed else "arm", lambda c: c.disarm() if armed else c.arm())
+                self.command("disarm" if armed else "arm", lambda c: c.disarm(force=in_air) if armed else c.arm())
 
         self.push_screen(ConfirmScreen(question), answered)
 
