@@ -126,7 +126,8 @@ Waiting
 ``wait_for(predicate, timeout_s, what)`` waits until ``predicate(state)``
 holds (checked on every message); ``wait_altitude(alt_m, tolerance_m)``,
 ``wait_landed()``, ``wait_disarmed()``, ``wait_armed()``, ``wait_mode(name)``
-are built on it.  All raise `WaitTimeout` (a `TimeoutError`) naming the
+are built on it, and count only telemetry that arrived after they began (the
+last HEARTBEAT before a command still shows the vehicle as it was).  All raise `WaitTimeout` (a `TimeoutError`) naming the
 condition and the last value seen.
 
 PX4 and ArduPilot SITL
@@ -607,32 +608,45 @@ class VehicleClient:
             with contextlib.suppress(ValueError):
                 self._waiters.remove(entry)
 
+    # The waits below are satisfied only by telemetry that arrived after they began: right after a command,
+    # the last HEARTBEAT or EXTENDED_SYS_STATE may still describe the vehicle as it was before.
     async def wait_altitude(self, alt_m: float, tolerance_m: float = 0.15, timeout_s: float = 30.0) -> VehicleState:
-        """Wait until the altitude above home is within ``tolerance_m`` of ``alt_m``."""
+        """Wait until the altitude above home, from a position received from now on, is within ``tolerance_m``."""
         _check_finite(alt_m=alt_m, tolerance_m=tolerance_m)
-        return await self.wait_for(
-            lambda s: s.altitude_m is not None and abs(s.altitude_m - alt_m) <= tolerance_m, timeout_s,
-            f"altitude {alt_m:g} m (±{tolerance_m:g})", lambda s: f"altitude {s.altitude_m}",
-        )  # fmt: skip
+        since = self._now()
+
+        def fresh(s: VehicleState) -> bool:
+            p = s.global_position or s.local_position
+            return p is not None and p.time_s >= since and abs(s.altitude_m - alt_m) <= tolerance_m
+
+        return await self.wait_for(fresh, timeout_s, f"altitude {alt_m:g} m (±{tolerance_m:g})",
+                                   lambda s: f"altitude {s.altitude_m}")  # fmt: skip
 
     async def wait_landed(self, timeout_s: float = 60.0) -> VehicleState:
-        """Wait until the vehicle reports MAV_LANDED_STATE_ON_GROUND."""
-        return await self.wait_for(lambda s: s.landed_state == "ON_GROUND", timeout_s, "landed",
-                                   lambda s: f"landed state {s.landed_state}")  # fmt: skip
+        """Wait until an EXTENDED_SYS_STATE received from now on says MAV_LANDED_STATE_ON_GROUND."""
+        since = self._now()
+        return await self.wait_for(
+            lambda s: s.landed_state == "ON_GROUND" and s.landed_state_time_s >= since, timeout_s, "landed",
+            lambda s: f"landed state {s.landed_state}",
+        )  # fmt: skip
+
+    @staticmethod
+    def _heartbeat_since(since: float, cond: Callable[[VehicleState], bool]) -> Callable[[VehicleState], bool]:
+        return lambda s: s.heartbeat is not None and s.heartbeat.time_s >= since and cond(s)
 
     async def wait_disarmed(self, timeout_s: float = 60.0) -> VehicleState:
-        """Wait until the HEARTBEAT says disarmed."""
-        return await self.wait_for(lambda s: s.heartbeat is not None and not s.armed, timeout_s, "disarmed")
+        """Wait until a HEARTBEAT received from now on says disarmed."""
+        return await self.wait_for(self._heartbeat_since(self._now(), lambda s: not s.armed), timeout_s, "disarmed")
 
     async def wait_armed(self, timeout_s: float = 10.0) -> VehicleState:
-        """Wait until the HEARTBEAT says armed."""
-        return await self.wait_for(lambda s: s.armed, timeout_s, "armed")
+        """Wait until a HEARTBEAT received from now on says armed."""
+        return await self.wait_for(self._heartbeat_since(self._now(), lambda s: s.armed), timeout_s, "armed")
 
     async def wait_mode(self, name: str, timeout_s: float = 10.0) -> VehicleState:
-        """Wait until the vehicle reports flight mode ``name`` (as `VehicleState.mode` spells it)."""
+        """Wait until a HEARTBEAT received from now on reports flight mode ``name`` (as `VehicleState.mode` spells it)."""
         want = name.upper()
-        return await self.wait_for(lambda s: (s.mode or "").upper() == want, timeout_s, f"mode {name}",
-                                   lambda s: f"mode {s.mode}")  # fmt: skip
+        return await self.wait_for(self._heartbeat_since(self._now(), lambda s: (s.mode or "").upper() == want),
+                                   timeout_s, f"mode {name}", lambda s: f"mode {s.mode}")  # fmt: skip
 
     async def wait_mission_item_reached(self, seq: int, timeout_s: float = 60.0) -> VehicleState:
         """Wait until MISSION_ITEM_REACHED for item ``seq`` (numbered as in the uploaded mission, from 0)."""
@@ -651,7 +665,7 @@ class VehicleClient:
 
     # ================================================================ commands
     async def command(self, command: int, *params: float, use_int: bool = False, frame: int = 0, x: int = 0,
-                      y: int = 0, timeout_s: float = 1.0, retries: int = 4):  # fmt: skip
+                      y: int = 0, timeout_s: float = 1.5, retries: int = 4):  # fmt: skip
         """Send one MAV_CMD and wait for its ACK (see the module docs for retries).
 
         Parameters

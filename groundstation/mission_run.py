@@ -23,7 +23,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 
 from autopilot.mavlink._dialect import mavlink
-from groundstation.errors import VehicleError, WaitTimeout
+from groundstation.errors import CommandError, VehicleError, WaitTimeout
 from groundstation.missions import COMMAND_NAMES, FRAME_GLOBAL, FRAME_LOCAL_NED, GLOBAL_FRAMES, Mission, MissionItem
 from sim.frames import geodetic_to_ned
 
@@ -266,7 +266,8 @@ async def run_mission(client, mission: Mission, *, timeout_s: float = 300.0, fil
         await client.upload_mission(mission)
         report.uploaded = True
         await client.arm(wait_ready_s=arm_timeout_s)
-        tracker.start(loop.time())
+        armed_at = loop.time()
+        tracker.start(armed_at)
         await client.start_mission()
         report.started = True
         deadline = tracker.start_s + timeout_s
@@ -278,7 +279,8 @@ async def run_mission(client, mission: Mission, *, timeout_s: float = 300.0, fil
                 report.error = f"timeout: {timeout_s:g} s passed with item {k} of {len(mission.items)} not reached"
                 break
             state = client.state
-            if not state.armed and now - tracker.start_s > 2.0:
+            hb = state.heartbeat
+            if hb is not None and hb.time_s > armed_at and not state.armed:  # a heartbeat newer than the arm
                 report.error = f"the vehicle disarmed before item {tracker.current} was reached"
                 break
             if progress is not None and now >= next_progress:
@@ -299,12 +301,15 @@ async def run_mission(client, mission: Mission, *, timeout_s: float = 300.0, fil
 
 
 async def _land_and_disarm(client, report: MissionReport) -> None:
-    """Land (unless on the ground) and disarm (the vehicle's auto-disarm, else a command), bounded."""
+    """Land and disarm (the vehicle's auto-disarm, else a command), bounded; judged by telemetry from now on.
+
+    The land command goes out whatever the last telemetry said: it may predate the takeoff.  A vehicle
+    already on the ground and disarmed refuses it, which is fine.
+    """
     try:
-        if client.state.landed_state != "ON_GROUND" and client.state.armed:
-            with contextlib.suppress(VehicleError):
-                await client.land()
-            await client.wait_landed(timeout_s=60.0)
+        with contextlib.suppress(CommandError):
+            await client.land()
+        await client.wait_landed(timeout_s=60.0)
         report.landed = True
         if client.state.armed:
             try:

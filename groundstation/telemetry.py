@@ -374,6 +374,7 @@ class VehicleState:
     mission: MissionProgress | None = None
     vfr_hud: VfrHud | None = None
     landed_state_value: int | None = None  # MAV_LANDED_STATE from EXTENDED_SYS_STATE
+    landed_state_time_s: float | None = None  # when that EXTENDED_SYS_STATE arrived (receiver clock)
 
     @property
     def mode(self) -> str | None:
@@ -622,3 +623,4 @@ class TelemetryTracker:
 
     def _on_extended_sys_state(self, m, t: float) -> None:
         self._records["landed_state_value"] = int(m.landed_state)
+        self._records["landed_state_time_s"] = t

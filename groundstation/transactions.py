@@ -195,7 +195,7 @@ class CommandTransaction(Transaction):
     """
 
     def __init__(self, command: int, params: Sequence[float] = (), *, use_int: bool = False, frame: int = 0,
-                 x: int = 0, y: int = 0, timeout_s: float = 1.0, retries: int = 4,
+                 x: int = 0, y: int = 0, timeout_s: float = 1.5, retries: int = 4,
                  in_progress_timeout_s: float = 30.0, reason_grace_s: float = 0.3):  # fmt: skip
         super().__init__(reason_grace_s=reason_grace_s)
         p = [float(v) for v in params] + [0.0] * (7 - len(params))

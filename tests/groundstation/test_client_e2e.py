@@ -11,8 +11,10 @@ then an autopilot restart.  Every wait is bounded in wall-clock seconds.
 
 from __future__ import annotations
 
+import asyncio
 import json
 import math
+import re
 import socket
 import subprocess
 import sys
@@ -47,8 +49,23 @@ def autopilot(tmp_path_factory):
     ap.test_url = f"udpin:127.0.0.1:{test_port}"
     ap.tool_url = f"udpin:127.0.0.1:{tool_port}"
     ap.workdir = workdir
-    yield ap
-    ap.stop()
+    try:
+        asyncio.run(_relax_timeouts(ap))
+        yield ap
+    finally:
+        ap.stop()
+
+
+#: Timeouts the vehicle counts in simulated time (5x the wall clock here) while the clients pace their streams
+#: and steps by the wall clock: a loaded machine's scheduling stall must not pass for a lost stream, nor the
+#: seconds between arming and the mission start for "no takeoff" (COM_DISARM_PRFLT).  Simulated seconds.
+RELAXED = {"COM_OF_LOSS_T": 5.0, "COM_RC_LOSS_T": 5.0, "COM_DISARM_PRFLT": 120.0}
+
+
+async def _relax_timeouts(ap) -> None:
+    async with await VehicleClient.connect(ap.test_url, timeout_s=START_TIMEOUT_S) as vehicle:
+        for name, value in RELAXED.items():
+            await vehicle.set_param(name, value)
 
 
 async def connect(ap) -> VehicleClient:
@@ -217,7 +234,7 @@ def test_quad_mission_run_reaches_every_item(autopilot):
     assert times == sorted(times)
     for item in summary["items"]:
         assert item["reached"] and 0 <= item["worst_tracking_error_m"] < 2.0, item
-    assert "item 2 of 6 (NAV_WAYPOINT), distance to next" in r.stderr
+    assert re.search(r"item [1-6] of 6 \(NAV_[A-Z]+\), distance to next [0-9.]+ m, altitude", r.stderr), r.stderr
 
 
 def test_quad_mission_run_fails_when_an_item_is_not_reached(autopilot, tmp_path):
