@@ -13,6 +13,8 @@ import struct
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from autopilot.mavlink._dialect import mavlink as M
 from autopilot.mavlink.codec import Codec
@@ -507,3 +509,44 @@ def test_tlog_replay_drives_the_core(tmp_path):
     assert s.armed and s.altitude_m == pytest.approx(1.9)
     assert core.events[-1].text == "Takeoff complete"
     assert s.link.packets_received == 22 and s.link.packets_lost == 0
+
+
+_VALID_TRAFFIC = [
+    heartbeat(),
+    M.MAVLink_attitude_message(10, 0.1, 0.2, 0.3, 0, 0, 0),
+    M.MAVLink_global_position_int_message(10, 473977420, 85455940, 488000, 0, 0, 0, 0, 0),
+    M.MAVLink_statustext_message(4, b"x" * 50, 3, 0),
+    M.MAVLink_statustext_message(4, b"end", 3, 1),
+    M.MAVLink_command_ack_message(400, 0, 0, 0, 255, 190),
+    M.MAVLink_param_value_message(b"QP_CTRL", 0.0, M.MAV_PARAM_TYPE_INT32, 42, 0),
+    M.MAVLink_mission_request_int_message(255, 190, 0, 0),
+    M.MAVLink_mission_ack_message(255, 190, 0, 0),
+    M.MAVLink_named_value_float_message(10, b"ctrl_sdre", 1.0),
+    M.MAVLink_mission_item_reached_message(2),
+    M.MAVLink_extended_sys_state_message(0, 2),
+]
+
+
+@settings(max_examples=300)
+@given(st.lists(st.tuples(st.integers(0, len(_VALID_TRAFFIC) - 1), st.integers(0, 300), st.integers(0, 255),
+                          st.booleans()), min_size=1, max_size=40))  # fmt: skip
+def test_fuzz_mutated_valid_traffic_never_raises(mutations):
+    """Valid frames with a byte changed or cut short, with transactions in flight: counted, never raised."""
+    v = Codec(*VEHICLE)
+    core = ClientCore()
+    core.receive(v.encode(heartbeat()), 0.0)
+    for t in (CommandTransaction(400, (1,)), ParamList(), MissionUpload(mission_items(3)), MissionDownload()):
+        core.submit(t, 0.0)
+    for i, (which, pos, xor, cut) in enumerate(mutations):
+        frame = bytearray(v.encode(_VALID_TRAFFIC[which]))
+        pos %= len(frame)
+        if cut:
+            frame = frame[:pos]
+        else:
+            frame[pos] ^= xor
+        now = 0.01 * (i + 1)
+        core.receive(bytes(frame), now)
+        core.tick(now)
+    assert core.handler_errors == 0
+    s = core.state
+    assert s.link.packets_received + s.link.bad_packets >= 1
