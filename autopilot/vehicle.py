@@ -148,7 +148,9 @@ class Autopilot:
         self._gyro_bias_injected = np.zeros(3)  # FLU, rad/s: what SIM_GYR_BIAS_* added so far
         self.blackout_until_s = -math.inf
         self.blackout_dropped = 0  # datagrams in and out lost to SIM_LINK_BLK
+        self.rx_datagrams = 0  # every datagram handed to receive()
         self.rx_flood_dropped = 0  # datagrams dropped for the receive budget
+        self.failsafe_errors = 0  # the failsafe monitor raised (a bug; logged, telemetered as fs_errors)
         self._rx_spent_s = 0.0
         self._rx_count = 0
         self._apply_sim_params()  # a parameter file may have set wind, tosses, faults
@@ -279,6 +281,7 @@ class Autopilot:
         this control period's datagrams have cost `RX_BUDGET_FRACTION` of
         the period (a flood: counted in ``rx_flood_dropped``).
         """
+        self.rx_datagrams += 1
         if self.time_s < self.blackout_until_s:
             self.blackout_dropped += 1
             return []
@@ -298,7 +301,13 @@ class Autopilot:
         self._run_fault_schedule()
         est = self.onboard.estimator.estimate
         estimate = Estimate(est.x[0:3], est.x[3:6], est.x[6:9], position_valid=self.options.position_sensor)
-        self.failsafes.update(self._failsafe_inputs(est.x, link_now_s))
+        try:
+            self.failsafes.update(self._failsafe_inputs(est.x, link_now_s))
+        except Exception:  # a bug in a failsafe must not take the control loop down with it
+            self.failsafe_errors += 1
+            _log.exception("failsafe monitor raised")
+            if self.failsafe_errors == 1:
+                self.protocol.announce("Failsafe monitor error (see the log); flying on", M.MAV_SEVERITY_CRITICAL)
         thrust_cmd = None if self.onboard.last_output is None else float(self.onboard.last_output.wrench_applied[0])
         setpoint = self.modes.update(self.time_s, estimate, thrust_cmd)
         if self.modes.needs_controller_reset:
@@ -421,11 +430,12 @@ class Autopilot:
         """Every class of input, good and refused, as NAMED_VALUE_FLOAT names (10 characters at most)."""
         p, c, cmd = self.protocol.counters, self.protocol.codec.counters, self.protocol.commands.counters
         out = {
-            "rx_msgs": c.messages, "rx_badcrc": c.bad_crc, "rx_badmag": c.bad_magic, "rx_trunc": c.truncated,
+            "rx_dgrams": self.rx_datagrams, "rx_msgs": c.messages, "rx_badcrc": c.bad_crc, "rx_badmag": c.bad_magic, "rx_trunc": c.truncated,
             "rx_unkid": c.unknown_id, "rx_badhdr": c.bad_header + c.other_errors, "rx_wrongtg": p.wrong_target,
             "rx_badval": p.bad_values + cmd.bad_params, "rx_rcsysid": p.rc_refused_sysid, "rx_flood": self.rx_flood_dropped,
             "rx_blkout": self.blackout_dropped, "cmd_refuse": cmd.refused, "sp_refuse": p.setpoints_refused,
             "par_refuse": self.protocol.param_protocol.counters.sets_refused, "rx_errors": p.handler_errors,
+            "fs_errors": self.failsafe_errors,
         }  # fmt: skip
         signing = self.protocol.codec.signing
         if signing is not None:

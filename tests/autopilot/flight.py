@@ -116,6 +116,7 @@ class Flight:
                 self.last_heartbeat_s = self.ap.time_s
                 self._next_heartbeat_s = self.ap.time_s + 1.0
             out += self.decode(self.ap.step())
+            assert self.ap.failsafe_errors == 0, "the failsafe monitor raised (see the log)"
             self.z_true.append((self.ap.time_s, float(self.ap.world.truth.position_m[2])))
         return out
 
