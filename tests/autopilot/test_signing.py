@@ -124,6 +124,7 @@ def test_unsigned_and_badly_signed_input_is_ignored_and_the_first_refusal_announ
         M.MAVLink_set_mode_message(1, 1, 6 << 16),
     ]
     for msg in hostile:
+        signed.step()  # one pair per control period: none is cut by the receive budget
         assert signed.send(msg, intruder) == []
         assert signed.send(msg, wrong_key) == []
     signed.run(0.2)
