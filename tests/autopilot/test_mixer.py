@@ -79,9 +79,17 @@ def test_roll_pitch_kept_whenever_feasible(w):
 @settings(max_examples=500, deadline=None)
 @given(plausible)
 def test_collective_yields_only_to_roll_pitch_and_yaw_goes_first(w):
-    """With roll/pitch feasible, the collective is the demand clipped to what roll/pitch allow (yaw does not move it)."""
+    """With roll/pitch feasible, the collective is the demand clipped to what roll/pitch allow (yaw does not move it).
+
+    A demand that fits whole is applied whole, even where roll/pitch alone would clip the collective (yaw can
+    pull the rotor that roll/pitch push over its limit back inside: w = (10, 0.75, 0, 0.0625) N, N m).
+    """
     out = MIXER.mix(w)
     if not _roll_pitch_feasible(w):
+        return
+    whole = MIXER.allocation_inv @ np.asarray(w)
+    if np.all((whole >= S_MIN) & (whole <= S_MAX)):
+        np.testing.assert_allclose(out.wrench_applied, w, rtol=1e-9, atol=1e-9 * BOUND.max())
         return
     s_rp = MIXER.allocation_inv[:, 1:3] @ np.asarray(w[1:3])
     col = MIXER.allocation_inv[:, 0]
