@@ -158,7 +158,10 @@ def _hostile_flight(samples: int, traffic: HostileTraffic | None) -> dict:
                 "fs_errors",
             )
         },  # fmt: skip
-        "every_counter_telemetered": all(shown.get(k) == v for k, v in counters.items()),
+        # (rx_dgrams and rx_msgs still move with the GCS heartbeat; the hostile classes' counters do not)
+        "every_counter_telemetered": all(
+            shown.get(k) == counters[k] for k in counters if k not in ("rx_dgrams", "rx_msgs")
+        ),  # fmt: skip
         "mode_kept": mode_kept,
         "simulated_s": round(samples * ap.dt_s, 2),
         "max_position_deviation_m": round(worst_3d, 4),
@@ -551,6 +554,13 @@ def udp_flood(seconds: float) -> dict:
             p.poll(0.02)
         z_set = p.last["SIM_STATE"].alt  # AMSL of the truth, hovering
         mode_before = p.last["HEARTBEAT"].custom_mode
+        calm, calm_end = 0.0, time.monotonic() + seconds / 2  # the baseline: the same hover without the flood
+        while time.monotonic() < calm_end:
+            m = p.poll(0.02)
+            if m is not None and m.get_type() == "SIM_STATE":
+                calm = max(calm, abs(m.alt - z_set))
+        p.wait("NAMED_VALUE_FLOAT", lambda m: m.name == "miss_pct")
+        miss0, t0_ms = p.named["miss_pct"], p.last["NAMED_VALUE_FLOAT"].time_boot_ms
         host, port = next(iter(p.gcs.clients))
         traffic = HostileTraffic(np.random.default_rng(9))
         pool = [traffic.datagram(k) for k in MIX for _ in range(300)] + traffic.flood(600)
@@ -568,6 +578,9 @@ def udp_flood(seconds: float) -> dict:
                 z_samples += 1
         sent = int(flooder.communicate(timeout=30)[0].strip() or 0)
         os.unlink(tmp.name)
+        p.wait("NAMED_VALUE_FLOAT", lambda m: m.name == "miss_pct")
+        miss1, t1_ms = p.named["miss_pct"], p.last["NAMED_VALUE_FLOAT"].time_boot_ms
+        flood_miss = (miss1 * t1_ms - miss0 * t0_ms) / max(t1_ms - t0_ms, 1)  # the misses of the flood's samples
         tail = time.monotonic() + 3
         while time.monotonic() < tail:
             m = p.poll(0.02)
@@ -580,7 +593,9 @@ def udp_flood(seconds: float) -> dict:
                 "vehicle_alive": alive, "mode_kept": p.last["HEARTBEAT"].custom_mode == mode_before,
                 "sim_state_samples": z_samples, "max_altitude_deviation_m": round(float(worst), 4),
                 "errors_comm_in_sys_status": p.last["SYS_STATUS"].errors_comm,
-                "deadline_miss_pct": round(p.named.get("miss_pct", math.nan), 2),
+                "deadline_miss_pct_during_flood": round(flood_miss, 2),
+                "deadline_miss_pct_before_flood": round(miss0, 2),
+                "max_altitude_deviation_before_flood_m": round(float(calm), 4),
                 "vehicle_counted": {k: p.named.get(k) for k in ("rx_dgrams", "rx_badmag", "rx_badcrc", "rx_trunc", "rx_unkid",
                                                                 "rx_wrongtg", "rx_badval", "rx_flood")}}  # fmt: skip
     finally:

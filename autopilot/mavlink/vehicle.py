@@ -34,8 +34,13 @@ the codec's `ParseCounters`, the signing counters) and telemetered.
 STATUSTEXTs that answer refused input (bad setpoints, refused commands) are
 limited to `REFUSAL_TEXTS_PER_S` a second (bursts of `REFUSAL_TEXT_BURST`), so a flood of bad packets cannot
 turn the vehicle into an amplifier; COMMAND_ACKs are never suppressed.
-With signing on (`Codec.enable_signing`), unsigned and badly signed frames
-never reach `handle`; the first refusal of each kind is announced.
+With signing on (`Codec.enable_signing`), unsigned, badly signed and
+replayed frames never reach `handle`; the first refusal of each kind is
+announced.  Read-only requests (PARAM_REQUEST_LIST, MISSION_REQUEST_LIST,
+REQUEST_MESSAGE...) are refused unsigned too, as PX4 and ArduPilot do:
+answering them would hand the configuration to anyone and let one small
+forged request draw dozens of replies.  Telemetry keeps flowing, signed.
+SETUP_SIGNING is ignored: the key comes only from ``--signing-key``.
 """
 
 from __future__ import annotations
