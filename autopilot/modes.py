@@ -25,6 +25,15 @@ motion, low collective thrust and no setpoint asking to climb, for 0.5 s.
 Armed on the ground, the rotors idle (``update`` returns None) except in
 MANUAL, until a takeoff command, a mission, the throttle stick (ALTCTL,
 POSCTL, above 60 %) or an offboard setpoint above the ground lifts off.
+In LAND, an estimate that stays low and still for 2 s is landed whatever
+the thrust (a controller fighting a failed attitude estimate on the ground
+does not command low thrust).
+
+Two failsafes live here because they need the machine's internals: the
+offboard stream lost for COM_OF_LOSS_T (COM_OBL_RC_ACT: hold by default)
+and the RC override silent for COM_RC_LOSS_T (the sticks are released:
+centred sticks hold the altitude; MANUAL falls back to ALTCTL).  The others
+are :mod:`autopilot.failsafes`, acting through the same commands.
 """
 
 from __future__ import annotations
