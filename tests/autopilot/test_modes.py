@@ -1254,10 +1254,13 @@ def test_carrot_never_jumps(commands):
     sim = flying(2.0)
     start = len(sim.log) - 1
     vh = CFG.cruise_speed_m_s
+    mission_speeds = [step.speed_m_s for step in MISSION if step.kind == "speed"]
     for cmd in commands:
         apply(sim, cmd)
         if cmd[0] == "speed":
             vh = max(vh, cmd[1])
+        elif cmd[0] in ("mission", "current"):  # the mission's own speed change may be run (or jumped to)
+            vh = max(vh, *mission_speeds)
         sim.run(0.1)
     sim.run(0.5)
     vv = max(CFG.climb_speed_m_s, CFG.land_speed_m_s)
