@@ -14,8 +14,11 @@ from hypothesis import settings  # noqa: E402
 from sim.params import load_vehicle  # noqa: E402
 
 # Shared, noisy machines: no per-example deadlines (they flake, they test nothing).
-settings.register_profile("quadpilot", deadline=None, print_blob=True)
-settings.load_profile("quadpilot")
+# The suite is deterministic (the same examples on every run and machine, so CI never fails on a new random
+# draw); `HYPOTHESIS_PROFILE=explore python -m pytest` searches afresh with more examples, to find new bugs.
+settings.register_profile("quadpilot", deadline=None, print_blob=True, derandomize=True)
+settings.register_profile("explore", deadline=None, print_blob=True, max_examples=1000)
+settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "quadpilot"))
 
 
 @pytest.fixture(scope="session")
