@@ -10,18 +10,27 @@ and anything else bytewise.
 Under bytewise encoding some integers travel as bit patterns that are
 signalling NaNs, which a Python float cannot carry unchanged; so values are
 read from the frame's raw bytes when the message came off the wire, and
-PARAM_SET packs the exact bytes.  (The vehicle side has its own copy of this
-in ``autopilot.mavlink.params``, which the ground station may not import:
-the two ends share only MAVLink.)
+PARAM_SET packs the exact bytes.  The bytes themselves are encoded and
+decoded by ``autopilot.mavlink.param_encoding``, the module the vehicle's
+parameter protocol uses too, so the two ends cannot disagree.
 """
 
 from __future__ import annotations
 
 import math
-import struct
 from dataclasses import dataclass
 
 from autopilot.mavlink._dialect import mavlink
+from autopilot.mavlink.param_encoding import (
+    BYTEWISE,
+    C_CAST,
+    INT_TYPES,
+    RawParamSetMessage,
+    decode_param_bytes,
+    encode_param_bytes,
+    f32,
+    param_value_bytes,
+)
 
 __all__ = [
     "BYTEWISE",
@@ -33,18 +42,7 @@ __all__ = [
     "values_equal",
 ]
 
-BYTEWISE = "bytewise"
-C_CAST = "c_cast"
-
 _REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
-_INT_FORMATS = {
-    mavlink.MAV_PARAM_TYPE_UINT8: ("<B", 0, 0xFF),
-    mavlink.MAV_PARAM_TYPE_INT8: ("<b", -0x80, 0x7F),
-    mavlink.MAV_PARAM_TYPE_UINT16: ("<H", 0, 0xFFFF),
-    mavlink.MAV_PARAM_TYPE_INT16: ("<h", -0x8000, 0x7FFF),
-    mavlink.MAV_PARAM_TYPE_UINT32: ("<I", 0, 0xFFFFFFFF),
-    mavlink.MAV_PARAM_TYPE_INT32: ("<i", -0x80000000, 0x7FFFFFFF),
-}
 
 
 @dataclass(frozen=True)
@@ -85,16 +83,6 @@ def encoding_from_capabilities(capabilities: int | None, ardupilot: bool) -> str
     return C_CAST if ardupilot else BYTEWISE
 
 
-def _raw_value(msg) -> bytes:
-    """The four bytes of ``param_value`` as they were on the wire (packed from the float otherwise)."""
-    buf = msg.get_msgbuf()
-    if buf and buf[0] in (mavlink.PROTOCOL_MARKER_V1, mavlink.PROTOCOL_MARKER_V2) and len(buf) > 2:
-        header = mavlink.HEADER_LEN_V2 if buf[0] == mavlink.PROTOCOL_MARKER_V2 else mavlink.HEADER_LEN_V1
-        if len(buf) >= header + buf[1]:
-            return bytes(buf[header : header + min(buf[1], 4)]).ljust(4, b"\x00")  # param_value comes first
-    return struct.pack("<f", msg.param_value)
-
-
 def _name(raw) -> str:
     if isinstance(raw, bytes):
         raw = raw.decode("ascii", errors="replace")
@@ -109,37 +97,11 @@ def decode_param_value(msg, encoding: str = BYTEWISE) -> ParamValue:
     ValueError
         For a 64-bit or unknown ``param_type`` (they do not fit the float field).
     """
-    raw = _raw_value(msg)
     kind = msg.param_type
-    if kind == _REAL32:
-        value: int | float = struct.unpack("<f", raw)[0]
-    elif kind in _INT_FORMATS:
-        fmt = _INT_FORMATS[kind][0]
-        if encoding == C_CAST:
-            f = struct.unpack("<f", raw)[0]
-            value = int(f) if math.isfinite(f) and f.is_integer() else f
-        else:
-            value = struct.unpack(fmt, raw[: struct.calcsize(fmt)])[0]
-    else:
+    if kind != _REAL32 and kind not in INT_TYPES:
         raise ValueError(f"parameter {_name(msg.param_id)}: type {kind} does not fit PARAM_VALUE's float field")
+    value = decode_param_bytes(param_value_bytes(msg), kind, encoding)
     return ParamValue(_name(msg.param_id), value, kind, int(msg.param_index), int(msg.param_count))
-
-
-class _ParamSetMessage(mavlink.MAVLink_param_set_message):
-    """PARAM_SET that packs the exact four bytes of its value (integers whose bits are a signalling NaN)."""
-
-    def __init__(self, target_system: int, target_component: int, name: bytes, raw: bytes, param_type: int):
-        super().__init__(target_system, target_component, name, struct.unpack("<f", raw)[0], param_type)
-        self._raw_value = raw
-
-    def pack(self, mav, force_mavlink1: bool = False) -> bytes:  # noqa: D102 - see class
-        payload = self.unpacker.pack(0.0, self.target_system, self.target_component, self._param_id_raw_bytes(),
-                                     self.param_type)  # fmt: skip
-        return self._pack(mav, self.crc_extra, self._raw_value + payload[4:], force_mavlink1=force_mavlink1)
-
-    def _param_id_raw_bytes(self) -> bytes:
-        raw = getattr(self, "_param_id_raw", None)
-        return raw if isinstance(raw, bytes) else str(self.param_id).encode("ascii")
 
 
 def param_set_message(target_system: int, target_component: int, name: str, value: int | float, param_type: int,
@@ -156,27 +118,22 @@ def param_set_message(target_system: int, target_component: int, name: str, valu
         raise ValueError(f"parameter name must be 1-16 ASCII characters, got {name!r}")
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ValueError(f"parameter {name}: value must be a number, got {value!r}")
-    if param_type == _REAL32:
-        if not math.isfinite(value):
-            raise ValueError(f"parameter {name}: value must be finite, got {value!r}")
-        raw = struct.pack("<f", float(value))
-    elif param_type in _INT_FORMATS:
-        fmt, low, high = _INT_FORMATS[param_type]
-        if isinstance(value, float):
-            if not (math.isfinite(value) and value.is_integer()):
-                raise ValueError(f"parameter {name} is an integer; got {value!r}")
-            value = int(value)
-        if not low <= value <= high:
-            raise ValueError(f"parameter {name}: {value} out of range {low}..{high} for its type")
-        raw = struct.pack("<f", float(value)) if encoding == C_CAST else struct.pack(fmt, value).ljust(4, b"\x00")
-    else:
+    if param_type == _REAL32 and not math.isfinite(value):
+        raise ValueError(f"parameter {name}: value must be finite, got {value!r}")
+    if param_type != _REAL32 and param_type not in INT_TYPES:
         raise ValueError(f"parameter {name}: type {param_type} does not fit PARAM_SET's float field")
-    return _ParamSetMessage(target_system, target_component, name.encode("ascii"), raw, param_type)
+    if param_type != _REAL32 and isinstance(value, float) and not math.isfinite(value):
+        raise ValueError(f"parameter {name} is an integer; got {value!r}")
+    try:
+        raw = encode_param_bytes(value, param_type, encoding)
+    except ValueError as err:
+        raise ValueError(f"parameter {name}: {err}") from None
+    return RawParamSetMessage(target_system, target_component, name.encode("ascii"), raw, param_type)
 
 
 def values_equal(a: int | float, b: int | float, param_type: int) -> bool:
     """Whether two values of ``param_type`` are the same (REAL32 compared at float32 precision)."""
     if param_type == _REAL32:
-        fa, fb = (struct.unpack("<f", struct.pack("<f", float(v)))[0] for v in (a, b))
+        fa, fb = f32(float(a)), f32(float(b))
         return fa == fb or (math.isnan(fa) and math.isnan(fb))
     return a == b
