@@ -295,12 +295,12 @@ class VehicleProtocol:
     def _to_k0(self, item: MissionItem) -> tuple[float | None, float | None, float | None]:
         """A mission item's position in K0 (None where the item leaves it free)."""
         if item.frame == M.MAV_FRAME_LOCAL_NED:
-            n, e, d = item.x / 1e4, item.y / 1e4, item.z
+            n, e, d = item.coordinates()
             o = self.origin_m
             return o[0] + n, o[1] - e, o[2] - d
         if item.frame in (M.MAV_FRAME_MISSION,):
             return None, None, None
-        lat, lon = item.x / 1e7, item.y / 1e7
+        lat, lon, _ = item.coordinates()
         x = y = None
         if item.x != 0 or item.y != 0:
             n, e, _ = frames.geodetic_to_ned(lat, lon, 0.0, *self.origin_geodetic[:2], 0.0)
