@@ -166,6 +166,7 @@ class CostStudy:
                 "deadline_miss_fraction": miss, "keeps_real_time": miss <= MISS_ALLOWED,
                 "recovered": sum(1 for r in items if r["recovered"]),
                 "fallbacks": sum(r.get("fallbacks") or 0 for r in items),
+                "load_average_1min": max(r.get("load_average_1min") or 0.0 for r in items),
             })  # fmt: skip
         limits = []
         for v in self.p.variants:
@@ -178,6 +179,7 @@ class CostStudy:
             first_miss = next((r["control_rate_hz"] for r in these if not r["keeps_real_time"]), None)
             at = next((r for r in these if r["control_rate_hz"] == kept), None)
             limits.append({"controller": v, "largest_rate_kept_hz": kept, "first_rate_missed_hz": first_miss,
+                           "highest_rate_tried": kept is not None and kept == max(self.p.control_rates_hz),
                            "sample_us_p99_at_limit": None if at is None else at["sample_us_p99"]})  # fmt: skip
         flops = machine_flop_rate()
         paper = {"n": CARE_ORDER, "flops": 75 * CARE_ORDER**3, "n_full": PAPER_FULL_ORDER,
@@ -204,7 +206,9 @@ class CostStudy:
                 f"other work on the machine shows up in the tail (p99).")  # fmt: skip
 
     def sections(self, plan, results, summary, out_dir: Path) -> list[str]:
-        lim = [[VARIANT_LABELS[r["controller"]], r["largest_rate_kept_hz"], r["first_rate_missed_hz"],
+        lim = [[VARIANT_LABELS[r["controller"]],
+                report.fmt(r["largest_rate_kept_hz"]) + (" (highest tried)" if r["highest_rate_tried"] else ""),
+                r["first_rate_missed_hz"],
                 r["sample_us_p99_at_limit"]] for r in summary["limits"]]  # fmt: skip
         out = ["## Largest control rate that keeps real time", "",
                report.md_table(["controller", "largest rate kept (Hz)", "first rate missed (Hz)",
@@ -213,11 +217,13 @@ class CostStudy:
         table = [[VARIANT_LABELS[r["controller"]], r["control_rate_hz"], r["period_us"], r["controller_us_median"],
                   r["controller_us_p99"], r["estimator_us_median"], r["sample_us_median"], r["sample_us_p99"],
                   f"{100 * r['cpu_share_median']:.3g} %", f"{100 * r['deadline_miss_fraction']:.3g} %",
-                  r["keeps_real_time"], f"{r['recovered']}/{r['trials']}"] for r in rows]  # fmt: skip
+                  r["keeps_real_time"], f"{r['recovered']}/{r['trials']}", r["load_average_1min"]]
+                 for r in rows]  # fmt: skip
         out += ["## Cost against the rate", "", "![cost against rate](cost_vs_rate.png)", "",
                 report.md_table(["controller", "rate (Hz)", "period (us)", "controller median (us)",
                                  "controller p99 (us)", "estimator median (us)", "sample median (us)",
-                                 "sample p99 (us)", "CPU share (median)", "overruns", "real time", "recovered"],
+                                 "sample p99 (us)", "CPU share (median)", "overruns", "real time", "recovered",
+                                 "load average (1 min)"],
                                 table)]  # fmt: skip
         self._plot(rows, out_dir / "cost_vs_rate.png")
         pp = summary["paper_75n3"]
@@ -268,6 +274,7 @@ class CostStudy:
             lines.append(
                 f"  {VARIANT_LABELS[r['controller']]:28s} {'none' if kept is None else f'{kept:g} Hz'}"
                 + ("" if r["first_rate_missed_hz"] is None else f" (misses at {r['first_rate_missed_hz']:g} Hz)")
+                + (" (the highest rate tried)" if r["highest_rate_tried"] else "")
             )
         return "\n".join(lines)
 

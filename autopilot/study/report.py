@@ -38,6 +38,8 @@ def fmt(value, digits: int = 3, unit: str = "") -> str:
     if isinstance(value, float):
         if value.is_integer() and abs(value) < 1e7:
             return f"{int(value)}{unit}"
+        if 10**digits <= abs(value) < 1e7:
+            return f"{value:.0f}{unit}"
         return f"{value:.{digits}g}{unit}"
     return f"{value}{unit}"
 

@@ -27,6 +27,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import os
 from dataclasses import asdict, dataclass
 
 import numpy as np
@@ -40,7 +41,7 @@ RECORDS = ("summary", "drift", "timing")
 TIMING_FIELDS = frozenset({
     "controller_us_median", "controller_us_p99", "estimator_us_median", "estimator_us_p99", "wall_s",
     "real_time_factor", "sample_us_median", "sample_us_p99", "sample_us_max", "controller_us_max",
-    "deadline_miss_fraction",
+    "deadline_miss_fraction", "load_average_1min",
 })  # fmt: skip
 
 
@@ -164,6 +165,7 @@ def _timing(trace: FlightTrace, control_rate_hz: float) -> dict:
         "sample_us_max": float(total.max() * 1e6),
         "controller_us_max": float(trace.controller_s.max() * 1e6),
         "deadline_miss_fraction": float(np.mean(total > period)),
+        "load_average_1min": os.getloadavg()[0],  # timing is what the machine did under this load
     }
 
 
