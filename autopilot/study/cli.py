@@ -10,7 +10,7 @@ reproduce it.
 
 Exit status: 0 when the study ran, 1 when some trial raised (listed in the
 report), 2 on bad input (the message names the argument), 130 when
-interrupted (finished trials are kept).
+interrupted by Ctrl-C or SIGTERM (finished trials are kept).
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
+import signal  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
@@ -315,16 +316,23 @@ def run(args, argv: list[str]) -> int:
     return 0
 
 
+def _interrupt(signum, frame):
+    raise KeyboardInterrupt  # SIGTERM stops a study as Ctrl-C does: finished trials kept, exit 130
+
+
 def main(argv=None) -> int:
     """Entry point of ``quad-study``."""
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     args = parser.parse_args(argv)  # argparse exits 2 on its own errors, naming the argument
+    previous = signal.signal(signal.SIGTERM, _interrupt)
     try:
         return run(args, argv)
     except (CliError, ParameterError) as err:
         print(f"quad-study {args.study}: error: {err}", file=sys.stderr)
         return 2
+    finally:
+        signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -131,6 +131,7 @@ def chunked(trials: list[Trial], slots: int) -> list[list[Trial]]:
 
 def _ignore_sigint() -> None:
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle: it keeps what finished
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # not the parent's handler: terminate() must end a worker
 
 
 def _mp_context():

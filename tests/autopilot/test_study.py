@@ -135,7 +135,8 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- resume
-def test_an_interrupted_sweep_resumes_without_flying_a_finished_trial_again(tmp_path):
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_an_interrupted_sweep_resumes_without_flying_a_finished_trial_again(tmp_path, signum):
     out = tmp_path / "sweep"
     cmd = [*console_script("quad-study"), "roa", "--controller", "lqg", "--angles", "0:60:2", "--trials-per-point",
            "4", "--duration", "1", "--workers", "2", "--no-progress", "--out", str(out)]  # fmt: skip
@@ -147,7 +148,7 @@ def test_an_interrupted_sweep_resumes_without_flying_a_finished_trial_again(tmp_
             if store.exists() and sum(1 for _ in store.open()) >= 5:
                 break
             time.sleep(0.02)
-        proc.send_signal(signal.SIGINT)
+        proc.send_signal(signum)
         _, err = proc.communicate(timeout=WAIT_S)
     finally:
         if proc.poll() is None:
