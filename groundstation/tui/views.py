@@ -60,6 +60,9 @@ class LinkView:
         RADIO_STATUS signal strengths in percent (None: no radio reports).
     radio_rx_errors : int or None
         RADIO_STATUS ``rxerrors``.
+    signing : tuple of 4 int or None
+        The vehicle's signature counters (good, bad, replayed, unsigned) when it telemeters them, i.e. when it
+        signs (``--signing-key``).
     """
 
     url: str = ""
@@ -71,6 +74,7 @@ class LinkView:
     rssi_pct: float | None = None
     remote_rssi_pct: float | None = None
     radio_rx_errors: int | None = None
+    signing: tuple[int, int, int, int] | None = None  # the vehicle's sig_ok, sig_bad, sig_replay, sig_unsign
 
     @property
     def loss_pct(self) -> float | None:
@@ -99,6 +103,12 @@ def format_link(v: LinkView) -> Text:
         t.append(f"  RSSI {v.rssi_pct:.0f}%/{_num(v.remote_rssi_pct, '.0f')}%")
         if v.radio_rx_errors:
             t.append(f" rxerr {v.radio_rx_errors}")
+    if v.signing is not None:
+        ok, bad, replay, unsigned = v.signing
+        t.append("  SIGNED", style="bold green")
+        t.append(f" ok {ok}")
+        rejected = f" bad {bad} replay {replay} unsigned {unsigned}"
+        t.append(rejected, style="bold red" if bad or replay or unsigned else "")
     return t
 
 
@@ -243,7 +253,37 @@ def link_view(state: VehicleState | None, url: str) -> LinkView:
         rssi_pct=None if radio is None or radio.rssi == 255 else round(100.0 * radio.rssi / 254.0),
         remote_rssi_pct=None if radio is None or radio.remote_rssi == 255 else round(100.0 * radio.remote_rssi / 254.0),
         radio_rx_errors=None if radio is None else radio.rx_errors,
+        signing=_signing_counters(state),
     )
+
+
+def _signing_counters(state: VehicleState) -> tuple[int, int, int, int] | None:
+    values = state.controller.values if state.controller else {}
+    counts = [values.get(name) for name in ("sig_ok", "sig_bad", "sig_replay", "sig_unsign")]
+    if any(c is None or not math.isfinite(c) for c in counts):
+        return None
+    return tuple(int(c) for c in counts)
+
+
+#: The autopilot's failsafe bits (SYS_STATUS ``errors_count1``, NAMED_VALUE_FLOAT ``fs_flags``), as the vehicle
+#: documents them (README, "Failsafes"); tests/groundstation/test_tui_parts.py checks them against the autopilot.
+FAILSAFE_BITS = (
+    (1, "GCS LINK"),
+    (2, "OFFBOARD"),
+    (4, "RC"),
+    (8, "BATT LOW"),
+    (16, "BATT CRIT"),
+    (32, "BATT EMERG"),
+    (64, "SONAR"),
+    (128, "ESTIMATOR"),
+    (256, "CONTROLLER"),
+    (512, "FENCE"),
+)
+
+
+def failsafe_names(flags: int) -> str:
+    """The active failsafes' short names, e.g. ``"GCS LINK+SONAR"`` (empty for none)."""
+    return "+".join(name for bit, name in FAILSAFE_BITS if flags & bit)
 
 
 def status_view(state: VehicleState | None, rc_override: bool) -> StatusView:
@@ -253,7 +293,10 @@ def status_view(state: VehicleState | None, rc_override: bool) -> StatusView:
     hb, ctrl, batt = state.heartbeat, state.controller, state.battery
     landed = state.landed_state_value
     failsafe = ""
-    if hb.system_status >= mavlink.MAV_STATE_CRITICAL:
+    flags = ctrl.values.get("fs_flags") if ctrl else None
+    if flags is not None and math.isfinite(flags) and int(flags):
+        failsafe = "FAILSAFE " + failsafe_names(int(flags))
+    elif hb.system_status >= mavlink.MAV_STATE_CRITICAL:
         failsafe = "FAILSAFE" if hb.system_status == mavlink.MAV_STATE_CRITICAL else "EMERGENCY"
     return StatusView(
         mode=hb.mode,

@@ -213,3 +213,58 @@ def test_quad_gcs_refuses_a_bad_signing_key(tmp_path, capsys):
     assert "--signing-key" in capsys.readouterr().err
     assert main(["--signing-key", str(tmp_path / "missing")]) == 2
     assert "--signing-key" in capsys.readouterr().err
+
+
+# ------------------------------------------------------------------ failsafes and signing on screen
+def _state_after(*msgs):
+    """A client core's state after the vehicle (system 1) sent ``msgs``, framed by the autopilot's codec."""
+    from autopilot.mavlink.codec import Codec
+    from groundstation.core import ClientCore
+
+    vehicle, core = Codec(1, 1), ClientCore()
+    for i, msg in enumerate(msgs):
+        core.receive(vehicle.encode(msg), 0.1 * i)
+    return core.state
+
+
+def _heartbeat(system_status):
+    from autopilot.mavlink._dialect import mavlink as M
+
+    return M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
+                                       3 << 16, system_status, 3)  # fmt: skip
+
+
+def _value(name, value):
+    from autopilot.mavlink._dialect import mavlink as M
+
+    return M.MAVLink_named_value_float_message(1000, name.encode(), value)
+
+
+def test_the_failsafe_bits_are_the_autopilots():
+    from autopilot.failsafes import Failsafe
+    from groundstation.tui.views import FAILSAFE_BITS
+
+    assert [bit for bit, _ in FAILSAFE_BITS] == [int(f) for f in Failsafe]
+
+
+def test_the_status_bar_names_the_active_failsafes():
+    from autopilot.mavlink._dialect import mavlink as M
+    from groundstation.tui.views import status_view
+
+    state = _state_after(_heartbeat(M.MAV_STATE_CRITICAL), _value("fs_flags", 1 | 64))
+    text = format_status(status_view(state, rc_override=False)).plain
+    assert "FAILSAFE GCS LINK+SONAR" in text
+    state = _state_after(_heartbeat(M.MAV_STATE_ACTIVE), _value("fs_flags", 0))
+    assert "FAILSAFE" not in format_status(status_view(state, rc_override=False)).plain
+
+
+def test_the_link_bar_shows_the_vehicles_signature_counters():
+    from autopilot.mavlink._dialect import mavlink as M
+    from groundstation.tui.views import link_view
+
+    unsigned = _state_after(_heartbeat(M.MAV_STATE_ACTIVE))
+    assert "SIGNED" not in format_link(link_view(unsigned, "u")).plain
+    signed = _state_after(_heartbeat(M.MAV_STATE_ACTIVE), _value("sig_ok", 812), _value("sig_bad", 3),
+                          _value("sig_replay", 0), _value("sig_unsign", 41))  # fmt: skip
+    text = format_link(link_view(signed, "u")).plain
+    assert "SIGNED ok 812 bad 3 replay 0 unsigned 41" in text
