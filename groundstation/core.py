@@ -138,7 +138,9 @@ class ClientCore:
     target_system : int, optional
         Only a vehicle with this system id is adopted (default: the first heard).
     lost_after_s : float
-        Heartbeat silence after which the link counts as lost.
+        Silence from the vehicle (no message of any kind) after which the link counts as lost.  Any message,
+        not only HEARTBEAT, keeps it alive: behind a lossy radio (30 % loss) three 1 Hz heartbeats in a row go
+        missing every few tens of seconds while the 50 Hz telemetry still flows.
     heartbeat_period_s : float
         Our GCS HEARTBEAT period.
     event_log_size : int
@@ -186,6 +188,7 @@ class ClientCore:
         self._next_heartbeat_s: float | None = None
         self._last_heartbeat_s: float | None = None
         self._connected = False
+        self._last_vehicle_msg_s: float | None = None  # any message from the vehicle keeps the link alive
         self._seq: dict[tuple[int, int], _SequenceTracker] = {}
         self._received = 0
         self._lost = 0
@@ -307,6 +310,7 @@ class ClientCore:
         from_vehicle = src == self.vehicle
         if from_vehicle:
             out += self._check_restart(msg, now_s)
+            self._last_vehicle_msg_s = now_s
         if kind == "HEARTBEAT":
             if not from_vehicle:
                 return out  # another component's heartbeat (camera, gimbal): not the vehicle's mode
@@ -451,13 +455,13 @@ class ClientCore:
         self._reap()
         if (
             self._connected
-            and self._last_heartbeat_s is not None
-            and now_s - self._last_heartbeat_s > self.lost_after_s
+            and self._last_vehicle_msg_s is not None
+            and now_s - self._last_vehicle_msg_s > self.lost_after_s
         ):
             self._connected = False
             self._link_losses += 1
             self._event(now_s, "link", M.MAV_SEVERITY_WARNING,
-                        f"Vehicle link lost (no heartbeat for {now_s - self._last_heartbeat_s:.1f} s)")  # fmt: skip
+                        f"Vehicle link lost (nothing heard for {now_s - self._last_vehicle_msg_s:.1f} s)")  # fmt: skip
         for key, (started, parts) in list(self._chunks.items()):
             if now_s - started > _CHUNK_TIMEOUT_S:  # the last chunk never came: show what did
                 del self._chunks[key]
@@ -521,7 +525,8 @@ class ClientCore:
         """The link's figures at ``now_s`` (default: the latest time seen)."""
         now = self._now if now_s is None else now_s
         age = None if self._last_heartbeat_s is None else max(0.0, now - self._last_heartbeat_s)
-        connected = self._connected and age is not None and age <= self.lost_after_s
+        silence = None if self._last_vehicle_msg_s is None else now - self._last_vehicle_msg_s
+        connected = self._connected and silence is not None and silence <= self.lost_after_s
         signing = {} if self.codec.signing is None else self.codec.signing.counters.as_dict()
         counters = self.codec.counters
         return LinkHealth(self.vehicle, connected, age, self._received, self._lost, counters.errors, self._restarts,

@@ -312,7 +312,7 @@ class LinkHealth:
     vehicle : (int, int) or None
         The vehicle's (system id, component id) once heard.
     connected : bool
-        A vehicle HEARTBEAT arrived within the last ``lost_after_s``.
+        The vehicle has sent a HEARTBEAT, and some message within the last ``lost_after_s``.
     heartbeat_age_s : float or None
         Seconds since the last vehicle HEARTBEAT (None: none yet).
     packets_received : int

@@ -172,3 +172,31 @@ def test_quad_mission_signs_with_a_key_file(signed, tmp_path):
     r = subprocess.run(console_script("quad-mission") + ["clear", "--connect", signed.url, "--signing-key", str(loose)],
                        capture_output=True, text=True, timeout=60)  # fmt: skip
     assert r.returncode == 2 and f"--signing-key: signing key {loose}: permissions" in r.stderr, r.stderr
+
+
+@pytest.fixture(scope="module")
+def very_lossy(tmp_path_factory):
+    port = free_udp_port()
+    ap = AutopilotSubprocess(tmp_path_factory.mktemp("very-lossy"), port, "--radio-loss", "0.3", "--radio-latency",
+                             "200", "--seed", "5", speedup=1)  # fmt: skip
+    ap.url = f"udpin:127.0.0.1:{port}"
+    yield ap
+    ap.stop()
+
+
+async def test_the_ground_station_stays_connected_and_shows_the_loss_at_30_percent_and_200_ms(very_lossy):
+    """Issue 7's lossy radio: 30 % loss each way and 200 ms latency; the link never drops, the bar shows the loss."""
+    from groundstation.tui.views import format_link, link_view
+
+    async with await VehicleClient.connect(very_lossy.url, timeout_s=START_TIMEOUT_S) as vehicle:
+        for _ in range(40):  # 10 s of wall time, at speedup 1
+            await asyncio.sleep(0.25)
+            link = vehicle.state.link
+            assert link.connected, f"link dropped: heartbeat {link.heartbeat_age_s} s old"
+        confirmed = await vehicle.set_param("MPC_XY_CRUISE", 2.25)  # retried until acknowledged
+        assert confirmed.value == pytest.approx(2.25)
+        state = vehicle.state
+    assert 0.15 < state.link.loss_fraction < 0.45  # the radio's 30 %, seen from the sequence numbers
+    text = format_link(link_view(state, very_lossy.url)).plain
+    assert f"lost {state.link.packets_lost} (" in text and "LINK ●" in text
+    assert state.link.link_losses == 0  # heartbeats go missing, three in a row now and then; the telemetry flows
