@@ -16,6 +16,7 @@ SVGs.
 
 from __future__ import annotations
 
+import os
 import time
 from pathlib import Path
 
@@ -101,7 +102,8 @@ def test_setpoint_outside_the_fence_is_an_inline_error(snap_compare):
 def test_mission_screen_lists_a_loaded_file(snap_compare):
     async def load(pilot):
         await pilot.press("n")
-        pilot.app.screen.query_one("#mission-path").value = str(MISSION)
+        # relative to the repository (pytest's working directory), so the picture is the same in any clone
+        pilot.app.screen.query_one("#mission-path").value = os.path.relpath(MISSION)
         await pilot.press("enter")
         await pilot.pause()
 
