@@ -127,7 +127,8 @@ def test_mavsdk_takeoff_and_hold(drone):
     drone.action.takeoff()
     drone.wait(lambda: drone.telemetry.flight_mode() == FlightMode.TAKEOFF, 5.0, "TAKEOFF mode")
     drone.wait(lambda: drone.telemetry.flight_mode() == FlightMode.HOLD, 30.0, "HOLD after takeoff")
-    assert drone.telemetry.position().relative_altitude_m == pytest.approx(2.5, abs=0.2)
+    # it holds 2.5 m (seen 0.2 m over it at the switch, on a loaded machine: let the hold settle)
+    drone.wait(lambda: abs(drone.telemetry.position().relative_altitude_m - 2.5) < 0.15, 10.0, "holding 2.5 m")
     assert drone.telemetry.in_air()
 
 
