@@ -193,7 +193,8 @@ async def test_the_ground_station_stays_connected_and_shows_the_loss_at_30_perce
             await asyncio.sleep(0.25)
             link = vehicle.state.link
             assert link.connected, f"link dropped: heartbeat {link.heartbeat_age_s} s old"
-        confirmed = await vehicle.set_param("MPC_XY_CRUISE", 2.25)  # retried until acknowledged
+        # retried until acknowledged: an attempt needs both ways through (0.7² ≈ 0.5), so allow many
+        confirmed = await vehicle.set_param("MPC_XY_CRUISE", 2.25, M.MAV_PARAM_TYPE_REAL32, retries=20)
         assert confirmed.value == pytest.approx(2.25)
         state = vehicle.state
     assert 0.15 < state.link.loss_fraction < 0.45  # the radio's 30 %, seen from the sequence numbers
