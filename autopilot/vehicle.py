@@ -368,7 +368,7 @@ class Autopilot:
             time_s=self.time_s,
             link_time_s=self.time_s if link_now_s is None else link_now_s,
             gcs_last_s=self.protocol.gcs_last_link_s,
-            battery_soc=self.world.truth.battery_soc,
+            battery_soc=self.world.battery_soc,
             ultrasonic_valid_s=self._last_sonar_valid_time,
             estimator_rejected=self._estimator_counts[0],
             estimator_readings=self._estimator_counts[1],

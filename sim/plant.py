@@ -574,6 +574,11 @@ class Plant:
         _euler_state_into(self._x, out)
         return out
 
+    @property
+    def battery_soc(self) -> float:
+        """The battery's state of charge, 0..1 (what the failsafes read every sample, without building a Truth)."""
+        return float(self._x[SOC])
+
     def truth(self) -> Truth:
         """The current true state (its arrays are views of one private copy)."""
         aux = self._aux

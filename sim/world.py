@@ -85,6 +85,11 @@ class World:
         return self.plant.time_s
 
     @property
+    def battery_soc(self) -> float:
+        """The battery's state of charge, 0..1, now (cheaper than ``truth.battery_soc``)."""
+        return self.plant.battery_soc
+
+    @property
     def truth(self) -> Truth:
         """The true state at the end of the last :meth:`advance` (built on first use)."""
         if self._truth is None:

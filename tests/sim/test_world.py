@@ -141,3 +141,13 @@ def test_the_plant_kernels_derivative_is_the_reference_models(vehicle, model):
                                     p[plant_module.P_G])  # fmt: skip
         np.testing.assert_allclose(out[0:13], ref, rtol=1e-12, atol=1e-12)
         np.testing.assert_allclose(out[13:17], acc, rtol=1e-14)
+
+
+def test_battery_soc_is_the_truths():
+    from sim.params import load_vehicle
+    from sim.world import World
+
+    world = World(load_vehicle("default"), np.random.default_rng(0), 1000.0)
+    for _ in range(3):
+        world.advance(np.full(4, 300.0), 0.002)
+        assert world.battery_soc == world.truth.battery_soc
