@@ -25,7 +25,7 @@ from autopilot.headless import FlightCase
 from sim.params import Vehicle
 
 from . import report
-from .roa import CONTROLLERS, ESTIMATORS, flight_controller
+from .roa import check_controllers, flight_controller
 from .trials import Trial, make_trial, trial_seed, vehicle_fingerprint
 
 CHECKPOINTS_S = (1.0, 2.0, 5.0, 10.0, 20.0, 30.0, 60.0, 120.0, 300.0, 600.0, 1800.0, 3600.0)
@@ -45,15 +45,7 @@ class DriftParams:
     plant_rate_hz: float = 1000.0
 
     def __post_init__(self):
-        for c in self.controllers:
-            if c not in CONTROLLERS:
-                raise ValueError(f"--controller: unknown {c!r} (choose from {', '.join(CONTROLLERS)})")
-        if not self.controllers:
-            raise ValueError("--controller: at least one")
-        if self.estimator not in ESTIMATORS:
-            raise ValueError(f"--estimator: must be one of {', '.join(ESTIMATORS)}, got {self.estimator!r}")
-        for c in self.controllers:
-            flight_controller(c, self.estimator)
+        check_controllers(self.controllers, self.estimator)
         if self.trials < 1:
             raise ValueError(f"--trials: must be >= 1, got {self.trials}")
         if not (0 < self.trace_every_s <= self.duration_s):

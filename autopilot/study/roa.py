@@ -48,6 +48,19 @@ def flight_controller(controller: str, estimator: str) -> tuple[str, str]:
     return controller, estimator
 
 
+def check_controllers(controllers: tuple[str, ...], estimator: str) -> None:
+    """Refuse, naming the option, study controllers or an estimator that cannot fly (the studies' common check)."""
+    for c in controllers:
+        if c not in CONTROLLERS:
+            raise ValueError(f"--controller: unknown {c!r} (choose from {', '.join(CONTROLLERS)})")
+    if not controllers:
+        raise ValueError("--controller: at least one")
+    if estimator not in ESTIMATORS:
+        raise ValueError(f"--estimator: must be one of {', '.join(ESTIMATORS)}, got {estimator!r}")
+    for c in controllers:
+        flight_controller(c, estimator)
+
+
 @dataclass(frozen=True)
 class RoaParams:
     controllers: tuple[str, ...] = ("lqg", "sdre")
@@ -65,15 +78,7 @@ class RoaParams:
     def __post_init__(self):
         if self.axis not in AXES:
             raise ValueError(f"--axis: must be one of {', '.join(AXES)}, got {self.axis!r}")
-        for c in self.controllers:
-            if c not in CONTROLLERS:
-                raise ValueError(f"--controller: unknown {c!r} (choose from {', '.join(CONTROLLERS)})")
-        if not self.controllers:
-            raise ValueError("--controller: at least one")
-        if self.estimator not in ESTIMATORS:
-            raise ValueError(f"--estimator: must be one of {', '.join(ESTIMATORS)}, got {self.estimator!r}")
-        for c in self.controllers:
-            flight_controller(c, self.estimator)
+        check_controllers(self.controllers, self.estimator)
         if not self.angles_deg or any(abs(a) > 180 for a in self.angles_deg):
             raise ValueError(f"--angles: need at least one angle, each within [-180, 180] deg, got {self.angles_deg}")
         if self.trials_per_point < 1:

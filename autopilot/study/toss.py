@@ -29,7 +29,7 @@ from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
 
 from . import report
-from .roa import CONTROLLERS, ESTIMATORS, flight_controller
+from .roa import check_controllers, flight_controller
 from .trials import Trial, make_trial, trial_seed, vehicle_fingerprint
 
 FIRST_TOSS_S = 0.5  # the estimator and controller hold hover before the first toss
@@ -49,15 +49,7 @@ class TossParams:
     plant_rate_hz: float = 1000.0
 
     def __post_init__(self):
-        for c in self.controllers:
-            if c not in CONTROLLERS:
-                raise ValueError(f"--controller: unknown {c!r} (choose from {', '.join(CONTROLLERS)})")
-        if not self.controllers:
-            raise ValueError("--controller: at least one")
-        if self.estimator not in ESTIMATORS:
-            raise ValueError(f"--estimator: must be one of {', '.join(ESTIMATORS)}, got {self.estimator!r}")
-        for c in self.controllers:
-            flight_controller(c, self.estimator)
+        check_controllers(self.controllers, self.estimator)
         if not self.scales or min(self.scales) < 0:
             raise ValueError(f"--scales: need at least one scale, each >= 0, got {self.scales}")
         if self.trials_per_point < 1:
