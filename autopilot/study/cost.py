@@ -263,9 +263,7 @@ class CostStudy:
         a1.set_ylabel("estimator + controller per sample (us)")
         a2.set_ylabel("CPU share of one core (%)")
         a1.legend(fontsize=7)
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        report.save_figure(plt, fig, path)
 
     def text(self, summary) -> str:
         lines = ["largest control rate that keeps real time (<= 1 % of samples overrun):"]

@@ -181,9 +181,7 @@ class DriftStudy:
             ax.grid(True, alpha=0.3, which="both")
         axes[0].legend(fontsize=8)
         axes[1].set_title("log-log")
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        report.save_figure(plt, fig, path)
 
     def _write_traces(self, plan, results, path):
         import csv

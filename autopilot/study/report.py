@@ -182,3 +182,22 @@ def figure():
     import matplotlib.pyplot as plt
 
     return plt
+
+
+def save_figure(plt, fig, path: Path, *, tight: bool = True) -> None:
+    """Lay out (unless ``tight`` is False: a figure with its own colour-bar layout), write the PNG, free the figure."""
+    if tight:
+        fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def finish_recovery_axes(tilt_ax, altitude_ax, alt0_m: float, tilt_label: str) -> None:
+    """Labels, grid and the start altitude of a recovery-trajectory figure (tilt above, altitude below)."""
+    tilt_ax.set_ylabel(tilt_label)
+    tilt_ax.grid(True, alpha=0.3)
+    tilt_ax.legend(fontsize=8)
+    altitude_ax.axhline(alt0_m, color="k", lw=0.5)
+    altitude_ax.set_ylabel("true altitude (m)")
+    altitude_ax.set_xlabel("time (s)")
+    altitude_ax.grid(True, alpha=0.3)

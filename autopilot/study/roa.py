@@ -254,9 +254,7 @@ class RoaStudy:
         ax.grid(True, alpha=0.3)
         ax.legend()
         ax.set_title("Recovery against the initial angle")
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        report.save_figure(plt, fig, path)
 
     def _plot_map(self, plan, results, path: Path) -> None:
         plt = report.figure()
@@ -284,8 +282,7 @@ class RoaStudy:
             ax.set_xlabel("initial roll (deg)")
             ax.set_ylabel("initial pitch (deg)")
         fig.colorbar(im, ax=axes[0].tolist(), label="recovered (%)")
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        report.save_figure(plt, fig, path, tight=False)
 
     def _plot_trajectories(self, plan, results, rows, path: Path) -> str:
         """Fly the limit and first-failure trials of each controller again with their traces; plot them."""
@@ -311,16 +308,8 @@ class RoaStudy:
                          f"({'recovered' if res.recovered else 'not recovered'})")  # fmt: skip
                 a1.plot(tt, tilt, style, color=color, label=label)
                 a2.plot(tt, trace.true_x[:, 2], style, color=color)
-        a1.set_ylabel("true tilt max(|roll|, |pitch|) (deg)")
-        a1.grid(True, alpha=0.3)
-        a1.legend(fontsize=8)
-        a2.axhline(self.p.alt0_m, color="k", lw=0.5)
-        a2.set_ylabel("true altitude (m)")
-        a2.set_xlabel("time (s)")
-        a2.grid(True, alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        report.finish_recovery_axes(a1, a2, self.p.alt0_m, "true tilt max(|roll|, |pitch|) (deg)")
+        report.save_figure(plt, fig, path)
         if mismatched:
             return (
                 f"**{len(mismatched)} of {checked} re-flown trials disagree with the sweep** ({', '.join(mismatched)})."

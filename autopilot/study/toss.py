@@ -204,9 +204,7 @@ class TossStudy:
         ax.legend()
         top = ax.secondary_xaxis("top", functions=(lambda s: s * self.torque0_n_m, lambda m: m / self.torque0_n_m))
         top.set_xlabel("toss torque (N m)")
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        report.save_figure(plt, fig, path)
 
     def _plot_trajectories(self, plan, results, rows, path) -> str:
         plt = report.figure()
@@ -234,16 +232,8 @@ class TossStudy:
                 a2.plot(tt, trace.true_x[:, 2], style, color=f"C{i}")
                 for toss in t.case.tosses:
                     a1.axvline(toss.time_s, color=f"C{i}", lw=0.5, ls=style)
-        a1.set_ylabel("true tilt (deg)")
-        a1.grid(True, alpha=0.3)
-        a1.legend(fontsize=8)
-        a2.axhline(self.p.alt0_m, color="k", lw=0.5)
-        a2.set_ylabel("true altitude (m)")
-        a2.set_xlabel("time (s)")
-        a2.grid(True, alpha=0.3)
-        fig.tight_layout()
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
+        report.finish_recovery_axes(a1, a2, self.p.alt0_m, "true tilt (deg)")
+        report.save_figure(plt, fig, path)
         if mismatched:
             return f"**{len(mismatched)} of {checked} re-flown trials disagree with the sweep**."
         return f"all {checked} agree with the sweep's verdicts."
