@@ -147,8 +147,10 @@ def test_quad_sitl_in_a_terminal_quits_with_ctrl_q_and_leaves_no_autopilot(tmp_p
         pid = _autopilot_pid(log)
         assert pid is not None and not _gone(pid)
         os.write(master, b"\x11")  # ctrl+q
-        proc.wait(30)
-        read_until(b"autopilot stopped", 5)
+        # Keep draining the terminal while the app shuts down: a full pty buffer
+        # blocks its last redraw and it could never exit.
+        read_until(b"autopilot stopped", 30)
+        proc.wait(10)
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
