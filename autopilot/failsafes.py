@@ -42,6 +42,7 @@ from __future__ import annotations
 
 import enum
 import math
+import types
 from collections import deque
 from dataclasses import dataclass
 
@@ -78,6 +79,10 @@ class Action(enum.IntEnum):
 BATTERY_ACTIONS = {0: Action.NONE, 1: Action.RETURN, 2: Action.LAND, 3: Action.RETURN}
 #: GF_ACTION (PX4): 0 none, 1 warning, 2 hold, 3 return, 5 land (4, terminate, is not supported).
 GEOFENCE_ACTIONS = {0: Action.NONE, 1: Action.NONE, 2: Action.HOLD, 3: Action.RETURN, 5: Action.LAND}
+
+# The bits as plain ints for the monitor's own bookkeeping: IntFlag arithmetic and membership cost about a
+# microsecond an operation in Python, and the monitor does a dozen every control sample.
+_BIT = types.SimpleNamespace(**{f.name: int(f) for f in Failsafe})
 
 _SAFETY = {Mode.LAND: 3, Mode.RTL: 2, Mode.LOITER: 1}  # how safe an automatic mode is, for "never step down"
 _CONTROLLER_EPISODE_S = 1.0  # a fallback within this long counts as the same episode
@@ -161,7 +166,7 @@ class FailsafeMonitor:
     def __init__(self, config: FailsafeConfig, modes: ModeMachine):
         self.config = config
         self.modes = modes
-        self.active = Failsafe(0)
+        self._bits = 0  # Failsafe bits, kept as a plain int (see _BIT)
         self.triggered: dict[str, int] = {f.name: 0 for f in Failsafe}
         self._gcs_lost_at: float | None = None
         self._gcs_acted = False
@@ -179,28 +184,33 @@ class FailsafeMonitor:
         """Announce (STATUSTEXT) through the mode machine's events, in order with its mode changes."""
         self.modes.events.append((severity, text))
 
-    def _raise(self, flag: Failsafe, text: str, severity: str = "CRITICAL") -> None:
-        """Set ``flag`` (announcing ``text`` and counting the trigger) unless it is already set."""
-        if flag in self.active:
+    @property
+    def active(self) -> Failsafe:
+        """The failsafes that hold now."""
+        return Failsafe(self._bits)
+
+    def _raise(self, flag: int, text: str, severity: str = "CRITICAL") -> None:
+        """Set ``flag`` (a `_BIT`; announcing ``text`` and counting the trigger) unless it is already set."""
+        if self._bits & flag:
             return
-        self.active |= flag
-        self.triggered[flag.name] += 1
+        self._bits |= flag
+        self.triggered[Failsafe(flag).name] += 1
         self._say(f"Failsafe: {text}", severity)
 
-    def _clear(self, flag: Failsafe, text: str | None = None) -> None:
-        if flag in self.active:
-            self.active &= ~flag
+    def _clear(self, flag: int, text: str | None = None) -> None:
+        if self._bits & flag:
+            self._bits &= ~flag
             if text:
                 self._say(text, "NOTICE")
 
     @property
     def text(self) -> str:
         """The most important active failsafe in words ('' when none): HEARTBEAT goes CRITICAL while set."""
-        for flag in (Failsafe.ESTIMATOR, Failsafe.BATTERY_EMERGENCY, Failsafe.ULTRASONIC, Failsafe.GCS_LINK,
-                     Failsafe.BATTERY_CRITICAL, Failsafe.GEOFENCE, Failsafe.OFFBOARD, Failsafe.RC,
-                     Failsafe.CONTROLLER, Failsafe.BATTERY_LOW):  # fmt: skip
-            if flag in self.active:
-                return flag.name.lower().replace("_", " ")
+        for flag in (_BIT.ESTIMATOR, _BIT.BATTERY_EMERGENCY, _BIT.ULTRASONIC, _BIT.GCS_LINK,
+                     _BIT.BATTERY_CRITICAL, _BIT.GEOFENCE, _BIT.OFFBOARD, _BIT.RC,
+                     _BIT.CONTROLLER, _BIT.BATTERY_LOW):  # fmt: skip
+            if self._bits & flag:
+                return Failsafe(flag).name.lower().replace("_", " ")
         return ""
 
     def act(self, action: Action, why: str) -> None:
@@ -243,8 +253,8 @@ class FailsafeMonitor:
 
     def _disarmed(self) -> None:
         """Latched failsafes end with the flight."""
-        for flag in (Failsafe.ESTIMATOR, Failsafe.ULTRASONIC, Failsafe.GEOFENCE, Failsafe.CONTROLLER,
-                     Failsafe.OFFBOARD, Failsafe.RC, Failsafe.GCS_LINK):  # fmt: skip
+        for flag in (_BIT.ESTIMATOR, _BIT.ULTRASONIC, _BIT.GEOFENCE, _BIT.CONTROLLER,
+                     _BIT.OFFBOARD, _BIT.RC, _BIT.GCS_LINK):  # fmt: skip
             self._clear(flag)
         self._estimator_window.clear()
         self._battery_acted = False
@@ -254,23 +264,23 @@ class FailsafeMonitor:
         c, m = self.config, self.modes
         lost = i.gcs_last_s is not None and i.link_time_s - i.gcs_last_s > c.gcs_timeout_s
         if not lost:
-            if Failsafe.GCS_LINK in self.active:
-                self._clear(Failsafe.GCS_LINK, "GCS link regained")
+            if self._bits & _BIT.GCS_LINK:
+                self._clear(_BIT.GCS_LINK, "GCS link regained")
             self._gcs_lost_at, self._gcs_acted = None, False
             return
         if not m.armed:
             return  # nothing to protect; the failsafe is a flight's (cleared on disarming)
-        if Failsafe.GCS_LINK not in self.active or self._gcs_lost_at is None:
+        if not self._bits & _BIT.GCS_LINK or self._gcs_lost_at is None:
             self._gcs_lost_at, self._gcs_acted = i.time_s, False
             if not m.flying:
-                self._raise(Failsafe.GCS_LINK, f"GCS link lost for {c.gcs_timeout_s:g} s on the ground: disarming")
+                self._raise(_BIT.GCS_LINK, f"GCS link lost for {c.gcs_timeout_s:g} s on the ground: disarming")
                 m.disarm()
                 return
             if c.gcs_action == Action.NONE:
-                self._raise(Failsafe.GCS_LINK, f"GCS link lost for {c.gcs_timeout_s:g} s (no action set)")
+                self._raise(_BIT.GCS_LINK, f"GCS link lost for {c.gcs_timeout_s:g} s (no action set)")
                 return
             then = c.gcs_action.name.lower()
-            self._raise(Failsafe.GCS_LINK, f"GCS link lost for {c.gcs_timeout_s:g} s: holding, then {then}")
+            self._raise(_BIT.GCS_LINK, f"GCS link lost for {c.gcs_timeout_s:g} s: holding, then {then}")
             self.act(Action.HOLD, "GCS link lost")
         if not self._gcs_acted and i.time_s - self._gcs_lost_at >= c.action_delay_s:
             self._gcs_acted = True
@@ -285,12 +295,12 @@ class FailsafeMonitor:
         soc = i.battery_soc
         pct = f"{100 * soc:.0f}%"
         if soc < c.battery_low:
-            self._raise(Failsafe.BATTERY_LOW, f"battery low ({pct})", "WARNING")
+            self._raise(_BIT.BATTERY_LOW, f"battery low ({pct})", "WARNING")
         if soc < c.battery_critical:
-            if Failsafe.BATTERY_CRITICAL not in self.active:
+            if not self._bits & _BIT.BATTERY_CRITICAL:
                 action = BATTERY_ACTIONS.get(c.battery_action, Action.NONE)
                 then = f": holding, then {action.name.lower()}" if act and action != Action.NONE and m.flying else ""
-                self._raise(Failsafe.BATTERY_CRITICAL, f"battery critical ({pct}){then}")
+                self._raise(_BIT.BATTERY_CRITICAL, f"battery critical ({pct}){then}")
                 self._battery_critical_at = i.time_s
                 if act and action != Action.NONE:
                     self.act(Action.HOLD, "Battery critical")
@@ -299,15 +309,15 @@ class FailsafeMonitor:
                 self._battery_acted = True
                 self.act(BATTERY_ACTIONS.get(c.battery_action, Action.NONE), "Battery critical")
         if soc < c.battery_emergency:
-            self._raise(Failsafe.BATTERY_EMERGENCY, f"battery emergency ({pct}): landing")
+            self._raise(_BIT.BATTERY_EMERGENCY, f"battery emergency ({pct}): landing")
             if act and c.battery_action != 0:
                 self.act(Action.LAND, "Battery emergency")
 
     def _ultrasonic(self, i: FailsafeInputs) -> None:
         c, m = self.config, self.modes
-        if Failsafe.ULTRASONIC in self.active:
+        if self._bits & _BIT.ULTRASONIC:
             if i.ultrasonic_valid_s > self._ultrasonic_lost_at:  # a valid ranging since the failsafe
-                self._clear(Failsafe.ULTRASONIC, "Ultrasonic sensor back")
+                self._clear(_BIT.ULTRASONIC, "Ultrasonic sensor back")
             return
         if not m.flying:
             self._flying_since = None
@@ -317,16 +327,16 @@ class FailsafeMonitor:
         # on the ground the sensor is below its minimum range: the clock starts at lift-off
         if i.time_s - max(i.ultrasonic_valid_s, self._flying_since) > c.ultrasonic_timeout_s:
             self._ultrasonic_lost_at = i.time_s
-            self._raise(Failsafe.ULTRASONIC, f"no ultrasonic ranging for {c.ultrasonic_timeout_s:g} s "
+            self._raise(_BIT.ULTRASONIC, f"no ultrasonic ranging for {c.ultrasonic_timeout_s:g} s "
                                              "(altitude from the prediction): landing")  # fmt: skip
             self.act(Action.LAND, "Ultrasonic lost")
 
     def _estimator(self, i: FailsafeInputs) -> None:
         c, m = self.config, self.modes
-        if Failsafe.ESTIMATOR in self.active:
+        if self._bits & _BIT.ESTIMATOR:
             return  # latched until disarmed: the estimate is not trusted again in this flight
         if not i.estimate_finite:
-            self._raise(Failsafe.ESTIMATOR, "state estimate not finite: landing")
+            self._raise(_BIT.ESTIMATOR, "state estimate not finite: landing")
             self.act(Action.LAND, "Estimator failed")
             return
         if i.time_s < self._estimator_next_s:
@@ -340,36 +350,36 @@ class FailsafeMonitor:
             return
         rejected, readings = i.estimator_rejected - w[0][1], i.estimator_readings - w[0][2]
         if readings >= _MIN_READINGS and rejected > c.estimator_reject_fraction * readings:
-            self._raise(Failsafe.ESTIMATOR, f"estimator innovations out of bounds ({100 * rejected / readings:.0f}% "
+            self._raise(_BIT.ESTIMATOR, f"estimator innovations out of bounds ({100 * rejected / readings:.0f}% "
                                             f"of readings refused over {c.estimator_window_s:g} s): landing")  # fmt: skip
             self.act(Action.LAND, "Estimator diverged")
 
     def _controller(self, i: FailsafeInputs) -> None:
         if i.controller_fallback is not None:
-            if Failsafe.CONTROLLER not in self.active:
-                self._raise(Failsafe.CONTROLLER, f"SDRE solve failed, flying on {i.controller_fallback}", "WARNING")
+            if not self._bits & _BIT.CONTROLLER:
+                self._raise(_BIT.CONTROLLER, f"SDRE solve failed, flying on {i.controller_fallback}", "WARNING")
             self._controller_last_s = i.time_s
-        elif Failsafe.CONTROLLER in self.active and i.time_s - self._controller_last_s > _CONTROLLER_EPISODE_S:
-            self._clear(Failsafe.CONTROLLER, "SDRE solving again")
+        elif self._bits & _BIT.CONTROLLER and i.time_s - self._controller_last_s > _CONTROLLER_EPISODE_S:
+            self._clear(_BIT.CONTROLLER, "SDRE solving again")
 
     def _geofence(self, i: FailsafeInputs) -> None:
         m = self.modes
         if i.outside_fence is None or not m.flying:
-            self._clear(Failsafe.GEOFENCE, "Back inside the geofence")
+            self._clear(_BIT.GEOFENCE, "Back inside the geofence")
             return
-        if Failsafe.GEOFENCE in self.active:
+        if self._bits & _BIT.GEOFENCE:
             return
         action = GEOFENCE_ACTIONS.get(self.config.geofence_action, Action.NONE)
         what = {Action.NONE: "", Action.HOLD: ": holding", Action.RETURN: ": returning", Action.LAND: ": landing"}
-        self._raise(Failsafe.GEOFENCE, f"geofence breached ({i.outside_fence}){what[action]}")
+        self._raise(_BIT.GEOFENCE, f"geofence breached ({i.outside_fence}){what[action]}")
         self.act(action, "Geofence breached")
 
     def _mode_machine_flags(self) -> None:
         """Report the failsafes the mode machine flies itself (offboard loss, RC timeout)."""
         m = self.modes
-        for flag, on in ((Failsafe.OFFBOARD, m.offboard_lost), (Failsafe.RC, m.rc_lost)):
-            if on and flag not in self.active:
-                self.active |= flag
-                self.triggered[flag.name] += 1  # the mode machine announced it
+        for flag, on in ((_BIT.OFFBOARD, m.offboard_lost), (_BIT.RC, m.rc_lost)):
+            if on and not self._bits & flag:
+                self._bits |= flag
+                self.triggered[Failsafe(flag).name] += 1  # the mode machine announced it
             elif not on:
-                self.active &= ~flag
+                self._bits &= ~flag

@@ -305,6 +305,43 @@ def split_frames(data: bytes) -> list[bytes]:
     return out
 
 
+#: Frames are packed into datagrams of at most this many bytes (under Ethernet's 1500-byte MTU, as PX4
+#: and ArduPilot pack theirs): one sendto, and one wake-up of each client, for several messages.
+DATAGRAM_PACK_BYTES = 1400
+
+
+def pack_frames(frames: Sequence[bytes], max_bytes: int = DATAGRAM_PACK_BYTES) -> list[bytes]:
+    """Join whole MAVLink frames into as few datagrams as fit ``max_bytes`` each, in order.
+
+    The inverse of `split_frames`.  A frame longer than ``max_bytes`` goes
+    alone; no frame is ever split.  Every MAVLink client parses a datagram
+    as a byte stream, so several frames in one are read as if sent apart.
+
+    Parameters
+    ----------
+    frames : sequence of bytes
+    max_bytes : int
+
+    Returns
+    -------
+    list of bytes
+    """
+    if max_bytes < 1:
+        raise ValueError(f"max_bytes: must be >= 1, got {max_bytes!r}")
+    out: list[bytes] = []
+    batch: list[bytes] = []
+    size = 0
+    for frame in frames:
+        if batch and size + len(frame) > max_bytes:
+            out.append(b"".join(batch))
+            batch, size = [], 0
+        batch.append(frame)
+        size += len(frame)
+    if batch:
+        out.append(b"".join(batch))
+    return out
+
+
 def frame_msgid(frame: bytes) -> int | None:
     """The message id in a frame's header, or None if ``frame`` does not start with one.
 

@@ -3,9 +3,21 @@
 All MAVLink timestamps follow simulated time.  At ``speedup`` S the k-th
 sample is due at wall time ``start + k dt / S``; a sample that ends after the
 next one was due is a deadline miss (the paper's worry for embedded
-processing), counted and telemetered.  ``speedup=None`` (``max``) runs the
-samples back to back, yielding to the event loop every few samples so the
-link is served.  IO happens here only: datagrams in, datagrams out, the tlog.
+processing), counted and telemetered.  When the loop has lost whole periods
+(the host did not run the process for a while), those periods are skipped,
+as a real-time timer drops expirations it missed, rather than caught up in a
+burst of back-to-back samples: one stall is one miss, and the wall time
+skipped is counted as the schedule's slip (``Autopilot.schedule_slip_s``;
+simulated time then trails the wall clock by S times that).
+``speedup=None`` (``max``) runs the samples back to back, yielding to the
+event loop every few samples so the link is served.  IO happens here only:
+datagrams in, datagrams out, the tlog.
+
+Without an emulated radio, the frames of one sample (lockstep: of the samples
+between two yields) leave packed into as few datagrams as fit
+`DATAGRAM_PACK_BYTES`, as PX4 and ArduPilot send theirs: each sendto wakes
+every client, which costs more than the message.  The radio emulates its
+traffic frame by frame (priorities, airtime), so it gets them one by one.
 """
 
 from __future__ import annotations
@@ -16,7 +28,7 @@ import math
 import signal
 import time
 
-from autopilot.link import Link
+from autopilot.link import Link, pack_frames
 from autopilot.tlog import TlogWriter
 from autopilot.vehicle import Autopilot
 
@@ -25,7 +37,64 @@ _log = logging.getLogger(__name__)
 RADIO_STATUS_REFRESH_S = 1.0  # simulated seconds between refreshes of the RADIO_STATUS fields
 # asyncio's sleeps end up to a millisecond late (epoll rounds the timeout up to whole ms): wake this much
 # early, or at a 1 ms period (500 Hz at 2 x) nearly every sample would start late and count as a miss.
-_TIMER_SLACK_S = 0.001
+TIMER_SLACK_S = 0.001
+
+
+class Pacer:
+    """The real-time schedule of a periodic loop: when each sample is due, and which were late.
+
+    Sample k (counting from 1) is due to finish by ``start_s + k period_s``.
+    One that finishes later is a miss.  When whole periods went by unrun (the
+    host did not schedule the process), they are skipped: the schedule moves
+    on by those periods instead of running the samples back to back to catch
+    up, and the time moved is ``skipped_s``.  Sans-IO: the caller reads the
+    clock and sleeps.
+
+    Parameters
+    ----------
+    period_s : float
+        Wall seconds per sample (> 0).
+    start_s : float
+        Clock reading when sample 1 began.
+
+    Attributes
+    ----------
+    misses : int
+        Samples that finished after their deadline.
+    slip_s : float
+        Wall seconds skipped so far.
+    missed : bool
+        The last sample was a miss.
+    skipped_s : float
+        Wall seconds the last sample's miss skipped (0 if none).
+    """
+
+    def __init__(self, period_s: float, start_s: float) -> None:
+        if not (math.isfinite(period_s) and period_s > 0):
+            raise ValueError(f"period_s: must be a finite number > 0, got {period_s!r}")
+        self.period_s = period_s
+        self._start_s = start_s
+        self._k = 0
+        self.misses = 0
+        self.slip_s = 0.0
+        self.missed = False
+        self.skipped_s = 0.0
+
+    def sample_done(self, now_s: float) -> float:
+        """Account a sample finished at ``now_s``; seconds until the next one is due (<= 0: start it now)."""
+        self._k += 1
+        due_s = self._start_s + self._k * self.period_s
+        self.missed = now_s > due_s
+        self.skipped_s = 0.0
+        if self.missed:
+            self.misses += 1
+            lost = math.floor((now_s - due_s) / self.period_s) * self.period_s
+            if lost > 0:
+                self._start_s += lost
+                due_s += lost
+                self.skipped_s = lost
+                self.slip_s += lost
+        return due_s - now_s
 
 
 class Runner:
@@ -54,6 +123,7 @@ class Runner:
         self.tlog = tlog
         self.flight_log = flight_log
         self._stop = asyncio.Event()
+        self._outbox: list[bytes] = []  # frames waiting to be packed into datagrams (no radio)
         self.wall_s = 0.0
         self._radio_refresh_s = -math.inf
 
@@ -69,10 +139,21 @@ class Runner:
         self._stop.set()
 
     def _send(self, frames: list[bytes]) -> None:
+        if self.tlog is not None:
+            for frame in frames:
+                self.tlog.write_datagram(frame)
+        if getattr(self.link, "radio", None) is None:
+            self._outbox.extend(frames)
+            return
         for frame in frames:
             self.link.send(frame)
-            if self.tlog is not None:
-                self.tlog.write_datagram(frame)
+
+    def _flush(self) -> None:
+        """Send what the samples since the last flush produced."""
+        if self._outbox:
+            for datagram in pack_frames(self._outbox):
+                self.link.send(datagram)
+            self._outbox.clear()
 
     def _serve_link(self) -> None:
         q = self.link.received
@@ -91,9 +172,10 @@ class Runner:
                 loop.add_signal_handler(sig, self.stop)
             except (NotImplementedError, RuntimeError):  # not the main thread
                 pass
-        began = start = time.monotonic()
-        first_sample = ap.samples
+        began = time.monotonic()
         dt = ap.dt_s
+        pacer = None if self.speedup is None else Pacer(dt / self.speedup, began)
+        k = 0
         try:
             while not self._stop.is_set():
                 if self.duration_s is not None and ap.time_s >= self.duration_s - 1e-9:
@@ -102,27 +184,31 @@ class Runner:
                 self._refresh_radio()
                 wall = time.monotonic()
                 self._send(ap.step(wall))
+                k += 1
                 if self.flight_log is not None:
                     self.flight_log.write(ap)
                     self.flight_log.maybe_flush(wall)
                 if self.tlog is not None:
                     self.tlog.maybe_flush(wall)
-                if ap.dt_s != dt:  # the control rate changed (QP_CTRL_RATE): a new grid from this sample on
-                    dt, start, first_sample = ap.dt_s, wall, ap.samples - 1
-                k = ap.samples - first_sample
-                if self.speedup is None:
+                if pacer is None:
                     if k % 10 == 0:
+                        self._flush()
                         await asyncio.sleep(0)
                     continue
-                due_next = start + k * dt / self.speedup
-                now = time.monotonic()
-                if now > due_next:
-                    ap.deadline_misses += 1  # this sample finished after the next one was due
-                if due_next - now > _TIMER_SLACK_S:
-                    await asyncio.sleep(due_next - now - _TIMER_SLACK_S)
+                self._flush()
+                if ap.dt_s != dt:  # the control rate changed (QP_CTRL_RATE): a new grid from this sample on
+                    dt = ap.dt_s
+                    pacer = Pacer(dt / self.speedup, wall)
+                wait_s = pacer.sample_done(time.monotonic())
+                if pacer.missed:
+                    ap.deadline_misses += 1
+                    ap.schedule_slip_s += pacer.skipped_s
+                if wait_s > TIMER_SLACK_S:
+                    await asyncio.sleep(wait_s - TIMER_SLACK_S)
                 elif k % 10 == 0:
                     await asyncio.sleep(0)
         finally:
+            self._flush()
             self.wall_s = time.monotonic() - began
             for sig in (signal.SIGINT, signal.SIGTERM):
                 try:

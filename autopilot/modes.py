@@ -232,8 +232,13 @@ def _finite(v) -> bool:
     """A finite number, or a sequence of finite numbers (cheap: called every sample)."""
     if v is None:
         return False
+    if isinstance(v, np.ndarray):
+        v = v.tolist()  # Python floats: several times cheaper to test than numpy scalars
     try:
-        return all(math.isfinite(x) for x in v)
+        for x in v:
+            if not math.isfinite(x):
+                return False
+        return True
     except TypeError:
         return math.isfinite(v)
 
@@ -280,6 +285,8 @@ class ModeMachine:
         self._descending = False  # landing: vertical carrot speed is the land speed
         self._cruise_override: float | None = None  # DO_CHANGE_SPEED (until disarm or a new mission)
         self._yaw_sp = 0.0
+        self._setpoint_key: tuple | None = None  # what _setpoint was built from
+        self._setpoint: Setpoint | None = None
         self._rtl_phase = ""
         self._sticks: Sticks | None = None
         self._sticks_time = -math.inf
@@ -969,10 +976,12 @@ class ModeMachine:
             carrot.position = carrot.position + carrot.velocity * dt
 
     def _carrot_setpoint(self) -> Setpoint:
-        p, v = self._carrot.position, self._carrot.velocity
         mode = "position" if self.position_sensor else "altitude"
-        return Setpoint(mode=mode, position_m=tuple(map(float, p)), velocity_m_s=tuple(map(float, v)),
-                        yaw_rad=self._yaw_sp)  # fmt: skip
+        key = (mode, tuple(self._carrot.position.tolist()), tuple(self._carrot.velocity.tolist()), self._yaw_sp)
+        if key != self._setpoint_key:  # holding still, the same Setpoint serves (the controller caches its vector)
+            self._setpoint_key = key
+            self._setpoint = Setpoint(mode=mode, position_m=key[1], velocity_m_s=key[2], yaw_rad=float(self._yaw_sp))
+        return self._setpoint
 
     def _stick_goal(self, dt: float) -> None:
         """ALTCTL/POSCTL: the sticks move the carrot (and goal) at up to the climb and manual speeds."""

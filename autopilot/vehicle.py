@@ -159,6 +159,7 @@ class Autopilot:
         self.params.subscribe(self._param_changed)
         self.samples = 0
         self.deadline_misses = 0
+        self.schedule_slip_s = 0.0  # wall seconds of control periods the scheduler skipped after stalls (loop.py)
         self.loop_compute_s = 0.0
         self._ctrl_us_window: list[float] = []
         self._median_us, self._median_at = 0.0, -1000  # cached median of the window, and when it was taken
@@ -299,10 +300,10 @@ class Autopilot:
         t0 = time.perf_counter()
         self._rx_spent_s, self._rx_count = 0.0, 0
         self._run_fault_schedule()
-        est = self.onboard.estimator.estimate
-        estimate = Estimate(est.x[0:3], est.x[3:6], est.x[6:9], position_valid=self.options.position_sensor)
+        x = self.onboard.last_x_hat  # the estimator has not moved since the last sample (no full estimate built)
+        estimate = Estimate(x[0:3], x[3:6], x[6:9], position_valid=self.options.position_sensor)
         try:
-            self.failsafes.update(self._failsafe_inputs(est.x, link_now_s))
+            self.failsafes.update(self._failsafe_inputs(x, link_now_s))
         except Exception:  # a bug in a failsafe must not take the control loop down with it
             self.failsafe_errors += 1
             _log.exception("failsafe monitor raised")
@@ -498,6 +499,7 @@ class Autopilot:
             controller_time_us=self._controller_median_us(window),
             controller_fallbacks=self.fallbacks,
             deadline_miss_pct=100.0 * self.deadline_misses / max(self.samples, 1),
+            schedule_slip_s=self.schedule_slip_s,
             loop_compute_us=self.loop_compute_s * 1e6,
             control_period_us=self.dt_s * 1e6,
             innovation_nis=max(nis) if nis else 0.0,

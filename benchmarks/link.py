@@ -3,7 +3,10 @@
 Prints one JSON object, every figure measured in this run against a real
 ``quad-autopilot`` process on loopback, with pymavlink as the ground station:
 
-* deadline misses at ``--speedup 1`` with SDRE at 500 Hz (target < 0.5 %);
+* deadline misses at ``--speedup 1`` with SDRE at 500 Hz (target < 0.5 %),
+  beside the machine's floor: the same pacing (``autopilot.loop.Pacer``) in
+  a bare process that only burns the autopilot's measured compute time per
+  sample, so that what the host's scheduler costs is told from what ours does;
 * achieved ATTITUDE rate against the requested 50 Hz and 200 Hz (within 2 %),
   counted on the vehicle's own ``time_boot_ms``;
 * COMMAND_LONG -> COMMAND_ACK round trip, median and p99 (target median < 10 ms);
@@ -179,28 +182,66 @@ def _sim_time_and_misses(v: Vehicle) -> tuple[float, float]:
     return t, pct / 100.0 * t * 500.0  # misses = pct x samples (500 Hz)
 
 
+# The floor: the autopilot's pacer and sleeps around nothing but a busy wait as long as its samples take.
+_FLOOR = """
+import asyncio, json, sys, time
+from autopilot.loop import Pacer, TIMER_SLACK_S
+work_s, seconds, period = float(sys.argv[1]), float(sys.argv[2]), 0.002
+async def main():
+    pacer = Pacer(period, time.monotonic())
+    for k in range(1, int(seconds / period) + 1):
+        end = time.perf_counter() + work_s
+        while time.perf_counter() < end:
+            pass
+        wait_s = pacer.sample_done(time.monotonic())
+        if wait_s > TIMER_SLACK_S:
+            await asyncio.sleep(wait_s - TIMER_SLACK_S)
+        elif k % 10 == 0:
+            await asyncio.sleep(0)
+    print(json.dumps({"samples": k, "misses": pacer.misses, "slip_s": pacer.slip_s}))
+asyncio.run(main())
+"""
+
+
+def machine_floor(work_s: float, seconds: float) -> dict:
+    """Deadline misses of a bare 500 Hz loop with the autopilot's pacing and ``work_s`` of compute per sample."""
+    out = subprocess.run([sys.executable, "-c", _FLOOR, str(work_s), str(seconds)], capture_output=True, text=True,
+                         check=True, cwd=Path(__file__).resolve().parents[1])  # fmt: skip
+    r = json.loads(out.stdout)
+    return {"work_us_per_sample": work_s * 1e6, "seconds": seconds, "deadline_miss_pct": 100 * r["misses"] / r["samples"],
+            "schedule_slip_s": r["slip_s"]}  # fmt: skip
+
+
 def pacing(duration_s: float) -> dict:
     """SDRE at 500 Hz in real time, hovering at 2.5 m: the misses over ``duration_s`` of flight."""
     v = Vehicle("--controller", "sdre", "--rate", "500", "--speedup", "1")
     try:
         take_off(v)
         t0, m0 = _sim_time_and_misses(v)
+        slip0, w0 = named_value(v, "slip_s"), time.monotonic()
         time.sleep(duration_s)
         t1, m1 = _sim_time_and_misses(v)
+        slip1, w1 = named_value(v, "slip_s"), time.monotonic()
         ctrl_us = named_value(v, "ctrl_us")
+        loop_us = float(np.median([named_value(v, "loop_us") for _ in range(25)]))
         rates = [attitude_rate(v, 50.0), attitude_rate(v, 200.0)]
         rtt = command_round_trip(v)
         params = parameter_download(v)
     finally:
         v.close()
     samples = (t1 - t0) * 500.0
-    return {"flight_s": t1 - t0, "deadline_misses": round(m1 - m0), "deadline_miss_pct": 100 * (m1 - m0) / samples,
-            "controller_us_median": ctrl_us, "attitude_rates": rates, "command_round_trip": rtt,
-            "parameter_download": params}  # fmt: skip
+    return {"flight_s": t1 - t0, "wall_s": w1 - w0, "deadline_misses": round(m1 - m0),
+            "deadline_miss_pct": 100 * (m1 - m0) / samples, "schedule_slip_s": slip1 - slip0,
+            "controller_us_median": ctrl_us, "loop_us_median": loop_us,
+            "machine_floor": machine_floor(loop_us * 1e-6, min(duration_s, 30.0)),
+            "attitude_rates": rates, "command_round_trip": rtt, "parameter_download": params}  # fmt: skip
 
 
-def lockstep(duration_s: float = 20.0) -> dict:
-    """LQG at --speedup max with the default telemetry streams, flying: simulated over wall time."""
+def lockstep(duration_s: float = 60.0) -> dict:
+    """LQG at --speedup max with the default telemetry streams, flying: simulated over wall time.
+
+    A minute of flight (about 3 s of wall time): shorter windows scatter by +-20 % on a shared machine.
+    """
     v = Vehicle("--controller", "lqg", "--speedup", "max", "--duration", str(duration_s + 30.0))
     try:
         take_off(v)
@@ -209,7 +250,7 @@ def lockstep(duration_s: float = 20.0) -> dict:
         w0 = time.perf_counter()
         received = 0
         last = first
-        while time.perf_counter() - w0 < 3.0 and last.time_boot_ms - first.time_boot_ms < duration_s * 1000:
+        while time.perf_counter() - w0 < 10.0 and last.time_boot_ms - first.time_boot_ms < duration_s * 1000:
             msg = v.gcs.recv_match(blocking=True, timeout=1.0)
             if msg is None:
                 break

@@ -103,6 +103,7 @@ class VehicleSnapshot:
     autopilot_type: int = M.MAV_AUTOPILOT_PX4
     capabilities: int = 0
     sysid: int = 1
+    schedule_slip_s: float = 0.0  # wall seconds of control periods skipped after the host stalled the loop
 
     @property
     def time_boot_ms(self) -> int:
@@ -282,6 +283,7 @@ def named_values(s: VehicleSnapshot) -> list:
         M.MAVLink_named_value_float_message(t, b"ctrl_us", float(s.controller_time_us)),
         M.MAVLink_named_value_float_message(t, b"ctrl_fb", float(s.controller_fallbacks)),
         M.MAVLink_named_value_float_message(t, b"miss_pct", float(s.deadline_miss_pct)),
+        M.MAVLink_named_value_float_message(t, b"slip_s", float(s.schedule_slip_s)),
         M.MAVLink_named_value_float_message(t, b"loop_us", float(s.loop_compute_us)),
         M.MAVLink_named_value_float_message(t, b"innov_nis", float(s.innovation_nis)),
         M.MAVLink_named_value_float_message(t, b"ctrl_sdre", 1.0 if s.controller == "SDRE" else 0.0),

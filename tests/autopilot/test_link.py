@@ -25,6 +25,7 @@ from autopilot.link import (
     UdpEndpoint,
     frame_msgid,
     offset_url,
+    pack_frames,
     parse_url,
     priority_of,
     split_frames,
@@ -152,6 +153,29 @@ def test_split_frames_and_msgids():
     assert [frame_msgid(f) for f in split_frames(data)] == [0, 77, 105]
     assert split_frames(b"") == [] and split_frames(b"\x01\x02") == []
     assert frame_msgid(b"xyz") is None
+
+
+def test_pack_frames_joins_whole_frames_under_the_size_and_split_frames_undoes_it():
+    pack = _packer()
+    frames = [pack(mavlink.MAVLink_highres_imu_message(i, *([0.5] * 13), 0)) for i in range(40)]
+    n = len(frames[0])  # all alike: same message, same payload
+    datagrams = pack_frames(frames, max_bytes=10 * n + 3)
+    assert [len(split_frames(d)) for d in datagrams] == [10, 10, 10, 10]  # whole frames, never split
+    assert [f for d in datagrams for f in split_frames(d)] == frames  # in order, nothing lost
+    assert pack_frames(frames[:1], max_bytes=n - 1) == frames[:1]  # a frame longer than the limit goes alone
+    assert pack_frames([]) == []
+    with pytest.raises(ValueError, match="max_bytes"):
+        pack_frames(frames, max_bytes=0)
+
+
+def test_pymavlink_reads_every_message_of_a_packed_datagram():
+    pack = _packer()
+    frames = [pack(_heartbeat()), pack(mavlink.MAVLink_command_ack_message(400, 0)),
+              pack(mavlink.MAVLink_highres_imu_message(7, *([0.0] * 13), 0))]  # fmt: skip
+    (datagram,) = pack_frames(frames)
+    reader = mavlink.MAVLink(None)
+    msgs = reader.parse_buffer(datagram)
+    assert [m.get_type() for m in msgs] == ["HEARTBEAT", "COMMAND_ACK", "HIGHRES_IMU"]
 
 
 def test_priorities():
