@@ -157,11 +157,16 @@ class Runner:
 
     def _serve_link(self) -> None:
         q = self.link.received
+        ap = self.autopilot
         while not q.empty():
             data, _endpoint, _addr = q.get_nowait()
-            if self.tlog is not None:
+            dropped = ap.rx_flood_dropped + ap.blackout_dropped
+            replies = ap.receive(data, time.monotonic())
+            # what a flood or a blackout made the vehicle drop unread stays out of the tlog too (only counted):
+            # a flood must not fill the disk
+            if self.tlog is not None and ap.rx_flood_dropped + ap.blackout_dropped == dropped:
                 self.tlog.write_datagram(data)
-            self._send(self.autopilot.receive(data, time.monotonic()))
+            self._send(replies)
 
     async def run(self) -> None:
         """Run until the duration is reached or :meth:`stop` is called (SIGINT/SIGTERM)."""
