@@ -14,10 +14,10 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import json
-import math
 import sys
 from pathlib import Path
 
+from autopilot.argtypes import finite_float, int_in_range, non_negative_float, positive_float, probability
 from sim.params import ParameterError, load_vehicle
 
 
@@ -49,20 +49,6 @@ def _rates(text: str) -> tuple[float, float, float]:
     if len(parts) != 3:
         raise argparse.ArgumentTypeError(f"expected P,Q,R (three rad/s values), got {text!r}")
     return tuple(finite_float(p) for p in parts)
-
-
-def _positive(text: str) -> float:
-    value = finite_float(text)
-    if value <= 0:
-        raise argparse.ArgumentTypeError(f"must be > 0, got {text!r}")
-    return value
-
-
-def _non_negative(text: str) -> float:
-    value = finite_float(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
-    return value
 
 
 def cmd_fly(args) -> int:
@@ -130,13 +116,13 @@ def build_quad_sim_parser() -> argparse.ArgumentParser:
     fly.add_argument("--yaw0", type=finite_float, default=0.0, metavar="DEG", help="initial yaw, deg")
     fly.add_argument("--rates0", type=_rates, default=(0.0, 0.0, 0.0), metavar="P,Q,R",
                      help="initial body rates, rad/s")  # fmt: skip
-    fly.add_argument("--alt0", type=_positive, default=2.0, metavar="M", help="initial altitude and setpoint, m")
-    fly.add_argument("--duration", type=_positive, default=5.0, metavar="S", help="simulated seconds")
-    fly.add_argument("--rate", type=_positive, default=500.0, metavar="HZ", help="control rate")
-    fly.add_argument("--plant-rate", type=_positive, default=1000.0, metavar="HZ", help="plant integration rate")
+    fly.add_argument("--alt0", type=positive_float, default=2.0, metavar="M", help="initial altitude and setpoint, m")
+    fly.add_argument("--duration", type=positive_float, default=5.0, metavar="S", help="simulated seconds")
+    fly.add_argument("--rate", type=positive_float, default=500.0, metavar="HZ", help="control rate")
+    fly.add_argument("--plant-rate", type=positive_float, default=1000.0, metavar="HZ", help="plant integration rate")
     fly.add_argument("--vehicle", default="default", help="shipped vehicle name or a vehicle .toml file")
     fly.add_argument("--position-sensor", action="store_true", help="fit the position sensor (position hold)")
-    fly.add_argument("--tosses", type=_non_negative, default=0.0, metavar="PER_S", help="random tosses per second")
+    fly.add_argument("--tosses", type=non_negative_float, default=0.0, metavar="PER_S", help="random tosses per second")
     fly.add_argument("--wind", type=finite_float, default=0.0, metavar="M_S", help="mean wind from the south, m/s")
     fly.add_argument("--seed", type=int, default=0)
     fly.add_argument("--log", metavar="FILE.csv", help="flight log at the control rate")
@@ -179,33 +165,6 @@ def _home(text: str) -> tuple[float, float, float]:
     return lat, lon, alt
 
 
-def _probability(text: str) -> float:
-    value = finite_float(text)
-    if not 0 <= value < 1:
-        raise argparse.ArgumentTypeError(f"must be in [0, 1), got {text!r}")
-    return value
-
-
-def _sysid(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if not 1 <= value <= 254:
-        raise argparse.ArgumentTypeError(f"must be in 1..254, got {text!r}")
-    return value
-
-
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"must be >= 0, got {text!r}")
-    return value
-
-
 def _fault(text: str) -> tuple[float, str, float]:
     """``NAME=VALUE@T``: a parameter change at simulated time T (fault injection)."""
     assignment, at, when = text.partition("@")
@@ -239,23 +198,25 @@ def build_quad_autopilot_parser() -> argparse.ArgumentParser:
                                 description="The quadpilot autopilot: simulated vehicle, LQG/SDRE, MAVLink 2 over UDP.")  # fmt: skip
     p.add_argument("--vehicle", default="default", help="shipped vehicle name or a vehicle .toml file")
     p.add_argument("--controller", choices=("lqg", "sdre"), default="lqg")
-    p.add_argument("--rate", type=_positive, default=500.0, metavar="HZ", help="control rate (default 500)")
-    p.add_argument("--plant-rate", type=_positive, default=1000.0, metavar="HZ", help="plant rate (default 1000)")
+    p.add_argument("--rate", type=positive_float, default=500.0, metavar="HZ", help="control rate (default 500)")
+    p.add_argument("--plant-rate", type=positive_float, default=1000.0, metavar="HZ", help="plant rate (default 1000)")
     p.add_argument("--mavlink", action="append", metavar="URL",
                    help="udpout:HOST:PORT or udpin:HOST:PORT, repeatable (default udpout:127.0.0.1:14550)")  # fmt: skip
-    p.add_argument("--sysid", type=_sysid, default=1, help="MAVLink system id (default 1)")
-    p.add_argument("--instance", type=_count, default=0, metavar="N",
+    p.add_argument("--sysid", type=int_in_range(1, 254), default=1, help="MAVLink system id (default 1)")
+    p.add_argument("--instance", type=int_in_range(0), default=0, metavar="N",
                    help="run as instance N: system id + N, every port + 10 N")  # fmt: skip
     p.add_argument("--speedup", type=_speedup, default=1.0, metavar="X|max", help="1 real time, N faster, max lockstep")
-    p.add_argument("--duration", type=_positive, default=None, metavar="S", help="simulated seconds, then exit")
+    p.add_argument("--duration", type=positive_float, default=None, metavar="S", help="simulated seconds, then exit")
     p.add_argument("--params", type=Path, default=None, metavar="FILE", help="parameter file: loaded, changes saved")
     p.add_argument("--log-dir", type=Path, default=None, metavar="DIR", help="write a .tlog and a flight log here")
     p.add_argument("--home", type=_home, default=(47.397742, 8.545594, 488.0), metavar="LAT,LON,ALT",
                    help="geodetic position of the start point (ground altitude AMSL)")  # fmt: skip
     p.add_argument("--position-sensor", action="store_true", help="fit the position sensor")
-    p.add_argument("--radio-loss", type=_probability, default=0.0, metavar="P", help="packet loss each way, 0..1")
-    p.add_argument("--radio-latency", type=_non_negative, default=0.0, metavar="MS", help="one-way latency, ms")
-    p.add_argument("--radio-baud", type=_count, default=0, metavar="N", help="radio bandwidth in baud (0 = unlimited)")
+    p.add_argument("--radio-loss", type=probability, default=0.0, metavar="P", help="packet loss each way, 0..1")
+    p.add_argument("--radio-latency", type=non_negative_float, default=0.0, metavar="MS", help="one-way latency, ms")
+    p.add_argument(
+        "--radio-baud", type=int_in_range(0), default=0, metavar="N", help="radio bandwidth in baud (0 = unlimited)"
+    )
     p.add_argument("--identity", choices=("px4", "generic"), default="px4",
                    help="HEARTBEAT autopilot type; custom_mode keeps PX4's layout (what MAVSDK decodes for both)")  # fmt: skip
     p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
@@ -356,17 +317,6 @@ def quad_autopilot_main(argv=None) -> int:
     parser = build_quad_autopilot_parser()
     parser.set_defaults(func=cmd_autopilot)
     return _run(parser, argv)
-
-
-def finite_float(text: str) -> float:
-    """argparse type: a finite float."""
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not math.isfinite(value):
-        raise argparse.ArgumentTypeError(f"must be finite: {text!r}")
-    return value
 
 
 if __name__ == "__main__":  # pragma: no cover

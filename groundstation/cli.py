@@ -23,10 +23,10 @@ from __future__ import annotations
 import argparse
 import asyncio
 import json
-import math
 import sys
 from pathlib import Path
 
+from autopilot.argtypes import int_in_range, positive_float
 from autopilot.link import parse_url
 from autopilot.mavlink.signing import SigningKeyError, load_signing_key
 from groundstation.errors import VehicleError
@@ -50,26 +50,6 @@ def _url(text: str) -> str:
     return text
 
 
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
-
-
-def _system_id(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-    if not 1 <= value <= 255:
-        raise argparse.ArgumentTypeError(f"must be 1..255, got {text!r}")
-    return value
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The ``quad-mission`` argument parser."""
     p = argparse.ArgumentParser(prog="quad-mission", description="Run, upload, download, clear and check missions.")
@@ -78,18 +58,18 @@ def build_parser() -> argparse.ArgumentParser:
     def link_options(sp: argparse.ArgumentParser) -> None:
         sp.add_argument("--connect", type=_url, default=DEFAULT_URL, metavar="URL",
                         help=f"udpin:HOST:PORT or udpout:HOST:PORT (default {DEFAULT_URL})")  # fmt: skip
-        sp.add_argument("--connect-timeout", type=_positive, default=15.0, metavar="S",
+        sp.add_argument("--connect-timeout", type=positive_float, default=15.0, metavar="S",
                         help="seconds to wait for the vehicle's heartbeat (default 15)")  # fmt: skip
         sp.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
                         help="MAVLink 2 signing key file (32 bytes or 64 hex characters, chmod 600)")  # fmt: skip
-        sp.add_argument("--sysid", type=_system_id, default=255, help="our system id (default 255)")
-        sp.add_argument("--target-system", type=_system_id, default=None, metavar="N",
+        sp.add_argument("--sysid", type=int_in_range(1, 255), default=255, help="our system id (default 255)")
+        sp.add_argument("--target-system", type=int_in_range(1, 255), default=None, metavar="N",
                         help="the vehicle's system id (default: the first heard)")  # fmt: skip
 
     run = sub.add_parser("run", help="fly a mission file: upload, arm, start, follow, land, disarm")
     run.add_argument("file", type=Path, metavar="FILE")
     link_options(run)
-    run.add_argument("--timeout", type=_positive, default=300.0, metavar="S",
+    run.add_argument("--timeout", type=positive_float, default=300.0, metavar="S",
                      help="seconds the mission may take once started (default 300)")  # fmt: skip
     run.add_argument("--json", action="store_true", help="print a JSON summary per item on stdout")
 

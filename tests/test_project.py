@@ -30,9 +30,10 @@ def test_autopilot_never_imports_the_ground_station():
 
 #: What the ground station may share with the autopilot (ARCHITECTURE.md: it reaches the vehicle only over
 #: MAVLink, sharing at most the transport): the UDP transport, the generated dialect and codec, the signing
-#: key format, the mission item as MISSION_ITEM_INT carries it (both ends of the mission protocol), and the one
-#: frame-conversion module.
+#: key format, the mission item as MISSION_ITEM_INT carries it (both ends of the mission protocol), the one
+#: frame-conversion module, and the command-line argument types every tool shares.
 GROUNDSTATION_MAY_IMPORT = {
+    "autopilot.argtypes",
     "autopilot.link",
     "autopilot.mavlink._dialect",
     "autopilot.mavlink.codec",

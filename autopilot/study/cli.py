@@ -27,6 +27,7 @@ import signal  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
+from autopilot.argtypes import int_in_range, positive_float  # noqa: E402
 from sim.params import ParameterError, load_vehicle  # noqa: E402
 
 STUDIES = ("roa", "toss", "drift", "cost")
@@ -88,34 +89,11 @@ def _names(text: str, option: str, choices) -> tuple[str, ...]:
     return names
 
 
-def _int_at_least(low: int):
-    def parse(text: str) -> int:
-        try:
-            value = int(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
-        if value < low:
-            raise argparse.ArgumentTypeError(f"must be >= {low}, got {value}")
-        return value
-
-    return parse
-
-
-def _positive(text: str) -> float:
-    try:
-        value = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a finite number > 0, got {text!r}")
-    return value
-
-
 def _common(p: argparse.ArgumentParser, controllers: str, default_out: str) -> None:
     p.add_argument("--controller", default=controllers, metavar="A,B", help=f"comma-separated (default {controllers})")
-    p.add_argument("--seed", type=_int_at_least(0), default=0, help="base seed of the per-trial seeds (default 0)")
+    p.add_argument("--seed", type=int_in_range(0), default=0, help="base seed of the per-trial seeds (default 0)")
     p.add_argument("--vehicle", default="default", help="shipped vehicle name or a vehicle .toml file")
-    p.add_argument("--workers", type=_int_at_least(1), default=None, metavar="N",
+    p.add_argument("--workers", type=int_in_range(1), default=None, metavar="N",
                    help="worker processes (default: one per core; cost: 1); with --dask local, its workers")  # fmt: skip
     p.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="run on the Dask scheduler at ADDRESS (tcp://host:port), or 'local' for a LocalCluster")  # fmt: skip
@@ -129,11 +107,11 @@ def _flight(p: argparse.ArgumentParser, duration: float) -> None:
     p.add_argument("--estimator", default="kalman", metavar="NAME",
                    help="kalman (the paper's filter, default), ekf (thrust projected by the attitude) or truth")  # fmt: skip
     p.add_argument(
-        "--duration", type=_positive, default=duration, metavar="S", help=f"flight, s (default {duration:g})"
+        "--duration", type=positive_float, default=duration, metavar="S", help=f"flight, s (default {duration:g})"
     )
-    p.add_argument("--alt0", type=_positive, default=2.0, metavar="M", help="start altitude and setpoint, m")
-    p.add_argument("--rate", type=_positive, default=500.0, metavar="HZ", help="control rate (default 500)")
-    p.add_argument("--plant-rate", type=_positive, default=1000.0, metavar="HZ", help="plant rate (default 1000)")
+    p.add_argument("--alt0", type=positive_float, default=2.0, metavar="M", help="start altitude and setpoint, m")
+    p.add_argument("--rate", type=positive_float, default=500.0, metavar="HZ", help="control rate (default 500)")
+    p.add_argument("--plant-rate", type=positive_float, default=1000.0, metavar="HZ", help="plant rate (default 1000)")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -147,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     roa.add_argument("--angles", default="0:90:5", metavar="START:STOP:STEP", help="initial angles, deg (or A,B,C)")
     roa.add_argument("--rates", default="0", metavar="LIST",
                      help="initial body rates away from level, rad/s (default 0; ranges as --angles)")  # fmt: skip
-    roa.add_argument("--trials-per-point", type=_int_at_least(1), default=3, metavar="N",
+    roa.add_argument("--trials-per-point", type=int_in_range(1), default=3, metavar="N",
                      help="trials per grid point, seeds differ (default 3)")  # fmt: skip
 
     toss = sub.add_parser("toss", help="hover under random tosses of growing magnitude")
@@ -155,25 +133,25 @@ def build_parser() -> argparse.ArgumentParser:
     _flight(toss, 6.0)
     toss.add_argument("--scales", default="0:12:1", metavar="START:STOP:STEP",
                       help="toss magnitudes, multiples of the vehicle's toss (default 0:12:1)")  # fmt: skip
-    toss.add_argument("--trials-per-point", type=_int_at_least(1), default=5, metavar="N",
+    toss.add_argument("--trials-per-point", type=int_in_range(1), default=5, metavar="N",
                       help="toss patterns per magnitude (default 5)")  # fmt: skip
-    toss.add_argument("--tosses-per-trial", type=_int_at_least(1), default=1, metavar="N", help="default 1")
+    toss.add_argument("--tosses-per-trial", type=int_in_range(1), default=1, metavar="N", help="default 1")
 
     drift = sub.add_parser("drift", help="horizontal drift in hover, with and without the position sensor")
     _common(drift, "lqg", "study-drift")
     _flight(drift, 60.0)
-    drift.add_argument("--trials", type=_int_at_least(1), default=4, metavar="N", help="seeds per configuration")
-    drift.add_argument("--every", type=_positive, default=0.5, metavar="S", help="drift trace interval, s")
+    drift.add_argument("--trials", type=int_in_range(1), default=4, metavar="N", help="seeds per configuration")
+    drift.add_argument("--every", type=positive_float, default=0.5, metavar="S", help="drift trace interval, s")
 
     cost = sub.add_parser("cost", help="controller cost per sample against the control rate")
     _common(cost, "lqg,sdre,sdre-scipy", "study-cost")
     cost.add_argument("--estimator", default="kalman", metavar="NAME", help="kalman (default) or ekf")
     cost.add_argument("--control-rates", default="100,200,500,1000,2000,5000,10000,20000", metavar="LIST",
                       help="control rates, Hz (ranges as in roa --angles)")  # fmt: skip
-    cost.add_argument("--duration", type=_positive, default=2.0, metavar="S", help="flight, s (default 2)")
+    cost.add_argument("--duration", type=positive_float, default=2.0, metavar="S", help="flight, s (default 2)")
     cost.add_argument("--roll0", type=float, default=20.0, metavar="DEG", help="initial roll, deg (default 20)")
-    cost.add_argument("--alt0", type=_positive, default=2.0, metavar="M", help="start altitude, m")
-    cost.add_argument("--trials-per-point", type=_int_at_least(1), default=1, metavar="N", help="default 1")
+    cost.add_argument("--alt0", type=positive_float, default=2.0, metavar="M", help="start altitude, m")
+    cost.add_argument("--trials-per-point", type=int_in_range(1), default=1, metavar="N", help="default 1")
     return parser
 
 
