@@ -38,10 +38,10 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.headless import FlightCase
-from sim.params import Vehicle
 
 from . import report
-from .trials import Trial, make_trial, trial_seed, vehicle_fingerprint
+from .base import Study
+from .trials import Trial, trial_seed
 
 VARIANTS = {
     "lqg": dict(controller="lqg", care_solver="riccati"),
@@ -98,26 +98,20 @@ class CostParams:
             raise ValueError(f"--trials-per-point: must be >= 1, got {self.trials_per_point}")
 
 
-class CostStudy:
+class CostStudy(Study):
     name = "cost"
+    record = "timing"
+    p: CostParams
 
-    def __init__(self, params: CostParams, vehicle: Vehicle):
-        self.p = params
-        self.vehicle = vehicle
-
-    def plan(self) -> list[Trial]:
+    def cases(self):
         p = self.p
-        fp = vehicle_fingerprint(self.vehicle)
-        out = []
         for v in p.variants:
             for rate in p.control_rates_hz:
                 for r in range(p.trials_per_point):
                     case = FlightCase(**VARIANTS[v], estimator=p.estimator, roll0_deg=p.roll0_deg, alt0_m=p.alt0_m,
                                       duration_s=p.duration_s, control_rate_hz=rate,
                                       plant_rate_hz=plant_rate_for(rate), seed=trial_seed(p.seed, r))  # fmt: skip
-                    point = {"controller": v, "control_rate_hz": rate, "repeat": r}
-                    out.append(make_trial("cost", len(out), point, case, fp, record="timing"))
-        return out
+                    yield {"controller": v, "control_rate_hz": rate, "repeat": r}, case
 
     def next_stage(self, plan: list[Trial], results: dict) -> list[Trial]:
         """The lowest rate's trials not yet flown, of the variants that kept real time at every lower rate.

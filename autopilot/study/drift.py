@@ -25,8 +25,9 @@ from autopilot.headless import FlightCase
 from sim.params import Vehicle
 
 from . import report
+from .base import Study
 from .roa import check_controllers, flight_controller
-from .trials import Trial, make_trial, trial_seed, vehicle_fingerprint
+from .trials import Trial, trial_seed
 
 CHECKPOINTS_S = (1.0, 2.0, 5.0, 10.0, 20.0, 30.0, 60.0, 120.0, 300.0, 600.0, 1800.0, 3600.0)
 SENSORS = {False: "IMU + ultrasonic", True: "IMU + ultrasonic + position sensor"}
@@ -52,17 +53,17 @@ class DriftParams:
             raise ValueError(f"--every: must lie in (0, --duration], got {self.trace_every_s:g}")
 
 
-class DriftStudy:
+class DriftStudy(Study):
     name = "drift"
+    record = "drift"
+    p: DriftParams
 
     def __init__(self, params: DriftParams, vehicle: Vehicle):
-        self.p = params
-        self.vehicle = vehicle
+        super().__init__(params, vehicle)
+        self.trace_every_s = params.trace_every_s
 
-    def plan(self) -> list[Trial]:
+    def cases(self):
         p = self.p
-        fp = vehicle_fingerprint(self.vehicle)
-        out = []
         for c in p.controllers:
             ctrl, est = flight_controller(c, p.estimator)
             for position_sensor in (False, True):
@@ -70,10 +71,7 @@ class DriftStudy:
                     case = FlightCase(controller=ctrl, estimator=est, alt0_m=p.alt0_m, duration_s=p.duration_s,
                                       control_rate_hz=p.control_rate_hz, plant_rate_hz=p.plant_rate_hz,
                                       position_sensor=position_sensor, seed=trial_seed(p.seed, r))  # fmt: skip
-                    point = {"controller": c, "position_sensor": position_sensor, "repeat": r}
-                    out.append(make_trial("drift", len(out), point, case, fp, record="drift",
-                                          trace_every_s=p.trace_every_s))  # fmt: skip
-        return out
+                    yield {"controller": c, "position_sensor": position_sensor, "repeat": r}, case
 
     def checkpoints(self) -> list[float]:
         cps = [t for t in CHECKPOINTS_S if t < self.p.duration_s - 1e-9]

@@ -26,10 +26,10 @@ from pathlib import Path
 import numpy as np
 
 from autopilot.headless import CRITERION, FlightCase, fly_traced
-from sim.params import Vehicle
 
 from . import report
-from .trials import Trial, make_trial, trial_seed, vehicle_fingerprint
+from .base import Study
+from .trials import Trial, trial_seed
 
 AXES = ("roll", "pitch", "roll+pitch")
 CONTROLLERS = ("lqg", "sdre", "lqr")
@@ -93,12 +93,9 @@ def _tilt(p: dict) -> float:
     return max(abs(p["roll0_deg"]), abs(p["pitch0_deg"]))
 
 
-class RoaStudy:
+class RoaStudy(Study):
     name = "roa"
-
-    def __init__(self, params: RoaParams, vehicle: Vehicle):
-        self.p = params
-        self.vehicle = vehicle
+    p: RoaParams
 
     def grid(self) -> list[tuple[float, float]]:
         a = self.p.angles_deg
@@ -118,17 +115,14 @@ class RoaStudy:
                           control_rate_hz=p.control_rate_hz, plant_rate_hz=p.plant_rate_hz,
                           seed=trial_seed(p.seed, repeat))  # fmt: skip
 
-    def plan(self) -> list[Trial]:
-        fp = vehicle_fingerprint(self.vehicle)
-        out = []
+    def cases(self):
         for c in self.p.controllers:
             for rate in self.p.rates_rad_s:
                 for roll, pitch in self.grid():
                     for r in range(self.p.trials_per_point):
                         point = {"controller": c, "rate_rad_s": rate, "roll0_deg": roll, "pitch0_deg": pitch,
                                  "repeat": r}  # fmt: skip
-                        out.append(make_trial("roa", len(out), point, self.case(c, roll, pitch, rate, r), fp))
-        return out
+                        yield point, self.case(c, roll, pitch, rate, r)
 
     # ------------------------------------------------------------ summary
     def summarise(self, plan: list[Trial], results: dict) -> dict:

@@ -29,8 +29,9 @@ from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
 
 from . import report
+from .base import Study
 from .roa import check_controllers, flight_controller
-from .trials import Trial, make_trial, trial_seed, vehicle_fingerprint
+from .trials import Trial, trial_seed
 
 FIRST_TOSS_S = 0.5  # the estimator and controller hold hover before the first toss
 
@@ -73,12 +74,12 @@ def toss_pattern(
     return out
 
 
-class TossStudy:
+class TossStudy(Study):
     name = "toss"
+    p: TossParams
 
     def __init__(self, params: TossParams, vehicle: Vehicle):
-        self.p = params
-        self.vehicle = vehicle
+        super().__init__(params, vehicle)
         env = vehicle.environment
         self.torque0_n_m = env.toss_torque_n_m
         self.force0_n = env.toss_force_n
@@ -97,10 +98,8 @@ class TossStudy:
             for t, dm, df in toss_pattern(p.seed, repeat, p.tosses_per_trial, p.duration_s)
         )  # fmt: skip
 
-    def plan(self) -> list[Trial]:
+    def cases(self):
         p = self.p
-        fp = vehicle_fingerprint(self.vehicle)
-        out = []
         for c in p.controllers:
             ctrl, est = flight_controller(c, p.estimator)
             for scale in p.scales:
@@ -108,8 +107,7 @@ class TossStudy:
                     case = FlightCase(controller=ctrl, estimator=est, alt0_m=p.alt0_m, duration_s=p.duration_s,
                                       control_rate_hz=p.control_rate_hz, plant_rate_hz=p.plant_rate_hz,
                                       seed=trial_seed(p.seed, r), tosses=self.tosses(scale, r))  # fmt: skip
-                    out.append(make_trial("toss", len(out), {"controller": c, "scale": scale, "repeat": r}, case, fp))
-        return out
+                    yield {"controller": c, "scale": scale, "repeat": r}, case
 
     def summarise(self, plan: list[Trial], results: dict) -> dict:
         groups: dict[str, list[tuple[Trial, dict]]] = {}
