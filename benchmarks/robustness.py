@@ -50,9 +50,8 @@ from autopilot.failsafes import Failsafe  # noqa: E402
 from autopilot.modes import LandedState, Mode  # noqa: E402
 from autopilot.vehicle import AutopilotOptions  # noqa: E402
 from sim.params import load_vehicle  # noqa: E402
-from tests.autopilot.flight import VEHICLE, Flight, ground_mav  # noqa: E402
+from tests.autopilot.flight import VEHICLE, Flight, ground_mav, rc_override, texts_of  # noqa: E402  # noqa: E402
 from tests.autopilot.hostile import HostileTraffic  # noqa: E402
-from tests.autopilot.test_vehicle_protocol import rc_override, texts_of  # noqa: E402
 
 M = mavutil.mavlink
 AUTOPILOT = [

@@ -1,10 +1,11 @@
-"""A sans-IO flight for the reliability tests: one `Autopilot`, a pymavlink ground station, simulated time only.
+"""A sans-IO flight for the tests: one `Autopilot`, a pymavlink ground station, simulated time only.
 
-Like ``test_vehicle_protocol.Ground``, every message crosses real MAVLink 2
-bytes both ways (its own ``MAVLink`` objects); on top of it: any
-`AutopilotOptions` (signing, scheduled faults) and vehicle, a GCS heartbeat
-that can be switched off, optional MAVLink 2 signing on the ground side, and
-the true altitude recorded every sample.
+Every message crosses real MAVLink 2 bytes both ways (the ground station has
+its own ``MAVLink`` objects: its own sequence numbers, its own parser); no
+sockets, no threads.  Any `AutopilotOptions` (signing, scheduled faults) and
+vehicle, a GCS heartbeat that can be switched off, optional MAVLink 2 signing
+on the ground side, and the true altitude recorded every sample.
+``test_vehicle_protocol.Ground`` is this with the protocol tests' habits.
 """
 
 from __future__ import annotations
@@ -17,10 +18,10 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink.signing import signing_timestamp
 from autopilot.vehicle import Autopilot, AutopilotOptions
-from tests.autopilot.test_vehicle_protocol import texts_of
 
 M = mavlink
 VEHICLE = (1, 1)
+UINT16_MAX = 65535
 
 
 class _Sink:
@@ -53,12 +54,14 @@ class Flight:
         Sign what the ground station sends (and verify what it receives) with this key.
     heartbeat : bool
         Send a GCS HEARTBEAT every simulated second while stepping.
+    sysid : int
+        The ground station's system id.
     """
 
     def __init__(self, vehicle, options: AutopilotOptions | None = None, key: bytes | None = None,
-                 heartbeat: bool = True):  # fmt: skip
+                 heartbeat: bool = True, sysid: int = 255):  # fmt: skip
         self.ap = Autopilot(vehicle, options or AutopilotOptions(position_sensor=True))
-        self.mav = ground_mav(key=key)
+        self.mav = ground_mav(sysid, key=key)
         self.parser = M.MAVLink(None)
         self.parser.robust_parsing = True
         if key is not None:
@@ -155,3 +158,28 @@ class Flight:
     def altitude_range(self, since_s: float) -> tuple[float, float]:
         zs = [z for t, z in self.z_true if t >= since_s]
         return min(zs), max(zs)
+
+
+def texts_of(msgs) -> list[str]:
+    """The STATUSTEXTs among ``msgs``, chunked ones (MAVLink 2 ``id``/``chunk_seq``) joined."""
+    out: list[str] = []
+    chunks: dict[int, dict[int, str]] = {}
+    for m in msgs:
+        if m.get_type() != "STATUSTEXT":
+            continue
+        if m.id == 0:
+            out.append(m.text)
+            continue
+        parts = chunks.setdefault(m.id, {})
+        parts[m.chunk_seq] = m.text
+        if len(m.text.encode()) < 50:  # the last chunk (it holds the NUL)
+            out.append("".join(parts[k] for k in sorted(parts)))
+            del chunks[m.id]
+    return out
+
+
+def rc_override(*channels: int):
+    """RC_CHANNELS_OVERRIDE with ``channels`` in 1.., the rest of 1-8 ignored (UINT16_MAX), 9-18 ignored (0)."""
+    ch = list(channels) + [UINT16_MAX] * (8 - len(channels)) if len(channels) <= 8 else list(channels)
+    ch += [0] * (18 - len(ch))
+    return M.MAVLink_rc_channels_override_message(*VEHICLE, *ch)

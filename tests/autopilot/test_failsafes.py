@@ -19,8 +19,7 @@ import pytest
 from autopilot.failsafes import Failsafe
 from autopilot.modes import LandedState, Mode
 from autopilot.vehicle import AutopilotOptions
-from tests.autopilot.flight import VEHICLE, Flight, M
-from tests.autopilot.test_vehicle_protocol import rc_override
+from tests.autopilot.flight import VEHICLE, Flight, M, rc_override
 
 
 def flying(vehicle, position_sensor: bool = True, **kw) -> Flight:

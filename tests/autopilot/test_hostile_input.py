@@ -21,9 +21,8 @@ from hypothesis import strategies as st
 from autopilot.mavlink.codec import Codec
 from autopilot.modes import Mode
 from autopilot.vehicle import RX_ALWAYS, AutopilotOptions
-from tests.autopilot.flight import VEHICLE, Flight, M, ground_mav
+from tests.autopilot.flight import VEHICLE, Flight, M, ground_mav, texts_of
 from tests.autopilot.hostile import CLASSES, HostileTraffic
-from tests.autopilot.test_vehicle_protocol import texts_of
 
 #: telemetered counter (NAMED_VALUE_FLOAT) that each class must move
 COUNTER_OF = {"random": "rx_badmag", "truncated": "rx_trunc", "bad_crc": "rx_badcrc", "unknown_id": "rx_unkid",

@@ -23,8 +23,7 @@ from autopilot.control.linearize import hover_wrench
 from autopilot.vehicle import Autopilot, AutopilotOptions
 from sim.euler_model import EulerModelParams
 from sim.sensors import ImuReading, SensorReadings, UltrasonicReading
-from tests.autopilot.flight import ground_mav
-from tests.autopilot.test_vehicle_protocol import rc_override
+from tests.autopilot.flight import ground_mav, rc_override
 
 
 def _gains(ap):

@@ -32,8 +32,8 @@ os.environ.setdefault("MAVLINK20", "1")  # before pymavlink's first import
 import pytest  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
+from tests.autopilot.flight import texts_of  # noqa: E402
 from tests.autopilot.test_autopilot_e2e import VEHICLE, Gcs, armed, int_param_bits, param_name, param_value  # noqa: E402
-from tests.autopilot.test_vehicle_protocol import texts_of  # noqa: E402
 from tests.processes import START_TIMEOUT_S, AutopilotSubprocess  # noqa: E402
 
 M = mavutil.mavlink

@@ -17,8 +17,7 @@ from autopilot.cli import _link_warnings, quad_autopilot_main
 from autopilot.link import UdpEndpoint, parse_url
 from autopilot.mavlink.signing import MAX_NEW_STREAM_AGE_S, MessageSigning, signing_timestamp
 from autopilot.vehicle import AutopilotOptions
-from tests.autopilot.flight import VEHICLE, Flight, M, ground_mav
-from tests.autopilot.test_vehicle_protocol import rc_override
+from tests.autopilot.flight import VEHICLE, Flight, M, ground_mav, rc_override
 
 KEY = bytes(range(32))
 OTHER_KEY = bytes(range(1, 33))

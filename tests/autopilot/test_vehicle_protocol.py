@@ -11,16 +11,13 @@ import math
 
 import numpy as np
 import pytest
-from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.modes import Mode
-from autopilot.vehicle import Autopilot, AutopilotOptions
+from autopilot.vehicle import AutopilotOptions
 from sim import frames
+from tests.autopilot.flight import UINT16_MAX, VEHICLE, Flight, M, rc_override, texts_of
 
-M = mavlink
-UINT16_MAX = 65535
 INT16_MAX = 32767
-VEHICLE = (1, 1)
 POSITION_ONLY = 0b110111111000
 #: How near a position target counts as there (also MISSION_ITEM param2, the acceptance radius), m.
 #: Generous: these tests are about the protocol, and with the IMU fusion gains of sim/vehicles/default.toml
@@ -29,66 +26,29 @@ POSITION_ONLY = 0b110111111000
 ACCEPT_M = 0.6
 
 
-class _Sink:
-    def __init__(self) -> None:
-        self.frames: list[bytes] = []
-
-    def write(self, data: bytes) -> None:
-        self.frames.append(bytes(data))
-
-
-class Ground:
-    """A ground station (and, optionally, an intruder with another system id) talking to one `Autopilot`."""
+class Ground(Flight):
+    """`Flight` as the protocol tests drive it: no GCS heartbeat of its own, one ACK per command, and waits
+    for messages rather than states (an intruder with another system id sends through ``sink``)."""
 
     def __init__(self, vehicle, position_sensor: bool = True, sysid: int = 255):
-        self.ap = Autopilot(vehicle, AutopilotOptions(position_sensor=position_sensor))
-        self._sink = _Sink()
-        self.mav = M.MAVLink(self._sink, sysid, 190)
-        self.parser = M.MAVLink(None)
-        self.parser.robust_parsing = True
-        self.log: list = []  # every message from the vehicle, in order
+        super().__init__(vehicle, AutopilotOptions(position_sensor=position_sensor), heartbeat=False, sysid=sysid)
+        self.sink = self.mav.file
 
-    def _decode(self, datagrams) -> list:
-        out = []
-        for data in datagrams:
-            for msg in self.parser.parse_buffer(data) or ():
-                if msg.get_type() != "BAD_DATA":
-                    out.append(msg)
-        self.log += out
-        return out
-
-    def send(self, msg, mav=None) -> list:
-        """Send ``msg`` (from ``mav``, our GCS by default); the vehicle's immediate replies."""
-        (mav or self.mav).send(msg)
-        data = self._sink.frames.pop()
-        return self._decode(self.ap.receive(data))
-
-    def command(self, command: int, *params: float):
-        p = list(params) + [0.0] * (7 - len(params))
-        replies = self.send(M.MAVLink_command_long_message(*VEHICLE, command, 0, *p))
-        acks = [m for m in replies if m.get_type() == "COMMAND_ACK"]
-        assert len(acks) == 1, replies
-        return acks[0], texts_of(replies)
-
-    def step(self, n: int = 1) -> list:
-        out = []
-        for _ in range(n):
-            out += self._decode(self.ap.step())
-        return out
-
-    def run(self, seconds: float) -> list:
-        return self.step(int(round(seconds * self.ap.rate_hz)))
+    def command(self, command: int, *params: float, mav=None):
+        """COMMAND_LONG; (its one ACK, the STATUSTEXTs) of the immediate replies."""
+        acks, texts = super().command(command, *params, mav=mav)
+        assert len(acks) == 1, (acks, texts)
+        return acks[0], texts
 
     def run_until(self, pred, max_s: float, what: str = "") -> list:
         """Step until ``pred(msg)`` holds for a message; all messages up to then."""
         out = []
         for _ in range(int(max_s * self.ap.rate_hz)):
-            msgs = self._decode(self.ap.step())
+            msgs = self.step()
             out += msgs
             if any(pred(m) for m in msgs):
                 return out
-        texts = texts_of(self.log)[-10:]
-        raise AssertionError(f"not within {max_s} s simulated: {what}; texts {texts}")
+        raise AssertionError(f"not within {max_s} s simulated: {what}; texts {texts_of(self.log)[-10:]}")
 
     def settle_and_arm(self) -> None:
         self.run(2.1)  # the estimator's start-up (pre-arm check)
@@ -105,37 +65,6 @@ class Ground:
         """The next HEARTBEAT (1 Hz)."""
         msgs = self.run_until(lambda m: m.get_type() == "HEARTBEAT", 1.5, "HEARTBEAT")
         return msgs[-1] if msgs[-1].get_type() == "HEARTBEAT" else self.last("HEARTBEAT")
-
-    def last(self, kind: str):
-        return next(m for m in reversed(self.log) if m.get_type() == kind)
-
-    def texts(self) -> list[str]:
-        return texts_of(self.log)
-
-
-def texts_of(msgs) -> list[str]:
-    """The STATUSTEXTs among ``msgs``, chunked ones (MAVLink 2 ``id``/``chunk_seq``) joined."""
-    out: list[str] = []
-    chunks: dict[int, dict[int, str]] = {}
-    for m in msgs:
-        if m.get_type() != "STATUSTEXT":
-            continue
-        if m.id == 0:
-            out.append(m.text)
-            continue
-        parts = chunks.setdefault(m.id, {})
-        parts[m.chunk_seq] = m.text
-        if len(m.text.encode()) < 50:  # the last chunk (it holds the NUL)
-            out.append("".join(parts[k] for k in sorted(parts)))
-            del chunks[m.id]
-    return out
-
-
-def rc_override(*channels: int):
-    """RC_CHANNELS_OVERRIDE with ``channels`` in 1.., the rest of 1-8 ignored (UINT16_MAX), 9-18 ignored (0)."""
-    ch = list(channels) + [UINT16_MAX] * (8 - len(channels)) if len(channels) <= 8 else list(channels)
-    ch += [0] * (18 - len(ch))
-    return M.MAVLink_rc_channels_override_message(*VEHICLE, *ch)
 
 
 @pytest.fixture
@@ -161,7 +90,7 @@ def test_arming_waits_for_the_estimator_to_settle(ground):
 
 # ---------------------------------------------------------------------- RC override and manual control
 def test_rc_override_from_another_system_is_ignored_and_counted(ground, vehicle):
-    intruder = M.MAVLink(ground._sink, 42, 190)
+    intruder = M.MAVLink(ground.sink, 42, 190)
     assert ground.send(rc_override(1600, 1400, 1700, 1500), intruder) == []
     assert ground.ap.protocol.counters.rc_refused_sysid == 1
     assert ground.ap.protocol.counters.rc_override == 0
@@ -218,7 +147,7 @@ def test_manual_control_gives_rc_input_for_manual_mode(ground):
     ack, texts = ground.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     assert ack.result == M.MAV_RESULT_DENIED and any("RC input" in t for t in texts), texts
     # MANUAL_CONTROL from another system: ignored, counted
-    intruder = M.MAVLink(ground._sink, 42, 190)
+    intruder = M.MAVLink(ground.sink, 42, 190)
     ground.send(M.MAVLink_manual_control_message(1, 0, 0, 500, 0, 0), intruder)
     assert ground.ap.protocol.counters.rc_refused_sysid == 1 and not ground.ap.modes.sticks_active
     # from the GCS: x pitch, y roll, z throttle (0..1000), r yaw; INT16_MAX = axis invalid
