@@ -6,16 +6,18 @@ Kalman filter, filterpy's equations compiled) and :class:`TruthEstimator`, behin
 """
 
 from .gating import ChiSquareGate, EstimatorCounters
-from .kalman import KINDS, Estimator, KalmanEstimator, StateEstimate, TruthEstimator
-from .model import EstimatorModel, EstimatorNoise, SteadyGain, height_from_range, steady_gains, wrap_angle
+from .kalman import DEFAULT_GATE_RESET_S, KINDS, Estimator, KalmanEstimator, StateEstimate, TruthEstimator
+from .model import GROUPS, EstimatorModel, EstimatorNoise, SteadyGain, height_from_range, steady_gains, wrap_angle
 
 __all__ = [
+    "DEFAULT_GATE_RESET_S",
     "KINDS",
     "ChiSquareGate",
     "Estimator",
     "EstimatorCounters",
     "EstimatorModel",
     "EstimatorNoise",
+    "GROUPS",
     "KalmanEstimator",
     "StateEstimate",
     "SteadyGain",

@@ -38,10 +38,14 @@ sensors") and their std grows; with the position sensor it stays bounded.
 A measurement is fused only when valid (:mod:`autopilot.estimation.gating`);
 the rest are counted by group and reason.  Yaw innovations are wrapped to
 (-pi, pi], and so is the yaw estimate.  When the chi-square gate has rejected
-every reading of a group for ``gate_reset_s`` (default 0.5 s), the states
-that group reads are reset to its next reading (counted as ``"reset"``): a
-persistent jump (the ground rising under the ultrasonic, a lost estimate)
-cannot lock the filter out for good.  Both kinds gate on their own
+every reading of a group for ``gate_reset_s`` (`DEFAULT_GATE_RESET_S`), the
+states that group reads are reset to its next reading (counted as
+``"reset"``): a persistent jump (the ground rising under the ultrasonic, a
+lost estimate) cannot lock the filter out for good.  The IMU gets 15 ms, the
+others 0.5 s: the IMU is the attitude reference, and an unmodelled torque (a
+toss, a failing motor) puts the model's attitude off within a sample or two;
+blind for 0.5 s at 4 rad/s, the controller would see level flight through
+115 degrees of roll.  Both kinds gate on their own
 covariance; a fixed-gain filter applies its steady gains to whatever it
 accepts, so a large accepted innovation gives the steady filter a larger
 velocity kick than the time-varying one (the reset comes before the grown
@@ -81,11 +85,14 @@ from .model import (
     wrap_angle,
 )
 
-__all__ = ["KINDS", "Estimator", "KalmanEstimator", "StateEstimate", "TruthEstimator"]
+__all__ = ["DEFAULT_GATE_RESET_S", "KINDS", "Estimator", "KalmanEstimator", "StateEstimate", "TruthEstimator"]
 
 KINDS = ("steady", "time_varying")
 _RESCHEDULE_YAW_RAD = math.radians(0.5)  # re-rotate the model when the heading moved this much
 _GYRO_SATURATION = 0.999  # a gyro axis within this fraction of its range is saturated
+#: How long the gate may reject every reading of a group before the states it measures are reset to it, s.
+#: IMU: the third rejected reading in a row at 100 Hz (one- and two-reading glitches are still rejected).
+DEFAULT_GATE_RESET_S = MappingProxyType({"imu": 0.015, "ultrasonic": 0.5, "position": 0.5})
 _GROUND_TOLERANCE_M = 1e-3  # a height estimate this close to the landing-gear height rests on the ground
 _GROUND_STD_M = 0.01  # sigma of the height while resting (gear and ground compliance)
 
@@ -168,6 +175,29 @@ def _check_dt(dt_s) -> float:
 
 _TWO_PI = 2.0 * math.pi
 YAW_INDEX = YAW  # (a plain int the kernels can read)
+
+
+def _gate_reset_windows(gate_reset_s) -> dict[str, float | None]:
+    """``gate_reset_s`` as a window (s, or None: never) per group; the argument checked by name."""
+
+    def window(v, where: str):
+        if v is None:
+            return None
+        if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            raise ValueError(f"gate_reset_s{where}: must be a finite number > 0 or None, got {v!r}")
+        return float(v)
+
+    if gate_reset_s is None or isinstance(gate_reset_s, (int, float)):
+        w = window(gate_reset_s, "")
+        return dict.fromkeys(GROUPS, w)
+    if not isinstance(gate_reset_s, Mapping):
+        raise ValueError(f"gate_reset_s: must be a number, a mapping by group or None, got {gate_reset_s!r}")
+    unknown = set(gate_reset_s) - set(GROUPS)
+    if unknown:
+        raise ValueError(f"gate_reset_s: unknown group(s) {sorted(unknown)}, expected some of {GROUPS}")
+    out = dict(DEFAULT_GATE_RESET_S)
+    out.update({g: window(v, f"[{g!r}]") for g, v in gate_reset_s.items()})
+    return out
 
 
 def _wrap(angle_rad: float) -> float:
@@ -475,12 +505,15 @@ class KalmanEstimator:
         Fuse the position sensor.  Default: ``vehicle.sensors.position.enabled``.
     gate_probability : float
         Chi-square gate probability of a valid measurement (per group).
-    gate_reset_s : float or None
+    gate_reset_s : float, mapping of str to float or None, or None
         When the gate has rejected every reading of a group for this long,
-        the states the group measures are reset to the next reading (counted
-        as ``"reset"``), so the estimate cannot lock itself out for good.
-        None: never (a persistent jump is then rejected until the covariance
-        has grown enough, and fused with a large correction).
+        s, the states the group measures are reset to the next reading
+        (counted as ``"reset"``), so the estimate cannot lock itself out for
+        good.  A number applies to every group; a mapping by group (``"imu"``,
+        ``"ultrasonic"``, ``"position"``) to those it names, the rest keeping
+        `DEFAULT_GATE_RESET_S`.  None: never (a persistent jump is then
+        rejected until the covariance has grown enough, and fused with a
+        large correction).
     initial_state : array_like (12,), optional
         Default: level, at rest on the ground (``z`` = landing-gear height).
     vertical_disturbance : bool
@@ -516,7 +549,7 @@ class KalmanEstimator:
         noise: EstimatorNoise | None = None,
         position_sensor: bool | None = None,
         gate_probability: float = 0.999,
-        gate_reset_s: float | None = 0.5,
+        gate_reset_s: float | Mapping[str, float | None] | None = DEFAULT_GATE_RESET_S,
         initial_state=None,
         vertical_disturbance: bool = True,
         gyro_bias: bool = True,
@@ -527,11 +560,7 @@ class KalmanEstimator:
             raise ValueError(f"kind: must be one of {KINDS}, got {kind!r}")
         if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
             raise ValueError(f"rate_hz: must be a finite number > 0, got {rate_hz!r}")
-        if gate_reset_s is not None and not (
-            isinstance(gate_reset_s, (int, float)) and math.isfinite(gate_reset_s) and gate_reset_s > 0
-        ):
-            raise ValueError(f"gate_reset_s: must be a finite number > 0 or None, got {gate_reset_s!r}")
-        self.gate_reset_s = None if gate_reset_s is None else float(gate_reset_s)
+        self.gate_reset_s = _gate_reset_windows(gate_reset_s)
         noise = EstimatorNoise.from_vehicle(vehicle) if noise is None else noise
         if not isinstance(noise, EstimatorNoise):
             raise TypeError(f"noise: must be an EstimatorNoise or None, got {type(noise).__name__}")
@@ -794,7 +823,8 @@ class KalmanEstimator:
         if since is None:
             self._gate_since[group] = self._time_s
             return "gate"
-        if self.gate_reset_s is None or self._time_s - since < self.gate_reset_s:
+        window = self.gate_reset_s[group]
+        if window is None or self._time_s - since < window:
             return "gate"
         self._gate_since[group] = None
         self._reset_to(group, nu, r)

@@ -20,6 +20,8 @@ import scipy.stats
 
 from autopilot.control.linearize import allocation_matrix, hover_linearization
 from autopilot.estimation import (
+    DEFAULT_GATE_RESET_S,
+    GROUPS,
     KINDS,
     ChiSquareGate,
     Estimator,
@@ -495,6 +497,52 @@ def test_gate_reset_recovers_from_a_persistent_jump(kind):
     assert never.counters.rejected("ultrasonic", "reset") == 0
     # without resets it is locked out, or fuses the jump late with a large wrong velocity correction
     assert never.counters.rejected("ultrasonic", "gate") > 2 * c.rejected("ultrasonic", "gate")
+
+
+def _toss(est, rate_rad_s: float, readings: int, start_step: int) -> None:
+    """An unmodelled roll at ``rate_rad_s`` from ``start_step`` (hover wrench predicted), IMU at 100 Hz."""
+    wrench = est.model.hover_wrench
+    for k in range(start_step + 1, start_step + 5 * readings + 1):
+        est.predict(wrench, DT)
+        if k % 5 == 0:
+            roll = rate_rad_s * (k - start_step) * DT
+            est.update(SensorReadings(imu_reading(k * DT, euler=(roll, 0.0, 0.0), gyro=(rate_rad_s, 0.0, 0.0)),
+                                      None, None))  # fmt: skip
+
+
+@kinds
+def test_the_imu_gate_lets_an_unmodelled_rotation_through_within_three_readings(kind):
+    """A toss rolls the vehicle at 4 rad/s: the model (hover wrench) does not know, the IMU does.
+
+    The gate rejects the first two readings (a glitch of one or two looks the same) and resets the attitude
+    to the third; with the ultrasonic's 0.5 s the estimate would stay level through 115 degrees of roll.
+    """
+    est = KalmanEstimator(VEHICLE, RATE_HZ, kind=kind, initial_state=X0)
+    step = run_synthetic(est, 1.0)
+    _toss(est, 4.0, 3, step)
+    c = est.counters
+    assert c.rejected("imu", "gate") == 2 and c.rejected("imu", "reset") == 1
+    assert est.estimate.x[6] == pytest.approx(4.0 * 15 * DT, abs=1 * DEG)  # the third reading's roll
+    assert est.estimate.x[9] == pytest.approx(4.0, abs=0.05)
+    slow = KalmanEstimator(VEHICLE, RATE_HZ, kind=kind, initial_state=X0, gate_reset_s={"imu": 0.5})
+    step = run_synthetic(slow, 1.0)
+    _toss(slow, 4.0, 3, step)
+    assert slow.counters.rejected("imu", "reset") == 0 and abs(slow.estimate.x[6]) < 1 * DEG
+
+
+def test_gate_reset_windows_per_group():
+    assert dict(KalmanEstimator(VEHICLE, RATE_HZ).gate_reset_s) == dict(DEFAULT_GATE_RESET_S)
+    assert DEFAULT_GATE_RESET_S["imu"] < DEFAULT_GATE_RESET_S["ultrasonic"]
+    assert KalmanEstimator(VEHICLE, RATE_HZ, gate_reset_s=0.2).gate_reset_s == dict.fromkeys(GROUPS, 0.2)
+    assert set(KalmanEstimator(VEHICLE, RATE_HZ, gate_reset_s=None).gate_reset_s.values()) == {None}
+    mixed = KalmanEstimator(VEHICLE, RATE_HZ, gate_reset_s={"ultrasonic": None}).gate_reset_s
+    assert mixed == {**DEFAULT_GATE_RESET_S, "ultrasonic": None}
+    with pytest.raises(ValueError, match=r"gate_reset_s\['imu'\]: must be a finite number > 0"):
+        KalmanEstimator(VEHICLE, RATE_HZ, gate_reset_s={"imu": 0.0})
+    with pytest.raises(ValueError, match="gate_reset_s: unknown group"):
+        KalmanEstimator(VEHICLE, RATE_HZ, gate_reset_s={"gps": 1.0})
+    with pytest.raises(ValueError, match="gate_reset_s: must be a number, a mapping"):
+        KalmanEstimator(VEHICLE, RATE_HZ, gate_reset_s="fast")
 
 
 # ---------------------------------------------------------------- interface
