@@ -36,6 +36,7 @@ import numpy as np
 
 from autopilot import parameters as P
 from autopilot.control.linearize import hover_wrench
+from autopilot.estimation.gating import FUSED
 from autopilot.failsafes import Failsafe, FailsafeInputs, FailsafeMonitor
 from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.signing import MessageSigning
@@ -355,7 +356,8 @@ class Autopilot:
             counts = self.onboard.estimator.counters
             imu, sonar = counts["imu"], counts["ultrasonic"]
             rejected = sum(c.get(k, 0) for c in (imu, sonar) for k in ("gate", "reset", "non_finite"))
-            self._estimator_counts = (rejected, rejected + imu.get("ok", 0) + sonar.get("ok", 0))
+            fused = sum(c.get(k, 0) for c in (imu, sonar) for k in FUSED)
+            self._estimator_counts = (rejected, rejected + fused)
             self._estimator_counts_at = self.time_s
         fence = None
         if self.modes.flying:

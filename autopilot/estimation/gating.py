@@ -28,9 +28,13 @@ from types import MappingProxyType
 import numpy as np
 import scipy.stats
 
-__all__ = ["ACCEPTED", "ChiSquareGate", "EstimatorCounters", "RejectionCounter"]
+__all__ = ["ACCEPTED", "FUSED", "SATURATED", "ChiSquareGate", "EstimatorCounters", "RejectionCounter"]
 
 ACCEPTED = "ok"
+#: An IMU reading with a gyro axis at its range, fused with that axis widened (see ``KalmanEstimator``).
+SATURATED = "saturated"
+#: The outcomes in which the reading was fused.
+FUSED = frozenset({ACCEPTED, SATURATED})
 
 
 class ChiSquareGate:
@@ -75,9 +79,10 @@ class EstimatorCounters:
     """Accepted and rejected measurements per group and reason (a snapshot).
 
     ``counts["ultrasonic"]`` is e.g. ``{"ok": 812, "dropout": 17, "gate": 1}``;
-    ``"ok"`` counts the fused ones.  Reasons are ``"gate"`` (innovation failed
-    the chi-square gate), ``"non_finite"`` (NaN or inf in the reading),
-    ``"saturated"`` (a gyro axis at its range), ``"unused"`` (position
+    ``"ok"`` counts the fused ones, and ``"saturated"`` the IMU readings fused
+    with a gyro axis at its range (widened).  Reasons for not fusing are
+    ``"gate"`` (innovation failed the chi-square gate), ``"non_finite"`` (NaN
+    or inf in the reading), ``"unused"`` (position
     readings while the estimator does not use the position sensor),
     ``"reset"`` (not fused: the gate had rejected the group for
     ``gate_reset_s`` and the states it reads were reset to this reading), and
@@ -91,15 +96,16 @@ class EstimatorCounters:
         return self.counts.get(group, MappingProxyType({}))
 
     def accepted(self, group: str) -> int:
-        """Measurements of ``group`` fused."""
-        return self[group].get(ACCEPTED, 0)
+        """Measurements of ``group`` fused (``"ok"`` and ``"saturated"``)."""
+        c = self[group]
+        return sum(c.get(k, 0) for k in FUSED)
 
     def rejected(self, group: str, reason: str | None = None) -> int:
-        """Measurements of ``group`` rejected (for ``reason``, or for any)."""
+        """Measurements of ``group`` not fused (for ``reason``, or for any)."""
         c = self[group]
         if reason is not None:
             return c.get(reason, 0)
-        return sum(n for r, n in c.items() if r != ACCEPTED)
+        return sum(n for r, n in c.items() if r not in FUSED)
 
 
 class RejectionCounter:

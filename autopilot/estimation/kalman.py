@@ -73,7 +73,7 @@ from typing import Protocol, runtime_checkable
 import numba
 import numpy as np
 
-from .gating import ACCEPTED, ChiSquareGate, EstimatorCounters, RejectionCounter
+from .gating import ACCEPTED, SATURATED, ChiSquareGate, EstimatorCounters, RejectionCounter
 from .model import (
     GROUPS,
     YAW,
@@ -604,6 +604,7 @@ class KalmanEstimator:
     # ------------------------------------------------------------ state
     def reset(self, initial_state=None) -> None:
         """Start again from ``initial_state`` (12,) with the initial covariance; counters cleared."""
+        self._clipped = False  # the IMU reading being fused has a gyro axis at its range
         x = np.zeros(self.layout.n)
         if initial_state is None:
             x[2] = self._ground_z_m
@@ -751,22 +752,41 @@ class KalmanEstimator:
 
     # ------------------------------------------------------------ update
     def _measure_imu(self, reading, x, p):
-        """(z, R) of an IMU reading, or a rejection reason."""
+        """(z, R) of an IMU reading, or a rejection reason.
+
+        A gyro axis at its range (clipped: the rate is at least that) is
+        still a measurement, far nearer the truth than a model that did not
+        see the torque coming: as PX4 does with clipped IMU data, it is
+        fused, with that axis's rate variance widened to the range squared
+        (the steady filter's fixed gains take it as they are), and counted
+        as ``"saturated"``.
+        """
+        self._clipped = False
         euler, gyro = reading.euler_rad, reading.gyro_rad_s
         if euler is None or gyro is None:
             return "missing"
         if (type(euler) is np.ndarray and type(gyro) is np.ndarray and euler.shape == (3,) and gyro.shape == (3,)
                 and euler.dtype == np.float64 and gyro.dtype == np.float64):  # fmt: skip
             code, z = _imu_measurement(euler, gyro, self._gyro_limit)
-            return (z, self._r["imu"]) if code == 0 else ("non_finite" if code == 1 else "saturated")
-        z = np.concatenate((euler, gyro)).astype(float, copy=False)
-        if z.shape != (6,):
-            raise ValueError(f"readings.imu: euler_rad and gyro_rad_s must have 3 elements each, got {z.size} in all")
-        if not np.isfinite(z).all():
-            return "non_finite"
-        if np.abs(z[3:]).max() >= self._gyro_limit:
-            return "saturated"
-        return z, self._r["imu"]
+            if code == 1:
+                return "non_finite"
+        else:
+            z = np.concatenate((euler, gyro)).astype(float, copy=False)
+            if z.shape != (6,):
+                raise ValueError(
+                    f"readings.imu: euler_rad and gyro_rad_s must have 3 elements each, got {z.size} in all"
+                )
+            if not np.isfinite(z).all():
+                return "non_finite"
+            code = 2 if np.abs(z[3:]).max() >= self._gyro_limit else 0
+        if code == 0:
+            return z, self._r["imu"]
+        self._clipped = True
+        r = self._r["imu"].copy()
+        for i in range(3):
+            if abs(z[3 + i]) >= self._gyro_limit:
+                r[3 + i, 3 + i] = self._gyro_limit**2
+        return z, r
 
     def _measure_ultrasonic(self, reading, x, p):
         rng = reading.range_m
@@ -887,7 +907,7 @@ class KalmanEstimator:
         kf = self._kf
         for group, reading in present:  # (a gate reset replaces kf.x, kf.P)
             result = self._innovation(group, reading, kf.x, kf.P, True)
-            self._counter.count(group, result if isinstance(result, str) else ACCEPTED)
+            self._counter.count(group, result if isinstance(result, str) else self._fused_as(group))
 
     def _update_simultaneous(self, present) -> None:
         dx = None
@@ -897,7 +917,7 @@ class KalmanEstimator:
                 self._counter.count(group, result)
                 continue
             nu, r = result
-            self._counter.count(group, ACCEPTED)
+            self._counter.count(group, self._fused_as(group))
             krk = self._krk[group]
             if group == "ultrasonic":  # R follows the attitude: rescale K R K^T
                 krk = krk * (r[0, 0] / self._r[group][0, 0])
@@ -913,6 +933,10 @@ class KalmanEstimator:
         x[YAW] = _wrap(x[YAW])
         # Joseph form with the fixed gain: P = (I - K H) P (I - K H)^T + K R K^T
         _joseph_fixed_kernel(self._p, kh, noise)
+
+    def _fused_as(self, group: str) -> str:
+        """The counter a fused reading goes under: ``"saturated"`` for a clipped IMU reading, else ``"ok"``."""
+        return SATURATED if group == "imu" and self._clipped else ACCEPTED
 
     # ------------------------------------------------------------ output
     def current_x(self) -> np.ndarray:

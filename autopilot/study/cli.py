@@ -131,8 +131,8 @@ def build_parser() -> argparse.ArgumentParser:
     toss = sub.add_parser("toss", help="hover under random tosses of growing magnitude")
     _common(toss, "lqg,sdre", "study-toss")
     _flight(toss, 6.0)
-    toss.add_argument("--scales", default="0:12:1", metavar="START:STOP:STEP",
-                      help="toss magnitudes, multiples of the vehicle's toss (default 0:12:1)")  # fmt: skip
+    toss.add_argument("--scales", default="0:20:1", metavar="START:STOP:STEP",
+                      help="toss magnitudes, multiples of the vehicle's toss (default 0:20:1)")  # fmt: skip
     toss.add_argument("--trials-per-point", type=int_in_range(1), default=5, metavar="N",
                       help="toss patterns per magnitude (default 5)")  # fmt: skip
     toss.add_argument("--tosses-per-trial", type=int_in_range(1), default=1, metavar="N", help="default 1")

@@ -477,7 +477,8 @@ def test_saturated_gyro_and_unused_position_are_counted(kind):
     est = KalmanEstimator(VEHICLE, RATE_HZ, kind=kind, initial_state=X0)
     est.update(SensorReadings(imu_reading(gyro=(VEHICLE.sensors.imu.gyro_range_rad_s, 0.0, 0.0)), None, None))
     est.update(SensorReadings(None, None, PositionReading(0.0, np.zeros(3), np.zeros(3))))
-    assert est.counters.rejected("imu", "saturated") == 1
+    c = est.counters
+    assert c["imu"]["saturated"] == 1 and c.accepted("imu") == 1 and c.rejected("imu") == 0  # fused, widened
     assert est.counters.rejected("position", "unused") == 1
 
 
