@@ -199,13 +199,18 @@ def _terminate(executor: ProcessPoolExecutor) -> None:
 def _run_dask(todo, vehicle, backend: Backend, on_rows) -> int:
     import logging
 
+    import dask
     from distributed import Client, LocalCluster, as_completed
 
     cluster = None
     try:
         if backend.address == "local":
-            cluster = LocalCluster(n_workers=backend.workers, threads_per_worker=1, processes=True,
-                                   dashboard_address=None, silence_logs=logging.CRITICAL)  # fmt: skip
+            # Without their statistical profiler (a stack sample of the running task every 10 ms), the workers
+            # fly a trial as fast as the pool's (measured: 25 % slower with it, for these pure-Python tasks).
+            # A cluster of the user's keeps its own settings: DASK_DISTRIBUTED__WORKER__PROFILE__ENABLED=False.
+            with dask.config.set({"distributed.worker.profile.enabled": False}):
+                cluster = LocalCluster(n_workers=backend.workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=None, silence_logs=logging.CRITICAL)  # fmt: skip
             client = Client(cluster, set_as_default=False)
         else:
             client = Client(backend.address, timeout=DASK_CONNECT_TIMEOUT_S, set_as_default=False)
