@@ -177,6 +177,14 @@ _TWO_PI = 2.0 * math.pi
 YAW_INDEX = YAW  # (a plain int the kernels can read)
 
 
+def _two_vectors(a, b, what: str) -> np.ndarray:
+    """``a`` and ``b`` (3 each) as one float (6,) measurement; the reading's fields named when they are not."""
+    z = np.concatenate((a, b)).astype(float, copy=False)
+    if z.shape != (6,):
+        raise ValueError(f"readings.{what} must have 3 elements each, got {z.size} in all")
+    return z
+
+
 def _gate_reset_windows(gate_reset_s) -> dict[str, float | None]:
     """``gate_reset_s`` as a window (s, or None: never) per group; the argument checked by name."""
 
@@ -771,11 +779,7 @@ class KalmanEstimator:
             if code == 1:
                 return "non_finite"
         else:
-            z = np.concatenate((euler, gyro)).astype(float, copy=False)
-            if z.shape != (6,):
-                raise ValueError(
-                    f"readings.imu: euler_rad and gyro_rad_s must have 3 elements each, got {z.size} in all"
-                )
+            z = _two_vectors(euler, gyro, "imu: euler_rad and gyro_rad_s")
             if not np.isfinite(z).all():
                 return "non_finite"
             code = 2 if np.abs(z[3:]).max() >= self._gyro_limit else 0
@@ -807,11 +811,7 @@ class KalmanEstimator:
         pos, vel = reading.position_m, reading.velocity_m_s
         if pos is None or vel is None:
             return "missing"
-        z = np.concatenate((pos, vel)).astype(float, copy=False)
-        if z.shape != (6,):
-            raise ValueError(
-                f"readings.position: position_m and velocity_m_s must have 3 elements each, got {z.size} in all"
-            )
+        z = _two_vectors(pos, vel, "position: position_m and velocity_m_s")
         if not np.isfinite(z).all():
             return "non_finite"
         return z, self._r["position"]
