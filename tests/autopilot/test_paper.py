@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from autopilot.headless import FlightCase, fly
+from autopilot.headless import FlightCase, fly, fly_traced
 from sim.environment import Toss
 
 POSITION_HOLD_BOUND_M = 0.3  # stated in the README
@@ -33,6 +33,26 @@ def test_lqg_recovers_from_a_hard_scheduled_toss(vehicle):
     tosses = (Toss(time_s=1.0, torque_n_m=(0.3, 0.0, 0.0), duration_s=0.05),)
     r = fly(FlightCase(controller="lqg", duration_s=6.0, tosses=tosses), vehicle)
     assert r.recovered, r
+
+
+@pytest.mark.parametrize("controller", ["lqg", "sdre"])
+def test_a_toss_the_model_does_not_know_is_followed_by_the_estimate(vehicle, controller):
+    """0.6 N m for 50 ms (4 rad/s of roll rate), and 1.0 N m (6.7 rad/s: the gyro clips at 5.2 rad/s).
+
+    The chi-square gate used to refuse the IMU for 0.5 s after such a toss, and a clipped gyro reading was
+    dropped: the attitude estimate stayed level while the vehicle rolled into the ground.  After the clipped
+    toss the IMU's own fusion is a few degrees off (it integrated the clipped rate) and takes seconds to
+    level out, which the recovery criterion's 2 deg may not wait for; the vehicle flies on.
+    """
+    tosses = (Toss(time_s=1.0, torque_n_m=(0.6, 0.0, 0.0), duration_s=0.05),)
+    r, trace = fly_traced(FlightCase(controller=controller, estimator="kalman", duration_s=5.0, tosses=tosses), vehicle)
+    assert r.recovered, r
+    assert np.degrees(np.abs(trace.est_x[:, 6] - trace.true_x[:, 6])).max() < 5.0
+    tosses = (Toss(time_s=1.0, torque_n_m=(1.0, 0.0, 0.0), duration_s=0.05),)
+    r, trace = fly_traced(FlightCase(controller=controller, estimator="kalman", duration_s=5.0, tosses=tosses), vehicle)
+    assert not r.touched_ground and r.worst_altitude_loss_m < 0.5, r
+    assert np.degrees(np.abs(trace.est_x[:, 6] - trace.true_x[:, 6])).max() < 15.0
+    assert abs(np.degrees(trace.true_x[-1, 6])) < 3.0
 
 
 @pytest.mark.parametrize("seed", [1, 2])
