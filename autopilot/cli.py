@@ -14,6 +14,7 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
 import argparse  # noqa: E402
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -301,6 +302,7 @@ def cmd_autopilot(args) -> int:
                   f"MAVLink on {', '.join(urls)}{', signed' if signing_key else ''}", file=sys.stderr,
                   flush=True)  # fmt: skip
             await runner.run()
+            print(f"quad-autopilot: {_run_summary(autopilot, runner.wall_s)}", file=sys.stderr, flush=True)
 
     try:
         asyncio.run(main())
@@ -310,6 +312,15 @@ def cmd_autopilot(args) -> int:
         if tlog is not None:
             tlog.close()
     return 0
+
+
+def _run_summary(autopilot, wall_s: float) -> str:
+    """What the run did, for the log: simulated against wall time, and how the pacing went."""
+    n = max(autopilot.samples, 1)
+    rtf = autopilot.time_s / wall_s if wall_s > 0 else math.inf
+    return (f"stopped after {autopilot.time_s:.1f} s simulated in {wall_s:.1f} s ({rtf:.1f}x real time), "
+            f"{autopilot.samples} samples, {autopilot.deadline_misses} deadline misses "
+            f"({100 * autopilot.deadline_misses / n:.2f} %), {autopilot.schedule_slip_s:.2f} s of schedule slip")
 
 
 def quad_autopilot_main(argv=None) -> int:

@@ -198,9 +198,9 @@ def test_listening_beyond_loopback_warns_unless_signed(tmp_path, capsys):
     os.chmod(key, 0o600)
     argv = ["--mavlink", "udpin:0.0.0.0:0", "--speedup", "max", "--duration", "0.02"]
     assert quad_autopilot_main(argv) == 0
-    assert (
-        "warning: --mavlink udpin:0.0.0.0:0 reaches beyond this machine and signing is off" in capsys.readouterr().err
-    )
+    err = capsys.readouterr().err
+    assert "warning: --mavlink udpin:0.0.0.0:0 reaches beyond this machine and signing is off" in err
+    assert "quad-autopilot: stopped after 0.0 s simulated in " in err and " 10 samples, 0 deadline misses" in err
     assert quad_autopilot_main(argv + ["--signing-key", str(key)]) == 0
     err = capsys.readouterr().err
     assert "warning" not in err and "signed" in err
