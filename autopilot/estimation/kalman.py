@@ -52,10 +52,13 @@ velocity kick than the time-varying one (the reset comes before the grown
 covariance would let a 0.5 m jump through).
 
 The ground holds the vehicle: a predicted height at or below the
-landing-gear height is clamped to it with a 1 cm sigma, and a descent to
-zero (a vehicle resting with its rotors stopped would otherwise fall through
-the floor in the prediction, and its height variance would grow without
-bound, the ultrasonic being below its minimum range there).
+landing-gear height is clamped to it with a 1 cm sigma, a descent to zero,
+and the horizontal velocity to zero (a vehicle resting with its rotors
+stopped would otherwise fall through the floor in the prediction, and its
+height variance would grow without bound, the ultrasonic being below its
+minimum range there; and the hover model, which reads a tilt as a horizontal
+acceleration, would walk the position estimate metres away in half a
+minute on the ground).
 
 Timing: a reading is fused at the estimator's current time (the latest
 prediction), whatever its ``time_s``; with predictions at 500 Hz this is at
@@ -95,6 +98,7 @@ _GYRO_SATURATION = 0.999  # a gyro axis within this fraction of its range is sat
 DEFAULT_GATE_RESET_S = MappingProxyType({"imu": 0.015, "ultrasonic": 0.5, "position": 0.5})
 _GROUND_TOLERANCE_M = 1e-3  # a height estimate this close to the landing-gear height rests on the ground
 _GROUND_STD_M = 0.01  # sigma of the height while resting (gear and ground compliance)
+_GROUND_SLIDE_STD_M_S = 0.01  # sigma of the horizontal velocity while resting (the legs do not slide)
 
 
 def _frozen(a) -> np.ndarray:
@@ -707,13 +711,15 @@ class KalmanEstimator:
         correction = self._thrust_projection_error(w[0]) if self.nonlinear_prediction else None
         tv = self._tv
         x, p = (self._kf.x, self._kf.P) if tv else (self._x, self._p)
+        resting = x[2] <= self._ground_z_m + _GROUND_TOLERANCE_M
+        xy = (float(x[0]), float(x[1])) if resting else None
         if not _predict_kernel(x, p, self._phi, self._gamma, self._qd, w, self.model.hover_wrench, YAW):
             _check_wrench(w)  # raises: not finite (nothing was changed)
         if correction is not None:
             x[0:3] += 0.5 * dt_s * dt_s * correction
             x[3:6] += dt_s * correction
         if x[2] <= self._ground_z_m + _GROUND_TOLERANCE_M:
-            self._on_ground(x, p)
+            self._on_ground(x, p, xy)
         self._time_s += dt_s
         self._estimate = None
 
@@ -740,23 +746,38 @@ class KalmanEstimator:
         linear = np.array([g * (theta * cpsi + phi * spsi), g * (theta * spsi - phi * cpsi), a - g])
         return nonlinear - linear
 
-    def _on_ground(self, x, p) -> None:
+    def _on_ground(self, x, p, xy: tuple[float, float] | None) -> None:
         """The ground holds the vehicle up (``x`` and ``p`` in place).
 
         At or below the landing-gear height the estimate rests on the
         ground: ``z`` is the landing-gear height (sigma
-        :data:`_GROUND_STD_M`, uncorrelated) and it does not descend.
-        Without this, the prediction of a vehicle resting with its rotors
-        stopped falls through the floor, and nothing bounds the height's
-        variance (the ultrasonic is below its minimum range there), so the
-        estimate never looks settled before take-off.
+        :data:`_GROUND_STD_M`, uncorrelated), it does not descend, and it
+        does not slide (horizontal velocity zero, sigma
+        :data:`_GROUND_SLIDE_STD_M_S`; the horizontal position ``xy`` it
+        had before this prediction, if it rested then too, its variance
+        kept and its correlations cut).  Without this, the prediction of a
+        vehicle resting with its rotors stopped falls through the floor,
+        nothing bounds the height's variance (the ultrasonic is below its
+        minimum range there), so the estimate never looks settled before
+        take-off; and the hover model turns the IMU's tilt error into a
+        horizontal acceleration (thrust equal to the weight, which the
+        ground carries now), walking the position estimate away.
         """
         x[2] = self._ground_z_m
         if x[5] < 0.0:
             x[5] = 0.0
-        p[2, :] = 0.0
-        p[:, 2] = 0.0
-        p[2, 2] = _GROUND_STD_M**2
+        x[3] = x[4] = 0.0
+        for i, std in ((2, _GROUND_STD_M), (3, _GROUND_SLIDE_STD_M_S), (4, _GROUND_SLIDE_STD_M_S)):
+            p[i, :] = 0.0
+            p[:, i] = 0.0
+            p[i, i] = std**2
+        if xy is not None:
+            x[0], x[1] = xy
+            for i in (0, 1):
+                var = p[i, i]
+                p[i, :] = 0.0
+                p[:, i] = 0.0
+                p[i, i] = var
 
     # ------------------------------------------------------------ update
     def _measure_imu(self, reading, x, p):

@@ -546,6 +546,23 @@ def test_gate_reset_windows_per_group():
         KalmanEstimator(VEHICLE, RATE_HZ, gate_reset_s="fast")
 
 
+@kinds
+def test_resting_on_the_ground_the_estimate_neither_sinks_nor_slides(kind):
+    """Rotors stopped, the IMU's fusion 2 deg off level (as it is for a while after start): the hover model reads
+    the tilt as a horizontal acceleration (g theta), which used to walk the position estimate metres away."""
+    est = KalmanEstimator(VEHICLE, RATE_HZ, kind=kind)  # level, at rest on the ground
+    ground = VEHICLE.airframe.landing_gear_height_m
+    stopped = np.zeros(4)
+    for k in range(1, round(30.0 / DT) + 1):
+        est.predict(stopped, DT)
+        if k % 5 == 0:
+            est.update(SensorReadings(imu_reading(k * DT, euler=(1.0 * DEG, 2.0 * DEG, 0.0)), None, None))
+    x = est.estimate.x
+    assert x[2] == ground and x[5] >= 0.0
+    assert abs(x[0]) < 0.01 and abs(x[1]) < 0.01 and x[3] == 0.0 and x[4] == 0.0
+    assert est.estimate.std[3] < 0.05 and est.estimate.std[4] < 0.05
+
+
 # ---------------------------------------------------------------- interface
 @kinds
 def test_estimate_is_frozen_and_complete(kind):
