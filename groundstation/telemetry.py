@@ -593,7 +593,10 @@ class TelemetryTracker:
         )  # fmt: skip
 
     def _on_sim_state(self, m, t: float) -> None:
-        lat, lon = _f(m.lat), _f(m.lon)  # degrees (the MAVLink 2 extensions lat_int/lon_int say the same * 1e7)
+        lat, lon = _f(m.lat), _f(m.lon)  # degrees, as float32: steps of about 0.4 m at mid latitudes
+        lat_int, lon_int = getattr(m, "lat_int", 0) or 0, getattr(m, "lon_int", 0) or 0
+        if lat_int or lon_int:  # the MAVLink 2 extensions, degE7 (1 cm): what the estimate is compared with
+            lat, lon = lat_int * 1e-7, lon_int * 1e-7
         self._records["sim"] = SimState(
             t, _f(m.roll), _f(m.pitch), _f(m.yaw), lat, lon, _f(m.alt), _f(m.vn), _f(m.ve), _f(m.vd),
             (_f(m.xgyro), _f(m.ygyro), _f(m.zgyro)), (_f(m.xacc), _f(m.yacc), _f(m.zacc)),

@@ -216,6 +216,24 @@ def test_telemetry_records_in_si_units(core):
     assert s.mission.current_seq == 2 and s.mission.total == 5 and s.mission.reached == {1}
 
 
+def test_sim_state_position_from_its_degE7_extensions(core):
+    """SIM_STATE's float lat/lon are float32 (0.4 m steps at 47 deg): the MAVLink 2 lat_int/lon_int win."""
+    v = Codec(*VEHICLE)
+    lat, lon = 47.3977421, 8.5455941
+    msg = M.MAVLink_sim_state_message(1, 0, 0, 0, 0.0, 0.0, 0.0, 0, 0, -9.8, 0, 0, 0, lat, lon, 488.0, 0, 0,
+                                      0, 0, 0, round(lat * 1e7), round(lon * 1e7))  # fmt: skip
+    core.receive(v.encode(heartbeat()), 0.0)
+    core.receive(v.encode(msg), 0.1)
+    sim = core.state.sim
+    assert sim.latitude_deg == pytest.approx(lat, abs=1e-9) and sim.longitude_deg == pytest.approx(lon, abs=1e-9)
+    float32_lat = struct.unpack("<f", struct.pack("<f", lat))[0]
+    assert abs(float32_lat - lat) * 111e3 > 0.01  # what the float field alone would have said, metres off
+    no_ext = M.MAVLink_sim_state_message(1, 0, 0, 0, 0.0, 0.0, 0.0, 0, 0, -9.8, 0, 0, 0, lat, lon, 488.0, 0, 0,
+                                         0, 0, 0, 0, 0)  # fmt: skip
+    core.receive(v.encode(no_ext), 0.2)  # a sender without the extensions: the float fields
+    assert core.state.sim.latitude_deg == pytest.approx(float32_lat)
+
+
 def test_distance_sensor_out_of_range_reads_none(core):
     v = Codec(*VEHICLE)
     core.receive(v.encode(heartbeat()), 0.0)
