@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -30,42 +29,27 @@ from pathlib import Path
 os.environ.setdefault("MAVLINK20", "1")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
 import numpy as np  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
+from benchmarks.live_vehicle import LiveVehicle  # noqa: E402
+
 M = mavutil.mavlink
-AUTOPILOT = [sys.executable, "-c", "import sys; from autopilot.cli import quad_autopilot_main; sys.exit(quad_autopilot_main())"]
 
 
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+class Vehicle(LiveVehicle):
+    """A quad-autopilot subprocess and a pymavlink ground station listening for it, once it has said hello."""
 
-
-class Vehicle:
-    """A quad-autopilot subprocess and a pymavlink ground station listening for it."""
-
-    def __init__(self, *args: str):
-        self.port = free_port()
-        self.gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{self.port}", source_system=255, source_component=190)
-        self.proc = subprocess.Popen([*AUTOPILOT, "--mavlink", f"udpout:127.0.0.1:{self.port}", *args],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    def __init__(self, *args: str, **kwargs):
+        super().__init__(*args, **kwargs)
         if self.gcs.wait_heartbeat(timeout=30) is None:
             self.close()
             raise RuntimeError("no heartbeat from the autopilot")
 
     def recv(self, kinds, timeout=2.0):
         return self.gcs.recv_match(type=kinds, blocking=True, timeout=timeout)
-
-    def close(self) -> None:
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-        self.gcs.close()
 
 
 def drain(v: Vehicle) -> None:
@@ -214,7 +198,7 @@ def machine_floor(work_s: float, seconds: float) -> dict:
 
 def pacing(duration_s: float) -> dict:
     """SDRE at 500 Hz in real time, hovering at 2.5 m: the misses over ``duration_s`` of flight."""
-    v = Vehicle("--controller", "sdre", "--rate", "500", "--speedup", "1")
+    v = Vehicle("--controller", "sdre", "--rate", "500", speedup=1)
     try:
         take_off(v)
         t0, m0 = _sim_time_and_misses(v)
@@ -242,7 +226,7 @@ def lockstep(duration_s: float = 60.0) -> dict:
 
     A minute of flight (about 3 s of wall time): shorter windows scatter by +-20 % on a shared machine.
     """
-    v = Vehicle("--controller", "lqg", "--speedup", "max", "--duration", str(duration_s + 30.0))
+    v = Vehicle("--controller", "lqg", speedup="max", duration_s=duration_s + 30.0)
     try:
         take_off(v)
         drain(v)

@@ -33,7 +33,6 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
-import socket  # noqa: E402
 import struct  # noqa: E402
 import subprocess  # noqa: E402
 import sys  # noqa: E402
@@ -49,16 +48,12 @@ from pymavlink import mavutil  # noqa: E402
 from autopilot.failsafes import Failsafe  # noqa: E402
 from autopilot.modes import LandedState, Mode  # noqa: E402
 from autopilot.vehicle import AutopilotOptions  # noqa: E402
+from benchmarks.live_vehicle import LiveVehicle  # noqa: E402
 from sim.params import load_vehicle  # noqa: E402
 from tests.autopilot.flight import VEHICLE, Flight, ground_mav, rc_override, texts_of  # noqa: E402  # noqa: E402
 from tests.autopilot.hostile import HostileTraffic  # noqa: E402
 
 M = mavutil.mavlink
-AUTOPILOT = [
-    sys.executable,
-    "-c",
-    "import sys; from autopilot.cli import quad_autopilot_main; sys.exit(quad_autopilot_main())",
-]
 KEY = bytes(range(32))
 #: hostile datagrams per control sample, by class (flood: a burst of FLOOD_BURST every FLOOD_EVERY samples)
 MIX = {"random": 5, "truncated": 4, "bad_crc": 4, "unknown_id": 3, "wrong_target": 4, "bad_fields": 5}
@@ -373,20 +368,11 @@ def failsafes() -> dict:
 
 
 # ---------------------------------------------------------------------- real UDP
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+class _Process(LiveVehicle):
+    """A live vehicle whose ground station heartbeats at 5 Hz and keeps the latest of each message."""
 
-
-class _Process:
-    def __init__(self, *args: str, key: bytes | None = None):
-        self.port = _free_port()
-        self.gcs = mavutil.mavlink_connection(f"udpin:127.0.0.1:{self.port}", source_system=255, source_component=190)
-        if key is not None:
-            self.gcs.setup_signing(key, sign_outgoing=True, link_id=1)
-        self.proc = subprocess.Popen([*AUTOPILOT, "--mavlink", f"udpout:127.0.0.1:{self.port}", *args],
-                                     stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)  # fmt: skip
+    def __init__(self, *args: str, **kwargs):
+        super().__init__(*args, **kwargs)
         self._hb = 0.0
         self.last: dict = {}
         self.named: dict = {}
@@ -421,15 +407,6 @@ class _Process:
                 if m is not None and answer(m):
                     return m, n
         raise RuntimeError("no answer")
-
-    def close(self):
-        if self.proc.poll() is None:
-            self.proc.terminate()
-            try:
-                self.proc.wait(10)
-            except subprocess.TimeoutExpired:
-                self.proc.kill()
-        self.gcs.close()
 
 
 def _param_name(msg) -> str:
@@ -467,8 +444,8 @@ print(sent)
 
 def integrity_under_loss(key_file: str) -> dict:
     """Parameter writes and a mission through --radio-loss 0.3 --radio-latency 200, retried, read back."""
-    p = _Process("--radio-loss", "0.3", "--radio-latency", "200", "--position-sensor", "--speedup", "2",
-                 "--signing-key", key_file, "--seed", "11", key=KEY)  # fmt: skip
+    p = _Process("--radio-loss", "0.3", "--radio-latency", "200", "--position-sensor", "--signing-key", key_file,
+                 "--seed", "11", speedup=2, key=KEY)  # fmt: skip
     try:
         p.wait("HEARTBEAT", timeout=60)
         t0 = time.monotonic()
@@ -539,7 +516,7 @@ def integrity_under_loss(key_file: str) -> dict:
 
 def udp_flood(seconds: float) -> dict:
     """A hovering real autopilot flooded with hostile datagrams over loopback."""
-    p = _Process("--position-sensor", "--speedup", "1")
+    p = _Process("--position-sensor", speedup=1)
     try:
         p.wait("HEARTBEAT", timeout=60)
         p.wait("SYS_STATUS", lambda m: m.onboard_control_sensors_health & M.MAV_SYS_STATUS_PREARM_CHECK, 30)
