@@ -379,23 +379,38 @@ def test_param_set_out_of_range_keeps_old_value(ap):
     gcs.wait_text("QP_CTRL", since=mark)
 
 
-def test_control_rate_change_keeps_the_pace(ap):
-    """QP_CTRL_RATE (disarmed): the loop keeps running at ``speedup`` x real time at the new rate."""
+def test_control_rate_change_takes_effect_in_simulated_time(ap):
+    """QP_CTRL_RATE (disarmed): the loop samples at the new rate, read off the vehicle's own clock.
+
+    A stream asked for faster than the control rate is sent once per control sample, so the
+    spacing of its ``time_boot_ms`` is the sample period.  (The wall-clock pace at ``--speedup``
+    is measured by ``benchmarks/link.py``, not asserted here: a loaded host would fail it.)
+    """
     gcs = ap.gcs
 
-    def pace(sim_seconds: float) -> float:
+    def sample_period_ms() -> float:
+        stamps: list[int] = []
         gcs.wait_sim(0.2, timeout=10)
-        t0, s0 = time.monotonic(), gcs.sim_s
-        gcs.wait_sim(sim_seconds, timeout=10)
-        return (gcs.sim_s - s0) / (time.monotonic() - t0)
+        gcs.wait_sim(0.5, timeout=20, on_msg=lambda m: stamps.append(m.time_boot_ms)
+                     if m.get_type() == "ATTITUDE" else None)
+        steps = sorted({b - a for a, b in zip(stamps, stamps[1:]) if b > a})
+        assert len(stamps) > 50, stamps
+        return steps[0]
 
+    gcs.mav.command_long_send(*VEHICLE, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, M.MAVLINK_MSG_ID_ATTITUDE, 1000,
+                              0, 0, 0, 0, 0)
+    gcs.wait("COMMAND_ACK", lambda m: m.command == M.MAV_CMD_SET_MESSAGE_INTERVAL, 5)
     try:
         echo = gcs.set_param("QP_CTRL_RATE", 250.0)
         assert echo.param_value == pytest.approx(250.0)
-        assert pace(2.0) == pytest.approx(SPEEDUP, rel=0.25)
+        assert sample_period_ms() == 4
+        assert gcs.set_param("QP_CTRL_RATE", 500.0).param_value == pytest.approx(500.0)
+        assert sample_period_ms() == 2
     finally:
         assert gcs.set_param("QP_CTRL_RATE", 500.0).param_value == pytest.approx(500.0)
-    assert pace(2.0) == pytest.approx(SPEEDUP, rel=0.25)
+        gcs.mav.command_long_send(*VEHICLE, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, M.MAVLINK_MSG_ID_ATTITUDE, 0,
+                                  0, 0, 0, 0, 0)
+        gcs.wait("COMMAND_ACK", lambda m: m.command == M.MAV_CMD_SET_MESSAGE_INTERVAL, 5)
     # not a divisor of the plant rate: refused, the old value stays
     mark = len(gcs.texts)
     assert gcs.set_param("QP_CTRL_RATE", 300.0).param_value == pytest.approx(500.0)
