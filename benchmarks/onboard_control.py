@@ -1,6 +1,6 @@
 """Benchmark of the onboard control (the issue's numbers), measured side by side in one run.
 
-Run as ``.venv/bin/python benchmarks/control.py``; prints one JSON object
+Run as ``.venv/bin/python benchmarks/onboard_control.py``; prints one JSON object
 with three sections:
 
 ``riccati``
@@ -32,20 +32,12 @@ with three sections:
 Options: ``--runs`` (closed loop, default 3), ``--duration`` (closed loop,
 default 20 s), ``--no-closed-loop``.  BLAS is limited to one thread, as in
 the control loop (set before numpy is imported).  Takes about 20 s.
-
-The file's name is also python-control's: a script run from ``benchmarks/``
-(whose directory comes first on ``sys.path``) that imports ``control``
-finds this file, which then hands over to the real package
-(:func:`_hand_over_to_python_control`); that is why the benchmark's own
-imports are made in :func:`main`, not at module level.
 """
 
 from __future__ import annotations
 
 import argparse
 import contextlib
-import importlib.machinery
-import importlib.util
 import io
 import json
 import os
@@ -56,32 +48,8 @@ from pathlib import Path
 _HERE = Path(__file__).resolve().parent
 
 
-def _hand_over_to_python_control() -> None:
-    """Put the real python-control package in ``sys.modules["control"]``.
-
-    A script run from this directory has it as ``sys.path[0]``, so its
-    ``import control`` (``autopilot.control.lqr``, the steady Kalman filter)
-    finds this file before python-control.  Imported under that name, this
-    module loads the package from the rest of ``sys.path`` and replaces
-    itself with it (the import system returns what ``sys.modules`` holds
-    once the module has run), and defines nothing else that runs.
-    """
-    path = [p for p in sys.path if Path(p or os.curdir).resolve() != _HERE]
-    spec = importlib.machinery.PathFinder.find_spec("control", path)
-    if spec is None:
-        raise ImportError("python-control is not installed (benchmarks/control.py is a benchmark, not it)")
-    module = importlib.util.module_from_spec(spec)
-    sys.modules["control"] = module
-    spec.loader.exec_module(module)
-
-
-if __name__ == "control":
-    _hand_over_to_python_control()
-
-
 def _import_project() -> None:
-    """The benchmark's own imports, made by ``main`` (so that the module does nothing when it is
-    imported as ``control``); one BLAS thread, set before numpy is imported."""
+    """The benchmark's own imports, made by ``main``: one BLAS thread, set before numpy is imported."""
     for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
         os.environ[var] = "1"
     for p in (str(_HERE), str(_HERE.parent)):
