@@ -212,7 +212,11 @@ def build_quad_autopilot_parser() -> argparse.ArgumentParser:
     p.add_argument("--log-dir", type=Path, default=None, metavar="DIR", help="write a .tlog and a flight log here")
     p.add_argument("--home", type=_home, default=(47.397742, 8.545594, 488.0), metavar="LAT,LON,ALT",
                    help="geodetic position of the start point (ground altitude AMSL)")  # fmt: skip
-    p.add_argument("--position-sensor", action="store_true", help="fit the position sensor")
+    sensors = p.add_mutually_exclusive_group()
+    sensors.add_argument("--position-sensor", dest="position_sensor", action="store_true", default=True,
+                         help="fit the position sensor, as every SITL has GPS (the default; accepted for old scripts)")  # fmt: skip
+    sensors.add_argument("--no-position-sensor", "--paper-sensors", dest="position_sensor", action="store_false",
+                         help="the paper's electronics only (IMU, ultrasonic): altitude modes, no missions")  # fmt: skip
     p.add_argument("--radio-loss", type=probability, default=0.0, metavar="P", help="packet loss each way, 0..1")
     p.add_argument("--radio-latency", type=non_negative_float, default=0.0, metavar="MS", help="one-way latency, ms")
     p.add_argument(
@@ -272,12 +276,17 @@ def cmd_autopilot(args) -> int:
                                system_id=sysid, home=args.home, position_sensor=args.position_sensor,
                                seed=args.seed, params_file=args.params, identity=args.identity,
                                signing_key=signing_key, faults=tuple(args.fault))  # fmt: skip
-    try:
-        autopilot = Autopilot(vehicle, options)
-    except ParamFileError as err:
-        raise CliError(str(err)) from None
-    except ValueError as err:  # a bad --fault (unknown parameter, value out of range)
-        raise CliError(f"--fault: {err}") from None
+    from autopilot.warmup import compile_notice, warm_up
+
+    # every kernel a flight can reach, compiled now (a cold cache: minutes), not once the link is up
+    with compile_notice(lambda text: print(f"quad-autopilot: {text}", file=sys.stderr, flush=True)):
+        try:
+            autopilot = Autopilot(vehicle, options)
+        except ParamFileError as err:
+            raise CliError(str(err)) from None
+        except ValueError as err:  # a bad --fault (unknown parameter, value out of range)
+            raise CliError(f"--fault: {err}") from None
+        warm_up(vehicle)
     radio = None
     if args.radio_loss or args.radio_latency or args.radio_baud:
         radio = Radio(args.radio_loss, args.radio_latency / 1000.0, args.radio_baud or None,

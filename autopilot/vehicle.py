@@ -68,6 +68,9 @@ _SENSORS_PRESENT = (
     | M.MAV_SYS_STATUS_AHRS
     | M.MAV_SYS_STATUS_PREARM_CHECK
 )
+#: The position sensor's bits when it is fitted: the sensor (motion-capture/UWB-like: MAVLink's vision-position
+#: bit) and the horizontal position control it makes possible.
+_POSITION_SENSOR_BITS = M.MAV_SYS_STATUS_SENSOR_VISION_POSITION | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
 
 
 GYRO_CALIBRATION_S = 1.0  # at power-up, at rest
@@ -77,6 +80,7 @@ RX_BUDGET_FRACTION = 0.25
 RX_ALWAYS = 8
 _ESTIMATOR_COUNTS_S = 0.1  # how often the estimator's gate counters are read for the failsafe
 _SONAR_HEALTH_S = 0.5  # no valid ranging this long: the ultrasonic's SYS_STATUS health bit clears
+_POSITION_HEALTH_S = 0.5  # no position fix this long: the position sensor's health bits clear
 #: NAMED_VALUE_FLOATs of input and signing counters sent per NAMED_VALUE_FLOAT emission, in rotation.
 _COUNTERS_PER_EMISSION = 4
 DEFAULT_NAMED_VALUE_HZ = DEFAULT_RATES_HZ[M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT]
@@ -171,6 +175,7 @@ class Autopilot:
         self._last_sonar = None
         self._last_sonar_time = -math.inf
         self._last_sonar_valid_time = -math.inf
+        self._last_position_time = -math.inf
         self._cmd = np.zeros(4)
         self.radio_fields: dict = {}
         self._fallback: str | None = None  # the SDRE's fallback in the last sample, with its reason
@@ -389,6 +394,8 @@ class Autopilot:
             self._last_sonar, self._last_sonar_time = r.ultrasonic, self.time_s
             if r.ultrasonic.range_m is not None:
                 self._last_sonar_valid_time = self.time_s
+        if r.position is not None:
+            self._last_position_time = self.time_s
 
     # ------------------------------------------------------------ telemetry
     def sensors_present(self) -> int:
@@ -398,7 +405,8 @@ class Autopilot:
         rc = self._rc_seen or self.protocol.counters.rc_override > 0 or self.protocol.counters.manual_control > 0
         self._rc_seen = rc
         return (_SENSORS_PRESENT | (M.MAV_SYS_STATUS_GEOFENCE if fence else 0)
-                | (M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER if rc else 0))  # fmt: skip
+                | (M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER if rc else 0)
+                | (_POSITION_SENSOR_BITS if self.options.position_sensor else 0))  # fmt: skip
 
     def sensor_health(self) -> int:
         """SYS_STATUS health bits: a clear bit is a failed sensor or an active failsafe (see the README table)."""
@@ -425,6 +433,8 @@ class Autopilot:
             health &= ~M.MAV_SYS_STATUS_SENSOR_LASER_POSITION
         if self.world.truth.battery_soc < self.params.get("BAT_LOW_THR"):
             health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
+        if self.time_s - self._last_position_time > _POSITION_HEALTH_S:
+            health &= ~_POSITION_SENSOR_BITS  # no fix: neither the sensor nor the position control is healthy
         if self.preflight_problems():
             health &= ~M.MAV_SYS_STATUS_PREARM_CHECK
         return health

@@ -30,10 +30,14 @@ __all__ = ["STOP_TIMEOUT_S", "Sitl", "SitlError", "autopilot_command", "main"]
 
 #: Seconds the autopilot has to stop after SIGTERM before it is killed.
 STOP_TIMEOUT_S = 10.0
-#: Seconds to wait for the autopilot to come up (imports, numba caches on a cold machine).
+#: Seconds to wait for the autopilot to come up (imports, numba caches), not counting a first start's
+#: compilation (the autopilot says when it compiles; quad-sitl waits for it).
 START_TIMEOUT_S = 90.0
 #: What ``quad-autopilot`` prints to stderr once its links are open and it runs.
 _RUNNING_BANNER = "quad-autopilot: system"
+#: The autopilot's start-up lines ``quad-sitl`` shows in the terminal before the ground station opens
+#: (the first start compiles the flight code for minutes: the user must know why the screen waits).
+_PROGRESS_PREFIXES = ("quad-autopilot: compiling", "quad-autopilot: ... done")
 #: Port offset per ``--instance`` step (the autopilot adds it to every --mavlink port).
 _INSTANCE_PORT_STRIDE = 10
 
@@ -142,8 +146,8 @@ class Sitl:
         """The system id the autopilot will have."""
         return self.sysid + self.instance
 
-    def start(self, timeout_s: float = START_TIMEOUT_S) -> None:
-        """Start the autopilot and wait until it runs.
+    def start(self, timeout_s: float = START_TIMEOUT_S, progress=None) -> None:
+        """Start the autopilot and wait until it runs; ``progress(line)`` gets its start-up lines meanwhile.
 
         Raises
         ------
@@ -160,11 +164,20 @@ class Sitl:
         self._log.write(f"quad-sitl: autopilot pid {self.proc.pid}\n".encode())
         self._log.flush()
         deadline = time.monotonic() + timeout_s
+        shown = 0  # start-up lines passed to progress
         while time.monotonic() < deadline:
             status = self.proc.poll()
+            tail = self.log_tail(4000)
+            lines = [line for line in tail.splitlines() if line.startswith(_PROGRESS_PREFIXES)]
+            if progress is not None:
+                for line in lines[shown:]:
+                    progress(line)
+            shown = max(shown, len(lines))
+            if len(lines) == 1:  # compiling, not done: slow (minutes on a busy machine), not hung
+                deadline = max(deadline, time.monotonic() + timeout_s)
             if status is not None:
                 raise SitlError(f"quad-autopilot exited with status {status}:\n{self.log_tail()}", status or 1)
-            if _RUNNING_BANNER in self.log_tail(4000):
+            if _RUNNING_BANNER in tail:
                 return
             time.sleep(0.05)
         self.stop()
@@ -245,7 +258,7 @@ def main(argv: list[str] | None = None) -> int:
         return err.status
     print(f"quad-sitl: starting the autopilot (log: {sitl.log_path})", file=sys.stderr)
     try:
-        sitl.start()
+        sitl.start(progress=lambda line: print(f"quad-sitl: {line}", file=sys.stderr, flush=True))
     except SitlError as err:
         print(f"quad-sitl: error: {err}", file=sys.stderr)
         sitl.stop()

@@ -32,15 +32,10 @@ def warm_numba_cache():
     """Compile every numba kernel once, before any test starts an autopilot subprocess.
 
     On a fresh clone the on-disk cache is empty: a subprocess would otherwise
-    spend its first tens of seconds compiling while a test waits for it.
+    spend its first tens of seconds compiling while a test waits for it.  The
+    warm-up is ``quad-autopilot``'s own (`autopilot.warmup.warm_up`); with a
+    warm cache it only loads the kernels.
     """
-    from autopilot.headless import FlightCase, fly
-    from autopilot.vehicle import Autopilot
+    from autopilot.warmup import warm_up
 
-    v = load_vehicle("default")
-    for controller in ("lqg", "sdre"):
-        fly(FlightCase(controller=controller, estimator="kalman", duration_s=0.05, roll0_deg=5.0), v)
-        fly(FlightCase(controller=controller, estimator="kalman", duration_s=0.05, position_sensor=True), v)
-    ap = Autopilot(v)
-    for _ in range(10):
-        ap.step()
+    warm_up(say=lambda text: print(f"\nquadpilot tests: {text}", flush=True))

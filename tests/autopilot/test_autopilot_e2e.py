@@ -265,7 +265,7 @@ def processes(tmp_path_factory):
     """Both autopilots, started together so that their start-up times overlap."""
     base = tmp_path_factory.mktemp("e2e")
     main = AutopilotProcess(base / "main", "--position-sensor")
-    lossy = AutopilotProcess(base / "lossy", "--radio-loss", "0.2", "--seed", "3", speedup=1, log_dir=False)
+    lossy = AutopilotProcess(base / "lossy", "--no-position-sensor", "--radio-loss", "0.2", "--seed", "3", speedup=1, log_dir=False)
     try:
         yield main, lossy
     finally:

@@ -161,3 +161,20 @@ def test_quad_sitl_in_a_terminal_quits_with_ctrl_q_and_leaves_no_autopilot(tmp_p
     assert b"quad-sitl: autopilot stopped (status 0)" in screen
     assert "quad-autopilot: system 1" in log.read_text()  # its output went to the log, not the terminal
     assert b"quad-autopilot: system" not in screen
+
+
+def test_the_first_starts_compilation_is_shown_before_the_ground_station_opens(tmp_path):
+    """A cold cache compiles for minutes: the launcher relays the autopilot's notice, and waits for it."""
+    import sys
+
+    fake = ("import sys, time; w = sys.stderr.write; w('quad-autopilot: compiling flight code (first start only) "
+            "...\\n'); sys.stderr.flush(); time.sleep(5); w('quad-autopilot: ... done in 2 s\\n'); "
+            "w('quad-autopilot: system 1, LQG at 500 Hz\\n'); sys.stderr.flush(); time.sleep(60)")  # fmt: skip
+    sitl = Sitl([], log_path=tmp_path / "ap.log", command=[sys.executable, "-c", fake])
+    shown = []
+    try:
+        sitl.start(timeout_s=2.0, progress=shown.append)  # compiling outlasts the timeout: not counted as hung
+    finally:
+        sitl.stop()
+    assert shown == ["quad-autopilot: compiling flight code (first start only) ...",
+                     "quad-autopilot: ... done in 2 s"]  # fmt: skip

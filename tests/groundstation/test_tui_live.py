@@ -44,7 +44,8 @@ def autopilot(tmp_path_factory):
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))  # the kernel picks a free port; each app binds it in turn
         port = s.getsockname()[1]
-    ap = AutopilotSubprocess(tmp_path_factory.mktemp("tui-live"), port, speedup=3, duration_s=600)
+    ap = AutopilotSubprocess(tmp_path_factory.mktemp("tui-live"), port, "--no-position-sensor", speedup=3,
+                             duration_s=600)  # the paper's sensors: the position modes are refused
     ap.port = port
     yield ap
     ap.stop()

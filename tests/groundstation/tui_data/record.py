@@ -40,8 +40,8 @@ def main() -> None:
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     sock.settimeout(0.02)
-    ap = AutopilotSubprocess(Path("/tmp/quadpilot-record"), sock.getsockname()[1], speedup=1, log_dir=False,
-                             duration_s=120)  # fmt: skip
+    ap = AutopilotSubprocess(Path("/tmp/quadpilot-record"), sock.getsockname()[1], "--no-position-sensor",
+                             speedup=1, log_dir=False, duration_s=120)  # fmt: skip
     sink = _Sink()
     mav = mavlink.MAVLink(sink, srcSystem=255, srcComponent=190)
     parser = mavlink.MAVLink(None)

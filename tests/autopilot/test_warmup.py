@@ -1,0 +1,81 @@
+"""The warm-up (`autopilot.warmup`): after it, a flight compiles nothing and loads no kernel.
+
+The check runs in a fresh interpreter, so that nothing another test flew
+earlier in this session counts as warmed up.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numba
+
+from autopilot.warmup import COMPILING_TEXT, CompileWatch, dispatcher_signatures
+
+ROOT = Path(__file__).resolve().parents[2]
+
+_FLIGHT_AFTER_WARM_UP = r"""
+import json, math
+from pymavlink.dialects.v20 import common as M
+from autopilot.warmup import CompileWatch, dispatcher_signatures, warm_up
+from autopilot.vehicle import AutopilotOptions
+from sim.params import load_vehicle
+from tests.autopilot.flight import VEHICLE, Flight
+
+warm_up()
+before = dispatcher_signatures()
+with CompileWatch() as watch:
+    for position_sensor in (True, False):
+        f = Flight(load_vehicle("default"), AutopilotOptions(position_sensor=position_sensor))
+        f.take_off()
+        f.set_param("QP_CTRL", 1)  # LQG -> SDRE in flight
+        f.run(1.0)
+        if position_sensor:
+            f.send(M.MAVLink_set_position_target_local_ned_message(0, *VEHICLE, M.MAV_FRAME_LOCAL_NED, 0b110111111000,
+                                                                    1.0, 0.5, -2.0, 0, 0, 0, 0, 0, 0, 0, 0))
+            f.run(1.0)
+        f.set_param("QP_CTRL", 0)  # and back
+        f.run(0.5)
+        acks, _ = f.command(M.MAV_CMD_NAV_LAND, *[math.nan] * 7)
+        f.run(3.0)
+after = dispatcher_signatures()
+grown = {k: (before.get(k, 0), n) for k, n in after.items() if n != before.get(k, 0)}
+print(json.dumps({"compiled": watch.compiled, "grown": grown, "dispatchers": len(after)}))
+"""
+
+
+def test_a_flight_after_the_warm_up_compiles_and_loads_no_kernel():
+    proc = subprocess.run([sys.executable, "-c", _FLIGHT_AFTER_WARM_UP], cwd=ROOT, capture_output=True, text=True,
+                          timeout=1200)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    report = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert report["dispatchers"] > 30  # the plant's, the sensors', the estimator's, the controllers' kernels
+    assert report["compiled"] == [], report
+    assert report["grown"] == {}, report  # not even a load from the disk cache once the link is up
+
+
+def test_compile_watch_sees_a_compilation_and_says_so_once():
+    said = []
+
+    @numba.njit  # not cached: compiled here, whatever the disk holds
+    def twice(x):
+        return 2 * x
+
+    with CompileWatch(on_first=lambda: said.append(COMPILING_TEXT)) as watch:
+        twice(1.0)
+        twice(2)  # a second signature: a second compilation, not a second message
+    assert said == [COMPILING_TEXT]
+    assert watch.compiled == ["test_compile_watch_sees_a_compilation_and_says_so_once.<locals>.twice"] * 2
+    twice(3.0)  # after the block: not counted
+    assert len(watch.compiled) == 2
+
+
+def test_dispatcher_signatures_names_the_project_kernels():
+    import sim.plant  # noqa: F401 - loaded, so its kernels are listed
+
+    names = dispatcher_signatures()
+    assert any(k.startswith("sim.plant.") for k in names)
+    assert all(k.startswith(("sim.", "autopilot.")) for k in names)
