@@ -210,6 +210,8 @@ def build_quad_autopilot_parser() -> argparse.ArgumentParser:
     p.add_argument("--duration", type=positive_float, default=None, metavar="S", help="simulated seconds, then exit")
     p.add_argument("--params", type=Path, default=None, metavar="FILE", help="parameter file: loaded, changes saved")
     p.add_argument("--log-dir", type=Path, default=None, metavar="DIR", help="write a .tlog and a flight log here")
+    p.add_argument("--log-format", choices=("parquet", "csv"), default="parquet",
+                   help="the flight log's format (default parquet; NED, units in the column names)")  # fmt: skip
     p.add_argument("--home", type=_home, default=(47.397742, 8.545594, 488.0), metavar="LAT,LON,ALT",
                    help="geodetic position of the start point (ground altitude AMSL)")  # fmt: skip
     sensors = p.add_mutually_exclusive_group()
@@ -297,7 +299,8 @@ def cmd_autopilot(args) -> int:
         stamp = _time.strftime("%Y%m%d-%H%M%S")
         # record timestamps follow simulated time, as every MAVLink timestamp does
         tlog = TlogWriter(args.log_dir / f"quadpilot-{stamp}.tlog", clock_us=sim_epoch_clock(lambda: autopilot.time_s))
-        flight_log = FlightLog(args.log_dir / f"quadpilot-{stamp}.csv")
+        flight_log = FlightLog(args.log_dir / f"quadpilot-{stamp}.{args.log_format}", args.log_format,
+                               origin_m=autopilot.protocol.origin_m)  # fmt: skip
 
     async def main() -> None:
         try:

@@ -175,7 +175,9 @@ class Autopilot:
         self._last_sonar = None
         self._last_sonar_time = -math.inf
         self._last_sonar_valid_time = -math.inf
+        self._last_position = None
         self._last_position_time = -math.inf
+        self.setpoint = None  # the last sample's setpoint (None: idle on the ground)
         self._cmd = np.zeros(4)
         self.radio_fields: dict = {}
         self._fallback: str | None = None  # the SDRE's fallback in the last sample, with its reason
@@ -316,7 +318,7 @@ class Autopilot:
             if self.failsafe_errors == 1:
                 self.protocol.announce("Failsafe monitor error (see the log); flying on", M.MAV_SEVERITY_CRITICAL)
         thrust_cmd = None if self.onboard.last_output is None else float(self.onboard.last_output.wrench_applied[0])
-        setpoint = self.modes.update(self.time_s, estimate, thrust_cmd)
+        self.setpoint = setpoint = self.modes.update(self.time_s, estimate, thrust_cmd)  # None: idle (the log reads it)
         if self.modes.needs_controller_reset:
             self.onboard.reset()
             self.modes.needs_controller_reset = False
@@ -395,7 +397,7 @@ class Autopilot:
             if r.ultrasonic.range_m is not None:
                 self._last_sonar_valid_time = self.time_s
         if r.position is not None:
-            self._last_position_time = self.time_s
+            self._last_position, self._last_position_time = r.position, self.time_s
 
     # ------------------------------------------------------------ telemetry
     def sensors_present(self) -> int:

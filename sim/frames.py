@@ -76,6 +76,14 @@ def euler_zup_to_ned(roll_rad: float, pitch_rad: float, yaw_rad: float) -> tuple
     return roll_rad, -pitch_rad, wrap_pi(-yaw_rad)
 
 
+def euler_rows_zup_to_ned(euler_rad) -> np.ndarray:
+    """:func:`euler_zup_to_ned` on every row of an (n, 3) array of (roll, pitch, yaw), rad (logs, plots)."""
+    e = np.array(euler_rad, dtype=float) * np.array([1.0, -1.0, -1.0])
+    yaw = np.fmod(e[..., 2] + math.pi, 2.0 * math.pi)  # wrap_pi's arithmetic, elementwise
+    e[..., 2] = np.where(yaw <= 0.0, yaw + 2.0 * math.pi, yaw) - math.pi
+    return e
+
+
 def euler_ned_to_zup(roll_rad: float, pitch_rad: float, yaw_rad: float) -> tuple[float, float, float]:
     """ZYX Euler angles, MAVLink (NED/FRD) to paper (K0/FLU), rad."""
     return euler_zup_to_ned(roll_rad, pitch_rad, yaw_rad)

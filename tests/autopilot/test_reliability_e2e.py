@@ -21,7 +21,6 @@ Every wait is bounded in wall-clock seconds.
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 import time
@@ -209,7 +208,7 @@ def test_kill_9_leaves_readable_logs_missing_at_most_the_last_second(vehicle_pro
     sub.proc.kill()  # SIGKILL: no shutdown, no flush
     sub.proc.wait(10)
     (tlog,) = Path(sub.log_dir).glob("*.tlog")
-    (flight_csv,) = Path(sub.log_dir).glob("*.csv")
+    (flight_parts,) = Path(sub.log_dir).glob("*.parquet.parts")  # killed: the finished parts, not merged
     # the .tlog: every record readable; the last one at most a second (x speedup) older than what we saw
     log = mavutil.mavlink_connection(str(tlog), robust_parsing=True)
     last_ms, ours, acks, texts = 0, {}, {}, []
@@ -234,11 +233,7 @@ def test_kill_9_leaves_readable_logs_missing_at_most_the_last_second(vehicle_pro
     assert any("GCS link lost for 2.5 s: holding, then land" in t for t in texts), texts
     assert any("Mode TAKEOFF -> LOITER" in t for t in texts), texts  # the hold, before the land
     assert any("ignored a unsigned COMMAND_LONG" in t for t in texts)
-    # the flight log: every complete line parses; the last at most a second (x speedup) older
-    with open(flight_csv, newline="") as f:
-        rows = list(csv.reader(f))
-    header, body = rows[0], rows[1:]
-    complete = [r for r in body if len(r) == len(header)]
-    assert len(complete) >= len(body) - 1  # at most the line being written when killed is cut
-    last_s = max(float(r[0]) for r in complete)
-    assert last_s >= seen_ms / 1000 - (1.0 * SPEEDUP + 0.5), (last_s, seen_ms)
+    # the flight log: every finished part reads; the last row at most two flush intervals (x speedup) older
+    times = pq.read_table(flight_parts).column("time_s").to_pylist()
+    assert times == sorted(times)
+    assert times[-1] >= seen_ms / 1000 - (2.0 * SPEEDUP + 0.5), (times[-1], seen_ms)
