@@ -223,9 +223,14 @@ class FlightLog:
             return
         name = f"part-{self._parts:06d}.parquet"
         tmp = self.parts_dir / f".{name}.tmp"  # dot-names: readers of the directory skip them
-        pq.write_table(table, tmp, compression="zstd")
+        pq.write_table(table, tmp, **_parquet_options())
         os.replace(tmp, self.parts_dir / name)
         self._parts += 1
+
+
+def _parquet_options() -> dict:
+    """Floats byte-stream-split (sensor noise does not repeat: dictionaries only grow), strings as dictionaries."""
+    return dict(compression="zstd", use_byte_stream_split=list(FLOAT_COLUMNS), use_dictionary=list(_STR_COLUMNS))
 
 
 def _plain_schema(schema: pa.Schema) -> pa.Schema:
@@ -247,7 +252,7 @@ def _merge_parts(parts_dir: Path, path: Path, rows_per_group: int = 30_000) -> N
             if rows >= rows_per_group or part == parts[-1]:
                 table = pa.concat_tables(batch).unify_dictionaries().combine_chunks()
                 if writer is None:
-                    writer = pq.ParquetWriter(tmp, table.schema, compression="zstd")
+                    writer = pq.ParquetWriter(tmp, table.schema, **_parquet_options())
                 writer.write_table(table.cast(writer.schema), row_group_size=rows_per_group)
                 batch, rows = [], 0
     finally:

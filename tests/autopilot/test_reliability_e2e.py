@@ -28,6 +28,7 @@ from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink's first import
 
+import pyarrow.parquet as pq  # noqa: E402
 import pytest  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
