@@ -77,3 +77,13 @@ def test_geodetic_scale():
     # one degree of latitude is about 111.3 km
     lat, _, _ = frames.ned_to_geodetic(111_319.49, 0.0, 0.0, 0.0, 0.0, 0.0)
     assert lat == pytest.approx(1.0, abs=1e-6)
+
+
+def test_euler_rows_match_the_scalar_conversion_bit_for_bit():
+    rng = np.random.default_rng(4)
+    rows = rng.uniform(-7.0, 7.0, size=(200, 3))
+    rows[0] = (0.0, 0.0, math.pi)  # the wrap's edges
+    rows[1] = (0.0, 0.0, -math.pi)
+    got = frames.euler_rows_zup_to_ned(rows)
+    want = np.array([frames.euler_zup_to_ned(*r) for r in rows])
+    assert np.array_equal(got, want)
