@@ -194,6 +194,12 @@ def _link_warnings(urls: list[str], signing: bool) -> list[str]:
     return out
 
 
+def fitted_sensors(args) -> dict[str, bool]:
+    """The sensors beyond the paper's IMU and ultrasonic that the parsed ``quad-autopilot`` options fit."""
+    paper = getattr(args, "paper_sensors", False)
+    return {"position_sensor": args.position_sensor and not paper, "barometer": args.barometer and not paper}
+
+
 def build_quad_autopilot_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="quad-autopilot",
                                 description="The quadpilot autopilot: simulated vehicle, LQG/SDRE, MAVLink 2 over UDP.")  # fmt: skip
@@ -217,8 +223,12 @@ def build_quad_autopilot_parser() -> argparse.ArgumentParser:
     sensors = p.add_mutually_exclusive_group()
     sensors.add_argument("--position-sensor", dest="position_sensor", action="store_true", default=True,
                          help="fit the position sensor, as every SITL has GPS (the default; accepted for old scripts)")  # fmt: skip
-    sensors.add_argument("--no-position-sensor", "--paper-sensors", dest="position_sensor", action="store_false",
-                         help="the paper's electronics only (IMU, ultrasonic): altitude modes, no missions")  # fmt: skip
+    sensors.add_argument("--no-position-sensor", dest="position_sensor", action="store_false",
+                         help="leave out the position sensor: altitude modes, no missions")  # fmt: skip
+    sensors.add_argument("--paper-sensors", action="store_true",
+                         help="the paper's electronics only (IMU, ultrasonic): no position sensor, no barometer")  # fmt: skip
+    p.add_argument("--no-barometer", dest="barometer", action="store_false",
+                   help="leave out the barometer every SITL has (--paper-sensors leaves it out too)")  # fmt: skip
     p.add_argument("--radio-loss", type=probability, default=0.0, metavar="P", help="packet loss each way, 0..1")
     p.add_argument("--radio-latency", type=non_negative_float, default=0.0, metavar="MS", help="one-way latency, ms")
     p.add_argument(
@@ -275,7 +285,8 @@ def cmd_autopilot(args) -> int:
     for text in _link_warnings(urls, signing_key is not None):
         print(f"quad-autopilot: {text}", file=sys.stderr, flush=True)
     options = AutopilotOptions(controller=args.controller, rate_hz=args.rate, plant_rate_hz=args.plant_rate,
-                               system_id=sysid, home=args.home, position_sensor=args.position_sensor,
+                               system_id=sysid, home=args.home, position_sensor=fitted_sensors(args)["position_sensor"],
+                               barometer=fitted_sensors(args)["barometer"],
                                seed=args.seed, params_file=args.params, identity=args.identity,
                                signing_key=signing_key, faults=tuple(args.fault))  # fmt: skip
     from autopilot.warmup import compile_notice, warm_up

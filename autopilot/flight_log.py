@@ -135,7 +135,7 @@ class FlightLog:
             row[_span("imu_mag_x_frd_t", 3)] = imu.mag_t
         sonar = ap._last_sonar
         row[_I["sonar_range_m"]] = np.nan if sonar is None or sonar.range_m is None else sonar.range_m
-        fix = ap._last_position
+        fix = ap._last_fix
         if fix is not None:
             row[_span("possensor_north_m", 3)] = fix.position_m
         row[_span("rotor1_cmd_rad_s", 4)] = ap._cmd

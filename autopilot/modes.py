@@ -144,7 +144,8 @@ class ModeConfig:
 
     takeoff_altitude_m: float = 2.5  # MIS_TAKEOFF_ALT
     cruise_speed_m_s: float = 2.0  # MPC_XY_CRUISE
-    climb_speed_m_s: float = 1.0  # MPC_Z_VEL_MAX_UP
+    climb_speed_m_s: float = 3.0  # MPC_Z_VEL_MAX_UP (PX4's default)
+    descent_speed_m_s: float = 1.5  # MPC_Z_VEL_MAX_DN (PX4's default)
     land_speed_m_s: float = 0.5  # MPC_LAND_SPEED
     rtl_altitude_m: float = 5.0  # RTL_RETURN_ALT
     manual_tilt_max_rad: float = math.radians(30.0)  # MPC_MAN_TILT_MAX
@@ -158,8 +159,8 @@ class ModeConfig:
     offboard_loss_action: int = 5  # COM_OBL_RC_ACT: 0 position, 1 altitude, 3 return, 4 land, 5 hold (PX4 numbers)
     rc_timeout_s: float = 0.5  # COM_RC_LOSS_T
     arm_max_tilt_rad: float = math.radians(10.0)
-    geofence_radius_m: float = 50.0  # GF_MAX_HOR_DIST (0 = off)
-    geofence_altitude_m: float = 30.0  # GF_MAX_VER_DIST (0 = off)
+    geofence_radius_m: float = 0.0  # GF_MAX_HOR_DIST (0 = off, PX4's default)
+    geofence_altitude_m: float = 0.0  # GF_MAX_VER_DIST (0 = off, PX4's default)
 
 
 @dataclass(frozen=True)
@@ -203,7 +204,7 @@ class Estimate:
     position_m: np.ndarray
     velocity_m_s: np.ndarray
     euler_rad: np.ndarray
-    position_valid: bool  # horizontal position observable (a position sensor)
+    position_valid: bool  # horizontal position estimate valid (a position sensor with recent fixes, small error)
     altitude_valid: bool = True
 
 
@@ -370,6 +371,11 @@ class ModeMachine:
         self._set_goal(self._carrot.position.copy())
         self._carrot.velocity = np.zeros(3)
 
+    @property
+    def position_estimate_valid(self) -> bool:
+        """A position sensor is fitted and the last estimate's horizontal position is valid (PX4's ``xy_valid``)."""
+        return self.position_sensor and (self._last_estimate is None or bool(self._last_estimate.position_valid))
+
     def _check_position(self, what: str) -> Outcome | None:
         if not self.position_sensor:
             return Outcome(Result.DENIED, f"{what} needs a position sensor (start with --position-sensor)")
@@ -394,6 +400,8 @@ class ModeMachine:
             return Outcome(Result.DENIED, "Arming denied: not landed")
         if self.mode in NEEDS_STICKS and not self.sticks_active and not force:
             return Outcome(Result.DENIED, "Arming denied: manual mode needs RC input")
+        if self.mode in NEEDS_POSITION and not self.position_estimate_valid and not force:
+            return Outcome(Result.DENIED, f"Arming denied: {self.mode.value} needs a valid position estimate")
         if self._last_estimate is not None and not force:
             roll, pitch = float(self._last_estimate.euler_rad[0]), float(self._last_estimate.euler_rad[1])
             tilt = math.acos(max(-1.0, min(1.0, math.cos(roll) * math.cos(pitch))))
@@ -966,7 +974,8 @@ class ModeMachine:
         d = goal - carrot.position
         dh, dv = math.hypot(d[0], d[1]), abs(d[2])
         vh = max(self.cruise_speed_m_s, 1e-3)
-        vv = max(c.land_speed_m_s if self._descending else c.climb_speed_m_s, 1e-3)
+        vv = c.land_speed_m_s if self._descending else (c.climb_speed_m_s if d[2] >= 0 else c.descent_speed_m_s)
+        vv = max(vv, 1e-3)
         t_need = max(dh / vh, dv / vv)
         if t_need <= dt:
             carrot.position = goal.copy()
@@ -976,7 +985,7 @@ class ModeMachine:
             carrot.position = carrot.position + carrot.velocity * dt
 
     def _carrot_setpoint(self) -> Setpoint:
-        mode = "position" if self.position_sensor else "altitude"
+        mode = "position" if self.position_estimate_valid else "altitude"  # no valid position: level, altitude held
         key = (mode, tuple(self._carrot.position.tolist()), tuple(self._carrot.velocity.tolist()), self._yaw_sp)
         if key != self._setpoint_key:  # holding still, the same Setpoint serves (the controller caches its vector)
             self._setpoint_key = key

@@ -35,12 +35,13 @@ from pathlib import Path
 import numpy as np
 
 from autopilot import parameters as P
+from autopilot.control.limits import FeedbackRatios, limit_setpoint
 from autopilot.control.linearize import hover_wrench
 from autopilot.estimation.gating import FUSED
 from autopilot.failsafes import Failsafe, FailsafeInputs, FailsafeMonitor
 from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.signing import MessageSigning
-from autopilot.mavlink.telemetry import DEFAULT_RATES_HZ, VehicleSnapshot
+from autopilot.mavlink.telemetry import DEFAULT_RATES_HZ, GpsReport, VehicleSnapshot
 from autopilot.mavlink.vehicle import VehicleProtocol
 from autopilot.modes import Estimate, LandedState, ModeMachine, px4_custom_mode
 from autopilot.onboard import Onboard
@@ -70,7 +71,6 @@ _SENSORS_PRESENT = (
 )
 #: The position sensor's bits when it is fitted: the sensor (motion-capture/UWB-like: MAVLink's vision-position
 #: bit) and the horizontal position control it makes possible.
-_POSITION_SENSOR_BITS = M.MAV_SYS_STATUS_SENSOR_VISION_POSITION | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
 
 
 GYRO_CALIBRATION_S = 1.0  # at power-up, at rest
@@ -80,7 +80,8 @@ RX_BUDGET_FRACTION = 0.25
 RX_ALWAYS = 8
 _ESTIMATOR_COUNTS_S = 0.1  # how often the estimator's gate counters are read for the failsafe
 _SONAR_HEALTH_S = 0.5  # no valid ranging this long: the ultrasonic's SYS_STATUS health bit clears
-_POSITION_HEALTH_S = 0.5  # no position fix this long: the position sensor's health bits clear
+_GPS_HEALTH_S = 0.5  # no fix this long: the GPS bit's health clears, GPS_RAW_INT says NO_FIX
+_POSITION_AID_S = 1.0  # no fix this long: the horizontal position estimate is not valid (modes needing it refused)
 #: NAMED_VALUE_FLOATs of input and signing counters sent per NAMED_VALUE_FLOAT emission, in rotation.
 _COUNTERS_PER_EMISSION = 4
 DEFAULT_NAMED_VALUE_HZ = DEFAULT_RATES_HZ[M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT]
@@ -96,6 +97,7 @@ class AutopilotOptions:
     system_id: int = 1
     home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)  # lat deg, lon deg, ground AMSL m
     position_sensor: bool = False
+    barometer: bool = True  # every SITL has one; the paper's sensor set (IMU + ultrasonic) has none
     seed: int = 0
     params_file: Path | None = None
     identity: str = "px4"  # HEARTBEAT autopilot type: "px4" (default) or "generic"; custom_mode is PX4's either way
@@ -130,7 +132,7 @@ class Autopilot:
         self.params.set("QP_CTRL", 1 if options.controller == "sdre" else 0)
         self.params.set("QP_CTRL_RATE", options.rate_hz)
         self.world = World(vehicle, np.random.default_rng(options.seed), options.plant_rate_hz,
-                           position_sensor=options.position_sensor)  # fmt: skip
+                           position_sensor=options.position_sensor, barometer=options.barometer)  # fmt: skip
         # at power-up, at rest on the ground: measure the gyro bias (as PX4 and ArduPilot do at boot)
         self.world.sensors.imu.calibrate_gyro(GYRO_CALIBRATION_S)
         self.ground_z_m = vehicle.airframe.landing_gear_height_m
@@ -138,6 +140,7 @@ class Autopilot:
         self.hover_thrust_n = float(hover_wrench(em)[0])
         self._build_onboard()
         self.onboard.warm_up()  # compile both controllers now, not at the first switch in flight
+        self._feedback_ratios = self._ratios()
         self.modes = ModeMachine(P.mode_config(self.params), options.position_sensor, self.ground_z_m,
                                  self.hover_thrust_n)  # fmt: skip
         self.protocol = VehicleProtocol(self.modes, self.params, options.system_id, preflight=self.preflight_problems,
@@ -146,6 +149,7 @@ class Autopilot:
         if options.signing_key is not None:
             self.protocol.codec.enable_signing(MessageSigning(options.signing_key, options.signing_link_id, clock))
         self.failsafes = FailsafeMonitor(P.failsafe_config(self.params), self.modes)
+        self._motion_limits = P.motion_limits(self.params)
         for t, name, value in options.faults:
             if (reason := self.params.check(name, value)) is not None:
                 raise ValueError(f"{name}={value:g}@{t:g}: {reason}")
@@ -175,9 +179,13 @@ class Autopilot:
         self._last_sonar = None
         self._last_sonar_time = -math.inf
         self._last_sonar_valid_time = -math.inf
-        self._last_position = None
-        self._last_position_time = -math.inf
-        self.setpoint = None  # the last sample's setpoint (None: idle on the ground)
+        self._last_fix = None  # the position sensor's last reading (reported as a GPS)
+        self._last_fix_time = -math.inf
+        self._last_baro = None
+        self._last_baro_time = -math.inf
+        self._altitude_sources = (("barometer",) if options.barometer else ()) + (("GPS",) if options.position_sensor
+                                                                                   else ())  # fmt: skip
+        self.setpoint = None  # the last sample's setpoint after the limits (None: idle on the ground)
         self._cmd = np.zeros(4)
         self.radio_fields: dict = {}
         self._fallback: str | None = None  # the SDRE's fallback in the last sample, with its reason
@@ -192,9 +200,13 @@ class Autopilot:
         self.onboard = Onboard(self.vehicle, "sdre" if self.params.get("QP_CTRL") == 1 else "lqg", "kalman",
                                self.rate_hz, initial_state=self.world.truth.euler_state(),
                                weights=P.lqr_weights(self.params),
-                               position_sensor=self.options.position_sensor,
+                               position_sensor=self.options.position_sensor, barometer=self.options.barometer,
                                estimator_noise=P.estimator_noise(self.params, self.vehicle),
                                gate_probability=float(self.params.get("KF_GATE")))  # fmt: skip
+
+    def _ratios(self) -> FeedbackRatios:
+        """The cascade inside the hover LQR gain (the SDRE's near hover), for the motion limits."""
+        return FeedbackRatios.from_gain(self.onboard._controller("lqr").gain("position"))
 
     def _validate_param(self, name: str, value) -> str | None:
         if name.startswith("KF_") and self.modes.armed:
@@ -230,6 +242,9 @@ class Autopilot:
         # the mode machine's and the failsafes' configuration: cheap to rebuild, so always (nothing to forget)
         self.modes.config = P.mode_config(self.params)
         self.failsafes.config = P.failsafe_config(self.params)
+        self._motion_limits = P.motion_limits(self.params)
+        if name.startswith("LQR_"):
+            self._feedback_ratios = self._ratios()
         if self.options.params_file is not None:
             try:
                 self.params.save(self.options.params_file)
@@ -247,12 +262,13 @@ class Autopilot:
             self._gyro_bias_injected = bias_flu
         sensors.imu.stick_accelerometer(bool(g("SIM_ACC_STUCK")))
         sensors.ultrasonic.force_dropout(bool(g("SIM_SONAR_FAIL")))
+        sensors.position.force_failure(bool(g("SIM_GPS_FAIL")))
         failed, mul = int(g("SIM_ENGINE_FAIL")), float(g("SIM_ENGINE_MUL"))
         self.world.set_motor_thrust_fraction([mul if failed >> i & 1 else 1.0 for i in range(4)])
         if changed == "SIM_LINK_BLK" or changed is None:
             blackout = float(g("SIM_LINK_BLK"))
             self.blackout_until_s = self.time_s + blackout if blackout > 0 else -math.inf
-        if changed is not None and changed.startswith(("SIM_GYR", "SIM_ACC", "SIM_SONAR", "SIM_ENGINE", "SIM_LINK")):
+        if changed is not None and changed.startswith(("SIM_GYR", "SIM_ACC", "SIM_SONAR", "SIM_GPS", "SIM_ENGINE", "SIM_LINK")):
             self.protocol.announce(f"Fault injection: {changed} = {g(changed):g}", M.MAV_SEVERITY_WARNING)
         speed, direction = g("SIM_WIND_SPD"), math.radians(g("SIM_WIND_DIR"))
         # wind blowing *from* direction (clockwise from north): velocity points the other way; K0 y is west
@@ -309,7 +325,7 @@ class Autopilot:
         self._rx_spent_s, self._rx_count = 0.0, 0
         self._run_fault_schedule()
         x = self.onboard.last_x_hat  # the estimator has not moved since the last sample (no full estimate built)
-        estimate = Estimate(x[0:3], x[3:6], x[6:9], position_valid=self.options.position_sensor)
+        estimate = Estimate(x[0:3], x[3:6], x[6:9], position_valid=self.position_valid())
         try:
             self.failsafes.update(self._failsafe_inputs(x, link_now_s))
         except Exception:  # a bug in a failsafe must not take the control loop down with it
@@ -318,7 +334,10 @@ class Autopilot:
             if self.failsafe_errors == 1:
                 self.protocol.announce("Failsafe monitor error (see the log); flying on", M.MAV_SEVERITY_CRITICAL)
         thrust_cmd = None if self.onboard.last_output is None else float(self.onboard.last_output.wrench_applied[0])
-        self.setpoint = setpoint = self.modes.update(self.time_s, estimate, thrust_cmd)  # None: idle (the log reads it)
+        setpoint = self.modes.update(self.time_s, estimate, thrust_cmd)
+        if setpoint is not None:  # PX4's tilt and speed limits, in every mode
+            setpoint = limit_setpoint(setpoint, x, self._motion_limits, self._feedback_ratios)
+        self.setpoint = setpoint  # what the controller flies (the flight log reads it)
         if self.modes.needs_controller_reset:
             self.onboard.reset()
             self.modes.needs_controller_reset = False
@@ -380,6 +399,9 @@ class Autopilot:
             gcs_last_s=self.protocol.gcs_last_link_s,
             battery_soc=self.world.battery_soc,
             ultrasonic_valid_s=self._last_sonar_valid_time,
+            altitude_valid_s=max(self._last_baro_time, self._last_fix_time if self.options.position_sensor else -math.inf),
+            altitude_sources=self._altitude_sources,
+            altitude_std_m=self._altitude_std_m(),
             estimator_rejected=self._estimator_counts[0],
             estimator_readings=self._estimator_counts[1],
             estimate_finite=bool(np.isfinite(x).all()),
@@ -387,17 +409,60 @@ class Autopilot:
             outside_fence=fence,
         )
 
+    @property
+    def gps_fix(self) -> bool:
+        """The position sensor (a GPS to MAVLink) is fitted and gave a fix within `_GPS_HEALTH_S`."""
+        return self.options.position_sensor and self.time_s - self._last_fix_time <= _GPS_HEALTH_S
+
+    def position_valid(self) -> bool:
+        """The horizontal position estimate is valid (as PX4's ``xy_valid``): modes needing it may fly.
+
+        The position sensor is fitted, gave a fix within `_POSITION_AID_S`,
+        and the estimate's horizontal 1-sigma error is below COM_POS_FS_EPH.
+        """
+        if not self.options.position_sensor or self.time_s - self._last_fix_time > _POSITION_AID_S:
+            return False
+        p = getattr(self.onboard.estimator, "covariance", None)
+        if p is None:  # the truth passed through
+            return True
+        eph = math.sqrt(max(float(p[0, 0]), float(p[1, 1]), 0.0))
+        return eph <= self.failsafes.config.position_eph_max_m
+
+    def _altitude_std_m(self) -> float:
+        """The altitude estimate's 1-sigma error, m (0 for the truth passed through)."""
+        p = getattr(self.onboard.estimator, "covariance", None)
+        return 0.0 if p is None else math.sqrt(max(float(p[2, 2]), 0.0))
+
+    def _gps_report(self) -> GpsReport | None:
+        if not self.options.position_sensor:
+            return None
+        fix, pos = self._last_fix, self.vehicle.sensors.position
+        return GpsReport(
+            fix=self.gps_fix,
+            time_s=self.time_s if fix is None else fix.time_s,
+            position_m=None if fix is None else fix.position_m,
+            velocity_m_s=None if fix is None else fix.velocity_m_s,
+            satellites=pos.satellites if self.gps_fix else 0,
+            hdop=pos.hdop,
+            vdop=pos.vdop,
+            horizontal_accuracy_m=pos.noise_m,
+            vertical_accuracy_m=pos.vertical_noise_m,
+            velocity_accuracy_m_s=pos.velocity_noise_m_s,
+        )
+
     def _note_readings(self, r) -> None:
         if r is None:
             return
+        if r.position is not None:
+            self._last_fix, self._last_fix_time = r.position, self.time_s
+        if r.barometer is not None:
+            self._last_baro, self._last_baro_time = r.barometer, self.time_s
         if r.imu is not None:
             self._last_imu, self._last_imu_time = r.imu, self.time_s
         if r.ultrasonic is not None:
             self._last_sonar, self._last_sonar_time = r.ultrasonic, self.time_s
             if r.ultrasonic.range_m is not None:
                 self._last_sonar_valid_time = self.time_s
-        if r.position is not None:
-            self._last_position, self._last_position_time = r.position, self.time_s
 
     # ------------------------------------------------------------ telemetry
     def sensors_present(self) -> int:
@@ -408,7 +473,8 @@ class Autopilot:
         self._rc_seen = rc
         return (_SENSORS_PRESENT | (M.MAV_SYS_STATUS_GEOFENCE if fence else 0)
                 | (M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER if rc else 0)
-                | (_POSITION_SENSOR_BITS if self.options.position_sensor else 0))  # fmt: skip
+                | (M.MAV_SYS_STATUS_SENSOR_GPS if self.options.position_sensor else 0)
+                | (M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE if self.options.barometer else 0))  # fmt: skip
 
     def sensor_health(self) -> int:
         """SYS_STATUS health bits: a clear bit is a failed sensor or an active failsafe (see the README table)."""
@@ -429,14 +495,19 @@ class Autopilot:
         if self.time_s - self._last_imu_time > 0.1:
             health &= ~(M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                         | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_AHRS)  # fmt: skip
+        us = self.vehicle.sensors.ultrasonic
+        below_max = self.onboard.last_x_hat[2] < us.range_max_m  # above its range a silent ultrasonic is healthy
         if self.time_s - self._last_sonar_time > _SONAR_HEALTH_S or (
-            self.modes.flying and self.time_s - self._last_sonar_valid_time > _SONAR_HEALTH_S
+            self.modes.flying and below_max and self.time_s - self._last_sonar_valid_time > _SONAR_HEALTH_S
         ):
             health &= ~M.MAV_SYS_STATUS_SENSOR_LASER_POSITION
+        if self.options.barometer and self.time_s - self._last_baro_time > _SONAR_HEALTH_S:
+            health &= ~M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
         if self.world.truth.battery_soc < self.params.get("BAT_LOW_THR"):
             health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
-        if self.time_s - self._last_position_time > _POSITION_HEALTH_S:
-            health &= ~_POSITION_SENSOR_BITS  # no fix: neither the sensor nor the position control is healthy
+        if not (self.gps_fix and self.position_valid()):
+            # failed (SIM_GPS_FAIL), silent, or the estimate not (yet) good enough: MAVSDK's is_global_position_ok
+            health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
         if self.preflight_problems():
             health &= ~M.MAV_SYS_STATUS_PREARM_CHECK
         return health
@@ -536,4 +607,5 @@ class Autopilot:
             capabilities=self.protocol.capabilities,
             autopilot_type=M.MAV_AUTOPILOT_PX4 if self.options.identity == "px4" else M.MAV_AUTOPILOT_GENERIC,
             sysid=self.options.system_id,
+            gps=self._gps_report(),
         )

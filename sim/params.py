@@ -8,7 +8,7 @@ the other.
 
 A vehicle file has the sections ``[airframe]``, ``[rotors]``, ``[motors]``,
 ``[battery]``, ``[sensors.imu]``, ``[sensors.ultrasonic]``,
-``[sensors.position]`` and ``[environment]``.  Every field must be present and
+``[sensors.position]``, ``[sensors.barometer]`` and ``[environment]``.  Every field must be present and
 no unknown field is accepted, so a typo can never fall back to a default.
 """
 
@@ -27,6 +27,7 @@ import numpy as np
 
 __all__ = [
     "Airframe",
+    "Barometer",
     "Battery",
     "Environment",
     "Imu",
@@ -295,16 +296,47 @@ class Ultrasonic:
 
 @dataclass(frozen=True)
 class PositionSensor:
-    """Optional position sensor (GPS-like or motion capture); off by default."""
+    """Optional position sensor (GPS-like or motion capture); off by default.
+
+    It reports to MAVLink as a GPS (GPS_RAW_INT): ``satellites``, ``hdop``
+    and ``vdop`` are what such a receiver would state with the accuracy given.
+    """
 
     enabled: bool
     rate_hz: float
-    noise_m: float  # 1-sigma per axis
+    noise_m: float  # 1-sigma per horizontal axis
+    vertical_noise_m: float  # 1-sigma of the height (a GPS's vertical error is larger than its horizontal)
     velocity_noise_m_s: float  # 1-sigma per axis
+    satellites: int  # satellites used in the fix
+    hdop: float  # horizontal dilution of precision
+    vdop: float  # vertical dilution of precision
 
     def __post_init__(self):
-        _positive(self, "rate_hz")
-        _non_negative(self, "noise_m", "velocity_noise_m_s")
+        _positive(self, "rate_hz", "hdop", "vdop")
+        _non_negative(self, "noise_m", "vertical_noise_m", "velocity_noise_m_s")
+        if not 0 <= self.satellites <= 254:
+            raise ParameterError("satellites", f"must lie in [0, 254], got {self.satellites}")
+
+
+@dataclass(frozen=True)
+class Barometer:
+    """Optional barometric altimeter (static pressure as height); off unless fitted.
+
+    It reads the height of the CG above the ground plane ``z = 0`` from the
+    static pressure, plus a turn-on offset (the part's absolute accuracy and
+    the day's weather: a barometer knows pressure, not height) that then
+    wanders as a random walk (temperature, weather), plus white noise.
+    """
+
+    enabled: bool
+    rate_hz: float
+    noise_m: float  # 1-sigma white noise per reading
+    initial_bias_m: float  # 1-sigma of the turn-on offset
+    bias_random_walk_m_s_sqrt_hz: float  # density of the offset's random walk, m/sqrt(s)
+
+    def __post_init__(self):
+        _positive(self, "rate_hz", "noise_m")
+        _non_negative(self, "initial_bias_m", "bias_random_walk_m_s_sqrt_hz")
 
 
 @dataclass(frozen=True)
@@ -312,6 +344,7 @@ class Sensors:
     imu: Imu
     ultrasonic: Ultrasonic
     position: PositionSensor
+    barometer: Barometer
 
 
 @dataclass(frozen=True)

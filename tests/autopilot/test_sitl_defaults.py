@@ -5,21 +5,23 @@ from __future__ import annotations
 import pytest
 from pymavlink.dialects.v20 import common as M
 
-from autopilot.cli import build_quad_autopilot_parser, build_quad_sim_parser
+from autopilot.cli import build_quad_autopilot_parser, build_quad_sim_parser, fitted_sensors
 from autopilot.vehicle import AutopilotOptions
 from tests.autopilot.flight import Flight
 
-POSITION_BITS = M.MAV_SYS_STATUS_SENSOR_VISION_POSITION | M.MAV_SYS_STATUS_SENSOR_XY_POSITION_CONTROL
+POSITION_BITS = M.MAV_SYS_STATUS_SENSOR_GPS  # the position sensor reports as a GPS
 
 
-@pytest.mark.parametrize(("argv", "fitted"), [
-    ([], True),
-    (["--position-sensor"], True),  # old command lines keep working
-    (["--no-position-sensor"], False),
-    (["--paper-sensors"], False),
+@pytest.mark.parametrize(("argv", "position", "barometer"), [
+    ([], True, True),
+    (["--position-sensor"], True, True),  # old command lines keep working
+    (["--no-position-sensor"], False, True),
+    (["--no-barometer"], True, False),
+    (["--paper-sensors"], False, False),
 ])  # fmt: skip
-def test_quad_autopilot_fits_the_position_sensor_unless_told_the_papers_sensors(argv, fitted):
-    assert build_quad_autopilot_parser().parse_args(argv).position_sensor is fitted
+def test_quad_autopilot_fits_the_position_sensor_unless_told_the_papers_sensors(argv, position, barometer):
+    fitted = fitted_sensors(build_quad_autopilot_parser().parse_args(argv))
+    assert fitted == {"position_sensor": position, "barometer": barometer}
 
 
 def test_position_sensor_options_exclude_each_other(capsys):
