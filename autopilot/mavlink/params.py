@@ -626,13 +626,14 @@ class ParamProtocol:
       transport may spread them out).
     * PARAM_REQUEST_READ: ``param_index`` >= 0 reads by index and ignores the
       name; -1 reads by name (spec).  An unknown name or index gets no
-      PARAM_VALUE but a STATUSTEXT (the spec says the drone *should* emit
-      STATUSTEXT; PX4 sends "[pm] unknown param ...").
+      PARAM_VALUE but PARAM_ERROR (MAV_PARAM_ERROR_DOES_NOT_EXIST, addressed
+      to the asker, as PX4's mavlink_parameters.cpp sends it) and a STATUSTEXT.
     * PARAM_SET: always answered with PARAM_VALUE holding the value now in
       effect, the new one if accepted, the old one if refused (spec: "must
       acknowledge ... even if the write operation fails"), plus a STATUSTEXT
-      with the reason on refusal.  An unknown name gets only the STATUSTEXT
-      (nothing to report a value for; PX4 does the same).  A retried PARAM_SET
+      with the reason on refusal.  An unknown name has no value to report: it
+      gets PARAM_ERROR (DOES_NOT_EXIST) at once, as PX4 answers, so a client
+      stops retrying, and a STATUSTEXT.  A retried PARAM_SET
       is simply applied again, so it gets the same PARAM_VALUE.
     * The type in PARAM_SET must match the parameter's kind: REAL32 for float
       parameters, any integer type of up to 32 bits for integer parameters
@@ -725,29 +726,38 @@ class ParamProtocol:
         finally:
             self._handling = False
 
+    def _does_not_exist(self, msg, name: str, index: int) -> mavlink.MAVLink_param_error_message:
+        """PARAM_ERROR for a name (index -1) or an index we do not have, to the one who asked."""
+        self.counters.unknown += 1
+        return mavlink.MAVLink_param_error_message(
+            msg.get_srcSystem(), msg.get_srcComponent(), name.encode("ascii", errors="replace")[:16], index,
+            mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST,
+        )
+
     def _read(self, msg) -> list:
         if msg.param_index >= 0:
             try:
                 name = self.store.name_at(msg.param_index)
             except IndexError:
-                self.counters.unknown += 1
-                return self.statustext(
+                return [self._does_not_exist(msg, "", msg.param_index)] + self.statustext(
                     f"Param index {msg.param_index} unknown (0..{len(self.store) - 1})",
                     mavlink.MAV_SEVERITY_INFO,
                 )
             return [self.value_message(name)]
         name = _param_name(msg)
         if name not in self.store:
-            self.counters.unknown += 1
-            return self.statustext(f"Unknown param: {name}", mavlink.MAV_SEVERITY_INFO)
+            return [self._does_not_exist(msg, name, -1)] + self.statustext(
+                f"Unknown param: {name}", mavlink.MAV_SEVERITY_INFO
+            )
         return [self.value_message(name)]
 
     def _set(self, msg) -> list:
         name = _param_name(msg)
         if name not in self.store:
-            self.counters.unknown += 1
             self.counters.sets_refused += 1
-            return self.statustext(f"Unknown param: {name}", mavlink.MAV_SEVERITY_WARNING)
+            return [self._does_not_exist(msg, name, -1)] + self.statustext(
+                f"Unknown param: {name}", mavlink.MAV_SEVERITY_WARNING
+            )
         spec = self.store.spec(name)
         reason = None
         value = None

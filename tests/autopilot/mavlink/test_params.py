@@ -339,11 +339,13 @@ def test_request_read_by_name_and_by_index(wire, proto):
     assert by_index.param_id == "COM_RC_LOSS_T"
 
 
-def test_request_read_unknown_gets_statustext_only(wire, proto):
+def test_request_read_unknown_gets_param_error_and_statustext(wire, proto):
     out = wire.exchange(proto.handle, mavlink.MAVLink_param_request_read_message(1, 1, b"NOT_A_PARAM", -1))
-    assert types(out) == ["STATUSTEXT"] and "NOT_A_PARAM" in out[0].text
+    assert types(out) == ["PARAM_ERROR", "STATUSTEXT"] and "NOT_A_PARAM" in out[1].text
+    assert out[0].param_id == "NOT_A_PARAM" and out[0].param_index == -1
+    assert out[0].error == mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST
     out = wire.exchange(proto.handle, mavlink.MAVLink_param_request_read_message(1, 1, b"", 99))
-    assert types(out) == ["STATUSTEXT"] and "99" in out[0].text
+    assert types(out) == ["PARAM_ERROR", "STATUSTEXT"] and "99" in out[1].text and out[0].param_index == 99
     assert proto.counters.unknown == 2
 
 
@@ -373,9 +375,14 @@ def test_param_set_wrong_type_is_refused(wire, proto, store):
     assert store.get("NAV_DLL_ACT") == 0
 
 
-def test_param_set_unknown_name_gets_statustext_only(wire, proto):
+def test_param_set_unknown_name_gets_param_error_at_once(wire, proto):
+    """PX4 answers an unknown PARAM_SET with PARAM_ERROR DOES_NOT_EXIST, addressed to the sender."""
     out = wire.exchange(proto.handle, set_msg("NO_SUCH", 1.0, REAL32))
-    assert types(out) == ["STATUSTEXT"] and "NO_SUCH" in out[0].text
+    assert types(out) == ["PARAM_ERROR", "STATUSTEXT"] and "NO_SUCH" in out[1].text
+    err = out[0]
+    assert err.param_id == "NO_SUCH" and err.param_index == -1 and err.error == mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST
+    assert (err.target_system, err.target_component) == (wire.gcs.srcSystem, wire.gcs.srcComponent)
+    assert proto.counters.unknown == 1 and proto.counters.sets_refused == 1
 
 
 def test_param_set_retry_gets_the_same_param_value(wire, proto):
