@@ -85,7 +85,7 @@ SPECS: tuple[ParamSpec, ...] = (
     _r("GF_MAX_HOR_DIST", _M.geofence_radius_m, 0.0, 10000.0, "m", "fence radius around home (0: off)"),
     _r("GF_MAX_VER_DIST", _M.geofence_altitude_m, 0.0, 1000.0, "m", "fence height above home (0: off)"),
     # --- link
-    _i("MAV_GCS_SYSID", 255, 1, 255, "the only system allowed to send RC override and manual control"),
+    _i("MAV_GCS_SYSID", 0, 0, 255, "0: RC override and manual control from any system (PX4); N: only from system N"),
     # --- simulator
     _r("SIM_WIND_SPD", 0.0, 0.0, 30.0, "m/s", "mean wind speed"),
     _r("SIM_WIND_DIR", 0.0, 0.0, 360.0, "deg", "direction the wind blows from, clockwise from north"),

@@ -100,7 +100,7 @@ answer raises `CommandTimeout`.
     are left alone (UINT16_MAX for 1-8, 0 for 9-18); ``release_rc`` sends 0
     (channels 1-8) / UINT16_MAX-1 (9-18) to hand them back.  quadpilot: ch1
     roll, ch2 pitch (1000 = stick forward), ch3 throttle (1500 hover), ch4 yaw;
-    only system ``MAV_GCS_SYSID`` (255) may override.
+    any system may override (as PX4), unless ``MAV_GCS_SYSID`` names one.
 
 Parameters
 ----------

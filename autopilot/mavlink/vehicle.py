@@ -6,8 +6,9 @@ arrives onto the flight-mode machine:
 
 * commands (COMMAND_LONG and COMMAND_INT) to arming, takeoff, modes...,
   each answered by exactly one COMMAND_ACK (and a STATUSTEXT on refusal);
-* RC_CHANNELS_OVERRIDE and MANUAL_CONTROL to sticks (only from the
-  ground-station system id ``MAV_GCS_SYSID``);
+* RC_CHANNELS_OVERRIDE and MANUAL_CONTROL to sticks, from any system
+  addressing us (PX4 checks only the target; ``MAV_GCS_SYSID`` N > 0
+  narrows it to system N, ArduPilot's habit);
 * SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET to offboard targets;
 * uploaded missions to mission steps in the paper's frame.
 
@@ -114,7 +115,7 @@ class InputCounters:
     wrong_target: int = 0
     own_echo: int = 0
     rc_override: int = 0
-    rc_refused_sysid: int = 0
+    rc_refused_sysid: int = 0  # RC override / MANUAL_CONTROL refused: another target, or not MAV_GCS_SYSID (if set)
     manual_control: int = 0
     setpoints: int = 0
     setpoints_refused: int = 0
@@ -363,7 +364,9 @@ class VehicleProtocol:
 
     # ------------------------------------------------------------ manual and offboard
     def _gcs_allowed(self, msg) -> bool:
-        return msg.get_srcSystem() == int(self.params.get("MAV_GCS_SYSID"))
+        """PX4 takes RC input from any sender that targets it; ``MAV_GCS_SYSID`` > 0 admits that system only."""
+        only = int(self.params.get("MAV_GCS_SYSID"))
+        return only == 0 or msg.get_srcSystem() == only
 
     def _rc_override(self, msg, now_s: float) -> list:
         if not self._gcs_allowed(msg):
@@ -402,7 +405,9 @@ class VehicleProtocol:
         return []
 
     def _manual_control(self, msg, now_s: float) -> list:
-        if not self._gcs_allowed(msg):
+        # MANUAL_CONTROL's target field is not named target_system, so addressed_to lets it through: PX4
+        # drops it unless it names this system (mavlink_receiver.cpp)
+        if msg.target != self.system_id or not self._gcs_allowed(msg):
             self.counters.rc_refused_sysid += 1
             return []
         axes = (msg.x, msg.y, msg.z, msg.r)

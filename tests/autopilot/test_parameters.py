@@ -52,8 +52,8 @@ def _sdre(ap):
 
 
 def _gcs_may_send_rc(ap) -> bool:
-    """Behaviour: an RC override from system 255 is taken (True) or refused."""
-    mav = ground_mav(255)
+    """Behaviour: an RC override from system 42 is taken (True) or refused."""
+    mav = ground_mav(42)
     mav.send(rc_override(1500, 1500, 1500, 1500))
     before = ap.protocol.counters.rc_override
     ap.step()  # a fresh receive budget

@@ -89,17 +89,21 @@ def test_arming_waits_for_the_estimator_to_settle(ground):
 
 
 # ---------------------------------------------------------------------- RC override and manual control
-def test_rc_override_from_another_system_is_ignored_and_counted(ground, vehicle):
-    intruder = M.MAVLink(ground.sink, 42, 190)
-    assert ground.send(rc_override(1600, 1400, 1700, 1500), intruder) == []
-    assert ground.ap.protocol.counters.rc_refused_sysid == 1
-    assert ground.ap.protocol.counters.rc_override == 0
-    assert ground.ap.protocol.sticks_us[:4] == (0, 0, 0, 0)
-    assert not ground.ap.modes.sticks_active
-    ground.send(rc_override(1600, 1400, 1700, 1500))  # the GCS (MAV_GCS_SYSID 255)
-    assert ground.ap.protocol.counters.rc_override == 1
+def test_rc_override_from_any_system_by_default_and_only_mav_gcs_sysid_when_set(ground, vehicle):
+    """PX4 checks only the target; MAVSDK sends as system 245. MAV_GCS_SYSID N > 0 admits system N only."""
+    mavsdk_like = M.MAVLink(ground.sink, 245, 190)
+    ground.send(rc_override(1600, 1400, 1700, 1500), mavsdk_like)
+    assert ground.ap.protocol.counters.rc_override == 1 and ground.ap.protocol.counters.rc_refused_sysid == 0
     assert ground.ap.protocol.sticks_us[:4] == (1600, 1400, 1700, 1500)
     assert ground.ap.modes.sticks_active
+    assert ground.ap.params.set("MAV_GCS_SYSID", 255).accepted
+    intruder = M.MAVLink(ground.sink, 42, 190)
+    assert ground.send(rc_override(1500, 1500, 1500, 1500), intruder) == []
+    assert ground.ap.protocol.counters.rc_refused_sysid == 1
+    assert ground.ap.protocol.counters.rc_override == 1
+    assert ground.ap.protocol.sticks_us[:4] == (1600, 1400, 1700, 1500)
+    ground.send(rc_override(1550, 1400, 1700, 1500))  # system 255
+    assert ground.ap.protocol.counters.rc_override == 2
 
 
 def test_rc_override_zero_releases_uint16_max_ignores(ground):
@@ -146,12 +150,11 @@ def test_manual_control_gives_rc_input_for_manual_mode(ground):
     assert ground.next_heartbeat().custom_mode == 1 << 16
     ack, texts = ground.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     assert ack.result == M.MAV_RESULT_DENIED and any("RC input" in t for t in texts), texts
-    # MANUAL_CONTROL from another system: ignored, counted
-    intruder = M.MAVLink(ground.sink, 42, 190)
-    ground.send(M.MAVLink_manual_control_message(1, 0, 0, 500, 0, 0), intruder)
+    # MANUAL_CONTROL for another vehicle: ignored, counted (PX4 checks the target only)
+    ground.send(M.MAVLink_manual_control_message(7, 0, 0, 500, 0, 0))
     assert ground.ap.protocol.counters.rc_refused_sysid == 1 and not ground.ap.modes.sticks_active
-    # from the GCS: x pitch, y roll, z throttle (0..1000), r yaw; INT16_MAX = axis invalid
-    ground.send(M.MAVLink_manual_control_message(1, 200, -400, 300, INT16_MAX, 0))
+    # from any system (MAVSDK's 245): x pitch, y roll, z throttle (0..1000), r yaw; INT16_MAX = axis invalid
+    ground.send(M.MAVLink_manual_control_message(1, 200, -400, 300, INT16_MAX, 0), M.MAVLink(ground.sink, 245, 190))
     assert ground.ap.protocol.counters.manual_control == 1
     sticks = ground.ap.modes._sticks
     assert (sticks.pitch, sticks.roll, sticks.throttle, sticks.yaw) == pytest.approx((0.2, -0.4, 0.3, 0.0))
