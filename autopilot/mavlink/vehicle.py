@@ -55,6 +55,7 @@ import numpy as np
 from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.codec import Codec
 from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
+from autopilot.mavlink.ftp import FtpServer
 from autopilot.mavlink.missions import MissionItem, MissionServer, basic_item_validator
 from autopilot.mavlink.params import ParamProtocol, ParamStore
 from autopilot.mavlink.streams import StreamScheduler
@@ -163,6 +164,7 @@ class VehicleProtocol:
         self.codec = Codec(system_id, self.component_id)
         self.commands = CommandDispatcher(system_id, self.component_id, announce_unsupported=True)
         self.param_protocol = ParamProtocol(params, system_id, self.component_id)
+        self.ftp = FtpServer(system_id, self.component_id)
         self.missions = MissionServer(system_id, self.component_id, item_validator=basic_item_validator,
                                       on_new_mission=self._on_new_mission)  # fmt: skip
         self.streams = StreamScheduler(DEFAULT_RATES_HZ)
@@ -512,6 +514,8 @@ class VehicleProtocol:
                 if kind == "MISSION_SET_CURRENT":
                     self.modes.set_mission_current(self._step_index(self.missions.current_seq))
                 return out
+            if kind in FtpServer.MESSAGE_TYPES:
+                return self.ftp.handle(msg, now_s)
             if kind == "RC_CHANNELS_OVERRIDE":
                 return self._rc_override(msg, now_s)
             if kind == "MANUAL_CONTROL":
