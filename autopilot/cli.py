@@ -194,6 +194,11 @@ def _link_warnings(urls: list[str], signing: bool) -> list[str]:
     return out
 
 
+#: A plain ``quad-autopilot`` links as PX4 SITL does: the ground station's port and the offboard API's port
+#: (MAVSDK's examples listen on udpin://0.0.0.0:14540), both at once.
+DEFAULT_LINKS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
+
+
 def build_quad_autopilot_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="quad-autopilot",
                                 description="The quadpilot autopilot: simulated vehicle, LQG/SDRE, MAVLink 2 over UDP.")  # fmt: skip
@@ -202,13 +207,21 @@ def build_quad_autopilot_parser() -> argparse.ArgumentParser:
     p.add_argument("--rate", type=positive_float, default=500.0, metavar="HZ", help="control rate (default 500)")
     p.add_argument("--plant-rate", type=positive_float, default=1000.0, metavar="HZ", help="plant rate (default 1000)")
     p.add_argument("--mavlink", action="append", metavar="URL",
-                   help="udpout:HOST:PORT or udpin:HOST:PORT, repeatable (default udpout:127.0.0.1:14550)")  # fmt: skip
+                   help="udpout:HOST:PORT, udpin:HOST:PORT, tcpin:HOST:PORT or tcpout:HOST:PORT, repeatable; "
+                        "replaces the default, PX4 SITL's pair: udpout:127.0.0.1:14550 (ground station) and "
+                        "udpout:127.0.0.1:14540 (API, MAVSDK)")  # fmt: skip
     p.add_argument("--sysid", type=int_in_range(1, 254), default=1, help="MAVLink system id (default 1)")
     p.add_argument("--instance", type=int_in_range(0), default=0, metavar="N",
                    help="run as instance N: system id + N, every port + 10 N")  # fmt: skip
     p.add_argument("--speedup", type=_speedup, default=1.0, metavar="X|max", help="1 real time, N faster, max lockstep")
     p.add_argument("--duration", type=positive_float, default=None, metavar="S", help="simulated seconds, then exit")
-    p.add_argument("--params", type=Path, default=None, metavar="FILE", help="parameter file: loaded, changes saved")
+    p.add_argument("--params", type=Path, default=None, metavar="FILE",
+                   help="parameter file: loaded, changes saved (default: the instance's file in the state directory)")
+    p.add_argument("--state-dir", type=Path, default=None, metavar="DIR",
+                   help="where each instance keeps its parameters, DIR/instance-N/params.toml "
+                        "(default $XDG_STATE_HOME/quadpilot, else ~/.local/state/quadpilot)")
+    p.add_argument("--wipe-params", action="store_true",
+                   help="start from the default parameters and overwrite the stored ones (ArduPilot SITL's -w)")
     p.add_argument("--log-dir", type=Path, default=None, metavar="DIR", help="write a .tlog and a flight log here")
     p.add_argument("--home", type=_home, default=(47.397742, 8.545594, 488.0), metavar="LAT,LON,ALT",
                    help="geodetic position of the start point (ground altitude AMSL)")  # fmt: skip
@@ -261,16 +274,23 @@ def cmd_autopilot(args) -> int:
     sysid = args.sysid + args.instance
     if sysid > 254:
         raise CliError(f"--instance: system id {sysid} exceeds 254")
-    urls = args.mavlink or ["udpout:127.0.0.1:14550"]
+    urls = args.mavlink or list(DEFAULT_LINKS)
     try:
         urls = [offset_url(u, args.instance) for u in urls]
     except ValueError as err:
         raise CliError(f"--mavlink: {err}") from None
     for text in _link_warnings(urls, signing_key is not None):
         print(f"quad-autopilot: {text}", file=sys.stderr, flush=True)
+    params_file, stored = args.params, False
+    if params_file is None:
+        from autopilot.state_dir import default_state_dir, instance_params_path
+
+        params_file = instance_params_path(args.state_dir or default_state_dir(), args.instance)
+        stored = True
     options = AutopilotOptions(controller=args.controller, rate_hz=args.rate, plant_rate_hz=args.plant_rate,
                                system_id=sysid, home=args.home, position_sensor=args.position_sensor,
-                               seed=args.seed, params_file=args.params, identity=args.identity,
+                               seed=args.seed, params_file=params_file, params_skip_bad=stored,
+                               wipe_params=args.wipe_params, identity=args.identity,
                                signing_key=signing_key, faults=tuple(args.fault))  # fmt: skip
     try:
         autopilot = Autopilot(vehicle, options)
@@ -299,8 +319,8 @@ def cmd_autopilot(args) -> int:
             runner = Runner(autopilot, link, args.speedup, args.duration, tlog, flight_log)
             autopilot.radio_fields = radio.radio_status_fields() if radio else {}
             print(f"quad-autopilot: system {sysid}, {args.controller.upper()} at {args.rate:g} Hz, "
-                  f"MAVLink on {', '.join(urls)}{', signed' if signing_key else ''}", file=sys.stderr,
-                  flush=True)  # fmt: skip
+                  f"MAVLink on {', '.join(urls)}{', signed' if signing_key else ''}; parameters in {params_file}"
+                  f"{' (wiped to defaults)' if args.wipe_params else ''}", file=sys.stderr, flush=True)  # fmt: skip
             await runner.run()
             print(f"quad-autopilot: {_run_summary(autopilot, runner.wall_s)}", file=sys.stderr, flush=True)
 

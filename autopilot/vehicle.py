@@ -93,7 +93,9 @@ class AutopilotOptions:
     home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)  # lat deg, lon deg, ground AMSL m
     position_sensor: bool = False
     seed: int = 0
-    params_file: Path | None = None
+    params_file: Path | None = None  # loaded at start (if it exists), rewritten atomically on every change
+    params_skip_bad: bool = False  # a bad entry in params_file is skipped and announced, not fatal (stored state)
+    wipe_params: bool = False  # start from the defaults, ignoring params_file's values (and overwrite it)
     identity: str = "px4"  # HEARTBEAT autopilot type: "px4" (default) or "generic"; custom_mode is PX4's either way
     signing_key: bytes | None = None  # MAVLink 2 signing: sign all we send, act only on signed input
     signing_link_id: int = 0
@@ -121,8 +123,12 @@ class Autopilot:
         self.options = options
         self.time_s = 0.0
         self.params = P.make_store()
-        if options.params_file is not None and Path(options.params_file).exists():
-            self.params.load(options.params_file)  # raises ParamFileError naming the entry
+        self._params_skipped: list[tuple[str, str]] = []
+        if options.params_file is not None and Path(options.params_file).exists() and not options.wipe_params:
+            # raises ParamFileError naming the entry (unless skipping: then announced once the link is up)
+            self.params.load(options.params_file, self._params_skipped if options.params_skip_bad else None)
+        self._fault_restore: dict[str, float] = {}  # value before a scheduled fault, written to the file instead
+        self._fault_writing = False
         self.params.set("QP_CTRL", 1 if options.controller == "sdre" else 0)
         self.params.set("QP_CTRL_RATE", options.rate_hz)
         self.world = World(vehicle, np.random.default_rng(options.seed), options.plant_rate_hz,
@@ -158,6 +164,10 @@ class Autopilot:
         self.params.add_validator(P.validate)
         self.params.add_validator(self._validate_param)
         self.params.subscribe(self._param_changed)
+        for name, reason in self._params_skipped:
+            self.protocol.announce(f"Stored parameter {name} skipped: {reason}", M.MAV_SEVERITY_WARNING)
+        if options.wipe_params:
+            self._save_params()
         self.samples = 0
         self.deadline_misses = 0
         self.schedule_slip_s = 0.0  # wall seconds of control periods the scheduler skipped after stalls (loop.py)
@@ -223,11 +233,19 @@ class Autopilot:
         # the mode machine's and the failsafes' configuration: cheap to rebuild, so always (nothing to forget)
         self.modes.config = P.mode_config(self.params)
         self.failsafes.config = P.failsafe_config(self.params)
-        if self.options.params_file is not None:
-            try:
-                self.params.save(self.options.params_file)
-            except OSError as err:  # the vehicle keeps flying; the operator is told
-                self.protocol.announce(f"Could not save parameters: {err.strerror}", M.MAV_SEVERITY_ERROR)
+        if not self._fault_writing:
+            self._fault_restore.pop(name, None)  # a deliberate write of a faulted parameter is kept
+        self._save_params()
+
+    def _save_params(self) -> None:
+        """Write the parameter file, if any, with scheduled faults' values left out (a fault is not a setting)."""
+        if self.options.params_file is None:
+            return
+        try:
+            Path(self.options.params_file).parent.mkdir(parents=True, exist_ok=True)
+            self.params.save(self.options.params_file, self._fault_restore)
+        except OSError as err:  # the vehicle keeps flying; the operator is told
+            self.protocol.announce(f"Could not save parameters: {err.strerror}", M.MAV_SEVERITY_ERROR)
 
     def _apply_sim_params(self, changed: str | None = None) -> None:
         """The simulator's parameters: wind and tosses, sensor noise, and the faults."""
@@ -347,7 +365,12 @@ class Autopilot:
         """Parameter changes scheduled by ``AutopilotOptions.faults`` that are due."""
         while self._faults and self._faults[0][0] <= self.time_s + 1e-9:
             _, name, value = self._faults.pop(0)
-            result = self.params.set(name, value)
+            self._fault_restore.setdefault(name, self.params.get(name))
+            self._fault_writing = True
+            try:
+                result = self.params.set(name, value)
+            finally:
+                self._fault_writing = False
             if not result.accepted:
                 self.protocol.announce(f"Scheduled {name} = {value:g} refused: {result.reason}", M.MAV_SEVERITY_ERROR)
 

@@ -3,10 +3,14 @@
 from __future__ import annotations
 
 import os
+import tempfile
 
 os.environ.setdefault("MAVLINK20", "1")  # before any pymavlink import
 os.environ.setdefault("TEXTUAL_ANIMATIONS", "none")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small matrices: threads only cost
+# quad-autopilot keeps its parameters under $XDG_STATE_HOME by default: never the user's real home in tests
+# (every process a test starts inherits this; AutopilotSubprocess also gives each process its own --state-dir)
+os.environ["XDG_STATE_HOME"] = tempfile.mkdtemp(prefix="quadpilot-test-state-")
 
 import pytest  # noqa: E402
 from hypothesis import settings  # noqa: E402

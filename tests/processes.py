@@ -73,8 +73,10 @@ class AutopilotSubprocess:
                  duration_s: float = 900.0):  # fmt: skip
         workdir.mkdir(parents=True, exist_ok=True)
         self.log_dir = workdir / "logs" if log_dir else None
+        # each process its own parameter state (a test's PARAM_SETs must not reach the next test's vehicle)
+        self.state_dir = workdir / "state"
         cmd = autopilot_command() + ["--mavlink", f"udpout:127.0.0.1:{gcs_port}", "--speedup", str(speedup),
-                                     "--duration", str(duration_s)]  # fmt: skip
+                                     "--duration", str(duration_s), "--state-dir", str(self.state_dir)]  # fmt: skip
         if self.log_dir is not None:
             cmd += ["--log-dir", str(self.log_dir)]
         cmd += list(args)

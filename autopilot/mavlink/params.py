@@ -26,7 +26,7 @@ import os
 import re
 import tempfile
 import tomllib
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -442,8 +442,14 @@ class ParamStore:
         return lambda: self._validators.remove(validator) if validator in self._validators else None
 
     # ------------------------------------------------------------ files
-    def dumps(self) -> str:
-        """The values as TOML text: one ``NAME = value`` per parameter, with comments."""
+    def dumps(self, overrides: Mapping[str, Number] | None = None) -> str:
+        """The values as TOML text: one ``NAME = value`` per parameter, with comments.
+
+        ``overrides`` (name -> value) are written instead of the current
+        values of those names (the autopilot keeps scheduled faults out of
+        its stored parameters this way).
+        """
+        overrides = overrides or {}
         lines = [
             "# quadpilot parameters (written by ParamStore.save).",
             "# One NAME = value per parameter; unknown names are an error when loading.",
@@ -458,11 +464,11 @@ class ParamStore:
                 f"range {_toml_number(spec.min)}..{_toml_number(spec.max)}, default {_toml_number(spec.default)}"
             )
             key = spec.name if _BARE_KEY_RE.match(spec.name) else _toml_string(spec.name)
-            lines.append(f"{key} = {_toml_number(value)}")
+            lines.append(f"{key} = {_toml_number(overrides.get(spec.name, value))}")
         return "\n".join(lines) + "\n"
 
-    def save(self, path: os.PathLike | str) -> None:
-        """Write all values to ``path`` atomically.
+    def save(self, path: os.PathLike | str, overrides: Mapping[str, Number] | None = None) -> None:
+        """Write all values (see `dumps` for ``overrides``) to ``path`` atomically.
 
         The text goes to a temporary file in the same directory, is flushed
         and fsync'ed, then renamed over ``path`` with ``os.replace``; the
@@ -473,9 +479,9 @@ class ParamStore:
         ----------
         path : path-like
         """
-        _atomic_write_text(Path(path), self.dumps())
+        _atomic_write_text(Path(path), self.dumps(overrides))
 
-    def load(self, path: os.PathLike | str) -> list[str]:
+    def load(self, path: os.PathLike | str, skipped: list[tuple[str, str]] | None = None) -> list[str]:
         """Read values from a TOML file written by `save` (or by hand).
 
         Every entry is checked before any is applied, so a bad file changes
@@ -484,6 +490,12 @@ class ParamStore:
         Parameters
         ----------
         path : path-like
+        skipped : list, optional
+            Given, a bad entry (unknown name, wrong type, out of range) is
+            left out and ``(name, reason)`` appended here instead of raising:
+            for the vehicle's own stored parameters, which an upgrade may
+            have renamed or re-ranged (PX4 skips what it no longer knows).
+            A file that cannot be read or parsed still raises.
 
         Returns
         -------
@@ -508,12 +520,16 @@ class ParamStore:
         staged: list[tuple[str, Number]] = []
         for name, value in data.items():
             if name not in self._index:
-                raise ParamFileError(path, name, "unknown parameter")
-            if isinstance(value, (dict, list, str)) or not isinstance(value, (int, float)):
-                raise ParamFileError(path, name, f"expected a number, got {type(value).__name__}")
-            new, reason = self._validate(name, value)
+                reason = "unknown parameter"
+            elif isinstance(value, (dict, list, str)) or not isinstance(value, (int, float)):
+                reason = f"expected a number, got {type(value).__name__}"
+            else:
+                new, reason = self._validate(name, value)
             if reason is not None:
-                raise ParamFileError(path, name, reason)
+                if skipped is None:
+                    raise ParamFileError(path, name, reason)
+                skipped.append((name, reason))
+                continue
             staged.append((name, new))
         return [name for name, value in staged if self._commit(name, value)]
 
