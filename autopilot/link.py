@@ -1,4 +1,4 @@
-"""The thin IO layer: MAVLink over UDP, and the emulated radio between the two ends.
+"""The thin IO layer: MAVLink over UDP (and TCP, `autopilot.tcp_link`), and the emulated radio between the two ends.
 
 Three pieces, from the outside in:
 
@@ -10,9 +10,10 @@ Three pieces, from the outside in:
   machine can reach it (`LinkUrl.is_loopback`).  ``udpin:HOST:PORT``
   binds ``HOST:PORT``, accepts datagrams from anyone and answers every peer it
   has heard from, like ``mavutil``'s ``udpin`` with its ``clients`` set.
-  ``udp:`` is an alias of ``udpin:`` (as in ``mavutil``).  TCP is recognised
-  and rejected: it is a byte stream, and the rest of the autopilot assumes
-  datagrams.
+  ``udp:`` is an alias of ``udpin:`` (as in ``mavutil``).  ``tcpin:HOST:PORT``
+  listens and ``tcpout:HOST:PORT`` (``tcp:``, as in ``mavutil``) connects;
+  their endpoints (`autopilot.tcp_link.TcpEndpoint`) cut the byte stream
+  into whole frames, so the rest of the stack sees datagrams either way.
 * **Sockets** (`UdpEndpoint`, `Link`): one asyncio datagram socket per URL,
   unconnected and used with ``sendto`` only, so that nobody listening yet
   (ICMP port unreachable) never turns into ``ConnectionRefusedError``; send
@@ -64,6 +65,7 @@ __all__ = [
     "Radio",
     "RadioChannel",
     "UdpEndpoint",
+    "frame_length",
     "frame_msgid",
     "offset_url",
     "parse_url",
@@ -87,8 +89,8 @@ _MAX_WRITE_BUFFER = 256 * 1024
 
 
 # ====================================================================== URLs
-_UDP_SCHEMES = {"udpin": "udpin", "udp": "udpin", "udpout": "udpout"}
-_TCP_SCHEMES = ("tcp", "tcpin")
+_SCHEMES = {"udpin": "udpin", "udp": "udpin", "udpout": "udpout", "tcpin": "tcpin", "tcp": "tcpout",
+            "tcpout": "tcpout"}  # fmt: skip
 
 
 @dataclass(frozen=True)
@@ -98,8 +100,9 @@ class LinkUrl:
     Attributes
     ----------
     scheme : str
-        ``"udpin"`` (bind and answer every peer) or ``"udpout"`` (send to one
-        address).  ``udp:`` is normalised to ``"udpin"``.
+        ``"udpin"`` (bind and answer every peer), ``"udpout"`` (send to one
+        address), ``"tcpin"`` (listen) or ``"tcpout"`` (connect).  ``udp:`` is
+        normalised to ``"udpin"``, ``tcp:`` to ``"tcpout"``.
     host : str
         Host name or address, without IPv6 brackets.  Empty only for
         ``udpin``, where it means every local address.
@@ -120,8 +123,13 @@ class LinkUrl:
 
     @property
     def is_server(self) -> bool:
-        """True for ``udpin`` (answers whoever talks to it)."""
-        return self.scheme == "udpin"
+        """True for ``udpin`` and ``tcpin`` (answer whoever talks to them)."""
+        return self.scheme in ("udpin", "tcpin")
+
+    @property
+    def is_tcp(self) -> bool:
+        """True for ``tcpin`` and ``tcpout``."""
+        return self.scheme in ("tcpin", "tcpout")
 
     @property
     def is_loopback(self) -> bool:
@@ -146,8 +154,10 @@ def parse_url(url: str) -> LinkUrl:
     Parameters
     ----------
     url : str
-        ``udpout:HOST:PORT``, ``udpin:HOST:PORT`` or ``udp:HOST:PORT`` (same
-        as ``udpin``).  IPv6 hosts go in brackets: ``udpin:[::1]:14550``.
+        ``udpout:HOST:PORT``, ``udpin:HOST:PORT``, ``udp:HOST:PORT`` (same
+        as ``udpin``), ``tcpin:HOST:PORT``, ``tcpout:HOST:PORT`` or
+        ``tcp:HOST:PORT`` (same as ``tcpout``).  IPv6 hosts go in brackets:
+        ``udpin:[::1]:14550``.
 
     Returns
     -------
@@ -176,12 +186,10 @@ def parse_url(url: str) -> LinkUrl:
     scheme, sep, rest = text.partition(":")
     scheme = scheme.lower()
     if not sep:
-        raise bad("expected SCHEME:HOST:PORT, e.g. udpout:127.0.0.1:14550 or udpin:0.0.0.0:14550")
-    if scheme in _TCP_SCHEMES:
-        raise bad("TCP links are not supported; use udpin:HOST:PORT or udpout:HOST:PORT")
-    if scheme not in _UDP_SCHEMES:
-        raise bad(f"unknown scheme {scheme!r}; expected one of udpin, udpout, udp")
-    scheme = _UDP_SCHEMES[scheme]
+        raise bad("expected SCHEME:HOST:PORT, e.g. udpout:127.0.0.1:14550, udpin:0.0.0.0:14550 or tcpin:0.0.0.0:5760")
+    if scheme not in _SCHEMES:
+        raise bad(f"unknown scheme {scheme!r}; expected one of udpin, udpout, udp, tcpin, tcpout, tcp")
+    scheme = _SCHEMES[scheme]
     host, sep, port_text = rest.rpartition(":")
     if not sep:
         raise bad("missing port; expected HOST:PORT after the scheme")
@@ -200,11 +208,11 @@ def parse_url(url: str) -> LinkUrl:
     port = int(port_text)
     if port > 65535:
         raise bad(f"port {port} is out of range 0..65535")
-    if scheme == "udpout":
+    if scheme in ("udpout", "tcpout"):
         if not host:
-            raise bad("udpout needs a destination host")
+            raise bad(f"{scheme} needs a destination host")
         if port == 0:
-            raise bad("udpout needs a destination port (1..65535), not 0")
+            raise bad(f"{scheme} needs a destination port (1..65535), not 0")
     return LinkUrl(scheme, host, port, url)
 
 
@@ -256,7 +264,7 @@ _SIGNED = mavlink.MAVLINK_IFLAG_SIGNED
 _V1_BYTE, _V2_BYTE = bytes((_V1,)), bytes((_V2,))
 
 
-def _frame_length(data: bytes | bytearray | memoryview, i: int) -> int:
+def frame_length(data: bytes | bytearray | memoryview, i: int) -> int:
     """Length of the frame starting at ``data[i]`` (0 if no magic byte there, -1 if cut short)."""
     n = len(data)
     magic = data[i]
@@ -293,7 +301,7 @@ def split_frames(data: bytes) -> list[bytes]:
     out: list[bytes] = []
     i, n = 0, len(data)
     while i < n:
-        length = _frame_length(data, i)
+        length = frame_length(data, i)
         if length == 0:  # not a frame marker: resynchronise on the next one
             hits = [k for k in (data.find(_V2_BYTE, i + 1), data.find(_V1_BYTE, i + 1)) if k >= 0]
             i = min(hits, default=n)
@@ -1131,8 +1139,10 @@ class Link:
         self.auto_pump = auto_pump
         self.received: asyncio.Queue = asyncio.Queue(maxsize=queue_size)
         self.rx_dropped = 0
+        from autopilot.tcp_link import TcpEndpoint  # it builds on this module
+
         self.endpoints = [
-            UdpEndpoint(
+            (TcpEndpoint if u.is_tcp else UdpEndpoint)(
                 u, on_datagram=self._from_endpoint, endpoint_id=i, peer_timeout_s=peer_timeout_s, clock=self._now
             )
             for i, u in enumerate(parsed)

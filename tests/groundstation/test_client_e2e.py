@@ -206,7 +206,7 @@ def test_bad_files_are_refused_with_their_location(tmp_path, capsys):
         (["upload", str(bad_plan), "--connect", "udpin:127.0.0.1:0"], f"{bad_plan}: mission.items[2].params[0]"),
         (["run", str(tmp_path / "missing.plan")], "missing.plan: cannot read"),
         (["run", str(bad_wpl), "--timeout", "nan"], "argument --timeout: must be a finite number > 0"),
-        (["run", str(bad_wpl), "--connect", "tcp:1.2.3.4:5"], "TCP links are not supported"),
+        (["run", str(bad_wpl), "--connect", "tcp:1.2.3.4:0"], "tcpout needs a destination port"),
     ]:
         status, err = mission_cli(capsys, *args)
         assert status == 2 and expected in err, (args, err)

@@ -189,7 +189,7 @@ def test_refused_acks_and_warnings_are_highlighted_in_the_log():
 @pytest.mark.parametrize(
     "argv, words",
     [
-        (["--connect", "tcp:127.0.0.1:5760"], "TCP links are not supported"),
+        (["--connect", "tcp:127.0.0.1:0"], "tcpout needs a destination port"),
         (["--connect", "udpin:0.0.0.0:99999"], "out of range"),
         (["--sysid", "0"], "--sysid: must be in 1..255"),
         (["--sysid", "one"], "invalid int value"),
