@@ -109,6 +109,15 @@ def test_mavsdk_reads_and_writes_parameters(drone):
     assert drone.param.get_param_int("SDRE_TILT_Q") == 0
 
 
+def test_mavsdk_is_told_at_once_that_a_parameter_does_not_exist(drone):
+    """PX4 answers an unknown PARAM_SET / PARAM_REQUEST_READ with PARAM_ERROR; MAVSDK then fails at once
+    with DOES_NOT_EXIST instead of retrying into a timeout."""
+    for call in (lambda: drone.param.set_param_float("NO_SUCH_PARAM", 1.0),
+                 lambda: drone.param.get_param_float("NO_SUCH_PARAM")):  # fmt: skip
+        with pytest.raises(Exception, match="DOES_NOT_EXIST"):
+            call()
+
+
 def test_mavsdk_health_and_home(drone):
     health = drone.wait(lambda: (h := drone.telemetry.health()).is_armable and h, 30.0, "armable")
     assert health.is_gyrometer_calibration_ok and health.is_accelerometer_calibration_ok
