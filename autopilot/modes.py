@@ -188,7 +188,7 @@ class MissionStep:
     """One navigation step of a mission, in K0 metres (None: keep the current)."""
 
     seq: int
-    kind: str  # "takeoff", "waypoint", "loiter_time", "land", "rtl", "speed"
+    kind: str  # "takeoff", "waypoint", "loiter_time", "land", "rtl", "speed"; "home", "land_start": markers
     target_m: tuple[float | None, float | None, float | None] = (None, None, None)
     hold_s: float = 0.0
     acceptance_radius_m: float | None = None
@@ -588,12 +588,8 @@ class ModeMachine:
             self._begin_step()
 
     def start_mission(self) -> Outcome:
-        if (refusal := self._check_position("Mission")) is not None:
+        if (refusal := self._mission_refusal()) is not None:
             return refusal
-        if not self.mission:
-            return Outcome(Result.DENIED, "Mission denied: no mission uploaded")
-        if not self.armed:
-            return Outcome(Result.DENIED, "Mission denied: not armed")
         if self.mode == Mode.MISSION and self._mission_running:
             return ACCEPTED
         if self.mission_index >= len(self.mission):
@@ -602,6 +598,26 @@ class ModeMachine:
         self._mission_running = True
         self._begin_step()
         return ACCEPTED
+
+    def start_mission_at(self, index: int) -> Outcome:
+        """Fly the mission from step ``index`` now, running or not (DO_LAND_START's jump, as PX4's navigator)."""
+        if (refusal := self._mission_refusal()) is not None:
+            return refusal
+        self.mission_index = max(0, min(int(index), len(self.mission)))
+        if self.mode != Mode.MISSION:
+            self._enter(Mode.MISSION)
+        self._mission_running = True
+        self._begin_step()
+        return ACCEPTED
+
+    def _mission_refusal(self) -> Outcome | None:
+        if (refusal := self._check_position("Mission")) is not None:
+            return refusal
+        if not self.mission:
+            return Outcome(Result.DENIED, "Mission denied: no mission uploaded")
+        if not self.armed:
+            return Outcome(Result.DENIED, "Mission denied: not armed")
+        return None
 
     def sticks(self, sticks: Sticks | None, now_s: float) -> None:
         """RC input (None releases the sticks). Out-of-range values are clipped, non-finite ones centred."""
@@ -679,7 +695,7 @@ class ModeMachine:
             self._yaw_sp = float(step.yaw_rad)
 
     def _skip_step(self, step: MissionStep) -> bool:
-        """Steps done as soon as they begin: speed changes, unknown kinds, land/RTL on the ground."""
+        """Steps done as soon as they begin: speed changes, markers (home row, land start), land/RTL on the ground."""
         if step.kind == "speed":
             if step.speed_m_s is not None:
                 self.change_speed(step.speed_m_s)  # out of range (e.g. -1, "no change"): ignored

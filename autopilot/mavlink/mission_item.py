@@ -25,13 +25,16 @@ from dataclasses import dataclass
 from autopilot.mavlink._dialect import mavlink
 
 __all__ = [
+    "AMSL_FRAMES",
     "GLOBAL_FRAMES",
     "GLOBAL_SCALE",
     "INT32_MAX",
+    "RELATIVE_ALT_FRAMES",
     "LOCAL_FRAMES",
     "LOCAL_SCALE",
     "MissionItem",
     "MissionItemError",
+    "is_home_row",
     "scale_coordinate",
     "unscale_coordinate",
     "xy_scale",
@@ -54,6 +57,10 @@ GLOBAL_FRAMES = _frames(
     "MAV_FRAME_GLOBAL_TERRAIN_ALT",
     "MAV_FRAME_GLOBAL_TERRAIN_ALT_INT",
 )
+#: Global frames whose z is altitude above mean sea level (m).
+AMSL_FRAMES = _frames("MAV_FRAME_GLOBAL", "MAV_FRAME_GLOBAL_INT")
+#: Global frames whose z is altitude above home (m).
+RELATIVE_ALT_FRAMES = _frames("MAV_FRAME_GLOBAL_RELATIVE_ALT", "MAV_FRAME_GLOBAL_RELATIVE_ALT_INT")
 #: Frames whose x/y are metres (metres * 1e4 in the int fields).
 LOCAL_FRAMES = _frames(
     "MAV_FRAME_LOCAL_NED",
@@ -275,6 +282,19 @@ class MissionItem:
             self.z,
             self.mission_type,
         )
+
+
+def is_home_row(item: MissionItem) -> bool:
+    """Whether ``item`` is the home row of an ArduPilot-convention waypoint file.
+
+    MAVProxy's ``wp load`` and Mission Planner upload the ``QGC WPL 110``
+    file's row 0 as item 0: a NAV_WAYPOINT at home in MAV_FRAME_GLOBAL
+    (altitude above sea level).  ArduPilot keeps home in that slot and never
+    flies it; QGroundControl reads the row as the planned home and does not
+    upload it to PX4.  Only that exact shape counts: seq 0, NAV_WAYPOINT, an
+    AMSL frame.
+    """
+    return item.seq == 0 and item.command == mavlink.MAV_CMD_NAV_WAYPOINT and item.frame in AMSL_FRAMES
 
 
 def _scaled_or_error(frame: int, value: float, error: int, label: str) -> int:

@@ -83,7 +83,14 @@ from dataclasses import dataclass, field
 
 from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.commands import Command, CommandResult
-from autopilot.mavlink.mission_item import GLOBAL_FRAMES, GLOBAL_SCALE, LOCAL_FRAMES, MissionItem, MissionItemError
+from autopilot.mavlink.mission_item import (
+    AMSL_FRAMES,
+    GLOBAL_FRAMES,
+    GLOBAL_SCALE,
+    LOCAL_FRAMES,
+    MissionItem,
+    MissionItemError,
+)
 from autopilot.mavlink.util import addressed_to, statustext
 
 __all__ = [
@@ -94,6 +101,7 @@ __all__ = [
     "MissionItemError",
     "MissionServer",
     "basic_item_validator",
+    "land_start_seq",
 ]
 
 _log = logging.getLogger(__name__)
@@ -120,23 +128,28 @@ _POSITIONAL = frozenset(
         mavlink.MAV_CMD_NAV_LAND,
     }
 )
-_NON_POSITIONAL = frozenset({mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_DO_CHANGE_SPEED})
+_NON_POSITIONAL = frozenset(
+    {mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_DO_LAND_START}
+)
 #: Commands `basic_item_validator` accepts.
 SUPPORTED_COMMANDS = _POSITIONAL | _NON_POSITIONAL
 #: Frames accepted for commands with a position.
 POSITION_FRAMES = frozenset(
     {mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
-)
+) | AMSL_FRAMES
 
 
 def basic_item_validator(item: MissionItem) -> tuple[int, str]:
     """The item check for the commands and frames the autopilot flies.
 
     * Commands: NAV_TAKEOFF, NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND,
-      NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED; others MAV_MISSION_UNSUPPORTED.
-    * Frames: LOCAL_NED, GLOBAL_RELATIVE_ALT(_INT) for commands with a
-      position; RTL and DO_CHANGE_SPEED also accept MAV_FRAME_MISSION (what
-      QGC and MAVSDK send for them).  Others MAV_MISSION_UNSUPPORTED_FRAME.
+      NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED, DO_LAND_START (a marker: its
+      position is not flown); others MAV_MISSION_UNSUPPORTED.
+    * Frames: LOCAL_NED, GLOBAL_RELATIVE_ALT(_INT) and the AMSL frames
+      GLOBAL(_INT) (what MAVProxy and Mission Planner files use for their
+      home row) for commands with a position; RTL, DO_CHANGE_SPEED and
+      DO_LAND_START also accept MAV_FRAME_MISSION (what QGC and MAVSDK send
+      for them).  Others MAV_MISSION_UNSUPPORTED_FRAME.
     * Positions: latitude within +-90 deg, longitude within +-180 deg
       (INVALID_PARAM5_X / PARAM6_Y); z finite (INVALID_PARAM7).
     * NAV_LOITER_TIME: param1 (seconds) finite and >= 0 (INVALID_PARAM1).
@@ -173,6 +186,21 @@ def basic_item_validator(item: MissionItem) -> tuple[int, str]:
         if not (math.isfinite(speed) and (speed > 0 or speed in (-1.0, -2.0))):
             return mavlink.MAV_MISSION_INVALID_PARAM2, f"item {item.seq}: speed must be > 0 m/s"
     return ACCEPTED, ""
+
+
+def land_start_seq(items: Iterable[MissionItem]) -> int | None:
+    """Where MAV_CMD_DO_LAND_START jumps to: the first DO_LAND_START marker, else the first NAV_LAND.
+
+    PX4's ``Mission::find_mission_land_start`` (its fallback to the landing
+    item itself when there is no marker); None when the mission has neither,
+    which PX4 answers with "planned mission landing not available".
+    """
+    items = tuple(items)
+    for command in (mavlink.MAV_CMD_DO_LAND_START, mavlink.MAV_CMD_NAV_LAND):
+        seq = next((i.seq for i in items if i.command == command), None)
+        if seq is not None:
+            return seq
+    return None
 
 
 def _run_validator(validator, arg, what: str) -> tuple[int, str]:

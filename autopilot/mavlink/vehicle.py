@@ -56,7 +56,8 @@ from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.codec import Codec
 from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
 from autopilot.mavlink.ftp import FtpServer
-from autopilot.mavlink.missions import MissionItem, MissionServer, basic_item_validator
+from autopilot.mavlink.mission_item import AMSL_FRAMES, RELATIVE_ALT_FRAMES, is_home_row
+from autopilot.mavlink.missions import MissionItem, MissionServer, basic_item_validator, land_start_seq
 from autopilot.mavlink.params import ParamProtocol, ParamStore
 from autopilot.mavlink.streams import StreamScheduler
 from autopilot.mavlink.telemetry import BUILDERS, DEFAULT_RATES_HZ, VehicleSnapshot, build
@@ -96,8 +97,10 @@ CAPABILITIES = (
 )
 _SEVERITY = {"INFO": M.MAV_SEVERITY_INFO, "WARNING": M.MAV_SEVERITY_WARNING, "ERROR": M.MAV_SEVERITY_ERROR,
              "CRITICAL": M.MAV_SEVERITY_CRITICAL, "NOTICE": M.MAV_SEVERITY_NOTICE}  # fmt: skip
-_AMSL_FRAMES = {M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT}
-_RELATIVE_FRAMES = {M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
+#: MAV_RESULT_CANCELLED (common.xml; PX4's answer to DO_LAND_START without a landing), absent from pymavlink 2.4.50.
+MAV_RESULT_CANCELLED = getattr(M, "MAV_RESULT_CANCELLED", 6)
+_AMSL_FRAMES = AMSL_FRAMES
+_RELATIVE_FRAMES = RELATIVE_ALT_FRAMES
 _KIND_OF_COMMAND = {
     M.MAV_CMD_NAV_TAKEOFF: "takeoff",
     M.MAV_CMD_NAV_WAYPOINT: "waypoint",
@@ -105,6 +108,7 @@ _KIND_OF_COMMAND = {
     M.MAV_CMD_NAV_LAND: "land",
     M.MAV_CMD_NAV_RETURN_TO_LAUNCH: "rtl",
     M.MAV_CMD_DO_CHANGE_SPEED: "speed",
+    M.MAV_CMD_DO_LAND_START: "land_start",  # a marker: done as soon as it begins
 }
 
 
@@ -193,6 +197,7 @@ class VehicleProtocol:
         r(M.MAV_CMD_NAV_LOITER_UNLIM, lambda c, t: self._result(self.modes.hold()))
         r(M.MAV_CMD_DO_SET_MODE, self._cmd_set_mode)
         r(M.MAV_CMD_MISSION_START, self._cmd_mission_start)
+        r(M.MAV_CMD_DO_LAND_START, self._cmd_land_start)
         r(M.MAV_CMD_DO_REPOSITION, self._cmd_reposition)
         r(M.MAV_CMD_DO_CHANGE_SPEED, self._cmd_change_speed)
         r(M.MAV_CMD_DO_SET_MISSION_CURRENT, self._cmd_set_mission_current)
@@ -247,6 +252,21 @@ class VehicleProtocol:
             self._set_current(int(first))
         return self._result(self.modes.start_mission())
 
+    def _cmd_land_start(self, cmd: Command, now_s: float) -> CommandResult:
+        """MAV_CMD_DO_LAND_START (MAVProxy's ``land``): the mission from its landing sequence, as PX4.
+
+        PX4's navigator turns it into MISSION_START at the DO_LAND_START
+        marker (else the NAV_LAND item); without either it answers CANCELLED,
+        "planned mission landing not available".
+        """
+        seq = land_start_seq(self.missions.mission)
+        if seq is None:
+            return CommandResult(MAV_RESULT_CANCELLED, "planned mission landing not available")
+        outcome = self.modes.start_mission_at(self._step_index(seq))
+        if outcome.ok:
+            self._pending.extend(self.missions.set_current(seq))
+        return self._result(outcome)
+
     def _cmd_reposition(self, cmd: Command, now_s: float) -> CommandResult:
         if cmd.is_int:
             lat = None if cmd.x in (None, 0x7FFFFFFF) else cmd.x / 1e7
@@ -296,22 +316,26 @@ class VehicleProtocol:
 
     # ------------------------------------------------------------ missions
     def _to_k0(self, item: MissionItem) -> tuple[float | None, float | None, float | None]:
-        """A mission item's position in K0 (None where the item leaves it free)."""
+        """A mission item's position in K0 (None where the item leaves it free).
+
+        Global frames go through `sim.frames.geodetic_to_ned` about the local
+        origin: AMSL altitudes (MAV_FRAME_GLOBAL, _INT) against the origin's
+        altitude (the home altitude HOME_POSITION reports is on the same
+        scale), relative ones against home.
+        """
         if item.frame == M.MAV_FRAME_LOCAL_NED:
             n, e, d = item.coordinates()
             o = self.origin_m
             return o[0] + n, o[1] - e, o[2] - d
         if item.frame in (M.MAV_FRAME_MISSION,):
             return None, None, None
-        lat, lon, _ = item.coordinates()
+        lat, lon, alt = item.coordinates()
+        lat0, lon0, alt0 = self.origin_geodetic
+        n, e, d = frames.geodetic_to_ned(lat, lon, alt, lat0, lon0, alt0)
         x = y = None
         if item.x != 0 or item.y != 0:
-            n, e, _ = frames.geodetic_to_ned(lat, lon, 0.0, *self.origin_geodetic[:2], 0.0)
             x, y = self.origin_m[0] + n, self.origin_m[1] - e
-        if item.frame in _RELATIVE_FRAMES or item.frame == M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT:
-            z = self.modes.home_m[2] + item.z
-        else:
-            z = self.origin_m[2] + item.z - self.origin_geodetic[2]
+        z = self.modes.home_m[2] + alt if item.frame in _RELATIVE_FRAMES else self.origin_m[2] - d
         return x, y, z
 
     def mission_steps(self, items: tuple[MissionItem, ...]) -> tuple[MissionStep, ...]:
@@ -320,11 +344,15 @@ class VehicleProtocol:
             kind = _KIND_OF_COMMAND.get(item.command)
             if kind is None:
                 continue
+            if is_home_row(item):
+                # MAVProxy's / Mission Planner's home row: ArduPilot's home slot, not a place to fly
+                steps.append(MissionStep(item.seq, "home"))
+                continue
             if kind == "speed":
                 steps.append(MissionStep(item.seq, "speed", speed_m_s=item.param2 if item.param2 > 0 else None))
                 continue
-            target = self._to_k0(item) if kind != "rtl" else (None, None, None)
-            if kind == "takeoff" and target[2] is not None and item.frame != M.MAV_FRAME_LOCAL_NED and item.z <= 0:
+            target = self._to_k0(item) if kind not in ("rtl", "land_start") else (None, None, None)
+            if kind == "takeoff" and target[2] is not None and item.frame in _RELATIVE_FRAMES and item.z <= 0:
                 target = (target[0], target[1], None)  # 0 altitude in a takeoff item: the default
             hold = item.param1 if kind in ("waypoint", "loiter_time") and math.isfinite(item.param1) else 0.0
             radius = item.param2 if kind == "waypoint" and math.isfinite(item.param2) and item.param2 > 0 else None

@@ -8,7 +8,7 @@ import pytest
 
 from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.commands import Command, CommandDispatcher
-from autopilot.mavlink.missions import MissionItem, MissionServer, basic_item_validator
+from autopilot.mavlink.missions import MissionItem, MissionServer, basic_item_validator, land_start_seq
 from autopilot.mavlink.util import join_statustext
 
 from .conftest import GCS, Wire, types
@@ -437,7 +437,14 @@ def test_mission_item_equality_treats_nan_as_equal():
         (item(0, M.MAV_CMD_DO_CHANGE_SPEED, frame=M.MAV_FRAME_MISSION, param2=-1.0), M.MAV_MISSION_ACCEPTED),
         (item(0, M.MAV_CMD_NAV_LOITER_TIME, param1=5.0), M.MAV_MISSION_ACCEPTED),
         (item(0, M.MAV_CMD_DO_JUMP, frame=M.MAV_FRAME_MISSION), M.MAV_MISSION_UNSUPPORTED),
-        (item(0, frame=M.MAV_FRAME_GLOBAL_INT), M.MAV_MISSION_UNSUPPORTED_FRAME),
+        # AMSL frames: MAVProxy's / Mission Planner's home row and any item written with absolute altitude
+        (item(0, frame=M.MAV_FRAME_GLOBAL, z=488.0), M.MAV_MISSION_ACCEPTED),
+        (item(0, frame=M.MAV_FRAME_GLOBAL_INT, z=488.0), M.MAV_MISSION_ACCEPTED),
+        (item(0, M.MAV_CMD_NAV_LAND, frame=M.MAV_FRAME_GLOBAL, z=488.0), M.MAV_MISSION_ACCEPTED),
+        (item(0, frame=M.MAV_FRAME_GLOBAL, x=910000000), M.MAV_MISSION_INVALID_PARAM5_X),
+        (item(0, M.MAV_CMD_DO_LAND_START, frame=M.MAV_FRAME_MISSION, x=0, y=0, z=0), M.MAV_MISSION_ACCEPTED),
+        (item(0, M.MAV_CMD_DO_LAND_START, frame=M.MAV_FRAME_GLOBAL_RELATIVE_ALT), M.MAV_MISSION_ACCEPTED),
+        (item(0, frame=M.MAV_FRAME_BODY_FRD), M.MAV_MISSION_UNSUPPORTED_FRAME),
         (item(0, frame=M.MAV_FRAME_MISSION), M.MAV_MISSION_UNSUPPORTED_FRAME),
         (item(0, x=910000000), M.MAV_MISSION_INVALID_PARAM5_X),
         (item(0, y=-1810000000), M.MAV_MISSION_INVALID_PARAM6_Y),
@@ -450,6 +457,28 @@ def test_basic_item_validator(it, expected):
     result, reason = basic_item_validator(it)
     assert result == expected
     assert bool(reason) == (expected != M.MAV_MISSION_ACCEPTED)
+
+
+def test_mavproxy_home_row_in_frame_0_is_accepted_and_served_back(wire, server):
+    """MAVProxy's ``wp load`` sends the file's home row as item 0 in MAV_FRAME_GLOBAL (was UNSUPPORTED_FRAME)."""
+    items = [item(0, frame=M.MAV_FRAME_GLOBAL, z=488.0, current=1), item(1), item(2, M.MAV_CMD_NAV_LAND, z=0.0)]
+    ack = upload(wire, server, items)
+    assert ack.type == M.MAV_MISSION_ACCEPTED
+    assert server.mission == tuple(items)  # stored as sent: `wp list` / `wp save` give the same file back
+
+
+@pytest.mark.parametrize(
+    "commands, expected",
+    [
+        ([M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_DO_LAND_START, M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_LAND], 1),
+        ([M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_LAND], 2),  # no marker: the landing itself
+        ([M.MAV_CMD_NAV_LAND, M.MAV_CMD_DO_LAND_START, M.MAV_CMD_NAV_LAND], 1),  # the marker wins
+        ([M.MAV_CMD_NAV_WAYPOINT, M.MAV_CMD_NAV_RETURN_TO_LAUNCH], None),
+        ([], None),
+    ],
+)
+def test_land_start_seq_as_px4(commands, expected):
+    assert land_start_seq([item(i, c) for i, c in enumerate(commands)]) == expected
 
 
 def test_commands_module_command_is_reexported_for_handlers():
