@@ -24,7 +24,7 @@ from dataclasses import asdict, dataclass, field
 
 from autopilot.mavlink._dialect import mavlink
 from groundstation.errors import CommandError, VehicleError, WaitTimeout
-from groundstation.missions import COMMAND_NAMES, FRAME_GLOBAL, FRAME_LOCAL_NED, GLOBAL_FRAMES, Mission, MissionItem
+from groundstation.missions import AMSL_FRAMES, COMMAND_NAMES, FRAME_LOCAL_NED, GLOBAL_FRAMES, Mission, MissionItem
 from sim.frames import geodetic_to_ned
 
 __all__ = ["ItemReport", "MissionReport", "MissionTracker", "item_targets_ned", "run_mission"]
@@ -67,7 +67,7 @@ def item_targets_ned(mission: Mission, origin: tuple[float, float, float] | None
                 north = east = nan
             else:
                 north, east, _ = geodetic_to_ned(it.x, it.y, 0.0, origin[0], origin[1], 0.0)
-            down = origin[2] - it.z if it.frame == FRAME_GLOBAL else home_down_m - it.z
+            down = origin[2] - it.z if it.frame in AMSL_FRAMES else home_down_m - it.z
             target = [north, east, down]
         else:
             out.append(None)

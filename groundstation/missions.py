@@ -40,9 +40,9 @@ Formats
 Data model
 ----------
 A :class:`MissionItem` mirrors one MAVLink mission item.  For the global
-frames (``MAV_FRAME_GLOBAL``, ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` and its
-``_INT`` variant) ``x``/``y`` are latitude/longitude in degrees and ``z`` the
-altitude in metres (AMSL for ``GLOBAL``, above home for ``RELATIVE_ALT``).
+frames (``MAV_FRAME_GLOBAL``, ``MAV_FRAME_GLOBAL_RELATIVE_ALT`` and their
+``_INT`` variants) ``x``/``y`` are latitude/longitude in degrees and ``z`` the
+altitude in metres (AMSL for ``GLOBAL(_INT)``, above home for ``RELATIVE_ALT``).
 For ``MAV_FRAME_LOCAL_NED`` ``x``/``y``/``z`` are north/east/down in metres.
 ``MAV_FRAME_MISSION`` carries no position and is only allowed for the
 non-positional commands.  NaN means "use the default / current value" as in
@@ -69,12 +69,14 @@ from pathlib import Path
 from typing import Any
 
 from autopilot.mavlink._dialect import mavlink
+from autopilot.mavlink.mission_item import AMSL_FRAMES as _AMSL_FRAMES
 from autopilot.mavlink.mission_item import INT32_MAX, scale_coordinate, unscale_coordinate, xy_scale
 from autopilot.mavlink.mission_item import MissionItem as WireItem
 from sim.frames import EARTH_RADIUS_M as _EARTH_RADIUS_M
 from sim.frames import geodetic_to_ned, ned_to_geodetic
 
 __all__ = [
+    "AMSL_FRAMES",
     "COMMAND_NAMES",
     "EARTH_RADIUS_M",
     "FRAME_NAMES",
@@ -107,11 +109,13 @@ NAV_RETURN_TO_LAUNCH = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH  # 20
 NAV_LAND = mavlink.MAV_CMD_NAV_LAND  # 21
 NAV_TAKEOFF = mavlink.MAV_CMD_NAV_TAKEOFF  # 22
 DO_CHANGE_SPEED = mavlink.MAV_CMD_DO_CHANGE_SPEED  # 178
+DO_LAND_START = mavlink.MAV_CMD_DO_LAND_START  # 189
 
 FRAME_GLOBAL = mavlink.MAV_FRAME_GLOBAL  # 0
 FRAME_LOCAL_NED = mavlink.MAV_FRAME_LOCAL_NED  # 1
 FRAME_MISSION = mavlink.MAV_FRAME_MISSION  # 2
 FRAME_GLOBAL_RELATIVE_ALT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT  # 3
+FRAME_GLOBAL_INT = mavlink.MAV_FRAME_GLOBAL_INT  # 5
 FRAME_GLOBAL_RELATIVE_ALT_INT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT  # 6
 
 #: Supported commands and their MAVLink names.
@@ -122,6 +126,7 @@ COMMAND_NAMES: dict[int, str] = {
     NAV_LAND: "MAV_CMD_NAV_LAND",
     NAV_TAKEOFF: "MAV_CMD_NAV_TAKEOFF",
     DO_CHANGE_SPEED: "MAV_CMD_DO_CHANGE_SPEED",
+    DO_LAND_START: "MAV_CMD_DO_LAND_START",
 }
 
 #: Supported frames and their MAVLink names.
@@ -130,10 +135,13 @@ FRAME_NAMES: dict[int, str] = {
     FRAME_LOCAL_NED: "MAV_FRAME_LOCAL_NED",
     FRAME_MISSION: "MAV_FRAME_MISSION",
     FRAME_GLOBAL_RELATIVE_ALT: "MAV_FRAME_GLOBAL_RELATIVE_ALT",
+    FRAME_GLOBAL_INT: "MAV_FRAME_GLOBAL_INT",
     FRAME_GLOBAL_RELATIVE_ALT_INT: "MAV_FRAME_GLOBAL_RELATIVE_ALT_INT",
 }
 
-GLOBAL_FRAMES = frozenset({FRAME_GLOBAL, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT})
+GLOBAL_FRAMES = frozenset({FRAME_GLOBAL, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE_ALT, FRAME_GLOBAL_RELATIVE_ALT_INT})
+#: Global frames whose altitude is above mean sea level (the vehicle's own set).
+AMSL_FRAMES = _AMSL_FRAMES
 LOCAL_FRAMES = frozenset({FRAME_LOCAL_NED})
 #: Commands whose x/y/z are a position the vehicle flies to.
 POSITIONAL_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND, NAV_TAKEOFF})
@@ -204,6 +212,12 @@ _PARAM_RULES: dict[int, tuple[_ParamRule, _ParamRule, _ParamRule, _ParamRule]] =
         ("speed (m/s)", False, _speed),
         ("throttle (%)", True, None),
         ("param4", True, None),
+    ),
+    DO_LAND_START: (
+        ("param1 (unused)", True, None),
+        ("param2 (unused)", True, None),
+        ("param3 (unused)", True, None),
+        ("param4 (unused)", True, None),
     ),
 }
 
@@ -609,7 +623,7 @@ def _item_problems(item: MissionItem) -> list[tuple[str, str]]:
         return [("frame", f"unsupported frame {item.frame}; supported: {_frame_list()}")]
     positional = item.command in POSITIONAL_COMMANDS
     if positional and item.frame == FRAME_MISSION:
-        problems.append(("frame", f"{name} needs a position, so frame 2 (MISSION) is not allowed; use 0, 1, 3 or 6"))
+        problems.append(("frame", f"{name} needs a position, so frame 2 (MISSION) is not allowed; use 0, 1, 3, 5 or 6"))
 
     for i, (label, nan_ok, check) in enumerate(_PARAM_RULES[item.command], start=1):
         field = f"param{i}"
@@ -808,7 +822,7 @@ def parse_wpl(text: str, path: str = "<string>") -> Mission:
                 )
             if values["frame"] not in GLOBAL_FRAMES:
                 raise MissionFileError(
-                    path, lineno, "frame", f"row 0 (home) must be in a global frame (0, 3 or 6), got {values['frame']}"
+                    path, lineno, "frame", f"row 0 (home) must be in a global frame (0, 3, 5 or 6), got {values['frame']}"
                 )
             lat, lon, alt = values["x"], values["y"], values["z"]
             for field, v, limit, label in (("x", lat, 90.0, "latitude"), ("y", lon, 180.0, "longitude")):
@@ -1330,7 +1344,7 @@ def global_to_local(mission: Mission, home: Home | None = None) -> Mission:
 
         north = radians(lat - lat0) R
         east = radians(lon - lon0) R cos(lat0)
-        down = -alt_rel      (or home altitude - alt for MAV_FRAME_GLOBAL)
+        down = -alt_rel      (or home altitude - alt for MAV_FRAME_GLOBAL, _INT)
 
     The longitude difference is wrapped into [-180, 180) first.
     """
@@ -1338,7 +1352,7 @@ def global_to_local(mission: Mission, home: Home | None = None) -> Mission:
     out = []
     for it in mission.items:
         if it.frame in GLOBAL_FRAMES and it.is_positional:
-            origin_alt = home.altitude_m if it.frame == FRAME_GLOBAL else 0.0  # AMSL, or above home
+            origin_alt = home.altitude_m if it.frame in AMSL_FRAMES else 0.0  # AMSL, or above home
             north, east, down = geodetic_to_ned(it.x, it.y, it.z, home.latitude_deg, home.longitude_deg,
                                                        origin_alt)  # fmt: skip
             it = MissionItem(

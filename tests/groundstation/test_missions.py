@@ -870,3 +870,34 @@ def test_property_mission_item_int_round_trip(item):
     assert (back.command, back.frame, back.autocontinue) == (item.command, item.frame, item.autocontinue)
     tol = 0.5e-7 if item.frame in (0, 3, 6) else 0.5e-4 if item.frame == 1 else 0.5
     assert same(back.x, item.x, tol) and same(back.y, item.y, tol)
+
+
+# --------------------------------------------------------------------------
+# MAVProxy-written files: AMSL frames, DO_LAND_START
+# --------------------------------------------------------------------------
+
+MAVPROXY_WPL = """QGC WPL 110
+0\t1\t0\t16\t0.000000\t0.000000\t0.000000\t0.000000\t47.397742\t8.545594\t488.000000\t1
+1\t0\t3\t16\t0.000000\t0.000000\t0.000000\t0.000000\t47.397800\t8.545594\t3.000000\t1
+2\t0\t5\t16\t0.000000\t0.000000\t0.000000\t0.000000\t47.397800\t8.545650\t491.000000\t1
+3\t0\t2\t189\t0.000000\t0.000000\t0.000000\t0.000000\t0.000000\t0.000000\t0.000000\t1
+4\t0\t3\t21\t0.000000\t0.000000\t0.000000\t0.000000\t47.397742\t8.545650\t0.000000\t1
+"""
+
+
+def test_mavproxy_file_with_amsl_int_frame_and_land_start_reads_and_round_trips(tmp_path):
+    mission = ms.parse_wpl(MAVPROXY_WPL)
+    assert mission.home.altitude_m == pytest.approx(488.0)
+    assert [(it.command, it.frame) for it in mission.items] == [(16, 3), (16, 5), (189, 2), (21, 3)]
+    assert ms.validate(mission) == []
+    path = tmp_path / "mavproxy.waypoints"
+    ms.write_mission(mission, path)
+    assert ms.read_mission(path) == mission
+
+
+def test_global_int_amsl_altitude_converts_with_the_home_altitude():
+    """MAV_FRAME_GLOBAL_INT (5) is AMSL as MAV_FRAME_GLOBAL (0): 491 m AMSL with home at 488 m is 3 m up."""
+    local = ms.global_to_local(ms.parse_wpl(MAVPROXY_WPL))
+    amsl_int, relative = local.items[1], local.items[0]
+    assert amsl_int.frame == ms.FRAME_LOCAL_NED and amsl_int.z == pytest.approx(-3.0)
+    assert relative.z == pytest.approx(-3.0)
