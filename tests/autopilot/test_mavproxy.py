@@ -22,6 +22,7 @@ is checked in its output.
 
 from __future__ import annotations
 
+import math
 import os
 import re
 import socket
@@ -31,6 +32,7 @@ from pathlib import Path
 
 import pytest
 
+from sim import frames
 from tests.autopilot.test_autopilot_e2e import (
     PX4_ALTCTL,
     PX4_LOITER,
@@ -43,6 +45,7 @@ from tests.autopilot.test_autopilot_e2e import (
     wait_prearm_ok,
 )
 
+PX4_MISSION = (4 << 16) | (4 << 24)  # AUTO.MISSION
 MODULES = "log,signing,wp,rally,fence,param,relay,tuneopt,arm,mode,calibration,rc,auxopt,misc,cmdlong,battery,output"
 
 
@@ -177,3 +180,71 @@ def test_mavproxy_mode_by_name(setup):
     assert ap.gcs.wait("HEARTBEAT", timeout=10).custom_mode != PX4_POSCTL
     mp.send("mode POSCTL")
     ap.gcs.wait("HEARTBEAT", lambda m: m.custom_mode == PX4_POSCTL, 3, "POSCTL HEARTBEAT")
+
+
+def write_mavproxy_wpl(path: Path, home: tuple[float, float, float], rows: list[tuple]) -> None:
+    """A ``QGC WPL 110`` file exactly as pymavlink's ``MAVWPLoader.save`` (MAVProxy's ``wp save``) writes it:
+    the home row first (frame 0, AMSL altitude, current 1), then ``rows`` of ``(frame, command, lat, lon, z)``."""
+    lines = ["QGC WPL 110"]
+    allrows = [(1, M.MAV_FRAME_GLOBAL, M.MAV_CMD_NAV_WAYPOINT, *home)] + [(0, *r) for r in rows]
+    for seq, (current, frame, command, lat, lon, z) in enumerate(allrows):
+        lines.append("%u\t%u\t%u\t%u\t%f\t%f\t%f\t%f\t%f\t%f\t%f\t%u" % (
+            seq, current, frame, command, 0.0, 0.0, 0.0, 0.0, lat, lon, z, 1))  # fmt: skip
+    path.write_text("\n".join(lines) + "\n")
+
+
+def test_mavproxy_loads_and_flies_a_mavproxy_waypoint_file(setup):
+    """``wp load`` of a MAVProxy-written file (home row in frame 0), then ``arm throttle`` and MISSION_START
+    (MAVProxy's `auto` for PX4 is `long MISSION_START`): every item reached, landed, auto-disarmed."""
+    ap, mp = setup
+    gcs = ap.gcs
+    pump = gcs.poll
+    h = gcs.wait("HOME_POSITION", timeout=10)
+    home = (h.latitude / 1e7, h.longitude / 1e7, h.altitude / 1e3)
+    north = home[0] + math.degrees(3.0 / frames.EARTH_RADIUS_M)
+    east = home[1] + math.degrees(3.0 / (frames.EARTH_RADIUS_M * math.cos(math.radians(home[0]))))
+    rel = M.MAV_FRAME_GLOBAL_RELATIVE_ALT
+    wpl = mp.workdir / "mission.txt"
+    write_mavproxy_wpl(wpl, home, [(rel, M.MAV_CMD_NAV_WAYPOINT, north, home[1], 3.0),
+                                   (rel, M.MAV_CMD_NAV_WAYPOINT, north, east, 3.0),
+                                   (rel, M.MAV_CMD_NAV_LAND, north, east, 0.0)])  # fmt: skip
+    mp.send(f"wp load {wpl}")
+    mp.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", pump=pump)  # was refused: frame 0 not supported
+    mp.send("wp list")
+    mp.expect(r"Saved 4 waypoints to \S*way\.txt", pump=pump)  # the vehicle serves the home row back as item 0
+
+    wait_prearm_ok(gcs)
+    mp.send("arm throttle")
+    mp.expect(r"COMPONENT_ARM_DISARM: ACCEPTED", pump=pump)
+    reached: list[int] = []
+    seen = {"top_m": 0.0, "mission": False, "disarmed": False}
+
+    def watching(timeout: float = 0.05):
+        m = gcs.poll(timeout)
+        if m is None:
+            return None
+        if m.get_type() == "MISSION_ITEM_REACHED" and m.seq not in reached:
+            reached.append(m.seq)
+        elif m.get_type() == "GLOBAL_POSITION_INT":
+            seen["top_m"] = max(seen["top_m"], m.relative_alt / 1e3)
+        elif m.get_type() == "HEARTBEAT":
+            seen["mission"] |= m.custom_mode == PX4_MISSION and armed(m)
+            seen["disarmed"] = seen["mission"] and not armed(m)
+        return m
+
+    start_s = gcs.sim_s
+    mp.send("long MISSION_START")
+    mp.expect(r"MISSION_START: ACCEPTED", pump=watching)
+    mp.expect(r"MISSION>", pump=watching)  # MAVProxy names AUTO.MISSION from the HEARTBEAT
+    deadline = time.monotonic() + 120
+    while not seen["disarmed"]:
+        watching()
+        assert time.monotonic() < deadline, f"not landed and disarmed; reached {reached}; {gcs.texts[-8:]}"
+    assert seen["mission"]
+    assert reached == [0, 1, 2, 3]
+    assert seen["top_m"] > 2.5  # flew at the file's 3 m above home
+    assert gcs.sim_s - start_s < 60  # simulated seconds from MISSION_START to disarmed
+    pos = gcs.last["GLOBAL_POSITION_INT"]
+    n, e, _ = frames.geodetic_to_ned(pos.lat / 1e7, pos.lon / 1e7, 0.0, home[0], home[1], 0.0)
+    assert math.hypot(n - 3.0, e - 3.0) < 1.0  # landed at the land item
+    assert "Traceback" not in mp.output()
