@@ -7,9 +7,18 @@ works headless (``--non-interactive`` ignores stdin, and ``--cmd`` runs
 before the vehicle is even heard), so each command is written when the
 previous one has had its effect.  ``HOME``, the working directory and
 ``--state-basedir`` are a temporary directory, so MAVProxy's logs and
-parameter dumps land there.  The ``ftp`` module is left out: this
-autopilot does not offer MAVFTP (AUTOPILOT_VERSION says so) and MAVProxy
-would time out on it before falling back to PARAM_REQUEST_LIST.
+parameter dumps land there.  The ``ftp`` module is left out: the vehicle
+holds no files and NAKs every MAVFTP request at once (``autopilot/mavlink/ftp.py``),
+and with the module loaded by hand ``ftp list /`` ends at once with an empty
+listing, but MAVProxy's ``@PARAM/param.pck`` request on connect once still
+printed "FTP: request timed out" before its PARAM_REQUEST_LIST fallback, so
+the parameter test does not depend on it.
+
+MAVProxy's ``wp load`` of a file written the way MAVProxy writes them (home
+row first, frame 0, AMSL) and the flight of it are in
+`test_mavproxy_loads_and_flies_a_mavproxy_waypoint_file`; MAVProxy has no
+``auto`` for PX4 and its ``rtl`` fails client-side like ``mode NAME``, so the
+mission is started with ``long MISSION_START`` (README, "MAVProxy recipes").
 
 Known client limitation (MAVProxy 1.8.75 with pymavlink 2.4.50): for a PX4
 vehicle, ``mode ALTCTL`` fails inside MAVProxy ("required argument is not a
