@@ -26,7 +26,7 @@ import os
 import re
 import tempfile
 import tomllib
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -442,8 +442,14 @@ class ParamStore:
         return lambda: self._validators.remove(validator) if validator in self._validators else None
 
     # ------------------------------------------------------------ files
-    def dumps(self) -> str:
-        """The values as TOML text: one ``NAME = value`` per parameter, with comments."""
+    def dumps(self, overrides: Mapping[str, Number] | None = None) -> str:
+        """The values as TOML text: one ``NAME = value`` per parameter, with comments.
+
+        ``overrides`` (name -> value) are written instead of the current
+        values of those names (the autopilot keeps scheduled faults out of
+        its stored parameters this way).
+        """
+        overrides = overrides or {}
         lines = [
             "# quadpilot parameters (written by ParamStore.save).",
             "# One NAME = value per parameter; unknown names are an error when loading.",
@@ -458,11 +464,11 @@ class ParamStore:
                 f"range {_toml_number(spec.min)}..{_toml_number(spec.max)}, default {_toml_number(spec.default)}"
             )
             key = spec.name if _BARE_KEY_RE.match(spec.name) else _toml_string(spec.name)
-            lines.append(f"{key} = {_toml_number(value)}")
+            lines.append(f"{key} = {_toml_number(overrides.get(spec.name, value))}")
         return "\n".join(lines) + "\n"
 
-    def save(self, path: os.PathLike | str) -> None:
-        """Write all values to ``path`` atomically.
+    def save(self, path: os.PathLike | str, overrides: Mapping[str, Number] | None = None) -> None:
+        """Write all values (see `dumps` for ``overrides``) to ``path`` atomically.
 
         The text goes to a temporary file in the same directory, is flushed
         and fsync'ed, then renamed over ``path`` with ``os.replace``; the
@@ -473,9 +479,9 @@ class ParamStore:
         ----------
         path : path-like
         """
-        _atomic_write_text(Path(path), self.dumps())
+        _atomic_write_text(Path(path), self.dumps(overrides))
 
-    def load(self, path: os.PathLike | str) -> list[str]:
+    def load(self, path: os.PathLike | str, skipped: list[tuple[str, str]] | None = None) -> list[str]:
         """Read values from a TOML file written by `save` (or by hand).
 
         Every entry is checked before any is applied, so a bad file changes
@@ -484,6 +490,12 @@ class ParamStore:
         Parameters
         ----------
         path : path-like
+        skipped : list, optional
+            Given, a bad entry (unknown name, wrong type, out of range) is
+            left out and ``(name, reason)`` appended here instead of raising:
+            for the vehicle's own stored parameters, which an upgrade may
+            have renamed or re-ranged (PX4 skips what it no longer knows).
+            A file that cannot be read or parsed still raises.
 
         Returns
         -------
@@ -508,12 +520,16 @@ class ParamStore:
         staged: list[tuple[str, Number]] = []
         for name, value in data.items():
             if name not in self._index:
-                raise ParamFileError(path, name, "unknown parameter")
-            if isinstance(value, (dict, list, str)) or not isinstance(value, (int, float)):
-                raise ParamFileError(path, name, f"expected a number, got {type(value).__name__}")
-            new, reason = self._validate(name, value)
+                reason = "unknown parameter"
+            elif isinstance(value, (dict, list, str)) or not isinstance(value, (int, float)):
+                reason = f"expected a number, got {type(value).__name__}"
+            else:
+                new, reason = self._validate(name, value)
             if reason is not None:
-                raise ParamFileError(path, name, reason)
+                if skipped is None:
+                    raise ParamFileError(path, name, reason)
+                skipped.append((name, reason))
+                continue
             staged.append((name, new))
         return [name for name, value in staged if self._commit(name, value)]
 
@@ -626,13 +642,14 @@ class ParamProtocol:
       transport may spread them out).
     * PARAM_REQUEST_READ: ``param_index`` >= 0 reads by index and ignores the
       name; -1 reads by name (spec).  An unknown name or index gets no
-      PARAM_VALUE but a STATUSTEXT (the spec says the drone *should* emit
-      STATUSTEXT; PX4 sends "[pm] unknown param ...").
+      PARAM_VALUE but PARAM_ERROR (MAV_PARAM_ERROR_DOES_NOT_EXIST, addressed
+      to the asker, as PX4's mavlink_parameters.cpp sends it) and a STATUSTEXT.
     * PARAM_SET: always answered with PARAM_VALUE holding the value now in
       effect, the new one if accepted, the old one if refused (spec: "must
       acknowledge ... even if the write operation fails"), plus a STATUSTEXT
-      with the reason on refusal.  An unknown name gets only the STATUSTEXT
-      (nothing to report a value for; PX4 does the same).  A retried PARAM_SET
+      with the reason on refusal.  An unknown name has no value to report: it
+      gets PARAM_ERROR (DOES_NOT_EXIST) at once, as PX4 answers, so a client
+      stops retrying, and a STATUSTEXT.  A retried PARAM_SET
       is simply applied again, so it gets the same PARAM_VALUE.
     * The type in PARAM_SET must match the parameter's kind: REAL32 for float
       parameters, any integer type of up to 32 bits for integer parameters
@@ -725,29 +742,38 @@ class ParamProtocol:
         finally:
             self._handling = False
 
+    def _does_not_exist(self, msg, name: str, index: int) -> mavlink.MAVLink_param_error_message:
+        """PARAM_ERROR for a name (index -1) or an index we do not have, to the one who asked."""
+        self.counters.unknown += 1
+        return mavlink.MAVLink_param_error_message(
+            msg.get_srcSystem(), msg.get_srcComponent(), name.encode("ascii", errors="replace")[:16], index,
+            mavlink.MAV_PARAM_ERROR_DOES_NOT_EXIST,
+        )
+
     def _read(self, msg) -> list:
         if msg.param_index >= 0:
             try:
                 name = self.store.name_at(msg.param_index)
             except IndexError:
-                self.counters.unknown += 1
-                return self.statustext(
+                return [self._does_not_exist(msg, "", msg.param_index)] + self.statustext(
                     f"Param index {msg.param_index} unknown (0..{len(self.store) - 1})",
                     mavlink.MAV_SEVERITY_INFO,
                 )
             return [self.value_message(name)]
         name = _param_name(msg)
         if name not in self.store:
-            self.counters.unknown += 1
-            return self.statustext(f"Unknown param: {name}", mavlink.MAV_SEVERITY_INFO)
+            return [self._does_not_exist(msg, name, -1)] + self.statustext(
+                f"Unknown param: {name}", mavlink.MAV_SEVERITY_INFO
+            )
         return [self.value_message(name)]
 
     def _set(self, msg) -> list:
         name = _param_name(msg)
         if name not in self.store:
-            self.counters.unknown += 1
             self.counters.sets_refused += 1
-            return self.statustext(f"Unknown param: {name}", mavlink.MAV_SEVERITY_WARNING)
+            return [self._does_not_exist(msg, name, -1)] + self.statustext(
+                f"Unknown param: {name}", mavlink.MAV_SEVERITY_WARNING
+            )
         spec = self.store.spec(name)
         reason = None
         value = None
