@@ -13,10 +13,11 @@ The conditions and actions (parameter names as in PX4 where PX4 has one):
 =====================  =============================================  ==============================
 failsafe               condition                                      action
 =====================  =============================================  ==============================
-GCS link               no GCS heartbeat (RC override and              hold, then after COM_FAIL_ACT_T
-                       MANUAL_CONTROL count) for COM_DL_LOSS_T,       NAV_DLL_ACT (return); none if
-                       armed, after a GCS was heard                   no GCS was ever heard; disarm
-                                                                      if landed
+GCS link               nothing from the GCS (a GCS HEARTBEAT from     hold, then after COM_FAIL_ACT_T
+                       any system, RC override, MANUAL_CONTROL,       NAV_DLL_ACT (return); none if
+                       then any message from MAV_GCS_SYSID) for       no GCS was ever heard; disarm
+                       COM_DL_LOSS_T, armed, after a GCS was heard;   if landed
+                       while it holds, arming is refused
 battery                charge below BAT_LOW_THR / BAT_CRIT_THR /      warning / COM_LOW_BAT_ACT
                        BAT_EMERGEN_THR                                (after COM_FAIL_ACT_T) / land
 ultrasonic             no valid ranging for QP_SONAR_LOSS_T in        land (the estimator predicts
@@ -260,9 +261,17 @@ class FailsafeMonitor:
         self._battery_acted = False
         self._gcs_lost_at, self._gcs_acted = None, False
 
+    def gcs_link_lost(self, link_time_s: float, gcs_last_s: float | None) -> bool:
+        """Whether the GCS link counts as lost: a GCS was heard, but not for COM_DL_LOSS_T (link clock).
+
+        The failsafe and the pre-arm check share this one judgement, so a
+        vehicle never arms into a link it is about to call lost.
+        """
+        return gcs_last_s is not None and link_time_s - gcs_last_s > self.config.gcs_timeout_s
+
     def _gcs(self, i: FailsafeInputs) -> None:
         c, m = self.config, self.modes
-        lost = i.gcs_last_s is not None and i.link_time_s - i.gcs_last_s > c.gcs_timeout_s
+        lost = self.gcs_link_lost(i.link_time_s, i.gcs_last_s)
         if not lost:
             if self._bits & _BIT.GCS_LINK:
                 self._clear(_BIT.GCS_LINK, "GCS link regained")

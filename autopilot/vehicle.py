@@ -177,6 +177,7 @@ class Autopilot:
         self._estimator_counts = (0, 0)
         self._estimator_counts_at = -math.inf
         self._rc_seen = False
+        self._link_now_s: float | None = None  # the link clock of the last receive or step (None: simulated time)
 
     # ------------------------------------------------------------ configuration
     def _build_onboard(self) -> None:
@@ -273,6 +274,9 @@ class Autopilot:
             problems.append("not level")
         if self.world.truth.battery_soc < self.params.get("BAT_LOW_THR"):
             problems.append(f"battery low ({100 * self.world.truth.battery_soc:.0f}%)")
+        link_now = self.time_s if self._link_now_s is None else self._link_now_s
+        if self.failsafes.gcs_link_lost(link_now, self.protocol.gcs_last_link_s):
+            problems.append("GCS link lost")  # arming now would be disarmed by the GCS-link failsafe at once
         return problems
 
     # ------------------------------------------------------------ IO, sans IO
@@ -284,6 +288,7 @@ class Autopilot:
         the period (a flood: counted in ``rx_flood_dropped``).
         """
         self.rx_datagrams += 1
+        self._link_now_s = link_now_s
         if self.time_s < self.blackout_until_s:
             self.blackout_dropped += 1
             return []
@@ -300,6 +305,7 @@ class Autopilot:
         """One control sample; returns the datagrams to send."""
         t0 = time.perf_counter()
         self._rx_spent_s, self._rx_count = 0.0, 0
+        self._link_now_s = link_now_s
         self._run_fault_schedule()
         x = self.onboard.last_x_hat  # the estimator has not moved since the last sample (no full estimate built)
         estimate = Estimate(x[0:3], x[3:6], x[6:9], position_valid=self.options.position_sensor)

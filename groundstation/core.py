@@ -27,7 +27,8 @@ What it does with traffic:
 * **Transactions.** Commands, parameters and missions
   (`groundstation.transactions`) run here: `submit` starts one, `receive`
   and `tick` drive them.
-* **Periodic output.** `tick` sends our GCS HEARTBEAT at 1 Hz and any
+* **Periodic output.** `tick` sends our GCS HEARTBEAT at 1 Hz (and
+  `receive` one at once when it finds the vehicle, before any command) and any
   repeated message (`set_repeat`: offboard setpoints, RC override).
 
 Nothing here raises on what arrives: malformed frames are counted by the
@@ -297,14 +298,19 @@ class ClientCore:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         if src == (self.system_id, self.component_id):
             return []  # our own echo
+        adopted = False
         if self.vehicle is None:
             if not self._adopt(msg, src, now_s):
                 self.other_traffic += 1
                 return []
+            adopted = True
         elif src[0] != self.vehicle[0]:
             self.other_traffic += 1
             return []
-        out: list = []
+        # our HEARTBEAT goes out the moment a vehicle is found, before anything we could send it: a listening
+        # socket has nowhere to send the one of the first tick, and a command reaching a vehicle that has not
+        # heard its GCS for COM_DL_LOSS_T would be refused, or armed into the GCS-link failsafe
+        out: list = [self._heartbeat(now_s)] if adopted else []
         self._received += 1
         self._count_sequence(src, msg.get_seq(), now_s)
         from_vehicle = src == self.vehicle
@@ -423,6 +429,11 @@ class ClientCore:
             fn(event)
 
     # ------------------------------------------------------------ output
+    def _heartbeat(self, now_s: float):
+        """Our GCS HEARTBEAT (MAV_TYPE_GCS), the next one due a period from now."""
+        self._next_heartbeat_s = now_s + self.heartbeat_period_s
+        return M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE, 3)
+
     def tick(self, now_s: float) -> list:
         """Drive timers: our heartbeat, repeated messages, transaction retries, link-loss detection.
 
@@ -435,10 +446,7 @@ class ClientCore:
         self._now = max(self._now, now_s)
         out: list = []
         if self._next_heartbeat_s is None or now_s >= self._next_heartbeat_s:
-            out.append(
-                M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE, 3)
-            )
-            self._next_heartbeat_s = now_s + self.heartbeat_period_s
+            out.append(self._heartbeat(now_s))
         if self.vehicle is not None:
             for entry in self._repeats.values():
                 build, period, due = entry

@@ -8,6 +8,11 @@ arrives onto the flight-mode machine:
   each answered by exactly one COMMAND_ACK (and a STATUSTEXT on refusal);
 * RC_CHANNELS_OVERRIDE and MANUAL_CONTROL to sticks (only from the
   ground-station system id ``MAV_GCS_SYSID``);
+* the GCS link's liveness (the GCS-link failsafe): a HEARTBEAT of type
+  MAV_TYPE_GCS from any system, RC override and MANUAL_CONTROL, and, once
+  a GCS has been heard, any message from ``MAV_GCS_SYSID`` (as ArduPilot
+  counts traffic from SYSID_MYGCS): a command from the ground station
+  regains a link that counted as lost;
 * SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET to offboard targets;
 * uploaded missions to mission steps in the paper's frame.
 
@@ -426,7 +431,7 @@ class VehicleProtocol:
         return statustext(f"Setpoint refused: {reason}", M.MAV_SEVERITY_WARNING)
 
     def _heard_gcs(self, now_s: float) -> None:
-        """The ground station is alive (HEARTBEAT, RC override, MANUAL_CONTROL), on both clocks."""
+        """The ground station is alive (a GCS HEARTBEAT, RC, any message from MAV_GCS_SYSID), on both clocks."""
         self.gcs_last_heartbeat_s = now_s
         self.gcs_last_link_s = now_s if self._link_now_s is None else self._link_now_s
 
@@ -487,10 +492,14 @@ class VehicleProtocol:
         if msg.get_srcSystem() == self.system_id and msg.get_srcComponent() == self.component_id:
             self.counters.own_echo += 1
             return []
+        kind = msg.get_type()
+        if self.gcs_last_link_s is not None and msg.get_srcSystem() == int(self.params.get("MAV_GCS_SYSID")):
+            # once a GCS has been heard, any traffic from its system id is link activity: a command regains the
+            # link (a script that never sent a HEARTBEAT is not made subject to the failsafe by its commands)
+            self._heard_gcs(now_s)
         if not addressed_to(msg, self.system_id, self.component_id):
             self.counters.wrong_target += 1
             return []
-        kind = msg.get_type()
         try:
             if kind == "HEARTBEAT":
                 if msg.type == M.MAV_TYPE_GCS:

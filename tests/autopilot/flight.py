@@ -69,6 +69,7 @@ class Flight:
         self.heartbeat = heartbeat
         self._next_heartbeat_s = 0.0
         self.last_heartbeat_s: float | None = None
+        self.last_sent_s: float | None = None  # when the ground station last sent anything
         self.log: list = []  # every message from the vehicle
         self.z_true: list[tuple[float, float]] = []  # (time, true altitude) every sample
 
@@ -90,6 +91,8 @@ class Flight:
 
     def send(self, msg, mav=None) -> list:
         """Send ``msg``; the vehicle's immediate replies."""
+        if mav is None or mav is self.mav:
+            self.last_sent_s = self.ap.time_s  # anything from the GCS's system id keeps its link alive
         return self.decode(self.ap.receive(self.frame(msg, mav)))
 
     def command(self, command: int, *params: float, mav=None):

@@ -19,7 +19,7 @@ import pytest
 from autopilot.failsafes import Failsafe
 from autopilot.modes import LandedState, Mode
 from autopilot.vehicle import AutopilotOptions
-from tests.autopilot.flight import VEHICLE, Flight, M, rc_override
+from tests.autopilot.flight import VEHICLE, Flight, M, ground_mav, rc_override
 
 
 def flying(vehicle, position_sensor: bool = True, **kw) -> Flight:
@@ -51,7 +51,7 @@ def test_gcs_heartbeat_loss_holds_then_returns_and_lands(vehicle):
     f.set_param("COM_FAIL_ACT_T", 2.0)
     f.heartbeat = False
     f.run_until(lambda: f.ap.modes.mode == Mode.LOITER and Failsafe.GCS_LINK in f.ap.failsafes.active, 4, "hold")
-    assert f.ap.time_s - f.last_heartbeat_s == pytest.approx(2.0, abs=0.01)  # COM_DL_LOSS_T after the last one
+    assert f.ap.time_s - f.last_sent_s == pytest.approx(2.0, abs=0.01)  # COM_DL_LOSS_T after its last message
     assert has_text(f, "GCS link lost", "holding, then return")
     f.run(1.1)
     assert sys_status_flags(f) & Failsafe.GCS_LINK
@@ -339,16 +339,42 @@ def test_failsafe_never_steps_down_from_a_safer_mode(vehicle):
     assert f.ap.modes.mode == Mode.LAND and Failsafe.GEOFENCE in f.ap.failsafes.active
 
 
-def test_arming_while_the_gcs_link_is_lost_disarms_again_without_error(vehicle):
-    """Regression: the link lost while disarmed, then an arm command (its heartbeats still lost)."""
+def test_a_command_from_the_gcs_regains_a_lost_link_and_arming_stays_armed(vehicle):
+    """Issue 13: a new client's first command (no HEARTBEAT yet) after the link counted as lost.
+
+    Before, the arm was accepted and the GCS-link failsafe disarmed the vehicle
+    in the next sample ("on the ground: disarming"); now any message from
+    MAV_GCS_SYSID is link activity, as ArduPilot counts traffic from its GCS.
+    """
+    f = Flight(vehicle)
+    f.ap.params.set("COM_DL_LOSS_T", 1.0)
+    f.ap.params.set("COM_DISARM_PRFLT", 0.0)  # not the pre-flight auto-disarm
+    f.run(2.2)
+    f.heartbeat = False
+    f.run(1.5)  # lost, on the ground, disarmed: nothing to do
+    assert f.ap.failsafes.gcs_link_lost(f.ap.time_s, f.ap.protocol.gcs_last_link_s)
+    assert not f.ap.failsafes.active & Failsafe.GCS_LINK
+    acks, texts = f.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
+    f.heartbeat = True  # the new client's heartbeats follow
+    f.run(3.0)
+    assert f.ap.modes.armed and not has_text(f, "GCS link lost")
+
+
+def test_arming_is_refused_with_a_reason_while_the_gcs_link_counts_as_lost(vehicle):
+    """An arm command from another system (not the GCS's id) while the GCS link is lost: denied, and said why."""
     f = Flight(vehicle)
     f.ap.params.set("COM_DL_LOSS_T", 1.0)
     f.run(2.2)
     f.heartbeat = False
-    f.run(1.5)  # lost, on the ground, disarmed: nothing to do
-    assert not f.ap.failsafes.active & Failsafe.GCS_LINK
-    for _ in range(3):
-        acks, _ = f.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
-        assert acks[0].result == M.MAV_RESULT_ACCEPTED
-        f.run(0.1)
-        assert not f.ap.modes.armed and has_text(f, "on the ground: disarming")
+    f.run(1.5)
+    companion = ground_mav(sysid=42, compid=191)
+    acks, texts = f.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, mav=companion)
+    assert acks[0].result == M.MAV_RESULT_DENIED
+    assert any("Arming denied" in t and "GCS link lost" in t for t in texts), texts
+    assert not f.ap.modes.armed
+    f.run(1.1)
+    assert not health(f) & M.MAV_SYS_STATUS_PREARM_CHECK  # the pre-arm check shows it too
+    f.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))  # the GCS is back
+    acks, texts = f.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, mav=companion)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
