@@ -165,6 +165,34 @@ async def test_refused_commands_carry_result_and_reason(autopilot):
         assert any(e.refused and e.text == "NAV_TAKEOFF: DENIED" for e in acks)
 
 
+async def test_a_new_session_after_the_gcs_link_counted_as_lost_arms_and_stays_armed(autopilot):
+    """Issue 13: two scripted runs back to back, the second after the vehicle counted the first's link as lost.
+
+    The GCS-link failsafe counts COM_DL_LOSS_T on the link clock (wall-clock
+    seconds), so the gap between the sessions is a sleep longer than it; what
+    is checked is measured in the vehicle's time (ATTITUDE ``time_boot_ms``).
+    Before, the new client's arm (sent before its first HEARTBEAT) was accepted
+    and the vehicle disarmed in the next sample: "GCS link lost ... on the ground".
+    """
+    async with await connect(autopilot) as first:
+        await first.set_param("COM_DL_LOSS_T", 1.5)
+    await asyncio.sleep(2.5)  # > COM_DL_LOSS_T on the link clock: the vehicle now counts its GCS as lost
+    async with await connect(autopilot) as second:
+        try:
+            await second.arm(wait_ready_s=10.0)  # at once, as quad-mission run does
+            await second.set_param("COM_DL_LOSS_T", 10.0)  # no heartbeat jitter under load is taken for a loss
+            armed_at_ms = (await second.wait_message("ATTITUDE")).time_boot_ms
+            await second.wait_message("ATTITUDE", lambda m: m.time_boot_ms > armed_at_ms + 3000, timeout_s=30.0)
+            texts = [e.text for e in second.events]
+            assert second.state.armed, texts
+            assert not any("GCS link lost" in t for t in texts), texts
+        finally:
+            await second.set_param("COM_DL_LOSS_T", 10.0)
+            if second.state.armed:
+                await second.disarm()
+                await second.wait_disarmed(timeout_s=10.0)
+
+
 # ---------------------------------------------------------------------- mission files
 @pytest.mark.parametrize("name,suffix", [("square.waypoints", ".waypoints"), ("square_global.plan", ".plan")])
 async def test_mission_file_round_trip_through_the_vehicle(autopilot, tmp_path, name, suffix):

@@ -118,7 +118,8 @@ def run(core: ClientCore, vehicle: FakeVehicle, transaction, *, loss=0.0, latenc
     channel = LossyChannel(loss, latency_s, np.random.default_rng(seed))
     now = 0.0
     for d in vehicle.tick(now):
-        core.receive(d, now)  # the vehicle is known
+        for m in core.receive(d, now):  # the vehicle is known (and has our heartbeat)
+            channel.send("up", core.encode(m), now)
     for m in core.submit(transaction, now):
         channel.send("up", core.encode(m), now)
     while not transaction.done:
@@ -170,6 +171,20 @@ def test_first_vehicle_heartbeat_is_adopted_and_gcs_and_own_echo_ignored(core):
     s = core.state
     assert s.mode == "POSCTL" and s.armed and s.link.connected
     assert [e.text for e in core.events] == ["Vehicle 7/1 found"]
+
+
+def test_our_heartbeat_goes_out_when_the_vehicle_is_found_before_any_command(core):
+    """Issue 13: a listening client's first-tick HEARTBEAT has nowhere to go; the vehicle must hear one at once.
+
+    Otherwise the first command (the arm of ``quad-mission run``) reaches a
+    vehicle that still counts its GCS link as lost.
+    """
+    core.tick(0.0)  # the first tick's heartbeat (sent nowhere by a socket that has no peer yet)
+    replies = core.receive(Codec(1, 1).encode(heartbeat()), 0.3)
+    assert [m.get_type() for m in replies] == ["HEARTBEAT"] and replies[0].type == M.MAV_TYPE_GCS
+    assert not [m for m in core.tick(0.35) if m.get_type() == "HEARTBEAT"]  # 1 Hz from the one just sent
+    assert [m.get_type() for m in core.tick(1.31) if m.get_type() == "HEARTBEAT"] == ["HEARTBEAT"]
+    assert not [m for m in core.receive(Codec(1, 1).encode(heartbeat()), 1.4) if m.get_type() == "HEARTBEAT"]
 
 
 def test_target_system_picks_the_vehicle():
@@ -375,7 +390,8 @@ def test_modes_decode_and_encode():
 # ---------------------------------------------------------------------- commands
 def test_command_retried_with_confirmation_until_acked(core):
     vehicle = FakeVehicle()
-    t, channel, _ = run(core, vehicle, CommandTransaction(400, (1, 21196)), loss=0.5, seed=3)
+    # a realisation with several lost attempts (the GCS heartbeat sent on discovery shifts the draws)
+    t, channel, _ = run(core, vehicle, CommandTransaction(400, (1, 21196)), loss=0.5, seed=10)
     assert t.error is None and t.result.result == M.MAV_RESULT_ACCEPTED
     confirmations = [c.confirmation for c in vehicle.commands_seen]
     assert confirmations == sorted(confirmations) and len(set(confirmations)) == len(confirmations)
