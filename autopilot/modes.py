@@ -44,12 +44,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from autopilot import sticks as stick_map
 from autopilot.control.interface import Setpoint
 
 
 class Mode(enum.Enum):
     MANUAL = "MANUAL"  # sticks -> attitude and collective thrust (PX4: MANUAL/STABILIZED)
-    ALTCTL = "ALTCTL"  # altitude hold, sticks tilt and climb
+    ALTCTL = "ALTCTL"  # altitude hold, sticks tilt and climb (horizontal position free, as PX4)
     POSCTL = "POSCTL"  # position hold, sticks move it (needs a position sensor)
     OFFBOARD = "OFFBOARD"  # setpoint stream from a ground station
     TAKEOFF = "TAKEOFF"
@@ -831,6 +832,8 @@ class ModeMachine:
         if self.mode != Mode.OFFBOARD:
             self._move_carrot(dt)
         self._carrot_valid = True
+        if self.mode == Mode.ALTCTL:
+            return self._altctl_setpoint(est)
         return self._carrot_setpoint()
 
     def _rc_timed_out(self) -> None:
@@ -984,49 +987,45 @@ class ModeMachine:
         return self._setpoint
 
     def _stick_goal(self, dt: float) -> None:
-        """ALTCTL/POSCTL: the sticks move the carrot (and goal) at up to the climb and manual speeds."""
+        """ALTCTL/POSCTL: the sticks move the carrot (and goal): climb rate, POSCTL's velocity, yaw rate."""
         s, c = self._sticks, self.config
-        climb = (s.throttle - 0.5) * 2.0 * c.climb_speed_m_s
-        if abs(s.throttle - 0.5) < 0.05:
-            climb = 0.0
         old = self._carrot.position
         goal = old.copy()
-        goal[2] = max(goal[2] + climb * dt, min(old[2], self.ground_z_m - _BELOW_GROUND_M))
+        goal[2] = max(goal[2] + stick_map.climb_rate_m_s(s, c) * dt, min(old[2], self.ground_z_m - _BELOW_GROUND_M))
         if c.geofence_altitude_m > 0 and goal[2] > max(old[2], self.ground_z_m + c.geofence_altitude_m):
             goal[2] = old[2]  # not up through the fence
         if self.mode == Mode.POSCTL:
-            # sticks command velocity in the heading frame: pitch forward (+x), roll right (-y in K0)
-            fwd, right = s.pitch, s.roll
-            n = math.hypot(fwd, right)
-            if n > 1.0:
-                fwd, right = fwd / n, right / n
-            fwd, right = fwd * c.manual_speed_max_m_s, right * c.manual_speed_max_m_s
-            cy, sy = math.cos(self._yaw_sp), math.sin(self._yaw_sp)
-            goal[0] += (fwd * cy + right * sy) * dt
-            goal[1] += (fwd * sy - right * cy) * dt
+            vx, vy = stick_map.horizontal_velocity_m_s(s, self._yaw_sp, c)
+            goal[0] += vx * dt
+            goal[1] += vy * dt
             if c.geofence_radius_m > 0:
                 r_new = math.hypot(goal[0] - self.home_m[0], goal[1] - self.home_m[1])
                 r_old = math.hypot(old[0] - self.home_m[0], old[1] - self.home_m[1])
                 if r_new > max(r_old, c.geofence_radius_m):
                     goal[0:2] = old[0:2]  # not out through the fence
-        self._yaw_sp = _wrap(self._yaw_sp - s.yaw * c.manual_yaw_rate_max_rad_s * dt)  # yaw stick right: clockwise
+        self._yaw_sp = _wrap(self._yaw_sp + stick_map.yaw_rate_rad_s(s, c) * dt)
         self._set_goal(goal)
         self._carrot.velocity = (goal - old) / dt
         self._carrot.position = goal.copy()
+
+    def _altctl_setpoint(self, est: Estimate) -> Setpoint:
+        """ALTCTL (PX4): the carrot's altitude and heading; roll and pitch from the sticks, horizontal position free."""
+        self._carrot.position[0:2] = np.asarray(est.position_m[0:2], dtype=float)  # a later hold starts from here
+        self._carrot.velocity[0:2] = 0.0
+        roll, pitch = stick_map.tilt_rad(self._sticks, self.config) if self.sticks_active else (0.0, 0.0)
+        p, v = self._carrot.position, self._carrot.velocity
+        return Setpoint(mode="altitude", position_m=(float(p[0]), float(p[1]), float(p[2])),
+                        velocity_m_s=(0.0, 0.0, float(v[2])), yaw_rad=float(self._yaw_sp),
+                        roll_rad=float(roll), pitch_rad=float(pitch))  # fmt: skip
 
     def _manual_thrust(self) -> float:
         return self.hover_thrust_n * 2.0 * min(max(self._sticks.throttle, 0.0), 1.0)
 
     def _manual_setpoint(self) -> Setpoint:
         s, c = self._sticks, self.config
-        return Setpoint(
-            mode="attitude",
-            roll_rad=s.roll * c.manual_tilt_max_rad,
-            pitch_rad=s.pitch * c.manual_tilt_max_rad,  # stick forward = nose down = +theta (paper)
-            yaw_rad=self._yaw_sp,
-            yaw_rate_rad_s=-s.yaw * c.manual_yaw_rate_max_rad_s,
-            thrust_n=self._manual_thrust(),
-        )
+        roll, pitch = stick_map.tilt_rad(s, c)  # stick forward = nose down = +theta (paper)
+        return Setpoint(mode="attitude", roll_rad=roll, pitch_rad=pitch, yaw_rad=self._yaw_sp,
+                        yaw_rate_rad_s=stick_map.yaw_rate_rad_s(s, c), thrust_n=self._manual_thrust())  # fmt: skip
 
     def _offboard_attitude_setpoint(self) -> Setpoint:
         t = self._offboard

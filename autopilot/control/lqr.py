@@ -64,8 +64,9 @@ Setpoint modes
     heading frame they do not.
 ``"altitude"``
     The paper's setting: no position sensor, so neither horizontal position
-    nor horizontal velocity is fed back.  The gain is designed on the reduced
-    model (z, v_z, attitude, rates, altitude integral: 9 states), not by
+    nor horizontal velocity is fed back.  Roll and pitch are held at
+    ``Setpoint.roll_rad`` / ``pitch_rad`` (level by default; ALTCTL's
+    sticks).  The gain is designed on the reduced model (z, v_z, attitude, rates, altitude integral: 9 states), not by
     zeroing columns of the position gain, whose attitude columns are tuned to
     move the vehicle.  Horizontal velocity is *not* fed back either: with an
     IMU and an ultrasonic range finder it is unobservable (the estimate is a
@@ -404,6 +405,9 @@ def _error_kernel(x, sp, code, integral, e):
     if code >= 2:  # attitude: roll and pitch relative to their setpoints
         e[6] = _wrap(x[6] - sp[7])
         e[7] = _wrap(x[7] - sp[8])
+    elif code == 1:  # altitude: relative to the (stick) tilt setpoint, level unless given (ALTCTL)
+        e[6] = _wrap(x[6] - sp[7])
+        e[7] = x[7] - sp[8]
     else:
         e[6] = _wrap(x[6])
         e[7] = x[7]
@@ -508,7 +512,8 @@ class _StateFeedbackController:
 
         ``[r - r_ref, v - v_ref, wrap(phi - phi_ref), theta - theta_ref,
         wrap(psi - psi_ref), omega, int(z - z_ref)]``: outside attitude mode
-        the roll and pitch references are level (and pitch is not wrapped);
+        the roll and pitch references are level in position mode, the
+        setpoint's in altitude mode (and pitch is not wrapped);
         with ``Setpoint.yaw_rate_rad_s`` set (attitude mode) the heading
         error is 0 and the yaw-rate error replaces ``omega_z``.
         """
@@ -567,6 +572,8 @@ class _StateFeedbackController:
                 demand[0] = self.hover_thrust_n if setpoint.thrust_n is None else setpoint.thrust_n
             else:
                 demand[0] = self._collective_n(demand[0], x_hat)
+                if self._sp_code == 1 and (setpoint.roll_rad or setpoint.pitch_rad):
+                    demand[0] += self._tilt_feedforward_n(setpoint)
         mix = self.mixer.mix(demand)
         if e is not None and self._sp_code < 2:
             self._integrate(e[2], dt_s, mix, demand)
@@ -631,6 +638,11 @@ class _StateFeedbackController:
     def _collective_n(self, u0: float, x_hat: np.ndarray) -> float:
         """The collective thrust U (N) for the control law's first input ``u0``."""
         return self.hover_thrust_n + u0
+
+    def _tilt_feedforward_n(self, setpoint: Setpoint) -> float:
+        """Altitude mode with a tilt setpoint (ALTCTL's sticks): the extra collective that keeps ``m g`` vertical."""
+        c = max(math.cos(setpoint.roll_rad) * math.cos(setpoint.pitch_rad), 0.5)
+        return self.hover_thrust_n * (1.0 / c - 1.0)
 
     def _control(self, mode, e, x_hat):  # pragma: no cover - abstract
         raise NotImplementedError

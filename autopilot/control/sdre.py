@@ -509,6 +509,11 @@ class SdreController(_StateFeedbackController):
             return sdc_matrices(self.params, x_hat, self.rotor_imbalance_rad_s())
         return sdc_matrices_vertical_thrust(self.params, x_hat, self.rotor_imbalance_rad_s(), self.tilt_cos_min)
 
+    def _tilt_feedforward_n(self, setpoint) -> float:
+        if self.factorization == "wrench":
+            return super()._tilt_feedforward_n(setpoint)
+        return 0.0  # the vertical-thrust collective already compensates the measured tilt
+
     def _collective_n(self, u0: float, x_hat: np.ndarray) -> float:
         if self.factorization == "wrench":
             return self.hover_thrust_n + u0

@@ -105,9 +105,10 @@ class RcSticks:
         return self.state
 
     def centre(self) -> StickState:
-        """Let go of the sprung sticks at once (roll, pitch and yaw to centre; throttle stays)."""
+        """Centre every stick at once: roll, pitch, yaw to 0 and the throttle to mid (hover; ALTCTL/POSCTL: hold)."""
         for axis in ("roll", "pitch", "yaw"):
             self._pos[axis] = 0.0
+        self._pos["throttle"] = 0.5
         return self.state
 
     def tick(self, now_s: float) -> StickState:

@@ -166,9 +166,12 @@ def flying(z_above_ground: float = 2.0, position_sensor: bool = True, config: Mo
 def carrot_steps(log, start=0):
     """(dt, delta position) between consecutive carrot setpoints of the log from ``start``."""
     out = []
-    for (t0, a, *_), (t1, b, *_) in zip(log[start:], log[start + 1 :], strict=False):
+    for (t0, a, ma, *_), (t1, b, mb, *_) in zip(log[start:], log[start + 1 :], strict=False):
         if a is not None and b is not None and a.mode != "attitude" and b.mode != "attitude":
-            out.append((t1 - t0, np.subtract(b.position_m, a.position_m)))
+            d = np.subtract(b.position_m, a.position_m)
+            if Mode.ALTCTL in (ma, mb):  # ALTCTL flies no horizontal position (PX4's): the estimate's, not a carrot
+                d[0:2] = 0.0
+            out.append((t1 - t0, d))
     return out
 
 
@@ -1003,7 +1006,9 @@ def test_rc_loss_in_manual_holds_altitude_and_heading():
     assert sim.run(2, until=lambda s: s.mm.mode == Mode.ALTCTL)
     assert ("WARNING", "RC lost in manual: holding altitude") in sim.events
     sp = setpoint_now(sim)
-    assert sp.mode == "position" and sp.position_m[2] == pytest.approx(sim.fake.p[2], abs=0.01)
+    # ALTCTL as PX4's: the altitude held, level, the horizontal position free (even with a position sensor)
+    assert sp.mode == "altitude" and sp.position_m[2] == pytest.approx(sim.fake.p[2], abs=0.01)
+    assert sp.roll_rad == 0.0 and sp.pitch_rad == 0.0
     assert sp.yaw_rad == pytest.approx(sim.fake.e[2], abs=0.01)  # holds the heading it had, not the old one
 
 

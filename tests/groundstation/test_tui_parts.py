@@ -44,8 +44,8 @@ def test_sticks_clip_and_centre_on_demand():
         s.nudge("roll", -1, 0.0)
         s.nudge("throttle", -1, 0.0)
     assert s.state.roll == -1.0 and s.state.throttle == 0.0
-    s.centre()
-    assert s.state.roll == 0.0 and s.state.throttle == 0.0
+    s.centre()  # issue 13: `space` centres the throttle too (mid stick: hover, or hold the altitude)
+    assert s.state.roll == 0.0 and s.state.throttle == 0.5
 
 
 @pytest.mark.parametrize("axis, direction", [("elevator", 1), ("roll", 0), ("roll", 2)])

@@ -1,0 +1,120 @@
+"""Every mode's stick behaviour, as PX4's, measured on a real in-process flight (issue 13 item 7).
+
+Each test flies an `Autopilot` (plant, sensors, estimator, LQG) sans IO,
+holds the sticks with RC_CHANNELS_OVERRIDE or MANUAL_CONTROL at 20 Hz of
+simulated time, and measures the response in the vehicle's own telemetry
+(ATTITUDE, LOCAL_POSITION_NED: NED, roll right / nose down / clockwise as
+MAVLink has them).  Simulated time only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from autopilot.modes import Mode, Sticks
+from autopilot.sticks import HOLD_DEADBAND, climb_rate_m_s, tilt_rad
+from autopilot.vehicle import AutopilotOptions
+from tests.autopilot.flight import VEHICLE, Flight, M, rc_override
+
+PX4 = {"ALTCTL": (2, 0), "POSCTL": (3, 0), "MANUAL": (1, 0), "LOITER": (4, 3)}
+
+
+def flying(vehicle, mode: str, position_sensor: bool = True) -> Flight:
+    f = Flight(vehicle, AutopilotOptions(position_sensor=position_sensor))
+    f.take_off()
+    if mode == "MANUAL":
+        hold(f, rc_override(1500, 1500, 1500, 1500), 0.2)  # MANUAL needs the sticks first
+    acks, texts = f.command(M.MAV_CMD_DO_SET_MODE, 129, *PX4[mode])
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
+    return f
+
+
+def hold(f: Flight, msg, seconds: float) -> list:
+    """Send ``msg`` every 50 ms of simulated time for ``seconds``; the vehicle's messages meanwhile."""
+    out = []
+    for _ in range(int(round(seconds / 0.05))):
+        f.send(msg)
+        out += f.run(0.05)
+    return out
+
+
+def last(msgs, kind: str):
+    return next(m for m in reversed(msgs) if m.get_type() == kind)
+
+
+def test_the_mappings_are_px4s():
+    from autopilot.modes import ModeConfig
+
+    c = ModeConfig()
+    assert tilt_rad(Sticks(roll=1.0), c) == pytest.approx((c.manual_tilt_max_rad, 0.0))
+    assert math.hypot(*tilt_rad(Sticks(roll=1.0, pitch=1.0), c)) == pytest.approx(c.manual_tilt_max_rad)
+    assert climb_rate_m_s(Sticks(throttle=0.5 + HOLD_DEADBAND / 2 * 0.99), c) == 0.0  # inside MPC_HOLD_DZ
+    assert climb_rate_m_s(Sticks(throttle=1.0), c) == pytest.approx(c.climb_speed_m_s)
+    assert climb_rate_m_s(Sticks(throttle=0.0), c) == pytest.approx(-c.climb_speed_m_s)
+
+
+@pytest.mark.parametrize("position_sensor", [False, True])
+def test_altctl_roll_and_pitch_sticks_tilt_the_vehicle_and_the_altitude_is_held(vehicle, position_sensor):
+    """Issue 13: full roll stick for 1.5 s in ALTCTL gave 0.0 deg (the sticks only climbed and yawed)."""
+    f = flying(vehicle, "ALTCTL", position_sensor)
+    z0 = float(f.ap.world.truth.position_m[2])
+    out = hold(f, rc_override(2000, 1500, 1500, 1500), 1.5)  # full right roll, throttle centred
+    tilt_max = math.degrees(f.ap.modes.config.manual_tilt_max_rad)
+    assert math.degrees(last(out, "ATTITUDE").roll) == pytest.approx(tilt_max, abs=3.0)
+    lo, hi = f.altitude_range(f.ap.time_s - 1.5)
+    assert max(abs(lo - z0), abs(hi - z0)) < 0.5  # the altitude is held while tilted
+    assert last(out, "LOCAL_POSITION_NED").vy > 1.0 or not position_sensor  # and it moves east (right)
+    out = hold(f, rc_override(1500, 1000, 1500, 1500), 1.5)  # full forward: nose down
+    assert math.degrees(last(out, "ATTITUDE").pitch) == pytest.approx(-tilt_max, abs=3.0)
+    out = hold(f, rc_override(1500, 1500, 1500, 1500), 1.5)  # centred: level again
+    att = last(out, "ATTITUDE")
+    assert abs(math.degrees(att.roll)) < 2.0 and abs(math.degrees(att.pitch)) < 2.0
+    assert f.ap.modes.mode == Mode.ALTCTL
+
+
+def test_altctl_throttle_is_climb_rate_with_a_deadband_and_yaw_stick_is_yaw_rate(vehicle):
+    f = flying(vehicle, "ALTCTL", position_sensor=False)
+    z0 = float(f.ap.world.truth.position_m[2])
+    hold(f, rc_override(1500, 1500, 1540, 1500), 2.0)  # within the deadband: hold
+    assert abs(float(f.ap.world.truth.position_m[2]) - z0) < 0.1
+    out = hold(f, rc_override(1500, 1500, 2000, 1500), 2.0)  # full up: MPC_Z_VEL_MAX_UP
+    assert -last(out, "LOCAL_POSITION_NED").vz == pytest.approx(f.ap.modes.config.climb_speed_m_s, abs=0.2)
+    out = hold(f, rc_override(1500, 1500, 1500, 2000), 1.5)  # full right yaw: clockwise at MPC_MAN_Y_MAX
+    rate = math.degrees(last(out, "ATTITUDE").yawspeed)
+    assert rate == pytest.approx(math.degrees(f.ap.modes.config.manual_yaw_rate_max_rad_s), rel=0.15)
+
+
+def test_manual_sticks_are_attitude_and_thrust_over_manual_control(vehicle):
+    f = flying(vehicle, "MANUAL", position_sensor=False)
+    # MANUAL_CONTROL: x pitch (+ forward), y roll (+ right), z thrust 0..1000 (500 hover), r yaw
+    out = hold(f, M.MAVLink_manual_control_message(VEHICLE[0], 0, -1000, 500, 0, 0), 1.0)
+    att = last(out, "ATTITUDE")
+    tilt_max = math.degrees(f.ap.modes.config.manual_tilt_max_rad)
+    assert math.degrees(att.roll) == pytest.approx(-tilt_max, abs=3.0)  # y -1000: full left
+    assert f.ap.modes.mode == Mode.MANUAL
+    z0 = float(f.ap.world.truth.position_m[2])
+    out = hold(f, M.MAVLink_manual_control_message(VEHICLE[0], 0, 0, 800, 0, 0), 0.6)  # more thrust: it climbs
+    assert float(f.ap.world.truth.position_m[2]) > z0 + 0.1 and last(out, "LOCAL_POSITION_NED").vz < -0.3
+
+
+def test_posctl_sticks_are_horizontal_velocity(vehicle):
+    f = flying(vehicle, "POSCTL")
+    out = hold(f, rc_override(1500, 1000, 1500, 1500), 3.0)  # full forward
+    pos = last(out, "LOCAL_POSITION_NED")
+    assert pos.vx == pytest.approx(f.ap.modes.config.manual_speed_max_m_s, abs=0.5) and abs(pos.vy) < 0.5
+    out = hold(f, rc_override(1500, 1500, 1500, 1500), 3.0)  # centred: it stops and holds
+    pos = last(out, "LOCAL_POSITION_NED")
+    assert math.hypot(pos.vx, pos.vy) < 0.2
+
+
+def test_auto_modes_ignore_the_sticks(vehicle):
+    """LOITER (PX4's COM_RC_OVERRIDE 0 for auto modes): full sticks neither tilt, move, climb nor change the mode."""
+    f = flying(vehicle, "LOITER")
+    p0 = f.ap.world.truth.position_m.copy()
+    out = hold(f, rc_override(2000, 1000, 2000, 2000), 2.0)
+    att = last(out, "ATTITUDE")
+    assert abs(math.degrees(att.roll)) < 2.0 and abs(math.degrees(att.pitch)) < 2.0
+    assert float(abs(f.ap.world.truth.position_m - p0).max()) < 0.2
+    assert f.ap.modes.mode == Mode.LOITER
