@@ -149,6 +149,7 @@ class ModeConfig:
     land_speed_m_s: float = 0.5  # MPC_LAND_SPEED
     rtl_altitude_m: float = 5.0  # RTL_RETURN_ALT
     manual_tilt_max_rad: float = math.radians(30.0)  # MPC_MAN_TILT_MAX
+    altitude_tilt_max_rad: float = math.inf  # ALTCTL: tilt that keeps the height sensor's echo (sticks.range_tilt_max_rad)
     manual_yaw_rate_max_rad_s: float = math.radians(90.0)  # MPC_MAN_Y_MAX
     manual_speed_max_m_s: float = 3.0  # MPC_VEL_MANUAL
     acceptance_radius_m: float = 0.3  # NAV_ACC_RAD
@@ -1012,7 +1013,7 @@ class ModeMachine:
         """ALTCTL (PX4): the carrot's altitude and heading; roll and pitch from the sticks, horizontal position free."""
         self._carrot.position[0:2] = np.asarray(est.position_m[0:2], dtype=float)  # a later hold starts from here
         self._carrot.velocity[0:2] = 0.0
-        roll, pitch = stick_map.tilt_rad(self._sticks, self.config) if self.sticks_active else (0.0, 0.0)
+        roll, pitch = stick_map.tilt_rad(self._sticks, self.config, altitude_hold=True) if self.sticks_active else (0.0, 0.0)
         p, v = self._carrot.position, self._carrot.velocity
         return Setpoint(mode="altitude", position_m=(float(p[0]), float(p[1]), float(p[2])),
                         velocity_m_s=(0.0, 0.0, float(v[2])), yaw_rad=float(self._yaw_sp),

@@ -161,11 +161,12 @@ def lqr_weights(store: ParamStore) -> LqrWeights:
     )
 
 
-def mode_config(store: ParamStore) -> ModeConfig:
-    """The mode machine's configuration the parameters describe."""
+def mode_config(store: ParamStore, altitude_tilt_max_rad: float = math.inf) -> ModeConfig:
+    """The mode machine's configuration the parameters describe (and ALTCTL's tilt limit from the height sensor)."""
     g = store.get
     return dataclasses.replace(
         ModeConfig(),
+        altitude_tilt_max_rad=altitude_tilt_max_rad,
         takeoff_altitude_m=g("MIS_TAKEOFF_ALT"),
         cruise_speed_m_s=g("MPC_XY_CRUISE"),
         climb_speed_m_s=g("MPC_Z_VEL_MAX_UP"),

@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot import parameters as P
+from autopilot import sticks as stick_map
 from autopilot.control.linearize import hover_wrench
 from autopilot.estimation.gating import FUSED
 from autopilot.failsafes import Failsafe, FailsafeInputs, FailsafeMonitor
@@ -134,7 +135,7 @@ class Autopilot:
         self.hover_thrust_n = float(hover_wrench(em)[0])
         self._build_onboard()
         self.onboard.warm_up()  # compile both controllers now, not at the first switch in flight
-        self.modes = ModeMachine(P.mode_config(self.params), options.position_sensor, self.ground_z_m,
+        self.modes = ModeMachine(self._mode_config(), options.position_sensor, self.ground_z_m,
                                  self.hover_thrust_n)  # fmt: skip
         self.protocol = VehicleProtocol(self.modes, self.params, options.system_id, preflight=self.preflight_problems,
                                         origin_geodetic=options.home,
@@ -180,6 +181,11 @@ class Autopilot:
         self._link_now_s: float | None = None  # the link clock of the last receive or step (None: simulated time)
 
     # ------------------------------------------------------------ configuration
+    def _mode_config(self):
+        """The parameters' mode configuration, with ALTCTL kept inside the ultrasonic's beam (the height sensor)."""
+        beam = self.vehicle.sensors.ultrasonic.beam_half_angle_rad
+        return P.mode_config(self.params, altitude_tilt_max_rad=stick_map.range_tilt_max_rad(beam))
+
     def _build_onboard(self) -> None:
         self.rate_hz = float(self.params.get("QP_CTRL_RATE"))
         self.dt_s = 1.0 / self.rate_hz
@@ -222,7 +228,7 @@ class Autopilot:
         elif name.startswith("SIM_"):
             self._apply_sim_params(name)
         # the mode machine's and the failsafes' configuration: cheap to rebuild, so always (nothing to forget)
-        self.modes.config = P.mode_config(self.params)
+        self.modes.config = self._mode_config()
         self.failsafes.config = P.failsafe_config(self.params)
         if self.options.params_file is not None:
             try:

@@ -9,12 +9,13 @@ MAVLink has them).  Simulated time only.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
 
 from autopilot.modes import Mode, Sticks
-from autopilot.sticks import HOLD_DEADBAND, climb_rate_m_s, tilt_rad
+from autopilot.sticks import HOLD_DEADBAND, climb_rate_m_s, range_tilt_max_rad, tilt_rad
 from autopilot.vehicle import AutopilotOptions
 from tests.autopilot.flight import VEHICLE, Flight, M, rc_override
 
@@ -53,16 +54,30 @@ def test_the_mappings_are_px4s():
     assert climb_rate_m_s(Sticks(throttle=0.5 + HOLD_DEADBAND / 2 * 0.99), c) == 0.0  # inside MPC_HOLD_DZ
     assert climb_rate_m_s(Sticks(throttle=1.0), c) == pytest.approx(c.climb_speed_m_s)
     assert climb_rate_m_s(Sticks(throttle=0.0), c) == pytest.approx(-c.climb_speed_m_s)
+    narrow = dataclasses.replace(c, altitude_tilt_max_rad=math.radians(20.0))
+    assert tilt_rad(Sticks(pitch=-1.0), narrow, altitude_hold=True) == pytest.approx((0.0, -math.radians(20.0)))
+    assert tilt_rad(Sticks(pitch=-1.0), narrow) == pytest.approx((0.0, -c.manual_tilt_max_rad))  # MANUAL: not
+    assert range_tilt_max_rad(math.radians(27.0)) == pytest.approx(math.radians(24.0))
+    with pytest.raises(ValueError, match="beam_half_angle_rad"):
+        range_tilt_max_rad(0.0)
 
 
 @pytest.mark.parametrize("position_sensor", [False, True])
 def test_altctl_roll_and_pitch_sticks_tilt_the_vehicle_and_the_altitude_is_held(vehicle, position_sensor):
-    """Issue 13: full roll stick for 1.5 s in ALTCTL gave 0.0 deg (the sticks only climbed and yawed)."""
+    """Issue 13: full roll stick for 1.5 s in ALTCTL gave 0.0 deg (the sticks only climbed and yawed).
+
+    Full stick tilts to MPC_MAN_TILT_MAX or, when that is wider, to a margin
+    inside the ultrasonic's beam: beyond it (30 deg against a 27 deg beam)
+    the height went unmeasured, the vehicle sank 0.6 m in 1.5 s while the
+    estimate held, and the ultrasonic failsafe landed it after 1 s.
+    """
     f = flying(vehicle, "ALTCTL", position_sensor)
     z0 = float(f.ap.world.truth.position_m[2])
     out = hold(f, rc_override(2000, 1500, 1500, 1500), 1.5)  # full right roll, throttle centred
-    tilt_max = math.degrees(f.ap.modes.config.manual_tilt_max_rad)
-    assert math.degrees(last(out, "ATTITUDE").roll) == pytest.approx(tilt_max, abs=3.0)
+    beam = vehicle.sensors.ultrasonic.beam_half_angle_rad
+    tilt_max = math.degrees(min(f.ap.modes.config.manual_tilt_max_rad, range_tilt_max_rad(beam)))
+    assert tilt_max < math.degrees(beam) < math.degrees(f.ap.modes.config.manual_tilt_max_rad)  # the case in point
+    assert math.degrees(last(out, "ATTITUDE").roll) == pytest.approx(tilt_max, abs=2.0)
     lo, hi = f.altitude_range(f.ap.time_s - 1.5)
     assert max(abs(lo - z0), abs(hi - z0)) < 0.5  # the altitude is held while tilted
     assert last(out, "LOCAL_POSITION_NED").vy > 1.0 or not position_sensor  # and it moves east (right)
@@ -72,6 +87,18 @@ def test_altctl_roll_and_pitch_sticks_tilt_the_vehicle_and_the_altitude_is_held(
     att = last(out, "ATTITUDE")
     assert abs(math.degrees(att.roll)) < 2.0 and abs(math.degrees(att.pitch)) < 2.0
     assert f.ap.modes.mode == Mode.ALTCTL
+    assert not [t for t in f.texts() if "ultrasonic" in t.lower()]  # it kept its echo throughout
+    lo, hi = f.altitude_range(f.ap.time_s - 4.5)
+    assert max(abs(lo - z0), abs(hi - z0)) < 0.5
+
+
+def test_altctl_tilt_is_mpc_man_tilt_max_inside_the_beam(vehicle):
+    """MPC_MAN_TILT_MAX narrower than the ultrasonic's beam is ALTCTL's full stick, as PX4's."""
+    f = flying(vehicle, "ALTCTL", position_sensor=False)
+    f.set_param("MPC_MAN_TILT_MAX", 15.0)
+    out = hold(f, rc_override(1000, 1500, 1500, 1500), 1.5)  # full left roll
+    assert math.degrees(last(out, "ATTITUDE").roll) == pytest.approx(-15.0, abs=1.5)
+    assert tilt_rad(Sticks(roll=1.0), f.ap.modes.config)[0] == pytest.approx(math.radians(15.0))  # MANUAL's too
 
 
 def test_altctl_throttle_is_climb_rate_with_a_deadband_and_yaw_stick_is_yaw_rate(vehicle):
