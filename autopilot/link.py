@@ -988,6 +988,12 @@ class UdpEndpoint:
         """The socket's own ``(host, port, ...)``, or None before `open`."""
         return None if self._transport is None else self._transport.get_extra_info("sockname")
 
+    def fileno(self) -> int:
+        """The socket's descriptor (-1 before `open`), for a sender thread that must not wait for the loop."""
+        if self._transport is None:
+            return -1
+        return self._transport.get_extra_info("socket").fileno()
+
     @property
     def peers(self) -> list[tuple]:
         """Where `send` currently sends: the destination (``udpout``) or the live peers (``udpin``)."""

@@ -185,6 +185,7 @@ from groundstation.errors import (
 from groundstation.missions import Home, Mission, MissionItem
 from groundstation.modes import set_mode_params
 from groundstation.params import ParamValue
+from groundstation.repeat_sender import RepeatSender
 from groundstation.telemetry import VehicleState
 from groundstation.transactions import (
     CommandTransaction,
@@ -265,6 +266,7 @@ class VehicleClient:
         self._link: Link | None = None
         self._loop: asyncio.AbstractEventLoop | None = None
         self._ticker: asyncio.Task | None = None
+        self._sender: RepeatSender | None = None  # RC override and offboard streams, off the event loop
         self._subscribers: list[tuple[frozenset | None, asyncio.Queue]] = []
         self._event_subscribers: list[asyncio.Queue] = []
         self._waiters: list[tuple[Callable[[VehicleState], bool], asyncio.Future]] = []
@@ -361,6 +363,8 @@ class VehicleClient:
         self._loop = asyncio.get_running_loop()
         self._link = Link([self.url], on_receive=self._on_datagram)
         await self._link.open()
+        self._sender = RepeatSender(self.core, self._link.endpoints[0].fileno(), clock=self._loop.time)
+        self._sender.start()
         self._ticker = self._loop.create_task(self._tick_forever(), name=f"VehicleClient tick {self.url}")
 
     async def wait_heartbeat(self, timeout_s: float = 10.0) -> None:
@@ -395,6 +399,8 @@ class VehicleClient:
         self._closed = True
         for name in self.core.repeats:
             self.core.clear_repeat(name)
+        if self._sender is not None:
+            self._sender.stop()
         if self._ticker is not None:
             self._ticker.cancel()
             with contextlib.suppress(asyncio.CancelledError, Exception):
@@ -436,8 +442,13 @@ class VehicleClient:
     def _send(self, msgs) -> None:
         if self._link is None or self._closed:
             return
-        for msg in msgs:
-            self._link.send(self.core.encode(msg))
+        with self.core.lock:  # the repeat sender thread encodes and sends too
+            for msg in msgs:
+                self._link.send(self.core.encode(msg))
+
+    def _wake_sender(self) -> None:
+        if self._sender is not None:
+            self._sender.wake()
 
     def send(self, *msgs) -> None:
         """Send pymavlink messages as they are (our address and sequence; signed if signing is on).
@@ -449,12 +460,16 @@ class VehicleClient:
 
     def _on_datagram(self, data: bytes, endpoint_id: int, addr) -> None:
         self._send(self.core.receive(data, self._now()))
+        if self._sender is not None:
+            self._sender.destinations = tuple(self._link.endpoints[0].peers)
         if self._waiters:
             self._check_waiters()
 
     async def _tick_forever(self) -> None:
         while not self._closed:
             self._send(self.core.tick(self._now()))
+            if self._sender is not None:  # peers expire on the loop's clock: refresh where the sender sends
+                self._sender.destinations = tuple(self._link.endpoints[0].peers)
             if self._waiters:
                 self._check_waiters()
             await asyncio.sleep(self.tick_s)
@@ -839,6 +854,7 @@ class VehicleClient:
         _ = self.core.target
         target = (north_m, east_m, down_m, yaw_rad, None if velocity_m_s is None else tuple(velocity_m_s))
         self.core.set_repeat("offboard", lambda: self._position_target(*target), 1.0 / rate_hz)
+        self._wake_sender()
         self._send(self.core.tick(self._now()))  # the first setpoint now
 
     async def start_offboard(self, north_m: float, east_m: float, down_m: float, yaw_rad: float | None = None, *,
@@ -885,6 +901,7 @@ class VehicleClient:
         _ = self.core.target
         self._rc_channels_used |= set(items)
         self.core.set_repeat("rc_override", lambda: self._rc_message(items), 1.0 / rate_hz)
+        self._wake_sender()
         self._send(self.core.tick(self._now()))
 
     def rc_sticks(self, roll: float = 0.0, pitch: float = 0.0, throttle: float = 0.5, yaw: float = 0.0, *,

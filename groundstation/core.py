@@ -38,6 +38,7 @@ codec, a message that trips a handler is counted in `handler_errors`.
 from __future__ import annotations
 
 import logging
+import threading
 import time as _time
 from collections import deque
 from collections.abc import Callable
@@ -186,6 +187,9 @@ class ClientCore:
         self._now = 0.0
         self._transactions: list[Transaction] = []
         self._repeats: dict[str, list] = {}  # name -> [build, period_s, next_due_s]
+        # encoding (sequence numbers, signing) and the repeats may be driven from a sender thread
+        self.lock = threading.RLock()
+        self.repeats_sent_elsewhere = False  # True: `tick` leaves the repeats to `due_repeats` (a sender thread)
         self._next_heartbeat_s: float | None = None
         self._last_heartbeat_s: float | None = None
         self._connected = False
@@ -447,16 +451,8 @@ class ClientCore:
         out: list = []
         if self._next_heartbeat_s is None or now_s >= self._next_heartbeat_s:
             out.append(self._heartbeat(now_s))
-        if self.vehicle is not None:
-            for entry in self._repeats.values():
-                build, period, due = entry
-                if now_s >= due:
-                    try:
-                        out.append(build())
-                    except Exception:  # noqa: BLE001 - a bad builder must not stop the heartbeat
-                        _log.exception("repeated message builder raised")
-                    # on a grid; after a stall (or the first time) restart the grid from now, without bursts
-                    entry[2] = due + period if now_s - due < period else now_s + period
+        if not self.repeats_sent_elsewhere:
+            out += self.due_repeats(now_s)[0]
         for t in list(self._transactions):
             if not t.done:
                 out += t.tick(self, now_s)
@@ -486,16 +482,42 @@ class ClientCore:
         """
         if not period_s > 0:
             raise ValueError(f"period_s must be > 0, got {period_s!r}")
-        self._repeats[name] = [build, float(period_s), -float("inf")]
+        with self.lock:
+            self._repeats[name] = [build, float(period_s), -float("inf")]
 
     def clear_repeat(self, name: str) -> bool:
         """Stop a repeat; whether there was one."""
-        return self._repeats.pop(name, None) is not None
+        with self.lock:
+            return self._repeats.pop(name, None) is not None
+
+    def due_repeats(self, now_s: float) -> tuple[list, float]:
+        """The repeated messages due at ``now_s`` and when the next one is due (inf: none; thread-safe).
+
+        `tick` calls it unless ``repeats_sent_elsewhere``; a sender thread
+        (`groundstation.repeat_sender`) calls it on its own clock instead.
+        """
+        out: list = []
+        next_due = float("inf")
+        with self.lock:
+            if self.vehicle is None:
+                return out, next_due
+            for entry in self._repeats.values():
+                build, period, due = entry
+                if now_s >= due:
+                    try:
+                        out.append(build())
+                    except Exception:  # noqa: BLE001 - a bad builder must not stop the heartbeat
+                        _log.exception("repeated message builder raised")
+                    # on a grid; after a stall (or the first time) restart the grid from now, without bursts
+                    entry[2] = due + period if now_s - due < period else now_s + period
+                next_due = min(next_due, entry[2])
+        return out, next_due
 
     @property
     def repeats(self) -> tuple[str, ...]:
         """Names of the active repeats."""
-        return tuple(self._repeats)
+        with self.lock:
+            return tuple(self._repeats)
 
     # ------------------------------------------------------------ transactions
     def submit(self, transaction: Transaction, now_s: float) -> list:
@@ -559,5 +581,6 @@ class ClientCore:
         return self._now
 
     def encode(self, msg) -> bytes:
-        """Pack one outgoing message (our sequence number; signed if signing is on)."""
-        return self.codec.encode(msg)
+        """Pack one outgoing message (our sequence number; signed if signing is on; thread-safe)."""
+        with self.lock:
+            return self.codec.encode(msg)
