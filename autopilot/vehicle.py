@@ -36,6 +36,7 @@ import numpy as np
 
 from autopilot import parameters as P
 from autopilot.control.limits import FeedbackRatios, limit_setpoint
+from autopilot import sticks as stick_map
 from autopilot.control.linearize import hover_wrench
 from autopilot.estimation.gating import FUSED
 from autopilot.failsafes import Failsafe, FailsafeInputs, FailsafeMonitor
@@ -147,7 +148,7 @@ class Autopilot:
         self._build_onboard()
         self.onboard.warm_up()  # compile both controllers now, not at the first switch in flight
         self._feedback_ratios = self._ratios()
-        self.modes = ModeMachine(P.mode_config(self.params), options.position_sensor, self.ground_z_m,
+        self.modes = ModeMachine(self._mode_config(), options.position_sensor, self.ground_z_m,
                                  self.hover_thrust_n)  # fmt: skip
         self.protocol = VehicleProtocol(self.modes, self.params, options.system_id, preflight=self.preflight_problems,
                                         origin_geodetic=options.home,
@@ -202,8 +203,17 @@ class Autopilot:
         self._estimator_counts = (0, 0)
         self._estimator_counts_at = -math.inf
         self._rc_seen = False
+        self._link_now_s: float | None = None  # the link clock of the last receive or step (None: simulated time)
 
     # ------------------------------------------------------------ configuration
+    def _mode_config(self):
+        """The parameters' mode configuration; ALTCTL kept inside the ultrasonic's beam when it is the only height
+        sensor (the paper's electronics: beyond the beam the height goes unmeasured and the failsafe lands)."""
+        if self.options.barometer or self.options.position_sensor:
+            return P.mode_config(self.params)
+        beam = self.vehicle.sensors.ultrasonic.beam_half_angle_rad
+        return P.mode_config(self.params, altitude_tilt_max_rad=stick_map.range_tilt_max_rad(beam))
+
     def _build_onboard(self) -> None:
         self.rate_hz = float(self.params.get("QP_CTRL_RATE"))
         self.dt_s = 1.0 / self.rate_hz
@@ -250,7 +260,7 @@ class Autopilot:
         elif name.startswith("SIM_"):
             self._apply_sim_params(name)
         # the mode machine's and the failsafes' configuration: cheap to rebuild, so always (nothing to forget)
-        self.modes.config = P.mode_config(self.params)
+        self.modes.config = self._mode_config()
         self.failsafes.config = P.failsafe_config(self.params)
         self._motion_limits = P.motion_limits(self.params)
         if name.startswith("LQR_"):
@@ -314,6 +324,9 @@ class Autopilot:
             problems.append("not level")
         if self.world.truth.battery_soc < self.params.get("BAT_LOW_THR"):
             problems.append(f"battery low ({100 * self.world.truth.battery_soc:.0f}%)")
+        link_now = self.time_s if self._link_now_s is None else self._link_now_s
+        if self.failsafes.gcs_link_lost(link_now, self.protocol.gcs_last_link_s):
+            problems.append("GCS link lost")  # arming now would be disarmed by the GCS-link failsafe at once
         return problems
 
     # ------------------------------------------------------------ IO, sans IO
@@ -325,6 +338,7 @@ class Autopilot:
         the period (a flood: counted in ``rx_flood_dropped``).
         """
         self.rx_datagrams += 1
+        self._link_now_s = link_now_s
         if self.time_s < self.blackout_until_s:
             self.blackout_dropped += 1
             return []
@@ -341,6 +355,7 @@ class Autopilot:
         """One control sample; returns the datagrams to send."""
         t0 = time.perf_counter()
         self._rx_spent_s, self._rx_count = 0.0, 0
+        self._link_now_s = link_now_s
         self._run_fault_schedule()
         x = self.onboard.last_x_hat  # the estimator has not moved since the last sample (no full estimate built)
         estimate = Estimate(x[0:3], x[3:6], x[6:9], position_valid=self.position_valid())

@@ -27,7 +27,8 @@ What it does with traffic:
 * **Transactions.** Commands, parameters and missions
   (`groundstation.transactions`) run here: `submit` starts one, `receive`
   and `tick` drive them.
-* **Periodic output.** `tick` sends our GCS HEARTBEAT at 1 Hz and any
+* **Periodic output.** `tick` sends our GCS HEARTBEAT at 1 Hz (and
+  `receive` one at once when it finds the vehicle, before any command) and any
   repeated message (`set_repeat`: offboard setpoints, RC override).
 
 Nothing here raises on what arrives: malformed frames are counted by the
@@ -37,6 +38,7 @@ codec, a message that trips a handler is counted in `handler_errors`.
 from __future__ import annotations
 
 import logging
+import threading
 import time as _time
 from collections import deque
 from collections.abc import Callable
@@ -185,6 +187,9 @@ class ClientCore:
         self._now = 0.0
         self._transactions: list[Transaction] = []
         self._repeats: dict[str, list] = {}  # name -> [build, period_s, next_due_s]
+        # encoding (sequence numbers, signing) and the repeats may be driven from a sender thread
+        self.lock = threading.RLock()
+        self.repeats_sent_elsewhere = False  # True: `tick` leaves the repeats to `due_repeats` (a sender thread)
         self._next_heartbeat_s: float | None = None
         self._last_heartbeat_s: float | None = None
         self._connected = False
@@ -297,14 +302,19 @@ class ClientCore:
         src = (msg.get_srcSystem(), msg.get_srcComponent())
         if src == (self.system_id, self.component_id):
             return []  # our own echo
+        adopted = False
         if self.vehicle is None:
             if not self._adopt(msg, src, now_s):
                 self.other_traffic += 1
                 return []
+            adopted = True
         elif src[0] != self.vehicle[0]:
             self.other_traffic += 1
             return []
-        out: list = []
+        # our HEARTBEAT goes out the moment a vehicle is found, before anything we could send it: a listening
+        # socket has nowhere to send the one of the first tick, and a command reaching a vehicle that has not
+        # heard its GCS for COM_DL_LOSS_T would be refused, or armed into the GCS-link failsafe
+        out: list = [self._heartbeat(now_s)] if adopted else []
         self._received += 1
         self._count_sequence(src, msg.get_seq(), now_s)
         from_vehicle = src == self.vehicle
@@ -423,6 +433,11 @@ class ClientCore:
             fn(event)
 
     # ------------------------------------------------------------ output
+    def _heartbeat(self, now_s: float):
+        """Our GCS HEARTBEAT (MAV_TYPE_GCS), the next one due a period from now."""
+        self._next_heartbeat_s = now_s + self.heartbeat_period_s
+        return M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE, 3)
+
     def tick(self, now_s: float) -> list:
         """Drive timers: our heartbeat, repeated messages, transaction retries, link-loss detection.
 
@@ -435,20 +450,9 @@ class ClientCore:
         self._now = max(self._now, now_s)
         out: list = []
         if self._next_heartbeat_s is None or now_s >= self._next_heartbeat_s:
-            out.append(
-                M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, M.MAV_STATE_ACTIVE, 3)
-            )
-            self._next_heartbeat_s = now_s + self.heartbeat_period_s
-        if self.vehicle is not None:
-            for entry in self._repeats.values():
-                build, period, due = entry
-                if now_s >= due:
-                    try:
-                        out.append(build())
-                    except Exception:  # noqa: BLE001 - a bad builder must not stop the heartbeat
-                        _log.exception("repeated message builder raised")
-                    # on a grid; after a stall (or the first time) restart the grid from now, without bursts
-                    entry[2] = due + period if now_s - due < period else now_s + period
+            out.append(self._heartbeat(now_s))
+        if not self.repeats_sent_elsewhere:
+            out += self.due_repeats(now_s)[0]
         for t in list(self._transactions):
             if not t.done:
                 out += t.tick(self, now_s)
@@ -478,16 +482,42 @@ class ClientCore:
         """
         if not period_s > 0:
             raise ValueError(f"period_s must be > 0, got {period_s!r}")
-        self._repeats[name] = [build, float(period_s), -float("inf")]
+        with self.lock:
+            self._repeats[name] = [build, float(period_s), -float("inf")]
 
     def clear_repeat(self, name: str) -> bool:
         """Stop a repeat; whether there was one."""
-        return self._repeats.pop(name, None) is not None
+        with self.lock:
+            return self._repeats.pop(name, None) is not None
+
+    def due_repeats(self, now_s: float) -> tuple[list, float]:
+        """The repeated messages due at ``now_s`` and when the next one is due (inf: none; thread-safe).
+
+        `tick` calls it unless ``repeats_sent_elsewhere``; a sender thread
+        (`groundstation.repeat_sender`) calls it on its own clock instead.
+        """
+        out: list = []
+        next_due = float("inf")
+        with self.lock:
+            if self.vehicle is None:
+                return out, next_due
+            for entry in self._repeats.values():
+                build, period, due = entry
+                if now_s >= due:
+                    try:
+                        out.append(build())
+                    except Exception:  # noqa: BLE001 - a bad builder must not stop the heartbeat
+                        _log.exception("repeated message builder raised")
+                    # on a grid; after a stall (or the first time) restart the grid from now, without bursts
+                    entry[2] = due + period if now_s - due < period else now_s + period
+                next_due = min(next_due, entry[2])
+        return out, next_due
 
     @property
     def repeats(self) -> tuple[str, ...]:
         """Names of the active repeats."""
-        return tuple(self._repeats)
+        with self.lock:
+            return tuple(self._repeats)
 
     # ------------------------------------------------------------ transactions
     def submit(self, transaction: Transaction, now_s: float) -> list:
@@ -551,5 +581,6 @@ class ClientCore:
         return self._now
 
     def encode(self, msg) -> bytes:
-        """Pack one outgoing message (our sequence number; signed if signing is on)."""
-        return self.codec.encode(msg)
+        """Pack one outgoing message (our sequence number; signed if signing is on; thread-safe)."""
+        with self.lock:
+            return self.codec.encode(msg)

@@ -9,6 +9,11 @@ arrives onto the flight-mode machine:
 * RC_CHANNELS_OVERRIDE and MANUAL_CONTROL to sticks, from any system
   addressing us (PX4 checks only the target; ``MAV_GCS_SYSID`` N > 0
   narrows it to system N, ArduPilot's habit);
+* the GCS link's liveness (the GCS-link failsafe): a HEARTBEAT of type
+  MAV_TYPE_GCS from any system, RC override and MANUAL_CONTROL, and, once
+  a GCS has been heard, any message from the ground station (as ArduPilot
+  counts traffic from SYSID_MYGCS): a command from the ground station
+  regains a link that counted as lost;
 * SET_POSITION_TARGET_LOCAL_NED and SET_ATTITUDE_TARGET to offboard targets;
 * uploaded missions to mission steps in the paper's frame.
 
@@ -393,6 +398,11 @@ class VehicleProtocol:
         self.modes.set_mission_current(self._step_index(seq))
 
     # ------------------------------------------------------------ manual and offboard
+    def _ground_station_sysid(self) -> int | None:
+        """``MAV_GCS_SYSID`` when set (> 0), else the system of the last GCS HEARTBEAT (None before one)."""
+        only = int(self.params.get("MAV_GCS_SYSID"))
+        return only if only > 0 else self.gcs_system_id
+
     def _gcs_allowed(self, msg) -> bool:
         """PX4 takes RC input from any sender that targets it; ``MAV_GCS_SYSID`` > 0 admits that system only."""
         only = int(self.params.get("MAV_GCS_SYSID"))
@@ -461,7 +471,7 @@ class VehicleProtocol:
         return statustext(f"Setpoint refused: {reason}", M.MAV_SEVERITY_WARNING)
 
     def _heard_gcs(self, now_s: float) -> None:
-        """The ground station is alive (HEARTBEAT, RC override, MANUAL_CONTROL), on both clocks."""
+        """The ground station is alive (a GCS HEARTBEAT, RC, any message from MAV_GCS_SYSID), on both clocks."""
         self.gcs_last_heartbeat_s = now_s
         self.gcs_last_link_s = now_s if self._link_now_s is None else self._link_now_s
 
@@ -522,10 +532,14 @@ class VehicleProtocol:
         if msg.get_srcSystem() == self.system_id and msg.get_srcComponent() == self.component_id:
             self.counters.own_echo += 1
             return []
+        kind = msg.get_type()
+        if self.gcs_last_link_s is not None and msg.get_srcSystem() == self._ground_station_sysid():
+            # once a GCS has been heard, any traffic from its system id is link activity: a command regains the
+            # link (a script that never sent a HEARTBEAT is not made subject to the failsafe by its commands)
+            self._heard_gcs(now_s)
         if not addressed_to(msg, self.system_id, self.component_id):
             self.counters.wrong_target += 1
             return []
-        kind = msg.get_type()
         try:
             if kind == "HEARTBEAT":
                 if msg.type == M.MAV_TYPE_GCS:
