@@ -135,6 +135,7 @@ from collections.abc import Callable
 import numba
 import numpy as np
 
+from autopilot.interrupts import raise_if_interrupt
 from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
 
@@ -163,6 +164,8 @@ __all__ = [
 ]
 
 FACTORIZATIONS = ("vertical_thrust", "wrench")
+#: What a CARE solve raises when it fails numerically: the SDRE then falls back (``care_failed``).
+SOLVER_FAILURES = (riccati.RiccatiError, np.linalg.LinAlgError, ValueError, ArithmeticError)
 TRANSLATIONAL_STATES = (0, 1, 2, 3, 4, 5, I_INT)
 
 
@@ -424,7 +427,8 @@ class SdreController(_StateFeedbackController):
         ``c_min`` of the vertical-thrust factorisation, in (0, 1].
     care_solver : callable, optional
         ``(A, B, Q, R) -> (P, K)`` (or an object with a ``K`` attribute),
-        raising on failure; its ``K`` is checked each sample (shape, finite,
+        raising one of :data:`SOLVER_FAILURES` on failure (anything else
+        propagates: a bug or a Ctrl-C is never a fallback); its ``K`` is checked each sample (shape, finite,
         ``A - B K`` Hurwitz by its eigenvalues).  By default a warm-started
         :class:`autopilot.control.riccati.CareSolver` per mode, whose
         solutions need no such check (``_gain_reduced``).
@@ -583,8 +587,11 @@ class SdreController(_StateFeedbackController):
             return None, "not_stabilizable"
         try:
             k, info, certified = self._solve(mode, ar, br, qr, rr)
-        except Exception:  # noqa: BLE001 - any solver failure means: fall back
+        except SOLVER_FAILURES:  # a numerical failure means: fall back (never a Ctrl-C, never a bug)
             return None, "care_failed"
+        except SystemError as err:  # Ctrl-C inside a numba kernel: stop, do not fall back
+            raise_if_interrupt(err)
+            raise
         if certified and self.q_of_x is None:
             return k, info
         k = np.asarray(k, dtype=float)

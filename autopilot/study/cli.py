@@ -28,6 +28,8 @@ import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
 from autopilot.argtypes import int_in_range, positive_float  # noqa: E402
+from autopilot.interrupts import caused_by_interrupt  # noqa: E402
+from autopilot.study import interrupts  # noqa: E402
 from sim.params import ParameterError, load_vehicle  # noqa: E402
 
 STUDIES = ("roa", "toss", "drift", "cost")
@@ -240,7 +242,18 @@ def _resolved_argv(args, study, backend) -> list[str]:
 
 
 # ---------------------------------------------------------------- main
-def run(args, argv: list[str]) -> int:
+def _interrupted(args, plan, guard) -> int:
+    """Say what was kept of an interrupted study; exit status 130."""
+    from .store import TrialStore
+
+    guard.stop_raising()  # another Ctrl-C now must not cut this message short
+    kept = len(set(TrialStore(args.out).load()) & {t.trial_id for t in plan})
+    print(f"quad-study {args.study}: interrupted; {kept} of {len(plan)} trials kept in "
+          f"{args.out / 'trials.jsonl'}: run the same command again to resume", file=sys.stderr)  # fmt: skip
+    return 130
+
+
+def run(args, argv: list[str], guard) -> int:
     from .execution import BackendError, run_plan, run_stages
     from .report import write_report
     from .store import StoreBusyError
@@ -270,12 +283,11 @@ def run(args, argv: list[str]) -> int:
     except BackendError as err:
         raise CliError(str(err)) from None
     except KeyboardInterrupt:
-        from .store import TrialStore
-
-        kept = len(set(TrialStore(args.out).load()) & {t.trial_id for t in plan})
-        print(f"quad-study {args.study}: interrupted; {kept} of {len(plan)} trials kept in "
-              f"{args.out / 'trials.jsonl'}: run the same command again to resume", file=sys.stderr)  # fmt: skip
-        return 130
+        return _interrupted(args, plan, guard)
+    except Exception as err:
+        if guard.count or caused_by_interrupt(err):  # a signal that surfaced as another exception
+            return _interrupted(args, plan, guard)
+        raise
     summary = study.summarise(plan, results)
     sections = study.sections(plan, results, summary, args.out)
     full = write_report(args.out, study.title(), study.intro(), sections, summary, plan, results, stats,
@@ -294,23 +306,31 @@ def run(args, argv: list[str]) -> int:
     return 0
 
 
-def _interrupt(signum, frame):
-    raise KeyboardInterrupt  # SIGTERM stops a study as Ctrl-C does: finished trials kept, exit 130
-
-
 def main(argv=None) -> int:
-    """Entry point of ``quad-study``."""
+    """Entry point of ``quad-study``.
+
+    SIGINT and SIGTERM stop a study with exit status 130, its finished trials
+    kept (:mod:`autopilot.study.interrupts`).  Run as the program (``argv``
+    None), later signals are ignored once the exit status is known, so none
+    turns the exit into a traceback.
+    """
+    as_program = argv is None
     argv = list(sys.argv[1:] if argv is None else argv)
     parser = build_parser()
     args = parser.parse_args(argv)  # argparse exits 2 on its own errors, naming the argument
-    previous = signal.signal(signal.SIGTERM, _interrupt)
-    try:
-        return run(args, argv)
-    except (CliError, ParameterError) as err:
-        print(f"quad-study {args.study}: error: {err}", file=sys.stderr)
-        return 2
-    finally:
-        signal.signal(signal.SIGTERM, previous)
+    with interrupts.guarding() as guard:
+        try:
+            code = run(args, argv, guard)
+        except (CliError, ParameterError) as err:
+            print(f"quad-study {args.study}: error: {err}", file=sys.stderr)
+            code = 2
+        except KeyboardInterrupt:  # before the study started (loading the vehicle, planning)
+            guard.stop_raising()
+            print(f"quad-study {args.study}: interrupted before any trial ran", file=sys.stderr)
+            code = 130
+        if as_program:
+            guard.ignore_from_now()
+        return code
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -17,8 +17,11 @@ a core idle at the end.
   ``OPENBLAS_NUM_THREADS=1`` (the Dask nanny sets it by default).
 
 Interrupting (Ctrl-C) stops handing out work, keeps what finished (the
-chunks in flight on a pool are waited for, up to :data:`DRAIN_TIMEOUT_S`)
-and raises :class:`KeyboardInterrupt` to the caller.
+chunks in flight on a pool are waited for, up to :data:`DRAIN_TIMEOUT_S`:
+the workers ignore SIGINT, so their trials are never cut) and raises
+:class:`KeyboardInterrupt` to the caller.  A trial flown in this process
+while a signal came is discarded (:mod:`autopilot.study.interrupts`), and a
+signal never cuts a store append.
 """
 
 from __future__ import annotations
@@ -35,6 +38,7 @@ from dataclasses import dataclass, field
 
 from sim.params import Vehicle
 
+from . import interrupts
 from .progress import TrialProgress
 from .store import TrialStore
 from .trials import Trial, run_chunk
@@ -154,11 +158,11 @@ def _start_pool(workers: int) -> ProcessPoolExecutor | None:
 
 
 def _run_pool(todo, vehicle, executor: ProcessPoolExecutor | None, workers: int, on_rows) -> int:
-    chunks = chunked(todo, workers)
     if executor is None:
-        for chunk in chunks:
-            on_rows(run_chunk(vehicle, chunk))
+        for trial in todo:  # one by one: each trial is stored as soon as it finished
+            on_rows(run_chunk(vehicle, [trial]))
         return 1
+    chunks = chunked(todo, workers)
     pending = set()
     try:
         pending = {executor.submit(run_chunk, vehicle, c) for c in chunks}
@@ -303,11 +307,12 @@ def run_plan(plan: list[Trial], vehicle: Vehicle, backend: Backend, store_dir, *
         with TrialProgress(len(by_id), len(results), description, enabled=progress) as bar:
 
             def on_rows(rows):
-                store.append(by_id, rows)
-                results.update(rows)
-                stats.computed += len(rows)
-                stats.errors += sum(1 for _, r in rows if "error" in r)
-                bar.advance(len(rows))
+                with interrupts.deferred():  # a Ctrl-C here waits until the rows are stored
+                    store.append(by_id, rows)
+                    results.update(rows)
+                    stats.computed += len(rows)
+                    stats.errors += sum(1 for _, r in rows if "error" in r)
+                    bar.advance(len(rows))
 
             try:
                 if not todo:

@@ -32,8 +32,11 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from autopilot.interrupts import raise_if_interrupt
 from autopilot.headless import FlightCase, FlightResult, FlightTrace, fly, fly_traced
 from sim.params import Vehicle
+
+from . import interrupts
 
 RECORDS = ("summary", "drift", "timing")
 
@@ -174,7 +177,8 @@ def run_trial(vehicle: Vehicle, trial: Trial) -> dict:
 
     A flight that raises (a bug, or a numerical blow-up) is recorded as
     ``{"recovered": False, "error": "..."}`` rather than ending the sweep;
-    the report lists such trials.
+    the report lists such trials.  An exception caused by Ctrl-C is raised
+    as KeyboardInterrupt, never recorded.
     """
     return clean(_run_trial(vehicle, trial))
 
@@ -185,6 +189,7 @@ def _run_trial(vehicle: Vehicle, trial: Trial) -> dict:
             return _summary(fly(trial.case, vehicle))
         result, trace = fly_traced(trial.case, vehicle)
     except Exception as err:  # noqa: BLE001 - one bad flight must not lose the sweep; reported
+        raise_if_interrupt(err)  # Ctrl-C inside a numba kernel comes back as a SystemError: not a result
         return {"recovered": False, "error": f"{type(err).__name__}: {err}"}
     out = _summary(result)
     if trial.record == "drift":
@@ -195,8 +200,17 @@ def _run_trial(vehicle: Vehicle, trial: Trial) -> dict:
 
 
 def run_chunk(vehicle: Vehicle, trials: list[Trial]) -> list[tuple[str, dict]]:
-    """Run ``trials`` one after the other: ``[(trial_id, result), ...]`` (the unit of work of a worker)."""
-    return [(t.trial_id, run_trial(vehicle, t)) for t in trials]
+    """Run ``trials`` one after the other: ``[(trial_id, result), ...]`` (the unit of work of a worker).
+
+    Raises KeyboardInterrupt when a signal came during a trial (:func:`autopilot.study.interrupts.trial`):
+    that trial's result is never returned.
+    """
+    rows = []
+    for t in trials:
+        with interrupts.trial():
+            result = run_trial(vehicle, t)
+        rows.append((t.trial_id, result))
+    return rows
 
 
 def deterministic(result: dict) -> dict:

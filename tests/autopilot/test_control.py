@@ -24,6 +24,7 @@ from autopilot.control import (
     SdreController,
     Setpoint,
 )
+from autopilot.control.riccati import RiccatiError
 from autopilot.control.linearize import allocation_matrix, hover_linearization
 from autopilot.control.lqr import (
     GAIN_MODES,
@@ -419,7 +420,7 @@ class FlakySolver:
     def __call__(self, a, b, q, r):
         self.calls += 1
         if self.calls in self.fail_on:
-            raise RuntimeError("no solution today")
+            raise RiccatiError("no solution today")
         p = self._care(a, b, q, r)
         return p, np.linalg.solve(r, b.T @ p)
 
@@ -442,6 +443,52 @@ def test_failed_solve_falls_back_to_lqr_then_to_the_last_good_gain():
     solver.fail_on = {6}
     out = ctrl.compute(0.0, x, Setpoint(mode="position", position_m=(0, 0, 1)), 0.002)
     assert out.fallback == "lqr"
+
+
+def _ctrl_c_in_numba():
+    """What CPython raises when Ctrl-C lands in a numba kernel's call: a SystemError caused by it."""
+    try:
+        raise KeyboardInterrupt
+    except KeyboardInterrupt as cause:
+        err = SystemError("CPUDispatcher(<function _smith>) returned a result with an exception set")
+        err.__cause__ = cause
+        return err
+
+
+@pytest.mark.parametrize("solver", ["hook", "ours"])
+@pytest.mark.parametrize("raised", ["KeyboardInterrupt", "SystemError from it"])
+def test_a_ctrl_c_in_the_sdre_solve_stops_the_controller_and_is_never_a_fallback(solver, raised, monkeypatch):
+    def interrupted(*args):
+        raise KeyboardInterrupt if raised == "KeyboardInterrupt" else _ctrl_c_in_numba()
+
+    ctrl = SdreController(VEHICLE, care_solver=interrupted if solver == "hook" else None)
+    if solver == "ours":
+        for s in ctrl._solvers.values():
+            monkeypatch.setattr(s, "solve", interrupted)
+    x = np.zeros(12)
+    x[2], x[6] = 1.0, 0.2
+    with pytest.raises(KeyboardInterrupt):
+        ctrl.compute(0.0, x, Setpoint(mode="altitude", position_m=(0, 0, 1)), 0.002)
+    assert ctrl.fallback_counts == {"last_good": 0, "lqr": 0} and ctrl.failure_counts["care_failed"] == 0
+
+
+def test_only_numerical_failures_of_the_solve_are_fallbacks():
+    """A bug in a solver hook (here a TypeError) propagates; a LinAlgError falls back."""
+
+    def buggy(a, b, q, r):
+        raise TypeError("unsupported operand")
+
+    x = np.zeros(12)
+    x[2] = 1.0
+    sp = Setpoint(mode="altitude", position_m=(0, 0, 1))
+    with pytest.raises(TypeError):
+        SdreController(VEHICLE, care_solver=buggy).compute(0.0, x, sp, 0.002)
+
+    def singular(a, b, q, r):
+        raise np.linalg.LinAlgError("Singular matrix")
+
+    ctrl = SdreController(VEHICLE, care_solver=singular)
+    assert ctrl.compute(0.0, x, sp, 0.002).fallback == "lqr" and ctrl.failure_counts["care_failed"] == 1
 
 
 def test_gain_from_a_solver_hook_is_checked_for_stability():

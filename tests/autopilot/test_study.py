@@ -295,3 +295,50 @@ def test_argparse_rejects_bad_counts(args, capsys):
     assert exc.value.code == 2
     err = capsys.readouterr().err
     assert (args[-2] if len(args) > 1 else "invalid choice") in err
+
+
+# ---------------------------------------------------------------- Ctrl-C never changes a stored result
+SDRE_SWEEP = ["roa", "--controller", "sdre", "--angles", "0:60:5", "--trials-per-point", "1", "--duration", "2",
+              "--workers", "1", "--no-progress"]  # fmt: skip
+
+
+def test_every_ctrl_c_stops_an_sdre_study_and_only_finished_trials_are_kept(tmp_path, capsys):
+    """SIGINT at varying points of an SDRE study flying in the study's own process (where Ctrl-C lands in numba).
+
+    Each interrupt must stop the study with 130 (never swallowed by an SDRE fallback or a trial error), and
+    every trial in the store must equal the clean run's: an interrupted trial is never stored.
+    """
+    code, _, _ = run_cli([*SDRE_SWEEP, "--out", str(tmp_path / "clean")], capsys)
+    assert code == 0
+    clean = {k: deterministic(v) for k, v in store_results(tmp_path / "clean").items()}
+    assert len(clean) == 13
+    out = tmp_path / "interrupted"
+    store = out / "trials.jsonl"
+    cmd = [*console_script("quad-study"), *SDRE_SWEEP, "--out", str(out)]
+    rng = np.random.default_rng(13)
+    outcomes = []
+    for attempt in range(6):  # bounded: each interrupt lands at another point of another trial
+        before = sum(1 for _ in store.open()) if store.exists() else 0
+        if before >= len(clean) - 1:
+            break
+        proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        try:
+            deadline = time.monotonic() + WAIT_S
+            while time.monotonic() < deadline and proc.poll() is None:  # until this run has flown a trial
+                if store.exists() and sum(1 for _ in store.open()) > before:
+                    break
+                time.sleep(0.005)
+            time.sleep(rng.uniform(0.0, 0.3))  # a varying point of the next trial
+            proc.send_signal(signal.SIGINT)
+            _, err = proc.communicate(timeout=WAIT_S)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait(timeout=10)
+        outcomes.append(proc.returncode)
+        assert proc.returncode == 130, f"attempt {attempt}: Ctrl-C did not stop the study (exit {proc.returncode}): {err}"
+        assert "Traceback" not in err and "interrupted" in err
+        stored = store_results(out)
+        assert set(stored) <= set(clean)
+        assert {k: deterministic(v) for k, v in stored.items()} == {k: clean[k] for k in stored}
+    assert len(outcomes) >= 3
