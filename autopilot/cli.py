@@ -18,7 +18,18 @@ import math
 import sys
 from pathlib import Path
 
-from autopilot.argtypes import finite_float, int_in_range, non_negative_float, positive_float, probability
+from autopilot.argtypes import (
+    Parser,
+    creatable_dir,
+    finite_float,
+    int_in_range,
+    non_negative_float,
+    option_message,
+    positive_float,
+    probability,
+    readable_file,
+    writable_file,
+)
 from sim.params import ParameterError, load_vehicle
 
 
@@ -37,10 +48,18 @@ def _print_trim(trim: dict, as_json: bool) -> None:
         print(f"{key:<{width}}  {value}")
 
 
+def _vehicle(name: str):
+    """``load_vehicle(name)``; its errors name ``--vehicle``."""
+    try:
+        return load_vehicle(name)
+    except ParameterError as err:
+        raise CliError(f"--vehicle: {err}") from None
+
+
 def cmd_trim(args) -> int:
     from sim.trim import hover_trim
 
-    vehicle = load_vehicle(args.vehicle)
+    vehicle = _vehicle(args.vehicle)
     _print_trim(hover_trim(vehicle), args.json)
     return 0
 
@@ -52,10 +71,15 @@ def _rates(text: str) -> tuple[float, float, float]:
     return tuple(finite_float(p) for p in parts)
 
 
+_FLY_OPTIONS = {"roll0_deg": "--roll0", "pitch0_deg": "--pitch0", "yaw0_deg": "--yaw0", "rates0_rad_s": "--rates0",
+                "alt0_m": "--alt0", "duration_s": "--duration", "control_rate_hz": "--rate",
+                "plant_rate_hz": "--plant-rate", "toss_rate_per_s": "--tosses", "wind_m_s": "--wind"}  # fmt: skip
+
+
 def cmd_fly(args) -> int:
     from autopilot.headless import FlightCase, fly
 
-    vehicle = load_vehicle(args.vehicle)
+    vehicle = _vehicle(args.vehicle)
     try:
         case = FlightCase(
             controller=args.controller, estimator=args.estimator, roll0_deg=args.roll0, pitch0_deg=args.pitch0,
@@ -64,8 +88,11 @@ def cmd_fly(args) -> int:
             toss_rate_per_s=args.tosses, wind_m_s=args.wind, seed=args.seed,
         )  # fmt: skip
     except ValueError as err:
-        raise CliError(str(err)) from None
-    result = fly(case, vehicle, log_path=args.log)
+        raise CliError(option_message(str(err), _FLY_OPTIONS)) from None
+    try:
+        result = fly(case, vehicle, log_path=args.log)
+    except OSError as err:  # the log could not be written after all (the type checked what it could)
+        raise CliError(f"--log: {args.log}: {err.strerror or err}") from None
     if args.json:
         print(json.dumps(result.to_dict(), indent=2))
     else:
@@ -101,7 +128,7 @@ def _print_flight(r) -> None:
 
 
 def build_quad_sim_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="quad-sim", description="The quadpilot simulator, without MAVLink.")
+    parser = Parser(prog="quad-sim", description="The quadpilot simulator, without MAVLink.")
     sub = parser.add_subparsers(dest="command", required=True)
     trim = sub.add_parser("trim", help="hover trim and the vehicle's key figures")
     trim.add_argument("--vehicle", default="default", help="shipped vehicle name or a vehicle .toml file")
@@ -125,8 +152,8 @@ def build_quad_sim_parser() -> argparse.ArgumentParser:
     fly.add_argument("--position-sensor", action="store_true", help="fit the position sensor (position hold)")
     fly.add_argument("--tosses", type=non_negative_float, default=0.0, metavar="PER_S", help="random tosses per second")
     fly.add_argument("--wind", type=finite_float, default=0.0, metavar="M_S", help="mean wind from the south, m/s")
-    fly.add_argument("--seed", type=int, default=0)
-    fly.add_argument("--log", metavar="FILE.csv", help="flight log at the control rate")
+    fly.add_argument("--seed", type=int_in_range(0), default=0, help="random seed, >= 0 (default 0)")
+    fly.add_argument("--log", type=writable_file, metavar="FILE.csv", help="flight log at the control rate")
     fly.add_argument("--json", action="store_true", help="print one JSON object")
     fly.set_defaults(func=cmd_fly)
     return parser
@@ -178,6 +205,11 @@ def _fault(text: str) -> tuple[float, str, float]:
     return t, name.strip().upper(), finite_float(value)
 
 
+def _params_file(text: str) -> Path:
+    """A parameter file: read if it exists, else created when a parameter is saved (its directory must exist)."""
+    return readable_file(text) if Path(text).exists() else writable_file(text)
+
+
 def _link_warnings(urls: list[str], signing: bool) -> list[str]:
     """Warnings for links that reach beyond this machine (the URL itself is the explicit choice)."""
     from autopilot.link import parse_url
@@ -195,7 +227,7 @@ def _link_warnings(urls: list[str], signing: bool) -> list[str]:
 
 
 def build_quad_autopilot_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="quad-autopilot",
+    p = Parser(prog="quad-autopilot",
                                 description="The quadpilot autopilot: simulated vehicle, LQG/SDRE, MAVLink 2 over UDP.")  # fmt: skip
     p.add_argument("--vehicle", default="default", help="shipped vehicle name or a vehicle .toml file")
     p.add_argument("--controller", choices=("lqg", "sdre"), default="lqg")
@@ -208,8 +240,8 @@ def build_quad_autopilot_parser() -> argparse.ArgumentParser:
                    help="run as instance N: system id + N, every port + 10 N")  # fmt: skip
     p.add_argument("--speedup", type=_speedup, default=1.0, metavar="X|max", help="1 real time, N faster, max lockstep")
     p.add_argument("--duration", type=positive_float, default=None, metavar="S", help="simulated seconds, then exit")
-    p.add_argument("--params", type=Path, default=None, metavar="FILE", help="parameter file: loaded, changes saved")
-    p.add_argument("--log-dir", type=Path, default=None, metavar="DIR", help="write a .tlog and a flight log here")
+    p.add_argument("--params", type=_params_file, default=None, metavar="FILE", help="parameter file: loaded, changes saved")
+    p.add_argument("--log-dir", type=creatable_dir, default=None, metavar="DIR", help="write a .tlog and a flight log here")
     p.add_argument("--home", type=_home, default=(47.397742, 8.545594, 488.0), metavar="LAT,LON,ALT",
                    help="geodetic position of the start point (ground altitude AMSL)")  # fmt: skip
     p.add_argument("--position-sensor", action="store_true", help="fit the position sensor")
@@ -220,12 +252,12 @@ def build_quad_autopilot_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--identity", choices=("px4", "generic"), default="px4",
                    help="HEARTBEAT autopilot type; custom_mode keeps PX4's layout (what MAVSDK decodes for both)")  # fmt: skip
-    p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+    p.add_argument("--signing-key", type=readable_file, default=None, metavar="FILE",
                    help="MAVLink 2 signing key (32 raw bytes or 64 hex characters, chmod 600): sign everything "
                         "sent, act only on signed input")  # fmt: skip
     p.add_argument("--fault", action="append", type=_fault, default=[], metavar="NAME=VALUE@T",
                    help="set parameter NAME (e.g. SIM_SONAR_FAIL) to VALUE at simulated time T s; repeatable")  # fmt: skip
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seed", type=int_in_range(0), default=0, help="random seed, >= 0 (default 0)")
     p.add_argument("-v", "--verbose", action="store_true")
     return p
 
@@ -254,7 +286,7 @@ def cmd_autopilot(args) -> int:
             signing_key = load_signing_key(args.signing_key)
         except SigningKeyError as err:
             raise CliError(f"--signing-key: {err}") from None
-    vehicle = load_vehicle(args.vehicle)
+    vehicle = _vehicle(args.vehicle)
     ratio = args.plant_rate / args.rate
     if abs(ratio - round(ratio)) > 1e-9:
         raise CliError(f"--rate: the plant rate ({args.plant_rate:g} Hz) must be a whole multiple of it")
@@ -275,20 +307,27 @@ def cmd_autopilot(args) -> int:
     try:
         autopilot = Autopilot(vehicle, options)
     except ParamFileError as err:
-        raise CliError(str(err)) from None
-    except ValueError as err:  # a bad --fault (unknown parameter, value out of range)
-        raise CliError(f"--fault: {err}") from None
+        raise CliError(f"--params: {err}") from None
+    except ValueError as err:  # a bad --fault (unknown parameter, value out of range) names NAME=VALUE@T
+        is_fault = any(str(err).startswith(f"{name}=") for _, name, _ in args.fault)
+        raise CliError(f"--fault: {err}" if is_fault else str(err)) from None
     radio = None
     if args.radio_loss or args.radio_latency or args.radio_baud:
         radio = Radio(args.radio_loss, args.radio_latency / 1000.0, args.radio_baud or None,
                       np.random.default_rng(args.seed + 1))  # fmt: skip
     tlog = flight_log = None
     if args.log_dir is not None:
-        args.log_dir.mkdir(parents=True, exist_ok=True)
         stamp = _time.strftime("%Y%m%d-%H%M%S")
-        # record timestamps follow simulated time, as every MAVLink timestamp does
-        tlog = TlogWriter(args.log_dir / f"quadpilot-{stamp}.tlog", clock_us=sim_epoch_clock(lambda: autopilot.time_s))
-        flight_log = FlightLog(args.log_dir / f"quadpilot-{stamp}.csv")
+        try:
+            args.log_dir.mkdir(parents=True, exist_ok=True)
+            # record timestamps follow simulated time, as every MAVLink timestamp does
+            tlog = TlogWriter(args.log_dir / f"quadpilot-{stamp}.tlog",
+                              clock_us=sim_epoch_clock(lambda: autopilot.time_s))  # fmt: skip
+            flight_log = FlightLog(args.log_dir / f"quadpilot-{stamp}.csv")
+        except OSError as err:
+            if tlog is not None:
+                tlog.close()
+            raise CliError(f"--log-dir: {args.log_dir}: {err.strerror or err}") from None
 
     async def main() -> None:
         try:

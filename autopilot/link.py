@@ -195,6 +195,11 @@ def parse_url(url: str) -> LinkUrl:
         raise bad("too many ':'; write IPv6 addresses in brackets, e.g. udpin:[::1]:14550")
     if any(c.isspace() for c in host):
         raise bad(f"host {host!r} contains whitespace")
+    if host and all(c.isdigit() or c == "." for c in host):  # dotted digits: an IPv4 address, or nothing
+        try:
+            ipaddress.IPv4Address(host)
+        except ValueError:
+            raise bad(f"{host!r} is not an IPv4 address") from None
     if not port_text.isdigit():
         raise bad(f"port {port_text!r} is not a number")
     port = int(port_text)

@@ -26,8 +26,7 @@ import json
 import sys
 from pathlib import Path
 
-from autopilot.argtypes import int_in_range, positive_float
-from autopilot.link import parse_url
+from autopilot.argtypes import Parser, int_in_range, mavlink_url, positive_float, readable_file, writable_file
 from autopilot.mavlink.signing import SigningKeyError, load_signing_key
 from groundstation.errors import VehicleError
 from groundstation.missions import MissionFileError, read_mission, validate, write_mission
@@ -42,29 +41,22 @@ class _BadInput(Exception):
     """A bad argument or file: printed, exit status 2."""
 
 
-def _url(text: str) -> str:
-    try:
-        parse_url(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return text
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The ``quad-mission`` argument parser."""
-    p = argparse.ArgumentParser(prog="quad-mission", description="Run, upload, download, clear and check missions.")
+    p = Parser(prog="quad-mission", description="Run, upload, download, clear and check missions.")
     sub = p.add_subparsers(dest="command", required=True, metavar="{run,upload,download,clear,validate}")
 
     def link_options(sp: argparse.ArgumentParser) -> None:
-        sp.add_argument("--connect", type=_url, default=DEFAULT_URL, metavar="URL",
+        sp.add_argument("--connect", type=mavlink_url, default=DEFAULT_URL, metavar="URL",
                         help=f"udpin:HOST:PORT or udpout:HOST:PORT (default {DEFAULT_URL})")  # fmt: skip
         sp.add_argument("--connect-timeout", type=positive_float, default=15.0, metavar="S",
                         help="seconds to wait for the vehicle's heartbeat (default 15)")  # fmt: skip
-        sp.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+        sp.add_argument("--signing-key", type=readable_file, default=None, metavar="FILE",
                         help="MAVLink 2 signing key file (32 bytes or 64 hex characters, chmod 600)")  # fmt: skip
-        sp.add_argument("--sysid", type=int_in_range(1, 255), default=255, help="our system id (default 255)")
-        sp.add_argument("--target-system", type=int_in_range(1, 255), default=None, metavar="N",
-                        help="the vehicle's system id (default: the first heard)")  # fmt: skip
+        sp.add_argument("--sysid", "--target-system", dest="target_system", type=int_in_range(1, 255), default=None,
+                        metavar="N", help="the vehicle's system id, as in quad-gcs (default: the first heard)")  # fmt: skip
+        sp.add_argument("--own-sysid", type=int_in_range(1, 255), default=255, metavar="N",
+                        help="this ground station's own system id (default 255)")  # fmt: skip
 
     run = sub.add_parser("run", help="fly a mission file: upload, arm, start, follow, land, disarm")
     run.add_argument("file", type=Path, metavar="FILE")
@@ -77,7 +69,7 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("file", type=Path, metavar="FILE")
     link_options(up)
     down = sub.add_parser("download", help="download the vehicle's mission into FILE (.waypoints/.txt or .plan)")
-    down.add_argument("file", type=Path, metavar="FILE")
+    down.add_argument("file", type=writable_file, metavar="FILE")
     link_options(down)
     clear = sub.add_parser("clear", help="delete the vehicle's mission")
     clear.add_argument("file", type=Path, nargs="?", metavar="FILE", help="ignored (accepted for symmetry)")
@@ -111,7 +103,7 @@ async def _connect(args):
         except SigningKeyError as exc:
             raise _BadInput(f"--signing-key: {exc}") from None
     try:
-        return await VehicleClient.connect(args.connect, sysid=args.sysid, target_system=args.target_system,
+        return await VehicleClient.connect(args.connect, sysid=args.own_sysid, target_system=args.target_system,
                                            timeout_s=args.connect_timeout, signing_key=key)  # fmt: skip
     except VehicleError:
         raise  # no heartbeat (a TimeoutError, hence an OSError too): the job failed, the input was fine

@@ -26,6 +26,8 @@ import tempfile
 import time
 from pathlib import Path
 
+from autopilot.argtypes import Parser, int_in_range, readable_file, writable_file
+
 __all__ = ["STOP_TIMEOUT_S", "Sitl", "SitlError", "autopilot_command", "main"]
 
 #: Seconds the autopilot has to stop after SIGTERM before it is killed.
@@ -207,7 +209,7 @@ class Sitl:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
+    p = Parser(
         prog="quad-sitl",
         description="Start quad-autopilot (every option not listed here is passed to it) and the quad-gcs "
         "ground station attached to it, in this terminal; stop the autopilot when the ground station exits.",
@@ -215,11 +217,11 @@ def build_parser() -> argparse.ArgumentParser:
         "udpout:127.0.0.1:14550 for QGroundControl too). Example: quad-sitl --controller sdre --position-sensor",
         allow_abbrev=False,  # an abbreviation must never swallow an autopilot option
     )
-    p.add_argument("--gcs-port", type=int, default=0, metavar="PORT",
+    p.add_argument("--gcs-port", type=int_in_range(0, 65535), default=0, metavar="PORT",
                    help="local UDP port for the ground station (default: a free one)")  # fmt: skip
-    p.add_argument("--autopilot-log", type=Path, default=None, metavar="FILE",
+    p.add_argument("--autopilot-log", type=writable_file, default=None, metavar="FILE",
                    help="the autopilot's output (default: a new quad-sitl-*.log in the temp directory)")  # fmt: skip
-    p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+    p.add_argument("--signing-key", type=readable_file, default=None, metavar="FILE",
                    help="both ends sign with this MAVLink 2 key file (32 raw bytes or 64 hex characters, chmod 600)")  # fmt: skip
     return p
 

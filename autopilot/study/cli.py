@@ -23,11 +23,17 @@ os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 import argparse  # noqa: E402
 import json  # noqa: E402
 import math  # noqa: E402
-import signal  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from autopilot.argtypes import int_in_range, positive_float  # noqa: E402
+from autopilot.argtypes import (  # noqa: E402
+    Parser,
+    creatable_dir,
+    finite_float,
+    int_in_range,
+    option_message,
+    positive_float,
+)
 from autopilot.interrupts import caused_by_interrupt  # noqa: E402
 from autopilot.study import interrupts  # noqa: E402
 from sim.params import ParameterError, load_vehicle  # noqa: E402
@@ -99,7 +105,7 @@ def _common(p: argparse.ArgumentParser, controllers: str, default_out: str) -> N
                    help="worker processes (default: one per core; cost: 1); with --dask local, its workers")  # fmt: skip
     p.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="run on the Dask scheduler at ADDRESS (tcp://host:port), or 'local' for a LocalCluster")  # fmt: skip
-    p.add_argument("--out", type=Path, default=Path(default_out), metavar="DIR",
+    p.add_argument("--out", type=creatable_dir, default=Path(default_out), metavar="DIR",
                    help=f"report and resume store (default ./{default_out}); rerun to resume")  # fmt: skip
     p.add_argument("--json", action="store_true", help="print the summary as one JSON object (no progress bar)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -117,7 +123,7 @@ def _flight(p: argparse.ArgumentParser, duration: float) -> None:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="quad-study", description=__doc__.split("\n\n")[0])
+    parser = Parser(prog="quad-study", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="study", required=True)
 
     roa = sub.add_parser("roa", help="region of attraction: largest initial roll/pitch recovered")
@@ -151,7 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     cost.add_argument("--control-rates", default="100,200,500,1000,2000,5000,10000,20000", metavar="LIST",
                       help="control rates, Hz (ranges as in roa --angles)")  # fmt: skip
     cost.add_argument("--duration", type=positive_float, default=2.0, metavar="S", help="flight, s (default 2)")
-    cost.add_argument("--roll0", type=float, default=20.0, metavar="DEG", help="initial roll, deg (default 20)")
+    cost.add_argument("--roll0", type=finite_float, default=20.0, metavar="DEG", help="initial roll, deg (default 20)")
     cost.add_argument("--alt0", type=positive_float, default=2.0, metavar="M", help="start altitude, m")
     cost.add_argument("--trials-per-point", type=int_in_range(1), default=1, metavar="N", help="default 1")
     return parser
@@ -203,7 +209,7 @@ def make_study(args, vehicle):
             study = CostStudy(params, vehicle)
         plan = study.plan()
     except ValueError as err:  # the params' and FlightCase's checks name the argument
-        raise CliError(_option_message(str(err))) from None
+        raise CliError(option_message(str(err), _FIELD_OPTIONS)) from None
     if len(plan) > MAX_TRIALS:
         raise CliError(f"--trials-per-point: {len(plan)} trials is more than {MAX_TRIALS}")
     return study, plan
@@ -214,11 +220,6 @@ _FIELD_OPTIONS = {"duration_s": "--duration", "alt0_m": "--alt0", "control_rate_
                   "rates0_rad_s": "--rates"}  # fmt: skip
 
 
-def _option_message(message: str) -> str:
-    """A FlightCase message (``field: ...``) with the command-line option that set the field."""
-    field, _, rest = message.partition(":")
-    option = _FIELD_OPTIONS.get(field.strip())
-    return f"{option} ({field.strip()}):{rest}" if option else message
 
 
 def make_backend(args, study_name: str):
@@ -258,7 +259,10 @@ def run(args, argv: list[str], guard) -> int:
     from .report import write_report
     from .store import StoreBusyError
 
-    vehicle = load_vehicle(args.vehicle)
+    try:
+        vehicle = load_vehicle(args.vehicle)
+    except ParameterError as err:
+        raise CliError(f"--vehicle: {err}") from None
     study, plan = make_study(args, vehicle)
     backend = make_backend(args, args.study)
     if args.out.exists() and not args.out.is_dir():

@@ -32,8 +32,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from autopilot.interrupts import raise_if_interrupt
 from autopilot.headless import FlightCase, FlightResult, FlightTrace, fly, fly_traced
+from autopilot.interrupts import raise_if_interrupt
 from sim.params import Vehicle
 
 from . import interrupts

@@ -38,6 +38,7 @@ from textual.binding import Binding
 from textual.containers import Horizontal
 from textual.widgets import Footer
 
+from autopilot.argtypes import Parser, int_in_range, mavlink_url, readable_file
 from autopilot.link import parse_url
 from autopilot.mavlink._dialect import mavlink
 from groundstation.core import ClientCore, Event
@@ -554,13 +555,14 @@ class GcsApp(App):
 
 # ---------------------------------------------------------------- command line
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="quad-gcs", description="The quadpilot ground station, in the terminal.")
-    p.add_argument("--connect", default=DEFAULT_URL, metavar="URL",
+    p = Parser(prog="quad-gcs", description="The quadpilot ground station, in the terminal.")
+    p.add_argument("--connect", type=mavlink_url, default=DEFAULT_URL, metavar="URL",
                    help=f"udpin:HOST:PORT (listen) or udpout:HOST:PORT (send); default {DEFAULT_URL}")  # fmt: skip
     p.add_argument(
-        "--sysid", type=int, default=None, metavar="N", help="the vehicle's system id (default: first heard)"
+        "--sysid", type=int_in_range(1, 255), default=None, metavar="N",
+        help="the vehicle's system id (default: first heard)",
     )
-    p.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+    p.add_argument("--signing-key", type=readable_file, default=None, metavar="FILE",
                    help="MAVLink 2 signing key (32 raw bytes or 64 hex characters)")  # fmt: skip
     return p
 
@@ -580,12 +582,6 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``quad-gcs``."""
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        parse_url(args.connect)
-    except ValueError as err:
-        parser.error(f"--connect: {err}")
-    if args.sysid is not None and not 1 <= args.sysid <= 255:
-        parser.error(f"--sysid: must be in 1..255, got {args.sysid}")
     key = None
     if args.signing_key is not None:
         key = load_key_or_exit(args.signing_key, parser.prog)

@@ -24,7 +24,6 @@ from autopilot.control import (
     SdreController,
     Setpoint,
 )
-from autopilot.control.riccati import RiccatiError
 from autopilot.control.linearize import allocation_matrix, hover_linearization
 from autopilot.control.lqr import (
     GAIN_MODES,
@@ -33,6 +32,7 @@ from autopilot.control.lqr import (
     reduce,
     wrap_angle,
 )
+from autopilot.control.riccati import RiccatiError
 from autopilot.control.sdre import (
     sdc_matrices,
     sdc_matrices_vertical_thrust,

@@ -191,8 +191,8 @@ def test_refused_acks_and_warnings_are_highlighted_in_the_log():
     [
         (["--connect", "tcp:127.0.0.1:5760"], "TCP links are not supported"),
         (["--connect", "udpin:0.0.0.0:99999"], "out of range"),
-        (["--sysid", "0"], "--sysid: must be in 1..255"),
-        (["--sysid", "one"], "invalid int value"),
+        (["--sysid", "0"], "argument --sysid: must be in 1..255"),
+        (["--sysid", "one"], "argument --sysid: not an integer"),
     ],
 )
 def test_quad_gcs_refuses_bad_options(argv, words, capsys):
@@ -211,8 +211,9 @@ def test_quad_gcs_refuses_a_bad_signing_key(tmp_path, capsys):
     key.chmod(0o600)
     assert main(["--signing-key", str(key)]) == 2
     assert "--signing-key" in capsys.readouterr().err
-    assert main(["--signing-key", str(tmp_path / "missing")]) == 2
-    assert "--signing-key" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:  # a missing file is argparse's to refuse
+        main(["--signing-key", str(tmp_path / "missing")])
+    assert exc.value.code == 2 and "--signing-key" in capsys.readouterr().err
 
 
 # ------------------------------------------------------------------ failsafes and signing on screen
