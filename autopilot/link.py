@@ -213,6 +213,31 @@ def parse_url(url: str) -> LinkUrl:
     return LinkUrl(scheme, host, port, url)
 
 
+def check_listen(url: str) -> None:
+    """Bind and release the address a ``udpin`` URL listens on, as its link will (nothing for ``udpout``).
+
+    A program checks this before it opens a full-screen UI, so a busy port is
+    refused with one line instead of a screen waiting for nothing.
+
+    Raises
+    ------
+    ValueError
+        A malformed URL (:func:`parse_url`).
+    OSError
+        The address cannot be bound (the port is taken, the host is not ours); the message names the URL.
+    """
+    parsed = parse_url(url)
+    if not parsed.is_server:
+        return
+    host = parsed.host or "0.0.0.0"
+    try:
+        family, _, _, _, sockaddr = socket.getaddrinfo(host, parsed.port, type=socket.SOCK_DGRAM)[0]
+        with socket.socket(family, socket.SOCK_DGRAM) as s:
+            s.bind(sockaddr)
+    except OSError as exc:
+        raise OSError(exc.errno, f"{url}: cannot listen on UDP port {parsed.port}: {exc.strerror or exc}") from exc
+
+
 def offset_url(url: str, n: int) -> str:
     """The URL for vehicle instance ``n``: the port plus ``10 * n``.
 

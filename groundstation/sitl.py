@@ -27,6 +27,7 @@ import time
 from pathlib import Path
 
 from autopilot.argtypes import Parser, int_in_range, readable_file, writable_file
+from autopilot.link import check_listen
 
 __all__ = ["STOP_TIMEOUT_S", "Sitl", "SitlError", "autopilot_command", "main"]
 
@@ -245,6 +246,11 @@ def main(argv: list[str] | None = None) -> int:
     except SitlError as err:
         print(f"quad-sitl: error: {err}", file=sys.stderr)
         return err.status
+    try:
+        check_listen(sitl.gcs_url)  # before the autopilot starts and the UI opens
+    except OSError as err:
+        print(f"quad-sitl: error: --gcs-port: {err.strerror or err}", file=sys.stderr)
+        return 2
     print(f"quad-sitl: starting the autopilot (log: {sitl.log_path})", file=sys.stderr)
     try:
         sitl.start()

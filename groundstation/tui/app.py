@@ -39,7 +39,7 @@ from textual.containers import Horizontal
 from textual.widgets import Footer
 
 from autopilot.argtypes import Parser, int_in_range, mavlink_url, readable_file
-from autopilot.link import parse_url
+from autopilot.link import check_listen, parse_url
 from autopilot.mavlink._dialect import mavlink
 from groundstation.core import ClientCore, Event
 from groundstation.errors import CommandError, VehicleError
@@ -582,6 +582,11 @@ def main(argv: list[str] | None = None) -> int:
     """Entry point of ``quad-gcs``."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    try:
+        check_listen(args.connect)  # a busy port: one line now, not a screen waiting for nothing
+    except OSError as err:
+        print(f"{parser.prog}: error: --connect: {err.strerror or err}", file=sys.stderr)
+        return 2
     key = None
     if args.signing_key is not None:
         key = load_key_or_exit(args.signing_key, parser.prog)
