@@ -29,6 +29,7 @@ from pathlib import Path
 from autopilot.argtypes import Parser, int_in_range, mavlink_url, positive_float, readable_file, writable_file
 from autopilot.mavlink.signing import SigningKeyError, load_signing_key
 from groundstation.errors import VehicleError
+from groundstation.mission_run import plural
 from groundstation.missions import MissionFileError, read_mission, validate, write_mission
 
 __all__ = ["build_parser", "quad_mission_main"]
@@ -123,7 +124,9 @@ async def _run(args) -> int:
         raise _BadInput(f"{args.file}: the mission has no items to fly")
     client = await _connect(args)
     async with client:
-        _say(f"vehicle {client.core.vehicle[0]} on {args.connect}: {len(mission.items)} items from {args.file}")
+        if await _fence_refuses(client, mission):
+            return EXIT_FAILED
+        _say(f"vehicle {client.core.vehicle[0]} on {args.connect}: {plural(len(mission.items), 'item')} from {args.file}")
         last = [""]
 
         def progress(tracker) -> None:
@@ -139,20 +142,38 @@ async def _run(args) -> int:
     for item in report.items:
         err = "-" if item.worst_tracking_error_m is None else f"{item.worst_tracking_error_m:.2f} m"
         when = "-" if item.time_s is None else f"{item.time_s:.1f} s"
-        _say(f"  item {item.seq} {item.command}: {'reached' if item.reached else 'NOT reached'} at {when}, "
+        _say(f"  item {item.item} of {len(report.items)} {item.command}: {'reached' if item.reached else 'NOT reached'} at {when}, "
              f"worst tracking error {err}")  # fmt: skip
     if report.error:
         _say(f"failed: {report.error}")
     reached = sum(i.reached for i in report.items)
-    _say(f"{reached} of {len(report.items)} items reached; landed {report.landed}, disarmed {report.disarmed}")
+    _say(f"{reached} of {plural(len(report.items), 'item')} reached; landed {report.landed}, disarmed {report.disarmed}")
     return EXIT_OK if ok else EXIT_FAILED
+
+
+async def _fence_refuses(client, mission) -> bool:
+    """Check the mission against the vehicle's geofence: True (said why) when it must not be uploaded."""
+    from groundstation.fence_check import check_mission_fence
+
+    found, fence = await check_mission_fence(client, mission)
+    if not found:
+        return False
+    refuse = fence.action != 0
+    for line in found:
+        _say(f"{'error' if refuse else 'warning'}: geofence: {line}")
+    if refuse:
+        _say(f"not uploaded: the vehicle's GF_ACTION is {fence.action}, and PX4 rejects a mission outside its "
+             "geofence unless GF_ACTION is 0")  # fmt: skip
+    return refuse
 
 
 async def _upload(args) -> int:
     mission = _read(args.file)
     async with await _connect(args) as client:
+        if await _fence_refuses(client, mission):
+            return EXIT_FAILED
         n = await client.upload_mission(mission)
-    _say(f"uploaded {n} items from {args.file}")
+    _say(f"uploaded {plural(n, 'item')} from {args.file}")
     return EXIT_OK
 
 
@@ -171,7 +192,7 @@ async def _download(args) -> int:
     except ValueError as exc:
         _say(f"cannot write {args.file}: {exc}")
         return EXIT_FAILED
-    _say(f"downloaded {len(mission.items)} items into {args.file}")
+    _say(f"downloaded {plural(len(mission.items), 'item')} into {args.file}")
     return EXIT_OK
 
 
@@ -188,7 +209,7 @@ def _validate(args) -> int:
     where = (
         "no home" if home is None else f"home {home.latitude_deg:.7f}, {home.longitude_deg:.7f}, {home.altitude_m:g} m"
     )
-    _say(f"{args.file}: valid, {len(mission.items)} items, {where}")
+    _say(f"{args.file}: valid, {plural(len(mission.items), 'item')}, {where}")
     return EXIT_OK
 
 

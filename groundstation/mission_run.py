@@ -82,6 +82,11 @@ def item_targets_ned(mission: Mission, origin: tuple[float, float, float] | None
     return out
 
 
+def plural(n: int, word: str) -> str:
+    """``1 item``, ``2 items``, ``0 items``."""
+    return f"{n} {word}" if n == 1 else f"{n} {word}s"
+
+
 @dataclass
 class ItemReport:
     """One item's outcome.
@@ -89,7 +94,9 @@ class ItemReport:
     Attributes
     ----------
     seq : int
-        Index in the mission file (from 0).
+        Index in the mission file, from 0 (the MAVLink mission seq, home not counted).
+    item : int
+        The same item counted from 1, as every message to the user says it: ``item 1 of N`` is ``seq`` 0.
     command : str
         E.g. ``"NAV_WAYPOINT"``.
     reached : bool
@@ -107,6 +114,10 @@ class ItemReport:
     time_s: float | None = None
     vehicle_time_s: float | None = None
     worst_tracking_error_m: float | None = None
+
+    @property
+    def item(self) -> int:
+        return self.seq + 1
 
 
 @dataclass
@@ -127,8 +138,12 @@ class MissionReport:
         return bool(self.items) and all(i.reached for i in self.items)
 
     def as_dict(self) -> dict:
+        """The report as JSON-able data; each item has ``seq`` (from 0, MAVLink's) and ``item`` (from 1)."""
         d = asdict(self)
+        for row, it in zip(d["items"], self.items, strict=True):
+            row["item"] = it.item
         d["all_reached"] = self.all_reached
+        d["item_numbering"] = "item counts from 1 (as the messages do); seq is the MAVLink mission seq, from 0"
         return d
 
 
@@ -276,12 +291,12 @@ async def run_mission(client, mission: Mission, *, timeout_s: float = 300.0, fil
             now = loop.time()
             if now > deadline:
                 k = tracker.current
-                report.error = f"timeout: {timeout_s:g} s passed with item {k} of {len(mission.items)} not reached"
+                report.error = f"timeout: {timeout_s:g} s passed with item {k + 1} of {len(mission.items)} not reached"
                 break
             state = client.state
             hb = state.heartbeat
             if hb is not None and hb.time_s > armed_at and not state.armed:  # a heartbeat newer than the arm
-                report.error = f"the vehicle disarmed before item {tracker.current} was reached"
+                report.error = f"the vehicle disarmed before item {tracker.current + 1} was reached"
                 break
             if progress is not None and now >= next_progress:
                 progress(tracker)
@@ -327,7 +342,7 @@ def format_progress(tracker: MissionTracker, state) -> str:
     n = len(tracker.reports)
     k = tracker.current
     if k is None:
-        return f"all {n} items reached"
+        return f"all {plural(n, 'item')} reached"
     dist = tracker.distance_to_current_m()
     alt = state.altitude_m
     parts = [f"item {k + 1} of {n} ({tracker.reports[k].command})"]

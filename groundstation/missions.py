@@ -231,7 +231,8 @@ class MissionFileError(ValueError):
 
     Notes
     -----
-    ``str(err)`` holds all four: ``"path: line 3: param1: ..."``.
+    ``str(err)`` holds all four: ``"path: line 3: param1: ..."``, or
+    ``"path: mission.items[2].command: ..."`` when the JSON path ends with the field.
     """
 
     def __init__(self, path: str, location: int | str, field: str, message: str):
@@ -240,7 +241,9 @@ class MissionFileError(ValueError):
         self.field = field
         self.message = message
         where = f"line {location}" if isinstance(location, int) else str(location)
-        super().__init__(f"{self.path}: {where}: {field}: {message}")
+        if where != field and not where.endswith(f".{field}"):  # a JSON path already ends with its field
+            where = f"{where}: {field}"
+        super().__init__(f"{self.path}: {where}: {message}")
 
 
 @dataclass(frozen=True)

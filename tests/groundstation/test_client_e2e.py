@@ -235,6 +235,40 @@ def test_quad_mission_run_reaches_every_item(autopilot):
     for item in summary["items"]:
         assert item["reached"] and 0 <= item["worst_tracking_error_m"] < 2.0, item
     assert re.search(r"item [1-6] of 6 \(NAV_[A-Z]+\), distance to next [0-9.]+ m, altitude", r.stderr), r.stderr
+    # progress and summary count alike, from 1; the JSON keeps MAVLink's seq (from 0) beside it
+    assert "item 1 of 6 NAV_TAKEOFF: reached" in r.stderr and "item 6 of 6 NAV_LAND: reached" in r.stderr
+    assert "item 0 " not in r.stderr
+    assert [(i["item"], i["seq"]) for i in summary["items"]] == [(k + 1, k) for k in range(6)]
+    assert "from 1" in summary["item_numbering"]
+
+
+def test_a_mission_beyond_the_vehicles_geofence_is_refused_as_px4_does(autopilot, tmp_path, capsys):
+    """GF_MAX_HOR_DIST 50 m (the default), GF_ACTION 3: a waypoint 80 m out is not uploaded (exit 1, says why)."""
+    out = Mission((MissionItem(M.MAV_CMD_NAV_TAKEOFF, M.MAV_FRAME_LOCAL_NED, 0, 0, 0, math.nan, 0, 0, -2),
+                   MissionItem(M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_LOCAL_NED, 0, 0, 0, math.nan, 80.0, 0, -2)))  # fmt: skip
+    path = tmp_path / "far.plan"
+    write_mission(out, path)
+    one = tmp_path / "one.plan"
+    write_mission(Mission(out.items[:1]), one)
+    status, err = mission_cli(capsys, "validate", str(one))
+    assert status == 0 and "valid, 1 item," in err
+    r, _ = run_tool(autopilot, quad_mission("upload", str(path), "--connect", autopilot.tool_url,
+                                            "--connect-timeout", "30"))  # fmt: skip
+    assert r.returncode == 1, r.stderr
+    assert "item 2 of 2 is 80.0 m from home, beyond GF_MAX_HOR_DIST 50 m" in r.stderr
+    assert "not uploaded" in r.stderr and "GF_ACTION is 3" in r.stderr
+
+
+def test_fence_violations_are_counted_from_1_and_off_at_0():
+    from groundstation.fence_check import Fence, violations
+
+    m = Mission((MissionItem(M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_LOCAL_NED, 0, 0, 0, math.nan, 30.0, 40.0, -60.0),))
+    assert violations(m, None, (0.0, 0.0, 0.0), Fence(50.0, 100.0, 3)) == []
+    assert violations(m, None, (0.0, 0.0, 0.0), Fence(49.0, 50.0, 3)) == [
+        "item 1 of 1 is 50.0 m from home, beyond GF_MAX_HOR_DIST 49 m",
+        "item 1 of 1 is 60.0 m above home, beyond GF_MAX_VER_DIST 50 m",
+    ]
+    assert violations(m, None, (0.0, 0.0, 0.0), Fence(0.0, 0.0, 3)) == []  # 0: that limit is off
 
 
 def test_quad_mission_run_fails_when_an_item_is_not_reached(autopilot, tmp_path):

@@ -561,12 +561,20 @@ def plan_error(doc_or_text, tmp_path) -> MissionFileError:
     err = info.value
     assert err.path == str(path)
     s = str(err)
-    assert str(path) in s and str(err.location) in s and f": {err.field}:" in s and err.message in s
+    assert str(path) in s and str(err.location) in s and err.field in s and err.message in s
+    assert s.count(f"{err.field}:") == 1  # the field once, not "version: version: ..."
     return err
 
 
 def qgc_doc():
     return copy.deepcopy(json.loads(QGC_PLAN))
+
+
+def test_a_plan_error_names_its_json_path_once(tmp_path):
+    doc = qgc_doc()
+    del doc["version"]
+    err = plan_error(doc, tmp_path)
+    assert str(err) == f"{tmp_path / 'bad.plan'}: version: missing required key 'version'"
 
 
 def test_plan_not_json(tmp_path):
