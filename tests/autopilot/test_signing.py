@@ -183,8 +183,9 @@ def test_unsafe_or_malformed_key_file_is_refused_with_exit_2(tmp_path, capsys, m
     assert quad_autopilot_main(["--signing-key", str(key), "--duration", "0.01"]) == 2
     err = capsys.readouterr().err
     assert "--signing-key" in err and words in err and str(key) in err
-    assert quad_autopilot_main(["--signing-key", str(tmp_path / "missing")]) == 2
-    assert "cannot read" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as exc:  # a missing file is argparse's to refuse, naming the option
+        quad_autopilot_main(["--signing-key", str(tmp_path / "missing")])
+    assert exc.value.code == 2 and "argument --signing-key: no such file" in capsys.readouterr().err
 
 
 def test_listening_beyond_loopback_warns_unless_signed(tmp_path, capsys):

@@ -111,11 +111,10 @@ def test_bad_autopilot_options_are_its_own_clear_error(argv, words, tmp_path, ca
 
 
 def test_bad_sitl_options_exit_non_zero(capsys, tmp_path):
-    assert main(["--gcs-port", "70000", "--autopilot-log", str(tmp_path / "x.log")]) == 2
-    assert "--gcs-port: 70000 is out of range" in capsys.readouterr().err
-    with pytest.raises(SystemExit) as exc:
-        main(["--gcs-port", "many"])
-    assert exc.value.code == 2
+    for value in ("70000", "many"):
+        with pytest.raises(SystemExit) as exc:
+            main(["--gcs-port", value, "--autopilot-log", str(tmp_path / "x.log")])
+        assert exc.value.code == 2 and "argument --gcs-port" in capsys.readouterr().err
 
 
 def test_quad_sitl_in_a_terminal_quits_with_ctrl_q_and_leaves_no_autopilot(tmp_path):
