@@ -50,3 +50,15 @@ def test_argparse_names_the_option():
     p.add_argument("--sysid", type=int_in_range(1, 254))
     with pytest.raises(argparse.ArgumentError, match="argument --sysid: must be in 1..254, got '0'"):
         p.parse_args(["--sysid", "0"])
+
+
+def test_the_shared_parser_prints_one_line_without_the_usage(capsys):
+    from autopilot.argtypes import Parser
+
+    p = Parser(prog="x")
+    sub = p.add_subparsers(dest="cmd", required=True)
+    sub.add_parser("fly").add_argument("--seed", type=int_in_range(0))
+    with pytest.raises(SystemExit) as exc:
+        p.parse_args(["fly", "--seed", "-1"])
+    assert exc.value.code == 2
+    assert capsys.readouterr().err == "x fly: error: argument --seed: must be >= 0, got '-1' (see x fly --help)\n"
