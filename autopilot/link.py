@@ -203,6 +203,11 @@ def parse_url(url: str) -> LinkUrl:
         raise bad("too many ':'; write IPv6 addresses in brackets, e.g. udpin:[::1]:14550")
     if any(c.isspace() for c in host):
         raise bad(f"host {host!r} contains whitespace")
+    if host and all(c.isdigit() or c == "." for c in host):  # dotted digits: an IPv4 address, or nothing
+        try:
+            ipaddress.IPv4Address(host)
+        except ValueError:
+            raise bad(f"{host!r} is not an IPv4 address") from None
     if not port_text.isdigit():
         raise bad(f"port {port_text!r} is not a number")
     port = int(port_text)
@@ -214,6 +219,31 @@ def parse_url(url: str) -> LinkUrl:
         if port == 0:
             raise bad(f"{scheme} needs a destination port (1..65535), not 0")
     return LinkUrl(scheme, host, port, url)
+
+
+def check_listen(url: str) -> None:
+    """Bind and release the address a ``udpin`` URL listens on, as its link will (nothing for ``udpout``).
+
+    A program checks this before it opens a full-screen UI, so a busy port is
+    refused with one line instead of a screen waiting for nothing.
+
+    Raises
+    ------
+    ValueError
+        A malformed URL (:func:`parse_url`).
+    OSError
+        The address cannot be bound (the port is taken, the host is not ours); the message names the URL.
+    """
+    parsed = parse_url(url)
+    if not parsed.is_server:
+        return
+    host = parsed.host or "0.0.0.0"
+    try:
+        family, _, _, _, sockaddr = socket.getaddrinfo(host, parsed.port, type=socket.SOCK_DGRAM)[0]
+        with socket.socket(family, socket.SOCK_DGRAM) as s:
+            s.bind(sockaddr)
+    except OSError as exc:
+        raise OSError(exc.errno, f"{url}: cannot listen on UDP port {parsed.port}: {exc.strerror or exc}") from exc
 
 
 def offset_url(url: str, n: int) -> str:

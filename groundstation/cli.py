@@ -26,10 +26,10 @@ import json
 import sys
 from pathlib import Path
 
-from autopilot.argtypes import int_in_range, positive_float
-from autopilot.link import parse_url
+from autopilot.argtypes import Parser, int_in_range, mavlink_url, positive_float, readable_file, writable_file
 from autopilot.mavlink.signing import SigningKeyError, load_signing_key
 from groundstation.errors import VehicleError
+from groundstation.mission_run import plural
 from groundstation.missions import MissionFileError, read_mission, validate, write_mission
 
 __all__ = ["build_parser", "quad_mission_main"]
@@ -42,29 +42,22 @@ class _BadInput(Exception):
     """A bad argument or file: printed, exit status 2."""
 
 
-def _url(text: str) -> str:
-    try:
-        parse_url(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-    return text
-
-
 def build_parser() -> argparse.ArgumentParser:
     """The ``quad-mission`` argument parser."""
-    p = argparse.ArgumentParser(prog="quad-mission", description="Run, upload, download, clear and check missions.")
+    p = Parser(prog="quad-mission", description="Run, upload, download, clear and check missions.")
     sub = p.add_subparsers(dest="command", required=True, metavar="{run,upload,download,clear,validate}")
 
     def link_options(sp: argparse.ArgumentParser) -> None:
-        sp.add_argument("--connect", type=_url, default=DEFAULT_URL, metavar="URL",
+        sp.add_argument("--connect", type=mavlink_url, default=DEFAULT_URL, metavar="URL",
                         help=f"udpin:HOST:PORT or udpout:HOST:PORT (default {DEFAULT_URL})")  # fmt: skip
         sp.add_argument("--connect-timeout", type=positive_float, default=15.0, metavar="S",
                         help="seconds to wait for the vehicle's heartbeat (default 15)")  # fmt: skip
-        sp.add_argument("--signing-key", type=Path, default=None, metavar="FILE",
+        sp.add_argument("--signing-key", type=readable_file, default=None, metavar="FILE",
                         help="MAVLink 2 signing key file (32 bytes or 64 hex characters, chmod 600)")  # fmt: skip
-        sp.add_argument("--sysid", type=int_in_range(1, 255), default=255, help="our system id (default 255)")
-        sp.add_argument("--target-system", type=int_in_range(1, 255), default=None, metavar="N",
-                        help="the vehicle's system id (default: the first heard)")  # fmt: skip
+        sp.add_argument("--sysid", "--target-system", dest="target_system", type=int_in_range(1, 255), default=None,
+                        metavar="N", help="the vehicle's system id, as in quad-gcs (default: the first heard)")  # fmt: skip
+        sp.add_argument("--own-sysid", type=int_in_range(1, 255), default=255, metavar="N",
+                        help="this ground station's own system id (default 255)")  # fmt: skip
 
     run = sub.add_parser("run", help="fly a mission file: upload, arm, start, follow, land, disarm")
     run.add_argument("file", type=Path, metavar="FILE")
@@ -77,7 +70,7 @@ def build_parser() -> argparse.ArgumentParser:
     up.add_argument("file", type=Path, metavar="FILE")
     link_options(up)
     down = sub.add_parser("download", help="download the vehicle's mission into FILE (.waypoints/.txt or .plan)")
-    down.add_argument("file", type=Path, metavar="FILE")
+    down.add_argument("file", type=writable_file, metavar="FILE")
     link_options(down)
     clear = sub.add_parser("clear", help="delete the vehicle's mission")
     clear.add_argument("file", type=Path, nargs="?", metavar="FILE", help="ignored (accepted for symmetry)")
@@ -111,7 +104,7 @@ async def _connect(args):
         except SigningKeyError as exc:
             raise _BadInput(f"--signing-key: {exc}") from None
     try:
-        return await VehicleClient.connect(args.connect, sysid=args.sysid, target_system=args.target_system,
+        return await VehicleClient.connect(args.connect, sysid=args.own_sysid, target_system=args.target_system,
                                            timeout_s=args.connect_timeout, signing_key=key)  # fmt: skip
     except VehicleError:
         raise  # no heartbeat (a TimeoutError, hence an OSError too): the job failed, the input was fine
@@ -131,7 +124,9 @@ async def _run(args) -> int:
         raise _BadInput(f"{args.file}: the mission has no items to fly")
     client = await _connect(args)
     async with client:
-        _say(f"vehicle {client.core.vehicle[0]} on {args.connect}: {len(mission.items)} items from {args.file}")
+        if await _fence_refuses(client, mission):
+            return EXIT_FAILED
+        _say(f"vehicle {client.core.vehicle[0]} on {args.connect}: {plural(len(mission.items), 'item')} from {args.file}")
         last = [""]
 
         def progress(tracker) -> None:
@@ -147,20 +142,38 @@ async def _run(args) -> int:
     for item in report.items:
         err = "-" if item.worst_tracking_error_m is None else f"{item.worst_tracking_error_m:.2f} m"
         when = "-" if item.time_s is None else f"{item.time_s:.1f} s"
-        _say(f"  item {item.seq} {item.command}: {'reached' if item.reached else 'NOT reached'} at {when}, "
+        _say(f"  item {item.item} of {len(report.items)} {item.command}: {'reached' if item.reached else 'NOT reached'} at {when}, "
              f"worst tracking error {err}")  # fmt: skip
     if report.error:
         _say(f"failed: {report.error}")
     reached = sum(i.reached for i in report.items)
-    _say(f"{reached} of {len(report.items)} items reached; landed {report.landed}, disarmed {report.disarmed}")
+    _say(f"{reached} of {plural(len(report.items), 'item')} reached; landed {report.landed}, disarmed {report.disarmed}")
     return EXIT_OK if ok else EXIT_FAILED
+
+
+async def _fence_refuses(client, mission) -> bool:
+    """Check the mission against the vehicle's geofence: True (said why) when it must not be uploaded."""
+    from groundstation.fence_check import check_mission_fence
+
+    found, fence = await check_mission_fence(client, mission)
+    if not found:
+        return False
+    refuse = fence.action != 0
+    for line in found:
+        _say(f"{'error' if refuse else 'warning'}: geofence: {line}")
+    if refuse:
+        _say(f"not uploaded: the vehicle's GF_ACTION is {fence.action}, and PX4 rejects a mission outside its "
+             "geofence unless GF_ACTION is 0")  # fmt: skip
+    return refuse
 
 
 async def _upload(args) -> int:
     mission = _read(args.file)
     async with await _connect(args) as client:
+        if await _fence_refuses(client, mission):
+            return EXIT_FAILED
         n = await client.upload_mission(mission)
-    _say(f"uploaded {n} items from {args.file}")
+    _say(f"uploaded {plural(n, 'item')} from {args.file}")
     return EXIT_OK
 
 
@@ -179,7 +192,7 @@ async def _download(args) -> int:
     except ValueError as exc:
         _say(f"cannot write {args.file}: {exc}")
         return EXIT_FAILED
-    _say(f"downloaded {len(mission.items)} items into {args.file}")
+    _say(f"downloaded {plural(len(mission.items), 'item')} into {args.file}")
     return EXIT_OK
 
 
@@ -196,7 +209,7 @@ def _validate(args) -> int:
     where = (
         "no home" if home is None else f"home {home.latitude_deg:.7f}, {home.longitude_deg:.7f}, {home.altitude_m:g} m"
     )
-    _say(f"{args.file}: valid, {len(mission.items)} items, {where}")
+    _say(f"{args.file}: valid, {plural(len(mission.items), 'item')}, {where}")
     return EXIT_OK
 
 
