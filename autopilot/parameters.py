@@ -3,7 +3,9 @@
 Names follow PX4 where a client reads them (MAVSDK writes ``MIS_TAKEOFF_ALT``,
 reads ``MPC_XY_CRUISE`` and ``RTL_RETURN_ALT``); our own carry a ``QP_``,
 ``LQR_``, ``KF_`` or ``SIM_`` prefix.  The order of this table fixes
-the protocol's ``param_index``: append, never insert.
+the protocol's ``param_index``: append, never insert.  Each parameter's unit
+and description are in `autopilot.mavlink.param_meta` (the ground station
+shows them too).
 
 LQR weights are Bryson's-rule maximum deviations (``Q = diag(1/x_max^2)``,
 ``R = diag(1/u_max^2)``), the form a control engineer tunes by.
@@ -18,6 +20,7 @@ from autopilot.control.lqr import LqrWeights
 from autopilot.estimation.model import EstimatorNoise
 from autopilot.failsafes import BATTERY_ACTIONS, GEOFENCE_ACTIONS, Action, FailsafeConfig
 from autopilot.mavlink._dialect import mavlink
+from autopilot.mavlink.param_meta import PARAM_META
 from autopilot.mavlink.params import ParamSpec, ParamStore
 from autopilot.modes import OFFBOARD_LOSS_ACTIONS, ModeConfig
 
@@ -32,107 +35,95 @@ _M = ModeConfig()
 _F = FailsafeConfig()
 
 
-def _r(name, default, low, high, unit, description):
-    return ParamSpec(name, REAL32, default, low, high, description, unit)
+def _spec(name, param_type, default, low, high):
+    meta = PARAM_META.get(name)
+    if meta is None:
+        raise KeyError(f"parameter {name}: no unit and description in autopilot.mavlink.param_meta")
+    return ParamSpec(name, param_type, default, low, high, meta.description, meta.unit)
 
 
-def _i(name, default, low, high, description, unit=""):
-    return ParamSpec(name, INT32, default, low, high, description, unit)
+def _r(name, default, low, high):
+    return _spec(name, REAL32, default, low, high)
+
+
+def _i(name, default, low, high):
+    return _spec(name, INT32, default, low, high)
 
 
 SPECS: tuple[ParamSpec, ...] = (
     # --- controller
-    _i("QP_CTRL", 0, 0, 1, "active controller: 0 LQG (LQR on the Kalman estimate), 1 SDRE"),
-    _r("QP_CTRL_RATE", 500.0, 50.0, 2000.0, "Hz", "control (sampling) rate; takes effect at once"),
+    _i("QP_CTRL", 0, 0, 1),
+    _r("QP_CTRL_RATE", 500.0, 50.0, 2000.0),
     # --- LQR / SDRE weights (Bryson maximum deviations)
-    _r("LQR_MAX_XY", _W.horizontal_position_m, 0.01, 100.0, "m", "Q: horizontal position deviation"),
-    _r("LQR_MAX_Z", _W.altitude_m, 0.01, 100.0, "m", "Q: altitude deviation"),
-    _r("LQR_MAX_VXY", _W.horizontal_velocity_m_s, 0.01, 100.0, "m/s", "Q: horizontal velocity deviation"),
-    _r("LQR_MAX_VZ", _W.vertical_velocity_m_s, 0.01, 100.0, "m/s", "Q: vertical velocity deviation"),
-    _r("LQR_MAX_ATT", _W.roll_pitch_rad, 0.01, 3.0, "rad", "Q: roll and pitch deviation"),
-    _r("LQR_MAX_YAW", _W.yaw_rad, 0.01, 3.2, "rad", "Q: yaw deviation"),
-    _r("LQR_MAX_RATE", _W.roll_pitch_rate_rad_s, 0.01, 50.0, "rad/s", "Q: roll and pitch rate"),
-    _r("LQR_MAX_YAWRATE", _W.yaw_rate_rad_s, 0.01, 50.0, "rad/s", "Q: yaw rate"),
-    _r("LQR_MAX_ZINT", _W.altitude_integral_m_s, 0.01, 100.0, "m s", "Q: altitude-error integral"),
-    _r("LQR_MAX_THR", _W.collective_n, 0.01, 100.0, "N", "R: collective thrust deviation"),
-    _r("LQR_MAX_TRP", _W.roll_pitch_torque_n_m, 1e-4, 10.0, "N m", "R: roll and pitch torque"),
-    _r("LQR_MAX_TYAW", _W.yaw_torque_n_m, 1e-4, 10.0, "N m", "R: yaw torque"),
+    _r("LQR_MAX_XY", _W.horizontal_position_m, 0.01, 100.0),
+    _r("LQR_MAX_Z", _W.altitude_m, 0.01, 100.0),
+    _r("LQR_MAX_VXY", _W.horizontal_velocity_m_s, 0.01, 100.0),
+    _r("LQR_MAX_VZ", _W.vertical_velocity_m_s, 0.01, 100.0),
+    _r("LQR_MAX_ATT", _W.roll_pitch_rad, 0.01, 3.0),
+    _r("LQR_MAX_YAW", _W.yaw_rad, 0.01, 3.2),
+    _r("LQR_MAX_RATE", _W.roll_pitch_rate_rad_s, 0.01, 50.0),
+    _r("LQR_MAX_YAWRATE", _W.yaw_rate_rad_s, 0.01, 50.0),
+    _r("LQR_MAX_ZINT", _W.altitude_integral_m_s, 0.01, 100.0),
+    _r("LQR_MAX_THR", _W.collective_n, 0.01, 100.0),
+    _r("LQR_MAX_TRP", _W.roll_pitch_torque_n_m, 1e-4, 10.0),
+    _r("LQR_MAX_TYAW", _W.yaw_torque_n_m, 1e-4, 10.0),
     # --- Kalman filter noise figures
-    _r("KF_ACC_XY", 0.3, 1e-4, 100.0, "m/s^2/sqrt(Hz)", "process noise: horizontal acceleration"),
-    _r("KF_ACC_Z", 0.1, 1e-4, 100.0, "m/s^2/sqrt(Hz)", "process noise: vertical acceleration"),
-    _r("KF_ANG_ACC", 1.0, 1e-4, 1000.0, "rad/s^2/sqrt(Hz)", "process noise: angular acceleration"),
-    _r("KF_ATT_NOISE", 0.0, 0.0, 1.0, "rad", "fusion attitude sigma (0: derived from the IMU)"),
-    _r("KF_SONAR_NOISE", 0.0, 0.0, 1.0, "m", "ultrasonic sigma (0: derived from the sensor)"),
-    _r("KF_GATE", 0.999, 0.5, 0.999999, "", "chi-square gate probability for innovations"),
+    _r("KF_ACC_XY", 0.3, 1e-4, 100.0),
+    _r("KF_ACC_Z", 0.1, 1e-4, 100.0),
+    _r("KF_ANG_ACC", 1.0, 1e-4, 1000.0),
+    _r("KF_ATT_NOISE", 0.0, 0.0, 1.0),
+    _r("KF_SONAR_NOISE", 0.0, 0.0, 1.0),
+    _r("KF_GATE", 0.999, 0.5, 0.999999),
     # --- SDRE options
-    _i("SDRE_FACTOR", 0, 0, 1, "SDC factorisation: 0 vertical thrust (default), 1 wrench"),
-    _i("SDRE_TILT_Q", 0, 0, 1, "1: fade the translational weights beyond 20 deg of tilt (Q(x) hook)"),
+    _i("SDRE_FACTOR", 0, 0, 1),
+    _i("SDRE_TILT_Q", 0, 0, 1),
     # --- flight (PX4 names)
-    _r("MIS_TAKEOFF_ALT", _M.takeoff_altitude_m, 0.3, 30.0, "m", "takeoff altitude above home"),
-    _r("MPC_XY_CRUISE", _M.cruise_speed_m_s, 0.1, 15.0, "m/s", "horizontal cruise speed"),
-    _r("MPC_Z_VEL_MAX_UP", _M.climb_speed_m_s, 0.1, 5.0, "m/s", "climb speed"),
-    _r("MPC_LAND_SPEED", _M.land_speed_m_s, 0.1, 3.0, "m/s", "landing descent speed"),
-    _r("RTL_RETURN_ALT", _M.rtl_altitude_m, 0.5, 30.0, "m", "return altitude above home"),
-    _r("NAV_ACC_RAD", _M.acceptance_radius_m, 0.05, 10.0, "m", "default waypoint acceptance radius"),
-    _r("MPC_MAN_TILT_MAX", math.degrees(_M.manual_tilt_max_rad), 5.0, 60.0, "deg", "manual tilt at full stick"),
+    _r("MIS_TAKEOFF_ALT", _M.takeoff_altitude_m, 0.3, 30.0),
+    _r("MPC_XY_CRUISE", _M.cruise_speed_m_s, 0.1, 15.0),
+    _r("MPC_Z_VEL_MAX_UP", _M.climb_speed_m_s, 0.1, 5.0),
+    _r("MPC_LAND_SPEED", _M.land_speed_m_s, 0.1, 3.0),
+    _r("RTL_RETURN_ALT", _M.rtl_altitude_m, 0.5, 30.0),
+    _r("NAV_ACC_RAD", _M.acceptance_radius_m, 0.05, 10.0),
+    _r("MPC_MAN_TILT_MAX", math.degrees(_M.manual_tilt_max_rad), 5.0, 60.0),
     # --- failsafes of the mode machine
-    _r("COM_OF_LOSS_T", _M.offboard_timeout_s, 0.1, 60.0, "s", "offboard setpoint loss timeout (then hold)"),
-    _r("COM_RC_LOSS_T", _M.rc_timeout_s, 0.1, 60.0, "s", "RC override timeout (then sticks released)"),
-    _r("BAT_LOW_THR", 0.2, 0.05, 0.5, "", "low battery state of charge"),
-    _r("COM_DISARM_LAND", _M.disarm_after_land_s, 0.0, 60.0, "s", "auto-disarm after landing"),
-    _r("COM_DISARM_PRFLT", _M.disarm_preflight_s, 0.0, 600.0, "s", "auto-disarm when not taking off"),
+    _r("COM_OF_LOSS_T", _M.offboard_timeout_s, 0.1, 60.0),
+    _r("COM_RC_LOSS_T", _M.rc_timeout_s, 0.1, 60.0),
+    _r("BAT_LOW_THR", 0.2, 0.05, 0.5),
+    _r("COM_DISARM_LAND", _M.disarm_after_land_s, 0.0, 60.0),
+    _r("COM_DISARM_PRFLT", _M.disarm_preflight_s, 0.0, 600.0),
     # --- geofence
-    _r("GF_MAX_HOR_DIST", _M.geofence_radius_m, 0.0, 10000.0, "m", "fence radius around home (0: off)"),
-    _r("GF_MAX_VER_DIST", _M.geofence_altitude_m, 0.0, 1000.0, "m", "fence height above home (0: off)"),
+    _r("GF_MAX_HOR_DIST", _M.geofence_radius_m, 0.0, 10000.0),
+    _r("GF_MAX_VER_DIST", _M.geofence_altitude_m, 0.0, 1000.0),
     # --- link
-    _i("MAV_GCS_SYSID", 255, 1, 255, "the only system allowed to send RC override and manual control"),
+    _i("MAV_GCS_SYSID", 255, 1, 255),
     # --- simulator
-    _r("SIM_WIND_SPD", 0.0, 0.0, 30.0, "m/s", "mean wind speed"),
-    _r("SIM_WIND_DIR", 0.0, 0.0, 360.0, "deg", "direction the wind blows from, clockwise from north"),
-    _r("SIM_WIND_TURB", 0.0, 0.0, 10.0, "m/s", "turbulence sigma"),
-    _r("SIM_TOSS_RATE", 0.0, 0.0, 10.0, "1/s", "random tosses per second"),
-    _r("SIM_TOSS_TORQ", 0.05, 0.0, 2.0, "N m", "toss torque"),
+    _r("SIM_WIND_SPD", 0.0, 0.0, 30.0),
+    _r("SIM_WIND_DIR", 0.0, 0.0, 360.0),
+    _r("SIM_WIND_TURB", 0.0, 0.0, 10.0),
+    _r("SIM_TOSS_RATE", 0.0, 0.0, 10.0),
+    _r("SIM_TOSS_TORQ", 0.05, 0.0, 2.0),
     # --- failsafes (autopilot.failsafes; PX4 names and numbers where PX4 has them)
-    _r("COM_DL_LOSS_T", _F.gcs_timeout_s, 1.0, 300.0, "s", "GCS heartbeat loss timeout, link (wall-clock) time"),
-    _i("NAV_DLL_ACT", int(_F.gcs_action), 0, 3, "GCS loss action after the hold: 0 none, 1 hold, 2 return, 3 land"),
-    _r("COM_FAIL_ACT_T", _F.action_delay_s, 0.0, 25.0, "s", "hold this long before the GCS-loss/battery action"),
-    _i(
-        "COM_LOW_BAT_ACT",
-        _F.battery_action,
-        0,
-        3,
-        "battery: 0 warning, 1 return, 2 land, 3 return at critical and land at emergency charge",
-    ),  # fmt: skip
-    _r("BAT_CRIT_THR", _F.battery_critical, 0.05, 0.5, "", "critical battery state of charge (COM_LOW_BAT_ACT)"),
-    _r("BAT_EMERGEN_THR", _F.battery_emergency, 0.03, 0.5, "", "emergency battery state of charge (land)"),
-    _i("GF_ACTION", _F.geofence_action, 0, 5, "geofence breach: 0 none, 1 warning, 2 hold, 3 return, 5 land"),
-    _i(
-        "COM_OBL_RC_ACT",
-        _M.offboard_loss_action,
-        0,
-        5,
-        "offboard loss: 0 position hold, 1 altitude hold, 3 return, 4 land, 5 hold",
-    ),  # fmt: skip
-    _r("QP_SONAR_LOSS_T", _F.ultrasonic_timeout_s, 0.1, 30.0, "s", "no ultrasonic ranging this long: land"),
-    _r(
-        "QP_EST_REJ",
-        _F.estimator_reject_fraction,
-        0.05,
-        1.0,
-        "",
-        "estimator failsafe (land): fraction of IMU/ultrasonic readings gated out (1: off)",
-    ),  # fmt: skip
-    _r("QP_EST_WIN_T", _F.estimator_window_s, 0.2, 10.0, "s", "estimator failsafe: over this window"),
+    _r("COM_DL_LOSS_T", _F.gcs_timeout_s, 1.0, 300.0),
+    _i("NAV_DLL_ACT", int(_F.gcs_action), 0, 3),
+    _r("COM_FAIL_ACT_T", _F.action_delay_s, 0.0, 25.0),
+    _i("COM_LOW_BAT_ACT", _F.battery_action, 0, 3),
+    _r("BAT_CRIT_THR", _F.battery_critical, 0.05, 0.5),
+    _r("BAT_EMERGEN_THR", _F.battery_emergency, 0.03, 0.5),
+    _i("GF_ACTION", _F.geofence_action, 0, 5),
+    _i("COM_OBL_RC_ACT", _M.offboard_loss_action, 0, 5),
+    _r("QP_SONAR_LOSS_T", _F.ultrasonic_timeout_s, 0.1, 30.0),
+    _r("QP_EST_REJ", _F.estimator_reject_fraction, 0.05, 1.0),
+    _r("QP_EST_WIN_T", _F.estimator_window_s, 0.2, 10.0),
     # --- fault injection (simulator; durations in simulated seconds)
-    _r("SIM_NOISE_SCALE", 1.0, 0.0, 10.0, "", "every sensor's white noise times this"),
-    _r("SIM_GYR_BIAS_X", 0.0, -2.0, 2.0, "rad/s", "gyro bias added, body FRD x (a step when changed)"),
-    _r("SIM_GYR_BIAS_Y", 0.0, -2.0, 2.0, "rad/s", "gyro bias added, body FRD y"),
-    _r("SIM_GYR_BIAS_Z", 0.0, -2.0, 2.0, "rad/s", "gyro bias added, body FRD z"),
-    _i("SIM_ACC_STUCK", 0, 0, 1, "1: the accelerometer repeats its last reading"),
-    _i("SIM_SONAR_FAIL", 0, 0, 1, "1: every ultrasonic ranging is lost"),
-    _i("SIM_ENGINE_FAIL", 0, 0, 15, "motors losing thrust, bitmask (bit 0 = motor 1)"),
-    _r("SIM_ENGINE_MUL", 1.0, 0.0, 1.0, "", "fraction of its thrust a failed motor still gives"),
-    _r("SIM_LINK_BLK", 0.0, 0.0, 600.0, "s", "radio blackout for this long from when set (back to 0 after)"),
+    _r("SIM_NOISE_SCALE", 1.0, 0.0, 10.0),
+    _r("SIM_GYR_BIAS_X", 0.0, -2.0, 2.0),
+    _r("SIM_GYR_BIAS_Y", 0.0, -2.0, 2.0),
+    _r("SIM_GYR_BIAS_Z", 0.0, -2.0, 2.0),
+    _i("SIM_ACC_STUCK", 0, 0, 1),
+    _i("SIM_SONAR_FAIL", 0, 0, 1),
+    _i("SIM_ENGINE_FAIL", 0, 0, 15),
+    _r("SIM_ENGINE_MUL", 1.0, 0.0, 1.0),
+    _r("SIM_LINK_BLK", 0.0, 0.0, 600.0),
 )
 
 

@@ -22,6 +22,7 @@ from typing import Any
 
 from autopilot.mavlink._dialect import mavlink
 from groundstation.modes import mode_name
+from groundstation.realtime import Pace, PaceMeter
 
 __all__ = [
     "Attitude",
@@ -34,6 +35,7 @@ __all__ = [
     "LinkHealth",
     "LocalPosition",
     "MissionProgress",
+    "Pace",
     "RadioStatus",
     "RcChannels",
     "RotorOutputs",
@@ -373,6 +375,7 @@ class VehicleState:
     radio: RadioStatus | None = None
     mission: MissionProgress | None = None
     vfr_hud: VfrHud | None = None
+    pace: Pace | None = None  # the vehicle's clock against ours (real-time factor), from ATTITUDE's time_boot_ms
     landed_state_value: int | None = None  # MAV_LANDED_STATE from EXTENDED_SYS_STATE
     landed_state_time_s: float | None = None  # when that EXTENDED_SYS_STATE arrived (receiver clock)
 
@@ -453,6 +456,7 @@ class TelemetryTracker:
         self._named_limit = named_value_limit
         self._reached: set[int] = set()
         self._battery_status_seen = False
+        self._pace = PaceMeter()
         self.version = 0  # bumps on every change (UIs can skip redraws)
 
     def reset_mission_progress(self) -> None:
@@ -503,6 +507,8 @@ class TelemetryTracker:
     def _on_attitude(self, m, t: float) -> None:
         self._records["attitude"] = Attitude(t, m.time_boot_ms / 1000.0, _f(m.roll), _f(m.pitch), _f(m.yaw),
                                              _f(m.rollspeed), _f(m.pitchspeed), _f(m.yawspeed))  # fmt: skip
+        self._pace.add_clock(m.time_boot_ms / 1000.0, t)  # the most frequent stamped message every autopilot sends
+        self._records["pace"] = self._pace.pace()
 
     def _on_local_position_ned(self, m, t: float) -> None:
         self._records["local_position"] = LocalPosition(t, m.time_boot_ms / 1000.0, _f(m.x), _f(m.y), _f(m.z),
@@ -565,6 +571,8 @@ class TelemetryTracker:
         if name not in self._named and len(self._named) >= self._named_limit:
             return
         self._named[name] = _f(m.value)
+        if name == "slip_s":
+            self._pace.add_slip(self._named[name], t)
         self._controller(t)
 
     def _on_debug_float_array(self, m, t: float) -> None:

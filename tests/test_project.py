@@ -38,6 +38,7 @@ GROUNDSTATION_MAY_IMPORT = {
     "autopilot.mavlink._dialect",
     "autopilot.mavlink.codec",
     "autopilot.mavlink.mission_item",
+    "autopilot.mavlink.param_meta",
     "autopilot.mavlink.param_encoding",
     "autopilot.mavlink.signing",
     "sim.frames",

@@ -36,7 +36,6 @@ from textual import work
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal
-from textual.widgets import Footer
 
 from autopilot.link import parse_url
 from autopilot.mavlink._dialect import mavlink
@@ -44,17 +43,12 @@ from groundstation.core import ClientCore, Event
 from groundstation.errors import CommandError, VehicleError
 from groundstation.modes import ARDUCOPTER_MODES, PX4_MODES, is_ardupilot
 from groundstation.tui.history import History
+from groundstation.tui.keybar import KeyBar
 from groundstation.tui.rc import RcSticks
-from groundstation.tui.screens import (
-    ChoiceScreen,
-    ConfirmScreen,
-    HelpScreen,
-    MissionScreen,
-    ParamEntry,
-    ParamScreen,
-    ParamSetOutcome,
-    SetpointScreen,
-)
+from groundstation.tui.mission_screen import MissionScreen
+from groundstation.tui.param_screen import ParamEntry, ParamScreen, ParamSetOutcome
+from groundstation.tui.progress import mission_view
+from groundstation.tui.screens import ChoiceScreen, ConfirmScreen, HelpScreen, SetpointScreen
 from groundstation.tui.setpoint import Fence, LocalTarget
 from groundstation.tui.views import link_view, status_view, telemetry_view
 from groundstation.tui.widgets import (
@@ -228,7 +222,7 @@ class GcsApp(App):
             yield HistoryPlot(self.history, {"alt": "estimate", "sonar": "sonar"}, id="alt-plot")
             yield HistoryPlot(self.history, {"roll": "roll", "pitch": "pitch"}, id="att-plot")
         yield MessageLog(id="log")
-        yield Footer(compact=True)
+        yield KeyBar(id="keybar")
 
     def on_mount(self) -> None:
         self.main.query_one("#attitude").border_title = "attitude"
@@ -263,7 +257,7 @@ class GcsApp(App):
             self.sticks.tick(time.monotonic())  # the springs bring the sticks back
             self._send_sticks()
         self.main.query_one(LinkBar).view = link_view(state, self.url)
-        self.main.query_one(StatusBar).view = status_view(state, self.rc_on)
+        self.main.query_one(StatusBar).view = status_view(state)
         view = telemetry_view(state)
         self.main.query_one(TelemetryPanel).view = view
         self.main.query_one(AttitudePanel).show(view)
@@ -476,7 +470,11 @@ class GcsApp(App):
                 raise VehicleError("no vehicle")
             await client.start_mission()
 
-        self.push_screen(MissionScreen(upload, start))
+        def progress():
+            state = None if self.core is None else self.core.state
+            return mission_view(state, self.core is not None and self.core.is_ardupilot)
+
+        self.push_screen(MissionScreen(upload, start, progress=progress))
 
     def action_help(self) -> None:
         self.push_screen(HelpScreen())

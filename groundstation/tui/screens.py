@@ -1,4 +1,7 @@
-"""The ground station's pop-up screens: help, confirmation, choices, setpoint, parameters, mission.
+"""The ground station's small pop-up screens: help, confirmation, choices, setpoint.
+
+The parameter and mission screens have their own modules
+(`groundstation.tui.param_screen`, `groundstation.tui.mission_screen`).
 
 Each screen is handed the callables it needs (reading the parameter cache,
 setting a parameter, uploading a mission...) instead of reaching into the
@@ -8,32 +11,19 @@ operations run in workers, so the screen stays live while the link works.
 
 from __future__ import annotations
 
-import math
-from collections.abc import Awaitable, Callable
-from dataclasses import dataclass
-from pathlib import Path
+from collections.abc import Callable
 
 from rich.text import Text
-from textual import on, work
+from textual import on
 from textual.app import ComposeResult
 from textual.binding import Binding
-from textual.containers import Grid, Horizontal, Vertical, VerticalScroll
+from textual.containers import Horizontal, Vertical
 from textual.screen import ModalScreen
-from textual.widgets import Button, DataTable, Input, Label, OptionList, Static
+from textual.widgets import Button, Input, Label, OptionList, Static
 
-from groundstation.missions import COMMAND_NAMES, FRAME_NAMES, Mission, MissionFileError, read_mission
 from groundstation.tui.setpoint import FIELDS, Fence, LocalTarget, parse_setpoint
 
-__all__ = [
-    "ChoiceScreen",
-    "ConfirmScreen",
-    "HelpScreen",
-    "MissionScreen",
-    "ParamEntry",
-    "ParamScreen",
-    "ParamSetOutcome",
-    "SetpointScreen",
-]
+__all__ = ["ChoiceScreen", "ConfirmScreen", "HelpScreen", "SetpointScreen"]
 
 
 class HelpScreen(ModalScreen[None]):
@@ -47,7 +37,8 @@ class HelpScreen(ModalScreen[None]):
  l  land                             h  hold (AUTO.LOITER)
  r  return to launch                 m  flight mode...
  c  controller LQG / SDRE (QP_CTRL)  s  go to x, y, altitude, yaw (local)
- n  mission: load, upload, start     p  parameters: filter, edit
+ n  mission: enter load, u upload, g start (asks first), f file name
+ p  parameters: / filter, enter edit and send, ctrl+r reload
 [b]RC override[/b]: o toggles it; the screen's border turns red while on
  w / x  throttle up / down (stays)   q / e  yaw left / right
  ↑ / ↓  pitch forward / back         ← / →  roll left / right
@@ -55,7 +46,10 @@ class HelpScreen(ModalScreen[None]):
  RC_CHANNELS_OVERRIDE at 20 Hz; off releases channels 1-8 to the radio.
 [b]Screen[/b]
  link: heartbeat age, packets lost (sequence numbers), radio RSSI
- state: mode, armed, landed, controller time, deadline misses, battery
+ state: mode, armed, landed, failsafes, battery, controller time, deadline
+ misses, rt: simulated s per wall s (yellow "host too slow": it skips)
+ position: x/y dimmed, "not observed", without a working position sensor;
+ the sensors fitted; the mission item flown and the items reached
  plots: last 30 s of altitude and attitude; log: STATUSTEXT and acks,
  refusals highlighted.         ?  this help         ctrl+q  quit
 """
@@ -199,284 +193,4 @@ class SetpointScreen(ModalScreen[LocalTarget | None]):
 
     @on(Button.Pressed, "#cancel")
     def _cancel(self) -> None:
-        self.dismiss(None)
-
-
-@dataclass(frozen=True)
-class ParamEntry:
-    """A parameter as the vehicle last reported it."""
-
-    name: str
-    value: float
-    is_integer: bool
-
-
-@dataclass(frozen=True)
-class ParamSetOutcome:
-    """What the vehicle did with a PARAM_SET: the value it now holds, and why it refused, if it did."""
-
-    accepted: bool
-    value: float | None
-    reason: str = ""
-
-
-def _format_param(value: float, is_integer: bool) -> str:
-    if is_integer and math.isfinite(value):
-        return str(int(value))
-    return f"{value:.6g}"
-
-
-class ParamScreen(ModalScreen[None]):
-    """All parameters: filter by name, select one, type a value, enter sends it.
-
-    Parameters
-    ----------
-    entries : callable
-        The current cache, name to :class:`ParamEntry`.
-    refresh : async callable
-        Download the list again (PARAM_REQUEST_LIST).
-    set_param : async callable
-        ``set_param(name, value) -> ParamSetOutcome``.
-    """
-
-    BINDINGS = [
-        Binding("escape", "dismiss(None)", "close"),
-        Binding("ctrl+r", "refresh", "reload"),
-        Binding("slash", "focus_filter", "filter"),
-    ]
-
-    def __init__(
-        self,
-        entries: Callable[[], dict[str, ParamEntry]],
-        refresh: Callable[[], Awaitable[object]],
-        set_param: Callable[[str, float], Awaitable[ParamSetOutcome]],
-    ) -> None:
-        super().__init__()
-        self.entries = entries
-        self._refresh = refresh
-        self._set_param = set_param
-        self.selected: str | None = None
-
-    def compose(self) -> ComposeResult:
-        with Vertical(classes="dialog wide", id="param-box"):
-            yield Input(placeholder="filter by name (e.g. GF_, LQR)", id="param-filter")
-            yield DataTable(id="param-table", cursor_type="row", zebra_stripes=True)
-            with Horizontal(classes="field"):
-                yield Label("—", id="param-name", classes="field-label")
-                yield Input(placeholder="new value, enter sends", id="param-value")
-            yield Label("", id="param-status")
-            yield Label("/ filter   enter edit / send   ctrl+r reload   esc close", classes="hint")
-
-    def on_mount(self) -> None:
-        table = self.query_one(DataTable)
-        table.add_columns("name", "value", "type")
-        self.fill()
-        self.action_refresh()  # the cache may hold a few values read one by one: get them all (milliseconds)
-        self.query_one("#param-filter", Input).focus()
-
-    def fill(self) -> None:
-        table = self.query_one(DataTable)
-        wanted = self.query_one("#param-filter", Input).value.strip().upper()
-        table.clear()
-        for name, entry in sorted(self.entries().items()):
-            if wanted in name:
-                table.add_row(name, _format_param(entry.value, entry.is_integer),
-                              "int" if entry.is_integer else "float", key=name)  # fmt: skip
-        if self.selected is not None and self.selected in table.rows:
-            table.move_cursor(row=table.get_row_index(self.selected))
-
-    def _status(self, text: str, error: bool = False) -> None:
-        label = self.query_one("#param-status", Label)
-        label.update(text)
-        label.set_class(error, "field-error")
-
-    @on(Input.Changed, "#param-filter")
-    def _filter(self) -> None:
-        self.fill()
-
-    @on(Input.Submitted, "#param-filter")
-    def _to_table(self) -> None:
-        self.query_one(DataTable).focus()
-
-    def action_focus_filter(self) -> None:
-        self.query_one("#param-filter", Input).focus()
-
-    @on(DataTable.RowHighlighted)
-    def _highlighted(self, event: DataTable.RowHighlighted) -> None:
-        # moving through the table previews a parameter; a refill must not replace what is being typed
-        if event.row_key.value is not None and not self.query_one("#param-value", Input).has_focus:
-            self.select(event.row_key.value, focus=False)
-
-    @on(DataTable.RowSelected)
-    def _selected(self, event: DataTable.RowSelected) -> None:
-        self.select(event.row_key.value)
-
-    def select(self, name: str, focus: bool = True) -> None:
-        """Make ``name`` the parameter being edited."""
-        entry = self.entries().get(name)
-        if entry is None:
-            return
-        self.selected = name
-        self.query_one("#param-name", Label).update(name)
-        box = self.query_one("#param-value", Input)
-        box.value = _format_param(entry.value, entry.is_integer)
-        if focus:
-            box.focus()
-
-    def parse_value(self, text: str) -> tuple[float | None, str]:
-        """The value to send for the selected parameter, or an error."""
-        entry = self.entries().get(self.selected or "")
-        if entry is None:
-            return None, "select a parameter first"
-        try:
-            value = float(text.strip())
-        except ValueError:
-            return None, f"{entry.name}: not a number: {text.strip()!r}"
-        if not math.isfinite(value):
-            return None, f"{entry.name}: must be finite"
-        if entry.is_integer and value != int(value):
-            return None, f"{entry.name}: an integer parameter, got {text.strip()}"
-        return value, ""
-
-    @on(Input.Submitted, "#param-value")
-    def _send(self, event: Input.Submitted) -> None:
-        value, error = self.parse_value(event.value)
-        if value is None:
-            self._status(error, error=True)
-            return
-        self._status(f"sending {self.selected} = {event.value.strip()}...")
-        self.send(self.selected, value)
-
-    @work(exclusive=True, group="param-set")
-    async def send(self, name: str, value: float) -> None:
-        try:
-            outcome = await self._set_param(name, value)
-        except Exception as exc:  # noqa: BLE001 - a link error is shown, the screen stays
-            self._status(f"{name}: {exc}", error=True)
-            return
-        if outcome.accepted:
-            shown = _format_param(outcome.value, self.entries()[name].is_integer) if outcome.value is not None else "?"
-            self._status(f"{name} = {shown} (the vehicle confirmed)")
-        else:
-            kept = f"; it keeps {outcome.value:.6g}" if outcome.value is not None else ""
-            self._status(f"refused: {outcome.reason or 'out of range'}{kept}", error=True)
-        self.fill()
-
-    @work(exclusive=True, group="param-refresh")
-    async def action_refresh(self) -> None:
-        self._status("downloading parameters...")
-        try:
-            await self._refresh()
-        except Exception as exc:  # noqa: BLE001
-            self._status(f"download failed: {exc}", error=True)
-            return
-        self._status(f"{len(self.entries())} parameters")
-        self.fill()
-
-
-def describe_mission(mission: Mission) -> list[str]:
-    """One line per item, as a pilot checks a mission before flying it."""
-    lines = []
-    for i, it in enumerate(mission.items, start=1):
-        cmd = COMMAND_NAMES.get(it.command, str(it.command)).removeprefix("MAV_CMD_")
-        frame = FRAME_NAMES.get(it.frame, str(it.frame)).removeprefix("MAV_FRAME_")
-        where = f"{it.x:.6g}, {it.y:.6g}, {it.z:.6g}" if it.is_positional else ""
-        lines.append(f"{i:3d} {cmd:<16} {frame:<20} {where}")
-    return lines
-
-
-class MissionScreen(ModalScreen[None]):
-    """Load a mission file (QGC WPL 110 or .plan), upload it, start it.
-
-    Parameters
-    ----------
-    upload : async callable
-        ``upload(mission)``; raises on failure.
-    start : async callable
-        ``start()``: switch to the mission (and fly it).
-    path : str
-        Initial file name.
-    """
-
-    BINDINGS = [Binding("escape", "dismiss(None)", "close")]
-
-    def __init__(
-        self,
-        upload: Callable[[Mission], Awaitable[object]],
-        start: Callable[[], Awaitable[object]],
-        path: str = "",
-    ) -> None:
-        super().__init__()
-        self._upload = upload
-        self._start = start
-        self.initial_path = path
-        self.mission: Mission | None = None
-
-    def compose(self) -> ComposeResult:
-        with Vertical(classes="dialog wide", id="mission-box"):
-            with Horizontal(classes="field"):
-                yield Label("file", classes="field-label")
-                yield Input(self.initial_path, placeholder="mission.plan or mission.waypoints", id="mission-path")
-            with VerticalScroll(id="mission-items"):
-                yield Static("", id="mission-list")
-            yield Label("", id="mission-status")
-            with Grid(classes="buttons", id="mission-buttons"):
-                yield Button("Load (enter)", id="load")
-                yield Button("Upload", id="upload", disabled=True)
-                yield Button("Start", id="start", variant="warning")
-                yield Button("Close (esc)", id="close")
-
-    def on_mount(self) -> None:
-        self.query_one("#mission-path", Input).focus()
-
-    def _status(self, text: str, error: bool = False) -> None:
-        label = self.query_one("#mission-status", Label)
-        label.update(text)
-        label.set_class(error, "field-error")
-
-    @on(Input.Submitted, "#mission-path")
-    @on(Button.Pressed, "#load")
-    def load(self) -> None:
-        """Read the file; a bad one names the line/field and keeps the previous mission."""
-        path = self.query_one("#mission-path", Input).value.strip()
-        if not path:
-            self._status("give a file name", error=True)
-            return
-        try:
-            mission = read_mission(Path(path).expanduser())
-        except (MissionFileError, OSError, UnicodeDecodeError) as exc:
-            self._status(str(exc), error=True)
-            return
-        self.mission = mission
-        self.query_one("#mission-list", Static).update("\n".join(describe_mission(mission)) or "(no items)")
-        self.query_one("#upload", Button).disabled = False
-        self._status(f"{len(mission.items)} items loaded; upload sends them to the vehicle")
-
-    @on(Button.Pressed, "#upload")
-    @work(exclusive=True, group="mission")
-    async def upload(self) -> None:
-        if self.mission is None:
-            self._status("load a mission first", error=True)
-            return
-        self._status(f"uploading {len(self.mission.items)} items...")
-        try:
-            await self._upload(self.mission)
-        except Exception as exc:  # noqa: BLE001
-            self._status(f"upload failed: {exc}", error=True)
-            return
-        self._status(f"uploaded {len(self.mission.items)} items; Start flies them")
-
-    @on(Button.Pressed, "#start")
-    @work(exclusive=True, group="mission")
-    async def start(self) -> None:
-        self._status("starting the mission...")
-        try:
-            await self._start()
-        except Exception as exc:  # noqa: BLE001
-            self._status(f"start refused: {exc}", error=True)
-            return
-        self._status("mission started")
-
-    @on(Button.Pressed, "#close")
-    def _close(self) -> None:
         self.dismiss(None)

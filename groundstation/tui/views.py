@@ -14,18 +14,26 @@ from dataclasses import dataclass
 from rich.text import Text
 
 from autopilot.mavlink._dialect import mavlink
+from groundstation.modes import is_ardupilot
 from groundstation.telemetry import VehicleState
+from groundstation.tui.chunks import join_chunks
+from groundstation.tui.progress import MissionView, format_mission, mission_view
+from groundstation.tui.sensors import SensorsView, format_sensors, sensors_view
 
 __all__ = [
     "LANDED_NAMES",
     "LinkView",
     "StatusView",
     "TelemetryView",
+    "format_attitude",
     "format_link",
     "format_rc",
     "format_status",
     "format_telemetry",
+    "link_chunks",
     "link_view",
+    "rc_chunks",
+    "status_chunks",
     "status_view",
     "telemetry_view",
 ]
@@ -82,34 +90,35 @@ class LinkView:
         return 100.0 * self.lost / total if total else None
 
 
-def format_link(v: LinkView) -> Text:
-    t = Text(no_wrap=True, overflow="ellipsis")
-    t.append(" quadpilot GCS ", style="bold reverse")
-    t.append(f" {v.url} ")
-    t.append(f" sys {v.sysid} " if v.sysid is not None else " sys ? ")
+def link_chunks(v: LinkView) -> list[Text]:
+    """The link bar's pieces, most important first (a narrow terminal wraps between them)."""
+    chunks = [Text(" quadpilot GCS ", style="bold reverse"), Text(v.url)]
+    chunks.append(Text(f"sys {v.sysid}" if v.sysid is not None else "sys ?"))
     if v.connected:
-        t.append(" LINK ● ", style="bold green")
-        t.append(f"{_num(v.heartbeat_age_s, '.1f')} s ")
+        chunks.append(Text.assemble(("LINK ●", "bold green"), f" {_num(v.heartbeat_age_s, '.1f')} s"))
     elif v.heartbeat_age_s is None:
-        t.append(" NO VEHICLE ", style="bold black on yellow")
-        t.append(" waiting for a heartbeat ")
+        chunks.append(Text.assemble((" NO VEHICLE ", "bold black on yellow"), " waiting for a heartbeat"))
     else:
-        t.append(" LINK LOST ", style="bold white on red")
-        t.append(f" {v.heartbeat_age_s:.0f} s ago ")
-    t.append(f" rx {v.received} lost {v.lost}")
+        chunks.append(Text.assemble((" LINK LOST ", "bold white on red"), f" {v.heartbeat_age_s:.0f} s ago"))
+    lost = Text(f"lost {v.lost}")  # of the packets the sequence numbers promised (the % says of how many)
     if v.loss_pct is not None:
-        t.append(f" ({v.loss_pct:.1f}%)", style="bold red" if v.loss_pct > 5 else "")
+        lost.append(f" ({v.loss_pct:.1f}%)", style="bold red" if v.loss_pct > 5 else "")
+    chunks.append(lost)
     if v.rssi_pct is not None:
-        t.append(f"  RSSI {v.rssi_pct:.0f}%/{_num(v.remote_rssi_pct, '.0f')}%")
+        radio = Text(f"RSSI {v.rssi_pct:.0f}%/{_num(v.remote_rssi_pct, '.0f')}%")
         if v.radio_rx_errors:
-            t.append(f" rxerr {v.radio_rx_errors}")
+            radio.append(f" rxerr {v.radio_rx_errors}")
+        chunks.append(radio)
     if v.signing is not None:
         ok, bad, replay, unsigned = v.signing
-        t.append("  SIGNED", style="bold green")
-        t.append(f" ok {ok}")
         rejected = f" bad {bad} replay {replay} unsigned {unsigned}"
-        t.append(rejected, style="bold red" if bad or replay or unsigned else "")
-    return t
+        chunks.append(Text.assemble(("SIGNED", "bold green"), f" ok {ok}",
+                                    (rejected, "bold red" if bad or replay or unsigned else "")))  # fmt: skip
+    return chunks
+
+
+def format_link(v: LinkView) -> Text:
+    return join_chunks(link_chunks(v))
 
 
 @dataclass(frozen=True)
@@ -131,12 +140,16 @@ class StatusView:
         Controller fallbacks (SDRE to last good gains or LQR).
     deadline_miss_pct : float or None
         Control samples that missed their period, percent.
+    real_time_factor : float or None
+        The vehicle's (simulated) seconds per wall second, as this ground station measures it.
+    slipping : bool
+        The vehicle's scheduler skipped control periods lately: the host cannot keep the pace.
     battery_v : float or None
     battery_pct : float or None
     failsafe : str
         Non-empty when the vehicle reports MAV_STATE_CRITICAL or worse.
-    rc_override : bool
-        This ground station is sending RC override.
+
+    Our own RC override is not here: its banner (`format_rc`) and the screen's red frame show it.
     """
 
     mode: str = "—"
@@ -146,38 +159,48 @@ class StatusView:
     controller_us: float | None = None
     fallbacks: int | None = None
     deadline_miss_pct: float | None = None
+    real_time_factor: float | None = None
+    slipping: bool = False
     battery_v: float | None = None
     battery_pct: float | None = None
     failsafe: str = ""
-    rc_override: bool = False
+
+
+def status_chunks(v: StatusView) -> list[Text]:
+    """The status bar's pieces, what keeps the vehicle safe first (mode, armed, landed, failsafe, battery, RC)."""
+    chunks = [Text(f" {v.mode} ", style="bold reverse")]
+    if v.armed is None:
+        chunks.append(Text(" — "))
+    else:
+        chunks.append(Text(" ARMED ", style="bold white on red") if v.armed else Text("DISARMED", style="bold green"))
+    chunks.append(Text(v.landed))
+    if v.failsafe:
+        chunks.append(Text(f" {v.failsafe} ", style="bold white on red"))
+    batt_style = "bold red" if v.battery_pct is not None and v.battery_pct < 20 else ""
+    chunks.append(Text(f"{_num(v.battery_v, '.1f')} V {_num(v.battery_pct, '.0f')}%", style=batt_style))
+    ctrl = Text(f"{v.controller} {_num(v.controller_us, '.0f')} µs")
+    if v.fallbacks:
+        ctrl.append(f" fb {v.fallbacks}", style="yellow")
+    chunks.append(ctrl)
+    chunks.append(Text(f"miss {_num(v.deadline_miss_pct, '.1f')}%"))
+    pace = Text(f"rt {_num(v.real_time_factor, '.2f')}×", style="bold black on yellow" if v.slipping else "")
+    if v.slipping:
+        pace.append(" host too slow", style="bold yellow")
+    chunks.append(pace)
+    return chunks
 
 
 def format_status(v: StatusView) -> Text:
-    t = Text(no_wrap=True, overflow="ellipsis")
-    t.append(f" {v.mode} ", style="bold reverse")
-    if v.armed is None:
-        t.append("  —  ")
-    elif v.armed:
-        t.append(" ARMED ", style="bold white on red")
-    else:
-        t.append(" DISARMED ", style="bold green")
-    t.append(f" {v.landed} ")
-    t.append(f" {v.controller} {_num(v.controller_us, '.0f')} µs")
-    if v.fallbacks:
-        t.append(f" fb {v.fallbacks}", style="yellow")
-    t.append(f" miss {_num(v.deadline_miss_pct, '.1f')}%")
-    batt_style = "bold red" if v.battery_pct is not None and v.battery_pct < 20 else ""
-    t.append(f"  {_num(v.battery_v, '.1f')} V {_num(v.battery_pct, '.0f')}%", style=batt_style)
-    if v.failsafe:
-        t.append(f"  {v.failsafe} ", style="bold white on red")
-    t.append("  RC ")
-    t.append(" OVERRIDE " if v.rc_override else "off", style="bold white on red" if v.rc_override else "dim")
-    return t
+    return join_chunks(status_chunks(v))
 
 
 @dataclass(frozen=True)
 class TelemetryView:
-    """Position, velocity, sensors and rotors (LOCAL_NED, m, m/s; rotor commands rad/s)."""
+    """Position, velocity, sensors, mission and rotors (LOCAL_NED, m, m/s; rotor commands rad/s).
+
+    ``sensors.position_observed`` False means x/y (and their velocities) are the estimator's dead reckoning:
+    without a position sensor they are not observable and drift, so they are shown dimmed and flagged.
+    """
 
     north_m: float | None = None
     east_m: float | None = None
@@ -194,18 +217,37 @@ class TelemetryView:
     roll_deg: float | None = None
     pitch_deg: float | None = None
     yaw_deg: float | None = None
+    sensors: SensorsView = SensorsView()
+    mission: MissionView = MissionView()
 
     @property
     def altitude_m(self) -> float | None:
         return None if self.down_m is None else -self.down_m
 
+    @property
+    def position_observed(self) -> bool | None:
+        return self.sensors.position_observed
+
 
 def format_telemetry(v: TelemetryView) -> Text:
+    """The position panel, most important line first (a short panel cuts the last ones)."""
     t = Text(no_wrap=True, overflow="ellipsis")
     t.append(f"alt {_num(v.altitude_m, '.2f')} m", style="bold")
     t.append(f"  sonar {_num(v.sonar_m, '.2f', 'no echo')}\n")
-    t.append(f"x {_num(v.north_m, '+.2f')}  y {_num(v.east_m, '+.2f')} m   home {_num(v.home_distance_m, '.1f')} m\n")
-    t.append(f"vx {_num(v.vn_m_s, '+.2f')}  vy {_num(v.ve_m_s, '+.2f')}  vz {_num(v.vd_m_s, '+.2f')} m/s\n")
+    unobserved = v.position_observed is False
+    xy_style = "dim" if unobserved else ""
+    t.append(f"x {_num(v.north_m, '+.2f')}  y {_num(v.east_m, '+.2f')} m", style=xy_style)
+    if unobserved:  # dead reckoning: the distance from home means nothing either
+        t.append("  (not observed, drifts)", style="bold yellow")
+    else:
+        t.append(f"  home {_num(v.home_distance_m, '.1f')} m")
+    t.append("\n")
+    t.append(f"vx {_num(v.vn_m_s, '+.2f')}  vy {_num(v.ve_m_s, '+.2f')}", style=xy_style)
+    t.append(f"  vz {_num(v.vd_m_s, '+.2f')} m/s\n")
+    t.append_text(format_sensors(v.sensors))
+    t.append("\n")
+    t.append_text(format_mission(v.mission))
+    t.append("\n")
     t.append(f"est−truth {_num(v.est_error_m, '.2f')} m  tilt {_num(v.est_error_tilt_deg, '.1f')}°"
              f"  yaw {_num(v.est_error_yaw_deg, '.1f')}°\n")  # fmt: skip
     rotors = " ".join(f"{w:.0f}" for w in v.rotors_rad_s) if v.rotors_rad_s else "—"
@@ -214,20 +256,26 @@ def format_telemetry(v: TelemetryView) -> Text:
 
 
 def format_attitude(v: TelemetryView) -> Text:
-    return Text(f"roll {_num(v.roll_deg, '+.1f')}° pitch {_num(v.pitch_deg, '+.1f')}° yaw {_num(v.yaw_deg, '.0f')}°",
-                no_wrap=True, overflow="ellipsis")  # fmt: skip
+    """Two lines under the horizon: roll and pitch, then the heading (yaw), so 30 columns hold them all."""
+    return Text(f"roll {_num(v.roll_deg, '+.1f')}°  pitch {_num(v.pitch_deg, '+.1f')}°\n"
+                f"yaw {_num(v.yaw_deg, '.0f')}° (heading)", no_wrap=True, overflow="ellipsis")  # fmt: skip
+
+
+def rc_chunks(channels_us: tuple[int, ...], sending: bool) -> list[Text]:
+    """The RC override banner's pieces: what we send, unmistakably, then the keys."""
+    if not sending:
+        return []
+    roll, pitch, throttle, yaw = channels_us[:4]
+    return [
+        Text(" RC OVERRIDE ON ", style="bold white on red"),
+        Text(f"thr {throttle} yaw {yaw} pitch {pitch} roll {roll} µs", style="bold"),
+        Text("w/x throttle  q/e yaw  ↑↓ pitch  ←→ roll", style="dim"),
+        Text("space centre  o off", style="dim"),
+    ]
 
 
 def format_rc(channels_us: tuple[int, ...], sending: bool) -> Text:
-    """The RC override banner: what we send, unmistakably."""
-    t = Text(no_wrap=True, overflow="ellipsis")
-    if not sending:
-        return t
-    roll, pitch, throttle, yaw = channels_us[:4]
-    t.append(" RC OVERRIDE ON ", style="bold white on red")
-    t.append(f" thr {throttle} yaw {yaw} pitch {pitch} roll {roll} µs ", style="bold")
-    t.append(" w/x throttle  q/e yaw  ↑↓ pitch  ←→ roll  space centre  o off", style="dim")
-    return t
+    return join_chunks(rc_chunks(channels_us, sending))
 
 
 # ------------------------------------------------------------------ from the client's state
@@ -286,10 +334,10 @@ def failsafe_names(flags: int) -> str:
     return "+".join(name for bit, name in FAILSAFE_BITS if flags & bit)
 
 
-def status_view(state: VehicleState | None, rc_override: bool) -> StatusView:
+def status_view(state: VehicleState | None) -> StatusView:
     """The status bar's view (mode, armed, landed, controller, battery, failsafe)."""
     if state is None or state.heartbeat is None:
-        return StatusView(rc_override=rc_override)
+        return StatusView()
     hb, ctrl, batt = state.heartbeat, state.controller, state.battery
     landed = state.landed_state_value
     failsafe = ""
@@ -306,10 +354,11 @@ def status_view(state: VehicleState | None, rc_override: bool) -> StatusView:
         controller_us=None if ctrl is None else ctrl.solve_time_us,
         fallbacks=None if ctrl is None else ctrl.fallbacks,
         deadline_miss_pct=None if ctrl is None else ctrl.deadline_miss_pct,
+        real_time_factor=None if state.pace is None else round(state.pace.real_time_factor, 2),
+        slipping=state.pace is not None and state.pace.slipping,
         battery_v=None if batt is None else batt.voltage_v,
         battery_pct=None if batt is None or batt.remaining_fraction is None else 100.0 * batt.remaining_fraction,
         failsafe=failsafe,
-        rc_override=rc_override,
     )
 
 
@@ -317,7 +366,8 @@ def telemetry_view(state: VehicleState | None) -> TelemetryView:
     """The position panel's and the attitude indicator's view."""
     if state is None:
         return TelemetryView()
-    fields: dict = {}
+    autopilot = None if state.heartbeat is None else state.heartbeat.autopilot
+    fields: dict = {"sensors": sensors_view(state), "mission": mission_view(state, is_ardupilot(autopilot))}
     p = state.local_position
     if p is not None:
         fields.update(north_m=p.north_m, east_m=p.east_m, down_m=p.down_m, vn_m_s=p.vn_m_s, ve_m_s=p.ve_m_s,

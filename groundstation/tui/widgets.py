@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections import deque
 from dataclasses import dataclass
 
 from rich.text import Text
@@ -15,20 +16,22 @@ from textual.widgets import RichLog
 from textual_plotext import PlotextPlot
 
 from groundstation.tui.attitude import AttitudeIndicator
+from groundstation.tui.chunks import SEPARATOR, wrap_chunks
 from groundstation.tui.history import History
 from groundstation.tui.views import (
     LinkView,
     StatusView,
     TelemetryView,
     format_attitude,
-    format_link,
-    format_rc,
-    format_status,
     format_telemetry,
+    link_chunks,
+    rc_chunks,
+    status_chunks,
 )
 
 __all__ = [
     "AttitudePanel",
+    "ChunkBar",
     "HistoryPlot",
     "LinkBar",
     "LogLine",
@@ -39,35 +42,81 @@ __all__ = [
 ]
 
 
-class LinkBar(Widget):
-    """One line: where we listen, the vehicle, heartbeat age, packet loss, radio."""
+class ChunkBar(Widget):
+    """A bar of pieces that wraps between them when the terminal is narrow (`groundstation.tui.chunks`).
 
-    view: reactive[LinkView] = reactive(LinkView)
+    Subclasses give `chunks`; the bar is as many lines high as its width needs, and asks for a new
+    layout only when that number changes (the views change ten times a second, the height rarely).
+    """
+
+    DEFAULT_CSS = "ChunkBar { height: auto; }"
+    SEPARATOR = SEPARATOR
+
+    def __init__(self, *, id: str | None = None, classes: str | None = None) -> None:
+        super().__init__(id=id, classes=classes)
+        self._line_count = 1
+
+    def chunks(self) -> list[Text]:
+        raise NotImplementedError
+
+    def lines(self, width: int) -> list[Text]:
+        return wrap_chunks(self.chunks(), max(1, width), self.SEPARATOR)
 
     def render(self) -> Text:
-        return format_link(self.view)
+        return Text("\n", no_wrap=True).join(self.lines(self.content_region.width or self.size.width))
+
+    def get_content_height(self, container, viewport, width: int) -> int:
+        self._line_count = len(self.lines(width))
+        return self._line_count
+
+    def changed(self) -> None:
+        """Redraw after a change of content; re-layout if it now needs more or fewer lines."""
+        width = self.content_region.width
+        if width and len(self.lines(width)) != self._line_count:
+            self.refresh(layout=True)
+        else:
+            self.refresh()
 
 
-class StatusBar(Widget):
-    """One line: mode, armed, landed, controller, battery, failsafe, RC override."""
+class LinkBar(ChunkBar):
+    """Where we listen, the vehicle, heartbeat age, packet loss, radio."""
 
-    view: reactive[StatusView] = reactive(StatusView)
+    view: reactive[LinkView] = reactive(LinkView, repaint=False)
 
-    def render(self) -> Text:
-        return format_status(self.view)
+    def chunks(self) -> list[Text]:
+        return link_chunks(self.view)
+
+    def watch_view(self) -> None:
+        self.changed()
 
 
-class RcBar(Widget):
+class StatusBar(ChunkBar):
+    """Mode, armed, landed, failsafe, battery, RC override, then the controller and the pace."""
+
+    view: reactive[StatusView] = reactive(StatusView, repaint=False)
+
+    def chunks(self) -> list[Text]:
+        return status_chunks(self.view)
+
+    def watch_view(self) -> None:
+        self.changed()
+
+
+class RcBar(ChunkBar):
     """The RC override banner, shown only while we override (the screen's border turns red too)."""
 
-    channels_us: reactive[tuple[int, ...]] = reactive((1500, 1500, 1500, 1500))
-    sending: reactive[bool] = reactive(False)
+    channels_us: reactive[tuple[int, ...]] = reactive((1500, 1500, 1500, 1500), repaint=False)
+    sending: reactive[bool] = reactive(False, repaint=False)
 
-    def render(self) -> Text:
-        return format_rc(self.channels_us, self.sending)
+    def chunks(self) -> list[Text]:
+        return rc_chunks(self.channels_us, self.sending)
+
+    def watch_channels_us(self) -> None:
+        self.changed()
 
     def watch_sending(self, sending: bool) -> None:
         self.display = sending
+        self.changed()
 
 
 class TelemetryPanel(Widget):
@@ -169,16 +218,40 @@ _LEVEL_STYLES = {"info": "", "warning": "bold yellow", "refusal": "bold white on
 
 
 class MessageLog(RichLog):
-    """STATUSTEXT and COMMAND_ACK lines, newest last, refusals highlighted."""
+    """STATUSTEXT and COMMAND_ACK lines, newest last, refusals highlighted.
+
+    A long line wraps under its text (the reason a vehicle gives is at the end), and the log wraps its
+    lines again when the terminal is resized.
+    """
 
     can_focus = False  # arrow keys belong to the sticks, not to scrolling
+    STAMP_WIDTH = 10  # "12:03:14  "
 
-    def __init__(self, *, id: str | None = None) -> None:
-        super().__init__(max_lines=500, min_width=20, wrap=False, markup=False, id=id)
+    def __init__(self, *, id: str | None = None, max_lines: int = 500) -> None:
+        super().__init__(max_lines=max_lines, min_width=20, wrap=False, markup=False, id=id)
+        self.entries: deque[LogLine] = deque(maxlen=max_lines)
+        self._wrapped_at = 0
 
     def add(self, line: LogLine) -> None:
+        self.entries.append(line)
+        if self._wrapped_at:
+            self._write_line(line, self._wrapped_at)
+
+    def _write_line(self, line: LogLine, width: int) -> None:
         stamp = time.strftime("%H:%M:%S", time.localtime(line.time_s))
-        text = Text(no_wrap=True, overflow="ellipsis")
-        text.append(f"{stamp}  ", style="dim")
-        text.append(line.text, style=_LEVEL_STYLES.get(line.level, ""))
-        self.write(text)
+        body = Text(line.text, style=_LEVEL_STYLES.get(line.level, ""))
+        rows = body.wrap(self.app.console, max(8, width - self.STAMP_WIDTH), overflow="fold") or [Text()]
+        for i, row in enumerate(rows):
+            text = Text(no_wrap=True)
+            text.append(f"{stamp}  " if i == 0 else " " * self.STAMP_WIDTH, style="dim")
+            text.append_text(row)
+            self.write(text)
+
+    def on_resize(self, event) -> None:
+        super().on_resize(event)
+        width = self.scrollable_content_region.width
+        if width and width != self._wrapped_at:
+            self._wrapped_at = width
+            self.clear()
+            for line in self.entries:
+                self._write_line(line, width)

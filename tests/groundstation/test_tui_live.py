@@ -23,13 +23,9 @@ from textual.widgets import OptionList  # noqa: E402
 
 from groundstation.missions import read_mission  # noqa: E402
 from groundstation.tui.app import GcsApp  # noqa: E402
-from groundstation.tui.screens import (  # noqa: E402
-    ChoiceScreen,
-    ConfirmScreen,
-    MissionScreen,
-    ParamScreen,
-    SetpointScreen,
-)
+from groundstation.tui.mission_screen import MissionScreen  # noqa: E402
+from groundstation.tui.param_screen import ParamScreen  # noqa: E402
+from groundstation.tui.screens import ChoiceScreen, ConfirmScreen, SetpointScreen  # noqa: E402
 from groundstation.tui.widgets import TelemetryPanel  # noqa: E402
 from tests.processes import AutopilotSubprocess  # noqa: E402
 

@@ -166,9 +166,12 @@ def test_link_bar_says_when_the_link_is_lost():
     assert "LINK ●" in text and "lost 10 (1.0%)" in text
 
 
-def test_status_bar_shows_rc_override_and_armed():
-    text = format_status(StatusView(mode="ALTCTL", armed=True, rc_override=True)).plain
-    assert "ARMED" in text and "RC  OVERRIDE" in text
+def test_status_bar_shows_armed_and_the_rc_banner_shows_the_override():
+    from groundstation.tui.views import format_rc
+
+    assert "ARMED" in format_status(StatusView(mode="ALTCTL", armed=True)).plain
+    assert "RC OVERRIDE ON" in format_rc((1500, 1400, 1600, 1500), sending=True).plain
+    assert format_rc((1500, 1500, 1500, 1500), sending=False).plain == ""
 
 
 def test_refused_acks_and_warnings_are_highlighted_in_the_log():
@@ -252,10 +255,10 @@ def test_the_status_bar_names_the_active_failsafes():
     from groundstation.tui.views import status_view
 
     state = _state_after(_heartbeat(M.MAV_STATE_CRITICAL), _value("fs_flags", 1 | 64))
-    text = format_status(status_view(state, rc_override=False)).plain
+    text = format_status(status_view(state)).plain
     assert "FAILSAFE GCS LINK+SONAR" in text
     state = _state_after(_heartbeat(M.MAV_STATE_ACTIVE), _value("fs_flags", 0))
-    assert "FAILSAFE" not in format_status(status_view(state, rc_override=False)).plain
+    assert "FAILSAFE" not in format_status(status_view(state)).plain
 
 
 def test_the_link_bar_shows_the_vehicles_signature_counters():

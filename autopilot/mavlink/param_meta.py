@@ -1,0 +1,98 @@
+"""What each of quadpilot's parameters means: its unit and one line of description.
+
+Shared by the autopilot (`autopilot.parameters` builds its `ParamSpec` table
+from it, so the text is written once) and the ground station, which shows it
+next to the value, as QGroundControl shows PX4's parameter metadata.  The
+wire protocol carries only names and values; a parameter not in this table
+(another autopilot's) simply has no description.  Units are SI, empty when
+dimensionless.  This module imports nothing, so either end can use it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import MappingProxyType
+
+__all__ = ["PARAM_META", "ParamMeta", "param_meta"]
+
+
+@dataclass(frozen=True)
+class ParamMeta:
+    """A parameter's unit (SI, "" when dimensionless) and one-line description."""
+
+    unit: str
+    description: str
+
+
+_TABLE: tuple[tuple[str, str, str], ...] = (  # name, unit, description
+    ('QP_CTRL', '', 'active controller: 0 LQG (LQR on the Kalman estimate), 1 SDRE'),
+    ('QP_CTRL_RATE', 'Hz', 'control (sampling) rate; takes effect at once'),
+    ('LQR_MAX_XY', 'm', 'Q: horizontal position deviation'),
+    ('LQR_MAX_Z', 'm', 'Q: altitude deviation'),
+    ('LQR_MAX_VXY', 'm/s', 'Q: horizontal velocity deviation'),
+    ('LQR_MAX_VZ', 'm/s', 'Q: vertical velocity deviation'),
+    ('LQR_MAX_ATT', 'rad', 'Q: roll and pitch deviation'),
+    ('LQR_MAX_YAW', 'rad', 'Q: yaw deviation'),
+    ('LQR_MAX_RATE', 'rad/s', 'Q: roll and pitch rate'),
+    ('LQR_MAX_YAWRATE', 'rad/s', 'Q: yaw rate'),
+    ('LQR_MAX_ZINT', 'm s', 'Q: altitude-error integral'),
+    ('LQR_MAX_THR', 'N', 'R: collective thrust deviation'),
+    ('LQR_MAX_TRP', 'N m', 'R: roll and pitch torque'),
+    ('LQR_MAX_TYAW', 'N m', 'R: yaw torque'),
+    ('KF_ACC_XY', 'm/s^2/sqrt(Hz)', 'process noise: horizontal acceleration'),
+    ('KF_ACC_Z', 'm/s^2/sqrt(Hz)', 'process noise: vertical acceleration'),
+    ('KF_ANG_ACC', 'rad/s^2/sqrt(Hz)', 'process noise: angular acceleration'),
+    ('KF_ATT_NOISE', 'rad', 'fusion attitude sigma (0: derived from the IMU)'),
+    ('KF_SONAR_NOISE', 'm', 'ultrasonic sigma (0: derived from the sensor)'),
+    ('KF_GATE', '', 'chi-square gate probability for innovations'),
+    ('SDRE_FACTOR', '', 'SDC factorisation: 0 vertical thrust (default), 1 wrench'),
+    ('SDRE_TILT_Q', '', '1: fade the translational weights beyond 20 deg of tilt (Q(x) hook)'),
+    ('MIS_TAKEOFF_ALT', 'm', 'takeoff altitude above home'),
+    ('MPC_XY_CRUISE', 'm/s', 'horizontal cruise speed'),
+    ('MPC_Z_VEL_MAX_UP', 'm/s', 'climb speed'),
+    ('MPC_LAND_SPEED', 'm/s', 'landing descent speed'),
+    ('RTL_RETURN_ALT', 'm', 'return altitude above home'),
+    ('NAV_ACC_RAD', 'm', 'default waypoint acceptance radius'),
+    ('MPC_MAN_TILT_MAX', 'deg', 'manual tilt at full stick'),
+    ('COM_OF_LOSS_T', 's', 'offboard setpoint loss timeout (then hold)'),
+    ('COM_RC_LOSS_T', 's', 'RC override timeout (then sticks released)'),
+    ('BAT_LOW_THR', '', 'low battery state of charge'),
+    ('COM_DISARM_LAND', 's', 'auto-disarm after landing'),
+    ('COM_DISARM_PRFLT', 's', 'auto-disarm when not taking off'),
+    ('GF_MAX_HOR_DIST', 'm', 'fence radius around home (0: off)'),
+    ('GF_MAX_VER_DIST', 'm', 'fence height above home (0: off)'),
+    ('MAV_GCS_SYSID', '', 'the only system allowed to send RC override and manual control'),
+    ('SIM_WIND_SPD', 'm/s', 'mean wind speed'),
+    ('SIM_WIND_DIR', 'deg', 'direction the wind blows from, clockwise from north'),
+    ('SIM_WIND_TURB', 'm/s', 'turbulence sigma'),
+    ('SIM_TOSS_RATE', '1/s', 'random tosses per second'),
+    ('SIM_TOSS_TORQ', 'N m', 'toss torque'),
+    ('COM_DL_LOSS_T', 's', 'GCS heartbeat loss timeout, link (wall-clock) time'),
+    ('NAV_DLL_ACT', '', 'GCS loss action after the hold: 0 none, 1 hold, 2 return, 3 land'),
+    ('COM_FAIL_ACT_T', 's', 'hold this long before the GCS-loss/battery action'),
+    ('COM_LOW_BAT_ACT', '', 'battery: 0 warning, 1 return, 2 land, 3 return at critical and land at emergency charge'),
+    ('BAT_CRIT_THR', '', 'critical battery state of charge (COM_LOW_BAT_ACT)'),
+    ('BAT_EMERGEN_THR', '', 'emergency battery state of charge (land)'),
+    ('GF_ACTION', '', 'geofence breach: 0 none, 1 warning, 2 hold, 3 return, 5 land'),
+    ('COM_OBL_RC_ACT', '', 'offboard loss: 0 position hold, 1 altitude hold, 3 return, 4 land, 5 hold'),
+    ('QP_SONAR_LOSS_T', 's', 'no ultrasonic ranging this long: land'),
+    ('QP_EST_REJ', '', 'estimator failsafe (land): fraction of IMU/ultrasonic readings gated out (1: off)'),
+    ('QP_EST_WIN_T', 's', 'estimator failsafe: over this window'),
+    ('SIM_NOISE_SCALE', '', "every sensor's white noise times this"),
+    ('SIM_GYR_BIAS_X', 'rad/s', 'gyro bias added, body FRD x (a step when changed)'),
+    ('SIM_GYR_BIAS_Y', 'rad/s', 'gyro bias added, body FRD y'),
+    ('SIM_GYR_BIAS_Z', 'rad/s', 'gyro bias added, body FRD z'),
+    ('SIM_ACC_STUCK', '', '1: the accelerometer repeats its last reading'),
+    ('SIM_SONAR_FAIL', '', '1: every ultrasonic ranging is lost'),
+    ('SIM_ENGINE_FAIL', '', 'motors losing thrust, bitmask (bit 0 = motor 1)'),
+    ('SIM_ENGINE_MUL', '', 'fraction of its thrust a failed motor still gives'),
+    ('SIM_LINK_BLK', 's', 'radio blackout for this long from when set (back to 0 after)'),
+)  # fmt: skip
+
+#: Name to metadata, for every parameter quadpilot's autopilot has.
+PARAM_META = MappingProxyType({name: ParamMeta(unit, text) for name, unit, text in _TABLE})
+
+
+def param_meta(name: str) -> ParamMeta | None:
+    """The metadata of ``name``, or None for a parameter quadpilot does not have."""
+    return PARAM_META.get(name)
