@@ -104,7 +104,8 @@ class MissionScreen(ModalScreen[None]):
         with Vertical(classes="dialog wide", id="mission-box"):
             with Horizontal(classes="field"):
                 yield Label("file", classes="field-label")
-                yield Input(self.initial_path, placeholder="mission.plan or mission.waypoints", id="mission-path")
+                yield Input(self.initial_path, placeholder="mission.plan or mission.waypoints", id="mission-path",
+                            select_on_focus=False)  # fmt: skip
             with VerticalScroll(id="mission-items"):
                 yield Static("", id="mission-list")
             yield Label("", id="mission-progress")
@@ -139,7 +140,9 @@ class MissionScreen(ModalScreen[None]):
         label.set_class(error, "field-error")
 
     def action_focus_path(self) -> None:
-        self.query_one("#mission-path", Input).focus()
+        box = self.query_one("#mission-path", Input)
+        box.focus()
+        box.cursor_position = len(box.value)  # to edit the name, not to retype it
 
     @on(Input.Submitted, "#mission-path")
     @on(Button.Pressed, "#load")

@@ -271,3 +271,126 @@ def test_the_link_bar_shows_the_vehicles_signature_counters():
                           _value("sig_replay", 0), _value("sig_unsign", 41))  # fmt: skip
     text = format_link(link_view(signed, "u")).plain
     assert "SIGNED ok 812 bad 3 replay 0 unsigned 41" in text
+
+
+# ------------------------------------------------------------------ bars that wrap instead of being cut
+def test_bars_wrap_between_their_pieces_and_cut_only_a_piece_wider_than_the_line():
+    from rich.text import Text
+
+    from groundstation.tui.chunks import wrap_chunks
+
+    pieces = [Text("AUTO.LOITER"), Text("ARMED"), Text("IN AIR"), Text("12.5 V 99%")]
+    assert [line.plain for line in wrap_chunks(pieces, 80)] == ["AUTO.LOITER  ARMED  IN AIR  12.5 V 99%"]
+    assert [line.plain for line in wrap_chunks(pieces, 20)] == ["AUTO.LOITER  ARMED", "IN AIR  12.5 V 99%"]
+    lines = wrap_chunks([Text("x" * 30), Text("ok")], 10)
+    assert [line.plain for line in lines] == ["x" * 9 + "…", "ok"]
+    assert all(line.cell_len <= 10 for line in lines)
+    assert wrap_chunks([], 10)[0].plain == ""
+    with pytest.raises(ValueError, match="width"):
+        wrap_chunks(pieces, 0)
+
+
+def test_the_status_bar_puts_safety_first_and_the_pace_last():
+    text = format_status(StatusView(mode="ALTCTL", armed=True, landed="IN AIR", controller="LQG", controller_us=80.0,
+                                    deadline_miss_pct=0.0, real_time_factor=2.97, battery_v=12.1, battery_pct=70.0,
+                                    failsafe="FAILSAFE RC")).plain  # fmt: skip
+    assert text.index("FAILSAFE RC") < text.index("12.1 V") < text.index("LQG 80 µs") < text.index("rt 2.97×")
+    assert "too slow" not in text
+    assert "rt 0.40× host too slow" in format_status(StatusView(real_time_factor=0.4, slipping=True)).plain
+
+
+# ------------------------------------------------------------------ the real-time factor
+def test_the_pace_is_the_vehicles_seconds_per_receiver_second():
+    from groundstation.realtime import PaceMeter
+
+    meter = PaceMeter(window_s=5.0, min_span_s=1.0)
+    for i in range(5):
+        meter.add_clock(100.0 + 0.3 * i, 10.0 + 0.1 * i)
+    assert meter.pace() is None  # 0.4 s of samples: the link's jitter would dominate
+    for i in range(5, 200):  # --speedup 3: 0.3 s simulated per 0.1 s
+        meter.add_clock(100.0 + 0.3 * i, 10.0 + 0.1 * i)
+    pace = meter.pace()
+    assert pace.real_time_factor == pytest.approx(3.0) and 4.8 <= pace.window_s <= 5.0
+    assert pace.slip_s is None and not pace.slipping
+    meter.add_clock(0.5, 30.0)  # the vehicle restarted: measure again
+    assert meter.pace() is None
+    with pytest.raises(ValueError, match="window_s"):
+        PaceMeter(window_s=0.0)
+
+
+def test_slip_growth_within_the_window_says_the_host_is_too_slow():
+    from groundstation.realtime import PaceMeter
+
+    meter = PaceMeter(window_s=2.0)
+    for i in range(50):
+        meter.add_clock(0.05 * i, 0.1 * i)
+        meter.add_slip(3.0 if i < 10 else 3.0 + 0.01 * (i - 10), 0.1 * i)  # slipped long ago, and again lately
+    pace = meter.pace()
+    assert pace.real_time_factor == pytest.approx(0.5) and pace.slipping and pace.slip_s == pytest.approx(0.2)
+    for i in range(50, 80):
+        meter.add_clock(0.05 * i, 0.1 * i)
+        meter.add_slip(3.39, 0.1 * i)
+    assert not meter.pace().slipping  # it caught up: the old slip is outside the window
+
+
+def test_the_client_state_measures_the_pace_from_attitude_stamps():
+    from autopilot.mavlink._dialect import mavlink as M
+    from autopilot.mavlink.codec import Codec
+    from groundstation.core import ClientCore
+
+    vehicle, core = Codec(1, 1), ClientCore()
+    core.receive(vehicle.encode(_heartbeat(M.MAV_STATE_ACTIVE)), 0.0)
+    for i in range(30):
+        core.receive(vehicle.encode(M.MAVLink_attitude_message(5000 + 200 * i, 0, 0, 0, 0, 0, 0)), 0.1 * i)
+    assert core.state.pace.real_time_factor == pytest.approx(2.0)
+
+
+# ------------------------------------------------------------------ sensors, mission progress
+def test_sensors_from_the_sys_status_bits():
+    from autopilot.mavlink._dialect import mavlink as M
+    from groundstation.tui.sensors import SensorsView, format_sensors, sensors_view
+
+    imu = M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    sonar, gps = M.MAV_SYS_STATUS_SENSOR_LASER_POSITION, M.MAV_SYS_STATUS_SENSOR_GPS
+
+    def view(present, health):
+        return sensors_view(_state_after(_heartbeat(M.MAV_STATE_ACTIVE), M.MAVLink_sys_status_message(
+            present, present, health, 0, 12000, 0, 100, 0, 0, 0, 0, 0, 0)))  # fmt: skip
+
+    paper = view(imu | sonar, imu)
+    assert paper.sensors == (("IMU", "ok"), ("sonar", "FAIL"), ("position", "none"))
+    assert paper.position_observed is False
+    sitl = view(imu | sonar | gps, imu | sonar | gps)
+    assert sitl.sensors[-1] == ("GPS", "ok") and sitl.position_observed is True
+    assert view(imu | sonar | gps, imu | sonar).position_observed is False
+    assert sensors_view(_state_after(_heartbeat(M.MAV_STATE_ACTIVE))) == SensorsView()  # no SYS_STATUS yet: unknown
+    assert format_sensors(paper).plain == "sensors  IMU ok  sonar FAIL  position none"
+
+
+@pytest.mark.parametrize("autopilot, first_item_seq", [("px4", 0), ("ardupilot", 1)])
+def test_mission_items_are_numbered_from_1_as_the_list_numbers_them(autopilot, first_item_seq):
+    from autopilot.mavlink._dialect import mavlink as M
+    from groundstation.tui.progress import format_mission, mission_view
+
+    total = 4 + first_item_seq  # ArduPilot counts home (seq 0) among the items
+    state = _state_after(_heartbeat(M.MAV_STATE_ACTIVE),
+                         M.MAVLink_mission_item_reached_message(first_item_seq),
+                         M.MAVLink_mission_current_message(first_item_seq + 1, total, M.MISSION_STATE_ACTIVE))  # fmt: skip
+    view = mission_view(state, ardupilot=autopilot == "ardupilot")
+    assert (view.current, view.total, view.reached, view.state) == (2, 4, (1,), "active")
+    assert format_mission(view).plain == "mission item 2/4, 1 reached, active"
+    none = mission_view(_state_after(_heartbeat(M.MAV_STATE_ACTIVE),
+                                     M.MAVLink_mission_current_message(0, 0, M.MISSION_STATE_NO_MISSION)))  # fmt: skip
+    assert format_mission(none).plain == "mission none"
+
+
+# ------------------------------------------------------------------ parameter metadata
+def test_parameter_metadata_is_the_autopilots_one_table():
+    from autopilot import parameters as P
+    from autopilot.mavlink.param_meta import PARAM_META, param_meta
+
+    assert [s.name for s in P.SPECS] == list(PARAM_META)  # every parameter, no other, in the table's order
+    for spec in P.SPECS:
+        assert (spec.unit, spec.description) == (PARAM_META[spec.name].unit, PARAM_META[spec.name].description)
+        assert spec.description, spec.name
+    assert param_meta("MPC_XY_CRUISE").unit == "m/s" and param_meta("SYSID_THISMAV") is None
