@@ -250,8 +250,8 @@ class GcsApp(App):
     # ------------------------------------------------------------ timers
     def refresh_views(self) -> None:
         """Rebuild the views from the client's state (10 Hz; widgets redraw only on change)."""
-        if not self.main.is_mounted or not self.main.query(LinkBar):
-            return  # shutting down: the widgets are gone before the timers
+        if not self.screen_stack or not self.main.is_mounted or not self.main.query(LinkBar):
+            return  # shutting down: the screens and widgets are gone before the timers
         state = None if self.core is None else self.core.state
         if self.rc_on:
             self.sticks.tick(time.monotonic())  # the springs bring the sticks back
@@ -267,6 +267,8 @@ class GcsApp(App):
         self._check_companion()
 
     def redraw_plots(self) -> None:
+        if not self.screen_stack:
+            return  # shutting down
         for plot in self.main.query(HistoryPlot):
             plot.redraw()
 

@@ -21,6 +21,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 from textual.widgets import OptionList  # noqa: E402
 
+from autopilot.mavlink._dialect import mavlink  # noqa: E402
 from groundstation.missions import read_mission  # noqa: E402
 from groundstation.tui.app import GcsApp  # noqa: E402
 from groundstation.tui.mission_screen import MissionScreen  # noqa: E402
@@ -94,6 +95,20 @@ async def test_shows_live_telemetry(autopilot):
         panel = app.query_one(TelemetryPanel).render().plain
         assert "alt 0.0" in panel and "rotors" in panel
         assert "Vehicle 1/1 found" in log_text(app)
+        # the sensors the vehicle reports, and the real-time factor this ground station measures (--speedup 3)
+        await until(pilot, lambda: app.core.state.sys_status is not None and app.core.state.pace is not None,
+                    "SYS_STATUS and a pace")  # fmt: skip
+        await until(pilot, lambda: "IMU ok" in app.query_one(TelemetryPanel).render().plain, "the IMU reported")
+        panel = app.query_one(TelemetryPanel).render().plain
+        assert "sonar" in panel  # ok, or FAIL until its first echo: the vehicle's word
+        if app.core.state.sys_status.sensors_present & mavlink.MAV_SYS_STATUS_SENSOR_GPS:
+            assert "GPS ok" in panel and "not observed" not in panel
+        else:  # the paper's electronics: no position sensor
+            assert "position none" in panel and "not observed" in panel
+        app.refresh_views()
+        shown = app.query_one("#statusbar").view.real_time_factor
+        assert 0.0 < shown < 3.3  # at most the speedup asked for (a loaded machine gives less)
+        assert f"rt {shown:.2f}×" in app.query_one("#statusbar").render().plain
         await until(pilot, lambda: app.history.series("roll")[0], "plot samples")
 
 
@@ -176,7 +191,9 @@ async def test_loads_uploads_and_starts_a_mission_file(autopilot):
             return [(it.command, it.frame, it.x, it.y, it.z) for it in mission.items]
 
         assert where(on_board) == where(read_mission(MISSION))
-        await pilot.click("#start")  # refused: a mission needs the position sensor
+        await pilot.click("#start")  # asks first, then refused: a mission needs the position sensor
+        await until(pilot, lambda: isinstance(app.screen, ConfirmScreen), "the question")
+        await pilot.press("y")
         await until(pilot, lambda: "start refused" in str(status.render()), "the refusal")
         assert "position sensor" in str(status.render())
 
