@@ -274,7 +274,7 @@ async def test_at_80x24_with_rc_override_the_banner_and_every_key_show():
     for words in ("RC OVERRIDE ON", "thr 1100 yaw 1500 pitch 1400 roll 1500 µs",
                   "w/x throttle q/e yaw ↑↓ pitch ←→ roll", "space centre o off",
                   "a arm", "t takeoff", "l land", "h hold", "r RTL", "m mode", "c ctrl", "s goto", "o RC", "p param",
-                  "n mission", "lost 0 (0.0%)", "rt 1.00×", "12.5 V 90%"):  # fmt: skip
+                  "n mission", "lost 0 (0.0%)", "rt 1.00×", "12.5 V 90%", "yaw 123° (heading)"):  # fmt: skip
         assert words in text, f"{words!r} not on the screen:\n{text}"
     assert "…" not in text
 
