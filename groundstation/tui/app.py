@@ -36,7 +36,6 @@ from textual import work
 from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal
-from textual.widgets import Footer
 
 from autopilot.argtypes import Parser, int_in_range, mavlink_url, readable_file
 from autopilot.link import check_listen, parse_url
@@ -45,17 +44,12 @@ from groundstation.core import ClientCore, Event
 from groundstation.errors import CommandError, VehicleError
 from groundstation.modes import ARDUCOPTER_MODES, PX4_MODES, is_ardupilot
 from groundstation.tui.history import History
+from groundstation.tui.keybar import KeyBar
 from groundstation.tui.rc import RcSticks
-from groundstation.tui.screens import (
-    ChoiceScreen,
-    ConfirmScreen,
-    HelpScreen,
-    MissionScreen,
-    ParamEntry,
-    ParamScreen,
-    ParamSetOutcome,
-    SetpointScreen,
-)
+from groundstation.tui.mission_screen import MissionScreen
+from groundstation.tui.param_screen import ParamEntry, ParamScreen, ParamSetOutcome
+from groundstation.tui.progress import mission_view
+from groundstation.tui.screens import ChoiceScreen, ConfirmScreen, HelpScreen, SetpointScreen
 from groundstation.tui.setpoint import Fence, LocalTarget
 from groundstation.tui.views import link_view, status_view, telemetry_view
 from groundstation.tui.widgets import (
@@ -229,7 +223,7 @@ class GcsApp(App):
             yield HistoryPlot(self.history, {"alt": "estimate", "sonar": "sonar"}, id="alt-plot")
             yield HistoryPlot(self.history, {"roll": "roll", "pitch": "pitch"}, id="att-plot")
         yield MessageLog(id="log")
-        yield Footer(compact=True)
+        yield KeyBar(id="keybar")
 
     def on_mount(self) -> None:
         self.main.query_one("#attitude").border_title = "attitude"
@@ -257,14 +251,14 @@ class GcsApp(App):
     # ------------------------------------------------------------ timers
     def refresh_views(self) -> None:
         """Rebuild the views from the client's state (10 Hz; widgets redraw only on change)."""
-        if not self.main.is_mounted or not self.main.query(LinkBar):
-            return  # shutting down: the widgets are gone before the timers
+        if not self.screen_stack or not self.main.is_mounted or not self.main.query(LinkBar):
+            return  # shutting down: the screens and widgets are gone before the timers
         state = None if self.core is None else self.core.state
         if self.rc_on:
             self.sticks.tick(time.monotonic())  # the springs bring the sticks back
             self._send_sticks()
         self.main.query_one(LinkBar).view = link_view(state, self.url)
-        self.main.query_one(StatusBar).view = status_view(state, self.rc_on)
+        self.main.query_one(StatusBar).view = status_view(state)
         view = telemetry_view(state)
         self.main.query_one(TelemetryPanel).view = view
         self.main.query_one(AttitudePanel).show(view)
@@ -274,6 +268,8 @@ class GcsApp(App):
         self._check_companion()
 
     def redraw_plots(self) -> None:
+        if not self.screen_stack:
+            return  # shutting down
         for plot in self.main.query(HistoryPlot):
             plot.redraw()
 
@@ -477,7 +473,11 @@ class GcsApp(App):
                 raise VehicleError("no vehicle")
             await client.start_mission()
 
-        self.push_screen(MissionScreen(upload, start))
+        def progress():
+            state = None if self.core is None else self.core.state
+            return mission_view(state, self.core is not None and self.core.is_ardupilot)
+
+        self.push_screen(MissionScreen(upload, start, progress=progress))
 
     def action_help(self) -> None:
         self.push_screen(HelpScreen())

@@ -21,6 +21,7 @@ import time
 from pathlib import Path
 
 import pytest
+from textual.widgets import Input
 from pymavlink import mavutil
 
 from groundstation.client import VehicleClient
@@ -92,6 +93,8 @@ def test_setpoint_outside_the_fence_is_an_inline_error(snap_compare):
     async def outside(pilot):
         await pilot.press("s")
         screen = pilot.app.screen
+        for field in screen.query(Input):
+            field.cursor_blink = False  # a blinking cursor is drawn or not by the wall clock: the picture flaked
         screen.query_one("#sp-x").value = "60"  # GF_MAX_HOR_DIST is 50 m in the recording
         screen.query_one("#sp-yaw").value = "north"
         await pilot.pause()
