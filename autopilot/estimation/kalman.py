@@ -639,6 +639,7 @@ class KalmanEstimator:
         self._nis = {g: math.nan for g in GROUPS}
         self._nis_view = None
         self._gate_since = {g: None for g in GROUPS}
+        self._gate_first_nu = {g: None for g in GROUPS}  # the innovation of a rejected run's first reading
         self._sched_yaw = math.nan
         self._sched_dt = math.nan
         self._schedule(self._nominal_dt)  # the steady gains are needed before the first prediction
@@ -863,16 +864,17 @@ class KalmanEstimator:
         since = self._gate_since[group]
         if since is None:
             self._gate_since[group] = self._time_s
+            self._gate_first_nu[group] = nu.copy()
             return "gate"
         window = self.gate_reset_s[group]
         if window is None or self._time_s - since < window:
             return "gate"
         self._gate_since[group] = None
-        self._reset_to(group, nu, r)
+        self._reset_to(group, nu, r, (nu - self._gate_first_nu[group]) / (self._time_s - since))
         return "reset"
 
-    def _reset_to(self, group: str, nu: np.ndarray, r: np.ndarray) -> None:
-        """Take the states ``group`` measures from the measurement itself.
+    def _reset_to(self, group: str, nu: np.ndarray, r: np.ndarray, nu_rate: np.ndarray | None = None) -> None:
+        """Take the states ``group`` measures from the measurement itself; re-open the vertical states behind them.
 
         After a run of gate rejections as long as ``gate_reset_s`` the
         estimate has most likely lost the measurement (an unmodelled push,
@@ -883,7 +885,20 @@ class KalmanEstimator:
         So the measured states are set to the measurement (``x += nu`` on
         them: exact, as every row of ``H`` reads one state, plus the gyro
         bias for the rates), their variance to the measurement's and their
-        correlations to zero; the other states keep their estimate.
+        correlations to zero.
+
+        The run also shows that the states driving a measured height were
+        wrong: a height measured without its velocity re-opens the vertical
+        velocity's variance to at least the square of the innovation's
+        growth over the run (``nu_rate``, per s) and its initial variance; a
+        measured height or vertical velocity re-opens ``dz``'s to at least
+        its initial variance (correlations cut, estimates kept).  Without
+        that, a ``dz`` learnt in a steep tilt (the hover model's thrust
+        error) and a vertical velocity, both wrong and both confident, made
+        the next reading fail the gate again: a height reset every 0.55 s
+        and a climb to 5 m after a 50 deg roll
+        (``test_a_gate_reset_reopens_the_vertical_channel``).  The other
+        states keep their estimate and covariance.
         """
         idx = self._reset_states[group]
         x = self.x.copy()
@@ -893,6 +908,19 @@ class KalmanEstimator:
         p[idx, :] = 0.0
         p[:, idx] = 0.0
         p[idx, idx] = np.diag(r)
+        measured = idx.tolist()
+        initial = self.model.initial_std() ** 2
+        reopen = {}  # state index -> variance floor
+        if 2 in measured and 5 not in measured:
+            rate = 0.0 if nu_rate is None else float(nu_rate[measured.index(2)])
+            reopen[5] = max(initial[5], rate * rate)
+        if self._dz_index >= 0 and (2 in measured or 5 in measured):
+            reopen[self._dz_index] = initial[self._dz_index]
+        for i, floor in reopen.items():
+            var = max(p[i, i], floor)
+            p[i, :] = 0.0
+            p[:, i] = 0.0
+            p[i, i] = var
         if self.kind == "time_varying":
             self._kf.x, self._kf.P = x, p
         else:

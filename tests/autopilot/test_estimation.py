@@ -500,6 +500,34 @@ def test_gate_reset_recovers_from_a_persistent_jump(kind):
     assert never.counters.rejected("ultrasonic", "gate") > 2 * c.rejected("ultrasonic", "gate")
 
 
+def _climb(est, rate_m_s: float, seconds: float, start_step: int) -> None:
+    """An unmodelled climb at ``rate_m_s`` from ``start_step`` (hover wrench predicted), exact readings."""
+    wrench = est.model.hover_wrench
+    for k in range(start_step + 1, start_step + round(seconds / DT) + 1):
+        est.predict(wrench, DT)
+        height = HOVER_M + rate_m_s * (k - start_step) * DT
+        est.update(SensorReadings(imu_reading(k * DT) if k % 5 == 0 else None,
+                                  us_reading(height, k * DT) if k % 25 == 0 else None, None))  # fmt: skip
+
+
+@kinds
+def test_a_gate_reset_reopens_the_vertical_channel(kind):
+    """An unmodelled climb at 0.8 m/s: the gate rejects the ultrasonic, and its reset must re-open the vertical
+    velocity and ``dz``, or the next reading, the velocity still confidently zero, fails the gate again.
+
+    Before the fix the reset set the height only: a reset every 0.55 s, the velocity estimate never following
+    (the limit cycle of the 50 deg roll flight in ``test_paper.py``).
+    """
+    est = KalmanEstimator(VEHICLE, RATE_HZ, kind=kind, initial_state=X0)
+    step = run_synthetic(est, 2.0)
+    _climb(est, 0.8, 4.0, step)
+    c = est.counters
+    assert c.rejected("ultrasonic", "reset") == 1
+    assert est.estimate.x[5] == pytest.approx(0.8, abs=0.1)
+    assert est.estimate.x[2] == pytest.approx(HOVER_M + 0.8 * 4.0, abs=0.05)
+    assert est.estimate.nis["ultrasonic"] < est.gate.threshold(1)
+
+
 def _toss(est, rate_rad_s: float, readings: int, start_step: int) -> None:
     """An unmodelled roll at ``rate_rad_s`` from ``start_step`` (hover wrench predicted), IMU at 100 Hz."""
     wrench = est.model.hover_wrench

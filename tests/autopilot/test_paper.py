@@ -94,3 +94,18 @@ def test_headless_flights_repeat_bit_for_bit(vehicle):
     assert a.final_state == b.final_state
     c = fly(FlightCase(controller="lqg", duration_s=2.0, roll0_deg=15.0, toss_rate_per_s=2.0, seed=6), vehicle)
     assert not np.allclose(a.final_state["position_m"], c.final_state["position_m"], rtol=0, atol=1e-12)
+
+
+def test_lqg_recovers_from_the_50_deg_roll_that_the_gate_reset_turned_into_a_limit_cycle(vehicle):
+    """Repeat 1 of ``quad-study roa`` (seed 0) at 50 deg of roll, LQG on the default estimator.
+
+    The sonar sees the ground again at 0.25 s; ``dz`` has learnt -2 m/s^2 from the tilted fall (the hover
+    model's thrust error) and the vertical channel is confident: the gate rejects the sonar from 0.65 s, and
+    the reset that followed set the height only, so the velocity and ``dz`` stayed wrong and the next reading
+    failed the gate again.  It was a reset every 0.55 s, the estimate descending at 3 m/s while the vehicle
+    climbed to 5 m; the reset now re-opens the vertical velocity and ``dz``, and one reset suffices.
+    """
+    seed = 11539782348902174461  # trial_seed(0, 1)
+    r = fly(FlightCase(controller="lqg", roll0_deg=50.0, duration_s=5.0, seed=seed), vehicle)
+    assert r.recovered, r
+    assert abs(r.final_state["position_m"][2] - 2.0) < 0.1
