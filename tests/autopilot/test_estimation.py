@@ -516,7 +516,8 @@ def test_a_gate_reset_reopens_the_vertical_channel(kind):
     velocity and ``dz``, or the next reading, the velocity still confidently zero, fails the gate again.
 
     Before the fix the reset set the height only: a reset every 0.55 s, the velocity estimate never following
-    (the limit cycle of the 50 deg roll flight in ``test_paper.py``).
+    (the limit cycle of the 50 deg roll flight in ``test_paper.py``).  That was the time-varying filter's
+    failure; the steady filter's fixed gains follow the climb with or without the re-opened covariance.
     """
     est = KalmanEstimator(VEHICLE, RATE_HZ, kind=kind, initial_state=X0)
     step = run_synthetic(est, 2.0)
