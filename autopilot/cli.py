@@ -19,6 +19,7 @@ import sys
 from pathlib import Path
 
 from autopilot.argtypes import finite_float, int_in_range, non_negative_float, positive_float, probability
+from autopilot.control.interface import FLIGHT_CONTROLLERS
 from sim.params import ParameterError, load_vehicle
 
 
@@ -109,9 +110,11 @@ def build_quad_sim_parser() -> argparse.ArgumentParser:
     trim.set_defaults(func=cmd_trim)
 
     fly = sub.add_parser("fly", help="fly one closed-loop case headless, as fast as possible")
-    fly.add_argument("--controller", choices=("lqr", "lqg", "sdre"), default="lqg")
+    fly.add_argument("--controller", choices=FLIGHT_CONTROLLERS, default="lqg",
+                     help="lqr/lqg (-tc: collective divided by cos(roll) cos(pitch), as the SDRE's), sdre, or se3 "
+                          "(geometric, Lee et al. 2010)")  # fmt: skip
     fly.add_argument("--estimator", choices=("truth", "kalman", "ekf"), default=None,
-                     help="default: kalman for lqg, truth for lqr and sdre; ekf: kalman with the nonlinear thrust projection")  # fmt: skip
+                     help="default: kalman for lqg, truth for lqr, sdre and se3; ekf: kalman with the nonlinear thrust projection")  # fmt: skip
     fly.add_argument("--roll0", type=finite_float, default=0.0, metavar="DEG", help="initial roll, deg")
     fly.add_argument("--pitch0", type=finite_float, default=0.0, metavar="DEG", help="initial pitch, deg")
     fly.add_argument("--yaw0", type=finite_float, default=0.0, metavar="DEG", help="initial yaw, deg")

@@ -27,7 +27,7 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
-from autopilot.control.interface import Setpoint
+from autopilot.control.interface import FLIGHT_CONTROLLERS, Setpoint
 from autopilot.control.riccati import solve_care_scipy
 from autopilot.onboard import Onboard
 from sim.environment import Toss
@@ -50,7 +50,7 @@ CARE_SOLVERS = ("riccati", "scipy")  # autopilot.control.riccati.CareSolver, sci
 class FlightCase:
     """Everything that defines one headless flight."""
 
-    controller: str = "lqg"  # lqr, lqg, sdre
+    controller: str = "lqg"  # FLIGHT_CONTROLLERS: lqr, lqg (-tc: tilt-compensated collective), sdre, se3
     estimator: str | None = None  # truth, kalman; None = kalman for lqg, truth otherwise
     roll0_deg: float = 0.0
     pitch0_deg: float = 0.0
@@ -83,6 +83,8 @@ class FlightCase:
                 f"control_rate_hz: the plant rate ({self.plant_rate_hz} Hz) must be a whole multiple of it, "
                 f"got {self.control_rate_hz} Hz"
             )
+        if self.controller not in FLIGHT_CONTROLLERS:
+            raise ValueError(f"controller: must be one of {FLIGHT_CONTROLLERS}, got {self.controller!r}")
         if self.care_solver not in CARE_SOLVERS:
             raise ValueError(f"care_solver: must be one of {CARE_SOLVERS}, got {self.care_solver!r}")
         if len(self.rates0_rad_s) != 3 or not all(math.isfinite(r) for r in self.rates0_rad_s):
@@ -187,9 +189,10 @@ def prepare(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle) ->
                   position_sensor=case.position_sensor, tosses=case.tosses)  # fmt: skip
     imu = world.sensors.imu
     imu.reset_fusion(world.truth.quaternion, imu.gyro_bias_rad_s)  # powered up long ago: converged, tracking
-    onboard = Onboard(model_vehicle, case.controller, case.estimator, case.control_rate_hz,
+    controller, tilt_compensation = case.controller.removesuffix("-tc"), case.controller.endswith("-tc")
+    onboard = Onboard(model_vehicle, controller, case.estimator, case.control_rate_hz,
                       initial_state=world.truth.euler_state(), kalman_kind=case.kalman_kind,
-                      position_sensor=case.position_sensor)  # fmt: skip
+                      position_sensor=case.position_sensor, tilt_compensation=tilt_compensation)  # fmt: skip
     if case.care_solver == "scipy" and onboard.controller_name == "sdre":
         onboard.controller.care_solver = solve_care_scipy  # a hook: its gains are checked by their eigenvalues
     mode = "position" if case.position_sensor else "altitude"

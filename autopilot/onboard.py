@@ -19,11 +19,12 @@ from autopilot.control.linearize import hover_wrench
 from autopilot.control.lqr import LqrController, LqrWeights
 from autopilot.control.mixer import Mixer
 from autopilot.control.sdre import FACTORIZATIONS, SdreController, tilt_scheduled_q
+from autopilot.control.se3 import Se3Controller
 from autopilot.estimation.kalman import KalmanEstimator, TruthEstimator
 from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
 
-CONTROLLERS = ("lqr", "lqg", "sdre")
+CONTROLLERS = ("lqr", "lqg", "sdre", "se3")
 ESTIMATORS = ("truth", "kalman", "ekf")  # ekf: the Kalman filter with the nonlinear thrust projection
 
 
@@ -42,8 +43,9 @@ class Onboard:
     ----------
     vehicle : Vehicle
         The model the onboard software is designed on (it may differ from the plant's).
-    controller : {"lqr", "lqg", "sdre"}
+    controller : {"lqr", "lqg", "sdre", "se3"}
         ``lqg`` is LQR on the Kalman estimate; the estimator is chosen by ``estimator``.
+        ``se3``: the geometric controller of Lee et al. (:mod:`autopilot.control.se3`).
     estimator : {"truth", "kalman", "ekf"} or None
         None: ``kalman`` for ``lqg``, ``truth`` otherwise.  ``ekf`` is the
         same Kalman filter predicting with the nonlinear thrust projection.
@@ -51,6 +53,8 @@ class Onboard:
         Control rate.
     initial_state : (12,) array, the estimator's starting point.
     kalman_kind : {"time_varying", "steady"}
+    tilt_compensation : bool
+        The LQR/LQG divides its collective by ``cos phi cos theta`` (capped), as the SDRE does.
 
     Attributes
     ----------
@@ -65,7 +69,8 @@ class Onboard:
     def __init__(self, vehicle: Vehicle, controller: str = "lqg", estimator: str | None = None,
                  rate_hz: float = 500.0, initial_state=None, kalman_kind: str = "time_varying",
                  weights: LqrWeights | None = None, position_sensor: bool | None = None,
-                 estimator_noise=None, gate_probability: float = 0.999):  # fmt: skip
+                 estimator_noise=None, gate_probability: float = 0.999,
+                 tilt_compensation: bool = False):  # fmt: skip
         if controller not in CONTROLLERS:
             raise ValueError(f"controller: must be one of {CONTROLLERS}, got {controller!r}")
         if estimator is None:
@@ -87,7 +92,8 @@ class Onboard:
         self._weights = weights
         self._sdre_options = {"factorization": "vertical_thrust", "tilt_scheduled_q": False}
         self._controllers: dict[str, object] = {}
-        self.controller_name = "sdre" if controller == "sdre" else "lqr"
+        self._tilt_compensation = bool(tilt_compensation)
+        self.controller_name = controller if controller in ("sdre", "se3") else "lqr"
         self.controller = self._controller(self.controller_name)
         self._hover = hover_wrench(EulerModelParams.from_vehicle(vehicle))
         self._wrench_applied = self._hover.copy()
@@ -110,8 +116,12 @@ class Onboard:
                 q_of_x = tilt_scheduled_q(weights) if o["tilt_scheduled_q"] else None
                 self._controllers[name] = SdreController(self.vehicle, weights, self.rate_hz, self.mixer, q_of_x,
                                                          factorization=o["factorization"])  # fmt: skip
+            elif name == "se3":
+                self._controllers[name] = Se3Controller(self.vehicle, rate_hz=self.rate_hz, mixer=self.mixer,
+                                                        weights=self._weights)  # fmt: skip
             else:
-                self._controllers[name] = LqrController(self.vehicle, self._weights, self.rate_hz, self.mixer)
+                self._controllers[name] = LqrController(self.vehicle, self._weights, self.rate_hz, self.mixer,
+                                                        tilt_compensation=self._tilt_compensation)  # fmt: skip
         return self._controllers[name]
 
     def configure_sdre(self, factorization: str = "vertical_thrust", tilt_scheduled_q: bool = False) -> None:
@@ -145,9 +155,9 @@ class Onboard:
             ctrl.reset()
 
     def switch_controller(self, name: str) -> None:
-        """Switch in flight to ``"lqr"``/``"lqg"`` or ``"sdre"`` without a jump (bumpless)."""
+        """Switch in flight to ``"lqr"``/``"lqg"``, ``"sdre"`` or ``"se3"`` without a jump (bumpless)."""
         name = "lqr" if name == "lqg" else name
-        if name not in ("lqr", "sdre"):
+        if name not in ("lqr", "sdre", "se3"):
             raise ValueError(f"name: must be one of {CONTROLLERS}, got {name!r}")
         if name == self.controller_name:
             return

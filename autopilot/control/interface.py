@@ -17,6 +17,9 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 SETPOINT_MODES = ("position", "altitude", "attitude")
+#: What a flight (``quad-sim fly``, ``quad-study``) can fly: ``-tc`` is the LQR/LQG with its collective divided
+#: by ``cos phi cos theta`` (:mod:`autopilot.control.collective`); ``se3`` Lee et al.'s geometric controller.
+FLIGHT_CONTROLLERS = ("lqr", "lqg", "lqr-tc", "lqg-tc", "sdre", "se3")
 
 
 @dataclass(frozen=True, slots=True)

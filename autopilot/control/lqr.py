@@ -103,6 +103,7 @@ import scipy.optimize
 from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
 
+from .collective import DEFAULT_TILT_COS_MIN, tilt_compensated_collective_n
 from .interface import ControlOutput, Setpoint
 from .linearize import hover_linearization
 from .mixer import Mixer
@@ -650,13 +651,33 @@ class LqrController(_StateFeedbackController):
         module docstring); the rate is kept for reporting and comparisons.
     mixer : Mixer, optional
         Built from ``vehicle`` when omitted.
+    tilt_compensation : bool
+        Divide the collective by ``max(cos phi cos theta, tilt_cos_min)``
+        (:mod:`.collective`), as the SDRE's vertical-thrust input does; off
+        by default (the paper's LQR).  Attitude mode passes its thrust
+        through either way.
+    tilt_cos_min : float
+        The cap of that division, in (0, 1].
     """
 
     name = "lqr"
 
     def __init__(self, vehicle: Vehicle, weights: LqrWeights | None = None, rate_hz: float = 500.0,
-                 mixer: Mixer | None = None):  # fmt: skip
+                 mixer: Mixer | None = None, tilt_compensation: bool = False,
+                 tilt_cos_min: float = DEFAULT_TILT_COS_MIN):  # fmt: skip
         super().__init__(vehicle, weights, rate_hz, mixer)
+        if not isinstance(tilt_compensation, bool):
+            raise TypeError(f"tilt_compensation: must be a bool, got {tilt_compensation!r}")
+        if not (isinstance(tilt_cos_min, (int, float)) and 0.0 < tilt_cos_min <= 1.0):
+            raise ValueError(f"tilt_cos_min: must be within (0, 1], got {tilt_cos_min!r}")
+        self.tilt_compensation = tilt_compensation
+        self.tilt_cos_min = float(tilt_cos_min)
+
+    def _collective_n(self, u0: float, x_hat: np.ndarray) -> float:
+        """``m g + u0``, divided by ``max(cos phi cos theta, tilt_cos_min)`` with ``tilt_compensation``."""
+        if not self.tilt_compensation:
+            return self.hover_thrust_n + u0
+        return tilt_compensated_collective_n(self.hover_thrust_n + u0, x_hat[6], x_hat[7], self.tilt_cos_min)
 
     def _control(self, mode, e, x_hat):
         # position mode: the horizontal errors into the heading frame, R_z(psi)^T

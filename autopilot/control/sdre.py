@@ -139,6 +139,7 @@ from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
 
 from . import riccati
+from .collective import tilt_compensated_collective_n
 from .lqr import (
     _IX,
     GAIN_MODES,
@@ -349,9 +350,8 @@ def sdc_matrices_vertical_thrust(
 
 
 def vertical_thrust_collective_n(params: EulerModelParams, x, u1_n: float, tilt_cos_min: float = 0.2) -> float:
-    """Collective ``U = (m g + u_1) / max(cos phi cos theta, tilt_cos_min)``, N."""
-    c = max(math.cos(x[6]) * math.cos(x[7]), tilt_cos_min)
-    return (params.mass_kg * params.gravity_m_s2 + u1_n) / c
+    """Collective ``U = (m g + u_1) / max(cos phi cos theta, tilt_cos_min)``, N (:mod:`.collective`)."""
+    return tilt_compensated_collective_n(params.mass_kg * params.gravity_m_s2 + u1_n, x[6], x[7], tilt_cos_min)
 
 
 def tilt_scheduled_q(weights: LqrWeights, tilt_start_rad: float = math.radians(20.0), floor: float = 1e-3):

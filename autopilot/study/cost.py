@@ -40,6 +40,7 @@ import numpy as np
 from autopilot.headless import FlightCase
 
 from . import report
+from .stats import format_share
 from .base import Study
 from .trials import Trial, trial_seed
 
@@ -211,7 +212,7 @@ class CostStudy(Study):
         table = [[VARIANT_LABELS[r["controller"]], r["control_rate_hz"], r["period_us"], r["controller_us_median"],
                   r["controller_us_p99"], r["estimator_us_median"], r["sample_us_median"], r["sample_us_p99"],
                   f"{100 * r['cpu_share_median']:.3g} %", f"{100 * r['deadline_miss_fraction']:.3g} %",
-                  r["keeps_real_time"], f"{r['recovered']}/{r['trials']}", r["load_average_1min"]]
+                  r["keeps_real_time"], format_share(r["recovered"], r["trials"]), r["load_average_1min"]]
                  for r in rows]  # fmt: skip
         out += ["## Cost against the rate", "", "![cost against rate](cost_vs_rate.png)", "",
                 report.md_table(["controller", "rate (Hz)", "period (us)", "controller median (us)",

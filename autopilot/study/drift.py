@@ -27,6 +27,7 @@ from sim.params import Vehicle
 from . import report
 from .base import Study
 from .roa import check_controllers, flight_controller
+from .stats import format_share, share
 from .trials import Trial, trial_seed
 
 CHECKPOINTS_S = (1.0, 2.0, 5.0, 10.0, 20.0, 30.0, 60.0, 120.0, 300.0, 600.0, 1800.0, 3600.0)
@@ -108,6 +109,7 @@ class DriftStudy(Study):
                 "controller": controller, "estimator": flight_controller(controller, self.p.estimator)[1],
                 "position_sensor": ps, "sensors": SENSORS[ps], "trials": len(items),
                 "held_attitude_and_altitude": sum(1 for r in items if r["recovered"]),
+                "held_attitude_and_altitude_share": share(sum(1 for r in items if r["recovered"]), len(items)),
                 "drift_at": at,
                 "max_drift_m": float(drift.max()),
                 "final_drift_m_median": float(median[-1]),
@@ -131,7 +133,7 @@ class DriftStudy(Study):
         rows = summary["rows"]
         cps = self.checkpoints()
         headers = ["controller", "sensors", *(f"{c:g} s" for c in cps), "largest (m)", "growth exponent",
-                   "estimator xy error at the end (m)", "held attitude/altitude"]  # fmt: skip
+                   "estimator xy error at the end (m)", "held attitude/altitude [95 % CI]"]  # fmt: skip
         table = []
         for r in rows:
             by_cp = {a["checkpoint_s"]: a for a in r["drift_at"]}
@@ -143,7 +145,7 @@ class DriftStudy(Study):
                 r["max_drift_m"],
                 r["growth_exponent"],
                 r["est_err_xy_m_final_median"],
-                f"{r['held_attitude_and_altitude']}/{r['trials']}",
+                format_share(r["held_attitude_and_altitude"], r["trials"]),
             ]
             table.append(cells)
         out = ["## Drift against time", "", "Median over the seeds (largest in brackets), metres.", "",

@@ -44,6 +44,13 @@ def fmt(value, digits: int = 3, unit: str = "") -> str:
     return f"{value}{unit}"
 
 
+def share_error_bars(curve: list[dict]) -> list[list[float]]:
+    """``yerr`` for ``errorbar`` (percent) from curve entries with ``success_rate``, ``ci95_low``, ``ci95_high``."""
+    low = [100 * (e["success_rate"] - e["ci95_low"]) for e in curve]
+    high = [100 * (e["ci95_high"] - e["success_rate"]) for e in curve]
+    return [low, high]
+
+
 def md_table(headers: list[str], rows: list[list]) -> str:
     """A GitHub-flavoured markdown table (cells already formatted, or formatted by :func:`fmt`)."""
     cells = [[c if isinstance(c, str) else fmt(c) for c in row] for row in rows]

@@ -28,6 +28,7 @@ import numpy as np
 from autopilot.headless import CRITERION, FlightCase, fly_traced
 
 from . import report
+from .stats import format_share, share
 from .base import Study
 from .trials import Trial, trial_seed
 
@@ -142,7 +143,8 @@ class RoaStudy(Study):
                 settles = [r["settle_time_s"] for r in ok if r.get("settle_time_s") is not None]
                 losses = [r["worst_altitude_loss_m"] for r in ok if r.get("worst_altitude_loss_m") is not None]
                 curve.append({
-                    "angle_deg": level, "trials": len(at), "recovered": len(ok), "success_rate": len(ok) / len(at),
+                    "angle_deg": level, "trials": len(at), "recovered": len(ok),
+                    **share(len(ok), len(at)),
                     "settle_time_s_median": float(np.median(settles)) if settles else None,
                     "settle_time_s_max": max(settles) if settles else None,
                     "worst_altitude_loss_m": max(losses) if losses else None,
@@ -205,9 +207,9 @@ class RoaStudy(Study):
                 cells = [level]
                 for r in these:
                     e = next((e for e in r["curve"] if e["angle_deg"] == level), None)
-                    cells.append("—" if e is None else f"{e['recovered']}/{e['trials']}")
+                    cells.append("—" if e is None else format_share(e["recovered"], e["trials"]))
                 table.append(cells)
-            out += [f"Recovered trials, initial rate {rate:g} rad/s:", "",
+            out += [f"Recovered trials, initial rate {rate:g} rad/s (share and its 95 % Wilson interval):", "",
                     report.md_table(["angle (deg)", *(r["controller"].upper() for r in these)], table)]  # fmt: skip
         if self.p.axis == "roll+pitch":
             self._plot_map(plan, results, out_dir / "roa_map.png")
@@ -218,11 +220,12 @@ class RoaStudy(Study):
                 "Repeat 0 at each controller's largest recovered angle (solid) and at its first failure (dashed), "
                 "flown again here with its trace: " + consistency, "",
                 "![recovery trajectories](recovery_trajectory.png)", ""]  # fmt: skip
-        detail = [[r["controller"].upper(), r["rate_rad_s"], e["angle_deg"], e["trials"], e["recovered"],
+        detail = [[r["controller"].upper(), r["rate_rad_s"], e["angle_deg"], e["trials"],
+                   format_share(e["recovered"], e["trials"]),
                    e["settle_time_s_median"], e["settle_time_s_max"], e["worst_altitude_loss_m"], e["fallbacks"]]
                   for r in rows for e in r["curve"]]  # fmt: skip
         out += ["## Per angle", "",
-                report.md_table(["controller", "initial rate (rad/s)", "angle (deg)", "trials", "recovered",
+                report.md_table(["controller", "initial rate (rad/s)", "angle (deg)", "trials", "recovered [95 % CI]",
                                  "settle median (s)", "settle max (s)", "worst altitude loss, recovered (m)",
                                  "SDRE fallbacks"], detail)]  # fmt: skip
         errors = [(t, results[t.trial_id]) for t in plan if "error" in results.get(t.trial_id, {})]
@@ -238,12 +241,13 @@ class RoaStudy(Study):
         for r in rows:
             xs = [e["angle_deg"] for e in r["curve"]]
             ys = [100 * e["success_rate"] for e in r["curve"]]
+            err = report.share_error_bars(r["curve"])
             label = f"{r['controller'].upper()} ({r['estimator']})"
             if len({x["rate_rad_s"] for x in rows}) > 1:
                 label += f", {r['rate_rad_s']:g} rad/s"
-            ax.plot(xs, ys, marker="o", label=label)
+            ax.errorbar(xs, ys, yerr=err, marker="o", capsize=3, label=label)
         ax.set_xlabel("initial tilt (deg)" if self.p.axis == "roll+pitch" else f"initial {self.p.axis} (deg)")
-        ax.set_ylabel("trials recovered (%)")
+        ax.set_ylabel("trials recovered (%), 95 % Wilson interval")
         ax.set_ylim(-5, 105)
         ax.grid(True, alpha=0.3)
         ax.legend()

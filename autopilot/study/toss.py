@@ -31,6 +31,7 @@ from sim.params import Vehicle
 from . import report
 from .base import Study
 from .roa import check_controllers, flight_controller
+from .stats import format_share, share
 from .trials import Trial, trial_seed
 
 FIRST_TOSS_S = 0.5  # the estimator and controller hold hover before the first toss
@@ -125,7 +126,7 @@ class TossStudy(Study):
                          if r.get("settle_time_s") is not None and t.case.tosses]  # fmt: skip
                 losses = [r["worst_altitude_loss_m"] for _, r in at if r.get("worst_altitude_loss_m") is not None]
                 curve.append({"scale": scale, **self.units(scale), "trials": len(at), "survived": len(ok),
-                              "success_rate": len(ok) / len(at),
+                              **share(len(ok), len(at)),
                               "settle_after_last_toss_s_max": max(after) if after else None,
                               "worst_altitude_loss_m": max(losses) if losses else None,
                               "touched_ground": sum(1 for _, r in at if r.get("touched_ground"))})  # fmt: skip
@@ -177,10 +178,10 @@ class TossStudy(Study):
         self._plot_success(rows, out_dir / "success_vs_toss.png")
         out += ["## Survival against the toss magnitude", "", "![survival](success_vs_toss.png)", ""]
         detail = [[r["controller"].upper(), e["scale"], e["torque_n_m"], e["roll_rate_kick_rad_s"], e["trials"],
-                   e["survived"], e["settle_after_last_toss_s_max"], e["worst_altitude_loss_m"], e["touched_ground"]]
+                   format_share(e["survived"], e["trials"]), e["settle_after_last_toss_s_max"], e["worst_altitude_loss_m"], e["touched_ground"]]
                   for r in rows for e in r["curve"]]  # fmt: skip
         out += [report.md_table(["controller", "scale (×)", "torque (N m)", "roll-rate kick (rad/s)", "trials",
-                                 "survived", "settled after the last toss, max (s)", "worst altitude loss (m)",
+                                 "survived [95 % CI]", "settled after the last toss, max (s)", "worst altitude loss (m)",
                                  "touched the ground"], detail)]  # fmt: skip
         note = self._plot_trajectories(plan, results, rows, out_dir / "toss_trajectory.png")
         out += ["## A toss", "",
@@ -193,10 +194,11 @@ class TossStudy(Study):
         plt = report.figure()
         fig, ax = plt.subplots(figsize=(7, 4))
         for r in rows:
-            ax.plot([e["scale"] for e in r["curve"]], [100 * e["success_rate"] for e in r["curve"]], marker="o",
-                    label=f"{r['controller'].upper()} ({r['estimator']})")  # fmt: skip
+            ax.errorbar([e["scale"] for e in r["curve"]], [100 * e["success_rate"] for e in r["curve"]],
+                        yerr=report.share_error_bars(r["curve"]), marker="o", capsize=3,
+                        label=f"{r['controller'].upper()} ({r['estimator']})")  # fmt: skip
         ax.set_xlabel(f"toss magnitude (× {self.torque0_n_m:g} N m, {self.force0_n:g} N for {self.length_s:g} s)")
-        ax.set_ylabel("trials survived (%)")
+        ax.set_ylabel("trials survived (%), 95 % Wilson interval")
         ax.set_ylim(-5, 105)
         ax.grid(True, alpha=0.3)
         ax.legend()

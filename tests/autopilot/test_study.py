@@ -21,6 +21,7 @@ from autopilot.control.riccati import solve_care_scipy
 from autopilot.headless import FlightCase, fly, fly_traced, prepare
 from autopilot.study import cli
 from autopilot.study.roa import RoaParams, RoaStudy
+from autopilot.study.stats import format_share, wilson_interval
 from autopilot.study.store import StoreBusyError, TrialStore
 from autopilot.study.toss import TossParams, TossStudy
 from autopilot.study.trials import deterministic, make_trial, trial_seed
@@ -217,6 +218,11 @@ def test_the_roa_map_report(tmp_path, capsys):
     assert _csv_rows(out / "results.csv") == 8
     _reproduce(report, "roa")
     assert json.loads((out / "summary.json").read_text())["limits"] == summary["limits"]
+    for row in summary["limits"]:  # every share with its 95 % Wilson interval, in the JSON and the tables
+        for e in row["curve"]:
+            low, high = wilson_interval(e["recovered"], e["trials"])
+            assert (e["ci95_low"], e["ci95_high"]) == (low, high)
+            assert f"| {format_share(e['recovered'], e['trials'])} |" in report
 
 
 def test_the_toss_drift_and_cost_reports(vehicle, tmp_path, capsys):
@@ -229,6 +235,9 @@ def test_the_toss_drift_and_cost_reports(vehicle, tmp_path, capsys):
     _png(tmp_path / "toss" / "success_vs_toss.png")
     _png(tmp_path / "toss" / "toss_trajectory.png")
     _reproduce(report, "toss")
+    e = toss["limits"][0]["curve"][1]
+    assert (e["ci95_low"], e["ci95_high"]) == wilson_interval(e["survived"], e["trials"])
+    assert f"| {format_share(e['survived'], e['trials'])} |" in report
 
     code, drift, _ = run_cli(["drift", "--duration", "3", "--trials", "1", "--every", "0.5",
                               "--out", str(tmp_path / "drift")], capsys)  # fmt: skip
@@ -242,6 +251,9 @@ def test_the_toss_drift_and_cost_reports(vehicle, tmp_path, capsys):
     without = next(r for r in drift["rows"] if not r["position_sensor"])
     alone = fly(FlightCase(controller="lqg", duration_s=3.0, seed=trial_seed(0, 0)), vehicle)
     assert without["final_drift_m_median"] == pytest.approx(alone.horizontal_drift_m, rel=1e-12)
+    held = without["held_attitude_and_altitude_share"]
+    assert (held["ci95_low"], held["ci95_high"]) == wilson_interval(without["held_attitude_and_altitude"], 1)
+    assert format_share(without["held_attitude_and_altitude"], 1) in report
 
     code, cost, _ = run_cli(["cost", "--control-rates", "250,500", "--duration", "0.2", "--roll0", "10",
                              "--out", str(tmp_path / "cost")], capsys)  # fmt: skip
