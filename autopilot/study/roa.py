@@ -33,19 +33,21 @@ from .base import Study
 from .trials import Trial, trial_seed
 
 AXES = ("roll", "pitch", "roll+pitch")
-CONTROLLERS = ("lqg", "sdre", "lqr")
+CONTROLLERS = ("lqg", "sdre", "lqr", "lqg-tc", "lqr-tc", "se3")
 ESTIMATORS = ("kalman", "ekf", "truth")
 
 
 def flight_controller(controller: str, estimator: str) -> tuple[str, str]:
     """``(FlightCase.controller, FlightCase.estimator)`` of a study's controller name.
 
-    ``lqg`` and ``sdre`` fly on ``estimator``; ``lqr`` is the LQR on the true state.
+    ``lqg``, ``sdre`` and ``se3`` (Lee et al.'s geometric controller) fly on ``estimator``; ``lqr`` is the LQR
+    on the true state; ``-tc``: the LQR/LQG with the SDRE's tilt-compensated collective.
     """
-    if controller == "lqr":
-        return "lqr", "truth"
-    if controller == "lqg" and estimator == "truth":
-        raise ValueError("--estimator: truth turns lqg into the LQR on the true state; ask for --controller lqr")
+    if controller in ("lqr", "lqr-tc"):
+        return controller, "truth"
+    if controller in ("lqg", "lqg-tc") and estimator == "truth":
+        raise ValueError(f"--estimator: truth turns {controller} into the LQR on the true state; ask for "
+                         f"--controller {controller.replace('lqg', 'lqr')}")  # fmt: skip
     return controller, estimator
 
 
@@ -183,7 +185,7 @@ class RoaStudy(Study):
         p = self.p
         reps = f"{p.trials_per_point} trial{'s' if p.trials_per_point > 1 else ''} per point (seeds differ)"
         return (f"Vehicle `{self.vehicle.name}`, {p.control_rate_hz:g} Hz control, {p.plant_rate_hz:g} Hz plant, "
-                f"{p.duration_s:g} s flights from {p.alt0_m:g} m, estimator `{p.estimator}` for LQG and SDRE "
+                f"{p.duration_s:g} s flights from {p.alt0_m:g} m, estimator `{p.estimator}` for LQG, SDRE and SE3 "
                 f"(LQR: the true state), {reps}. Criterion: {CRITERION}. Largest recovered: "
                 f"{self._limit_definition()}.")  # fmt: skip
 
