@@ -363,9 +363,11 @@ def test_vertical_disturbance_absorbs_a_heavier_vehicle(kind):
     assert abs(f.error[late, 5].mean()) < 0.02
     g = VEHICLE.environment.gravity_m_s2
     assert f.estimator.estimate.vertical_disturbance_m_s2 == pytest.approx(-0.1 * g, abs=0.15)
-    if kind == "time_varying":  # the same flight without the disturbance state goes badly wrong
+    if kind == "time_varying":  # the same flight without the disturbance state goes wrong
+        # (4.8 cm mean height error and 7 gate resets; 1.2 m and 15 resets before the resets re-opened vz)
         f0 = fly(kind, 10.0, plant_vehicle=heavy, state=state, rotor_speed=cmd, seed=4, vertical_disturbance=False)
-        assert abs(f0.error[late, 2].mean()) > 10 * abs(f.error[late, 2].mean()) + 0.05
+        assert abs(f0.error[late, 2].mean()) > 10 * abs(f.error[late, 2].mean()) + 0.02
+        assert f0.estimator.counters.rejected("ultrasonic", "reset") > f.estimator.counters.rejected("ultrasonic", "reset")
         assert math.isnan(f0.estimator.estimate.vertical_disturbance_m_s2)
 
 
