@@ -363,9 +363,11 @@ def test_vertical_disturbance_absorbs_a_heavier_vehicle(kind):
     assert abs(f.error[late, 5].mean()) < 0.02
     g = VEHICLE.environment.gravity_m_s2
     assert f.estimator.estimate.vertical_disturbance_m_s2 == pytest.approx(-0.1 * g, abs=0.15)
-    if kind == "time_varying":  # the same flight without the disturbance state goes badly wrong
+    if kind == "time_varying":  # the same flight without the disturbance state goes wrong
+        # (4.8 cm mean height error and 7 gate resets; 1.2 m and 15 resets before the resets re-opened vz)
         f0 = fly(kind, 10.0, plant_vehicle=heavy, state=state, rotor_speed=cmd, seed=4, vertical_disturbance=False)
-        assert abs(f0.error[late, 2].mean()) > 10 * abs(f.error[late, 2].mean()) + 0.05
+        assert abs(f0.error[late, 2].mean()) > 10 * abs(f.error[late, 2].mean()) + 0.02
+        assert f0.estimator.counters.rejected("ultrasonic", "reset") > f.estimator.counters.rejected("ultrasonic", "reset")
         assert math.isnan(f0.estimator.estimate.vertical_disturbance_m_s2)
 
 
@@ -498,6 +500,35 @@ def test_gate_reset_recovers_from_a_persistent_jump(kind):
     assert never.counters.rejected("ultrasonic", "reset") == 0
     # without resets it is locked out, or fuses the jump late with a large wrong velocity correction
     assert never.counters.rejected("ultrasonic", "gate") > 2 * c.rejected("ultrasonic", "gate")
+
+
+def _climb(est, rate_m_s: float, seconds: float, start_step: int) -> None:
+    """An unmodelled climb at ``rate_m_s`` from ``start_step`` (hover wrench predicted), exact readings."""
+    wrench = est.model.hover_wrench
+    for k in range(start_step + 1, start_step + round(seconds / DT) + 1):
+        est.predict(wrench, DT)
+        height = HOVER_M + rate_m_s * (k - start_step) * DT
+        est.update(SensorReadings(imu_reading(k * DT) if k % 5 == 0 else None,
+                                  us_reading(height, k * DT) if k % 25 == 0 else None, None))  # fmt: skip
+
+
+@kinds
+def test_a_gate_reset_reopens_the_vertical_channel(kind):
+    """An unmodelled climb at 0.8 m/s: the gate rejects the ultrasonic, and its reset must re-open the vertical
+    velocity and ``dz``, or the next reading, the velocity still confidently zero, fails the gate again.
+
+    Before the fix the reset set the height only: a reset every 0.55 s, the velocity estimate never following
+    (the limit cycle of the 50 deg roll flight in ``test_paper.py``).  That was the time-varying filter's
+    failure; the steady filter's fixed gains follow the climb with or without the re-opened covariance.
+    """
+    est = KalmanEstimator(VEHICLE, RATE_HZ, kind=kind, initial_state=X0)
+    step = run_synthetic(est, 2.0)
+    _climb(est, 0.8, 4.0, step)
+    c = est.counters
+    assert c.rejected("ultrasonic", "reset") == 1
+    assert est.estimate.x[5] == pytest.approx(0.8, abs=0.1)
+    assert est.estimate.x[2] == pytest.approx(HOVER_M + 0.8 * 4.0, abs=0.05)
+    assert est.estimate.nis["ultrasonic"] < est.gate.threshold(1)
 
 
 def _toss(est, rate_rad_s: float, readings: int, start_step: int) -> None:
