@@ -31,14 +31,22 @@ def vehicle():
     return load_vehicle("default")
 
 
-@pytest.fixture(scope="session", autouse=True)
+def pytest_collection_modifyitems(config, items):
+    """Every end-to-end test (marked ``e2e``) asks for the warm-up first; the fast tier never pays it."""
+    for item in items:
+        if item.get_closest_marker("e2e") is not None and "warm_numba_cache" not in item.fixturenames:
+            item.fixturenames.insert(0, "warm_numba_cache")  # session scope: set up before any module's processes
+
+
+@pytest.fixture(scope="session")
 def warm_numba_cache():
     """Compile every numba kernel once, before any test starts an autopilot subprocess.
 
     On a fresh clone the on-disk cache is empty: a subprocess would otherwise
     spend its first tens of seconds compiling while a test waits for it.  The
     warm-up is ``quad-autopilot``'s own (`autopilot.warmup.warm_up`); with a
-    warm cache it only loads the kernels.
+    warm cache it only loads the kernels.  Only ``e2e`` tests request it (see
+    `pytest_collection_modifyitems`): an in-process test compiles what it flies.
     """
     from autopilot.warmup import warm_up
 

@@ -34,6 +34,8 @@ from pymavlink import mavutil  # noqa: E402
 
 from tests.processes import START_TIMEOUT_S, AutopilotSubprocess, autopilot_command, venv_script  # noqa: E402,F401
 
+pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
+
 M = mavutil.mavlink
 SPEEDUP = 2
 VEHICLE = (1, 1)

@@ -102,6 +102,7 @@ while True:
 """
 
 
+@pytest.mark.e2e
 @pytest.mark.parametrize("fmt", ["parquet", "csv"])
 def test_kill_9_leaves_a_readable_log_missing_at_most_the_last_intervals(tmp_path, fmt):
     path = tmp_path / f"killed.{fmt}"

@@ -63,6 +63,7 @@ def test_quad_log_plot_refuses_a_missing_or_foreign_file_in_one_line(tmp_path, c
     assert err.count("\n") == 1 and "no column time_s" in err
 
 
+@pytest.mark.e2e
 def test_mavgraph_from_the_pinned_pymavlink_plots_a_tlog(tmp_path):
     """pymavlink's own grapher works with the matplotlib the pins allow (it calls Axes.plot_date)."""
     out = tmp_path / "graph.png"
@@ -74,6 +75,7 @@ def test_mavgraph_from_the_pinned_pymavlink_plots_a_tlog(tmp_path):
     assert "Traceback" not in proc.stderr
 
 
+@pytest.mark.e2e
 def test_quad_log_is_a_console_script():
     script = Path(sys.executable).with_name("quad-log")
     if not script.exists():

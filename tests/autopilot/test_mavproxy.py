@@ -54,6 +54,8 @@ from tests.autopilot.test_autopilot_e2e import (
     wait_prearm_ok,
 )
 
+pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
+
 PX4_MISSION = (4 << 16) | (4 << 24)  # AUTO.MISSION
 MODULES = "log,signing,wp,rally,fence,param,relay,tuneopt,arm,mode,calibration,rc,auxopt,misc,cmdlong,battery,output"
 

@@ -31,6 +31,8 @@ from autopilot.parameters import SPECS  # noqa: E402
 from autopilot.vehicle import AutopilotOptions  # noqa: E402
 from tests.processes import START_TIMEOUT_S, AutopilotSubprocess  # noqa: E402
 
+pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
+
 SPEEDUP = 3
 HOME = AutopilotOptions().home  # lat deg, lon deg, ground AMSL m
 EARTH_M_PER_DEG = 111_320.0  # flat-earth metres per degree of latitude, enough for a 3 m square

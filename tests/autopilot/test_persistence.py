@@ -10,6 +10,8 @@ from autopilot.state_dir import default_state_dir, instance_params_path
 from autopilot.vehicle import Autopilot, AutopilotOptions
 from tests.autopilot.test_autopilot_e2e import AutopilotProcess, param_name
 
+pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
+
 
 def test_state_dir_follows_xdg_and_never_the_real_home_in_tests(tmp_path):
     assert default_state_dir({"XDG_STATE_HOME": "/s", "HOME": "/h"}) == default_state_dir({"XDG_STATE_HOME": "/s"})

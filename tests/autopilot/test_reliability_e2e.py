@@ -36,6 +36,8 @@ from tests.autopilot.flight import texts_of  # noqa: E402
 from tests.autopilot.test_autopilot_e2e import VEHICLE, Gcs, armed, int_param_bits, param_name, param_value  # noqa: E402
 from tests.processes import START_TIMEOUT_S, AutopilotSubprocess  # noqa: E402
 
+pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
+
 M = mavutil.mavlink
 KEY = bytes.fromhex("5a" * 32)
 SPEEDUP = 2

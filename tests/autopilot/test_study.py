@@ -136,6 +136,7 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path, capsys):
 
 
 # ---------------------------------------------------------------- resume
+@pytest.mark.e2e
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
 def test_an_interrupted_sweep_resumes_without_flying_a_finished_trial_again(tmp_path, signum):
     out = tmp_path / "sweep"
@@ -314,6 +315,7 @@ SDRE_SWEEP = ["roa", "--controller", "sdre", "--angles", "0:60:5", "--trials-per
               "--workers", "1", "--no-progress"]  # fmt: skip
 
 
+@pytest.mark.e2e
 def test_every_ctrl_c_stops_an_sdre_study_and_only_finished_trials_are_kept(tmp_path, capsys):
     """SIGINT at varying points of an SDRE study flying in the study's own process (where Ctrl-C lands in numba).
 

@@ -17,6 +17,8 @@ import pytest
 from autopilot.study.trials import deterministic
 from tests.processes import console_script
 
+pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
+
 WAIT_S = 120.0  # wall-clock bound of every wait (imports and numba caches on a loaded machine)
 SWEEP = ["toss", "--controller", "lqg,sdre", "--scales", "0,6", "--trials-per-point", "2", "--duration", "2",
          "--no-progress", "--json"]  # fmt: skip

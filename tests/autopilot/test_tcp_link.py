@@ -108,6 +108,7 @@ async def test_a_slow_reader_is_dropped_and_counted_never_blocks():
         reader.close()
 
 
+@pytest.mark.e2e
 def test_pymavlink_tcp_client_flies_against_tcpin(tmp_path):
     """pymavlink's mavutil tcp: (a real third-party client) against quad-autopilot --mavlink tcpin."""
     port = free_tcp_port()
@@ -149,6 +150,7 @@ def test_pymavlink_tcp_client_flies_against_tcpin(tmp_path):
         udp_sink.close()
 
 
+@pytest.mark.e2e
 def test_tcpout_connects_and_reconnects_when_the_peer_goes_away(tmp_path):
     """quad-autopilot --mavlink tcpout: against pymavlink's tcpin listener, twice (the listener restarts)."""
     port = free_tcp_port()
@@ -172,6 +174,7 @@ def test_tcpout_connects_and_reconnects_when_the_peer_goes_away(tmp_path):
         udp_sink.close()
 
 
+@pytest.mark.e2e
 async def test_the_ground_station_client_connects_over_tcp(tmp_path):
     """VehicleClient.connect("tcp:...") (what quad-gcs and quad-mission --connect use) against tcpin."""
     from groundstation.client import VehicleClient

@@ -83,6 +83,7 @@ def test_record_layout(tmp_path):
     assert raw[8] == 0xFD  # the raw MAVLink 2 frame follows the big-endian µs stamp
 
 
+@pytest.mark.e2e
 def test_mavlogdump_reads_it(tmp_path):
     path = tmp_path / "flight.tlog"
     expected = _write_log(path)
@@ -186,6 +187,7 @@ def test_flush_cadence(tmp_path):
     tlog.close()
 
 
+@pytest.mark.e2e
 def test_kill_9_loses_at_most_the_last_interval(tmp_path):
     """A writer killed with SIGKILL keeps every record written before its last flush."""
     path = tmp_path / "killed.tlog"

@@ -6,6 +6,8 @@ earlier in this session counts as warmed up.
 
 from __future__ import annotations
 
+import pytest
+
 import json
 import subprocess
 import sys
@@ -14,6 +16,8 @@ from pathlib import Path
 import numba
 
 from autopilot.warmup import COMPILING_TEXT, CompileWatch, dispatcher_signatures
+
+pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
 
 ROOT = Path(__file__).resolve().parents[2]
 

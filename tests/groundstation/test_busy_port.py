@@ -9,6 +9,8 @@ import pytest
 
 from tests.processes import START_TIMEOUT_S, console_script
 
+pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
+
 
 @pytest.fixture
 def busy_port():

@@ -28,6 +28,8 @@ from groundstation.client import CommandError, ConnectionTimeout, ParamError, Ve
 from groundstation.missions import Mission, MissionItem, as_transmitted, read_mission, validate, write_mission
 from tests.processes import START_TIMEOUT_S, AutopilotSubprocess, console_script
 
+pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
+
 ROOT = Path(__file__).resolve().parents[2]
 EXAMPLES = ROOT / "examples"
 SPEEDUP = 5

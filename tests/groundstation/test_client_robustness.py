@@ -28,6 +28,8 @@ from groundstation.client import CommandTimeout, ConnectionTimeout, VehicleClien
 from groundstation.missions import Mission, MissionItem, as_transmitted
 from tests.processes import START_TIMEOUT_S, AutopilotSubprocess, console_script
 
+pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
+
 
 def free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:

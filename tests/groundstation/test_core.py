@@ -147,11 +147,6 @@ def mission_items(n: int) -> list:
     return [it.to_mission_item_int(seq, *VEHICLE) for seq, it in enumerate(items)]
 
 
-@pytest.fixture(scope="session")
-def warm_numba_cache():
-    """No autopilot subprocess here: nothing to warm up (overrides the conftest's)."""
-
-
 @pytest.fixture
 def core():
     return ClientCore()

@@ -26,6 +26,8 @@ from groundstation.sitl import Sitl, main
 from groundstation.tui.widgets import MessageLog
 from tests.processes import START_TIMEOUT_S, console_script
 
+pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
+
 
 def _gone(pid: int) -> bool:
     """The process no longer runs (reaped, or a zombie waiting for init)."""

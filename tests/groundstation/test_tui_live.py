@@ -30,6 +30,8 @@ from groundstation.tui.screens import ChoiceScreen, ConfirmScreen, SetpointScree
 from groundstation.tui.widgets import TelemetryPanel  # noqa: E402
 from tests.processes import AutopilotSubprocess  # noqa: E402
 
+pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
+
 SIZE = (100, 32)
 MISSION = Path(__file__).parent / "tui_data" / "square.waypoints"
 WAIT_S = 30.0  # wall-clock bound of every wait (shared, loaded machine)
