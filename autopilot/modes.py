@@ -45,6 +45,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from autopilot.control.interface import Setpoint
+from autopilot.flight.fence import Geofence, Zone
+from autopilot.flight.orbit import Orbit, OrbitSpec
+from autopilot.flight.rally import rtl_destination
 
 
 class Mode(enum.Enum):
@@ -57,6 +60,7 @@ class Mode(enum.Enum):
     MISSION = "MISSION"
     RTL = "RTL"
     LAND = "LAND"
+    ORBIT = "ORBIT"  # MAV_CMD_DO_ORBIT (autopilot.flight.orbit)
 
 
 #: (main mode, sub mode) of PX4's custom_mode for each mode.
@@ -70,12 +74,13 @@ PX4_MODES: dict[Mode, tuple[int, int]] = {
     Mode.MISSION: (4, 4),
     Mode.RTL: (4, 5),
     Mode.LAND: (4, 6),
+    Mode.ORBIT: (3, 1),  # PX4: POSCTL main mode, sub mode ORBIT
 }
 _PX4_STABILIZED = (7, 0)  # PX4's STABILIZED: treated as MANUAL (attitude + thrust)
 _PX4_AUTO_READY = (4, 1)  # AUTO/READY: treated as LOITER
 
 #: Modes that need a horizontal position estimate.
-NEEDS_POSITION = frozenset({Mode.POSCTL, Mode.OFFBOARD, Mode.MISSION, Mode.RTL})
+NEEDS_POSITION = frozenset({Mode.POSCTL, Mode.OFFBOARD, Mode.MISSION, Mode.RTL, Mode.ORBIT})
 #: Modes that need RC (sticks) input to fly.
 NEEDS_STICKS = frozenset({Mode.MANUAL})
 
@@ -100,7 +105,10 @@ def mode_from_px4_main_sub(main: int, sub: int) -> Mode | None:
     if (main, sub) == _PX4_AUTO_READY:
         return Mode.LOITER
     for mode, pair in PX4_MODES.items():
-        if pair == (main, sub) or (pair[1] == 0 and pair[0] == main and main != 4):
+        if pair == (main, sub):
+            return mode
+    for mode, pair in PX4_MODES.items():
+        if pair[1] == 0 and pair[0] == main and main != 4:
             return mode
     return None
 
@@ -302,6 +310,10 @@ class ModeMachine:
         self._last_update: float | None = None
         self._last_estimate: Estimate | None = None
         self.needs_controller_reset = False
+        self.fence_zones: tuple[Zone, ...] = ()  # the uploaded fence plan (autopilot.flight.fence)
+        self.rally_points_m: tuple[tuple[float, float, float], ...] = ()  # the uploaded rally points, K0
+        self.orbit: Orbit | None = None  # the orbit being flown (Mode.ORBIT)
+        self._rtl_target = self.home_m.copy()
 
     # ------------------------------------------------------------ helpers
     def _say(self, text: str, severity: str = "INFO") -> None:
@@ -375,13 +387,19 @@ class ModeMachine:
             return Outcome(Result.DENIED, f"{what} needs a position sensor (start with --position-sensor)")
         return None
 
-    def inside_fence(self, goal) -> bool:
-        """Whether ``goal`` (K0, m) lies inside the geofence around home."""
+    @property
+    def fence(self) -> Geofence:
+        """The geofence: GF_MAX_HOR_DIST / GF_MAX_VER_DIST and the uploaded fence plan."""
         c = self.config
-        rel = np.asarray(goal, dtype=float) - self.home_m
-        if c.geofence_radius_m > 0 and math.hypot(rel[0], rel[1]) > c.geofence_radius_m:
-            return False
-        return not (c.geofence_altitude_m > 0 and goal[2] - self.ground_z_m > c.geofence_altitude_m)
+        return Geofence(c.geofence_radius_m, c.geofence_altitude_m, self.fence_zones)
+
+    def inside_fence(self, goal) -> bool:
+        """Whether ``goal`` (K0, m) lies inside the geofence."""
+        return self.fence.contains(goal, self.home_m, self.ground_z_m)
+
+    def fence_violation(self, position_m) -> str | None:
+        """Why the vehicle at ``position_m`` is outside the fence (horizontally only with a position sensor)."""
+        return self.fence.violation(position_m, self.home_m, self.ground_z_m, horizontal=self.position_sensor)
 
     # ------------------------------------------------------------ commands
     def arm(self, preflight_problems: list[str], force: bool = False) -> Outcome:
@@ -485,6 +503,9 @@ class ModeMachine:
         p = self._carrot.position
         c = self.config
         self._rtl_phase = "climb"
+        self._rtl_target = np.array(rtl_destination(p, self.home_m, self.rally_points_m), dtype=float)
+        if not np.array_equal(self._rtl_target, self.home_m):
+            self._say("RTL: landing at the nearest rally point")
         alt = max(p[2], self.home_m[2] + c.rtl_altitude_m)
         if c.geofence_altitude_m > 0:
             alt = max(min(alt, self.ground_z_m + c.geofence_altitude_m - _FENCE_MARGIN_M), self.home_m[2] + 0.3)
@@ -513,6 +534,8 @@ class ModeMachine:
             return self.hold() if self.flying else self._set_simple(mode)
         if mode == Mode.MISSION:
             return self.start_mission()
+        if mode == Mode.ORBIT:
+            return Outcome(Result.DENIED, "Orbit mode: start it with MAV_CMD_DO_ORBIT")
         if mode == Mode.OFFBOARD:
             if not self.offboard_active:
                 return Outcome(Result.DENIED, "Offboard denied: no setpoint stream (send setpoints first)")
@@ -561,6 +584,40 @@ class ModeMachine:
         if yaw_rad is not None:
             self._yaw_sp = float(yaw_rad)
         return ACCEPTED
+
+    def start_orbit(self, spec: OrbitSpec) -> Outcome:
+        """DO_ORBIT: fly to the circle, then round it (autopilot.flight.orbit)."""
+        if (refusal := self._check_position("Orbit")) is not None:
+            return refusal
+        if not self.flying:
+            return Outcome(Result.DENIED, "Orbit denied: not flying")
+        if (why := spec.check()) is not None:
+            return Outcome(Result.DENIED, f"Orbit denied: {why}")
+        if spec.z_m < self.ground_z_m + 0.5:
+            return Outcome(Result.DENIED, "Orbit denied: altitude below 0.5 m")
+        for k in range(8):  # the circle's compass points inside the fence
+            a = k * math.pi / 4
+            p = (spec.centre_m[0] + spec.radius_m * math.cos(a), spec.centre_m[1] + spec.radius_m * math.sin(a), spec.z_m)
+            if not self.inside_fence(p):
+                return Outcome(Result.DENIED, "Orbit denied: the circle leaves the geofence")
+        self._ensure_carrot()
+        self.orbit = Orbit(spec, self._carrot.position, self._yaw_sp)
+        self._enter(Mode.ORBIT)
+        self._set_goal(self.orbit.point())
+        return ACCEPTED
+
+    def _orbit_tick(self, pos: np.ndarray, dt: float) -> None:
+        """Approach (the carrot flies to the circle), then the carrot runs round it."""
+        o = self.orbit
+        if not o.circling:
+            if self._arrived(pos, max(0.1 * o.spec.radius_m, self.config.acceptance_radius_m)):
+                o.circling = True
+                self._say("Orbit: on the circle")
+            return
+        p, v = o.advance(dt)
+        self._carrot.position, self._carrot.velocity = p, v
+        self._set_goal(p)
+        self._yaw_sp = o.yaw(p, v, self._yaw_sp)
 
     def change_speed(self, speed_m_s: float) -> Outcome:
         """DO_CHANGE_SPEED: the horizontal speed of automatic moves until disarm or a new mission."""
@@ -749,7 +806,7 @@ class ModeMachine:
         """RTL's phases: climb, return (at altitude), descend, done (landed)."""
         if self._rtl_phase == "climb" and arrived:
             self._rtl_phase = "return"
-            self._set_goal([self.home_m[0], self.home_m[1], self._goal[2]])
+            self._set_goal([self._rtl_target[0], self._rtl_target[1], self._goal[2]])
         elif self._rtl_phase == "return" and arrived:
             self._rtl_phase = "descend"
             self._start_land()
@@ -820,6 +877,8 @@ class ModeMachine:
             self._stick_goal(dt)
         if self.mode == Mode.OFFBOARD:
             self._offboard_carrot(dt)
+        if self.mode == Mode.ORBIT:
+            self._orbit_tick(pos, dt)
         if self.mode == Mode.TAKEOFF and self._arrived(pos, None, horizontal=False):
             self.landed_state = LandedState.IN_AIR
             self._say("Takeoff complete")
@@ -828,7 +887,7 @@ class ModeMachine:
             self._rtl_step(self._arrived(pos, None, horizontal=self._rtl_phase != "climb"))
         if self.mode == Mode.MISSION:
             self._mission_tick(est)
-        if self.mode != Mode.OFFBOARD:
+        if self.mode != Mode.OFFBOARD and not (self.mode == Mode.ORBIT and self.orbit.circling):
             self._move_carrot(dt)
         self._carrot_valid = True
         return self._carrot_setpoint()

@@ -359,14 +359,8 @@ class Autopilot:
             fused = sum(c.get(k, 0) for c in (imu, sonar) for k in FUSED)
             self._estimator_counts = (rejected, rejected + fused)
             self._estimator_counts_at = self.time_s
-        fence = None
-        if self.modes.flying:
-            c, home = self.modes.config, self.modes.home_m
-            if c.geofence_altitude_m > 0 and x[2] - self.ground_z_m > c.geofence_altitude_m:
-                fence = "above its ceiling"
-            elif (self.options.position_sensor and c.geofence_radius_m > 0
-                  and math.hypot(x[0] - home[0], x[1] - home[1]) > c.geofence_radius_m):  # fmt: skip
-                fence = "beyond its radius"  # without a position sensor the horizontal position is not known
+        # without a position sensor the horizontal position is not known: the ceiling only
+        fence = self.modes.fence_violation(x[0:3]) if self.modes.flying else None
         return FailsafeInputs(
             time_s=self.time_s,
             link_time_s=self.time_s if link_now_s is None else link_now_s,
@@ -393,8 +387,7 @@ class Autopilot:
     # ------------------------------------------------------------ telemetry
     def sensors_present(self) -> int:
         """SYS_STATUS present (and enabled) bits: the sensors and controllers, and the geofence when it is on."""
-        c = self.modes.config
-        fence = c.geofence_radius_m > 0 or c.geofence_altitude_m > 0
+        fence = self.modes.fence.enabled
         rc = self._rc_seen or self.protocol.counters.rc_override > 0 or self.protocol.counters.manual_control > 0
         self._rc_seen = rc
         return (_SENSORS_PRESENT | (M.MAV_SYS_STATUS_GEOFENCE if fence else 0)

@@ -53,13 +53,16 @@ Download (vehicle -> GCS)
     does not retry: the client drives a download.
 
 Mission types
-    Only MAV_MISSION_TYPE_MISSION is stored.  Geofence and rally points are
-    not implemented and the autopilot should not announce
-    MAV_PROTOCOL_CAPABILITY_MISSION_FENCE / _RALLY.  So that clients that ask
-    anyway (QGC and MAVSDK can) see a consistent empty plan rather than an
-    error: downloads of FENCE/RALLY report 0 items, clearing them (or ALL)
-    and uploading 0 items is ACCEPTED, like PX4 with an empty fence.
-    Uploading any fence/rally item is refused with MAV_MISSION_UNSUPPORTED.
+    MAV_MISSION_TYPE_MISSION is always stored.  MAV_MISSION_TYPE_FENCE and
+    MAV_MISSION_TYPE_RALLY are stored when the autopilot gives a validator
+    for them (``plan_validators``), each plan on its own, as PX4 keeps its
+    mission, geofence and rally point plans (a fence upload leaves the
+    mission alone; MISSION_CLEAR_ALL of one type clears that type, of
+    MAV_MISSION_TYPE_ALL all of them); ``on_new_plan(type, items)`` hands a
+    completed fence or rally plan to the autopilot.  A type without a
+    validator reports 0 items on download, and uploading any item of it is
+    refused with MAV_MISSION_UNSUPPORTED (clearing it, or uploading 0
+    items, is ACCEPTED, like PX4 with an empty fence).
 
 Current item
     MISSION_SET_CURRENT (and MAV_CMD_DO_SET_MISSION_CURRENT, via
@@ -241,6 +244,7 @@ class _Download:
     items: tuple[MissionItem, ...]
     current_seq: int
     last_rx_s: float
+    mission_type: int = MISSION
 
 
 class MissionServer:
@@ -258,6 +262,13 @@ class MissionServer:
     mission_validator : callable, optional
         Same, on the complete mission (tuple of items) before it replaces
         the active one, for rules across items.
+    plan_validators : dict, optional
+        ``{MAV_MISSION_TYPE_FENCE or _RALLY: validator(items)}``: the types
+        stored besides the mission, each checked whole (its items
+        typed alike) before it replaces the stored plan of that type.
+    on_new_plan : callable, optional
+        ``on_new_plan(mission_type, items)`` after a fence or rally plan was
+        replaced (upload completed or cleared).
     on_new_mission : callable, optional
         ``on_new_mission(items)`` after a mission was replaced (upload
         completed, cleared, or set with `replace_mission`).  Exceptions are
@@ -310,6 +321,8 @@ class MissionServer:
         item_validator: ItemValidator | None = None,
         mission_validator: MissionValidator | None = None,
         on_new_mission: Callable[[tuple[MissionItem, ...]], None] | None = None,
+        plan_validators: dict[int, MissionValidator] | None = None,
+        on_new_plan: Callable[[int, tuple[MissionItem, ...]], None] | None = None,
         max_items: int = 500,
         item_timeout_s: float = 0.25,
         max_retries: int = 20,
@@ -323,6 +336,12 @@ class MissionServer:
         self._item_validator = item_validator
         self._mission_validator = mission_validator
         self._on_new_mission = on_new_mission
+        self._plan_validators = dict(plan_validators or {})
+        unknown = set(self._plan_validators) - {FENCE, RALLY}
+        if unknown:
+            raise ValueError(f"plan_validators: only FENCE ({FENCE}) and RALLY ({RALLY}) plans, got {sorted(unknown)}")
+        self._on_new_plan = on_new_plan
+        self._plans: dict[int, tuple[MissionItem, ...]] = {t: () for t in self._plan_validators}
         self.max_items = max_items
         self.item_timeout_s = item_timeout_s
         self.max_retries = max_retries
@@ -342,6 +361,12 @@ class MissionServer:
     def mission(self) -> tuple[MissionItem, ...]:
         """The active mission (seq = index)."""
         return self._mission
+
+    def plan(self, mission_type: int) -> tuple[MissionItem, ...]:
+        """The stored plan of ``mission_type`` (the mission, the fence or the rally points)."""
+        if mission_type == MISSION:
+            return self._mission
+        return self._plans.get(mission_type, ())
 
     @property
     def current_seq(self) -> int:
@@ -525,7 +550,7 @@ class MissionServer:
             self._upload = None
             self.counters.uploads_failed += 1
         self._last_upload = None
-        if mission_type != MISSION:
+        if mission_type != MISSION and mission_type not in self._plans:
             if count == 0 and mission_type in (FENCE, RALLY):
                 return [self._ack(partner, ACCEPTED, mission_type)]
             return [self._ack(partner, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)] + self._statustext(
@@ -561,9 +586,10 @@ class MissionServer:
             item = MissionItem.from_message(msg)
         except MissionItemError as exc:
             return self._fail_upload(exc.result, f"Mission item {msg.seq} refused: {exc}")
-        result, reason = self._check_item(item)
-        if result != ACCEPTED:
-            return self._fail_upload(result, f"Mission refused: {reason or _result_name(result)}")
+        if up.mission_type == MISSION:
+            result, reason = self._check_item(item)
+            if result != ACCEPTED:
+                return self._fail_upload(result, f"Mission refused: {reason or _result_name(result)}")
         up.items.append(item)
         up.retries = 0
         self.counters.items_received += 1
@@ -571,14 +597,18 @@ class MissionServer:
             up.last_sent_s = now_s
             return [self._request(up)]
         items = tuple(up.items)
-        result, reason = self._check_mission(items)
+        result, reason = self._check_mission(items, up.mission_type)
         if result != ACCEPTED:
-            return self._fail_upload(result, f"Mission refused: {reason or _result_name(result)}")
+            what = "Mission" if up.mission_type == MISSION else _type_name(up.mission_type)
+            return self._fail_upload(result, f"{what} refused: {reason or _result_name(result)}")
         self._upload = None
         return self._complete(partner, mission_type, items)
 
     def _complete(self, partner: tuple[int, int], mission_type: int, items: tuple[MissionItem, ...]) -> list:
-        self._commit(items)
+        if mission_type == MISSION:
+            self._commit(items)
+        else:
+            self._commit_plan(mission_type, items)
         self.counters.uploads_completed += 1
         self._last_upload = (partner, mission_type, len(items))
         return [self._ack(partner, ACCEPTED, mission_type)]
@@ -588,10 +618,20 @@ class MissionServer:
             return ACCEPTED, ""
         return _run_validator(self._item_validator, item, f"item {item.seq}")
 
-    def _check_mission(self, items: tuple[MissionItem, ...]) -> tuple[int, str]:
+    def _check_mission(self, items: tuple[MissionItem, ...], mission_type: int = MISSION) -> tuple[int, str]:
+        if mission_type != MISSION:
+            return _run_validator(self._plan_validators[mission_type], items, _type_name(mission_type).lower())
         if self._mission_validator is None:
             return ACCEPTED, ""
         return _run_validator(self._mission_validator, items, "mission")
+
+    def _commit_plan(self, mission_type: int, items: tuple[MissionItem, ...]) -> None:
+        self._plans[mission_type] = items
+        if self._on_new_plan is not None:
+            try:
+                self._on_new_plan(mission_type, items)
+            except Exception:  # noqa: BLE001
+                _log.exception("on_new_plan callback raised")
 
     def _commit(self, items: tuple[MissionItem, ...]) -> None:
         self._mission = items
@@ -606,30 +646,32 @@ class MissionServer:
     # ------------------------------------------------------------ download
     def _on_request_list(self, msg, partner: tuple[int, int], now_s: float) -> list:
         mission_type = getattr(msg, "mission_type", MISSION)
-        if mission_type in (FENCE, RALLY):
+        if mission_type in (FENCE, RALLY) and mission_type not in self._plans:
             return [mavlink.MAVLink_mission_count_message(partner[0], partner[1], 0, mission_type)]
-        if mission_type != MISSION:
+        if mission_type not in (MISSION, FENCE, RALLY):
             return [self._ack(partner, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)]
         self.counters.downloads += 1
-        items = self._mission
+        items = self.plan(mission_type)
         if items:
-            self._downloads[partner] = _Download(items, self._current_seq, now_s)
+            current = self._current_seq if mission_type == MISSION else -1
+            self._downloads[partner] = _Download(items, current, now_s, mission_type)
         else:
             self._downloads.pop(partner, None)
         return [mavlink.MAVLink_mission_count_message(partner[0], partner[1], len(items), mission_type)]
 
     def _on_request(self, msg, partner: tuple[int, int], now_s: float) -> list:
         mission_type = getattr(msg, "mission_type", MISSION)
-        if mission_type in (FENCE, RALLY):
+        if mission_type in (FENCE, RALLY) and mission_type not in self._plans:
             return [self._ack(partner, mavlink.MAV_MISSION_INVALID_SEQUENCE, mission_type)]
-        if mission_type != MISSION:
+        if mission_type not in (MISSION, FENCE, RALLY):
             return [self._ack(partner, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)]
         session = self._downloads.get(partner)
-        if session is not None:
+        if session is not None and session.mission_type == mission_type:
             session.last_rx_s = now_s
             items, current = session.items, session.current_seq
         else:
-            items, current = self._mission, self._current_seq
+            items = self.plan(mission_type)
+            current = self._current_seq if mission_type == MISSION else -1
         seq = msg.seq
         if not 0 <= seq < len(items):
             self._downloads.pop(partner, None)
@@ -659,14 +701,16 @@ class MissionServer:
             return [self._ack(partner, mavlink.MAV_MISSION_DENIED, mission_type)] + self._statustext(
                 "Mission clear refused: upload in progress", mavlink.MAV_SEVERITY_WARNING
             )
-        if mission_type in (MISSION, ALL):
-            if up is not None:
+        if mission_type in (MISSION, FENCE, RALLY, ALL):
+            if up is not None and mission_type in (up.mission_type, ALL):
                 self._upload = None
                 self.counters.uploads_failed += 1
-            self._commit(())
-            return [self._ack(partner, ACCEPTED, mission_type)]
-        if mission_type in (FENCE, RALLY):
-            return [self._ack(partner, ACCEPTED, mission_type)]  # nothing stored, nothing to clear
+            if mission_type in (MISSION, ALL):
+                self._commit(())
+            for t in self._plans:
+                if mission_type in (t, ALL) and self._plans[t]:
+                    self._commit_plan(t, ())
+            return [self._ack(partner, ACCEPTED, mission_type)]  # a type not stored: nothing to clear
         return [self._ack(partner, mavlink.MAV_MISSION_UNSUPPORTED, mission_type)]
 
     def _on_set_current(self, msg) -> list:

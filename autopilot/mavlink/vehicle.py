@@ -54,7 +54,8 @@ import numpy as np
 from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.codec import Codec
 from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
-from autopilot.mavlink.missions import MissionItem, MissionServer, basic_item_validator
+from autopilot.flight import fence, orbit, rally
+from autopilot.mavlink.missions import FENCE, RALLY, MissionItem, MissionServer, basic_item_validator
 from autopilot.mavlink.params import ParamProtocol, ParamStore
 from autopilot.mavlink.streams import StreamScheduler
 from autopilot.mavlink.telemetry import BUILDERS, DEFAULT_RATES_HZ, VehicleSnapshot, build
@@ -91,7 +92,10 @@ CAPABILITIES = (
     | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
     | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
 )
+ORBIT_STATUS_HZ = 2.0  # ORBIT_EXECUTION_STATUS while orbiting
 _SEVERITY = {"INFO": M.MAV_SEVERITY_INFO, "WARNING": M.MAV_SEVERITY_WARNING, "ERROR": M.MAV_SEVERITY_ERROR,
              "CRITICAL": M.MAV_SEVERITY_CRITICAL, "NOTICE": M.MAV_SEVERITY_NOTICE}  # fmt: skip
 _AMSL_FRAMES = {M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT}
@@ -163,7 +167,10 @@ class VehicleProtocol:
         self.commands = CommandDispatcher(system_id, self.component_id, announce_unsupported=True)
         self.param_protocol = ParamProtocol(params, system_id, self.component_id)
         self.missions = MissionServer(system_id, self.component_id, item_validator=basic_item_validator,
-                                      on_new_mission=self._on_new_mission)  # fmt: skip
+                                      on_new_mission=self._on_new_mission,
+                                      plan_validators={FENCE: fence.check_fence_plan, RALLY: rally.check_rally_plan},
+                                      on_new_plan=self._on_new_plan)  # fmt: skip
+        self._orbit_status_due_s = -math.inf
         self.streams = StreamScheduler(DEFAULT_RATES_HZ)
         self.counters = InputCounters()
         self.gcs_last_heartbeat_s: float | None = None
@@ -191,6 +198,7 @@ class VehicleProtocol:
         r(M.MAV_CMD_DO_SET_MODE, self._cmd_set_mode)
         r(M.MAV_CMD_MISSION_START, self._cmd_mission_start)
         r(M.MAV_CMD_DO_REPOSITION, self._cmd_reposition)
+        r(M.MAV_CMD_DO_ORBIT, self._cmd_orbit)
         r(M.MAV_CMD_DO_CHANGE_SPEED, self._cmd_change_speed)
         r(M.MAV_CMD_DO_SET_MISSION_CURRENT, self._cmd_set_mission_current)
         r(M.MAV_CMD_SET_MESSAGE_INTERVAL, self.streams.handle_set_message_interval)
@@ -244,7 +252,12 @@ class VehicleProtocol:
             self._set_current(int(first))
         return self._result(self.modes.start_mission())
 
-    def _cmd_reposition(self, cmd: Command, now_s: float) -> CommandResult:
+    def _command_place(self, cmd: Command, what: str):
+        """A command's latitude, longitude, altitude (param5-7) in K0: (x, y, z), None where not given, or a refusal.
+
+        COMMAND_INT: x/y degE7 (INT32_MAX: not given), z in its frame (relative
+        frames above home, else AMSL); COMMAND_LONG: degrees, AMSL.
+        """
         if cmd.is_int:
             lat = None if cmd.x in (None, 0x7FFFFFFF) else cmd.x / 1e7
             lon = None if cmd.y in (None, 0x7FFFFFFF) else cmd.y / 1e7
@@ -254,16 +267,51 @@ class VehicleProtocol:
         x = y = z = None
         if lat is not None and lon is not None:
             if not (-90 <= lat <= 90 and -180 <= lon <= 180):
-                return CommandResult.denied(f"reposition: latitude/longitude out of range ({lat}, {lon})")
+                return CommandResult.denied(f"{what}: latitude/longitude out of range ({lat}, {lon})")
             n, e, _ = frames.geodetic_to_ned(lat, lon, 0.0, *self.origin_geodetic[:2], 0.0)
             x, y = self.origin_m[0] + n, self.origin_m[1] - e
         elif (lat is None) != (lon is None):
-            return CommandResult.denied("reposition: give both latitude and longitude, or neither")
+            return CommandResult.denied(f"{what}: give both latitude and longitude, or neither")
         if math.isfinite(cmd.param7):
             if cmd.frame in _RELATIVE_FRAMES:
                 z = self.modes.home_m[2] + cmd.param7
             else:
                 z = self.origin_m[2] + (cmd.param7 - self.origin_geodetic[2])
+        return x, y, z
+
+    def _cmd_orbit(self, cmd: Command, now_s: float) -> CommandResult:
+        """DO_ORBIT: param1 radius (m, > 0 clockwise), param2 speed, param3 yaw behaviour, centre and AMSL altitude."""
+        place = self._command_place(cmd, "orbit")
+        if isinstance(place, CommandResult):
+            return place
+        here = self.modes.estimated_position()
+        current = self.modes.orbit if self.modes.mode == Mode.ORBIT else None
+        if current is not None:
+            here = np.array([*current.spec.centre_m, current.spec.z_m])
+        x, y, z = (here[i] if v is None else v for i, v in enumerate(place))
+        radius = cmd.param1 if math.isfinite(cmd.param1) else (current.signed_radius_m if current else orbit.RADIUS_MIN_M)
+        speed = cmd.param2 if math.isfinite(cmd.param2) else (current.spec.speed_m_s if current else orbit.DEFAULT_SPEED_M_S)
+        yaw_b = int(cmd.param3) if math.isfinite(cmd.param3) else orbit.DEFAULT_YAW_BEHAVIOUR
+        spec = orbit.OrbitSpec((float(x), float(y)), float(z), abs(radius), abs(speed), radius > 0, yaw_b)
+        return self._result(self.modes.start_orbit(spec))
+
+    def _orbit_status(self, now_s: float) -> list:
+        """ORBIT_EXECUTION_STATUS (as PX4 sends it while orbiting: centre degE7, AMSL altitude, signed radius)."""
+        o = self.modes.orbit
+        if self.modes.mode != Mode.ORBIT or o is None or now_s < self._orbit_status_due_s:
+            return []
+        self._orbit_status_due_s = now_s + 1.0 / ORBIT_STATUS_HZ
+        n, e = o.spec.centre_m[0] - self.origin_m[0], -(o.spec.centre_m[1] - self.origin_m[1])
+        lat, lon, _ = frames.ned_to_geodetic(n, e, 0.0, *self.origin_geodetic[:2], 0.0)
+        alt = self.origin_geodetic[2] + (o.spec.z_m - self.origin_m[2])
+        return [M.MAVLink_orbit_execution_status_message(int(now_s * 1e6), o.signed_radius_m, M.MAV_FRAME_GLOBAL,
+                                                         int(round(lat * 1e7)), int(round(lon * 1e7)), alt)]  # fmt: skip
+
+    def _cmd_reposition(self, cmd: Command, now_s: float) -> CommandResult:
+        place = self._command_place(cmd, "reposition")
+        if isinstance(place, CommandResult):
+            return place
+        x, y, z = place
         yaw = None if not math.isfinite(cmd.param4) else -math.radians(cmd.param4)  # NED heading -> K0 yaw
         if math.isfinite(cmd.param1) and cmd.param1 > 0:
             self.modes.change_speed(cmd.param1)
@@ -328,6 +376,18 @@ class VehicleProtocol:
             yaw = -math.radians(item.param4) if math.isfinite(item.param4) and kind == "waypoint" else None
             steps.append(MissionStep(item.seq, kind, target, hold, radius, None, yaw))
         return tuple(steps)
+
+    def _on_new_plan(self, mission_type: int, items) -> None:
+        """A new fence or rally plan: into K0 for the geofence and RTL."""
+        def place(item):
+            x, y, z = self._to_k0(item)
+            o = self.origin_m
+            return (o[0] if x is None else x, o[1] if y is None else y, self.modes.home_m[2] if z is None else z)
+
+        if mission_type == FENCE:
+            self.modes.fence_zones, _ = fence.zones_from_plan(items, place)
+        elif mission_type == RALLY:
+            self.modes.rally_points_m = tuple(place(i) for i in items)
 
     def _on_new_mission(self, items) -> None:
         self._steps = self.mission_steps(tuple(items))
@@ -590,6 +650,7 @@ class VehicleProtocol:
             if nxt is not None:
                 msgs.extend(self.missions.set_current(nxt))
         msgs.extend(self.missions.tick(now_s if link_now_s is None else link_now_s))
+        msgs.extend(self._orbit_status(now_s))
         self._update_mission_state()
         msgs.extend(self.param_protocol.pending_messages())
         due = self.streams.due(now_s)

@@ -1,0 +1,1 @@
+"""Navigation features beside the mode machine: geofence, rally points, orbit, follow target."""
