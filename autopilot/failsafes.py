@@ -105,6 +105,7 @@ class FailsafeConfig:
     ultrasonic_timeout_s: float = 1.0  # QP_SONAR_LOSS_T
     estimator_reject_fraction: float = 0.5  # QP_EST_REJ
     estimator_window_s: float = 1.0  # QP_EST_WIN_T
+    position_eph_max_m: float = 5.0  # COM_POS_FS_EPH (PX4's default): the position estimate is valid below it
 
 
 @dataclass

@@ -211,7 +211,7 @@ class Estimate:
     position_m: np.ndarray
     velocity_m_s: np.ndarray
     euler_rad: np.ndarray
-    position_valid: bool  # horizontal position observable (a position sensor)
+    position_valid: bool  # horizontal position estimate valid (a position sensor with recent fixes, small error)
     altitude_valid: bool = True
 
 
@@ -382,6 +382,11 @@ class ModeMachine:
         self._set_goal(self._carrot.position.copy())
         self._carrot.velocity = np.zeros(3)
 
+    @property
+    def position_estimate_valid(self) -> bool:
+        """A position sensor is fitted and the last estimate's horizontal position is valid (PX4's ``xy_valid``)."""
+        return self.position_sensor and (self._last_estimate is None or bool(self._last_estimate.position_valid))
+
     def _check_position(self, what: str) -> Outcome | None:
         if not self.position_sensor:
             return Outcome(Result.DENIED, f"{what} needs a position sensor (start with --position-sensor)")
@@ -412,6 +417,8 @@ class ModeMachine:
             return Outcome(Result.DENIED, "Arming denied: not landed")
         if self.mode in NEEDS_STICKS and not self.sticks_active and not force:
             return Outcome(Result.DENIED, "Arming denied: manual mode needs RC input")
+        if self.mode in NEEDS_POSITION and not self.position_estimate_valid and not force:
+            return Outcome(Result.DENIED, f"Arming denied: {self.mode.value} needs a valid position estimate")
         if self._last_estimate is not None and not force:
             roll, pitch = float(self._last_estimate.euler_rad[0]), float(self._last_estimate.euler_rad[1])
             tilt = math.acos(max(-1.0, min(1.0, math.cos(roll) * math.cos(pitch))))
@@ -1035,7 +1042,7 @@ class ModeMachine:
             carrot.position = carrot.position + carrot.velocity * dt
 
     def _carrot_setpoint(self) -> Setpoint:
-        mode = "position" if self.position_sensor else "altitude"
+        mode = "position" if self.position_estimate_valid else "altitude"  # no valid position: level, altitude held
         key = (mode, tuple(self._carrot.position.tolist()), tuple(self._carrot.velocity.tolist()), self._yaw_sp)
         if key != self._setpoint_key:  # holding still, the same Setpoint serves (the controller caches its vector)
             self._setpoint_key = key

@@ -133,6 +133,10 @@ SPECS: tuple[ParamSpec, ...] = (
     _i("SIM_ENGINE_FAIL", 0, 0, 15, "motors losing thrust, bitmask (bit 0 = motor 1)"),
     _r("SIM_ENGINE_MUL", 1.0, 0.0, 1.0, "", "fraction of its thrust a failed motor still gives"),
     _r("SIM_LINK_BLK", 0.0, 0.0, 600.0, "s", "radio blackout for this long from when set (back to 0 after)"),
+    # --- position sensor (reported as a GPS)
+    _i("SIM_GPS_FAIL", 0, 0, 1, "1: the position sensor (GPS) gives no fix"),
+    _r("COM_POS_FS_EPH", _F.position_eph_max_m, 0.1, 100.0, "m",
+       "horizontal position estimate invalid above this 1-sigma error (modes needing it refused)"),  # fmt: skip
 )
 
 
@@ -198,6 +202,7 @@ def failsafe_config(store: ParamStore) -> FailsafeConfig:
         ultrasonic_timeout_s=g("QP_SONAR_LOSS_T"),
         estimator_reject_fraction=g("QP_EST_REJ"),
         estimator_window_s=g("QP_EST_WIN_T"),
+        position_eph_max_m=g("COM_POS_FS_EPH"),
     )
 
 

@@ -40,7 +40,7 @@ from autopilot.estimation.gating import FUSED
 from autopilot.failsafes import Failsafe, FailsafeInputs, FailsafeMonitor
 from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.signing import MessageSigning
-from autopilot.mavlink.telemetry import DEFAULT_RATES_HZ, VehicleSnapshot
+from autopilot.mavlink.telemetry import DEFAULT_RATES_HZ, GpsReport, VehicleSnapshot
 from autopilot.mavlink.vehicle import VehicleProtocol
 from autopilot.modes import Estimate, LandedState, ModeMachine, px4_custom_mode
 from autopilot.onboard import Onboard
@@ -77,6 +77,8 @@ RX_BUDGET_FRACTION = 0.25
 RX_ALWAYS = 8
 _ESTIMATOR_COUNTS_S = 0.1  # how often the estimator's gate counters are read for the failsafe
 _SONAR_HEALTH_S = 0.5  # no valid ranging this long: the ultrasonic's SYS_STATUS health bit clears
+_GPS_HEALTH_S = 0.5  # no fix this long: the GPS bit's health clears, GPS_RAW_INT says NO_FIX
+_POSITION_AID_S = 1.0  # no fix this long: the horizontal position estimate is not valid (modes needing it refused)
 #: NAMED_VALUE_FLOATs of input and signing counters sent per NAMED_VALUE_FLOAT emission, in rotation.
 _COUNTERS_PER_EMISSION = 4
 DEFAULT_NAMED_VALUE_HZ = DEFAULT_RATES_HZ[M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT]
@@ -171,6 +173,8 @@ class Autopilot:
         self._last_sonar = None
         self._last_sonar_time = -math.inf
         self._last_sonar_valid_time = -math.inf
+        self._last_fix = None  # the position sensor's last reading (reported as a GPS)
+        self._last_fix_time = -math.inf
         self._cmd = np.zeros(4)
         self.radio_fields: dict = {}
         self._fallback: str | None = None  # the SDRE's fallback in the last sample, with its reason
@@ -240,12 +244,13 @@ class Autopilot:
             self._gyro_bias_injected = bias_flu
         sensors.imu.stick_accelerometer(bool(g("SIM_ACC_STUCK")))
         sensors.ultrasonic.force_dropout(bool(g("SIM_SONAR_FAIL")))
+        sensors.position.force_failure(bool(g("SIM_GPS_FAIL")))
         failed, mul = int(g("SIM_ENGINE_FAIL")), float(g("SIM_ENGINE_MUL"))
         self.world.set_motor_thrust_fraction([mul if failed >> i & 1 else 1.0 for i in range(4)])
         if changed == "SIM_LINK_BLK" or changed is None:
             blackout = float(g("SIM_LINK_BLK"))
             self.blackout_until_s = self.time_s + blackout if blackout > 0 else -math.inf
-        if changed is not None and changed.startswith(("SIM_GYR", "SIM_ACC", "SIM_SONAR", "SIM_ENGINE", "SIM_LINK")):
+        if changed is not None and changed.startswith(("SIM_GYR", "SIM_ACC", "SIM_SONAR", "SIM_GPS", "SIM_ENGINE", "SIM_LINK")):
             self.protocol.announce(f"Fault injection: {changed} = {g(changed):g}", M.MAV_SEVERITY_WARNING)
         speed, direction = g("SIM_WIND_SPD"), math.radians(g("SIM_WIND_DIR"))
         # wind blowing *from* direction (clockwise from north): velocity points the other way; K0 y is west
@@ -302,7 +307,7 @@ class Autopilot:
         self._rx_spent_s, self._rx_count = 0.0, 0
         self._run_fault_schedule()
         x = self.onboard.last_x_hat  # the estimator has not moved since the last sample (no full estimate built)
-        estimate = Estimate(x[0:3], x[3:6], x[6:9], position_valid=self.options.position_sensor)
+        estimate = Estimate(x[0:3], x[3:6], x[6:9], position_valid=self.position_valid())
         try:
             self.failsafes.update(self._failsafe_inputs(x, link_now_s))
         except Exception:  # a bug in a failsafe must not take the control loop down with it
@@ -374,9 +379,47 @@ class Autopilot:
             outside_fence=fence,
         )
 
+    @property
+    def gps_fix(self) -> bool:
+        """The position sensor (a GPS to MAVLink) is fitted and gave a fix within `_GPS_HEALTH_S`."""
+        return self.options.position_sensor and self.time_s - self._last_fix_time <= _GPS_HEALTH_S
+
+    def position_valid(self) -> bool:
+        """The horizontal position estimate is valid (as PX4's ``xy_valid``): modes needing it may fly.
+
+        The position sensor is fitted, gave a fix within `_POSITION_AID_S`,
+        and the estimate's horizontal 1-sigma error is below COM_POS_FS_EPH.
+        """
+        if not self.options.position_sensor or self.time_s - self._last_fix_time > _POSITION_AID_S:
+            return False
+        p = getattr(self.onboard.estimator, "covariance", None)
+        if p is None:  # the truth passed through
+            return True
+        eph = math.sqrt(max(float(p[0, 0]), float(p[1, 1]), 0.0))
+        return eph <= self.failsafes.config.position_eph_max_m
+
+    def _gps_report(self) -> GpsReport | None:
+        if not self.options.position_sensor:
+            return None
+        fix, pos = self._last_fix, self.vehicle.sensors.position
+        return GpsReport(
+            fix=self.gps_fix,
+            time_s=self.time_s if fix is None else fix.time_s,
+            position_m=None if fix is None else fix.position_m,
+            velocity_m_s=None if fix is None else fix.velocity_m_s,
+            satellites=pos.satellites if self.gps_fix else 0,
+            hdop=pos.hdop,
+            vdop=pos.vdop,
+            horizontal_accuracy_m=pos.noise_m,
+            vertical_accuracy_m=pos.vertical_noise_m,
+            velocity_accuracy_m_s=pos.velocity_noise_m_s,
+        )
+
     def _note_readings(self, r) -> None:
         if r is None:
             return
+        if r.position is not None:
+            self._last_fix, self._last_fix_time = r.position, self.time_s
         if r.imu is not None:
             self._last_imu, self._last_imu_time = r.imu, self.time_s
         if r.ultrasonic is not None:
@@ -391,7 +434,8 @@ class Autopilot:
         rc = self._rc_seen or self.protocol.counters.rc_override > 0 or self.protocol.counters.manual_control > 0
         self._rc_seen = rc
         return (_SENSORS_PRESENT | (M.MAV_SYS_STATUS_GEOFENCE if fence else 0)
-                | (M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER if rc else 0))  # fmt: skip
+                | (M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER if rc else 0)
+                | (M.MAV_SYS_STATUS_SENSOR_GPS if self.options.position_sensor else 0))  # fmt: skip
 
     def sensor_health(self) -> int:
         """SYS_STATUS health bits: a clear bit is a failed sensor or an active failsafe (see the README table)."""
@@ -418,6 +462,9 @@ class Autopilot:
             health &= ~M.MAV_SYS_STATUS_SENSOR_LASER_POSITION
         if self.world.truth.battery_soc < self.params.get("BAT_LOW_THR"):
             health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
+        if not (self.gps_fix and self.position_valid()):
+            # failed (SIM_GPS_FAIL), silent, or the estimate not (yet) good enough: MAVSDK's is_global_position_ok
+            health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
         if self.preflight_problems():
             health &= ~M.MAV_SYS_STATUS_PREARM_CHECK
         return health
@@ -517,4 +564,5 @@ class Autopilot:
             capabilities=self.protocol.capabilities,
             autopilot_type=M.MAV_AUTOPILOT_PX4 if self.options.identity == "px4" else M.MAV_AUTOPILOT_GENERIC,
             sysid=self.options.system_id,
+            gps=self._gps_report(),
         )

@@ -295,16 +295,26 @@ class Ultrasonic:
 
 @dataclass(frozen=True)
 class PositionSensor:
-    """Optional position sensor (GPS-like or motion capture); off by default."""
+    """Optional position sensor (GPS-like or motion capture); off by default.
+
+    It reports to MAVLink as a GPS (GPS_RAW_INT): ``satellites``, ``hdop``
+    and ``vdop`` are what such a receiver would state with the accuracy given.
+    """
 
     enabled: bool
     rate_hz: float
-    noise_m: float  # 1-sigma per axis
+    noise_m: float  # 1-sigma per horizontal axis
+    vertical_noise_m: float  # 1-sigma of the height (a GPS's vertical error is larger than its horizontal)
     velocity_noise_m_s: float  # 1-sigma per axis
+    satellites: int  # satellites used in the fix
+    hdop: float  # horizontal dilution of precision
+    vdop: float  # vertical dilution of precision
 
     def __post_init__(self):
-        _positive(self, "rate_hz")
-        _non_negative(self, "noise_m", "velocity_noise_m_s")
+        _positive(self, "rate_hz", "hdop", "vdop")
+        _non_negative(self, "noise_m", "vertical_noise_m", "velocity_noise_m_s")
+        if not 0 <= self.satellites <= 254:
+            raise ParameterError("satellites", f"must lie in [0, 254], got {self.satellites}")
 
 
 @dataclass(frozen=True)

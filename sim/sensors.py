@@ -51,8 +51,9 @@ Faults (for failsafe tests; ``SIM_*`` parameters of the autopilot drive them)
 -------------------------------------------------------------------------------
 :meth:`Imu.inject_gyro_bias_step` (a gyro bias step), :meth:`Imu.stick_accelerometer`
 (the accelerometer repeats its last reading), :meth:`Ultrasonic.force_dropout`
-(every ranging lost) and :meth:`SensorSuite.set_noise_scale` (every white-noise
-figure times a factor; the same draws, scaled, so the sequence is unchanged).
+(every ranging lost), :meth:`PositionSensor.force_failure` (no fix) and
+:meth:`SensorSuite.set_noise_scale` (every white-noise figure times a factor;
+the same draws, scaled, so the sequence is unchanged).
 """
 
 from __future__ import annotations
@@ -754,7 +755,9 @@ class PositionSensor:
     Notes
     -----
     When ``params.enabled`` is False, :meth:`sample` always returns None
-    (and draws nothing).
+    (and draws nothing).  While :meth:`force_failure` holds, no fix comes
+    (the receiver lost its fix or its link); the noise is still drawn, so
+    the sequence after the fault is the one without it.
     """
 
     def __init__(self, params, rng):
@@ -768,8 +771,21 @@ class PositionSensor:
             self._clock.due_s = math.inf
         self._noise = None
         self._row = _BLOCK
-        self._sigma = np.array([params.noise_m] * 3 + [params.velocity_noise_m_s] * 3)
+        self._sigma = np.array([params.noise_m, params.noise_m, params.vertical_noise_m]
+                               + [params.velocity_noise_m_s] * 3)  # fmt: skip
         self.noise_scale = 1.0
+        self._failed = False
+
+    @property
+    def failed(self) -> bool:
+        """Whether the sensor gives no fix (:meth:`force_failure`)."""
+        return self._failed
+
+    def force_failure(self, on: bool = True) -> None:
+        """While ``on``, no fix is reported (the autopilot's ``SIM_GPS_FAIL``)."""
+        if not isinstance(on, (bool, np.bool_)):
+            raise TypeError(f"on: must be a bool, got {type(on).__name__}")
+        self._failed = bool(on)
 
     @property
     def rate_hz(self) -> float:
@@ -801,6 +817,8 @@ class PositionSensor:
         if self.noise_scale != 1.0:
             nz = nz * self.noise_scale
         self._row += 1
+        if self._failed:
+            return None
         return PositionReading(
             index / self._clock.rate_hz,
             np.asarray(truth.position_m, dtype=float) + nz[0:3],

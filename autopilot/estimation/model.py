@@ -162,7 +162,7 @@ class EstimatorNoise:
     Measurement noise (1 sigma per sample)
         ``attitude_rad`` (roll, pitch, yaw) of the IMU's fusion output,
         ``gyro_rad_s``, ``ultrasonic_m`` (of the slant range),
-        ``position_m``, ``velocity_m_s``.
+        ``position_m`` (horizontal), ``position_vertical_m``, ``velocity_m_s``.
 
     Initial uncertainty (1 sigma)
         ``initial_*`` fields, used by :meth:`initial_std`.
@@ -177,6 +177,7 @@ class EstimatorNoise:
     gyro_rad_s: float = 8.7e-3
     ultrasonic_m: float = 5.8e-3
     position_m: float = 0.05
+    position_vertical_m: float = 0.10
     velocity_m_s: float = 0.05
     initial_position_m: float = 0.1
     initial_velocity_m_s: float = 0.1
@@ -230,6 +231,7 @@ class EstimatorNoise:
             ),
             ultrasonic_m=math.sqrt(us.noise_m**2 + us.resolution_m**2 / 12.0),
             position_m=max(pos.noise_m, 1e-6),
+            position_vertical_m=max(pos.vertical_noise_m, 1e-6),
             velocity_m_s=max(pos.velocity_noise_m_s, 1e-6),
             gyro_bias_rad_s2_sqrt_hz=max(GYRO_BIAS_WALK_FACTOR * imu.gyro_bias_random_walk_rad_s2_sqrt_hz, 1e-9),
             initial_gyro_bias_rad_s=max(imu.gyro_initial_bias_rad_s, 1e-6),
@@ -247,7 +249,7 @@ class EstimatorNoise:
         if group == "ultrasonic":
             return np.array([self.ultrasonic_m])
         if group == "position":
-            return np.array([self.position_m] * 3 + [self.velocity_m_s] * 3)
+            return np.array([self.position_m, self.position_m, self.position_vertical_m] + [self.velocity_m_s] * 3)
         raise ValueError(f"group: must be one of {GROUPS}, got {group!r}")
 
 

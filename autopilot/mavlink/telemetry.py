@@ -29,6 +29,7 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: 50.0,
     M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: 20.0,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: 20.0,
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: 5.0,
     M.MAVLINK_MSG_ID_HOME_POSITION: 0.5,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: 2.0,
     M.MAVLINK_MSG_ID_HIGHRES_IMU: 10.0,
@@ -45,6 +46,26 @@ DEFAULT_RATES_HZ: dict[int, float] = {
     M.MAVLINK_MSG_ID_AUTOPILOT_VERSION: 0.0,
     M.MAVLINK_MSG_ID_SYSTEM_TIME: 0.0,
 }
+
+
+@dataclass(frozen=True)
+class GpsReport:
+    """The position sensor as a GPS receiver reports it (GPS_RAW_INT); paper frames, SI.
+
+    ``fix`` False: no fix within the sensor's timeout (failed, or not yet);
+    ``position_m`` and ``velocity_m_s`` are then those of the last fix (or None).
+    """
+
+    fix: bool
+    time_s: float  # of the last fix
+    position_m: np.ndarray | None  # K0 z-up, the reading itself (not the estimate)
+    velocity_m_s: np.ndarray | None
+    satellites: int
+    hdop: float
+    vdop: float
+    horizontal_accuracy_m: float  # 1 sigma
+    vertical_accuracy_m: float
+    velocity_accuracy_m_s: float
 
 
 @dataclass(frozen=True)
@@ -104,6 +125,7 @@ class VehicleSnapshot:
     capabilities: int = 0
     sysid: int = 1
     schedule_slip_s: float = 0.0  # wall seconds of control periods skipped after the host stalled the loop
+    gps: GpsReport | None = None  # None: no position sensor fitted (no GPS_RAW_INT, as PX4 without a GPS)
 
     @property
     def time_boot_ms(self) -> int:
@@ -187,6 +209,33 @@ def home_position(s: VehicleSnapshot):
     return M.MAVLink_home_position_message(int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)),
                                            float(n), float(e), float(d), [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0,
                                            s.time_usec)  # fmt: skip
+
+
+_UNKNOWN_U16 = 0xFFFF
+
+
+def gps_raw_int(s: VehicleSnapshot):
+    """The position sensor's own fix as GPS_RAW_INT (3D fix while it reports, else NO_FIX); lat/lon via --home."""
+    g = s.gps
+    if g is None:
+        return None
+    if not g.fix or g.position_m is None:
+        return M.MAVLink_gps_raw_int_message(int(g.time_s * 1e6), M.GPS_FIX_TYPE_NO_FIX, 0, 0, 0, _UNKNOWN_U16,
+                                             _UNKNOWN_U16, _UNKNOWN_U16, _UNKNOWN_U16, 0)  # fmt: skip
+    lat, lon, alt = _geodetic(s, g.position_m)
+    vn, ve, _ = frames.zup_to_ned(g.velocity_m_s)
+    speed = math.hypot(vn, ve)
+    cog = int(round(math.degrees(math.atan2(ve, vn)) % 360 * 100)) % 36000 if speed > 0.1 else _UNKNOWN_U16
+
+    def mm(v: float) -> int:
+        return int(min(max(round(v * 1000), 0), 0xFFFFFFFF))
+
+    return M.MAVLink_gps_raw_int_message(
+        int(g.time_s * 1e6), M.GPS_FIX_TYPE_3D_FIX, int(round(lat * 1e7)), int(round(lon * 1e7)),
+        int(round(alt * 1000)), min(int(round(g.hdop * 100)), _UNKNOWN_U16 - 1),
+        min(int(round(g.vdop * 100)), _UNKNOWN_U16 - 1), min(int(round(speed * 100)), _UNKNOWN_U16 - 1), cog,
+        g.satellites, 0, mm(g.horizontal_accuracy_m), mm(g.vertical_accuracy_m), mm(g.velocity_accuracy_m_s),
+    )  # fmt: skip
 
 
 def extended_sys_state(s: VehicleSnapshot):
@@ -310,6 +359,7 @@ BUILDERS: dict[int, Callable[[VehicleSnapshot], object]] = {
     M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: attitude_quaternion,
     M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: local_position_ned,
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: global_position_int,
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: gps_raw_int,
     M.MAVLINK_MSG_ID_HOME_POSITION: home_position,
     M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: extended_sys_state,
     M.MAVLINK_MSG_ID_HIGHRES_IMU: highres_imu,
