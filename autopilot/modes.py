@@ -189,6 +189,7 @@ class OffboardTarget:
     yaw_rad: float | None = None
     attitude: tuple[float, float, float] | None = None  # roll, pitch, yaw (rad) for attitude targets
     thrust_n: float | None = None
+    yaw_rate_rad_s: float | None = None  # K0 (counter-clockwise from above), when no yaw is given
 
 
 @dataclass(frozen=True)
@@ -349,6 +350,10 @@ class ModeMachine:
         if self._last_estimate is None:
             return self.home_m.copy()
         return np.asarray(self._last_estimate.position_m, dtype=float).copy()
+
+    def estimated_yaw(self) -> float:
+        """The last estimated yaw (K0, rad)."""
+        return 0.0 if self._last_estimate is None else float(self._last_estimate.euler_rad[2])
 
     def _ref(self) -> np.ndarray:
         """Where the vehicle is meant to be: the carrot when it is being flown, else the estimate."""
@@ -694,6 +699,7 @@ class ModeMachine:
             yaw_rad=ok(target.yaw_rad),
             attitude=ok(target.attitude),
             thrust_n=None if thrust is None else max(float(thrust), 0.0),
+            yaw_rate_rad_s=ok(target.yaw_rate_rad_s),
         )
         self._offboard_time = now_s
 
@@ -1104,6 +1110,8 @@ class ModeMachine:
         t, carrot = self._offboard, self._carrot
         if t.yaw_rad is not None:
             self._yaw_sp = float(t.yaw_rad)
+        elif t.yaw_rate_rad_s is not None:
+            self._yaw_sp = _wrap(self._yaw_sp + t.yaw_rate_rad_s * max(dt, 0.0))
         if t.position_m is not None:
             carrot.position = np.asarray(t.position_m, dtype=float).copy()
             carrot.velocity = np.asarray(t.velocity_m_s if t.velocity_m_s is not None else (0.0, 0.0, 0.0), dtype=float)

@@ -133,6 +133,7 @@ SPECS: tuple[ParamSpec, ...] = (
     _i("SIM_ENGINE_FAIL", 0, 0, 15, "motors losing thrust, bitmask (bit 0 = motor 1)"),
     _r("SIM_ENGINE_MUL", 1.0, 0.0, 1.0, "", "fraction of its thrust a failed motor still gives"),
     _r("SIM_LINK_BLK", 0.0, 0.0, 600.0, "s", "radio blackout for this long from when set (back to 0 after)"),
+    _i("SYS_FAILURE_EN", 0, 0, 1, "1: MAV_CMD_INJECT_FAILURE sets the SIM_* faults (PX4's failure injection)"),
     # --- position sensor (reported as a GPS)
     _i("SIM_GPS_FAIL", 0, 0, 1, "1: the position sensor (GPS) gives no fix"),
     _r("COM_POS_FS_EPH", _F.position_eph_max_m, 0.1, 100.0, "m",

@@ -54,6 +54,7 @@ import numpy as np
 from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.codec import Codec
 from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
+from autopilot.failure_injection import handle_inject_failure
 from autopilot.flight import fence, orbit, rally
 from autopilot.mavlink.missions import FENCE, RALLY, MissionItem, MissionServer, basic_item_validator
 from autopilot.mavlink.params import ParamProtocol, ParamStore
@@ -99,6 +100,11 @@ ORBIT_STATUS_HZ = 2.0  # ORBIT_EXECUTION_STATUS while orbiting
 _SEVERITY = {"INFO": M.MAV_SEVERITY_INFO, "WARNING": M.MAV_SEVERITY_WARNING, "ERROR": M.MAV_SEVERITY_ERROR,
              "CRITICAL": M.MAV_SEVERITY_CRITICAL, "NOTICE": M.MAV_SEVERITY_NOTICE}  # fmt: skip
 _AMSL_FRAMES = {M.MAV_FRAME_GLOBAL, M.MAV_FRAME_GLOBAL_INT}
+#: SET_POSITION_TARGET_LOCAL_NED frames, as PX4 takes them: body frames turn with the heading; offset
+#: frames (and BODY_FRD's position) are relative to the vehicle's position.
+_BODY_FRAMES = {M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_OFFSET_NED, M.MAV_FRAME_BODY_FRD}
+_OFFSET_FRAMES = {M.MAV_FRAME_LOCAL_OFFSET_NED, M.MAV_FRAME_BODY_OFFSET_NED, M.MAV_FRAME_BODY_FRD}
+_SETPOINT_FRAMES = _BODY_FRAMES | _OFFSET_FRAMES | {M.MAV_FRAME_LOCAL_NED}
 _RELATIVE_FRAMES = {M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
 _KIND_OF_COMMAND = {
     M.MAV_CMD_NAV_TAKEOFF: "takeoff",
@@ -108,6 +114,12 @@ _KIND_OF_COMMAND = {
     M.MAV_CMD_NAV_RETURN_TO_LAUNCH: "rtl",
     M.MAV_CMD_DO_CHANGE_SPEED: "speed",
 }
+
+
+def _rotate_heading(v, heading_ned_rad: float) -> tuple[float, float, float]:
+    """A forward/right/down vector to north/east/down, turned by the NED heading."""
+    c, s = math.cos(heading_ned_rad), math.sin(heading_ned_rad)
+    return (v[0] * c - v[1] * s, v[0] * s + v[1] * c, v[2])
 
 
 @dataclass
@@ -199,6 +211,7 @@ class VehicleProtocol:
         r(M.MAV_CMD_MISSION_START, self._cmd_mission_start)
         r(M.MAV_CMD_DO_REPOSITION, self._cmd_reposition)
         r(M.MAV_CMD_DO_ORBIT, self._cmd_orbit)
+        r(M.MAV_CMD_INJECT_FAILURE, lambda c, t: handle_inject_failure(self.params, c))
         r(M.MAV_CMD_DO_CHANGE_SPEED, self._cmd_change_speed)
         r(M.MAV_CMD_DO_SET_MISSION_CURRENT, self._cmd_set_mission_current)
         r(M.MAV_CMD_SET_MESSAGE_INTERVAL, self.streams.handle_set_message_interval)
@@ -462,8 +475,9 @@ class VehicleProtocol:
         return []
 
     def _manual_control(self, msg, now_s: float) -> list:
-        if not self._gcs_allowed(msg):
-            self.counters.rc_refused_sysid += 1
+        # PX4 takes MANUAL_CONTROL addressed to it from any system (MAVSDK sends as 245): the target decides
+        if msg.target != self.system_id:
+            self.counters.wrong_target += 1
             return []
         axes = (msg.x, msg.y, msg.z, msg.r)
         if any(v != INT16_MAX and abs(v) > MANUAL_AXIS_MAX for v in axes):
@@ -491,29 +505,38 @@ class VehicleProtocol:
         self.gcs_last_link_s = now_s if self._link_now_s is None else self._link_now_s
 
     def _position_target(self, msg, now_s: float) -> list:
-        if msg.coordinate_frame not in (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_OFFSET_NED):
-            return self._refuse_setpoint(f"frame {msg.coordinate_frame} not supported (use LOCAL_NED)")
+        frame = msg.coordinate_frame
+        if frame not in _SETPOINT_FRAMES:
+            return self._refuse_setpoint(f"frame {frame} not supported (LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, "
+                                         "BODY_OFFSET_NED, BODY_FRD)")  # fmt: skip
         mask = msg.type_mask
         pos = None if mask & 0b111 == 0b111 else (msg.x, msg.y, msg.z)
         vel = None if mask & 0b111000 == 0b111000 else (msg.vx, msg.vy, msg.vz)
         yaw = None if mask & 0x400 else msg.yaw
-        used = [v for v in (pos or ()) + (vel or ()) + ((yaw,) if yaw is not None else ())]
+        yaw_rate = None if mask & 0x800 or yaw is not None else msg.yaw_rate
+        used = [v for v in (pos or ()) + (vel or ()) + tuple(a for a in (yaw, yaw_rate) if a is not None)]
         if not all(math.isfinite(v) for v in used):
             return self._refuse_setpoint("non-finite value", bad_value=True)
         if pos is None and vel is None:
             return self._refuse_setpoint("neither position nor velocity given")
+        if frame in _BODY_FRAMES:  # PX4: rotated by the heading (yaw only), not the full attitude
+            heading_ned = -float(self.modes.estimated_yaw())
+            vel = None if vel is None else _rotate_heading(vel, heading_ned)
+            if frame != M.MAV_FRAME_BODY_NED and pos is not None:
+                pos = _rotate_heading(pos, heading_ned)
         if pos is not None and max(abs(v) for v in pos) > SETPOINT_POSITION_MAX_M:
             return self._refuse_setpoint("position out of range", bad_value=True)
         if vel is not None and max(abs(v) for v in vel) > SETPOINT_SPEED_MAX_M_S:
             return self._refuse_setpoint("velocity out of range", bad_value=True)
         self.counters.setpoints += 1
         base = self.origin_m
-        if msg.coordinate_frame == M.MAV_FRAME_LOCAL_OFFSET_NED:
+        if frame in _OFFSET_FRAMES:
             base = np.asarray(self.modes.estimated_position(), dtype=float)
         target = OffboardTarget(
             position_m=None if pos is None else tuple(base + frames.ned_to_zup(pos)),
             velocity_m_s=None if vel is None else tuple(frames.ned_to_zup(vel)),
             yaw_rad=None if yaw is None else -yaw,
+            yaw_rate_rad_s=None if yaw_rate is None else -yaw_rate,
         )
         if target.position_m is not None and not self.modes.inside_fence(target.position_m):
             return self._refuse_setpoint("outside the geofence")

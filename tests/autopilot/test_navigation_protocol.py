@@ -1,0 +1,190 @@
+"""DO_ORBIT, fence and rally plans, body-frame setpoints, MANUAL_CONTROL and failure injection, in a real `Autopilot`.
+
+Sans IO: MAVLink 2 bytes both ways through `Flight`, simulated time only.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from autopilot.modes import Mode
+from tests.autopilot.flight import VEHICLE, Flight, M
+
+VELOCITY_ONLY = 0b110111000111  # vx, vy, vz used; yaw ignored, yaw rate ignored
+VELOCITY_YAW_RATE = 0b010111000111  # vx, vy, vz and yaw rate
+
+
+@pytest.fixture
+def flight(vehicle) -> Flight:
+    f = Flight(vehicle)
+    f.take_off()
+    return f
+
+
+def ack_of(f: Flight, replies, command: int):
+    return next(m for m in replies if m.get_type() == "COMMAND_ACK" and m.command == command)
+
+
+def truth(f: Flight) -> np.ndarray:
+    return np.asarray(f.ap.world.truth.position_m, dtype=float)
+
+
+def test_do_orbit_circles_the_centre_and_reports_its_status(flight):
+    f = flight
+    home = f.ap.options.home
+    start = truth(f)
+    # centre 4 m north of the vehicle, radius 3 m, 1.5 m/s, front to centre; altitude AMSL = ground + 3 m
+    lat = home[0] + (start[0] + 4.0 - f.ap.protocol.origin_m[0]) / 111_320.0
+    lon = home[1] - (start[1] - f.ap.protocol.origin_m[1]) / (111_320.0 * math.cos(math.radians(home[0])))
+    msg = M.MAVLink_command_int_message(*VEHICLE, M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_DO_ORBIT, 0, 0, 3.0, 1.5,
+                                        0, math.nan, int(lat * 1e7), int(lon * 1e7), home[2] + 3.0)  # fmt: skip
+    replies = f.send(msg)
+    assert ack_of(f, replies, M.MAV_CMD_DO_ORBIT).result == M.MAV_RESULT_ACCEPTED
+    assert f.ap.modes.mode == Mode.ORBIT
+    f.run_until(lambda: f.ap.modes.orbit.circling, 20.0, "on the circle")
+    centre = np.array(f.ap.modes.orbit.spec.centre_m)
+    t0 = f.ap.time_s
+    radii, angles = [], []
+    while f.ap.time_s < t0 + 2 * math.pi * 3.0 / 1.5:  # one lap
+        f.step(25)
+        p = truth(f)
+        radii.append(math.hypot(*(p[0:2] - centre)))
+        angles.append(math.atan2(p[1] - centre[1], p[0] - centre[0]))
+    assert 2.4 < min(radii) and max(radii) < 3.6, (min(radii), max(radii))
+    swept = sum(math.remainder(b - a, 2 * math.pi) for a, b in zip(angles, angles[1:], strict=False))
+    assert swept < -1.5 * math.pi  # clockwise seen from above (K0 angle falling), most of a lap at 1.5 m/s
+    status = f.last("ORBIT_EXECUTION_STATUS")
+    assert status.radius == pytest.approx(3.0) and status.frame == M.MAV_FRAME_GLOBAL
+    assert status.x == int(lat * 1e7) or abs(status.x - lat * 1e7) <= 2
+    assert status.z == pytest.approx(home[2] + 3.0, abs=0.01)
+
+
+def test_reposition_with_an_amsl_altitude_is_flown(flight):
+    f = flight
+    home = f.ap.options.home
+    replies = f.send(M.MAVLink_command_long_message(*VEHICLE, M.MAV_CMD_DO_REPOSITION, 0, -1, 1, 0, math.nan,
+                                                    math.nan, math.nan, home[2] + 4.0))  # fmt: skip
+    assert ack_of(f, replies, M.MAV_CMD_DO_REPOSITION).result == M.MAV_RESULT_ACCEPTED
+    f.run(10.0)
+    assert truth(f)[2] - f.ap.ground_z_m == pytest.approx(4.0, abs=0.3)
+
+
+def upload(f: Flight, items, mission_type):
+    f.send(M.MAVLink_mission_count_message(*VEHICLE, len(items), mission_type))
+    for item in items:
+        replies = f.send(item)
+    return next(m for m in replies if m.get_type() == "MISSION_ACK")
+
+
+def test_fence_plan_uploaded_is_enforced_by_the_failsafe(flight):
+    f = flight
+    f.set_param("GF_MAX_HOR_DIST", 0.0)
+    p = truth(f) - f.ap.protocol.origin_m
+    n, e = p[0], -p[1]
+    # an inclusion circle of 3 m around the vehicle, in LOCAL_NED: the vehicle is inside
+    item = M.MAVLink_mission_item_int_message(*VEHICLE, 0, M.MAV_FRAME_LOCAL_NED,
+                                              M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, 0, 1, 3.0, 0, 0, 0,
+                                              int(n * 1e4), int(e * 1e4), 0.0, M.MAV_MISSION_TYPE_FENCE)  # fmt: skip
+    assert upload(f, [item], M.MAV_MISSION_TYPE_FENCE).type == M.MAV_MISSION_ACCEPTED
+    assert f.ap.sensors_present() & M.MAV_SYS_STATUS_GEOFENCE
+    # a reposition 6 m north is outside the inclusion circle: refused
+    replies = f.send(M.MAVLink_set_position_target_local_ned_message(0, *VEHICLE, M.MAV_FRAME_LOCAL_NED,
+                                                                     0b110111111000, n + 6, e, -p[2], 0, 0, 0,
+                                                                     0, 0, 0, 0, 0))  # fmt: skip
+    assert any("outside the geofence" in m.text for m in replies if m.get_type() == "STATUSTEXT")
+    # the fence moves away (a new plan: an exclusion circle where the vehicle is): the failsafe returns
+    item.command = M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
+    assert upload(f, [item], M.MAV_MISSION_TYPE_FENCE).type == M.MAV_MISSION_ACCEPTED
+    f.run_until(lambda: f.ap.modes.mode == Mode.RTL, 2.0, "geofence RTL")
+    assert any("geofence breached (inside an exclusion zone)" in t for t in f.texts())
+
+
+def test_rally_point_uploaded_is_where_rtl_lands(flight):
+    f = flight
+    p = truth(f) - f.ap.protocol.origin_m
+    rally_n, rally_e = p[0] + 4.0, -p[1] + 1.0
+    item = M.MAVLink_mission_item_int_message(*VEHICLE, 0, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_RALLY_POINT, 0, 1,
+                                              0, 0, 0, 0, int(rally_n * 1e4), int(rally_e * 1e4), 0.0,
+                                              M.MAV_MISSION_TYPE_RALLY)  # fmt: skip
+    assert upload(f, [item], M.MAV_MISSION_TYPE_RALLY).type == M.MAV_MISSION_ACCEPTED
+    # fly 3 m north (nearer the rally point than home), then RTL
+    replies = f.send(M.MAVLink_set_position_target_local_ned_message(0, *VEHICLE, M.MAV_FRAME_LOCAL_NED,
+                                                                     0b110111111000, p[0] + 3, -p[1], -p[2],
+                                                                     0, 0, 0, 0, 0, 0, 0, 0))  # fmt: skip
+    f.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
+    f.run(5.0)
+    acks, texts = f.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
+    f.run_until(lambda: not f.ap.modes.armed, 60.0, "landed and disarmed")
+    q = truth(f) - f.ap.protocol.origin_m
+    assert math.hypot(q[0] - rally_n, -q[1] - rally_e) < 0.6
+    assert replies == [] or all(m.get_type() != "STATUSTEXT" for m in replies)
+
+
+def test_body_frame_velocity_turns_with_the_heading_and_yaw_rate_turns(flight):
+    f = flight
+    yaw0 = float(f.ap.onboard.last_x_hat[8])  # K0 yaw
+    start = truth(f)
+    sp = M.MAVLink_set_position_target_local_ned_message(0, *VEHICLE, M.MAV_FRAME_BODY_NED, VELOCITY_ONLY, 0, 0, 0,
+                                                         1.0, 0.0, 0.0, 0, 0, 0, 0, 0)  # fmt: skip
+    for _ in range(10):
+        f.send(sp)
+        f.run(0.1)
+    acks, texts = f.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6, 0)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
+    for _ in range(30):
+        f.send(sp)
+        f.run(0.1)
+    d = truth(f) - start
+    heading = math.atan2(d[1], d[0])
+    assert math.hypot(d[0], d[1]) > 1.5
+    assert abs(math.remainder(heading - yaw0, 2 * math.pi)) < 0.3  # forward = where the nose points
+    # a yaw rate of 30 deg/s clockwise (NED, positive) for 2 s turns the heading by about -60 deg in K0
+    turn = M.MAVLink_set_position_target_local_ned_message(0, *VEHICLE, M.MAV_FRAME_BODY_NED, VELOCITY_YAW_RATE,
+                                                           0, 0, 0, 0, 0, 0, 0, 0, 0, 0, math.radians(30))  # fmt: skip
+    for _ in range(20):
+        f.send(turn)
+        f.run(0.1)
+    f.send(M.MAVLink_set_position_target_local_ned_message(0, *VEHICLE, M.MAV_FRAME_BODY_NED, VELOCITY_ONLY,
+                                                           0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0))  # fmt: skip
+    f.run(1.5)
+    turned = math.remainder(float(f.ap.onboard.last_x_hat[8]) - yaw0, 2 * math.pi)
+    assert turned == pytest.approx(-math.radians(60), abs=math.radians(12))
+    # land after offboard is accepted
+    acks, texts = f.command(M.MAV_CMD_NAV_LAND)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
+
+
+def test_manual_control_from_mavsdk_system_245_drives_posctl(vehicle):
+    f = Flight(vehicle, sysid=245)
+    f.take_off()
+    f.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 3, 0)  # POSCTL
+    assert f.ap.modes.mode == Mode.POSCTL
+    start = truth(f)
+    for _ in range(30):  # full pitch forward, throttle centred
+        f.send(M.MAVLink_manual_control_message(1, 1000, 0, 500, 0, 0))
+        f.run(0.1)
+    assert math.hypot(*(truth(f) - start)[0:2]) > 2.0
+    # for another system: ignored
+    before = f.ap.protocol.counters.manual_control
+    f.send(M.MAVLink_manual_control_message(7, 1000, 0, 500, 0, 0))
+    assert f.ap.protocol.counters.manual_control == before
+
+
+def test_inject_failure_needs_sys_failure_en_and_sets_the_sim_fault(vehicle):
+    f = Flight(vehicle)
+    f.run(0.5)
+    acks, _ = f.command(M.MAV_CMD_INJECT_FAILURE, M.FAILURE_UNIT_SENSOR_GPS, M.FAILURE_TYPE_OFF, 0)
+    assert acks[0].result == M.MAV_RESULT_DENIED
+    f.set_param("SYS_FAILURE_EN", 1)
+    acks, _ = f.command(M.MAV_CMD_INJECT_FAILURE, M.FAILURE_UNIT_SENSOR_GPS, M.FAILURE_TYPE_OFF, 0)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED and f.ap.params.get("SIM_GPS_FAIL") == 1
+    acks, _ = f.command(M.MAV_CMD_INJECT_FAILURE, M.FAILURE_UNIT_SYSTEM_MOTOR, M.FAILURE_TYPE_OFF, 2)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED and f.ap.params.get("SIM_ENGINE_FAIL") == 2
+    acks, _ = f.command(M.MAV_CMD_INJECT_FAILURE, M.FAILURE_UNIT_SENSOR_GPS, M.FAILURE_TYPE_OK, 0)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED and f.ap.params.get("SIM_GPS_FAIL") == 0
+    acks, _ = f.command(M.MAV_CMD_INJECT_FAILURE, M.FAILURE_UNIT_SENSOR_BARO, M.FAILURE_TYPE_GARBAGE, 0)
+    assert acks[0].result == M.MAV_RESULT_UNSUPPORTED
