@@ -166,8 +166,8 @@ class ModeConfig:
     offboard_loss_action: int = 5  # COM_OBL_RC_ACT: 0 position, 1 altitude, 3 return, 4 land, 5 hold (PX4 numbers)
     rc_timeout_s: float = 0.5  # COM_RC_LOSS_T
     arm_max_tilt_rad: float = math.radians(10.0)
-    geofence_radius_m: float = 50.0  # GF_MAX_HOR_DIST (0 = off)
-    geofence_altitude_m: float = 30.0  # GF_MAX_VER_DIST (0 = off)
+    geofence_radius_m: float = 0.0  # GF_MAX_HOR_DIST (0 = off, PX4's default)
+    geofence_altitude_m: float = 0.0  # GF_MAX_VER_DIST (0 = off, PX4's default)
 
 
 @dataclass(frozen=True)

@@ -8,7 +8,9 @@ inside the fence as PX4's ``Geofence::isInsidePolygonOrCircle`` judges it:
 inside at least one inclusion zone (when there are any) and inside no
 exclusion zone; and within the simple fence's radius around home and height
 above the ground.  Zones are horizontal (in K0: x north, y west, metres), as
-PX4's are; the ceiling is GF_MAX_VER_DIST's.
+PX4's are; the ceiling is GF_MAX_VER_DIST's.  A circle of radius 0 holds no
+point and is left out (MAVSDK's geofence plugin sends one at 0, 0 when a
+plan has no circle; kept as an inclusion zone it would forbid all flight).
 """
 
 from __future__ import annotations
@@ -127,8 +129,8 @@ def check_fence_plan(items: Sequence[MissionItem]) -> tuple[int, str]:
                 return M.MAV_MISSION_INVALID, f"fence item {item.seq}: polygon of {n} vertices is incomplete"
             i += n
             continue
-        if item.command in (CIRCLE_INCLUSION, CIRCLE_EXCLUSION) and not item.param1 > 0:
-            return M.MAV_MISSION_INVALID_PARAM1, f"fence item {item.seq}: circle radius must be > 0 m"
+        if item.command in (CIRCLE_INCLUSION, CIRCLE_EXCLUSION) and not item.param1 >= 0:
+            return M.MAV_MISSION_INVALID_PARAM1, f"fence item {item.seq}: circle radius must be >= 0 m"
         i += 1
     return M.MAV_MISSION_ACCEPTED, ""
 
@@ -147,7 +149,7 @@ def zones_from_plan(items: Sequence[MissionItem], to_k0: ToK0) -> tuple[tuple[Zo
             i += n
             continue
         p = to_k0(item)
-        if item.command in (CIRCLE_INCLUSION, CIRCLE_EXCLUSION):
+        if item.command in (CIRCLE_INCLUSION, CIRCLE_EXCLUSION) and item.param1 > 0:
             zones.append(Zone(item.command == CIRCLE_INCLUSION, centre_m=(float(p[0]), float(p[1])),
                               radius_m=float(item.param1)))  # fmt: skip
         elif item.command == RETURN_POINT:

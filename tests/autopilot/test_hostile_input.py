@@ -39,6 +39,7 @@ def hovering(vehicle) -> Flight:
 
 def test_every_hostile_class_is_survived_counted_and_telemetered_and_the_mode_kept(hovering):
     f = hovering
+    f.set_param("GF_MAX_HOR_DIST", 50.0)  # the reposition class flies outside it (off by default, as on PX4)
     hostile = HostileTraffic(np.random.default_rng(7))
     mode, sp = f.ap.modes.mode, f.ap.modes._carrot.position.copy()
     t0 = f.ap.time_s
@@ -97,6 +98,7 @@ def test_refusal_texts_are_rate_limited_acks_never(hovering):
 
 def test_malformed_and_unsafe_commands_are_refused_with_the_right_result_and_reason(hovering, vehicle):
     f = hovering
+    f.set_param("GF_MAX_HOR_DIST", 50.0)  # off by default, as on PX4
     cases = [
         ((M.MAV_CMD_DO_SET_MODE, math.nan, 4, 6), M.MAV_RESULT_DENIED, "non-finite"),
         ((M.MAV_CMD_DO_SET_MODE, 129, 99, 0), M.MAV_RESULT_DENIED, "unknown PX4 mode"),

@@ -42,6 +42,7 @@ DT = 0.002  # 500 Hz
 TAU = 0.1  # fake vehicle's lag, s
 EPS = 1e-9
 CFG = ModeConfig()
+FENCED = replace(CFG, geofence_radius_m=50.0, geofence_altitude_m=30.0)  # PX4's fence is off by default
 
 
 def wrap(a: float) -> float:
@@ -197,6 +198,7 @@ EXPECTED_PX4 = {
     Mode.MISSION: (4, 4),
     Mode.RTL: (4, 5),
     Mode.LAND: (4, 6),
+    Mode.ORBIT: (3, 1),  # PX4_CUSTOM_SUB_MODE_POSCTL_ORBIT
 }
 
 
@@ -227,7 +229,7 @@ def test_px4_aliases_and_unknown_modes():
     assert mode_from_px4_main_sub(0, 0) is None
     assert mode_from_px4_main_sub(8, 0) is None
     # sub modes outside AUTO do not matter (PX4 ignores them), the low 16 bits neither
-    assert mode_from_px4_main_sub(3, 1) == Mode.POSCTL
+    assert mode_from_px4_main_sub(3, 2) == Mode.POSCTL  # POSCTL_SLOW; POSCTL sub mode 1 is ORBIT
     assert mode_from_px4_main_sub(7, 2) == Mode.MANUAL
     assert mode_from_px4(px4_custom_mode(Mode.RTL) | 0xBEEF) == Mode.RTL
 
@@ -386,12 +388,12 @@ def test_takeoff_climbs_at_climb_speed_from_the_ground():
 
 
 def test_takeoff_refusals_and_repeats():
-    sim = Sim()
+    sim = Sim(config=FENCED)
     sim.tick()
     out = sim.mm.takeoff()
     assert out.result == Result.DENIED and "not armed" in out.reason
     sim.mm.arm([])
-    for bad in (0.1, -3.0, CFG.geofence_altitude_m + 1):
+    for bad in (0.1, -3.0, FENCED.geofence_altitude_m + 1):
         assert sim.mm.takeoff(bad).result == Result.DENIED
     assert sim.mm.takeoff(3.0).ok
     sim.run(0.5)
@@ -540,15 +542,15 @@ def test_takeoff_and_land_without_position_sensor():
 
 # ---------------------------------------------------------------- reposition
 def test_reposition_refusals():
-    sim = Sim()
+    sim = Sim(config=FENCED)
     sim.tick()
     sim.mm.arm([])
     assert sim.mm.reposition(1.0, 1.0, 2.0, None).result == Result.DENIED  # not flying
     sim.flying_at(2.0)
-    r = CFG.geofence_radius_m
+    r = FENCED.geofence_radius_m
     cases = [
         ((r + 1, 0.0, 2.0, None), "geofence"),
-        ((0.0, 0.0, G + CFG.geofence_altitude_m + 1, None), "geofence"),
+        ((0.0, 0.0, G + FENCED.geofence_altitude_m + 1, None), "geofence"),
         ((math.nan, 0.0, 2.0, None), "non-finite"),
         ((0.0, math.inf, 2.0, None), "non-finite"),
         ((0.0, 0.0, math.nan, None), "non-finite"),

@@ -67,7 +67,10 @@ def test_fence_plan_checked_and_converted():
     circle = local_item(4, M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 5.0, 5.0, 2.0)
     assert check_fence_plan(poly + [circle])[0] == M.MAV_MISSION_ACCEPTED
     assert check_fence_plan(poly[:3])[0] == M.MAV_MISSION_INVALID  # 4 vertices announced, 3 sent
-    assert check_fence_plan([replace(circle, param1=0.0)])[0] == M.MAV_MISSION_INVALID_PARAM1
+    assert check_fence_plan([replace(circle, param1=-1.0)])[0] == M.MAV_MISSION_INVALID_PARAM1
+    no_circle = local_item(5, M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, 0.0, 0.0, 0.0)  # MAVSDK's "no circle"
+    assert check_fence_plan(poly + [no_circle])[0] == M.MAV_MISSION_ACCEPTED
+    assert len(zones_from_plan(poly + [no_circle], to_k0)[0]) == 1
     assert check_fence_plan([replace(circle, command=M.MAV_CMD_NAV_WAYPOINT)])[0] == M.MAV_MISSION_UNSUPPORTED
     zones, _ = zones_from_plan(poly + [circle], to_k0)
     assert zones[0].inclusion and zones[0].vertices_m[1] == (10.0, 0.0) and zones[0].vertices_m[2] == (10.0, -10.0)

@@ -20,6 +20,9 @@ import pytest
 
 from autopilot import parameters as P
 from autopilot.control.linearize import hover_wrench
+from autopilot.failure_injection import handle_inject_failure
+from autopilot.mavlink._dialect import mavlink as M
+from autopilot.mavlink.commands import Command
 from autopilot.vehicle import Autopilot, AutopilotOptions
 from sim.euler_model import EulerModelParams
 from sim.sensors import ImuReading, SensorReadings, UltrasonicReading
@@ -68,8 +71,15 @@ def _world(ap):
             imu.accelerometer_stuck, us.dropout_forced, tuple(w.motor_thrust_fraction), ap.blackout_until_s)  # fmt: skip
 
 
+def _failure_injection_answer(ap):
+    """The answer to an INJECT_FAILURE that clears the GPS failure (harmless either way)."""
+    cmd = Command(M.MAV_CMD_INJECT_FAILURE, M.FAILURE_UNIT_SENSOR_GPS, M.FAILURE_TYPE_OK, 0)
+    return handle_inject_failure(ap.params, cmd).result
+
+
 PROBES = {
     "QP_CTRL": lambda ap: ap.onboard.controller_name,
+    "SYS_FAILURE_EN": _failure_injection_answer,
     "QP_CTRL_RATE": lambda ap: (ap.rate_hz, ap.onboard.rate_hz, ap.dt_s),
     "SDRE_FACTOR": _sdre,
     "SDRE_TILT_Q": _sdre,
