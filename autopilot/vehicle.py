@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from autopilot import parameters as P
+from autopilot.calibration import Calibrations
 from autopilot.control.linearize import hover_wrench
 from autopilot.estimation.gating import FUSED
 from autopilot.failsafes import Failsafe, FailsafeInputs, FailsafeMonitor
@@ -144,6 +145,9 @@ class Autopilot:
         if options.signing_key is not None:
             self.protocol.codec.enable_signing(MessageSigning(options.signing_key, options.signing_link_id, clock))
         self.failsafes = FailsafeMonitor(P.failsafe_config(self.params), self.modes)
+        imu = self.world.sensors.imu
+        self.calibration = Calibrations(imu.calibrate_gyro, lambda: imu.calibrating, lambda: self.modes.armed)
+        self.protocol.commands.register(M.MAV_CMD_PREFLIGHT_CALIBRATION, self.calibration.handle)
         for t, name, value in options.faults:
             if (reason := self.params.check(name, value)) is not None:
                 raise ValueError(f"{name}={value:g}@{t:g}: {reason}")
@@ -337,6 +341,10 @@ class Autopilot:
         self._cmd = cmd
         self._readings = self.world.advance(cmd, self.dt_s)
         self._note_readings(self._readings)
+        if self.calibration.running and self._readings is not None and self._readings.imu is not None:
+            self.calibration.note_gyro(self._readings.imu.gyro_rad_s)
+        for severity, text in self.calibration.tick(self.time_s):
+            self.protocol.announce(text, severity)
         self.time_s += self.dt_s
         self.samples += 1
         self.loop_compute_s = time.perf_counter() - t0

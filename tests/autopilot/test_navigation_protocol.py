@@ -188,3 +188,21 @@ def test_inject_failure_needs_sys_failure_en_and_sets_the_sim_fault(vehicle):
     assert acks[0].result == M.MAV_RESULT_ACCEPTED and f.ap.params.get("SIM_GPS_FAIL") == 0
     acks, _ = f.command(M.MAV_CMD_INJECT_FAILURE, M.FAILURE_UNIT_SENSOR_BARO, M.FAILURE_TYPE_GARBAGE, 0)
     assert acks[0].result == M.MAV_RESULT_UNSUPPORTED
+
+
+def test_gyro_calibration_re_estimates_the_bias_at_rest_and_reports_as_px4(vehicle):
+    f = Flight(vehicle)
+    f.run(2.5)
+    imu = f.ap.world.sensors.imu
+    f.set_param("SIM_GYR_BIAS_Z", 0.05)  # a bias step after the power-up calibration: the fusion has not learnt it
+    f.run(0.2)
+    error_before = np.abs(imu.fusion_gyro_bias_estimate_rad_s - imu.gyro_bias_rad_s).max()
+    acks, _ = f.command(M.MAV_CMD_PREFLIGHT_CALIBRATION, 1, 0, 0, 0, 0, 0, 0)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED
+    f.run_until(lambda: any("[cal] calibration done: gyro" in t for t in f.texts()), 5.0, "calibration done")
+    texts = [t for t in f.texts() if t.startswith("[cal]")]
+    assert texts[0] == "[cal] calibration started: 2 gyro" and "[cal] progress <50>" in texts
+    error_after = np.abs(imu.fusion_gyro_bias_estimate_rad_s - imu.gyro_bias_rad_s).max()
+    assert error_before > 0.04 and error_after < 0.005, (error_before, error_after)
+    acks, _ = f.command(M.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 1, 0, 0)  # accelerometer
+    assert acks[0].result == M.MAV_RESULT_UNSUPPORTED
