@@ -46,6 +46,7 @@ import numpy as np
 
 from autopilot.control.interface import Setpoint
 from autopilot.flight.fence import Geofence, Zone
+from autopilot.flight.follow import FollowConfig, TargetTracker, follow_goal
 from autopilot.flight.orbit import Orbit, OrbitSpec
 from autopilot.flight.rally import rtl_destination
 
@@ -61,6 +62,7 @@ class Mode(enum.Enum):
     RTL = "RTL"
     LAND = "LAND"
     ORBIT = "ORBIT"  # MAV_CMD_DO_ORBIT (autopilot.flight.orbit)
+    FOLLOW = "FOLLOW"  # follow target (autopilot.flight.follow)
 
 
 #: (main mode, sub mode) of PX4's custom_mode for each mode.
@@ -75,12 +77,13 @@ PX4_MODES: dict[Mode, tuple[int, int]] = {
     Mode.RTL: (4, 5),
     Mode.LAND: (4, 6),
     Mode.ORBIT: (3, 1),  # PX4: POSCTL main mode, sub mode ORBIT
+    Mode.FOLLOW: (4, 8),  # PX4: AUTO main mode, sub mode FOLLOW_TARGET
 }
 _PX4_STABILIZED = (7, 0)  # PX4's STABILIZED: treated as MANUAL (attitude + thrust)
 _PX4_AUTO_READY = (4, 1)  # AUTO/READY: treated as LOITER
 
 #: Modes that need a horizontal position estimate.
-NEEDS_POSITION = frozenset({Mode.POSCTL, Mode.OFFBOARD, Mode.MISSION, Mode.RTL, Mode.ORBIT})
+NEEDS_POSITION = frozenset({Mode.POSCTL, Mode.OFFBOARD, Mode.MISSION, Mode.RTL, Mode.ORBIT, Mode.FOLLOW})
 #: Modes that need RC (sticks) input to fly.
 NEEDS_STICKS = frozenset({Mode.MANUAL})
 
@@ -168,6 +171,7 @@ class ModeConfig:
     arm_max_tilt_rad: float = math.radians(10.0)
     geofence_radius_m: float = 0.0  # GF_MAX_HOR_DIST (0 = off, PX4's default)
     geofence_altitude_m: float = 0.0  # GF_MAX_VER_DIST (0 = off, PX4's default)
+    follow: FollowConfig = FollowConfig()  # FLW_TGT_*
 
 
 @dataclass(frozen=True)
@@ -314,6 +318,7 @@ class ModeMachine:
         self.fence_zones: tuple[Zone, ...] = ()  # the uploaded fence plan (autopilot.flight.fence)
         self.rally_points_m: tuple[tuple[float, float, float], ...] = ()  # the uploaded rally points, K0
         self.orbit: Orbit | None = None  # the orbit being flown (Mode.ORBIT)
+        self.target = TargetTracker()  # the follow target (FOLLOW_TARGET reports)
         self._rtl_target = self.home_m.copy()
 
     # ------------------------------------------------------------ helpers
@@ -548,6 +553,12 @@ class ModeMachine:
             return self.start_mission()
         if mode == Mode.ORBIT:
             return Outcome(Result.DENIED, "Orbit mode: start it with MAV_CMD_DO_ORBIT")
+        if mode == Mode.FOLLOW:
+            if not self.flying:
+                return Outcome(Result.DENIED, "Follow target denied: not flying")
+            self._enter(Mode.FOLLOW)
+            self._hold_here()  # until the target is heard
+            return ACCEPTED
         if mode == Mode.OFFBOARD:
             if not self.offboard_active:
                 return Outcome(Result.DENIED, "Offboard denied: no setpoint stream (send setpoints first)")
@@ -892,6 +903,10 @@ class ModeMachine:
             self._offboard_carrot(dt)
         if self.mode == Mode.ORBIT:
             self._orbit_tick(pos, dt)
+        if self.mode == Mode.FOLLOW and not self.target.lost(now_s):
+            goal, self._yaw_sp = follow_goal(self.target, c.follow, pos, self.home_m[2])
+            if self.inside_fence(goal):
+                self._set_goal(goal)
         if self.mode == Mode.TAKEOFF and self._arrived(pos, None, horizontal=False):
             self.landed_state = LandedState.IN_AIR
             self._say("Takeoff complete")
@@ -1037,7 +1052,7 @@ class ModeMachine:
         c = self.config
         d = goal - carrot.position
         dh, dv = math.hypot(d[0], d[1]), abs(d[2])
-        vh = max(self.cruise_speed_m_s, 1e-3)
+        vh = max(c.follow.max_speed_m_s if self.mode == Mode.FOLLOW else self.cruise_speed_m_s, 1e-3)
         vv = max(c.land_speed_m_s if self._descending else c.climb_speed_m_s, 1e-3)
         t_need = max(dh / vh, dv / vv)
         if t_need <= dt:

@@ -17,6 +17,7 @@ import math
 from autopilot.control.lqr import LqrWeights
 from autopilot.estimation.model import EstimatorNoise
 from autopilot.failsafes import BATTERY_ACTIONS, GEOFENCE_ACTIONS, Action, FailsafeConfig
+from autopilot.flight.follow import FollowConfig
 from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.params import ParamSpec, ParamStore
 from autopilot.modes import OFFBOARD_LOSS_ACTIONS, ModeConfig
@@ -84,6 +85,15 @@ SPECS: tuple[ParamSpec, ...] = (
     # --- geofence
     _r("GF_MAX_HOR_DIST", _M.geofence_radius_m, 0.0, 10000.0, "m", "fence radius around home (0: off)"),
     _r("GF_MAX_VER_DIST", _M.geofence_altitude_m, 0.0, 1000.0, "m", "fence height above home (0: off)"),
+    # --- follow target (PX4's FLW_TGT_*)
+    _r("FLW_TGT_HT", _M.follow.height_m, 8.0, 100.0, "m", "follow target: height above home (or the target)"),
+    _r("FLW_TGT_DST", _M.follow.distance_m, 1.0, 100.0, "m", "follow target: distance from the target"),
+    _r("FLW_TGT_FA", math.degrees(_M.follow.angle_rad), -180.0, 180.0, "deg",
+       "follow target: side, clockwise from the target's course (0 front, 90 right, 180 behind)"),  # fmt: skip
+    _r("FLW_TGT_RS", _M.follow.responsiveness, 0.0, 1.0, "", "follow target: smoothing (0 raw, 1 never moves)"),
+    _i("FLW_TGT_ALT_M", _M.follow.altitude_mode, 0, 2, "follow target altitude: 0 above home, 2 above the target "
+                                                       "(1, terrain, is flown as 0)"),  # fmt: skip
+    _r("FLW_TGT_MAX_VEL", _M.follow.max_speed_m_s, 0.1, 20.0, "m/s", "follow target: top horizontal speed"),
     # --- link
     _i("MAV_GCS_SYSID", 255, 1, 255, "the only system allowed to send RC override and manual control"),
     # --- simulator
@@ -185,6 +195,8 @@ def mode_config(store: ParamStore) -> ModeConfig:
         geofence_radius_m=g("GF_MAX_HOR_DIST"),
         geofence_altitude_m=g("GF_MAX_VER_DIST"),
         offboard_loss_action=g("COM_OBL_RC_ACT"),
+        follow=FollowConfig(g("FLW_TGT_HT"), g("FLW_TGT_DST"), math.radians(g("FLW_TGT_FA")), g("FLW_TGT_RS"),
+                            int(g("FLW_TGT_ALT_M")), g("FLW_TGT_MAX_VEL")),  # fmt: skip
     )
 
 

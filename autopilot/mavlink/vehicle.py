@@ -558,6 +558,22 @@ class VehicleProtocol:
         self.modes.offboard_setpoint(OffboardTarget(attitude=tuple(map(float, euler)), thrust_n=thrust), now_s)
         return []
 
+    def _follow_target(self, msg, now_s: float) -> list:
+        """FOLLOW_TARGET: the target's position (est_capabilities bit 0) and velocity (bit 1), to the tracker."""
+        if not msg.est_capabilities & 1:
+            return []
+        lat, lon, alt = msg.lat / 1e7, msg.lon / 1e7, float(msg.alt)
+        if not (-90 <= lat <= 90 and -180 <= lon <= 180 and math.isfinite(alt)):
+            self.counters.bad_values += 1
+            return []
+        n, e, _ = frames.geodetic_to_ned(lat, lon, 0.0, *self.origin_geodetic[:2], 0.0)
+        o = self.origin_m
+        position = (o[0] + n, o[1] - e, o[2] + alt - self.origin_geodetic[2])
+        vel = tuple(msg.vel) if msg.est_capabilities & 2 and all(math.isfinite(v) for v in msg.vel) else None
+        self.modes.target.report(position, None if vel is None else frames.ned_to_zup(vel), now_s,
+                                 self.modes.config.follow.responsiveness)  # fmt: skip
+        return []
+
     # ------------------------------------------------------------ the core
     def handle(self, msg, now_s: float, link_now_s: float | None = None) -> list:
         """Act on one decoded message; returns the messages to send back.
@@ -598,6 +614,8 @@ class VehicleProtocol:
                 return self._position_target(msg, now_s)
             if kind == "SET_ATTITUDE_TARGET":
                 return self._attitude_target(msg, now_s)
+            if kind == "FOLLOW_TARGET":
+                return self._follow_target(msg, now_s)
             if kind == "SET_MODE":
                 mode = mode_from_px4(msg.custom_mode)
                 if mode is None:

@@ -210,3 +210,36 @@ def test_mission_server_without_plan_validators_refuses_fence_items():
 
 
 _ = DT  # the fake's period, imported for the reader
+
+
+# ---------------------------------------------------------------------- follow target
+def test_follow_target_keeps_distance_side_and_height_and_faces_the_target():
+    from autopilot.flight.follow import FollowConfig
+
+    follow = FollowConfig(height_m=4.0, distance_m=3.0, angle_rad=math.pi, responsiveness=0.0, max_speed_m_s=3.0)
+    sim = Sim(config=replace(CFG, follow=follow)).flying_at(2.5)
+    assert sim.mm.set_mode(Mode.FOLLOW).ok and sim.mm.mode == Mode.FOLLOW
+    target = np.array([5.0, 0.0, G])
+
+    def report(s):  # the target walks north at 1 m/s, reported at 5 Hz
+        if round(s.t / DT) % 100 == 0:
+            target[0] += 0.2
+            s.mm.target.report(target.copy(), (1.0, 0.0, 0.0), s.t, 0.0)
+
+    sim.each = report
+    sim.run(20.0)
+    p = sim.fake.p
+    assert p[0] == pytest.approx(target[0] - 3.0, abs=0.5)  # behind it (180 deg from its course)
+    assert p[1] == pytest.approx(0.0, abs=0.2)
+    assert p[2] == pytest.approx(sim.mm.home_m[2] + 4.0, abs=0.1)  # FLW_TGT_HT above home
+    assert abs(math.remainder(sim.fake.e[2], 2 * math.pi)) < 0.1  # facing north, at the target
+    # reports stop: after the timeout the vehicle holds
+    sim.each = None
+    sim.run(4.0)
+    held = sim.fake.p.copy()
+    sim.run(2.0)
+    assert np.linalg.norm(sim.fake.p - held) < 0.1 and sim.mm.mode == Mode.FOLLOW
+
+
+def test_follow_mode_is_px4_auto_follow_target():
+    assert PX4_MODES[Mode.FOLLOW] == (4, 8) and mode_from_px4_main_sub(4, 8) == Mode.FOLLOW
