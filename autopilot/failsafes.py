@@ -19,8 +19,10 @@ GCS link               no GCS heartbeat (RC override and              hold, then
                                                                       if landed
 battery                charge below BAT_LOW_THR / BAT_CRIT_THR /      warning / COM_LOW_BAT_ACT
                        BAT_EMERGEN_THR                                (after COM_FAIL_ACT_T) / land
-ultrasonic             no valid ranging for QP_SONAR_LOSS_T in        land (the estimator predicts
-                       flight                                         the altitude meanwhile)
+altitude               no altitude measurement (valid ultrasonic      land (the estimator predicts
+                       ranging, barometer, GPS fix: each that is      the altitude meanwhile)
+                       fitted) for QP_SONAR_LOSS_T in flight, or
+                       the altitude estimate's sigma above 1 m
 estimator              more than QP_EST_REJ of the IMU and            land
                        ultrasonic readings refused by the gate
                        over QP_EST_WIN_T, or a non-finite estimate
@@ -88,6 +90,7 @@ _SAFETY = {Mode.LAND: 3, Mode.RTL: 2, Mode.LOITER: 1}  # how safe an automatic m
 _CONTROLLER_EPISODE_S = 1.0  # a fallback within this long counts as the same episode
 _ESTIMATOR_SAMPLE_S = 0.1  # the gate statistics are sampled this often
 _MIN_READINGS = 10  # fewer readings in the window than this: no verdict
+_ALTITUDE_STD_MAX_M = 1.0  # the altitude estimate is not valid with a larger 1-sigma error
 
 
 @dataclass(frozen=True)
@@ -125,6 +128,12 @@ class FailsafeInputs:
         State of charge, 0...1.
     ultrasonic_valid_s : float
         When the ultrasonic sensor last gave a valid range.
+    altitude_valid_s : float
+        When another altitude source (barometer, GPS) last gave a reading (-inf: none fitted).
+    altitude_sources : tuple of str
+        The altitude sources fitted besides the ultrasonic ("barometer", "GPS").
+    altitude_std_m : float
+        The altitude estimate's 1-sigma error.
     estimator_rejected, estimator_readings : int
         Running counts of IMU and ultrasonic readings refused by the estimator's
         gate (or reset after a run of refusals), and of all such readings judged.
@@ -141,6 +150,9 @@ class FailsafeInputs:
     gcs_last_s: float | None = None
     battery_soc: float = 1.0
     ultrasonic_valid_s: float = -math.inf
+    altitude_valid_s: float = -math.inf
+    altitude_sources: tuple[str, ...] = ()
+    altitude_std_m: float = 0.0
     estimator_rejected: int = 0
     estimator_readings: int = 0
     estimate_finite: bool = True
@@ -246,7 +258,7 @@ class FailsafeMonitor:
         self._was_armed = True
         self._gcs(inputs)
         self._battery(inputs, act=True)
-        self._ultrasonic(inputs)
+        self._altitude(inputs)
         self._estimator(inputs)
         self._controller(inputs)
         self._geofence(inputs)
@@ -314,23 +326,34 @@ class FailsafeMonitor:
             if act and c.battery_action != 0:
                 self.act(Action.LAND, "Battery emergency")
 
-    def _ultrasonic(self, i: FailsafeInputs) -> None:
+    def _altitude(self, i: FailsafeInputs) -> None:
+        """The altitude estimate without a measurement (ultrasonic, barometer, GPS) or too uncertain: land.
+
+        Above the ultrasonic's range a barometer or a GPS keeps the estimate
+        valid; with the paper's sensors alone, losing the ultrasonic is losing
+        the altitude.
+        """
         c, m = self.config, self.modes
+        aided_s = max(i.ultrasonic_valid_s, i.altitude_valid_s)
         if self._bits & _BIT.ULTRASONIC:
-            if i.ultrasonic_valid_s > self._ultrasonic_lost_at:  # a valid ranging since the failsafe
-                self._clear(_BIT.ULTRASONIC, "Ultrasonic sensor back")
+            if aided_s > self._ultrasonic_lost_at and i.altitude_std_m <= _ALTITUDE_STD_MAX_M:
+                back = "Ultrasonic sensor back" if i.ultrasonic_valid_s > self._ultrasonic_lost_at else "Altitude back"
+                self._clear(_BIT.ULTRASONIC, back)
             return
         if not m.flying:
             self._flying_since = None
             return
         if self._flying_since is None:
             self._flying_since = i.time_s
-        # on the ground the sensor is below its minimum range: the clock starts at lift-off
-        if i.time_s - max(i.ultrasonic_valid_s, self._flying_since) > c.ultrasonic_timeout_s:
+        # on the ground the ultrasonic is below its minimum range: the clock starts at lift-off
+        silent = i.time_s - max(aided_s, self._flying_since) > c.ultrasonic_timeout_s
+        if silent or i.altitude_std_m > _ALTITUDE_STD_MAX_M:
             self._ultrasonic_lost_at = i.time_s
-            self._raise(_BIT.ULTRASONIC, f"no ultrasonic ranging for {c.ultrasonic_timeout_s:g} s "
-                                             "(altitude from the prediction): landing")  # fmt: skip
-            self.act(Action.LAND, "Ultrasonic lost")
+            what = "no ultrasonic ranging" + "".join(f", no {s}" for s in i.altitude_sources)
+            why = (f"{what} for {c.ultrasonic_timeout_s:g} s" if silent
+                   else f"altitude estimate uncertain ({i.altitude_std_m:.1f} m)")  # fmt: skip
+            self._raise(_BIT.ULTRASONIC, f"{why} (altitude from the prediction): landing")
+            self.act(Action.LAND, "Altitude lost")
 
     def _estimator(self, i: FailsafeInputs) -> None:
         c, m = self.config, self.modes

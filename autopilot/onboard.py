@@ -51,6 +51,8 @@ class Onboard:
         Control rate.
     initial_state : (12,) array, the estimator's starting point.
     kalman_kind : {"time_varying", "steady"}
+    position_sensor, barometer : bool or None
+        Fuse the position sensor / the barometer (None: as the vehicle file says).
 
     Attributes
     ----------
@@ -65,7 +67,7 @@ class Onboard:
     def __init__(self, vehicle: Vehicle, controller: str = "lqg", estimator: str | None = None,
                  rate_hz: float = 500.0, initial_state=None, kalman_kind: str = "time_varying",
                  weights: LqrWeights | None = None, position_sensor: bool | None = None,
-                 estimator_noise=None, gate_probability: float = 0.999):  # fmt: skip
+                 estimator_noise=None, gate_probability: float = 0.999, barometer: bool | None = None):  # fmt: skip
         if controller not in CONTROLLERS:
             raise ValueError(f"controller: must be one of {CONTROLLERS}, got {controller!r}")
         if estimator is None:
@@ -77,7 +79,7 @@ class Onboard:
         self.dt_s = 1.0 / self.rate_hz
         self.estimator_name = estimator
         self._kalman_options = dict(rate_hz=rate_hz, kind=kalman_kind, position_sensor=position_sensor,
-                                    nonlinear_prediction=estimator == "ekf")  # fmt: skip
+                                    nonlinear_prediction=estimator == "ekf", barometer=barometer)  # fmt: skip
         if estimator in ("kalman", "ekf"):
             self.estimator = KalmanEstimator(vehicle, initial_state=initial_state, noise=estimator_noise,
                                              gate_probability=gate_probability, **self._kalman_options)  # fmt: skip

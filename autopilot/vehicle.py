@@ -95,6 +95,7 @@ class AutopilotOptions:
     system_id: int = 1
     home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)  # lat deg, lon deg, ground AMSL m
     position_sensor: bool = False
+    barometer: bool = True  # every SITL has one; the paper's sensor set (IMU + ultrasonic) has none
     seed: int = 0
     params_file: Path | None = None
     identity: str = "px4"  # HEARTBEAT autopilot type: "px4" (default) or "generic"; custom_mode is PX4's either way
@@ -129,7 +130,7 @@ class Autopilot:
         self.params.set("QP_CTRL", 1 if options.controller == "sdre" else 0)
         self.params.set("QP_CTRL_RATE", options.rate_hz)
         self.world = World(vehicle, np.random.default_rng(options.seed), options.plant_rate_hz,
-                           position_sensor=options.position_sensor)  # fmt: skip
+                           position_sensor=options.position_sensor, barometer=options.barometer)  # fmt: skip
         # at power-up, at rest on the ground: measure the gyro bias (as PX4 and ArduPilot do at boot)
         self.world.sensors.imu.calibrate_gyro(GYRO_CALIBRATION_S)
         self.ground_z_m = vehicle.airframe.landing_gear_height_m
@@ -179,6 +180,10 @@ class Autopilot:
         self._last_sonar_valid_time = -math.inf
         self._last_fix = None  # the position sensor's last reading (reported as a GPS)
         self._last_fix_time = -math.inf
+        self._last_baro = None
+        self._last_baro_time = -math.inf
+        self._altitude_sources = (("barometer",) if options.barometer else ()) + (("GPS",) if options.position_sensor
+                                                                                   else ())  # fmt: skip
         self._cmd = np.zeros(4)
         self.radio_fields: dict = {}
         self._fallback: str | None = None  # the SDRE's fallback in the last sample, with its reason
@@ -193,7 +198,7 @@ class Autopilot:
         self.onboard = Onboard(self.vehicle, "sdre" if self.params.get("QP_CTRL") == 1 else "lqg", "kalman",
                                self.rate_hz, initial_state=self.world.truth.euler_state(),
                                weights=P.lqr_weights(self.params),
-                               position_sensor=self.options.position_sensor,
+                               position_sensor=self.options.position_sensor, barometer=self.options.barometer,
                                estimator_noise=P.estimator_noise(self.params, self.vehicle),
                                gate_probability=float(self.params.get("KF_GATE")))  # fmt: skip
 
@@ -380,6 +385,9 @@ class Autopilot:
             gcs_last_s=self.protocol.gcs_last_link_s,
             battery_soc=self.world.battery_soc,
             ultrasonic_valid_s=self._last_sonar_valid_time,
+            altitude_valid_s=max(self._last_baro_time, self._last_fix_time if self.options.position_sensor else -math.inf),
+            altitude_sources=self._altitude_sources,
+            altitude_std_m=self._altitude_std_m(),
             estimator_rejected=self._estimator_counts[0],
             estimator_readings=self._estimator_counts[1],
             estimate_finite=bool(np.isfinite(x).all()),
@@ -406,6 +414,11 @@ class Autopilot:
         eph = math.sqrt(max(float(p[0, 0]), float(p[1, 1]), 0.0))
         return eph <= self.failsafes.config.position_eph_max_m
 
+    def _altitude_std_m(self) -> float:
+        """The altitude estimate's 1-sigma error, m (0 for the truth passed through)."""
+        p = getattr(self.onboard.estimator, "covariance", None)
+        return 0.0 if p is None else math.sqrt(max(float(p[2, 2]), 0.0))
+
     def _gps_report(self) -> GpsReport | None:
         if not self.options.position_sensor:
             return None
@@ -428,6 +441,8 @@ class Autopilot:
             return
         if r.position is not None:
             self._last_fix, self._last_fix_time = r.position, self.time_s
+        if r.barometer is not None:
+            self._last_baro, self._last_baro_time = r.barometer, self.time_s
         if r.imu is not None:
             self._last_imu, self._last_imu_time = r.imu, self.time_s
         if r.ultrasonic is not None:
@@ -443,7 +458,8 @@ class Autopilot:
         self._rc_seen = rc
         return (_SENSORS_PRESENT | (M.MAV_SYS_STATUS_GEOFENCE if fence else 0)
                 | (M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER if rc else 0)
-                | (M.MAV_SYS_STATUS_SENSOR_GPS if self.options.position_sensor else 0))  # fmt: skip
+                | (M.MAV_SYS_STATUS_SENSOR_GPS if self.options.position_sensor else 0)
+                | (M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE if self.options.barometer else 0))  # fmt: skip
 
     def sensor_health(self) -> int:
         """SYS_STATUS health bits: a clear bit is a failed sensor or an active failsafe (see the README table)."""
@@ -464,10 +480,14 @@ class Autopilot:
         if self.time_s - self._last_imu_time > 0.1:
             health &= ~(M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                         | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_AHRS)  # fmt: skip
+        us = self.vehicle.sensors.ultrasonic
+        below_max = self.onboard.last_x_hat[2] < us.range_max_m  # above its range a silent ultrasonic is healthy
         if self.time_s - self._last_sonar_time > _SONAR_HEALTH_S or (
-            self.modes.flying and self.time_s - self._last_sonar_valid_time > _SONAR_HEALTH_S
+            self.modes.flying and below_max and self.time_s - self._last_sonar_valid_time > _SONAR_HEALTH_S
         ):
             health &= ~M.MAV_SYS_STATUS_SENSOR_LASER_POSITION
+        if self.options.barometer and self.time_s - self._last_baro_time > _SONAR_HEALTH_S:
+            health &= ~M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
         if self.world.truth.battery_soc < self.params.get("BAT_LOW_THR"):
             health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
         if not (self.gps_fix and self.position_valid()):

@@ -8,7 +8,7 @@ the other.
 
 A vehicle file has the sections ``[airframe]``, ``[rotors]``, ``[motors]``,
 ``[battery]``, ``[sensors.imu]``, ``[sensors.ultrasonic]``,
-``[sensors.position]`` and ``[environment]``.  Every field must be present and
+``[sensors.position]``, ``[sensors.barometer]`` and ``[environment]``.  Every field must be present and
 no unknown field is accepted, so a typo can never fall back to a default.
 """
 
@@ -27,6 +27,7 @@ import numpy as np
 
 __all__ = [
     "Airframe",
+    "Barometer",
     "Battery",
     "Environment",
     "Imu",
@@ -318,10 +319,32 @@ class PositionSensor:
 
 
 @dataclass(frozen=True)
+class Barometer:
+    """Optional barometric altimeter (static pressure as height); off unless fitted.
+
+    It reads the height of the CG above the ground plane ``z = 0`` from the
+    static pressure, plus a turn-on offset (the part's absolute accuracy and
+    the day's weather: a barometer knows pressure, not height) that then
+    wanders as a random walk (temperature, weather), plus white noise.
+    """
+
+    enabled: bool
+    rate_hz: float
+    noise_m: float  # 1-sigma white noise per reading
+    initial_bias_m: float  # 1-sigma of the turn-on offset
+    bias_random_walk_m_s_sqrt_hz: float  # density of the offset's random walk, m/sqrt(s)
+
+    def __post_init__(self):
+        _positive(self, "rate_hz", "noise_m")
+        _non_negative(self, "initial_bias_m", "bias_random_walk_m_s_sqrt_hz")
+
+
+@dataclass(frozen=True)
 class Sensors:
     imu: Imu
     ultrasonic: Ultrasonic
     position: PositionSensor
+    barometer: Barometer
 
 
 @dataclass(frozen=True)

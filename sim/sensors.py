@@ -1,4 +1,4 @@
-"""Onboard sensors: IMU (with built-in fusion), ultrasonic height, position.
+"""Onboard sensors: IMU (with built-in fusion), ultrasonic height, position, barometer.
 
 Each sensor turns the simulator's :class:`sim.plant.Truth` into what the real
 part would report, at its own rate:
@@ -14,7 +14,9 @@ part would report, at its own rate:
   plane z = 0: slant range, beam cone, range limits, dropouts, 1 cm steps.
 * :class:`PositionSensor` -- an optional GPS/motion-capture-like fix of
   position and velocity (K0), off unless enabled.
-* :class:`SensorSuite` -- the three together, called once per plant step.
+* :class:`Barometer` -- an optional barometric altimeter: the height above
+  the ground with a turn-on offset that drifts (random walk) and white noise.
+* :class:`SensorSuite` -- all of them, called once per plant step.
 
 Conventions
 -----------
@@ -70,6 +72,8 @@ from .rotations import euler_to_quat, quat_multiply, quat_to_euler, quat_to_rotm
 
 __all__ = [
     "ACCEL_GATE_FRACTION",
+    "Barometer",
+    "BarometerReading",
     "Imu",
     "ImuReading",
     "PositionReading",
@@ -115,15 +119,24 @@ class PositionReading:
 
 
 @dataclass(frozen=True, slots=True)
+class BarometerReading:
+    """One barometric height, K0 z-up (offset and drift included: it is what the part reads)."""
+
+    time_s: float
+    altitude_m: float  # height above the ground plane from the static pressure, m
+
+
+@dataclass(frozen=True, slots=True)
 class SensorReadings:
     """What arrived during one plant step; a field is None when that sensor had no new sample."""
 
     imu: ImuReading | None
     ultrasonic: UltrasonicReading | None
     position: PositionReading | None
+    barometer: BarometerReading | None = None
 
 
-_NO_READINGS = SensorReadings(None, None, None)  # immutable, so one instance serves every quiet step
+_NO_READINGS = SensorReadings(None, None, None, None)  # immutable, so one instance serves every quiet step
 
 #: The fusion uses the accelerometer only when its norm lies within this
 #: fraction of g (0.2: between 0.8 g and 1.2 g).
@@ -826,6 +839,78 @@ class PositionSensor:
         )
 
 
+class Barometer:
+    """Optional barometric altimeter, K0 z-up.
+
+    Parameters
+    ----------
+    params : sim.params.Barometer
+        ``enabled``, rate, white noise, turn-on offset and its random walk.
+    rng : numpy.random.Generator
+        The only source of randomness.
+
+    Notes
+    -----
+    A reading is ``z + offset + noise``: the offset is drawn once (sigma
+    ``initial_bias_m``) and walks by ``bias_random_walk * sqrt(dt)`` per
+    sample.  Disabled, :meth:`sample` always returns None and draws nothing.
+    """
+
+    def __init__(self, params, rng):
+        _check_params(params, _params.Barometer)
+        _check_rng(rng)
+        self.params = params
+        self.enabled = bool(params.enabled)
+        self._rng = rng
+        self._clock = _Clock(params.rate_hz)
+        if not self.enabled:
+            self._clock.due_s = math.inf
+        self.noise_scale = 1.0
+        self._bias_m = float(params.initial_bias_m * rng.standard_normal()) if self.enabled else 0.0
+        self._step_m = params.bias_random_walk_m_s_sqrt_hz * math.sqrt(1.0 / params.rate_hz)
+        self._row = _BLOCK
+        self._noise: list = []
+
+    @property
+    def rate_hz(self) -> float:
+        """Sample rate, Hz."""
+        return self.params.rate_hz
+
+    @property
+    def bias_m(self) -> float:
+        """The offset the readings carry now, m (truth, for tests)."""
+        return self._bias_m
+
+    @property
+    def next_due_s(self) -> float:
+        """Earliest ``truth.time_s`` at which :meth:`sample` returns a reading (inf when disabled)."""
+        return self._clock.due_s
+
+    def sample(self, truth) -> BarometerReading | None:
+        """The reading taken at this plant step, or None (always None when disabled).
+
+        Parameters
+        ----------
+        truth : sim.plant.Truth
+            The true state (``time_s`` and ``position_m`` are read).
+        """
+        if not self.enabled:
+            return None
+        last = self._clock.last_index
+        index = self._clock.tick(truth.time_s)
+        if index < 0:
+            return None
+        if self._row == _BLOCK:
+            self._noise = self._rng.standard_normal((_BLOCK, 2)).tolist()
+            self._row = 0
+        white, walk = self._noise[self._row]
+        self._row += 1
+        if last >= 0:
+            self._bias_m += self._step_m * math.sqrt(index - last) * walk
+        value = float(truth.position_m[2]) + self._bias_m + self.params.noise_m * self.noise_scale * white
+        return BarometerReading(index / self._clock.rate_hz, value)
+
+
 def _children(rng: np.random.Generator, n: int) -> list[np.random.Generator]:
     """``n`` independent Generators derived from ``rng``."""
     try:
@@ -836,7 +921,7 @@ def _children(rng: np.random.Generator, n: int) -> list[np.random.Generator]:
 
 
 class SensorSuite:
-    """The vehicle's IMU, ultrasonic range finder and (optional) position sensor.
+    """The vehicle's IMU, ultrasonic range finder and (optional) position sensor and barometer.
 
     Parameters
     ----------
@@ -846,30 +931,39 @@ class SensorSuite:
         g, m/s^2 (for the IMU's fusion).
     rng : numpy.random.Generator
         Each sensor gets its own child Generator, spawned from it in a fixed
-        order (IMU, ultrasonic, position), so switching the position sensor on
-        or off does not change the other sensors' noise.
-    position_enabled : bool or None
-        Override ``sensors.position.enabled``; None keeps it.
+        order (IMU, ultrasonic, position, barometer), so fitting the position
+        sensor or the barometer does not change the other sensors' noise.
+    position_enabled, barometer_enabled : bool or None
+        Override ``sensors.position.enabled`` / ``sensors.barometer.enabled``; None keeps it.
 
     Attributes
     ----------
     imu : Imu
     ultrasonic : Ultrasonic
     position : PositionSensor
+    barometer : Barometer
     """
 
-    def __init__(self, sensors, gravity_m_s2: float, rng, position_enabled: bool | None = None):
+    def __init__(self, sensors, gravity_m_s2: float, rng, position_enabled: bool | None = None,
+                 barometer_enabled: bool | None = None):  # fmt: skip
         _check_params(sensors, _params.Sensors, "sensors")
         _check_rng(rng)
-        position_params = sensors.position
-        if position_enabled is not None:
-            if not isinstance(position_enabled, (bool, np.bool_)):
-                raise TypeError(f"position_enabled: must be a bool or None, got {type(position_enabled).__name__}")
-            position_params = dataclasses.replace(position_params, enabled=bool(position_enabled))
-        rng_imu, rng_us, rng_pos = _children(rng, 3)
+
+        def fitted(params, enabled, name):
+            if enabled is None:
+                return params
+            if not isinstance(enabled, (bool, np.bool_)):
+                raise TypeError(f"{name}: must be a bool or None, got {type(enabled).__name__}")
+            return dataclasses.replace(params, enabled=bool(enabled))
+
+        position_params = fitted(sensors.position, position_enabled, "position_enabled")
+        baro_params = fitted(sensors.barometer, barometer_enabled, "barometer_enabled")
+        # (spawn(4)'s first three children are spawn(3)'s: the barometer changes no other sensor's noise)
+        rng_imu, rng_us, rng_pos, rng_baro = _children(rng, 4)
         self.imu = Imu(sensors.imu, gravity_m_s2, rng_imu)
         self.ultrasonic = Ultrasonic(sensors.ultrasonic, rng_us)
         self.position = PositionSensor(position_params, rng_pos)
+        self.barometer = Barometer(baro_params, rng_baro)
         self._due_s = -math.inf
 
     def set_noise_scale(self, scale: float) -> None:
@@ -879,11 +973,16 @@ class SensorSuite:
         self.imu.set_noise_scale(scale)
         self.ultrasonic.set_noise_scale(scale)
         self.position.noise_scale = float(scale)
+        self.barometer.noise_scale = float(scale)
+
+    def _next_due(self) -> float:
+        return min(self.imu._clock.due_s, self.ultrasonic._clock.due_s, self.position._clock.due_s,
+                   self.barometer._clock.due_s)  # fmt: skip
 
     @property
     def next_due_s(self) -> float:
         """Earliest ``truth.time_s`` at which some sensor of the suite reports."""
-        return min(self.imu._clock.due_s, self.ultrasonic._clock.due_s, self.position._clock.due_s)
+        return self._next_due()
 
     def sample(self, truth) -> SensorReadings:
         """What each sensor reports at this plant step (None for the quiet ones).
@@ -898,7 +997,8 @@ class SensorSuite:
         imu = self.imu.sample(truth)
         ultrasonic = self.ultrasonic.sample(truth)
         position = self.position.sample(truth)
-        self._due_s = min(self.imu._clock.due_s, self.ultrasonic._clock.due_s, self.position._clock.due_s)
-        if imu is None and ultrasonic is None and position is None:
+        barometer = self.barometer.sample(truth)
+        self._due_s = self._next_due()
+        if imu is None and ultrasonic is None and position is None and barometer is None:
             return _NO_READINGS
-        return SensorReadings(imu, ultrasonic, position)
+        return SensorReadings(imu, ultrasonic, position, barometer)

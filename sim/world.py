@@ -29,6 +29,7 @@ def _merge(a: SensorReadings | None, b: SensorReadings) -> SensorReadings:
         imu=b.imu if b.imu is not None else a.imu,
         ultrasonic=b.ultrasonic if b.ultrasonic is not None else a.ultrasonic,
         position=b.position if b.position is not None else a.position,
+        barometer=b.barometer if b.barometer is not None else a.barometer,
     )
 
 
@@ -41,14 +42,15 @@ class World:
     rng : np.random.Generator
     plant_rate_hz : float
     state : initial plant state vector (see :func:`sim.plant.initial_state`); resting if None.
-    position_sensor : bool or None
-        Override of the vehicle's ``sensors.position.enabled``.
+    position_sensor, barometer : bool or None
+        Override of the vehicle's ``sensors.position.enabled`` / ``sensors.barometer.enabled``.
     tosses : sequence of Toss
         Scheduled tosses (random ones follow ``environment.toss_rate_per_s``).
     """
 
     def __init__(self, vehicle: Vehicle, rng: np.random.Generator, plant_rate_hz: float = 1000.0, state=None,
-                 position_sensor: bool | None = None, tosses: tuple[Toss, ...] = ()):  # fmt: skip
+                 position_sensor: bool | None = None, tosses: tuple[Toss, ...] = (),
+                 barometer: bool | None = None):  # fmt: skip
         if not isinstance(rng, np.random.Generator):
             raise TypeError(f"rng: must be a numpy.random.Generator, got {type(rng).__name__}")
         env_rng, sensor_rng = rng.spawn(2)
@@ -56,7 +58,7 @@ class World:
         self.environment = WindAndTosses(vehicle.environment, env_rng, schedule=tosses)
         self.plant = Plant(vehicle, rate_hz=plant_rate_hz, environment=self.environment, state=state)
         self.sensors = SensorSuite(vehicle.sensors, vehicle.environment.gravity_m_s2, sensor_rng,
-                                   position_enabled=position_sensor)  # fmt: skip
+                                   position_enabled=position_sensor, barometer_enabled=barometer)  # fmt: skip
         self._truth: Truth | None = self.plant.truth()
         self._speed_factor = np.ones(4)  # per rotor: sqrt of the thrust fraction a failing motor still gives
         self._motor_fault = False
@@ -128,8 +130,8 @@ class World:
 
 
 def with_overrides(vehicle: Vehicle, *, wind_m_s: float | None = None, toss_rate_per_s: float | None = None,
-                   position_sensor: bool | None = None) -> Vehicle:  # fmt: skip
-    """The vehicle with the command-line overrides of wind, tosses and the position sensor."""
+                   position_sensor: bool | None = None, barometer: bool | None = None) -> Vehicle:  # fmt: skip
+    """The vehicle with the command-line overrides of wind, tosses, the position sensor and the barometer."""
     env = vehicle.environment
     if wind_m_s is not None:
         if not math.isfinite(wind_m_s):
@@ -142,6 +144,8 @@ def with_overrides(vehicle: Vehicle, *, wind_m_s: float | None = None, toss_rate
     sensors = vehicle.sensors
     if position_sensor is not None:
         sensors = dataclasses.replace(sensors, position=dataclasses.replace(sensors.position, enabled=position_sensor))
+    if barometer is not None:
+        sensors = dataclasses.replace(sensors, barometer=dataclasses.replace(sensors.barometer, enabled=barometer))
     return vehicle.replace(environment=env, sensors=sensors)
 
 

@@ -7,7 +7,9 @@ control rate and fuses the sensors at their own rates:
 * IMU (100 Hz): the built-in fusion's roll, pitch, yaw and the gyro rates;
 * ultrasonic (20 Hz): the slant range, turned into the CG's height with the
   estimated attitude (:func:`~autopilot.estimation.model.height_from_range`);
-* position sensor (when used): position and velocity.
+* position sensor (when used): position and velocity;
+* barometer (when used, time-varying filter only): the barometric height,
+  whose offset is estimated as a state (:mod:`autopilot.estimation.model`).
 
 Two filters share the model, the validation and the interface:
 
@@ -95,7 +97,7 @@ _RESCHEDULE_YAW_RAD = math.radians(0.5)  # re-rotate the model when the heading 
 _GYRO_SATURATION = 0.999  # a gyro axis within this fraction of its range is saturated
 #: How long the gate may reject every reading of a group before the states it measures are reset to it, s.
 #: IMU: the third rejected reading in a row at 100 Hz (one- and two-reading glitches are still rejected).
-DEFAULT_GATE_RESET_S = MappingProxyType({"imu": 0.015, "ultrasonic": 0.5, "position": 0.5})
+DEFAULT_GATE_RESET_S = MappingProxyType({"imu": 0.015, "ultrasonic": 0.5, "position": 0.5, "barometer": 0.5})
 _GROUND_TOLERANCE_M = 1e-3  # a height estimate this close to the landing-gear height rests on the ground
 _GROUND_STD_M = 0.01  # sigma of the height while resting (gear and ground compliance)
 _GROUND_SLIDE_STD_M_S = 0.01  # sigma of the horizontal velocity while resting (the legs do not slide)
@@ -515,6 +517,9 @@ class KalmanEstimator:
         Default: :meth:`EstimatorNoise.from_vehicle`.
     position_sensor : bool, optional
         Fuse the position sensor.  Default: ``vehicle.sensors.position.enabled``.
+    barometer : bool, optional
+        Fuse the barometer (and estimate its offset).  Default:
+        ``vehicle.sensors.barometer.enabled``.  Not with ``kind="steady"``.
     gate_probability : float
         Chi-square gate probability of a valid measurement (per group).
     gate_reset_s : float, mapping of str to float or None, or None
@@ -567,6 +572,7 @@ class KalmanEstimator:
         gyro_bias: bool = True,
         yaw_scheduling: bool = True,
         nonlinear_prediction: bool = False,
+        barometer: bool | None = None,
     ):
         if kind not in KINDS:
             raise ValueError(f"kind: must be one of {KINDS}, got {kind!r}")
@@ -578,7 +584,10 @@ class KalmanEstimator:
             raise TypeError(f"noise: must be an EstimatorNoise or None, got {type(noise).__name__}")
         self.kind = kind
         self.name = f"kalman_{kind}"
-        self.model = model = EstimatorModel(vehicle, noise, vertical_disturbance, gyro_bias)
+        self.barometer = bool(vehicle.sensors.barometer.enabled if barometer is None else barometer)
+        if self.barometer and kind == "steady":
+            raise ValueError("barometer: the steady (fixed-gain) filter cannot fuse it; use kind='time_varying'")
+        self.model = model = EstimatorModel(vehicle, noise, vertical_disturbance, gyro_bias, self.barometer)
         self.layout = model.layout
         self.position_sensor = bool(vehicle.sensors.position.enabled if position_sensor is None else position_sensor)
         self.gate = ChiSquareGate(gate_probability, max_dim=6)
@@ -590,6 +599,8 @@ class KalmanEstimator:
         self.rates_hz = {"imu": s.imu.rate_hz, "ultrasonic": s.ultrasonic.rate_hz}
         if self.position_sensor:
             self.rates_hz["position"] = s.position.rate_hz
+        if self.barometer:
+            self.rates_hz["barometer"] = s.barometer.rate_hz
         self._h = {g: model.h(g) for g in GROUPS}
         self._ht = {g: np.ascontiguousarray(h.T) for g, h in self._h.items()}
         self._r = {g: model.r(g) for g in GROUPS}
@@ -837,6 +848,16 @@ class KalmanEstimator:
             return "non_finite"
         return z, self._r["position"]
 
+    def _measure_barometer(self, reading, x, p):
+        if not self.barometer:
+            return "unused"
+        alt = reading.altitude_m
+        if alt is None:
+            return "missing"
+        if not math.isfinite(alt):
+            return "non_finite"
+        return np.array([float(alt)]), self._r["barometer"]
+
     def _innovation(self, group: str, reading, x, p, fuse: bool):
         """Validate a reading: ``(nu, R)`` when it passes the gate, or the reason it is not fused.
 
@@ -902,7 +923,7 @@ class KalmanEstimator:
         """Fuse what arrived: a :class:`sim.sensors.SensorReadings` (None fields skipped), or None.
 
         The IMU is fused first, then the ultrasonic (its height uses the
-        attitude estimate), then the position sensor.  The time-varying
+        attitude estimate), then the position sensor, then the barometer.  The time-varying
         filter fuses them one after the other; the steady filter
         simultaneously (all innovations on the same prediction, which is
         what its gains are designed for).
@@ -915,9 +936,11 @@ class KalmanEstimator:
             raise TypeError(
                 f"readings: must be a SensorReadings (fields imu, ultrasonic, position), got {type(readings).__name__}"
             ) from None
-        if imu is None and ultrasonic is None and position is None:
+        barometer = getattr(readings, "barometer", None)
+        if imu is None and ultrasonic is None and position is None and barometer is None:
             return
-        present = [(g, r) for g, r in zip(GROUPS, (imu, ultrasonic, position), strict=True) if r is not None]
+        present = [(g, r) for g, r in zip(GROUPS, (imu, ultrasonic, position, barometer), strict=True)
+                   if r is not None]  # fmt: skip
         self._estimate = None
         if self.kind == "time_varying":
             self._update_sequential(present)

@@ -29,6 +29,14 @@ Two optional augmentations follow, in this order:
     random walk; the gyro measures ``omega + b``.  Observable because the
     fused attitude is measured too.
 
+``baro_bias`` (one state, ``b_baro``, m; only with the barometer)
+    The barometer's offset (a barometer knows pressure, not height) as a
+    random walk; it measures ``z + b_baro``.  Observable wherever another
+    source gives the height: resting on the ground (the landing gear), the
+    ultrasonic, the position sensor.  Above the ultrasonic's range without a
+    position sensor the barometer holds the height to within the offset's
+    drift since the last such source.
+
 Model
 -----
 ``dx/dt = A x + B w + G n`` with ``A, B`` of
@@ -54,7 +62,9 @@ Measurement groups
     Height of the CG above the ground, from the slant range (see
     :func:`height_from_range`).
 ``"position"`` (6)
-    Position and velocity, K0.
+    Position and velocity, K0 (the height with its own, larger, noise).
+``"barometer"`` (1)
+    Barometric height, ``z + b_baro``.
 """
 
 from __future__ import annotations
@@ -80,7 +90,7 @@ __all__ = [
     "wrap_angle",
 ]
 
-GROUPS = ("imu", "ultrasonic", "position")
+GROUPS = ("imu", "ultrasonic", "position", "barometer")
 STATE_NAMES_12 = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r")
 YAW = 8
 
@@ -158,11 +168,13 @@ class EstimatorNoise:
         ``angular_accel_rad_s2_sqrt_hz``: unmodelled torque per inertia.
         ``vertical_disturbance_m_s3_sqrt_hz``: random walk of ``dz``.
         ``gyro_bias_rad_s2_sqrt_hz``: random walk of the gyro bias.
+        ``barometer_bias_m_s_sqrt_hz``: random walk of the barometer's offset.
 
     Measurement noise (1 sigma per sample)
         ``attitude_rad`` (roll, pitch, yaw) of the IMU's fusion output,
         ``gyro_rad_s``, ``ultrasonic_m`` (of the slant range),
-        ``position_m`` (horizontal), ``position_vertical_m``, ``velocity_m_s``.
+        ``position_m`` (horizontal), ``position_vertical_m``, ``velocity_m_s``,
+        ``barometer_m``.
 
     Initial uncertainty (1 sigma)
         ``initial_*`` fields, used by :meth:`initial_std`.
@@ -185,6 +197,9 @@ class EstimatorNoise:
     initial_rate_rad_s: float = 0.1
     initial_vertical_disturbance_m_s2: float = 1.0
     initial_gyro_bias_rad_s: float = 0.0175
+    barometer_m: float = 0.10
+    barometer_bias_m_s_sqrt_hz: float = 0.02
+    initial_barometer_bias_m: float = 12.0
 
     def __post_init__(self):
         for f in fields(self):
@@ -205,7 +220,8 @@ class EstimatorNoise:
           at ``f`` with the anti-alias bandwidth ``f``), combined with the
           quantisation ``resolution^2 / 12``;
         * ultrasonic: ``sqrt(noise^2 + resolution^2 / 12)``;
-        * position sensor: its stated sigmas;
+        * position sensor, barometer: their stated sigmas (the barometer's
+          offset: its turn-on sigma and random walk);
         * gyro bias: the turn-on bias as the initial sigma, and
           :data:`GYRO_BIAS_WALK_FACTOR` times the IMU's bias random walk: the
           bias is seen against the fusion's attitude, whose own error decays
@@ -224,6 +240,7 @@ class EstimatorNoise:
             Any field of :class:`EstimatorNoise`.
         """
         imu, us, pos = vehicle.sensors.imu, vehicle.sensors.ultrasonic, vehicle.sensors.position
+        baro = vehicle.sensors.barometer
         figures = dict(
             gyro_rad_s=math.sqrt(
                 (imu.gyro_noise_density_rad_s_sqrt_hz * math.sqrt(imu.rate_hz)) ** 2
@@ -235,6 +252,9 @@ class EstimatorNoise:
             velocity_m_s=max(pos.velocity_noise_m_s, 1e-6),
             gyro_bias_rad_s2_sqrt_hz=max(GYRO_BIAS_WALK_FACTOR * imu.gyro_bias_random_walk_rad_s2_sqrt_hz, 1e-9),
             initial_gyro_bias_rad_s=max(imu.gyro_initial_bias_rad_s, 1e-6),
+            barometer_m=max(baro.noise_m, 1e-6),
+            barometer_bias_m_s_sqrt_hz=max(baro.bias_random_walk_m_s_sqrt_hz, 1e-9),
+            initial_barometer_bias_m=max(baro.initial_bias_m, 1e-3),
         )
         unknown = sorted(set(overrides) - {f.name for f in fields(cls)})
         if unknown:
@@ -250,6 +270,8 @@ class EstimatorNoise:
             return np.array([self.ultrasonic_m])
         if group == "position":
             return np.array([self.position_m, self.position_m, self.position_vertical_m] + [self.velocity_m_s] * 3)
+        if group == "barometer":
+            return np.array([self.barometer_m])
         raise ValueError(f"group: must be one of {GROUPS}, got {group!r}")
 
 
@@ -259,11 +281,17 @@ class StateLayout:
 
     vertical_disturbance: bool
     gyro_bias: bool
+    baro_bias: bool = False
 
     @property
     def n(self) -> int:
         """Number of states."""
-        return 12 + int(self.vertical_disturbance) + 3 * int(self.gyro_bias)
+        return 12 + int(self.vertical_disturbance) + 3 * int(self.gyro_bias) + int(self.baro_bias)
+
+    @property
+    def baro(self) -> int | None:
+        """Index of the barometer's offset, or None."""
+        return 12 + int(self.vertical_disturbance) + 3 * int(self.gyro_bias) if self.baro_bias else None
 
     @property
     def dz(self) -> int | None:
@@ -281,6 +309,7 @@ class StateLayout:
     @property
     def names(self) -> tuple[str, ...]:
         extra = (("dz",) if self.vertical_disturbance else ()) + (("bp", "bq", "br") if self.gyro_bias else ())
+        extra += ("b_baro",) if self.baro_bias else ()
         return STATE_NAMES_12 + extra
 
 
@@ -295,6 +324,8 @@ class EstimatorModel:
         Augment with the vertical acceleration disturbance ``dz``.
     gyro_bias : bool
         Augment with the gyro bias.
+    barometer : bool
+        Augment with the barometer's offset (the barometer is fused).
 
     Attributes
     ----------
@@ -308,12 +339,13 @@ class EstimatorModel:
         ``[m g, 0, 0, 0]``: subtracted from the applied wrench.
     """
 
-    def __init__(self, vehicle, noise: EstimatorNoise, vertical_disturbance: bool = True, gyro_bias: bool = True):
+    def __init__(self, vehicle, noise: EstimatorNoise, vertical_disturbance: bool = True, gyro_bias: bool = True,
+                 barometer: bool = False):  # fmt: skip
         if not isinstance(noise, EstimatorNoise):
             raise TypeError(f"noise: must be an EstimatorNoise, got {type(noise).__name__}")
         self.vehicle = vehicle
         self.noise = noise
-        self.layout = layout = StateLayout(bool(vertical_disturbance), bool(gyro_bias))
+        self.layout = layout = StateLayout(bool(vertical_disturbance), bool(gyro_bias), bool(barometer))
         p = EulerModelParams.from_vehicle(vehicle)
         a12, b12 = hover_linearization(p, "wrench", yaw_rad=0.0)
         n = layout.n
@@ -326,7 +358,7 @@ class EstimatorModel:
         b = np.zeros((n, 4))
         b[:12] = b12
         # process noise inputs: ax, ay, az, alpha x/y/z, [dz], [b x/y/z]
-        cols = 6 + int(layout.vertical_disturbance) + 3 * int(layout.gyro_bias)
+        cols = 6 + int(layout.vertical_disturbance) + 3 * int(layout.gyro_bias) + int(layout.baro_bias)
         g = np.zeros((n, cols))
         g[3:6, 0:3] = np.eye(3)
         g[9:12, 3:6] = np.eye(3)
@@ -342,6 +374,10 @@ class EstimatorModel:
             bs = layout.gyro_bias_slice
             g[bs, k : k + 3] = np.eye(3)
             qc += [noise.gyro_bias_rad_s2_sqrt_hz**2] * 3
+            k += 3
+        if layout.baro_bias:
+            g[layout.baro, k] = 1.0
+            qc.append(noise.barometer_bias_m_s_sqrt_hz**2)
         self.a, self.b, self.g, self.qc = a, b, g, np.asarray(qc)
         self.hover_wrench = np.array([p.mass_kg * p.gravity_m_s2, 0.0, 0.0, 0.0])
         self.offset_below_cg_m = vehicle.sensors.ultrasonic.offset_below_cg_m
@@ -412,6 +448,12 @@ class EstimatorModel:
             h = np.zeros((6, n))
             h[:, 0:6] = np.eye(6)
             return h
+        if group == "barometer":
+            h = np.zeros((1, n))
+            h[0, 2] = 1.0
+            if self.layout.baro_bias:
+                h[0, self.layout.baro] = 1.0
+            return h
         raise ValueError(f"group: must be one of {GROUPS}, got {group!r}")
 
     def r(self, group: str) -> np.ndarray:
@@ -443,7 +485,8 @@ class EstimatorModel:
         """The states a group's measurement reads, one per row of :meth:`h` (gyro bias aside).
 
         ``imu``: roll, pitch, yaw, rates; ``ultrasonic``: ``z``;
-        ``position``: position, velocity.
+        ``position``: position, velocity; ``barometer``: its offset (the
+        height has other sources; a barometer the filter has lost is re-zeroed).
         """
         if group == "imu":
             return np.arange(6, 12)
@@ -451,6 +494,8 @@ class EstimatorModel:
             return np.array([2])
         if group == "position":
             return np.arange(0, 6)
+        if group == "barometer":
+            return np.array([self.layout.baro if self.layout.baro_bias else 2])
         raise ValueError(f"group: must be one of {GROUPS}, got {group!r}")
 
     def initial_std(self) -> np.ndarray:
@@ -462,6 +507,8 @@ class EstimatorModel:
             std.append(nz.initial_vertical_disturbance_m_s2)
         if self.layout.gyro_bias:
             std += [nz.initial_gyro_bias_rad_s] * 3
+        if self.layout.baro_bias:
+            std.append(nz.initial_barometer_bias_m)
         return np.asarray(std)
 
     def diagonals(self) -> dict:
@@ -552,6 +599,10 @@ def steady_gains(model: EstimatorModel, rates_hz: dict) -> dict:
     for group, rate in rates_hz.items():
         if group not in GROUPS:
             raise ValueError(f"rates_hz: unknown group {group!r}, expected one of {GROUPS}")
+        if group == "barometer":
+            # its offset is observable only through the other height sources, which a fixed-gain design at
+            # the barometer's rate (50 Hz, faster than they) leaves out: no stabilising Riccati solution
+            raise ValueError("rates_hz: the steady (fixed-gain) filter has no barometer gain; use the time-varying one")
         _check_positive(f"rates_hz[{group!r}]", rate)
     order = [g for g in GROUPS if g in rates_hz]
     out = {}

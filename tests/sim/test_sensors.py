@@ -503,10 +503,27 @@ def test_position_sensor_silent_when_disabled_noisy_when_enabled():
     assert all(r is not None for r in readings)
     pos = np.array([r.position_m for r in readings]) - [1.0, -2.0, 3.0]
     vel = np.array([r.velocity_m_s for r in readings]) - [0.5, 0.0, -0.5]
-    assert pos.std() == pytest.approx(POS.noise_m, rel=0.05)
+    assert pos[:, :2].std() == pytest.approx(POS.noise_m, rel=0.05)
+    assert pos[:, 2].std() == pytest.approx(POS.vertical_noise_m, rel=0.05)  # a GPS's height is noisier
     assert vel.std() == pytest.approx(POS.velocity_noise_m_s, rel=0.05)
-    np.testing.assert_allclose(pos.mean(axis=0), 0.0, atol=5 * POS.noise_m / math.sqrt(4000))
+    np.testing.assert_allclose(pos.mean(axis=0), 0.0, atol=5 * POS.vertical_noise_m / math.sqrt(4000))
     assert abs(np.corrcoef(pos[:-1, 0], pos[1:, 0])[0, 1]) < 0.1  # white
+
+
+def test_a_failed_position_sensor_gives_no_fix_and_keeps_its_noise_sequence():
+    params = dataclasses.replace(POS, enabled=True)
+    clean, faulty = S.PositionSensor(params, np.random.default_rng(5)), S.PositionSensor(params, np.random.default_rng(5))
+    base = truth(position_m=(1.0, -2.0, 3.0))
+    for k in range(60):
+        t = dataclasses.replace(base, time_s=k / POS.rate_hz)
+        faulty.force_failure(20 <= k < 40)
+        a, b = clean.sample(t), faulty.sample(t)
+        if 20 <= k < 40:
+            assert b is None and faulty.failed
+        else:
+            np.testing.assert_array_equal(a.position_m, b.position_m)  # the same draws after the fault
+    with pytest.raises(TypeError, match="on: must be a bool"):
+        faulty.force_failure(1)
 
 
 # ================================================================ ultrasonic
