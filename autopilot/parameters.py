@@ -14,6 +14,7 @@ from __future__ import annotations
 import dataclasses
 import math
 
+from autopilot.control.limits import MotionLimits
 from autopilot.control.lqr import LqrWeights
 from autopilot.estimation.model import EstimatorNoise
 from autopilot.failsafes import BATTERY_ACTIONS, GEOFENCE_ACTIONS, Action, FailsafeConfig
@@ -31,6 +32,7 @@ CONTROLLER_IDS = {0: "lqg", 1: "sdre"}
 _W = LqrWeights()
 _M = ModeConfig()
 _F = FailsafeConfig()
+_L = MotionLimits()
 
 
 def _r(name, default, low, high, unit, description):
@@ -71,7 +73,7 @@ SPECS: tuple[ParamSpec, ...] = (
     # --- flight (PX4 names)
     _r("MIS_TAKEOFF_ALT", _M.takeoff_altitude_m, 0.3, 30.0, "m", "takeoff altitude above home"),
     _r("MPC_XY_CRUISE", _M.cruise_speed_m_s, 0.1, 15.0, "m/s", "horizontal cruise speed"),
-    _r("MPC_Z_VEL_MAX_UP", _M.climb_speed_m_s, 0.1, 5.0, "m/s", "climb speed"),
+    _r("MPC_Z_VEL_MAX_UP", _M.climb_speed_m_s, 0.1, 8.0, "m/s", "climb speed, and the climb limit in every mode"),
     _r("MPC_LAND_SPEED", _M.land_speed_m_s, 0.1, 3.0, "m/s", "landing descent speed"),
     _r("RTL_RETURN_ALT", _M.rtl_altitude_m, 0.5, 30.0, "m", "return altitude above home"),
     _r("NAV_ACC_RAD", _M.acceptance_radius_m, 0.05, 10.0, "m", "default waypoint acceptance radius"),
@@ -148,6 +150,10 @@ SPECS: tuple[ParamSpec, ...] = (
     _i("SIM_GPS_FAIL", 0, 0, 1, "1: the position sensor (GPS) gives no fix"),
     _r("COM_POS_FS_EPH", _F.position_eph_max_m, 0.1, 100.0, "m",
        "horizontal position estimate invalid above this 1-sigma error (modes needing it refused)"),  # fmt: skip
+    # --- motion limits in every mode (autopilot.control.limits; PX4's names and defaults)
+    _r("MPC_TILTMAX_AIR", math.degrees(_L.tilt_max_rad), 20.0, 89.0, "deg", "maximum tilt in flight, every mode"),
+    _r("MPC_XY_VEL_MAX", _L.xy_speed_max_m_s, 0.5, 20.0, "m/s", "maximum horizontal speed, every mode"),
+    _r("MPC_Z_VEL_MAX_DN", _L.descent_max_m_s, 0.1, 4.0, "m/s", "maximum descent speed, every mode"),
 )
 
 
@@ -184,6 +190,7 @@ def mode_config(store: ParamStore) -> ModeConfig:
         takeoff_altitude_m=g("MIS_TAKEOFF_ALT"),
         cruise_speed_m_s=g("MPC_XY_CRUISE"),
         climb_speed_m_s=g("MPC_Z_VEL_MAX_UP"),
+        descent_speed_m_s=g("MPC_Z_VEL_MAX_DN"),
         land_speed_m_s=g("MPC_LAND_SPEED"),
         rtl_altitude_m=g("RTL_RETURN_ALT"),
         acceptance_radius_m=g("NAV_ACC_RAD"),
@@ -198,6 +205,13 @@ def mode_config(store: ParamStore) -> ModeConfig:
         follow=FollowConfig(g("FLW_TGT_HT"), g("FLW_TGT_DST"), math.radians(g("FLW_TGT_FA")), g("FLW_TGT_RS"),
                             int(g("FLW_TGT_ALT_M")), g("FLW_TGT_MAX_VEL")),  # fmt: skip
     )
+
+
+def motion_limits(store: ParamStore) -> MotionLimits:
+    """The tilt and speed limits the parameters describe (the climb limit is MPC_Z_VEL_MAX_UP)."""
+    g = store.get
+    return MotionLimits(tilt_max_rad=math.radians(g("MPC_TILTMAX_AIR")), xy_speed_max_m_s=g("MPC_XY_VEL_MAX"),
+                        climb_max_m_s=g("MPC_Z_VEL_MAX_UP"), descent_max_m_s=g("MPC_Z_VEL_MAX_DN"))
 
 
 def failsafe_config(store: ParamStore) -> FailsafeConfig:

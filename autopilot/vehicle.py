@@ -36,6 +36,7 @@ import numpy as np
 
 from autopilot import parameters as P
 from autopilot.calibration import Calibrations
+from autopilot.control.limits import FeedbackRatios, limit_setpoint
 from autopilot.control.linearize import hover_wrench
 from autopilot.estimation.gating import FUSED
 from autopilot.failsafes import Failsafe, FailsafeInputs, FailsafeMonitor
@@ -138,6 +139,7 @@ class Autopilot:
         self.hover_thrust_n = float(hover_wrench(em)[0])
         self._build_onboard()
         self.onboard.warm_up()  # compile both controllers now, not at the first switch in flight
+        self._feedback_ratios = self._ratios()
         self.modes = ModeMachine(P.mode_config(self.params), options.position_sensor, self.ground_z_m,
                                  self.hover_thrust_n)  # fmt: skip
         self.protocol = VehicleProtocol(self.modes, self.params, options.system_id, preflight=self.preflight_problems,
@@ -149,6 +151,7 @@ class Autopilot:
         imu = self.world.sensors.imu
         self.calibration = Calibrations(imu.calibrate_gyro, lambda: imu.calibrating, lambda: self.modes.armed)
         self.protocol.commands.register(M.MAV_CMD_PREFLIGHT_CALIBRATION, self.calibration.handle)
+        self._motion_limits = P.motion_limits(self.params)
         for t, name, value in options.faults:
             if (reason := self.params.check(name, value)) is not None:
                 raise ValueError(f"{name}={value:g}@{t:g}: {reason}")
@@ -202,6 +205,10 @@ class Autopilot:
                                estimator_noise=P.estimator_noise(self.params, self.vehicle),
                                gate_probability=float(self.params.get("KF_GATE")))  # fmt: skip
 
+    def _ratios(self) -> FeedbackRatios:
+        """The cascade inside the hover LQR gain (the SDRE's near hover), for the motion limits."""
+        return FeedbackRatios.from_gain(self.onboard._controller("lqr").gain("position"))
+
     def _validate_param(self, name: str, value) -> str | None:
         if name.startswith("KF_") and self.modes.armed:
             return f"{name} can only change while disarmed (the filter is rebuilt)"
@@ -236,6 +243,9 @@ class Autopilot:
         # the mode machine's and the failsafes' configuration: cheap to rebuild, so always (nothing to forget)
         self.modes.config = P.mode_config(self.params)
         self.failsafes.config = P.failsafe_config(self.params)
+        self._motion_limits = P.motion_limits(self.params)
+        if name.startswith("LQR_"):
+            self._feedback_ratios = self._ratios()
         if self.options.params_file is not None:
             try:
                 self.params.save(self.options.params_file)
@@ -326,6 +336,8 @@ class Autopilot:
                 self.protocol.announce("Failsafe monitor error (see the log); flying on", M.MAV_SEVERITY_CRITICAL)
         thrust_cmd = None if self.onboard.last_output is None else float(self.onboard.last_output.wrench_applied[0])
         setpoint = self.modes.update(self.time_s, estimate, thrust_cmd)
+        if setpoint is not None:  # PX4's tilt and speed limits, in every mode
+            setpoint = limit_setpoint(setpoint, x, self._motion_limits, self._feedback_ratios)
         if self.modes.needs_controller_reset:
             self.onboard.reset()
             self.modes.needs_controller_reset = False

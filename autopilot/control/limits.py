@@ -1,0 +1,125 @@
+"""PX4's motion limits on every setpoint: tilt, horizontal speed, climb and descent rates.
+
+The LQR (and the SDRE near hover) is one state feedback; it has no attitude
+setpoint to clamp.  Its horizontal law in position mode is, per axis,
+
+``tau = -(k_p (p - p_ref) + k_v (v - v_ref) + k_att att + k_rate rate)``
+``    = -(k_v (v - v_cmd) + k_att att + k_rate rate)``,
+``v_cmd = v_ref + (k_p / k_v) (p_ref - p)``,
+
+so it flies PX4's cascade in one step: a position error is a velocity
+command of gain ``k_p / k_v`` (PX4's MPC_XY_P), and a velocity error ``dv``
+asks for the attitude ``(k_v / k_att) dv``.  :func:`limit_setpoint`
+saturates that cascade as PX4's position controller does: the velocity
+command within MPC_XY_VEL_MAX horizontally and MPC_Z_VEL_MAX_UP/DN
+vertically, and within the velocity error whose attitude demand is
+MPC_TILTMAX_AIR of the vehicle's velocity.  A saturated command is handed to
+the controller in velocity form (position reference at the estimate,
+velocity reference the command), which is the same feedback, and which
+stops the altitude integrator from winding up through a long climb.  An
+unsaturated setpoint passes unchanged.  Attitude setpoints (manual, offboard
+attitude) are tilted at most MPC_TILTMAX_AIR.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.control.interface import Setpoint
+
+__all__ = ["FeedbackRatios", "MotionLimits", "limit_setpoint"]
+
+
+@dataclass(frozen=True)
+class MotionLimits:
+    """The limits, PX4's defaults (parameter names in comments)."""
+
+    tilt_max_rad: float = math.radians(45.0)  # MPC_TILTMAX_AIR
+    xy_speed_max_m_s: float = 12.0  # MPC_XY_VEL_MAX
+    climb_max_m_s: float = 3.0  # MPC_Z_VEL_MAX_UP
+    descent_max_m_s: float = 1.5  # MPC_Z_VEL_MAX_DN
+
+    def __post_init__(self):
+        for name in ("tilt_max_rad", "xy_speed_max_m_s", "climb_max_m_s", "descent_max_m_s"):
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0):
+                raise ValueError(f"{name}: must be a finite number > 0, got {v!r}")
+        if self.tilt_max_rad >= math.pi / 2:
+            raise ValueError(f"tilt_max_rad: must be below 90 deg, got {math.degrees(self.tilt_max_rad):g}")
+
+
+@dataclass(frozen=True)
+class FeedbackRatios:
+    """The cascade inside a hover state-feedback gain (module docstring).
+
+    Attributes
+    ----------
+    xy_position_to_velocity_1_s : float
+        ``k_p / k_v`` of the horizontal channels (the smaller of x and y).
+    xy_velocity_to_tilt_rad_s_m : float
+        ``k_v / k_att``: attitude asked per m/s of velocity error (the larger of x and y).
+    z_position_to_velocity_1_s : float
+        ``k_z / k_vz`` of the vertical channel.
+    """
+
+    xy_position_to_velocity_1_s: float
+    xy_velocity_to_tilt_rad_s_m: float
+    z_position_to_velocity_1_s: float
+
+    @classmethod
+    def from_gain(cls, k) -> FeedbackRatios:
+        """From a (4, 13) position-mode hover gain (rows U, tau_x, tau_y, tau_z; states r, v, att, omega, ...)."""
+        k = np.asarray(k, dtype=float)
+        if k.ndim != 2 or k.shape[0] != 4 or k.shape[1] < 12:
+            raise ValueError(f"k: must be a (4, >=12) hover gain, got shape {k.shape}")
+        # tau_y acts on x, vx, pitch; tau_x on y, vy, roll (signs differ with the frame: take magnitudes)
+        px, vx, ax = abs(k[2, 0]), abs(k[2, 3]), abs(k[2, 7])
+        py, vy, ay = abs(k[1, 1]), abs(k[1, 4]), abs(k[1, 6])
+        pz, vz = abs(k[0, 2]), abs(k[0, 5])
+        if min(vx, vy, ax, ay, vz) <= 0 or min(px, py, pz) <= 0:
+            raise ValueError("k: a horizontal or vertical channel has no position, velocity or attitude feedback")
+        return cls(min(px / vx, py / vy), max(vx / ax, vy / ay), pz / vz)
+
+
+def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
+    n = float(math.hypot(v[0], v[1]))
+    return v * (limit / n) if n > limit else v
+
+
+def limit_setpoint(sp: Setpoint, x_hat, limits: MotionLimits, ratios: FeedbackRatios) -> Setpoint:
+    """``sp`` with PX4's limits applied, given the estimate ``x_hat`` (12,), K0 z-up.
+
+    Returns ``sp`` itself when no limit acts (so a held setpoint stays the same object).
+    """
+    if sp.mode == "attitude":
+        roll, pitch = sp.roll_rad, sp.pitch_rad
+        tilt = math.acos(max(-1.0, min(1.0, math.cos(roll) * math.cos(pitch))))
+        if tilt <= limits.tilt_max_rad:
+            return sp
+        s = limits.tilt_max_rad / tilt
+        return Setpoint(mode="attitude", roll_rad=roll * s, pitch_rad=pitch * s, yaw_rad=sp.yaw_rad,
+                        thrust_n=sp.thrust_n, yaw_rate_rad_s=sp.yaw_rate_rad_s)  # fmt: skip
+    x = np.asarray(x_hat, dtype=float)
+    p_ref = np.array(sp.position_m, dtype=float)
+    v_ref = np.array(sp.velocity_m_s, dtype=float)
+    p_out, v_out = p_ref.copy(), v_ref.copy()
+    changed = False
+    # vertical: the command within [-descent, climb]
+    vz_cmd = v_ref[2] + ratios.z_position_to_velocity_1_s * (p_ref[2] - x[2])
+    vz_lim = min(max(vz_cmd, -limits.descent_max_m_s), limits.climb_max_m_s)
+    if vz_lim != vz_cmd:
+        p_out[2], v_out[2], changed = x[2], vz_lim, True
+    if sp.mode == "position":
+        v_cmd = v_ref[:2] + ratios.xy_position_to_velocity_1_s * (p_ref[:2] - x[:2])
+        v_lim = _clip_norm(v_cmd, limits.xy_speed_max_m_s)
+        dv_max = limits.tilt_max_rad / ratios.xy_velocity_to_tilt_rad_s_m  # the velocity error asking for the tilt limit
+        v_lim = x[3:5] + _clip_norm(v_lim - x[3:5], dv_max)
+        if not np.allclose(v_lim, v_cmd, rtol=0.0, atol=1e-9):
+            p_out[:2], v_out[:2], changed = x[:2], v_lim, True
+    if not changed:
+        return sp
+    return Setpoint(mode=sp.mode, position_m=tuple(map(float, p_out)), velocity_m_s=tuple(map(float, v_out)),
+                    yaw_rad=sp.yaw_rad)  # fmt: skip
