@@ -213,6 +213,8 @@ def build_quad_autopilot_parser() -> argparse.ArgumentParser:
     p.add_argument("--home", type=_home, default=(47.397742, 8.545594, 488.0), metavar="LAT,LON,ALT",
                    help="geodetic position of the start point (ground altitude AMSL)")  # fmt: skip
     p.add_argument("--position-sensor", action="store_true", help="fit the position sensor")
+    p.add_argument("--no-barometer", dest="barometer", action="store_false",
+                   help="leave out the barometer every SITL has (the paper's IMU + ultrasonic)")  # fmt: skip
     p.add_argument("--radio-loss", type=probability, default=0.0, metavar="P", help="packet loss each way, 0..1")
     p.add_argument("--radio-latency", type=non_negative_float, default=0.0, metavar="MS", help="one-way latency, ms")
     p.add_argument(
@@ -270,6 +272,7 @@ def cmd_autopilot(args) -> int:
         print(f"quad-autopilot: {text}", file=sys.stderr, flush=True)
     options = AutopilotOptions(controller=args.controller, rate_hz=args.rate, plant_rate_hz=args.plant_rate,
                                system_id=sysid, home=args.home, position_sensor=args.position_sensor,
+                               barometer=args.barometer,
                                seed=args.seed, params_file=args.params, identity=args.identity,
                                signing_key=signing_key, faults=tuple(args.fault))  # fmt: skip
     try:
