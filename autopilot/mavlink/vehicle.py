@@ -265,11 +265,12 @@ class VehicleProtocol:
             self._set_current(int(first))
         return self._result(self.modes.start_mission())
 
-    def _command_place(self, cmd: Command, what: str):
+    def _command_place(self, cmd: Command, what: str, amsl: bool = False):
         """A command's latitude, longitude, altitude (param5-7) in K0: (x, y, z), None where not given, or a refusal.
 
         COMMAND_INT: x/y degE7 (INT32_MAX: not given), z in its frame (relative
-        frames above home, else AMSL); COMMAND_LONG: degrees, AMSL.
+        frames above home, else AMSL); COMMAND_LONG: degrees, AMSL.  ``amsl``: param7 is AMSL
+        whatever the frame says.
         """
         if cmd.is_int:
             lat = None if cmd.x in (None, 0x7FFFFFFF) else cmd.x / 1e7
@@ -286,7 +287,7 @@ class VehicleProtocol:
         elif (lat is None) != (lon is None):
             return CommandResult.denied(f"{what}: give both latitude and longitude, or neither")
         if math.isfinite(cmd.param7):
-            if cmd.frame in _RELATIVE_FRAMES:
+            if cmd.frame in _RELATIVE_FRAMES and not amsl:
                 z = self.modes.home_m[2] + cmd.param7
             else:
                 z = self.origin_m[2] + (cmd.param7 - self.origin_geodetic[2])
@@ -294,7 +295,9 @@ class VehicleProtocol:
 
     def _cmd_orbit(self, cmd: Command, now_s: float) -> CommandResult:
         """DO_ORBIT: param1 radius (m, > 0 clockwise), param2 speed, param3 yaw behaviour, centre and AMSL altitude."""
-        place = self._command_place(cmd, "orbit")
+        # DO_ORBIT's param7 is AMSL (spec; PX4 reads it so): MAVSDK sends its AMSL altitude in a COMMAND_INT
+        # framed GLOBAL_RELATIVE_ALT, which taken as relative sent the vehicle 498 m up
+        place = self._command_place(cmd, "orbit", amsl=True)
         if isinstance(place, CommandResult):
             return place
         here = self.modes.estimated_position()

@@ -39,7 +39,8 @@ def test_do_orbit_circles_the_centre_and_reports_its_status(flight):
     # centre 4 m north of the vehicle, radius 3 m, 1.5 m/s, front to centre; altitude AMSL = ground + 3 m
     lat = home[0] + (start[0] + 4.0 - f.ap.protocol.origin_m[0]) / 111_320.0
     lon = home[1] - (start[1] - f.ap.protocol.origin_m[1]) / (111_320.0 * math.cos(math.radians(home[0])))
-    msg = M.MAVLink_command_int_message(*VEHICLE, M.MAV_FRAME_GLOBAL_INT, M.MAV_CMD_DO_ORBIT, 0, 0, 3.0, 1.5,
+    # framed as MAVSDK frames it (GLOBAL_RELATIVE_ALT), with its AMSL altitude
+    msg = M.MAVLink_command_int_message(*VEHICLE, M.MAV_FRAME_GLOBAL_RELATIVE_ALT, M.MAV_CMD_DO_ORBIT, 0, 0, 3.0, 1.5,
                                         0, math.nan, int(lat * 1e7), int(lon * 1e7), home[2] + 3.0)  # fmt: skip
     replies = f.send(msg)
     assert ack_of(f, replies, M.MAV_CMD_DO_ORBIT).result == M.MAV_RESULT_ACCEPTED
