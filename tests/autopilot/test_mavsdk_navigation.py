@@ -1,0 +1,151 @@
+"""MAVSDK (native binding) doing what MAVSDK-Python's examples do, over real UDP, past their health gate.
+
+One autopilot with the position sensor at ``--speedup 3``; the tests run in
+file order: the gate of every flying example (global position and home),
+geofence and rally uploads (``geofence.py``, ``mission_import.py``), failure
+injection's parameter and command (``failure_injection.py``), a gyro
+calibration (``calibration.py``), then one flight: takeoff, a goto with an
+AMSL altitude (``goto.py``), an orbit (``do_orbit.py``), body-frame offboard
+velocity (``offboard_velocity_body.py``) and a land after it.  Judged by the
+vehicle's reported state; every wait is bounded in wall-clock seconds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import pytest
+
+mavsdk = pytest.importorskip("mavsdk", minversion="4.0")
+
+from mavsdk.plugins.action import Action, OrbitYawBehavior  # noqa: E402
+from mavsdk.plugins.calibration import Calibration, CalibrationResult  # noqa: E402
+from mavsdk.plugins.failure import Failure, FailureError, FailureResult, FailureType, FailureUnit  # noqa: E402
+from mavsdk.plugins.geofence import Circle, FenceType, Geofence, GeofenceData, Point, Polygon  # noqa: E402
+from mavsdk.plugins.mission_raw import MissionItem as RawItem  # noqa: E402
+from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
+from mavsdk.plugins.offboard import Offboard, VelocityBodyYawspeed  # noqa: E402
+from mavsdk.plugins.telemetry import FlightMode  # noqa: E402
+
+from autopilot.mavlink._dialect import mavlink as M  # noqa: E402
+from tests.autopilot.test_mavsdk import EARTH_M_PER_DEG, HOME, Drone  # noqa: E402
+
+
+@pytest.fixture(scope="module")
+def drone(tmp_path_factory):
+    d = Drone(tmp_path_factory.mktemp("mavsdk_nav"))
+    d.action = Action(d.system)
+    d.geofence = Geofence(d.system)
+    d.raw = MissionRaw(d.system)
+    d.failure = Failure(d.system)
+    d.calibration = Calibration(d.system)
+    d.offboard = Offboard(d.system)
+    try:
+        yield d
+    finally:
+        d.close()
+
+
+def north_east(drone) -> tuple[float, float]:
+    p = drone.telemetry.position_velocity_ned().position
+    return p.north_m, p.east_m
+
+
+def latlon(north_m: float, east_m: float) -> tuple[float, float]:
+    return (HOME[0] + north_m / EARTH_M_PER_DEG,
+            HOME[1] + east_m / (EARTH_M_PER_DEG * math.cos(math.radians(HOME[0]))))  # fmt: skip
+
+
+def test_the_examples_health_gate_opens(drone):
+    h = drone.wait(lambda: (h := drone.telemetry.health()).is_global_position_ok and h.is_home_position_ok and h,
+                   60.0, "global position and home ok")  # fmt: skip
+    assert h.is_local_position_ok
+
+
+def test_geofence_upload_as_the_example_sends_it(drone):
+    d = 0.001  # about 110 m: the flights below stay inside
+    square = [Point(HOME[0] + a * d, HOME[1] + b * d) for a, b in ((-1, -1), (1, -1), (1, 1), (-1, 1))]
+    keep_out = Circle(Point(*latlon(-30.0, 0.0)), 5.0, FenceType.EXCLUSION)  # away from the flights below
+    drone.geofence.upload_geofence(GeofenceData([Polygon(square, FenceType.INCLUSION)], [keep_out]))
+    back = drone.geofence.download_geofence()
+    assert len(back.polygons) == 1 and len(back.polygons[0].points) == 4
+    assert len(back.circles) == 1 and back.circles[0].radius == pytest.approx(5.0)
+    assert drone.telemetry.health().is_global_position_ok
+
+
+def test_rally_points_upload_and_download(drone):
+    lat, lon = latlon(30.0, 0.0)
+    item = RawItem(0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_RALLY_POINT, 0, 1, 0, 0, 0, 0,
+                   int(lat * 1e7), int(lon * 1e7), 0.0, M.MAV_MISSION_TYPE_RALLY)  # fmt: skip
+    drone.raw.upload_rally_points([item])
+    back = drone.raw.download_rallypoints()
+    assert len(back) == 1 and back[0].command == M.MAV_CMD_NAV_RALLY_POINT and back[0].x == int(lat * 1e7)
+
+
+def test_failure_injection_needs_its_parameter(drone):
+    with pytest.raises(FailureError):
+        drone.failure.inject(FailureUnit.SENSOR_GPS, FailureType.OK, 0)  # SYS_FAILURE_EN 0: denied
+    drone.param.set_param_int("SYS_FAILURE_EN", 1)
+    # a Failure plugin made now reads SYS_FAILURE_EN = 1 (MAVSDK 4.1's made earlier did not see the change)
+    drone.failure = Failure(drone.system)
+    assert drone.failure.inject(FailureUnit.SENSOR_GPS, FailureType.OK, 0) == FailureResult.SUCCESS
+    with pytest.raises(FailureError):
+        drone.failure.inject(FailureUnit.SENSOR_BARO, FailureType.GARBAGE, 0)  # not simulated: unsupported
+    drone.param.set_param_int("SYS_FAILURE_EN", 0)
+
+
+def test_gyro_calibration_reports_progress_and_success(drone):
+    results = []
+    drone.calibration.calibrate_gyro_async(lambda result, data, _ud: results.append((result, data)))
+    drone.wait(lambda: any(r == CalibrationResult.SUCCESS for r, _ in results) or any(
+        r not in (CalibrationResult.NEXT, CalibrationResult.SUCCESS) for r, _ in results), 20.0, "calibration end")
+    assert results[-1][0] == CalibrationResult.SUCCESS, results
+    progress = [d.progress for r, d in results if r == CalibrationResult.NEXT and d.has_progress]
+    assert progress and progress[0] == 0.0 and max(progress) >= 50.0
+
+
+def test_takeoff_and_goto_with_an_amsl_altitude(drone):
+    drone.action.arm()
+    drone.action.takeoff()
+    drone.wait(lambda: drone.telemetry.flight_mode() == FlightMode.HOLD, 40.0, "HOLD after takeoff")
+    home_amsl = drone.telemetry.home().absolute_altitude_m
+    lat, lon = latlon(6.0, 0.0)
+    drone.action.goto_location(lat, lon, home_amsl + 4.0, 0.0)
+    drone.wait(lambda: abs(north_east(drone)[0] - 6.0) < 0.6
+               and abs(drone.telemetry.position().relative_altitude_m - 4.0) < 0.3, 40.0, "at the goto target")  # fmt: skip
+
+
+def test_do_orbit_circles(drone):
+    home_amsl = drone.telemetry.home().absolute_altitude_m
+    lat, lon = latlon(10.0, 0.0)  # centre 4 m north of the vehicle
+    drone.action.do_orbit(4.0, 1.5, OrbitYawBehavior.HOLD_FRONT_TO_CIRCLE_CENTER, lat, lon, home_amsl + 4.0)
+    deadline = time.monotonic() + 60.0
+    radii, easts = [], []
+    while time.monotonic() < deadline and len(radii) < 150:
+        n, e = north_east(drone)
+        r = math.hypot(n - 10.0, e)
+        if abs(r - 4.0) < 0.8:
+            radii.append(r)
+            easts.append(e)
+        time.sleep(0.1)
+    assert len(radii) >= 150, f"on the circle only {len(radii)} samples"
+    assert min(easts) < -2.0 and max(easts) > 2.0  # it went round, both sides of the centre
+    assert abs(drone.telemetry.position().relative_altitude_m - 4.0) < 0.4
+
+
+def test_offboard_body_velocity_then_land(drone):
+    drone.action.hold()
+    drone.wait(lambda: drone.telemetry.flight_mode() == FlightMode.HOLD, 10.0, "HOLD")
+    heading = math.radians(drone.telemetry.heading().heading_deg)
+    n0, e0 = north_east(drone)
+    drone.offboard.set_velocity_body(VelocityBodyYawspeed(1.0, 0.0, 0.0, 0.0))
+    drone.offboard.start()
+    drone.wait(lambda: math.hypot(north_east(drone)[0] - n0, north_east(drone)[1] - e0) > 3.0, 30.0, "moved 3 m")
+    n1, e1 = north_east(drone)
+    course = math.atan2(e1 - e0, n1 - n0)
+    assert abs(math.remainder(course - heading, 2 * math.pi)) < 0.35  # forward = the nose's heading
+    drone.offboard.set_velocity_body(VelocityBodyYawspeed(0.0, 0.0, 0.0, 0.0))
+    drone.offboard.stop()
+    drone.action.land()  # after offboard: accepted
+    drone.wait(lambda: not drone.telemetry.armed(), 90.0, "landed and disarmed")
