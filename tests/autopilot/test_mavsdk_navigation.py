@@ -102,7 +102,7 @@ def test_gyro_calibration_reports_progress_and_success(drone):
         r not in (CalibrationResult.NEXT, CalibrationResult.SUCCESS) for r, _ in results), 20.0, "calibration end")
     assert results[-1][0] == CalibrationResult.SUCCESS, results
     progress = [d.progress for r, d in results if r == CalibrationResult.NEXT and d.has_progress]
-    assert progress and progress[0] == 0.0 and max(progress) >= 50.0
+    assert progress and progress[0] == 0.0 and max(progress) >= 0.5  # MAVSDK gives "[cal] progress <N>" as N / 100
 
 
 def test_takeoff_and_goto_with_an_amsl_altitude(drone):
@@ -120,17 +120,15 @@ def test_do_orbit_circles(drone):
     home_amsl = drone.telemetry.home().absolute_altitude_m
     lat, lon = latlon(10.0, 0.0)  # centre 4 m north of the vehicle
     drone.action.do_orbit(4.0, 1.5, OrbitYawBehavior.HOLD_FRONT_TO_CIRCLE_CENTER, lat, lon, home_amsl + 4.0)
-    deadline = time.monotonic() + 60.0
+    deadline = time.monotonic() + 120.0
     radii, easts = [], []
-    while time.monotonic() < deadline and len(radii) < 150:
+    while time.monotonic() < deadline and not (easts and min(easts) < -2.5 and max(easts) > 2.5):
         n, e = north_east(drone)
-        r = math.hypot(n - 10.0, e)
-        if abs(r - 4.0) < 0.8:
-            radii.append(r)
-            easts.append(e)
+        radii.append(math.hypot(n - 10.0, e))
+        easts.append(e)
         time.sleep(0.1)
-    assert len(radii) >= 150, f"on the circle only {len(radii)} samples"
-    assert min(easts) < -2.0 and max(easts) > 2.0  # it went round, both sides of the centre
+    assert easts and min(easts) < -2.5 and max(easts) > 2.5, "did not go round both sides of the centre"
+    assert 3.2 < min(radii) and max(radii) < 4.8, (min(radii), max(radii))  # on the circle all the way
     assert abs(drone.telemetry.position().relative_altitude_m - 4.0) < 0.4
 
 
