@@ -146,12 +146,13 @@ def test_manual_control_gives_rc_input_for_manual_mode(ground):
     assert ground.next_heartbeat().custom_mode == 1 << 16
     ack, texts = ground.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     assert ack.result == M.MAV_RESULT_DENIED and any("RC input" in t for t in texts), texts
-    # MANUAL_CONTROL from another system: ignored, counted
-    intruder = M.MAVLink(ground.sink, 42, 190)
-    ground.send(M.MAVLink_manual_control_message(1, 0, 0, 500, 0, 0), intruder)
-    assert ground.ap.protocol.counters.rc_refused_sysid == 1 and not ground.ap.modes.sticks_active
-    # from the GCS: x pitch, y roll, z throttle (0..1000), r yaw; INT16_MAX = axis invalid
-    ground.send(M.MAVLink_manual_control_message(1, 200, -400, 300, INT16_MAX, 0))
+    # MANUAL_CONTROL for another vehicle: ignored, counted (PX4 judges it by its target, not its sender)
+    other = M.MAVLink(ground.sink, 42, 190)
+    wrong_before = ground.ap.protocol.counters.wrong_target
+    ground.send(M.MAVLink_manual_control_message(7, 0, 0, 500, 0, 0), other)
+    assert ground.ap.protocol.counters.wrong_target == wrong_before + 1 and not ground.ap.modes.sticks_active
+    # for us, from any system (MAVSDK sends as 245): x pitch, y roll, z throttle (0..1000), r yaw; INT16_MAX = unused
+    ground.send(M.MAVLink_manual_control_message(1, 200, -400, 300, INT16_MAX, 0), other)
     assert ground.ap.protocol.counters.manual_control == 1
     sticks = ground.ap.modes._sticks
     assert (sticks.pitch, sticks.roll, sticks.throttle, sticks.yaw) == pytest.approx((0.2, -0.4, 0.3, 0.0))
