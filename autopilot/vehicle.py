@@ -290,7 +290,7 @@ class Autopilot:
         if self.time_s - self._last_sonar_time > 0.5:
             problems.append("ultrasonic sensor not responding")
         est = self.onboard.estimator.estimate
-        if self.time_s < _SETTLE_S or not est.std[2] <= _SETTLED_ALT_STD_M:
+        if not self.estimator_settled():
             problems.append("estimator not settled")
         x = est.x
         if max(abs(x[6]), abs(x[7])) > self.modes.config.arm_max_tilt_rad:
@@ -412,6 +412,10 @@ class Autopilot:
         """The position sensor (a GPS to MAVLink) is fitted and gave a fix within `_GPS_HEALTH_S`."""
         return self.options.position_sensor and self.time_s - self._last_fix_time <= _GPS_HEALTH_S
 
+    def estimator_settled(self) -> bool:
+        """Past the estimator's start-up transient (`_SETTLE_S`) with a certain altitude: no arming before."""
+        return self.time_s >= _SETTLE_S and self.onboard.estimator.estimate.std[2] <= _SETTLED_ALT_STD_M
+
     def position_valid(self) -> bool:
         """The horizontal position estimate is valid (as PX4's ``xy_valid``): modes needing it may fly.
 
@@ -502,8 +506,9 @@ class Autopilot:
             health &= ~M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
         if self.world.truth.battery_soc < self.params.get("BAT_LOW_THR"):
             health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
-        if not (self.gps_fix and self.position_valid()):
-            # failed (SIM_GPS_FAIL), silent, or the estimate not (yet) good enough: MAVSDK's is_global_position_ok
+        if not (self.gps_fix and self.position_valid() and self.estimator_settled()):
+            # failed (SIM_GPS_FAIL), silent, or the estimate not (yet) good enough: MAVSDK's is_global_position_ok,
+            # the gate of every MAVSDK example before it arms (open before the estimator settled, arming was denied)
             health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
         if self.preflight_problems():
             health &= ~M.MAV_SYS_STATUS_PREARM_CHECK

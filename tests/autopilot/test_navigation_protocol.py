@@ -207,3 +207,13 @@ def test_gyro_calibration_re_estimates_the_bias_at_rest_and_reports_as_px4(vehic
     assert error_before > 0.04 and error_after < 0.005, (error_before, error_after)
     acks, _ = f.command(M.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 1, 0, 0)  # accelerometer
     assert acks[0].result == M.MAV_RESULT_UNSUPPORTED
+
+
+def test_global_position_is_not_reported_ok_before_arming_is_possible(vehicle):
+    """MAVSDK's examples arm as soon as SYS_STATUS's GPS bit is healthy: it must not be before the estimator settled."""
+    f = Flight(vehicle)
+    f.run(1.0)
+    assert f.ap.gps_fix and not f.ap.sensor_health() & M.MAV_SYS_STATUS_SENSOR_GPS
+    assert "estimator not settled" in f.ap.preflight_problems()
+    f.run(1.5)
+    assert f.ap.sensor_health() & M.MAV_SYS_STATUS_SENSOR_GPS and not f.ap.preflight_problems()
