@@ -199,6 +199,7 @@ EXPECTED_PX4 = {
     Mode.RTL: (4, 5),
     Mode.LAND: (4, 6),
     Mode.ORBIT: (3, 1),  # PX4_CUSTOM_SUB_MODE_POSCTL_ORBIT
+    Mode.FOLLOW: (4, 8),  # PX4_CUSTOM_SUB_MODE_AUTO_FOLLOW_TARGET
 }
 
 
