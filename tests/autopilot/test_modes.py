@@ -41,8 +41,8 @@ HOVER = 9.81  # hover thrust, N (a 1 kg vehicle)
 DT = 0.002  # 500 Hz
 TAU = 0.1  # fake vehicle's lag, s
 EPS = 1e-9
-CFG = ModeConfig()
-FENCED = replace(CFG, geofence_radius_m=50.0, geofence_altitude_m=30.0)  # PX4's fence is off by default
+CFG = ModeConfig(geofence_radius_m=50.0, geofence_altitude_m=30.0)  # the fence is off by default (PX4); on here
+FENCED = CFG  # the tests that name the fence
 
 
 def wrap(a: float) -> float:
@@ -383,9 +383,9 @@ def test_takeoff_climbs_at_climb_speed_from_the_ground():
     assert sim.mm.needs_controller_reset
     sp0 = sim.tick()
     assert sp0.position_m[2] == pytest.approx(G + CFG.climb_speed_m_s * DT)  # the carrot starts on the ground
-    sim.run(1.0)
+    sim.run(0.5)  # (at 3 m/s, PX4's MPC_Z_VEL_MAX_UP, the 2.5 m takeoff takes 0.8 s)
     z = setpoint_now(sim).position_m[2]
-    assert z == pytest.approx(G + CFG.climb_speed_m_s * 1.0, abs=2 * DT * CFG.climb_speed_m_s)
+    assert z == pytest.approx(G + CFG.climb_speed_m_s * 0.5, abs=2 * DT * CFG.climb_speed_m_s)
 
 
 def test_takeoff_refusals_and_repeats():
@@ -1147,6 +1147,9 @@ def test_non_finite_estimate_is_ignored():
     assert sim.mm.flying
     fresh = ModeMachine(CFG, True, G, HOVER)
     assert fresh.update(0.0, bad) is None  # nothing to go on yet: on the ground, at home
+    refused = fresh.arm([])  # ...and no valid position estimate for POSCTL
+    assert refused.result == Result.DENIED and "needs a valid position estimate" in refused.reason
+    assert fresh.set_mode(Mode.ALTCTL).ok
     assert fresh.arm([]).ok and fresh.takeoff().ok
     assert all(math.isfinite(v) for v in fresh.update(DT, bad).position_m)
 

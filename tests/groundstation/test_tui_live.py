@@ -44,7 +44,9 @@ def autopilot(tmp_path_factory):
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         s.bind(("127.0.0.1", 0))  # the kernel picks a free port; each app binds it in turn
         port = s.getsockname()[1]
-    ap = AutopilotSubprocess(tmp_path_factory.mktemp("tui-live"), port, speedup=3, duration_s=600)
+    # the geofence is off by default (PX4's GF_MAX_* = 0); these tests judge setpoints against one
+    ap = AutopilotSubprocess(tmp_path_factory.mktemp("tui-live"), port, "--fault", "GF_MAX_HOR_DIST=50@0",
+                             "--fault", "GF_MAX_VER_DIST=30@0", speedup=3, duration_s=600)  # fmt: skip
     ap.port = port
     yield ap
     ap.stop()
