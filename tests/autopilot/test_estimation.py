@@ -573,7 +573,7 @@ def test_estimate_is_frozen_and_complete(kind):
     assert isinstance(e, StateEstimate)
     assert e.x.shape == (12,) and e.std.shape == (12,) and e.gyro_bias_rad_s.shape == (3,)
     assert e.time_s == pytest.approx(0.2)
-    assert set(e.nis) == {"imu", "ultrasonic", "position"} and math.isnan(e.nis["position"])
+    assert set(e.nis) == {"imu", "ultrasonic", "position", "barometer"} and math.isnan(e.nis["position"])
     assert e.counters.accepted("imu") == 20 and e.counters.accepted("ultrasonic") == 4
     with pytest.raises(dataclasses.FrozenInstanceError):
         e.time_s = 1.0

@@ -68,7 +68,8 @@ def _world(ap):
     w = ap.world
     imu, us = w.sensors.imu, w.sensors.ultrasonic
     return (w.environment.params, imu.noise_scale, us.noise_scale, tuple(imu.gyro_bias_rad_s.round(9)),
-            imu.accelerometer_stuck, us.dropout_forced, tuple(w.motor_thrust_fraction), ap.blackout_until_s)  # fmt: skip
+            imu.accelerometer_stuck, us.dropout_forced, w.sensors.position.failed, tuple(w.motor_thrust_fraction),
+            ap.blackout_until_s)  # fmt: skip
 
 
 def _failure_injection_answer(ap):
@@ -94,7 +95,7 @@ for _name in P.make_store().names:
         PROBES[_name] = _world
     elif _name not in PROBES:
         # flight and failsafe parameters: the mode machine's and the failsafe monitor's configuration
-        PROBES[_name] = lambda ap: (ap.modes.config, ap.failsafes.config)
+        PROBES[_name] = lambda ap: (ap.modes.config, ap.failsafes.config, ap._motion_limits)
 
 #: a parameter that only acts together with another
 CONTEXT = {"SIM_ENGINE_MUL": {"SIM_ENGINE_FAIL": 1}, "SIM_ENGINE_FAIL": {"SIM_ENGINE_MUL": 0.5},
