@@ -321,6 +321,7 @@ def test_disarm_in_flight_needs_the_force_magic(ground):
 # ---------------------------------------------------------------------- offboard flight, requests, RTL
 def test_offboard_velocity_and_attitude_targets(ground):
     ground.take_off()
+    ground.run(2.0)  # settled after the 3 m/s climb's stop
     start = ground.last("LOCAL_POSITION_NED")
     velocity_only = 0b110111000111  # type_mask: velocity given; position, accel, yaw, yaw rate ignored
     north = M.MAVLink_set_position_target_local_ned_message(0, *VEHICLE, M.MAV_FRAME_LOCAL_NED, velocity_only,
@@ -365,7 +366,7 @@ def test_request_message_and_message_interval(ground):
     ack, _ = ground.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_RADIO_STATUS)
     assert ack.result == M.MAV_RESULT_DENIED
     # a message the autopilot does not produce at all
-    ack, _ = ground.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_GPS_RAW_INT)
+    ack, _ = ground.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_WIND_COV)
     assert ack.result == M.MAV_RESULT_DENIED
     # the interval, asked and changed
     replies = ground.send(M.MAVLink_command_long_message(*VEHICLE, M.MAV_CMD_GET_MESSAGE_INTERVAL, 0,
