@@ -46,6 +46,10 @@ import numpy as np
 
 from autopilot import sticks as stick_map
 from autopilot.control.interface import Setpoint
+from autopilot.flight.fence import Geofence, Zone
+from autopilot.flight.follow import FollowConfig, TargetTracker, follow_goal
+from autopilot.flight.orbit import Orbit, OrbitSpec
+from autopilot.flight.rally import rtl_destination
 
 
 class Mode(enum.Enum):
@@ -58,6 +62,8 @@ class Mode(enum.Enum):
     MISSION = "MISSION"
     RTL = "RTL"
     LAND = "LAND"
+    ORBIT = "ORBIT"  # MAV_CMD_DO_ORBIT (autopilot.flight.orbit)
+    FOLLOW = "FOLLOW"  # follow target (autopilot.flight.follow)
 
 
 #: (main mode, sub mode) of PX4's custom_mode for each mode.
@@ -71,12 +77,14 @@ PX4_MODES: dict[Mode, tuple[int, int]] = {
     Mode.MISSION: (4, 4),
     Mode.RTL: (4, 5),
     Mode.LAND: (4, 6),
+    Mode.ORBIT: (3, 1),  # PX4: POSCTL main mode, sub mode ORBIT
+    Mode.FOLLOW: (4, 8),  # PX4: AUTO main mode, sub mode FOLLOW_TARGET
 }
 _PX4_STABILIZED = (7, 0)  # PX4's STABILIZED: treated as MANUAL (attitude + thrust)
 _PX4_AUTO_READY = (4, 1)  # AUTO/READY: treated as LOITER
 
 #: Modes that need a horizontal position estimate.
-NEEDS_POSITION = frozenset({Mode.POSCTL, Mode.OFFBOARD, Mode.MISSION, Mode.RTL})
+NEEDS_POSITION = frozenset({Mode.POSCTL, Mode.OFFBOARD, Mode.MISSION, Mode.RTL, Mode.ORBIT, Mode.FOLLOW})
 #: Modes that need RC (sticks) input to fly.
 NEEDS_STICKS = frozenset({Mode.MANUAL})
 
@@ -101,7 +109,10 @@ def mode_from_px4_main_sub(main: int, sub: int) -> Mode | None:
     if (main, sub) == _PX4_AUTO_READY:
         return Mode.LOITER
     for mode, pair in PX4_MODES.items():
-        if pair == (main, sub) or (pair[1] == 0 and pair[0] == main and main != 4):
+        if pair == (main, sub):
+            return mode
+    for mode, pair in PX4_MODES.items():
+        if pair[1] == 0 and pair[0] == main and main != 4:
             return mode
     return None
 
@@ -163,6 +174,7 @@ class ModeConfig:
     arm_max_tilt_rad: float = math.radians(10.0)
     geofence_radius_m: float = 0.0  # GF_MAX_HOR_DIST (0 = off, PX4's default)
     geofence_altitude_m: float = 0.0  # GF_MAX_VER_DIST (0 = off, PX4's default)
+    follow: FollowConfig = FollowConfig()  # FLW_TGT_*
 
 
 @dataclass(frozen=True)
@@ -184,6 +196,7 @@ class OffboardTarget:
     yaw_rad: float | None = None
     attitude: tuple[float, float, float] | None = None  # roll, pitch, yaw (rad) for attitude targets
     thrust_n: float | None = None
+    yaw_rate_rad_s: float | None = None  # K0 (counter-clockwise from above), when no yaw is given
 
 
 @dataclass(frozen=True)
@@ -305,6 +318,11 @@ class ModeMachine:
         self._last_update: float | None = None
         self._last_estimate: Estimate | None = None
         self.needs_controller_reset = False
+        self.fence_zones: tuple[Zone, ...] = ()  # the uploaded fence plan (autopilot.flight.fence)
+        self.rally_points_m: tuple[tuple[float, float, float], ...] = ()  # the uploaded rally points, K0
+        self.orbit: Orbit | None = None  # the orbit being flown (Mode.ORBIT)
+        self.target = TargetTracker()  # the follow target (FOLLOW_TARGET reports)
+        self._rtl_target = self.home_m.copy()
 
     # ------------------------------------------------------------ helpers
     def _say(self, text: str, severity: str = "INFO") -> None:
@@ -340,6 +358,10 @@ class ModeMachine:
         if self._last_estimate is None:
             return self.home_m.copy()
         return np.asarray(self._last_estimate.position_m, dtype=float).copy()
+
+    def estimated_yaw(self) -> float:
+        """The last estimated yaw (K0, rad)."""
+        return 0.0 if self._last_estimate is None else float(self._last_estimate.euler_rad[2])
 
     def _ref(self) -> np.ndarray:
         """Where the vehicle is meant to be: the carrot when it is being flown, else the estimate."""
@@ -383,13 +405,19 @@ class ModeMachine:
             return Outcome(Result.DENIED, f"{what} needs a position sensor (start with --position-sensor)")
         return None
 
-    def inside_fence(self, goal) -> bool:
-        """Whether ``goal`` (K0, m) lies inside the geofence around home."""
+    @property
+    def fence(self) -> Geofence:
+        """The geofence: GF_MAX_HOR_DIST / GF_MAX_VER_DIST and the uploaded fence plan."""
         c = self.config
-        rel = np.asarray(goal, dtype=float) - self.home_m
-        if c.geofence_radius_m > 0 and math.hypot(rel[0], rel[1]) > c.geofence_radius_m:
-            return False
-        return not (c.geofence_altitude_m > 0 and goal[2] - self.ground_z_m > c.geofence_altitude_m)
+        return Geofence(c.geofence_radius_m, c.geofence_altitude_m, self.fence_zones)
+
+    def inside_fence(self, goal) -> bool:
+        """Whether ``goal`` (K0, m) lies inside the geofence."""
+        return self.fence.contains(goal, self.home_m, self.ground_z_m)
+
+    def fence_violation(self, position_m) -> str | None:
+        """Why the vehicle at ``position_m`` is outside the fence (horizontally only with a position sensor)."""
+        return self.fence.violation(position_m, self.home_m, self.ground_z_m, horizontal=self.position_sensor)
 
     # ------------------------------------------------------------ commands
     def arm(self, preflight_problems: list[str], force: bool = False) -> Outcome:
@@ -495,6 +523,9 @@ class ModeMachine:
         p = self._carrot.position
         c = self.config
         self._rtl_phase = "climb"
+        self._rtl_target = np.array(rtl_destination(p, self.home_m, self.rally_points_m), dtype=float)
+        if not np.array_equal(self._rtl_target, self.home_m):
+            self._say("RTL: landing at the nearest rally point")
         alt = max(p[2], self.home_m[2] + c.rtl_altitude_m)
         if c.geofence_altitude_m > 0:
             alt = max(min(alt, self.ground_z_m + c.geofence_altitude_m - _FENCE_MARGIN_M), self.home_m[2] + 0.3)
@@ -523,6 +554,14 @@ class ModeMachine:
             return self.hold() if self.flying else self._set_simple(mode)
         if mode == Mode.MISSION:
             return self.start_mission()
+        if mode == Mode.ORBIT:
+            return Outcome(Result.DENIED, "Orbit mode: start it with MAV_CMD_DO_ORBIT")
+        if mode == Mode.FOLLOW:
+            if not self.flying:
+                return Outcome(Result.DENIED, "Follow target denied: not flying")
+            self._enter(Mode.FOLLOW)
+            self._hold_here()  # until the target is heard
+            return ACCEPTED
         if mode == Mode.OFFBOARD:
             if not self.offboard_active:
                 return Outcome(Result.DENIED, "Offboard denied: no setpoint stream (send setpoints first)")
@@ -571,6 +610,40 @@ class ModeMachine:
         if yaw_rad is not None:
             self._yaw_sp = float(yaw_rad)
         return ACCEPTED
+
+    def start_orbit(self, spec: OrbitSpec) -> Outcome:
+        """DO_ORBIT: fly to the circle, then round it (autopilot.flight.orbit)."""
+        if (refusal := self._check_position("Orbit")) is not None:
+            return refusal
+        if not self.flying:
+            return Outcome(Result.DENIED, "Orbit denied: not flying")
+        if (why := spec.check()) is not None:
+            return Outcome(Result.DENIED, f"Orbit denied: {why}")
+        if spec.z_m < self.ground_z_m + 0.5:
+            return Outcome(Result.DENIED, "Orbit denied: altitude below 0.5 m")
+        for k in range(8):  # the circle's compass points inside the fence
+            a = k * math.pi / 4
+            p = (spec.centre_m[0] + spec.radius_m * math.cos(a), spec.centre_m[1] + spec.radius_m * math.sin(a), spec.z_m)
+            if not self.inside_fence(p):
+                return Outcome(Result.DENIED, "Orbit denied: the circle leaves the geofence")
+        self._ensure_carrot()
+        self.orbit = Orbit(spec, self._carrot.position, self._yaw_sp)
+        self._enter(Mode.ORBIT)
+        self._set_goal(self.orbit.point())
+        return ACCEPTED
+
+    def _orbit_tick(self, pos: np.ndarray, dt: float) -> None:
+        """Approach (the carrot flies to the circle), then the carrot runs round it."""
+        o = self.orbit
+        if not o.circling:
+            if self._arrived(pos, max(0.1 * o.spec.radius_m, self.config.acceptance_radius_m)):
+                o.circling = True
+                self._say("Orbit: on the circle")
+            return
+        p, v = o.advance(dt)
+        self._carrot.position, self._carrot.velocity = p, v
+        self._set_goal(p)
+        self._yaw_sp = o.yaw(p, v, self._yaw_sp)
 
     def change_speed(self, speed_m_s: float) -> Outcome:
         """DO_CHANGE_SPEED: the horizontal speed of automatic moves until disarm or a new mission."""
@@ -656,6 +729,7 @@ class ModeMachine:
             yaw_rad=ok(target.yaw_rad),
             attitude=ok(target.attitude),
             thrust_n=None if thrust is None else max(float(thrust), 0.0),
+            yaw_rate_rad_s=ok(target.yaw_rate_rad_s),
         )
         self._offboard_time = now_s
 
@@ -775,7 +849,7 @@ class ModeMachine:
         """RTL's phases: climb, return (at altitude), descend, done (landed)."""
         if self._rtl_phase == "climb" and arrived:
             self._rtl_phase = "return"
-            self._set_goal([self.home_m[0], self.home_m[1], self._goal[2]])
+            self._set_goal([self._rtl_target[0], self._rtl_target[1], self._goal[2]])
         elif self._rtl_phase == "return" and arrived:
             self._rtl_phase = "descend"
             self._start_land()
@@ -846,6 +920,12 @@ class ModeMachine:
             self._stick_goal(dt)
         if self.mode == Mode.OFFBOARD:
             self._offboard_carrot(dt)
+        if self.mode == Mode.ORBIT:
+            self._orbit_tick(pos, dt)
+        if self.mode == Mode.FOLLOW and not self.target.lost(now_s):
+            goal, self._yaw_sp = follow_goal(self.target, c.follow, pos, self.home_m[2])
+            if self.inside_fence(goal):
+                self._set_goal(goal)
         if self.mode == Mode.TAKEOFF and self._arrived(pos, None, horizontal=False):
             self.landed_state = LandedState.IN_AIR
             self._say("Takeoff complete")
@@ -854,7 +934,7 @@ class ModeMachine:
             self._rtl_step(self._arrived(pos, None, horizontal=self._rtl_phase != "climb"))
         if self.mode == Mode.MISSION:
             self._mission_tick(est)
-        if self.mode != Mode.OFFBOARD:
+        if self.mode != Mode.OFFBOARD and not (self.mode == Mode.ORBIT and self.orbit.circling):
             self._move_carrot(dt)
         self._carrot_valid = True
         if self.mode == Mode.ALTCTL:
@@ -993,7 +1073,7 @@ class ModeMachine:
         c = self.config
         d = goal - carrot.position
         dh, dv = math.hypot(d[0], d[1]), abs(d[2])
-        vh = max(self.cruise_speed_m_s, 1e-3)
+        vh = max(c.follow.max_speed_m_s if self.mode == Mode.FOLLOW else self.cruise_speed_m_s, 1e-3)
         vv = c.land_speed_m_s if self._descending else (c.climb_speed_m_s if d[2] >= 0 else c.descent_speed_m_s)
         vv = max(vv, 1e-3)
         t_need = max(dh / vh, dv / vv)
@@ -1063,6 +1143,8 @@ class ModeMachine:
         t, carrot = self._offboard, self._carrot
         if t.yaw_rad is not None:
             self._yaw_sp = float(t.yaw_rad)
+        elif t.yaw_rate_rad_s is not None:
+            self._yaw_sp = _wrap(self._yaw_sp + t.yaw_rate_rad_s * max(dt, 0.0))
         if t.position_m is not None:
             carrot.position = np.asarray(t.position_m, dtype=float).copy()
             carrot.velocity = np.asarray(t.velocity_m_s if t.velocity_m_s is not None else (0.0, 0.0, 0.0), dtype=float)

@@ -20,6 +20,7 @@ from autopilot.control.limits import MotionLimits
 from autopilot.control.lqr import LqrWeights
 from autopilot.estimation.model import EstimatorNoise
 from autopilot.failsafes import BATTERY_ACTIONS, GEOFENCE_ACTIONS, Action, FailsafeConfig
+from autopilot.flight.follow import FollowConfig
 from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.param_meta import PARAM_META
 from autopilot.mavlink.params import ParamSpec, ParamStore
@@ -133,6 +134,15 @@ SPECS: tuple[ParamSpec, ...] = (
     _r("MPC_TILTMAX_AIR", math.degrees(_L.tilt_max_rad), 20.0, 89.0),
     _r("MPC_XY_VEL_MAX", _L.xy_speed_max_m_s, 0.5, 20.0),
     _r("MPC_Z_VEL_MAX_DN", _L.descent_max_m_s, 0.1, 4.0),
+    # --- follow target (PX4's FLW_TGT_*)
+    _r("FLW_TGT_HT", _M.follow.height_m, 8.0, 100.0),
+    _r("FLW_TGT_DST", _M.follow.distance_m, 1.0, 100.0),
+    _r("FLW_TGT_FA", math.degrees(_M.follow.angle_rad), -180.0, 180.0),
+    _r("FLW_TGT_RS", _M.follow.responsiveness, 0.0, 1.0),
+    _i("FLW_TGT_ALT_M", _M.follow.altitude_mode, 0, 2),
+    _r("FLW_TGT_MAX_VEL", _M.follow.max_speed_m_s, 0.1, 20.0),
+    # --- failure injection (PX4's)
+    _i("SYS_FAILURE_EN", 0, 0, 1),
 )
 
 
@@ -182,6 +192,8 @@ def mode_config(store: ParamStore, altitude_tilt_max_rad: float = math.inf) -> M
         geofence_radius_m=g("GF_MAX_HOR_DIST"),
         geofence_altitude_m=g("GF_MAX_VER_DIST"),
         offboard_loss_action=g("COM_OBL_RC_ACT"),
+        follow=FollowConfig(g("FLW_TGT_HT"), g("FLW_TGT_DST"), math.radians(g("FLW_TGT_FA")), g("FLW_TGT_RS"),
+                            int(g("FLW_TGT_ALT_M")), g("FLW_TGT_MAX_VEL")),  # fmt: skip
     )
 
 

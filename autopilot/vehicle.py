@@ -35,8 +35,9 @@ from pathlib import Path
 import numpy as np
 
 from autopilot import parameters as P
-from autopilot.control.limits import FeedbackRatios, limit_setpoint
 from autopilot import sticks as stick_map
+from autopilot.calibration import Calibrations
+from autopilot.control.limits import FeedbackRatios, limit_setpoint
 from autopilot.control.linearize import hover_wrench
 from autopilot.estimation.gating import FUSED
 from autopilot.failsafes import Failsafe, FailsafeInputs, FailsafeMonitor
@@ -156,6 +157,9 @@ class Autopilot:
         if options.signing_key is not None:
             self.protocol.codec.enable_signing(MessageSigning(options.signing_key, options.signing_link_id, clock))
         self.failsafes = FailsafeMonitor(P.failsafe_config(self.params), self.modes)
+        imu = self.world.sensors.imu
+        self.calibration = Calibrations(imu.calibrate_gyro, lambda: imu.calibrating, lambda: self.modes.armed)
+        self.protocol.commands.register(M.MAV_CMD_PREFLIGHT_CALIBRATION, self.calibration.handle)
         self._motion_limits = P.motion_limits(self.params)
         for t, name, value in options.faults:
             if (reason := self.params.check(name, value)) is not None:
@@ -317,7 +321,7 @@ class Autopilot:
         if self.time_s - self._last_sonar_time > 0.5:
             problems.append("ultrasonic sensor not responding")
         est = self.onboard.estimator.estimate
-        if self.time_s < _SETTLE_S or not est.std[2] <= _SETTLED_ALT_STD_M:
+        if not self.estimator_settled():
             problems.append("estimator not settled")
         x = est.x
         if max(abs(x[6]), abs(x[7])) > self.modes.config.arm_max_tilt_rad:
@@ -391,6 +395,10 @@ class Autopilot:
         self._cmd = cmd
         self._readings = self.world.advance(cmd, self.dt_s)
         self._note_readings(self._readings)
+        if self.calibration.running and self._readings is not None and self._readings.imu is not None:
+            self.calibration.note_gyro(self._readings.imu.gyro_rad_s)
+        for severity, text in self.calibration.tick(self.time_s):
+            self.protocol.announce(text, severity)
         self.time_s += self.dt_s
         self.samples += 1
         self.loop_compute_s = time.perf_counter() - t0
@@ -423,14 +431,8 @@ class Autopilot:
             fused = sum(c.get(k, 0) for c in (imu, sonar) for k in FUSED)
             self._estimator_counts = (rejected, rejected + fused)
             self._estimator_counts_at = self.time_s
-        fence = None
-        if self.modes.flying:
-            c, home = self.modes.config, self.modes.home_m
-            if c.geofence_altitude_m > 0 and x[2] - self.ground_z_m > c.geofence_altitude_m:
-                fence = "above its ceiling"
-            elif (self.options.position_sensor and c.geofence_radius_m > 0
-                  and math.hypot(x[0] - home[0], x[1] - home[1]) > c.geofence_radius_m):  # fmt: skip
-                fence = "beyond its radius"  # without a position sensor the horizontal position is not known
+        # without a position sensor the horizontal position is not known: the ceiling only
+        fence = self.modes.fence_violation(x[0:3]) if self.modes.flying else None
         return FailsafeInputs(
             time_s=self.time_s,
             link_time_s=self.time_s if link_now_s is None else link_now_s,
@@ -451,6 +453,10 @@ class Autopilot:
     def gps_fix(self) -> bool:
         """The position sensor (a GPS to MAVLink) is fitted and gave a fix within `_GPS_HEALTH_S`."""
         return self.options.position_sensor and self.time_s - self._last_fix_time <= _GPS_HEALTH_S
+
+    def estimator_settled(self) -> bool:
+        """Past the estimator's start-up transient (`_SETTLE_S`) with a certain altitude: no arming before."""
+        return self.time_s >= _SETTLE_S and self.onboard.estimator.estimate.std[2] <= _SETTLED_ALT_STD_M
 
     def position_valid(self) -> bool:
         """The horizontal position estimate is valid (as PX4's ``xy_valid``): modes needing it may fly.
@@ -505,8 +511,7 @@ class Autopilot:
     # ------------------------------------------------------------ telemetry
     def sensors_present(self) -> int:
         """SYS_STATUS present (and enabled) bits: the sensors and controllers, and the geofence when it is on."""
-        c = self.modes.config
-        fence = c.geofence_radius_m > 0 or c.geofence_altitude_m > 0
+        fence = self.modes.fence.enabled
         rc = self._rc_seen or self.protocol.counters.rc_override > 0 or self.protocol.counters.manual_control > 0
         self._rc_seen = rc
         return (_SENSORS_PRESENT | (M.MAV_SYS_STATUS_GEOFENCE if fence else 0)
@@ -543,8 +548,9 @@ class Autopilot:
             health &= ~M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
         if self.world.truth.battery_soc < self.params.get("BAT_LOW_THR"):
             health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
-        if not (self.gps_fix and self.position_valid()):
-            # failed (SIM_GPS_FAIL), silent, or the estimate not (yet) good enough: MAVSDK's is_global_position_ok
+        if not (self.gps_fix and self.position_valid() and self.estimator_settled()):
+            # failed (SIM_GPS_FAIL), silent, or the estimate not (yet) good enough: MAVSDK's is_global_position_ok,
+            # the gate of every MAVSDK example before it arms (open before the estimator settled, arming was denied)
             health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
         if self.preflight_problems():
             health &= ~M.MAV_SYS_STATUS_PREARM_CHECK

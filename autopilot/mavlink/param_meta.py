@@ -92,6 +92,13 @@ _TABLE: tuple[tuple[str, str, str], ...] = (  # name, unit, description
     ('MPC_TILTMAX_AIR', 'deg', 'maximum tilt in flight, every mode'),
     ('MPC_XY_VEL_MAX', 'm/s', 'maximum horizontal speed, every mode'),
     ('MPC_Z_VEL_MAX_DN', 'm/s', 'maximum descent speed, every mode'),
+    ('FLW_TGT_HT', 'm', 'follow target: height above home (or the target)'),
+    ('FLW_TGT_DST', 'm', 'follow target: distance from the target'),
+    ('FLW_TGT_FA', 'deg', "follow target: side, clockwise from the target's course (0 front, 90 right, 180 behind)"),
+    ('FLW_TGT_RS', '', 'follow target: smoothing (0 raw, 1 never moves)'),
+    ('FLW_TGT_ALT_M', '', 'follow target altitude: 0 above home, 2 above the target (1, terrain, is flown as 0)'),
+    ('FLW_TGT_MAX_VEL', 'm/s', 'follow target: top horizontal speed'),
+    ('SYS_FAILURE_EN', '', "1: MAV_CMD_INJECT_FAILURE sets the SIM_* faults (PX4's failure injection)"),
 )  # fmt: skip
 
 #: Name to metadata, for every parameter quadpilot's autopilot has.

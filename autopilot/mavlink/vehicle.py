@@ -60,9 +60,18 @@ import numpy as np
 from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.codec import Codec
 from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
+from autopilot.failure_injection import handle_inject_failure
+from autopilot.flight import fence, orbit, rally
 from autopilot.mavlink.ftp import FtpServer
 from autopilot.mavlink.mission_item import AMSL_FRAMES, RELATIVE_ALT_FRAMES, is_home_row
-from autopilot.mavlink.missions import MissionItem, MissionServer, basic_item_validator, land_start_seq
+from autopilot.mavlink.missions import (
+    FENCE,
+    RALLY,
+    MissionItem,
+    MissionServer,
+    basic_item_validator,
+    land_start_seq,
+)
 from autopilot.mavlink.params import ParamProtocol, ParamStore
 from autopilot.mavlink.streams import StreamScheduler
 from autopilot.mavlink.telemetry import BUILDERS, DEFAULT_RATES_HZ, VehicleSnapshot, build
@@ -99,13 +108,21 @@ CAPABILITIES = (
     | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
     | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
     | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE
+    | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY
 )
+ORBIT_STATUS_HZ = 2.0  # ORBIT_EXECUTION_STATUS while orbiting
 _SEVERITY = {"INFO": M.MAV_SEVERITY_INFO, "WARNING": M.MAV_SEVERITY_WARNING, "ERROR": M.MAV_SEVERITY_ERROR,
              "CRITICAL": M.MAV_SEVERITY_CRITICAL, "NOTICE": M.MAV_SEVERITY_NOTICE}  # fmt: skip
 #: MAV_RESULT_CANCELLED (common.xml; PX4's answer to DO_LAND_START without a landing), absent from pymavlink 2.4.50.
 MAV_RESULT_CANCELLED = getattr(M, "MAV_RESULT_CANCELLED", 6)
 _AMSL_FRAMES = AMSL_FRAMES
 _RELATIVE_FRAMES = RELATIVE_ALT_FRAMES
+#: SET_POSITION_TARGET_LOCAL_NED frames, as PX4 takes them: body frames turn with the heading; offset
+#: frames (and BODY_FRD's position) are relative to the vehicle's position.
+_BODY_FRAMES = {M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_OFFSET_NED, M.MAV_FRAME_BODY_FRD}
+_OFFSET_FRAMES = {M.MAV_FRAME_LOCAL_OFFSET_NED, M.MAV_FRAME_BODY_OFFSET_NED, M.MAV_FRAME_BODY_FRD}
+_SETPOINT_FRAMES = _BODY_FRAMES | _OFFSET_FRAMES | {M.MAV_FRAME_LOCAL_NED}
 _KIND_OF_COMMAND = {
     M.MAV_CMD_NAV_TAKEOFF: "takeoff",
     M.MAV_CMD_NAV_WAYPOINT: "waypoint",
@@ -115,6 +132,12 @@ _KIND_OF_COMMAND = {
     M.MAV_CMD_DO_CHANGE_SPEED: "speed",
     M.MAV_CMD_DO_LAND_START: "land_start",  # a marker: done as soon as it begins
 }
+
+
+def _rotate_heading(v, heading_ned_rad: float) -> tuple[float, float, float]:
+    """A forward/right/down vector to north/east/down, turned by the NED heading."""
+    c, s = math.cos(heading_ned_rad), math.sin(heading_ned_rad)
+    return (v[0] * c - v[1] * s, v[0] * s + v[1] * c, v[2])
 
 
 @dataclass
@@ -175,7 +198,10 @@ class VehicleProtocol:
         self.param_protocol = ParamProtocol(params, system_id, self.component_id)
         self.ftp = FtpServer(system_id, self.component_id)
         self.missions = MissionServer(system_id, self.component_id, item_validator=basic_item_validator,
-                                      on_new_mission=self._on_new_mission)  # fmt: skip
+                                      on_new_mission=self._on_new_mission,
+                                      plan_validators={FENCE: fence.check_fence_plan, RALLY: rally.check_rally_plan},
+                                      on_new_plan=self._on_new_plan)  # fmt: skip
+        self._orbit_status_due_s = -math.inf
         self.streams = StreamScheduler(DEFAULT_RATES_HZ)
         self.counters = InputCounters()
         self.gcs_last_heartbeat_s: float | None = None
@@ -204,6 +230,8 @@ class VehicleProtocol:
         r(M.MAV_CMD_MISSION_START, self._cmd_mission_start)
         r(M.MAV_CMD_DO_LAND_START, self._cmd_land_start)
         r(M.MAV_CMD_DO_REPOSITION, self._cmd_reposition)
+        r(M.MAV_CMD_DO_ORBIT, self._cmd_orbit)
+        r(M.MAV_CMD_INJECT_FAILURE, lambda c, t: handle_inject_failure(self.params, c))
         r(M.MAV_CMD_DO_CHANGE_SPEED, self._cmd_change_speed)
         r(M.MAV_CMD_DO_SET_MISSION_CURRENT, self._cmd_set_mission_current)
         r(M.MAV_CMD_SET_MESSAGE_INTERVAL, self.streams.handle_set_message_interval)
@@ -272,7 +300,13 @@ class VehicleProtocol:
             self._pending.extend(self.missions.set_current(seq))
         return self._result(outcome)
 
-    def _cmd_reposition(self, cmd: Command, now_s: float) -> CommandResult:
+    def _command_place(self, cmd: Command, what: str, amsl: bool = False):
+        """A command's latitude, longitude, altitude (param5-7) in K0: (x, y, z), None where not given, or a refusal.
+
+        COMMAND_INT: x/y degE7 (INT32_MAX: not given), z in its frame (relative
+        frames above home, else AMSL); COMMAND_LONG: degrees, AMSL.  ``amsl``: param7 is AMSL
+        whatever the frame says.
+        """
         if cmd.is_int:
             lat = None if cmd.x in (None, 0x7FFFFFFF) else cmd.x / 1e7
             lon = None if cmd.y in (None, 0x7FFFFFFF) else cmd.y / 1e7
@@ -282,16 +316,53 @@ class VehicleProtocol:
         x = y = z = None
         if lat is not None and lon is not None:
             if not (-90 <= lat <= 90 and -180 <= lon <= 180):
-                return CommandResult.denied(f"reposition: latitude/longitude out of range ({lat}, {lon})")
+                return CommandResult.denied(f"{what}: latitude/longitude out of range ({lat}, {lon})")
             n, e, _ = frames.geodetic_to_ned(lat, lon, 0.0, *self.origin_geodetic[:2], 0.0)
             x, y = self.origin_m[0] + n, self.origin_m[1] - e
         elif (lat is None) != (lon is None):
-            return CommandResult.denied("reposition: give both latitude and longitude, or neither")
+            return CommandResult.denied(f"{what}: give both latitude and longitude, or neither")
         if math.isfinite(cmd.param7):
-            if cmd.frame in _RELATIVE_FRAMES:
+            if cmd.frame in _RELATIVE_FRAMES and not amsl:
                 z = self.modes.home_m[2] + cmd.param7
             else:
                 z = self.origin_m[2] + (cmd.param7 - self.origin_geodetic[2])
+        return x, y, z
+
+    def _cmd_orbit(self, cmd: Command, now_s: float) -> CommandResult:
+        """DO_ORBIT: param1 radius (m, > 0 clockwise), param2 speed, param3 yaw behaviour, centre and AMSL altitude."""
+        # DO_ORBIT's param7 is AMSL (spec; PX4 reads it so): MAVSDK sends its AMSL altitude in a COMMAND_INT
+        # framed GLOBAL_RELATIVE_ALT, which taken as relative sent the vehicle 498 m up
+        place = self._command_place(cmd, "orbit", amsl=True)
+        if isinstance(place, CommandResult):
+            return place
+        here = self.modes.estimated_position()
+        current = self.modes.orbit if self.modes.mode == Mode.ORBIT else None
+        if current is not None:
+            here = np.array([*current.spec.centre_m, current.spec.z_m])
+        x, y, z = (here[i] if v is None else v for i, v in enumerate(place))
+        radius = cmd.param1 if math.isfinite(cmd.param1) else (current.signed_radius_m if current else orbit.RADIUS_MIN_M)
+        speed = cmd.param2 if math.isfinite(cmd.param2) else (current.spec.speed_m_s if current else orbit.DEFAULT_SPEED_M_S)
+        yaw_b = int(cmd.param3) if math.isfinite(cmd.param3) else orbit.DEFAULT_YAW_BEHAVIOUR
+        spec = orbit.OrbitSpec((float(x), float(y)), float(z), abs(radius), abs(speed), radius > 0, yaw_b)
+        return self._result(self.modes.start_orbit(spec))
+
+    def _orbit_status(self, now_s: float) -> list:
+        """ORBIT_EXECUTION_STATUS (as PX4 sends it while orbiting: centre degE7, AMSL altitude, signed radius)."""
+        o = self.modes.orbit
+        if self.modes.mode != Mode.ORBIT or o is None or now_s < self._orbit_status_due_s:
+            return []
+        self._orbit_status_due_s = now_s + 1.0 / ORBIT_STATUS_HZ
+        n, e = o.spec.centre_m[0] - self.origin_m[0], -(o.spec.centre_m[1] - self.origin_m[1])
+        lat, lon, _ = frames.ned_to_geodetic(n, e, 0.0, *self.origin_geodetic[:2], 0.0)
+        alt = self.origin_geodetic[2] + (o.spec.z_m - self.origin_m[2])
+        return [M.MAVLink_orbit_execution_status_message(int(now_s * 1e6), o.signed_radius_m, M.MAV_FRAME_GLOBAL,
+                                                         int(round(lat * 1e7)), int(round(lon * 1e7)), alt)]  # fmt: skip
+
+    def _cmd_reposition(self, cmd: Command, now_s: float) -> CommandResult:
+        place = self._command_place(cmd, "reposition")
+        if isinstance(place, CommandResult):
+            return place
+        x, y, z = place
         yaw = None if not math.isfinite(cmd.param4) else -math.radians(cmd.param4)  # NED heading -> K0 yaw
         if math.isfinite(cmd.param1) and cmd.param1 > 0:
             self.modes.change_speed(cmd.param1)
@@ -364,6 +435,18 @@ class VehicleProtocol:
             yaw = -math.radians(item.param4) if math.isfinite(item.param4) and kind == "waypoint" else None
             steps.append(MissionStep(item.seq, kind, target, hold, radius, None, yaw))
         return tuple(steps)
+
+    def _on_new_plan(self, mission_type: int, items) -> None:
+        """A new fence or rally plan: into K0 for the geofence and RTL."""
+        def place(item):
+            x, y, z = self._to_k0(item)
+            o = self.origin_m
+            return (o[0] if x is None else x, o[1] if y is None else y, self.modes.home_m[2] if z is None else z)
+
+        if mission_type == FENCE:
+            self.modes.fence_zones, _ = fence.zones_from_plan(items, place)
+        elif mission_type == RALLY:
+            self.modes.rally_points_m = tuple(place(i) for i in items)
 
     def _on_new_mission(self, items) -> None:
         self._steps = self.mission_steps(tuple(items))
@@ -476,29 +559,38 @@ class VehicleProtocol:
         self.gcs_last_link_s = now_s if self._link_now_s is None else self._link_now_s
 
     def _position_target(self, msg, now_s: float) -> list:
-        if msg.coordinate_frame not in (M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_LOCAL_OFFSET_NED):
-            return self._refuse_setpoint(f"frame {msg.coordinate_frame} not supported (use LOCAL_NED)")
+        frame = msg.coordinate_frame
+        if frame not in _SETPOINT_FRAMES:
+            return self._refuse_setpoint(f"frame {frame} not supported (LOCAL_NED, LOCAL_OFFSET_NED, BODY_NED, "
+                                         "BODY_OFFSET_NED, BODY_FRD)")  # fmt: skip
         mask = msg.type_mask
         pos = None if mask & 0b111 == 0b111 else (msg.x, msg.y, msg.z)
         vel = None if mask & 0b111000 == 0b111000 else (msg.vx, msg.vy, msg.vz)
         yaw = None if mask & 0x400 else msg.yaw
-        used = [v for v in (pos or ()) + (vel or ()) + ((yaw,) if yaw is not None else ())]
+        yaw_rate = None if mask & 0x800 or yaw is not None else msg.yaw_rate
+        used = [v for v in (pos or ()) + (vel or ()) + tuple(a for a in (yaw, yaw_rate) if a is not None)]
         if not all(math.isfinite(v) for v in used):
             return self._refuse_setpoint("non-finite value", bad_value=True)
         if pos is None and vel is None:
             return self._refuse_setpoint("neither position nor velocity given")
+        if frame in _BODY_FRAMES:  # PX4: rotated by the heading (yaw only), not the full attitude
+            heading_ned = -float(self.modes.estimated_yaw())
+            vel = None if vel is None else _rotate_heading(vel, heading_ned)
+            if frame != M.MAV_FRAME_BODY_NED and pos is not None:
+                pos = _rotate_heading(pos, heading_ned)
         if pos is not None and max(abs(v) for v in pos) > SETPOINT_POSITION_MAX_M:
             return self._refuse_setpoint("position out of range", bad_value=True)
         if vel is not None and max(abs(v) for v in vel) > SETPOINT_SPEED_MAX_M_S:
             return self._refuse_setpoint("velocity out of range", bad_value=True)
         self.counters.setpoints += 1
         base = self.origin_m
-        if msg.coordinate_frame == M.MAV_FRAME_LOCAL_OFFSET_NED:
+        if frame in _OFFSET_FRAMES:
             base = np.asarray(self.modes.estimated_position(), dtype=float)
         target = OffboardTarget(
             position_m=None if pos is None else tuple(base + frames.ned_to_zup(pos)),
             velocity_m_s=None if vel is None else tuple(frames.ned_to_zup(vel)),
             yaw_rad=None if yaw is None else -yaw,
+            yaw_rate_rad_s=None if yaw_rate is None else -yaw_rate,
         )
         if target.position_m is not None and not self.modes.inside_fence(target.position_m):
             return self._refuse_setpoint("outside the geofence")
@@ -518,6 +610,22 @@ class VehicleProtocol:
         thrust = max(0.0, min(1.0, msg.thrust)) * 2.0 * self.modes.hover_thrust_n
         self.counters.setpoints += 1
         self.modes.offboard_setpoint(OffboardTarget(attitude=tuple(map(float, euler)), thrust_n=thrust), now_s)
+        return []
+
+    def _follow_target(self, msg, now_s: float) -> list:
+        """FOLLOW_TARGET: the target's position (est_capabilities bit 0) and velocity (bit 1), to the tracker."""
+        if not msg.est_capabilities & 1:
+            return []
+        lat, lon, alt = msg.lat / 1e7, msg.lon / 1e7, float(msg.alt)
+        if not (-90 <= lat <= 90 and -180 <= lon <= 180 and math.isfinite(alt)):
+            self.counters.bad_values += 1
+            return []
+        n, e, _ = frames.geodetic_to_ned(lat, lon, 0.0, *self.origin_geodetic[:2], 0.0)
+        o = self.origin_m
+        position = (o[0] + n, o[1] - e, o[2] + alt - self.origin_geodetic[2])
+        vel = tuple(msg.vel) if msg.est_capabilities & 2 and all(math.isfinite(v) for v in msg.vel) else None
+        self.modes.target.report(position, None if vel is None else frames.ned_to_zup(vel), now_s,
+                                 self.modes.config.follow.responsiveness)  # fmt: skip
         return []
 
     # ------------------------------------------------------------ the core
@@ -566,6 +674,8 @@ class VehicleProtocol:
                 return self._position_target(msg, now_s)
             if kind == "SET_ATTITUDE_TARGET":
                 return self._attitude_target(msg, now_s)
+            if kind == "FOLLOW_TARGET":
+                return self._follow_target(msg, now_s)
             if kind == "SET_MODE":
                 mode = mode_from_px4(msg.custom_mode)
                 if mode is None:
@@ -641,6 +751,7 @@ class VehicleProtocol:
             if nxt is not None:
                 msgs.extend(self.missions.set_current(nxt))
         msgs.extend(self.missions.tick(now_s if link_now_s is None else link_now_s))
+        msgs.extend(self._orbit_status(now_s))
         self._update_mission_state()
         msgs.extend(self.param_protocol.pending_messages())
         due = self.streams.due(now_s)
