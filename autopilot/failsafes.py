@@ -24,14 +24,26 @@ altitude               no altitude measurement (valid ultrasonic      land (the 
                        ranging, barometer, GPS fix: each that is      the altitude meanwhile)
                        fitted) for QP_SONAR_LOSS_T in flight, or
                        the altitude estimate's sigma above 1 m
-estimator              more than QP_EST_REJ of the IMU and            land
-                       ultrasonic readings refused by the gate
-                       over QP_EST_WIN_T, or a non-finite estimate
+estimator              more than QP_EST_REJ of the readings of a      land
+                       judged group refused by the gate (test
+                       ratio above 1) over QP_EST_WIN_T, or a
+                       non-finite estimate; groups: IMU and
+                       ultrasonic together, position sensor,
+                       barometer (each that is fused)
 controller             the SDRE used a fallback gain (last good,      keep flying on it (announced)
                        then hover LQR) in the last second
 geofence               estimate outside GF_MAX_HOR_DIST (with a       GF_ACTION (return)
                        position sensor) or GF_MAX_VER_DIST
 =====================  =============================================  ==============================
+
+The estimator failsafe judges every fused measurement group as PX4's EKF2
+judges its innovation test ratios (``ESTIMATOR_STATUS``: a ratio above 1 is a
+rejected measurement): a vehicle whose attitude reference has drifted (a gyro
+bias step the IMU's own fusion follows) can fly tilted with its IMU and
+ultrasonic innovations small, while the position sensor's are refused at
+every reading as the vehicle slides away.  IMU and ultrasonic are pooled, as
+the paper's sensor set always was; each aiding group is judged on its own, so
+the 100 Hz IMU does not outvote a 20 Hz GPS.
 
 Offboard-stream loss (COM_OF_LOSS_T, COM_OBL_RC_ACT) and the RC override
 timeout (COM_RC_LOSS_T) need the mode machine's internals and live there
@@ -49,9 +61,10 @@ import types
 from collections import deque
 from dataclasses import dataclass
 
+from autopilot.estimation.gating import FUSED
 from autopilot.modes import Mode, ModeMachine
 
-__all__ = ["Action", "Failsafe", "FailsafeConfig", "FailsafeInputs", "FailsafeMonitor"]
+__all__ = ["Action", "Failsafe", "FailsafeConfig", "FailsafeInputs", "FailsafeMonitor", "estimator_judged_counts"]
 
 
 class Failsafe(enum.IntFlag):
@@ -90,7 +103,15 @@ _BIT = types.SimpleNamespace(**{f.name: int(f) for f in Failsafe})
 _SAFETY = {Mode.LAND: 3, Mode.RTL: 2, Mode.LOITER: 1}  # how safe an automatic mode is, for "never step down"
 _CONTROLLER_EPISODE_S = 1.0  # a fallback within this long counts as the same episode
 _ESTIMATOR_SAMPLE_S = 0.1  # the gate statistics are sampled this often
-_MIN_READINGS = 10  # fewer readings in the window than this: no verdict
+_MIN_READINGS = 10  # fewer readings of a judged group in the window than this: no verdict
+#: The estimator failsafe's judged groups: a name (for the announcement) and the estimator's groups it pools.
+_JUDGED_GROUPS = (("IMU and ultrasonic", ("imu", "ultrasonic")), ("position", ("position",)),
+                  ("barometer", ("barometer",)))  # fmt: skip
+#: The aiding groups are judged from this long after the vehicle starts flying: the prediction is driven by the
+#: commanded wrench while the motors spool up from rest, so at every takeoff the estimate leads the GPS and the
+#: barometer and the gate refuses them for about 1.5 s (the IMU and ultrasonic pool is judged at once, as before).
+_AIDING_SETTLE_S = 3.0
+_REFUSED = ("gate", "reset", "non_finite")  # the outcomes that count as refused (test ratio above 1, or no number)
 _ALTITUDE_STD_MAX_M = 1.0  # the altitude estimate is not valid with a larger 1-sigma error
 
 
@@ -135,9 +156,10 @@ class FailsafeInputs:
         The altitude sources fitted besides the ultrasonic ("barometer", "GPS").
     altitude_std_m : float
         The altitude estimate's 1-sigma error.
-    estimator_rejected, estimator_readings : int
-        Running counts of IMU and ultrasonic readings refused by the estimator's
-        gate (or reset after a run of refusals), and of all such readings judged.
+    estimator_counts : tuple of (str, int, int)
+        Per judged group (`estimator_judged_counts`): its name, the running
+        count of its readings refused by the estimator's gate (or reset after
+        a run of refusals), and of all its readings judged.
     estimate_finite : bool
         The state estimate is finite.
     controller_fallback : str or None
@@ -154,8 +176,7 @@ class FailsafeInputs:
     altitude_valid_s: float = -math.inf
     altitude_sources: tuple[str, ...] = ()
     altitude_std_m: float = 0.0
-    estimator_rejected: int = 0
-    estimator_readings: int = 0
+    estimator_counts: tuple[tuple[str, int, int], ...] = ()
     estimate_finite: bool = True
     controller_fallback: str | None = None
     outside_fence: str | None = None
@@ -187,7 +208,7 @@ class FailsafeMonitor:
         self._battery_critical_at: float | None = None
         self._battery_acted = False
         self._controller_last_s = -math.inf
-        self._estimator_window: deque[tuple[float, int, int]] = deque()
+        self._estimator_window: deque[tuple[float, dict[str, tuple[int, int]]]] = deque()
         self._estimator_next_s = -math.inf
         self._was_armed = False
         self._flying_since: float | None = None  # when the vehicle last lifted off (the ultrasonic may be blind below)
@@ -376,16 +397,23 @@ class FailsafeMonitor:
             return
         self._estimator_next_s = i.time_s + _ESTIMATOR_SAMPLE_S
         w = self._estimator_window
-        w.append((i.time_s, i.estimator_rejected, i.estimator_readings))
-        while len(w) > 1 and i.time_s - w[0][0] > c.estimator_window_s + 1e-9:
-            w.popleft()
+        w.append((i.time_s, {name: (rej, n) for name, rej, n in i.estimator_counts}))
+        while len(w) > 1 and i.time_s - w[1][0] >= c.estimator_window_s - 1e-9:
+            w.popleft()  # keep the newest sample at least a window old: the samples are 0.1 s plus a control period apart
         if not m.flying or i.time_s - w[0][0] < c.estimator_window_s - _ESTIMATOR_SAMPLE_S / 2:
             return
-        rejected, readings = i.estimator_rejected - w[0][1], i.estimator_readings - w[0][2]
-        if readings >= _MIN_READINGS and rejected > c.estimator_reject_fraction * readings:
-            self._raise(_BIT.ESTIMATOR, f"estimator innovations out of bounds ({100 * rejected / readings:.0f}% "
-                                            f"of readings refused over {c.estimator_window_s:g} s): landing")  # fmt: skip
-            self.act(Action.LAND, "Estimator diverged")
+        first = w[0][1]
+        for name, rej, n in i.estimator_counts:
+            if name not in first:
+                continue  # the group appeared within the window (a sensor fitted in flight)
+            if name != _JUDGED_GROUPS[0][0] and i.time_s - (self._flying_since or i.time_s) < _AIDING_SETTLE_S:
+                continue
+            rejected, readings = rej - first[name][0], n - first[name][1]
+            if readings >= _MIN_READINGS and rejected > c.estimator_reject_fraction * readings:
+                share = f"{name}: {100 * rejected / readings:.0f}% of readings refused over {c.estimator_window_s:g} s"
+                self._raise(_BIT.ESTIMATOR, f"estimator innovations out of bounds ({share}): landing")
+                self.act(Action.LAND, "Estimator diverged")
+                return
 
     def _controller(self, i: FailsafeInputs) -> None:
         if i.controller_fallback is not None:
@@ -416,3 +444,19 @@ class FailsafeMonitor:
                 self.triggered[Failsafe(flag).name] += 1  # the mode machine announced it
             elif not on:
                 self._bits &= ~flag
+
+
+def estimator_judged_counts(counters) -> tuple[tuple[str, int, int], ...]:
+    """The estimator's counters (:class:`~autopilot.estimation.gating.EstimatorCounters`) as the failsafe judges them.
+
+    One ``(name, refused, judged)`` per judged group with readings judged
+    (a group not fused, its readings ``"unused"`` or missing, has none and is
+    left out): the running counts the failsafe differences over its window.
+    """
+    out = []
+    for name, groups in _JUDGED_GROUPS:
+        refused = sum(counters[g].get(k, 0) for g in groups for k in _REFUSED)
+        fused = sum(counters[g].get(k, 0) for g in groups for k in FUSED)
+        if refused + fused:
+            out.append((name, refused, refused + fused))
+    return tuple(out)

@@ -38,8 +38,7 @@ from autopilot import parameters as P
 from autopilot.control.limits import FeedbackRatios, limit_setpoint
 from autopilot import sticks as stick_map
 from autopilot.control.linearize import hover_wrench
-from autopilot.estimation.gating import FUSED
-from autopilot.failsafes import Failsafe, FailsafeInputs, FailsafeMonitor
+from autopilot.failsafes import Failsafe, FailsafeInputs, FailsafeMonitor, estimator_judged_counts
 from autopilot.mavlink._dialect import mavlink
 from autopilot.mavlink.signing import MessageSigning
 from autopilot.mavlink.telemetry import DEFAULT_RATES_HZ, GpsReport, VehicleSnapshot
@@ -200,7 +199,7 @@ class Autopilot:
         self._cmd = np.zeros(4)
         self.radio_fields: dict = {}
         self._fallback: str | None = None  # the SDRE's fallback in the last sample, with its reason
-        self._estimator_counts = (0, 0)
+        self._estimator_counts: tuple[tuple[str, int, int], ...] = ()
         self._estimator_counts_at = -math.inf
         self._rc_seen = False
         self._link_now_s: float | None = None  # the link clock of the last receive or step (None: simulated time)
@@ -417,11 +416,7 @@ class Autopilot:
 
     def _failsafe_inputs(self, x: np.ndarray, link_now_s: float | None) -> FailsafeInputs:
         if self.time_s >= self._estimator_counts_at + _ESTIMATOR_COUNTS_S:
-            counts = self.onboard.estimator.counters
-            imu, sonar = counts["imu"], counts["ultrasonic"]
-            rejected = sum(c.get(k, 0) for c in (imu, sonar) for k in ("gate", "reset", "non_finite"))
-            fused = sum(c.get(k, 0) for c in (imu, sonar) for k in FUSED)
-            self._estimator_counts = (rejected, rejected + fused)
+            self._estimator_counts = estimator_judged_counts(self.onboard.estimator.counters)
             self._estimator_counts_at = self.time_s
         fence = None
         if self.modes.flying:
@@ -440,8 +435,7 @@ class Autopilot:
             altitude_valid_s=max(self._last_baro_time, self._last_fix_time if self.options.position_sensor else -math.inf),
             altitude_sources=self._altitude_sources,
             altitude_std_m=self._altitude_std_m(),
-            estimator_rejected=self._estimator_counts[0],
-            estimator_readings=self._estimator_counts[1],
+            estimator_counts=self._estimator_counts,
             estimate_finite=bool(np.isfinite(x).all()),
             controller_fallback=self._fallback,
             outside_fence=fence,

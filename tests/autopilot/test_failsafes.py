@@ -16,7 +16,8 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.failsafes import Failsafe
+from autopilot.failsafes import (Failsafe, FailsafeConfig, FailsafeInputs, FailsafeMonitor,
+                                 estimator_judged_counts)
 from autopilot.modes import LandedState, Mode
 from autopilot.vehicle import AutopilotOptions
 from tests.autopilot.flight import VEHICLE, Flight, M, ground_mav, rc_override
@@ -223,9 +224,6 @@ def test_ultrasonic_loss_predicts_for_a_bounded_time_then_lands(vehicle):
     assert not has_text(f, "Ultrasonic sensor back")  # it is not back
 
 
-@pytest.mark.xfail(strict=True, reason="with PX4's tilt and speed limits the vehicle no longer tumbles after the bias "
-                   "step: it flies 30-50 deg tilted while the IMU's fusion and the filter agree on level, so the "
-                   "gate-rejection failsafe never sees it (a known gap: the GPS innovations are not judged)")
 def test_estimator_divergence_after_a_gyro_bias_step_lands(vehicle):
     f = flying(vehicle, barometer=False)
     before = f.ap.world.sensors.imu.gyro_bias_rad_s
@@ -233,10 +231,46 @@ def test_estimator_divergence_after_a_gyro_bias_step_lands(vehicle):
     assert f.ap.world.sensors.imu.gyro_bias_rad_s - before == pytest.approx([0.3, 0.0, 0.0])  # FRD x = FLU x
     f.run_until(lambda: Failsafe.ESTIMATOR in f.ap.failsafes.active, 10, "estimator failsafe")
     assert f.ap.modes.mode == Mode.LAND
-    assert has_text(f, "estimator innovations out of bounds", "landing")
+    assert has_text(f, "estimator innovations out of bounds (position:", "landing")  # the IMU agrees with itself
     f.run(0.6)
     assert sys_status_flags(f) & Failsafe.ESTIMATOR and not health(f) & M.MAV_SYS_STATUS_AHRS
     f.run_until(lambda: landed_and_disarmed(f), 20, "landed")
+
+
+def feed_counts(monitor, t0: float, seconds: float, per_s: dict[str, tuple[int, int]], dt_s: float = 0.102,
+                since_s: float = 0.0) -> None:
+    """Feed ``monitor`` estimator counts growing by ``per_s[name] = (refused, judged)`` a second from ``t0``, one
+    input per ``dt_s`` (the vehicle samples the counters every 0.1 s plus a control period), ``since_s`` to ``seconds``."""
+    for k in range(math.ceil(since_s / dt_s), int(seconds / dt_s) + 1):
+        t = t0 + k * dt_s
+        counts = tuple((name, round(r * (t - t0)), round(n * (t - t0))) for name, (r, n) in per_s.items())
+        monitor.update(FailsafeInputs(time_s=t, link_time_s=t, ultrasonic_valid_s=t, estimator_counts=counts))
+
+
+def test_estimator_failsafe_judges_each_fused_group_and_pools_imu_with_ultrasonic(vehicle):
+    f = flying(vehicle)
+    t0 = f.ap.time_s
+    # the paper's sensors, as before: every ultrasonic reading refused is 20 of 120 readings, no verdict
+    quiet = FailsafeMonitor(FailsafeConfig(), f.ap.modes)
+    feed_counts(quiet, t0, 3.0, {"IMU and ultrasonic": (20, 120)})
+    assert Failsafe.ESTIMATOR not in quiet.active and f.ap.modes.mode == Mode.LOITER
+    # the position sensor refused at 18 of its 20 readings a second while the IMU passes: judged on its own
+    m = FailsafeMonitor(FailsafeConfig(), f.ap.modes)
+    refusing = {"IMU and ultrasonic": (5, 120), "position": (18, 20)}
+    feed_counts(m, t0, 2.9, refusing)  # not in the first 3 s of flight: every takeoff's spool-up refuses the GPS
+    assert Failsafe.ESTIMATOR not in m.active
+    feed_counts(m, t0, 3.5, refusing, since_s=2.9)
+    assert Failsafe.ESTIMATOR in m.active and f.ap.modes.mode == Mode.LAND
+    assert any("estimator innovations out of bounds (position: 9" in t for _, t in f.ap.modes.events)
+
+
+def test_estimator_failsafe_window_holds_with_samples_a_control_period_late(vehicle):
+    # samples 0.102 s apart used to leave a window of 0.92 s, short of the 0.95 s a verdict needed: never a verdict
+    f = flying(vehicle)
+    m = FailsafeMonitor(FailsafeConfig(), f.ap.modes)
+    feed_counts(m, f.ap.time_s, 1.5, {"IMU and ultrasonic": (70, 120)})
+    assert Failsafe.ESTIMATOR in m.active and f.ap.modes.mode == Mode.LAND
+    assert estimator_judged_counts(f.ap.onboard.estimator.counters)[0][0] == "IMU and ultrasonic"
 
 
 def test_non_finite_estimate_lands_at_once(vehicle):
