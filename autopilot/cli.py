@@ -21,6 +21,7 @@ from pathlib import Path
 from autopilot.argtypes import (
     Parser,
     creatable_dir,
+    flight_log_file,
     finite_float,
     int_in_range,
     non_negative_float,
@@ -156,7 +157,8 @@ def build_quad_sim_parser() -> argparse.ArgumentParser:
     fly.add_argument("--tosses", type=non_negative_float, default=0.0, metavar="PER_S", help="random tosses per second")
     fly.add_argument("--wind", type=finite_float, default=0.0, metavar="M_S", help="mean wind from the south, m/s")
     fly.add_argument("--seed", type=int_in_range(0), default=0, help="random seed, >= 0 (default 0)")
-    fly.add_argument("--log", type=writable_file, metavar="FILE.csv", help="flight log at the control rate")
+    fly.add_argument("--log", type=flight_log_file, metavar="FILE.parquet|FILE.csv",
+                     help="flight log at the control rate (quad-autopilot's columns: NED, units in the names)")
     fly.add_argument("--json", action="store_true", help="print one JSON object")
     fly.set_defaults(func=cmd_fly)
     return parser

@@ -399,7 +399,7 @@ class FailsafeMonitor:
         w = self._estimator_window
         w.append((i.time_s, {name: (rej, n) for name, rej, n in i.estimator_counts}))
         while len(w) > 1 and i.time_s - w[1][0] >= c.estimator_window_s - 1e-9:
-            w.popleft()  # keep the newest sample at least a window old: the samples are 0.1 s plus a control period apart
+            w.popleft()  # the newest sample at least a window old (samples are 0.1 s plus a control period apart)
         if not m.flying or i.time_s - w[0][0] < c.estimator_window_s - _ESTIMATOR_SAMPLE_S / 2:
             return
         first = w[0][1]

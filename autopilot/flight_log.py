@@ -3,7 +3,10 @@
 Columns (:func:`columns`): time; mode, armed, controller, mission item; the
 true and the estimated state; the setpoint; the latest sensor readings (IMU,
 ultrasonic, position sensor: held until the next sample); rotor commands;
-battery; timing.  Frames: positions are local NED metres from the same origin
+battery; timing (controller, estimator, whole loop) and the SDRE's fallback.
+``quad-autopilot --log-dir`` (:meth:`FlightLog.write`) and ``quad-sim fly
+--log`` (:meth:`FlightLog.write_row`) write these same columns; what a flight
+does not have is NaN.  Frames: positions are local NED metres from the same origin
 as LOCAL_POSITION_NED (the CG resting at the start), velocities NED, Euler
 angles ZYX NED/FRD, body vectors (rates, IMU) FRD.  The paper's z-up frames
 are converted in :mod:`sim.frames` only.
@@ -36,6 +39,14 @@ import pyarrow.parquet as pq
 from sim import frames
 
 FORMATS = ("parquet", "csv")
+
+
+def format_of(path) -> str:
+    """The log format a file name asks for by its suffix (``.parquet`` or ``.csv``)."""
+    suffix = Path(path).suffix.lower().lstrip(".")
+    if suffix not in FORMATS:
+        raise ValueError(f"log file: must end in .parquet or .csv, got {str(path)!r}")
+    return suffix
 _NED = ("north", "east", "down")
 _FRD = ("x_frd", "y_frd", "z_frd")
 
@@ -53,17 +64,18 @@ FLOAT_COLUMNS = (
     + [f"imu_accel_{a}_m_s2" for a in _FRD] + [f"imu_gyro_{a}_rad_s" for a in _FRD]
     + [f"imu_mag_{a}_t" for a in _FRD] + ["sonar_range_m"] + [f"possensor_{a}_m" for a in _NED]
     + [f"rotor{i}_cmd_rad_s" for i in range(1, 5)]
-    + ["battery_v", "battery_a", "controller_us", "loop_us"]
+    + ["battery_v", "battery_a", "controller_us", "estimator_us", "loop_us"]
 )  # fmt: skip
 _INT_COLUMNS = ("armed", "mission_seq", "deadline_misses")
-_STR_COLUMNS = ("mode", "sp_mode", "controller")
+_STR_COLUMNS = ("mode", "sp_mode", "controller", "fallback")
 _N_RAW = 1 + len(FLOAT_COLUMNS) + len(_INT_COLUMNS)
 _I = {name: 1 + i for i, name in enumerate((*FLOAT_COLUMNS, *_INT_COLUMNS))}  # raw buffer index
 
 
 def columns() -> list[str]:
     """Every column, in the file's order."""
-    return ["time_s", "mode", "armed", "controller", "mission_seq", "sp_mode", *FLOAT_COLUMNS, "deadline_misses"]
+    return ["time_s", "mode", "armed", "controller", "mission_seq", "sp_mode", *FLOAT_COLUMNS, "deadline_misses",
+            "fallback"]
 
 
 def _span(first: str, n: int) -> slice:
@@ -109,42 +121,55 @@ class FlightLog:
     def _new_chunk(self) -> None:
         self._raw = np.full((64, _N_RAW), np.nan)
         self._n = 0
-        self._strings: list[tuple[str, str, str]] = []
+        self._strings: list[tuple[str, str, str, str]] = []
 
     # ------------------------------------------------------------ the loop's side (cheap)
     def write(self, ap) -> None:
         """Buffer one row of the autopilot's state after its last sample."""
+        out, stats, truth, sp = ap.onboard.last_output, ap.onboard.last_stats, ap.world.truth, ap.setpoint
+        fix = ap._last_fix
+        self.write_row(ap.time_s, truth.euler_state(), ap.onboard.last_x_hat, sp, ap._cmd,
+                       mode=ap.modes.mode.value, armed=ap.modes.armed, controller=ap.onboard.label,
+                       mission_seq=ap.protocol.missions.current_seq, deadline_misses=ap.deadline_misses,
+                       imu=ap._last_imu, sonar=ap._last_sonar, fix_position_m=None if fix is None else fix.position_m,
+                       battery=(truth.battery_voltage_v, truth.battery_current_a),
+                       controller_s=0.0 if out is None else out.compute_time_s, estimator_s=stats.estimator_s,
+                       loop_s=ap.loop_compute_s, fallback="" if out is None else out.fallback or "")  # fmt: skip
+
+    def write_row(self, time_s: float, true_x, est_x, sp, rotor_cmd_rad_s, *, mode: str, armed: bool,
+                  controller: str, mission_seq: int = -1, deadline_misses: int = 0, imu=None, sonar=None,
+                  fix_position_m=None, battery=(np.nan, np.nan), controller_s: float = np.nan,
+                  estimator_s: float = np.nan, loop_s: float = np.nan, fallback: str = "") -> None:
+        """Buffer one row: the true and estimated states (12, K0 z-up / FLU) and setpoint, the rest as known.
+
+        What a flight does not have (a headless flight has no sensors logged,
+        no battery, no mission) is left NaN, so every flight writes the same
+        columns.
+        """
         if self._n == len(self._raw):
             self._raw = np.concatenate([self._raw, np.full_like(self._raw, np.nan)])
         row = self._raw[self._n]
         self._n += 1
-        row[0] = ap.time_s
-        row[_span("true_north_m", 12)] = ap.world.truth.euler_state()
-        row[_span("est_north_m", 12)] = ap.onboard.last_x_hat
-        sp = ap.setpoint
+        row[0] = time_s
+        row[_span("true_north_m", 12)] = true_x
+        row[_span("est_north_m", 12)] = est_x
         if sp is not None:
             row[_span("sp_north_m", 3)] = sp.position_m
             row[_span("sp_yaw_rad", 3)] = (sp.yaw_rad, sp.roll_rad, sp.pitch_rad)
             row[_I["sp_thrust_n"]] = np.nan if sp.thrust_n is None else sp.thrust_n
         else:
             row[_span("sp_north_m", 7)] = np.nan
-        imu = ap._last_imu
         if imu is not None:
             row[_span("imu_accel_x_frd_m_s2", 3)] = imu.accel_m_s2
             row[_span("imu_gyro_x_frd_rad_s", 3)] = imu.gyro_rad_s
             row[_span("imu_mag_x_frd_t", 3)] = imu.mag_t
-        sonar = ap._last_sonar
         row[_I["sonar_range_m"]] = np.nan if sonar is None or sonar.range_m is None else sonar.range_m
-        fix = ap._last_fix
-        if fix is not None:
-            row[_span("possensor_north_m", 3)] = fix.position_m
-        row[_span("rotor1_cmd_rad_s", 4)] = ap._cmd
-        truth = ap.world.truth
-        out = ap.onboard.last_output
-        row[_span("battery_v", 4)] = (truth.battery_voltage_v, truth.battery_current_a,
-                                      0.0 if out is None else out.compute_time_s * 1e6, ap.loop_compute_s * 1e6)  # fmt: skip
-        row[_span("armed", 3)] = (ap.modes.armed, ap.protocol.missions.current_seq, ap.deadline_misses)
-        self._strings.append((ap.modes.mode.value, "idle" if sp is None else sp.mode, ap.onboard.label))
+        if fix_position_m is not None:
+            row[_span("possensor_north_m", 3)] = fix_position_m
+        row[_span("rotor1_cmd_rad_s", 4)] = rotor_cmd_rad_s
+        row[_span("battery_v", 5)] = (*battery, controller_s * 1e6, estimator_s * 1e6, loop_s * 1e6)
+        row[_span("armed", 3)] = (armed, mission_seq, deadline_misses)
+        self._strings.append((mode, "idle" if sp is None else sp.mode, controller, fallback))
 
     def maybe_flush(self, now_s: float) -> None:
         """Hand the rows buffered so far to the writer when ``flush_interval_s`` has passed since the last time."""
@@ -197,7 +222,7 @@ class FlightLog:
         for first in ("imu_accel_x_frd_m_s2", "imu_gyro_x_frd_rad_s", "imu_mag_x_frd_t"):
             conv(first, frames.flu_to_frd)
         conv("possensor_north_m", frames.zup_to_ned, origin=True)
-        mode, sp_mode, controller = zip(*strings, strict=True)
+        mode, sp_mode, controller, fallback = zip(*strings, strict=True)
         data = {
             "time_s": pa.array(raw[:, 0]),
             "mode": pa.array(mode).dictionary_encode(),
@@ -209,6 +234,7 @@ class FlightLog:
         for name, i in j.items():
             data[name] = pa.array(ned[:, i].astype(np.float32))
         data["deadline_misses"] = pa.array(raw[:, _I["deadline_misses"]].astype(np.int64))
+        data["fallback"] = pa.array(fallback).dictionary_encode()  # the SDRE's fallback gain this sample, or ""
         return pa.table(data)
 
     def _write_chunk(self, raw: np.ndarray, strings) -> None:

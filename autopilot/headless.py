@@ -20,15 +20,16 @@ first time from which the criterion holds to the end.
 
 from __future__ import annotations
 
-import csv
 import math
 import time
 from dataclasses import asdict, dataclass, field
+from pathlib import Path
 
 import numpy as np
 
 from autopilot.control.interface import FLIGHT_CONTROLLERS, Setpoint
 from autopilot.control.riccati import solve_care_scipy
+from autopilot.flight_log import FlightLog, format_of
 from autopilot.onboard import Onboard
 from sim.environment import Toss
 from sim.params import Vehicle
@@ -137,16 +138,6 @@ class FlightTrace:
     estimator_s: np.ndarray
 
 
-LOG_COLUMNS = (
-    ["time_s"]
-    + [f"true_{n}" for n in ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r")]
-    + [f"est_{n}" for n in ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r")]
-    + ["sp_x", "sp_y", "sp_z", "sp_yaw"]
-    + [f"rotor{i}_cmd_rad_s" for i in range(1, 5)]
-    + ["controller_us", "estimator_us", "fallback"]
-)
-
-
 def fly(case: FlightCase, vehicle: Vehicle, log_path=None) -> FlightResult:
     """Fly ``case`` on ``vehicle`` (the onboard model is the same vehicle) and judge it."""
     return fly_with(case, _plant_vehicle(case, vehicle), vehicle, log_path)
@@ -221,12 +212,9 @@ def _fly(case, plant_vehicle, model_vehicle, log_path) -> tuple[FlightResult, Fl
     touched = False
     cmd = np.asarray(truth0.rotor_speed_rad_s, dtype=float)
     readings = None
-    writer = None
-    log_file = open(log_path, "w", newline="") if log_path else None  # noqa: SIM115 - closed below
+    log = FlightLog(Path(log_path), format_of(log_path)) if log_path else None  # the quad-autopilot log's columns
+    imu = sonar = fix = None  # the latest readings, held between arrivals as quad-autopilot's log holds them
     try:
-        if log_file:
-            writer = csv.writer(log_file)
-            writer.writerow(LOG_COLUMNS)
         plant = world.plant
         ground_z = plant_vehicle.airframe.landing_gear_height_m + 1e-6
         truth_estimator = onboard.estimator_name == "truth"
@@ -247,14 +235,20 @@ def _fly(case, plant_vehicle, model_vehicle, log_path) -> tuple[FlightResult, Fl
             stats = onboard.last_stats
             ctrl_s[k] = stats.controller_s
             est_s[k] = stats.estimator_s
-            if writer:
-                writer.writerow([f"{times[k]:.6f}", *(f"{v:.6g}" for v in true_x[k]), *(f"{v:.6g}" for v in est_x[k]),
-                                 *setpoint.position_m, setpoint.yaw_rad, *(f"{v:.3f}" for v in cmd),
-                                 f"{ctrl_s[k] * 1e6:.1f}", f"{est_s[k] * 1e6:.1f}", out.fallback or ""])  # fmt: skip
+            if log is not None:
+                imu = imu if readings.imu is None else readings.imu
+                sonar = sonar if readings.ultrasonic is None else readings.ultrasonic
+                fix = fix if readings.position is None else readings.position
+                log.write_row(times[k], true_x[k], est_x[k], setpoint, cmd, mode="headless", armed=True,
+                              controller=onboard.label, imu=imu, sonar=sonar,
+                              fix_position_m=None if fix is None else fix.position_m,
+                              controller_s=ctrl_s[k], estimator_s=est_s[k], loop_s=ctrl_s[k] + est_s[k],
+                              fallback=out.fallback or "")  # fmt: skip
+                log.maybe_flush(time.perf_counter())
         wall = time.perf_counter() - wall0
     finally:
-        if log_file:
-            log_file.close()
+        if log is not None:
+            log.close()
     result = _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall)
     return result, FlightTrace(times, true_x, est_x, ctrl_s, est_s)
 

@@ -76,7 +76,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (  # name, unit, description
     ('GF_ACTION', '', 'geofence breach: 0 none, 1 warning, 2 hold, 3 return, 5 land'),
     ('COM_OBL_RC_ACT', '', 'offboard loss: 0 position hold, 1 altitude hold, 3 return, 4 land, 5 hold'),
     ('QP_SONAR_LOSS_T', 's', 'no ultrasonic ranging this long: land'),
-    ('QP_EST_REJ', '', 'estimator failsafe (land): fraction of IMU/ultrasonic readings gated out (1: off)'),
+    ('QP_EST_REJ', '', 'estimator failsafe (land): fraction of the readings of any fused group gated out (1: off)'),
     ('QP_EST_WIN_T', 's', 'estimator failsafe: over this window'),
     ('SIM_NOISE_SCALE', '', "every sensor's white noise times this"),
     ('SIM_GYR_BIAS_X', 'rad/s', 'gyro bias added, body FRD x (a step when changed)'),

@@ -239,8 +239,11 @@ def test_estimator_divergence_after_a_gyro_bias_step_lands(vehicle):
 
 def feed_counts(monitor, t0: float, seconds: float, per_s: dict[str, tuple[int, int]], dt_s: float = 0.102,
                 since_s: float = 0.0) -> None:
-    """Feed ``monitor`` estimator counts growing by ``per_s[name] = (refused, judged)`` a second from ``t0``, one
-    input per ``dt_s`` (the vehicle samples the counters every 0.1 s plus a control period), ``since_s`` to ``seconds``."""
+    """Feed ``monitor`` estimator counts growing by ``per_s[name] = (refused, judged)`` a second from ``t0``.
+
+    One input per ``dt_s`` (the vehicle samples the counters every 0.1 s plus a
+    control period), from ``since_s`` to ``seconds`` after ``t0``.
+    """
     for k in range(math.ceil(since_s / dt_s), int(seconds / dt_s) + 1):
         t = t0 + k * dt_s
         counts = tuple((name, round(r * (t - t0)), round(n * (t - t0))) for name, (r, n) in per_s.items())

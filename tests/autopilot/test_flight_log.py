@@ -18,7 +18,7 @@ from autopilot.vehicle import AutopilotOptions
 from tests.autopilot.flight import Flight
 
 ROOT = Path(__file__).resolve().parents[2]
-CATEGORICAL = {"mode", "armed", "controller", "mission_seq", "sp_mode", "deadline_misses"}
+CATEGORICAL = {"mode", "armed", "controller", "mission_seq", "sp_mode", "fallback", "deadline_misses"}
 UNIT = re.compile(r"_(s|m|m_s|rad|rad_s|m_s2|t|n|v|a|us)$")
 
 
