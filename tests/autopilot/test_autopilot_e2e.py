@@ -17,7 +17,6 @@ Every wait is bounded in wall-clock seconds; the fixtures kill what they start.
 
 from __future__ import annotations
 
-import csv
 import math
 import os
 import signal
@@ -29,6 +28,7 @@ from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")  # before pymavlink's first import
 
+import pyarrow.parquet as pq  # noqa: E402
 import pytest  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
@@ -569,8 +569,8 @@ def test_sigterm_shuts_down_cleanly_and_logs_are_readable(ap):
     ap.proc.send_signal(signal.SIGTERM)
     assert ap.proc.wait(15) == 0, ap.stderr()
     tlogs = list(ap.log_dir.glob("*.tlog"))
-    csvs = list(ap.log_dir.glob("*.csv"))
-    assert len(tlogs) == 1 and len(csvs) == 1, list(ap.log_dir.iterdir())
+    logs = list(ap.log_dir.glob("*.parquet"))  # the flight log, merged from its parts at a clean stop
+    assert len(tlogs) == 1 and len(logs) == 1, list(ap.log_dir.iterdir())
 
     out = subprocess.run(venv_script("mavlogdump.py") + ["--types", "HEARTBEAT,COMMAND_ACK", str(tlogs[0])],
                          capture_output=True, text=True, timeout=60, env=dict(os.environ, MAVLINK20="1"))  # fmt: skip
@@ -590,12 +590,12 @@ def test_sigterm_shuts_down_cleanly_and_logs_are_readable(ap):
     gaps = sorted(b - a for a, b in zip(stamps, stamps[1:], strict=False))
     assert gaps[len(gaps) // 2] == pytest.approx(1.0, abs=0.1), gaps[len(gaps) // 2]
 
-    with open(csvs[0], newline="") as f:
-        rows = list(csv.DictReader(f))
-    assert len(rows) > 1000
-    assert {"time_s", "mode", "armed", "true_z", "est_z"} <= set(rows[0])
-    assert any(r["armed"] == "1" for r in rows) and rows[-1]["armed"] == "0"
-    assert float(rows[-1]["time_s"]) > float(rows[0]["time_s"])
+    table = pq.read_table(logs[0])
+    assert table.num_rows > 1000
+    assert {"time_s", "mode", "armed", "true_down_m", "est_down_m"} <= set(table.column_names)
+    armed, time_s = table.column("armed").to_pylist(), table.column("time_s").to_pylist()
+    assert any(armed) and not armed[-1]
+    assert time_s[-1] > time_s[0]
 
 
 # ---------------------------------------------------------------------- no position sensor, lossy radio
