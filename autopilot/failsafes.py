@@ -105,12 +105,11 @@ _CONTROLLER_EPISODE_S = 1.0  # a fallback within this long counts as the same ep
 _ESTIMATOR_SAMPLE_S = 0.1  # the gate statistics are sampled this often
 _MIN_READINGS = 10  # fewer readings of a judged group in the window than this: no verdict
 #: The estimator failsafe's judged groups: a name (for the announcement) and the estimator's groups it pools.
-_JUDGED_GROUPS = (("IMU and ultrasonic", ("imu", "ultrasonic")), ("position", ("position",)),
-                  ("barometer", ("barometer",)))  # fmt: skip
-#: The aiding groups are judged from this long after the vehicle starts flying: the prediction is driven by the
-#: commanded wrench while the motors spool up from rest, so at every takeoff the estimate leads the GPS and the
-#: barometer and the gate refuses them for about 1.5 s (the IMU and ultrasonic pool is judged at once, as before).
-_AIDING_SETTLE_S = 3.0
+#: The aiding groups (position, barometer) are not judged yet: the hover-model prediction leads a 20 Hz GPS in
+#: a hard manoeuvre (95 % of its readings refused over 1 s on the return leg of a 10 m offboard step, which
+#: flies on), so judging them landed sound flights; a diverged attitude shows there too (the gyro-bias test).
+_JUDGED_GROUPS = (("IMU and ultrasonic", ("imu", "ultrasonic")),)
+_JUDGED_NAMES = frozenset(name for name, _ in _JUDGED_GROUPS)
 _REFUSED = ("gate", "reset", "non_finite")  # the outcomes that count as refused (test ratio above 1, or no number)
 _ALTITUDE_STD_MAX_M = 1.0  # the altitude estimate is not valid with a larger 1-sigma error
 
@@ -404,10 +403,8 @@ class FailsafeMonitor:
             return
         first = w[0][1]
         for name, rej, n in i.estimator_counts:
-            if name not in first:
-                continue  # the group appeared within the window (a sensor fitted in flight)
-            if name != _JUDGED_GROUPS[0][0] and i.time_s - (self._flying_since or i.time_s) < _AIDING_SETTLE_S:
-                continue
+            if name not in first or name not in _JUDGED_NAMES:
+                continue  # the group appeared within the window (a sensor fitted in flight), or is not judged
             rejected, readings = rej - first[name][0], n - first[name][1]
             if readings >= _MIN_READINGS and rejected > c.estimator_reject_fraction * readings:
                 share = f"{name}: {100 * rejected / readings:.0f}% of readings refused over {c.estimator_window_s:g} s"

@@ -359,7 +359,7 @@ def test_parameter_download_complete_and_stable(ap):
     assert "MIS_TAKEOFF_ALT" in names and "QP_CTRL" in names
     by_name = {name: value for name, _, value in first.values()}
     assert by_name["MIS_TAKEOFF_ALT"] == pytest.approx(2.5)
-    assert by_name["QP_CTRL"] == 0 and by_name["MAV_GCS_SYSID"] == 255  # integers decoded bytewise
+    assert by_name["QP_CTRL"] == 0 and by_name["GF_ACTION"] == 3  # integers decoded bytewise
     second = gcs.download_params()
     assert [second[i][0] for i in range(n)] == names  # stable indices
     # read by index
@@ -566,6 +566,7 @@ def test_flight_takeoff_switch_offboard_land_disarm(ap):
 def test_sigterm_shuts_down_cleanly_and_logs_are_readable(ap):
     gcs = ap.gcs
     gcs.wait("HEARTBEAT", timeout=10)  # running (the signal handler is installed)
+    gcs.wait_sim(max(0.0, 11.0 - gcs.sim_s), timeout=60)  # ten vehicle heartbeats in the tlog, whatever ran before
     ap.proc.send_signal(signal.SIGTERM)
     assert ap.proc.wait(15) == 0, ap.stderr()
     tlogs = list(ap.log_dir.glob("*.tlog"))
