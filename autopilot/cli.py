@@ -104,7 +104,7 @@ def cmd_fly(args) -> int:
 
 def _print_flight(r) -> None:
     c = r.case
-    est = c["estimator"] or ("kalman" if c["controller"] == "lqg" else "truth")
+    est = c["estimator"] or ("kalman" if c["controller"].removesuffix("-tc") == "lqg" else "truth")
     print(f"{c['controller'].upper()} ({est} estimate), start roll {c['roll0_deg']:g} deg pitch {c['pitch0_deg']:g} deg "
           f"yaw {c['yaw0_deg']:g} deg at {c['alt0_m']:g} m, {c['duration_s']:g} s at {c['control_rate_hz']:g} Hz")  # fmt: skip
     verdict = "RECOVERED" if r.recovered else "NOT RECOVERED"
@@ -142,7 +142,7 @@ def build_quad_sim_parser() -> argparse.ArgumentParser:
                      help="lqr/lqg (-tc: collective divided by cos(roll) cos(pitch), as the SDRE's), sdre, or se3 "
                           "(geometric, Lee et al. 2010)")  # fmt: skip
     fly.add_argument("--estimator", choices=("truth", "kalman", "ekf"), default=None,
-                     help="default: kalman for lqg, truth for lqr, sdre and se3; ekf: kalman with the nonlinear thrust projection")  # fmt: skip
+                     help="default: kalman for lqg and lqg-tc, truth for lqr, lqr-tc, sdre and se3; ekf: kalman with the nonlinear thrust projection")  # fmt: skip
     fly.add_argument("--roll0", type=finite_float, default=0.0, metavar="DEG", help="initial roll, deg")
     fly.add_argument("--pitch0", type=finite_float, default=0.0, metavar="DEG", help="initial pitch, deg")
     fly.add_argument("--yaw0", type=finite_float, default=0.0, metavar="DEG", help="initial yaw, deg")
