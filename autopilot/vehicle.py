@@ -529,6 +529,8 @@ class Autopilot:
             health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
         if health & M.MAV_SYS_STATUS_GEOFENCE and not self.modes.inside_fence(self.onboard.estimator.estimate.x[0:3]):
             health &= ~M.MAV_SYS_STATUS_GEOFENCE  # breached (clients read a clear health bit as a breach)
+        elif not self.modes.fence.enabled:
+            health |= M.MAV_SYS_STATUS_GEOFENCE  # no fence: not present, and not a breach (MAVProxy reads health alone)
         if self.time_s - self._last_imu_time > 0.1:
             health &= ~(M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                         | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_AHRS)  # fmt: skip

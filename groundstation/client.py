@@ -363,8 +363,12 @@ class VehicleClient:
         self._loop = asyncio.get_running_loop()
         self._link = Link([self.url], on_receive=self._on_datagram)
         await self._link.open()
-        self._sender = RepeatSender(self.core, self._link.endpoints[0].fileno(), clock=self._loop.time)
-        self._sender.start()
+        endpoint = self._link.endpoints[0]
+        if hasattr(endpoint, "fileno"):  # a datagram socket: the repeats go out from a thread of their own
+            self._sender = RepeatSender(self.core, endpoint.fileno(), clock=self._loop.time)
+            self._sender.start()
+        # on a TCP stream the repeats stay with the ticker (core.tick sends them when no thread does): a second
+        # writer would interleave bytes of two frames
         self._ticker = self._loop.create_task(self._tick_forever(), name=f"VehicleClient tick {self.url}")
 
     async def wait_heartbeat(self, timeout_s: float = 10.0) -> None:

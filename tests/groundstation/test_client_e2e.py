@@ -46,7 +46,9 @@ def free_udp_port() -> int:
 def autopilot(tmp_path_factory):
     workdir = tmp_path_factory.mktemp("client-e2e")
     test_port, tool_port = free_udp_port(), free_udp_port()
+    # a 50 m fence (PX4's is off by default): the fence tests judge missions against one
     ap = AutopilotSubprocess(workdir, test_port, "--position-sensor", "--mavlink", f"udpout:127.0.0.1:{tool_port}",
+                             "--fault", "GF_MAX_HOR_DIST=50@0", "--fault", "GF_MAX_VER_DIST=30@0",
                              speedup=SPEEDUP)  # fmt: skip
     ap.test_url = f"udpin:127.0.0.1:{test_port}"
     ap.tool_url = f"udpin:127.0.0.1:{tool_port}"
@@ -273,7 +275,7 @@ def test_quad_mission_run_reaches_every_item(autopilot):
 
 
 def test_a_mission_beyond_the_vehicles_geofence_is_refused_as_px4_does(autopilot, tmp_path, capsys):
-    """GF_MAX_HOR_DIST 50 m (the default), GF_ACTION 3: a waypoint 80 m out is not uploaded (exit 1, says why)."""
+    """GF_MAX_HOR_DIST 50 m (set by the fixture), GF_ACTION 3: a waypoint 80 m out is not uploaded (exit 1, says why)."""
     out = Mission((MissionItem(M.MAV_CMD_NAV_TAKEOFF, M.MAV_FRAME_LOCAL_NED, 0, 0, 0, math.nan, 0, 0, -2),
                    MissionItem(M.MAV_CMD_NAV_WAYPOINT, M.MAV_FRAME_LOCAL_NED, 0, 0, 0, math.nan, 80.0, 0, -2)))  # fmt: skip
     path = tmp_path / "far.plan"
