@@ -336,7 +336,7 @@ def test_examples_run(autopilot, script, args):
         assert [i["seq"] for i in out] == list(range(6))
     else:
         # the take-off at MPC_Z_VEL_MAX_UP (3 m/s) overshoots by up to 0.5 m before it settles (README, motion limits)
-    assert abs(out["altitude_estimate_m"] - 1.5) < 0.3 and out["estimate_minus_truth_max_m"] < 0.3
+        assert abs(out["altitude_estimate_m"] - 1.5) < 0.3 and out["estimate_minus_truth_max_m"] < 0.3
 
 
 async def test_offboard_goto_hold_and_rc_override_flight(autopilot):
