@@ -157,6 +157,7 @@ class ModeConfig:
     takeoff_altitude_m: float = 2.5  # MIS_TAKEOFF_ALT
     cruise_speed_m_s: float = 2.0  # MPC_XY_CRUISE
     climb_speed_m_s: float = 3.0  # MPC_Z_VEL_MAX_UP (PX4's default)
+    takeoff_speed_m_s: float = 1.5  # MPC_TKO_SPEED (PX4's default): the take-off's climb
     descent_speed_m_s: float = 1.5  # MPC_Z_VEL_MAX_DN (PX4's default)
     land_speed_m_s: float = 0.5  # MPC_LAND_SPEED
     rtl_altitude_m: float = 5.0  # RTL_RETURN_ALT
@@ -1074,7 +1075,8 @@ class ModeMachine:
         d = goal - carrot.position
         dh, dv = math.hypot(d[0], d[1]), abs(d[2])
         vh = max(c.follow.max_speed_m_s if self.mode == Mode.FOLLOW else self.cruise_speed_m_s, 1e-3)
-        vv = c.land_speed_m_s if self._descending else (c.climb_speed_m_s if d[2] >= 0 else c.descent_speed_m_s)
+        climb = min(c.takeoff_speed_m_s, c.climb_speed_m_s) if self.mode == Mode.TAKEOFF else c.climb_speed_m_s
+        vv = c.land_speed_m_s if self._descending else (climb if d[2] >= 0 else c.descent_speed_m_s)
         vv = max(vv, 1e-3)
         t_need = max(dh / vh, dv / vv)
         if t_need <= dt:

@@ -143,6 +143,7 @@ SPECS: tuple[ParamSpec, ...] = (
     _r("FLW_TGT_MAX_VEL", _M.follow.max_speed_m_s, 0.1, 20.0),
     # --- failure injection (PX4's)
     _i("SYS_FAILURE_EN", 0, 0, 1),
+    _r("MPC_TKO_SPEED", _M.takeoff_speed_m_s, 0.1, 5.0),
 )
 
 
@@ -180,6 +181,7 @@ def mode_config(store: ParamStore, altitude_tilt_max_rad: float = math.inf) -> M
         takeoff_altitude_m=g("MIS_TAKEOFF_ALT"),
         cruise_speed_m_s=g("MPC_XY_CRUISE"),
         climb_speed_m_s=g("MPC_Z_VEL_MAX_UP"),
+        takeoff_speed_m_s=g("MPC_TKO_SPEED"),
         descent_speed_m_s=g("MPC_Z_VEL_MAX_DN"),
         land_speed_m_s=g("MPC_LAND_SPEED"),
         rtl_altitude_m=g("RTL_RETURN_ALT"),

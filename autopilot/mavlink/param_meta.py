@@ -99,6 +99,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (  # name, unit, description
     ('FLW_TGT_ALT_M', '', 'follow target altitude: 0 above home, 2 above the target (1, terrain, is flown as 0)'),
     ('FLW_TGT_MAX_VEL', 'm/s', 'follow target: top horizontal speed'),
     ('SYS_FAILURE_EN', '', "1: MAV_CMD_INJECT_FAILURE sets the SIM_* faults (PX4's failure injection)"),
+    ('MPC_TKO_SPEED', 'm/s', "take-off climb speed (PX4's MPC_TKO_SPEED; at most MPC_Z_VEL_MAX_UP)"),
 )  # fmt: skip
 
 #: Name to metadata, for every parameter quadpilot's autopilot has.

@@ -82,8 +82,6 @@ def test_an_offboard_10_m_step_keeps_tilt_and_speed_within_px4s_limits(vehicle):
     assert worst_vxy <= 12.0  # MPC_XY_VEL_MAX
 
 
-@pytest.mark.xfail(strict=True, reason="the climb peaks at 3.88 m/s since the gate-reset fix (76f1a27; 3.15 before): "
-                   "cause not isolated yet (a climb through the ultrasonic's 6 m range, where its gate resets?)")
 def test_an_offboard_10_m_step_keeps_the_climb_within_px4s_limit(vehicle):
     assert offboard_steps(vehicle)[2] <= 3.0 * 1.1  # MPC_Z_VEL_MAX_UP, PX4's default
 

@@ -378,17 +378,19 @@ def test_takeoff_altitude(requested, expected):
     assert_carrot_bounded(sim.log, CFG.cruise_speed_m_s, CFG.climb_speed_m_s)
 
 
-def test_takeoff_climbs_at_climb_speed_from_the_ground():
+def test_takeoff_climbs_at_takeoff_speed_from_the_ground():
     sim = Sim()
     sim.tick()
     sim.mm.arm([])
     sim.mm.takeoff()
     assert sim.mm.needs_controller_reset
+    speed = CFG.takeoff_speed_m_s  # PX4's MPC_TKO_SPEED 1.5 m/s, not the 3 m/s climb limit (which overshot 0.3 m)
+    assert speed < CFG.climb_speed_m_s
     sp0 = sim.tick()
-    assert sp0.position_m[2] == pytest.approx(G + CFG.climb_speed_m_s * DT)  # the carrot starts on the ground
-    sim.run(0.5)  # (at 3 m/s, PX4's MPC_Z_VEL_MAX_UP, the 2.5 m takeoff takes 0.8 s)
+    assert sp0.position_m[2] == pytest.approx(G + speed * DT)  # the carrot starts on the ground
+    sim.run(0.5)
     z = setpoint_now(sim).position_m[2]
-    assert z == pytest.approx(G + CFG.climb_speed_m_s * 0.5, abs=2 * DT * CFG.climb_speed_m_s)
+    assert z == pytest.approx(G + speed * 0.5, abs=2 * DT * speed)
 
 
 def test_takeoff_refusals_and_repeats():
@@ -429,7 +431,7 @@ def test_first_update_at_time_zero_still_moves_the_carrot():
     sim.mm.takeoff()
     z0 = sim.mm.update(0.0, sim.fake.estimate()).position_m[2]
     z1 = sim.mm.update(DT, sim.fake.estimate()).position_m[2]
-    assert z1 - z0 == pytest.approx(CFG.climb_speed_m_s * DT)
+    assert z1 - z0 == pytest.approx(CFG.takeoff_speed_m_s * DT)
 
 
 # ---------------------------------------------------------------- landing and disarming

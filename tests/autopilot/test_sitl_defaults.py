@@ -37,7 +37,7 @@ def test_quad_sim_fly_keeps_the_papers_sensors():
 @pytest.mark.parametrize("fitted", [True, False])
 def test_sys_status_reports_the_position_sensor_when_fitted(vehicle, fitted):
     f = Flight(vehicle, AutopilotOptions(position_sensor=fitted))
-    f.run(1.5)
+    f.run(3.0)  # the GPS bit is healthy once the estimator has settled (2 s), as MAVSDK's examples need
     status = f.last("SYS_STATUS")
     for field in ("present", "enabled", "health"):
         bits = getattr(status, f"onboard_control_sensors_{field}") & POSITION_BITS
