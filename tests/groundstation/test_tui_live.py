@@ -163,7 +163,7 @@ async def test_edits_a_parameter_and_the_vehicle_reports_it(autopilot):
         status = screen.query_one("#param-status")
         await until(pilot, lambda: str(status.render()).endswith(" parameters"), "the parameter download")
         assert len(app.param_entries()) > 30
-        screen.query_one("#param-filter").value = "MPC_XY"
+        screen.query_one("#param-filter").value = "MPC_XY_CR"  # (MPC_XY_VEL_MAX matches MPC_XY too)
         await pilot.pause()
         assert screen.query_one("#param-table").row_count == 1
         screen.select("MPC_XY_CRUISE")
