@@ -168,6 +168,9 @@ def _run(parser: argparse.ArgumentParser, argv) -> int:
     args = parser.parse_args(argv)  # argparse exits 2 on its own errors
     try:
         return args.func(args)
+    except BrokenPipeError:  # ``quad-sim fly ... | head``: the reader left; no traceback (Python's documented recipe)
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 1
     except (ParameterError, CliError) as err:
         print(f"{parser.prog}: error: {err}", file=sys.stderr)
         return 2

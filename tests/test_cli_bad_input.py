@@ -182,3 +182,17 @@ def test_a_bad_value_is_one_line_naming_the_option_and_exit_2(tool, argv, option
     lines = [line for line in err.splitlines() if line.strip() and not line.startswith(f"{tool}: note:")]
     assert len(lines) == 1, err
     assert option in lines[0] and "error" in lines[0], err
+
+
+def test_a_reader_that_leaves_early_is_no_traceback():
+    """``quad-sim fly ... | head -1``: the pipe closes under the report; exit 1, no traceback."""
+    import subprocess
+    import sys
+
+    from tests.processes import console_script
+
+    proc = subprocess.Popen(console_script("quad-sim") + ["fly", "--duration", "0.5"], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE)  # fmt: skip
+    proc.stdout.close()  # the reader leaves before the report is written: every write meets a closed pipe
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=120) == 1 and "Traceback" not in err, (sys.executable, err)
