@@ -84,6 +84,7 @@ def flying(yaw_deg: float = 123.0, sensors: int = IMU | SONAR, health: int | Non
 async def test_the_heading_shows_under_the_horizon(size):
     app = GcsApp(core=flying(yaw_deg=123.0).core)
     async with app.run_test(size=size) as pilot:
+        app.refresh_views()  # the views rebuild on a 10 Hz timer: not left to its timing on a loaded machine
         await pilot.pause()
         text = screen_text(app)
     assert "yaw 123°" in text and "roll +1.1°" in text and "pitch -0.6°" in text, text
@@ -96,6 +97,7 @@ async def test_the_heading_shows_under_the_horizon(size):
 async def test_without_a_position_sensor_x_y_are_flagged_not_observed(size):
     app = GcsApp(core=flying(sensors=IMU | SONAR).core)
     async with app.run_test(size=size) as pilot:
+        app.refresh_views()  # the views rebuild on a 10 Hz timer: not left to its timing on a loaded machine
         await pilot.pause()
         text = screen_text(app)
     assert "sensors  IMU ok  sonar ok  position none" in text, text
@@ -105,12 +107,14 @@ async def test_without_a_position_sensor_x_y_are_flagged_not_observed(size):
 async def test_with_a_working_gps_x_y_are_plain_and_a_failed_one_is_flagged():
     app = GcsApp(core=flying(sensors=IMU | SONAR | GPS).core)
     async with app.run_test(size=(80, 24)) as pilot:
+        app.refresh_views()  # the views rebuild on a 10 Hz timer: not left to its timing on a loaded machine
         await pilot.pause()
         text = screen_text(app)
         assert "GPS ok" in text and "not observed" not in text and "x +3.25  y -1.50 m  home" in text, text
         vehicle = Vehicle(app.core)
         vehicle.send(sys_status(IMU | SONAR | GPS, health=IMU | SONAR))  # the fix lost
         app.refresh_views()
+        app.refresh_views()  # the views rebuild on a 10 Hz timer: not left to its timing on a loaded machine
         await pilot.pause()
         text = screen_text(app)
     assert "GPS FAIL" in text and "(not observed, drifts)" in text, text
@@ -126,6 +130,7 @@ async def test_the_main_screen_shows_the_mission_item_flown_and_the_items_reache
            M.MAVLink_mission_current_message(2, 6, M.MISSION_STATE_ACTIVE))  # fmt: skip
     app = GcsApp(core=v.core)
     async with app.run_test(size=size) as pilot:
+        app.refresh_views()  # the views rebuild on a 10 Hz timer: not left to its timing on a loaded machine
         await pilot.pause()
         text = screen_text(app)
     assert "mission item 3/6, 2 reached, active" in text, text
