@@ -45,7 +45,11 @@ LANDED_NAMES = {0: "LANDED?", 1: "ON GROUND", 2: "IN AIR", 3: "TAKING OFF", 4: "
 def _num(value: float | None, fmt: str, missing: str = "—") -> str:
     if value is None or (isinstance(value, float) and not math.isfinite(value)):
         return missing
-    return format(value, fmt)
+    text = format(value, fmt)
+    # a value that rounds to zero reads 0, never -0.00 (a sign the precision cannot show)
+    if text.startswith("-") and not any(c in "123456789" for c in text):
+        text = ("+" if "+" in fmt else "") + text[1:]
+    return text
 
 
 @dataclass(frozen=True)

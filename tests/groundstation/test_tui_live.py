@@ -99,7 +99,7 @@ async def test_shows_live_telemetry(autopilot):
         status = bar.render().plain
         assert "ALTCTL" in status and "DISARMED" in status and "ON GROUND" in status
         panel = app.query_one(TelemetryPanel).render().plain
-        assert "alt 0.0" in panel and "rotors" in panel
+        assert "alt 0.00 m" in panel and "rotors" in panel  # never -0.00
         assert "Vehicle 1/1 found" in log_text(app)
         # the sensors the vehicle reports, and the real-time factor this ground station measures (--speedup 3)
         await until(pilot, lambda: app.core.state.sys_status is not None and app.core.state.pace is not None,

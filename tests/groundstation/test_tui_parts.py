@@ -395,3 +395,13 @@ def test_parameter_metadata_is_the_autopilots_one_table():
         assert (spec.unit, spec.description) == (PARAM_META[spec.name].unit, PARAM_META[spec.name].description)
         assert spec.description, spec.name
     assert param_meta("MPC_XY_CRUISE").unit == "m/s" and param_meta("SYSID_THISMAV") is None
+
+
+@pytest.mark.parametrize(("value", "fmt", "text"), [
+    (-0.001, ".2f", "0.00"), (-0.001, "+.2f", "+0.00"), (-0.01, "+.2f", "-0.01"),
+    (-0.4, ".0f", "0"), (1.5, ".1f", "1.5"), (None, ".1f", "—"), (float("nan"), ".1f", "—"),
+])
+def test_numbers_that_round_to_zero_read_without_a_minus_sign(value, fmt, text):
+    from groundstation.tui.views import _num
+
+    assert _num(value, fmt) == text
