@@ -4,7 +4,7 @@ Names follow PX4 where a client reads them (MAVSDK writes ``MIS_TAKEOFF_ALT``,
 reads ``MPC_XY_CRUISE`` and ``RTL_RETURN_ALT``); our own carry a ``QP_``,
 ``LQR_``, ``KF_`` or ``SIM_`` prefix.  The order of this table fixes
 the protocol's ``param_index``: append, never insert.  Each parameter's unit
-and description are in `autopilot.mavlink.param_meta` (the ground station
+and description are in `autopilot.wire.param_meta` (the ground station
 shows them too).
 
 LQR weights are Bryson's-rule maximum deviations (``Q = diag(1/x_max^2)``,
@@ -19,12 +19,12 @@ import math
 from autopilot.control.limits import MotionLimits
 from autopilot.control.lqr import LqrWeights
 from autopilot.estimation.model import EstimatorNoise
-from autopilot.failsafes import BATTERY_ACTIONS, GEOFENCE_ACTIONS, Action, FailsafeConfig
+from autopilot.flight.failsafes import BATTERY_ACTIONS, GEOFENCE_ACTIONS, Action, FailsafeConfig
 from autopilot.flight.follow import FollowConfig
-from autopilot.mavlink._dialect import mavlink
-from autopilot.mavlink.param_meta import PARAM_META
+from autopilot.wire._dialect import mavlink
+from autopilot.wire.param_meta import PARAM_META
 from autopilot.mavlink.params import ParamSpec, ParamStore
-from autopilot.modes import OFFBOARD_LOSS_ACTIONS, ModeConfig
+from autopilot.flight.modes import OFFBOARD_LOSS_ACTIONS, ModeConfig
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 INT32 = mavlink.MAV_PARAM_TYPE_INT32
@@ -41,7 +41,7 @@ _L = MotionLimits()
 def _spec(name, param_type, default, low, high):
     meta = PARAM_META.get(name)
     if meta is None:
-        raise KeyError(f"parameter {name}: no unit and description in autopilot.mavlink.param_meta")
+        raise KeyError(f"parameter {name}: no unit and description in autopilot.wire.param_meta")
     return ParamSpec(name, param_type, default, low, high, meta.description, meta.unit)
 
 
@@ -105,7 +105,7 @@ SPECS: tuple[ParamSpec, ...] = (
     _r("SIM_WIND_TURB", 0.0, 0.0, 10.0),
     _r("SIM_TOSS_RATE", 0.0, 0.0, 10.0),
     _r("SIM_TOSS_TORQ", 0.05, 0.0, 2.0),
-    # --- failsafes (autopilot.failsafes; PX4 names and numbers where PX4 has them)
+    # --- failsafes (autopilot.flight.failsafes; PX4 names and numbers where PX4 has them)
     _r("COM_DL_LOSS_T", _F.gcs_timeout_s, 1.0, 300.0),
     _i("NAV_DLL_ACT", int(_F.gcs_action), 0, 3),
     _r("COM_FAIL_ACT_T", _F.action_delay_s, 0.0, 25.0),

@@ -2,10 +2,10 @@
 
 :class:`Autopilot` is sans IO: :meth:`receive` takes datagrams, :meth:`step`
 runs one control sample and returns the datagrams to send.  The scheduler in
-:mod:`autopilot.loop` paces it (real time, N x, lockstep) and does the IO.
+:mod:`autopilot.sitl.loop` paces it (real time, N x, lockstep) and does the IO.
 
 One control sample, in order (ARCHITECTURE.md):
-scheduled faults -> failsafes (:mod:`autopilot.failsafes`) -> modes pick the
+scheduled faults -> failsafes (:mod:`autopilot.flight.failsafes`) -> modes pick the
 setpoint -> estimator and controller (:class:`Onboard`) -> rotor commands ->
 the world advances one period and the sensors report -> the MAVLink core
 reads the same snapshot and emits telemetry.
@@ -35,16 +35,16 @@ from pathlib import Path
 import numpy as np
 
 from autopilot import parameters as P
-from autopilot import sticks as stick_map
-from autopilot.calibration import Calibrations
+from autopilot.flight import sticks as stick_map
+from autopilot.flight.calibration import Calibrations
 from autopilot.control.limits import FeedbackRatios, limit_setpoint
 from autopilot.control.linearize import hover_wrench
-from autopilot.failsafes import Failsafe, FailsafeInputs, FailsafeMonitor, estimator_judged_counts
-from autopilot.mavlink._dialect import mavlink
-from autopilot.mavlink.signing import MessageSigning
+from autopilot.flight.failsafes import Failsafe, FailsafeInputs, FailsafeMonitor, estimator_judged_counts
+from autopilot.wire._dialect import mavlink
+from autopilot.wire.signing import MessageSigning
 from autopilot.mavlink.telemetry import DEFAULT_RATES_HZ, GpsReport, VehicleSnapshot
 from autopilot.mavlink.vehicle import VehicleProtocol
-from autopilot.modes import Estimate, LandedState, ModeMachine, px4_custom_mode
+from autopilot.flight.modes import Estimate, LandedState, ModeMachine, px4_custom_mode
 from autopilot.onboard import Onboard
 from sim import frames
 from sim.euler_model import EulerModelParams

@@ -7,7 +7,7 @@ threaded, each of two 20 s flights:
 * ``hover``: start level at 2 m, hold it;
 * ``roll40``: start at 40 deg of roll (a toss), recover and hold.
 
-``real_time_factor`` is :func:`autopilot.headless.fly`'s own figure
+``real_time_factor`` is :func:`autopilot.sitl.headless.fly`'s own figure
 (simulated seconds over the wall time of its loop), the median of
 ``--runs`` runs, against the issue's targets (LQG >= 50x, SDRE >= 10x).
 
@@ -47,7 +47,7 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from autopilot.headless import FlightCase, fly, prepare  # noqa: E402
+from autopilot.sitl.headless import FlightCase, fly, prepare  # noqa: E402
 from sim.params import load_vehicle  # noqa: E402
 from sim.world import with_overrides  # noqa: E402
 
@@ -64,7 +64,7 @@ def flight_case(controller: str, flight: str, duration_s: float) -> FlightCase:
 
 
 def instrumented(case: FlightCase, vehicle) -> dict:
-    """``fly``'s loop (autopilot.headless.fly_with) with a clock around each stage; us per sample."""
+    """``fly``'s loop (autopilot.sitl.headless.fly_with) with a clock around each stage; us per sample."""
     plant_vehicle = with_overrides(vehicle, wind_m_s=case.wind_m_s or None, toss_rate_per_s=case.toss_rate_per_s,
                                    position_sensor=case.position_sensor)  # fmt: skip
     world, onboard, setpoint = prepare(case, plant_vehicle, vehicle)

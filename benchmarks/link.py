@@ -4,7 +4,7 @@ Prints one JSON object, every figure measured in this run against a real
 ``quad-autopilot`` process on loopback, with pymavlink as the ground station:
 
 * deadline misses at ``--speedup 1`` with SDRE at 500 Hz (target < 0.5 %),
-  beside the machine's floor: the same pacing (``autopilot.loop.Pacer``) in
+  beside the machine's floor: the same pacing (``autopilot.sitl.loop.Pacer``) in
   a bare process that only burns the autopilot's measured compute time per
   sample, so that what the host's scheduler costs is told from what ours does;
 * achieved ATTITUDE rate against the requested 50 Hz and 200 Hz (within 2 %),
@@ -169,7 +169,7 @@ def _sim_time_and_misses(v: Vehicle) -> tuple[float, float]:
 # The floor: the autopilot's pacer and sleeps around nothing but a busy wait as long as its samples take.
 _FLOOR = """
 import asyncio, json, sys, time
-from autopilot.loop import Pacer, TIMER_SLACK_S
+from autopilot.sitl.loop import Pacer, TIMER_SLACK_S
 work_s, seconds, period = float(sys.argv[1]), float(sys.argv[2]), 0.002
 async def main():
     pacer = Pacer(period, time.monotonic())

@@ -7,7 +7,7 @@ with three sections:
     The warm-started CARE solver (:class:`autopilot.control.riccati.CareSolver`)
     against ``scipy.linalg.solve_continuous_are`` on the **SDC matrices the
     real SDRE controller solved** along a large-angle recovery:
-    ``autopilot.headless.fly(FlightCase(controller="sdre", roll0_deg=60,
+    ``autopilot.sitl.headless.fly(FlightCase(controller="sdre", roll0_deg=60,
     duration_s=5))`` on the true state, recorded by a wrapper around
     ``CareSolver.solve`` (it passes every call through unchanged), once in
     altitude mode (the 9-state reduced model) and once with the position
@@ -61,7 +61,7 @@ def _import_project() -> None:
     from riccati_solvers import compare  # benchmarks/riccati_solvers.py
 
     from autopilot.control import riccati
-    from autopilot.headless import FlightCase, fly
+    from autopilot.sitl.headless import FlightCase, fly
     from sim.params import load_vehicle
 
 

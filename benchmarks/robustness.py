@@ -45,8 +45,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 import numpy as np  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
-from autopilot.failsafes import Failsafe  # noqa: E402
-from autopilot.modes import LandedState, Mode  # noqa: E402
+from autopilot.flight.failsafes import Failsafe  # noqa: E402
+from autopilot.flight.modes import LandedState, Mode  # noqa: E402
 from autopilot.vehicle import AutopilotOptions  # noqa: E402
 from benchmarks.live_vehicle import LiveVehicle  # noqa: E402
 from sim.params import load_vehicle  # noqa: E402

@@ -6,7 +6,7 @@ Kalman estimator), a ``quad-study roa`` sweep of ``--trials`` trials (default
 500 Hz control and 1 kHz plant, the paper's sensors) is run
 
 * ``baseline``: a sample of ``--baseline-trials`` of the same trials flown one
-  after the other by :func:`autopilot.headless.fly` in this process (what a
+  after the other by :func:`autopilot.sitl.headless.fly` in this process (what a
   loop over ``quad-sim fly`` cases would do, without its start-up);
 * ``pool``: by the study's process pool of ``--workers`` workers;
 * ``dask``: on a Dask ``LocalCluster`` of ``--workers`` single-threaded worker
@@ -42,7 +42,7 @@ from pathlib import Path  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from autopilot.headless import fly  # noqa: E402
+from autopilot.sitl.headless import fly  # noqa: E402
 from autopilot.study.execution import Backend, run_plan, warm_up  # noqa: E402
 from autopilot.study.roa import RoaParams, RoaStudy  # noqa: E402
 from autopilot.study.trials import deterministic  # noqa: E402

@@ -26,8 +26,8 @@ import json
 import sys
 from pathlib import Path
 
-from autopilot.argtypes import Parser, int_in_range, mavlink_url, positive_float, readable_file, writable_file
-from autopilot.mavlink.signing import SigningKeyError, load_signing_key
+from autopilot.wire.argtypes import Parser, int_in_range, mavlink_url, positive_float, readable_file, writable_file
+from autopilot.wire.signing import SigningKeyError, load_signing_key
 from groundstation.errors import VehicleError
 from groundstation.mission_run import plural
 from groundstation.missions import MissionFileError, read_mission, validate, write_mission

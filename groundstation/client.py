@@ -19,7 +19,7 @@ Quick start::
 Shape
 -----
 `VehicleClient` is a thin asyncio wrapper: the UDP socket is
-``autopilot.link.Link`` (the same transport as the autopilot; URLs as in
+``autopilot.wire.link.Link`` (the same transport as the autopilot; URLs as in
 pymavlink, ``udpin:HOST:PORT`` listens and answers whoever talks,
 ``udpout:HOST:PORT`` sends to one address), and everything else is the
 sans-IO `groundstation.core.ClientCore` (``client.core``), which can be fed
@@ -34,7 +34,7 @@ compid=190, target_system=None, timeout_s=10.0, signing_key=None)``
     HEARTBEAT at 1 Hz from then on and asks for AUTOPILOT_VERSION (for the
     parameter encoding).  ``target_system`` picks one vehicle among several.
     ``signing_key`` (32 bytes; load a key file with
-    ``autopilot.mavlink.signing.load_signing_key``) signs everything we send
+    ``autopilot.wire.signing.load_signing_key``) signs everything we send
     (MAVLink 2 signing, the autopilot's own ``MessageSigning``) and drops
     what arrives unsigned (but RADIO_STATUS), badly signed or replayed,
     counted in ``state.link.signing`` and ``state.link.parse_errors``.
@@ -167,8 +167,8 @@ import math
 import time
 from collections.abc import AsyncIterator, Callable, Mapping, Sequence
 
-from autopilot.link import Link, parse_url
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire.link import Link, parse_url
+from autopilot.wire._dialect import mavlink
 from groundstation.core import ClientCore, Event
 from groundstation.errors import (
     CommandError,
@@ -252,7 +252,7 @@ class VehicleClient:
     ----------
     core : ClientCore
     url : str
-        Where to listen or send (see ``autopilot.link.parse_url``).
+        Where to listen or send (see ``autopilot.wire.link.parse_url``).
     tick_s : float
         Period of the timer task (heartbeat, retries, streams).
     """

@@ -45,9 +45,9 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from types import MappingProxyType
 
-from autopilot.mavlink._dialect import mavlink
-from autopilot.mavlink.codec import Codec
-from autopilot.mavlink.signing import DEFAULT_ALLOW_UNSIGNED, MessageSigning
+from autopilot.wire._dialect import mavlink
+from autopilot.wire.codec import Codec
+from autopilot.wire.signing import DEFAULT_ALLOW_UNSIGNED, MessageSigning
 from groundstation.errors import NotConnected, enum_name
 from groundstation.modes import is_ardupilot
 from groundstation.params import ParamValue, decode_param_value, encoding_from_capabilities
@@ -214,7 +214,7 @@ class ClientCore:
     # ------------------------------------------------------------ signing
     def set_signing(self, key: bytes, *, link_id: int = 0, clock: Callable[[], float] = _time.time,
                     accept_unsigned: bool = False) -> MessageSigning:  # fmt: skip
-        """Sign what we send with ``key`` and verify what arrives (``autopilot.mavlink.signing``).
+        """Sign what we send with ``key`` and verify what arrives (``autopilot.wire.signing``).
 
         Parameters
         ----------

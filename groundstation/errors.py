@@ -9,7 +9,7 @@ in a STATUSTEXT, its reason.
 
 from __future__ import annotations
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 
 __all__ = [
     "CommandError",

@@ -22,7 +22,7 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 from groundstation.errors import CommandError, VehicleError, WaitTimeout
 from groundstation.missions import AMSL_FRAMES, COMMAND_NAMES, FRAME_LOCAL_NED, GLOBAL_FRAMES, Mission, MissionItem
 from sim.frames import geodetic_to_ned

@@ -4,7 +4,7 @@ This module reads and writes the two mission file formats that
 QGroundControl, Mission Planner and MAVProxy exchange, holds missions in a
 small immutable data model, and converts mission items to and from the
 MAVLink 2 ``MISSION_ITEM_INT`` message, through the wire model the vehicle
-stores (``autopilot.mavlink.mission_item.MissionItem``: :meth:`MissionItem.to_wire`,
+stores (``autopilot.wire.mission_item.MissionItem``: :meth:`MissionItem.to_wire`,
 :meth:`MissionItem.from_wire`).
 
 Formats
@@ -68,10 +68,10 @@ from decimal import Decimal
 from pathlib import Path
 from typing import Any
 
-from autopilot.mavlink._dialect import mavlink
-from autopilot.mavlink.mission_item import AMSL_FRAMES as _AMSL_FRAMES
-from autopilot.mavlink.mission_item import INT32_MAX, scale_coordinate, unscale_coordinate, xy_scale
-from autopilot.mavlink.mission_item import MissionItem as WireItem
+from autopilot.wire._dialect import mavlink
+from autopilot.wire.mission_item import AMSL_FRAMES as _AMSL_FRAMES
+from autopilot.wire.mission_item import INT32_MAX, scale_coordinate, unscale_coordinate, xy_scale
+from autopilot.wire.mission_item import MissionItem as WireItem
 from sim.frames import EARTH_RADIUS_M as _EARTH_RADIUS_M
 from sim.frames import geodetic_to_ned, ned_to_geodetic
 
@@ -434,7 +434,7 @@ class MissionItem(_NanEqual):
         return self.to_wire(seq, current, mission_type).to_message(target_system, target_component)
 
     def to_wire(self, seq: int, current: int = 0, mission_type: int = mavlink.MAV_MISSION_TYPE_MISSION) -> WireItem:
-        """This item in MISSION_ITEM_INT's representation (`autopilot.mavlink.mission_item.MissionItem`).
+        """This item in MISSION_ITEM_INT's representation (`autopilot.wire.mission_item.MissionItem`).
 
         Raises
         ------

@@ -17,7 +17,7 @@ autopilot at hand.
 
 from __future__ import annotations
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 
 __all__ = [
     "ARDUCOPTER_MODES",

@@ -11,7 +11,7 @@ Under bytewise encoding some integers travel as bit patterns that are
 signalling NaNs, which a Python float cannot carry unchanged; so values are
 read from the frame's raw bytes when the message came off the wire, and
 PARAM_SET packs the exact bytes.  The bytes themselves are encoded and
-decoded by ``autopilot.mavlink.param_encoding``, the module the vehicle's
+decoded by ``autopilot.wire.param_encoding``, the module the vehicle's
 parameter protocol uses too, so the two ends cannot disagree.
 """
 
@@ -20,8 +20,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from autopilot.mavlink._dialect import mavlink
-from autopilot.mavlink.param_encoding import (
+from autopilot.wire._dialect import mavlink
+from autopilot.wire.param_encoding import (
     BYTEWISE,
     C_CAST,
     INT_TYPES,

@@ -26,8 +26,8 @@ import tempfile
 import time
 from pathlib import Path
 
-from autopilot.argtypes import Parser, int_in_range, readable_file, writable_file
-from autopilot.link import check_listen
+from autopilot.wire.argtypes import Parser, int_in_range, readable_file, writable_file
+from autopilot.wire.link import check_listen
 
 __all__ = ["STOP_TIMEOUT_S", "Sitl", "SitlError", "autopilot_command", "main"]
 
@@ -61,7 +61,7 @@ def autopilot_command() -> list[str]:
     found = shutil.which("quad-autopilot")
     if found:
         return [found]
-    return [sys.executable, "-c", "import sys; from autopilot.cli import quad_autopilot_main as m; sys.exit(m())"]
+    return [sys.executable, "-c", "import sys; from autopilot.sitl.cli import quad_autopilot_main as m; sys.exit(m())"]
 
 
 def _free_udp_port(host: str = "127.0.0.1") -> int:

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 from types import MappingProxyType
 from typing import Any
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 from groundstation.modes import mode_name
 from groundstation.realtime import Pace, PaceMeter
 

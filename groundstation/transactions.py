@@ -39,8 +39,8 @@ import math
 from collections.abc import Callable, Sequence
 from typing import Any
 
-from autopilot.mavlink._dialect import mavlink
-from autopilot.mavlink.mission_item import scale_coordinate
+from autopilot.wire._dialect import mavlink
+from autopilot.wire.mission_item import scale_coordinate
 from groundstation.errors import (
     CommandError,
     CommandTimeout,

@@ -44,10 +44,10 @@ def warm_numba_cache():
 
     On a fresh clone the on-disk cache is empty: a subprocess would otherwise
     spend its first tens of seconds compiling while a test waits for it.  The
-    warm-up is ``quad-autopilot``'s own (`autopilot.warmup.warm_up`); with a
+    warm-up is ``quad-autopilot``'s own (`autopilot.sitl.warmup.warm_up`); with a
     warm cache it only loads the kernels.  Only ``e2e`` tests request it (see
     `pytest_collection_modifyitems`): an in-process test compiles what it flies.
     """
-    from autopilot.warmup import warm_up
+    from autopilot.sitl.warmup import warm_up
 
     warm_up(say=lambda text: print(f"\nquadpilot tests: {text}", flush=True))

@@ -27,8 +27,8 @@ def console_script(name: str) -> list[str]:
     if exe.exists():
         return [str(exe)]
     module, func = {
-        "quad-autopilot": ("autopilot.cli", "quad_autopilot_main"),
-        "quad-sim": ("autopilot.cli", "quad_sim_main"),
+        "quad-autopilot": ("autopilot.sitl.cli", "quad_autopilot_main"),
+        "quad-sim": ("autopilot.sitl.cli", "quad_sim_main"),
         "quad-study": ("autopilot.study.cli", "main"),
         "quad-gcs": ("groundstation.tui.app", "main"),
         "quad-sitl": ("groundstation.sitl", "main"),

@@ -6,7 +6,7 @@ import argparse
 
 import pytest
 
-from autopilot.argtypes import finite_float, int_in_range, non_negative_float, positive_float, probability
+from autopilot.wire.argtypes import finite_float, int_in_range, non_negative_float, positive_float, probability
 
 
 @pytest.mark.parametrize(
@@ -53,7 +53,7 @@ def test_argparse_names_the_option():
 
 
 def test_the_shared_parser_prints_one_line_without_the_usage(capsys):
-    from autopilot.argtypes import Parser
+    from autopilot.wire.argtypes import Parser
 
     p = Parser(prog="x")
     sub = p.add_subparsers(dest="cmd", required=True)

@@ -13,7 +13,7 @@ import stat
 
 import pytest
 
-from autopilot.cli import quad_autopilot_main, quad_sim_main
+from autopilot.sitl.cli import quad_autopilot_main, quad_sim_main
 from autopilot.study.cli import main as quad_study_main
 from groundstation.cli import quad_mission_main
 from groundstation.sitl import main as quad_sitl_main

@@ -28,34 +28,28 @@ def test_autopilot_never_imports_the_ground_station():
         assert "import groundstation" not in text and "from groundstation" not in text, path
 
 
-#: What the ground station may share with the autopilot (ARCHITECTURE.md: it reaches the vehicle only over
-#: MAVLink, sharing at most the transport): the UDP transport, the generated dialect and codec, the signing
-#: key format, the mission item as MISSION_ITEM_INT carries it (both ends of the mission protocol), the one
-#: frame-conversion module, and the command-line argument types every tool shares.
-GROUNDSTATION_MAY_IMPORT = {
-    "autopilot.argtypes",
-    "autopilot.link",
-    "autopilot.mavlink._dialect",
-    "autopilot.mavlink.codec",
-    "autopilot.mavlink.mission_item",
-    "autopilot.mavlink.param_meta",
-    "autopilot.mavlink.param_encoding",
-    "autopilot.mavlink.signing",
-    "sim.frames",
-}
 
 
-def test_ground_station_shares_only_the_transport():
+def _imports(path):
     import ast
 
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            yield node.module
+        elif isinstance(node, ast.Import):
+            yield from (alias.name for alias in node.names)
+
+
+def test_wire_imports_nothing_else_of_the_project():
+    for path in (ROOT / "autopilot" / "wire").rglob("*.py"):
+        for name in _imports(path):
+            if name.split(".")[0] in ("autopilot", "sim", "groundstation"):
+                assert name == "autopilot.wire" or name.startswith("autopilot.wire."), f"{path}: imports {name}"
+
+
+def test_ground_station_shares_only_the_wire():
+    """The ground station reaches the vehicle over MAVLink only: it may import autopilot.wire and sim.frames."""
     for path in (ROOT / "groundstation").rglob("*.py"):
-        for node in ast.walk(ast.parse(path.read_text())):
-            if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-                names = [node.module]
-            elif isinstance(node, ast.Import):
-                names = [alias.name for alias in node.names]
-            else:
-                continue
-            for name in names:
-                if name.split(".")[0] in ("autopilot", "sim"):
-                    assert name in GROUNDSTATION_MAY_IMPORT, f"{path}: imports {name}"
+        for name in _imports(path):
+            if name.split(".")[0] in ("autopilot", "sim"):
+                assert name == "sim.frames" or name.startswith("autopilot.wire"), f"{path}: imports {name}"

@@ -135,7 +135,7 @@ from collections.abc import Callable
 import numba
 import numpy as np
 
-from autopilot.interrupts import raise_if_interrupt
+from autopilot.sitl.interrupts import raise_if_interrupt
 from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
 

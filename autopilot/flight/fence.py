@@ -19,8 +19,8 @@ import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
-from autopilot.mavlink._dialect import mavlink
-from autopilot.mavlink.mission_item import GLOBAL_FRAMES, MissionItem
+from autopilot.wire._dialect import mavlink
+from autopilot.wire.mission_item import GLOBAL_FRAMES, MissionItem
 
 M = mavlink
 POLYGON_INCLUSION = M.MAV_CMD_NAV_FENCE_POLYGON_VERTEX_INCLUSION

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 
 M = mavlink
 FRONT_TO_CENTRE = M.ORBIT_YAW_BEHAVIOUR_HOLD_FRONT_TO_CIRCLE_CENTER

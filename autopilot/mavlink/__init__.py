@@ -1,7 +1,7 @@
 """Sans-IO MAVLink 2 protocol core of the autopilot.
 
 Pure logic on messages in and messages out, tested without sockets; the
-transport (``autopilot.link``) and the loop compose these pieces:
+transport (``autopilot.wire.link``) and the loop compose these pieces:
 
 * `codec` - bytes <-> pymavlink messages, robust against any input.
 * `params` - parameter definitions, store (checked writes, listeners, atomic
@@ -16,8 +16,8 @@ Every time-dependent call takes ``now_s`` (seconds) from the caller; nothing
 here reads a clock.
 """
 
-from autopilot.mavlink._dialect import mavlink
-from autopilot.mavlink.codec import Codec, ParseCounters
+from autopilot.wire._dialect import mavlink
+from autopilot.wire.codec import Codec, ParseCounters
 from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
 from autopilot.mavlink.missions import MissionItem, MissionServer, basic_item_validator
 from autopilot.mavlink.params import (

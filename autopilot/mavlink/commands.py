@@ -29,7 +29,7 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 from autopilot.mavlink.util import addressed_to, command_name, statustext
 
 __all__ = ["Command", "CommandCounters", "CommandDispatcher", "CommandResult", "Handler"]

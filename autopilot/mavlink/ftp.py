@@ -26,7 +26,7 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 
-from autopilot.mavlink._dialect import mavlink as M
+from autopilot.wire._dialect import mavlink as M
 from autopilot.mavlink.util import addressed_to
 
 __all__ = ["FtpCounters", "FtpServer", "parse_ftp_payload"]

@@ -69,7 +69,7 @@ Current item
     `MissionServer.handle_set_mission_current`) sets it and broadcasts
     MISSION_CURRENT; an invalid ``seq`` gets a STATUSTEXT (spec).
 
-Items are `autopilot.mavlink.mission_item.MissionItem` (MISSION_ITEM_INT's
+Items are `autopilot.wire.mission_item.MissionItem` (MISSION_ITEM_INT's
 representation), the model the ground station converts its mission files to.
 
 Timers use the ``now_s`` passed in.  They are link timeouts: when the
@@ -84,9 +84,9 @@ import math
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 from autopilot.mavlink.commands import Command, CommandResult
-from autopilot.mavlink.mission_item import (
+from autopilot.wire.mission_item import (
     AMSL_FRAMES,
     GLOBAL_FRAMES,
     GLOBAL_SCALE,

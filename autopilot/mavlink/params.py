@@ -12,7 +12,7 @@ Three layers, each usable without the next:
 
 Value encoding on the wire
 --------------------------
-See `autopilot.mavlink.param_encoding`, shared with the ground station: bytewise
+See `autopilot.wire.param_encoding`, shared with the ground station: bytewise
 (PX4, our default, announced in AUTOPILOT_VERSION) or C cast (ArduPilot), on the
 exact four bytes of the field.
 """
@@ -30,8 +30,8 @@ from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from autopilot.mavlink._dialect import mavlink
-from autopilot.mavlink.param_encoding import (
+from autopilot.wire._dialect import mavlink
+from autopilot.wire.param_encoding import (
     BYTEWISE,
     C_CAST,
     ENCODING_CAPABILITY,

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 from sim import frames
 from sim.rotations import euler_to_quat, quat_to_euler
 
@@ -117,7 +117,7 @@ class VehicleSnapshot:
     mission_state: int = 0
     mission_mode: int = 0
     failsafe_text: str = ""
-    failsafe_flags: int = 0  # active failsafes (autopilot.failsafes.Failsafe bits): SYS_STATUS errors_count1
+    failsafe_flags: int = 0  # active failsafes (autopilot.flight.failsafes.Failsafe bits): SYS_STATUS errors_count1
     extra_values: tuple[tuple[bytes, float], ...] = ()  # more NAMED_VALUE_FLOATs (name <= 10 bytes, value)
     drop_rate_comm: int = 0  # SYS_STATUS, centi-percent
     errors_comm: int = 0

@@ -12,7 +12,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 
 __all__ = [
     "STATUSTEXT_LEN",

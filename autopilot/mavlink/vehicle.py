@@ -57,13 +57,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot.mavlink._dialect import mavlink
-from autopilot.mavlink.codec import Codec
+from autopilot.wire._dialect import mavlink
+from autopilot.wire.codec import Codec
 from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
-from autopilot.failure_injection import handle_inject_failure
+from autopilot.mavlink.failure_injection import handle_inject_failure
 from autopilot.flight import fence, orbit, rally
 from autopilot.mavlink.ftp import FtpServer
-from autopilot.mavlink.mission_item import AMSL_FRAMES, RELATIVE_ALT_FRAMES, is_home_row
+from autopilot.wire.mission_item import AMSL_FRAMES, RELATIVE_ALT_FRAMES, is_home_row
 from autopilot.mavlink.missions import (
     FENCE,
     RALLY,
@@ -76,7 +76,7 @@ from autopilot.mavlink.params import ParamProtocol, ParamStore
 from autopilot.mavlink.streams import StreamScheduler
 from autopilot.mavlink.telemetry import BUILDERS, DEFAULT_RATES_HZ, VehicleSnapshot, build
 from autopilot.mavlink.util import addressed_to, statustext
-from autopilot.modes import (
+from autopilot.flight.modes import (
     MissionStep,
     Mode,
     ModeMachine,

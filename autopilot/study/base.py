@@ -11,7 +11,7 @@ import abc
 from collections.abc import Iterator
 from pathlib import Path
 
-from autopilot.headless import FlightCase
+from autopilot.sitl.headless import FlightCase
 from sim.params import Vehicle
 
 from .trials import Trial, make_trial, vehicle_fingerprint

@@ -26,7 +26,7 @@ import math  # noqa: E402
 import sys  # noqa: E402
 from pathlib import Path  # noqa: E402
 
-from autopilot.argtypes import (  # noqa: E402
+from autopilot.wire.argtypes import (  # noqa: E402
     Parser,
     creatable_dir,
     finite_float,
@@ -34,7 +34,7 @@ from autopilot.argtypes import (  # noqa: E402
     option_message,
     positive_float,
 )
-from autopilot.interrupts import caused_by_interrupt  # noqa: E402
+from autopilot.sitl.interrupts import caused_by_interrupt  # noqa: E402
 from autopilot.study import interrupts  # noqa: E402
 from sim.params import ParameterError, load_vehicle  # noqa: E402
 

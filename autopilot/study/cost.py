@@ -1,6 +1,6 @@
 """``quad-study cost``: the onboard cost per control sample against the control rate, and where real time ends.
 
-Each trial is a real closed-loop flight (:func:`autopilot.headless.fly_traced`)
+Each trial is a real closed-loop flight (:func:`autopilot.sitl.headless.fly_traced`)
 recovering from ``roll0_deg`` at a given control rate, the plant at the
 smallest multiple of it not below 1 kHz, with the paper's sensors and
 estimator.  Every control sample's estimator and controller (mixer included)
@@ -37,7 +37,7 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.headless import FlightCase
+from autopilot.sitl.headless import FlightCase
 
 from . import report
 from .stats import format_share

@@ -1,6 +1,6 @@
 """``quad-study drift``: horizontal drift while hovering, with the IMU + ultrasonic only and with the position sensor.
 
-Each trial hovers at ``alt0_m`` for ``duration_s`` (:func:`autopilot.headless.fly_traced`):
+Each trial hovers at ``alt0_m`` for ``duration_s`` (:func:`autopilot.sitl.headless.fly_traced`):
 without the position sensor in altitude mode (nothing observes the horizontal
 position, so nothing holds it), with it in position mode (hold the start
 point).  The trace keeps the true horizontal distance from the start point and
@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.headless import FlightCase
+from autopilot.sitl.headless import FlightCase
 from sim.params import Vehicle
 
 from . import report

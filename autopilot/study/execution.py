@@ -246,7 +246,7 @@ def warm_up(vehicle: Vehicle, plan: list[Trial]) -> None:
     """Compile (or load from the on-disk cache) every kernel the plan's flights use, in this process."""
     from dataclasses import replace
 
-    from autopilot.headless import fly
+    from autopilot.sitl.headless import fly
 
     seen = set()
     for t in plan:

@@ -15,7 +15,7 @@ from __future__ import annotations
 import signal
 from contextlib import contextmanager
 
-from autopilot.interrupts import caused_by_interrupt
+from autopilot.sitl.interrupts import caused_by_interrupt
 
 SIGNALS = (signal.SIGINT, signal.SIGTERM)
 

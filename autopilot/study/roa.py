@@ -1,9 +1,9 @@
 """``quad-study roa``: the region of attraction, swept over initial roll and/or pitch (and body rates).
 
-Each trial is a ``quad-sim fly`` flight (:func:`autopilot.headless.fly`): the
+Each trial is a ``quad-sim fly`` flight (:func:`autopilot.sitl.headless.fly`): the
 vehicle starts in the air at ``alt0_m`` with the grid point's attitude and
 body rates, with the full sensor and estimator chain unless the estimator is
-``truth``, and is judged by :data:`autopilot.headless.CRITERION`.  Repeats of
+``truth``, and is judged by :data:`autopilot.sitl.headless.CRITERION`.  Repeats of
 a grid point differ by their seed (sensor noise).
 
 Per controller and initial rate the study reports the *largest recovered
@@ -25,7 +25,7 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.headless import CRITERION, FlightCase, fly_traced
+from autopilot.sitl.headless import CRITERION, FlightCase, fly_traced
 
 from . import report
 from .stats import format_share, share

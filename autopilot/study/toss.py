@@ -10,7 +10,7 @@ multiplied by the grid's *scale*.  Repeat ``r`` draws its times and
 directions from its own seed (:func:`autopilot.study.trials.trial_seed`,
 stream 1), the same at every scale and for every controller, so the scale
 alone grows.  A trial survives when the flight meets
-:data:`autopilot.headless.CRITERION` (settled by the end, never touching the
+:data:`autopilot.sitl.headless.CRITERION` (settled by the end, never touching the
 ground); the largest survived scale is the largest with every trial at it and
 below surviving.  The roll-rate kick of a toss is ``scale * torque * length /
 J_xx``, for a torque about the roll axis.
@@ -23,7 +23,7 @@ from pathlib import Path
 
 import numpy as np
 
-from autopilot.headless import CRITERION, FlightCase, fly_traced
+from autopilot.sitl.headless import CRITERION, FlightCase, fly_traced
 from sim.environment import Toss
 from sim.euler_model import EulerModelParams
 from sim.params import Vehicle

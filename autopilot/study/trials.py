@@ -1,9 +1,9 @@
 """One trial of a study: a headless flight, its seed, its identity, and what is kept of it.
 
-A trial is an :class:`autopilot.headless.FlightCase` (everything that defines
+A trial is an :class:`autopilot.sitl.headless.FlightCase` (everything that defines
 the flight, its seed included) with the coordinates of the study's grid
-point it belongs to.  Running it is :func:`autopilot.headless.fly` (or
-:func:`~autopilot.headless.fly_traced` when the study keeps a trace): the
+point it belongs to.  Running it is :func:`autopilot.sitl.headless.fly` (or
+:func:`~autopilot.sitl.headless.fly_traced` when the study keeps a trace): the
 studies reuse that loop and its recovery criterion, they do not have one of
 their own.
 
@@ -32,8 +32,8 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from autopilot.headless import FlightCase, FlightResult, FlightTrace, fly, fly_traced
-from autopilot.interrupts import raise_if_interrupt
+from autopilot.sitl.headless import FlightCase, FlightResult, FlightTrace, fly, fly_traced
+from autopilot.sitl.interrupts import raise_if_interrupt
 from sim.params import Vehicle
 
 from . import interrupts

@@ -37,9 +37,9 @@ from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal
 
-from autopilot.argtypes import Parser, int_in_range, mavlink_url, readable_file
-from autopilot.link import check_listen, parse_url
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire.argtypes import Parser, int_in_range, mavlink_url, readable_file
+from autopilot.wire.link import check_listen, parse_url
+from autopilot.wire._dialect import mavlink
 from groundstation.core import ClientCore, Event
 from groundstation.errors import CommandError, VehicleError
 from groundstation.modes import ARDUCOPTER_MODES, PX4_MODES, is_ardupilot
@@ -569,7 +569,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def load_key_or_exit(path: Path, prog: str) -> bytes | None:
     """The signing key in ``path``, or None after printing why it cannot be used."""
-    from autopilot.mavlink.signing import SigningKeyError, load_signing_key
+    from autopilot.wire.signing import SigningKeyError, load_signing_key
 
     try:
         return load_signing_key(path)

@@ -2,7 +2,7 @@
 
 Handed the callables it needs (the cache, a download, a set), it never
 speaks MAVLink.  Each parameter's unit and description come from
-`autopilot.mavlink.param_meta`, quadpilot's one table of them; another
+`autopilot.wire.param_meta`, quadpilot's one table of them; another
 autopilot's parameters have none and show none.
 """
 
@@ -20,7 +20,7 @@ from textual.containers import Horizontal, Vertical
 from textual.screen import ModalScreen
 from textual.widgets import DataTable, Input, Label
 
-from autopilot.mavlink.param_meta import param_meta
+from autopilot.wire.param_meta import param_meta
 
 __all__ = ["FILTER_CHARACTERS", "ParamEntry", "ParamScreen", "ParamSetOutcome", "format_param"]
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from rich.text import Text
 
-from autopilot.mavlink._dialect import mavlink as M
+from autopilot.wire._dialect import mavlink as M
 from groundstation.telemetry import VehicleState
 
 __all__ = ["MissionView", "format_mission", "mission_view"]

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 from rich.text import Text
 
-from autopilot.mavlink._dialect import mavlink as M
+from autopilot.wire._dialect import mavlink as M
 from groundstation.telemetry import VehicleState
 
 __all__ = ["SENSORS", "SensorsView", "format_sensors", "sensors_view"]

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 from rich.text import Text
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 from groundstation.modes import is_ardupilot
 from groundstation.telemetry import VehicleState
 from groundstation.tui.chunks import join_chunks

@@ -16,7 +16,7 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.mavlink.signing import signing_timestamp
+from autopilot.wire.signing import signing_timestamp
 from autopilot.vehicle import Autopilot, AutopilotOptions
 
 M = mavlink

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from autopilot.estimation.kalman import KalmanEstimator
-from autopilot.failsafes import Failsafe
-from autopilot.modes import Mode
+from autopilot.flight.failsafes import Failsafe
+from autopilot.flight.modes import Mode
 from autopilot.vehicle import AutopilotOptions
 from sim.sensors import Barometer
 from tests.autopilot.flight import Flight, M

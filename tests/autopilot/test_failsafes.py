@@ -16,9 +16,9 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.failsafes import (Failsafe, FailsafeConfig, FailsafeInputs, FailsafeMonitor,
+from autopilot.flight.failsafes import (Failsafe, FailsafeConfig, FailsafeInputs, FailsafeMonitor,
                                  estimator_judged_counts)
-from autopilot.modes import LandedState, Mode
+from autopilot.flight.modes import LandedState, Mode
 from autopilot.vehicle import AutopilotOptions
 from tests.autopilot.flight import VEHICLE, Flight, M, ground_mav, rc_override
 

@@ -1,4 +1,4 @@
-"""The flight log (`autopilot.flight_log`): NED like the tlog, units in the names, Parquet or CSV, kill -9 safe."""
+"""The flight log (`autopilot.sitl.flight_log`): NED like the tlog, units in the names, Parquet or CSV, kill -9 safe."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 import pytest
 
-from autopilot.flight_log import FlightLog, columns
+from autopilot.sitl.flight_log import FlightLog, columns
 from autopilot.vehicle import AutopilotOptions
 from tests.autopilot.flight import Flight
 
@@ -87,7 +87,7 @@ def test_csv_and_parquet_hold_the_same_rows(flown):
 _KILLED_WRITER = r"""
 import sys, time
 from pathlib import Path
-from autopilot.flight_log import FlightLog
+from autopilot.sitl.flight_log import FlightLog
 from autopilot.vehicle import Autopilot
 from sim.params import load_vehicle
 ap = Autopilot(load_vehicle("default"))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from autopilot.modes import Mode
+from autopilot.flight.modes import Mode
 from autopilot.vehicle import AutopilotOptions
 from sim import frames
 from tests.autopilot.flight import Flight, M

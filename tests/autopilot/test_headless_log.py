@@ -1,4 +1,4 @@
-"""``quad-sim fly --log``: the flight log of quad-autopilot (autopilot/flight_log.py), NED, by the file's suffix."""
+"""``quad-sim fly --log``: the flight log of quad-autopilot (autopilot/sitl/flight_log.py), NED, by the file's suffix."""
 
 from __future__ import annotations
 
@@ -11,8 +11,10 @@ import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 import pytest
 
-from autopilot import flight_log, log_plot
-from autopilot.headless import FlightCase, fly
+from autopilot.sitl import flight_log
+
+from autopilot.sitl import log_plot
+from autopilot.sitl.headless import FlightCase, fly
 
 
 @pytest.mark.parametrize("suffix", ["csv", "parquet"])
@@ -35,7 +37,7 @@ def test_fly_log_has_the_flight_log_columns_in_ned_and_quad_log_reads_it(vehicle
 
 def test_fly_log_refuses_another_suffix_in_one_line(tmp_path):
     bad = tmp_path / "flight.txt"
-    main = "import sys; from autopilot.cli import quad_sim_main; sys.exit(quad_sim_main())"
+    main = "import sys; from autopilot.sitl.cli import quad_sim_main; sys.exit(quad_sim_main())"
     p = subprocess.run([sys.executable, "-c", main, "fly", "--log", str(bad)], capture_output=True,
                        text=True, timeout=120)  # fmt: skip
     assert p.returncode == 2 and "--log" in p.stderr and ".parquet or .csv" in p.stderr

@@ -18,8 +18,8 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from autopilot.mavlink.codec import Codec
-from autopilot.modes import Mode
+from autopilot.wire.codec import Codec
+from autopilot.flight.modes import Mode
 from autopilot.vehicle import RX_ALWAYS, AutopilotOptions
 from tests.autopilot.flight import VEHICLE, Flight, M, ground_mav, texts_of
 from tests.autopilot.hostile import CLASSES, HostileTraffic

@@ -15,7 +15,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v10 import common as mavlink1
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.link import (
+from autopilot.wire.link import (
     INSTANCE_PORT_STRIDE,
     Link,
     LinkUrl,

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pytest
 
-from autopilot.flight_log import FlightLog
-from autopilot.log_plot import PANELS, main, plot, read_log
+from autopilot.sitl.flight_log import FlightLog
+from autopilot.sitl.log_plot import PANELS, main, plot, read_log
 from autopilot.vehicle import AutopilotOptions
 from tests.autopilot.flight import Flight
 from tests.processes import venv_script

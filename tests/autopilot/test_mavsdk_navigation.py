@@ -28,7 +28,7 @@ from mavsdk.plugins.mission_raw import MissionRaw  # noqa: E402
 from mavsdk.plugins.offboard import Offboard, VelocityBodyYawspeed  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode  # noqa: E402
 
-from autopilot.mavlink._dialect import mavlink as M  # noqa: E402
+from autopilot.wire._dialect import mavlink as M  # noqa: E402
 from tests.autopilot.test_mavsdk import EARTH_M_PER_DEG, HOME, Drone  # noqa: E402
 
 

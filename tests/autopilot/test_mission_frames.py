@@ -10,9 +10,9 @@ import math
 
 import pytest
 
-from autopilot.mavlink.mission_item import MissionItem
+from autopilot.wire.mission_item import MissionItem
 from autopilot.mavlink.vehicle import MAV_RESULT_CANCELLED
-from autopilot.modes import Mode
+from autopilot.flight.modes import Mode
 from sim import frames
 from tests.autopilot.flight import VEHICLE, M, texts_of
 from tests.autopilot.test_vehicle_protocol import ACCEPT_M, Ground

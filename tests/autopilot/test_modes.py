@@ -19,7 +19,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from autopilot.control.interface import Setpoint
-from autopilot.modes import (
+from autopilot.flight.modes import (
     PX4_MODES,
     Estimate,
     LandedState,

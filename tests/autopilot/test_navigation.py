@@ -16,10 +16,10 @@ import pytest
 from autopilot.flight.fence import Geofence, Zone, check_fence_plan, point_in_polygon, zones_from_plan
 from autopilot.flight.orbit import FRONT_TO_CENTRE, Orbit, OrbitSpec
 from autopilot.flight.rally import check_rally_plan, rtl_destination
-from autopilot.mavlink._dialect import mavlink as M
-from autopilot.mavlink.mission_item import MissionItem
+from autopilot.wire._dialect import mavlink as M
+from autopilot.wire.mission_item import MissionItem
 from autopilot.mavlink.missions import FENCE, MISSION, RALLY, MissionServer
-from autopilot.modes import PX4_MODES, LandedState, Mode, Result, mode_from_px4_main_sub
+from autopilot.flight.modes import PX4_MODES, LandedState, Mode, Result, mode_from_px4_main_sub
 from tests.autopilot.test_modes import CFG, DT, G, Sim
 
 SQUARE = ((0.0, 0.0), (10.0, 0.0), (10.0, 10.0), (0.0, 10.0))

@@ -10,7 +10,7 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.modes import Mode
+from autopilot.flight.modes import Mode
 from tests.autopilot.flight import VEHICLE, Flight, M
 
 VELOCITY_ONLY = 0b110111000111  # vx, vy, vz used; yaw ignored, yaw rate ignored

@@ -1,4 +1,4 @@
-"""The real-time schedule (`autopilot.loop.Pacer`), on a made-up clock: no sleeping, no sockets."""
+"""The real-time schedule (`autopilot.sitl.loop.Pacer`), on a made-up clock: no sleeping, no sockets."""
 
 from __future__ import annotations
 
@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from autopilot.loop import Pacer
+from autopilot.sitl.loop import Pacer
 
 PERIOD = 0.002  # 500 Hz
 

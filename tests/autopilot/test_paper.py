@@ -14,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from autopilot.headless import FlightCase, fly, fly_traced
+from autopilot.sitl.headless import FlightCase, fly, fly_traced
 from sim.environment import Toss
 
 POSITION_HOLD_BOUND_M = 0.3  # stated in the README

@@ -20,8 +20,8 @@ import pytest
 
 from autopilot import parameters as P
 from autopilot.control.linearize import hover_wrench
-from autopilot.failure_injection import handle_inject_failure
-from autopilot.mavlink._dialect import mavlink as M
+from autopilot.mavlink.failure_injection import handle_inject_failure
+from autopilot.wire._dialect import mavlink as M
 from autopilot.mavlink.commands import Command
 from autopilot.vehicle import Autopilot, AutopilotOptions
 from sim.euler_model import EulerModelParams

@@ -6,7 +6,7 @@ import os
 
 import pytest
 
-from autopilot.state_dir import default_state_dir, instance_params_path
+from autopilot.sitl.state_dir import default_state_dir, instance_params_path
 from autopilot.vehicle import Autopilot, AutopilotOptions
 from tests.autopilot.test_autopilot_e2e import AutopilotProcess, param_name
 

@@ -1,4 +1,4 @@
-"""The scheduler (`autopilot.loop.Runner`) on a stub link: datagram packing, and what reaches the tlog."""
+"""The scheduler (`autopilot.sitl.loop.Runner`) on a stub link: datagram packing, and what reaches the tlog."""
 
 from __future__ import annotations
 
@@ -8,9 +8,9 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as M
 
-from autopilot.link import DATAGRAM_PACK_BYTES, split_frames
-from autopilot.loop import Runner
-from autopilot.tlog import TlogWriter
+from autopilot.wire.link import DATAGRAM_PACK_BYTES, split_frames
+from autopilot.sitl.loop import Runner
+from autopilot.sitl.tlog import TlogWriter
 from autopilot.vehicle import Autopilot, AutopilotOptions
 from sim.params import load_vehicle
 

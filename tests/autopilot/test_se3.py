@@ -10,7 +10,7 @@ import pytest
 from autopilot.control.interface import Controller, Setpoint
 from autopilot.control.lqr import LqrController
 from autopilot.control.se3 import Se3Controller, Se3Gains
-from autopilot.headless import FlightCase, fly
+from autopilot.sitl.headless import FlightCase, fly
 from sim.params import load_vehicle
 
 VEHICLE = load_vehicle("default")

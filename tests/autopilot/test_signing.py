@@ -13,9 +13,9 @@ import time
 
 import pytest
 
-from autopilot.cli import _link_warnings, quad_autopilot_main
-from autopilot.link import UdpEndpoint, parse_url
-from autopilot.mavlink.signing import MAX_NEW_STREAM_AGE_S, MessageSigning, signing_timestamp
+from autopilot.sitl.cli import _link_warnings, quad_autopilot_main
+from autopilot.wire.link import UdpEndpoint, parse_url
+from autopilot.wire.signing import MAX_NEW_STREAM_AGE_S, MessageSigning, signing_timestamp
 from autopilot.vehicle import AutopilotOptions
 from tests.autopilot.flight import VEHICLE, Flight, M, ground_mav, rc_override
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 from pymavlink.dialects.v20 import common as M
 
-from autopilot.cli import build_quad_autopilot_parser, build_quad_sim_parser, fitted_sensors
+from autopilot.sitl.cli import build_quad_autopilot_parser, build_quad_sim_parser, fitted_sensors
 from autopilot.vehicle import AutopilotOptions
 from tests.autopilot.flight import Flight
 

@@ -14,8 +14,8 @@ import math
 
 import pytest
 
-from autopilot.modes import Mode, Sticks
-from autopilot.sticks import HOLD_DEADBAND, climb_rate_m_s, range_tilt_max_rad, tilt_rad
+from autopilot.flight.modes import Mode, Sticks
+from autopilot.flight.sticks import HOLD_DEADBAND, climb_rate_m_s, range_tilt_max_rad, tilt_rad
 from autopilot.vehicle import AutopilotOptions
 from tests.autopilot.flight import VEHICLE, Flight, M, rc_override
 
@@ -48,7 +48,7 @@ def last(msgs, kind: str):
 
 
 def test_the_mappings_are_px4s():
-    from autopilot.modes import ModeConfig
+    from autopilot.flight.modes import ModeConfig
 
     c = ModeConfig()
     assert tilt_rad(Sticks(roll=1.0), c) == pytest.approx((c.manual_tilt_max_rad, 0.0))

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from autopilot.control.riccati import solve_care_scipy
-from autopilot.headless import FlightCase, fly, fly_traced, prepare
+from autopilot.sitl.headless import FlightCase, fly, fly_traced, prepare
 from autopilot.study import cli
 from autopilot.study.roa import RoaParams, RoaStudy
 from autopilot.study.stats import format_share, wilson_interval

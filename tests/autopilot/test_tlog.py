@@ -16,7 +16,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.tlog import TlogWriter, sim_epoch_clock, wall_clock_us
+from autopilot.sitl.tlog import TlogWriter, sim_epoch_clock, wall_clock_us
 
 T0_US = 1_700_000_000_123_456  # 2023-11-14 22:13:20.123456 UTC
 
@@ -195,7 +195,7 @@ def test_kill_9_loses_at_most_the_last_interval(tmp_path):
     child = textwrap.dedent(
         f"""
         import os, signal
-        from autopilot.tlog import TlogWriter
+        from autopilot.sitl.tlog import TlogWriter
         frame = {frame!r}
         tlog = TlogWriter({str(path)!r}, clock_us=lambda: {T0_US})
         tlog.maybe_flush(0.0)

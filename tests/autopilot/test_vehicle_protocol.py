@@ -12,7 +12,7 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.modes import Mode
+from autopilot.flight.modes import Mode
 from autopilot.vehicle import AutopilotOptions
 from sim import frames
 from tests.autopilot.flight import UINT16_MAX, VEHICLE, Flight, M, rc_override, texts_of
@@ -405,7 +405,7 @@ def test_return_to_launch_and_change_speed(ground):
 
 
 def test_generic_identity_keeps_the_px4_mode_layout():
-    from autopilot.mavlink._dialect import mavlink as mav
+    from autopilot.wire._dialect import mavlink as mav
     from autopilot.vehicle import Autopilot, AutopilotOptions
     from sim.params import load_vehicle
 

@@ -1,4 +1,4 @@
-"""The warm-up (`autopilot.warmup`): after it, a flight compiles nothing and loads no kernel.
+"""The warm-up (`autopilot.sitl.warmup`): after it, a flight compiles nothing and loads no kernel.
 
 The check runs in a fresh interpreter, so that nothing another test flew
 earlier in this session counts as warmed up.
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numba
 
-from autopilot.warmup import COMPILING_TEXT, CompileWatch, dispatcher_signatures
+from autopilot.sitl.warmup import COMPILING_TEXT, CompileWatch, dispatcher_signatures
 
 pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
 
@@ -24,7 +24,7 @@ ROOT = Path(__file__).resolve().parents[2]
 _FLIGHT_AFTER_WARM_UP = r"""
 import json, math
 from pymavlink.dialects.v20 import common as M
-from autopilot.warmup import CompileWatch, dispatcher_signatures, warm_up
+from autopilot.sitl.warmup import CompileWatch, dispatcher_signatures, warm_up
 from autopilot.vehicle import AutopilotOptions
 from sim.params import load_vehicle
 from tests.autopilot.flight import VEHICLE, Flight

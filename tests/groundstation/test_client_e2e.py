@@ -22,7 +22,7 @@ from pathlib import Path
 
 import pytest
 
-from autopilot.mavlink._dialect import mavlink as M
+from autopilot.wire._dialect import mavlink as M
 from groundstation.cli import quad_mission_main
 from groundstation.client import CommandError, ConnectionTimeout, ParamError, VehicleClient
 from groundstation.missions import Mission, MissionItem, as_transmitted, read_mission, validate, write_mission

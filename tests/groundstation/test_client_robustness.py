@@ -23,7 +23,7 @@ import numpy as np
 import pytest
 from pymavlink.dialects.v20 import common as pymav
 
-from autopilot.mavlink._dialect import mavlink as M
+from autopilot.wire._dialect import mavlink as M
 from groundstation.client import CommandTimeout, ConnectionTimeout, VehicleClient
 from groundstation.missions import Mission, MissionItem, as_transmitted
 from tests.processes import START_TIMEOUT_S, AutopilotSubprocess, console_script

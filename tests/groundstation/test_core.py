@@ -16,8 +16,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from autopilot.mavlink._dialect import mavlink as M
-from autopilot.mavlink.codec import Codec
+from autopilot.wire._dialect import mavlink as M
+from autopilot.wire.codec import Codec
 from autopilot.mavlink.commands import CommandDispatcher, CommandResult
 from autopilot.mavlink.missions import MissionServer, basic_item_validator
 from autopilot.mavlink.params import ParamProtocol
@@ -517,7 +517,7 @@ def test_tlog_replay_drives_the_core(tmp_path):
     """Recorded traffic (a .tlog read back with pymavlink) feeds the core deterministically."""
     from pymavlink import mavutil
 
-    from autopilot.tlog import TlogWriter
+    from autopilot.sitl.tlog import TlogWriter
 
     path = tmp_path / "flight.tlog"
     v = Codec(*VEHICLE)

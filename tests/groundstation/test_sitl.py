@@ -21,7 +21,7 @@ import time
 
 import pytest
 
-from autopilot.mavlink.signing import load_signing_key
+from autopilot.wire.signing import load_signing_key
 from groundstation.sitl import Sitl, main
 from groundstation.tui.widgets import MessageLog
 from tests.processes import START_TIMEOUT_S, console_script

@@ -21,7 +21,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 from textual.widgets import OptionList  # noqa: E402
 
-from autopilot.mavlink._dialect import mavlink  # noqa: E402
+from autopilot.wire._dialect import mavlink  # noqa: E402
 from groundstation.missions import read_mission  # noqa: E402
 from groundstation.tui.app import GcsApp  # noqa: E402
 from groundstation.tui.mission_screen import MissionScreen  # noqa: E402

@@ -222,7 +222,7 @@ def test_quad_gcs_refuses_a_bad_signing_key(tmp_path, capsys):
 # ------------------------------------------------------------------ failsafes and signing on screen
 def _state_after(*msgs):
     """A client core's state after the vehicle (system 1) sent ``msgs``, framed by the autopilot's codec."""
-    from autopilot.mavlink.codec import Codec
+    from autopilot.wire.codec import Codec
     from groundstation.core import ClientCore
 
     vehicle, core = Codec(1, 1), ClientCore()
@@ -232,27 +232,27 @@ def _state_after(*msgs):
 
 
 def _heartbeat(system_status):
-    from autopilot.mavlink._dialect import mavlink as M
+    from autopilot.wire._dialect import mavlink as M
 
     return M.MAVLink_heartbeat_message(M.MAV_TYPE_QUADROTOR, M.MAV_AUTOPILOT_PX4, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED,
                                        3 << 16, system_status, 3)  # fmt: skip
 
 
 def _value(name, value):
-    from autopilot.mavlink._dialect import mavlink as M
+    from autopilot.wire._dialect import mavlink as M
 
     return M.MAVLink_named_value_float_message(1000, name.encode(), value)
 
 
 def test_the_failsafe_bits_are_the_autopilots():
-    from autopilot.failsafes import Failsafe
+    from autopilot.flight.failsafes import Failsafe
     from groundstation.tui.views import FAILSAFE_BITS
 
     assert [bit for bit, _ in FAILSAFE_BITS] == [int(f) for f in Failsafe]
 
 
 def test_the_status_bar_names_the_active_failsafes():
-    from autopilot.mavlink._dialect import mavlink as M
+    from autopilot.wire._dialect import mavlink as M
     from groundstation.tui.views import status_view
 
     state = _state_after(_heartbeat(M.MAV_STATE_CRITICAL), _value("fs_flags", 1 | 64))
@@ -263,7 +263,7 @@ def test_the_status_bar_names_the_active_failsafes():
 
 
 def test_the_link_bar_shows_the_vehicles_signature_counters():
-    from autopilot.mavlink._dialect import mavlink as M
+    from autopilot.wire._dialect import mavlink as M
     from groundstation.tui.views import link_view
 
     unsigned = _state_after(_heartbeat(M.MAV_STATE_ACTIVE))
@@ -335,8 +335,8 @@ def test_slip_growth_within_the_window_says_the_host_is_too_slow():
 
 
 def test_the_client_state_measures_the_pace_from_attitude_stamps():
-    from autopilot.mavlink._dialect import mavlink as M
-    from autopilot.mavlink.codec import Codec
+    from autopilot.wire._dialect import mavlink as M
+    from autopilot.wire.codec import Codec
     from groundstation.core import ClientCore
 
     vehicle, core = Codec(1, 1), ClientCore()
@@ -348,7 +348,7 @@ def test_the_client_state_measures_the_pace_from_attitude_stamps():
 
 # ------------------------------------------------------------------ sensors, mission progress
 def test_sensors_from_the_sys_status_bits():
-    from autopilot.mavlink._dialect import mavlink as M
+    from autopilot.wire._dialect import mavlink as M
     from groundstation.tui.sensors import SensorsView, format_sensors, sensors_view
 
     imu = M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
@@ -370,7 +370,7 @@ def test_sensors_from_the_sys_status_bits():
 
 @pytest.mark.parametrize("autopilot, first_item_seq", [("px4", 0), ("ardupilot", 1)])
 def test_mission_items_are_numbered_from_1_as_the_list_numbers_them(autopilot, first_item_seq):
-    from autopilot.mavlink._dialect import mavlink as M
+    from autopilot.wire._dialect import mavlink as M
     from groundstation.tui.progress import format_mission, mission_view
 
     total = 4 + first_item_seq  # ArduPilot counts home (seq 0) among the items
@@ -388,7 +388,7 @@ def test_mission_items_are_numbered_from_1_as_the_list_numbers_them(autopilot, f
 # ------------------------------------------------------------------ parameter metadata
 def test_parameter_metadata_is_the_autopilots_one_table():
     from autopilot import parameters as P
-    from autopilot.mavlink.param_meta import PARAM_META, param_meta
+    from autopilot.wire.param_meta import PARAM_META, param_meta
 
     assert [s.name for s in P.SPECS] == list(PARAM_META)  # every parameter, no other, in the table's order
     for spec in P.SPECS:

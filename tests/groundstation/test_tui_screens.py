@@ -12,8 +12,8 @@ from pathlib import Path
 
 import pytest
 
-from autopilot.mavlink._dialect import mavlink as M
-from autopilot.mavlink.codec import Codec
+from autopilot.wire._dialect import mavlink as M
+from autopilot.wire.codec import Codec
 from groundstation.core import ClientCore
 from groundstation.tui.app import GcsApp
 from groundstation.tui.mission_screen import MissionScreen

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import pytest
 
-from autopilot.mavlink._dialect import mavlink
-from autopilot.mavlink.codec import Codec
+from autopilot.wire._dialect import mavlink
+from autopilot.wire.codec import Codec
 
 VEHICLE = (1, 1)
 GCS = (255, 190)

@@ -7,8 +7,8 @@ import struct
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from autopilot.mavlink._dialect import mavlink
-from autopilot.mavlink.codec import Codec, ParseCounters
+from autopilot.wire._dialect import mavlink
+from autopilot.wire.codec import Codec, ParseCounters
 
 
 def heartbeat():

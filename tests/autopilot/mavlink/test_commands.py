@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
 
 from .conftest import GCS, types

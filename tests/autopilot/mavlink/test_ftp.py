@@ -5,7 +5,7 @@ from __future__ import annotations
 import pytest
 
 from autopilot.mavlink import ftp
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 from tests.autopilot.mavlink.conftest import types
 
 

@@ -16,8 +16,8 @@ import struct
 
 import pytest
 
-from autopilot.mavlink._dialect import mavlink
-from autopilot.mavlink.codec import Codec
+from autopilot.wire._dialect import mavlink
+from autopilot.wire.codec import Codec
 from autopilot.mavlink.commands import CommandDispatcher
 from autopilot.mavlink.missions import MissionItem, MissionServer, basic_item_validator
 from autopilot.mavlink.params import ParamProtocol, ParamSpec, ParamStore, decode_param_bytes, param_value_bytes

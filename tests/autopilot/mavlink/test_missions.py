@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 from autopilot.mavlink.commands import Command, CommandDispatcher
 from autopilot.mavlink.missions import MissionItem, MissionServer, basic_item_validator, land_start_seq
 from autopilot.mavlink.util import join_statustext

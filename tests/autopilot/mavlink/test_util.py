@@ -5,7 +5,7 @@ from __future__ import annotations
 from hypothesis import given
 from hypothesis import strategies as st
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 from autopilot.mavlink.util import StatusTextChunker, addressed_to, command_name, join_statustext
 
 M = mavlink

@@ -105,18 +105,6 @@ def writable_file(text: str) -> Path:
     return path
 
 
-def flight_log_file(text: str) -> Path:
-    """A :func:`writable_file` whose suffix names a flight-log format (``.parquet`` or ``.csv``)."""
-    from autopilot.flight_log import format_of  # (pyarrow: only when asked for)
-
-    path = writable_file(text)
-    try:
-        format_of(path)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text}: must end in .parquet or .csv (the flight log's format)") from None
-    return path
-
-
 def creatable_dir(text: str) -> Path:
     """A directory that exists or can be created (its nearest existing ancestor is a directory we may write to)."""
     path = Path(text)
@@ -151,8 +139,8 @@ def readable_file(text: str) -> Path:
 
 
 def mavlink_url(text: str) -> str:
-    """A MAVLink link URL ``udpin:HOST:PORT`` or ``udpout:HOST:PORT`` (:func:`autopilot.link.parse_url`)."""
-    from autopilot.link import parse_url
+    """A MAVLink link URL ``udpin:HOST:PORT`` or ``udpout:HOST:PORT`` (:func:`autopilot.wire.link.parse_url`)."""
+    from autopilot.wire.link import parse_url
 
     try:
         parse_url(text)

@@ -29,7 +29,7 @@ import numpy as np
 
 from autopilot.control.interface import FLIGHT_CONTROLLERS, Setpoint
 from autopilot.control.riccati import solve_care_scipy
-from autopilot.flight_log import FlightLog, format_of
+from autopilot.sitl.flight_log import FlightLog, format_of
 from autopilot.onboard import Onboard
 from sim.environment import Toss
 from sim.params import Vehicle

@@ -8,7 +8,7 @@ delivers is whole frames joined, so the rest of the stack sees exactly what
 a UDP datagram gives it.  Writes are whole frames too (the scheduler packs
 the frames of one control sample into one write).
 
-`TcpEndpoint` has `~autopilot.link.UdpEndpoint`'s interface, so `Link`
+`TcpEndpoint` has `~autopilot.wire.link.UdpEndpoint`'s interface, so `Link`
 mixes both:
 
 * ``tcpin:HOST:PORT`` listens and serves one client at a time, as
@@ -31,7 +31,7 @@ import logging
 from collections import deque
 from collections.abc import Callable
 
-from autopilot.link import DatagramCallback, EndpointStats, LinkUrl, frame_length, parse_url
+from autopilot.wire.link import DatagramCallback, EndpointStats, LinkUrl, frame_length, parse_url
 
 __all__ = ["MAX_WRITE_BUFFER", "RECONNECT_S", "StreamFramer", "TcpEndpoint"]
 

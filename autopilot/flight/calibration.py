@@ -20,7 +20,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 from autopilot.mavlink.commands import Command, CommandResult
 
 M = mavlink

@@ -13,7 +13,7 @@ writes and a guarantee never to raise on hostile input.  `Codec` adds both:
   increments and the send counters move, exactly as on a real link.
 
 Signing: `Codec.enable_signing` hands the codec a
-`~autopilot.mavlink.signing.MessageSigning`: every frame it encodes is signed
+`~autopilot.wire.signing.MessageSigning`: every frame it encodes is signed
 (timestamps from that object's clock), and every frame it decodes must pass
 `MessageSigning.verify` (signature first, then replay) or is dropped and
 counted (``bad_signature``, ``replayed``, ``unsigned``).  Decoding then runs
@@ -29,8 +29,8 @@ from __future__ import annotations
 import logging
 from dataclasses import dataclass, fields
 
-from autopilot.mavlink import signing as _signing
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire import signing as _signing
+from autopilot.wire._dialect import mavlink
 
 __all__ = ["Codec", "ParseCounters"]
 

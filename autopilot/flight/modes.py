@@ -33,7 +33,7 @@ Two failsafes live here because they need the machine's internals: the
 offboard stream lost for COM_OF_LOSS_T (COM_OBL_RC_ACT: hold by default)
 and the RC override silent for COM_RC_LOSS_T (the sticks are released:
 centred sticks hold the altitude; MANUAL falls back to ALTCTL).  The others
-are :mod:`autopilot.failsafes`, acting through the same commands.
+are :mod:`autopilot.flight.failsafes`, acting through the same commands.
 """
 
 from __future__ import annotations
@@ -44,7 +44,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot import sticks as stick_map
+from autopilot.flight import sticks as stick_map
 from autopilot.control.interface import Setpoint
 from autopilot.flight.fence import Geofence, Zone
 from autopilot.flight.follow import FollowConfig, TargetTracker, follow_goal
@@ -888,7 +888,7 @@ class ModeMachine:
             return None
         if self._armed_at is None:
             self._armed_at = now_s
-        # failsafes of the mode machine's own (the rest: autopilot.failsafes)
+        # failsafes of the mode machine's own (the rest: autopilot.flight.failsafes)
         if self.mode == Mode.OFFBOARD and not self.offboard_active:
             self._offboard_lost()
         if self.mode == Mode.MANUAL and not self.sticks_active:

@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 from autopilot.mavlink.commands import Command, CommandResult
 from autopilot.mavlink.params import ParamStore
 

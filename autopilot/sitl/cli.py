@@ -18,10 +18,9 @@ import math
 import sys
 from pathlib import Path
 
-from autopilot.argtypes import (
+from autopilot.wire.argtypes import (
     Parser,
     creatable_dir,
-    flight_log_file,
     finite_float,
     int_in_range,
     non_negative_float,
@@ -38,6 +37,18 @@ from sim.params import ParameterError, load_vehicle
 class CliError(Exception):
     """Bad input on the command line: printed and exit status 2."""
 
+
+
+def flight_log_file(text: str) -> Path:
+    """A :func:`writable_file` whose suffix names a flight-log format (``.parquet`` or ``.csv``)."""
+    from autopilot.sitl.flight_log import format_of  # (pyarrow: only when asked for)
+
+    path = writable_file(text)
+    try:
+        format_of(path)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text}: must end in .parquet or .csv (the flight log's format)") from None
+    return path
 
 def _print_trim(trim: dict, as_json: bool) -> None:
     if as_json:
@@ -79,7 +90,7 @@ _FLY_OPTIONS = {"roll0_deg": "--roll0", "pitch0_deg": "--pitch0", "yaw0_deg": "-
 
 
 def cmd_fly(args) -> int:
-    from autopilot.headless import FlightCase, fly
+    from autopilot.sitl.headless import FlightCase, fly
 
     vehicle = _vehicle(args.vehicle)
     try:
@@ -220,7 +231,7 @@ def _params_file(text: str) -> Path:
 
 def _link_warnings(urls: list[str], signing: bool) -> list[str]:
     """Warnings for links that reach beyond this machine (the URL itself is the explicit choice)."""
-    from autopilot.link import parse_url
+    from autopilot.wire.link import parse_url
 
     out = []
     for url in urls:
@@ -306,18 +317,18 @@ def cmd_autopilot(args) -> int:
 
     import numpy as np
 
-    from autopilot.flight_log import FlightLog
-    from autopilot.link import Link, Radio, offset_url
-    from autopilot.loop import Runner
+    from autopilot.sitl.flight_log import FlightLog
+    from autopilot.wire.link import Link, Radio, offset_url
+    from autopilot.sitl.loop import Runner
     from autopilot.mavlink.params import ParamFileError
-    from autopilot.tlog import TlogWriter, sim_epoch_clock
+    from autopilot.sitl.tlog import TlogWriter, sim_epoch_clock
     from autopilot.vehicle import Autopilot, AutopilotOptions
 
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")  # fmt: skip
     signing_key = None
     if args.signing_key is not None:
-        from autopilot.mavlink.signing import SigningKeyError, load_signing_key
+        from autopilot.wire.signing import SigningKeyError, load_signing_key
 
         try:
             signing_key = load_signing_key(args.signing_key)
@@ -339,7 +350,7 @@ def cmd_autopilot(args) -> int:
         print(f"quad-autopilot: {text}", file=sys.stderr, flush=True)
     params_file, stored = args.params, False
     if params_file is None:
-        from autopilot.state_dir import default_state_dir, instance_params_path
+        from autopilot.sitl.state_dir import default_state_dir, instance_params_path
 
         params_file = instance_params_path(args.state_dir or default_state_dir(), args.instance)
         stored = True
@@ -349,7 +360,7 @@ def cmd_autopilot(args) -> int:
                                seed=args.seed, params_file=params_file, params_skip_bad=stored,
                                wipe_params=args.wipe_params, identity=args.identity,
                                signing_key=signing_key, faults=tuple(args.fault))  # fmt: skip
-    from autopilot.warmup import compile_notice, warm_up
+    from autopilot.sitl.warmup import compile_notice, warm_up
 
     # every kernel a flight can reach, compiled now (a cold cache: minutes), not once the link is up
     with compile_notice(lambda text: print(f"quad-autopilot: {text}", file=sys.stderr, flush=True)):

@@ -2,7 +2,7 @@
 
 Panels (:data:`PANELS`): altitude, horizontal position, attitude (each the
 truth, the estimate and the setpoint), the estimate's error against the
-truth, and the rotor commands.  The log is NED (:mod:`autopilot.flight_log`);
+truth, and the rotor commands.  The log is NED (:mod:`autopilot.sitl.flight_log`);
 the plot shows altitude up and angles in degrees.
 """
 

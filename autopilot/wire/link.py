@@ -1,4 +1,4 @@
-"""The thin IO layer: MAVLink over UDP (and TCP, `autopilot.tcp_link`), and the emulated radio between the two ends.
+"""The thin IO layer: MAVLink over UDP (and TCP, `autopilot.wire.tcp_link`), and the emulated radio between the two ends.
 
 Three pieces, from the outside in:
 
@@ -12,7 +12,7 @@ Three pieces, from the outside in:
   has heard from, like ``mavutil``'s ``udpin`` with its ``clients`` set.
   ``udp:`` is an alias of ``udpin:`` (as in ``mavutil``).  ``tcpin:HOST:PORT``
   listens and ``tcpout:HOST:PORT`` (``tcp:``, as in ``mavutil``) connects;
-  their endpoints (`autopilot.tcp_link.TcpEndpoint`) cut the byte stream
+  their endpoints (`autopilot.wire.tcp_link.TcpEndpoint`) cut the byte stream
   into whole frames, so the rest of the stack sees datagrams either way.
 * **Sockets** (`UdpEndpoint`, `Link`): one asyncio datagram socket per URL,
   unconnected and used with ``sendto`` only, so that nobody listening yet
@@ -32,7 +32,7 @@ Three pieces, from the outside in:
 
 Nothing here decodes messages beyond peeking at frame headers (the message id,
 for priorities, and the frame length, for splitting datagrams); decoding is
-the codec's business (`autopilot.mavlink.codec`).
+the codec's business (`autopilot.wire.codec`).
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ from enum import IntEnum
 
 import numpy as np
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 
 __all__ = [
     "DEFAULT_PEER_TIMEOUT_S",
@@ -1175,7 +1175,7 @@ class Link:
         self.auto_pump = auto_pump
         self.received: asyncio.Queue = asyncio.Queue(maxsize=queue_size)
         self.rx_dropped = 0
-        from autopilot.tcp_link import TcpEndpoint  # it builds on this module
+        from autopilot.wire.tcp_link import TcpEndpoint  # it builds on this module
 
         self.endpoints = [
             (TcpEndpoint if u.is_tcp else UdpEndpoint)(

@@ -93,7 +93,7 @@ def warm_up(vehicle=None, say: Callable[[str], None] | None = None) -> float:
     say : callable, optional
         Told when something has to be compiled (a cold cache), see `compile_notice`.
     """
-    from autopilot.headless import FlightCase, fly
+    from autopilot.sitl.headless import FlightCase, fly
     from autopilot.vehicle import Autopilot, AutopilotOptions
     from sim.params import load_vehicle
 

@@ -28,8 +28,8 @@ import math
 import signal
 import time
 
-from autopilot.link import Link, pack_frames
-from autopilot.tlog import TlogWriter
+from autopilot.wire.link import Link, pack_frames
+from autopilot.sitl.tlog import TlogWriter
 from autopilot.vehicle import Autopilot
 
 _log = logging.getLogger(__name__)

@@ -32,7 +32,7 @@ from __future__ import annotations
 import math
 import struct
 
-from autopilot.mavlink._dialect import mavlink
+from autopilot.wire._dialect import mavlink
 
 __all__ = [
     "BYTEWISE",
