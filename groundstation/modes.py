@@ -8,7 +8,8 @@ HEARTBEAT's ``autopilot`` field, as MAVSDK and MAVProxy do:
 * anything else (PX4, generic, and quadpilot's autopilot in either
   ``--identity``): PX4's layout, main mode in bits 16-23 and sub mode in bits
   24-31, named as PX4 and QGroundControl name them (``POSCTL``,
-  ``AUTO.MISSION``...).
+  ``AUTO.MISSION``...): the table of :mod:`autopilot.wire.modes`, which the
+  autopilot reports its modes by.
 
 `mode_name` turns a HEARTBEAT into a name; `set_mode_params` turns a name
 (or a generic alias such as ``"HOLD"``) into DO_SET_MODE's param1-3 for the
@@ -18,6 +19,7 @@ autopilot at hand.
 from __future__ import annotations
 
 from autopilot.wire._dialect import mavlink
+from autopilot.wire.modes import PX4_AUTO, PX4_MODES, px4_main_sub
 
 __all__ = [
     "ARDUCOPTER_MODES",
@@ -29,23 +31,6 @@ __all__ = [
     "set_mode_params",
 ]
 
-#: PX4 mode name -> (main mode, sub mode) in ``custom_mode`` (bits 16-23, 24-31).
-PX4_MODES: dict[str, tuple[int, int]] = {
-    "MANUAL": (1, 0),
-    "ALTCTL": (2, 0),
-    "POSCTL": (3, 0),
-    "AUTO.READY": (4, 1),
-    "AUTO.TAKEOFF": (4, 2),
-    "AUTO.LOITER": (4, 3),
-    "AUTO.MISSION": (4, 4),
-    "AUTO.RTL": (4, 5),
-    "AUTO.LAND": (4, 6),
-    "AUTO.FOLLOW_TARGET": (4, 8),
-    "AUTO.PRECLAND": (4, 9),
-    "ACRO": (5, 0),
-    "OFFBOARD": (6, 0),
-    "STABILIZED": (7, 0),
-}
 _PX4_BY_NUMBERS = {v: k for k, v in PX4_MODES.items()}
 
 #: ArduCopter mode name -> custom_mode number.
@@ -122,10 +107,9 @@ def mode_name(autopilot: int, base_mode: int, custom_mode: int) -> str:
         return "NONE" if custom_mode == 0 else f"UNKNOWN({custom_mode:#x})"
     if is_ardupilot(autopilot):
         return _ARDU_BY_NUMBER.get(int(custom_mode), f"UNKNOWN({custom_mode})")
-    main = (int(custom_mode) >> 16) & 0xFF
-    sub = (int(custom_mode) >> 24) & 0xFF
+    main, sub = px4_main_sub(custom_mode)
     name = _PX4_BY_NUMBERS.get((main, sub))
-    if name is None and main != 4:
+    if name is None and main != PX4_AUTO:
         name = _PX4_BY_NUMBERS.get((main, 0))  # PX4 ignores the sub mode outside AUTO
     return name if name is not None else f"UNKNOWN({custom_mode:#x})"
 
