@@ -52,6 +52,13 @@ class OrbitSpec:
             return f"yaw behaviour {self.yaw_behaviour} unknown"
         return None
 
+    def compass_points(self):
+        """The circle's eight compass points (K0, m): what the geofence check looks at."""
+        for k in range(8):
+            a = k * math.pi / 4
+            yield (self.centre_m[0] + self.radius_m * math.cos(a), self.centre_m[1] + self.radius_m * math.sin(a),
+                   self.z_m)  # fmt: skip
+
 
 class Orbit:
     """One orbit in flight: the angle on the circle, and whether the approach is over."""

@@ -19,6 +19,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from autopilot.control.interface import Setpoint
+from autopilot.wire import modes as wire_modes
 from autopilot.flight.modes import (
     PX4_MODES,
     Estimate,
@@ -189,20 +190,20 @@ def setpoint_now(sim: Sim) -> Setpoint | None:
 
 
 # ---------------------------------------------------------------- PX4 custom_mode
-# FIELD-NOTES: main in bits 16-23, sub in 24-31: MANUAL 1, ALTCTL 2, POSCTL 3, AUTO 4,
-# ACRO 5, OFFBOARD 6, STABILIZED 7; AUTO subs READY 1, TAKEOFF 2, LOITER 3, MISSION 4, RTL 5, LAND 6.
+# The mode each is reported as, by the name PX4, QGroundControl and the ground station give it; the numbers are
+# the one table's (autopilot.wire.modes). FIELD-NOTES: main in bits 16-23, sub in 24-31.
 EXPECTED_PX4 = {
-    Mode.MANUAL: (1, 0),
-    Mode.ALTCTL: (2, 0),
-    Mode.POSCTL: (3, 0),
-    Mode.OFFBOARD: (6, 0),
-    Mode.TAKEOFF: (4, 2),
-    Mode.LOITER: (4, 3),
-    Mode.MISSION: (4, 4),
-    Mode.RTL: (4, 5),
-    Mode.LAND: (4, 6),
-    Mode.ORBIT: (3, 1),  # PX4_CUSTOM_SUB_MODE_POSCTL_ORBIT
-    Mode.FOLLOW: (4, 8),  # PX4_CUSTOM_SUB_MODE_AUTO_FOLLOW_TARGET
+    Mode.MANUAL: wire_modes.PX4_MODES["MANUAL"],
+    Mode.ALTCTL: wire_modes.PX4_MODES["ALTCTL"],
+    Mode.POSCTL: wire_modes.PX4_MODES["POSCTL"],
+    Mode.OFFBOARD: wire_modes.PX4_MODES["OFFBOARD"],
+    Mode.TAKEOFF: wire_modes.PX4_MODES["AUTO.TAKEOFF"],
+    Mode.LOITER: wire_modes.PX4_MODES["AUTO.LOITER"],
+    Mode.MISSION: wire_modes.PX4_MODES["AUTO.MISSION"],
+    Mode.RTL: wire_modes.PX4_MODES["AUTO.RTL"],
+    Mode.LAND: wire_modes.PX4_MODES["AUTO.LAND"],
+    Mode.ORBIT: wire_modes.PX4_POSCTL_ORBIT,  # PX4_CUSTOM_SUB_MODE_POSCTL_ORBIT
+    Mode.FOLLOW: wire_modes.PX4_MODES["AUTO.FOLLOW_TARGET"],  # PX4_CUSTOM_SUB_MODE_AUTO_FOLLOW_TARGET
 }
 
 

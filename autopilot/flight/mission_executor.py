@@ -1,0 +1,214 @@
+"""The mission executor: flies an uploaded mission step by step (PX4's mission navigator mode).
+
+Steps are :class:`~autopilot.flight.mode_types.MissionStep` s, already
+validated and in K0.  A mission started on the ground climbs first (to
+MIS_TAKEOFF_ALT, or the first step's altitude if higher), as PX4 does; a
+take-off (and an RTL step's climb) is judged by altitude alone; waypoints
+and loiters hold for their time once reached; a land step flies over its
+point, then lands, and is reached on touchdown; speed changes and markers are
+done as soon as they begin.  Each step reached is reported (MISSION_ITEM_REACHED).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from autopilot.flight.mode_types import ACCEPTED, Estimate, LandedState, MissionStep, Mode, Outcome, Result
+
+__all__ = ["MissionExecutor"]
+
+
+def _coord(v: float | None, default: float) -> float:
+    """``v`` unless it is None or not finite (mission coordinates: keep the current)."""
+    return default if v is None or not math.isfinite(v) else float(v)
+
+
+class MissionExecutor:
+    """The mission, the current step and its progress.
+
+    Parameters
+    ----------
+    machine : ModeMachine
+        Whose carrot it moves, and whose commands (hold, speed, landing, RTL) a step uses.
+
+    Attributes
+    ----------
+    steps : tuple of MissionStep
+    index : int
+        The current step (an index into ``steps``).
+    reached : list of int
+        Mission seqs reached since last drained.
+    running : bool
+    """
+
+    def __init__(self, machine):
+        self.m = machine
+        self.steps: tuple[MissionStep, ...] = ()
+        self.index = 0
+        self.reached: list[int] = []
+        self.running = False
+        self.implicit_takeoff = False  # started on the ground: climbing before the current step
+        self._hold_until: float | None = None
+        self._land_descending = False  # a land step: over its point, now landing
+
+    # ------------------------------------------------------------ commands
+    def load(self, steps: tuple[MissionStep, ...]) -> None:
+        """A new mission (already validated and converted to K0); a mission being flown is left for a hold."""
+        m = self.m
+        self.steps, self.index, self.running = tuple(steps), 0, False
+        m.navigator.cruise_override_m_s = None
+        if m.mode == Mode.MISSION:
+            if m.flying:
+                m.navigator.hold()
+            else:
+                m._enter(Mode.LOITER)
+
+    def set_current(self, index: int) -> None:
+        """Make step ``index`` the current one (begun at once while flying the mission)."""
+        self.index = max(0, min(int(index), len(self.steps)))
+        if self.m.mode == Mode.MISSION:
+            self.begin_step()
+
+    def start(self) -> Outcome:
+        """Fly the mission from the current step (from the first when it was finished)."""
+        if (refusal := self.refusal()) is not None:
+            return refusal
+        if self.m.mode == Mode.MISSION and self.running:
+            return ACCEPTED
+        return self.start_at(self.index if self.index < len(self.steps) else 0)
+
+    def start_at(self, index: int) -> Outcome:
+        """Fly the mission from step ``index`` now, running or not (DO_LAND_START's jump, as PX4's navigator)."""
+        if (refusal := self.refusal()) is not None:
+            return refusal
+        self.index = max(0, min(int(index), len(self.steps)))
+        self.m._enter(Mode.MISSION)
+        self.running = True
+        self.begin_step()
+        return ACCEPTED
+
+    def refusal(self) -> Outcome | None:
+        """Why a mission cannot start now (no position sensor, none uploaded, not armed), or None."""
+        if (refusal := self.m._check_position("Mission")) is not None:
+            return refusal
+        if not self.steps:
+            return Outcome(Result.DENIED, "Mission denied: no mission uploaded")
+        if not self.m.armed:
+            return Outcome(Result.DENIED, "Mission denied: not armed")
+        return None
+
+    # ------------------------------------------------------------ flying it
+    def mode_left(self) -> None:
+        """The mode changed: a climb or landing of the step in hand is given up."""
+        self.implicit_takeoff = False
+        self._land_descending = False
+
+    @property
+    def current(self) -> MissionStep | None:
+        return self.steps[self.index] if self.index < len(self.steps) else None
+
+    def begin_step(self) -> None:
+        """Start the current step (skipping those done as they begin); past the last, the mission is finished."""
+        m = self.m
+        self._hold_until = None
+        m.rtl.reset()
+        self._land_descending = False
+        self.implicit_takeoff = False
+        if m.landed_state == LandedState.LANDING:
+            m.landed_state = LandedState.IN_AIR  # a land step left (set_mission_current)
+        if m.flying:
+            m.navigator.ensure_carrot()
+        while self.index < len(self.steps) and self._skip_step(self.steps[self.index]):
+            self.reached.append(self.steps[self.index].seq)
+            self.index += 1
+        if self.index >= len(self.steps):
+            self.running = False
+            m._say("Mission finished")
+            if m.flying:
+                m.navigator.hold()
+            return
+        step = self.steps[self.index]
+        c, nav = m.config, m.nav
+        if step.kind == "takeoff" or not m.flying:
+            # a takeoff step, or a mission started on the ground: climb first (as PX4 does)
+            if step.kind == "takeoff":
+                alt = _coord(step.target_m[2], m.home_m[2] + c.takeoff_altitude_m)
+            else:
+                alt = max(m.home_m[2] + c.takeoff_altitude_m, _coord(step.target_m[2], -math.inf))
+                self.implicit_takeoff = True
+            if not m.flying:
+                p = m.estimated_position()
+                m.navigator.reset_carrot([p[0], p[1], m.ground_z_m])
+                m.needs_controller_reset = True
+                m.landed_state = LandedState.TAKEOFF
+            here = m.navigator.ref()
+            nav.set_goal([here[0], here[1], alt])
+        else:
+            here = m.navigator.ref()
+            if step.kind in ("waypoint", "loiter_time"):
+                nav.set_goal([_coord(v, here[i]) for i, v in enumerate(step.target_m)])
+            elif step.kind == "land":
+                nav.set_goal([_coord(step.target_m[0], here[0]), _coord(step.target_m[1], here[1]), here[2]])
+            elif step.kind == "rtl":
+                m.rtl.start()
+        if step.yaw_rad is not None and math.isfinite(step.yaw_rad):
+            nav.yaw_rad = float(step.yaw_rad)
+
+    def _skip_step(self, step: MissionStep) -> bool:
+        """Steps done as soon as they begin: speed changes, markers (home row, land start), land/RTL on the ground."""
+        if step.kind == "speed":
+            if step.speed_m_s is not None:
+                self.m.navigator.change_speed(step.speed_m_s)  # out of range (e.g. -1, "no change"): ignored
+            return True
+        if step.kind in ("land", "rtl"):
+            return not self.m.flying
+        return step.kind not in ("takeoff", "waypoint", "loiter_time")
+
+    def tick(self, est: Estimate) -> None:
+        """One sample: judge the current step, and go on to the next when it is done."""
+        if not self.running or self.index >= len(self.steps):
+            return
+        m = self.m
+        step = self.steps[self.index]
+        pos = np.asarray(est.position_m, dtype=float)
+        # a takeoff (or RTL's climb) is judged by altitude alone, as PX4 does
+        climbing = step.kind == "takeoff" or self.implicit_takeoff or (step.kind == "rtl" and m.rtl.climbing)
+        arrived = m.navigator.arrived(pos, step.acceptance_radius_m, horizontal=not climbing)
+        if self.implicit_takeoff:
+            if arrived:
+                self.implicit_takeoff = False
+                if m.landed_state == LandedState.TAKEOFF:
+                    m.landed_state = LandedState.IN_AIR
+                self.begin_step()  # now the step itself
+            return
+        if step.kind == "land":
+            if arrived and not self._land_descending:
+                self._land_descending = True
+                m.navigator.start_land()
+            elif m.landed_state == LandedState.ON_GROUND and self._land_descending:
+                self._advance(step)
+            return
+        if step.kind == "rtl":
+            m.rtl.step(arrived)
+            if m.rtl.phase == "done":
+                self._advance(step)
+            return
+        if not arrived:
+            return
+        if step.kind == "takeoff":
+            if m.landed_state == LandedState.TAKEOFF:
+                m.landed_state = LandedState.IN_AIR
+            self._advance(step)
+        elif step.kind in ("waypoint", "loiter_time"):
+            if self._hold_until is None:
+                hold = step.hold_s if math.isfinite(step.hold_s) else 0.0
+                self._hold_until = m._now + max(hold, 0.0)
+            if m._now >= self._hold_until:
+                self._advance(step)
+
+    def _advance(self, step: MissionStep) -> None:
+        self.reached.append(step.seq)
+        self.index += 1
+        self.begin_step()
