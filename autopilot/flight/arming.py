@@ -4,8 +4,9 @@ PX4's commander keeps these apart from flying: the pre-arm checks (here the
 failed pre-flight checks handed in, landed, RC for MANUAL, a valid position
 for the modes that need one, level within ``arm_max_tilt_rad``), the refusal
 to disarm in flight unless forced, and the automatic disarm after landing
-(COM_DISARM_LAND) or without a take-off (COM_DISARM_PRFLT).  Pure functions:
-the mode machine applies what they decide.
+(COM_DISARM_LAND) or without a take-off (COM_DISARM_PRFLT).  The checks are
+pure functions; :class:`Arming` applies them to the mode machine (home,
+carrot, land detector).
 """
 
 from __future__ import annotations
@@ -13,9 +14,20 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from autopilot.flight.mode_types import NEEDS_POSITION, NEEDS_STICKS, Mode, ModeConfig, Outcome, Result
+import numpy as np
 
-__all__ = ["arm_refusal", "auto_disarm_reason", "disarm_refusal"]
+from autopilot.flight.mode_types import (
+    ACCEPTED,
+    NEEDS_POSITION,
+    NEEDS_STICKS,
+    LandedState,
+    Mode,
+    ModeConfig,
+    Outcome,  # fmt: skip
+    Result,
+)
+
+__all__ = ["Arming", "arm_refusal", "auto_disarm_reason", "disarm_refusal"]
 
 
 def arm_refusal(preflight_problems: Sequence[str], *, landed: bool, mode: Mode, sticks_active: bool,
@@ -63,3 +75,74 @@ def auto_disarm_reason(now_s: float, armed_at_s: float, landed_at_s: float | Non
     elif config.disarm_after_land_s > 0 and now_s - landed_at_s >= config.disarm_after_land_s:
         return "Disarmed after landing"
     return None
+
+
+class Arming:
+    """Arms and disarms the mode machine, and disarms it on the ground when a timeout runs out.
+
+    Parameters
+    ----------
+    machine : ModeMachine
+        Whose ``armed`` flag, home, carrot and land detector arming sets up.
+    """
+
+    def __init__(self, machine):
+        self.m = machine
+        self.armed_at_s: float | None = None  # when armed (the first tick after, when armed before any)
+
+    def arm(self, preflight_problems: Sequence[str], force: bool = False) -> Outcome:
+        """Arm, unless a check refuses (``force`` skips them); home is where the vehicle rests."""
+        m = self.m
+        if m.armed:
+            return ACCEPTED
+        est = m._last_estimate
+        refusal = arm_refusal(preflight_problems, landed=m.landed_state == LandedState.ON_GROUND, mode=m.mode,
+                              sticks_active=m.sticks_active, position_valid=m.position_estimate_valid,
+                              euler_rad=None if est is None else est.euler_rad,
+                              max_tilt_rad=m.config.arm_max_tilt_rad, force=force)  # fmt: skip
+        if refusal is not None:
+            return refusal
+        m.armed = True
+        self.armed_at_s = m._now if m._last_update is not None else None
+        m.land_detector.landed_at = None
+        m.land_detector.restart()
+        m.navigator.cruise_override_m_s = None
+        p = m.estimated_position()
+        m.home_m = np.array([p[0], p[1], m.ground_z_m])
+        m.nav.valid = False
+        m.navigator.hold_here()
+        m.needs_controller_reset = True
+        m._say("Armed")
+        return ACCEPTED
+
+    def disarm(self, force: bool = False) -> Outcome:
+        """Disarm, on the ground (or forced, in flight: the vehicle falls)."""
+        m = self.m
+        if not m.armed:
+            return ACCEPTED
+        in_air = m.flying
+        if (refusal := disarm_refusal(in_air, force)) is not None:
+            return refusal
+        self._disarmed()
+        if in_air:
+            m.landed_state = LandedState.IN_AIR  # falling: ON_GROUND once the estimate rests on the ground
+            m._say("Disarmed in flight", "WARNING")
+        else:
+            m._say("Disarmed")
+        return ACCEPTED
+
+    def tick_on_ground(self, now_s: float) -> None:
+        """Armed on the ground this sample: disarm when COM_DISARM_LAND or COM_DISARM_PRFLT has run out."""
+        m = self.m
+        why = auto_disarm_reason(now_s, self.armed_at_s, m.land_detector.landed_at, m.config)
+        if why is not None:
+            self._disarmed()
+            m.missions.running = False
+            m._say(why)
+
+    def _disarmed(self) -> None:
+        m = self.m
+        m.armed = False
+        m.offboard_lost = m.rc_lost = False
+        m.land_detector.restart()
+        m.nav.valid = False

@@ -20,8 +20,8 @@ from collections.abc import Callable
 
 import numpy as np
 
-from autopilot.wire._dialect import mavlink
 from autopilot.mavlink.commands import Command, CommandResult
+from autopilot.wire._dialect import mavlink
 
 M = mavlink
 GYRO_CAL_S = 2.0  # how long the gyro is averaged at rest

@@ -23,25 +23,38 @@ offboard setpoint above the ground lifts off.
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from autopilot.flight import arming, stream_loss
+from autopilot.control.interface import Setpoint
+from autopilot.flight import stream_loss
+from autopilot.flight.arming import Arming
 from autopilot.flight.fence import Geofence, Zone
 from autopilot.flight.follow import TargetTracker
 from autopilot.flight.land_detector import LandDetector, commanded_thrust, wants_climb
 from autopilot.flight.mission_executor import MissionExecutor
-from autopilot.flight.navigator import Navigator
 from autopilot.flight.mode_types import (  # noqa: F401  (the modes' vocabulary, importable from here as before)
-    ACCEPTED, NEEDS_POSITION, NEEDS_STICKS, OFFBOARD_LOSS_ACTIONS, PX4_MODES, Estimate, LandedState, MissionStep,
-    Mode, ModeConfig, OffboardTarget, Outcome, Result, Sticks, mode_from_px4, mode_from_px4_main_sub,
+    ACCEPTED,
+    NEEDS_POSITION,
+    NEEDS_STICKS,
+    OFFBOARD_LOSS_ACTIONS,
+    PX4_MODES,
+    Estimate,
+    LandedState,
+    MissionStep,
+    Mode,
+    ModeConfig,
+    OffboardTarget,
+    Outcome,
+    Result,
+    Sticks,
+    mode_from_px4,
+    mode_from_px4_main_sub,
     px4_custom_mode,
 )  # fmt: skip
+from autopilot.flight.navigator import Navigator
 from autopilot.flight.orbit import Orbit, OrbitSpec
 from autopilot.flight.pilot_inputs import PilotInputs, finite
 from autopilot.flight.rtl import ReturnToLaunch
-from autopilot.control.interface import Setpoint
 from autopilot.flight.setpoints import SetpointGenerator, manual_setpoint, offboard_attitude_setpoint
 
 
@@ -77,7 +90,7 @@ class ModeMachine:
         self.navigator = Navigator(self)
         self.offboard_lost = False  # the offboard stream stopped while flying OFFBOARD (until re-entered/disarmed)
         self.rc_lost = False  # RC override timed out while armed (until sticks come back or disarm)
-        self._armed_at: float | None = None
+        self.arming = Arming(self)
         self._now = 0.0
         self._last_update: float | None = None
         self._last_estimate: Estimate | None = None
@@ -166,13 +179,6 @@ class ModeMachine:
         """Why the vehicle at ``position_m`` is outside the fence (horizontally only with a position sensor)."""
         return self.fence.violation(position_m, self.home_m, self.ground_z_m, horizontal=self.position_sensor)
 
-    # ------------------------------------------------------------ the carrot (autopilot.flight.navigator)
-    def _ensure_carrot(self) -> None:
-        self.navigator.ensure_carrot()
-
-    def _hold_here(self) -> None:
-        self.navigator.hold_here()
-
     def _check_position(self, what: str) -> Outcome | None:
         if not self.position_sensor:
             return Outcome(Result.DENIED, f"{what} needs a position sensor (start with --position-sensor)")
@@ -181,48 +187,10 @@ class ModeMachine:
     # ------------------------------------------------------------ commands
     def arm(self, preflight_problems: list[str], force: bool = False) -> Outcome:
         """Arm. ``preflight_problems`` are the failed pre-arm checks (ignored when forced)."""
-        if self.armed:
-            return ACCEPTED
-        euler = None if self._last_estimate is None else self._last_estimate.euler_rad
-        refusal = arming.arm_refusal(preflight_problems, landed=self.landed_state == LandedState.ON_GROUND,
-                                     mode=self.mode, sticks_active=self.sticks_active,
-                                     position_valid=self.position_estimate_valid, euler_rad=euler,
-                                     max_tilt_rad=self.config.arm_max_tilt_rad, force=force)  # fmt: skip
-        if refusal is not None:
-            return refusal
-        self.armed = True
-        self._armed_at = self._now if self._last_update is not None else None
-        self.land_detector.landed_at = None
-        self.land_detector.restart()
-        self.navigator.cruise_override_m_s = None
-        p = self.estimated_position()
-        self.home_m = np.array([p[0], p[1], self.ground_z_m])
-        self.nav.valid = False
-        self._hold_here()
-        self.needs_controller_reset = True
-        self._say("Armed")
-        return ACCEPTED
+        return self.arming.arm(preflight_problems, force)
 
     def disarm(self, force: bool = False) -> Outcome:
-        if not self.armed:
-            return ACCEPTED
-        in_air = self.flying
-        if (refusal := arming.disarm_refusal(in_air, force)) is not None:
-            return refusal
-        self._disarmed()
-        if in_air:
-            # falling: ON_GROUND once the estimate rests on the ground (see update)
-            self.landed_state = LandedState.IN_AIR
-            self._say("Disarmed in flight", "WARNING")
-        else:
-            self._say("Disarmed")
-        return ACCEPTED
-
-    def _disarmed(self) -> None:
-        self.armed = False
-        self.offboard_lost = self.rc_lost = False
-        self.land_detector.restart()
-        self.nav.valid = False
+        return self.arming.disarm(force)
 
     def takeoff(self, altitude_m: float | None = None) -> Outcome:
         """Take off to ``altitude_m`` above home (None/NaN: MIS_TAKEOFF_ALT)."""
@@ -264,7 +232,7 @@ class ModeMachine:
             if not self.offboard_active:
                 return Outcome(Result.DENIED, "Offboard denied: no setpoint stream (send setpoints first)")
             if self.flying:
-                self._ensure_carrot()
+                self.navigator.ensure_carrot()
             self._enter(Mode.OFFBOARD)
             self.offboard_lost = False
             return ACCEPTED
@@ -272,7 +240,7 @@ class ModeMachine:
             return Outcome(Result.DENIED, "Manual mode denied: no RC input")
         # ALTCTL, POSCTL, MANUAL: hold where we are; FOLLOW: until the target is heard
         self._enter(mode)
-        self._hold_here()
+        self.navigator.hold_here()
         return ACCEPTED
 
     def _enter(self, mode: Mode) -> None:
@@ -351,8 +319,8 @@ class ModeMachine:
             nav.valid = False
             self.land_detector.update_disarmed(float(est.position_m[2]), float(est.velocity_m_s[2]))
             return None
-        if self._armed_at is None:
-            self._armed_at = now_s
+        if self.arming.armed_at_s is None:
+            self.arming.armed_at_s = now_s
         if self.mode == Mode.OFFBOARD and not self.offboard_active:
             stream_loss.offboard_lost(self)
         if self.mode == Mode.MANUAL and not self.sticks_active:
@@ -362,11 +330,7 @@ class ModeMachine:
             if (step := self.missions.current) is not None and step.kind in ("land", "rtl"):
                 self.missions.tick(est)  # a land (or RTL) step is reached on touchdown (the next may take off)
         if self.landed_state == LandedState.ON_GROUND:
-            why = arming.auto_disarm_reason(now_s, self._armed_at, self.land_detector.landed_at, c)
-            if why is not None:
-                self._disarmed()
-                self.missions.running = False
-                self._say(why)
+            self.arming.tick_on_ground(now_s)
             if not self.armed or self.mode != Mode.MANUAL:
                 nav.valid = False
                 return None
@@ -377,7 +341,7 @@ class ModeMachine:
         if self.mode == Mode.OFFBOARD and self.pilot.offboard.attitude is not None:
             nav.valid = False
             return offboard_attitude_setpoint(self.pilot.offboard)
-        self._ensure_carrot()  # after MANUAL, attitude setpoints, lift-off from the ground
+        self.navigator.ensure_carrot()  # after MANUAL, attitude setpoints, lift-off from the ground
         self.navigator.fly(est, dt)
         nav.valid = True
         if self.mode == Mode.ALTCTL:
@@ -388,8 +352,8 @@ class ModeMachine:
         """Feed the land detector (autopilot.flight.land_detector) with what is being flown."""
         mode, nav, p = self.mode, self.nav, self.pilot
         carrot_z = nav.carrot.position[2] if self.landed_state != LandedState.ON_GROUND and nav.valid else None
-        climb = wants_climb(mode, p.sticks if self.sticks_active else None, p.offboard if self.offboard_active else None,
-                            carrot_z, self.ground_z_m, self.hover_thrust_n)  # fmt: skip
+        sticks, offboard = (p.sticks if self.sticks_active else None), (p.offboard if self.offboard_active else None)
+        climb = wants_climb(mode, sticks, offboard, carrot_z, self.ground_z_m, self.hover_thrust_n)
         thrust = commanded_thrust(thrust_cmd_n, mode, p.sticks, p.offboard, self.hover_thrust_n)
         event = self.land_detector.update(now_s, float(est.position_m[2]), float(est.velocity_m_s[2]), thrust, climb,
                                           manual=mode == Mode.MANUAL, landing_mode=mode == Mode.LAND,

@@ -49,7 +49,8 @@ class PilotInputs:
         """RC input (None releases the sticks), clipped to range, non-finite values centred."""
         if sticks is not None:
             sticks = Sticks(roll=_clip(sticks.roll, -1.0, 1.0, 0.0), pitch=_clip(sticks.pitch, -1.0, 1.0, 0.0),
-                            yaw=_clip(sticks.yaw, -1.0, 1.0, 0.0), throttle=_clip(sticks.throttle, 0.0, 1.0, 0.5))  # fmt: skip
+                            yaw=_clip(sticks.yaw, -1.0, 1.0, 0.0),
+                            throttle=_clip(sticks.throttle, 0.0, 1.0, 0.5))  # fmt: skip
         self.sticks = sticks
         self.sticks_time = now_s if sticks is not None else -math.inf
 

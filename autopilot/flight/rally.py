@@ -10,8 +10,8 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from autopilot.wire._dialect import mavlink
 from autopilot.flight.fence import PLACE_FRAMES
+from autopilot.wire._dialect import mavlink
 from autopilot.wire.mission_item import MissionItem
 
 RALLY_POINT = mavlink.MAV_CMD_NAV_RALLY_POINT

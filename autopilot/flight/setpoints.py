@@ -124,7 +124,7 @@ class SetpointGenerator:
 
     # ------------------------------------------------------------ moving
     def move(self, dt: float, horizontal_m_s: float, climb_m_s: float) -> None:
-        """Toward the goal on a straight line: at most ``horizontal_m_s``, ``climb_m_s`` up (descent, land speed down)."""
+        """Toward the goal on a straight line, at most ``horizontal_m_s`` and ``climb_m_s`` (descent, land speeds)."""
         carrot, goal = self.carrot, self.goal
         if goal is None or dt <= 0:
             return
@@ -236,7 +236,8 @@ def manual_setpoint(s: Sticks, yaw_rad: float, config: ModeConfig, hover_thrust_
     """MANUAL: the sticks as attitude, yaw rate and collective thrust."""
     roll, pitch = stick_map.tilt_rad(s, config)  # stick forward = nose down = +theta (paper)
     return Setpoint(mode="attitude", roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw_rad,
-                    yaw_rate_rad_s=stick_map.yaw_rate_rad_s(s, config), thrust_n=manual_thrust(s, hover_thrust_n))  # fmt: skip
+                    yaw_rate_rad_s=stick_map.yaw_rate_rad_s(s, config),
+                    thrust_n=manual_thrust(s, hover_thrust_n))  # fmt: skip
 
 
 def offboard_attitude_setpoint(t: OffboardTarget) -> Setpoint:

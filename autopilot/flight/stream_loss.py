@@ -20,7 +20,7 @@ def manual_without_sticks(m) -> None:
     """MANUAL with no live sticks: hold the altitude in ALTCTL."""
     m._say("RC lost in manual: holding altitude", "WARNING")
     m._enter(Mode.ALTCTL)
-    m._hold_here()
+    m.navigator.hold_here()
 
 
 def rc_timed_out(m) -> None:
@@ -51,7 +51,7 @@ def offboard_lost(m) -> None:
         m.return_to_launch()
     elif action in ("position", "altitude"):
         m._enter(Mode.POSCTL if action == "position" else Mode.ALTCTL)
-        m._hold_here()
+        m.navigator.hold_here()
     else:
         m._enter(Mode.LOITER)
-        m._hold_here()
+        m.navigator.hold_here()

@@ -19,7 +19,6 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from autopilot.control.interface import Setpoint
-from autopilot.wire import modes as wire_modes
 from autopilot.flight.modes import (
     PX4_MODES,
     Estimate,
@@ -36,6 +35,7 @@ from autopilot.flight.modes import (
     mode_from_px4_main_sub,
     px4_custom_mode,
 )
+from autopilot.wire import modes as wire_modes
 
 G = 0.1  # CG height above the ground when resting, m
 HOVER = 9.81  # hover thrust, N (a 1 kg vehicle)
