@@ -131,7 +131,8 @@ class ModeConfig:
     land_speed_m_s: float = 0.5  # MPC_LAND_SPEED
     rtl_altitude_m: float = 5.0  # RTL_RETURN_ALT
     manual_tilt_max_rad: float = math.radians(30.0)  # MPC_MAN_TILT_MAX
-    altitude_tilt_max_rad: float = math.inf  # ALTCTL: tilt that keeps the height sensor's echo (sticks.range_tilt_max_rad)
+    # ALTCTL: the tilt that keeps the height sensor's echo (sticks.range_tilt_max_rad)
+    altitude_tilt_max_rad: float = math.inf
     manual_yaw_rate_max_rad_s: float = math.radians(90.0)  # MPC_MAN_Y_MAX
     manual_speed_max_m_s: float = 3.0  # MPC_VEL_MANUAL
     acceptance_radius_m: float = 0.3  # NAV_ACC_RAD
