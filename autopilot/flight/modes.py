@@ -57,6 +57,8 @@ from autopilot.flight.pilot_inputs import PilotInputs, finite
 from autopilot.flight.rtl import ReturnToLaunch
 from autopilot.flight.setpoints import SetpointGenerator, manual_setpoint, offboard_attitude_setpoint
 
+_STICK_MODES = frozenset({Mode.MANUAL, Mode.ALTCTL, Mode.POSCTL})  # the modes whose sticks can ask to climb
+
 
 class ModeMachine:
     """Arming, flight modes and their setpoints.
@@ -309,7 +311,7 @@ class ModeMachine:
         else:
             est = Estimate(self.home_m.copy(), np.zeros(3), np.zeros(3), position_valid=False)
             self._last_estimate = est
-        c, nav = self.config, self.nav
+        c, nav = self._config, self.nav
         if nav.carrot is None:
             self.navigator.reset_carrot(self.estimated_position())
             nav.valid = False
@@ -352,7 +354,8 @@ class ModeMachine:
         """Feed the land detector (autopilot.flight.land_detector) with what is being flown."""
         mode, nav, p = self.mode, self.nav, self.pilot
         carrot_z = nav.carrot.position[2] if self.landed_state != LandedState.ON_GROUND and nav.valid else None
-        sticks, offboard = (p.sticks if self.sticks_active else None), (p.offboard if self.offboard_active else None)
+        sticks = p.sticks if mode in _STICK_MODES and self.sticks_active else None  # the live inputs wants_climb reads
+        offboard = p.offboard if mode == Mode.OFFBOARD and self.offboard_active else None
         climb = wants_climb(mode, sticks, offboard, carrot_z, self.ground_z_m, self.hover_thrust_n)
         thrust = commanded_thrust(thrust_cmd_n, mode, p.sticks, p.offboard, self.hover_thrust_n)
         event = self.land_detector.update(now_s, float(est.position_m[2]), float(est.velocity_m_s[2]), thrust, climb,

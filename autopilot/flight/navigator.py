@@ -50,7 +50,9 @@ class Navigator:
 
     def ensure_carrot(self) -> None:
         """Put the carrot on the estimate unless it is being flown."""
-        self.m.nav.ensure(self.m.estimated_position(), self._yaw_now())
+        nav = self.m.nav
+        if not nav.valid or nav.carrot is None:  # (the estimate is read only then: this runs every sample)
+            nav.reset(self.m.estimated_position(), self._yaw_now())
 
     def hold_here(self) -> None:
         """Hold: stop the carrot where it is (or, not flying, put it on the ground)."""
@@ -63,7 +65,7 @@ class Navigator:
     @property
     def cruise_speed_m_s(self) -> float:
         """Horizontal speed of automatic moves: DO_CHANGE_SPEED's, else MPC_XY_CRUISE."""
-        return self.cruise_override_m_s if self.cruise_override_m_s is not None else self.m.config.cruise_speed_m_s
+        return self.cruise_override_m_s if self.cruise_override_m_s is not None else self.m._config.cruise_speed_m_s
 
     # ------------------------------------------------------------ commands
     def takeoff(self, altitude_m: float | None = None) -> Outcome:
@@ -175,7 +177,7 @@ class Navigator:
     def fly(self, est: Estimate, dt: float) -> None:
         """Move the carrot as the mode flies (and step the mode on: take-off complete, RTL's and missions' steps)."""
         m = self.m
-        mode, nav, c = m.mode, m.nav, m.config
+        mode, nav, c = m.mode, m.nav, m._config
         pos = np.asarray(est.position_m, dtype=float)
         if mode in (Mode.ALTCTL, Mode.POSCTL) and m.sticks_active and dt > 0:
             nav.stick_move(m.pilot.sticks, dt, horizontal=mode == Mode.POSCTL, home_m=m.home_m)
