@@ -46,8 +46,8 @@ the paper's sensor set always was; each aiding group is judged on its own, so
 the 100 Hz IMU does not outvote a 20 Hz GPS.
 
 Offboard-stream loss (COM_OF_LOSS_T, COM_OBL_RC_ACT) and the RC override
-timeout (COM_RC_LOSS_T) need the mode machine's internals and live there
-(:class:`autopilot.flight.modes.ModeMachine`); this monitor reports them in the same
+timeout (COM_RC_LOSS_T) are flown by the mode machine as its streams time out
+(:mod:`autopilot.flight.stream_loss`); this monitor reports them in the same
 flags.  "Return" needs a position sensor: without one it lands instead.  An
 action never takes the vehicle out of a safer automatic mode it is already
 in (land is safer than return, return than hold).
@@ -62,7 +62,8 @@ from collections import deque
 from dataclasses import dataclass
 
 from autopilot.estimation.gating import FUSED
-from autopilot.flight.modes import Mode, ModeMachine
+from autopilot.flight.mode_types import Mode
+from autopilot.flight.modes import ModeMachine
 
 __all__ = ["Action", "Failsafe", "FailsafeConfig", "FailsafeInputs", "FailsafeMonitor", "estimator_judged_counts"]
 

@@ -1,6 +1,6 @@
 """What the RC sticks command in each flight mode, as PX4's multicopter modes read them.
 
-Pure functions of the normalised sticks (:class:`autopilot.flight.modes.Sticks`:
+Pure functions of the normalised sticks (:class:`autopilot.flight.mode_types.Sticks`:
 roll, pitch, yaw in [-1, 1], throttle in [0, 1]) and the mode configuration,
 so the mode machine only decides *which* mapping a mode flies:
 

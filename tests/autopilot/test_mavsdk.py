@@ -2,7 +2,7 @@
 
 MAVSDK (the native binding, ``pip install mavsdk`` >= 4) decodes any
 non-ArduPilot autopilot with PX4's ``custom_mode`` layout, so these tests are
-the proof that reporting PX4's mode numbers (autopilot/flight/modes.py) makes a real
+the proof that reporting PX4's mode numbers (autopilot/wire/modes.py) makes a real
 third-party client name our modes right.  One autopilot with the position
 sensor, at ``--speedup 3``, is shared by the module; the tests run in file
 order: identity and parameters on the ground, then one flight (takeoff, a
