@@ -151,3 +151,12 @@ def test_rc_timeout_releases_the_sticks_and_manual_falls_back_to_altctl():
     stream_loss.rc_timed_out(m)
     assert m.pilot.sticks is None and m.rc_lost and m.mode == Mode.ALTCTL
     assert m.drain_events()[0] == ("WARNING", "RC lost in manual: holding altitude")
+
+
+def test_a_parameter_change_reaches_the_setpoint_generator():
+    m = airborne()
+    m.config = replace(m.config, cruise_speed_m_s=5.0, land_speed_m_s=0.7)  # as the vehicle does on PARAM_SET
+    assert m.nav.config is m.config and m.cruise_speed_m_s == 5.0
+    assert m.land().ok
+    m.nav.move(0.1, m.cruise_speed_m_s, m.config.climb_speed_m_s)
+    assert m.nav.carrot.velocity[2] == pytest.approx(-0.7)
