@@ -11,8 +11,10 @@ The machine only dispatches; each concern has a module, as PX4 keeps its
 commander, land detector, navigator and failsafes apart:
 :mod:`~autopilot.flight.arming` (pre-arm checks, automatic disarm),
 :mod:`~autopilot.flight.land_detector` (landed in every mode),
-:mod:`~autopilot.flight.setpoints` (the carrot and the controller setpoints),
-:mod:`~autopilot.flight.mission_executor`, :mod:`~autopilot.flight.rtl`,
+:mod:`~autopilot.flight.navigator` (the modes' goals: take-off, hold, land,
+reposition, orbit, follow), :mod:`~autopilot.flight.setpoints` (the carrot
+and the controller setpoints), :mod:`~autopilot.flight.mission_executor`,
+:mod:`~autopilot.flight.rtl`,
 :mod:`~autopilot.flight.pilot_inputs` (sticks and offboard stream),
 :mod:`~autopilot.flight.stream_loss` (their two failsafes), and
 :mod:`~autopilot.flight.failsafes` for the others.  Armed on the ground, the
