@@ -167,7 +167,8 @@ import math
 import time
 from collections.abc import AsyncIterator, Callable, Mapping, Sequence
 
-from autopilot.wire.link import Link, parse_url
+from autopilot.wire.link import Link
+from autopilot.wire.urls import parse_url
 from autopilot.wire._dialect import mavlink
 from groundstation.core import ClientCore, Event
 from groundstation.errors import (
@@ -252,7 +253,7 @@ class VehicleClient:
     ----------
     core : ClientCore
     url : str
-        Where to listen or send (see ``autopilot.wire.link.parse_url``).
+        Where to listen or send (see ``autopilot.wire.urls.parse_url``).
     tick_s : float
         Period of the timer task (heartbeat, retries, streams).
     """

@@ -27,7 +27,7 @@ import time
 from pathlib import Path
 
 from autopilot.wire.argtypes import Parser, int_in_range, readable_file, writable_file
-from autopilot.wire.link import check_listen
+from autopilot.wire.urls import check_listen
 
 __all__ = ["STOP_TIMEOUT_S", "Sitl", "SitlError", "autopilot_command", "main"]
 

@@ -231,7 +231,7 @@ def _params_file(text: str) -> Path:
 
 def _link_warnings(urls: list[str], signing: bool) -> list[str]:
     """Warnings for links that reach beyond this machine (the URL itself is the explicit choice)."""
-    from autopilot.wire.link import parse_url
+    from autopilot.wire.urls import parse_url
 
     out = []
     for url in urls:
@@ -318,7 +318,9 @@ def cmd_autopilot(args) -> int:
     import numpy as np
 
     from autopilot.sitl.flight_log import FlightLog
-    from autopilot.wire.link import Link, Radio, offset_url
+    from autopilot.wire.link import Link
+    from autopilot.wire.urls import offset_url
+    from sim.radio import Radio
     from autopilot.sitl.loop import Runner
     from autopilot.mavlink.params import ParamFileError
     from autopilot.sitl.tlog import TlogWriter, sim_epoch_clock

@@ -28,7 +28,8 @@ import math
 import signal
 import time
 
-from autopilot.wire.link import Link, pack_frames
+from autopilot.wire.framing import pack_frames
+from autopilot.wire.link import Link
 from autopilot.sitl.tlog import TlogWriter
 from autopilot.vehicle import Autopilot
 

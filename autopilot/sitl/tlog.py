@@ -29,7 +29,7 @@ from collections.abc import Callable
 from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
-from autopilot.wire.link import split_frames
+from autopilot.wire.framing import split_frames
 
 __all__ = ["TlogWriter", "sim_epoch_clock", "wall_clock_us"]
 

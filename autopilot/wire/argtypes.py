@@ -139,8 +139,8 @@ def readable_file(text: str) -> Path:
 
 
 def mavlink_url(text: str) -> str:
-    """A MAVLink link URL ``udpin:HOST:PORT`` or ``udpout:HOST:PORT`` (:func:`autopilot.wire.link.parse_url`)."""
-    from autopilot.wire.link import parse_url
+    """A MAVLink link URL ``udpin:HOST:PORT`` or ``udpout:HOST:PORT`` (:func:`autopilot.wire.urls.parse_url`)."""
+    from autopilot.wire.urls import parse_url
 
     try:
         parse_url(text)

@@ -8,7 +8,7 @@ delivers is whole frames joined, so the rest of the stack sees exactly what
 a UDP datagram gives it.  Writes are whole frames too (the scheduler packs
 the frames of one control sample into one write).
 
-`TcpEndpoint` has `~autopilot.wire.link.UdpEndpoint`'s interface, so `Link`
+`TcpEndpoint` has `~autopilot.wire.udp_link.UdpEndpoint`'s interface, so `Link`
 mixes both:
 
 * ``tcpin:HOST:PORT`` listens and serves one client at a time, as
@@ -31,7 +31,9 @@ import logging
 from collections import deque
 from collections.abc import Callable
 
-from autopilot.wire.link import DatagramCallback, EndpointStats, LinkUrl, frame_length, parse_url
+from autopilot.wire.framing import frame_length
+from autopilot.wire.udp_link import DatagramCallback, EndpointStats
+from autopilot.wire.urls import LinkUrl, parse_url
 
 __all__ = ["MAX_WRITE_BUFFER", "RECONNECT_S", "StreamFramer", "TcpEndpoint"]
 

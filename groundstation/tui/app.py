@@ -38,7 +38,7 @@ from textual.binding import Binding
 from textual.containers import Horizontal
 
 from autopilot.wire.argtypes import Parser, int_in_range, mavlink_url, readable_file
-from autopilot.wire.link import check_listen, parse_url
+from autopilot.wire.urls import check_listen, parse_url
 from autopilot.wire._dialect import mavlink
 from groundstation.core import ClientCore, Event
 from groundstation.errors import CommandError, VehicleError

@@ -15,21 +15,12 @@ from pymavlink import mavutil
 from pymavlink.dialects.v10 import common as mavlink1
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.wire.link import (
-    INSTANCE_PORT_STRIDE,
-    Link,
-    LinkUrl,
-    Priority,
-    Radio,
-    RadioChannel,
-    UdpEndpoint,
-    frame_msgid,
-    offset_url,
-    pack_frames,
-    parse_url,
-    priority_of,
-    split_frames,
-)
+from autopilot.wire.framing import frame_msgid, pack_frames, split_frames
+from autopilot.wire.link import Link
+from autopilot.wire.priority import Priority, priority_of
+from autopilot.wire.udp_link import UdpEndpoint
+from autopilot.wire.urls import INSTANCE_PORT_STRIDE, LinkUrl, offset_url, parse_url
+from sim.radio import Radio, RadioChannel
 
 TIMEOUT = 5.0  # generous: shared, noisy machines
 

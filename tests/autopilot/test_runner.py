@@ -8,7 +8,7 @@ import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as M
 
-from autopilot.wire.link import DATAGRAM_PACK_BYTES, split_frames
+from autopilot.wire.framing import DATAGRAM_PACK_BYTES, split_frames
 from autopilot.sitl.loop import Runner
 from autopilot.sitl.tlog import TlogWriter
 from autopilot.vehicle import Autopilot, AutopilotOptions

@@ -14,7 +14,8 @@ import time
 import pytest
 
 from autopilot.sitl.cli import _link_warnings, quad_autopilot_main
-from autopilot.wire.link import UdpEndpoint, parse_url
+from autopilot.wire.udp_link import UdpEndpoint
+from autopilot.wire.urls import parse_url
 from autopilot.wire.signing import MAX_NEW_STREAM_AGE_S, MessageSigning, signing_timestamp
 from autopilot.vehicle import AutopilotOptions
 from tests.autopilot.flight import VEHICLE, Flight, M, ground_mav, rc_override

@@ -12,7 +12,8 @@ os.environ.setdefault("MAVLINK20", "1")
 import pytest  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
-from autopilot.wire.link import Link, parse_url  # noqa: E402
+from autopilot.wire.link import Link  # noqa: E402
+from autopilot.wire.urls import parse_url  # noqa: E402
 from autopilot.wire._dialect import mavlink as M  # noqa: E402
 from autopilot.wire.tcp_link import MAX_WRITE_BUFFER, StreamFramer, TcpEndpoint  # noqa: E402
 from tests.processes import START_TIMEOUT_S, AutopilotSubprocess  # noqa: E402
