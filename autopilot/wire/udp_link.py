@@ -31,6 +31,7 @@ _MAX_DATAGRAM = 65507
 #: Bytes the kernel may hold for a socket before we start dropping (never buffer unboundedly).
 _MAX_WRITE_BUFFER = 256 * 1024
 
+
 @dataclass
 class EndpointStats:
     """Traffic counters of an endpoint (or, summed, of a link).
