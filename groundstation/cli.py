@@ -27,7 +27,7 @@ import sys
 from pathlib import Path
 
 from autopilot.wire.argtypes import Parser, int_in_range, mavlink_url, positive_float, readable_file, writable_file
-from autopilot.wire.signing import SigningKeyError, load_signing_key
+from autopilot.wire.signing import SigningKeyError, signing_key_option
 from groundstation.errors import VehicleError
 from groundstation.mission_run import plural
 from groundstation.missions import MissionFileError, read_mission, validate, write_mission
@@ -97,12 +97,10 @@ def _read(path: Path):
 async def _connect(args):
     from groundstation.client import VehicleClient
 
-    key = None
-    if args.signing_key is not None:
-        try:
-            key = load_signing_key(args.signing_key)
-        except SigningKeyError as exc:
-            raise _BadInput(f"--signing-key: {exc}") from None
+    try:
+        key = signing_key_option(args.signing_key)
+    except SigningKeyError as exc:
+        raise _BadInput(str(exc)) from None
     try:
         return await VehicleClient.connect(args.connect, sysid=args.own_sysid, target_system=args.target_system,
                                            timeout_s=args.connect_timeout, signing_key=key)  # fmt: skip

@@ -328,14 +328,12 @@ def cmd_autopilot(args) -> int:
 
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")  # fmt: skip
-    signing_key = None
-    if args.signing_key is not None:
-        from autopilot.wire.signing import SigningKeyError, load_signing_key
+    from autopilot.wire.signing import SigningKeyError, signing_key_option
 
-        try:
-            signing_key = load_signing_key(args.signing_key)
-        except SigningKeyError as err:
-            raise CliError(f"--signing-key: {err}") from None
+    try:
+        signing_key = signing_key_option(args.signing_key)
+    except SigningKeyError as err:
+        raise CliError(str(err)) from None
     vehicle = _vehicle(args.vehicle)
     ratio = args.plant_rate / args.rate
     if abs(ratio - round(ratio)) > 1e-9:

@@ -2,7 +2,8 @@
 
 The vehicle (``quad-autopilot --signing-key FILE``) and the ground station
 (``quad-gcs``, ``quad-mission``, the Python client) read the same key file
-with `load_signing_key`, so the two ends cannot disagree on its format.
+with `load_signing_key` (their CLIs through `signing_key_option`), so the two
+ends cannot disagree on its format.
 
 Key file format: the 32-byte secret, either raw (exactly 32 bytes) or as 64
 hexadecimal characters (surrounding whitespace ignored), e.g. made with
@@ -48,6 +49,7 @@ __all__ = [
     "SigningCounters",
     "SigningKeyError",
     "load_signing_key",
+    "signing_key_option",
     "signing_timestamp",
 ]
 
@@ -99,6 +101,22 @@ def load_signing_key(path: str | Path) -> bytes:
     raise SigningKeyError(
         f"signing key {path}: expected {KEY_BYTES} raw bytes or {2 * KEY_BYTES} hex characters, got {len(data)} bytes"
     )
+
+
+def signing_key_option(path: str | Path | None, option: str = "--signing-key") -> bytes | None:
+    """The key a command line's ``--signing-key FILE`` names (None without one): what every tool's CLI calls.
+
+    Raises
+    ------
+    SigningKeyError
+        As `load_signing_key`, the message led by ``option`` for the CLI's one-line error.
+    """
+    if path is None:
+        return None
+    try:
+        return load_signing_key(path)
+    except SigningKeyError as err:
+        raise SigningKeyError(f"{option}: {err}") from None
 
 
 # ====================================================================== signing and verification

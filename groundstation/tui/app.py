@@ -569,12 +569,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def load_key_or_exit(path: Path, prog: str) -> bytes | None:
     """The signing key in ``path``, or None after printing why it cannot be used."""
-    from autopilot.wire.signing import SigningKeyError, load_signing_key
+    from autopilot.wire.signing import SigningKeyError, signing_key_option
 
     try:
-        return load_signing_key(path)
-    except (SigningKeyError, OSError) as err:
-        print(f"{prog}: error: --signing-key: {err}", file=sys.stderr)
+        return signing_key_option(path)
+    except SigningKeyError as err:
+        print(f"{prog}: error: {err}", file=sys.stderr)
         return None
 
 

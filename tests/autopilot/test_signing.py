@@ -16,7 +16,13 @@ import pytest
 from autopilot.sitl.cli import _link_warnings, quad_autopilot_main
 from autopilot.wire.udp_link import UdpEndpoint
 from autopilot.wire.urls import parse_url
-from autopilot.wire.signing import MAX_NEW_STREAM_AGE_S, MessageSigning, signing_timestamp
+from autopilot.wire.signing import (
+    MAX_NEW_STREAM_AGE_S,
+    MessageSigning,
+    SigningKeyError,
+    signing_key_option,
+    signing_timestamp,
+)
 from autopilot.vehicle import AutopilotOptions
 from tests.autopilot.flight import VEHICLE, Flight, M, ground_mav, rc_override
 
@@ -188,6 +194,18 @@ def test_unsafe_or_malformed_key_file_is_refused_with_exit_2(tmp_path, capsys, m
         quad_autopilot_main(["--signing-key", str(tmp_path / "missing")])
     assert exc.value.code == 2 and "argument --signing-key: no such file" in capsys.readouterr().err
 
+
+
+def test_signing_key_option_every_cli_shares(tmp_path):
+    """No option, no key; a good file, its key; a bad one, the loader's reason led by the option's name."""
+    assert signing_key_option(None) is None
+    key = tmp_path / "key"
+    key.write_text(KEY.hex())
+    os.chmod(key, 0o600)
+    assert signing_key_option(key) == KEY
+    os.chmod(key, 0o644)
+    with pytest.raises(SigningKeyError, match=rf"^--key-file: signing key {key}: permissions"):
+        signing_key_option(key, "--key-file")
 
 def test_listening_beyond_loopback_warns_unless_signed(tmp_path, capsys):
     assert _link_warnings(["udpout:127.0.0.1:14550", "udpin:[::1]:0", "udpout:localhost:1"], False) == []
