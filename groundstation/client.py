@@ -1,161 +1,10 @@
-"""Fly a MAVLink vehicle from Python: the asyncio client scripts, ``quad-mission`` and ``quad-gcs`` use.
+"""Fly a MAVLink vehicle from Python: the asyncio client that scripts, ``quad-mission`` and ``quad-gcs`` use.
 
-Quick start::
-
-    import asyncio
-    from groundstation.client import VehicleClient
-
-    async def main():
-        async with await VehicleClient.connect("udpin:0.0.0.0:14550", timeout_s=10) as vehicle:
-            await vehicle.arm()
-            await vehicle.takeoff(3.0)
-            await vehicle.wait_altitude(3.0, timeout_s=30)
-            print(vehicle.state.mode, vehicle.state.altitude_m, vehicle.state.controller)
-            await vehicle.land()
-            await vehicle.wait_disarmed(timeout_s=60)
-
-    asyncio.run(main())
-
-Shape
------
-`VehicleClient` is a thin asyncio wrapper: the UDP socket is
-``autopilot.wire.link.Link`` (the same transport as the autopilot; URLs as in
-pymavlink, ``udpin:HOST:PORT`` listens and answers whoever talks,
-``udpout:HOST:PORT`` sends to one address), and everything else is the
-sans-IO `groundstation.core.ClientCore` (``client.core``), which can be fed
-recorded traffic (``core.receive(msg_or_bytes, now_s)``) without any socket.
-
-Connecting
-----------
-``await VehicleClient.connect(url="udpin:0.0.0.0:14550", *, sysid=255,
-compid=190, target_system=None, timeout_s=10.0, signing_key=None)``
-    Opens the socket, waits for the first vehicle HEARTBEAT (raises
-    `ConnectionTimeout` naming the URL after ``timeout_s``), sends our GCS
-    HEARTBEAT at 1 Hz from then on and asks for AUTOPILOT_VERSION (for the
-    parameter encoding).  ``target_system`` picks one vehicle among several.
-    ``signing_key`` (32 bytes; load a key file with
-    ``autopilot.wire.signing.load_signing_key``) signs everything we send
-    (MAVLink 2 signing, the autopilot's own ``MessageSigning``) and drops
-    what arrives unsigned (but RADIO_STATUS), badly signed or replayed,
-    counted in ``state.link.signing`` and ``state.link.parse_errors``.
-``await VehicleClient.listen(url, ...)``
-    The same without waiting: a ground-station UI starts before the vehicle
-    does.  ``await client.wait_heartbeat(timeout_s)`` waits later.
-``await client.close()``, or ``async with``
-    Releases RC override, stops streams, closes the socket.
-
-Telemetry
----------
-``client.state``
-    A frozen `groundstation.telemetry.VehicleState` of the latest of
-    everything: ``mode`` (PX4 names: ``POSCTL``, ``AUTO.MISSION``...),
-    ``armed``, ``landed_state``, ``attitude`` (rad), ``local_position``
-    (NED, m, m/s), ``altitude_m`` (above home), ``ultrasonic_m``,
-    ``global_position``, ``home``, ``rotors`` (PWM and rotor speeds),
-    ``battery``, ``rc``, ``controller`` (LQG/SDRE, solve time, fallbacks,
-    deadline misses, innovation), ``sim`` (the simulator's truth),
-    ``sys_status``, ``radio``, ``mission`` progress and ``link`` (heartbeat
-    age, packets received/lost, bad packets, restarts).  Records are None
-    until their message arrived.
-``async for msg in client.messages("ATTITUDE", "LOCAL_POSITION_NED")``
-    Every message of those types (all types when none given) as it arrives;
-    a slow consumer loses the oldest (bounded queue), never stalls the link.
-``await client.wait_message("HOME_POSITION", cond=None, timeout_s=5)``
-    The next such message.
-``client.events`` / ``async for ev in client.event_stream()``
-    The event log: STATUSTEXT (chunked texts joined), COMMAND_ACK with the
-    result's name, link found/lost/regained/restarted (`core.Event`).
-
-Commands
---------
-Each returns when the vehicle acknowledged, per the MAVLink command protocol
-(re-sent with ``confirmation`` + 1 after a lost ACK; ``IN_PROGRESS`` waits
-for the final ACK).  A refusal raises `CommandError` with ``result`` (the
-MAV_RESULT), ``result_name`` and the vehicle's STATUSTEXT ``reason``; no
-answer raises `CommandTimeout`.
-
-``arm(force=False, wait_ready_s=0)``, ``disarm(force=False)``
-    MAV_CMD_COMPONENT_ARM_DISARM (force: param2 = 21196); ``wait_ready_s``
-    keeps trying while pre-arm checks still refuse (sensors settling after
-    start-up).
-``takeoff(alt_m=None)``
-    To ``alt_m`` above home (None: the vehicle's default, MIS_TAKEOFF_ALT).
-``land()``, ``return_to_launch()``, ``hold()``, ``set_mode(name)``
-    ``set_mode`` takes PX4 names, ArduCopter names or the aliases ``HOLD``,
-    ``MISSION``, ``RTL``, ``LAND``, ``POSITION``, ``ALTITUDE``, ``OFFBOARD``
-    (`groundstation.modes`).
-``set_controller("lqg" | "sdre")``
-    quadpilot's ``QP_CTRL`` parameter (switches in flight without a jump).
-``goto_local(north_m, east_m, down_m, yaw_deg=None)``, ``goto_global(lat_deg, lon_deg, rel_alt_m, yaw_deg=None)``
-    MAV_CMD_DO_REPOSITION (COMMAND_INT), then the vehicle holds there.
-    Local targets are converted with the origin that HOME_POSITION implies
-    (``sim.frames`` flat-earth conversion).
-``start_offboard(north_m, east_m, down_m, yaw_rad=None, rate_hz=20)``, ``update_offboard(...)``, ``stop_offboard()``
-    A SET_POSITION_TARGET_LOCAL_NED stream (the vehicle holds after
-    COM_OF_LOSS_T without it); ``start_offboard`` streams first, then
-    switches to OFFBOARD (ArduPilot: GUIDED).  ``send_position_target``
-    sends one setpoint.
-``rc_override(channels)``, ``rc_sticks(roll, pitch, throttle, yaw)``, ``release_rc()``
-    RC_CHANNELS_OVERRIDE at ``rate_hz`` (10 by default); channels not given
-    are left alone (UINT16_MAX for 1-8, 0 for 9-18); ``release_rc`` sends 0
-    (channels 1-8) / UINT16_MAX-1 (9-18) to hand them back.  quadpilot: ch1
-    roll, ch2 pitch (1000 = stick forward), ch3 throttle (1500 hover), ch4 yaw;
-    any system may override (as PX4), unless ``MAV_GCS_SYSID`` names one.
-
-Parameters
-----------
-``get_param(name)``, ``set_param(name, value, param_type=None)``, ``list_params()``
-    Retried until the PARAM_VALUE confirms (`ParamError` when the vehicle
-    refuses, with the value that stays; `ParamTimeout`).  Integer values are
-    encoded as AUTOPILOT_VERSION announces (bytewise for PX4 and quadpilot,
-    C cast for ArduPilot).  ``set_param`` reads the type first when not given.
-
-Missions
---------
-``upload_mission(mission)``, ``download_mission()``, ``clear_mission()``, ``start_mission(first_seq=0)``
-    The MISSION_ITEM_INT protocol with the spec's timeouts and retries
-    (`groundstation.transactions`); `MissionError` carries the
-    MAV_MISSION_RESULT and the item.  ``mission`` is a
-    `groundstation.missions.Mission` (or a sequence of its ``MissionItem``;
-    read files with ``groundstation.missions.read_mission``); download
-    returns one with the vehicle's home.
-``wait_mission_item_reached(seq, timeout_s)``, ``wait_mission_complete(count, timeout_s)``
-
-Waiting
--------
-``wait_for(predicate, timeout_s, what)`` waits until ``predicate(state)``
-holds (checked on every message); ``wait_altitude(alt_m, tolerance_m)``,
-``wait_landed()``, ``wait_disarmed()``, ``wait_armed()``, ``wait_mode(name)``
-are built on it, and count only telemetry that arrived after they began (the
-last HEARTBEAT before a command still shows the vehicle as it was).  All raise `WaitTimeout` (a `TimeoutError`) naming the
-condition and the last value seen.
-
-PX4 and ArduPilot SITL
-----------------------
-The client speaks only standard MAVLink, so the same script flies PX4 SITL,
-ArduPilot SITL and quadpilot's autopilot; what differs:
-
-* **Mode numbers.** PX4 (and quadpilot) put main/sub mode in ``custom_mode``
-  bits 16-31; ArduPilot uses its own numbers (Copter: GUIDED 4, AUTO 3,
-  LOITER 5, RTL 6, LAND 9).  Names are decoded by HEARTBEAT's autopilot
-  type; ``set_mode("HOLD")`` means AUTO.LOITER on PX4 and LOITER on
-  ArduPilot.
-* **Takeoff.** ArduPilot takes off only in GUIDED: ``takeoff`` switches to
-  GUIDED first, then sends NAV_TAKEOFF with param7 above home.  On PX4 and
-  quadpilot it sends NAV_TAKEOFF as COMMAND_INT in MAV_FRAME_GLOBAL with z
-  = home AMSL + ``alt_m`` (PX4 reads param7 as AMSL), or param7 NaN
-  (MIS_TAKEOFF_ALT) without an altitude.
-* **Parameters.** PX4 and quadpilot encode integers bytewise, ArduPilot as
-  float casts: decided from AUTOPILOT_VERSION, else from the autopilot type.
-  Names differ (``QP_CTRL`` exists only on quadpilot).
-* **Missions.** ArduPilot stores home as mission item 0: ``upload_mission``
-  prepends a home item there, ``download_mission`` drops it, and
-  ``wait_mission_item_reached`` counts items as the file does (from 0).
-* **Reposition.** DO_REPOSITION needs GUIDED on ArduPilot (Copter 4.1+);
-  PX4 switches to hold/reposition by itself (param2 = CHANGE_MODE).
-* **RC override** channel order and centring follow ArduPilot/MAVProxy on
-  quadpilot; PX4 prefers MANUAL_CONTROL and ignores RC override unless
-  configured.
+`VehicleClient` is a thin asyncio shell: the socket is the autopilot's own
+transport (`autopilot.wire.link.Link`) and everything else the sans-IO
+`groundstation.core.ClientCore` (``client.core``), so recorded traffic can be
+replayed without a socket.  It speaks only standard MAVLink and hides what
+differs between PX4, ArduPilot and quadpilot (README, "Scripted flights").
 """
 
 from __future__ import annotations
@@ -244,7 +93,7 @@ def _class_or_instance_method(func):
 
 
 class VehicleClient:
-    """One vehicle over MAVLink: telemetry, commands, parameters, missions (see the module docs).
+    """One vehicle over MAVLink: telemetry, commands, parameters, missions.
 
     Build it with `connect` or `listen`; the constructor wires an existing
     core and is for tests.
@@ -686,7 +535,11 @@ class VehicleClient:
     # ================================================================ commands
     async def command(self, command: int, *params: float, use_int: bool = False, frame: int = 0, x: int = 0,
                       y: int = 0, timeout_s: float = 1.5, retries: int = 4):  # fmt: skip
-        """Send one MAV_CMD and wait for its ACK (see the module docs for retries).
+        """Send one MAV_CMD and wait for its ACK, per the command protocol.
+
+        A lost ACK re-sends with ``confirmation`` + 1; IN_PROGRESS waits for
+        the final ACK; a refusal raises `CommandError` with the MAV_RESULT
+        and the vehicle's STATUSTEXT reason.
 
         Parameters
         ----------
@@ -737,9 +590,12 @@ class VehicleClient:
         return await self.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0.0, FORCE_MAGIC if force else 0.0)
 
     async def takeoff(self, alt_m: float | None = None):
-        """Take off to ``alt_m`` above home (None: the vehicle's default); see the module docs for PX4/ArduPilot.
+        """Take off to ``alt_m`` above home (None: the vehicle's default, MIS_TAKEOFF_ALT).
 
-        Returns on the ACK; use `wait_altitude` to wait for the climb.
+        ArduPilot: GUIDED first, then NAV_TAKEOFF with param7 above home.  PX4
+        and quadpilot: NAV_TAKEOFF as COMMAND_INT in MAV_FRAME_GLOBAL, z = home
+        AMSL + ``alt_m`` (PX4 reads param7 as AMSL).  Returns on the ACK; use
+        `wait_altitude` to wait for the climb.
         """
         if alt_m is not None:
             _check_finite(alt_m=alt_m)

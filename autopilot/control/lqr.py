@@ -15,28 +15,13 @@ Continuous or discrete design
 -----------------------------
 The gains come from the continuous algebraic Riccati equation,
 ``control.lqr(A, B, Q, R)``, not from ``control.dlqr`` on the zero-order-hold
-discretisation at the control rate.  Measured on the default vehicle with the
-default weights (:func:`compare_continuous_discrete`, dlqr with ``Q T, R T``):
-
-=========  =======================  ===================  ==================
-rate (Hz)  ||K_d - K_c|| / ||K_c||  largest pole shift   rho(A_d - B_d K)
-=========  =======================  ===================  ==================
-100        4.3 %                    17 %                 0.988954 / 0.988955
-250        1.7 %                    6.1 %                0.995567 (both)
-500        0.87 %                   2.9 %                0.997781 (both)
-1000       0.44 %                   1.4 %                0.998890 (both)
-=========  =======================  ===================  ==================
-
-(pole shift: largest relative distance between paired poles of the sampled
-loop with either gain, mapped to the s-plane by ``log(z) / T``; at 500 Hz it
-is the fastest, attitude pole: -19.58 rad/s with dlqr, -20.16 with the
-continuous gain.)  The difference shrinks linearly with the sampling
-interval; at 500 Hz it is below 1 % in the gains and 3 % in the fastest
-pole, negligible next to the model error (the rotors' ~26 ms lag is not in
-the model at all), and the continuous gain keeps the sampled loop stable
-with the same margin.  The SDRE controller must solve a *continuous* CARE
-every sample (eq. 19), so designing both continuously makes the comparison
-between them fair: at x = 0 the SDRE gain is exactly this LQR gain.
+discretisation at the control rate: at the control rates used the two differ
+by far less than the model error (the rotors' lag is not in the model at
+all), the difference shrinks linearly with the sampling interval
+(:func:`compare_continuous_discrete` measures it; the README lists the
+figures), and the SDRE must solve a *continuous* CARE every sample (eq. 19),
+so designing both continuously makes the comparison between them fair: at
+x = 0 the SDRE gain is exactly this LQR gain.
 
 Weights
 -------
@@ -46,10 +31,9 @@ largest acceptable deviation of each state group and input
 (true state, rotor limits, motor lag): a torque budget of 0.3 N m (about a
 third of what the rotors can give at hover) and soft horizontal weights
 (2 m, 2 m/s, 0.5 rad) keep the saturated attitude loop from winding into a
-growing roll oscillation after a large upset; stiffer weights (0.5 m, 1 m/s,
-0.25 rad, 0.8 N m) recovered from 15-40 deg in position mode instead of
-115 deg.  Closed-loop hover poles (position mode): -19.6 (x2, attitude),
--5.5 ... -1.1 rad/s.  Horizontal weights are the same for x and y (and for
+growing roll oscillation after a large upset, where stiffer weights (0.5 m,
+1 m/s, 0.25 rad, 0.8 N m) recovered from far smaller upsets (README).
+Horizontal weights are the same for x and y (and for
 v_x, v_y), roll and pitch share theirs: with isotropic horizontal weights the
 LQR problem at heading psi is the psi = 0 problem in the heading frame, which
 is what makes the heading rotation below exact.
@@ -619,11 +603,9 @@ class _StateFeedbackController:
         ``other`` must offer ``export_handover_state()`` (every controller of
         this module does); anything else raises ``TypeError``.  With the same
         weights, LQR and SDRE have the same gain at hover, so at hover the
-        switch is exact (measured: 0.000 rad/s with a 10 % heavier plant and a
-        full integrator); away from it the jump is ``(K_new(x) - K_old(x)) e``
+        switch is exact; away from it the jump is ``(K_new(x) - K_old(x)) e``
         plus, for the SDRE's vertical-thrust input, the tilt compensation of
-        the collective: 0.4 rad/s at 5 deg of roll, 7-8 rad/s at 20 deg
-        (rotors at ~226 rad/s).
+        the collective (the README gives the rotor-speed jumps measured).
         """
         export = getattr(other, "export_handover_state", None)
         if export is None:

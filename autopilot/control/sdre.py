@@ -46,8 +46,8 @@ function of the angles, can only be written on the tilt columns, and the
 frozen model then reads "rolling further (even through level) gives lift":
 the SDRE uses roll as an altitude actuator (and, above the setpoint, as an
 altitude *brake*, a negative roll stiffness).  Under the rotors' torque
-limit this drives large roll rates and overshoots: with true state it
-recovers from at most 75 deg of initial roll in altitude mode (LQR: 155 deg).
+limit this drives large roll rates and overshoots, and it recovers from far
+smaller upsets than the default (README).
 
 ``factorization="vertical_thrust"`` (default) -- the thrust input is the
 *vertical* thrust deviation ``u_1 = U c - m g`` with
@@ -67,31 +67,17 @@ columns, with the pathology above -- so there the model is knowingly
 inexact (an unmodelled, bounded disturbance).  At x = 0 both factorisations
 equal the hover linearisation.
 
-Measured recovery (full plant, true state, default weights, start at 2 m,
-roll swept in 5 deg steps; attitude within 2 deg and altitude within 0.1 m
-after 5 s, never touching the ground), largest roll with every smaller one
-recovered:
-
-====================================  ==============  ==============
-controller                            altitude mode   position mode
-====================================  ==============  ==============
-LQR                                   155 deg         115 deg
-SDRE, vertical_thrust (default)       160 deg          70 deg
-SDRE, vertical_thrust + tilt Q        150 deg         145 deg
-SDRE, wrench                           75 deg          60 deg
-SDRE, wrench + tilt Q                  80 deg          65 deg
-====================================  ==============  ==============
-
 In position mode the remaining coupling is physical: tilted, the collective
 pushes sideways (``B_v_h``, magnified by ``1 / c``), so with constant weights
 the CARE answers a horizontal error with collective and attitude at once,
 and the saturated attitude loop overshoots.  :func:`tilt_scheduled_q`
 (translational weights faded out beyond 20 deg of tilt) puts attitude first
-and beats the LQR there; it is a hook, not the default.  Pitch upsets beyond
-90 deg go through the Euler angles' gimbal lock (the state jumps to roll
-180 deg, pitch < 90 deg, yaw 180 deg) and W(eta) blows up near it: there
-the SDRE recovers from 90 deg of initial pitch against the LQR's 125 deg
-(the LQR, ignoring W, happens to rotate the short way).
+and beats the LQR there in position mode; it is a hook, not the default.
+Pitch upsets beyond 90 deg go through the Euler angles' gimbal lock (the
+state jumps to roll 180 deg, pitch < 90 deg, yaw 180 deg) and W(eta) blows
+up near it, so there the SDRE recovers from smaller pitch upsets than the
+LQR (which, ignoring W, happens to rotate the short way).  The README lists
+the recovery limits measured for each variant.
 
 Stabilisability: the blocks other than the rates form a chain with no
 self-dynamics, so the pair is stabilisable unless ``[A(x), B(x)]`` loses rank
@@ -115,10 +101,9 @@ Each sample
 4. accept the gain if it is finite and ``A - B K`` is Hurwitz.  With the
    default solver and constant ``Q`` both hold by construction (the
    solver's convergence certifies the closed loop, see
-   ``SdreController._gain_reduced``; measured along 30 000 samples of
-   upsets up to 170 deg: largest closed-loop real part -0.048, never >= 0),
-   so the eigenvalues (about 20 us a sample) are computed only for a
-   ``care_solver`` or ``q_of_x`` hook;
+   ``SdreController._gain_reduced``), so the eigenvalues, which cost more
+   than the rest of the check, are computed only for a ``care_solver`` or
+   ``q_of_x`` hook;
 5. otherwise use the last accepted gain of this mode (``fallback =
    "last_good"``), and without one the hover LQR gain (``"lqr"``); every
    fallback is counted in :attr:`SdreController.fallback_counts` and its
