@@ -38,7 +38,7 @@ from textual.binding import Binding
 from textual.containers import Horizontal
 
 from autopilot.wire.argtypes import Parser, int_in_range, mavlink_url, readable_file
-from autopilot.wire.link import check_listen, parse_url
+from autopilot.wire.urls import check_listen, parse_url
 from autopilot.wire._dialect import mavlink
 from groundstation.core import ClientCore, Event
 from groundstation.errors import CommandError, VehicleError
@@ -569,12 +569,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def load_key_or_exit(path: Path, prog: str) -> bytes | None:
     """The signing key in ``path``, or None after printing why it cannot be used."""
-    from autopilot.wire.signing import SigningKeyError, load_signing_key
+    from autopilot.wire.signing import SigningKeyError, signing_key_option
 
     try:
-        return load_signing_key(path)
-    except (SigningKeyError, OSError) as err:
-        print(f"{prog}: error: --signing-key: {err}", file=sys.stderr)
+        return signing_key_option(path)
+    except SigningKeyError as err:
+        print(f"{prog}: error: {err}", file=sys.stderr)
         return None
 
 
