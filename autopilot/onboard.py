@@ -10,7 +10,7 @@ state), and keeps the per-sample cost the paper worries about.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -20,12 +20,32 @@ from autopilot.control.lqr import LqrController, LqrWeights
 from autopilot.control.mixer import Mixer
 from autopilot.control.sdre import FACTORIZATIONS, SdreController, tilt_scheduled_q
 from autopilot.control.se3 import Se3Controller
-from autopilot.estimation.kalman import KalmanEstimator, TruthEstimator
+from autopilot.estimation.kalman import KINDS, KalmanEstimator, TruthEstimator
+from autopilot.estimation.options import EstimatorOptions, parse_estimator
 from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
 
 CONTROLLERS = ("lqr", "lqg", "sdre", "se3")
-ESTIMATORS = ("truth", "kalman", "ekf")  # ekf: the Kalman filter with the nonlinear thrust projection
+ESTIMATORS = ("truth", "kalman", "ekf")  # and any spec of autopilot.estimation.options (paper, default-gate, ...)
+
+
+def estimator_options(estimator: str | EstimatorOptions | None, controller: str = "lqg") -> EstimatorOptions | None:
+    """The Kalman filter's switches of an ``estimator`` argument; None for ``truth``.
+
+    ``estimator`` is ``"truth"``, a spec (``"kalman"``, ``"paper"``,
+    ``"default-gate"``: :func:`~autopilot.estimation.options.parse_estimator`),
+    an :class:`EstimatorOptions`, or None (``kalman`` for ``lqg``, ``truth``
+    otherwise).  Raises ValueError naming ``estimator``.
+    """
+    if estimator is None:
+        estimator = "kalman" if controller == "lqg" else "truth"
+    if isinstance(estimator, EstimatorOptions):
+        return estimator
+    if not isinstance(estimator, str):
+        raise ValueError(f"estimator: must be truth or an estimator spec, got {estimator!r}")
+    if estimator.strip().lower() == "truth":
+        return None
+    return parse_estimator(estimator)
 
 
 @dataclass(frozen=True)
@@ -46,13 +66,16 @@ class Onboard:
     controller : {"lqr", "lqg", "sdre", "se3"}
         ``lqg`` is LQR on the Kalman estimate; the estimator is chosen by ``estimator``.
         ``se3``: the geometric controller of Lee et al. (:mod:`autopilot.control.se3`).
-    estimator : {"truth", "kalman", "ekf"} or None
-        None: ``kalman`` for ``lqg``, ``truth`` otherwise.  ``ekf`` is the
-        same Kalman filter predicting with the nonlinear thrust projection.
+    estimator : str, EstimatorOptions or None
+        ``truth``, or the Kalman filter's switches as a spec (``kalman``
+        = ``default``, ``paper``, ``ekf`` = ``default+thrust_projection``,
+        ``paper+gate``, ...; :mod:`autopilot.estimation.options`).  None:
+        ``kalman`` for ``lqg``, ``truth`` otherwise.
     rate_hz : float
         Control rate.
     initial_state : (12,) array, the estimator's starting point.
-    kalman_kind : {"time_varying", "steady"}
+    kalman_kind : {"time_varying", "steady"} or None
+        Overrides the options' ``time_varying`` switch (None: as they say).
     position_sensor, barometer : bool or None
         Fuse the position sensor / the barometer (None: as the vehicle file says).
     tilt_compensation : bool
@@ -69,23 +92,26 @@ class Onboard:
     """
 
     def __init__(self, vehicle: Vehicle, controller: str = "lqg", estimator: str | None = None,
-                 rate_hz: float = 500.0, initial_state=None, kalman_kind: str = "time_varying",
+                 rate_hz: float = 500.0, initial_state=None, kalman_kind: str | None = None,
                  weights: LqrWeights | None = None, position_sensor: bool | None = None,
                  estimator_noise=None, gate_probability: float = 0.999, barometer: bool | None = None,
                  tilt_compensation: bool = False):  # fmt: skip
         if controller not in CONTROLLERS:
             raise ValueError(f"controller: must be one of {CONTROLLERS}, got {controller!r}")
-        if estimator is None:
-            estimator = "kalman" if controller == "lqg" else "truth"
-        if estimator not in ESTIMATORS:
-            raise ValueError(f"estimator: must be one of {ESTIMATORS}, got {estimator!r}")
+        options = estimator_options(estimator, controller)
+        if options is not None and kalman_kind is not None:
+            if kalman_kind not in KINDS:
+                raise ValueError(f"kalman_kind: must be one of {KINDS} or None, got {kalman_kind!r}")
+            options = replace(options, time_varying=kalman_kind == "time_varying")
         self.vehicle = vehicle
         self.rate_hz = float(rate_hz)
         self.dt_s = 1.0 / self.rate_hz
-        self.estimator_name = estimator
-        self._kalman_options = dict(rate_hz=rate_hz, kind=kalman_kind, position_sensor=position_sensor,
-                                    nonlinear_prediction=estimator == "ekf", barometer=barometer)  # fmt: skip
-        if estimator in ("kalman", "ekf"):
+        #: ``"truth"`` or the spec of the Kalman filter's switches (``"default"``, ``"paper"``, ...)
+        self.estimator_name = "truth" if options is None else options.spec()
+        self.estimator_options = options
+        self._kalman_options = dict(rate_hz=rate_hz, position_sensor=position_sensor, options=options,
+                                    barometer=barometer)  # fmt: skip
+        if options is not None:
             self.estimator = KalmanEstimator(vehicle, initial_state=initial_state, noise=estimator_noise,
                                              gate_probability=gate_probability, **self._kalman_options)  # fmt: skip
         else:
@@ -106,7 +132,7 @@ class Onboard:
     @property
     def label(self) -> str:
         """``lqg`` for LQR on the Kalman estimate, else the controller's name."""
-        if self.controller_name == "lqr" and self.estimator_name in ("kalman", "ekf"):
+        if self.controller_name == "lqr" and self.estimator_name != "truth":
             return "lqg"
         return self.controller_name
 

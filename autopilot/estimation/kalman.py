@@ -71,7 +71,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from types import MappingProxyType
 from typing import Protocol, runtime_checkable
 
@@ -79,6 +79,8 @@ import numba
 import numpy as np
 
 from .gating import ACCEPTED, SATURATED, ChiSquareGate, EstimatorCounters, RejectionCounter
+from .options import DEFAULT as DEFAULT_OPTIONS
+from .options import EstimatorOptions
 from .model import (
     GROUPS,
     YAW,
@@ -214,6 +216,52 @@ def _gate_reset_windows(gate_reset_s) -> dict[str, float | None]:
     return out
 
 
+def _options(options, kind, vertical_disturbance, gyro_bias, yaw_scheduling, nonlinear_prediction):
+    """The estimator's :class:`EstimatorOptions`: ``options``, or the default with the old switches applied."""
+    legacy = {"kind": kind, "vertical_disturbance": vertical_disturbance, "gyro_bias": gyro_bias,
+              "yaw_scheduling": yaw_scheduling, "nonlinear_prediction": nonlinear_prediction}  # fmt: skip
+    if options is not None:
+        if not isinstance(options, EstimatorOptions):
+            raise TypeError(f"options: must be an EstimatorOptions or None, got {type(options).__name__}")
+        for name, value in legacy.items():
+            if value is not None:
+                raise ValueError(f"{name}: give it in options, not beside them")
+        return options
+    if kind is not None and kind not in KINDS:
+        raise ValueError(f"kind: must be one of {KINDS}, got {kind!r}")
+    changes = {"time_varying": (kind or "time_varying") == "time_varying", "dz": vertical_disturbance,
+               "gyro_bias": gyro_bias, "yaw_scheduling": yaw_scheduling, "thrust_projection": nonlinear_prediction}
+    changes = {k: bool(v) for k, v in changes.items() if v is not None}
+    return replace(DEFAULT_OPTIONS, **changes)
+
+
+def _steady_covariance(steady: dict, n: int) -> np.ndarray:
+    """Eq. 14's fixed ``P`` (the designs' a-priori ``dlqe`` covariance), inf on the states no group observes.
+
+    Each state takes its block from the fastest group that observes it (the
+    slower designs, which lump the faster groups in, give the cross terms).
+    """
+    p = np.zeros((n, n))
+    seen = np.zeros(n, dtype=bool)
+    for sg in sorted(steady.values(), key=lambda g: g.period_s, reverse=True):
+        p[np.ix_(sg.states, sg.states)] = sg.p_prior
+        seen[sg.states] = True
+    p[~seen, ~seen] = math.inf
+    return p
+
+
+def _rotated(p: np.ndarray, t: np.ndarray | None) -> np.ndarray:
+    """``T P T^T`` of a covariance whose unobserved states have an infinite variance (and no correlations)."""
+    if t is None:
+        return p
+    unseen = np.isinf(np.diag(p))
+    finite = p.copy()
+    finite[unseen, unseen] = 0.0
+    out = t @ finite @ t.T
+    out[unseen, unseen] = math.inf
+    return out
+
+
 def _wrap(angle_rad: float) -> float:
     """Scalar :func:`wrap_angle` (cheaper than the numpy one)."""
     return math.pi - (math.pi - float(angle_rad)) % _TWO_PI
@@ -297,8 +345,8 @@ def _solve(s, b):
 
 
 @_jit
-def _predict_kernel(x, p, phi, gamma, qd, w, hover, yaw):
-    """In place: ``x <- Phi x + Gamma (w - hover)`` (yaw wrapped), ``P <- Phi P Phi^T + Q``.
+def _predict_kernel(x, p, phi, gamma, qd, w, hover, yaw, propagate):
+    """In place: ``x <- Phi x + Gamma (w - hover)`` (yaw wrapped), ``P <- Phi P Phi^T + Q`` when ``propagate``.
 
     False, and nothing changed, when ``w`` is not finite.
     """
@@ -322,7 +370,8 @@ def _predict_kernel(x, p, phi, gamma, qd, w, hover, yaw):
                 acc += g * (w[j] - hover[j])
         x[i] = xo[i] + acc
     x[yaw] = _wrap_nb(x[yaw])
-    p[:, :] = _sandwich(phi, p, qd)
+    if propagate:
+        p[:, :] = _sandwich(phi, p, qd)
     return True
 
 
@@ -511,8 +560,9 @@ class KalmanEstimator:
     rate_hz : float
         Nominal prediction (control) rate; the discretisation for ``1/rate_hz``
         is precomputed, other steps are discretised on first use and cached.
-    kind : {"steady", "time_varying"}
-        Fixed ``dlqe`` gains, or the time-varying Kalman filter (filterpy's equations).
+    kind : {"steady", "time_varying"}, optional
+        Fixed ``dlqe`` gains, or the time-varying Kalman filter (filterpy's equations).  Default
+        ``time_varying``; with ``options``, leave it (and the other switches below) out.
     noise : EstimatorNoise, optional
         Default: :meth:`EstimatorNoise.from_vehicle`.
     position_sensor : bool, optional
@@ -533,18 +583,22 @@ class KalmanEstimator:
         large correction).
     initial_state : array_like (12,), optional
         Default: level, at rest on the ground (``z`` = landing-gear height).
-    vertical_disturbance : bool
+    vertical_disturbance : bool, optional
         Estimate the vertical acceleration disturbance ``dz`` (default True).
-    gyro_bias : bool
+    gyro_bias : bool, optional
         Estimate the gyro bias (default True).
-    yaw_scheduling : bool
+    yaw_scheduling : bool, optional
         Rotate the horizontal rows of the model with the estimated heading
         (default True); False keeps the heading-0 model.
-    nonlinear_prediction : bool
+    nonlinear_prediction : bool, optional
         Predict position and velocity with the thrust projected by the
         estimated attitude (``R(eta) e3 U/m - g e3``) instead of the hover
         linearisation; the covariance still follows the linear model.  Off
-        by default: the paper's LQG estimator is the linear one.
+        by default.
+    options : EstimatorOptions, optional
+        Every addition to the paper's LQE as a switch
+        (:mod:`autopilot.estimation.options`); default: built from the
+        arguments above, the others on (:data:`~autopilot.estimation.options.DEFAULT`).
 
     Attributes
     ----------
@@ -562,23 +616,25 @@ class KalmanEstimator:
         self,
         vehicle,
         rate_hz: float = 500.0,
-        kind: str = "time_varying",
+        kind: str | None = None,
         noise: EstimatorNoise | None = None,
         position_sensor: bool | None = None,
         gate_probability: float = 0.999,
         gate_reset_s: float | Mapping[str, float | None] | None = DEFAULT_GATE_RESET_S,
         initial_state=None,
-        vertical_disturbance: bool = True,
-        gyro_bias: bool = True,
-        yaw_scheduling: bool = True,
-        nonlinear_prediction: bool = False,
+        vertical_disturbance: bool | None = None,
+        gyro_bias: bool | None = None,
+        yaw_scheduling: bool | None = None,
+        nonlinear_prediction: bool | None = None,
         barometer: bool | None = None,
+        options: EstimatorOptions | None = None,
     ):
-        if kind not in KINDS:
-            raise ValueError(f"kind: must be one of {KINDS}, got {kind!r}")
+        options = _options(options, kind, vertical_disturbance, gyro_bias, yaw_scheduling, nonlinear_prediction)
+        self.options = options
+        kind = options.kind
         if not (isinstance(rate_hz, (int, float)) and math.isfinite(rate_hz) and rate_hz > 0):
             raise ValueError(f"rate_hz: must be a finite number > 0, got {rate_hz!r}")
-        self.gate_reset_s = _gate_reset_windows(gate_reset_s)
+        self.gate_reset_s = _gate_reset_windows(gate_reset_s if options.gate_reset else None)
         noise = EstimatorNoise.from_vehicle(vehicle) if noise is None else noise
         if not isinstance(noise, EstimatorNoise):
             raise TypeError(f"noise: must be an EstimatorNoise or None, got {type(noise).__name__}")
@@ -587,12 +643,13 @@ class KalmanEstimator:
         self.barometer = bool(vehicle.sensors.barometer.enabled if barometer is None else barometer)
         if self.barometer and kind == "steady":
             raise ValueError("barometer: the steady (fixed-gain) filter cannot fuse it; use kind='time_varying'")
-        self.model = model = EstimatorModel(vehicle, noise, vertical_disturbance, gyro_bias, self.barometer)
+        self.model = model = EstimatorModel(vehicle, noise, options.dz, options.gyro_bias, self.barometer,
+                                            drag=options.drag)  # fmt: skip
         self.layout = model.layout
         self.position_sensor = bool(vehicle.sensors.position.enabled if position_sensor is None else position_sensor)
         self.gate = ChiSquareGate(gate_probability, max_dim=6)
-        self.yaw_scheduling = bool(yaw_scheduling)
-        self.nonlinear_prediction = bool(nonlinear_prediction)
+        self.yaw_scheduling = options.yaw_scheduling
+        self.nonlinear_prediction = options.thrust_projection
         self._mass_kg = vehicle.airframe.mass_kg
         self._gravity_m_s2 = vehicle.environment.gravity_m_s2
         s = vehicle.sensors
@@ -617,7 +674,12 @@ class KalmanEstimator:
         self._tv = kind == "time_varying"
         self._nu = {g: np.empty(h.shape[0]) for g, h in self._h.items()}  # innovation and gain buffers
         self._k = {g: np.zeros((self.layout.n, h.shape[0])) for g, h in self._h.items()}
-        self._gate_threshold = {g: self.gate.threshold(h.shape[0]) for g, h in self._h.items()}
+        # the gate's NIS threshold per group (inf: no gate, every valid reading is fused)
+        self._gate_threshold = {g: self.gate.threshold(h.shape[0]) if options.gate else math.inf
+                                for g, h in self._h.items()}  # fmt: skip
+        self._propagate = options.covariance
+        self._ground_clamp = options.ground_clamp
+        self._fixed_p = None if options.covariance else _steady_covariance(self.steady, self.layout.n)
         self._bias_index = -1 if self.layout.gyro_bias_slice is None else self.layout.gyro_bias_slice.start
         self._dz_index = -1 if self.layout.dz is None else self.layout.dz
         if kind == "time_varying":
@@ -639,7 +701,7 @@ class KalmanEstimator:
                 raise ValueError("initial_state: must be finite")
             x[: x0.size] = x0
         x[YAW] = float(wrap_angle(x[YAW]))
-        p = np.diag(self.model.initial_std() ** 2)
+        p = np.diag(self.model.initial_std() ** 2) if self._fixed_p is None else self._fixed_p.copy()
         if self.kind == "time_varying":
             self._kf.x = x
             self._kf.P = p
@@ -687,6 +749,8 @@ class KalmanEstimator:
         else:
             t = self.model.heading_rotation(yaw)
             self._phi, self._gamma, self._qd = t @ phi @ t.T, t @ gamma, t @ qd @ t.T
+        if self._fixed_p is not None:
+            self._p[:, :] = _rotated(self._fixed_p, t)
         if self.steady is not None:
             # per group: K, K H and K R K^T (R at level flight; the ultrasonic's is rescaled per reading)
             self._gain, self._kh, self._krk = {}, {}, {}
@@ -725,12 +789,13 @@ class KalmanEstimator:
         x, p = (self._kf.x, self._kf.P) if tv else (self._x, self._p)
         resting = x[2] <= self._ground_z_m + _GROUND_TOLERANCE_M
         xy = (float(x[0]), float(x[1])) if resting else None
-        if not _predict_kernel(x, p, self._phi, self._gamma, self._qd, w, self.model.hover_wrench, YAW):
+        if not _predict_kernel(x, p, self._phi, self._gamma, self._qd, w, self.model.hover_wrench, YAW,
+                               self._propagate):  # fmt: skip
             _check_wrench(w)  # raises: not finite (nothing was changed)
         if correction is not None:
             x[0:3] += 0.5 * dt_s * dt_s * correction
             x[3:6] += dt_s * correction
-        if x[2] <= self._ground_z_m + _GROUND_TOLERANCE_M:
+        if self._ground_clamp and x[2] <= self._ground_z_m + _GROUND_TOLERANCE_M:
             self._on_ground(x, p, xy)
         self._time_s += dt_s
         self._estimate = None
@@ -779,12 +844,15 @@ class KalmanEstimator:
         if x[5] < 0.0:
             x[5] = 0.0
         x[3] = x[4] = 0.0
+        if xy is not None:
+            x[0], x[1] = xy
+        if not self._propagate:
+            return
         for i, std in ((2, _GROUND_STD_M), (3, _GROUND_SLIDE_STD_M_S), (4, _GROUND_SLIDE_STD_M_S)):
             p[i, :] = 0.0
             p[:, i] = 0.0
             p[i, i] = std**2
         if xy is not None:
-            x[0], x[1] = xy
             for i in (0, 1):
                 var = p[i, i]
                 p[i, :] = 0.0
@@ -816,7 +884,8 @@ class KalmanEstimator:
             if not np.isfinite(z).all():
                 return "non_finite"
             code = 2 if np.abs(z[3:]).max() >= self._gyro_limit else 0
-        if code == 0:
+        if code == 0 or not self.options.gyro_clip:
+            self._clipped = code != 0
             return z, self._r["imu"]
         self._clipped = True
         r = self._r["imu"].copy()
@@ -833,6 +902,8 @@ class KalmanEstimator:
             return reading.reason
         if not math.isfinite(rng):
             return "non_finite"
+        if not self.options.sonar_tilt:  # the range (plus the sensor's offset) taken as the height
+            return np.array([rng + self._offset_m]), self._r["ultrasonic"]
         roll, pitch = float(x[6]), float(x[7])
         z = height_from_range(rng, roll, pitch, self._offset_m)
         var = height_variance(rng, roll, pitch, self._offset_m, self._ultrasonic_var_m2, p[6, 6], p[7, 7])
@@ -877,7 +948,7 @@ class KalmanEstimator:
                             fuse, nu, k)  # fmt: skip
         self._nis[group] = nis
         self._nis_view = None
-        if self.gate.accepts(nis, nu.size):  # the kernel fused it when nis <= the same threshold
+        if nis <= self._gate_threshold[group]:  # the kernel fused it on the same test
             self._gate_since[group] = None
             if fuse:
                 self._kf.K = k
@@ -925,6 +996,9 @@ class KalmanEstimator:
         x = self.x.copy()
         x[idx] += nu
         x[YAW] = _wrap(x[YAW])
+        if not self._propagate:  # a fixed covariance stays what it is
+            self._x = x
+            return
         p = self.covariance.copy()
         p[idx, :] = 0.0
         p[:, idx] = 0.0
@@ -932,7 +1006,9 @@ class KalmanEstimator:
         measured = idx.tolist()
         initial = self.model.initial_std() ** 2
         reopen = {}  # state index -> variance floor
-        if 2 in measured and 5 not in measured:
+        if not self.options.reset_reopen:
+            pass
+        elif 2 in measured and 5 not in measured:
             rate = 0.0 if nu_rate is None else float(nu_rate[measured.index(2)])
             reopen[5] = max(initial[5], rate * rate)
         if self._dz_index >= 0 and (2 in measured or 5 in measured):
@@ -1003,8 +1079,8 @@ class KalmanEstimator:
         x = self._x
         x += dx
         x[YAW] = _wrap(x[YAW])
-        # Joseph form with the fixed gain: P = (I - K H) P (I - K H)^T + K R K^T
-        _joseph_fixed_kernel(self._p, kh, noise)
+        if self._propagate:  # Joseph form with the fixed gain: P = (I - K H) P (I - K H)^T + K R K^T
+            _joseph_fixed_kernel(self._p, kh, noise)
 
     def _fused_as(self, group: str) -> str:
         """The counter a fused reading goes under: ``"saturated"`` for a clipped IMU reading, else ``"ok"``."""

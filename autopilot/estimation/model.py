@@ -326,6 +326,8 @@ class EstimatorModel:
         Augment with the gyro bias.
     barometer : bool
         Augment with the barometer's offset (the barometer is fused).
+    drag : bool
+        The airframe's linear drag in the velocity rows (the paper's eq. 16 has none).
 
     Attributes
     ----------
@@ -340,7 +342,7 @@ class EstimatorModel:
     """
 
     def __init__(self, vehicle, noise: EstimatorNoise, vertical_disturbance: bool = True, gyro_bias: bool = True,
-                 barometer: bool = False):  # fmt: skip
+                 barometer: bool = False, drag: bool = True):  # fmt: skip
         if not isinstance(noise, EstimatorNoise):
             raise TypeError(f"noise: must be an EstimatorNoise, got {type(noise).__name__}")
         self.vehicle = vehicle
@@ -352,9 +354,10 @@ class EstimatorModel:
         a = np.zeros((n, n))
         a[:12, :12] = a12
         # the airframe's linear drag (still air), which the controllers' Euler model leaves out
-        dx, dy, dz = vehicle.airframe.linear_drag_n_s_m
-        a[3, 3] = a[4, 4] = -0.5 * (dx + dy) / p.mass_kg
-        a[5, 5] = -dz / p.mass_kg
+        if drag:
+            dx, dy, dz = vehicle.airframe.linear_drag_n_s_m
+            a[3, 3] = a[4, 4] = -0.5 * (dx + dy) / p.mass_kg
+            a[5, 5] = -dz / p.mass_kg
         b = np.zeros((n, 4))
         b[:12] = b12
         # process noise inputs: ax, ay, az, alpha x/y/z, [dz], [b x/y/z]

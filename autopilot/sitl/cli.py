@@ -84,6 +84,12 @@ def _rates(text: str) -> tuple[float, float, float]:
     return tuple(finite_float(p) for p in parts)
 
 
+def _estimator(text: str) -> str:
+    from autopilot.estimation.options import estimator_argument
+
+    return estimator_argument(text)
+
+
 _FLY_OPTIONS = {"roll0_deg": "--roll0", "pitch0_deg": "--pitch0", "yaw0_deg": "--yaw0", "rates0_rad_s": "--rates0",
                 "alt0_m": "--alt0", "duration_s": "--duration", "control_rate_hz": "--rate",
                 "plant_rate_hz": "--plant-rate", "toss_rate_per_s": "--tosses", "wind_m_s": "--wind"}  # fmt: skip
@@ -115,7 +121,10 @@ def cmd_fly(args) -> int:
 
 def _print_flight(r) -> None:
     c = r.case
-    est = c["estimator"] or ("kalman" if c["controller"].removesuffix("-tc") == "lqg" else "truth")
+    est = r.estimator
+    if r.estimator_switches is not None:
+        on = [k for k, v in r.estimator_switches.items() if v]
+        est += f": {', '.join(on) if on else 'nothing added'}"
     print(f"{c['controller'].upper()} ({est} estimate), start roll {c['roll0_deg']:g} deg pitch {c['pitch0_deg']:g} deg "
           f"yaw {c['yaw0_deg']:g} deg at {c['alt0_m']:g} m, {c['duration_s']:g} s at {c['control_rate_hz']:g} Hz")  # fmt: skip
     verdict = "RECOVERED" if r.recovered else "NOT RECOVERED"
@@ -152,8 +161,11 @@ def build_quad_sim_parser() -> argparse.ArgumentParser:
     fly.add_argument("--controller", choices=FLIGHT_CONTROLLERS, default="lqg",
                      help="lqr/lqg (-tc: collective divided by cos(roll) cos(pitch), as the SDRE's), sdre, or se3 "
                           "(geometric, Lee et al. 2010)")  # fmt: skip
-    fly.add_argument("--estimator", choices=("truth", "kalman", "ekf"), default=None,
-                     help="default: kalman for lqg and lqg-tc, truth for lqr, lqr-tc, sdre and se3; ekf: kalman with the nonlinear thrust projection")  # fmt: skip
+    fly.add_argument("--estimator", type=_estimator, default=None, metavar="SPEC",
+                     help="truth, or the Kalman filter: paper (the paper's steady-state LQE, nothing added), "
+                          "kalman = default (every addition on), ekf = default+thrust_projection, or a preset with "
+                          "switches on/off, e.g. paper+gate, default-gate-dz (see README, 'Estimator switches'); "
+                          "default: kalman for lqg and lqg-tc, truth for lqr, lqr-tc, sdre and se3")  # fmt: skip
     fly.add_argument("--roll0", type=finite_float, default=0.0, metavar="DEG", help="initial roll, deg")
     fly.add_argument("--pitch0", type=finite_float, default=0.0, metavar="DEG", help="initial pitch, deg")
     fly.add_argument("--yaw0", type=finite_float, default=0.0, metavar="DEG", help="initial yaw, deg")

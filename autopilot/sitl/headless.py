@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -30,7 +30,7 @@ import numpy as np
 from autopilot.control.interface import FLIGHT_CONTROLLERS, Setpoint
 from autopilot.control.riccati import solve_care_scipy
 from autopilot.sitl.flight_log import FlightLog, format_of
-from autopilot.onboard import Onboard
+from autopilot.onboard import Onboard, estimator_options
 from sim.environment import Toss
 from sim.params import Vehicle
 from sim.plant import initial_state
@@ -52,7 +52,7 @@ class FlightCase:
     """Everything that defines one headless flight."""
 
     controller: str = "lqg"  # FLIGHT_CONTROLLERS: lqr, lqg (-tc: tilt-compensated collective), sdre, se3
-    estimator: str | None = None  # truth, kalman; None = kalman for lqg, truth otherwise
+    estimator: str | None = None  # truth or a spec (kalman, paper, default-gate, ...); None = kalman for lqg, else truth
     roll0_deg: float = 0.0
     pitch0_deg: float = 0.0
     yaw0_deg: float = 0.0
@@ -66,7 +66,7 @@ class FlightCase:
     wind_m_s: float = 0.0
     seed: int = 0
     tosses: tuple[Toss, ...] = ()
-    kalman_kind: str = "time_varying"
+    kalman_kind: str | None = None  # overrides the spec's time_varying switch: time_varying, steady
     care_solver: str = "riccati"  # the SDRE's CARE solver: riccati (ours, warm-started) or scipy (from scratch)
 
     def __post_init__(self):
@@ -90,6 +90,7 @@ class FlightCase:
             raise ValueError(f"care_solver: must be one of {CARE_SOLVERS}, got {self.care_solver!r}")
         if len(self.rates0_rad_s) != 3 or not all(math.isfinite(r) for r in self.rates0_rad_s):
             raise ValueError(f"rates0_rad_s: must be three finite numbers, got {self.rates0_rad_s!r}")
+        estimator_options(self.estimator, self.controller.removesuffix("-tc"))  # raises naming the bad switch
 
 
 @dataclass(frozen=True)
@@ -112,6 +113,8 @@ class FlightResult:
     wall_s: float
     real_time_factor: float
     case: dict = field(default_factory=dict)
+    estimator: str = ""  # "truth", or the Kalman filter's spec written out (paper, default, default-gate, ...)
+    estimator_switches: dict | None = None  # {switch: on} of the Kalman filter (None: the true state)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -250,6 +253,9 @@ def _fly(case, plant_vehicle, model_vehicle, log_path) -> tuple[FlightResult, Fl
         if log is not None:
             log.close()
     result = _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall)
+    options = onboard.estimator_options
+    result = replace(result, estimator=onboard.estimator_name,
+                     estimator_switches=None if options is None else options.as_dict())  # fmt: skip
     return result, FlightTrace(times, true_x, est_x, ctrl_s, est_s)
 
 

@@ -38,7 +38,7 @@ from autopilot.sitl.interrupts import caused_by_interrupt  # noqa: E402
 from autopilot.study import interrupts  # noqa: E402
 from sim.params import ParameterError, load_vehicle  # noqa: E402
 
-STUDIES = ("roa", "toss", "drift", "cost")
+STUDIES = ("roa", "toss", "drift", "cost", "ablate")
 MAX_TRIALS = 1_000_000  # a typo in a range should not queue a year of flights
 
 
@@ -111,9 +111,12 @@ def _common(p: argparse.ArgumentParser, controllers: str, default_out: str) -> N
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
 
-def _flight(p: argparse.ArgumentParser, duration: float) -> None:
-    p.add_argument("--estimator", default="kalman", metavar="NAME",
-                   help="kalman (the paper's filter, default), ekf (thrust projected by the attitude) or truth")  # fmt: skip
+def _flight(p: argparse.ArgumentParser, duration: float, estimator: bool = True) -> None:
+    if estimator:
+        p.add_argument("--estimator", default="kalman", metavar="SPEC",
+                       help="kalman = default (every addition on; default), paper (the paper's steady-state LQE, "
+                            "nothing added), ekf (default+thrust_projection), a preset with switches (paper+gate, "
+                            "default-gate-dz) or truth")  # fmt: skip
     p.add_argument(
         "--duration", type=positive_float, default=duration, metavar="S", help=f"flight, s (default {duration:g})"
     )
@@ -151,9 +154,23 @@ def build_parser() -> argparse.ArgumentParser:
     drift.add_argument("--trials", type=int_in_range(1), default=4, metavar="N", help="seeds per configuration")
     drift.add_argument("--every", type=positive_float, default=0.5, metavar="S", help="drift trace interval, s")
 
+    ablate = sub.add_parser("ablate", help="roa's recovery sweep for each estimator variant (paper, default, ...)")
+    _common(ablate, "lqg,sdre", "study-ablate")
+    _flight(ablate, 5.0, estimator=False)
+    ablate.add_argument("--estimators", default="paper,default,default-each,paper+each", metavar="A,B",
+                        help="estimator specs (paper, default, paper+gate, default-gate-dz, ...) and the expansions "
+                             "default-each (each switch of the default off in turn) and paper+each (each switch on "
+                             "the paper's filter in turn); default paper,default,default-each,paper+each")  # fmt: skip
+    ablate.add_argument("--axis", default="roll", metavar="AXIS", help="roll, pitch or roll+pitch (as roa's)")
+    ablate.add_argument("--angles", default="40:70:10", metavar="START:STOP:STEP",
+                        help="initial angles, deg (default 40:70:10)")  # fmt: skip
+    ablate.add_argument("--trials-per-point", type=int_in_range(1), default=10, metavar="N",
+                        help="trials per angle, seeds differ (default 10)")  # fmt: skip
+
     cost = sub.add_parser("cost", help="controller cost per sample against the control rate")
     _common(cost, "lqg,sdre,sdre-scipy", "study-cost")
-    cost.add_argument("--estimator", default="kalman", metavar="NAME", help="kalman (default) or ekf")
+    cost.add_argument("--estimator", default="kalman", metavar="SPEC",
+                      help="kalman (default), paper, ekf or a preset with switches (as roa's)")  # fmt: skip
     cost.add_argument("--control-rates", default="100,200,500,1000,2000,5000,10000,20000", metavar="LIST",
                       help="control rates, Hz (ranges as in roa --angles)")  # fmt: skip
     cost.add_argument("--duration", type=positive_float, default=2.0, metavar="S", help="flight, s (default 2)")
@@ -196,6 +213,15 @@ def make_study(args, vehicle):
                                  seed=args.seed, estimator=args.estimator, alt0_m=args.alt0,
                                  control_rate_hz=args.rate, plant_rate_hz=args.plant_rate)  # fmt: skip
             study = DriftStudy(params, vehicle)
+        elif args.study == "ablate":
+            from .ablate import CONTROLLERS, AblateParams, AblateStudy
+
+            params = AblateParams(controllers=_names(args.controller, "--controller", CONTROLLERS),
+                                  estimators=tuple(e for e in args.estimators.split(",")), axis=args.axis,
+                                  angles_deg=parse_values(args.angles, "--angles"),
+                                  trials_per_point=args.trials_per_point, seed=args.seed, duration_s=args.duration,
+                                  alt0_m=args.alt0, control_rate_hz=args.rate, plant_rate_hz=args.plant_rate)  # fmt: skip
+            study = AblateStudy(params, vehicle)
         else:
             from .cost import VARIANTS, CostParams, CostStudy
 

@@ -42,6 +42,7 @@ from autopilot.sitl.headless import FlightCase
 from . import report
 from .stats import format_share
 from .base import Study
+from .roa import check_estimator
 from .trials import Trial, trial_seed
 
 VARIANTS = {
@@ -89,8 +90,7 @@ class CostParams:
                 raise ValueError(f"--controller: unknown {v!r} (choose from {', '.join(VARIANTS)})")
         if not self.variants:
             raise ValueError("--controller: at least one")
-        if self.estimator not in ("kalman", "ekf"):
-            raise ValueError(f"--estimator: must be kalman or ekf (the onboard chain), got {self.estimator!r}")
+        check_estimator(self.estimator, truth=False)  # the onboard chain: a Kalman filter
         if not self.control_rates_hz or min(self.control_rates_hz) <= 0:
             raise ValueError(f"--control-rates: need at least one rate, each > 0 Hz, got {self.control_rates_hz}")
         if any(self.duration_s * r < 10 for r in self.control_rates_hz):

@@ -121,6 +121,27 @@ def write_results_csv(path: Path, plan: list[Trial], results: dict[str, dict]) -
     return len(rows)
 
 
+def estimators(plan: list[Trial]) -> dict:
+    """``{estimator as flown: {switch: on} or None (the true state)}`` of the plan's flights."""
+    from autopilot.onboard import estimator_options
+
+    out = {}
+    for t in plan:
+        c = t.case
+        key = estimator_options(c.estimator, c.controller.removesuffix("-tc"))
+        name = "truth" if key is None else key.spec()
+        if name not in out:
+            out[name] = None if key is None else key.as_dict()
+    return out
+
+
+def estimators_section(used: dict) -> str:
+    """The switches of every estimator the study flew (what ``--estimator`` resolved to)."""
+    rows = [[name, "— (the true state)" if sw is None else (", ".join(k for k, v in sw.items() if v) or
+             "none: the paper's steady-state LQE")] for name, sw in used.items()]  # fmt: skip
+    return "\n".join(["## Estimator switches", "", md_table(["estimator", "switches on"], rows)])
+
+
 def reproduce_section(resolved_argv: list[str], argv: list[str], stats: RunStats, vers: dict, mach: dict) -> str:
     rate = stats.trials_per_s
     load = mach["load_average_1_5_15_min"]
@@ -154,10 +175,13 @@ def write_report(out_dir: Path, title: str, intro: str, sections: list[str], sum
     vers = versions()
     mach = machine(stats)
     write_results_csv(out_dir / RESULTS_CSV, plan, results)
-    doc = [f"# {title}", "", intro, "", *sections, reproduce_section(resolved_argv, argv, stats, vers, mach)]
+    used = estimators(plan)
+    doc = [f"# {title}", "", intro, "", *sections, estimators_section(used),
+           reproduce_section(resolved_argv, argv, stats, vers, mach)]  # fmt: skip
     (out_dir / REPORT_NAME).write_text("\n".join(doc), encoding="utf-8")
     full = {
         **summary,
+        "estimators": used,
         "run": {
             "trials": stats.total,
             "computed": stats.computed,

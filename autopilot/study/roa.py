@@ -34,7 +34,19 @@ from .trials import Trial, trial_seed
 
 AXES = ("roll", "pitch", "roll+pitch")
 CONTROLLERS = ("lqg", "sdre", "lqr", "lqg-tc", "lqr-tc", "se3")
-ESTIMATORS = ("kalman", "ekf", "truth")
+ESTIMATORS = ("kalman", "ekf", "paper", "truth")  # the common ones; any spec of autopilot.estimation.options
+
+
+def check_estimator(estimator: str, truth: bool = True) -> None:
+    """Refuse, naming ``--estimator``, a name that is neither ``truth`` (when allowed) nor a valid spec."""
+    from autopilot.onboard import estimator_options
+
+    if not isinstance(estimator, str) or (estimator.strip().lower() == "truth" and not truth):
+        raise ValueError(f"--estimator: must be an estimator spec (kalman, paper, default-gate, ...), got {estimator!r}")
+    try:
+        estimator_options(estimator)
+    except ValueError as err:
+        raise ValueError(f"--estimator: {str(err).removeprefix('estimator: ')}") from None
 
 
 def flight_controller(controller: str, estimator: str) -> tuple[str, str]:
@@ -45,7 +57,7 @@ def flight_controller(controller: str, estimator: str) -> tuple[str, str]:
     """
     if controller in ("lqr", "lqr-tc"):
         return controller, "truth"
-    if controller in ("lqg", "lqg-tc") and estimator == "truth":
+    if controller in ("lqg", "lqg-tc") and estimator.strip().lower() == "truth":
         raise ValueError(f"--estimator: truth turns {controller} into the LQR on the true state; ask for "
                          f"--controller {controller.replace('lqg', 'lqr')}")  # fmt: skip
     return controller, estimator
@@ -58,8 +70,7 @@ def check_controllers(controllers: tuple[str, ...], estimator: str) -> None:
             raise ValueError(f"--controller: unknown {c!r} (choose from {', '.join(CONTROLLERS)})")
     if not controllers:
         raise ValueError("--controller: at least one")
-    if estimator not in ESTIMATORS:
-        raise ValueError(f"--estimator: must be one of {', '.join(ESTIMATORS)}, got {estimator!r}")
+    check_estimator(estimator)
     for c in controllers:
         flight_controller(c, estimator)
 

@@ -1,0 +1,190 @@
+"""``quad-study ablate``: the recovery experiment of ``roa`` for each estimator variant.
+
+The paper's estimator is the steady-state LQE with nothing added
+(``paper``); the project's (``default``) has a dozen additions, each a
+switch (:mod:`autopilot.estimation.options`).  This study flies the
+``roa`` recovery sweep (the same flights, criterion and limit definition:
+:class:`autopilot.study.roa.RoaStudy`) once per estimator variant and
+controller, and reports per variant the share of trials recovered at each
+angle with its 95 % Wilson interval, and the largest recovered angle.
+
+Variants are specs (``paper``, ``default-gate``, ``paper+dz``) and two
+expansions: ``default-each`` (the default with each of its switches turned
+off in turn) and ``paper+each`` (the paper's filter with each switch turned
+on in turn, with what it needs).  Variants that come out equal are flown
+once.  Repeat ``r`` of every variant sees the same sensor noise (the seeds
+depend on the repeat only), so a difference between two variants is the
+estimator's, not the draw's.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from autopilot.estimation.options import DEFAULT, PAPER, SWITCHES, parse_estimator
+from autopilot.sitl.headless import CRITERION
+
+from . import report
+from .base import Study
+from .roa import RoaParams, RoaStudy, check_estimator
+from .stats import format_share
+from .trials import Trial
+
+__all__ = ["AblateParams", "AblateStudy", "EXPANSIONS", "expand_variants"]
+
+EXPANSIONS = ("default-each", "paper+each")
+CONTROLLERS = ("lqg", "lqg-tc", "sdre", "se3")  # the controllers that fly on an estimate
+
+
+def expand_variants(items: tuple[str, ...]) -> tuple[str, ...]:
+    """The variants' specs, expansions expanded, each set of switches once (written as :meth:`spec` writes it).
+
+    Raises ValueError naming ``--estimators`` for a bad spec.
+    """
+    out: dict = {}
+    for item in items:
+        item = item.strip().lower()
+        if item == "default-each":
+            specs = [f"default-{s}" for s in SWITCHES if getattr(DEFAULT, s)]
+        elif item == "paper+each":
+            specs = [f"paper+{s}" for s in SWITCHES if not getattr(PAPER, s)]
+        else:
+            specs = [item]
+        for spec in specs:
+            try:
+                check_estimator(spec, truth=False)
+            except ValueError as err:
+                raise ValueError(str(err).replace("--estimator:", "--estimators:", 1)) from None
+            options = parse_estimator(spec)
+            out.setdefault(options, options.spec())
+    if not out:
+        raise ValueError("--estimators: at least one")
+    return tuple(out.values())
+
+
+@dataclass(frozen=True)
+class AblateParams:
+    controllers: tuple[str, ...] = ("lqg", "sdre")
+    estimators: tuple[str, ...] = ("paper", "default", "default-each", "paper+each")
+    axis: str = "roll"
+    angles_deg: tuple[float, ...] = (40.0, 50.0, 60.0, 70.0)
+    trials_per_point: int = 10
+    seed: int = 0
+    duration_s: float = 5.0
+    alt0_m: float = 2.0
+    control_rate_hz: float = 500.0
+    plant_rate_hz: float = 1000.0
+
+    def __post_init__(self):
+        for c in self.controllers:
+            if c not in CONTROLLERS:
+                raise ValueError(f"--controller: {c!r} does not fly on an estimate (choose from {', '.join(CONTROLLERS)})")
+        object.__setattr__(self, "estimators", tuple(self.estimators))
+        self.variants()  # checks the specs
+        self.roa(self.variants()[0])  # the roa sweep's own checks (axis, angles, counts)
+
+    def variants(self) -> tuple[str, ...]:
+        return expand_variants(self.estimators)
+
+    def roa(self, spec: str) -> RoaParams:
+        """The ``roa`` sweep of one variant."""
+        return RoaParams(controllers=self.controllers, axis=self.axis, angles_deg=self.angles_deg, rates_rad_s=(0.0,),
+                         trials_per_point=self.trials_per_point, seed=self.seed, estimator=spec,
+                         duration_s=self.duration_s, alt0_m=self.alt0_m, control_rate_hz=self.control_rate_hz,
+                         plant_rate_hz=self.plant_rate_hz)  # fmt: skip
+
+
+class AblateStudy(Study):
+    name = "ablate"
+    p: AblateParams
+
+    def __init__(self, params, vehicle):
+        super().__init__(params, vehicle)
+        self._roa = {spec: RoaStudy(params.roa(spec), vehicle) for spec in params.variants()}
+
+    def cases(self):
+        for spec, roa in self._roa.items():
+            for point, case in roa.cases():
+                yield {"estimator": spec, **point}, case
+
+    def summarise(self, plan: list[Trial], results: dict) -> dict:
+        rows = []
+        for spec, roa in self._roa.items():
+            mine = [t for t in plan if t.coords["estimator"] == spec]
+            options = parse_estimator(spec)
+            for r in roa.summarise(mine, results)["limits"]:
+                rows.append({"estimator": spec, "switches_on": list(options.on()), **{k: v for k, v in r.items()
+                             if k not in ("estimator", "rate_rad_s")}})  # fmt: skip
+        return {"study": "ablate", "axis": self.p.axis, "criterion": CRITERION,
+                "limit_definition": next(iter(self._roa.values()))._limit_definition(), "switches": list(SWITCHES),
+                "variants": rows}  # fmt: skip
+
+    def title(self) -> str:
+        return f"quad-study ablate: recovery from initial {self.p.axis} per estimator variant"
+
+    def intro(self) -> str:
+        p = self.p
+        return (f"Vehicle `{self.vehicle.name}`, {p.control_rate_hz:g} Hz control, {p.plant_rate_hz:g} Hz plant, "
+                f"{p.duration_s:g} s flights from {p.alt0_m:g} m, {p.trials_per_point} trials per angle (repeat r "
+                f"has the same seed in every variant), {len(self._roa)} estimator variants. `paper` is the "
+                f"steady-state LQE of eq. 11-15 with nothing added; `default` has every addition on. "
+                f"Largest recovered: {next(iter(self._roa.values()))._limit_definition()}.")  # fmt: skip
+
+    def sections(self, plan: list[Trial], results: dict, summary: dict, out_dir: Path) -> list[str]:
+        rows = summary["variants"]
+        angles = sorted({e["angle_deg"] for r in rows for e in r["curve"]})
+        table = []
+        for r in rows:
+            cells = {e["angle_deg"]: format_share(e["recovered"], e["trials"]) for e in r["curve"]}
+            table.append([r["estimator"], r["controller"].upper(), r["largest_recovered_deg"], r["first_failure_deg"],
+                          *(cells.get(a, "—") for a in angles)])  # fmt: skip
+        out = ["## Recovered share per variant", "",
+               "Share of trials recovered at each initial angle, with its 95 % Wilson interval (the switches of "
+               "each variant: *Estimator switches* below).", "",
+               report.md_table(["estimator", "controller", "largest recovered (deg)", "first failure (deg)",
+                                *(f"{a:g} deg" for a in angles)], table)]  # fmt: skip
+        self._plot(rows, out_dir / "ablate_success.png")
+        out += ["## Success against the angle", "", "![recovered share per variant](ablate_success.png)", ""]
+        errors = [(t, results[t.trial_id]) for t in plan if "error" in results.get(t.trial_id, {})]
+        if errors:
+            out += ["## Trials that raised", "",
+                    report.md_table(["trial", "point", "error"],
+                                    [[t.trial_id, str(t.coords), r["error"]] for t, r in errors[:50]])]  # fmt: skip
+        return out
+
+    def _plot(self, rows, path: Path) -> None:
+        plt = report.figure()
+        controllers = list(dict.fromkeys(r["controller"] for r in rows))
+        fig, axes = plt.subplots(1, len(controllers), figsize=(6.5 * len(controllers), 4.5), squeeze=False)
+        for ax, c in zip(axes[0], controllers, strict=True):
+            for i, r in enumerate(x for x in rows if x["controller"] == c):
+                xs = [e["angle_deg"] + 0.25 * (i - len(self._roa) / 2) for e in r["curve"]]  # offset: bars apart
+                ys = [100 * e["success_rate"] for e in r["curve"]]
+                style = "-" if r["estimator"] in ("paper", "default") else ":"
+                ax.errorbar(xs, ys, yerr=report.share_error_bars(r["curve"]), marker="o", ms=3, capsize=2,
+                            ls=style, lw=2 if style == "-" else 1, label=r["estimator"])  # fmt: skip
+            ax.set_title(c.upper())
+            ax.set_xlabel(f"initial {self.p.axis} (deg)")
+            ax.set_ylabel("trials recovered (%), 95 % Wilson interval")
+            ax.set_ylim(-5, 105)
+            ax.grid(True, alpha=0.3)
+        axes[0][-1].legend(fontsize=6, loc="lower left")
+        report.save_figure(plt, fig, path)
+
+    def text(self, summary: dict) -> str:
+        lines = [f"largest recovered initial {self.p.axis} per estimator ({summary['limit_definition']}):"]
+        for r in summary["variants"]:
+            lim = r["largest_recovered_deg"]
+            shares = ", ".join(f"{e['angle_deg']:g}: {e['recovered']}/{e['trials']}" for e in r["curve"])
+            lines.append(f"  {r['controller'].upper():5s} {r['estimator']:32s} "
+                         f"{'none' if lim is None else f'{lim:g} deg':>8s}  ({shares})")  # fmt: skip
+        return "\n".join(lines)
+
+    def resolved_options(self) -> list[str]:
+        p = self.p
+        return ["--controller", ",".join(p.controllers), "--estimators", ",".join(p.estimators), "--axis", p.axis,
+                "--angles", ",".join(f"{a:g}" for a in p.angles_deg), "--trials-per-point", str(p.trials_per_point),
+                "--seed", str(p.seed), "--duration", f"{p.duration_s:g}", "--alt0", f"{p.alt0_m:g}",
+                "--rate", f"{p.control_rate_hz:g}", "--plant-rate", f"{p.plant_rate_hz:g}"]  # fmt: skip
+
