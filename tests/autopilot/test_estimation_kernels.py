@@ -53,19 +53,26 @@ def test_predict_kernel_is_filterpys_predict(estimator):
     kf.x, kf.P = rng.normal(size=n), _spd(rng, n)
     w = estimator.model.hover_wrench + rng.normal(size=4)
     x, p = kf.x.copy(), kf.P.copy()
+    before_p = p.copy()
+    x_fixed, p_fixed = x.copy(), p.copy()
     ok = kal._predict_kernel(x, p, estimator._phi, estimator._gamma, estimator._qd, w, estimator.model.hover_wrench,
-                             kal.YAW)  # fmt: skip  (in place)
+                             kal.YAW, True)  # fmt: skip  (in place)
     kf.predict(u=w - estimator.model.hover_wrench, B=estimator._gamma, F=estimator._phi, Q=estimator._qd)
     assert ok
     want = kf.x.copy()
     want[kal.YAW] = kal._wrap(want[kal.YAW])
     np.testing.assert_allclose(x, want, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(p, kf.P, rtol=1e-12, atol=1e-14)
+    # without propagation (a fixed covariance: the paper's LQE) the state moves the same and P does not
+    assert kal._predict_kernel(x_fixed, p_fixed, estimator._phi, estimator._gamma, estimator._qd, w,
+                               estimator.model.hover_wrench, kal.YAW, False)  # fmt: skip
+    np.testing.assert_array_equal(x_fixed, x)
+    np.testing.assert_array_equal(p_fixed, before_p)
     bad = w.copy()
     bad[2] = np.nan
     before = x.copy(), p.copy()
     assert not kal._predict_kernel(x, p, estimator._phi, estimator._gamma, estimator._qd, bad,
-                                   estimator.model.hover_wrench, kal.YAW)  # fmt: skip
+                                   estimator.model.hover_wrench, kal.YAW, True)  # fmt: skip
     assert np.array_equal(x, before[0]) and np.array_equal(p, before[1])  # nothing changed
 
 
