@@ -193,10 +193,19 @@ class Onboard:
         new.handover(self.controller)
         self.controller, self.controller_name = new, name
 
-    def retune_estimator(self, noise, gate_probability: float) -> None:
-        """A new Kalman filter with other noise figures, started from the current estimate."""
+    def retune_estimator(self, noise, gate_probability: float, options: EstimatorOptions | None = None) -> None:
+        """A new Kalman filter with other noise figures (and ``options``: other switches), from the current estimate.
+
+        ``options`` None keeps the filter's switches.
+        """
         if self.estimator_name == "truth":
             return
+        if options is not None:
+            if not isinstance(options, EstimatorOptions):
+                raise ValueError(f"options: must be an EstimatorOptions or None, got {options!r}")
+            self.estimator_options = options
+            self.estimator_name = options.spec()
+            self._kalman_options["options"] = options
         x = np.array(self.estimator.estimate.x)
         self.estimator = KalmanEstimator(self.vehicle, initial_state=x, noise=noise, gate_probability=gate_probability,
                                          **self._kalman_options)  # fmt: skip

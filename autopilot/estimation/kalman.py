@@ -62,6 +62,13 @@ minimum range there; and the hover model, which reads a tilt as a horizontal
 acceleration, would walk the position estimate metres away in half a
 minute on the ground).
 
+Each of these additions to the paper's LQE (and the model's ``dz``, gyro
+bias, drag and heading scheduling) is a switch of
+:class:`~autopilot.estimation.options.EstimatorOptions` (``options=``):
+``PAPER`` turns them all off, leaving eq. 11-15's fixed gains on eq. 16's
+model, every valid reading fused and ``P`` fixed at eq. 14's solution (then
+the gate, a reset and the ground clamp, when switched on, leave ``P`` alone).
+
 Timing: a reading is fused at the estimator's current time (the latest
 prediction), whatever its ``time_s``; with predictions at 500 Hz this is at
 most one control period late.

@@ -52,7 +52,7 @@ class FlightCase:
     """Everything that defines one headless flight."""
 
     controller: str = "lqg"  # FLIGHT_CONTROLLERS: lqr, lqg (-tc: tilt-compensated collective), sdre, se3
-    estimator: str | None = None  # truth or a spec (kalman, paper, default-gate, ...); None = kalman for lqg, else truth
+    estimator: str | None = None  # truth or a spec (kalman, paper, default-gate, ...); None: kalman for lqg, else truth
     roll0_deg: float = 0.0
     pitch0_deg: float = 0.0
     yaw0_deg: float = 0.0

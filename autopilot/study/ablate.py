@@ -79,7 +79,8 @@ class AblateParams:
     def __post_init__(self):
         for c in self.controllers:
             if c not in CONTROLLERS:
-                raise ValueError(f"--controller: {c!r} does not fly on an estimate (choose from {', '.join(CONTROLLERS)})")
+                raise ValueError(f"--controller: {c!r} does not fly on an estimate "
+                                 f"(choose from {', '.join(CONTROLLERS)})")  # fmt: skip
         object.__setattr__(self, "estimators", tuple(self.estimators))
         self.variants()  # checks the specs
         self.roa(self.variants()[0])  # the roa sweep's own checks (axis, angles, counts)

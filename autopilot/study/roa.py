@@ -42,7 +42,7 @@ def check_estimator(estimator: str, truth: bool = True) -> None:
     from autopilot.onboard import estimator_options
 
     if not isinstance(estimator, str) or (estimator.strip().lower() == "truth" and not truth):
-        raise ValueError(f"--estimator: must be an estimator spec (kalman, paper, default-gate, ...), got {estimator!r}")
+        raise ValueError(f"--estimator: must be a spec (kalman, paper, default-gate, ...), got {estimator!r}")
     try:
         estimator_options(estimator)
     except ValueError as err:

@@ -197,3 +197,14 @@ def test_a_flight_reports_its_estimator_and_switches():
     assert truth.estimator == "truth" and truth.estimator_switches is None
     with pytest.raises(ValueError, match="unknown switch 'gat'"):
         FlightCase(estimator="paper+gat")
+
+
+def test_a_retuned_filter_keeps_its_switches_or_takes_new_ones():
+    from autopilot.estimation import EstimatorNoise
+
+    onboard = Onboard(VEHICLE, "lqg", "paper+gate", RATE_HZ, initial_state=X0)
+    noise = EstimatorNoise.from_vehicle(VEHICLE)
+    onboard.retune_estimator(noise, 0.99)
+    assert onboard.estimator.options == replace(PAPER, gate=True) and onboard.estimator_name == "paper+gate"
+    onboard.retune_estimator(noise, 0.99, DEFAULT)
+    assert onboard.estimator.options == DEFAULT and onboard.estimator_name == "default" and onboard.label == "lqg"
