@@ -146,7 +146,9 @@ class AblateStudy(Study):
                report.md_table(["estimator", "controller", "largest recovered (deg)", "first failure (deg)",
                                 *(f"{a:g} deg" for a in angles)], table)]  # fmt: skip
         self._plot(rows, out_dir / "ablate_success.png")
-        out += ["## Success against the angle", "", "![recovered share per variant](ablate_success.png)", ""]
+        out += ["## Recovered share per variant and angle", "",
+                "Colour: the share recovered; text: trials recovered of those flown (the intervals: the table above).",
+                "", "![recovered share per variant](ablate_success.png)", ""]  # fmt: skip
         errors = [(t, results[t.trial_id]) for t in plan if "error" in results.get(t.trial_id, {})]
         if errors:
             out += ["## Trials that raised", "",
@@ -155,23 +157,32 @@ class AblateStudy(Study):
         return out
 
     def _plot(self, rows, path: Path) -> None:
+        """One panel per controller: variants down, angles across, each cell its share (colour) and k/n."""
+        import numpy as np
+
         plt = report.figure()
         controllers = list(dict.fromkeys(r["controller"] for r in rows))
-        fig, axes = plt.subplots(1, len(controllers), figsize=(6.5 * len(controllers), 4.5), squeeze=False)
+        specs = list(self._roa)
+        angles = sorted({e["angle_deg"] for r in rows for e in r["curve"]})
+        height = 1.2 + 0.28 * len(specs)
+        fig, axes = plt.subplots(1, len(controllers), figsize=(3.2 + 2.4 * len(controllers), height), squeeze=False,
+                                 sharey=True, layout="constrained")  # fmt: skip
         for ax, c in zip(axes[0], controllers, strict=True):
-            for i, r in enumerate(x for x in rows if x["controller"] == c):
-                xs = [e["angle_deg"] + 0.25 * (i - len(self._roa) / 2) for e in r["curve"]]  # offset: bars apart
-                ys = [100 * e["success_rate"] for e in r["curve"]]
-                style = "-" if r["estimator"] in ("paper", "default") else ":"
-                ax.errorbar(xs, ys, yerr=report.share_error_bars(r["curve"]), marker="o", ms=3, capsize=2,
-                            ls=style, lw=2 if style == "-" else 1, label=r["estimator"])  # fmt: skip
-            ax.set_title(c.upper())
+            share = np.full((len(specs), len(angles)), np.nan)
+            for r in rows:
+                if r["controller"] != c:
+                    continue
+                for e in r["curve"]:
+                    i, j = specs.index(r["estimator"]), angles.index(e["angle_deg"])
+                    share[i, j] = e["success_rate"]
+                    ax.text(j, i, f"{e['recovered']}/{e['trials']}", ha="center", va="center", fontsize=6)
+            im = ax.imshow(100 * share, cmap="RdYlGn", vmin=0, vmax=100, aspect="auto")
+            ax.set_xticks(range(len(angles)), [f"{a:g}" for a in angles])
+            ax.set_yticks(range(len(specs)), specs, fontsize=6)
             ax.set_xlabel(f"initial {self.p.axis} (deg)")
-            ax.set_ylabel("trials recovered (%), 95 % Wilson interval")
-            ax.set_ylim(-5, 105)
-            ax.grid(True, alpha=0.3)
-        axes[0][-1].legend(fontsize=6, loc="lower left")
-        report.save_figure(plt, fig, path)
+            ax.set_title(c.upper())
+        fig.colorbar(im, ax=axes[0].tolist(), label="trials recovered (%)")
+        report.save_figure(plt, fig, path, tight=False)
 
     def text(self, summary: dict) -> str:
         lines = [f"largest recovered initial {self.p.axis} per estimator ({summary['limit_definition']}):"]
