@@ -47,7 +47,7 @@ from pymavlink import mavutil  # noqa: E402
 
 from autopilot.flight.failsafes import Failsafe  # noqa: E402
 from autopilot.flight.modes import LandedState, Mode  # noqa: E402
-from autopilot.vehicle import AutopilotOptions  # noqa: E402
+from autopilot.autopilot import AutopilotOptions  # noqa: E402
 from benchmarks.live_vehicle import LiveVehicle  # noqa: E402
 from sim.params import load_vehicle  # noqa: E402
 from tests.autopilot.flight import VEHICLE, Flight, ground_mav, rc_override, texts_of  # noqa: E402  # noqa: E402

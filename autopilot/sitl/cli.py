@@ -322,7 +322,7 @@ def cmd_autopilot(args) -> int:
     from autopilot.sitl.loop import Runner
     from autopilot.mavlink.params import ParamFileError
     from autopilot.sitl.tlog import TlogWriter, sim_epoch_clock
-    from autopilot.vehicle import Autopilot, AutopilotOptions
+    from autopilot.autopilot import Autopilot, AutopilotOptions
 
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")  # fmt: skip

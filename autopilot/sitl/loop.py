@@ -30,7 +30,7 @@ import time
 
 from autopilot.wire.link import Link, pack_frames
 from autopilot.sitl.tlog import TlogWriter
-from autopilot.vehicle import Autopilot
+from autopilot.autopilot import Autopilot
 
 _log = logging.getLogger(__name__)
 

@@ -94,7 +94,7 @@ def warm_up(vehicle=None, say: Callable[[str], None] | None = None) -> float:
         Told when something has to be compiled (a cold cache), see `compile_notice`.
     """
     from autopilot.sitl.headless import FlightCase, fly
-    from autopilot.vehicle import Autopilot, AutopilotOptions
+    from autopilot.autopilot import Autopilot, AutopilotOptions
     from sim.params import load_vehicle
 
     t0 = time.monotonic()

@@ -17,7 +17,7 @@ import time
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.wire.signing import signing_timestamp
-from autopilot.vehicle import Autopilot, AutopilotOptions
+from autopilot.autopilot import Autopilot, AutopilotOptions
 
 M = mavlink
 VEHICLE = (1, 1)

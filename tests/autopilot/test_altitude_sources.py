@@ -15,7 +15,7 @@ import pytest
 from autopilot.estimation.kalman import KalmanEstimator
 from autopilot.flight.failsafes import Failsafe
 from autopilot.flight.modes import Mode
-from autopilot.vehicle import AutopilotOptions
+from autopilot.autopilot import AutopilotOptions
 from sim.sensors import Barometer
 from tests.autopilot.flight import Flight, M
 

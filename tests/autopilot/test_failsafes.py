@@ -19,7 +19,7 @@ import pytest
 from autopilot.flight.failsafes import (Failsafe, FailsafeConfig, FailsafeInputs, FailsafeMonitor,
                                  estimator_judged_counts)
 from autopilot.flight.modes import LandedState, Mode
-from autopilot.vehicle import AutopilotOptions
+from autopilot.autopilot import AutopilotOptions
 from tests.autopilot.flight import VEHICLE, Flight, M, ground_mav, rc_override
 
 

@@ -14,7 +14,7 @@ import pyarrow.parquet as pq
 import pytest
 
 from autopilot.sitl.flight_log import FlightLog, columns
-from autopilot.vehicle import AutopilotOptions
+from autopilot.autopilot import AutopilotOptions
 from tests.autopilot.flight import Flight
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -88,7 +88,7 @@ _KILLED_WRITER = r"""
 import sys, time
 from pathlib import Path
 from autopilot.sitl.flight_log import FlightLog
-from autopilot.vehicle import Autopilot
+from autopilot.autopilot import Autopilot
 from sim.params import load_vehicle
 ap = Autopilot(load_vehicle("default"))
 log = FlightLog(Path(sys.argv[1]), sys.argv[2])  # flushed every wall second

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from autopilot.flight.modes import Mode
-from autopilot.vehicle import AutopilotOptions
+from autopilot.autopilot import AutopilotOptions
 from sim import frames
 from tests.autopilot.flight import Flight, M
 

@@ -20,7 +20,7 @@ from hypothesis import strategies as st
 
 from autopilot.wire.codec import Codec
 from autopilot.flight.modes import Mode
-from autopilot.vehicle import RX_ALWAYS, AutopilotOptions
+from autopilot.autopilot import RX_ALWAYS, AutopilotOptions
 from tests.autopilot.flight import VEHICLE, Flight, M, ground_mav, texts_of
 from tests.autopilot.hostile import CLASSES, HostileTraffic
 

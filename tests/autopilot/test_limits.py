@@ -17,7 +17,7 @@ from autopilot.control.interface import Setpoint
 from autopilot.control.limits import FeedbackRatios, MotionLimits, limit_setpoint
 from autopilot.control.lqr import LqrController
 from autopilot.flight.modes import Mode
-from autopilot.vehicle import AutopilotOptions
+from autopilot.autopilot import AutopilotOptions
 from sim.rotations import quat_to_euler
 from tests.autopilot.flight import VEHICLE, Flight, M
 

@@ -11,7 +11,7 @@ import pytest
 
 from autopilot.sitl.flight_log import FlightLog
 from autopilot.sitl.log_plot import PANELS, main, plot, read_log
-from autopilot.vehicle import AutopilotOptions
+from autopilot.autopilot import AutopilotOptions
 from tests.autopilot.flight import Flight
 from tests.processes import venv_script
 

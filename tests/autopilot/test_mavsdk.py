@@ -28,7 +28,7 @@ from mavsdk.plugins.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
 
 from autopilot.parameters import SPECS  # noqa: E402
-from autopilot.vehicle import AutopilotOptions  # noqa: E402
+from autopilot.autopilot import AutopilotOptions  # noqa: E402
 from tests.processes import START_TIMEOUT_S, AutopilotSubprocess  # noqa: E402
 
 pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)

@@ -23,7 +23,7 @@ from autopilot.control.linearize import hover_wrench
 from autopilot.mavlink.failure_injection import handle_inject_failure
 from autopilot.wire._dialect import mavlink as M
 from autopilot.mavlink.commands import Command
-from autopilot.vehicle import Autopilot, AutopilotOptions
+from autopilot.autopilot import Autopilot, AutopilotOptions
 from sim.euler_model import EulerModelParams
 from sim.sensors import ImuReading, SensorReadings, UltrasonicReading
 from tests.autopilot.flight import ground_mav, rc_override

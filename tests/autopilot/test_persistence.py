@@ -7,7 +7,7 @@ import os
 import pytest
 
 from autopilot.sitl.state_dir import default_state_dir, instance_params_path
-from autopilot.vehicle import Autopilot, AutopilotOptions
+from autopilot.autopilot import Autopilot, AutopilotOptions
 from tests.autopilot.test_autopilot_e2e import AutopilotProcess, param_name
 
 pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)

@@ -11,7 +11,7 @@ from pymavlink.dialects.v20 import common as M
 from autopilot.wire.link import DATAGRAM_PACK_BYTES, split_frames
 from autopilot.sitl.loop import Runner
 from autopilot.sitl.tlog import TlogWriter
-from autopilot.vehicle import Autopilot, AutopilotOptions
+from autopilot.autopilot import Autopilot, AutopilotOptions
 from sim.params import load_vehicle
 
 

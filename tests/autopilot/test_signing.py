@@ -16,7 +16,7 @@ import pytest
 from autopilot.sitl.cli import _link_warnings, quad_autopilot_main
 from autopilot.wire.link import UdpEndpoint, parse_url
 from autopilot.wire.signing import MAX_NEW_STREAM_AGE_S, MessageSigning, signing_timestamp
-from autopilot.vehicle import AutopilotOptions
+from autopilot.autopilot import AutopilotOptions
 from tests.autopilot.flight import VEHICLE, Flight, M, ground_mav, rc_override
 
 KEY = bytes(range(32))

@@ -6,7 +6,7 @@ import pytest
 from pymavlink.dialects.v20 import common as M
 
 from autopilot.sitl.cli import build_quad_autopilot_parser, build_quad_sim_parser, fitted_sensors
-from autopilot.vehicle import AutopilotOptions
+from autopilot.autopilot import AutopilotOptions
 from tests.autopilot.flight import Flight
 
 POSITION_BITS = M.MAV_SYS_STATUS_SENSOR_GPS  # the position sensor reports as a GPS

@@ -16,7 +16,7 @@ import pytest
 
 from autopilot.flight.modes import Mode, Sticks
 from autopilot.flight.sticks import HOLD_DEADBAND, climb_rate_m_s, range_tilt_max_rad, tilt_rad
-from autopilot.vehicle import AutopilotOptions
+from autopilot.autopilot import AutopilotOptions
 from tests.autopilot.flight import VEHICLE, Flight, M, rc_override
 
 PX4 = {"ALTCTL": (2, 0), "POSCTL": (3, 0), "MANUAL": (1, 0), "LOITER": (4, 3)}

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from autopilot.flight.modes import Mode
-from autopilot.vehicle import AutopilotOptions
+from autopilot.autopilot import AutopilotOptions
 from sim import frames
 from tests.autopilot.flight import UINT16_MAX, VEHICLE, Flight, M, rc_override, texts_of
 
@@ -406,7 +406,7 @@ def test_return_to_launch_and_change_speed(ground):
 
 def test_generic_identity_keeps_the_px4_mode_layout():
     from autopilot.wire._dialect import mavlink as mav
-    from autopilot.vehicle import Autopilot, AutopilotOptions
+    from autopilot.autopilot import Autopilot, AutopilotOptions
     from sim.params import load_vehicle
 
     ap = Autopilot(load_vehicle("default"), AutopilotOptions(identity="generic"))
@@ -424,7 +424,7 @@ def test_generic_identity_keeps_the_px4_mode_layout():
 
 def test_sdre_options_are_parameters_and_rebuild_the_controller():
     from autopilot.control.sdre import SdreController
-    from autopilot.vehicle import Autopilot, AutopilotOptions
+    from autopilot.autopilot import Autopilot, AutopilotOptions
     from sim.params import load_vehicle
 
     ap = Autopilot(load_vehicle("default"), AutopilotOptions(controller="sdre"))

@@ -25,7 +25,7 @@ _FLIGHT_AFTER_WARM_UP = r"""
 import json, math
 from pymavlink.dialects.v20 import common as M
 from autopilot.sitl.warmup import CompileWatch, dispatcher_signatures, warm_up
-from autopilot.vehicle import AutopilotOptions
+from autopilot.autopilot import AutopilotOptions
 from sim.params import load_vehicle
 from tests.autopilot.flight import VEHICLE, Flight
 
