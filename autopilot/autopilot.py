@@ -1,14 +1,17 @@
-"""The onboard autopilot as one object: world, estimator and controllers, modes, MAVLink.
+"""The onboard software as one object: estimator and controllers, modes, failsafes, MAVLink.
 
-:class:`Autopilot` is sans IO: :meth:`receive` takes datagrams, :meth:`step`
-runs one control sample and returns the datagrams to send.  The scheduler in
-:mod:`autopilot.sitl.loop` paces it (real time, N x, lockstep) and does the IO.
-
-One control sample, in order (ARCHITECTURE.md):
-scheduled faults -> failsafes (:mod:`autopilot.flight.failsafes`) -> modes pick the
-setpoint -> estimator and controller (:class:`Onboard`) -> rotor commands ->
-the world advances one period and the sensors report -> the MAVLink core
-reads the same snapshot and emits telemetry.
+:class:`Autopilot` never sees the world it flies: it is handed what the
+sensors read and what the battery monitor measures, and returns rotor
+commands and the datagrams to send.  It is sans IO: :meth:`receive` takes
+datagrams; :meth:`step` is one control sample, :meth:`sense` (what arrived,
+then telemetry) followed by :meth:`control` (failsafes -> modes pick the
+setpoint -> estimator and controller (:class:`Onboard`) -> rotor commands).
+:class:`autopilot.sitl.simulated_vehicle.SimulatedVehicle` joins it to the
+simulated world (and calls the halves around the world's advance, so that a
+datagram received between two samples is answered after the telemetry of
+the first, as a flight controller's MAVLink task runs between its samples);
+:mod:`autopilot.sitl.loop` paces that (real time, N x, lockstep) and does
+the IO.
 
 Hostile traffic cannot stall the loop: :meth:`Autopilot.receive` stops
 decoding once the datagrams of one control period have cost
@@ -16,25 +19,25 @@ decoding once the datagrams of one control period have cost
 flood); the first `RX_ALWAYS` datagrams of a period are always decoded (a
 ground station sends far fewer), so a slow moment never costs a command.
 
-Fault injection: the ``SIM_*`` fault parameters (gyro bias step, stuck
-accelerometer, ultrasonic dropout, motor thrust loss, radio blackout, noise
-scale) act on the simulated world, and ``AutopilotOptions.faults`` schedules
-parameter changes at simulated times (``quad-autopilot --fault``).
+The ``SIM_*`` parameters live in the parameter set (as PX4 SITL's do), but
+the autopilot gives them no meaning: the simulator reads them
+(:mod:`sim.faults`).
 """
 
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Protocol
 
 import numpy as np
 
 from autopilot import parameters as P
+from autopilot.battery import BatteryEstimator
 from autopilot.flight import sticks as stick_map
 from autopilot.flight.calibration import Calibrations
 from autopilot.control.limits import FeedbackRatios, limit_setpoint
@@ -46,10 +49,9 @@ from autopilot.mavlink.telemetry import DEFAULT_RATES_HZ, GpsReport, VehicleSnap
 from autopilot.mavlink.vehicle import VehicleProtocol
 from autopilot.flight.modes import Estimate, LandedState, ModeMachine, px4_custom_mode
 from autopilot.onboard import Onboard
-from sim import frames
 from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
-from sim.world import World
+from sim.readings import BatteryReading, SensorReadings
 
 _log = logging.getLogger(__name__)
 M = mavlink
@@ -74,7 +76,6 @@ _SENSORS_PRESENT = (
 #: bit) and the horizontal position control it makes possible.
 
 
-GYRO_CALIBRATION_S = 1.0  # at power-up, at rest
 #: Share of a control period the datagrams received in it may cost before the rest are dropped (a flood).
 RX_BUDGET_FRACTION = 0.25
 #: Datagrams per control period decoded whatever they cost (a ground station sends one or two).
@@ -109,19 +110,44 @@ class AutopilotOptions:
     faults: tuple[tuple[float, str, float], ...] = ()  # (simulated s, parameter, value): set at that time
 
 
+class GyroCalibration(Protocol):
+    """The IMU's own at-rest gyro calibration, as its driver commands it (``sim.sensors.Imu`` is one)."""
+
+    def calibrate_gyro(self, duration_s: float) -> None: ...
+
+    @property
+    def calibrating(self) -> bool: ...
+
+
 class Autopilot:
-    """Plant, sensors, estimator, controllers, modes and the MAVLink core.
+    """Estimator, controllers, modes, failsafes and the MAVLink core, on readings handed in.
 
     Parameters
     ----------
     vehicle : Vehicle
+        The model the onboard software is designed on (airframe, rotors, sensors, battery).
     options : AutopilotOptions
+        ``seed``, ``plant_rate_hz`` and ``faults`` are the simulator's (see ``SimulatedVehicle``).
     clock : callable
         Unix seconds, the clock of the signing timestamps (``time.time``).
+    initial_state : (12,) array or None
+        Where the estimator starts (and the local origin): the vehicle at rest
+        where it was switched on; None: at rest at the origin.
+    battery : BatteryReading or None
+        The battery monitor's reading at power-up.
+    gyro : GyroCalibration or None
+        The IMU's calibration, for MAV_CMD_PREFLIGHT_CALIBRATION and the
+        pre-arm check; None: an IMU that needs no command.
+    simulator_state : callable or None
+        The simulator's true state (quaternion, position_m, velocity_m_s,
+        omega_rad_s, specific_force_m_s2), relayed as SIM_STATE as PX4 and
+        ArduPilot SITL do; never read by the flight code.  None: no SIM_STATE.
     """
 
     def __init__(self, vehicle: Vehicle, options: AutopilotOptions = AutopilotOptions(),
-                 clock: Callable[[], float] = time.time):  # fmt: skip
+                 clock: Callable[[], float] = time.time, *, initial_state=None,
+                 battery: BatteryReading | None = None, gyro: GyroCalibration | None = None,
+                 simulator_state: Callable[[], object] | None = None):  # fmt: skip
         if options.identity not in ("px4", "generic"):
             raise ValueError(f"identity: must be px4 or generic, got {options.identity!r}")
         if options.controller not in ("lqg", "sdre"):
@@ -138,11 +164,16 @@ class Autopilot:
         self._fault_writing = False
         self.params.set("QP_CTRL", 1 if options.controller == "sdre" else 0)
         self.params.set("QP_CTRL_RATE", options.rate_hz)
-        self.world = World(vehicle, np.random.default_rng(options.seed), options.plant_rate_hz,
-                           position_sensor=options.position_sensor, barometer=options.barometer)  # fmt: skip
-        # at power-up, at rest on the ground: measure the gyro bias (as PX4 and ArduPilot do at boot)
-        self.world.sensors.imu.calibrate_gyro(GYRO_CALIBRATION_S)
         self.ground_z_m = vehicle.airframe.landing_gear_height_m
+        if initial_state is None:
+            initial_state = np.zeros(12)
+            initial_state[2] = self.ground_z_m
+        self._initial_state = np.array(initial_state, dtype=float)
+        if self._initial_state.shape != (12,) or not np.all(np.isfinite(self._initial_state)):
+            raise ValueError(f"initial_state: must be 12 finite numbers, got {initial_state!r}")
+        self._gyro = gyro
+        self._simulator_state = simulator_state
+        self.battery = BatteryEstimator(vehicle.battery, battery)
         em = EulerModelParams.from_vehicle(vehicle)
         self.hover_thrust_n = float(hover_wrench(em)[0])
         self._build_onboard()
@@ -152,27 +183,20 @@ class Autopilot:
                                  self.hover_thrust_n)  # fmt: skip
         self.protocol = VehicleProtocol(self.modes, self.params, options.system_id, preflight=self.preflight_problems,
                                         origin_geodetic=options.home,
-                                        local_origin_m=tuple(self.world.truth.position_m))  # fmt: skip
+                                        local_origin_m=tuple(self._initial_state[0:3]))  # fmt: skip
         if options.signing_key is not None:
             self.protocol.codec.enable_signing(MessageSigning(options.signing_key, options.signing_link_id, clock))
         self.failsafes = FailsafeMonitor(P.failsafe_config(self.params), self.modes)
-        imu = self.world.sensors.imu
-        self.calibration = Calibrations(imu.calibrate_gyro, lambda: imu.calibrating, lambda: self.modes.armed)
+        self.calibration = Calibrations(self._start_gyro_calibration, self._gyro_calibrating,
+                                        lambda: self.modes.armed)  # fmt: skip
         self.protocol.commands.register(M.MAV_CMD_PREFLIGHT_CALIBRATION, self.calibration.handle)
         self._motion_limits = P.motion_limits(self.params)
-        for t, name, value in options.faults:
-            if (reason := self.params.check(name, value)) is not None:
-                raise ValueError(f"{name}={value:g}@{t:g}: {reason}")
-        self._faults = sorted(options.faults)
-        self._gyro_bias_injected = np.zeros(3)  # FLU, rad/s: what SIM_GYR_BIAS_* added so far
-        self.blackout_until_s = -math.inf
-        self.blackout_dropped = 0  # datagrams in and out lost to SIM_LINK_BLK
+        self.blackout_dropped = 0  # datagrams in and out the link lost (the harness counts them: count_link_loss)
         self.rx_datagrams = 0  # every datagram handed to receive()
         self.rx_flood_dropped = 0  # datagrams dropped for the receive budget
         self.failsafe_errors = 0  # the failsafe monitor raised (a bug; logged, telemetered as fs_errors)
         self._rx_spent_s = 0.0
         self._rx_count = 0
-        self._apply_sim_params()  # a parameter file may have set wind, tosses, faults
         self.params.add_validator(P.validate)
         self.params.add_validator(self._validate_param)
         self.params.subscribe(self._param_changed)
@@ -184,6 +208,7 @@ class Autopilot:
         self.deadline_misses = 0
         self.schedule_slip_s = 0.0  # wall seconds of control periods the scheduler skipped after stalls (loop.py)
         self.loop_compute_s = 0.0
+        self._control_began = time.perf_counter()
         self._ctrl_us_window: list[float] = []
         self._median_us, self._median_at = 0.0, -1000  # cached median of the window, and when it was taken
         self.fallbacks = 0
@@ -218,10 +243,13 @@ class Autopilot:
         return P.mode_config(self.params, altitude_tilt_max_rad=stick_map.range_tilt_max_rad(beam))
 
     def _build_onboard(self) -> None:
+        """The estimator and controllers at QP_CTRL_RATE; a rebuild starts from the current estimate."""
         self.rate_hz = float(self.params.get("QP_CTRL_RATE"))
         self.dt_s = 1.0 / self.rate_hz
+        old = getattr(self, "onboard", None)
+        x0 = self._initial_state if old is None else np.array(old.estimator.estimate.x)
         self.onboard = Onboard(self.vehicle, "sdre" if self.params.get("QP_CTRL") == 1 else "lqg", "kalman",
-                               self.rate_hz, initial_state=self.world.truth.euler_state(),
+                               self.rate_hz, initial_state=x0,
                                weights=P.lqr_weights(self.params),
                                position_sensor=self.options.position_sensor, barometer=self.options.barometer,
                                estimator_noise=P.estimator_noise(self.params, self.vehicle),
@@ -260,8 +288,6 @@ class Autopilot:
             self.onboard.retune_estimator(
                 P.estimator_noise(self.params, self.vehicle), float(self.params.get("KF_GATE"))
             )
-        elif name.startswith("SIM_"):
-            self._apply_sim_params(name)
         # the mode machine's and the failsafes' configuration: cheap to rebuild, so always (nothing to forget)
         self.modes.config = self._mode_config()
         self.failsafes.config = P.failsafe_config(self.params)
@@ -282,32 +308,32 @@ class Autopilot:
         except OSError as err:  # the vehicle keeps flying; the operator is told
             self.protocol.announce(f"Could not save parameters: {err.strerror}", M.MAV_SEVERITY_ERROR)
 
-    def _apply_sim_params(self, changed: str | None = None) -> None:
-        """The simulator's parameters: wind and tosses, sensor noise, and the faults."""
-        g = self.params.get
-        sensors = self.world.sensors
-        sensors.set_noise_scale(float(g("SIM_NOISE_SCALE")))
-        bias_flu = frames.frd_to_flu(np.array([g("SIM_GYR_BIAS_X"), g("SIM_GYR_BIAS_Y"), g("SIM_GYR_BIAS_Z")]))
-        if np.any(bias_flu != self._gyro_bias_injected):
-            sensors.imu.inject_gyro_bias_step(bias_flu - self._gyro_bias_injected)
-            self._gyro_bias_injected = bias_flu
-        sensors.imu.stick_accelerometer(bool(g("SIM_ACC_STUCK")))
-        sensors.ultrasonic.force_dropout(bool(g("SIM_SONAR_FAIL")))
-        sensors.position.force_failure(bool(g("SIM_GPS_FAIL")))
-        failed, mul = int(g("SIM_ENGINE_FAIL")), float(g("SIM_ENGINE_MUL"))
-        self.world.set_motor_thrust_fraction([mul if failed >> i & 1 else 1.0 for i in range(4)])
-        if changed == "SIM_LINK_BLK" or changed is None:
-            blackout = float(g("SIM_LINK_BLK"))
-            self.blackout_until_s = self.time_s + blackout if blackout > 0 else -math.inf
-        if changed is not None and changed.startswith(("SIM_GYR", "SIM_ACC", "SIM_SONAR", "SIM_GPS", "SIM_ENGINE", "SIM_LINK")):
-            self.protocol.announce(f"Fault injection: {changed} = {g(changed):g}", M.MAV_SEVERITY_WARNING)
-        speed, direction = g("SIM_WIND_SPD"), math.radians(g("SIM_WIND_DIR"))
-        # wind blowing *from* direction (clockwise from north): velocity points the other way; K0 y is west
-        wind = (-speed * math.cos(direction), speed * math.sin(direction), 0.0)
-        env = dataclasses.replace(self.world.environment.params, wind_mean_m_s=wind,
-                                  turbulence_sigma_m_s=g("SIM_WIND_TURB"), toss_rate_per_s=g("SIM_TOSS_RATE"),
-                                  toss_torque_n_m=g("SIM_TOSS_TORQ"))  # fmt: skip
-        self.world.environment.reconfigure(env)
+    def announce(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
+        """A STATUSTEXT to every ground station (the harness tells of the faults it injects this way)."""
+        self.protocol.announce(text, severity)
+
+    def set_scheduled(self, name: str, value: float) -> None:
+        """Set a parameter as a scheduled change (``--fault``): the parameter file keeps the value before it."""
+        self._fault_restore.setdefault(name, self.params.get(name))
+        self._fault_writing = True
+        try:
+            result = self.params.set(name, value)
+        finally:
+            self._fault_writing = False
+        if not result.accepted:
+            self.protocol.announce(f"Scheduled {name} = {value:g} refused: {result.reason}", M.MAV_SEVERITY_ERROR)
+
+    def count_link_loss(self, received: int = 0, sent: int = 0) -> None:
+        """Datagrams the link lost before they reached us / after we sent them (telemetered as rx_blkout)."""
+        self.rx_datagrams += received
+        self.blackout_dropped += received + sent
+
+    def _start_gyro_calibration(self, duration_s: float) -> None:
+        if self._gyro is not None:
+            self._gyro.calibrate_gyro(duration_s)
+
+    def _gyro_calibrating(self) -> bool:
+        return self._gyro is not None and self._gyro.calibrating
 
     # ------------------------------------------------------------ checks
     def preflight_problems(self) -> list[str]:
@@ -315,7 +341,7 @@ class Autopilot:
         problems = []
         if self.time_s - self._last_imu_time > 0.1:
             problems.append("IMU not responding")
-        elif self.world.sensors.imu.calibrating:
+        elif self._gyro_calibrating():
             problems.append("gyro calibrating")
         if self.time_s - self._last_sonar_time > 0.5:
             problems.append("ultrasonic sensor not responding")
@@ -325,8 +351,8 @@ class Autopilot:
         x = est.x
         if max(abs(x[6]), abs(x[7])) > self.modes.config.arm_max_tilt_rad:
             problems.append("not level")
-        if self.world.truth.battery_soc < self.params.get("BAT_LOW_THR"):
-            problems.append(f"battery low ({100 * self.world.truth.battery_soc:.0f}%)")
+        if self.battery.soc < self.params.get("BAT_LOW_THR"):
+            problems.append(f"battery low ({100 * self.battery.soc:.0f}%)")
         link_now = self.time_s if self._link_now_s is None else self._link_now_s
         if self.failsafes.gcs_link_lost(link_now, self.protocol.gcs_last_link_s):
             problems.append("GCS link lost")  # arming now would be disarmed by the GCS-link failsafe at once
@@ -336,15 +362,12 @@ class Autopilot:
     def receive(self, data: bytes, link_now_s: float | None = None) -> list[bytes]:
         """A datagram from a ground station; returns the replies.
 
-        Dropped unread during a radio blackout (``SIM_LINK_BLK``), and once
-        this control period's datagrams have cost `RX_BUDGET_FRACTION` of
-        the period (a flood: counted in ``rx_flood_dropped``).
+        Dropped unread once this control period's datagrams have cost
+        `RX_BUDGET_FRACTION` of the period (a flood: counted in
+        ``rx_flood_dropped``).
         """
         self.rx_datagrams += 1
         self._link_now_s = link_now_s
-        if self.time_s < self.blackout_until_s:
-            self.blackout_dropped += 1
-            return []
         if self._rx_count >= RX_ALWAYS and self._rx_spent_s > RX_BUDGET_FRACTION * self.dt_s:
             self.rx_flood_dropped += 1
             return []
@@ -354,12 +377,55 @@ class Autopilot:
         self._rx_count += 1
         return out
 
-    def step(self, link_now_s: float | None = None) -> list[bytes]:
-        """One control sample; returns the datagrams to send."""
-        t0 = time.perf_counter()
+    def step(self, time_s: float, readings: SensorReadings | None, battery: BatteryReading | None,
+             link_now_s: float | None = None) -> tuple[np.ndarray, list[bytes]]:
+        """One control sample at ``time_s``: what arrived since the last, then the commands for the next period.
+
+        Parameters
+        ----------
+        time_s : float
+            Now, s (simulated or the vehicle's clock); not before the last sample.
+        readings : SensorReadings or None
+            What the sensors reported since the last sample.
+        battery : BatteryReading or None
+            The battery monitor's latest reading.
+        link_now_s : float or None
+            The link's clock (monotonic s) for the link timeouts; None: ``time_s``.
+
+        Returns
+        -------
+        rotor_cmd_rad_s : (4,) ndarray
+            Rotor speed commands to hold until the next sample.
+        frames : list of bytes
+            The MAVLink frames to send.
+        """
+        frames_out = self.sense(time_s, readings, battery, link_now_s)
+        return self.control(link_now_s), frames_out
+
+    def sense(self, time_s: float, readings: SensorReadings | None, battery: BatteryReading | None,
+              link_now_s: float | None = None) -> list[bytes]:
+        """Take what arrived during the period that ends at ``time_s``; the telemetry then due."""
+        if not time_s >= self.time_s:
+            raise ValueError(f"time_s: must not go back (last {self.time_s!r}), got {time_s!r}")
+        self._link_now_s = link_now_s
+        self._readings = readings
+        self._note_readings(readings)  # stamped with the sample they arrived for
+        if battery is not None:
+            self.battery.update(battery)
+        if self.calibration.running and readings is not None and readings.imu is not None:
+            self.calibration.note_gyro(readings.imu.gyro_rad_s)
+        for severity, text in self.calibration.tick(self.time_s):
+            self.protocol.announce(text, severity)
+        self.time_s = time_s
+        self.samples += 1
+        self.loop_compute_s = time.perf_counter() - self._control_began
+        return self.protocol.tick(self.snapshot, self.time_s, link_now_s)  # built only when telemetry is due
+
+    def control(self, link_now_s: float | None = None) -> np.ndarray:
+        """Failsafes, modes and the controller on the readings :meth:`sense` took; the rotor commands (rad/s)."""
+        self._control_began = time.perf_counter()
         self._rx_spent_s, self._rx_count = 0.0, 0
         self._link_now_s = link_now_s
-        self._run_fault_schedule()
         x = self.onboard.last_x_hat  # the estimator has not moved since the last sample (no full estimate built)
         estimate = Estimate(x[0:3], x[3:6], x[6:9], position_valid=self.position_valid())
         try:
@@ -392,35 +458,27 @@ class Autopilot:
             if len(self._ctrl_us_window) > 250:
                 del self._ctrl_us_window[:125]
         self._cmd = cmd
-        self._readings = self.world.advance(cmd, self.dt_s)
-        self._note_readings(self._readings)
-        if self.calibration.running and self._readings is not None and self._readings.imu is not None:
-            self.calibration.note_gyro(self._readings.imu.gyro_rad_s)
-        for severity, text in self.calibration.tick(self.time_s):
-            self.protocol.announce(text, severity)
-        self.time_s += self.dt_s
-        self.samples += 1
-        self.loop_compute_s = time.perf_counter() - t0
-        frames_out = self.protocol.tick(self.snapshot, self.time_s, link_now_s)  # built only when telemetry is due
-        if self.time_s < self.blackout_until_s:
-            self.blackout_dropped += len(frames_out)
-            return []
-        if self.blackout_until_s > -math.inf and self.params.get("SIM_LINK_BLK") > 0:
-            self.params.set("SIM_LINK_BLK", 0.0)  # the blackout is over (announced, PARAM_VALUE next tick)
-        return frames_out
+        return cmd
 
-    def _run_fault_schedule(self) -> None:
-        """Parameter changes scheduled by ``AutopilotOptions.faults`` that are due."""
-        while self._faults and self._faults[0][0] <= self.time_s + 1e-9:
-            _, name, value = self._faults.pop(0)
-            self._fault_restore.setdefault(name, self.params.get(name))
-            self._fault_writing = True
-            try:
-                result = self.params.set(name, value)
-            finally:
-                self._fault_writing = False
-            if not result.accepted:
-                self.protocol.announce(f"Scheduled {name} = {value:g} refused: {result.reason}", M.MAV_SEVERITY_ERROR)
+    @property
+    def rotor_cmd_rad_s(self) -> np.ndarray:
+        """The rotor commands of the last :meth:`control` (read-only)."""
+        return self._cmd
+
+    @property
+    def last_imu(self):
+        """The latest IMU reading taken (None before the first)."""
+        return self._last_imu
+
+    @property
+    def last_sonar(self):
+        """The latest ultrasonic reading taken (None before the first)."""
+        return self._last_sonar
+
+    @property
+    def last_fix(self):
+        """The position sensor's latest fix taken (None before the first)."""
+        return self._last_fix
 
     def _failsafe_inputs(self, x: np.ndarray, link_now_s: float | None) -> FailsafeInputs:
         if self.time_s >= self._estimator_counts_at + _ESTIMATOR_COUNTS_S:
@@ -432,7 +490,7 @@ class Autopilot:
             time_s=self.time_s,
             link_time_s=self.time_s if link_now_s is None else link_now_s,
             gcs_last_s=self.protocol.gcs_last_link_s,
-            battery_soc=self.world.battery_soc,
+            battery_soc=self.battery.soc,
             ultrasonic_valid_s=self._last_sonar_valid_time,
             altitude_valid_s=max(self._last_baro_time, self._last_fix_time if self.options.position_sensor else -math.inf),
             altitude_sources=self._altitude_sources,
@@ -542,7 +600,7 @@ class Autopilot:
             health &= ~M.MAV_SYS_STATUS_SENSOR_LASER_POSITION
         if self.options.barometer and self.time_s - self._last_baro_time > _SONAR_HEALTH_S:
             health &= ~M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-        if self.world.truth.battery_soc < self.params.get("BAT_LOW_THR"):
+        if self.battery.soc < self.params.get("BAT_LOW_THR"):
             health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
         if not (self.gps_fix and self.position_valid() and self.estimator_settled()):
             # failed (SIM_GPS_FAIL), silent, or the estimate not (yet) good enough: MAVSDK's is_global_position_ok,
@@ -591,7 +649,7 @@ class Autopilot:
 
     def snapshot(self) -> VehicleSnapshot:
         est = self.onboard.estimator.estimate
-        truth = self.world.truth
+        truth = None if self._simulator_state is None else self._simulator_state()
         imu = self._last_imu
         sonar = self._last_sonar
         us = self.vehicle.sensors.ultrasonic
@@ -611,9 +669,9 @@ class Autopilot:
             landed_state=int(self.modes.landed_state if self.modes.armed else LandedState.ON_GROUND),
             rotor_cmd_rad_s=self._cmd,
             rotor_speed_max_rad_s=self.vehicle.rotors.speed_max_rad_s,
-            battery_voltage_v=truth.battery_voltage_v,
-            battery_current_a=truth.battery_current_a,
-            battery_soc=truth.battery_soc,
+            battery_voltage_v=self.battery.voltage_v,
+            battery_current_a=self.battery.current_a,
+            battery_soc=self.battery.soc,
             accel_m_s2=None if imu is None else imu.accel_m_s2,
             gyro_rad_s=None if imu is None else imu.gyro_rad_s,
             mag_t=None if imu is None else imu.mag_t,
@@ -631,11 +689,11 @@ class Autopilot:
             sensors_present=self.sensors_present(),
             sensors_enabled=self.sensors_present(),
             sensors_health=self.sensor_health(),
-            truth_quaternion=truth.quaternion,
-            truth_position_m=truth.position_m,
-            truth_velocity_m_s=truth.velocity_m_s,
-            truth_omega_rad_s=truth.omega_rad_s,
-            truth_specific_force_m_s2=truth.specific_force_m_s2,
+            truth_quaternion=None if truth is None else truth.quaternion,
+            truth_position_m=None if truth is None else truth.position_m,
+            truth_velocity_m_s=None if truth is None else truth.velocity_m_s,
+            truth_omega_rad_s=None if truth is None else truth.omega_rad_s,
+            truth_specific_force_m_s2=None if truth is None else truth.specific_force_m_s2,
             rc_channels_us=self.protocol.sticks_us,
             radio=self.radio_fields,
             mission_seq=self.protocol.missions.current_seq,

@@ -68,7 +68,7 @@ def _hover(options: AutopilotOptions, key: bytes | None = None) -> Flight:
 
 
 def _deviation(f: Flight, setpoint: np.ndarray) -> tuple[float, float]:
-    p = f.ap.world.truth.position_m
+    p = f.world.truth.position_m
     return float(np.linalg.norm(p - setpoint)), float(abs(p[2] - setpoint[2]))
 
 
@@ -112,7 +112,7 @@ def _hostile_flight(samples: int, traffic: HostileTraffic | None) -> dict:
         for kind, data in batch:
             sent[kind] += 1
             try:
-                ap.receive(data)
+                f.sim.receive(data)
             except Exception as err:  # noqa: BLE001 - a crash is what we count
                 crashes.append(f"{kind}: {type(err).__name__}: {err}")
         rx_s += time.perf_counter() - r0
@@ -120,7 +120,7 @@ def _hostile_flight(samples: int, traffic: HostileTraffic | None) -> dict:
             f.step()
         except Exception as err:  # noqa: BLE001
             crashes.append(f"step: {type(err).__name__}: {err}")
-        truth[sample] = ap.world.truth.position_m
+        truth[sample] = f.world.truth.position_m
         d3, dz = _deviation(f, setpoint)
         worst_3d, worst_z = max(worst_3d, d3), max(worst_z, dz)
         mode_kept = mode_kept and ap.modes.mode == mode and ap.modes.armed

@@ -579,6 +579,11 @@ class Plant:
         """The battery's state of charge, 0..1 (what the failsafes read every sample, without building a Truth)."""
         return float(self._x[SOC])
 
+    def battery_terminal(self) -> tuple[float, float]:
+        """The pack's terminal voltage (V) and current drawn (A) in the last step (as :class:`Truth` has them)."""
+        aux = self._aux
+        return float(aux[A_VBUS]), float(aux[A_IBAT])
+
     def truth(self) -> Truth:
         """The current true state (its arrays are views of one private copy)."""
         aux = self._aux

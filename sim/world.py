@@ -18,7 +18,8 @@ import numpy as np
 from .environment import Toss, WindAndTosses
 from .params import Vehicle
 from .plant import Plant, Truth, initial_state
-from .sensors import _NO_READINGS, SensorReadings, SensorSuite
+from .readings import _NO_READINGS, BatteryReading, SensorReadings
+from .sensors import SensorSuite
 
 
 def _merge(a: SensorReadings | None, b: SensorReadings) -> SensorReadings:
@@ -90,6 +91,11 @@ class World:
     def battery_soc(self) -> float:
         """The battery's state of charge, 0..1, now (cheaper than ``truth.battery_soc``)."""
         return self.plant.battery_soc
+
+    def battery_reading(self) -> BatteryReading:
+        """The pack as a battery monitor reads it after the last :meth:`advance`: voltage and current, not the charge."""
+        voltage_v, current_a = self.plant.battery_terminal()
+        return BatteryReading(voltage_v, current_a)
 
     @property
     def truth(self) -> Truth:

@@ -104,11 +104,11 @@ class VehicleSnapshot:
     sensors_present: int  # MAV_SYS_STATUS_SENSOR bits
     sensors_enabled: int
     sensors_health: int
-    truth_quaternion: np.ndarray  # SIM_STATE: simulator truth (w, x, y, z) K0/FLU
-    truth_position_m: np.ndarray
-    truth_velocity_m_s: np.ndarray
-    truth_omega_rad_s: np.ndarray
-    truth_specific_force_m_s2: np.ndarray
+    truth_quaternion: np.ndarray | None  # SIM_STATE: simulator truth (w, x, y, z) K0/FLU; None: no simulator
+    truth_position_m: np.ndarray | None
+    truth_velocity_m_s: np.ndarray | None
+    truth_omega_rad_s: np.ndarray | None
+    truth_specific_force_m_s2: np.ndarray | None
     rc_channels_us: tuple[int, ...] = (0,) * 18
     rc_rssi: int = 255
     radio: dict = field(default_factory=dict)
@@ -300,6 +300,8 @@ def radio_status(s: VehicleSnapshot):
 
 
 def sim_state(s: VehicleSnapshot):
+    if s.truth_quaternion is None:  # no simulator behind the autopilot
+        return None
     q = frames.quaternion_zup_to_ned(s.truth_quaternion)
     roll, pitch, yaw = frames.euler_zup_to_ned(*map(float, quat_to_euler(s.truth_quaternion)))
     ax, ay, az = frames.flu_to_frd(s.truth_specific_force_m_s2)

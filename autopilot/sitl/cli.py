@@ -322,7 +322,8 @@ def cmd_autopilot(args) -> int:
     from autopilot.sitl.loop import Runner
     from autopilot.mavlink.params import ParamFileError
     from autopilot.sitl.tlog import TlogWriter, sim_epoch_clock
-    from autopilot.autopilot import Autopilot, AutopilotOptions
+    from autopilot.autopilot import AutopilotOptions
+    from autopilot.sitl.simulated_vehicle import SimulatedVehicle
 
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")  # fmt: skip
@@ -365,7 +366,7 @@ def cmd_autopilot(args) -> int:
     # every kernel a flight can reach, compiled now (a cold cache: minutes), not once the link is up
     with compile_notice(lambda text: print(f"quad-autopilot: {text}", file=sys.stderr, flush=True)):
         try:
-            autopilot = Autopilot(vehicle, options)
+            simulated = SimulatedVehicle(vehicle, options)
         except ParamFileError as err:
             raise CliError(f"--params: {err}") from None
         except ValueError as err:  # a bad --fault (unknown parameter, value out of range) names NAME=VALUE@T
@@ -383,9 +384,9 @@ def cmd_autopilot(args) -> int:
             args.log_dir.mkdir(parents=True, exist_ok=True)
             # record timestamps follow simulated time, as every MAVLink timestamp does
             tlog = TlogWriter(args.log_dir / f"quadpilot-{stamp}.tlog",
-                              clock_us=sim_epoch_clock(lambda: autopilot.time_s))  # fmt: skip
+                              clock_us=sim_epoch_clock(lambda: simulated.time_s))  # fmt: skip
             flight_log = FlightLog(args.log_dir / f"quadpilot-{stamp}.{args.log_format}", args.log_format,
-                                   origin_m=autopilot.protocol.origin_m)  # fmt: skip
+                                   origin_m=simulated.autopilot.protocol.origin_m)  # fmt: skip
         except OSError as err:
             if tlog is not None:
                 tlog.close()
@@ -397,13 +398,13 @@ def cmd_autopilot(args) -> int:
         except ValueError as err:
             raise CliError(f"--mavlink: {err}") from None
         async with link:
-            runner = Runner(autopilot, link, args.speedup, args.duration, tlog, flight_log)
-            autopilot.radio_fields = radio.radio_status_fields() if radio else {}
+            runner = Runner(simulated, link, args.speedup, args.duration, tlog, flight_log)
+            simulated.radio_fields = radio.radio_status_fields() if radio else {}
             print(f"quad-autopilot: system {sysid}, {args.controller.upper()} at {args.rate:g} Hz, "
                   f"MAVLink on {', '.join(urls)}{', signed' if signing_key else ''}; parameters in {params_file}"
                   f"{' (wiped to defaults)' if args.wipe_params else ''}", file=sys.stderr, flush=True)  # fmt: skip
             await runner.run()
-            print(f"quad-autopilot: {_run_summary(autopilot, runner.wall_s)}", file=sys.stderr, flush=True)
+            print(f"quad-autopilot: {_run_summary(simulated.autopilot, runner.wall_s)}", file=sys.stderr, flush=True)
 
     try:
         asyncio.run(main())

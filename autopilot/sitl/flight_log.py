@@ -124,17 +124,14 @@ class FlightLog:
         self._strings: list[tuple[str, str, str, str]] = []
 
     # ------------------------------------------------------------ the loop's side (cheap)
-    def write(self, ap) -> None:
-        """Buffer one row of the autopilot's state after its last sample."""
-        out, stats, truth, sp = ap.onboard.last_output, ap.onboard.last_stats, ap.world.truth, ap.setpoint
-        fix = ap._last_fix
-        self.write_row(ap.time_s, truth.euler_state(), ap.onboard.last_x_hat, sp, ap._cmd,
-                       mode=ap.modes.mode.value, armed=ap.modes.armed, controller=ap.onboard.label,
-                       mission_seq=ap.protocol.missions.current_seq, deadline_misses=ap.deadline_misses,
-                       imu=ap._last_imu, sonar=ap._last_sonar, fix_position_m=None if fix is None else fix.position_m,
-                       battery=(truth.battery_voltage_v, truth.battery_current_a),
-                       controller_s=0.0 if out is None else out.compute_time_s, estimator_s=stats.estimator_s,
-                       loop_s=ap.loop_compute_s, fallback="" if out is None else out.fallback or "")  # fmt: skip
+    def write(self, vehicle) -> None:
+        """Buffer one row: the vehicle's last sample (``SimulatedVehicle.record()``)."""
+        r = vehicle.record()
+        self.write_row(r.time_s, r.true_x, r.est_x, r.setpoint, r.rotor_cmd_rad_s, mode=r.mode, armed=r.armed,
+                       controller=r.controller, mission_seq=r.mission_seq, deadline_misses=r.deadline_misses,
+                       imu=r.imu, sonar=r.sonar, fix_position_m=r.fix_position_m, battery=r.battery_v_a,
+                       controller_s=r.controller_s, estimator_s=r.estimator_s, loop_s=r.loop_s,
+                       fallback=r.fallback)  # fmt: skip
 
     def write_row(self, time_s: float, true_x, est_x, sp, rotor_cmd_rad_s, *, mode: str, armed: bool,
                   controller: str, mission_seq: int = -1, deadline_misses: int = 0, imu=None, sonar=None,

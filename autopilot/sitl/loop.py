@@ -30,7 +30,7 @@ import time
 
 from autopilot.wire.link import Link, pack_frames
 from autopilot.sitl.tlog import TlogWriter
-from autopilot.autopilot import Autopilot
+from autopilot.sitl.simulated_vehicle import SimulatedVehicle
 
 _log = logging.getLogger(__name__)
 
@@ -98,25 +98,25 @@ class Pacer:
 
 
 class Runner:
-    """Paces an :class:`Autopilot` and connects it to a :class:`Link`.
+    """Paces a :class:`SimulatedVehicle` and connects it to a :class:`Link`.
 
     Parameters
     ----------
-    autopilot : Autopilot
+    vehicle : SimulatedVehicle
     link : Link (opened by :meth:`run`)
     speedup : float or None
         None runs as fast as possible (lockstep).
     duration_s : float or None
         Simulated seconds to run; None runs until stopped.
     tlog : TlogWriter or None
-    flight_log : object with ``write(autopilot)`` and ``maybe_flush(now_s)`` or None
+    flight_log : object with ``write(vehicle)`` and ``maybe_flush(now_s)`` or None
     """
 
-    def __init__(self, autopilot: Autopilot, link: Link, speedup: float | None = 1.0,
+    def __init__(self, vehicle: SimulatedVehicle, link: Link, speedup: float | None = 1.0,
                  duration_s: float | None = None, tlog: TlogWriter | None = None, flight_log=None):  # fmt: skip
         if speedup is not None and not (math.isfinite(speedup) and speedup > 0):
             raise ValueError(f"speedup: must be a finite number > 0 or None (max), got {speedup!r}")
-        self.autopilot = autopilot
+        self.vehicle = vehicle
         self.link = link
         self.speedup = speedup
         self.duration_s = duration_s
@@ -130,10 +130,10 @@ class Runner:
     def _refresh_radio(self) -> None:
         """Keep RADIO_STATUS live: the radio's counters (txbuf, rxerrors) move as traffic flows."""
         radio = getattr(self.link, "radio", None)
-        if radio is None or self.autopilot.time_s < self._radio_refresh_s:
+        if radio is None or self.vehicle.time_s < self._radio_refresh_s:
             return
-        self.autopilot.radio_fields = radio.radio_status_fields()
-        self._radio_refresh_s = self.autopilot.time_s + RADIO_STATUS_REFRESH_S
+        self.vehicle.radio_fields = radio.radio_status_fields()
+        self._radio_refresh_s = self.vehicle.time_s + RADIO_STATUS_REFRESH_S
 
     def stop(self) -> None:
         self._stop.set()
@@ -157,11 +157,11 @@ class Runner:
 
     def _serve_link(self) -> None:
         q = self.link.received
-        ap = self.autopilot
+        vehicle, ap = self.vehicle, self.vehicle.autopilot
         while not q.empty():
             data, _endpoint, _addr = q.get_nowait()
             dropped = ap.rx_flood_dropped + ap.blackout_dropped
-            replies = ap.receive(data, time.monotonic())
+            replies = vehicle.receive(data, time.monotonic())
             # what a flood or a blackout made the vehicle drop unread stays out of the tlog too (only counted):
             # a flood must not fill the disk
             if self.tlog is not None and ap.rx_flood_dropped + ap.blackout_dropped == dropped:
@@ -170,7 +170,7 @@ class Runner:
 
     async def run(self) -> None:
         """Run until the duration is reached or :meth:`stop` is called (SIGINT/SIGTERM)."""
-        ap = self.autopilot
+        vehicle, ap = self.vehicle, self.vehicle.autopilot
         loop = asyncio.get_running_loop()
         for sig in (signal.SIGINT, signal.SIGTERM):
             try:
@@ -188,10 +188,10 @@ class Runner:
                 self._serve_link()
                 self._refresh_radio()
                 wall = time.monotonic()
-                self._send(ap.step(wall))
+                self._send(vehicle.step(wall))
                 k += 1
                 if self.flight_log is not None:
-                    self.flight_log.write(ap)
+                    self.flight_log.write(vehicle)
                     self.flight_log.maybe_flush(wall)
                 if self.tlog is not None:
                     self.tlog.maybe_flush(wall)

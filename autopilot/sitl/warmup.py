@@ -94,7 +94,8 @@ def warm_up(vehicle=None, say: Callable[[str], None] | None = None) -> float:
         Told when something has to be compiled (a cold cache), see `compile_notice`.
     """
     from autopilot.sitl.headless import FlightCase, fly
-    from autopilot.autopilot import Autopilot, AutopilotOptions
+    from autopilot.autopilot import AutopilotOptions
+    from autopilot.sitl.simulated_vehicle import SimulatedVehicle
     from sim.params import load_vehicle
 
     t0 = time.monotonic()
@@ -110,7 +111,7 @@ def warm_up(vehicle=None, say: Callable[[str], None] | None = None) -> float:
         fly(FlightCase(controller="lqg", duration_s=0.02, kalman_kind="steady", position_sensor=True), v)
         # the MAVLink vehicle on the ground (its construction runs both controllers in every mode)
         for position_sensor in (False, True):
-            ap = Autopilot(v, AutopilotOptions(position_sensor=position_sensor))
+            ap = SimulatedVehicle(v, AutopilotOptions(position_sensor=position_sensor))
             for _ in range(10):
                 ap.step()
     return time.monotonic() - t0

@@ -1,4 +1,4 @@
-"""A sans-IO flight for the tests: one `Autopilot`, a pymavlink ground station, simulated time only.
+"""A sans-IO flight for the tests: one `SimulatedVehicle`, a pymavlink ground station, simulated time only.
 
 Every message crosses real MAVLink 2 bytes both ways (the ground station has
 its own ``MAVLink`` objects: its own sequence numbers, its own parser); no
@@ -17,7 +17,8 @@ import time
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.wire.signing import signing_timestamp
-from autopilot.autopilot import Autopilot, AutopilotOptions
+from autopilot.autopilot import AutopilotOptions
+from autopilot.sitl.simulated_vehicle import SimulatedVehicle
 
 M = mavlink
 VEHICLE = (1, 1)
@@ -44,7 +45,7 @@ def ground_mav(sysid: int = 255, compid: int = 190, key: bytes | None = None, li
 
 
 class Flight:
-    """One `Autopilot` and its ground station.
+    """One `SimulatedVehicle` and its ground station: ``sim``, its ``ap`` (the autopilot) and ``world``.
 
     Parameters
     ----------
@@ -60,7 +61,9 @@ class Flight:
 
     def __init__(self, vehicle, options: AutopilotOptions | None = None, key: bytes | None = None,
                  heartbeat: bool = True, sysid: int = 255):  # fmt: skip
-        self.ap = Autopilot(vehicle, options or AutopilotOptions(position_sensor=True))
+        self.sim = SimulatedVehicle(vehicle, options or AutopilotOptions(position_sensor=True))
+        self.ap = self.sim.autopilot
+        self.world = self.sim.world
         self.mav = ground_mav(sysid, key=key)
         self.parser = M.MAVLink(None)
         self.parser.robust_parsing = True
@@ -93,7 +96,7 @@ class Flight:
         """Send ``msg``; the vehicle's immediate replies."""
         if mav is None or mav is self.mav:
             self.last_sent_s = self.ap.time_s  # anything from the GCS's system id keeps its link alive
-        return self.decode(self.ap.receive(self.frame(msg, mav)))
+        return self.decode(self.sim.receive(self.frame(msg, mav)))
 
     def command(self, command: int, *params: float, mav=None):
         """COMMAND_LONG; (the ACKs, the STATUSTEXTs) of the immediate replies."""
@@ -121,9 +124,9 @@ class Flight:
                 self.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
                 self.last_heartbeat_s = self.ap.time_s
                 self._next_heartbeat_s = self.ap.time_s + 1.0
-            out += self.decode(self.ap.step())
+            out += self.decode(self.sim.step())
             assert self.ap.failsafe_errors == 0, "the failsafe monitor raised (see the log)"
-            self.z_true.append((self.ap.time_s, float(self.ap.world.truth.position_m[2])))
+            self.z_true.append((self.ap.time_s, float(self.world.truth.position_m[2])))
         return out
 
     def run(self, seconds: float) -> list:

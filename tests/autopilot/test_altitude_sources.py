@@ -63,7 +63,7 @@ def test_the_gps_height_alone_holds_12_m(vehicle):
 def test_without_another_altitude_source_the_climb_past_the_ultrasonic_lands(vehicle):
     f = climb(vehicle, barometer=False, position_sensor=False)
     f.run_until(lambda: Failsafe.ULTRASONIC in f.ap.failsafes.active, 15, "altitude failsafe")
-    assert f.ap.world.truth.position_m[2] > vehicle.sensors.ultrasonic.range_max_m
+    assert f.world.truth.position_m[2] > vehicle.sensors.ultrasonic.range_max_m
     assert f.ap.modes.mode == Mode.LAND
     assert any("no ultrasonic ranging for 1 s (altitude from the prediction): landing" in t for t in f.texts())
 

@@ -61,7 +61,7 @@ def test_gcs_heartbeat_loss_holds_then_returns_and_lands(vehicle):
     f.run_until(lambda: f.ap.modes.mode == Mode.RTL, 3, "return after COM_FAIL_ACT_T")
     assert has_text(f, "GCS link still lost: return")
     f.run_until(lambda: landed_and_disarmed(f), 40, "RTL lands and disarms")
-    assert np.hypot(*f.ap.world.truth.position_m[:2]) < 0.6  # at home
+    assert np.hypot(*f.world.truth.position_m[:2]) < 0.6  # at home
 
 
 def test_gcs_loss_without_position_sensor_lands_and_regained_link_is_announced(vehicle):
@@ -144,7 +144,7 @@ def test_rc_override_timeout_releases_the_sticks_and_holds_altitude(vehicle):
         f.run(0.05)
         f.send(rc_override(1550, 1500, 1500, 1500))
     assert f.ap.modes.sticks_active
-    z0 = float(f.ap.world.truth.position_m[2])
+    z0 = float(f.world.truth.position_m[2])
     t_last = f.ap.time_s
     f.run_until(lambda: not f.ap.modes.sticks_active, 1.0, "sticks released")
     assert f.ap.time_s - t_last == pytest.approx(f.ap.params.get("COM_RC_LOSS_T"), abs=0.01)
@@ -208,7 +208,7 @@ def test_battery_action_zero_only_warns(vehicle):
 def test_ultrasonic_loss_predicts_for_a_bounded_time_then_lands(vehicle):
     f = flying(vehicle, position_sensor=False, barometer=False)  # the paper's sensors: no other altitude source
     f.run(3.0)  # settled after the 3 m/s climb's stop
-    z0 = float(f.ap.world.truth.position_m[2])
+    z0 = float(f.world.truth.position_m[2])
     failed_at = f.ap.time_s
     f.set_param("SIM_SONAR_FAIL", 1)
     f.run_until(lambda: f.ap.modes.mode == Mode.LAND, 1.5, "land on ultrasonic loss")
@@ -229,9 +229,9 @@ def test_ultrasonic_loss_predicts_for_a_bounded_time_then_lands(vehicle):
                    "they are not judged yet (the hover-model prediction refuses 95 % of them in sound hard flight)")
 def test_estimator_divergence_after_a_gyro_bias_step_lands(vehicle):
     f = flying(vehicle, barometer=False)
-    before = f.ap.world.sensors.imu.gyro_bias_rad_s
+    before = f.world.sensors.imu.gyro_bias_rad_s
     f.set_param("SIM_GYR_BIAS_X", 0.3)  # 17 deg/s: the IMU's fusion and the filter part ways
-    assert f.ap.world.sensors.imu.gyro_bias_rad_s - before == pytest.approx([0.3, 0.0, 0.0])  # FRD x = FLU x
+    assert f.world.sensors.imu.gyro_bias_rad_s - before == pytest.approx([0.3, 0.0, 0.0])  # FRD x = FLU x
     f.run_until(lambda: Failsafe.ESTIMATOR in f.ap.failsafes.active, 10, "estimator failsafe")
     assert f.ap.modes.mode == Mode.LAND
     assert has_text(f, "estimator innovations out of bounds (position:", "landing")  # the IMU agrees with itself
@@ -293,7 +293,7 @@ def test_sdre_solve_failure_flies_on_the_fallback_and_says_so(vehicle):
         raise np.linalg.LinAlgError("injected")
 
     sdre.care_solver = broken
-    z0 = float(f.ap.world.truth.position_m[2])
+    z0 = float(f.world.truth.position_m[2])
     t0 = f.ap.time_s
     f.run(2.0)
     assert has_text(f, "SDRE solve failed, flying on the last good gain (care_failed)")
@@ -314,7 +314,7 @@ def test_horizontal_geofence_breach_returns_home(vehicle):
     acks, _ = f.command(M.MAV_CMD_DO_REPOSITION, -1, 0, 0, math.nan, 47.397742 + 3.0 / 111_195, 8.545594, math.nan)
     assert acks[0].result == M.MAV_RESULT_ACCEPTED
     f.run(5.0)
-    assert f.ap.world.truth.position_m[0] > 2.5
+    assert f.world.truth.position_m[0] > 2.5
     f.set_param("GF_MAX_HOR_DIST", 2.0)  # now outside
     f.run(0.1)
     assert f.ap.modes.mode == Mode.RTL and has_text(f, "geofence breached (beyond its radius): returning")
@@ -323,7 +323,7 @@ def test_horizontal_geofence_breach_returns_home(vehicle):
     f.run_until(lambda: Failsafe.GEOFENCE not in f.ap.failsafes.active, 10, "back inside")
     assert has_text(f, "Back inside the geofence")
     f.run_until(lambda: landed_and_disarmed(f), 30, "landed at home")
-    assert np.hypot(*f.ap.world.truth.position_m[:2]) < 0.6
+    assert np.hypot(*f.world.truth.position_m[:2]) < 0.6
 
 
 def test_vertical_geofence_breach_returns_below_the_ceiling(vehicle):
@@ -332,31 +332,31 @@ def test_vertical_geofence_breach_returns_below_the_ceiling(vehicle):
     f.run(0.1)
     assert f.ap.modes.mode == Mode.RTL and has_text(f, "geofence breached (above its ceiling)")
     f.run(8.0)
-    assert f.ap.world.truth.position_m[2] < 1.5  # RTL's return altitude is kept under the ceiling
+    assert f.world.truth.position_m[2] < 1.5  # RTL's return altitude is kept under the ceiling
     f.run_until(lambda: landed_and_disarmed(f), 30, "landed")
 
 
 # ---------------------------------------------------------------------- faults that the controller absorbs
 def test_motor_losing_thrust_is_absorbed_and_the_stuck_accelerometer_repeats(vehicle):
     f = flying(vehicle)
-    z0 = float(f.ap.world.truth.position_m[2])
+    z0 = float(f.world.truth.position_m[2])
     f.set_param("SIM_ENGINE_MUL", 0.7)
     f.set_param("SIM_ENGINE_FAIL", 1)  # motor 1 gives 70 % of its thrust
-    assert list(f.ap.world.motor_thrust_fraction) == pytest.approx([0.7, 1, 1, 1])
+    assert list(f.world.motor_thrust_fraction) == pytest.approx([0.7, 1, 1, 1])
     t0 = f.ap.time_s
     f.run(4.0)
     lo, hi = f.altitude_range(t0)
     assert max(abs(lo - z0), abs(hi - z0)) < 0.3 and f.ap.modes.mode == Mode.LOITER
-    cmd = f.ap._cmd
+    cmd = f.ap.rotor_cmd_rad_s
     assert cmd[0] > 1.1 * np.mean(cmd[1:])  # the integrator asks motor 1 for more
     f.set_param("SIM_ACC_STUCK", 1)
     f.run(0.1)
-    a1 = f.ap._last_imu.accel_m_s2.copy()
+    a1 = f.ap.last_imu.accel_m_s2.copy()
     f.run(0.3)
-    assert np.array_equal(a1, f.ap._last_imu.accel_m_s2)
+    assert np.array_equal(a1, f.ap.last_imu.accel_m_s2)
     f.set_param("SIM_ACC_STUCK", 0)
     f.run(0.1)
-    assert not np.array_equal(a1, f.ap._last_imu.accel_m_s2)
+    assert not np.array_equal(a1, f.ap.last_imu.accel_m_s2)
 
 
 def test_scheduled_faults_fire_at_their_simulated_time(vehicle):

@@ -36,17 +36,17 @@ def flown(vehicle, tmp_path_factory):
     f = Flight(vehicle, AutopilotOptions(position_sensor=True))
     logs = [FlightLog(work / "f.parquet", "parquet", origin_m=f.ap.protocol.origin_m),
             FlightLog(work / "f.csv", "csv", origin_m=f.ap.protocol.origin_m)]  # fmt: skip
-    step = f.ap.step
+    step = f.sim.step
 
     def logged_step(link_now_s=None):
         out = step(link_now_s)
         for log in logs:
-            log.write(f.ap)
+            log.write(f.sim)
             if f.ap.samples % 500 == 0:
                 log.flush()
         return out
 
-    f.ap.step = logged_step
+    f.sim.step = logged_step
     f.take_off()
     for log in logs:
         log.close()
@@ -88,9 +88,9 @@ _KILLED_WRITER = r"""
 import sys, time
 from pathlib import Path
 from autopilot.sitl.flight_log import FlightLog
-from autopilot.autopilot import Autopilot
+from autopilot.sitl.simulated_vehicle import SimulatedVehicle
 from sim.params import load_vehicle
-ap = Autopilot(load_vehicle("default"))
+ap = SimulatedVehicle(load_vehicle("default"))
 log = FlightLog(Path(sys.argv[1]), sys.argv[2])  # flushed every wall second
 while True:
     ap.step()

@@ -29,8 +29,8 @@ def test_the_position_sensor_reports_a_3d_fix_at_its_reading_through_the_home_po
     fixes = {}
     for _ in range(int(2.5 * f.ap.rate_hz)):
         f.step()
-        if f.ap._last_fix is not None:
-            fixes[round(f.ap._last_fix.time_s * 1e6)] = f.ap._last_fix
+        if f.ap.last_fix is not None:
+            fixes[round(f.ap.last_fix.time_s * 1e6)] = f.ap.last_fix
     assert gps_ok(f) and f.last("SYS_STATUS").onboard_control_sensors_enabled & GPS
     raw = f.last("GPS_RAW_INT")
     pos = vehicle.sensors.position
@@ -77,7 +77,7 @@ def test_a_failed_gps_clears_its_health_says_no_fix_and_arming_in_position_mode_
 def test_gps_lost_in_flight_holds_level_and_altitude_instead_of_chasing_a_drifting_estimate(vehicle):
     f = Flight(vehicle, AutopilotOptions(position_sensor=True))
     f.take_off()
-    z0 = float(f.ap.world.truth.position_m[2])
+    z0 = float(f.world.truth.position_m[2])
     f.set_param("SIM_GPS_FAIL", 1)
     f.run(1.5)
     assert not f.ap.position_valid() and not gps_ok(f)
@@ -85,4 +85,4 @@ def test_gps_lost_in_flight_holds_level_and_altitude_instead_of_chasing_a_drifti
     f.run(5.0)
     lo, hi = f.altitude_range(t0)
     assert max(abs(lo - z0), abs(hi - z0)) < 0.2
-    assert np.linalg.norm(f.ap.world.truth.velocity_m_s[:2]) < 0.5
+    assert np.linalg.norm(f.world.truth.velocity_m_s[:2]) < 0.5

@@ -49,7 +49,7 @@ def test_every_hostile_class_is_survived_counted_and_telemetered_and_the_mode_ke
         before = f.ap.input_counters()[COUNTER_OF[kind]]
         for _ in range(40):
             for data in hostile.flood() if kind == "flood" else [hostile.datagram(kind)]:
-                f.decode(f.ap.receive(data))
+                f.decode(f.sim.receive(data))
             f.step()
         assert f.ap.input_counters()[COUNTER_OF[kind]] > before, kind
     f.run(3.0)  # every counter comes round in the NAMED_VALUE_FLOAT rotation
@@ -69,7 +69,7 @@ def test_flood_is_cut_at_the_receive_budget_and_the_next_period_serves_commands(
     f.step()
     before = f.ap.rx_flood_dropped
     for data in HostileTraffic(np.random.default_rng(1)).flood(2000):
-        f.ap.receive(data)
+        f.sim.receive(data)
     dropped = f.ap.rx_flood_dropped - before
     assert dropped > 0 and f.ap._rx_count >= RX_ALWAYS  # the first ones were decoded, the rest cut
     f.step()
@@ -222,4 +222,4 @@ def test_fuzz_mutated_valid_traffic_never_breaks_the_core(fuzz_target, picks, fi
         assert len(acks) == len(commands), (data.hex(), commands, replies)  # exactly one ACK per command
         assert ap.protocol.counters.handler_errors + ap.protocol.commands.counters.handler_errors == errors_before
     f.step(steps)
-    assert np.all(np.isfinite(ap._cmd)) and np.all(np.isfinite(ap.onboard.estimator.estimate.x))
+    assert np.all(np.isfinite(ap.rotor_cmd_rad_s)) and np.all(np.isfinite(ap.onboard.estimator.estimate.x))

@@ -31,7 +31,7 @@ def offboard_position(f: Flight, north: float, east: float, down: float) -> None
 
 
 def tilt_deg(f: Flight) -> float:
-    roll, pitch, _ = quat_to_euler(f.ap.world.truth.quaternion)
+    roll, pitch, _ = quat_to_euler(f.world.truth.quaternion)
     return math.degrees(math.acos(math.cos(roll) * math.cos(pitch)))
 
 
@@ -53,7 +53,7 @@ def offboard_steps(vehicle) -> tuple[float, float, float]:
     f = Flight(vehicle, AutopilotOptions(position_sensor=True))
     f.take_off()
     origin = f.ap.protocol.origin_m
-    n0, e0, d0 = (float(c) for c in (f.ap.world.truth.position_m - origin) * np.array([1, -1, -1]))
+    n0, e0, d0 = (float(c) for c in (f.world.truth.position_m - origin) * np.array([1, -1, -1]))
     for _ in range(10):  # the stream first (as MAVSDK's offboard.start needs), then the mode
         offboard_position(f, n0, e0, d0)
         f.run(0.05)
@@ -65,12 +65,12 @@ def offboard_steps(vehicle) -> tuple[float, float, float]:
             offboard_position(f, *target)
             for _ in range(int(0.05 * f.ap.rate_hz)):
                 f.step()
-                v = f.ap.world.truth.velocity_m_s
+                v = f.world.truth.velocity_m_s
                 worst_tilt = max(worst_tilt, tilt_deg(f))
                 worst_vxy = max(worst_vxy, float(np.hypot(v[0], v[1])))
                 worst_up = max(worst_up, float(v[2]))
         assert f.ap.modes.mode == Mode.OFFBOARD
-        here = (f.ap.world.truth.position_m - origin) * np.array([1, -1, -1])
+        here = (f.world.truth.position_m - origin) * np.array([1, -1, -1])
         assert np.linalg.norm(here - np.array(target)) < 0.5  # it got there
     _STEP_FLIGHTS[id(vehicle)] = worst_tilt, worst_vxy, worst_up
     return worst_tilt, worst_vxy, worst_up

@@ -25,14 +25,14 @@ def flight_log(vehicle, tmp_path_factory) -> Path:
     path = tmp_path_factory.mktemp("plot") / "takeoff.parquet"
     f = Flight(vehicle, AutopilotOptions(position_sensor=True))
     log = FlightLog(path, origin_m=f.ap.protocol.origin_m)
-    step = f.ap.step
+    step = f.sim.step
 
     def logged(link_now_s=None):
         out = step(link_now_s)
-        log.write(f.ap)
+        log.write(f.sim)
         return out
 
-    f.ap.step = logged
+    f.sim.step = logged
     f.take_off()
     log.close()
     return path

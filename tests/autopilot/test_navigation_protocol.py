@@ -29,7 +29,7 @@ def ack_of(f: Flight, replies, command: int):
 
 
 def truth(f: Flight) -> np.ndarray:
-    return np.asarray(f.ap.world.truth.position_m, dtype=float)
+    return np.asarray(f.world.truth.position_m, dtype=float)
 
 
 def test_do_orbit_circles_the_centre_and_reports_its_status(flight):
@@ -194,7 +194,7 @@ def test_inject_failure_needs_sys_failure_en_and_sets_the_sim_fault(vehicle):
 def test_gyro_calibration_re_estimates_the_bias_at_rest_and_reports_as_px4(vehicle):
     f = Flight(vehicle)
     f.run(2.5)
-    imu = f.ap.world.sensors.imu
+    imu = f.world.sensors.imu
     f.set_param("SIM_GYR_BIAS_Z", 0.05)  # a bias step after the power-up calibration: the fusion has not learnt it
     f.run(0.2)
     error_before = np.abs(imu.fusion_gyro_bias_estimate_rad_s - imu.gyro_bias_rad_s).max()

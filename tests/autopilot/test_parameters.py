@@ -23,7 +23,8 @@ from autopilot.control.linearize import hover_wrench
 from autopilot.mavlink.failure_injection import handle_inject_failure
 from autopilot.wire._dialect import mavlink as M
 from autopilot.mavlink.commands import Command
-from autopilot.autopilot import Autopilot, AutopilotOptions
+from autopilot.autopilot import AutopilotOptions
+from autopilot.sitl.simulated_vehicle import SimulatedVehicle
 from sim.euler_model import EulerModelParams
 from sim.sensors import ImuReading, SensorReadings, UltrasonicReading
 from tests.autopilot.flight import ground_mav, rc_override
@@ -54,22 +55,24 @@ def _sdre(ap):
     return (s.factorization, s.q_of_x is None)
 
 
-def _gcs_may_send_rc(ap) -> bool:
+def _gcs_may_send_rc(sim) -> bool:
     """Behaviour: an RC override from system 42 is taken (True) or refused."""
     mav = ground_mav(42)
     mav.send(rc_override(1500, 1500, 1500, 1500))
+    ap = sim.autopilot
     before = ap.protocol.counters.rc_override
-    ap.step()  # a fresh receive budget
-    ap.receive(mav.file.frames.pop())
+    sim.step()  # a fresh receive budget
+    sim.receive(mav.file.frames.pop())
     return ap.protocol.counters.rc_override > before
 
 
-def _world(ap):
-    w = ap.world
+def _world(sim):
+    """What the simulator made of the SIM_* parameters: the world's settings and the link's blackout."""
+    w = sim.world
     imu, us = w.sensors.imu, w.sensors.ultrasonic
     return (w.environment.params, imu.noise_scale, us.noise_scale, tuple(imu.gyro_bias_rad_s.round(9)),
             imu.accelerometer_stuck, us.dropout_forced, w.sensors.position.failed, tuple(w.motor_thrust_fraction),
-            ap.blackout_until_s)  # fmt: skip
+            sim.blackout_until_s)  # fmt: skip
 
 
 def _failure_injection_answer(ap):
@@ -78,24 +81,29 @@ def _failure_injection_answer(ap):
     return handle_inject_failure(ap.params, cmd).result
 
 
+def _onboard(probe):
+    """A probe of the autopilot, given the simulated vehicle."""
+    return lambda sim: probe(sim.autopilot)
+
+
 PROBES = {
-    "QP_CTRL": lambda ap: ap.onboard.controller_name,
-    "SYS_FAILURE_EN": _failure_injection_answer,
-    "QP_CTRL_RATE": lambda ap: (ap.rate_hz, ap.onboard.rate_hz, ap.dt_s),
-    "SDRE_FACTOR": _sdre,
-    "SDRE_TILT_Q": _sdre,
+    "QP_CTRL": _onboard(lambda ap: ap.onboard.controller_name),
+    "SYS_FAILURE_EN": _onboard(_failure_injection_answer),
+    "QP_CTRL_RATE": _onboard(lambda ap: (ap.rate_hz, ap.onboard.rate_hz, ap.dt_s)),
+    "SDRE_FACTOR": _onboard(_sdre),
+    "SDRE_TILT_Q": _onboard(_sdre),
     "MAV_GCS_SYSID": _gcs_may_send_rc,
 }
 for _name in P.make_store().names:
     if _name.startswith("LQR_"):
-        PROBES[_name] = _gains
+        PROBES[_name] = _onboard(_gains)
     elif _name.startswith("KF_"):
-        PROBES[_name] = _estimator
+        PROBES[_name] = _onboard(_estimator)
     elif _name.startswith("SIM_"):
         PROBES[_name] = _world
     elif _name not in PROBES:
         # flight and failsafe parameters: the mode machine's and the failsafe monitor's configuration
-        PROBES[_name] = lambda ap: (ap.modes.config, ap.failsafes.config, ap._motion_limits)
+        PROBES[_name] = _onboard(lambda ap: (ap.modes.config, ap.failsafes.config, ap._motion_limits))
 
 #: a parameter that only acts together with another
 CONTEXT = {"SIM_ENGINE_MUL": {"SIM_ENGINE_FAIL": 1}, "SIM_ENGINE_FAIL": {"SIM_ENGINE_MUL": 0.5},
@@ -121,8 +129,8 @@ def _equal(a, b) -> bool:
 
 
 @pytest.fixture(scope="module")
-def ap(vehicle) -> Autopilot:
-    a = Autopilot(vehicle, AutopilotOptions(position_sensor=True))
+def sim(vehicle) -> SimulatedVehicle:
+    a = SimulatedVehicle(vehicle, AutopilotOptions(position_sensor=True))
     for _ in range(10):
         a.step()
     return a
@@ -133,17 +141,17 @@ def test_the_table_names_every_parameter():
 
 
 @pytest.mark.parametrize("name", P.make_store().names)
-def test_every_parameter_changes_what_it_should(ap, name):
-    store = ap.params
+def test_every_parameter_changes_what_it_should(sim, name):
+    store = sim.autopilot.params
     for other, value in CONTEXT.get(name, {}).items():
         assert store.set(other, value).accepted
     spec = store.spec(name)
     old, new = store.get(name), _new_value(spec)
     result = store.set(name, new)
     assert result.accepted and result.changed, (name, new, result.reason)
-    changed = PROBES[name](ap)
+    changed = PROBES[name](sim)
     assert store.set(name, old).accepted
-    restored = PROBES[name](ap)
+    restored = PROBES[name](sim)
     for other in CONTEXT.get(name, {}):
         store.reset(other)
     assert not _equal(changed, restored), f"{name}: {new} and {old} look the same to the part that uses it"
@@ -153,29 +161,32 @@ def test_a_parameter_file_applies_everything_at_start(vehicle, tmp_path):
     path = tmp_path / "params.toml"
     path.write_text("SIM_WIND_SPD = 3.0\nSIM_NOISE_SCALE = 2.0\nSIM_SONAR_FAIL = 1\nGF_ACTION = 5\nLQR_MAX_Z = 0.5\n"
                     "COM_DL_LOSS_T = 4.0\nCOM_OBL_RC_ACT = 4\n")  # fmt: skip
-    ap = Autopilot(vehicle, AutopilotOptions(params_file=path))
-    assert np.hypot(*ap.world.environment.params.wind_mean_m_s[:2]) == pytest.approx(3.0)
-    assert ap.world.sensors.imu.noise_scale == 2.0 and ap.world.sensors.ultrasonic.dropout_forced
+    sim = SimulatedVehicle(vehicle, AutopilotOptions(params_file=path))
+    ap = sim.autopilot
+    assert np.hypot(*sim.world.environment.params.wind_mean_m_s[:2]) == pytest.approx(3.0)
+    assert sim.world.sensors.imu.noise_scale == 2.0 and sim.world.sensors.ultrasonic.dropout_forced
     assert ap.failsafes.config.geofence_action == 5 and ap.failsafes.config.gcs_timeout_s == 4.0
     assert ap.modes.config.offboard_loss_action == 4
     assert ap.onboard._controller("lqr").weights.altitude_m == pytest.approx(0.5)
 
 
-def test_values_in_range_that_mean_nothing_are_refused(ap):
+def test_values_in_range_that_mean_nothing_are_refused(sim):
     for name, value in (("GF_ACTION", 4), ("COM_OBL_RC_ACT", 2)):
-        result = ap.params.set(name, value)
+        result = sim.autopilot.params.set(name, value)
         assert not result.accepted and "not supported" in result.reason
 
 
 def test_noise_scale_scales_the_sensor_noise(vehicle):
     def gyro_std(scale: float) -> float:
-        a = Autopilot(vehicle, AutopilotOptions(seed=3))
-        a.params.set("SIM_NOISE_SCALE", scale)
-        samples = []
+        a = SimulatedVehicle(vehicle, AutopilotOptions(seed=3))
+        a.autopilot.params.set("SIM_NOISE_SCALE", scale)
+        samples, last = [], None
         for _ in range(1000):
             a.step()
-            if a._readings.imu is not None:
-                samples.append(a._readings.imu.gyro_rad_s.copy())
+            imu = a.autopilot.last_imu
+            if imu is not None and imu is not last:  # a new sample
+                samples.append(imu.gyro_rad_s.copy())
+                last = imu
         return float(np.std(np.array(samples)[:, 0]))
 
     assert gyro_std(4.0) / gyro_std(1.0) == pytest.approx(4.0, rel=0.1)

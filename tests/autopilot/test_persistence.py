@@ -7,7 +7,8 @@ import os
 import pytest
 
 from autopilot.sitl.state_dir import default_state_dir, instance_params_path
-from autopilot.autopilot import Autopilot, AutopilotOptions
+from autopilot.autopilot import AutopilotOptions
+from autopilot.sitl.simulated_vehicle import SimulatedVehicle
 from tests.autopilot.test_autopilot_e2e import AutopilotProcess, param_name
 
 pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
@@ -26,17 +27,18 @@ def test_state_dir_follows_xdg_and_never_the_real_home_in_tests(tmp_path):
 
 def test_scheduled_faults_are_not_stored_and_bad_stored_entries_are_skipped(vehicle, tmp_path):
     path = tmp_path / "instance-0" / "params.toml"
-    ap = Autopilot(vehicle, AutopilotOptions(params_file=path, faults=((0.0, "SIM_SONAR_FAIL", 1.0),)))
+    sim = SimulatedVehicle(vehicle, AutopilotOptions(params_file=path, faults=((0.0, "SIM_SONAR_FAIL", 1.0),)))
+    ap = sim.autopilot
     ap.params.set("MIS_TAKEOFF_ALT", 4.0)
-    ap.step()  # the fault fires: in effect, but not a setting to keep
+    sim.step()  # the fault fires: in effect, but not a setting to keep
     assert ap.params.get("SIM_SONAR_FAIL") == 1
     text = path.read_text()
     assert "MIS_TAKEOFF_ALT = 4.0" in text and "SIM_SONAR_FAIL = 0" in text
     # an upgrade may rename or re-range a parameter: the stored file's bad entries are skipped, not fatal
     path.write_text(text + "NO_LONGER_EXISTS = 1\n")
-    again = Autopilot(vehicle, AutopilotOptions(params_file=path, params_skip_bad=True))
+    again = SimulatedVehicle(vehicle, AutopilotOptions(params_file=path, params_skip_bad=True)).autopilot
     assert again.params.get("MIS_TAKEOFF_ALT") == 4.0
-    wiped = Autopilot(vehicle, AutopilotOptions(params_file=path, wipe_params=True))
+    wiped = SimulatedVehicle(vehicle, AutopilotOptions(params_file=path, wipe_params=True)).autopilot
     assert wiped.params.get("MIS_TAKEOFF_ALT") == 2.5 and "MIS_TAKEOFF_ALT = 2.5" in path.read_text()
 
 

@@ -11,7 +11,8 @@ from pymavlink.dialects.v20 import common as M
 from autopilot.wire.link import DATAGRAM_PACK_BYTES, split_frames
 from autopilot.sitl.loop import Runner
 from autopilot.sitl.tlog import TlogWriter
-from autopilot.autopilot import Autopilot, AutopilotOptions
+from autopilot.autopilot import AutopilotOptions
+from autopilot.sitl.simulated_vehicle import SimulatedVehicle
 from sim.params import load_vehicle
 
 
@@ -33,12 +34,12 @@ def vehicle():
     return load_vehicle("default")
 
 
-def _run(ap: Autopilot, link: _StubLink, seconds: float, tlog=None) -> None:
+def _run(ap: SimulatedVehicle, link: _StubLink, seconds: float, tlog=None) -> None:
     asyncio.run(Runner(ap, link, speedup=None, duration_s=ap.time_s + seconds, tlog=tlog).run())
 
 
 def test_lockstep_packs_frames_into_few_datagrams_and_every_message_arrives(vehicle):
-    ap = Autopilot(vehicle, AutopilotOptions(controller="lqg"))
+    ap = SimulatedVehicle(vehicle, AutopilotOptions(controller="lqg"))
     link = _StubLink()
     _run(ap, link, 2.0)
     frames = [f for d in link.sent for f in split_frames(d)]
@@ -54,7 +55,8 @@ def test_lockstep_packs_frames_into_few_datagrams_and_every_message_arrives(vehi
 
 
 def test_a_flood_dropped_by_the_receive_budget_stays_out_of_the_tlog(vehicle, tmp_path):
-    ap = Autopilot(vehicle, AutopilotOptions(controller="lqg"))
+    sim = SimulatedVehicle(vehicle, AutopilotOptions(controller="lqg"))
+    ap = sim.autopilot
     link = _StubLink()
     gcs = M.MAVLink(None, 255, 190)
     n = 3000
@@ -62,7 +64,7 @@ def test_a_flood_dropped_by_the_receive_budget_stays_out_of_the_tlog(vehicle, tm
         link.received.put_nowait((gcs.heartbeat_encode(6, 8, 0, 0, 4).pack(gcs), 0, ("127.0.0.1", 1)))
     path = tmp_path / "flood.tlog"
     tlog = TlogWriter(path)
-    _run(ap, link, 0.1, tlog=tlog)
+    _run(sim, link, 0.1, tlog=tlog)
     tlog.close()
     decoded = ap.rx_datagrams - ap.rx_flood_dropped
     assert ap.rx_datagrams == n and 0 < decoded < n / 10  # the budget did drop most of it

@@ -99,7 +99,7 @@ def test_vehicle_signs_its_telemetry_and_obeys_signed_commands(signed):
     stranger = M.MAVLink(None)
     stranger.robust_parsing = True
     stranger.signing.secret_key = OTHER_KEY
-    frames = signed.ap.step()
+    frames = signed.sim.step()
     assert frames and all(m.get_type() == "BAD_DATA" for f in frames for m in stranger.parse_buffer(f) or [])
     acks, texts = signed.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
     assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
@@ -146,11 +146,11 @@ def test_replayed_signed_command_is_rejected(signed):
     frame = signed.frame(
         M.MAVLink_command_long_message(*VEHICLE, M.MAV_CMD_COMPONENT_ARM_DISARM, 0, 1, 0, 0, 0, 0, 0, 0)
     )
-    acks = [m for m in signed.decode(signed.ap.receive(frame)) if m.get_type() == "COMMAND_ACK"]
+    acks = [m for m in signed.decode(signed.sim.receive(frame)) if m.get_type() == "COMMAND_ACK"]
     assert acks and acks[0].result == M.MAV_RESULT_ACCEPTED
     acks, _ = signed.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0)  # disarm, signed, newer
     assert acks[0].result == M.MAV_RESULT_ACCEPTED and not signed.ap.modes.armed
-    assert signed.decode(signed.ap.receive(frame)) == []  # the recorded arm, replayed
+    assert signed.decode(signed.sim.receive(frame)) == []  # the recorded arm, replayed
     assert not signed.ap.modes.armed
     assert signed.ap.protocol.codec.counters.replayed == 1
     signed.run(0.1)

@@ -76,7 +76,7 @@ def test_altctl_roll_and_pitch_sticks_tilt_the_vehicle_and_the_altitude_is_held(
     height) full stick is MPC_MAN_TILT_MAX, as PX4's.
     """
     f = flying(vehicle, "ALTCTL", position_sensor)
-    z0 = float(f.ap.world.truth.position_m[2])
+    z0 = float(f.world.truth.position_m[2])
     out = hold(f, rc_override(2000, 1500, 1500, 1500), 1.5)  # full right roll, throttle centred
     beam = vehicle.sensors.ultrasonic.beam_half_angle_rad
     manual = f.ap.modes.config.manual_tilt_max_rad
@@ -108,9 +108,9 @@ def test_altctl_tilt_is_mpc_man_tilt_max_inside_the_beam(vehicle):
 
 def test_altctl_throttle_is_climb_rate_with_a_deadband_and_yaw_stick_is_yaw_rate(vehicle):
     f = flying(vehicle, "ALTCTL", position_sensor=False)
-    z0 = float(f.ap.world.truth.position_m[2])
+    z0 = float(f.world.truth.position_m[2])
     hold(f, rc_override(1500, 1500, 1540, 1500), 2.0)  # within the deadband: hold
-    assert abs(float(f.ap.world.truth.position_m[2]) - z0) < 0.1
+    assert abs(float(f.world.truth.position_m[2]) - z0) < 0.1
     out = hold(f, rc_override(1500, 1500, 2000, 1500), 1.0)  # full up: MPC_Z_VEL_MAX_UP (kept under the 6 m sonar)
     assert -last(out, "LOCAL_POSITION_NED").vz == pytest.approx(f.ap.modes.config.climb_speed_m_s, abs=0.3)
     out = hold(f, rc_override(1500, 1500, 1000, 1500), 1.5)  # full down: MPC_Z_VEL_MAX_DN
@@ -128,9 +128,9 @@ def test_manual_sticks_are_attitude_and_thrust_over_manual_control(vehicle):
     tilt_max = math.degrees(f.ap.modes.config.manual_tilt_max_rad)
     assert math.degrees(att.roll) == pytest.approx(-tilt_max, abs=3.0)  # y -1000: full left
     assert f.ap.modes.mode == Mode.MANUAL
-    z0 = float(f.ap.world.truth.position_m[2])
+    z0 = float(f.world.truth.position_m[2])
     out = hold(f, M.MAVLink_manual_control_message(VEHICLE[0], 0, 0, 800, 0, 0), 0.6)  # more thrust: it climbs
-    assert float(f.ap.world.truth.position_m[2]) > z0 + 0.1 and last(out, "LOCAL_POSITION_NED").vz < -0.3
+    assert float(f.world.truth.position_m[2]) > z0 + 0.1 and last(out, "LOCAL_POSITION_NED").vz < -0.3
 
 
 def test_posctl_sticks_are_horizontal_velocity(vehicle):
@@ -146,9 +146,9 @@ def test_posctl_sticks_are_horizontal_velocity(vehicle):
 def test_auto_modes_ignore_the_sticks(vehicle):
     """LOITER (PX4's COM_RC_OVERRIDE 0 for auto modes): full sticks neither tilt, move, climb nor change the mode."""
     f = flying(vehicle, "LOITER")
-    p0 = f.ap.world.truth.position_m.copy()
+    p0 = f.world.truth.position_m.copy()
     out = hold(f, rc_override(2000, 1000, 2000, 2000), 2.0)
     att = last(out, "ATTITUDE")
     assert abs(math.degrees(att.roll)) < 2.0 and abs(math.degrees(att.pitch)) < 2.0
-    assert float(abs(f.ap.world.truth.position_m - p0).max()) < 0.2
+    assert float(abs(f.world.truth.position_m - p0).max()) < 0.2
     assert f.ap.modes.mode == Mode.LOITER

@@ -406,10 +406,11 @@ def test_return_to_launch_and_change_speed(ground):
 
 def test_generic_identity_keeps_the_px4_mode_layout():
     from autopilot.wire._dialect import mavlink as mav
-    from autopilot.autopilot import Autopilot, AutopilotOptions
+    from autopilot.autopilot import AutopilotOptions
+    from autopilot.sitl.simulated_vehicle import SimulatedVehicle
     from sim.params import load_vehicle
 
-    ap = Autopilot(load_vehicle("default"), AutopilotOptions(identity="generic"))
+    ap = SimulatedVehicle(load_vehicle("default"), AutopilotOptions(identity="generic"))
     decoder = mav.MAVLink(None)
     decoder.robust_parsing = True
     beats = []
@@ -424,10 +425,12 @@ def test_generic_identity_keeps_the_px4_mode_layout():
 
 def test_sdre_options_are_parameters_and_rebuild_the_controller():
     from autopilot.control.sdre import SdreController
-    from autopilot.autopilot import Autopilot, AutopilotOptions
+    from autopilot.autopilot import AutopilotOptions
+    from autopilot.sitl.simulated_vehicle import SimulatedVehicle
     from sim.params import load_vehicle
 
-    ap = Autopilot(load_vehicle("default"), AutopilotOptions(controller="sdre"))
+    sim = SimulatedVehicle(load_vehicle("default"), AutopilotOptions(controller="sdre"))
+    ap = sim.autopilot
     before = ap.onboard.controller
     assert isinstance(before, SdreController) and before.q_of_x is None
     assert ap.params.set("SDRE_TILT_Q", 1).accepted
@@ -437,4 +440,4 @@ def test_sdre_options_are_parameters_and_rebuild_the_controller():
     assert ap.onboard.controller.factorization == "wrench"
     assert not ap.params.set("SDRE_FACTOR", 2).accepted  # out of range
     for _ in range(50):
-        ap.step()  # and it keeps flying the loop
+        sim.step()  # and it keeps flying the loop
