@@ -12,9 +12,9 @@ threaded, each of two 20 s flights:
 ``--runs`` runs, against the issue's targets (LQG >= 50x, SDRE >= 10x).
 
 The per-stage breakdown (microseconds per control sample, means, so they add
-up to the total) comes from a separate, instrumented copy of ``fly``'s loop
-with ``time.perf_counter`` around each stage, so the product's own loop
-carries no probes:
+up to the total) comes from one more run of ``fly``'s own loop
+(:func:`autopilot.sitl.headless.fly_prepared`) handed a world advance with
+``time.perf_counter`` around it, so the product's loop carries no probes:
 
 * ``plant_sensors``: ``World.advance`` (plant steps, environment, sensors);
 * ``estimator``: predict + update + the estimate (``Onboard.last_stats.estimator_s``);
@@ -47,9 +47,8 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 
-from autopilot.sitl.headless import FlightCase, fly, prepare  # noqa: E402
+from autopilot.sitl.headless import FlightCase, fly, fly_prepared, plant_vehicle_of, prepare  # noqa: E402
 from sim.params import load_vehicle  # noqa: E402
-from sim.world import with_overrides  # noqa: E402
 
 CONTROL_RATE_HZ = 500.0
 PLANT_RATE_HZ = 1000.0
@@ -64,44 +63,24 @@ def flight_case(controller: str, flight: str, duration_s: float) -> FlightCase:
 
 
 def instrumented(case: FlightCase, vehicle) -> dict:
-    """``fly``'s loop (autopilot.sitl.headless.fly_with) with a clock around each stage; us per sample."""
-    plant_vehicle = with_overrides(vehicle, wind_m_s=case.wind_m_s or None, toss_rate_per_s=case.toss_rate_per_s,
-                                   position_sensor=case.position_sensor)  # fmt: skip
-    world, onboard, setpoint = prepare(case, plant_vehicle, vehicle)
-    n = int(round(case.duration_s * case.control_rate_hz))
-    dt = 1.0 / case.control_rate_hz
-    times, true_x, est_x = np.empty(n), np.empty((n, 12)), np.empty((n, 12))
-    plant_s, est_s, ctrl_s = np.empty(n), np.empty(n), np.empty(n)
-    demands = np.empty((n, 4))
-    fallbacks: dict[str, int] = {}
-    saturated, touched = 0, False
-    plant = world.plant
-    ground_z = plant_vehicle.airframe.landing_gear_height_m + 1e-6
-    truth_estimator = onboard.estimator_name == "truth"
-    readings = None
+    """``fly``'s loop with a clock around the world's advance; us per sample."""
+    world, onboard, setpoint = prepare(case, plant_vehicle_of(case, vehicle), vehicle)
+    plant_s: list[float] = []
+    demands: list[np.ndarray] = []
     clock = time.perf_counter
-    wall0 = clock()
-    for k in range(n):
-        if truth_estimator:
-            onboard.observe_truth(world.truth)
-        cmd = onboard.step(k * dt, readings, setpoint)
-        out = onboard.last_output
-        if out.fallback:
-            fallbacks[out.fallback] = fallbacks.get(out.fallback, 0) + 1
-        saturated += bool(out.saturated)
+
+    def timed_advance(cmd, dt):
+        demands.append(onboard.last_output.wrench_demand)  # the sample's demand, replayed through the mixer below
         t_b = clock()
         readings = world.advance(cmd, dt)
-        t_c = clock()
-        times[k] = plant.time_s
-        xk = plant.euler_state(true_x[k])
-        touched |= plant.on_ground or xk[2] <= ground_z
-        est_x[k] = onboard.last_x_hat
-        stats = onboard.last_stats
-        plant_s[k] = t_c - t_b
-        est_s[k] = stats.estimator_s
-        ctrl_s[k] = stats.controller_s
-        demands[k] = out.wrench_demand
-    wall = clock() - wall0
+        plant_s.append(clock() - t_b)
+        return readings
+
+    result, trace = fly_prepared(case, world, onboard, setpoint, advance=timed_advance)
+    n = len(trace.time_s)
+    wall = result.wall_s
+    plant_s, est_s, ctrl_s = np.array(plant_s), trace.estimator_s, trace.controller_s
+    fallbacks, touched = result.fallbacks, result.touched_ground
     mixer = onboard.mixer
     mix_s = np.empty(n)
     for k in range(n):  # the mixer alone, on the same demands
@@ -126,7 +105,7 @@ def instrumented(case: FlightCase, vehicle) -> dict:
         },
         "mixer_mean_us": round(float(mix_s.mean() * us), 2),
         "instrumented_real_time_factor": round(case.duration_s / wall, 2),
-        "fallbacks": int(sum(fallbacks.values())),
+        "fallbacks": int(fallbacks),
         "touched_ground": bool(touched),
     }
 

@@ -28,8 +28,6 @@ def test_autopilot_never_imports_the_ground_station():
         assert "import groundstation" not in text and "from groundstation" not in text, path
 
 
-
-
 def _imports(path):
     import ast
 
@@ -38,6 +36,34 @@ def _imports(path):
             yield node.module
         elif isinstance(node, ast.Import):
             yield from (alias.name for alias in node.names)
+
+
+#: The simulated world: what only the harness around the onboard software may reach.
+_WORLD = ("sim.world", "sim.plant", "sim.sensors", "sim.environment")
+#: Offline tools on headless flights, not onboard code: they run the world as the harness does.
+_HARNESS_SIDE = ("sitl", "study")
+#: An offline estimator benchmark inside estimation/ (records a World's readings); not flight code.
+_WORLD_ALLOWED_FILES = ("autopilot/estimation/benchmark.py",)
+
+
+def test_the_onboard_software_never_imports_the_world():
+    """Onboard code gets readings and the battery's measurement; sim.params, euler_model, frames are its model."""
+    for path in (ROOT / "autopilot").rglob("*.py"):
+        rel = path.relative_to(ROOT)
+        if rel.parts[1] in _HARNESS_SIDE or rel.as_posix() in _WORLD_ALLOWED_FILES:
+            continue
+        for name in _imports(path):
+            assert not name.startswith(_WORLD), f"{rel}: imports {name}"
+        for name in _from_imported_names(path):  # from sim import world
+            assert not name.startswith(_WORLD), f"{rel}: imports {name}"
+
+
+def _from_imported_names(path):
+    import ast
+
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
+            yield from (f"{node.module}.{alias.name}" for alias in node.names)
 
 
 def test_wire_imports_nothing_else_of_the_project():

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 
@@ -140,7 +141,7 @@ class FlightTrace:
 
 def fly(case: FlightCase, vehicle: Vehicle, log_path=None) -> FlightResult:
     """Fly ``case`` on ``vehicle`` (the onboard model is the same vehicle) and judge it."""
-    return fly_with(case, _plant_vehicle(case, vehicle), vehicle, log_path)
+    return fly_with(case, plant_vehicle_of(case, vehicle), vehicle, log_path)
 
 
 def fly_traced(case: FlightCase, vehicle: Vehicle) -> tuple[FlightResult, FlightTrace]:
@@ -148,10 +149,11 @@ def fly_traced(case: FlightCase, vehicle: Vehicle) -> tuple[FlightResult, Flight
 
     The same loop and the same judgement as :func:`fly`: the result is identical.
     """
-    return _fly(case, _plant_vehicle(case, vehicle), vehicle, None)
+    return _fly(case, plant_vehicle_of(case, vehicle), vehicle, None)
 
 
-def _plant_vehicle(case: FlightCase, vehicle: Vehicle) -> Vehicle:
+def plant_vehicle_of(case: FlightCase, vehicle: Vehicle) -> Vehicle:
+    """What :func:`fly` builds the world from: ``vehicle`` with the case's wind, tosses and position sensor."""
     return with_overrides(vehicle, wind_m_s=case.wind_m_s or None, toss_rate_per_s=case.toss_rate_per_s,
                           position_sensor=case.position_sensor)  # fmt: skip
 
@@ -198,6 +200,20 @@ def fly_with(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle, l
 
 def _fly(case, plant_vehicle, model_vehicle, log_path) -> tuple[FlightResult, FlightTrace]:
     world, onboard, setpoint = prepare(case, plant_vehicle, model_vehicle)
+    return fly_prepared(case, world, onboard, setpoint, log_path)
+
+
+def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Setpoint, log_path=None,
+                 advance: Callable | None = None) -> tuple[FlightResult, FlightTrace]:  # fmt: skip
+    """The closed loop of ``case`` on what :func:`prepare` built, judged, and its per-sample record.
+
+    ``advance(rotor_cmd_rad_s, dt_s) -> SensorReadings`` runs the world one
+    period (default ``world.advance``); a benchmark passes a timed one, so
+    the product's loop carries no probes and the benchmark times this loop.
+    """
+    if advance is None:
+        advance = world.advance
+    plant_vehicle = world.vehicle
     truth0 = world.truth
     n = int(round(case.duration_s * case.control_rate_hz))
     dt = 1.0 / case.control_rate_hz
@@ -227,7 +243,7 @@ def _fly(case, plant_vehicle, model_vehicle, log_path) -> tuple[FlightResult, Fl
             if out.fallback:
                 fallbacks[out.fallback] = fallbacks.get(out.fallback, 0) + 1
             saturated += bool(out.saturated)
-            readings = world.advance(cmd, dt)
+            readings = advance(cmd, dt)
             times[k] = plant.time_s
             xk = plant.euler_state(true_x[k])  # the true state without building a Truth
             touched |= plant.on_ground or xk[2] <= ground_z
