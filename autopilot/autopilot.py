@@ -409,7 +409,7 @@ class Autopilot:
             raise ValueError(f"time_s: must not go back (last {self.time_s!r}), got {time_s!r}")
         self._link_now_s = link_now_s
         self._readings = readings
-        self._note_readings(readings)  # stamped with the sample they arrived for
+        self._note_readings(readings)  # stamped with the time of the sample whose period they arrived in
         if battery is not None:
             self.battery.update(battery)
         if self.calibration.running and readings is not None and readings.imu is not None:

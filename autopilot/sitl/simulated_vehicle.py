@@ -67,7 +67,8 @@ class SimulatedVehicle:
     ----------
     vehicle : Vehicle
         Both the world's vehicle and the onboard model.
-    options : AutopilotOptions
+    options : AutopilotOptions or None
+        None: the defaults.
     clock : callable
         Unix seconds, for the signing timestamps.
 
@@ -77,8 +78,9 @@ class SimulatedVehicle:
     world : World
     """
 
-    def __init__(self, vehicle: Vehicle, options: AutopilotOptions = AutopilotOptions(),
+    def __init__(self, vehicle: Vehicle, options: AutopilotOptions | None = None,
                  clock: Callable[[], float] = time.time):  # fmt: skip
+        options = AutopilotOptions() if options is None else options
         self.world = World(vehicle, np.random.default_rng(options.seed), options.plant_rate_hz,
                            position_sensor=options.position_sensor, barometer=options.barometer)  # fmt: skip
         imu = self.world.sensors.imu
