@@ -127,7 +127,7 @@ class Autopilot:
     vehicle : Vehicle
         The model the onboard software is designed on (airframe, rotors, sensors, battery).
     options : AutopilotOptions
-        ``seed``, ``plant_rate_hz`` and ``faults`` are the simulator's (see ``SimulatedVehicle``).
+        ``seed``, ``plant_rate_hz`` and ``faults`` are the simulator's (``SimulatedVehicle`` reads them).
     clock : callable
         Unix seconds, the clock of the signing timestamps (``time.time``).
     initial_state : (12,) array or None
@@ -262,12 +262,8 @@ class Autopilot:
     def _validate_param(self, name: str, value) -> str | None:
         if name.startswith("KF_") and self.modes.armed:
             return f"{name} can only change while disarmed (the filter is rebuilt)"
-        if name == "QP_CTRL_RATE":
-            if self.modes.armed:
-                return "QP_CTRL_RATE can only change while disarmed"
-            ratio = self.options.plant_rate_hz / float(value)
-            if abs(ratio - round(ratio)) > 1e-6:
-                return f"QP_CTRL_RATE must divide the plant rate ({self.options.plant_rate_hz:g} Hz)"
+        if name == "QP_CTRL_RATE" and self.modes.armed:
+            return "QP_CTRL_RATE can only change while disarmed"
         return None
 
     def _param_changed(self, name: str, value) -> None:

@@ -21,6 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot import parameters as P
 from autopilot.autopilot import Autopilot, AutopilotOptions
 from autopilot.control.interface import Setpoint
 from autopilot.wire._dialect import mavlink
@@ -89,16 +90,26 @@ class SimulatedVehicle:
         self.autopilot = ap = Autopilot(vehicle, options, clock, initial_state=world.truth.euler_state(),
                                         battery=world.battery_reading(), gyro=imu,
                                         simulator_state=lambda: world.truth)  # fmt: skip
+        spec_only = P.make_store()  # name, type and range: the cross-parameter rules judge it when it is due
         for t, name, value in options.faults:
-            if (reason := ap.params.check(name, value)) is not None:
+            if (reason := spec_only.check(name, value)) is not None:
                 raise ValueError(f"{name}={value:g}@{t:g}: {reason}")
         self._faults = sorted(options.faults)
+        self._plant_rate_hz = options.plant_rate_hz
+        ap.params.add_validator(self._validate_param)
         self.faults = WorldFaults(self.world)
         self.blackout_until_s = -math.inf
         self._apply_sim(None)  # a parameter file may have set wind, tosses, faults
         ap.params.subscribe(self._param_changed)
 
     # ------------------------------------------------------------ the simulator's parameters
+    def _validate_param(self, name: str, value) -> str | None:
+        if name == "QP_CTRL_RATE":
+            ratio = self._plant_rate_hz / float(value)
+            if abs(ratio - round(ratio)) > 1e-6:
+                return f"QP_CTRL_RATE must divide the plant rate ({self._plant_rate_hz:g} Hz)"
+        return None
+
     def _param_changed(self, name: str, value) -> None:
         if name.startswith("SIM_"):
             self._apply_sim(name)
