@@ -37,6 +37,7 @@ from typing import Protocol
 import numpy as np
 
 from autopilot import parameters as P
+from autopilot.arrivals import LatestReadings
 from autopilot.battery import BatteryEstimator
 from autopilot.flight import sticks as stick_map
 from autopilot.flight.calibration import Calibrations
@@ -213,15 +214,7 @@ class Autopilot:
         self._median_us, self._median_at = 0.0, -1000  # cached median of the window, and when it was taken
         self.fallbacks = 0
         self._readings = None
-        self._last_imu = None
-        self._last_imu_time = -math.inf
-        self._last_sonar = None
-        self._last_sonar_time = -math.inf
-        self._last_sonar_valid_time = -math.inf
-        self._last_fix = None  # the position sensor's last reading (reported as a GPS)
-        self._last_fix_time = -math.inf
-        self._last_baro = None
-        self._last_baro_time = -math.inf
+        self.latest = LatestReadings()
         self._altitude_sources = (("barometer",) if options.barometer else ()) + (("GPS",) if options.position_sensor
                                                                                    else ())  # fmt: skip
         self.setpoint = None  # the last sample's setpoint after the limits (None: idle on the ground)
@@ -335,11 +328,11 @@ class Autopilot:
     def preflight_problems(self) -> list[str]:
         """The failed pre-arm checks, in words."""
         problems = []
-        if self.time_s - self._last_imu_time > 0.1:
+        if self.time_s - self.latest.imu_s > 0.1:
             problems.append("IMU not responding")
         elif self._gyro_calibrating():
             problems.append("gyro calibrating")
-        if self.time_s - self._last_sonar_time > 0.5:
+        if self.time_s - self.latest.sonar_s > 0.5:
             problems.append("ultrasonic sensor not responding")
         est = self.onboard.estimator.estimate
         if not self.estimator_settled():
@@ -405,7 +398,7 @@ class Autopilot:
             raise ValueError(f"time_s: must not go back (last {self.time_s!r}), got {time_s!r}")
         self._link_now_s = link_now_s
         self._readings = readings
-        self._note_readings(readings)  # stamped with the time of the sample whose period they arrived in
+        self.latest.note(readings, self.time_s)  # stamped with the time of the sample whose period they arrived in
         if battery is not None:
             self.battery.update(battery)
         if self.calibration.running and readings is not None and readings.imu is not None:
@@ -461,21 +454,6 @@ class Autopilot:
         """The rotor commands of the last :meth:`control` (read-only)."""
         return self._cmd
 
-    @property
-    def last_imu(self):
-        """The latest IMU reading taken (None before the first)."""
-        return self._last_imu
-
-    @property
-    def last_sonar(self):
-        """The latest ultrasonic reading taken (None before the first)."""
-        return self._last_sonar
-
-    @property
-    def last_fix(self):
-        """The position sensor's latest fix taken (None before the first)."""
-        return self._last_fix
-
     def _failsafe_inputs(self, x: np.ndarray, link_now_s: float | None) -> FailsafeInputs:
         if self.time_s >= self._estimator_counts_at + _ESTIMATOR_COUNTS_S:
             self._estimator_counts = estimator_judged_counts(self.onboard.estimator.counters)
@@ -487,8 +465,8 @@ class Autopilot:
             link_time_s=self.time_s if link_now_s is None else link_now_s,
             gcs_last_s=self.protocol.gcs_last_link_s,
             battery_soc=self.battery.soc,
-            ultrasonic_valid_s=self._last_sonar_valid_time,
-            altitude_valid_s=max(self._last_baro_time, self._last_fix_time if self.options.position_sensor else -math.inf),
+            ultrasonic_valid_s=self.latest.sonar_valid_s,
+            altitude_valid_s=max(self.latest.baro_s, self.latest.fix_s if self.options.position_sensor else -math.inf),
             altitude_sources=self._altitude_sources,
             altitude_std_m=self._altitude_std_m(),
             estimator_counts=self._estimator_counts,
@@ -500,7 +478,7 @@ class Autopilot:
     @property
     def gps_fix(self) -> bool:
         """The position sensor (a GPS to MAVLink) is fitted and gave a fix within `_GPS_HEALTH_S`."""
-        return self.options.position_sensor and self.time_s - self._last_fix_time <= _GPS_HEALTH_S
+        return self.options.position_sensor and self.time_s - self.latest.fix_s <= _GPS_HEALTH_S
 
     def estimator_settled(self) -> bool:
         """Past the estimator's start-up transient (`_SETTLE_S`) with a certain altitude: no arming before."""
@@ -512,7 +490,7 @@ class Autopilot:
         The position sensor is fitted, gave a fix within `_POSITION_AID_S`,
         and the estimate's horizontal 1-sigma error is below COM_POS_FS_EPH.
         """
-        if not self.options.position_sensor or self.time_s - self._last_fix_time > _POSITION_AID_S:
+        if not self.options.position_sensor or self.time_s - self.latest.fix_s > _POSITION_AID_S:
             return False
         p = getattr(self.onboard.estimator, "covariance", None)
         if p is None:  # the truth passed through
@@ -528,7 +506,7 @@ class Autopilot:
     def _gps_report(self) -> GpsReport | None:
         if not self.options.position_sensor:
             return None
-        fix, pos = self._last_fix, self.vehicle.sensors.position
+        fix, pos = self.latest.fix, self.vehicle.sensors.position
         return GpsReport(
             fix=self.gps_fix,
             time_s=self.time_s if fix is None else fix.time_s,
@@ -541,20 +519,6 @@ class Autopilot:
             vertical_accuracy_m=pos.vertical_noise_m,
             velocity_accuracy_m_s=pos.velocity_noise_m_s,
         )
-
-    def _note_readings(self, r) -> None:
-        if r is None:
-            return
-        if r.position is not None:
-            self._last_fix, self._last_fix_time = r.position, self.time_s
-        if r.barometer is not None:
-            self._last_baro, self._last_baro_time = r.barometer, self.time_s
-        if r.imu is not None:
-            self._last_imu, self._last_imu_time = r.imu, self.time_s
-        if r.ultrasonic is not None:
-            self._last_sonar, self._last_sonar_time = r.ultrasonic, self.time_s
-            if r.ultrasonic.range_m is not None:
-                self._last_sonar_valid_time = self.time_s
 
     # ------------------------------------------------------------ telemetry
     def sensors_present(self) -> int:
@@ -585,16 +549,16 @@ class Autopilot:
             health &= ~M.MAV_SYS_STATUS_GEOFENCE  # breached (clients read a clear health bit as a breach)
         elif not self.modes.fence.enabled:
             health |= M.MAV_SYS_STATUS_GEOFENCE  # no fence: not present, and not a breach (MAVProxy reads health alone)
-        if self.time_s - self._last_imu_time > 0.1:
+        if self.time_s - self.latest.imu_s > 0.1:
             health &= ~(M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                         | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_AHRS)  # fmt: skip
         us = self.vehicle.sensors.ultrasonic
         below_max = self.onboard.last_x_hat[2] < us.range_max_m  # above its range a silent ultrasonic is healthy
-        if self.time_s - self._last_sonar_time > _SONAR_HEALTH_S or (
-            self.modes.flying and below_max and self.time_s - self._last_sonar_valid_time > _SONAR_HEALTH_S
+        if self.time_s - self.latest.sonar_s > _SONAR_HEALTH_S or (
+            self.modes.flying and below_max and self.time_s - self.latest.sonar_valid_s > _SONAR_HEALTH_S
         ):
             health &= ~M.MAV_SYS_STATUS_SENSOR_LASER_POSITION
-        if self.options.barometer and self.time_s - self._last_baro_time > _SONAR_HEALTH_S:
+        if self.options.barometer and self.time_s - self.latest.baro_s > _SONAR_HEALTH_S:
             health &= ~M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
         if self.battery.soc < self.params.get("BAT_LOW_THR"):
             health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
@@ -646,8 +610,8 @@ class Autopilot:
     def snapshot(self) -> VehicleSnapshot:
         est = self.onboard.estimator.estimate
         truth = None if self._simulator_state is None else self._simulator_state()
-        imu = self._last_imu
-        sonar = self._last_sonar
+        imu = self.latest.imu
+        sonar = self.latest.sonar
         us = self.vehicle.sensors.ultrasonic
         nis = [v for v in est.nis.values() if math.isfinite(v)]
         window = self._ctrl_us_window

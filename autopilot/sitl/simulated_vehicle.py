@@ -171,12 +171,12 @@ class SimulatedVehicle:
         """The last sample, for the flight log (public state only)."""
         ap = self.autopilot
         out, stats = ap.onboard.last_output, ap.onboard.last_stats
-        fix = ap.last_fix
+        fix = ap.latest.fix
         return SampleRecord(
             time_s=ap.time_s, true_x=self.world.truth.euler_state(), est_x=ap.onboard.last_x_hat,
             setpoint=ap.setpoint, rotor_cmd_rad_s=ap.rotor_cmd_rad_s, mode=ap.modes.mode.value,
             armed=ap.modes.armed, controller=ap.onboard.label, mission_seq=ap.protocol.missions.current_seq,
-            deadline_misses=ap.deadline_misses, imu=ap.last_imu, sonar=ap.last_sonar,
+            deadline_misses=ap.deadline_misses, imu=ap.latest.imu, sonar=ap.latest.sonar,
             fix_position_m=None if fix is None else fix.position_m,
             battery_v_a=(ap.battery.voltage_v, ap.battery.current_a),
             controller_s=0.0 if out is None else out.compute_time_s, estimator_s=stats.estimator_s,

@@ -351,12 +351,12 @@ def test_motor_losing_thrust_is_absorbed_and_the_stuck_accelerometer_repeats(veh
     assert cmd[0] > 1.1 * np.mean(cmd[1:])  # the integrator asks motor 1 for more
     f.set_param("SIM_ACC_STUCK", 1)
     f.run(0.1)
-    a1 = f.ap.last_imu.accel_m_s2.copy()
+    a1 = f.ap.latest.imu.accel_m_s2.copy()
     f.run(0.3)
-    assert np.array_equal(a1, f.ap.last_imu.accel_m_s2)
+    assert np.array_equal(a1, f.ap.latest.imu.accel_m_s2)
     f.set_param("SIM_ACC_STUCK", 0)
     f.run(0.1)
-    assert not np.array_equal(a1, f.ap.last_imu.accel_m_s2)
+    assert not np.array_equal(a1, f.ap.latest.imu.accel_m_s2)
 
 
 def test_scheduled_faults_fire_at_their_simulated_time(vehicle):

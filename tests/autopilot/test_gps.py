@@ -29,8 +29,8 @@ def test_the_position_sensor_reports_a_3d_fix_at_its_reading_through_the_home_po
     fixes = {}
     for _ in range(int(2.5 * f.ap.rate_hz)):
         f.step()
-        if f.ap.last_fix is not None:
-            fixes[round(f.ap.last_fix.time_s * 1e6)] = f.ap.last_fix
+        if f.ap.latest.fix is not None:
+            fixes[round(f.ap.latest.fix.time_s * 1e6)] = f.ap.latest.fix
     assert gps_ok(f) and f.last("SYS_STATUS").onboard_control_sensors_enabled & GPS
     raw = f.last("GPS_RAW_INT")
     pos = vehicle.sensors.position

@@ -183,7 +183,7 @@ def test_noise_scale_scales_the_sensor_noise(vehicle):
         samples, last = [], None
         for _ in range(1000):
             a.step()
-            imu = a.autopilot.last_imu
+            imu = a.autopilot.latest.imu
             if imu is not None and imu is not last:  # a new sample
                 samples.append(imu.gyro_rad_s.copy())
                 last = imu
