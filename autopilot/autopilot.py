@@ -43,6 +43,7 @@ from autopilot.flight import sticks as stick_map
 from autopilot.flight.calibration import Calibrations
 from autopilot.control.limits import FeedbackRatios, limit_setpoint
 from autopilot.control.linearize import hover_wrench
+from autopilot.estimation.options import parse_estimator
 from autopilot.flight.failsafes import Failsafe, FailsafeInputs, FailsafeMonitor, estimator_judged_counts
 from autopilot.wire._dialect import mavlink
 from autopilot.wire.signing import MessageSigning
@@ -95,6 +96,7 @@ class AutopilotOptions:
     """What the command line configures (see ``quad-autopilot --help``)."""
 
     controller: str = "lqg"  # lqg or sdre
+    estimator: str | None = None  # an estimator spec (paper, default-gate, ...): sets KF_SWITCHES; None keeps it
     rate_hz: float = 500.0
     plant_rate_hz: float = 1000.0
     system_id: int = 1
@@ -165,6 +167,20 @@ class Autopilot:
         self._fault_writing = False
         self.params.set("QP_CTRL", 1 if options.controller == "sdre" else 0)
         self.params.set("QP_CTRL_RATE", options.rate_hz)
+        if options.estimator is not None:
+            chosen = parse_estimator(options.estimator)
+            if options.barometer and not chosen.time_varying:
+                raise ValueError(f"estimator: {options.estimator}'s fixed gains cannot fuse the barometer "
+                                 "(fly without it, or add +time_varying)")  # fmt: skip
+            self.params.set("KF_SWITCHES", chosen.bits())
+        elif options.barometer and not P.estimator_options(self.params).time_varying:
+            # stored by a flight without a barometer: fixed gains cannot fuse one
+            stored = int(self.params.get("KF_SWITCHES"))
+            if not options.params_skip_bad:
+                raise ValueError(f"KF_SWITCHES: {stored} (fixed gains) cannot fuse the barometer this vehicle has")
+            self.params.reset("KF_SWITCHES")
+            self._params_skipped.append(("KF_SWITCHES", f"{stored} has fixed gains, which cannot fuse the barometer: "
+                                                        "the default is used"))  # fmt: skip
         self.ground_z_m = vehicle.airframe.landing_gear_height_m
         if initial_state is None:
             initial_state = np.zeros(12)
@@ -241,7 +257,8 @@ class Autopilot:
         self.dt_s = 1.0 / self.rate_hz
         old = getattr(self, "onboard", None)
         x0 = self._initial_state if old is None else np.array(old.estimator.estimate.x)
-        self.onboard = Onboard(self.vehicle, "sdre" if self.params.get("QP_CTRL") == 1 else "lqg", "kalman",
+        self.onboard = Onboard(self.vehicle, "sdre" if self.params.get("QP_CTRL") == 1 else "lqg",
+                               P.estimator_options(self.params),
                                self.rate_hz, initial_state=x0,
                                weights=P.lqr_weights(self.params),
                                position_sensor=self.options.position_sensor, barometer=self.options.barometer,
@@ -255,6 +272,11 @@ class Autopilot:
     def _validate_param(self, name: str, value) -> str | None:
         if name.startswith("KF_") and self.modes.armed:
             return f"{name} can only change while disarmed (the filter is rebuilt)"
+        if name == "KF_SWITCHES" and self.options.barometer and P.validate(name, value) is None:
+            from autopilot.estimation.options import from_bits
+
+            if not from_bits(value).time_varying:
+                return "KF_SWITCHES: fixed gains (time_varying off) cannot fuse the barometer this vehicle has"
         if name == "QP_CTRL_RATE" and self.modes.armed:
             return "QP_CTRL_RATE can only change while disarmed"
         return None
@@ -274,9 +296,10 @@ class Autopilot:
             self.onboard.configure_sdre("wrench" if self.params.get("SDRE_FACTOR") == 1 else "vertical_thrust",
                                         bool(self.params.get("SDRE_TILT_Q")))  # fmt: skip
         elif name.startswith("KF_"):
-            self.onboard.retune_estimator(
-                P.estimator_noise(self.params, self.vehicle), float(self.params.get("KF_GATE"))
-            )
+            self.onboard.retune_estimator(P.estimator_noise(self.params, self.vehicle), float(self.params.get("KF_GATE")),
+                                          P.estimator_options(self.params))  # fmt: skip
+            if name == "KF_SWITCHES":
+                self.protocol.announce(f"Estimator switches: {self.onboard.estimator_name}")
         # the mode machine's and the failsafes' configuration: cheap to rebuild, so always (nothing to forget)
         self.modes.config = self._mode_config()
         self.failsafes.config = P.failsafe_config(self.params)

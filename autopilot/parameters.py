@@ -18,6 +18,7 @@ import math
 
 from autopilot.control.limits import MotionLimits
 from autopilot.control.lqr import LqrWeights
+from autopilot.estimation import options as _EST
 from autopilot.estimation.model import EstimatorNoise
 from autopilot.flight.failsafes import BATTERY_ACTIONS, GEOFENCE_ACTIONS, Action, FailsafeConfig
 from autopilot.flight.follow import FollowConfig
@@ -77,6 +78,7 @@ SPECS: tuple[ParamSpec, ...] = (
     _r("KF_ATT_NOISE", 0.0, 0.0, 1.0),
     _r("KF_SONAR_NOISE", 0.0, 0.0, 1.0),
     _r("KF_GATE", 0.999, 0.5, 0.999999),
+    _i("KF_SWITCHES", _EST.DEFAULT.bits(), 0, (1 << len(_EST.SWITCHES)) - 1),
     # --- SDRE options
     _i("SDRE_FACTOR", 0, 0, 1),
     _i("SDRE_TILT_Q", 0, 0, 1),
@@ -233,7 +235,17 @@ def validate(name: str, value) -> str | None:
         return f"COM_OBL_RC_ACT {value} is not supported: use 0, 1, 3, 4 or 5"
     if name == "COM_LOW_BAT_ACT" and value not in BATTERY_ACTIONS:
         return f"COM_LOW_BAT_ACT {value} is not supported: use 0..3"
+    if name == "KF_SWITCHES":
+        try:
+            _EST.from_bits(value)
+        except ValueError as err:
+            return str(err)
     return None
+
+
+def estimator_options(store: ParamStore) -> _EST.EstimatorOptions:
+    """The estimator's switches (``KF_SWITCHES``)."""
+    return _EST.from_bits(store.get("KF_SWITCHES"))
 
 
 def estimator_noise(store: ParamStore, vehicle) -> EstimatorNoise:

@@ -55,6 +55,8 @@ def _cases():
         add("quad-autopilot", [opt, "{}", *AP_QUICK], opt)
     add("quad-autopilot", ["--rate", "300", *AP_QUICK], "--rate", ["x"])
     add("quad-autopilot", ["--controller", "{}"], "--controller", ["lqr"])
+    add("quad-autopilot", ["--estimator", "{}"], "--estimator", ["truth", "ukf", "paper+nope", "default-"])
+    add("quad-autopilot", ["--estimator", "{}", *AP_QUICK], "--estimator", ["paper", "default-time_varying"])
     add("quad-autopilot", ["--sysid", "{}"], "--sysid", ["0", "255", "-1", "abc", "1e3"])
     add("quad-autopilot", ["--instance", "{}"], "--instance", ["-1", "abc", "1.5"])
     add("quad-autopilot", ["--sysid", "250", "--instance", "10", *AP_QUICK], "--instance", ["x"])

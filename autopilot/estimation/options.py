@@ -23,8 +23,8 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass, fields, replace
 
-__all__ = ["DEFAULT", "PAPER", "PRESETS", "SWITCHES", "EstimatorOptions", "estimator_argument", "parse_estimator",
-           "requirements"]
+__all__ = ["DEFAULT", "PAPER", "PRESETS", "SWITCHES", "EstimatorOptions", "estimator_argument", "from_bits",
+           "parse_estimator", "requirements"]
 
 
 @dataclass(frozen=True)
@@ -103,6 +103,10 @@ class EstimatorOptions:
         """``{switch: on}`` for every switch (what a study's JSON says)."""
         return {f.name: getattr(self, f.name) for f in fields(self)}
 
+    def bits(self) -> int:
+        """The switches as one integer, bit ``i`` for ``SWITCHES[i]`` (the ``KF_SWITCHES`` parameter)."""
+        return sum(1 << i for i, f in enumerate(fields(self)) if getattr(self, f.name))
+
     def spec(self) -> str:
         """The shortest spec that gives these options: a preset's name, ``paper+...`` or ``default-...``."""
         for name in ("paper", "default", "ekf"):
@@ -120,6 +124,23 @@ SWITCHES = tuple(f.name for f in fields(EstimatorOptions))
 PAPER = EstimatorOptions(**dict.fromkeys(SWITCHES, False))
 DEFAULT = EstimatorOptions()
 PRESETS = {"paper": PAPER, "default": DEFAULT, "kalman": DEFAULT, "ekf": replace(DEFAULT, thrust_projection=True)}
+
+
+def from_bits(mask: int) -> EstimatorOptions:
+    """The options of a ``KF_SWITCHES`` value (:meth:`EstimatorOptions.bits`).
+
+    Raises
+    ------
+    ValueError
+        A bit beyond the switches, or a switch on without one it needs, named.
+    """
+    mask = int(mask)
+    if mask < 0 or mask >> len(SWITCHES):
+        raise ValueError(f"KF_SWITCHES: {mask} has bits beyond the {len(SWITCHES)} switches ({', '.join(SWITCHES)})")
+    try:
+        return EstimatorOptions(**{s: bool(mask >> i & 1) for i, s in enumerate(SWITCHES)})
+    except ValueError as err:
+        raise ValueError(f"KF_SWITCHES: {err}") from None
 
 
 def requirements(switch: str) -> set[str]:

@@ -262,6 +262,12 @@ def _link_warnings(urls: list[str], signing: bool) -> list[str]:
 DEFAULT_LINKS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
 
 
+def _estimator_spec(text: str) -> str:
+    from autopilot.estimation.options import estimator_argument
+
+    return estimator_argument(text, truth=False)  # the vehicle flies on an estimate
+
+
 def fitted_sensors(args) -> dict[str, bool]:
     """The sensors beyond the paper's IMU and ultrasonic that the parsed ``quad-autopilot`` options fit."""
     paper = getattr(args, "paper_sensors", False)
@@ -273,6 +279,9 @@ def build_quad_autopilot_parser() -> argparse.ArgumentParser:
                                 description="The quadpilot autopilot: simulated vehicle, LQG/SDRE, MAVLink 2 over UDP.")  # fmt: skip
     p.add_argument("--vehicle", default="default", help="shipped vehicle name or a vehicle .toml file")
     p.add_argument("--controller", choices=("lqg", "sdre"), default="lqg")
+    p.add_argument("--estimator", type=lambda text: _estimator_spec(text), default=None, metavar="SPEC",
+                   help="the Kalman filter's switches: default, paper (the paper's LQE, nothing added), ekf, "
+                        "then +SWITCH/-SWITCH (e.g. paper+gyro_bias); sets KF_SWITCHES (default: the stored value)")
     p.add_argument("--rate", type=positive_float, default=500.0, metavar="HZ", help="control rate (default 500)")
     p.add_argument("--plant-rate", type=positive_float, default=1000.0, metavar="HZ", help="plant rate (default 1000)")
     p.add_argument("--mavlink", action="append", metavar="URL",
@@ -367,7 +376,7 @@ def cmd_autopilot(args) -> int:
 
         params_file = instance_params_path(args.state_dir or default_state_dir(), args.instance)
         stored = True
-    options = AutopilotOptions(controller=args.controller, rate_hz=args.rate, plant_rate_hz=args.plant_rate,
+    options = AutopilotOptions(controller=args.controller, estimator=args.estimator, rate_hz=args.rate, plant_rate_hz=args.plant_rate,
                                system_id=sysid, home=args.home, position_sensor=fitted_sensors(args)["position_sensor"],
                                barometer=fitted_sensors(args)["barometer"],
                                seed=args.seed, params_file=params_file, params_skip_bad=stored,
@@ -383,6 +392,8 @@ def cmd_autopilot(args) -> int:
             raise CliError(f"--params: {err}") from None
         except ValueError as err:  # a bad --fault (unknown parameter, value out of range) names NAME=VALUE@T
             is_fault = any(str(err).startswith(f"{name}=") for _, name, _ in args.fault)
+            if str(err).startswith("estimator: "):
+                raise CliError(f"--{err}") from None
             raise CliError(f"--fault: {err}" if is_fault else str(err)) from None
         warm_up(vehicle)
     radio = None
@@ -412,8 +423,8 @@ def cmd_autopilot(args) -> int:
         async with link:
             runner = Runner(simulated, link, args.speedup, args.duration, tlog, flight_log)
             simulated.radio_fields = radio.radio_status_fields() if radio else {}
-            print(f"quad-autopilot: system {sysid}, {args.controller.upper()} at {args.rate:g} Hz, "
-                  f"MAVLink on {', '.join(urls)}{', signed' if signing_key else ''}; parameters in {params_file}"
+            print(f"quad-autopilot: system {sysid}, {args.controller.upper()} at {args.rate:g} Hz "
+                  f"(estimator {simulated.autopilot.onboard.estimator_name}), MAVLink on {', '.join(urls)}{', signed' if signing_key else ''}; parameters in {params_file}"
                   f"{' (wiped to defaults)' if args.wipe_params else ''}", file=sys.stderr, flush=True)  # fmt: skip
             await runner.run()
             print(f"quad-autopilot: {_run_summary(simulated.autopilot, runner.wall_s)}", file=sys.stderr, flush=True)

@@ -20,6 +20,7 @@ import pytest
 
 from autopilot import parameters as P
 from autopilot.control.linearize import hover_wrench
+from autopilot.estimation.options import parse_estimator
 from autopilot.mavlink.failure_injection import handle_inject_failure
 from autopilot.wire._dialect import mavlink as M
 from autopilot.mavlink.commands import Command
@@ -109,7 +110,8 @@ for _name in P.make_store().names:
 CONTEXT = {"SIM_ENGINE_MUL": {"SIM_ENGINE_FAIL": 1}, "SIM_ENGINE_FAIL": {"SIM_ENGINE_MUL": 0.5},
            "SIM_WIND_DIR": {"SIM_WIND_SPD": 5.0}}  # fmt: skip
 #: values chosen by hand where "halfway to the limit" would be refused (the rate must divide the plant rate)
-VALUES = {"QP_CTRL_RATE": 250.0, "GF_ACTION": 5, "MAV_GCS_SYSID": 254}
+VALUES = {"QP_CTRL_RATE": 250.0, "GF_ACTION": 5, "MAV_GCS_SYSID": 254,
+          "KF_SWITCHES": parse_estimator("default-dz").bits()}  # (fixed gains cannot fuse the barometer fitted)
 
 
 def _new_value(spec):
