@@ -144,6 +144,18 @@ SPECS: tuple[ParamSpec, ...] = (
     # --- failure injection (PX4's)
     _i("SYS_FAILURE_EN", 0, 0, 1),
     _r("MPC_TKO_SPEED", _M.takeoff_speed_m_s, 0.1, 5.0),
+    # --- sensor calibration (PX4's names; autopilot.flight.sensor_corrections applies them)
+    _r("CAL_ACC0_XOFF", 0.0, -10.0, 10.0),
+    _r("CAL_ACC0_YOFF", 0.0, -10.0, 10.0),
+    _r("CAL_ACC0_ZOFF", 0.0, -10.0, 10.0),
+    _r("CAL_ACC0_XSCALE", 1.0, 0.5, 2.0),
+    _r("CAL_ACC0_YSCALE", 1.0, 0.5, 2.0),
+    _r("CAL_ACC0_ZSCALE", 1.0, 0.5, 2.0),
+    _r("CAL_MAG0_XOFF", 0.0, -5.0, 5.0),
+    _r("CAL_MAG0_YOFF", 0.0, -5.0, 5.0),
+    _r("CAL_MAG0_ZOFF", 0.0, -5.0, 5.0),
+    _r("SENS_BOARD_X_OFF", 0.0, -90.0, 90.0),
+    _r("SENS_BOARD_Y_OFF", 0.0, -90.0, 90.0),
 )
 
 

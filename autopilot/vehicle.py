@@ -37,6 +37,7 @@ import numpy as np
 from autopilot import parameters as P
 from autopilot.flight import sticks as stick_map
 from autopilot.flight.calibration import Calibrations
+from autopilot.flight.sensor_corrections import ImuCorrections
 from autopilot.control.limits import FeedbackRatios, limit_setpoint
 from autopilot.control.linearize import hover_wrench
 from autopilot.flight.failsafes import Failsafe, FailsafeInputs, FailsafeMonitor, estimator_judged_counts
@@ -47,6 +48,7 @@ from autopilot.mavlink.vehicle import VehicleProtocol
 from autopilot.flight.modes import Estimate, LandedState, ModeMachine, px4_custom_mode
 from autopilot.onboard import Onboard
 from sim import frames
+from sim.bench import CalibrationBench
 from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
 from sim.world import World
@@ -157,7 +159,10 @@ class Autopilot:
             self.protocol.codec.enable_signing(MessageSigning(options.signing_key, options.signing_link_id, clock))
         self.failsafes = FailsafeMonitor(P.failsafe_config(self.params), self.modes)
         imu = self.world.sensors.imu
-        self.calibration = Calibrations(imu.calibrate_gyro, lambda: imu.calibrating, lambda: self.modes.armed)
+        self.calibration = Calibrations(imu.calibrate_gyro, lambda: imu.calibrating, lambda: self.modes.armed,
+                                        self.params, vehicle.environment.gravity_m_s2)  # fmt: skip
+        self.imu_corrections = ImuCorrections(self.params)  # the stored calibration, on every IMU reading
+        self.world.bench = CalibrationBench(vehicle.environment.gravity_m_s2)  # turns the vehicle when asked
         self.protocol.commands.register(M.MAV_CMD_PREFLIGHT_CALIBRATION, self.calibration.handle)
         self._motion_limits = P.motion_limits(self.params)
         for t, name, value in options.faults:
@@ -392,12 +397,14 @@ class Autopilot:
             if len(self._ctrl_us_window) > 250:
                 del self._ctrl_us_window[:125]
         self._cmd = cmd
-        self._readings = self.world.advance(cmd, self.dt_s)
+        raw = self.world.advance(cmd, self.dt_s)
+        if self.calibration.running:
+            self.calibration.note_imu(raw.imu, self.time_s)
+        self._readings = self.imu_corrections.readings(raw)
         self._note_readings(self._readings)
-        if self.calibration.running and self._readings is not None and self._readings.imu is not None:
-            self.calibration.note_gyro(self._readings.imu.gyro_rad_s)
         for severity, text in self.calibration.tick(self.time_s):
             self.protocol.announce(text, severity)
+            self.world.bench.hear(text, self.time_s)
         self.time_s += self.dt_s
         self.samples += 1
         self.loop_compute_s = time.perf_counter() - t0

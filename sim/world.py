@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 
+from .bench import CalibrationBench
 from .environment import Toss, WindAndTosses
 from .params import Vehicle
 from .plant import Plant, Truth, initial_state
@@ -62,6 +63,9 @@ class World:
         self._truth: Truth | None = self.plant.truth()
         self._speed_factor = np.ones(4)  # per rotor: sqrt of the thrust fraction a failing motor still gives
         self._motor_fault = False
+        #: The hands that turn the vehicle for a calibration (:class:`sim.bench.CalibrationBench`); None: no one.
+        #: While it holds the vehicle, the sensors see the attitude it holds, not the plant's.
+        self.bench: CalibrationBench | None = None
 
     @property
     def motor_thrust_fraction(self) -> np.ndarray:
@@ -112,7 +116,7 @@ class World:
         SensorReadings
             The latest reading of each sensor that reported meanwhile.
         """
-        plant, sensors = self.plant, self.sensors
+        plant, sensors, bench = self.plant, self.sensors, self.bench
         if self._motor_fault:
             rotor_speed_cmd_rad_s = np.asarray(rotor_speed_cmd_rad_s, dtype=float) * self._speed_factor
         n = max(1, round(duration_s / plant.dt_s))
@@ -123,7 +127,7 @@ class World:
             n -= plant.advance(rotor_speed_cmd_rad_s, n, due)
             if plant.time_s >= due:
                 self._truth = truth = plant.truth()
-                readings = _merge(readings, sensors.sample(truth))
+                readings = _merge(readings, sensors.sample(truth if bench is None else bench.held(truth)))
             else:
                 self._truth = None  # built when asked for
         return _NO_READINGS if readings is None else readings

@@ -100,6 +100,17 @@ _TABLE: tuple[tuple[str, str, str], ...] = (  # name, unit, description
     ('FLW_TGT_MAX_VEL', 'm/s', 'follow target: top horizontal speed'),
     ('SYS_FAILURE_EN', '', "1: MAV_CMD_INJECT_FAILURE sets the SIM_* faults (PX4's failure injection)"),
     ('MPC_TKO_SPEED', 'm/s', "take-off climb speed (PX4's MPC_TKO_SPEED; at most MPC_Z_VEL_MAX_UP)"),
+    ('CAL_ACC0_XOFF', 'm/s^2', 'accelerometer offset, sensor FRD x (set by the accelerometer calibration)'),
+    ('CAL_ACC0_YOFF', 'm/s^2', 'accelerometer offset, sensor FRD y'),
+    ('CAL_ACC0_ZOFF', 'm/s^2', 'accelerometer offset, sensor FRD z'),
+    ('CAL_ACC0_XSCALE', '', 'accelerometer scale, sensor FRD x: a = scale (raw - offset)'),
+    ('CAL_ACC0_YSCALE', '', 'accelerometer scale, sensor FRD y'),
+    ('CAL_ACC0_ZSCALE', '', 'accelerometer scale, sensor FRD z'),
+    ('CAL_MAG0_XOFF', 'gauss', 'magnetometer hard-iron offset, sensor FRD x (set by the magnetometer calibration)'),
+    ('CAL_MAG0_YOFF', 'gauss', 'magnetometer hard-iron offset, sensor FRD y'),
+    ('CAL_MAG0_ZOFF', 'gauss', 'magnetometer hard-iron offset, sensor FRD z'),
+    ('SENS_BOARD_X_OFF', 'deg', 'board roll relative to the body (set by the level-horizon calibration)'),
+    ('SENS_BOARD_Y_OFF', 'deg', 'board pitch relative to the body (set by the level-horizon calibration)'),
 )  # fmt: skip
 
 #: Name to metadata, for every parameter quadpilot's autopilot has.
