@@ -63,6 +63,7 @@ from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
 from autopilot.mavlink.failure_injection import handle_inject_failure
 from autopilot.flight import fence, orbit, rally
 from autopilot.mavlink.ftp import FtpServer
+from autopilot.mavlink.log_list import LogServer
 from autopilot.wire.mission_item import AMSL_FRAMES, RELATIVE_ALT_FRAMES, is_home_row
 from autopilot.mavlink.missions import (
     FENCE,
@@ -197,6 +198,7 @@ class VehicleProtocol:
         self.commands = CommandDispatcher(system_id, self.component_id, announce_unsupported=True)
         self.param_protocol = ParamProtocol(params, system_id, self.component_id)
         self.ftp = FtpServer(system_id, self.component_id)
+        self.logs = LogServer(system_id, self.component_id)
         self.missions = MissionServer(system_id, self.component_id, item_validator=basic_item_validator,
                                       on_new_mission=self._on_new_mission,
                                       plan_validators={FENCE: fence.check_fence_plan, RALLY: rally.check_rally_plan},
@@ -666,6 +668,8 @@ class VehicleProtocol:
                 return out
             if kind in FtpServer.MESSAGE_TYPES:
                 return self.ftp.handle(msg, now_s)
+            if kind in LogServer.MESSAGE_TYPES:
+                return self.logs.handle(msg, now_s)
             if kind == "RC_CHANNELS_OVERRIDE":
                 return self._rc_override(msg, now_s)
             if kind == "MANUAL_CONTROL":

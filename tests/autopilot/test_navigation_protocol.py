@@ -205,7 +205,7 @@ def test_gyro_calibration_re_estimates_the_bias_at_rest_and_reports_as_px4(vehic
     assert texts[0] == "[cal] calibration started: 2 gyro" and "[cal] progress <50>" in texts
     error_after = np.abs(imu.fusion_gyro_bias_estimate_rad_s - imu.gyro_bias_rad_s).max()
     assert error_before > 0.04 and error_after < 0.005, (error_before, error_after)
-    acks, _ = f.command(M.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 1, 0, 0)  # accelerometer
+    acks, _ = f.command(M.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 1, 0, 0, 0, 0)  # ground pressure: not simulated
     assert acks[0].result == M.MAV_RESULT_UNSUPPORTED
 
 
