@@ -105,6 +105,52 @@ def test_gyro_calibration_reports_progress_and_success(drone):
     assert progress and progress[0] == 0.0 and max(progress) >= 0.5  # MAVSDK gives "[cal] progress <N>" as N / 100
 
 
+def run_calibration(drone, start, timeout_s: float):
+    """One calibration through MAVSDK's plugin, as ``calibration.py`` iterates it; (results, progress texts)."""
+    results = []
+    start(lambda result, data, _ud: results.append((result, data)))
+    drone.wait(lambda: results and results[-1][0] != CalibrationResult.NEXT, timeout_s, "calibration end")
+    return results
+
+
+@pytest.mark.parametrize("kind", ["accelerometer", "magnetometer", "level_horizon"])
+def test_accelerometer_magnetometer_and_level_calibrations_succeed(drone, kind):
+    """``calibration.py`` after its gyro: each ends in SUCCESS (the simulated bench turns the vehicle)."""
+    results = run_calibration(drone, getattr(drone.calibration, f"calibrate_{kind}_async"), 90.0)
+    assert results[-1][0] == CalibrationResult.SUCCESS, results[-3:]
+    progress = [d.progress for r, d in results if r == CalibrationResult.NEXT and d.has_progress]
+    assert progress and max(progress) >= 0.8
+    if kind != "level_horizon":  # the bench's sides, as MAVSDK hands PX4's instructions on
+        texts = [d.status_text for r, d in results if d.has_status_text]
+        assert any("orientation detected" in t for t in texts), texts
+
+
+def test_log_entries_end_at_once_with_no_log_files(drone):
+    """``logfile_download.py``: the vehicle keeps no onboard logs; MAVSDK hears so at once (was a timeout)."""
+    from mavsdk.plugins.log_files import LogFiles, LogFilesError, LogFilesResult
+
+    t0 = time.monotonic()
+    with pytest.raises(LogFilesError) as err:
+        LogFiles(drone.system).get_entries()
+    assert err.value.result == LogFilesResult.NO_LOGFILES and time.monotonic() - t0 < 5.0
+
+
+def test_mavlink_direct_delivers_attitude_with_its_fields(drone):
+    """``mavlink_direct_receive.py``: ATTITUDE as JSON with every field of its definition."""
+    import json
+
+    from mavsdk.plugins.mavlink_direct import MavlinkDirect
+
+    direct, got = MavlinkDirect(drone.system), []
+    handle = direct.subscribe_message("ATTITUDE", lambda message, _ud: got.append(message))
+    try:
+        drone.wait(lambda: got, 10.0, "an ATTITUDE")
+    finally:
+        direct.unsubscribe_message(handle)
+    fields = json.loads(got[0].fields_json)
+    assert {"time_boot_ms", "roll", "pitch", "yaw", "rollspeed", "pitchspeed", "yawspeed"} <= set(fields)
+
+
 def test_takeoff_and_goto_with_an_amsl_altitude(drone):
     drone.action.arm()
     drone.action.takeoff()
