@@ -86,8 +86,20 @@ PROBES = {
     "SDRE_TILT_Q": _sdre,
     "MAV_GCS_SYSID": _gcs_may_send_rc,
 }
+def _imu_correction(ap):
+    """What the stored calibration makes of one IMU reading (tilted, so the board offsets show)."""
+    from sim.sensors import ImuReading
+
+    q = np.array([0.999, 0.03, -0.02, 0.01]) / np.linalg.norm([0.999, 0.03, -0.02, 0.01])
+    r = ap.imu_corrections.imu(ImuReading(0.0, np.array([0.1, 0.2, 9.8]), np.zeros(3), np.array([2e-5, 0, -4e-5]), q,
+                                          np.zeros(3)))  # fmt: skip
+    return tuple(np.concatenate((r.accel_m_s2, r.mag_t * 1e4, r.quaternion)).round(9))
+
+
 for _name in P.make_store().names:
-    if _name.startswith("LQR_"):
+    if _name.startswith(("CAL_", "SENS_BOARD_")):
+        PROBES[_name] = _imu_correction
+    elif _name.startswith("LQR_"):
         PROBES[_name] = _gains
     elif _name.startswith("KF_"):
         PROBES[_name] = _estimator
