@@ -65,8 +65,9 @@ class ImuCorrections:
         r = self._r_off
         q_ned = quat_multiply(frames.quaternion_zup_to_ned(reading.quaternion), self._q_off_inv)
         q = frames.quaternion_ned_to_zup(q_ned)
-        return dataclasses.replace(reading, accel_m_s2=frames.frd_to_flu(r @ accel), gyro_rad_s=frames.frd_to_flu(r @ gyro),
-                                   mag_t=frames.frd_to_flu(r @ mag), quaternion=q, euler_rad=quat_to_euler(q))  # fmt: skip
+        return dataclasses.replace(reading, accel_m_s2=frames.frd_to_flu(r @ accel),
+                                   gyro_rad_s=frames.frd_to_flu(r @ gyro), mag_t=frames.frd_to_flu(r @ mag),
+                                   quaternion=q, euler_rad=quat_to_euler(q))  # fmt: skip
 
     def readings(self, readings):
         """A ``SensorReadings`` with its IMU reading corrected."""
