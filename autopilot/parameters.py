@@ -156,6 +156,13 @@ SPECS: tuple[ParamSpec, ...] = (
     _r("CAL_MAG0_ZOFF", 0.0, -5.0, 5.0),
     _r("SENS_BOARD_X_OFF", 0.0, -90.0, 90.0),
     _r("SENS_BOARD_Y_OFF", 0.0, -90.0, 90.0),
+    # --- simulated sensor errors for the calibrations to find (none by default)
+    _r("SIM_ACC_SCL_X", 1.0, 0.8, 1.2),
+    _r("SIM_ACC_SCL_Y", 1.0, 0.8, 1.2),
+    _r("SIM_ACC_SCL_Z", 1.0, 0.8, 1.2),
+    _r("SIM_MAG_OFF_X", 0.0, -1.0, 1.0),
+    _r("SIM_MAG_OFF_Y", 0.0, -1.0, 1.0),
+    _r("SIM_MAG_OFF_Z", 0.0, -1.0, 1.0),
 )
 
 

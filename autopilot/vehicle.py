@@ -297,6 +297,8 @@ class Autopilot:
             sensors.imu.inject_gyro_bias_step(bias_flu - self._gyro_bias_injected)
             self._gyro_bias_injected = bias_flu
         sensors.imu.stick_accelerometer(bool(g("SIM_ACC_STUCK")))
+        sensors.imu.set_output_errors([g(f"SIM_ACC_SCL_{a}") for a in "XYZ"],  # a scale is the same in FLU and FRD
+                                      frames.frd_to_flu(np.array([g(f"SIM_MAG_OFF_{a}") for a in "XYZ"]) * 1e-4))
         sensors.ultrasonic.force_dropout(bool(g("SIM_SONAR_FAIL")))
         sensors.position.force_failure(bool(g("SIM_GPS_FAIL")))
         failed, mul = int(g("SIM_ENGINE_FAIL")), float(g("SIM_ENGINE_MUL"))

@@ -516,6 +516,9 @@ class Imu:
         self._cal_left = 0  # samples of a gyro calibration still to average
         self._cal_sum = np.zeros(3)
         self._cal_n = 0
+        self._accel_scale = np.ones(3)  # output errors (set_output_errors); none by default
+        self._mag_offset_t = np.zeros(3)
+        self._output_errors = False
 
     # -- what the tests and the fault injector look at
     @property
@@ -566,6 +569,25 @@ class Imu:
         if not isinstance(stuck, (bool, np.bool_)):
             raise TypeError(f"stuck: must be a bool, got {type(stuck).__name__}")
         self._s[_S_STUCK] = 1.0 if stuck else 0.0
+
+    @property
+    def output_errors(self) -> tuple[np.ndarray, np.ndarray]:
+        """The accelerometer's scale errors and the magnetometer's offset, tesla (FLU; copies)."""
+        return self._accel_scale.copy(), self._mag_offset_t.copy()
+
+    def set_output_errors(self, accel_scale=(1.0, 1.0, 1.0), mag_offset_t=(0.0, 0.0, 0.0)) -> None:
+        """Scale errors of the accelerometer's output and a hard-iron offset of the magnetometer's (body FLU).
+
+        What an autopilot's accelerometer and magnetometer calibrations are
+        for: the readings become ``accel_scale * a`` and ``m + mag_offset_t``.
+        The module's built-in fusion works on its own factory-calibrated data
+        and is not affected.  Default: none (the readings as before).
+        """
+        scale, off = _check_vector(accel_scale, "accel_scale"), _check_vector(mag_offset_t, "mag_offset_t")
+        if np.any(scale <= 0):
+            raise ValueError(f"accel_scale: must be > 0, got {accel_scale!r}")
+        self._accel_scale, self._mag_offset_t = scale, off
+        self._output_errors = bool(np.any(scale != 1.0) or np.any(off != 0.0))
 
     def calibrate_gyro(self, duration_s: float) -> None:
         """Average the gyroscope over the next ``duration_s`` and give the fusion that bias.
@@ -637,6 +659,9 @@ class Imu:
             self._cal_left -= 1
             if self._cal_left == 0:
                 self._s[_S_INT : _S_INT + 3] = -self._cal_sum / self._cal_n
+        if self._output_errors:
+            out[0:3] *= self._accel_scale
+            out[6:9] += self._mag_offset_t
         return ImuReading(index / clock.rate_hz, out[0:3], out[3:6], out[6:9], out[9:13], out[13:16])
 
 

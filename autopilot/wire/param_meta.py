@@ -111,6 +111,12 @@ _TABLE: tuple[tuple[str, str, str], ...] = (  # name, unit, description
     ('CAL_MAG0_ZOFF', 'gauss', 'magnetometer hard-iron offset, sensor FRD z'),
     ('SENS_BOARD_X_OFF', 'deg', 'board roll relative to the body (set by the level-horizon calibration)'),
     ('SENS_BOARD_Y_OFF', 'deg', 'board pitch relative to the body (set by the level-horizon calibration)'),
+    ('SIM_ACC_SCL_X', '', 'simulated accelerometer scale error, body FRD x (1: none)'),
+    ('SIM_ACC_SCL_Y', '', 'simulated accelerometer scale error, body FRD y'),
+    ('SIM_ACC_SCL_Z', '', 'simulated accelerometer scale error, body FRD z'),
+    ('SIM_MAG_OFF_X', 'gauss', 'simulated magnetometer hard-iron offset, body FRD x (0: none)'),
+    ('SIM_MAG_OFF_Y', 'gauss', 'simulated magnetometer hard-iron offset, body FRD y'),
+    ('SIM_MAG_OFF_Z', 'gauss', 'simulated magnetometer hard-iron offset, body FRD z'),
 )  # fmt: skip
 
 #: Name to metadata, for every parameter quadpilot's autopilot has.

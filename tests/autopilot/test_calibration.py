@@ -99,6 +99,33 @@ def test_magnetometer_six_sides_turned_about_the_vertical(flight):
     assert np.abs(offsets).max() < 0.005  # the simulated magnetometer has no hard-iron offset
 
 
+def test_seeded_scale_errors_and_hard_iron_offset_are_found_and_taken_out(flight):
+    """SIM_ACC_SCL_* / SIM_MAG_OFF_* (default: none) give the calibrations a scale error and an offset to find."""
+    f = flight
+    scale_err, mag_off = (0.98, 1.0, 1.03), (0.12, -0.05, 0.2)  # FRD; gauss
+    for a, v in zip("XYZ", scale_err, strict=True):
+        f.set_param(f"SIM_ACC_SCL_{a}", v)
+    for a, v in zip("XYZ", mag_off, strict=True):
+        f.set_param(f"SIM_MAG_OFF_{a}", v)
+    assert calibrate(f, ACCEL)[-1] == "[cal] calibration done: accel"
+    scales = np.array([f.ap.params.get(f"CAL_ACC0_{a}SCALE") for a in "XYZ"])
+    assert np.abs(scales * np.array(scale_err) - 1.0).max() < 0.003, scales  # the inverse of the error
+    assert calibrate(f, MAG)[-1] == "[cal] calibration done: mag"
+    offsets = np.array([f.ap.params.get(f"CAL_MAG0_{a}OFF") for a in "XYZ"])
+    assert np.abs(offsets - mag_off).max() < 0.005, offsets
+    # the corrected field at rest is the site's field again (within the noise)
+    field_frd_gauss = np.array(f.ap.vehicle.sensors.imu.mag_field_ned_t) * 1e4  # level, heading north: NED = FRD
+    mags = []
+    for _ in range(100):
+        f.step()
+        mags.append(frames.flu_to_frd(f.ap._last_imu.mag_t) * 1e4)
+    heading = f.ap.world.truth.euler_rad[2]
+    c, s = math.cos(heading), math.sin(heading)  # K0 yaw (counter-clockwise from north): FRD sees the field turned
+    expected = np.array([c * field_frd_gauss[0] - s * field_frd_gauss[1], s * field_frd_gauss[0] + c * field_frd_gauss[1],
+                         field_frd_gauss[2]])  # fmt: skip
+    assert np.abs(np.mean(mags, axis=0) - expected).max() < 0.01, (np.mean(mags, axis=0), expected)
+
+
 def test_calibration_cancel_puts_the_vehicle_back(flight):
     f = flight
     acks, _ = f.command(M.MAV_CMD_PREFLIGHT_CALIBRATION, *ACCEL)

@@ -68,7 +68,7 @@ def _world(ap):
     w = ap.world
     imu, us = w.sensors.imu, w.sensors.ultrasonic
     return (w.environment.params, imu.noise_scale, us.noise_scale, tuple(imu.gyro_bias_rad_s.round(9)),
-            imu.accelerometer_stuck, us.dropout_forced, w.sensors.position.failed, tuple(w.motor_thrust_fraction),
+            imu.accelerometer_stuck, tuple(np.concatenate(imu.output_errors).round(12)), us.dropout_forced, w.sensors.position.failed, tuple(w.motor_thrust_fraction),
             ap.blackout_until_s)  # fmt: skip
 
 
