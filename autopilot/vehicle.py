@@ -324,6 +324,8 @@ class Autopilot:
             problems.append("IMU not responding")
         elif self.world.sensors.imu.calibrating:
             problems.append("gyro calibrating")
+        elif self.calibration.running:
+            problems.append("calibration in progress")  # PX4's commander refuses to arm while it calibrates
         if self.time_s - self._last_sonar_time > 0.5:
             problems.append("ultrasonic sensor not responding")
         est = self.onboard.estimator.estimate

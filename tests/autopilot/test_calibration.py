@@ -132,6 +132,8 @@ def test_calibration_cancel_puts_the_vehicle_back(flight):
     assert acks[0].result == M.MAV_RESULT_ACCEPTED
     f.run(5.0)
     assert f.ap.world.bench.holding
+    acks, texts = f.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)  # no arming while it calibrates (PX4)
+    assert acks[0].result != M.MAV_RESULT_ACCEPTED and not f.ap.modes.armed
     acks, _ = f.command(M.MAV_CMD_PREFLIGHT_CALIBRATION, 0, 0, 0, 0, 0, 0, 0)
     assert acks[0].result == M.MAV_RESULT_ACCEPTED
     f.run(0.1)
