@@ -41,6 +41,7 @@ from autopilot.arrivals import LatestReadings
 from autopilot.battery import BatteryEstimator
 from autopilot.flight import sticks as stick_map
 from autopilot.flight.calibration import Calibrations
+from autopilot.flight.sensor_corrections import ImuCorrections
 from autopilot.control.limits import FeedbackRatios, limit_setpoint
 from autopilot.control.linearize import hover_wrench
 from autopilot.estimation.options import parse_estimator
@@ -205,7 +206,10 @@ class Autopilot:
             self.protocol.codec.enable_signing(MessageSigning(options.signing_key, options.signing_link_id, clock))
         self.failsafes = FailsafeMonitor(P.failsafe_config(self.params), self.modes)
         self.calibration = Calibrations(self._start_gyro_calibration, self._gyro_calibrating,
-                                        lambda: self.modes.armed)  # fmt: skip
+                                        lambda: self.modes.armed, self.params, vehicle.environment.gravity_m_s2)  # fmt: skip
+        self.imu_corrections = ImuCorrections(self.params)  # the stored calibration, on every IMU reading
+        #: who hears the vehicle's STATUSTEXTs as they are said (the simulated calibration bench: a person's eyes)
+        self.text_listeners: list = []
         self.protocol.commands.register(M.MAV_CMD_PREFLIGHT_CALIBRATION, self.calibration.handle)
         self._motion_limits = P.motion_limits(self.params)
         self.blackout_dropped = 0  # datagrams in and out the link lost (the harness counts them: count_link_loss)
@@ -355,6 +359,8 @@ class Autopilot:
             problems.append("IMU not responding")
         elif self._gyro_calibrating():
             problems.append("gyro calibrating")
+        elif self.calibration.running:
+            problems.append("calibration in progress")  # PX4's commander refuses to arm while it calibrates
         if self.time_s - self.latest.sonar_s > 0.5:
             problems.append("ultrasonic sensor not responding")
         est = self.onboard.estimator.estimate
@@ -420,14 +426,17 @@ class Autopilot:
         if not time_s >= self.time_s:
             raise ValueError(f"time_s: must not go back (last {self.time_s!r}), got {time_s!r}")
         self._link_now_s = link_now_s
+        if self.calibration.running and readings is not None:
+            self.calibration.note_imu(readings.imu, self.time_s)  # the raw reading: what a calibration measures
+        readings = self.imu_corrections.readings(readings)  # the stored calibration applied
         self._readings = readings
         self.latest.note(readings, self.time_s)  # stamped with the time of the sample whose period they arrived in
         if battery is not None:
             self.battery.update(battery)
-        if self.calibration.running and readings is not None and readings.imu is not None:
-            self.calibration.note_gyro(readings.imu.gyro_rad_s)
         for severity, text in self.calibration.tick(self.time_s):
             self.protocol.announce(text, severity)
+            for listener in self.text_listeners:
+                listener(text, self.time_s)
         self.time_s = time_s
         self.samples += 1
         self.loop_compute_s = time.perf_counter() - self._control_began

@@ -25,6 +25,7 @@ from autopilot import parameters as P
 from autopilot.autopilot import Autopilot, AutopilotOptions
 from autopilot.control.interface import Setpoint
 from autopilot.wire._dialect import mavlink
+from sim.bench import CalibrationBench
 from sim.faults import WorldFaults, is_fault
 from sim.params import Vehicle
 from sim.readings import ImuReading, UltrasonicReading
@@ -98,6 +99,9 @@ class SimulatedVehicle:
         self._plant_rate_hz = options.plant_rate_hz
         ap.params.add_validator(self._validate_param)
         self.faults = WorldFaults(self.world)
+        # the hands that turn the vehicle on the bench for a calibration, reading its texts as a person would
+        self.world.bench = CalibrationBench(vehicle.environment.gravity_m_s2)
+        ap.text_listeners.append(self.world.bench.hear)
         self.blackout_until_s = -math.inf
         self._apply_sim(None)  # a parameter file may have set wind, tosses, faults
         ap.params.subscribe(self._param_changed)
