@@ -434,7 +434,8 @@ class _StateFeedbackController:
 
     name = "state-feedback"
 
-    def __init__(self, vehicle: Vehicle, weights: LqrWeights | None, rate_hz: float, mixer: Mixer | None):
+    def __init__(self, vehicle: Vehicle, weights: LqrWeights | None, rate_hz: float, mixer: Mixer | None,
+                 compiled: bool = True):  # fmt: skip
         if not isinstance(vehicle, Vehicle):
             raise TypeError(f"vehicle: must be a sim.params.Vehicle, got {type(vehicle).__name__}")
         if weights is None:
@@ -463,6 +464,19 @@ class _StateFeedbackController:
         self._sp_mode = "altitude"
         self._sp_code = 1
         self._sp_vec = np.zeros(10)
+        if not isinstance(compiled, bool):
+            raise TypeError(f"compiled: must be a bool, got {compiled!r}")
+        self.compiled = compiled
+        self._sample = None  # the compiled sample (autopilot.control.sample), set by the subclass
+        self._buffers = None
+
+    def _use_compiled_sample(self, sample_fn) -> None:
+        """With ``compiled``, run the samples ``sample_fn`` handles as one kernel call (:mod:`.sample`)."""
+        if self.compiled:
+            from .sample import SampleBuffers  # here: sample imports this module
+
+            self._buffers = SampleBuffers.for_controller(self)
+            self._sample = sample_fn
 
     # ------------------------------------------------------------ weights
     def set_weights(self, weights: LqrWeights) -> None:
@@ -473,6 +487,8 @@ class _StateFeedbackController:
         self._q, self._r = weights.Q, weights.R
         self.lqr_gains = design_gains(self.params, weights)
         self._k_int, self._int_lim = self._integrator_constants()
+        if self._buffers is not None:
+            self._buffers.configure(self)
 
     def gain(self, mode: str) -> np.ndarray:
         """The (4, 13) hover LQR gain of ``mode`` (a key of ``MODE_STATES``)."""
@@ -536,15 +552,21 @@ class _StateFeedbackController:
             self._sp_mode = _mode_key(setpoint)
             self._sp_code = _MODE_CODES[self._sp_mode]
             self._sp_vec = _setpoint_vector(setpoint)
+            if self._buffers is not None:
+                self._buffers.set_setpoint(self, setpoint, self._sp_vec, self._sp_code)
             self._sp = setpoint
         if not (math.isfinite(dt_s) and dt_s >= 0.0):
             raise ValueError(f"dt_s: must be a finite number >= 0, got {dt_s!r}")
+        if not x_hat.flags.c_contiguous:
+            x_hat = np.ascontiguousarray(x_hat)
+        if self._sample is not None:
+            out = self._sample(self, x_hat, dt_s, t0)
+            if out is not None:
+                return out
         mode = self._sp_mode
         fallback = None
         info: dict = {"mode": mode}
         e = np.empty(N_AUG)
-        if not x_hat.flags.c_contiguous:
-            x_hat = np.ascontiguousarray(x_hat)
         if not _error_kernel(x_hat, self._sp_vec, self._sp_code, float(self.altitude_integral_m_s), e):
             info["bad_estimate"] = True
             demand = np.full(4, np.nan)
@@ -652,20 +674,27 @@ class LqrController(_StateFeedbackController):
         through either way.
     tilt_cos_min : float
         The cap of that division, in (0, 1].
+    compiled : bool
+        Run each sample as one compiled kernel (:mod:`.sample`, the default);
+        False runs the reference path, kernel by kernel from Python (the
+        oracle the compiled samples are tested and benchmarked against).
     """
 
     name = "lqr"
 
     def __init__(self, vehicle: Vehicle, weights: LqrWeights | None = None, rate_hz: float = 500.0,
                  mixer: Mixer | None = None, tilt_compensation: bool = False,
-                 tilt_cos_min: float = DEFAULT_TILT_COS_MIN):  # fmt: skip
-        super().__init__(vehicle, weights, rate_hz, mixer)
+                 tilt_cos_min: float = DEFAULT_TILT_COS_MIN, *, compiled: bool = True):  # fmt: skip
+        super().__init__(vehicle, weights, rate_hz, mixer, compiled)
         if not isinstance(tilt_compensation, bool):
             raise TypeError(f"tilt_compensation: must be a bool, got {tilt_compensation!r}")
         if not (isinstance(tilt_cos_min, (int, float)) and 0.0 < tilt_cos_min <= 1.0):
             raise ValueError(f"tilt_cos_min: must be within (0, 1], got {tilt_cos_min!r}")
         self.tilt_compensation = tilt_compensation
         self.tilt_cos_min = float(tilt_cos_min)
+        from .sample import lqr_sample  # here: sample imports this module
+
+        self._use_compiled_sample(lqr_sample)
 
     def _collective_n(self, u0: float, x_hat: np.ndarray) -> float:
         """``m g + u0``, divided by ``max(cos phi cos theta, tilt_cos_min)`` with ``tilt_compensation``."""

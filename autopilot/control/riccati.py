@@ -966,6 +966,17 @@ class CareSolver:
         self._hist = None
         self._n_hist = 0
 
+    def count_compiled_newton(self) -> None:
+        """Count a warm-started Newton solve a compiled caller made on this solver's history.
+
+        ``autopilot.control.sample`` calls the Newton kernel on the history in
+        place (as :meth:`solve` does, with ``update=True``); this is the rest of
+        what :meth:`solve` does after a success.
+        """
+        if self._n_hist < self._hist.shape[0]:
+            self._n_hist += 1
+        self.stats.newton += 1
+
 
 def _prepare_pair(A, B, tol):
     A = _as_matrix(A, "A")

@@ -417,6 +417,11 @@ class SdreController(_StateFeedbackController):
         ``A - B K`` Hurwitz by its eigenvalues).  By default a warm-started
         :class:`autopilot.control.riccati.CareSolver` per mode, whose
         solutions need no such check (``_gain_reduced``).
+    compiled : bool
+        Run the usual sample (default weights and solver, a warm start) as
+        one compiled kernel (:mod:`.sample`, the default); False runs the
+        reference path, kernel by kernel from Python (the oracle the
+        compiled samples are tested and benchmarked against).
 
     Attributes
     ----------
@@ -441,8 +446,9 @@ class SdreController(_StateFeedbackController):
         factorization: str = "vertical_thrust",
         tilt_cos_min: float = 0.2,
         care_solver: Callable | None = None,
+        compiled: bool = True,
     ):
-        super().__init__(vehicle, weights, rate_hz, mixer)
+        super().__init__(vehicle, weights, rate_hz, mixer, compiled)
         for name, fn in (("q_of_x", q_of_x), ("r_of_x", r_of_x), ("care_solver", care_solver)):
             if fn is not None and not callable(fn):
                 raise TypeError(f"{name}: must be callable or None, got {type(fn).__name__}")
@@ -465,6 +471,9 @@ class SdreController(_StateFeedbackController):
         self.fallback_counts = {"last_good": 0, "lqr": 0}
         self.failure_counts = {"not_stabilizable": 0, "care_failed": 0, "not_hurwitz": 0, "singular": 0}
         self._last_good: dict[str, np.ndarray] = {}
+        from .sample import sdre_sample  # here: sample imports this module
+
+        self._use_compiled_sample(sdre_sample)
 
     def reset(self) -> None:
         """Forget integrator, last sample, last good gains and warm starts; keep the counters."""
