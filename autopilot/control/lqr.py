@@ -472,9 +472,10 @@ class _StateFeedbackController:
 
     def _use_compiled_sample(self, sample_fn) -> None:
         """With ``compiled``, run the samples ``sample_fn`` handles as one kernel call (:mod:`.sample`)."""
-        if self.compiled:
-            from .sample import SampleBuffers  # here: sample imports this module
+        from .sample import SampleBuffers, builds_compiled  # here: sample imports this module
 
+        self.compiled = self.compiled and builds_compiled()
+        if self.compiled:
             self._buffers = SampleBuffers.for_controller(self)
             self._sample = sample_fn
 

@@ -26,6 +26,8 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numba
@@ -37,9 +39,32 @@ from .lqr import GAIN_MODES, MODE_INPUTS, MODE_STATES, N_AUG, _error_kernel, _fe
 from .mixer import Mixer, MixerResult, _mix
 from .sdre import _sdc_reduced_kernel
 
-__all__ = ["SampleBuffers", "lqr_sample", "sdre_sample"]
+__all__ = ["SampleBuffers", "lqr_sample", "reference_samples", "sdre_sample"]
 
 _jit = numba.njit(cache=True, nogil=True)
+
+_BUILD_COMPILED = [True]  # what a controller built now gets for compiled=True (see reference_samples)
+
+
+@contextmanager
+def reference_samples() -> Iterator[None]:
+    """Controllers built inside the block run the reference path, as with ``compiled=False``.
+
+    For comparing whole flights (``benchmarks/control_samples.py``, the tests)
+    where the controllers are built by the flight's own code
+    (``autopilot.sitl.headless.fly``), not by the caller.
+    """
+    _BUILD_COMPILED.append(False)
+    try:
+        yield
+    finally:
+        _BUILD_COMPILED.pop()
+
+
+def builds_compiled() -> bool:
+    """False inside :func:`reference_samples`."""
+    return _BUILD_COMPILED[-1]
+
 
 # status of a compiled sample
 OK = 0

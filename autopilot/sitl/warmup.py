@@ -6,7 +6,8 @@ of seconds; inside a flight that stalls the loop (the link drops, an in-flight
 switch to SDRE froze it for 3 s).  :func:`warm_up` calls every kernel a
 flight can reach, in every variant (LQR and SDRE, the Kalman filter's kinds,
 with and without the position sensor, altitude, position and attitude
-modes, the plant and sensors, the mixer), before the link comes up.  With a
+modes, the plant and sensors, the mixer; the controllers' compiled samples
+and the reference path they hand unusual samples to), before the link comes up.  With a
 warm cache it only loads what is cached.
 
 :class:`CompileWatch` sees every compilation (numba's ``numba:compile``
@@ -93,6 +94,7 @@ def warm_up(vehicle=None, say: Callable[[str], None] | None = None) -> float:
     say : callable, optional
         Told when something has to be compiled (a cold cache), see `compile_notice`.
     """
+    from autopilot.control.sample import reference_samples
     from autopilot.sitl.headless import FlightCase, fly
     from autopilot.vehicle import Autopilot, AutopilotOptions
     from sim.params import load_vehicle
@@ -107,6 +109,13 @@ def warm_up(vehicle=None, say: Callable[[str], None] | None = None) -> float:
                     fly(FlightCase(controller=controller, estimator=estimator, duration_s=0.02, roll0_deg=5.0,
                                    position_sensor=position_sensor), v)  # fmt: skip
         fly(FlightCase(controller="lqr", estimator="truth", duration_s=0.02, kalman_kind="steady"), v)
+        # the controllers' reference path, which a compiled sample hands the unusual samples to (a non-finite
+        # estimate, gimbal lock, a CARE fallback): its kernels are called from Python there
+        with reference_samples():
+            for controller in ("lqg", "sdre"):
+                for position_sensor in (False, True):
+                    fly(FlightCase(controller=controller, duration_s=0.02, roll0_deg=5.0,
+                                   position_sensor=position_sensor), v)  # fmt: skip
         fly(FlightCase(controller="lqg", duration_s=0.02, kalman_kind="steady", position_sensor=True), v)
         # the MAVLink vehicle on the ground (its construction runs both controllers in every mode)
         for position_sensor in (False, True):
