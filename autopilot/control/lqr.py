@@ -470,11 +470,16 @@ class _StateFeedbackController:
         self._sample = None  # the compiled sample (autopilot.control.sample), set by the subclass
         self._buffers = None
 
-    def _use_compiled_sample(self, sample_fn) -> None:
-        """With ``compiled``, run the samples ``sample_fn`` handles as one kernel call (:mod:`.sample`)."""
+    def _use_compiled_sample(self, sample_fn, base: type, hooks: tuple[str, ...]) -> None:
+        """With ``compiled``, run the samples ``sample_fn`` handles as one kernel call (:mod:`.sample`).
+
+        The kernel does what ``base``'s ``hooks`` do; a subclass that overrides
+        one of them gets the reference path (``compiled`` False), which calls it.
+        """
         from .sample import SampleBuffers, builds_compiled  # here: sample imports this module
 
-        self.compiled = self.compiled and builds_compiled()
+        overridden = any(getattr(type(self), h) is not getattr(base, h) for h in hooks)
+        self.compiled = self.compiled and builds_compiled() and not overridden
         if self.compiled:
             self._buffers = SampleBuffers.for_controller(self)
             self._sample = sample_fn
@@ -654,6 +659,11 @@ class _StateFeedbackController:
         raise NotImplementedError
 
 
+# what the compiled sample does in their place (a subclass overriding one gets the reference path)
+_SAMPLE_HOOKS = ("compute", "_integrate", "_collective_n", "_tilt_feedforward_n", "_control", "error")
+_LQR_HOOKS = _SAMPLE_HOOKS
+
+
 class LqrController(_StateFeedbackController):
     """Hover LQR with altitude integral action (module docstring).
 
@@ -695,7 +705,7 @@ class LqrController(_StateFeedbackController):
         self.tilt_cos_min = float(tilt_cos_min)
         from .sample import lqr_sample  # here: sample imports this module
 
-        self._use_compiled_sample(lqr_sample)
+        self._use_compiled_sample(lqr_sample, LqrController, _LQR_HOOKS)
 
     def _collective_n(self, u0: float, x_hat: np.ndarray) -> float:
         """``m g + u0``, divided by ``max(cos phi cos theta, tilt_cos_min)`` with ``tilt_compensation``."""

@@ -135,6 +135,7 @@ from .lqr import (
     N_AUG,
     LqrWeights,
     _embed,
+    _SAMPLE_HOOKS,
     _feedback_kernel,
     _StateFeedbackController,
 )
@@ -387,6 +388,10 @@ def tilt_scheduled_q(weights: LqrWeights, tilt_start_rad: float = math.radians(2
     return q_of_x
 
 
+# what the compiled sample does in their place (a subclass overriding one gets the reference path)
+_SDRE_HOOKS = _SAMPLE_HOOKS + ("_gain_reduced", "_solve", "sdc", "rotor_imbalance_rad_s")
+
+
 class SdreController(_StateFeedbackController):
     """SDRE controller (module docstring): a CARE per sample on ``A(x), B(x)``.
 
@@ -473,7 +478,7 @@ class SdreController(_StateFeedbackController):
         self._last_good: dict[str, np.ndarray] = {}
         from .sample import sdre_sample  # here: sample imports this module
 
-        self._use_compiled_sample(sdre_sample)
+        self._use_compiled_sample(sdre_sample, SdreController, _SDRE_HOOKS)
 
     def reset(self) -> None:
         """Forget integrator, last sample, last good gains and warm starts; keep the counters."""

@@ -149,3 +149,20 @@ def test_reference_samples_builds_reference_controllers():
 def test_compiled_must_be_a_bool():
     with pytest.raises(TypeError, match="compiled"):
         LqrController(VEHICLE, compiled="yes")
+
+
+def test_a_subclass_overriding_a_step_of_the_sample_gets_the_reference_path():
+    seen = []
+
+    class Checked(SdreController):
+        def _gain_reduced(self, mode, x_hat, e):
+            k, info = super()._gain_reduced(mode, x_hat, e)
+            seen.append(k is not None)
+            return k, info
+
+    ctrl = Checked(VEHICLE)
+    assert not ctrl.compiled and ctrl._sample is None
+    for k, x in enumerate(walk(np.random.default_rng(20), 20)):
+        ctrl.compute(k * DT, x, Setpoint(), DT)
+    assert len(seen) == 20  # every sample went through the override
+    assert SdreController(VEHICLE).compiled
