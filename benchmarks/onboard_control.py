@@ -9,7 +9,8 @@ with three sections:
     real SDRE controller solved** along a large-angle recovery:
     ``autopilot.sitl.headless.fly(FlightCase(controller="sdre", roll0_deg=60,
     duration_s=5))`` on the true state, recorded by a wrapper around
-    ``CareSolver.solve`` (it passes every call through unchanged), once in
+    ``CareSolver.solve`` (it passes every call through unchanged; the
+    flight runs the controllers' reference path, which calls it every sample), once in
     altitude mode (the 9-state reduced model) and once with the position
     sensor (position mode, 13 states).  The comparison itself is
     ``benchmarks/riccati_solvers.py``'s :func:`compare` (ours and scipy
@@ -55,12 +56,13 @@ def _import_project() -> None:
     for p in (str(_HERE), str(_HERE.parent)):
         if p not in sys.path:
             sys.path.insert(0, p)
-    global np, closed_loop, compare, riccati, FlightCase, fly, load_vehicle
+    global np, closed_loop, compare, riccati, reference_samples, FlightCase, fly, load_vehicle
     import closed_loop  # benchmarks/closed_loop.py
     import numpy as np
     from riccati_solvers import compare  # benchmarks/riccati_solvers.py
 
     from autopilot.control import riccati
+    from autopilot.control.sample import reference_samples
     from autopilot.sitl.headless import FlightCase, fly
     from sim.params import load_vehicle
 
@@ -94,7 +96,9 @@ def sdre_sequences(vehicle) -> tuple[dict, dict]:
     sequences, flights = {}, {}
     for mode, position_sensor in (("altitude", False), ("position", True)):
         case = FlightCase(controller="sdre", position_sensor=position_sensor, **RECOVERY)
-        with recording_care_solves() as calls:
+        # the reference path calls CareSolver.solve every sample (the compiled sample calls its kernel on the
+        # solver's history, with the same matrices and results: benchmarks/control_samples.py)
+        with recording_care_solves() as calls, reference_samples():
             result = fly(case, vehicle)
         sizes = sorted({a.shape[0] for a, _, _, _ in calls})
         if len(sizes) != 1:
