@@ -381,15 +381,25 @@ def _lyap_smith(Acl, W):
     M, ok = _inverse(S)
     if not ok:
         return X, False, 0
-    Ak = Acl @ M
+    # the products go into these (np.dot with out: the same BLAS call as @, without a new array each)
+    Ak = np.empty((n, n))
+    Ak2 = np.empty((n, n))
+    T = np.empty((n, n))
+    T2 = np.empty((n, n))
+    np.dot(Acl, M, Ak)
     for i in range(n):
         for j in range(n):
             Ak[i, j] += q * M[i, j]
-    X = M.T @ (W @ M)
+    np.dot(W, M, T)
+    X = np.empty((n, n))
+    np.dot(M.T, T, X)
     _axpy(0.0, X, 2.0 * q, X)
     for j in range(_SMITH_MAX_DOUBLINGS):
-        _axpy(1.0, X, 1.0, Ak.T @ (X @ Ak))
-        Ak = Ak @ Ak
+        np.dot(X, Ak, T)
+        np.dot(Ak.T, T, T2)
+        _axpy(1.0, X, 1.0, T2)
+        np.dot(Ak, Ak, Ak2)
+        Ak, Ak2 = Ak2, Ak
         _flush_tiny(Ak)
         a = _fro(Ak)
         if not a < _SMITH_BLOWUP:  # also catches NaN
@@ -404,7 +414,11 @@ def _lyap_smith(Acl, W):
 
 @_jit
 def _care_residual(A, Q, Bl, P):
-    """R(P) = A^T P + P A + Q - P G P (symmetric) with G = Bl Bl^T, and G P.
+    """R(P) = A^T P + P A + Q - P G P (symmetric) with G = Bl Bl^T, and Y = Bl^T P.
+
+    ``G P = Bl Y`` is left to the caller, who needs it only for the iterate
+    it continues from (not for a rejected warm-start candidate, nor for a
+    converged iterate).
 
     The quadratic term is formed as Y^T Y with Y = Bl^T P (m x n), like
     numpy's ``P B (R^-1 B^T P)``: forming G P and then P (G P) instead costs
@@ -413,7 +427,6 @@ def _care_residual(A, Q, Bl, P):
     """
     AtP = A.T @ P
     Y = Bl.T @ P
-    GP = Bl @ Y
     Res = Y.T @ Y
     n = P.shape[0]
     for i in range(n):
@@ -421,19 +434,19 @@ def _care_residual(A, Q, Bl, P):
             v = AtP[i, j] + AtP[j, i] + 0.5 * (Q[i, j] + Q[j, i]) - 0.5 * (Res[i, j] + Res[j, i])
             Res[i, j] = v
             Res[j, i] = v
-    return Res, GP
+    return Res, Y
 
 
 @_jit
-def _newton_core(A, Q, Bl, P0, Res, GP, tol, max_iter, qn, an):
+def _newton_core(A, Q, Bl, P0, Res, Y, tol, max_iter, qn, an):
     """Newton-Kleinman on the correction from P0 (which must be stabilising).
 
     Returns (status, P, iterations, relative residual).  At least one Newton
     step is taken, so that the Smith iteration has verified that the closed
     loop of the last-but-one iterate is Hurwitz: a status of _OK also means
     the start was stabilising (an anti-stabilising solution of the CARE,
-    whose residual is zero, is rejected).  ``Res, GP`` are the residual of
-    P0 and G P0 (P0 symmetric).  Each iterate (and the closed loop handed to
+    whose residual is zero, is rejected).  ``Res, Y`` are the residual of
+    P0 and ``Bl^T P0`` (P0 symmetric), as :func:`_care_residual` returns them.  Each iterate (and the closed loop handed to
     the Lyapunov solver) is flushed by :func:`_flush_tiny` before its
     residual is tested.  A residual above ``tol`` but at the rounding floor
     of its evaluation is accepted once a further step no longer halves it
@@ -449,15 +462,16 @@ def _newton_core(A, Q, Bl, P0, Res, GP, tol, max_iter, qn, an):
     floor_rel = np.inf
     for it in range(max_iter + 1):
         if it > 0:
-            Res, GP = _care_residual(A, Q, Bl, P)
+            Res, Y = _care_residual(A, Q, Bl, P)
         rel = _fro(Res) / qn
         if not np.isfinite(rel):
             status = _NOT_FINITE
             break
+        if it > 0 and rel <= tol:
+            status = _OK
+            break
+        GP = Bl @ Y
         if it > 0:
-            if rel <= tol:
-                status = _OK
-                break
             # The residual cannot be computed more accurately than the
             # rounding of its largest terms; accept it at that floor (if
             # that is below _FLOOR_CAP: beyond, the fallbacks decide) once
@@ -534,31 +548,31 @@ def _newton_kernel(A, B, Q, R, history, n_hist, tol, max_iter, check_inputs, upd
         qn = 1.0
     an = _fro(A)
     P0 = _sym_copy(history[0])
-    Res0, GP0 = _care_residual(A, Q, Bl, P0)
-    start, Res, GP = P0, Res0, GP0
+    Res0, Y0 = _care_residual(A, Q, Bl, P0)
+    start, Res, Y = P0, Res0, Y0
     extrapolated = False
     if n_hist >= 2:
         best = _fro(Res0)
         c1 = _sym_copy(history[0])
         _axpy(2.0, c1, -1.0, _sym_copy(history[1]))
-        Res1, GP1 = _care_residual(A, Q, Bl, c1)
+        Res1, Y1 = _care_residual(A, Q, Bl, c1)
         r1 = _fro(Res1)
         if r1 < best:
             best = r1
-            start, Res, GP = c1, Res1, GP1
+            start, Res, Y = c1, Res1, Y1
             extrapolated = True
         if n_hist >= 3:
             c2 = _sym_copy(history[2])
             _axpy(1.0, c2, 3.0, P0)
             _axpy(1.0, c2, -3.0, _sym_copy(history[1]))
-            Res2, GP2 = _care_residual(A, Q, Bl, c2)
+            Res2, Y2 = _care_residual(A, Q, Bl, c2)
             if _fro(Res2) < best:
-                start, Res, GP = c2, Res2, GP2
+                start, Res, Y = c2, Res2, Y2
                 extrapolated = True
-    status, P, iters, rel = _newton_core(A, Q, Bl, start, Res, GP, tol, max_iter, qn, an)
+    status, P, iters, rel = _newton_core(A, Q, Bl, start, Res, Y, tol, max_iter, qn, an)
     if status != _OK and extrapolated:
         # A bad extrapolation (or a bad pick): retry from the last solution.
-        status, P, it2, rel = _newton_core(A, Q, Bl, P0, Res0, GP0, tol, max_iter, qn, an)
+        status, P, it2, rel = _newton_core(A, Q, Bl, P0, Res0, Y0, tol, max_iter, qn, an)
         iters += it2
     K = _gain(Bl, L, P)
     if update_history and status == _OK:
