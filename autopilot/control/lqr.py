@@ -91,7 +91,7 @@ from sim.params import Vehicle
 from .collective import DEFAULT_TILT_COS_MIN, tilt_compensated_collective_n
 from .interface import ControlOutput, Setpoint
 from .linearize import hover_linearization
-from .mixer import Mixer
+from .mixer import Mixer, MixerResult
 
 __all__ = [
     "LqrController",
@@ -457,7 +457,8 @@ class _StateFeedbackController:
         self._k_int, self._int_lim = self._integrator_constants()
         self.altitude_integral_m_s = 0.0
         self.last_rotor_speed_rad_s = np.full(4, self.params.hover_rotor_speed_rad_s)
-        self.last_mix = None  # the last sample's MixerResult
+        self._last_mix = None  # the last sample's MixerResult (see last_mix)
+        self._last_mix_fields = None  # or what it is made of, when a compiled sample left it unbuilt
         # the last setpoint seen by compute() and what was derived from it
         # (Setpoint is frozen: the same object always means the same values)
         self._sp = None
@@ -469,6 +470,23 @@ class _StateFeedbackController:
         self.compiled = compiled
         self._sample = None  # the compiled sample (autopilot.control.sample), set by the subclass
         self._buffers = None
+
+    @property
+    def last_mix(self):
+        """The last sample's :class:`~autopilot.control.mixer.MixerResult` (None before the first, after reset).
+
+        A compiled sample leaves its fields here and the result is built when asked for: few
+        callers ever ask, and building it costs as much as the rest of an LQR sample's Python.
+        """
+        if self._last_mix_fields is not None:
+            self._last_mix = MixerResult(*self._last_mix_fields)
+            self._last_mix_fields = None
+        return self._last_mix
+
+    @last_mix.setter
+    def last_mix(self, mix) -> None:
+        self._last_mix = mix
+        self._last_mix_fields = None
 
     def _use_compiled_sample(self, sample_fn, base: type, hooks: tuple[str, ...]) -> None:
         """With ``compiled``, run the samples ``sample_fn`` handles as one kernel call (:mod:`.sample`).

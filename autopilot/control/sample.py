@@ -36,7 +36,7 @@ import numpy as np
 from . import riccati
 from .interface import ControlOutput
 from .lqr import GAIN_MODES, MODE_INPUTS, MODE_STATES, N_AUG, _error_kernel, _feedback_kernel
-from .mixer import Mixer, MixerResult, _mix
+from .mixer import Mixer, _mix
 from .sdre import _sdc_reduced_kernel
 
 __all__ = ["SampleBuffers", "lqr_sample", "reference_samples", "sdre_sample"]
@@ -231,9 +231,8 @@ def _buffers(ctrl) -> SampleBuffers | None:
 def _output(ctrl, out, status, saturated, shift, alpha, beta, integral, info, t0) -> ControlOutput:
     ctrl.altitude_integral_m_s = integral
     speeds = out[1]
-    mix = MixerResult(speeds, out[2], saturated, shift, alpha, beta)
     ctrl.last_rotor_speed_rad_s = speeds
-    ctrl.last_mix = mix
+    ctrl._last_mix_fields = (speeds, out[2], saturated, shift, alpha, beta)  # last_mix builds it when asked
     info["altitude_integral_m_s"] = integral
     return ControlOutput(rotor_speed_cmd_rad_s=speeds, wrench_demand=out[0], wrench_applied=out[2],
                          saturated=saturated, compute_time_s=time.perf_counter() - t0, fallback=None,
