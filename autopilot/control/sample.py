@@ -17,7 +17,8 @@ uncontrollable mode whose eigenvalues must be checked, a Newton step that
 fails and needs the Schur or scipy fallback, a first solve with no history,
 ``q_of_x``/``r_of_x``/``care_solver`` hooks, a mixer other than :class:`Mixer`)
 it changes no state and the controller runs the reference path for that
-sample.  Being made of the same kernels, the two paths give the same numbers
+sample; a subclass that overrides one of the steps the kernel does in its
+place gets the reference path throughout.  Being made of the same kernels, the two paths give the same numbers
 (the tests check it sample by sample; ``benchmarks/control_samples.py``
 compares whole flights).
 """
