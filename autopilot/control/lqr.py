@@ -91,7 +91,7 @@ from sim.params import Vehicle
 from .collective import DEFAULT_TILT_COS_MIN, tilt_compensated_collective_n
 from .interface import ControlOutput, Setpoint
 from .linearize import hover_linearization
-from .mixer import Mixer
+from .mixer import Mixer, MixerResult
 
 __all__ = [
     "LqrController",
@@ -434,7 +434,8 @@ class _StateFeedbackController:
 
     name = "state-feedback"
 
-    def __init__(self, vehicle: Vehicle, weights: LqrWeights | None, rate_hz: float, mixer: Mixer | None):
+    def __init__(self, vehicle: Vehicle, weights: LqrWeights | None, rate_hz: float, mixer: Mixer | None,
+                 compiled: bool = True):  # fmt: skip
         if not isinstance(vehicle, Vehicle):
             raise TypeError(f"vehicle: must be a sim.params.Vehicle, got {type(vehicle).__name__}")
         if weights is None:
@@ -456,13 +457,50 @@ class _StateFeedbackController:
         self._k_int, self._int_lim = self._integrator_constants()
         self.altitude_integral_m_s = 0.0
         self.last_rotor_speed_rad_s = np.full(4, self.params.hover_rotor_speed_rad_s)
-        self.last_mix = None  # the last sample's MixerResult
+        self._last_mix = None  # the last sample's MixerResult (see last_mix)
+        self._last_mix_fields = None  # or what it is made of, when a compiled sample left it unbuilt
         # the last setpoint seen by compute() and what was derived from it
         # (Setpoint is frozen: the same object always means the same values)
         self._sp = None
         self._sp_mode = "altitude"
         self._sp_code = 1
         self._sp_vec = np.zeros(10)
+        if not isinstance(compiled, bool):
+            raise TypeError(f"compiled: must be a bool, got {compiled!r}")
+        self.compiled = compiled
+        self._sample = None  # the compiled sample (autopilot.control.sample), set by the subclass
+        self._buffers = None
+
+    @property
+    def last_mix(self):
+        """The last sample's :class:`~autopilot.control.mixer.MixerResult` (None before the first, after reset).
+
+        A compiled sample leaves its fields here and the result is built when asked for: few
+        callers ever ask, and building it costs as much as the rest of an LQR sample's Python.
+        """
+        if self._last_mix_fields is not None:
+            self._last_mix = MixerResult(*self._last_mix_fields)
+            self._last_mix_fields = None
+        return self._last_mix
+
+    @last_mix.setter
+    def last_mix(self, mix) -> None:
+        self._last_mix = mix
+        self._last_mix_fields = None
+
+    def _use_compiled_sample(self, sample_fn, base: type, hooks: tuple[str, ...]) -> None:
+        """With ``compiled``, run the samples ``sample_fn`` handles as one kernel call (:mod:`.sample`).
+
+        The kernel does what ``base``'s ``hooks`` do; a subclass that overrides
+        one of them gets the reference path (``compiled`` False), which calls it.
+        """
+        from .sample import SampleBuffers, builds_compiled  # here: sample imports this module
+
+        overridden = any(getattr(type(self), h) is not getattr(base, h) for h in hooks)
+        self.compiled = self.compiled and builds_compiled() and not overridden
+        if self.compiled:
+            self._buffers = SampleBuffers.for_controller(self)
+            self._sample = sample_fn
 
     # ------------------------------------------------------------ weights
     def set_weights(self, weights: LqrWeights) -> None:
@@ -473,6 +511,8 @@ class _StateFeedbackController:
         self._q, self._r = weights.Q, weights.R
         self.lqr_gains = design_gains(self.params, weights)
         self._k_int, self._int_lim = self._integrator_constants()
+        if self._buffers is not None:
+            self._buffers.configure(self)
 
     def gain(self, mode: str) -> np.ndarray:
         """The (4, 13) hover LQR gain of ``mode`` (a key of ``MODE_STATES``)."""
@@ -536,15 +576,21 @@ class _StateFeedbackController:
             self._sp_mode = _mode_key(setpoint)
             self._sp_code = _MODE_CODES[self._sp_mode]
             self._sp_vec = _setpoint_vector(setpoint)
+            if self._buffers is not None:
+                self._buffers.set_setpoint(self, setpoint, self._sp_vec, self._sp_code)
             self._sp = setpoint
         if not (math.isfinite(dt_s) and dt_s >= 0.0):
             raise ValueError(f"dt_s: must be a finite number >= 0, got {dt_s!r}")
+        if not x_hat.flags.c_contiguous:
+            x_hat = np.ascontiguousarray(x_hat)
+        if self._sample is not None:
+            out = self._sample(self, x_hat, dt_s, t0)
+            if out is not None:
+                return out
         mode = self._sp_mode
         fallback = None
         info: dict = {"mode": mode}
         e = np.empty(N_AUG)
-        if not x_hat.flags.c_contiguous:
-            x_hat = np.ascontiguousarray(x_hat)
         if not _error_kernel(x_hat, self._sp_vec, self._sp_code, float(self.altitude_integral_m_s), e):
             info["bad_estimate"] = True
             demand = np.full(4, np.nan)
@@ -631,6 +677,11 @@ class _StateFeedbackController:
         raise NotImplementedError
 
 
+# what the compiled sample does in their place (a subclass overriding one gets the reference path)
+_SAMPLE_HOOKS = ("compute", "_integrate", "_collective_n", "_tilt_feedforward_n", "_control", "error")
+_LQR_HOOKS = _SAMPLE_HOOKS
+
+
 class LqrController(_StateFeedbackController):
     """Hover LQR with altitude integral action (module docstring).
 
@@ -652,20 +703,27 @@ class LqrController(_StateFeedbackController):
         through either way.
     tilt_cos_min : float
         The cap of that division, in (0, 1].
+    compiled : bool
+        Run each sample as one compiled kernel (:mod:`.sample`, the default);
+        False runs the reference path, kernel by kernel from Python (the
+        oracle the compiled samples are tested and benchmarked against).
     """
 
     name = "lqr"
 
     def __init__(self, vehicle: Vehicle, weights: LqrWeights | None = None, rate_hz: float = 500.0,
                  mixer: Mixer | None = None, tilt_compensation: bool = False,
-                 tilt_cos_min: float = DEFAULT_TILT_COS_MIN):  # fmt: skip
-        super().__init__(vehicle, weights, rate_hz, mixer)
+                 tilt_cos_min: float = DEFAULT_TILT_COS_MIN, *, compiled: bool = True):  # fmt: skip
+        super().__init__(vehicle, weights, rate_hz, mixer, compiled)
         if not isinstance(tilt_compensation, bool):
             raise TypeError(f"tilt_compensation: must be a bool, got {tilt_compensation!r}")
         if not (isinstance(tilt_cos_min, (int, float)) and 0.0 < tilt_cos_min <= 1.0):
             raise ValueError(f"tilt_cos_min: must be within (0, 1], got {tilt_cos_min!r}")
         self.tilt_compensation = tilt_compensation
         self.tilt_cos_min = float(tilt_cos_min)
+        from .sample import lqr_sample  # here: sample imports this module
+
+        self._use_compiled_sample(lqr_sample, LqrController, _LQR_HOOKS)
 
     def _collective_n(self, u0: float, x_hat: np.ndarray) -> float:
         """``m g + u0``, divided by ``max(cos phi cos theta, tilt_cos_min)`` with ``tilt_compensation``."""
