@@ -5,11 +5,14 @@ rates (as a toss would leave it), its IMU fusion and estimator having tracked
 it there: the IMU's fusion starts from the true attitude with the gyro bias
 learnt (as after minutes of running), the estimator from the true state.
 The question is whether the loop recovers, not whether a filter can be
-initialised upside down.  The
+initialised upside down; ``estimator_start`` asks the other question, both
+layers starting off the true state by stated errors
+(:mod:`autopilot.sitl.estimator_start`).  The
 setpoint is to hold ``alt0_m`` at yaw 0, level; with a position sensor also
 to hold the start point.
 
-Recovery criterion (:data:`CRITERION`): from some time on until the end, the
+Recovery criterion (:data:`CRITERION`, :func:`criterion` for other
+tolerances): from some time on until the end, the
 true roll and pitch stay within 2 deg of the setpoint, the true yaw within
 5 deg (with the paper's sensors the heading comes from a magnetometer that
 turns tilt errors into heading errors of about twice their size) and the
@@ -31,19 +34,27 @@ from autopilot.control.interface import FLIGHT_CONTROLLERS, Setpoint
 from autopilot.control.riccati import solve_care_scipy
 from autopilot.sitl.flight_log import FlightLog, format_of
 from autopilot.onboard import Onboard, estimator_options
+from autopilot.sitl.estimator_start import parse_estimator_start
 from sim.environment import Toss
 from sim.params import Vehicle
 from sim.plant import initial_state
+from sim.rotations import euler_to_quat
 from sim.world import World, with_overrides
 
 ATTITUDE_TOLERANCE_RAD = math.radians(2.0)  # roll and pitch
 YAW_TOLERANCE_RAD = math.radians(5.0)
 ALTITUDE_TOLERANCE_M = 0.1
 HOLD_AT_END_S = 0.5
-CRITERION = (
-    "roll and pitch within 2 deg, yaw within 5 deg and altitude within 0.1 m of the setpoint from the "
-    "settle time to the end (at least the last 0.5 s), and never touched the ground after the start"
-)
+
+
+def criterion(attitude_deg: float = 2.0, yaw_deg: float = 5.0, altitude_m: float = 0.1) -> str:
+    """The recovery criterion in words, with its tolerances."""
+    return (f"roll and pitch within {attitude_deg:g} deg, yaw within {yaw_deg:g} deg and altitude within "
+            f"{altitude_m:g} m of the setpoint from the settle time to the end (at least the last "
+            f"{HOLD_AT_END_S:g} s), and never touched the ground after the start")  # fmt: skip
+
+
+CRITERION = criterion(math.degrees(ATTITUDE_TOLERANCE_RAD), math.degrees(YAW_TOLERANCE_RAD), ALTITUDE_TOLERANCE_M)
 CARE_SOLVERS = ("riccati", "scipy")  # autopilot.control.riccati.CareSolver, scipy.linalg.solve_continuous_are
 
 
@@ -68,6 +79,10 @@ class FlightCase:
     tosses: tuple[Toss, ...] = ()
     kalman_kind: str | None = None  # overrides the spec's time_varying switch: time_varying, steady
     care_solver: str = "riccati"  # the SDRE's CARE solver: riccati (ours, warm-started) or scipy (from scratch)
+    estimator_start: str = "truth"  # truth or error:KEY=VALUE:... (autopilot.sitl.estimator_start), canonical
+    attitude_tolerance_deg: float = 2.0  # the recovery criterion's roll and pitch tolerance
+    yaw_tolerance_deg: float = 5.0
+    altitude_tolerance_m: float = 0.1
 
     def __post_init__(self):
         for name in ("roll0_deg", "pitch0_deg", "yaw0_deg", "alt0_m", "duration_s", "control_rate_hz",
@@ -90,7 +105,23 @@ class FlightCase:
             raise ValueError(f"care_solver: must be one of {CARE_SOLVERS}, got {self.care_solver!r}")
         if len(self.rates0_rad_s) != 3 or not all(math.isfinite(r) for r in self.rates0_rad_s):
             raise ValueError(f"rates0_rad_s: must be three finite numbers, got {self.rates0_rad_s!r}")
-        estimator_options(self.estimator, self.controller.removesuffix("-tc"))  # raises naming the bad switch
+        options = estimator_options(self.estimator, self.controller.removesuffix("-tc"))  # raises naming the switch
+        start = parse_estimator_start(self.estimator_start)
+        if options is None and not start.is_truth:
+            raise ValueError("estimator_start: the true-state estimator has no starting error "
+                             "(fly on an estimate, e.g. --estimator kalman)")  # fmt: skip
+        object.__setattr__(self, "estimator_start", start.spec())
+        for name, high in (("attitude_tolerance_deg", 180.0), ("yaw_tolerance_deg", 180.0),
+                           ("altitude_tolerance_m", math.inf)):  # fmt: skip
+            v = getattr(self, name)
+            if not (math.isfinite(v) and 0.0 < v <= high):
+                raise ValueError(f"{name}: must be > 0" + (f" and <= {high:g}" if math.isfinite(high) else "")
+                                 + f", got {v!r}")  # fmt: skip
+
+    @property
+    def criterion(self) -> str:
+        """The recovery criterion this flight is judged by, in words."""
+        return criterion(self.attitude_tolerance_deg, self.yaw_tolerance_deg, self.altitude_tolerance_m)
 
 
 @dataclass(frozen=True)
@@ -182,10 +213,14 @@ def prepare(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle) ->
     world = World(plant_vehicle, np.random.default_rng(case.seed), case.plant_rate_hz, state=x0,
                   position_sensor=case.position_sensor, tosses=case.tosses)  # fmt: skip
     imu = world.sensors.imu
-    imu.reset_fusion(world.truth.quaternion, imu.gyro_bias_rad_s)  # powered up long ago: converged, tracking
+    start = parse_estimator_start(case.estimator_start)
+    x_est0 = start.estimate(world.truth.euler_state())
+    quaternion = world.truth.quaternion if start.is_truth else euler_to_quat(*map(float, x_est0[6:9]))
+    bias = imu.gyro_bias_rad_s if start.gyro_bias == "learnt" else np.zeros(3)
+    imu.reset_fusion(quaternion, bias)  # powered up long ago: converged, tracking (unless the start says otherwise)
     controller, tilt_compensation = case.controller.removesuffix("-tc"), case.controller.endswith("-tc")
     onboard = Onboard(model_vehicle, controller, case.estimator, case.control_rate_hz,
-                      initial_state=world.truth.euler_state(), kalman_kind=case.kalman_kind,
+                      initial_state=x_est0, kalman_kind=case.kalman_kind,
                       position_sensor=case.position_sensor, tilt_compensation=tilt_compensation)  # fmt: skip
     if case.care_solver == "scipy" and onboard.controller_name == "sdre":
         onboard.controller.care_solver = solve_care_scipy  # a hook: its gains are checked by their eigenvalues
@@ -270,8 +305,8 @@ def _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, satur
     tilt_err = np.maximum(np.abs(true_x[:, 6] - setpoint.roll_rad), np.abs(true_x[:, 7] - setpoint.pitch_rad))
     yaw_err = np.abs(np.remainder(true_x[:, 8] - setpoint.yaw_rad + np.pi, 2 * np.pi) - np.pi)
     alt_err = np.abs(true_x[:, 2] - setpoint.position_m[2])
-    ok = ((tilt_err <= ATTITUDE_TOLERANCE_RAD) & (yaw_err <= YAW_TOLERANCE_RAD) & (alt_err <= ALTITUDE_TOLERANCE_M)
-          & np.all(np.isfinite(true_x), axis=1))  # fmt: skip
+    ok = ((tilt_err <= math.radians(case.attitude_tolerance_deg)) & (yaw_err <= math.radians(case.yaw_tolerance_deg))
+          & (alt_err <= case.altitude_tolerance_m) & np.all(np.isfinite(true_x), axis=1))  # fmt: skip
     # settle: first index from which ok holds to the end
     bad = np.flatnonzero(~ok)
     settle_idx = 0 if bad.size == 0 else bad[-1] + 1
@@ -288,7 +323,7 @@ def _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, satur
     final = true_x[-1]
     return FlightResult(
         recovered=recovered,
-        criterion=CRITERION,
+        criterion=case.criterion,
         touched_ground=bool(touched),
         settle_time_s=settle_time if recovered else None,
         worst_altitude_loss_m=float(max(0.0, setpoint.position_m[2] - true_x[:, 2].min())),

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from autopilot.estimation.options import DEFAULT, PAPER, SWITCHES, parse_estimator
-from autopilot.sitl.headless import CRITERION
 
 from . import report
 from .base import Study
@@ -75,6 +74,10 @@ class AblateParams:
     alt0_m: float = 2.0
     control_rate_hz: float = 500.0
     plant_rate_hz: float = 1000.0
+    estimator_starts: tuple[str, ...] = ("truth",)
+    attitude_tolerance_deg: float = 2.0
+    yaw_tolerance_deg: float = 5.0
+    altitude_tolerance_m: float = 0.1
 
     def __post_init__(self):
         for c in self.controllers:
@@ -93,7 +96,9 @@ class AblateParams:
         return RoaParams(controllers=self.controllers, axis=self.axis, angles_deg=self.angles_deg, rates_rad_s=(0.0,),
                          trials_per_point=self.trials_per_point, seed=self.seed, estimator=spec,
                          duration_s=self.duration_s, alt0_m=self.alt0_m, control_rate_hz=self.control_rate_hz,
-                         plant_rate_hz=self.plant_rate_hz)  # fmt: skip
+                         plant_rate_hz=self.plant_rate_hz, estimator_starts=self.estimator_starts,
+                         attitude_tolerance_deg=self.attitude_tolerance_deg, yaw_tolerance_deg=self.yaw_tolerance_deg,
+                         altitude_tolerance_m=self.altitude_tolerance_m)  # fmt: skip
 
 
 class AblateStudy(Study):
@@ -117,12 +122,19 @@ class AblateStudy(Study):
             for r in roa.summarise(mine, results)["limits"]:
                 rows.append({"estimator": spec, "switches_on": list(options.on()), **{k: v for k, v in r.items()
                              if k not in ("estimator", "rate_rad_s")}})  # fmt: skip
-        return {"study": "ablate", "axis": self.p.axis, "criterion": CRITERION,
+        first = next(iter(self._roa.values()))
+        return {"study": "ablate", "axis": self.p.axis, "criterion": first.p.criterion,
                 "limit_definition": next(iter(self._roa.values()))._limit_definition(), "switches": list(SWITCHES),
                 "variants": rows}  # fmt: skip
 
     def title(self) -> str:
-        return f"quad-study ablate: recovery from initial {self.p.axis} per estimator variant"
+        return f"quad-study ablate: recovery from initial {next(iter(self._roa.values()))._axis_words()} per estimator variant"
+
+    def _row_name(self, r: dict) -> str:
+        """A variant's name in the table and the plot: its spec, and its start when more than one is swept."""
+        if len(self.p.roa(r["estimator"]).estimator_starts) > 1 or r["estimator_start"] != "truth":
+            return f"{r['estimator']} from {r['estimator_start']}"
+        return r["estimator"]
 
     def intro(self) -> str:
         p = self.p
@@ -130,7 +142,12 @@ class AblateStudy(Study):
                 f"{p.duration_s:g} s flights from {p.alt0_m:g} m, {p.trials_per_point} trials per angle (repeat r "
                 f"has the same seed in every variant), {len(self._roa)} estimator variants. `paper` is the "
                 f"steady-state LQE of eq. 11-15 with nothing added; `default` has every addition on. "
+                f"Estimators start from {', '.join(f'`{s}`' for s in self._starts())} (`truth`: the true state). "
+                f"Criterion: {next(iter(self._roa.values())).p.criterion}. "
                 f"Largest recovered: {next(iter(self._roa.values()))._limit_definition()}.")  # fmt: skip
+
+    def _starts(self) -> tuple[str, ...]:
+        return next(iter(self._roa.values())).p.estimator_starts
 
     def sections(self, plan: list[Trial], results: dict, summary: dict, out_dir: Path) -> list[str]:
         rows = summary["variants"]
@@ -138,7 +155,7 @@ class AblateStudy(Study):
         table = []
         for r in rows:
             cells = {e["angle_deg"]: format_share(e["recovered"], e["trials"]) for e in r["curve"]}
-            table.append([r["estimator"], r["controller"].upper(), r["largest_recovered_deg"], r["first_failure_deg"],
+            table.append([self._row_name(r), r["controller"].upper(), r["largest_recovered_deg"], r["first_failure_deg"],
                           *(cells.get(a, "—") for a in angles)])  # fmt: skip
         out = ["## Recovered share per variant", "",
                "Share of trials recovered at each initial angle, with its 95 % Wilson interval (the switches of "
@@ -162,7 +179,7 @@ class AblateStudy(Study):
 
         plt = report.figure()
         controllers = list(dict.fromkeys(r["controller"] for r in rows))
-        specs = list(self._roa)
+        specs = list(dict.fromkeys(self._row_name(r) for r in rows))
         angles = sorted({e["angle_deg"] for r in rows for e in r["curve"]})
         height = 1.2 + 0.28 * len(specs)
         fig, axes = plt.subplots(1, len(controllers), figsize=(3.2 + 2.4 * len(controllers), height), squeeze=False,
@@ -173,23 +190,24 @@ class AblateStudy(Study):
                 if r["controller"] != c:
                     continue
                 for e in r["curve"]:
-                    i, j = specs.index(r["estimator"]), angles.index(e["angle_deg"])
+                    i, j = specs.index(self._row_name(r)), angles.index(e["angle_deg"])
                     share[i, j] = e["success_rate"]
                     ax.text(j, i, f"{e['recovered']}/{e['trials']}", ha="center", va="center", fontsize=6)
             im = ax.imshow(100 * share, cmap="RdYlGn", vmin=0, vmax=100, aspect="auto")
             ax.set_xticks(range(len(angles)), [f"{a:g}" for a in angles])
             ax.set_yticks(range(len(specs)), specs, fontsize=6)
-            ax.set_xlabel(f"initial {self.p.axis} (deg)")
+            ax.set_xlabel(next(iter(self._roa.values()))._angle_label())
             ax.set_title(c.upper())
         fig.colorbar(im, ax=axes[0].tolist(), label="trials recovered (%)")
         report.save_figure(plt, fig, path, tight=False)
 
     def text(self, summary: dict) -> str:
-        lines = [f"largest recovered initial {self.p.axis} per estimator ({summary['limit_definition']}):"]
+        lines = [f"largest recovered initial {next(iter(self._roa.values()))._axis_words()} per estimator "
+                 f"({summary['limit_definition']}):"]
         for r in summary["variants"]:
             lim = r["largest_recovered_deg"]
             shares = ", ".join(f"{e['angle_deg']:g}: {e['recovered']}/{e['trials']}" for e in r["curve"])
-            lines.append(f"  {r['controller'].upper():5s} {r['estimator']:32s} "
+            lines.append(f"  {r['controller'].upper():5s} {self._row_name(r):32s} "
                          f"{'none' if lim is None else f'{lim:g} deg':>8s}  ({shares})")  # fmt: skip
         return "\n".join(lines)
 
@@ -198,5 +216,8 @@ class AblateStudy(Study):
         return ["--controller", ",".join(p.controllers), "--estimators", ",".join(p.estimators), "--axis", p.axis,
                 "--angles", ",".join(f"{a:g}" for a in p.angles_deg), "--trials-per-point", str(p.trials_per_point),
                 "--seed", str(p.seed), "--duration", f"{p.duration_s:g}", "--alt0", f"{p.alt0_m:g}",
-                "--rate", f"{p.control_rate_hz:g}", "--plant-rate", f"{p.plant_rate_hz:g}"]  # fmt: skip
+                "--rate", f"{p.control_rate_hz:g}", "--plant-rate", f"{p.plant_rate_hz:g}",
+                "--estimator-start", ",".join(self._starts()), "--tolerance-deg", f"{p.attitude_tolerance_deg:g}",
+                "--yaw-tolerance-deg", f"{p.yaw_tolerance_deg:g}",
+                "--altitude-tolerance-m", f"{p.altitude_tolerance_m:g}"]  # fmt: skip
 

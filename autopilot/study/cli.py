@@ -125,6 +125,26 @@ def _flight(p: argparse.ArgumentParser, duration: float, estimator: bool = True)
     p.add_argument("--plant-rate", type=positive_float, default=1000.0, metavar="HZ", help="plant rate (default 1000)")
 
 
+def _recovery(p: argparse.ArgumentParser) -> None:
+    """The options of the recovery sweep (roa, ablate): where the estimators start, the criterion's tolerances."""
+    p.add_argument("--estimator-start", default="truth", metavar="SPEC[,SPEC...]",
+                   help="where the estimators start, one sweep each: truth (the true state; default) or "
+                        "error:KEY=VALUE[:KEY=VALUE...] with keys roll_deg, pitch_deg, yaw_deg, alt_m, vz_m_s "
+                        "(offsets added to the true state) and gyro_bias=unlearnt")  # fmt: skip
+    p.add_argument("--tolerance-deg", type=positive_float, default=2.0, metavar="DEG",
+                   help="the criterion's roll and pitch tolerance, deg (default 2)")  # fmt: skip
+    p.add_argument("--yaw-tolerance-deg", type=positive_float, default=5.0, metavar="DEG",
+                   help="the criterion's yaw tolerance, deg (default 5)")  # fmt: skip
+    p.add_argument("--altitude-tolerance-m", type=positive_float, default=0.1, metavar="M",
+                   help="the criterion's altitude tolerance, m (default 0.1)")  # fmt: skip
+
+
+def _recovery_params(args) -> dict:
+    return {"estimator_starts": tuple(s for s in args.estimator_start.split(",")),
+            "attitude_tolerance_deg": args.tolerance_deg, "yaw_tolerance_deg": args.yaw_tolerance_deg,
+            "altitude_tolerance_m": args.altitude_tolerance_m}  # fmt: skip
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = Parser(prog="quad-study", description=__doc__.split("\n\n")[0])
     sub = parser.add_subparsers(dest="study", required=True)
@@ -132,10 +152,13 @@ def build_parser() -> argparse.ArgumentParser:
     roa = sub.add_parser("roa", help="region of attraction: largest initial roll/pitch recovered")
     _common(roa, "lqg,sdre", "study-roa")
     _flight(roa, 5.0)
-    roa.add_argument("--axis", default="roll", metavar="AXIS", help="roll, pitch or roll+pitch (a 2-D map)")
+    _recovery(roa)
+    roa.add_argument("--axis", default="roll", metavar="AXIS",
+                     help="roll, pitch, tilt (a total tilt, roll = pitch) or roll+pitch (a 2-D map)")  # fmt: skip
     roa.add_argument("--angles", default="0:90:5", metavar="START:STOP:STEP", help="initial angles, deg (or A,B,C)")
     roa.add_argument("--rates", default="0", metavar="LIST",
-                     help="initial body rates away from level, rad/s (default 0; ranges as --angles)")  # fmt: skip
+                     help="initial body rates away from level (negative: towards it), rad/s (default 0; ranges "
+                          "as --angles); more than one: the report's phase portrait")  # fmt: skip
     roa.add_argument("--trials-per-point", type=int_in_range(1), default=3, metavar="N",
                      help="trials per grid point, seeds differ (default 3)")  # fmt: skip
 
@@ -161,7 +184,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="estimator specs (paper, default, paper+gate, default-gate-dz, ...) and the expansions "
                              "default-each (each switch of the default off in turn) and paper+each (each switch on "
                              "the paper's filter in turn); default paper,default,default-each,paper+each")  # fmt: skip
-    ablate.add_argument("--axis", default="roll", metavar="AXIS", help="roll, pitch or roll+pitch (as roa's)")
+    _recovery(ablate)
+    ablate.add_argument("--axis", default="roll", metavar="AXIS", help="roll, pitch, tilt or roll+pitch (as roa's)")
     ablate.add_argument("--angles", default="40:70:10", metavar="START:STOP:STEP",
                         help="initial angles, deg (default 40:70:10)")  # fmt: skip
     ablate.add_argument("--trials-per-point", type=int_in_range(1), default=10, metavar="N",
@@ -192,7 +216,7 @@ def make_study(args, vehicle):
                                rates_rad_s=parse_values(args.rates, "--rates"),
                                trials_per_point=args.trials_per_point, seed=args.seed, estimator=args.estimator,
                                duration_s=args.duration, alt0_m=args.alt0, control_rate_hz=args.rate,
-                               plant_rate_hz=args.plant_rate)  # fmt: skip
+                               plant_rate_hz=args.plant_rate, **_recovery_params(args))  # fmt: skip
             study = RoaStudy(params, vehicle)
         elif args.study == "toss":
             from .roa import CONTROLLERS
@@ -220,7 +244,8 @@ def make_study(args, vehicle):
                                   estimators=tuple(e for e in args.estimators.split(",")), axis=args.axis,
                                   angles_deg=parse_values(args.angles, "--angles"),
                                   trials_per_point=args.trials_per_point, seed=args.seed, duration_s=args.duration,
-                                  alt0_m=args.alt0, control_rate_hz=args.rate, plant_rate_hz=args.plant_rate)  # fmt: skip
+                                  alt0_m=args.alt0, control_rate_hz=args.rate, plant_rate_hz=args.plant_rate,
+                                  **_recovery_params(args))  # fmt: skip
             study = AblateStudy(params, vehicle)
         else:
             from .cost import VARIANTS, CostParams, CostStudy
@@ -243,7 +268,9 @@ def make_study(args, vehicle):
 
 _FIELD_OPTIONS = {"duration_s": "--duration", "alt0_m": "--alt0", "control_rate_hz": "--rate",
                   "plant_rate_hz": "--plant-rate", "roll0_deg": "--angles", "pitch0_deg": "--angles",
-                  "rates0_rad_s": "--rates"}  # fmt: skip
+                  "rates0_rad_s": "--rates", "estimator_start": "--estimator-start",
+                  "attitude_tolerance_deg": "--tolerance-deg", "yaw_tolerance_deg": "--yaw-tolerance-deg",
+                  "altitude_tolerance_m": "--altitude-tolerance-m"}  # fmt: skip
 
 
 

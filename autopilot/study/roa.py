@@ -1,38 +1,52 @@
-"""``quad-study roa``: the region of attraction, swept over initial roll and/or pitch (and body rates).
+"""``quad-study roa``: the region of attraction, swept over initial roll, pitch or total tilt and body rate.
 
 Each trial is a ``quad-sim fly`` flight (:func:`autopilot.sitl.headless.fly`): the
 vehicle starts in the air at ``alt0_m`` with the grid point's attitude and
 body rates, with the full sensor and estimator chain unless the estimator is
-``truth``, and is judged by :data:`autopilot.sitl.headless.CRITERION`.  Repeats of
-a grid point differ by their seed (sensor noise).
+``truth``, the estimators on the true state or off it
+(``estimator_starts``, :mod:`autopilot.sitl.estimator_start`), and is judged
+by the recovery criterion with the study's tolerances
+(:func:`autopilot.sitl.headless.criterion`).  Repeats of a grid point differ
+by their seed (sensor noise).
 
-Per controller and initial rate the study reports the *largest recovered
-angle*: the largest grid angle ``A`` such that every trial with a tilt of at
-most ``A`` recovered (tilt = ``|roll|`` or ``|pitch|``; for the roll×pitch map
-``max(|roll|, |pitch|)``, i.e. the largest square around level that is
-recovered), the first angle with a failure, the success rate against the
-angle, settle times, and the worst altitude loss of the recovered flights.
+Axes: ``roll``, ``pitch``; ``tilt``, a total tilt ``A`` with roll and pitch
+equal (``cos roll cos pitch = cos A``, yaw 0, ``A`` within [0, 90] deg); and
+``roll+pitch``, the roll × pitch map.  The *tilt* of a start is its total
+tilt ``arccos(cos roll cos pitch)`` (``|roll|`` on the roll axis, ``|pitch|``
+on the pitch axis), the angle between the body's z axis and the vertical.
+
+Per controller, estimator start and initial rate the study reports the
+*largest recovered tilt*: the largest tilt ``A`` such that every trial with
+a tilt of at most ``A`` recovered, the first tilt with a failure, the
+success rate against the tilt with its Wilson interval, settle times, and
+the worst altitude loss of the recovered flights.
 
 Initial body rates (``rates_rad_s``) turn the vehicle further away from
-level: ``p = rate sgn(roll)`` when roll is swept, ``q = rate sgn(pitch)``
-when pitch is (both for the map), ``sgn(0) = +1``.
+level when positive, towards it when negative: ``p = rate sgn(roll)`` when
+roll is swept, ``q = rate sgn(pitch)`` when pitch is, both for the map,
+``p = q = rate / sqrt(2)`` for the tilt axis (a rate of magnitude ``rate``
+about the tilt's axis), ``sgn(0) = +1``.  With more than one rate the
+report has the phase portrait: each start's initial angle and rate,
+recovered or not.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 
-from autopilot.sitl.headless import CRITERION, FlightCase, fly_traced
+from autopilot.sitl.estimator_start import parse_estimator_start
+from autopilot.sitl.headless import FlightCase, criterion, fly_traced
 
 from . import report
 from .stats import format_share, share
 from .base import Study
 from .trials import Trial, trial_seed
 
-AXES = ("roll", "pitch", "roll+pitch")
+AXES = ("roll", "pitch", "tilt", "roll+pitch")
 CONTROLLERS = ("lqg", "sdre", "lqr", "lqg-tc", "lqr-tc", "se3")
 ESTIMATORS = ("kalman", "ekf", "paper", "truth")  # the common ones; any spec of autopilot.estimation.options
 
@@ -88,6 +102,10 @@ class RoaParams:
     alt0_m: float = 2.0
     control_rate_hz: float = 500.0
     plant_rate_hz: float = 1000.0
+    estimator_starts: tuple[str, ...] = ("truth",)
+    attitude_tolerance_deg: float = 2.0
+    yaw_tolerance_deg: float = 5.0
+    altitude_tolerance_m: float = 0.1
 
     def __post_init__(self):
         if self.axis not in AXES:
@@ -95,16 +113,60 @@ class RoaParams:
         check_controllers(self.controllers, self.estimator)
         if not self.angles_deg or any(abs(a) > 180 for a in self.angles_deg):
             raise ValueError(f"--angles: need at least one angle, each within [-180, 180] deg, got {self.angles_deg}")
+        if self.axis == "tilt" and any(not 0 <= a <= 90 for a in self.angles_deg):
+            raise ValueError(f"--angles: a total tilt lies within [0, 90] deg, got {self.angles_deg}")
         if self.trials_per_point < 1:
             raise ValueError(f"--trials-per-point: must be >= 1, got {self.trials_per_point}")
+        starts = []
+        for text in self.estimator_starts:
+            try:
+                starts.append(parse_estimator_start(text).spec())
+            except ValueError as err:
+                raise ValueError(f"--estimator-start: {str(err).removeprefix('estimator_start: ')}") from None
+        if not starts:
+            raise ValueError("--estimator-start: at least one")
+        if any(s != "truth" for s in starts) and self.estimator.strip().lower() == "truth":
+            raise ValueError("--estimator-start: the true-state estimator has no starting error")
+        object.__setattr__(self, "estimator_starts", tuple(dict.fromkeys(starts)))
+        for name, option in (("attitude_tolerance_deg", "--tolerance-deg"), ("yaw_tolerance_deg",
+                             "--yaw-tolerance-deg"), ("altitude_tolerance_m", "--altitude-tolerance-m")):  # fmt: skip
+            v = getattr(self, name)
+            if not (math.isfinite(v) and v > 0) or (name != "altitude_tolerance_m" and v > 180):
+                raise ValueError(f"{option}: must be > 0" + ("" if name == "altitude_tolerance_m" else
+                                 " and <= 180 deg") + f", got {v!r}")  # fmt: skip
+
+    @property
+    def criterion(self) -> str:
+        return criterion(self.attitude_tolerance_deg, self.yaw_tolerance_deg, self.altitude_tolerance_m)
 
 
 def _sgn(a: float) -> float:
     return -1.0 if a < 0 else 1.0
 
 
+def total_tilt_deg(roll_deg: float, pitch_deg: float) -> float:
+    """The angle between the body's z axis and the vertical, deg: ``arccos(cos roll cos pitch)``."""
+    if pitch_deg == 0.0:
+        return abs(roll_deg)  # exactly, not through arccos's rounding
+    if roll_deg == 0.0:
+        return abs(pitch_deg)
+    c = math.cos(math.radians(roll_deg)) * math.cos(math.radians(pitch_deg))
+    return round(math.degrees(math.acos(max(-1.0, min(1.0, c)))), 9)
+
+
+def tilt_components_deg(tilt_deg: float) -> float:
+    """The equal roll and pitch, deg, whose total tilt is ``tilt_deg`` (within [0, 90]): ``arccos(sqrt(cos A))``."""
+    return math.degrees(math.acos(math.sqrt(max(0.0, math.cos(math.radians(tilt_deg))))))
+
+
 def _tilt(p: dict) -> float:
-    return max(abs(p["roll0_deg"]), abs(p["pitch0_deg"]))
+    if "tilt0_deg" in p:
+        return p["tilt0_deg"]
+    return total_tilt_deg(p["roll0_deg"], p["pitch0_deg"])
+
+
+def _start(p: dict) -> str:
+    return p.get("estimator_start", "truth")
 
 
 class RoaStudy(Study):
@@ -117,26 +179,46 @@ class RoaStudy(Study):
             return [(x, 0.0) for x in a]
         if self.p.axis == "pitch":
             return [(0.0, x) for x in a]
+        if self.p.axis == "tilt":
+            return [(tilt_components_deg(x), tilt_components_deg(x)) for x in a]
         return [(r, q) for q in a for r in a]
 
-    def case(self, controller: str, roll: float, pitch: float, rate: float, repeat: int) -> FlightCase:
+    def case(self, controller: str, roll: float, pitch: float, rate: float, repeat: int,
+             estimator_start: str = "truth") -> FlightCase:  # fmt: skip
         p = self.p
         ctrl, est = flight_controller(controller, p.estimator)
-        prate = rate * _sgn(roll) if p.axis in ("roll", "roll+pitch") else 0.0
-        qrate = rate * _sgn(pitch) if p.axis in ("pitch", "roll+pitch") else 0.0
+        if p.axis == "tilt":
+            prate = qrate = rate / math.sqrt(2.0)
+        else:
+            prate = rate * _sgn(roll) if p.axis in ("roll", "roll+pitch") else 0.0
+            qrate = rate * _sgn(pitch) if p.axis in ("pitch", "roll+pitch") else 0.0
         return FlightCase(controller=ctrl, estimator=est, roll0_deg=roll, pitch0_deg=pitch,
                           rates0_rad_s=(prate, qrate, 0.0), alt0_m=p.alt0_m, duration_s=p.duration_s,
                           control_rate_hz=p.control_rate_hz, plant_rate_hz=p.plant_rate_hz,
-                          seed=trial_seed(p.seed, repeat))  # fmt: skip
+                          seed=trial_seed(p.seed, repeat), estimator_start=estimator_start,
+                          attitude_tolerance_deg=p.attitude_tolerance_deg, yaw_tolerance_deg=p.yaw_tolerance_deg,
+                          altitude_tolerance_m=p.altitude_tolerance_m)  # fmt: skip
+
+    def starts(self, controller: str) -> tuple[str, ...]:
+        """The estimator starts ``controller`` flies: all of them on an estimate, only ``truth`` on the true state."""
+        if flight_controller(controller, self.p.estimator)[1].strip().lower() == "truth":
+            return ("truth",)
+        return self.p.estimator_starts
 
     def cases(self):
+        tilts = self.p.angles_deg if self.p.axis == "tilt" else None
         for c in self.p.controllers:
-            for rate in self.p.rates_rad_s:
-                for roll, pitch in self.grid():
-                    for r in range(self.p.trials_per_point):
-                        point = {"controller": c, "rate_rad_s": rate, "roll0_deg": roll, "pitch0_deg": pitch,
-                                 "repeat": r}  # fmt: skip
-                        yield point, self.case(c, roll, pitch, rate, r)
+            for start in self.starts(c):
+                for rate in self.p.rates_rad_s:
+                    for i, (roll, pitch) in enumerate(self.grid()):
+                        for r in range(self.p.trials_per_point):
+                            point = {"controller": c, "rate_rad_s": rate, "roll0_deg": roll, "pitch0_deg": pitch,
+                                     "repeat": r}  # fmt: skip
+                            if tilts is not None:
+                                point["tilt0_deg"] = tilts[i]
+                            if start != "truth":  # truth is left out: the trial ids of earlier stores hold
+                                point["estimator_start"] = start
+                            yield point, self.case(c, roll, pitch, rate, r, start)
 
     # ------------------------------------------------------------ summary
     def summarise(self, plan: list[Trial], results: dict) -> dict:
@@ -144,9 +226,10 @@ class RoaStudy(Study):
         for t in plan:
             if t.trial_id in results:
                 c = t.coords
-                groups.setdefault((c["controller"], c["rate_rad_s"]), []).append((t, results[t.trial_id]))
+                key = (c["controller"], _start(c), c["rate_rad_s"])
+                groups.setdefault(key, []).append((t, results[t.trial_id]))
         rows = []
-        for (controller, rate), items in groups.items():
+        for (controller, start, rate), items in groups.items():
             levels = sorted({_tilt(t.coords) for t, _ in items})
             curve = []
             limit, first_failure, all_ok = None, None, True
@@ -172,6 +255,7 @@ class RoaStudy(Study):
             rows.append({
                 "controller": controller,
                 "estimator": flight_controller(controller, self.p.estimator)[1],
+                "estimator_start": start,
                 "rate_rad_s": rate,
                 "largest_recovered_deg": limit,
                 "first_failure_deg": first_failure,
@@ -180,36 +264,57 @@ class RoaStudy(Study):
                 "trials": len(items),
                 "curve": curve,
             })  # fmt: skip
-        return {"study": "roa", "axis": self.p.axis, "criterion": CRITERION,
+        return {"study": "roa", "axis": self.p.axis, "criterion": self.p.criterion,
+                "tolerances": {"attitude_deg": self.p.attitude_tolerance_deg, "yaw_deg": self.p.yaw_tolerance_deg,
+                               "altitude_m": self.p.altitude_tolerance_m},
                 "limit_definition": self._limit_definition(), "limits": rows}  # fmt: skip
 
     def _limit_definition(self) -> str:
-        if self.p.axis == "roll+pitch":
-            return "largest A such that every trial with max(|roll0|, |pitch0|) <= A recovered"
+        if self.p.axis in ("roll+pitch", "tilt"):
+            return ("largest A such that every trial with a total tilt arccos(cos roll0 cos pitch0) <= A "
+                    "recovered")  # fmt: skip
         return f"largest A such that every trial with |{self.p.axis}0| <= A recovered"
 
     # ------------------------------------------------------------ report
     def title(self) -> str:
-        return f"quad-study roa: recovery from initial {self.p.axis}"
+        return f"quad-study roa: recovery from initial {self._axis_words()}"
+
+    def _axis_words(self) -> str:
+        return {"tilt": "total tilt (roll = pitch)", "roll+pitch": "roll and pitch"}.get(self.p.axis, self.p.axis)
+
+    def _angle_label(self) -> str:
+        return "initial total tilt (deg)" if self.p.axis in ("tilt", "roll+pitch") else f"initial {self.p.axis} (deg)"
+
+    def _label(self, r: dict, rates: bool = True) -> str:
+        """A limits row's name: controller (estimator[, start])[, rate]."""
+        text = f"{r['controller'].upper()} ({r['estimator']}"
+        if len(self.p.estimator_starts) > 1 or r["estimator_start"] != "truth":
+            text += f", start {r['estimator_start']}"
+        text += ")"
+        if rates and len(self.p.rates_rad_s) > 1:
+            text += f", {r['rate_rad_s']:g} rad/s"
+        return text
 
     def intro(self) -> str:
         p = self.p
         reps = f"{p.trials_per_point} trial{'s' if p.trials_per_point > 1 else ''} per point (seeds differ)"
         return (f"Vehicle `{self.vehicle.name}`, {p.control_rate_hz:g} Hz control, {p.plant_rate_hz:g} Hz plant, "
                 f"{p.duration_s:g} s flights from {p.alt0_m:g} m, estimator `{p.estimator}` for LQG, SDRE and SE3 "
-                f"(LQR: the true state), {reps}. Criterion: {CRITERION}. Largest recovered: "
-                f"{self._limit_definition()}.")  # fmt: skip
+                f"(LQR: the true state), estimators starting from "
+                f"{', '.join(f'`{s}`' for s in p.estimator_starts)} (`truth`: the true state), {reps}. "
+                f"Criterion: {p.criterion}. Largest recovered: {self._limit_definition()}.")  # fmt: skip
 
     def sections(self, plan: list[Trial], results: dict, summary: dict, out_dir: Path) -> list[str]:
         rows = summary["limits"]
+        what = "tilt" if self.p.axis in ("tilt", "roll+pitch") else self.p.axis
         out = ["## Recovery limits", "",
                report.md_table(
-                   ["controller", "estimator", "initial rate (rad/s)", "largest recovered (deg)",
-                    "first failure (deg)", "settle time at the limit, max (s)", "worst altitude loss to the limit (m)",
-                    "trials"],
-                   [[r["controller"].upper(), r["estimator"], r["rate_rad_s"], r["largest_recovered_deg"],
-                     r["first_failure_deg"], r["settle_time_s_at_limit_max"], r["worst_altitude_loss_m_to_limit"],
-                     r["trials"]] for r in rows])]  # fmt: skip
+                   ["controller", "estimator", "estimator start", "initial rate (rad/s)",
+                    f"largest recovered {what} (deg)", "first failure (deg)", "settle time at the limit, max (s)",
+                    "worst altitude loss to the limit (m)", "trials"],
+                   [[r["controller"].upper(), r["estimator"], r["estimator_start"], r["rate_rad_s"],
+                     r["largest_recovered_deg"], r["first_failure_deg"], r["settle_time_s_at_limit_max"],
+                     r["worst_altitude_loss_m_to_limit"], r["trials"]] for r in rows])]  # fmt: skip
         self._plot_success(rows, out_dir / "success_vs_angle.png")
         out += ["## Success rate against the initial angle", "", "![success rate](success_vs_angle.png)", ""]
         levels = sorted({e["angle_deg"] for r in rows for e in r["curve"]})
@@ -223,22 +328,31 @@ class RoaStudy(Study):
                     cells.append("—" if e is None else format_share(e["recovered"], e["trials"]))
                 table.append(cells)
             out += [f"Recovered trials, initial rate {rate:g} rad/s (share and its 95 % Wilson interval):", "",
-                    report.md_table(["angle (deg)", *(r["controller"].upper() for r in these)], table)]  # fmt: skip
+                    report.md_table([self._angle_label().removeprefix("initial "),
+                                     *(self._label(r, rates=False) for r in these)], table)]  # fmt: skip
+        if len(self.p.rates_rad_s) > 1 and self.p.axis != "roll+pitch":
+            self._plot_phase(plan, results, out_dir / "phase_portrait.png")
+            out += ["## Phase portrait", "",
+                    f"Every start in the {self._angle_label().removeprefix('initial ')} × initial rate plane: "
+                    "recovered (green circle) or not (red cross), repeats side by side; a positive rate turns the "
+                    "vehicle further away from level.", "", "![phase portrait](phase_portrait.png)", ""]  # fmt: skip
         if self.p.axis == "roll+pitch":
             self._plot_map(plan, results, out_dir / "roa_map.png")
-            out += ["## Roll × pitch map", "", "Success rate per (roll, pitch) start, first initial rate.", "",
-                    "![roll-pitch map](roa_map.png)", ""]  # fmt: skip
+            out += ["## Roll × pitch map", "",
+                    "Success rate per (roll, pitch) start, first initial rate and estimator start; the dashed "
+                    "circles are lines of equal total tilt.", "", "![roll-pitch map](roa_map.png)", ""]  # fmt: skip
         consistency = self._plot_trajectories(plan, results, rows, out_dir / "recovery_trajectory.png")
         out += ["## A recovery", "",
                 "Repeat 0 at each controller's largest recovered angle (solid) and at its first failure (dashed), "
                 "flown again here with its trace: " + consistency, "",
                 "![recovery trajectories](recovery_trajectory.png)", ""]  # fmt: skip
-        detail = [[r["controller"].upper(), r["rate_rad_s"], e["angle_deg"], e["trials"],
+        detail = [[r["controller"].upper(), r["estimator_start"], r["rate_rad_s"], e["angle_deg"], e["trials"],
                    format_share(e["recovered"], e["trials"]),
                    e["settle_time_s_median"], e["settle_time_s_max"], e["worst_altitude_loss_m"], e["fallbacks"]]
                   for r in rows for e in r["curve"]]  # fmt: skip
         out += ["## Per angle", "",
-                report.md_table(["controller", "initial rate (rad/s)", "angle (deg)", "trials", "recovered [95 % CI]",
+                report.md_table(["controller", "estimator start", "initial rate (rad/s)",
+                                 self._angle_label().removeprefix("initial "), "trials", "recovered [95 % CI]",
                                  "settle median (s)", "settle max (s)", "worst altitude loss, recovered (m)",
                                  "SDRE fallbacks"], detail)]  # fmt: skip
         errors = [(t, results[t.trial_id]) for t in plan if "error" in results.get(t.trial_id, {})]
@@ -255,11 +369,8 @@ class RoaStudy(Study):
             xs = [e["angle_deg"] for e in r["curve"]]
             ys = [100 * e["success_rate"] for e in r["curve"]]
             err = report.share_error_bars(r["curve"])
-            label = f"{r['controller'].upper()} ({r['estimator']})"
-            if len({x["rate_rad_s"] for x in rows}) > 1:
-                label += f", {r['rate_rad_s']:g} rad/s"
-            ax.errorbar(xs, ys, yerr=err, marker="o", capsize=3, label=label)
-        ax.set_xlabel("initial tilt (deg)" if self.p.axis == "roll+pitch" else f"initial {self.p.axis} (deg)")
+            ax.errorbar(xs, ys, yerr=err, marker="o", capsize=3, label=self._label(r))
+        ax.set_xlabel(self._angle_label())
         ax.set_ylabel("trials recovered (%), 95 % Wilson interval")
         ax.set_ylim(-5, 105)
         ax.grid(True, alpha=0.3)
@@ -267,9 +378,42 @@ class RoaStudy(Study):
         ax.set_title("Recovery against the initial angle")
         report.save_figure(plt, fig, path)
 
+    def _plot_phase(self, plan, results, path: Path) -> None:
+        """Initial angle × initial rate, one panel per controller and estimator start: recovered or not."""
+        plt = report.figure()
+        panels = list(dict.fromkeys((t.coords["controller"], _start(t.coords)) for t in plan))
+        n = len(panels)
+        fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False, sharey=True)
+        reps = self.p.trials_per_point
+        steps = sorted(set(self.p.angles_deg))
+        width = 0.6 * (min(np.diff(steps)) if len(steps) > 1 else 1.0)
+        for ax, (c, start) in zip(axes[0], panels, strict=True):
+            for ok, marker, color, name in ((True, "o", "tab:green", "recovered"), (False, "x", "tab:red", "failed")):
+                xs, ys = [], []
+                for t in plan:
+                    co = t.coords
+                    r = results.get(t.trial_id)
+                    if r is None or co["controller"] != c or _start(co) != start or bool(r["recovered"]) != ok:
+                        continue
+                    angle = co["tilt0_deg"] if "tilt0_deg" in co else (co["pitch0_deg"] if self.p.axis == "pitch"
+                                                                       else co["roll0_deg"])  # fmt: skip
+                    offset = (co["repeat"] + 0.5) / reps - 0.5 if reps > 1 else 0.0
+                    xs.append(angle + width * offset)
+                    ys.append(co["rate_rad_s"])
+                ax.scatter(xs, ys, marker=marker, color=color, s=22, label=name)
+            title = c.upper() + ("" if start == "truth" and len(self.p.estimator_starts) == 1 else f", {start}")
+            ax.set_title(title, fontsize=9)
+            ax.set_xlabel(self._angle_label())
+            ax.axhline(0.0, color="k", lw=0.5)
+            ax.grid(True, alpha=0.3)
+        rate_name = {"roll": "roll rate p", "pitch": "pitch rate q", "tilt": "tilt rate"}[self.p.axis]
+        axes[0][0].set_ylabel(f"initial {rate_name}, away from level (rad/s)")
+        axes[0][0].legend(fontsize=8, loc="best")
+        report.save_figure(plt, fig, path)
+
     def _plot_map(self, plan, results, path: Path) -> None:
         plt = report.figure()
-        rate0 = self.p.rates_rad_s[0]
+        rate0, start0 = self.p.rates_rad_s[0], self.p.estimator_starts[0]
         angles = sorted(set(self.p.angles_deg))
         n = len(self.p.controllers)
         fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False)
@@ -279,7 +423,7 @@ class RoaStudy(Study):
             for t in plan:
                 co = t.coords
                 r = results.get(t.trial_id)
-                if r is None or co["controller"] != c or co["rate_rad_s"] != rate0:
+                if r is None or co["controller"] != c or co["rate_rad_s"] != rate0 or _start(co) != start0:
                     continue
                 i, j = angles.index(co["pitch0_deg"]), angles.index(co["roll0_deg"])
                 grid[i, j] = (0.0 if np.isnan(grid[i, j]) else grid[i, j]) + float(r["recovered"])
@@ -289,6 +433,11 @@ class RoaStudy(Study):
             step = (angles[1] - angles[0]) if len(angles) > 1 else 1.0
             extent = (angles[0] - step / 2, angles[-1] + step / 2, angles[0] - step / 2, angles[-1] + step / 2)
             im = ax.imshow(rate, origin="lower", extent=extent, vmin=0, vmax=100, cmap="RdYlGn", aspect="auto")
+            rr, pp = np.meshgrid(np.linspace(extent[0], extent[1], 121), np.linspace(extent[2], extent[3], 121))
+            tilt = np.degrees(np.arccos(np.clip(np.cos(np.radians(rr)) * np.cos(np.radians(pp)), -1, 1)))
+            cs = ax.contour(rr, pp, tilt, levels=[15, 30, 45, 60, 75, 90], colors="k", linewidths=0.6,
+                            linestyles="dashed")  # fmt: skip
+            ax.clabel(cs, fmt="%g°", fontsize=7)
             ax.set_title(c.upper())
             ax.set_xlabel("initial roll (deg)")
             ax.set_ylabel("initial pitch (deg)")
@@ -301,12 +450,12 @@ class RoaStudy(Study):
         fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
         checked, mismatched = 0, []
         rate0 = self.p.rates_rad_s[0]
-        for i, r in enumerate(x for x in rows if x["rate_rad_s"] == rate0):
+        for i, r in enumerate(x for x in rows if x["rate_rad_s"] == rate0 and x["estimator_start"] == "truth"):
             color = f"C{i}"
             for level, style in ((r["largest_recovered_deg"], "-"), (r["first_failure_deg"], "--")):
                 if level is None:
                     continue
-                t = self._representative(plan, r["controller"], rate0, level)
+                t = self._representative(plan, r["controller"], rate0, level, r["estimator_start"])
                 if t is None:
                     continue
                 res, trace = fly_traced(t.case, self.vehicle)
@@ -314,12 +463,12 @@ class RoaStudy(Study):
                 if res.recovered != results[t.trial_id]["recovered"]:
                     mismatched.append(t.trial_id)
                 tt = trace.time_s - trace.time_s[0]
-                tilt = np.degrees(np.maximum(np.abs(trace.true_x[:, 6]), np.abs(trace.true_x[:, 7])))
+                tilt = np.degrees(np.arccos(np.clip(np.cos(trace.true_x[:, 6]) * np.cos(trace.true_x[:, 7]), -1, 1)))
                 label = (f"{r['controller'].upper()} from {t.coords['roll0_deg']:g}/{t.coords['pitch0_deg']:g} deg "
                          f"({'recovered' if res.recovered else 'not recovered'})")  # fmt: skip
                 a1.plot(tt, tilt, style, color=color, label=label)
                 a2.plot(tt, trace.true_x[:, 2], style, color=color)
-        report.finish_recovery_axes(a1, a2, self.p.alt0_m, "true tilt max(|roll|, |pitch|) (deg)")
+        report.finish_recovery_axes(a1, a2, self.p.alt0_m, "true total tilt (deg)")
         report.save_figure(plt, fig, path)
         if mismatched:
             return (
@@ -327,12 +476,13 @@ class RoaStudy(Study):
             )
         return f"all {checked} agree with the sweep's verdicts."
 
-    def _representative(self, plan, controller, rate, level) -> Trial | None:
+    def _representative(self, plan, controller, rate, level, start="truth") -> Trial | None:
         """Repeat 0 at ``level``: the diagonal point on the map, the positive angle in one dimension."""
         best = None
         for t in plan:
             c = t.coords
-            if c["controller"] != controller or c["rate_rad_s"] != rate or c["repeat"] != 0 or _tilt(c) != level:
+            if (c["controller"] != controller or c["rate_rad_s"] != rate or c["repeat"] != 0 or _tilt(c) != level
+                    or _start(c) != start):  # fmt: skip
                 continue
             score = (c["roll0_deg"] == c["pitch0_deg"], c["roll0_deg"] + c["pitch0_deg"] >= 0)
             if best is None or score > best[0]:
@@ -340,10 +490,10 @@ class RoaStudy(Study):
         return None if best is None else best[1]
 
     def text(self, summary: dict) -> str:
-        lines = [f"largest recovered initial {self.p.axis} ({summary['limit_definition']}):"]
+        lines = [f"largest recovered initial {self._axis_words()} ({summary['limit_definition']}):"]
         for r in summary["limits"]:
             lim = r["largest_recovered_deg"]
-            lines.append(f"  {r['controller'].upper():5s} ({r['estimator']}), initial rate {r['rate_rad_s']:g} rad/s: "
+            lines.append(f"  {self._label(r, rates=False)}, initial rate {r['rate_rad_s']:g} rad/s: "
                          f"{'none' if lim is None else f'{lim:g} deg'}"
                          + (f", first failure {r['first_failure_deg']:g} deg" if r["first_failure_deg"] is not None
                             else ", no failure in the grid"))  # fmt: skip
@@ -356,4 +506,6 @@ class RoaStudy(Study):
                 "--rates", ",".join(f"{r:g}" for r in p.rates_rad_s),
                 "--trials-per-point", str(p.trials_per_point), "--seed", str(p.seed), "--estimator", p.estimator,
                 "--duration", f"{p.duration_s:g}", "--alt0", f"{p.alt0_m:g}", "--rate", f"{p.control_rate_hz:g}",
-                "--plant-rate", f"{p.plant_rate_hz:g}"]  # fmt: skip
+                "--plant-rate", f"{p.plant_rate_hz:g}", "--estimator-start", ",".join(p.estimator_starts),
+                "--tolerance-deg", f"{p.attitude_tolerance_deg:g}", "--yaw-tolerance-deg", f"{p.yaw_tolerance_deg:g}",
+                "--altitude-tolerance-m", f"{p.altitude_tolerance_m:g}"]  # fmt: skip

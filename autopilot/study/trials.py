@@ -105,12 +105,21 @@ class Trial:
         return dict(self.point)
 
 
+#: FlightCase fields added after stores existed: left out of the id at their defaults, so old stores still resume.
+_LATER_FIELDS = {"estimator_start": "truth", "attitude_tolerance_deg": 2.0, "yaw_tolerance_deg": 5.0,
+                 "altitude_tolerance_m": 0.1}  # fmt: skip
+
+
+def _case_key(case: FlightCase) -> dict:
+    return {k: v for k, v in asdict(case).items() if not (k in _LATER_FIELDS and v == _LATER_FIELDS[k])}
+
+
 def make_trial(study: str, index: int, point: dict, case: FlightCase, vehicle_fp: str, record: str = "summary",
                trace_every_s: float = 0.0) -> Trial:  # fmt: skip
     """A :class:`Trial` with its id: the hash of (study, point, case, record, trace interval, vehicle)."""
     if record not in RECORDS:
         raise ValueError(f"record: must be one of {RECORDS}, got {record!r}")
-    key = json.dumps({"study": study, "point": point, "case": asdict(case), "record": record,
+    key = json.dumps({"study": study, "point": point, "case": _case_key(case), "record": record,
                       "trace_every_s": trace_every_s, "vehicle": vehicle_fp}, sort_keys=True)  # fmt: skip
     trial_id = hashlib.sha256(key.encode()).hexdigest()[:20]
     return Trial(trial_id, study, index, tuple(point.items()), case, record, float(trace_every_s))

@@ -1,0 +1,122 @@
+"""Where the onboard estimation starts a headless flight: on the true state, or off it by stated errors.
+
+A flight of ``quad-sim fly`` starts in the air as a toss left the vehicle.
+``truth`` (the default) hands both estimation layers the true state: the
+IMU's built-in attitude fusion (Mahony, part of the sensor) with the gyro
+bias it would have learnt after minutes of running, and the Kalman filter.
+A real vehicle after a toss is not so lucky: its attitude reference lags
+the toss, its height and climb rate are off, and a vehicle switched on just
+now has not learnt its gyro bias.  ``error:KEY=VALUE[:KEY=VALUE...]`` starts
+both layers at the true state *plus* these offsets (signed, in the units
+their names give):
+
+``roll_deg``, ``pitch_deg``, ``yaw_deg``
+    The attitude both layers start from (the fusion's quaternion and the
+    filter's Euler angles) is the true one plus these.  The fusion then
+    converges at its own gains, as a real AHRS does; the filter follows
+    the fusion's readings.
+``alt_m``, ``vz_m_s``
+    The filter's height and vertical velocity (z up).
+``gyro_bias``
+    ``learnt`` (default) or ``unlearnt``: the fusion's integral term starts
+    at zero instead of the gyro's turn-on bias (a vehicle tossed right
+    after power-up without a gyro calibration).
+
+The spec is written out canonically by :meth:`EstimatorStart.spec` (keys in
+the order above, zero offsets left out), so equal starts have equal specs.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import numpy as np
+
+__all__ = ["EstimatorStart", "TRUTH", "parse_estimator_start"]
+
+_OFFSETS = ("roll_deg", "pitch_deg", "yaw_deg", "alt_m", "vz_m_s")
+_BIAS = ("learnt", "unlearnt")
+
+
+@dataclass(frozen=True)
+class EstimatorStart:
+    """Offsets of the estimators' starting point from the true state (see the module's docstring)."""
+
+    roll_deg: float = 0.0
+    pitch_deg: float = 0.0
+    yaw_deg: float = 0.0
+    alt_m: float = 0.0
+    vz_m_s: float = 0.0
+    gyro_bias: str = "learnt"
+
+    def __post_init__(self):
+        for name in _OFFSETS:
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ValueError(f"estimator_start: {name} must be a finite number, got {v!r}")
+            object.__setattr__(self, name, float(v) + 0.0)
+        for name in ("roll_deg", "pitch_deg", "yaw_deg"):
+            if abs(getattr(self, name)) > 180.0:
+                raise ValueError(f"estimator_start: {name} must lie within [-180, 180] deg, got {getattr(self, name)}")
+        if self.gyro_bias not in _BIAS:
+            raise ValueError(f"estimator_start: gyro_bias must be learnt or unlearnt, got {self.gyro_bias!r}")
+
+    @property
+    def is_truth(self) -> bool:
+        return self == TRUTH
+
+    def spec(self) -> str:
+        """``truth`` or ``error:KEY=VALUE:...`` (canonical: the keys in order, defaults left out)."""
+        if self.is_truth:
+            return "truth"
+        items = [f"{n}={getattr(self, n):g}" for n in _OFFSETS if getattr(self, n) != 0.0]
+        if self.gyro_bias != "learnt":
+            items.append(f"gyro_bias={self.gyro_bias}")
+        return "error:" + ":".join(items)
+
+    def estimate(self, true_x: np.ndarray) -> np.ndarray:
+        """The filter's initial 12-state: ``true_x`` (Euler state, z up) with the offsets added."""
+        x = np.array(true_x, dtype=float)
+        x[2] += self.alt_m
+        x[5] += self.vz_m_s
+        x[6:9] += np.radians([self.roll_deg, self.pitch_deg, self.yaw_deg])
+        return x
+
+
+TRUTH = EstimatorStart()
+
+
+def parse_estimator_start(text: str) -> EstimatorStart:
+    """``truth`` or ``error:KEY=VALUE[:KEY=VALUE...]`` as an :class:`EstimatorStart`.
+
+    Raises ValueError starting ``estimator_start:`` and naming the bad item.
+    """
+    if isinstance(text, EstimatorStart):
+        return text
+    if not isinstance(text, str):
+        raise ValueError(f"estimator_start: must be truth or error:KEY=VALUE:..., got {text!r}")
+    s = text.strip().lower()
+    if s == "truth":
+        return TRUTH
+    if not s.startswith("error:") or s == "error:":
+        raise ValueError(f"estimator_start: must be truth or error:KEY=VALUE[:KEY=VALUE...], got {text!r}")
+    names = {f.name for f in fields(EstimatorStart)}
+    values: dict = {}
+    for item in s.removeprefix("error:").split(":"):
+        key, eq, value = item.partition("=")
+        key, value = key.strip(), value.strip()
+        if not eq or not value:
+            raise ValueError(f"estimator_start: expected KEY=VALUE, got {item!r}")
+        if key not in names:
+            raise ValueError(f"estimator_start: unknown key {key!r} (choose from {', '.join(sorted(names))})")
+        if key in values:
+            raise ValueError(f"estimator_start: {key} given twice")
+        if key == "gyro_bias":
+            values[key] = value
+            continue
+        try:
+            values[key] = float(value)
+        except ValueError:
+            raise ValueError(f"estimator_start: {key} is not a number: {value!r}") from None
+    return EstimatorStart(**values)
