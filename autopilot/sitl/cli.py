@@ -84,6 +84,15 @@ def _rates(text: str) -> tuple[float, float, float]:
     return tuple(finite_float(p) for p in parts)
 
 
+def _estimator_start(text: str) -> str:
+    from autopilot.sitl.estimator_start import parse_estimator_start
+
+    try:
+        return parse_estimator_start(text).spec()
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err).removeprefix("estimator_start: ")) from None
+
+
 def _estimator(text: str) -> str:
     from autopilot.estimation.options import estimator_argument
 
@@ -92,7 +101,8 @@ def _estimator(text: str) -> str:
 
 _FLY_OPTIONS = {"roll0_deg": "--roll0", "pitch0_deg": "--pitch0", "yaw0_deg": "--yaw0", "rates0_rad_s": "--rates0",
                 "alt0_m": "--alt0", "duration_s": "--duration", "control_rate_hz": "--rate",
-                "plant_rate_hz": "--plant-rate", "toss_rate_per_s": "--tosses", "wind_m_s": "--wind"}  # fmt: skip
+                "plant_rate_hz": "--plant-rate", "toss_rate_per_s": "--tosses", "wind_m_s": "--wind",
+                "estimator_start": "--estimator-start", "attitude_tolerance_deg": "--tolerance-deg"}  # fmt: skip
 
 
 def cmd_fly(args) -> int:
@@ -104,7 +114,8 @@ def cmd_fly(args) -> int:
             controller=args.controller, estimator=args.estimator, roll0_deg=args.roll0, pitch0_deg=args.pitch0,
             yaw0_deg=args.yaw0, rates0_rad_s=args.rates0, alt0_m=args.alt0, duration_s=args.duration,
             control_rate_hz=args.rate, plant_rate_hz=args.plant_rate, position_sensor=args.position_sensor,
-            toss_rate_per_s=args.tosses, wind_m_s=args.wind, seed=args.seed,
+            toss_rate_per_s=args.tosses, wind_m_s=args.wind, seed=args.seed, estimator_start=args.estimator_start,
+            attitude_tolerance_deg=args.tolerance_deg,
         )  # fmt: skip
     except ValueError as err:
         raise CliError(option_message(str(err), _FLY_OPTIONS)) from None
@@ -166,6 +177,12 @@ def build_quad_sim_parser() -> argparse.ArgumentParser:
                           "kalman = default (every addition on), ekf = default+thrust_projection, or a preset with "
                           "switches on/off, e.g. paper+gate, default-gate-dz (see README, 'Estimator switches'); "
                           "default: kalman for lqg and lqg-tc, truth for lqr, lqr-tc, sdre and se3")  # fmt: skip
+    fly.add_argument("--estimator-start", type=_estimator_start, default="truth", metavar="SPEC",
+                     help="where the estimators (the IMU's fusion and the Kalman filter) start: truth (default) or "
+                          "error:KEY=VALUE[:KEY=VALUE...], keys roll_deg, pitch_deg, yaw_deg, alt_m, vz_m_s "
+                          "(offsets added to the true state) and gyro_bias=unlearnt")  # fmt: skip
+    fly.add_argument("--tolerance-deg", type=positive_float, default=2.0, metavar="DEG",
+                     help="the recovery criterion's roll and pitch tolerance, deg (default 2)")  # fmt: skip
     fly.add_argument("--roll0", type=finite_float, default=0.0, metavar="DEG", help="initial roll, deg")
     fly.add_argument("--pitch0", type=finite_float, default=0.0, metavar="DEG", help="initial pitch, deg")
     fly.add_argument("--yaw0", type=finite_float, default=0.0, metavar="DEG", help="initial yaw, deg")

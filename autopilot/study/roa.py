@@ -285,6 +285,11 @@ class RoaStudy(Study):
     def _angle_label(self) -> str:
         return "initial total tilt (deg)" if self.p.axis in ("tilt", "roll+pitch") else f"initial {self.p.axis} (deg)"
 
+    def _column(self, r: dict) -> str:
+        """A limits row's column header: the controller, and its estimator start when several are swept."""
+        several = len(self.p.estimator_starts) > 1 or r["estimator_start"] != "truth"
+        return r["controller"].upper() + (f", from {r['estimator_start']}" if several else "")
+
     def _label(self, r: dict, rates: bool = True) -> str:
         """A limits row's name: controller (estimator[, start])[, rate]."""
         text = f"{r['controller'].upper()} ({r['estimator']}"
@@ -329,7 +334,7 @@ class RoaStudy(Study):
                 table.append(cells)
             out += [f"Recovered trials, initial rate {rate:g} rad/s (share and its 95 % Wilson interval):", "",
                     report.md_table([self._angle_label().removeprefix("initial "),
-                                     *(self._label(r, rates=False) for r in these)], table)]  # fmt: skip
+                                     *(self._column(r) for r in these)], table)]  # fmt: skip
         if len(self.p.rates_rad_s) > 1 and self.p.axis != "roll+pitch":
             self._plot_phase(plan, results, out_dir / "phase_portrait.png")
             out += ["## Phase portrait", "",

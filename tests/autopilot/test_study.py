@@ -210,9 +210,10 @@ def test_the_roa_map_report(tmp_path, capsys):
                                 "--trials-per-point", "1", "--duration", "2", "--out", str(out)], capsys)  # fmt: skip
     assert code == 0 and summary["run"]["trials"] == 8
     report = (out / "report.md").read_text()
-    assert "| controller | estimator | initial rate (rad/s) | largest recovered (deg) |" in report
-    assert "| LQG | kalman | 0 |" in report and "| LQR | truth | 0 |" in report
-    assert "| angle (deg) | LQG | LQR |" in report and "## Roll × pitch map" in report
+    assert ("| controller | estimator | estimator start | initial rate (rad/s) | largest recovered tilt (deg) |"
+            in report)  # fmt: skip
+    assert "| LQG | kalman | truth | 0 |" in report and "| LQR | truth | truth | 0 |" in report
+    assert "| total tilt (deg) | LQG | LQR |" in report and "## Roll × pitch map" in report
     for png in ("success_vs_angle.png", "roa_map.png", "recovery_trajectory.png"):
         _png(out / png)
     assert "agree with the sweep's verdicts" in report
