@@ -50,6 +50,9 @@ def _cases():
     for sub in ("fly", "trim"):
         add("quad-sim", [sub, "--vehicle", "{}"], "vehicle", ["no-such-vehicle", "{ro}", "{missing}/v.toml", "{file}"])
     add("quad-sim", ["fly", "--log", "{}"], "--log", ["{missing}/log.csv", "{dir}", "{ro}/log.csv", ""])
+    add("quad-sim", ["fly", "--estimator-start", "{}"], "--estimator-start",
+        ["", "guess", "error:", "error:roll=1", "error:roll_deg=x", "error:roll_deg=nan", "error:gyro_bias=no"])
+    add("quad-sim", ["fly", "--tolerance-deg", "{}"], "--tolerance-deg")
     # quad-autopilot
     for opt in ("--rate", "--plant-rate", "--duration"):
         add("quad-autopilot", [opt, "{}", *AP_QUICK], opt)
@@ -93,6 +96,13 @@ def _cases():
     add("quad-study", ["roa", "--angles", "{}"], "--angles", ["nan", "0:90:0", "90:0:5", "a:b:c", "0:1e9:1e-3", "1,,2"])
     add("quad-study", ["roa", "--rates", "{}"], "--rates", ["inf", "x"])
     add("quad-study", ["roa", "--axis", "{}"], "--axis", ["yaw"])
+    for study in ("roa", "ablate"):
+        add("quad-study", [study, "--estimator-start", "{}"], "--estimator-start",
+            ["guess", "error:roll=1", "truth,,truth", "error:alt_m=inf"])
+        for opt in ("--tolerance-deg", "--yaw-tolerance-deg", "--altitude-tolerance-m"):
+            add("quad-study", [study, opt, "{}"], opt)
+        add("quad-study", [study, "--tolerance-deg", "{}"], "--tolerance-deg", ["181"])
+    add("quad-study", ["roa", "--axis", "tilt", "--angles", "{}"], "--angles", ["0,95", "-10"])
     add("quad-study", ["toss", "--scales", "{}"], "--scales", ["-2:4:1", "nan", "x"])
     add("quad-study", ["toss", "--tosses-per-trial", "{}"], "--tosses-per-trial", ["0", "abc"])
     add("quad-study", ["drift", "--trials", "{}"], "--trials", ["0", "abc"])
