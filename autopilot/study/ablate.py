@@ -122,13 +122,17 @@ class AblateStudy(Study):
             for r in roa.summarise(mine, results)["limits"]:
                 rows.append({"estimator": spec, "switches_on": list(options.on()), **{k: v for k, v in r.items()
                              if k not in ("estimator", "rate_rad_s")}})  # fmt: skip
-        first = next(iter(self._roa.values()))
+        first = self._first()
         return {"study": "ablate", "axis": self.p.axis, "criterion": first.p.criterion,
-                "limit_definition": next(iter(self._roa.values()))._limit_definition(), "switches": list(SWITCHES),
+                "limit_definition": self._first()._limit_definition(), "switches": list(SWITCHES),
                 "variants": rows}  # fmt: skip
 
     def title(self) -> str:
-        return f"quad-study ablate: recovery from initial {next(iter(self._roa.values()))._axis_words()} per estimator variant"
+        return f"quad-study ablate: recovery from initial {self._first()._axis_words()} per estimator variant"
+
+    def _first(self) -> RoaStudy:
+        """The first variant's roa sweep: what every variant's sweep shares (axis, criterion, starts)."""
+        return next(iter(self._roa.values()))
 
     def _row_name(self, r: dict) -> str:
         """A variant's name in the table and the plot: its spec, and its start when more than one is swept."""
@@ -143,11 +147,11 @@ class AblateStudy(Study):
                 f"has the same seed in every variant), {len(self._roa)} estimator variants. `paper` is the "
                 f"steady-state LQE of eq. 11-15 with nothing added; `default` has every addition on. "
                 f"Estimators start from {', '.join(f'`{s}`' for s in self._starts())} (`truth`: the true state). "
-                f"Criterion: {next(iter(self._roa.values())).p.criterion}. "
-                f"Largest recovered: {next(iter(self._roa.values()))._limit_definition()}.")  # fmt: skip
+                f"Criterion: {self._first().p.criterion}. "
+                f"Largest recovered: {self._first()._limit_definition()}.")  # fmt: skip
 
     def _starts(self) -> tuple[str, ...]:
-        return next(iter(self._roa.values())).p.estimator_starts
+        return self._first().p.estimator_starts
 
     def sections(self, plan: list[Trial], results: dict, summary: dict, out_dir: Path) -> list[str]:
         rows = summary["variants"]
@@ -155,8 +159,8 @@ class AblateStudy(Study):
         table = []
         for r in rows:
             cells = {e["angle_deg"]: format_share(e["recovered"], e["trials"]) for e in r["curve"]}
-            table.append([self._row_name(r), r["controller"].upper(), r["largest_recovered_deg"], r["first_failure_deg"],
-                          *(cells.get(a, "—") for a in angles)])  # fmt: skip
+            table.append([self._row_name(r), r["controller"].upper(), r["largest_recovered_deg"],
+                          r["first_failure_deg"], *(cells.get(a, "—") for a in angles)])  # fmt: skip
         out = ["## Recovered share per variant", "",
                "Share of trials recovered at each initial angle, with its 95 % Wilson interval (the switches of "
                "each variant: *Estimator switches* below).", "",
@@ -196,13 +200,13 @@ class AblateStudy(Study):
             im = ax.imshow(100 * share, cmap="RdYlGn", vmin=0, vmax=100, aspect="auto")
             ax.set_xticks(range(len(angles)), [f"{a:g}" for a in angles])
             ax.set_yticks(range(len(specs)), specs, fontsize=6)
-            ax.set_xlabel(next(iter(self._roa.values()))._angle_label())
+            ax.set_xlabel(self._first()._angle_label())
             ax.set_title(c.upper())
         fig.colorbar(im, ax=axes[0].tolist(), label="trials recovered (%)")
         report.save_figure(plt, fig, path, tight=False)
 
     def text(self, summary: dict) -> str:
-        lines = [f"largest recovered initial {next(iter(self._roa.values()))._axis_words()} per estimator "
+        lines = [f"largest recovered initial {self._first()._axis_words()} per estimator "
                  f"({summary['limit_definition']}):"]
         for r in summary["variants"]:
             lim = r["largest_recovered_deg"]

@@ -41,7 +41,8 @@ import numpy as np
 from autopilot.sitl.estimator_start import parse_estimator_start
 from autopilot.sitl.headless import FlightCase, criterion, fly_traced
 
-from . import report
+from . import report, roa_plots
+from .roa_plots import start_of as _start
 from .stats import format_share, share
 from .base import Study
 from .trials import Trial, trial_seed
@@ -165,8 +166,6 @@ def _tilt(p: dict) -> float:
     return total_tilt_deg(p["roll0_deg"], p["pitch0_deg"])
 
 
-def _start(p: dict) -> str:
-    return p.get("estimator_start", "truth")
 
 
 class RoaStudy(Study):
@@ -320,7 +319,7 @@ class RoaStudy(Study):
                    [[r["controller"].upper(), r["estimator"], r["estimator_start"], r["rate_rad_s"],
                      r["largest_recovered_deg"], r["first_failure_deg"], r["settle_time_s_at_limit_max"],
                      r["worst_altitude_loss_m_to_limit"], r["trials"]] for r in rows])]  # fmt: skip
-        self._plot_success(rows, out_dir / "success_vs_angle.png")
+        roa_plots.success(rows, out_dir / "success_vs_angle.png", self._angle_label(), self._label)
         out += ["## Success rate against the initial angle", "", "![success rate](success_vs_angle.png)", ""]
         levels = sorted({e["angle_deg"] for r in rows for e in r["curve"]})
         for rate in sorted({r["rate_rad_s"] for r in rows}):
@@ -336,13 +335,13 @@ class RoaStudy(Study):
                     report.md_table([self._angle_label().removeprefix("initial "),
                                      *(self._column(r) for r in these)], table)]  # fmt: skip
         if len(self.p.rates_rad_s) > 1 and self.p.axis != "roll+pitch":
-            self._plot_phase(plan, results, out_dir / "phase_portrait.png")
+            roa_plots.phase_portrait(self.p, plan, results, out_dir / "phase_portrait.png", self._angle_label())
             out += ["## Phase portrait", "",
                     f"Every start in the {self._angle_label().removeprefix('initial ')} × initial rate plane: "
                     "recovered (green circle) or not (red cross), repeats side by side; a positive rate turns the "
                     "vehicle further away from level.", "", "![phase portrait](phase_portrait.png)", ""]  # fmt: skip
         if self.p.axis == "roll+pitch":
-            self._plot_map(plan, results, out_dir / "roa_map.png")
+            roa_plots.roll_pitch_map(self.p, plan, results, out_dir / "roa_map.png")
             out += ["## Roll × pitch map", "",
                     "Success rate per (roll, pitch) start, first initial rate and estimator start; the dashed "
                     "circles are lines of equal total tilt.", "", "![roll-pitch map](roa_map.png)", ""]  # fmt: skip
@@ -366,88 +365,6 @@ class RoaStudy(Study):
                     report.md_table(["trial", "point", "error"],
                                     [[t.trial_id, str(t.coords), r["error"]] for t, r in errors[:50]])]  # fmt: skip
         return out
-
-    def _plot_success(self, rows, path: Path) -> None:
-        plt = report.figure()
-        fig, ax = plt.subplots(figsize=(7, 4))
-        for r in rows:
-            xs = [e["angle_deg"] for e in r["curve"]]
-            ys = [100 * e["success_rate"] for e in r["curve"]]
-            err = report.share_error_bars(r["curve"])
-            ax.errorbar(xs, ys, yerr=err, marker="o", capsize=3, label=self._label(r))
-        ax.set_xlabel(self._angle_label())
-        ax.set_ylabel("trials recovered (%), 95 % Wilson interval")
-        ax.set_ylim(-5, 105)
-        ax.grid(True, alpha=0.3)
-        ax.legend()
-        ax.set_title("Recovery against the initial angle")
-        report.save_figure(plt, fig, path)
-
-    def _plot_phase(self, plan, results, path: Path) -> None:
-        """Initial angle × initial rate, one panel per controller and estimator start: recovered or not."""
-        plt = report.figure()
-        panels = list(dict.fromkeys((t.coords["controller"], _start(t.coords)) for t in plan))
-        n = len(panels)
-        fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False, sharey=True)
-        reps = self.p.trials_per_point
-        steps = sorted(set(self.p.angles_deg))
-        width = 0.6 * (min(np.diff(steps)) if len(steps) > 1 else 1.0)
-        for ax, (c, start) in zip(axes[0], panels, strict=True):
-            for ok, marker, color, name in ((True, "o", "tab:green", "recovered"), (False, "x", "tab:red", "failed")):
-                xs, ys = [], []
-                for t in plan:
-                    co = t.coords
-                    r = results.get(t.trial_id)
-                    if r is None or co["controller"] != c or _start(co) != start or bool(r["recovered"]) != ok:
-                        continue
-                    angle = co["tilt0_deg"] if "tilt0_deg" in co else (co["pitch0_deg"] if self.p.axis == "pitch"
-                                                                       else co["roll0_deg"])  # fmt: skip
-                    offset = (co["repeat"] + 0.5) / reps - 0.5 if reps > 1 else 0.0
-                    xs.append(angle + width * offset)
-                    ys.append(co["rate_rad_s"])
-                ax.scatter(xs, ys, marker=marker, color=color, s=22, label=name)
-            title = c.upper() + ("" if start == "truth" and len(self.p.estimator_starts) == 1 else f", {start}")
-            ax.set_title(title, fontsize=9)
-            ax.set_xlabel(self._angle_label())
-            ax.axhline(0.0, color="k", lw=0.5)
-            ax.grid(True, alpha=0.3)
-        rate_name = {"roll": "roll rate p", "pitch": "pitch rate q", "tilt": "tilt rate"}[self.p.axis]
-        axes[0][0].set_ylabel(f"initial {rate_name}, away from level (rad/s)")
-        axes[0][0].legend(fontsize=8, loc="best")
-        report.save_figure(plt, fig, path)
-
-    def _plot_map(self, plan, results, path: Path) -> None:
-        plt = report.figure()
-        rate0, start0 = self.p.rates_rad_s[0], self.p.estimator_starts[0]
-        angles = sorted(set(self.p.angles_deg))
-        n = len(self.p.controllers)
-        fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False)
-        for ax, c in zip(axes[0], self.p.controllers, strict=True):
-            grid = np.full((len(angles), len(angles)), np.nan)
-            counts = np.zeros_like(grid)
-            for t in plan:
-                co = t.coords
-                r = results.get(t.trial_id)
-                if r is None or co["controller"] != c or co["rate_rad_s"] != rate0 or _start(co) != start0:
-                    continue
-                i, j = angles.index(co["pitch0_deg"]), angles.index(co["roll0_deg"])
-                grid[i, j] = (0.0 if np.isnan(grid[i, j]) else grid[i, j]) + float(r["recovered"])
-                counts[i, j] += 1
-            with np.errstate(invalid="ignore"):
-                rate = 100 * grid / counts
-            step = (angles[1] - angles[0]) if len(angles) > 1 else 1.0
-            extent = (angles[0] - step / 2, angles[-1] + step / 2, angles[0] - step / 2, angles[-1] + step / 2)
-            im = ax.imshow(rate, origin="lower", extent=extent, vmin=0, vmax=100, cmap="RdYlGn", aspect="auto")
-            rr, pp = np.meshgrid(np.linspace(extent[0], extent[1], 121), np.linspace(extent[2], extent[3], 121))
-            tilt = np.degrees(np.arccos(np.clip(np.cos(np.radians(rr)) * np.cos(np.radians(pp)), -1, 1)))
-            cs = ax.contour(rr, pp, tilt, levels=[15, 30, 45, 60, 75, 90], colors="k", linewidths=0.6,
-                            linestyles="dashed")  # fmt: skip
-            ax.clabel(cs, fmt="%g°", fontsize=7)
-            ax.set_title(c.upper())
-            ax.set_xlabel("initial roll (deg)")
-            ax.set_ylabel("initial pitch (deg)")
-        fig.colorbar(im, ax=axes[0].tolist(), label="recovered (%)")
-        report.save_figure(plt, fig, path, tight=False)
 
     def _plot_trajectories(self, plan, results, rows, path: Path) -> str:
         """Fly the limit and first-failure trials of each controller again with their traces; plot them."""

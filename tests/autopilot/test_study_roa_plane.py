@@ -201,8 +201,9 @@ def test_the_roll_pitch_map_reports_its_limit_by_total_tilt(tmp_path, capsys):
 
 
 def test_ablate_flies_the_tilt_axis_and_its_starts(vehicle):
-    study = AblateStudy(AblateParams(controllers=("lqg",), estimators=("paper",), axis="tilt", angles_deg=(45.0,),
-                                     trials_per_point=1, estimator_starts=("truth", "error:roll_deg=3")), vehicle)  # fmt: skip
+    params = AblateParams(controllers=("lqg",), estimators=("paper",), axis="tilt", angles_deg=(45.0,),
+                          trials_per_point=1, estimator_starts=("truth", "error:roll_deg=3"))  # fmt: skip
+    study = AblateStudy(params, vehicle)
     plan = study.plan()
     assert len(plan) == 2 and {t.case.estimator_start for t in plan} == {"truth", "error:roll_deg=3"}
     assert all(total_tilt_deg(t.case.roll0_deg, t.case.pitch0_deg) == pytest.approx(45.0) for t in plan)
