@@ -77,7 +77,7 @@ def roll_pitch_map(p, plan, results, path: Path) -> None:
     rate0, start0 = p.rates_rad_s[0], p.estimator_starts[0]
     angles = sorted(set(p.angles_deg))
     n = len(p.controllers)
-    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False)
+    fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False, layout="constrained")
     for ax, c in zip(axes[0], p.controllers, strict=True):
         grid = np.full((len(angles), len(angles)), np.nan)
         counts = np.zeros_like(grid)
