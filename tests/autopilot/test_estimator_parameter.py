@@ -73,7 +73,7 @@ def test_a_switch_without_what_it_needs_is_refused(vehicle):
 def test_a_stored_fixed_gain_value_meets_a_barometer(vehicle, tmp_path):
     """Stored by a flight on the paper's sensors, then started with a barometer: default used, announced."""
     params = tmp_path / "params.toml"
-    Flight(vehicle, AutopilotOptions(estimator="paper", params_file=params, **PAPER_SENSORS)).ap._save_params()
+    Flight(vehicle, AutopilotOptions(estimator="paper", params_file=params, **PAPER_SENSORS)).ap.stored_params.save(print)
     f = Flight(vehicle, AutopilotOptions(params_file=params, params_skip_bad=True, barometer=True))
     assert f.ap.onboard.estimator_options == DEFAULT
     texts = texts_of(f.run(0.5))

@@ -116,7 +116,7 @@ for _name in P.make_store().names:
         PROBES[_name] = _world
     elif _name not in PROBES:
         # flight and failsafe parameters: the mode machine's and the failsafe monitor's configuration
-        PROBES[_name] = _onboard(lambda ap: (ap.modes.config, ap.failsafes.config, ap._motion_limits))
+        PROBES[_name] = _onboard(lambda ap: (ap.modes.config, ap.failsafes.config, ap.motion_limits))
 
 #: a parameter that only acts together with another
 CONTEXT = {"SIM_ENGINE_MUL": {"SIM_ENGINE_FAIL": 1}, "SIM_ENGINE_FAIL": {"SIM_ENGINE_MUL": 0.5},

@@ -1,0 +1,161 @@
+"""The vehicle's condition as flight software judges it: SYS_STATUS sensor bits, pre-arm checks, position validity.
+
+:class:`Health` owns no flight state but the RC receiver's latch: it reads
+the :class:`~autopilot.autopilot.Autopilot` it belongs to (the latest
+readings, the estimate, the modes, the failsafes, the battery estimate), as
+PX4's commander reads the topics it subscribes to.  What it reports is what
+MAVLink clients gate on (MAVSDK's ``is_global_position_ok``, MAVProxy's
+health display) and what the arming check refuses on.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+from autopilot.flight.failsafes import Failsafe
+from autopilot.wire._dialect import mavlink as M
+
+if TYPE_CHECKING:
+    from autopilot.autopilot import Autopilot
+
+SETTLE_S = 2.0  # the estimator's start-up transient: no arming before this much time has run
+SETTLED_ALT_STD_M = 0.05  # ...nor while the altitude estimate is this uncertain
+SONAR_HEALTH_S = 0.5  # no valid ranging this long: the ultrasonic's SYS_STATUS health bit clears
+GPS_HEALTH_S = 0.5  # no fix this long: the GPS bit's health clears, GPS_RAW_INT says NO_FIX
+POSITION_AID_S = 1.0  # no fix this long: the horizontal position estimate is not valid (modes needing it refused)
+
+SENSORS_PRESENT = (
+    M.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | M.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | M.MAV_SYS_STATUS_SENSOR_LASER_POSITION  # the ultrasonic height sensor (no sonar bit in MAVLink)
+    | M.MAV_SYS_STATUS_SENSOR_ANGULAR_RATE_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+    | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL
+    | M.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | M.MAV_SYS_STATUS_SENSOR_BATTERY
+    | M.MAV_SYS_STATUS_AHRS
+    | M.MAV_SYS_STATUS_PREARM_CHECK
+)
+
+
+class Health:
+    """SYS_STATUS present and health bits, the pre-arm checks and the validity of the estimate, of one autopilot.
+
+    Parameters
+    ----------
+    ap : Autopilot
+        The autopilot whose state is judged (read, never written).
+    """
+
+    def __init__(self, ap: Autopilot) -> None:
+        self._ap = ap
+        self._rc_seen = False
+
+    @property
+    def gps_fix(self) -> bool:
+        """The position sensor (a GPS to MAVLink) is fitted and gave a fix within `GPS_HEALTH_S`."""
+        ap = self._ap
+        return ap.options.position_sensor and ap.time_s - ap.latest.fix_s <= GPS_HEALTH_S
+
+    def estimator_settled(self) -> bool:
+        """Past the estimator's start-up transient (`SETTLE_S`) with a certain altitude: no arming before."""
+        ap = self._ap
+        return ap.time_s >= SETTLE_S and ap.onboard.estimator.estimate.std[2] <= SETTLED_ALT_STD_M
+
+    def position_valid(self) -> bool:
+        """The horizontal position estimate is valid (as PX4's ``xy_valid``): modes needing it may fly.
+
+        The position sensor is fitted, gave a fix within `POSITION_AID_S`,
+        and the estimate's horizontal 1-sigma error is below COM_POS_FS_EPH.
+        """
+        ap = self._ap
+        if not ap.options.position_sensor or ap.time_s - ap.latest.fix_s > POSITION_AID_S:
+            return False
+        p = getattr(ap.onboard.estimator, "covariance", None)
+        if p is None:  # the truth passed through
+            return True
+        eph = math.sqrt(max(float(p[0, 0]), float(p[1, 1]), 0.0))
+        return eph <= ap.failsafes.config.position_eph_max_m
+
+    def altitude_std_m(self) -> float:
+        """The altitude estimate's 1-sigma error, m (0 for the truth passed through)."""
+        p = getattr(self._ap.onboard.estimator, "covariance", None)
+        return 0.0 if p is None else math.sqrt(max(float(p[2, 2]), 0.0))
+
+    def preflight_problems(self) -> list[str]:
+        """The failed pre-arm checks, in words."""
+        ap = self._ap
+        problems = []
+        if ap.time_s - ap.latest.imu_s > 0.1:
+            problems.append("IMU not responding")
+        elif ap.gyro_calibrating():
+            problems.append("gyro calibrating")
+        elif ap.calibration.running:
+            problems.append("calibration in progress")  # PX4's commander refuses to arm while it calibrates
+        if ap.time_s - ap.latest.sonar_s > 0.5:
+            problems.append("ultrasonic sensor not responding")
+        est = ap.onboard.estimator.estimate
+        if not self.estimator_settled():
+            problems.append("estimator not settled")
+        x = est.x
+        if max(abs(x[6]), abs(x[7])) > ap.modes.config.arm_max_tilt_rad:
+            problems.append("not level")
+        if ap.battery.soc < ap.params.get("BAT_LOW_THR"):
+            problems.append(f"battery low ({100 * ap.battery.soc:.0f}%)")
+        if ap.failsafes.gcs_link_lost(ap.link_now_s, ap.protocol.gcs_last_link_s):
+            problems.append("GCS link lost")  # arming now would be disarmed by the GCS-link failsafe at once
+        return problems
+
+    def sensors_present(self) -> int:
+        """SYS_STATUS present (and enabled) bits: the sensors and controllers, and the geofence when it is on."""
+        ap = self._ap
+        fence = ap.modes.fence.enabled
+        rc = self._rc_seen or ap.protocol.counters.rc_override > 0 or ap.protocol.counters.manual_control > 0
+        self._rc_seen = rc
+        return (SENSORS_PRESENT | (M.MAV_SYS_STATUS_GEOFENCE if fence else 0)
+                | (M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER if rc else 0)
+                | (M.MAV_SYS_STATUS_SENSOR_GPS if ap.options.position_sensor else 0)
+                | (M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE if ap.options.barometer else 0))  # fmt: skip
+
+    def sensor_health(self) -> int:
+        """SYS_STATUS health bits: a clear bit is a failed sensor or an active failsafe (see the README table)."""
+        ap = self._ap
+        health = self.sensors_present()
+        active = ap.failsafes.active
+        if Failsafe.RC in active:
+            health &= ~M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
+        if Failsafe.ESTIMATOR in active:
+            health &= ~M.MAV_SYS_STATUS_AHRS
+        if Failsafe.CONTROLLER in active:
+            health &= ~M.MAV_SYS_STATUS_SENSOR_ATTITUDE_STABILIZATION
+        if Failsafe.ULTRASONIC in active:
+            health &= ~(M.MAV_SYS_STATUS_SENSOR_LASER_POSITION | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL)
+        if active & (Failsafe.BATTERY_CRITICAL | Failsafe.BATTERY_EMERGENCY):
+            health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
+        if health & M.MAV_SYS_STATUS_GEOFENCE and not ap.modes.inside_fence(ap.onboard.estimator.estimate.x[0:3]):
+            health &= ~M.MAV_SYS_STATUS_GEOFENCE  # breached (clients read a clear health bit as a breach)
+        elif not ap.modes.fence.enabled:
+            health |= M.MAV_SYS_STATUS_GEOFENCE  # no fence: not present, and not a breach (MAVProxy reads health alone)
+        latest = ap.latest
+        if ap.time_s - latest.imu_s > 0.1:
+            health &= ~(M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+                        | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_AHRS)  # fmt: skip
+        us = ap.vehicle.sensors.ultrasonic
+        below_max = ap.onboard.last_x_hat[2] < us.range_max_m  # above its range a silent ultrasonic is healthy
+        if ap.time_s - latest.sonar_s > SONAR_HEALTH_S or (
+            ap.modes.flying and below_max and ap.time_s - latest.sonar_valid_s > SONAR_HEALTH_S
+        ):
+            health &= ~M.MAV_SYS_STATUS_SENSOR_LASER_POSITION
+        if ap.options.barometer and ap.time_s - latest.baro_s > SONAR_HEALTH_S:
+            health &= ~M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+        if ap.battery.soc < ap.params.get("BAT_LOW_THR"):
+            health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
+        if not (self.gps_fix and self.position_valid() and self.estimator_settled()):
+            # failed (SIM_GPS_FAIL), silent, or the estimate not (yet) good enough: MAVSDK's is_global_position_ok,
+            # the gate of every MAVSDK example before it arms (open before the estimator settled, arming was denied)
+            health &= ~M.MAV_SYS_STATUS_SENSOR_GPS
+        if self.preflight_problems():
+            health &= ~M.MAV_SYS_STATUS_PREARM_CHECK
+        return health
