@@ -13,6 +13,12 @@ the first, as a flight controller's MAVLink task runs between its samples);
 :mod:`autopilot.sitl.loop` paces that (real time, N x, lockstep) and does
 the IO.
 
+It holds its concerns as parts: the health bits, pre-arm checks and the
+failsafes' inputs (:mod:`autopilot.health`), the telemetry snapshot
+(:mod:`autopilot.snapshot`), the parameter set and its file
+(:mod:`autopilot.param_file`) and what a change of one does
+(:mod:`autopilot.param_changes`).
+
 Hostile traffic cannot stall the loop: :meth:`Autopilot.receive` stops
 decoding once the datagrams of one control period have cost
 `RX_BUDGET_FRACTION` of the period (the rest are dropped and counted as a
@@ -27,7 +33,6 @@ the autopilot gives them no meaning: the simulator reads them
 from __future__ import annotations
 
 import logging
-import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -42,7 +47,7 @@ from autopilot.battery import BatteryEstimator
 from autopilot.control.limits import limit_setpoint
 from autopilot.control.linearize import hover_wrench
 from autopilot.flight.calibration import Calibrations
-from autopilot.flight.failsafes import FailsafeInputs, FailsafeMonitor, estimator_judged_counts
+from autopilot.flight.failsafes import FailsafeMonitor
 from autopilot.flight.modes import Estimate, ModeMachine
 from autopilot.flight.sensor_corrections import ImuCorrections
 from autopilot.health import Health
@@ -64,7 +69,6 @@ M = mavlink
 RX_BUDGET_FRACTION = 0.25
 #: Datagrams per control period decoded whatever they cost (a ground station sends one or two).
 RX_ALWAYS = 8
-_ESTIMATOR_COUNTS_S = 0.1  # how often the estimator's gate counters are read for the failsafe
 
 
 @dataclass(frozen=True)
@@ -192,14 +196,10 @@ class Autopilot:
         self.fallbacks = 0
         self._readings = None
         self.latest = LatestReadings()
-        self._altitude_sources = (("barometer",) if options.barometer else ()) + (("GPS",) if options.position_sensor
-                                                                                   else ())  # fmt: skip
         self.setpoint = None  # the last sample's setpoint after the limits (None: idle on the ground)
         self._cmd = np.zeros(4)
         self.radio_fields: dict = {}
         self._fallback: str | None = None  # the SDRE's fallback in the last sample, with its reason
-        self._estimator_counts: tuple[tuple[str, int, int], ...] = ()
-        self._estimator_counts_at = -math.inf
         self._link_now_s: float | None = None  # the link clock of the last receive or step (None: simulated time)
 
     # ------------------------------------------------------------ configuration
@@ -343,7 +343,7 @@ class Autopilot:
         x = self.onboard.last_x_hat  # the estimator has not moved since the last sample (no full estimate built)
         estimate = Estimate(x[0:3], x[3:6], x[6:9], position_valid=self.position_valid())
         try:
-            self.failsafes.update(self._failsafe_inputs(x, link_now_s))
+            self.failsafes.update(self.health.failsafe_inputs(x, link_now_s, self._fallback))
         except Exception:  # a bug in a failsafe must not take the control loop down with it
             self.failsafe_errors += 1
             _log.exception("failsafe monitor raised")
@@ -376,25 +376,3 @@ class Autopilot:
     def rotor_cmd_rad_s(self) -> np.ndarray:
         """The rotor commands of the last :meth:`control` (read-only)."""
         return self._cmd
-
-    def _failsafe_inputs(self, x: np.ndarray, link_now_s: float | None) -> FailsafeInputs:
-        if self.time_s >= self._estimator_counts_at + _ESTIMATOR_COUNTS_S:
-            self._estimator_counts = estimator_judged_counts(self.onboard.estimator.counters)
-            self._estimator_counts_at = self.time_s
-        # without a position sensor the horizontal position is not known: the ceiling only
-        fence = self.modes.fence_violation(x[0:3]) if self.modes.flying else None
-        return FailsafeInputs(
-            time_s=self.time_s,
-            link_time_s=self.time_s if link_now_s is None else link_now_s,
-            gcs_last_s=self.protocol.gcs_last_link_s,
-            battery_soc=self.battery.soc,
-            ultrasonic_valid_s=self.latest.sonar_valid_s,
-            altitude_valid_s=max(self.latest.baro_s, self.latest.fix_s if self.options.position_sensor else -math.inf),
-            altitude_sources=self._altitude_sources,
-            altitude_std_m=self.health.altitude_std_m(),
-            estimator_counts=self._estimator_counts,
-            estimate_finite=bool(np.isfinite(x).all()),
-            controller_fallback=self._fallback,
-            outside_fence=fence,
-        )
-

@@ -1,4 +1,4 @@
-"""The vehicle's condition as flight software judges it: SYS_STATUS sensor bits, pre-arm checks, position validity.
+"""The vehicle's condition as flight software judges it: SYS_STATUS bits, pre-arm checks, failsafe inputs.
 
 :class:`Health` owns no flight state but the RC receiver's latch: it reads
 the :class:`~autopilot.autopilot.Autopilot` it belongs to (the latest
@@ -13,7 +13,9 @@ from __future__ import annotations
 import math
 from typing import TYPE_CHECKING
 
-from autopilot.flight.failsafes import Failsafe
+import numpy as np
+
+from autopilot.flight.failsafes import Failsafe, FailsafeInputs, estimator_judged_counts
 from autopilot.wire._dialect import mavlink as M
 
 if TYPE_CHECKING:
@@ -24,6 +26,7 @@ SETTLED_ALT_STD_M = 0.05  # ...nor while the altitude estimate is this uncertain
 SONAR_HEALTH_S = 0.5  # no valid ranging this long: the ultrasonic's SYS_STATUS health bit clears
 GPS_HEALTH_S = 0.5  # no fix this long: the GPS bit's health clears, GPS_RAW_INT says NO_FIX
 POSITION_AID_S = 1.0  # no fix this long: the horizontal position estimate is not valid (modes needing it refused)
+ESTIMATOR_COUNTS_S = 0.1  # how often the estimator's gate counters are read for the failsafe
 
 SENSORS_PRESENT = (
     M.MAV_SYS_STATUS_SENSOR_3D_GYRO
@@ -41,7 +44,7 @@ SENSORS_PRESENT = (
 
 
 class Health:
-    """SYS_STATUS present and health bits, the pre-arm checks and the validity of the estimate, of one autopilot.
+    """SYS_STATUS bits, pre-arm checks, the validity of the estimate and the failsafes' inputs, of one autopilot.
 
     Parameters
     ----------
@@ -52,6 +55,33 @@ class Health:
     def __init__(self, ap: Autopilot) -> None:
         self._ap = ap
         self._rc_seen = False
+        o = ap.options
+        self._altitude_sources = (("barometer",) if o.barometer else ()) + (("GPS",) if o.position_sensor else ())
+        self._estimator_counts: tuple[tuple[str, int, int], ...] = ()
+        self._estimator_counts_at = -math.inf
+
+    def failsafe_inputs(self, x: np.ndarray, link_now_s: float | None, controller_fallback: str | None) -> FailsafeInputs:
+        """What the failsafe monitor judges this sample, on the state estimate ``x`` the controller flies."""
+        ap = self._ap
+        if ap.time_s >= self._estimator_counts_at + ESTIMATOR_COUNTS_S:
+            self._estimator_counts = estimator_judged_counts(ap.onboard.estimator.counters)
+            self._estimator_counts_at = ap.time_s
+        # without a position sensor the horizontal position is not known: the ceiling only
+        fence = ap.modes.fence_violation(x[0:3]) if ap.modes.flying else None
+        return FailsafeInputs(
+            time_s=ap.time_s,
+            link_time_s=ap.time_s if link_now_s is None else link_now_s,
+            gcs_last_s=ap.protocol.gcs_last_link_s,
+            battery_soc=ap.battery.soc,
+            ultrasonic_valid_s=ap.latest.sonar_valid_s,
+            altitude_valid_s=max(ap.latest.baro_s, ap.latest.fix_s if ap.options.position_sensor else -math.inf),
+            altitude_sources=self._altitude_sources,
+            altitude_std_m=self.altitude_std_m(),
+            estimator_counts=self._estimator_counts,
+            estimate_finite=bool(np.isfinite(x).all()),
+            controller_fallback=controller_fallback,
+            outside_fence=fence,
+        )
 
     @property
     def gps_fix(self) -> bool:

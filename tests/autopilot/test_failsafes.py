@@ -277,7 +277,7 @@ def test_estimator_failsafe_window_holds_with_samples_a_control_period_late(vehi
 
 def test_non_finite_estimate_lands_at_once(vehicle):
     f = flying(vehicle)
-    f.ap.failsafes.update(f.ap._failsafe_inputs(np.full(12, math.nan), None))
+    f.ap.failsafes.update(f.ap.health.failsafe_inputs(np.full(12, math.nan), None, None))
     f.step()
     assert f.ap.modes.mode == Mode.LAND and has_text(f, "state estimate not finite")
 
