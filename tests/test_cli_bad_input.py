@@ -208,3 +208,18 @@ def test_a_reader_that_leaves_early_is_no_traceback():
     proc.stdout.close()  # the reader leaves before the report is written: every write meets a closed pipe
     err = proc.stderr.read().decode()
     assert proc.wait(timeout=120) == 1 and "Traceback" not in err, (sys.executable, err)
+
+
+@pytest.mark.parametrize("argv", [["--fault", "NO_SUCH=1@1"], ["--estimator", "paper"], ["--params", "{file_bad}"]],
+                         ids=["fault", "estimator", "params"])  # fmt: skip
+def test_a_bad_option_on_a_cold_compile_cache_is_still_one_line(argv, paths, tmp_path):
+    """The options are checked before anything compiles: no "compiling flight code" line before the error."""
+    import subprocess
+
+    from tests.processes import console_script
+
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path / "empty-cache"))
+    proc = subprocess.run(console_script("quad-autopilot") + _fill(argv, paths) + AP_QUICK, env=env,
+                          capture_output=True, text=True, timeout=120)  # fmt: skip
+    lines = [line for line in proc.stderr.splitlines() if line.strip()]
+    assert proc.returncode == 2 and len(lines) == 1 and "error" in lines[0], proc.stderr

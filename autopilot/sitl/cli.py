@@ -401,17 +401,25 @@ def cmd_autopilot(args) -> int:
                                signing_key=signing_key, faults=tuple(args.fault))  # fmt: skip
     from autopilot.sitl.warmup import compile_notice, warm_up
 
-    # every kernel a flight can reach, compiled now (a cold cache: minutes), not once the link is up
-    with compile_notice(lambda text: print(f"quad-autopilot: {text}", file=sys.stderr, flush=True)):
+    from autopilot.param_file import StoredParameters
+    from autopilot.sitl.simulated_vehicle import check_fault_schedule
+
+    def built(make):
         try:
-            simulated = SimulatedVehicle(vehicle, options)
+            return make()
         except ParamFileError as err:
             raise CliError(f"--params: {err}") from None
         except ValueError as err:  # a bad --fault (unknown parameter, value out of range) names NAME=VALUE@T
-            is_fault = any(str(err).startswith(f"{name}=") for _, name, _ in args.fault)
             if str(err).startswith("estimator: "):
                 raise CliError(f"--{err}") from None
+            is_fault = any(str(err).startswith(f"{name}=") for _, name, _ in args.fault)
             raise CliError(f"--fault: {err}" if is_fault else str(err)) from None
+
+    # every check of the options first (cheap): a bad value is one line, never after "compiling ..."
+    built(lambda: (StoredParameters(options), check_fault_schedule(options.faults)))
+    # every kernel a flight can reach, compiled now (a cold cache: minutes), not once the link is up
+    with compile_notice(lambda text: print(f"quad-autopilot: {text}", file=sys.stderr, flush=True)):
+        simulated = built(lambda: SimulatedVehicle(vehicle, options))
         warm_up(vehicle)
     radio = None
     if args.radio_loss or args.radio_latency or args.radio_baud:

@@ -62,6 +62,17 @@ class SampleRecord:
     fallback: str
 
 
+
+def check_fault_schedule(faults) -> None:
+    """Each scheduled ``(t, NAME, value)``'s name, type and range (the cross-parameter rules judge it when due).
+
+    Raises ValueError naming ``NAME=VALUE@T``.
+    """
+    spec_only = P.make_store()
+    for t, name, value in faults:
+        if (reason := spec_only.check(name, value)) is not None:
+            raise ValueError(f"{name}={value:g}@{t:g}: {reason}")
+
 class SimulatedVehicle:
     """An :class:`Autopilot` flying a simulated world, with the simulator's faults and the radio.
 
@@ -91,10 +102,7 @@ class SimulatedVehicle:
         self.autopilot = ap = Autopilot(vehicle, options, clock, initial_state=world.truth.euler_state(),
                                         battery=world.battery_reading(), gyro=imu,
                                         simulator_state=lambda: world.truth)  # fmt: skip
-        spec_only = P.make_store()  # name, type and range: the cross-parameter rules judge it when it is due
-        for t, name, value in options.faults:
-            if (reason := spec_only.check(name, value)) is not None:
-                raise ValueError(f"{name}={value:g}@{t:g}: {reason}")
+        check_fault_schedule(options.faults)
         self._faults = sorted(options.faults)
         self._plant_rate_hz = options.plant_rate_hz
         ap.params.add_validator(self._validate_param)
