@@ -47,7 +47,9 @@ def autopilot(tmp_path_factory):
     # and these tests judge setpoints against one
     ap = AutopilotSubprocess(tmp_path_factory.mktemp("tui-live"), port, "--no-position-sensor", "--fault",
                              "GF_MAX_HOR_DIST=50@0", "--fault", "GF_MAX_VER_DIST=30@0", speedup=3,
-                             duration_s=600)  # fmt: skip
+                             duration_s=3600)  # fmt: skip
+    # (one process for the module: at 3x, 600 simulated s were 200 wall s, which a slow run of the module outlived,
+    # and its last tests then waited for a vehicle that had already stopped)
     ap.port = port
     yield ap
     ap.stop()
