@@ -73,7 +73,9 @@ async def test_thirty_item_mission_survives_20_percent_loss(lossy):
 async def test_parameters_land_intact_under_loss(lossy):
     async with await VehicleClient.connect(lossy.url, timeout_s=START_TIMEOUT_S) as vehicle:
         for value in (1.5, 2.75, 2.0):
-            confirmed = await vehicle.set_param("MPC_XY_CRUISE", value)
+            # 20 % loss each way: a round trip fails 36 % of the time, so six tries
+            # all fail once in 460 writes; give it the patience a GCS on a bad link has.
+            confirmed = await vehicle.set_param("MPC_XY_CRUISE", value, retries=15)
             assert confirmed.value == pytest.approx(value)
         everything = await vehicle.list_params()
         assert len(everything) == everything["QP_CTRL"].count
