@@ -47,7 +47,8 @@ from autopilot.wire._dialect import mavlink
 from autopilot.wire.codec import Codec
 from autopilot.mavlink.announcements import REFUSAL_TEXT_BURST, REFUSAL_TEXTS_PER_S, Announcements
 from autopilot.mavlink.commands import CommandDispatcher
-from autopilot.mavlink.ftp import FtpServer
+from autopilot.mavlink.component_metadata import ComponentMetadata
+from autopilot.mavlink.ftp import FileTree, FtpServer
 from autopilot.mavlink.gcs_link import GcsLink
 from autopilot.mavlink.input_counters import InputCounters
 from autopilot.mavlink.log_list import LogServer
@@ -102,7 +103,8 @@ class VehicleProtocol:
         self.codec = Codec(system_id, self.component_id)
         self.commands = CommandDispatcher(system_id, self.component_id, announce_unsupported=True)
         self.param_protocol = ParamProtocol(params, system_id, self.component_id)
-        self.ftp = FtpServer(system_id, self.component_id)
+        self.metadata = ComponentMetadata.from_specs(params.specs)
+        self.ftp = FtpServer(system_id, self.component_id, FileTree(self.metadata.files))
         self.logs = LogServer(system_id, self.component_id)
         self.streams = StreamScheduler(DEFAULT_RATES_HZ)
         self.texts = Announcements(self.counters)
@@ -114,7 +116,8 @@ class VehicleProtocol:
         self.missions: MissionServer = self.mission_bridge.server
         self.vehicle_commands = VehicleCommands(modes, params, self.streams, preflight=preflight,
                                                 origin_geodetic=origin_geodetic, origin_m=origin_m,
-                                                last_snapshot=lambda: self._snapshot)  # fmt: skip
+                                                last_snapshot=lambda: self._snapshot,
+                                                component_metadata=self.metadata)  # fmt: skip
         self._snapshot: VehicleSnapshot | None = None
         self.capabilities = CAPABILITIES | self.param_protocol.capability_flags
         self.vehicle_commands.register(self.commands)

@@ -21,6 +21,7 @@ from autopilot.wire.mission_item import AMSL_FRAMES, RELATIVE_ALT_FRAMES
 from autopilot.flight import orbit
 from autopilot.flight.modes import Mode, ModeMachine, Outcome, mode_from_px4, mode_from_px4_main_sub
 from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
+from autopilot.mavlink.component_metadata import ComponentMetadata
 from autopilot.mavlink.failure_injection import handle_inject_failure
 from autopilot.mavlink.params import ParamStore
 from autopilot.mavlink.streams import StreamScheduler
@@ -43,11 +44,13 @@ class VehicleCommands:
     """Command handlers that act on the modes (registered on a `CommandDispatcher`), and ORBIT_EXECUTION_STATUS.
 
     ``preflight() -> list[str]`` gives the failed pre-arm checks; ``last_snapshot()`` the telemetry snapshot
-    last sent (None before one), so REQUEST_MESSAGE refuses a message that would never come.
+    last sent (None before one), so REQUEST_MESSAGE refuses a message that would never come;
+    ``component_metadata`` answers REQUEST_MESSAGE for COMPONENT_METADATA and COMPONENT_INFORMATION.
     """
 
     def __init__(self, modes: ModeMachine, params: ParamStore, streams: StreamScheduler, *,
-                 preflight: Callable[[], list[str]], origin_geodetic, origin_m, last_snapshot: Callable):  # fmt: skip
+                 preflight: Callable[[], list[str]], origin_geodetic, origin_m, last_snapshot: Callable,
+                 component_metadata: ComponentMetadata | None = None):  # fmt: skip
         self.modes = modes
         self.params = params
         self.streams = streams
@@ -55,6 +58,7 @@ class VehicleCommands:
         self.origin_geodetic = origin_geodetic
         self.origin_m = origin_m
         self.last_snapshot = last_snapshot
+        self.component_metadata = component_metadata
         self._orbit_status_due_s = -math.inf
 
     def register(self, commands: CommandDispatcher) -> None:
@@ -188,6 +192,8 @@ class VehicleCommands:
 
     def _cmd_request_message(self, cmd: Command, now_s: float) -> CommandResult:
         msg_id = int(cmd.param1) if math.isfinite(cmd.param1) and float(cmd.param1).is_integer() else None
+        if msg_id in ComponentMetadata.MESSAGE_IDS and self.component_metadata is not None:
+            return CommandResult.accepted(followups=(self.component_metadata.message(msg_id, now_s),))
         snapshot = self.last_snapshot()
         if msg_id in BUILDERS and snapshot is not None and not build(msg_id, snapshot):
             # e.g. RADIO_STATUS without a radio: accepting would promise a message that never comes
