@@ -23,10 +23,12 @@ than being acted on twice, so a retried OpenFileRO or TerminateSession does
 not fail on the state its first copy changed.
 
 Bursts: up to `BURST_PACKETS` ACKs of ``min(size, 239)`` bytes from the
-requested offset, sequence numbers request + 1, + 2, ...; the last of a burst
-that stops short of the end has ``burst_complete`` set; one that reaches the
-end is followed by a NAK EndOfFile (``burst_complete`` set, ``offset`` the file
-size), as PX4 ends a stream.  Sans-IO: messages in, messages out.
+requested offset, sequence numbers request + 1, + 2, ...; the last packet of
+each burst has ``burst_complete`` set (ArduPilot's way: a short one tells
+MAVProxy and pymavlink the file ended there, MAVSDK stops at the size the open
+reported); a burst from the end of the file is one NAK EndOfFile.  (PX4
+follows the last packet with a NAK EndOfFile, which MAVSDK, already
+terminating, logs as an ignored reply.)  Sans-IO: messages in, messages out.
 """
 
 from __future__ import annotations
@@ -217,10 +219,7 @@ class FtpServer:
             out.append((offset, data))
             offset += len(data)
         replies = [P.reply_message(msg, req, P.OP_ACK, data, seq_step=i + 1, offset=at,
-                                   burst_complete=(i == len(out) - 1 and offset < len(content)))
+                                   burst_complete=i == len(out) - 1)
                    for i, (at, data) in enumerate(out)]  # fmt: skip
-        if offset >= len(content):
-            replies.append(P.nak(msg, req, P.ERR_EOF, seq_step=len(out) + 1, offset=len(content),
-                                 burst_complete=True))  # fmt: skip
         self.counters.burst_packets += len(replies)
         return replies

@@ -119,7 +119,7 @@ def burst(wire, server, offset: int, seq: int, session: int = 4, size: int = 239
 
 
 def test_burst_read_to_end_of_file(wire, server):
-    """Bursts of 64 packets with consecutive sequence numbers; the last ends with a NAK EndOfFile, as PX4's."""
+    """Bursts of 64 packets with consecutive sequence numbers, the last marked complete; then EndOfFile."""
     wire.exchange(server.handle, request(ftp.OP_OPEN_FILE_RO, b"/etc/extras/big.bin", seq=1, session=4))
     first = burst(wire, server, 0, seq=2)
     assert len(first) == ftp.BURST_PACKETS and types(first) == ["FILE_TRANSFER_PROTOCOL"] * len(first)
@@ -128,18 +128,17 @@ def test_burst_read_to_end_of_file(wire, server):
     got = b"".join(data_of(m) for m in first)
     assert [header(m)[6] for m in first] == list(range(0, len(got), 239))
     second = burst(wire, server, len(got), seq=100)
-    *data, end = second
-    assert header(end)[2] == ftp.OP_NAK and error_of(end) == ftp.ERR_EOF and header(end)[5] == 1
-    assert header(end)[6] == len(BIG) and header(end)[0] == 101 + len(data)
-    assert got + b"".join(data_of(m) for m in data) == BIG
+    assert {header(m)[2] for m in second} == {ftp.OP_ACK} and header(second[-1])[5] == 1
+    assert 0 < header(second[-1])[3] < 239  # a short last packet: the end (MAVProxy's and pymavlink's test)
+    assert got + b"".join(data_of(m) for m in second) == BIG
     (past,) = burst(wire, server, len(BIG), seq=200)
-    assert error_of(past) == ftp.ERR_EOF
+    assert error_of(past) == ftp.ERR_EOF and header(past)[5] == 1
 
 
 def test_burst_honours_the_requested_packet_size(wire, server):
     wire.exchange(server.handle, request(ftp.OP_OPEN_FILE_RO, b"/etc/extras/a.json", seq=1, session=4))
-    *packets, end = burst(wire, server, 0, seq=2, size=4)
-    assert [data_of(m) for m in packets] == [b'{"x"', b": 1}", b"\n"] and error_of(end) == ftp.ERR_EOF
+    packets = burst(wire, server, 0, seq=2, size=4)
+    assert [data_of(m) for m in packets] == [b'{"x"', b": 1}", b"\n"] and header(packets[-1])[5] == 1
 
 
 def test_a_repeated_request_gets_the_same_reply_not_a_second_action(wire, server):
