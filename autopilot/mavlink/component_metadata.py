@@ -33,6 +33,7 @@ import zlib
 from collections.abc import Iterable
 from dataclasses import dataclass
 
+import numpy as np
 from pymavlink.generator.mavcrc import x25crc
 
 from autopilot.wire._dialect import mavlink as M
@@ -130,13 +131,21 @@ del _cls
 
 
 # ---------------------------------------------------------------- the files
+def _number(spec, value):
+    """A bound or default as JSON: a REAL32's as the shortest decimal of its float32 (0.1, not 0.10000000149)."""
+    return float(str(np.float32(value))) if spec.param_type == M.MAV_PARAM_TYPE_REAL32 else int(value)
+
+
 def parameter_metadata(specs) -> dict:
-    """PX4's parameter metadata (``parameter.schema.json``) of ``specs`` (`ParamSpec`s), in table order."""
+    """PX4's parameter metadata (``parameter.schema.json``) of ``specs`` (`ParamSpec`s), in table order.
+
+    The group is the name's prefix before the first underscore (``MPC``, ``KF``, ...).
+    """
     out = []
     for spec in specs:
         entry = {"name": spec.name, "type": _TYPE_NAMES[spec.param_type], "shortDesc": spec.description,
-                 "default": spec.default, "min": spec.min, "max": spec.max,
-                 "group": spec.name.split("_", 1)[0]}  # fmt: skip
+                 "default": _number(spec, spec.default), "min": _number(spec, spec.min),
+                 "max": _number(spec, spec.max), "group": spec.name.split("_", 1)[0]}  # fmt: skip
         if spec.unit:
             entry["units"] = spec.unit
         out.append(entry)

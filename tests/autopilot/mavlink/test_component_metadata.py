@@ -18,6 +18,7 @@ import re
 import struct
 import time
 
+import numpy as np
 import pytest
 
 from autopilot.mavlink import component_metadata as C
@@ -65,9 +66,11 @@ def test_every_parameter_is_described_with_the_tables_type_unit_range_and_defaul
         assert entry["type"] == {M.MAV_PARAM_TYPE_REAL32: "Float", M.MAV_PARAM_TYPE_INT32: "Int32"}[spec.param_type]
         assert entry["shortDesc"] == PARAM_META[spec.name].description
         assert entry.get("units", "") == PARAM_META[spec.name].unit
-        assert (entry["min"], entry["max"], entry["default"]) == (spec.min, spec.max, spec.default)
+        as_wire = np.float32 if spec.param_type == M.MAV_PARAM_TYPE_REAL32 else int  # what PARAM_VALUE carries
+        assert [as_wire(entry[k]) for k in ("min", "max", "default")] == [spec.min, spec.max, spec.default]
         assert isinstance(entry["group"], str) and entry["group"]
-    assert next(e for e in entries if e["name"] == "MPC_XY_CRUISE")["units"] == "m/s"
+    cruise = next(e for e in entries if e["name"] == "MPC_XY_CRUISE")
+    assert (cruise["units"], cruise["min"], cruise["max"]) == ("m/s", 0.1, 15.0)  # the shortest float32 decimals
 
 
 def test_mavlink_crc32_is_px4s_and_what_mavproxy_checks_against():

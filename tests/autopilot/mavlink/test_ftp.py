@@ -220,3 +220,44 @@ def test_pymavlink_ftp_client_lists_and_fetches_over_udp(tmp_path):
         assert local.read_bytes() == ComponentMetadata.from_specs(SPECS).files[GENERAL_PATH]
     finally:
         ap.stop()
+
+
+@pytest.mark.e2e
+def test_mavproxys_ftp_module_lists_fetches_and_checks_the_crc(tmp_path, monkeypatch):
+    """MAVProxy's ``ftp`` module as its users type it, against ``quad-autopilot`` already up.
+
+    (Started together with a vehicle that takes more than ~10 s to come up, MAVProxy prints "FTP: request
+    timed out" on connect: its parameter module starts an FTP download at once, and with a ``udpin`` master
+    every request before the vehicle's first packet goes nowhere; the vehicle never sees them.)
+    """
+    from autopilot.mavlink.component_metadata import PARAMETER_PATH, ComponentMetadata, mavlink_crc32
+    from autopilot.parameters import SPECS
+    from tests.autopilot import test_mavproxy as tm
+    from tests.autopilot.test_autopilot_e2e import AutopilotProcess
+
+    files = ComponentMetadata.from_specs(SPECS).files
+    port = tm.free_udp_port()
+    ap = AutopilotProcess(tmp_path / "ap", speedup=1, log_dir=False, extra_urls=(f"udpout:127.0.0.1:{port}",))
+    mp = None
+    try:
+        ap.connect()
+        monkeypatch.setattr(tm, "MODULES", tm.MODULES + ",ftp")
+        mp = tm.MavProxy(tmp_path / "mp", f"udpin:127.0.0.1:{port}")
+        mp.expect(r"online system 1", timeout=30, pump=ap.gcs.poll)
+        mp.expect(r"Received \d+ parameters", timeout=30, pump=ap.gcs.poll)
+        mp.send("ftp list /etc/extras")
+        mp.expect(r"Total size", timeout=20, pump=ap.gcs.poll)
+        listing = mp.output()[mp._seen:]
+        assert f"component_general.json\t{len(files[GENERAL_PATH])}" in listing, listing
+        assert f"parameters.json.xz\t{len(files[PARAMETER_PATH])}" in listing, listing
+        mp.send(f"ftp get {PARAMETER_PATH} params.json.xz")
+        mp.expect(r"Wrote \d+ bytes to params.json.xz", timeout=20, pump=ap.gcs.poll)
+        assert (tmp_path / "mp" / "params.json.xz").read_bytes() == files[PARAMETER_PATH]
+        mp.send(f"ftp crc {PARAMETER_PATH}")
+        crc = mp.expect(r"crc: \S+ 0x([0-9a-f]{8})", timeout=20, pump=ap.gcs.poll)
+        assert int(crc.group(1), 16) == mavlink_crc32(files[PARAMETER_PATH])
+        assert "timed out" not in mp.output(), mp.output()[-2000:]
+    finally:
+        if mp is not None:
+            mp.stop()
+        ap.stop()
