@@ -7,12 +7,13 @@ works headless (``--non-interactive`` ignores stdin, and ``--cmd`` runs
 before the vehicle is even heard), so each command is written when the
 previous one has had its effect.  ``HOME``, the working directory and
 ``--state-basedir`` are a temporary directory, so MAVProxy's logs and
-parameter dumps land there.  The ``ftp`` module is left out: the vehicle
-holds no files and NAKs every MAVFTP request at once (``autopilot/mavlink/ftp.py``),
-and with the module loaded by hand ``ftp list /`` ends at once with an empty
-listing, but MAVProxy's ``@PARAM/param.pck`` request on connect once still
-printed "FTP: request timed out" before its PARAM_REQUEST_LIST fallback, so
-the parameter test does not depend on it.
+parameter dumps land there.  The ``ftp`` module is left out here: MAVProxy
+is started with the autopilot, and its parameter module's ``@PARAM/param.pck``
+FTP request on connect goes out before the vehicle is heard (a ``udpin``
+master drops it), so it prints "FTP: request timed out" when the vehicle takes
+over ~10 s to come up, before its PARAM_REQUEST_LIST fallback.  The ``ftp``
+module against a vehicle already up is tested in
+``tests/autopilot/mavlink/test_ftp.py``.
 
 MAVProxy's ``wp load`` of a file written the way MAVProxy writes them (home
 row first, frame 0, AMSL) and the flight of it are in
