@@ -41,6 +41,9 @@ class MissionExecutor:
     reached : list of int
         Mission seqs reached since last drained.
     running : bool
+    infeasible : str or None
+        Why the loaded mission may not be flown (PX4's ``mission_result.valid`` false: the
+        geofence check of `autopilot.flight.mission_feasibility`), or None.
     """
 
     def __init__(self, machine):
@@ -49,6 +52,7 @@ class MissionExecutor:
         self.index = 0
         self.reached: list[int] = []
         self.running = False
+        self.infeasible: str | None = None
         self.implicit_takeoff = False  # started on the ground: climbing before the current step
         self._hold_until: float | None = None
         self._land_descending = False  # a land step: over its point, now landing
@@ -95,6 +99,8 @@ class MissionExecutor:
             return refusal
         if not self.steps:
             return Outcome(Result.DENIED, "Mission denied: no mission uploaded")
+        if self.infeasible is not None:  # PX4's commander: the mode's requirement (a valid mission) fails
+            return Outcome(Result.DENIED, "Switching to Mission is currently not available")
         if not self.m.armed:
             return Outcome(Result.DENIED, "Mission denied: not armed")
         return None

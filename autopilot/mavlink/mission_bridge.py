@@ -15,6 +15,7 @@ import math
 from autopilot.wire._dialect import mavlink as M
 from autopilot.wire.mission_item import RELATIVE_ALT_FRAMES, is_home_row
 from autopilot.flight import fence, rally
+from autopilot.flight.mission_feasibility import geofence_violation
 from autopilot.flight.modes import MissionStep, Mode, ModeMachine
 from autopilot.mavlink.announcements import Announcements
 from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
@@ -81,6 +82,8 @@ class MissionBridge:
 
     # ------------------------------------------------------------ commands
     def _cmd_mission_start(self, cmd: Command, now_s: float) -> CommandResult:
+        if self.steps and self.modes.missions.infeasible is not None:
+            return CommandResult.denied("Mission start denied! No valid mission")  # PX4's commander
         first = cmd.param1
         if math.isfinite(first) and first > 0:
             self._set_current(int(first))
@@ -162,6 +165,7 @@ class MissionBridge:
 
         if mission_type == FENCE:
             self.modes.fence_zones, _ = fence.zones_from_plan(items, place)
+            self._check_feasibility()  # PX4: a new fence, the mission checked again
         elif mission_type == RALLY:
             self.modes.rally_points_m = tuple(place(i) for i in items)
 
@@ -169,6 +173,15 @@ class MissionBridge:
         self.steps = self.mission_steps(tuple(items))
         self._started = False
         self.modes.set_mission(self.steps)
+        self._check_feasibility()
+
+    def _check_feasibility(self) -> None:
+        """The mission against the geofence (`autopilot.flight.mission_feasibility`); a violation makes it invalid."""
+        m = self.modes
+        reason = geofence_violation(self.steps, m.fence, m.home_m, m.ground_z_m)
+        m.missions.infeasible = reason
+        if reason is not None:
+            self.outbox.announce(reason, M.MAV_SEVERITY_CRITICAL)
 
     # ------------------------------------------------------------ progress
     def _update_mission_state(self) -> None:
@@ -177,6 +190,9 @@ class MissionBridge:
         in_mission = modes.mode == Mode.MISSION
         if not ms.mission:
             ms.mission_state, ms.mission_mode = M.MISSION_STATE_NO_MISSION, 0
+            return
+        if modes.missions.infeasible is not None:  # PX4: an invalid mission's state is UNKNOWN
+            ms.mission_state, ms.mission_mode = M.MISSION_STATE_UNKNOWN, 0
             return
         self._started = self._started or in_mission
         ms.mission_mode = 1 if in_mission else 2  # 2: suspended (not in mission mode)
