@@ -223,6 +223,7 @@ class VehicleProtocol:
         """
         msgs = self.texts.drain(self.modes.drain_events())
         msgs.extend(self.mission_bridge.tick(now_s if link_now_s is None else link_now_s))
+        msgs.extend(self.logs.tick(now_s if link_now_s is None else link_now_s))  # LOG_DATA, paced on the link's clock
         msgs.extend(self.vehicle_commands.orbit_status(now_s))
         msgs.extend(self.param_protocol.pending_messages())
         due = self.streams.due(now_s)

@@ -425,7 +425,7 @@ def cmd_autopilot(args) -> int:
     if args.radio_loss or args.radio_latency or args.radio_baud:
         radio = Radio(args.radio_loss, args.radio_latency / 1000.0, args.radio_baud or None,
                       np.random.default_rng(args.seed + 1))  # fmt: skip
-    tlog = flight_log = None
+    tlog = flight_log = log_store = None
     if args.log_dir is not None:
         stamp = _time.strftime("%Y%m%d-%H%M%S")
         try:
@@ -439,6 +439,11 @@ def cmd_autopilot(args) -> int:
             if tlog is not None:
                 tlog.close()
             raise CliError(f"--log-dir: {args.log_dir}: {err.strerror or err}") from None
+        from autopilot.sitl.flight_log_store import FlightLogStore
+
+        # the log protocol serves the flight logs of --log-dir (PX4 SITL: its .ulg files)
+        log_store = FlightLogStore(args.log_dir, live=flight_log)
+        simulated.autopilot.protocol.logs.store = log_store
 
     async def main() -> None:
         try:
@@ -461,6 +466,8 @@ def cmd_autopilot(args) -> int:
     finally:
         if tlog is not None:
             tlog.close()
+        if log_store is not None:
+            log_store.close()
     return 0
 
 

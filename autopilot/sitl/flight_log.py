@@ -263,6 +263,16 @@ def _plain_schema(schema: pa.Schema) -> pa.Schema:
 
 def _merge_parts(parts_dir: Path, path: Path, rows_per_group: int = 30_000) -> None:
     """The parts, in order, as one Parquet file ``path``; the parts directory removed after."""
+    merge_parts_into(parts_dir, path, rows_per_group)
+    shutil.rmtree(parts_dir)
+
+
+def merge_parts_into(parts_dir: Path, path: Path, rows_per_group: int = 30_000) -> bool:
+    """The finished parts of ``parts_dir``, in order, as one Parquet file ``path`` (the parts left as they are).
+
+    Also what the log protocol serves of a Parquet log still being written
+    (`autopilot.sitl.flight_log_store`).  False when there are no rows yet (no file).
+    """
     parts = sorted(parts_dir.glob("part-*.parquet"))
     tmp = path.with_name(f".{path.name}.tmp")
     writer = None
@@ -283,4 +293,4 @@ def _merge_parts(parts_dir: Path, path: Path, rows_per_group: int = 30_000) -> N
             writer.close()
     if writer is not None:  # (no rows at all: no file)
         os.replace(tmp, path)
-    shutil.rmtree(parts_dir)
+    return writer is not None

@@ -74,6 +74,29 @@ def test_geofence_upload_as_the_example_sends_it(drone):
     assert drone.telemetry.health().is_global_position_ok
 
 
+def test_a_mission_into_the_keep_out_circle_is_stored_but_not_started(drone):
+    """PX4's navigator: the upload succeeds, "Geofence violation for waypoint N", Mission mode refused."""
+    from mavsdk.plugins.mission import MissionError, MissionPlan
+
+    from tests.autopilot.test_mavsdk import local_to_mission_item
+
+    texts: list[str] = []
+    handle = drone.telemetry.subscribe_status_text(lambda st, _ud: texts.append(st.text))
+    try:
+        drone.mission.upload_mission(MissionPlan([local_to_mission_item(5.0, 0.0, 3.0),
+                                                  local_to_mission_item(-30.0, 0.0, 3.0)]))  # fmt: skip
+        drone.wait(lambda: any("Geofence violation for waypoint" in t for t in texts), 10.0, "the geofence verdict")
+        assert len(drone.mission.download_mission().mission_items) == 2  # stored, as PX4 stores it
+        with pytest.raises(MissionError):
+            drone.mission.start_mission()
+        drone.wait(lambda: any("Switching to Mission is currently not available" in t for t in texts), 10.0,
+                   "the refusal's reason")  # fmt: skip
+        assert drone.telemetry.flight_mode() != FlightMode.MISSION
+    finally:
+        drone.telemetry.unsubscribe_status_text(handle)
+        drone.mission.clear_mission()
+
+
 def test_rally_points_upload_and_download(drone):
     lat, lon = latlon(30.0, 0.0)
     item = RawItem(0, M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_CMD_NAV_RALLY_POINT, 0, 1, 0, 0, 0, 0,
