@@ -16,6 +16,9 @@ or for an id not listed, gets nothing (PX4).  A new request replaces the
 one being served.  LOG_REQUEST_END stops a stream and forgets the list;
 LOG_ERASE does that and erases the logs.  Neither is answered.
 
+A store may need time to list (a snapshot of a log being written): it says
+so (None), and the LOG_ENTRYs follow from `tick` once it is ready.
+
 LOG_DATA is paced by `LogServer.tick` (``rate_msgs_per_s`` on the link's
 clock, as PX4 sends as much as its link's buffer takes), so a whole log never
 leaves in one burst.
@@ -88,6 +91,8 @@ class LogServer:
         if self.burst < 1:
             raise ValueError(f"burst: must be >= 1, got {self.burst!r}")
         self._listed: tuple[LogEntry, ...] | None = None  # None: no list taken (or it was ended)
+        self._pending_list: tuple[int, int] | None = None  # (start, end) of a list the store was not ready for
+        self._next_poll_s = -float("inf")
         self._stream: _Stream | None = None
         self._tokens = float(self.burst)
         self._last_tick_s: float | None = None
@@ -110,7 +115,7 @@ class LogServer:
         if kind == "LOG_REQUEST_DATA":
             self._on_data(msg)
             return []
-        self._stream, self._listed = None, None
+        self._stream, self._listed, self._pending_list = None, None, None
         if kind == "LOG_ERASE":
             self.counters.erases += 1
             self.store.erase()
@@ -124,6 +129,13 @@ class LogServer:
             self._tokens = min(float(self.burst), self._tokens + (now_s - self._last_tick_s) * self.rate_msgs_per_s)
         self._last_tick_s = now_s
         out = []
+        if self._pending_list is not None and now_s >= self._next_poll_s:
+            self._next_poll_s = now_s + 0.05  # ask the store again 20 times a second, not every sample
+            entries = self.store.entries()
+            if entries is not None:
+                self._listed = tuple(entries)
+                out += self._entries(*self._pending_list)
+                self._pending_list = None
         while self._stream is not None and self._tokens >= 1.0:
             self._tokens -= 1.0
             out.append(self._next_chunk(self._stream))
@@ -134,12 +146,19 @@ class LogServer:
         self.counters.lists += 1
         self._stream = None
         if self._listed is None or msg.start == 0:
-            self._listed = tuple(self.store.entries())
-        logs = self._listed
+            entries = self.store.entries()
+            if entries is None:  # not ready: answered from tick
+                self._listed, self._pending_list = None, (msg.start, msg.end)
+                return []
+            self._listed = tuple(entries)
+        return self._entries(msg.start, msg.end)
+
+    def _entries(self, start: int, end: int) -> list:
+        logs = self._listed or ()
         if not logs:
             return [M.MAVLink_log_entry_message(0, 0, 0, 0, 0)]
-        last = min(msg.end, len(logs) - 1)
-        first = min(msg.start, len(logs) - 1)
+        last = min(end, len(logs) - 1)
+        first = min(start, len(logs) - 1)
         return [M.MAVLink_log_entry_message(i, len(logs), last, logs[i].time_utc_s, logs[i].size_bytes)
                 for i in range(first, last + 1)]  # fmt: skip
 

@@ -37,8 +37,8 @@ class LogEntry:
 class LogStore(Protocol):
     """The logs a vehicle keeps."""
 
-    def entries(self) -> Sequence[LogEntry]:
-        """The logs now, oldest first (LOG_REQUEST_LIST takes a fresh list)."""
+    def entries(self) -> Sequence[LogEntry] | None:
+        """The logs now, oldest first (LOG_REQUEST_LIST takes a fresh list); None: not ready, ask again later."""
 
     def read(self, entry: LogEntry, offset: int, count: int) -> bytes:
         """Up to ``count`` bytes of ``entry`` from ``offset`` (fewer at its end; b"" past it or when it is gone)."""

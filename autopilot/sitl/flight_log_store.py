@@ -8,15 +8,20 @@ with its size at that moment and read without touching the writer's files:
 a CSV log is one appended file, read up to the listed size; a Parquet log
 is a directory of finished part files until the run ends, so what is served
 is their merge into a private snapshot (rebuilt when new parts have landed),
-a complete Parquet file of the rows so far.  LOG_ERASE deletes every listed
-log but the one being written.
+a complete Parquet file of the rows so far.  That merge takes seconds for a
+long flight (7 s for 200 s of flight on a loaded 2-core machine), so it runs
+on a thread of its own and `FlightLogStore.entries` answers None ("not
+ready") until it is done: the control loop never waits for it.  LOG_ERASE
+deletes every listed log but the one being written.
 """
 
 from __future__ import annotations
 
+import itertools
 import os
 import shutil
 import tempfile
+from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 from autopilot.mavlink.log_store import LogEntry
@@ -42,11 +47,16 @@ class FlightLogStore:
         self.log_dir = Path(log_dir)
         self.live = live
         self._snapshots = Path(tempfile.mkdtemp(prefix="quadpilot-log-snapshots-"))
-        self._snapshot_parts: dict[Path, int] = {}
+        self._snapshot_parts: dict[Path, tuple[int, Path | None]] = {}  # parts dir: (parts merged, snapshot)
+        self._building: dict[Path, Future] = {}
+        self._kept: dict[Path, list[Path]] = {}  # parts dir: its latest two snapshots
+        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="log-snapshot")
+        self._names = itertools.count()
         self._listed: list[Path] = []  # the logs (files or part directories) of the last list
         self._open: tuple[Path, object] | None = None
 
-    def entries(self) -> list[LogEntry]:
+    def entries(self) -> list[LogEntry] | None:
+        """The logs, or None while a live Parquet log's snapshot is being built (ask again)."""
         out, listed = [], []
         for path in sorted(self.log_dir.glob("quadpilot-*")):
             try:
@@ -57,7 +67,9 @@ class FlightLogStore:
                     merged = path.with_name(path.name[: -len(_PARTS)])
                     if merged.exists():
                         continue  # a run just closed: its merged file is listed
-                    snapshot = self._snapshot(path)
+                    ready, snapshot = self._snapshot(path)
+                    if not ready:
+                        return None
                     size = snapshot.stat().st_size if snapshot is not None else 0
                     out.append(LogEntry(snapshot or path, int(path.stat().st_mtime), size))
                 else:
@@ -97,20 +109,46 @@ class FlightLogStore:
 
     def close(self) -> None:
         """Remove the snapshots."""
+        self._pool.shutdown(wait=True)
         self._close_file()
         shutil.rmtree(self._snapshots, ignore_errors=True)
 
-    def _snapshot(self, parts_dir: Path) -> Path | None:
-        """The rows of ``parts_dir`` so far as one Parquet file (None before the first part)."""
-        snapshot = self._snapshots / parts_dir.name[: -len(_PARTS)]
+    def _snapshot(self, parts_dir: Path) -> tuple[bool, Path | None]:
+        """(ready, the rows of ``parts_dir`` so far as one Parquet file or None before the first part).
+
+        Each build gets a new file name and the one before is kept, so a
+        download of the previous list still reads the file it was listed with.
+        """
         n = len(list(parts_dir.glob("part-*.parquet")))
-        if self._snapshot_parts.get(parts_dir) != n or not snapshot.exists():
-            if self._open is not None and self._open[0] == snapshot:
+        done = self._snapshot_parts.get(parts_dir)
+        if done is not None and done[0] == n:
+            return True, done[1]
+        future = self._building.get(parts_dir)
+        if future is None:
+            target = self._snapshots / f"{next(self._names)}-{parts_dir.name[: -len(_PARTS)]}"
+            self._building[parts_dir] = self._pool.submit(self._build, parts_dir, target, n)
+            return False, None
+        if not future.done():
+            return False, None
+        del self._building[parts_dir]
+        try:
+            merged, target = future.result()
+        except Exception:  # noqa: BLE001 - a failed snapshot lists the log as empty, never stops the vehicle
+            merged, target = n, None
+        self._snapshot_parts[parts_dir] = (merged, target)
+        kept = self._kept.setdefault(parts_dir, [])
+        if target is not None:
+            kept.append(target)
+        while len(kept) > 2:
+            stale = kept.pop(0)
+            if self._open is not None and self._open[0] == stale:
                 self._close_file()
-            if not merge_parts_into(parts_dir, snapshot):
-                return None
-            self._snapshot_parts[parts_dir] = n
-        return snapshot
+            stale.unlink(missing_ok=True)
+        return True, target  # the rows when the build began: the answer to the list that asked for it
+
+    @staticmethod
+    def _build(parts_dir: Path, target: Path, n: int) -> tuple[int, Path | None]:
+        return n, (target if merge_parts_into(parts_dir, target) else None)
 
     def _close_file(self) -> None:
         if self._open is not None:

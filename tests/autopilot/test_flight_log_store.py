@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import time
 
 import numpy as np
 import pyarrow.parquet as pq
@@ -17,6 +18,16 @@ def rows(log: FlightLog, n: int, t0: float = 0.0) -> None:
         log.write_row(t0 + i * 0.002, x, x, None, np.zeros(4), mode="LOITER", armed=False, controller="lqr")
     log.flush()
     log._pool.submit(lambda: None).result()  # the writer thread done (the test reads right after)
+
+
+def listing(store: FlightLogStore):
+    """``store.entries()``, waiting out a snapshot being built (None: not ready)."""
+    for _ in range(600):
+        entries = store.entries()
+        if entries is not None:
+            return entries
+        time.sleep(0.05)
+    raise AssertionError("the store never got ready")
 
 
 def read_all(store: FlightLogStore, entry) -> bytes:
@@ -35,7 +46,7 @@ def test_finished_logs_one_entry_per_run_oldest_first_byte_for_byte(tmp_path):
     (tmp_path / "quadpilot-20260101-000000.tlog").write_bytes(b"radio")  # the tlog is not a flight log
     (tmp_path / "notes.csv").write_text("mine")
     store = FlightLogStore(tmp_path)
-    entries = store.entries()
+    entries = listing(store)
     names = [os.path.basename(e.key) for e in entries]
     assert names == ["quadpilot-20260101-000000.csv", "quadpilot-20260101-000100.parquet"]
     for e in entries:
@@ -49,12 +60,12 @@ def test_a_live_csv_log_is_listed_at_its_current_size_and_read_without_change(tm
     log = FlightLog(tmp_path / "quadpilot-20260101-000000.csv", "csv")
     rows(log, 50)
     store = FlightLogStore(tmp_path, live=log)
-    (entry,) = store.entries()
+    (entry,) = listing(store)
     before = log.path.read_bytes()
     assert entry.size_bytes == len(before) > 0
     rows(log, 50, t0=1.0)  # the writer carries on
     assert read_all(store, entry)[: entry.size_bytes] == before
-    assert store.entries()[0].size_bytes == log.path.stat().st_size > entry.size_bytes
+    assert listing(store)[0].size_bytes == log.path.stat().st_size > entry.size_bytes
     log.close()
     assert log.path.read_bytes().startswith(before)
     store.close()
@@ -66,20 +77,23 @@ def test_a_live_parquet_log_is_served_as_a_snapshot_of_its_rows_so_far(tmp_path)
     rows(log, 60, t0=1.0)
     store = FlightLogStore(tmp_path, live=log)
     parts = sorted(p.name for p in log.parts_dir.iterdir())
-    (entry,) = store.entries()
+    assert store.entries() is None  # the snapshot is built on a thread of its own: not ready at once
+    (entry,) = listing(store)
     data = read_all(store, entry)
     assert len(data) == entry.size_bytes
     snap = tmp_path / "snapshot.parquet"
     snap.write_bytes(data)
     assert pq.read_table(snap).num_rows == 100  # a whole Parquet file of the rows written so far
     assert sorted(p.name for p in log.parts_dir.iterdir()) == parts  # the writer's files untouched
+    old_entry = entry
     rows(log, 10, t0=2.0)
-    (entry,) = store.entries()
+    (entry,) = listing(store)
     (tmp_path / "snapshot.parquet").write_bytes(read_all(store, entry))
     assert pq.read_table(snap).num_rows == 110
+    assert read_all(store, old_entry) == data  # a download of the older list still reads what it listed
     log.close()  # still merges as before
     assert pq.read_table(log.path).num_rows == 110
-    (entry,) = store.entries()
+    (entry,) = listing(store)
     assert read_all(store, entry) == log.path.read_bytes()
     store.close()
 
@@ -91,7 +105,7 @@ def test_erase_deletes_the_finished_logs_but_not_the_live_one(tmp_path):
     live = FlightLog(tmp_path / "quadpilot-20260101-000100.parquet", "parquet")
     rows(live, 10)
     store = FlightLogStore(tmp_path, live=live)
-    store.entries()
+    listing(store)
     store.erase()
     assert not old.path.exists() and live.parts_dir.exists()
     live.close()
@@ -104,7 +118,7 @@ def test_a_missing_log_reads_empty(tmp_path):
     rows(log, 10)
     log.close()
     store = FlightLogStore(tmp_path)
-    (entry,) = store.entries()
+    (entry,) = listing(store)
     log.path.unlink()
     assert store.read(entry, 0, 90) == b""
     store.close()

@@ -3,7 +3,8 @@
 Two runs share a ``--log-dir``: the first ends (its Parquet flight log
 merged), the second is live (a CSV log still being written).  MAVSDK lists
 both; the finished one downloads byte for byte as it is on disk, the live one
-as its first ``size`` bytes were when listed.
+as its first ``size`` bytes were when listed.  MAVProxy lists and downloads
+a live Parquet log: the snapshot of its parts, a readable Parquet file.
 """
 
 from __future__ import annotations
@@ -81,24 +82,27 @@ def test_mavsdk_lists_and_downloads_the_flight_logs_byte_for_byte(tmp_path):
         client.destroy()
 
 
-def test_mavproxy_log_list_and_download(tmp_path):
-    """MAVProxy's ``log list`` and ``log download N FILE`` on the live CSV flight log."""
+def test_mavproxy_log_list_and_download_of_a_live_parquet_log(tmp_path):
+    """MAVProxy's ``log list`` and ``log download N FILE`` on the live Parquet flight log: a snapshot, readable."""
+    import pyarrow.parquet as pq
+
+    from autopilot.sitl.flight_log import columns
     from tests.autopilot.test_mavproxy import MavProxy
 
     port = free_udp_port()
-    ap = AutopilotSubprocess(tmp_path / "autopilot", port, "--log-format", "csv", speedup=1)
+    ap = AutopilotSubprocess(tmp_path / "autopilot", port, speedup=1)
     mp = MavProxy(tmp_path / "mavproxy", f"udpin:127.0.0.1:{port}")
     try:
         mp.expect(r"online system 1", timeout=START_TIMEOUT_S + 30)
-        time.sleep(2.5)  # the live log's first rows on disk
+        time.sleep(2.5)  # the live log's first parts on disk
         mp.send("log list")
         size = int(mp.expect(r"Log 0\s+numLogs 1 lastLog 0 size (\d+)").group(1))
         assert size > 0
-        mp.send("log download 0 got.csv")
-        mp.expect(r"Finished downloading got\.csv \(%d bytes" % size, timeout=60)
-        (live_csv,) = sorted(ap.log_dir.glob("quadpilot-*.csv"))
-        data = (tmp_path / "mavproxy" / "got.csv").read_bytes()
-        assert len(data) == size and live_csv.read_bytes()[:size] == data
+        mp.send("log download 0 got.parquet")
+        mp.expect(r"Finished downloading got\.parquet \(%d bytes" % size, timeout=60)
+        table = pq.read_table(tmp_path / "mavproxy" / "got.parquet")
+        assert table.num_rows > 0 and set(columns()) <= set(table.column_names)
+        assert list(ap.log_dir.glob("quadpilot-*.parquet.parts"))  # still being written, untouched
         assert "Traceback" not in mp.output()
     finally:
         mp.stop()

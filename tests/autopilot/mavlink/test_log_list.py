@@ -143,6 +143,21 @@ def test_log_data_is_paced_on_the_link_clock():
     assert len(server.tick(10.0)) == 10  # never more than the burst
 
 
+def test_a_store_not_ready_yet_is_answered_from_tick(wire):
+    """A log being written may need a snapshot first: the LOG_ENTRYs follow when the store has it."""
+    store = MemoryLogs(b"z" * 30)
+    ready = [None, None]
+    entries = store.entries
+    store.entries = lambda: ready.pop() if ready else entries()
+    server = LogServer(1, 1, store=store)
+    assert listed(wire, server) == []
+    assert wire.down(server.tick(0.0)) == []  # still not ready
+    (entry,) = wire.down(server.tick(0.1))
+    assert (entry.id, entry.num_logs, entry.size) == (0, 1, 30)
+    assert wire.down(server.tick(0.2)) == []
+    assert sum(c.count for c in download(wire, server, 0, now_s=1.0)) == 30
+
+
 def test_other_targets_are_ignored(wire):
     server = LogServer(1, 1)
     assert wire.exchange(server.handle, mavlink.MAVLink_log_request_list_message(2, 1, 0, 0xFFFF)) == []
