@@ -10,8 +10,9 @@ is a directory of finished part files until the run ends, so what is served
 is their merge into a private snapshot (rebuilt when new parts have landed),
 a complete Parquet file of the rows so far.  That merge takes seconds for a
 long flight (7 s for 200 s of flight on a loaded 2-core machine), so it runs
-on a thread of its own and `FlightLogStore.entries` answers None ("not
-ready") until it is done: the control loop never waits for it.  LOG_ERASE
+on a thread of its own: the first list of a live log answers None ("not
+ready") until it is done, later ones the last snapshot at once while a newer
+one is built; the control loop never waits for it.  LOG_ERASE
 deletes every listed log but the one being written.
 """
 
@@ -114,37 +115,45 @@ class FlightLogStore:
         shutil.rmtree(self._snapshots, ignore_errors=True)
 
     def _snapshot(self, parts_dir: Path) -> tuple[bool, Path | None]:
-        """(ready, the rows of ``parts_dir`` so far as one Parquet file or None before the first part).
+        """(ready, the rows of ``parts_dir`` as one Parquet file, or None before the first part).
 
+        The first list of a live log waits for its snapshot (not ready); later
+        lists get the last snapshot at once while a newer one is built for the
+        list after (a long log's merge outlasts MAVSDK's 5 s wait for entries).
         Each build gets a new file name and the one before is kept, so a
         download of the previous list still reads the file it was listed with.
         """
         n = len(list(parts_dir.glob("part-*.parquet")))
         done = self._snapshot_parts.get(parts_dir)
+        future = self._building.get(parts_dir)
+        if future is not None and future.done():
+            del self._building[parts_dir]
+            done = self._finish(parts_dir, future, n)
+            return True, done[1]  # the rows when the build began: the answer to the list that asked for it
         if done is not None and done[0] == n:
             return True, done[1]
-        future = self._building.get(parts_dir)
         if future is None:
             target = self._snapshots / f"{next(self._names)}-{parts_dir.name[: -len(_PARTS)]}"
             self._building[parts_dir] = self._pool.submit(self._build, parts_dir, target, n)
-            return False, None
-        if not future.done():
-            return False, None
-        del self._building[parts_dir]
+        if done is not None:
+            return True, done[1]
+        return False, None
+
+    def _finish(self, parts_dir: Path, future: Future, n: int) -> tuple[int, Path | None]:
         try:
-            merged, target = future.result()
+            done = future.result()
         except Exception:  # noqa: BLE001 - a failed snapshot lists the log as empty, never stops the vehicle
-            merged, target = n, None
-        self._snapshot_parts[parts_dir] = (merged, target)
+            done = (n, None)
+        self._snapshot_parts[parts_dir] = done
         kept = self._kept.setdefault(parts_dir, [])
-        if target is not None:
-            kept.append(target)
+        if done[1] is not None:
+            kept.append(done[1])
         while len(kept) > 2:
             stale = kept.pop(0)
             if self._open is not None and self._open[0] == stale:
                 self._close_file()
             stale.unlink(missing_ok=True)
-        return True, target  # the rows when the build began: the answer to the list that asked for it
+        return done
 
     @staticmethod
     def _build(parts_dir: Path, target: Path, n: int) -> tuple[int, Path | None]:

@@ -87,7 +87,13 @@ def test_a_live_parquet_log_is_served_as_a_snapshot_of_its_rows_so_far(tmp_path)
     assert sorted(p.name for p in log.parts_dir.iterdir()) == parts  # the writer's files untouched
     old_entry = entry
     rows(log, 10, t0=2.0)
-    (entry,) = listing(store)
+    (entry,) = listing(store)  # at once: the last snapshot (a newer one is being built for the next list)
+    assert entry == old_entry
+    for _ in range(600):
+        (entry,) = listing(store)
+        if entry != old_entry:
+            break
+        time.sleep(0.05)
     (tmp_path / "snapshot.parquet").write_bytes(read_all(store, entry))
     assert pq.read_table(snap).num_rows == 110
     assert read_all(store, old_entry) == data  # a download of the older list still reads what it listed
