@@ -9,6 +9,7 @@ import pytest
 from filterpy.kalman import KalmanFilter
 
 from autopilot.estimation import kalman as kal
+from autopilot.estimation import kernels as kern
 from autopilot.estimation.gating import ChiSquareGate
 from sim.params import load_vehicle
 
@@ -35,18 +36,20 @@ def test_wrap_kernel_is_the_python_wrap_bit_for_bit():
     values = np.concatenate([rng.normal(scale=s, size=2000) for s in (1e-9, 1.0, 4.0, 1e4)])
     values = np.concatenate((values, [0.0, -0.0, math.pi, -math.pi, 3 * math.pi, np.nextafter(-math.pi, 0.0)]))
     for v in values:
-        assert np.float64(kal._wrap_nb(v)).tobytes() == np.float64(kal._wrap(v)).tobytes(), v
+        assert np.float64(kern.wrap_nb(v)).tobytes() == np.float64(kern.wrap_scalar(v)).tobytes(), v
 
 
 def test_sandwich_is_a_p_a_transpose_plus_q(estimator):
     rng = np.random.default_rng(1)
     n = estimator.layout.n
     p, q = _spd(rng, n), _spd(rng, n)
-    for a in (estimator._phi, rng.normal(size=(n, n)), np.zeros((n, n))):
-        np.testing.assert_allclose(kal._sandwich(np.ascontiguousarray(a), p, q), a @ p @ a.T + q, rtol=1e-12, atol=1e-12)
+    for a in (estimator._prediction.phi, rng.normal(size=(n, n)), np.zeros((n, n))):
+        np.testing.assert_allclose(kern.sandwich(np.ascontiguousarray(a), p, q), a @ p @ a.T + q, rtol=1e-12, atol=1e-12)
 
 
 def test_predict_kernel_is_filterpys_predict(estimator):
+    pr = estimator._prediction
+    mats = pr.phi, pr.gamma, pr.qd
     rng = np.random.default_rng(2)
     n = estimator.layout.n
     kf = KalmanFilter(dim_x=n, dim_z=6)
@@ -55,23 +58,23 @@ def test_predict_kernel_is_filterpys_predict(estimator):
     x, p = kf.x.copy(), kf.P.copy()
     before_p = p.copy()
     x_fixed, p_fixed = x.copy(), p.copy()
-    ok = kal._predict_kernel(x, p, estimator._phi, estimator._gamma, estimator._qd, w, estimator.model.hover_wrench,
+    ok = kern.predict_kernel(x, p, *mats, w, estimator.model.hover_wrench,
                              kal.YAW, True)  # fmt: skip  (in place)
-    kf.predict(u=w - estimator.model.hover_wrench, B=estimator._gamma, F=estimator._phi, Q=estimator._qd)
+    kf.predict(u=w - estimator.model.hover_wrench, B=pr.gamma, F=pr.phi, Q=pr.qd)
     assert ok
     want = kf.x.copy()
-    want[kal.YAW] = kal._wrap(want[kal.YAW])
+    want[kal.YAW] = kern.wrap_scalar(want[kal.YAW])
     np.testing.assert_allclose(x, want, rtol=1e-12, atol=1e-14)
     np.testing.assert_allclose(p, kf.P, rtol=1e-12, atol=1e-14)
     # without propagation (a fixed covariance: the paper's LQE) the state moves the same and P does not
-    assert kal._predict_kernel(x_fixed, p_fixed, estimator._phi, estimator._gamma, estimator._qd, w,
+    assert kern.predict_kernel(x_fixed, p_fixed, *mats, w,
                                estimator.model.hover_wrench, kal.YAW, False)  # fmt: skip
     np.testing.assert_array_equal(x_fixed, x)
     np.testing.assert_array_equal(p_fixed, before_p)
     bad = w.copy()
     bad[2] = np.nan
     before = x.copy(), p.copy()
-    assert not kal._predict_kernel(x, p, estimator._phi, estimator._gamma, estimator._qd, bad,
+    assert not kern.predict_kernel(x, p, *mats, bad,
                                    estimator.model.hover_wrench, kal.YAW, True)  # fmt: skip
     assert np.array_equal(x, before[0]) and np.array_equal(p, before[1])  # nothing changed
 
@@ -86,19 +89,19 @@ def test_innovation_and_fuse_kernels_are_filterpys_update(estimator, group):
         kf = KalmanFilter(dim_x=n, dim_z=h.shape[0])
         kf.x, kf.P = rng.normal(size=n), _spd(rng, n) * 1e-2
         z = h @ kf.x + rng.normal(size=h.shape[0]) * 0.1
-        nu, pht, s, nis = kal._innovation_kernel(z, kf.x, kf.P, h, r, 2 if group == "imu" else -1)
+        nu, pht, s, nis = kern.innovation_kernel(z, kf.x, kf.P, h, r, 2 if group == "imu" else -1)
         want_nu = z - h @ kf.x
         if group == "imu":
-            want_nu[2] = kal._wrap(want_nu[2])
+            want_nu[2] = kern.wrap_scalar(want_nu[2])
         np.testing.assert_allclose(nu, want_nu, rtol=1e-12, atol=1e-14)
         np.testing.assert_allclose(s, h @ kf.P @ h.T + r, rtol=1e-12)
         np.testing.assert_allclose(pht, kf.P @ h.T, rtol=1e-12)
         assert nis == pytest.approx(gate.nis(nu, h @ kf.P @ h.T + r), rel=1e-10)
-        ok, x, p, k = kal._fuse_kernel(kf.x, kf.P, h, r, nu, pht, s, kal.YAW)
+        ok, x, p, k = kern.fuse_kernel(kf.x, kf.P, h, r, nu, pht, s, kal.YAW)
         kf.update(h @ kf.x + nu, R=r, H=h)  # filterpy: Joseph form
         assert ok
         want_x = kf.x.copy()
-        want_x[kal.YAW] = kal._wrap(want_x[kal.YAW])
+        want_x[kal.YAW] = kern.wrap_scalar(want_x[kal.YAW])
         np.testing.assert_allclose(x, want_x, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(k, kf.K, rtol=1e-10, atol=1e-12)
         np.testing.assert_allclose(p, kf.P, rtol=1e-9, atol=1e-13)
@@ -113,11 +116,11 @@ def test_group_update_fuses_in_place_only_what_passes_the_gate(estimator, group)
     x0, p0 = rng.normal(size=n), _spd(rng, n) * 1e-2
     z = h @ x0 + rng.normal(size=m) * 0.1
     wrap = 2 if group == "imu" else -1
-    nu_ref, pht, s, nis_ref = kal._innovation_kernel(z, x0, p0, h, r, wrap)
-    ok, x_ref, p_ref, k_ref = kal._fuse_kernel(x0, p0, h, r, nu_ref, pht, s, kal.YAW)
+    nu_ref, pht, s, nis_ref = kern.innovation_kernel(z, x0, p0, h, r, wrap)
+    ok, x_ref, p_ref, k_ref = kern.fuse_kernel(x0, p0, h, r, nu_ref, pht, s, kal.YAW)
     for fuse, gate, fused in ((True, nis_ref, True), (False, np.inf, False), (True, 0.5 * nis_ref, False)):
         x, p, nu, k = x0.copy(), p0.copy(), np.empty(m), np.zeros((n, m))
-        nis = kal._group_update(z, x, p, h, r, wrap, gate, fuse, nu, k)
+        nis = kern.group_update(z, x, p, h, r, wrap, gate, fuse, nu, k)
         assert nis == nis_ref and np.array_equal(nu, nu_ref)
         if fused:
             assert np.array_equal(x, x_ref) and np.array_equal(p, p_ref) and np.array_equal(k, k_ref)
@@ -129,9 +132,9 @@ def test_a_singular_innovation_covariance_gives_an_infinite_nis():
     h = np.zeros((2, 4))
     h[0, 0] = h[1, 0] = 1.0  # two rows reading the same state, no noise: S singular
     p = np.eye(4)
-    nu, pht, s, nis = kal._innovation_kernel(np.array([1.0, 2.0]), np.zeros(4), p, h, np.zeros((2, 2)), -1)
+    nu, pht, s, nis = kern.innovation_kernel(np.array([1.0, 2.0]), np.zeros(4), p, h, np.zeros((2, 2)), -1)
     assert nis == math.inf
-    assert not kal._fuse_kernel(np.zeros(4), p, h, np.zeros((2, 2)), nu, pht, s, 2)[0]
+    assert not kern.fuse_kernel(np.zeros(4), p, h, np.zeros((2, 2)), nu, pht, s, 2)[0]
 
 
 def test_fixed_gain_joseph_kernel(estimator):
@@ -142,7 +145,7 @@ def test_fixed_gain_joseph_kernel(estimator):
     kh[:, 6:12] = rng.normal(size=(n, 6)) * 0.1
     i_kh = np.eye(n) - kh
     want = i_kh @ p @ i_kh.T + noise
-    kal._joseph_fixed_kernel(p, kh, noise)  # in place
+    kern.joseph_fixed_kernel(p, kh, noise)  # in place
     np.testing.assert_allclose(p, want, rtol=1e-12)
 
 

@@ -138,7 +138,7 @@ def test_sonar_tilt_off_takes_the_range_as_the_height():
         step = run_synthetic(est, 1.0, euler=(roll, 0.0, 0.0), height_m=HOVER_M)
         est.x[6] = roll  # the attitude estimate (exact readings)
         slant = HOVER_M / math.cos(roll) - offset
-        z, _ = est._measure_ultrasonic(type(us_reading(1.0))(step * DT, slant, "ok"), est.x, est.covariance)
+        z, _ = est._measurements.ultrasonic(type(us_reading(1.0))(step * DT, slant, "ok"), est.x, est.covariance)
         results[tilt] = float(z[0])
     assert results[False] == pytest.approx(HOVER_M / math.cos(roll))
     assert results[True] == pytest.approx(HOVER_M, abs=1e-3)
@@ -150,8 +150,8 @@ def test_yaw_scheduling_off_keeps_the_heading_0_model():
     fixed = KalmanEstimator(VEHICLE, RATE_HZ, initial_state=x0, options=PAPER)
     turned = KalmanEstimator(VEHICLE, RATE_HZ, initial_state=x0, options=replace(PAPER, yaw_scheduling=True))
     phi0 = fixed.model.discretize(DT)[0]
-    np.testing.assert_array_equal(fixed._phi, phi0)
-    assert not np.allclose(turned._phi, phi0)
+    np.testing.assert_array_equal(fixed._prediction.phi, phi0)
+    assert not np.allclose(turned._prediction.phi, phi0)
 
 
 def test_ground_clamp_off_lets_the_estimate_fall_through_the_floor():
@@ -168,8 +168,8 @@ def test_gyro_clip_off_fuses_a_saturated_axis_with_its_usual_variance():
     limit = VEHICLE.sensors.imu.gyro_range_rad_s
     for clip in (False, True):
         est = _paper(gyro_clip=clip, covariance=True)
-        z, r = est._measure_imu(imu_reading(gyro=(limit, 0.0, 0.0)), est.x, est.covariance)
-        assert bool(r[3, 3] == pytest.approx(est._gyro_limit**2)) is clip
+        z, r = est._measurements.imu(imu_reading(gyro=(limit, 0.0, 0.0)), est.x, est.covariance)
+        assert bool(r[3, 3] == pytest.approx(est._measurements.gyro_limit**2)) is clip
 
 
 @pytest.mark.parametrize("switch", ["dz", "gyro_bias", "drag", "thrust_projection", "time_varying"])
