@@ -39,18 +39,19 @@ from __future__ import annotations
 
 import logging
 import threading
-import time as _time
 from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
-from types import MappingProxyType
 
 from autopilot.wire._dialect import mavlink
 from autopilot.wire.codec import Codec
-from autopilot.wire.signing import DEFAULT_ALLOW_UNSIGNED, MessageSigning
-from groundstation.errors import NotConnected, enum_name
-from groundstation.modes import is_ardupilot
-from groundstation.params import ParamValue, decode_param_value, encoding_from_capabilities
+from groundstation.core_parts.identity import Identity
+from groundstation.core_parts.link import LinkTracker
+from groundstation.core_parts.repeats import Repeats
+from groundstation.core_parts.statustext import StatusTexts
+from groundstation.core_parts.transactions import TransactionRunner
+from groundstation.errors import enum_name
+from groundstation.params import ParamValue, decode_param_value
 from groundstation.telemetry import LinkHealth, TelemetryTracker, VehicleState
 from groundstation.transactions import CommandTransaction, Transaction
 
@@ -58,12 +59,6 @@ __all__ = ["ClientCore", "Event"]
 
 _log = logging.getLogger(__name__)
 M = mavlink
-
-_RESTART_BACKSTEP_MS = 2000  # time_boot_ms going back by more than this: the autopilot restarted
-_LARGE_GAP = 16  # a sequence gap this large may be a restart (undone if one is detected)
-_STATUSTEXT_LEN = 50
-_CHUNK_TIMEOUT_S = 2.0
-_MAX_PENDING_TEXTS = 16
 
 
 @dataclass(frozen=True)
@@ -109,27 +104,7 @@ class Event:
         return self.kind == "ack" and self.result not in (M.MAV_RESULT_ACCEPTED, M.MAV_RESULT_IN_PROGRESS)
 
 
-class _SequenceTracker:
-    """Packets lost, from one sender's 8-bit MAVLink sequence numbers."""
-
-    __slots__ = ("last",)
-
-    def __init__(self) -> None:
-        self.last: int | None = None
-
-    def gap(self, seq: int) -> int:
-        """Packets missing before ``seq`` (0 for a duplicate or a late packet, which are not counted)."""
-        if self.last is None:
-            self.last = seq
-            return 0
-        gap = (seq - self.last - 1) & 0xFF
-        if gap >= 128:  # behind us: a duplicate or reordered packet
-            return 0
-        self.last = seq
-        return gap
-
-
-class ClientCore:
+class ClientCore(Identity):
     """The ground station's MAVLink protocol, without IO.
 
     Parameters
@@ -185,83 +160,15 @@ class ClientCore:
         self.handler_errors = 0
         self.other_traffic = 0  # messages from systems other than the vehicle
         self._now = 0.0
-        self._transactions: list[Transaction] = []
-        self._repeats: dict[str, list] = {}  # name -> [build, period_s, next_due_s]
+        self._transactions = TransactionRunner()
         # encoding (sequence numbers, signing) and the repeats may be driven from a sender thread
         self.lock = threading.RLock()
+        self._repeats = Repeats(self.lock)
         self.repeats_sent_elsewhere = False  # True: `tick` leaves the repeats to `due_repeats` (a sender thread)
         self._next_heartbeat_s: float | None = None
-        self._last_heartbeat_s: float | None = None
-        self._connected = False
-        self._last_vehicle_msg_s: float | None = None  # any message from the vehicle keeps the link alive
-        self._seq: dict[tuple[int, int], _SequenceTracker] = {}
-        self._received = 0
-        self._lost = 0
-        self._recent_large_gap: tuple[int, float] | None = None
-        self._boot_ms: int | None = None
-        self._restarts = 0
-        self._link_losses = 0
-        self._chunks: dict[tuple[int, int, int], tuple[float, dict[int, bytes]]] = {}
+        self._link = LinkTracker(self._event)
+        self._texts = StatusTexts()
         self._state_cache: tuple[tuple, VehicleState] | None = None
-
-    def set_address(self, system_id: int, component_id: int) -> None:
-        """Change our own MAVLink address (before the link is in use)."""
-        if not (1 <= system_id <= 255 and 0 <= component_id <= 255):
-            raise ValueError(f"system/component id out of range: {system_id}/{component_id}")
-        self.system_id, self.component_id = system_id, component_id
-        self.codec.mav.srcSystem, self.codec.mav.srcComponent = system_id, component_id
-
-    # ------------------------------------------------------------ signing
-    def set_signing(self, key: bytes, *, link_id: int = 0, clock: Callable[[], float] = _time.time,
-                    accept_unsigned: bool = False) -> MessageSigning:  # fmt: skip
-        """Sign what we send with ``key`` and verify what arrives (``autopilot.wire.signing``).
-
-        Parameters
-        ----------
-        key : bytes
-            The 32-byte secret (``load_signing_key`` reads key files).
-        link_id : int
-            Our signing link id (0-255).
-        clock : callable
-            Unix seconds for the signing timestamps (``time.time``).
-        accept_unsigned : bool
-            Also accept unsigned packets (counted); by default only RADIO_STATUS
-            (injected by radio modems) may come unsigned, and unsigned, badly
-            signed or replayed packets are dropped and counted in the link's
-            parse errors (``unsigned``, ``bad_signature``, ``replayed``).
-
-        Returns
-        -------
-        MessageSigning
-            The signing state (its ``counters`` are in `link_health`).
-        """
-        allow = frozenset(mavlink.mavlink_map) if accept_unsigned else DEFAULT_ALLOW_UNSIGNED
-        signing = MessageSigning(bytes(key), link_id, clock, allow_unsigned=allow)
-        self.codec.enable_signing(signing)
-        return signing
-
-    # ------------------------------------------------------------ addressing
-    @property
-    def target(self) -> tuple[int, int]:
-        """The vehicle's (system id, component id); `NotConnected` before it is heard."""
-        if self.vehicle is None:
-            raise NotConnected("no vehicle heard yet")
-        return self.vehicle
-
-    @property
-    def autopilot(self) -> int | None:
-        """The vehicle's MAV_AUTOPILOT (from its HEARTBEAT)."""
-        hb = self.telemetry.heartbeat
-        return None if hb is None else hb.autopilot
-
-    @property
-    def is_ardupilot(self) -> bool:
-        return is_ardupilot(self.autopilot)
-
-    @property
-    def param_encoding(self) -> str:
-        """How the vehicle puts integers into PARAM_VALUE's float (``"bytewise"`` or ``"c_cast"``)."""
-        return encoding_from_capabilities(self.capabilities, self.is_ardupilot)
 
     # ------------------------------------------------------------ input
     def receive(self, data, now_s: float) -> list:
@@ -315,23 +222,19 @@ class ClientCore:
         # socket has nowhere to send the one of the first tick, and a command reaching a vehicle that has not
         # heard its GCS for COM_DL_LOSS_T would be refused, or armed into the GCS-link failsafe
         out: list = [self._heartbeat(now_s)] if adopted else []
-        self._received += 1
-        self._count_sequence(src, msg.get_seq(), now_s)
+        link = self._link
+        link.count(src, msg.get_seq(), now_s, self.vehicle)
         from_vehicle = src == self.vehicle
         if from_vehicle:
             out += self._check_restart(msg, now_s)
-            self._last_vehicle_msg_s = now_s
+            link.last_vehicle_msg_s = now_s
         if kind == "HEARTBEAT":
             if not from_vehicle:
                 return out  # another component's heartbeat (camera, gimbal): not the vehicle's mode
-            self._last_heartbeat_s = now_s
-            if not self._connected:
-                self._connected = True
-                if self._link_losses:
-                    self._event(now_s, "link", M.MAV_SEVERITY_NOTICE, "Vehicle link regained")
+            link.heartbeat(now_s)
         self.telemetry.update(msg, now_s)
         if kind == "STATUSTEXT":
-            text = self._statustext(msg, src, now_s)
+            text = self._texts.add(msg, src, now_s)
             if text is not None:
                 out += self._text(text, msg.severity, now_s)
         elif kind == "COMMAND_ACK":
@@ -350,10 +253,7 @@ class ClientCore:
             else:
                 if len(self.params) < 10000 or value.name in self.params:
                     self.params[value.name] = value
-        for t in list(self._transactions):
-            if not t.done:
-                out += t.handle(self, msg, now_s)
-        self._reap()
+        out += self._transactions.handle(self, msg, now_s)
         for fn in list(self.listeners):
             fn(msg, now_s)
         return out
@@ -367,64 +267,21 @@ class ClientCore:
         self._event(now_s, "link", M.MAV_SEVERITY_INFO, f"Vehicle {src[0]}/{src[1]} found")
         return True
 
-    def _count_sequence(self, src: tuple[int, int], seq: int, now_s: float) -> None:
-        tracker = self._seq.get(src)
-        if tracker is None:
-            if len(self._seq) >= 64:
-                return  # a hostile sender inventing components: stop tracking new ones
-            tracker = self._seq[src] = _SequenceTracker()
-        gap = tracker.gap(seq)
-        self._lost += gap
-        if gap >= _LARGE_GAP and src == self.vehicle:
-            self._recent_large_gap = (gap, now_s)
-
     def _check_restart(self, msg, now_s: float) -> list:
-        boot_ms = getattr(msg, "time_boot_ms", None)
-        if not isinstance(boot_ms, int):
+        """A restart forgets the parameters and capabilities and asks for the capabilities again."""
+        restart = self._link.restart(msg, now_s)
+        if restart is None:
             return []
-        last = self._boot_ms
-        if last is None or boot_ms + _RESTART_BACKSTEP_MS >= last:
-            self._boot_ms = boot_ms if last is None else max(last, boot_ms)  # a late packet does not move it back
-            return []
-        self._boot_ms = boot_ms
-        self._restarts += 1
-        gap = self._recent_large_gap
-        if gap is not None and now_s - gap[1] <= 5.0:
-            self._lost -= gap[0]  # the jump to the new process's sequence numbers was no loss
-        self._recent_large_gap = None
-        self._seq = {k: v for k, v in self._seq.items() if k == (msg.get_srcSystem(), msg.get_srcComponent())}
+        last, boot_ms = restart
         self.params.clear()
         self.capabilities = None
         self._event(now_s, "link", M.MAV_SEVERITY_WARNING,
                     f"Vehicle restarted (its clock went from {last / 1000:.1f} s to {boot_ms / 1000:.1f} s)")  # fmt: skip
         return self.request_capabilities(now_s)
 
-    def _statustext(self, msg, src: tuple[int, int], now_s: float) -> str | None:
-        raw = getattr(msg, "_text_raw", None)
-        if not isinstance(raw, bytes):
-            raw = str(msg.text).encode("utf-8", errors="replace")
-        raw = raw.split(b"\x00", 1)[0]
-        text_id = int(getattr(msg, "id", 0) or 0)
-        if text_id == 0:
-            return raw.decode("utf-8", errors="replace")
-        key = (src[0], src[1], text_id)
-        if key not in self._chunks and len(self._chunks) >= _MAX_PENDING_TEXTS:
-            self._chunks.pop(next(iter(self._chunks)))
-        started, parts = self._chunks.setdefault(key, (now_s, {}))
-        parts[int(msg.chunk_seq)] = raw
-        if len(raw) < _STATUSTEXT_LEN:  # the last chunk: it holds the terminating NUL
-            del self._chunks[key]
-            return b"".join(parts[k] for k in sorted(parts)).decode("utf-8", errors="replace")
-        return None
-
     def _text(self, text: str, severity: int, now_s: float) -> list:
         self._event(now_s, "text", int(severity), text)
-        out: list = []
-        for t in list(self._transactions):
-            if not t.done:
-                out += t.on_text(text, now_s)
-        self._reap()
-        return out
+        return self._transactions.on_text(text, now_s)
 
     def _event(self, now_s: float, kind: str, severity: int, text: str, command=None, result=None) -> None:
         event = Event(now_s, kind, severity, text, command, result)
@@ -453,24 +310,10 @@ class ClientCore:
             out.append(self._heartbeat(now_s))
         if not self.repeats_sent_elsewhere:
             out += self.due_repeats(now_s)[0]
-        for t in list(self._transactions):
-            if not t.done:
-                out += t.tick(self, now_s)
-        self._reap()
-        if (
-            self._connected
-            and self._last_vehicle_msg_s is not None
-            and now_s - self._last_vehicle_msg_s > self.lost_after_s
-        ):
-            self._connected = False
-            self._link_losses += 1
-            self._event(now_s, "link", M.MAV_SEVERITY_WARNING,
-                        f"Vehicle link lost (nothing heard for {now_s - self._last_vehicle_msg_s:.1f} s)")  # fmt: skip
-        for key, (started, parts) in list(self._chunks.items()):
-            if now_s - started > _CHUNK_TIMEOUT_S:  # the last chunk never came: show what did
-                del self._chunks[key]
-                text = b"".join(parts[k] for k in sorted(parts)).decode("utf-8", errors="replace")
-                out += self._text(text + " [...]", M.MAV_SEVERITY_INFO, now_s)
+        out += self._transactions.tick(self, now_s)
+        self._link.check_lost(now_s, self.lost_after_s)
+        for text in self._texts.expired(now_s):
+            out += self._text(text, M.MAV_SEVERITY_INFO, now_s)
         return out
 
     def set_repeat(self, name: str, build: Callable[[], object], period_s: float) -> None:
@@ -480,15 +323,11 @@ class ClientCore:
         (COM_OF_LOSS_T), RC override (COM_RC_LOSS_T).  Repeats pause while no
         vehicle is known.
         """
-        if not period_s > 0:
-            raise ValueError(f"period_s must be > 0, got {period_s!r}")
-        with self.lock:
-            self._repeats[name] = [build, float(period_s), -float("inf")]
+        self._repeats.set(name, build, period_s)
 
     def clear_repeat(self, name: str) -> bool:
         """Stop a repeat; whether there was one."""
-        with self.lock:
-            return self._repeats.pop(name, None) is not None
+        return self._repeats.clear(name)
 
     def due_repeats(self, now_s: float) -> tuple[list, float]:
         """The repeated messages due at ``now_s`` and when the next one is due (inf: none; thread-safe).
@@ -496,52 +335,30 @@ class ClientCore:
         `tick` calls it unless ``repeats_sent_elsewhere``; a sender thread
         (`groundstation.repeat_sender`) calls it on its own clock instead.
         """
-        out: list = []
-        next_due = float("inf")
         with self.lock:
             if self.vehicle is None:
-                return out, next_due
-            for entry in self._repeats.values():
-                build, period, due = entry
-                if now_s >= due:
-                    try:
-                        out.append(build())
-                    except Exception:  # noqa: BLE001 - a bad builder must not stop the heartbeat
-                        _log.exception("repeated message builder raised")
-                    # on a grid; after a stall (or the first time) restart the grid from now, without bursts
-                    entry[2] = due + period if now_s - due < period else now_s + period
-                next_due = min(next_due, entry[2])
-        return out, next_due
+                return [], float("inf")
+            return self._repeats.due(now_s)
 
     @property
     def repeats(self) -> tuple[str, ...]:
         """Names of the active repeats."""
-        with self.lock:
-            return tuple(self._repeats)
+        return self._repeats.names
 
     # ------------------------------------------------------------ transactions
     def submit(self, transaction: Transaction, now_s: float) -> list:
         """Start a transaction; returns its first messages.  `NotConnected` without a vehicle."""
         _ = self.target
-        out = transaction.start(self, now_s)
-        if not transaction.done:
-            self._transactions.append(transaction)
-        return out
+        return self._transactions.submit(self, transaction, now_s)
 
     def cancel(self, transaction: Transaction, error: Exception) -> list:
         """Abandon a transaction (its waiter gave up); returns what to tell the vehicle."""
-        out = transaction.cancel(error) if not transaction.done else []
-        self._reap()
-        return out
+        return self._transactions.cancel(transaction, error)
 
     @property
     def pending(self) -> tuple[Transaction, ...]:
         """The transactions running."""
-        return tuple(self._transactions)
-
-    def _reap(self) -> None:
-        if any(t.done for t in self._transactions):
-            self._transactions = [t for t in self._transactions if not t.done]
+        return self._transactions.pending
 
     def request_capabilities(self, now_s: float) -> list:
         """Ask for AUTOPILOT_VERSION (parameter encoding, MISSION_INT...); the answer lands in `capabilities`."""
@@ -554,20 +371,13 @@ class ClientCore:
     def link_health(self, now_s: float | None = None) -> LinkHealth:
         """The link's figures at ``now_s`` (default: the latest time seen)."""
         now = self._now if now_s is None else now_s
-        age = None if self._last_heartbeat_s is None else max(0.0, now - self._last_heartbeat_s)
-        silence = None if self._last_vehicle_msg_s is None else now - self._last_vehicle_msg_s
-        connected = self._connected and silence is not None and silence <= self.lost_after_s
-        signing = {} if self.codec.signing is None else self.codec.signing.counters.as_dict()
-        counters = self.codec.counters
-        return LinkHealth(self.vehicle, connected, age, self._received, self._lost, counters.errors, self._restarts,
-                          self._link_losses, MappingProxyType(counters.as_dict()), MappingProxyType(signing))  # fmt: skip
+        return self._link.health(now, self.lost_after_s, self.vehicle, self.codec)
 
     @property
     def state(self) -> VehicleState:
         """A frozen snapshot of everything known, at the latest time seen."""
         counters = self.codec.counters
-        key = (self.telemetry.version, self._now, self._received, self._lost, counters.errors, self._restarts,
-               self._link_losses, self._connected)  # fmt: skip
+        key = (self.telemetry.version, self._now, counters.errors, *self._link.key())
         cached = self._state_cache
         if cached is not None and cached[0] == key:
             return cached[1]

@@ -29,7 +29,7 @@ import signal
 import sys
 import time
 from collections import deque
-from collections.abc import Awaitable, Callable
+from collections.abc import Callable
 from pathlib import Path
 
 from textual import work
@@ -37,20 +37,17 @@ from textual.app import App, ComposeResult
 from textual.binding import Binding
 from textual.containers import Horizontal
 
+from autopilot.wire._dialect import mavlink
 from autopilot.wire.argtypes import Parser, int_in_range, mavlink_url, readable_file
 from autopilot.wire.urls import check_listen, parse_url
-from autopilot.wire._dialect import mavlink
 from groundstation.core import ClientCore, Event
-from groundstation.errors import CommandError, VehicleError
-from groundstation.modes import ARDUCOPTER_MODES, PX4_MODES, is_ardupilot
 from groundstation.tui.history import History
 from groundstation.tui.keybar import KeyBar
+from groundstation.tui.param_mission_actions import ParamMissionActions
 from groundstation.tui.rc import RcSticks
-from groundstation.tui.mission_screen import MissionScreen
-from groundstation.tui.param_screen import ParamEntry, ParamScreen, ParamSetOutcome
-from groundstation.tui.progress import mission_view
-from groundstation.tui.screens import ChoiceScreen, ConfirmScreen, HelpScreen, SetpointScreen
-from groundstation.tui.setpoint import Fence, LocalTarget
+from groundstation.tui.rc_override import RC_RATE_HZ, RcOverride
+from groundstation.tui.screens import HelpScreen
+from groundstation.tui.vehicle_actions import VehicleActions
 from groundstation.tui.views import link_view, status_view, telemetry_view
 from groundstation.tui.widgets import (
     AttitudePanel,
@@ -66,15 +63,9 @@ from groundstation.tui.widgets import (
 __all__ = ["DEFAULT_URL", "RC_RATE_HZ", "GcsApp", "build_parser", "load_key_or_exit", "main"]
 
 DEFAULT_URL = "udpin:0.0.0.0:14550"
-#: RC override send rate (the autopilot releases the sticks after COM_RC_LOSS_T, 0.5 s by default).
-RC_RATE_HZ = 20.0
 #: How often the views are rebuilt from the client's state, and the plots redrawn.
 VIEW_PERIOD_S = 0.1
 PLOT_PERIOD_S = 0.5
-#: The modes our autopilot flies, in the order a pilot looks for them (PX4 names).
-PX4_MENU = ("MANUAL", "ALTCTL", "POSCTL", "AUTO.LOITER", "AUTO.TAKEOFF", "AUTO.LAND", "AUTO.RTL", "AUTO.MISSION",
-            "OFFBOARD", "STABILIZED")  # fmt: skip
-CONTROLLERS = ("LQG", "SDRE")
 _STICK_KEYS = {  # key: (axis, direction)
     "w": ("throttle", 1), "x": ("throttle", -1), "q": ("yaw", -1), "e": ("yaw", 1),
     "up": ("pitch", 1), "down": ("pitch", -1), "left": ("roll", -1), "right": ("roll", 1),
@@ -86,7 +77,7 @@ _MAIN_ACTIONS = frozenset({"arm", "takeoff", "land", "hold", "rtl", "mode", "con
                            "params", "mission", "help", "stick", "centre_sticks"})  # fmt: skip
 
 
-class GcsApp(App):
+class GcsApp(VehicleActions, ParamMissionActions, RcOverride, App):
     """The ground station.
 
     Parameters
@@ -319,170 +310,10 @@ class GcsApp(App):
         where = "listening on" if parse_url(self.url).is_server else "sending to"
         self.log_line(f"{where} {self.url} (local {host}:{port})")
 
-    def _vehicle_or_none(self):
-        if self.client is None or self.core is None or self.core.vehicle is None:
-            self.log_line("no vehicle: nothing sent" + (" (replay)" if self.replay else ""), "warning")
-            return None
-        return self.client
-
-    def command(self, label: str, call: Callable[[object], Awaitable[object]]) -> None:
-        """Run ``call(client)`` in a worker; failures that are not already in the log get a line."""
-        client = self._vehicle_or_none()
-        if client is None:
-            return
-
-        async def run() -> None:
-            try:
-                await call(client)
-            except CommandError as exc:
-                if exc.result is None:  # a timeout: no ACK in the log
-                    self.log_line(f"{label}: {exc}", "refusal")
-                # a refusal is in the log already (the ACK, then the vehicle's reason)
-            except VehicleError as exc:
-                self.log_line(f"{label}: {exc}", "refusal")
-            except Exception as exc:  # noqa: BLE001 - the UI stays up whatever the link does
-                self.log_line(f"{label}: {type(exc).__name__}: {exc}", "refusal")
-
-        self.run_worker(run(), group="commands", exit_on_error=False)
-
-    # ------------------------------------------------------------ actions
-    def action_arm(self) -> None:
-        state = None if self.core is None else self.core.state
-        armed = state is not None and state.armed
-        in_air = state is not None and state.landed_state_value not in (None, mavlink.MAV_LANDED_STATE_ON_GROUND)
-        if armed:  # in the air only a forced disarm stops the rotors (the vehicle refuses a plain one)
-            question = "FORCE DISARM in the air? The rotors stop and it falls." if in_air else "Disarm?"
-        else:
-            question = "Arm? The rotors will spin."
-
-        def answered(yes: bool | None) -> None:
-            if yes:
-                self.command("disarm" if armed else "arm", lambda c: c.disarm(force=in_air) if armed else c.arm())
-
-        self.push_screen(ConfirmScreen(question), answered)
-
-    def action_takeoff(self) -> None:
-        self.command("takeoff", lambda c: c.takeoff())
-
-    def action_land(self) -> None:
-        self.command("land", lambda c: c.land())
-
-    def action_hold(self) -> None:
-        self.command("hold", lambda c: c.hold())
-
-    def action_rtl(self) -> None:
-        self.command("return to launch", lambda c: c.return_to_launch())
-
-    def action_mode(self) -> None:
-        autopilot = None if self.core is None else self.core.autopilot
-        names = list(ARDUCOPTER_MODES) if is_ardupilot(autopilot) else [m for m in PX4_MENU if m in PX4_MODES]
-        current = None if self.core is None else self.core.state.mode
-
-        def chosen(name: str | None) -> None:
-            if name:
-                self.command(f"mode {name}", lambda c: c.set_mode(name))
-
-        self.push_screen(ChoiceScreen("Flight mode", names, current), chosen)
-
-    def action_controller(self) -> None:
-        ctrl = None if self.core is None else self.core.state.controller
-        current = None if ctrl is None else ctrl.name
-
-        def chosen(name: str | None) -> None:
-            if name:
-                self.command(f"controller {name}", lambda c: c.set_controller(name))
-
-        self.push_screen(ChoiceScreen("Controller (QP_CTRL, switched without a jump)", list(CONTROLLERS), current),
-                         chosen)  # fmt: skip
-
-    def fence(self) -> Fence | None:
-        """The autopilot's geofence from its GF_MAX_* parameters (None until both were read)."""
-        if self.core is None:
-            return None
-        radius, height = self.core.params.get("GF_MAX_HOR_DIST"), self.core.params.get("GF_MAX_VER_DIST")
-        if radius is None or height is None:
-            return None
-        home = self.core.state.home
-        home_ned = (home.north_m, home.east_m, home.down_m) if home is not None else (0.0, 0.0, 0.0)
-        return Fence(float(radius.value), float(height.value), home_ned)
-
-    def action_setpoint(self) -> None:
-        defaults = {"x": "0", "y": "0", "alt": "2", "yaw": "0"}
-        state = None if self.core is None else self.core.state
-        if state is not None and state.local_position is not None:
-            p = state.local_position
-            defaults.update(x=f"{p.north_m:.1f}", y=f"{p.east_m:.1f}", alt=f"{max(0.0, -p.down_m):.1f}")
-        if state is not None and state.attitude is not None:
-            defaults["yaw"] = f"{math.degrees(state.attitude.yaw_rad):.0f}"
-        if self.fence() is None:
-            self.fetch_fence()
-
-        def chosen(target: LocalTarget | None) -> None:
-            if target is not None:
-                self.command("goto", lambda c: c.goto_local(target.north_m, target.east_m, target.down_m,
-                                                             math.degrees(target.yaw_rad)))  # fmt: skip
-
-        self.push_screen(SetpointScreen(self.fence, defaults), chosen)
-
-    @work(group="params-fetch", exclusive=True, exit_on_error=False)
-    async def fetch_fence(self) -> None:
-        if self.client is None or self.core is None or self.core.vehicle is None:
-            return
-        for name in ("GF_MAX_HOR_DIST", "GF_MAX_VER_DIST"):
-            with contextlib.suppress(VehicleError, TimeoutError):
-                await self.client.get_param(name)
-
-    def param_entries(self) -> dict[str, ParamEntry]:
-        if self.core is None:
-            return {}
-        return {name: ParamEntry(name, float(p.value), p.is_integer) for name, p in self.core.params.items()}
-
-    async def _refresh_params(self) -> None:
-        client = self._vehicle_or_none()
-        if client is None:
-            raise VehicleError("no vehicle")
-        await client.list_params()
-
-    async def _set_param(self, name: str, value: float) -> ParamSetOutcome:
-        client = self._vehicle_or_none()
-        if client is None:
-            raise VehicleError("no vehicle")
-        entry = self.core.params.get(name)
-        typed = int(value) if entry is not None and entry.is_integer else value
-        try:
-            actual = await client.set_param(name, typed)
-        except VehicleError as exc:
-            if getattr(exc, "actual", None) is not None or getattr(exc, "reason", ""):
-                return ParamSetOutcome(False, getattr(exc, "actual", None), getattr(exc, "reason", "") or str(exc))
-            raise
-        return ParamSetOutcome(True, float(getattr(actual, "value", actual)))
-
-    def action_params(self) -> None:
-        self.push_screen(ParamScreen(self.param_entries, self._refresh_params, self._set_param))
-
-    def action_mission(self) -> None:
-        async def upload(mission) -> None:
-            client = self._vehicle_or_none()
-            if client is None:
-                raise VehicleError("no vehicle")
-            await client.upload_mission(mission)
-
-        async def start() -> None:
-            client = self._vehicle_or_none()
-            if client is None:
-                raise VehicleError("no vehicle")
-            await client.start_mission()
-
-        def progress():
-            state = None if self.core is None else self.core.state
-            return mission_view(state, self.core is not None and self.core.is_ardupilot)
-
-        self.push_screen(MissionScreen(upload, start, progress=progress))
-
+    # ------------------------------------------------------------ keys
     def action_help(self) -> None:
         self.push_screen(HelpScreen())
 
-    # ------------------------------------------------------------ RC override
     def check_action(self, action: str, parameters: tuple[object, ...]) -> bool | None:
         if action not in _MAIN_ACTIONS:
             return True
@@ -490,57 +321,6 @@ class GcsApp(App):
         if action in ("stick", "centre_sticks"):
             return self.rc_on and on_main
         return on_main
-
-    def action_rc_toggle(self) -> None:
-        if self.rc_on:
-            self.rc_off()
-            return
-        client = self._vehicle_or_none()
-        if client is None:
-            return
-        state = self.core.state
-        in_air = state.landed_state_value not in (None, mavlink.MAV_LANDED_STATE_ON_GROUND)
-        self.sticks.reset(throttle=0.5 if in_air else 0.0)  # hover in the air, idle on the ground
-        self.sticks.tick(time.monotonic())
-        self.rc_on = True
-        self._send_sticks(force=True)
-        self.main.add_class("rc-on")
-        self.refresh_bindings()
-        self.log_line(f"RC override ON ({RC_RATE_HZ:g} Hz): w/x throttle, q/e yaw, arrows pitch/roll", "warning")
-        self.refresh_views()
-
-    def _send_sticks(self, force: bool = False) -> None:
-        """Hand the sticks to the client, which repeats them at RC_RATE_HZ until they change or are released."""
-        channels = self.sticks.state.channels_us()
-        if self.client is None or (channels == self._rc_channels and not force):
-            return
-        self._rc_channels = channels
-        try:
-            self.client.rc_override(dict(enumerate(channels, start=1)), rate_hz=RC_RATE_HZ)
-        except VehicleError as exc:  # the vehicle went away: stop overriding
-            self.log_line(f"RC override: {exc}", "refusal")
-            self.rc_off()
-
-    def rc_off(self) -> None:
-        """Stop overriding: the client releases channels 1-8 (0 = back to the radio), three times."""
-        self.rc_on = False
-        self._rc_channels = None
-        if self.client is not None and self.client.rc_override_active:
-            with contextlib.suppress(VehicleError):
-                self.client.release_rc()
-        self.main.remove_class("rc-on")
-        self.refresh_bindings()
-        self.log_line("RC override OFF: channels released", "info")
-        self.refresh_views()
-
-    def action_stick(self, axis: str, direction: int) -> None:
-        self.sticks.nudge(axis, direction, time.monotonic())
-        self._send_sticks()
-        self.main.query_one(RcBar).channels_us = self.sticks.state.channels_us()
-
-    def action_centre_sticks(self) -> None:
-        self.sticks.centre()
-        self._send_sticks()
 
     async def action_quit(self) -> None:
         if self.rc_on:

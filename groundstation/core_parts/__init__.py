@@ -1,0 +1,1 @@
+"""`groundstation.core.ClientCore` by concern: link bookkeeping, STATUSTEXT chunks, repeated messages."""
