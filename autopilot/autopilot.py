@@ -78,19 +78,16 @@ class AutopilotOptions:
     controller: str = "lqg"  # lqg or sdre
     estimator: str | None = None  # an estimator spec (paper, default-gate, ...): sets KF_SWITCHES; None keeps it
     rate_hz: float = 500.0
-    plant_rate_hz: float = 1000.0
     system_id: int = 1
     home: tuple[float, float, float] = (47.397742, 8.545594, 488.0)  # lat deg, lon deg, ground AMSL m
     position_sensor: bool = False
     barometer: bool = True  # every SITL has one; the paper's sensor set (IMU + ultrasonic) has none
-    seed: int = 0
     params_file: Path | None = None  # loaded at start (if it exists), rewritten atomically on every change
     params_skip_bad: bool = False  # a bad entry in params_file is skipped and announced, not fatal (stored state)
     wipe_params: bool = False  # start from the defaults, ignoring params_file's values (and overwrite it)
     identity: str = "px4"  # HEARTBEAT autopilot type: "px4" (default) or "generic"; custom_mode is PX4's either way
     signing_key: bytes | None = None  # MAVLink 2 signing: sign all we send, act only on signed input
     signing_link_id: int = 0
-    faults: tuple[tuple[float, str, float], ...] = ()  # (simulated s, parameter, value): set at that time
 
 
 class GyroCalibration(Protocol):
@@ -110,7 +107,7 @@ class Autopilot:
     vehicle : Vehicle
         The model the onboard software is designed on (airframe, rotors, sensors, battery).
     options : AutopilotOptions
-        ``seed``, ``plant_rate_hz`` and ``faults`` are the simulator's (``SimulatedVehicle`` reads them).
+        The onboard software's settings (the simulator's are ``SimulatorOptions``, ``autopilot.sitl.simulated_vehicle``).
     clock : callable
         Unix seconds, the clock of the signing timestamps (``time.time``).
     initial_state : (12,) array or None

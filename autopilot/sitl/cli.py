@@ -363,7 +363,7 @@ def cmd_autopilot(args) -> int:
     from autopilot.mavlink.params import ParamFileError
     from autopilot.sitl.tlog import TlogWriter, sim_epoch_clock
     from autopilot.autopilot import AutopilotOptions
-    from autopilot.sitl.simulated_vehicle import SimulatedVehicle
+    from autopilot.sitl.simulated_vehicle import SimulatedVehicle, SimulatorOptions
 
     logging.basicConfig(level=logging.INFO if args.verbose else logging.WARNING,
                         format="%(asctime)s %(name)s %(levelname)s %(message)s")  # fmt: skip
@@ -393,12 +393,13 @@ def cmd_autopilot(args) -> int:
 
         params_file = instance_params_path(args.state_dir or default_state_dir(), args.instance)
         stored = True
-    options = AutopilotOptions(controller=args.controller, estimator=args.estimator, rate_hz=args.rate, plant_rate_hz=args.plant_rate,
+    options = AutopilotOptions(controller=args.controller, estimator=args.estimator, rate_hz=args.rate,
                                system_id=sysid, home=args.home, position_sensor=fitted_sensors(args)["position_sensor"],
                                barometer=fitted_sensors(args)["barometer"],
-                               seed=args.seed, params_file=params_file, params_skip_bad=stored,
+                               params_file=params_file, params_skip_bad=stored,
                                wipe_params=args.wipe_params, identity=args.identity,
-                               signing_key=signing_key, faults=tuple(args.fault))  # fmt: skip
+                               signing_key=signing_key)  # fmt: skip
+    simulator = SimulatorOptions(seed=args.seed, plant_rate_hz=args.plant_rate, faults=tuple(args.fault))
     from autopilot.sitl.warmup import compile_notice, warm_up
 
     from autopilot.param_file import StoredParameters
@@ -416,10 +417,10 @@ def cmd_autopilot(args) -> int:
             raise CliError(f"--fault: {err}" if is_fault else str(err)) from None
 
     # every check of the options first (cheap): a bad value is one line, never after "compiling ..."
-    built(lambda: (StoredParameters(options), check_fault_schedule(options.faults)))
+    built(lambda: (StoredParameters(options), check_fault_schedule(simulator.faults)))
     # every kernel a flight can reach, compiled now (a cold cache: minutes), not once the link is up
     with compile_notice(lambda text: print(f"quad-autopilot: {text}", file=sys.stderr, flush=True)):
-        simulated = built(lambda: SimulatedVehicle(vehicle, options))
+        simulated = built(lambda: SimulatedVehicle(vehicle, options, simulator=simulator))
         warm_up(vehicle)
     radio = None
     if args.radio_loss or args.radio_latency or args.radio_baud:

@@ -73,6 +73,15 @@ def check_fault_schedule(faults) -> None:
         if (reason := spec_only.check(name, value)) is not None:
             raise ValueError(f"{name}={value:g}@{t:g}: {reason}")
 
+@dataclass(frozen=True)
+class SimulatorOptions:
+    """The simulated world's settings (``quad-autopilot --seed``, ``--plant-rate``, ``--fault``), not the onboard software's."""
+
+    seed: int = 0
+    plant_rate_hz: float = 1000.0
+    faults: tuple[tuple[float, str, float], ...] = ()  # (simulated s, parameter, value): set at that time
+
+
 class SimulatedVehicle:
     """An :class:`Autopilot` flying a simulated world, with the simulator's faults and the radio.
 
@@ -81,9 +90,11 @@ class SimulatedVehicle:
     vehicle : Vehicle
         Both the world's vehicle and the onboard model.
     options : AutopilotOptions or None
-        None: the defaults.
+        The onboard software's settings; None: the defaults.
     clock : callable
         Unix seconds, for the signing timestamps.
+    simulator : SimulatorOptions or None
+        The world's seed and rate and the scheduled faults; None: the defaults.
 
     Attributes
     ----------
@@ -92,9 +103,10 @@ class SimulatedVehicle:
     """
 
     def __init__(self, vehicle: Vehicle, options: AutopilotOptions | None = None,
-                 clock: Callable[[], float] = time.time):  # fmt: skip
+                 clock: Callable[[], float] = time.time, simulator: SimulatorOptions | None = None):  # fmt: skip
         options = AutopilotOptions() if options is None else options
-        self.world = World(vehicle, np.random.default_rng(options.seed), options.plant_rate_hz,
+        simulator = SimulatorOptions() if simulator is None else simulator
+        self.world = World(vehicle, np.random.default_rng(simulator.seed), simulator.plant_rate_hz,
                            position_sensor=options.position_sensor, barometer=options.barometer)  # fmt: skip
         imu = self.world.sensors.imu
         imu.calibrate_gyro(GYRO_CALIBRATION_S)  # at power-up, at rest on the ground, as PX4 and ArduPilot do at boot
@@ -102,9 +114,9 @@ class SimulatedVehicle:
         self.autopilot = ap = Autopilot(vehicle, options, clock, initial_state=world.truth.euler_state(),
                                         battery=world.battery_reading(), gyro=imu,
                                         simulator_state=lambda: world.truth)  # fmt: skip
-        check_fault_schedule(options.faults)
-        self._faults = sorted(options.faults)
-        self._plant_rate_hz = options.plant_rate_hz
+        check_fault_schedule(simulator.faults)
+        self._faults = sorted(simulator.faults)
+        self._plant_rate_hz = simulator.plant_rate_hz
         ap.params.add_validator(self._validate_param)
         self.faults = WorldFaults(self.world)
         # the hands that turn the vehicle on the bench for a calibration, reading its texts as a person would
@@ -137,7 +149,7 @@ class SimulatedVehicle:
             self.autopilot.announce(f"Fault injection: {changed} = {get(changed):g}", M.MAV_SEVERITY_WARNING)
 
     def _run_fault_schedule(self) -> None:
-        """Parameter changes scheduled by ``AutopilotOptions.faults`` that are due."""
+        """Parameter changes scheduled by ``SimulatorOptions.faults`` that are due."""
         ap = self.autopilot
         while self._faults and self._faults[0][0] <= ap.time_s + 1e-9:
             _, name, value = self._faults.pop(0)

@@ -18,7 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.wire.signing import signing_timestamp
 from autopilot.autopilot import AutopilotOptions
-from autopilot.sitl.simulated_vehicle import SimulatedVehicle
+from autopilot.sitl.simulated_vehicle import SimulatedVehicle, SimulatorOptions
 
 M = mavlink
 VEHICLE = (1, 1)
@@ -57,11 +57,13 @@ class Flight:
         Send a GCS HEARTBEAT every simulated second while stepping.
     sysid : int
         The ground station's system id.
+    simulator : SimulatorOptions or None
+        The world's seed, rate and scheduled faults.
     """
 
     def __init__(self, vehicle, options: AutopilotOptions | None = None, key: bytes | None = None,
-                 heartbeat: bool = True, sysid: int = 255):  # fmt: skip
-        self.sim = SimulatedVehicle(vehicle, options or AutopilotOptions(position_sensor=True))
+                 heartbeat: bool = True, sysid: int = 255, simulator: SimulatorOptions | None = None):  # fmt: skip
+        self.sim = SimulatedVehicle(vehicle, options or AutopilotOptions(position_sensor=True), simulator=simulator)
         self.ap = self.sim.autopilot
         self.world = self.sim.world
         self.mav = ground_mav(sysid, key=key)

@@ -20,6 +20,7 @@ from autopilot.flight.failsafes import (Failsafe, FailsafeConfig, FailsafeInputs
                                  estimator_judged_counts)
 from autopilot.flight.modes import LandedState, Mode
 from autopilot.autopilot import AutopilotOptions
+from autopilot.sitl.simulated_vehicle import SimulatorOptions
 from tests.autopilot.flight import VEHICLE, Flight, M, ground_mav, rc_override
 
 
@@ -360,15 +361,15 @@ def test_motor_losing_thrust_is_absorbed_and_the_stuck_accelerometer_repeats(veh
 
 
 def test_scheduled_faults_fire_at_their_simulated_time(vehicle):
-    f = Flight(vehicle, AutopilotOptions(position_sensor=False, barometer=False,
-                                         faults=((9.0, "SIM_SONAR_FAIL", 1.0),)))  # fmt: skip
+    f = Flight(vehicle, AutopilotOptions(position_sensor=False, barometer=False),
+               simulator=SimulatorOptions(faults=((9.0, "SIM_SONAR_FAIL", 1.0),)))  # fmt: skip
     f.take_off()
     assert f.ap.time_s < 9.0 and f.ap.params.get("SIM_SONAR_FAIL") == 0
     f.run_until(lambda: f.ap.params.get("SIM_SONAR_FAIL") == 1, 5, "scheduled fault")
     assert f.ap.time_s == pytest.approx(9.0, abs=0.01)
     f.run_until(lambda: f.ap.modes.mode == Mode.LAND, 2, "ultrasonic failsafe")
     with pytest.raises(ValueError, match="SIM_NOPE"):
-        Flight(vehicle, AutopilotOptions(faults=((1.0, "SIM_NOPE", 1.0),)))
+        Flight(vehicle, AutopilotOptions(), simulator=SimulatorOptions(faults=((1.0, "SIM_NOPE", 1.0),)))
 
 
 def test_failsafe_never_steps_down_from_a_safer_mode(vehicle):

@@ -183,16 +183,16 @@ def test_the_charge_is_read_off_the_load_compensated_voltage(vehicle):
 
 # ---------------------------------------------------------------------- what the simulator keeps
 def test_the_simulator_keeps_its_own_rules_and_a_scheduled_change_is_judged_when_due(vehicle):
-    from autopilot.sitl.simulated_vehicle import SimulatedVehicle
+    from autopilot.sitl.simulated_vehicle import SimulatedVehicle, SimulatorOptions
     from tests.autopilot.flight import Flight
 
-    f = Flight(vehicle, AutopilotOptions(faults=((0.1, "QP_CTRL_RATE", 300.0),)))  # in range: taken at start
+    f = Flight(vehicle, AutopilotOptions(), simulator=SimulatorOptions(faults=((0.1, "QP_CTRL_RATE", 300.0),)))  # in range: taken at start
     f.run(0.2)
     assert f.ap.params.get("QP_CTRL_RATE") == 500.0  # 1000 Hz / 300 Hz is no whole number of plant steps
     assert any("Scheduled QP_CTRL_RATE = 300 refused: QP_CTRL_RATE must divide the plant rate (1000 Hz)" in t
                for t in f.texts()), f.texts()  # fmt: skip
     assert not f.ap.params.set("QP_CTRL_RATE", 300.0).accepted
     with pytest.raises(ValueError, match="QP_CTRL_RATE=5000@1"):
-        SimulatedVehicle(vehicle, AutopilotOptions(faults=((1.0, "QP_CTRL_RATE", 5000.0),)))  # out of range
+        SimulatedVehicle(vehicle, AutopilotOptions(), simulator=SimulatorOptions(faults=((1.0, "QP_CTRL_RATE", 5000.0),)))  # out of range
     # the onboard autopilot alone knows nothing of a plant rate
     assert Autopilot(vehicle, PAPER_SENSORS).params.set("QP_CTRL_RATE", 300.0).accepted

@@ -25,7 +25,7 @@ from autopilot.mavlink.failure_injection import handle_inject_failure
 from autopilot.wire._dialect import mavlink as M
 from autopilot.mavlink.commands import Command
 from autopilot.autopilot import AutopilotOptions
-from autopilot.sitl.simulated_vehicle import SimulatedVehicle
+from autopilot.sitl.simulated_vehicle import SimulatedVehicle, SimulatorOptions
 from sim.euler_model import EulerModelParams
 from sim.sensors import ImuReading, SensorReadings, UltrasonicReading
 from tests.autopilot.flight import ground_mav, rc_override
@@ -192,7 +192,7 @@ def test_values_in_range_that_mean_nothing_are_refused(sim):
 
 def test_noise_scale_scales_the_sensor_noise(vehicle):
     def gyro_std(scale: float) -> float:
-        a = SimulatedVehicle(vehicle, AutopilotOptions(seed=3))
+        a = SimulatedVehicle(vehicle, AutopilotOptions(), simulator=SimulatorOptions(seed=3))
         a.autopilot.params.set("SIM_NOISE_SCALE", scale)
         samples, last = [], None
         for _ in range(1000):

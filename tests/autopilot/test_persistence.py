@@ -8,7 +8,7 @@ import pytest
 
 from autopilot.sitl.state_dir import default_state_dir, instance_params_path
 from autopilot.autopilot import AutopilotOptions
-from autopilot.sitl.simulated_vehicle import SimulatedVehicle
+from autopilot.sitl.simulated_vehicle import SimulatedVehicle, SimulatorOptions
 from tests.autopilot.test_autopilot_e2e import AutopilotProcess, param_name
 
 pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
@@ -27,7 +27,8 @@ def test_state_dir_follows_xdg_and_never_the_real_home_in_tests(tmp_path):
 
 def test_scheduled_faults_are_not_stored_and_bad_stored_entries_are_skipped(vehicle, tmp_path):
     path = tmp_path / "instance-0" / "params.toml"
-    sim = SimulatedVehicle(vehicle, AutopilotOptions(params_file=path, faults=((0.0, "SIM_SONAR_FAIL", 1.0),)))
+    sim = SimulatedVehicle(vehicle, AutopilotOptions(params_file=path),
+                           simulator=SimulatorOptions(faults=((0.0, "SIM_SONAR_FAIL", 1.0),)))
     ap = sim.autopilot
     ap.params.set("MIS_TAKEOFF_ALT", 4.0)
     sim.step()  # the fault fires: in effect, but not a setting to keep
