@@ -31,28 +31,22 @@ class TransactionRunner:
 
     def handle(self, core, msg, now_s: float) -> list:
         """Hand a message from the vehicle's system to every running transaction."""
-        out: list = []
-        for t in list(self._running):
-            if not t.done:
-                out += t.handle(core, msg, now_s)
-        self._reap()
-        return out
+        return self._each(lambda t: t.handle(core, msg, now_s))
 
     def on_text(self, text: str, now_s: float) -> list:
         """Hand a whole STATUSTEXT to every running transaction."""
-        out: list = []
-        for t in list(self._running):
-            if not t.done:
-                out += t.on_text(text, now_s)
-        self._reap()
-        return out
+        return self._each(lambda t: t.on_text(text, now_s))
 
     def tick(self, core, now_s: float) -> list:
         """Drive every running transaction's timers (retries, time-outs)."""
+        return self._each(lambda t: t.tick(core, now_s))
+
+    def _each(self, call) -> list:
+        """``call(t)`` for every transaction not yet done (in start order); what they send, in that order."""
         out: list = []
         for t in list(self._running):
             if not t.done:
-                out += t.tick(core, now_s)
+                out += call(t)
         self._reap()
         return out
 
