@@ -45,6 +45,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
 from autopilot.sitl.headless import fly  # noqa: E402
 from autopilot.study.execution import Backend, run_plan, warm_up  # noqa: E402
 from autopilot.study.roa import RoaParams, RoaStudy  # noqa: E402
+from autopilot.study.settings import FlightSettings  # noqa: E402
 from autopilot.study.trials import deterministic  # noqa: E402
 from sim.params import load_vehicle  # noqa: E402
 
@@ -54,7 +55,8 @@ ANGLES_DEG = tuple(float(a) for a in range(0, 96, 5))  # 20 angles
 
 def sweep(controller: str, trials: int, vehicle):
     per_angle = max(1, math.ceil(trials / len(ANGLES_DEG)))
-    study = RoaStudy(RoaParams(controllers=(controller,), angles_deg=ANGLES_DEG, trials_per_point=per_angle), vehicle)
+    study = RoaStudy(RoaParams(controllers=(controller,), angles_deg=ANGLES_DEG,
+                               flight=FlightSettings(trials_per_point=per_angle)), vehicle)
     return study.plan()[:trials]
 
 

@@ -27,6 +27,7 @@ from autopilot.estimation.options import DEFAULT, PAPER, SWITCHES, parse_estimat
 from . import report
 from .base import Study
 from .roa import RoaParams, RoaStudy, check_estimator
+from .settings import FlightSettings, RecoverySettings
 from .stats import format_share
 from .trials import Trial
 
@@ -68,16 +69,8 @@ class AblateParams:
     estimators: tuple[str, ...] = ("paper", "default", "default-each", "paper+each")
     axis: str = "roll"
     angles_deg: tuple[float, ...] = (40.0, 50.0, 60.0, 70.0)
-    trials_per_point: int = 10
-    seed: int = 0
-    duration_s: float = 5.0
-    alt0_m: float = 2.0
-    control_rate_hz: float = 500.0
-    plant_rate_hz: float = 1000.0
-    estimator_starts: tuple[str, ...] = ("truth",)
-    attitude_tolerance_deg: float = 2.0
-    yaw_tolerance_deg: float = 5.0
-    altitude_tolerance_m: float = 0.1
+    flight: FlightSettings = FlightSettings(trials_per_point=10)
+    recovery: RecoverySettings = RecoverySettings()
 
     def __post_init__(self):
         for c in self.controllers:
@@ -94,11 +87,7 @@ class AblateParams:
     def roa(self, spec: str) -> RoaParams:
         """The ``roa`` sweep of one variant."""
         return RoaParams(controllers=self.controllers, axis=self.axis, angles_deg=self.angles_deg, rates_rad_s=(0.0,),
-                         trials_per_point=self.trials_per_point, seed=self.seed, estimator=spec,
-                         duration_s=self.duration_s, alt0_m=self.alt0_m, control_rate_hz=self.control_rate_hz,
-                         plant_rate_hz=self.plant_rate_hz, estimator_starts=self.estimator_starts,
-                         attitude_tolerance_deg=self.attitude_tolerance_deg, yaw_tolerance_deg=self.yaw_tolerance_deg,
-                         altitude_tolerance_m=self.altitude_tolerance_m)  # fmt: skip
+                         estimator=spec, flight=self.flight, recovery=self.recovery)
 
 
 class AblateStudy(Study):
@@ -136,14 +125,14 @@ class AblateStudy(Study):
 
     def _row_name(self, r: dict) -> str:
         """A variant's name in the table and the plot: its spec, and its start when more than one is swept."""
-        if len(self.p.roa(r["estimator"]).estimator_starts) > 1 or r["estimator_start"] != "truth":
+        if len(self.p.roa(r["estimator"]).recovery.estimator_starts) > 1 or r["estimator_start"] != "truth":
             return f"{r['estimator']} from {r['estimator_start']}"
         return r["estimator"]
 
     def intro(self) -> str:
         p = self.p
-        return (f"Vehicle `{self.vehicle.name}`, {p.control_rate_hz:g} Hz control, {p.plant_rate_hz:g} Hz plant, "
-                f"{p.duration_s:g} s flights from {p.alt0_m:g} m, {p.trials_per_point} trials per angle (repeat r "
+        return (f"Vehicle `{self.vehicle.name}`, {p.flight.control_rate_hz:g} Hz control, {p.flight.plant_rate_hz:g} Hz plant, "
+                f"{p.flight.duration_s:g} s flights from {p.flight.alt0_m:g} m, {p.flight.trials_per_point} trials per angle (repeat r "
                 f"has the same seed in every variant), {len(self._roa)} estimator variants. `paper` is the "
                 f"steady-state LQE of eq. 11-15 with nothing added; `default` has every addition on. "
                 f"Estimators start from {', '.join(f'`{s}`' for s in self._starts())} (`truth`: the true state). "
@@ -151,7 +140,7 @@ class AblateStudy(Study):
                 f"Largest recovered: {self._first()._limit_definition()}.")  # fmt: skip
 
     def _starts(self) -> tuple[str, ...]:
-        return self._first().p.estimator_starts
+        return self._first().p.recovery.estimator_starts
 
     def sections(self, plan: list[Trial], results: dict, summary: dict, out_dir: Path) -> list[str]:
         rows = summary["variants"]
@@ -218,10 +207,10 @@ class AblateStudy(Study):
     def resolved_options(self) -> list[str]:
         p = self.p
         return ["--controller", ",".join(p.controllers), "--estimators", ",".join(p.estimators), "--axis", p.axis,
-                "--angles", ",".join(f"{a:g}" for a in p.angles_deg), "--trials-per-point", str(p.trials_per_point),
-                "--seed", str(p.seed), "--duration", f"{p.duration_s:g}", "--alt0", f"{p.alt0_m:g}",
-                "--rate", f"{p.control_rate_hz:g}", "--plant-rate", f"{p.plant_rate_hz:g}",
-                "--estimator-start", ",".join(self._starts()), "--tolerance-deg", f"{p.attitude_tolerance_deg:g}",
-                "--yaw-tolerance-deg", f"{p.yaw_tolerance_deg:g}",
-                "--altitude-tolerance-m", f"{p.altitude_tolerance_m:g}"]  # fmt: skip
+                "--angles", ",".join(f"{a:g}" for a in p.angles_deg), "--trials-per-point", str(p.flight.trials_per_point),
+                "--seed", str(p.flight.seed), "--duration", f"{p.flight.duration_s:g}", "--alt0", f"{p.flight.alt0_m:g}",
+                "--rate", f"{p.flight.control_rate_hz:g}", "--plant-rate", f"{p.flight.plant_rate_hz:g}",
+                "--estimator-start", ",".join(self._starts()), "--tolerance-deg", f"{p.recovery.attitude_tolerance_deg:g}",
+                "--yaw-tolerance-deg", f"{p.recovery.yaw_tolerance_deg:g}",
+                "--altitude-tolerance-m", f"{p.recovery.altitude_tolerance_m:g}"]  # fmt: skip
 

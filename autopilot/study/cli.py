@@ -139,10 +139,19 @@ def _recovery(p: argparse.ArgumentParser) -> None:
                    help="the criterion's altitude tolerance, m (default 0.1)")  # fmt: skip
 
 
-def _recovery_params(args) -> dict:
-    return {"estimator_starts": tuple(s for s in args.estimator_start.split(",")),
-            "attitude_tolerance_deg": args.tolerance_deg, "yaw_tolerance_deg": args.yaw_tolerance_deg,
-            "altitude_tolerance_m": args.altitude_tolerance_m}  # fmt: skip
+def _recovery_settings(args):
+    from .settings import RecoverySettings
+
+    return RecoverySettings(estimator_starts=tuple(s for s in args.estimator_start.split(",")),
+                            attitude_tolerance_deg=args.tolerance_deg, yaw_tolerance_deg=args.yaw_tolerance_deg,
+                            altitude_tolerance_m=args.altitude_tolerance_m)  # fmt: skip
+
+
+def _flight_settings(args):
+    from .settings import FlightSettings
+
+    return FlightSettings(trials_per_point=args.trials_per_point, seed=args.seed, duration_s=args.duration,
+                          alt0_m=args.alt0, control_rate_hz=args.rate, plant_rate_hz=args.plant_rate)  # fmt: skip
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -213,20 +222,16 @@ def make_study(args, vehicle):
 
             params = RoaParams(controllers=_names(args.controller, "--controller", CONTROLLERS), axis=args.axis,
                                angles_deg=parse_values(args.angles, "--angles"),
-                               rates_rad_s=parse_values(args.rates, "--rates"),
-                               trials_per_point=args.trials_per_point, seed=args.seed, estimator=args.estimator,
-                               duration_s=args.duration, alt0_m=args.alt0, control_rate_hz=args.rate,
-                               plant_rate_hz=args.plant_rate, **_recovery_params(args))  # fmt: skip
+                               rates_rad_s=parse_values(args.rates, "--rates"), estimator=args.estimator,
+                               flight=_flight_settings(args), recovery=_recovery_settings(args))  # fmt: skip
             study = RoaStudy(params, vehicle)
         elif args.study == "toss":
             from .roa import CONTROLLERS
             from .toss import TossParams, TossStudy
 
             params = TossParams(controllers=_names(args.controller, "--controller", CONTROLLERS),
-                                scales=parse_values(args.scales, "--scales"), trials_per_point=args.trials_per_point,
-                                tosses_per_trial=args.tosses_per_trial, seed=args.seed, estimator=args.estimator,
-                                duration_s=args.duration, alt0_m=args.alt0, control_rate_hz=args.rate,
-                                plant_rate_hz=args.plant_rate)  # fmt: skip
+                                scales=parse_values(args.scales, "--scales"), tosses_per_trial=args.tosses_per_trial,
+                                estimator=args.estimator, flight=_flight_settings(args))  # fmt: skip
             study = TossStudy(params, vehicle)
         elif args.study == "drift":
             from .drift import DriftParams, DriftStudy
@@ -242,10 +247,8 @@ def make_study(args, vehicle):
 
             params = AblateParams(controllers=_names(args.controller, "--controller", CONTROLLERS),
                                   estimators=tuple(e for e in args.estimators.split(",")), axis=args.axis,
-                                  angles_deg=parse_values(args.angles, "--angles"),
-                                  trials_per_point=args.trials_per_point, seed=args.seed, duration_s=args.duration,
-                                  alt0_m=args.alt0, control_rate_hz=args.rate, plant_rate_hz=args.plant_rate,
-                                  **_recovery_params(args))  # fmt: skip
+                                  angles_deg=parse_values(args.angles, "--angles"), flight=_flight_settings(args),
+                                  recovery=_recovery_settings(args))  # fmt: skip
             study = AblateStudy(params, vehicle)
         else:
             from .cost import VARIANTS, CostParams, CostStudy

@@ -33,18 +33,19 @@ recovered or not.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
 
 from autopilot.sitl.estimator_start import parse_estimator_start
-from autopilot.sitl.headless import FlightCase, criterion, fly_traced
+from autopilot.sitl.headless import FlightCase, fly_traced
 
 from . import report, roa_plots
-from .roa_plots import start_of as _start
-from .stats import format_share, share
 from .base import Study
+from .roa_plots import start_of as _start
+from .settings import FlightSettings, RecoverySettings
+from .stats import format_share, share
 from .trials import Trial, trial_seed
 
 AXES = ("roll", "pitch", "tilt", "roll+pitch")
@@ -96,17 +97,9 @@ class RoaParams:
     axis: str = "roll"
     angles_deg: tuple[float, ...] = tuple(float(a) for a in range(0, 91, 5))
     rates_rad_s: tuple[float, ...] = (0.0,)
-    trials_per_point: int = 3
-    seed: int = 0
     estimator: str = "kalman"
-    duration_s: float = 5.0
-    alt0_m: float = 2.0
-    control_rate_hz: float = 500.0
-    plant_rate_hz: float = 1000.0
-    estimator_starts: tuple[str, ...] = ("truth",)
-    attitude_tolerance_deg: float = 2.0
-    yaw_tolerance_deg: float = 5.0
-    altitude_tolerance_m: float = 0.1
+    flight: FlightSettings = FlightSettings()
+    recovery: RecoverySettings = RecoverySettings()
 
     def __post_init__(self):
         if self.axis not in AXES:
@@ -116,10 +109,10 @@ class RoaParams:
             raise ValueError(f"--angles: need at least one angle, each within [-180, 180] deg, got {self.angles_deg}")
         if self.axis == "tilt" and any(not 0 <= a <= 90 for a in self.angles_deg):
             raise ValueError(f"--angles: a total tilt lies within [0, 90] deg, got {self.angles_deg}")
-        if self.trials_per_point < 1:
-            raise ValueError(f"--trials-per-point: must be >= 1, got {self.trials_per_point}")
+        if self.flight.trials_per_point < 1:
+            raise ValueError(f"--trials-per-point: must be >= 1, got {self.flight.trials_per_point}")
         starts = []
-        for text in self.estimator_starts:
+        for text in self.recovery.estimator_starts:
             try:
                 starts.append(parse_estimator_start(text).spec())
             except ValueError as err:
@@ -128,17 +121,17 @@ class RoaParams:
             raise ValueError("--estimator-start: at least one")
         if any(s != "truth" for s in starts) and self.estimator.strip().lower() == "truth":
             raise ValueError("--estimator-start: the true-state estimator has no starting error")
-        object.__setattr__(self, "estimator_starts", tuple(dict.fromkeys(starts)))
+        object.__setattr__(self, "recovery", replace(self.recovery, estimator_starts=tuple(dict.fromkeys(starts))))
         for name, option in (("attitude_tolerance_deg", "--tolerance-deg"), ("yaw_tolerance_deg",
                              "--yaw-tolerance-deg"), ("altitude_tolerance_m", "--altitude-tolerance-m")):  # fmt: skip
-            v = getattr(self, name)
+            v = getattr(self.recovery, name)
             if not (math.isfinite(v) and v > 0) or (name != "altitude_tolerance_m" and v > 180):
                 raise ValueError(f"{option}: must be > 0" + ("" if name == "altitude_tolerance_m" else
                                  " and <= 180 deg") + f", got {v!r}")  # fmt: skip
 
     @property
     def criterion(self) -> str:
-        return criterion(self.attitude_tolerance_deg, self.yaw_tolerance_deg, self.altitude_tolerance_m)
+        return self.recovery.criterion
 
 
 def _sgn(a: float) -> float:
@@ -192,17 +185,17 @@ class RoaStudy(Study):
             prate = rate * _sgn(roll) if p.axis in ("roll", "roll+pitch") else 0.0
             qrate = rate * _sgn(pitch) if p.axis in ("pitch", "roll+pitch") else 0.0
         return FlightCase(controller=ctrl, estimator=est, roll0_deg=roll, pitch0_deg=pitch,
-                          rates0_rad_s=(prate, qrate, 0.0), alt0_m=p.alt0_m, duration_s=p.duration_s,
-                          control_rate_hz=p.control_rate_hz, plant_rate_hz=p.plant_rate_hz,
-                          seed=trial_seed(p.seed, repeat), estimator_start=estimator_start,
-                          attitude_tolerance_deg=p.attitude_tolerance_deg, yaw_tolerance_deg=p.yaw_tolerance_deg,
-                          altitude_tolerance_m=p.altitude_tolerance_m)  # fmt: skip
+                          rates0_rad_s=(prate, qrate, 0.0), alt0_m=p.flight.alt0_m, duration_s=p.flight.duration_s,
+                          control_rate_hz=p.flight.control_rate_hz, plant_rate_hz=p.flight.plant_rate_hz,
+                          seed=trial_seed(p.flight.seed, repeat), estimator_start=estimator_start,
+                          attitude_tolerance_deg=p.recovery.attitude_tolerance_deg, yaw_tolerance_deg=p.recovery.yaw_tolerance_deg,
+                          altitude_tolerance_m=p.recovery.altitude_tolerance_m)  # fmt: skip
 
     def starts(self, controller: str) -> tuple[str, ...]:
         """The estimator starts ``controller`` flies: all of them on an estimate, only ``truth`` on the true state."""
         if flight_controller(controller, self.p.estimator)[1].strip().lower() == "truth":
             return ("truth",)
-        return self.p.estimator_starts
+        return self.p.recovery.estimator_starts
 
     def cases(self):
         tilts = self.p.angles_deg if self.p.axis == "tilt" else None
@@ -210,7 +203,7 @@ class RoaStudy(Study):
             for start in self.starts(c):
                 for rate in self.p.rates_rad_s:
                     for i, (roll, pitch) in enumerate(self.grid()):
-                        for r in range(self.p.trials_per_point):
+                        for r in range(self.p.flight.trials_per_point):
                             point = {"controller": c, "rate_rad_s": rate, "roll0_deg": roll, "pitch0_deg": pitch,
                                      "repeat": r}  # fmt: skip
                             if tilts is not None:
@@ -264,8 +257,8 @@ class RoaStudy(Study):
                 "curve": curve,
             })  # fmt: skip
         return {"study": "roa", "axis": self.p.axis, "criterion": self.p.criterion,
-                "tolerances": {"attitude_deg": self.p.attitude_tolerance_deg, "yaw_deg": self.p.yaw_tolerance_deg,
-                               "altitude_m": self.p.altitude_tolerance_m},
+                "tolerances": {"attitude_deg": self.p.recovery.attitude_tolerance_deg, "yaw_deg": self.p.recovery.yaw_tolerance_deg,
+                               "altitude_m": self.p.recovery.altitude_tolerance_m},
                 "limit_definition": self._limit_definition(), "limits": rows}  # fmt: skip
 
     def _limit_definition(self) -> str:
@@ -286,13 +279,13 @@ class RoaStudy(Study):
 
     def _column(self, r: dict) -> str:
         """A limits row's column header: the controller, and its estimator start when several are swept."""
-        several = len(self.p.estimator_starts) > 1 or r["estimator_start"] != "truth"
+        several = len(self.p.recovery.estimator_starts) > 1 or r["estimator_start"] != "truth"
         return r["controller"].upper() + (f", from {r['estimator_start']}" if several else "")
 
     def _label(self, r: dict, rates: bool = True) -> str:
         """A limits row's name: controller (estimator[, start])[, rate]."""
         text = f"{r['controller'].upper()} ({r['estimator']}"
-        if len(self.p.estimator_starts) > 1 or r["estimator_start"] != "truth":
+        if len(self.p.recovery.estimator_starts) > 1 or r["estimator_start"] != "truth":
             text += f", start {r['estimator_start']}"
         text += ")"
         if rates and len(self.p.rates_rad_s) > 1:
@@ -301,11 +294,11 @@ class RoaStudy(Study):
 
     def intro(self) -> str:
         p = self.p
-        reps = f"{p.trials_per_point} trial{'s' if p.trials_per_point > 1 else ''} per point (seeds differ)"
-        return (f"Vehicle `{self.vehicle.name}`, {p.control_rate_hz:g} Hz control, {p.plant_rate_hz:g} Hz plant, "
-                f"{p.duration_s:g} s flights from {p.alt0_m:g} m, estimator `{p.estimator}` for LQG, SDRE and SE3 "
+        reps = f"{p.flight.trials_per_point} trial{'s' if p.flight.trials_per_point > 1 else ''} per point (seeds differ)"
+        return (f"Vehicle `{self.vehicle.name}`, {p.flight.control_rate_hz:g} Hz control, {p.flight.plant_rate_hz:g} Hz plant, "
+                f"{p.flight.duration_s:g} s flights from {p.flight.alt0_m:g} m, estimator `{p.estimator}` for LQG, SDRE and SE3 "
                 f"(LQR: the true state), estimators starting from "
-                f"{', '.join(f'`{s}`' for s in p.estimator_starts)} (`truth`: the true state), {reps}. "
+                f"{', '.join(f'`{s}`' for s in p.recovery.estimator_starts)} (`truth`: the true state), {reps}. "
                 f"Criterion: {p.criterion}. Largest recovered: {self._limit_definition()}.")  # fmt: skip
 
     def sections(self, plan: list[Trial], results: dict, summary: dict, out_dir: Path) -> list[str]:
@@ -390,7 +383,7 @@ class RoaStudy(Study):
                          f"({'recovered' if res.recovered else 'not recovered'})")  # fmt: skip
                 a1.plot(tt, tilt, style, color=color, label=label)
                 a2.plot(tt, trace.true_x[:, 2], style, color=color)
-        report.finish_recovery_axes(a1, a2, self.p.alt0_m, "true total tilt (deg)")
+        report.finish_recovery_axes(a1, a2, self.p.flight.alt0_m, "true total tilt (deg)")
         report.save_figure(plt, fig, path)
         if mismatched:
             return (
@@ -426,8 +419,8 @@ class RoaStudy(Study):
         return ["--controller", ",".join(p.controllers), "--axis", p.axis,
                 "--angles", ",".join(f"{a:g}" for a in p.angles_deg),
                 "--rates", ",".join(f"{r:g}" for r in p.rates_rad_s),
-                "--trials-per-point", str(p.trials_per_point), "--seed", str(p.seed), "--estimator", p.estimator,
-                "--duration", f"{p.duration_s:g}", "--alt0", f"{p.alt0_m:g}", "--rate", f"{p.control_rate_hz:g}",
-                "--plant-rate", f"{p.plant_rate_hz:g}", "--estimator-start", ",".join(p.estimator_starts),
-                "--tolerance-deg", f"{p.attitude_tolerance_deg:g}", "--yaw-tolerance-deg", f"{p.yaw_tolerance_deg:g}",
-                "--altitude-tolerance-m", f"{p.altitude_tolerance_m:g}"]  # fmt: skip
+                "--trials-per-point", str(p.flight.trials_per_point), "--seed", str(p.flight.seed), "--estimator", p.estimator,
+                "--duration", f"{p.flight.duration_s:g}", "--alt0", f"{p.flight.alt0_m:g}", "--rate", f"{p.flight.control_rate_hz:g}",
+                "--plant-rate", f"{p.flight.plant_rate_hz:g}", "--estimator-start", ",".join(p.recovery.estimator_starts),
+                "--tolerance-deg", f"{p.recovery.attitude_tolerance_deg:g}", "--yaw-tolerance-deg", f"{p.recovery.yaw_tolerance_deg:g}",
+                "--altitude-tolerance-m", f"{p.recovery.altitude_tolerance_m:g}"]  # fmt: skip

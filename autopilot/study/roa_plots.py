@@ -44,7 +44,7 @@ def phase_portrait(p, plan, results, path: Path, angle_label: str) -> None:
     panels = list(dict.fromkeys((t.coords["controller"], start_of(t.coords)) for t in plan))
     n = len(panels)
     fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False, sharey=True)
-    reps = p.trials_per_point
+    reps = p.flight.trials_per_point
     steps = sorted(set(p.angles_deg))
     width = 0.6 * (min(np.diff(steps)) if len(steps) > 1 else 1.0)
     for ax, (c, start) in zip(axes[0], panels, strict=True):
@@ -60,7 +60,7 @@ def phase_portrait(p, plan, results, path: Path, angle_label: str) -> None:
                 xs.append(angle + width * offset)
                 ys.append(co["rate_rad_s"])
             ax.scatter(xs, ys, marker=marker, color=color, s=22, label=name)
-        title = c.upper() + ("" if start == "truth" and len(p.estimator_starts) == 1 else f", {start}")
+        title = c.upper() + ("" if start == "truth" and len(p.recovery.estimator_starts) == 1 else f", {start}")
         ax.set_title(title, fontsize=9)
         ax.set_xlabel(angle_label)
         ax.axhline(0.0, color="k", lw=0.5)
@@ -74,7 +74,7 @@ def phase_portrait(p, plan, results, path: Path, angle_label: str) -> None:
 def roll_pitch_map(p, plan, results, path: Path) -> None:
     """The roll × pitch map: share recovered per start (first rate and estimator start), lines of equal tilt."""
     plt = report.figure()
-    rate0, start0 = p.rates_rad_s[0], p.estimator_starts[0]
+    rate0, start0 = p.rates_rad_s[0], p.recovery.estimator_starts[0]
     angles = sorted(set(p.angles_deg))
     n = len(p.controllers)
     fig, axes = plt.subplots(1, n, figsize=(4.2 * n, 3.8), squeeze=False, layout="constrained")

@@ -31,6 +31,7 @@ from sim.params import Vehicle
 from . import report
 from .base import Study
 from .roa import check_controllers, flight_controller
+from .settings import FlightSettings
 from .stats import format_share, share
 from .trials import Trial, trial_seed
 
@@ -41,24 +42,19 @@ FIRST_TOSS_S = 0.5  # the estimator and controller hold hover before the first t
 class TossParams:
     controllers: tuple[str, ...] = ("lqg", "sdre")
     scales: tuple[float, ...] = tuple(float(s) for s in range(0, 13))
-    trials_per_point: int = 5
     tosses_per_trial: int = 1
-    seed: int = 0
     estimator: str = "kalman"
-    duration_s: float = 6.0
-    alt0_m: float = 2.0
-    control_rate_hz: float = 500.0
-    plant_rate_hz: float = 1000.0
+    flight: FlightSettings = FlightSettings(trials_per_point=5, duration_s=6.0)
 
     def __post_init__(self):
         check_controllers(self.controllers, self.estimator)
         if not self.scales or min(self.scales) < 0:
             raise ValueError(f"--scales: need at least one scale, each >= 0, got {self.scales}")
-        if self.trials_per_point < 1:
-            raise ValueError(f"--trials-per-point: must be >= 1, got {self.trials_per_point}")
+        if self.flight.trials_per_point < 1:
+            raise ValueError(f"--trials-per-point: must be >= 1, got {self.flight.trials_per_point}")
         if self.tosses_per_trial < 1:
             raise ValueError(f"--tosses-per-trial: must be >= 1, got {self.tosses_per_trial}")
-        if self.duration_s / 2 <= FIRST_TOSS_S:
+        if self.flight.duration_s / 2 <= FIRST_TOSS_S:
             raise ValueError(f"--duration: must exceed {2 * FIRST_TOSS_S:g} s (tosses come in the first half)")
 
 
@@ -96,7 +92,7 @@ class TossStudy(Study):
         return tuple(
             Toss(time_s=t, torque_n_m=tuple(float(x) for x in scale * self.torque0_n_m * dm),
                  force_n=tuple(float(x) for x in scale * self.force0_n * df), duration_s=self.length_s)
-            for t, dm, df in toss_pattern(p.seed, repeat, p.tosses_per_trial, p.duration_s)
+            for t, dm, df in toss_pattern(p.flight.seed, repeat, p.tosses_per_trial, p.flight.duration_s)
         )  # fmt: skip
 
     def cases(self):
@@ -104,10 +100,10 @@ class TossStudy(Study):
         for c in p.controllers:
             ctrl, est = flight_controller(c, p.estimator)
             for scale in p.scales:
-                for r in range(p.trials_per_point):
-                    case = FlightCase(controller=ctrl, estimator=est, alt0_m=p.alt0_m, duration_s=p.duration_s,
-                                      control_rate_hz=p.control_rate_hz, plant_rate_hz=p.plant_rate_hz,
-                                      seed=trial_seed(p.seed, r), tosses=self.tosses(scale, r))  # fmt: skip
+                for r in range(p.flight.trials_per_point):
+                    case = FlightCase(controller=ctrl, estimator=est, alt0_m=p.flight.alt0_m, duration_s=p.flight.duration_s,
+                                      control_rate_hz=p.flight.control_rate_hz, plant_rate_hz=p.flight.plant_rate_hz,
+                                      seed=trial_seed(p.flight.seed, r), tosses=self.tosses(scale, r))  # fmt: skip
                     yield {"controller": c, "scale": scale, "repeat": r}, case
 
     def summarise(self, plan: list[Trial], results: dict) -> dict:
@@ -147,12 +143,12 @@ class TossStudy(Study):
 
     def intro(self) -> str:
         p = self.p
-        return (f"Vehicle `{self.vehicle.name}`, {p.control_rate_hz:g} Hz control, {p.plant_rate_hz:g} Hz plant, "
-                f"hover at {p.alt0_m:g} m for {p.duration_s:g} s, estimator `{p.estimator}` (LQR: the true state). "
+        return (f"Vehicle `{self.vehicle.name}`, {p.flight.control_rate_hz:g} Hz control, {p.flight.plant_rate_hz:g} Hz plant, "
+                f"hover at {p.flight.alt0_m:g} m for {p.flight.duration_s:g} s, estimator `{p.estimator}` (LQR: the true state). "
                 f"Each trial takes {p.tosses_per_trial} toss(es) at random times in [{FIRST_TOSS_S:g}, "
-                f"{p.duration_s / 2:g}] s with random directions; scale 1 is the vehicle's toss "
+                f"{p.flight.duration_s / 2:g}] s with random directions; scale 1 is the vehicle's toss "
                 f"({self.torque0_n_m:g} N m torque and {self.force0_n:g} N force for {self.length_s:g} s, a roll-rate "
-                f"kick of {self.units(1.0)['roll_rate_kick_rad_s']:.3g} rad/s); {p.trials_per_point} toss patterns "
+                f"kick of {self.units(1.0)['roll_rate_kick_rad_s']:.3g} rad/s); {p.flight.trials_per_point} toss patterns "
                 f"per scale, the same for every scale and controller. Survived: {CRITERION}.")  # fmt: skip
 
     def sections(self, plan, results, summary, out_dir: Path) -> list[str]:
@@ -232,7 +228,7 @@ class TossStudy(Study):
                 a2.plot(tt, trace.true_x[:, 2], style, color=f"C{i}")
                 for toss in t.case.tosses:
                     a1.axvline(toss.time_s, color=f"C{i}", lw=0.5, ls=style)
-        report.finish_recovery_axes(a1, a2, self.p.alt0_m, "true tilt (deg)")
+        report.finish_recovery_axes(a1, a2, self.p.flight.alt0_m, "true tilt (deg)")
         report.save_figure(plt, fig, path)
         if mismatched:
             return f"**{len(mismatched)} of {checked} re-flown trials disagree with the sweep**."
@@ -251,7 +247,7 @@ class TossStudy(Study):
     def resolved_options(self) -> list[str]:
         p = self.p
         return ["--controller", ",".join(p.controllers), "--scales", ",".join(f"{s:g}" for s in p.scales),
-                "--trials-per-point", str(p.trials_per_point), "--tosses-per-trial", str(p.tosses_per_trial),
-                "--seed", str(p.seed), "--estimator", p.estimator, "--duration", f"{p.duration_s:g}",
-                "--alt0", f"{p.alt0_m:g}", "--rate", f"{p.control_rate_hz:g}",
-                "--plant-rate", f"{p.plant_rate_hz:g}"]  # fmt: skip
+                "--trials-per-point", str(p.flight.trials_per_point), "--tosses-per-trial", str(p.tosses_per_trial),
+                "--seed", str(p.flight.seed), "--estimator", p.estimator, "--duration", f"{p.flight.duration_s:g}",
+                "--alt0", f"{p.flight.alt0_m:g}", "--rate", f"{p.flight.control_rate_hz:g}",
+                "--plant-rate", f"{p.flight.plant_rate_hz:g}"]  # fmt: skip

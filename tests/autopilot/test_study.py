@@ -21,6 +21,7 @@ from autopilot.control.riccati import solve_care_scipy
 from autopilot.sitl.headless import FlightCase, fly, fly_traced, prepare
 from autopilot.study import cli
 from autopilot.study.roa import RoaParams, RoaStudy
+from autopilot.study.settings import FlightSettings
 from autopilot.study.stats import format_share, wilson_interval
 from autopilot.study.store import StoreBusyError, TrialStore
 from autopilot.study.toss import TossParams, TossStudy
@@ -51,7 +52,7 @@ def test_trial_seeds_come_from_the_base_seed_and_the_repeat_only():
 
 
 def test_a_plan_gives_every_controller_the_same_noise_per_repeat_and_every_trial_its_own_id(vehicle):
-    plan = RoaStudy(RoaParams(controllers=("lqg", "sdre"), angles_deg=(0.0, 30.0), trials_per_point=2), vehicle).plan()
+    plan = RoaStudy(RoaParams(controllers=("lqg", "sdre"), angles_deg=(0.0, 30.0), flight=FlightSettings(trials_per_point=2)), vehicle).plan()
     assert len(plan) == 8 and len({t.trial_id for t in plan}) == 8
     for t in plan:
         assert t.case.seed == trial_seed(0, t.coords["repeat"])
@@ -64,7 +65,8 @@ def test_a_plan_gives_every_controller_the_same_noise_per_repeat_and_every_trial
 
 
 def test_toss_patterns_scale_with_the_magnitude_and_keep_their_times_and_directions(vehicle):
-    study = TossStudy(TossParams(controllers=("lqg",), scales=(1.0, 3.0), trials_per_point=1, tosses_per_trial=2),
+    study = TossStudy(TossParams(controllers=("lqg",), scales=(1.0, 3.0), tosses_per_trial=2,
+                                 flight=FlightSettings(trials_per_point=1, duration_s=6.0)),
                       vehicle)  # fmt: skip
     small, big = (t.case.tosses for t in study.plan())
     assert [a.time_s for a in small] == [b.time_s for b in big]
@@ -169,7 +171,7 @@ def test_an_interrupted_sweep_resumes_without_flying_a_finished_trial_again(tmp_
 
 
 def test_the_store_skips_a_line_cut_short_and_appends_on_a_fresh_line(tmp_path, vehicle):
-    plan = RoaStudy(RoaParams(controllers=("lqg",), angles_deg=(0.0, 10.0, 20.0), trials_per_point=1), vehicle).plan()
+    plan = RoaStudy(RoaParams(controllers=("lqg",), angles_deg=(0.0, 10.0, 20.0), flight=FlightSettings(trials_per_point=1)), vehicle).plan()
     by_id = {t.trial_id: t for t in plan}
     with TrialStore(tmp_path) as store:
         store.append(by_id, [(plan[0].trial_id, {"recovered": True}), (plan[1].trial_id, {"recovered": False})])

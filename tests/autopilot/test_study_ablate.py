@@ -10,6 +10,7 @@ from autopilot.estimation import DEFAULT, SWITCHES
 from autopilot.sitl.headless import FlightCase, fly
 from autopilot.study import cli
 from autopilot.study.ablate import AblateParams, AblateStudy, expand_variants
+from autopilot.study.settings import FlightSettings
 from autopilot.study.trials import trial_seed
 
 
@@ -29,7 +30,8 @@ def test_expansions_give_each_switch_once_and_equal_variants_once():
 
 
 def test_every_variant_gets_the_same_seeds_and_the_roa_flights(vehicle):
-    p = AblateParams(controllers=("lqg",), estimators=("paper", "default-gate"), angles_deg=(30.0,), trials_per_point=2)
+    p = AblateParams(controllers=("lqg",), estimators=("paper", "default-gate"), angles_deg=(30.0,),
+                     flight=FlightSettings(trials_per_point=2))
     plan = AblateStudy(p, vehicle).plan()
     assert len(plan) == 4 and len({t.trial_id for t in plan}) == 4
     for t in plan:

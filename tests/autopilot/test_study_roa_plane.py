@@ -21,6 +21,7 @@ from autopilot.sitl.headless import CRITERION, FlightCase, fly, fly_traced, prep
 from autopilot.study import cli
 from autopilot.study.ablate import AblateParams, AblateStudy
 from autopilot.study.roa import RoaParams, RoaStudy, total_tilt_deg
+from autopilot.study.settings import FlightSettings, RecoverySettings
 from autopilot.study.trials import make_trial, vehicle_fingerprint
 
 PNG_MAGIC = b"\x89PNG\r\n\x1a\n"
@@ -100,7 +101,7 @@ def test_quad_study_refuses_a_bad_start_axis_or_tolerance_naming_the_option(args
 # ---------------------------------------------------------------- what the options do to a flight
 def test_the_rate_dimension_sets_the_first_sample_s_body_rate(vehicle):
     study = RoaStudy(RoaParams(controllers=("lqg",), angles_deg=(-30.0, 30.0), rates_rad_s=(-4.0, 3.0),
-                               trials_per_point=1, duration_s=0.02), vehicle)  # fmt: skip
+                               flight=FlightSettings(trials_per_point=1, duration_s=0.02)), vehicle)  # fmt: skip
     plan = study.plan()
     assert {(t.coords["roll0_deg"], t.coords["rate_rad_s"]) for t in plan} == {(-30.0, -4.0), (30.0, -4.0),
                                                                               (-30.0, 3.0), (30.0, 3.0)}  # fmt: skip
@@ -115,7 +116,7 @@ def test_the_rate_dimension_sets_the_first_sample_s_body_rate(vehicle):
 
 def test_the_tilt_axis_starts_at_the_total_tilt_with_equal_roll_and_pitch(vehicle):
     plan = RoaStudy(RoaParams(controllers=("sdre",), axis="tilt", angles_deg=(0.0, 45.0, 90.0), rates_rad_s=(2.0,),
-                              trials_per_point=1), vehicle).plan()  # fmt: skip
+                              flight=FlightSettings(trials_per_point=1)), vehicle).plan()  # fmt: skip
     for t in plan:
         c = t.case
         assert c.roll0_deg == pytest.approx(c.pitch0_deg)
@@ -160,7 +161,7 @@ def test_the_criterion_s_tolerances_judge_the_flight_and_name_themselves(vehicle
 
 def test_trial_ids_at_the_default_start_and_tolerances_are_those_of_earlier_stores(vehicle):
     """Stores written before these options resume: the new fields at their defaults do not enter the id."""
-    t = RoaStudy(RoaParams(controllers=("lqg",), angles_deg=(30.0,), trials_per_point=1), vehicle).plan()[0]
+    t = RoaStudy(RoaParams(controllers=("lqg",), angles_deg=(30.0,), flight=FlightSettings(trials_per_point=1)), vehicle).plan()[0]
     old_case = {k: v for k, v in asdict(t.case).items()
                 if k not in ("estimator_start", "attitude_tolerance_deg", "yaw_tolerance_deg", "altitude_tolerance_m")}
     key = json.dumps({"study": "roa", "point": t.coords, "case": old_case, "record": "summary", "trace_every_s": 0.0,
@@ -202,7 +203,8 @@ def test_the_roll_pitch_map_reports_its_limit_by_total_tilt(tmp_path, capsys):
 
 def test_ablate_flies_the_tilt_axis_and_its_starts(vehicle):
     params = AblateParams(controllers=("lqg",), estimators=("paper",), axis="tilt", angles_deg=(45.0,),
-                          trials_per_point=1, estimator_starts=("truth", "error:roll_deg=3"))  # fmt: skip
+                          flight=FlightSettings(trials_per_point=1),
+                          recovery=RecoverySettings(estimator_starts=("truth", "error:roll_deg=3")))  # fmt: skip
     study = AblateStudy(params, vehicle)
     plan = study.plan()
     assert len(plan) == 2 and {t.case.estimator_start for t in plan} == {"truth", "error:roll_deg=3"}
