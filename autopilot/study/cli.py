@@ -236,11 +236,13 @@ def make_study(args, vehicle):
         elif args.study == "drift":
             from .drift import DriftParams, DriftStudy
             from .roa import CONTROLLERS
+            from .settings import FlightSettings
 
             params = DriftParams(controllers=_names(args.controller, "--controller", CONTROLLERS),
-                                 duration_s=args.duration, trials=args.trials, trace_every_s=args.every,
-                                 seed=args.seed, estimator=args.estimator, alt0_m=args.alt0,
-                                 control_rate_hz=args.rate, plant_rate_hz=args.plant_rate)  # fmt: skip
+                                 trace_every_s=args.every, estimator=args.estimator,
+                                 flight=FlightSettings(trials_per_point=args.trials, seed=args.seed,
+                                                       duration_s=args.duration, alt0_m=args.alt0,
+                                                       control_rate_hz=args.rate, plant_rate_hz=args.plant_rate))  # fmt: skip
             study = DriftStudy(params, vehicle)
         elif args.study == "ablate":
             from .ablate import CONTROLLERS, AblateParams, AblateStudy

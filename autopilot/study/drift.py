@@ -27,6 +27,7 @@ from sim.params import Vehicle
 from . import report
 from .base import Study
 from .roa import check_controllers, flight_controller
+from .settings import FlightSettings
 from .stats import format_share, share
 from .trials import Trial, trial_seed
 
@@ -37,20 +38,15 @@ SENSORS = {False: "IMU + ultrasonic", True: "IMU + ultrasonic + position sensor"
 @dataclass(frozen=True)
 class DriftParams:
     controllers: tuple[str, ...] = ("lqg",)
-    duration_s: float = 60.0
-    trials: int = 4
     trace_every_s: float = 0.5
-    seed: int = 0
     estimator: str = "kalman"
-    alt0_m: float = 2.0
-    control_rate_hz: float = 500.0
-    plant_rate_hz: float = 1000.0
+    flight: FlightSettings = FlightSettings(trials_per_point=4, duration_s=60.0)  # one point per controller
 
     def __post_init__(self):
         check_controllers(self.controllers, self.estimator)
-        if self.trials < 1:
-            raise ValueError(f"--trials: must be >= 1, got {self.trials}")
-        if not (0 < self.trace_every_s <= self.duration_s):
+        if self.flight.trials_per_point < 1:
+            raise ValueError(f"--trials: must be >= 1, got {self.flight.trials_per_point}")
+        if not (0 < self.trace_every_s <= self.flight.duration_s):
             raise ValueError(f"--every: must lie in (0, --duration], got {self.trace_every_s:g}")
 
 
@@ -68,15 +64,15 @@ class DriftStudy(Study):
         for c in p.controllers:
             ctrl, est = flight_controller(c, p.estimator)
             for position_sensor in (False, True):
-                for r in range(p.trials):
-                    case = FlightCase(controller=ctrl, estimator=est, alt0_m=p.alt0_m, duration_s=p.duration_s,
-                                      control_rate_hz=p.control_rate_hz, plant_rate_hz=p.plant_rate_hz,
-                                      position_sensor=position_sensor, seed=trial_seed(p.seed, r))  # fmt: skip
+                for r in range(p.flight.trials_per_point):
+                    case = FlightCase(controller=ctrl, estimator=est, alt0_m=p.flight.alt0_m, duration_s=p.flight.duration_s,
+                                      control_rate_hz=p.flight.control_rate_hz, plant_rate_hz=p.flight.plant_rate_hz,
+                                      position_sensor=position_sensor, seed=trial_seed(p.flight.seed, r))  # fmt: skip
                     yield {"controller": c, "position_sensor": position_sensor, "repeat": r}, case
 
     def checkpoints(self) -> list[float]:
-        cps = [t for t in CHECKPOINTS_S if t < self.p.duration_s - 1e-9]
-        return [*cps, self.p.duration_s]
+        cps = [t for t in CHECKPOINTS_S if t < self.p.flight.duration_s - 1e-9]
+        return [*cps, self.p.flight.duration_s]
 
     def summarise(self, plan: list[Trial], results: dict) -> dict:
         groups: dict[tuple, list[dict]] = {}
@@ -116,15 +112,15 @@ class DriftStudy(Study):
                 "est_err_xy_m_final_median": float(np.median([r["trace"]["est_err_xy_m"][-1] for r in items])),
                 "growth_exponent": exponent,
             })  # fmt: skip
-        return {"study": "drift", "duration_s": self.p.duration_s, "rows": rows}
+        return {"study": "drift", "duration_s": self.p.flight.duration_s, "rows": rows}
 
     def title(self) -> str:
         return "quad-study drift: horizontal drift in hover"
 
     def intro(self) -> str:
         p = self.p
-        return (f"Vehicle `{self.vehicle.name}`, {p.control_rate_hz:g} Hz control, {p.plant_rate_hz:g} Hz plant, "
-                f"hover at {p.alt0_m:g} m for {p.duration_s:g} s, estimator `{p.estimator}`; {p.trials} seeds per "
+        return (f"Vehicle `{self.vehicle.name}`, {p.flight.control_rate_hz:g} Hz control, {p.flight.plant_rate_hz:g} Hz plant, "
+                f"hover at {p.flight.alt0_m:g} m for {p.flight.duration_s:g} s, estimator `{p.estimator}`; {p.flight.trials_per_point} seeds per "
                 f"configuration. Without the position sensor the controller holds altitude, attitude and heading "
                 f"(altitude mode); with it, also the start point (position mode). Drift: the true horizontal "
                 f"distance from the start point.")  # fmt: skip
@@ -199,7 +195,7 @@ class DriftStudy(Study):
                                 f"{d:.6g}", f"{e:.6g}"])  # fmt: skip
 
     def text(self, summary) -> str:
-        lines = [f"horizontal drift after {self.p.duration_s:g} s (median over seeds; largest at any time):"]
+        lines = [f"horizontal drift after {self.p.flight.duration_s:g} s (median over seeds; largest at any time):"]
         for r in summary["rows"]:
             exp = r["growth_exponent"]
             lines.append(f"  {r['controller'].upper():5s} {r['sensors']:36s} {r['final_drift_m_median']:.3g} m "
@@ -209,7 +205,7 @@ class DriftStudy(Study):
 
     def resolved_options(self) -> list[str]:
         p = self.p
-        return ["--controller", ",".join(p.controllers), "--duration", f"{p.duration_s:g}", "--trials", str(p.trials),
-                "--every", f"{p.trace_every_s:g}", "--seed", str(p.seed), "--estimator", p.estimator,
-                "--alt0", f"{p.alt0_m:g}", "--rate", f"{p.control_rate_hz:g}",
-                "--plant-rate", f"{p.plant_rate_hz:g}"]  # fmt: skip
+        return ["--controller", ",".join(p.controllers), "--duration", f"{p.flight.duration_s:g}", "--trials", str(p.flight.trials_per_point),
+                "--every", f"{p.trace_every_s:g}", "--seed", str(p.flight.seed), "--estimator", p.estimator,
+                "--alt0", f"{p.flight.alt0_m:g}", "--rate", f"{p.flight.control_rate_hz:g}",
+                "--plant-rate", f"{p.flight.plant_rate_hz:g}"]  # fmt: skip

@@ -1,4 +1,4 @@
-"""What the studies' flights share: one copy of the fields ``roa``, ``ablate`` and ``toss`` compose.
+"""What the studies' flights share: one copy of the fields ``roa``, ``ablate``, ``toss`` and ``drift`` compose.
 
 :class:`FlightSettings` is how each trial flies (seeds, length, start
 altitude, rates); :class:`RecoverySettings` how a recovery is judged and
