@@ -93,6 +93,15 @@ def _estimator_start(text: str) -> str:
         raise argparse.ArgumentTypeError(str(err).removeprefix("estimator_start: ")) from None
 
 
+def _plant_error(text: str) -> str:
+    from sim.plant_error import parse_plant_error
+
+    try:
+        return parse_plant_error(text).spec()
+    except ValueError as err:
+        raise argparse.ArgumentTypeError(str(err).removeprefix("plant_error: ")) from None
+
+
 def _estimator(text: str) -> str:
     from autopilot.estimation.options import estimator_argument
 
@@ -102,7 +111,8 @@ def _estimator(text: str) -> str:
 _FLY_OPTIONS = {"roll0_deg": "--roll0", "pitch0_deg": "--pitch0", "yaw0_deg": "--yaw0", "rates0_rad_s": "--rates0",
                 "alt0_m": "--alt0", "duration_s": "--duration", "control_rate_hz": "--rate",
                 "plant_rate_hz": "--plant-rate", "toss_rate_per_s": "--tosses", "wind_m_s": "--wind",
-                "estimator_start": "--estimator-start", "attitude_tolerance_deg": "--tolerance-deg"}  # fmt: skip
+                "estimator_start": "--estimator-start", "attitude_tolerance_deg": "--tolerance-deg",
+                "plant_error": "--plant-error"}  # fmt: skip
 
 
 def cmd_fly(args) -> int:
@@ -115,7 +125,7 @@ def cmd_fly(args) -> int:
             yaw0_deg=args.yaw0, rates0_rad_s=args.rates0, alt0_m=args.alt0, duration_s=args.duration,
             control_rate_hz=args.rate, plant_rate_hz=args.plant_rate, position_sensor=args.position_sensor,
             toss_rate_per_s=args.tosses, wind_m_s=args.wind, seed=args.seed, estimator_start=args.estimator_start,
-            attitude_tolerance_deg=args.tolerance_deg,
+            attitude_tolerance_deg=args.tolerance_deg, plant_error=args.plant_error,
         )  # fmt: skip
     except ValueError as err:
         raise CliError(option_message(str(err), _FLY_OPTIONS)) from None
@@ -196,6 +206,9 @@ def build_quad_sim_parser() -> argparse.ArgumentParser:
     fly.add_argument("--position-sensor", action="store_true", help="fit the position sensor (position hold)")
     fly.add_argument("--tosses", type=non_negative_float, default=0.0, metavar="PER_S", help="random tosses per second")
     fly.add_argument("--wind", type=finite_float, default=0.0, metavar="M_S", help="mean wind from the south, m/s")
+    fly.add_argument("--plant-error", type=_plant_error, default="none", metavar="SPEC",
+                     help="the simulated plant's error from the model the onboard software keeps: none (default) or "
+                          "KEY=VALUE[:KEY=VALUE...], keys mass, inertia, thrust, signed fractions (mass=+0.2)")  # fmt: skip
     fly.add_argument("--seed", type=int_in_range(0), default=0, help="random seed, >= 0 (default 0)")
     fly.add_argument("--log", type=flight_log_file, metavar="FILE.parquet|FILE.csv",
                      help="flight log at the control rate (quad-autopilot's columns: NED, units in the names)")

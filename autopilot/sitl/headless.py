@@ -39,6 +39,7 @@ from autopilot.sitl.estimator_start import parse_estimator_start
 from sim.environment import Toss
 from sim.params import Vehicle
 from sim.plant import initial_state
+from sim.plant_error import parse_plant_error
 from sim.rotations import euler_to_quat
 from sim.world import World, with_overrides
 
@@ -84,6 +85,7 @@ class FlightCase:
     attitude_tolerance_deg: float = 2.0  # the recovery criterion's roll and pitch tolerance
     yaw_tolerance_deg: float = 5.0
     altitude_tolerance_m: float = 0.1
+    plant_error: str = "none"  # the plant's mass/inertia/thrust error from the model (sim.plant_error), canonical
 
     def __post_init__(self):
         for name in ("roll0_deg", "pitch0_deg", "yaw0_deg", "alt0_m", "duration_s", "control_rate_hz",
@@ -112,6 +114,7 @@ class FlightCase:
             raise ValueError("estimator_start: the true-state estimator has no starting error "
                              "(fly on an estimate, e.g. --estimator kalman)")  # fmt: skip
         object.__setattr__(self, "estimator_start", start.spec())
+        object.__setattr__(self, "plant_error", parse_plant_error(self.plant_error).spec())
         for name, high in (("attitude_tolerance_deg", 180.0), ("yaw_tolerance_deg", 180.0),
                            ("altitude_tolerance_m", math.inf)):  # fmt: skip
             v = getattr(self, name)
@@ -174,7 +177,7 @@ class FlightTrace:
 
 
 def fly(case: FlightCase, vehicle: Vehicle, log_path=None) -> FlightResult:
-    """Fly ``case`` on ``vehicle`` (the onboard model is the same vehicle) and judge it."""
+    """Fly ``case`` on ``vehicle`` (the onboard model; the plant is it with the case's plant error) and judge it."""
     return fly_with(case, plant_vehicle_of(case, vehicle), vehicle, log_path)
 
 
@@ -187,9 +190,10 @@ def fly_traced(case: FlightCase, vehicle: Vehicle) -> tuple[FlightResult, Flight
 
 
 def plant_vehicle_of(case: FlightCase, vehicle: Vehicle) -> Vehicle:
-    """What :func:`fly` builds the world from: ``vehicle`` with the case's wind, tosses and position sensor."""
-    return with_overrides(vehicle, wind_m_s=case.wind_m_s or None, toss_rate_per_s=case.toss_rate_per_s,
-                          position_sensor=case.position_sensor)  # fmt: skip
+    """What :func:`fly` builds the world from: ``vehicle`` with the case's plant error, wind, tosses and position
+    sensor (the onboard software keeps ``vehicle``: its model)."""
+    return with_overrides(parse_plant_error(case.plant_error).apply(vehicle), wind_m_s=case.wind_m_s or None,
+                          toss_rate_per_s=case.toss_rate_per_s, position_sensor=case.position_sensor)  # fmt: skip
 
 
 def prepare(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle) -> tuple[World, Onboard, Setpoint]:

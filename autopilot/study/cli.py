@@ -161,6 +161,13 @@ def build_parser() -> argparse.ArgumentParser:
                           "as --angles); more than one: the report's phase portrait")  # fmt: skip
     roa.add_argument("--trials-per-point", type=int_in_range(1), default=3, metavar="N",
                      help="trials per grid point, seeds differ (default 3)")  # fmt: skip
+    roa.add_argument("--plant-error", default="none", metavar="SPEC[,SPEC...]",
+                     help="the simulated plant's error from the model the estimator and controllers keep, one sweep "
+                          "each: none (default) or KEY=VALUE[:KEY=VALUE...] with keys mass, inertia, thrust and "
+                          "signed fractions (mass=+0.2: 20 %% heavier; thrust=-0.2:inertia=+0.2)")  # fmt: skip
+    roa.add_argument("--wind", default="0", metavar="M_S[,M_S...]",
+                     help="mean wind from the south, m/s, with turbulence of 0.2 times it, one sweep each "
+                          "(default 0; ranges as --angles)")  # fmt: skip
 
     toss = sub.add_parser("toss", help="hover under random tosses of growing magnitude")
     _common(toss, "lqg,sdre", "study-toss")
@@ -216,7 +223,9 @@ def make_study(args, vehicle):
                                rates_rad_s=parse_values(args.rates, "--rates"),
                                trials_per_point=args.trials_per_point, seed=args.seed, estimator=args.estimator,
                                duration_s=args.duration, alt0_m=args.alt0, control_rate_hz=args.rate,
-                               plant_rate_hz=args.plant_rate, **_recovery_params(args))  # fmt: skip
+                               plant_rate_hz=args.plant_rate, **_recovery_params(args),
+                               plant_errors=tuple(args.plant_error.split(",")),
+                               winds_m_s=parse_values(args.wind, "--wind"))  # fmt: skip
             study = RoaStudy(params, vehicle)
         elif args.study == "toss":
             from .roa import CONTROLLERS
@@ -270,7 +279,8 @@ _FIELD_OPTIONS = {"duration_s": "--duration", "alt0_m": "--alt0", "control_rate_
                   "plant_rate_hz": "--plant-rate", "roll0_deg": "--angles", "pitch0_deg": "--angles",
                   "rates0_rad_s": "--rates", "estimator_start": "--estimator-start",
                   "attitude_tolerance_deg": "--tolerance-deg", "yaw_tolerance_deg": "--yaw-tolerance-deg",
-                  "altitude_tolerance_m": "--altitude-tolerance-m"}  # fmt: skip
+                  "altitude_tolerance_m": "--altitude-tolerance-m", "plant_error": "--plant-error",
+                  "wind_m_s": "--wind"}  # fmt: skip
 
 
 

@@ -41,7 +41,7 @@ import numpy as np
 from autopilot.sitl.estimator_start import parse_estimator_start
 from autopilot.sitl.headless import FlightCase, criterion, fly_traced
 
-from . import report, roa_plots
+from . import conditions, report, roa_plots
 from .roa_plots import start_of as _start
 from .stats import format_share, share
 from .base import Study
@@ -107,6 +107,8 @@ class RoaParams:
     attitude_tolerance_deg: float = 2.0
     yaw_tolerance_deg: float = 5.0
     altitude_tolerance_m: float = 0.1
+    plant_errors: tuple[str, ...] = ("none",)  # the plant's error from the model, one sweep each (sim.plant_error)
+    winds_m_s: tuple[float, ...] = (0.0,)  # mean wind from the south, one sweep each
 
     def __post_init__(self):
         if self.axis not in AXES:
@@ -129,6 +131,9 @@ class RoaParams:
         if any(s != "truth" for s in starts) and self.estimator.strip().lower() == "truth":
             raise ValueError("--estimator-start: the true-state estimator has no starting error")
         object.__setattr__(self, "estimator_starts", tuple(dict.fromkeys(starts)))
+        errors, winds = conditions.check_conditions(self.plant_errors, self.winds_m_s)
+        object.__setattr__(self, "plant_errors", errors)
+        object.__setattr__(self, "winds_m_s", winds)
         for name, option in (("attitude_tolerance_deg", "--tolerance-deg"), ("yaw_tolerance_deg",
                              "--yaw-tolerance-deg"), ("altitude_tolerance_m", "--altitude-tolerance-m")):  # fmt: skip
             v = getattr(self, name)
@@ -182,8 +187,8 @@ class RoaStudy(Study):
             return [(tilt_components_deg(x), tilt_components_deg(x)) for x in a]
         return [(r, q) for q in a for r in a]
 
-    def case(self, controller: str, roll: float, pitch: float, rate: float, repeat: int,
-             estimator_start: str = "truth") -> FlightCase:  # fmt: skip
+    def case(self, controller: str, roll: float, pitch: float, rate: float, repeat: int, estimator_start: str = "truth",
+             condition: tuple[str, float] = conditions.NOMINAL) -> FlightCase:  # fmt: skip
         p = self.p
         ctrl, est = flight_controller(controller, p.estimator)
         if p.axis == "tilt":
@@ -196,7 +201,8 @@ class RoaStudy(Study):
                           control_rate_hz=p.control_rate_hz, plant_rate_hz=p.plant_rate_hz,
                           seed=trial_seed(p.seed, repeat), estimator_start=estimator_start,
                           attitude_tolerance_deg=p.attitude_tolerance_deg, yaw_tolerance_deg=p.yaw_tolerance_deg,
-                          altitude_tolerance_m=p.altitude_tolerance_m)  # fmt: skip
+                          altitude_tolerance_m=p.altitude_tolerance_m, plant_error=condition[0],
+                          wind_m_s=condition[1])  # fmt: skip
 
     def starts(self, controller: str) -> tuple[str, ...]:
         """The estimator starts ``controller`` flies: all of them on an estimate, only ``truth`` on the true state."""
@@ -206,18 +212,27 @@ class RoaStudy(Study):
 
     def cases(self):
         tilts = self.p.angles_deg if self.p.axis == "tilt" else None
-        for c in self.p.controllers:
-            for start in self.starts(c):
-                for rate in self.p.rates_rad_s:
-                    for i, (roll, pitch) in enumerate(self.grid()):
-                        for r in range(self.p.trials_per_point):
-                            point = {"controller": c, "rate_rad_s": rate, "roll0_deg": roll, "pitch0_deg": pitch,
-                                     "repeat": r}  # fmt: skip
-                            if tilts is not None:
-                                point["tilt0_deg"] = tilts[i]
-                            if start != "truth":  # truth is left out: the trial ids of earlier stores hold
-                                point["estimator_start"] = start
-                            yield point, self.case(c, roll, pitch, rate, r, start)
+        for condition in self.conditions():
+            for c in self.p.controllers:
+                for start in self.starts(c):
+                    for rate in self.p.rates_rad_s:
+                        for i, (roll, pitch) in enumerate(self.grid()):
+                            for r in range(self.p.trials_per_point):
+                                point = {"controller": c, "rate_rad_s": rate, "roll0_deg": roll,
+                                         "pitch0_deg": pitch, "repeat": r}  # fmt: skip
+                                if tilts is not None:
+                                    point["tilt0_deg"] = tilts[i]
+                                if start != "truth":  # truth is left out: the trial ids of earlier stores hold
+                                    point["estimator_start"] = start
+                                point.update(conditions.condition_point(*condition))  # likewise the nominal one
+                                yield point, self.case(c, roll, pitch, rate, r, start, condition)
+
+    def conditions(self) -> list[tuple[str, float]]:
+        """Every (plant error, wind) the sweep is flown in."""
+        return [(e, w) for e in self.p.plant_errors for w in self.p.winds_m_s]
+
+    def _conditions_swept(self) -> bool:
+        return self.conditions() != [conditions.NOMINAL]
 
     # ------------------------------------------------------------ summary
     def summarise(self, plan: list[Trial], results: dict) -> dict:
@@ -225,10 +240,10 @@ class RoaStudy(Study):
         for t in plan:
             if t.trial_id in results:
                 c = t.coords
-                key = (c["controller"], _start(c), c["rate_rad_s"])
+                key = (c["controller"], _start(c), c["rate_rad_s"], conditions.condition_of(c))
                 groups.setdefault(key, []).append((t, results[t.trial_id]))
         rows = []
-        for (controller, start, rate), items in groups.items():
+        for (controller, start, rate, condition), items in groups.items():
             levels = sorted({_tilt(t.coords) for t, _ in items})
             curve = []
             limit, first_failure, all_ok = None, None, True
@@ -256,6 +271,7 @@ class RoaStudy(Study):
                 "estimator": flight_controller(controller, self.p.estimator)[1],
                 "estimator_start": start,
                 "rate_rad_s": rate,
+                **conditions.summary_fields(*condition),
                 "largest_recovered_deg": limit,
                 "first_failure_deg": first_failure,
                 "settle_time_s_at_limit_max": upto[-1]["settle_time_s_max"] if upto else None,
@@ -266,7 +282,11 @@ class RoaStudy(Study):
         return {"study": "roa", "axis": self.p.axis, "criterion": self.p.criterion,
                 "tolerances": {"attitude_deg": self.p.attitude_tolerance_deg, "yaw_deg": self.p.yaw_tolerance_deg,
                                "altitude_m": self.p.altitude_tolerance_m},
-                "limit_definition": self._limit_definition(), "limits": rows}  # fmt: skip
+                "limit_definition": self._limit_definition(),
+                "model": "the vehicle as loaded: the estimator and controllers are designed on it in every "
+                         "condition; a plant error changes only the simulated plant",
+                "plant_errors": list(self.p.plant_errors), "winds_m_s": list(self.p.winds_m_s),
+                "limits": rows}  # fmt: skip
 
     def _limit_definition(self) -> str:
         if self.p.axis in ("roll+pitch", "tilt"):
@@ -287,13 +307,18 @@ class RoaStudy(Study):
     def _column(self, r: dict) -> str:
         """A limits row's column header: the controller, and its estimator start when several are swept."""
         several = len(self.p.estimator_starts) > 1 or r["estimator_start"] != "truth"
-        return r["controller"].upper() + (f", from {r['estimator_start']}" if several else "")
+        text = r["controller"].upper() + (f", from {r['estimator_start']}" if several else "")
+        if self._conditions_swept():
+            text += f", {conditions.describe(r['plant_error'], r['wind_m_s'])}"
+        return text
 
     def _label(self, r: dict, rates: bool = True) -> str:
         """A limits row's name: controller (estimator[, start])[, rate]."""
         text = f"{r['controller'].upper()} ({r['estimator']}"
         if len(self.p.estimator_starts) > 1 or r["estimator_start"] != "truth":
             text += f", start {r['estimator_start']}"
+        if self._conditions_swept():
+            text += f", {conditions.describe(r['plant_error'], r['wind_m_s'])}"
         text += ")"
         if rates and len(self.p.rates_rad_s) > 1:
             text += f", {r['rate_rad_s']:g} rad/s"
@@ -306,19 +331,30 @@ class RoaStudy(Study):
                 f"{p.duration_s:g} s flights from {p.alt0_m:g} m, estimator `{p.estimator}` for LQG, SDRE and SE3 "
                 f"(LQR: the true state), estimators starting from "
                 f"{', '.join(f'`{s}`' for s in p.estimator_starts)} (`truth`: the true state), {reps}. "
-                f"Criterion: {p.criterion}. Largest recovered: {self._limit_definition()}.")  # fmt: skip
+                f"Criterion: {p.criterion}. Largest recovered: {self._limit_definition()}."
+                + (f" Conditions (the plant's error from the model the estimator and controllers keep, and the wind): "
+                   f"{'; '.join(conditions.describe(*c) for c in self.conditions())}."
+                   if self._conditions_swept() else ""))  # fmt: skip
 
     def sections(self, plan: list[Trial], results: dict, summary: dict, out_dir: Path) -> list[str]:
         rows = summary["limits"]
         what = "tilt" if self.p.axis in ("tilt", "roll+pitch") else self.p.axis
         out = ["## Recovery limits", "",
                report.md_table(
-                   ["controller", "estimator", "estimator start", "initial rate (rad/s)",
+                   ["controller", "estimator", "estimator start", "plant error", "wind (m/s)", "initial rate (rad/s)",
                     f"largest recovered {what} (deg)", "first failure (deg)", "settle time at the limit, max (s)",
                     "worst altitude loss to the limit (m)", "trials"],
-                   [[r["controller"].upper(), r["estimator"], r["estimator_start"], r["rate_rad_s"],
-                     r["largest_recovered_deg"], r["first_failure_deg"], r["settle_time_s_at_limit_max"],
-                     r["worst_altitude_loss_m_to_limit"], r["trials"]] for r in rows])]  # fmt: skip
+                   [[r["controller"].upper(), r["estimator"], r["estimator_start"], r["plant_error"], r["wind_m_s"],
+                     r["rate_rad_s"], r["largest_recovered_deg"], r["first_failure_deg"],
+                     r["settle_time_s_at_limit_max"], r["worst_altitude_loss_m_to_limit"], r["trials"]]
+                    for r in rows])]  # fmt: skip
+        if self._conditions_swept():
+            out += ["The estimator and controllers are designed on the nominal vehicle in every condition; a plant "
+                    "error scales the simulated plant's mass, inertia tensor or thrust coefficient C_f by 1 + the "
+                    "fraction; the wind blows from the south with turbulence of 0.2 times its speed. The phase "
+                    "portrait, map and re-flown trajectories below are the first condition's "
+                    f"({conditions.describe(*self.conditions()[0])}).", ""]  # fmt: skip
+        shown = [t for t in plan if conditions.condition_of(t.coords) == self.conditions()[0]]
         roa_plots.success(rows, out_dir / "success_vs_angle.png", self._angle_label(), self._label)
         out += ["## Success rate against the initial angle", "", "![success rate](success_vs_angle.png)", ""]
         levels = sorted({e["angle_deg"] for r in rows for e in r["curve"]})
@@ -335,27 +371,28 @@ class RoaStudy(Study):
                     report.md_table([self._angle_label().removeprefix("initial "),
                                      *(self._column(r) for r in these)], table)]  # fmt: skip
         if len(self.p.rates_rad_s) > 1 and self.p.axis != "roll+pitch":
-            roa_plots.phase_portrait(self.p, plan, results, out_dir / "phase_portrait.png", self._angle_label())
+            roa_plots.phase_portrait(self.p, shown, results, out_dir / "phase_portrait.png", self._angle_label())
             out += ["## Phase portrait", "",
                     f"Every start in the {self._angle_label().removeprefix('initial ')} × initial rate plane: "
                     "recovered (green circle) or not (red cross), repeats side by side; a positive rate turns the "
                     "vehicle further away from level.", "", "![phase portrait](phase_portrait.png)", ""]  # fmt: skip
         if self.p.axis == "roll+pitch":
-            roa_plots.roll_pitch_map(self.p, plan, results, out_dir / "roa_map.png")
+            roa_plots.roll_pitch_map(self.p, shown, results, out_dir / "roa_map.png")
             out += ["## Roll × pitch map", "",
                     "Success rate per (roll, pitch) start, first initial rate and estimator start; the dashed "
                     "circles are lines of equal total tilt.", "", "![roll-pitch map](roa_map.png)", ""]  # fmt: skip
-        consistency = self._plot_trajectories(plan, results, rows, out_dir / "recovery_trajectory.png")
+        consistency = self._plot_trajectories(shown, results, rows, out_dir / "recovery_trajectory.png")
         out += ["## A recovery", "",
                 "Repeat 0 at each controller's largest recovered angle (solid) and at its first failure (dashed), "
                 "flown again here with its trace: " + consistency, "",
                 "![recovery trajectories](recovery_trajectory.png)", ""]  # fmt: skip
-        detail = [[r["controller"].upper(), r["estimator_start"], r["rate_rad_s"], e["angle_deg"], e["trials"],
+        detail = [[r["controller"].upper(), r["estimator_start"],
+                   conditions.describe(r["plant_error"], r["wind_m_s"]), r["rate_rad_s"], e["angle_deg"], e["trials"],
                    format_share(e["recovered"], e["trials"]),
                    e["settle_time_s_median"], e["settle_time_s_max"], e["worst_altitude_loss_m"], e["fallbacks"]]
                   for r in rows for e in r["curve"]]  # fmt: skip
         out += ["## Per angle", "",
-                report.md_table(["controller", "estimator start", "initial rate (rad/s)",
+                report.md_table(["controller", "estimator start", "condition", "initial rate (rad/s)",
                                  self._angle_label().removeprefix("initial "), "trials", "recovered [95 % CI]",
                                  "settle median (s)", "settle max (s)", "worst altitude loss, recovered (m)",
                                  "SDRE fallbacks"], detail)]  # fmt: skip
@@ -372,7 +409,9 @@ class RoaStudy(Study):
         fig, (a1, a2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
         checked, mismatched = 0, []
         rate0 = self.p.rates_rad_s[0]
-        for i, r in enumerate(x for x in rows if x["rate_rad_s"] == rate0 and x["estimator_start"] == "truth"):
+        first = self.conditions()[0]
+        for i, r in enumerate(x for x in rows if x["rate_rad_s"] == rate0 and x["estimator_start"] == "truth"
+                              and (x["plant_error"], x["wind_m_s"]) == first):  # fmt: skip
             color = f"C{i}"
             for level, style in ((r["largest_recovered_deg"], "-"), (r["first_failure_deg"], "--")):
                 if level is None:
@@ -430,4 +469,5 @@ class RoaStudy(Study):
                 "--duration", f"{p.duration_s:g}", "--alt0", f"{p.alt0_m:g}", "--rate", f"{p.control_rate_hz:g}",
                 "--plant-rate", f"{p.plant_rate_hz:g}", "--estimator-start", ",".join(p.estimator_starts),
                 "--tolerance-deg", f"{p.attitude_tolerance_deg:g}", "--yaw-tolerance-deg", f"{p.yaw_tolerance_deg:g}",
-                "--altitude-tolerance-m", f"{p.altitude_tolerance_m:g}"]  # fmt: skip
+                "--altitude-tolerance-m", f"{p.altitude_tolerance_m:g}", "--plant-error", ",".join(p.plant_errors),
+                "--wind", ",".join(f"{w:g}" for w in p.winds_m_s)]  # fmt: skip

@@ -107,7 +107,7 @@ class Trial:
 
 #: FlightCase fields added after stores existed: left out of the id at their defaults, so old stores still resume.
 _LATER_FIELDS = {"estimator_start": "truth", "attitude_tolerance_deg": 2.0, "yaw_tolerance_deg": 5.0,
-                 "altitude_tolerance_m": 0.1}  # fmt: skip
+                 "altitude_tolerance_m": 0.1, "plant_error": "none"}  # fmt: skip
 
 
 def _case_key(case: FlightCase) -> dict:

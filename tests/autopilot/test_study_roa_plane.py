@@ -162,7 +162,8 @@ def test_trial_ids_at_the_default_start_and_tolerances_are_those_of_earlier_stor
     """Stores written before these options resume: the new fields at their defaults do not enter the id."""
     t = RoaStudy(RoaParams(controllers=("lqg",), angles_deg=(30.0,), trials_per_point=1), vehicle).plan()[0]
     old_case = {k: v for k, v in asdict(t.case).items()
-                if k not in ("estimator_start", "attitude_tolerance_deg", "yaw_tolerance_deg", "altitude_tolerance_m")}
+                if k not in ("estimator_start", "attitude_tolerance_deg", "yaw_tolerance_deg", "altitude_tolerance_m",
+                             "plant_error")}
     key = json.dumps({"study": "roa", "point": t.coords, "case": old_case, "record": "summary", "trace_every_s": 0.0,
                       "vehicle": vehicle_fingerprint(vehicle)}, sort_keys=True)  # fmt: skip
     assert t.trial_id == hashlib.sha256(key.encode()).hexdigest()[:20]
