@@ -339,16 +339,17 @@ class RoaStudy(Study):
     def sections(self, plan: list[Trial], results: dict, summary: dict, out_dir: Path) -> list[str]:
         rows = summary["limits"]
         what = "tilt" if self.p.axis in ("tilt", "roll+pitch") else self.p.axis
+        swept = self._conditions_swept()  # the condition's columns only then: other reports read as before
         out = ["## Recovery limits", "",
                report.md_table(
-                   ["controller", "estimator", "estimator start", "plant error", "wind (m/s)", "initial rate (rad/s)",
-                    f"largest recovered {what} (deg)", "first failure (deg)", "settle time at the limit, max (s)",
-                    "worst altitude loss to the limit (m)", "trials"],
-                   [[r["controller"].upper(), r["estimator"], r["estimator_start"], r["plant_error"], r["wind_m_s"],
-                     r["rate_rad_s"], r["largest_recovered_deg"], r["first_failure_deg"],
-                     r["settle_time_s_at_limit_max"], r["worst_altitude_loss_m_to_limit"], r["trials"]]
-                    for r in rows])]  # fmt: skip
-        if self._conditions_swept():
+                   ["controller", "estimator", "estimator start", *(["plant error", "wind (m/s)"] if swept else []),
+                    "initial rate (rad/s)", f"largest recovered {what} (deg)", "first failure (deg)",
+                    "settle time at the limit, max (s)", "worst altitude loss to the limit (m)", "trials"],
+                   [[r["controller"].upper(), r["estimator"], r["estimator_start"],
+                     *([r["plant_error"], r["wind_m_s"]] if swept else []), r["rate_rad_s"],
+                     r["largest_recovered_deg"], r["first_failure_deg"], r["settle_time_s_at_limit_max"],
+                     r["worst_altitude_loss_m_to_limit"], r["trials"]] for r in rows])]  # fmt: skip
+        if swept:
             out += ["The estimator and controllers are designed on the nominal vehicle in every condition; a plant "
                     "error scales the simulated plant's mass, inertia tensor or thrust coefficient C_f by 1 + the "
                     "fraction; the wind blows from the south with turbulence of 0.2 times its speed. The phase "
@@ -387,12 +388,14 @@ class RoaStudy(Study):
                 "flown again here with its trace: " + consistency, "",
                 "![recovery trajectories](recovery_trajectory.png)", ""]  # fmt: skip
         detail = [[r["controller"].upper(), r["estimator_start"],
-                   conditions.describe(r["plant_error"], r["wind_m_s"]), r["rate_rad_s"], e["angle_deg"], e["trials"],
+                   *([conditions.describe(r["plant_error"], r["wind_m_s"])] if swept else []), r["rate_rad_s"],
+                   e["angle_deg"], e["trials"],
                    format_share(e["recovered"], e["trials"]),
                    e["settle_time_s_median"], e["settle_time_s_max"], e["worst_altitude_loss_m"], e["fallbacks"]]
                   for r in rows for e in r["curve"]]  # fmt: skip
         out += ["## Per angle", "",
-                report.md_table(["controller", "estimator start", "condition", "initial rate (rad/s)",
+                report.md_table(["controller", "estimator start", *(["condition"] if swept else []),
+                                 "initial rate (rad/s)",
                                  self._angle_label().removeprefix("initial "), "trials", "recovered [95 % CI]",
                                  "settle median (s)", "settle max (s)", "worst altitude loss, recovered (m)",
                                  "SDRE fallbacks"], detail)]  # fmt: skip
@@ -469,5 +472,6 @@ class RoaStudy(Study):
                 "--duration", f"{p.duration_s:g}", "--alt0", f"{p.alt0_m:g}", "--rate", f"{p.control_rate_hz:g}",
                 "--plant-rate", f"{p.plant_rate_hz:g}", "--estimator-start", ",".join(p.estimator_starts),
                 "--tolerance-deg", f"{p.attitude_tolerance_deg:g}", "--yaw-tolerance-deg", f"{p.yaw_tolerance_deg:g}",
-                "--altitude-tolerance-m", f"{p.altitude_tolerance_m:g}", "--plant-error", ",".join(p.plant_errors),
-                "--wind", ",".join(f"{w:g}" for w in p.winds_m_s)]  # fmt: skip
+                "--altitude-tolerance-m", f"{p.altitude_tolerance_m:g}",
+                *(["--plant-error", ",".join(p.plant_errors), "--wind", ",".join(f"{w:g}" for w in p.winds_m_s)]
+                  if self._conditions_swept() else [])]  # fmt: skip
