@@ -18,7 +18,9 @@ seed n) is solved by
   Newton-Kleinman iteration the SDRE runs.
 
 Each time is the median per call over at least ``--min-time`` seconds
-(one BLAS thread).  Beside it: ``75 n^3`` flops divided by this machine's
+(one BLAS thread), in CPU time of the calling thread (``time.thread_time``):
+the machine is shared, and wall time would count the waits for a core too
+(``wall_us`` beside it is the wall-clock median, for comparison).  Beside it: ``75 n^3`` flops divided by this machine's
 measured flop rate (a 256 x 256 double matrix product on one thread, the
 best a dense kernel does here), and the log-log slopes between successive
 sizes and fitted over the small (n <= 12) and large (n >= 24) sizes.  The
@@ -60,14 +62,16 @@ def system(n: int):
     return A, B, np.eye(n), np.eye(m), dA
 
 
-def _median_call_s(fn, min_time_s: float, min_reps: int = 5) -> tuple[float, int]:
+def _median_call_s(fn, min_time_s: float, min_reps: int = 5, clock=time.thread_time) -> tuple[float, int]:
+    """Median seconds per call of ``fn`` by ``clock`` (default this thread's CPU time: on a loaded machine the
+    wall time also counts the waits for a core, which grow with the call's length), and the calls made."""
     fn()  # warm-up (numba compilation, caches)
     times = []
     t_end = time.perf_counter() + min_time_s
     while len(times) < min_reps or time.perf_counter() < t_end:
-        t0 = time.perf_counter()
+        t0 = clock()
         fn()
-        times.append(time.perf_counter() - t0)
+        times.append(clock() - t0)
         if len(times) >= 20000:
             break
     return float(np.median(times)), len(times)
@@ -77,7 +81,7 @@ def machine_flop_rate(size: int = 256, min_time_s: float = 0.5) -> float:
     """Flop/s of a ``size`` x ``size`` double matrix product (2 size^3 flops) on this machine, median."""
     rng = np.random.default_rng(0)
     a, b = rng.normal(size=(size, size)), rng.normal(size=(size, size))
-    t, _ = _median_call_s(lambda: a @ b, min_time_s)
+    t, _ = _median_call_s(lambda: a @ b, min_time_s)  # CPU time: the core's rate while it runs this thread
     return 2.0 * size**3 / t
 
 
@@ -85,11 +89,19 @@ def time_size(n: int, min_time_s: float) -> dict:
     A, B, Q, R, dA = system(n)
     ref = scipy.linalg.solve_continuous_are(A, B, Q, R)
     out: dict = {"n": n, "m": B.shape[1]}
-    t, reps = _median_call_s(lambda: scipy.linalg.solve_continuous_are(A, B, Q, R), min_time_s)
-    out["scipy"] = {"median_us": t * 1e6, "calls": reps}
-    t, reps = _median_call_s(lambda: riccati.solve_care(A, B, Q, R), min_time_s)
-    sol = riccati.solve_care(A, B, Q, R)
+    def scipy_solve():
+        return scipy.linalg.solve_continuous_are(A, B, Q, R)
+
+    def cold():
+        return riccati.solve_care(A, B, Q, R)
+
+    t, reps = _median_call_s(scipy_solve, min_time_s)
+    out["scipy"] = {"median_us": t * 1e6, "calls": reps,
+                    "wall_us": _median_call_s(scipy_solve, min_time_s / 4, clock=time.perf_counter)[0] * 1e6}  # fmt: skip
+    t, reps = _median_call_s(cold, min_time_s)
+    sol = cold()
     out["ours_cold"] = {"median_us": t * 1e6, "calls": reps, "method": sol.method,
+                        "wall_us": _median_call_s(cold, min_time_s / 4, clock=time.perf_counter)[0] * 1e6,
                         "max_rel_diff_from_scipy": float(np.max(np.abs(sol.P - ref)) / np.max(np.abs(ref)))}  # fmt: skip
     solver = riccati.CareSolver()
     k = [0]

@@ -53,6 +53,8 @@ def _cases():
     add("quad-sim", ["fly", "--estimator-start", "{}"], "--estimator-start",
         ["", "guess", "error:", "error:roll=1", "error:roll_deg=x", "error:roll_deg=nan", "error:gyro_bias=no"])
     add("quad-sim", ["fly", "--tolerance-deg", "{}"], "--tolerance-deg")
+    add("quad-sim", ["fly", "--plant-error", "{}"], "--plant-error",
+        ["", "mass", "weight=0.1", "mass=x", "mass=nan", "mass=2", "thrust=-1", "mass=0.1:mass=0.2"])
     # quad-autopilot
     for opt in ("--rate", "--plant-rate", "--duration"):
         add("quad-autopilot", [opt, "{}", *AP_QUICK], opt)
@@ -105,6 +107,9 @@ def _cases():
             add("quad-study", [study, opt, "{}"], opt)
         add("quad-study", [study, "--tolerance-deg", "{}"], "--tolerance-deg", ["181"])
     add("quad-study", ["roa", "--axis", "tilt", "--angles", "{}"], "--angles", ["0,95", "-10"])
+    add("quad-study", ["roa", "--plant-error", "{}"], "--plant-error",
+        ["", "mass", "weight=0.1", "mass=x", "mass=inf", "inertia=1.5", "none,,mass=0.1"])
+    add("quad-study", ["roa", "--wind", "{}"], "--wind", ["nan", "inf", "x", "31", "-40", "1,,2"])
     add("quad-study", ["toss", "--scales", "{}"], "--scales", ["-2:4:1", "nan", "x"])
     add("quad-study", ["toss", "--tosses-per-trial", "{}"], "--tosses-per-trial", ["0", "abc"])
     add("quad-study", ["drift", "--trials", "{}"], "--trials", ["0", "abc"])
