@@ -148,6 +148,8 @@ def _print_flight(r) -> None:
         est += f": {', '.join(on) if on else 'nothing added'}"
     print(f"{c['controller'].upper()} ({est} estimate), start roll {c['roll0_deg']:g} deg pitch {c['pitch0_deg']:g} deg "
           f"yaw {c['yaw0_deg']:g} deg at {c['alt0_m']:g} m, {c['duration_s']:g} s at {c['control_rate_hz']:g} Hz")  # fmt: skip
+    if c.get("plant_error", "none") != "none":
+        print(f"  plant error: {c['plant_error']} (the onboard software keeps the vehicle file's values)")
     verdict = "RECOVERED" if r.recovered else "NOT RECOVERED"
     settle = f"settled after {r.settle_time_s:.2f} s" if r.settle_time_s is not None else "did not settle"
     print(f"  {verdict}: {settle}; worst altitude loss {r.worst_altitude_loss_m:.3f} m"

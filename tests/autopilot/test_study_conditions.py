@@ -110,6 +110,14 @@ def test_a_nominal_plant_error_flies_exactly_the_flight_without_one(vehicle):
     assert heavy.final_state != a.final_state and heavy.case["plant_error"] == "mass=+0.2"
 
 
+def test_quad_sim_fly_says_and_records_its_plant_error(capsys):
+    code = quad_sim_main(["fly", "--duration", "0.1", "--plant-error", "inertia=+0.1:mass=-0.1"])
+    out = capsys.readouterr().out
+    assert code in (0, 1) and "plant error: mass=-0.1:inertia=+0.1 (the onboard software keeps" in out
+    assert quad_sim_main(["fly", "--duration", "0.1", "--plant-error", "thrust=0.2", "--json"]) in (0, 1)
+    assert json.loads(capsys.readouterr().out)["case"]["plant_error"] == "thrust=+0.2"
+
+
 # ---------------------------------------------------------------- bad input on the command line
 @pytest.mark.parametrize(
     ("args", "option"),
