@@ -122,9 +122,9 @@ async def test_bogus_vehicle_is_survived():
                 else:
                     data = pymav.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, 8, 0, 0, 4, 3).pack(stray_gcs)
                 bogus.sendto(data, ("127.0.0.1", port))
-                if i % 200 == 0:
-                    await asyncio.sleep(0.01)  # let the client read
-            await client.wait_for(lambda s: s.link.packets_received > 1000, 20, "the bogus traffic read")
+                if i % 25 == 0:  # let the client read before the socket's buffer fills (datagrams would be dropped)
+                    await asyncio.sleep(0.002)
+            await client.wait_for(lambda s: s.link.packets_received > 1000, 60, "the bogus traffic read")
             s = client.state
             assert client.core.vehicle == (1, 1) and s.mode == "POSCTL"
             assert s.link.bad_packets > 500 and client.core.handler_errors == 0

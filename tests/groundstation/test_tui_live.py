@@ -34,7 +34,7 @@ pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
 
 SIZE = (100, 32)
 MISSION = Path(__file__).parent / "tui_data" / "square.waypoints"
-WAIT_S = 30.0  # wall-clock bound of every wait (shared, loaded machine)
+WAIT_S = 90.0  # wall-clock bound of every wait: it catches a hang, not slowness (at load 11 a 6-item upload took over 30 s)
 
 
 @pytest.fixture(scope="module")
