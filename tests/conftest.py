@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import fcntl
 import os
 import tempfile
 
@@ -39,7 +40,7 @@ def pytest_collection_modifyitems(config, items):
 
 
 @pytest.fixture(scope="session")
-def warm_numba_cache():
+def warm_numba_cache(tmp_path_factory):
     """Compile every numba kernel once, before any test starts an autopilot subprocess.
 
     On a fresh clone the on-disk cache is empty: a subprocess would otherwise
@@ -47,7 +48,58 @@ def warm_numba_cache():
     warm-up is ``quad-autopilot``'s own (`autopilot.sitl.warmup.warm_up`); with a
     warm cache it only loads the kernels.  Only ``e2e`` tests request it (see
     `pytest_collection_modifyitems`): an in-process test compiles what it flies.
+    Under pytest-xdist the workers take turns (a file lock in the run's shared
+    temporary folder): the first compiles, the others then only load.
     """
     from autopilot.sitl.warmup import warm_up
 
-    warm_up(say=lambda text: print(f"\nquadpilot tests: {text}", flush=True))
+    with open(tmp_path_factory.getbasetemp().parent / "numba-warm-up.lock", "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
+        warm_up(say=lambda text: print(f"\nquadpilot tests: {text}", flush=True))
+
+
+# ---------------------------------------------------------------- what numba compiled in this session
+# Every kernel is cache=True: a second session on the same clone must compile none of the project's kernels.
+# The terminal summary says how many it compiled (each xdist worker reports its own through workeroutput).
+_compiled: list[str] = []  # this process's compilations of project kernels (module.qualname)
+
+
+def pytest_configure(config):
+    from numba.core import event
+
+    class ProjectCompiles(event.Listener):
+        def on_start(self, ev):
+            func = ev.data["dispatcher"].py_func
+            if func.__module__.startswith(("sim.", "autopilot.")):  # a test's own uncached njit is no cache miss
+                _compiled.append(f"{func.__module__}.{func.__qualname__}")
+
+        def on_end(self, ev):
+            pass
+
+    if not hasattr(config, "workerinput"):  # the controller (or a run without xdist) sums the workers' lists
+        config._quadpilot_compiled = []
+    event.register("numba:compile", ProjectCompiles())  # for the whole session
+
+
+def pytest_sessionfinish(session):
+    config = session.config
+    if hasattr(config, "workeroutput"):
+        config.workeroutput["quadpilot_compiled"] = list(_compiled)
+    else:
+        config._quadpilot_compiled.extend(_compiled)
+
+
+@pytest.hookimpl(optionalhook=True)  # pytest-xdist's hook: a worker finished
+def pytest_testnodedown(node, error):
+    node.config._quadpilot_compiled.extend(getattr(node, "workeroutput", {}).get("quadpilot_compiled", []))
+
+
+def pytest_terminal_summary(terminalreporter, config):
+    compiled = getattr(config, "_quadpilot_compiled", None)
+    if compiled is None:
+        return
+    kinds = len(set(compiled))
+    terminalreporter.write_line(
+        f"numba: {len(compiled)} compilations of {kinds} project kernels in this session"
+        + (" (a cold cache: the next session on this clone only loads them)" if compiled else " (all loaded from the cache)")
+    )
