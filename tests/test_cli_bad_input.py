@@ -175,12 +175,7 @@ ROOT = os.geteuid() == 0
 
 
 @pytest.mark.parametrize(("tool", "argv", "option"), CASES, ids=[f"{t} {' '.join(a)}" for t, a, _ in CASES])
-def test_a_bad_value_is_one_line_naming_the_option_and_exit_2(tool, argv, option, paths, capsys, monkeypatch,
-                                                               request):  # fmt: skip
-    if tool == "quad-autopilot":
-        # --params and --fault are judged as the vehicle is built, inside the first start's compile notice: with a
-        # cold cache (a fresh clone, this file on an xdist worker before any warm-up) that notice is a second line
-        request.getfixturevalue("warm_numba_cache")
+def test_a_bad_value_is_one_line_naming_the_option_and_exit_2(tool, argv, option, paths, capsys, monkeypatch):
     def no_ui(self, *args, **kwargs):
         raise AssertionError("the full-screen UI opened on a bad value")
 
