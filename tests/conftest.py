@@ -39,6 +39,14 @@ def pytest_collection_modifyitems(config, items):
             item.fixturenames.insert(0, "warm_numba_cache")  # session scope: set up before any module's processes
 
 
+@pytest.hookimpl(tryfirst=True)
+def pytest_runtest_setup(item):
+    """Tell `tests.processes` whether this test (and the module fixtures it sets up) may start processes."""
+    from tests import processes
+
+    processes.RUNNING_E2E = item.get_closest_marker("e2e") is not None
+
+
 @pytest.fixture(scope="session")
 def warm_numba_cache(tmp_path_factory):
     """Compile every numba kernel once, before any test starts an autopilot subprocess.
@@ -53,9 +61,14 @@ def warm_numba_cache(tmp_path_factory):
     """
     from autopilot.sitl.warmup import warm_up
 
+    say = lambda text: print(f"\nquadpilot tests: {text}", flush=True)  # noqa: E731
+    if os.environ.get("PYTEST_XDIST_WORKER") is None:  # one process: nobody to take turns with
+        warm_up(say=say)
+        return
+    # the workers' basetemps (popen-gwN) share this run's folder: the lock is this run's, not other sessions'
     with open(tmp_path_factory.getbasetemp().parent / "numba-warm-up.lock", "w") as lock:
         fcntl.flock(lock, fcntl.LOCK_EX)  # released when the file closes
-        warm_up(say=lambda text: print(f"\nquadpilot tests: {text}", flush=True))
+        warm_up(say=say)
 
 
 # ---------------------------------------------------------------- what numba compiled in this session
@@ -101,5 +114,6 @@ def pytest_terminal_summary(terminalreporter, config):
     kinds = len(set(compiled))
     terminalreporter.write_line(
         f"numba: {len(compiled)} compilations of {kinds} project kernels in this session"
-        + (" (a cold cache: the next session on this clone only loads them)" if compiled else " (all loaded from the cache)")
+        + (" (a cold cache: the next session on this clone only loads them)" if compiled
+           else " (all loaded from the cache)")
     )

@@ -19,6 +19,9 @@ import pytest
 
 #: Wall-clock seconds a process may take to come up on a loaded machine (imports, numba caches).
 START_TIMEOUT_S = 60.0
+#: Whether the test being set up is marked ``e2e`` (tests/conftest.py sets it; None outside pytest): a process
+#: started by an unmarked test would put a slow, wall-clock test into the fast tier (``-m "not e2e"``).
+RUNNING_E2E: bool | None = None
 
 
 def console_script(name: str) -> list[str]:
@@ -71,6 +74,8 @@ class AutopilotSubprocess:
 
     def __init__(self, workdir: Path, gcs_port: int, *args: str, speedup: float | str = 2, log_dir: bool = True,
                  duration_s: float = 900.0):  # fmt: skip
+        if RUNNING_E2E is False:
+            raise AssertionError("quad-autopilot started by a test not marked e2e: mark it (pytest.mark.e2e)")
         workdir.mkdir(parents=True, exist_ok=True)
         self.log_dir = workdir / "logs" if log_dir else None
         # each process its own parameter state (a test's PARAM_SETs must not reach the next test's vehicle)

@@ -31,6 +31,8 @@ from mavsdk.plugins.telemetry import FlightMode  # noqa: E402
 from autopilot.wire._dialect import mavlink as M  # noqa: E402
 from tests.autopilot.test_mavsdk import EARTH_M_PER_DEG, HOME, Drone  # noqa: E402
 
+pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers): quad-autopilot and MAVSDK
+
 
 @pytest.fixture(scope="module")
 def drone(tmp_path_factory):
