@@ -2,9 +2,11 @@
 
 One autopilot with the position sensor is shared by the module (it starts in
 about 4 s: imports and the controllers' set-up), run at ``--speedup 2`` and
-with ``--log-dir``; the tests use it in file order: identity and parameters
-on the ground, then one flight (arm, takeoff, controller switch, offboard,
-land, auto-disarm), then SIGTERM and the logs.  A second autopilot, without
+with ``--log-dir``; the tests use it in file order: a legacy mission upload on
+the ground, then one flight (arm, takeoff, controller switch, offboard, land,
+auto-disarm), then SIGTERM and the logs.  What a process adds nothing to
+(identity, streams, parameters and commands on the ground) runs in-process in
+``test_ground_protocol``.  A second autopilot, without
 the position sensor and behind a lossy radio (``--radio-loss 0.2``), runs at
 real time for the refusals that need it and for RADIO_STATUS.
 
@@ -204,20 +206,6 @@ class Gcs:
                 continue
         raise AssertionError(f"no PARAM_VALUE echo for {name}")
 
-    def download_params(self, timeout: float = 10.0) -> dict[int, tuple[str, int, float]]:
-        """PARAM_REQUEST_LIST: {index: (name, count, value)} until every index arrived."""
-        self.mav.param_request_list_send(*VEHICLE)
-        got: dict[int, tuple[str, int, float]] = {}
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            msg = self.poll(0.05)
-            if msg is None or msg.get_type() != "PARAM_VALUE":
-                continue
-            got[msg.param_index] = (param_name(msg), msg.param_count, param_value(msg))
-            if len(got) == msg.param_count:
-                return got
-        raise AssertionError(f"parameter download incomplete: {len(got)} received")
-
 
 class AutopilotProcess:
     """``quad-autopilot`` as a subprocess, talking to its own `Gcs`."""
@@ -290,148 +278,6 @@ def lossy(processes) -> AutopilotProcess:
     if p.gcs.sim_s is None:
         p.connect(START_TIMEOUT_S + 30)
     return p
-
-
-# ---------------------------------------------------------------------- identity and telemetry
-def test_heartbeat_identity_and_rate(ap):
-    gcs = ap.gcs
-    beats = []
-    gcs.wait_sim(4.0, on_msg=lambda m: beats.append((gcs.sim_s, m)) if m.get_type() == "HEARTBEAT" else None)
-    assert len(beats) >= 3
-    for _, hb in beats:
-        assert (hb.get_srcSystem(), hb.get_srcComponent()) == VEHICLE
-        assert hb.type == M.MAV_TYPE_QUADROTOR
-        assert hb.autopilot == M.MAV_AUTOPILOT_PX4
-        assert hb.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-        assert not armed(hb)
-        assert hb.custom_mode == PX4_POSCTL  # with a position sensor it starts in POSCTL
-        assert hb.system_status == M.MAV_STATE_STANDBY
-    assert mavutil.interpret_px4_mode(beats[-1][1].base_mode, beats[-1][1].custom_mode) == "POSCTL"
-    span = beats[-1][0] - beats[0][0]
-    rate = (len(beats) - 1) / span
-    assert 0.7 <= rate <= 1.3, (rate, [t for t, _ in beats])
-
-
-def test_autopilot_version_capabilities(ap):
-    gcs = ap.gcs
-    ack = gcs.command(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION)
-    assert ack.result == M.MAV_RESULT_ACCEPTED
-    version = gcs.wait("AUTOPILOT_VERSION", timeout=5)
-    caps = version.capabilities
-    for bit in ("MAVLINK2", "MISSION_INT", "COMMAND_INT", "PARAM_ENCODE_BYTEWISE", "SET_POSITION_TARGET_LOCAL_NED",
-                "SET_ATTITUDE_TARGET"):  # fmt: skip
-        assert caps & getattr(M, f"MAV_PROTOCOL_CAPABILITY_{bit}"), bit
-    assert not caps & M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_C_CAST  # one encoding, honestly
-    # the deprecated request works as well
-    ack = gcs.command(M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES, 1)
-    assert ack.result == M.MAV_RESULT_ACCEPTED
-    assert gcs.wait("AUTOPILOT_VERSION", timeout=5).capabilities == caps
-
-
-def test_set_message_interval_changes_attitude_rate(ap):
-    gcs = ap.gcs
-
-    def attitude_rate(sim_seconds: float) -> float:
-        stamps = []
-        gcs.wait_sim(0.3)  # messages already in flight at the old rate
-        gcs.wait_sim(sim_seconds, on_msg=lambda m: stamps.append(m.time_boot_ms) if m.get_type() == "ATTITUDE" else 0)
-        return (len(stamps) - 1) / ((stamps[-1] - stamps[0]) / 1000.0)
-
-    assert attitude_rate(2.0) == pytest.approx(50.0, rel=0.2)  # the default
-    ack = gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 100_000)  # 10 Hz
-    assert ack.result == M.MAV_RESULT_ACCEPTED
-    assert attitude_rate(3.0) == pytest.approx(10.0, rel=0.2)
-    ack = gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_ATTITUDE, 0)  # back to the default
-    assert ack.result == M.MAV_RESULT_ACCEPTED
-    assert attitude_rate(2.0) == pytest.approx(50.0, rel=0.2)
-
-
-# ---------------------------------------------------------------------- parameters
-def test_parameter_download_complete_and_stable(ap):
-    gcs = ap.gcs
-    first = gcs.download_params()
-    n = len(first)
-    assert n >= 40
-    assert set(first) == set(range(n))
-    assert {count for _, count, _ in first.values()} == {n}
-    names = [first[i][0] for i in range(n)]
-    assert len(set(names)) == n
-    assert "MIS_TAKEOFF_ALT" in names and "QP_CTRL" in names
-    by_name = {name: value for name, _, value in first.values()}
-    assert by_name["MIS_TAKEOFF_ALT"] == pytest.approx(2.5)
-    assert by_name["QP_CTRL"] == 0 and by_name["GF_ACTION"] == 3  # integers decoded bytewise
-    second = gcs.download_params()
-    assert [second[i][0] for i in range(n)] == names  # stable indices
-    # read by index
-    index = names.index("MPC_XY_CRUISE")
-    gcs.mav.param_request_read_send(*VEHICLE, b"", index)
-    msg = gcs.wait("PARAM_VALUE", lambda m: m.param_index == index, 5)
-    assert param_name(msg) == "MPC_XY_CRUISE" and msg.param_count == n
-
-
-def test_param_set_out_of_range_keeps_old_value(ap):
-    gcs = ap.gcs
-    mark = len(gcs.texts)
-    echo = gcs.set_param("MIS_TAKEOFF_ALT", 500.0)
-    assert echo.param_value == pytest.approx(2.5)  # the value in effect: the old one
-    gcs.wait_text("MIS_TAKEOFF_ALT", since=mark)
-    mark = len(gcs.texts)
-    echo = gcs.set_param("QP_CTRL", 7, M.MAV_PARAM_TYPE_INT32)
-    assert param_value(echo) == 0
-    gcs.wait_text("QP_CTRL", since=mark)
-
-
-def test_control_rate_change_takes_effect_in_simulated_time(ap):
-    """QP_CTRL_RATE (disarmed): the loop samples at the new rate, read off the vehicle's own clock.
-
-    A stream asked for faster than the control rate is sent once per control sample, so the
-    spacing of its ``time_boot_ms`` is the sample period.  (The wall-clock pace at ``--speedup``
-    is measured by ``benchmarks/link.py``, not asserted here: a loaded host would fail it.)
-    """
-    gcs = ap.gcs
-
-    def sample_period_ms() -> float:
-        stamps: list[int] = []
-        gcs.wait_sim(0.2, timeout=10)
-        gcs.wait_sim(0.5, timeout=20, on_msg=lambda m: stamps.append(m.time_boot_ms)
-                     if m.get_type() == "ATTITUDE" else None)
-        steps = sorted({b - a for a, b in zip(stamps, stamps[1:]) if b > a})
-        assert len(stamps) > 50, stamps
-        return steps[0]
-
-    gcs.mav.command_long_send(*VEHICLE, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, M.MAVLINK_MSG_ID_ATTITUDE, 1000,
-                              0, 0, 0, 0, 0)
-    gcs.wait("COMMAND_ACK", lambda m: m.command == M.MAV_CMD_SET_MESSAGE_INTERVAL, 5)
-    try:
-        echo = gcs.set_param("QP_CTRL_RATE", 250.0)
-        assert echo.param_value == pytest.approx(250.0)
-        assert sample_period_ms() == 4
-        assert gcs.set_param("QP_CTRL_RATE", 500.0).param_value == pytest.approx(500.0)
-        assert sample_period_ms() == 2
-    finally:
-        assert gcs.set_param("QP_CTRL_RATE", 500.0).param_value == pytest.approx(500.0)
-        gcs.mav.command_long_send(*VEHICLE, M.MAV_CMD_SET_MESSAGE_INTERVAL, 0, M.MAVLINK_MSG_ID_ATTITUDE, 0,
-                                  0, 0, 0, 0, 0)
-        gcs.wait("COMMAND_ACK", lambda m: m.command == M.MAV_CMD_SET_MESSAGE_INTERVAL, 5)
-    # not a divisor of the plant rate: refused, the old value stays
-    mark = len(gcs.texts)
-    assert gcs.set_param("QP_CTRL_RATE", 300.0).param_value == pytest.approx(500.0)
-    gcs.wait_text("divide the plant rate", since=mark)
-
-
-def test_unknown_command_unsupported_once(ap):
-    gcs = ap.gcs
-    mark = len(gcs.texts)
-    gcs.mav.command_long_send(*VEHICLE, M.MAV_CMD_DO_SET_SERVO, 0, 5, 1500, 0, 0, 0, 0, 0)
-    acks = []
-    deadline = time.monotonic() + 1.5
-    while time.monotonic() < deadline:
-        msg = gcs.poll(0.05)
-        if msg is not None and msg.get_type() == "COMMAND_ACK" and msg.command == M.MAV_CMD_DO_SET_SERVO:
-            acks.append(msg)
-    assert len(acks) == 1, acks  # exactly one ACK
-    assert acks[0].result == M.MAV_RESULT_UNSUPPORTED
-    gcs.wait_text("not supported", since=mark)
 
 
 # ---------------------------------------------------------------------- missions
