@@ -140,8 +140,10 @@ def test_results_do_not_depend_on_the_number_of_workers(tmp_path, capsys):
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
 def test_an_interrupted_sweep_resumes_without_flying_a_finished_trial_again(tmp_path, signum):
     out = tmp_path / "sweep"
-    cmd = [*console_script("quad-study"), "roa", "--controller", "lqg", "--angles", "0:60:2", "--trials-per-point",
-           "4", "--duration", "1", "--workers", "2", "--no-progress", "--out", str(out)]  # fmt: skip
+    # 13 angles x 2 trials: after the fifth stored trial the interrupt still finds 21 to fly (each a 1 s flight)
+    cmd = [*console_script("quad-study"), "roa", "--controller", "lqg", "--angles", "0:60:5", "--trials-per-point",
+           "2", "--duration", "1", "--workers", "2", "--no-progress", "--out", str(out)]  # fmt: skip
+    total = 26
     store = out / "trials.jsonl"
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
@@ -159,13 +161,13 @@ def test_an_interrupted_sweep_resumes_without_flying_a_finished_trial_again(tmp_
     assert proc.returncode == 130, f"the sweep was not interrupted (exit {proc.returncode}): {err}"
     assert "interrupted" in err and "run the same command again to resume" in err
     kept = {json.loads(line)["id"] for line in store.open()}
-    assert 5 <= len(kept) < 124
+    assert 5 <= len(kept) < total
     again = subprocess.run([*cmd, "--json"], capture_output=True, text=True, timeout=WAIT_S)
     assert again.returncode == 0, again.stderr
     run = json.loads(again.stdout)["run"]
-    assert run == {**run, "trials": 124, "reused": len(kept), "computed": 124 - len(kept)}
+    assert run == {**run, "trials": total, "reused": len(kept), "computed": total - len(kept)}
     ids = [json.loads(line)["id"] for line in store.open()]
-    assert len(ids) == 124 and len(set(ids)) == 124  # every trial flown exactly once over the two runs
+    assert len(ids) == total and len(set(ids)) == total  # every trial flown exactly once over the two runs
 
 
 def test_the_store_skips_a_line_cut_short_and_appends_on_a_fresh_line(tmp_path, vehicle):
