@@ -110,13 +110,48 @@ async def test_a_slow_reader_is_dropped_and_counted_never_blocks():
 
 
 @pytest.mark.e2e
-def test_pymavlink_tcp_client_flies_against_tcpin(tmp_path):
-    """pymavlink's mavutil tcp: (a real third-party client) against quad-autopilot --mavlink tcpin."""
+def test_tcpout_connects_and_reconnects_when_the_peer_goes_away(tmp_path):
+    """quad-autopilot --mavlink tcpout: against pymavlink's tcpin listener, twice (the listener restarts)."""
     port = free_tcp_port()
     udp_sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     udp_sink.bind(("127.0.0.1", 0))
-    ap = AutopilotSubprocess(tmp_path, udp_sink.getsockname()[1], "--mavlink", f"tcpin:127.0.0.1:{port}",
+    ap = AutopilotSubprocess(tmp_path, udp_sink.getsockname()[1], "--mavlink", f"tcpout:127.0.0.1:{port}",
                              speedup=1, log_dir=False)  # fmt: skip
+    try:
+        for _ in range(2):
+            listener = mavutil.mavlink_connection(f"tcpin:127.0.0.1:{port}", source_system=255, source_component=190)
+            try:
+                hb = listener.wait_heartbeat(timeout=START_TIMEOUT_S)
+                assert hb is not None and hb.get_srcSystem() == 1, ap.stderr()
+                listener.mav.param_request_read_send(1, 1, b"MIS_TAKEOFF_ALT", -1)
+                assert listener.recv_match(type="PARAM_VALUE", blocking=True, timeout=10) is not None
+            finally:
+                listener.close()
+        assert ap.alive(), ap.stderr()
+    finally:
+        ap.stop()
+        udp_sink.close()
+
+
+@pytest.fixture(scope="module")
+def tcpin(tmp_path_factory):
+    """One ``quad-autopilot --mavlink tcpin`` for the module's clients, one after the other: (process, port)."""
+    port = free_tcp_port()
+    udp_sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    udp_sink.bind(("127.0.0.1", 0))
+    ap = AutopilotSubprocess(tmp_path_factory.mktemp("tcpin"), udp_sink.getsockname()[1], "--mavlink",
+                             f"tcpin:127.0.0.1:{port}", speedup=1, log_dir=False)  # fmt: skip
+    try:
+        yield ap, port
+    finally:
+        ap.stop()
+        udp_sink.close()
+
+
+@pytest.mark.e2e
+def test_pymavlink_tcp_client_flies_against_tcpin(tcpin):
+    """pymavlink's mavutil tcp: (a real third-party client) against quad-autopilot --mavlink tcpin."""
+    ap, port = tcpin
     conn = None
     try:
         deadline = time.monotonic() + START_TIMEOUT_S
@@ -147,55 +182,24 @@ def test_pymavlink_tcp_client_flies_against_tcpin(tmp_path):
     finally:
         if conn is not None:
             conn.close()
-        ap.stop()
-        udp_sink.close()
 
 
 @pytest.mark.e2e
-def test_tcpout_connects_and_reconnects_when_the_peer_goes_away(tmp_path):
-    """quad-autopilot --mavlink tcpout: against pymavlink's tcpin listener, twice (the listener restarts)."""
-    port = free_tcp_port()
-    udp_sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    udp_sink.bind(("127.0.0.1", 0))
-    ap = AutopilotSubprocess(tmp_path, udp_sink.getsockname()[1], "--mavlink", f"tcpout:127.0.0.1:{port}",
-                             speedup=1, log_dir=False)  # fmt: skip
-    try:
-        for _ in range(2):
-            listener = mavutil.mavlink_connection(f"tcpin:127.0.0.1:{port}", source_system=255, source_component=190)
-            try:
-                hb = listener.wait_heartbeat(timeout=START_TIMEOUT_S)
-                assert hb is not None and hb.get_srcSystem() == 1, ap.stderr()
-                listener.mav.param_request_read_send(1, 1, b"MIS_TAKEOFF_ALT", -1)
-                assert listener.recv_match(type="PARAM_VALUE", blocking=True, timeout=10) is not None
-            finally:
-                listener.close()
-        assert ap.alive(), ap.stderr()
-    finally:
-        ap.stop()
-        udp_sink.close()
+async def test_the_ground_station_client_connects_over_tcp(tcpin):
+    """VehicleClient.connect("tcp:...") (what quad-gcs and quad-mission --connect use) against tcpin.
 
-
-@pytest.mark.e2e
-async def test_the_ground_station_client_connects_over_tcp(tmp_path):
-    """VehicleClient.connect("tcp:...") (what quad-gcs and quad-mission --connect use) against tcpin."""
+    The same tcpin autopilot as the pymavlink test's: a second client after the first one left.
+    """
     from groundstation.client import VehicleClient
 
-    port = free_tcp_port()
-    udp_sink = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    udp_sink.bind(("127.0.0.1", 0))
-    ap = AutopilotSubprocess(tmp_path, udp_sink.getsockname()[1], "--mavlink", f"tcpin:127.0.0.1:{port}",
-                             speedup=1, log_dir=False)  # fmt: skip
-    try:
-        client = None
-        deadline = time.monotonic() + START_TIMEOUT_S
-        while client is None:  # until the autopilot listens (tcpout retries the connection meanwhile)
-            try:
-                client = await VehicleClient.connect(f"tcp:127.0.0.1:{port}", timeout_s=5)
-            except (TimeoutError, OSError, ConnectionError):
-                assert ap.alive() and time.monotonic() < deadline, ap.stderr()
-        async with client:
-            assert await client.get_param("MIS_TAKEOFF_ALT", timeout_s=3) == pytest.approx(2.5)
-            assert (await client.set_param("MIS_TAKEOFF_ALT", 3.0)).value == pytest.approx(3.0)
-    finally:
-        ap.stop()
-        udp_sink.close()
+    ap, port = tcpin
+    client = None
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while client is None:  # until the autopilot listens (tcpout retries the connection meanwhile)
+        try:
+            client = await VehicleClient.connect(f"tcp:127.0.0.1:{port}", timeout_s=5)
+        except (TimeoutError, OSError, ConnectionError):
+            assert ap.alive() and time.monotonic() < deadline, ap.stderr()
+    async with client:
+        assert await client.get_param("MIS_TAKEOFF_ALT", timeout_s=3) == pytest.approx(2.5)
+        assert (await client.set_param("MIS_TAKEOFF_ALT", 3.0)).value == pytest.approx(3.0)
