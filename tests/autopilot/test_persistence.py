@@ -11,8 +11,6 @@ from autopilot.autopilot import AutopilotOptions
 from autopilot.sitl.simulated_vehicle import SimulatedVehicle
 from tests.autopilot.test_autopilot_e2e import AutopilotProcess, param_name
 
-pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
-
 
 def test_state_dir_follows_xdg_and_never_the_real_home_in_tests(tmp_path):
     assert default_state_dir({"XDG_STATE_HOME": "/s", "HOME": "/h"}) == default_state_dir({"XDG_STATE_HOME": "/s"})
@@ -48,6 +46,7 @@ def _read(ap: AutopilotProcess, name: str) -> float:
     return ap.gcs.wait("PARAM_VALUE", lambda m: param_name(m) == name, 10).param_value
 
 
+@pytest.mark.e2e  # real processes (see pyproject's markers)
 def test_a_parameter_set_over_mavlink_survives_a_restart_and_wipe_params_resets_it(tmp_path):
     """Real processes, one state directory: set, stop, start again, read; then --wipe-params."""
     first = AutopilotProcess(tmp_path, speedup=1, log_dir=False)

@@ -17,7 +17,6 @@ import numba
 
 from autopilot.sitl.warmup import COMPILING_TEXT, CompileWatch, dispatcher_signatures
 
-pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -51,6 +50,7 @@ print(json.dumps({"compiled": watch.compiled, "grown": grown, "dispatchers": len
 """
 
 
+@pytest.mark.e2e  # a fresh interpreter (see pyproject's markers)
 def test_a_flight_after_the_warm_up_compiles_and_loads_no_kernel():
     proc = subprocess.run([sys.executable, "-c", _FLIGHT_AFTER_WARM_UP], cwd=ROOT, capture_output=True, text=True,
                           timeout=1200)  # fmt: skip
