@@ -206,6 +206,20 @@ class Gcs:
                 continue
         raise AssertionError(f"no PARAM_VALUE echo for {name}")
 
+    def download_params(self, timeout: float = 10.0) -> dict[int, tuple[str, int, float]]:
+        """PARAM_REQUEST_LIST: {index: (name, count, value)} until every index arrived."""
+        self.mav.param_request_list_send(*VEHICLE)
+        got: dict[int, tuple[str, int, float]] = {}
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            msg = self.poll(0.05)
+            if msg is None or msg.get_type() != "PARAM_VALUE":
+                continue
+            got[msg.param_index] = (param_name(msg), msg.param_count, param_value(msg))
+            if len(got) == msg.param_count:
+                return got
+        raise AssertionError(f"parameter download incomplete: {len(got)} received")
+
 
 class AutopilotProcess:
     """``quad-autopilot`` as a subprocess, talking to its own `Gcs`."""
