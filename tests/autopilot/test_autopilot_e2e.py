@@ -22,7 +22,6 @@ from __future__ import annotations
 import math
 import os
 import signal
-import struct
 import subprocess
 import time
 from collections.abc import Callable
@@ -35,6 +34,7 @@ import pytest  # noqa: E402
 from pymavlink import mavutil  # noqa: E402
 
 from tests.processes import START_TIMEOUT_S, AutopilotSubprocess, autopilot_command, venv_script  # noqa: E402,F401
+from tests.param_bits import int_param_bits, param_name, param_value
 
 pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
 
@@ -54,21 +54,6 @@ NEAR_M = 0.45
 
 
 # ---------------------------------------------------------------------- helpers
-def int_param_bits(value: int) -> float:
-    """An INT32 parameter value in PARAM_SET/PARAM_VALUE's float field, bytewise encoding."""
-    return struct.unpack("<f", struct.pack("<i", int(value)))[0]
-
-
-def param_value(msg) -> float | int:
-    """Decode a PARAM_VALUE by its type (bytewise encoding, as AUTOPILOT_VERSION announces)."""
-    if msg.param_type == M.MAV_PARAM_TYPE_REAL32:
-        return msg.param_value
-    return struct.unpack("<i", struct.pack("<f", msg.param_value))[0]
-
-
-def param_name(msg) -> str:
-    name = msg.param_id
-    return (name.decode() if isinstance(name, bytes) else name).split("\x00")[0]
 
 
 class Gcs:

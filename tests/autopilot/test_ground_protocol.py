@@ -11,31 +11,16 @@ radio), and MAVProxy's and MAVSDK's tests download parameters over real UDP.
 
 from __future__ import annotations
 
-import struct
 
 import pytest
 from pymavlink import mavutil
 
 from tests.autopilot.flight import VEHICLE, Flight, M, texts_of
+from tests.param_bits import int_param_bits, param_name, param_value
 
 PX4_POSCTL = 3 << 16
 
 
-def int_param_bits(value: int) -> float:
-    """An INT32 parameter value in PARAM_SET/PARAM_VALUE's float field, bytewise encoding."""
-    return struct.unpack("<f", struct.pack("<i", int(value)))[0]
-
-
-def param_value(msg) -> float | int:
-    """Decode a PARAM_VALUE by its type (bytewise encoding, as AUTOPILOT_VERSION announces)."""
-    if msg.param_type == M.MAV_PARAM_TYPE_REAL32:
-        return msg.param_value
-    return struct.unpack("<i", struct.pack("<f", msg.param_value))[0]
-
-
-def param_name(msg) -> str:
-    name = msg.param_id
-    return (name.decode() if isinstance(name, bytes) else name).split("\x00")[0]
 
 
 class Ground(Flight):
