@@ -480,7 +480,6 @@ class Plant:
         self._state = np.zeros(N_STATE + N_AUX)  # state vector and auxiliary outputs, one buffer for plant_run
         self._x = self._state[:N_STATE]
         self._aux = self._state[N_STATE:]
-        self._x[:] = x0
         self._p = pack_parameters(vehicle)
         self._inertia = vehicle.airframe.inertia.copy()
         self._inertia_inv = np.linalg.inv(self._inertia)
@@ -489,10 +488,25 @@ class Plant:
         self._packed = pack_run_parameters(self._p, self._inertia, self._inertia_inv, self._soc_points,
                                            self._ocv_points)  # fmt: skip
         self._disturbance = np.zeros(9)
+        self._cmd = np.zeros(4)
+        self._set_state(x0)
+
+    def _set_state(self, x0: np.ndarray) -> None:
+        vehicle = self.vehicle
+        self._x[:] = x0
         self._aux[A_VBUS] = vehicle.battery.open_circuit_voltage_v(self._x[SOC])
         self._aux[A_FSP] = quat_to_rotmat(self._x[QUAT])[2, :] * vehicle.environment.gravity_m_s2
         self._aux[A_GROUND] = 1.0 if self._x[2] <= vehicle.airframe.landing_gear_height_m else 0.0
-        self._cmd = np.zeros(4)
+
+    def place(self, state) -> None:
+        """Put the vehicle in ``state`` now (the hands that carried it let go); the clock runs on.
+
+        ``state`` is a state vector from :func:`initial_state`.
+        """
+        x = np.array(state, dtype=float)
+        if x.shape != (N_STATE,) or not np.all(np.isfinite(x)):
+            raise ValueError(f"state: must be {N_STATE} finite numbers, got shape {x.shape}")
+        self._set_state(x)
 
     @property
     def state_vector(self) -> np.ndarray:

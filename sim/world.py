@@ -16,6 +16,7 @@ import math
 import numpy as np
 
 from .bench import CalibrationBench
+from .carry import Carry
 from .environment import Toss, WindAndTosses
 from .params import Vehicle
 from .plant import Plant, Truth, initial_state
@@ -64,9 +65,10 @@ class World:
         self._truth: Truth | None = self.plant.truth()
         self._speed_factor = np.ones(4)  # per rotor: sqrt of the thrust fraction a failing motor still gives
         self._motor_fault = False
-        #: The hands that turn the vehicle for a calibration (:class:`sim.bench.CalibrationBench`); None: no one.
-        #: While it holds the vehicle, the sensors see the attitude it holds, not the plant's.
-        self.bench: CalibrationBench | None = None
+        #: The hands that hold the vehicle: turn it for a calibration (:class:`sim.bench.CalibrationBench`) or
+        #: carry it up to a toss (:class:`sim.carry.Carry`); None: no one.  Anything with ``held(truth)``.
+        #: While they hold the vehicle, the sensors see the state they hold, not the plant's.
+        self.bench: CalibrationBench | Carry | None = None
 
     @property
     def motor_thrust_fraction(self) -> np.ndarray:
@@ -107,6 +109,11 @@ class World:
         if self._truth is None:
             self._truth = self.plant.truth()
         return self._truth
+
+    def place(self, state) -> None:
+        """The vehicle is in ``state`` now (:meth:`sim.plant.Plant.place`: the hands let go); the clock runs on."""
+        self.plant.place(state)
+        self._truth = None
 
     def advance(self, rotor_speed_cmd_rad_s, duration_s: float) -> SensorReadings:
         """Run the plant for ``duration_s`` (a whole number of plant steps) on held commands.

@@ -22,6 +22,18 @@ their names give):
     at zero instead of the gyro's turn-on bias (a vehicle tossed right
     after power-up without a gyro calibration).
 
+``ground[:rest_s=S][:lift_s=S][:gyro_bias=...]``
+    Both layers start where the vehicle was switched on: at rest on the
+    ground below the toss point, level at the toss's heading, at the
+    true state there (what an estimator initialised on the ground knows).
+    The vehicle stays there for ``rest_s`` (default 1 s), then hands lift
+    it to the toss height and turn it to the toss attitude in ``lift_s``
+    (default 2 s; :class:`sim.carry.Carry`), while the estimation runs on
+    the sensors with the motors off (``Onboard.step`` idle, as a vehicle
+    armed for a throw waits).  Then the throw: the plant is in the toss
+    state (the same as the other starts') and the flight begins.  The
+    flight's duration and judgement count from the throw.
+
 The spec is written out canonically by :meth:`EstimatorStart.spec` (keys in
 the order above, zero offsets left out), so equal starts have equal specs.
 """
@@ -49,6 +61,9 @@ class EstimatorStart:
     alt_m: float = 0.0
     vz_m_s: float = 0.0
     gyro_bias: str = "learnt"
+    ground: bool = False  # start at rest on the ground and be carried to the toss (module docstring)
+    rest_s: float = 1.0  # with ground: at rest before the lift, s
+    lift_s: float = 2.0  # with ground: the lift and turn to the toss state, s
 
     def __post_init__(self):
         for name in _OFFSETS:
@@ -61,6 +76,17 @@ class EstimatorStart:
                 raise ValueError(f"estimator_start: {name} must lie within [-180, 180] deg, got {getattr(self, name)}")
         if self.gyro_bias not in _BIAS:
             raise ValueError(f"estimator_start: gyro_bias must be learnt or unlearnt, got {self.gyro_bias!r}")
+        for name, low in (("rest_s", 0.0), ("lift_s", 0.1)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and low <= v <= 60.0):
+                raise ValueError(f"estimator_start: {name} must be a number within [{low:g}, 60] s, got {v!r}")
+            object.__setattr__(self, name, float(v) + 0.0)
+        if not isinstance(self.ground, bool):
+            raise ValueError(f"estimator_start: ground must be True or False, got {self.ground!r}")
+        if self.ground and any(getattr(self, n) != 0.0 for n in _OFFSETS):
+            raise ValueError("estimator_start: a ground start has no offsets (it starts at the true state on the ground)")
+        if not self.ground and (self.rest_s, self.lift_s) != (1.0, 2.0):
+            raise ValueError("estimator_start: rest_s and lift_s belong to a ground start (ground:rest_s=...)")
 
     @property
     def is_truth(self) -> bool:
@@ -70,6 +96,10 @@ class EstimatorStart:
         """``truth`` or ``error:KEY=VALUE:...`` (canonical: the keys in order, defaults left out)."""
         if self.is_truth:
             return "truth"
+        if self.ground:
+            items = [f"{n}={getattr(self, n):g}" for n, d in (("rest_s", 1.0), ("lift_s", 2.0)) if getattr(self, n) != d]
+            items += [f"gyro_bias={self.gyro_bias}"] if self.gyro_bias != "learnt" else []
+            return ":".join(["ground", *items])
         items = [f"{n}={getattr(self, n):g}" for n in _OFFSETS if getattr(self, n) != 0.0]
         if self.gyro_bias != "learnt":
             items.append(f"gyro_bias={self.gyro_bias}")
@@ -88,7 +118,7 @@ TRUTH = EstimatorStart()
 
 
 def parse_estimator_start(text: str) -> EstimatorStart:
-    """``truth`` or ``error:KEY=VALUE[:KEY=VALUE...]`` as an :class:`EstimatorStart`.
+    """``truth``, ``error:KEY=VALUE[:KEY=VALUE...]`` or ``ground[:KEY=VALUE...]`` as an :class:`EstimatorStart`.
 
     Raises ValueError starting ``estimator_start:`` and naming the bad item.
     """
@@ -99,11 +129,19 @@ def parse_estimator_start(text: str) -> EstimatorStart:
     s = text.strip().lower()
     if s == "truth":
         return TRUTH
-    if not s.startswith("error:") or s == "error:":
-        raise ValueError(f"estimator_start: must be truth or error:KEY=VALUE[:KEY=VALUE...], got {text!r}")
-    names = {f.name for f in fields(EstimatorStart)}
-    values: dict = {}
-    for item in s.removeprefix("error:").split(":"):
+    ground = s == "ground" or s.startswith("ground:")
+    if ground:
+        names, values, rest = {"rest_s", "lift_s", "gyro_bias"}, {"ground": True}, s.removeprefix("ground")
+        items = rest.removeprefix(":").split(":") if rest else []
+        if rest == ":":
+            raise ValueError(f"estimator_start: expected KEY=VALUE after ground:, got {text!r}")
+    elif not s.startswith("error:") or s == "error:":
+        raise ValueError(f"estimator_start: must be truth or error:KEY=VALUE[:KEY=VALUE...] or ground[:KEY=VALUE...], "
+                         f"got {text!r}")  # fmt: skip
+    else:
+        names, values = set(_OFFSETS) | {"gyro_bias"}, {}
+        items = s.removeprefix("error:").split(":")
+    for item in items:
         key, eq, value = item.partition("=")
         key, value = key.strip(), value.strip()
         if not eq or not value:

@@ -6,8 +6,9 @@ it there: the IMU's fusion starts from the true attitude with the gyro bias
 learnt (as after minutes of running), the estimator from the true state.
 The question is whether the loop recovers, not whether a filter can be
 initialised upside down; ``estimator_start`` asks the other question, both
-layers starting off the true state by stated errors
-(:mod:`autopilot.sitl.estimator_start`).  The
+layers starting off the true state by stated errors, or at rest on the
+ground, carried up to the toss by hands (:mod:`autopilot.sitl.estimator_start`,
+:mod:`autopilot.sitl.ground_start`; the flight then starts at the throw).  The
 setpoint is to hold ``alt0_m`` at yaw 0, level; with a position sensor also
 to hold the start point.
 
@@ -36,6 +37,7 @@ from autopilot.control.riccati import solve_care_scipy
 from autopilot.sitl.flight_log import FlightLog, format_of
 from autopilot.onboard import Onboard, estimator_options
 from autopilot.sitl.estimator_start import parse_estimator_start
+from autopilot.sitl.ground_start import carry_duration_s, carry_to_toss, ground_state
 from sim.environment import Toss
 from sim.params import Vehicle
 from sim.plant import initial_state
@@ -212,10 +214,15 @@ def prepare(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle) ->
     euler0 = tuple(math.radians(a) for a in (case.roll0_deg, case.pitch0_deg, case.yaw0_deg))
     x0 = initial_state(plant_vehicle, position_m=(0.0, 0.0, case.alt0_m), euler_rad=euler0,
                        omega_rad_s=case.rates0_rad_s)  # fmt: skip
-    world = World(plant_vehicle, np.random.default_rng(case.seed), case.plant_rate_hz, state=x0,
-                  position_sensor=case.position_sensor, tosses=case.tosses)  # fmt: skip
-    imu = world.sensors.imu
     start = parse_estimator_start(case.estimator_start)
+    tosses = case.tosses
+    if start.ground:  # the case's toss times count from the throw
+        shift = carry_duration_s(start, case.control_rate_hz)
+        tosses = tuple(replace(t, time_s=t.time_s + shift) for t in tosses)
+    world = World(plant_vehicle, np.random.default_rng(case.seed), case.plant_rate_hz,
+                  state=ground_state(plant_vehicle, euler0[2]) if start.ground else x0,
+                  position_sensor=case.position_sensor, tosses=tosses)  # fmt: skip
+    imu = world.sensors.imu
     x_est0 = start.estimate(world.truth.euler_state())
     quaternion = world.truth.quaternion if start.is_truth else euler_to_quat(*map(float, x_est0[6:9]))
     bias = imu.gyro_bias_rad_s if start.gyro_bias == "learnt" else np.zeros(3)
@@ -226,6 +233,8 @@ def prepare(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle) ->
                       position_sensor=case.position_sensor, tilt_compensation=tilt_compensation)  # fmt: skip
     if case.care_solver == "scipy" and onboard.controller_name == "sdre":
         onboard.controller.care_solver = solve_care_scipy  # a hook: its gains are checked by their eigenvalues
+    if start.ground:
+        carry_to_toss(world, onboard, start, x0, case.control_rate_hz)  # the flight starts at the throw
     mode = "position" if case.position_sensor else "altitude"
     setpoint = Setpoint(mode=mode, position_m=(0.0, 0.0, case.alt0_m), yaw_rad=0.0)
     return world, onboard, setpoint
