@@ -4,10 +4,11 @@ A vehicle switched on where it stands starts its estimation there, at rest
 on the ground; someone then lifts it to the height of the toss and turns it
 to the attitude it leaves the hands with, and throws.  :class:`Carry` is
 that person: from rest on the ground (for ``rest_s``) it lifts the vehicle
-straight up by ``climb_m`` and turns it from level (at the ground's
-heading) to the toss attitude along one axis, both on one minimum-jerk
-profile ``s = 10 u^3 - 15 u^4 + 6 u^5`` of ``u = t / lift_s`` (zero
-velocity and acceleration at both ends), and holds it there.  While it
+straight up by ``climb_m`` in ``lift_s`` and, in the last ``turn_s`` of
+the lift, turns it from level (at the ground's heading) to the toss
+attitude about one axis, each on a minimum-jerk profile
+``s = 10 u^3 - 15 u^4 + 6 u^5`` of its own ``u`` (zero velocity and
+acceleration at both ends), and holds it there.  While it
 holds the vehicle the IMU sees the carried attitude, body rate and the
 specific force ``R^T (a + g e3)`` of the carried motion, the range finder
 the carried height (:meth:`Carry.held`); the plant itself rests on the
@@ -32,6 +33,17 @@ def _conj(q: np.ndarray) -> np.ndarray:
     return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
+def _min_jerk(t: float, duration: float) -> tuple[float, float, float]:
+    """``(s, ds/dt, d2s/dt2)`` of the minimum-jerk profile from 0 to 1 over ``[0, duration]`` at ``t``."""
+    if t <= 0.0:
+        return 0.0, 0.0, 0.0
+    if t >= duration:
+        return 1.0, 0.0, 0.0
+    u = t / duration
+    return (u**3 * (10.0 - 15.0 * u + 6.0 * u * u), 30.0 * u * u * (1.0 - u) ** 2 / duration,
+            60.0 * u * (1.0 - u) * (1.0 - 2.0 * u) / duration**2)  # fmt: skip
+
+
 @dataclasses.dataclass(frozen=True)
 class Carry:
     """From rest at ``ground_m`` (K0, z up) to ``climb_m`` above it at attitude ``quaternion_to``.
@@ -42,8 +54,8 @@ class Carry:
     quaternion_from, quaternion_to : (4,) w, x, y, z, body FLU to K0: resting and toss attitude.
     climb_m : float
         How far the hands lift the vehicle (K0 z), m.
-    rest_s, lift_s : float
-        Time at rest before the lift, and the lift's (and the turn's) duration, s.
+    rest_s, lift_s, turn_s : float
+        Time at rest before the lift, the lift's duration, and the turn's (the end of the lift), s.
     gravity_m_s2 : float
     """
 
@@ -53,15 +65,18 @@ class Carry:
     climb_m: float
     rest_s: float = 1.0
     lift_s: float = 2.0
+    turn_s: float = 0.5
     gravity_m_s2: float = 9.81
 
     def __post_init__(self):
-        for name in ("climb_m", "rest_s", "lift_s", "gravity_m_s2"):
+        for name in ("climb_m", "rest_s", "lift_s", "turn_s", "gravity_m_s2"):
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v >= 0):
                 raise ValueError(f"{name}: must be a finite number >= 0, got {v!r}")
         if self.lift_s <= 0:
             raise ValueError(f"lift_s: must be > 0, got {self.lift_s!r}")
+        if not 0 < self.turn_s <= self.lift_s:
+            raise ValueError(f"turn_s: must be > 0 and <= lift_s ({self.lift_s}), got {self.turn_s!r}")
         for name in ("quaternion_from", "quaternion_to"):
             q = np.asarray(getattr(self, name), dtype=float)
             if q.shape != (4,) or not np.all(np.isfinite(q)) or np.linalg.norm(q) < 0.5:
@@ -75,11 +90,8 @@ class Carry:
 
     def state_at(self, time_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """``(position_m, velocity_m_s, quaternion, omega_rad_s (body), specific_force_m_s2 (body))`` at ``time_s``."""
-        u = min(max((time_s - self.rest_s) / self.lift_s, 0.0), 1.0)
-        moving = 0.0 < (time_s - self.rest_s) < self.lift_s
-        s = u**3 * (10.0 - 15.0 * u + 6.0 * u * u)
-        ds = (30.0 * u * u * (1.0 - u) ** 2) / self.lift_s if moving else 0.0
-        dds = (60.0 * u * (1.0 - u) * (1.0 - 2.0 * u)) / self.lift_s**2 if moving else 0.0
+        s, ds, dds = _min_jerk(time_s - self.rest_s, self.lift_s)
+        a, da, _ = _min_jerk(time_s - self.rest_s - (self.lift_s - self.turn_s), self.turn_s)
         q0 = np.asarray(self.quaternion_from)
         turn = quat_multiply(_conj(q0), np.asarray(self.quaternion_to))  # body-frame turn from q0
         if turn[0] < 0:
@@ -87,9 +99,9 @@ class Carry:
         sin_half = float(np.linalg.norm(turn[1:]))
         angle = 2.0 * math.atan2(sin_half, float(turn[0]))
         axis = turn[1:] / sin_half if sin_half > 1e-12 else np.array([1.0, 0.0, 0.0])
-        half = 0.5 * angle * s
+        half = 0.5 * angle * a
         q = quat_multiply(q0, np.concatenate(([math.cos(half)], math.sin(half) * axis)))
-        omega = axis * angle * ds  # a turn about a body-fixed axis: the body rate is along it
+        omega = axis * angle * da  # a turn about a body-fixed axis: the body rate is along it
         position = np.asarray(self.ground_m, dtype=float) + np.array([0.0, 0.0, self.climb_m * s])
         velocity = np.array([0.0, 0.0, self.climb_m * ds])
         accel = np.array([0.0, 0.0, self.climb_m * dds])

@@ -180,9 +180,10 @@ def build_quad_sim_parser() -> argparse.ArgumentParser:
     fly.add_argument("--estimator-start", type=_estimator_start, default="truth", metavar="SPEC",
                      help="where the estimators (the IMU's fusion and the Kalman filter) start: truth (default) or "
                           "error:KEY=VALUE[:KEY=VALUE...], keys roll_deg, pitch_deg, yaw_deg, alt_m, vz_m_s "
-                          "(offsets added to the true state) and gyro_bias=unlearnt; or ground[:rest_s=S][:lift_s=S]: at "
-                          "rest on the ground (the true state there), carried up to the toss by hands in lift_s "
-                          "(default 2) after rest_s (default 1), then thrown")  # fmt: skip
+                          "(offsets added to the true state) and gyro_bias=unlearnt; or ground[:rest_s=S][:lift_s=S]"
+                          "[:turn_s=S]: at rest on the ground (the true state there) for rest_s (default 1), lifted to "
+                          "the toss height by hands in lift_s (default 2), turned to the toss attitude in its last "
+                          "turn_s (default 0.5), then thrown")  # fmt: skip
     fly.add_argument("--tolerance-deg", type=positive_float, default=2.0, metavar="DEG",
                      help="the recovery criterion's roll and pitch tolerance, deg (default 2)")  # fmt: skip
     fly.add_argument("--roll0", type=finite_float, default=0.0, metavar="DEG", help="initial roll, deg")

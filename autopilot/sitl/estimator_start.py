@@ -22,13 +22,14 @@ their names give):
     at zero instead of the gyro's turn-on bias (a vehicle tossed right
     after power-up without a gyro calibration).
 
-``ground[:rest_s=S][:lift_s=S][:gyro_bias=...]``
+``ground[:rest_s=S][:lift_s=S][:turn_s=S][:gyro_bias=...]``
     Both layers start where the vehicle was switched on: at rest on the
     ground below the toss point, level at the toss's heading, at the
     true state there (what an estimator initialised on the ground knows).
     The vehicle stays there for ``rest_s`` (default 1 s), then hands lift
-    it to the toss height and turn it to the toss attitude in ``lift_s``
-    (default 2 s; :class:`sim.carry.Carry`), while the estimation runs on
+    it to the toss height in ``lift_s`` (default 2 s) and, in the last
+    ``turn_s`` of it (default 0.5 s), turn it to the toss attitude
+    (:class:`sim.carry.Carry`), while the estimation runs on
     the sensors with the motors off (``Onboard.step`` idle, as a vehicle
     armed for a throw waits).  Then the throw: the plant is in the toss
     state (the same as the other starts') and the flight begins.  The
@@ -49,6 +50,7 @@ __all__ = ["EstimatorStart", "TRUTH", "parse_estimator_start"]
 
 _OFFSETS = ("roll_deg", "pitch_deg", "yaw_deg", "alt_m", "vz_m_s")
 _BIAS = ("learnt", "unlearnt")
+_CARRY = (1.0, 2.0, 0.5)  # a ground start's default rest_s, lift_s, turn_s
 
 
 @dataclass(frozen=True)
@@ -63,7 +65,8 @@ class EstimatorStart:
     gyro_bias: str = "learnt"
     ground: bool = False  # start at rest on the ground and be carried to the toss (module docstring)
     rest_s: float = 1.0  # with ground: at rest before the lift, s
-    lift_s: float = 2.0  # with ground: the lift and turn to the toss state, s
+    lift_s: float = 2.0  # with ground: the lift to the toss height, s
+    turn_s: float = 0.5  # with ground: the turn to the toss attitude, the end of the lift, s
 
     def __post_init__(self):
         for name in _OFFSETS:
@@ -76,7 +79,7 @@ class EstimatorStart:
                 raise ValueError(f"estimator_start: {name} must lie within [-180, 180] deg, got {getattr(self, name)}")
         if self.gyro_bias not in _BIAS:
             raise ValueError(f"estimator_start: gyro_bias must be learnt or unlearnt, got {self.gyro_bias!r}")
-        for name, low in (("rest_s", 0.0), ("lift_s", 0.1)):
+        for name, low in (("rest_s", 0.0), ("lift_s", 0.1), ("turn_s", 0.1)):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and low <= v <= 60.0):
                 raise ValueError(f"estimator_start: {name} must be a number within [{low:g}, 60] s, got {v!r}")
@@ -85,8 +88,10 @@ class EstimatorStart:
             raise ValueError(f"estimator_start: ground must be True or False, got {self.ground!r}")
         if self.ground and any(getattr(self, n) != 0.0 for n in _OFFSETS):
             raise ValueError("estimator_start: a ground start has no offsets (it starts at the true state on the ground)")
-        if not self.ground and (self.rest_s, self.lift_s) != (1.0, 2.0):
-            raise ValueError("estimator_start: rest_s and lift_s belong to a ground start (ground:rest_s=...)")
+        if not self.ground and (self.rest_s, self.lift_s, self.turn_s) != _CARRY:
+            raise ValueError("estimator_start: rest_s, lift_s and turn_s belong to a ground start (ground:rest_s=...)")
+        if self.turn_s > self.lift_s:
+            raise ValueError(f"estimator_start: turn_s ({self.turn_s:g}) must not exceed lift_s ({self.lift_s:g})")
 
     @property
     def is_truth(self) -> bool:
@@ -97,7 +102,8 @@ class EstimatorStart:
         if self.is_truth:
             return "truth"
         if self.ground:
-            items = [f"{n}={getattr(self, n):g}" for n, d in (("rest_s", 1.0), ("lift_s", 2.0)) if getattr(self, n) != d]
+            keys = zip(("rest_s", "lift_s", "turn_s"), _CARRY)
+            items = [f"{n}={getattr(self, n):g}" for n, d in keys if getattr(self, n) != d]
             items += [f"gyro_bias={self.gyro_bias}"] if self.gyro_bias != "learnt" else []
             return ":".join(["ground", *items])
         items = [f"{n}={getattr(self, n):g}" for n in _OFFSETS if getattr(self, n) != 0.0]
@@ -131,7 +137,7 @@ def parse_estimator_start(text: str) -> EstimatorStart:
         return TRUTH
     ground = s == "ground" or s.startswith("ground:")
     if ground:
-        names, values, rest = {"rest_s", "lift_s", "gyro_bias"}, {"ground": True}, s.removeprefix("ground")
+        names, values, rest = {"rest_s", "lift_s", "turn_s", "gyro_bias"}, {"ground": True}, s.removeprefix("ground")
         items = rest.removeprefix(":").split(":") if rest else []
         if rest == ":":
             raise ValueError(f"estimator_start: expected KEY=VALUE after ground:, got {text!r}")

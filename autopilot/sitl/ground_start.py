@@ -39,7 +39,7 @@ def carry_to_toss(world, onboard, start, toss_state: np.ndarray, control_rate_hz
     onboard : autopilot.onboard.Onboard
         Its estimator starts at the ground's true state.
     start : autopilot.sitl.estimator_start.EstimatorStart
-        A ground start (``rest_s``, ``lift_s``).
+        A ground start (``rest_s``, ``lift_s``, ``turn_s``).
     toss_state : (N,) plant state vector
         Where the throw leaves the vehicle (position, attitude, rates; rotors at hover speed).
     control_rate_hz : float
@@ -54,7 +54,7 @@ def carry_to_toss(world, onboard, start, toss_state: np.ndarray, control_rate_hz
     ground_q, toss_q = x[QUAT], toss_state[QUAT]
     climb = float(toss_state[POS][2] - x[POS][2])
     hands = Carry(ground_m=tuple(x[POS]), quaternion_from=tuple(ground_q), quaternion_to=tuple(toss_q),
-                  climb_m=climb, rest_s=start.rest_s, lift_s=start.lift_s,
+                  climb_m=climb, rest_s=start.rest_s, lift_s=start.lift_s, turn_s=start.turn_s,
                   gravity_m_s2=world.vehicle.environment.gravity_m_s2)  # fmt: skip
     dt = 1.0 / control_rate_hz
     n = int(round(carry_duration_s(start, control_rate_hz) * control_rate_hz))

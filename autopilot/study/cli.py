@@ -130,7 +130,7 @@ def _recovery(p: argparse.ArgumentParser) -> None:
     p.add_argument("--estimator-start", default="truth", metavar="SPEC[,SPEC...]",
                    help="where the estimators start, one sweep each: truth (the true state; default) or "
                         "error:KEY=VALUE[:KEY=VALUE...] with keys roll_deg, pitch_deg, yaw_deg, alt_m, vz_m_s "
-                        "(offsets added to the true state) and gyro_bias=unlearnt; or ground[:rest_s=S][:lift_s=S] "
+                        "(offsets added to the true state) and gyro_bias=unlearnt; or ground[:rest_s=S][:lift_s=S][:turn_s=S] "
                         "(from rest on the ground, carried up to the toss, then thrown)")  # fmt: skip
     p.add_argument("--tolerance-deg", type=positive_float, default=2.0, metavar="DEG",
                    help="the criterion's roll and pitch tolerance, deg (default 2)")  # fmt: skip

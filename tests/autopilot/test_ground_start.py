@@ -25,9 +25,9 @@ from sim.rotations import euler_to_quat, quat_to_euler, quat_to_rotmat
 def test_ground_specs_parse_to_their_canonical_form():
     g = parse_estimator_start(" GROUND ")
     assert g == EstimatorStart(ground=True) and g.spec() == "ground" and not g.is_truth
-    s = parse_estimator_start("ground:lift_s=3:gyro_bias=unlearnt:rest_s=0.5")
-    assert (s.rest_s, s.lift_s, s.gyro_bias) == (0.5, 3.0, "unlearnt")
-    assert s.spec() == "ground:rest_s=0.5:lift_s=3:gyro_bias=unlearnt" and parse_estimator_start(s.spec()) == s
+    s = parse_estimator_start("ground:lift_s=3:gyro_bias=unlearnt:turn_s=1:rest_s=0.5")
+    assert (s.rest_s, s.lift_s, s.turn_s, s.gyro_bias) == (0.5, 3.0, 1.0, "unlearnt")
+    assert s.spec() == "ground:rest_s=0.5:lift_s=3:turn_s=1:gyro_bias=unlearnt" and parse_estimator_start(s.spec()) == s
     assert carry_duration_s(g, 500.0) == 3.0
 
 
@@ -35,7 +35,7 @@ def test_ground_specs_parse_to_their_canonical_form():
     ("text", "words"),
     [("ground:", "KEY=VALUE"), ("ground:roll_deg=5", "unknown key 'roll_deg'"), ("error:lift_s=3", "unknown key"),
      ("ground:lift_s=0", "lift_s must be a number within [0.1, 60]"), ("ground:rest_s=-1", "rest_s"),
-     ("grounded", "truth or error")],
+     ("ground:lift_s=1:turn_s=2", "turn_s (2) must not exceed lift_s (1)"), ("grounded", "truth or error")],
 )  # fmt: skip
 def test_bad_ground_specs_are_refused_with_the_reason(text, words):
     with pytest.raises(ValueError, match="estimator_start") as exc:
@@ -46,7 +46,7 @@ def test_bad_ground_specs_are_refused_with_the_reason(text, words):
 def test_the_carry_s_rates_and_velocity_integrate_to_its_attitude_and_height():
     q_to = euler_to_quat(math.radians(50.0), math.radians(-20.0), math.radians(30.0))
     hands = Carry(ground_m=(0.0, 0.0, 0.05), quaternion_from=tuple(euler_to_quat(0.0, 0.0, math.radians(30.0))),
-                  quaternion_to=tuple(q_to), climb_m=1.95, rest_s=1.0, lift_s=2.0)  # fmt: skip
+                  quaternion_to=tuple(q_to), climb_m=1.95, rest_s=1.0, lift_s=2.0, turn_s=0.7)  # fmt: skip
     dt = 1e-4
     q = np.array(hands.quaternion_from)
     z, vz = 0.05, 0.0
@@ -63,6 +63,7 @@ def test_the_carry_s_rates_and_velocity_integrate_to_its_attitude_and_height():
     assert position[2] == pytest.approx(2.0) and z == pytest.approx(2.0, abs=1e-3) and abs(vz) < 1e-3
     np.testing.assert_allclose(quat_to_euler(q), quat_to_euler(q_to), atol=1e-4)
     np.testing.assert_allclose(q_end, q_to, atol=1e-12)
+    np.testing.assert_array_equal(hands.state_at(2.3)[2], hands.quaternion_from)  # level until the turn
     assert np.all(w_end == 0.0) and np.all(velocity == 0.0)
     np.testing.assert_allclose(f_end, quat_to_rotmat(q_to).T @ [0.0, 0.0, hands.gravity_m_s2], atol=1e-12)  # at rest
 
