@@ -149,6 +149,7 @@ class FlightResult:
     case: dict = field(default_factory=dict)
     estimator: str = ""  # "truth", or the Kalman filter's spec written out (paper, default, default-gate, ...)
     estimator_switches: dict | None = None  # {switch: on} of the Kalman filter (None: the true state)
+    estimator_error_at_start: dict = field(default_factory=dict)  # estimate - truth as the flight starts (signed)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -262,6 +263,7 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
         advance = world.advance
     plant_vehicle = world.vehicle
     truth0 = world.truth
+    start_error = _start_error(onboard.estimator.estimate.x[:12], truth0.euler_state())
     n = int(round(case.duration_s * case.control_rate_hz))
     dt = 1.0 / case.control_rate_hz
 
@@ -314,9 +316,17 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
             log.close()
     result = _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall)
     options = onboard.estimator_options
-    result = replace(result, estimator=onboard.estimator_name,
+    result = replace(result, estimator=onboard.estimator_name, estimator_error_at_start=start_error,
                      estimator_switches=None if options is None else options.as_dict())  # fmt: skip
     return result, FlightTrace(times, true_x, est_x, ctrl_s, est_s)
+
+
+def _start_error(x_est: np.ndarray, x_true: np.ndarray) -> dict:
+    """The estimate's signed error from the truth as the flight starts (after a ground start's carry)."""
+    d = np.asarray(x_est, dtype=float) - x_true
+    d[6:9] = _wrap_pi_array(d[6:9])
+    return {"altitude_m": float(d[2]), "vz_m_s": float(d[5]), "roll_deg": math.degrees(d[6]),
+            "pitch_deg": math.degrees(d[7]), "yaw_deg": math.degrees(d[8])}  # fmt: skip
 
 
 def _wrap_pi_array(angle_rad: np.ndarray) -> np.ndarray:

@@ -94,6 +94,10 @@ def test_quad_sim_fly_records_the_ground_start_and_refuses_it_on_the_true_state(
     out = json.loads(capsys.readouterr().out)
     assert code in (0, 1) and out["case"]["estimator_start"] == "ground:lift_s=1.5"
     assert out["simulated_s"] == pytest.approx(1.0)  # the flight counts from the throw
+    assert out["estimator_error_at_start"]["altitude_m"] != 0.0  # what the carry left in the filter
+    code = quad_sim_main(["fly", "--controller", "lqg", "--roll0", "20", "--duration", "0.1", "--json"])
+    truth_start = json.loads(capsys.readouterr().out)["estimator_error_at_start"]
+    assert truth_start == {"altitude_m": 0.0, "vz_m_s": 0.0, "roll_deg": 0.0, "pitch_deg": 0.0, "yaw_deg": 0.0}
     code = quad_sim_main(["fly", "--controller", "sdre", "--estimator", "truth", "--estimator-start", "ground"])
     err = capsys.readouterr().err
     assert code == 2 and "--estimator-start" in err and "true-state estimator" in err and "Traceback" not in err
