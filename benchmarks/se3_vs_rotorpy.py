@@ -79,7 +79,7 @@ def rotorpy_params(vehicle: Vehicle) -> dict:
     """RotorPy's ``quad_params`` for our vehicle: "+" rotors 1..4 on +x, +y, -x, -y, rotors 1 and 3 one way."""
     j = vehicle.airframe.inertia
     if np.any(np.abs(j - np.diag(np.diag(j))) > 0):
-        raise SystemExit("se3_vs_rotorpy: the vehicle's inertia has products of inertia; the gain map needs a diagonal J")
+        raise SystemExit("se3_vs_rotorpy: the vehicle's inertia has products of inertia; the gain map needs diagonal J")
     d = vehicle.airframe.arm_length_m
     r = vehicle.rotors
     return {
@@ -184,9 +184,9 @@ def compare_control(vehicle: Vehicle, setpoint: Setpoint) -> list[dict]:
         x = case_state(euler_deg, rates, offset, setpoint)
         out = ref.update(0.0, rotorpy_state(x), rotorpy_flat_output(setpoint))
         rp_q = Rotation.from_quat(out["cmd_q"]).as_matrix()
-        row = {"case": name, "rotorpy": {"thrust_n": float(out["cmd_thrust"]),
-                                         "moment_n_m": [float(v) for v in out["cmd_moment"]],
-                                         "desired_force_n": (np.asarray(out["cmd_acc"]) * ref.mass).tolist()}}  # fmt: skip
+        rp = {"thrust_n": float(out["cmd_thrust"]), "moment_n_m": [float(v) for v in out["cmd_moment"]],
+              "desired_force_n": (np.asarray(out["cmd_acc"]) * ref.mass).tolist()}
+        row = {"case": name, "rotorpy": rp}
         for variant in ("as_flown", "opened"):
             f, moment, rot_d = our_control(ours(vehicle, variant), x, setpoint)
             cos = (np.trace(rot_d.T @ rp_q) - 1.0) / 2.0
@@ -247,10 +247,10 @@ def main(argv=None) -> int:
     if not (math.isfinite(args.duration) and args.duration > 0):
         print(f"--duration: must be a number > 0, got {args.duration}", file=sys.stderr)
         return 2
-    try:
-        import rotorpy
-        from importlib.metadata import version
-    except ImportError:
+    from importlib.metadata import version
+    from importlib.util import find_spec
+
+    if find_spec("rotorpy") is None:
         print("se3_vs_rotorpy: needs rotorpy (pip install -e '.[compare]')", file=sys.stderr)
         return 2
     vehicle = load_vehicle(args.vehicle)

@@ -25,6 +25,8 @@ import re
 
 import numpy as np
 
+from .rotations import quat_axis_angle as _axis_angle
+from .rotations import quat_conjugate as _conj
 from .rotations import quat_multiply, quat_to_rotmat
 
 __all__ = ["SIDES", "CalibrationBench", "side_quaternion"]
@@ -58,19 +60,6 @@ def side_quaternion(side: str) -> np.ndarray:
     axis /= np.linalg.norm(axis)
     angle = math.acos(float(np.clip(up @ z, -1.0, 1.0)))
     return np.concatenate(([math.cos(angle / 2)], math.sin(angle / 2) * axis))
-
-
-def _conj(q: np.ndarray) -> np.ndarray:
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
-
-
-def _axis_angle(q: np.ndarray) -> tuple[np.ndarray, float]:
-    if q[0] < 0:
-        q = -q
-    s = float(np.linalg.norm(q[1:]))
-    if s < 1e-12:
-        return np.array([1.0, 0.0, 0.0]), 0.0
-    return q[1:] / s, 2.0 * math.atan2(s, q[0])
 
 
 class CalibrationBench:

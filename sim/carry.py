@@ -24,13 +24,9 @@ import math
 
 import numpy as np
 
-from .rotations import quat_multiply, quat_to_rotmat
+from .rotations import quat_axis_angle, quat_conjugate, quat_multiply, quat_to_rotmat
 
 __all__ = ["Carry"]
-
-
-def _conj(q: np.ndarray) -> np.ndarray:
-    return q * np.array([1.0, -1.0, -1.0, -1.0])
 
 
 def _min_jerk(t: float, duration: float) -> tuple[float, float, float]:
@@ -93,12 +89,7 @@ class Carry:
         s, ds, dds = _min_jerk(time_s - self.rest_s, self.lift_s)
         a, da, _ = _min_jerk(time_s - self.rest_s - (self.lift_s - self.turn_s), self.turn_s)
         q0 = np.asarray(self.quaternion_from)
-        turn = quat_multiply(_conj(q0), np.asarray(self.quaternion_to))  # body-frame turn from q0
-        if turn[0] < 0:
-            turn = -turn
-        sin_half = float(np.linalg.norm(turn[1:]))
-        angle = 2.0 * math.atan2(sin_half, float(turn[0]))
-        axis = turn[1:] / sin_half if sin_half > 1e-12 else np.array([1.0, 0.0, 0.0])
+        axis, angle = quat_axis_angle(quat_multiply(quat_conjugate(q0), np.asarray(self.quaternion_to)))  # body frame
         half = 0.5 * angle * a
         q = quat_multiply(q0, np.concatenate(([math.cos(half)], math.sin(half) * axis)))
         omega = axis * angle * da  # a turn about a body-fixed axis: the body rate is along it

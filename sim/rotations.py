@@ -107,3 +107,19 @@ def tilt_angle(q):
     elif r22 < -1.0:
         r22 = -1.0
     return math.acos(r22)
+
+
+def quat_conjugate(q) -> np.ndarray:
+    """The conjugate (inverse, for a unit quaternion) of ``q`` (w, x, y, z)."""
+    return np.asarray(q, dtype=float) * np.array([1.0, -1.0, -1.0, -1.0])
+
+
+def quat_axis_angle(q) -> tuple[np.ndarray, float]:
+    """``(axis, angle)`` of the unit quaternion ``q``: the shorter turn, angle in [0, pi]; (x, 0) for none."""
+    q = np.asarray(q, dtype=float)
+    if q[0] < 0:
+        q = -q
+    s = float(np.linalg.norm(q[1:]))
+    if s < 1e-12:
+        return np.array([1.0, 0.0, 0.0]), 0.0
+    return q[1:] / s, 2.0 * math.atan2(s, q[0])

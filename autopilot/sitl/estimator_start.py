@@ -42,7 +42,7 @@ the order above, zero offsets left out), so equal starts have equal specs.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -87,7 +87,7 @@ class EstimatorStart:
         if not isinstance(self.ground, bool):
             raise ValueError(f"estimator_start: ground must be True or False, got {self.ground!r}")
         if self.ground and any(getattr(self, n) != 0.0 for n in _OFFSETS):
-            raise ValueError("estimator_start: a ground start has no offsets (it starts at the true state on the ground)")
+            raise ValueError("estimator_start: a ground start has no offsets (it starts on the ground's true state)")
         if not self.ground and (self.rest_s, self.lift_s, self.turn_s) != _CARRY:
             raise ValueError("estimator_start: rest_s, lift_s and turn_s belong to a ground start (ground:rest_s=...)")
         if self.turn_s > self.lift_s:
@@ -102,7 +102,7 @@ class EstimatorStart:
         if self.is_truth:
             return "truth"
         if self.ground:
-            keys = zip(("rest_s", "lift_s", "turn_s"), _CARRY)
+            keys = zip(("rest_s", "lift_s", "turn_s"), _CARRY, strict=True)
             items = [f"{n}={getattr(self, n):g}" for n, d in keys if getattr(self, n) != d]
             items += [f"gyro_bias={self.gyro_bias}"] if self.gyro_bias != "learnt" else []
             return ":".join(["ground", *items])
