@@ -39,6 +39,10 @@ RotorPy's flight, deg; for RotorPy's flight the control samples whose
 ``F`` lies beyond even the opened bounds (``F_z`` under 1e-9 m g, or tilted
 more than 89.99 deg), where the two laws must differ.
 
+Part 3, ``roll120_bounds``: ours from 120 deg of roll with only the tilt
+bound opened, with only the ``F_z`` floor opened, and as flown for twice
+``--duration``: which bound costs the recovery time there.
+
 Run: ``.venv/bin/python benchmarks/se3_vs_rotorpy.py [--duration S] [--vehicle NAME]``.
 """
 
@@ -239,6 +243,18 @@ def compare_flights(vehicle: Vehicle, duration_s: float) -> list[dict]:
     return rows
 
 
+def bound_experiment(vehicle: Vehicle, duration_s: float) -> dict:
+    """Which of our bounds slows the recovery from 120 deg: each opened alone, and ours as flown for twice as long."""
+    out = {}
+    for name, kw, length in (("tilt_opened", {"max_tilt_rad": OPEN_TILT_RAD}, duration_s),
+                             ("floor_opened", {"min_thrust_fraction": OPEN_FLOOR}, duration_s),
+                             ("as_flown_twice_as_long", {}, 2.0 * duration_s)):  # fmt: skip
+        result, _ = fly_law(vehicle, Se3Controller(vehicle, **kw), (120.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                            (0.0, 0.0, 0.0), length)  # fmt: skip
+        out[name] = {"duration_s": length, "recovered": result.recovered, "settle_time_s": result.settle_time_s}
+    return out
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=5.0, help="closed-loop flight length, s (default 5)")
@@ -258,6 +274,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     control = compare_control(vehicle, setpoint)
     flights = compare_flights(vehicle, args.duration)
+    bounds = bound_experiment(vehicle, args.duration)
     summary = {
         "as_flown_max_thrust_diff_n": max(r["as_flown"]["max_abs_thrust_diff_n"] for r in control),
         "as_flown_max_moment_diff_n_m": max(r["as_flown"]["max_abs_moment_diff_n_m"] for r in control),
@@ -269,7 +286,7 @@ def main(argv=None) -> int:
     print(json.dumps({"rotorpy": version("rotorpy"), "vehicle": args.vehicle, "duration_s": args.duration,
                       "python": platform.python_version(), "load_average": os.getloadavg(),
                       "wall_s": time.perf_counter() - t0, "summary": summary, "control": control,
-                      "flights": flights}, indent=1))  # fmt: skip
+                      "flights": flights, "roll120_bounds": bounds}, indent=1))  # fmt: skip
     return 0
 
 
