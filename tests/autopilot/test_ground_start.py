@@ -17,8 +17,9 @@ import pytest
 from autopilot.sitl.cli import quad_sim_main
 from autopilot.sitl.estimator_start import EstimatorStart, parse_estimator_start
 from autopilot.sitl.ground_start import carry_duration_s
-from autopilot.sitl.headless import FlightCase, prepare
+from autopilot.sitl.headless import FlightCase, fly_prepared, prepare
 from sim.carry import Carry
+from sim.environment import Toss
 from sim.rotations import euler_to_quat, quat_to_euler, quat_to_rotmat
 
 
@@ -101,3 +102,16 @@ def test_quad_sim_fly_records_the_ground_start_and_refuses_it_on_the_true_state(
     code = quad_sim_main(["fly", "--controller", "sdre", "--estimator", "truth", "--estimator-start", "ground"])
     err = capsys.readouterr().err
     assert code == 2 and "--estimator-start" in err and "true-state estimator" in err and "Traceback" not in err
+
+
+def test_a_scheduled_toss_counts_from_the_throw_not_from_switch_on(vehicle):
+    toss = Toss(time_s=0.5, torque_n_m=(0.2, 0.0, 0.0), duration_s=0.05)
+    case = FlightCase(controller="lqg", roll0_deg=10.0, duration_s=1.0, seed=2, estimator_start="ground",
+                      tosses=(toss,))  # fmt: skip
+    world, onboard, setpoint = prepare(case, vehicle, vehicle)
+    assert world.environment.tosses_applied == 0  # not during the 3 s carry, though it is past 0.5 s
+    _, trace = fly_prepared(case, world, onboard, setpoint)
+    assert world.environment.tosses_applied == 1
+    p = trace.true_x[:, 9]
+    k = int(np.argmax(np.abs(np.diff(p)) > 0.05))  # the roll rate's first jump: the toss
+    assert trace.time_s[k] - trace.time_s[0] == pytest.approx(0.5, abs=0.01)
