@@ -6,8 +6,9 @@ it there: the IMU's fusion starts from the true attitude with the gyro bias
 learnt (as after minutes of running), the estimator from the true state.
 The question is whether the loop recovers, not whether a filter can be
 initialised upside down; ``estimator_start`` asks the other question, both
-layers starting off the true state by stated errors
-(:mod:`autopilot.sitl.estimator_start`).  The
+layers starting off the true state by stated errors, or at rest on the
+ground, carried up to the toss by hands (:mod:`autopilot.sitl.estimator_start`,
+:mod:`autopilot.sitl.ground_start`; the flight then starts at the throw).  The
 setpoint is to hold ``alt0_m`` at yaw 0, level; with a position sensor also
 to hold the start point.
 
@@ -36,6 +37,7 @@ from autopilot.control.riccati import solve_care_scipy
 from autopilot.sitl.flight_log import FlightLog, format_of
 from autopilot.onboard import Onboard, estimator_options
 from autopilot.sitl.estimator_start import parse_estimator_start
+from autopilot.sitl.ground_start import carry_duration_s, carry_to_toss, ground_state
 from sim.environment import Toss
 from sim.params import Vehicle
 from sim.plant import initial_state
@@ -150,6 +152,7 @@ class FlightResult:
     case: dict = field(default_factory=dict)
     estimator: str = ""  # "truth", or the Kalman filter's spec written out (paper, default, default-gate, ...)
     estimator_switches: dict | None = None  # {switch: on} of the Kalman filter (None: the true state)
+    estimator_error_at_start: dict = field(default_factory=dict)  # estimate - truth as the flight starts (signed)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -216,10 +219,15 @@ def prepare(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle) ->
     euler0 = tuple(math.radians(a) for a in (case.roll0_deg, case.pitch0_deg, case.yaw0_deg))
     x0 = initial_state(plant_vehicle, position_m=(0.0, 0.0, case.alt0_m), euler_rad=euler0,
                        omega_rad_s=case.rates0_rad_s)  # fmt: skip
-    world = World(plant_vehicle, np.random.default_rng(case.seed), case.plant_rate_hz, state=x0,
-                  position_sensor=case.position_sensor, tosses=case.tosses)  # fmt: skip
-    imu = world.sensors.imu
     start = parse_estimator_start(case.estimator_start)
+    tosses = case.tosses
+    if start.ground:  # the case's toss times count from the throw
+        shift = carry_duration_s(start, case.control_rate_hz)
+        tosses = tuple(replace(t, time_s=t.time_s + shift) for t in tosses)
+    world = World(plant_vehicle, np.random.default_rng(case.seed), case.plant_rate_hz,
+                  state=ground_state(plant_vehicle, euler0[2]) if start.ground else x0,
+                  position_sensor=case.position_sensor, tosses=tosses)  # fmt: skip
+    imu = world.sensors.imu
     x_est0 = start.estimate(world.truth.euler_state())
     quaternion = world.truth.quaternion if start.is_truth else euler_to_quat(*map(float, x_est0[6:9]))
     bias = imu.gyro_bias_rad_s if start.gyro_bias == "learnt" else np.zeros(3)
@@ -230,6 +238,8 @@ def prepare(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle) ->
                       position_sensor=case.position_sensor, tilt_compensation=tilt_compensation)  # fmt: skip
     if case.care_solver == "scipy" and onboard.controller_name == "sdre":
         onboard.controller.care_solver = solve_care_scipy  # a hook: its gains are checked by their eigenvalues
+    if start.ground:
+        carry_to_toss(world, onboard, start, x0, case.control_rate_hz)  # the flight starts at the throw
     mode = "position" if case.position_sensor else "altitude"
     setpoint = Setpoint(mode=mode, position_m=(0.0, 0.0, case.alt0_m), yaw_rad=0.0)
     return world, onboard, setpoint
@@ -257,6 +267,7 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
         advance = world.advance
     plant_vehicle = world.vehicle
     truth0 = world.truth
+    start_error = _start_error(onboard.estimator.estimate.x[:12], truth0.euler_state())
     n = int(round(case.duration_s * case.control_rate_hz))
     dt = 1.0 / case.control_rate_hz
 
@@ -309,9 +320,17 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
             log.close()
     result = _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall)
     options = onboard.estimator_options
-    result = replace(result, estimator=onboard.estimator_name,
+    result = replace(result, estimator=onboard.estimator_name, estimator_error_at_start=start_error,
                      estimator_switches=None if options is None else options.as_dict())  # fmt: skip
     return result, FlightTrace(times, true_x, est_x, ctrl_s, est_s)
+
+
+def _start_error(x_est: np.ndarray, x_true: np.ndarray) -> dict:
+    """The estimate's signed error from the truth as the flight starts (after a ground start's carry)."""
+    d = np.asarray(x_est, dtype=float) - x_true
+    d[6:9] = _wrap_pi_array(d[6:9])
+    return {"altitude_m": float(d[2]), "vz_m_s": float(d[5]), "roll_deg": math.degrees(d[6]),
+            "pitch_deg": math.degrees(d[7]), "yaw_deg": math.degrees(d[8])}  # fmt: skip
 
 
 def _wrap_pi_array(angle_rad: np.ndarray) -> np.ndarray:
