@@ -5,8 +5,10 @@ failed pre-flight checks handed in, landed, RC for MANUAL, a valid position
 for the modes that need one, level within ``arm_max_tilt_rad``), the refusal
 to disarm in flight unless forced, and the automatic disarm after landing
 (COM_DISARM_LAND) or without a take-off (COM_DISARM_PRFLT).  The checks are
-pure functions; :class:`Arming` applies them to the mode machine (home,
-carrot, land detector).
+pure functions; :class:`Arming` applies them: it holds the armed flag and
+home (set where the vehicle rests when it arms, as PX4's commander sets it),
+and on an arming or disarming resets the carrot, the land detector, the
+stream-loss flags and a running mission.
 """
 
 from __future__ import annotations
@@ -16,6 +18,8 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from autopilot.flight.land_detector import LandDetector
+from autopilot.flight.mode_host import FlightState, ModeRequests
 from autopilot.flight.mode_types import (
     ACCEPTED,
     NEEDS_POSITION,
@@ -26,6 +30,7 @@ from autopilot.flight.mode_types import (
     Outcome,  # fmt: skip
     Result,
 )
+from autopilot.flight.navigator import Navigator
 
 __all__ = ["Arming", "arm_refusal", "auto_disarm_reason", "disarm_refusal"]
 
@@ -78,71 +83,86 @@ def auto_disarm_reason(now_s: float, armed_at_s: float, landed_at_s: float | Non
 
 
 class Arming:
-    """Arms and disarms the mode machine, and disarms it on the ground when a timeout runs out.
+    """The armed flag and home: arms and disarms, and disarms on the ground when a timeout runs out.
 
     Parameters
     ----------
-    machine : ModeMachine
-        Whose ``armed`` flag, home, carrot and land detector arming sets up.
+    state : FlightState
+        The mode machine's state (mode, landed state, the last estimate; read).
+    requests : ModeRequests
+        Announcements and the controller reset of an arming, asked of the mode machine.
+    navigator : Navigator
+        Whose carrot arming puts on the ground (and whose speed override it clears).
+    land_detector : LandDetector
+        Restarted on arming and disarming.
+    disarmed : callable
+        Called on every disarm, with ``auto`` True for an automatic one (the
+        stream-loss flags clear; an automatic disarm stops the mission).
+    home_m : (3,) array
+        Home before the first arming (K0, m).
     """
 
-    def __init__(self, machine):
-        self.m = machine
+    def __init__(self, state: FlightState, requests: ModeRequests, navigator: Navigator, land_detector: LandDetector,
+                 disarmed, home_m) -> None:  # fmt: skip
+        self.m = state
+        self.requests = requests
+        self.navigator = navigator
+        self.nav = navigator.nav
+        self.land_detector = land_detector
+        self._on_disarmed = disarmed
+        self.armed = False
+        self.home_m = np.array(home_m, dtype=float)  # where the vehicle rested when it armed (K0, m)
         self.armed_at_s: float | None = None  # when armed (the first tick after, when armed before any)
 
     def arm(self, preflight_problems: Sequence[str], force: bool = False) -> Outcome:
         """Arm, unless a check refuses (``force`` skips them); home is where the vehicle rests."""
         m = self.m
-        if m.armed:
+        if self.armed:
             return ACCEPTED
-        est = m._last_estimate
+        est = m.last_estimate
         refusal = arm_refusal(preflight_problems, landed=m.landed_state == LandedState.ON_GROUND, mode=m.mode,
                               sticks_active=m.sticks_active, position_valid=m.position_estimate_valid,
                               euler_rad=None if est is None else est.euler_rad,
                               max_tilt_rad=m.config.arm_max_tilt_rad, force=force)  # fmt: skip
         if refusal is not None:
             return refusal
-        m.armed = True
-        self.armed_at_s = m._now if m._last_update is not None else None
-        m.land_detector.landed_at = None
-        m.land_detector.restart()
-        m.navigator.cruise_override_m_s = None
+        self.armed = True
+        self.armed_at_s = m.now_s if m.ticked else None
+        self.land_detector.landed_at = None
+        self.land_detector.restart()
+        self.navigator.cruise_override_m_s = None
         p = m.estimated_position()
-        m.home_m = np.array([p[0], p[1], m.ground_z_m])
-        m.nav.valid = False
-        m.navigator.hold_here()
-        m.needs_controller_reset = True
-        m._say("Armed")
+        self.home_m = np.array([p[0], p[1], m.ground_z_m])
+        self.nav.valid = False
+        self.navigator.hold_here()
+        self.requests.request_controller_reset()
+        self.requests.say("Armed")
         return ACCEPTED
 
     def disarm(self, force: bool = False) -> Outcome:
         """Disarm, on the ground (or forced, in flight: the vehicle falls)."""
-        m = self.m
-        if not m.armed:
+        if not self.armed:
             return ACCEPTED
-        in_air = m.flying
+        in_air = self.m.flying
         if (refusal := disarm_refusal(in_air, force)) is not None:
             return refusal
-        self._disarmed()
+        self._disarmed(auto=False)
         if in_air:
-            m.landed_state = LandedState.IN_AIR  # falling: ON_GROUND once the estimate rests on the ground
-            m._say("Disarmed in flight", "WARNING")
+            self.land_detector.state = LandedState.IN_AIR  # falling: ON_GROUND once the estimate rests on the ground
+            self.requests.say("Disarmed in flight", "WARNING")
         else:
-            m._say("Disarmed")
+            self.requests.say("Disarmed")
         return ACCEPTED
 
     def tick_on_ground(self, now_s: float) -> None:
         """Armed on the ground this sample: disarm when COM_DISARM_LAND or COM_DISARM_PRFLT has run out."""
-        m = self.m
-        why = auto_disarm_reason(now_s, self.armed_at_s, m.land_detector.landed_at, m.config)
+        why = auto_disarm_reason(now_s, self.armed_at_s, self.land_detector.landed_at, self.m.config)
         if why is not None:
-            self._disarmed()
-            m.missions.running = False
-            m._say(why)
+            self._disarmed(auto=True)
+            self.requests.say(why)
 
-    def _disarmed(self) -> None:
-        m = self.m
-        m.armed = False
-        m.offboard_lost = m.rc_lost = False
-        m.land_detector.restart()
-        m.nav.valid = False
+    def _disarmed(self, auto: bool) -> None:
+        self.armed = False
+        self._on_disarmed(auto)
+        self.land_detector.restart()
+        self.nav.valid = False

@@ -15,7 +15,11 @@ import math
 
 import numpy as np
 
+from autopilot.flight.land_detector import LandDetector
+from autopilot.flight.mode_host import FlightState, ModeRequests
 from autopilot.flight.mode_types import ACCEPTED, Estimate, LandedState, MissionStep, Mode, Outcome, Result
+from autopilot.flight.navigator import Navigator
+from autopilot.flight.rtl import ReturnToLaunch
 
 __all__ = ["MissionExecutor"]
 
@@ -30,8 +34,16 @@ class MissionExecutor:
 
     Parameters
     ----------
-    machine : ModeMachine
-        Whose carrot it moves, and whose commands (hold, speed, landing, RTL) a step uses.
+    state : FlightState
+        The mode machine's state (mode, flying, home, the time; read).
+    requests : ModeRequests
+        The MISSION mode, announcements and controller resets, asked of the mode machine.
+    navigator : Navigator
+        Whose carrot a step moves, and whose commands (hold, speed, landing) it uses.
+    rtl : ReturnToLaunch
+        What an RTL step flies.
+    land_detector : LandDetector
+        Told of the take-off a mission begins with.
 
     Attributes
     ----------
@@ -46,8 +58,14 @@ class MissionExecutor:
         geofence check of `autopilot.flight.mission_feasibility`), or None.
     """
 
-    def __init__(self, machine):
-        self.m = machine
+    def __init__(self, state: FlightState, requests: ModeRequests, navigator: Navigator, rtl: ReturnToLaunch,
+                 land_detector: LandDetector) -> None:  # fmt: skip
+        self.m = state
+        self.requests = requests
+        self.navigator = navigator
+        self.nav = navigator.nav
+        self.rtl = rtl
+        self.land_detector = land_detector
         self.steps: tuple[MissionStep, ...] = ()
         self.index = 0
         self.reached: list[int] = []
@@ -62,12 +80,12 @@ class MissionExecutor:
         """A new mission (already validated and converted to K0); a mission being flown is left for a hold."""
         m = self.m
         self.steps, self.index, self.running = tuple(steps), 0, False
-        m.navigator.cruise_override_m_s = None
+        self.navigator.cruise_override_m_s = None
         if m.mode == Mode.MISSION:
             if m.flying:
-                m.navigator.hold()
+                self.navigator.hold()
             else:
-                m._enter(Mode.LOITER)
+                self.requests.request_mode(Mode.LOITER)
 
     def set_current(self, index: int) -> None:
         """Make step ``index`` the current one (begun at once while flying the mission)."""
@@ -88,14 +106,14 @@ class MissionExecutor:
         if (refusal := self.refusal()) is not None:
             return refusal
         self.index = max(0, min(int(index), len(self.steps)))
-        self.m._enter(Mode.MISSION)
+        self.requests.request_mode(Mode.MISSION)
         self.running = True
         self.begin_step()
         return ACCEPTED
 
     def refusal(self) -> Outcome | None:
         """Why a mission cannot start now (no position sensor, none uploaded, not armed), or None."""
-        if (refusal := self.m._check_position("Mission")) is not None:
+        if (refusal := self.requests.position_refusal("Mission")) is not None:
             return refusal
         if not self.steps:
             return Outcome(Result.DENIED, "Mission denied: no mission uploaded")
@@ -119,24 +137,24 @@ class MissionExecutor:
         """Start the current step (skipping those done as they begin); past the last, the mission is finished."""
         m = self.m
         self._hold_until = None
-        m.rtl.reset()
+        self.rtl.reset()
         self._land_descending = False
         self.implicit_takeoff = False
         if m.landed_state == LandedState.LANDING:
-            m.landed_state = LandedState.IN_AIR  # a land step left (set_mission_current)
+            self.land_detector.state = LandedState.IN_AIR  # a land step left (set_mission_current)
         if m.flying:
-            m.navigator.ensure_carrot()
+            self.navigator.ensure_carrot()
         while self.index < len(self.steps) and self._skip_step(self.steps[self.index]):
             self.reached.append(self.steps[self.index].seq)
             self.index += 1
         if self.index >= len(self.steps):
             self.running = False
-            m._say("Mission finished")
+            self.requests.say("Mission finished")
             if m.flying:
-                m.navigator.hold()
+                self.navigator.hold()
             return
         step = self.steps[self.index]
-        c, nav = m.config, m.nav
+        c, nav = m.config, self.nav
         if step.kind == "takeoff" or not m.flying:
             # a takeoff step, or a mission started on the ground: climb first (as PX4 does)
             if step.kind == "takeoff":
@@ -146,19 +164,19 @@ class MissionExecutor:
                 self.implicit_takeoff = True
             if not m.flying:
                 p = m.estimated_position()
-                m.navigator.reset_carrot([p[0], p[1], m.ground_z_m])
-                m.needs_controller_reset = True
-                m.landed_state = LandedState.TAKEOFF
-            here = m.navigator.ref()
+                self.navigator.reset_carrot([p[0], p[1], m.ground_z_m])
+                self.requests.request_controller_reset()
+                self.land_detector.state = LandedState.TAKEOFF
+            here = self.navigator.ref()
             nav.set_goal([here[0], here[1], alt])
         else:
-            here = m.navigator.ref()
+            here = self.navigator.ref()
             if step.kind in ("waypoint", "loiter_time"):
                 nav.set_goal([_coord(v, here[i]) for i, v in enumerate(step.target_m)])
             elif step.kind == "land":
                 nav.set_goal([_coord(step.target_m[0], here[0]), _coord(step.target_m[1], here[1]), here[2]])
             elif step.kind == "rtl":
-                m.rtl.start()
+                self.rtl.start()
         if step.yaw_rad is not None and math.isfinite(step.yaw_rad):
             nav.yaw_rad = float(step.yaw_rad)
 
@@ -166,7 +184,7 @@ class MissionExecutor:
         """Steps done as soon as they begin: speed changes, markers (home row, land start), land/RTL on the ground."""
         if step.kind == "speed":
             if step.speed_m_s is not None:
-                self.m.navigator.change_speed(step.speed_m_s)  # out of range (e.g. -1, "no change"): ignored
+                self.navigator.change_speed(step.speed_m_s)  # out of range (e.g. -1, "no change"): ignored
             return True
         if step.kind in ("land", "rtl"):
             return not self.m.flying
@@ -180,38 +198,38 @@ class MissionExecutor:
         step = self.steps[self.index]
         pos = np.asarray(est.position_m, dtype=float)
         # a takeoff (or RTL's climb) is judged by altitude alone, as PX4 does
-        climbing = step.kind == "takeoff" or self.implicit_takeoff or (step.kind == "rtl" and m.rtl.climbing)
-        arrived = m.navigator.arrived(pos, step.acceptance_radius_m, horizontal=not climbing)
+        climbing = step.kind == "takeoff" or self.implicit_takeoff or (step.kind == "rtl" and self.rtl.climbing)
+        arrived = self.navigator.arrived(pos, step.acceptance_radius_m, horizontal=not climbing)
         if self.implicit_takeoff:
             if arrived:
                 self.implicit_takeoff = False
                 if m.landed_state == LandedState.TAKEOFF:
-                    m.landed_state = LandedState.IN_AIR
+                    self.land_detector.state = LandedState.IN_AIR
                 self.begin_step()  # now the step itself
             return
         if step.kind == "land":
             if arrived and not self._land_descending:
                 self._land_descending = True
-                m.navigator.start_land()
+                self.navigator.start_land()
             elif m.landed_state == LandedState.ON_GROUND and self._land_descending:
                 self._advance(step)
             return
         if step.kind == "rtl":
-            m.rtl.step(arrived)
-            if m.rtl.phase == "done":
+            self.rtl.step(arrived)
+            if self.rtl.phase == "done":
                 self._advance(step)
             return
         if not arrived:
             return
         if step.kind == "takeoff":
             if m.landed_state == LandedState.TAKEOFF:
-                m.landed_state = LandedState.IN_AIR
+                self.land_detector.state = LandedState.IN_AIR
             self._advance(step)
         elif step.kind in ("waypoint", "loiter_time"):
             if self._hold_until is None:
                 hold = step.hold_s if math.isfinite(step.hold_s) else 0.0
-                self._hold_until = m._now + max(hold, 0.0)
-            if m._now >= self._hold_until:
+                self._hold_until = m.now_s + max(hold, 0.0)
+            if m.now_s >= self._hold_until:
                 self._advance(step)
 
     def _advance(self, step: MissionStep) -> None:

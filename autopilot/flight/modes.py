@@ -28,7 +28,6 @@ from __future__ import annotations
 import numpy as np
 
 from autopilot.control.interface import Setpoint
-from autopilot.flight import stream_loss
 from autopilot.flight.arming import Arming
 from autopilot.flight.fence import Geofence, Zone
 from autopilot.flight.follow import TargetTracker
@@ -54,10 +53,11 @@ from autopilot.flight.mode_types import (  # noqa: F401  (the modes' vocabulary,
     px4_custom_mode,
 )  # fmt: skip
 from autopilot.flight.navigator import Navigator
-from autopilot.flight.orbit import Orbit, OrbitSpec
+from autopilot.flight.orbit import OrbitSpec
 from autopilot.flight.pilot_inputs import PilotInputs, finite
 from autopilot.flight.rtl import ReturnToLaunch
 from autopilot.flight.setpoints import SetpointGenerator, manual_setpoint, offboard_attitude_setpoint
+from autopilot.flight.stream_loss import StreamLoss
 
 _STICK_MODES = frozenset({Mode.MANUAL, Mode.ALTCTL, Mode.POSCTL})  # the modes whose sticks can ask to climb
 
@@ -83,26 +83,24 @@ class ModeMachine:
         self.hover_thrust_n = hover_thrust_n
         self.nav = SetpointGenerator(config, ground_z_m)
         self.config = config
-        self.armed = False
         self.mode = Mode.POSCTL if position_sensor else Mode.ALTCTL
         self.land_detector = LandDetector(ground_z_m, hover_thrust_n)
-        self.home_m = np.array([0.0, 0.0, ground_z_m])
         self.events: list[tuple[str, str]] = []  # (severity, text) for STATUSTEXT
-        self.missions = MissionExecutor(self)
-        self.rtl = ReturnToLaunch(self)
         self.pilot = PilotInputs()
-        self.navigator = Navigator(self)
-        self.offboard_lost = False  # the offboard stream stopped while flying OFFBOARD (until re-entered/disarmed)
-        self.rc_lost = False  # RC override timed out while armed (until sticks come back or disarm)
-        self.arming = Arming(self)
+        self.target = TargetTracker()  # the follow target (FOLLOW_TARGET reports)
+        # the parts read this machine as a FlightState and ask of it as ModeRequests (autopilot.flight.mode_host)
+        self.navigator = Navigator(self, self, self.nav, self.pilot, self.target, self.land_detector)
+        self.rtl = ReturnToLaunch(self, self, self.navigator)
+        self.missions = MissionExecutor(self, self, self.navigator, self.rtl, self.land_detector)
+        self.stream_loss = StreamLoss(self, self, self.navigator, self.rtl, self.pilot)
+        self.arming = Arming(self, self, self.navigator, self.land_detector, self._disarmed,
+                             home_m=(0.0, 0.0, ground_z_m))  # fmt: skip
         self._now = 0.0
         self._last_update: float | None = None
         self._last_estimate: Estimate | None = None
         self.needs_controller_reset = False
         self.fence_zones: tuple[Zone, ...] = ()  # the uploaded fence plan (autopilot.flight.fence)
         self.rally_points_m: tuple[tuple[float, float, float], ...] = ()  # the uploaded rally points, K0
-        self.orbit: Orbit | None = None  # the orbit being flown (Mode.ORBIT)
-        self.target = TargetTracker()  # the follow target (FOLLOW_TARGET reports)
 
     # ------------------------------------------------------------ state
     @property
@@ -121,14 +119,33 @@ class ModeMachine:
     def landed_state(self, state: LandedState) -> None:
         self.land_detector.state = state
 
+    armed = property(lambda self: self.arming.armed, doc="Armed (the arming part's flag).")
+    home_m = property(lambda self: self.arming.home_m, doc="Home: where the vehicle rested when it armed (K0, m).")
+    orbit = property(lambda self: self.navigator.orbit, doc="The orbit being flown (Mode.ORBIT), or None.")
+    offboard_lost = property(lambda self: self.stream_loss.offboard_lost, doc="The offboard-loss failsafe holds.")
+    rc_lost = property(lambda self: self.stream_loss.rc_lost, doc="The RC-loss failsafe holds.")
+    now_s = property(lambda self: self._now, doc="The time of the last tick, s.")
+    ticked = property(lambda self: self._last_update is not None, doc="Ticked at least once.")
+    last_estimate = property(lambda self: self._last_estimate, doc="The last finite estimate (None before any).")
     mission = property(lambda self: self.missions.steps, doc="The uploaded mission (MissionStep s, K0).")
     mission_index = property(lambda self: self.missions.index, doc="The current mission step (index).")
     _carrot = property(lambda self: self.nav.carrot)  # for tests and benchmarks that look at the setpoint
     _goal = property(lambda self: self.nav.goal)
     _sticks = property(lambda self: self.pilot.sticks)
 
-    def _say(self, text: str, severity: str = "INFO") -> None:
+    def say(self, text: str, severity: str = "INFO") -> None:
+        """Announce ``text`` (STATUSTEXT), in order with the mode changes."""
         self.events.append((severity, text))
+
+    def request_controller_reset(self) -> None:
+        """Reset the controller's integrators before the next sample (the autopilot reads the flag)."""
+        self.needs_controller_reset = True
+
+    def _disarmed(self, auto: bool) -> None:
+        """Arming disarmed: the stream-loss failsafes clear; an automatic disarm ends the mission."""
+        self.stream_loss.clear()
+        if auto:
+            self.missions.running = False
 
     def drain_events(self) -> list[tuple[str, str]]:
         out, self.events = self.events, []
@@ -183,7 +200,8 @@ class ModeMachine:
         """Why the vehicle at ``position_m`` is outside the fence (horizontally only with a position sensor)."""
         return self.fence.violation(position_m, self.home_m, self.ground_z_m, horizontal=self.position_sensor)
 
-    def _check_position(self, what: str) -> Outcome | None:
+    def position_refusal(self, what: str) -> Outcome | None:
+        """Why ``what`` is refused for want of a position sensor, or None."""
         if not self.position_sensor:
             return Outcome(Result.DENIED, f"{what} needs a position sensor (start with --position-sensor)")
         return None
@@ -204,7 +222,7 @@ class ModeMachine:
         return self.navigator.land()
 
     def return_to_launch(self) -> Outcome:
-        return self.navigator.return_to_launch()
+        return self.rtl.command()
 
     def hold(self) -> Outcome:
         return self.navigator.hold()
@@ -213,7 +231,7 @@ class ModeMachine:
         """Switch to ``mode`` (DO_SET_MODE / SET_MODE)."""
         if mode == self.mode and mode != Mode.MISSION:  # MISSION again: (re)start a finished mission
             return ACCEPTED
-        if mode in NEEDS_POSITION and (refusal := self._check_position(f"{mode.value} mode")) is not None:
+        if mode in NEEDS_POSITION and (refusal := self.position_refusal(f"{mode.value} mode")) is not None:
             return refusal
         if mode == Mode.TAKEOFF:
             return self.takeoff()
@@ -228,7 +246,7 @@ class ModeMachine:
         if mode == Mode.LOITER and self.flying:
             return self.hold()
         if mode in (Mode.LAND, Mode.LOITER):
-            self._enter(mode)
+            self.request_mode(mode)
             return ACCEPTED
         if mode == Mode.FOLLOW and not self.flying:
             return Outcome(Result.DENIED, "Follow target denied: not flying")
@@ -237,19 +255,20 @@ class ModeMachine:
                 return Outcome(Result.DENIED, "Offboard denied: no setpoint stream (send setpoints first)")
             if self.flying:
                 self.navigator.ensure_carrot()
-            self._enter(Mode.OFFBOARD)
-            self.offboard_lost = False
+            self.request_mode(Mode.OFFBOARD)
+            self.stream_loss.offboard_lost = False
             return ACCEPTED
         if mode == Mode.MANUAL and self.armed and not self.sticks_active:
             return Outcome(Result.DENIED, "Manual mode denied: no RC input")
         # ALTCTL, POSCTL, MANUAL: hold where we are; FOLLOW: until the target is heard
-        self._enter(mode)
+        self.request_mode(mode)
         self.navigator.hold_here()
         return ACCEPTED
 
-    def _enter(self, mode: Mode) -> None:
+    def request_mode(self, mode: Mode) -> None:
+        """Fly ``mode`` from now on (announced; a landing, RTL or mission step in hand is given up)."""
         if mode != self.mode:
-            self._say(f"Mode {self.mode.value} -> {mode.value}")
+            self.say(f"Mode {self.mode.value} -> {mode.value}")
             if self.landed_state == LandedState.LANDING:
                 self.landed_state = LandedState.IN_AIR  # a landing given up (a new landing says LANDING again)
             self.rtl.reset()
@@ -289,7 +308,7 @@ class ModeMachine:
         """RC input (None releases the sticks). Out-of-range values are clipped, non-finite ones centred."""
         self.pilot.set_sticks(sticks, now_s)
         if sticks is not None:
-            self.rc_lost = False
+            self.stream_loss.rc_lost = False
 
     def offboard_setpoint(self, target: OffboardTarget, now_s: float) -> None:
         """A setpoint of the offboard stream (fields with a non-finite value are taken as not given)."""
@@ -318,7 +337,7 @@ class ModeMachine:
             self.navigator.reset_carrot(self.estimated_position())
             nav.valid = False
         if self.pilot.sticks is not None and now_s - self.pilot.sticks_time > c.rc_timeout_s:
-            stream_loss.rc_timed_out(self)
+            self.stream_loss.rc_timed_out()
         if not self.armed:
             nav.valid = False
             self.land_detector.update_disarmed(float(est.position_m[2]), float(est.velocity_m_s[2]))
@@ -326,9 +345,9 @@ class ModeMachine:
         if self.arming.armed_at_s is None:
             self.arming.armed_at_s = now_s
         if self.mode == Mode.OFFBOARD and not self.offboard_active:
-            stream_loss.offboard_lost(self)
+            self.stream_loss.offboard_timed_out()
         if self.mode == Mode.MANUAL and not self.sticks_active:
-            stream_loss.manual_without_sticks(self)
+            self.stream_loss.manual_without_sticks()
         self._detect_landing(now_s, est, thrust_cmd_n)
         if self.landed_state == LandedState.ON_GROUND and self.mode == Mode.MISSION and self.missions.running:
             if (step := self.missions.current) is not None and step.kind in ("land", "rtl"):
@@ -346,6 +365,10 @@ class ModeMachine:
             nav.valid = False
             return offboard_attitude_setpoint(self.pilot.offboard)
         self.navigator.ensure_carrot()  # after MANUAL, attitude setpoints, lift-off from the ground
+        if self.mode == Mode.RTL:
+            self.rtl.tick(est.position_m)
+        elif self.mode == Mode.MISSION:
+            self.missions.tick(est)
         self.navigator.fly(est, dt)
         nav.valid = True
         if self.mode == Mode.ALTCTL:
@@ -366,4 +389,4 @@ class ModeMachine:
         if event == "takeoff":
             self.needs_controller_reset = True
         elif event == "landed":
-            self._say("Landing detected")
+            self.say("Landing detected")

@@ -5,8 +5,10 @@ the carrot (:class:`~autopilot.flight.setpoints.SetpointGenerator`) is
 heading and moves it each sample, and starts the modes it is asked to (a
 take-off command enters TAKEOFF, a landing LAND...), refusing what cannot be
 flown with a reason.  Missions are the
-:class:`~autopilot.flight.mission_executor.MissionExecutor`'s, the return's
-phases :class:`~autopilot.flight.rtl.ReturnToLaunch`'s.
+:class:`~autopilot.flight.mission_executor.MissionExecutor`'s, the return
+:class:`~autopilot.flight.rtl.ReturnToLaunch`'s (the mode machine ticks them).
+It reads the mode machine through :class:`~autopilot.flight.mode_host.FlightState`
+and asks it for modes through :class:`~autopilot.flight.mode_host.ModeRequests`.
 """
 
 from __future__ import annotations
@@ -15,10 +17,13 @@ import math
 
 import numpy as np
 
-from autopilot.flight.follow import follow_goal
+from autopilot.flight.follow import TargetTracker, follow_goal
+from autopilot.flight.land_detector import LandDetector
+from autopilot.flight.mode_host import FlightState, ModeRequests
 from autopilot.flight.mode_types import ACCEPTED, Estimate, LandedState, Mode, Outcome, Result
 from autopilot.flight.orbit import Orbit, OrbitSpec
-from autopilot.flight.setpoints import BELOW_GROUND_M
+from autopilot.flight.pilot_inputs import PilotInputs
+from autopilot.flight.setpoints import BELOW_GROUND_M, SetpointGenerator
 
 __all__ = ["Navigator"]
 
@@ -28,44 +33,61 @@ class Navigator:
 
     Parameters
     ----------
-    machine : ModeMachine
-        Whose mode, landed state, estimate and carrot (``machine.nav``) it works with.
+    state : FlightState
+        The mode machine's mode, landed state and estimate (read).
+    requests : ModeRequests
+        Mode changes, announcements and controller resets, asked of the mode machine.
+    nav : SetpointGenerator
+        The carrot it moves.
+    pilot : PilotInputs
+        The sticks and the offboard stream (read).
+    target : TargetTracker
+        The follow target (read).
+    land_detector : LandDetector
+        Told of a take-off or a landing begun.
     """
 
-    def __init__(self, machine):
-        self.m = machine
+    def __init__(self, state: FlightState, requests: ModeRequests, nav: SetpointGenerator, pilot: PilotInputs,
+                 target: TargetTracker, land_detector: LandDetector) -> None:  # fmt: skip
+        self.m = state
+        self.requests = requests
+        self.nav = nav
+        self.pilot = pilot
+        self.target = target
+        self.land_detector = land_detector
         self.cruise_override_m_s: float | None = None  # DO_CHANGE_SPEED (until disarm or a new mission)
+        self.orbit: Orbit | None = None  # the orbit being flown (Mode.ORBIT)
 
     # ------------------------------------------------------------ the carrot, placed from the estimate
     def _yaw_now(self) -> float | None:
-        return None if self.m._last_estimate is None else self.m.estimated_yaw()
+        return None if self.m.last_estimate is None else self.m.estimated_yaw()
 
     def ref(self) -> np.ndarray:
         """Where the vehicle is meant to be: the carrot when it is being flown, else the estimate."""
-        return self.m.nav.ref(self.m.estimated_position())
+        return self.nav.ref(self.m.estimated_position())
 
     def reset_carrot(self, p) -> None:
         """Put the carrot (and the goal) at ``p``, heading where the vehicle heads."""
-        self.m.nav.reset(p, self._yaw_now())
+        self.nav.reset(p, self._yaw_now())
 
     def ensure_carrot(self) -> None:
         """Put the carrot on the estimate unless it is being flown."""
-        nav = self.m.nav
+        nav = self.nav
         if not nav.valid or nav.carrot is None:  # (the estimate is read only then: this runs every sample)
             nav.reset(self.m.estimated_position(), self._yaw_now())
 
     def hold_here(self) -> None:
         """Hold: stop the carrot where it is (or, not flying, put it on the ground)."""
-        self.m.nav.hold(self.m.flying, self.m.estimated_position(), self._yaw_now())
+        self.nav.hold(self.m.flying, self.m.estimated_position(), self._yaw_now())
 
     def arrived(self, pos: np.ndarray, radius: float | None, horizontal: bool = True) -> bool:
         """Carrot at the goal and the vehicle near it (``horizontal`` False: by altitude only, as takeoffs)."""
-        return self.m.nav.arrived(pos, radius, horizontal, self.m.position_sensor)
+        return self.nav.arrived(pos, radius, horizontal, self.m.position_sensor)
 
     @property
     def cruise_speed_m_s(self) -> float:
         """Horizontal speed of automatic moves: DO_CHANGE_SPEED's, else MPC_XY_CRUISE."""
-        return self.cruise_override_m_s if self.cruise_override_m_s is not None else self.m._config.cruise_speed_m_s
+        return self.cruise_override_m_s if self.cruise_override_m_s is not None else self.m.config.cruise_speed_m_s
 
     # ------------------------------------------------------------ commands
     def takeoff(self, altitude_m: float | None = None) -> Outcome:
@@ -83,10 +105,10 @@ class Navigator:
             return Outcome(Result.TEMPORARILY_REJECTED, "Takeoff rejected: already flying")
         p = m.estimated_position()
         self.reset_carrot([p[0], p[1], m.ground_z_m])
-        m.nav.set_goal([p[0], p[1], m.home_m[2] + alt])
-        m.needs_controller_reset = True
-        m._enter(Mode.TAKEOFF)
-        m.landed_state = LandedState.TAKEOFF
+        self.nav.set_goal([p[0], p[1], m.home_m[2] + alt])
+        self.requests.request_controller_reset()
+        self.requests.request_mode(Mode.TAKEOFF)
+        self.land_detector.state = LandedState.TAKEOFF
         return ACCEPTED
 
     def land(self) -> Outcome:
@@ -94,7 +116,7 @@ class Navigator:
         if not m.armed:
             return Outcome(Result.DENIED, "Land denied: not armed")
         if m.mode != Mode.LAND:
-            m._enter(Mode.LAND)
+            self.requests.request_mode(Mode.LAND)
             self.start_land()
         return ACCEPTED
 
@@ -102,33 +124,22 @@ class Navigator:
         """Descend from where the carrot is (the mode is the caller's: LAND, RTL or MISSION)."""
         m = self.m
         self.ensure_carrot()
-        p = m.nav.carrot.position
-        m.nav.set_goal([p[0], p[1], m.ground_z_m - BELOW_GROUND_M], descending=True)
+        p = self.nav.carrot.position
+        self.nav.set_goal([p[0], p[1], m.ground_z_m - BELOW_GROUND_M], descending=True)
         if m.flying:
-            m.landed_state = LandedState.LANDING
-
-    def return_to_launch(self) -> Outcome:
-        m = self.m
-        if (refusal := m._check_position("Return to launch")) is not None:
-            return refusal
-        if not m.flying:
-            return Outcome(Result.DENIED, "RTL denied: not flying")
-        if m.mode != Mode.RTL:
-            m._enter(Mode.RTL)
-            m.rtl.start()
-        return ACCEPTED
+            self.land_detector.state = LandedState.LANDING
 
     def hold(self) -> Outcome:
         if not self.m.flying:
             return Outcome(Result.DENIED, "Hold denied: not flying")
-        self.m._enter(Mode.LOITER)
+        self.requests.request_mode(Mode.LOITER)
         self.hold_here()
         return ACCEPTED
 
     def reposition(self, x_m: float | None, y_m: float | None, z_m: float | None, yaw_rad: float | None) -> Outcome:
         """Fly to a point (K0; None keeps the current coordinate), then hold there."""
         m = self.m
-        if (x_m is not None or y_m is not None) and (refusal := m._check_position("Reposition")) is not None:
+        if (x_m is not None or y_m is not None) and (refusal := self.requests.position_refusal("Reposition")) is not None:
             return refusal
         if not m.flying:
             return Outcome(Result.DENIED, "Reposition denied: not flying")
@@ -140,17 +151,17 @@ class Navigator:
             return Outcome(Result.DENIED, "Reposition denied: target below 0.2 m (use land)")
         if not m.inside_fence(goal):
             return Outcome(Result.DENIED, "Reposition denied: target outside the geofence")
-        m._enter(Mode.LOITER)
+        self.requests.request_mode(Mode.LOITER)
         self.ensure_carrot()
-        m.nav.set_goal(goal)
+        self.nav.set_goal(goal)
         if yaw_rad is not None:
-            m.nav.yaw_rad = float(yaw_rad)
+            self.nav.yaw_rad = float(yaw_rad)
         return ACCEPTED
 
     def start_orbit(self, spec: OrbitSpec) -> Outcome:
         """DO_ORBIT: fly to the circle, then round it (autopilot.flight.orbit)."""
         m = self.m
-        if (refusal := m._check_position("Orbit")) is not None:
+        if (refusal := self.requests.position_refusal("Orbit")) is not None:
             return refusal
         if not m.flying:
             return Outcome(Result.DENIED, "Orbit denied: not flying")
@@ -161,9 +172,9 @@ class Navigator:
         if not all(m.inside_fence(p) for p in spec.compass_points()):
             return Outcome(Result.DENIED, "Orbit denied: the circle leaves the geofence")
         self.ensure_carrot()
-        m.orbit = Orbit(spec, m.nav.carrot.position, m.nav.yaw_rad)
-        m._enter(Mode.ORBIT)
-        m.nav.set_goal(m.orbit.point())
+        self.orbit = Orbit(spec, self.nav.carrot.position, self.nav.yaw_rad)
+        self.requests.request_mode(Mode.ORBIT)
+        self.nav.set_goal(self.orbit.point())
         return ACCEPTED
 
     def change_speed(self, speed_m_s: float) -> Outcome:
@@ -175,31 +186,27 @@ class Navigator:
 
     # ------------------------------------------------------------ the tick
     def fly(self, est: Estimate, dt: float) -> None:
-        """Move the carrot as the mode flies (and step the mode on: take-off complete, RTL's and missions' steps)."""
+        """Move the carrot as the mode flies (and complete a take-off); RTL's and missions' steps are ticked before."""
         m = self.m
-        mode, nav, c = m.mode, m.nav, m._config
+        mode, nav, c = m.mode, self.nav, m.config
         pos = np.asarray(est.position_m, dtype=float)
         if mode in (Mode.ALTCTL, Mode.POSCTL) and m.sticks_active and dt > 0:
-            nav.stick_move(m.pilot.sticks, dt, horizontal=mode == Mode.POSCTL, home_m=m.home_m)
+            nav.stick_move(self.pilot.sticks, dt, horizontal=mode == Mode.POSCTL, home_m=m.home_m)
         elif mode == Mode.OFFBOARD:
-            nav.offboard_move(m.pilot.offboard, dt)
+            nav.offboard_move(self.pilot.offboard, dt)
             return  # flown as given
         elif mode == Mode.ORBIT:
-            if nav.orbit_move(m.orbit, pos, dt, m.position_sensor):
-                m._say("Orbit: on the circle")
-        elif mode == Mode.FOLLOW and not m.target.lost(m._now):
-            goal, nav.yaw_rad = follow_goal(m.target, c.follow, pos, m.home_m[2])
+            if nav.orbit_move(self.orbit, pos, dt, m.position_sensor):
+                self.requests.say("Orbit: on the circle")
+        elif mode == Mode.FOLLOW and not self.target.lost(m.now_s):
+            goal, nav.yaw_rad = follow_goal(self.target, c.follow, pos, m.home_m[2])
             if m.inside_fence(goal):
                 nav.set_goal(goal)
         elif mode == Mode.TAKEOFF and self.arrived(pos, None, horizontal=False):
-            m.landed_state = LandedState.IN_AIR
-            m._say("Takeoff complete")
-            m._enter(Mode.LOITER)  # holding the takeoff goal the carrot is at
-        elif mode == Mode.RTL:
-            m.rtl.step(self.arrived(pos, None, horizontal=not m.rtl.climbing))
-        elif mode == Mode.MISSION:
-            m.missions.tick(est)
-        if m.mode == Mode.ORBIT and m.orbit.circling:
+            self.land_detector.state = LandedState.IN_AIR
+            self.requests.say("Takeoff complete")
+            self.requests.request_mode(Mode.LOITER)  # holding the takeoff goal the carrot is at
+        if m.mode == Mode.ORBIT and self.orbit.circling:
             return  # the carrot runs round the circle itself
         horizontal = c.follow.max_speed_m_s if m.mode == Mode.FOLLOW else self.cruise_speed_m_s
         climb = min(c.takeoff_speed_m_s, c.climb_speed_m_s) if m.mode == Mode.TAKEOFF else c.climb_speed_m_s

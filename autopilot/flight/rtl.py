@@ -4,14 +4,16 @@ The climb goes to RTL_RETURN_ALT above home (or stays higher), never above
 the geofence's ceiling (less a margin: descend below it first); the return
 goes to home, or to the nearest rally point when one is nearer
 (:func:`autopilot.flight.rally.rtl_destination`); the descent is the mode
-machine's landing.  Used by the RTL mode and by a mission's RTL step.
+navigator's landing.  Used by the RTL mode and by a mission's RTL step.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from autopilot.flight.mode_types import LandedState
+from autopilot.flight.mode_host import FlightState, ModeRequests
+from autopilot.flight.mode_types import ACCEPTED, LandedState, Mode, Outcome, Result
+from autopilot.flight.navigator import Navigator
 from autopilot.flight.rally import rtl_destination
 
 __all__ = ["FENCE_MARGIN_M", "ReturnToLaunch"]
@@ -24,14 +26,33 @@ class ReturnToLaunch:
 
     Parameters
     ----------
-    machine : ModeMachine
+    state : FlightState
+        The mode machine's state (home, rally points, landed state; read).
+    requests : ModeRequests
+        The RTL mode and the announcements, asked of the mode machine.
+    navigator : Navigator
         Whose carrot it moves and whose landing it starts.
     """
 
-    def __init__(self, machine):
-        self.m = machine
+    def __init__(self, state: FlightState, requests: ModeRequests, navigator: Navigator) -> None:
+        self.m = state
+        self.requests = requests
+        self.navigator = navigator
+        self.nav = navigator.nav
         self.phase = ""
-        self.target_m = np.array(machine.home_m, dtype=float)  # where it lands: home or a rally point (K0, m)
+        self.target_m = np.array([0.0, 0.0, state.ground_z_m])  # where it lands: home or a rally point (K0, m)
+
+    def command(self) -> Outcome:
+        """NAV_RETURN_TO_LAUNCH (or RTL mode): return, unless no position sensor or not flying."""
+        m = self.m
+        if (refusal := self.requests.position_refusal("Return to launch")) is not None:
+            return refusal
+        if not m.flying:
+            return Outcome(Result.DENIED, "RTL denied: not flying")
+        if m.mode != Mode.RTL:
+            self.requests.request_mode(Mode.RTL)
+            self.start()
+        return ACCEPTED
 
     def reset(self) -> None:
         """Not returning (a mode change, a new mission step)."""
@@ -40,31 +61,35 @@ class ReturnToLaunch:
     def start(self) -> None:
         """Climb from where the carrot is toward the return altitude."""
         m = self.m
-        m.navigator.ensure_carrot()
-        p = m.nav.carrot.position
+        self.navigator.ensure_carrot()
+        p = self.nav.carrot.position
         c = m.config
         self.phase = "climb"
         self.target_m = np.array(rtl_destination(p, m.home_m, m.rally_points_m), dtype=float)
         if not np.array_equal(self.target_m, m.home_m):
-            m._say("RTL: landing at the nearest rally point")
+            self.requests.say("RTL: landing at the nearest rally point")
         alt = max(p[2], m.home_m[2] + c.rtl_altitude_m)
         if c.geofence_altitude_m > 0:
             alt = max(min(alt, m.ground_z_m + c.geofence_altitude_m - FENCE_MARGIN_M), m.home_m[2] + 0.3)
-        m.nav.set_goal([p[0], p[1], alt])
+        self.nav.set_goal([p[0], p[1], alt])
 
     @property
     def climbing(self) -> bool:
         """In the climb (judged by altitude alone, as PX4 judges it)."""
         return self.phase == "climb"
 
+    def tick(self, position_m) -> None:
+        """One sample of the RTL mode: judge the phase's goal reached at ``position_m`` (the climb by altitude)."""
+        self.step(self.navigator.arrived(np.asarray(position_m, dtype=float), None, horizontal=not self.climbing))
+
     def step(self, arrived: bool) -> None:
         """One sample: on to the next phase when the current one's goal is reached (or the vehicle landed)."""
         m = self.m
         if self.phase == "climb" and arrived:
             self.phase = "return"
-            m.nav.set_goal([self.target_m[0], self.target_m[1], m.nav.goal[2]])
+            self.nav.set_goal([self.target_m[0], self.target_m[1], self.nav.goal[2]])
         elif self.phase == "return" and arrived:
             self.phase = "descend"
-            m.navigator.start_land()
+            self.navigator.start_land()
         elif self.phase == "descend" and m.landed_state == LandedState.ON_GROUND:
             self.phase = "done"

@@ -11,7 +11,6 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from autopilot.flight import stream_loss
 from autopilot.flight.modes import (
     Estimate,
     LandedState,
@@ -138,7 +137,7 @@ def test_offboard_loss_flies_com_obl_rc_act(action, mode, text):
     m.offboard_setpoint(OffboardTarget(position_m=(0.0, 0.0, 3.0)), 0.0)
     assert m.set_mode(Mode.OFFBOARD).ok
     m.drain_events()
-    stream_loss.offboard_lost(m)
+    m.stream_loss.offboard_timed_out()
     assert m.mode == mode and m.offboard_lost
     assert m.drain_events()[0] == ("WARNING", text)
 
@@ -148,7 +147,7 @@ def test_rc_timeout_releases_the_sticks_and_manual_falls_back_to_altctl():
     m.sticks(Sticks(), 0.0)
     assert m.set_mode(Mode.MANUAL).ok
     m.drain_events()
-    stream_loss.rc_timed_out(m)
+    m.stream_loss.rc_timed_out()
     assert m.pilot.sticks is None and m.rc_lost and m.mode == Mode.ALTCTL
     assert m.drain_events()[0] == ("WARNING", "RC lost in manual: holding altitude")
 
