@@ -53,7 +53,7 @@ from autopilot.flight.sensor_corrections import ImuCorrections
 from autopilot.health import Health
 from autopilot.mavlink.telemetry import VehicleSnapshot
 from autopilot.mavlink.vehicle import VehicleProtocol
-from autopilot.param_changes import ParamChanges, build_onboard, feedback_ratios, mode_config
+from autopilot.param_changes import ParamChanges, build_onboard, mode_config
 from autopilot.param_file import StoredParameters
 from autopilot.snapshot import SnapshotBuilder
 from autopilot.wire._dialect import mavlink
@@ -151,7 +151,6 @@ class Autopilot:
         self.hover_thrust_n = float(hover_wrench(em)[0])
         self.rebuild_onboard(self._initial_state)
         self.onboard.warm_up()  # compile both controllers now, not at the first switch in flight
-        self.feedback_ratios = feedback_ratios(self.onboard)
         self.modes = ModeMachine(mode_config(self.params, vehicle, options), options.position_sensor, self.ground_z_m,
                                  self.hover_thrust_n)  # fmt: skip
         #: SYS_STATUS bits, pre-arm checks, position validity (:mod:`autopilot.health`)
@@ -168,14 +167,16 @@ class Autopilot:
         #: who hears the vehicle's STATUSTEXTs as they are said (the simulated calibration bench: a person's eyes)
         self.text_listeners: list = []
         self.protocol.commands.register(M.MAV_CMD_PREFLIGHT_CALIBRATION, self.calibration.handle)
-        self.motion_limits = P.motion_limits(self.params)
         self.blackout_dropped = 0  # datagrams in and out the link lost (the harness counts them: count_link_loss)
         self.rx_datagrams = 0  # every datagram handed to receive()
         self.rx_flood_dropped = 0  # datagrams dropped for the receive budget
         self.failsafe_errors = 0  # the failsafe monitor raised (a bug; logged, telemetered as fs_errors)
         self._rx_spent_s = 0.0
         self._rx_count = 0
-        self._param_changes = ParamChanges(self)
+        #: what a parameter change does, and the motion limits the parameters set (:mod:`autopilot.param_changes`)
+        self._param_changes = ParamChanges(self.stored_params, vehicle, options, onboard=lambda: self.onboard,
+                                           rebuild_onboard=self.rebuild_onboard, modes=self.modes,
+                                           failsafes=self.failsafes, announce=self.protocol.announce)  # fmt: skip
         self.params.add_validator(P.validate)
         self.params.add_validator(self._param_changes.validate)
         self.params.subscribe(self._param_changes.changed)
@@ -226,6 +227,9 @@ class Autopilot:
     def gyro_calibrating(self) -> bool:
         """The IMU's gyro calibration is running."""
         return self._gyro is not None and self._gyro.calibrating
+
+    motion_limits = property(lambda self: self._param_changes.motion_limits, doc="PX4's tilt and speed limits now.")
+    feedback_ratios = property(lambda self: self._param_changes.feedback_ratios, doc="The hover gain's cascade.")
 
     @property
     def link_now_s(self) -> float:

@@ -122,7 +122,7 @@ class Onboard:
         self._controllers: dict[str, object] = {}
         self._tilt_compensation = bool(tilt_compensation)
         self.controller_name = controller if controller in ("sdre", "se3") else "lqr"
-        self.controller = self._controller(self.controller_name)
+        self.controller = self.controller_of(self.controller_name)
         self._hover = hover_wrench(EulerModelParams.from_vehicle(vehicle))
         self._wrench_applied = self._hover.copy()
         self.last_output: ControlOutput | None = None
@@ -136,7 +136,8 @@ class Onboard:
             return "lqg"
         return self.controller_name
 
-    def _controller(self, name: str):
+    def controller_of(self, name: str):
+        """The controller ``name`` (``lqr``, ``sdre``, ``se3``), built on first use."""
         if name not in self._controllers:
             if name == "sdre":
                 o = self._sdre_options
@@ -152,6 +153,11 @@ class Onboard:
                                                         tilt_compensation=self._tilt_compensation)  # fmt: skip
         return self._controllers[name]
 
+    def retune_controllers(self, weights) -> None:
+        """New LQR weights for the controllers built so far."""
+        for ctrl in self._controllers.values():
+            ctrl.set_weights(weights)
+
     def configure_sdre(self, factorization: str = "vertical_thrust", tilt_scheduled_q: bool = False) -> None:
         """Rebuild the SDRE controller with another SDC factorisation or the tilt-scheduled Q(x) hook.
 
@@ -161,7 +167,7 @@ class Onboard:
             raise ValueError(f"factorization: must be one of {FACTORIZATIONS}, got {factorization!r}")
         self._sdre_options = {"factorization": factorization, "tilt_scheduled_q": bool(tilt_scheduled_q)}
         old = self._controllers.pop("sdre", None)
-        new = self._controller("sdre")
+        new = self.controller_of("sdre")
         if old is not None:
             new.handover(old)
             if self.controller is old:
@@ -177,7 +183,7 @@ class Onboard:
         x = np.zeros(12)
         x[2] = 1.0
         for name in ("lqr", "sdre"):
-            ctrl = self._controller(name)
+            ctrl = self.controller_of(name)
             for mode in ("altitude", "position", "attitude"):
                 ctrl.compute(0.0, x, Setpoint(mode=mode, position_m=(0.0, 0.0, 1.0)), self.dt_s)
             ctrl.reset()
@@ -189,7 +195,7 @@ class Onboard:
             raise ValueError(f"name: must be one of {CONTROLLERS}, got {name!r}")
         if name == self.controller_name:
             return
-        new = self._controller(name)
+        new = self.controller_of(name)
         new.handover(self.controller)
         self.controller, self.controller_name = new, name
 

@@ -3,13 +3,14 @@
 The functions build the pieces the parameters decide (the estimator and
 controllers, the mode configuration, the feedback ratios of the motion
 limits); :class:`ParamChanges` refuses the changes that cannot be made now
-and applies the others to the :class:`~autopilot.autopilot.Autopilot` it
-belongs to (switch or retune the controller, rebuild the filter, reconfigure
-the modes and failsafes), then saves the file.
+and applies the others to the parts it is handed (switch or retune the
+controller, rebuild the filter, reconfigure the modes and failsafes, and the
+motion limits it holds), then saves the file.
 """
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -18,13 +19,15 @@ from autopilot import parameters as P
 from autopilot.control.limits import FeedbackRatios
 from autopilot.estimation.options import from_bits
 from autopilot.flight import sticks as stick_map
-from autopilot.flight.modes import ModeConfig
+from autopilot.flight.failsafes import FailsafeMonitor
+from autopilot.flight.modes import ModeConfig, ModeMachine
 from autopilot.mavlink.params import ParamStore
 from autopilot.onboard import Onboard
+from autopilot.param_file import Announce, StoredParameters
 from sim.params import Vehicle
 
 if TYPE_CHECKING:
-    from autopilot.autopilot import Autopilot, AutopilotOptions
+    from autopilot.autopilot import AutopilotOptions
 
 
 def mode_config(params: ParamStore, vehicle: Vehicle, options: AutopilotOptions) -> ModeConfig:
@@ -49,25 +52,55 @@ def build_onboard(params: ParamStore, vehicle: Vehicle, options: AutopilotOption
 
 def feedback_ratios(onboard: Onboard) -> FeedbackRatios:
     """The cascade inside the hover LQR gain (the SDRE's near hover), for the motion limits."""
-    return FeedbackRatios.from_gain(onboard._controller("lqr").gain("position"))
+    return FeedbackRatios.from_gain(onboard.controller_of("lqr").gain("position"))
 
 
 class ParamChanges:
-    """The validator and listener of one autopilot's parameter set.
+    """The validator and listener of one autopilot's parameter set, and the motion limits the parameters set.
 
     Parameters
     ----------
-    ap : Autopilot
-        The autopilot reconfigured on a change (its onboard software,
-        modes, failsafes and motion limits).
+    stored : StoredParameters
+        The parameter set and its file (saved after every change).
+    vehicle : Vehicle
+    options : AutopilotOptions
+    onboard : callable
+        The estimator and controllers now (:class:`Onboard`; rebuilt on a rate change).
+    rebuild_onboard : callable
+        Rebuilds them at the new QP_CTRL_RATE, the estimate starting at the state handed in.
+    modes : ModeMachine
+        Reconfigured on every change (and whether it is armed refuses some).
+    failsafes : FailsafeMonitor
+        Reconfigured on every change.
+    announce : callable
+        A STATUSTEXT to the ground stations (``text``).
+
+    Attributes
+    ----------
+    motion_limits : MotionLimits
+        PX4's tilt and speed limits (MPC_*), as the parameters set them now.
+    feedback_ratios : FeedbackRatios
+        The cascade inside the hover LQR gain, for the motion limits (rebuilt when an LQR weight changes).
     """
 
-    def __init__(self, ap: Autopilot) -> None:
-        self._ap = ap
+    def __init__(self, stored: StoredParameters, vehicle: Vehicle, options: AutopilotOptions, *,
+                 onboard: Callable[[], Onboard], rebuild_onboard: Callable[[np.ndarray], None], modes: ModeMachine,
+                 failsafes: FailsafeMonitor, announce: Announce) -> None:  # fmt: skip
+        self._stored = stored
+        self._params = stored.store
+        self._vehicle = vehicle
+        self._options = options
+        self._onboard = onboard
+        self._rebuild_onboard = rebuild_onboard
+        self._modes = modes
+        self._failsafes = failsafes
+        self._announce = announce
+        self.motion_limits = P.motion_limits(self._params)
+        self.feedback_ratios = feedback_ratios(onboard())
 
     def validate(self, name: str, value) -> str | None:
         """Why ``name = value`` cannot be set now (None: it can)."""
-        armed, barometer = self._ap.modes.armed, self._ap.options.barometer
+        armed, barometer = self._modes.armed, self._options.barometer
         if name.startswith("KF_") and armed:
             return f"{name} can only change while disarmed (the filter is rebuilt)"
         if name == "KF_SWITCHES" and barometer and P.validate(name, value) is None:
@@ -79,31 +112,28 @@ class ParamChanges:
 
     def changed(self, name: str, value) -> None:
         """Apply a change of ``name`` (to ``value``) and save the parameter file."""
-        ap = self._ap
-        params, onboard = ap.params, ap.onboard
+        params, onboard = self._params, self._onboard()
         if name == "QP_CTRL":
             label = "SDRE" if value == 1 else "LQG"
             onboard.switch_controller("sdre" if value == 1 else "lqr")
-            ap.protocol.announce(f"Controller switched to {label}")
+            self._announce(f"Controller switched to {label}")
         elif name.startswith("LQR_"):
-            weights = P.lqr_weights(params)
-            for ctrl in onboard._controllers.values():
-                ctrl.set_weights(weights)
+            onboard.retune_controllers(P.lqr_weights(params))
         elif name == "QP_CTRL_RATE":
-            ap.rebuild_onboard(np.array(onboard.estimator.estimate.x))
+            self._rebuild_onboard(np.array(onboard.estimator.estimate.x))
         elif name in ("SDRE_FACTOR", "SDRE_TILT_Q"):
             onboard.configure_sdre("wrench" if params.get("SDRE_FACTOR") == 1 else "vertical_thrust",
                                    bool(params.get("SDRE_TILT_Q")))  # fmt: skip
         elif name.startswith("KF_"):
-            onboard.retune_estimator(P.estimator_noise(params, ap.vehicle), float(params.get("KF_GATE")),
+            onboard.retune_estimator(P.estimator_noise(params, self._vehicle), float(params.get("KF_GATE")),
                                      P.estimator_options(params))  # fmt: skip
             if name == "KF_SWITCHES":
-                ap.protocol.announce(f"Estimator switches: {onboard.estimator_name}")
+                self._announce(f"Estimator switches: {onboard.estimator_name}")
         # the mode machine's and the failsafes' configuration: cheap to rebuild, so always (nothing to forget)
-        ap.modes.config = mode_config(params, ap.vehicle, ap.options)
-        ap.failsafes.config = P.failsafe_config(params)
-        ap.motion_limits = P.motion_limits(params)
+        self._modes.config = mode_config(params, self._vehicle, self._options)
+        self._failsafes.config = P.failsafe_config(params)
+        self.motion_limits = P.motion_limits(params)
         if name.startswith("LQR_"):
-            ap.feedback_ratios = feedback_ratios(ap.onboard)
-        ap.stored_params.note_change(name)
-        ap.stored_params.save(ap.protocol.announce)
+            self.feedback_ratios = feedback_ratios(self._onboard())
+        self._stored.note_change(name)
+        self._stored.save(self._announce)

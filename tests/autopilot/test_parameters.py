@@ -32,7 +32,7 @@ from tests.autopilot.flight import ground_mav, rc_override
 
 
 def _gains(ap):
-    lqr, sdre = ap.onboard._controller("lqr"), ap.onboard._controller("sdre")
+    lqr, sdre = ap.onboard.controller_of("lqr"), ap.onboard.controller_of("sdre")
     return [k.copy() for c in (lqr, sdre) for k in c.lqr_gains.values()] + [
         q.copy() for q, _ in sdre._reduced_qr.values()
     ]
@@ -52,7 +52,7 @@ def _estimator(ap):
 
 
 def _sdre(ap):
-    s = ap.onboard._controller("sdre")
+    s = ap.onboard.controller_of("sdre")
     return (s.factorization, s.q_of_x is None)
 
 
@@ -181,7 +181,7 @@ def test_a_parameter_file_applies_everything_at_start(vehicle, tmp_path):
     assert sim.world.sensors.imu.noise_scale == 2.0 and sim.world.sensors.ultrasonic.dropout_forced
     assert ap.failsafes.config.geofence_action == 5 and ap.failsafes.config.gcs_timeout_s == 4.0
     assert ap.modes.config.offboard_loss_action == 4
-    assert ap.onboard._controller("lqr").weights.altitude_m == pytest.approx(0.5)
+    assert ap.onboard.controller_of("lqr").weights.altitude_m == pytest.approx(0.5)
 
 
 def test_values_in_range_that_mean_nothing_are_refused(sim):
