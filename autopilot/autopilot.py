@@ -153,10 +153,8 @@ class Autopilot:
         self.onboard.warm_up()  # compile both controllers now, not at the first switch in flight
         self.modes = ModeMachine(mode_config(self.params, vehicle, options), options.position_sensor, self.ground_z_m,
                                  self.hover_thrust_n)  # fmt: skip
-        #: SYS_STATUS bits, pre-arm checks, position validity (:mod:`autopilot.health`)
-        self.health = Health(self)
         self.protocol = VehicleProtocol(self.modes, self.params, options.system_id,
-                                        preflight=self.health.preflight_problems, origin_geodetic=options.home,
+                                        preflight=self.preflight_problems, origin_geodetic=options.home,
                                         local_origin_m=tuple(self._initial_state[0:3]))  # fmt: skip
         if options.signing_key is not None:
             self.protocol.codec.enable_signing(MessageSigning(options.signing_key, options.signing_link_id, clock))
@@ -164,6 +162,13 @@ class Autopilot:
         self.calibration = Calibrations(self._start_gyro_calibration, self.gyro_calibrating,
                                         lambda: self.modes.armed, self.params, vehicle.environment.gravity_m_s2)  # fmt: skip
         self.imu_corrections = ImuCorrections(self.params)  # the stored calibration, on every IMU reading
+        self.latest = LatestReadings()
+        #: SYS_STATUS bits, pre-arm checks, position validity (:mod:`autopilot.health`)
+        self.health = Health(options, vehicle.sensors.ultrasonic, clock=lambda: self.time_s,
+                             link_clock=lambda: self.link_now_s, onboard=lambda: self.onboard, latest=self.latest,
+                             battery=self.battery, params=self.params, modes=self.modes, failsafes=self.failsafes,
+                             protocol=self.protocol, gyro_calibrating=self.gyro_calibrating,
+                             calibrating=lambda: self.calibration.running)  # fmt: skip
         #: who hears the vehicle's STATUSTEXTs as they are said (the simulated calibration bench: a person's eyes)
         self.text_listeners: list = []
         self.protocol.commands.register(M.MAV_CMD_PREFLIGHT_CALIBRATION, self.calibration.handle)
@@ -193,7 +198,6 @@ class Autopilot:
         self.telemetry = SnapshotBuilder(self, simulator_state)
         self.fallbacks = 0
         self._readings = None
-        self.latest = LatestReadings()
         self.setpoint = None  # the last sample's setpoint after the limits (None: idle on the ground)
         self._cmd = np.zeros(4)
         self.radio_fields: dict = {}

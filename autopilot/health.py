@@ -1,9 +1,9 @@
 """The vehicle's condition as flight software judges it: SYS_STATUS bits, pre-arm checks, failsafe inputs.
 
 :class:`Health` owns no flight state but the RC receiver's latch: it reads
-the :class:`~autopilot.autopilot.Autopilot` it belongs to (the latest
-readings, the estimate, the modes, the failsafes, the battery estimate), as
-PX4's commander reads the topics it subscribes to.  What it reports is what
+the parts it is handed (the latest readings, the estimate, the modes, the
+failsafes, the battery estimate, the link's counters), as PX4's commander
+reads the topics it subscribes to.  What it reports is what
 MAVLink clients gate on (MAVSDK's ``is_global_position_ok``, MAVProxy's
 health display) and what the arming check refuses on.
 """
@@ -11,6 +11,7 @@ health display) and what the arming check refuses on.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -19,7 +20,15 @@ from autopilot.flight.failsafes import Failsafe, FailsafeInputs, estimator_judge
 from autopilot.wire._dialect import mavlink as M
 
 if TYPE_CHECKING:
-    from autopilot.autopilot import Autopilot
+    from autopilot.arrivals import LatestReadings
+    from autopilot.autopilot import AutopilotOptions
+    from autopilot.battery import BatteryEstimator
+    from autopilot.flight.failsafes import FailsafeMonitor
+    from autopilot.flight.modes import ModeMachine
+    from autopilot.mavlink.params import ParamStore
+    from autopilot.mavlink.vehicle import VehicleProtocol
+    from autopilot.onboard import Onboard
+    from sim.params import Ultrasonic
 
 SETTLE_S = 2.0  # the estimator's start-up transient: no arming before this much time has run
 SETTLED_ALT_STD_M = 0.05  # ...nor while the altitude estimate is this uncertain
@@ -48,33 +57,61 @@ class Health:
 
     Parameters
     ----------
-    ap : Autopilot
-        The autopilot whose state is judged (read, never written).
+    options : AutopilotOptions
+        Which sensors are fitted (barometer, position sensor).
+    ultrasonic : sim.params.Ultrasonic
+        The height sensor's range.
+    clock, link_clock : callable
+        The time of the last sample, s, and the link's clock (the GCS-link check).
+    onboard : callable
+        The estimator and controllers now (:class:`Onboard`; rebuilt on a rate change).
+    latest : LatestReadings
+        When each sensor last reported.
+    battery : BatteryEstimator
+    params : ParamStore
+        BAT_LOW_THR.
+    modes : ModeMachine
+        Armed, flying, the geofence, the pre-arm tilt limit.
+    failsafes : FailsafeMonitor
+        The active failsafes, COM_POS_FS_EPH and the GCS-link timeout.
+    protocol : VehicleProtocol
+        The RC input counters and when a ground station was last heard.
+    gyro_calibrating, calibrating : callable
+        The IMU's gyro calibration runs; a sensor calibration runs (no arming during either).
+
+    All are read, never written.
     """
 
-    def __init__(self, ap: Autopilot) -> None:
-        self._ap = ap
+    def __init__(self, options: AutopilotOptions, ultrasonic: Ultrasonic, *, clock: Callable[[], float],
+                 link_clock: Callable[[], float], onboard: Callable[[], Onboard], latest: LatestReadings,
+                 battery: BatteryEstimator, params: ParamStore, modes: ModeMachine, failsafes: FailsafeMonitor,
+                 protocol: VehicleProtocol, gyro_calibrating: Callable[[], bool],
+                 calibrating: Callable[[], bool]) -> None:  # fmt: skip
+        self._options, self._ultrasonic = options, ultrasonic
+        self._clock, self._link_clock, self._onboard = clock, link_clock, onboard
+        self._latest, self._battery, self._params = latest, battery, params
+        self._modes, self._failsafes, self._protocol = modes, failsafes, protocol
+        self._gyro_calibrating, self._calibrating = gyro_calibrating, calibrating
         self._rc_seen = False
-        o = ap.options
+        o = options
         self._altitude_sources = (("barometer",) if o.barometer else ()) + (("GPS",) if o.position_sensor else ())
         self._estimator_counts: tuple[tuple[str, int, int], ...] = ()
         self._estimator_counts_at = -math.inf
 
     def failsafe_inputs(self, x: np.ndarray, link_now_s: float | None, controller_fallback: str | None) -> FailsafeInputs:
         """What the failsafe monitor judges this sample, on the state estimate ``x`` the controller flies."""
-        ap = self._ap
-        if ap.time_s >= self._estimator_counts_at + ESTIMATOR_COUNTS_S:
-            self._estimator_counts = estimator_judged_counts(ap.onboard.estimator.counters)
-            self._estimator_counts_at = ap.time_s
+        if self._clock() >= self._estimator_counts_at + ESTIMATOR_COUNTS_S:
+            self._estimator_counts = estimator_judged_counts(self._onboard().estimator.counters)
+            self._estimator_counts_at = self._clock()
         # without a position sensor the horizontal position is not known: the ceiling only
-        fence = ap.modes.fence_violation(x[0:3]) if ap.modes.flying else None
+        fence = self._modes.fence_violation(x[0:3]) if self._modes.flying else None
         return FailsafeInputs(
-            time_s=ap.time_s,
-            link_time_s=ap.time_s if link_now_s is None else link_now_s,
-            gcs_last_s=ap.protocol.gcs_last_link_s,
-            battery_soc=ap.battery.soc,
-            ultrasonic_valid_s=ap.latest.sonar_valid_s,
-            altitude_valid_s=max(ap.latest.baro_s, ap.latest.fix_s if ap.options.position_sensor else -math.inf),
+            time_s=self._clock(),
+            link_time_s=self._clock() if link_now_s is None else link_now_s,
+            gcs_last_s=self._protocol.gcs_last_link_s,
+            battery_soc=self._battery.soc,
+            ultrasonic_valid_s=self._latest.sonar_valid_s,
+            altitude_valid_s=max(self._latest.baro_s, self._latest.fix_s if self._options.position_sensor else -math.inf),
             altitude_sources=self._altitude_sources,
             altitude_std_m=self.altitude_std_m(),
             estimator_counts=self._estimator_counts,
@@ -86,13 +123,11 @@ class Health:
     @property
     def gps_fix(self) -> bool:
         """The position sensor (a GPS to MAVLink) is fitted and gave a fix within `GPS_HEALTH_S`."""
-        ap = self._ap
-        return ap.options.position_sensor and ap.time_s - ap.latest.fix_s <= GPS_HEALTH_S
+        return self._options.position_sensor and self._clock() - self._latest.fix_s <= GPS_HEALTH_S
 
     def estimator_settled(self) -> bool:
         """Past the estimator's start-up transient (`SETTLE_S`) with a certain altitude: no arming before."""
-        ap = self._ap
-        return ap.time_s >= SETTLE_S and ap.onboard.estimator.estimate.std[2] <= SETTLED_ALT_STD_M
+        return self._clock() >= SETTLE_S and self._onboard().estimator.estimate.std[2] <= SETTLED_ALT_STD_M
 
     def position_valid(self) -> bool:
         """The horizontal position estimate is valid (as PX4's ``xy_valid``): modes needing it may fly.
@@ -100,60 +135,56 @@ class Health:
         The position sensor is fitted, gave a fix within `POSITION_AID_S`,
         and the estimate's horizontal 1-sigma error is below COM_POS_FS_EPH.
         """
-        ap = self._ap
-        if not ap.options.position_sensor or ap.time_s - ap.latest.fix_s > POSITION_AID_S:
+        if not self._options.position_sensor or self._clock() - self._latest.fix_s > POSITION_AID_S:
             return False
-        p = getattr(ap.onboard.estimator, "covariance", None)
+        p = getattr(self._onboard().estimator, "covariance", None)
         if p is None:  # the truth passed through
             return True
         eph = math.sqrt(max(float(p[0, 0]), float(p[1, 1]), 0.0))
-        return eph <= ap.failsafes.config.position_eph_max_m
+        return eph <= self._failsafes.config.position_eph_max_m
 
     def altitude_std_m(self) -> float:
         """The altitude estimate's 1-sigma error, m (0 for the truth passed through)."""
-        p = getattr(self._ap.onboard.estimator, "covariance", None)
+        p = getattr(self._onboard().estimator, "covariance", None)
         return 0.0 if p is None else math.sqrt(max(float(p[2, 2]), 0.0))
 
     def preflight_problems(self) -> list[str]:
         """The failed pre-arm checks, in words."""
-        ap = self._ap
         problems = []
-        if ap.time_s - ap.latest.imu_s > 0.1:
+        if self._clock() - self._latest.imu_s > 0.1:
             problems.append("IMU not responding")
-        elif ap.gyro_calibrating():
+        elif self._gyro_calibrating():
             problems.append("gyro calibrating")
-        elif ap.calibration.running:
+        elif self._calibrating():
             problems.append("calibration in progress")  # PX4's commander refuses to arm while it calibrates
-        if ap.time_s - ap.latest.sonar_s > 0.5:
+        if self._clock() - self._latest.sonar_s > 0.5:
             problems.append("ultrasonic sensor not responding")
-        est = ap.onboard.estimator.estimate
+        est = self._onboard().estimator.estimate
         if not self.estimator_settled():
             problems.append("estimator not settled")
         x = est.x
-        if max(abs(x[6]), abs(x[7])) > ap.modes.config.arm_max_tilt_rad:
+        if max(abs(x[6]), abs(x[7])) > self._modes.config.arm_max_tilt_rad:
             problems.append("not level")
-        if ap.battery.soc < ap.params.get("BAT_LOW_THR"):
-            problems.append(f"battery low ({100 * ap.battery.soc:.0f}%)")
-        if ap.failsafes.gcs_link_lost(ap.link_now_s, ap.protocol.gcs_last_link_s):
+        if self._battery.soc < self._params.get("BAT_LOW_THR"):
+            problems.append(f"battery low ({100 * self._battery.soc:.0f}%)")
+        if self._failsafes.gcs_link_lost(self._link_clock(), self._protocol.gcs_last_link_s):
             problems.append("GCS link lost")  # arming now would be disarmed by the GCS-link failsafe at once
         return problems
 
     def sensors_present(self) -> int:
         """SYS_STATUS present (and enabled) bits: the sensors and controllers, and the geofence when it is on."""
-        ap = self._ap
-        fence = ap.modes.fence.enabled
-        rc = self._rc_seen or ap.protocol.counters.rc_override > 0 or ap.protocol.counters.manual_control > 0
+        fence = self._modes.fence.enabled
+        rc = self._rc_seen or self._protocol.counters.rc_override > 0 or self._protocol.counters.manual_control > 0
         self._rc_seen = rc
         return (SENSORS_PRESENT | (M.MAV_SYS_STATUS_GEOFENCE if fence else 0)
                 | (M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER if rc else 0)
-                | (M.MAV_SYS_STATUS_SENSOR_GPS if ap.options.position_sensor else 0)
-                | (M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE if ap.options.barometer else 0))  # fmt: skip
+                | (M.MAV_SYS_STATUS_SENSOR_GPS if self._options.position_sensor else 0)
+                | (M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE if self._options.barometer else 0))  # fmt: skip
 
     def sensor_health(self) -> int:
         """SYS_STATUS health bits: a clear bit is a failed sensor or an active failsafe (see the README table)."""
-        ap = self._ap
         health = self.sensors_present()
-        active = ap.failsafes.active
+        active = self._failsafes.active
         if Failsafe.RC in active:
             health &= ~M.MAV_SYS_STATUS_SENSOR_RC_RECEIVER
         if Failsafe.ESTIMATOR in active:
@@ -164,23 +195,23 @@ class Health:
             health &= ~(M.MAV_SYS_STATUS_SENSOR_LASER_POSITION | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL)
         if active & (Failsafe.BATTERY_CRITICAL | Failsafe.BATTERY_EMERGENCY):
             health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
-        if health & M.MAV_SYS_STATUS_GEOFENCE and not ap.modes.inside_fence(ap.onboard.estimator.estimate.x[0:3]):
+        if health & M.MAV_SYS_STATUS_GEOFENCE and not self._modes.inside_fence(self._onboard().estimator.estimate.x[0:3]):
             health &= ~M.MAV_SYS_STATUS_GEOFENCE  # breached (clients read a clear health bit as a breach)
-        elif not ap.modes.fence.enabled:
+        elif not self._modes.fence.enabled:
             health |= M.MAV_SYS_STATUS_GEOFENCE  # no fence: not present, and not a breach (MAVProxy reads health alone)
-        latest = ap.latest
-        if ap.time_s - latest.imu_s > 0.1:
+        latest = self._latest
+        if self._clock() - latest.imu_s > 0.1:
             health &= ~(M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                         | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_AHRS)  # fmt: skip
-        us = ap.vehicle.sensors.ultrasonic
-        below_max = ap.onboard.last_x_hat[2] < us.range_max_m  # above its range a silent ultrasonic is healthy
-        if ap.time_s - latest.sonar_s > SONAR_HEALTH_S or (
-            ap.modes.flying and below_max and ap.time_s - latest.sonar_valid_s > SONAR_HEALTH_S
+        us = self._ultrasonic
+        below_max = self._onboard().last_x_hat[2] < us.range_max_m  # above its range a silent ultrasonic is healthy
+        if self._clock() - latest.sonar_s > SONAR_HEALTH_S or (
+            self._modes.flying and below_max and self._clock() - latest.sonar_valid_s > SONAR_HEALTH_S
         ):
             health &= ~M.MAV_SYS_STATUS_SENSOR_LASER_POSITION
-        if ap.options.barometer and ap.time_s - latest.baro_s > SONAR_HEALTH_S:
+        if self._options.barometer and self._clock() - latest.baro_s > SONAR_HEALTH_S:
             health &= ~M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
-        if ap.battery.soc < ap.params.get("BAT_LOW_THR"):
+        if self._battery.soc < self._params.get("BAT_LOW_THR"):
             health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
         if not (self.gps_fix and self.position_valid() and self.estimator_settled()):
             # failed (SIM_GPS_FAIL), silent, or the estimate not (yet) good enough: MAVSDK's is_global_position_ok,
