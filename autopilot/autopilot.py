@@ -55,7 +55,7 @@ from autopilot.mavlink.telemetry import VehicleSnapshot
 from autopilot.mavlink.vehicle import VehicleProtocol
 from autopilot.param_changes import ParamChanges, build_onboard, mode_config
 from autopilot.param_file import StoredParameters
-from autopilot.snapshot import SnapshotBuilder
+from autopilot.snapshot import LoopFigures, SnapshotBuilder
 from autopilot.wire._dialect import mavlink
 from autopilot.wire.signing import MessageSigning
 from sim.euler_model import EulerModelParams
@@ -195,7 +195,10 @@ class Autopilot:
         self.loop_compute_s = 0.0
         self._control_began = time.perf_counter()
         #: the telemetry snapshot (:mod:`autopilot.snapshot`)
-        self.telemetry = SnapshotBuilder(self, simulator_state)
+        self.telemetry = SnapshotBuilder(vehicle, options, loop=self.loop_figures, onboard=lambda: self.onboard,
+                                         latest=self.latest, battery=self.battery, modes=self.modes,
+                                         failsafes=self.failsafes, health=self.health, protocol=self.protocol,
+                                         simulator_state=simulator_state)  # fmt: skip
         self.fallbacks = 0
         self._readings = None
         self.setpoint = None  # the last sample's setpoint after the limits (None: idle on the ground)
@@ -265,6 +268,12 @@ class Autopilot:
     def sensor_health(self) -> int:
         """SYS_STATUS health bits (:meth:`Health.sensor_health`)."""
         return self.health.sensor_health()
+
+    def loop_figures(self) -> LoopFigures:
+        """The control loop's own figures now, for the telemetry snapshot."""
+        return LoopFigures(self.time_s, self.samples, self.dt_s, self.deadline_misses, self.schedule_slip_s,
+                           self.loop_compute_s, self.fallbacks, self._cmd, self.radio_fields, self.rx_datagrams,
+                           self.rx_flood_dropped, self.blackout_dropped, self.failsafe_errors)  # fmt: skip
 
     def input_counters(self) -> dict[str, int]:
         """Every class of input, good and refused (:meth:`SnapshotBuilder.input_counters`)."""

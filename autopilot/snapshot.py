@@ -1,15 +1,17 @@
 """What the telemetry reports of the autopilot: the :class:`VehicleSnapshot` the MAVLink streams are built from.
 
-:class:`SnapshotBuilder` gathers one snapshot from the autopilot's state
-(estimate, modes, battery estimate, latest readings, health bits, loop
-statistics, input counters) when a stream is due; it keeps the controller's
-recent compute times for the median it reports.
+:class:`SnapshotBuilder` gathers one snapshot from the parts it is handed
+(estimate, modes, battery estimate, latest readings, health bits, the link's
+counters) and the loop's own figures (:class:`LoopFigures`, asked of the
+autopilot) when a stream is due; it keeps the controller's recent compute
+times for the median it reports.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -19,7 +21,15 @@ from autopilot.mavlink.telemetry import DEFAULT_RATES_HZ, GpsReport, VehicleSnap
 from autopilot.wire._dialect import mavlink as M
 
 if TYPE_CHECKING:
-    from autopilot.autopilot import Autopilot
+    from autopilot.arrivals import LatestReadings
+    from autopilot.autopilot import AutopilotOptions
+    from autopilot.battery import BatteryEstimator
+    from autopilot.flight.failsafes import FailsafeMonitor
+    from autopilot.flight.modes import ModeMachine
+    from autopilot.health import Health
+    from autopilot.mavlink.vehicle import VehicleProtocol
+    from autopilot.onboard import Onboard
+    from sim.params import Vehicle
 
 #: NAMED_VALUE_FLOATs of input and signing counters sent per NAMED_VALUE_FLOAT emission, in rotation.
 COUNTERS_PER_EMISSION = 4
@@ -28,19 +38,58 @@ _WINDOW_MAX = 250  # controller times kept (the oldest half dropped past this)
 _MEDIAN_EVERY = 50  # samples between two medians of the window
 
 
+@dataclass(frozen=True)
+class LoopFigures:
+    """The control loop's own figures at one moment, as the autopilot hands them to the snapshot."""
+
+    time_s: float
+    samples: int
+    dt_s: float
+    deadline_misses: int
+    schedule_slip_s: float
+    loop_compute_s: float
+    fallbacks: int
+    rotor_cmd_rad_s: np.ndarray
+    radio: dict
+    rx_datagrams: int
+    rx_flood_dropped: int
+    blackout_dropped: int
+    failsafe_errors: int
+
+
 class SnapshotBuilder:
     """The telemetry snapshot of one autopilot, built when a stream is due.
 
     Parameters
     ----------
-    ap : Autopilot
-        The autopilot reported on (read, never written).
+    vehicle : Vehicle
+        The model's rotor limit and sensor specifications.
+    options : AutopilotOptions
+        Identity, system id, home, the sensors fitted.
+    loop : callable
+        The loop's figures now (:class:`LoopFigures`).
+    onboard : callable
+        The estimator and controllers now (:class:`Onboard`; rebuilt on a rate change).
+    latest : LatestReadings
+    battery : BatteryEstimator
+    modes : ModeMachine
+    failsafes : FailsafeMonitor
+    health : Health
+    protocol : VehicleProtocol
+        Its counters, origin, sticks, mission progress and capabilities.
     simulator_state : callable or None
         The simulator's true state, relayed as SIM_STATE (None: no SIM_STATE).
+
+    All are read, never written.
     """
 
-    def __init__(self, ap: Autopilot, simulator_state: Callable[[], object] | None = None) -> None:
-        self._ap = ap
+    def __init__(self, vehicle: Vehicle, options: AutopilotOptions, *, loop: Callable[[], LoopFigures],
+                 onboard: Callable[[], Onboard], latest: LatestReadings, battery: BatteryEstimator,
+                 modes: ModeMachine, failsafes: FailsafeMonitor, health: Health, protocol: VehicleProtocol,
+                 simulator_state: Callable[[], object] | None = None) -> None:  # fmt: skip
+        self._vehicle, self._options, self._loop, self._onboard = vehicle, options, loop, onboard
+        self._latest, self._battery, self._modes = latest, battery, modes
+        self._failsafes, self._health, self._protocol = failsafes, health, protocol
         self._simulator_state = simulator_state
         self._ctrl_us_window: list[float] = []
         self._median_us, self._median_at = 0.0, -1000  # cached median of the window, and when it was taken
@@ -53,17 +102,17 @@ class SnapshotBuilder:
 
     def input_counters(self) -> dict[str, int]:
         """Every class of input, good and refused, as NAMED_VALUE_FLOAT names (10 characters at most)."""
-        ap = self._ap
-        p, c, cmd = ap.protocol.counters, ap.protocol.codec.counters, ap.protocol.commands.counters
+        protocol, loop = self._protocol, self._loop()
+        p, c, cmd = protocol.counters, protocol.codec.counters, protocol.commands.counters
         out = {
-            "rx_dgrams": ap.rx_datagrams, "rx_msgs": c.messages, "rx_badcrc": c.bad_crc, "rx_badmag": c.bad_magic, "rx_trunc": c.truncated,
+            "rx_dgrams": loop.rx_datagrams, "rx_msgs": c.messages, "rx_badcrc": c.bad_crc, "rx_badmag": c.bad_magic, "rx_trunc": c.truncated,
             "rx_unkid": c.unknown_id, "rx_badhdr": c.bad_header + c.other_errors, "rx_wrongtg": p.wrong_target,
-            "rx_badval": p.bad_values + cmd.bad_params, "rx_rcsysid": p.rc_refused_sysid, "rx_flood": ap.rx_flood_dropped,
-            "rx_blkout": ap.blackout_dropped, "cmd_refuse": cmd.refused, "sp_refuse": p.setpoints_refused,
-            "par_refuse": ap.protocol.param_protocol.counters.sets_refused, "rx_errors": p.handler_errors,
-            "fs_errors": ap.failsafe_errors,
+            "rx_badval": p.bad_values + cmd.bad_params, "rx_rcsysid": p.rc_refused_sysid, "rx_flood": loop.rx_flood_dropped,
+            "rx_blkout": loop.blackout_dropped, "cmd_refuse": cmd.refused, "sp_refuse": p.setpoints_refused,
+            "par_refuse": protocol.param_protocol.counters.sets_refused, "rx_errors": p.handler_errors,
+            "fs_errors": loop.failsafe_errors,
         }  # fmt: skip
-        signing = ap.protocol.codec.signing
+        signing = protocol.codec.signing
         if signing is not None:
             s = signing.counters
             out.update(sig_ok=s.good, sig_bad=s.bad_signature, sig_replay=s.replay, sig_unsign=s.unsigned)
@@ -72,11 +121,11 @@ class SnapshotBuilder:
     def _counter_values(self) -> tuple[tuple[bytes, float], ...]:
         """``fs_flags`` and, in rotation, a few of `input_counters` (all of them every few emissions)."""
         items = list(self.input_counters().items())
-        k = int(self._ap.time_s * DEFAULT_NAMED_VALUE_HZ + 1e-6)  # consecutive emissions take the next slice
+        k = int(self._loop().time_s * DEFAULT_NAMED_VALUE_HZ + 1e-6)  # consecutive emissions take the next slice
         n = COUNTERS_PER_EMISSION
         start = (k * n) % len(items)
         chosen = (items + items)[start : start + n]
-        return ((b"fs_flags", float(int(self._ap.failsafes.active))),) + tuple(
+        return ((b"fs_flags", float(int(self._failsafes.active))),) + tuple(
             (name.encode(), float(v)) for name, v in chosen
         )
 
@@ -85,19 +134,19 @@ class SnapshotBuilder:
         window = self._ctrl_us_window
         if not window:
             return 0.0
-        if self._ap.samples - self._median_at >= _MEDIAN_EVERY:
+        samples = self._loop().samples
+        if samples - self._median_at >= _MEDIAN_EVERY:
             self._median_us = float(np.median(window))
-            self._median_at = self._ap.samples
+            self._median_at = samples
         return self._median_us
 
     def _gps_report(self) -> GpsReport | None:
-        ap = self._ap
-        if not ap.options.position_sensor:
+        if not self._options.position_sensor:
             return None
-        fix, pos, gps_fix = ap.latest.fix, ap.vehicle.sensors.position, ap.health.gps_fix
+        fix, pos, gps_fix = self._latest.fix, self._vehicle.sensors.position, self._health.gps_fix
         return GpsReport(
             fix=gps_fix,
-            time_s=ap.time_s if fix is None else fix.time_s,
+            time_s=self._loop().time_s if fix is None else fix.time_s,
             position_m=None if fix is None else fix.position_m,
             velocity_m_s=None if fix is None else fix.velocity_m_s,
             satellites=pos.satellites if gps_fix else 0,
@@ -110,28 +159,28 @@ class SnapshotBuilder:
 
     def snapshot(self) -> VehicleSnapshot:
         """The autopilot's state now, as the telemetry streams report it."""
-        ap = self._ap
-        est = ap.onboard.estimator.estimate
+        loop, onboard, options = self._loop(), self._onboard(), self._options
+        est = onboard.estimator.estimate
         truth = None if self._simulator_state is None else self._simulator_state()
-        imu = ap.latest.imu
-        sonar = ap.latest.sonar
-        us = ap.vehicle.sensors.ultrasonic
+        imu = self._latest.imu
+        sonar = self._latest.sonar
+        us = self._vehicle.sensors.ultrasonic
         nis = [v for v in est.nis.values() if math.isfinite(v)]
-        modes, battery, protocol, health = ap.modes, ap.battery, ap.protocol, ap.health
+        modes, battery, protocol, health = self._modes, self._battery, self._protocol, self._health
         return VehicleSnapshot(
-            time_s=ap.time_s,
+            time_s=loop.time_s,
             position_m=est.x[0:3],
             velocity_m_s=est.x[3:6],
             euler_rad=est.x[6:9],
             omega_rad_s=est.x[9:12],
             home_m=modes.home_m,
             local_origin_m=protocol.origin_m,
-            origin_geodetic=ap.options.home,
+            origin_geodetic=options.home,
             custom_mode=px4_custom_mode(modes.mode),
             armed=modes.armed,
             landed_state=int(modes.landed_state if modes.armed else LandedState.ON_GROUND),
-            rotor_cmd_rad_s=ap.rotor_cmd_rad_s,
-            rotor_speed_max_rad_s=ap.vehicle.rotors.speed_max_rad_s,
+            rotor_cmd_rad_s=loop.rotor_cmd_rad_s,
+            rotor_speed_max_rad_s=self._vehicle.rotors.speed_max_rad_s,
             battery_voltage_v=battery.voltage_v,
             battery_current_a=battery.current_a,
             battery_soc=battery.soc,
@@ -141,13 +190,13 @@ class SnapshotBuilder:
             ultrasonic_range_m=None if sonar is None else sonar.range_m,
             ultrasonic_min_m=us.range_min_m,
             ultrasonic_max_m=us.range_max_m,
-            controller=ap.onboard.label.upper(),
+            controller=onboard.label.upper(),
             controller_time_us=self._controller_median_us(),
-            controller_fallbacks=ap.fallbacks,
-            deadline_miss_pct=100.0 * ap.deadline_misses / max(ap.samples, 1),
-            schedule_slip_s=ap.schedule_slip_s,
-            loop_compute_us=ap.loop_compute_s * 1e6,
-            control_period_us=ap.dt_s * 1e6,
+            controller_fallbacks=loop.fallbacks,
+            deadline_miss_pct=100.0 * loop.deadline_misses / max(loop.samples, 1),
+            schedule_slip_s=loop.schedule_slip_s,
+            loop_compute_us=loop.loop_compute_s * 1e6,
+            control_period_us=loop.dt_s * 1e6,
             innovation_nis=max(nis) if nis else 0.0,
             sensors_present=health.sensors_present(),
             sensors_enabled=health.sensors_present(),
@@ -158,15 +207,15 @@ class SnapshotBuilder:
             truth_omega_rad_s=None if truth is None else truth.omega_rad_s,
             truth_specific_force_m_s2=None if truth is None else truth.specific_force_m_s2,
             rc_channels_us=protocol.sticks_us,
-            radio=ap.radio_fields,
+            radio=loop.radio,
             mission_seq=protocol.missions.current_seq,
             mission_total=len(protocol.missions.mission),
-            failsafe_text=ap.failsafes.text,
-            failsafe_flags=int(ap.failsafes.active),
+            failsafe_text=self._failsafes.text,
+            failsafe_flags=int(self._failsafes.active),
             extra_values=self._counter_values(),
             errors_comm=protocol.codec.counters.errors & 0xFFFF,
             capabilities=protocol.capabilities,
-            autopilot_type=M.MAV_AUTOPILOT_PX4 if ap.options.identity == "px4" else M.MAV_AUTOPILOT_GENERIC,
-            sysid=ap.options.system_id,
+            autopilot_type=M.MAV_AUTOPILOT_PX4 if options.identity == "px4" else M.MAV_AUTOPILOT_GENERIC,
+            sysid=options.system_id,
             gps=self._gps_report(),
         )

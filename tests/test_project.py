@@ -79,3 +79,49 @@ def test_ground_station_shares_only_the_wire():
         for name in _imports(path):
             if name.split(".")[0] in ("autopilot", "sim"):
                 assert name == "sim.frames" or name.startswith("autopilot.wire"), f"{path}: imports {name}"
+
+#: The onboard parts: the modules of autopilot/ (the Autopilot and its parts) and of autopilot/flight/.
+_PARTS = ("autopilot/*.py", "autopilot/flight/*.py")
+#: Reaching into another object's private attribute ("path: expression"), with why it is kept. None.
+_PRIVATE_ACCESS_ALLOWED: dict[str, str] = {}
+
+
+def _private_accesses(path):
+    """(line, expression) of every ``x._name`` in ``path`` where x is not ``self`` or ``cls`` (dunders aside)."""
+    import ast
+
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Attribute) and node.attr.startswith("_") and not node.attr.startswith("__"):
+            if not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls")):
+                yield node.lineno, ast.unparse(node)
+
+
+def test_no_onboard_part_reaches_into_another_objects_private_attributes():
+    """Each part is handed what it needs (values, views, callbacks named for what they do), never another's ``_x``."""
+    found = []
+    for pattern in _PARTS:
+        for path in sorted(ROOT.glob(pattern)):
+            rel = path.relative_to(ROOT).as_posix()
+            found += [f"{rel}:{line}: {text}" for line, text in _private_accesses(path)
+                      if f"{rel}: {text}" not in _PRIVATE_ACCESS_ALLOWED]  # fmt: skip
+    assert not found, "private attributes of another object:\n" + "\n".join(found)
+
+
+#: Modules of autopilot/flight/ that are not the mode machine's parts, and may name it (why).
+_MODE_MACHINE_SIBLINGS = {
+    "autopilot/flight/modes.py": "the mode machine itself",
+    "autopilot/flight/failsafes.py": "the Autopilot's part beside the machine: it flies its actions through the "
+    "machine's public commands (hold, return, land, disarm), as PX4's failsafe asks the commander",
+}
+
+
+def test_the_parts_are_not_handed_their_owner():
+    """The Autopilot's parts never import the Autopilot, the mode machine's parts never the ModeMachine."""
+    for path in sorted(ROOT.glob("autopilot/*.py")):
+        rel = path.relative_to(ROOT).as_posix()
+        if rel != "autopilot/autopilot.py":
+            assert "autopilot.autopilot.Autopilot" not in set(_from_imported_names(path)), rel
+    for path in sorted(ROOT.glob("autopilot/flight/*.py")):
+        rel = path.relative_to(ROOT).as_posix()
+        if rel not in _MODE_MACHINE_SIBLINGS:
+            assert "autopilot.flight.modes.ModeMachine" not in set(_from_imported_names(path)), rel

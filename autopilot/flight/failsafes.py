@@ -217,7 +217,7 @@ class FailsafeMonitor:
     # ------------------------------------------------------------ helpers
     def _say(self, text: str, severity: str = "WARNING") -> None:
         """Announce (STATUSTEXT) through the mode machine's events, in order with its mode changes."""
-        self.modes.events.append((severity, text))
+        self.modes.say(text, severity)
 
     @property
     def active(self) -> Failsafe:
