@@ -19,6 +19,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from autopilot.flight.land_detector import LandDetector
+from autopilot.flight.mission_executor import MissionExecutor
 from autopilot.flight.mode_host import FlightState, ModeRequests
 from autopilot.flight.mode_types import (
     ACCEPTED,
@@ -31,6 +32,7 @@ from autopilot.flight.mode_types import (
     Result,
 )
 from autopilot.flight.navigator import Navigator
+from autopilot.flight.stream_loss import StreamLoss
 
 __all__ = ["Arming", "arm_refusal", "auto_disarm_reason", "disarm_refusal"]
 
@@ -95,21 +97,23 @@ class Arming:
         Whose carrot arming puts on the ground (and whose speed override it clears).
     land_detector : LandDetector
         Restarted on arming and disarming.
-    disarmed : callable
-        Called on every disarm, with ``auto`` True for an automatic one (the
-        stream-loss flags clear; an automatic disarm stops the mission).
+    stream_loss : StreamLoss
+        Whose failsafe flags a disarm clears.
+    missions : MissionExecutor
+        Stopped by an automatic disarm.
     home_m : (3,) array
         Home before the first arming (K0, m).
     """
 
     def __init__(self, state: FlightState, requests: ModeRequests, navigator: Navigator, land_detector: LandDetector,
-                 disarmed, home_m) -> None:  # fmt: skip
+                 stream_loss: StreamLoss, missions: MissionExecutor, home_m) -> None:  # fmt: skip
         self.m = state
         self.requests = requests
         self.navigator = navigator
         self.nav = navigator.nav
         self.land_detector = land_detector
-        self._on_disarmed = disarmed
+        self.stream_loss = stream_loss
+        self.missions = missions
         self.armed = False
         self.home_m = np.array(home_m, dtype=float)  # where the vehicle rested when it armed (K0, m)
         self.armed_at_s: float | None = None  # when armed (the first tick after, when armed before any)
@@ -146,7 +150,7 @@ class Arming:
         in_air = self.m.flying
         if (refusal := disarm_refusal(in_air, force)) is not None:
             return refusal
-        self._disarmed(auto=False)
+        self._disarmed()
         if in_air:
             self.land_detector.state = LandedState.IN_AIR  # falling: ON_GROUND once the estimate rests on the ground
             self.requests.say("Disarmed in flight", "WARNING")
@@ -158,11 +162,12 @@ class Arming:
         """Armed on the ground this sample: disarm when COM_DISARM_LAND or COM_DISARM_PRFLT has run out."""
         why = auto_disarm_reason(now_s, self.armed_at_s, self.land_detector.landed_at, self.m.config)
         if why is not None:
-            self._disarmed(auto=True)
+            self._disarmed()
+            self.missions.running = False
             self.requests.say(why)
 
-    def _disarmed(self, auto: bool) -> None:
+    def _disarmed(self) -> None:
         self.armed = False
-        self._on_disarmed(auto)
+        self.stream_loss.clear()
         self.land_detector.restart()
         self.nav.valid = False

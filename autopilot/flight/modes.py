@@ -93,7 +93,7 @@ class ModeMachine:
         self.rtl = ReturnToLaunch(self, self, self.navigator)
         self.missions = MissionExecutor(self, self, self.navigator, self.rtl, self.land_detector)
         self.stream_loss = StreamLoss(self, self, self.navigator, self.rtl, self.pilot)
-        self.arming = Arming(self, self, self.navigator, self.land_detector, self._disarmed,
+        self.arming = Arming(self, self, self.navigator, self.land_detector, self.stream_loss, self.missions,
                              home_m=(0.0, 0.0, ground_z_m))  # fmt: skip
         self._now = 0.0
         self._last_update: float | None = None
@@ -141,12 +141,6 @@ class ModeMachine:
         """Reset the controller's integrators before the next sample (the autopilot reads the flag)."""
         self.needs_controller_reset = True
 
-    def _disarmed(self, auto: bool) -> None:
-        """Arming disarmed: the stream-loss failsafes clear; an automatic disarm ends the mission."""
-        self.stream_loss.clear()
-        if auto:
-            self.missions.running = False
-
     def drain_events(self) -> list[tuple[str, str]]:
         out, self.events = self.events, []
         return out
@@ -166,11 +160,6 @@ class ModeMachine:
     @property
     def offboard_active(self) -> bool:
         return self.pilot.offboard_live(self._now, self.config.offboard_timeout_s)
-
-    @property
-    def cruise_speed_m_s(self) -> float:
-        """Horizontal speed of automatic moves: DO_CHANGE_SPEED's, else MPC_XY_CRUISE."""
-        return self.navigator.cruise_speed_m_s
 
     def estimated_position(self) -> np.ndarray:
         """The last estimated position (K0, m); home before the first tick."""
