@@ -128,6 +128,7 @@ class ModeMachine:
     ticked = property(lambda self: self._last_update is not None, doc="Ticked at least once.")
     last_estimate = property(lambda self: self._last_estimate, doc="The last finite estimate (None before any).")
     mission = property(lambda self: self.missions.steps, doc="The uploaded mission (MissionStep s, K0).")
+    cruise_speed_m_s = property(lambda self: self.navigator.cruise_speed_m_s, doc="Automatic moves' speed, m/s.")
     mission_index = property(lambda self: self.missions.index, doc="The current mission step (index).")
     _carrot = property(lambda self: self.nav.carrot)  # for tests and benchmarks that look at the setpoint
     _goal = property(lambda self: self.nav.goal)
