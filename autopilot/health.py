@@ -100,18 +100,20 @@ class Health:
 
     def failsafe_inputs(self, x: np.ndarray, link_now_s: float | None, controller_fallback: str | None) -> FailsafeInputs:
         """What the failsafe monitor judges this sample, on the state estimate ``x`` the controller flies."""
-        if self._clock() >= self._estimator_counts_at + ESTIMATOR_COUNTS_S:
+        now = self._clock()
+        latest = self._latest
+        if now >= self._estimator_counts_at + ESTIMATOR_COUNTS_S:
             self._estimator_counts = estimator_judged_counts(self._onboard().estimator.counters)
-            self._estimator_counts_at = self._clock()
+            self._estimator_counts_at = now
         # without a position sensor the horizontal position is not known: the ceiling only
         fence = self._modes.fence_violation(x[0:3]) if self._modes.flying else None
         return FailsafeInputs(
-            time_s=self._clock(),
-            link_time_s=self._clock() if link_now_s is None else link_now_s,
+            time_s=now,
+            link_time_s=now if link_now_s is None else link_now_s,
             gcs_last_s=self._protocol.gcs_last_link_s,
             battery_soc=self._battery.soc,
             ultrasonic_valid_s=self._latest.sonar_valid_s,
-            altitude_valid_s=max(self._latest.baro_s, self._latest.fix_s if self._options.position_sensor else -math.inf),
+            altitude_valid_s=max(latest.baro_s, latest.fix_s if self._options.position_sensor else -math.inf),
             altitude_sources=self._altitude_sources,
             altitude_std_m=self.altitude_std_m(),
             estimator_counts=self._estimator_counts,
@@ -150,14 +152,15 @@ class Health:
 
     def preflight_problems(self) -> list[str]:
         """The failed pre-arm checks, in words."""
+        now = self._clock()
         problems = []
-        if self._clock() - self._latest.imu_s > 0.1:
+        if now - self._latest.imu_s > 0.1:
             problems.append("IMU not responding")
         elif self._gyro_calibrating():
             problems.append("gyro calibrating")
         elif self._calibrating():
             problems.append("calibration in progress")  # PX4's commander refuses to arm while it calibrates
-        if self._clock() - self._latest.sonar_s > 0.5:
+        if now - self._latest.sonar_s > 0.5:
             problems.append("ultrasonic sensor not responding")
         est = self._onboard().estimator.estimate
         if not self.estimator_settled():
@@ -183,6 +186,7 @@ class Health:
 
     def sensor_health(self) -> int:
         """SYS_STATUS health bits: a clear bit is a failed sensor or an active failsafe (see the README table)."""
+        now = self._clock()
         health = self.sensors_present()
         active = self._failsafes.active
         if Failsafe.RC in active:
@@ -195,21 +199,22 @@ class Health:
             health &= ~(M.MAV_SYS_STATUS_SENSOR_LASER_POSITION | M.MAV_SYS_STATUS_SENSOR_Z_ALTITUDE_CONTROL)
         if active & (Failsafe.BATTERY_CRITICAL | Failsafe.BATTERY_EMERGENCY):
             health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY
-        if health & M.MAV_SYS_STATUS_GEOFENCE and not self._modes.inside_fence(self._onboard().estimator.estimate.x[0:3]):
+        position_m = self._onboard().estimator.estimate.x[0:3]
+        if health & M.MAV_SYS_STATUS_GEOFENCE and not self._modes.inside_fence(position_m):
             health &= ~M.MAV_SYS_STATUS_GEOFENCE  # breached (clients read a clear health bit as a breach)
         elif not self._modes.fence.enabled:
             health |= M.MAV_SYS_STATUS_GEOFENCE  # no fence: not present, and not a breach (MAVProxy reads health alone)
         latest = self._latest
-        if self._clock() - latest.imu_s > 0.1:
+        if now - latest.imu_s > 0.1:
             health &= ~(M.MAV_SYS_STATUS_SENSOR_3D_GYRO | M.MAV_SYS_STATUS_SENSOR_3D_ACCEL
                         | M.MAV_SYS_STATUS_SENSOR_3D_MAG | M.MAV_SYS_STATUS_AHRS)  # fmt: skip
         us = self._ultrasonic
         below_max = self._onboard().last_x_hat[2] < us.range_max_m  # above its range a silent ultrasonic is healthy
-        if self._clock() - latest.sonar_s > SONAR_HEALTH_S or (
-            self._modes.flying and below_max and self._clock() - latest.sonar_valid_s > SONAR_HEALTH_S
+        if now - latest.sonar_s > SONAR_HEALTH_S or (
+            self._modes.flying and below_max and now - latest.sonar_valid_s > SONAR_HEALTH_S
         ):
             health &= ~M.MAV_SYS_STATUS_SENSOR_LASER_POSITION
-        if self._options.barometer and self._clock() - latest.baro_s > SONAR_HEALTH_S:
+        if self._options.barometer and now - latest.baro_s > SONAR_HEALTH_S:
             health &= ~M.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
         if self._battery.soc < self._params.get("BAT_LOW_THR"):
             health &= ~M.MAV_SYS_STATUS_SENSOR_BATTERY

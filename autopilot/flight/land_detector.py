@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 
 from autopilot.flight.mode_types import LandedState, Mode, OffboardTarget, Sticks
+from autopilot.flight.pilot_inputs import PilotInputs
 from autopilot.flight.setpoints import manual_thrust
 
 __all__ = ["AIRBORNE_M", "LAND_VZ_M_S", "LandDetector", "commanded_thrust", "wants_climb"]
@@ -29,6 +30,7 @@ LAND_THRUST = 0.9  # ...with the collective below this fraction of hover...
 LAND_TIME_S = 0.5  # ...for this long
 LAND_STILL_S = 2.0  # in LAND, low and still this long is landed even without low thrust
 AIRBORNE_M = 0.15  # lifted off: CG this far above its resting height
+_STICK_MODES = frozenset({Mode.MANUAL, Mode.ALTCTL, Mode.POSCTL})  # the modes whose sticks can ask to climb
 CLIMB_WANTED_M = 0.1  # a setpoint this far above the resting height asks to climb
 STICK_TAKEOFF = 0.6  # throttle stick above this lifts off (ALTCTL, POSCTL, MANUAL)
 
@@ -100,6 +102,17 @@ class LandDetector:
             self.landed_at = now_s
             return "landed"
         return None
+
+    def judge(self, now_s: float, z_m: float, vz_m_s: float, thrust_cmd_n: float | None, mode: Mode,
+              pilot: PilotInputs, *, sticks_live: bool, offboard_live: bool, carrot_z_m: float | None) -> str | None:
+        """`update` from what is being flown: ``mode``, the pilot's inputs (live or not), the carrot's height."""
+        sticks = pilot.sticks if mode in _STICK_MODES and sticks_live else None  # the live inputs wants_climb reads
+        offboard = pilot.offboard if mode == Mode.OFFBOARD and offboard_live else None
+        climb = wants_climb(mode, sticks, offboard, carrot_z_m, self.ground_z_m, self.hover_thrust_n)
+        thrust = commanded_thrust(thrust_cmd_n, mode, pilot.sticks, pilot.offboard, self.hover_thrust_n)
+        own_takeoff = mode in (Mode.TAKEOFF, Mode.MISSION)
+        return self.update(now_s, z_m, vz_m_s, thrust, climb, manual=mode == Mode.MANUAL,
+                           landing_mode=mode == Mode.LAND, own_takeoff=own_takeoff)  # fmt: skip
 
     def update_disarmed(self, z_m: float, vz_m_s: float) -> None:
         """One sample disarmed (rotors off): on the ground once resting there, in the air while high or falling."""

@@ -31,7 +31,7 @@ from autopilot.control.interface import Setpoint
 from autopilot.flight.arming import Arming
 from autopilot.flight.fence import Geofence, Zone
 from autopilot.flight.follow import TargetTracker
-from autopilot.flight.land_detector import LandDetector, commanded_thrust, wants_climb
+from autopilot.flight.land_detector import LandDetector
 from autopilot.flight.mission_executor import MissionExecutor
 from autopilot.flight.mode_types import (  # noqa: F401  (the modes' vocabulary, importable from here as before)
     ACCEPTED,
@@ -58,8 +58,6 @@ from autopilot.flight.pilot_inputs import PilotInputs, finite
 from autopilot.flight.rtl import ReturnToLaunch
 from autopilot.flight.setpoints import SetpointGenerator, manual_setpoint, offboard_attitude_setpoint
 from autopilot.flight.stream_loss import StreamLoss
-
-_STICK_MODES = frozenset({Mode.MANUAL, Mode.ALTCTL, Mode.POSCTL})  # the modes whose sticks can ask to climb
 
 
 class ModeMachine:
@@ -150,17 +148,9 @@ class ModeMachine:
         out, self.missions.reached = self.missions.reached, []
         return out
 
-    @property
-    def flying(self) -> bool:
-        return self.armed and self.landed_state != LandedState.ON_GROUND
-
-    @property
-    def sticks_active(self) -> bool:
-        return self.pilot.sticks_live(self._now, self.config.rc_timeout_s)
-
-    @property
-    def offboard_active(self) -> bool:
-        return self.pilot.offboard_live(self._now, self.config.offboard_timeout_s)
+    flying = property(lambda self: self.armed and self.landed_state != LandedState.ON_GROUND, doc="Armed, in the air.")
+    sticks_active = property(lambda self: self.pilot.sticks_live(self._now, self.config.rc_timeout_s))
+    offboard_active = property(lambda self: self.pilot.offboard_live(self._now, self.config.offboard_timeout_s))
 
     def estimated_position(self) -> np.ndarray:
         """The last estimated position (K0, m); home before the first tick."""
@@ -367,15 +357,11 @@ class ModeMachine:
 
     def _detect_landing(self, now_s: float, est: Estimate, thrust_cmd_n: float | None) -> None:
         """Feed the land detector (autopilot.flight.land_detector) with what is being flown."""
-        mode, nav, p = self.mode, self.nav, self.pilot
+        nav = self.nav
         carrot_z = nav.carrot.position[2] if self.landed_state != LandedState.ON_GROUND and nav.valid else None
-        sticks = p.sticks if mode in _STICK_MODES and self.sticks_active else None  # the live inputs wants_climb reads
-        offboard = p.offboard if mode == Mode.OFFBOARD and self.offboard_active else None
-        climb = wants_climb(mode, sticks, offboard, carrot_z, self.ground_z_m, self.hover_thrust_n)
-        thrust = commanded_thrust(thrust_cmd_n, mode, p.sticks, p.offboard, self.hover_thrust_n)
-        event = self.land_detector.update(now_s, float(est.position_m[2]), float(est.velocity_m_s[2]), thrust, climb,
-                                          manual=mode == Mode.MANUAL, landing_mode=mode == Mode.LAND,
-                                          own_takeoff=mode in (Mode.TAKEOFF, Mode.MISSION))  # fmt: skip
+        event = self.land_detector.judge(now_s, float(est.position_m[2]), float(est.velocity_m_s[2]), thrust_cmd_n,
+                                         self.mode, self.pilot, sticks_live=self.sticks_active,
+                                         offboard_live=self.offboard_active, carrot_z_m=carrot_z)  # fmt: skip
         if event == "takeoff":
             self.needs_controller_reset = True
         elif event == "landed":

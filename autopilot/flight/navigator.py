@@ -139,7 +139,8 @@ class Navigator:
     def reposition(self, x_m: float | None, y_m: float | None, z_m: float | None, yaw_rad: float | None) -> Outcome:
         """Fly to a point (K0; None keeps the current coordinate), then hold there."""
         m = self.m
-        if (x_m is not None or y_m is not None) and (refusal := self.requests.position_refusal("Reposition")) is not None:
+        refusal = self.requests.position_refusal("Reposition") if x_m is not None or y_m is not None else None
+        if refusal is not None:
             return refusal
         if not m.flying:
             return Outcome(Result.DENIED, "Reposition denied: not flying")
