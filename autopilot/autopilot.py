@@ -17,7 +17,9 @@ It holds its concerns as parts: the health bits, pre-arm checks and the
 failsafes' inputs (:mod:`autopilot.health`), the telemetry snapshot
 (:mod:`autopilot.snapshot`), the parameter set and its file
 (:mod:`autopilot.param_file`) and what a change of one does
-(:mod:`autopilot.param_changes`).
+(:mod:`autopilot.param_changes`); each is handed the parts, values and
+callbacks it reads (the onboard stack through a getter: a rate change
+rebuilds it), never the Autopilot.
 
 Hostile traffic cannot stall the loop: :meth:`Autopilot.receive` stops
 decoding once the datagrams of one control period have cost

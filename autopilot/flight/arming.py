@@ -107,7 +107,7 @@ class Arming:
 
     def __init__(self, state: FlightState, requests: ModeRequests, navigator: Navigator, land_detector: LandDetector,
                  stream_loss: StreamLoss, missions: MissionExecutor, home_m) -> None:  # fmt: skip
-        self.m = state
+        self.state = state
         self.requests = requests
         self.navigator = navigator
         self.nav = navigator.nav
@@ -120,7 +120,7 @@ class Arming:
 
     def arm(self, preflight_problems: Sequence[str], force: bool = False) -> Outcome:
         """Arm, unless a check refuses (``force`` skips them); home is where the vehicle rests."""
-        m = self.m
+        m = self.state
         if self.armed:
             return ACCEPTED
         est = m.last_estimate
@@ -147,7 +147,7 @@ class Arming:
         """Disarm, on the ground (or forced, in flight: the vehicle falls)."""
         if not self.armed:
             return ACCEPTED
-        in_air = self.m.flying
+        in_air = self.state.flying
         if (refusal := disarm_refusal(in_air, force)) is not None:
             return refusal
         self._disarmed()
@@ -160,7 +160,7 @@ class Arming:
 
     def tick_on_ground(self, now_s: float) -> None:
         """Armed on the ground this sample: disarm when COM_DISARM_LAND or COM_DISARM_PRFLT has run out."""
-        why = auto_disarm_reason(now_s, self.armed_at_s, self.land_detector.landed_at, self.m.config)
+        why = auto_disarm_reason(now_s, self.armed_at_s, self.land_detector.landed_at, self.state.config)
         if why is not None:
             self._disarmed()
             self.missions.running = False

@@ -60,7 +60,7 @@ class MissionExecutor:
 
     def __init__(self, state: FlightState, requests: ModeRequests, navigator: Navigator, rtl: ReturnToLaunch,
                  land_detector: LandDetector) -> None:  # fmt: skip
-        self.m = state
+        self.state = state
         self.requests = requests
         self.navigator = navigator
         self.nav = navigator.nav
@@ -78,7 +78,7 @@ class MissionExecutor:
     # ------------------------------------------------------------ commands
     def load(self, steps: tuple[MissionStep, ...]) -> None:
         """A new mission (already validated and converted to K0); a mission being flown is left for a hold."""
-        m = self.m
+        m = self.state
         self.steps, self.index, self.running = tuple(steps), 0, False
         self.navigator.cruise_override_m_s = None
         if m.mode == Mode.MISSION:
@@ -90,14 +90,14 @@ class MissionExecutor:
     def set_current(self, index: int) -> None:
         """Make step ``index`` the current one (begun at once while flying the mission)."""
         self.index = max(0, min(int(index), len(self.steps)))
-        if self.m.mode == Mode.MISSION:
+        if self.state.mode == Mode.MISSION:
             self.begin_step()
 
     def start(self) -> Outcome:
         """Fly the mission from the current step (from the first when it was finished)."""
         if (refusal := self.refusal()) is not None:
             return refusal
-        if self.m.mode == Mode.MISSION and self.running:
+        if self.state.mode == Mode.MISSION and self.running:
             return ACCEPTED
         return self.start_at(self.index if self.index < len(self.steps) else 0)
 
@@ -119,7 +119,7 @@ class MissionExecutor:
             return Outcome(Result.DENIED, "Mission denied: no mission uploaded")
         if self.infeasible is not None:  # PX4's commander: the mode's requirement (a valid mission) fails
             return Outcome(Result.DENIED, "Switching to Mission is currently not available")
-        if not self.m.armed:
+        if not self.state.armed:
             return Outcome(Result.DENIED, "Mission denied: not armed")
         return None
 
@@ -135,7 +135,7 @@ class MissionExecutor:
 
     def begin_step(self) -> None:
         """Start the current step (skipping those done as they begin); past the last, the mission is finished."""
-        m = self.m
+        m = self.state
         self._hold_until = None
         self.rtl.reset()
         self._land_descending = False
@@ -187,14 +187,14 @@ class MissionExecutor:
                 self.navigator.change_speed(step.speed_m_s)  # out of range (e.g. -1, "no change"): ignored
             return True
         if step.kind in ("land", "rtl"):
-            return not self.m.flying
+            return not self.state.flying
         return step.kind not in ("takeoff", "waypoint", "loiter_time")
 
     def tick(self, est: Estimate) -> None:
         """One sample: judge the current step, and go on to the next when it is done."""
         if not self.running or self.index >= len(self.steps):
             return
-        m = self.m
+        m = self.state
         step = self.steps[self.index]
         pos = np.asarray(est.position_m, dtype=float)
         # a takeoff (or RTL's climb) is judged by altitude alone, as PX4 does

@@ -17,7 +17,10 @@ and the controller setpoints), :mod:`~autopilot.flight.mission_executor`,
 :mod:`~autopilot.flight.rtl`,
 :mod:`~autopilot.flight.pilot_inputs` (sticks and offboard stream),
 :mod:`~autopilot.flight.stream_loss` (their two failsafes), and
-:mod:`~autopilot.flight.failsafes` for the others.  Armed on the ground, the
+:mod:`~autopilot.flight.failsafes` for the others.  The parts read the
+machine as a :class:`~autopilot.flight.mode_host.FlightState` and ask of it
+through :class:`~autopilot.flight.mode_host.ModeRequests`, and are handed
+the sibling parts they use.  Armed on the ground, the
 rotors idle (``update`` returns None) except in MANUAL, until a takeoff
 command, a mission, the throttle stick (ALTCTL, POSCTL, above 60 %) or an
 offboard setpoint above the ground lifts off.

@@ -49,7 +49,7 @@ class Navigator:
 
     def __init__(self, state: FlightState, requests: ModeRequests, nav: SetpointGenerator, pilot: PilotInputs,
                  target: TargetTracker, land_detector: LandDetector) -> None:  # fmt: skip
-        self.m = state
+        self.state = state
         self.requests = requests
         self.nav = nav
         self.pilot = pilot
@@ -60,11 +60,11 @@ class Navigator:
 
     # ------------------------------------------------------------ the carrot, placed from the estimate
     def _yaw_now(self) -> float | None:
-        return None if self.m.last_estimate is None else self.m.estimated_yaw()
+        return None if self.state.last_estimate is None else self.state.estimated_yaw()
 
     def ref(self) -> np.ndarray:
         """Where the vehicle is meant to be: the carrot when it is being flown, else the estimate."""
-        return self.nav.ref(self.m.estimated_position())
+        return self.nav.ref(self.state.estimated_position())
 
     def reset_carrot(self, p) -> None:
         """Put the carrot (and the goal) at ``p``, heading where the vehicle heads."""
@@ -74,25 +74,25 @@ class Navigator:
         """Put the carrot on the estimate unless it is being flown."""
         nav = self.nav
         if not nav.valid or nav.carrot is None:  # (the estimate is read only then: this runs every sample)
-            nav.reset(self.m.estimated_position(), self._yaw_now())
+            nav.reset(self.state.estimated_position(), self._yaw_now())
 
     def hold_here(self) -> None:
         """Hold: stop the carrot where it is (or, not flying, put it on the ground)."""
-        self.nav.hold(self.m.flying, self.m.estimated_position(), self._yaw_now())
+        self.nav.hold(self.state.flying, self.state.estimated_position(), self._yaw_now())
 
     def arrived(self, pos: np.ndarray, radius: float | None, horizontal: bool = True) -> bool:
         """Carrot at the goal and the vehicle near it (``horizontal`` False: by altitude only, as takeoffs)."""
-        return self.nav.arrived(pos, radius, horizontal, self.m.position_sensor)
+        return self.nav.arrived(pos, radius, horizontal, self.state.position_sensor)
 
     @property
     def cruise_speed_m_s(self) -> float:
         """Horizontal speed of automatic moves: DO_CHANGE_SPEED's, else MPC_XY_CRUISE."""
-        return self.cruise_override_m_s if self.cruise_override_m_s is not None else self.m.config.cruise_speed_m_s
+        return self.cruise_override_m_s if self.cruise_override_m_s is not None else self.state.config.cruise_speed_m_s
 
     # ------------------------------------------------------------ commands
     def takeoff(self, altitude_m: float | None = None) -> Outcome:
         """Take off to ``altitude_m`` above home (None/NaN: MIS_TAKEOFF_ALT)."""
-        m = self.m
+        m = self.state
         c = m.config
         alt = c.takeoff_altitude_m if altitude_m is None or not math.isfinite(altitude_m) else altitude_m
         if not (0.3 <= alt <= (c.geofence_altitude_m or math.inf)):
@@ -112,7 +112,7 @@ class Navigator:
         return ACCEPTED
 
     def land(self) -> Outcome:
-        m = self.m
+        m = self.state
         if not m.armed:
             return Outcome(Result.DENIED, "Land denied: not armed")
         if m.mode != Mode.LAND:
@@ -122,7 +122,7 @@ class Navigator:
 
     def start_land(self) -> None:
         """Descend from where the carrot is (the mode is the caller's: LAND, RTL or MISSION)."""
-        m = self.m
+        m = self.state
         self.ensure_carrot()
         p = self.nav.carrot.position
         self.nav.set_goal([p[0], p[1], m.ground_z_m - BELOW_GROUND_M], descending=True)
@@ -130,7 +130,7 @@ class Navigator:
             self.land_detector.state = LandedState.LANDING
 
     def hold(self) -> Outcome:
-        if not self.m.flying:
+        if not self.state.flying:
             return Outcome(Result.DENIED, "Hold denied: not flying")
         self.requests.request_mode(Mode.LOITER)
         self.hold_here()
@@ -138,7 +138,7 @@ class Navigator:
 
     def reposition(self, x_m: float | None, y_m: float | None, z_m: float | None, yaw_rad: float | None) -> Outcome:
         """Fly to a point (K0; None keeps the current coordinate), then hold there."""
-        m = self.m
+        m = self.state
         refusal = self.requests.position_refusal("Reposition") if x_m is not None or y_m is not None else None
         if refusal is not None:
             return refusal
@@ -161,7 +161,7 @@ class Navigator:
 
     def start_orbit(self, spec: OrbitSpec) -> Outcome:
         """DO_ORBIT: fly to the circle, then round it (autopilot.flight.orbit)."""
-        m = self.m
+        m = self.state
         if (refusal := self.requests.position_refusal("Orbit")) is not None:
             return refusal
         if not m.flying:
@@ -188,7 +188,7 @@ class Navigator:
     # ------------------------------------------------------------ the tick
     def fly(self, est: Estimate, dt: float) -> None:
         """Move the carrot as the mode flies (and complete a take-off); RTL's and missions' steps are ticked before."""
-        m = self.m
+        m = self.state
         mode, nav, c = m.mode, self.nav, m.config
         pos = np.asarray(est.position_m, dtype=float)
         if mode in (Mode.ALTCTL, Mode.POSCTL) and m.sticks_active and dt > 0:

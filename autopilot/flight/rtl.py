@@ -35,7 +35,7 @@ class ReturnToLaunch:
     """
 
     def __init__(self, state: FlightState, requests: ModeRequests, navigator: Navigator) -> None:
-        self.m = state
+        self.state = state
         self.requests = requests
         self.navigator = navigator
         self.nav = navigator.nav
@@ -44,7 +44,7 @@ class ReturnToLaunch:
 
     def command(self) -> Outcome:
         """NAV_RETURN_TO_LAUNCH (or RTL mode): return, unless no position sensor or not flying."""
-        m = self.m
+        m = self.state
         if (refusal := self.requests.position_refusal("Return to launch")) is not None:
             return refusal
         if not m.flying:
@@ -60,7 +60,7 @@ class ReturnToLaunch:
 
     def start(self) -> None:
         """Climb from where the carrot is toward the return altitude."""
-        m = self.m
+        m = self.state
         self.navigator.ensure_carrot()
         p = self.nav.carrot.position
         c = m.config
@@ -84,7 +84,7 @@ class ReturnToLaunch:
 
     def step(self, arrived: bool) -> None:
         """One sample: on to the next phase when the current one's goal is reached (or the vehicle landed)."""
-        m = self.m
+        m = self.state
         if self.phase == "climb" and arrived:
             self.phase = "return"
             self.nav.set_goal([self.target_m[0], self.target_m[1], self.nav.goal[2]])

@@ -39,7 +39,7 @@ class StreamLoss:
 
     def __init__(self, state: FlightState, requests: ModeRequests, navigator: Navigator, rtl: ReturnToLaunch,
                  pilot: PilotInputs) -> None:  # fmt: skip
-        self.m = state
+        self.state = state
         self.requests = requests
         self.navigator = navigator
         self.rtl = rtl
@@ -59,7 +59,7 @@ class StreamLoss:
 
     def rc_timed_out(self) -> None:
         """COM_RC_LOSS_T without RC override: the sticks are released (centred: altitude held)."""
-        m = self.m
+        m = self.state
         self.pilot.set_sticks(None, m.now_s)
         if not m.armed:
             return
@@ -72,7 +72,7 @@ class StreamLoss:
 
     def offboard_timed_out(self) -> None:
         """COM_OF_LOSS_T without a setpoint in OFFBOARD: COM_OBL_RC_ACT (hold by default)."""
-        m = self.m
+        m = self.state
         action = OFFBOARD_LOSS_ACTIONS.get(m.config.offboard_loss_action, "hold")
         self.offboard_lost = True
         if action == "return" and not (m.position_sensor and m.flying):
