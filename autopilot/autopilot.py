@@ -17,7 +17,9 @@ It holds its concerns as parts: the health bits, pre-arm checks and the
 failsafes' inputs (:mod:`autopilot.health`), the telemetry snapshot
 (:mod:`autopilot.snapshot`), the parameter set and its file
 (:mod:`autopilot.param_file`) and what a change of one does
-(:mod:`autopilot.param_changes`).
+(:mod:`autopilot.param_changes`); each is handed the parts, values and
+callbacks it reads (the onboard stack through a getter: a rate change
+rebuilds it), never the Autopilot.
 
 Hostile traffic cannot stall the loop: :meth:`Autopilot.receive` stops
 decoding once the datagrams of one control period have cost
@@ -53,9 +55,9 @@ from autopilot.flight.sensor_corrections import ImuCorrections
 from autopilot.health import Health
 from autopilot.mavlink.telemetry import VehicleSnapshot
 from autopilot.mavlink.vehicle import VehicleProtocol
-from autopilot.param_changes import ParamChanges, build_onboard, feedback_ratios, mode_config
+from autopilot.param_changes import ParamChanges, build_onboard, mode_config
 from autopilot.param_file import StoredParameters
-from autopilot.snapshot import SnapshotBuilder
+from autopilot.snapshot import LoopFigures, SnapshotBuilder
 from autopilot.wire._dialect import mavlink
 from autopilot.wire.signing import MessageSigning
 from sim.euler_model import EulerModelParams
@@ -151,13 +153,10 @@ class Autopilot:
         self.hover_thrust_n = float(hover_wrench(em)[0])
         self.rebuild_onboard(self._initial_state)
         self.onboard.warm_up()  # compile both controllers now, not at the first switch in flight
-        self.feedback_ratios = feedback_ratios(self.onboard)
         self.modes = ModeMachine(mode_config(self.params, vehicle, options), options.position_sensor, self.ground_z_m,
                                  self.hover_thrust_n)  # fmt: skip
-        #: SYS_STATUS bits, pre-arm checks, position validity (:mod:`autopilot.health`)
-        self.health = Health(self)
         self.protocol = VehicleProtocol(self.modes, self.params, options.system_id,
-                                        preflight=self.health.preflight_problems, origin_geodetic=options.home,
+                                        preflight=self.preflight_problems, origin_geodetic=options.home,
                                         local_origin_m=tuple(self._initial_state[0:3]))  # fmt: skip
         if options.signing_key is not None:
             self.protocol.codec.enable_signing(MessageSigning(options.signing_key, options.signing_link_id, clock))
@@ -165,17 +164,26 @@ class Autopilot:
         self.calibration = Calibrations(self._start_gyro_calibration, self.gyro_calibrating,
                                         lambda: self.modes.armed, self.params, vehicle.environment.gravity_m_s2)  # fmt: skip
         self.imu_corrections = ImuCorrections(self.params)  # the stored calibration, on every IMU reading
+        self.latest = LatestReadings()
+        #: SYS_STATUS bits, pre-arm checks, position validity (:mod:`autopilot.health`)
+        self.health = Health(options, vehicle.sensors.ultrasonic, clock=lambda: self.time_s,
+                             link_clock=lambda: self.link_now_s, onboard=lambda: self.onboard, latest=self.latest,
+                             battery=self.battery, params=self.params, modes=self.modes, failsafes=self.failsafes,
+                             protocol=self.protocol, gyro_calibrating=self.gyro_calibrating,
+                             calibrating=lambda: self.calibration.running)  # fmt: skip
         #: who hears the vehicle's STATUSTEXTs as they are said (the simulated calibration bench: a person's eyes)
         self.text_listeners: list = []
         self.protocol.commands.register(M.MAV_CMD_PREFLIGHT_CALIBRATION, self.calibration.handle)
-        self.motion_limits = P.motion_limits(self.params)
         self.blackout_dropped = 0  # datagrams in and out the link lost (the harness counts them: count_link_loss)
         self.rx_datagrams = 0  # every datagram handed to receive()
         self.rx_flood_dropped = 0  # datagrams dropped for the receive budget
         self.failsafe_errors = 0  # the failsafe monitor raised (a bug; logged, telemetered as fs_errors)
         self._rx_spent_s = 0.0
         self._rx_count = 0
-        self._param_changes = ParamChanges(self)
+        #: what a parameter change does, and the motion limits the parameters set (:mod:`autopilot.param_changes`)
+        self._param_changes = ParamChanges(self.stored_params, vehicle, options, onboard=lambda: self.onboard,
+                                           rebuild_onboard=self.rebuild_onboard, modes=self.modes,
+                                           failsafes=self.failsafes, announce=self.protocol.announce)  # fmt: skip
         self.params.add_validator(P.validate)
         self.params.add_validator(self._param_changes.validate)
         self.params.subscribe(self._param_changes.changed)
@@ -189,10 +197,12 @@ class Autopilot:
         self.loop_compute_s = 0.0
         self._control_began = time.perf_counter()
         #: the telemetry snapshot (:mod:`autopilot.snapshot`)
-        self.telemetry = SnapshotBuilder(self, simulator_state)
+        self.telemetry = SnapshotBuilder(vehicle, options, loop=self.loop_figures, onboard=lambda: self.onboard,
+                                         latest=self.latest, battery=self.battery, modes=self.modes,
+                                         failsafes=self.failsafes, health=self.health, protocol=self.protocol,
+                                         simulator_state=simulator_state)  # fmt: skip
         self.fallbacks = 0
         self._readings = None
-        self.latest = LatestReadings()
         self.setpoint = None  # the last sample's setpoint after the limits (None: idle on the ground)
         self._cmd = np.zeros(4)
         self.radio_fields: dict = {}
@@ -227,6 +237,9 @@ class Autopilot:
         """The IMU's gyro calibration is running."""
         return self._gyro is not None and self._gyro.calibrating
 
+    motion_limits = property(lambda self: self._param_changes.motion_limits, doc="PX4's tilt and speed limits now.")
+    feedback_ratios = property(lambda self: self._param_changes.feedback_ratios, doc="The hover gain's cascade.")
+
     @property
     def link_now_s(self) -> float:
         """The link clock of the last receive or sample (simulated time when none was given)."""
@@ -257,6 +270,12 @@ class Autopilot:
     def sensor_health(self) -> int:
         """SYS_STATUS health bits (:meth:`Health.sensor_health`)."""
         return self.health.sensor_health()
+
+    def loop_figures(self) -> LoopFigures:
+        """The control loop's own figures now, for the telemetry snapshot."""
+        return LoopFigures(self.time_s, self.samples, self.dt_s, self.deadline_misses, self.schedule_slip_s,
+                           self.loop_compute_s, self.fallbacks, self._cmd, self.radio_fields, self.rx_datagrams,
+                           self.rx_flood_dropped, self.blackout_dropped, self.failsafe_errors)  # fmt: skip
 
     def input_counters(self) -> dict[str, int]:
         """Every class of input, good and refused (:meth:`SnapshotBuilder.input_counters`)."""
