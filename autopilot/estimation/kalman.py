@@ -86,6 +86,7 @@ from types import MappingProxyType
 
 import numpy as np
 
+from .compiled import NEED_SCHEDULE, OK, PackedFilter, builds_compiled, predict_step
 from .estimate import Estimator, StateEstimate, check_dt, check_wrench
 from .gate_reset import DEFAULT_GATE_RESET_S, GateResets, gate_reset_windows
 from .gating import ACCEPTED, SATURATED, ChiSquareGate, EstimatorCounters, RejectionCounter
@@ -123,7 +124,7 @@ def _options(options, kind, vertical_disturbance, gyro_bias, yaw_scheduling, non
 
 
 class _FilterState:
-    """The time-varying filter's state: ``x``, ``P`` and the last update's gain ``K``."""
+    """The filter's state: ``x``, ``P`` and (time-varying) the last update's gain ``K``; the reference path's."""
 
     __slots__ = ("x", "P", "K")
 
@@ -174,6 +175,10 @@ class KalmanEstimator:
         Every addition to the paper's LQE as a switch
         (:mod:`autopilot.estimation.options`); default: built from the
         arguments above, the others on (:data:`~autopilot.estimation.options.DEFAULT`).
+    compiled : bool
+        Predict in one compiled call on a preallocated buffer (:mod:`~autopilot.estimation.compiled`,
+        the default); False: the reference path, the oracle it is tested and benchmarked against
+        (also inside :func:`~autopilot.estimation.compiled.reference_estimators`).
 
     Attributes
     ----------
@@ -203,6 +208,8 @@ class KalmanEstimator:
         nonlinear_prediction: bool | None = None,
         barometer: bool | None = None,
         options: EstimatorOptions | None = None,
+        *,
+        compiled: bool = True,
     ):
         options = _options(options, kind, vertical_disturbance, gyro_bias, yaw_scheduling, nonlinear_prediction)
         self.options = options
@@ -238,7 +245,6 @@ class KalmanEstimator:
         self._ground_z_m = vehicle.airframe.landing_gear_height_m
         self.steady = steady_gains(model, self.rates_hz) if kind == "steady" else None
         self._counter = RejectionCounter(GROUPS)
-        self._tv = kind == "time_varying"
         self._nu = {g: np.empty(h.shape[0]) for g, h in self._h.items()}  # innovation and gain buffers
         self._k = {g: np.zeros((self.layout.n, h.shape[0])) for g, h in self._h.items()}
         # the gate's NIS threshold per group (inf: no gate, every valid reading is fused)
@@ -252,7 +258,13 @@ class KalmanEstimator:
         self._bias_index = -1 if self.layout.gyro_bias_slice is None else self.layout.gyro_bias_slice.start
         self._dz_index = -1 if self.layout.dz is None else self.layout.dz
         self._resets = GateResets(self.gate_reset_s, model, self._dz_index, options.reset_reopen)
-        if kind == "time_varying":
+        if not isinstance(compiled, bool):
+            raise TypeError(f"compiled: must be a bool, got {compiled!r}")
+        self.compiled = compiled and builds_compiled()
+        if self.compiled:
+            self._kf = PackedFilter(self.layout.n, model.hover_wrench, self._ground_z_m, vehicle.airframe.mass_kg,
+                                    vehicle.environment.gravity_m_s2, options)  # fmt: skip
+        else:
             self._kf = _FilterState(self.layout.n)
         self.reset(initial_state)
 
@@ -272,11 +284,8 @@ class KalmanEstimator:
             x[: x0.size] = x0
         x[YAW] = float(wrap_angle(x[YAW]))
         p = np.diag(self.model.initial_std() ** 2) if self._fixed_p is None else self._fixed_p.copy()
-        if self.kind == "time_varying":
-            self._kf.x = x
-            self._kf.P = p
-        else:
-            self._x, self._p = x, p
+        self._kf.x = x  # (the packed state copies into its buffer)
+        self._kf.P = p
         self._time_s = 0.0
         self._counter.reset()
         self._nis = {g: math.nan for g in GROUPS}
@@ -289,17 +298,19 @@ class KalmanEstimator:
     @property
     def x(self) -> np.ndarray:
         """The full state vector (n,): the live array, updated in place by predict and update (copy it to keep it)."""
-        return self._kf.x if self.kind == "time_varying" else self._x
+        return self._kf.x
 
     @property
     def covariance(self) -> np.ndarray:
         """The full covariance (n, n): the live array, updated in place by predict and update (copy it to keep it)."""
-        return self._kf.P if self.kind == "time_varying" else self._p
+        return self._kf.P
 
     # ------------------------------------------------------------ predict
     def _schedule(self, dt_s: float) -> None:
         """Rotate the model (and the steady gains) to the estimated heading when it moved."""
         self._prediction.schedule(float(self.x[YAW]) if self.yaw_scheduling else 0.0, dt_s, self.covariance)
+        if self.compiled:
+            self._kf.load_model(self._prediction)
 
     def predict(self, wrench_applied: np.ndarray, dt_s: float) -> None:
         """Advance by ``dt_s`` driven by the applied wrench.
@@ -319,9 +330,18 @@ class KalmanEstimator:
         pr = self._prediction
         if dt_s != pr.dt_s:  # (the scheduled step was checked when it was scheduled)
             dt_s = check_dt(dt_s)
+        if self.compiled:  # one kernel call (autopilot.estimation.compiled), Python only for a new schedule
+            status = predict_step(self._kf.buf, w, dt_s)
+            if status == NEED_SCHEDULE:
+                self._schedule(dt_s)
+                status = predict_step(self._kf.buf, w, dt_s)
+            if status != OK:
+                check_wrench(w)  # raises: not finite (nothing was changed)
+            self._time_s += dt_s
+            self._estimate = None
+            return
         self._schedule(dt_s)
-        tv = self._tv
-        x, p = (self._kf.x, self._kf.P) if tv else (self._x, self._p)
+        x, p = self._kf.x, self._kf.P
         correction = pr.thrust_projection_error(x, w[0]) if self.nonlinear_prediction else None
         xy = (float(x[0]), float(x[1])) if resting(x[2], self._ground_z_m) else None
         if not predict_kernel(x, p, pr.phi, pr.gamma, pr.qd, w, self.model.hover_wrench, YAW, self._propagate):
@@ -362,12 +382,9 @@ class KalmanEstimator:
         if nu_rate is None:
             return "gate"
         x, p = self._resets.reset(group, self.x, self.covariance if self._propagate else None, nu, r, nu_rate)
-        if p is None:  # a fixed covariance stays what it is
-            self._x = x
-        elif self.kind == "time_varying":
-            self._kf.x, self._kf.P = x, p
-        else:
-            self._x, self._p = x, p
+        self._kf.x = x
+        if p is not None:  # (a fixed covariance stays what it is)
+            self._kf.P = p
         return "reset"
 
     def update(self, readings) -> None:
@@ -397,8 +414,8 @@ class KalmanEstimator:
     def _update_simultaneous(self, present) -> None:
         pr = self._prediction
         dx = None
-        for group, reading in present:  # (a gate reset of one group changes self._x, self._p)
-            result = self._innovation(group, reading, self._x, self._p, False)
+        for group, reading in present:  # (a gate reset of one group changes the state's x and P)
+            result = self._innovation(group, reading, self._kf.x, self._kf.P, False)
             if isinstance(result, str):
                 self._counter.count(group, result)
                 continue
@@ -411,11 +428,11 @@ class KalmanEstimator:
                 dx, kh, noise = dx + step, kh + kh_g, noise + krk
         if dx is None:
             return
-        x = self._x
+        x = self._kf.x
         x += dx
         x[YAW] = wrap_scalar(x[YAW])
         if self._propagate:  # Joseph form with the fixed gain: P = (I - K H) P (I - K H)^T + K R K^T
-            joseph_fixed_kernel(self._p, kh, noise)
+            joseph_fixed_kernel(self._kf.P, kh, noise)
 
     def _fused_as(self, group: str) -> str:
         """The counter a fused reading goes under: ``"saturated"`` for a clipped IMU reading, else ``"ok"``."""

@@ -16,9 +16,9 @@ import numpy as np
 
 from .kernels import wrap_scalar
 
-__all__ = ["Prediction", "steady_covariance"]
+__all__ = ["RESCHEDULE_YAW_RAD", "Prediction", "steady_covariance"]
 
-_RESCHEDULE_YAW_RAD = math.radians(0.5)  # re-rotate the model when the heading moved this much
+RESCHEDULE_YAW_RAD = math.radians(0.5)  # re-rotate the model when the heading moved this much
 _MAX_CACHED_STEPS = 64  # a free-running caller with jittery dt: keep the discretisation cache small
 
 
@@ -106,7 +106,7 @@ class Prediction:
 
         With a fixed covariance ``p`` (the estimator's) is rewritten in place to it at that heading.
         """
-        if dt_s == self.dt_s and abs(wrap_scalar(yaw - self.yaw)) < _RESCHEDULE_YAW_RAD:
+        if dt_s == self.dt_s and abs(wrap_scalar(yaw - self.yaw)) < RESCHEDULE_YAW_RAD:
             return
         phi, gamma, qd = self.discretization(dt_s)
         if yaw == 0.0:

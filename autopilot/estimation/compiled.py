@@ -1,0 +1,217 @@
+"""The estimator's compiled prediction: one numba call a sample on one preallocated buffer.
+
+:meth:`KalmanEstimator.predict <autopilot.estimation.kalman.KalmanEstimator.predict>`'s
+reference path (``compiled=False``) calls :func:`~autopilot.estimation.kernels.predict_kernel`
+from Python between the schedule check, the thrust projection and the ground
+clamp, passing seven arrays; at 16 states the calls and the argument unboxing
+cost more than the arithmetic.  Here the state, the covariance, the scheduled
+model and the constants live in one float buffer (:class:`PackedFilter`, whose
+``x`` and ``P`` are views into it, so the class's live arrays stay what they
+were), and :func:`predict_step` does the whole prediction in one call with the
+same kernels and the same operations in the same order: the two paths give the
+same bits (``tests/autopilot/test_estimation_compiled.py``).
+
+The kernel only asks Python for what needs Python: a new schedule (the heading
+moved by 0.5 deg, or the step changed: :class:`~autopilot.estimation.prediction.Prediction`
+rotates the model, then :meth:`PackedFilter.load_model` copies it in) and a
+wrench that is not finite (the reference path's check raises).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import numba
+import numpy as np
+
+from .ground import GROUND_SLIDE_STD_M_S, GROUND_STD_M, GROUND_TOLERANCE_M
+from .kernels import predict_kernel, wrap_nb
+from .model import YAW
+from .prediction import RESCHEDULE_YAW_RAD
+
+__all__ = ["NEED_SCHEDULE", "NOT_FINITE", "OK", "PackedFilter", "builds_compiled", "predict_step",
+           "reference_estimators"]
+
+_jit = numba.njit(cache=True, nogil=True)
+
+_BUILD_COMPILED = [True]  # what an estimator built now gets for compiled=True (see reference_estimators)
+
+
+@contextmanager
+def reference_estimators() -> Iterator[None]:
+    """Estimators built inside the block run the reference path, as with ``compiled=False``.
+
+    For comparing whole flights whose estimators are built by the flight's own
+    code (``benchmarks/closed_loop.py``, the tests).
+    """
+    _BUILD_COMPILED.append(False)
+    try:
+        yield
+    finally:
+        _BUILD_COMPILED.pop()
+
+
+def builds_compiled() -> bool:
+    """False inside :func:`reference_estimators`."""
+    return _BUILD_COMPILED[-1]
+
+
+# status of predict_step
+OK = 0
+NEED_SCHEDULE = 1  # schedule the model (Python), load it, call again: nothing was changed
+NOT_FINITE = 2  # the wrench is not finite: nothing was changed
+
+# the configuration at the head of the buffer
+(_SCHED_YAW, _SCHED_DT, _YAW_SCHED, _PROPAGATE, _PROJECT, _CLAMP, _GROUND_Z, _GROUND_TOL, _MASS, _G, _GROUND_VAR,
+ _SLIDE_VAR, _RESCHED, _N) = range(14)  # fmt: skip
+_HOVER = 14  # the hover wrench (4)
+_HEAD = 18
+
+
+def _offsets(n: int) -> tuple[int, int, int, int, int, int]:
+    """Where x, P, Phi, Gamma and Q begin in the buffer, and its size."""
+    x = _HEAD
+    p = x + n
+    phi = p + n * n
+    gamma = phi + n * n
+    qd = gamma + 4 * n
+    return x, p, phi, gamma, qd, qd + n * n
+
+
+_offsets_nb = _jit(_offsets)
+
+
+class PackedFilter:
+    """The estimator's ``x``, ``P``, scheduled model and constants in one buffer (``buf``).
+
+    ``x`` and ``P`` are views into the buffer; assigning to them copies in (so
+    a gate reset or a test that sets ``P`` keeps the views live).
+    """
+
+    __slots__ = ("buf", "n", "_x", "_p", "_phi", "_gamma", "_qd", "K")
+
+    def __init__(self, n: int, hover_wrench, ground_z_m: float, mass_kg: float, gravity_m_s2: float, options):
+        ox, op, ophi, ogamma, oqd, size = _offsets(n)
+        self.buf = buf = np.zeros(size)
+        self.n = n
+        self._x = buf[ox:op]
+        self._p = buf[op:ophi].reshape(n, n)
+        self._phi = buf[ophi:ogamma].reshape(n, n)
+        self._gamma = buf[ogamma:oqd].reshape(n, 4)
+        self._qd = buf[oqd:].reshape(n, n)
+        self.K = np.zeros((n, 1))
+        buf[_SCHED_YAW] = buf[_SCHED_DT] = np.nan
+        buf[_YAW_SCHED] = float(options.yaw_scheduling)
+        buf[_PROPAGATE] = float(options.covariance)
+        buf[_PROJECT] = float(options.thrust_projection)
+        buf[_CLAMP] = float(options.ground_clamp)
+        buf[_GROUND_Z], buf[_GROUND_TOL] = ground_z_m, GROUND_TOLERANCE_M
+        buf[_MASS], buf[_G] = mass_kg, gravity_m_s2
+        buf[_GROUND_VAR], buf[_SLIDE_VAR] = GROUND_STD_M**2, GROUND_SLIDE_STD_M_S**2
+        buf[_RESCHED] = RESCHEDULE_YAW_RAD
+        buf[_N] = n
+        buf[_HOVER:_HEAD] = hover_wrench
+
+    @property
+    def x(self) -> np.ndarray:
+        return self._x
+
+    @x.setter
+    def x(self, value) -> None:
+        self._x[:] = value
+
+    @property
+    def P(self) -> np.ndarray:  # noqa: N802 (filterpy's name, as the reference state has it)
+        return self._p
+
+    @P.setter
+    def P(self, value) -> None:  # noqa: N802
+        self._p[:, :] = value
+
+    def load_model(self, prediction) -> None:
+        """Copy the scheduled ``Phi``, ``Gamma``, ``Q``, heading and step of ``prediction`` in."""
+        self._phi[:, :] = prediction.phi
+        self._gamma[:, :] = prediction.gamma
+        self._qd[:, :] = prediction.qd
+        self.buf[_SCHED_YAW] = prediction.yaw
+        self.buf[_SCHED_DT] = prediction.dt_s
+
+
+@_jit
+def _hold_on_ground(x, p, rested, x0, y0, cfg):
+    """:func:`~autopilot.estimation.ground.hold_on_ground`, the same assignments in the same order."""
+    x[2] = cfg[_GROUND_Z]
+    if x[5] < 0.0:
+        x[5] = 0.0
+    x[3] = 0.0
+    x[4] = 0.0
+    if rested:
+        x[0] = x0
+        x[1] = y0
+    if cfg[_PROPAGATE] == 0.0:
+        return
+    n = x.size
+    for i in range(2, 5):
+        var = cfg[_GROUND_VAR] if i == 2 else cfg[_SLIDE_VAR]
+        for j in range(n):
+            p[i, j] = 0.0
+            p[j, i] = 0.0
+        p[i, i] = var
+    if rested:
+        for i in range(2):
+            var = p[i, i]
+            for j in range(n):
+                p[i, j] = 0.0
+                p[j, i] = 0.0
+            p[i, i] = var
+
+
+@_jit
+def predict_step(buf, w, dt):
+    """One prediction on the packed buffer (:class:`PackedFilter`): a status, OK when done.
+
+    The reference path's order: the schedule check, the wrench's, the thrust
+    projection's correction (on the prior attitude), :func:`predict_kernel`,
+    the correction, the ground clamp.
+    """
+    n = int(buf[_N])
+    ox, op, ophi, ogamma, oqd, _ = _offsets_nb(n)
+    cfg = buf[:_HEAD]
+    x = buf[ox:op]
+    p = buf[op:ophi].reshape((n, n))
+    yaw = x[YAW] if cfg[_YAW_SCHED] != 0.0 else 0.0
+    if dt != cfg[_SCHED_DT] or not abs(wrap_nb(yaw - cfg[_SCHED_YAW])) < cfg[_RESCHED]:
+        return NEED_SCHEDULE
+    for j in range(4):
+        if not np.isfinite(w[j]):
+            return NOT_FINITE
+    project = cfg[_PROJECT] != 0.0
+    c0 = c1 = c2 = 0.0
+    if project:  # Prediction.thrust_projection_error, the same expressions
+        phi_a, theta, psi = x[6], x[7], x[8]
+        cphi, sphi = np.cos(phi_a), np.sin(phi_a)
+        cth, sth = np.cos(theta), np.sin(theta)
+        cpsi, spsi = np.cos(psi), np.sin(psi)
+        a = w[0] / cfg[_MASS]
+        g = cfg[_G]
+        c0 = (cphi * sth * cpsi + sphi * spsi) * a - g * (theta * cpsi + phi_a * spsi)
+        c1 = (cphi * sth * spsi - sphi * cpsi) * a - g * (theta * spsi - phi_a * cpsi)
+        c2 = (cphi * cth * a - g) - (a - g)
+    rested = x[2] <= cfg[_GROUND_Z] + cfg[_GROUND_TOL]
+    x0, y0 = x[0], x[1]
+    phi = buf[ophi:ogamma].reshape((n, n))
+    gamma = buf[ogamma:oqd].reshape((n, 4))
+    qd = buf[oqd:].reshape((n, n))
+    predict_kernel(x, p, phi, gamma, qd, w, cfg[_HOVER:_HEAD], YAW, cfg[_PROPAGATE] != 0.0)
+    if project:
+        h = 0.5 * dt * dt
+        x[0] += h * c0
+        x[1] += h * c1
+        x[2] += h * c2
+        x[3] += dt * c0
+        x[4] += dt * c1
+        x[5] += dt * c2
+    if cfg[_CLAMP] != 0.0 and x[2] <= cfg[_GROUND_Z] + cfg[_GROUND_TOL]:
+        _hold_on_ground(x, p, rested, x0, y0, cfg)
+    return OK
