@@ -11,7 +11,13 @@ were), and :func:`predict_step` does the whole prediction in one call with the
 same kernels and the same operations in the same order: the two paths give the
 same bits (``tests/autopilot/test_estimation_compiled.py``).
 
-The kernel only asks Python for what needs Python: a new schedule (the heading
+An IMU reading (the group fused at 100 Hz) is likewise one call, :func:`imu_step`:
+the measurement (:func:`~autopilot.estimation.kernels.imu_measurement`, the
+clipped axis's widened variance) and :func:`~autopilot.estimation.kernels.group_update`
+on the packed state; the bookkeeping around it (counters, gate resets) stays
+the estimator's, shared with the reference path.
+
+The prediction only asks Python for what needs Python: a new schedule (the heading
 moved by 0.5 deg, or the step changed: :class:`~autopilot.estimation.prediction.Prediction`
 rotates the model, then :meth:`PackedFilter.load_model` copies it in) and a
 wrench that is not finite (the reference path's check raises).
@@ -26,12 +32,12 @@ import numba
 import numpy as np
 
 from .ground import GROUND_SLIDE_STD_M_S, GROUND_STD_M, GROUND_TOLERANCE_M
-from .kernels import predict_kernel, wrap_nb
+from .kernels import group_update, imu_measurement, predict_kernel, wrap_nb
 from .model import YAW
 from .prediction import RESCHEDULE_YAW_RAD
 
-__all__ = ["NEED_SCHEDULE", "NOT_FINITE", "OK", "PackedFilter", "builds_compiled", "predict_step",
-           "reference_estimators"]
+__all__ = ["NEED_SCHEDULE", "NOT_FINITE", "OK", "PackedFilter", "PackedImu", "builds_compiled", "imu_step",
+           "predict_step", "reference_estimators"]
 
 _jit = numba.njit(cache=True, nogil=True)
 
@@ -215,3 +221,63 @@ def predict_step(buf, w, dt):
     if cfg[_CLAMP] != 0.0 and x[2] <= cfg[_GROUND_Z] + cfg[_GROUND_TOL]:
         _hold_on_ground(x, p, rested, x0, y0, cfg)
     return OK
+
+
+# the IMU group's buffer: [gyro limit, its square, gyro_clip, gate threshold], then H (6 n), R (36), R widened (36),
+# the innovation (6) and the gain (n 6)
+_LIMIT, _LIMIT2, _CLIP, _GATE = range(4)
+_IMU_HEAD = 4
+
+
+class PackedImu:
+    """The IMU group's ``H``, ``R``, innovation and gain and its constants in one buffer (``buf``, views on it)."""
+
+    __slots__ = ("buf", "h", "r", "r_wide", "nu", "k")
+
+    def __init__(self, h: np.ndarray, r: np.ndarray, gyro_limit: float, gyro_clip: bool, gate_threshold: float):
+        n = h.shape[1]
+        o = _IMU_HEAD
+        self.buf = buf = np.zeros(o + 6 * n + 36 + 36 + 6 + 6 * n)
+        self.h = buf[o : o + 6 * n].reshape(6, n)
+        self.r = buf[o + 6 * n : o + 6 * n + 36].reshape(6, 6)
+        self.r_wide = buf[o + 6 * n + 36 : o + 6 * n + 72].reshape(6, 6)
+        self.nu = buf[o + 6 * n + 72 : o + 6 * n + 78]
+        self.k = buf[o + 6 * n + 78 :].reshape(n, 6)
+        self.h[:, :] = h
+        self.r[:, :] = r
+        buf[_LIMIT], buf[_LIMIT2] = gyro_limit, gyro_limit**2
+        buf[_CLIP], buf[_GATE] = float(gyro_clip), gate_threshold
+
+
+@_jit
+def imu_step(fbuf, gbuf, euler, gyro, fuse):
+    """An IMU reading on the packed state: ``(code, nis)``.
+
+    ``code`` is 1 when the reading is not finite (nothing changed), else
+    :func:`imu_measurement`'s 0 or 2 (a gyro axis at its range), and the
+    innovation, the NIS and, when ``fuse`` and it passes the gate, the update
+    are :func:`group_update`'s (``R`` widened on the clipped axes when
+    ``gyro_clip``, in the buffer's ``r_wide``).
+    """
+    n = int(fbuf[_N])
+    ox, op, ophi, _, _, _ = _offsets_nb(n)
+    x = fbuf[ox:op]
+    p = fbuf[op:ophi].reshape((n, n))
+    o = _IMU_HEAD
+    h = gbuf[o : o + 6 * n].reshape((6, n))
+    r = gbuf[o + 6 * n : o + 6 * n + 36].reshape((6, 6))
+    nu = gbuf[o + 6 * n + 72 : o + 6 * n + 78]
+    k = gbuf[o + 6 * n + 78 :].reshape((n, 6))
+    limit = gbuf[_LIMIT]
+    code, z = imu_measurement(euler, gyro, limit)
+    if code == 1:
+        return 1, np.nan
+    if code == 2 and gbuf[_CLIP] != 0.0:
+        wide = gbuf[o + 6 * n + 36 : o + 6 * n + 72].reshape((6, 6))
+        wide[:, :] = r
+        for i in range(3):
+            if abs(z[3 + i]) >= limit:
+                wide[3 + i, 3 + i] = gbuf[_LIMIT2]
+        r = wide
+    nis = group_update(z, x, p, h, r, 2, gbuf[_GATE], fuse, nu, k)
+    return code, nis

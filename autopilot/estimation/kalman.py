@@ -86,7 +86,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from .compiled import NEED_SCHEDULE, OK, PackedFilter, builds_compiled, predict_step
+from .compiled import NEED_SCHEDULE, OK, PackedFilter, PackedImu, builds_compiled, imu_step, predict_step
 from .estimate import Estimator, StateEstimate, check_dt, check_wrench
 from .gate_reset import DEFAULT_GATE_RESET_S, GateResets, gate_reset_windows
 from .gating import ACCEPTED, SATURATED, ChiSquareGate, EstimatorCounters, RejectionCounter
@@ -264,6 +264,9 @@ class KalmanEstimator:
         if self.compiled:
             self._kf = PackedFilter(self.layout.n, model.hover_wrench, self._ground_z_m, vehicle.airframe.mass_kg,
                                     vehicle.environment.gravity_m_s2, options)  # fmt: skip
+            self._imu = PackedImu(self._h["imu"], self._r["imu"], self._measurements.gyro_limit, options.gyro_clip,
+                                  self._gate_threshold["imu"])  # fmt: skip
+            self._nu["imu"], self._k["imu"] = self._imu.nu, self._imu.k  # the kernel writes them there
         else:
             self._kf = _FilterState(self.layout.n)
         self.reset(initial_state)
@@ -364,13 +367,19 @@ class KalmanEstimator:
         ``"reset"``: the gate had rejected the group for ``gate_reset_s``, and
         the measured states were reset to this reading (:meth:`GateResets.reset`).
         """
-        measured = self._measure[group](reading, x, p)
-        if isinstance(measured, str):
-            return measured
-        z, r = measured
+        fast = self._imu_compiled(reading, fuse) if group == "imu" and self.compiled else None
         nu, k = self._nu[group], self._k[group]
-        nis = group_update(z, x, p, self._h[group], r, 2 if group == "imu" else -1, self._gate_threshold[group],
-                           fuse, nu, k)  # fmt: skip
+        if fast is not None:  # one kernel call: measurement, innovation, gate statistic, update
+            if isinstance(fast, str):
+                return fast
+            r, nis = fast
+        else:
+            measured = self._measure[group](reading, x, p)
+            if isinstance(measured, str):
+                return measured
+            z, r = measured
+            nis = group_update(z, x, p, self._h[group], r, 2 if group == "imu" else -1, self._gate_threshold[group],
+                               fuse, nu, k)  # fmt: skip
         self._nis[group] = nis
         self._nis_view = None
         if nis <= self._gate_threshold[group]:  # the kernel fused it on the same test
@@ -386,6 +395,23 @@ class KalmanEstimator:
         if p is not None:  # (a fixed covariance stays what it is)
             self._kf.P = p
         return "reset"
+
+    def _imu_compiled(self, reading, fuse: bool):
+        """:func:`~autopilot.estimation.compiled.imu_step` of an IMU reading: ``(R, nis)`` or a reason, or None
+        for a reading whose fields are not float (3,) arrays (the reference path validates those)."""
+        euler, gyro = reading.euler_rad, reading.gyro_rad_s
+        if euler is None or gyro is None:
+            self._measurements.clipped = False
+            return "missing"
+        if not (type(euler) is np.ndarray and type(gyro) is np.ndarray and euler.shape == (3,)
+                and gyro.shape == (3,) and euler.dtype == np.float64 and gyro.dtype == np.float64):  # fmt: skip
+            return None
+        imu = self._imu
+        code, nis = imu_step(self._kf.buf, imu.buf, euler, gyro, fuse)
+        self._measurements.clipped = code == 2
+        if code == 1:
+            return "non_finite"
+        return (imu.r_wide if code == 2 and self.options.gyro_clip else imu.r), nis
 
     def update(self, readings) -> None:
         """Fuse what arrived: a :class:`sim.sensors.SensorReadings` (None fields skipped), or None.
