@@ -84,6 +84,24 @@ def compile_notice(say: Callable[[str], None] | None) -> Iterator[CompileWatch]:
         say(DONE_TEXT.format(time.monotonic() - t0))
 
 
+def _fuse_every_group(vehicle) -> None:
+    """A Kalman estimator of each kind fuses one reading of every group (the kernels each group calls)."""
+    import numpy as np
+
+    from autopilot.estimation.kalman import KalmanEstimator
+    from sim.readings import BarometerReading, ImuReading, PositionReading, SensorReadings, UltrasonicReading
+
+    z3 = np.zeros(3)
+    readings = SensorReadings(ImuReading(0.0, z3, z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), z3),
+                              UltrasonicReading(0.0, 1.0, "ok"), PositionReading(0.0, z3, z3),
+                              BarometerReading(0.0, 1.0))  # fmt: skip
+    for kind in ("time_varying", "steady"):
+        est = KalmanEstimator(vehicle, kind=kind, position_sensor=True, barometer=kind == "time_varying",
+                              initial_state=np.r_[0.0, 0.0, 1.0, np.zeros(9)])  # fmt: skip
+        est.predict(est.model.hover_wrench, 0.002)
+        est.update(readings)
+
+
 def warm_up(vehicle=None, say: Callable[[str], None] | None = None) -> float:
     """Compile (or load from the cache) every kernel a flight can reach; the wall seconds it took.
 
@@ -110,6 +128,9 @@ def warm_up(vehicle=None, say: Callable[[str], None] | None = None) -> float:
                     fly(FlightCase(controller=controller, estimator=estimator, duration_s=0.02, roll0_deg=5.0,
                                    position_sensor=position_sensor), v)  # fmt: skip
         fly(FlightCase(controller="lqr", estimator="truth", duration_s=0.02, kalman_kind="steady"), v)
+        # the groups fused from Python (the IMU is one compiled call, imu_step): a sonar reading, which
+        # the short flights above do not reach at 20 Hz
+        _fuse_every_group(v)
         # the controllers' reference path, which a compiled sample hands the unusual samples to (a non-finite
         # estimate, gimbal lock, a CARE fallback): its kernels are called from Python there
         with reference_samples():
