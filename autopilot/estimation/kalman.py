@@ -27,7 +27,9 @@ Two filters share the model, the validation and the interface:
     (``K = P H^T S^-1``, Joseph form), its equations compiled.
 
 This module holds the filter's steps and state; each concern beside it has
-its module: the compiled products (:mod:`~autopilot.estimation.kernels`),
+its module: the compiled products (:mod:`~autopilot.estimation.kernels`), the
+compiled prediction and IMU update on a packed buffer (:mod:`~autopilot.estimation.compiled`,
+``compiled=False`` the reference path),
 the heading-scheduled model (:mod:`~autopilot.estimation.prediction`), each
 sensor's measurement (:mod:`~autopilot.estimation.measurements`), the gate
 resets (:mod:`~autopilot.estimation.gate_reset`), the ground-rest clamp
