@@ -92,20 +92,16 @@ class PackedFilter:
     """The estimator's ``x``, ``P``, scheduled model and constants in one buffer (``buf``).
 
     ``x`` and ``P`` are views into the buffer; assigning to them copies in (so
-    a gate reset or a test that sets ``P`` keeps the views live).
+    a gate reset or a test that sets ``P`` keeps the views live).  A copy or
+    a pickle rebinds the views to its own buffer.
     """
 
     __slots__ = ("buf", "n", "_x", "_p", "_phi", "_gamma", "_qd", "K")
 
     def __init__(self, n: int, hover_wrench, ground_z_m: float, mass_kg: float, gravity_m_s2: float, options):
-        ox, op, ophi, ogamma, oqd, size = _offsets(n)
-        self.buf = buf = np.zeros(size)
+        self.buf = buf = np.zeros(_offsets(n)[-1])
         self.n = n
-        self._x = buf[ox:op]
-        self._p = buf[op:ophi].reshape(n, n)
-        self._phi = buf[ophi:ogamma].reshape(n, n)
-        self._gamma = buf[ogamma:oqd].reshape(n, 4)
-        self._qd = buf[oqd:].reshape(n, n)
+        self._bind()
         self.K = np.zeros((n, 1))
         buf[_SCHED_YAW] = buf[_SCHED_DT] = np.nan
         buf[_YAW_SCHED] = float(options.yaw_scheduling)
@@ -118,6 +114,22 @@ class PackedFilter:
         buf[_RESCHED] = RESCHEDULE_YAW_RAD
         buf[_N] = n
         buf[_HOVER:_HEAD] = hover_wrench
+
+    def _bind(self) -> None:
+        n, buf = self.n, self.buf
+        ox, op, ophi, ogamma, oqd, _ = _offsets(n)
+        self._x = buf[ox:op]
+        self._p = buf[op:ophi].reshape(n, n)
+        self._phi = buf[ophi:ogamma].reshape(n, n)
+        self._gamma = buf[ogamma:oqd].reshape(n, 4)
+        self._qd = buf[oqd:].reshape(n, n)
+
+    def __getstate__(self):
+        return self.buf, self.n, self.K
+
+    def __setstate__(self, state) -> None:
+        self.buf, self.n, self.K = state
+        self._bind()
 
     @property
     def x(self) -> np.ndarray:
@@ -230,23 +242,36 @@ _IMU_HEAD = 4
 
 
 class PackedImu:
-    """The IMU group's ``H``, ``R``, innovation and gain and its constants in one buffer (``buf``, views on it)."""
+    """The IMU group's ``H``, ``R``, innovation and gain and its constants in one buffer (``buf``, views on it).
 
-    __slots__ = ("buf", "h", "r", "r_wide", "nu", "k")
+    A copy or a pickle rebinds the views to its own buffer (:meth:`__setstate__`).
+    """
+
+    __slots__ = ("buf", "n", "h", "r", "r_wide", "nu", "k")
 
     def __init__(self, h: np.ndarray, r: np.ndarray, gyro_limit: float, gyro_clip: bool, gate_threshold: float):
-        n = h.shape[1]
-        o = _IMU_HEAD
-        self.buf = buf = np.zeros(o + 6 * n + 36 + 36 + 6 + 6 * n)
+        self.n = n = h.shape[1]
+        self.buf = buf = np.zeros(_IMU_HEAD + 6 * n + 36 + 36 + 6 + 6 * n)
+        self._bind()
+        self.h[:, :] = h
+        self.r[:, :] = r
+        buf[_LIMIT], buf[_LIMIT2] = gyro_limit, gyro_limit**2
+        buf[_CLIP], buf[_GATE] = float(gyro_clip), gate_threshold
+
+    def _bind(self) -> None:
+        n, buf, o = self.n, self.buf, _IMU_HEAD
         self.h = buf[o : o + 6 * n].reshape(6, n)
         self.r = buf[o + 6 * n : o + 6 * n + 36].reshape(6, 6)
         self.r_wide = buf[o + 6 * n + 36 : o + 6 * n + 72].reshape(6, 6)
         self.nu = buf[o + 6 * n + 72 : o + 6 * n + 78]
         self.k = buf[o + 6 * n + 78 :].reshape(n, 6)
-        self.h[:, :] = h
-        self.r[:, :] = r
-        buf[_LIMIT], buf[_LIMIT2] = gyro_limit, gyro_limit**2
-        buf[_CLIP], buf[_GATE] = float(gyro_clip), gate_threshold
+
+    def __getstate__(self):
+        return self.buf, self.n
+
+    def __setstate__(self, state) -> None:
+        self.buf, self.n = state
+        self._bind()
 
 
 @_jit

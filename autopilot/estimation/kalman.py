@@ -268,7 +268,6 @@ class KalmanEstimator:
                                     vehicle.environment.gravity_m_s2, options)  # fmt: skip
             self._imu = PackedImu(self._h["imu"], self._r["imu"], self._measurements.gyro_limit, options.gyro_clip,
                                   self._gate_threshold["imu"])  # fmt: skip
-            self._nu["imu"], self._k["imu"] = self._imu.nu, self._imu.k  # the kernel writes them there
         else:
             self._kf = _FilterState(self.layout.n)
         self.reset(initial_state)
@@ -370,12 +369,13 @@ class KalmanEstimator:
         the measured states were reset to this reading (:meth:`GateResets.reset`).
         """
         fast = self._imu_compiled(reading, fuse) if group == "imu" and self.compiled else None
-        nu, k = self._nu[group], self._k[group]
         if fast is not None:  # one kernel call: measurement, innovation, gate statistic, update
             if isinstance(fast, str):
                 return fast
             r, nis = fast
+            nu, k = self._imu.nu, self._imu.k  # where the kernel wrote them
         else:
+            nu, k = self._nu[group], self._k[group]
             measured = self._measure[group](reading, x, p)
             if isinstance(measured, str):
                 return measured

@@ -153,3 +153,29 @@ def test_reference_estimators_builds_the_reference_path():
         assert not KalmanEstimator(VEHICLE).compiled
     assert KalmanEstimator(VEHICLE).compiled
     assert not KalmanEstimator(VEHICLE, compiled=False).compiled
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_a_copied_compiled_estimator_keeps_its_state_on_its_own_buffer(how):
+    """A copy's x and P stay the views its kernels write (numpy would otherwise copy a view on its own)."""
+    import copy
+    import pickle
+
+    a, b = _pair("kalman", initial_state=np.r_[0.0, 0.0, 1.5, np.zeros(9)])
+    gyro_range = VEHICLE.sensors.imu.gyro_range_rad_s
+
+    def run(e, k0, k1):
+        for k in range(k0, k1):
+            e.predict(e.model.hover_wrench + 0.01 * np.arange(4), 0.002)
+            jump = 0.8 if 150 <= k < 250 else 0.0  # gate rejections and resets after the copy
+            e.update(_random_readings(np.random.default_rng(k), k * 0.002, k, gyro_range, jump))
+
+    run(a, 0, 100)
+    run(b, 0, 100)
+    c = copy.deepcopy(a) if how == "deepcopy" else pickle.loads(pickle.dumps(a))
+    run(c, 100, 300)
+    run(b, 100, 300)
+    _check(c, b, how)
+    assert c.counters == b.counters
+    assert not np.shares_memory(c.x, a.x)
+    assert c.counters["imu"].get("reset", 0) > 0
