@@ -85,7 +85,8 @@ def compile_notice(say: Callable[[str], None] | None) -> Iterator[CompileWatch]:
 
 
 def _fuse_every_group(vehicle) -> None:
-    """A Kalman estimator of each kind fuses one reading of every group (the kernels each group calls)."""
+    """A Kalman estimator fuses one reading of every group (the kernels each group calls; the steady filter
+    calls the same signatures, and its ``dlqe`` design would cost start-up a tenth of a second)."""
     import numpy as np
 
     from autopilot.estimation.kalman import KalmanEstimator
@@ -95,11 +96,10 @@ def _fuse_every_group(vehicle) -> None:
     readings = SensorReadings(ImuReading(0.0, z3, z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), z3),
                               UltrasonicReading(0.0, 1.0, "ok"), PositionReading(0.0, z3, z3),
                               BarometerReading(0.0, 1.0))  # fmt: skip
-    for kind in ("time_varying", "steady"):
-        est = KalmanEstimator(vehicle, kind=kind, position_sensor=True, barometer=kind == "time_varying",
-                              initial_state=np.r_[0.0, 0.0, 1.0, np.zeros(9)])  # fmt: skip
-        est.predict(est.model.hover_wrench, 0.002)
-        est.update(readings)
+    est = KalmanEstimator(vehicle, kind="time_varying", position_sensor=True, barometer=True,
+                          initial_state=np.r_[0.0, 0.0, 1.0, np.zeros(9)])  # fmt: skip
+    est.predict(est.model.hover_wrench, 0.002)
+    est.update(readings)
 
 
 def warm_up(vehicle=None, say: Callable[[str], None] | None = None) -> float:
