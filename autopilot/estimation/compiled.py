@@ -1,0 +1,308 @@
+"""The estimator's compiled prediction: one numba call a sample on one preallocated buffer.
+
+:meth:`KalmanEstimator.predict <autopilot.estimation.kalman.KalmanEstimator.predict>`'s
+reference path (``compiled=False``) calls :func:`~autopilot.estimation.kernels.predict_kernel`
+from Python between the schedule check, the thrust projection and the ground
+clamp, passing seven arrays; at 16 states the calls and the argument unboxing
+cost more than the arithmetic.  Here the state, the covariance, the scheduled
+model and the constants live in one float buffer (:class:`PackedFilter`, whose
+``x`` and ``P`` are views into it, so the class's live arrays stay what they
+were), and :func:`predict_step` does the whole prediction in one call with the
+same kernels and the same operations in the same order: the two paths give the
+same bits (``tests/autopilot/test_estimation_compiled.py``).
+
+An IMU reading (the group fused at 100 Hz) is likewise one call, :func:`imu_step`:
+the measurement (:func:`~autopilot.estimation.kernels.imu_measurement`, the
+clipped axis's widened variance) and :func:`~autopilot.estimation.kernels.group_update`
+on the packed state; the bookkeeping around it (counters, gate resets) stays
+the estimator's, shared with the reference path.
+
+The prediction only asks Python for what needs Python: a new schedule (the heading
+moved by 0.5 deg, or the step changed: :class:`~autopilot.estimation.prediction.Prediction`
+rotates the model, then :meth:`PackedFilter.load_model` copies it in) and a
+wrench that is not finite (the reference path's check raises).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+import numba
+import numpy as np
+
+from .ground import GROUND_SLIDE_STD_M_S, GROUND_STD_M, GROUND_TOLERANCE_M
+from .kernels import group_update, imu_measurement, predict_kernel, wrap_nb
+from .model import YAW
+from .prediction import RESCHEDULE_YAW_RAD
+
+__all__ = ["NEED_SCHEDULE", "NOT_FINITE", "OK", "PackedFilter", "PackedImu", "builds_compiled", "imu_step",
+           "predict_step", "reference_estimators"]
+
+_jit = numba.njit(cache=True, nogil=True)
+
+_BUILD_COMPILED = [True]  # what an estimator built now gets for compiled=True (see reference_estimators)
+
+
+@contextmanager
+def reference_estimators() -> Iterator[None]:
+    """Estimators built inside the block run the reference path, as with ``compiled=False``.
+
+    For comparing whole flights whose estimators are built by the flight's own
+    code (``benchmarks/closed_loop.py``, the tests).
+    """
+    _BUILD_COMPILED.append(False)
+    try:
+        yield
+    finally:
+        _BUILD_COMPILED.pop()
+
+
+def builds_compiled() -> bool:
+    """False inside :func:`reference_estimators`."""
+    return _BUILD_COMPILED[-1]
+
+
+# status of predict_step
+OK = 0
+NEED_SCHEDULE = 1  # schedule the model (Python), load it, call again: nothing was changed
+NOT_FINITE = 2  # the wrench is not finite: nothing was changed
+
+# the configuration at the head of the buffer
+(_SCHED_YAW, _SCHED_DT, _YAW_SCHED, _PROPAGATE, _PROJECT, _CLAMP, _GROUND_Z, _GROUND_TOL, _MASS, _G, _GROUND_VAR,
+ _SLIDE_VAR, _RESCHED, _N) = range(14)  # fmt: skip
+_HOVER = 14  # the hover wrench (4)
+_HEAD = 18
+
+
+def _offsets(n: int) -> tuple[int, int, int, int, int, int]:
+    """Where x, P, Phi, Gamma and Q begin in the buffer, and its size."""
+    x = _HEAD
+    p = x + n
+    phi = p + n * n
+    gamma = phi + n * n
+    qd = gamma + 4 * n
+    return x, p, phi, gamma, qd, qd + n * n
+
+
+_offsets_nb = _jit(_offsets)
+
+
+class PackedFilter:
+    """The estimator's ``x``, ``P``, scheduled model and constants in one buffer (``buf``).
+
+    ``x`` and ``P`` are views into the buffer; assigning to them copies in (so
+    a gate reset or a test that sets ``P`` keeps the views live).  A copy or
+    a pickle rebinds the views to its own buffer.
+    """
+
+    __slots__ = ("buf", "n", "_x", "_p", "_phi", "_gamma", "_qd", "K")
+
+    def __init__(self, n: int, hover_wrench, ground_z_m: float, mass_kg: float, gravity_m_s2: float, options):
+        self.buf = buf = np.zeros(_offsets(n)[-1])
+        self.n = n
+        self._bind()
+        self.K = np.zeros((n, 1))
+        buf[_SCHED_YAW] = buf[_SCHED_DT] = np.nan
+        buf[_YAW_SCHED] = float(options.yaw_scheduling)
+        buf[_PROPAGATE] = float(options.covariance)
+        buf[_PROJECT] = float(options.thrust_projection)
+        buf[_CLAMP] = float(options.ground_clamp)
+        buf[_GROUND_Z], buf[_GROUND_TOL] = ground_z_m, GROUND_TOLERANCE_M
+        buf[_MASS], buf[_G] = mass_kg, gravity_m_s2
+        buf[_GROUND_VAR], buf[_SLIDE_VAR] = GROUND_STD_M**2, GROUND_SLIDE_STD_M_S**2
+        buf[_RESCHED] = RESCHEDULE_YAW_RAD
+        buf[_N] = n
+        buf[_HOVER:_HEAD] = hover_wrench
+
+    def _bind(self) -> None:
+        n, buf = self.n, self.buf
+        ox, op, ophi, ogamma, oqd, _ = _offsets(n)
+        self._x = buf[ox:op]
+        self._p = buf[op:ophi].reshape(n, n)
+        self._phi = buf[ophi:ogamma].reshape(n, n)
+        self._gamma = buf[ogamma:oqd].reshape(n, 4)
+        self._qd = buf[oqd:].reshape(n, n)
+
+    def __getstate__(self):
+        return self.buf, self.n, self.K
+
+    def __setstate__(self, state) -> None:
+        self.buf, self.n, self.K = state
+        self._bind()
+
+    @property
+    def x(self) -> np.ndarray:
+        return self._x
+
+    @x.setter
+    def x(self, value) -> None:
+        self._x[:] = value
+
+    @property
+    def P(self) -> np.ndarray:  # noqa: N802 (filterpy's name, as the reference state has it)
+        return self._p
+
+    @P.setter
+    def P(self, value) -> None:  # noqa: N802
+        self._p[:, :] = value
+
+    def load_model(self, prediction) -> None:
+        """Copy the scheduled ``Phi``, ``Gamma``, ``Q``, heading and step of ``prediction`` in."""
+        self._phi[:, :] = prediction.phi
+        self._gamma[:, :] = prediction.gamma
+        self._qd[:, :] = prediction.qd
+        self.buf[_SCHED_YAW] = prediction.yaw
+        self.buf[_SCHED_DT] = prediction.dt_s
+
+
+@_jit
+def _hold_on_ground(x, p, rested, x0, y0, cfg):
+    """:func:`~autopilot.estimation.ground.hold_on_ground`, the same assignments in the same order."""
+    x[2] = cfg[_GROUND_Z]
+    if x[5] < 0.0:
+        x[5] = 0.0
+    x[3] = 0.0
+    x[4] = 0.0
+    if rested:
+        x[0] = x0
+        x[1] = y0
+    if cfg[_PROPAGATE] == 0.0:
+        return
+    n = x.size
+    for i in range(2, 5):
+        var = cfg[_GROUND_VAR] if i == 2 else cfg[_SLIDE_VAR]
+        for j in range(n):
+            p[i, j] = 0.0
+            p[j, i] = 0.0
+        p[i, i] = var
+    if rested:
+        for i in range(2):
+            var = p[i, i]
+            for j in range(n):
+                p[i, j] = 0.0
+                p[j, i] = 0.0
+            p[i, i] = var
+
+
+@_jit
+def predict_step(buf, w, dt):
+    """One prediction on the packed buffer (:class:`PackedFilter`): a status, OK when done.
+
+    The reference path's order: the schedule check, the wrench's, the thrust
+    projection's correction (on the prior attitude), :func:`predict_kernel`,
+    the correction, the ground clamp.
+    """
+    n = int(buf[_N])
+    ox, op, ophi, ogamma, oqd, _ = _offsets_nb(n)
+    cfg = buf[:_HEAD]
+    x = buf[ox:op]
+    p = buf[op:ophi].reshape((n, n))
+    yaw = x[YAW] if cfg[_YAW_SCHED] != 0.0 else 0.0
+    if dt != cfg[_SCHED_DT] or not abs(wrap_nb(yaw - cfg[_SCHED_YAW])) < cfg[_RESCHED]:
+        return NEED_SCHEDULE
+    for j in range(4):
+        if not np.isfinite(w[j]):
+            return NOT_FINITE
+    project = cfg[_PROJECT] != 0.0
+    c0 = c1 = c2 = 0.0
+    if project:  # Prediction.thrust_projection_error, the same expressions
+        phi_a, theta, psi = x[6], x[7], x[8]
+        cphi, sphi = np.cos(phi_a), np.sin(phi_a)
+        cth, sth = np.cos(theta), np.sin(theta)
+        cpsi, spsi = np.cos(psi), np.sin(psi)
+        a = w[0] / cfg[_MASS]
+        g = cfg[_G]
+        c0 = (cphi * sth * cpsi + sphi * spsi) * a - g * (theta * cpsi + phi_a * spsi)
+        c1 = (cphi * sth * spsi - sphi * cpsi) * a - g * (theta * spsi - phi_a * cpsi)
+        c2 = (cphi * cth * a - g) - (a - g)
+    rested = x[2] <= cfg[_GROUND_Z] + cfg[_GROUND_TOL]
+    x0, y0 = x[0], x[1]
+    phi = buf[ophi:ogamma].reshape((n, n))
+    gamma = buf[ogamma:oqd].reshape((n, 4))
+    qd = buf[oqd:].reshape((n, n))
+    predict_kernel(x, p, phi, gamma, qd, w, cfg[_HOVER:_HEAD], YAW, cfg[_PROPAGATE] != 0.0)
+    if project:
+        h = 0.5 * dt * dt
+        x[0] += h * c0
+        x[1] += h * c1
+        x[2] += h * c2
+        x[3] += dt * c0
+        x[4] += dt * c1
+        x[5] += dt * c2
+    if cfg[_CLAMP] != 0.0 and x[2] <= cfg[_GROUND_Z] + cfg[_GROUND_TOL]:
+        _hold_on_ground(x, p, rested, x0, y0, cfg)
+    return OK
+
+
+# the IMU group's buffer: [gyro limit, its square, gyro_clip, gate threshold], then H (6 n), R (36), R widened (36),
+# the innovation (6) and the gain (n 6)
+_LIMIT, _LIMIT2, _CLIP, _GATE = range(4)
+_IMU_HEAD = 4
+
+
+class PackedImu:
+    """The IMU group's ``H``, ``R``, innovation and gain and its constants in one buffer (``buf``, views on it).
+
+    A copy or a pickle rebinds the views to its own buffer (:meth:`__setstate__`).
+    """
+
+    __slots__ = ("buf", "n", "h", "r", "r_wide", "nu", "k")
+
+    def __init__(self, h: np.ndarray, r: np.ndarray, gyro_limit: float, gyro_clip: bool, gate_threshold: float):
+        self.n = n = h.shape[1]
+        self.buf = buf = np.zeros(_IMU_HEAD + 6 * n + 36 + 36 + 6 + 6 * n)
+        self._bind()
+        self.h[:, :] = h
+        self.r[:, :] = r
+        buf[_LIMIT], buf[_LIMIT2] = gyro_limit, gyro_limit**2
+        buf[_CLIP], buf[_GATE] = float(gyro_clip), gate_threshold
+
+    def _bind(self) -> None:
+        n, buf, o = self.n, self.buf, _IMU_HEAD
+        self.h = buf[o : o + 6 * n].reshape(6, n)
+        self.r = buf[o + 6 * n : o + 6 * n + 36].reshape(6, 6)
+        self.r_wide = buf[o + 6 * n + 36 : o + 6 * n + 72].reshape(6, 6)
+        self.nu = buf[o + 6 * n + 72 : o + 6 * n + 78]
+        self.k = buf[o + 6 * n + 78 :].reshape(n, 6)
+
+    def __getstate__(self):
+        return self.buf, self.n
+
+    def __setstate__(self, state) -> None:
+        self.buf, self.n = state
+        self._bind()
+
+
+@_jit
+def imu_step(fbuf, gbuf, euler, gyro, fuse):
+    """An IMU reading on the packed state: ``(code, nis)``.
+
+    ``code`` is 1 when the reading is not finite (nothing changed), else
+    :func:`imu_measurement`'s 0 or 2 (a gyro axis at its range), and the
+    innovation, the NIS and, when ``fuse`` and it passes the gate, the update
+    are :func:`group_update`'s (``R`` widened on the clipped axes when
+    ``gyro_clip``, in the buffer's ``r_wide``).
+    """
+    n = int(fbuf[_N])
+    ox, op, ophi, _, _, _ = _offsets_nb(n)
+    x = fbuf[ox:op]
+    p = fbuf[op:ophi].reshape((n, n))
+    o = _IMU_HEAD
+    h = gbuf[o : o + 6 * n].reshape((6, n))
+    r = gbuf[o + 6 * n : o + 6 * n + 36].reshape((6, 6))
+    nu = gbuf[o + 6 * n + 72 : o + 6 * n + 78]
+    k = gbuf[o + 6 * n + 78 :].reshape((n, 6))
+    limit = gbuf[_LIMIT]
+    code, z = imu_measurement(euler, gyro, limit)
+    if code == 1:
+        return 1, np.nan
+    if code == 2 and gbuf[_CLIP] != 0.0:
+        wide = gbuf[o + 6 * n + 36 : o + 6 * n + 72].reshape((6, 6))
+        wide[:, :] = r
+        for i in range(3):
+            if abs(z[3 + i]) >= limit:
+                wide[3 + i, 3 + i] = gbuf[_LIMIT2]
+        r = wide
+    nis = group_update(z, x, p, h, r, 2, gbuf[_GATE], fuse, nu, k)
+    return code, nis
