@@ -34,6 +34,8 @@ from dataclasses import dataclass
 import numba
 import numpy as np
 
+from autopilot.reference_switch import ReferenceSwitch
+
 from . import riccati
 from .interface import ControlOutput
 from .lqr import GAIN_MODES, MODE_INPUTS, MODE_STATES, N_AUG, _error_kernel, _feedback_kernel
@@ -44,7 +46,7 @@ __all__ = ["SampleBuffers", "lqr_sample", "reference_samples", "sdre_sample"]
 
 _jit = numba.njit(cache=True, nogil=True)
 
-_BUILD_COMPILED = [True]  # what a controller built now gets for compiled=True (see reference_samples)
+_SWITCH = ReferenceSwitch()  # what a part built now gets for compiled=True (see reference_samples)
 
 
 @contextmanager
@@ -55,16 +57,13 @@ def reference_samples() -> Iterator[None]:
     where the controllers are built by the flight's own code
     (``autopilot.sitl.headless.fly``), not by the caller.
     """
-    _BUILD_COMPILED.append(False)
-    try:
+    with _SWITCH.reference():
         yield
-    finally:
-        _BUILD_COMPILED.pop()
 
 
 def builds_compiled() -> bool:
     """False inside :func:`reference_samples`."""
-    return _BUILD_COMPILED[-1]
+    return _SWITCH.builds_compiled()
 
 
 # status of a compiled sample

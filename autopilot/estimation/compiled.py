@@ -31,6 +31,8 @@ from contextlib import contextmanager
 import numba
 import numpy as np
 
+from autopilot.reference_switch import ReferenceSwitch
+
 from .ground import GROUND_SLIDE_STD_M_S, GROUND_STD_M, GROUND_TOLERANCE_M
 from .kernels import group_update, imu_measurement, predict_kernel, wrap_nb
 from .model import YAW
@@ -41,7 +43,7 @@ __all__ = ["NEED_SCHEDULE", "NOT_FINITE", "OK", "PackedFilter", "PackedImu", "bu
 
 _jit = numba.njit(cache=True, nogil=True)
 
-_BUILD_COMPILED = [True]  # what an estimator built now gets for compiled=True (see reference_estimators)
+_SWITCH = ReferenceSwitch()  # what a part built now gets for compiled=True (see reference_estimators)
 
 
 @contextmanager
@@ -51,16 +53,13 @@ def reference_estimators() -> Iterator[None]:
     For comparing whole flights whose estimators are built by the flight's own
     code (``benchmarks/closed_loop.py``, the tests).
     """
-    _BUILD_COMPILED.append(False)
-    try:
+    with _SWITCH.reference():
         yield
-    finally:
-        _BUILD_COMPILED.pop()
 
 
 def builds_compiled() -> bool:
     """False inside :func:`reference_estimators`."""
-    return _BUILD_COMPILED[-1]
+    return _SWITCH.builds_compiled()
 
 
 # status of predict_step
