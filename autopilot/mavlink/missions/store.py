@@ -123,10 +123,13 @@ class PlanStore:
         ValueError
             If ``seq`` is not an item of the mission.
         """
-        if not 0 <= seq < len(self._mission):
-            raise ValueError(f"mission item {seq} does not exist ({len(self._mission)} items)")
+        self._check_seq(seq)
         self._current_seq = seq
         return [self.mission_current_msg()]
+
+    def _check_seq(self, seq: int) -> None:
+        if not 0 <= seq < len(self._mission):
+            raise ValueError(f"mission item {seq} does not exist ({len(self._mission)} items)")
 
     def item_reached(self, seq: int) -> list:
         """The MISSION_ITEM_REACHED to broadcast when item ``seq`` is reached.
@@ -136,8 +139,7 @@ class PlanStore:
         ValueError
             If ``seq`` is not an item of the mission.
         """
-        if not 0 <= seq < len(self._mission):
-            raise ValueError(f"mission item {seq} does not exist ({len(self._mission)} items)")
+        self._check_seq(seq)
         return [mavlink.MAVLink_mission_item_reached_message(seq)]
 
     def mission_current_msg(self):
