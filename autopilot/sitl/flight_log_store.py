@@ -71,8 +71,9 @@ class FlightLogStore:
                     ready, snapshot = self._snapshot(path)
                     if not ready:
                         return None
-                    size = snapshot.stat().st_size if snapshot is not None else 0
-                    out.append(LogEntry(snapshot or path, int(path.stat().st_mtime), size))
+                    # the snapshot's own time: a listed entry never changes while the writer carries on
+                    st = (snapshot or path).stat()
+                    out.append(LogEntry(snapshot or path, int(st.st_mtime), st.st_size if snapshot else 0))
                 else:
                     continue
             except OSError:
