@@ -3,7 +3,8 @@
 A flight of ``quad-sim fly`` starts in the air as a toss left the vehicle.
 ``truth`` (the default) hands both estimation layers the true state: the
 IMU's built-in attitude fusion (Mahony, part of the sensor) with the gyro
-bias it would have learnt after minutes of running, and the Kalman filter.
+bias it would have learnt after minutes of running, and the Kalman filter,
+its gyro-bias states (if it has them) at the gyro's true bias.
 A real vehicle after a toss is not so lucky: its attitude reference lags
 the toss, its height and climb rate are off, and a vehicle switched on just
 now has not learnt its gyro bias.  ``error:KEY=VALUE[:KEY=VALUE...]`` starts
@@ -18,9 +19,10 @@ their names give):
 ``alt_m``, ``vz_m_s``
     The filter's height and vertical velocity (z up).
 ``gyro_bias``
-    ``learnt`` (default) or ``unlearnt``: the fusion's integral term starts
-    at zero instead of the gyro's turn-on bias (a vehicle tossed right
-    after power-up without a gyro calibration).
+    ``learnt`` (default) or ``unlearnt``: the fusion's integral term and
+    the filter's gyro-bias states start at zero instead of the gyro's
+    turn-on bias (a vehicle tossed right after power-up without a gyro
+    calibration).
 
 ``ground[:rest_s=S][:lift_s=S][:turn_s=S][:gyro_bias=...]``
     Both layers start where the vehicle was switched on: at rest on the

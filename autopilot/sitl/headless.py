@@ -238,11 +238,36 @@ def prepare(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle) ->
                       position_sensor=case.position_sensor, tilt_compensation=tilt_compensation)  # fmt: skip
     if case.care_solver == "scipy" and onboard.controller_name == "sdre":
         onboard.controller.care_solver = solve_care_scipy  # a hook: its gains are checked by their eigenvalues
+    if not start.ground and start.gyro_bias == "learnt":
+        _start_gyro_bias(onboard.estimator, x_est0, imu.gyro_bias_rad_s)
     if start.ground:
         carry_to_toss(world, onboard, start, x0, case.control_rate_hz)  # the flight starts at the throw
     mode = "position" if case.position_sensor else "altitude"
     setpoint = Setpoint(mode=mode, position_m=(0.0, 0.0, case.alt0_m), yaw_rad=0.0)
     return world, onboard, setpoint
+
+
+#: Bumped whenever the same :class:`FlightCase` flies differently (a study's
+#: resume store then flies its older trials again instead of mixing them in).
+#: 2: a ``truth`` start hands the filter's gyro-bias states the true bias.
+FLIGHT_REVISION = 2
+
+
+def _start_gyro_bias(estimator, x12: np.ndarray, gyro_bias_rad_s: np.ndarray) -> None:
+    """Start a filter's gyro-bias states (if it has them) at the gyro's true bias, the rest at ``x12``.
+
+    A ``truth`` or ``error`` start with the bias learnt hands the filter what a
+    vehicle powered up long ago knows, as it hands the IMU's fusion: the bias
+    is part of the state the filter carries (``gyro_bias=unlearnt`` starts
+    both at zero).
+    """
+    layout = getattr(estimator, "layout", None)
+    if layout is None or layout.gyro_bias_slice is None:
+        return
+    x = np.zeros(layout.n)
+    x[:12] = x12
+    x[layout.gyro_bias_slice] = gyro_bias_rad_s
+    estimator.reset(x)
 
 
 def fly_with(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle, log_path=None) -> FlightResult:

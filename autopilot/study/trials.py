@@ -32,7 +32,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from autopilot.sitl.headless import FlightCase, FlightResult, FlightTrace, fly, fly_traced
+from autopilot.sitl.headless import FLIGHT_REVISION, FlightCase, FlightResult, FlightTrace, fly, fly_traced
 from autopilot.sitl.interrupts import raise_if_interrupt
 from sim.params import Vehicle
 
@@ -116,11 +116,12 @@ def _case_key(case: FlightCase) -> dict:
 
 def make_trial(study: str, index: int, point: dict, case: FlightCase, vehicle_fp: str, record: str = "summary",
                trace_every_s: float = 0.0) -> Trial:  # fmt: skip
-    """A :class:`Trial` with its id: the hash of (study, point, case, record, trace interval, vehicle)."""
+    """A :class:`Trial` with its id: the hash of (study, point, case, record, trace interval, vehicle, flight revision)."""
     if record not in RECORDS:
         raise ValueError(f"record: must be one of {RECORDS}, got {record!r}")
     key = json.dumps({"study": study, "point": point, "case": _case_key(case), "record": record,
-                      "trace_every_s": trace_every_s, "vehicle": vehicle_fp}, sort_keys=True)  # fmt: skip
+                      "trace_every_s": trace_every_s, "vehicle": vehicle_fp, "flight_revision": FLIGHT_REVISION},
+                     sort_keys=True)  # fmt: skip
     trial_id = hashlib.sha256(key.encode()).hexdigest()[:20]
     return Trial(trial_id, study, index, tuple(point.items()), case, record, float(trace_every_s))
 

@@ -17,7 +17,7 @@ import pytest
 
 from autopilot.sitl.cli import quad_sim_main
 from autopilot.sitl.estimator_start import TRUTH, EstimatorStart, parse_estimator_start
-from autopilot.sitl.headless import CRITERION, FlightCase, fly, fly_traced, prepare
+from autopilot.sitl.headless import CRITERION, FLIGHT_REVISION, FlightCase, fly, fly_traced, prepare
 from autopilot.study import cli
 from autopilot.study.ablate import AblateParams, AblateStudy
 from autopilot.study.roa import RoaParams, RoaStudy, total_tilt_deg
@@ -147,6 +147,25 @@ def test_the_estimator_start_error_reaches_both_estimation_layers(vehicle):
     assert abs(math.degrees(tt.true_x[-1, 6] - tt.est_x[-1, 6])) < 1.0
 
 
+def test_a_truth_start_hands_the_filter_the_gyro_s_true_bias_and_unlearnt_starts_it_at_zero(vehicle):
+    """The filter's gyro-bias states are part of the true state (they started at 0 before revision 2)."""
+    for spec in ("truth", "error:alt_m=0.1"):
+        world, onboard, _ = prepare(FlightCase(controller="lqg", roll0_deg=30.0, seed=3, estimator_start=spec),
+                                    vehicle, vehicle)  # fmt: skip
+        est = onboard.estimator.estimate
+        true_bias = world.sensors.imu.gyro_bias_rad_s
+        assert np.max(np.abs(true_bias)) > math.radians(0.2)  # a bias worth learning
+        np.testing.assert_array_equal(est.gyro_bias_rad_s, true_bias)
+    _, onboard, _ = prepare(FlightCase(controller="lqg", roll0_deg=30.0, seed=3,
+                                       estimator_start="error:gyro_bias=unlearnt"), vehicle, vehicle)  # fmt: skip
+    assert np.all(onboard.estimator.estimate.gyro_bias_rad_s == 0.0)
+    _, onboard, _ = prepare(FlightCase(controller="lqg", roll0_deg=30.0, seed=3, estimator="paper"), vehicle, vehicle)
+    assert onboard.estimator.layout.gyro_bias_slice is None  # the paper's filter has no such state: nothing to set
+    # the bias known from the start, the 2 deg criterion is met where the filter had to learn it first
+    bias_known = fly(FlightCase(controller="lqg", roll0_deg=40.0, seed=3, duration_s=5.0), vehicle)
+    assert bias_known.recovered and bias_known.estimator_error_at_start["roll_deg"] == 0.0
+
+
 def test_the_criterion_s_tolerances_judge_the_flight_and_name_themselves(vehicle):
     base = FlightCase(controller="lqg", roll0_deg=20.0, duration_s=2.0, seed=5)
     assert base.criterion == CRITERION and fly(base, vehicle).criterion == CRITERION
@@ -159,14 +178,14 @@ def test_the_criterion_s_tolerances_judge_the_flight_and_name_themselves(vehicle
     assert "within 30 deg, yaw within 90 deg and altitude within 5 m" in r_loose.criterion
 
 
-def test_trial_ids_at_the_default_start_and_tolerances_are_those_of_earlier_stores(vehicle):
-    """Stores written before these options resume: the new fields at their defaults do not enter the id."""
+def test_trial_ids_at_the_default_start_and_tolerances_leave_the_new_fields_out(vehicle):
+    """The new fields at their defaults do not enter the id; the flight revision does (older flights re-fly)."""
     t = RoaStudy(RoaParams(controllers=("lqg",), angles_deg=(30.0,), flight=FlightSettings(trials_per_point=1)), vehicle).plan()[0]
     old_case = {k: v for k, v in asdict(t.case).items()
                 if k not in ("estimator_start", "attitude_tolerance_deg", "yaw_tolerance_deg", "altitude_tolerance_m",
                              "plant_error")}
     key = json.dumps({"study": "roa", "point": t.coords, "case": old_case, "record": "summary", "trace_every_s": 0.0,
-                      "vehicle": vehicle_fingerprint(vehicle)}, sort_keys=True)  # fmt: skip
+                      "vehicle": vehicle_fingerprint(vehicle), "flight_revision": FLIGHT_REVISION}, sort_keys=True)  # fmt: skip
     assert t.trial_id == hashlib.sha256(key.encode()).hexdigest()[:20]
     other = FlightCase(**{**asdict(t.case), "tosses": (), "estimator_start": "error:alt_m=0.1"})
     assert make_trial("roa", 0, t.coords, other, vehicle_fingerprint(vehicle)).trial_id != t.trial_id
