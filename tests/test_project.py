@@ -110,9 +110,70 @@ def test_no_onboard_part_reaches_into_another_objects_private_attributes():
 #: Modules of autopilot/flight/ that are not the mode machine's parts, and may name it (why).
 _MODE_MACHINE_SIBLINGS = {
     "autopilot/flight/modes.py": "the mode machine itself",
-    "autopilot/flight/failsafes.py": "the Autopilot's part beside the machine: it flies its actions through the "
-    "machine's public commands (hold, return, land, disarm), as PX4's failsafe asks the commander",
 }
+
+#: The parts beside the mode machine, the protocol each is handed it as (autopilot.flight.mode_interfaces).
+_MODE_MACHINE_VIEWS = {
+    "autopilot/flight/failsafes.py": "FailsafeHost",
+    "autopilot/mavlink/vehicle_commands.py": "CommandHost",
+    "autopilot/mavlink/mission_bridge.py": "MissionHost",
+    "autopilot/mavlink/setpoints.py": "SetpointHost",
+    "autopilot/mavlink/manual_input.py": "StickHost",
+}
+
+
+def _protocol_members(protocol) -> set[str]:
+    import typing
+
+    names = set()
+    for cls in protocol.__mro__:
+        if cls in (object, typing.Protocol, typing.Generic) or not getattr(cls, "_is_protocol", False):
+            continue
+        names |= {n for n in vars(cls) if not n.startswith("_")} | set(getattr(cls, "__annotations__", {}))
+    return names
+
+
+def _names_used_on_modes(path) -> set[str]:
+    """Attributes read or called on ``self.modes`` and on the local names bound to it (``m = self.modes``)."""
+    import ast
+
+    def is_modes(node):
+        return isinstance(node, ast.Attribute) and node.attr == "modes" and isinstance(node.value, ast.Name) \
+            and node.value.id == "self"
+
+    tree = ast.parse(path.read_text())
+    aliases = {"modes"}  # a constructor argument
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Assign):
+            pairs = []
+            for target in node.targets:
+                if isinstance(target, ast.Tuple) and isinstance(node.value, ast.Tuple):
+                    pairs += list(zip(target.elts, node.value.elts, strict=False))
+                else:
+                    pairs.append((target, node.value))
+            aliases |= {t.id for t, v in pairs if isinstance(t, ast.Name) and is_modes(v)}
+    used = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Attribute) and (is_modes(node.value) or (
+                isinstance(node.value, ast.Name) and node.value.id in aliases)):  # fmt: skip
+            used.add(node.attr)
+    return used
+
+
+def test_the_parts_beside_the_mode_machine_see_it_only_through_their_protocol():
+    """Failsafes and MAVLink handlers: no ModeMachine import, nothing used outside their protocol, all provided."""
+    from autopilot.flight import mode_interfaces
+    from autopilot.flight.modes import ModeConfig, ModeMachine
+
+    machine = ModeMachine(ModeConfig(), position_sensor=True, ground_z_m=0.0, hover_thrust_n=5.0)
+    for rel, name in _MODE_MACHINE_VIEWS.items():
+        path = ROOT / rel
+        assert "autopilot.flight.modes.ModeMachine" not in set(_from_imported_names(path)), rel
+        members = _protocol_members(getattr(mode_interfaces, name))
+        outside = _names_used_on_modes(path) - members
+        assert not outside, f"{rel} uses {sorted(outside)} of the mode machine, outside {name}"
+        missing = {m for m in members if not hasattr(machine, m)}
+        assert not missing, f"ModeMachine lacks {sorted(missing)} of {name}"
 
 
 def test_the_parts_are_not_handed_their_owner():

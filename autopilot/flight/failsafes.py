@@ -63,7 +63,7 @@ from dataclasses import dataclass
 
 from autopilot.estimation.gating import FUSED
 from autopilot.flight.mode_types import Mode
-from autopilot.flight.modes import ModeMachine
+from autopilot.flight.mode_interfaces import FailsafeHost
 
 __all__ = ["Action", "Failsafe", "FailsafeConfig", "FailsafeInputs", "FailsafeMonitor", "estimator_judged_counts"]
 
@@ -188,7 +188,7 @@ class FailsafeMonitor:
     Parameters
     ----------
     config : FailsafeConfig
-    modes : ModeMachine
+    modes : FailsafeHost
 
     Attributes
     ----------
@@ -198,7 +198,7 @@ class FailsafeMonitor:
         How many times each failsafe has triggered (telemetered).
     """
 
-    def __init__(self, config: FailsafeConfig, modes: ModeMachine):
+    def __init__(self, config: FailsafeConfig, modes: FailsafeHost):
         self.config = config
         self.modes = modes
         self._bits = 0  # Failsafe bits, kept as a plain int (see _BIT)

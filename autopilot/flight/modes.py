@@ -131,6 +131,8 @@ class ModeMachine:
     mission = property(lambda self: self.missions.steps, doc="The uploaded mission (MissionStep s, K0).")
     cruise_speed_m_s = property(lambda self: self.navigator.cruise_speed_m_s, doc="Automatic moves' speed, m/s.")
     mission_index = property(lambda self: self.missions.index, doc="The current mission step (index).")
+    mission_infeasible = property(lambda self: self.missions.infeasible,
+                                  doc="Why the uploaded mission cannot be flown (a fence violation), or None.")
     _carrot = property(lambda self: self.nav.carrot)  # for tests and benchmarks that look at the setpoint
     _goal = property(lambda self: self.nav.goal)
     _sticks = property(lambda self: self.pilot.sticks)
@@ -274,6 +276,10 @@ class ModeMachine:
     def set_mission(self, steps: tuple[MissionStep, ...]) -> None:
         """A new mission (already validated and converted to K0)."""
         self.missions.load(steps)
+
+    def set_mission_infeasible(self, reason: str | None) -> None:
+        """Mark the uploaded mission unflyable for ``reason`` (None: flyable), as PX4's feasibility check does."""
+        self.missions.infeasible = reason
 
     def set_mission_current(self, index: int) -> None:
         """Make step ``index`` (an index into :attr:`mission`) the current one."""

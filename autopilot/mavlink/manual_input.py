@@ -11,7 +11,8 @@ addressing us unless ``MAV_GCS_SYSID`` names one, and both are GCS-link activity
 
 from __future__ import annotations
 
-from autopilot.flight.modes import ModeMachine, Sticks
+from autopilot.flight.mode_interfaces import StickHost
+from autopilot.flight.modes import Sticks
 from autopilot.mavlink.gcs_link import GcsLink
 from autopilot.mavlink.input_counters import InputCounters
 
@@ -27,7 +28,7 @@ class ManualInput:
 
     MESSAGE_TYPES = frozenset({"RC_CHANNELS_OVERRIDE", "MANUAL_CONTROL"})
 
-    def __init__(self, modes: ModeMachine, gcs: GcsLink, counters: InputCounters, system_id: int):
+    def __init__(self, modes: StickHost, gcs: GcsLink, counters: InputCounters, system_id: int):
         self.modes = modes
         self.gcs = gcs
         self.counters = counters

@@ -16,7 +16,8 @@ from autopilot.wire._dialect import mavlink as M
 from autopilot.wire.mission_item import RELATIVE_ALT_FRAMES, is_home_row
 from autopilot.flight import fence, rally
 from autopilot.flight.mission_feasibility import geofence_violation
-from autopilot.flight.modes import MissionStep, Mode, ModeMachine
+from autopilot.flight.mode_interfaces import MissionHost
+from autopilot.flight.modes import MissionStep, Mode
 from autopilot.mavlink.announcements import Announcements
 from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
 from autopilot.mavlink.missions import FENCE, RALLY, MissionItem, MissionServer, basic_item_validator, land_start_seq
@@ -43,7 +44,7 @@ class MissionBridge:
     messages produced between replies (a new current item) go to ``outbox``.
     """
 
-    def __init__(self, modes: ModeMachine, system_id: int, component_id: int, origin_geodetic, origin_m,
+    def __init__(self, modes: MissionHost, system_id: int, component_id: int, origin_geodetic, origin_m,
                  outbox: Announcements):  # fmt: skip
         self.modes = modes
         self.origin_geodetic = origin_geodetic
@@ -82,7 +83,7 @@ class MissionBridge:
 
     # ------------------------------------------------------------ commands
     def _cmd_mission_start(self, cmd: Command, now_s: float) -> CommandResult:
-        if self.steps and self.modes.missions.infeasible is not None:
+        if self.steps and self.modes.mission_infeasible is not None:
             return CommandResult.denied("Mission start denied! No valid mission")  # PX4's commander
         first = cmd.param1
         if math.isfinite(first) and first > 0:
@@ -179,7 +180,7 @@ class MissionBridge:
         """The mission against the geofence (`autopilot.flight.mission_feasibility`); a violation makes it invalid."""
         m = self.modes
         reason = geofence_violation(self.steps, m.fence, m.home_m, m.ground_z_m)
-        m.missions.infeasible = reason
+        m.set_mission_infeasible(reason)
         if reason is not None:
             self.outbox.announce(reason, M.MAV_SEVERITY_CRITICAL)
 
@@ -191,7 +192,7 @@ class MissionBridge:
         if not ms.mission:
             ms.mission_state, ms.mission_mode = M.MISSION_STATE_NO_MISSION, 0
             return
-        if modes.missions.infeasible is not None:  # PX4: an invalid mission's state is UNKNOWN
+        if modes.mission_infeasible is not None:  # PX4: an invalid mission's state is UNKNOWN
             ms.mission_state, ms.mission_mode = M.MISSION_STATE_UNKNOWN, 0
             return
         self._started = self._started or in_mission

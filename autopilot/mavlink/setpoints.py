@@ -14,7 +14,8 @@ import math
 import numpy as np
 
 from autopilot.wire._dialect import mavlink as M
-from autopilot.flight.modes import ModeMachine, OffboardTarget
+from autopilot.flight.mode_interfaces import SetpointHost
+from autopilot.flight.modes import OffboardTarget
 from autopilot.mavlink.input_counters import InputCounters
 from autopilot.mavlink.util import statustext
 from sim import frames
@@ -44,7 +45,7 @@ class SetpointInput:
 
     MESSAGE_TYPES = frozenset({"SET_POSITION_TARGET_LOCAL_NED", "SET_ATTITUDE_TARGET", "FOLLOW_TARGET"})
 
-    def __init__(self, modes: ModeMachine, counters: InputCounters, origin_geodetic, origin_m):
+    def __init__(self, modes: SetpointHost, counters: InputCounters, origin_geodetic, origin_m):
         self.modes = modes
         self.counters = counters
         self.origin_geodetic = origin_geodetic

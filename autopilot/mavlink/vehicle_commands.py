@@ -19,7 +19,8 @@ import numpy as np
 from autopilot.wire._dialect import mavlink as M
 from autopilot.wire.mission_item import AMSL_FRAMES, RELATIVE_ALT_FRAMES
 from autopilot.flight import orbit
-from autopilot.flight.modes import Mode, ModeMachine, Outcome, mode_from_px4, mode_from_px4_main_sub
+from autopilot.flight.mode_interfaces import CommandHost
+from autopilot.flight.modes import Mode, Outcome, mode_from_px4, mode_from_px4_main_sub
 from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
 from autopilot.mavlink.component_metadata import ComponentMetadata
 from autopilot.mavlink.failure_injection import handle_inject_failure
@@ -48,7 +49,7 @@ class VehicleCommands:
     ``component_metadata`` answers REQUEST_MESSAGE for COMPONENT_METADATA and COMPONENT_INFORMATION.
     """
 
-    def __init__(self, modes: ModeMachine, params: ParamStore, streams: StreamScheduler, *,
+    def __init__(self, modes: CommandHost, params: ParamStore, streams: StreamScheduler, *,
                  preflight: Callable[[], list[str]], origin_geodetic, origin_m, last_snapshot: Callable,
                  component_metadata: ComponentMetadata | None = None):  # fmt: skip
         self.modes = modes

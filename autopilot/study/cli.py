@@ -264,14 +264,15 @@ def make_study(args, vehicle):
             study = AblateStudy(params, vehicle)
         else:
             from .cost import VARIANTS, CostParams, CostStudy
+            from .settings import TrialSettings
 
             if not math.isfinite(args.roll0) or abs(args.roll0) > 180:
                 raise CliError(f"--roll0: must lie within [-180, 180] deg, got {args.roll0}")
             params = CostParams(variants=_names(args.controller, "--controller", VARIANTS),
                                 control_rates_hz=parse_values(args.control_rates, "--control-rates"),
-                                duration_s=args.duration, roll0_deg=args.roll0,
-                                trials_per_point=args.trials_per_point, seed=args.seed, estimator=args.estimator,
-                                alt0_m=args.alt0)  # fmt: skip
+                                roll0_deg=args.roll0, estimator=args.estimator,
+                                trials=TrialSettings(trials_per_point=args.trials_per_point, seed=args.seed,
+                                                     duration_s=args.duration, alt0_m=args.alt0))  # fmt: skip
             study = CostStudy(params, vehicle)
         plan = study.plan()
     except ValueError as err:  # the params' and FlightCase's checks name the argument

@@ -43,6 +43,7 @@ from . import report
 from .stats import format_share
 from .base import Study
 from .roa import check_estimator
+from .settings import TrialSettings
 from .trials import Trial, trial_seed
 
 VARIANTS = {
@@ -77,12 +78,9 @@ def machine_flop_rate(n: int = 256, runs: int = 15) -> float:
 class CostParams:
     variants: tuple[str, ...] = ("lqg", "sdre", "sdre-scipy")
     control_rates_hz: tuple[float, ...] = (100.0, 200.0, 500.0, 1000.0, 2000.0, 5000.0, 10000.0, 20000.0)
-    duration_s: float = 2.0
     roll0_deg: float = 20.0
-    trials_per_point: int = 1
-    seed: int = 0
     estimator: str = "kalman"
-    alt0_m: float = 2.0
+    trials: TrialSettings = TrialSettings(trials_per_point=1, duration_s=2.0)  # the rates are swept
 
     def __post_init__(self):
         for v in self.variants:
@@ -93,10 +91,10 @@ class CostParams:
         check_estimator(self.estimator, truth=False)  # the onboard chain: a Kalman filter
         if not self.control_rates_hz or min(self.control_rates_hz) <= 0:
             raise ValueError(f"--control-rates: need at least one rate, each > 0 Hz, got {self.control_rates_hz}")
-        if any(self.duration_s * r < 10 for r in self.control_rates_hz):
+        if any(self.trials.duration_s * r < 10 for r in self.control_rates_hz):
             raise ValueError("--duration: too short for the lowest control rate (need >= 10 samples)")
-        if self.trials_per_point < 1:
-            raise ValueError(f"--trials-per-point: must be >= 1, got {self.trials_per_point}")
+        if self.trials.trials_per_point < 1:
+            raise ValueError(f"--trials-per-point: must be >= 1, got {self.trials.trials_per_point}")
 
 
 class CostStudy(Study):
@@ -108,10 +106,10 @@ class CostStudy(Study):
         p = self.p
         for v in p.variants:
             for rate in p.control_rates_hz:
-                for r in range(p.trials_per_point):
-                    case = FlightCase(**VARIANTS[v], estimator=p.estimator, roll0_deg=p.roll0_deg, alt0_m=p.alt0_m,
-                                      duration_s=p.duration_s, control_rate_hz=rate,
-                                      plant_rate_hz=plant_rate_for(rate), seed=trial_seed(p.seed, r))  # fmt: skip
+                for r in range(p.trials.trials_per_point):
+                    case = FlightCase(**VARIANTS[v], estimator=p.estimator, roll0_deg=p.roll0_deg,
+                                      alt0_m=p.trials.alt0_m, duration_s=p.trials.duration_s, control_rate_hz=rate,
+                                      plant_rate_hz=plant_rate_for(rate), seed=trial_seed(p.trials.seed, r))  # fmt: skip
                     yield {"controller": v, "control_rate_hz": rate, "repeat": r}, case
 
     def next_stage(self, plan: list[Trial], results: dict) -> list[Trial]:
@@ -191,9 +189,9 @@ class CostStudy(Study):
         return "quad-study cost: onboard cost per control sample against the control rate"
 
     def intro(self) -> str:
-        p = self.p
-        return (f"Vehicle `{self.vehicle.name}`, {p.duration_s:g} s recoveries from {p.roll0_deg:g} deg of roll at "
-                f"{p.alt0_m:g} m, estimator `{p.estimator}` (the paper's sensors), the plant at the smallest multiple "
+        p, t = self.p, self.p.trials
+        return (f"Vehicle `{self.vehicle.name}`, {t.duration_s:g} s recoveries from {p.roll0_deg:g} deg of roll at "
+                f"{t.alt0_m:g} m, estimator `{p.estimator}` (the paper's sensors), the plant at the smallest multiple "
                 f"of the control rate not below 1 kHz. A sample's cost is its estimator and controller (mixer "
                 f"included) wall time, measured in the loop; real time is kept when at most "
                 f"{100 * MISS_ALLOWED:g} % of the samples overrun the period; a controller is not flown above the first "
@@ -272,8 +270,8 @@ class CostStudy(Study):
         return "\n".join(lines)
 
     def resolved_options(self) -> list[str]:
-        p = self.p
+        p, t = self.p, self.p.trials
         return ["--controller", ",".join(p.variants),
-                "--control-rates", ",".join(f"{r:g}" for r in p.control_rates_hz), "--duration", f"{p.duration_s:g}",
-                "--roll0", f"{p.roll0_deg:g}", "--trials-per-point", str(p.trials_per_point), "--seed", str(p.seed),
-                "--estimator", p.estimator, "--alt0", f"{p.alt0_m:g}"]  # fmt: skip
+                "--control-rates", ",".join(f"{r:g}" for r in p.control_rates_hz), "--duration", f"{t.duration_s:g}",
+                "--roll0", f"{p.roll0_deg:g}", "--trials-per-point", str(t.trials_per_point), "--seed", str(t.seed),
+                "--estimator", p.estimator, "--alt0", f"{t.alt0_m:g}"]  # fmt: skip

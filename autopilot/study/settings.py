@@ -1,7 +1,9 @@
-"""What the studies' flights share: one copy of the fields ``roa``, ``ablate``, ``toss`` and ``drift`` compose.
+"""What the studies' flights share: one copy of the fields every study composes.
 
-:class:`FlightSettings` is how each trial flies (seeds, length, start
-altitude, rates); :class:`RecoverySettings` how a recovery is judged and
+:class:`TrialSettings` is how many trials fly and how (seeds, length, start
+altitude; ``cost``, which sweeps the rates itself, uses it alone);
+:class:`FlightSettings` adds the rates (``roa``, ``ablate``, ``toss``,
+``drift``); :class:`RecoverySettings` how a recovery is judged and
 where the estimators start (``roa`` and ``ablate``).  The studies check
 them in their own ``__post_init__``, naming the command-line option.
 """
@@ -12,17 +14,23 @@ from dataclasses import dataclass
 
 from autopilot.sitl.headless import criterion
 
-__all__ = ["FlightSettings", "RecoverySettings"]
+__all__ = ["FlightSettings", "RecoverySettings", "TrialSettings"]
 
 
 @dataclass(frozen=True)
-class FlightSettings:
-    """How each trial flies (``--trials-per-point``, ``--seed``, ``--duration``, ``--alt0``, ``--rate``, ``--plant-rate``)."""
+class TrialSettings:
+    """How many trials fly and how long (``--trials-per-point``, ``--seed``, ``--duration``, ``--alt0``)."""
 
     trials_per_point: int = 3
     seed: int = 0
     duration_s: float = 5.0
     alt0_m: float = 2.0
+
+
+@dataclass(frozen=True)
+class FlightSettings(TrialSettings):
+    """:class:`TrialSettings` and the rates (``--rate``, ``--plant-rate``)."""
+
     control_rate_hz: float = 500.0
     plant_rate_hz: float = 1000.0
 
