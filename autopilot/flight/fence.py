@@ -4,10 +4,12 @@ The fence plan is what the mission protocol's MAV_MISSION_TYPE_FENCE
 carries: polygons (a run of NAV_FENCE_POLYGON_VERTEX_INCLUSION or _EXCLUSION
 items, each naming the vertex count in param1) and circles
 (NAV_FENCE_CIRCLE_INCLUSION / _EXCLUSION, radius in param1).  A position is
-inside the fence as PX4's ``Geofence::isInsidePolygonOrCircle`` judges it:
-inside at least one inclusion zone (when there are any) and inside no
-exclusion zone; and within the simple fence's radius around home and height
-above the ground.  Zones are horizontal (in K0: x north, y west, metres), as
+inside the fence as PX4's ``Geofence::isInsidePolygonOrCircle`` (v1.14 on)
+judges it: inside every inclusion zone and inside no exclusion zone; and
+within the simple fence's radius around home and height above the ground.
+As PX4's ``_updateFence`` does, a new plan's zone that home (when a position
+sensor makes it known) or, while flying with a GF_ACTION, the vehicle itself
+would violate is left out with a critical message (:func:`usable_zones`).  Zones are horizontal (in K0: x north, y west, metres), as
 PX4's are; the ceiling is GF_MAX_VER_DIST's.  A circle of radius 0 holds no
 point and is left out (MAVSDK's geofence plugin sends one at 0, 0 when a
 plan has no circle; kept as an inclusion zone it would forbid all flight).
@@ -95,9 +97,8 @@ class Geofence:
         x, y = float(p_m[0]), float(p_m[1])
         if self.max_radius_m > 0 and math.hypot(x - home_m[0], y - home_m[1]) > self.max_radius_m:
             return "beyond its radius"
-        included = [z for z in self.zones if z.inclusion]
-        if included and not any(z.contains(x, y) for z in included):
-            return "outside its inclusion zones"
+        if any(z.inclusion and not z.contains(x, y) for z in self.zones):
+            return "outside an inclusion zone"
         if any(z.contains(x, y) for z in self.zones if not z.inclusion):
             return "inside an exclusion zone"
         return None
@@ -133,6 +134,28 @@ def check_fence_plan(items: Sequence[MissionItem]) -> tuple[int, str]:
             return M.MAV_MISSION_INVALID_PARAM1, f"fence item {item.seq}: circle radius must be >= 0 m"
         i += 1
     return M.MAV_MISSION_ACCEPTED, ""
+
+
+HOME_OUTSIDE = "Geofence invalid, doesn't contain Home position"
+POSITION_OUTSIDE = "Geofence invalid, doesn't contain current vehicle position"
+
+
+def usable_zones(zones: Sequence[Zone], home_xy_m=None, position_xy_m=None) -> tuple[tuple[Zone, ...], list[str]]:
+    """The zones a new plan keeps, and PX4's critical message for each left out.
+
+    A zone is left out when ``home_xy_m`` (None: home not known) or
+    ``position_xy_m`` (None: not flying with a fence action) would violate
+    it: an inclusion zone must contain the point, an exclusion zone must not.
+    """
+    kept, messages = [], []
+    for zone in zones:
+        for point, message in ((home_xy_m, HOME_OUTSIDE), (position_xy_m, POSITION_OUTSIDE)):
+            if point is not None and zone.contains(float(point[0]), float(point[1])) != zone.inclusion:
+                messages.append(message)
+                break
+        else:
+            kept.append(zone)
+    return tuple(kept), messages
 
 
 def zones_from_plan(items: Sequence[MissionItem], to_k0: ToK0) -> tuple[tuple[Zone, ...], tuple | None]:

@@ -11,6 +11,7 @@ DO_SET_MISSION_CURRENT act on the mission here.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from autopilot.wire._dialect import mavlink as M
 from autopilot.wire.mission_item import RELATIVE_ALT_FRAMES, is_home_row
@@ -45,8 +46,9 @@ class MissionBridge:
     """
 
     def __init__(self, modes: MissionHost, system_id: int, component_id: int, origin_geodetic, origin_m,
-                 outbox: Announcements):  # fmt: skip
+                 outbox: Announcements, geofence_action: Callable[[], int] = lambda: 0):  # fmt: skip
         self.modes = modes
+        self.geofence_action = geofence_action  # GF_ACTION now (a new fence plan is checked against the vehicle)
         self.origin_geodetic = origin_geodetic
         self.origin_m = origin_m
         self.outbox = outbox
@@ -165,7 +167,13 @@ class MissionBridge:
             return (o[0] if x is None else x, o[1] if y is None else y, self.modes.home_m[2] if z is None else z)
 
         if mission_type == FENCE:
-            self.modes.fence_zones, _ = fence.zones_from_plan(items, place)
+            m = self.modes
+            zones, _ = fence.zones_from_plan(items, place)
+            home = m.home_m[:2] if m.position_sensor else None  # PX4: home's global position known
+            here = m.estimated_position()[:2] if m.flying and self.geofence_action() != 0 else None
+            m.fence_zones, refusals = fence.usable_zones(zones, home, here)
+            for text in refusals:
+                self.outbox.announce(text, M.MAV_SEVERITY_CRITICAL)
             self._check_feasibility()  # PX4: a new fence, the mission checked again
         elif mission_type == RALLY:
             self.modes.rally_points_m = tuple(place(i) for i in items)

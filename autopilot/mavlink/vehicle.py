@@ -112,7 +112,7 @@ class VehicleProtocol:
         self.manual = ManualInput(modes, self.gcs, self.counters, system_id)
         self.setpoints = SetpointInput(modes, self.counters, origin_geodetic, origin_m)
         self.mission_bridge = MissionBridge(modes, system_id, self.component_id, origin_geodetic, origin_m,
-                                            self.texts)  # fmt: skip
+                                            self.texts, geofence_action=lambda: int(params.get("GF_ACTION")))  # fmt: skip
         self.missions: MissionServer = self.mission_bridge.server
         self.vehicle_commands = VehicleCommands(modes, params, self.streams, preflight=preflight,
                                                 origin_geodetic=origin_geodetic, origin_m=origin_m,

@@ -13,7 +13,8 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from autopilot.flight.fence import Geofence, Zone, check_fence_plan, point_in_polygon, zones_from_plan
+from autopilot.flight.fence import (HOME_OUTSIDE, POSITION_OUTSIDE, Geofence, Zone, check_fence_plan, point_in_polygon,
+                                    usable_zones, zones_from_plan)
 from autopilot.flight.orbit import FRONT_TO_CENTRE, Orbit, OrbitSpec
 from autopilot.flight.rally import check_rally_plan, rtl_destination
 from autopilot.wire._dialect import mavlink as M
@@ -45,21 +46,36 @@ def test_point_in_polygon_inside_outside_and_concave():
     assert not point_in_polygon(5.0, 8.0, concave)  # in the notch
 
 
-def test_geofence_inclusion_union_exclusion_and_simple_limits():
+def test_geofence_inside_every_inclusion_zone_no_exclusion_zone_and_the_simple_limits():
     home = (0.0, 0.0, G)
     inc_a = Zone(True, vertices_m=SQUARE)
     inc_b = Zone(True, centre_m=(30.0, 0.0), radius_m=5.0)
     exc = Zone(False, centre_m=(5.0, 5.0), radius_m=1.0)
     f = Geofence(zones=(inc_a, inc_b, exc))
+    assert f.violation((31.0, 1.0, 2.0), home, G) == "outside an inclusion zone"  # PX4 v1.14 on: all of them
+    assert f.violation((20.0, 0.0, 2.0), home, G) == "outside an inclusion zone"
+    f = Geofence(zones=(inc_a, Zone(True, centre_m=(8.0, 0.0), radius_m=5.0), exc))  # two overlapping
+    assert f.violation((5.0, 0.5, 2.0), home, G) is None  # inside both
+    assert f.violation((2.0, 2.0, 2.0), home, G) == "outside an inclusion zone"  # inside one
+    f = Geofence(zones=(inc_a, exc))
     assert f.violation((2.0, 2.0, 2.0), home, G) is None
-    assert f.violation((31.0, 1.0, 2.0), home, G) is None  # in the second inclusion zone (either will do)
-    assert f.violation((20.0, 0.0, 2.0), home, G) == "outside its inclusion zones"
     assert f.violation((5.2, 5.2, 2.0), home, G) == "inside an exclusion zone"
     f = Geofence(max_radius_m=8.0, max_height_m=5.0, zones=(exc,))
     assert f.violation((9.0, 0.0, 2.0), home, G) == "beyond its radius"
     assert f.violation((0.0, 0.0, G + 5.5), home, G) == "above its ceiling"
     assert f.violation((9.0, 0.0, 2.0), home, G, horizontal=False) is None  # no position sensor
     assert not Geofence().enabled and Geofence(zones=(exc,)).enabled
+
+
+def test_a_new_plan_leaves_out_a_zone_that_home_or_the_flying_vehicle_would_violate():
+    inc = Zone(True, vertices_m=SQUARE)
+    exc = Zone(False, centre_m=(5.0, 5.0), radius_m=1.0)
+    assert usable_zones((inc, exc)) == ((inc, exc), [])  # nothing known: kept
+    assert usable_zones((inc, exc), home_xy_m=(2.0, 2.0)) == ((inc, exc), [])
+    assert usable_zones((inc, exc), home_xy_m=(20.0, 2.0)) == ((exc,), [HOME_OUTSIDE])
+    assert usable_zones((inc, exc), home_xy_m=(5.0, 5.0)) == ((inc,), [HOME_OUTSIDE])
+    assert usable_zones((inc, exc), (2.0, 2.0), position_xy_m=(5.2, 5.0)) == ((inc,), [POSITION_OUTSIDE])
+    assert usable_zones((inc, exc), (20.0, 2.0), (5.2, 5.0)) == ((), [HOME_OUTSIDE, POSITION_OUTSIDE])
 
 
 def test_fence_plan_checked_and_converted():

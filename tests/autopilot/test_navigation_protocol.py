@@ -96,9 +96,37 @@ def test_fence_plan_uploaded_is_enforced_by_the_failsafe(flight):
                                                                      0b110111111000, n + 6, e, -p[2], 0, 0, 0,
                                                                      0, 0, 0, 0, 0))  # fmt: skip
     assert any("outside the geofence" in m.text for m in replies if m.get_type() == "STATUSTEXT")
-    # the fence moves away (a new plan: an exclusion circle where the vehicle is): the failsafe returns
+    # PX4 (v1.14 on) leaves out a new zone that home or, flying with a GF_ACTION, the vehicle would violate:
+    # an exclusion circle where the vehicle hovers (over home) is accepted and left out, and nothing happens
     item.command = M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION
     assert upload(f, [item], M.MAV_MISSION_TYPE_FENCE).type == M.MAV_MISSION_ACCEPTED
+    f.run(1.0)  # (announcements go out at the next tick)
+    assert any("Geofence invalid, doesn't contain Home position" in t for t in f.texts())
+    assert f.ap.modes.fence_zones == ()
+    assert f.ap.modes.mode != Mode.RTL
+    # 6 m north of home, an exclusion circle of 3 m around the vehicle (home outside it): with GF_ACTION on it
+    # is left out for the vehicle's position; uploaded with GF_ACTION 0 it is kept, and turning the action on
+    # finds the vehicle inside it: the failsafe returns
+    home = f.ap.options.home
+    lat = home[0] + (n + 6.0) / 111_320.0
+    lon = home[1] + e / (111_320.0 * math.cos(math.radians(home[0])))
+    replies = f.send(M.MAVLink_command_int_message(*VEHICLE, M.MAV_FRAME_GLOBAL, M.MAV_CMD_DO_REPOSITION, 0, 0, -1,
+                                                   1, 0, math.nan, int(lat * 1e7), int(lon * 1e7), math.nan))  # fmt: skip
+    assert ack_of(f, replies, M.MAV_CMD_DO_REPOSITION).result == M.MAV_RESULT_ACCEPTED
+    f.run(10.0)
+    q = truth(f) - f.ap.protocol.origin_m
+    assert q[0] == pytest.approx(n + 6, abs=0.5)
+    item = M.MAVLink_mission_item_int_message(*VEHICLE, 0, M.MAV_FRAME_LOCAL_NED,
+                                              M.MAV_CMD_NAV_FENCE_CIRCLE_EXCLUSION, 0, 1, 3.0, 0, 0, 0,
+                                              int(q[0] * 1e4), int(-q[1] * 1e4), 0.0, M.MAV_MISSION_TYPE_FENCE)  # fmt: skip
+    assert upload(f, [item], M.MAV_MISSION_TYPE_FENCE).type == M.MAV_MISSION_ACCEPTED
+    f.run(0.1)
+    assert any("Geofence invalid, doesn't contain current vehicle position" in t for t in f.texts())
+    assert f.ap.modes.fence_zones == () and f.ap.modes.mode != Mode.RTL
+    f.set_param("GF_ACTION", 0)
+    assert upload(f, [item], M.MAV_MISSION_TYPE_FENCE).type == M.MAV_MISSION_ACCEPTED
+    assert len(f.ap.modes.fence_zones) == 1
+    f.set_param("GF_ACTION", 3)
     f.run_until(lambda: f.ap.modes.mode == Mode.RTL, 2.0, "geofence RTL")
     assert any("geofence breached (inside an exclusion zone)" in t for t in f.texts())
 
