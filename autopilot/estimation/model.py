@@ -78,6 +78,8 @@ import scipy.linalg
 from autopilot.control.linearize import hover_linearization
 from sim.euler_model import EulerModelParams
 
+from .design_memo import DesignMemo
+
 __all__ = [
     "GROUPS",
     "EstimatorModel",
@@ -91,6 +93,7 @@ __all__ = [
 ]
 
 GROUPS = ("imu", "ultrasonic", "position", "barometer")
+_DESIGNS = DesignMemo()  # discretisations and steady gains, by the values they are computed from
 STATE_NAMES_12 = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r")
 YAW = 8
 
@@ -397,6 +400,14 @@ class EstimatorModel:
         qd : (n, n) ``int_0^dt expm(A s) G Qc G^T expm(A s)^T ds`` (Van Loan)
         """
         _check_positive("dt_s", dt_s)
+        return tuple(d.copy() for d in _DESIGNS.get(("discretize", self._matrices_key(), float(dt_s)),
+                                                    lambda: self._discretize(dt_s)))  # fmt: skip
+
+    def _matrices_key(self) -> tuple:
+        """What the discretisation depends on: ``A``, ``B``, ``G`` and ``Qc``, by value."""
+        return (self.layout, *((x.shape, x.tobytes()) for x in (self.a, self.b, self.g, self.qc)))
+
+    def _discretize(self, dt_s: float):
         n = self.layout.n
         m = np.zeros((n + 4, n + 4))
         m[:n, :n] = self.a
@@ -597,8 +608,6 @@ def steady_gains(model: EstimatorModel, rates_hz: dict) -> dict:
     dict
         ``{group: SteadyGain}``.
     """
-    import control  # python-control is slow to import: only when a steady filter is built
-
     for group, rate in rates_hz.items():
         if group not in GROUPS:
             raise ValueError(f"rates_hz: unknown group {group!r}, expected one of {GROUPS}")
@@ -608,6 +617,16 @@ def steady_gains(model: EstimatorModel, rates_hz: dict) -> dict:
             raise ValueError("rates_hz: the steady (fixed-gain) filter has no barometer gain; use the time-varying one")
         _check_positive(f"rates_hz[{group!r}]", rate)
     order = [g for g in GROUPS if g in rates_hz]
+    key = ("steady_gains", model._matrices_key(), model.layout.n,
+           tuple((g, float(rates_hz[g]), model.h(g).tobytes(), model.r(g).tobytes()) for g in order))  # fmt: skip
+    gains = _DESIGNS.get(key, lambda: _steady_gains(model, rates_hz, order))
+    return {g: SteadyGain(sg.group, sg.period_s, sg.design_groups, sg.states.copy(), sg.gain.copy(),
+                          sg.predictor_gain.copy(), sg.p_prior.copy(), sg.p_post.copy()) for g, sg in gains.items()}  # fmt: skip
+
+
+def _steady_gains(model: EstimatorModel, rates_hz: dict, order: list) -> dict:
+    import control  # python-control is slow to import: only when a steady filter is built
+
     out = {}
     for group in order:
         f = rates_hz[group]

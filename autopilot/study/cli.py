@@ -194,6 +194,9 @@ def build_parser() -> argparse.ArgumentParser:
     drift.add_argument("--trials", type=int_in_range(1), default=4, metavar="N", help="seeds per configuration")
     drift.add_argument("--every", type=positive_float, default=0.5, metavar="S", help="drift trace interval, s")
 
+    from .ablate import DEFAULT_ANGLES_DEG, DEFAULT_AXES, DEFAULT_TRIALS_PER_POINT
+
+    ablate_angles = ",".join(f"{a:g}" for a in DEFAULT_ANGLES_DEG)
     ablate = sub.add_parser("ablate", help="roa's recovery sweep for each estimator variant (paper, default, ...)")
     _common(ablate, "lqg,sdre", "study-ablate")
     _flight(ablate, 5.0, estimator=False)
@@ -202,11 +205,13 @@ def build_parser() -> argparse.ArgumentParser:
                              "default-each (each switch of the default off in turn) and paper+each (each switch on "
                              "the paper's filter in turn); default paper,default,default-each,paper+each")  # fmt: skip
     _recovery(ablate)
-    ablate.add_argument("--axis", default="roll", metavar="AXIS", help="roll, pitch, tilt or roll+pitch (as roa's)")
-    ablate.add_argument("--angles", default="40:70:10", metavar="START:STOP:STEP",
-                        help="initial angles, deg (default 40:70:10)")  # fmt: skip
-    ablate.add_argument("--trials-per-point", type=int_in_range(1), default=10, metavar="N",
-                        help="trials per angle, seeds differ (default 10)")  # fmt: skip
+    ablate.add_argument("--axes", "--axis", dest="axes", default=",".join(DEFAULT_AXES), metavar="A,B",
+                        help="the sweeps' axes, one sweep each: roll, pitch, tilt (a total tilt, roll = pitch) or "
+                             f"roll+pitch, as roa's --axis (default {','.join(DEFAULT_AXES)})")  # fmt: skip
+    ablate.add_argument("--angles", default=ablate_angles, metavar="START:STOP:STEP",
+                        help=f"initial angles on every axis, deg (default {ablate_angles})")  # fmt: skip
+    ablate.add_argument("--trials-per-point", type=int_in_range(1), default=DEFAULT_TRIALS_PER_POINT, metavar="N",
+                        help=f"trials per angle, seeds differ (default {DEFAULT_TRIALS_PER_POINT})")  # fmt: skip
 
     cost = sub.add_parser("cost", help="controller cost per sample against the control rate")
     _common(cost, "lqg,sdre,sdre-scipy", "study-cost")
@@ -258,7 +263,8 @@ def make_study(args, vehicle):
             from .ablate import CONTROLLERS, AblateParams, AblateStudy
 
             params = AblateParams(controllers=_names(args.controller, "--controller", CONTROLLERS),
-                                  estimators=tuple(e for e in args.estimators.split(",")), axis=args.axis,
+                                  estimators=tuple(e for e in args.estimators.split(",")),
+                                  axes=tuple(a for a in args.axes.split(",")),
                                   angles_deg=parse_values(args.angles, "--angles"), flight=_flight_settings(args),
                                   recovery=_recovery_settings(args))  # fmt: skip
             study = AblateStudy(params, vehicle)
