@@ -222,7 +222,7 @@ def test_the_roll_pitch_map_reports_its_limit_by_total_tilt(tmp_path, capsys):
 
 
 def test_ablate_flies_the_tilt_axis_and_its_starts(vehicle):
-    params = AblateParams(controllers=("lqg",), estimators=("paper",), axis="tilt", angles_deg=(45.0,),
+    params = AblateParams(controllers=("lqg",), estimators=("paper",), axes=("tilt",), angles_deg=(45.0,),
                           flight=FlightSettings(trials_per_point=1),
                           recovery=RecoverySettings(estimator_starts=("truth", "error:roll_deg=3")))  # fmt: skip
     study = AblateStudy(params, vehicle)
