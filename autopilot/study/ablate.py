@@ -41,7 +41,7 @@ EXPANSIONS = ("default-each", "paper+each")
 CONTROLLERS = ("lqg", "lqg-tc", "sdre", "se3")  # the controllers that fly on an estimate
 DEFAULT_AXES = ("roll", "pitch", "tilt")
 DEFAULT_ANGLES_DEG = (40.0, 50.0, 60.0, 70.0)
-DEFAULT_TRIALS_PER_POINT = 10
+DEFAULT_TRIALS_PER_POINT = 6
 
 
 def expand_variants(items: tuple[str, ...]) -> tuple[str, ...]:
