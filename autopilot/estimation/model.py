@@ -93,7 +93,7 @@ __all__ = [
 ]
 
 GROUPS = ("imu", "ultrasonic", "position", "barometer")
-_DESIGNS = DesignMemo()  # discretisations and steady gains, by the values they are computed from
+DESIGNS = DesignMemo()  # discretisations and steady gains, by the values they are computed from
 STATE_NAMES_12 = ("x", "y", "z", "vx", "vy", "vz", "roll", "pitch", "yaw", "p", "q", "r")
 YAW = 8
 
@@ -400,11 +400,11 @@ class EstimatorModel:
         qd : (n, n) ``int_0^dt expm(A s) G Qc G^T expm(A s)^T ds`` (Van Loan)
         """
         _check_positive("dt_s", dt_s)
-        return tuple(d.copy() for d in _DESIGNS.get(("discretize", self._matrices_key(), float(dt_s)),
+        return tuple(d.copy() for d in DESIGNS.get(("discretize", self.design_key(), float(dt_s)),
                                                     lambda: self._discretize(dt_s)))  # fmt: skip
 
-    def _matrices_key(self) -> tuple:
-        """What the discretisation depends on: ``A``, ``B``, ``G`` and ``Qc``, by value."""
+    def design_key(self) -> tuple:
+        """The model by value (its layout, ``A``, ``B``, ``G`` and ``Qc``): the key of its memoised designs."""
         return (self.layout, *((x.shape, x.tobytes()) for x in (self.a, self.b, self.g, self.qc)))
 
     def _discretize(self, dt_s: float):
@@ -617,9 +617,9 @@ def steady_gains(model: EstimatorModel, rates_hz: dict) -> dict:
             raise ValueError("rates_hz: the steady (fixed-gain) filter has no barometer gain; use the time-varying one")
         _check_positive(f"rates_hz[{group!r}]", rate)
     order = [g for g in GROUPS if g in rates_hz]
-    key = ("steady_gains", model._matrices_key(), model.layout.n,
+    key = ("steady_gains", model.design_key(), model.layout.n,
            tuple((g, float(rates_hz[g]), model.h(g).tobytes(), model.r(g).tobytes()) for g in order))  # fmt: skip
-    gains = _DESIGNS.get(key, lambda: _steady_gains(model, rates_hz, order))
+    gains = DESIGNS.get(key, lambda: _steady_gains(model, rates_hz, order))
     return {g: SteadyGain(sg.group, sg.period_s, sg.design_groups, sg.states.copy(), sg.gain.copy(),
                           sg.predictor_gain.copy(), sg.p_prior.copy(), sg.p_post.copy()) for g, sg in gains.items()}  # fmt: skip
 

@@ -128,7 +128,7 @@ def test_a_trial_flown_inside_the_ablation_is_the_trial_flown_on_its_own(vehicle
     plan = AblateStudy(p, vehicle).plan()
     inside = dict(run_chunk(vehicle, plan))  # one process, one after the other: the designs memoised
     for t in plan:
-        model._DESIGNS.clear()  # on its own: nothing memoised
+        model.DESIGNS.clear()  # on its own: nothing memoised
         assert deterministic(run_trial(vehicle, t)) == deterministic(inside[t.trial_id])
 
 
@@ -140,8 +140,9 @@ def test_the_design_memo_keeps_the_last_values_and_hands_out_copies(vehicle):
     with pytest.raises(ValueError, match="size"):
         DesignMemo(size=0)
     est = model.EstimatorModel(vehicle, model.EstimatorNoise.from_vehicle(vehicle))
-    phi, gamma, qd = est.discretize(0.002)
-    fresh = est._discretize(0.002)
+    model.DESIGNS.clear()
+    fresh = est.discretize(0.002)  # computed
+    phi, _, _ = est.discretize(0.002)  # memoised
     phi[:] = 0.0  # a caller's change never reaches the next caller
     for a, b in zip(est.discretize(0.002), fresh, strict=True):
-        assert (a == b).all()
+        assert (a == b).all() and a is not b
