@@ -146,3 +146,10 @@ def test_the_design_memo_keeps_the_last_values_and_hands_out_copies(vehicle):
     phi[:] = 0.0  # a caller's change never reaches the next caller
     for a, b in zip(est.discretize(0.002), fresh, strict=True):
         assert (a == b).all() and a is not b
+
+
+def test_the_command_line_default_grid_is_the_params_default_grid(vehicle):
+    args = cli.build_parser().parse_args(["ablate"])
+    study, plan = cli.make_study(args, vehicle)
+    assert study.p == AblateParams()
+    assert len(plan) == 27 * 2 * 3 * 4 * 6  # 27 variants x LQG, SDRE x roll, pitch, tilt x 40:70:10 x 6 seeds
