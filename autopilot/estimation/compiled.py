@@ -15,7 +15,10 @@ An IMU reading (the group fused at 100 Hz) is likewise one call, :func:`imu_step
 the measurement (:func:`~autopilot.estimation.kernels.imu_measurement`, the
 clipped axis's widened variance) and :func:`~autopilot.estimation.kernels.group_update`
 on the packed state; the bookkeeping around it (counters, gate resets) stays
-the estimator's, shared with the reference path.
+the estimator's, shared with the reference path.  The ultrasonic, position and
+barometer readings likewise (:class:`CompiledGroups`: :func:`ultrasonic_step`,
+:func:`position_step`, :func:`barometer_step`), the reading's validation in
+Python as the reference path does it.
 
 The prediction only asks Python for what needs Python: a new schedule (the heading
 moved by 0.5 deg, or the step changed: :class:`~autopilot.estimation.prediction.Prediction`
@@ -25,6 +28,7 @@ wrench that is not finite (the reference path's check raises).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -33,13 +37,15 @@ import numpy as np
 
 from autopilot.reference_switch import ReferenceSwitch
 
+from .gating import ACCEPTED
 from .ground import GROUND_SLIDE_STD_M_S, GROUND_STD_M, GROUND_TOLERANCE_M
 from .kernels import group_update, imu_measurement, predict_kernel, wrap_nb
 from .model import YAW
 from .prediction import RESCHEDULE_YAW_RAD
 
-__all__ = ["NEED_SCHEDULE", "NOT_FINITE", "OK", "PackedFilter", "PackedImu", "builds_compiled", "imu_step",
-           "predict_step", "reference_estimators"]
+__all__ = ["NEED_SCHEDULE", "NOT_FINITE", "OK", "CompiledGroups", "PackedFilter", "PackedGroup", "PackedImu",
+           "barometer_step", "builds_compiled", "imu_step", "position_step", "predict_step", "reference_estimators",
+           "ultrasonic_step"]
 
 _jit = numba.njit(cache=True, nogil=True)
 
@@ -305,3 +311,183 @@ def imu_step(fbuf, gbuf, euler, gyro, fuse):
         r = wide
     nis = group_update(z, x, p, h, r, 2, gbuf[_GATE], fuse, nu, k)
     return code, nis
+
+
+# an m-row group's buffer (ultrasonic, position, barometer): [gate, sonar_tilt, offset, range variance], then
+# H (m n), R (m m), R of this reading (m m), z (m), the innovation (m) and the gain (n m)
+_G_GATE, _G_TILT, _G_OFFSET, _G_RANGE_VAR = range(4)
+_GROUP_HEAD = 4
+
+
+class PackedGroup:
+    """An m-row group's ``H``, ``R``, measurement, innovation and gain and its constants in one buffer (``buf``).
+
+    ``r_now`` is the covariance of the reading being fused (the ultrasonic's
+    follows the attitude when ``sonar_tilt``); a copy or a pickle rebinds
+    the views to its own buffer (:meth:`__setstate__`).
+    """
+
+    __slots__ = ("buf", "n", "m", "h", "r", "r_now", "z", "nu", "k")
+
+    def __init__(self, h: np.ndarray, r: np.ndarray, gate_threshold: float, sonar_tilt: bool = False,
+                 offset_m: float = 0.0, range_var_m2: float = 0.0):  # fmt: skip
+        self.m, self.n = m, n = h.shape
+        self.buf = buf = np.zeros(_GROUP_HEAD + m * n + 2 * m * m + 2 * m + n * m)
+        self._bind()
+        self.h[:, :] = h
+        self.r[:, :] = r
+        self.r_now[:, :] = r
+        buf[_G_GATE], buf[_G_TILT], buf[_G_OFFSET], buf[_G_RANGE_VAR] = gate_threshold, float(sonar_tilt), offset_m, \
+            range_var_m2  # fmt: skip
+
+    def _bind(self) -> None:
+        self.h, self.r, self.r_now, self.z, self.nu, self.k = _group_views(self.buf, self.n, self.m)
+
+    def __getstate__(self):
+        return self.buf, self.n, self.m
+
+    def __setstate__(self, state) -> None:
+        self.buf, self.n, self.m = state
+        self._bind()
+
+
+def _group_views(buf, n, m):
+    """H, R, R of this reading, z, nu, K: views into an m-row group's buffer."""
+    o = _GROUP_HEAD
+    h = buf[o : o + m * n].reshape((m, n))
+    o += m * n
+    r = buf[o : o + m * m].reshape((m, m))
+    o += m * m
+    r_now = buf[o : o + m * m].reshape((m, m))
+    o += m * m
+    z = buf[o : o + m]
+    nu = buf[o + m : o + 2 * m]
+    k = buf[o + 2 * m :].reshape((n, m))
+    return h, r, r_now, z, nu, k
+
+
+_group_views_nb = _jit(_group_views)
+
+
+@_jit
+def _group_fuse(fbuf, gbuf, m, r_is_now, fuse):
+    """group_update of the measurement in the group buffer's ``z`` on the packed state: the NIS."""
+    n = int(fbuf[_N])
+    ox, op, ophi, _, _, _ = _offsets_nb(n)
+    x = fbuf[ox:op]
+    p = fbuf[op:ophi].reshape((n, n))
+    h, r, r_now, z, nu, k = _group_views_nb(gbuf, n, m)
+    return group_update(z, x, p, h, r_now if r_is_now else r, -1, gbuf[_G_GATE], fuse, nu, k)
+
+
+@_jit
+def ultrasonic_step(fbuf, gbuf, range_m, fuse):
+    """A (valid, finite) ultrasonic range on the packed state: the NIS.
+
+    The measurement is the reference path's
+    (:meth:`~autopilot.estimation.measurements.SensorMeasurements.ultrasonic`):
+    with ``sonar_tilt`` the CG's height from the range and the estimated
+    attitude, its variance propagated from the range's and the attitude's
+    (the same expressions as :func:`~autopilot.estimation.model.height_from_range`
+    and :func:`~autopilot.estimation.model.height_variance`), else the range
+    plus the sensor's offset with the group's ``R``.
+    """
+    n = int(fbuf[_N])
+    h, r, r_now, z, nu, k = _group_views_nb(gbuf, n, 1)
+    offset = gbuf[_G_OFFSET]
+    if gbuf[_G_TILT] == 0.0:
+        z[0] = range_m + offset
+        return _group_fuse(fbuf, gbuf, 1, False, fuse)
+    ox, op, _, _, _, _ = _offsets_nb(n)
+    x = fbuf[ox:op]
+    roll, pitch = x[6], x[7]
+    z[0] = (range_m + offset) * math.cos(roll) * math.cos(pitch)
+    cp, sp = math.cos(roll), math.sin(roll)
+    ct, st = math.cos(pitch), math.sin(pitch)
+    lever = range_m + offset
+    p66 = fbuf[op + 6 * n + 6]
+    p77 = fbuf[op + 7 * n + 7]
+    r_now[0, 0] = (cp * ct) ** 2 * gbuf[_G_RANGE_VAR] + lever * lever * ((sp * ct) ** 2 * p66 + (cp * st) ** 2 * p77)
+    return _group_fuse(fbuf, gbuf, 1, True, fuse)
+
+
+@_jit
+def position_step(fbuf, gbuf, position, velocity, fuse):
+    """A position-sensor reading (two float (3,) arrays) on the packed state: ``(finite, nis)``; nothing is
+    changed when it is not finite."""
+    n = int(fbuf[_N])
+    z = _group_views_nb(gbuf, n, 6)[3]
+    for i in range(3):
+        z[i] = position[i]
+        z[3 + i] = velocity[i]
+    for i in range(6):
+        if not np.isfinite(z[i]):
+            return False, np.nan
+    return True, _group_fuse(fbuf, gbuf, 6, False, fuse)
+
+
+@_jit
+def barometer_step(fbuf, gbuf, altitude_m, fuse):
+    """A (finite) barometric height on the packed state: the NIS."""
+    n = int(fbuf[_N])
+    _group_views_nb(gbuf, n, 1)[3][0] = altitude_m
+    return _group_fuse(fbuf, gbuf, 1, False, fuse)
+
+
+class CompiledGroups:
+    """The ultrasonic, position and barometer readings as one compiled call each, on the estimator's packed state.
+
+    :meth:`innovation` validates a reading as the reference path
+    (:class:`~autopilot.estimation.measurements.SensorMeasurements`) does and
+    hands it to the group's kernel, which forms the measurement and runs
+    :func:`~autopilot.estimation.kernels.group_update` (the same operations as
+    the reference path's, so the same bits).
+    """
+
+    def __init__(self, h: dict, r: dict, gate_threshold: dict, measurements, options) -> None:
+        self.measurements = measurements
+        self.groups = {g: PackedGroup(h[g], r[g], gate_threshold[g]) for g in ("position", "barometer")}
+        self.groups["ultrasonic"] = PackedGroup(h["ultrasonic"], r["ultrasonic"], gate_threshold["ultrasonic"],
+                                                options.sonar_tilt, measurements._offset_m,
+                                                measurements._ultrasonic_var_m2)  # fmt: skip
+
+    def innovation(self, group: str, reading, fbuf, fuse: bool):
+        """``(R, nu, K, nis)`` of the fused (or tested) reading, the reason it is not a measurement, or None for a
+        reading the reference path must validate (fields that are not plain floats or float (3,) arrays)."""
+        meas = self.measurements
+        g = self.groups[group]
+        if group == "ultrasonic":
+            rng = reading.range_m
+            if rng is None:
+                return reading.reason if reading.reason != ACCEPTED else "missing"
+            if reading.reason != ACCEPTED:
+                return reading.reason
+            if not isinstance(rng, float):  # (a numpy float64 is one)
+                return None
+            if not math.isfinite(rng):
+                return "non_finite"
+            nis = ultrasonic_step(fbuf, g.buf, rng, fuse)
+            return (g.r_now if meas.options.sonar_tilt else g.r), g.nu, g.k, nis
+        if group == "position":
+            if not meas.position_sensor:
+                return "unused"
+            pos, vel = reading.position_m, reading.velocity_m_s
+            if pos is None or vel is None:
+                return "missing"
+            if not (type(pos) is np.ndarray and type(vel) is np.ndarray and pos.shape == (3,) and vel.shape == (3,)
+                    and pos.dtype == np.float64 and vel.dtype == np.float64):  # fmt: skip
+                return None
+            finite, nis = position_step(fbuf, g.buf, pos, vel, fuse)
+            if not finite:
+                return "non_finite"
+            return g.r, g.nu, g.k, nis
+        if not meas.uses_barometer:
+            return "unused"
+        alt = reading.altitude_m
+        if alt is None:
+            return "missing"
+        if not isinstance(alt, float):
+            return None
+        if not math.isfinite(alt):
+            return "non_finite"
+        return g.r, g.nu, g.k, barometer_step(fbuf, g.buf, alt, fuse)

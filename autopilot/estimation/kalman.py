@@ -88,7 +88,8 @@ from types import MappingProxyType
 
 import numpy as np
 
-from .compiled import NEED_SCHEDULE, OK, PackedFilter, PackedImu, builds_compiled, imu_step, predict_step
+from .compiled import (NEED_SCHEDULE, OK, CompiledGroups, PackedFilter, PackedImu, builds_compiled, imu_step,
+                       predict_step)  # fmt: skip
 from .estimate import Estimator, StateEstimate, check_dt, check_wrench
 from .gate_reset import DEFAULT_GATE_RESET_S, GateResets, gate_reset_windows
 from .gating import ACCEPTED, SATURATED, ChiSquareGate, EstimatorCounters, RejectionCounter
@@ -268,6 +269,7 @@ class KalmanEstimator:
                                     vehicle.environment.gravity_m_s2, options)  # fmt: skip
             self._imu = PackedImu(self._h["imu"], self._r["imu"], self._measurements.gyro_limit, options.gyro_clip,
                                   self._gate_threshold["imu"])  # fmt: skip
+            self._groups = CompiledGroups(self._h, self._r, self._gate_threshold, self._measurements, options)
         else:
             self._kf = _FilterState(self.layout.n)
         self.reset(initial_state)
@@ -368,12 +370,18 @@ class KalmanEstimator:
         ``"reset"``: the gate had rejected the group for ``gate_reset_s``, and
         the measured states were reset to this reading (:meth:`GateResets.reset`).
         """
-        fast = self._imu_compiled(reading, fuse) if group == "imu" and self.compiled else None
-        if fast is not None:  # one kernel call: measurement, innovation, gate statistic, update
+        fast = None
+        if self.compiled:  # one kernel call: measurement, innovation, gate statistic, update
+            if group == "imu":
+                fast = self._imu_compiled(reading, fuse)
+                if fast is not None and not isinstance(fast, str):
+                    fast = (fast[0], self._imu.nu, self._imu.k, fast[1])  # (where the kernel wrote nu and K)
+            else:
+                fast = self._groups.innovation(group, reading, self._kf.buf, fuse)
+        if fast is not None:
             if isinstance(fast, str):
                 return fast
-            r, nis = fast
-            nu, k = self._imu.nu, self._imu.k  # where the kernel wrote them
+            r, nu, k, nis = fast
         else:
             nu, k = self._nu[group], self._k[group]
             measured = self._measure[group](reading, x, p)

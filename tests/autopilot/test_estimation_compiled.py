@@ -58,6 +58,15 @@ def _random_readings(rng, t: float, k: int, gyro_range: float, jump: float) -> S
     if k % 50 == 0:
         fix = PositionReading(t, rng.normal(scale=0.05, size=3) + jump, rng.normal(scale=0.05, size=3))
         baro = BarometerReading(t, float(rng.normal(1.5, 0.1)) + jump)
+    # odd readings of the compiled groups after the ground and the resets (no random draws, so the sequences
+    # above stay): non-finite, and fields that are not floats or float (3,) arrays (the reference validation)
+    if k in (1125, 1350) and sonar is not None:
+        sonar = UltrasonicReading(t, math.nan if k == 1125 else 2, "ok")
+    if k in (1150, 1400) and fix is not None:
+        fix = PositionReading(t, np.array([math.nan, 0.0, 0.0]), fix.velocity_m_s) if k == 1150 else \
+            PositionReading(t, [0.0, 0.0, 1.5], [0.0, 0.0, 0.0])  # fmt: skip
+    if k in (1200, 1450) and baro is not None:
+        baro = BarometerReading(t, math.inf if k == 1200 else 1)
     if imu is sonar is fix is baro is None:
         return None
     return SensorReadings(imu, sonar, fix, baro)
@@ -120,6 +129,33 @@ def test_the_random_sequences_reach_resets_clipping_and_the_ground():
     assert rested
 
 
+def test_the_random_sequences_take_the_compiled_group_updates(monkeypatch):
+    """The ultrasonic, position and barometer readings of the sequences go through their kernels (and the odd
+    ones through the reference validation)."""
+    from autopilot.estimation import compiled
+
+    calls = {"ultrasonic": 0, "position": 0, "barometer": 0}
+    for name in calls:
+        kernel = getattr(compiled, f"{name}_step")
+
+        def counted(*args, _kernel=kernel, _name=name):
+            calls[_name] += 1
+            return _kernel(*args)
+
+        monkeypatch.setattr(compiled, f"{name}_step", counted)
+    a, _ = _pair("kalman", initial_state=np.r_[0.0, 0.0, 1.5, np.zeros(9)], position_sensor=True, barometer=True)
+    rng = np.random.default_rng(2)
+    t = 0.0
+    for k in range(1500):
+        a.predict(a.model.hover_wrench, 0.002)
+        a.update(_random_readings(rng, t, k, VEHICLE.sensors.imu.gyro_range_rad_s, 0.0))
+        t += 0.002
+    assert all(n > 20 for n in calls.values()), calls
+    counts = a.counters.counts
+    for group in calls:
+        assert counts[group].get("non_finite", 0) > 0, (group, counts[group])
+
+
 @pytest.mark.parametrize("spec", ["kalman", "paper", "ekf"])
 @pytest.mark.parametrize("controller", ["lqg", "sdre"])
 def test_compiled_estimator_flies_the_reference_flight(spec, controller):
@@ -179,3 +215,13 @@ def test_a_copied_compiled_estimator_keeps_its_state_on_its_own_buffer(how):
     assert c.counters == b.counters
     assert not np.shares_memory(c.x, a.x)
     assert c.counters["imu"].get("reset", 0) > 0
+
+
+def test_compiled_estimator_flies_the_reference_flight_with_the_position_sensor():
+    """The position sensor's readings in a closed loop (the compiled group update), bit for bit."""
+    case = FlightCase(controller="lqg", estimator="kalman", roll0_deg=30.0, duration_s=1.5, position_sensor=True)
+    new, tn = fly_traced(case, VEHICLE)
+    with reference_estimators():
+        old, to = fly_traced(case, VEHICLE)
+    assert _same(tn.est_x, to.est_x) and _same(tn.true_x, to.true_x)
+    assert (new.recovered, new.settle_time_s) == (old.recovered, old.settle_time_s)
