@@ -182,6 +182,7 @@ class Onboard:
         """
         x = np.zeros(12)
         x[2] = 1.0
+        x.setflags(write=False)  # as an estimator hands it: a writable one would compile other specialisations
         for name in ("lqr", "sdre"):
             ctrl = self.controller_of(name)
             for mode in ("altitude", "position", "attitude"):

@@ -80,10 +80,8 @@ import math
 import time
 from dataclasses import dataclass, fields
 
-import control
 import numba
 import numpy as np
-import scipy.optimize
 
 from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
@@ -92,6 +90,7 @@ from .collective import DEFAULT_TILT_COS_MIN, tilt_compensated_collective_n
 from .interface import ControlOutput, Setpoint
 from .linearize import hover_linearization
 from .mixer import Mixer, MixerResult
+from .riccati import solve_care_scipy
 
 __all__ = [
     "LqrController",
@@ -248,9 +247,12 @@ def augmented_hover_model(params: EulerModelParams, yaw_rad: float = 0.0) -> tup
 
 
 def lqr_gain(a, b, q, r) -> np.ndarray:
-    """Continuous LQR gain ``K = R^-1 B^T P`` (``control.lqr``)."""
-    k, _, _ = control.lqr(a, b, q, r)
-    return np.asarray(k, dtype=float)
+    """Continuous LQR gain ``K = R^-1 B^T P``: ``control.lqr``'s own computation without slycot (scipy's CARE).
+
+    Not through python-control itself: importing it (it imports matplotlib's pyplot) costs every
+    process about three CPU-seconds, and the result is the same to the bit.
+    """
+    return np.asarray(solve_care_scipy(a, b, q, r).K, dtype=float)
 
 
 # index grids of each mode's reduced model (np.ix_ costs ~10 us a call: build them once)
@@ -322,6 +324,9 @@ def compare_continuous_discrete(vehicle: Vehicle, weights: LqrWeights | None = N
     a, b = augmented_hover_model(p)
     q, r = weights.Q, weights.R
     kc = lqr_gain(a, b, q, r)
+    import control  # python-control and scipy.optimize are slow to import: only for this comparison
+    import scipy.optimize
+
     sysd = control.c2d(control.ss(a, b, np.eye(N_AUG), np.zeros((N_AUG, 4))), 1.0 / rate_hz, "zoh")
     ad, bd = np.asarray(sysd.A), np.asarray(sysd.B)
     kd, _, _ = control.dlqr(ad, bd, q / rate_hz, r / rate_hz)

@@ -194,7 +194,9 @@ def sdre_sample_kernel(x, sp, cfg, table, e, out, integral, dt, rotor_speeds, st
     bad, dim, _ = riccati._stabilizable_kernel(ar, br, cfg[_STAB_TOL])
     if bad != 0 or dim != ar.shape[0]:  # not finite, or uncontrollable modes to check by their eigenvalues
         return REFERENCE, False, 0.0, 1.0, 1.0, integral, 0, 0.0
-    status, _, k_red, iters, rel = riccati._newton_kernel(ar, br, q, r, history, n_hist, tol, max_iter, True, True)
+    # np.bool_: bare True would compile a second, Literal[bool] specialisation of the kernel (seconds, cold)
+    status, _, k_red, iters, rel = riccati._newton_kernel(ar, br, q, r, history, n_hist, tol, max_iter,
+                                                          np.bool_(True), np.bool_(True))  # fmt: skip
     if status != riccati._OK:  # the history is updated only on success
         return REFERENCE, False, 0.0, 1.0, 1.0, integral, 0, 0.0
     # sdre._embed_feedback_kernel, into the controller's buffer

@@ -303,5 +303,6 @@ def imu_step(fbuf, gbuf, euler, gyro, fuse):
             if abs(z[3 + i]) >= limit:
                 wide[3 + i, 3 + i] = gbuf[_LIMIT2]
         r = wide
-    nis = group_update(z, x, p, h, r, 2, gbuf[_GATE], fuse, nu, k)
+    # np.int64: a bare 2 would compile a second, Literal[int](2) specialisation of the kernels (seconds, cold)
+    nis = group_update(z, x, p, h, r, np.int64(2), gbuf[_GATE], fuse, nu, k)
     return code, nis

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from types import MappingProxyType
 
 import numpy as np
-import scipy.stats
+import scipy.special
 
 __all__ = ["ACCEPTED", "FUSED", "SATURATED", "ChiSquareGate", "EstimatorCounters", "RejectionCounter"]
 
@@ -54,7 +54,8 @@ class ChiSquareGate:
         if not (isinstance(max_dim, int) and max_dim >= 1):
             raise ValueError(f"max_dim: must be an integer >= 1, got {max_dim!r}")
         self.probability = float(probability)
-        self._threshold = tuple(float(scipy.stats.chi2.ppf(probability, d)) for d in range(1, max_dim + 1))
+        # scipy.stats.chi2.ppf's own formula (the same to the bit): scipy.stats costs a process ~0.7 s to import
+        self._threshold = tuple(float(2.0 * scipy.special.gammaincinv(d / 2, probability)) for d in range(1, max_dim + 1))
 
     def threshold(self, dim: int) -> float:
         """Gate threshold on the NIS of a ``dim``-dimensional measurement."""
