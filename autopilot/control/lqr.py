@@ -14,7 +14,7 @@ heavier than its model, a sagging battery) is integrated out::
 Continuous or discrete design
 -----------------------------
 The gains come from the continuous algebraic Riccati equation,
-``control.lqr(A, B, Q, R)``, not from ``control.dlqr`` on the zero-order-hold
+``control.lqr(A, B, Q, R)`` (computed as it does, by scipy), not from ``control.dlqr`` on the zero-order-hold
 discretisation at the control rate: at the control rates used the two differ
 by far less than the model error (the rotors' lag is not in the model at
 all), the difference shrinks linearly with the sampling interval

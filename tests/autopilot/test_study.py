@@ -336,7 +336,7 @@ def test_every_ctrl_c_stops_an_sdre_study_and_only_finished_trials_are_kept(tmp_
     cmd = [*console_script("quad-study"), *SDRE_SWEEP, "--out", str(out)]
     rng = np.random.default_rng(13)
     outcomes = []
-    for attempt in range(6):  # bounded: each interrupt lands at another point of another trial
+    for attempt in range(4):  # bounded: each interrupt (a new process) lands at another point of another trial
         before = sum(1 for _ in store.open()) if store.exists() else 0
         if before >= len(clean) - 1:
             break

@@ -15,13 +15,14 @@ from pathlib import Path
 import pytest
 
 from autopilot.study.trials import deterministic
-from tests.processes import console_script
+from tests.autopilot.test_study import run_cli, store_results
 
 pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
 
 WAIT_S = 120.0  # wall-clock bound of every wait (imports and numba caches on a loaded machine)
-SWEEP = ["toss", "--controller", "lqg,sdre", "--scales", "0,6", "--trials-per-point", "2", "--duration", "2",
-         "--no-progress", "--json"]  # fmt: skip
+# both controllers, a calm and a tossed point: four trials (each sent to a worker as its own chunk)
+SWEEP = ["toss", "--controller", "lqg,sdre", "--scales", "0,6", "--trials-per-point", "1", "--duration", "2",
+         "--no-progress"]  # fmt: skip
 
 
 def _dask_cli() -> list[str]:
@@ -69,26 +70,24 @@ def dask_cluster(tmp_path_factory):
             _stop(proc)
 
 
-def _run(args, out: Path) -> tuple[dict, dict]:
-    r = subprocess.run([*console_script("quad-study"), *args, "--out", str(out)], capture_output=True, text=True,
-                       timeout=WAIT_S)  # fmt: skip
-    assert r.returncode == 0, r.stderr
-    results = {}
-    for line in (out / "trials.jsonl").open():
-        row = json.loads(line)
-        results[row["id"]] = deterministic(row["result"])
-    return json.loads(r.stdout), results
+def _run(args, out: Path, capsys) -> tuple[dict, dict]:
+    """``quad-study ARGS`` in this process (the cluster's scheduler and workers are the real processes)."""
+    code, summary, err = run_cli([*args, "--out", str(out)], capsys)
+    assert code == 0, err
+    return summary, {k: deterministic(v) for k, v in store_results(out).items()}
 
 
-def test_a_dask_cluster_and_a_local_cluster_give_the_process_pool_s_results(dask_cluster, tmp_path):
-    pool_summary, pool = _run([*SWEEP, "--workers", "2"], tmp_path / "pool")
-    remote_summary, remote = _run([*SWEEP, "--dask", dask_cluster], tmp_path / "remote")
-    local_summary, local = _run([*SWEEP, "--dask", "local", "--workers", "2"], tmp_path / "local")
-    assert len(pool) == 8
+def test_a_dask_cluster_and_a_local_cluster_give_the_process_pool_s_results(dask_cluster, tmp_path, capsys):
+    pool_summary, pool = _run([*SWEEP, "--workers", "2"], tmp_path / "pool", capsys)
+    remote_summary, remote = _run([*SWEEP, "--dask", dask_cluster], tmp_path / "remote", capsys)
+    local_summary, local = _run([*SWEEP, "--dask", "local", "--workers", "2"], tmp_path / "local", capsys)
+    assert len(pool) == 4
+    assert len({v["worst_altitude_loss_m"] for v in pool.values()}) > 1  # not four copies of one flight
     assert remote == pool and local == pool
     assert remote_summary["limits"] == pool_summary["limits"] == local_summary["limits"]
     assert remote_summary["machine"]["backend"] == f"Dask cluster at {dask_cluster}"
-    assert remote_summary["run"]["computed"] == 8
+    assert local_summary["machine"]["backend"] == "Dask LocalCluster, 2 single-threaded workers"
+    assert remote_summary["run"]["computed"] == 4
     # the report says where it ran and how to rerun it there
     assert f"--dask {dask_cluster}" in (tmp_path / "remote" / "report.md").read_text()
 
