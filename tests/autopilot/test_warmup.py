@@ -46,7 +46,8 @@ with CompileWatch() as watch:
         f.run(3.0)
 after = dispatcher_signatures()
 grown = {k: (before.get(k, 0), n) for k, n in after.items() if n != before.get(k, 0)}
-print(json.dumps({"compiled": watch.compiled, "grown": grown, "dispatchers": len(after)}))
+twice = {k: n for k, n in before.items() if n > 1}
+print(json.dumps({"compiled": watch.compiled, "grown": grown, "dispatchers": len(after), "twice": twice}))
 """
 
 
@@ -59,6 +60,18 @@ def test_a_flight_after_the_warm_up_compiles_and_loads_no_kernel():
     assert report["dispatchers"] > 30  # the plant's, the sensors', the estimator's, the controllers' kernels
     assert report["compiled"] == [], report
     assert report["grown"] == {}, report  # not even a load from the disk cache once the link is up
+    # one specialisation of each kernel (a literal argument or a writable array would compile a second, cold)
+    assert report["twice"] == {}, report
+
+
+@pytest.mark.e2e  # a fresh interpreter (see pyproject's markers)
+def test_the_flight_code_does_not_import_python_control_matplotlib_or_scipy_stats():
+    """Every quad-autopilot and quad-study process imports the flight code: these cost seconds to import."""
+    script = ("import sys, autopilot.sitl.loop, autopilot.sitl.headless, autopilot.study.cli; "
+              "print(sorted(m for m in ('control', 'matplotlib', 'scipy.stats') if m in sys.modules))")  # fmt: skip
+    proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert proc.stdout.strip() == "[]"
 
 
 def test_compile_watch_sees_a_compilation_and_says_so_once():
