@@ -53,6 +53,21 @@ def venv_script(name: str) -> list[str]:
     return [sys.executable, str(path)]
 
 
+def autopilot_options(workdir: Path, gcs_port: int, *args: str, speedup: float | str = 2, log_dir: bool = True,
+                      duration_s: float = 900.0) -> list[str]:  # fmt: skip
+    """The ``quad-autopilot`` options of a test's autopilot (a process or in-process: the same vehicle).
+
+    It sends to ``127.0.0.1:gcs_port``, keeps its parameters in ``workdir/state`` (each autopilot its own: a
+    test's PARAM_SETs must not reach the next test's vehicle), logs to ``workdir/logs`` with ``log_dir``, and
+    stops after ``duration_s`` simulated seconds; ``args`` are more options.
+    """
+    opts = ["--mavlink", f"udpout:127.0.0.1:{gcs_port}", "--speedup", str(speedup), "--duration", str(duration_s),
+            "--state-dir", str(workdir / "state")]  # fmt: skip
+    if log_dir:
+        opts += ["--log-dir", str(workdir / "logs")]
+    return opts + list(args)
+
+
 class AutopilotSubprocess:
     """``quad-autopilot`` sending to a ground station on ``127.0.0.1:gcs_port``.
 
@@ -78,13 +93,9 @@ class AutopilotSubprocess:
             raise AssertionError("quad-autopilot started by a test not marked e2e: mark it (pytest.mark.e2e)")
         workdir.mkdir(parents=True, exist_ok=True)
         self.log_dir = workdir / "logs" if log_dir else None
-        # each process its own parameter state (a test's PARAM_SETs must not reach the next test's vehicle)
         self.state_dir = workdir / "state"
-        cmd = autopilot_command() + ["--mavlink", f"udpout:127.0.0.1:{gcs_port}", "--speedup", str(speedup),
-                                     "--duration", str(duration_s), "--state-dir", str(self.state_dir)]  # fmt: skip
-        if self.log_dir is not None:
-            cmd += ["--log-dir", str(self.log_dir)]
-        cmd += list(args)
+        cmd = autopilot_command() + autopilot_options(workdir, gcs_port, *args, speedup=speedup, log_dir=log_dir,
+                                                      duration_s=duration_s)  # fmt: skip
         self.stderr_path = workdir / "autopilot.stderr"
         self._stderr = open(self.stderr_path, "wb")  # noqa: SIM115 - closed in stop()
         env = dict(os.environ, MAVLINK20="1", PYTHONUNBUFFERED="1")

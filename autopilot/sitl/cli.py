@@ -366,7 +366,12 @@ def build_quad_autopilot_parser() -> argparse.ArgumentParser:
     return p
 
 
-def cmd_autopilot(args) -> int:
+def cmd_autopilot(args, on_runner=None) -> int:
+    """Run ``quad-autopilot`` from its parsed options; ``on_runner(runner)`` is told the `Runner` once it starts.
+
+    The hook lets a caller that runs this in a thread of its own (the tests' in-process autopilot) stop it
+    through `Runner.stop`; the command itself passes none.
+    """
     import asyncio
     import logging
     import time as _time
@@ -471,6 +476,8 @@ def cmd_autopilot(args) -> int:
             raise CliError(f"--mavlink: {err}") from None
         async with link:
             runner = Runner(simulated, link, args.speedup, args.duration, tlog, flight_log)
+            if on_runner is not None:
+                on_runner(runner)
             simulated.radio_fields = radio.radio_status_fields() if radio else {}
             print(f"quad-autopilot: system {sysid}, {args.controller.upper()} at {args.rate:g} Hz "
                   f"(estimator {simulated.autopilot.onboard.estimator_name}), MAVLink on {', '.join(urls)}{', signed' if signing_key else ''}; parameters in {params_file}"

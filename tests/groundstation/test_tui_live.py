@@ -1,94 +1,29 @@
-"""The ground station flying a real autopilot subprocess on loopback: pilot tests with ``App.run_test()``.
+"""The ground station on a real ``quad-autopilot`` process over loopback: live telemetry with ``App.run_test()``.
 
-One autopilot for the module (``--speedup 3``); each test runs its own app,
-listening on the port the autopilot sends to.  The tests run in file order
-and build on each other's flight (telemetry, a refused setpoint, a parameter,
-arm and takeoff, then RC override in the air).  The autopilot's own ``.tlog``
-(every message in and out) is the witness of what the ground station sent.
+What a process adds here is the pace: the real-time factor the ground station
+measures comes from another process's clock.  The flights (setpoints,
+parameters, missions, arming, RC override) fly an in-process autopilot in
+``test_tui_inprocess``.
 """
 
 from __future__ import annotations
 
-import asyncio
-import os
-import socket
-import time
-from pathlib import Path
-
 import pytest
 
-os.environ.setdefault("MAVLINK20", "1")
-from pymavlink import mavutil  # noqa: E402
-from textual.widgets import OptionList  # noqa: E402
-
-from autopilot.wire._dialect import mavlink  # noqa: E402
-from groundstation.missions import read_mission  # noqa: E402
-from groundstation.tui.app import GcsApp  # noqa: E402
-from groundstation.tui.mission_screen import MissionScreen  # noqa: E402
-from groundstation.tui.param_screen import ParamScreen  # noqa: E402
-from groundstation.tui.screens import ChoiceScreen, ConfirmScreen, SetpointScreen  # noqa: E402
-from groundstation.tui.widgets import TelemetryPanel  # noqa: E402
-from tests.processes import AutopilotSubprocess  # noqa: E402
+from autopilot.wire._dialect import mavlink
+from groundstation.tui.widgets import TelemetryPanel
+from tests.groundstation.live_app import SIZE, app_for, connected, log_text, start_autopilot, until
+from tests.processes import AutopilotSubprocess
 
 pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
-
-SIZE = (100, 32)
-MISSION = Path(__file__).parent / "tui_data" / "square.waypoints"
-WAIT_S = 90.0  # wall-clock bound of every wait: it catches a hang, not slowness (at load 11 a 6-item upload took over 30 s)
 
 
 @pytest.fixture(scope="module")
 def autopilot(tmp_path_factory):
     """A real quad-autopilot sending to a loopback port the tests' apps listen on."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))  # the kernel picks a free port; each app binds it in turn
-        port = s.getsockname()[1]
-    # the paper's sensors (the position modes are refused); the geofence is off by default (PX4's GF_MAX_* = 0),
-    # and these tests judge setpoints against one
-    ap = AutopilotSubprocess(tmp_path_factory.mktemp("tui-live"), port, "--no-position-sensor", "--fault",
-                             "GF_MAX_HOR_DIST=50@0", "--fault", "GF_MAX_VER_DIST=30@0", speedup=3,
-                             duration_s=3600)  # fmt: skip
-    # (one process for the module: at 3x, 600 simulated s were 200 wall s, which a slow run of the module outlived,
-    # and its last tests then waited for a vehicle that had already stopped)
-    ap.port = port
+    ap = start_autopilot(AutopilotSubprocess, tmp_path_factory.mktemp("tui-live"))
     yield ap
     ap.stop()
-
-
-async def until(pilot, predicate, what: str, timeout_s: float = WAIT_S):
-    """Let the app run until ``predicate()`` holds (wall-clock bound)."""
-    deadline = time.monotonic() + timeout_s
-    while time.monotonic() < deadline:
-        value = predicate()
-        if value:
-            return value
-        await pilot.pause(0.05)
-    raise AssertionError(f"timed out after {timeout_s:g} s waiting for {what}")
-
-
-def log_text(app) -> str:
-    return "\n".join(line.text for line in app.messages)
-
-
-def tlog_messages(ap, kind: str) -> list:
-    """Messages of ``kind`` in the autopilot's tlog so far (it flushes every second)."""
-    out = []
-    for path in sorted(Path(ap.log_dir).glob("*.tlog")):
-        conn = mavutil.mavlink_connection(str(path), robust_parsing=True)
-        while (msg := conn.recv_match(type=kind)) is not None:
-            out.append(msg)
-        conn.close()
-    return out
-
-
-def app_for(ap) -> GcsApp:
-    assert ap.alive(), ap.stderr()
-    return GcsApp(f"udpin:127.0.0.1:{ap.port}", sysid=1)
-
-
-async def connected(pilot, app):
-    await until(pilot, lambda: app.core is not None and app.core.state.heartbeat is not None, "a heartbeat")
-    await until(pilot, lambda: app.core.state.local_position is not None, "LOCAL_POSITION_NED")
 
 
 async def test_shows_live_telemetry(autopilot):
@@ -118,157 +53,3 @@ async def test_shows_live_telemetry(autopilot):
         assert 0.0 < shown < 3.3  # at most the speedup asked for (a loaded machine gives less)
         assert f"rt {shown:.2f}×" in app.query_one("#statusbar").render().plain
         await until(pilot, lambda: app.history.series("roll")[0], "plot samples")
-
-
-async def test_a_bad_setpoint_is_an_inline_error_and_nothing_is_sent(autopilot):
-    app = app_for(autopilot)
-    async with app.run_test(size=SIZE) as pilot:
-        await connected(pilot, app)
-        await until(pilot, app.fence, "the fence parameters")  # read on connect
-        await pilot.press("s")
-        screen = await until(pilot, lambda: isinstance(app.screen, SetpointScreen) and app.screen, "the form")
-        radius = app.fence().radius_m
-        screen.query_one("#sp-x").value = "abc"
-        await pilot.pause()
-        assert "not a number" in str(screen.query_one("#err-x").render())
-        screen.query_one("#sp-x").value = f"{radius + 5:g}"
-        await pilot.pause()
-        assert "outside the fence" in str(screen.query_one("#err-x").render())
-        assert screen.query_one("#send").disabled
-        await pilot.press("enter")  # submitting anyway sends nothing
-        await pilot.pause(0.3)
-        assert isinstance(app.screen, SetpointScreen)
-        await pilot.press("escape")
-        # the good one goes out, which shows the witness would have seen the bad one
-        await pilot.press("s")
-        screen = await until(pilot, lambda: isinstance(app.screen, SetpointScreen) and app.screen, "the form")
-        for name, value in {"x": "1.5", "y": "-0.5", "alt": "2", "yaw": "0"}.items():
-            screen.query_one(f"#sp-{name}").value = value
-        await pilot.pause()
-        assert not screen.query_one("#send").disabled
-        await pilot.press("enter")
-        await until(pilot, lambda: "DO_REPOSITION" in log_text(app), "the reposition's ACK")
-    await asyncio.sleep(1.5)  # the autopilot's tlog flushes every second
-    repositions = [m for m in tlog_messages(autopilot, "COMMAND_INT") if m.command == 192]
-    # only the good one went out (re-sent if an ACK was late: the same command, the same point)
-    assert repositions, "the good setpoint never reached the vehicle"
-    assert {(m.x, m.y, m.z) for m in repositions} == {(repositions[0].x, repositions[0].y, repositions[0].z)}
-    assert abs(repositions[0].z - (488.0 + 2.0)) < 0.5  # AMSL: --home altitude + 2 m
-
-
-async def test_edits_a_parameter_and_the_vehicle_reports_it(autopilot):
-    app = app_for(autopilot)
-    async with app.run_test(size=SIZE) as pilot:
-        await connected(pilot, app)
-        await pilot.press("p")
-        screen = await until(pilot, lambda: isinstance(app.screen, ParamScreen) and app.screen, "the screen")
-        status = screen.query_one("#param-status")
-        await until(pilot, lambda: str(status.render()).endswith(" parameters"), "the parameter download")
-        assert len(app.param_entries()) > 30
-        screen.query_one("#param-filter").value = "MPC_XY_CR"  # (MPC_XY_VEL_MAX matches MPC_XY too)
-        await pilot.pause()
-        assert screen.query_one("#param-table").row_count == 1
-        screen.select("MPC_XY_CRUISE")
-        box = screen.query_one("#param-value")
-        box.value = "99"  # outside 0.1..15: the vehicle refuses and keeps its value
-        await pilot.press("enter")
-        await until(pilot, lambda: "refused" in str(status.render()), "the refusal")
-        assert "MPC_XY_CRUISE" in str(status.render())
-        box.value = "3.5"
-        await pilot.press("enter")
-        await until(pilot, lambda: "confirmed" in str(status.render()), "the confirmation")
-        assert app.core.params["MPC_XY_CRUISE"].value == pytest.approx(3.5)
-        assert await app.client.get_param("MPC_XY_CRUISE") == pytest.approx(3.5)  # read back from the vehicle
-
-
-async def test_loads_uploads_and_starts_a_mission_file(autopilot):
-    app = app_for(autopilot)
-    async with app.run_test(size=SIZE) as pilot:
-        await connected(pilot, app)
-        await pilot.press("n")
-        screen = await until(pilot, lambda: isinstance(app.screen, MissionScreen) and app.screen, "the screen")
-        screen.query_one("#mission-path").value = str(MISSION)
-        await pilot.press("enter")
-        status = screen.query_one("#mission-status")
-        assert "6 items loaded" in str(status.render())
-        await pilot.click("#upload")
-        await until(pilot, lambda: "uploaded 6 items" in str(status.render()), "the upload")
-        on_board = await app.client.download_mission()  # what the vehicle now holds
-
-        def where(mission):  # MISSION_ITEM_INT carries params as float32: compare what flies
-            return [(it.command, it.frame, it.x, it.y, it.z) for it in mission.items]
-
-        assert where(on_board) == where(read_mission(MISSION))
-        await pilot.click("#start")  # asks first, then refused: a mission needs the position sensor
-        await until(pilot, lambda: isinstance(app.screen, ConfirmScreen), "the question")
-        await pilot.press("y")
-        await until(pilot, lambda: "start refused" in str(status.render()), "the refusal")
-        assert "position sensor" in str(status.render())
-
-
-async def test_arms_takes_off_and_shows_the_altitude_rising(autopilot):
-    app = app_for(autopilot)
-    async with app.run_test(size=SIZE) as pilot:
-        await connected(pilot, app)
-        deadline = time.monotonic() + WAIT_S
-        while not app.core.state.armed:  # the estimator may still be settling: the vehicle refuses until then
-            assert time.monotonic() < deadline, log_text(app)
-            await pilot.press("a")
-            await until(pilot, lambda: isinstance(app.screen, ConfirmScreen), "the confirmation")
-            await pilot.press("y")
-            await pilot.pause(1.0)
-        assert "ARMED" in app.query_one("#statusbar").render().plain
-        await pilot.press("t")
-        await until(pilot, lambda: (app.core.state.altitude_m or 0) > 1.0, "the climb")
-        app.refresh_views()
-        panel = app.query_one(TelemetryPanel).render().plain
-        shown = float(panel.split("alt ")[1].split(" m")[0])
-        assert shown > 1.0, panel
-        _, alts = app.history.series("alt")
-        assert alts[-1] - min(alts) > 0.9  # the plot's series climbs
-        await until(pilot, lambda: (app.core.state.altitude_m or 0) > 2.0, "most of the climb")
-        await pilot.press("c")  # the controller, switched in flight
-        choices = await until(pilot, lambda: isinstance(app.screen, ChoiceScreen) and app.screen, "the menu")
-        choices.query_one(OptionList).highlighted = choices.choices.index("SDRE")
-        await pilot.press("enter")
-        await until(pilot, lambda: app.core.state.controller.name == "SDRE", "SDRE")
-        await until(pilot, lambda: "SDRE" in app.query_one("#statusbar").render().plain, "SDRE on the status bar")
-
-
-async def test_rc_override_moves_a_stick_and_the_vehicle_sees_it(autopilot):
-    app = app_for(autopilot)
-    async with app.run_test(size=SIZE) as pilot:
-        await connected(pilot, app)
-        await until(pilot, lambda: app.core.state.rc is not None, "RC_CHANNELS")
-        assert app.core.state.rc.channels_us[2] == 0  # nobody overrides yet
-        await pilot.press("m")  # ALTCTL: the throttle stick commands the climb rate
-        choices = await until(pilot, lambda: isinstance(app.screen, ChoiceScreen) and app.screen, "the mode menu")
-        choices.query_one(OptionList).highlighted = choices.choices.index("ALTCTL")
-        await pilot.press("enter")
-        await until(pilot, lambda: app.core.state.mode == "ALTCTL", "ALTCTL")
-        await pilot.press("o")
-        assert app.rc_on and app.screen.has_class("rc-on")
-        assert "RC OVERRIDE ON" in app.query_one("#rcbar").render().plain
-        # in the air the throttle starts at hover; w raises it one step and it stays (not sprung)
-        await until(pilot, lambda: app.core.state.rc.channels_us[2] == 1500, "the hover throttle echoed")
-        await pilot.press("w")
-        await until(pilot, lambda: app.core.state.rc.channels_us[2] == 1600, "the raised throttle echoed")
-        await until(pilot, lambda: app.core.state.local_position.vd_m_s < -0.1, "the climb the stick commands")
-        await pilot.press("x")
-        # a pitch stick springs back to centre by itself once let go (held "forever" first: no timing here)
-        app.sticks.hold_s = 3600.0
-        await pilot.press("up")
-        await until(pilot, lambda: app.core.state.rc.channels_us[1] == 1400, "pitch forward echoed")
-        app.sticks.hold_s = 0.0
-        await until(pilot, lambda: app.core.state.rc.channels_us[1] == 1500, "the pitch stick centred")
-        await pilot.press("o")
-        assert not app.rc_on and not app.screen.has_class("rc-on")
-        await until(pilot, lambda: app.core.state.rc.channels_us[:4] == (0, 0, 0, 0), "the channels released")
-        # hold, return (refused without a position sensor: highlighted), land
-        await pilot.press("h")
-        await until(pilot, lambda: app.core.state.mode == "AUTO.LOITER", "hold")
-        await pilot.press("r")
-        await until(pilot, lambda: any(m.level == "refusal" and "RETURN_TO_LAUNCH" in m.text for m in app.messages),
-                    "the refused RTL")  # fmt: skip
-        await pilot.press("l")
-        await until(pilot, lambda: app.core.state.mode == "AUTO.LAND", "land")
