@@ -16,7 +16,7 @@ import threading
 import traceback
 from pathlib import Path
 
-from autopilot.sitl.cli import build_quad_autopilot_parser, cmd_autopilot
+from autopilot.sitl.cli import CliError, build_quad_autopilot_parser, cmd_autopilot
 from tests.processes import autopilot_options
 
 #: Wall-clock seconds to wait for its runner to start (the parameter file, the vehicle's build, the warm-up).
@@ -57,6 +57,9 @@ class InProcessAutopilot:
     def _main(self, parsed) -> None:
         try:
             self.returncode = cmd_autopilot(parsed, on_runner=self._on_runner)
+        except CliError as err:  # what the command prints, and its status (2: bad input)
+            self._error = f"quad-autopilot: error: {err}"
+            self.returncode = 2
         except BaseException:  # noqa: BLE001 - reported through stderr() and the status, as a process would
             self._error = traceback.format_exc()
             self.returncode = 1
