@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 import subprocess
 import sys
 from pathlib import Path
@@ -51,6 +52,13 @@ def venv_script(name: str) -> list[str]:
     if not path.exists():
         pytest.skip(f"{name} not installed next to {sys.executable}")
     return [sys.executable, str(path)]
+
+
+def free_udp_port() -> int:
+    """A loopback UDP port the kernel just handed out (free now; the test binds or passes it next)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 def autopilot_options(workdir: Path, gcs_port: int, *args: str, speedup: float | str = 2, log_dir: bool = True,

@@ -2,19 +2,13 @@
 
 from __future__ import annotations
 
-import socket
 
 import pytest
 from pymavlink import mavutil
 
 from groundstation.client import VehicleClient
 from tests.inprocess import InProcessAutopilot
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
+from tests.processes import free_udp_port
 
 
 async def test_it_serves_a_client_on_loopback_and_stops_as_sigterm_does_closing_its_logs(tmp_path):

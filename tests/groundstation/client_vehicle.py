@@ -9,10 +9,9 @@ subprocesses under test (``quad-mission``, the examples) on the second.
 from __future__ import annotations
 
 import asyncio
-import socket
 
 from groundstation.client import VehicleClient
-from tests.processes import START_TIMEOUT_S
+from tests.processes import START_TIMEOUT_S, free_udp_port
 
 SPEEDUP = 5
 
@@ -20,12 +19,6 @@ SPEEDUP = 5
 #: and steps by the wall clock: a loaded machine's scheduling stall must not pass for a lost stream, nor the
 #: seconds between arming and the mission start for "no takeoff" (COM_DISARM_PRFLT).  Simulated seconds.
 RELAXED = {"COM_OF_LOSS_T": 5.0, "COM_RC_LOSS_T": 5.0, "COM_DISARM_PRFLT": 120.0}
-
-
-def free_udp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
 
 
 def start_autopilot(kind, workdir):

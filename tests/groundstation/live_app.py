@@ -10,7 +10,6 @@ out) is the witness of what the ground station sent.
 from __future__ import annotations
 
 import os
-import socket
 import time
 from pathlib import Path
 
@@ -18,6 +17,7 @@ os.environ.setdefault("MAVLINK20", "1")
 from pymavlink import mavutil  # noqa: E402
 
 from groundstation.tui.app import GcsApp  # noqa: E402
+from tests.processes import free_udp_port  # noqa: E402
 
 SIZE = (100, 32)
 MISSION = Path(__file__).parent / "tui_data" / "square.waypoints"
@@ -27,9 +27,7 @@ SPEEDUP = 3
 
 def start_autopilot(kind, workdir):
     """``kind`` (`AutopilotSubprocess` or `InProcessAutopilot`) sending to a free loopback port, kept as ``port``."""
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))  # the kernel picks a free port; each app binds it in turn
-        port = s.getsockname()[1]
+    port = free_udp_port()  # each app binds it in turn
     ap = kind(workdir, port, "--no-position-sensor", "--fault", "GF_MAX_HOR_DIST=50@0", "--fault",
               "GF_MAX_VER_DIST=30@0", speedup=SPEEDUP, duration_s=3600)  # fmt: skip
     # (one autopilot for the module: at 3x, 600 simulated s were 200 wall s, which a slow run of the module
