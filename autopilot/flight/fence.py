@@ -9,10 +9,11 @@ judges it: inside every inclusion zone and inside no exclusion zone; and
 within the simple fence's radius around home and height above the ground.
 As PX4's ``_updateFence`` does, a new plan's zone that home (when a position
 sensor makes it known) or, while flying with a GF_ACTION, the vehicle itself
-would violate is left out with a critical message (:func:`usable_zones`).  Zones are horizontal (in K0: x north, y west, metres), as
-PX4's are; the ceiling is GF_MAX_VER_DIST's.  A circle of radius 0 holds no
-point and is left out (MAVSDK's geofence plugin sends one at 0, 0 when a
-plan has no circle; kept as an inclusion zone it would forbid all flight).
+would violate is left out with a critical message (:func:`usable_zones`).
+Zones are horizontal (in K0: x north, y west, metres), as PX4's are; the
+ceiling is GF_MAX_VER_DIST's.  A circle of radius 0 holds no point and is
+left out (MAVSDK's geofence plugin sends one at 0, 0 when a plan has no
+circle; kept as an inclusion zone it would forbid all flight).
 """
 
 from __future__ import annotations

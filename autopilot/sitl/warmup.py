@@ -128,8 +128,8 @@ def warm_up(vehicle=None, say: Callable[[str], None] | None = None) -> float:
                     fly(FlightCase(controller=controller, estimator=estimator, duration_s=0.02, roll0_deg=5.0,
                                    position_sensor=position_sensor), v)  # fmt: skip
         fly(FlightCase(controller="lqr", estimator="truth", duration_s=0.02, kalman_kind="steady"), v)
-        # the groups fused from Python (the IMU is one compiled call, imu_step): a sonar reading, which
-        # the short flights above do not reach at 20 Hz
+        # a reading of every group (each one compiled call: imu_step, ultrasonic_step, position_step,
+        # barometer_step), the sonar's and the barometer's not reached by the short flights above
         _fuse_every_group(v)
         # the controllers' reference path, which a compiled sample hands the unusual samples to (a non-finite
         # estimate, gimbal lock, a CARE fallback): its kernels are called from Python there
