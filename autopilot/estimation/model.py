@@ -585,7 +585,9 @@ def steady_gains(model: EstimatorModel, rates_hz: dict) -> dict:
       velocity without the position sensor are not observable, and not
       corrected);
 
-    solved by ``control.dlqe``; the columns of ``g``'s measurement are its
+    solved as python-control's ``dlqe`` does (scipy's DARE, then the gain;
+    not python-control itself, whose import costs a flight process seconds);
+    the columns of ``g``'s measurement are its
     gain.  Groups observing disjoint subsystems (the IMU's attitude, rates
     and gyro bias; the ultrasonic's height, climb rate and ``dz``: the
     paper's sensor set) decouple, and each gain is then exactly the periodic
@@ -624,9 +626,22 @@ def steady_gains(model: EstimatorModel, rates_hz: dict) -> dict:
                           sg.predictor_gain.copy(), sg.p_prior.copy(), sg.p_post.copy()) for g, sg in gains.items()}  # fmt: skip
 
 
-def _steady_gains(model: EstimatorModel, rates_hz: dict, order: list) -> dict:
-    import control  # python-control is slow to import: only when a steady filter is built
+def _dlqe(a: np.ndarray, c: np.ndarray, qn: np.ndarray, rn: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``control.dlqe(a, I, c, qn, rn)``'s predictor gain and a-priori covariance, by the same arithmetic.
 
+    python-control (without slycot) solves ``scipy.linalg.solve_discrete_are(a', c', qn, rn)`` and
+    ``solve(c P c' + rn, c P a')``; so does this, without importing python-control (seconds, for
+    scipy.signal and matplotlib) in a flight process.  `tests/autopilot/test_estimation.py` checks it
+    against python-control bit for bit.
+    """
+    a_t, c_t = np.array(a.T), np.array(c.T)  # python-control's copies: BLAS rounds by memory layout
+    g = np.eye(a.shape[0])
+    p = scipy.linalg.solve_discrete_are(a_t, c_t, g @ qn @ g.T, rn)
+    lt = scipy.linalg.solve(c_t.T @ p @ c_t + rn, c_t.T @ p @ a_t)
+    return lt.T, p
+
+
+def _steady_gains(model: EstimatorModel, rates_hz: dict, order: list) -> dict:
     out = {}
     for group in order:
         f = rates_hz[group]
@@ -636,8 +651,7 @@ def _steady_gains(model: EstimatorModel, rates_hz: dict, order: list) -> dict:
         sub = np.ix_(idx, idx)
         h = np.vstack([model.h(d)[:, idx] for d in design])
         r = scipy.linalg.block_diag(*(model.r(d) * (f / rates_hz[d]) for d in design))
-        l_pred, p_prior, _ = control.dlqe(phi[sub], np.eye(idx.size), h, qd[sub], r)
-        p_prior = np.asarray(p_prior)
+        l_pred, p_prior = _dlqe(phi[sub], h, qd[sub], r)
         k = np.linalg.solve(h @ p_prior @ h.T + r, h @ p_prior).T
         i_kh = np.eye(idx.size) - k @ h
         p_post = i_kh @ p_prior @ i_kh.T + k @ r @ k.T

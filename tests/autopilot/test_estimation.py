@@ -248,6 +248,25 @@ def test_steady_gain_is_dlqe_of_the_group_at_its_rate(group):
     np.testing.assert_allclose(sg.gain[others], 0.0, atol=1e-9)  # decoupled: nothing leaks into other states
 
 
+@pytest.mark.parametrize("position_sensor", [False, True])
+def test_the_steady_design_equals_python_control_s_dlqe_bit_for_bit(position_sensor):
+    """The flight code solves dlqe without importing python-control: the same arithmetic, the same bits."""
+    from autopilot.estimation.model import _dlqe
+
+    est = KalmanEstimator(VEHICLE, RATE_HZ, kind="steady", position_sensor=position_sensor)
+    m = est.model
+    for group, sg in est.steady.items():
+        idx = sg.states
+        phi, _, q = m.discretize(sg.period_s)
+        ix = np.ix_(idx, idx)
+        h = np.vstack([m.h(d)[:, idx] for d in sg.design_groups])
+        r = scipy.linalg.block_diag(*(m.r(d) * (est.rates_hz[group] / est.rates_hz[d]) for d in sg.design_groups))
+        l_ours, p_ours = _dlqe(phi[ix], h, q[ix], r)
+        l_ref, p_ref, _ = control.dlqe(phi[ix], np.eye(idx.size), h, q[ix], r)
+        assert np.array_equal(l_ours, l_ref) and np.array_equal(p_ours, p_ref), group
+        np.testing.assert_array_equal(sg.p_prior, p_ref)
+
+
 def test_steady_covariance_is_a_fixed_point_of_the_time_varying_filter():
     """Start the time-varying filter at dlqe's P (IMU states), update, predict one IMU period: P again."""
     steady = KalmanEstimator(VEHICLE, RATE_HZ, kind="steady").steady["imu"]
