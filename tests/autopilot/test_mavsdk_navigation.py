@@ -188,6 +188,11 @@ def test_takeoff_and_goto_with_an_amsl_altitude(drone):
 
 
 def test_do_orbit_circles(drone):
+    # from a settled hover at the last test's goto target (on the circle): still moving, the entry's overshoot is
+    # the previous manoeuvre's, not the orbit's (2.88 m seen when the goto was still arriving at 1 m/s)
+    drone.wait(lambda: math.hypot(*(lambda v: (v.north_m_s, v.east_m_s, v.down_m_s))(
+        drone.telemetry.position_velocity_ned().velocity)) < 0.1 and abs(north_east(drone)[0] - 6.0) < 0.2,
+        40.0, "settled at the goto target")  # fmt: skip
     home_amsl = drone.telemetry.home().absolute_altitude_m
     lat, lon = latlon(10.0, 0.0)  # centre 4 m north of the vehicle
     drone.action.do_orbit(4.0, 1.5, OrbitYawBehavior.HOLD_FRONT_TO_CIRCLE_CENTER, lat, lon, home_amsl + 4.0)

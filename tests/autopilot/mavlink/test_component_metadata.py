@@ -153,7 +153,8 @@ def test_mavsdks_component_metadata_plugin_gets_our_parameter_metadata(tmp_path,
 
     from tests.autopilot.test_mavsdk import Drone
 
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))  # MAVSDK caches by CRC: fetch over FTP
+    # MAVSDK caches by CRC under $HOME/.cache/mavsdk, whatever XDG_CACHE_HOME says: a fresh home makes it fetch
+    monkeypatch.setenv("HOME", str(tmp_path))
     drone = Drone(tmp_path / "ap")
     try:
         plugin = ComponentMetadata(drone.system)
@@ -166,6 +167,6 @@ def test_mavsdks_component_metadata_plugin_gets_our_parameter_metadata(tmp_path,
         assert (1, MetadataType.PARAMETER) in updates, updates
         doc = json.loads(plugin.get_metadata(1, MetadataType.PARAMETER).json_metadata)
         assert doc == C.parameter_metadata(SPECS)
-        assert list((tmp_path / "cache").rglob("*")), "MAVSDK cached nothing: did it download?"
+        assert list((tmp_path / ".cache" / "mavsdk").rglob("*.cache")), "MAVSDK cached nothing: did it download?"
     finally:
         drone.close()
