@@ -4,8 +4,19 @@ from __future__ import annotations
 
 import fcntl
 import os
+import sys
 import tempfile
+from pathlib import Path
 
+# An environment with PYTHONDONTWRITEBYTECODE (this machine's sets it) makes every process the suite starts compile
+# the project's source again, and pytest rewrite every test module's asserts again (seconds each, a hundred
+# processes): the suite keeps the bytecode out of the source tree instead, under .pytest_cache/pycache, for this
+# process, its xdist workers and every process a test starts.
+if sys.dont_write_bytecode:
+    _prefix = str(Path(__file__).resolve().parent.parent / ".pytest_cache" / "pycache")
+    sys.dont_write_bytecode, sys.pycache_prefix = False, _prefix
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
+    os.environ["PYTHONPYCACHEPREFIX"] = _prefix
 os.environ.setdefault("MAVLINK20", "1")  # before any pymavlink import
 os.environ.setdefault("TEXTUAL_ANIMATIONS", "none")
 os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")  # small matrices: threads only cost
@@ -37,6 +48,28 @@ def pytest_collection_modifyitems(config, items):
     for item in items:
         if item.get_closest_marker("e2e") is not None and "warm_numba_cache" not in item.fixturenames:
             item.fixturenames.insert(0, "warm_numba_cache")  # session scope: set up before any module's processes
+
+
+@pytest.hookimpl(tryfirst=True)
+def pytest_sessionstart(session):
+    """A whole-suite run on a cold numba cache (a fresh clone) compiles the flight code first, in two processes.
+
+    `autopilot.sitl.warmup.compile_side_by_side`: the two halves of the warm-up
+    at once, each saved to the on-disk cache, so neither xdist worker compiles
+    a kernel the other is compiling too.  Runs in the controller (or the one
+    process), before any worker starts; not for a run of chosen files (they
+    compile what they fly), nor on a warm cache (a second session loads).
+    """
+    config = session.config
+    if hasattr(config, "workerinput") or config.args_source != pytest.Config.ArgsSource.TESTPATHS:
+        return
+    from autopilot.sitl.warmup import cache_is_cold, compile_side_by_side
+
+    if cache_is_cold():
+        reporter = config.pluginmanager.get_plugin("terminalreporter")
+        say = reporter.write_line if reporter is not None else print
+        say("quadpilot tests: a cold numba cache: compiling the flight code in two processes (once per clone) ...")
+        say(f"quadpilot tests: ... compiled in {compile_side_by_side():.0f} s")
 
 
 @pytest.hookimpl(tryfirst=True)

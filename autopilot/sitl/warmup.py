@@ -26,7 +26,8 @@ from contextlib import contextmanager
 from numba.core import event
 from numba.core.registry import CPUDispatcher
 
-__all__ = ["CompileWatch", "compile_notice", "dispatcher_signatures", "warm_up"]
+__all__ = ["CompileWatch", "cache_is_cold", "compile_notice", "compile_side_by_side", "dispatcher_signatures",
+           "warm_up", "warm_up_part"]
 
 #: What :func:`warm_up` says when it has to compile (the cache is cold), and when it is done.
 COMPILING_TEXT = "compiling flight code (first start only) ..."
@@ -82,6 +83,99 @@ def compile_notice(say: Callable[[str], None] | None) -> Iterator[CompileWatch]:
         yield watch
     if watch.compiled and say:
         say(DONE_TEXT.format(time.monotonic() - t0))
+
+
+def _estimators(vehicle) -> None:
+    """The Kalman filter's kernels alone (no world, no controller): each kind fuses a few readings of every group."""
+    import numpy as np
+
+    from autopilot.estimation.kalman import KalmanEstimator
+    from autopilot.onboard import estimator_options
+    from sim.readings import BarometerReading, ImuReading, PositionReading, SensorReadings, UltrasonicReading
+
+    z3 = np.zeros(3)
+    for spec in ("kalman", "ekf", "paper"):
+        for position_sensor in (False, True):
+            est = KalmanEstimator(vehicle, options=estimator_options(spec), position_sensor=position_sensor,
+                                  initial_state=np.r_[0.0, 0.0, 1.0, np.zeros(9)])  # fmt: skip
+            for k in range(3):
+                t = 0.01 * k
+                est.predict(est.model.hover_wrench, 0.002)
+                est.update(SensorReadings(ImuReading(t, z3, np.array([0.0, 0.0, 9.81]), z3,
+                                                     np.array([1.0, 0.0, 0.0, 0.0]), z3),
+                                          UltrasonicReading(t, 1.0, "ok"),
+                                          PositionReading(t, z3, z3) if position_sensor else None,
+                                          BarometerReading(t, 1.0)))  # fmt: skip
+    _fuse_every_group(vehicle)
+
+
+def _worlds_and_controllers(vehicle) -> None:
+    """The plant's, sensors' and controllers' kernels: flights on the true state (no Kalman filter)."""
+    from autopilot.control.sample import reference_samples
+    from autopilot.sitl.headless import FlightCase, fly
+
+    for reference in (False, True):
+        with reference_samples() if reference else _nothing():
+            for controller in ("lqg", "sdre"):
+                for position_sensor in (False, True):
+                    fly(FlightCase(controller=controller, estimator="truth", duration_s=0.02, roll0_deg=5.0,
+                                   position_sensor=position_sensor), vehicle)  # fmt: skip
+
+
+@contextmanager
+def _nothing() -> Iterator[None]:
+    yield
+
+
+#: The warm-up's two halves, each about half its compile time: `compile_side_by_side` compiles them in two
+#: processes at once (a cold cache on a machine with a core to spare, e.g. the test suite's start).
+PARTS = {"estimators": _estimators, "worlds_and_controllers": _worlds_and_controllers}
+
+
+def warm_up_part(part: str, vehicle=None) -> None:
+    """Compile (or load) one of `PARTS`'s kernels, then whatever else `warm_up` reaches."""
+    from sim.params import load_vehicle
+
+    if part not in PARTS:
+        raise ValueError(f"part: must be one of {tuple(PARTS)}, got {part!r}")
+    v = load_vehicle("default") if vehicle is None else vehicle
+    PARTS[part](v)
+    warm_up(v)  # the other part's kernels load from the cache if it has saved them by then
+
+
+def compile_side_by_side(timeout_s: float = 900.0) -> float:
+    """Run every one of `PARTS` in a process of its own, at once; the wall seconds it took.
+
+    Numba compiles in the process that calls a kernel, one function at a
+    time: on a cold cache, two processes each compiling half and saving it to
+    the on-disk cache halve the wait of one `warm_up`.  Raises
+    ``RuntimeError`` with a part's stderr if it failed.
+    """
+    import subprocess
+
+    t0 = time.monotonic()
+    procs = {part: subprocess.Popen([sys.executable, "-c", f"from autopilot.sitl.warmup import warm_up_part; "
+                                     f"warm_up_part({part!r})"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+             for part in PARTS}  # fmt: skip
+    for part, proc in procs.items():
+        _, err = proc.communicate(timeout=timeout_s)
+        if proc.returncode != 0:
+            raise RuntimeError(f"warm-up part {part!r} failed (status {proc.returncode}): {err.decode()[-2000:]}")
+    return time.monotonic() - t0
+
+
+def cache_is_cold() -> bool:
+    """Whether any of the flight's main kernels has nothing in numba's on-disk cache for this source."""
+    from autopilot.control import riccati, sample
+    from autopilot.estimation import compiled
+    from sim import plant, sensors
+
+    kernels = (plant.plant_run, sensors._imu_kernel, compiled.imu_step, compiled.predict_step,
+               compiled.ultrasonic_step, sample.lqr_sample_kernel, sample.sdre_sample_kernel, riccati._newton_kernel)
+    try:
+        return any(not k._cache._cache_file._load_index() for k in kernels)  # numba's index, checked by source stamp
+    except Exception:  # noqa: BLE001 - numba's internals moved: say cold, which only costs a parallel warm-up
+        return True
 
 
 def _fuse_every_group(vehicle) -> None:
