@@ -13,11 +13,11 @@ import pytest
 
 from autopilot.sitl.headless import FlightCase, fly_prepared, plant_vehicle_of, prepare
 
-SEED = 2635072618980576772  # repeat 0 of quad-study roa (the README's g10)
+SEEDS = (2635072618980576772, 11539782348902174461, 17794728303100841390)  # repeats 0-2 of quad-study roa (g10)
 
 
-def _fly_ground_start(vehicle, zero_dz: bool):
-    case = FlightCase(controller="lqg", estimator="kalman", roll0_deg=10.0, seed=SEED, estimator_start="ground")
+def _fly_ground_start(vehicle, controller: str, seed: int, zero_dz: bool):
+    case = FlightCase(controller=controller, estimator="kalman", roll0_deg=10.0, seed=seed, estimator_start="ground")
     world, onboard, setpoint = prepare(case, plant_vehicle_of(case, vehicle), vehicle)
     dz = onboard.estimator.layout.dz
     learnt = float(onboard.estimator.x[dz])
@@ -27,9 +27,11 @@ def _fly_ground_start(vehicle, zero_dz: bool):
     return learnt, result
 
 
-def test_the_learnt_lift_in_dz_is_what_delays_a_ground_start_s_settling(vehicle):
-    learnt, as_left = _fly_ground_start(vehicle, zero_dz=False)
-    _, zeroed = _fly_ground_start(vehicle, zero_dz=True)
-    assert learnt < -1.0  # the carry taught dz the hands' lift
-    assert as_left.recovered and as_left.settle_time_s == pytest.approx(1.438, abs=0.01)  # the README's g10 trial
-    assert zeroed.recovered and zeroed.settle_time_s < 0.55  # as from the true start (0.50 s)
+@pytest.mark.parametrize("controller", ["lqg", "sdre"])
+@pytest.mark.parametrize("seed", SEEDS)
+def test_the_learnt_lift_in_dz_is_what_delays_a_ground_start_s_settling(vehicle, controller, seed):
+    learnt, as_left = _fly_ground_start(vehicle, controller, seed, zero_dz=False)
+    _, zeroed = _fly_ground_start(vehicle, controller, seed, zero_dz=True)
+    assert learnt < -1.5  # the carry taught dz the hands' lift (-2.0 to -2.3 m/s^2)
+    assert as_left.recovered and 1.3 < as_left.settle_time_s < 1.5  # the README's g10: 1.34-1.45 s
+    assert zeroed.recovered and zeroed.settle_time_s < 0.5  # as from the true start (0.50 s): 0.44-0.48 s
