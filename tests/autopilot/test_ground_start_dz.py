@@ -1,0 +1,37 @@
+"""The README's ablation of the ground start's later settling: the vertical-disturbance state the carry taught.
+
+After a ground start the filter's ``dz`` has learnt the hands' lift (about
+-2 m/s^2 at the throw); the claim is that this alone makes a 10 deg toss
+settle after about 1.4 s instead of 0.5 s.  The ablation keeps everything the
+carry left but sets ``dz`` back to zero at the throw: the flight then settles
+as one from the true start does.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from autopilot.sitl.headless import FlightCase, fly_prepared, plant_vehicle_of, prepare
+
+SEEDS = (2635072618980576772, 11539782348902174461, 17794728303100841390)  # repeats 0-2 of quad-study roa (g10)
+
+
+def _fly_ground_start(vehicle, controller: str, seed: int, zero_dz: bool):
+    case = FlightCase(controller=controller, estimator="kalman", roll0_deg=10.0, seed=seed, estimator_start="ground")
+    world, onboard, setpoint = prepare(case, plant_vehicle_of(case, vehicle), vehicle)
+    dz = onboard.estimator.layout.dz
+    learnt = float(onboard.estimator.x[dz])
+    if zero_dz:
+        onboard.estimator.x[dz] = 0.0  # the live state vector: only the learnt lift is undone
+    result, _ = fly_prepared(case, world, onboard, setpoint)
+    return learnt, result
+
+
+@pytest.mark.parametrize("controller", ["lqg", "sdre"])
+@pytest.mark.parametrize("seed", SEEDS)
+def test_the_learnt_lift_in_dz_is_what_delays_a_ground_start_s_settling(vehicle, controller, seed):
+    learnt, as_left = _fly_ground_start(vehicle, controller, seed, zero_dz=False)
+    _, zeroed = _fly_ground_start(vehicle, controller, seed, zero_dz=True)
+    assert learnt < -1.5  # the carry taught dz the hands' lift (-2.0 to -2.3 m/s^2)
+    assert as_left.recovered and 1.3 < as_left.settle_time_s < 1.5  # the README's g10: 1.34-1.45 s
+    assert zeroed.recovered and zeroed.settle_time_s < 0.5  # as from the true start (0.50 s): 0.44-0.48 s
