@@ -15,7 +15,8 @@ from pathlib import Path
 
 import numba
 
-from autopilot.sitl.warmup import COMPILING_TEXT, CompileWatch, dispatcher_signatures
+from autopilot.sitl.warmup import (COMPILING_TEXT, PARTS, CompileWatch, cache_is_cold, compile_side_by_side,
+                                   dispatcher_signatures, warm_up_part)
 
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -66,8 +67,10 @@ def test_a_flight_after_the_warm_up_compiles_and_loads_no_kernel():
 
 @pytest.mark.e2e  # a fresh interpreter (see pyproject's markers)
 def test_the_flight_code_does_not_import_python_control_matplotlib_or_scipy_stats():
-    """Every quad-autopilot and quad-study process imports the flight code: these cost seconds to import."""
+    """Every quad-autopilot and quad-study process imports the flight code and warms it up (the steady filter's
+    design included): these cost seconds to import."""
     script = ("import sys, autopilot.sitl.loop, autopilot.sitl.headless, autopilot.study.cli; "
+              "from autopilot.sitl.warmup import warm_up; warm_up(); "
               "print(sorted(m for m in ('control', 'matplotlib', 'scipy.stats') if m in sys.modules))")  # fmt: skip
     proc = subprocess.run([sys.executable, "-c", script], cwd=ROOT, capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
@@ -96,3 +99,16 @@ def test_dispatcher_signatures_names_the_project_kernels():
     names = dispatcher_signatures()
     assert any(k.startswith("sim.plant.") for k in names)
     assert all(k.startswith(("sim.", "autopilot.")) for k in names)
+
+
+@pytest.mark.e2e  # two fresh interpreters
+def test_the_two_halves_side_by_side_leave_a_warm_cache():
+    """What a cold suite runs first (tests/conftest.py): both parts succeed, and the main kernels are then cached."""
+    assert set(PARTS) == {"estimators", "worlds_and_controllers"}
+    assert compile_side_by_side() > 0.0
+    assert cache_is_cold() is False
+
+
+def test_a_warm_up_part_is_named_or_refused_by_name():
+    with pytest.raises(ValueError, match="part: must be one of"):
+        warm_up_part("everything")
