@@ -117,7 +117,7 @@ def limit_setpoint(sp: Setpoint, x_hat, limits: MotionLimits, ratios: FeedbackRa
         v_lim = _clip_norm(v_cmd, limits.xy_speed_max_m_s)
         dv_max = limits.tilt_max_rad / ratios.xy_velocity_to_tilt_rad_s_m  # the velocity error asking for the tilt limit
         v_lim = x[3:5] + _clip_norm(v_lim - x[3:5], dv_max)
-        if not np.allclose(v_lim, v_cmd, rtol=0.0, atol=1e-9):
+        if not (abs(v_lim[0] - v_cmd[0]) <= 1e-9 and abs(v_lim[1] - v_cmd[1]) <= 1e-9):  # np.allclose's test, 40x cheaper
             p_out[:2], v_out[:2], changed = x[:2], v_lim, True
     if not changed:
         return sp

@@ -76,6 +76,8 @@ class Flight:
         self.last_heartbeat_s: float | None = None
         self.last_sent_s: float | None = None  # when the ground station last sent anything
         self.log: list = []  # every message from the vehicle
+        self._texts: list[str] = []  # texts_of(self.log), kept up to date by decode
+        self._text_chunks: dict[int, dict[int, str]] = {}
         self.z_true: list[tuple[float, float]] = []  # (time, true altitude) every sample
 
     # ------------------------------------------------------------ traffic
@@ -86,6 +88,7 @@ class Flight:
                 if msg.get_type() != "BAD_DATA":
                     out.append(msg)
         self.log += out
+        _join_texts(out, self._texts, self._text_chunks)  # as texts_of(self.log), kept as the log grows
         return out
 
     def frame(self, msg, mav=None) -> bytes:
@@ -154,7 +157,8 @@ class Flight:
         self.run(1.0)
 
     def texts(self) -> list[str]:
-        return texts_of(self.log)
+        """The STATUSTEXTs received so far (``texts_of(self.log)``, without reading the whole log each call)."""
+        return list(self._texts)
 
     def last(self, kind: str):
         return next(m for m in reversed(self.log) if m.get_type() == kind)
@@ -171,7 +175,12 @@ class Flight:
 def texts_of(msgs) -> list[str]:
     """The STATUSTEXTs among ``msgs``, chunked ones (MAVLink 2 ``id``/``chunk_seq``) joined."""
     out: list[str] = []
-    chunks: dict[int, dict[int, str]] = {}
+    _join_texts(msgs, out, {})
+    return out
+
+
+def _join_texts(msgs, out: list[str], chunks: dict[int, dict[int, str]]) -> None:
+    """Append the STATUSTEXTs of ``msgs`` to ``out``; ``chunks`` holds the chunked ones still incomplete."""
     for m in msgs:
         if m.get_type() != "STATUSTEXT":
             continue
@@ -183,7 +192,6 @@ def texts_of(msgs) -> list[str]:
         if len(m.text.encode()) < 50:  # the last chunk (it holds the NUL)
             out.append("".join(parts[k] for k in sorted(parts)))
             del chunks[m.id]
-    return out
 
 
 def rc_override(*channels: int):
