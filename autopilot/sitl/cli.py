@@ -423,7 +423,7 @@ def cmd_autopilot(args, on_runner=None) -> int:
                                wipe_params=args.wipe_params, identity=args.identity,
                                signing_key=signing_key)  # fmt: skip
     simulator = SimulatorOptions(seed=args.seed, plant_rate_hz=args.plant_rate, faults=tuple(args.fault))
-    from autopilot.sitl.warmup import compile_notice, warm_up
+    from autopilot.sitl.warmup import compile_cold_cache_side_by_side, compile_notice, warm_up
 
     from autopilot.param_file import StoredParameters
     from autopilot.sitl.simulated_vehicle import check_fault_schedule
@@ -442,7 +442,8 @@ def cmd_autopilot(args, on_runner=None) -> int:
     # every check of the options first (cheap): a bad value is one line, never after "compiling ..."
     built(lambda: (StoredParameters(options), check_fault_schedule(simulator.faults)))
     # every kernel a flight can reach, compiled now (a cold cache: minutes), not once the link is up
-    with compile_notice(lambda text: print(f"quad-autopilot: {text}", file=sys.stderr, flush=True)):
+    with compile_notice(lambda text: print(f"quad-autopilot: {text}", file=sys.stderr, flush=True)) as watch:
+        compile_cold_cache_side_by_side(watch)  # two processes at once where there are two cores
         simulated = built(lambda: SimulatedVehicle(vehicle, options, simulator=simulator))
         warm_up(vehicle)
     radio = None

@@ -18,6 +18,7 @@ nothing is built after the warm-up.
 
 from __future__ import annotations
 
+import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator
@@ -26,8 +27,8 @@ from contextlib import contextmanager
 from numba.core import event
 from numba.core.registry import CPUDispatcher
 
-__all__ = ["CompileWatch", "cache_is_cold", "compile_notice", "compile_side_by_side", "dispatcher_signatures",
-           "warm_up", "warm_up_part"]
+__all__ = ["CompileWatch", "cache_is_cold", "compile_cold_cache_side_by_side", "compile_notice", "compile_side_by_side",
+           "dispatcher_signatures", "warm_up", "warm_up_part"]
 
 #: What :func:`warm_up` says when it has to compile (the cache is cold), and when it is done.
 COMPILING_TEXT = "compiling flight code (first start only) ..."
@@ -45,9 +46,13 @@ class CompileWatch(event.Listener):
         self._on_first = on_first
 
     def on_start(self, ev: event.Event) -> None:
+        self.note(ev.data["dispatcher"].py_func.__qualname__)
+
+    def note(self, name: str) -> None:
+        """Count a compilation by ``name`` (numba's events call this; so does a compile in other processes)."""
         if not self.compiled and self._on_first is not None:
             self._on_first()
-        self.compiled.append(ev.data["dispatcher"].py_func.__qualname__)
+        self.compiled.append(name)
 
     def on_end(self, ev: event.Event) -> None:
         pass
@@ -151,8 +156,6 @@ def compile_side_by_side(timeout_s: float = 900.0) -> float:
     the on-disk cache halve the wait of one `warm_up`.  Raises
     ``RuntimeError`` with a part's stderr if it failed.
     """
-    import subprocess
-
     t0 = time.monotonic()
     procs = {part: subprocess.Popen([sys.executable, "-c", f"from autopilot.sitl.warmup import warm_up_part; "
                                      f"warm_up_part({part!r})"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
@@ -162,6 +165,23 @@ def compile_side_by_side(timeout_s: float = 900.0) -> float:
         if proc.returncode != 0:
             raise RuntimeError(f"warm-up part {part!r} failed (status {proc.returncode}): {err.decode()[-2000:]}")
     return time.monotonic() - t0
+
+
+def compile_cold_cache_side_by_side(watch: CompileWatch) -> None:
+    """On a cold cache and a machine with a core to spare, `compile_side_by_side` now (told to ``watch``).
+
+    `warm_up` afterwards then only loads.  A part that fails leaves the rest
+    to `warm_up`, which compiles in this process as it would have anyway.
+    """
+    import os
+
+    if len(os.sched_getaffinity(0)) < 2 or not cache_is_cold():
+        return
+    watch.note("compile_side_by_side")
+    try:
+        compile_side_by_side()
+    except (OSError, RuntimeError, subprocess.TimeoutExpired):
+        pass
 
 
 def cache_is_cold() -> bool:

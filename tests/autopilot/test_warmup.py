@@ -112,3 +112,19 @@ def test_the_two_halves_side_by_side_leave_a_warm_cache():
 def test_a_warm_up_part_is_named_or_refused_by_name():
     with pytest.raises(ValueError, match="part: must be one of"):
         warm_up_part("everything")
+
+
+def test_a_cold_start_compiles_side_by_side_and_says_so_and_a_warm_one_does_not(monkeypatch):
+    from autopilot.sitl import warmup
+
+    said, ran = [], []
+    watch = CompileWatch(on_first=lambda: said.append(COMPILING_TEXT))
+    monkeypatch.setattr(warmup, "compile_side_by_side", lambda: ran.append(1) or 1.0)
+    monkeypatch.setattr(warmup, "cache_is_cold", lambda: False)
+    warmup.compile_cold_cache_side_by_side(watch)
+    assert ran == [] and said == [] and watch.compiled == []
+    monkeypatch.setattr(warmup, "cache_is_cold", lambda: True)
+    warmup.compile_cold_cache_side_by_side(watch)
+    assert ran == [1] and said == [COMPILING_TEXT] and watch.compiled == ["compile_side_by_side"]
+    monkeypatch.setattr(warmup, "compile_side_by_side", lambda: (_ for _ in ()).throw(RuntimeError("a part failed")))
+    warmup.compile_cold_cache_side_by_side(watch)  # a failed part leaves the compiling to warm_up: no error here
