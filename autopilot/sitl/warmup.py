@@ -160,10 +160,16 @@ def compile_side_by_side(timeout_s: float = 900.0) -> float:
     procs = {part: subprocess.Popen([sys.executable, "-c", f"from autopilot.sitl.warmup import warm_up_part; "
                                      f"warm_up_part({part!r})"], stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
              for part in PARTS}  # fmt: skip
-    for part, proc in procs.items():
-        _, err = proc.communicate(timeout=timeout_s)
-        if proc.returncode != 0:
-            raise RuntimeError(f"warm-up part {part!r} failed (status {proc.returncode}): {err.decode()[-2000:]}")
+    try:
+        for part, proc in procs.items():
+            _, err = proc.communicate(timeout=timeout_s)
+            if proc.returncode != 0:
+                raise RuntimeError(f"warm-up part {part!r} failed (status {proc.returncode}): {err.decode()[-2000:]}")
+    finally:  # interrupted (Ctrl-C, a timeout, a failed part): no compiling process outlives the call
+        for proc in procs.values():
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
     return time.monotonic() - t0
 
 
