@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from autopilot.flight.failsafes import Failsafe, FailsafeInputs, estimator_judged_counts
+from autopilot.flight.pilot_inputs import finite
 from autopilot.wire._dialect import mavlink as M
 
 if TYPE_CHECKING:
@@ -117,7 +118,7 @@ class Health:
             altitude_sources=self._altitude_sources,
             altitude_std_m=self.altitude_std_m(),
             estimator_counts=self._estimator_counts,
-            estimate_finite=bool(np.isfinite(x).all()),
+            estimate_finite=finite(x),
             controller_fallback=controller_fallback,
             outside_fence=fence,
         )

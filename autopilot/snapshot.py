@@ -4,7 +4,10 @@
 (estimate, modes, battery estimate, latest readings, health bits, the link's
 counters) and the loop's own figures (:class:`LoopFigures`, asked of the
 autopilot) when a stream is due; it keeps the controller's recent compute
-times for the median it reports.
+times for the median it reports.  The parts only one message reads
+(`telemetry.PARTS`: SYS_STATUS's health bits, NAMED_VALUE_FLOAT's counters,
+GPS_RAW_INT's report, SIM_STATE's truth) are gathered when that message is
+due, as PX4's streams read only the topics they send.
 """
 
 from __future__ import annotations
@@ -17,7 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from autopilot.flight.modes import LandedState, px4_custom_mode
-from autopilot.mavlink.telemetry import DEFAULT_RATES_HZ, GpsReport, VehicleSnapshot
+from autopilot.mavlink.telemetry import DEFAULT_RATES_HZ, PARTS, GpsReport, VehicleSnapshot
 from autopilot.wire._dialect import mavlink as M
 
 if TYPE_CHECKING:
@@ -93,6 +96,7 @@ class SnapshotBuilder:
         self._simulator_state = simulator_state
         self._ctrl_us_window: list[float] = []
         self._median_us, self._median_at = 0.0, -1000  # cached median of the window, and when it was taken
+        self._last_parts: dict[str, dict] = {}  # the PARTS as last gathered
 
     def note_controller_time(self, compute_time_s: float) -> None:
         """One sample's controller compute time, for the median `snapshot` reports."""
@@ -100,9 +104,9 @@ class SnapshotBuilder:
         if len(self._ctrl_us_window) > _WINDOW_MAX:
             del self._ctrl_us_window[: _WINDOW_MAX // 2]
 
-    def input_counters(self) -> dict[str, int]:
+    def input_counters(self, loop: LoopFigures | None = None) -> dict[str, int]:
         """Every class of input, good and refused, as NAMED_VALUE_FLOAT names (10 characters at most)."""
-        protocol, loop = self._protocol, self._loop()
+        protocol, loop = self._protocol, self._loop() if loop is None else loop
         p, c, cmd = protocol.counters, protocol.codec.counters, protocol.commands.counters
         out = {
             "rx_dgrams": loop.rx_datagrams, "rx_msgs": c.messages, "rx_badcrc": c.bad_crc, "rx_badmag": c.bad_magic, "rx_trunc": c.truncated,
@@ -118,10 +122,10 @@ class SnapshotBuilder:
             out.update(sig_ok=s.good, sig_bad=s.bad_signature, sig_replay=s.replay, sig_unsign=s.unsigned)
         return out
 
-    def _counter_values(self) -> tuple[tuple[bytes, float], ...]:
+    def _counter_values(self, loop: LoopFigures) -> tuple[tuple[bytes, float], ...]:
         """``fs_flags`` and, in rotation, a few of `input_counters` (all of them every few emissions)."""
-        items = list(self.input_counters().items())
-        k = int(self._loop().time_s * DEFAULT_NAMED_VALUE_HZ + 1e-6)  # consecutive emissions take the next slice
+        items = list(self.input_counters(loop).items())
+        k = int(loop.time_s * DEFAULT_NAMED_VALUE_HZ + 1e-6)  # consecutive emissions take the next slice
         n = COUNTERS_PER_EMISSION
         start = (k * n) % len(items)
         chosen = (items + items)[start : start + n]
@@ -129,24 +133,24 @@ class SnapshotBuilder:
             (name.encode(), float(v)) for name, v in chosen
         )
 
-    def _controller_median_us(self) -> float:
+    def _controller_median_us(self, loop: LoopFigures) -> float:
         """Median controller time of the recent samples, recomputed every 50 samples (telemetry needs no more)."""
         window = self._ctrl_us_window
         if not window:
             return 0.0
-        samples = self._loop().samples
+        samples = loop.samples
         if samples - self._median_at >= _MEDIAN_EVERY:
             self._median_us = float(np.median(window))
             self._median_at = samples
         return self._median_us
 
-    def _gps_report(self) -> GpsReport | None:
+    def _gps_report(self, loop: LoopFigures) -> GpsReport | None:
         if not self._options.position_sensor:
             return None
         fix, pos, gps_fix = self._latest.fix, self._vehicle.sensors.position, self._health.gps_fix
         return GpsReport(
             fix=gps_fix,
-            time_s=self._loop().time_s if fix is None else fix.time_s,
+            time_s=loop.time_s if fix is None else fix.time_s,
             position_m=None if fix is None else fix.position_m,
             velocity_m_s=None if fix is None else fix.velocity_m_s,
             satellites=pos.satellites if gps_fix else 0,
@@ -157,16 +161,45 @@ class SnapshotBuilder:
             velocity_accuracy_m_s=pos.velocity_noise_m_s,
         )
 
-    def snapshot(self) -> VehicleSnapshot:
-        """The autopilot's state now, as the telemetry streams report it."""
+    def _parts(self, loop: LoopFigures, due) -> dict:
+        """The `PARTS` the messages ``due`` read, gathered now; the others as last gathered (all: None)."""
+        parts = self._last_parts
+        for name, readers in PARTS.items():
+            if due is None or name not in parts or any(msg_id in readers for msg_id in due):
+                parts[name] = self._gather(name, loop)
+        return parts
+
+    def _gather(self, name: str, loop: LoopFigures) -> dict:
+        if name == "health":
+            present, health = self._health.sensors_present(), self._health.sensor_health()
+            return dict(sensors_present=present, sensors_enabled=present, sensors_health=health)
+        if name == "counters":
+            nis = [v for v in self._onboard().estimator.estimate.nis.values() if math.isfinite(v)]
+            return dict(controller_time_us=self._controller_median_us(loop), innovation_nis=max(nis) if nis else 0.0,
+                        extra_values=self._counter_values(loop))  # fmt: skip
+        if name == "gps":
+            return dict(gps=self._gps_report(loop))
+        truth = None if self._simulator_state is None else self._simulator_state()
+        return dict(truth_quaternion=None if truth is None else truth.quaternion,
+                    truth_position_m=None if truth is None else truth.position_m,
+                    truth_velocity_m_s=None if truth is None else truth.velocity_m_s,
+                    truth_omega_rad_s=None if truth is None else truth.omega_rad_s,
+                    truth_specific_force_m_s2=None if truth is None else truth.specific_force_m_s2)  # fmt: skip
+
+    def snapshot(self, due=None) -> VehicleSnapshot:
+        """The autopilot's state now, as the telemetry streams report it.
+
+        ``due``: the ids of the messages it is built for; the `PARTS` no one
+        of them reads are those of the last snapshot that gathered them (None:
+        every part gathered now).
+        """
         loop, onboard, options = self._loop(), self._onboard(), self._options
         est = onboard.estimator.estimate
-        truth = None if self._simulator_state is None else self._simulator_state()
         imu = self._latest.imu
         sonar = self._latest.sonar
         us = self._vehicle.sensors.ultrasonic
-        nis = [v for v in est.nis.values() if math.isfinite(v)]
-        modes, battery, protocol, health = self._modes, self._battery, self._protocol, self._health
+        modes, battery, protocol = self._modes, self._battery, self._protocol
+        parts = self._parts(loop, due)
         return VehicleSnapshot(
             time_s=loop.time_s,
             position_m=est.x[0:3],
@@ -191,31 +224,20 @@ class SnapshotBuilder:
             ultrasonic_min_m=us.range_min_m,
             ultrasonic_max_m=us.range_max_m,
             controller=onboard.label.upper(),
-            controller_time_us=self._controller_median_us(),
             controller_fallbacks=loop.fallbacks,
             deadline_miss_pct=100.0 * loop.deadline_misses / max(loop.samples, 1),
             schedule_slip_s=loop.schedule_slip_s,
             loop_compute_us=loop.loop_compute_s * 1e6,
             control_period_us=loop.dt_s * 1e6,
-            innovation_nis=max(nis) if nis else 0.0,
-            sensors_present=health.sensors_present(),
-            sensors_enabled=health.sensors_present(),
-            sensors_health=health.sensor_health(),
-            truth_quaternion=None if truth is None else truth.quaternion,
-            truth_position_m=None if truth is None else truth.position_m,
-            truth_velocity_m_s=None if truth is None else truth.velocity_m_s,
-            truth_omega_rad_s=None if truth is None else truth.omega_rad_s,
-            truth_specific_force_m_s2=None if truth is None else truth.specific_force_m_s2,
             rc_channels_us=protocol.sticks_us,
             radio=loop.radio,
             mission_seq=protocol.missions.current_seq,
             mission_total=len(protocol.missions.mission),
             failsafe_text=self._failsafes.text,
             failsafe_flags=int(self._failsafes.active),
-            extra_values=self._counter_values(),
             errors_comm=protocol.codec.counters.errors & 0xFFFF,
             capabilities=protocol.capabilities,
             autopilot_type=M.MAV_AUTOPILOT_PX4 if options.identity == "px4" else M.MAV_AUTOPILOT_GENERIC,
             sysid=options.system_id,
-            gps=self._gps_report(),
+            **parts["health"], **parts["counters"], **parts["gps"], **parts["truth"],
         )

@@ -84,15 +84,25 @@ class FeedbackRatios:
         return cls(min(px / vx, py / vy), max(vx / ax, vy / ay), pz / vz)
 
 
-def _clip_norm(v: np.ndarray, limit: float) -> np.ndarray:
-    n = float(math.hypot(v[0], v[1]))
-    return v * (limit / n) if n > limit else v
+def _clip_norm(vx: float, vy: float, limit: float) -> tuple[float, float]:
+    n = math.hypot(vx, vy)
+    if n > limit:
+        s = limit / n
+        return vx * s, vy * s
+    return vx, vy
+
+
+def _close(a: float, b: float) -> bool:
+    """``np.isclose(a, b, rtol=0, atol=1e-9)`` on two floats (equal infinities are close, NaN never is)."""
+    return a == b or abs(a - b) <= 1e-9
 
 
 def limit_setpoint(sp: Setpoint, x_hat, limits: MotionLimits, ratios: FeedbackRatios) -> Setpoint:
     """``sp`` with PX4's limits applied, given the estimate ``x_hat`` (12,), K0 z-up.
 
-    Returns ``sp`` itself when no limit acts (so a held setpoint stays the same object).
+    Returns ``sp`` itself when no limit acts (so a held setpoint stays the same object).  Every control
+    sample calls it: the arithmetic is on Python floats (the same IEEE operations, element by element, as
+    on arrays, at a tenth of the cost for five numbers).
     """
     if sp.mode == "attitude":
         roll, pitch = sp.roll_rad, sp.pitch_rad
@@ -102,24 +112,26 @@ def limit_setpoint(sp: Setpoint, x_hat, limits: MotionLimits, ratios: FeedbackRa
         s = limits.tilt_max_rad / tilt
         return Setpoint(mode="attitude", roll_rad=roll * s, pitch_rad=pitch * s, yaw_rad=sp.yaw_rad,
                         thrust_n=sp.thrust_n, yaw_rate_rad_s=sp.yaw_rate_rad_s)  # fmt: skip
-    x = np.asarray(x_hat, dtype=float)
-    p_ref = np.array(sp.position_m, dtype=float)
-    v_ref = np.array(sp.velocity_m_s, dtype=float)
-    p_out, v_out = p_ref.copy(), v_ref.copy()
+    px, py, pz = map(float, sp.position_m)
+    vx, vy, vz = map(float, sp.velocity_m_s)
+    p_out, v_out = [px, py, pz], [vx, vy, vz]
     changed = False
     # vertical: the command within [-descent, climb]
-    vz_cmd = v_ref[2] + ratios.z_position_to_velocity_1_s * (p_ref[2] - x[2])
+    z = float(x_hat[2])
+    vz_cmd = vz + ratios.z_position_to_velocity_1_s * (pz - z)
     vz_lim = min(max(vz_cmd, -limits.descent_max_m_s), limits.climb_max_m_s)
     if vz_lim != vz_cmd:
-        p_out[2], v_out[2], changed = x[2], vz_lim, True
+        p_out[2], v_out[2], changed = z, vz_lim, True
     if sp.mode == "position":
-        v_cmd = v_ref[:2] + ratios.xy_position_to_velocity_1_s * (p_ref[:2] - x[:2])
-        v_lim = _clip_norm(v_cmd, limits.xy_speed_max_m_s)
+        x, y, xv, yv = float(x_hat[0]), float(x_hat[1]), float(x_hat[3]), float(x_hat[4])
+        k = ratios.xy_position_to_velocity_1_s
+        cx, cy = vx + k * (px - x), vy + k * (py - y)
+        lx, ly = _clip_norm(cx, cy, limits.xy_speed_max_m_s)
         dv_max = limits.tilt_max_rad / ratios.xy_velocity_to_tilt_rad_s_m  # the velocity error asking for the tilt limit
-        v_lim = x[3:5] + _clip_norm(v_lim - x[3:5], dv_max)
-        if not np.allclose(v_lim, v_cmd, rtol=0.0, atol=1e-9):
-            p_out[:2], v_out[:2], changed = x[:2], v_lim, True
+        ex, ey = _clip_norm(lx - xv, ly - yv, dv_max)
+        lx, ly = xv + ex, yv + ey
+        if not (_close(lx, cx) and _close(ly, cy)):
+            p_out[0], p_out[1], v_out[0], v_out[1], changed = x, y, lx, ly, True
     if not changed:
         return sp
-    return Setpoint(mode=sp.mode, position_m=tuple(map(float, p_out)), velocity_m_s=tuple(map(float, v_out)),
-                    yaw_rad=sp.yaw_rad)  # fmt: skip
+    return Setpoint(mode=sp.mode, position_m=tuple(p_out), velocity_m_s=tuple(v_out), yaw_rad=sp.yaw_rad)

@@ -101,6 +101,7 @@ class ModeMachine:
         self._last_estimate: Estimate | None = None
         self.needs_controller_reset = False
         self.fence_zones: tuple[Zone, ...] = ()  # the uploaded fence plan (autopilot.flight.fence)
+        self._fence: tuple[tuple, Geofence] | None = None  # (its inputs, the fence built of them)
         self.rally_points_m: tuple[tuple[float, float, float], ...] = ()  # the uploaded rally points, K0
 
     # ------------------------------------------------------------ state
@@ -174,8 +175,15 @@ class ModeMachine:
 
     @property
     def fence(self) -> Geofence:
-        """The geofence: GF_MAX_HOR_DIST / GF_MAX_VER_DIST and the uploaded fence plan."""
-        return Geofence(self.config.geofence_radius_m, self.config.geofence_altitude_m, self.fence_zones)
+        """The geofence: GF_MAX_HOR_DIST / GF_MAX_VER_DIST and the uploaded fence plan.
+
+        Built again only when one of the three changed (the failsafes ask every sample).
+        """
+        key = (self._config.geofence_radius_m, self._config.geofence_altitude_m, self.fence_zones)
+        cached = self._fence
+        if cached is None or cached[0] != key:
+            cached = self._fence = (key, Geofence(*key))
+        return cached[1]
 
     def inside_fence(self, goal) -> bool:
         """Whether ``goal`` (K0, m) lies inside the geofence."""

@@ -48,6 +48,16 @@ DEFAULT_RATES_HZ: dict[int, float] = {
 }
 
 
+#: The snapshot's parts that cost the most to gather, and the only messages whose builders read them: a
+#: snapshot built for other messages may carry them as last gathered (`autopilot.snapshot.SnapshotBuilder`).
+PARTS: dict[str, frozenset[int]] = {
+    "health": frozenset({M.MAVLINK_MSG_ID_SYS_STATUS}),  # sensors_present, sensors_enabled, sensors_health
+    "counters": frozenset({M.MAVLINK_MSG_ID_NAMED_VALUE_FLOAT}),  # controller_time_us, innovation_nis, extra_values
+    "gps": frozenset({M.MAVLINK_MSG_ID_GPS_RAW_INT}),  # gps
+    "truth": frozenset({M.MAVLINK_MSG_ID_SIM_STATE}),  # truth_*
+}
+
+
 @dataclass(frozen=True)
 class GpsReport:
     """The position sensor as a GPS receiver reports it (GPS_RAW_INT); paper frames, SI.

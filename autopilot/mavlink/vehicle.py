@@ -218,9 +218,10 @@ class VehicleProtocol:
     def tick(self, snapshot, now_s: float, link_now_s: float | None = None) -> list[bytes]:
         """Periodic output: events, mission progress, parameter changes and due telemetry.
 
-        ``snapshot`` is a :class:`VehicleSnapshot`, or a callable returning
-        one: then it is built only when some telemetry is due (most control
-        samples send none).  ``link_now_s`` drives the mission protocol's
+        ``snapshot`` is a :class:`VehicleSnapshot`, or a callable
+        ``snapshot(due)`` returning one for the message ids ``due``: then it
+        is built only when some telemetry is due (most control samples send
+        none).  ``link_now_s`` drives the mission protocol's
         timeouts (wall-clock seconds when the simulation runs faster than
         real time).
         """
@@ -231,7 +232,7 @@ class VehicleProtocol:
         msgs.extend(self.param_protocol.pending_messages())
         due = self.streams.due(now_s)
         if due and callable(snapshot):
-            snapshot = snapshot()
+            snapshot = snapshot(due)
         if due:
             self._snapshot = snapshot
         for msg_id in due:
