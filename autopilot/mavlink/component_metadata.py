@@ -26,6 +26,7 @@ is computed from the fields the way pymavlink's generator does.
 
 from __future__ import annotations
 
+import functools
 import json
 import lzma
 import struct
@@ -156,6 +157,16 @@ def _json_bytes(obj) -> bytes:
     return json.dumps(obj, indent=1, allow_nan=False).encode("utf-8") + b"\n"
 
 
+@functools.lru_cache(maxsize=4)
+def _files(specs: tuple) -> tuple[bytes, bytes]:
+    """(the general file, the xz parameter file) for ``specs``: a pure function of them, cached."""
+    params = lzma.compress(_json_bytes(parameter_metadata(specs)), preset=9)
+    general = {"version": GENERAL_VERSION, "metadataTypes": [
+        {"type": COMP_METADATA_TYPE_PARAMETER, "uri": "mftp:/" + PARAMETER_PATH,
+         "fileCrc": mavlink_crc32(params)}]}  # fmt: skip
+    return _json_bytes(general), params
+
+
 @dataclass(frozen=True)
 class ComponentMetadata:
     """The metadata files of one component and the message naming them.
@@ -169,12 +180,13 @@ class ComponentMetadata:
 
     @classmethod
     def from_specs(cls, specs) -> ComponentMetadata:
-        """The general and parameter files for a vehicle with parameters ``specs``."""
-        params = lzma.compress(_json_bytes(parameter_metadata(specs)), preset=9)
-        general = {"version": GENERAL_VERSION, "metadataTypes": [
-            {"type": COMP_METADATA_TYPE_PARAMETER, "uri": "mftp:/" + PARAMETER_PATH,
-             "fileCrc": mavlink_crc32(params)}]}  # fmt: skip
-        general_bytes = _json_bytes(general)
+        """The general and parameter files for a vehicle with parameters ``specs``.
+
+        The files are made once per set of specs in a process (compressing the
+        parameter file costs a tenth of a second, and a start builds several
+        vehicles with the same parameters).
+        """
+        general_bytes, params = _files(tuple(specs))
         return cls({GENERAL_PATH: general_bytes, PARAMETER_PATH: params}, mavlink_crc32(general_bytes))
 
     @property

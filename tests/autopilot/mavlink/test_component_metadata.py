@@ -169,3 +169,16 @@ def test_mavsdks_component_metadata_plugin_gets_our_parameter_metadata(tmp_path,
         assert list((tmp_path / "cache").rglob("*")), "MAVSDK cached nothing: did it download?"
     finally:
         drone.close()
+
+
+def test_the_files_are_made_once_per_set_of_specs_and_anew_for_other_specs():
+    import dataclasses
+
+    again = C.ComponentMetadata.from_specs(list(SPECS))  # another vehicle's build with the same parameters
+    assert again.files[C.PARAMETER_PATH] is META.files[C.PARAMETER_PATH]  # not compressed a second time
+    assert again.files == META.files and again.general_crc == META.general_crc
+    assert again.files is not META.files  # each vehicle's FTP tree has its own mapping
+    other = (dataclasses.replace(SPECS[0], description="another description"),) + tuple(SPECS[1:])
+    changed = C.ComponentMetadata.from_specs(other)
+    assert "another description" in lzma.decompress(changed.files[C.PARAMETER_PATH]).decode()
+    assert changed.general_crc != META.general_crc
