@@ -41,6 +41,8 @@ class Announcements:
 
     def drain(self, events) -> list:
         """The queued messages, then ``events`` ((severity name, text) pairs) as STATUSTEXTs; the queue empties."""
+        if not self.pending and not events:
+            return []  # most control samples: nothing to say
         msgs = list(self.pending)
         self.pending.clear()
         for severity, text in events:

@@ -704,6 +704,8 @@ class ParamProtocol:
         -------
         list of PARAM_VALUE messages
         """
+        if not self._pending:
+            return []  # most control samples: nothing changed
         names, self._pending = list(self._pending), {}
         return [self.value_message(n) for n in names]
 

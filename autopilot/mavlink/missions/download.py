@@ -46,6 +46,8 @@ class DownloadSessions:
 
     def tick(self, now_s: float) -> None:
         """Forget the downloads idle for ``protocol_timeout_s``."""
+        if not self._downloads:
+            return
         for partner, session in list(self._downloads.items()):
             if now_s - session.last_rx_s >= self.protocol_timeout_s:
                 del self._downloads[partner]
