@@ -39,6 +39,9 @@ class Carrot:
     velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
 
+_ZERO3 = np.zeros(3).tobytes()
+
+
 def wrap(a: float) -> float:
     """An angle in [-pi, pi] (rad)."""
     return math.remainder(a, 2 * math.pi)
@@ -128,6 +131,9 @@ class SetpointGenerator:
         carrot, goal = self.carrot, self.goal
         if goal is None or dt <= 0:
             return
+        pos = carrot.position
+        if pos.tobytes() == goal.tobytes() and carrot.velocity.tobytes() == _ZERO3 and all(map(math.isfinite, pos.tolist())):
+            return  # at rest on the goal (a hold, most samples): what the move below would write is already there
         c = self.config
         d = goal - carrot.position
         dh, dv = math.hypot(d[0], d[1]), abs(d[2])
