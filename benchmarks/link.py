@@ -14,6 +14,9 @@ Prints one JSON object, every figure measured in this run against a real
 * real-time factor at ``--speedup max`` with telemetry on, LQG (target >= 20x).
 
 Run: ``python benchmarks/link.py [--duration S]`` (default 60 s for the pacing run).
+``--baseline DIR`` runs the lockstep measurement on the source tree in DIR too
+(e.g. ``git archive REV | tar -x -C DIR``), alternating with this tree's runs in
+the same session, and prints both; ``--lockstep-only`` skips the pacing run.
 """
 
 from __future__ import annotations
@@ -221,12 +224,22 @@ def pacing(duration_s: float) -> dict:
             "attitude_rates": rates, "command_round_trip": rtt, "parameter_download": params}  # fmt: skip
 
 
-def lockstep(duration_s: float = 60.0) -> dict:
+def lockstep(duration_s: float = 60.0, tree: Path | None = None) -> dict:
     """LQG at --speedup max with the default telemetry streams, flying: simulated over wall time.
 
     A minute of flight (about 3 s of wall time): shorter windows scatter by +-20 % on a shared machine.
+    ``tree``: run the autopilot of that source tree (first on its PYTHONPATH) instead of this one.
     """
-    v = Vehicle("--controller", "lqg", speedup="max", duration_s=duration_s + 30.0)
+    old_path = os.environ.get("PYTHONPATH")
+    if tree is not None:
+        os.environ["PYTHONPATH"] = str(tree)
+    try:
+        v = Vehicle("--controller", "lqg", speedup="max", duration_s=duration_s + 30.0)
+    finally:
+        if old_path is None:
+            os.environ.pop("PYTHONPATH", None)
+        else:
+            os.environ["PYTHONPATH"] = old_path
     try:
         take_off(v)
         drain(v)
@@ -249,18 +262,37 @@ def lockstep(duration_s: float = 60.0) -> dict:
             "telemetry_messages_received": received}  # fmt: skip
 
 
+def _median_run(runs: list[dict]) -> dict:
+    ls = dict(sorted(runs, key=lambda r: r["real_time_factor"])[len(runs) // 2])
+    ls["real_time_factor_runs"] = [r["real_time_factor"] for r in runs]
+    return ls
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of the real-time SDRE pacing run")
+    parser.add_argument("--baseline", type=Path, default=None, metavar="DIR",
+                        help="a source tree to run the lockstep measurement on too, alternating with this one")
+    parser.add_argument("--lockstep-only", action="store_true", help="skip the real-time pacing run")
+    parser.add_argument("--runs", type=int, default=3, help="lockstep runs (of each tree), judged by their median")
     args = parser.parse_args(argv)
+    if args.baseline is not None and not (args.baseline / "autopilot" / "sitl" / "cli.py").is_file():
+        parser.error(f"--baseline: {args.baseline} is not a quadpilot source tree")
+    if args.runs < 1:
+        parser.error(f"--runs: must be >= 1, got {args.runs}")
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-    p = pacing(args.duration)
-    # the machine is shared and noisy: three lockstep runs, judged by their median
-    runs = [lockstep() for _ in range(3)]
-    ls = dict(sorted(runs, key=lambda r: r["real_time_factor"])[1])
-    ls["real_time_factor_runs"] = [r["real_time_factor"] for r in runs]
+    p = None if args.lockstep_only else pacing(args.duration)
+    # the machine is shared and noisy: several lockstep runs, judged by their median (alternating with the
+    # baseline's, so that both see the same load)
+    runs, baseline_runs = [], []
+    for _ in range(args.runs):
+        if args.baseline is not None:
+            baseline_runs.append(lockstep(tree=args.baseline))
+        runs.append(lockstep())
+    ls = _median_run(runs)
     result = {
         "benchmark": "link",
+        "load_average_1_5_15_min": list(os.getloadavg()),
         "pacing_sdre_500hz_speedup_1": p,
         "lockstep_lqg": ls,
         "targets": {
@@ -271,13 +303,18 @@ def main(argv=None) -> int:
             "lockstep_real_time_factor_at_least": 20.0,
         },
     }
-    result["meets"] = {
-        "deadline_misses": p["deadline_miss_pct"] < 0.5,
-        "attitude_rates": all(abs(r["error_pct"]) <= 2.0 for r in p["attitude_rates"]),
-        "command_round_trip": p["command_round_trip"]["median_ms"] < 10.0,
-        "parameter_download": p["parameter_download"]["seconds"] < 0.3,
-        "lockstep": ls["real_time_factor"] >= 20.0,
-    }
+    if baseline_runs:
+        old = _median_run(baseline_runs)
+        result["lockstep_lqg_baseline"] = dict(old, tree=str(args.baseline))
+        result["lockstep_factor_new_over_baseline"] = ls["real_time_factor"] / old["real_time_factor"]
+    result["meets"] = {"lockstep": ls["real_time_factor"] >= 20.0}
+    if p is not None:
+        result["meets"].update({
+            "deadline_misses": p["deadline_miss_pct"] < 0.5,
+            "attitude_rates": all(abs(r["error_pct"]) <= 2.0 for r in p["attitude_rates"]),
+            "command_round_trip": p["command_round_trip"]["median_ms"] < 10.0,
+            "parameter_download": p["parameter_download"]["seconds"] < 0.3,
+        })  # fmt: skip
     print(json.dumps(result, indent=2))
     return 0
 
