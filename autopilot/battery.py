@@ -12,6 +12,7 @@ before the last plant step.
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 
 import numpy as np
 
@@ -43,6 +44,7 @@ class BatteryEstimator:
         # read backwards; where the curve is flat, the lowest charge on it (the cautious reading)
         self._ocv_per_cell_v, first = np.unique(np.asarray(battery.ocv_per_cell_v, dtype=float), return_index=True)
         self._soc_points = np.asarray(battery.soc_points, dtype=float)[first]
+        self._xp, self._fp = self._ocv_per_cell_v.tolist(), self._soc_points.tolist()  # for `interp`
         self.voltage_v = math.nan
         self.current_a = math.nan
         self.soc = 1.0
@@ -56,5 +58,31 @@ class BatteryEstimator:
             return self.soc  # a bad sample: keep the last estimate
         self.voltage_v, self.current_a = v, i
         cell_v = (v + self._r_internal_ohm * i) / self._cells
-        self.soc = float(np.interp(cell_v, self._ocv_per_cell_v, self._soc_points))
+        self.soc = interp(cell_v, self._xp, self._fp)
         return self.soc
+
+
+def interp(x: float, xp: list[float], fp: list[float]) -> float:
+    """``np.interp(x, xp, fp)`` for one float on increasing ``xp`` (two points or more), bit for bit.
+
+    NumPy's own algorithm (``arr_interp``: the segment by bisection, a knot's value at a knot, the
+    slope times the offset plus the left value, the right end's form when that is NaN) on Python
+    floats: the battery is read every control sample, and the array call costs ten times more.
+    """
+    if x != x:
+        return x
+    n = len(xp)
+    if x > xp[-1]:
+        return fp[-1]
+    j = bisect_right(xp, x) - 1
+    if j < 0:
+        return fp[0]
+    if j == n - 1 or xp[j] == x:
+        return fp[j]
+    slope = (fp[j + 1] - fp[j]) / (xp[j + 1] - xp[j])
+    out = slope * (x - xp[j]) + fp[j]
+    if out != out:
+        out = slope * (x - xp[j + 1]) + fp[j + 1]
+        if out != out and fp[j] == fp[j + 1]:
+            out = fp[j]
+    return out
