@@ -194,7 +194,7 @@ class SnapshotBuilder:
         every part gathered now).
         """
         loop, onboard, options = self._loop(), self._onboard(), self._options
-        est = onboard.estimator.estimate
+        x = onboard.last_x_hat  # the estimate's x, as the last sample controlled on (the estimator has not moved)
         imu = self._latest.imu
         sonar = self._latest.sonar
         us = self._vehicle.sensors.ultrasonic
@@ -202,10 +202,10 @@ class SnapshotBuilder:
         parts = self._parts(loop, due)
         return VehicleSnapshot(
             time_s=loop.time_s,
-            position_m=est.x[0:3],
-            velocity_m_s=est.x[3:6],
-            euler_rad=est.x[6:9],
-            omega_rad_s=est.x[9:12],
+            position_m=x[0:3],
+            velocity_m_s=x[3:6],
+            euler_rad=x[6:9],
+            omega_rad_s=x[9:12],
             home_m=modes.home_m,
             local_origin_m=protocol.origin_m,
             origin_geodetic=options.home,
