@@ -7,8 +7,9 @@ landing, with a pymavlink ground station on the sans-IO seam, and returns
 every message the vehicle sent (with the simulated time of the sample or
 reply that produced it) and the true and estimated states of every sample.
 The few fields that report the host's wall clock (SYS_STATUS ``load``,
-NAMED_VALUE_FLOAT ``ctrl_us`` and ``loop_us``) are left out; everything else
-is compared exactly.
+NAMED_VALUE_FLOAT ``ctrl_us`` and ``loop_us``) are left out, and a chunked
+STATUSTEXT's ``id`` (a counter of the process, so it depends on what ran
+before) is numbered by appearance; everything else is compared exactly.
 
 `digests` condenses a record to one hash per simulated second (so a
 difference is pinned to its second); ``tests/autopilot/data/lockstep_witness.json``
@@ -36,13 +37,15 @@ WALL_CLOCK_FIELDS = {"SYS_STATUS": ("load",)}
 WALL_CLOCK_NAMES = (b"ctrl_us", b"loop_us", "ctrl_us", "loop_us")
 
 
-def _canonical(msg) -> str:
+def _canonical(msg, text_ids: dict[int, int]) -> str:
     d = msg.to_dict()
     kind = d.pop("mavpackettype")
     for name in WALL_CLOCK_FIELDS.get(kind, ()):
         d.pop(name)
     if kind == "NAMED_VALUE_FLOAT" and d["name"] in WALL_CLOCK_NAMES:
         d.pop("value")
+    if kind == "STATUSTEXT" and d["id"]:  # a chunked text's id comes from a counter of the process: by appearance
+        d["id"] = text_ids.setdefault(d["id"], len(text_ids) + 1)
     return f"{msg.get_seq()} {kind} {sorted(d.items())!r}"
 
 
@@ -50,11 +53,12 @@ class _Recorder(Flight):
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
         self.lines: list[tuple[float, str]] = []
+        self._text_ids: dict[int, int] = {}
 
     def decode(self, datagrams) -> list:
         out = super().decode(datagrams)
         t = self.ap.time_s
-        self.lines.extend((t, _canonical(m)) for m in out)
+        self.lines.extend((t, _canonical(m, self._text_ids)) for m in out)
         return out
 
     def step(self, n: int = 1) -> list:
