@@ -13,10 +13,12 @@ simulated time then trails the wall clock by S times that).
 event loop every few samples so the link is served.  IO happens here only:
 datagrams in, datagrams out, the tlog.
 
-Without an emulated radio, the frames of one sample (lockstep: of the samples
-between two yields) leave packed into as few datagrams as fit
-`DATAGRAM_PACK_BYTES`, as PX4 and ArduPilot send theirs: each sendto wakes
-every client, which costs more than the message.  The radio emulates its
+Without an emulated radio, the frames of one sample leave packed into as few
+datagrams as fit `DATAGRAM_PACK_BYTES`, as PX4 and ArduPilot send theirs:
+each sendto wakes every client, which costs more than the message.  In
+lockstep the telemetry of several yields is gathered until it fills a
+datagram or `LOCKSTEP_FLUSH_SAMPLES` samples have gone by (a few milliseconds
+of wall time), and replies to what arrived go out at the next yield.  The radio emulates its
 traffic frame by frame (priorities, airtime), so it gets them one by one.
 """
 
@@ -28,7 +30,7 @@ import math
 import signal
 import time
 
-from autopilot.wire.framing import pack_frames
+from autopilot.wire.framing import DATAGRAM_PACK_BYTES, pack_frames
 from autopilot.wire.link import Link
 from autopilot.sitl.tlog import TlogWriter
 from autopilot.sitl.simulated_vehicle import SimulatedVehicle
@@ -39,6 +41,8 @@ RADIO_STATUS_REFRESH_S = 1.0  # simulated seconds between refreshes of the RADIO
 # asyncio's sleeps end up to a millisecond late (epoll rounds the timeout up to whole ms): wake this much
 # early, or at a 1 ms period (500 Hz at 2 x) nearly every sample would start late and count as a miss.
 TIMER_SLACK_S = 0.001
+LOCKSTEP_YIELD_SAMPLES = 10  # lockstep: samples between two yields to the event loop (the link is served)
+LOCKSTEP_FLUSH_SAMPLES = 50  # lockstep: at most this many samples' telemetry held before it is sent
 
 
 class Pacer:
@@ -125,6 +129,8 @@ class Runner:
         self.flight_log = flight_log
         self._stop = asyncio.Event()
         self._outbox: list[bytes] = []  # frames waiting to be packed into datagrams (no radio)
+        self._outbox_bytes = 0
+        self._replies_waiting = False  # the outbox holds replies to received datagrams (sent at the next yield)
         self.wall_s = 0.0
         self._radio_refresh_s = -math.inf
 
@@ -145,6 +151,7 @@ class Runner:
                 self.tlog.write_datagram(frame)
         if getattr(self.link, "radio", None) is None:
             self._outbox.extend(frames)
+            self._outbox_bytes += sum(map(len, frames))
             return
         for frame in frames:
             self.link.send(frame)
@@ -155,6 +162,8 @@ class Runner:
             for datagram in pack_frames(self._outbox):
                 self.link.send(datagram)
             self._outbox.clear()
+        self._outbox_bytes = 0
+        self._replies_waiting = False
 
     def _serve_link(self) -> None:
         q = self.link.received
@@ -163,6 +172,7 @@ class Runner:
             data, _endpoint, _addr = q.get_nowait()
             dropped = ap.rx_flood_dropped + ap.blackout_dropped
             replies = vehicle.receive(data, time.monotonic())
+            self._replies_waiting = self._replies_waiting or bool(replies)
             # what a flood or a blackout made the vehicle drop unread stays out of the tlog too (only counted):
             # a flood must not fill the disk
             if self.tlog is not None and ap.rx_flood_dropped + ap.blackout_dropped == dropped:
@@ -197,8 +207,10 @@ class Runner:
                 if self.tlog is not None:
                     self.tlog.maybe_flush(wall)
                 if pacer is None:
-                    if k % 10 == 0:
-                        self._flush()
+                    if k % LOCKSTEP_YIELD_SAMPLES == 0:
+                        if (self._replies_waiting or self._outbox_bytes >= DATAGRAM_PACK_BYTES
+                                or k % LOCKSTEP_FLUSH_SAMPLES == 0):  # fmt: skip
+                            self._flush()
                         await asyncio.sleep(0)
                     continue
                 self._flush()

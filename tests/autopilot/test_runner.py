@@ -74,3 +74,38 @@ def test_a_flood_dropped_by_the_receive_budget_stays_out_of_the_tlog(vehicle, tm
         if m.get_srcSystem() == 255:
             incoming += 1
     assert incoming == decoded  # what was read is logged, what was dropped unread is only counted
+
+
+class _TimedLink(_StubLink):
+    """A stub link that notes the vehicle's simulated time of every datagram sent."""
+
+    def __init__(self, sim: SimulatedVehicle) -> None:
+        super().__init__()
+        self.sim = sim
+        self.sent_at: list[float] = []
+
+    def send(self, data: bytes, priority=None) -> None:
+        super().send(data, priority)
+        self.sent_at.append(self.sim.time_s)
+
+
+def test_lockstep_gathers_telemetry_into_full_datagrams_and_sends_replies_at_the_next_yield(vehicle):
+    from autopilot.sitl.loop import LOCKSTEP_FLUSH_SAMPLES, LOCKSTEP_YIELD_SAMPLES
+
+    sim = SimulatedVehicle(vehicle, AutopilotOptions(controller="lqg"))
+    link = _TimedLink(sim)
+    dt = sim.autopilot.dt_s
+    _run(sim, link, 1.0)
+    gaps = [b - a for a, b in zip(link.sent_at, link.sent_at[1:], strict=False)]
+    assert max(gaps) <= LOCKSTEP_FLUSH_SAMPLES * dt + 1e-9  # telemetry held at most that long
+    assert len(link.sent) < len(gaps) + 2 and sum(map(len, link.sent)) / len(link.sent) > DATAGRAM_PACK_BYTES / 3
+    # a command arriving now is answered within one yield's samples, not held with the telemetry
+    gcs = M.MAVLink(None, 255, 190)
+    cmd = gcs.command_long_encode(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_HOME_POSITION, 0, 0, 0, 0, 0, 0)
+    link.received.put_nowait((cmd.pack(gcs), 0, ("127.0.0.1", 1)))
+    asked_at, before = sim.time_s, len(link.sent)
+    _run(sim, link, 1.0)
+    reader = M.MAVLink(None)
+    acks = [t for t, d in zip(link.sent_at[before:], link.sent[before:], strict=True)
+            if any(m.get_type() == "COMMAND_ACK" for m in reader.parse_buffer(d) or [])]  # fmt: skip
+    assert acks and acks[0] - asked_at <= LOCKSTEP_YIELD_SAMPLES * dt + 1e-9
