@@ -240,4 +240,4 @@ class SnapshotBuilder:
             autopilot_type=M.MAV_AUTOPILOT_PX4 if options.identity == "px4" else M.MAV_AUTOPILOT_GENERIC,
             sysid=options.system_id,
             **parts["health"], **parts["counters"], **parts["gps"], **parts["truth"],
-        )
+        )  # fmt: skip

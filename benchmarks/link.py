@@ -272,7 +272,7 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of the real-time SDRE pacing run")
     parser.add_argument("--baseline", type=Path, default=None, metavar="DIR",
-                        help="a source tree to run the lockstep measurement on too, alternating with this one")
+                        help="a source tree to run the lockstep measurement on too, alternating with this one")  # fmt: skip
     parser.add_argument("--lockstep-only", action="store_true", help="skip the real-time pacing run")
     parser.add_argument("--runs", type=int, default=3, help="lockstep runs (of each tree), judged by their median")
     args = parser.parse_args(argv)

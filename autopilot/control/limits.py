@@ -127,7 +127,8 @@ def limit_setpoint(sp: Setpoint, x_hat, limits: MotionLimits, ratios: FeedbackRa
         k = ratios.xy_position_to_velocity_1_s
         cx, cy = vx + k * (px - x), vy + k * (py - y)
         lx, ly = _clip_norm(cx, cy, limits.xy_speed_max_m_s)
-        dv_max = limits.tilt_max_rad / ratios.xy_velocity_to_tilt_rad_s_m  # the velocity error asking for the tilt limit
+        # the velocity error asking for the tilt limit
+        dv_max = limits.tilt_max_rad / ratios.xy_velocity_to_tilt_rad_s_m
         ex, ey = _clip_norm(lx - xv, ly - yv, dv_max)
         lx, ly = xv + ex, yv + ey
         if not (_close(lx, cx) and _close(ly, cy)):

@@ -132,7 +132,8 @@ class SetpointGenerator:
         if goal is None or dt <= 0:
             return
         pos = carrot.position
-        if pos.tobytes() == goal.tobytes() and carrot.velocity.tobytes() == _ZERO3 and all(map(math.isfinite, pos.tolist())):
+        at_rest = pos.tobytes() == goal.tobytes() and carrot.velocity.tobytes() == _ZERO3
+        if at_rest and all(map(math.isfinite, pos.tolist())):
             return  # at rest on the goal (a hold, most samples): what the move below would write is already there
         c = self.config
         d = goal - carrot.position
