@@ -14,7 +14,7 @@ import pytest
 
 from autopilot.flight.side_calibration import SIDE_ORDER, accel_offsets_scales, sphere_fit
 from sim import frames
-from tests.autopilot.flight import Flight, M
+from tests.autopilot.flight import Flight, M, texts_of
 
 ACCEL, MAG, LEVEL = (0, 0, 0, 0, 1, 0, 0), (0, 1, 0, 0, 0, 0, 0), (0, 0, 0, 0, 2, 0, 0)
 
@@ -26,12 +26,7 @@ def calibrate(f: Flight, params, max_s: float = 120.0, settle_s: float = 1.2) ->
     assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
     f.run_until(lambda: not f.ap.calibration.running, max_s, "calibration end")
     f.run(settle_s)
-    return [t for t in Flight.texts(_Log(f.log[n0:])) if t.startswith("[cal]")]
-
-
-class _Log:  # texts_of over part of the log
-    def __init__(self, log):
-        self.log = log
+    return [t for t in texts_of(f.log[n0:]) if t.startswith("[cal]")]
 
 
 @pytest.fixture
