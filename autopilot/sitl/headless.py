@@ -34,8 +34,10 @@ import numpy as np
 
 from autopilot.control.interface import FLIGHT_CONTROLLERS, Setpoint
 from autopilot.control.riccati import solve_care_scipy
+from autopilot.estimation.gating import EstimatorCounters
 from autopilot.sitl.flight_log import FlightLog, format_of
 from autopilot.onboard import Onboard, estimator_options
+from autopilot.sitl.estimator_report import counts_between, estimate_extras
 from autopilot.sitl.estimator_start import parse_estimator_start
 from autopilot.sitl.ground_start import carry_duration_s, carry_to_toss, ground_state
 from sim.environment import Toss
@@ -153,6 +155,12 @@ class FlightResult:
     estimator: str = ""  # "truth", or the Kalman filter's spec written out (paper, default, default-gate, ...)
     estimator_switches: dict | None = None  # {switch: on} of the Kalman filter (None: the true state)
     estimator_error_at_start: dict = field(default_factory=dict)  # estimate - truth as the flight starts (signed)
+    # the filter's states beyond the vehicle's 12 as the flight starts (vertical disturbance, gyro bias; None: none)
+    estimate_at_start: dict = field(default_factory=dict)
+    # readings per sensor group during the flight: {group: {readings, accepted, rejected, by_reason}}
+    estimator_reading_counts: dict = field(default_factory=dict)
+    # the same, counted before the flight's first sample (a ground start's carry; else nothing)
+    estimator_reading_counts_at_start: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -292,7 +300,8 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
         advance = world.advance
     plant_vehicle = world.vehicle
     truth0 = world.truth
-    start_error = _start_error(onboard.estimator.estimate.x[:12], truth0.euler_state())
+    estimate0 = onboard.estimator.estimate
+    start_error = _start_error(estimate0.x[:12], truth0.euler_state())
     n = int(round(case.duration_s * case.control_rate_hz))
     dt = 1.0 / case.control_rate_hz
 
@@ -346,8 +355,14 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
     result = _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall)
     options = onboard.estimator_options
     result = replace(result, estimator=onboard.estimator_name, estimator_error_at_start=start_error,
-                     estimator_switches=None if options is None else options.as_dict())  # fmt: skip
+                     estimator_switches=None if options is None else options.as_dict(),
+                     estimate_at_start=estimate_extras(estimate0),
+                     estimator_reading_counts=counts_between(estimate0.counters, onboard.estimator.estimate.counters),
+                     estimator_reading_counts_at_start=counts_between(_NO_COUNTS, estimate0.counters))  # fmt: skip
     return result, FlightTrace(times, true_x, est_x, ctrl_s, est_s)
+
+
+_NO_COUNTS = EstimatorCounters({})
 
 
 def _start_error(x_est: np.ndarray, x_true: np.ndarray) -> dict:
