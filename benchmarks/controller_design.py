@@ -1,6 +1,12 @@
-"""Three figures the controllers' design argues from, measured on the true state; prints JSON.
+"""Figures the controllers' design argues from (the README's *The controllers' design, measured*); prints JSON.
 
-Run as ``.venv/bin/python benchmarks/controller_design.py`` (``--parts stiff_lqr certified handover`` for some).
+Run as ``.venv/bin/python benchmarks/controller_design.py`` (``--parts continuous_discrete stiff_lqr certified
+handover`` for some).
+
+``continuous_discrete``
+    :func:`autopilot.control.lqr.compare_continuous_discrete` at 100, 250, 500
+    and 1000 Hz (default vehicle and weights: the continuous LQR gain against
+    ``dlqr`` on the ZOH model), and the continuous closed loop's hover poles.
 
 ``stiff_lqr``
     The recovery limit (roll swept in 5 deg steps, as ``benchmarks/recovery_limits.py``
@@ -48,9 +54,20 @@ from sim.params import load_vehicle  # noqa: E402
 from sim.plant import Plant, initial_state  # noqa: E402
 from sim.plant_error import parse_plant_error  # noqa: E402
 
-PARTS = ("stiff_lqr", "certified", "handover")
+PARTS = ("continuous_discrete", "stiff_lqr", "certified", "handover")
 STIFF = LqrWeights(horizontal_position_m=0.5, horizontal_velocity_m_s=1.0, roll_pitch_rad=0.25,
                    roll_pitch_torque_n_m=0.8)  # fmt: skip
+
+
+def continuous_discrete(vehicle) -> dict:
+    """The continuous against the discrete LQR design at four rates, and the hover poles (rad/s)."""
+    from autopilot.control.lqr import compare_continuous_discrete
+
+    rows = [compare_continuous_discrete(vehicle, rate_hz=hz) for hz in (100.0, 250.0, 500.0, 1000.0)]
+    poles = sorted(rows[0]["continuous_poles"], key=lambda z: (z.real, z.imag))
+    keys = ("rate_hz", "gain_rel_diff_fro", "pole_shift_rel_max", "rho_discrete_gain", "rho_continuous_gain")
+    return {"rates": [{k: r[k] for k in keys} for r in rows],
+            "hover_poles_rad_s": [[float(z.real), float(z.imag)] for z in poles]}  # fmt: skip
 
 
 def stiff_lqr(vehicle, step_deg: int) -> dict:
@@ -144,6 +161,8 @@ def main(argv=None):
     vehicle = load_vehicle("default")
     t0 = time.perf_counter()
     report = {}
+    if "continuous_discrete" in args.parts:
+        report["continuous_discrete"] = continuous_discrete(vehicle)
     if "stiff_lqr" in args.parts:
         report["stiff_lqr"] = stiff_lqr(vehicle, args.step)
     if "certified" in args.parts:

@@ -38,3 +38,12 @@ def test_the_handover_is_exact_at_hover_and_grows_with_the_roll(default_vehicle)
     assert j["roll_0_deg"] < 1e-9  # the same gain at hover, the integrator handed over
     assert 0.0 < j["roll_5_deg"] < j["roll_20_deg"]
     assert out["altitude_integral_m_s"] < 0.0 and math.isfinite(out["hover_rotor_speed_rad_s"])
+
+
+def test_the_continuous_discrete_part_shrinks_with_the_interval_and_gives_13_stable_hover_poles(default_vehicle):
+    out = cd.continuous_discrete(default_vehicle)
+    diffs = [r["gain_rel_diff_fro"] for r in out["rates"]]
+    assert [r["rate_hz"] for r in out["rates"]] == [100.0, 250.0, 500.0, 1000.0]
+    assert diffs == sorted(diffs, reverse=True) and diffs[0] / diffs[-1] == pytest.approx(10.0, rel=0.1)  # linear
+    poles = out["hover_poles_rad_s"]
+    assert len(poles) == 13 and all(re < 0.0 for re, _ in poles)
