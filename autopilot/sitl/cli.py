@@ -195,7 +195,8 @@ def build_quad_sim_parser() -> argparse.ArgumentParser:
                           "(offsets added to the true state) and gyro_bias=unlearnt; or ground[:rest_s=S][:lift_s=S]"
                           "[:turn_s=S]: at rest on the ground (the true state there) for rest_s (default 1), lifted to "
                           "the toss height by hands in lift_s (default 2), turned to the toss attitude in its last "
-                          "turn_s (default 0.5), then thrown")  # fmt: skip
+                          "turn_s (default 0.5), then thrown; :dz=zeroed sets the filter's vertical-disturbance "
+                          "state to 0 at the throw (an ablation)")  # fmt: skip
     fly.add_argument("--tolerance-deg", type=positive_float, default=2.0, metavar="DEG",
                      help="the recovery criterion's roll and pitch tolerance, deg (default 2)")  # fmt: skip
     fly.add_argument("--roll0", type=finite_float, default=0.0, metavar="DEG", help="initial roll, deg")

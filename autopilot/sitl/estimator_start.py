@@ -24,7 +24,7 @@ their names give):
     turn-on bias (a vehicle tossed right after power-up without a gyro
     calibration).
 
-``ground[:rest_s=S][:lift_s=S][:turn_s=S][:gyro_bias=...]``
+``ground[:rest_s=S][:lift_s=S][:turn_s=S][:gyro_bias=...][:dz=...]``
     Both layers start where the vehicle was switched on: at rest on the
     ground below the toss point, level at the toss's heading, at the
     true state there (what an estimator initialised on the ground knows).
@@ -35,7 +35,11 @@ their names give):
     the sensors with the motors off (``Onboard.step`` idle, as a vehicle
     armed for a throw waits).  Then the throw: the plant is in the toss
     state (the same as the other starts') and the flight begins.  The
-    flight's duration and judgement count from the throw.
+    flight's duration and judgement count from the throw.  ``dz=zeroed``
+    (an ablation; default ``learnt``) sets the filter's vertical-disturbance
+    state back to zero at the throw, keeping everything else the carry left
+    (it learns the hands' lift during the carry); it needs a filter with
+    that state.
 
 The spec is written out canonically by :meth:`EstimatorStart.spec` (keys in
 the order above, zero offsets left out), so equal starts have equal specs.
@@ -52,6 +56,7 @@ __all__ = ["EstimatorStart", "TRUTH", "parse_estimator_start"]
 
 _OFFSETS = ("roll_deg", "pitch_deg", "yaw_deg", "alt_m", "vz_m_s")
 _BIAS = ("learnt", "unlearnt")
+_DZ = ("learnt", "zeroed")
 _CARRY = (1.0, 2.0, 0.5)  # a ground start's default rest_s, lift_s, turn_s
 
 
@@ -69,6 +74,7 @@ class EstimatorStart:
     rest_s: float = 1.0  # with ground: at rest before the lift, s
     lift_s: float = 2.0  # with ground: the lift to the toss height, s
     turn_s: float = 0.5  # with ground: the turn to the toss attitude, the end of the lift, s
+    dz: str = "learnt"  # with ground: "zeroed" sets the filter's vertical-disturbance state to 0 at the throw
 
     def __post_init__(self):
         for name in _OFFSETS:
@@ -86,6 +92,10 @@ class EstimatorStart:
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (math.isfinite(v) and low <= v <= 60.0):
                 raise ValueError(f"estimator_start: {name} must be a number within [{low:g}, 60] s, got {v!r}")
             object.__setattr__(self, name, float(v) + 0.0)
+        if self.dz not in _DZ:
+            raise ValueError(f"estimator_start: dz must be learnt or zeroed, got {self.dz!r}")
+        if not self.ground and self.dz != "learnt":
+            raise ValueError("estimator_start: dz belongs to a ground start (ground:dz=zeroed)")
         if not isinstance(self.ground, bool):
             raise ValueError(f"estimator_start: ground must be True or False, got {self.ground!r}")
         if self.ground and any(getattr(self, n) != 0.0 for n in _OFFSETS):
@@ -107,6 +117,7 @@ class EstimatorStart:
             keys = zip(("rest_s", "lift_s", "turn_s"), _CARRY, strict=True)
             items = [f"{n}={getattr(self, n):g}" for n, d in keys if getattr(self, n) != d]
             items += [f"gyro_bias={self.gyro_bias}"] if self.gyro_bias != "learnt" else []
+            items += [f"dz={self.dz}"] if self.dz != "learnt" else []
             return ":".join(["ground", *items])
         items = [f"{n}={getattr(self, n):g}" for n in _OFFSETS if getattr(self, n) != 0.0]
         if self.gyro_bias != "learnt":
@@ -139,7 +150,7 @@ def parse_estimator_start(text: str) -> EstimatorStart:
         return TRUTH
     ground = s == "ground" or s.startswith("ground:")
     if ground:
-        names, values, rest = {"rest_s", "lift_s", "turn_s", "gyro_bias"}, {"ground": True}, s.removeprefix("ground")
+        names, values, rest = {"rest_s", "lift_s", "turn_s", "gyro_bias", "dz"}, {"ground": True}, s.removeprefix("ground")
         items = rest.removeprefix(":").split(":") if rest else []
         if rest == ":":
             raise ValueError(f"estimator_start: expected KEY=VALUE after ground:, got {text!r}")
@@ -158,7 +169,7 @@ def parse_estimator_start(text: str) -> EstimatorStart:
             raise ValueError(f"estimator_start: unknown key {key!r} (choose from {', '.join(sorted(names))})")
         if key in values:
             raise ValueError(f"estimator_start: {key} given twice")
-        if key == "gyro_bias":
+        if key in ("gyro_bias", "dz"):
             values[key] = value
             continue
         try:

@@ -117,6 +117,9 @@ class FlightCase:
         if options is None and not start.is_truth:
             raise ValueError("estimator_start: the true-state estimator has no starting error "
                              "(fly on an estimate, e.g. --estimator kalman)")  # fmt: skip
+        if start.dz == "zeroed" and not options.dz:
+            raise ValueError(f"estimator_start: dz=zeroed needs a filter with the dz state (the estimator "
+                             f"{options.spec()} has none)")  # fmt: skip
         object.__setattr__(self, "estimator_start", start.spec())
         object.__setattr__(self, "plant_error", parse_plant_error(self.plant_error).spec())
         for name, high in (("attitude_tolerance_deg", 180.0), ("yaw_tolerance_deg", 180.0),
@@ -250,6 +253,8 @@ def prepare(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle) ->
         _start_gyro_bias(onboard.estimator, x_est0, imu.gyro_bias_rad_s)
     if start.ground:
         carry_to_toss(world, onboard, start, x0, case.control_rate_hz)  # the flight starts at the throw
+        if start.dz == "zeroed":  # the ablation: only the learnt lift is undone (the live state vector)
+            onboard.estimator.x[onboard.estimator.layout.dz] = 0.0
     mode = "position" if case.position_sensor else "altitude"
     setpoint = Setpoint(mode=mode, position_m=(0.0, 0.0, case.alt0_m), yaw_rad=0.0)
     return world, onboard, setpoint

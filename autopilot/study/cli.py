@@ -131,7 +131,8 @@ def _recovery(p: argparse.ArgumentParser) -> None:
                    help="where the estimators start, one sweep each: truth (the true state; default) or "
                         "error:KEY=VALUE[:KEY=VALUE...] with keys roll_deg, pitch_deg, yaw_deg, alt_m, vz_m_s "
                         "(offsets added to the true state) and gyro_bias=unlearnt; or ground[:rest_s=S][:lift_s=S][:turn_s=S] "
-                        "(from rest on the ground, carried up to the toss, then thrown)")  # fmt: skip
+                        "(from rest on the ground, carried up to the toss, then thrown; :dz=zeroed sets the filter's "
+                        "vertical-disturbance state to 0 at the throw)")  # fmt: skip
     p.add_argument("--tolerance-deg", type=positive_float, default=2.0, metavar="DEG",
                    help="the criterion's roll and pitch tolerance, deg (default 2)")  # fmt: skip
     p.add_argument("--yaw-tolerance-deg", type=positive_float, default=5.0, metavar="DEG",

@@ -35,3 +35,27 @@ def test_the_learnt_lift_in_dz_is_what_delays_a_ground_start_s_settling(vehicle,
     assert learnt < -1.5  # the carry taught dz the hands' lift (-2.0 to -2.3 m/s^2)
     assert as_left.recovered and 1.3 < as_left.settle_time_s < 1.5  # the README's g10: 1.34-1.45 s
     assert zeroed.recovered and zeroed.settle_time_s < 0.5  # as from the true start (0.50 s): 0.44-0.48 s
+
+
+def test_the_ground_start_s_dz_zeroed_option_flies_the_hand_zeroed_flight(vehicle):
+    _, by_hand = _fly_ground_start(vehicle, "lqg", SEEDS[1], zero_dz=True)
+    case = FlightCase(controller="lqg", estimator="kalman", roll0_deg=10.0, seed=SEEDS[1],
+                      estimator_start="ground:dz=zeroed")  # fmt: skip
+    assert case.estimator_start == "ground:dz=zeroed"
+    world, onboard, setpoint = prepare(case, plant_vehicle_of(case, vehicle), vehicle)
+    result, _ = fly_prepared(case, world, onboard, setpoint)
+    assert result.settle_time_s == by_hand.settle_time_s and result.final_state == by_hand.final_state
+    assert result.estimate_at_start["vertical_disturbance_m_s2"] == 0.0
+
+
+@pytest.mark.parametrize(
+    ("estimator", "start", "words"),
+    [("paper", "ground:dz=zeroed", "needs a filter with the dz state"),
+     ("default-dz", "ground:dz=zeroed", "needs a filter with the dz state"),
+     ("kalman", "error:roll_deg=5:dz=zeroed", "unknown key 'dz'"),
+     ("kalman", "ground:dz=maybe", "dz must be learnt or zeroed")],
+)  # fmt: skip
+def test_dz_zeroed_is_refused_where_it_means_nothing_naming_the_option(estimator, start, words):
+    with pytest.raises(ValueError, match=words) as err:
+        FlightCase(controller="lqg", estimator=estimator, estimator_start=start)
+    assert str(err.value).startswith("estimator_start:")
