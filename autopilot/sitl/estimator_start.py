@@ -18,6 +18,10 @@ their names give):
     the fusion's readings.
 ``alt_m``, ``vz_m_s``
     The filter's height and vertical velocity (z up).
+``dz_m_s2``
+    The filter's vertical-disturbance state (the unmodelled vertical
+    acceleration, z up; truly 0 on the nominal plant): an ablation, e.g. the
+    value a ground start's carry teaches it; it needs a filter with that state.
 ``gyro_bias``
     ``learnt`` (default) or ``unlearnt``: the fusion's integral term and
     the filter's gyro-bias states start at zero instead of the gyro's
@@ -54,7 +58,7 @@ import numpy as np
 
 __all__ = ["EstimatorStart", "TRUTH", "parse_estimator_start"]
 
-_OFFSETS = ("roll_deg", "pitch_deg", "yaw_deg", "alt_m", "vz_m_s")
+_OFFSETS = ("roll_deg", "pitch_deg", "yaw_deg", "alt_m", "vz_m_s", "dz_m_s2")
 _BIAS = ("learnt", "unlearnt")
 _DZ = ("learnt", "zeroed")
 _CARRY = (1.0, 2.0, 0.5)  # a ground start's default rest_s, lift_s, turn_s
@@ -69,6 +73,7 @@ class EstimatorStart:
     yaw_deg: float = 0.0
     alt_m: float = 0.0
     vz_m_s: float = 0.0
+    dz_m_s2: float = 0.0  # the filter's vertical-disturbance state, m/s^2 (not an offset of the 12-state)
     gyro_bias: str = "learnt"
     ground: bool = False  # start at rest on the ground and be carried to the toss (module docstring)
     rest_s: float = 1.0  # with ground: at rest before the lift, s

@@ -117,8 +117,9 @@ class FlightCase:
         if options is None and not start.is_truth:
             raise ValueError("estimator_start: the true-state estimator has no starting error "
                              "(fly on an estimate, e.g. --estimator kalman)")  # fmt: skip
-        if start.dz == "zeroed" and not options.dz:
-            raise ValueError(f"estimator_start: dz=zeroed needs a filter with the dz state (the estimator "
+        if (start.dz == "zeroed" or start.dz_m_s2) and not options.dz:
+            what = "dz=zeroed" if start.dz == "zeroed" else "dz_m_s2"
+            raise ValueError(f"estimator_start: {what} needs a filter with the dz state (the estimator "
                              f"{options.spec()} has none)")  # fmt: skip
         object.__setattr__(self, "estimator_start", start.spec())
         object.__setattr__(self, "plant_error", parse_plant_error(self.plant_error).spec())
@@ -251,6 +252,8 @@ def prepare(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle) ->
         onboard.controller.care_solver = solve_care_scipy  # a hook: its gains are checked by their eigenvalues
     if not start.ground and start.gyro_bias == "learnt":
         _start_gyro_bias(onboard.estimator, x_est0, imu.gyro_bias_rad_s)
+    if start.dz_m_s2:  # the ablation's vertical disturbance (the live state vector, before any estimate is built)
+        onboard.estimator.x[onboard.estimator.layout.dz] = start.dz_m_s2
     if start.ground:
         carry_to_toss(world, onboard, start, x0, case.control_rate_hz)  # the flight starts at the throw
         if start.dz == "zeroed":  # the ablation: only the learnt lift is undone (the live state vector)

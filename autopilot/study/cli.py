@@ -129,7 +129,7 @@ def _recovery(p: argparse.ArgumentParser) -> None:
     """The options of the recovery sweep (roa, ablate): where the estimators start, the criterion's tolerances."""
     p.add_argument("--estimator-start", default="truth", metavar="SPEC[,SPEC...]",
                    help="where the estimators start, one sweep each: truth (the true state; default) or "
-                        "error:KEY=VALUE[:KEY=VALUE...] with keys roll_deg, pitch_deg, yaw_deg, alt_m, vz_m_s "
+                        "error:KEY=VALUE[:KEY=VALUE...] with keys roll_deg, pitch_deg, yaw_deg, alt_m, vz_m_s, dz_m_s2 "
                         "(offsets added to the true state) and gyro_bias=unlearnt; or ground[:rest_s=S][:lift_s=S][:turn_s=S] "
                         "(from rest on the ground, carried up to the toss, then thrown; :dz=zeroed sets the filter's "
                         "vertical-disturbance state to 0 at the throw)")  # fmt: skip

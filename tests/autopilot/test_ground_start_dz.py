@@ -53,9 +53,24 @@ def test_the_ground_start_s_dz_zeroed_option_flies_the_hand_zeroed_flight(vehicl
     [("paper", "ground:dz=zeroed", "needs a filter with the dz state"),
      ("default-dz", "ground:dz=zeroed", "needs a filter with the dz state"),
      ("kalman", "error:roll_deg=5:dz=zeroed", "unknown key 'dz'"),
-     ("kalman", "ground:dz=maybe", "dz must be learnt or zeroed")],
+     ("kalman", "ground:dz=maybe", "dz must be learnt or zeroed"),
+     ("paper", "error:dz_m_s2=-2", "dz_m_s2 needs a filter with the dz state"),
+     ("kalman", "ground:dz_m_s2=-2", "unknown key 'dz_m_s2'"),
+     ("kalman", "error:dz_m_s2=nan", "dz_m_s2 must be a finite number")],
 )  # fmt: skip
 def test_dz_zeroed_is_refused_where_it_means_nothing_naming_the_option(estimator, start, words):
     with pytest.raises(ValueError, match=words) as err:
         FlightCase(controller="lqg", estimator=estimator, estimator_start=start)
     assert str(err.value).startswith("estimator_start:")
+
+
+def test_an_error_start_s_dz_m_s2_is_the_filter_s_vertical_disturbance_as_the_flight_starts(vehicle):
+    case = FlightCase(controller="lqg", estimator="kalman", roll0_deg=10.0, duration_s=0.2, seed=SEEDS[0],
+                      estimator_start="error:dz_m_s2=-2:roll_deg=1")  # fmt: skip
+    assert case.estimator_start == "error:roll_deg=1:dz_m_s2=-2"  # canonical: the keys in their order
+    world, onboard, setpoint = prepare(case, plant_vehicle_of(case, vehicle), vehicle)
+    assert onboard.estimator.estimate.vertical_disturbance_m_s2 == -2.0
+    assert onboard.estimator.estimate.x[2] == world.truth.euler_state()[2]  # the height is not offset by it
+    result, _ = fly_prepared(case, world, onboard, setpoint)
+    assert result.estimate_at_start["vertical_disturbance_m_s2"] == -2.0
+    assert result.estimator_error_at_start["roll_deg"] == pytest.approx(1.0)
