@@ -191,8 +191,9 @@ def build_quad_sim_parser() -> argparse.ArgumentParser:
                           "default: kalman for lqg and lqg-tc, truth for lqr, lqr-tc, sdre and se3")  # fmt: skip
     fly.add_argument("--estimator-start", type=_estimator_start, default="truth", metavar="SPEC",
                      help="where the estimators (the IMU's fusion and the Kalman filter) start: truth (default) or "
-                          "error:KEY=VALUE[:KEY=VALUE...], keys roll_deg, pitch_deg, yaw_deg, alt_m, vz_m_s, dz_m_s2 "
-                          "(offsets added to the true state) and gyro_bias=unlearnt; or ground[:rest_s=S][:lift_s=S]"
+                          "error:KEY=VALUE[:KEY=VALUE...], keys roll_deg, pitch_deg, yaw_deg, alt_m, vz_m_s "
+                          "(offsets added to the true state), dz_m_s2 (the filter's vertical disturbance) and "
+                          "gyro_bias=unlearnt; or ground[:rest_s=S][:lift_s=S]"
                           "[:turn_s=S]: at rest on the ground (the true state there) for rest_s (default 1), lifted to "
                           "the toss height by hands in lift_s (default 2), turned to the toss attitude in its last "
                           "turn_s (default 0.5), then thrown; :dz=zeroed sets the filter's vertical-disturbance "

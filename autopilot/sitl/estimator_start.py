@@ -155,7 +155,8 @@ def parse_estimator_start(text: str) -> EstimatorStart:
         return TRUTH
     ground = s == "ground" or s.startswith("ground:")
     if ground:
-        names, values, rest = {"rest_s", "lift_s", "turn_s", "gyro_bias", "dz"}, {"ground": True}, s.removeprefix("ground")
+        names, values = {"rest_s", "lift_s", "turn_s", "gyro_bias", "dz"}, {"ground": True}
+        rest = s.removeprefix("ground")
         items = rest.removeprefix(":").split(":") if rest else []
         if rest == ":":
             raise ValueError(f"estimator_start: expected KEY=VALUE after ground:, got {text!r}")

@@ -129,8 +129,9 @@ def _recovery(p: argparse.ArgumentParser) -> None:
     """The options of the recovery sweep (roa, ablate): where the estimators start, the criterion's tolerances."""
     p.add_argument("--estimator-start", default="truth", metavar="SPEC[,SPEC...]",
                    help="where the estimators start, one sweep each: truth (the true state; default) or "
-                        "error:KEY=VALUE[:KEY=VALUE...] with keys roll_deg, pitch_deg, yaw_deg, alt_m, vz_m_s, dz_m_s2 "
-                        "(offsets added to the true state) and gyro_bias=unlearnt; or ground[:rest_s=S][:lift_s=S][:turn_s=S] "
+                        "error:KEY=VALUE[:KEY=VALUE...] with keys roll_deg, pitch_deg, yaw_deg, alt_m, vz_m_s "
+                        "(offsets added to the true state), dz_m_s2 (the filter's vertical disturbance) and "
+                        "gyro_bias=unlearnt; or ground[:rest_s=S][:lift_s=S][:turn_s=S] "
                         "(from rest on the ground, carried up to the toss, then thrown; :dz=zeroed sets the filter's "
                         "vertical-disturbance state to 0 at the throw)")  # fmt: skip
     p.add_argument("--tolerance-deg", type=positive_float, default=2.0, metavar="DEG",

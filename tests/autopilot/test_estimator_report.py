@@ -1,4 +1,4 @@
-"""``quad-sim fly --json``'s estimator fields: reading counts per sensor group, and the filter's extra states at the start.
+"""``quad-sim fly --json``'s estimator fields: reading counts per sensor group, the filter's extra states at the start.
 
 The counts are checked against the readings the filter was handed (counted
 independently, around the world's ``advance``), against each other
@@ -62,7 +62,8 @@ def test_a_flights_counts_add_up_to_the_readings_the_filter_was_handed(vehicle, 
     extras = result.estimate_at_start
     if estimator == "kalman":  # the default has the dz and gyro-bias states; a truth start hands it the true bias
         assert extras["vertical_disturbance_m_s2"] == before.vertical_disturbance_m_s2 == 0.0
-        assert extras["gyro_bias_rad_s"] == [float(v) for v in before.gyro_bias_rad_s] and any(extras["gyro_bias_rad_s"])
+        assert extras["gyro_bias_rad_s"] == [float(v) for v in before.gyro_bias_rad_s]
+        assert any(extras["gyro_bias_rad_s"])
     else:  # the paper's filter has neither state, the true state neither
         assert extras == {"vertical_disturbance_m_s2": None, "gyro_bias_rad_s": None}
 
