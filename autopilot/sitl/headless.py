@@ -34,8 +34,10 @@ import numpy as np
 
 from autopilot.control.interface import FLIGHT_CONTROLLERS, Setpoint
 from autopilot.control.riccati import solve_care_scipy
+from autopilot.estimation.gating import EstimatorCounters
 from autopilot.sitl.flight_log import FlightLog, format_of
 from autopilot.onboard import Onboard, estimator_options
+from autopilot.sitl.estimator_report import counts_between, estimate_extras
 from autopilot.sitl.estimator_start import parse_estimator_start
 from autopilot.sitl.ground_start import carry_duration_s, carry_to_toss, ground_state
 from sim.environment import Toss
@@ -115,6 +117,10 @@ class FlightCase:
         if options is None and not start.is_truth:
             raise ValueError("estimator_start: the true-state estimator has no starting error "
                              "(fly on an estimate, e.g. --estimator kalman)")  # fmt: skip
+        if (start.dz == "zeroed" or start.dz_m_s2) and not options.dz:
+            what = "dz=zeroed" if start.dz == "zeroed" else "dz_m_s2"
+            raise ValueError(f"estimator_start: {what} needs a filter with the dz state (the estimator "
+                             f"{options.spec()} has none)")  # fmt: skip
         object.__setattr__(self, "estimator_start", start.spec())
         object.__setattr__(self, "plant_error", parse_plant_error(self.plant_error).spec())
         for name, high in (("attitude_tolerance_deg", 180.0), ("yaw_tolerance_deg", 180.0),
@@ -153,6 +159,12 @@ class FlightResult:
     estimator: str = ""  # "truth", or the Kalman filter's spec written out (paper, default, default-gate, ...)
     estimator_switches: dict | None = None  # {switch: on} of the Kalman filter (None: the true state)
     estimator_error_at_start: dict = field(default_factory=dict)  # estimate - truth as the flight starts (signed)
+    # the filter's states beyond the vehicle's 12 as the flight starts (vertical disturbance, gyro bias; None: none)
+    estimate_at_start: dict = field(default_factory=dict)
+    # readings per sensor group during the flight: {group: {readings, accepted, rejected, by_reason}}
+    estimator_reading_counts: dict = field(default_factory=dict)
+    # the same, counted before the flight's first sample (a ground start's carry; else nothing)
+    estimator_reading_counts_at_start: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
         return asdict(self)
@@ -240,8 +252,12 @@ def prepare(case: FlightCase, plant_vehicle: Vehicle, model_vehicle: Vehicle) ->
         onboard.controller.care_solver = solve_care_scipy  # a hook: its gains are checked by their eigenvalues
     if not start.ground and start.gyro_bias == "learnt":
         _start_gyro_bias(onboard.estimator, x_est0, imu.gyro_bias_rad_s)
+    if start.dz_m_s2:  # the ablation's vertical disturbance (the live state vector, before any estimate is built)
+        onboard.estimator.x[onboard.estimator.layout.dz] = start.dz_m_s2
     if start.ground:
         carry_to_toss(world, onboard, start, x0, case.control_rate_hz)  # the flight starts at the throw
+        if start.dz == "zeroed":  # the ablation: only the learnt lift is undone (the live state vector)
+            onboard.estimator.x[onboard.estimator.layout.dz] = 0.0
     mode = "position" if case.position_sensor else "altitude"
     setpoint = Setpoint(mode=mode, position_m=(0.0, 0.0, case.alt0_m), yaw_rad=0.0)
     return world, onboard, setpoint
@@ -292,7 +308,8 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
         advance = world.advance
     plant_vehicle = world.vehicle
     truth0 = world.truth
-    start_error = _start_error(onboard.estimator.estimate.x[:12], truth0.euler_state())
+    estimate0 = onboard.estimator.estimate
+    start_error = _start_error(estimate0.x[:12], truth0.euler_state())
     n = int(round(case.duration_s * case.control_rate_hz))
     dt = 1.0 / case.control_rate_hz
 
@@ -346,8 +363,14 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
     result = _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall)
     options = onboard.estimator_options
     result = replace(result, estimator=onboard.estimator_name, estimator_error_at_start=start_error,
-                     estimator_switches=None if options is None else options.as_dict())  # fmt: skip
+                     estimator_switches=None if options is None else options.as_dict(),
+                     estimate_at_start=estimate_extras(estimate0),
+                     estimator_reading_counts=counts_between(estimate0.counters, onboard.estimator.estimate.counters),
+                     estimator_reading_counts_at_start=counts_between(_NO_COUNTS, estimate0.counters))  # fmt: skip
     return result, FlightTrace(times, true_x, est_x, ctrl_s, est_s)
+
+
+_NO_COUNTS = EstimatorCounters({})
 
 
 def _start_error(x_est: np.ndarray, x_true: np.ndarray) -> dict:
