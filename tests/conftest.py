@@ -43,8 +43,18 @@ def vehicle():
     return load_vehicle("default")
 
 
+#: The suite's longest files (each 40-80 wall seconds on the 2-core machine), handed out first: under
+#: ``--dist loadfile`` a long file handed out last keeps one worker busy while the other has nothing left to do.
+LONGEST_FIRST = ("tests/groundstation/test_tui_inprocess.py", "tests/autopilot/test_failsafes.py",
+                 "tests/autopilot/test_study.py", "tests/groundstation/test_client_robustness.py",
+                 "tests/autopilot/test_mavsdk_navigation.py", "tests/groundstation/test_client_e2e.py")  # fmt: skip
+
+
 def pytest_collection_modifyitems(config, items):
-    """Every end-to-end test (marked ``e2e``) asks for the warm-up first; the fast tier never pays it."""
+    """The longest files first (`LONGEST_FIRST`, a stable sort: each file's tests keep their order); every
+    end-to-end test (marked ``e2e``) asks for the warm-up first; the fast tier never pays it."""
+    rank = {path: i for i, path in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.nodeid.split("::", 1)[0], len(rank)))
     for item in items:
         if item.get_closest_marker("e2e") is not None and "warm_numba_cache" not in item.fixturenames:
             item.fixturenames.insert(0, "warm_numba_cache")  # session scope: set up before any module's processes
