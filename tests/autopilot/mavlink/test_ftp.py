@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import struct
+import time
 
 import pytest
 
@@ -252,7 +253,11 @@ def test_mavproxys_ftp_module_lists_fetches_and_checks_the_crc(tmp_path, monkeyp
         assert f"parameters.json.xz\t{len(files[PARAMETER_PATH])}" in listing, listing
         mp.send(f"ftp get {PARAMETER_PATH} params.json.xz")
         mp.expect(r"Wrote \d+ bytes to params.json.xz", timeout=20, pump=ap.gcs.poll)
-        assert (tmp_path / "mp" / "params.json.xz").read_bytes() == files[PARAMETER_PATH]
+        # MAVProxy prints "Wrote N bytes" before its file is flushed: under load the test read 3,107 of 3,148
+        got, deadline = tmp_path / "mp" / "params.json.xz", time.monotonic() + 10.0
+        while (not got.exists() or got.stat().st_size < len(files[PARAMETER_PATH])) and time.monotonic() < deadline:
+            time.sleep(0.05)
+        assert got.read_bytes() == files[PARAMETER_PATH]
         mp.send(f"ftp crc {PARAMETER_PATH}")
         crc = mp.expect(r"crc: \S+ 0x([0-9a-f]{8})", timeout=20, pump=ap.gcs.poll)
         assert int(crc.group(1), 16) == mavlink_crc32(files[PARAMETER_PATH])
