@@ -18,11 +18,12 @@ nothing is built after the warm-up.
 
 from __future__ import annotations
 
+import os
 import subprocess
 import sys
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 
 from numba.core import event
 from numba.core.registry import CPUDispatcher
@@ -96,21 +97,14 @@ def _estimators(vehicle) -> None:
 
     from autopilot.estimation.kalman import KalmanEstimator
     from autopilot.onboard import estimator_options
-    from sim.readings import BarometerReading, ImuReading, PositionReading, SensorReadings, UltrasonicReading
 
-    z3 = np.zeros(3)
     for spec in ("kalman", "ekf", "paper"):
         for position_sensor in (False, True):
             est = KalmanEstimator(vehicle, options=estimator_options(spec), position_sensor=position_sensor,
                                   initial_state=np.r_[0.0, 0.0, 1.0, np.zeros(9)])  # fmt: skip
             for k in range(3):
-                t = 0.01 * k
                 est.predict(est.model.hover_wrench, 0.002)
-                est.update(SensorReadings(ImuReading(t, z3, np.array([0.0, 0.0, 9.81]), z3,
-                                                     np.array([1.0, 0.0, 0.0, 0.0]), z3),
-                                          UltrasonicReading(t, 1.0, "ok"),
-                                          PositionReading(t, z3, z3) if position_sensor else None,
-                                          BarometerReading(t, 1.0)))  # fmt: skip
+                est.update(_every_group_reading(0.01 * k, accel_z_m_s2=9.81, position=position_sensor))
     _fuse_every_group(vehicle)
 
 
@@ -120,16 +114,11 @@ def _worlds_and_controllers(vehicle) -> None:
     from autopilot.sitl.headless import FlightCase, fly
 
     for reference in (False, True):
-        with reference_samples() if reference else _nothing():
+        with reference_samples() if reference else nullcontext():
             for controller in ("lqg", "sdre"):
                 for position_sensor in (False, True):
                     fly(FlightCase(controller=controller, estimator="truth", duration_s=0.02, roll0_deg=5.0,
                                    position_sensor=position_sensor), vehicle)  # fmt: skip
-
-
-@contextmanager
-def _nothing() -> Iterator[None]:
-    yield
 
 
 #: The warm-up's two halves, each about half its compile time: `compile_side_by_side` compiles them in two
@@ -179,8 +168,6 @@ def compile_cold_cache_side_by_side(watch: CompileWatch) -> None:
     `warm_up` afterwards then only loads.  A part that fails leaves the rest
     to `warm_up`, which compiles in this process as it would have anyway.
     """
-    import os
-
     if len(os.sched_getaffinity(0)) < 2 or not cache_is_cold():
         return
     watch.note("compile_side_by_side")
@@ -204,22 +191,30 @@ def cache_is_cold() -> bool:
         return True
 
 
+def _every_group_reading(t: float, accel_z_m_s2: float = 0.0, position: bool = True):
+    """A `SensorReadings` with a reading of every group at ``t`` (level, at rest, 1 m up)."""
+    import numpy as np
+
+    from sim.readings import BarometerReading, ImuReading, PositionReading, SensorReadings, UltrasonicReading
+
+    z3 = np.zeros(3)
+    accel = np.array([0.0, 0.0, accel_z_m_s2])
+    return SensorReadings(ImuReading(t, accel, z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), z3),
+                          UltrasonicReading(t, 1.0, "ok"), PositionReading(t, z3, z3) if position else None,
+                          BarometerReading(t, 1.0))  # fmt: skip
+
+
 def _fuse_every_group(vehicle) -> None:
     """A Kalman estimator fuses one reading of every group (the kernels each group calls; the steady filter
     calls the same signatures, and its ``dlqe`` design would cost start-up a tenth of a second)."""
     import numpy as np
 
     from autopilot.estimation.kalman import KalmanEstimator
-    from sim.readings import BarometerReading, ImuReading, PositionReading, SensorReadings, UltrasonicReading
 
-    z3 = np.zeros(3)
-    readings = SensorReadings(ImuReading(0.0, z3, z3, z3, np.array([1.0, 0.0, 0.0, 0.0]), z3),
-                              UltrasonicReading(0.0, 1.0, "ok"), PositionReading(0.0, z3, z3),
-                              BarometerReading(0.0, 1.0))  # fmt: skip
     est = KalmanEstimator(vehicle, kind="time_varying", position_sensor=True, barometer=True,
                           initial_state=np.r_[0.0, 0.0, 1.0, np.zeros(9)])  # fmt: skip
     est.predict(est.model.hover_wrench, 0.002)
-    est.update(readings)
+    est.update(_every_group_reading(0.0))
 
 
 def warm_up(vehicle=None, say: Callable[[str], None] | None = None) -> float:
