@@ -635,8 +635,7 @@ def _dlqe(a: np.ndarray, c: np.ndarray, qn: np.ndarray, rn: np.ndarray) -> tuple
     against python-control bit for bit.
     """
     a_t, c_t = np.array(a.T), np.array(c.T)  # python-control's copies: BLAS rounds by memory layout
-    g = np.eye(a.shape[0])
-    p = scipy.linalg.solve_discrete_are(a_t, c_t, g @ qn @ g.T, rn)
+    p = scipy.linalg.solve_discrete_are(a_t, c_t, qn, rn)  # python-control's G qn G' with G = I: qn exactly
     lt = scipy.linalg.solve(c_t.T @ p @ c_t + rn, c_t.T @ p @ a_t)
     return lt.T, p
 
