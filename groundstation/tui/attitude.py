@@ -57,44 +57,69 @@ def horizon_cells(width: int, height: int, roll_rad: float, pitch_rad: float) ->
 class AttitudeIndicator(Widget):
     """Artificial horizon with the aircraft symbol fixed in the middle.
 
+    Repaints only when the picture changes (a new attitude that moves no
+    half-cell, as on the ground, draws nothing), from one strip per row built
+    once per picture.
+
     Attributes
     ----------
     roll_rad, pitch_rad : float
-        Reactive; setting either redraws.  NaN (no attitude yet) draws level and dimmed.
+        Reactive; NaN (no attitude yet) draws level and dimmed.
     """
 
     DEFAULT_CSS = """
     AttitudeIndicator { height: 1fr; min-height: 3; }
     """
 
-    roll_rad: reactive[float] = reactive(math.nan)
-    pitch_rad: reactive[float] = reactive(math.nan)
+    roll_rad: reactive[float] = reactive(math.nan, repaint=False)
+    pitch_rad: reactive[float] = reactive(math.nan, repaint=False)
 
     def __init__(self, *, id: str | None = None, classes: str | None = None) -> None:
         super().__init__(id=id, classes=classes)
-        self._cache_key: tuple | None = None
-        self._cache: list = []
+        self._picture: tuple | None = None  # (width, height, known, cells) the strips show
+        self._strips: list[Strip] = []
+
+    def _picture_now(self) -> tuple:
+        width, height = self.size
+        known = math.isfinite(self.roll_rad) and math.isfinite(self.pitch_rad)
+        cells = horizon_cells(width, height, self.roll_rad, self.pitch_rad) if width >= 1 and height >= 1 else []
+        return width, height, known, cells
+
+    def _show(self, picture: tuple) -> None:
+        self._picture, self._strips = picture, self._draw(*picture)
+
+    def _attitude_changed(self) -> None:
+        picture = self._picture_now()
+        if picture != self._picture:
+            self._show(picture)
+            self.refresh()
+
+    watch_roll_rad = watch_pitch_rad = _attitude_changed
 
     def render_line(self, y: int) -> Strip:
         width, height = self.size
         if width < 1 or height < 1:
             return Strip.blank(width)
-        known = math.isfinite(self.roll_rad) and math.isfinite(self.pitch_rad)
+        if self._picture is None or self._picture[:2] != (width, height):  # first frame, or resized
+            self._show(self._picture_now())
+        return self._strips[y] if 0 <= y < len(self._strips) else Strip.blank(width)
+
+    @staticmethod
+    def _draw(width: int, height: int, known: bool, cells: list) -> list[Strip]:
         sky, ground = (SKY, GROUND) if known else ("#3a3a3a", "#262626")
-        key = (width, height, self.roll_rad, self.pitch_rad)
-        if self._cache_key != key:  # one picture per frame, not one per line
-            self._cache_key, self._cache = key, horizon_cells(width, height, self.roll_rad, self.pitch_rad)
-        row = self._cache[y]
-        segments = [
-            Segment("▀", Style(color=sky if up else ground, bgcolor=sky if down else ground)) for up, down in row
-        ]
-        if y == (height - 1) // 2 and width >= 9:
-            # the aircraft: wings and centre dot, drawn over the picture
-            mid = (width - 1) // 2
-            symbol = "━━━ ◆ ━━━" if width >= 15 else "━━◆━━"
-            start = mid - len(symbol) // 2
-            for i, ch in enumerate(symbol):
-                if ch != " " and 0 <= start + i < width:
-                    up, down = row[start + i]
-                    segments[start + i] = Segment(ch, Style(color=MARK, bgcolor=sky if up else ground, bold=True))
-        return Strip(segments, width)
+        styles = {(up, down): Style(color=sky if up else ground, bgcolor=sky if down else ground)
+                  for up in (False, True) for down in (False, True)}  # fmt: skip
+        marks = {up: Style(color=MARK, bgcolor=sky if up else ground, bold=True) for up in (False, True)}
+        strips = []
+        for y, row in enumerate(cells):
+            segments = [Segment("▀", styles[cell]) for cell in row]
+            if y == (height - 1) // 2 and width >= 9:
+                # the aircraft: wings and centre dot, drawn over the picture
+                mid = (width - 1) // 2
+                symbol = "━━━ ◆ ━━━" if width >= 15 else "━━◆━━"
+                start = mid - len(symbol) // 2
+                for i, ch in enumerate(symbol):
+                    if ch != " " and 0 <= start + i < width:
+                        segments[start + i] = Segment(ch, marks[row[start + i][0]])
+            strips.append(Strip(segments, width))
+        return strips

@@ -55,6 +55,7 @@ class ChunkBar(Widget):
     def __init__(self, *, id: str | None = None, classes: str | None = None) -> None:
         super().__init__(id=id, classes=classes)
         self._line_count = 1
+        self._shown: list[Text] | None = None  # the chunks last drawn
 
     def chunks(self) -> list[Text]:
         raise NotImplementedError
@@ -70,7 +71,12 @@ class ChunkBar(Widget):
         return self._line_count
 
     def changed(self) -> None:
-        """Redraw after a change of content; re-layout if it now needs more or fewer lines."""
+        """Redraw after a change of what it shows (a new view that reads the same draws nothing); re-layout
+        if it now needs more or fewer lines."""
+        chunks = self.chunks()
+        if chunks == self._shown:
+            return
+        self._shown = chunks
         width = self.content_region.width
         if width and len(self.lines(width)) != self._line_count:
             self.refresh(layout=True)
@@ -119,20 +125,42 @@ class RcBar(ChunkBar):
         self.changed()
 
 
-class TelemetryPanel(Widget):
+class _TextView(Widget):
+    """A widget showing ``format(view)``: it repaints only when that text changes, not at every new view."""
+
+    view: reactive[TelemetryView] = reactive(TelemetryView, repaint=False)
+
+    def __init__(self, *, id: str | None = None, classes: str | None = None) -> None:
+        super().__init__(id=id, classes=classes)
+        self._text: Text | None = None
+
+    def format(self, view: TelemetryView) -> Text:
+        raise NotImplementedError
+
+    def watch_view(self, view: TelemetryView) -> None:
+        text = self.format(view)
+        if text != self._text:
+            self._text = text
+            self.refresh()
+
+    def render(self) -> Text:
+        if self._text is None:
+            self._text = self.format(self.view)
+        return self._text
+
+
+class TelemetryPanel(_TextView):
     """Position, velocity, sonar, estimate against truth, rotors."""
 
-    view: reactive[TelemetryView] = reactive(TelemetryView)
-
-    def render(self) -> Text:
-        return format_telemetry(self.view)
+    def format(self, view: TelemetryView) -> Text:
+        return format_telemetry(view)
 
 
-class AttitudeNumbers(Widget):
-    view: reactive[TelemetryView] = reactive(TelemetryView)
+class AttitudeNumbers(_TextView):
+    """Roll, pitch and yaw under the horizon."""
 
-    def render(self) -> Text:
-        return format_attitude(self.view)
+    def format(self, view: TelemetryView) -> Text:
+        return format_attitude(view)
 
 
 class AttitudePanel(Vertical):

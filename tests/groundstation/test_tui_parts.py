@@ -6,7 +6,7 @@ import math
 
 import pytest
 
-from groundstation.tui.attitude import horizon_cells
+from groundstation.tui.attitude import AttitudeIndicator, horizon_cells
 from groundstation.tui.history import History
 from groundstation.tui.rc import RcSticks, StickState
 from groundstation.tui.setpoint import Fence, parse_setpoint
@@ -133,6 +133,31 @@ def test_inverted_shows_the_ground_on_top():
 
 def test_non_finite_attitude_draws_level():
     assert horizon_cells(8, 4, math.nan, math.inf) == horizon_cells(8, 4, 0.0, 0.0)
+
+
+async def test_the_horizon_repaints_when_its_picture_moves_and_not_for_an_attitude_that_moves_no_half_cell():
+    from textual.app import App
+
+    class One(App):
+        def compose(self):
+            yield AttitudeIndicator()
+
+    app = One()
+    async with app.run_test(size=(30, 8)) as pilot:
+        indicator = app.query_one(AttitudeIndicator)
+        indicator.roll_rad, indicator.pitch_rad = 0.0, 0.0
+        await pilot.pause()
+        width, height = indicator.size
+        level = [indicator.render_line(y) for y in range(height)]
+        refreshes = []
+        indicator.refresh = lambda *a, **k: refreshes.append(1)  # what a repaint would be asked with
+        indicator.roll_rad = 1e-6  # sensor noise on the ground: the same half-cells
+        assert refreshes == [] and [indicator.render_line(y) for y in range(height)] == level
+        indicator.roll_rad = math.radians(20)
+        assert refreshes == [1]
+        rolled = [indicator.render_line(y) for y in range(height)]
+        expected = AttitudeIndicator._draw(width, height, True, horizon_cells(width, height, math.radians(20), 0.0))
+        assert rolled == expected and rolled != level
 
 
 # ------------------------------------------------------------------ plot history
