@@ -86,7 +86,8 @@ class Onboard:
     last_output : ControlOutput or None
         The last sample's controller output (None while idle).
     last_stats : SampleStats
-        The last sample's estimator and controller wall time.
+        The last sample's estimator and controller wall time (built when asked for, from
+        ``last_estimator_s`` and ``last_controller_s``, which a per-sample reader takes directly).
     last_x_hat : ndarray (12,)
         The state estimate the last sample controlled on (read-only).
     """
@@ -126,7 +127,8 @@ class Onboard:
         self._hover = hover_wrench(EulerModelParams.from_vehicle(vehicle))
         self._wrench_applied = self._hover.copy()
         self.last_output: ControlOutput | None = None
-        self.last_stats = SampleStats(0.0, 0.0)
+        self.last_estimator_s = 0.0  # the last sample's estimator wall time, s
+        self.last_controller_s = 0.0  # and its controller's (mixer included)
         self.last_x_hat = self.estimator.estimate.x  # the state estimate the last sample controlled on
 
     @property
@@ -218,6 +220,11 @@ class Onboard:
                                          **self._kalman_options)  # fmt: skip
 
     @property
+    def last_stats(self) -> SampleStats:
+        """The last sample's estimator and controller wall time."""
+        return SampleStats(self.last_estimator_s, self.last_controller_s)
+
+    @property
     def last_estimate(self):
         """The estimate the last sample controlled on (``estimator.estimate``, built when asked for)."""
         return self.estimator.estimate
@@ -248,11 +255,11 @@ class Onboard:
         if setpoint is None:
             self._wrench_applied = self._hover.copy()
             self.last_output = None
-            self.last_stats = SampleStats(t1 - t0, 0.0)
+            self.last_estimator_s, self.last_controller_s = t1 - t0, 0.0
             return np.zeros(4)
         out = self.controller.compute(time_s, x_hat, setpoint, self.dt_s)
         t2 = clock()
         self._wrench_applied = out.wrench_applied
         self.last_output = out
-        self.last_stats = SampleStats(t1 - t0, t2 - t1)
+        self.last_estimator_s, self.last_controller_s = t1 - t0, t2 - t1
         return out.rotor_speed_cmd_rad_s

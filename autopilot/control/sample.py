@@ -37,7 +37,7 @@ import numpy as np
 from autopilot.reference_switch import ReferenceSwitch
 
 from . import riccati
-from .interface import ControlOutput
+from .interface import ControlOutput, control_output
 from .lqr import GAIN_MODES, MODE_INPUTS, MODE_STATES, N_AUG, _error_kernel, _feedback_kernel
 from .mixer import Mixer, _mix
 from .sdre import _sdc_reduced_kernel
@@ -236,9 +236,7 @@ def _output(ctrl, out, status, saturated, shift, alpha, beta, integral, info, t0
     ctrl.last_rotor_speed_rad_s = speeds
     ctrl._last_mix_fields = (speeds, out[2], saturated, shift, alpha, beta)  # last_mix builds it when asked
     info["altitude_integral_m_s"] = integral
-    return ControlOutput(rotor_speed_cmd_rad_s=speeds, wrench_demand=out[0], wrench_applied=out[2],
-                         saturated=saturated, compute_time_s=time.perf_counter() - t0, fallback=None,
-                         info=info)  # fmt: skip
+    return control_output(speeds, out[0], out[2], saturated, time.perf_counter() - t0, None, info)
 
 
 def lqr_sample(ctrl, x_hat: np.ndarray, dt_s: float, t0: float) -> ControlOutput | None:

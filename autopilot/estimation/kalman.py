@@ -481,8 +481,8 @@ class KalmanEstimator:
         What a control sample needs; the std, counters and NIS are left for
         whoever asks for :attr:`estimate`.
         """
-        x = self.x[:12].copy()
-        x.flags.writeable = False
+        x = self._kf.x[:12].copy()
+        x.setflags(write=False)  # (cheaper than x.flags.writeable = False: no flags object)
         return x
 
     @property

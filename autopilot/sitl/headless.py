@@ -328,24 +328,26 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
     try:
         plant = world.plant
         ground_z = plant_vehicle.airframe.landing_gear_height_m + 1e-6
-        truth_estimator = onboard.estimator_name == "truth"
+        observe = onboard.observe_truth if onboard.estimator_name == "truth" else None
+        step, euler_state = onboard.step, plant.euler_state  # (hoisted: the loop runs them every sample)
         wall0 = time.perf_counter()
         for k in range(n):
-            if truth_estimator:
-                onboard.observe_truth(world.truth)
-            cmd = onboard.step(k * dt, readings, setpoint)
+            if observe is not None:
+                observe(world.truth)
+            cmd = step(k * dt, readings, setpoint)
             out = onboard.last_output
             if out.fallback:
                 fallbacks[out.fallback] = fallbacks.get(out.fallback, 0) + 1
-            saturated += bool(out.saturated)
+            if out.saturated:
+                saturated += 1
             readings = advance(cmd, dt)
             times[k] = plant.time_s
-            xk = plant.euler_state(true_x[k])  # the true state without building a Truth
-            touched |= plant.on_ground or xk[2] <= ground_z
+            xk = euler_state(true_x[k])  # the true state without building a Truth
+            if not touched:
+                touched = plant.on_ground or xk[2] <= ground_z
             est_x[k] = onboard.last_x_hat
-            stats = onboard.last_stats
-            ctrl_s[k] = stats.controller_s
-            est_s[k] = stats.estimator_s
+            ctrl_s[k] = onboard.last_controller_s
+            est_s[k] = onboard.last_estimator_s
             if log is not None:
                 imu = imu if readings.imu is None else readings.imu
                 sonar = sonar if readings.ultrasonic is None else readings.ultrasonic
