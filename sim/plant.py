@@ -29,6 +29,7 @@ import numpy as np
 
 from . import battery as _battery
 from .environment import Calm
+from .frozen import positional_constructor
 from .motors import equivalent_inertia_kg_m2
 from .params import Vehicle
 from .rotations import euler_to_quat, quat_to_euler, quat_to_rotmat
@@ -415,6 +416,8 @@ class Truth:
         )  # fmt: skip
 
 
+_make_truth = positional_constructor(Truth)  # Truth(...) of every field, per sensor sample: sim.frozen
+
 def initial_state(
     vehicle: Vehicle,
     position_m=(0.0, 0.0, None),
@@ -602,7 +605,7 @@ class Plant:
         """The current true state (its arrays are views of one private copy)."""
         aux = self._aux
         buf = np.concatenate((self._x, aux))
-        return Truth(
+        return _make_truth(
             self.time_s,
             buf[0:3],  # position_m
             buf[3:6],  # velocity_m_s

@@ -13,6 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .frozen import positional_constructor
+
 __all__ = ["BarometerReading", "BatteryReading", "ImuReading", "PositionReading", "SensorReadings", "UltrasonicReading"]
 
 
@@ -65,6 +67,10 @@ class SensorReadings:
 
 
 _NO_READINGS = SensorReadings(None, None, None, None)  # immutable, so one instance serves every quiet step
+
+# the sensors' per-sample constructors (all fields, in order: sim.frozen)
+_make_imu_reading = positional_constructor(ImuReading)
+_make_sensor_readings = positional_constructor(SensorReadings)
 
 
 @dataclass(frozen=True, slots=True)

@@ -68,7 +68,7 @@ import numpy as np
 
 from . import params as _params
 from .readings import (_NO_READINGS, BarometerReading, ImuReading, PositionReading, SensorReadings,
-                       UltrasonicReading)
+                       UltrasonicReading, _make_imu_reading, _make_sensor_readings)
 from .rotations import euler_to_quat, quat_multiply, quat_to_euler, quat_to_rotmat
 
 __all__ = [
@@ -614,7 +614,7 @@ class Imu:
         if self._output_errors:
             out[0:3] *= self._accel_scale
             out[6:9] += self._mag_offset_t
-        return ImuReading(index / clock.rate_hz, out[0:3], out[3:6], out[6:9], out[9:13], out[13:16])
+        return _make_imu_reading(index / clock.rate_hz, out[0:3], out[3:6], out[6:9], out[9:13], out[13:16])
 
 
 class Ultrasonic:
@@ -692,7 +692,7 @@ class Ultrasonic:
         position_m : (3,) CG position, K0, m.
         quaternion : (4,) attitude (w, x, y, z), body to K0.
         """
-        w, x, y, z = (float(c) for c in quaternion)
+        w, x, y, z = map(float, quaternion)
         n2 = w * w + x * x + y * y + z * z
         cos_tilt = 1.0 - 2.0 * (x * x + y * y) / n2  # R[2, 2]: body z against K0 z
         if cos_tilt < self._cos_cone:
@@ -978,4 +978,4 @@ class SensorSuite:
         self._due_s = self._next_due()
         if imu is None and ultrasonic is None and position is None and barometer is None:
             return _NO_READINGS
-        return SensorReadings(imu, ultrasonic, position, barometer)
+        return _make_sensor_readings(imu, ultrasonic, position, barometer)

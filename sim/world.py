@@ -20,7 +20,7 @@ from .carry import Carry
 from .environment import Toss, WindAndTosses
 from .params import Vehicle
 from .plant import Plant, Truth, initial_state
-from .readings import _NO_READINGS, BatteryReading, SensorReadings
+from .readings import _NO_READINGS, BatteryReading, SensorReadings, _make_sensor_readings
 from .sensors import SensorSuite
 
 
@@ -28,11 +28,11 @@ def _merge(a: SensorReadings | None, b: SensorReadings) -> SensorReadings:
     """Readings of one period: the latest of each sensor."""
     if a is None:
         return b
-    return SensorReadings(
-        imu=b.imu if b.imu is not None else a.imu,
-        ultrasonic=b.ultrasonic if b.ultrasonic is not None else a.ultrasonic,
-        position=b.position if b.position is not None else a.position,
-        barometer=b.barometer if b.barometer is not None else a.barometer,
+    return _make_sensor_readings(
+        b.imu if b.imu is not None else a.imu,
+        b.ultrasonic if b.ultrasonic is not None else a.ultrasonic,
+        b.position if b.position is not None else a.position,
+        b.barometer if b.barometer is not None else a.barometer,
     )
 
 
@@ -69,6 +69,7 @@ class World:
         #: carry it up to a toss (:class:`sim.carry.Carry`); None: no one.  Anything with ``held(truth)``.
         #: While they hold the vehicle, the sensors see the state they hold, not the plant's.
         self.bench: CalibrationBench | Carry | None = None
+        self._period_s, self._period_steps = math.nan, 0  # the last advance's duration and its plant steps
 
     @property
     def motor_thrust_fraction(self) -> np.ndarray:
@@ -132,7 +133,9 @@ class World:
         plant, sensors, bench = self.plant, self.sensors, self.bench
         if self._motor_fault:
             rotor_speed_cmd_rad_s = np.asarray(rotor_speed_cmd_rad_s, dtype=float) * self._speed_factor
-        n = max(1, round(duration_s / plant.dt_s))
+        if duration_s != self._period_s:  # (the steps of a period: computed once per period length)
+            self._period_s, self._period_steps = duration_s, max(1, round(duration_s / plant.dt_s))
+        n = self._period_steps
         readings = None
         self._truth = None
         while n > 0:

@@ -11,10 +11,12 @@ switch between them in flight; bumpless transfer is the controllers' job
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, fields
+from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
+
+from sim.frozen import positional_constructor
 
 SETPOINT_MODES = ("position", "altitude", "attitude")
 #: What a flight (``quad-sim fly``, ``quad-study``) can fly: ``-tc`` is the LQR/LQG with its collective divided
@@ -74,29 +76,9 @@ class ControlOutput:
     info: dict = field(default_factory=dict)  # controller-specific figures (iterations, residual, ...)
 
 
-# ControlOutput's slots in field order, written through their descriptors (see control_output)
-_OUTPUT_SLOTS = tuple(ControlOutput.__dict__[f.name].__set__ for f in fields(ControlOutput))
-_new_object = object.__new__
-
-
-def control_output(rotor_speed_cmd_rad_s, wrench_demand, wrench_applied, saturated, compute_time_s,
-                   fallback, info) -> ControlOutput:  # fmt: skip
-    """``ControlOutput(...)`` of these fields (all given, in field order): an equal, frozen object.
-
-    For a compiled sample's hot path: the frozen dataclass's ``__init__``
-    sets each field through ``object.__setattr__`` (about 2 us a sample for
-    the seven); here each slot's descriptor is written directly.
-    """
-    out = _new_object(ControlOutput)
-    s0, s1, s2, s3, s4, s5, s6 = _OUTPUT_SLOTS
-    s0(out, rotor_speed_cmd_rad_s)
-    s1(out, wrench_demand)
-    s2(out, wrench_applied)
-    s3(out, saturated)
-    s4(out, compute_time_s)
-    s5(out, fallback)
-    s6(out, info)
-    return out
+#: ``ControlOutput(...)`` of all seven fields in order, built without the frozen ``__init__``'s per-field
+#: ``object.__setattr__`` (a compiled sample's hot path; an equal object: :mod:`sim.frozen`)
+control_output = positional_constructor(ControlOutput)
 
 
 @runtime_checkable
