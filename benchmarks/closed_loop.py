@@ -26,6 +26,15 @@ up to the total) comes from one more run of ``fly``'s own loop
 Numba is warmed up (every kernel compiled or loaded from its cache) before
 anything is timed.  Run: ``.venv/bin/python benchmarks/closed_loop.py``
 (``--runs``, ``--duration``, ``--pin CPU`` to pin the process to one CPU).
+
+``--baseline DIR`` also flies the same four flights on the source tree in DIR
+(e.g. ``git archive REV | tar -x -C DIR``) and on this one, each in its own
+process, alternating, ``--runs`` rounds: ``baseline_comparison`` gives per
+flight the best and median CPU time a control sample (``time.process_time``
+around :func:`~autopilot.sitl.headless.fly_prepared`: less disturbed by other
+processes than the wall time on a shared machine), and whether the two trees
+flew the same flight bit for bit (true and estimated states, and the result
+outside its timing fields).
 """
 
 from __future__ import annotations
@@ -39,6 +48,7 @@ import argparse  # noqa: E402
 import json  # noqa: E402
 import platform  # noqa: E402
 import statistics  # noqa: E402
+import subprocess  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
 from pathlib import Path  # noqa: E402
@@ -110,13 +120,72 @@ def instrumented(case: FlightCase, vehicle) -> dict:
     }
 
 
+# one round on one tree, in a process of its own whose path starts with that tree (API common to older trees)
+_ROUND = r"""
+import hashlib, json, os, sys, time
+sys.path.insert(0, sys.argv[1])
+for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
+    os.environ[_var] = "1"
+from autopilot.sitl.headless import FlightCase, fly, fly_prepared, plant_vehicle_of, prepare
+from sim.params import load_vehicle
+cases = json.loads(sys.argv[2])
+vehicle = load_vehicle(sys.argv[3])
+for c in cases:
+    fly(FlightCase(**dict(c, duration_s=0.5)), vehicle)
+out = []
+timing = {"controller_time_us", "estimator_time_us", "wall_s", "real_time_factor"}
+for c in cases:
+    case = FlightCase(**c)
+    world, onboard, setpoint = prepare(case, plant_vehicle_of(case, vehicle), vehicle)
+    t0 = time.process_time()
+    result, trace = fly_prepared(case, world, onboard, setpoint)
+    cpu = time.process_time() - t0
+    digest = hashlib.sha256(trace.time_s.tobytes() + trace.true_x.tobytes() + trace.est_x.tobytes())
+    digest.update(repr({k: v for k, v in result.to_dict().items() if k not in timing}).encode())
+    out.append({"cpu_us_per_sample": cpu / len(trace.time_s) * 1e6,
+                "wall_us_per_sample": result.wall_s / len(trace.time_s) * 1e6, "digest": digest.hexdigest()})
+print(json.dumps(out))
+"""
+
+
+def baseline_comparison(baseline: Path, rounds: int, duration_s: float, vehicle: str) -> dict:
+    """The four flights on this tree and on ``baseline``, alternating rounds, each round in a new process."""
+    names = [(c, f) for c in CONTROLLERS for f in FLIGHTS]
+    cases = [dict(**CONTROLLERS[c], **FLIGHTS[f], duration_s=duration_s, control_rate_hz=CONTROL_RATE_HZ,
+                  plant_rate_hz=PLANT_RATE_HZ) for c, f in names]  # fmt: skip
+    trees = {"this": Path(__file__).resolve().parent.parent, "baseline": baseline.resolve()}
+    runs: dict[str, list] = {k: [] for k in trees}
+    for _ in range(rounds):
+        for key, tree in trees.items():
+            done = subprocess.run([sys.executable, "-c", _ROUND, str(tree), json.dumps(cases), vehicle],
+                                  capture_output=True, text=True, check=True)  # fmt: skip
+            runs[key].append(json.loads(done.stdout.strip().splitlines()[-1]))
+    flights = {}
+    for i, (c, f) in enumerate(names):
+        row = {}
+        for key in trees:
+            cpu = [r[i]["cpu_us_per_sample"] for r in runs[key]]
+            row[f"{key}_cpu_us_per_sample"] = {"best": round(min(cpu), 2), "median": round(statistics.median(cpu), 2)}
+        digests = {r[i]["digest"] for key in trees for r in runs[key]}
+        row["identical_flights"] = len(digests) == 1
+        row["cpu_speedup_best"] = round(row["baseline_cpu_us_per_sample"]["best"]
+                                        / row["this_cpu_us_per_sample"]["best"], 3)  # fmt: skip
+        flights[f"{c}_{f}"] = row
+    return {"baseline": str(trees["baseline"]), "rounds": rounds, "flights": flights,
+            "all_identical": all(r["identical_flights"] for r in flights.values())}  # fmt: skip
+
+
 def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=3, help="runs of fly() per flight (median)")
     parser.add_argument("--duration", type=float, default=20.0, help="simulated seconds per flight")
     parser.add_argument("--pin", type=int, default=None, metavar="CPU", help="pin the process to this CPU")
     parser.add_argument("--vehicle", default="default")
+    parser.add_argument("--baseline", type=Path, default=None, metavar="DIR",
+                        help="also fly the same flights on the source tree in DIR, alternating (see above)")
     args = parser.parse_args(argv)
+    if args.baseline is not None and not (args.baseline / "autopilot" / "sitl" / "headless.py").is_file():
+        parser.error(f"--baseline: {args.baseline} is not a quadpilot source tree")
     if args.pin is not None:
         os.sched_setaffinity(0, {args.pin})
     vehicle = load_vehicle(args.vehicle)
@@ -172,6 +241,12 @@ def main(argv=None) -> int:
             "load_average": load,
         },
     }
+    if args.baseline is not None:
+        report["baseline_comparison"] = baseline_comparison(args.baseline, args.runs, args.duration, args.vehicle)
+        try:
+            report["machine"]["load_average_after"] = os.getloadavg()
+        except OSError:
+            pass
     print(json.dumps(report, indent=2))
     return 0
 

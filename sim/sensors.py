@@ -952,14 +952,11 @@ class SensorSuite:
         self.position.noise_scale = float(scale)
         self.barometer.noise_scale = float(scale)
 
-    def _next_due(self) -> float:
-        return min(self.imu._clock.due_s, self.ultrasonic._clock.due_s, self.position._clock.due_s,
-                   self.barometer._clock.due_s)  # fmt: skip
-
     @property
     def next_due_s(self) -> float:
         """Earliest ``truth.time_s`` at which some sensor of the suite reports."""
-        return self._next_due()
+        return min(self.imu._clock.due_s, self.ultrasonic._clock.due_s, self.position._clock.due_s,
+                   self.barometer._clock.due_s)  # fmt: skip
 
     def sample(self, truth) -> SensorReadings:
         """What each sensor reports at this plant step (None for the quiet ones).
@@ -975,7 +972,7 @@ class SensorSuite:
         ultrasonic = self.ultrasonic.sample(truth)
         position = self.position.sample(truth)
         barometer = self.barometer.sample(truth)
-        self._due_s = self._next_due()
+        self._due_s = self.next_due_s
         if imu is None and ultrasonic is None and position is None and barometer is None:
             return _NO_READINGS
         return _make_sensor_readings(imu, ultrasonic, position, barometer)
