@@ -380,6 +380,15 @@ def euler_state_of(position, velocity, quaternion, omega, out):
 
 
 @_jit
+def euler_states_of(rows, out):
+    """:func:`euler_state_of` of each row of ``rows`` (n, >= 13: plant state vectors, e.g. recorded
+    :attr:`Plant.state_buffer` rows) into the rows of ``out`` (n, 12): a flight's true states after it."""
+    for k in range(rows.shape[0]):
+        x = rows[k]
+        euler_state_of(x[0:3], x[3:6], x[6:10], x[10:13], out[k])
+
+
+@_jit
 def _euler_state_into(x, out):
     """:func:`euler_state_of` of the plant state vector ``x``, into ``out`` (nothing returned: no boxing)."""
     euler_state_of(x[0:3], x[3:6], x[6:10], x[10:13], out)
@@ -574,6 +583,16 @@ class Plant:
                 return done
 
     @property
+    def state_buffer(self) -> np.ndarray:
+        """The live state vector followed by the auxiliary outputs (``N_STATE + N_AUX``; read-only by contract).
+
+        What a per-sample record copies (a row of it a sample; :func:`euler_states_of` and
+        ``row[N_STATE + A_GROUND] > 0.5``, :attr:`on_ground`, read it afterwards) instead of
+        converting the state every sample.
+        """
+        return self._state
+
+    @property
     def on_ground(self) -> bool:
         """Resting on the ground now (:attr:`Truth.on_ground` without building a Truth)."""
         return bool(self._aux[A_GROUND] > 0.5)
@@ -604,7 +623,7 @@ class Plant:
     def truth(self) -> Truth:
         """The current true state (its arrays are views of one private copy)."""
         aux = self._aux
-        buf = np.concatenate((self._x, aux))
+        buf = self._state.copy()  # the state vector and the auxiliary outputs, as one buffer holds them
         return _make_truth(
             self.time_s,
             buf[0:3],  # position_m

@@ -42,7 +42,7 @@ from autopilot.sitl.estimator_start import parse_estimator_start
 from autopilot.sitl.ground_start import carry_duration_s, carry_to_toss, ground_state
 from sim.environment import Toss
 from sim.params import Vehicle
-from sim.plant import initial_state
+from sim.plant import A_GROUND, N_STATE, euler_states_of, initial_state
 from sim.plant_error import parse_plant_error
 from sim.rotations import euler_to_quat
 from sim.world import World, with_overrides
@@ -320,7 +320,6 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
     est_s = np.empty(n)
     fallbacks: dict[str, int] = {}
     saturated = 0
-    touched = False
     cmd = np.asarray(truth0.rotor_speed_rad_s, dtype=float)
     readings = None
     log = FlightLog(Path(log_path), format_of(log_path)) if log_path else None  # the quad-autopilot log's columns
@@ -330,6 +329,9 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
         ground_z = plant_vehicle.airframe.landing_gear_height_m + 1e-6
         observe = onboard.observe_truth if onboard.estimator_name == "truth" else None
         step, euler_state = onboard.step, plant.euler_state  # (hoisted: the loop runs them every sample)
+        plant_state = plant.state_buffer
+        rows = np.empty((_TRUE_BLOCK, plant_state.size))
+        j, touched = 0, False
         wall0 = time.perf_counter()
         for k in range(n):
             if observe is not None:
@@ -342,13 +344,16 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
                 saturated += 1
             readings = advance(cmd, dt)
             times[k] = plant.time_s
-            xk = euler_state(true_x[k])  # the true state without building a Truth
-            if not touched:
-                touched = plant.on_ground or xk[2] <= ground_z
+            rows[j] = plant_state  # the true state, converted a block of samples at a time (no Truth built)
+            j += 1
+            if j == _TRUE_BLOCK:
+                touched |= _true_states(rows, j, true_x, k + 1 - j, ground_z)
+                j = 0
             est_x[k] = onboard.last_x_hat
             ctrl_s[k] = onboard.last_controller_s
             est_s[k] = onboard.last_estimator_s
             if log is not None:
+                euler_state(true_x[k])  # the row now (the block's conversion writes the same numbers again)
                 imu = imu if readings.imu is None else readings.imu
                 sonar = sonar if readings.ultrasonic is None else readings.ultrasonic
                 fix = fix if readings.position is None else readings.position
@@ -362,6 +367,8 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
     finally:
         if log is not None:
             log.close()
+    if j:
+        touched |= _true_states(rows, j, true_x, n - j, ground_z)
     result = _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall)
     options = onboard.estimator_options
     result = replace(result, estimator=onboard.estimator_name, estimator_error_at_start=start_error,
@@ -373,6 +380,16 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
 
 
 _NO_COUNTS = EstimatorCounters({})
+_TRUE_BLOCK = 256  # samples of plant state held before they are converted to the Euler state
+
+
+def _true_states(rows: np.ndarray, m: int, true_x: np.ndarray, k0: int, ground_z: float) -> bool:
+    """The first ``m`` recorded plant-state rows as Euler states into ``true_x[k0:k0 + m]``; whether
+    the vehicle was on the ground or its CG at or below ``ground_z`` in any of them."""
+    block = rows[:m]
+    out = true_x[k0 : k0 + m]
+    euler_states_of(block, out)
+    return bool(np.any(block[:, N_STATE + A_GROUND] > 0.5) or np.any(out[:, 2] <= ground_z))
 
 
 def _start_error(x_est: np.ndarray, x_true: np.ndarray) -> dict:
