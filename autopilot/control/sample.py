@@ -232,18 +232,20 @@ def _buffers(ctrl) -> SampleBuffers | None:
 
 def _output(ctrl, out, status, saturated, shift, alpha, beta, integral, info, t0) -> ControlOutput:
     ctrl.altitude_integral_m_s = integral
-    speeds = out[1]
+    demand, speeds, applied = out[0], out[1], out[2]  # (the rows as views, each made once)
     ctrl.last_rotor_speed_rad_s = speeds
-    ctrl._last_mix_fields = (speeds, out[2], saturated, shift, alpha, beta)  # last_mix builds it when asked
+    ctrl._last_mix_fields = (speeds, applied, saturated, shift, alpha, beta)  # last_mix builds it when asked
     info["altitude_integral_m_s"] = integral
-    return control_output(speeds, out[0], out[2], saturated, time.perf_counter() - t0, None, info)
+    return control_output(speeds, demand, applied, saturated, time.perf_counter() - t0, None, info)
 
 
 def lqr_sample(ctrl, x_hat: np.ndarray, dt_s: float, t0: float) -> ControlOutput | None:
     """An :class:`~autopilot.control.lqr.LqrController` sample, or None when the reference path must run it."""
-    buf = _buffers(ctrl)
-    if buf is None:
-        return None
+    buf = ctrl._buffers
+    if buf.mixer is not ctrl.mixer:  # (the usual case checked inline: this runs every sample)
+        buf = _buffers(ctrl)
+        if buf is None:
+            return None
     mode = ctrl._sp_mode
     out = np.empty((3, 4))
     status, saturated, shift, alpha, beta, integral = lqr_sample_kernel(
