@@ -29,12 +29,13 @@ anything is timed.  Run: ``.venv/bin/python benchmarks/closed_loop.py``
 
 ``--baseline DIR`` also flies the same four flights on the source tree in DIR
 (e.g. ``git archive REV | tar -x -C DIR``) and on this one, each in its own
-process, alternating, ``--runs`` rounds: ``baseline_comparison`` gives per
-flight the best and median CPU time a control sample (``time.process_time``
-around :func:`~autopilot.sitl.headless.fly_prepared`: less disturbed by other
-processes than the wall time on a shared machine), and whether the two trees
-flew the same flight bit for bit (true and estimated states, and the result
-outside its timing fields).
+process, alternating, ``--runs`` rounds of five flights each:
+``baseline_comparison`` gives per flight the best and the median over the
+rounds of each round's least CPU time a control sample
+(``time.process_time`` around :func:`~autopilot.sitl.headless.fly_prepared`:
+less disturbed by other processes than the wall time on a shared machine),
+and whether the two trees flew the same flight bit for bit (true and
+estimated states, and the result outside its timing fields).
 """
 
 from __future__ import annotations
@@ -136,10 +137,13 @@ out = []
 timing = {"controller_time_us", "estimator_time_us", "wall_s", "real_time_factor"}
 for c in cases:
     case = FlightCase(**c)
-    world, onboard, setpoint = prepare(case, plant_vehicle_of(case, vehicle), vehicle)
-    t0 = time.process_time()
-    result, trace = fly_prepared(case, world, onboard, setpoint)
-    cpu = time.process_time() - t0
+    cpu = []
+    for _ in range(int(sys.argv[4])):  # the same flight again: the quietest run is the code's cost
+        world, onboard, setpoint = prepare(case, plant_vehicle_of(case, vehicle), vehicle)
+        t0 = time.process_time()
+        result, trace = fly_prepared(case, world, onboard, setpoint)
+        cpu.append(time.process_time() - t0)
+    cpu = min(cpu)
     digest = hashlib.sha256(trace.time_s.tobytes() + trace.true_x.tobytes() + trace.est_x.tobytes())
     digest.update(repr({k: v for k, v in result.to_dict().items() if k not in timing}).encode())
     out.append({"cpu_us_per_sample": cpu / len(trace.time_s) * 1e6,
@@ -148,8 +152,9 @@ print(json.dumps(out))
 """
 
 
-def baseline_comparison(baseline: Path, rounds: int, duration_s: float, vehicle: str) -> dict:
-    """The four flights on this tree and on ``baseline``, alternating rounds, each round in a new process."""
+def baseline_comparison(baseline: Path, rounds: int, duration_s: float, vehicle: str, repeats: int = 5) -> dict:
+    """The four flights on this tree and on ``baseline``, alternating rounds, each round in a new process
+    flying each flight ``repeats`` times (its least CPU time a sample counts)."""
     names = [(c, f) for c in CONTROLLERS for f in FLIGHTS]
     cases = [dict(**CONTROLLERS[c], **FLIGHTS[f], duration_s=duration_s, control_rate_hz=CONTROL_RATE_HZ,
                   plant_rate_hz=PLANT_RATE_HZ) for c, f in names]  # fmt: skip
@@ -157,7 +162,7 @@ def baseline_comparison(baseline: Path, rounds: int, duration_s: float, vehicle:
     runs: dict[str, list] = {k: [] for k in trees}
     for _ in range(rounds):
         for key, tree in trees.items():
-            done = subprocess.run([sys.executable, "-c", _ROUND, str(tree), json.dumps(cases), vehicle],
+            done = subprocess.run([sys.executable, "-c", _ROUND, str(tree), json.dumps(cases), vehicle, str(repeats)],
                                   capture_output=True, text=True, check=True)  # fmt: skip
             runs[key].append(json.loads(done.stdout.strip().splitlines()[-1]))
     flights = {}
