@@ -16,6 +16,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from sim.frozen import positional_constructor
+
 SETPOINT_MODES = ("position", "altitude", "attitude")
 #: What a flight (``quad-sim fly``, ``quad-study``) can fly: ``-tc`` is the LQR/LQG with its collective divided
 #: by ``cos phi cos theta`` (:mod:`autopilot.control.collective`); ``se3`` Lee et al.'s geometric controller.
@@ -72,6 +74,11 @@ class ControlOutput:
     compute_time_s: float  # wall time of this sample (control law + mixer)
     fallback: str | None = None  # SDRE: why it used another gain this sample ("last_good", "lqr")
     info: dict = field(default_factory=dict)  # controller-specific figures (iterations, residual, ...)
+
+
+#: ``ControlOutput(...)`` of all seven fields in order, built without the frozen ``__init__``'s per-field
+#: ``object.__setattr__`` (a compiled sample's hot path; an equal object: :mod:`sim.frozen`)
+control_output = positional_constructor(ControlOutput)
 
 
 @runtime_checkable

@@ -37,7 +37,7 @@ import numpy as np
 from autopilot.reference_switch import ReferenceSwitch
 
 from . import riccati
-from .interface import ControlOutput
+from .interface import ControlOutput, control_output
 from .lqr import GAIN_MODES, MODE_INPUTS, MODE_STATES, N_AUG, _error_kernel, _feedback_kernel
 from .mixer import Mixer, _mix
 from .sdre import _sdc_reduced_kernel
@@ -232,20 +232,20 @@ def _buffers(ctrl) -> SampleBuffers | None:
 
 def _output(ctrl, out, status, saturated, shift, alpha, beta, integral, info, t0) -> ControlOutput:
     ctrl.altitude_integral_m_s = integral
-    speeds = out[1]
+    demand, speeds, applied = out[0], out[1], out[2]  # (the rows as views, each made once)
     ctrl.last_rotor_speed_rad_s = speeds
-    ctrl._last_mix_fields = (speeds, out[2], saturated, shift, alpha, beta)  # last_mix builds it when asked
+    ctrl._last_mix_fields = (speeds, applied, saturated, shift, alpha, beta)  # last_mix builds it when asked
     info["altitude_integral_m_s"] = integral
-    return ControlOutput(rotor_speed_cmd_rad_s=speeds, wrench_demand=out[0], wrench_applied=out[2],
-                         saturated=saturated, compute_time_s=time.perf_counter() - t0, fallback=None,
-                         info=info)  # fmt: skip
+    return control_output(speeds, demand, applied, saturated, time.perf_counter() - t0, None, info)
 
 
 def lqr_sample(ctrl, x_hat: np.ndarray, dt_s: float, t0: float) -> ControlOutput | None:
     """An :class:`~autopilot.control.lqr.LqrController` sample, or None when the reference path must run it."""
-    buf = _buffers(ctrl)
-    if buf is None:
-        return None
+    buf = ctrl._buffers
+    if buf.mixer is not ctrl.mixer:  # (the usual case checked inline: this runs every sample)
+        buf = _buffers(ctrl)
+        if buf is None:
+            return None
     mode = ctrl._sp_mode
     out = np.empty((3, 4))
     status, saturated, shift, alpha, beta, integral = lqr_sample_kernel(
