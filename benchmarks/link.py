@@ -15,8 +15,10 @@ Prints one JSON object, every figure measured in this run against a real
 
 Run: ``python benchmarks/link.py [--duration S]`` (default 60 s for the pacing run).
 ``--baseline DIR`` runs the lockstep measurement on the source tree in DIR too
-(e.g. ``git archive REV | tar -x -C DIR``), alternating with this tree's runs in
-the same session, and prints both; ``--lockstep-only`` skips the pacing run.
+(e.g. ``git archive REV | tar -x -C DIR``: any commit, before or after the
+folder-per-role layout, as each tree's autopilot starts from its own
+pyproject entry point), alternating with this tree's runs in the same
+session, and prints both; ``--lockstep-only`` skips the pacing run.
 """
 
 from __future__ import annotations
@@ -26,7 +28,9 @@ import json
 import os
 import subprocess
 import sys
+import tempfile
 import time
+import tomllib
 from pathlib import Path
 
 os.environ.setdefault("MAVLINK20", "1")
@@ -40,6 +44,7 @@ from pymavlink import mavutil  # noqa: E402
 from benchmarks.live_vehicle import LiveVehicle  # noqa: E402
 
 M = mavutil.mavlink
+ROOT = Path(__file__).resolve().parents[1]
 
 
 class Vehicle(LiveVehicle):
@@ -53,6 +58,47 @@ class Vehicle(LiveVehicle):
 
     def recv(self, kinds, timeout=2.0):
         return self.gcs.recv_match(type=kinds, blocking=True, timeout=timeout)
+
+
+def entry_point(tree: Path) -> tuple[str, str]:
+    """The ``quad-autopilot`` entry point (module, function) of the source tree ``tree``, from its pyproject.toml."""
+    scripts = tomllib.loads((tree / "pyproject.toml").read_text())["project"]["scripts"]
+    module, func = scripts["quad-autopilot"].split(":")
+    return module, func
+
+
+class TreeVehicle:
+    """The ``quad-autopilot`` of source tree ``tree`` (its own entry point, the tree first on its path) sending to a
+    pymavlink ground station, with only the options every tree's autopilot has had."""
+
+    def __init__(self, tree: Path, *args: str, speedup: str = "max", duration_s: float = 900.0):
+        self.gcs = mavutil.mavlink_connection("udpin:127.0.0.1:0", source_system=255, source_component=190)
+        module, func = entry_point(tree)
+        self._workdir = tempfile.TemporaryDirectory(prefix="quadpilot-bench-")
+        self._err = open(Path(self._workdir.name) / "autopilot.stderr", "wb")  # noqa: SIM115 - closed in close()
+        code = f"import sys; sys.path.insert(0, {str(tree)!r}); from {module} import {func} as m; sys.exit(m())"
+        cmd = [sys.executable, "-c", code, "--mavlink", f"udpout:127.0.0.1:{self.gcs.port.getsockname()[1]}",
+               "--speedup", str(speedup), "--duration", str(duration_s), *args]  # fmt: skip
+        self.proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=self._err, stderr=self._err,
+                                     env=dict(os.environ, PYTHONPATH=str(tree)), cwd=self._workdir.name)  # fmt: skip
+        if self.gcs.wait_heartbeat(timeout=300) is None:  # a tree's first start may compile its kernels
+            self.close()
+            raise RuntimeError(f"no heartbeat from the autopilot of {tree}")
+
+    def recv(self, kinds, timeout=2.0):
+        return self.gcs.recv_match(type=kinds, blocking=True, timeout=timeout)
+
+    def close(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.terminate()
+            try:
+                self.proc.wait(10)
+            except subprocess.TimeoutExpired:
+                self.proc.kill()
+                self.proc.wait(5)
+        self._err.close()
+        self.gcs.close()
+        self._workdir.cleanup()
 
 
 def drain(v: Vehicle) -> None:
@@ -228,18 +274,9 @@ def lockstep(duration_s: float = 60.0, tree: Path | None = None) -> dict:
     """LQG at --speedup max with the default telemetry streams, flying: simulated over wall time.
 
     A minute of flight (about 3 s of wall time): shorter windows scatter by +-20 % on a shared machine.
-    ``tree``: run the autopilot of that source tree (first on its PYTHONPATH) instead of this one.
+    ``tree``: run the autopilot of that source tree (`TreeVehicle`); None: this one's, started the same way.
     """
-    old_path = os.environ.get("PYTHONPATH")
-    if tree is not None:
-        os.environ["PYTHONPATH"] = str(tree)
-    try:
-        v = Vehicle("--controller", "lqg", speedup="max", duration_s=duration_s + 30.0)
-    finally:
-        if old_path is None:
-            os.environ.pop("PYTHONPATH", None)
-        else:
-            os.environ["PYTHONPATH"] = old_path
+    v = TreeVehicle(ROOT if tree is None else tree, "--controller", "lqg", duration_s=duration_s + 30.0)
     try:
         take_off(v)
         drain(v)
@@ -276,8 +313,12 @@ def main(argv=None) -> int:
     parser.add_argument("--lockstep-only", action="store_true", help="skip the real-time pacing run")
     parser.add_argument("--runs", type=int, default=3, help="lockstep runs (of each tree), judged by their median")
     args = parser.parse_args(argv)
-    if args.baseline is not None and not (args.baseline / "autopilot" / "sitl" / "cli.py").is_file():
-        parser.error(f"--baseline: {args.baseline} is not a quadpilot source tree")
+    if args.baseline is not None:
+        try:
+            entry_point(args.baseline)
+        except (OSError, KeyError, ValueError, tomllib.TOMLDecodeError):
+            parser.error(f"--baseline: {args.baseline} is not a quadpilot source tree (no quad-autopilot in its "
+                         "pyproject.toml)")  # fmt: skip
     if args.runs < 1:
         parser.error(f"--runs: must be >= 1, got {args.runs}")
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
