@@ -19,6 +19,7 @@ Run: ``python benchmarks/link.py [--duration S]`` (default 60 s for the pacing r
 folder-per-role layout, as each tree's autopilot starts from its own
 pyproject entry point), alternating with this tree's runs in the same
 session, and prints both; ``--lockstep-only`` skips the pacing run.
+``--startup-runs N`` also times N starts (of each tree, alternating) from launch to the first HEARTBEAT.
 """
 
 from __future__ import annotations
@@ -26,6 +27,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -299,6 +301,19 @@ def lockstep(duration_s: float = 60.0, tree: Path | None = None) -> dict:
             "telemetry_messages_received": received}  # fmt: skip
 
 
+def startup_s(tree: Path | None = None) -> float:
+    """Wall seconds from launching a tree's ``quad-autopilot`` (LQG, real time) to its first HEARTBEAT."""
+    t0 = time.monotonic()
+    v = TreeVehicle(ROOT if tree is None else tree, "--controller", "lqg", speedup="1", duration_s=60.0)
+    took = time.monotonic() - t0
+    v.close()
+    return took
+
+
+def _startup_summary(runs: list[float]) -> dict:
+    return {"runs_s": [round(r, 3) for r in runs], "median_s": statistics.median(runs)}
+
+
 def _median_run(runs: list[dict]) -> dict:
     ls = dict(sorted(runs, key=lambda r: r["real_time_factor"])[len(runs) // 2])
     ls["real_time_factor_runs"] = [r["real_time_factor"] for r in runs]
@@ -312,6 +327,8 @@ def main(argv=None) -> int:
                         help="a source tree to run the lockstep measurement on too, alternating with this one")  # fmt: skip
     parser.add_argument("--lockstep-only", action="store_true", help="skip the real-time pacing run")
     parser.add_argument("--runs", type=int, default=3, help="lockstep runs (of each tree), judged by their median")
+    parser.add_argument("--startup-runs", type=int, default=0, metavar="N",
+                        help="also time N starts to the first HEARTBEAT (of each tree, alternating)")  # fmt: skip
     args = parser.parse_args(argv)
     if args.baseline is not None:
         try:
@@ -321,6 +338,8 @@ def main(argv=None) -> int:
                          "pyproject.toml)")  # fmt: skip
     if args.runs < 1:
         parser.error(f"--runs: must be >= 1, got {args.runs}")
+    if args.startup_runs < 0:
+        parser.error(f"--startup-runs: must be >= 0, got {args.startup_runs}")
     sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
     p = None if args.lockstep_only else pacing(args.duration)
     # the machine is shared and noisy: several lockstep runs, judged by their median (alternating with the
@@ -330,6 +349,11 @@ def main(argv=None) -> int:
         if args.baseline is not None:
             baseline_runs.append(lockstep(tree=args.baseline))
         runs.append(lockstep())
+    starts, baseline_starts = [], []
+    for _ in range(args.startup_runs):
+        starts.append(startup_s())
+        if args.baseline is not None:
+            baseline_starts.append(startup_s(args.baseline))
     ls = _median_run(runs)
     result = {
         "benchmark": "link",
@@ -348,6 +372,10 @@ def main(argv=None) -> int:
         old = _median_run(baseline_runs)
         result["lockstep_lqg_baseline"] = dict(old, tree=str(args.baseline))
         result["lockstep_factor_new_over_baseline"] = ls["real_time_factor"] / old["real_time_factor"]
+    if starts:
+        result["startup_to_first_heartbeat"] = _startup_summary(starts)
+    if baseline_starts:
+        result["startup_to_first_heartbeat_baseline"] = dict(_startup_summary(baseline_starts), tree=str(args.baseline))
     result["meets"] = {"lockstep": ls["real_time_factor"] >= 20.0}
     if p is not None:
         result["meets"].update({
