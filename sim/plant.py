@@ -427,6 +427,7 @@ class Truth:
 
 _make_truth = positional_constructor(Truth)  # Truth(...) of every field, per sensor sample: sim.frozen
 
+
 def initial_state(
     vehicle: Vehicle,
     position_m=(0.0, 0.0, None),

@@ -15,7 +15,8 @@ import numpy as np
 
 from .frozen import positional_constructor
 
-__all__ = ["BarometerReading", "BatteryReading", "ImuReading", "PositionReading", "SensorReadings", "UltrasonicReading"]
+__all__ = ["NO_READINGS", "BarometerReading", "BatteryReading", "ImuReading", "PositionReading", "SensorReadings",
+           "UltrasonicReading"]
 
 
 @dataclass(frozen=True, slots=True)
@@ -66,7 +67,8 @@ class SensorReadings:
     barometer: BarometerReading | None = None
 
 
-_NO_READINGS = SensorReadings(None, None, None, None)  # immutable, so one instance serves every quiet step
+#: A period in which no sensor reported (immutable, so this one instance serves every quiet step)
+NO_READINGS = SensorReadings(None, None, None, None)
 
 # the sensors' per-sample constructors (all fields, in order: sim.frozen)
 _make_imu_reading = positional_constructor(ImuReading)

@@ -67,7 +67,7 @@ import numba
 import numpy as np
 
 from . import params as _params
-from .readings import (_NO_READINGS, BarometerReading, ImuReading, PositionReading, SensorReadings,
+from .readings import (NO_READINGS, BarometerReading, ImuReading, PositionReading, SensorReadings,
                        UltrasonicReading, _make_imu_reading, _make_sensor_readings)
 from .rotations import euler_to_quat, quat_multiply, quat_to_euler, quat_to_rotmat
 
@@ -967,12 +967,12 @@ class SensorSuite:
             The true state after the plant step.
         """
         if truth.time_s < self._due_s:
-            return _NO_READINGS
+            return NO_READINGS
         imu = self.imu.sample(truth)
         ultrasonic = self.ultrasonic.sample(truth)
         position = self.position.sample(truth)
         barometer = self.barometer.sample(truth)
         self._due_s = self.next_due_s
         if imu is None and ultrasonic is None and position is None and barometer is None:
-            return _NO_READINGS
+            return NO_READINGS
         return _make_sensor_readings(imu, ultrasonic, position, barometer)

@@ -20,7 +20,7 @@ from .carry import Carry
 from .environment import Toss, WindAndTosses
 from .params import Vehicle
 from .plant import Plant, Truth, initial_state
-from .readings import _NO_READINGS, BatteryReading, SensorReadings, _make_sensor_readings
+from .readings import NO_READINGS, BatteryReading, SensorReadings, _make_sensor_readings
 from .sensors import SensorSuite
 
 
@@ -146,7 +146,7 @@ class World:
                 readings = _merge(readings, sensors.sample(truth if bench is None else bench.held(truth)))
             else:
                 self._truth = None  # built when asked for
-        return _NO_READINGS if readings is None else readings
+        return NO_READINGS if readings is None else readings
 
 
 def with_overrides(vehicle: Vehicle, *, wind_m_s: float | None = None, toss_rate_per_s: float | None = None,

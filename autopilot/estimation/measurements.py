@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from sim.readings import _NO_READINGS
+from sim.readings import NO_READINGS
 
 from .gating import ACCEPTED
 from .kernels import imu_measurement
@@ -34,7 +34,7 @@ def _two_vectors(a, b, what: str) -> np.ndarray:
 
 def arrived(readings) -> list:
     """``(group, reading)`` of each group a :class:`sim.sensors.SensorReadings` (or None) holds, in fusion order."""
-    if readings is None or readings is _NO_READINGS:  # (the world's quiet period: most samples)
+    if readings is None or readings is NO_READINGS:  # (the world's quiet period: most samples)
         return []
     try:
         imu, ultrasonic, position = readings.imu, readings.ultrasonic, readings.position

@@ -60,8 +60,8 @@ class ChunkBar(Widget):
     def chunks(self) -> list[Text]:
         raise NotImplementedError
 
-    def lines(self, width: int) -> list[Text]:
-        return wrap_chunks(self.chunks(), max(1, width), self.SEPARATOR)
+    def lines(self, width: int, chunks: list[Text] | None = None) -> list[Text]:
+        return wrap_chunks(self.chunks() if chunks is None else chunks, max(1, width), self.SEPARATOR)
 
     def render(self) -> Text:
         return Text("\n", no_wrap=True).join(self.lines(self.content_region.width or self.size.width))
@@ -78,7 +78,7 @@ class ChunkBar(Widget):
             return
         self._shown = chunks
         width = self.content_region.width
-        if width and len(self.lines(width)) != self._line_count:
+        if width and len(self.lines(width, chunks)) != self._line_count:
             self.refresh(layout=True)
         else:
             self.refresh()
