@@ -29,6 +29,7 @@ from pathlib import Path
 from autopilot.estimation.options import DEFAULT, PAPER, SWITCHES, parse_estimator
 
 from . import report
+from .ablate_defaults import DEFAULT_ANGLES_DEG, DEFAULT_AXES, DEFAULT_TRIALS_PER_POINT
 from .base import Study
 from .roa import AXES, RoaParams, RoaStudy, check_estimator
 from .settings import FlightSettings, RecoverySettings
@@ -39,9 +40,6 @@ __all__ = ["AblateParams", "AblateStudy", "EXPANSIONS", "expand_variants"]
 
 EXPANSIONS = ("default-each", "paper+each")
 CONTROLLERS = ("lqg", "lqg-tc", "sdre", "se3")  # the controllers that fly on an estimate
-DEFAULT_AXES = ("roll", "pitch", "tilt")
-DEFAULT_ANGLES_DEG = (40.0, 50.0, 60.0, 70.0)
-DEFAULT_TRIALS_PER_POINT = 6
 
 
 def expand_variants(items: tuple[str, ...]) -> tuple[str, ...]:

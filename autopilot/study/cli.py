@@ -196,7 +196,7 @@ def build_parser() -> argparse.ArgumentParser:
     drift.add_argument("--trials", type=int_in_range(1), default=4, metavar="N", help="seeds per configuration")
     drift.add_argument("--every", type=positive_float, default=0.5, metavar="S", help="drift trace interval, s")
 
-    from .ablate import DEFAULT_ANGLES_DEG, DEFAULT_AXES, DEFAULT_TRIALS_PER_POINT
+    from .ablate_defaults import DEFAULT_ANGLES_DEG, DEFAULT_AXES, DEFAULT_TRIALS_PER_POINT
 
     ablate_angles = ",".join(f"{a:g}" for a in DEFAULT_ANGLES_DEG)
     ablate = sub.add_parser("ablate", help="roa's recovery sweep for each estimator variant (paper, default, ...)")

@@ -11,6 +11,7 @@ import csv
 import json
 import signal
 import subprocess
+import sys
 import time
 from dataclasses import replace
 
@@ -361,3 +362,12 @@ def test_every_ctrl_c_stops_an_sdre_study_and_only_finished_trials_are_kept(tmp_
         assert set(stored) <= set(clean)
         assert {k: deterministic(v) for k, v in stored.items()} == {k: clean[k] for k in stored}
     assert len(outcomes) >= 3
+
+
+def test_the_help_builds_without_importing_any_study_or_the_flight_code():
+    """``quad-study --help`` answers at once: the parser needs no study module, no flight code and no scipy.stats."""
+    code = ("import sys; from autopilot.study import cli; cli.build_parser(); "
+            "print(sorted(m for m in ('autopilot.study.ablate', 'autopilot.study.roa', 'autopilot.sitl.headless', "
+            "'scipy.stats', 'numba') if m in sys.modules))")  # fmt: skip
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]"
