@@ -14,7 +14,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from autopilot.control.interface import ControlOutput, Setpoint
+from autopilot.control.interface import ControlOutput, Setpoint, control_output
 from autopilot.control.linearize import hover_wrench
 from autopilot.control.lqr import LqrController, LqrWeights
 from autopilot.control.mixer import Mixer
@@ -22,6 +22,7 @@ from autopilot.control.sdre import FACTORIZATIONS, SdreController, tilt_schedule
 from autopilot.control.se3 import Se3Controller
 from autopilot.estimation.kalman import KINDS, KalmanEstimator, TruthEstimator
 from autopilot.estimation.options import EstimatorOptions, parse_estimator
+from autopilot.onboard_sample import FusedSample, fusable
 from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
 
@@ -126,7 +127,12 @@ class Onboard:
         self.controller = self.controller_of(self.controller_name)
         self._hover = hover_wrench(EulerModelParams.from_vehicle(vehicle))
         self._wrench_applied = self._hover.copy()
-        self.last_output: ControlOutput | None = None
+        self._output: ControlOutput | None = None  # the last sample's (see last_output)
+        self._output_fields = None  # or what a compiled sample left to build it from
+        self.last_fallback: str | None = None  # the last sample's ControlOutput.fallback and .saturated, which
+        self.last_saturated = False  # a per-sample reader takes directly (no ControlOutput built)
+        self._fused = None  # the compiled sample (autopilot.onboard_sample) of the estimator and controller,
+        self._fused_estimator = self._fused_controller = None  # which they are (None: not fusable)
         self.last_estimator_s = 0.0  # the last sample's estimator wall time, s
         self.last_controller_s = 0.0  # and its controller's (mixer included)
         self.last_x_hat = self.estimator.estimate.x  # the state estimate the last sample controlled on
@@ -190,6 +196,8 @@ class Onboard:
             for mode in ("altitude", "position", "attitude"):
                 ctrl.compute(0.0, x, Setpoint(mode=mode, position_m=(0.0, 0.0, 1.0)), self.dt_s)
             ctrl.reset()
+        if fusable(self.estimator, self.controller_of("lqr")):
+            FusedSample(self.estimator, self.controller_of("lqr")).warm_up(self.dt_s)
 
     def switch_controller(self, name: str) -> None:
         """Switch in flight to ``"lqr"``/``"lqg"``, ``"sdre"`` or ``"se3"`` without a jump (bumpless)."""
@@ -242,24 +250,94 @@ class Onboard:
         """One sample: predict, fuse ``readings``, control.  Returns the rotor commands (rad/s).
 
         ``setpoint`` None means idle on the ground: the rotors get 0 and the
-        estimator is told the ground carries the weight.
+        estimator is told the ground carries the weight.  The usual LQG
+        sample runs as one compiled call (:mod:`autopilot.onboard_sample`),
+        the rest on the reference path, with the same results.
         """
+        if setpoint is not None:
+            fused = self._fused
+            if self._fused_estimator is not self.estimator or self._fused_controller is not self.controller:
+                fused = self._fused_sample()
+            if fused is not None:
+                if self._wrench_applied is not None:  # the last sample ran on the reference path
+                    fused.load_wrench(self._wrench_applied)
+                    self._wrench_applied = None
+                cmd = fused.step(self, time_s, readings, setpoint)
+                if cmd is not None:
+                    return cmd
         clock = time.perf_counter
         estimator = self.estimator
         t0 = clock()
-        estimator.predict(self._wrench_applied, self.dt_s)
+        estimator.predict(self._applied_wrench(), self.dt_s)
         estimator.update(readings)
         fast = getattr(estimator, "current_x", None)  # x alone: no std, counters, NIS per sample
-        self.last_x_hat = x_hat = fast() if fast is not None else estimator.estimate.x
+        x_hat = fast() if fast is not None else estimator.estimate.x
         t1 = clock()
         if setpoint is None:
+            self.last_x_hat = x_hat
             self._wrench_applied = self._hover.copy()
-            self.last_output = None
+            self._set_output(None)
             self.last_estimator_s, self.last_controller_s = t1 - t0, 0.0
             return np.zeros(4)
+        return self.control_reference(time_s, x_hat, setpoint, t1 - t0)
+
+    def control_reference(self, time_s: float, x_hat: np.ndarray, setpoint: Setpoint, estimator_s: float):
+        """The controller's sample on ``x_hat`` (the estimator's work done, in ``estimator_s``): the rotor commands."""
+        self.last_x_hat = x_hat
+        t1 = time.perf_counter()
         out = self.controller.compute(time_s, x_hat, setpoint, self.dt_s)
-        t2 = clock()
+        t2 = time.perf_counter()
         self._wrench_applied = out.wrench_applied
-        self.last_output = out
-        self.last_estimator_s, self.last_controller_s = t1 - t0, t2 - t1
+        self._set_output(out)
+        self.last_estimator_s, self.last_controller_s = estimator_s, t2 - t1
         return out.rotor_speed_cmd_rad_s
+
+    # ------------------------------------------------------------ the compiled sample's side
+    def _fused_sample(self):
+        """The compiled sample of the current estimator and controller (None when they have none)."""
+        old = self._fused
+        self._fused_estimator, self._fused_controller = self.estimator, self.controller
+        if not fusable(self.estimator, self.controller):
+            if old is not None and self._wrench_applied is None:
+                self._wrench_applied = old.wrench()
+            self._fused = None
+            return None
+        new = FusedSample(self.estimator, self.controller)
+        new.load_wrench(self._applied_wrench())
+        self._wrench_applied = None
+        self._fused = new
+        return new
+
+    def _applied_wrench(self) -> np.ndarray:
+        """The applied wrench the next prediction is driven by (the compiled sample keeps it after its samples)."""
+        w = self._wrench_applied
+        return self._fused.wrench() if w is None else w
+
+    def fused_sample_done(self, out: np.ndarray, saturated: bool, estimator_s: float, controller_s: float,
+                          mode: str, integral: float) -> None:  # fmt: skip
+        """Record a compiled sample: ``out`` = demand, rotor speeds, applied wrench, estimate (:mod:`.onboard_sample`).
+
+        The :class:`ControlOutput` is built when :attr:`last_output` is read.
+        """
+        x = out[12:24]
+        x.setflags(write=False)
+        self.last_x_hat = x
+        self._output = None
+        self._output_fields = (out, saturated, controller_s, mode, integral)
+        self.last_fallback, self.last_saturated = None, saturated
+        self.last_estimator_s, self.last_controller_s = estimator_s, controller_s
+
+    def _set_output(self, out: ControlOutput | None) -> None:
+        self._output, self._output_fields = out, None
+        self.last_fallback = None if out is None else out.fallback
+        self.last_saturated = False if out is None else out.saturated
+
+    @property
+    def last_output(self) -> ControlOutput | None:
+        """The last sample's controller output (None while idle), built when first asked for."""
+        if self._output_fields is not None:
+            out, saturated, controller_s, mode, integral = self._output_fields
+            self._output = control_output(out[4:8], out[0:4], out[8:12], saturated, controller_s, None,
+                                          {"mode": mode, "altitude_integral_m_s": integral})  # fmt: skip
+            self._output_fields = None
+        return self._output

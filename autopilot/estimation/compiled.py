@@ -45,7 +45,7 @@ from .prediction import RESCHEDULE_YAW_RAD
 
 __all__ = ["NEED_SCHEDULE", "NOT_FINITE", "OK", "CompiledGroups", "PackedFilter", "PackedGroup", "PackedImu",
            "barometer_step", "builds_compiled", "imu_step", "position_step", "predict_step", "reference_estimators",
-           "ultrasonic_step"]
+           "ultrasonic_step", "X_OFFSET"]
 
 _jit = numba.njit(cache=True, nogil=True)
 
@@ -78,6 +78,7 @@ NOT_FINITE = 2  # the wrench is not finite: nothing was changed
  _SLIDE_VAR, _RESCHED, _N) = range(14)  # fmt: skip
 _HOVER = 14  # the hover wrench (4)
 _HEAD = 18
+X_OFFSET = _HEAD  # where the state vector begins in the buffer (a compiled caller reads the estimate there)
 
 
 def _offsets(n: int) -> tuple[int, int, int, int, int, int]:

@@ -360,6 +360,16 @@ class KalmanEstimator:
         self._time_s += dt_s
         self._estimate = None
 
+    def schedule_for(self, dt_s: float) -> None:
+        """Schedule the model for a prediction of ``dt_s`` that a compiled caller runs on the packed buffer
+        (:func:`~autopilot.estimation.compiled.predict_step` said ``NEED_SCHEDULE``)."""
+        self._schedule(check_dt(dt_s))
+
+    def predicted(self, dt_s: float) -> None:
+        """The bookkeeping of a prediction of ``dt_s`` a compiled caller ran on the packed buffer (as :meth:`predict`)."""
+        self._time_s += dt_s
+        self._estimate = None
+
     # ------------------------------------------------------------ update
     def _innovation(self, group: str, reading, x, p, fuse: bool):
         """Validate a reading: ``(nu, R)`` when it passes the gate, or the reason it is not fused.

@@ -19,7 +19,7 @@ _TWO_PI = 2.0 * math.pi
 YAW_INDEX = YAW  # (a plain int the kernels can read)
 
 __all__ = ["YAW_INDEX", "estimate_kernel", "fuse_kernel", "group_update", "imu_measurement", "innovation_kernel",
-           "joseph_fixed_kernel", "predict_kernel", "sandwich", "solve", "wrap_nb", "wrap_scalar"]
+           "joseph_fixed_kernel", "predict_kernel", "sandwich", "sandwich_inplace", "solve", "wrap_nb", "wrap_scalar"]
 
 
 def wrap_scalar(angle_rad: float) -> float:
@@ -37,29 +37,51 @@ def wrap_nb(angle_rad):
 
 
 @_jit
-def rowsparse_matmul(a, b):
-    """``a @ b`` (square, C-contiguous), skipping the zeros of ``a`` (contiguous rows of ``b``)."""
-    n = b.shape[0]
-    out = np.zeros((n, n))
+def sandwich_inplace(a, p, q):
+    """In place: ``p <- a @ p @ a.T + q`` (square, C-contiguous), skipping the zeros of ``a``.
+
+    The operations of :func:`sandwich` in its order (``M = a p``, ``W = a M^T``,
+    ``p = W^T + q``, each sum from 0 over the nonzeros of ``a`` in column
+    order), so the same bits, on one scratch array instead of four temporaries.
+    """
+    n = p.shape[0]
+    work = np.empty((2 * n + 1, n))
+    m = work[:n]
+    mt = work[n : 2 * n]
+    row = work[2 * n]
     for i in range(n):
+        for j in range(n):
+            m[i, j] = 0.0
         for k in range(n):
             aik = a[i, k]
             if aik != 0.0:
                 for j in range(n):
-                    out[i, j] += aik * b[k, j]
-    return out
+                    m[i, j] += aik * p[k, j]
+    for i in range(n):
+        for j in range(n):
+            mt[j, i] = m[i, j]
+    for i in range(n):  # row i of W = a M^T is column i of the result
+        for j in range(n):
+            row[j] = 0.0
+        for k in range(n):
+            aik = a[i, k]
+            if aik != 0.0:
+                for j in range(n):
+                    row[j] += aik * mt[k, j]
+        for j in range(n):
+            p[j, i] = row[j] + q[j, i]
 
 
 @_jit
 def sandwich(a, p, q):
-    """``a @ p @ a.T + q`` (square, C-contiguous), skipping the zeros of ``a``.
+    """``a @ p @ a.T + q`` (square, C-contiguous), skipping the zeros of ``a`` (a new array).
 
     ``W = a (a p)^T = (a p a^T)^T``, so the result is ``W^T + q``: both
-    products run along contiguous rows.
+    products run along contiguous rows (:func:`sandwich_inplace` on a copy).
     """
-    m = rowsparse_matmul(a, p)
-    w = rowsparse_matmul(a, np.ascontiguousarray(m.T))
-    return w.T + q
+    out = p.copy()
+    sandwich_inplace(a, out, q)
+    return out
 
 
 @_jit
@@ -128,7 +150,7 @@ def predict_kernel(x, p, phi, gamma, qd, w, hover, yaw, propagate):
         x[i] = xo[i] + acc
     x[yaw] = wrap_nb(x[yaw])
     if propagate:
-        p[:, :] = sandwich(phi, p, qd)
+        sandwich_inplace(phi, p, qd)
     return True
 
 
@@ -270,7 +292,7 @@ def joseph_fixed_kernel(p, kh, noise):
     for i in range(n):
         for j in range(n):
             i_kh[i, j] = (1.0 if i == j else 0.0) - kh[i, j]
-    p[:, :] = sandwich(i_kh, p, noise)
+    sandwich_inplace(i_kh, p, noise)
 
 
 @_jit

@@ -337,10 +337,10 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
             if observe is not None:
                 observe(world.truth)
             cmd = step(k * dt, readings, setpoint)
-            out = onboard.last_output
-            if out.fallback:
-                fallbacks[out.fallback] = fallbacks.get(out.fallback, 0) + 1
-            if out.saturated:
+            fallback = onboard.last_fallback  # (what the loop needs of last_output, without building it)
+            if fallback:
+                fallbacks[fallback] = fallbacks.get(fallback, 0) + 1
+            if onboard.last_saturated:
                 saturated += 1
             readings = advance(cmd, dt)
             times[k] = plant.time_s
@@ -361,7 +361,7 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
                               controller=onboard.label, imu=imu, sonar=sonar,
                               fix_position_m=None if fix is None else fix.position_m,
                               controller_s=ctrl_s[k], estimator_s=est_s[k], loop_s=ctrl_s[k] + est_s[k],
-                              fallback=out.fallback or "")  # fmt: skip
+                              fallback=fallback or "")  # fmt: skip
                 log.maybe_flush(time.perf_counter())
         wall = time.perf_counter() - wall0
     finally:

@@ -1,0 +1,175 @@
+"""The usual LQG sample in one compiled call: Kalman prediction, LQR law, mixer and integrator.
+
+:meth:`Onboard.step <autopilot.onboard.Onboard.step>` on the compiled Kalman
+filter (:mod:`autopilot.estimation.compiled`) and the compiled LQR sample
+(:mod:`autopilot.control.sample`) calls, per sample, the prediction's kernel,
+the controller's and the Python around each (argument checks, the setpoint
+cache, the state copy, the output built): at these sizes the Python and the
+dispatch of kernels with many array arguments cost more than the arithmetic.
+:class:`FusedSample` does the same work as :func:`onboard_sample_kernel`,
+one call on two buffers (the filter's packed buffer and one holding the
+controller's constants, setpoint, gain, mixer table and the applied wrench)
+and the sample's output array: the same kernels in the same order, so the
+same bits as the two calls (``tests/autopilot/test_onboard_sample.py``).
+A sample with readings predicts in the same kernel, fuses them in Python as
+before (:meth:`KalmanEstimator.update`), then controls in the same kernel.
+The estimator's and the controller's shares of the time are read inside the
+kernel (:mod:`autopilot.compiled_clock`).
+
+Anything else runs the reference path of :meth:`Onboard.step`: a new
+setpoint (the controller's cache sees it first), another controller or
+estimator, a replaced mixer, a non-finite wrench or estimate, the idle case.
+"""
+
+from __future__ import annotations
+
+from time import perf_counter
+
+import numba
+import numpy as np
+
+from autopilot.compiled_clock import monotonic_ns
+from autopilot.control.lqr import LqrController
+from autopilot.control.mixer import Mixer
+from autopilot.control.sample import lqr_sample, lqr_sample_kernel
+from autopilot.estimation.compiled import NEED_SCHEDULE, X_OFFSET, predict_step
+from autopilot.estimation.kalman import KalmanEstimator
+from sim.readings import NO_READINGS
+
+__all__ = ["FusedSample", "onboard_sample_kernel"]
+
+_jit = numba.njit(cache=True, nogil=True)
+
+# what the kernel does (its ``what`` argument)
+PREDICT_AND_CONTROL, PREDICT, CONTROL = 0, 1, 2
+# its status
+DONE = 0  # what was asked is done
+CONTROL_BY_REFERENCE = 1  # predicted (if asked); the estimate is not finite: the reference controller must run
+SCHEDULE = 2  # nothing done: the filter's model must be scheduled (Python), then call again
+WRENCH_NOT_FINITE = 3  # nothing done: the applied wrench is not finite (the reference path raises)
+
+# the controller buffer: [applied wrench (4), table columns, cfg (16), setpoint (14), gain (4 x 13), e (13), table]
+_W, _NCOL, _CFG = 0, 4, 5
+_SP = _CFG + 16
+_K = _SP + 14
+_E = _K + 52
+_TABLE = _E + 13
+
+
+@_jit
+def onboard_sample_kernel(kbuf, cbuf, out, integral, dt, what):
+    """One onboard sample on the packed buffers (module docstring).
+
+    ``out`` (24,): the wrench demand, the rotor speeds, the applied wrench
+    (4 each) and the estimate controlled on (12).  Returns (status,
+    saturated, collective shift, yaw scale, roll/pitch scale, integral,
+    estimator ns, controller ns).
+    """
+    t0 = monotonic_ns()
+    if what != CONTROL:
+        status = predict_step(kbuf, cbuf[_W : _W + 4], dt)
+        if status != 0:
+            return (SCHEDULE if status == NEED_SCHEDULE else WRENCH_NOT_FINITE), False, 0.0, 1.0, 1.0, integral, 0, 0
+    t1 = monotonic_ns()
+    if what == PREDICT:
+        return DONE, False, 0.0, 1.0, 1.0, integral, t1 - t0, 0
+    x = out[12:24]
+    for i in range(12):
+        x[i] = kbuf[X_OFFSET + i]
+    ncol = int(cbuf[_NCOL])
+    status, saturated, shift, alpha, beta, integral = lqr_sample_kernel(
+        x, cbuf[_SP : _SP + 14], cbuf[_K : _K + 52].reshape((4, 13)), cbuf[_CFG : _CFG + 16],
+        cbuf[_TABLE : _TABLE + 4 * ncol].reshape((4, ncol)), cbuf[_E : _E + 13], out[0:12].reshape((3, 4)),
+        integral, dt)  # fmt: skip
+    if status != 0:
+        return CONTROL_BY_REFERENCE, False, 0.0, 1.0, 1.0, integral, t1 - t0, 0
+    for i in range(4):
+        cbuf[_W + i] = out[8 + i]
+    return DONE, saturated, shift, alpha, beta, integral, t1 - t0, monotonic_ns() - t1
+
+
+def fusable(estimator, controller) -> bool:
+    """Whether :class:`FusedSample` can run the samples of ``estimator`` and ``controller``."""
+    return (type(estimator) is KalmanEstimator and estimator.compiled and type(controller) is LqrController
+            and controller._sample is lqr_sample and type(controller.mixer) is Mixer)  # fmt: skip
+
+
+class FusedSample:
+    """The compiled LQG sample of one estimator and one controller (:func:`fusable` ones).
+
+    :meth:`step` runs a sample or returns None, having changed nothing, for
+    the reference path to run it.  The controller's constants, setpoint and
+    gain are copied into :attr:`cbuf` when the setpoint, the gains (new
+    weights) or the mixer change.
+    """
+
+    def __init__(self, estimator: KalmanEstimator, controller: LqrController):
+        self.estimator = estimator
+        self.controller = controller
+        ncol = controller.mixer._table.shape[1]
+        self.cbuf = np.zeros(_TABLE + 4 * ncol)
+        self.cbuf[_NCOL] = ncol
+        self._key = None  # (setpoint, gains, mixer) the buffer holds
+
+    def load_wrench(self, wrench_applied: np.ndarray) -> None:
+        """The applied wrench the next prediction is driven by (after a sample on the reference path)."""
+        self.cbuf[_W : _W + 4] = wrench_applied
+
+    def wrench(self) -> np.ndarray:
+        """A copy of the applied wrench the next prediction is driven by."""
+        return self.cbuf[_W : _W + 4].copy()
+
+    def warm_up(self, dt_s: float) -> None:
+        """Compile (or load) the kernel, on copies of the buffers: nothing of the estimator's or controller's changes."""
+        onboard_sample_kernel(self.estimator._kf.buf.copy(), self.cbuf.copy(), np.zeros(24), 0.0, dt_s,
+                              PREDICT_AND_CONTROL)  # fmt: skip
+
+    def _sync(self, setpoint) -> bool:
+        """Copy the controller's constants in for ``setpoint``; False when its caches have not seen it."""
+        ctrl = self.controller
+        buf = ctrl._buffers
+        if setpoint is not ctrl._sp or buf.mixer is not ctrl.mixer:
+            return False
+        c = self.cbuf
+        c[_CFG : _CFG + 16] = buf.cfg
+        c[_SP : _SP + 14] = buf.setpoint
+        c[_K : _K + 52] = ctrl.lqr_gains[ctrl._sp_mode].ravel()
+        c[_TABLE:] = ctrl.mixer._table.ravel()
+        self._key = (setpoint, ctrl.lqr_gains, ctrl.mixer)
+        return True
+
+    def step(self, onboard, time_s: float, readings, setpoint):
+        """One sample of ``onboard`` (its rotor commands), or None, nothing changed, for the reference path."""
+        ctrl = self.controller
+        key = self._key
+        if key is None or setpoint is not key[0] or ctrl.lqr_gains is not key[1] or ctrl.mixer is not key[2]:
+            if not self._sync(setpoint):
+                return None
+        est, dt, cbuf = self.estimator, onboard.dt_s, self.cbuf
+        out = np.empty(24)
+        kbuf = est._kf.buf
+        what = PREDICT_AND_CONTROL if readings is None or readings is NO_READINGS else PREDICT
+        res = onboard_sample_kernel(kbuf, cbuf, out, ctrl.altitude_integral_m_s, dt, what)
+        if res[0] == SCHEDULE:
+            est.schedule_for(dt)
+            res = onboard_sample_kernel(kbuf, cbuf, out, ctrl.altitude_integral_m_s, dt, what)
+            if res[0] == SCHEDULE:  # (cannot happen: the schedule just made fits)
+                return None
+        if res[0] == WRENCH_NOT_FINITE:
+            return None
+        est.predicted(dt)
+        estimator_s = res[6] * 1e-9
+        if what == PREDICT:
+            t0 = perf_counter()
+            est.update(readings)
+            estimator_s += perf_counter() - t0
+            res = onboard_sample_kernel(kbuf, cbuf, out, ctrl.altitude_integral_m_s, dt, CONTROL)
+        status, saturated, shift, alpha, beta, integral, _, controller_ns = res
+        if status == CONTROL_BY_REFERENCE:  # the estimate is not finite: the reference controller's safe output
+            return onboard.control_reference(time_s, est.current_x(), setpoint, estimator_s)
+        ctrl.altitude_integral_m_s = integral
+        speeds, applied = out[4:8], out[8:12]
+        ctrl.last_rotor_speed_rad_s = speeds
+        ctrl._last_mix_fields = (speeds, applied, saturated, shift, alpha, beta)
+        onboard.fused_sample_done(out, saturated, estimator_s, controller_ns * 1e-9, ctrl._sp_mode, integral)
+        return speeds
