@@ -22,7 +22,7 @@ from autopilot.control.sdre import FACTORIZATIONS, SdreController, tilt_schedule
 from autopilot.control.se3 import Se3Controller
 from autopilot.estimation.kalman import KINDS, KalmanEstimator, TruthEstimator
 from autopilot.estimation.options import EstimatorOptions, parse_estimator
-from autopilot.onboard_sample import FusedSample, fusable
+from autopilot.onboard_sample import FusedSample, builds_fused, fusable
 from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
 
@@ -133,6 +133,7 @@ class Onboard:
         self.last_saturated = False  # a per-sample reader takes directly (no ControlOutput built)
         self._fused = None  # the compiled sample (autopilot.onboard_sample) of the estimator and controller,
         self._fused_estimator = self._fused_controller = None  # which they are (None: not fusable)
+        self._fuse = builds_fused()
         self.last_estimator_s = 0.0  # the last sample's estimator wall time, s
         self.last_controller_s = 0.0  # and its controller's (mixer included)
         self.last_x_hat = self.estimator.estimate.x  # the state estimate the last sample controlled on
@@ -196,7 +197,7 @@ class Onboard:
             for mode in ("altitude", "position", "attitude"):
                 ctrl.compute(0.0, x, Setpoint(mode=mode, position_m=(0.0, 0.0, 1.0)), self.dt_s)
             ctrl.reset()
-        if fusable(self.estimator, self.controller_of("lqr")):
+        if self._fuse and fusable(self.estimator, self.controller_of("lqr")):
             FusedSample(self.estimator, self.controller_of("lqr")).warm_up(self.dt_s)
 
     def switch_controller(self, name: str) -> None:
@@ -297,7 +298,7 @@ class Onboard:
         """The compiled sample of the current estimator and controller (None when they have none)."""
         old = self._fused
         self._fused_estimator, self._fused_controller = self.estimator, self.controller
-        if not fusable(self.estimator, self.controller):
+        if not (self._fuse and fusable(self.estimator, self.controller)):
             if old is not None and self._wrench_applied is None:
                 self._wrench_applied = old.wrench()
             self._fused = None

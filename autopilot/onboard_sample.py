@@ -25,6 +25,9 @@ from __future__ import annotations
 
 from time import perf_counter
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import numba
 import numpy as np
 
@@ -34,11 +37,27 @@ from autopilot.control.mixer import Mixer
 from autopilot.control.sample import lqr_sample, lqr_sample_kernel
 from autopilot.estimation.compiled import NEED_SCHEDULE, X_OFFSET, predict_step
 from autopilot.estimation.kalman import KalmanEstimator
+from autopilot.reference_switch import ReferenceSwitch
 from sim.readings import NO_READINGS
 
-__all__ = ["FusedSample", "onboard_sample_kernel"]
+__all__ = ["FusedSample", "builds_fused", "fusable", "onboard_sample_kernel", "unfused_samples"]
 
 _jit = numba.njit(cache=True, nogil=True)
+
+_SWITCH = ReferenceSwitch()  # whether an Onboard built now fuses its samples (see unfused_samples)
+
+
+@contextmanager
+def unfused_samples() -> Iterator[None]:
+    """Onboards built inside the block call the estimator and the controller one by one (the path
+    :class:`FusedSample` is tested against); their parts stay compiled."""
+    with _SWITCH.reference():
+        yield
+
+
+def builds_fused() -> bool:
+    """False inside :func:`unfused_samples`."""
+    return _SWITCH.builds_compiled()
 
 # what the kernel does (its ``what`` argument)
 PREDICT_AND_CONTROL, PREDICT, CONTROL = 0, 1, 2
