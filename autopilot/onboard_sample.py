@@ -32,9 +32,7 @@ import numba
 import numpy as np
 
 from autopilot.compiled_clock import monotonic_ns
-from autopilot.control.lqr import LqrController
-from autopilot.control.mixer import Mixer
-from autopilot.control.sample import lqr_sample, lqr_sample_kernel
+from autopilot.control.sample import lqr_fusable, lqr_sample_constants, lqr_sample_done, lqr_sample_kernel
 from autopilot.estimation.compiled import NEED_SCHEDULE, X_OFFSET, predict_step
 from autopilot.estimation.kalman import KalmanEstimator
 from autopilot.reference_switch import ReferenceSwitch
@@ -109,8 +107,7 @@ def onboard_sample_kernel(kbuf, cbuf, out, integral, dt, what):
 
 def fusable(estimator, controller) -> bool:
     """Whether :class:`FusedSample` can run the samples of ``estimator`` and ``controller``."""
-    return (type(estimator) is KalmanEstimator and estimator.compiled and type(controller) is LqrController
-            and controller._sample is lqr_sample and type(controller.mixer) is Mixer)  # fmt: skip
+    return type(estimator) is KalmanEstimator and estimator.compiled and lqr_fusable(controller)
 
 
 class FusedSample:
@@ -125,7 +122,8 @@ class FusedSample:
     def __init__(self, estimator: KalmanEstimator, controller: LqrController):
         self.estimator = estimator
         self.controller = controller
-        ncol = controller.mixer._table.shape[1]
+        self.kbuf = estimator.packed_buffer
+        ncol = controller.mixer.table.shape[1]
         self.cbuf = np.zeros(_TABLE + 4 * ncol)
         self.cbuf[_NCOL] = ncol
         self._key = None  # (setpoint, gains, mixer) the buffer holds
@@ -140,20 +138,23 @@ class FusedSample:
 
     def warm_up(self, dt_s: float) -> None:
         """Compile (or load) the kernel, on copies of the buffers: nothing of the estimator's or controller's changes."""
-        onboard_sample_kernel(self.estimator._kf.buf.copy(), self.cbuf.copy(), np.zeros(24), 0.0, dt_s,
+        onboard_sample_kernel(self.kbuf.copy(), self.cbuf.copy(), np.zeros(24), 0.0, dt_s,
                               PREDICT_AND_CONTROL)  # fmt: skip
 
     def _sync(self, setpoint) -> bool:
         """Copy the controller's constants in for ``setpoint``; False when its caches have not seen it."""
         ctrl = self.controller
-        buf = ctrl._buffers
-        if setpoint is not ctrl._sp or buf.mixer is not ctrl.mixer:
+        constants = lqr_sample_constants(ctrl, setpoint)
+        if constants is None:
             return False
+        cfg, sp, gain, table = constants
         c = self.cbuf
-        c[_CFG : _CFG + 16] = buf.cfg
-        c[_SP : _SP + 14] = buf.setpoint
-        c[_K : _K + 52] = ctrl.lqr_gains[ctrl._sp_mode].ravel()
-        c[_TABLE:] = ctrl.mixer._table.ravel()
+        if table.shape[1] != c[_NCOL]:
+            return False
+        c[_CFG : _CFG + 16] = cfg
+        c[_SP : _SP + 14] = sp
+        c[_K : _K + 52] = gain.ravel()
+        c[_TABLE:] = table.ravel()
         self._key = (setpoint, ctrl.lqr_gains, ctrl.mixer)
         return True
 
@@ -166,7 +167,7 @@ class FusedSample:
                 return None
         est, dt, cbuf = self.estimator, onboard.dt_s, self.cbuf
         out = np.empty(24)
-        kbuf = est._kf.buf
+        kbuf = self.kbuf
         what = PREDICT_AND_CONTROL if readings is None or readings is NO_READINGS else PREDICT
         res = onboard_sample_kernel(kbuf, cbuf, out, ctrl.altitude_integral_m_s, dt, what)
         if res[0] == SCHEDULE:
@@ -186,9 +187,6 @@ class FusedSample:
         status, saturated, shift, alpha, beta, integral, _, controller_ns = res
         if status == CONTROL_BY_REFERENCE:  # the estimate is not finite: the reference controller's safe output
             return onboard.control_reference(time_s, est.current_x(), setpoint, estimator_s)
-        ctrl.altitude_integral_m_s = integral
-        speeds, applied = out[4:8], out[8:12]
-        ctrl.last_rotor_speed_rad_s = speeds
-        ctrl._last_mix_fields = (speeds, applied, saturated, shift, alpha, beta)
-        onboard.fused_sample_done(out, saturated, estimator_s, controller_ns * 1e-9, ctrl._sp_mode, integral)
-        return speeds
+        mode = lqr_sample_done(ctrl, out, saturated, shift, alpha, beta, integral)
+        onboard.fused_sample_done(out, saturated, estimator_s, controller_ns * 1e-9, mode, integral)
+        return out[4:8]

@@ -120,6 +120,11 @@ class Mixer:
         )
 
     # ------------------------------------------------------------ helpers
+    @property
+    def table(self) -> np.ndarray:
+        """What the compiled mix reads, one (4, 9) array: the allocation, ``M^-1``'s columns, the clip bounds."""
+        return self._table
+
     def rotor_speed_to_wrench(self, rotor_speed_rad_s) -> np.ndarray:
         """``[U, tau_x, tau_y, tau_z]`` of the given rotor speeds (rad/s)."""
         o = np.asarray(rotor_speed_rad_s, dtype=float)

@@ -42,7 +42,8 @@ from .lqr import GAIN_MODES, MODE_INPUTS, MODE_STATES, N_AUG, _error_kernel, _fe
 from .mixer import Mixer, _mix
 from .sdre import _sdc_reduced_kernel
 
-__all__ = ["SampleBuffers", "lqr_sample", "reference_samples", "sdre_sample"]
+__all__ = ["SampleBuffers", "lqr_fusable", "lqr_sample", "lqr_sample_constants", "lqr_sample_done", "reference_samples",
+           "sdre_sample"]
 
 _jit = numba.njit(cache=True, nogil=True)
 
@@ -282,3 +283,36 @@ def sdre_sample(ctrl, x_hat: np.ndarray, dt_s: float, t0: float) -> ControlOutpu
     ctrl._last_good[mode] = k_full
     info = {"mode": mode, "care_method": "newton", "care_iterations": iters, "care_residual": float(rel)}
     return _output(ctrl, out, status, saturated, shift, alpha, beta, integral, info, t0)
+
+
+# ---------------------------------------------------------------------------
+# what a caller that runs lqr_sample_kernel inside its own kernel needs (autopilot.onboard_sample)
+# ---------------------------------------------------------------------------
+
+
+def lqr_fusable(ctrl) -> bool:
+    """Whether ``ctrl`` runs :func:`lqr_sample` (an :class:`LqrController` on the compiled path, its own mixer kind)."""
+    from .lqr import LqrController
+
+    return type(ctrl) is LqrController and ctrl._sample is lqr_sample and type(ctrl.mixer) is Mixer
+
+
+def lqr_sample_constants(ctrl, setpoint):
+    """``(cfg, setpoint vector, gain, mixer table)`` of :func:`lqr_sample_kernel` for ``setpoint``, or None when the
+    controller's caches have not seen it (or its mixer) yet: a sample of :meth:`compute` must come first."""
+    buf = ctrl._buffers
+    if setpoint is not ctrl._sp or buf.mixer is not ctrl.mixer:
+        return None
+    return buf.cfg, buf.setpoint, ctrl.lqr_gains[ctrl._sp_mode], ctrl.mixer._table
+
+
+def lqr_sample_done(ctrl, out, saturated, shift, alpha, beta, integral) -> str:
+    """Leave a sample :func:`lqr_sample_kernel` ran elsewhere in ``ctrl`` as :func:`lqr_sample` does; its mode.
+
+    ``out``: the wrench demand, the rotor speeds and the applied wrench (4 each) first.
+    """
+    ctrl.altitude_integral_m_s = integral
+    speeds = out[4:8]
+    ctrl.last_rotor_speed_rad_s = speeds
+    ctrl._last_mix_fields = (speeds, out[8:12], saturated, shift, alpha, beta)  # last_mix builds it when asked
+    return ctrl._sp_mode

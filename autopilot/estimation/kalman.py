@@ -307,6 +307,12 @@ class KalmanEstimator:
         return self._kf.x
 
     @property
+    def packed_buffer(self) -> np.ndarray:
+        """The compiled filter's buffer (:class:`~autopilot.estimation.compiled.PackedFilter`), for a compiled caller
+        of :func:`~autopilot.estimation.compiled.predict_step`; AttributeError on the reference path."""
+        return self._kf.buf
+
+    @property
     def covariance(self) -> np.ndarray:
         """The full covariance (n, n): the live array, updated in place by predict and update (copy it to keep it)."""
         return self._kf.P

@@ -179,12 +179,14 @@ def compile_cold_cache_side_by_side(watch: CompileWatch) -> None:
 
 def cache_is_cold() -> bool:
     """Whether any of the flight's main kernels has nothing in numba's on-disk cache for this source."""
+    from autopilot import onboard_sample
     from autopilot.control import riccati, sample
     from autopilot.estimation import compiled
     from sim import plant, sensors
 
     kernels = (plant.plant_run, sensors._imu_kernel, compiled.imu_step, compiled.predict_step,
-               compiled.ultrasonic_step, sample.lqr_sample_kernel, sample.sdre_sample_kernel, riccati._newton_kernel)
+               compiled.ultrasonic_step, sample.lqr_sample_kernel, sample.sdre_sample_kernel, riccati._newton_kernel,
+               onboard_sample.onboard_sample_kernel)
     try:
         return any(not k._cache._cache_file._load_index() for k in kernels)  # numba's index, checked by source stamp
     except Exception:  # noqa: BLE001 - numba's internals moved: say cold, which only costs a parallel warm-up
