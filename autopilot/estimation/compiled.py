@@ -39,7 +39,7 @@ from autopilot.reference_switch import ReferenceSwitch
 
 from .gating import ACCEPTED
 from .ground import GROUND_SLIDE_STD_M_S, GROUND_STD_M, GROUND_TOLERANCE_M
-from .kernels import group_update, imu_measurement, predict_kernel, wrap_nb
+from .kernels import csr_pattern, csr_size, group_update, imu_measurement, predict_csr, wrap_nb
 from .model import YAW
 from .prediction import RESCHEDULE_YAW_RAD
 
@@ -82,7 +82,7 @@ X_OFFSET = _HEAD  # where the state vector begins in the buffer (a compiled call
 
 
 def _offsets(n: int) -> tuple[int, int, int, int, int, int]:
-    """Where x, P, Phi, Gamma and Q begin in the buffer, and its size."""
+    """Where x, P, Phi, Gamma, Q and the nonzero pattern of Phi (:func:`csr_pattern`) begin in the buffer."""
     x = _HEAD
     p = x + n
     phi = p + n * n
@@ -102,10 +102,10 @@ class PackedFilter:
     a pickle rebinds the views to its own buffer.
     """
 
-    __slots__ = ("buf", "n", "_x", "_p", "_phi", "_gamma", "_qd", "K")
+    __slots__ = ("buf", "n", "_x", "_p", "_phi", "_gamma", "_qd", "_csr", "K")
 
     def __init__(self, n: int, hover_wrench, ground_z_m: float, mass_kg: float, gravity_m_s2: float, options):
-        self.buf = buf = np.zeros(_offsets(n)[-1])
+        self.buf = buf = np.zeros(_offsets(n)[-1] + csr_size(n))
         self.n = n
         self._bind()
         self.K = np.zeros((n, 1))
@@ -123,12 +123,13 @@ class PackedFilter:
 
     def _bind(self) -> None:
         n, buf = self.n, self.buf
-        ox, op, ophi, ogamma, oqd, _ = _offsets(n)
+        ox, op, ophi, ogamma, oqd, ocsr = _offsets(n)
         self._x = buf[ox:op]
         self._p = buf[op:ophi].reshape(n, n)
         self._phi = buf[ophi:ogamma].reshape(n, n)
         self._gamma = buf[ogamma:oqd].reshape(n, 4)
-        self._qd = buf[oqd:].reshape(n, n)
+        self._qd = buf[oqd:ocsr].reshape(n, n)
+        self._csr = buf[ocsr:]
 
     def __getstate__(self):
         return self.buf, self.n, self.K
@@ -156,6 +157,7 @@ class PackedFilter:
     def load_model(self, prediction) -> None:
         """Copy the scheduled ``Phi``, ``Gamma``, ``Q``, heading and step of ``prediction`` in."""
         self._phi[:, :] = prediction.phi
+        csr_pattern(self._phi, self._csr)
         self._gamma[:, :] = prediction.gamma
         self._qd[:, :] = prediction.qd
         self.buf[_SCHED_YAW] = prediction.yaw
@@ -196,11 +198,11 @@ def predict_step(buf, w, dt):
     """One prediction on the packed buffer (:class:`PackedFilter`): a status, OK when done.
 
     The reference path's order: the schedule check, the wrench's, the thrust
-    projection's correction (on the prior attitude), :func:`predict_kernel`,
+    projection's correction (on the prior attitude), :func:`predict_kernel` (on Phi's stored pattern),
     the correction, the ground clamp.
     """
     n = int(buf[_N])
-    ox, op, ophi, ogamma, oqd, _ = _offsets_nb(n)
+    ox, op, ophi, ogamma, oqd, ocsr = _offsets_nb(n)
     cfg = buf[:_HEAD]
     x = buf[ox:op]
     p = buf[op:ophi].reshape((n, n))
@@ -226,8 +228,8 @@ def predict_step(buf, w, dt):
     x0, y0 = x[0], x[1]
     phi = buf[ophi:ogamma].reshape((n, n))
     gamma = buf[ogamma:oqd].reshape((n, 4))
-    qd = buf[oqd:].reshape((n, n))
-    predict_kernel(x, p, phi, gamma, qd, w, cfg[_HOVER:_HEAD], YAW, cfg[_PROPAGATE] != 0.0)
+    qd = buf[oqd:ocsr].reshape((n, n))
+    predict_csr(x, p, phi, buf[ocsr:], gamma, qd, w, cfg[_HOVER:_HEAD], YAW, cfg[_PROPAGATE] != 0.0)
     if project:
         h = 0.5 * dt * dt
         x[0] += h * c0

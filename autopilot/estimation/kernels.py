@@ -19,7 +19,7 @@ _TWO_PI = 2.0 * math.pi
 YAW_INDEX = YAW  # (a plain int the kernels can read)
 
 __all__ = ["YAW_INDEX", "estimate_kernel", "fuse_kernel", "group_update", "imu_measurement", "innovation_kernel",
-           "joseph_fixed_kernel", "predict_kernel", "sandwich", "sandwich_inplace", "solve", "wrap_nb", "wrap_scalar"]
+           "joseph_fixed_kernel", "predict_kernel", "sandwich", "sandwich_csr", "sandwich_inplace", "solve", "csr_pattern", "csr_size", "predict_csr", "wrap_nb", "wrap_scalar"]
 
 
 def wrap_scalar(angle_rad: float) -> float:
@@ -36,9 +36,34 @@ def wrap_nb(angle_rad):
     return math.pi - (math.pi - angle_rad) % _TWO_PI
 
 
+def csr_size(n: int) -> int:
+    """Floats :func:`csr_pattern` writes for an (n, n) matrix."""
+    return n + 1 + n * n
+
+
 @_jit
-def sandwich_inplace(a, p, q):
-    """In place: ``p <- a @ p @ a.T + q`` (square, C-contiguous), skipping the zeros of ``a``.
+def csr_pattern(a, csr):
+    """Where the nonzeros of the square ``a`` are, by rows, into ``csr`` (:func:`csr_size` floats).
+
+    ``csr[i]`` is where row ``i``'s column indices begin in ``csr[n + 1:]``
+    (``csr[n]`` where they end), in ascending order: the order the dense
+    loops that skip zeros visit them.
+    """
+    n = a.shape[0]
+    c = 0
+    for i in range(n):
+        csr[i] = c
+        for k in range(n):
+            if a[i, k] != 0.0:
+                csr[n + 1 + c] = k
+                c += 1
+    csr[n] = c
+
+
+@_jit
+def sandwich_csr(a, csr, p, q):
+    """In place: ``p <- a @ p @ a.T + q`` (square, C-contiguous), over the nonzeros of ``a`` (``csr``, its
+    :func:`csr_pattern`).
 
     The operations of :func:`sandwich` in its order (``M = a p``, ``W = a M^T``,
     ``p = W^T + q``, each sum from 0 over the nonzeros of ``a`` in column
@@ -52,24 +77,33 @@ def sandwich_inplace(a, p, q):
     for i in range(n):
         for j in range(n):
             m[i, j] = 0.0
-        for k in range(n):
+        for c in range(int(csr[i]), int(csr[i + 1])):
+            k = int(csr[n + 1 + c])
             aik = a[i, k]
-            if aik != 0.0:
-                for j in range(n):
-                    m[i, j] += aik * p[k, j]
+            for j in range(n):
+                m[i, j] += aik * p[k, j]
     for i in range(n):
         for j in range(n):
             mt[j, i] = m[i, j]
     for i in range(n):  # row i of W = a M^T is column i of the result
         for j in range(n):
             row[j] = 0.0
-        for k in range(n):
+        for c in range(int(csr[i]), int(csr[i + 1])):
+            k = int(csr[n + 1 + c])
             aik = a[i, k]
-            if aik != 0.0:
-                for j in range(n):
-                    row[j] += aik * mt[k, j]
+            for j in range(n):
+                row[j] += aik * mt[k, j]
         for j in range(n):
             p[j, i] = row[j] + q[j, i]
+
+
+@_jit
+def sandwich_inplace(a, p, q):
+    """In place: ``p <- a @ p @ a.T + q`` (:func:`sandwich_csr` on the pattern of ``a`` found here)."""
+    n = a.shape[0]
+    csr = np.empty(n + 1 + n * n)
+    csr_pattern(a, csr)
+    sandwich_csr(a, csr, p, q)
 
 
 @_jit
@@ -127,8 +161,17 @@ def solve(s, b):
 def predict_kernel(x, p, phi, gamma, qd, w, hover, yaw, propagate):
     """In place: ``x <- Phi x + Gamma (w - hover)`` (yaw wrapped), ``P <- Phi P Phi^T + Q`` when ``propagate``.
 
-    False, and nothing changed, when ``w`` is not finite.
+    False, and nothing changed, when ``w`` is not finite (:func:`predict_csr` on the pattern of ``Phi`` found here).
     """
+    n = x.size
+    csr = np.empty(n + 1 + n * n)
+    csr_pattern(phi, csr)
+    return predict_csr(x, p, phi, csr, gamma, qd, w, hover, yaw, propagate)
+
+
+@_jit
+def predict_csr(x, p, phi, csr, gamma, qd, w, hover, yaw, propagate):
+    """:func:`predict_kernel` with the nonzeros of ``Phi`` given (``csr``, its :func:`csr_pattern`)."""
     for j in range(4):
         if not math.isfinite(w[j]):
             return False
@@ -136,10 +179,9 @@ def predict_kernel(x, p, phi, gamma, qd, w, hover, yaw, propagate):
     xo = np.empty(n)
     for i in range(n):
         acc = 0.0
-        for k in range(n):
-            a = phi[i, k]
-            if a != 0.0:
-                acc += a * x[k]
+        for c in range(int(csr[i]), int(csr[i + 1])):
+            k = int(csr[n + 1 + c])
+            acc += phi[i, k] * x[k]
         xo[i] = acc
     for i in range(n):
         acc = 0.0
@@ -150,7 +192,7 @@ def predict_kernel(x, p, phi, gamma, qd, w, hover, yaw, propagate):
         x[i] = xo[i] + acc
     x[yaw] = wrap_nb(x[yaw])
     if propagate:
-        sandwich_inplace(phi, p, qd)
+        sandwich_csr(phi, csr, p, qd)
     return True
 
 
