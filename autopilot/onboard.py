@@ -314,17 +314,16 @@ class Onboard:
         w = self._wrench_applied
         return self._fused.wrench() if w is None else w
 
-    def fused_sample_done(self, out: np.ndarray, saturated: bool, estimator_s: float, controller_s: float,
-                          mode: str, integral: float) -> None:  # fmt: skip
-        """Record a compiled sample: ``out`` = demand, rotor speeds, applied wrench, estimate (:mod:`.onboard_sample`).
-
-        The :class:`ControlOutput` is built when :attr:`last_output` is read.
+    def fused_sample_done(self, out: np.ndarray, speeds: np.ndarray, saturated: bool, estimator_s: float,
+                          controller_s: float, mode: str, integral: float) -> None:  # fmt: skip
+        """Record a compiled sample: ``out`` = demand, rotor speeds (``speeds``, a view), applied wrench, estimate
+        (:mod:`.onboard_sample`).  The :class:`ControlOutput` is built when :attr:`last_output` is read.
         """
         x = out[12:24]
         x.setflags(write=False)
         self.last_x_hat = x
         self._output = None
-        self._output_fields = (out, saturated, controller_s, mode, integral)
+        self._output_fields = (out, speeds, saturated, controller_s, mode, integral)
         self.last_fallback, self.last_saturated = None, saturated
         self.last_estimator_s, self.last_controller_s = estimator_s, controller_s
 
@@ -337,8 +336,8 @@ class Onboard:
     def last_output(self) -> ControlOutput | None:
         """The last sample's controller output (None while idle), built when first asked for."""
         if self._output_fields is not None:
-            out, saturated, controller_s, mode, integral = self._output_fields
-            self._output = control_output(out[4:8], out[0:4], out[8:12], saturated, controller_s, None,
+            out, speeds, saturated, controller_s, mode, integral = self._output_fields
+            self._output = control_output(speeds, out[0:4], out[8:12], saturated, controller_s, None,
                                           {"mode": mode, "altitude_integral_m_s": integral})  # fmt: skip
             self._output_fields = None
         return self._output

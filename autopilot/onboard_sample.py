@@ -187,6 +187,7 @@ class FusedSample:
         status, saturated, shift, alpha, beta, integral, _, controller_ns = res
         if status == CONTROL_BY_REFERENCE:  # the estimate is not finite: the reference controller's safe output
             return onboard.control_reference(time_s, est.current_x(), setpoint, estimator_s)
-        mode = lqr_sample_done(ctrl, out, saturated, shift, alpha, beta, integral)
-        onboard.fused_sample_done(out, saturated, estimator_s, controller_ns * 1e-9, mode, integral)
-        return out[4:8]
+        speeds = out[4:8]
+        mode = lqr_sample_done(ctrl, speeds, out[8:12], saturated, shift, alpha, beta, integral)
+        onboard.fused_sample_done(out, speeds, saturated, estimator_s, controller_ns * 1e-9, mode, integral)
+        return speeds

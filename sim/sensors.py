@@ -941,7 +941,7 @@ class SensorSuite:
         self.ultrasonic = Ultrasonic(sensors.ultrasonic, rng_us)
         self.position = PositionSensor(position_params, rng_pos)
         self.barometer = Barometer(baro_params, rng_baro)
-        self._due_s = -math.inf
+        self._due_s = self._earliest_due_s()
 
     def set_noise_scale(self, scale: float) -> None:
         """Every sensor's white noise times ``scale`` (>= 0; 1 = as the vehicle file says)."""
@@ -954,7 +954,12 @@ class SensorSuite:
 
     @property
     def next_due_s(self) -> float:
-        """Earliest ``truth.time_s`` at which some sensor of the suite reports."""
+        """Earliest ``truth.time_s`` at which some sensor of the suite reports (kept by :meth:`sample`, the only
+        thing that moves the sensors' clocks: a sensor sampled on its own can only make it early, which
+        costs a :meth:`sample` that returns nothing)."""
+        return self._due_s
+
+    def _earliest_due_s(self) -> float:
         return min(self.imu._clock.due_s, self.ultrasonic._clock.due_s, self.position._clock.due_s,
                    self.barometer._clock.due_s)  # fmt: skip
 
@@ -972,7 +977,7 @@ class SensorSuite:
         ultrasonic = self.ultrasonic.sample(truth)
         position = self.position.sample(truth)
         barometer = self.barometer.sample(truth)
-        self._due_s = self.next_due_s
+        self._due_s = self._earliest_due_s()
         if imu is None and ultrasonic is None and position is None and barometer is None:
             return NO_READINGS
         return _make_sensor_readings(imu, ultrasonic, position, barometer)

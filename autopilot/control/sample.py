@@ -306,13 +306,9 @@ def lqr_sample_constants(ctrl, setpoint):
     return buf.cfg, buf.setpoint, ctrl.lqr_gains[ctrl._sp_mode], ctrl.mixer._table
 
 
-def lqr_sample_done(ctrl, out, saturated, shift, alpha, beta, integral) -> str:
-    """Leave a sample :func:`lqr_sample_kernel` ran elsewhere in ``ctrl`` as :func:`lqr_sample` does; its mode.
-
-    ``out``: the wrench demand, the rotor speeds and the applied wrench (4 each) first.
-    """
+def lqr_sample_done(ctrl, speeds, applied, saturated, shift, alpha, beta, integral) -> str:
+    """Leave a sample :func:`lqr_sample_kernel` ran elsewhere in ``ctrl`` as :func:`lqr_sample` does; its mode."""
     ctrl.altitude_integral_m_s = integral
-    speeds = out[4:8]
     ctrl.last_rotor_speed_rad_s = speeds
-    ctrl._last_mix_fields = (speeds, out[8:12], saturated, shift, alpha, beta)  # last_mix builds it when asked
+    ctrl._last_mix_fields = (speeds, applied, saturated, shift, alpha, beta)  # last_mix builds it when asked
     return ctrl._sp_mode
