@@ -16,9 +16,11 @@ before (:meth:`KalmanEstimator.update`), then controls in the same kernel.
 The estimator's and the controller's shares of the time are read inside the
 kernel (:mod:`autopilot.compiled_clock`).
 
-Anything else runs the reference path of :meth:`Onboard.step`: a new
-setpoint (the controller's cache sees it first), another controller or
-estimator, a replaced mixer, a non-finite wrench or estimate, the idle case.
+A new setpoint is noted by the controller as its :meth:`compute` notes it
+(:meth:`~autopilot.control.lqr.LqrController.note_setpoint`) and copied in.
+Anything else runs the reference path of :meth:`Onboard.step`: another
+controller or estimator, a replaced mixer, a non-finite wrench or estimate,
+the idle case.
 """
 
 from __future__ import annotations
@@ -142,7 +144,7 @@ class FusedSample:
                               PREDICT_AND_CONTROL)  # fmt: skip
 
     def _sync(self, setpoint) -> bool:
-        """Copy the controller's constants in for ``setpoint``; False when its caches have not seen it."""
+        """Copy the controller's constants in for ``setpoint``; False when its mixer was replaced."""
         ctrl = self.controller
         constants = lqr_sample_constants(ctrl, setpoint)
         if constants is None:

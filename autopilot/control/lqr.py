@@ -576,14 +576,7 @@ class _StateFeedbackController:
         if x_hat.shape != (12,):
             raise ValueError(f"x_hat: must have shape (12,), got {x_hat.shape}")
         if setpoint is not self._sp:
-            if not isinstance(setpoint, Setpoint):
-                raise TypeError(f"setpoint: must be a Setpoint, got {type(setpoint).__name__}")
-            self._sp_mode = _mode_key(setpoint)
-            self._sp_code = _MODE_CODES[self._sp_mode]
-            self._sp_vec = _setpoint_vector(setpoint)
-            if self._buffers is not None:
-                self._buffers.set_setpoint(self, setpoint, self._sp_vec, self._sp_code)
-            self._sp = setpoint
+            self.note_setpoint(setpoint)
         if not (math.isfinite(dt_s) and dt_s >= 0.0):
             raise ValueError(f"dt_s: must be a finite number >= 0, got {dt_s!r}")
         if not x_hat.flags.c_contiguous:
@@ -625,6 +618,17 @@ class _StateFeedbackController:
             fallback=fallback,
             info=info,
         )
+
+    def note_setpoint(self, setpoint: Setpoint) -> None:
+        """What :meth:`compute` derives from a new ``setpoint`` (its mode, vector, the compiled sample's copy)."""
+        if not isinstance(setpoint, Setpoint):
+            raise TypeError(f"setpoint: must be a Setpoint, got {type(setpoint).__name__}")
+        self._sp_mode = _mode_key(setpoint)
+        self._sp_code = _MODE_CODES[self._sp_mode]
+        self._sp_vec = _setpoint_vector(setpoint)
+        if self._buffers is not None:
+            self._buffers.set_setpoint(self, setpoint, self._sp_vec, self._sp_code)
+        self._sp = setpoint
 
     def _integrate(self, z_err: float, dt_s: float, mix, demand) -> None:
         z_err = float(z_err)

@@ -298,11 +298,14 @@ def lqr_fusable(ctrl) -> bool:
 
 
 def lqr_sample_constants(ctrl, setpoint):
-    """``(cfg, setpoint vector, gain, mixer table)`` of :func:`lqr_sample_kernel` for ``setpoint``, or None when the
-    controller's caches have not seen it (or its mixer) yet: a sample of :meth:`compute` must come first."""
+    """``(cfg, setpoint vector, gain, mixer table)`` of :func:`lqr_sample_kernel` for ``setpoint`` (noted by the
+    controller as :meth:`compute` notes it), or None when the controller's mixer was replaced (a sample of
+    :meth:`compute` must come first)."""
     buf = ctrl._buffers
-    if setpoint is not ctrl._sp or buf.mixer is not ctrl.mixer:
+    if buf.mixer is not ctrl.mixer:
         return None
+    if setpoint is not ctrl._sp:
+        ctrl.note_setpoint(setpoint)
     return buf.cfg, buf.setpoint, ctrl.lqr_gains[ctrl._sp_mode], ctrl.mixer._table
 
 

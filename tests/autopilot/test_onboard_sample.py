@@ -4,8 +4,8 @@ Two onboards built alike, one inside :func:`unfused_samples`, fed the same
 readings and setpoints: every sample's rotor commands, estimate, wrench
 demand and applied wrench, integrator and saturation flag, and the filter's
 state and covariance, are the same bits, through the usual samples and the
-ones the fused path hands to the reference path (a new setpoint, new
-weights, a replaced mixer, a controller switch and back, the idle case, a
+ones around which the fused path resyncs or hands to the reference path (a new
+setpoint every sample or now and then, new weights, a replaced mixer, a controller switch and back, the idle case, a
 non-finite estimate).  Simulated time only.
 """
 
@@ -104,8 +104,10 @@ def test_the_samples_handed_to_the_reference_path_are_the_same_bits():
     state = {"sp": sps[0]}
 
     def events(k):
-        if k % 97 == 0:  # a new setpoint: the controller's cache sees it first (a reference sample)
+        if k % 97 == 0:  # a new setpoint
             state["sp"] = sps[(k // 97) % len(sps)]
+        if 450 <= k < 470:  # a new setpoint object every sample
+            state["sp"] = Setpoint(position_m=(0.0, 0.0, 2.0 + 1e-3 * k))
         if k == 150:
             for o in (a, b):
                 o.retune_controllers(LqrWeights(altitude_m=0.3))  # new gains
@@ -141,13 +143,12 @@ def test_a_non_finite_estimate_gets_the_reference_paths_safe_output():
 def test_a_non_finite_applied_wrench_raises_as_the_reference_path_does():
     a, _ = _pair()
     sp = Setpoint()
-    a.step(0.0, None, sp)  # (the controller's cache sees the setpoint: a reference sample)
-    a.step(DT, None, sp)  # fused
+    a.step(0.0, None, sp)  # fused
     assert a._wrench_applied is None
     a._fused.load_wrench(np.array([math.nan, 0.0, 0.0, 0.0]))
     x, p = a.estimator.x.copy(), a.estimator.covariance.copy()
     with pytest.raises(ValueError, match="wrench_applied"):
-        a.step(2 * DT, None, sp)
+        a.step(DT, None, sp)
     np.testing.assert_array_equal(a.estimator.x, x)  # nothing changed
     np.testing.assert_array_equal(a.estimator.covariance, p)
 
