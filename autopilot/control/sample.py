@@ -42,7 +42,8 @@ from .lqr import GAIN_MODES, MODE_INPUTS, MODE_STATES, N_AUG, _error_kernel, _fe
 from .mixer import Mixer, _mix
 from .sdre import _sdc_reduced_kernel
 
-__all__ = ["SampleBuffers", "lqr_sample", "reference_samples", "sdre_sample"]
+__all__ = ["SampleBuffers", "lqr_fusable", "lqr_sample", "lqr_sample_constants", "lqr_sample_done", "reference_samples",
+           "sdre_sample"]
 
 _jit = numba.njit(cache=True, nogil=True)
 
@@ -282,3 +283,35 @@ def sdre_sample(ctrl, x_hat: np.ndarray, dt_s: float, t0: float) -> ControlOutpu
     ctrl._last_good[mode] = k_full
     info = {"mode": mode, "care_method": "newton", "care_iterations": iters, "care_residual": float(rel)}
     return _output(ctrl, out, status, saturated, shift, alpha, beta, integral, info, t0)
+
+
+# ---------------------------------------------------------------------------
+# what a caller that runs lqr_sample_kernel inside its own kernel needs (autopilot.onboard_sample)
+# ---------------------------------------------------------------------------
+
+
+def lqr_fusable(ctrl) -> bool:
+    """Whether ``ctrl`` runs :func:`lqr_sample` (an :class:`LqrController` on the compiled path, its own mixer kind)."""
+    from .lqr import LqrController
+
+    return type(ctrl) is LqrController and ctrl._sample is lqr_sample and type(ctrl.mixer) is Mixer
+
+
+def lqr_sample_constants(ctrl, setpoint):
+    """``(cfg, setpoint vector, gain, mixer table)`` of :func:`lqr_sample_kernel` for ``setpoint`` (noted by the
+    controller as :meth:`compute` notes it), or None when the controller's mixer was replaced (a sample of
+    :meth:`compute` must come first)."""
+    buf = ctrl._buffers
+    if buf.mixer is not ctrl.mixer:
+        return None
+    if setpoint is not ctrl._sp:
+        ctrl.note_setpoint(setpoint)
+    return buf.cfg, buf.setpoint, ctrl.lqr_gains[ctrl._sp_mode], ctrl.mixer._table
+
+
+def lqr_sample_done(ctrl, speeds, applied, saturated, shift, alpha, beta, integral) -> str:
+    """Leave a sample :func:`lqr_sample_kernel` ran elsewhere in ``ctrl`` as :func:`lqr_sample` does; its mode."""
+    ctrl.altitude_integral_m_s = integral
+    ctrl.last_rotor_speed_rad_s = speeds
+    ctrl._last_mix_fields = (speeds, applied, saturated, shift, alpha, beta)  # last_mix builds it when asked
+    return ctrl._sp_mode

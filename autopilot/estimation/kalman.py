@@ -307,6 +307,12 @@ class KalmanEstimator:
         return self._kf.x
 
     @property
+    def packed_buffer(self) -> np.ndarray:
+        """The compiled filter's buffer (:class:`~autopilot.estimation.compiled.PackedFilter`), for a compiled caller
+        of :func:`~autopilot.estimation.compiled.predict_step`; AttributeError on the reference path."""
+        return self._kf.buf
+
+    @property
     def covariance(self) -> np.ndarray:
         """The full covariance (n, n): the live array, updated in place by predict and update (copy it to keep it)."""
         return self._kf.P
@@ -357,6 +363,16 @@ class KalmanEstimator:
             x[3:6] += dt_s * correction
         if self._ground_clamp and resting(x[2], self._ground_z_m):
             hold_on_ground(x, p, xy, self._ground_z_m, self._propagate)
+        self._time_s += dt_s
+        self._estimate = None
+
+    def schedule_for(self, dt_s: float) -> None:
+        """Schedule the model for a prediction of ``dt_s`` that a compiled caller runs on the packed buffer
+        (:func:`~autopilot.estimation.compiled.predict_step` said ``NEED_SCHEDULE``)."""
+        self._schedule(check_dt(dt_s))
+
+    def predicted(self, dt_s: float) -> None:
+        """The bookkeeping of a prediction of ``dt_s`` a compiled caller ran on the packed buffer (as :meth:`predict`)."""
         self._time_s += dt_s
         self._estimate = None
 
