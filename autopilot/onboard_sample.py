@@ -33,6 +33,7 @@ from contextlib import contextmanager
 import numba
 import numpy as np
 
+from autopilot.compiled_clock import AVAILABLE as CLOCK_AVAILABLE
 from autopilot.compiled_clock import monotonic_ns
 from autopilot.control.sample import lqr_fusable, lqr_sample_constants, lqr_sample_done, lqr_sample_kernel
 from autopilot.estimation.compiled import NEED_SCHEDULE, X_OFFSET, predict_step
@@ -56,8 +57,8 @@ def unfused_samples() -> Iterator[None]:
 
 
 def builds_fused() -> bool:
-    """False inside :func:`unfused_samples`."""
-    return _SWITCH.builds_compiled()
+    """False inside :func:`unfused_samples`, and where compiled code cannot read a clock (Windows)."""
+    return CLOCK_AVAILABLE and _SWITCH.builds_compiled()
 
 # what the kernel does (its ``what`` argument)
 PREDICT_AND_CONTROL, PREDICT, CONTROL = 0, 1, 2
