@@ -31,6 +31,20 @@ def zup_to_ned(vec_zup) -> np.ndarray:
     return v * np.array([1.0, -1.0, -1.0])
 
 
+def zup_to_ned_xyz(x: float, y: float, z: float) -> tuple[float, float, float]:
+    """:func:`zup_to_ned` of the vector ``(x, y, z)`` as three floats, the same numbers (no array built).
+
+    The per-message telemetry path; the multiplication by -1 is the array
+    path's own arithmetic (a NaN keeps its sign bit, as it does there).
+    """
+    return x * 1.0, y * -1.0, z * -1.0
+
+
+def flu_to_frd_xyz(x: float, y: float, z: float) -> tuple[float, float, float]:
+    """:func:`flu_to_frd` of the body vector ``(x, y, z)`` as three floats (see :func:`zup_to_ned_xyz`)."""
+    return x * 1.0, y * -1.0, z * -1.0
+
+
 def ned_to_zup(vec_ned) -> np.ndarray:
     """A vector in NED expressed in K0 (x north, y west, z up)."""
     return zup_to_ned(vec_ned)  # T is its own inverse
@@ -59,6 +73,11 @@ def quaternion_zup_to_ned(q_k0_flu) -> np.ndarray:
     """
     q = np.asarray(q_k0_flu, dtype=float)
     return q * np.array([1.0, 1.0, -1.0, -1.0])
+
+
+def quaternion_zup_to_ned_wxyz(w: float, x: float, y: float, z: float) -> tuple[float, float, float, float]:
+    """:func:`quaternion_zup_to_ned` of ``(w, x, y, z)`` as four floats, the same numbers (no array built)."""
+    return w * 1.0, x * 1.0, y * -1.0, z * -1.0
 
 
 def quaternion_ned_to_zup(q_ned_frd) -> np.ndarray:

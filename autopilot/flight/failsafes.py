@@ -336,6 +336,8 @@ class FailsafeMonitor:
     def _battery(self, i: FailsafeInputs, act: bool) -> None:
         c, m = self.config, self.modes
         soc = i.battery_soc
+        if soc >= c.battery_low and soc >= c.battery_critical and soc >= c.battery_emergency:
+            return  # most samples: nothing to judge (and no text to format)
         pct = f"{100 * soc:.0f}%"
         if soc < c.battery_low:
             self._raise(_BIT.BATTERY_LOW, f"battery low ({pct})", "WARNING")

@@ -151,6 +151,12 @@ def _local_ned(s: VehicleSnapshot, position_zup) -> np.ndarray:
     return frames.zup_to_ned(np.asarray(position_zup) - np.asarray(s.local_origin_m))
 
 
+def _local_ned_xyz(s: VehicleSnapshot, position_zup: np.ndarray) -> tuple[float, float, float]:
+    """:func:`_local_ned` of a K0 position array as three floats (the per-message path: no array built)."""
+    (x, y, z), (x0, y0, z0) = position_zup.tolist(), np.asarray(s.local_origin_m, dtype=float).tolist()
+    return frames.zup_to_ned_xyz(x - x0, y - y0, z - z0)
+
+
 def _geodetic(s: VehicleSnapshot, position_zup) -> tuple[float, float, float]:
     lat0, lon0, alt0 = s.origin_geodetic
     n, e, d = _local_ned(s, position_zup)
@@ -183,29 +189,28 @@ def sys_status(s: VehicleSnapshot):
 
 
 def attitude(s: VehicleSnapshot):
-    roll, pitch, yaw = frames.euler_zup_to_ned(*map(float, s.euler_rad))
-    p, q, r = frames.flu_to_frd(s.omega_rad_s)
-    return M.MAVLink_attitude_message(s.time_boot_ms, roll, pitch, yaw, float(p), float(q), float(r))
+    roll, pitch, yaw = frames.euler_zup_to_ned(*s.euler_rad.tolist())
+    p, q, r = frames.flu_to_frd_xyz(*s.omega_rad_s.tolist())
+    return M.MAVLink_attitude_message(s.time_boot_ms, roll, pitch, yaw, p, q, r)
 
 
 def attitude_quaternion(s: VehicleSnapshot):
-    q = frames.quaternion_zup_to_ned(euler_to_quat(*map(float, s.euler_rad)))
-    p, qq, r = frames.flu_to_frd(s.omega_rad_s)
-    return M.MAVLink_attitude_quaternion_message(s.time_boot_ms, *map(float, q), float(p), float(qq), float(r),
-                                                 [0.0, 0.0, 0.0, 0.0])  # fmt: skip
+    q = frames.quaternion_zup_to_ned_wxyz(*euler_to_quat(*s.euler_rad.tolist()).tolist())
+    p, qq, r = frames.flu_to_frd_xyz(*s.omega_rad_s.tolist())
+    return M.MAVLink_attitude_quaternion_message(s.time_boot_ms, *q, p, qq, r, [0.0, 0.0, 0.0, 0.0])
 
 
 def local_position_ned(s: VehicleSnapshot):
-    n, e, d = _local_ned(s, s.position_m)
-    vn, ve, vd = frames.zup_to_ned(s.velocity_m_s)
-    return M.MAVLink_local_position_ned_message(s.time_boot_ms, float(n), float(e), float(d), float(vn), float(ve),
-                                                float(vd))  # fmt: skip
+    n, e, d = _local_ned_xyz(s, s.position_m)
+    vn, ve, vd = frames.zup_to_ned_xyz(*s.velocity_m_s.tolist())
+    return M.MAVLink_local_position_ned_message(s.time_boot_ms, n, e, d, vn, ve, vd)
 
 
 def global_position_int(s: VehicleSnapshot):
-    lat, lon, alt = _geodetic(s, s.position_m)
-    rel = float(s.position_m[2] - s.home_m[2])
-    vn, ve, vd = frames.zup_to_ned(s.velocity_m_s)
+    lat, lon, alt = frames.ned_to_geodetic(*_local_ned_xyz(s, s.position_m), *s.origin_geodetic)
+    position = s.position_m.tolist()
+    rel = position[2] - float(s.home_m[2])
+    vn, ve, vd = frames.zup_to_ned_xyz(*s.velocity_m_s.tolist())
     hdg = int(round(math.degrees(frames.wrap_pi(-float(s.euler_rad[2]))) % 360 * 100)) % 36000
     return M.MAVLink_global_position_int_message(
         s.time_boot_ms, int(round(lat * 1e7)), int(round(lon * 1e7)), int(round(alt * 1000)), int(round(rel * 1000)),

@@ -10,7 +10,11 @@ writes and a guarantee never to raise on hostile input.  `Codec` adds both:
   frame at the end of a datagram) is counted in `ParseCounters` and dropped.
   No exception escapes.
 * `Codec.encode` packs with ``MAVLink.send`` semantics: the sequence number
-  increments and the send counters move, exactly as on a real link.
+  increments and the send counters move, exactly as on a real link.  An
+  unsigned MAVLink 2 frame is framed here (the message's own generated code
+  packs the payload; the header, the trailing-zero cut and the CRC are one
+  ``struct`` call, a slice and one CRC call), the same bytes as pymavlink's
+  ``_pack`` at half its cost: telemetry is most of what a vehicle encodes.
 
 Signing: `Codec.enable_signing` hands the codec a
 `~autopilot.wire.signing.MessageSigning`: every frame it encodes is signed
@@ -27,6 +31,7 @@ is not used.
 from __future__ import annotations
 
 import logging
+import struct
 from dataclasses import dataclass, fields
 
 from autopilot.wire import signing as _signing
@@ -35,6 +40,16 @@ from autopilot.wire._dialect import mavlink
 __all__ = ["Codec", "ParseCounters"]
 
 _log = logging.getLogger(__name__)
+
+_V2_HEADER = struct.Struct("<BBBBBBBHB")  # marker, len, incompat, compat, seq, sysid, compid, msgid (24 bits)
+_CRC = struct.Struct("<H")
+_FRAMED_HERE = mavlink.WIRE_PROTOCOL_VERSION == "2.0"  # `Codec.encode` frames unsigned MAVLink 2 itself
+_mcrf4xx = getattr(mavlink, "mcrf4xx", None)  # the dialect's compiled CRC (fastcrc) when it has one
+
+
+def _crc16(data: bytes) -> int:
+    """MAVLink's CRC-16/MCRF4XX of ``data`` (the dialect's own implementation)."""
+    return _mcrf4xx(data, 0xFFFF) if _mcrf4xx is not None else mavlink.x25crc(data).crc
 
 
 @dataclass
@@ -305,10 +320,19 @@ class Codec:
         bytes
             The complete frame.
         """
-        if self._signing is not None:
-            self._mav.signing.timestamp = self._signing.next_timestamp()
-        self._mav.send(msg)
-        return self._sink.take()
+        mav = self._mav
+        if not _FRAMED_HERE or self._signing is not None or mav.signing.sign_outgoing or mav.send_callback is not None:
+            if self._signing is not None:
+                mav.signing.timestamp = self._signing.next_timestamp()
+            mav.send(msg)
+            return self._sink.take()
+        msg._pack = _Frame(msg, mav)  # the generated pack() hands its payload to _pack: framed here
+        buf = msg.pack(mav)
+        del msg._pack
+        mav.seq = (mav.seq + 1) % 256
+        mav.total_packets_sent += 1
+        mav.total_bytes_sent += len(buf)
+        return buf
 
     def encode_many(self, msgs) -> list[bytes]:
         """Pack several messages, one frame each, in order.
@@ -322,3 +346,27 @@ class Codec:
         list of bytes
         """
         return [self.encode(m) for m in msgs]
+
+
+class _Frame:
+    """pymavlink's ``MAVLink_message._pack`` for an unsigned MAVLink 2 frame: the same bytes, set on the message."""
+
+    __slots__ = ("msg", "mav")
+
+    def __init__(self, msg, mav) -> None:
+        self.msg, self.mav = msg, mav
+
+    def __call__(self, mav, crc_extra: int, payload: bytes, force_mavlink1: bool = False) -> bytes:
+        msg = self.msg
+        if force_mavlink1:  # never asked by Codec.encode: pymavlink's own path, should it be
+            return type(msg)._pack(msg, mav, crc_extra, payload, force_mavlink1=True)
+        body = payload.rstrip(b"\x00") or payload[:1]  # MAVLink 2 drops the trailing zeros (one byte stays)
+        msg_id = msg._header.msgId
+        msg._header = header = mavlink.MAVLink_header(msg_id, mlen=len(body), seq=mav.seq, srcSystem=mav.srcSystem,
+                                                      srcComponent=mav.srcComponent)  # fmt: skip
+        frame = _V2_HEADER.pack(mavlink.PROTOCOL_MARKER_V2, header.mlen, 0, 0, header.seq, header.srcSystem,
+                                header.srcComponent, msg_id & 0xFFFF, msg_id >> 16) + body  # fmt: skip
+        msg._crc = crc = _crc16(frame[1:] + bytes((crc_extra,)))
+        msg._payload = body
+        msg._msgbuf = frame = frame + _CRC.pack(crc)
+        return frame

@@ -87,3 +87,14 @@ def test_euler_rows_match_the_scalar_conversion_bit_for_bit():
     got = frames.euler_rows_zup_to_ned(rows)
     want = np.array([frames.euler_zup_to_ned(*r) for r in rows])
     assert np.array_equal(got, want)
+
+
+any_float = st.floats(allow_nan=True, allow_infinity=True, width=64)
+
+
+@given(st.tuples(any_float, any_float, any_float), st.tuples(any_float, any_float, any_float, any_float))
+def test_float_conversions_give_the_array_conversions_numbers_bit_for_bit(v, q):
+    """The telemetry's float path (no arrays) packs the same bytes as the array path, NaN signs and -0 included."""
+    assert np.array(frames.zup_to_ned_xyz(*v)).tobytes() == frames.zup_to_ned(v).tobytes()
+    assert np.array(frames.flu_to_frd_xyz(*v)).tobytes() == frames.flu_to_frd(v).tobytes()
+    assert np.array(frames.quaternion_zup_to_ned_wxyz(*q)).tobytes() == frames.quaternion_zup_to_ned(q).tobytes()

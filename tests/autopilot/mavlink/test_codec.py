@@ -176,3 +176,56 @@ def test_corrupted_valid_frames_never_raise_and_are_accounted(indices, data):
     assert len(msgs) <= len(indices)
     if n_flips == 0 and cut == len(stream):
         assert len(msgs) == len(indices) and codec.counters.errors == 0
+
+
+def _pymavlink_frames(msgs, system_id=1, component_id=1):
+    """What pymavlink's own ``MAVLink.send`` writes for ``msgs``, in order (the reference framing)."""
+    frames = []
+
+    class Sink:
+        def write(self, data):
+            frames.append(bytes(data))
+
+    mav = mavlink.MAVLink(Sink(), system_id, component_id)
+    for m in msgs:
+        mav.send(m)
+    return frames, mav
+
+
+def _messages():
+    """One of every kind the vehicle streams, and payload edge cases: all zero, trailing zeros, arrays, text."""
+    return [
+        heartbeat(),
+        mavlink.MAVLink_heartbeat_message(0, 0, 0, 0, 0, 0),  # an all-zero payload keeps one byte
+        mavlink.MAVLink_attitude_message(123456, 0.1, -0.2, 0.3, 0.0, 0.0, 0.0),  # trailing zeros cut
+        mavlink.MAVLink_attitude_quaternion_message(5, 1.0, 0.0, -0.0, float("nan"), 0.1, 0.2, 0.3, [0.0] * 4),
+        mavlink.MAVLink_global_position_int_message(1, 473977420, 85455940, 488000, 2500, -3, 4, 0, 35999),
+        mavlink.MAVLink_actuator_output_status_message(2**40, 0b1111, [1.0, 2.0, 3.0, 4.0] + [0.0] * 28),
+        mavlink.MAVLink_named_value_float_message(7, b"ctrl_us", 12.5),
+        statustext_msg(b"x" * 50),
+        mavlink.MAVLink_sim_state_message(*[0.5] * 21, 473977420, 85455940),  # a 24-bit message id above 255
+        mavlink.MAVLink_autopilot_version_message(0xFF, 1, 1, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0, 1, [0] * 18),
+    ]
+
+
+def test_encode_frames_every_message_as_pymavlink_send_does_byte_for_byte():
+    msgs = _messages() * 30  # past a sequence wrap
+    expected, mav = _pymavlink_frames(_messages() * 30)
+    codec = Codec(1, 1)
+    got = [codec.encode(m) for m in msgs]
+    assert got == expected
+    assert (codec.mav.seq, codec.mav.total_packets_sent, codec.mav.total_bytes_sent) == (
+        mav.seq, mav.total_packets_sent, mav.total_bytes_sent)  # fmt: skip
+    for m, reference in zip(_messages(), _messages(), strict=True):  # the message keeps its frame, as after send()
+        (frame,), _ = _pymavlink_frames([reference])
+        Codec(1, 1).encode(m)
+        assert bytes(m.get_msgbuf()) == frame and m.get_seq() == 0 and m.get_srcSystem() == 1
+        assert m.get_crc() == struct.unpack("<H", frame[-2:])[0] and "_pack" not in vars(m)
+
+
+def test_encode_signed_frames_still_take_pymavlink_path():
+    codec = Codec(1, 1)
+    codec.mav.signing.secret_key = b"k" * 32
+    codec.mav.signing.sign_outgoing = True
+    frame = codec.encode(heartbeat())
+    assert frame[2] & mavlink.MAVLINK_IFLAG_SIGNED and len(frame) == 12 + 9 + 13
