@@ -129,7 +129,7 @@ class SnapshotBuilder:
         n = COUNTERS_PER_EMISSION
         start = (k * n) % len(items)
         chosen = (items + items)[start : start + n]
-        return ((b"fs_flags", float(int(self._failsafes.active))),) + tuple(
+        return ((b"fs_flags", float(self._failsafes.bits)),) + tuple(
             (name.encode(), float(v)) for name, v in chosen
         )
 
@@ -165,7 +165,7 @@ class SnapshotBuilder:
         """The `PARTS` the messages ``due`` read, gathered now; the others as last gathered (all: None)."""
         parts = self._last_parts
         for name, readers in PARTS.items():
-            if due is None or name not in parts or any(msg_id in readers for msg_id in due):
+            if due is None or name not in parts or not readers.isdisjoint(due):
                 parts[name] = self._gather(name, loop)
         return parts
 
@@ -234,7 +234,7 @@ class SnapshotBuilder:
             mission_seq=protocol.missions.current_seq,
             mission_total=len(protocol.missions.mission),
             failsafe_text=self._failsafes.text,
-            failsafe_flags=int(self._failsafes.active),
+            failsafe_flags=self._failsafes.bits,
             errors_comm=protocol.codec.counters.errors & 0xFFFF,
             capabilities=protocol.capabilities,
             autopilot_type=M.MAV_AUTOPILOT_PX4 if options.identity == "px4" else M.MAV_AUTOPILOT_GENERIC,

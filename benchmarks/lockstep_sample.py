@@ -6,7 +6,8 @@ pymavlink ground station sending a HEARTBEAT every simulated second on the
 sans-IO seam), then measures ``--samples`` samples of it: under callgrind
 (``--instr-atstart=no``, switched on and off around the measured samples
 with ``callgrind_control -i``) the instructions per sample, which a busy
-machine does not scatter; and, in a plain run, the CPU time per sample.
+machine does not scatter (the trees then run side by side: minutes each);
+and, in a plain run, the CPU time per sample.
 ``--baseline DIR`` measures the source tree in DIR too (e.g. ``git archive
 main | tar -x -C DIR``), alternating with this tree's runs, and prints both.
 
@@ -97,25 +98,30 @@ def _worker(samples: int, callgrind: bool) -> dict:
     simulated = ap.time_s - t_sim0
     return {"samples": samples, "simulated_s": simulated, "messages": received[0],
             "messages_per_simulated_s": received[0] / simulated, "cpu_us_per_sample": 1e6 * cpu / samples,
-            "altitude_m": float(sim.world.truth.position_m[2]), "mode": ap.modes.mode.value}  # fmt: skip
+            "altitude_m": float(sim.world.truth.position_m[2]), "mode": ap.modes.mode.value,
+            "autopilot_package": str(Path(sys.modules["autopilot"].__file__).parent)}  # fmt: skip
 
 
-def _run(tree: Path, samples: int, callgrind: bool) -> dict:
-    """The worker on source tree ``tree`` in its own process (under callgrind when asked)."""
+def _start(tree: Path, samples: int, callgrind: bool, tmp: Path) -> tuple[subprocess.Popen, Path]:
+    """The worker on source tree ``tree`` in its own process (under callgrind when asked), started."""
     env = dict(os.environ, PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS="1", MAVLINK20="1")
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", "--samples", str(samples)]
-    with tempfile.TemporaryDirectory(prefix="lockstep-sample-") as tmp:
-        out = Path(tmp) / "callgrind.out"
-        if callgrind:
-            cmd = ["valgrind", "--tool=callgrind", "--instr-atstart=no", "--dump-instr=no",
-                   f"--callgrind-out-file={out}", *cmd, "--callgrind"]  # fmt: skip
-        proc = subprocess.run(cmd, cwd=tree, env=env, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise RuntimeError(f"worker on {tree} failed:\n{proc.stderr[-3000:]}")
-        result = json.loads(proc.stdout.strip().splitlines()[-1])
-        if callgrind:
-            m = re.search(r"^(?:summary|totals):\s*(\d+)", out.read_text(errors="replace"), re.M)
-            result["instructions_per_sample"] = int(m.group(1)) / samples
+    out = tmp / f"callgrind.{len(list(tmp.iterdir()))}.out"
+    if callgrind:
+        cmd = ["valgrind", "--tool=callgrind", "--instr-atstart=no", "--dump-instr=no",
+               f"--callgrind-out-file={out}", *cmd, "--callgrind"]  # fmt: skip
+    proc = subprocess.Popen(cmd, cwd=tree, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return proc, out
+
+
+def _finish(proc: subprocess.Popen, out: Path, tree: Path, samples: int, callgrind: bool) -> dict:
+    stdout, stderr = proc.communicate()
+    if proc.returncode != 0:
+        raise RuntimeError(f"worker on {tree} failed:\n{stderr[-3000:]}")
+    result = json.loads(stdout.strip().splitlines()[-1])
+    if callgrind:  # "totals:" counts what ran while instrumentation was on ("summary:" stays 0 with -i toggling)
+        m = re.search(r"^totals:\s*(\d+)", out.read_text(errors="replace"), re.M)
+        result["instructions_per_sample"] = int(m.group(1)) / samples
     result["tree"] = str(tree)
     return result
 
@@ -142,9 +148,17 @@ def main(argv=None) -> int:
     key = "instructions_per_sample" if callgrind else "cpu_us_per_sample"
     trees = [("this", ROOT)] + ([("baseline", args.baseline.resolve())] if args.baseline is not None else [])
     runs: dict[str, list[dict]] = {name: [] for name, _ in trees}
-    for _ in range(args.runs):
-        for name, tree in reversed(trees):  # the baseline first, then this tree, alternating
-            runs[name].append(_run(tree, args.samples, callgrind))
+    with tempfile.TemporaryDirectory(prefix="lockstep-sample-") as tmp:
+        for _ in range(args.runs):
+            # the baseline first, then this tree, alternating; under callgrind side by side (instructions do
+            # not depend on the load, and a run takes minutes there)
+            started = []
+            for name, tree in reversed(trees):
+                started.append((name, tree, *_start(tree, args.samples, callgrind, Path(tmp))))
+                if not callgrind:
+                    runs[name].append(_finish(*started.pop()[2:], tree, args.samples, callgrind))
+            for name, tree, proc, out in started:
+                runs[name].append(_finish(proc, out, tree, args.samples, callgrind))
     result: dict = {"load_average": os.getloadavg()}
     for name, rs in runs.items():
         best = sorted(rs, key=lambda r: r[key])[len(rs) // 2]

@@ -224,6 +224,11 @@ class FailsafeMonitor:
         """The failsafes that hold now."""
         return Failsafe(self._bits)
 
+    @property
+    def bits(self) -> int:
+        """:attr:`active` as a plain int (SYS_STATUS ``errors_count1``; no flag object built)."""
+        return self._bits
+
     def _raise(self, flag: int, text: str, severity: str = "CRITICAL") -> None:
         """Set ``flag`` (a `_BIT`; announcing ``text`` and counting the trigger) unless it is already set."""
         if self._bits & flag:
@@ -241,6 +246,8 @@ class FailsafeMonitor:
     @property
     def text(self) -> str:
         """The most important active failsafe in words ('' when none): HEARTBEAT goes CRITICAL while set."""
+        if not self._bits:
+            return ""
         for flag in (_BIT.ESTIMATOR, _BIT.BATTERY_EMERGENCY, _BIT.ULTRASONIC, _BIT.GCS_LINK,
                      _BIT.BATTERY_CRITICAL, _BIT.GEOFENCE, _BIT.OFFBOARD, _BIT.RC,
                      _BIT.CONTROLLER, _BIT.BATTERY_LOW):  # fmt: skip

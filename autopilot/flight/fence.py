@@ -98,6 +98,8 @@ class Geofence:
         x, y = float(p_m[0]), float(p_m[1])
         if self.max_radius_m > 0 and math.hypot(x - home_m[0], y - home_m[1]) > self.max_radius_m:
             return "beyond its radius"
+        if not self.zones:
+            return None  # no fence plan (the failsafe asks every sample)
         if any(z.inclusion and not z.contains(x, y) for z in self.zones):
             return "outside an inclusion zone"
         if any(z.contains(x, y) for z in self.zones if not z.inclusion):

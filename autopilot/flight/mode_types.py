@@ -61,9 +61,12 @@ NEEDS_POSITION = frozenset({Mode.POSCTL, Mode.OFFBOARD, Mode.MISSION, Mode.RTL, 
 NEEDS_STICKS = frozenset({Mode.MANUAL})
 
 
+_PX4_CUSTOM_MODES: dict[Mode, int] = {mode: wire_modes.px4_custom_mode(*pair) for mode, pair in PX4_MODES.items()}
+
+
 def px4_custom_mode(mode: Mode) -> int:
-    """PX4's 32-bit ``custom_mode`` for ``mode``."""
-    return wire_modes.px4_custom_mode(*PX4_MODES[mode])
+    """PX4's 32-bit ``custom_mode`` for ``mode`` (every telemetry snapshot asks: a table, not arithmetic)."""
+    return _PX4_CUSTOM_MODES[mode]
 
 
 def mode_from_px4(custom_mode: int) -> Mode | None:
