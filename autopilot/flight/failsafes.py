@@ -433,7 +433,8 @@ class FailsafeMonitor:
     def _geofence(self, i: FailsafeInputs) -> None:
         m = self.modes
         if i.outside_fence is None or not m.flying:
-            self._clear(_BIT.GEOFENCE, "Back inside the geofence")
+            if self._bits & _BIT.GEOFENCE:
+                self._clear(_BIT.GEOFENCE, "Back inside the geofence")
             return
         if self._bits & _BIT.GEOFENCE:
             return

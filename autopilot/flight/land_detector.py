@@ -17,6 +17,7 @@ where a mode knows better (take-off started or complete, landing started).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 from autopilot.flight.mode_types import LandedState, Mode, OffboardTarget, Sticks
 from autopilot.flight.pilot_inputs import PilotInputs
@@ -30,7 +31,7 @@ LAND_THRUST = 0.9  # ...with the collective below this fraction of hover...
 LAND_TIME_S = 0.5  # ...for this long
 LAND_STILL_S = 2.0  # in LAND, low and still this long is landed even without low thrust
 AIRBORNE_M = 0.15  # lifted off: CG this far above its resting height
-_STICK_MODES = frozenset({Mode.MANUAL, Mode.ALTCTL, Mode.POSCTL})  # the modes whose sticks can ask to climb
+_STICK_MODES = (Mode.MANUAL, Mode.ALTCTL, Mode.POSCTL)  # the modes whose sticks can ask to climb (a tuple: no hashing)
 CLIMB_WANTED_M = 0.1  # a setpoint this far above the resting height asks to climb
 STICK_TAKEOFF = 0.6  # throttle stick above this lifts off (ALTCTL, POSCTL, MANUAL)
 
@@ -104,10 +105,14 @@ class LandDetector:
         return None
 
     def judge(self, now_s: float, z_m: float, vz_m_s: float, thrust_cmd_n: float | None, mode: Mode,
-              pilot: PilotInputs, *, sticks_live: bool, offboard_live: bool, carrot_z_m: float | None) -> str | None:
-        """`update` from what is being flown: ``mode``, the pilot's inputs (live or not), the carrot's height."""
-        sticks = pilot.sticks if mode in _STICK_MODES and sticks_live else None  # the live inputs wants_climb reads
-        offboard = pilot.offboard if mode == Mode.OFFBOARD and offboard_live else None
+              pilot: PilotInputs, *, sticks_live: Callable[[], bool], offboard_live: Callable[[], bool],
+              carrot_z_m: float | None) -> str | None:  # fmt: skip
+        """`update` from what is being flown: ``mode``, the pilot's inputs (live or not), the carrot's height.
+
+        ``sticks_live()`` and ``offboard_live()`` are asked only in the modes that read those inputs.
+        """
+        sticks = pilot.sticks if mode in _STICK_MODES and sticks_live() else None  # the live inputs wants_climb reads
+        offboard = pilot.offboard if mode == Mode.OFFBOARD and offboard_live() else None
         climb = wants_climb(mode, sticks, offboard, carrot_z_m, self.ground_z_m, self.hover_thrust_n)
         thrust = commanded_thrust(thrust_cmd_n, mode, pilot.sticks, pilot.offboard, self.hover_thrust_n)
         own_takeoff = mode in (Mode.TAKEOFF, Mode.MISSION)

@@ -23,6 +23,8 @@ def finite(v) -> bool:
         return False
     if isinstance(v, np.ndarray):
         v = v.tolist()  # Python floats: several times cheaper to test than numpy scalars
+        if math.isfinite(sum(v)):
+            return True  # a sum of numbers is finite only if each is (a large one may overflow it: tested below)
     try:
         for x in v:
             if not math.isfinite(x):
