@@ -162,7 +162,8 @@ def main(argv=None) -> int:
     result: dict = {"load_average": os.getloadavg()}
     for name, rs in runs.items():
         best = sorted(rs, key=lambda r: r[key])[len(rs) // 2]
-        result[name] = dict(best, **{f"{key}_runs": [r[key] for r in rs], f"{key}_median": statistics.median(r[key] for r in rs)})
+        result[name] = dict(best, **{f"{key}_runs": [r[key] for r in rs],
+                                     f"{key}_median": statistics.median(r[key] for r in rs)})  # fmt: skip
     if args.baseline is not None:
         result[f"{key}_this_over_baseline"] = result["this"][f"{key}_median"] / result["baseline"][f"{key}_median"]
     print(json.dumps(result, indent=1))

@@ -190,20 +190,20 @@ class Navigator:
         """Move the carrot as the mode flies (and complete a take-off); RTL's and missions' steps are ticked before."""
         m = self.state
         mode, nav, c = m.mode, self.nav, m.config
-        pos = np.asarray(est.position_m, dtype=float)
+        pos = est.position_m  # as an array only in the modes that read it (most samples hold a carrot)
         if mode in (Mode.ALTCTL, Mode.POSCTL) and m.sticks_active and dt > 0:
             nav.stick_move(self.pilot.sticks, dt, horizontal=mode == Mode.POSCTL, home_m=m.home_m)
         elif mode == Mode.OFFBOARD:
             nav.offboard_move(self.pilot.offboard, dt)
             return  # flown as given
         elif mode == Mode.ORBIT:
-            if nav.orbit_move(self.orbit, pos, dt, m.position_sensor):
+            if nav.orbit_move(self.orbit, np.asarray(pos, dtype=float), dt, m.position_sensor):
                 self.requests.say("Orbit: on the circle")
         elif mode == Mode.FOLLOW and not self.target.lost(m.now_s):
-            goal, nav.yaw_rad = follow_goal(self.target, c.follow, pos, m.home_m[2])
+            goal, nav.yaw_rad = follow_goal(self.target, c.follow, np.asarray(pos, dtype=float), m.home_m[2])
             if m.inside_fence(goal):
                 nav.set_goal(goal)
-        elif mode == Mode.TAKEOFF and self.arrived(pos, None, horizontal=False):
+        elif mode == Mode.TAKEOFF and self.arrived(np.asarray(pos, dtype=float), None, horizontal=False):
             self.land_detector.state = LandedState.IN_AIR
             self.requests.say("Takeoff complete")
             self.requests.request_mode(Mode.LOITER)  # holding the takeoff goal the carrot is at

@@ -240,7 +240,7 @@ class VehicleProtocol:
                 msgs.append(self.missions.mission_current_msg())  # the mission server's own state
                 continue
             msgs.extend(build(msg_id, snapshot))
-        return [self.codec.encode(m) for m in msgs]
+        return [self.codec.encode(m) for m in msgs] if msgs else []  # most samples: nothing to send
 
     def announce(self, text: str, severity: int = M.MAV_SEVERITY_INFO) -> None:
         """Queue a STATUSTEXT for the next tick."""
