@@ -18,6 +18,7 @@ prints one JSON object.  ``--worker`` is the measured process itself.
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import os
 import re
@@ -102,11 +103,10 @@ def _worker(samples: int, callgrind: bool) -> dict:
             "autopilot_package": str(Path(sys.modules["autopilot"].__file__).parent)}  # fmt: skip
 
 
-def _start(tree: Path, samples: int, callgrind: bool, tmp: Path) -> tuple[subprocess.Popen, Path]:
-    """The worker on source tree ``tree`` in its own process (under callgrind when asked), started."""
+def _start(tree: Path, samples: int, callgrind: bool, out: Path) -> tuple[subprocess.Popen, Path]:
+    """The worker on source tree ``tree`` in its own process (under callgrind, writing ``out``, when asked)."""
     env = dict(os.environ, PYTHONPATH=str(tree), OPENBLAS_NUM_THREADS="1", MAVLINK20="1")
     cmd = [sys.executable, str(Path(__file__).resolve()), "--worker", "--samples", str(samples)]
-    out = tmp / f"callgrind.{len(list(tmp.iterdir()))}.out"
     if callgrind:
         cmd = ["valgrind", "--tool=callgrind", "--instr-atstart=no", "--dump-instr=no",
                f"--callgrind-out-file={out}", *cmd, "--callgrind"]  # fmt: skip
@@ -149,12 +149,13 @@ def main(argv=None) -> int:
     trees = [("this", ROOT)] + ([("baseline", args.baseline.resolve())] if args.baseline is not None else [])
     runs: dict[str, list[dict]] = {name: [] for name, _ in trees}
     with tempfile.TemporaryDirectory(prefix="lockstep-sample-") as tmp:
+        outs = (Path(tmp) / f"callgrind.{k}.out" for k in itertools.count())  # one file a run: never shared
         for _ in range(args.runs):
             # the baseline first, then this tree, alternating; under callgrind side by side (instructions do
             # not depend on the load, and a run takes minutes there)
             started = []
             for name, tree in reversed(trees):
-                started.append((name, tree, *_start(tree, args.samples, callgrind, Path(tmp))))
+                started.append((name, tree, *_start(tree, args.samples, callgrind, next(outs))))
                 if not callgrind:
                     runs[name].append(_finish(*started.pop()[2:], tree, args.samples, callgrind))
             for name, tree, proc, out in started:
