@@ -148,6 +148,9 @@ def main(argv=None) -> int:
     key = "instructions_per_sample" if callgrind else "cpu_us_per_sample"
     trees = [("this", ROOT)] + ([("baseline", args.baseline.resolve())] if args.baseline is not None else [])
     runs: dict[str, list[dict]] = {name: [] for name, _ in trees}
+    if callgrind:  # each tree's numba kernels compiled (or loaded) natively first: a compile under callgrind takes hours
+        for _, tree in trees:
+            _finish(*_start(tree, 10, False, Path(os.devnull)), tree, 10, False)
     with tempfile.TemporaryDirectory(prefix="lockstep-sample-") as tmp:
         outs = (Path(tmp) / f"callgrind.{k}.out" for k in itertools.count())  # one file a run: never shared
         for _ in range(args.runs):
