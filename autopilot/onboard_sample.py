@@ -30,7 +30,6 @@ from time import perf_counter
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-import numba
 import numpy as np
 
 from autopilot.compiled_clock import AVAILABLE as CLOCK_AVAILABLE
@@ -40,10 +39,11 @@ from autopilot.estimation.compiled import NEED_SCHEDULE, X_OFFSET, predict_step
 from autopilot.estimation.kalman import KalmanEstimator
 from autopilot.reference_switch import ReferenceSwitch
 from sim.readings import NO_READINGS
+from sim.kernel_cache import njit
 
 __all__ = ["FusedSample", "builds_fused", "fusable", "onboard_sample_kernel", "unfused_samples"]
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = njit()
 
 _SWITCH = ReferenceSwitch()  # whether an Onboard built now fuses its samples (see unfused_samples)
 

@@ -8,10 +8,10 @@ current.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
+from sim.kernel_cache import njit
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = njit()
 
 
 @_jit

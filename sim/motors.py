@@ -24,10 +24,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
+from sim.kernel_cache import njit
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = njit()
 
 
 @_jit

@@ -24,7 +24,6 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from . import battery as _battery
@@ -33,8 +32,9 @@ from .frozen import positional_constructor
 from .motors import equivalent_inertia_kg_m2
 from .params import Vehicle
 from .rotations import euler_to_quat, quat_to_euler, quat_to_rotmat
+from sim.kernel_cache import njit
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = njit()
 
 _CALM = np.zeros(9)  # the disturbance of a calm step: toss force, toss torque, wind
 _CALM.setflags(write=False)
@@ -117,7 +117,7 @@ def pack_parameters(vehicle: Vehicle) -> np.ndarray:
     return p
 
 
-@numba.njit(cache=True, nogil=True, inline="always")
+@njit(inline="always")
 def _derivative(y, current, omega_cmd, f_ext, tau_ext, wind, p, inertia, inertia_inv, out):
     """d/dt of [rigid body (13), rotor speeds (4)] with motor currents held, into ``out`` (17,).
 

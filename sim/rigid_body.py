@@ -8,12 +8,12 @@ them inside its RK4 stages.
 
 from __future__ import annotations
 
-import numba
 import numpy as np
 
 from .rotations import quat_derivative, quat_to_rotmat
+from sim.kernel_cache import njit
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = njit()
 
 # Spin direction of each rotor about body +z: rotors 2 and 4 turn
 # counter-clockwise seen from above, 1 and 3 clockwise.  This is what makes

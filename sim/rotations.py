@@ -9,10 +9,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
+from sim.kernel_cache import njit
 
-_jit = numba.njit(cache=True, fastmath=False, nogil=True)
+_jit = njit(fastmath=False)
 
 
 @_jit

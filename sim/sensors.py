@@ -63,13 +63,13 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import numba
 import numpy as np
 
 from . import params as _params
 from .readings import (NO_READINGS, BarometerReading, ImuReading, PositionReading, SensorReadings,
                        UltrasonicReading, _make_imu_reading, _make_sensor_readings)
 from .rotations import euler_to_quat, quat_multiply, quat_to_euler, quat_to_rotmat
+from sim.kernel_cache import njit
 
 __all__ = [
     "ACCEL_GATE_FRACTION",
@@ -97,7 +97,7 @@ ACCEL_GATE_FRACTION = 0.2
 _TIME_TOL_S = 1e-6  # a grid point counts as reached this close before it
 _BLOCK = 256  # samples of noise drawn from the Generator at once
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = njit()
 
 
 # ---------------------------------------------------------------- checks

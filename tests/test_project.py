@@ -186,3 +186,11 @@ def test_the_parts_are_not_handed_their_owner():
         rel = path.relative_to(ROOT).as_posix()
         if rel not in _MODE_MACHINE_SIBLINGS:
             assert "autopilot.flight.modes.ModeMachine" not in set(_from_imported_names(path)), rel
+
+
+def test_every_kernel_is_cached_through_sim_kernel_cache():
+    """numba's own cache keys a kernel on its file alone (stale after a change to a module it calls into):
+    the project's kernels are decorated by `sim.kernel_cache.njit`, whose cache follows every module they import."""
+    offenders = [str(p.relative_to(ROOT)) for pkg in ("sim", "autopilot") for p in (ROOT / pkg).rglob("*.py")
+                 if "numba.njit(" in p.read_text() or "@numba.jit" in p.read_text()]  # fmt: skip
+    assert offenders == ["sim/kernel_cache.py"]

@@ -80,7 +80,6 @@ import math
 import time
 from dataclasses import dataclass, fields
 
-import numba
 import numpy as np
 
 from sim.euler_model import EulerModelParams
@@ -91,6 +90,7 @@ from .interface import ControlOutput, Setpoint
 from .linearize import hover_linearization
 from .mixer import Mixer, MixerResult
 from .riccati import solve_care_scipy
+from sim.kernel_cache import njit
 
 __all__ = [
     "LqrController",
@@ -364,7 +364,7 @@ def _mode_key(setpoint: Setpoint) -> str:
 # numba call (~0.3 us) does the whole error or feedback law.
 # ---------------------------------------------------------------------------
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = njit()
 
 # setpoint codes of the kernels, and the layout of the setpoint vector
 _MODE_CODES = {"position": 0, "altitude": 1, "attitude": 2, "attitude_yaw_rate": 3}

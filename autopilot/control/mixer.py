@@ -30,13 +30,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
 
 from .linearize import allocation_matrix
+from sim.kernel_cache import njit
 
 __all__ = ["Mixer", "MixerResult"]
 
@@ -180,7 +180,7 @@ class Mixer:
 
 # error_model="numpy": a ratio with a zero denominator is +-inf (which min()
 # discards), as under np.errstate(divide="ignore"), not ZeroDivisionError.
-_jit = numba.njit(cache=True, nogil=True, error_model="numpy")
+_jit = njit(error_model="numpy")
 
 
 @_jit

@@ -68,9 +68,9 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 import scipy.linalg
+from sim.kernel_cache import njit
 
 __all__ = [
     "CareSolution",
@@ -83,7 +83,7 @@ __all__ = [
     "solve_care_scipy",
 ]
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = njit()
 
 _EPS = float(np.finfo(float).eps)
 # Relative asymmetry accepted in Q and R (rounding of e.g. C^T C is ~eps).

@@ -31,7 +31,6 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 
-import numba
 import numpy as np
 
 from autopilot.reference_switch import ReferenceSwitch
@@ -41,11 +40,12 @@ from .interface import ControlOutput, control_output
 from .lqr import GAIN_MODES, MODE_INPUTS, MODE_STATES, N_AUG, _error_kernel, _feedback_kernel
 from .mixer import Mixer, _mix
 from .sdre import _sdc_reduced_kernel
+from sim.kernel_cache import njit
 
 __all__ = ["SampleBuffers", "lqr_fusable", "lqr_sample", "lqr_sample_constants", "lqr_sample_done", "reference_samples",
            "sdre_sample"]
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = njit()
 
 _SWITCH = ReferenceSwitch()  # what a part built now gets for compiled=True (see reference_samples)
 

@@ -117,7 +117,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 
-import numba
 import numpy as np
 
 from autopilot.sitl.interrupts import raise_if_interrupt
@@ -140,6 +139,7 @@ from .lqr import (
     _StateFeedbackController,
 )
 from .mixer import Mixer
+from sim.kernel_cache import njit
 
 __all__ = [
     "FACTORIZATIONS",
@@ -163,7 +163,7 @@ def _check_x(x) -> np.ndarray:
     return x
 
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = njit()
 
 
 @_jit

@@ -32,7 +32,6 @@ import math
 from collections.abc import Iterator
 from contextlib import contextmanager
 
-import numba
 import numpy as np
 
 from autopilot.reference_switch import ReferenceSwitch
@@ -42,12 +41,13 @@ from .ground import GROUND_SLIDE_STD_M_S, GROUND_STD_M, GROUND_TOLERANCE_M
 from .kernels import csr_pattern, csr_size, group_update, imu_measurement, predict_csr, wrap_nb
 from .model import YAW
 from .prediction import RESCHEDULE_YAW_RAD
+from sim.kernel_cache import njit
 
 __all__ = ["NEED_SCHEDULE", "NOT_FINITE", "OK", "CompiledGroups", "PackedFilter", "PackedGroup", "PackedImu",
            "barometer_step", "builds_compiled", "imu_step", "position_step", "predict_step", "reference_estimators",
            "ultrasonic_step", "X_OFFSET"]
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = njit()
 
 _SWITCH = ReferenceSwitch()  # what a part built now gets for compiled=True (see reference_estimators)
 

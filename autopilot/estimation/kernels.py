@@ -10,10 +10,10 @@ from __future__ import annotations
 
 import math
 
-import numba
 import numpy as np
 
 from .model import YAW
+from sim.kernel_cache import njit
 
 _TWO_PI = 2.0 * math.pi
 YAW_INDEX = YAW  # (a plain int the kernels can read)
@@ -27,7 +27,7 @@ def wrap_scalar(angle_rad: float) -> float:
     return math.pi - (math.pi - float(angle_rad)) % _TWO_PI
 
 
-_jit = numba.njit(cache=True, nogil=True)
+_jit = njit()
 
 
 @_jit

@@ -1,7 +1,7 @@
 """Compile the flight code before a flight needs it (numba's just-in-time kernels).
 
-Every kernel is ``numba.njit(cache=True)``: compiled on its first call, then
-loaded from the on-disk cache by later processes.  A cold compile takes tens
+Every kernel is cached on disk (:func:`sim.kernel_cache.njit`): compiled on its first call, then
+loaded from the cache by later processes.  A cold compile takes tens
 of seconds; inside a flight that stalls the loop (the link drops, an in-flight
 switch to SDRE froze it for 3 s).  :func:`warm_up` calls every kernel a
 flight can reach, in every variant (LQR and SDRE, the Kalman filter's kinds,
