@@ -5,8 +5,8 @@ a kernel of another module, or folds in a constant imported from one, keeps
 its compiled copy after that module changed (a ``git pull``, an edit) and
 runs the old code.  :func:`njit` caches each module's kernels in a directory
 named after a digest of the module's source and of every project module it
-imports, directly or not (``<repository>/.numba-cache/``, or under
-``NUMBA_CACHE_DIR`` when that is set): a change to any of them starts an
+imports, directly or not (``<repository>/.numba-cache/``, or a folder per
+clone under ``NUMBA_CACHE_DIR`` when that is set): a change to any of them starts an
 empty directory, compiled once, and the module's older directories are
 removed.  Imports are read from the source text (``import x``, ``from x
 import y``, relative ones too), not executed.
@@ -52,7 +52,8 @@ def cache_dir_of(module: str) -> Path:
     root = path.parents[len(module.split(".")) - (0 if path.name == "__init__.py" else 1)]
     digest = _digest(module, root)
     user = os.environ.get("NUMBA_CACHE_DIR")
-    base = Path(user) / "quadpilot" if user else root / ".numba-cache"
+    # (under a shared NUMBA_CACHE_DIR each clone has its own folder, as numba keys its own by source folder)
+    base = Path(user) / f"quadpilot-{hashlib.sha1(str(root).encode()).hexdigest()[:12]}" if user else root / ".numba-cache"
     here = base / f"{module}-{digest}"
     if here not in _pruned:  # the module's directories of other digests: stale
         _pruned.add(here)

@@ -54,5 +54,6 @@ def test_a_kernel_that_calls_into_a_changed_module_is_compiled_again(tmp_path, e
     else:
         (pkg / "callee.py").write_text(CALLEE.format(offset=1) + "# a comment\n")
         assert _run(tmp_path / "src", cache).split()[0] == "20"
-    dirs = sorted(p.name for p in (cache / "quadpilot").iterdir())
+    (clone,) = cache.glob("quadpilot-*")  # one folder per clone under a shared NUMBA_CACHE_DIR
+    dirs = sorted(p.name for p in clone.iterdir())
     assert [d.rsplit("-", 1)[0] for d in dirs] == ["pkg.callee", "pkg.caller"]  # the stale directories removed
