@@ -68,6 +68,7 @@ import numpy as np
 from . import params as _params
 from .readings import (NO_READINGS, BarometerReading, ImuReading, PositionReading, SensorReadings,
                        UltrasonicReading, _make_imu_reading, _make_sensor_readings)
+from .plant import A_FSP, N_STATE, QUAT, RATE
 from .rotations import euler_to_quat, quat_multiply, quat_to_euler, quat_to_rotmat
 from sim.kernel_cache import njit
 
@@ -321,6 +322,8 @@ _S_GYRO_BIAS, _S_ACC_BIAS, _S_Q, _S_INT, _S_INIT, _S_STUCK, _S_LAST_ACC = 0, 3, 
 _N_S = 18
 # layout of one row of noise: white gyro, white accel, white mag, gyro walk, accel walk
 _N_NOISE = 15
+_PLANT_FSP = N_STATE + A_FSP.start  # the specific force in the plant's state buffer
+_PLANT_RATE, _PLANT_QUAT = RATE.start, QUAT.start
 
 
 @_jit
@@ -372,6 +375,15 @@ def _imu_kernel(state, p, specific_force, omega, q_true, noise, row, n_steps):
     out[9:13] = q
     out[13:16] = quat_to_euler(q)
     return out
+
+
+@_jit
+def _imu_kernel_state(state, p, plant_state, noise, row, n_steps):
+    """:func:`_imu_kernel` on the plant's state buffer (state vector, then auxiliary outputs): one call, no copies."""
+    sf = plant_state[_PLANT_FSP : _PLANT_FSP + 3]
+    omega = plant_state[_PLANT_RATE : _PLANT_RATE + 3]
+    q = plant_state[_PLANT_QUAT : _PLANT_QUAT + 4]
+    return _imu_kernel(state, p, sf, omega, q, noise, row, n_steps)
 
 
 def _full_scale(range_value: float, resolution: float) -> float:
@@ -589,21 +601,44 @@ class Imu:
             The true state after the plant step (its ``time_s``,
             ``specific_force_m_s2``, ``omega_rad_s`` and ``quaternion`` are read).
         """
-        clock = self._clock
-        last = clock.last_index
-        index = clock.tick(truth.time_s)
-        if index < 0:
+        n_steps = self._tick(truth.time_s)
+        if n_steps < 0.0:
             return None
-        if self._row == _BLOCK:
-            self._noise = self._rng.standard_normal((_BLOCK, _N_NOISE))
-            self._row = 0
         out = _imu_kernel(
             self._s, self._p,
             np.asarray(truth.specific_force_m_s2, dtype=np.float64),
             np.asarray(truth.omega_rad_s, dtype=np.float64),
             np.asarray(truth.quaternion, dtype=np.float64),
-            self._noise, self._row, float(index - last if last >= 0 else 1),
+            self._noise, self._row, n_steps,
         )  # fmt: skip
+        return self._finish(out)
+
+    def sample_state(self, time_s: float, state: np.ndarray) -> ImuReading | None:
+        """:meth:`sample` read from the plant's state buffer (:attr:`sim.plant.Plant.state_buffer`), no Truth built.
+
+        The same reading, bit for bit, as ``sample(plant.truth())``: one
+        compiled call takes the specific force, rates and attitude from the
+        buffer.
+        """
+        n_steps = self._tick(time_s)
+        if n_steps < 0.0:
+            return None
+        return self._finish(_imu_kernel_state(self._s, self._p, state, self._noise, self._row, n_steps))
+
+    def _tick(self, time_s: float) -> float:
+        """Grid intervals since the last sample (1 for the first), -1 when none is due; a fresh noise block if needed."""
+        clock = self._clock
+        last = clock.last_index
+        index = clock.tick(time_s)
+        if index < 0:
+            return -1.0
+        if self._row == _BLOCK:
+            self._noise = self._rng.standard_normal((_BLOCK, _N_NOISE))
+            self._row = 0
+        return float(index - last if last >= 0 else 1)
+
+    def _finish(self, out: np.ndarray) -> ImuReading:
+        """The reading of the kernel's output ``out`` (the clock has ticked): calibration and output errors."""
         self._row += 1
         if self._cal_left > 0:
             self._cal_sum += out[3:6]
@@ -614,7 +649,9 @@ class Imu:
         if self._output_errors:
             out[0:3] *= self._accel_scale
             out[6:9] += self._mag_offset_t
-        return _make_imu_reading(index / clock.rate_hz, out[0:3], out[3:6], out[6:9], out[9:13], out[13:16])
+        clock = self._clock
+        return _make_imu_reading(clock.last_index / clock.rate_hz, out[0:3], out[3:6], out[6:9], out[9:13],
+                                 out[13:16])  # fmt: skip
 
 
 class Ultrasonic:
@@ -942,6 +979,7 @@ class SensorSuite:
         self.position = PositionSensor(position_params, rng_pos)
         self.barometer = Barometer(baro_params, rng_baro)
         self._due_s = self._earliest_due_s()
+        self._others_due_s = self._due_s  # the earliest of the sensors other than the IMU (a lower bound)
 
     def set_noise_scale(self, scale: float) -> None:
         """Every sensor's white noise times ``scale`` (>= 0; 1 = as the vehicle file says)."""
@@ -960,8 +998,9 @@ class SensorSuite:
         return self._due_s
 
     def _earliest_due_s(self) -> float:
-        return min(self.imu._clock.due_s, self.ultrasonic._clock.due_s, self.position._clock.due_s,
-                   self.barometer._clock.due_s)  # fmt: skip
+        self._others_due_s = others = min(self.ultrasonic._clock.due_s, self.position._clock.due_s,
+                                          self.barometer._clock.due_s)  # fmt: skip
+        return min(self.imu._clock.due_s, others)
 
     def sample(self, truth) -> SensorReadings:
         """What each sensor reports at this plant step (None for the quiet ones).
@@ -981,3 +1020,20 @@ class SensorSuite:
         if imu is None and ultrasonic is None and position is None and barometer is None:
             return NO_READINGS
         return _make_sensor_readings(imu, ultrasonic, position, barometer)
+
+    def sample_state(self, time_s: float, state: np.ndarray, truth) -> SensorReadings:
+        """:meth:`sample` at ``time_s`` from the plant's state buffer, bit for bit the same readings.
+
+        When only the IMU is due it reads ``state`` (:attr:`sim.plant.Plant.state_buffer`) in one
+        compiled call and no Truth is built; otherwise ``truth()`` (e.g. :meth:`sim.plant.Plant.truth`)
+        gives the state the other sensors read.
+        """
+        if time_s < self._due_s:
+            return NO_READINGS
+        if time_s >= self._others_due_s:
+            return self.sample(truth())
+        imu = self.imu
+        reading = imu.sample_state(time_s, state)
+        due = imu._clock.due_s
+        self._due_s = due if due < self._others_due_s else self._others_due_s
+        return NO_READINGS if reading is None else _make_sensor_readings(reading, None, None, None)

@@ -122,7 +122,9 @@ class World:
         The sensors see the true state after every step at which one of them
         is due (:attr:`sim.sensors.SensorSuite.next_due_s`); the steps in
         between run as one compiled loop (:meth:`sim.plant.Plant.advance`),
-        and no :class:`~sim.plant.Truth` is built for them.  The result is
+        and no :class:`~sim.plant.Truth` is built for them, nor when only the
+        IMU is due (:meth:`sim.sensors.SensorSuite.sample_state` reads the
+        plant's state buffer) and no hands hold the vehicle.  The result is
         the same, bit for bit, as sampling the sensors after every step.
 
         Returns
@@ -130,23 +132,34 @@ class World:
         SensorReadings
             The latest reading of each sensor that reported meanwhile.
         """
-        plant, sensors, bench = self.plant, self.sensors, self.bench
+        plant, sensors = self.plant, self.sensors
         if self._motor_fault:
             rotor_speed_cmd_rad_s = np.asarray(rotor_speed_cmd_rad_s, dtype=float) * self._speed_factor
         if duration_s != self._period_s:  # (the steps of a period: computed once per period length)
             self._period_s, self._period_steps = duration_s, max(1, round(duration_s / plant.dt_s))
         n = self._period_steps
+        self._truth = None  # built when asked for
+        due = sensors._due_s
+        n -= plant.advance(rotor_speed_cmd_rad_s, n, due)
+        if n == 0 and plant.time_s < due:  # the usual period: no sensor due in it
+            return NO_READINGS
         readings = None
-        self._truth = None
-        while n > 0:
-            due = sensors.next_due_s
-            n -= plant.advance(rotor_speed_cmd_rad_s, n, due)
+        while True:
             if plant.time_s >= due:
-                self._truth = truth = plant.truth()
-                readings = _merge(readings, sensors.sample(truth if bench is None else bench.held(truth)))
-            else:
-                self._truth = None  # built when asked for
-        return NO_READINGS if readings is None else readings
+                readings = _merge(readings, self._sample_sensors())
+            if n <= 0:
+                return NO_READINGS if readings is None else readings
+            due = sensors._due_s
+            n -= plant.advance(rotor_speed_cmd_rad_s, n, due)
+
+    def _sample_sensors(self) -> SensorReadings:
+        """The sensors at the plant's present step: from its state buffer unless hands hold the vehicle."""
+        plant, bench = self.plant, self.bench
+        if bench is None:
+            readings = self.sensors.sample_state(plant.time_s, plant.state_buffer, plant.truth)
+        else:
+            readings = self.sensors.sample(bench.held(plant.truth()))
+        return readings
 
 
 def with_overrides(vehicle: Vehicle, *, wind_m_s: float | None = None, toss_rate_per_s: float | None = None,
