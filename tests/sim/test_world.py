@@ -12,7 +12,8 @@ from sim.environment import Toss
 from sim.motors import rotor_acceleration_dc, rotor_acceleration_lag
 from sim.plant import Plant, Truth, initial_state, plant_step
 from sim.rigid_body import rigid_body_derivative, rotor_wrench
-from sim.sensors import SensorReadings
+from sim.bench import CalibrationBench
+from sim.sensors import SensorReadings, SensorSuite
 from sim.world import World, with_overrides
 
 
@@ -20,7 +21,8 @@ def _merge(a, b):
     if a is None:
         return b
     return SensorReadings(*(nb if nb is not None else na for na, nb in ((a.imu, b.imu),
-                          (a.ultrasonic, b.ultrasonic), (a.position, b.position))))  # fmt: skip
+                          (a.ultrasonic, b.ultrasonic), (a.position, b.position),
+                          (a.barometer, b.barometer))))  # fmt: skip
 
 
 def _step_by_step(world: World, cmd, duration_s: float):
@@ -35,7 +37,7 @@ def _step_by_step(world: World, cmd, duration_s: float):
                    p._soc_points, p._ocv_points, p._aux)  # fmt: skip
         p.time_s += p.dt_s
         truth = p.truth()
-        readings = _merge(readings, world.sensors.sample(truth))
+        readings = _merge(readings, world.sensors.sample(truth if world.bench is None else world.bench.held(truth)))
     return readings, truth
 
 
@@ -151,3 +153,80 @@ def test_battery_soc_is_the_truths():
     for _ in range(3):
         world.advance(np.full(4, 300.0), 0.002)
         assert world.battery_soc == world.truth.battery_soc
+
+
+def _lossy(vehicle):
+    """Every sensor fitted, the ultrasonic losing half its echoes."""
+    v = with_overrides(vehicle, position_sensor=True, barometer=True)
+    us = dataclasses.replace(v.sensors.ultrasonic, dropout_probability=0.5)
+    return v.replace(sensors=dataclasses.replace(v.sensors, ultrasonic=us))
+
+
+@pytest.mark.parametrize("bench", [False, True])
+def test_long_periods_with_every_sensor_faults_and_dropouts_are_bit_identical(vehicle, bench):
+    """Periods of 1 to 47 plant steps (one spans several IMU, ultrasonic, position and barometer due
+    times), dropouts, a stuck accelerometer, a failed fix, a gyro step and a bench holding the vehicle
+    (the Truth path): World.advance (the IMU read from the plant's buffer) against stepping one step
+    at a time with a Truth and SensorSuite.sample after each."""
+    v = _lossy(vehicle)
+    batched, stepwise = _worlds(v)
+    if bench:
+        for w in (batched, stepwise):
+            w.bench = CalibrationBench(v.environment.gravity_m_s2)
+            w.bench.hear("[cal] pending: back front", 0.0)
+    hover = v.hover_rotor_speed_rad_s
+    seen = {"imu": 0, "ultrasonic": 0, "position": 0, "barometer": 0, "dropout": 0, "several": 0}
+    periods = [0.001, 0.002, 0.047, 0.003, 0.013, 0.002, 0.021]
+    for k in range(120):
+        if k == 30:
+            for w in (batched, stepwise):
+                w.sensors.imu.stick_accelerometer(True)
+                w.sensors.position.force_failure(True)
+        if k == 60:
+            for w in (batched, stepwise):
+                w.sensors.imu.stick_accelerometer(False)
+                w.sensors.position.force_failure(False)
+                w.sensors.imu.inject_gyro_bias_step((0.01, 0.0, -0.02))
+                w.sensors.ultrasonic.force_dropout(True)
+        if k == 90:
+            for w in (batched, stepwise):
+                w.sensors.ultrasonic.force_dropout(False)
+        cmd = hover * (1.0 + 0.01 * np.sin(0.1 * k + np.arange(4)))
+        period = periods[k % len(periods)]
+        got = batched.advance(cmd, period)
+        want, truth = _step_by_step(stepwise, cmd, period)
+        assert _same(got, want), f"readings differ at period {k}"
+        assert np.array_equal(batched.plant.state_vector, stepwise.plant.state_vector), f"state differs at {k}"
+        assert _same(batched.truth, truth)
+        assert batched.sensors.next_due_s == stepwise.sensors.next_due_s
+        present = [name for name in ("imu", "ultrasonic", "position", "barometer") if getattr(got, name) is not None]
+        for name in present:
+            seen[name] += 1
+        seen["several"] += len(present) > 1
+        seen["dropout"] += got.ultrasonic is not None and got.ultrasonic.reason == "dropout"
+    if bench:  # (turned on its side, the range finder mostly looks beyond its cone)
+        seen.pop("dropout")
+    assert all(count > 5 for count in seen.values()), seen
+
+
+def test_imu_sample_state_is_sample_of_the_truth(vehicle):
+    """Imu.sample_state on the plant's buffer gives Imu.sample(plant.truth())'s readings, on the same seed."""
+    plants = [Plant(vehicle, state=initial_state(vehicle, position_m=(0.0, 0.0, 1.0), euler_rad=(0.2, 0.1, -0.4)))
+              for _ in range(2)]  # fmt: skip
+    imus = [SensorSuite(vehicle.sensors, vehicle.environment.gravity_m_s2, np.random.default_rng(5)).imu
+            for _ in range(2)]  # fmt: skip
+    imus[0].calibrate_gyro(0.05)
+    imus[1].calibrate_gyro(0.05)
+    for imu in imus:
+        imu.set_output_errors(accel_scale=(1.01, 0.99, 1.0), mag_offset_t=(1e-6, 0.0, -2e-6))
+    cmd = vehicle.hover_rotor_speed_rad_s * np.array([1.01, 0.99, 1.0, 1.0])
+    readings = 0
+    for _ in range(3000):  # 3 s at 1 kHz: 300 samples, more than a noise block
+        for p in plants:
+            p.advance(cmd, 1)
+        a = imus[0].sample_state(plants[0].time_s, plants[0].state_buffer)
+        b = imus[1].sample(plants[1].truth())
+        assert _same(a, b)
+        readings += a is not None
+    assert readings == 300
+    assert np.array_equal(imus[0].fusion_gyro_bias_estimate_rad_s, imus[1].fusion_gyro_bias_estimate_rad_s)
