@@ -626,7 +626,7 @@ class Imu:
         return self._finish(_imu_kernel_state(self._s, self._p, state, self._noise, self._row, n_steps))
 
     def _tick(self, time_s: float) -> float:
-        """Grid intervals since the last sample (1 for the first), -1 when none is due; a fresh noise block if needed."""
+        """Grid intervals since the last sample (1 for the first), -1 when none is due; new noise if needed."""
         clock = self._clock
         last = clock.last_index
         index = clock.tick(time_s)

@@ -156,10 +156,12 @@ def test_battery_soc_is_the_truths():
 
 
 def _lossy(vehicle):
-    """Every sensor fitted, the ultrasonic losing half its echoes."""
+    """Every sensor fitted, the ultrasonic losing half its echoes; rates off the IMU's grid (30 and 37 Hz),
+    so another sensor is due between two IMU samples."""
     v = with_overrides(vehicle, position_sensor=True, barometer=True)
-    us = dataclasses.replace(v.sensors.ultrasonic, dropout_probability=0.5)
-    return v.replace(sensors=dataclasses.replace(v.sensors, ultrasonic=us))
+    us = dataclasses.replace(v.sensors.ultrasonic, dropout_probability=0.5, rate_hz=30.0)
+    baro = dataclasses.replace(v.sensors.barometer, rate_hz=37.0)
+    return v.replace(sensors=dataclasses.replace(v.sensors, ultrasonic=us, barometer=baro))
 
 
 @pytest.mark.parametrize("bench", [False, True])
