@@ -35,7 +35,10 @@ rounds of each round's least CPU time a control sample
 (``time.process_time`` around :func:`~autopilot.sitl.headless.fly_prepared`:
 less disturbed by other processes than the wall time on a shared machine),
 and whether the two trees flew the same flight bit for bit (true and
-estimated states, and the result outside its timing fields).
+estimated states, and the result outside its timing fields).  A tree from
+before the folder-per-role layout (``autopilot/headless.py``, no
+``fly_prepared``) is timed over the whole ``fly_traced`` (set-up and
+judgement included), and so is this one then (``timed``: ``whole``).
 """
 
 from __future__ import annotations
@@ -127,9 +130,14 @@ import hashlib, json, os, sys, time
 sys.path.insert(0, sys.argv[1])
 for _var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS", "NUMBA_NUM_THREADS"):
     os.environ[_var] = "1"
-from autopilot.sitl.headless import FlightCase, fly, fly_prepared, plant_vehicle_of, prepare
+try:
+    from autopilot.sitl.headless import FlightCase, fly, fly_traced, plant_vehicle_of, prepare
+    from autopilot.sitl.headless import fly_prepared
+except ImportError:  # a tree before the folder-per-role layout: only the whole flight is timed (sys.argv[5])
+    from autopilot.headless import FlightCase, fly, fly_traced
 from sim.params import load_vehicle
 cases = json.loads(sys.argv[2])
+whole = sys.argv[5] == "whole"
 vehicle = load_vehicle(sys.argv[3])
 for c in cases:
     fly(FlightCase(**dict(c, duration_s=0.5)), vehicle)
@@ -139,9 +147,13 @@ for c in cases:
     case = FlightCase(**c)
     cpu = []
     for _ in range(int(sys.argv[4])):  # the same flight again: the quietest run is the code's cost
-        world, onboard, setpoint = prepare(case, plant_vehicle_of(case, vehicle), vehicle)
-        t0 = time.process_time()
-        result, trace = fly_prepared(case, world, onboard, setpoint)
+        if whole:
+            t0 = time.process_time()
+            result, trace = fly_traced(case, vehicle)
+        else:
+            world, onboard, setpoint = prepare(case, plant_vehicle_of(case, vehicle), vehicle)
+            t0 = time.process_time()
+            result, trace = fly_prepared(case, world, onboard, setpoint)
         cpu.append(time.process_time() - t0)
     cpu = min(cpu)
     digest = hashlib.sha256(trace.time_s.tobytes() + trace.true_x.tobytes() + trace.est_x.tobytes())
@@ -159,11 +171,12 @@ def baseline_comparison(baseline: Path, rounds: int, duration_s: float, vehicle:
     cases = [dict(**CONTROLLERS[c], **FLIGHTS[f], duration_s=duration_s, control_rate_hz=CONTROL_RATE_HZ,
                   plant_rate_hz=PLANT_RATE_HZ) for c, f in names]  # fmt: skip
     trees = {"this": Path(__file__).resolve().parent.parent, "baseline": baseline.resolve()}
+    timed = "loop" if _has_layout(trees["baseline"]) else "whole"  # the same span on both trees
     runs: dict[str, list] = {k: [] for k in trees}
     for _ in range(rounds):
         for key, tree in trees.items():
-            done = subprocess.run([sys.executable, "-c", _ROUND, str(tree), json.dumps(cases), vehicle, str(repeats)],
-                                  capture_output=True, text=True, check=True)  # fmt: skip
+            done = subprocess.run([sys.executable, "-c", _ROUND, str(tree), json.dumps(cases), vehicle, str(repeats),
+                                   timed], capture_output=True, text=True, check=True)  # fmt: skip
             runs[key].append(json.loads(done.stdout.strip().splitlines()[-1]))
     flights = {}
     for i, (c, f) in enumerate(names):
@@ -176,8 +189,13 @@ def baseline_comparison(baseline: Path, rounds: int, duration_s: float, vehicle:
         row["cpu_speedup_best"] = round(row["baseline_cpu_us_per_sample"]["best"]
                                         / row["this_cpu_us_per_sample"]["best"], 3)  # fmt: skip
         flights[f"{c}_{f}"] = row
-    return {"baseline": str(trees["baseline"]), "rounds": rounds, "flights": flights,
+    return {"baseline": str(trees["baseline"]), "rounds": rounds, "timed": timed, "flights": flights,
             "all_identical": all(r["identical_flights"] for r in flights.values())}  # fmt: skip
+
+
+def _has_layout(tree: Path) -> bool:
+    """Whether ``tree`` has the folder-per-role layout (``autopilot/sitl/headless.py``, with ``fly_prepared``)."""
+    return (tree / "autopilot" / "sitl" / "headless.py").is_file()
 
 
 def main(argv=None) -> int:
@@ -189,7 +207,8 @@ def main(argv=None) -> int:
     parser.add_argument("--baseline", type=Path, default=None, metavar="DIR",
                         help="also fly the same flights on the source tree in DIR, alternating (see above)")
     args = parser.parse_args(argv)
-    if args.baseline is not None and not (args.baseline / "autopilot" / "sitl" / "headless.py").is_file():
+    if args.baseline is not None and not (_has_layout(args.baseline)
+                                          or (args.baseline / "autopilot" / "headless.py").is_file()):
         parser.error(f"--baseline: {args.baseline} is not a quadpilot source tree")
     if args.pin is not None:
         os.sched_setaffinity(0, {args.pin})
