@@ -365,7 +365,8 @@ class Autopilot:
             _log.exception("failsafe monitor raised")
             if self.failsafe_errors == 1:
                 self.protocol.announce("Failsafe monitor error (see the log); flying on", M.MAV_SEVERITY_CRITICAL)
-        thrust_cmd = None if self.onboard.last_output is None else float(self.onboard.last_output.wrench_applied[0])
+        onboard = self.onboard
+        thrust_cmd = onboard.last_thrust_n  # (the ControlOutput is built only when a reader asks for it)
         setpoint = self.modes.update(self.time_s, estimate, thrust_cmd)
         if setpoint is not None:  # PX4's tilt and speed limits, in every mode
             setpoint = limit_setpoint(setpoint, x, self.motion_limits, self.feedback_ratios)
@@ -378,13 +379,16 @@ class Autopilot:
             cmd = np.zeros(4)
         elif setpoint is None:
             cmd = np.full(4, self.vehicle.rotors.speed_min_rad_s)  # armed on the ground: idle
-        out = self.onboard.last_output
         self._fallback = None
-        if out is not None and out.fallback:
+        onboard = self.onboard
+        fallback = onboard.last_fallback
+        if fallback:
             self.fallbacks += 1
-            self._fallback = f"the {out.fallback.replace('_', ' ')} gain ({out.info.get('failure', '?')})"
-        if out is not None:
-            self.telemetry.note_controller_time(out.compute_time_s)
+            failure = onboard.last_output.info.get("failure", "?")
+            self._fallback = f"the {fallback.replace('_', ' ')} gain ({failure})"
+        compute_time_s = onboard.last_compute_time_s
+        if compute_time_s is not None:
+            self.telemetry.note_controller_time(compute_time_s)
         self._cmd = cmd
         return cmd
 

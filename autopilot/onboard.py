@@ -333,6 +333,24 @@ class Onboard:
         self.last_saturated = False if out is None else out.saturated
 
     @property
+    def last_thrust_n(self) -> float | None:
+        """The last sample's applied collective thrust, N (None while idle), without building :attr:`last_output`."""
+        fields = self._output_fields
+        if fields is not None:
+            return float(fields[0][8])
+        out = self._output
+        return None if out is None else float(out.wrench_applied[0])
+
+    @property
+    def last_compute_time_s(self) -> float | None:
+        """The last sample's controller compute time, s (None while idle), without building :attr:`last_output`."""
+        fields = self._output_fields
+        if fields is not None:
+            return fields[3]
+        out = self._output
+        return None if out is None else out.compute_time_s
+
+    @property
     def last_output(self) -> ControlOutput | None:
         """The last sample's controller output (None while idle), built when first asked for."""
         if self._output_fields is not None:

@@ -57,7 +57,7 @@ from autopilot.flight.mode_types import (  # noqa: F401  (the modes' vocabulary,
 )  # fmt: skip
 from autopilot.flight.navigator import Navigator
 from autopilot.flight.orbit import OrbitSpec
-from autopilot.flight.pilot_inputs import PilotInputs, finite
+from autopilot.flight.pilot_inputs import PilotInputs, all_finite
 from autopilot.flight.rtl import ReturnToLaunch
 from autopilot.flight.setpoints import SetpointGenerator, manual_setpoint, offboard_attitude_setpoint
 from autopilot.flight.stream_loss import StreamLoss
@@ -154,7 +154,8 @@ class ModeMachine:
         out, self.missions.reached = self.missions.reached, []
         return out
 
-    flying = property(lambda self: self.armed and self.landed_state != LandedState.ON_GROUND, doc="Armed, in the air.")
+    flying = property(lambda self: self.arming.armed and self.land_detector.state != LandedState.ON_GROUND,
+                      doc="Armed, in the air.")  # (the parts' fields read directly: asked several times a sample)
     sticks_active = property(lambda self: self.pilot.sticks_live(self._now, self.config.rc_timeout_s))
     offboard_active = property(lambda self: self.pilot.offboard_live(self._now, self.config.offboard_timeout_s))
 
@@ -328,7 +329,7 @@ class ModeMachine:
         dt = now_s - self._last_update if self._last_update is not None else 0.0
         self._last_update = now_s
         self._now = now_s
-        if finite(est.position_m) and finite(est.velocity_m_s) and finite(est.euler_rad):
+        if all_finite(est.position_m, est.velocity_m_s, est.euler_rad):
             self._last_estimate = est
         elif self._last_estimate is not None:
             est = self._last_estimate
@@ -341,7 +342,7 @@ class ModeMachine:
             nav.valid = False
         if self.pilot.sticks is not None and now_s - self.pilot.sticks_time > c.rc_timeout_s:
             self.stream_loss.rc_timed_out()
-        if not self.armed:
+        if not self.arming.armed:
             nav.valid = False
             self.land_detector.update_disarmed(float(est.position_m[2]), float(est.velocity_m_s[2]))
             return None
@@ -352,12 +353,12 @@ class ModeMachine:
         if self.mode == Mode.MANUAL and not self.sticks_active:
             self.stream_loss.manual_without_sticks()
         self._detect_landing(now_s, est, thrust_cmd_n)
-        if self.landed_state == LandedState.ON_GROUND and self.mode == Mode.MISSION and self.missions.running:
+        if self.land_detector.state == LandedState.ON_GROUND and self.mode == Mode.MISSION and self.missions.running:
             if (step := self.missions.current) is not None and step.kind in ("land", "rtl"):
                 self.missions.tick(est)  # a land (or RTL) step is reached on touchdown (the next may take off)
-        if self.landed_state == LandedState.ON_GROUND:
+        if self.land_detector.state == LandedState.ON_GROUND:
             self.arming.tick_on_ground(now_s)
-            if not self.armed or self.mode != Mode.MANUAL:
+            if not self.arming.armed or self.mode != Mode.MANUAL:
                 nav.valid = False
                 return None
         if self.mode == Mode.MANUAL:
@@ -381,7 +382,7 @@ class ModeMachine:
     def _detect_landing(self, now_s: float, est: Estimate, thrust_cmd_n: float | None) -> None:
         """Feed the land detector (autopilot.flight.land_detector) with what is being flown."""
         nav = self.nav
-        carrot_z = nav.carrot.position[2] if self.landed_state != LandedState.ON_GROUND and nav.valid else None
+        carrot_z = nav.carrot.position[2] if self.land_detector.state != LandedState.ON_GROUND and nav.valid else None
         event = self.land_detector.judge(now_s, float(est.position_m[2]), float(est.velocity_m_s[2]), thrust_cmd_n,
                                          self.mode, self.pilot, sticks_live=self._sticks_active,
                                          offboard_live=self._offboard_active, carrot_z_m=carrot_z)  # fmt: skip

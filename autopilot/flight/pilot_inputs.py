@@ -14,7 +14,7 @@ import numpy as np
 
 from autopilot.flight.mode_types import OffboardTarget, Sticks
 
-__all__ = ["PilotInputs", "finite"]
+__all__ = ["PilotInputs", "all_finite", "finite"]
 
 
 def finite(v) -> bool:
@@ -32,6 +32,16 @@ def finite(v) -> bool:
         return True
     except TypeError:
         return math.isfinite(v)
+
+
+def all_finite(*arrays: np.ndarray) -> bool:
+    """Whether every number of the arrays is finite: :func:`finite` of each, with one test when all are (every sample)."""
+    total = 0.0
+    for a in arrays:
+        if not isinstance(a, np.ndarray):
+            return all(finite(v) for v in arrays)
+        total += sum(a.tolist())
+    return math.isfinite(total) or all(finite(v) for v in arrays)  # (a large sum may overflow: each tested then)
 
 
 def _clip(v: float, lo: float, hi: float, centre: float) -> float:

@@ -1279,3 +1279,16 @@ def test_carrot_never_jumps(commands):
     sim.run(0.5)
     vv = max(CFG.climb_speed_m_s, CFG.land_speed_m_s)
     assert_carrot_bounded(sim.log, vh, vv, start=start)
+
+
+def test_all_finite_agrees_with_finite_of_each():
+    """The mode machine's one test of an estimate's three vectors: finite() of each, including a sum that overflows."""
+    from autopilot.flight.pilot_inputs import all_finite, finite
+
+    big = np.array([1e308, 1e308, 0.0])  # each finite, their sum is not
+    cases = [(np.zeros(3), np.ones(3), np.full(3, -2.0)), (big, big, np.zeros(3)),
+             (np.zeros(3), np.array([0.0, math.nan, 0.0]), np.zeros(3)), (big, np.array([math.inf, 0, 0]), big),
+             (np.zeros(3), (0.0, 1.0, 2.0), np.zeros(3)), (np.zeros(3), (0.0, math.nan, 2.0), np.zeros(3))]  # fmt: skip
+    for vs in cases:
+        assert all_finite(*vs) == all(finite(v) for v in vs), vs
+    assert all_finite(big, big, np.zeros(3)) and not all_finite(big, np.array([-math.inf, 0.0, 0.0]), big)

@@ -50,8 +50,14 @@ def _same_sample(a: Onboard, b: Onboard, cmd_a, cmd_b) -> None:
     np.testing.assert_array_equal(a.estimator.covariance, b.estimator.covariance)
     assert a.controller.altitude_integral_m_s == b.controller.altitude_integral_m_s
     np.testing.assert_array_equal(a.controller.last_rotor_speed_rad_s, b.controller.last_rotor_speed_rad_s)
+    thrust_a, thrust_b, time_a = a.last_thrust_n, b.last_thrust_n, a.last_compute_time_s  # before last_output is built
     oa, ob = a.last_output, b.last_output
     assert (oa is None) == (ob is None)
+    if oa is None:
+        assert thrust_a is None and thrust_b is None and time_a is None
+    else:  # the fields the autopilot reads every sample without building the output
+        assert thrust_a == float(oa.wrench_applied[0]) and thrust_b == float(ob.wrench_applied[0])
+        assert time_a == oa.compute_time_s and b.last_compute_time_s == ob.compute_time_s
     assert a.last_saturated == b.last_saturated and a.last_fallback == b.last_fallback
     if oa is not None:
         np.testing.assert_array_equal(oa.rotor_speed_cmd_rad_s, ob.rotor_speed_cmd_rad_s)
