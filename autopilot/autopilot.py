@@ -357,7 +357,7 @@ class Autopilot:
         self._rx_spent_s, self._rx_count = 0.0, 0
         self._link_now_s = link_now_s
         x = self.onboard.last_x_hat  # the estimator has not moved since the last sample (no full estimate built)
-        estimate = Estimate(x[0:3], x[3:6], x[6:9], position_valid=self.position_valid())
+        estimate = Estimate(x[0:3], x[3:6], x[6:9], position_valid=self.health.position_valid())
         try:
             self.failsafes.update(self.health.failsafe_inputs(x, link_now_s, self._fallback))
         except Exception:  # a bug in a failsafe must not take the control loop down with it
@@ -369,7 +369,8 @@ class Autopilot:
         thrust_cmd = onboard.last_thrust_n  # (the ControlOutput is built only when a reader asks for it)
         setpoint = self.modes.update(self.time_s, estimate, thrust_cmd)
         if setpoint is not None:  # PX4's tilt and speed limits, in every mode
-            setpoint = limit_setpoint(setpoint, x, self.motion_limits, self.feedback_ratios)
+            changes = self._param_changes
+            setpoint = limit_setpoint(setpoint, x, changes.motion_limits, changes.feedback_ratios)
         self.setpoint = setpoint  # what the controller flies (the flight log reads it)
         if self.modes.needs_controller_reset:
             self.onboard.reset()

@@ -195,7 +195,7 @@ class MissionBridge:
     # ------------------------------------------------------------ progress
     def _update_mission_state(self) -> None:
         """MISSION_CURRENT's mission_state and mission_mode from what the modes do with the mission."""
-        ms, modes = self.server, self.modes
+        ms, modes = self.server.store, self.modes  # (the plan store's fields: set every sample)
         in_mission = modes.mode == Mode.MISSION
         if not ms.mission:
             ms.mission_state, ms.mission_mode = M.MISSION_STATE_NO_MISSION, 0
