@@ -166,8 +166,10 @@ class VehicleCommands:
 
     def orbit_status(self, now_s: float) -> list:
         """ORBIT_EXECUTION_STATUS (as PX4 sends it while orbiting: centre degE7, AMSL altitude, signed radius)."""
+        if self.modes.mode != Mode.ORBIT:  # most samples (the orbit asked for only in ORBIT)
+            return []
         o = self.modes.orbit
-        if self.modes.mode != Mode.ORBIT or o is None or now_s < self._orbit_status_due_s:
+        if o is None or now_s < self._orbit_status_due_s:
             return []
         self._orbit_status_due_s = now_s + 1.0 / ORBIT_STATUS_HZ
         n, e = o.spec.centre_m[0] - self.origin_m[0], -(o.spec.centre_m[1] - self.origin_m[1])
