@@ -227,6 +227,7 @@ class GcsApp(VehicleActions, ParamMissionActions, RcOverride, App):
             log.add(line)
         self._pending_log.clear()
         self.refresh_views()
+        self.call_after_refresh(self.refresh_views)  # (the screen may not count as mounted yet: the first frame too)
         self.set_interval(VIEW_PERIOD_S, self.refresh_views)
         self.set_interval(PLOT_PERIOD_S, self.redraw_plots)
         if not self.replay:

@@ -295,5 +295,7 @@ async def test_the_status_bar_shows_the_real_time_factor_and_a_slow_host():
     app = GcsApp(core=v.core)
     async with app.run_test(size=(80, 24)) as pilot:
         await pilot.pause()
+        app.refresh_views()  # the views of this state now, whatever the 10 Hz timer has done yet (a loaded machine)
+        await pilot.pause()
         text = flat(screen_text(app))
     assert "rt 0.50× host too slow" in text, text
