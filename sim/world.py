@@ -139,7 +139,7 @@ class World:
             self._period_s, self._period_steps = duration_s, max(1, round(duration_s / plant.dt_s))
         n = self._period_steps
         self._truth = None  # built when asked for
-        due = sensors._due_s
+        due = sensors.next_due_s
         n -= plant.advance(rotor_speed_cmd_rad_s, n, due)
         if n == 0 and plant.time_s < due:  # the usual period: no sensor due in it
             return NO_READINGS
@@ -149,17 +149,21 @@ class World:
                 readings = _merge(readings, self._sample_sensors())
             if n <= 0:
                 return NO_READINGS if readings is None else readings
-            due = sensors._due_s
+            due = sensors.next_due_s
+            self._truth = None  # (a Truth built for the sensors is the state before these steps)
             n -= plant.advance(rotor_speed_cmd_rad_s, n, due)
 
     def _sample_sensors(self) -> SensorReadings:
-        """The sensors at the plant's present step: from its state buffer unless hands hold the vehicle."""
-        plant, bench = self.plant, self.bench
-        if bench is None:
-            readings = self.sensors.sample_state(plant.time_s, plant.state_buffer, plant.truth)
-        else:
-            readings = self.sensors.sample(bench.held(plant.truth()))
-        return readings
+        """The sensors at the plant's present step: from its state buffer unless hands hold the vehicle.
+
+        A :class:`~sim.plant.Truth` they need is the one :attr:`truth` keeps (built once per step).
+        """
+        if self.bench is None:
+            return self.sensors.sample_state(self.plant.time_s, self.plant.state_buffer, self._current_truth)
+        return self.sensors.sample(self.bench.held(self.truth))
+
+    def _current_truth(self) -> Truth:
+        return self.truth
 
 
 def with_overrides(vehicle: Vehicle, *, wind_m_s: float | None = None, toss_rate_per_s: float | None = None,
