@@ -328,10 +328,12 @@ def test_every_ctrl_c_stops_an_sdre_study_and_only_finished_trials_are_kept(tmp_
     Each interrupt must stop the study with 130 (never swallowed by an SDRE fallback or a trial error), and
     every trial in the store must equal the clean run's: an interrupted trial is never stored.
     """
+    started = time.perf_counter()
     code, _, _ = run_cli([*SDRE_SWEEP, "--out", str(tmp_path / "clean")], capsys)
     assert code == 0
     clean = {k: deterministic(v) for k, v in store_results(tmp_path / "clean").items()}
     assert len(clean) == 13
+    trial_s = (time.perf_counter() - started) / len(clean)  # this host's pace: the interrupt lands inside a trial
     out = tmp_path / "interrupted"
     store = out / "trials.jsonl"
     cmd = [*console_script("quad-study"), *SDRE_SWEEP, "--out", str(out)]
@@ -348,7 +350,7 @@ def test_every_ctrl_c_stops_an_sdre_study_and_only_finished_trials_are_kept(tmp_
                 if store.exists() and sum(1 for _ in store.open()) > before:
                     break
                 time.sleep(0.005)
-            time.sleep(rng.uniform(0.0, 0.3))  # a varying point of the next trial
+            time.sleep(rng.uniform(0.0, 0.8 * trial_s))  # a varying point of the next trial
             proc.send_signal(signal.SIGINT)
             _, err = proc.communicate(timeout=WAIT_S)
         finally:
