@@ -168,21 +168,22 @@ class FusedSample:
         if key is None or setpoint is not key[0] or ctrl.lqr_gains is not key[1] or ctrl.mixer is not key[2]:
             if not self._sync(setpoint):
                 return None
-        est, dt, cbuf = self.estimator, onboard.dt_s, self.cbuf
+        est, dt, kbuf, cbuf = self.estimator, onboard.dt_s, self.kbuf, self.cbuf
         out = np.empty(24)
-        kbuf = self.kbuf
-        what = PREDICT_AND_CONTROL if readings is None or readings is NO_READINGS else PREDICT
-        res = onboard_sample_kernel(kbuf, cbuf, out, ctrl.altitude_integral_m_s, dt, what)
+        quiet = readings is None or readings is NO_READINGS
+        res = onboard_sample_kernel(kbuf, cbuf, out, ctrl.altitude_integral_m_s, dt,
+                                    PREDICT_AND_CONTROL if quiet else PREDICT)  # fmt: skip
         if res[0] == SCHEDULE:
             est.schedule_for(dt)
-            res = onboard_sample_kernel(kbuf, cbuf, out, ctrl.altitude_integral_m_s, dt, what)
+            res = onboard_sample_kernel(kbuf, cbuf, out, ctrl.altitude_integral_m_s, dt,
+                                        PREDICT_AND_CONTROL if quiet else PREDICT)  # fmt: skip
             if res[0] == SCHEDULE:  # (cannot happen: the schedule just made fits)
                 return None
         if res[0] == WRENCH_NOT_FINITE:
             return None
         est.predicted(dt)
         estimator_s = res[6] * 1e-9
-        if what == PREDICT:
+        if not quiet:
             t0 = perf_counter()
             est.update(readings)
             estimator_s += perf_counter() - t0
@@ -191,6 +192,6 @@ class FusedSample:
         if status == CONTROL_BY_REFERENCE:  # the estimate is not finite: the reference controller's safe output
             return onboard.control_reference(time_s, est.current_x(), setpoint, estimator_s)
         speeds = out[4:8]
-        mode = lqr_sample_done(ctrl, speeds, out[8:12], saturated, shift, alpha, beta, integral)
+        mode = lqr_sample_done(ctrl, out, speeds, saturated, shift, alpha, beta, integral)
         onboard.fused_sample_done(out, speeds, saturated, estimator_s, controller_ns * 1e-9, mode, integral)
         return speeds

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import battery as _battery
-from .environment import Calm
+from .environment import Calm, WindAndTosses
 from .frozen import positional_constructor
 from .motors import equivalent_inertia_kg_m2
 from .params import Vehicle
@@ -36,8 +36,7 @@ from sim.kernel_cache import njit
 
 _jit = njit()
 
-_CALM = np.zeros(9)  # the disturbance of a calm step: toss force, toss torque, wind
-_CALM.setflags(write=False)
+_F8 = np.dtype(np.float64)
 
 # --- layout of the plant state vector
 POS, VEL, QUAT, RATE, ROTOR, CURRENT, SOC = (
@@ -315,17 +314,28 @@ def plant_step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, 
           np.empty((7, 17)))  # fmt: skip
 
 
+# the packed run parameters (:func:`pack_run_parameters`): the parameter vector, the inertia and its inverse (9
+# each), the disturbance of the next step (toss force K0, toss torque body, wind K0: 3 each), the steps' scratch
+# (7 x 17), then the battery's state-of-charge points and open-circuit voltages per cell
+_R_INERTIA = N_PARAM
+_R_INERTIA_INV = _R_INERTIA + 9
+_R_DIST = _R_INERTIA_INV + 9
+_R_WORK = _R_DIST + 9
+_R_BATTERY = _R_WORK + 7 * 17
+
+
 @_jit
-def plant_run(state, omega_cmd, disturbance, packed, dt, time_s, n_steps, until_s):
+def plant_run(state, omega_cmd, packed, dt, time_s, n_steps, until_s, calm):
     """Up to ``n_steps`` of :func:`plant_step` on a held command and a held disturbance.
 
     The arguments are packed (a compiled call costs per argument): ``state``
     is the state vector followed by the auxiliary outputs (``N_STATE +
-    N_AUX``), ``disturbance`` the toss force (K0), toss torque (body) and
-    wind (K0), 3 each, and ``packed`` what :func:`pack_run_parameters` makes.
-    The clock advances as in :meth:`Plant.step` (``time_s += dt`` per step,
-    so the times are bit-identical to stepping one at a time); the run
-    stops after the first step whose end time reaches ``until_s``.
+    N_AUX``), ``packed`` what :func:`pack_run_parameters` makes, its
+    disturbance region the toss force (K0), toss torque (body) and wind
+    (K0), zeroed first when ``calm``.  The clock advances as in
+    :meth:`Plant.step` (``time_s += dt`` per step, so the times are
+    bit-identical to stepping one at a time); the run stops after the first
+    step whose end time reaches ``until_s``.
 
     Returns
     -------
@@ -339,14 +349,18 @@ def plant_run(state, omega_cmd, disturbance, packed, dt, time_s, n_steps, until_
             return -1, time_s
     x = state[0:N_STATE]
     aux = state[N_STATE : N_STATE + N_AUX]
+    disturbance = packed[_R_DIST : _R_DIST + 9]
+    if calm:
+        for i in range(9):
+            disturbance[i] = 0.0
     f_ext, tau_ext, wind = disturbance[0:3], disturbance[3:6], disturbance[6:9]
     p = packed[0:N_PARAM]
-    inertia = packed[N_PARAM : N_PARAM + 9].reshape(3, 3)
-    inertia_inv = packed[N_PARAM + 9 : N_PARAM + 18].reshape(3, 3)
-    k = (packed.size - N_PARAM - 18) // 2
-    soc_points = packed[N_PARAM + 18 : N_PARAM + 18 + k]
-    ocv_points = packed[N_PARAM + 18 + k :]
-    work = np.empty((7, 17))
+    inertia = packed[_R_INERTIA : _R_INERTIA + 9].reshape(3, 3)
+    inertia_inv = packed[_R_INERTIA_INV : _R_INERTIA_INV + 9].reshape(3, 3)
+    k = (packed.size - _R_BATTERY) // 2
+    soc_points = packed[_R_BATTERY : _R_BATTERY + k]
+    ocv_points = packed[_R_BATTERY + k :]
+    work = packed[_R_WORK : _R_BATTERY].reshape(7, 17)
     steps = 0
     while steps < n_steps:
         _step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_points, ocv_points, aux, work)
@@ -358,11 +372,15 @@ def plant_run(state, omega_cmd, disturbance, packed, dt, time_s, n_steps, until_
 
 
 def pack_run_parameters(p, inertia, inertia_inv, soc_points, ocv_points) -> np.ndarray:
-    """The constant arguments of :func:`plant_step` as one vector for :func:`plant_run`."""
+    """The constant arguments of :func:`plant_step` as one vector for :func:`plant_run`, with room for the
+    disturbance and the steps' scratch."""
     soc_points, ocv_points = np.ravel(soc_points), np.ravel(ocv_points)
     if soc_points.size != ocv_points.size:
         raise ValueError("soc_points, ocv_points: must have the same length")
-    return np.concatenate((p, np.ravel(inertia), np.ravel(inertia_inv), soc_points, ocv_points)).astype(np.float64)
+    room = np.zeros(_R_BATTERY - _R_DIST)
+    return np.concatenate((p, np.ravel(inertia), np.ravel(inertia_inv), room, soc_points, ocv_points)).astype(
+        np.float64
+    )
 
 
 @_jit
@@ -500,7 +518,7 @@ class Plant:
         self._ocv_points = np.asarray(vehicle.battery.ocv_per_cell_v, dtype=float)
         self._packed = pack_run_parameters(self._p, self._inertia, self._inertia_inv, self._soc_points,
                                            self._ocv_points)  # fmt: skip
-        self._disturbance = np.zeros(9)
+        self._disturbance = self._packed[_R_DIST : _R_DIST + 9]  # (the next step's: plant_run reads it there)
         self._cmd = np.zeros(4)
         self._set_state(x0)
 
@@ -557,27 +575,30 @@ class Plant:
         int
             The steps taken.
         """
-        cmd = self._cmd
-        cmd[:] = rotor_speed_cmd_rad_s
-        calm_until = getattr(self.environment, "calm_until_s", None)
+        cmd = rotor_speed_cmd_rad_s
+        if type(cmd) is not np.ndarray or cmd.dtype is not _F8 or cmd.shape != (4,) or not cmd.flags.c_contiguous:
+            cmd = self._cmd  # (a float64 (4,) array is read as it is: the steps never write it)
+            cmd[:] = rotor_speed_cmd_rad_s
+        env = self.environment
+        calm_until = env.calm_until_s if type(env) is WindAndTosses else getattr(env, "calm_until_s", None)
         state, packed, dt = self._state, self._packed, self.dt_s
+        t = self.time_s
         done = 0
         while True:
             calm = calm_until() if calm_until is not None else -math.inf
-            if self.time_s < calm:  # calm: one compiled run up to the first step starting at or after `calm`
-                k, t = plant_run(state, cmd, _CALM, packed, dt, self.time_s, n_steps - done,
-                                 until_s if until_s < calm else calm)  # fmt: skip
+            if t < calm:  # calm: one compiled run up to the first step starting at or after `calm`
+                k, t = plant_run(state, cmd, packed, dt, t, n_steps - done, until_s if until_s < calm else calm, True)
             elif not math.isfinite(cmd[0] + cmd[1] + cmd[2] + cmd[3]) and not np.isfinite(cmd).all():
                 k = -1  # checked before the environment draws anything
             else:
-                d = self.environment.sample(self.time_s, dt)
+                d = env.sample(t, dt)
                 dist = self._disturbance
                 dist[0:3] = d.force_n
                 dist[3:6] = d.torque_n_m
                 dist[6:9] = d.wind_m_s
-                k, t = plant_run(state, cmd, dist, packed, dt, self.time_s, 1, until_s)
+                k, t = plant_run(state, cmd, packed, dt, t, 1, until_s, False)
             if k < 0:
-                raise ValueError(f"rotor_speed_cmd_rad_s: must be finite, got {cmd}")
+                raise ValueError(f"rotor_speed_cmd_rad_s: must be finite, got {np.array(cmd)}")
             self.time_s = t
             done += k
             if done >= n_steps or t >= until_s:

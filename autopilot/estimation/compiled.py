@@ -38,7 +38,7 @@ from autopilot.reference_switch import ReferenceSwitch
 
 from .gating import ACCEPTED
 from .ground import GROUND_SLIDE_STD_M_S, GROUND_STD_M, GROUND_TOLERANCE_M
-from .kernels import csr_pattern, csr_size, group_update, imu_measurement, predict_csr, wrap_nb
+from .kernels import csr_pattern, group_update, imu_measurement, predict_csr, scratch_size, wrap_nb
 from .model import YAW
 from .prediction import RESCHEDULE_YAW_RAD
 from sim.kernel_cache import njit
@@ -81,14 +81,16 @@ _HEAD = 18
 X_OFFSET = _HEAD  # where the state vector begins in the buffer (a compiled caller reads the estimate there)
 
 
-def _offsets(n: int) -> tuple[int, int, int, int, int, int]:
-    """Where x, P, Phi, Gamma, Q and the nonzero pattern of Phi (:func:`csr_pattern`) begin in the buffer."""
+def _offsets(n: int) -> tuple[int, int, int, int, int, int, int]:
+    """Where x, P, Phi, Gamma, Q, the nonzero pattern of Phi (:func:`csr_pattern`) and the prediction's
+    scratch (:func:`scratch_size`) begin in the buffer."""
     x = _HEAD
     p = x + n
     phi = p + n * n
     gamma = phi + n * n
     qd = gamma + 4 * n
-    return x, p, phi, gamma, qd, qd + n * n
+    csr = qd + n * n
+    return x, p, phi, gamma, qd, csr, csr + n + 1 + n * n
 
 
 _offsets_nb = _jit(_offsets)
@@ -105,7 +107,7 @@ class PackedFilter:
     __slots__ = ("buf", "n", "_x", "_p", "_phi", "_gamma", "_qd", "_csr", "K")
 
     def __init__(self, n: int, hover_wrench, ground_z_m: float, mass_kg: float, gravity_m_s2: float, options):
-        self.buf = buf = np.zeros(_offsets(n)[-1] + csr_size(n))
+        self.buf = buf = np.zeros(_offsets(n)[-1] + scratch_size(n))
         self.n = n
         self._bind()
         self.K = np.zeros((n, 1))
@@ -123,13 +125,13 @@ class PackedFilter:
 
     def _bind(self) -> None:
         n, buf = self.n, self.buf
-        ox, op, ophi, ogamma, oqd, ocsr = _offsets(n)
+        ox, op, ophi, ogamma, oqd, ocsr, oscratch = _offsets(n)
         self._x = buf[ox:op]
         self._p = buf[op:ophi].reshape(n, n)
         self._phi = buf[ophi:ogamma].reshape(n, n)
         self._gamma = buf[ogamma:oqd].reshape(n, 4)
         self._qd = buf[oqd:ocsr].reshape(n, n)
-        self._csr = buf[ocsr:]
+        self._csr = buf[ocsr:oscratch]
 
     def __getstate__(self):
         return self.buf, self.n, self.K
@@ -202,7 +204,7 @@ def predict_step(buf, w, dt):
     the correction, the ground clamp.
     """
     n = int(buf[_N])
-    ox, op, ophi, ogamma, oqd, ocsr = _offsets_nb(n)
+    ox, op, ophi, ogamma, oqd, ocsr, oscratch = _offsets_nb(n)
     cfg = buf[:_HEAD]
     x = buf[ox:op]
     p = buf[op:ophi].reshape((n, n))
@@ -229,7 +231,8 @@ def predict_step(buf, w, dt):
     phi = buf[ophi:ogamma].reshape((n, n))
     gamma = buf[ogamma:oqd].reshape((n, 4))
     qd = buf[oqd:ocsr].reshape((n, n))
-    predict_csr(x, p, phi, buf[ocsr:], gamma, qd, w, cfg[_HOVER:_HEAD], YAW, cfg[_PROPAGATE] != 0.0)
+    predict_csr(x, p, phi, buf[ocsr:oscratch], gamma, qd, w, cfg[_HOVER:_HEAD], YAW, cfg[_PROPAGATE] != 0.0,
+                buf[oscratch:])  # fmt: skip
     if project:
         h = 0.5 * dt * dt
         x[0] += h * c0
@@ -293,7 +296,7 @@ def imu_step(fbuf, gbuf, euler, gyro, fuse):
     ``gyro_clip``, in the buffer's ``r_wide``).
     """
     n = int(fbuf[_N])
-    ox, op, ophi, _, _, _ = _offsets_nb(n)
+    ox, op, ophi, _, _, _, _ = _offsets_nb(n)
     x = fbuf[ox:op]
     p = fbuf[op:ophi].reshape((n, n))
     o = _IMU_HEAD
@@ -377,7 +380,7 @@ _group_views_nb = _jit(_group_views)
 def _group_fuse(fbuf, gbuf, m, r_is_now, fuse):
     """group_update of the measurement in the group buffer's ``z`` on the packed state: the NIS."""
     n = int(fbuf[_N])
-    ox, op, ophi, _, _, _ = _offsets_nb(n)
+    ox, op, ophi, _, _, _, _ = _offsets_nb(n)
     x = fbuf[ox:op]
     p = fbuf[op:ophi].reshape((n, n))
     h, r, r_now, z, nu, k = _group_views_nb(gbuf, n, m)
@@ -402,7 +405,7 @@ def ultrasonic_step(fbuf, gbuf, range_m, fuse):
     if gbuf[_G_TILT] == 0.0:
         z[0] = range_m + offset
         return _group_fuse(fbuf, gbuf, 1, False, fuse)
-    ox, op, _, _, _, _ = _offsets_nb(n)
+    ox, op, _, _, _, _, _ = _offsets_nb(n)
     x = fbuf[ox:op]
     roll, pitch = x[6], x[7]
     z[0] = (range_m + offset) * math.cos(roll) * math.cos(pitch)

@@ -19,7 +19,7 @@ _TWO_PI = 2.0 * math.pi
 YAW_INDEX = YAW  # (a plain int the kernels can read)
 
 __all__ = ["YAW_INDEX", "estimate_kernel", "fuse_kernel", "group_update", "imu_measurement", "innovation_kernel",
-           "joseph_fixed_kernel", "predict_kernel", "sandwich", "sandwich_csr", "sandwich_inplace", "solve", "csr_pattern", "csr_size", "predict_csr", "wrap_nb", "wrap_scalar"]
+           "joseph_fixed_kernel", "predict_kernel", "sandwich", "sandwich_csr", "sandwich_inplace", "solve", "csr_pattern", "csr_size", "predict_csr", "scratch_size", "wrap_nb", "wrap_scalar"]
 
 
 def wrap_scalar(angle_rad: float) -> float:
@@ -61,16 +61,21 @@ def csr_pattern(a, csr):
 
 
 @_jit
-def sandwich_csr(a, csr, p, q):
+def scratch_size(n: int) -> int:
+    """Floats of the scratch :func:`predict_csr` works in for an ``n``-state filter."""
+    return n + (2 * n + 1) * n
+
+
+@_jit
+def sandwich_csr(a, csr, p, q, work):
     """In place: ``p <- a @ p @ a.T + q`` (square, C-contiguous), over the nonzeros of ``a`` (``csr``, its
     :func:`csr_pattern`).
 
     The operations of :func:`sandwich` in its order (``M = a p``, ``W = a M^T``,
     ``p = W^T + q``, each sum from 0 over the nonzeros of ``a`` in column
-    order), so the same bits, on one scratch array instead of four temporaries.
+    order), so the same bits, in ``work`` ((2 n + 1, n), C-contiguous) instead of four temporaries.
     """
     n = p.shape[0]
-    work = np.empty((2 * n + 1, n))
     m = work[:n]
     mt = work[n : 2 * n]
     row = work[2 * n]
@@ -103,7 +108,7 @@ def sandwich_inplace(a, p, q):
     n = a.shape[0]
     csr = np.empty(n + 1 + n * n)
     csr_pattern(a, csr)
-    sandwich_csr(a, csr, p, q)
+    sandwich_csr(a, csr, p, q, np.empty((2 * n + 1, n)))
 
 
 @_jit
@@ -166,17 +171,18 @@ def predict_kernel(x, p, phi, gamma, qd, w, hover, yaw, propagate):
     n = x.size
     csr = np.empty(n + 1 + n * n)
     csr_pattern(phi, csr)
-    return predict_csr(x, p, phi, csr, gamma, qd, w, hover, yaw, propagate)
+    return predict_csr(x, p, phi, csr, gamma, qd, w, hover, yaw, propagate, np.empty(scratch_size(n)))
 
 
 @_jit
-def predict_csr(x, p, phi, csr, gamma, qd, w, hover, yaw, propagate):
-    """:func:`predict_kernel` with the nonzeros of ``Phi`` given (``csr``, its :func:`csr_pattern`)."""
+def predict_csr(x, p, phi, csr, gamma, qd, w, hover, yaw, propagate, scratch):
+    """:func:`predict_kernel` with the nonzeros of ``Phi`` given (``csr``, its :func:`csr_pattern`), working
+    in ``scratch`` (:func:`scratch_size` floats)."""
     for j in range(4):
         if not math.isfinite(w[j]):
             return False
     n = x.size
-    xo = np.empty(n)
+    xo = scratch[:n]
     for i in range(n):
         acc = 0.0
         for c in range(int(csr[i]), int(csr[i + 1])):
@@ -192,7 +198,7 @@ def predict_csr(x, p, phi, csr, gamma, qd, w, hover, yaw, propagate):
         x[i] = xo[i] + acc
     x[yaw] = wrap_nb(x[yaw])
     if propagate:
-        sandwich_csr(phi, csr, p, qd)
+        sandwich_csr(phi, csr, p, qd, scratch[n:].reshape((2 * n + 1, n)))
     return True
 
 
