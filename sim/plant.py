@@ -168,15 +168,15 @@ def _derivative(y, current, omega_cmd, f_ext, tau_ext, wind, p, inertia, inertia
     out[7] = 0.5 * (qw * wx + qy * wz - qz * wy)
     out[8] = 0.5 * (qw * wy + qz * wx - qx * wz)
     out[9] = 0.5 * (qw * wz + qx * wy - qy * wx)
-    jw0 = inertia[0, 0] * wx + inertia[0, 1] * wy + inertia[0, 2] * wz
-    jw1 = inertia[1, 0] * wx + inertia[1, 1] * wy + inertia[1, 2] * wz
-    jw2 = inertia[2, 0] * wx + inertia[2, 1] * wy + inertia[2, 2] * wz
+    jw0 = inertia[0] * wx + inertia[1] * wy + inertia[2] * wz
+    jw1 = inertia[3] * wx + inertia[4] * wy + inertia[5] * wz
+    jw2 = inertia[6] * wx + inertia[7] * wy + inertia[8] * wz
     m0 = t0 - (wy * jw2 - wz * jw1)  # torque minus omega x J omega
     m1 = t1 - (wz * jw0 - wx * jw2)
     m2 = t2 - (wx * jw1 - wy * jw0)
-    out[10] = inertia_inv[0, 0] * m0 + inertia_inv[0, 1] * m1 + inertia_inv[0, 2] * m2
-    out[11] = inertia_inv[1, 0] * m0 + inertia_inv[1, 1] * m1 + inertia_inv[1, 2] * m2
-    out[12] = inertia_inv[2, 0] * m0 + inertia_inv[2, 1] * m1 + inertia_inv[2, 2] * m2
+    out[10] = inertia_inv[0] * m0 + inertia_inv[1] * m1 + inertia_inv[2] * m2
+    out[11] = inertia_inv[3] * m0 + inertia_inv[4] * m1 + inertia_inv[5] * m2
+    out[12] = inertia_inv[6] * m0 + inertia_inv[7] * m1 + inertia_inv[8] * m2
     out[13] = a1
     out[14] = a2
     out[15] = a3
@@ -185,12 +185,13 @@ def _derivative(y, current, omega_cmd, f_ext, tau_ext, wind, p, inertia, inertia
 
 @_jit
 def _step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_points, ocv_points, aux, work):
-    """One plant step in place (see :func:`plant_step`); ``work`` is a (7, 17) scratch array."""
-    cmd = work[6, 0:4]
+    """One plant step in place (see :func:`plant_step`); ``inertia`` and its inverse flat (9,), row by row, and
+    ``work`` a (7 x 17,) scratch array (flat: numba's reshape costs more than the slices)."""
+    cmd = work[102:106]
     for i in range(4):
         c = omega_cmd[i]
         cmd[i] = c if c > 0.0 else 0.0
-    current = work[6, 4:8]
+    current = work[106:110]
     i_bat = 0.0
     if p[P_DC_MODEL] > 0.5:
         v_bus = _battery.terminal_voltage(x[21], aux[A_IBAT], soc_points, ocv_points, p[P_CELLS], p[P_RINT])
@@ -221,7 +222,7 @@ def _step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_p
         current[:] = x[17:21]
 
     # RK4 on rigid body + rotor speeds
-    y, k1, k2, k3, k4, yt = work[0], work[1], work[2], work[3], work[4], work[5]
+    y, k1, k2, k3, k4, yt = work[0:17], work[17:34], work[34:51], work[51:68], work[68:85], work[85:102]
     y[:] = x[0:17]
     h = 0.5 * dt
     _derivative(y, current, cmd, f_ext, tau_ext, wind, p, inertia, inertia_inv, k1)
@@ -310,8 +311,8 @@ def plant_step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, 
     ``aux`` receives the specific force (body), bus voltage, pack current and
     the ground-contact flag of the new state.
     """
-    _step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_points, ocv_points, aux,
-          np.empty((7, 17)))  # fmt: skip
+    _step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, np.ascontiguousarray(inertia).reshape(9),
+          np.ascontiguousarray(inertia_inv).reshape(9), soc_points, ocv_points, aux, np.empty(7 * 17))  # fmt: skip
 
 
 # the packed run parameters (:func:`pack_run_parameters`): the parameter vector, the inertia and its inverse (9
@@ -355,12 +356,12 @@ def plant_run(state, omega_cmd, packed, dt, time_s, n_steps, until_s, calm):
             disturbance[i] = 0.0
     f_ext, tau_ext, wind = disturbance[0:3], disturbance[3:6], disturbance[6:9]
     p = packed[0:N_PARAM]
-    inertia = packed[_R_INERTIA : _R_INERTIA + 9].reshape(3, 3)
-    inertia_inv = packed[_R_INERTIA_INV : _R_INERTIA_INV + 9].reshape(3, 3)
+    inertia = packed[_R_INERTIA : _R_INERTIA + 9]  # (row by row)
+    inertia_inv = packed[_R_INERTIA_INV : _R_INERTIA_INV + 9]
     k = (packed.size - _R_BATTERY) // 2
     soc_points = packed[_R_BATTERY : _R_BATTERY + k]
     ocv_points = packed[_R_BATTERY + k :]
-    work = packed[_R_WORK : _R_BATTERY].reshape(7, 17)
+    work = packed[_R_WORK:_R_BATTERY]
     steps = 0
     while steps < n_steps:
         _step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_points, ocv_points, aux, work)

@@ -313,11 +313,9 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
     n = int(round(case.duration_s * case.control_rate_hz))
     dt = 1.0 / case.control_rate_hz
 
-    times = np.empty(n)
     true_x = np.empty((n, 12))
     est_x = np.empty((n, 12))
-    ctrl_s = np.empty(n)
-    est_s = np.empty(n)
+    times, ctrl_s, est_s = [], [], []  # (lists a sample, arrays after: an append costs less than an item store)
     fallbacks: dict[str, int] = {}
     saturated = 0
     cmd = np.asarray(truth0.rotor_speed_rad_s, dtype=float)
@@ -343,15 +341,15 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
             if onboard.last_saturated:
                 saturated += 1
             readings = advance(cmd, dt)
-            times[k] = plant.time_s
+            times.append(plant.time_s)
             rows[j] = plant_state  # the true state, converted a block of samples at a time (no Truth built)
             j += 1
             if j == _TRUE_BLOCK:
                 touched |= _true_states(rows, j, true_x, k + 1 - j, ground_z)
                 j = 0
             est_x[k] = onboard.last_x_hat
-            ctrl_s[k] = onboard.last_controller_s
-            est_s[k] = onboard.last_estimator_s
+            ctrl_s.append(onboard.last_controller_s)
+            est_s.append(onboard.last_estimator_s)
             if log is not None:
                 euler_state(true_x[k])  # the row now (the block's conversion writes the same numbers again)
                 imu = imu if readings.imu is None else readings.imu
@@ -367,6 +365,7 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
     finally:
         if log is not None:
             log.close()
+    times, ctrl_s, est_s = np.array(times, dtype=float), np.array(ctrl_s, dtype=float), np.array(est_s, dtype=float)
     if j:
         touched |= _true_states(rows, j, true_x, n - j, ground_z)
     result = _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall)

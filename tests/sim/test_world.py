@@ -129,7 +129,7 @@ def test_the_plant_kernels_derivative_is_the_reference_models(vehicle, model):
         current, cmd = rng.uniform(0.0, 3.0, size=4), rng.uniform(100.0, 400.0, size=4)
         f_ext, tau_ext, wind = rng.normal(size=3), 0.01 * rng.normal(size=3), rng.normal(size=3)
         out = np.empty(17)
-        plant_module._derivative(y, current, cmd, f_ext, tau_ext, wind, p, j, ji, out)
+        plant_module._derivative(y, current, cmd, f_ext, tau_ext, wind, p, j.ravel(), ji.ravel(), out)
         if model == "dc":
             acc = rotor_acceleration_dc(y[13:17], current, p[plant_module.P_KT], p[plant_module.P_ETA],
                                         p[plant_module.P_GEAR], p[plant_module.P_BEQ], p[plant_module.P_CR],
