@@ -219,11 +219,14 @@ def _step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_p
                 i_bat += max(u / v_bus * c, 0.0)  # PWM stage: duty x motor current
     else:
         v_bus = _battery.open_circuit_voltage(x[21], soc_points, ocv_points, p[P_CELLS])
-        current[:] = x[17:21]
+        for i in range(4):
+            current[i] = x[17 + i]
 
     # RK4 on rigid body + rotor speeds
     y, k1, k2, k3, k4, yt = work[0:17], work[17:34], work[34:51], work[51:68], work[68:85], work[85:102]
-    y[:] = x[0:17]
+    # (element loops, not slice assignments: numba compiles a shape-mismatch message for each of those, seconds)
+    for i in range(17):
+        y[i] = x[i]
     h = 0.5 * dt
     _derivative(y, current, cmd, f_ext, tau_ext, wind, p, inertia, inertia_inv, k1)
     for i in range(17):
@@ -293,8 +296,10 @@ def _step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_p
             fb1 = 0.0
             fb2 = p[P_G]
 
-    x[0:17] = y
-    x[17:21] = current
+    for i in range(17):
+        x[i] = y[i]
+    for i in range(4):
+        x[17 + i] = current[i]
     x[21] = _battery.soc_after(x[21], i_bat, dt, p[P_CAP])
     aux[0] = fb0
     aux[1] = fb1

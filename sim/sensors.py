@@ -370,10 +370,14 @@ def _imu_kernel(state, p, specific_force, omega, q_true, noise, row, n_steps):
             state[_S_Q : _S_Q + 4], state[_S_INT : _S_INT + 3], out[3:6], out[0:3], out[6:9], mref,
             p[_P_DT] * n_steps, p[_P_KP], p[_P_KI], p[_P_G], p[_P_GATE], use_mag,
         )  # fmt: skip
-        state[_S_INT : _S_INT + 3] = integral
-    state[_S_Q : _S_Q + 4] = q
-    out[9:13] = q
-    out[13:16] = quat_to_euler(q)
+        for i in range(3):  # (element loops: numba compiles a shape-mismatch message for an array assignment)
+            state[_S_INT + i] = integral[i]
+    euler = quat_to_euler(q)
+    for i in range(4):
+        state[_S_Q + i] = q[i]
+        out[9 + i] = q[i]
+    for i in range(3):
+        out[13 + i] = euler[i]
     return out
 
 

@@ -310,7 +310,9 @@ def imu_step(fbuf, gbuf, euler, gyro, fuse):
         return 1, np.nan
     if code == 2 and gbuf[_CLIP] != 0.0:
         wide = gbuf[o + 6 * n + 36 : o + 6 * n + 72].reshape((6, 6))
-        wide[:, :] = r
+        for i in range(6):  # (element loops: numba compiles a shape-mismatch message for an array assignment)
+            for j in range(6):
+                wide[i, j] = r[i, j]
         for i in range(3):
             if abs(z[3 + i]) >= limit:
                 wide[3 + i, 3 + i] = gbuf[_LIMIT2]
@@ -378,13 +380,17 @@ _group_views_nb = _jit(_group_views)
 
 @_jit
 def _group_fuse(fbuf, gbuf, m, r_is_now, fuse):
-    """group_update of the measurement in the group buffer's ``z`` on the packed state: the NIS."""
+    """group_update of the measurement in the group buffer's ``z`` on the packed state: the NIS.
+
+    Callers pass ``np.int64``/``np.bool_`` constants (and so does this to :func:`group_update`): bare literals
+    compile one specialisation per value, seconds each, cold.
+    """
     n = int(fbuf[_N])
     ox, op, ophi, _, _, _, _ = _offsets_nb(n)
     x = fbuf[ox:op]
     p = fbuf[op:ophi].reshape((n, n))
     h, r, r_now, z, nu, k = _group_views_nb(gbuf, n, m)
-    return group_update(z, x, p, h, r_now if r_is_now else r, -1, gbuf[_G_GATE], fuse, nu, k)
+    return group_update(z, x, p, h, r_now if r_is_now else r, np.int64(-1), gbuf[_G_GATE], fuse, nu, k)
 
 
 @_jit
@@ -400,11 +406,11 @@ def ultrasonic_step(fbuf, gbuf, range_m, fuse):
     plus the sensor's offset with the group's ``R``.
     """
     n = int(fbuf[_N])
-    h, r, r_now, z, nu, k = _group_views_nb(gbuf, n, 1)
+    h, r, r_now, z, nu, k = _group_views_nb(gbuf, n, np.int64(1))
     offset = gbuf[_G_OFFSET]
     if gbuf[_G_TILT] == 0.0:
         z[0] = range_m + offset
-        return _group_fuse(fbuf, gbuf, 1, False, fuse)
+        return _group_fuse(fbuf, gbuf, np.int64(1), np.bool_(False), fuse)
     ox, op, _, _, _, _, _ = _offsets_nb(n)
     x = fbuf[ox:op]
     roll, pitch = x[6], x[7]
@@ -415,7 +421,7 @@ def ultrasonic_step(fbuf, gbuf, range_m, fuse):
     p66 = fbuf[op + 6 * n + 6]
     p77 = fbuf[op + 7 * n + 7]
     r_now[0, 0] = (cp * ct) ** 2 * gbuf[_G_RANGE_VAR] + lever * lever * ((sp * ct) ** 2 * p66 + (cp * st) ** 2 * p77)
-    return _group_fuse(fbuf, gbuf, 1, True, fuse)
+    return _group_fuse(fbuf, gbuf, np.int64(1), np.bool_(True), fuse)
 
 
 @_jit
@@ -423,22 +429,22 @@ def position_step(fbuf, gbuf, position, velocity, fuse):
     """A position-sensor reading (two float (3,) arrays) on the packed state: ``(finite, nis)``; nothing is
     changed when it is not finite."""
     n = int(fbuf[_N])
-    z = _group_views_nb(gbuf, n, 6)[3]
+    z = _group_views_nb(gbuf, n, np.int64(6))[3]
     for i in range(3):
         z[i] = position[i]
         z[3 + i] = velocity[i]
     for i in range(6):
         if not np.isfinite(z[i]):
             return False, np.nan
-    return True, _group_fuse(fbuf, gbuf, 6, False, fuse)
+    return True, _group_fuse(fbuf, gbuf, np.int64(6), np.bool_(False), fuse)
 
 
 @_jit
 def barometer_step(fbuf, gbuf, altitude_m, fuse):
     """A (finite) barometric height on the packed state: the NIS."""
     n = int(fbuf[_N])
-    _group_views_nb(gbuf, n, 1)[3][0] = altitude_m
-    return _group_fuse(fbuf, gbuf, 1, False, fuse)
+    _group_views_nb(gbuf, n, np.int64(1))[3][0] = altitude_m
+    return _group_fuse(fbuf, gbuf, np.int64(1), np.bool_(False), fuse)
 
 
 class CompiledGroups:

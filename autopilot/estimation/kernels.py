@@ -322,13 +322,18 @@ def group_update(z, x, p, h, r, wrap_index, gate, fuse, nu, k):
     (:func:`fuse_kernel`) and the gain written into ``k`` (n, m).
     """
     nu_, pht, s, nis = innovation_kernel(z, x, p, h, r, wrap_index)
-    nu[:] = nu_
+    m, n = h.shape
+    for a in range(m):  # (element loops: numba compiles a shape-mismatch message for an array assignment)
+        nu[a] = nu_[a]
     if fuse and nis <= gate:
         ok, xo, po, ko = fuse_kernel(x, p, h, r, nu_, pht, s, YAW_INDEX)
         if ok:
-            x[:] = xo
-            p[:, :] = po
-            k[:, :] = ko
+            for i in range(n):
+                x[i] = xo[i]
+                for j in range(n):
+                    p[i, j] = po[i, j]
+                for a in range(m):
+                    k[i, a] = ko[i, a]
     return nis
 
 
