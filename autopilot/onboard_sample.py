@@ -168,30 +168,60 @@ class FusedSample:
         if key is None or setpoint is not key[0] or ctrl.lqr_gains is not key[1] or ctrl.mixer is not key[2]:
             if not self._sync(setpoint):
                 return None
-        est, dt, kbuf, cbuf = self.estimator, onboard.dt_s, self.kbuf, self.cbuf
+        est, dt = self.estimator, onboard.dt_s
         out = np.empty(24)
-        quiet = readings is None or readings is NO_READINGS
-        res = onboard_sample_kernel(kbuf, cbuf, out, ctrl.altitude_integral_m_s, dt,
-                                    PREDICT_AND_CONTROL if quiet else PREDICT)  # fmt: skip
-        if res[0] == SCHEDULE:
-            est.schedule_for(dt)
-            res = onboard_sample_kernel(kbuf, cbuf, out, ctrl.altitude_integral_m_s, dt,
-                                        PREDICT_AND_CONTROL if quiet else PREDICT)  # fmt: skip
-            if res[0] == SCHEDULE:  # (cannot happen: the schedule just made fits)
-                return None
-        if res[0] == WRENCH_NOT_FINITE:
-            return None
-        est.predicted(dt)
-        estimator_s = res[6] * 1e-9
-        if not quiet:
-            t0 = perf_counter()
-            est.update(readings)
-            estimator_s += perf_counter() - t0
-            res = onboard_sample_kernel(kbuf, cbuf, out, ctrl.altitude_integral_m_s, dt, CONTROL)
-        status, saturated, shift, alpha, beta, integral, _, controller_ns = res
-        if status == CONTROL_BY_REFERENCE:  # the estimate is not finite: the reference controller's safe output
-            return onboard.control_reference(time_s, est.current_x(), setpoint, estimator_s)
+        if readings is None or readings is NO_READINGS:  # the usual sample: one call
+            res = onboard_sample_kernel(self.kbuf, self.cbuf, out, ctrl.altitude_integral_m_s, dt, PREDICT_AND_CONTROL)
+            if res[0] != DONE:
+                return self._unusual(onboard, time_s, None, setpoint, out, res)
+            est.predicted(dt)
+            estimator_s = res[6] * 1e-9
+        else:
+            res = onboard_sample_kernel(self.kbuf, self.cbuf, out, ctrl.altitude_integral_m_s, dt, PREDICT)
+            if res[0] != DONE:
+                return self._unusual(onboard, time_s, readings, setpoint, out, res)
+            est.predicted(dt)
+            estimator_s = res[6] * 1e-9 + self._fuse(readings)
+            res = onboard_sample_kernel(self.kbuf, self.cbuf, out, ctrl.altitude_integral_m_s, dt, CONTROL)
+            if res[0] != DONE:
+                return self._unusual(onboard, time_s, readings, setpoint, out, res, estimator_s)
+        return self._done(onboard, ctrl, out, res, estimator_s)
+
+    def _fuse(self, readings) -> float:
+        """Fuse ``readings`` (the reference update): its wall time, s."""
+        t0 = perf_counter()
+        self.estimator.update(readings)
+        return perf_counter() - t0
+
+    def _done(self, onboard, ctrl, out, res, estimator_s: float):
+        """Leave a finished sample in the controller and ``onboard``: the rotor commands."""
+        _, saturated, shift, alpha, beta, integral, _, controller_ns = res
         speeds = out[4:8]
         mode = lqr_sample_done(ctrl, out, speeds, saturated, shift, alpha, beta, integral)
         onboard.fused_sample_done(out, speeds, saturated, estimator_s, controller_ns * 1e-9, mode, integral)
         return speeds
+
+    def _unusual(self, onboard, time_s, readings, setpoint, out, res, estimator_s=None):
+        """A sample whose kernel call did not finish: the model to schedule, a non-finite wrench (None: the
+        reference path runs the sample) or a non-finite estimate (the reference controller's safe output)."""
+        est, ctrl, dt = self.estimator, self.controller, onboard.dt_s
+        status = res[0]
+        if estimator_s is None:  # the prediction's call
+            what = PREDICT_AND_CONTROL if readings is None else PREDICT
+            if status == SCHEDULE:
+                est.schedule_for(dt)
+                res = onboard_sample_kernel(self.kbuf, self.cbuf, out, ctrl.altitude_integral_m_s, dt, what)
+                status = res[0]
+                if status == SCHEDULE:  # (cannot happen: the schedule just made fits)
+                    return None
+            if status == WRENCH_NOT_FINITE:
+                return None
+            est.predicted(dt)
+            estimator_s = res[6] * 1e-9
+            if what == PREDICT:
+                estimator_s += self._fuse(readings)
+                res = onboard_sample_kernel(self.kbuf, self.cbuf, out, ctrl.altitude_integral_m_s, dt, CONTROL)
+                status = res[0]
+        if status == CONTROL_BY_REFERENCE:  # the estimate is not finite: the reference controller's safe output
+            return onboard.control_reference(time_s, est.current_x(), setpoint, estimator_s)
+        return self._done(onboard, ctrl, out, res, estimator_s)

@@ -582,7 +582,7 @@ class Plant:
             The steps taken.
         """
         cmd = rotor_speed_cmd_rad_s
-        if type(cmd) is not np.ndarray or cmd.dtype is not _F8 or cmd.shape != (4,) or not cmd.flags.c_contiguous:
+        if type(cmd) is not np.ndarray or cmd.dtype is not _F8 or cmd.shape != (4,):
             cmd = self._cmd  # (a float64 (4,) array is read as it is: the steps never write it)
             cmd[:] = rotor_speed_cmd_rad_s
         env = self.environment
