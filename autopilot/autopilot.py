@@ -52,6 +52,7 @@ from autopilot.flight.calibration import Calibrations
 from autopilot.flight.failsafes import FailsafeMonitor
 from autopilot.flight.modes import Estimate, ModeMachine
 from autopilot.flight.sensor_corrections import ImuCorrections
+from autopilot.frozen_fields import build_frozen
 from autopilot.health import Health
 from autopilot.mavlink.telemetry import VehicleSnapshot
 from autopilot.mavlink.vehicle import VehicleProtocol
@@ -273,9 +274,12 @@ class Autopilot:
 
     def loop_figures(self) -> LoopFigures:
         """The control loop's own figures now, for the telemetry snapshot."""
-        return LoopFigures(self.time_s, self.samples, self.dt_s, self.deadline_misses, self.schedule_slip_s,
-                           self.loop_compute_s, self.fallbacks, self._cmd, self.radio_fields, self.rx_datagrams,
-                           self.rx_flood_dropped, self.blackout_dropped, self.failsafe_errors)  # fmt: skip
+        return build_frozen(LoopFigures, dict(
+            time_s=self.time_s, samples=self.samples, dt_s=self.dt_s, deadline_misses=self.deadline_misses,
+            schedule_slip_s=self.schedule_slip_s, loop_compute_s=self.loop_compute_s, fallbacks=self.fallbacks,
+            rotor_cmd_rad_s=self._cmd, radio=self.radio_fields, rx_datagrams=self.rx_datagrams,
+            rx_flood_dropped=self.rx_flood_dropped, blackout_dropped=self.blackout_dropped,
+            failsafe_errors=self.failsafe_errors))  # fmt: skip
 
     def input_counters(self) -> dict[str, int]:
         """Every class of input, good and refused (:meth:`SnapshotBuilder.input_counters`)."""
@@ -357,14 +361,17 @@ class Autopilot:
         self._rx_spent_s, self._rx_count = 0.0, 0
         self._link_now_s = link_now_s
         x = self.onboard.last_x_hat  # the estimator has not moved since the last sample (no full estimate built)
-        estimate = Estimate(x[0:3], x[3:6], x[6:9], position_valid=self.health.position_valid())
         try:
-            self.failsafes.update(self.health.failsafe_inputs(x, link_now_s, self._fallback))
-        except Exception:  # a bug in a failsafe must not take the control loop down with it
-            self.failsafe_errors += 1
-            _log.exception("failsafe monitor raised")
-            if self.failsafe_errors == 1:
-                self.protocol.announce("Failsafe monitor error (see the log); flying on", M.MAV_SEVERITY_CRITICAL)
+            position_valid, inputs = self.health.control_inputs(x, link_now_s, self._fallback)
+        except Exception:  # a bug in a failsafe's input must not take the control loop down with it
+            position_valid, inputs = self.health.position_valid(), None
+            self._failsafe_error()
+        estimate = Estimate(x[0:3], x[3:6], x[6:9], position_valid=position_valid)
+        if inputs is not None:
+            try:
+                self.failsafes.update(inputs)
+            except Exception:  # nor a bug in a failsafe
+                self._failsafe_error()
         onboard = self.onboard
         thrust_cmd = onboard.last_thrust_n  # (the ControlOutput is built only when a reader asks for it)
         setpoint = self.modes.update(self.time_s, estimate, thrust_cmd)
@@ -392,6 +399,12 @@ class Autopilot:
             self.telemetry.note_controller_time(compute_time_s)
         self._cmd = cmd
         return cmd
+
+    def _failsafe_error(self) -> None:
+        self.failsafe_errors += 1
+        _log.exception("failsafe monitor raised")
+        if self.failsafe_errors == 1:
+            self.protocol.announce("Failsafe monitor error (see the log); flying on", M.MAV_SEVERITY_CRITICAL)
 
     @property
     def rotor_cmd_rad_s(self) -> np.ndarray:

@@ -101,27 +101,47 @@ class Health:
 
     def failsafe_inputs(self, x: np.ndarray, link_now_s: float | None, controller_fallback: str | None) -> FailsafeInputs:
         """What the failsafe monitor judges this sample, on the state estimate ``x`` the controller flies."""
+        return self.control_inputs(x, link_now_s, controller_fallback)[1]
+
+    def control_inputs(self, x: np.ndarray, link_now_s: float | None,
+                       controller_fallback: str | None) -> tuple[bool, FailsafeInputs]:  # fmt: skip
+        """`position_valid` and `failsafe_inputs`, as a control sample asks for both: the covariance read once."""
         now = self._clock()
         latest = self._latest
         if now >= self._estimator_counts_at + ESTIMATOR_COUNTS_S:
             self._estimator_counts = estimator_judged_counts(self._onboard().estimator.counters)
             self._estimator_counts_at = now
+        modes = self._modes
         # without a position sensor the horizontal position is not known: the ceiling only
-        fence = self._modes.fence_violation(x[0:3]) if self._modes.flying else None
-        return FailsafeInputs(
+        fence = modes.fence_violation(x) if modes.flying else None  # (it reads x[0:3] only)
+        eph_m, std_z_m = self._position_stds_m()
+        return self._position_valid(now, eph_m), FailsafeInputs(
             time_s=now,
             link_time_s=now if link_now_s is None else link_now_s,
             gcs_last_s=self._protocol.gcs_last_link_s,
             battery_soc=self._battery.soc,
-            ultrasonic_valid_s=self._latest.sonar_valid_s,
+            ultrasonic_valid_s=latest.sonar_valid_s,
             altitude_valid_s=max(latest.baro_s, latest.fix_s if self._options.position_sensor else -math.inf),
             altitude_sources=self._altitude_sources,
-            altitude_std_m=self.altitude_std_m(),
+            altitude_std_m=std_z_m,
             estimator_counts=self._estimator_counts,
             estimate_finite=finite(x),
             controller_fallback=controller_fallback,
             outside_fence=fence,
         )
+
+    def _position_stds_m(self) -> tuple[float, float]:
+        """The estimate's horizontal (the larger of x and y) and vertical 1-sigma errors, m (0 for the truth)."""
+        p = getattr(self._onboard().estimator, "covariance", None)
+        if p is None:  # the truth passed through
+            return 0.0, 0.0
+        item = p.item  # (Python floats straight from the array: no numpy scalar a sample)
+        return math.sqrt(max(item(0, 0), item(1, 1), 0.0)), math.sqrt(max(item(2, 2), 0.0))
+
+    def _position_valid(self, now: float, eph_m: float) -> bool:
+        if not self._options.position_sensor or now - self._latest.fix_s > POSITION_AID_S:
+            return False
+        return eph_m <= self._failsafes.config.position_eph_max_m
 
     @property
     def gps_fix(self) -> bool:
@@ -138,18 +158,14 @@ class Health:
         The position sensor is fitted, gave a fix within `POSITION_AID_S`,
         and the estimate's horizontal 1-sigma error is below COM_POS_FS_EPH.
         """
-        if not self._options.position_sensor or self._clock() - self._latest.fix_s > POSITION_AID_S:
+        now = self._clock()
+        if not self._options.position_sensor or now - self._latest.fix_s > POSITION_AID_S:
             return False
-        p = getattr(self._onboard().estimator, "covariance", None)
-        if p is None:  # the truth passed through
-            return True
-        eph = math.sqrt(max(float(p[0, 0]), float(p[1, 1]), 0.0))
-        return eph <= self._failsafes.config.position_eph_max_m
+        return self._position_valid(now, self._position_stds_m()[0])
 
     def altitude_std_m(self) -> float:
         """The altitude estimate's 1-sigma error, m (0 for the truth passed through)."""
-        p = getattr(self._onboard().estimator, "covariance", None)
-        return 0.0 if p is None else math.sqrt(max(float(p[2, 2]), 0.0))
+        return self._position_stds_m()[1]
 
     def preflight_problems(self) -> list[str]:
         """The failed pre-arm checks, in words."""

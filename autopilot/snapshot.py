@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from autopilot.flight.modes import LandedState, px4_custom_mode
+from autopilot.frozen_fields import build_frozen
 from autopilot.mavlink.telemetry import DEFAULT_RATES_HZ, PARTS, GpsReport, VehicleSnapshot
 from autopilot.wire._dialect import mavlink as M
 
@@ -200,7 +201,7 @@ class SnapshotBuilder:
         us = self._vehicle.sensors.ultrasonic
         modes, battery, protocol = self._modes, self._battery, self._protocol
         parts = self._parts(loop, due)
-        return VehicleSnapshot(
+        return build_frozen(VehicleSnapshot, dict(  # (its fields at once: see autopilot.frozen_fields)
             time_s=loop.time_s,
             position_m=x[0:3],
             velocity_m_s=x[3:6],
@@ -240,4 +241,4 @@ class SnapshotBuilder:
             autopilot_type=M.MAV_AUTOPILOT_PX4 if options.identity == "px4" else M.MAV_AUTOPILOT_GENERIC,
             sysid=options.system_id,
             **parts["health"], **parts["counters"], **parts["gps"], **parts["truth"],
-        )  # fmt: skip
+        ))  # fmt: skip

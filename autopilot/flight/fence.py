@@ -18,6 +18,7 @@ circle; kept as an inclusion zone it would forbid all flight).
 
 from __future__ import annotations
 
+import functools
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -85,8 +86,9 @@ class Geofence:
     zones: tuple[Zone, ...] = ()
     return_point_m: tuple[float, float] | None = None
 
-    @property
+    @functools.cached_property
     def enabled(self) -> bool:
+        """Any limit set (a frozen fence: judged once, the failsafe asks every sample)."""
         return self.max_radius_m > 0 or self.max_height_m > 0 or bool(self.zones)
 
     def violation(self, p_m, home_m, ground_z_m: float, horizontal: bool = True) -> str | None:

@@ -198,7 +198,10 @@ class ModeMachine:
 
     def fence_violation(self, position_m) -> str | None:
         """Why the vehicle at ``position_m`` is outside the fence (horizontally only with a position sensor)."""
-        return self.fence.violation(position_m, self.home_m, self.ground_z_m, horizontal=self.position_sensor)
+        fence = self.fence
+        if not fence.enabled:
+            return None  # no fence (the failsafe asks every sample)
+        return fence.violation(position_m, self.home_m, self.ground_z_m, horizontal=self.position_sensor)
 
     def position_refusal(self, what: str) -> Outcome | None:
         """Why ``what`` is refused for want of a position sensor, or None."""
