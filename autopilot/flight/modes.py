@@ -150,6 +150,8 @@ class ModeMachine:
         out, self.events = self.events, []
         return out
 
+    missions_reached = property(lambda self: bool(self.missions.reached), doc="Mission steps reached, not drained.")
+
     def drain_reached(self) -> list[int]:
         out, self.missions.reached = self.missions.reached, []
         return out

@@ -98,6 +98,15 @@ class LogServer:
         self._last_tick_s: float | None = None
 
     @property
+    def idle(self) -> bool:
+        """Nothing to send and the rate bucket full: a `tick` now would change nothing (it may be skipped).
+
+        (With the bucket full, the refill of the next tick leaves it full
+        however long ago the last one was: the link's clock does not go back.)
+        """
+        return self._stream is None and self._pending_list is None and self._tokens == self.burst
+
+    @property
     def streaming(self) -> bool:
         """Whether LOG_DATA is being sent."""
         return self._stream is not None

@@ -74,12 +74,14 @@ class MissionBridge:
     def tick(self, link_now_s: float) -> list:
         """Reached items and the next current one, the protocol's timers; MISSION_CURRENT's state brought up to date."""
         msgs = []
-        for seq in self.modes.drain_reached():
-            msgs.extend(self.server.item_reached(seq))
-            nxt = self._next_seq(seq)
-            if nxt is not None:
-                msgs.extend(self.server.set_current(nxt))
-        msgs.extend(self.server.tick(link_now_s))
+        if self.modes.missions_reached:
+            for seq in self.modes.drain_reached():
+                msgs.extend(self.server.item_reached(seq))
+                nxt = self._next_seq(seq)
+                if nxt is not None:
+                    msgs.extend(self.server.set_current(nxt))
+        if self.server.timing:
+            msgs.extend(self.server.tick(link_now_s))
         self._update_mission_state()
         return msgs
 

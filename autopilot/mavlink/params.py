@@ -693,6 +693,11 @@ class ParamProtocol:
         if not self._handling:
             self._pending[name] = None
 
+    @property
+    def changes_pending(self) -> bool:
+        """Some value changed outside the protocol since the last `pending_messages`."""
+        return bool(self._pending)
+
     def pending_messages(self) -> list:
         """PARAM_VALUEs for values changed outside the protocol since the last call.
 

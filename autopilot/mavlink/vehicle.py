@@ -225,11 +225,16 @@ class VehicleProtocol:
         timeouts (wall-clock seconds when the simulation runs faster than
         real time).
         """
-        msgs = self.texts.drain(self.modes.drain_events())
-        msgs.extend(self.mission_bridge.tick(now_s if link_now_s is None else link_now_s))
-        msgs.extend(self.logs.tick(now_s if link_now_s is None else link_now_s))  # LOG_DATA, paced on the link's clock
-        msgs.extend(self.vehicle_commands.orbit_status(now_s))
-        msgs.extend(self.param_protocol.pending_messages())
+        # each service asked only when it has something to do (most samples: none has)
+        modes, link_s = self.modes, now_s if link_now_s is None else link_now_s
+        msgs = self.texts.drain(modes.drain_events()) if modes.events or self.texts.pending else []
+        msgs.extend(self.mission_bridge.tick(link_s))
+        if not self.logs.idle:
+            msgs.extend(self.logs.tick(link_s))  # LOG_DATA, paced on the link's clock
+        if modes.mode is Mode.ORBIT:
+            msgs.extend(self.vehicle_commands.orbit_status(now_s))
+        if self.param_protocol.changes_pending:
+            msgs.extend(self.param_protocol.pending_messages())
         due = self.streams.due(now_s)
         if due and callable(snapshot):
             snapshot = snapshot(due)

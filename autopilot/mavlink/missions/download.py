@@ -40,6 +40,11 @@ class DownloadSessions:
         self.protocol_timeout_s = protocol_timeout_s
         self._downloads: dict[Partner, _Download] = {}
 
+    @property
+    def active(self) -> bool:
+        """Some client's download is kept (its timeout running)."""
+        return bool(self._downloads)
+
     def end(self, partner: Partner) -> None:
         """The client's MISSION_ACK ends its download (whatever the result)."""
         self._downloads.pop(partner, None)

@@ -248,6 +248,11 @@ class MissionServer:
             return self._on_clear(msg, partner)
         return self.store.on_set_current(msg)
 
+    @property
+    def timing(self) -> bool:
+        """An upload or a download is in progress: `tick` has timers to drive (else it does nothing)."""
+        return self.upload.active or self.download.active
+
     def tick(self, now_s: float) -> list:
         """Drive the timers: re-send a lost item request, give up, expire downloads.
 
