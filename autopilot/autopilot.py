@@ -346,10 +346,11 @@ class Autopilot:
         self.latest.note(readings, self.time_s)  # stamped with the time of the sample whose period they arrived in
         if battery is not None:
             self.battery.update(battery)
-        for severity, text in self.calibration.tick(self.time_s):
-            self.protocol.announce(text, severity)
-            for listener in self.text_listeners:
-                listener(text, self.time_s)
+        if self.calibration.ticking:
+            for severity, text in self.calibration.tick(self.time_s):
+                self.protocol.announce(text, severity)
+                for listener in self.text_listeners:
+                    listener(text, self.time_s)
         self.time_s = time_s
         self.samples += 1
         self.loop_compute_s = time.perf_counter() - self._control_began
@@ -377,7 +378,7 @@ class Autopilot:
         setpoint = self.modes.update(self.time_s, estimate, thrust_cmd)
         if setpoint is not None:  # PX4's tilt and speed limits, in every mode
             changes = self._param_changes
-            setpoint = limit_setpoint(setpoint, x, changes.motion_limits, changes.feedback_ratios)
+            setpoint = limit_setpoint(setpoint, x.tolist(), changes.motion_limits, changes.feedback_ratios)
         self.setpoint = setpoint  # what the controller flies (the flight log reads it)
         if self.modes.needs_controller_reset:
             self.onboard.reset()

@@ -98,7 +98,7 @@ def _close(a: float, b: float) -> bool:
 
 
 def limit_setpoint(sp: Setpoint, x_hat, limits: MotionLimits, ratios: FeedbackRatios) -> Setpoint:
-    """``sp`` with PX4's limits applied, given the estimate ``x_hat`` (12,), K0 z-up.
+    """``sp`` with PX4's limits applied, given the estimate ``x_hat`` (12 numbers: an array or a list), K0 z-up.
 
     Returns ``sp`` itself when no limit acts (so a held setpoint stays the same object).  Every control
     sample calls it: the arithmetic is on Python floats (the same IEEE operations, element by element, as

@@ -72,6 +72,11 @@ class Calibrations:
     def running(self) -> bool:
         return self._started_s is not None or self._routine is not None
 
+    @property
+    def ticking(self) -> bool:
+        """A gyro calibration runs or texts wait: `tick` has something to do (else it returns nothing)."""
+        return self._started_s is not None or bool(self._texts)
+
     def handle(self, cmd: Command, now_s: float) -> CommandResult:
         """The command handler: param1 = 1 gyro, param2 = 1 mag, param5 = 1 accel, 2 level; all 0 cancels."""
         p = [0.0 if not math.isfinite(v) else v for v in cmd.params]

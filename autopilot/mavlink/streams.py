@@ -42,6 +42,20 @@ def _to_us(seconds: float) -> int:
     return round(seconds * 1_000_000)
 
 
+def _first_s_at(us: int) -> float:
+    """The earliest time, s, that `_to_us` gives ``us`` or later: every time before it rounds to fewer µs.
+
+    (``round(s * 1e6)`` never decreases as ``s`` grows, so one float
+    comparison of the seconds decides what the µs comparison would.)
+    """
+    s = (us - 0.5) / 1_000_000
+    while _to_us(s) >= us:
+        s = math.nextafter(s, -math.inf)
+    while _to_us(s) < us:
+        s = math.nextafter(s, math.inf)
+    return s
+
+
 def _rate_to_interval_us(rate_hz: float) -> int:
     if rate_hz <= 0:
         return DISABLED
@@ -86,8 +100,12 @@ class StreamScheduler:
             default_us = self._clamp(_rate_to_interval_us(rate_hz))
             self._streams[int(msg_id)] = _Stream(default_us, default_us)
         self._once: dict[int, None] = {}
-        # earliest time any stream is due, µs: most control samples send nothing, and `due` returns at once
-        self._next_due_us = 0
+        # earliest time any stream is due, µs (and the earliest time, s, that rounds to it): most control samples
+        # send nothing, and `due` returns at once on one comparison of the seconds
+        self._set_next_due(0)
+
+    def _set_next_due(self, next_due_us: int) -> None:
+        self._next_due_us, self._next_due_s = next_due_us, _first_s_at(next_due_us)
 
     def _clamp(self, interval_us: int) -> int:
         return interval_us if interval_us <= 0 else max(interval_us, self._min_interval_us)
@@ -150,7 +168,7 @@ class StreamScheduler:
         if new != stream.interval_us:
             stream.interval_us = new
             stream.anchor_us = None
-            self._next_due_us = 0
+            self._set_next_due(0)
         return True
 
     def reset(self) -> None:
@@ -159,7 +177,7 @@ class StreamScheduler:
             stream.interval_us = stream.default_us
             stream.anchor_us = None
         self._once.clear()
-        self._next_due_us = 0
+        self._set_next_due(0)
 
     def request_once(self, msg_id: int) -> bool:
         """Have ``msg_id`` included once in the next `due` result (MAV_CMD_REQUEST_MESSAGE).
@@ -194,6 +212,8 @@ class StreamScheduler:
         list of int
             Message ids, in the order of ``defaults``.
         """
+        if now_s < self._next_due_s and not self._once:
+            return []  # (exactly when ``_to_us(now_s) < self._next_due_us``: see `_first_s_at`)
         now_us = _to_us(now_s)
         if now_us < self._next_due_us and not self._once:
             return []
@@ -212,7 +232,7 @@ class StreamScheduler:
                     out.append(msg_id)
                     stream.next_slot = elapsed // stream.interval_us + 1
             next_due = min(next_due, stream.anchor_us + stream.next_slot * stream.interval_us)
-        self._next_due_us = next_due
+        self._set_next_due(next_due)
         for msg_id in self._once:
             if msg_id not in out:
                 out.append(msg_id)
