@@ -288,10 +288,16 @@ class FailsafeMonitor:
         self._gcs(inputs)
         self._battery(inputs, act=True)
         self._altitude(inputs)
-        self._estimator(inputs)
-        self._controller(inputs)
-        self._geofence(inputs)
-        self._mode_machine_flags()
+        # the checks below asked only on the samples they could act on (their own first tests, most samples)
+        bits = self._bits
+        if not inputs.estimate_finite or inputs.time_s >= self._estimator_next_s:
+            self._estimator(inputs)
+        if inputs.controller_fallback is not None or bits & _BIT.CONTROLLER:
+            self._controller(inputs)
+        if inputs.outside_fence is not None or bits & _BIT.GEOFENCE:
+            self._geofence(inputs)
+        if bits & (_BIT.OFFBOARD | _BIT.RC) or m.offboard_lost or m.rc_lost:
+            self._mode_machine_flags()
 
     def _disarmed(self) -> None:
         """Latched failsafes end with the flight."""

@@ -105,7 +105,9 @@ class StreamScheduler:
         self._set_next_due(0)
 
     def _set_next_due(self, next_due_us: int) -> None:
-        self._next_due_us, self._next_due_s = next_due_us, _first_s_at(next_due_us)
+        self._next_due_us = next_due_us
+        #: no stream is due before this time, s (a one-shot request makes it -inf): `due` returns [] until then
+        self.next_due_s = _first_s_at(next_due_us)
 
     def _clamp(self, interval_us: int) -> int:
         return interval_us if interval_us <= 0 else max(interval_us, self._min_interval_us)
@@ -190,6 +192,7 @@ class StreamScheduler:
         if msg_id not in self._streams:
             return False
         self._once[msg_id] = None
+        self.next_due_s = -math.inf  # due at the next call
         return True
 
     # ------------------------------------------------------------ timing
@@ -212,8 +215,8 @@ class StreamScheduler:
         list of int
             Message ids, in the order of ``defaults``.
         """
-        if now_s < self._next_due_s and not self._once:
-            return []  # (exactly when ``_to_us(now_s) < self._next_due_us``: see `_first_s_at`)
+        if now_s < self.next_due_s:
+            return []  # (exactly when ``_to_us(now_s) < self._next_due_us`` and no one-shot waits: `_first_s_at`)
         now_us = _to_us(now_s)
         if now_us < self._next_due_us and not self._once:
             return []

@@ -235,7 +235,8 @@ class VehicleProtocol:
             msgs.extend(self.vehicle_commands.orbit_status(now_s))
         if self.param_protocol.changes_pending:
             msgs.extend(self.param_protocol.pending_messages())
-        due = self.streams.due(now_s)
+        streams = self.streams
+        due = streams.due(now_s) if now_s >= streams.next_due_s else []  # (most samples: none due)
         if due and callable(snapshot):
             snapshot = snapshot(due)
         if due:

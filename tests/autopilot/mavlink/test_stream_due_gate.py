@@ -23,7 +23,7 @@ def test_due_at_the_same_samples_as_with_the_microsecond_comparison_alone():
     gated, plain = StreamScheduler(rates), StreamScheduler(rates)
     t, sent = 0.0, 0
     for _ in range(20000):
-        plain._next_due_s = -math.inf  # the old path: every call rounds to µs and compares there
+        plain.next_due_s = -math.inf  # the old path: every call rounds to µs and compares there
         due = plain.due(t)
         assert gated.due(t) == due, t
         sent += len(due)
