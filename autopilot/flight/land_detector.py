@@ -84,7 +84,7 @@ class LandDetector:
             return None
         if self.state == LandedState.TAKEOFF and not own_takeoff and z_m > g + AIRBORNE_M:
             self.state = LandedState.IN_AIR
-        low = z_m < g + LAND_NEAR_M and abs(vz_m_s) < LAND_VZ_M_S
+        low = self._low(z_m, vz_m_s)
         weak = thrust_n is None or thrust_n < LAND_THRUST * self.hover_thrust_n
         if low and not wants_climb:
             if self._low_since is None:
@@ -103,6 +103,21 @@ class LandDetector:
             self.landed_at = now_s
             return "landed"
         return None
+
+    def _low(self, z_m: float, vz_m_s: float) -> bool:
+        """Near the resting height and still (vertically): the first thing a touchdown needs."""
+        return z_m < self.ground_z_m + LAND_NEAR_M and abs(vz_m_s) < LAND_VZ_M_S
+
+    def steady_in_air(self, z_m: float, vz_m_s: float) -> bool:
+        """In the air and not low and still: `update` would only restart its timers, whatever else it is given.
+
+        Then the timers are restarted here and True returned (the caller
+        need not gather the rest of `judge`'s inputs: most samples in flight).
+        """
+        if self.state != LandedState.IN_AIR or self._low(z_m, vz_m_s):
+            return False
+        self._low_since = self._ground_since = None
+        return True
 
     def judge(self, now_s: float, z_m: float, vz_m_s: float, thrust_cmd_n: float | None, mode: Mode,
               pilot: PilotInputs, *, sticks_live: Callable[[], bool], offboard_live: Callable[[], bool],

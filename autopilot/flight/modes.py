@@ -386,9 +386,12 @@ class ModeMachine:
 
     def _detect_landing(self, now_s: float, est: Estimate, thrust_cmd_n: float | None) -> None:
         """Feed the land detector (autopilot.flight.land_detector) with what is being flown."""
+        z_m, vz_m_s = float(est.position_m[2]), float(est.velocity_m_s[2])
+        if self.land_detector.steady_in_air(z_m, vz_m_s):
+            return  # high or moving: neither a touchdown nor a take-off this sample
         nav = self.nav
         carrot_z = nav.carrot.position[2] if self.land_detector.state != LandedState.ON_GROUND and nav.valid else None
-        event = self.land_detector.judge(now_s, float(est.position_m[2]), float(est.velocity_m_s[2]), thrust_cmd_n,
+        event = self.land_detector.judge(now_s, z_m, vz_m_s, thrust_cmd_n,
                                          self.mode, self.pilot, sticks_live=self._sticks_active,
                                          offboard_live=self._offboard_active, carrot_z_m=carrot_z)  # fmt: skip
         if event == "takeoff":
