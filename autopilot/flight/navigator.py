@@ -189,7 +189,10 @@ class Navigator:
     def fly(self, est: Estimate, dt: float) -> None:
         """Move the carrot as the mode flies (and complete a take-off); RTL's and missions' steps are ticked before."""
         m = self.state
-        mode, nav, c = m.mode, self.nav, m.config
+        mode, nav = m.mode, self.nav
+        if mode is Mode.LOITER and nav.still(dt):
+            return  # a hold at rest (most samples in LOITER): no branch below is LOITER's, and the move is still
+        c = m.config
         pos = est.position_m  # as an array only in the modes that read it (most samples hold a carrot)
         if mode in (Mode.ALTCTL, Mode.POSCTL) and m.sticks_active and dt > 0:
             nav.stick_move(self.pilot.sticks, dt, horizontal=mode == Mode.POSCTL, home_m=m.home_m)

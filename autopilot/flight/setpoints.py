@@ -126,15 +126,21 @@ class SetpointGenerator:
         return carrot_there and horizontal_ok and abs(d[2]) <= c.altitude_acceptance_m
 
     # ------------------------------------------------------------ moving
-    def move(self, dt: float, horizontal_m_s: float, climb_m_s: float) -> None:
-        """Toward the goal on a straight line, at most ``horizontal_m_s`` and ``climb_m_s`` (descent, land speeds)."""
-        carrot, goal = self.carrot, self.goal
+    def still(self, dt: float) -> bool:
+        """`move` would change nothing: no goal, no time, or the carrot at rest on the goal (a hold, most samples)."""
+        goal = self.goal
         if goal is None or dt <= 0:
-            return
+            return True
+        carrot = self.carrot
         pos = carrot.position
         at_rest = pos.tobytes() == goal.tobytes() and carrot.velocity.tobytes() == _ZERO3
-        if at_rest and all(map(math.isfinite, pos.tolist())):
-            return  # at rest on the goal (a hold, most samples): what the move below would write is already there
+        return at_rest and all(map(math.isfinite, pos.tolist()))  # (what the move would write is already there)
+
+    def move(self, dt: float, horizontal_m_s: float, climb_m_s: float) -> None:
+        """Toward the goal on a straight line, at most ``horizontal_m_s`` and ``climb_m_s`` (descent, land speeds)."""
+        if self.still(dt):
+            return
+        carrot, goal = self.carrot, self.goal
         c = self.config
         d = goal - carrot.position
         dh, dv = math.hypot(d[0], d[1]), abs(d[2])
