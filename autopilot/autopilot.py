@@ -367,7 +367,9 @@ class Autopilot:
         except Exception:  # a bug in a failsafe's input must not take the control loop down with it
             position_valid, inputs = self.health.position_valid(), None
             self._failsafe_error()
-        estimate = Estimate(x[0:3], x[3:6], x[6:9], position_valid=position_valid)
+        # (the failsafe inputs tested the whole estimate: when finite, the mode machine need not test its part again)
+        estimate = Estimate(x[0:3], x[3:6], x[6:9], position_valid=position_valid,
+                            finite=inputs is not None and inputs.estimate_finite)  # fmt: skip
         if inputs is not None:
             try:
                 self.failsafes.update(inputs)

@@ -195,6 +195,7 @@ class Estimate:
     euler_rad: np.ndarray
     position_valid: bool  # horizontal position estimate valid (a position sensor with recent fixes, small error)
     altitude_valid: bool = True
+    finite: bool = False  # the caller found every number finite (False: not known, the mode machine tests them)
 
 
 #: COM_OBL_RC_ACT values this mode machine flies (PX4's 2 manual, 6 terminate, 7 disarm are not offered).

@@ -334,7 +334,7 @@ class ModeMachine:
         dt = now_s - self._last_update if self._last_update is not None else 0.0
         self._last_update = now_s
         self._now = now_s
-        if all_finite(est.position_m, est.velocity_m_s, est.euler_rad):
+        if est.finite or all_finite(est.position_m, est.velocity_m_s, est.euler_rad):
             self._last_estimate = est
         elif self._last_estimate is not None:
             est = self._last_estimate
