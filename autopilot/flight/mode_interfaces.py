@@ -113,6 +113,9 @@ class MissionHost(Protocol):
 
     def set_mission_infeasible(self, reason: str | None) -> None: ...
 
+    @property
+    def missions_reached(self) -> bool: ...  # mission steps reached and not yet drained
+
     def drain_reached(self) -> list[int]: ...
 
     def set_mission(self, steps: tuple[MissionStep, ...]) -> None: ...

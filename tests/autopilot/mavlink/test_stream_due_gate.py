@@ -18,7 +18,7 @@ def test_first_s_at_is_the_earliest_time_rounding_to_the_due_microsecond():
 
 
 def test_due_at_the_same_samples_as_with_the_microsecond_comparison_alone():
-    """A 500 Hz sample clock (accumulated, as the loop's is, so times fall just off the µs grid): the same due lists."""
+    """A 500 Hz sample clock (accumulated, as the loop's is: times fall just off the µs grid): the same due lists."""
     rates = {0: 1.0, 30: 50.0, 32: 20.0, 33: 3.0, 74: 7.0}
     gated, plain = StreamScheduler(rates), StreamScheduler(rates)
     t, sent = 0.0, 0
