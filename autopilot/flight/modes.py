@@ -150,6 +150,8 @@ class ModeMachine:
         out, self.events = self.events, []
         return out
 
+    missions_reached = property(lambda self: bool(self.missions.reached), doc="Mission steps reached, not drained.")
+
     def drain_reached(self) -> list[int]:
         out, self.missions.reached = self.missions.reached, []
         return out
@@ -198,7 +200,10 @@ class ModeMachine:
 
     def fence_violation(self, position_m) -> str | None:
         """Why the vehicle at ``position_m`` is outside the fence (horizontally only with a position sensor)."""
-        return self.fence.violation(position_m, self.home_m, self.ground_z_m, horizontal=self.position_sensor)
+        fence = self.fence
+        if not fence.enabled:
+            return None  # no fence (the failsafe asks every sample)
+        return fence.violation(position_m, self.home_m, self.ground_z_m, horizontal=self.position_sensor)
 
     def position_refusal(self, what: str) -> Outcome | None:
         """Why ``what`` is refused for want of a position sensor, or None."""
@@ -329,7 +334,7 @@ class ModeMachine:
         dt = now_s - self._last_update if self._last_update is not None else 0.0
         self._last_update = now_s
         self._now = now_s
-        if all_finite(est.position_m, est.velocity_m_s, est.euler_rad):
+        if est.finite or all_finite(est.position_m, est.velocity_m_s, est.euler_rad):
             self._last_estimate = est
         elif self._last_estimate is not None:
             est = self._last_estimate
@@ -381,9 +386,12 @@ class ModeMachine:
 
     def _detect_landing(self, now_s: float, est: Estimate, thrust_cmd_n: float | None) -> None:
         """Feed the land detector (autopilot.flight.land_detector) with what is being flown."""
+        z_m, vz_m_s = float(est.position_m[2]), float(est.velocity_m_s[2])
+        if self.land_detector.steady_in_air(z_m, vz_m_s):
+            return  # high or moving: neither a touchdown nor a take-off this sample
         nav = self.nav
         carrot_z = nav.carrot.position[2] if self.land_detector.state != LandedState.ON_GROUND and nav.valid else None
-        event = self.land_detector.judge(now_s, float(est.position_m[2]), float(est.velocity_m_s[2]), thrust_cmd_n,
+        event = self.land_detector.judge(now_s, z_m, vz_m_s, thrust_cmd_n,
                                          self.mode, self.pilot, sticks_live=self._sticks_active,
                                          offboard_live=self._offboard_active, carrot_z_m=carrot_z)  # fmt: skip
         if event == "takeoff":
