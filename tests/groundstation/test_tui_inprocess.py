@@ -14,6 +14,7 @@ the ground station sent.  Live telemetry from a real process:
 from __future__ import annotations
 
 import asyncio
+import functools
 import time
 
 import pytest
@@ -27,6 +28,23 @@ from groundstation.tui.widgets import TelemetryPanel
 from tests.groundstation.live_app import (MISSION, SIZE, WAIT_S, app_for, connected, log_text, start_autopilot,
                                           tlog_messages, until)  # fmt: skip
 from tests.inprocess import InProcessAutopilot
+
+IDLE_MAX_S = 0.1  # wall seconds a pilot waits for the app to idle (Textual's own bound: 1 s)
+
+
+@pytest.fixture(autouse=True)
+def idle_is_judged_by_the_app_s_thread(monkeypatch):
+    """Textual's pilot, after each key and ``pause()``, waits until the process spends under 1 ms of CPU in 20 ms
+    (``textual._wait.wait_for_idle``), or 1 s.  With the autopilot flying in a thread of this process and its
+    telemetry streaming in, that never happens and every key cost 2 s of a wall-clock timeout.  Idle is judged by
+    the app's own (this) thread and bounded to `IDLE_MAX_S`; what a key does is still processed before the
+    press returns (``Pilot._wait_for_screen``), and every effect is awaited with `until`."""
+    import textual._wait
+
+    monkeypatch.setattr(textual._wait, "process_time", time.thread_time)
+    bounded = functools.partial(textual._wait.wait_for_idle, max_sleep=IDLE_MAX_S)
+    for module in ("textual.app", "textual.pilot"):  # both import the function by name
+        monkeypatch.setattr(f"{module}.wait_for_idle", bounded)
 
 
 @pytest.fixture(scope="module")
@@ -46,11 +64,9 @@ async def test_a_bad_setpoint_is_an_inline_error_and_nothing_is_sent(autopilot):
         screen = await until(pilot, lambda: isinstance(app.screen, SetpointScreen) and app.screen, "the form")
         radius = app.fence().radius_m
         screen.query_one("#sp-x").value = "abc"
-        await pilot.pause()
-        assert "not a number" in str(screen.query_one("#err-x").render())
+        await until(pilot, lambda: "not a number" in str(screen.query_one("#err-x").render()), "the number check")
         screen.query_one("#sp-x").value = f"{radius + 5:g}"
-        await pilot.pause()
-        assert "outside the fence" in str(screen.query_one("#err-x").render())
+        await until(pilot, lambda: "outside the fence" in str(screen.query_one("#err-x").render()), "the fence check")
         assert screen.query_one("#send").disabled
         await pilot.press("enter")  # submitting anyway sends nothing
         await pilot.pause(0.3)
@@ -61,14 +77,15 @@ async def test_a_bad_setpoint_is_an_inline_error_and_nothing_is_sent(autopilot):
         screen = await until(pilot, lambda: isinstance(app.screen, SetpointScreen) and app.screen, "the form")
         for name, value in {"x": "1.5", "y": "-0.5", "alt": "2", "yaw": "0"}.items():
             screen.query_one(f"#sp-{name}").value = value
-        await pilot.pause()
-        assert not screen.query_one("#send").disabled
+        await until(pilot, lambda: not screen.query_one("#send").disabled, "the send button enabled")
         await pilot.press("enter")
         await until(pilot, lambda: "DO_REPOSITION" in log_text(app), "the reposition's ACK")
-    await asyncio.sleep(1.5)  # the autopilot's tlog flushes every second
-    repositions = [m for m in tlog_messages(autopilot, "COMMAND_INT") if m.command == 192]
+    # the autopilot's tlog flushes every second: wait for the good one, which went out after any bad one would have
+    deadline = time.monotonic() + WAIT_S
+    while not (repositions := [m for m in tlog_messages(autopilot, "COMMAND_INT") if m.command == 192]):
+        assert time.monotonic() < deadline, "the good setpoint never reached the vehicle"
+        await asyncio.sleep(0.2)
     # only the good one went out (re-sent if an ACK was late: the same command, the same point)
-    assert repositions, "the good setpoint never reached the vehicle"
     assert {(m.x, m.y, m.z) for m in repositions} == {(repositions[0].x, repositions[0].y, repositions[0].z)}
     assert abs(repositions[0].z - (488.0 + 2.0)) < 0.5  # AMSL: --home altitude + 2 m
 
@@ -83,8 +100,7 @@ async def test_edits_a_parameter_and_the_vehicle_reports_it(autopilot):
         await until(pilot, lambda: str(status.render()).endswith(" parameters"), "the parameter download")
         assert len(app.param_entries()) > 30
         screen.query_one("#param-filter").value = "MPC_XY_CR"  # (MPC_XY_VEL_MAX matches MPC_XY too)
-        await pilot.pause()
-        assert screen.query_one("#param-table").row_count == 1
+        await until(pilot, lambda: screen.query_one("#param-table").row_count == 1, "the filtered table")
         screen.select("MPC_XY_CRUISE")
         box = screen.query_one("#param-value")
         box.value = "99"  # outside 0.1..15: the vehicle refuses and keeps its value
@@ -107,7 +123,7 @@ async def test_loads_uploads_and_starts_a_mission_file(autopilot):
         screen.query_one("#mission-path").value = str(MISSION)
         await pilot.press("enter")
         status = screen.query_one("#mission-status")
-        assert "6 items loaded" in str(status.render())
+        await until(pilot, lambda: "6 items loaded" in str(status.render()), "the file loaded")
         await pilot.click("#upload")
         await until(pilot, lambda: "uploaded 6 items" in str(status.render()), "the upload")
         on_board = await app.client.download_mission()  # what the vehicle now holds
@@ -134,7 +150,7 @@ async def test_arms_takes_off_and_shows_the_altitude_rising(autopilot):
             await until(pilot, lambda: isinstance(app.screen, ConfirmScreen), "the confirmation")
             await pilot.press("y")
             await pilot.pause(1.0)
-        assert "ARMED" in app.query_one("#statusbar").render().plain
+        await until(pilot, lambda: "ARMED" in app.query_one("#statusbar").render().plain, "ARMED on the status bar")
         await pilot.press("t")
         await until(pilot, lambda: (app.core.state.altitude_m or 0) > 1.0, "the climb")
         app.refresh_views()
@@ -164,8 +180,8 @@ async def test_rc_override_moves_a_stick_and_the_vehicle_sees_it(autopilot):
         await pilot.press("enter")
         await until(pilot, lambda: app.core.state.mode == "ALTCTL", "ALTCTL")
         await pilot.press("o")
-        assert app.rc_on and app.screen.has_class("rc-on")
-        assert "RC OVERRIDE ON" in app.query_one("#rcbar").render().plain
+        await until(pilot, lambda: app.rc_on and app.screen.has_class("rc-on"), "RC override on")
+        await until(pilot, lambda: "RC OVERRIDE ON" in app.query_one("#rcbar").render().plain, "the RC bar")
         # in the air the throttle starts at hover; w raises it one step and it stays (not sprung)
         await until(pilot, lambda: app.core.state.rc.channels_us[2] == 1500, "the hover throttle echoed")
         await pilot.press("w")
@@ -179,7 +195,7 @@ async def test_rc_override_moves_a_stick_and_the_vehicle_sees_it(autopilot):
         app.sticks.hold_s = 0.0
         await until(pilot, lambda: app.core.state.rc.channels_us[1] == 1500, "the pitch stick centred")
         await pilot.press("o")
-        assert not app.rc_on and not app.screen.has_class("rc-on")
+        await until(pilot, lambda: not app.rc_on and not app.screen.has_class("rc-on"), "RC override off")
         await until(pilot, lambda: app.core.state.rc.channels_us[:4] == (0, 0, 0, 0), "the channels released")
         # hold, return (refused without a position sensor: highlighted), land
         await pilot.press("h")
