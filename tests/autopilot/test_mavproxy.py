@@ -58,6 +58,9 @@ from tests.autopilot.test_autopilot_e2e import (
 pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
 
 PX4_MISSION = (4 << 16) | (4 << 24)  # AUTO.MISSION
+#: The vehicle's --speedup: its protocol timers count simulated time (a mission item re-requested after 0.25 s,
+#: a transfer dropped after 5 s), MAVProxy's its own wall-clock ones, which a loopback answer meets at any speed.
+SPEEDUP = 2
 MODULES = "log,signing,wp,rally,fence,param,relay,tuneopt,arm,mode,calibration,rc,auxopt,misc,cmdlong,battery,output"
 
 
@@ -122,7 +125,7 @@ class MavProxy:
 def setup(tmp_path_factory):
     base = tmp_path_factory.mktemp("mavproxy")
     port = free_udp_port()
-    ap = AutopilotProcess(base / "autopilot", "--position-sensor", speedup=1, log_dir=False,
+    ap = AutopilotProcess(base / "autopilot", "--position-sensor", speedup=SPEEDUP, log_dir=False,
                           extra_urls=(f"udpout:127.0.0.1:{port}",))  # fmt: skip
     mp = MavProxy(base / "mavproxy", f"udpin:127.0.0.1:{port}")
     try:
