@@ -31,6 +31,14 @@ def free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+def wait_for(predicate, what: str, timeout_s: float = 30.0) -> None:
+    """Poll ``predicate`` until it holds (a wall-clock bound that catches a hang)."""
+    deadline = time.monotonic() + timeout_s
+    while not predicate():
+        assert time.monotonic() < deadline, f"timed out after {timeout_s:g} s waiting for {what}"
+        time.sleep(0.05)
+
+
 def download(log_files: LogFiles, entry, path, timeout_s: float = 120.0) -> LogFilesResult:
     done = threading.Event()
     results = []
@@ -60,7 +68,8 @@ def test_mavsdk_lists_and_downloads_the_flight_logs_byte_for_byte(tmp_path):
         system = client.first_autopilot(START_TIMEOUT_S)
         assert system is not None, live.stderr()
         log_files = LogFiles(system)
-        time.sleep(2.5)  # the live log's first rows on disk (written every wall second)
+        wait_for(lambda: any(csv.read_bytes().count(b"\n") >= 2 for csv in live.log_dir.glob("quadpilot-*.csv")),
+                 "the live log's first rows on disk (written every wall second)")  # fmt: skip
         entries = log_files.get_entries()
         assert [e.id for e in entries] == [0, 1]
         assert entries[0].size_bytes == finished.stat().st_size > 0
@@ -94,7 +103,8 @@ def test_mavproxy_log_list_and_download_of_a_live_parquet_log(tmp_path):
     mp = MavProxy(tmp_path / "mavproxy", f"udpin:127.0.0.1:{port}")
     try:
         mp.expect(r"online system 1", timeout=START_TIMEOUT_S + 30)
-        time.sleep(2.5)  # the live log's first parts on disk
+        wait_for(lambda: any(ap.log_dir.glob("quadpilot-*.parquet.parts/part-*.parquet")),
+                 "the live log's first part on disk")  # fmt: skip
         mp.send("log list")
         size = int(mp.expect(r"Log 0\s+numLogs 1 lastLog 0 size (\d+)").group(1))
         assert size > 0
