@@ -169,7 +169,7 @@ def test_the_first_starts_compilation_is_shown_before_the_ground_station_opens(t
     import sys
 
     fake = ("import sys, time; w = sys.stderr.write; w('quad-autopilot: compiling flight code (first start only) "
-            "...\\n'); sys.stderr.flush(); time.sleep(5); w('quad-autopilot: ... done in 2 s\\n'); "
+            "...\\n'); sys.stderr.flush(); time.sleep(3.5); w('quad-autopilot: ... done in 2 s\\n'); "
             "w('quad-autopilot: system 1, LQG at 500 Hz\\n'); sys.stderr.flush(); time.sleep(60)")  # fmt: skip
     sitl = Sitl([], log_path=tmp_path / "ap.log", command=[sys.executable, "-c", fake])
     shown = []
