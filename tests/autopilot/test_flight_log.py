@@ -91,7 +91,7 @@ from autopilot.sitl.flight_log import FlightLog
 from autopilot.sitl.simulated_vehicle import SimulatedVehicle
 from sim.params import load_vehicle
 ap = SimulatedVehicle(load_vehicle("default"))
-log = FlightLog(Path(sys.argv[1]), sys.argv[2])  # flushed every wall second
+log = FlightLog(Path(sys.argv[1]), sys.argv[2], flush_interval_s=0.25)  # flushed every quarter wall second
 while True:
     ap.step()
     log.write(ap)
