@@ -9,6 +9,7 @@ out) is the witness of what the ground station sent.
 
 from __future__ import annotations
 
+import functools
 import os
 import time
 from pathlib import Path
@@ -23,6 +24,7 @@ SIZE = (100, 32)
 MISSION = Path(__file__).parent / "tui_data" / "square.waypoints"
 WAIT_S = 90.0  # wall-clock bound of every wait: it catches a hang, not slowness (at load 11 a 6-item upload took over 30 s)
 SPEEDUP = 3
+IDLE_MAX_S = 0.1  # wall seconds a pilot waits for the app to idle (Textual's own bound: 1 s)
 
 
 def start_autopilot(kind, workdir):
@@ -34,6 +36,20 @@ def start_autopilot(kind, workdir):
     # outlived, and its last tests then waited for a vehicle that had already stopped)
     ap.port = port
     return ap
+
+
+def bound_pilot_idle(monkeypatch) -> None:
+    """Textual's pilot waits after each key and ``pause()`` until the process spends under 1 ms of CPU in 20 ms
+    (``textual._wait.wait_for_idle``), or 1 s.  An app whose vehicle streams telemetry never idles (nor does a
+    process with the autopilot flying in a thread of it), so every key cost 2 s of that bound.  Idle is judged by
+    the app's own thread and bounded to `IDLE_MAX_S`; what a key does is still processed before the press returns
+    (``Pilot._wait_for_screen``), and the tests await every effect with `until`."""
+    import textual._wait
+
+    monkeypatch.setattr(textual._wait, "process_time", time.thread_time)
+    bounded = functools.partial(textual._wait.wait_for_idle, max_sleep=IDLE_MAX_S)
+    for module in ("textual.app", "textual.pilot"):  # both import the function by name
+        monkeypatch.setattr(f"{module}.wait_for_idle", bounded)
 
 
 async def until(pilot, predicate, what: str, timeout_s: float = WAIT_S):

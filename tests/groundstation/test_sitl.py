@@ -24,9 +24,16 @@ import pytest
 from autopilot.wire.signing import load_signing_key
 from groundstation.sitl import Sitl, main
 from groundstation.tui.widgets import MessageLog
+from tests.groundstation.live_app import bound_pilot_idle
 from tests.processes import START_TIMEOUT_S, console_script
 
 pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
+
+
+@pytest.fixture(autouse=True)
+def idle_waits(monkeypatch):
+    """The pilot's idle waits bounded: the app never idles while telemetry streams in (`bound_pilot_idle`)."""
+    bound_pilot_idle(monkeypatch)
 
 
 def _gone(pid: int) -> bool:

@@ -14,7 +14,6 @@ the ground station sent.  Live telemetry from a real process:
 from __future__ import annotations
 
 import asyncio
-import functools
 import time
 
 import pytest
@@ -25,26 +24,15 @@ from groundstation.tui.mission_screen import MissionScreen
 from groundstation.tui.param_screen import ParamScreen
 from groundstation.tui.screens import ChoiceScreen, ConfirmScreen, SetpointScreen
 from groundstation.tui.widgets import TelemetryPanel
-from tests.groundstation.live_app import (MISSION, SIZE, WAIT_S, app_for, connected, log_text, start_autopilot,
-                                          tlog_messages, until)  # fmt: skip
+from tests.groundstation.live_app import (MISSION, SIZE, WAIT_S, app_for, bound_pilot_idle, connected, log_text,
+                                          start_autopilot, tlog_messages, until)  # fmt: skip
 from tests.inprocess import InProcessAutopilot
-
-IDLE_MAX_S = 0.1  # wall seconds a pilot waits for the app to idle (Textual's own bound: 1 s)
 
 
 @pytest.fixture(autouse=True)
-def idle_is_judged_by_the_app_s_thread(monkeypatch):
-    """Textual's pilot, after each key and ``pause()``, waits until the process spends under 1 ms of CPU in 20 ms
-    (``textual._wait.wait_for_idle``), or 1 s.  With the autopilot flying in a thread of this process and its
-    telemetry streaming in, that never happens and every key cost 2 s of a wall-clock timeout.  Idle is judged by
-    the app's own (this) thread and bounded to `IDLE_MAX_S`; what a key does is still processed before the
-    press returns (``Pilot._wait_for_screen``), and every effect is awaited with `until`."""
-    import textual._wait
-
-    monkeypatch.setattr(textual._wait, "process_time", time.thread_time)
-    bounded = functools.partial(textual._wait.wait_for_idle, max_sleep=IDLE_MAX_S)
-    for module in ("textual.app", "textual.pilot"):  # both import the function by name
-        monkeypatch.setattr(f"{module}.wait_for_idle", bounded)
+def idle_waits(monkeypatch):
+    """The pilot's idle waits judged by the app's thread, bounded (`tests.groundstation.live_app.bound_pilot_idle`)."""
+    bound_pilot_idle(monkeypatch)
 
 
 @pytest.fixture(scope="module")
