@@ -24,9 +24,16 @@ import pytest
 from autopilot.wire.signing import load_signing_key
 from groundstation.sitl import Sitl, main
 from groundstation.tui.widgets import MessageLog
+from tests.groundstation.live_app import bound_pilot_idle
 from tests.processes import START_TIMEOUT_S, console_script
 
 pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
+
+
+@pytest.fixture(autouse=True)
+def idle_waits(monkeypatch):
+    """The pilot's idle waits bounded: the app never idles while telemetry streams in (`bound_pilot_idle`)."""
+    bound_pilot_idle(monkeypatch)
 
 
 def _gone(pid: int) -> bool:
@@ -169,7 +176,7 @@ def test_the_first_starts_compilation_is_shown_before_the_ground_station_opens(t
     import sys
 
     fake = ("import sys, time; w = sys.stderr.write; w('quad-autopilot: compiling flight code (first start only) "
-            "...\\n'); sys.stderr.flush(); time.sleep(5); w('quad-autopilot: ... done in 2 s\\n'); "
+            "...\\n'); sys.stderr.flush(); time.sleep(3.5); w('quad-autopilot: ... done in 2 s\\n'); "
             "w('quad-autopilot: system 1, LQG at 500 Hz\\n'); sys.stderr.flush(); time.sleep(60)")  # fmt: skip
     sitl = Sitl([], log_path=tmp_path / "ap.log", command=[sys.executable, "-c", fake])
     shown = []
