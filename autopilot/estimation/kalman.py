@@ -88,14 +88,14 @@ from types import MappingProxyType
 
 import numpy as np
 
-from .compiled import (NEED_SCHEDULE, OK, CompiledGroups, PackedFilter, PackedImu, builds_compiled, imu_step,
-                       predict_step)  # fmt: skip
+from .compiled import NEED_SCHEDULE, OK, CompiledGroups, PackedFilter, PackedImu, builds_compiled, predict_step
 from .estimate import Estimator, StateEstimate, check_dt, check_wrench
+from .fusion import ReadingFusion
 from .gate_reset import DEFAULT_GATE_RESET_S, GateResets, gate_reset_windows
-from .gating import ACCEPTED, SATURATED, ChiSquareGate, EstimatorCounters, RejectionCounter
+from .gating import ChiSquareGate, EstimatorCounters, RejectionCounter
 from .ground import hold_on_ground, resting
-from .kernels import group_update, joseph_fixed_kernel, predict_kernel, wrap_scalar
-from .measurements import SensorMeasurements, arrived
+from .kernels import predict_kernel
+from .measurements import SensorMeasurements
 from .model import GROUPS, YAW, EstimatorModel, EstimatorNoise, steady_gains, wrap_angle
 from .options import DEFAULT as DEFAULT_OPTIONS
 from .options import EstimatorOptions
@@ -137,8 +137,11 @@ class _FilterState:
         self.K = np.zeros((n, 1))
 
 
-class KalmanEstimator:
+class KalmanEstimator(ReadingFusion):
     """Kalman estimator of the 12-state (plus ``dz`` and gyro bias) at hover.
+
+    Prediction, scheduling and the estimate here; the readings' gate, update and counting in
+    :class:`~autopilot.estimation.fusion.ReadingFusion`.
 
     Parameters
     ----------
@@ -375,120 +378,6 @@ class KalmanEstimator:
         """The bookkeeping of a prediction of ``dt_s`` a compiled caller ran on the packed buffer (as :meth:`predict`)."""
         self._time_s += dt_s
         self._estimate = None
-
-    # ------------------------------------------------------------ update
-    def _innovation(self, group: str, reading, x, p, fuse: bool):
-        """Validate a reading: ``(nu, R)`` when it passes the gate, or the reason it is not fused.
-
-        With ``fuse`` an accepted reading is also fused into ``x`` and ``p``
-        (in place, the time-varying filter's update).
-
-        ``"reset"``: the gate had rejected the group for ``gate_reset_s``, and
-        the measured states were reset to this reading (:meth:`GateResets.reset`).
-        """
-        fast = None
-        if self.compiled:  # one kernel call: measurement, innovation, gate statistic, update
-            if group == "imu":
-                fast = self._imu_compiled(reading, fuse)
-                if fast is not None and not isinstance(fast, str):
-                    fast = (fast[0], self._imu.nu, self._imu.k, fast[1])  # (where the kernel wrote nu and K)
-            else:
-                fast = self._groups.innovation(group, reading, self._kf.buf, fuse)
-        if fast is not None:
-            if isinstance(fast, str):
-                return fast
-            r, nu, k, nis = fast
-        else:
-            nu, k = self._nu[group], self._k[group]
-            measured = self._measure[group](reading, x, p)
-            if isinstance(measured, str):
-                return measured
-            z, r = measured
-            nis = group_update(z, x, p, self._h[group], r, 2 if group == "imu" else -1, self._gate_threshold[group],
-                               fuse, nu, k)  # fmt: skip
-        self._nis[group] = nis
-        self._nis_view = None
-        if nis <= self._gate_threshold[group]:  # the kernel fused it on the same test
-            self._resets.passed(group)
-            if fuse:
-                self._kf.K = k
-            return nu, r
-        nu_rate = self._resets.rejected(group, self._time_s, nu)
-        if nu_rate is None:
-            return "gate"
-        x, p = self._resets.reset(group, self.x, self.covariance if self._propagate else None, nu, r, nu_rate)
-        self._kf.x = x
-        if p is not None:  # (a fixed covariance stays what it is)
-            self._kf.P = p
-        return "reset"
-
-    def _imu_compiled(self, reading, fuse: bool):
-        """:func:`~autopilot.estimation.compiled.imu_step` of an IMU reading: ``(R, nis)`` or a reason, or None
-        for a reading whose fields are not float (3,) arrays (the reference path validates those)."""
-        euler, gyro = reading.euler_rad, reading.gyro_rad_s
-        if euler is None or gyro is None:
-            self._measurements.clipped = False
-            return "missing"
-        if not (type(euler) is np.ndarray and type(gyro) is np.ndarray and euler.shape == (3,)
-                and gyro.shape == (3,) and euler.dtype == np.float64 and gyro.dtype == np.float64):  # fmt: skip
-            return None
-        imu = self._imu
-        code, nis = imu_step(self._kf.buf, imu.buf, euler, gyro, fuse)
-        self._measurements.clipped = code == 2
-        if code == 1:
-            return "non_finite"
-        return (imu.r_wide if code == 2 and self.options.gyro_clip else imu.r), nis
-
-    def update(self, readings) -> None:
-        """Fuse what arrived: a :class:`sim.sensors.SensorReadings` (None fields skipped), or None.
-
-        The IMU is fused first, then the ultrasonic (its height uses the
-        attitude estimate), then the position sensor, then the barometer.  The time-varying
-        filter fuses them one after the other; the steady filter
-        simultaneously (all innovations on the same prediction, which is
-        what its gains are designed for).
-        """
-        present = arrived(readings)
-        if not present:
-            return
-        self._estimate = None
-        if self.kind == "time_varying":
-            self._update_sequential(present)
-        else:
-            self._update_simultaneous(present)
-
-    def _update_sequential(self, present) -> None:
-        kf = self._kf
-        for group, reading in present:  # (a gate reset replaces kf.x, kf.P)
-            result = self._innovation(group, reading, kf.x, kf.P, True)
-            self._counter.count(group, result if isinstance(result, str) else self._fused_as(group))
-
-    def _update_simultaneous(self, present) -> None:
-        pr = self._prediction
-        dx = None
-        for group, reading in present:  # (a gate reset of one group changes the state's x and P)
-            result = self._innovation(group, reading, self._kf.x, self._kf.P, False)
-            if isinstance(result, str):
-                self._counter.count(group, result)
-                continue
-            nu, r = result
-            self._counter.count(group, self._fused_as(group))
-            step, kh_g, krk = pr.steady_terms(group, nu, r)
-            if dx is None:
-                dx, kh, noise = step, kh_g, krk
-            else:
-                dx, kh, noise = dx + step, kh + kh_g, noise + krk
-        if dx is None:
-            return
-        x = self._kf.x
-        x += dx
-        x[YAW] = wrap_scalar(x[YAW])
-        if self._propagate:  # Joseph form with the fixed gain: P = (I - K H) P (I - K H)^T + K R K^T
-            joseph_fixed_kernel(self._kf.P, kh, noise)
-
-    def _fused_as(self, group: str) -> str:
-        """The counter a fused reading goes under: ``"saturated"`` for a clipped IMU reading, else ``"ok"``."""
-        return SATURATED if group == "imu" and self._measurements.clipped else ACCEPTED
 
     # ------------------------------------------------------------ output
     def current_x(self) -> np.ndarray:
