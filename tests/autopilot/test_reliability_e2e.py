@@ -1,7 +1,7 @@
 """Reliability over real UDP: a signed ground station behind a lossy radio, a GCS-loss failsafe, ``kill -9``.
 
 One ``quad-autopilot`` (``--signing-key``, ``--radio-loss 0.3 --radio-latency
-200``, ``--position-sensor``, ``--log-dir``, ``--speedup 3``) is shared by the
+200``, ``--position-sensor``, ``--log-dir``, ``--speedup 2``) is shared by the
 module; the tests run in file order:
 
 1. an unsigned intruder is ignored while the signed pymavlink ground station
@@ -40,7 +40,7 @@ pytestmark = pytest.mark.e2e  # real processes (see pyproject's markers)
 
 M = mavutil.mavlink
 KEY = bytes.fromhex("5a" * 32)
-SPEEDUP = 3
+SPEEDUP = 2  # (3 failed once with a busy core: the re-sent take-off found the climb finished)
 PX4_LAND = (4 << 16) | (6 << 24)
 ATTEMPT_S = 0.7  # wait this long for an answer before trying again (200 ms each way, plus the vehicle)
 MAX_ATTEMPTS = 25  # 0.7 x 0.7 per round trip: (1 - 0.49)^25 < 1e-7
