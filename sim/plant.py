@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import battery as _battery
-from .environment import Calm, WindAndTosses
+from .environment import Calm
 from .frozen import positional_constructor
 from .motors import equivalent_inertia_kg_m2
 from .params import Vehicle
@@ -586,7 +586,7 @@ class Plant:
             cmd = self._cmd  # (a float64 (4,) array is read as it is: the steps never write it)
             cmd[:] = rotor_speed_cmd_rad_s
         env = self.environment
-        calm_until = env.calm_until_s if type(env) is WindAndTosses else getattr(env, "calm_until_s", None)
+        calm_until = getattr(env, "calm_until_s", None)
         state, packed, dt = self._state, self._packed, self.dt_s
         t = self.time_s
         done = 0
