@@ -38,7 +38,7 @@ from autopilot.reference_switch import ReferenceSwitch
 
 from .gating import ACCEPTED
 from .ground import GROUND_SLIDE_STD_M_S, GROUND_STD_M, GROUND_TOLERANCE_M
-from .kernels import csr_pattern, group_update, imu_measurement, predict_csr, scratch_size, wrap_nb
+from .kernels import csr_pattern, csr_size, group_update, imu_measurement, predict_csr, scratch_size, wrap_nb
 from .model import YAW
 from .prediction import RESCHEDULE_YAW_RAD
 from sim.kernel_cache import njit
@@ -90,7 +90,7 @@ def _offsets(n: int) -> tuple[int, int, int, int, int, int, int]:
     gamma = phi + n * n
     qd = gamma + 4 * n
     csr = qd + n * n
-    return x, p, phi, gamma, qd, csr, csr + n + 1 + n * n
+    return x, p, phi, gamma, qd, csr, csr + csr_size(n)
 
 
 _offsets_nb = _jit(_offsets)

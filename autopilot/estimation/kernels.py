@@ -19,7 +19,8 @@ _TWO_PI = 2.0 * math.pi
 YAW_INDEX = YAW  # (a plain int the kernels can read)
 
 __all__ = ["YAW_INDEX", "estimate_kernel", "fuse_kernel", "group_update", "imu_measurement", "innovation_kernel",
-           "joseph_fixed_kernel", "predict_kernel", "sandwich", "sandwich_csr", "sandwich_inplace", "solve", "csr_pattern", "csr_size", "predict_csr", "scratch_size", "wrap_nb", "wrap_scalar"]
+           "joseph_fixed_kernel", "predict_kernel", "sandwich", "sandwich_csr", "sandwich_inplace", "solve",
+           "csr_pattern", "csr_size", "predict_csr", "scratch_size", "wrap_nb", "wrap_scalar"]
 
 
 def wrap_scalar(angle_rad: float) -> float:
@@ -36,6 +37,7 @@ def wrap_nb(angle_rad):
     return math.pi - (math.pi - angle_rad) % _TWO_PI
 
 
+@_jit
 def csr_size(n: int) -> int:
     """Floats :func:`csr_pattern` writes for an (n, n) matrix."""
     return n + 1 + n * n
@@ -106,7 +108,7 @@ def sandwich_csr(a, csr, p, q, work):
 def sandwich_inplace(a, p, q):
     """In place: ``p <- a @ p @ a.T + q`` (:func:`sandwich_csr` on the pattern of ``a`` found here)."""
     n = a.shape[0]
-    csr = np.empty(n + 1 + n * n)
+    csr = np.empty(csr_size(n))
     csr_pattern(a, csr)
     sandwich_csr(a, csr, p, q, np.empty((2 * n + 1, n)))
 
@@ -169,7 +171,7 @@ def predict_kernel(x, p, phi, gamma, qd, w, hover, yaw, propagate):
     False, and nothing changed, when ``w`` is not finite (:func:`predict_csr` on the pattern of ``Phi`` found here).
     """
     n = x.size
-    csr = np.empty(n + 1 + n * n)
+    csr = np.empty(csr_size(n))
     csr_pattern(phi, csr)
     return predict_csr(x, p, phi, csr, gamma, qd, w, hover, yaw, propagate, np.empty(scratch_size(n)))
 
