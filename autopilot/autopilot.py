@@ -246,31 +246,11 @@ class Autopilot:
         """The link clock of the last receive or sample (simulated time when none was given)."""
         return self.time_s if self._link_now_s is None else self._link_now_s
 
-    # ------------------------------------------------------------ health and telemetry (delegated)
+    # ------------------------------------------------------------ health and telemetry (delegated; the SYS_STATUS
+    # bits, the GPS fix and the estimator's settling are the health part's: ``autopilot.health``)
     def preflight_problems(self) -> list[str]:
         """The failed pre-arm checks, in words (:meth:`Health.preflight_problems`)."""
         return self.health.preflight_problems()
-
-    @property
-    def gps_fix(self) -> bool:
-        """The position sensor is fitted and gave a recent fix (:attr:`Health.gps_fix`)."""
-        return self.health.gps_fix
-
-    def estimator_settled(self) -> bool:
-        """Past the estimator's start-up transient (:meth:`Health.estimator_settled`)."""
-        return self.health.estimator_settled()
-
-    def position_valid(self) -> bool:
-        """The horizontal position estimate is valid (:meth:`Health.position_valid`)."""
-        return self.health.position_valid()
-
-    def sensors_present(self) -> int:
-        """SYS_STATUS present bits (:meth:`Health.sensors_present`)."""
-        return self.health.sensors_present()
-
-    def sensor_health(self) -> int:
-        """SYS_STATUS health bits (:meth:`Health.sensor_health`)."""
-        return self.health.sensor_health()
 
     def loop_figures(self) -> LoopFigures:
         """The control loop's own figures now, for the telemetry snapshot."""

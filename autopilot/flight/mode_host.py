@@ -60,6 +60,9 @@ class FlightState(Protocol):
     def sticks_active(self) -> bool: ...
 
     @property
+    def offboard_active(self) -> bool: ...
+
+    @property
     def position_estimate_valid(self) -> bool: ...
 
     @property

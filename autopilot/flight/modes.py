@@ -14,7 +14,7 @@ commander, land detector, navigator and failsafes apart:
 :mod:`~autopilot.flight.navigator` (the modes' goals: take-off, hold, land,
 reposition, orbit, follow), :mod:`~autopilot.flight.setpoints` (the carrot
 and the controller setpoints), :mod:`~autopilot.flight.mission_executor`,
-:mod:`~autopilot.flight.rtl`,
+:mod:`~autopilot.flight.rtl`, :mod:`~autopilot.flight.mode_switch` (which mode a ground station may switch to),
 :mod:`~autopilot.flight.pilot_inputs` (sticks and offboard stream),
 :mod:`~autopilot.flight.stream_loss` (their two failsafes), and
 :mod:`~autopilot.flight.failsafes` for the others.  The parts read the
@@ -36,6 +36,7 @@ from autopilot.flight.fence import Geofence, Zone
 from autopilot.flight.follow import TargetTracker
 from autopilot.flight.land_detector import LandDetector
 from autopilot.flight.mission_executor import MissionExecutor
+from autopilot.flight.mode_switch import ModeSwitch
 from autopilot.flight.mode_types import (  # noqa: F401  (the modes' vocabulary, importable from here as before)
     ACCEPTED,
     NEEDS_POSITION,
@@ -96,6 +97,7 @@ class ModeMachine:
         self.stream_loss = StreamLoss(self, self, self.navigator, self.rtl, self.pilot)
         self.arming = Arming(self, self, self.navigator, self.land_detector, self.stream_loss, self.missions,
                              home_m=(0.0, 0.0, ground_z_m))  # fmt: skip
+        self.switch = ModeSwitch(self, self, self.navigator, self.rtl, self.missions, self.stream_loss)
         self._now = 0.0
         self._last_update: float | None = None
         self._last_estimate: Estimate | None = None
@@ -233,42 +235,8 @@ class ModeMachine:
         return self.navigator.hold()
 
     def set_mode(self, mode: Mode) -> Outcome:
-        """Switch to ``mode`` (DO_SET_MODE / SET_MODE)."""
-        if mode == self.mode and mode != Mode.MISSION:  # MISSION again: (re)start a finished mission
-            return ACCEPTED
-        if mode in NEEDS_POSITION and (refusal := self.position_refusal(f"{mode.value} mode")) is not None:
-            return refusal
-        if mode == Mode.TAKEOFF:
-            return self.takeoff()
-        if mode == Mode.RTL:
-            return self.return_to_launch()
-        if mode == Mode.MISSION:
-            return self.start_mission()
-        if mode == Mode.ORBIT:
-            return Outcome(Result.DENIED, "Orbit mode: start it with MAV_CMD_DO_ORBIT")
-        if mode == Mode.LAND and self.armed:
-            return self.land()
-        if mode == Mode.LOITER and self.flying:
-            return self.hold()
-        if mode in (Mode.LAND, Mode.LOITER):
-            self.request_mode(mode)
-            return ACCEPTED
-        if mode == Mode.FOLLOW and not self.flying:
-            return Outcome(Result.DENIED, "Follow target denied: not flying")
-        if mode == Mode.OFFBOARD:
-            if not self.offboard_active:
-                return Outcome(Result.DENIED, "Offboard denied: no setpoint stream (send setpoints first)")
-            if self.flying:
-                self.navigator.ensure_carrot()
-            self.request_mode(Mode.OFFBOARD)
-            self.stream_loss.offboard_lost = False
-            return ACCEPTED
-        if mode == Mode.MANUAL and self.armed and not self.sticks_active:
-            return Outcome(Result.DENIED, "Manual mode denied: no RC input")
-        # ALTCTL, POSCTL, MANUAL: hold where we are; FOLLOW: until the target is heard
-        self.request_mode(mode)
-        self.navigator.hold_here()
-        return ACCEPTED
+        """Switch to ``mode`` (DO_SET_MODE / SET_MODE: :mod:`autopilot.flight.mode_switch`)."""
+        return self.switch.set_mode(mode)
 
     def request_mode(self, mode: Mode) -> None:
         """Fly ``mode`` from now on (announced; a landing, RTL or mission step in hand is given up)."""

@@ -80,7 +80,7 @@ def test_gps_lost_in_flight_holds_level_and_altitude_instead_of_chasing_a_drifti
     z0 = float(f.world.truth.position_m[2])
     f.set_param("SIM_GPS_FAIL", 1)
     f.run(1.5)
-    assert not f.ap.position_valid() and not gps_ok(f)
+    assert not f.ap.health.position_valid() and not gps_ok(f)
     t0 = f.ap.time_s
     f.run(5.0)
     lo, hi = f.altitude_range(t0)

@@ -90,7 +90,7 @@ def test_fence_plan_uploaded_is_enforced_by_the_failsafe(flight):
                                               M.MAV_CMD_NAV_FENCE_CIRCLE_INCLUSION, 0, 1, 3.0, 0, 0, 0,
                                               int(n * 1e4), int(e * 1e4), 0.0, M.MAV_MISSION_TYPE_FENCE)  # fmt: skip
     assert upload(f, [item], M.MAV_MISSION_TYPE_FENCE).type == M.MAV_MISSION_ACCEPTED
-    assert f.ap.sensors_present() & M.MAV_SYS_STATUS_GEOFENCE
+    assert f.ap.health.sensors_present() & M.MAV_SYS_STATUS_GEOFENCE
     # a reposition 6 m north is outside the inclusion circle: refused
     replies = f.send(M.MAVLink_set_position_target_local_ned_message(0, *VEHICLE, M.MAV_FRAME_LOCAL_NED,
                                                                      0b110111111000, n + 6, e, -p[2], 0, 0, 0,
@@ -241,7 +241,7 @@ def test_global_position_is_not_reported_ok_before_arming_is_possible(vehicle):
     """MAVSDK's examples arm as soon as SYS_STATUS's GPS bit is healthy: it must not be before the estimator settled."""
     f = Flight(vehicle)
     f.run(1.0)
-    assert f.ap.gps_fix and not f.ap.sensor_health() & M.MAV_SYS_STATUS_SENSOR_GPS
+    assert f.ap.health.gps_fix and not f.ap.health.sensor_health() & M.MAV_SYS_STATUS_SENSOR_GPS
     assert "estimator not settled" in f.ap.preflight_problems()
     f.run(1.5)
-    assert f.ap.sensor_health() & M.MAV_SYS_STATUS_SENSOR_GPS and not f.ap.preflight_problems()
+    assert f.ap.health.sensor_health() & M.MAV_SYS_STATUS_SENSOR_GPS and not f.ap.preflight_problems()
