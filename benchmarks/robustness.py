@@ -240,8 +240,6 @@ def commands_refused() -> dict:
         ("unknown mode", (M.MAV_CMD_DO_SET_MODE, 129, 99, 0), M.MAV_RESULT_DENIED, "unknown PX4 mode"),
         ("non-custom mode", (M.MAV_CMD_DO_SET_MODE, 0, 4, 6), M.MAV_RESULT_UNSUPPORTED, "only custom"),
         ("takeoff inf", (M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, math.inf), M.MAV_RESULT_DENIED, "infinite"),
-        ("takeoff while flying", (M.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 7), M.MAV_RESULT_TEMPORARILY_REJECTED,
-         "already flying"),
         ("reposition outside fence", (M.MAV_CMD_DO_REPOSITION, -1, 0, 0, math.nan, 47.407742, 8.545594, math.nan),
          M.MAV_RESULT_DENIED, "geofence"),
         ("reposition off the globe", (M.MAV_CMD_DO_REPOSITION, -1, 0, 0, math.nan, 95.0, 8.5, math.nan),

@@ -91,7 +91,12 @@ class Navigator:
 
     # ------------------------------------------------------------ commands
     def takeoff(self, altitude_m: float | None = None) -> Outcome:
-        """Take off to ``altitude_m`` above home (None/NaN: MIS_TAKEOFF_ALT)."""
+        """Take off to ``altitude_m`` above home (None/NaN: MIS_TAKEOFF_ALT).
+
+        In the air (PX4 accepts it too, e.g. a take-off re-sent over a lossy
+        link after the climb ended): climb over the current position to that
+        altitude, or stay at the current one if higher, then hold (LOITER).
+        """
         m = self.state
         c = m.config
         alt = c.takeoff_altitude_m if altitude_m is None or not math.isfinite(altitude_m) else altitude_m
@@ -99,11 +104,18 @@ class Navigator:
             return Outcome(Result.DENIED, f"Takeoff denied: altitude {alt:.2f} m outside [0.3, fence]")
         if not m.armed:
             return Outcome(Result.DENIED, "Takeoff denied: not armed")
-        if m.mode == Mode.TAKEOFF and m.landed_state == LandedState.TAKEOFF:
+        if m.mode == Mode.TAKEOFF and m.flying:
             return ACCEPTED  # a client re-sending the command while climbing
-        if m.flying:
-            return Outcome(Result.TEMPORARILY_REJECTED, "Takeoff rejected: already flying")
         p = m.estimated_position()
+        if m.flying:  # as PX4's Takeoff mode in the air: climb where it is (never down), then hold
+            goal_z = m.home_m[2] + alt
+            if goal_z < p[2]:
+                goal_z = p[2]
+                self.requests.say("Already higher than takeoff altitude (not descending)", "CRITICAL")
+            self.ensure_carrot()
+            self.nav.set_goal([p[0], p[1], goal_z])
+            self.requests.request_mode(Mode.TAKEOFF)
+            return ACCEPTED
         self.reset_carrot([p[0], p[1], m.ground_z_m])
         self.nav.set_goal([p[0], p[1], m.home_m[2] + alt])
         self.requests.request_controller_reset()

@@ -347,9 +347,13 @@ def test_flight_takeoff_switch_offboard_land_disarm(ap):
 
     # refusals in flight
     gcs.refused(M.MAV_RESULT_DENIED, "flying", M.MAV_CMD_COMPONENT_ARM_DISARM, 0)
-    gcs.refused(M.MAV_RESULT_TEMPORARILY_REJECTED, "already flying", M.MAV_CMD_NAV_TAKEOFF,
-                nan, nan, nan, nan, nan, nan, nan)  # fmt: skip
     assert armed(gcs.wait("HEARTBEAT", timeout=5))
+    # a take-off re-sent after the climb (its ack lost on a lossy link): accepted, as PX4; the altitude is kept
+    mark = len(gcs.texts)
+    assert gcs.command(M.MAV_CMD_NAV_TAKEOFF, nan, nan, nan, nan, nan, nan, nan).result == M.MAV_RESULT_ACCEPTED
+    gcs.wait_text("Takeoff complete", since=mark)
+    gcs.wait("HEARTBEAT", lambda m: m.custom_mode == PX4_LOITER, 10, "LOITER again")
+    assert gcs.wait("GLOBAL_POSITION_INT", timeout=5).relative_alt == pytest.approx(2500, abs=200)
 
     # the controller switch, mid-air: SDRE, then back to LQG, holding the altitude throughout
     mark = len(gcs.texts)

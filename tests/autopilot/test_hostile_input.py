@@ -104,7 +104,6 @@ def test_malformed_and_unsafe_commands_are_refused_with_the_right_result_and_rea
         ((M.MAV_CMD_DO_SET_MODE, 129, 99, 0), M.MAV_RESULT_DENIED, "unknown PX4 mode"),
         ((M.MAV_CMD_DO_SET_MODE, 0, 4, 6), M.MAV_RESULT_UNSUPPORTED, "only custom"),
         ((M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, 0, 0, 0, math.inf), M.MAV_RESULT_DENIED, "infinite parameter"),
-        ((M.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 7), M.MAV_RESULT_TEMPORARILY_REJECTED, "already flying"),
         ((M.MAV_CMD_DO_REPOSITION, -1, 0, 0, math.nan, 47.397742 + 0.01, 8.545594, math.nan), M.MAV_RESULT_DENIED,
          "outside the geofence"),
         ((M.MAV_CMD_DO_REPOSITION, -1, 0, 0, math.nan, 95.0, 8.5, math.nan), M.MAV_RESULT_DENIED, "out of range"),

@@ -410,9 +410,34 @@ def test_takeoff_refusals_and_repeats():
     assert sim.mm._goal == pytest.approx(goal_before)
     assert sim.mm.mode == Mode.TAKEOFF
     assert sim.run(30, until=lambda s: s.mm.mode == Mode.LOITER)
-    out = sim.mm.takeoff()
-    assert out.result == Result.TEMPORARILY_REJECTED and "flying" in out.reason
-    assert sim.mm.set_mode(Mode.TAKEOFF).result == Result.TEMPORARILY_REJECTED
+
+
+def test_takeoff_in_the_air_climbs_where_it_is_and_never_descends_as_px4():
+    """PX4 accepts NAV_TAKEOFF in flight (a MAVSDK take-off re-sent after its ack was lost, a climb asked)."""
+    sim = flying(2.0)
+    sim.mm.reposition(3.0, -1.0, None, None)
+    assert sim.run(30, until=lambda s: abs(s.fake.p[0] - 3.0) < 0.02 and abs(s.fake.p[1] + 1.0) < 0.02)
+    sim.run(1.0)
+    sim.texts()
+    assert sim.mm.takeoff(4.0).ok  # higher: climbs over the current position, then holds
+    assert sim.mm.mode == Mode.TAKEOFF and sim.mm.landed_state == LandedState.IN_AIR
+    start = len(sim.log)
+    assert sim.mm.takeoff(4.0).ok  # re-sent while climbing: accepted, nothing changes
+    assert sim.run(30, until=lambda s: s.mm.mode == Mode.LOITER)
+    sim.run(1.0)
+    assert setpoint_now(sim).position_m == pytest.approx((3.0, -1.0, G + 4.0), abs=0.02)
+    assert sim.texts() == ["Mode LOITER -> TAKEOFF", "Takeoff complete", "Mode TAKEOFF -> LOITER"]
+    assert_carrot_bounded(sim.log, CFG.cruise_speed_m_s, min(CFG.takeoff_speed_m_s, CFG.climb_speed_m_s), start)
+    assert all(row[3] == LandedState.IN_AIR for row in sim.log[start:])
+    # lower than it flies (MAVSDK's default 2.5 m from 4 m; set_mode TAKEOFF the same): stays, says so, holds
+    for ask in (lambda: sim.mm.takeoff(), lambda: sim.mm.set_mode(Mode.TAKEOFF)):
+        z = sim.fake.p[2]
+        assert ask().ok
+        assert sim.run(5, until=lambda s: s.mm.mode == Mode.LOITER)
+        sim.run(1.0)
+        assert setpoint_now(sim).position_m[2] == pytest.approx(z, abs=0.01)
+        texts = sim.texts()
+        assert texts[0] == "Already higher than takeoff altitude (not descending)" and "Takeoff complete" in texts
 
 
 def test_set_mode_takeoff_takes_off():
