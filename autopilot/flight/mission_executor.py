@@ -4,7 +4,8 @@ Steps are :class:`~autopilot.flight.mode_types.MissionStep` s, already
 validated and in K0.  A mission started on the ground climbs first (to
 MIS_TAKEOFF_ALT, or the first step's altitude if higher), as PX4 does; a
 take-off (and an RTL step's climb) is judged by altitude alone; waypoints
-and loiters hold for their time once reached; a land step flies over its
+and loiters hold for their time once reached, a delay where the last step
+left it; a land step flies over its
 point, then lands, and is reached on touchdown; speed changes and markers are
 done as soon as they begin.  Each step reached is reported (MISSION_ITEM_REACHED).
 """
@@ -181,14 +182,14 @@ class MissionExecutor:
             nav.yaw_rad = float(step.yaw_rad)
 
     def _skip_step(self, step: MissionStep) -> bool:
-        """Steps done as soon as they begin: speed changes, markers (home row, land start), land/RTL on the ground."""
+        """Done as soon as they begin: speed changes, markers (home row, land start, camera, gimbal), land/RTL grounded."""
         if step.kind == "speed":
             if step.speed_m_s is not None:
                 self.navigator.change_speed(step.speed_m_s)  # out of range (e.g. -1, "no change"): ignored
             return True
         if step.kind in ("land", "rtl"):
             return not self.state.flying
-        return step.kind not in ("takeoff", "waypoint", "loiter_time")
+        return step.kind not in ("takeoff", "waypoint", "loiter_time", "delay")
 
     def tick(self, est: Estimate) -> None:
         """One sample: judge the current step, and go on to the next when it is done."""
@@ -225,7 +226,7 @@ class MissionExecutor:
             if m.landed_state == LandedState.TAKEOFF:
                 self.land_detector.state = LandedState.IN_AIR
             self._advance(step)
-        elif step.kind in ("waypoint", "loiter_time"):
+        elif step.kind in ("waypoint", "loiter_time", "delay"):  # a delay holds where the last step left it
             if self._hold_until is None:
                 hold = step.hold_s if math.isfinite(step.hold_s) else 0.0
                 self._hold_until = m.now_s + max(hold, 0.0)

@@ -178,7 +178,8 @@ class MissionStep:
     """One navigation step of a mission, in K0 metres (None: keep the current)."""
 
     seq: int
-    kind: str  # "takeoff", "waypoint", "loiter_time", "land", "rtl", "speed"; "home", "land_start": markers
+    kind: str  # "takeoff", "waypoint", "loiter_time", "delay", "land", "rtl", "speed"; markers: "home",
+    # "land_start", "camera" (its item forwarded to the camera when reached), "gimbal" (no gimbal fitted)
     target_m: tuple[float | None, float | None, float | None] = (None, None, None)
     hold_s: float = 0.0
     acceptance_radius_m: float | None = None

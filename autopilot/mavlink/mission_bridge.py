@@ -21,7 +21,16 @@ from autopilot.flight.mode_interfaces import MissionHost
 from autopilot.flight.modes import MissionStep, Mode
 from autopilot.mavlink.announcements import Announcements
 from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
-from autopilot.mavlink.missions import FENCE, RALLY, MissionItem, MissionServer, basic_item_validator, land_start_seq
+from autopilot.mavlink.missions import (
+    CAMERA_COMMANDS,
+    FENCE,
+    GIMBAL_COMMANDS,
+    RALLY,
+    MissionItem,
+    MissionServer,
+    basic_item_validator,
+    land_start_seq,
+)
 from autopilot.mavlink.vehicle_commands import command_result
 from sim import frames
 
@@ -35,7 +44,13 @@ _KIND_OF_COMMAND = {
     M.MAV_CMD_NAV_RETURN_TO_LAUNCH: "rtl",
     M.MAV_CMD_DO_CHANGE_SPEED: "speed",
     M.MAV_CMD_DO_LAND_START: "land_start",  # a marker: done as soon as it begins
+    M.MAV_CMD_NAV_DELAY: "delay",  # MAVSDK's loiter time: hold where it is
+    **{command: "camera" for command in CAMERA_COMMANDS},  # done at once, forwarded to the camera
+    **{command: "gimbal" for command in GIMBAL_COMMANDS},  # done at once: no gimbal is fitted
 }
+_NO_POSITION = ("rtl", "land_start", "delay", "camera", "gimbal")  # kinds whose item's coordinates are not a place
+#: MAV_COMP_ID_CAMERA: where PX4's navigator sends a mission's camera commands (its MAVLink module forwards them)
+CAMERA_COMPONENT = M.MAV_COMP_ID_CAMERA
 
 
 class MissionBridge:
@@ -77,6 +92,7 @@ class MissionBridge:
         if self.modes.missions_reached:
             for seq in self.modes.drain_reached():
                 msgs.extend(self.server.item_reached(seq))
+                msgs.extend(self._camera_command(seq))
                 nxt = self._next_seq(seq)
                 if nxt is not None:
                     msgs.extend(self.server.set_current(nxt))
@@ -84,6 +100,14 @@ class MissionBridge:
             msgs.extend(self.server.tick(link_now_s))
         self._update_mission_state()
         return msgs
+
+    def _camera_command(self, seq: int) -> list:
+        """A reached camera item, as COMMAND_LONG to the camera component (PX4's navigator and MAVLink module)."""
+        item = next((i for i in self.server.mission if i.seq == seq), None)
+        if item is None or item.command not in CAMERA_COMMANDS:
+            return []
+        p = (item.param1, item.param2, item.param3, item.param4, float(item.x), float(item.y), float(item.z))
+        return [M.MAVLink_command_long_message(self.server.system_id, CAMERA_COMPONENT, item.command, 0, *p)]
 
     # ------------------------------------------------------------ commands
     def _cmd_mission_start(self, cmd: Command, now_s: float) -> CommandResult:
@@ -152,10 +176,10 @@ class MissionBridge:
             if kind == "speed":
                 steps.append(MissionStep(item.seq, "speed", speed_m_s=item.param2 if item.param2 > 0 else None))
                 continue
-            target = self.to_k0(item) if kind not in ("rtl", "land_start") else (None, None, None)
+            target = self.to_k0(item) if kind not in _NO_POSITION else (None, None, None)
             if kind == "takeoff" and target[2] is not None and item.frame in RELATIVE_ALT_FRAMES and item.z <= 0:
                 target = (target[0], target[1], None)  # 0 altitude in a takeoff item: the default
-            hold = item.param1 if kind in ("waypoint", "loiter_time") and math.isfinite(item.param1) else 0.0
+            hold = item.param1 if kind in ("waypoint", "loiter_time", "delay") and math.isfinite(item.param1) else 0.0
             radius = item.param2 if kind == "waypoint" and math.isfinite(item.param2) and item.param2 > 0 else None
             yaw = -math.radians(item.param4) if math.isfinite(item.param4) and kind == "waypoint" else None
             steps.append(MissionStep(item.seq, kind, target, hold, radius, None, yaw))

@@ -6,7 +6,8 @@ the proof that reporting PX4's mode numbers (autopilot/wire/modes.py) makes a re
 third-party client name our modes right.  One autopilot with the position
 sensor, at ``--speedup 3``, is shared by the module; the tests run in file
 order: identity and parameters on the ground, then one flight (takeoff, a
-three-waypoint mission uploaded and downloaded by MAVSDK, return to launch,
+three-waypoint mission with gimbal angles, camera actions and a loiter time
+uploaded and downloaded by MAVSDK, return to launch,
 auto-disarm).  MAVSDK's calls block in its own threads, with its own timeouts;
 every loop here is bounded in wall-clock seconds.
 """
@@ -81,11 +82,11 @@ def drone(tmp_path_factory):
         d.close()
 
 
-def local_to_mission_item(north_m: float, east_m: float, up_m: float) -> MissionItem:
+def local_to_mission_item(north_m: float, east_m: float, up_m: float, **extra) -> MissionItem:
     lat = HOME[0] + north_m / EARTH_M_PER_DEG
     lon = HOME[1] + east_m / (EARTH_M_PER_DEG * math.cos(math.radians(HOME[0])))
     return MissionItem(latitude_deg=lat, longitude_deg=lon, relative_altitude_m=up_m, speed_m_s=1.0,
-                       is_fly_through=False, acceptance_radius_m=0.5)  # fmt: skip
+                       is_fly_through=False, acceptance_radius_m=0.5, **extra)  # fmt: skip
 
 
 # ---------------------------------------------------------------------- on the ground
@@ -145,14 +146,24 @@ def test_mavsdk_takeoff_and_hold(drone):
 
 def test_mavsdk_mission_upload_download_and_flight(drone):
     corners = [(3.0, 0.0, 3.0), (3.0, 3.0, 3.0), (0.0, 3.0, 3.0)]
-    drone.mission.upload_mission(MissionPlan([local_to_mission_item(*c) for c in corners]))
+    # as MAVSDK's mission example: gimbal angles and camera actions (its plugin adds gimbal-manager and camera
+    # items), and a loiter time (NAV_DELAY)
+    action = MissionItem.CameraAction
+    extras = [dict(gimbal_pitch_deg=20.0, gimbal_yaw_deg=60.0, camera_action=action.TAKE_PHOTO),
+              dict(gimbal_pitch_deg=-45.0, gimbal_yaw_deg=0.0, camera_action=action.START_VIDEO, loiter_time_s=1.0),
+              dict(camera_action=action.STOP_VIDEO)]  # fmt: skip
+    drone.mission.upload_mission(MissionPlan([local_to_mission_item(*c, **x) for c, x in zip(corners, extras)]))
     back = drone.mission.download_mission().mission_items
     assert len(back) == len(corners)
-    for item, (n, e, u) in zip(back, corners, strict=True):
-        want = local_to_mission_item(n, e, u)
+    for item, (n, e, u), x in zip(back, corners, extras, strict=True):
+        want = local_to_mission_item(n, e, u, **x)
         assert item.latitude_deg == pytest.approx(want.latitude_deg, abs=1e-7)  # MISSION_ITEM_INT: 1e-7 deg
         assert item.longitude_deg == pytest.approx(want.longitude_deg, abs=1e-7)
         assert item.relative_altitude_m == pytest.approx(u, abs=1e-3)
+        assert item.camera_action == want.camera_action
+        for name in ("gimbal_pitch_deg", "gimbal_yaw_deg", "loiter_time_s"):
+            if name in x:
+                assert getattr(item, name) == pytest.approx(x[name]), name
 
     drone.mission.start_mission()
     drone.wait(lambda: drone.telemetry.flight_mode() == FlightMode.MISSION, 5.0, "MISSION mode")

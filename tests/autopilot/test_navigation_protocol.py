@@ -76,6 +76,7 @@ def test_reposition_with_an_amsl_altitude_is_flown(flight):
 def upload(f: Flight, items, mission_type):
     f.send(M.MAVLink_mission_count_message(*VEHICLE, len(items), mission_type))
     for item in items:
+        f.step()  # an item a control period, as over a link (a burst in one period meets the receive budget)
         replies = f.send(item)
     return next(m for m in replies if m.get_type() == "MISSION_ACK")
 
@@ -245,3 +246,55 @@ def test_global_position_is_not_reported_ok_before_arming_is_possible(vehicle):
     assert "estimator not settled" in f.ap.preflight_problems()
     f.run(1.5)
     assert f.ap.health.sensor_health() & M.MAV_SYS_STATUS_SENSOR_GPS and not f.ap.preflight_problems()
+
+
+def test_a_mission_with_mavsdks_camera_gimbal_and_delay_items_is_flown_and_the_camera_is_told(flight):
+    """What MAVSDK's mission plugin uploads for a MissionItem's gimbal angle, camera action and loiter time."""
+    f = flight
+    p = truth(f) - f.ap.protocol.origin_m
+    n, e, d = p[0], -p[1], -p[2]
+
+    def item(seq, command, *params, frame=M.MAV_FRAME_MISSION, x=0, y=0, z=0.0):
+        p4 = list(params) + [0.0] * (4 - len(params))
+        return M.MAVLink_mission_item_int_message(*VEHICLE, seq, frame, command, 0, 1, *p4, x, y, z,
+                                                  M.MAV_MISSION_TYPE_MISSION)  # fmt: skip
+
+    def waypoint(seq, dn):
+        return item(seq, M.MAV_CMD_NAV_WAYPOINT, 0, 0.5, 0, math.nan, frame=M.MAV_FRAME_LOCAL_NED,
+                    x=int((n + dn) * 1e4), y=int(e * 1e4), z=d)  # fmt: skip
+
+    gimbal_flags = M.GIMBAL_MANAGER_FLAGS_ROLL_LOCK | M.GIMBAL_MANAGER_FLAGS_PITCH_LOCK
+    items = [
+        waypoint(0, 2.0),
+        item(1, M.MAV_CMD_DO_CHANGE_SPEED, 1, 1.0, -1, 0),
+        item(2, M.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, -2, -2, -1, -1),
+        item(3, M.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW, 20.0, 60.0, math.nan, math.nan, x=gimbal_flags),
+        item(4, M.MAV_CMD_NAV_DELAY, 2.0, -1, -1, -1),
+        item(5, M.MAV_CMD_IMAGE_START_CAPTURE, 0, 0, 1, 0),  # one photo
+        waypoint(6, 4.0),
+        item(7, M.MAV_CMD_VIDEO_START_CAPTURE, 0, 0),
+        item(8, M.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, -3, -3, -1, -1),
+    ]
+    assert upload(f, items, M.MAV_MISSION_TYPE_MISSION).type == M.MAV_MISSION_ACCEPTED
+    assert upload(f, [item(0, M.MAV_CMD_NAV_DELAY, -1, 12, 0, 0)], M.MAV_MISSION_TYPE_MISSION).type == (
+        M.MAV_MISSION_INVALID_PARAM1)  # a delay until 12:00 is not flown
+    assert upload(f, items, M.MAV_MISSION_TYPE_MISSION).type == M.MAV_MISSION_ACCEPTED
+    acks, texts = f.command(M.MAV_CMD_MISSION_START)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
+    out = f.run_until(lambda: f.ap.modes.mode == Mode.LOITER, 40.0, "the mission flown, then the hold")
+    times, t = {}, 0.0  # each item reached, at the simulated time of the ATTITUDE before it (50 Hz)
+    for m in out:
+        if m.get_type() == "ATTITUDE":
+            t = m.time_boot_ms / 1000.0
+        elif m.get_type() == "MISSION_ITEM_REACHED":
+            times[m.seq] = t
+    assert sorted(times) == list(range(len(items)))
+    assert 2.0 - 0.1 <= times[4] - times[3] <= 2.0 + 0.1  # the delay held where waypoint 0 left it, 2 s
+    to_camera = [m for m in out if m.get_type() == "COMMAND_LONG" and m.target_component == M.MAV_COMP_ID_CAMERA]
+    assert [(m.command, m.target_system, m.param3) for m in to_camera] == [
+        (M.MAV_CMD_IMAGE_START_CAPTURE, f.ap.options.system_id, 1.0), (M.MAV_CMD_VIDEO_START_CAPTURE,
+                                                                         f.ap.options.system_id, 0.0)]  # fmt: skip
+    assert not any(m.get_type() == "COMMAND_LONG" and m.command in (M.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW,
+                                                                    M.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE)
+                   for m in out)  # no gimbal fitted: passed over, as PX4 without one  # fmt: skip
+    assert math.dist(truth(f)[0:2], (p[0] + 4.0 + f.ap.protocol.origin_m[0], p[1] + f.ap.protocol.origin_m[1])) < 0.6

@@ -10,6 +10,8 @@ from __future__ import annotations
 from autopilot.mavlink.missions.common import ACCEPTED, ALL, FENCE, MISSION, RALLY, MissionCounters
 from autopilot.mavlink.missions.server import MissionServer
 from autopilot.mavlink.missions.validation import (
+    CAMERA_COMMANDS,
+    GIMBAL_COMMANDS,
     POSITION_FRAMES,
     SUPPORTED_COMMANDS,
     ItemValidator,
@@ -22,7 +24,9 @@ from autopilot.wire.mission_item import GLOBAL_FRAMES, LOCAL_FRAMES, MissionItem
 __all__ = [
     "ACCEPTED",
     "ALL",
+    "CAMERA_COMMANDS",
     "FENCE",
+    "GIMBAL_COMMANDS",
     "GLOBAL_FRAMES",
     "LOCAL_FRAMES",
     "MISSION",

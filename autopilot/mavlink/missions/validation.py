@@ -24,8 +24,29 @@ _POSITIONAL = frozenset(
         mavlink.MAV_CMD_NAV_LAND,
     }
 )
-_NON_POSITIONAL = frozenset(
-    {mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, mavlink.MAV_CMD_DO_CHANGE_SPEED, mavlink.MAV_CMD_DO_LAND_START}
+#: What MAVSDK's mission plugin adds for a MissionItem's camera action (the camera's: forwarded to it when reached)
+CAMERA_COMMANDS = frozenset(
+    {
+        mavlink.MAV_CMD_IMAGE_START_CAPTURE,
+        mavlink.MAV_CMD_IMAGE_STOP_CAPTURE,
+        mavlink.MAV_CMD_VIDEO_START_CAPTURE,
+        mavlink.MAV_CMD_VIDEO_STOP_CAPTURE,
+        mavlink.MAV_CMD_DO_SET_CAM_TRIGG_DIST,
+    }
+)
+#: ... and for its gimbal pitch and yaw (a gimbal manager's: no gimbal is fitted, so passed over, as PX4 without one)
+GIMBAL_COMMANDS = frozenset({mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW})
+_NON_POSITIONAL = (
+    frozenset(
+        {
+            mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+            mavlink.MAV_CMD_DO_CHANGE_SPEED,
+            mavlink.MAV_CMD_DO_LAND_START,
+            mavlink.MAV_CMD_NAV_DELAY,
+        }
+    )
+    | CAMERA_COMMANDS
+    | GIMBAL_COMMANDS
 )
 #: Commands `basic_item_validator` accepts.
 SUPPORTED_COMMANDS = _POSITIONAL | _NON_POSITIONAL
@@ -39,16 +60,19 @@ def basic_item_validator(item: MissionItem) -> tuple[int, str]:
     """The item check for the commands and frames the autopilot flies.
 
     * Commands: NAV_TAKEOFF, NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND,
-      NAV_RETURN_TO_LAUNCH, DO_CHANGE_SPEED, DO_LAND_START (a marker: its
-      position is not flown); others MAV_MISSION_UNSUPPORTED.
+      NAV_RETURN_TO_LAUNCH, NAV_DELAY, DO_CHANGE_SPEED, DO_LAND_START (a
+      marker: its position is not flown), and what MAVSDK's mission plugin
+      adds for a camera action or a gimbal angle (`CAMERA_COMMANDS`,
+      `GIMBAL_COMMANDS`); others MAV_MISSION_UNSUPPORTED.
     * Frames: LOCAL_NED, GLOBAL_RELATIVE_ALT(_INT) and the AMSL frames
       GLOBAL(_INT) (what MAVProxy and Mission Planner files use for their
-      home row) for commands with a position; RTL, DO_CHANGE_SPEED and
-      DO_LAND_START also accept MAV_FRAME_MISSION (what QGC and MAVSDK send
-      for them).  Others MAV_MISSION_UNSUPPORTED_FRAME.
+      home row) for commands with a position; the others also accept
+      MAV_FRAME_MISSION (what QGC and MAVSDK send for them).  Others
+      MAV_MISSION_UNSUPPORTED_FRAME.
     * Positions: latitude within +-90 deg, longitude within +-180 deg
       (INVALID_PARAM5_X / PARAM6_Y); z finite (INVALID_PARAM7).
-    * NAV_LOITER_TIME: param1 (seconds) finite and >= 0 (INVALID_PARAM1).
+    * NAV_LOITER_TIME, NAV_DELAY: param1 (seconds) finite and >= 0
+      (INVALID_PARAM1; a delay until a time of day, param1 -1, is not flown).
     * DO_CHANGE_SPEED: param2 (speed, m/s) > 0, or -1 / -2 (no change /
       default) (INVALID_PARAM2).
 
@@ -77,6 +101,8 @@ def basic_item_validator(item: MissionItem) -> tuple[int, str]:
             return mavlink.MAV_MISSION_INVALID_PARAM7, f"item {item.seq}: altitude must be finite"
     if item.command == mavlink.MAV_CMD_NAV_LOITER_TIME and not (math.isfinite(item.param1) and item.param1 >= 0):
         return mavlink.MAV_MISSION_INVALID_PARAM1, f"item {item.seq}: loiter time must be >= 0 s"
+    if item.command == mavlink.MAV_CMD_NAV_DELAY and not (math.isfinite(item.param1) and item.param1 >= 0):
+        return mavlink.MAV_MISSION_INVALID_PARAM1, f"item {item.seq}: delay must be >= 0 s (no time-of-day delays)"
     if item.command == mavlink.MAV_CMD_DO_CHANGE_SPEED:
         speed = item.param2
         if not (math.isfinite(speed) and (speed > 0 or speed in (-1.0, -2.0))):
