@@ -26,14 +26,18 @@ from autopilot.wire._dialect import mavlink
 
 __all__ = [
     "AMSL_FRAMES",
+    "CAMERA_COMMANDS",
+    "GIMBAL_COMMANDS",
     "GLOBAL_FRAMES",
     "GLOBAL_SCALE",
     "INT32_MAX",
-    "RELATIVE_ALT_FRAMES",
     "LOCAL_FRAMES",
     "LOCAL_SCALE",
+    "MISSION_COMMANDS",
     "MissionItem",
     "MissionItemError",
+    "POSITIONAL_COMMANDS",
+    "RELATIVE_ALT_FRAMES",
     "is_home_row",
     "scale_coordinate",
     "unscale_coordinate",
@@ -72,6 +76,35 @@ LOCAL_FRAMES = _frames(
     "MAV_FRAME_LOCAL_FRD",
     "MAV_FRAME_LOCAL_FLU",
 )
+#: The mission commands the vehicle flies and the ground station writes: with a position to fly to,
+POSITIONAL_COMMANDS = frozenset(
+    {mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME, mavlink.MAV_CMD_NAV_LAND}
+)
+#: the camera's (what MAVSDK's mission plugin adds for a camera action: forwarded to the camera when reached),
+CAMERA_COMMANDS = frozenset(
+    {
+        mavlink.MAV_CMD_IMAGE_START_CAPTURE,
+        mavlink.MAV_CMD_IMAGE_STOP_CAPTURE,
+        mavlink.MAV_CMD_VIDEO_START_CAPTURE,
+        mavlink.MAV_CMD_VIDEO_STOP_CAPTURE,
+        mavlink.MAV_CMD_DO_SET_CAM_TRIGG_DIST,
+    }
+)
+#: a gimbal manager's (MAVSDK's for a gimbal angle: no gimbal is fitted, so passed over, as PX4 without one),
+GIMBAL_COMMANDS = frozenset({mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW})
+#: and every one of them.
+MISSION_COMMANDS = (
+    POSITIONAL_COMMANDS
+    | {
+        mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
+        mavlink.MAV_CMD_NAV_DELAY,
+        mavlink.MAV_CMD_DO_CHANGE_SPEED,
+        mavlink.MAV_CMD_DO_LAND_START,
+    }
+    | CAMERA_COMMANDS
+    | GIMBAL_COMMANDS
+)
+
 #: MISSION_ITEM_INT x/y per degree (global frames) and per metre (local frames).
 GLOBAL_SCALE = 1e7
 LOCAL_SCALE = 1e4

@@ -27,7 +27,14 @@ from typing import Any
 
 from autopilot.wire._dialect import mavlink
 from autopilot.wire.mission_item import AMSL_FRAMES as _AMSL_FRAMES
-from autopilot.wire.mission_item import INT32_MAX, scale_coordinate, unscale_coordinate, xy_scale
+from autopilot.wire.mission_item import (
+    INT32_MAX,
+    MISSION_COMMANDS,
+    POSITIONAL_COMMANDS,
+    scale_coordinate,
+    unscale_coordinate,
+    xy_scale,
+)
 from autopilot.wire.mission_item import MissionItem as WireItem
 
 __all__ = [
@@ -62,16 +69,10 @@ FRAME_GLOBAL_RELATIVE_ALT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT  # 3
 FRAME_GLOBAL_INT = mavlink.MAV_FRAME_GLOBAL_INT  # 5
 FRAME_GLOBAL_RELATIVE_ALT_INT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT  # 6
 
-#: Supported commands and their MAVLink names.
-COMMAND_NAMES: dict[int, str] = {
-    NAV_WAYPOINT: "MAV_CMD_NAV_WAYPOINT",
-    NAV_LOITER_TIME: "MAV_CMD_NAV_LOITER_TIME",
-    NAV_RETURN_TO_LAUNCH: "MAV_CMD_NAV_RETURN_TO_LAUNCH",
-    NAV_LAND: "MAV_CMD_NAV_LAND",
-    NAV_TAKEOFF: "MAV_CMD_NAV_TAKEOFF",
-    DO_CHANGE_SPEED: "MAV_CMD_DO_CHANGE_SPEED",
-    DO_LAND_START: "MAV_CMD_DO_LAND_START",
-}
+NAV_DELAY = mavlink.MAV_CMD_NAV_DELAY  # 93
+
+#: Supported commands (the vehicle's: autopilot.wire.mission_item) and their MAVLink names.
+COMMAND_NAMES: dict[int, str] = {c: mavlink.enums["MAV_CMD"][c].name for c in sorted(MISSION_COMMANDS)}
 
 #: Supported frames and their MAVLink names.
 FRAME_NAMES: dict[int, str] = {
@@ -87,8 +88,7 @@ GLOBAL_FRAMES = frozenset({FRAME_GLOBAL, FRAME_GLOBAL_INT, FRAME_GLOBAL_RELATIVE
 #: Global frames whose altitude is above mean sea level (the vehicle's own set).
 AMSL_FRAMES = _AMSL_FRAMES
 LOCAL_FRAMES = frozenset({FRAME_LOCAL_NED})
-#: Commands whose x/y/z are a position the vehicle flies to.
-POSITIONAL_COMMANDS = frozenset({NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND, NAV_TAKEOFF})
+#: Commands whose x/y/z are a position the vehicle flies to: POSITIONAL_COMMANDS (autopilot.wire.mission_item).
 
 
 def _as_float(name: str, value: Any) -> float:

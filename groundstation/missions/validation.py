@@ -16,6 +16,7 @@ from groundstation.missions.model import (
     FRAME_NAMES,
     GLOBAL_FRAMES,
     LOCAL_FRAMES,
+    NAV_DELAY,
     NAV_LAND,
     NAV_LOITER_TIME,
     NAV_RETURN_TO_LAUNCH,
@@ -96,7 +97,15 @@ _PARAM_RULES: dict[int, tuple[_ParamRule, _ParamRule, _ParamRule, _ParamRule]] =
         ("param3 (unused)", True, None),
         ("param4 (unused)", True, None),
     ),
+    NAV_DELAY: (
+        ("delay (s)", False, _non_negative),  # the vehicle flies no delay until a time of day (param1 -1)
+        ("hour", True, None),
+        ("minute", True, None),
+        ("second", True, None),
+    ),
 }
+#: The camera and gimbal commands: passed on as given (the camera reads them; no gimbal is fitted).
+_ANY_PARAMS = tuple((f"param{i}", True, None) for i in range(1, 5))
 
 
 @dataclass(frozen=True)
@@ -142,7 +151,7 @@ def item_problems(item: MissionItem) -> list[tuple[str, str]]:
     if positional and item.frame == FRAME_MISSION:
         problems.append(("frame", f"{name} needs a position, so frame 2 (MISSION) is not allowed; use 0, 1, 3, 5 or 6"))
 
-    for i, (label, nan_ok, check) in enumerate(_PARAM_RULES[item.command], start=1):
+    for i, (label, nan_ok, check) in enumerate(_PARAM_RULES.get(item.command, _ANY_PARAMS), start=1):
         field = f"param{i}"
         v = getattr(item, field)
         if math.isnan(v):

@@ -101,6 +101,25 @@ def test_validate_mission_frame_only_for_non_positional():
     assert validate(Mission((MissionItem(178, 3, 1, 5, -1, 0, 0, 0, 0),))) == []
 
 
+def test_camera_gimbal_and_delay_items_as_mavsdk_writes_them_are_valid_and_round_trip(tmp_path):
+    """The items MAVSDK's mission plugin adds for a camera action, a gimbal angle and a loiter time (the vehicle's)."""
+    items = (
+        wp(47.3985099, 8.5451002, 10.0),
+        MissionItem(1001, 2, -2, -2, -1, -1, 0, 0, 0),  # DO_GIMBAL_MANAGER_CONFIGURE
+        MissionItem(1000, 2, 20.0, 60.0, NAN, NAN, 12, 0, 0),  # DO_GIMBAL_MANAGER_PITCHYAW (x: flags)
+        MissionItem(93, 2, 2.0, -1, -1, -1, 0, 0, 0),  # NAV_DELAY 2 s
+        MissionItem(2000, 2, 0, 0, 1, 0, 0, 0, 0),  # IMAGE_START_CAPTURE, one photo
+        MissionItem(2500, 2, 0, 0, NAN, NAN, 0, 0, 0),  # VIDEO_START_CAPTURE
+    )
+    mission = Mission(items, HOME)
+    assert validate(mission) == []
+    for name in ("m.plan", "m.waypoints"):
+        write_mission(mission, tmp_path / name)
+        assert read_mission(tmp_path / name).items == items
+    bad = validate(Mission((MissionItem(93, 2, -1, 12, 0, 0, 0, 0, 0),)))  # a delay until 12:00: not flown
+    assert [(p.index, p.field) for p in bad] == [(0, "param1")]
+
+
 def test_validate_local_range_fits_int32():
     assert validate(Mission((MissionItem(16, 1, 0, 0, 0, 0, 214_000.0, 0, -10),))) == []
     assert validate(Mission((MissionItem(16, 1, 0, 0, 0, 0, 215_000.0, 0, -10),)))[0].field == "x"
@@ -831,7 +850,7 @@ def mission_items(draw):
     frame = draw(st.sampled_from([0, 1, 3, 6] if positional else [0, 1, 2, 3, 6]))
     if command == 16:
         params = [nan_or(finite(0, 3600)), nan_or(finite(0, 100)), ANY_PARAM, nan_or(finite(-360, 360))]
-    elif command == 19:
+    elif command in (19, 93):  # NAV_LOITER_TIME, NAV_DELAY: param1 seconds
         params = [finite(0, 3600), ANY_PARAM, ANY_PARAM, ANY_PARAM]
     elif command == 178:
         params = [st.sampled_from([0.0, 1.0, 2.0, 3.0]), st.one_of(finite(0, 50), st.sampled_from([-1.0, -2.0])),

@@ -9,47 +9,24 @@ from dataclasses import dataclass, field
 
 from autopilot.mavlink.missions.common import ACCEPTED, MISSION, PLAN_TYPES, type_name
 from autopilot.wire._dialect import mavlink
-from autopilot.wire.mission_item import AMSL_FRAMES, GLOBAL_FRAMES, GLOBAL_SCALE, MissionItem
+from autopilot.wire.mission_item import (  # noqa: F401  (CAMERA_COMMANDS, GIMBAL_COMMANDS: importable from here)
+    AMSL_FRAMES,
+    CAMERA_COMMANDS,
+    GIMBAL_COMMANDS,
+    GLOBAL_FRAMES,
+    GLOBAL_SCALE,
+    MISSION_COMMANDS,
+    POSITIONAL_COMMANDS,
+    MissionItem,
+)
 
 _log = logging.getLogger(__name__)
 _GLOBAL_SCALE = GLOBAL_SCALE
 ItemValidator = Callable[[MissionItem], "int | tuple[int, str] | None"]
 MissionValidator = Callable[[tuple[MissionItem, ...]], "int | tuple[int, str] | None"]
 
-_POSITIONAL = frozenset(
-    {
-        mavlink.MAV_CMD_NAV_TAKEOFF,
-        mavlink.MAV_CMD_NAV_WAYPOINT,
-        mavlink.MAV_CMD_NAV_LOITER_TIME,
-        mavlink.MAV_CMD_NAV_LAND,
-    }
-)
-#: What MAVSDK's mission plugin adds for a MissionItem's camera action (the camera's: forwarded to it when reached)
-CAMERA_COMMANDS = frozenset(
-    {
-        mavlink.MAV_CMD_IMAGE_START_CAPTURE,
-        mavlink.MAV_CMD_IMAGE_STOP_CAPTURE,
-        mavlink.MAV_CMD_VIDEO_START_CAPTURE,
-        mavlink.MAV_CMD_VIDEO_STOP_CAPTURE,
-        mavlink.MAV_CMD_DO_SET_CAM_TRIGG_DIST,
-    }
-)
-#: ... and for its gimbal pitch and yaw (a gimbal manager's: no gimbal is fitted, so passed over, as PX4 without one)
-GIMBAL_COMMANDS = frozenset({mavlink.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE, mavlink.MAV_CMD_DO_GIMBAL_MANAGER_PITCHYAW})
-_NON_POSITIONAL = (
-    frozenset(
-        {
-            mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH,
-            mavlink.MAV_CMD_DO_CHANGE_SPEED,
-            mavlink.MAV_CMD_DO_LAND_START,
-            mavlink.MAV_CMD_NAV_DELAY,
-        }
-    )
-    | CAMERA_COMMANDS
-    | GIMBAL_COMMANDS
-)
 #: Commands `basic_item_validator` accepts.
-SUPPORTED_COMMANDS = _POSITIONAL | _NON_POSITIONAL
+SUPPORTED_COMMANDS = MISSION_COMMANDS
 #: Frames accepted for commands with a position.
 POSITION_FRAMES = frozenset(
     {mavlink.MAV_FRAME_LOCAL_NED, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT}
@@ -88,10 +65,10 @@ def basic_item_validator(item: MissionItem) -> tuple[int, str]:
     name = item.name
     if item.command not in SUPPORTED_COMMANDS:
         return mavlink.MAV_MISSION_UNSUPPORTED, f"item {item.seq}: {name} not supported"
-    allowed = POSITION_FRAMES if item.command in _POSITIONAL else POSITION_FRAMES | {mavlink.MAV_FRAME_MISSION}
+    allowed = POSITION_FRAMES if item.command in POSITIONAL_COMMANDS else POSITION_FRAMES | {mavlink.MAV_FRAME_MISSION}
     if item.frame not in allowed:
         return mavlink.MAV_MISSION_UNSUPPORTED_FRAME, f"item {item.seq}: frame {item.frame} not supported for {name}"
-    if item.command in _POSITIONAL:
+    if item.command in POSITIONAL_COMMANDS:
         if item.frame in GLOBAL_FRAMES:
             if abs(item.x) > 90 * _GLOBAL_SCALE:
                 return mavlink.MAV_MISSION_INVALID_PARAM5_X, f"item {item.seq}: latitude out of range"
