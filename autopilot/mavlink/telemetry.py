@@ -163,8 +163,18 @@ def _geodetic(s: VehicleSnapshot, position_zup) -> tuple[float, float, float]:
     return frames.ned_to_geodetic(n, e, d, lat0, lon0, alt0)
 
 
+_MANUAL, _STABILIZE, _GUIDED = (M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED, M.MAV_MODE_FLAG_STABILIZE_ENABLED,
+                                 M.MAV_MODE_FLAG_GUIDED_ENABLED)  # fmt: skip
+_AUTO = M.MAV_MODE_FLAG_AUTO_ENABLED | _STABILIZE | _GUIDED
+#: HEARTBEAT base_mode flags per PX4 main mode, as PX4's get_mavlink_navigation_mode sets them for a multicopter
+#: (MANUAL 1, ALTCTL 2, POSCTL 3 and its ORBIT, AUTO 4, ACRO 5, OFFBOARD 6, STABILIZED 7): tools that read
+#: base_mode (pymavlink's mavsummarize counts AUTO_ENABLED sections) see the flight as PX4's.
+_MODE_FLAGS = {1: _MANUAL | _STABILIZE, 2: _MANUAL | _STABILIZE, 3: _MANUAL | _STABILIZE | _GUIDED, 4: _AUTO,
+               5: _MANUAL, 6: _AUTO, 7: _MANUAL | _STABILIZE}  # fmt: skip
+
+
 def base_mode(s: VehicleSnapshot) -> int:
-    mode = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+    mode = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | _MODE_FLAGS.get((s.custom_mode >> 16) & 0xFF, 0)
     if s.armed:
         mode |= M.MAV_MODE_FLAG_SAFETY_ARMED
     return mode

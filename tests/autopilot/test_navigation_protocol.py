@@ -298,3 +298,19 @@ def test_a_mission_with_mavsdks_camera_gimbal_and_delay_items_is_flown_and_the_c
                                                                     M.MAV_CMD_DO_GIMBAL_MANAGER_CONFIGURE)
                    for m in out)  # no gimbal fitted: passed over, as PX4 without one  # fmt: skip
     assert math.dist(truth(f)[0:2], (p[0] + 4.0 + f.ap.protocol.origin_m[0], p[1] + f.ap.protocol.origin_m[1])) < 0.6
+
+
+def test_heartbeat_base_mode_carries_px4s_mode_flags(flight):
+    """PX4's get_mavlink_navigation_mode: AUTO/GUIDED/STABILIZE in the auto modes, MANUAL_INPUT in the stick ones."""
+    f = flight
+    custom, armed = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, M.MAV_MODE_FLAG_SAFETY_ARMED
+    auto = M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+    manual = M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+    f.run(1.1)
+    assert f.ap.modes.mode == Mode.LOITER and f.last("HEARTBEAT").base_mode == custom | armed | auto
+    for main, flags in ((3, manual | M.MAV_MODE_FLAG_GUIDED_ENABLED), (2, manual), (4, auto)):  # POSCTL, ALTCTL
+        acks, texts = f.command(M.MAV_CMD_DO_SET_MODE, custom, main, 3 if main == 4 else 0)
+        assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
+        f.run(1.1)
+        hb = f.last("HEARTBEAT")
+        assert (hb.custom_mode >> 16 & 0xFF, hb.base_mode) == (main, custom | armed | flags)
