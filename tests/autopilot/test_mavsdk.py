@@ -7,7 +7,8 @@ third-party client name our modes right.  One autopilot with the position
 sensor, at ``--speedup 3``, is shared by the module; the tests run in file
 order: identity and parameters on the ground, then one flight (takeoff, a
 three-waypoint mission with gimbal angles, camera actions and a loiter time
-uploaded and downloaded by MAVSDK, return to launch,
+uploaded and downloaded by MAVSDK, its camera items reaching MAVSDK's CameraServer
+(a camera component on its own port, as MAVSDK's camera-server example), return to launch,
 auto-disarm).  MAVSDK's calls block in its own threads, with its own timeouts;
 every loop here is bounded in wall-clock seconds.
 """
@@ -24,6 +25,7 @@ mavsdk = pytest.importorskip("mavsdk", minversion="4.0")  # the native binding (
 
 from mavsdk import Autopilot, ComponentType, Configuration, Mavsdk, Vehicle  # noqa: E402
 from mavsdk.plugins.action import Action  # noqa: E402
+from mavsdk.plugins.camera_server import CameraFeedback, CameraServer, CaptureInfo  # noqa: E402
 from mavsdk.plugins.mission import Mission, MissionItem, MissionPlan  # noqa: E402
 from mavsdk.plugins.param import Param  # noqa: E402
 from mavsdk.plugins.telemetry import FlightMode, LandedState, Telemetry  # noqa: E402
@@ -39,16 +41,49 @@ HOME = AutopilotOptions().home  # lat deg, lon deg, ground AMSL m
 EARTH_M_PER_DEG = 111_320.0  # flat-earth metres per degree of latitude, enough for a 3 m square
 
 
+def free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:  # MAVSDK binds the port itself
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class Camera:
+    """MAVSDK's CameraServer as a MAVLink camera (component 100) on its own port, as its camera-server example."""
+
+    def __init__(self):
+        self.port = free_udp_port()
+        self.mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.CAMERA))
+        self.mavsdk.add_any_connection(f"udpin://127.0.0.1:{self.port}")
+        self.server = CameraServer(self.mavsdk.server_component(0))
+        self.events: list[str] = []
+        self.server.subscribe_take_photo(self._take_photo, None)
+        self.server.subscribe_start_video(lambda stream, user=None: self._video("start video"), None)
+        self.server.subscribe_stop_video(lambda stream, user=None: self._video("stop video"), None)
+        self.server.set_in_progress(False)
+
+    def _take_photo(self, index, user_data=None):
+        self.events.append("photo")
+        info = CaptureInfo()
+        info.index, info.is_success, info.time_utc_us = index, True, int(time.time() * 1e6)
+        self.server.respond_take_photo(CameraFeedback.OK, info)
+
+    def _video(self, what: str) -> None:
+        self.events.append(what)
+        (self.server.respond_start_video if what == "start video" else self.server.respond_stop_video)(
+            CameraFeedback.OK)
+
+
 class Drone:
-    """An autopilot subprocess and MAVSDK's System for it, with its plugins."""
+    """An autopilot subprocess and MAVSDK's System for it, with its plugins; MAVSDK's camera server beside it."""
 
     def __init__(self, workdir):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:  # MAVSDK binds the port itself
-            s.bind(("127.0.0.1", 0))
-            port = s.getsockname()[1]
+        port = free_udp_port()
         self.mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
         self.mavsdk.add_any_connection(f"udpin://127.0.0.1:{port}")
-        self.process = AutopilotSubprocess(workdir, port, "--position-sensor", speedup=SPEEDUP, log_dir=False)
+        self.camera = Camera()
+        self.process = AutopilotSubprocess(workdir, port, "--position-sensor", "--mavlink",
+                                           f"udpout:127.0.0.1:{self.camera.port}", speedup=SPEEDUP,
+                                           log_dir=False)  # fmt: skip
         self.system = self.mavsdk.first_autopilot(START_TIMEOUT_S)
         if self.system is None:
             self.close()
@@ -61,6 +96,7 @@ class Drone:
     def close(self) -> None:
         self.process.stop()
         self.mavsdk.destroy()
+        self.camera.mavsdk.destroy()
 
     def wait(self, cond, timeout_s: float, what: str):
         """Poll ``cond()`` every 0.1 s until it is truthy; its value."""
@@ -180,6 +216,9 @@ def test_mavsdk_mission_upload_download_and_flight(drone):
     assert math.dist((p.north_m, p.east_m), corners[-1][:2]) < 0.6  # at the last corner
     assert -p.down_m == pytest.approx(3.0, abs=0.3)
     drone.wait(lambda: drone.telemetry.flight_mode() == FlightMode.HOLD, 10.0, "HOLD after the mission")
+    # the camera items reached the camera as PX4's navigator sends them (COMMAND_LONG to component 100), in order
+    drone.wait(lambda: len(drone.camera.events) >= 3, 5.0, f"the camera's three actions ({drone.camera.events})")
+    assert drone.camera.events == ["photo", "start video", "stop video"]
 
 
 def test_mavsdk_return_to_launch_lands_and_disarms(drone):
