@@ -168,6 +168,7 @@ class Arming:
 
     def _disarmed(self) -> None:
         self.armed = False
+        self.missions.jumps = {}  # PX4: a mission's DO_JUMP counts start again after a disarm
         self.stream_loss.clear()
         self.land_detector.restart()
         self.nav.valid = False

@@ -5,7 +5,8 @@ validated and in K0.  A mission started on the ground climbs first (to
 MIS_TAKEOFF_ALT, or the first step's altitude if higher), as PX4 does; a
 take-off (and an RTL step's climb) is judged by altitude alone; waypoints
 and loiters hold for their time once reached, a delay where the last step
-left it; a land step flies over its
+left it; a DO_JUMP goes back to its target while it has repeats left (the
+counts kept until disarm or a new mission, as PX4); a land step flies over its
 point, then lands, and is reached on touchdown; speed changes and markers are
 done as soon as they begin.  Each step reached is reported (MISSION_ITEM_REACHED).
 """
@@ -19,6 +20,8 @@ import numpy as np
 from autopilot.flight.land_detector import LandDetector
 from autopilot.flight.mode_host import FlightState, ModeRequests
 from autopilot.flight.mode_types import ACCEPTED, Estimate, LandedState, MissionStep, Mode, Outcome, Result
+
+_MAX_SKIPS = 20  # steps begun without one flown, per mission step, before a jump loop is given up
 from autopilot.flight.navigator import Navigator
 from autopilot.flight.rtl import ReturnToLaunch
 
@@ -75,12 +78,14 @@ class MissionExecutor:
         self.implicit_takeoff = False  # started on the ground: climbing before the current step
         self._hold_until: float | None = None
         self._land_descending = False  # a land step: over its point, now landing
+        self.jumps: dict[int, int] = {}  # a DO_JUMP's seq: the jumps it has made (PX4: kept until disarm or upload)
 
     # ------------------------------------------------------------ commands
     def load(self, steps: tuple[MissionStep, ...]) -> None:
         """A new mission (already validated and converted to K0); a mission being flown is left for a hold."""
         m = self.state
         self.steps, self.index, self.running = tuple(steps), 0, False
+        self.jumps = {}
         self.navigator.cruise_override_m_s = None
         if m.mode == Mode.MISSION:
             if m.flying:
@@ -145,9 +150,18 @@ class MissionExecutor:
             self.land_detector.state = LandedState.IN_AIR  # a land step left (set_mission_current)
         if m.flying:
             self.navigator.ensure_carrot()
-        while self.index < len(self.steps) and self._skip_step(self.steps[self.index]):
-            self.reached.append(self.steps[self.index].seq)
+        for _ in range(_MAX_SKIPS * max(len(self.steps), 1)):  # (feasible jumps always reach a waypoint)
+            if self.index >= len(self.steps):
+                break
+            step = self.steps[self.index]
+            if step.kind == "jump" and self._jump(step):
+                continue
+            if not self._skip_step(step):
+                break
+            self.reached.append(step.seq)
             self.index += 1
+        else:
+            self.index = len(self.steps)  # a loop of jumps without a waypoint (the feasibility check refuses it)
         if self.index >= len(self.steps):
             self.running = False
             self.requests.say("Mission finished")
@@ -180,6 +194,15 @@ class MissionExecutor:
                 self.rtl.start()
         if step.yaw_rad is not None and math.isfinite(step.yaw_rad):
             nav.yaw_rad = float(step.yaw_rad)
+
+    def _jump(self, step: MissionStep) -> bool:
+        """A DO_JUMP with repeats left: count one, go back to its target (the step at or after its seq)."""
+        done = self.jumps.get(step.seq, 0)
+        if 0 <= step.repeat <= done:
+            return False  # used up: passed over as a marker
+        self.jumps[step.seq] = done + 1
+        self.index = next((k for k, s in enumerate(self.steps) if s.seq >= step.jump_to_seq), len(self.steps))
+        return True
 
     def _skip_step(self, step: MissionStep) -> bool:
         """Done as soon as they begin: speed changes, markers (home row, land start, camera, gimbal), land/RTL grounded."""

@@ -1,4 +1,4 @@
-"""The mission's geofence check, as PX4's navigator runs it on every new mission and every new fence.
+"""The mission's feasibility checks, as PX4's navigator runs them on every new mission (and fence): geofence, jumps.
 
 PX4 (``MissionFeasibilityChecker::checkGeofence``) accepts the upload
 (MISSION_ACK ACCEPTED: the plan is stored), then checks each item with a
@@ -20,7 +20,7 @@ from collections.abc import Iterable
 from autopilot.flight.fence import Geofence
 from autopilot.flight.mode_types import MissionStep
 
-__all__ = ["POSITION_KINDS", "geofence_violation"]
+__all__ = ["POSITION_KINDS", "geofence_violation", "jump_problem"]
 
 #: Step kinds with a position to fly to (PX4's ``MissionBlock::item_contains_position``).
 POSITION_KINDS = frozenset({"takeoff", "waypoint", "loiter_time", "land"})
@@ -49,4 +49,28 @@ def geofence_violation(steps: Iterable[MissionStep], fence: Geofence, home_m, gr
         point = (home_m[0] if x is None else x, home_m[1] if y is None else y, home_m[2] if z is None else z)
         if fence.violation(point, home_m, ground_z_m) is not None:
             return f"Geofence violation for waypoint {step.seq + 1}"
+    return None
+
+
+def jump_problem(steps: Iterable[MissionStep]) -> str | None:
+    """Why the mission's DO_JUMPs cannot be flown (the STATUSTEXT), or None: PX4's rules for them.
+
+    A jump goes back to an earlier item, never to itself or a later one, and
+    from its target a waypoint (a step with a position) comes before any
+    jump, the jump itself included: a jump cannot target another jump, and a
+    loop needs a waypoint (whatever the repeat count, 0 too).
+    """
+    steps = tuple(steps)
+    for i, step in enumerate(steps):
+        if step.kind != "jump":
+            continue
+        item = step.seq + 1
+        if step.jump_to_seq is None or step.jump_to_seq >= step.seq:
+            return f"Mission rejected: DO_JUMP at item {item} does not go back to an earlier item"
+        start = next((k for k, s in enumerate(steps) if s.seq >= step.jump_to_seq), i)
+        for s in steps[start : i + 1]:
+            if s.kind in POSITION_KINDS:
+                break
+            if s.kind == "jump":
+                return f"Mission rejected: DO_JUMP at item {item} loops without a waypoint"
     return None

@@ -178,13 +178,15 @@ class MissionStep:
     """One navigation step of a mission, in K0 metres (None: keep the current)."""
 
     seq: int
-    kind: str  # "takeoff", "waypoint", "loiter_time", "delay", "land", "rtl", "speed"; markers: "home",
+    kind: str  # "takeoff", "waypoint", "loiter_time", "delay", "land", "rtl", "speed", "jump"; markers: "home",
     # "land_start", "camera" (its item forwarded to the camera when reached), "gimbal" (no gimbal fitted)
     target_m: tuple[float | None, float | None, float | None] = (None, None, None)
     hold_s: float = 0.0
     acceptance_radius_m: float | None = None
     speed_m_s: float | None = None
     yaw_rad: float | None = None
+    jump_to_seq: int | None = None  # a jump: the item it goes back to, and how often (-1: for ever)
+    repeat: int = 0
 
 
 @dataclass

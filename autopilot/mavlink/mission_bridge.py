@@ -16,7 +16,7 @@ from collections.abc import Callable
 from autopilot.wire._dialect import mavlink as M
 from autopilot.wire.mission_item import RELATIVE_ALT_FRAMES, is_home_row
 from autopilot.flight import fence, rally
-from autopilot.flight.mission_feasibility import geofence_violation
+from autopilot.flight.mission_feasibility import geofence_violation, jump_problem
 from autopilot.flight.mode_interfaces import MissionHost
 from autopilot.flight.modes import MissionStep, Mode
 from autopilot.mavlink.announcements import Announcements
@@ -45,10 +45,11 @@ _KIND_OF_COMMAND = {
     M.MAV_CMD_DO_CHANGE_SPEED: "speed",
     M.MAV_CMD_DO_LAND_START: "land_start",  # a marker: done as soon as it begins
     M.MAV_CMD_NAV_DELAY: "delay",  # MAVSDK's loiter time: hold where it is
+    M.MAV_CMD_DO_JUMP: "jump",  # back to an earlier item, so many times
     **{command: "camera" for command in CAMERA_COMMANDS},  # done at once, forwarded to the camera
     **{command: "gimbal" for command in GIMBAL_COMMANDS},  # done at once: no gimbal is fitted
 }
-_NO_POSITION = ("rtl", "land_start", "delay", "camera", "gimbal")  # kinds whose item's coordinates are not a place
+_NO_POSITION = ("rtl", "land_start", "delay", "camera", "gimbal", "jump")  # kinds whose item's coordinates are not a place
 #: MAV_COMP_ID_CAMERA: where PX4's navigator sends a mission's camera commands (its MAVLink module forwards them)
 CAMERA_COMPONENT = M.MAV_COMP_ID_CAMERA
 
@@ -90,10 +91,12 @@ class MissionBridge:
         """Reached items and the next current one, the protocol's timers; MISSION_CURRENT's state brought up to date."""
         msgs = []
         if self.modes.missions_reached:
-            for seq in self.modes.drain_reached():
+            reached = self.modes.drain_reached()
+            for i, seq in enumerate(reached):
                 msgs.extend(self.server.item_reached(seq))
                 msgs.extend(self._camera_command(seq))
-                nxt = self._next_seq(seq)
+                # after the last one, the step the mission flies now (a jump went back: not the next item)
+                nxt = self._next_seq(seq) if i < len(reached) - 1 else self._flown_seq()
                 if nxt is not None:
                     msgs.extend(self.server.set_current(nxt))
         if self.server.timing:
@@ -176,6 +179,9 @@ class MissionBridge:
             if kind == "speed":
                 steps.append(MissionStep(item.seq, "speed", speed_m_s=item.param2 if item.param2 > 0 else None))
                 continue
+            if kind == "jump":
+                steps.append(MissionStep(item.seq, "jump", jump_to_seq=int(item.param1), repeat=int(item.param2)))
+                continue
             target = self.to_k0(item) if kind not in _NO_POSITION else (None, None, None)
             if kind == "takeoff" and target[2] is not None and item.frame in RELATIVE_ALT_FRAMES and item.z <= 0:
                 target = (target[0], target[1], None)  # 0 altitude in a takeoff item: the default
@@ -213,7 +219,7 @@ class MissionBridge:
     def _check_feasibility(self) -> None:
         """The mission against the geofence (`autopilot.flight.mission_feasibility`); a violation makes it invalid."""
         m = self.modes
-        reason = geofence_violation(self.steps, m.fence, m.home_m, m.ground_z_m)
+        reason = geofence_violation(self.steps, m.fence, m.home_m, m.ground_z_m) or jump_problem(self.steps)
         m.set_mission_infeasible(reason)
         if reason is not None:
             self.outbox.announce(reason, M.MAV_SEVERITY_CRITICAL)
@@ -237,6 +243,10 @@ class MissionBridge:
             ms.mission_state = M.MISSION_STATE_COMPLETE
         else:
             ms.mission_state = M.MISSION_STATE_ACTIVE if in_mission else M.MISSION_STATE_PAUSED
+
+    def _flown_seq(self) -> int | None:
+        index = self.modes.mission_index
+        return self.steps[index].seq if index < len(self.steps) else None
 
     def _next_seq(self, seq: int) -> int | None:
         for s in self.steps:

@@ -100,6 +100,7 @@ MISSION_COMMANDS = (
         mavlink.MAV_CMD_NAV_DELAY,
         mavlink.MAV_CMD_DO_CHANGE_SPEED,
         mavlink.MAV_CMD_DO_LAND_START,
+        mavlink.MAV_CMD_DO_JUMP,
     }
     | CAMERA_COMMANDS
     | GIMBAL_COMMANDS

@@ -70,6 +70,7 @@ FRAME_GLOBAL_INT = mavlink.MAV_FRAME_GLOBAL_INT  # 5
 FRAME_GLOBAL_RELATIVE_ALT_INT = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT  # 6
 
 NAV_DELAY = mavlink.MAV_CMD_NAV_DELAY  # 93
+DO_JUMP = mavlink.MAV_CMD_DO_JUMP  # 177
 
 #: Supported commands (the vehicle's: autopilot.wire.mission_item) and their MAVLink names.
 COMMAND_NAMES: dict[int, str] = {c: mavlink.enums["MAV_CMD"][c].name for c in sorted(MISSION_COMMANDS)}

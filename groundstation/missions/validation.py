@@ -10,6 +10,7 @@ from autopilot.wire.mission_item import INT32_MAX, xy_scale
 from groundstation.missions.model import (
     COMMAND_NAMES,
     DO_CHANGE_SPEED,
+    DO_JUMP,
     DO_LAND_START,
     FRAME_LOCAL_NED,
     FRAME_MISSION,
@@ -53,6 +54,14 @@ def _speed(v: float) -> str | None:
     return f"speed must be >= 0 m/s, or -1 (no change) or -2 (default), got {v!r}"
 
 
+def _item_number(v: float) -> str | None:
+    return None if v >= 0 and v == int(v) else f"must be an item number (0, 1, ...), got {v!r}"
+
+
+def _repeat_count(v: float) -> str | None:
+    return None if v == int(v) and -1 <= v <= 65535 else f"must be 0-65535, or -1 for ever, got {v!r}"
+
+
 _ParamRule = tuple[str, bool, Any]
 _PARAM_RULES: dict[int, tuple[_ParamRule, _ParamRule, _ParamRule, _ParamRule]] = {
     NAV_WAYPOINT: (
@@ -94,6 +103,12 @@ _PARAM_RULES: dict[int, tuple[_ParamRule, _ParamRule, _ParamRule, _ParamRule]] =
     DO_LAND_START: (
         ("param1 (unused)", True, None),
         ("param2 (unused)", True, None),
+        ("param3 (unused)", True, None),
+        ("param4 (unused)", True, None),
+    ),
+    DO_JUMP: (
+        ("target item", False, _item_number),
+        ("repeat count", False, _repeat_count),
         ("param3 (unused)", True, None),
         ("param4 (unused)", True, None),
     ),

@@ -263,3 +263,29 @@ def test_mavproxy_loads_and_flies_a_mavproxy_waypoint_file(setup):
     n, e, _ = frames.geodetic_to_ned(pos.lat / 1e7, pos.lon / 1e7, 0.0, home[0], home[1], 0.0)
     assert math.hypot(n - 3.0, e - 3.0) < 1.0  # landed at the land item
     assert "Traceback" not in mp.output()
+
+
+def test_mavproxy_wp_loop_closes_the_mission_with_a_do_jump_the_vehicle_takes(setup):
+    """``wp loop`` appends DO_JUMP back to item 1, repeat -1 (for ever, ArduPilot's way) and uploads it again."""
+    ap, mp = setup
+    gcs = ap.gcs
+    h = gcs.wait("HOME_POSITION", timeout=10)
+    home = (h.latitude / 1e7, h.longitude / 1e7, h.altitude / 1e3)
+    north = home[0] + math.degrees(3.0 / frames.EARTH_RADIUS_M)
+    rel = M.MAV_FRAME_GLOBAL_RELATIVE_ALT
+    wpl = mp.workdir / "loop.txt"
+    write_mavproxy_wpl(wpl, home, [(rel, M.MAV_CMD_NAV_WAYPOINT, north, home[1], 3.0),
+                                   (rel, M.MAV_CMD_NAV_WAYPOINT, home[0], home[1], 3.0)])  # fmt: skip
+    mp.send(f"wp load {wpl}")
+    mp.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", pump=gcs.poll)
+    mp.send("wp loop")
+    mp.expect(r"Closed loop on mission", pump=gcs.poll)
+    mp.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", pump=gcs.poll)  # was UNSUPPORTED: no DO_JUMP
+    mp.send("wp list")
+    saved = Path(mp.expect(r"Saved 4 waypoints to (\S*way\.txt)", pump=gcs.poll).group(1))
+    rows = [line.split("\t") for line in (mp.workdir / saved if not saved.is_absolute() else saved).read_text()
+            .splitlines()[1:]]  # fmt: skip
+    assert [int(r[3]) for r in rows] == [M.MAV_CMD_NAV_WAYPOINT] * 3 + [M.MAV_CMD_DO_JUMP]
+    assert (float(rows[3][4]), float(rows[3][5])) == (1.0, -1.0)  # back to item 1, for ever
+    mp.send("wp clear")
+    mp.expect(r"Got MISSION_ACK: TYPE_MISSION: ACCEPTED", pump=gcs.poll)

@@ -10,7 +10,7 @@ from __future__ import annotations
 import pytest
 
 from autopilot.flight.fence import Geofence, Zone
-from autopilot.flight.mission_feasibility import geofence_violation
+from autopilot.flight.mission_feasibility import geofence_violation, jump_problem
 from autopilot.flight.mode_types import MissionStep
 from tests.autopilot.flight import VEHICLE, Flight, M, texts_of
 
@@ -107,3 +107,21 @@ def test_the_check_judges_free_coordinates_at_home_and_skips_items_without_a_pos
         "Geofence violation for waypoint 5")
     assert geofence_violation(steps, Geofence(max_height_m=2.0), home, 0.0) == "Geofence violation for waypoint 1"
     assert geofence_violation((MissionStep(0, "waypoint", (99.0, 0.0, 3.0)),), Geofence(), home, 0.0) is None  # off
+
+
+@pytest.mark.parametrize(
+    "kinds, jump, problem",
+    [
+        (("takeoff", "waypoint", "waypoint"), (3, 1), None),  # back to waypoint 1: fine
+        (("takeoff", "waypoint"), (2, 2), "does not go back"),  # to itself
+        (("takeoff", "waypoint"), (2, 5), "does not go back"),  # to a later item
+        (("waypoint", "speed", "camera"), (3, 1), "loops without a waypoint"),  # no waypoint from 1 to the jump
+        (("waypoint", "jump"), (2, 1), "loops without a waypoint"),  # to another jump
+    ],
+)
+def test_do_jump_feasibility_follows_px4s_rules(kinds, jump, problem):
+    steps = [MissionStep(i, k, jump_to_seq=0 if k == "jump" else None) for i, k in enumerate(kinds)]
+    seq, target = jump
+    steps.append(MissionStep(seq, "jump", jump_to_seq=target, repeat=0))  # even with no repeats
+    got = jump_problem(steps)
+    assert (got is None) if problem is None else (problem in got and f"item {seq + 1}" in got), got

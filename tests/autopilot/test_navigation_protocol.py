@@ -314,3 +314,49 @@ def test_heartbeat_base_mode_carries_px4s_mode_flags(flight):
         f.run(1.1)
         hb = f.last("HEARTBEAT")
         assert (hb.custom_mode >> 16 & 0xFF, hb.base_mode) == (main, custom | armed | flags)
+
+
+def test_do_jump_repeats_its_legs_then_goes_on_and_a_jump_back_for_ever_loops(flight):
+    """PX4's DO_JUMP (param1 target, param2 repeats); -1 for ever, as MAVProxy's ``wp loop`` writes it."""
+    f = flight
+    p = truth(f) - f.ap.protocol.origin_m
+    n, e, d = p[0], -p[1], -p[2]
+
+    def wp(seq, dn, de=0.0):
+        return M.MAVLink_mission_item_int_message(*VEHICLE, seq, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_WAYPOINT, 0, 1,
+                                                  0, 0.3, 0, math.nan, int((n + dn) * 1e4), int((e + de) * 1e4), d,
+                                                  M.MAV_MISSION_TYPE_MISSION)  # fmt: skip
+
+    def jump(seq, target, repeat):
+        return M.MAVLink_mission_item_int_message(*VEHICLE, seq, M.MAV_FRAME_MISSION, M.MAV_CMD_DO_JUMP, 0, 1,
+                                                  target, repeat, 0, 0, 0, 0, 0, M.MAV_MISSION_TYPE_MISSION)  # fmt: skip
+
+    assert upload(f, [wp(0, 1.5), wp(1, 0.0), jump(2, 0, 2), wp(3, 0.0, 1.5)], M.MAV_MISSION_TYPE_MISSION).type == (
+        M.MAV_MISSION_ACCEPTED)
+    acks, texts = f.command(M.MAV_CMD_MISSION_START)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
+    out = f.run_until(lambda: f.ap.modes.mode == Mode.LOITER, 60.0, "the mission with its two jumps, then the hold")
+    events = [("reached", m.seq) if m.get_type() == "MISSION_ITEM_REACHED" else ("current", m.seq)
+              for m in out if m.get_type() in ("MISSION_ITEM_REACHED", "MISSION_CURRENT")]  # fmt: skip
+    reached = [seq for kind, seq in events if kind == "reached"]
+    assert reached == [0, 1, 0, 1, 0, 1, 2, 3]  # twice back, then the jump is passed over
+    after_jumps = [events[k + 1] for k, ev in enumerate(events[:-1]) if ev == ("reached", 1)][:2]
+    assert after_jumps == [("current", 0), ("current", 0)]  # MISSION_CURRENT says where it flies: item 0 again
+    origin = f.ap.protocol.origin_m
+    assert math.dist(truth(f)[0:2], (p[0] + origin[0], p[1] - 1.5 + origin[1])) < 0.5  # at item 3, 1.5 m east
+
+    # for ever (MAVProxy's `wp loop`): round and round until the pilot takes over
+    assert upload(f, [wp(0, 1.5), wp(1, 0.0), jump(2, 0, -1)], M.MAV_MISSION_TYPE_MISSION).type == (
+        M.MAV_MISSION_ACCEPTED)
+    f.command(M.MAV_CMD_MISSION_START)
+    out = f.run(25.0)
+    assert [m.seq for m in out if m.get_type() == "MISSION_ITEM_REACHED"].count(1) >= 3
+    assert f.ap.modes.mode == Mode.MISSION
+
+    # a jump forward is stored but refused, as PX4's feasibility check does
+    assert upload(f, [wp(0, 1.5), jump(1, 2, 1), wp(2, 0.0)], M.MAV_MISSION_TYPE_MISSION).type == (
+        M.MAV_MISSION_ACCEPTED)
+    out = f.run(0.1)
+    assert any("DO_JUMP at item 2 does not go back" in t for t in f.texts()[-3:]), f.texts()[-3:]
+    acks, texts = f.command(M.MAV_CMD_MISSION_START)
+    assert acks[0].result == M.MAV_RESULT_DENIED

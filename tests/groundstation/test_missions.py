@@ -120,6 +120,13 @@ def test_camera_gimbal_and_delay_items_as_mavsdk_writes_them_are_valid_and_round
     assert [(p.index, p.field) for p in bad] == [(0, "param1")]
 
 
+def test_do_jump_as_mavproxys_wp_loop_writes_it_is_valid_and_its_numbers_are_checked():
+    loop = MissionItem(177, 2, 1, -1, 0, 0, 0, 0, 0)  # back to item 1 for ever (MAVProxy's `wp loop`)
+    assert validate(Mission((wp(47.39, 8.54, 10.0), wp(47.391, 8.54, 10.0), loop))) == []
+    bad = validate(Mission((MissionItem(177, 2, 0.5, -2, 0, 0, 0, 0, 0),)))
+    assert [(p.field, "must be" in p.message) for p in bad] == [("param1", True), ("param2", True)]
+
+
 def test_validate_local_range_fits_int32():
     assert validate(Mission((MissionItem(16, 1, 0, 0, 0, 0, 214_000.0, 0, -10),))) == []
     assert validate(Mission((MissionItem(16, 1, 0, 0, 0, 0, 215_000.0, 0, -10),)))[0].field == "x"
@@ -852,6 +859,8 @@ def mission_items(draw):
         params = [nan_or(finite(0, 3600)), nan_or(finite(0, 100)), ANY_PARAM, nan_or(finite(-360, 360))]
     elif command in (19, 93):  # NAV_LOITER_TIME, NAV_DELAY: param1 seconds
         params = [finite(0, 3600), ANY_PARAM, ANY_PARAM, ANY_PARAM]
+    elif command == 177:  # DO_JUMP: an item number, a repeat count (-1: for ever)
+        params = [st.integers(0, 50).map(float), st.integers(-1, 65535).map(float), ANY_PARAM, ANY_PARAM]
     elif command == 178:
         params = [st.sampled_from([0.0, 1.0, 2.0, 3.0]), st.one_of(finite(0, 50), st.sampled_from([-1.0, -2.0])),
                   ANY_PARAM, ANY_PARAM]  # fmt: skip

@@ -37,7 +37,7 @@ def basic_item_validator(item: MissionItem) -> tuple[int, str]:
     """The item check for the commands and frames the autopilot flies.
 
     * Commands: NAV_TAKEOFF, NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND,
-      NAV_RETURN_TO_LAUNCH, NAV_DELAY, DO_CHANGE_SPEED, DO_LAND_START (a
+      NAV_RETURN_TO_LAUNCH, NAV_DELAY, DO_JUMP, DO_CHANGE_SPEED, DO_LAND_START (a
       marker: its position is not flown), and what MAVSDK's mission plugin
       adds for a camera action or a gimbal angle (`CAMERA_COMMANDS`,
       `GIMBAL_COMMANDS`); others MAV_MISSION_UNSUPPORTED.
@@ -48,6 +48,10 @@ def basic_item_validator(item: MissionItem) -> tuple[int, str]:
       MAV_MISSION_UNSUPPORTED_FRAME.
     * Positions: latitude within +-90 deg, longitude within +-180 deg
       (INVALID_PARAM5_X / PARAM6_Y); z finite (INVALID_PARAM7).
+    * DO_JUMP: param1 an item number (INVALID_PARAM1), param2 the repeat
+      count, 0-65535, or -1 for ever as ArduPilot and MAVProxy's ``wp loop``
+      take it (INVALID_PARAM2); where it may jump is the mission's
+      feasibility (`autopilot.flight.mission_feasibility.jump_problem`).
     * NAV_LOITER_TIME, NAV_DELAY: param1 (seconds) finite and >= 0
       (INVALID_PARAM1; a delay until a time of day, param1 -1, is not flown).
     * DO_CHANGE_SPEED: param2 (speed, m/s) > 0, or -1 / -2 (no change /
@@ -78,6 +82,11 @@ def basic_item_validator(item: MissionItem) -> tuple[int, str]:
             return mavlink.MAV_MISSION_INVALID_PARAM7, f"item {item.seq}: altitude must be finite"
     if item.command == mavlink.MAV_CMD_NAV_LOITER_TIME and not (math.isfinite(item.param1) and item.param1 >= 0):
         return mavlink.MAV_MISSION_INVALID_PARAM1, f"item {item.seq}: loiter time must be >= 0 s"
+    if item.command == mavlink.MAV_CMD_DO_JUMP:
+        if not (math.isfinite(item.param1) and item.param1 >= 0 and item.param1 == int(item.param1)):
+            return mavlink.MAV_MISSION_INVALID_PARAM1, f"item {item.seq}: DO_JUMP's target must be an item number"
+        if not (math.isfinite(item.param2) and item.param2 == int(item.param2) and -1 <= item.param2 <= 65535):
+            return mavlink.MAV_MISSION_INVALID_PARAM2, f"item {item.seq}: DO_JUMP's repeat count must be 0-65535 or -1"
     if item.command == mavlink.MAV_CMD_NAV_DELAY and not (math.isfinite(item.param1) and item.param1 >= 0):
         return mavlink.MAV_MISSION_INVALID_PARAM1, f"item {item.seq}: delay must be >= 0 s (no time-of-day delays)"
     if item.command == mavlink.MAV_CMD_DO_CHANGE_SPEED:

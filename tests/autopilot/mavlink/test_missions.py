@@ -221,11 +221,11 @@ def test_validator_error_ends_upload_with_that_result(wire, server, new_missions
     upload(wire, server, old)
     wire.exchange(server.handle, count_msg(2))
     wire.exchange(server.handle, as_msg(item(0, M.MAV_CMD_NAV_TAKEOFF)))
-    bad = item(1, M.MAV_CMD_DO_JUMP, frame=M.MAV_FRAME_MISSION)
+    bad = item(1, M.MAV_CMD_DO_GRIPPER, frame=M.MAV_FRAME_MISSION)  # no gripper fitted
     out = wire.exchange(server.handle, as_msg(bad))
     assert types(out) == ["MISSION_ACK", "STATUSTEXT"]
     assert out[0].type == M.MAV_MISSION_UNSUPPORTED
-    assert "DO_JUMP" in join_statustext(out[1:])
+    assert "DO_GRIPPER" in join_statustext(out[1:])
     assert server.mission == tuple(old) and len(new_missions) == 1
     assert server.counters.uploads_failed == 1
 
@@ -397,7 +397,7 @@ def test_replace_mission_validates_and_renumbers(server, new_missions):
     server.replace_mission([item(5, M.MAV_CMD_NAV_TAKEOFF), item(9)])
     assert [i.seq for i in server.mission] == [0, 1] and len(new_missions) == 1
     with pytest.raises(ValueError, match="not supported"):
-        server.replace_mission([item(0, M.MAV_CMD_DO_JUMP, frame=M.MAV_FRAME_MISSION)])
+        server.replace_mission([item(0, M.MAV_CMD_DO_SET_SERVO, frame=M.MAV_FRAME_MISSION)])
 
 
 def test_do_set_mission_current_command_via_dispatcher(wire, server):
@@ -436,7 +436,7 @@ def test_mission_item_equality_treats_nan_as_equal():
         (item(0, M.MAV_CMD_DO_CHANGE_SPEED, frame=M.MAV_FRAME_MISSION, param1=1, param2=5.0), M.MAV_MISSION_ACCEPTED),
         (item(0, M.MAV_CMD_DO_CHANGE_SPEED, frame=M.MAV_FRAME_MISSION, param2=-1.0), M.MAV_MISSION_ACCEPTED),
         (item(0, M.MAV_CMD_NAV_LOITER_TIME, param1=5.0), M.MAV_MISSION_ACCEPTED),
-        (item(0, M.MAV_CMD_DO_JUMP, frame=M.MAV_FRAME_MISSION), M.MAV_MISSION_UNSUPPORTED),
+        (item(0, M.MAV_CMD_DO_SET_SERVO, frame=M.MAV_FRAME_MISSION), M.MAV_MISSION_UNSUPPORTED),
         # AMSL frames: MAVProxy's / Mission Planner's home row and any item written with absolute altitude
         (item(0, frame=M.MAV_FRAME_GLOBAL, z=488.0), M.MAV_MISSION_ACCEPTED),
         (item(0, frame=M.MAV_FRAME_GLOBAL_INT, z=488.0), M.MAV_MISSION_ACCEPTED),
