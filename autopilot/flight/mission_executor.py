@@ -251,7 +251,7 @@ class MissionExecutor:
             self._advance(step)
         elif step.kind in ("waypoint", "loiter_time", "delay"):  # a delay holds where the last step left it
             if self._hold_until is None:
-                hold = step.hold_s if math.isfinite(step.hold_s) else 0.0
+                hold = 0.0 if math.isnan(step.hold_s) else step.hold_s  # inf: a loiter for ever
                 self._hold_until = m.now_s + max(hold, 0.0)
             if m.now_s >= self._hold_until:
                 self._advance(step)

@@ -40,6 +40,7 @@ _KIND_OF_COMMAND = {
     M.MAV_CMD_NAV_TAKEOFF: "takeoff",
     M.MAV_CMD_NAV_WAYPOINT: "waypoint",
     M.MAV_CMD_NAV_LOITER_TIME: "loiter_time",
+    M.MAV_CMD_NAV_LOITER_UNLIM: "loiter_time",  # for ever: never reached (PX4), held until another mode
     M.MAV_CMD_NAV_LAND: "land",
     M.MAV_CMD_NAV_RETURN_TO_LAUNCH: "rtl",
     M.MAV_CMD_DO_CHANGE_SPEED: "speed",
@@ -49,7 +50,8 @@ _KIND_OF_COMMAND = {
     **{command: "camera" for command in CAMERA_COMMANDS},  # done at once, forwarded to the camera
     **{command: "gimbal" for command in GIMBAL_COMMANDS},  # done at once: no gimbal is fitted
 }
-_NO_POSITION = ("rtl", "land_start", "delay", "camera", "gimbal", "jump")  # kinds whose item's coordinates are not a place
+#: kinds whose item's coordinates are not a place to fly to
+_NO_POSITION = ("rtl", "land_start", "delay", "camera", "gimbal", "jump")
 #: MAV_COMP_ID_CAMERA: where PX4's navigator sends a mission's camera commands (its MAVLink module forwards them)
 CAMERA_COMPONENT = M.MAV_COMP_ID_CAMERA
 
@@ -186,6 +188,8 @@ class MissionBridge:
             if kind == "takeoff" and target[2] is not None and item.frame in RELATIVE_ALT_FRAMES and item.z <= 0:
                 target = (target[0], target[1], None)  # 0 altitude in a takeoff item: the default
             hold = item.param1 if kind in ("waypoint", "loiter_time", "delay") and math.isfinite(item.param1) else 0.0
+            if item.command == M.MAV_CMD_NAV_LOITER_UNLIM:
+                hold = math.inf
             radius = item.param2 if kind == "waypoint" and math.isfinite(item.param2) and item.param2 > 0 else None
             yaw = -math.radians(item.param4) if math.isfinite(item.param4) and kind == "waypoint" else None
             steps.append(MissionStep(item.seq, kind, target, hold, radius, None, yaw))

@@ -78,7 +78,13 @@ LOCAL_FRAMES = _frames(
 )
 #: The mission commands the vehicle flies and the ground station writes: with a position to fly to,
 POSITIONAL_COMMANDS = frozenset(
-    {mavlink.MAV_CMD_NAV_TAKEOFF, mavlink.MAV_CMD_NAV_WAYPOINT, mavlink.MAV_CMD_NAV_LOITER_TIME, mavlink.MAV_CMD_NAV_LAND}
+    {
+        mavlink.MAV_CMD_NAV_TAKEOFF,
+        mavlink.MAV_CMD_NAV_WAYPOINT,
+        mavlink.MAV_CMD_NAV_LOITER_UNLIM,
+        mavlink.MAV_CMD_NAV_LOITER_TIME,
+        mavlink.MAV_CMD_NAV_LAND,
+    }
 )
 #: the camera's (what MAVSDK's mission plugin adds for a camera action: forwarded to the camera when reached),
 CAMERA_COMMANDS = frozenset(

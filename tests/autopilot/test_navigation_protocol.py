@@ -360,3 +360,21 @@ def test_do_jump_repeats_its_legs_then_goes_on_and_a_jump_back_for_ever_loops(fl
     assert any("DO_JUMP at item 2 does not go back" in t for t in f.texts()[-3:]), f.texts()[-3:]
     acks, texts = f.command(M.MAV_CMD_MISSION_START)
     assert acks[0].result == M.MAV_RESULT_DENIED
+
+
+def test_a_mission_loiter_unlim_holds_there_for_ever_never_reached_as_px4(flight):
+    f = flight
+    p = truth(f) - f.ap.protocol.origin_m
+    n, e, d = p[0], -p[1], -p[2]
+    item = M.MAVLink_mission_item_int_message(*VEHICLE, 0, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_LOITER_UNLIM, 0, 1,
+                                              0, 0, 0, math.nan, int((n + 2.0) * 1e4), int(e * 1e4), d,
+                                              M.MAV_MISSION_TYPE_MISSION)  # fmt: skip
+    after = M.MAVLink_mission_item_int_message(*VEHICLE, 1, M.MAV_FRAME_LOCAL_NED, M.MAV_CMD_NAV_WAYPOINT, 0, 1,
+                                               0, 0, 0, math.nan, int(n * 1e4), int(e * 1e4), d,
+                                               M.MAV_MISSION_TYPE_MISSION)  # fmt: skip
+    assert upload(f, [item, after], M.MAV_MISSION_TYPE_MISSION).type == M.MAV_MISSION_ACCEPTED
+    f.command(M.MAV_CMD_MISSION_START)
+    out = f.run(20.0)
+    assert not [m for m in out if m.get_type() == "MISSION_ITEM_REACHED"]
+    assert f.ap.modes.mode == Mode.MISSION and f.ap.modes.mission_index == 0
+    assert math.dist(truth(f)[0:2], (p[0] + 2.0 + f.ap.protocol.origin_m[0], p[1] + f.ap.protocol.origin_m[1])) < 0.3

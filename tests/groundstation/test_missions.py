@@ -507,9 +507,9 @@ def test_wpl_non_numeric_field(tmp_path, row, field):
 
 
 def test_wpl_unknown_command(tmp_path):
-    err = wpl_error(wpl_with("2\t0\t3\t17\t0\t0\t0\t0\t47.2\t8.2\t10\t1"), tmp_path)
+    err = wpl_error(wpl_with("2\t0\t3\t18\t0\t0\t0\t0\t47.2\t8.2\t10\t1"), tmp_path)
     assert (err.location, err.field) == (4, "command")
-    assert "17" in err.message
+    assert "18" in err.message  # NAV_LOITER_TURNS: not flown
 
 
 def test_wpl_unsupported_frame(tmp_path):
@@ -685,7 +685,7 @@ def test_plan_complex_item(tmp_path):
         (2, "params", [0, 0, 0, None, None, 8.5, 50], "mission.items[2].params[4]", "x"),  # NaN lat
         (2, "params", [0, 0, "abc", None, 47.4, 8.5, 50], "mission.items[2].params[2]", "param3"),
         (2, "params", [0, 0, 0, None, 47.4, 8.5], "mission.items[2].params", "params"),  # 6 entries
-        (2, "command", 17, "mission.items[2].command", "command"),
+        (2, "command", 18, "mission.items[2].command", "command"),
         (2, "command", "16", "mission.items[2].command", "command"),
         (2, "frame", 10, "mission.items[2].frame", "frame"),
         (0, "autoContinue", 1, "mission.items[0].autoContinue", "autoContinue"),

@@ -36,7 +36,7 @@ POSITION_FRAMES = frozenset(
 def basic_item_validator(item: MissionItem) -> tuple[int, str]:
     """The item check for the commands and frames the autopilot flies.
 
-    * Commands: NAV_TAKEOFF, NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LAND,
+    * Commands: NAV_TAKEOFF, NAV_WAYPOINT, NAV_LOITER_TIME, NAV_LOITER_UNLIM, NAV_LAND,
       NAV_RETURN_TO_LAUNCH, NAV_DELAY, DO_JUMP, DO_CHANGE_SPEED, DO_LAND_START (a
       marker: its position is not flown), and what MAVSDK's mission plugin
       adds for a camera action or a gimbal angle (`CAMERA_COMMANDS`,
