@@ -20,6 +20,7 @@ from autopilot.flight.mission_feasibility import geofence_violation, jump_proble
 from autopilot.flight.mode_interfaces import MissionHost
 from autopilot.flight.modes import MissionStep, Mode
 from autopilot.mavlink.announcements import Announcements
+from autopilot.mavlink.camera_link import CameraLink
 from autopilot.mavlink.commands import Command, CommandDispatcher, CommandResult
 from autopilot.mavlink.missions import (
     CAMERA_COMMANDS,
@@ -52,8 +53,6 @@ _KIND_OF_COMMAND = {
 }
 #: kinds whose item's coordinates are not a place to fly to
 _NO_POSITION = ("rtl", "land_start", "delay", "camera", "gimbal", "jump")
-#: MAV_COMP_ID_CAMERA: where PX4's navigator sends a mission's camera commands (its MAVLink module forwards them)
-CAMERA_COMPONENT = M.MAV_COMP_ID_CAMERA
 
 
 class MissionBridge:
@@ -72,6 +71,8 @@ class MissionBridge:
         self.outbox = outbox
         self.steps: tuple[MissionStep, ...] = ()
         self._started = False  # MISSION mode entered since the mission was uploaded
+        #: the mission's camera items, for a MAVLink camera (autopilot.mavlink.camera_link)
+        self.camera = CameraLink(system_id, modes.estimated_position, lambda: modes.now_s)
         self.server = MissionServer(system_id, component_id, item_validator=basic_item_validator,
                                     on_new_mission=self._on_new_mission,
                                     plan_validators={FENCE: fence.check_fence_plan, RALLY: rally.check_rally_plan},
@@ -96,23 +97,17 @@ class MissionBridge:
             reached = self.modes.drain_reached()
             for i, seq in enumerate(reached):
                 msgs.extend(self.server.item_reached(seq))
-                msgs.extend(self._camera_command(seq))
+                msgs.extend(self.camera.reached(self._item(seq)))
                 # after the last one, the step the mission flies now (a jump went back: not the next item)
                 nxt = self._next_seq(seq) if i < len(reached) - 1 else self._flown_seq()
                 if nxt is not None:
                     msgs.extend(self.server.set_current(nxt))
+        if self.camera.trigger.distance_m > 0:
+            msgs.extend(self.camera.tick())
         if self.server.timing:
             msgs.extend(self.server.tick(link_now_s))
         self._update_mission_state()
         return msgs
-
-    def _camera_command(self, seq: int) -> list:
-        """A reached camera item, as COMMAND_LONG to the camera component (PX4's navigator and MAVLink module)."""
-        item = next((i for i in self.server.mission if i.seq == seq), None)
-        if item is None or item.command not in CAMERA_COMMANDS:
-            return []
-        p = (item.param1, item.param2, item.param3, item.param4, float(item.x), float(item.y), float(item.z))
-        return [M.MAVLink_command_long_message(self.server.system_id, CAMERA_COMPONENT, item.command, 0, *p)]
 
     # ------------------------------------------------------------ commands
     def _cmd_mission_start(self, cmd: Command, now_s: float) -> CommandResult:
@@ -215,6 +210,7 @@ class MissionBridge:
             self.modes.rally_points_m = tuple(place(i) for i in items)
 
     def _on_new_mission(self, items) -> None:
+        self.camera.stop()
         self.steps = self.mission_steps(tuple(items))
         self._started = False
         self.modes.set_mission(self.steps)
@@ -247,6 +243,9 @@ class MissionBridge:
             ms.mission_state = M.MISSION_STATE_COMPLETE
         else:
             ms.mission_state = M.MISSION_STATE_ACTIVE if in_mission else M.MISSION_STATE_PAUSED
+
+    def _item(self, seq: int) -> MissionItem | None:
+        return next((i for i in self.server.mission if i.seq == seq), None)
 
     def _flown_seq(self) -> int | None:
         index = self.modes.mission_index

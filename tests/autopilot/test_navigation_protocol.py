@@ -378,3 +378,31 @@ def test_a_mission_loiter_unlim_holds_there_for_ever_never_reached_as_px4(flight
     assert not [m for m in out if m.get_type() == "MISSION_ITEM_REACHED"]
     assert f.ap.modes.mode == Mode.MISSION and f.ap.modes.mission_index == 0
     assert math.dist(truth(f)[0:2], (p[0] + 2.0 + f.ap.protocol.origin_m[0], p[1] + f.ap.protocol.origin_m[1])) < 0.3
+
+
+def test_do_set_cam_trigg_dist_takes_a_photo_every_metre_then_stops_as_px4s_camera_trigger(flight):
+    f = flight
+    p = truth(f) - f.ap.protocol.origin_m
+    n, e, d = p[0], -p[1], -p[2]
+
+    def item(seq, command, p1=0.0, p3=0.0, dn=None):
+        frame = M.MAV_FRAME_MISSION if dn is None else M.MAV_FRAME_LOCAL_NED
+        x, z = (0, 0.0) if dn is None else (int((n + dn) * 1e4), d)
+        return M.MAVLink_mission_item_int_message(*VEHICLE, seq, frame, command, 0, 1, p1, 0.3 if dn is not None
+                                                  else 0, p3, math.nan if dn is not None else 0, x,
+                                                  int(e * 1e4) if dn is not None else 0, z,
+                                                  M.MAV_MISSION_TYPE_MISSION)  # fmt: skip
+
+    items = [item(0, M.MAV_CMD_DO_SET_CAM_TRIGG_DIST, 1.0, 1.0), item(1, M.MAV_CMD_NAV_WAYPOINT, dn=4.0),
+             item(2, M.MAV_CMD_DO_SET_CAM_TRIGG_DIST, 0.0), item(3, M.MAV_CMD_NAV_WAYPOINT, dn=0.0)]  # fmt: skip
+    assert upload(f, items, M.MAV_MISSION_TYPE_MISSION).type == M.MAV_MISSION_ACCEPTED
+    f.command(M.MAV_CMD_MISSION_START)
+    out = f.run_until(lambda: f.ap.modes.mode == Mode.LOITER, 40.0, "the two legs")
+    photos = [m for m in out if m.get_type() == "COMMAND_LONG" and m.command == M.MAV_CMD_IMAGE_START_CAPTURE]
+    triggers = [m for m in out if m.get_type() == "CAMERA_TRIGGER"]
+    assert all(m.target_component == M.MAV_COMP_ID_CAMERA and m.param3 == 1 for m in photos)
+    # one at once, then one at 1, 2 and 3 m of the 4 m leg (its end is reached 0.3 m short, where item 2 stops
+    # the trigger); none on the way back
+    assert len(photos) == len(triggers) == 4
+    assert [m.seq for m in triggers] == [0, 1, 2, 3]
+    assert not any(m.get_type() == "COMMAND_LONG" and m.command == M.MAV_CMD_DO_SET_CAM_TRIGG_DIST for m in out)
