@@ -314,16 +314,15 @@ class Onboard:
         w = self._wrench_applied
         return self._fused.wrench() if w is None else w
 
-    def fused_sample_done(self, out: np.ndarray, speeds: np.ndarray, saturated: bool, estimator_s: float,
-                          controller_s: float, mode: str, integral: float) -> None:  # fmt: skip
-        """Record a compiled sample: ``out`` = demand, rotor speeds (``speeds``, a view), applied wrench, estimate
-        (:mod:`.onboard_sample`).  The :class:`ControlOutput` is built when :attr:`last_output` is read.
+    def fused_sample_done(self, outs: np.ndarray, row: int, x_hat: np.ndarray, speeds: np.ndarray, saturated: bool,
+                          estimator_s: float, controller_s: float, mode: str, integral: float) -> None:  # fmt: skip
+        """Record a compiled sample: ``outs[row]`` = demand, rotor speeds (``speeds``, a view), applied wrench,
+        estimate (``x_hat``, a read-only view) (:mod:`.onboard_sample`).  The :class:`ControlOutput` is built
+        when :attr:`last_output` is read.
         """
-        x = out[12:24]
-        x.setflags(write=False)
-        self.last_x_hat = x
+        self.last_x_hat = x_hat
         self._output = None
-        self._output_fields = (out, speeds, saturated, controller_s, mode, integral)
+        self._output_fields = (outs, row, speeds, saturated, controller_s, mode, integral)
         self.last_fallback, self.last_saturated = None, saturated
         self.last_estimator_s, self.last_controller_s = estimator_s, controller_s
 
@@ -337,7 +336,7 @@ class Onboard:
         """The last sample's applied collective thrust, N (None while idle), without building :attr:`last_output`."""
         fields = self._output_fields
         if fields is not None:
-            return float(fields[0][8])
+            return float(fields[0][fields[1], 8])
         out = self._output
         return None if out is None else float(out.wrench_applied[0])
 
@@ -346,7 +345,7 @@ class Onboard:
         """The last sample's controller compute time, s (None while idle), without building :attr:`last_output`."""
         fields = self._output_fields
         if fields is not None:
-            return fields[3]
+            return fields[4]
         out = self._output
         return None if out is None else out.compute_time_s
 
@@ -354,7 +353,8 @@ class Onboard:
     def last_output(self) -> ControlOutput | None:
         """The last sample's controller output (None while idle), built when first asked for."""
         if self._output_fields is not None:
-            out, speeds, saturated, controller_s, mode, integral = self._output_fields
+            outs, row, speeds, saturated, controller_s, mode, integral = self._output_fields
+            out = outs[row]
             self._output = control_output(speeds, out[0:4], out[8:12], saturated, controller_s, None,
                                           {"mode": mode, "altitude_integral_m_s": integral})  # fmt: skip
             self._output_fields = None

@@ -74,14 +74,15 @@ _SP = _CFG + 16
 _K = _SP + 14
 _E = _K + 52
 _TABLE = _E + 13
+_BLOCK = 64  # samples' output rows allocated at once (FusedSample)
 
 
 @_jit
-def onboard_sample_kernel(kbuf, cbuf, out, integral, dt, what):
+def onboard_sample_kernel(kbuf, cbuf, outs, row, integral, dt, what):
     """One onboard sample on the packed buffers (module docstring).
 
-    ``out`` (24,): the wrench demand, the rotor speeds, the applied wrench
-    (4 each) and the estimate controlled on (12).  Returns (status,
+    ``outs[row]`` (24,): the wrench demand, the rotor speeds, the applied
+    wrench (4 each) and the estimate controlled on (12).  Returns (status,
     saturated, collective shift, yaw scale, roll/pitch scale, integral,
     estimator ns, controller ns).
     """
@@ -93,6 +94,7 @@ def onboard_sample_kernel(kbuf, cbuf, out, integral, dt, what):
     t1 = monotonic_ns()
     if what == PREDICT:
         return DONE, False, 0.0, 1.0, 1.0, integral, t1 - t0, 0
+    out = outs[row]
     x = out[12:24]
     for i in range(12):
         x[i] = kbuf[X_OFFSET + i]
@@ -119,7 +121,11 @@ class FusedSample:
     :meth:`step` runs a sample or returns None, having changed nothing, for
     the reference path to run it.  The controller's constants, setpoint and
     gain are copied into :attr:`cbuf` when the setpoint, the gains (new
-    weights) or the mixer change.
+    weights) or the mixer change.  Each sample's output is a fresh row of a
+    block of :data:`_BLOCK` rows (a row is never written again: what a sample
+    left, e.g. its estimate, stays as it was); the estimate is handed out as a
+    view of the block's read-only alias, so it is read-only without a flag set
+    a sample.
     """
 
     def __init__(self, estimator: KalmanEstimator, controller: LqrController):
@@ -130,6 +136,8 @@ class FusedSample:
         self.cbuf = np.zeros(_TABLE + 4 * ncol)
         self.cbuf[_NCOL] = ncol
         self._key = None  # (setpoint, gains, mixer) the buffer holds
+        self._outs = self._outs_ro = None  # the block of sample outputs, and its read-only alias
+        self._row = _BLOCK  # the next row of the block to use (_BLOCK: a new block is due)
 
     def load_wrench(self, wrench_applied: np.ndarray) -> None:
         """The applied wrench the next prediction is driven by (after a sample on the reference path)."""
@@ -141,7 +149,7 @@ class FusedSample:
 
     def warm_up(self, dt_s: float) -> None:
         """Compile (or load) the kernel, on copies of the buffers: nothing of the estimator's or controller's changes."""
-        onboard_sample_kernel(self.kbuf.copy(), self.cbuf.copy(), np.zeros(24), 0.0, dt_s,
+        onboard_sample_kernel(self.kbuf.copy(), self.cbuf.copy(), np.zeros((1, 24)), 0, 0.0, dt_s,
                               PREDICT_AND_CONTROL)  # fmt: skip
 
     def _sync(self, setpoint) -> bool:
@@ -161,6 +169,13 @@ class FusedSample:
         self._key = (setpoint, ctrl.lqr_gains, ctrl.mixer)
         return True
 
+    def _new_block(self) -> None:
+        """A new block of output rows (the old one lives on in what its samples left)."""
+        self._outs = outs = np.empty((_BLOCK, 24))
+        self._outs_ro = ro = outs.view()
+        ro.setflags(write=False)
+        self._row = 0
+
     def step(self, onboard, time_s: float, readings, setpoint):
         """One sample of ``onboard`` (its rotor commands), or None, nothing changed, for the reference path."""
         ctrl = self.controller
@@ -168,24 +183,28 @@ class FusedSample:
         if key is None or setpoint is not key[0] or ctrl.lqr_gains is not key[1] or ctrl.mixer is not key[2]:
             if not self._sync(setpoint):
                 return None
-        est, dt = self.estimator, onboard.dt_s
-        out = np.empty(24)
+        if self._row == _BLOCK:
+            self._new_block()
+        i = self._row
+        self._row = i + 1
+        est, dt, outs = self.estimator, onboard.dt_s, self._outs
         if readings is None or readings is NO_READINGS:  # the usual sample: one call
-            res = onboard_sample_kernel(self.kbuf, self.cbuf, out, ctrl.altitude_integral_m_s, dt, PREDICT_AND_CONTROL)
+            res = onboard_sample_kernel(self.kbuf, self.cbuf, outs, i, ctrl.altitude_integral_m_s, dt,
+                                        PREDICT_AND_CONTROL)  # fmt: skip
             if res[0] != DONE:
-                return self._unusual(onboard, time_s, None, setpoint, out, res)
+                return self._unusual(onboard, time_s, None, setpoint, i, res)
             est.predicted(dt)
             estimator_s = res[6] * 1e-9
         else:
-            res = onboard_sample_kernel(self.kbuf, self.cbuf, out, ctrl.altitude_integral_m_s, dt, PREDICT)
+            res = onboard_sample_kernel(self.kbuf, self.cbuf, outs, i, ctrl.altitude_integral_m_s, dt, PREDICT)
             if res[0] != DONE:
-                return self._unusual(onboard, time_s, readings, setpoint, out, res)
+                return self._unusual(onboard, time_s, readings, setpoint, i, res)
             est.predicted(dt)
             estimator_s = res[6] * 1e-9 + self._fuse(readings)
-            res = onboard_sample_kernel(self.kbuf, self.cbuf, out, ctrl.altitude_integral_m_s, dt, CONTROL)
+            res = onboard_sample_kernel(self.kbuf, self.cbuf, outs, i, ctrl.altitude_integral_m_s, dt, CONTROL)
             if res[0] != DONE:
-                return self._unusual(onboard, time_s, readings, setpoint, out, res, estimator_s)
-        return self._done(onboard, ctrl, out, res, estimator_s)
+                return self._unusual(onboard, time_s, readings, setpoint, i, res, estimator_s)
+        return self._done(onboard, ctrl, i, res, estimator_s)
 
     def _fuse(self, readings) -> float:
         """Fuse ``readings`` (the reference update): its wall time, s."""
@@ -193,24 +212,27 @@ class FusedSample:
         self.estimator.update(readings)
         return perf_counter() - t0
 
-    def _done(self, onboard, ctrl, out, res, estimator_s: float):
-        """Leave a finished sample in the controller and ``onboard``: the rotor commands."""
+    def _done(self, onboard, ctrl, i, res, estimator_s: float):
+        """Leave a finished sample (row ``i``) in the controller and ``onboard``: the rotor commands."""
         _, saturated, shift, alpha, beta, integral, _, controller_ns = res
-        speeds = out[4:8]
-        mode = lqr_sample_done(ctrl, out, speeds, saturated, shift, alpha, beta, integral)
-        onboard.fused_sample_done(out, speeds, saturated, estimator_s, controller_ns * 1e-9, mode, integral)
+        outs = self._outs
+        speeds = outs[i, 4:8]
+        mode = lqr_sample_done(ctrl, outs, i, speeds, saturated, shift, alpha, beta, integral)
+        onboard.fused_sample_done(outs, i, self._outs_ro[i, 12:24], speeds, saturated, estimator_s,
+                                  controller_ns * 1e-9, mode, integral)  # fmt: skip
         return speeds
 
-    def _unusual(self, onboard, time_s, readings, setpoint, out, res, estimator_s=None):
-        """A sample whose kernel call did not finish: the model to schedule, a non-finite wrench (None: the
-        reference path runs the sample) or a non-finite estimate (the reference controller's safe output)."""
-        est, ctrl, dt = self.estimator, self.controller, onboard.dt_s
+    def _unusual(self, onboard, time_s, readings, setpoint, i, res, estimator_s=None):
+        """A sample (output row ``i``) whose kernel call did not finish: the model to schedule, a non-finite
+        wrench (None: the reference path runs the sample) or a non-finite estimate (the reference controller's
+        safe output)."""
+        est, ctrl, dt, outs = self.estimator, self.controller, onboard.dt_s, self._outs
         status = res[0]
         if estimator_s is None:  # the prediction's call
             what = PREDICT_AND_CONTROL if readings is None else PREDICT
             if status == SCHEDULE:
                 est.schedule_for(dt)
-                res = onboard_sample_kernel(self.kbuf, self.cbuf, out, ctrl.altitude_integral_m_s, dt, what)
+                res = onboard_sample_kernel(self.kbuf, self.cbuf, outs, i, ctrl.altitude_integral_m_s, dt, what)
                 status = res[0]
                 if status == SCHEDULE:  # (cannot happen: the schedule just made fits)
                     return None
@@ -220,8 +242,8 @@ class FusedSample:
             estimator_s = res[6] * 1e-9
             if what == PREDICT:
                 estimator_s += self._fuse(readings)
-                res = onboard_sample_kernel(self.kbuf, self.cbuf, out, ctrl.altitude_integral_m_s, dt, CONTROL)
+                res = onboard_sample_kernel(self.kbuf, self.cbuf, outs, i, ctrl.altitude_integral_m_s, dt, CONTROL)
                 status = res[0]
         if status == CONTROL_BY_REFERENCE:  # the estimate is not finite: the reference controller's safe output
             return onboard.control_reference(time_s, est.current_x(), setpoint, estimator_s)
-        return self._done(onboard, ctrl, out, res, estimator_s)
+        return self._done(onboard, ctrl, i, res, estimator_s)

@@ -327,12 +327,12 @@ _PLANT_RATE, _PLANT_QUAT = RATE.start, QUAT.start
 
 
 @_jit
-def _imu_kernel(state, p, specific_force, omega, q_true, noise, row, n_steps):
-    """Raw readings and fused attitude for one IMU sample; advances ``state`` in place.
+def _imu_kernel(state, p, specific_force, omega, q_true, noise, row, n_steps, out):
+    """Raw readings and fused attitude for one IMU sample into ``out``; advances ``state`` in place.
 
-    Returns a (16,) array: accel (3), gyro (3), mag (3), quaternion (4), euler (3).
+    ``out`` (16,): accel (3), gyro (3), mag (3), quaternion (4), euler (3).  The caller allocates it
+    (an array made here and returned would cost its boxing and a Python call numba makes to box it).
     """
-    out = np.empty(16)
     nz = noise[row]
     first = state[_S_INIT] < 0.5
     if not first:  # the bias random walk over the grid intervals since the last sample
@@ -378,16 +378,15 @@ def _imu_kernel(state, p, specific_force, omega, q_true, noise, row, n_steps):
         out[9 + i] = q[i]
     for i in range(3):
         out[13 + i] = euler[i]
-    return out
 
 
 @_jit
-def _imu_kernel_state(state, p, plant_state, noise, row, n_steps):
+def _imu_kernel_state(state, p, plant_state, noise, row, n_steps, out):
     """:func:`_imu_kernel` on the plant's state buffer (state vector, then auxiliary outputs): one call, no copies."""
     sf = plant_state[_PLANT_FSP : _PLANT_FSP + 3]
     omega = plant_state[_PLANT_RATE : _PLANT_RATE + 3]
     q = plant_state[_PLANT_QUAT : _PLANT_QUAT + 4]
-    return _imu_kernel(state, p, sf, omega, q, noise, row, n_steps)
+    _imu_kernel(state, p, sf, omega, q, noise, row, n_steps, out)
 
 
 def _full_scale(range_value: float, resolution: float) -> float:
@@ -608,12 +607,13 @@ class Imu:
         n_steps = self._tick(truth.time_s)
         if n_steps < 0.0:
             return None
-        out = _imu_kernel(
+        out = np.empty(16)
+        _imu_kernel(
             self._s, self._p,
             np.asarray(truth.specific_force_m_s2, dtype=np.float64),
             np.asarray(truth.omega_rad_s, dtype=np.float64),
             np.asarray(truth.quaternion, dtype=np.float64),
-            self._noise, self._row, n_steps,
+            self._noise, self._row, n_steps, out,
         )  # fmt: skip
         return self._finish(out)
 
@@ -627,7 +627,9 @@ class Imu:
         n_steps = self._tick(time_s)
         if n_steps < 0.0:
             return None
-        return self._finish(_imu_kernel_state(self._s, self._p, state, self._noise, self._row, n_steps))
+        out = np.empty(16)
+        _imu_kernel_state(self._s, self._p, state, self._noise, self._row, n_steps, out)
+        return self._finish(out)
 
     def _tick(self, time_s: float) -> float:
         """Grid intervals since the last sample (1 for the first), -1 when none is due; new noise if needed."""

@@ -483,9 +483,9 @@ class _StateFeedbackController:
         A compiled sample leaves its fields here and the result is built when asked for: few
         callers ever ask, and building it costs as much as the rest of an LQR sample's Python.
         """
-        if self._last_mix_fields is not None:  # (the sample's output: flat, speeds at 4-7, applied wrench at 8-11)
-            out, saturated, shift, alpha, beta = self._last_mix_fields
-            flat = out.reshape(-1)
+        if self._last_mix_fields is not None:  # (the sample's output, flat or row `row` of it: speeds at 4-7,
+            out, row, saturated, shift, alpha, beta = self._last_mix_fields  # applied wrench at 8-11)
+            flat = out.reshape(-1) if row is None else out[row]
             self._last_mix = MixerResult(flat[4:8], flat[8:12], saturated, shift, alpha, beta)
             self._last_mix_fields = None
         return self._last_mix

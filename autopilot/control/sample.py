@@ -235,7 +235,7 @@ def _output(ctrl, out, status, saturated, shift, alpha, beta, integral, info, t0
     ctrl.altitude_integral_m_s = integral
     demand, speeds, applied = out[0], out[1], out[2]  # (the rows as views, each made once)
     ctrl.last_rotor_speed_rad_s = speeds
-    ctrl._last_mix_fields = (out, saturated, shift, alpha, beta)  # last_mix builds it when asked
+    ctrl._last_mix_fields = (out, None, saturated, shift, alpha, beta)  # last_mix builds it when asked
     info["altitude_integral_m_s"] = integral
     return control_output(speeds, demand, applied, saturated, time.perf_counter() - t0, None, info)
 
@@ -309,12 +309,13 @@ def lqr_sample_constants(ctrl, setpoint):
     return buf.cfg, buf.setpoint, ctrl.lqr_gains[ctrl._sp_mode], ctrl.mixer._table
 
 
-def lqr_sample_done(ctrl, out, speeds, saturated, shift, alpha, beta, integral) -> str:
+def lqr_sample_done(ctrl, outs, row, speeds, saturated, shift, alpha, beta, integral) -> str:
     """Leave a sample :func:`lqr_sample_kernel` ran elsewhere in ``ctrl`` as :func:`lqr_sample` does; its mode.
 
-    ``out``: an array whose flat elements 4-7 are the rotor speeds (``speeds``, a view) and 8-11 the applied wrench.
+    ``outs[row]``: an array whose elements 4-7 are the rotor speeds (``speeds``, a view) and 8-11 the applied
+    wrench (the row is taken when :attr:`~autopilot.control.lqr.LqrController.last_mix` is asked for).
     """
     ctrl.altitude_integral_m_s = integral
     ctrl.last_rotor_speed_rad_s = speeds
-    ctrl._last_mix_fields = (out, saturated, shift, alpha, beta)  # last_mix builds it when asked
+    ctrl._last_mix_fields = (outs, row, saturated, shift, alpha, beta)  # last_mix builds it when asked
     return ctrl._sp_mode

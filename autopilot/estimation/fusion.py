@@ -20,6 +20,9 @@ from .model import YAW
 
 __all__ = ["ReadingFusion"]
 
+_F8 = np.dtype(np.float64)  # (the native float64 dtype is one object: `is` costs less than ==; any other
+# dtype, equal or not, takes the reference path, which validates it)
+
 
 class ReadingFusion:
     """:meth:`update`: the readings of one sample into the filter (see the module)."""
@@ -77,7 +80,7 @@ class ReadingFusion:
             self._measurements.clipped = False
             return "missing"
         if not (type(euler) is np.ndarray and type(gyro) is np.ndarray and euler.shape == (3,)
-                and gyro.shape == (3,) and euler.dtype == np.float64 and gyro.dtype == np.float64):  # fmt: skip
+                and gyro.shape == (3,) and euler.dtype is _F8 and gyro.dtype is _F8):  # fmt: skip
             return None
         imu = self._imu
         code, nis = imu_step(self._kf.buf, imu.buf, euler, gyro, fuse)
