@@ -43,8 +43,8 @@ def arrived(readings) -> list:
             f"readings: must be a SensorReadings (fields imu, ultrasonic, position), got {type(readings).__name__}"
         ) from None
     barometer = getattr(readings, "barometer", None)
-    if imu is None and ultrasonic is None and position is None and barometer is None:
-        return []
+    if ultrasonic is None and position is None and barometer is None:  # (the IMU alone, or nothing: most readings)
+        return [] if imu is None else [(GROUPS[0], imu)]
     return [(g, r) for g, r in zip(GROUPS, (imu, ultrasonic, position, barometer), strict=True) if r is not None]
 
 

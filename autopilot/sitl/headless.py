@@ -329,6 +329,7 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
         step, euler_state = onboard.step, plant.euler_state  # (hoisted: the loop runs them every sample)
         plant_state = plant.state_buffer
         rows = np.empty((_TRUE_BLOCK, plant_state.size))
+        est_rows = []  # the block's estimates (a new array each sample: an append costs less than a row store)
         j, touched = 0, False
         wall0 = time.perf_counter()
         for k in range(n):
@@ -343,11 +344,14 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
             readings = advance(cmd, dt)
             times.append(plant.time_s)
             rows[j] = plant_state  # the true state, converted a block of samples at a time (no Truth built)
+            x_hat = onboard.last_x_hat
+            est_rows.append(x_hat)
             j += 1
             if j == _TRUE_BLOCK:
                 touched |= _true_states(rows, j, true_x, k + 1 - j, ground_z)
+                est_x[k + 1 - j : k + 1] = est_rows
+                est_rows.clear()
                 j = 0
-            est_x[k] = onboard.last_x_hat
             ctrl_s.append(onboard.last_controller_s)
             est_s.append(onboard.last_estimator_s)
             if log is not None:
@@ -355,7 +359,7 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
                 imu = imu if readings.imu is None else readings.imu
                 sonar = sonar if readings.ultrasonic is None else readings.ultrasonic
                 fix = fix if readings.position is None else readings.position
-                log.write_row(times[k], true_x[k], est_x[k], setpoint, cmd, mode="headless", armed=True,
+                log.write_row(times[k], true_x[k], x_hat, setpoint, cmd, mode="headless", armed=True,
                               controller=onboard.label, imu=imu, sonar=sonar,
                               fix_position_m=None if fix is None else fix.position_m,
                               controller_s=ctrl_s[k], estimator_s=est_s[k], loop_s=ctrl_s[k] + est_s[k],
@@ -368,6 +372,7 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
     times, ctrl_s, est_s = np.array(times, dtype=float), np.array(ctrl_s, dtype=float), np.array(est_s, dtype=float)
     if j:
         touched |= _true_states(rows, j, true_x, n - j, ground_z)
+        est_x[n - j :] = est_rows
     result = _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall)
     options = onboard.estimator_options
     result = replace(result, estimator=onboard.estimator_name, estimator_error_at_start=start_error,
