@@ -35,13 +35,15 @@ import numpy as np
 from autopilot.compiled_clock import AVAILABLE as CLOCK_AVAILABLE
 from autopilot.compiled_clock import monotonic_ns
 from autopilot.control.sample import lqr_fusable, lqr_sample_constants, lqr_sample_done, lqr_sample_kernel
-from autopilot.estimation.compiled import NEED_SCHEDULE, X_OFFSET, predict_step
+from autopilot.estimation.compiled import _GATE as _IMU_GATE
+from autopilot.estimation.compiled import NEED_SCHEDULE, X_OFFSET, imu_step, predict_step
 from autopilot.estimation.kalman import KalmanEstimator
 from autopilot.reference_switch import ReferenceSwitch
-from sim.readings import NO_READINGS
+from sim.readings import NO_READINGS, ImuReading, SensorReadings
 from sim.kernel_cache import njit
 
-__all__ = ["FusedSample", "builds_fused", "fusable", "onboard_sample_kernel", "unfused_samples"]
+__all__ = ["FusedSample", "builds_fused", "fusable", "onboard_imu_sample_kernel", "onboard_sample_kernel",
+           "unfused_samples"]
 
 _jit = njit()
 
@@ -67,6 +69,7 @@ DONE = 0  # what was asked is done
 CONTROL_BY_REFERENCE = 1  # predicted (if asked); the estimate is not finite: the reference controller must run
 SCHEDULE = 2  # nothing done: the filter's model must be scheduled (Python), then call again
 WRENCH_NOT_FINITE = 3  # nothing done: the applied wrench is not finite (the reference path raises)
+IMU_TESTED = 4  # predicted, the IMU reading tested and not fused: its bookkeeping, then a CONTROL call
 
 # the controller buffer: [applied wrench (4), table columns, cfg (16), setpoint (14), gain (4 x 13), e (13), table]
 _W, _NCOL, _CFG = 0, 4, 5
@@ -75,6 +78,8 @@ _K = _SP + 14
 _E = _K + 52
 _TABLE = _E + 13
 _BLOCK = 64  # samples' output rows allocated at once (FusedSample)
+_Z3 = np.zeros(3)
+_WARM_UP_IMU = SensorReadings(ImuReading(0.0, _Z3, _Z3, _Z3, np.array([1.0, 0.0, 0.0, 0.0]), _Z3), None, None)
 
 
 @_jit
@@ -94,7 +99,34 @@ def onboard_sample_kernel(kbuf, cbuf, outs, row, integral, dt, what):
     t1 = monotonic_ns()
     if what == PREDICT:
         return DONE, False, 0.0, 1.0, 1.0, integral, t1 - t0, 0
-    out = outs[row]
+    return _control(kbuf, cbuf, outs[row], integral, dt, t1 - t0, t1)
+
+
+@_jit
+def onboard_imu_sample_kernel(kbuf, cbuf, outs, row, integral, dt, gbuf, euler, gyro):
+    """:func:`onboard_sample_kernel` of a sample with an IMU reading alone: predict, test and fuse the reading
+    (:func:`~autopilot.estimation.compiled.imu_step` on the IMU's buffer ``gbuf``), control.
+
+    Returns (the 8 of :func:`onboard_sample_kernel`, imu_step's code, its NIS); status IMU_TESTED when the
+    reading was not fused (not finite, or refused by the gate: its bookkeeping, maybe a reset, comes before
+    the control), SCHEDULE or WRENCH_NOT_FINITE with nothing done.
+    """
+    t0 = monotonic_ns()
+    status = predict_step(kbuf, cbuf[_W : _W + 4], dt)
+    if status != 0:
+        return ((SCHEDULE if status == NEED_SCHEDULE else WRENCH_NOT_FINITE), False, 0.0, 1.0, 1.0, integral, 0,
+                0), 0, 0.0  # fmt: skip
+    # np.bool_: a bare True would compile a second, Literal[bool] specialisation of imu_step (seconds, cold)
+    code, nis = imu_step(kbuf, gbuf, euler, gyro, np.bool_(True))
+    t1 = monotonic_ns()
+    if code == 1 or not nis <= gbuf[_IMU_GATE]:
+        return (IMU_TESTED, False, 0.0, 1.0, 1.0, integral, t1 - t0, 0), code, nis
+    return _control(kbuf, cbuf, outs[row], integral, dt, t1 - t0, t1), code, nis
+
+
+@_jit
+def _control(kbuf, cbuf, out, integral, dt, estimator_ns, t1):
+    """The control half of a sample into ``out`` (24,), the estimator's part done in ``estimator_ns``."""
     x = out[12:24]
     for i in range(12):
         x[i] = kbuf[X_OFFSET + i]
@@ -104,10 +136,10 @@ def onboard_sample_kernel(kbuf, cbuf, outs, row, integral, dt, what):
         cbuf[_TABLE : _TABLE + 4 * ncol].reshape((4, ncol)), cbuf[_E : _E + 13], out[0:12].reshape((3, 4)),
         integral, dt)  # fmt: skip
     if status != 0:
-        return CONTROL_BY_REFERENCE, False, 0.0, 1.0, 1.0, integral, t1 - t0, 0
+        return CONTROL_BY_REFERENCE, False, 0.0, 1.0, 1.0, integral, estimator_ns, 0
     for i in range(4):
         cbuf[_W + i] = out[8 + i]
-    return DONE, saturated, shift, alpha, beta, integral, t1 - t0, monotonic_ns() - t1
+    return DONE, saturated, shift, alpha, beta, integral, estimator_ns, monotonic_ns() - t1
 
 
 def fusable(estimator, controller) -> bool:
@@ -151,6 +183,11 @@ class FusedSample:
         """Compile (or load) the kernel, on copies of the buffers: nothing of the estimator's or controller's changes."""
         onboard_sample_kernel(self.kbuf.copy(), self.cbuf.copy(), np.zeros((1, 24)), 0, 0.0, dt_s,
                               PREDICT_AND_CONTROL)  # fmt: skip
+        alone = self.estimator.imu_alone(_WARM_UP_IMU)
+        if alone is not None:
+            gbuf, euler, gyro = alone
+            onboard_imu_sample_kernel(self.kbuf.copy(), self.cbuf.copy(), np.zeros((1, 24)), 0, 0.0, dt_s,
+                                      gbuf.copy(), euler, gyro)  # fmt: skip
 
     def _sync(self, setpoint) -> bool:
         """Copy the controller's constants in for ``setpoint``; False when its mixer was replaced."""
@@ -196,6 +233,22 @@ class FusedSample:
             est.predicted(dt)
             estimator_s = res[6] * 1e-9
         else:
+            alone = est.imu_alone(readings)
+            if alone is not None:  # the IMU alone (most readings): one call unless the gate refused it
+                res, code, nis = onboard_imu_sample_kernel(self.kbuf, self.cbuf, outs, i, ctrl.altitude_integral_m_s,
+                                                           dt, *alone)  # fmt: skip
+                status = res[0]
+                if status == DONE or status == CONTROL_BY_REFERENCE or status == IMU_TESTED:
+                    est.predicted(dt)
+                    estimator_s = res[6] * 1e-9
+                    est.imu_fused(code, nis)
+                    if status == IMU_TESTED:
+                        res = onboard_sample_kernel(self.kbuf, self.cbuf, outs, i, ctrl.altitude_integral_m_s, dt,
+                                                    CONTROL)  # fmt: skip
+                    if res[0] != DONE:
+                        return self._unusual(onboard, time_s, readings, setpoint, i, res, estimator_s)
+                    return self._done(onboard, ctrl, i, res, estimator_s)
+                # nothing done (a model to schedule, a non-finite wrench): as below
             res = onboard_sample_kernel(self.kbuf, self.cbuf, outs, i, ctrl.altitude_integral_m_s, dt, PREDICT)
             if res[0] != DONE:
                 return self._unusual(onboard, time_s, readings, setpoint, i, res)

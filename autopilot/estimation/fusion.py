@@ -20,8 +20,15 @@ from .model import YAW
 
 __all__ = ["ReadingFusion"]
 
+_NONE3 = (None, None, None)
 _F8 = np.dtype(np.float64)  # (the native float64 dtype is one object: `is` costs less than ==; any other
 # dtype, equal or not, takes the reference path, which validates it)
+
+
+def _float3(euler, gyro) -> bool:
+    """Whether an IMU reading's attitude and rates are float (3,) arrays, as the compiled IMU step takes them."""
+    return (type(euler) is np.ndarray and type(gyro) is np.ndarray and euler.shape == (3,) and gyro.shape == (3,)
+            and euler.dtype is _F8 and gyro.dtype is _F8)  # fmt: skip
 
 
 class ReadingFusion:
@@ -40,8 +47,6 @@ class ReadingFusion:
         if self.compiled:  # one kernel call: measurement, innovation, gate statistic, update
             if group == "imu":
                 fast = self._imu_compiled(reading, fuse)
-                if fast is not None and not isinstance(fast, str):
-                    fast = (fast[0], self._imu.nu, self._imu.k, fast[1])  # (where the kernel wrote nu and K)
             else:
                 fast = self._groups.innovation(group, reading, self._kf.buf, fuse)
         if fast is not None:
@@ -56,6 +61,11 @@ class ReadingFusion:
             z, r = measured
             nis = group_update(z, x, p, self._h[group], r, 2 if group == "imu" else -1, self._gate_threshold[group],
                                fuse, nu, k)  # fmt: skip
+        return self._gated(group, r, nu, k, nis, fuse)
+
+    def _gated(self, group: str, r, nu, k, nis: float, fuse: bool):
+        """The gate's verdict on a tested reading (innovation ``nu``, gain ``k``, statistic ``nis``): ``(nu, R)``
+        when it passed (and was fused, with ``fuse``), else ``"gate"`` or ``"reset"`` (see :meth:`_innovation`)."""
         self._nis[group] = nis
         self._nis_view = None
         if nis <= self._gate_threshold[group]:  # the kernel fused it on the same test
@@ -73,21 +83,50 @@ class ReadingFusion:
         return "reset"
 
     def _imu_compiled(self, reading, fuse: bool):
-        """:func:`~autopilot.estimation.compiled.imu_step` of an IMU reading: ``(R, nis)`` or a reason, or None
-        for a reading whose fields are not float (3,) arrays (the reference path validates those)."""
+        """:func:`~autopilot.estimation.compiled.imu_step` of an IMU reading: ``(R, nu, K, nis)`` or a reason, or
+        None for a reading whose fields are not float (3,) arrays (the reference path validates those)."""
         euler, gyro = reading.euler_rad, reading.gyro_rad_s
         if euler is None or gyro is None:
             self._measurements.clipped = False
             return "missing"
-        if not (type(euler) is np.ndarray and type(gyro) is np.ndarray and euler.shape == (3,)
-                and gyro.shape == (3,) and euler.dtype is _F8 and gyro.dtype is _F8):  # fmt: skip
+        if not _float3(euler, gyro):
             return None
-        imu = self._imu
-        code, nis = imu_step(self._kf.buf, imu.buf, euler, gyro, fuse)
+        code, nis = imu_step(self._kf.buf, self._imu.buf, euler, gyro, fuse)
+        return self._imu_outcome(code, nis)
+
+    def _imu_outcome(self, code: int, nis: float):
+        """``(R, nu, K, nis)`` of :func:`~autopilot.estimation.compiled.imu_step`'s outcome (where the kernel wrote
+        nu and K), or ``"non_finite"``."""
         self._measurements.clipped = code == 2
         if code == 1:
             return "non_finite"
-        return (imu.r_wide if code == 2 and self.options.gyro_clip else imu.r), nis
+        imu = self._imu
+        return (imu.r_wide if code == 2 and self.options.gyro_clip else imu.r), imu.nu, imu.k, nis
+
+    def imu_alone(self, readings):
+        """``(IMU buffer, euler, gyro)`` when ``readings`` hold an IMU reading alone that a compiled caller may
+        test and fuse itself (:func:`~autopilot.estimation.compiled.imu_step`, ``fuse`` true, on the packed
+        buffer, then :meth:`imu_fused`); else None (:meth:`update` fuses them)."""
+        if not self.compiled or self.kind != "time_varying":
+            return None
+        try:
+            imu, others = readings.imu, (readings.ultrasonic, readings.position, readings.barometer)
+        except AttributeError:
+            return None
+        if imu is None or others != _NONE3:
+            return None
+        euler, gyro = imu.euler_rad, imu.gyro_rad_s
+        if not _float3(euler, gyro):
+            return None
+        return self._imu.buf, euler, gyro
+
+    def imu_fused(self, code: int, nis: float) -> None:
+        """:meth:`update`'s bookkeeping of the readings :meth:`imu_alone` handed out, after the caller's
+        ``imu_step`` returned ``(code, nis)``: the gate's verdict (a reset, if due), the counters."""
+        self._estimate = None
+        fast = self._imu_outcome(code, nis)
+        result = fast if isinstance(fast, str) else self._gated("imu", *fast, True)
+        self._counter.count("imu", result if isinstance(result, str) else self._fused_as("imu"))
 
     def update(self, readings) -> None:
         """Fuse what arrived: a :class:`sim.sensors.SensorReadings` (None fields skipped), or None.
