@@ -328,9 +328,12 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
         observe = onboard.observe_truth if onboard.estimator_name == "truth" else None
         step, euler_state = onboard.step, plant.euler_state  # (hoisted: the loop runs them every sample)
         plant_state = plant.state_buffer
-        rows = np.empty((_TRUE_BLOCK, plant_state.size))
+        width = plant_state.size
+        rows = np.empty((_TRUE_BLOCK, width))
+        # the row copies through memoryviews: a slice store of one costs half a numpy row store (the same bytes)
+        rows_mv, state_mv = memoryview(rows.reshape(-1)), memoryview(plant_state)
         est_rows = []  # the block's estimates (a new array each sample: an append costs less than a row store)
-        j, touched = 0, False
+        j, o, touched = 0, 0, False
         wall0 = time.perf_counter()
         for k in range(n):
             if observe is not None:
@@ -343,15 +346,15 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
                 saturated += 1
             readings = advance(cmd, dt)
             times.append(plant.time_s)
-            rows[j] = plant_state  # the true state, converted a block of samples at a time (no Truth built)
+            rows_mv[o : o + width] = state_mv  # the true state, converted a block of samples at a time (no Truth)
+            o += width
             x_hat = onboard.last_x_hat
             est_rows.append(x_hat)
             j += 1
             if j == _TRUE_BLOCK:
                 touched |= _true_states(rows, j, true_x, k + 1 - j, ground_z)
-                est_x[k + 1 - j : k + 1] = est_rows
-                est_rows.clear()
-                j = 0
+                _store_rows(est_rows, est_x, k + 1 - j)
+                j = o = 0
             ctrl_s.append(onboard.last_controller_s)
             est_s.append(onboard.last_estimator_s)
             if log is not None:
@@ -372,7 +375,7 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
     times, ctrl_s, est_s = np.array(times, dtype=float), np.array(ctrl_s, dtype=float), np.array(est_s, dtype=float)
     if j:
         touched |= _true_states(rows, j, true_x, n - j, ground_z)
-        est_x[n - j :] = est_rows
+        _store_rows(est_rows, est_x, n - j)
     result = _judge(case, setpoint, times, true_x, est_x, ctrl_s, est_s, fallbacks, saturated, touched, wall)
     options = onboard.estimator_options
     result = replace(result, estimator=onboard.estimator_name, estimator_error_at_start=start_error,
@@ -385,6 +388,14 @@ def fly_prepared(case: FlightCase, world: World, onboard: Onboard, setpoint: Set
 
 _NO_COUNTS = EstimatorCounters({})
 _TRUE_BLOCK = 256  # samples of plant state held before they are converted to the Euler state
+
+
+def _store_rows(arrays: list, out: np.ndarray, k0: int) -> None:
+    """The (12,) arrays ``arrays`` into ``out[k0:]``, one after the other, and ``arrays`` emptied (one
+    concatenation costs less than a row store each)."""
+    m = len(arrays)
+    np.concatenate(arrays, out=out[k0 : k0 + m].reshape(-1))
+    arrays.clear()
 
 
 def _true_states(rows: np.ndarray, m: int, true_x: np.ndarray, k0: int, ground_z: float) -> bool:
