@@ -168,7 +168,8 @@ class FusedSample:
         self.cbuf = np.zeros(_TABLE + 4 * ncol)
         self.cbuf[_NCOL] = ncol
         self._key = None  # (setpoint, gains, mixer) the buffer holds
-        self._outs = self._outs_ro = None  # the block of sample outputs, and its read-only alias
+        self._outs = None  # the block of sample outputs
+        self._speeds = self._x_hats = None  # its rows' rotor speeds, and estimates (read-only), as views
         self._row = _BLOCK  # the next row of the block to use (_BLOCK: a new block is due)
 
     def load_wrench(self, wrench_applied: np.ndarray) -> None:
@@ -207,10 +208,12 @@ class FusedSample:
         return True
 
     def _new_block(self) -> None:
-        """A new block of output rows (the old one lives on in what its samples left)."""
+        """A new block of output rows (the old one lives on in what its samples left), and its rows' views
+        (made by iterating over the block: a view costs less than by indexing it a sample)."""
         self._outs = outs = np.empty((_BLOCK, 24))
-        self._outs_ro = ro = outs.view()
+        ro = outs.view()
         ro.setflags(write=False)
+        self._speeds, self._x_hats = list(outs[:, 4:8]), list(ro[:, 12:24])
         self._row = 0
 
     def step(self, onboard, time_s: float, readings, setpoint):
@@ -268,11 +271,10 @@ class FusedSample:
     def _done(self, onboard, ctrl, i, res, estimator_s: float):
         """Leave a finished sample (row ``i``) in the controller and ``onboard``: the rotor commands."""
         _, saturated, shift, alpha, beta, integral, _, controller_ns = res
-        outs = self._outs
-        speeds = outs[i, 4:8]
+        outs, speeds = self._outs, self._speeds[i]
         mode = lqr_sample_done(ctrl, outs, i, speeds, saturated, shift, alpha, beta, integral)
-        onboard.fused_sample_done(outs, i, self._outs_ro[i, 12:24], speeds, saturated, estimator_s,
-                                  controller_ns * 1e-9, mode, integral)  # fmt: skip
+        onboard.fused_sample_done(outs, i, self._x_hats[i], speeds, saturated, estimator_s, controller_ns * 1e-9,
+                                  mode, integral)  # fmt: skip
         return speeds
 
     def _unusual(self, onboard, time_s, readings, setpoint, i, res, estimator_s=None):

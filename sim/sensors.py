@@ -97,6 +97,7 @@ ACCEL_GATE_FRACTION = 0.2
 
 _TIME_TOL_S = 1e-6  # a grid point counts as reached this close before it
 _BLOCK = 256  # samples of noise drawn from the Generator at once
+_OUT_BLOCK = 64  # IMU readings' output rows allocated at once
 
 _jit = njit()
 
@@ -327,12 +328,13 @@ _PLANT_RATE, _PLANT_QUAT = RATE.start, QUAT.start
 
 
 @_jit
-def _imu_kernel(state, p, specific_force, omega, q_true, noise, row, n_steps, out):
-    """Raw readings and fused attitude for one IMU sample into ``out``; advances ``state`` in place.
+def _imu_kernel(state, p, specific_force, omega, q_true, noise, row, n_steps, outs, out_row):
+    """Raw readings and fused attitude for one IMU sample into ``outs[out_row]``; advances ``state`` in place.
 
-    ``out`` (16,): accel (3), gyro (3), mag (3), quaternion (4), euler (3).  The caller allocates it
-    (an array made here and returned would cost its boxing and a Python call numba makes to box it).
+    ``outs[out_row]`` (16,): accel (3), gyro (3), mag (3), quaternion (4), euler (3).  The caller allocates
+    it (an array made here and returned would cost its boxing and a Python call numba makes to box it).
     """
+    out = outs[out_row]
     nz = noise[row]
     first = state[_S_INIT] < 0.5
     if not first:  # the bias random walk over the grid intervals since the last sample
@@ -381,12 +383,12 @@ def _imu_kernel(state, p, specific_force, omega, q_true, noise, row, n_steps, ou
 
 
 @_jit
-def _imu_kernel_state(state, p, plant_state, noise, row, n_steps, out):
+def _imu_kernel_state(state, p, plant_state, noise, row, n_steps, outs, out_row):
     """:func:`_imu_kernel` on the plant's state buffer (state vector, then auxiliary outputs): one call, no copies."""
     sf = plant_state[_PLANT_FSP : _PLANT_FSP + 3]
     omega = plant_state[_PLANT_RATE : _PLANT_RATE + 3]
     q = plant_state[_PLANT_QUAT : _PLANT_QUAT + 4]
-    _imu_kernel(state, p, sf, omega, q, noise, row, n_steps, out)
+    _imu_kernel(state, p, sf, omega, q, noise, row, n_steps, outs, out_row)
 
 
 def _full_scale(range_value: float, resolution: float) -> float:
@@ -486,6 +488,8 @@ class Imu:
         self._accel_scale = np.ones(3)  # output errors (set_output_errors); none by default
         self._mag_offset_t = np.zeros(3)
         self._output_errors = False
+        self._outs = self._out_views = None  # the readings' block of output rows, and its fields' views
+        self._out_next = _OUT_BLOCK  # the next row to use (_OUT_BLOCK: a new block is due)
 
     # -- what the tests and the fault injector look at
     @property
@@ -607,15 +611,15 @@ class Imu:
         n_steps = self._tick(truth.time_s)
         if n_steps < 0.0:
             return None
-        out = np.empty(16)
+        i = self._out_row()
         _imu_kernel(
             self._s, self._p,
             np.asarray(truth.specific_force_m_s2, dtype=np.float64),
             np.asarray(truth.omega_rad_s, dtype=np.float64),
             np.asarray(truth.quaternion, dtype=np.float64),
-            self._noise, self._row, n_steps, out,
+            self._noise, self._row, n_steps, self._outs, i,
         )  # fmt: skip
-        return self._finish(out)
+        return self._finish(i)
 
     def sample_state(self, time_s: float, state: np.ndarray) -> ImuReading | None:
         """:meth:`sample` read from the plant's state buffer (:attr:`sim.plant.Plant.state_buffer`), no Truth built.
@@ -627,9 +631,9 @@ class Imu:
         n_steps = self._tick(time_s)
         if n_steps < 0.0:
             return None
-        out = np.empty(16)
-        _imu_kernel_state(self._s, self._p, state, self._noise, self._row, n_steps, out)
-        return self._finish(out)
+        i = self._out_row()
+        _imu_kernel_state(self._s, self._p, state, self._noise, self._row, n_steps, self._outs, i)
+        return self._finish(i)
 
     def _tick(self, time_s: float) -> float:
         """Grid intervals since the last sample (1 for the first), -1 when none is due; new noise if needed."""
@@ -643,21 +647,35 @@ class Imu:
             self._row = 0
         return float(index - last if last >= 0 else 1)
 
-    def _finish(self, out: np.ndarray) -> ImuReading:
-        """The reading of the kernel's output ``out`` (the clock has ticked): calibration and output errors."""
+    def _out_row(self) -> int:
+        """The row of :attr:`_outs` the next reading is written to: a fresh one (a row is never written again,
+        so a reading handed out stays as it was), in a new block of rows when one is used up."""
+        i = self._out_next
+        if i == _OUT_BLOCK:
+            self._outs = outs = np.empty((_OUT_BLOCK, 16))
+            # the fields' views of every row, made by iterating over the block (less than indexing it a reading)
+            self._out_views = (list(outs[:, 0:3]), list(outs[:, 3:6]), list(outs[:, 6:9]), list(outs[:, 9:13]),
+                               list(outs[:, 13:16]))  # fmt: skip
+            i = 0
+        self._out_next = i + 1
+        return i
+
+    def _finish(self, i: int) -> ImuReading:
+        """The reading of the kernel's output row ``i`` (the clock has ticked): calibration and output errors."""
+        accel, gyro, mag, quaternion, euler = self._out_views
+        accel, gyro, mag = accel[i], gyro[i], mag[i]
         self._row += 1
         if self._cal_left > 0:
-            self._cal_sum += out[3:6]
+            self._cal_sum += gyro
             self._cal_n += 1
             self._cal_left -= 1
             if self._cal_left == 0:
                 self._s[_S_INT : _S_INT + 3] = -self._cal_sum / self._cal_n
         if self._output_errors:
-            out[0:3] *= self._accel_scale
-            out[6:9] += self._mag_offset_t
+            accel *= self._accel_scale
+            mag += self._mag_offset_t
         clock = self._clock
-        return _make_imu_reading(clock.last_index / clock.rate_hz, out[0:3], out[3:6], out[6:9], out[9:13],
-                                 out[13:16])  # fmt: skip
+        return _make_imu_reading(clock.last_index / clock.rate_hz, accel, gyro, mag, quaternion[i], euler[i])
 
 
 class Ultrasonic:
