@@ -174,3 +174,37 @@ def test_the_truth_estimator_and_the_sdre_are_not_fused():
         o = Onboard(VEHICLE, controller, estimator, 500.0, initial_state=np.r_[0.0, 0.0, 2.0, np.zeros(9)])
         o.step(0.0, None, Setpoint())
         assert o._fused is None and o.last_output is not None
+
+
+def test_imu_readings_the_gate_refuses_resets_and_non_finite_ones_are_the_same_bits(monkeypatch):
+    """An IMU reading alone is tested and fused inside the sample's kernel (``onboard_imu_sample_kernel``); one
+    the gate refuses (and, refused long enough, the reset to it) or a non-finite one has its bookkeeping before
+    the control, as the estimator's own update does."""
+    from dataclasses import replace
+
+    import autopilot.onboard_sample as onboard_sample
+
+    calls = []
+    kernel = onboard_sample.onboard_imu_sample_kernel
+    monkeypatch.setattr(onboard_sample, "onboard_imu_sample_kernel", lambda *args: calls.append(1) or kernel(*args))
+    a, b = _pair()
+    world = _world()
+    sp = Setpoint(position_m=(0.0, 0.0, 2.0))
+    readings = None
+    for k in range(1500):
+        r = readings
+        if r is not None and r.imu is not None and (300 <= k < 900 or 1000 <= k < 1020):
+            euler, gyro = r.imu.euler_rad.copy(), r.imu.gyro_rad_s.copy()
+            if k < 900:
+                euler[0] += math.radians(25.0)  # the attitude off: refused by the gate, then a reset to it
+            else:
+                gyro[1] = math.nan
+            r = replace(r, imu=replace(r.imu, euler_rad=euler, gyro_rad_s=gyro))
+        cmd_a, cmd_b = a.step(k * DT, r, sp), b.step(k * DT, r, sp)
+        _same_sample(a, b, cmd_a, cmd_b)
+        readings = world.advance(cmd_a, DT)
+    counts_a, counts_b = a.estimator.estimate.counters, b.estimator.estimate.counters
+    assert dict(counts_a["imu"]) == dict(counts_b["imu"])
+    assert counts_a.rejected("imu", "gate") > 0 and counts_a.rejected("imu", "reset") > 0
+    assert counts_a.rejected("imu", "non_finite") > 0 and counts_a.accepted("imu") > 0
+    assert len(calls) > 200  # the IMU's samples took the one-call path
