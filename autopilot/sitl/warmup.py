@@ -186,7 +186,7 @@ def cache_is_cold() -> bool:
 
     kernels = (plant.plant_run, sensors._imu_kernel, compiled.imu_step, compiled.predict_step,
                compiled.ultrasonic_step, sample.lqr_sample_kernel, sample.sdre_sample_kernel, riccati._newton_kernel,
-               onboard_sample.onboard_sample_kernel)
+               onboard_sample.onboard_sample_kernel, onboard_sample.onboard_imu_sample_kernel)
     try:
         return any(not k._cache._cache_file._load_index() for k in kernels)  # numba's index, checked by source stamp
     except Exception:  # noqa: BLE001 - numba's internals moved: say cold, which only costs a parallel warm-up

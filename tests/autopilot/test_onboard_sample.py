@@ -20,7 +20,7 @@ from autopilot.control.interface import Setpoint
 from autopilot.control.lqr import LqrWeights
 from autopilot.control.mixer import Mixer
 from autopilot.onboard import Onboard
-from autopilot.onboard_sample import FusedSample, onboard_sample_kernel, unfused_samples
+from autopilot.onboard_sample import FusedSample, onboard_imu_sample_kernel, onboard_sample_kernel, unfused_samples
 from sim.params import load_vehicle
 from sim.plant import initial_state
 from sim.world import World
@@ -166,6 +166,7 @@ def test_warm_up_compiles_the_kernel_and_changes_nothing():
     np.testing.assert_array_equal(a.estimator.x, b.estimator.x)
     np.testing.assert_array_equal(a.estimator.covariance, b.estimator.covariance)
     assert onboard_sample_kernel.signatures  # compiled (or loaded) before the first sample
+    assert onboard_imu_sample_kernel.signatures
     _fly(a, b, _world(), 20, Setpoint(position_m=(0.0, 0.0, 2.0)))
 
 
