@@ -11,8 +11,13 @@ one call on two buffers (the filter's packed buffer and one holding the
 controller's constants, setpoint, gain, mixer table and the applied wrench)
 and the sample's output array: the same kernels in the same order, so the
 same bits as the two calls (``tests/autopilot/test_onboard_sample.py``).
-A sample with readings predicts in the same kernel, fuses them in Python as
-before (:meth:`KalmanEstimator.update`), then controls in the same kernel.
+A sample with an IMU reading alone (most readings) predicts, tests and
+fuses it and controls in one call too (:func:`onboard_imu_sample_kernel`;
+the gate's bookkeeping after it, :meth:`ReadingFusion.imu_fused
+<autopilot.estimation.fusion.ReadingFusion.imu_fused>`, and a refused
+reading's, maybe a reset, before the control); with other readings it
+predicts in the kernel, fuses them in Python as before
+(:meth:`KalmanEstimator.update`), then controls in the same kernel.
 The estimator's and the controller's shares of the time are read inside the
 kernel (:mod:`autopilot.compiled_clock`).
 
