@@ -212,6 +212,13 @@ class FusedSample:
         self._key = (setpoint, ctrl.lqr_gains, ctrl.mixer)
         return True
 
+    def __getstate__(self) -> dict:
+        """A copy or a pickle starts a new block of output rows (copied views would not be views of the copy's
+        block; what the samples before left stays as it is)."""
+        state = self.__dict__.copy()
+        state.update(_outs=None, _speeds=None, _x_hats=None, _row=_BLOCK)
+        return state
+
     def _new_block(self) -> None:
         """A new block of output rows (the old one lives on in what its samples left), and its rows' views
         (made by iterating over the block: a view costs less than by indexing it a sample)."""

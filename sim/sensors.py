@@ -647,6 +647,13 @@ class Imu:
             self._row = 0
         return float(index - last if last >= 0 else 1)
 
+    def __getstate__(self) -> dict:
+        """A copy or a pickle starts a new block of reading rows (copied views would not be views of the copy's
+        block; the readings handed out before stay as they are)."""
+        state = self.__dict__.copy()
+        state.update(_outs=None, _out_views=None, _out_next=_OUT_BLOCK)
+        return state
+
     def _out_row(self) -> int:
         """The row of :attr:`_outs` the next reading is written to: a fresh one (a row is never written again,
         so a reading handed out stays as it was), in a new block of rows when one is used up."""

@@ -209,3 +209,26 @@ def test_imu_readings_the_gate_refuses_resets_and_non_finite_ones_are_the_same_b
     assert counts_a.rejected("imu", "gate") > 0 and counts_a.rejected("imu", "reset") > 0
     assert counts_a.rejected("imu", "non_finite") > 0 and counts_a.accepted("imu") > 0
     assert len(calls) > 200  # the IMU's samples took the one-call path
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_a_copied_onboard_and_world_fly_on_the_same_bits(how):
+    """The fused sample's and the IMU's blocks of output rows (views handed out a sample) start anew in a copy:
+    the copy flies on as the original does."""
+    import copy
+    import pickle
+
+    a, _ = _pair()
+    world = _world()
+    sp = Setpoint(position_m=(0.0, 0.0, 2.0))
+    readings = None
+    for k in range(333):  # into the middle of a block of rows
+        readings = world.advance(a.step(k * DT, readings, sp), DT)
+    dup = (lambda o: copy.deepcopy(o)) if how == "deepcopy" else (lambda o: pickle.loads(pickle.dumps(o)))
+    b, world_b, readings_b = dup(a), dup(world), dup(readings)
+    for k in range(333, 700):
+        cmd_a, cmd_b = a.step(k * DT, readings, sp), b.step(k * DT, readings_b, sp)
+        _same_sample(a, b, cmd_a, cmd_b)
+        readings, readings_b = world.advance(cmd_a, DT), world_b.advance(cmd_b, DT)
+        np.testing.assert_array_equal(world.plant.state_buffer, world_b.plant.state_buffer)
+    assert isinstance(b._fused, FusedSample)
