@@ -20,7 +20,7 @@ from autopilot.control.interface import Setpoint
 from autopilot.control.lqr import LqrWeights
 from autopilot.control.mixer import Mixer
 from autopilot.onboard import Onboard
-from autopilot.onboard_sample import FusedSample, onboard_sample_kernel, unfused_samples
+from autopilot.onboard_sample import FusedSample, onboard_imu_sample_kernel, onboard_sample_kernel, unfused_samples
 from sim.params import load_vehicle
 from sim.plant import initial_state
 from sim.world import World
@@ -166,6 +166,7 @@ def test_warm_up_compiles_the_kernel_and_changes_nothing():
     np.testing.assert_array_equal(a.estimator.x, b.estimator.x)
     np.testing.assert_array_equal(a.estimator.covariance, b.estimator.covariance)
     assert onboard_sample_kernel.signatures  # compiled (or loaded) before the first sample
+    assert onboard_imu_sample_kernel.signatures
     _fly(a, b, _world(), 20, Setpoint(position_m=(0.0, 0.0, 2.0)))
 
 
@@ -174,3 +175,60 @@ def test_the_truth_estimator_and_the_sdre_are_not_fused():
         o = Onboard(VEHICLE, controller, estimator, 500.0, initial_state=np.r_[0.0, 0.0, 2.0, np.zeros(9)])
         o.step(0.0, None, Setpoint())
         assert o._fused is None and o.last_output is not None
+
+
+def test_imu_readings_the_gate_refuses_resets_and_non_finite_ones_are_the_same_bits(monkeypatch):
+    """An IMU reading alone is tested and fused inside the sample's kernel (``onboard_imu_sample_kernel``); one
+    the gate refuses (and, refused long enough, the reset to it) or a non-finite one has its bookkeeping before
+    the control, as the estimator's own update does."""
+    from dataclasses import replace
+
+    import autopilot.onboard_sample as onboard_sample
+
+    calls = []
+    kernel = onboard_sample.onboard_imu_sample_kernel
+    monkeypatch.setattr(onboard_sample, "onboard_imu_sample_kernel", lambda *args: calls.append(1) or kernel(*args))
+    a, b = _pair()
+    world = _world()
+    sp = Setpoint(position_m=(0.0, 0.0, 2.0))
+    readings = None
+    for k in range(1500):
+        r = readings
+        if r is not None and r.imu is not None and (300 <= k < 900 or 1000 <= k < 1020):
+            euler, gyro = r.imu.euler_rad.copy(), r.imu.gyro_rad_s.copy()
+            if k < 900:
+                euler[0] += math.radians(25.0)  # the attitude off: refused by the gate, then a reset to it
+            else:
+                gyro[1] = math.nan
+            r = replace(r, imu=replace(r.imu, euler_rad=euler, gyro_rad_s=gyro))
+        cmd_a, cmd_b = a.step(k * DT, r, sp), b.step(k * DT, r, sp)
+        _same_sample(a, b, cmd_a, cmd_b)
+        readings = world.advance(cmd_a, DT)
+    counts_a, counts_b = a.estimator.estimate.counters, b.estimator.estimate.counters
+    assert dict(counts_a["imu"]) == dict(counts_b["imu"])
+    assert counts_a.rejected("imu", "gate") > 0 and counts_a.rejected("imu", "reset") > 0
+    assert counts_a.rejected("imu", "non_finite") > 0 and counts_a.accepted("imu") > 0
+    assert len(calls) > 200  # the IMU's samples took the one-call path
+
+
+@pytest.mark.parametrize("how", ["deepcopy", "pickle"])
+def test_a_copied_onboard_and_world_fly_on_the_same_bits(how):
+    """The fused sample's and the IMU's blocks of output rows (views handed out a sample) start anew in a copy:
+    the copy flies on as the original does."""
+    import copy
+    import pickle
+
+    a, _ = _pair()
+    world = _world()
+    sp = Setpoint(position_m=(0.0, 0.0, 2.0))
+    readings = None
+    for k in range(333):  # into the middle of a block of rows
+        readings = world.advance(a.step(k * DT, readings, sp), DT)
+    dup = (lambda o: copy.deepcopy(o)) if how == "deepcopy" else (lambda o: pickle.loads(pickle.dumps(o)))
+    b, world_b, readings_b = dup(a), dup(world), dup(readings)
+    for k in range(333, 700):
+        cmd_a, cmd_b = a.step(k * DT, readings, sp), b.step(k * DT, readings_b, sp)
+        _same_sample(a, b, cmd_a, cmd_b)
+        readings, readings_b = world.advance(cmd_a, DT), world_b.advance(cmd_b, DT)
+        np.testing.assert_array_equal(world.plant.state_buffer, world_b.plant.state_buffer)
+    assert isinstance(b._fused, FusedSample)
