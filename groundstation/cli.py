@@ -28,6 +28,7 @@ from pathlib import Path
 
 from autopilot.wire.argtypes import Parser, int_in_range, mavlink_url, positive_float, readable_file, writable_file
 from autopilot.wire.signing import SigningKeyError, signing_key_option
+from autopilot.wire.urls import GROUND_STATION_URL
 from groundstation.errors import VehicleError
 from groundstation.mission_run import plural
 from groundstation.missions import MissionFileError, read_mission, validate, write_mission
@@ -35,7 +36,7 @@ from groundstation.missions import MissionFileError, read_mission, validate, wri
 __all__ = ["build_parser", "quad_mission_main"]
 
 EXIT_OK, EXIT_FAILED, EXIT_BAD_INPUT = 0, 1, 2
-DEFAULT_URL = "udpin:0.0.0.0:14550"
+DEFAULT_URL = GROUND_STATION_URL
 
 
 class _BadInput(Exception):

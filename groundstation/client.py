@@ -16,7 +16,7 @@ import time
 from collections.abc import Callable
 
 from autopilot.wire.link import Link
-from autopilot.wire.urls import parse_url
+from autopilot.wire.urls import GROUND_STATION_URL, parse_url
 from groundstation.client_parts.commands import Commands
 from groundstation.client_parts.missions import Missions
 from groundstation.client_parts.params import Params
@@ -89,7 +89,7 @@ class VehicleClient(Streams, Waits, Commands, Setpoints, Params, Missions):
         Period of the timer task (heartbeat, retries, streams).
     """
 
-    def __init__(self, core: ClientCore | None = None, url: str = "udpin:0.0.0.0:14550", *,
+    def __init__(self, core: ClientCore | None = None, url: str = GROUND_STATION_URL, *,
                  tick_s: float = 0.02) -> None:  # fmt: skip
         parse_url(url)  # a bad URL fails here, naming itself
         self.core = core if core is not None else ClientCore()
@@ -110,7 +110,7 @@ class VehicleClient(Streams, Waits, Commands, Setpoints, Params, Missions):
 
     # ================================================================ life cycle
     @classmethod
-    async def listen(cls, url: str = "udpin:0.0.0.0:14550", *, sysid: int = 255, compid: int = 190,
+    async def listen(cls, url: str = GROUND_STATION_URL, *, sysid: int = 255, compid: int = 190,
                      target_system: int | None = None, signing_key: bytes | None = None, lost_after_s: float = 3.0,
                      tick_s: float = 0.02) -> VehicleClient:  # fmt: skip
         """Open the link without waiting for a vehicle (see `connect` for the parameters)."""
@@ -129,7 +129,7 @@ class VehicleClient(Streams, Waits, Commands, Setpoints, Params, Missions):
             core.set_signing(signing_key)
 
     @_class_or_instance_method
-    async def connect(cls, self, url: str = "udpin:0.0.0.0:14550", *, sysid: int = 255, compid: int = 190,
+    async def connect(cls, self, url: str = GROUND_STATION_URL, *, sysid: int = 255, compid: int = 190,
                       target_system: int | None = None, timeout_s: float = 10.0, signing_key: bytes | None = None,
                       lost_after_s: float = 3.0, tick_s: float = 0.02) -> VehicleClient:  # fmt: skip
         """Open the link and wait for the vehicle's first HEARTBEAT.

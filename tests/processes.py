@@ -34,7 +34,7 @@ def console_script(name: str) -> list[str]:
         "quad-autopilot": ("autopilot.sitl.cli", "quad_autopilot_main"),
         "quad-sim": ("autopilot.sitl.cli", "quad_sim_main"),
         "quad-study": ("autopilot.study.cli", "main"),
-        "quad-gcs": ("groundstation.tui.app", "main"),
+        "quad-gcs": ("groundstation.tui.cli", "main"),
         "quad-sitl": ("groundstation.sitl", "main"),
         "quad-mission": ("groundstation.cli", "quad_mission_main"),
     }[name]

@@ -14,7 +14,10 @@ import ipaddress
 import socket
 from dataclasses import dataclass
 
-__all__ = ["INSTANCE_PORT_STRIDE", "LinkUrl", "check_listen", "offset_url", "parse_url"]
+__all__ = ["GROUND_STATION_URL", "INSTANCE_PORT_STRIDE", "LinkUrl", "check_listen", "offset_url", "parse_url"]
+
+#: Where a ground station listens by default: PX4 SITL's ground-station port, 14550, on every interface.
+GROUND_STATION_URL = "udpin:0.0.0.0:14550"
 
 
 #: Port offset per ``--instance`` step (ArduPilot SITL's ``-I N`` convention).

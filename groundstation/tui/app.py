@@ -21,7 +21,6 @@ same, commands report that there is no link.
 
 from __future__ import annotations
 
-import argparse
 import asyncio
 import contextlib
 import math
@@ -30,7 +29,6 @@ import sys
 import time
 from collections import deque
 from collections.abc import Callable
-from pathlib import Path
 
 from textual import work
 from textual.app import App, ComposeResult
@@ -38,9 +36,9 @@ from textual.binding import Binding
 from textual.containers import Horizontal
 
 from autopilot.wire._dialect import mavlink
-from autopilot.wire.argtypes import Parser, int_in_range, mavlink_url, readable_file
-from autopilot.wire.urls import check_listen, parse_url
+from autopilot.wire.urls import GROUND_STATION_URL, parse_url
 from groundstation.core import ClientCore, Event
+from groundstation.tui.cli import build_parser, load_key_or_exit, main  # noqa: F401  (quad-gcs, importable here)
 from groundstation.tui.history import History
 from groundstation.tui.keybar import KeyBar
 from groundstation.tui.param_mission_actions import ParamMissionActions
@@ -62,7 +60,7 @@ from groundstation.tui.widgets import (
 
 __all__ = ["DEFAULT_URL", "RC_RATE_HZ", "GcsApp", "build_parser", "load_key_or_exit", "main"]
 
-DEFAULT_URL = "udpin:0.0.0.0:14550"
+DEFAULT_URL = GROUND_STATION_URL
 #: How often the views are rebuilt from the client's state, and the plots redrawn.
 VIEW_PERIOD_S = 0.1
 PLOT_PERIOD_S = 0.5
@@ -332,49 +330,6 @@ class GcsApp(VehicleActions, ParamMissionActions, RcOverride, App):
         if self.client is not None:
             with contextlib.suppress(Exception):
                 await self.client.close()
-
-
-# ---------------------------------------------------------------- command line
-def build_parser() -> argparse.ArgumentParser:
-    p = Parser(prog="quad-gcs", description="The quadpilot ground station, in the terminal.")
-    p.add_argument("--connect", type=mavlink_url, default=DEFAULT_URL, metavar="URL",
-                   help=f"udpin:HOST:PORT (listen) or udpout:HOST:PORT (send); default {DEFAULT_URL}")  # fmt: skip
-    p.add_argument(
-        "--sysid", type=int_in_range(1, 255), default=None, metavar="N",
-        help="the vehicle's system id (default: first heard)",
-    )
-    p.add_argument("--signing-key", type=readable_file, default=None, metavar="FILE",
-                   help="MAVLink 2 signing key (32 raw bytes or 64 hex characters)")  # fmt: skip
-    return p
-
-
-def load_key_or_exit(path: Path, prog: str) -> bytes | None:
-    """The signing key in ``path``, or None after printing why it cannot be used."""
-    from autopilot.wire.signing import SigningKeyError, signing_key_option
-
-    try:
-        return signing_key_option(path)
-    except SigningKeyError as err:
-        print(f"{prog}: error: {err}", file=sys.stderr)
-        return None
-
-
-def main(argv: list[str] | None = None) -> int:
-    """Entry point of ``quad-gcs``."""
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    try:
-        check_listen(args.connect)  # a busy port: one line now, not a screen waiting for nothing
-    except OSError as err:
-        print(f"{parser.prog}: error: --connect: {err.strerror or err}", file=sys.stderr)
-        return 2
-    key = None
-    if args.signing_key is not None:
-        key = load_key_or_exit(args.signing_key, parser.prog)
-        if key is None:
-            return 2
-    GcsApp(args.connect, args.sysid, key).run()
-    return 0
 
 
 if __name__ == "__main__":  # pragma: no cover
