@@ -116,6 +116,7 @@ class Arming:
         self.missions = missions
         self.armed = False
         self.home_m = np.array(home_m, dtype=float)  # where the vehicle rested when it armed (K0, m)
+        self.home_set = False  # set by DO_SET_HOME: arming keeps it (PX4's manual home)
         self.armed_at_s: float | None = None  # when armed (the first tick after, when armed before any)
 
     def arm(self, preflight_problems: Sequence[str], force: bool = False) -> Outcome:
@@ -135,8 +136,9 @@ class Arming:
         self.land_detector.landed_at = None
         self.land_detector.restart()
         self.navigator.cruise_override_m_s = None
-        p = m.estimated_position()
-        self.home_m = np.array([p[0], p[1], m.ground_z_m])
+        if not self.home_set:
+            p = m.estimated_position()
+            self.home_m = np.array([p[0], p[1], m.ground_z_m])
         self.nav.valid = False
         self.navigator.hold_here()
         self.requests.request_controller_reset()
@@ -165,6 +167,11 @@ class Arming:
             self._disarmed()
             self.missions.running = False
             self.requests.say(why)
+
+    def set_home(self, home_m) -> None:
+        """DO_SET_HOME: home is ``home_m`` (K0, m) from now on, kept when the vehicle arms (PX4's manual home)."""
+        self.home_m = np.array(home_m, dtype=float)
+        self.home_set = True
 
     def _disarmed(self) -> None:
         self.armed = False

@@ -221,6 +221,10 @@ class ModeMachine:
     def disarm(self, force: bool = False) -> Outcome:
         return self.arming.disarm(force)
 
+    def set_home(self, home_m) -> None:
+        """DO_SET_HOME (K0, m): kept when the vehicle arms."""
+        self.arming.set_home(home_m)
+
     def takeoff(self, altitude_m: float | None = None) -> Outcome:
         """Take off to ``altitude_m`` above home (None/NaN: MIS_TAKEOFF_ALT)."""
         return self.navigator.takeoff(altitude_m)

@@ -216,6 +216,10 @@ class MissionBridge:
         self.modes.set_mission(self.steps)
         self._check_feasibility()
 
+    def home_changed(self) -> None:
+        """A new home (DO_SET_HOME): the mission is judged again against the fence around it, as PX4's navigator."""
+        self._check_feasibility()
+
     def _check_feasibility(self) -> None:
         """The mission against the geofence (`autopilot.flight.mission_feasibility`); a violation makes it invalid."""
         m = self.modes

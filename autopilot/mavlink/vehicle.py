@@ -117,7 +117,8 @@ class VehicleProtocol:
         self.vehicle_commands = VehicleCommands(modes, params, self.streams, preflight=preflight,
                                                 origin_geodetic=origin_geodetic, origin_m=origin_m,
                                                 last_snapshot=lambda: self._snapshot,
-                                                component_metadata=self.metadata)  # fmt: skip
+                                                component_metadata=self.metadata,
+                                                home_changed=self.mission_bridge.home_changed)  # fmt: skip
         self._snapshot: VehicleSnapshot | None = None
         self.capabilities = CAPABILITIES | self.param_protocol.capability_flags
         self.vehicle_commands.register(self.commands)

@@ -51,7 +51,8 @@ class VehicleCommands:
 
     def __init__(self, modes: CommandHost, params: ParamStore, streams: StreamScheduler, *,
                  preflight: Callable[[], list[str]], origin_geodetic, origin_m, last_snapshot: Callable,
-                 component_metadata: ComponentMetadata | None = None):  # fmt: skip
+                 component_metadata: ComponentMetadata | None = None,
+                 home_changed: Callable[[], None] = lambda: None):  # fmt: skip
         self.modes = modes
         self.params = params
         self.streams = streams
@@ -60,6 +61,7 @@ class VehicleCommands:
         self.origin_m = origin_m
         self.last_snapshot = last_snapshot
         self.component_metadata = component_metadata
+        self.home_changed = home_changed  # what depends on home hears of a new one (the mission's feasibility)
         self._orbit_status_due_s = -math.inf
 
     def register(self, commands: CommandDispatcher) -> None:
@@ -74,6 +76,7 @@ class VehicleCommands:
         r(M.MAV_CMD_DO_ORBIT, self._cmd_orbit)
         r(M.MAV_CMD_INJECT_FAILURE, lambda c, t: handle_inject_failure(self.params, c))
         r(M.MAV_CMD_DO_CHANGE_SPEED, self._cmd_change_speed)
+        r(M.MAV_CMD_DO_SET_HOME, self._cmd_set_home)
         r(M.MAV_CMD_SET_MESSAGE_INTERVAL, self.streams.handle_set_message_interval)
         r(M.MAV_CMD_GET_MESSAGE_INTERVAL, self.streams.handle_get_message_interval)
         r(M.MAV_CMD_REQUEST_MESSAGE, self._cmd_request_message)
@@ -145,6 +148,23 @@ class VehicleCommands:
             else:
                 z = self.origin_m[2] + (cmd.param7 - self.origin_geodetic[2])
         return x, y, z
+
+    def _cmd_set_home(self, cmd: Command, now_s: float) -> CommandResult:
+        """DO_SET_HOME as PX4's commander: param1 1 the current position, else param5-7 (AMSL altitude)."""
+        if math.isfinite(cmd.param1) and cmd.param1 >= 0.5:
+            if not self.modes.position_estimate_valid:
+                return CommandResult.temporarily_rejected("Set home: no valid position estimate")
+            home = self.modes.estimated_position()
+        else:
+            place = self._command_place(cmd, "set home", amsl=True)
+            if isinstance(place, CommandResult):
+                return place
+            if any(v is None for v in place):
+                return CommandResult.denied("Set home: latitude, longitude and altitude needed (or param1 1: here)")
+            home = np.array(place, dtype=float)
+        self.modes.set_home(home)
+        self.home_changed()
+        return CommandResult.accepted()
 
     def _cmd_orbit(self, cmd: Command, now_s: float) -> CommandResult:
         """DO_ORBIT: param1 radius (m, > 0 clockwise), param2 speed, param3 yaw behaviour, centre and AMSL altitude."""

@@ -406,3 +406,32 @@ def test_do_set_cam_trigg_dist_takes_a_photo_every_metre_then_stops_as_px4s_came
     assert len(photos) == len(triggers) == 4
     assert [m.seq for m in triggers] == [0, 1, 2, 3]
     assert not any(m.get_type() == "COMMAND_LONG" and m.command == M.MAV_CMD_DO_SET_CAM_TRIGG_DIST for m in out)
+
+
+def test_do_set_home_moves_home_rtl_lands_there_and_arming_keeps_it_as_px4(flight):
+    f = flight
+    f.run(1.1)
+    h = f.last("HOME_POSITION")
+    lat = h.latitude / 1e7 + 3.0 / 111_320.0  # 3 m north of the old home, at its altitude (AMSL)
+    # as QGroundControl sends it: COMMAND_INT (COMMAND_LONG's float32 latitude is 0.4 m coarse), AMSL
+    replies = f.send(M.MAVLink_command_int_message(*VEHICLE, M.MAV_FRAME_GLOBAL, M.MAV_CMD_DO_SET_HOME, 0, 0, 0, 0,
+                                                   0, math.nan, round(lat * 1e7), h.longitude, h.altitude / 1e3))
+    assert ack_of(f, replies, M.MAV_CMD_DO_SET_HOME).result == M.MAV_RESULT_ACCEPTED
+    f.run(2.1)
+    moved = f.last("HOME_POSITION")
+    assert abs(moved.latitude - lat * 1e7) <= 1 and moved.longitude == h.longitude
+    assert moved.altitude == pytest.approx(h.altitude, abs=1) and moved.x == pytest.approx(h.x + 3.0, abs=0.01)
+    acks, texts = f.command(M.MAV_CMD_DO_SET_HOME, 0, 0, 0, math.nan, lat, h.longitude / 1e7, math.nan)
+    assert acks[0].result == M.MAV_RESULT_DENIED and any("latitude, longitude and altitude" in t for t in texts)
+    acks, _ = f.command(M.MAV_CMD_NAV_RETURN_TO_LAUNCH)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED
+    f.run_until(lambda: not f.ap.modes.armed, 60.0, "RTL to the new home, landed, disarmed")
+    home_m = f.ap.modes.home_m
+    assert math.dist(truth(f)[0:2], home_m[0:2]) < 0.3 and home_m[0] == pytest.approx(truth(f)[0], abs=0.3)
+    f.run(2.1)  # the pre-arm checks again
+    acks, texts = f.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
+    assert f.ap.modes.home_m == pytest.approx(home_m)  # a home set by hand stays when the vehicle arms
+    acks, _ = f.command(M.MAV_CMD_DO_SET_HOME, 1)  # here
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED and f.ap.modes.home_m == pytest.approx(
+        f.ap.modes.estimated_position())
