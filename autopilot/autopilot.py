@@ -175,6 +175,8 @@ class Autopilot:
         #: who hears the vehicle's STATUSTEXTs as they are said (the simulated calibration bench: a person's eyes)
         self.text_listeners: list = []
         self.protocol.commands.register(M.MAV_CMD_PREFLIGHT_CALIBRATION, self.calibration.handle)
+        self.protocol.commands.register(M.MAV_CMD_PREFLIGHT_STORAGE, lambda cmd, now_s: self.stored_params
+                                        .storage_command(cmd.param1, self.modes.armed, self.protocol.announce))  # fmt: skip
         self.blackout_dropped = 0  # datagrams in and out the link lost (the harness counts them: count_link_loss)
         self.rx_datagrams = 0  # every datagram handed to receive()
         self.rx_flood_dropped = 0  # datagrams dropped for the receive budget

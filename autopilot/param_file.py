@@ -8,12 +8,15 @@ rewrites the file after every change, and keeps a scheduled change
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 from autopilot import parameters as P
 from autopilot.estimation.options import parse_estimator
+from autopilot.mavlink.commands import CommandResult
+from autopilot.mavlink.params import ParamFileError
 from autopilot.wire._dialect import mavlink as M
 
 if TYPE_CHECKING:
@@ -81,6 +84,37 @@ class StoredParameters:
             self.store.save(path, self._fault_restore)
         except OSError as err:  # the vehicle keeps flying; the operator is told
             announce(f"Could not save parameters: {err.strerror}", M.MAV_SEVERITY_ERROR)
+
+    def storage_command(self, action: float, armed: bool, announce: Announce) -> CommandResult:
+        """MAV_CMD_PREFLIGHT_STORAGE, as PX4 takes param1 (QGroundControl's "Reset all to firmware's defaults": 2).
+
+        0 reads the parameter file again, 1 writes it, 2 and 4 set every
+        parameter to its default, 3 the sensor calibrations (CAL_*); all but
+        writing are refused while armed.  What a reset changes is applied
+        and saved as any change is.
+        """
+        kind = int(action) if math.isfinite(action) and action == int(action) else -1
+        if kind == 1:
+            self.save(announce)
+            return CommandResult.accepted()
+        if kind not in (0, 2, 3, 4):
+            return CommandResult.denied(f"Parameter storage: param1 must be 0-4, got {action!r}")
+        if armed:
+            return CommandResult.denied("Parameter storage: not while armed")
+        if kind == 0:
+            path = self._options.params_file
+            if path is None or not Path(path).exists():
+                return CommandResult.denied("Parameter storage: no parameter file to read")
+            try:
+                self.store.load(path)
+            except ParamFileError as err:
+                return CommandResult.denied(f"Parameter storage: {err}")
+        else:
+            for name in self.store.names:
+                if kind != 3 or name.startswith("CAL_"):
+                    self.store.reset(name)
+        self.save(announce)
+        return CommandResult.accepted()
 
     def set_scheduled(self, name: str, value: float, announce: Announce) -> None:
         """Set a parameter as a scheduled change (``--fault``): the parameter file keeps the value before it."""
