@@ -235,6 +235,7 @@ def signed_sans_io(packets: int, seed: int = 1) -> dict:
 def commands_refused() -> dict:
     """Malformed and unsafe commands and setpoints: the MAV_RESULT and the reason each gets."""
     f = _hover(AutopilotOptions(position_sensor=True))
+    f.ap.params.set("GF_MAX_HOR_DIST", 50.0)  # off by default, as on PX4: the fence cases need one
     cases = [
         ("set mode NaN", (M.MAV_CMD_DO_SET_MODE, math.nan, 4, 6), M.MAV_RESULT_DENIED, "non-finite"),
         ("unknown mode", (M.MAV_CMD_DO_SET_MODE, 129, 99, 0), M.MAV_RESULT_DENIED, "unknown PX4 mode"),
@@ -280,8 +281,9 @@ def _low_soc_vehicle(soc: float):
     return v.replace(battery=dataclasses.replace(v.battery, initial_soc=soc))
 
 
-def _flying(position_sensor=True, vehicle=None) -> Flight:
-    f = Flight(vehicle or load_vehicle("default"), AutopilotOptions(position_sensor=position_sensor))
+def _flying(position_sensor=True, vehicle=None, barometer=True) -> Flight:
+    f = Flight(vehicle or load_vehicle("default"), AutopilotOptions(position_sensor=position_sensor,
+                                                                     barometer=barometer))  # fmt: skip
     f.take_off()
     return f
 
@@ -298,8 +300,8 @@ def failsafes() -> dict:
     """Each failsafe made to happen in flight: did it trigger, and was the action the expected one?"""
     results = {}
 
-    def scenario(name, flag, expected_mode, setup, position_sensor=True, vehicle=None, seconds=10.0):
-        f = _flying(position_sensor, vehicle)
+    def scenario(name, flag, expected_mode, setup, position_sensor=True, vehicle=None, seconds=10.0, barometer=True):
+        f = _flying(position_sensor, vehicle, barometer)
         setup(f)
         triggered = _until(f, lambda: f.ap.failsafes.triggered[flag.name] > 0, seconds)
         acted = _until(f, lambda: f.ap.modes.mode == expected_mode, seconds) if triggered else False
@@ -331,7 +333,9 @@ def failsafes() -> dict:
              vehicle=_low_soc_vehicle(0.3))  # fmt: skip
     scenario("battery_emergency_land", Failsafe.BATTERY_EMERGENCY, Mode.LAND,
              lambda f: f.ap.params.set("BAT_EMERGEN_THR", 0.35), vehicle=_low_soc_vehicle(0.3))  # fmt: skip
-    scenario("ultrasonic_loss_land", Failsafe.ULTRASONIC, Mode.LAND, lambda f: f.ap.params.set("SIM_SONAR_FAIL", 1))
+    # the paper's sensors: with a barometer or a position sensor the altitude has another source and nothing fails
+    scenario("ultrasonic_loss_land", Failsafe.ULTRASONIC, Mode.LAND, lambda f: f.ap.params.set("SIM_SONAR_FAIL", 1),
+             position_sensor=False, barometer=False)  # fmt: skip
     scenario("estimator_divergence_land", Failsafe.ESTIMATOR, Mode.LAND,
              lambda f: f.ap.params.set("SIM_GYR_BIAS_X", 0.3))  # fmt: skip
 
