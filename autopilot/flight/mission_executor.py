@@ -20,10 +20,10 @@ import numpy as np
 from autopilot.flight.land_detector import LandDetector
 from autopilot.flight.mode_host import FlightState, ModeRequests
 from autopilot.flight.mode_types import ACCEPTED, Estimate, LandedState, MissionStep, Mode, Outcome, Result
-
-_MAX_SKIPS = 20  # steps begun without one flown, per mission step, before a jump loop is given up
 from autopilot.flight.navigator import Navigator
 from autopilot.flight.rtl import ReturnToLaunch
+
+_MAX_SKIPS = 20  # steps begun without one flown, per mission step, before a jump loop is given up
 
 __all__ = ["MissionExecutor"]
 
