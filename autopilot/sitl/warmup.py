@@ -91,12 +91,15 @@ def compile_notice(say: Callable[[str], None] | None) -> Iterator[CompileWatch]:
         say(DONE_TEXT.format(time.monotonic() - t0))
 
 
-def _estimators(vehicle) -> None:
-    """The Kalman filter's kernels alone (no world, no controller): each kind fuses a few readings of every group."""
+def _estimators_and_world(vehicle) -> None:
+    """The Kalman filter's kernels (each kind fuses a few readings of every group), then the plant's and
+    sensors' (flights on the true state: their LQR kernels are the other part's first, loaded by then)."""
     import numpy as np
 
     from autopilot.estimation.kalman import KalmanEstimator
     from autopilot.onboard import estimator_options
+    from autopilot.sitl.headless import FlightCase, fly
+    from sim.world import World
 
     for spec in ("kalman", "ekf", "paper"):
         for position_sensor in (False, True):
@@ -105,36 +108,61 @@ def _estimators(vehicle) -> None:
             for k in range(3):
                 est.predict(est.model.hover_wrench, 0.002)
                 est.update(_every_group_reading(0.01 * k, accel_z_m_s2=9.81, position=position_sensor))
-    _fuse_every_group(vehicle)
+    for position_sensor in (False, True):
+        fly(FlightCase(controller="lqr", estimator="truth", duration_s=0.02, roll0_deg=5.0,
+                       position_sensor=position_sensor), vehicle)  # fmt: skip
+    world = World(vehicle, np.random.default_rng(0), position_sensor=True, barometer=True)
+    for _ in range(20):  # the sensors read from a Truth (a vehicle held or tossed), and its Euler angles
+        truth = world.plant.step(np.full(4, 400.0))
+        world.sensors.sample(truth)
+        truth.euler_rad
 
 
-def _worlds_and_controllers(vehicle) -> None:
-    """The plant's, sensors' and controllers' kernels: flights on the true state (no Kalman filter)."""
+def _controllers(vehicle) -> None:
+    """The controllers' kernels, without a world: both controllers in every mode, on the compiled path (with the
+    compiled LQG sample, estimator and LQR in one kernel) and on the reference path; then the barometer's and
+    the steady filter's updates (balancing the halves)."""
+    import numpy as np
+
+    from autopilot.control.interface import Setpoint
     from autopilot.control.sample import reference_samples
-    from autopilot.sitl.headless import FlightCase, fly
+    from autopilot.estimation.kalman import KalmanEstimator
+    from autopilot.onboard import Onboard
 
+    x = np.zeros(12)
+    x[2], x[6] = 1.0, 0.05  # 1 m up, rolled a little (tilted, as in flight)
+    x.setflags(write=False)  # as an estimator hands it
     for reference in (False, True):
         with reference_samples() if reference else nullcontext():
-            for controller in ("lqg", "sdre"):
-                for position_sensor in (False, True):
-                    fly(FlightCase(controller=controller, estimator="truth", duration_s=0.02, roll0_deg=5.0,
-                                   position_sensor=position_sensor), vehicle)  # fmt: skip
+            for position_sensor in (False, True):
+                onboard = Onboard(vehicle, controller="lqg", estimator="kalman", position_sensor=position_sensor)
+                onboard.warm_up()
+                sdre = onboard.controller_of("sdre")  # a second sample of a mode: the warm-started one
+                for mode in ("altitude", "position", "attitude"):
+                    for _ in range(2):
+                        sdre.compute(0.0, x, Setpoint(mode=mode, position_m=(0.0, 0.0, 1.0)), onboard.dt_s)
+    # the barometer's update and the steady filter's (the other part's kernels they share are loaded by now)
+    _fuse_every_group(vehicle)
+    steady = KalmanEstimator(vehicle, kind="steady", position_sensor=True,
+                             initial_state=np.r_[0.0, 0.0, 1.0, np.zeros(9)])  # fmt: skip
+    steady.predict(steady.model.hover_wrench, 0.002)
+    steady.update(_every_group_reading(0.0, accel_z_m_s2=9.81))
 
 
-#: The warm-up's two halves, each about half its compile time: `compile_side_by_side` compiles them in two
-#: processes at once (a cold cache on a machine with a core to spare, e.g. the test suite's start).
-PARTS = {"estimators": _estimators, "worlds_and_controllers": _worlds_and_controllers}
+#: The warm-up's two halves, each about half its compile time and neither calling a kernel of the other's (but
+#: for a few small ones, loaded by then): `compile_side_by_side` compiles them in two processes at once (a cold
+#: cache on a machine with a core to spare, e.g. the test suite's start); together they reach every kernel and
+#: signature `warm_up` does.
+PARTS = {"estimators_and_world": _estimators_and_world, "controllers": _controllers}
 
 
 def warm_up_part(part: str, vehicle=None) -> None:
-    """Compile (or load) one of `PARTS`'s kernels, then whatever else `warm_up` reaches."""
+    """Compile (or load) one of `PARTS`'s kernels."""
     from sim.params import load_vehicle
 
     if part not in PARTS:
         raise ValueError(f"part: must be one of {tuple(PARTS)}, got {part!r}")
-    v = load_vehicle("default") if vehicle is None else vehicle
-    PARTS[part](v)
-    warm_up(v)  # the other part's kernels load from the cache if it has saved them by then
+    PARTS[part](load_vehicle("default") if vehicle is None else vehicle)
 
 
 def compile_side_by_side(timeout_s: float = 900.0) -> float:

@@ -104,9 +104,47 @@ def test_dispatcher_signatures_names_the_project_kernels():
 @pytest.mark.e2e  # two fresh interpreters
 def test_the_two_halves_side_by_side_leave_a_warm_cache():
     """What a cold suite runs first (tests/conftest.py): both parts succeed, and the main kernels are then cached."""
-    assert set(PARTS) == {"estimators", "worlds_and_controllers"}
+    assert set(PARTS) == {"estimators_and_world", "controllers"}
     assert compile_side_by_side() > 0.0
     assert cache_is_cold() is False
+
+
+_PARTS_THEN_WARM_UP = r"""
+import json, sys
+from numba.core.registry import CPUDispatcher
+from autopilot.sitl.warmup import CompileWatch, warm_up, warm_up_part
+
+def signatures():  # by kernel (a module importing a kernel of another lists it again under its own name)
+    return {f"{d.py_func.__module__}.{d.py_func.__qualname__}": len(d.signatures) for m in list(sys.modules.values())
+            if m is not None for d in list(vars(m).values()) if isinstance(d, CPUDispatcher)}
+
+warm_up_part("controllers")
+controllers = signatures()
+warm_up_part("estimators_and_world")
+both = signatures()
+with CompileWatch() as watch:
+    warm_up()
+after = signatures()
+grown = {k: (both.get(k, 0), n) for k, n in after.items() if n != both.get(k, 0)}
+print(json.dumps({"controllers": controllers, "both": both, "compiled": watch.compiled, "grown": grown}))
+"""
+
+
+@pytest.mark.e2e  # a fresh interpreter
+def test_the_two_halves_keep_apart_and_together_reach_all_the_warm_up_does():
+    """A part compiles its own half only (the one done first never compiles what the other is still compiling),
+    and the two reach every kernel and signature `warm_up` does: after them it compiles and loads nothing."""
+    proc = subprocess.run([sys.executable, "-c", _PARTS_THEN_WARM_UP], cwd=ROOT, capture_output=True, text=True,
+                          timeout=1200)  # fmt: skip
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    report = json.loads(proc.stdout.strip().splitlines()[-1])
+    controllers = report["controllers"]
+    assert controllers.get("autopilot.control.sample.sdre_sample_kernel", 0) == 1
+    assert controllers.get("autopilot.onboard_sample.onboard_sample_kernel", 0) == 1
+    assert controllers.get("sim.plant.plant_run", 0) == 0, controllers  # the world is the other half's
+    assert controllers.get("sim.sensors._imu_kernel_state", 0) == 0, controllers
+    assert report["both"].get("sim.plant.plant_run", 0) == 1
+    assert report["compiled"] == [] and report["grown"] == {}, report
 
 
 def test_a_warm_up_part_is_named_or_refused_by_name():
