@@ -185,8 +185,9 @@ def _derivative(y, current, omega_cmd, f_ext, tau_ext, wind, p, inertia, inertia
 
 @_jit
 def _step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_points, ocv_points, aux, work):
-    """One plant step in place (see :func:`plant_step`); ``inertia`` and its inverse flat (9,), row by row, and
-    ``work`` a (7 x 17,) scratch array (flat: numba's reshape costs more than the slices)."""
+    """One plant step in place: the state ``x`` advanced by ``dt`` seconds, ``aux`` given the specific force
+    (body), bus voltage, pack current and ground contact of the new state; ``inertia`` and its inverse flat (9,),
+    row by row, and ``work`` a (7 x 17,) scratch array (flat: numba's reshape costs more than the slices)."""
     cmd = work[102:106]
     for i in range(4):
         c = omega_cmd[i]
@@ -309,17 +310,6 @@ def _step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_p
     aux[A_GROUND] = on_ground
 
 
-@_jit
-def plant_step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, inertia, inertia_inv, soc_points, ocv_points, aux):
-    """Advance the plant state ``x`` (in place) by ``dt`` seconds.
-
-    ``aux`` receives the specific force (body), bus voltage, pack current and
-    the ground-contact flag of the new state.
-    """
-    _step(x, omega_cmd, f_ext, tau_ext, wind, dt, p, np.ascontiguousarray(inertia).reshape(9),
-          np.ascontiguousarray(inertia_inv).reshape(9), soc_points, ocv_points, aux, np.empty(7 * 17))  # fmt: skip
-
-
 # the packed run parameters (:func:`pack_run_parameters`): the parameter vector, the inertia and its inverse (9
 # each), the disturbance of the next step (toss force K0, toss torque body, wind K0: 3 each), the steps' scratch
 # (7 x 17), then the battery's state-of-charge points and open-circuit voltages per cell
@@ -332,7 +322,7 @@ _R_BATTERY = _R_WORK + 7 * 17
 
 @_jit
 def plant_run(state, omega_cmd, packed, dt, time_s, n_steps, until_s, calm):
-    """Up to ``n_steps`` of :func:`plant_step` on a held command and a held disturbance.
+    """Up to ``n_steps`` of :func:`_step` on a held command and a held disturbance.
 
     The arguments are packed (a compiled call costs per argument): ``state``
     is the state vector followed by the auxiliary outputs (``N_STATE +
@@ -378,7 +368,7 @@ def plant_run(state, omega_cmd, packed, dt, time_s, n_steps, until_s, calm):
 
 
 def pack_run_parameters(p, inertia, inertia_inv, soc_points, ocv_points) -> np.ndarray:
-    """The constant arguments of :func:`plant_step` as one vector for :func:`plant_run`, with room for the
+    """The constant arguments of :func:`_step` as one vector for :func:`plant_run`, with room for the
     disturbance and the steps' scratch."""
     soc_points, ocv_points = np.ravel(soc_points), np.ravel(ocv_points)
     if soc_points.size != ocv_points.size:

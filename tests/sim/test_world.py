@@ -10,7 +10,7 @@ import pytest
 from sim import plant as plant_module
 from sim.environment import Toss
 from sim.motors import rotor_acceleration_dc, rotor_acceleration_lag
-from sim.plant import Plant, Truth, initial_state, plant_step
+from sim.plant import Plant, Truth, initial_state
 from sim.rigid_body import rigid_body_derivative, rotor_wrench
 from sim.bench import CalibrationBench
 from sim.sensors import SensorReadings, SensorSuite
@@ -25,19 +25,26 @@ def _merge(a, b):
                           (a.barometer, b.barometer))))  # fmt: skip
 
 
+class _SampledEveryStep:
+    """An environment without ``calm_until_s``: :meth:`Plant.advance` samples it before every single step."""
+
+    def __init__(self, environment):
+        self.sample = environment.sample
+
+
 def _step_by_step(world: World, cmd, duration_s: float):
     """One period the way World.advance ran before batching: environment sampled, a Truth
     built and the sensors sampled after every single plant step."""
     p = world.plant
     c = np.asarray(cmd, dtype=float)
     readings, truth = None, None
-    for _ in range(max(1, round(duration_s / p.dt_s))):
-        d = p.environment.sample(p.time_s, p.dt_s)
-        plant_step(p._x, c, d.force_n, d.torque_n_m, d.wind_m_s, p.dt_s, p._p, p._inertia, p._inertia_inv,
-                   p._soc_points, p._ocv_points, p._aux)  # fmt: skip
-        p.time_s += p.dt_s
-        truth = p.truth()
-        readings = _merge(readings, world.sensors.sample(truth if world.bench is None else world.bench.held(truth)))
+    environment, p.environment = p.environment, _SampledEveryStep(p.environment)
+    try:
+        for _ in range(max(1, round(duration_s / p.dt_s))):
+            truth = p.step(c)  # one plant step, the environment sampled before it even when calm
+            readings = _merge(readings, world.sensors.sample(truth if world.bench is None else world.bench.held(truth)))
+    finally:
+        p.environment = environment
     return readings, truth
 
 
