@@ -146,6 +146,8 @@ SPECS: tuple[ParamSpec, ...] = (
     # --- failure injection (PX4's)
     _i("SYS_FAILURE_EN", 0, 0, 1),
     _r("MPC_TKO_SPEED", _M.takeoff_speed_m_s, 0.1, 5.0),
+    _r("MPC_TKO_RAMP_T", _M.takeoff_ramp_s, 0.0, 5.0),
+    _r("COM_SPOOLUP_TIME", _M.spoolup_s, 0.0, 30.0),
     # --- sensor calibration (PX4's names; autopilot.flight.sensor_corrections applies them)
     _r("CAL_ACC0_XOFF", 0.0, -10.0, 10.0),
     _r("CAL_ACC0_YOFF", 0.0, -10.0, 10.0),
@@ -203,6 +205,8 @@ def mode_config(store: ParamStore, altitude_tilt_max_rad: float = math.inf) -> M
         cruise_speed_m_s=g("MPC_XY_CRUISE"),
         climb_speed_m_s=g("MPC_Z_VEL_MAX_UP"),
         takeoff_speed_m_s=g("MPC_TKO_SPEED"),
+        takeoff_ramp_s=g("MPC_TKO_RAMP_T"),
+        spoolup_s=g("COM_SPOOLUP_TIME"),
         descent_speed_m_s=g("MPC_Z_VEL_MAX_DN"),
         land_speed_m_s=g("MPC_LAND_SPEED"),
         rtl_altitude_m=g("RTL_RETURN_ALT"),

@@ -243,7 +243,7 @@ class MissionExecutor:
             if self.rtl.phase == "done":
                 self._advance(step)
             return
-        if not arrived:
+        if not arrived and step.kind != "delay":  # a delay counts from when it became current (PX4's navigator)
             return
         if step.kind == "takeoff":
             if m.landed_state == LandedState.TAKEOFF:

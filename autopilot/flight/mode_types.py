@@ -130,6 +130,8 @@ class ModeConfig:
     cruise_speed_m_s: float = 2.0  # MPC_XY_CRUISE
     climb_speed_m_s: float = 3.0  # MPC_Z_VEL_MAX_UP (PX4's default)
     takeoff_speed_m_s: float = 1.5  # MPC_TKO_SPEED (PX4's default): the take-off's climb
+    takeoff_ramp_s: float = 3.0  # MPC_TKO_RAMP_T (PX4's default): the climb ramps up to it over this long
+    spoolup_s: float = 1.0  # COM_SPOOLUP_TIME (PX4's default): idle this long after arming
     descent_speed_m_s: float = 1.5  # MPC_Z_VEL_MAX_DN (PX4's default)
     land_speed_m_s: float = 0.5  # MPC_LAND_SPEED
     rtl_altitude_m: float = 5.0  # RTL_RETURN_ALT

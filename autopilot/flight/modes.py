@@ -62,6 +62,7 @@ from autopilot.flight.pilot_inputs import PilotInputs, all_finite
 from autopilot.flight.rtl import ReturnToLaunch
 from autopilot.flight.setpoints import SetpointGenerator, manual_setpoint, offboard_attitude_setpoint
 from autopilot.flight.stream_loss import StreamLoss
+from autopilot.flight.takeoff_ramp import TakeoffRamp
 
 
 class ModeMachine:
@@ -84,6 +85,7 @@ class ModeMachine:
         self.ground_z_m = ground_z_m
         self.hover_thrust_n = hover_thrust_n
         self.nav = SetpointGenerator(config, ground_z_m)
+        self.takeoff_ramp = TakeoffRamp()  # COM_SPOOLUP_TIME, MPC_TKO_RAMP_T: from the config
         self.config = config
         self.mode = Mode.POSCTL if position_sensor else Mode.ALTCTL
         self.land_detector = LandDetector(ground_z_m, hover_thrust_n)
@@ -114,6 +116,7 @@ class ModeMachine:
     @config.setter
     def config(self, config: ModeConfig) -> None:  # parameters change it in flight
         self._config = self.nav.config = config
+        self.takeoff_ramp.spoolup_s, self.takeoff_ramp.ramp_s = config.spoolup_s, config.takeoff_ramp_s
 
     @property
     def landed_state(self) -> LandedState:
@@ -158,8 +161,8 @@ class ModeMachine:
         out, self.missions.reached = self.missions.reached, []
         return out
 
-    flying = property(lambda self: self.arming.armed and self.land_detector.state != LandedState.ON_GROUND,
-                      doc="Armed, in the air.")  # (the parts' fields read directly: asked several times a sample)
+    flying = property(lambda self: self.arming.armed and self.land_detector.state != LandedState.ON_GROUND
+                      and not self.takeoff_ramp.spooling_up, doc="Armed, in the air (or taking off, spooled up).")  # (the parts' fields read directly: asked several times a sample)
     sticks_active = property(lambda self: self.pilot.sticks_live(self._now, self.config.rc_timeout_s))
     offboard_active = property(lambda self: self.pilot.offboard_live(self._now, self.config.offboard_timeout_s))
 
@@ -319,12 +322,16 @@ class ModeMachine:
             nav.valid = False
         if self.pilot.sticks is not None and now_s - self.pilot.sticks_time > c.rc_timeout_s:
             self.stream_loss.rc_timed_out()
+        ramp = self.takeoff_ramp
+        ramp.update(now_s, dt, self.arming.armed, self.land_detector.state)
         if not self.arming.armed:
             nav.valid = False
             self.land_detector.update_disarmed(float(est.position_m[2]), float(est.velocity_m_s[2]))
             return None
         if self.arming.armed_at_s is None:
             self.arming.armed_at_s = now_s
+        if ramp.spooling_up and self.mode != Mode.MANUAL:
+            return None  # armed less than COM_SPOOLUP_TIME ago: idle, whatever is asked (PX4)
         if self.mode == Mode.OFFBOARD and not self.offboard_active:
             self.stream_loss.offboard_timed_out()
         if self.mode == Mode.MANUAL and not self.sticks_active:

@@ -155,16 +155,18 @@ class SetpointGenerator:
             carrot.velocity = d / t_need
             carrot.position = carrot.position + carrot.velocity * dt
 
-    def stick_move(self, s: Sticks, dt: float, horizontal: bool, home_m) -> None:
+    def stick_move(self, s: Sticks, dt: float, horizontal: bool, home_m, climb_limit_m_s: float = math.inf) -> None:
         """ALTCTL/POSCTL: the sticks move the carrot (and goal): climb rate, POSCTL's velocity, yaw rate.
 
         ``horizontal``: POSCTL (the sticks move it horizontally too); never out
-        through the geofence's ceiling or radius round ``home_m``.
+        through the geofence's ceiling or radius round ``home_m``; never climbing faster than ``climb_limit_m_s``
+        (the take-off's ramp).
         """
         c = self.config
         old = self.carrot.position
         goal = old.copy()
-        goal[2] = max(goal[2] + stick_map.climb_rate_m_s(s, c) * dt, min(old[2], self.ground_z_m - BELOW_GROUND_M))
+        climb = min(stick_map.climb_rate_m_s(s, c), climb_limit_m_s)
+        goal[2] = max(goal[2] + climb * dt, min(old[2], self.ground_z_m - BELOW_GROUND_M))
         if c.geofence_altitude_m > 0 and goal[2] > max(old[2], self.ground_z_m + c.geofence_altitude_m):
             goal[2] = old[2]  # not up through the fence
         if horizontal:

@@ -42,7 +42,8 @@ HOVER = 9.81  # hover thrust, N (a 1 kg vehicle)
 DT = 0.002  # 500 Hz
 TAU = 0.1  # fake vehicle's lag, s
 EPS = 1e-9
-CFG = ModeConfig(geofence_radius_m=50.0, geofence_altitude_m=30.0)  # the fence is off by default (PX4); on here
+CFG = ModeConfig(geofence_radius_m=50.0, geofence_altitude_m=30.0, spoolup_s=0.0, takeoff_ramp_s=0.0)
+# (the fence is off by default (PX4), on here; no spool-up or take-off ramp: their tests set them)
 FENCED = CFG  # the tests that name the fence
 
 
