@@ -177,10 +177,10 @@ def test_examples_run(autopilot, script, args):
     elif script == "mission_items.py":
         assert [i["seq"] for i in out] == list(range(6))
     else:
-        # the hover starts within 0.2 m of the target, at the end of the climb; with the SITL's barometer and GPS
-        # height fused beside the ultrasonic the estimate was up to 0.36 m off the truth there (0.3 m bound before,
-        # sonar alone): a known estimator defect (the take-off's prediction), noted for the next round
-        assert abs(out["altitude_estimate_m"] - 1.5) < 0.3 and out["estimate_minus_truth_max_m"] < 0.5
+        # the hover starts within 0.2 m of the target, at the end of the climb; before the take-off's spool-up and
+        # ramp (autopilot/flight/takeoff_ramp.py) the estimate was up to 0.59 m off the truth there (this check
+        # failed CI with 0.53 m); the flight logs of this module's flights now show at most 0.06 m
+        assert abs(out["altitude_estimate_m"] - 1.5) < 0.3 and out["estimate_minus_truth_max_m"] < 0.2
 
 
 # ---------------------------------------------------------------------- the autopilot restarts
