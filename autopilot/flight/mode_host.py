@@ -16,6 +16,7 @@ from typing import Protocol
 import numpy as np
 
 from autopilot.flight.mode_types import Estimate, LandedState, Mode, ModeConfig, Outcome
+from autopilot.flight.takeoff_ramp import TakeoffRamp
 
 __all__ = ["FlightState", "ModeRequests"]
 
@@ -34,6 +35,9 @@ class FlightState(Protocol):
 
     @property
     def landed_state(self) -> LandedState: ...
+
+    @property
+    def takeoff_ramp(self) -> TakeoffRamp: ...
 
     @property
     def config(self) -> ModeConfig: ...

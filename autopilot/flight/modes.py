@@ -166,12 +166,6 @@ class ModeMachine:
     sticks_active = property(lambda self: self.pilot.sticks_live(self._now, self.config.rc_timeout_s))
     offboard_active = property(lambda self: self.pilot.offboard_live(self._now, self.config.offboard_timeout_s))
 
-    def _sticks_active(self) -> bool:  # the land detector asks only in the modes that fly the sticks
-        return self.sticks_active
-
-    def _offboard_active(self) -> bool:
-        return self.offboard_active
-
     def estimated_position(self) -> np.ndarray:
         """The last estimated position (K0, m); home before the first tick."""
         if self._last_estimate is None:
@@ -371,8 +365,8 @@ class ModeMachine:
         nav = self.nav
         carrot_z = nav.carrot.position[2] if self.land_detector.state != LandedState.ON_GROUND and nav.valid else None
         event = self.land_detector.judge(now_s, z_m, vz_m_s, thrust_cmd_n,
-                                         self.mode, self.pilot, sticks_live=self._sticks_active,
-                                         offboard_live=self._offboard_active, carrot_z_m=carrot_z)  # fmt: skip
+                                         self.mode, self.pilot, sticks_live=lambda: self.sticks_active,
+                                         offboard_live=lambda: self.offboard_active, carrot_z_m=carrot_z)  # fmt: skip
         if event == "takeoff":
             self.needs_controller_reset = True
         elif event == "landed":
