@@ -86,7 +86,7 @@ def _worker(samples: int, callgrind: bool) -> dict:
     step(int(2.1 * rate))
     assert command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1) == M.MAV_RESULT_ACCEPTED, "arming refused"
     assert command(M.MAV_CMD_NAV_TAKEOFF, *[math.nan] * 7) == M.MAV_RESULT_ACCEPTED, "takeoff refused"
-    step(int(6 * rate))  # up and settled in the hover (take-off complete after 2 s, the altitude within 1 cm by 4 s)
+    step(int(9 * rate))  # up and settled in the hover (1 s spool-up, the ramped climb to 2.5 m done by ~6 s)
     received[0] = 0
     t_sim0 = ap.time_s
     if callgrind:
