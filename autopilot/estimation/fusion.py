@@ -10,6 +10,8 @@ other, the steady filter all on the same prediction.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .compiled import imu_step
@@ -140,6 +142,10 @@ class ReadingFusion:
         present = arrived(readings)
         if not present:
             return
+        if self._accel_thrust and present[0][0] == "imu":
+            f_z = float(present[0][1].accel_m_s2[2])  # body z (FLU) specific force: +g at rest
+            if math.isfinite(f_z):
+                self._measured_thrust_n = self._mass_kg * f_z
         self._estimate = None
         if self.kind == "time_varying":
             self._update_sequential(present)

@@ -232,7 +232,7 @@ class KalmanEstimator(ReadingFusion):
         if self.barometer and kind == "steady":
             raise ValueError("barometer: the steady (fixed-gain) filter cannot fuse it; use kind='time_varying'")
         self.model = model = EstimatorModel(vehicle, noise, options.dz, options.gyro_bias, self.barometer,
-                                            drag=options.drag)  # fmt: skip
+                                            drag=options.drag, vertical_drag=not options.accel_thrust)  # fmt: skip
         self.layout = model.layout
         self.position_sensor = bool(vehicle.sensors.position.enabled if position_sensor is None else position_sensor)
         self.gate = ChiSquareGate(gate_probability, max_dim=6)
@@ -249,6 +249,7 @@ class KalmanEstimator(ReadingFusion):
         self._measurements = SensorMeasurements(model, noise, self._r, options, self.position_sensor, self.barometer)
         self._measure = {g: getattr(self._measurements, g) for g in GROUPS}
         self._ground_z_m = vehicle.airframe.landing_gear_height_m
+        self._mass_kg = vehicle.airframe.mass_kg
         self.steady = steady_gains(model, self.rates_hz) if kind == "steady" else None
         self._counter = RejectionCounter(GROUPS)
         self._nu = {g: np.empty(h.shape[0]) for g, h in self._h.items()}  # innovation and gain buffers
@@ -266,7 +267,9 @@ class KalmanEstimator(ReadingFusion):
         self._resets = GateResets(self.gate_reset_s, model, self._dz_index, options.reset_reopen)
         if not isinstance(compiled, bool):
             raise TypeError(f"compiled: must be a bool, got {compiled!r}")
-        self.compiled = compiled and builds_compiled()
+        self.compiled = compiled and builds_compiled() and not options.accel_thrust  # (its kernels predict with w)
+        self._accel_thrust = options.accel_thrust
+        self._measured_thrust_n: float | None = None  # mass x the last IMU reading's body-z specific force
         if self.compiled:
             self._kf = PackedFilter(self.layout.n, model.hover_wrench, self._ground_z_m, vehicle.airframe.mass_kg,
                                     vehicle.environment.gravity_m_s2, options)  # fmt: skip
@@ -296,6 +299,7 @@ class KalmanEstimator(ReadingFusion):
         self._kf.x = x  # (the packed state copies into its buffer)
         self._kf.P = p
         self._time_s = 0.0
+        self._measured_thrust_n = None
         self._counter.reset()
         self._nis = {g: math.nan for g in GROUPS}
         self._nis_view = None
@@ -355,6 +359,9 @@ class KalmanEstimator(ReadingFusion):
             self._time_s += dt_s
             self._estimate = None
             return
+        if self._accel_thrust and self._measured_thrust_n is not None:
+            w = w.copy()
+            w[0] = self._measured_thrust_n  # the collective the accelerometer felt, not the commanded one
         self._schedule(dt_s)
         x, p = self._kf.x, self._kf.P
         correction = pr.thrust_projection_error(x, w[0]) if self.nonlinear_prediction else None

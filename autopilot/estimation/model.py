@@ -345,7 +345,7 @@ class EstimatorModel:
     """
 
     def __init__(self, vehicle, noise: EstimatorNoise, vertical_disturbance: bool = True, gyro_bias: bool = True,
-                 barometer: bool = False, drag: bool = True):  # fmt: skip
+                 barometer: bool = False, drag: bool = True, vertical_drag: bool = True):  # fmt: skip
         if not isinstance(noise, EstimatorNoise):
             raise TypeError(f"noise: must be an EstimatorNoise, got {type(noise).__name__}")
         self.vehicle = vehicle
@@ -360,7 +360,7 @@ class EstimatorModel:
         if drag:
             dx, dy, dz = vehicle.airframe.linear_drag_n_s_m
             a[3, 3] = a[4, 4] = -0.5 * (dx + dy) / p.mass_kg
-            a[5, 5] = -dz / p.mass_kg
+            a[5, 5] = -dz / p.mass_kg if vertical_drag else 0.0  # (an accelerometer-driven prediction feels it)
         b = np.zeros((n, 4))
         b[:12] = b12
         # process noise inputs: ax, ay, az, alpha x/y/z, [dz], [b x/y/z]

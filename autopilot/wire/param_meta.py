@@ -47,7 +47,8 @@ _TABLE: tuple[tuple[str, str, str], ...] = (  # name, unit, description
     ('KF_GATE', '', 'chi-square gate probability for innovations'),
     ('KF_SWITCHES', '', 'estimator additions to the paper\'s LQE, a bitmask: 1 time_varying, 2 covariance, 4 gate, '
                         '8 gate_reset, 16 reset_reopen, 32 dz, 64 gyro_bias, 128 drag, 256 yaw_scheduling, '
-                        '512 thrust_projection, 1024 ground_clamp, 2048 sonar_tilt, 4096 gyro_clip (0: the paper\'s)'),
+                        '512 thrust_projection, 1024 ground_clamp, 2048 sonar_tilt, 4096 gyro_clip, 8192 accel_thrust '
+                        '(0: the paper\'s)'),
     ('SDRE_FACTOR', '', 'SDC factorisation: 0 vertical thrust (default), 1 wrench'),
     ('SDRE_TILT_Q', '', '1: fade the translational weights beyond 20 deg of tilt (Q(x) hook)'),
     ('MIS_TAKEOFF_ALT', 'm', 'takeoff altitude above home'),

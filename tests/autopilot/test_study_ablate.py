@@ -7,6 +7,7 @@ import json
 import pytest
 
 from autopilot.estimation import DEFAULT, SWITCHES, model
+from autopilot.estimation.options import EXPERIMENTAL
 from autopilot.estimation.design_memo import DesignMemo
 from autopilot.sitl.headless import FlightCase, fly
 from autopilot.study import cli
@@ -26,7 +27,8 @@ def test_expansions_give_each_switch_once_and_equal_variants_once():
     minus = expand_variants(("default-each",))
     assert len(minus) == sum(getattr(DEFAULT, s) for s in SWITCHES)
     plus = expand_variants(("paper+each",))
-    assert len(plus) == len(SWITCHES) and "paper+gate" in plus and "paper+dz" in plus
+    assert len(plus) == len(SWITCHES) - len(EXPERIMENTAL) and "paper+gate" in plus and "paper+dz" in plus
+    assert "paper+accel_thrust" not in plus and expand_variants(("paper+accel_thrust",)) == ("paper+accel_thrust",)
     # kalman and default are one variant; default+thrust_projection is written ekf
     assert expand_variants(("kalman", "default", "default+thrust_projection")) == ("default", "ekf")
 

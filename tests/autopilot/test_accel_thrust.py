@@ -1,0 +1,60 @@
+"""The ``accel_thrust`` estimator switch: predicting with the thrust the accelerometer measures (PX4's EKF2 habit).
+
+The default filter predicts with the commanded thrust, so while the motors
+lag a thrust step its climb runs ahead of the vehicle's.  Two flights show
+it both ways: a take-off at arming without the spool-up and ramp, and a
+10 m offboard climb step (README, *Estimator switches*).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from autopilot.autopilot import AutopilotOptions
+from autopilot.estimation.options import parse_estimator
+from autopilot.sitl.simulated_vehicle import SimulatedVehicle, SimulatorOptions
+from tests.autopilot import test_limits
+from tests.autopilot.flight import Flight
+
+ACCEL = "default+accel_thrust"
+
+
+def test_the_switch_is_off_by_default_and_is_kf_switches_bit_13():
+    options = parse_estimator(ACCEL)
+    assert options.accel_thrust and not parse_estimator("default").accel_thrust
+    assert options.bits() == parse_estimator("default").bits() | 1 << 13
+
+
+def _abrupt_take_off(vehicle, estimator: str, seed: int) -> tuple[float, float]:
+    """Arm and take off to 1.5 m at once, no spool-up or ramp: the worst height error and the overshoot, m."""
+    sv = SimulatedVehicle(vehicle, AutopilotOptions(estimator=estimator), simulator=SimulatorOptions(seed=seed))
+    ap = sv.autopilot
+    assert ap.onboard.estimator.compiled == (estimator != ACCEL)
+    ap.params.set("COM_SPOOLUP_TIME", 0.0)
+    ap.params.set("MPC_TKO_RAMP_T", 0.0)
+    for _ in range(int(8.0 / ap.dt_s)):
+        sv.step()
+    assert ap.modes.arm(ap.preflight_problems()).ok and ap.modes.takeoff(1.5).ok
+    worst = top = 0.0
+    for _ in range(int(10.0 / ap.dt_s)):
+        sv.step()
+        z = float(sv.world.truth.position_m[2])
+        worst = max(worst, abs(float(ap.onboard.last_x_hat[2]) - z))
+        top = max(top, z - ap.ground_z_m)
+    return worst, top - 1.5
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_an_abrupt_take_off_keeps_the_measured_thrust_estimate_with_the_vehicle(vehicle, seed):
+    commanded_error, commanded_over = _abrupt_take_off(vehicle, "default", seed)
+    measured_error, measured_over = _abrupt_take_off(vehicle, ACCEL, seed)
+    assert commanded_error > 0.3 and measured_error < 0.06  # measured 0.33-0.35 m against 0.02-0.03 m
+    assert measured_over < commanded_over - 0.2  # 0.29 m against 0.70-0.72 m
+
+
+def test_an_offboard_climb_step_stays_within_px4s_limit_on_the_measured_thrust(vehicle, monkeypatch):
+    monkeypatch.setattr(test_limits, "_STEP_FLIGHTS", {})
+    monkeypatch.setattr(test_limits, "Flight", lambda v, options: Flight(v, AutopilotOptions(
+        position_sensor=options.position_sensor, estimator=ACCEL)))  # fmt: skip
+    worst_tilt, _, worst_up = test_limits.offboard_steps(vehicle)
+    assert worst_up <= 3.0 * 1.1 and worst_tilt <= 45.0 + test_limits.TILT_MARGIN_DEG  # measured 2.91 m/s
