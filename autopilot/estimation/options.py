@@ -23,8 +23,8 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass, fields, replace
 
-__all__ = ["DEFAULT", "EXPERIMENTAL", "PAPER", "PRESETS", "SWITCHES", "EstimatorOptions", "estimator_argument", "from_bits",
-           "parse_estimator", "requirements"]
+__all__ = ["DEFAULT", "EXPERIMENTAL", "PAPER", "PRESETS", "SWITCHES", "EstimatorOptions",
+           "estimator_argument", "from_bits", "parse_estimator", "requirements"]
 
 
 @dataclass(frozen=True)

@@ -161,8 +161,9 @@ class ModeMachine:
         out, self.missions.reached = self.missions.reached, []
         return out
 
+    # (the parts' fields read directly: asked several times a sample)
     flying = property(lambda self: self.arming.armed and self.land_detector.state != LandedState.ON_GROUND
-                      and not self.takeoff_ramp.spooling_up, doc="Armed, in the air (or taking off, spooled up).")  # (the parts' fields read directly: asked several times a sample)
+                      and not self.takeoff_ramp.spooling_up, doc="Armed, in the air (or taking off, spooled up).")
     sticks_active = property(lambda self: self.pilot.sticks_live(self._now, self.config.rc_timeout_s))
     offboard_active = property(lambda self: self.pilot.offboard_live(self._now, self.config.offboard_timeout_s))
 
