@@ -75,9 +75,10 @@ NOT_FINITE = 2  # the wrench is not finite: nothing was changed
 
 # the configuration at the head of the buffer
 (_SCHED_YAW, _SCHED_DT, _YAW_SCHED, _PROPAGATE, _PROJECT, _CLAMP, _GROUND_Z, _GROUND_TOL, _MASS, _G, _GROUND_VAR,
- _SLIDE_VAR, _RESCHED, _N) = range(14)  # fmt: skip
-_HOVER = 14  # the hover wrench (4)
-_HEAD = 18
+ _SLIDE_VAR, _RESCHED, _N, _ACCEL, MEASURED_THRUST) = range(16)  # fmt: skip
+_HOVER = 16  # the hover wrench (4)
+_W_SCRATCH = 20  # the wrench the prediction is driven by (4): the applied one, its collective measured (accel_thrust)
+_HEAD = 24
 X_OFFSET = _HEAD  # where the state vector begins in the buffer (a compiled caller reads the estimate there)
 
 
@@ -121,7 +122,8 @@ class PackedFilter:
         buf[_GROUND_VAR], buf[_SLIDE_VAR] = GROUND_STD_M**2, GROUND_SLIDE_STD_M_S**2
         buf[_RESCHED] = RESCHEDULE_YAW_RAD
         buf[_N] = n
-        buf[_HOVER:_HEAD] = hover_wrench
+        buf[_ACCEL], buf[MEASURED_THRUST] = float(options.accel_thrust), np.nan
+        buf[_HOVER : _HOVER + 4] = hover_wrench
 
     def _bind(self) -> None:
         n, buf = self.n, self.buf
@@ -214,6 +216,12 @@ def predict_step(buf, w, dt):
     for j in range(4):
         if not np.isfinite(w[j]):
             return NOT_FINITE
+    ws = cfg[_W_SCRATCH : _W_SCRATCH + 4]
+    for j in range(4):
+        ws[j] = w[j]
+    if cfg[_ACCEL] != 0.0 and np.isfinite(cfg[MEASURED_THRUST]):
+        ws[0] = cfg[MEASURED_THRUST]  # the collective the accelerometer felt (KalmanEstimator.predict's)
+    w = ws
     project = cfg[_PROJECT] != 0.0
     c0 = c1 = c2 = 0.0
     if project:  # Prediction.thrust_projection_error, the same expressions
@@ -231,7 +239,7 @@ def predict_step(buf, w, dt):
     phi = buf[ophi:ogamma].reshape((n, n))
     gamma = buf[ogamma:oqd].reshape((n, 4))
     qd = buf[oqd:ocsr].reshape((n, n))
-    predict_csr(x, p, phi, buf[ocsr:oscratch], gamma, qd, w, cfg[_HOVER:_HEAD], YAW, cfg[_PROPAGATE] != 0.0,
+    predict_csr(x, p, phi, buf[ocsr:oscratch], gamma, qd, w, cfg[_HOVER : _HOVER + 4], YAW, cfg[_PROPAGATE] != 0.0,
                 buf[oscratch:])  # fmt: skip
     if project:
         h = 0.5 * dt * dt

@@ -109,8 +109,8 @@ class ReadingFusion:
         """``(IMU buffer, euler, gyro)`` when ``readings`` hold an IMU reading alone that a compiled caller may
         test and fuse itself (:func:`~autopilot.estimation.compiled.imu_step`, ``fuse`` true, on the packed
         buffer, then :meth:`imu_fused`); else None (:meth:`update` fuses them)."""
-        if not self.compiled or self.kind != "time_varying":
-            return None
+        if not self.compiled or self.kind != "time_varying" or self._accel_thrust:
+            return None  # (accel_thrust: update() keeps the reading's specific force)
         try:
             imu, others = readings.imu, (readings.ultrasonic, readings.position, readings.barometer)
         except AttributeError:
@@ -145,7 +145,7 @@ class ReadingFusion:
         if self._accel_thrust and present[0][0] == "imu":
             f_z = float(present[0][1].accel_m_s2[2])  # body z (FLU) specific force: +g at rest
             if math.isfinite(f_z):
-                self._measured_thrust_n = self._mass_kg * f_z
+                self.measure_thrust(self._mass_kg * f_z)
         self._estimate = None
         if self.kind == "time_varying":
             self._update_sequential(present)

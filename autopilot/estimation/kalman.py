@@ -88,7 +88,8 @@ from types import MappingProxyType
 
 import numpy as np
 
-from .compiled import NEED_SCHEDULE, OK, CompiledGroups, PackedFilter, PackedImu, builds_compiled, predict_step
+from .compiled import (MEASURED_THRUST, NEED_SCHEDULE, OK, CompiledGroups, PackedFilter, PackedImu, builds_compiled,
+                       predict_step)
 from .estimate import Estimator, StateEstimate, check_dt, check_wrench
 from .fusion import ReadingFusion
 from .gate_reset import DEFAULT_GATE_RESET_S, GateResets, gate_reset_windows
@@ -267,7 +268,7 @@ class KalmanEstimator(ReadingFusion):
         self._resets = GateResets(self.gate_reset_s, model, self._dz_index, options.reset_reopen)
         if not isinstance(compiled, bool):
             raise TypeError(f"compiled: must be a bool, got {compiled!r}")
-        self.compiled = compiled and builds_compiled() and not options.accel_thrust  # (its kernels predict with w)
+        self.compiled = compiled and builds_compiled()
         self._accel_thrust = options.accel_thrust
         self._measured_thrust_n: float | None = None  # mass x the last IMU reading's body-z specific force
         if self.compiled:
@@ -299,7 +300,7 @@ class KalmanEstimator(ReadingFusion):
         self._kf.x = x  # (the packed state copies into its buffer)
         self._kf.P = p
         self._time_s = 0.0
-        self._measured_thrust_n = None
+        self.measure_thrust(None)
         self._counter.reset()
         self._nis = {g: math.nan for g in GROUPS}
         self._nis_view = None
@@ -307,6 +308,12 @@ class KalmanEstimator(ReadingFusion):
         self._prediction.forget()
         self._schedule(self._prediction.nominal_dt)  # the steady gains are needed before the first prediction
         self._estimate = None
+
+    def measure_thrust(self, thrust_n: float | None) -> None:
+        """The collective the accelerometer measured (N; None: none yet): what ``accel_thrust`` predicts with."""
+        self._measured_thrust_n = thrust_n
+        if self.compiled:
+            self._kf.buf[MEASURED_THRUST] = math.nan if thrust_n is None else thrust_n
 
     @property
     def x(self) -> np.ndarray:

@@ -69,7 +69,7 @@ class EstimatorOptions:
         Predict with the collective thrust the accelerometer measures (mass times the body-z specific force of the
         last IMU reading), not the one the rotors were commanded, as PX4's EKF2 predicts with the IMU: right while
         the motors lag a thrust step, on the ground (which carries the weight) and in hands; the model's vertical
-        drag is left out (the accelerometer feels it).  Off by default (an experiment; the reference path only).
+        drag is left out (the accelerometer feels it).  Off by default (an experiment).
     """
 
     time_varying: bool = True

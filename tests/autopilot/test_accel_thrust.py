@@ -29,7 +29,7 @@ def _abrupt_take_off(vehicle, estimator: str, seed: int) -> tuple[float, float]:
     """Arm and take off to 1.5 m at once, no spool-up or ramp: the worst height error and the overshoot, m."""
     sv = SimulatedVehicle(vehicle, AutopilotOptions(estimator=estimator), simulator=SimulatorOptions(seed=seed))
     ap = sv.autopilot
-    assert ap.onboard.estimator.compiled == (estimator != ACCEL)
+    assert ap.onboard.estimator.compiled  # the compiled sample predicts with the measured thrust too
     ap.params.set("COM_SPOOLUP_TIME", 0.0)
     ap.params.set("MPC_TKO_RAMP_T", 0.0)
     for _ in range(int(8.0 / ap.dt_s)):

@@ -22,7 +22,7 @@ from sim.params import load_vehicle
 from sim.readings import BarometerReading, ImuReading, PositionReading, SensorReadings, UltrasonicReading
 
 VEHICLE = load_vehicle("default")
-SPECS = ("kalman", "paper", "ekf", "default-gate", "default-gyro_bias-dz-drag", "paper+covariance",
+SPECS = ("kalman", "paper", "ekf", "default+accel_thrust", "default-gate", "default-gyro_bias-dz-drag", "paper+covariance",
          "paper+gate+ground_clamp", "default-yaw_scheduling-sonar_tilt-gyro_clip")  # fmt: skip
 
 

@@ -94,7 +94,7 @@ def test_a_tossed_flight_is_the_same_bits_and_fused():
 
 
 def test_the_paper_filter_and_position_hold_are_the_same_bits():
-    for estimator, position in (("paper", False), ("ekf", True)):
+    for estimator, position in (("paper", False), ("ekf", True), ("default+accel_thrust", True)):
         a, b = _pair(estimator, position_sensor=position)
         mode = "position" if position else "altitude"
         world = _world()
