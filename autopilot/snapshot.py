@@ -212,7 +212,8 @@ class SnapshotBuilder:
             origin_geodetic=options.home,
             custom_mode=px4_custom_mode(modes.mode),
             armed=modes.armed,
-            landed_state=int(modes.landed_state if modes.armed else LandedState.ON_GROUND),
+            # on the ground until it flies: disarmed, or spooling up after arming (PX4 reports ON_GROUND until lift-off)
+            landed_state=int(modes.landed_state if modes.flying else LandedState.ON_GROUND),
             rotor_cmd_rad_s=loop.rotor_cmd_rad_s,
             rotor_speed_max_rad_s=self._vehicle.rotors.speed_max_rad_s,
             battery_voltage_v=battery.voltage_v,

@@ -68,8 +68,9 @@ def _take_off(seed: int, spoolup_s: float, ramp_s: float):
     for _ in range(int(10.0 / ap.dt_s)):
         sv.step()
         z = float(sv.world.truth.position_m[2])
-        if ap.time_s < idle_until - 1e-9:
-            assert ap.setpoint is None and z == pytest.approx(ground)  # spooling up: idle on the ground
+        if ap.time_s < idle_until - 1e-9:  # spooling up: idle on the ground, and telemetered so (PX4)
+            assert ap.setpoint is None and z == pytest.approx(ground)
+            assert ap.snapshot().landed_state == LandedState.ON_GROUND
         worst = max(worst, abs(float(ap.onboard.last_x_hat[2]) - z))
         top = max(top, z - ground)
     return worst, top - 1.5
