@@ -31,7 +31,7 @@ from autopilot.wire.signing import SigningKeyError, signing_key_option
 from autopilot.wire.urls import GROUND_STATION_URL
 from groundstation.errors import VehicleError
 from groundstation.mission_run import plural
-from groundstation.missions import MissionFileError, read_mission, validate, write_mission
+from groundstation.missions import MissionFileError, jump_problems, read_mission, validate, write_mission
 
 __all__ = ["build_parser", "quad_mission_main"]
 
@@ -89,7 +89,7 @@ def _read(path: Path):
         raise _BadInput(str(exc)) from None
     except OSError as exc:
         raise _BadInput(f"{path}: cannot read: {exc.strerror or exc}") from None
-    problems = validate(mission)
+    problems = validate(mission) or jump_problems(mission)  # (jumps: the vehicle's feasibility rules, PX4's)
     if problems:
         raise _BadInput(f"{path}: " + "; ".join(str(pr) for pr in problems))
     return mission

@@ -19,6 +19,7 @@ from collections.abc import Iterable
 
 from autopilot.flight.fence import Geofence
 from autopilot.flight.mode_types import MissionStep
+from autopilot.wire.mission_item import jump_problem as wire_jump_problem
 
 __all__ = ["POSITION_KINDS", "geofence_violation", "jump_problem"]
 
@@ -53,24 +54,7 @@ def geofence_violation(steps: Iterable[MissionStep], fence: Geofence, home_m, gr
 
 
 def jump_problem(steps: Iterable[MissionStep]) -> str | None:
-    """Why the mission's DO_JUMPs cannot be flown (the STATUSTEXT), or None: PX4's rules for them.
-
-    A jump goes back to an earlier item, never to itself or a later one, and
-    from its target a waypoint (a step with a position) comes before any
-    jump, the jump itself included: a jump cannot target another jump, and a
-    loop needs a waypoint (whatever the repeat count, 0 too).
-    """
-    steps = tuple(steps)
-    for i, step in enumerate(steps):
-        if step.kind != "jump":
-            continue
-        item = step.seq + 1
-        if step.jump_to_seq is None or step.jump_to_seq >= step.seq:
-            return f"Mission rejected: DO_JUMP at item {item} does not go back to an earlier item"
-        start = next((k for k, s in enumerate(steps) if s.seq >= step.jump_to_seq), i)
-        for s in steps[start : i + 1]:
-            if s.kind in POSITION_KINDS:
-                break
-            if s.kind == "jump":
-                return f"Mission rejected: DO_JUMP at item {item} loops without a waypoint"
-    return None
+    """Why the mission's DO_JUMPs cannot be flown (the STATUSTEXT), or None: PX4's rules
+    (:func:`autopilot.wire.mission_item.jump_problem`, which the ground station's files are judged by too)."""
+    found = wire_jump_problem((s.seq, s.kind in POSITION_KINDS, s.kind == "jump", s.jump_to_seq) for s in steps)
+    return None if found is None else f"Mission rejected: DO_JUMP at item {found[0] + 1} {found[1]}"

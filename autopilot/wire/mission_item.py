@@ -39,6 +39,7 @@ __all__ = [
     "POSITIONAL_COMMANDS",
     "RELATIVE_ALT_FRAMES",
     "is_home_row",
+    "jump_problem",
     "scale_coordinate",
     "unscale_coordinate",
     "xy_scale",
@@ -342,3 +343,34 @@ def _scaled_or_error(frame: int, value: float, error: int, label: str) -> int:
         return scale_coordinate(frame, value)
     except ValueError as exc:
         raise MissionItemError(error, f"{label} = {value!r}: {exc}; MISSION_ITEM_INT needs a finite int32") from None
+
+
+def jump_problem(entries) -> tuple[int, str] | None:
+    """The first DO_JUMP that cannot be flown and why (``(seq, reason)``), or None: PX4's rules for them.
+
+    A jump goes back to an earlier item, never to itself or a later one, and
+    from its target a waypoint (an item with a position) comes before any
+    jump, the jump itself included: a jump cannot target another jump, and a
+    loop needs a waypoint (whatever the repeat count, 0 too).  The vehicle
+    judges its mission steps with it, the ground station its files.
+
+    Parameters
+    ----------
+    entries : iterable of (int, bool, bool, int or None)
+        In mission order, each item's ``seq``, whether it has a position to fly
+        to, whether it is a DO_JUMP, and (a jump) the ``seq`` it jumps to
+        (None: not a whole number).
+    """
+    entries = tuple(entries)
+    for i, (seq, _, is_jump, target) in enumerate(entries):
+        if not is_jump:
+            continue
+        if target is None or target >= seq:
+            return seq, "does not go back to an earlier item"
+        start = next((k for k, e in enumerate(entries) if e[0] >= target), i)
+        for _, has_position, other_jump, _ in entries[start : i + 1]:
+            if has_position:
+                break
+            if other_jump:
+                return seq, "loops without a waypoint"
+    return None

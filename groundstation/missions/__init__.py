@@ -39,7 +39,7 @@ from groundstation.missions.model import (
     to_mission_item_int,
 )
 from groundstation.missions.plan import format_plan, parse_plan
-from groundstation.missions.validation import MissionProblem, validate
+from groundstation.missions.validation import MissionProblem, jump_problems, validate
 from groundstation.missions.wpl import WPL_HEADER, format_wpl, parse_wpl
 
 __all__ = [
@@ -82,5 +82,6 @@ __all__ = [
     "read_mission",
     "to_mission_item_int",
     "validate",
+    "jump_problems",
     "write_mission",
 ]

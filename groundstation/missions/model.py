@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import operator
 import struct
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace as _replace
 from typing import Any
 
 from autopilot.wire._dialect import mavlink
@@ -50,6 +50,8 @@ __all__ = [
     "as_transmitted",
     "from_mission_item_int",
     "home_or_none",
+    "jump_from_file",
+    "jump_to_file",
     "to_mission_item_int",
 ]
 
@@ -406,3 +408,21 @@ def home_or_none(lat: float, lon: float, alt: float) -> Home | None:
     if lat == 0.0 and lon == 0.0:
         return None
     return Home(lat, lon, alt)
+
+
+
+# DO_JUMP's target in a mission file counts the home position as item 0 (QGroundControl's plans and WPL files;
+# QGroundControl subtracts 1 when it uploads to PX4, which counts from the first item, and MAVProxy uploads WPL
+# rows as they are, home row included); a `Mission` keeps PX4's count, as it is uploaded.
+def jump_from_file(item: MissionItem) -> MissionItem:
+    """``item`` with a DO_JUMP's target moved from a file's count (home = 0) to the mission's (first item = 0)."""
+    if item.command != DO_JUMP or not math.isfinite(item.param1):
+        return item
+    return _replace(item, param1=item.param1 - 1.0)
+
+
+def jump_to_file(item: MissionItem) -> MissionItem:
+    """The inverse of :func:`jump_from_file`: a DO_JUMP's target counted with the home position as item 0."""
+    if item.command != DO_JUMP or not math.isfinite(item.param1):
+        return item
+    return _replace(item, param1=item.param1 + 1.0)

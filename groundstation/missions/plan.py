@@ -21,7 +21,7 @@ from typing import Any
 
 from autopilot.wire._dialect import mavlink
 from groundstation.missions.errors import MissionFileError
-from groundstation.missions.model import Home, Mission, MissionItem, home_or_none
+from groundstation.missions.model import DO_JUMP, Home, Mission, MissionItem, home_or_none, jump_from_file, jump_to_file
 from groundstation.missions.validation import item_problems
 
 __all__ = ["format_plan", "parse_plan"]
@@ -173,6 +173,10 @@ class _PlanReader:
                     f"{where}.params[{j}]", _PARAM_FIELDS[j], f"expected a number or null, got {_json_type(v)} {v!r}"
                 )
         item = MissionItem(int(command), int(frame), *values, autocontinue=auto)
+        if item.command == DO_JUMP and item.param1 < 1:
+            raise self.error(f"{where}.params[0]", "param1", f"DO_JUMP to item {item.param1:g}: QGroundControl "
+                             "numbers the items from 1 (doJumpId; 0 is the planned home)")  # fmt: skip
+        item = jump_from_file(item)  # the plan counts from 1 (doJumpId); a Mission, as PX4, from 0
         problems = item_problems(item)
         if problems:
             field, message = problems[0]
@@ -274,7 +278,7 @@ def format_plan(
             "command": it.command,
             "doJumpId": i,
             "frame": it.frame,
-            "params": [_json_float(p) for p in it.params],
+            "params": [_json_float(p) for p in jump_to_file(it).params],  # DO_JUMP's target as a doJumpId
             "type": "SimpleItem",
         }
         for i, it in enumerate(mission.items, start=1)

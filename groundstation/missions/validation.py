@@ -6,7 +6,7 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
-from autopilot.wire.mission_item import INT32_MAX, xy_scale
+from autopilot.wire.mission_item import INT32_MAX, jump_problem, xy_scale
 from groundstation.missions.model import (
     COMMAND_NAMES,
     DO_CHANGE_SPEED,
@@ -251,3 +251,19 @@ def validate(mission: Mission) -> list[MissionProblem]:
     if len(mission.items) + 1 > 65535:
         problems.append(MissionProblem(None, "items", f"too many items ({len(mission.items)}); seq is uint16"))
     return problems
+
+
+def jump_problems(mission: Mission) -> list[MissionProblem]:
+    """Where the mission's DO_JUMPs break PX4's feasibility rules (the vehicle refuses to fly it), one problem or none.
+
+    The rules are the vehicle's own (:func:`autopilot.wire.mission_item.jump_problem`): a jump goes back to an
+    earlier item, and the loop it closes holds a waypoint.  Items count from 0, as uploaded (a file's DO_JUMP
+    target counts the home position as item 0: :func:`groundstation.missions.model.jump_from_file`).
+    """
+    entries = []
+    for i, it in enumerate(mission.items):
+        jump = it.command == DO_JUMP
+        target = int(it.param1) if jump and math.isfinite(it.param1) and it.param1 == int(it.param1) else None
+        entries.append((i, it.command in POSITIONAL_COMMANDS, jump, target))
+    found = jump_problem(entries)
+    return [] if found is None else [MissionProblem(found[0], "param1", f"DO_JUMP {found[1]} (PX4 refuses to fly it)")]

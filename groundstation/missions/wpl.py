@@ -21,6 +21,7 @@ from typing import Any
 
 from groundstation.missions.errors import MissionFileError
 from groundstation.missions.model import (
+    DO_JUMP,
     FRAME_GLOBAL,
     GLOBAL_FRAMES,
     NAV_WAYPOINT,
@@ -28,6 +29,8 @@ from groundstation.missions.model import (
     Mission,
     MissionItem,
     home_or_none,
+    jump_from_file,
+    jump_to_file,
 )
 from groundstation.missions.validation import item_problems
 
@@ -163,6 +166,10 @@ def parse_wpl(text: str, path: str = "<string>") -> Mission:
                 z=values["z"],
                 autocontinue=bool(values["autocontinue"]),
             )
+            if item.command == DO_JUMP and item.param1 < 1:
+                raise MissionFileError(path, lineno, "param1", f"DO_JUMP to row {item.param1:g}: row 0 is the home "
+                                       "position, the mission's items are rows 1 and on")  # fmt: skip
+            item = jump_from_file(item)  # the file counts home as row 0; a Mission, as PX4, the first item
             problems = item_problems(item)
             if problems:
                 field, message = problems[0]
@@ -194,6 +201,7 @@ def format_wpl(mission: Mission, home: Home | None = None) -> str:
     lat, lon, alt = (home.latitude_deg, home.longitude_deg, home.altitude_m) if home else (0.0, 0.0, 0.0)
     rows: list[tuple[Any, ...]] = [(0, 1, FRAME_GLOBAL, NAV_WAYPOINT, 0.0, 0.0, 0.0, 0.0, lat, lon, alt, 1)]
     for seq, it in enumerate(mission.items, start=1):
+        it = jump_to_file(it)  # DO_JUMP targets as rows (home is row 0)
         rows.append((seq, 0, it.frame, it.command, *it.params, int(it.autocontinue)))
     for row in rows:
         ints = "\t".join(str(v) for v in row[:4])

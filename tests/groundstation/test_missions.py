@@ -12,6 +12,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from groundstation import missions as ms
+from groundstation.cli import quad_mission_main
 from groundstation.missions import (
     Home,
     Mission,
@@ -937,3 +938,55 @@ def test_global_int_amsl_altitude_converts_with_the_home_altitude():
     amsl_int, relative = local.items[1], local.items[0]
     assert amsl_int.frame == ms.FRAME_LOCAL_NED and amsl_int.z == pytest.approx(-3.0)
     assert relative.z == pytest.approx(-3.0)
+
+
+# ---------------------------------------------------------------------- DO_JUMP's target: files count home as 0
+JUMP_WPL = """QGC WPL 110
+0\t1\t0\t16\t0\t0\t0\t0\t47.397742\t8.545594\t488.0\t1
+1\t0\t3\t22\t0\t0\t0\t0\t0\t0\t3\t1
+2\t0\t3\t16\t0\t0\t0\t0\t47.39775\t8.5456\t3\t1
+3\t0\t3\t16\t0\t0\t0\t0\t47.39777\t8.5456\t3\t1
+4\t0\t0\t177\t2\t1\t0\t0\t0\t0\t0\t1
+5\t0\t3\t21\t0\t0\t0\t0\t0\t0\t0\t1
+"""
+
+
+def test_a_do_jump_to_a_wpl_row_targets_that_item_as_uploaded_and_writes_back_as_the_row(tmp_path):
+    """MAVProxy's and Mission Planner's rows count home as row 0; PX4 counts uploaded items from 0 (QGC subtracts 1)."""
+    path = tmp_path / "loop.waypoints"
+    path.write_text(JUMP_WPL)
+    mission = read_mission(path)
+    jump = mission.items[3]
+    assert jump.command == 177 and jump.param1 == 1.0 and jump.param2 == 1.0  # row 2 is items[1], the first waypoint
+    assert mission.items[1].command == 16 and mission.items[1].x == pytest.approx(47.39775)
+    assert to_mission_item_int(jump, 3, 1, 1).param1 == 1.0  # uploaded as PX4 reads it: seq 1
+    out = tmp_path / "out.waypoints"
+    write_mission(mission, out)
+    assert out.read_text().splitlines()[5].split("\t")[3:6] == ["177", "2.0", "1.0"]  # written as the row again
+    plan = tmp_path / "out.plan"
+    write_mission(mission, plan)
+    doc = json.loads(plan.read_text())["mission"]["items"]
+    assert [i["doJumpId"] for i in doc] == [1, 2, 3, 4, 5] and doc[3]["params"][0] == 2  # QGC's doJumpId of row 2
+    assert read_mission(plan).items == mission.items
+
+
+def test_a_do_jump_to_home_and_an_infeasible_one_are_refused_with_their_place(tmp_path, capsys):
+    home_jump = tmp_path / "home.waypoints"
+    home_jump.write_text(JUMP_WPL.replace("4\t0\t0\t177\t2", "4\t0\t0\t177\t0"))
+    with pytest.raises(MissionFileError, match=r"line 6: param1: DO_JUMP to row 0: row 0 is the home position"):
+        read_mission(home_jump)
+    forward = tmp_path / "forward.waypoints"
+    forward.write_text(JUMP_WPL.replace("4\t0\t0\t177\t2", "4\t0\t0\t177\t5"))
+    mission = read_mission(forward)
+    assert validate(mission) == []  # every item valid on its own...
+    assert [str(p) for p in ms.jump_problems(mission)] == [
+        "item 3: param1: DO_JUMP does not go back to an earlier item (PX4 refuses to fly it)"]  # ...the jump not
+    assert quad_mission_main(["validate", str(forward)]) == 2
+    assert "DO_JUMP does not go back to an earlier item" in capsys.readouterr().err
+    loop = tmp_path / "loop.waypoints"
+    loop.write_text(JUMP_WPL)
+    assert ms.jump_problems(read_mission(loop)) == []
+    takeoff = read_mission(loop).items[0]
+    speed = MissionItem(178, 2, 1, 2.0, -1, 0, 0, 0, 0)  # DO_CHANGE_SPEED: no position
+    no_waypoint = Mission((takeoff, speed, MissionItem(177, 2, 1, 1, 0, 0, 0, 0, 0)))  # a loop over the speed alone
+    assert "loops without a waypoint" in str(ms.jump_problems(no_waypoint)[0])
