@@ -8,10 +8,13 @@ it both ways: a take-off at arming without the spool-up and ramp, and a
 
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from autopilot.autopilot import AutopilotOptions
 from autopilot.estimation.options import parse_estimator
+from autopilot.sitl.headless import FlightCase, fly
 from autopilot.sitl.simulated_vehicle import SimulatedVehicle, SimulatorOptions
 from tests.autopilot import test_limits
 from tests.autopilot.flight import Flight
@@ -58,3 +61,22 @@ def test_an_offboard_climb_step_stays_within_px4s_limit_on_the_measured_thrust(v
         position_sensor=options.position_sensor, estimator=ACCEL)))  # fmt: skip
     worst_tilt, _, worst_up = test_limits.offboard_steps(vehicle)
     assert worst_up <= 3.0 * 1.1 and worst_tilt <= 45.0 + test_limits.TILT_MARGIN_DEG  # measured 2.91 m/s
+
+
+def test_the_motors_lag_left_out_of_the_prediction_is_what_fails_lqg_from_80_deg(vehicle):
+    """The README's ablation of the default filter's LQG limit (70-80 deg from a toss), seeds 1-3.
+
+    On the true state the LQR recovers (the plant's lag is no limit); the default filter, which predicts with the
+    commanded thrust, does not; predicting with the measured thrust (``accel_thrust``) recovers, and so does the
+    default filter when the motors are made ~25 times faster (first-order, 2 ms): the lag it leaves out is the cause.
+    """
+    fast = dataclasses.replace(vehicle, motors=dataclasses.replace(vehicle.motors, model="first_order",
+                                                                   time_constant_s=0.002))  # fmt: skip
+    for seed in (1, 2, 3):
+        def recovered(controller, estimator, v=vehicle):
+            return fly(FlightCase(controller=controller, estimator=estimator, roll0_deg=80.0, seed=seed), v).recovered
+
+        assert recovered("lqr", "truth")
+        assert not recovered("lqg", "default")
+        assert recovered("lqg", ACCEL)
+        assert recovered("lqg", "default", fast)
