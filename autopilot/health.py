@@ -115,7 +115,8 @@ class Health:
         # without a position sensor the horizontal position is not known: the ceiling only
         fence = modes.fence_violation(x) if modes.flying else None  # (it reads x[0:3] only)
         eph_m, std_z_m = self._position_stds_m()
-        return self._position_valid(now, eph_m), FailsafeInputs(
+        position_valid = self._position_valid(now, eph_m)
+        return position_valid, FailsafeInputs(
             time_s=now,
             link_time_s=now if link_now_s is None else link_now_s,
             gcs_last_s=self._protocol.gcs_last_link_s,
@@ -128,6 +129,7 @@ class Health:
             estimate_finite=finite(x),
             controller_fallback=controller_fallback,
             outside_fence=fence,
+            position_valid=position_valid,
         )
 
     def _position_stds_m(self) -> tuple[float, float]:

@@ -34,6 +34,11 @@ controller             the SDRE used a fallback gain (last good,      keep flyin
                        then hover LQR) in the last second
 geofence               estimate outside GF_MAX_HOR_DIST (with a       GF_ACTION (return)
                        position sensor) or GF_MAX_VER_DIST
+position               the horizontal position estimate invalid       land (level, descending: PX4's
+                       (no fix for 1 s, or its sigma above            Descend), unless already landing
+                       COM_POS_FS_EPH) in flight, in an automatic
+                       mode that needs it (hold, mission, return,
+                       orbit, follow, take-off)
 =====================  =============================================  ==============================
 
 The estimator failsafe judges every fused measurement group as PX4's EKF2
@@ -44,6 +49,14 @@ ultrasonic innovations small, while the position sensor's are refused at
 every reading as the vehicle slides away.  IMU and ultrasonic are pooled, as
 the paper's sensor set always was; each aiding group is judged on its own, so
 the 100 Hz IMU does not outvote a 20 Hz GPS.
+
+The position failsafe is PX4's mode fallback (``Failsafe::checkModeFallback``):
+an automatic mode that cannot run without a position estimate falls back to
+return, which needs one too, then to land, which needs a local one, then to
+Descend, which needs only the altitude; PX4 reports Descend as AUTO.LAND.
+Our LAND without a valid position flies exactly that (level, altitude
+setpoint descending).  The manual modes keep flying on the altitude (PX4's
+COM_POSCTL_NAVL 0 falls back from POSCTL to ALTCTL), and so does OFFBOARD.
 
 Offboard-stream loss (COM_OF_LOSS_T, COM_OBL_RC_ACT) and the RC override
 timeout (COM_RC_LOSS_T) are flown by the mode machine as its streams time out
@@ -81,6 +94,7 @@ class Failsafe(enum.IntFlag):
     ESTIMATOR = 128
     CONTROLLER = 256
     GEOFENCE = 512
+    POSITION = 1024
 
 
 class Action(enum.IntEnum):
@@ -101,6 +115,8 @@ GEOFENCE_ACTIONS = {0: Action.NONE, 1: Action.NONE, 2: Action.HOLD, 3: Action.RE
 # microsecond an operation in Python, and the monitor does a dozen every control sample.
 _BIT = types.SimpleNamespace(**{f.name: int(f) for f in Failsafe})
 
+#: The automatic modes that cannot fly without a horizontal position estimate (the position failsafe's).
+_AUTO_NEEDS_POSITION = frozenset({Mode.LOITER, Mode.MISSION, Mode.RTL, Mode.ORBIT, Mode.FOLLOW, Mode.TAKEOFF})
 _SAFETY = {Mode.LAND: 3, Mode.RTL: 2, Mode.LOITER: 1}  # how safe an automatic mode is, for "never step down"
 _CONTROLLER_EPISODE_S = 1.0  # a fallback within this long counts as the same episode
 _ESTIMATOR_SAMPLE_S = 0.1  # the gate statistics are sampled this often
@@ -166,6 +182,8 @@ class FailsafeInputs:
         The SDRE's fallback this sample ("last_good", "lqr") with the reason, or None.
     outside_fence : str or None
         Why the estimate is outside the geofence ("horizontal", "vertical"), or None.
+    position_valid : bool
+        The horizontal position estimate is valid (PX4's ``xy_valid``; False without a position sensor).
     """
 
     time_s: float
@@ -180,6 +198,7 @@ class FailsafeInputs:
     estimate_finite: bool = True
     controller_fallback: str | None = None
     outside_fence: str | None = None
+    position_valid: bool = True
 
 
 class FailsafeMonitor:
@@ -249,7 +268,7 @@ class FailsafeMonitor:
         if not self._bits:
             return ""
         for flag in (_BIT.ESTIMATOR, _BIT.BATTERY_EMERGENCY, _BIT.ULTRASONIC, _BIT.GCS_LINK,
-                     _BIT.BATTERY_CRITICAL, _BIT.GEOFENCE, _BIT.OFFBOARD, _BIT.RC,
+                     _BIT.BATTERY_CRITICAL, _BIT.POSITION, _BIT.GEOFENCE, _BIT.OFFBOARD, _BIT.RC,
                      _BIT.CONTROLLER, _BIT.BATTERY_LOW):  # fmt: skip
             if self._bits & flag:
                 return Failsafe(flag).name.lower().replace("_", " ")
@@ -296,13 +315,15 @@ class FailsafeMonitor:
             self._controller(inputs)
         if inputs.outside_fence is not None or bits & _BIT.GEOFENCE:
             self._geofence(inputs)
+        if not inputs.position_valid or bits & _BIT.POSITION:
+            self._position(inputs)
         if bits & (_BIT.OFFBOARD | _BIT.RC) or m.offboard_lost or m.rc_lost:
             self._mode_machine_flags()
 
     def _disarmed(self) -> None:
         """Latched failsafes end with the flight."""
         for flag in (_BIT.ESTIMATOR, _BIT.ULTRASONIC, _BIT.GEOFENCE, _BIT.CONTROLLER,
-                     _BIT.OFFBOARD, _BIT.RC, _BIT.GCS_LINK):  # fmt: skip
+                     _BIT.OFFBOARD, _BIT.RC, _BIT.GCS_LINK, _BIT.POSITION):  # fmt: skip
             self._clear(flag)
         self._estimator_window.clear()
         self._battery_acted = False
@@ -448,6 +469,17 @@ class FailsafeMonitor:
         what = {Action.NONE: "", Action.HOLD: ": holding", Action.RETURN: ": returning", Action.LAND: ": landing"}
         self._raise(_BIT.GEOFENCE, f"geofence breached ({i.outside_fence}){what[action]}")
         self.act(action, "Geofence breached")
+
+    def _position(self, i: FailsafeInputs) -> None:
+        """PX4's mode fallback: an automatic mode needing the position, flying without one, lands (Descend)."""
+        if i.position_valid:
+            self._clear(_BIT.POSITION, "Position estimate regained")
+            return
+        m = self.modes
+        if self._bits & _BIT.POSITION or not (m.position_sensor and m.flying) or m.mode not in _AUTO_NEEDS_POSITION:
+            return
+        self._raise(_BIT.POSITION, f"no valid position estimate in {m.mode.value}: descending (land)")
+        self.act(Action.LAND, "Position estimate lost")
 
     def _mode_machine_flags(self) -> None:
         """Report the failsafes the mode machine flies itself (offboard loss, RC timeout)."""

@@ -12,7 +12,8 @@ import math
 import numpy as np
 import pytest
 
-from autopilot.flight.modes import Mode
+from autopilot.flight.failsafes import Failsafe
+from autopilot.flight.modes import LandedState, Mode
 from autopilot.autopilot import AutopilotOptions
 from sim import frames
 from tests.autopilot.flight import Flight, M
@@ -76,17 +77,43 @@ def test_a_failed_gps_clears_its_health_says_no_fix_and_arming_in_position_mode_
     assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
 
 
-def test_gps_lost_in_flight_holds_level_and_altitude_instead_of_chasing_a_drifting_estimate(vehicle):
+def test_gps_lost_in_hold_falls_back_to_land_level_as_px4s_descend_instead_of_chasing_a_drifting_estimate(vehicle):
+    # PX4's mode fallback: Hold cannot run without a position, nor can Return or Land, so the vehicle Descends
+    # (reported as AUTO.LAND): level, no horizontal control, down at the landing speed, then lands and disarms
     f = Flight(vehicle, AutopilotOptions(position_sensor=True))
     f.take_off()
+    assert f.ap.modes.mode == Mode.LOITER
     z0 = float(f.world.truth.position_m[2])
     f.set_param("SIM_GPS_FAIL", 1)
     f.run(1.5)
     assert not f.ap.health.position_valid() and not gps_ok(f)
+    assert f.ap.modes.mode == Mode.LAND and Failsafe.POSITION in f.ap.failsafes.active
+    assert any("Failsafe: no valid position estimate in LOITER: descending (land)" in t for t in f.texts())
+    assert f.last("SYS_STATUS").errors_count1 & Failsafe.POSITION
+    t0 = f.ap.time_s
+    f.run(3.0)
+    assert float(f.world.truth.position_m[2]) < z0 - 0.5  # descending, not holding the altitude
+    # level on an attitude estimate ~1 deg off (the IMU fusion's accuracy, DEFAULT_ATTITUDE_NOISE_RAD) drifts at
+    # g sin(1 deg) for the 4.5 s: at most ~0.8 m/s; chasing the drifting estimate flies off faster
+    assert np.linalg.norm(f.world.truth.velocity_m_s[:2]) < 9.81 * math.sin(math.radians(1.0)) * 4.5
+    f.run_until(lambda: not f.ap.modes.armed, 20, "landed and disarmed without a position")
+    assert f.ap.time_s - t0 < 20 and f.ap.modes.landed_state == LandedState.ON_GROUND
+
+
+def test_gps_lost_in_position_mode_keeps_the_altitude_level_and_is_no_failsafe(vehicle):
+    # a manual mode flies on (PX4's COM_POSCTL_NAVL 0: POSCTL falls back to altitude control); only the
+    # automatic modes that need a position fall back to a descent
+    f = Flight(vehicle, AutopilotOptions(position_sensor=True))
+    f.take_off()
+    assert f.ap.modes.set_mode(Mode.POSCTL).ok and f.ap.modes.mode == Mode.POSCTL
+    f.run(1.0)
+    z0 = float(f.world.truth.position_m[2])
+    f.set_param("SIM_GPS_FAIL", 1)
+    f.run(1.5)
+    assert not f.ap.health.position_valid()
     t0 = f.ap.time_s
     f.run(5.0)
+    assert f.ap.modes.mode == Mode.POSCTL and Failsafe.POSITION not in f.ap.failsafes.active
     lo, hi = f.altitude_range(t0)
     assert max(abs(lo - z0), abs(hi - z0)) < 0.2
-    # level on an attitude estimate ~1 deg off (the IMU fusion's accuracy, DEFAULT_ATTITUDE_NOISE_RAD) drifts at
-    # g sin(1 deg) for the 6.5 s: at most ~1.1 m/s (measured 0.54 m/s); chasing the drifting estimate flies off faster
     assert np.linalg.norm(f.world.truth.velocity_m_s[:2]) < 9.81 * math.sin(math.radians(1.0)) * 6.5
