@@ -478,7 +478,7 @@ class FailsafeMonitor:
         m = self.modes
         if self._bits & _BIT.POSITION or not (m.position_sensor and m.flying) or m.mode not in _AUTO_NEEDS_POSITION:
             return
-        self._raise(_BIT.POSITION, f"no valid position estimate in {m.mode.value}: descending (land)")
+        self._raise(_BIT.POSITION, f"no position estimate in {m.mode.value}: landing")
         self.act(Action.LAND, "Position estimate lost")
 
     def _mode_machine_flags(self) -> None:

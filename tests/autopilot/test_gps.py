@@ -88,7 +88,7 @@ def test_gps_lost_in_hold_falls_back_to_land_level_as_px4s_descend_instead_of_ch
     f.run(1.5)
     assert not f.ap.health.position_valid() and not gps_ok(f)
     assert f.ap.modes.mode == Mode.LAND and Failsafe.POSITION in f.ap.failsafes.active
-    assert any("Failsafe: no valid position estimate in LOITER: descending (land)" in t for t in f.texts())
+    assert any("Failsafe: no position estimate in LOITER: landing" in t for t in f.texts())
     assert f.last("SYS_STATUS").errors_count1 & Failsafe.POSITION
     t0 = f.ap.time_s
     f.run(3.0)
