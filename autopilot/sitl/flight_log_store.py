@@ -12,7 +12,8 @@ a complete Parquet file of the rows so far.  That merge takes seconds for a
 long flight (7 s for 200 s of flight on a loaded 2-core machine), so it runs
 on a thread of its own: the first list of a live log answers None ("not
 ready") until it is done, later ones the last snapshot at once while a newer
-one is built; the control loop never waits for it.  LOG_ERASE
+one is built; the control loop never waits for it.  A live Parquet log
+before its first part (no rows yet) is not listed.  LOG_ERASE
 deletes every listed log but the one being written.
 """
 
@@ -71,9 +72,13 @@ class FlightLogStore:
                     ready, snapshot = self._snapshot(path)
                     if not ready:
                         return None
+                    if snapshot is None:
+                        # no rows yet: nothing to serve, so not listed (PX4 lists no log before it writes
+                        # one); a 0-byte entry had MAVSDK ask for "missing chunk 0/0" until it timed out
+                        continue
                     # the snapshot's own time: a listed entry never changes while the writer carries on
-                    st = (snapshot or path).stat()
-                    out.append(LogEntry(snapshot or path, int(st.st_mtime), st.st_size if snapshot else 0))
+                    st = snapshot.stat()
+                    out.append(LogEntry(snapshot, int(st.st_mtime), st.st_size))
                 else:
                     continue
             except OSError:

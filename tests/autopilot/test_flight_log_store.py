@@ -104,6 +104,29 @@ def test_a_live_parquet_log_is_served_as_a_snapshot_of_its_rows_so_far(tmp_path)
     store.close()
 
 
+def test_a_live_parquet_log_without_rows_yet_is_not_listed_until_its_first_part(tmp_path):
+    # a 0-byte entry is nothing to download: MAVSDK asked for "missing chunk 0/0" until it timed out
+    done = FlightLog(tmp_path / "quadpilot-20260101-000000.parquet", "parquet")
+    rows(done, 20)
+    done.close()
+    log = FlightLog(tmp_path / "quadpilot-20260101-000100.parquet", "parquet")
+    store = FlightLogStore(tmp_path, live=log)
+    assert [e.key for e in listing(store)] == [done.path]
+    rows(log, 30, t0=1.0)
+    entries = listing(store)
+    for _ in range(600):
+        if len(entries) == 2:
+            break
+        time.sleep(0.05)
+        entries = listing(store)
+    assert len(entries) == 2 and all(e.size_bytes > 0 for e in entries)
+    snap = tmp_path / "snapshot.parquet"
+    snap.write_bytes(read_all(store, entries[1]))
+    assert pq.read_table(snap).num_rows == 30
+    log.close()
+    store.close()
+
+
 def test_erase_deletes_the_finished_logs_but_not_the_live_one(tmp_path):
     old = FlightLog(tmp_path / "quadpilot-20260101-000000.csv", "csv")
     rows(old, 10)
