@@ -221,6 +221,7 @@ class SnapshotBuilder:
             accel_m_s2=None if imu is None else imu.accel_m_s2,
             gyro_rad_s=None if imu is None else imu.gyro_rad_s,
             mag_t=None if imu is None else imu.mag_t,
+            imu_time_s=self._latest.imu_s,
             ultrasonic_range_m=None if sonar is None else sonar.range_m,
             ultrasonic_min_m=us.range_min_m,
             ultrasonic_max_m=us.range_max_m,

@@ -133,6 +133,7 @@ class VehicleSnapshot:
     errors_comm: int = 0
     autopilot_type: int = M.MAV_AUTOPILOT_PX4
     capabilities: int = 0
+    imu_time_s: float = -math.inf  # simulated time the last IMU sample (accel_m_s2, gyro_rad_s, mag_t) was taken
     sysid: int = 1
     schedule_slip_s: float = 0.0  # wall seconds of control periods skipped after the host stalled the loop
     gps: GpsReport | None = None  # None: no position sensor fitted (no GPS_RAW_INT, as PX4 without a GPS)
@@ -268,13 +269,15 @@ def extended_sys_state(s: VehicleSnapshot):
 
 
 def highres_imu(s: VehicleSnapshot):
+    """The last IMU sample, FRD, stamped with the sample's own time (``imu_time_s``), as PX4 stamps it."""
     if s.accel_m_s2 is None:
         return None
     ax, ay, az = frames.flu_to_frd(s.accel_m_s2)  # FRD: reads -g on z at rest
     gx, gy, gz = frames.flu_to_frd(s.gyro_rad_s)
     mx, my, mz = frames.flu_to_frd(s.mag_t) * 1e4  # tesla to gauss
     alt = float(s.position_m[2])
-    return M.MAVLink_highres_imu_message(s.time_usec, float(ax), float(ay), float(az), float(gx), float(gy), float(gz),
+    time_usec = int(round(s.imu_time_s * 1e6)) if math.isfinite(s.imu_time_s) else s.time_usec
+    return M.MAVLink_highres_imu_message(time_usec, float(ax), float(ay), float(az), float(gx), float(gy), float(gz),
                                          float(mx), float(my), float(mz), 1013.25, 0.0, alt, 25.0, 0x1FFF)  # fmt: skip
 
 

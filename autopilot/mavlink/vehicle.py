@@ -39,6 +39,7 @@ key comes only from ``--signing-key``.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -120,6 +121,7 @@ class VehicleProtocol:
                                                 component_metadata=self.metadata,
                                                 home_changed=self.mission_bridge.home_changed)  # fmt: skip
         self._snapshot: VehicleSnapshot | None = None
+        self._imu_sent_s = -math.inf  # the IMU sample HIGHRES_IMU last streamed (never streamed twice)
         self.capabilities = CAPABILITIES | self.param_protocol.capability_flags
         self.vehicle_commands.register(self.commands)
         self.mission_bridge.register(self.commands)
@@ -246,6 +248,12 @@ class VehicleProtocol:
             if msg_id == M.MAVLINK_MSG_ID_MISSION_CURRENT:
                 msgs.append(self.missions.mission_current_msg())  # the mission server's own state
                 continue
+            if msg_id == M.MAVLINK_MSG_ID_HIGHRES_IMU and streams.get_interval(msg_id) > 0:
+                # as PX4's stream, which sends on a new sensor sample only: asked faster than the IMU
+                # samples (MAVSDK's set_rate_imu(200) on a 100 Hz IMU), it sends each sample once
+                if snapshot.imu_time_s == self._imu_sent_s:
+                    continue
+                self._imu_sent_s = snapshot.imu_time_s
             msgs.extend(build(msg_id, snapshot))
         return [self.codec.encode(m) for m in msgs] if msgs else []  # most samples: nothing to send
 

@@ -380,6 +380,22 @@ def test_request_message_and_message_interval(ground):
     assert not [m for m in ground.run(0.5) if m.get_type() == "ATTITUDE"]
 
 
+def test_highres_imu_asked_faster_than_the_imu_sends_each_sample_once_stamped_with_its_own_time(ground, vehicle):
+    # MAVSDK's telemetry.set_rate_imu(200) (MAVSDK-Python's highres_imu.py) on the 100 Hz IMU: as PX4's stream,
+    # which sends on a new sample only, every message is a new sample, its time_usec the sample's
+    imu_hz = vehicle.sensors.imu.rate_hz
+    ground.run(0.5)
+    ack, _ = ground.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, M.MAVLINK_MSG_ID_HIGHRES_IMU, 5_000)  # 200 Hz
+    assert ack.result == M.MAV_RESULT_ACCEPTED
+    ground.run(0.2)
+    imu = [m for m in ground.run(2.0) if m.get_type() == "HIGHRES_IMU"]
+    stamps = [m.time_usec for m in imu]
+    assert len(set(stamps)) == len(stamps) and stamps == sorted(stamps)  # no sample twice
+    assert len(imu) == pytest.approx(2.0 * imu_hz, abs=2)  # every sample, at the IMU's rate
+    assert set(np.diff(stamps)) == {round(1e6 / imu_hz)}  # stamped at the sample, on the IMU's own clock
+    assert ground.ap.time_s * 1e6 - stamps[-1] <= 1e6 / imu_hz + 5_000  # the newest sample, at the next 5 ms slot
+
+
 def test_return_to_launch_and_change_speed(ground):
     # NAV_ACC_RAD: RTL's return leg ends within it of home (generous: see ACCEPT_M)
     replies = ground.send(M.MAVLink_param_set_message(*VEHICLE, b"NAV_ACC_RAD", ACCEPT_M, M.MAV_PARAM_TYPE_REAL32))
