@@ -330,6 +330,7 @@ FAILSAFE_BITS = (
     (128, "ESTIMATOR"),
     (256, "CONTROLLER"),
     (512, "FENCE"),
+    (1024, "POSITION"),
 )
 
 
