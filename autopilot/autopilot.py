@@ -37,7 +37,7 @@ from __future__ import annotations
 import logging
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Protocol
 
@@ -50,7 +50,7 @@ from autopilot.control.limits import limit_setpoint
 from autopilot.control.linearize import hover_wrench
 from autopilot.flight.calibration import Calibrations
 from autopilot.flight.failsafes import FailsafeMonitor
-from autopilot.flight.modes import Estimate, ModeMachine
+from autopilot.flight.modes import Estimate, Mode, ModeMachine
 from autopilot.flight.sensor_corrections import ImuCorrections
 from autopilot.frozen_fields import build_frozen
 from autopilot.health import Health
@@ -362,7 +362,12 @@ class Autopilot:
         setpoint = self.modes.update(self.time_s, estimate, thrust_cmd)
         if setpoint is not None:  # PX4's tilt and speed limits, in every mode
             changes = self._param_changes
-            setpoint = limit_setpoint(setpoint, x.tolist(), changes.motion_limits, changes.feedback_ratios)
+            limits = changes.motion_limits
+            if self.modes.mode is Mode.OFFBOARD:  # flown as given, its climb ramped at a take-off (PX4's)
+                ramp_up = self.modes.takeoff_ramp.climb_limit_m_s(self.modes.config.takeoff_speed_m_s)
+                if ramp_up < limits.climb_max_m_s:
+                    limits = replace(limits, climb_max_m_s=max(ramp_up, 1e-3))
+            setpoint = limit_setpoint(setpoint, x.tolist(), limits, changes.feedback_ratios)
         self.setpoint = setpoint  # what the controller flies (the flight log reads it)
         if self.modes.needs_controller_reset:
             self.onboard.reset()

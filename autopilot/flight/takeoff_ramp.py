@@ -9,7 +9,9 @@ LQE), already sees the vehicle climbing; its height runs up to 1 m ahead of the
 truth, the ultrasonic is gated out, and the vehicle overshoots a 1.5 m
 take-off by ~0.7 m (tests/autopilot/test_takeoff_ramp.py flies both).
 Here the ramp limits how fast the carrot may climb (every mode that moves the
-carrot; MANUAL and OFFBOARD fly what they are given, as in PX4).
+carrot) and, in OFFBOARD, the climb the setpoint's cascade may ask for
+(`autopilot.autopilot`, through PX4's limits): PX4's position controller ramps
+every setpoint it flies; MANUAL and offboard attitude setpoints are not.
 """
 
 from __future__ import annotations

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import pytest
 
 from autopilot.autopilot import AutopilotOptions
@@ -93,3 +94,37 @@ def test_the_ramp_keeps_the_take_off_from_overshooting_and_the_estimate_with_the
     abrupt_error, abrupt_over = _take_off(seed, 0.0, 0.0)
     assert abrupt_over > 0.6 and abrupt_error > 0.3  # measured 0.70-0.88 m over, 0.33-0.39 m off
     assert ramped_over < 0.25 and ramped_error < 0.25  # measured 0.08-0.20 m over, 0.09-0.22 m off
+
+
+def _offboard_take_off(vehicle, ramp: bool) -> float:
+    """MAVSDK's offboard habit from the ground: stream a position 3 m up, OFFBOARD, arm; the worst height error, m."""
+    from tests.autopilot.flight import Flight, M
+    from tests.autopilot.test_limits import offboard_position
+
+    f = Flight(vehicle, AutopilotOptions(position_sensor=True))
+    if not ramp:
+        f.ap.params.set("COM_SPOOLUP_TIME", 0.0)
+        f.ap.params.set("MPC_TKO_RAMP_T", 0.0)
+    f.run(8.0)
+    n0, e0, d0 = (float(c) for c in (f.world.truth.position_m - f.ap.protocol.origin_m) * np.array([1, -1, -1]))
+    acks, texts = f.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
+    for _ in range(10):
+        offboard_position(f, n0, e0, d0 - 3.0)
+        f.run(0.05)
+    acks, texts = f.command(M.MAV_CMD_DO_SET_MODE, M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, 6)
+    assert acks[0].result == M.MAV_RESULT_ACCEPTED, texts
+    worst = 0.0
+    for _ in range(int(8.0 / 0.05)):
+        offboard_position(f, n0, e0, d0 - 3.0)
+        for _ in range(int(0.05 * f.ap.rate_hz)):
+            f.step()
+            worst = max(worst, abs(float(f.ap.onboard.last_x_hat[2]) - float(f.world.truth.position_m[2])))
+    assert float(f.world.truth.position_m[2]) - f.ap.ground_z_m == pytest.approx(3.0, abs=0.2)  # it got there
+    return worst
+
+
+def test_an_offboard_take_off_is_ramped_too(vehicle):
+    """PX4's position controller ramps every setpoint's climb at a take-off, offboard ones included."""
+    assert _offboard_take_off(vehicle, ramp=True) < 0.1  # measured 0.016 m
+    assert _offboard_take_off(vehicle, ramp=False) > 0.5  # measured 0.81 m: the spin-up's estimate lead
