@@ -338,8 +338,9 @@ def build_quad_autopilot_parser() -> argparse.ArgumentParser:
     p.add_argument("--wipe-params", action="store_true",
                    help="start from the default parameters and overwrite the stored ones (ArduPilot SITL's -w)")
     p.add_argument("--log-dir", type=creatable_dir, default=None, metavar="DIR", help="write a .tlog and a flight log here")
-    p.add_argument("--log-format", choices=("parquet", "csv"), default="parquet",
-                   help="the flight log's format (default parquet; NED, units in the column names)")  # fmt: skip
+    p.add_argument("--log-format", choices=("parquet", "csv", "ulog"), default="parquet",
+                   help="the flight log's format (default parquet; NED, units in the column names; ulog: "
+                        "PX4's ULog, .ulg)")  # fmt: skip
     p.add_argument("--home", type=_home, default=(47.397742, 8.545594, 488.0), metavar="LAT,LON,ALT",
                    help="geodetic position of the start point (ground altitude AMSL)")  # fmt: skip
     sensors = p.add_mutually_exclusive_group()
@@ -380,7 +381,7 @@ def cmd_autopilot(args, on_runner=None) -> int:
 
     import numpy as np
 
-    from autopilot.sitl.flight_log import FlightLog
+    from autopilot.sitl.flight_log import SUFFIXES as LOG_SUFFIXES, FlightLog
     from autopilot.wire.link import Link
     from autopilot.wire.urls import offset_url
     from sim.radio import Radio
@@ -460,7 +461,8 @@ def cmd_autopilot(args, on_runner=None) -> int:
             # record timestamps follow simulated time, as every MAVLink timestamp does
             tlog = TlogWriter(args.log_dir / f"quadpilot-{stamp}.tlog",
                               clock_us=sim_epoch_clock(lambda: simulated.time_s))  # fmt: skip
-            flight_log = FlightLog(args.log_dir / f"quadpilot-{stamp}.{args.log_format}", args.log_format,
+            name = f"quadpilot-{stamp}{LOG_SUFFIXES[args.log_format]}"
+            flight_log = FlightLog(args.log_dir / name, args.log_format,
                                    origin_m=simulated.autopilot.protocol.origin_m)  # fmt: skip
         except OSError as err:
             if tlog is not None:

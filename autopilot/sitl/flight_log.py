@@ -36,17 +36,30 @@ import pyarrow as pa
 import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
+from autopilot.control.interface import FLIGHT_CONTROLLERS, SETPOINT_MODES
+from autopilot.flight.mode_types import Mode
+from autopilot.sitl import ulog
 from sim import frames
 
-FORMATS = ("parquet", "csv")
+FORMATS = ("parquet", "csv", "ulog")
+SUFFIXES = {"parquet": ".parquet", "csv": ".csv", "ulog": ".ulg"}  # (ULog: PX4's file suffix)
 
 
 def format_of(path) -> str:
-    """The log format a file name asks for by its suffix (``.parquet`` or ``.csv``)."""
-    suffix = Path(path).suffix.lower().lstrip(".")
-    if suffix not in FORMATS:
-        raise ValueError(f"log file: must end in .parquet or .csv, got {str(path)!r}")
-    return suffix
+    """The log format a file name asks for by its suffix (``.parquet``, ``.csv`` or ``.ulg``)."""
+    suffix = Path(path).suffix.lower()
+    for fmt, s in SUFFIXES.items():
+        if suffix == s:
+            return fmt
+    raise ValueError(f"log file: must end in .parquet, .csv or .ulg, got {str(path)!r}")
+#: what a ULog reader is told of the columns (ULog has no units of its own)
+ULOG_INFO = {"sys_name": "quadpilot",
+             "frames": "positions NED from the LOCAL_POSITION_NED origin, Euler angles NED/FRD, body rates and IMU FRD",
+             "units": "SI, named in each field (m, m_s, rad, rad_s, m_s2, t, v, a, us)"}
+#: the text columns' values, in the order a ULog log numbers them
+ULOG_ENUMS = {"mode": (*(m.value for m in Mode), "headless"), "sp_mode": ("idle", *SETPOINT_MODES),
+              "controller": FLIGHT_CONTROLLERS,
+              "fallback": ("", "last_good", "lqr")}
 _NED = ("north", "east", "down")
 _FRD = ("x_frd", "y_frd", "z_frd")
 
@@ -236,6 +249,15 @@ class FlightLog:
 
     def _write_chunk(self, raw: np.ndarray, strings) -> None:
         table = self._table(raw, strings)
+        if self.fmt == "ulog":
+            with open(self.path, "ab") as f:
+                if not self._header_written:
+                    f.write(ulog.header(table.schema, int(round(float(raw[0, 0]) * 1e6)), ULOG_INFO, ULOG_ENUMS))
+                f.write(ulog.data_messages(table, ULOG_ENUMS))
+                f.flush()
+                os.fsync(f.fileno())
+            self._header_written = True
+            return
         if self.parts_dir is None:
             with open(self.path, "ab") as f:
                 options = pa_csv.WriteOptions(include_header=not self._header_written)

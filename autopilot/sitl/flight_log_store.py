@@ -1,11 +1,11 @@
 """The flight logs of ``--log-dir`` as the log protocol's `LogStore`: PX4 SITL serves its .ulg files, we serve these.
 
-The flight log is our onboard log, the one of a run (``quadpilot-STAMP.parquet``
-or ``.csv``; the .tlog beside it is the radio traffic, which a ground station
+The flight log is our onboard log, the one of a run (``quadpilot-STAMP.parquet``,
+``.csv`` or ``.ulg``; the .tlog beside it is the radio traffic, which a ground station
 records for itself).  One entry per run, oldest first, dated by the file's
 modification time as PX4 dates its logs.  The log being written is listed
 with its size at that moment and read without touching the writer's files:
-a CSV log is one appended file, read up to the listed size; a Parquet log
+a CSV or ULog log is one appended file, read up to the listed size; a Parquet log
 is a directory of finished part files until the run ends, so what is served
 is their merge into a private snapshot (rebuilt when new parts have landed),
 a complete Parquet file of the rows so far.  That merge takes seconds for a
@@ -27,11 +27,12 @@ from concurrent.futures import Future, ThreadPoolExecutor
 from pathlib import Path
 
 from autopilot.mavlink.log_store import LogEntry
-from autopilot.sitl.flight_log import merge_parts_into
+from autopilot.sitl.flight_log import SUFFIXES, merge_parts_into
 
 __all__ = ["FlightLogStore"]
 
 _PARTS = ".parts"
+_FILE_SUFFIXES = tuple(SUFFIXES.values())  # the flight log's formats
 
 
 class FlightLogStore:
@@ -62,8 +63,10 @@ class FlightLogStore:
         out, listed = [], []
         for path in sorted(self.log_dir.glob("quadpilot-*")):
             try:
-                if path.is_file() and path.suffix in (".parquet", ".csv"):
+                if path.is_file() and path.suffix in _FILE_SUFFIXES:
                     st = path.stat()
+                    if st.st_size == 0:
+                        continue  # a CSV or ULog log before its first rows: not listed (as a live Parquet one)
                     out.append(LogEntry(path, int(st.st_mtime), st.st_size))
                 elif path.is_dir() and path.name.endswith(".parquet" + _PARTS):
                     merged = path.with_name(path.name[: -len(_PARTS)])
@@ -106,7 +109,7 @@ class FlightLogStore:
         if self.live is not None and not self.live.closed:
             keep = {self.live.path, self.live.parts_dir}
         for path in self._listed or [p for p in self.log_dir.glob("quadpilot-*")]:
-            if path in keep or not (path.suffix in (".parquet", ".csv") or path.name.endswith(_PARTS)):
+            if path in keep or not (path.suffix in _FILE_SUFFIXES or path.name.endswith(_PARTS)):
                 continue
             try:
                 shutil.rmtree(path) if path.is_dir() else path.unlink()

@@ -30,6 +30,9 @@ def read_log(path: Path) -> dict[str, np.ndarray]:
     path = Path(path)
     if not path.exists():
         raise LogError(f"LOG: {path} does not exist")
+    if path.suffix == ".ulg":
+        raise LogError(f"LOG: {path} is a ULog log: open it with pyulog (ulog2csv), PlotJuggler or Flight Review; "
+                       "quad-log plots the .parquet and .csv ones")  # fmt: skip
     try:
         table = pa_csv.read_csv(path) if path.suffix == ".csv" else pq.read_table(path)
     except (pa.ArrowInvalid, OSError) as err:
