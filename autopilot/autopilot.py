@@ -364,7 +364,7 @@ class Autopilot:
             changes = self._param_changes
             limits = changes.motion_limits
             if self.modes.mode is Mode.OFFBOARD:  # flown as given, its climb ramped at a take-off (PX4's)
-                ramp_up = self.modes.takeoff_ramp.climb_limit_m_s(self.modes.config.takeoff_speed_m_s)
+                ramp_up = self.modes.takeoff_ramp.climb_limit_m_s()
                 if ramp_up < limits.climb_max_m_s:
                     limits = replace(limits, climb_max_m_s=max(ramp_up, 1e-3))
             setpoint = limit_setpoint(setpoint, x.tolist(), limits, changes.feedback_ratios)

@@ -85,7 +85,7 @@ class ModeMachine:
         self.ground_z_m = ground_z_m
         self.hover_thrust_n = hover_thrust_n
         self.nav = SetpointGenerator(config, ground_z_m)
-        self.takeoff_ramp = TakeoffRamp()  # COM_SPOOLUP_TIME, MPC_TKO_RAMP_T: from the config
+        self.takeoff_ramp = TakeoffRamp()  # its parameters from the config (below)
         self.config = config
         self.mode = Mode.POSCTL if position_sensor else Mode.ALTCTL
         self.land_detector = LandDetector(ground_z_m, hover_thrust_n)
@@ -116,7 +116,9 @@ class ModeMachine:
     @config.setter
     def config(self, config: ModeConfig) -> None:  # parameters change it in flight
         self._config = self.nav.config = config
-        self.takeoff_ramp.spoolup_s, self.takeoff_ramp.ramp_s = config.spoolup_s, config.takeoff_ramp_s
+        ramp = self.takeoff_ramp  # COM_SPOOLUP_TIME, MPC_TKO_RAMP_T, MPC_TKO_SPEED
+        ramp.spoolup_s, ramp.ramp_s, ramp.takeoff_speed_m_s = (config.spoolup_s, config.takeoff_ramp_s,
+                                                              config.takeoff_speed_m_s)  # fmt: skip
 
     @property
     def landed_state(self) -> LandedState:

@@ -208,7 +208,7 @@ class Navigator:
         pos = est.position_m  # as an array only in the modes that read it (most samples hold a carrot)
         if mode in (Mode.ALTCTL, Mode.POSCTL) and m.sticks_active and dt > 0:
             nav.stick_move(self.pilot.sticks, dt, horizontal=mode == Mode.POSCTL, home_m=m.home_m,
-                           climb_limit_m_s=m.takeoff_ramp.climb_limit_m_s(c.takeoff_speed_m_s))
+                           climb_limit_m_s=m.takeoff_ramp.climb_limit_m_s())
         elif mode == Mode.OFFBOARD:
             nav.offboard_move(self.pilot.offboard, dt)
             return  # flown as given
@@ -227,4 +227,4 @@ class Navigator:
             return  # the carrot runs round the circle itself
         horizontal = c.follow.max_speed_m_s if m.mode == Mode.FOLLOW else self.cruise_speed_m_s
         climb = min(c.takeoff_speed_m_s, c.climb_speed_m_s) if m.mode == Mode.TAKEOFF else c.climb_speed_m_s
-        nav.move(dt, horizontal, min(climb, m.takeoff_ramp.climb_limit_m_s(c.takeoff_speed_m_s)))
+        nav.move(dt, horizontal, min(climb, m.takeoff_ramp.climb_limit_m_s()))

@@ -43,11 +43,14 @@ class TakeoffRamp:
         ``COM_SPOOLUP_TIME``: armed this long before the vehicle may move, s (>= 0).
     ramp_s : float
         ``MPC_TKO_RAMP_T``: from no climb to the take-off speed over this long, s (0: no ramp).
+    takeoff_speed_m_s : float
+        ``MPC_TKO_SPEED``: the climb the ramp ends at, m/s.
     """
 
-    def __init__(self, spoolup_s: float = 1.0, ramp_s: float = 3.0):
+    def __init__(self, spoolup_s: float = 1.0, ramp_s: float = 3.0, takeoff_speed_m_s: float = 1.5):
         self.spoolup_s = spoolup_s
         self.ramp_s = ramp_s
+        self.takeoff_speed_m_s = takeoff_speed_m_s
         self.state = TakeoffState.DISARMED
         self.progress = 0.0  # of the ramp, 0..1
         self._armed_at_s: float | None = None
@@ -78,10 +81,11 @@ class TakeoffRamp:
         """Armed less than ``spoolup_s`` ago: the rotors idle whatever is asked."""
         return self.state == TakeoffState.SPOOLUP
 
-    def climb_limit_m_s(self, takeoff_speed_m_s: float) -> float:
-        """How fast the carrot may climb now, m/s: the ramp's share of ``takeoff_speed_m_s`` (inf once flying)."""
+    def climb_limit_m_s(self, takeoff_speed_m_s: float | None = None) -> float:
+        """How fast the vehicle may climb now, m/s: the ramp's share of ``takeoff_speed_m_s`` (None: its own
+        :attr:`takeoff_speed_m_s`; inf once flying)."""
         if self.state == TakeoffState.RAMPUP:
-            return self.progress * takeoff_speed_m_s
+            return self.progress * (self.takeoff_speed_m_s if takeoff_speed_m_s is None else takeoff_speed_m_s)
         if self.state == TakeoffState.FLIGHT:
             return math.inf
         return 0.0

@@ -55,9 +55,9 @@ def test_armed_in_the_air_skips_the_take_off_and_no_ramp_is_the_whole_speed_at_o
     assert ramp.state == TakeoffState.FLIGHT
 
 
-def _take_off(seed: int, spoolup_s: float, ramp_s: float):
+def _take_off(vehicle, seed: int, spoolup_s: float, ramp_s: float):
     """Rest 8 s, arm, take off to 1.5 m at once; the worst |estimated - true height| and overshoot, m."""
-    sv = SimulatedVehicle(_vehicle(), AutopilotOptions(), simulator=SimulatorOptions(seed=seed))
+    sv = SimulatedVehicle(vehicle, AutopilotOptions(), simulator=SimulatorOptions(seed=seed))
     ap = sv.autopilot
     ap.params.set("COM_SPOOLUP_TIME", spoolup_s)
     ap.params.set("MPC_TKO_RAMP_T", ramp_s)
@@ -77,21 +77,10 @@ def _take_off(seed: int, spoolup_s: float, ramp_s: float):
     return worst, top - 1.5
 
 
-_VEHICLE = []
-
-
-def _vehicle():
-    if not _VEHICLE:
-        from sim.params import load_vehicle
-
-        _VEHICLE.append(load_vehicle("default"))
-    return _VEHICLE[0]
-
-
 @pytest.mark.parametrize("seed", [0, 2, 3])
-def test_the_ramp_keeps_the_take_off_from_overshooting_and_the_estimate_with_the_vehicle(seed):
-    ramped_error, ramped_over = _take_off(seed, 1.0, 3.0)
-    abrupt_error, abrupt_over = _take_off(seed, 0.0, 0.0)
+def test_the_ramp_keeps_the_take_off_from_overshooting_and_the_estimate_with_the_vehicle(vehicle, seed):
+    ramped_error, ramped_over = _take_off(vehicle, seed, 1.0, 3.0)
+    abrupt_error, abrupt_over = _take_off(vehicle, seed, 0.0, 0.0)
     assert abrupt_over > 0.6 and abrupt_error > 0.3  # measured 0.70-0.88 m over, 0.33-0.39 m off
     assert ramped_over < 0.25 and ramped_error < 0.25  # measured 0.08-0.20 m over, 0.09-0.22 m off
 
