@@ -109,8 +109,8 @@ class ReadingFusion:
         """``(IMU buffer, euler, gyro)`` when ``readings`` hold an IMU reading alone that a compiled caller may
         test and fuse itself (:func:`~autopilot.estimation.compiled.imu_step`, ``fuse`` true, on the packed
         buffer, then :meth:`imu_fused`); else None (:meth:`update` fuses them)."""
-        if not self.compiled or self.kind != "time_varying" or self._accel_thrust:
-            return None  # (accel_thrust: update() keeps the reading's specific force)
+        if not self.compiled or self.kind != "time_varying":
+            return None
         try:
             imu, others = readings.imu, (readings.ultrasonic, readings.position, readings.barometer)
         except AttributeError:
@@ -120,12 +120,17 @@ class ReadingFusion:
         euler, gyro = imu.euler_rad, imu.gyro_rad_s
         if not _float3(euler, gyro):
             return None
+        if self._accel_thrust:  # measured after this sample's prediction, as update() does: see imu_fused
+            f_z = float(imu.accel_m_s2[2])
+            self._pending_thrust_n = self._mass_kg * f_z if math.isfinite(f_z) else None
         return self._imu.buf, euler, gyro
 
     def imu_fused(self, code: int, nis: float) -> None:
         """:meth:`update`'s bookkeeping of the readings :meth:`imu_alone` handed out, after the caller's
         ``imu_step`` returned ``(code, nis)``: the gate's verdict (a reset, if due), the counters."""
         self._estimate = None
+        if self._accel_thrust and self._pending_thrust_n is not None:
+            self.measure_thrust(self._pending_thrust_n)  # the reading's collective, for the next prediction
         fast = self._imu_outcome(code, nis)
         result = fast if isinstance(fast, str) else self._gated("imu", *fast, True)
         self._counter.count("imu", result if isinstance(result, str) else self._fused_as("imu"))

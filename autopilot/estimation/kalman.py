@@ -271,6 +271,7 @@ class KalmanEstimator(ReadingFusion):
         self.compiled = compiled and builds_compiled()
         self._accel_thrust = options.accel_thrust
         self._measured_thrust_n: float | None = None  # mass x the last IMU reading's body-z specific force
+        self._pending_thrust_n: float | None = None  # imu_alone's reading's, measured by imu_fused
         if self.compiled:
             self._kf = PackedFilter(self.layout.n, model.hover_wrench, self._ground_z_m, vehicle.airframe.mass_kg,
                                     vehicle.environment.gravity_m_s2, options)  # fmt: skip

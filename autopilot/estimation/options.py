@@ -23,7 +23,7 @@ from __future__ import annotations
 import argparse
 from dataclasses import dataclass, fields, replace
 
-__all__ = ["DEFAULT", "EXPERIMENTAL", "PAPER", "PRESETS", "SWITCHES", "EstimatorOptions",
+__all__ = ["DEFAULT", "PAPER", "PRESETS", "SWITCHES", "EstimatorOptions",
            "estimator_argument", "from_bits", "parse_estimator", "requirements"]
 
 
@@ -69,7 +69,7 @@ class EstimatorOptions:
         Predict with the collective thrust the accelerometer measures (mass times the body-z specific force of the
         last IMU reading), not the one the rotors were commanded, as PX4's EKF2 predicts with the IMU: right while
         the motors lag a thrust step, on the ground (which carries the weight) and in hands; the model's vertical
-        drag is left out (the accelerometer feels it).  Off by default (an experiment).
+        drag is left out (the accelerometer feels it).  Off (``-accel_thrust``): the paper's input, the commanded thrust.
     """
 
     time_varying: bool = True
@@ -85,7 +85,7 @@ class EstimatorOptions:
     ground_clamp: bool = True
     sonar_tilt: bool = True
     gyro_clip: bool = True
-    accel_thrust: bool = False
+    accel_thrust: bool = True
 
     def __post_init__(self):
         for f in fields(self):
@@ -127,8 +127,6 @@ class EstimatorOptions:
 #: switch -> the switches it needs on
 _NEEDS = {"time_varying": ("covariance",), "gate_reset": ("gate",), "reset_reopen": ("gate_reset", "covariance")}
 SWITCHES = tuple(f.name for f in fields(EstimatorOptions))
-#: switches left out of ``quad-study ablate``'s ``paper+each`` until its README tables are measured with them
-EXPERIMENTAL = frozenset({"accel_thrust"})
 PAPER = EstimatorOptions(**dict.fromkeys(SWITCHES, False))
 DEFAULT = EstimatorOptions()
 PRESETS = {"paper": PAPER, "default": DEFAULT, "kalman": DEFAULT, "ekf": replace(DEFAULT, thrust_projection=True)}

@@ -26,7 +26,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from autopilot.estimation.options import DEFAULT, EXPERIMENTAL, PAPER, SWITCHES, parse_estimator
+from autopilot.estimation.options import DEFAULT, PAPER, SWITCHES, parse_estimator
 
 from . import report
 from .ablate_defaults import DEFAULT_ANGLES_DEG, DEFAULT_AXES, DEFAULT_TRIALS_PER_POINT
@@ -53,7 +53,7 @@ def expand_variants(items: tuple[str, ...]) -> tuple[str, ...]:
         if item == "default-each":
             specs = [f"default-{s}" for s in SWITCHES if getattr(DEFAULT, s)]
         elif item == "paper+each":
-            specs = [f"paper+{s}" for s in SWITCHES if not getattr(PAPER, s) and s not in EXPERIMENTAL]
+            specs = [f"paper+{s}" for s in SWITCHES if not getattr(PAPER, s)]
         else:
             specs = [item]
         for spec in specs:

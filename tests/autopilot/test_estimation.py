@@ -33,6 +33,7 @@ from autopilot.estimation import (
     height_from_range,
     wrap_angle,
 )
+from autopilot.estimation.options import DEFAULT as DEFAULT_OPTIONS
 from sim.euler_model import EulerModelParams
 from sim.params import load_vehicle
 from sim.plant import initial_state
@@ -371,20 +372,29 @@ def test_horizontal_std_bounded_with_position_sensor(hover_with_position):
 
 
 @kinds
-def test_vertical_disturbance_absorbs_a_heavier_vehicle(kind):
-    """10 % more mass than the parameters: dz takes the 0.1 g the model gets wrong, z and vz stay unbiased."""
+def test_a_heavier_vehicle_is_felt_by_the_measured_thrust_or_absorbed_by_dz(kind):
+    """10 % more mass than the parameters, z and vz unbiased either way.
+
+    Predicting with the thrust the accelerometer measures (the default) the model's mass cancels: the
+    measured specific force is the true one, so ``dz`` stays near 0.  Predicting with the commanded thrust
+    (``-accel_thrust``, the paper's input), ``dz`` takes the 0.1 g the model gets wrong.
+    """
     heavy = VEHICLE.replace(airframe=dataclasses.replace(VEHICLE.airframe, mass_kg=1.1 * VEHICLE.airframe.mass_kg))
     cmd = [heavy.hover_rotor_speed_rad_s] * 4
     state = initial_state(heavy, position_m=(0.0, 0.0, HOVER_M))
-    f = fly(kind, 10.0, plant_vehicle=heavy, state=state, rotor_speed=cmd, seed=4)
-    late = f.time_s > 6.0
-    assert abs(f.error[late, 2].mean()) < 0.01
-    assert abs(f.error[late, 5].mean()) < 0.02
     g = VEHICLE.environment.gravity_m_s2
-    assert f.estimator.estimate.vertical_disturbance_m_s2 == pytest.approx(-0.1 * g, abs=0.15)
-    if kind == "time_varying":  # the same flight without the disturbance state goes wrong
+    commanded = dataclasses.replace(DEFAULT_OPTIONS, accel_thrust=False, time_varying=kind == "time_varying")
+    late = None
+    for options, dz in ((dataclasses.replace(commanded, accel_thrust=True), 0.0), (commanded, -0.1 * g)):
+        f = fly(None, 10.0, plant_vehicle=heavy, state=state, rotor_speed=cmd, seed=4, options=options)
+        late = f.time_s > 6.0
+        assert abs(f.error[late, 2].mean()) < 0.01
+        assert abs(f.error[late, 5].mean()) < 0.02
+        assert f.estimator.estimate.vertical_disturbance_m_s2 == pytest.approx(dz, abs=0.15)
+    if kind == "time_varying":  # the commanded-thrust flight without the disturbance state goes wrong
         # (4.8 cm mean height error and 7 gate resets; 1.2 m and 15 resets before the resets re-opened vz)
-        f0 = fly(kind, 10.0, plant_vehicle=heavy, state=state, rotor_speed=cmd, seed=4, vertical_disturbance=False)
+        no_dz = dataclasses.replace(commanded, dz=False)
+        f0 = fly(None, 10.0, plant_vehicle=heavy, state=state, rotor_speed=cmd, seed=4, options=no_dz)
         assert abs(f0.error[late, 2].mean()) > 10 * abs(f.error[late, 2].mean()) + 0.02
         assert f0.estimator.counters.rejected("ultrasonic", "reset") > f.estimator.counters.rejected("ultrasonic", "reset")
         assert math.isnan(f0.estimator.estimate.vertical_disturbance_m_s2)

@@ -1,10 +1,13 @@
 """The README's ablation of the ground start's later settling: the vertical-disturbance state the carry taught.
 
-After a ground start the filter's ``dz`` has learnt the hands' lift (about
--2 m/s^2 at the throw); the claim is that this alone makes a 10 deg toss
-settle after about 1.4 s instead of 0.5 s.  The ablation keeps everything the
-carry left but sets ``dz`` back to zero at the throw: the flight then settles
-as one from the true start does.
+Predicting with the commanded thrust (``-accel_thrust``), after a ground start
+the filter's ``dz`` has learnt the hands' lift (about -2 m/s^2 at the throw);
+the claim is that this alone makes a 10 deg toss settle after about 1.4 s
+instead of 0.5 s.  The ablation keeps everything the carry left but sets
+``dz`` back to zero at the throw: the flight then settles as one from the true
+start does.  The default filter predicts with the thrust the accelerometer
+measures, which feels the hands: its ``dz`` learns no lift and it settles as
+from the true start.
 """
 
 from __future__ import annotations
@@ -16,8 +19,8 @@ from autopilot.sitl.headless import FlightCase, fly_prepared, plant_vehicle_of, 
 SEEDS = (2635072618980576772, 11539782348902174461, 17794728303100841390)  # repeats 0-2 of quad-study roa (g10)
 
 
-def _fly_ground_start(vehicle, controller: str, seed: int, zero_dz: bool):
-    case = FlightCase(controller=controller, estimator="kalman", roll0_deg=10.0, seed=seed, estimator_start="ground")
+def _fly_ground_start(vehicle, controller: str, seed: int, zero_dz: bool, estimator: str = "kalman"):
+    case = FlightCase(controller=controller, estimator=estimator, roll0_deg=10.0, seed=seed, estimator_start="ground")
     world, onboard, setpoint = prepare(case, plant_vehicle_of(case, vehicle), vehicle)
     dz = onboard.estimator.layout.dz
     learnt = float(onboard.estimator.x[dz])
@@ -30,11 +33,19 @@ def _fly_ground_start(vehicle, controller: str, seed: int, zero_dz: bool):
 @pytest.mark.parametrize("controller", ["lqg", "sdre"])
 @pytest.mark.parametrize("seed", SEEDS)
 def test_the_learnt_lift_in_dz_is_what_delays_a_ground_start_s_settling(vehicle, controller, seed):
-    learnt, as_left = _fly_ground_start(vehicle, controller, seed, zero_dz=False)
-    _, zeroed = _fly_ground_start(vehicle, controller, seed, zero_dz=True)
+    learnt, as_left = _fly_ground_start(vehicle, controller, seed, zero_dz=False, estimator="default-accel_thrust")
+    _, zeroed = _fly_ground_start(vehicle, controller, seed, zero_dz=True, estimator="default-accel_thrust")
     assert learnt < -1.5  # the carry taught dz the hands' lift (-2.0 to -2.3 m/s^2)
     assert as_left.recovered and 1.3 < as_left.settle_time_s < 1.5  # the README's g10: 1.34-1.45 s
     assert zeroed.recovered and zeroed.settle_time_s < 0.5  # as from the true start (0.50 s): 0.44-0.48 s
+
+
+@pytest.mark.parametrize("controller", ["lqg", "sdre"])
+@pytest.mark.parametrize("seed", SEEDS)
+def test_the_measured_thrust_feels_the_hands_so_dz_learns_no_lift(vehicle, controller, seed):
+    learnt, result = _fly_ground_start(vehicle, controller, seed, zero_dz=False)  # the default filter
+    assert abs(learnt) < 0.1  # measured: -0.04 to 0.01 m/s^2
+    assert result.recovered and result.settle_time_s < 0.5  # as from the true start: 0.44-0.48 s
 
 
 def test_the_ground_start_s_dz_zeroed_option_flies_the_hand_zeroed_flight(vehicle):

@@ -82,12 +82,9 @@ def test_an_offboard_10_m_step_keeps_tilt_and_speed_within_px4s_limits(vehicle):
     assert worst_vxy <= 12.0  # MPC_XY_VEL_MAX
 
 
-@pytest.mark.xfail(strict=True, reason="the estimator predicts with the commanded thrust: the step's saturated "
-                   "thrust leads the estimate ~1.3 m/s ahead of the truth while the motors spin up, and the true climb "
-                   "then overshoots the 3 m/s limit (3.19 m/s before the take-off ramp, 3.81 m/s after it: the same "
-                   "defect from another start); predicting with the measured thrust (the accel_thrust switch, off by "
-                   "default) climbs at 2.91 m/s: tests/autopilot/test_accel_thrust.py")
 def test_an_offboard_10_m_step_keeps_the_climb_within_px4s_limit(vehicle):
+    """Predicting with the measured thrust (the default filter): predicting with the commanded one, the step's
+    saturated thrust led the estimate ahead of the truth while the motors spun up (test_accel_thrust)."""
     assert offboard_steps(vehicle)[2] <= 3.0 * 1.1  # MPC_Z_VEL_MAX_UP, PX4's default
 
 

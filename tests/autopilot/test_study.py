@@ -105,12 +105,12 @@ def test_the_sdre_can_solve_its_riccati_equation_with_scipy_and_flies_the_same(v
 # ---------------------------------------------------------------- sweeps against single flights
 def test_roa_limit_is_what_the_individual_flights_say(vehicle, tmp_path, capsys):
     out = tmp_path / "roa"
-    code, summary, _ = run_cli(["roa", "--controller", "lqg", "--angles", "30:70:20", "--trials-per-point", "1",
+    code, summary, _ = run_cli(["roa", "--controller", "lqg", "--angles", "30:90:30", "--trials-per-point", "1",
                                 "--duration", "4", "--workers", "2", "--out", str(out)], capsys)  # fmt: skip
     assert code == 0
     verdicts = {a: fly(FlightCase(controller="lqg", roll0_deg=a, duration_s=4.0, seed=trial_seed(0, 0)),
-                       vehicle).recovered for a in (30.0, 50.0, 70.0)}  # fmt: skip
-    assert verdicts[30.0] and not verdicts[70.0]  # the grid straddles the boundary: the limit means something
+                       vehicle).recovered for a in (30.0, 60.0, 90.0)}  # fmt: skip
+    assert verdicts[30.0] and not verdicts[90.0]  # the grid straddles the boundary: the limit means something
     expected = None
     for a in sorted(verdicts):
         if not verdicts[a]:

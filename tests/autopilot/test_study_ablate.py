@@ -7,7 +7,6 @@ import json
 import pytest
 
 from autopilot.estimation import DEFAULT, SWITCHES, model
-from autopilot.estimation.options import EXPERIMENTAL
 from autopilot.estimation.design_memo import DesignMemo
 from autopilot.sitl.headless import FlightCase, fly
 from autopilot.study import cli
@@ -27,8 +26,8 @@ def test_expansions_give_each_switch_once_and_equal_variants_once():
     minus = expand_variants(("default-each",))
     assert len(minus) == sum(getattr(DEFAULT, s) for s in SWITCHES)
     plus = expand_variants(("paper+each",))
-    assert len(plus) == len(SWITCHES) - len(EXPERIMENTAL) and "paper+gate" in plus and "paper+dz" in plus
-    assert "paper+accel_thrust" not in plus and expand_variants(("paper+accel_thrust",)) == ("paper+accel_thrust",)
+    assert len(plus) == len(SWITCHES) and "paper+gate" in plus and "paper+dz" in plus
+    assert "paper+accel_thrust" in plus and "default-accel_thrust" in minus
     # kalman and default are one variant; default+thrust_projection is written ekf
     assert expand_variants(("kalman", "default", "default+thrust_projection")) == ("default", "ekf")
 
@@ -154,4 +153,4 @@ def test_the_command_line_default_grid_is_the_params_default_grid(vehicle):
     args = cli.build_parser().parse_args(["ablate"])
     study, plan = cli.make_study(args, vehicle)
     assert study.p == AblateParams()
-    assert len(plan) == 27 * 2 * 3 * 4 * 6  # 27 variants x LQG, SDRE x roll, pitch, tilt x 40:70:10 x 6 seeds
+    assert len(plan) == 29 * 2 * 3 * 4 * 6  # 29 variants x LQG, SDRE x roll, pitch, tilt x 40:70:10 x 6 seeds

@@ -1,10 +1,12 @@
 """The take-off's spool-up and climb ramp (PX4's COM_SPOOLUP_TIME and MPC_TKO_RAMP_T), and its ablation.
 
 Taking off at arming used to ask the stopped rotors for full thrust: the
-estimator (which predicts with the commanded thrust) climbed ahead of the
-vehicle while the motors spun up, and a 1.5 m take-off overshot by 0.4-0.9 m
-(seeds 0-4).  The flights below take off as a MAVSDK script does (arm, then
-take off at once) with PX4's defaults and with both set to 0.
+estimator, which then predicted with the commanded thrust (``-accel_thrust``
+now), climbed ahead of the vehicle while the motors spun up, and a 1.5 m
+take-off overshot by 0.4-0.9 m (seeds 0-4).  The flights below take off as a
+MAVSDK script does (arm, then take off at once) with PX4's defaults and with
+both set to 0, on the default filter (which predicts with the measured thrust)
+and on the commanded-thrust one.
 """
 
 from __future__ import annotations
@@ -55,9 +57,12 @@ def test_armed_in_the_air_skips_the_take_off_and_no_ramp_is_the_whole_speed_at_o
     assert ramp.state == TakeoffState.FLIGHT
 
 
-def _take_off(vehicle, seed: int, spoolup_s: float, ramp_s: float):
+COMMANDED = "default-accel_thrust"  # the filter predicting with the commanded thrust
+
+
+def _take_off(vehicle, seed: int, spoolup_s: float, ramp_s: float, estimator: str | None = None):
     """Rest 8 s, arm, take off to 1.5 m at once; the worst |estimated - true height| and overshoot, m."""
-    sv = SimulatedVehicle(vehicle, AutopilotOptions(), simulator=SimulatorOptions(seed=seed))
+    sv = SimulatedVehicle(vehicle, AutopilotOptions(estimator=estimator), simulator=SimulatorOptions(seed=seed))
     ap = sv.autopilot
     ap.params.set("COM_SPOOLUP_TIME", spoolup_s)
     ap.params.set("MPC_TKO_RAMP_T", ramp_s)
@@ -81,16 +86,21 @@ def _take_off(vehicle, seed: int, spoolup_s: float, ramp_s: float):
 def test_the_ramp_keeps_the_take_off_from_overshooting_and_the_estimate_with_the_vehicle(vehicle, seed):
     ramped_error, ramped_over = _take_off(vehicle, seed, 1.0, 3.0)
     abrupt_error, abrupt_over = _take_off(vehicle, seed, 0.0, 0.0)
-    assert abrupt_over > 0.6 and abrupt_error > 0.3  # measured 0.70-0.88 m over, 0.33-0.39 m off
+    assert ramped_over < 0.5 * abrupt_over  # measured 0.05-0.13 m over against 0.28-0.54 m
+    assert ramped_error < 0.25 and abrupt_error < 0.3  # measured 0.04-0.23 m and 0.02-0.25 m off
+    # predicting with the commanded thrust the abrupt take-off's estimate ran ahead: the ramp alone keeps it close
+    commanded_error, commanded_over = _take_off(vehicle, seed, 0.0, 0.0, COMMANDED)
+    assert commanded_over > 0.6 and commanded_error > 0.3  # measured 0.70-0.88 m over, 0.33-0.39 m off
+    ramped_error, ramped_over = _take_off(vehicle, seed, 1.0, 3.0, COMMANDED)
     assert ramped_over < 0.25 and ramped_error < 0.25  # measured 0.08-0.20 m over, 0.09-0.22 m off
 
 
-def _offboard_take_off(vehicle, ramp: bool) -> float:
+def _offboard_take_off(vehicle, ramp: bool, estimator: str | None = None) -> float:
     """MAVSDK's offboard habit from the ground: stream a position 3 m up, OFFBOARD, arm; the worst height error, m."""
     from tests.autopilot.flight import Flight, M
     from tests.autopilot.test_limits import offboard_position
 
-    f = Flight(vehicle, AutopilotOptions(position_sensor=True))
+    f = Flight(vehicle, AutopilotOptions(position_sensor=True, estimator=estimator))
     if not ramp:
         f.ap.params.set("COM_SPOOLUP_TIME", 0.0)
         f.ap.params.set("MPC_TKO_RAMP_T", 0.0)
@@ -115,5 +125,6 @@ def _offboard_take_off(vehicle, ramp: bool) -> float:
 
 def test_an_offboard_take_off_is_ramped_too(vehicle):
     """PX4's position controller ramps every setpoint's climb at a take-off, offboard ones included."""
-    assert _offboard_take_off(vehicle, ramp=True) < 0.1  # measured 0.016 m
-    assert _offboard_take_off(vehicle, ramp=False) > 0.5  # measured 0.81 m: the spin-up's estimate lead
+    assert _offboard_take_off(vehicle, ramp=True) < 0.1  # measured 0.016 m (and without the ramp)
+    assert _offboard_take_off(vehicle, ramp=True, estimator=COMMANDED) < 0.1  # measured 0.016 m
+    assert _offboard_take_off(vehicle, ramp=False, estimator=COMMANDED) > 0.5  # 0.81 m: the spin-up's estimate lead
