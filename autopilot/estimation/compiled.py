@@ -37,7 +37,7 @@ import numpy as np
 from autopilot.reference_switch import ReferenceSwitch
 
 from .gating import ACCEPTED
-from .ground import GROUND_SLIDE_STD_M_S, GROUND_STD_M, GROUND_TOLERANCE_M
+from .ground import GROUND_HELD_BAND_M, GROUND_LIFT_M_S2, GROUND_SLIDE_STD_M_S, GROUND_STD_M, GROUND_TOLERANCE_M
 from .kernels import csr_pattern, csr_size, group_update, imu_measurement, predict_csr, scratch_size, wrap_nb
 from .model import YAW
 from .prediction import RESCHEDULE_YAW_RAD
@@ -75,10 +75,10 @@ NOT_FINITE = 2  # the wrench is not finite: nothing was changed
 
 # the configuration at the head of the buffer
 (_SCHED_YAW, _SCHED_DT, _YAW_SCHED, _PROPAGATE, _PROJECT, _CLAMP, _GROUND_Z, _GROUND_TOL, _MASS, _G, _GROUND_VAR,
- _SLIDE_VAR, _RESCHED, _N, _ACCEL, MEASURED_THRUST) = range(16)  # fmt: skip
-_HOVER = 16  # the hover wrench (4)
-_W_SCRATCH = 20  # the wrench the prediction is driven by (4): the applied one, its collective measured (accel_thrust)
-_HEAD = 24
+ _SLIDE_VAR, _RESCHED, _N, _ACCEL, MEASURED_THRUST, _DZ, _LIFT, GROUND_HELD, _HELD_BAND) = range(20)  # fmt: skip
+_HOVER = 20  # the hover wrench (4)
+_W_SCRATCH = 24  # the wrench the prediction is driven by (4): the applied one, its collective measured (accel_thrust)
+_HEAD = 28
 X_OFFSET = _HEAD  # where the state vector begins in the buffer (a compiled caller reads the estimate there)
 
 
@@ -107,7 +107,8 @@ class PackedFilter:
 
     __slots__ = ("buf", "n", "_x", "_p", "_phi", "_gamma", "_qd", "_csr", "K")
 
-    def __init__(self, n: int, hover_wrench, ground_z_m: float, mass_kg: float, gravity_m_s2: float, options):
+    def __init__(self, n: int, hover_wrench, ground_z_m: float, mass_kg: float, gravity_m_s2: float, options,
+                 dz_index: int = -1):  # fmt: skip
         self.buf = buf = np.zeros(_offsets(n)[-1] + scratch_size(n))
         self.n = n
         self._bind()
@@ -123,6 +124,8 @@ class PackedFilter:
         buf[_RESCHED] = RESCHEDULE_YAW_RAD
         buf[_N] = n
         buf[_ACCEL], buf[MEASURED_THRUST] = float(options.accel_thrust), np.nan
+        buf[_DZ], buf[_LIFT] = dz_index, GROUND_LIFT_M_S2
+        buf[GROUND_HELD], buf[_HELD_BAND] = 0.0, GROUND_HELD_BAND_M
         buf[_HOVER : _HOVER + 4] = hover_wrench
 
     def _bind(self) -> None:
@@ -169,10 +172,11 @@ class PackedFilter:
 
 
 @_jit
-def _hold_on_ground(x, p, rested, x0, y0, cfg):
+def _hold_on_ground(x, p, rested, x0, y0, cfg, lift):
     """:func:`~autopilot.estimation.ground.hold_on_ground`, the same assignments in the same order."""
+    held = cfg[_ACCEL] != 0.0 and lift < cfg[_LIFT]
     x[2] = cfg[_GROUND_Z]
-    if x[5] < 0.0:
+    if x[5] < 0.0 or held:
         x[5] = 0.0
     x[3] = 0.0
     x[4] = 0.0
@@ -180,7 +184,7 @@ def _hold_on_ground(x, p, rested, x0, y0, cfg):
         x[0] = x0
         x[1] = y0
     if cfg[_PROPAGATE] == 0.0:
-        return
+        return held
     n = x.size
     for i in range(2, 5):
         var = cfg[_GROUND_VAR] if i == 2 else cfg[_SLIDE_VAR]
@@ -188,6 +192,18 @@ def _hold_on_ground(x, p, rested, x0, y0, cfg):
             p[i, j] = 0.0
             p[j, i] = 0.0
         p[i, i] = var
+    if held:
+        for j in range(n):
+            p[5, j] = 0.0
+            p[j, 5] = 0.0
+        p[5, 5] = cfg[_SLIDE_VAR]
+        k = int(cfg[_DZ])
+        if k >= 0:
+            var = p[k, k]
+            for j in range(n):
+                p[k, j] = 0.0
+                p[j, k] = 0.0
+            p[k, k] = var
     if rested:
         for i in range(2):
             var = p[i, i]
@@ -195,6 +211,7 @@ def _hold_on_ground(x, p, rested, x0, y0, cfg):
                 p[i, j] = 0.0
                 p[j, i] = 0.0
             p[i, i] = var
+    return held
 
 
 @_jit
@@ -234,8 +251,12 @@ def predict_step(buf, w, dt):
         c0 = (cphi * sth * cpsi + sphi * spsi) * a - g * (theta * cpsi + phi_a * spsi)
         c1 = (cphi * sth * spsi - sphi * cpsi) * a - g * (theta * spsi - phi_a * cpsi)
         c2 = (cphi * cth * a - g) - (a - g)
-    rested = x[2] <= cfg[_GROUND_Z] + cfg[_GROUND_TOL]
+    tol = cfg[_HELD_BAND] if cfg[GROUND_HELD] != 0.0 else cfg[_GROUND_TOL]
+    rested = x[2] <= cfg[_GROUND_Z] + tol
     x0, y0 = x[0], x[1]
+    lift = (w[0] - cfg[_HOVER]) / cfg[_MASS] + c2  # the predicted vertical acceleration: does the ground still hold it?
+    if cfg[_DZ] >= 0.0:
+        lift += x[int(cfg[_DZ])]
     phi = buf[ophi:ogamma].reshape((n, n))
     gamma = buf[ogamma:oqd].reshape((n, 4))
     qd = buf[oqd:ocsr].reshape((n, n))
@@ -249,8 +270,10 @@ def predict_step(buf, w, dt):
         x[3] += dt * c0
         x[4] += dt * c1
         x[5] += dt * c2
-    if cfg[_CLAMP] != 0.0 and x[2] <= cfg[_GROUND_Z] + cfg[_GROUND_TOL]:
-        _hold_on_ground(x, p, rested, x0, y0, cfg)
+    cfg[GROUND_HELD] = 0.0
+    if cfg[_CLAMP] != 0.0 and x[2] <= cfg[_GROUND_Z] + tol:
+        if _hold_on_ground(x, p, rested, x0, y0, cfg, lift):
+            cfg[GROUND_HELD] = 1.0
     return OK
 
 

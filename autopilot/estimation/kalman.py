@@ -65,7 +65,9 @@ stopped would otherwise fall through the floor in the prediction, and its
 height variance would grow without bound, the ultrasonic being below its
 minimum range there; and the hover model, which reads a tilt as a horizontal
 acceleration, would walk the position estimate metres away in half a
-minute on the ground).
+minute on the ground).  On the measured thrust (``accel_thrust``) the ground
+also holds the vertical velocity at zero and ``dz`` still while the
+prediction does not lift the vehicle (:func:`~autopilot.estimation.ground.hold_on_ground`).
 
 Each of these additions to the paper's LQE (and the model's ``dz``, gyro
 bias, drag and heading scheduling) is a switch of
@@ -88,8 +90,8 @@ from types import MappingProxyType
 
 import numpy as np
 
-from .compiled import (MEASURED_THRUST, NEED_SCHEDULE, OK, CompiledGroups, PackedFilter, PackedImu, builds_compiled,
-                       predict_step)
+from .compiled import (GROUND_HELD, MEASURED_THRUST, NEED_SCHEDULE, OK, CompiledGroups, PackedFilter, PackedImu,
+                       builds_compiled, predict_step)
 from .estimate import Estimator, StateEstimate, check_dt, check_wrench
 from .fusion import ReadingFusion
 from .gate_reset import DEFAULT_GATE_RESET_S, GateResets, gate_reset_windows
@@ -272,9 +274,10 @@ class KalmanEstimator(ReadingFusion):
         self._accel_thrust = options.accel_thrust
         self._measured_thrust_n: float | None = None  # mass x the last IMU reading's body-z specific force
         self._pending_thrust_n: float | None = None  # imu_alone's reading's, measured by imu_fused
+        self._held = False  # the ground held the estimate at the last prediction (ground.hold_on_ground)
         if self.compiled:
             self._kf = PackedFilter(self.layout.n, model.hover_wrench, self._ground_z_m, vehicle.airframe.mass_kg,
-                                    vehicle.environment.gravity_m_s2, options)  # fmt: skip
+                                    vehicle.environment.gravity_m_s2, options, self._dz_index)  # fmt: skip
             self._imu = PackedImu(self._h["imu"], self._r["imu"], self._measurements.gyro_limit, options.gyro_clip,
                                   self._gate_threshold["imu"])  # fmt: skip
             self._groups = CompiledGroups(self._h, self._r, self._gate_threshold, self._measurements, options)
@@ -302,6 +305,9 @@ class KalmanEstimator(ReadingFusion):
         self._kf.P = p
         self._time_s = 0.0
         self.measure_thrust(None)
+        self._held = False
+        if self.compiled:
+            self._kf.buf[GROUND_HELD] = 0.0
         self._counter.reset()
         self._nis = {g: math.nan for g in GROUPS}
         self._nis_view = None
@@ -373,14 +379,20 @@ class KalmanEstimator(ReadingFusion):
         self._schedule(dt_s)
         x, p = self._kf.x, self._kf.P
         correction = pr.thrust_projection_error(x, w[0]) if self.nonlinear_prediction else None
-        xy = (float(x[0]), float(x[1])) if resting(x[2], self._ground_z_m) else None
+        xy = (float(x[0]), float(x[1])) if resting(x[2], self._ground_z_m, self._held) else None
+        lift = None
+        if self._accel_thrust:  # the predicted vertical acceleration: does the ground still hold it?
+            lift = (w[0] - self.model.hover_wrench[0]) / self._mass_kg + (0.0 if correction is None else correction[2])
+            if self._dz_index >= 0:
+                lift += x[self._dz_index]
         if not predict_kernel(x, p, pr.phi, pr.gamma, pr.qd, w, self.model.hover_wrench, YAW, self._propagate):
             check_wrench(w)  # raises: not finite (nothing was changed)
         if correction is not None:
             x[0:3] += 0.5 * dt_s * dt_s * correction
             x[3:6] += dt_s * correction
-        if self._ground_clamp and resting(x[2], self._ground_z_m):
-            hold_on_ground(x, p, xy, self._ground_z_m, self._propagate)
+        held, self._held = self._held, False
+        if self._ground_clamp and resting(x[2], self._ground_z_m, held):
+            self._held = hold_on_ground(x, p, xy, self._ground_z_m, self._propagate, lift, self._dz_index)
         self._time_s += dt_s
         self._estimate = None
 
