@@ -194,3 +194,16 @@ def test_every_kernel_is_cached_through_sim_kernel_cache():
     offenders = [str(p.relative_to(ROOT)) for pkg in ("sim", "autopilot") for p in (ROOT / pkg).rglob("*.py")
                  if "numba.njit(" in p.read_text() or "@numba.jit" in p.read_text()]  # fmt: skip
     assert offenders == ["sim/kernel_cache.py"]
+
+
+def test_no_class_grows_far_beyond_300_lines():
+    """Issue 14's rule for a class in the project's packages: about 300 lines (320 at most: a few lines of slack)."""
+    import ast
+
+    long = []
+    for package in ("autopilot", "groundstation", "sim"):
+        for path in (ROOT / package).rglob("*.py"):
+            for node in ast.walk(ast.parse(path.read_text())):
+                if isinstance(node, ast.ClassDef) and node.end_lineno - node.lineno + 1 > 320:
+                    long.append(f"{path.relative_to(ROOT)}:{node.lineno} {node.name}")
+    assert not long, long
