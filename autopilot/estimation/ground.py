@@ -53,7 +53,7 @@ def hold_on_ground(x, p, xy: tuple[float, float] | None, ground_z_m: float, prop
     zero (sigma :data:`GROUND_SLIDE_STD_M_S`) and ``dz`` (state ``dz_index``,
     -1: none) learns nothing there, its correlations cut: stopping only a
     descent kept the noise's upward half, the height readings kept pulling
-    it down, and ``dz`` walked to -1 to -1.7 m/s^2 in 4 s at rest, which
+    it down, and ``dz`` walked to -0.9 to -1.7 m/s^2 in 8 s at rest, which
     the next take-off flew with.  The commanded thrust cannot tell a lift
     by hands from none, so without ``accel_thrust`` only descents stop.
     Held, the estimate rests on the ground within :data:`GROUND_HELD_BAND_M`
