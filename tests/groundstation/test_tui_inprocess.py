@@ -145,8 +145,8 @@ async def test_arms_takes_off_and_shows_the_altitude_rising(autopilot):
         panel = app.query_one(TelemetryPanel).render().plain
         shown = float(panel.split("alt ")[1].split(" m")[0])
         assert shown > 1.0, panel
-        _, alts = app.history.series("alt")
-        assert alts[-1] - min(alts) > 0.9  # the plot's series climbs
+        # the plot's series climbs (it keeps a sample every 0.1 s at most: its newest may trail the state by one)
+        await until(pilot, lambda: (alts := app.history.series("alt")[1]) and alts[-1] - min(alts) > 0.9, "the plot")
         await until(pilot, lambda: (app.core.state.altitude_m or 0) > 2.0, "most of the climb")
         await pilot.press("c")  # the controller, switched in flight
         choices = await until(pilot, lambda: isinstance(app.screen, ChoiceScreen) and app.screen, "the menu")
