@@ -776,7 +776,7 @@ def test_mission_runs_in_order_each_item_once():
     i2, i3 = reached_at[2], reached_at[3]
     assert reached_at[1] == i2  # the speed item is done as soon as it begins
     assert_carrot_bounded(sim.log[:i2], CFG.cruise_speed_m_s, CFG.climb_speed_m_s)
-    assert_carrot_bounded(sim.log[i2:], 4.0, CFG.climb_speed_m_s)
+    assert_carrot_bounded(sim.log, 4.0, CFG.climb_speed_m_s)
     assert max(math.hypot(*sp.velocity_m_s[0:2]) for _, sp, *_ in sim.log[i2:i3]) == pytest.approx(4.0)
     # loiter_time with None coordinates: held where item 3 put it, turned to its yaw
     i4 = reached_at[4]
