@@ -64,7 +64,7 @@ def test_an_offboard_climb_step_overshoots_px4s_limit_on_the_commanded_thrust(ve
     monkeypatch.setattr(test_limits, "Flight", lambda v, options: Flight(v, AutopilotOptions(
         position_sensor=options.position_sensor, estimator=COMMANDED)))  # fmt: skip
     worst_tilt, _, worst_up = test_limits.offboard_steps(vehicle)
-    assert worst_up > 3.0 * 1.1 and worst_tilt <= 45.0 + test_limits.TILT_MARGIN_DEG  # measured 3.56-3.81 m/s
+    assert worst_up > 3.0 * 1.1 and worst_tilt <= 45.0 + test_limits.TILT_MARGIN_DEG  # measured 3.56 m/s
 
 
 def test_the_motors_lag_left_out_of_the_prediction_is_what_fails_lqg_from_80_deg(vehicle):
