@@ -148,6 +148,7 @@ SPECS: tuple[ParamSpec, ...] = (
     _r("MPC_TKO_SPEED", _M.takeoff_speed_m_s, 0.1, 5.0),
     _r("MPC_TKO_RAMP_T", _M.takeoff_ramp_s, 0.0, 5.0),
     _r("COM_SPOOLUP_TIME", _M.spoolup_s, 0.0, 30.0),
+    _r("MPC_ACC_HOR", _M.horizontal_accel_m_s2, 2.0, 15.0),
     # --- sensor calibration (PX4's names; autopilot.flight.sensor_corrections applies them)
     _r("CAL_ACC0_XOFF", 0.0, -10.0, 10.0),
     _r("CAL_ACC0_YOFF", 0.0, -10.0, 10.0),
@@ -203,6 +204,7 @@ def mode_config(store: ParamStore, altitude_tilt_max_rad: float = math.inf) -> M
         altitude_tilt_max_rad=altitude_tilt_max_rad,
         takeoff_altitude_m=g("MIS_TAKEOFF_ALT"),
         cruise_speed_m_s=g("MPC_XY_CRUISE"),
+        horizontal_accel_m_s2=g("MPC_ACC_HOR"),
         climb_speed_m_s=g("MPC_Z_VEL_MAX_UP"),
         takeoff_speed_m_s=g("MPC_TKO_SPEED"),
         takeoff_ramp_s=g("MPC_TKO_RAMP_T"),

@@ -127,7 +127,8 @@ class ModeConfig:
     """Parameters of the mode machine (PX4 names in comments)."""
 
     takeoff_altitude_m: float = 2.5  # MIS_TAKEOFF_ALT
-    cruise_speed_m_s: float = 2.0  # MPC_XY_CRUISE
+    cruise_speed_m_s: float = 5.0  # MPC_XY_CRUISE (PX4's default)
+    horizontal_accel_m_s2: float = 3.0  # MPC_ACC_HOR (PX4's default): automatic moves speed up and brake at this
     climb_speed_m_s: float = 3.0  # MPC_Z_VEL_MAX_UP (PX4's default)
     takeoff_speed_m_s: float = 1.5  # MPC_TKO_SPEED (PX4's default): the take-off's climb
     takeoff_ramp_s: float = 3.0  # MPC_TKO_RAMP_T (PX4's default): the climb ramps up to it over this long

@@ -137,14 +137,25 @@ class SetpointGenerator:
         return at_rest and all(map(math.isfinite, pos.tolist()))  # (what the move would write is already there)
 
     def move(self, dt: float, horizontal_m_s: float, climb_m_s: float) -> None:
-        """Toward the goal on a straight line, at most ``horizontal_m_s`` and ``climb_m_s`` (descent, land speeds)."""
+        """Toward the goal on a straight line, at most ``horizontal_m_s`` and ``climb_m_s`` (descent, land speeds).
+
+        Horizontally the carrot speeds up and brakes at MPC_ACC_HOR (PX4's
+        trapezoid): its speed is the least of the cap, the speed it had plus
+        ``accel * dt`` and the speed it can still stop from on the goal,
+        ``v`` with ``v**2 / (2 accel) + v dt / 2 = remaining`` (the discrete
+        braking distance: on that profile each sample sheds exactly
+        ``accel * dt``, and the last one, at most ``accel * dt``, lands on the goal).
+        """
         if self.still(dt):
             return
         carrot, goal = self.carrot, self.goal
         c = self.config
         d = goal - carrot.position
         dh, dv = math.hypot(d[0], d[1]), abs(d[2])
-        vh = max(horizontal_m_s, 1e-3)
+        a = c.horizontal_accel_m_s2
+        v = carrot.velocity
+        brake = math.sqrt((0.5 * a * dt) ** 2 + 2.0 * a * dh) - 0.5 * a * dt
+        vh = max(min(horizontal_m_s, math.hypot(v[0], v[1]) + a * dt, brake), 1e-3)
         vv = c.land_speed_m_s if self.descending else (climb_m_s if d[2] >= 0 else c.descent_speed_m_s)
         vv = max(vv, 1e-3)
         t_need = max(dh / vh, dv / vv)

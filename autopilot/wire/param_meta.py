@@ -106,6 +106,7 @@ _TABLE: tuple[tuple[str, str, str], ...] = (  # name, unit, description
     ('MPC_TKO_SPEED', 'm/s', "take-off climb speed (PX4's MPC_TKO_SPEED; at most MPC_Z_VEL_MAX_UP)"),
     ('MPC_TKO_RAMP_T', 's', "take-off: the climb ramps from 0 to MPC_TKO_SPEED over this long (0: no ramp; PX4's)"),
     ('COM_SPOOLUP_TIME', 's', "after arming the rotors idle this long before the vehicle may move (PX4's)"),
+    ('MPC_ACC_HOR', 'm/s^2', "automatic moves: horizontal acceleration and braking (PX4's)"),
     ('CAL_ACC0_XOFF', 'm/s^2', 'accelerometer offset, sensor FRD x (set by the accelerometer calibration)'),
     ('CAL_ACC0_YOFF', 'm/s^2', 'accelerometer offset, sensor FRD y'),
     ('CAL_ACC0_ZOFF', 'm/s^2', 'accelerometer offset, sensor FRD z'),
