@@ -186,6 +186,27 @@ def assert_carrot_bounded(log, vh, vv, start=0):
         assert abs(d[2]) <= vv * dt + 1e-7, (d, dt)
 
 
+def assert_carrot_accel_bounded(log, accel, start=0):
+    """The carrot's horizontal speed changes by at most ``accel * dt`` from one sample to the next (MPC_ACC_HOR).
+
+    Except the stop on the goal: the carrot lands on it from the last speed it moved at, at most
+    ``2 accel dt`` (the step onto the goal is at most ``accel * dt``, and the speed before it at most that more).
+    """
+    rows = [(t, sp) for t, sp, *_ in log[start:] if sp is not None and sp.mode != "attitude"]
+    assert len(rows) > 1
+    for (t0, a), (t1, b) in zip(rows, rows[1:], strict=False):
+        dv = abs(math.hypot(*b.velocity_m_s[0:2]) - math.hypot(*a.velocity_m_s[0:2]))
+        stop = not any(b.velocity_m_s)
+        assert dv <= (2 if stop else 1) * accel * (t1 - t0) + 1e-7, (dv, t1 - t0, stop)
+
+
+def trapezoid_s(length_m, speed_m_s, accel_m_s2):
+    """From rest to rest over ``length_m``: speeding up and braking at ``accel_m_s2``, cruising at ``speed_m_s``."""
+    if speed_m_s**2 >= accel_m_s2 * length_m:  # never reaches the cruise speed
+        return 2.0 * math.sqrt(length_m / accel_m_s2)
+    return 2.0 * speed_m_s / accel_m_s2 + (length_m - speed_m_s**2 / accel_m_s2) / speed_m_s
+
+
 def setpoint_now(sim: Sim) -> Setpoint | None:
     return sim.log[-1][1]
 
@@ -602,16 +623,20 @@ def test_reposition_flies_there_at_bounded_speed_and_holds():
     start = len(sim.log)
     assert sim.mm.reposition(8.0, -6.0, G + 4.0, 0.7).ok
     assert sim.run(30, until=lambda s: np.allclose(setpoint_now(s).position_m, (8.0, -6.0, G + 4.0)))
-    # 10 m horizontally at 2 m/s: 5 s; 2 m up at 1 m/s: 2 s -> the horizontal speed sets the pace
-    assert sim.t - sim.log[start][0] == pytest.approx(10.0 / CFG.cruise_speed_m_s, abs=0.01)
+    # 10 m horizontally, from rest to rest at 5 m/s speeding up and braking at 3 m/s^2: 2 v/a + (L - v^2/a)/v
+    # = 3.67 s; 2 m up at 3 m/s: 0.67 s -> the horizontal trapezoid sets the pace
+    a, v = CFG.horizontal_accel_m_s2, CFG.cruise_speed_m_s
+    assert v**2 / a < 10.0  # (it reaches the cruise speed)
+    assert sim.t - sim.log[start][0] == pytest.approx(trapezoid_s(10.0, v, a), abs=0.01)
     assert_carrot_bounded(sim.log, CFG.cruise_speed_m_s, CFG.climb_speed_m_s, start=start)
+    assert_carrot_accel_bounded(sim.log, a, start=start)
     sim.run(1.0)
     assert sim.fake.p == pytest.approx([8.0, -6.0, G + 4.0], abs=0.01)
     assert setpoint_now(sim).yaw_rad == pytest.approx(0.7)
     assert sim.mm.mode == Mode.LOITER
-    # feed-forward velocity along the path while moving
-    mid = sim.log[start + 500][1]
-    assert math.hypot(*mid.velocity_m_s[0:2]) == pytest.approx(CFG.cruise_speed_m_s)
+    # feed-forward velocity along the path while moving: a * t speeding up (1 s in), then the cruise speed (2 s in)
+    speed = [math.hypot(*sim.log[start + k][1].velocity_m_s[0:2]) for k in (500, 1000)]
+    assert speed == pytest.approx([a * 500 * DT, CFG.cruise_speed_m_s], abs=2 * a * DT)
 
 
 def test_reposition_keeps_none_coordinates():
@@ -629,20 +654,37 @@ def test_reposition_keeps_none_coordinates():
     speed=st.one_of(st.none(), st.floats(0.05, 15)),
 )
 def test_reposition_law(x, y, z, speed):
-    """For every reachable target: the carrot goes straight there, as fast as the speed limits allow, no faster."""
+    """For every reachable target: the carrot goes straight there, as fast as the speed and acceleration limits allow.
+
+    On the straight line the climb (or descent) speed caps the horizontal speed at the one that keeps the
+    vertical at its limit; horizontally the carrot speeds up and brakes at MPC_ACC_HOR (the trapezoid at the
+    lesser of the two caps, from rest to rest); with no horizontal distance the vertical speed alone sets the time.
+    """
     sim = flying(1.0)
     if speed is not None:
         assert sim.mm.change_speed(speed).ok
     vh = speed if speed is not None else CFG.cruise_speed_m_s
+    a = CFG.horizontal_accel_m_s2
     start = len(sim.log)
     p0 = np.array(setpoint_now(sim).position_m)
     goal = np.array([x, y, G + z])
     assert sim.mm.reposition(x, y, G + z, None).ok
-    t_need = max(math.hypot(*(goal - p0)[0:2]) / vh, abs(goal[2] - p0[2]) / CFG.climb_speed_m_s)
-    sim.run(1.5)
-    expected = p0 + (goal - p0) * (min(1.5 / t_need, 1.0) if t_need > 0 else 1.0)
-    assert np.array(setpoint_now(sim).position_m) == pytest.approx(expected, abs=1e-6)
-    assert_carrot_bounded(sim.log, vh, CFG.climb_speed_m_s, start=start)
+    L, V = math.hypot(*(goal - p0)[0:2]), abs(goal[2] - p0[2])
+    vv = CFG.climb_speed_m_s if goal[2] >= p0[2] else CFG.descent_speed_m_s
+    if L > 1e-6:
+        t_need = trapezoid_s(L, min(vh, L * vv / V) if V > 0 else vh, a)
+    else:
+        t_need = V / vv
+    assert sim.run(t_need + 1.0, until=lambda s: np.array_equal(setpoint_now(s).position_m, goal))
+    assert sim.t - sim.log[start][0] == pytest.approx(t_need, abs=3 * DT)
+    line = (goal - p0) / max(np.linalg.norm(goal - p0), EPS)
+    for _, sp, *_ in sim.log[start:]:
+        r = np.array(sp.position_m) - p0
+        assert np.linalg.norm(r - line * (r @ line)) <= 1e-6  # on the straight line
+        assert 0.0 <= r @ line <= np.linalg.norm(goal - p0) + 1e-9  # between the start and the goal
+    if t_need > 0:
+        assert_carrot_bounded(sim.log, vh, vv, start=start)
+        assert_carrot_accel_bounded(sim.log, a, start=start)
 
 
 # ---------------------------------------------------------------- speed
