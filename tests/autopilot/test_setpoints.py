@@ -34,11 +34,19 @@ def fly(nav: SetpointGenerator, seconds: float, horizontal_m_s: float, climb_m_s
 
 def test_the_carrot_moves_at_the_horizontal_speed_on_a_straight_line():
     nav = generator()
-    nav.set_goal([10.0, 0.0, 3.0])  # 10 m at 2 m/s (5 s) dominates 1 m up at 3 m/s
+    # 10 m at 2 m/s, speeding up and braking at MPC_ACC_HOR: 2 v/a + (L - v^2/a)/v = 5.67 s, dominates 1 m up
+    # at 3 m/s
+    a = CFG.horizontal_accel_m_s2
+    nav.set_goal([10.0, 0.0, 3.0])
     nav.move(DT, 2.0, 3.0)
-    assert np.linalg.norm(nav.carrot.velocity[:2]) == pytest.approx(2.0)
-    assert nav.carrot.velocity[2] == pytest.approx(1.0 / 5.0)  # the vertical is stretched to arrive together
-    assert fly(nav, 6.0, 2.0, 3.0) * DT == pytest.approx(5.0 - DT, abs=2 * DT)
+    assert np.linalg.norm(nav.carrot.velocity[:2]) == pytest.approx(a * DT)  # from rest: a dt after one sample
+    assert nav.carrot.velocity[2] == pytest.approx(a * DT / 10.0)  # the vertical is stretched to arrive together
+    for _ in range(round(1.0 / DT)):
+        nav.move(DT, 2.0, 3.0)
+    assert np.linalg.norm(nav.carrot.velocity[:2]) == pytest.approx(2.0)  # cruising after v/a = 0.67 s
+    assert nav.carrot.velocity[2] == pytest.approx(2.0 / 10.0)
+    assert (fly(nav, 6.0, 2.0, 3.0) + round(1.0 / DT) + 1) * DT == pytest.approx(2 * 2.0 / a + (10.0 - 4.0 / a) / 2.0,
+                                                                               abs=3 * DT)  # fmt: skip
     assert np.all(nav.carrot.velocity == 0.0)
 
 
@@ -56,7 +64,7 @@ def test_arrival_needs_the_carrot_there_and_the_vehicle_near():
     nav = generator()
     nav.set_goal([1.0, 0.0, 2.0])
     assert not nav.arrived(np.array([1.0, 0.0, 2.0]), None, True, True)  # the carrot is not there yet
-    fly(nav, 1.0, 2.0, 3.0)
+    fly(nav, 2.0, 2.0, 3.0)  # (1 m from rest to rest at 3 m/s^2: 2 sqrt(L/a) = 1.15 s)
     assert nav.arrived(np.array([0.8, 0.0, 2.0]), None, True, True)  # within NAV_ACC_RAD 0.3 m
     assert not nav.arrived(np.array([0.6, 0.0, 2.0]), None, True, True)
     assert nav.arrived(np.array([0.6, 0.0, 2.0]), 0.5, True, True)  # the step's own radius
@@ -71,7 +79,8 @@ def test_hold_on_the_ground_and_in_the_air():
     nav.move(DT, 2.0, 3.0)
     nav.hold(True, [9.0, 9.0, 9.0])
     assert np.array_equal(nav.goal, nav.carrot.position) and np.all(nav.carrot.velocity == 0)
-    assert nav.carrot.position[0] == pytest.approx(2.0 * DT)  # stopped where it was, not at the estimate
+    # stopped where it was (one sample from rest at MPC_ACC_HOR: a dt^2), not at the estimate
+    assert nav.carrot.position[0] == pytest.approx(CFG.horizontal_accel_m_s2 * DT * DT)
     nav.hold(False, [3.0, 4.0, 9.0], yaw_rad=1.0)
     assert nav.carrot.position.tolist() == [3.0, 4.0, G] and nav.yaw_rad == 1.0
 

@@ -435,7 +435,7 @@ def test_ack_for_another_gcs_is_not_ours(core):
 def test_param_read_set_and_refusal(core):
     vehicle = FakeVehicle()
     t, _, _ = run(core, vehicle, ParamRead("MPC_XY_CRUISE"))
-    assert t.result.value == pytest.approx(2.0) and not t.result.is_integer
+    assert t.result.value == pytest.approx(5.0) and not t.result.is_integer  # PX4's default
     t, _, _ = run(core, vehicle, ParamSet("QP_CTRL", 1, M.MAV_PARAM_TYPE_INT32), loss=0.4, seed=1)
     assert t.error is None and t.result.value == 1 and vehicle.store.get("QP_CTRL") == 1
     t, _, _ = run(core, vehicle, ParamSet("QP_CTRL", 7, M.MAV_PARAM_TYPE_INT32))
