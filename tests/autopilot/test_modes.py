@@ -818,7 +818,8 @@ def test_mission_runs_in_order_each_item_once():
     i2, i3 = reached_at[2], reached_at[3]
     assert reached_at[1] == i2  # the speed item is done as soon as it begins
     assert_carrot_bounded(sim.log[:i2], CFG.cruise_speed_m_s, CFG.climb_speed_m_s)
-    assert_carrot_bounded(sim.log, 4.0, CFG.climb_speed_m_s)
+    assert_carrot_bounded(sim.log[i2:], 4.0, CFG.climb_speed_m_s)
+    assert_carrot_accel_bounded(sim.log, CFG.horizontal_accel_m_s2)  # speeding up and braking at MPC_ACC_HOR
     assert max(math.hypot(*sp.velocity_m_s[0:2]) for _, sp, *_ in sim.log[i2:i3]) == pytest.approx(4.0)
     # loiter_time with None coordinates: held where item 3 put it, turned to its yaw
     i4 = reached_at[4]
@@ -830,17 +831,27 @@ def test_mission_runs_in_order_each_item_once():
 
 
 def test_mission_acceptance_radius():
-    """Item 3 (1 m radius) is reached farther out than the default 0.3 m; item 1 (default) within 0.3 m."""
+    """An item is reached once the carrot is on it and the vehicle within the item's radius (else NAV_ACC_RAD)."""
     sim, reached_at = run_mission()
 
-    def distance_when_reached(seq, target):
+    def distance_when_reached(sim, reached_at, seq, target):
         p = sim.log[reached_at[seq]][5]
         return math.hypot(p[0] - target[0], p[1] - target[1])
 
-    # at 4 m/s the fake lags the carrot by v * TAU = 0.4 m when the carrot gets there: item 3 (1 m) is
-    # reached at once, item 5 (default 0.3 m) only once the vehicle has closed in
-    assert 0.3 < distance_when_reached(3, (5.0, 8.0)) <= 1.0
-    assert 0.2 < distance_when_reached(5, (0.0, 8.0)) <= CFG.acceptance_radius_m
+    def carrot_there(sim, target):
+        return next(i for i, row in enumerate(sim.log) if row[1] is not None and np.allclose(row[1].position_m, target))
+
+    # braking at MPC_ACC_HOR the fake lags the carrot by about a TAU^2 = 0.03 m when the carrot gets there:
+    # item 3 (1 m) and item 5 (default 0.3 m) are reached at once (within 5 samples: judged a few ticks late), ...
+    wp3 = (5.0, 8.0, G + 3.0)
+    assert 0.01 < distance_when_reached(sim, reached_at, 3, wp3) <= 1.0
+    assert reached_at[3] - carrot_there(sim, wp3) <= 5
+    assert distance_when_reached(sim, reached_at, 5, (0.0, 8.0)) <= CFG.acceptance_radius_m
+    # ... item 3 with a 1 cm radius only once the vehicle has closed in
+    tight = tuple(replace(s, acceptance_radius_m=0.01) if s.seq == 3 else s for s in MISSION)
+    sim, reached_at = run_mission(tight)
+    assert distance_when_reached(sim, reached_at, 3, wp3) <= 0.01
+    assert reached_at[3] - carrot_there(sim, wp3) > 20  # (0.03 m closing at about 0.1 m/s)
 
 
 def test_mission_started_on_the_ground_without_takeoff_item_takes_off_first():
