@@ -401,10 +401,10 @@ def test_do_set_cam_trigg_dist_takes_a_photo_every_metre_then_stops_as_px4s_came
     photos = [m for m in out if m.get_type() == "COMMAND_LONG" and m.command == M.MAV_CMD_IMAGE_START_CAPTURE]
     triggers = [m for m in out if m.get_type() == "CAMERA_TRIGGER"]
     assert all(m.target_component == M.MAV_COMP_ID_CAMERA and m.param3 == 1 for m in photos)
-    # one at once, then one at 1, 2 and 3 m of the 4 m leg (its end is reached 0.3 m short, where item 2 stops
-    # the trigger); none on the way back
-    assert len(photos) == len(triggers) == 4
-    assert [m.seq for m in triggers] == [0, 1, 2, 3]
+    # one at once, then one at 1, 2, 3 and 4 m of the 4 m leg (the carrot brakes onto its end at MPC_ACC_HOR:
+    # the vehicle is there, not 0.3 m short, when item 2 stops the trigger); none on the way back
+    assert len(photos) == len(triggers) == 5
+    assert [m.seq for m in triggers] == [0, 1, 2, 3, 4]
     assert not any(m.get_type() == "COMMAND_LONG" and m.command == M.MAV_CMD_DO_SET_CAM_TRIGG_DIST for m in out)
 
 
