@@ -81,11 +81,10 @@ class TakeoffRamp:
         """Armed less than ``spoolup_s`` ago: the rotors idle whatever is asked."""
         return self.state == TakeoffState.SPOOLUP
 
-    def climb_limit_m_s(self, takeoff_speed_m_s: float | None = None) -> float:
-        """How fast the vehicle may climb now, m/s: the ramp's share of ``takeoff_speed_m_s`` (None: its own
-        :attr:`takeoff_speed_m_s`; inf once flying)."""
+    def climb_limit_m_s(self) -> float:
+        """How fast the vehicle may climb now, m/s: the ramp's share of :attr:`takeoff_speed_m_s` (inf once flying)."""
         if self.state == TakeoffState.RAMPUP:
-            return self.progress * (self.takeoff_speed_m_s if takeoff_speed_m_s is None else takeoff_speed_m_s)
+            return self.progress * self.takeoff_speed_m_s
         if self.state == TakeoffState.FLIGHT:
             return math.inf
         return 0.0

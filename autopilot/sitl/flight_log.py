@@ -52,6 +52,8 @@ def format_of(path) -> str:
         if suffix == s:
             return fmt
     raise ValueError(f"log file: must end in .parquet, .csv or .ulg, got {str(path)!r}")
+
+
 #: what a ULog reader is told of the columns (ULog has no units of its own)
 ULOG_INFO = {"sys_name": "quadpilot",
              "frames": "positions NED from the LOCAL_POSITION_NED origin, Euler angles NED/FRD, body rates and IMU FRD",

@@ -71,6 +71,7 @@ __all__ = [
     "from_mission_item_int",
     "global_to_local",
     "Home",
+    "jump_problems",
     "local_to_global",
     "mavlink",
     "Mission",
@@ -82,6 +83,5 @@ __all__ = [
     "read_mission",
     "to_mission_item_int",
     "validate",
-    "jump_problems",
     "write_mission",
 ]

@@ -410,7 +410,6 @@ def home_or_none(lat: float, lon: float, alt: float) -> Home | None:
     return Home(lat, lon, alt)
 
 
-
 # DO_JUMP's target in a mission file counts the home position as item 0 (QGroundControl's plans and WPL files;
 # QGroundControl subtracts 1 when it uploads to PX4, which counts from the first item, and MAVProxy uploads WPL
 # rows as they are, home row included); a `Mission` keeps PX4's count, as it is uploaded.

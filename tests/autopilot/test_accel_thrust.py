@@ -16,9 +16,9 @@ import pytest
 from autopilot.autopilot import AutopilotOptions
 from autopilot.estimation.options import parse_estimator
 from autopilot.sitl.headless import FlightCase, fly
-from autopilot.sitl.simulated_vehicle import SimulatedVehicle, SimulatorOptions
 from tests.autopilot import test_limits
 from tests.autopilot.flight import Flight
+from tests.autopilot.test_takeoff_ramp import take_off
 
 ACCEL = "default"
 COMMANDED = "default-accel_thrust"  # the prediction's collective: the commanded thrust (the paper's input)
@@ -30,29 +30,10 @@ def test_the_switch_is_on_by_default_and_is_kf_switches_bit_13():
     assert options.bits() == parse_estimator(COMMANDED).bits() | 1 << 13 == 15871
 
 
-def _abrupt_take_off(vehicle, estimator: str, seed: int) -> tuple[float, float]:
-    """Arm and take off to 1.5 m at once, no spool-up or ramp: the worst height error and the overshoot, m."""
-    sv = SimulatedVehicle(vehicle, AutopilotOptions(estimator=estimator), simulator=SimulatorOptions(seed=seed))
-    ap = sv.autopilot
-    assert ap.onboard.estimator.compiled  # the compiled sample predicts with the measured thrust too
-    ap.params.set("COM_SPOOLUP_TIME", 0.0)
-    ap.params.set("MPC_TKO_RAMP_T", 0.0)
-    for _ in range(int(8.0 / ap.dt_s)):
-        sv.step()
-    assert ap.modes.arm(ap.preflight_problems()).ok and ap.modes.takeoff(1.5).ok
-    worst = top = 0.0
-    for _ in range(int(10.0 / ap.dt_s)):
-        sv.step()
-        z = float(sv.world.truth.position_m[2])
-        worst = max(worst, abs(float(ap.onboard.last_x_hat[2]) - z))
-        top = max(top, z - ap.ground_z_m)
-    return worst, top - 1.5
-
-
 @pytest.mark.parametrize("seed", [0, 2])
 def test_an_abrupt_take_off_keeps_the_measured_thrust_estimate_with_the_vehicle(vehicle, seed):
-    commanded_error, commanded_over = _abrupt_take_off(vehicle, COMMANDED, seed)
-    measured_error, measured_over = _abrupt_take_off(vehicle, ACCEL, seed)
+    commanded_error, commanded_over, _ = take_off(vehicle, seed, 0.0, 0.0, COMMANDED)  # no spool-up or ramp
+    measured_error, measured_over, _ = take_off(vehicle, seed, 0.0, 0.0, ACCEL)
     assert commanded_error > 0.3 and measured_error < 0.06  # measured 0.33-0.35 m against 0.02-0.03 m
     assert measured_over < commanded_over - 0.2  # 0.29 m against 0.70-0.72 m
 

@@ -16,33 +16,16 @@ import math
 
 import pytest
 
-from autopilot.autopilot import AutopilotOptions
 from autopilot.estimation import compiled, ground
-from autopilot.sitl.simulated_vehicle import SimulatedVehicle, SimulatorOptions
-
-
-def _rest_then_take_off(vehicle, seed: int) -> tuple[float, float]:
-    """Rest 8 s, arm, take off to 1.5 m (PX4's spool-up and ramp): dz at arming (m/s^2), the worst height error (m)."""
-    sv = SimulatedVehicle(vehicle, AutopilotOptions(), simulator=SimulatorOptions(seed=seed))
-    ap = sv.autopilot
-    est = ap.onboard.estimator
-    for _ in range(int(8.0 / ap.dt_s)):
-        sv.step()
-    dz = float(est.x[est.layout.dz])
-    assert ap.modes.arm(ap.preflight_problems()).ok and ap.modes.takeoff(1.5).ok
-    worst = 0.0
-    for _ in range(int(10.0 / ap.dt_s)):
-        sv.step()
-        worst = max(worst, abs(float(ap.onboard.last_x_hat[2]) - float(sv.world.truth.position_m[2])))
-    return dz, worst
+from tests.autopilot.test_takeoff_ramp import take_off
 
 
 @pytest.mark.parametrize("seed", [0, 3])
 def test_the_ground_holds_the_resting_estimate_so_dz_learns_no_lift_before_the_take_off(vehicle, seed, monkeypatch):
-    held_dz, held_error = _rest_then_take_off(vehicle, seed)
+    held_error, _, held_dz = take_off(vehicle, seed)  # PX4's spool-up and ramp
     assert abs(held_dz) < 0.05 and held_error < 0.05  # measured 0.000 m/s^2, 0.012-0.016 m
     for module in (compiled, ground):  # the ablation: no acceleration is too small to lift it
         monkeypatch.setattr(module, "GROUND_LIFT_M_S2", -math.inf)
-    free_dz, free_error = _rest_then_take_off(vehicle, seed)
+    free_error, _, free_dz = take_off(vehicle, seed)
     assert free_dz < -0.3  # measured -0.93 (seed 0) and -1.69 m/s^2 (seed 3)
     assert free_error > held_error  # measured 0.04 and 0.23 m

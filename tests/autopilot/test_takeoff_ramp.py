@@ -12,6 +12,7 @@ and on the commanded-thrust one.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 import pytest
@@ -25,11 +26,11 @@ DT = 0.002
 
 
 def test_spool_up_then_ready_then_a_linear_ramp_then_flight():
-    ramp = TakeoffRamp(spoolup_s=1.0, ramp_s=3.0)
+    ramp = TakeoffRamp(spoolup_s=1.0, ramp_s=3.0, takeoff_speed_m_s=1.5)
     ramp.update(0.0, DT, False, LandedState.ON_GROUND)
     assert ramp.state == TakeoffState.DISARMED
     ramp.update(10.0, DT, True, LandedState.TAKEOFF)  # armed, a take-off asked at once
-    assert ramp.spooling_up and ramp.climb_limit_m_s(1.5) == 0.0
+    assert ramp.spooling_up and ramp.climb_limit_m_s() == 0.0
     t = 10.0
     while ramp.spooling_up:
         t += DT
@@ -38,14 +39,14 @@ def test_spool_up_then_ready_then_a_linear_ramp_then_flight():
     assert ramp.state == TakeoffState.RAMPUP
     for _ in range(int(1.5 / DT)):  # half way up the ramp: half the take-off speed
         ramp.update(t, DT, True, LandedState.TAKEOFF)
-    assert ramp.climb_limit_m_s(1.5) == pytest.approx(0.75, abs=0.01)
+    assert ramp.climb_limit_m_s() == pytest.approx(0.75, abs=0.01)
     for _ in range(int(1.6 / DT)):
         ramp.update(t, DT, True, LandedState.IN_AIR)
-    assert ramp.state == TakeoffState.FLIGHT and ramp.climb_limit_m_s(1.5) == math.inf
+    assert ramp.state == TakeoffState.FLIGHT and ramp.climb_limit_m_s() == math.inf
     ramp.update(t, DT, True, LandedState.ON_GROUND)  # landed: the next take-off ramps again, without a spool-up
     assert ramp.state == TakeoffState.READY_FOR_TAKEOFF
     ramp.update(t, DT, True, LandedState.TAKEOFF)
-    assert ramp.state == TakeoffState.RAMPUP and ramp.climb_limit_m_s(1.5) == pytest.approx(1.5 * DT / 3.0)
+    assert ramp.state == TakeoffState.RAMPUP and ramp.climb_limit_m_s() == pytest.approx(1.5 * DT / 3.0)
 
 
 def test_armed_in_the_air_skips_the_take_off_and_no_ramp_is_the_whole_speed_at_once():
@@ -60,14 +61,23 @@ def test_armed_in_the_air_skips_the_take_off_and_no_ramp_is_the_whole_speed_at_o
 COMMANDED = "default-accel_thrust"  # the filter predicting with the commanded thrust
 
 
-def _take_off(vehicle, seed: int, spoolup_s: float, ramp_s: float, estimator: str | None = None):
-    """Rest 8 s, arm, take off to 1.5 m at once; the worst |estimated - true height| and overshoot, m."""
+class TakeOff(NamedTuple):
+    error_m: float  # the worst |estimated - true height| from arming on
+    overshoot_m: float  # the highest true height above the 1.5 m asked
+    dz_at_arming_m_s2: float  # the filter's vertical disturbance after the rest
+
+
+def take_off(vehicle, seed: int, spoolup_s: float = 1.0, ramp_s: float = 3.0, estimator: str | None = None) -> TakeOff:
+    """Rest 8 s, arm, take off to 1.5 m at once (a MAVSDK script's habit), fly 10 s: what the take-off left."""
     sv = SimulatedVehicle(vehicle, AutopilotOptions(estimator=estimator), simulator=SimulatorOptions(seed=seed))
     ap = sv.autopilot
+    est = ap.onboard.estimator
+    assert est.compiled  # the compiled sample predicts with the measured thrust too
     ap.params.set("COM_SPOOLUP_TIME", spoolup_s)
     ap.params.set("MPC_TKO_RAMP_T", ramp_s)
     for _ in range(int(8.0 / ap.dt_s)):
         sv.step()
+    dz = math.nan if est.layout.dz is None else float(est.x[est.layout.dz])
     assert ap.modes.arm(ap.preflight_problems()).ok and ap.modes.takeoff(1.5).ok
     ground, worst, top = ap.ground_z_m, 0.0, 0.0
     idle_until = ap.time_s + spoolup_s
@@ -79,19 +89,19 @@ def _take_off(vehicle, seed: int, spoolup_s: float, ramp_s: float, estimator: st
             assert ap.snapshot().landed_state == LandedState.ON_GROUND
         worst = max(worst, abs(float(ap.onboard.last_x_hat[2]) - z))
         top = max(top, z - ground)
-    return worst, top - 1.5
+    return TakeOff(worst, top - 1.5, dz)
 
 
 @pytest.mark.parametrize("seed", [0, 2, 3])
 def test_the_ramp_keeps_the_take_off_from_overshooting_and_the_estimate_with_the_vehicle(vehicle, seed):
-    ramped_error, ramped_over = _take_off(vehicle, seed, 1.0, 3.0)
-    abrupt_error, abrupt_over = _take_off(vehicle, seed, 0.0, 0.0)
+    ramped_error, ramped_over, _ = take_off(vehicle, seed, 1.0, 3.0)
+    abrupt_error, abrupt_over, _ = take_off(vehicle, seed, 0.0, 0.0)
     assert ramped_over < abrupt_over - 0.07  # measured 0.13 m over against 0.23 m
     assert ramped_error < 0.05 and abrupt_error < 0.05  # measured 0.012-0.016 m and 0.010-0.015 m off
     # predicting with the commanded thrust the abrupt take-off's estimate ran ahead: the ramp alone keeps it close
-    commanded_error, commanded_over = _take_off(vehicle, seed, 0.0, 0.0, COMMANDED)
+    commanded_error, commanded_over, _ = take_off(vehicle, seed, 0.0, 0.0, COMMANDED)
     assert commanded_over > 0.6 and commanded_error > 0.3  # measured 0.70-0.88 m over, 0.33-0.39 m off
-    ramped_error, ramped_over = _take_off(vehicle, seed, 1.0, 3.0, COMMANDED)
+    ramped_error, ramped_over, _ = take_off(vehicle, seed, 1.0, 3.0, COMMANDED)
     assert ramped_over < 0.25 and ramped_error < 0.25  # measured 0.08-0.20 m over, 0.09-0.22 m off
 
 
