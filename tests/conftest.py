@@ -43,14 +43,20 @@ def vehicle():
     return load_vehicle("default")
 
 
-#: The suite's longest files (each 25-50 wall seconds on the 2-core machine), longest first, handed out first:
-#: under ``--dist loadfile`` a long file handed out last keeps one worker busy while the other has nothing left to do.
-LONGEST_FIRST = ("tests/groundstation/test_client_robustness.py", "tests/autopilot/test_mavsdk_navigation.py",
-                 "tests/groundstation/test_client_e2e.py", "tests/autopilot/test_study.py",
-                 "tests/autopilot/test_reliability_e2e.py", "tests/autopilot/test_failsafes.py",
-                 "tests/autopilot/test_navigation_protocol.py", "tests/autopilot/test_calibration.py",
-                 "tests/autopilot/test_autopilot_e2e.py", "tests/groundstation/test_sitl.py",
-                 "tests/autopilot/test_mavproxy.py", "tests/test_cli_bad_input.py")  # fmt: skip
+#: The suite's longest files (each 9-41 s of test time on the 2-core machine), longest first, handed out first:
+#: under ``--dist loadfile`` a long file handed out last keeps one worker busy while the other has nothing left to
+#: do.  pyproject's ``--no-loadscope-reorder`` keeps this order (xdist's default hands out the files with the most
+#: tests first, which put the long end-to-end files, a few slow tests each, last).
+LONGEST_FIRST = ("tests/autopilot/test_mavsdk_navigation.py", "tests/groundstation/test_client_robustness.py",
+                 "tests/autopilot/test_reliability_e2e.py", "tests/groundstation/test_client_e2e.py",
+                 "tests/autopilot/test_study.py", "tests/autopilot/test_autopilot_e2e.py",
+                 "tests/autopilot/test_mavproxy.py", "tests/autopilot/test_failsafes.py",
+                 "tests/autopilot/test_navigation_protocol.py", "tests/autopilot/test_mavsdk.py",
+                 "tests/autopilot/test_tcp_link.py", "tests/groundstation/test_tui_inprocess.py",
+                 "tests/autopilot/test_study_dask.py", "tests/autopilot/test_log_download_e2e.py",
+                 "tests/groundstation/test_client_inprocess.py", "tests/autopilot/test_takeoff_ramp.py",
+                 "tests/autopilot/test_modes.py", "tests/groundstation/test_sitl.py",
+                 "tests/autopilot/mavlink/test_ftp.py", "tests/autopilot/test_calibration.py")  # fmt: skip
 
 
 def pytest_collection_modifyitems(config, items):
