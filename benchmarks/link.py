@@ -217,10 +217,10 @@ def _sim_time_and_misses(v: Vehicle) -> tuple[float, float]:
     return t, pct / 100.0 * t * 500.0  # misses = pct x samples (500 Hz)
 
 
-# The floor: the autopilot's pacer and sleeps around nothing but a busy wait as long as its samples take.
+# The floor: the autopilot's pacer and its sleeps (a batch ahead, then until due) around nothing but a busy wait as long as its samples take.
 _FLOOR = """
 import asyncio, json, sys, time
-from autopilot.sitl.loop import Pacer, TIMER_SLACK_S
+from autopilot.sitl.loop import PACE_AHEAD_S, Pacer, TIMER_SLACK_S
 work_s, seconds, period = float(sys.argv[1]), float(sys.argv[2]), 0.002
 async def main():
     pacer = Pacer(period, time.monotonic())
@@ -229,7 +229,7 @@ async def main():
         while time.perf_counter() < end:
             pass
         wait_s = pacer.sample_done(time.monotonic())
-        if wait_s > TIMER_SLACK_S:
+        if wait_s > PACE_AHEAD_S:
             await asyncio.sleep(wait_s - TIMER_SLACK_S)
         elif k % 10 == 0:
             await asyncio.sleep(0)

@@ -9,6 +9,12 @@ as a real-time timer drops expirations it missed, rather than caught up in a
 burst of back-to-back samples: one stall is one miss, and the wall time
 skipped is counted as the schedule's slip (``Autopilot.schedule_slip_s``;
 simulated time then trails the wall clock by S times that).
+A paced loop does not sleep after every sample: it runs samples until the
+simulation is `PACE_AHEAD_S` ahead of the schedule's wall clock, sends their
+frames, then sleeps until the wall clock has caught up, serving (and
+answering) any datagram that arrives meanwhile at once; so a sample runs at
+most `PACE_AHEAD_S` early and never later than it would otherwise, and the
+process wakes 100 times a second instead of at every sample.
 ``speedup=None`` (``max``) runs the samples back to back, yielding to the
 event loop every few samples so the link is served.  IO happens here only:
 datagrams in, datagrams out, the tlog.
@@ -41,6 +47,9 @@ RADIO_STATUS_REFRESH_S = 1.0  # simulated seconds between refreshes of the RADIO
 # asyncio's sleeps end up to a millisecond late (epoll rounds the timeout up to whole ms): wake this much
 # early, or at a 1 ms period (500 Hz at 2 x) nearly every sample would start late and count as a miss.
 TIMER_SLACK_S = 0.001
+# paced: samples run back to back until the simulation is this far ahead of the wall clock, then the loop sleeps
+# until the wall clock has caught up (answering what arrives meanwhile): a wake-up costs more CPU than a sample
+PACE_AHEAD_S = 0.01
 LOCKSTEP_YIELD_SAMPLES = 10  # lockstep: samples between two yields to the event loop (the link is served)
 LOCKSTEP_FLUSH_SAMPLES = 50  # lockstep: at most this many samples' telemetry held before it is sent
 
@@ -179,6 +188,12 @@ class Runner:
                 self.tlog.write_datagram(data)
             self._send(replies)
 
+    async def _idle(self, until_s: float) -> None:
+        """Sleep until the monotonic clock reads ``until_s``, answering each datagram as it arrives."""
+        while (left_s := until_s - time.monotonic()) > 0 and await self.link.wait_received(left_s):
+            self._serve_link()
+            self._flush()
+
     async def run(self) -> None:
         """Run until the duration is reached or :meth:`stop` is called (SIGINT/SIGTERM)."""
         vehicle, ap = self.vehicle, self.vehicle.autopilot
@@ -213,7 +228,6 @@ class Runner:
                             self._flush()
                         await asyncio.sleep(0)
                     continue
-                self._flush()
                 if ap.dt_s != dt:  # the control rate changed (QP_CTRL_RATE): a new grid from this sample on
                     dt = ap.dt_s
                     pacer = Pacer(dt / self.speedup, wall)
@@ -221,10 +235,13 @@ class Runner:
                 if pacer.missed:
                     ap.deadline_misses += 1
                     ap.schedule_slip_s += pacer.skipped_s
-                if wait_s > TIMER_SLACK_S:
-                    await asyncio.sleep(wait_s - TIMER_SLACK_S)
-                elif k % 10 == 0:
-                    await asyncio.sleep(0)
+                if wait_s > PACE_AHEAD_S:  # a batch ahead of the wall clock: its frames out, then sleep
+                    self._flush()
+                    await self._idle(time.monotonic() + wait_s - TIMER_SLACK_S)
+                elif self._replies_waiting or self._outbox_bytes >= DATAGRAM_PACK_BYTES or k % 10 == 0:
+                    self._flush()
+                    if k % 10 == 0:
+                        await asyncio.sleep(0)
         finally:
             self._flush()
             self.wall_s = time.monotonic() - began

@@ -120,6 +120,7 @@ class Link:
         self._loop: asyncio.AbstractEventLoop | None = None
         self._timer: asyncio.TimerHandle | None = None
         self._timer_at = math.inf
+        self._arrival: asyncio.Future | None = None  # what `wait_received` awaits
 
     # ------------------------------------------------------------ lifecycle
     async def open(self) -> Link:
@@ -188,6 +189,24 @@ class Link:
         for data, (endpoint_id, addr) in self.radio.poll_received(now):
             self._deliver(data, endpoint_id, addr)
 
+    async def wait_received(self, timeout_s: float) -> bool:
+        """Wait until a datagram is in `received` or ``timeout_s`` has passed; whether one is.
+
+        A sleep that a datagram ends early (as ``asyncio.sleep``, a future and a timer, no task): a paced
+        loop sleeping between its samples answers what arrives meanwhile.
+        """
+        if not self.received.empty():
+            return True
+        loop = self._loop or asyncio.get_running_loop()
+        arrival = self._arrival = loop.create_future()
+        timer = loop.call_later(timeout_s, _resolve, arrival)
+        try:
+            await arrival
+        finally:
+            timer.cancel()
+            self._arrival = None
+        return not self.received.empty()
+
     @property
     def stats(self) -> EndpointStats:
         """The sum of the endpoints' counters (radio counters are on ``radio``)."""
@@ -228,6 +247,8 @@ class Link:
             q.get_nowait()
             self.rx_dropped += 1
         q.put_nowait((data, endpoint_id, addr))
+        if self._arrival is not None:
+            _resolve(self._arrival)
 
     def _after_radio_input(self) -> None:
         if not self.auto_pump or self._loop is None:
@@ -251,3 +272,8 @@ class Link:
             return
         self.pump()
         self._schedule()
+
+
+def _resolve(future: asyncio.Future) -> None:
+    if not future.done():
+        future.set_result(None)

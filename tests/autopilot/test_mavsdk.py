@@ -76,13 +76,13 @@ class Camera:
 class Drone:
     """An autopilot subprocess and MAVSDK's System for it, with its plugins; MAVSDK's camera server beside it."""
 
-    def __init__(self, workdir):
+    def __init__(self, workdir, speedup: float = SPEEDUP):
         port = free_udp_port()
         self.mavsdk = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
         self.mavsdk.add_any_connection(f"udpin://127.0.0.1:{port}")
         self.camera = Camera()
         self.process = AutopilotSubprocess(workdir, port, "--position-sensor", "--mavlink",
-                                           f"udpout:127.0.0.1:{self.camera.port}", speedup=SPEEDUP,
+                                           f"udpout:127.0.0.1:{self.camera.port}", speedup=speedup,
                                            log_dir=False)  # fmt: skip
         self.system = self.mavsdk.first_autopilot(START_TIMEOUT_S)
         if self.system is None:

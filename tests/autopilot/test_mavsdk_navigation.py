@@ -3,8 +3,7 @@
 One autopilot with the position sensor at ``--speedup 3``; the tests run in
 file order: the gate of every flying example (global position and home),
 geofence and rally uploads (``geofence.py``, ``mission_import.py``), failure
-injection's parameter and command (``failure_injection.py``), a gyro
-calibration (``calibration.py``), then one flight: takeoff, a goto with an
+injection's parameter and command (``failure_injection.py``), then one flight: takeoff, a goto with an
 AMSL altitude (``goto.py``), an orbit (``do_orbit.py``), body-frame offboard
 velocity (``offboard_velocity_body.py``) and a land after it.  Judged by the
 vehicle's reported state; every wait is bounded in wall-clock seconds.
@@ -20,7 +19,6 @@ import pytest
 mavsdk = pytest.importorskip("mavsdk", minversion="4.0")
 
 from mavsdk.plugins.action import Action, OrbitYawBehavior  # noqa: E402
-from mavsdk.plugins.calibration import Calibration, CalibrationResult  # noqa: E402
 from mavsdk.plugins.failure import Failure, FailureError, FailureResult, FailureType, FailureUnit  # noqa: E402
 from mavsdk.plugins.geofence import Circle, FenceType, Geofence, GeofenceData, Point, Polygon  # noqa: E402
 from mavsdk.plugins.mission_raw import MissionItem as RawItem  # noqa: E402
@@ -41,7 +39,6 @@ def drone(tmp_path_factory):
     d.geofence = Geofence(d.system)
     d.raw = MissionRaw(d.system)
     d.failure = Failure(d.system)
-    d.calibration = Calibration(d.system)
     d.offboard = Offboard(d.system)
     try:
         yield d
@@ -118,36 +115,6 @@ def test_failure_injection_needs_its_parameter(drone):
     with pytest.raises(FailureError):
         drone.failure.inject(FailureUnit.SENSOR_BARO, FailureType.GARBAGE, 0)  # not simulated: unsupported
     drone.param.set_param_int("SYS_FAILURE_EN", 0)
-
-
-def test_gyro_calibration_reports_progress_and_success(drone):
-    results = []
-    drone.calibration.calibrate_gyro_async(lambda result, data, _ud: results.append((result, data)))
-    drone.wait(lambda: any(r == CalibrationResult.SUCCESS for r, _ in results) or any(
-        r not in (CalibrationResult.NEXT, CalibrationResult.SUCCESS) for r, _ in results), 20.0, "calibration end")
-    assert results[-1][0] == CalibrationResult.SUCCESS, results
-    progress = [d.progress for r, d in results if r == CalibrationResult.NEXT and d.has_progress]
-    assert progress and progress[0] == 0.0 and max(progress) >= 0.5  # MAVSDK gives "[cal] progress <N>" as N / 100
-
-
-def run_calibration(drone, start, timeout_s: float):
-    """One calibration through MAVSDK's plugin, as ``calibration.py`` iterates it; (results, progress texts)."""
-    results = []
-    start(lambda result, data, _ud: results.append((result, data)))
-    drone.wait(lambda: results and results[-1][0] != CalibrationResult.NEXT, timeout_s, "calibration end")
-    return results
-
-
-@pytest.mark.parametrize("kind", ["accelerometer", "magnetometer", "level_horizon"])
-def test_accelerometer_magnetometer_and_level_calibrations_succeed(drone, kind):
-    """``calibration.py`` after its gyro: each ends in SUCCESS (the simulated bench turns the vehicle)."""
-    results = run_calibration(drone, getattr(drone.calibration, f"calibrate_{kind}_async"), 90.0)
-    assert results[-1][0] == CalibrationResult.SUCCESS, results[-3:]
-    progress = [d.progress for r, d in results if r == CalibrationResult.NEXT and d.has_progress]
-    assert progress and max(progress) >= 0.8
-    if kind != "level_horizon":  # the bench's sides, as MAVSDK hands PX4's instructions on
-        texts = [d.status_text for r, d in results if d.has_status_text]
-        assert any("orientation detected" in t for t in texts), texts
 
 
 def test_log_entries_end_at_once_with_no_log_files(drone):

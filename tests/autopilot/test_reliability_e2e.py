@@ -6,8 +6,8 @@ module; the tests run in file order:
 
 1. an unsigned intruder is ignored while the signed pymavlink ground station
    is heard (and everything the vehicle sends is signed);
-2. parameter writes, retried until their PARAM_VALUE echo, land intact (read
-   back by a complete download);
+2. parameter writes, all in flight at once and each retried until its
+   PARAM_VALUE echo, land intact (read back by a complete download);
 3. commands are acknowledged exactly once per attempt that arrives (the
    vehicle's own ``.tlog`` is the witness: it records what the radio let
    through) and are idempotent (arm when armed, takeoff while climbing);
@@ -83,17 +83,26 @@ class SignedGcs(Gcs):
                     return msg
         raise AssertionError(f"command {command}: no ACK in {MAX_ATTEMPTS} attempts; texts {self.texts[-8:]}")
 
-    def param_until_acked(self, name: str, value, param_type: int) -> tuple[float | int, int]:
-        """PARAM_SET, re-sent until its PARAM_VALUE echo carries the value; (the value echoed, attempts)."""
-        wire = int_param_bits(value) if param_type != M.MAV_PARAM_TYPE_REAL32 else float(value)
-        for attempt in range(1, MAX_ATTEMPTS + 1):
-            self.mav.param_set_send(*VEHICLE, name.encode(), wire, param_type)
+    def params_until_acked(self, writes) -> tuple[dict[str, float | int], int]:
+        """PARAM_SETs of ``writes`` ((name, value, type), ...), all in flight at once, each re-sent until its
+        PARAM_VALUE echo carries the value (as a ground station queues a batch); (the values echoed, attempts)."""
+        pending = {name: (int_param_bits(value) if kind != M.MAV_PARAM_TYPE_REAL32 else float(value), kind)
+                   for name, value, kind in writes}  # fmt: skip
+        echoed: dict[str, float | int] = {}
+        attempts = 0
+        for _ in range(MAX_ATTEMPTS):
+            for name, (wire, kind) in pending.items():
+                self.mav.param_set_send(*VEHICLE, name.encode(), wire, kind)
+                attempts += 1
             deadline = time.monotonic() + ATTEMPT_S
-            while time.monotonic() < deadline:
+            while time.monotonic() < deadline and pending:
                 msg = self.poll(0.02)
-                if msg is not None and msg.get_type() == "PARAM_VALUE" and param_name(msg) == name:
-                    return param_value(msg), attempt
-        raise AssertionError(f"{name}: no PARAM_VALUE in {MAX_ATTEMPTS} attempts")
+                if msg is not None and msg.get_type() == "PARAM_VALUE" and param_name(msg) in pending:
+                    echoed[param_name(msg)] = param_value(msg)
+                    del pending[param_name(msg)]
+            if not pending:
+                return echoed, attempts
+        raise AssertionError(f"{sorted(pending)}: no PARAM_VALUE in {MAX_ATTEMPTS} attempts")
 
     def download_all(self, timeout: float = 30.0) -> dict[str, float | int]:
         """Every parameter: PARAM_REQUEST_LIST, then PARAM_REQUEST_READ by index for the ones the radio lost."""
@@ -113,8 +122,8 @@ class SignedGcs(Gcs):
                 next_ask = time.monotonic() + ATTEMPT_S
                 if count is None:
                     self.mav.param_request_list_send(*VEHICLE)
-                else:
-                    for i in [i for i in range(count) if i not in got][:20]:
+                else:  # every missing one, twice: a request and its answer both get through 49 % of the time
+                    for i in [i for i in range(count) if i not in got] * 2:
                         self.mav.param_request_read_send(*VEHICLE, b"", i)
         raise AssertionError(f"download incomplete: {len(got)} of {count}")
 
@@ -168,12 +177,10 @@ def test_parameter_writes_land_intact_under_loss(vehicle_proc):
         ("GF_ACTION", 2, M.MAV_PARAM_TYPE_INT32),
         ("COM_DISARM_PRFLT", 120.0, M.MAV_PARAM_TYPE_REAL32),  # retries under loss take a while before the takeoff
     ]
-    attempts = 0
-    for name, value, kind in writes:
-        echoed, n = gcs.param_until_acked(name, value, kind)
-        assert echoed == pytest.approx(value), name
-        attempts += n
-    assert attempts >= len(writes)
+    echoed, attempts = gcs.params_until_acked(writes)
+    for name, value, _ in writes:
+        assert echoed[name] == pytest.approx(value), name
+    assert attempts > len(writes)  # 30 % loss each way: some were sent again
     values = gcs.download_all()
     for name, value, _ in writes:
         assert values[name] == pytest.approx(value), name

@@ -109,3 +109,61 @@ def test_lockstep_gathers_telemetry_into_full_datagrams_and_sends_replies_at_the
     acks = [t for t, d in zip(link.sent_at[before:], link.sent[before:], strict=True)
             if any(m.get_type() == "COMMAND_ACK" for m in reader.parse_buffer(d) or [])]  # fmt: skip
     assert acks and acks[0] - asked_at <= LOCKSTEP_YIELD_SAMPLES * dt + 1e-9
+
+
+def test_a_paced_loop_sleeps_once_a_batch_and_answers_a_command_while_it_sleeps(vehicle):
+    """At ``--speedup 4`` over real loopback UDP: the loop wakes about once per `PACE_AHEAD_S` of its schedule
+    (not at each of the 500 samples), and a command that arrives while it sleeps is answered before another
+    sample runs (counted in samples, not timed)."""
+    import socket
+
+    from autopilot.sitl.loop import PACE_AHEAD_S
+    from autopilot.wire.link import Link
+
+    sim = SimulatedVehicle(vehicle, AutopilotOptions(controller="lqg"))
+    gcs_sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    gcs_sock.bind(("127.0.0.1", 0))
+    gcs_sock.setblocking(False)
+    gcs = M.MAVLink(None, 255, 190)
+    speedup, seconds = 4.0, 1.0
+    sleeps, received_at, acked_at = [], [], []
+
+    async def main():
+        link = Link(f"udpout:127.0.0.1:{gcs_sock.getsockname()[1]}")
+        wait_received, send, receive = link.wait_received, link.send, sim.receive
+
+        async def counted_wait(timeout_s):
+            sleeps.append(timeout_s)
+            return await wait_received(timeout_s)
+
+        def noted_send(data, priority=None):
+            if any(m.get_type() == "COMMAND_ACK" for m in M.MAVLink(None).parse_buffer(data) or []):
+                acked_at.append(sim.autopilot.samples)
+            send(data, priority)
+
+        def noted_receive(data, link_now_s=None):
+            received_at.append(sim.autopilot.samples)
+            return receive(data, link_now_s)
+
+        link.wait_received, link.send, sim.receive = counted_wait, noted_send, noted_receive
+        async with link:
+            runner = asyncio.create_task(Runner(sim, link, speedup=speedup, duration_s=seconds).run())
+            while not sleeps:  # the vehicle has sent (so it knows where we are) and the loop sleeps
+                await asyncio.sleep(0.005)
+            vehicle_addr = None
+            while vehicle_addr is None:
+                try:
+                    _, vehicle_addr = gcs_sock.recvfrom(4096)
+                except BlockingIOError:
+                    await asyncio.sleep(0.002)
+            cmd = gcs.command_long_encode(1, 1, M.MAV_CMD_REQUEST_MESSAGE, 0, M.MAVLINK_MSG_ID_HOME_POSITION,
+                                          0, 0, 0, 0, 0, 0)  # fmt: skip
+            gcs_sock.sendto(cmd.pack(gcs), vehicle_addr)
+            await runner
+
+    asyncio.run(main())
+    gcs_sock.close()
+    assert sim.autopilot.samples == round(seconds / sim.autopilot.dt_s)
+    schedule_s = seconds / speedup
+    assert len(sleeps) <= schedule_s / PACE_AHEAD_S + len(received_at) + 2  # ~25 wake-ups, not 500
+    assert received_at and acked_at and acked_at[0] == received_at[0]  # answered with no sample in between
