@@ -12,11 +12,9 @@ import copy
 import dataclasses
 import math
 
-import control
 import numpy as np
 import pytest
 import scipy.linalg
-import scipy.stats
 
 from autopilot.control.linearize import allocation_matrix, hover_linearization
 from autopilot.estimation import (
@@ -217,9 +215,11 @@ def test_wrap_angle_range():
 
 
 def test_gate_thresholds_are_chi_square_quantiles():
+    from scipy.stats import chi2  # (here: scipy.stats costs every xdist worker half a second at collection)
+
     gate = ChiSquareGate(0.999)
     for d in range(1, 7):
-        assert gate.threshold(d) == pytest.approx(scipy.stats.chi2.ppf(0.999, d))
+        assert gate.threshold(d) == pytest.approx(chi2.ppf(0.999, d))
     assert gate.nis(np.array([2.0]), np.array([[4.0]])) == pytest.approx(1.0)
     assert gate.nis(np.array([1.0, 0.0]), np.zeros((2, 2))) == math.inf
     with pytest.raises(ValueError, match="probability"):
@@ -230,6 +230,8 @@ def test_gate_thresholds_are_chi_square_quantiles():
 @pytest.mark.parametrize("group", ["imu", "ultrasonic"])
 def test_steady_gain_is_dlqe_of_the_group_at_its_rate(group):
     """The gain is control.dlqe's on the group's observable subsystem over its sample period."""
+    import control  # (imported here: python-control pulls in scipy.signal and matplotlib, seconds a worker)
+
     est = KalmanEstimator(VEHICLE, RATE_HZ, kind="steady")
     m = est.model
     rate = est.rates_hz[group]
@@ -252,6 +254,8 @@ def test_steady_gain_is_dlqe_of_the_group_at_its_rate(group):
 @pytest.mark.parametrize("position_sensor", [False, True])
 def test_the_steady_design_equals_python_control_s_dlqe_bit_for_bit(position_sensor):
     """The flight code solves dlqe without importing python-control: the same arithmetic, the same bits."""
+    import control
+
     from autopilot.estimation.model import _dlqe
 
     est = KalmanEstimator(VEHICLE, RATE_HZ, kind="steady", position_sensor=position_sensor)

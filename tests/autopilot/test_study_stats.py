@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pytest
-import scipy.stats
 
 from autopilot.study.stats import format_share, share, wilson_interval
 
@@ -26,8 +25,10 @@ def test_known_values(k, n, low, high):
 @pytest.mark.parametrize("n", [1, 3, 10, 37])
 @pytest.mark.parametrize("confidence", [0.9, 0.95, 0.99])
 def test_equals_scipy(n, confidence):
+    from scipy.stats import binomtest  # (here: scipy.stats costs every xdist worker half a second at collection)
+
     for k in range(n + 1):
-        ci = scipy.stats.binomtest(k, n).proportion_ci(confidence_level=confidence, method="wilson")
+        ci = binomtest(k, n).proportion_ci(confidence_level=confidence, method="wilson")
         assert wilson_interval(k, n, confidence) == pytest.approx((ci.low, ci.high), abs=1e-12)
 
 
