@@ -212,6 +212,8 @@ class Runner:
                 if self.duration_s is not None and ap.time_s >= self.duration_s - 1e-9:
                     break
                 self._serve_link()
+                if pacer is not None and self._replies_waiting:  # paced: a reply waits for no sample
+                    self._flush()
                 self._refresh_radio()
                 wall = time.monotonic()
                 self._send(vehicle.step(wall))

@@ -112,9 +112,9 @@ def test_lockstep_gathers_telemetry_into_full_datagrams_and_sends_replies_at_the
 
 
 def test_a_paced_loop_sleeps_once_a_batch_and_answers_a_command_while_it_sleeps(vehicle):
-    """At ``--speedup 4`` over real loopback UDP: the loop wakes about once per `PACE_AHEAD_S` of its schedule
-    (not at each of the 500 samples), and a command that arrives while it sleeps is answered before another
-    sample runs (counted in samples, not timed)."""
+    """At ``--speedup 2`` over real loopback UDP: the loop wakes about once per `PACE_AHEAD_S` of its schedule
+    (not at each of the 1,000 samples), and a command is answered before another sample runs, whether it
+    arrives while the loop sleeps or between two samples (counted in samples, not timed)."""
     import socket
 
     from autopilot.sitl.loop import PACE_AHEAD_S
@@ -125,7 +125,7 @@ def test_a_paced_loop_sleeps_once_a_batch_and_answers_a_command_while_it_sleeps(
     gcs_sock.bind(("127.0.0.1", 0))
     gcs_sock.setblocking(False)
     gcs = M.MAVLink(None, 255, 190)
-    speedup, seconds = 4.0, 1.0
+    speedup, seconds = 2.0, 2.0
     sleeps, received_at, acked_at = [], [], []
 
     async def main():
@@ -148,10 +148,8 @@ def test_a_paced_loop_sleeps_once_a_batch_and_answers_a_command_while_it_sleeps(
         link.wait_received, link.send, sim.receive = counted_wait, noted_send, noted_receive
         async with link:
             runner = asyncio.create_task(Runner(sim, link, speedup=speedup, duration_s=seconds).run())
-            while not sleeps:  # the vehicle has sent (so it knows where we are) and the loop sleeps
-                await asyncio.sleep(0.005)
             vehicle_addr = None
-            while vehicle_addr is None:
+            while vehicle_addr is None and not runner.done():  # the vehicle has sent: it knows where we are
                 try:
                     _, vehicle_addr = gcs_sock.recvfrom(4096)
                 except BlockingIOError:
@@ -165,5 +163,5 @@ def test_a_paced_loop_sleeps_once_a_batch_and_answers_a_command_while_it_sleeps(
     gcs_sock.close()
     assert sim.autopilot.samples == round(seconds / sim.autopilot.dt_s)
     schedule_s = seconds / speedup
-    assert len(sleeps) <= schedule_s / PACE_AHEAD_S + len(received_at) + 2  # ~25 wake-ups, not 500
+    assert len(sleeps) <= schedule_s / PACE_AHEAD_S + len(received_at) + 2  # ~100 wake-ups, not 1,000
     assert received_at and acked_at and acked_at[0] == received_at[0]  # answered with no sample in between
