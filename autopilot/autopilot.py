@@ -65,6 +65,9 @@ from sim.euler_model import EulerModelParams
 from sim.params import Vehicle
 from sim.readings import BatteryReading, SensorReadings
 
+# members read every sample, bound once (an Enum class's attribute lookup runs EnumType's __getattr__ hook)
+_OFFBOARD = Mode.OFFBOARD
+
 _log = logging.getLogger(__name__)
 M = mavlink
 
@@ -357,28 +360,28 @@ class Autopilot:
                 self.failsafes.update(inputs)
             except Exception:  # nor a bug in a failsafe
                 self._failsafe_error()
-        onboard = self.onboard
+        onboard, modes = self.onboard, self.modes
         thrust_cmd = onboard.last_thrust_n  # (the ControlOutput is built only when a reader asks for it)
-        setpoint = self.modes.update(self.time_s, estimate, thrust_cmd)
+        setpoint = modes.update(self.time_s, estimate, thrust_cmd)
         if setpoint is not None:  # PX4's tilt and speed limits, in every mode
             changes = self._param_changes
             limits = changes.motion_limits
-            if self.modes.mode is Mode.OFFBOARD:  # flown as given, its climb ramped at a take-off (PX4's)
-                ramp_up = self.modes.takeoff_ramp.climb_limit_m_s()
+            if modes.mode is _OFFBOARD:  # flown as given, its climb ramped at a take-off (PX4's)
+                ramp_up = modes.takeoff_ramp.climb_limit_m_s()
                 if ramp_up < limits.climb_max_m_s:
                     limits = replace(limits, climb_max_m_s=max(ramp_up, 1e-3))
             setpoint = limit_setpoint(setpoint, x.tolist(), limits, changes.feedback_ratios)
         self.setpoint = setpoint  # what the controller flies (the flight log reads it)
-        if self.modes.needs_controller_reset:
-            self.onboard.reset()
-            self.modes.needs_controller_reset = False
-        cmd = self.onboard.step(self.time_s, self._readings, setpoint)
-        if not self.modes.armed:
+        if modes.needs_controller_reset:
+            onboard.reset()
+            modes.needs_controller_reset = False
+        cmd = onboard.step(self.time_s, self._readings, setpoint)
+        if not modes.arming.armed:
             cmd = np.zeros(4)
         elif setpoint is None:
             cmd = np.full(4, self.vehicle.rotors.speed_min_rad_s)  # armed on the ground: idle
         self._fallback = None
-        onboard = self.onboard
+        onboard = self.onboard  # (as it is after the sample)
         fallback = onboard.last_fallback
         if fallback:
             self.fallbacks += 1

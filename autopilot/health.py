@@ -114,22 +114,32 @@ class Health:
         modes = self._modes
         # without a position sensor the horizontal position is not known: the ceiling only
         fence = modes.fence_violation(x) if modes.flying else None  # (it reads x[0:3] only)
-        eph_m, std_z_m = self._position_stds_m()
-        position_valid = self._position_valid(now, eph_m)
+        # (_position_stds_m and _position_valid inline: every sample)
+        p = getattr(self._onboard().estimator, "covariance", None)
+        if p is None:  # the truth passed through
+            eph_m = std_z_m = 0.0
+        else:
+            item = p.item
+            eph_m, std_z_m = math.sqrt(max(item(0, 0), item(1, 1), 0.0)), math.sqrt(max(item(2, 2), 0.0))
+        sensor = self._options.position_sensor
+        if not sensor or now - latest.fix_s > POSITION_AID_S:
+            position_valid = False
+        else:
+            position_valid = eph_m <= self._failsafes.config.position_eph_max_m
         return position_valid, FailsafeInputs(
-            time_s=now,
-            link_time_s=now if link_now_s is None else link_now_s,
-            gcs_last_s=self._protocol.gcs_last_link_s,
-            battery_soc=self._battery.soc,
-            ultrasonic_valid_s=latest.sonar_valid_s,
-            altitude_valid_s=max(latest.baro_s, latest.fix_s if self._options.position_sensor else -math.inf),
-            altitude_sources=self._altitude_sources,
-            altitude_std_m=std_z_m,
-            estimator_counts=self._estimator_counts,
-            estimate_finite=finite(x),
-            controller_fallback=controller_fallback,
-            outside_fence=fence,
-            position_valid=position_valid,
+            now,  # time_s (the fields in order, as positional arguments: every sample)
+            now if link_now_s is None else link_now_s,  # link_time_s
+            self._protocol.gcs_last_link_s,  # gcs_last_s
+            self._battery.soc,  # battery_soc
+            latest.sonar_valid_s,  # ultrasonic_valid_s
+            max(latest.baro_s, latest.fix_s if sensor else -math.inf),  # altitude_valid_s
+            self._altitude_sources,  # altitude_sources
+            std_z_m,  # altitude_std_m
+            self._estimator_counts,  # estimator_counts
+            finite(x),  # estimate_finite
+            controller_fallback,  # controller_fallback
+            fence,  # outside_fence
+            position_valid,  # position_valid
         )
 
     def _position_stds_m(self) -> tuple[float, float]:

@@ -173,6 +173,7 @@ class FusedSample:
         self.cbuf = np.zeros(_TABLE + 4 * ncol)
         self.cbuf[_NCOL] = ncol
         self._key = None  # (setpoint, gains, mixer) the buffer holds
+        self._copied = (None, None)  # the gain and the mixer table the buffer holds
         self._outs = None  # the block of sample outputs
         self._speeds = self._x_hats = None  # its rows' rotor speeds, and estimates (read-only), as views
         self._row = _BLOCK  # the next row of the block to use (_BLOCK: a new block is due)
@@ -207,8 +208,11 @@ class FusedSample:
             return False
         c[_CFG : _CFG + 16] = cfg
         c[_SP : _SP + 14] = sp
-        c[_K : _K + 52] = gain.ravel()
-        c[_TABLE:] = table.ravel()
+        if gain is not self._copied[0]:  # (a new setpoint of the same mode: the same gain, not copied again)
+            c[_K : _K + 52] = gain.ravel()
+        if table is not self._copied[1]:
+            c[_TABLE:] = table.ravel()
+        self._copied = (gain, table)  # (gains and mixers are replaced, never written: same object, same numbers)
         self._key = (setpoint, ctrl.lqr_gains, ctrl.mixer)
         return True
 

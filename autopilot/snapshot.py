@@ -24,6 +24,9 @@ from autopilot.frozen_fields import build_frozen
 from autopilot.mavlink.telemetry import DEFAULT_RATES_HZ, PARTS, GpsReport, VehicleSnapshot
 from autopilot.wire._dialect import mavlink as M
 
+# members read every sample, bound once (an Enum class's attribute lookup runs EnumType's __getattr__ hook)
+_ON_GROUND = LandedState.ON_GROUND
+
 if TYPE_CHECKING:
     from autopilot.arrivals import LatestReadings
     from autopilot.autopilot import AutopilotOptions
@@ -213,7 +216,7 @@ class SnapshotBuilder:
             custom_mode=px4_custom_mode(modes.mode),
             armed=modes.armed,
             # on the ground until it flies: disarmed, or spooling up after arming (PX4 reports ON_GROUND until lift-off)
-            landed_state=int(modes.landed_state if modes.flying else LandedState.ON_GROUND),
+            landed_state=int(modes.landed_state if modes.flying else _ON_GROUND),
             rotor_cmd_rad_s=loop.rotor_cmd_rad_s,
             rotor_speed_max_rad_s=self._vehicle.rotors.speed_max_rad_s,
             battery_voltage_v=battery.voltage_v,

@@ -63,6 +63,32 @@ class Setpoint:
                 raise ValueError(f"{name}: must be finite or None, got {v!r}")
 
 
+_new = object.__new__
+_SET = tuple(Setpoint.__dict__[name].__set__ for name in ("mode", "position_m", "velocity_m_s", "yaw_rad", "roll_rad",
+                                                          "pitch_rad", "thrust_n", "yaw_rate_rad_s"))  # fmt: skip
+
+
+def position_setpoint(mode: str, position_m: tuple, velocity_m_s: tuple, yaw_rad: float) -> Setpoint:
+    """``Setpoint(mode=mode, position_m=..., velocity_m_s=..., yaw_rad=...)`` of a position or altitude ``mode``
+    and two 3-tuples of floats, as the mode machine and the limits build one most samples: the slots written
+    at once when the seven numbers are finite (what ``__post_init__`` would find); else the checked constructor
+    (its error)."""
+    if len(position_m) != 3 or len(velocity_m_s) != 3 or not math.isfinite(
+            sum(position_m) + sum(velocity_m_s) + yaw_rad):  # (a sum is finite only if each number is)
+        return Setpoint(mode=mode, position_m=position_m, velocity_m_s=velocity_m_s, yaw_rad=yaw_rad)
+    sp = _new(Setpoint)
+    s_mode, s_pos, s_vel, s_yaw, s_roll, s_pitch, s_thrust, s_rate = _SET
+    s_mode(sp, mode)
+    s_pos(sp, position_m)
+    s_vel(sp, velocity_m_s)
+    s_yaw(sp, yaw_rad)
+    s_roll(sp, 0.0)
+    s_pitch(sp, 0.0)
+    s_thrust(sp, None)
+    s_rate(sp, None)
+    return sp
+
+
 @dataclass(frozen=True, slots=True)
 class ControlOutput:
     """One control sample's result."""

@@ -28,7 +28,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.control.interface import Setpoint
+from autopilot.control.interface import Setpoint, position_setpoint
 
 __all__ = ["FeedbackRatios", "MotionLimits", "limit_setpoint"]
 
@@ -84,19 +84,6 @@ class FeedbackRatios:
         return cls(min(px / vx, py / vy), max(vx / ax, vy / ay), pz / vz)
 
 
-def _clip_norm(vx: float, vy: float, limit: float) -> tuple[float, float]:
-    n = math.hypot(vx, vy)
-    if n > limit:
-        s = limit / n
-        return vx * s, vy * s
-    return vx, vy
-
-
-def _close(a: float, b: float) -> bool:
-    """``np.isclose(a, b, rtol=0, atol=1e-9)`` on two floats (equal infinities are close, NaN never is)."""
-    return a == b or abs(a - b) <= 1e-9
-
-
 def limit_setpoint(sp: Setpoint, x_hat, limits: MotionLimits, ratios: FeedbackRatios) -> Setpoint:
     """``sp`` with PX4's limits applied, given the estimate ``x_hat`` (12 numbers: an array or a list), K0 z-up.
 
@@ -126,13 +113,20 @@ def limit_setpoint(sp: Setpoint, x_hat, limits: MotionLimits, ratios: FeedbackRa
         x, y, xv, yv = float(x_hat[0]), float(x_hat[1]), float(x_hat[3]), float(x_hat[4])
         k = ratios.xy_position_to_velocity_1_s
         cx, cy = vx + k * (px - x), vy + k * (py - y)
-        lx, ly = _clip_norm(cx, cy, limits.xy_speed_max_m_s)
+        # clipped to the speed limit (its norm); below, the tilt's velocity error clipped the same way
+        lx, ly, n, top = cx, cy, math.hypot(cx, cy), limits.xy_speed_max_m_s
+        if n > top:
+            lx, ly = cx * (top / n), cy * (top / n)
         # the velocity error asking for the tilt limit
         dv_max = limits.tilt_max_rad / ratios.xy_velocity_to_tilt_rad_s_m
-        ex, ey = _clip_norm(lx - xv, ly - yv, dv_max)
+        ex, ey = lx - xv, ly - yv
+        n = math.hypot(ex, ey)
+        if n > dv_max:
+            ex, ey = ex * (dv_max / n), ey * (dv_max / n)
         lx, ly = xv + ex, yv + ey
-        if not (_close(lx, cx) and _close(ly, cy)):
+        # unchanged: np.isclose(l, c, rtol=0, atol=1e-9) of each (equal infinities close, NaN never)
+        if not ((lx == cx or abs(lx - cx) <= 1e-9) and (ly == cy or abs(ly - cy) <= 1e-9)):
             p_out[0], p_out[1], v_out[0], v_out[1], changed = x, y, lx, ly, True
     if not changed:
         return sp
-    return Setpoint(mode=sp.mode, position_m=tuple(p_out), velocity_m_s=tuple(v_out), yaw_rad=sp.yaw_rad)
+    return position_setpoint(sp.mode, tuple(p_out), tuple(v_out), sp.yaw_rad)

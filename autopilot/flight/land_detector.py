@@ -35,6 +35,11 @@ _STICK_MODES = (Mode.MANUAL, Mode.ALTCTL, Mode.POSCTL)  # the modes whose sticks
 CLIMB_WANTED_M = 0.1  # a setpoint this far above the resting height asks to climb
 STICK_TAKEOFF = 0.6  # throttle stick above this lifts off (ALTCTL, POSCTL, MANUAL)
 
+# members read every sample, bound once (an Enum class's attribute lookup runs EnumType's __getattr__ hook)
+_IN_AIR, _LAND, _LANDED_TAKEOFF, _MANUAL, _MISSION, _OFFBOARD, _ON_GROUND, _TAKEOFF = (
+    LandedState.IN_AIR, Mode.LAND, LandedState.TAKEOFF, Mode.MANUAL, Mode.MISSION, Mode.OFFBOARD,
+    LandedState.ON_GROUND, Mode.TAKEOFF)  # fmt: skip
+
 
 class LandDetector:
     """Landed state (MAV_LANDED_STATE) from the estimate, the commanded thrust and what is being flown.
@@ -75,15 +80,15 @@ class LandDetector:
         (TAKEOFF, MISSION) finishes its take-off itself.
         """
         g = self.ground_z_m
-        if self.state == LandedState.ON_GROUND:
+        if self.state == _ON_GROUND:
             self._ground_since = None
             lifted = manual and z_m > g + AIRBORNE_M
             if wants_climb or lifted:
-                self.state = LandedState.IN_AIR if lifted else LandedState.TAKEOFF
+                self.state = _IN_AIR if lifted else _LANDED_TAKEOFF
                 return "takeoff"
             return None
-        if self.state == LandedState.TAKEOFF and not own_takeoff and z_m > g + AIRBORNE_M:
-            self.state = LandedState.IN_AIR
+        if self.state == _LANDED_TAKEOFF and not own_takeoff and z_m > g + AIRBORNE_M:
+            self.state = _IN_AIR
         low = self._low(z_m, vz_m_s)
         weak = thrust_n is None or thrust_n < LAND_THRUST * self.hover_thrust_n
         if low and not wants_climb:
@@ -98,7 +103,7 @@ class LandDetector:
             self._ground_since = None
         landed_still = landing_mode and self._low_since is not None and now_s - self._low_since >= LAND_STILL_S
         if (self._ground_since is not None and now_s - self._ground_since >= LAND_TIME_S) or landed_still:
-            self.state = LandedState.ON_GROUND
+            self.state = _ON_GROUND
             self._ground_since = self._low_since = None
             self.landed_at = now_s
             return "landed"
@@ -114,7 +119,7 @@ class LandDetector:
         Then the timers are restarted here and True returned (the caller
         need not gather the rest of `judge`'s inputs: most samples in flight).
         """
-        if self.state != LandedState.IN_AIR or self._low(z_m, vz_m_s):
+        if self.state != _IN_AIR or self._low(z_m, vz_m_s):
             return False
         self._low_since = self._ground_since = None
         return True
@@ -127,20 +132,20 @@ class LandDetector:
         ``sticks_live()`` and ``offboard_live()`` are asked only in the modes that read those inputs.
         """
         sticks = pilot.sticks if mode in _STICK_MODES and sticks_live() else None  # the live inputs wants_climb reads
-        offboard = pilot.offboard if mode == Mode.OFFBOARD and offboard_live() else None
+        offboard = pilot.offboard if mode == _OFFBOARD and offboard_live() else None
         climb = wants_climb(mode, sticks, offboard, carrot_z_m, self.ground_z_m, self.hover_thrust_n)
         thrust = commanded_thrust(thrust_cmd_n, mode, pilot.sticks, pilot.offboard, self.hover_thrust_n)
-        own_takeoff = mode in (Mode.TAKEOFF, Mode.MISSION)
-        return self.update(now_s, z_m, vz_m_s, thrust, climb, manual=mode == Mode.MANUAL,
-                           landing_mode=mode == Mode.LAND, own_takeoff=own_takeoff)  # fmt: skip
+        own_takeoff = mode in (_TAKEOFF, _MISSION)
+        return self.update(now_s, z_m, vz_m_s, thrust, climb, manual=mode == _MANUAL,
+                           landing_mode=mode == _LAND, own_takeoff=own_takeoff)  # fmt: skip
 
     def update_disarmed(self, z_m: float, vz_m_s: float) -> None:
         """One sample disarmed (rotors off): on the ground once resting there, in the air while high or falling."""
         self._ground_since = None
         if z_m > self.ground_z_m + 0.5 or abs(vz_m_s) > 0.5:
-            self.state = LandedState.IN_AIR
+            self.state = _IN_AIR
         elif z_m < self.ground_z_m + 0.3 and abs(vz_m_s) < LAND_VZ_M_S:
-            self.state = LandedState.ON_GROUND
+            self.state = _ON_GROUND
 
 
 def commanded_thrust(thrust_cmd_n: float | None, mode: Mode, sticks: Sticks | None, offboard: OffboardTarget | None,

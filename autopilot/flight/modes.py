@@ -62,7 +62,12 @@ from autopilot.flight.pilot_inputs import PilotInputs, all_finite
 from autopilot.flight.rtl import ReturnToLaunch
 from autopilot.flight.setpoints import SetpointGenerator, manual_setpoint, offboard_attitude_setpoint
 from autopilot.flight.stream_loss import StreamLoss
-from autopilot.flight.takeoff_ramp import TakeoffRamp
+from autopilot.flight.takeoff_ramp import TakeoffRamp, TakeoffState
+
+# members read every sample, bound once (an Enum class's attribute lookup runs EnumType's __getattr__ hook)
+_ALTCTL, _MANUAL, _MISSION, _OFFBOARD, _ON_GROUND, _RTL = (
+    Mode.ALTCTL, Mode.MANUAL, Mode.MISSION, Mode.OFFBOARD, LandedState.ON_GROUND, Mode.RTL)  # fmt: skip
+_SPOOLUP = TakeoffState.SPOOLUP
 
 
 class ModeMachine:
@@ -164,8 +169,8 @@ class ModeMachine:
         return out
 
     # (the parts' fields read directly: asked several times a sample)
-    flying = property(lambda self: self.arming.armed and self.land_detector.state != LandedState.ON_GROUND
-                      and not self.takeoff_ramp.spooling_up, doc="Armed, in the air (or taking off, spooled up).")
+    flying = property(lambda self: self.arming.armed and self.land_detector.state != _ON_GROUND
+                      and self.takeoff_ramp.state != _SPOOLUP, doc="Armed, in the air (or taking off, spooled up).")
     sticks_active = property(lambda self: self.pilot.sticks_live(self._now, self.config.rc_timeout_s))
     offboard_active = property(lambda self: self.pilot.offboard_live(self._now, self.config.offboard_timeout_s))
 
@@ -303,7 +308,8 @@ class ModeMachine:
         None: unknown, taken as low).  An estimate with non-finite numbers is
         ignored (the last finite one stands in).
         """
-        dt = now_s - self._last_update if self._last_update is not None else 0.0
+        last = self._last_update
+        dt = now_s - last if last is not None else 0.0
         self._last_update = now_s
         self._now = now_s
         if est.finite or all_finite(est.position_m, est.velocity_m_s, est.euler_rad):
@@ -317,46 +323,49 @@ class ModeMachine:
         if nav.carrot is None:
             self.navigator.reset_carrot(self.estimated_position())
             nav.valid = False
-        if self.pilot.sticks is not None and now_s - self.pilot.sticks_time > c.rc_timeout_s:
+        pilot = self.pilot
+        if pilot.sticks is not None and now_s - pilot.sticks_time > c.rc_timeout_s:
             self.stream_loss.rc_timed_out()
-        ramp = self.takeoff_ramp
-        ramp.update(now_s, dt, self.arming.armed, self.land_detector.state)
-        if not self.arming.armed:
+        ramp, arming, detector = self.takeoff_ramp, self.arming, self.land_detector
+        ramp.update(now_s, dt, arming.armed, detector.state)
+        if not arming.armed:
             nav.valid = False
-            self.land_detector.update_disarmed(float(est.position_m[2]), float(est.velocity_m_s[2]))
+            detector.update_disarmed(float(est.position_m[2]), float(est.velocity_m_s[2]))
             return None
-        if self.arming.armed_at_s is None:
-            self.arming.armed_at_s = now_s
-        if ramp.spooling_up and self.mode != Mode.MANUAL:
+        if arming.armed_at_s is None:
+            arming.armed_at_s = now_s
+        mode = self.mode
+        if ramp.state == _SPOOLUP and mode != _MANUAL:  # (ramp.spooling_up)
             return None  # armed less than COM_SPOOLUP_TIME ago: idle, whatever is asked (PX4)
-        if self.mode == Mode.OFFBOARD and not self.offboard_active:
+        if mode == _OFFBOARD and not self.offboard_active:
             self.stream_loss.offboard_timed_out()
-        if self.mode == Mode.MANUAL and not self.sticks_active:
+        if self.mode == _MANUAL and not self.sticks_active:
             self.stream_loss.manual_without_sticks()
         self._detect_landing(now_s, est, thrust_cmd_n)
-        if self.land_detector.state == LandedState.ON_GROUND and self.mode == Mode.MISSION and self.missions.running:
-            if (step := self.missions.current) is not None and step.kind in ("land", "rtl"):
-                self.missions.tick(est)  # a land (or RTL) step is reached on touchdown (the next may take off)
-        if self.land_detector.state == LandedState.ON_GROUND:
-            self.arming.tick_on_ground(now_s)
-            if not self.arming.armed or self.mode != Mode.MANUAL:
-                nav.valid = False
-                return None
-        if self.mode == Mode.MANUAL:
+        if detector.state == _ON_GROUND:
+            if self.mode == _MISSION and self.missions.running:
+                if (step := self.missions.current) is not None and step.kind in ("land", "rtl"):
+                    self.missions.tick(est)  # a land (or RTL) step is reached on touchdown (the next may take off)
+            if detector.state == _ON_GROUND:
+                arming.tick_on_ground(now_s)
+                if not arming.armed or self.mode != _MANUAL:
+                    nav.valid = False
+                    return None
+        if self.mode == _MANUAL:
             nav.yaw_rad = float(est.euler_rad[2])  # leaving MANUAL holds the heading flown
             nav.valid = False
             return manual_setpoint(self.pilot.sticks, nav.yaw_rad, c, self.hover_thrust_n)
-        if self.mode == Mode.OFFBOARD and self.pilot.offboard.attitude is not None:
+        if self.mode == _OFFBOARD and self.pilot.offboard.attitude is not None:
             nav.valid = False
             return offboard_attitude_setpoint(self.pilot.offboard)
         self.navigator.ensure_carrot()  # after MANUAL, attitude setpoints, lift-off from the ground
-        if self.mode == Mode.RTL:
+        if self.mode == _RTL:
             self.rtl.tick(est.position_m)
-        elif self.mode == Mode.MISSION:
+        elif self.mode == _MISSION:
             self.missions.tick(est)
         self.navigator.fly(est, dt)
         nav.valid = True
-        if self.mode == Mode.ALTCTL:
+        if self.mode == _ALTCTL:
             return nav.altitude_setpoint(est.position_m, self.pilot.sticks if self.sticks_active else None)
         return nav.position_setpoint(self.position_estimate_valid)
 
@@ -366,7 +375,7 @@ class ModeMachine:
         if self.land_detector.steady_in_air(z_m, vz_m_s):
             return  # high or moving: neither a touchdown nor a take-off this sample
         nav = self.nav
-        carrot_z = nav.carrot.position[2] if self.land_detector.state != LandedState.ON_GROUND and nav.valid else None
+        carrot_z = nav.carrot.position[2] if self.land_detector.state != _ON_GROUND and nav.valid else None
         event = self.land_detector.judge(now_s, z_m, vz_m_s, thrust_cmd_n,
                                          self.mode, self.pilot, sticks_live=lambda: self.sticks_active,
                                          offboard_live=lambda: self.offboard_active, carrot_z_m=carrot_z)  # fmt: skip

@@ -25,6 +25,11 @@ from autopilot.flight.orbit import Orbit, OrbitSpec
 from autopilot.flight.pilot_inputs import PilotInputs
 from autopilot.flight.setpoints import BELOW_GROUND_M, SetpointGenerator
 
+# members read every sample, bound once (an Enum class's attribute lookup runs EnumType's __getattr__ hook)
+_ALTCTL, _FOLLOW, _IN_AIR, _LOITER, _OFFBOARD, _ORBIT, _POSCTL, _TAKEOFF = (
+    Mode.ALTCTL, Mode.FOLLOW, LandedState.IN_AIR, Mode.LOITER, Mode.OFFBOARD, Mode.ORBIT, Mode.POSCTL,
+    Mode.TAKEOFF)  # fmt: skip
+
 __all__ = ["Navigator"]
 
 
@@ -202,29 +207,29 @@ class Navigator:
         """Move the carrot as the mode flies (and complete a take-off); RTL's and missions' steps are ticked before."""
         m = self.state
         mode, nav = m.mode, self.nav
-        if mode is Mode.LOITER and nav.still(dt):
+        if mode is _LOITER and nav.still(dt):
             return  # a hold at rest (most samples in LOITER): no branch below is LOITER's, and the move is still
         c = m.config
         pos = est.position_m  # as an array only in the modes that read it (most samples hold a carrot)
-        if mode in (Mode.ALTCTL, Mode.POSCTL) and m.sticks_active and dt > 0:
-            nav.stick_move(self.pilot.sticks, dt, horizontal=mode == Mode.POSCTL, home_m=m.home_m,
+        if mode in (_ALTCTL, _POSCTL) and m.sticks_active and dt > 0:
+            nav.stick_move(self.pilot.sticks, dt, horizontal=mode == _POSCTL, home_m=m.home_m,
                            climb_limit_m_s=m.takeoff_ramp.climb_limit_m_s())
-        elif mode == Mode.OFFBOARD:
+        elif mode == _OFFBOARD:
             nav.offboard_move(self.pilot.offboard, dt)
             return  # flown as given
-        elif mode == Mode.ORBIT:
+        elif mode == _ORBIT:
             if nav.orbit_move(self.orbit, np.asarray(pos, dtype=float), dt, m.position_sensor):
                 self.requests.say("Orbit: on the circle")
-        elif mode == Mode.FOLLOW and not self.target.lost(m.now_s):
+        elif mode == _FOLLOW and not self.target.lost(m.now_s):
             goal, nav.yaw_rad = follow_goal(self.target, c.follow, np.asarray(pos, dtype=float), m.home_m[2])
             if m.inside_fence(goal):
                 nav.set_goal(goal)
-        elif mode == Mode.TAKEOFF and self.arrived(np.asarray(pos, dtype=float), None, horizontal=False):
-            self.land_detector.state = LandedState.IN_AIR
+        elif mode == _TAKEOFF and self.arrived(np.asarray(pos, dtype=float), None, horizontal=False):
+            self.land_detector.state = _IN_AIR
             self.requests.say("Takeoff complete")
-            self.requests.request_mode(Mode.LOITER)  # holding the takeoff goal the carrot is at
-        if m.mode == Mode.ORBIT and self.orbit.circling:
+            self.requests.request_mode(_LOITER)  # holding the takeoff goal the carrot is at
+        if m.mode == _ORBIT and self.orbit.circling:
             return  # the carrot runs round the circle itself
-        horizontal = c.follow.max_speed_m_s if m.mode == Mode.FOLLOW else self.cruise_speed_m_s
-        climb = min(c.takeoff_speed_m_s, c.climb_speed_m_s) if m.mode == Mode.TAKEOFF else c.climb_speed_m_s
+        horizontal = c.follow.max_speed_m_s if m.mode == _FOLLOW else self.cruise_speed_m_s
+        climb = min(c.takeoff_speed_m_s, c.climb_speed_m_s) if m.mode == _TAKEOFF else c.climb_speed_m_s
         nav.move(dt, horizontal, min(climb, m.takeoff_ramp.climb_limit_m_s()))

@@ -20,7 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from autopilot.control.interface import Setpoint
+from autopilot.control.interface import Setpoint, position_setpoint as _position_setpoint
 from autopilot.flight import sticks as stick_map
 from autopilot.flight.mode_types import ModeConfig, OffboardTarget, Sticks
 from autopilot.flight.orbit import Orbit
@@ -239,7 +239,7 @@ class SetpointGenerator:
         key = (mode, tuple(self.carrot.position.tolist()), tuple(self.carrot.velocity.tolist()), self.yaw_rad)
         if key != self._key:  # holding still, the same Setpoint serves (the controller caches its vector)
             self._key = key
-            self._setpoint = Setpoint(mode=mode, position_m=key[1], velocity_m_s=key[2], yaw_rad=float(self.yaw_rad))
+            self._setpoint = _position_setpoint(mode, key[1], key[2], float(self.yaw_rad))
         return self._setpoint
 
     def altitude_setpoint(self, here_m, sticks: Sticks | None) -> Setpoint:

@@ -34,6 +34,13 @@ class TakeoffState(enum.IntEnum):
     FLIGHT = 5
 
 
+# members read every sample, bound once (an Enum class's attribute lookup runs EnumType's __getattr__ hook)
+_DISARMED, _SPOOLUP, _READY_FOR_TAKEOFF, _RAMPUP, _FLIGHT = (
+    TakeoffState.DISARMED, TakeoffState.SPOOLUP, TakeoffState.READY_FOR_TAKEOFF, TakeoffState.RAMPUP,
+    TakeoffState.FLIGHT)  # fmt: skip
+_ON_GROUND, _IN_AIR, _LANDING = LandedState.ON_GROUND, LandedState.IN_AIR, LandedState.LANDING
+
+
 class TakeoffRamp:
     """Spool-up after arming, then the climb ramp of a take-off (PX4's TakeoffHandling).
 
@@ -58,33 +65,33 @@ class TakeoffRamp:
     def update(self, now_s: float, dt_s: float, armed: bool, landed_state: LandedState) -> None:
         """One sample, with the land detector's state (TAKEOFF: a take-off is wanted; in the air at arming: flying)."""
         if not armed:
-            self.state, self._armed_at_s = TakeoffState.DISARMED, None
+            self.state, self._armed_at_s = _DISARMED, None
             return
-        landed = landed_state == LandedState.ON_GROUND
-        if self.state == TakeoffState.DISARMED:
+        landed = landed_state == _ON_GROUND
+        if self.state == _DISARMED:
             self._armed_at_s = now_s
-            in_air = landed_state in (LandedState.IN_AIR, LandedState.LANDING)
-            self.state = TakeoffState.FLIGHT if in_air else TakeoffState.SPOOLUP  # PX4's skip_takeoff in the air
-        if self.state == TakeoffState.SPOOLUP and now_s - self._armed_at_s >= self.spoolup_s - 1e-9:
-            self.state = TakeoffState.READY_FOR_TAKEOFF
-        if self.state == TakeoffState.READY_FOR_TAKEOFF and not landed:
-            self.state, self.progress = TakeoffState.RAMPUP, 0.0
-        if self.state == TakeoffState.RAMPUP:
+            in_air = landed_state in (_IN_AIR, _LANDING)
+            self.state = _FLIGHT if in_air else _SPOOLUP  # PX4's skip_takeoff in the air
+        if self.state == _SPOOLUP and now_s - self._armed_at_s >= self.spoolup_s - 1e-9:
+            self.state = _READY_FOR_TAKEOFF
+        if self.state == _READY_FOR_TAKEOFF and not landed:
+            self.state, self.progress = _RAMPUP, 0.0
+        if self.state == _RAMPUP:
             self.progress = 1.0 if self.ramp_s <= dt_s else min(1.0, self.progress + dt_s / self.ramp_s)
             if self.progress >= 1.0:
-                self.state = TakeoffState.FLIGHT
-        if self.state == TakeoffState.FLIGHT and landed:
-            self.state = TakeoffState.READY_FOR_TAKEOFF
+                self.state = _FLIGHT
+        if self.state == _FLIGHT and landed:
+            self.state = _READY_FOR_TAKEOFF
 
     @property
     def spooling_up(self) -> bool:
         """Armed less than ``spoolup_s`` ago: the rotors idle whatever is asked."""
-        return self.state == TakeoffState.SPOOLUP
+        return self.state == _SPOOLUP
 
     def climb_limit_m_s(self) -> float:
         """How fast the vehicle may climb now, m/s: the ramp's share of :attr:`takeoff_speed_m_s` (inf once flying)."""
-        if self.state == TakeoffState.RAMPUP:
+        if self.state == _RAMPUP:
             return self.progress * self.takeoff_speed_m_s
-        if self.state == TakeoffState.FLIGHT:
+        if self.state == _FLIGHT:
             return math.inf
         return 0.0

@@ -35,6 +35,9 @@ from autopilot.mavlink.missions import (
 from autopilot.mavlink.vehicle_commands import command_result
 from sim import frames
 
+# members read every sample, bound once (an Enum class's attribute lookup runs EnumType's __getattr__ hook)
+_MISSION = Mode.MISSION
+
 #: MAV_RESULT_CANCELLED (common.xml; PX4's answer to DO_LAND_START without a landing), absent from pymavlink 2.4.50.
 MAV_RESULT_CANCELLED = getattr(M, "MAV_RESULT_CANCELLED", 6)
 _KIND_OF_COMMAND = {
@@ -232,7 +235,7 @@ class MissionBridge:
     def _update_mission_state(self) -> None:
         """MISSION_CURRENT's mission_state and mission_mode from what the modes do with the mission."""
         ms, modes = self.server.store, self.modes  # (the plan store's fields: set every sample)
-        in_mission = modes.mode == Mode.MISSION
+        in_mission = modes.mode == _MISSION
         if not ms.mission:
             ms.mission_state, ms.mission_mode = M.MISSION_STATE_NO_MISSION, 0
             return

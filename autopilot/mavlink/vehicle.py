@@ -64,6 +64,9 @@ from autopilot.mavlink.util import addressed_to, statustext
 from autopilot.mavlink.vehicle_commands import VehicleCommands
 from autopilot.flight.modes import MissionStep, Mode, ModeMachine, Result
 
+# members read every sample, bound once (an Enum class's attribute lookup runs EnumType's __getattr__ hook)
+_ORBIT = Mode.ORBIT
+
 M = mavlink
 CAPABILITIES = (
     M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
@@ -234,7 +237,7 @@ class VehicleProtocol:
         msgs.extend(self.mission_bridge.tick(link_s))
         if not self.logs.idle:
             msgs.extend(self.logs.tick(link_s))  # LOG_DATA, paced on the link's clock
-        if modes.mode is Mode.ORBIT:
+        if modes.mode is _ORBIT:
             msgs.extend(self.vehicle_commands.orbit_status(now_s))
         if self.param_protocol.changes_pending:
             msgs.extend(self.param_protocol.pending_messages())

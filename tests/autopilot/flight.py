@@ -131,7 +131,8 @@ class Flight:
                 self._next_heartbeat_s = self.ap.time_s + 1.0
             out += self.decode(self.sim.step())
             assert self.ap.failsafe_errors == 0, "the failsafe monitor raised (see the log)"
-            self.z_true.append((self.ap.time_s, float(self.world.truth.position_m[2])))
+            # (the plant's live state: truth.position_m[2] without building a Truth a sample)
+            self.z_true.append((self.ap.time_s, float(self.world.plant.state_buffer[2])))
         return out
 
     def run(self, seconds: float) -> list:
