@@ -119,20 +119,23 @@ class Health:
         if p is None:  # the truth passed through
             eph_m = std_z_m = 0.0
         else:
-            item = p.item
-            eph_m, std_z_m = math.sqrt(max(item(0, 0), item(1, 1), 0.0)), math.sqrt(max(item(2, 2), 0.0))
+            item = p.item  # (max(a, b, 0.0) spelled out: b if b > a else a, then the same with 0.0)
+            pxx, pyy, pzz = item(0, 0), item(1, 1), item(2, 2)
+            pxx = pyy if pyy > pxx else pxx
+            eph_m, std_z_m = math.sqrt(0.0 if 0.0 > pxx else pxx), math.sqrt(0.0 if 0.0 > pzz else pzz)
         sensor = self._options.position_sensor
         if not sensor or now - latest.fix_s > POSITION_AID_S:
             position_valid = False
         else:
             position_valid = eph_m <= self._failsafes.config.position_eph_max_m
+        baro_s, fix_s = latest.baro_s, latest.fix_s if sensor else -math.inf
         return position_valid, FailsafeInputs(
             now,  # time_s (the fields in order, as positional arguments: every sample)
             now if link_now_s is None else link_now_s,  # link_time_s
             self._protocol.gcs_last_link_s,  # gcs_last_s
             self._battery.soc,  # battery_soc
             latest.sonar_valid_s,  # ultrasonic_valid_s
-            max(latest.baro_s, latest.fix_s if sensor else -math.inf),  # altitude_valid_s
+            fix_s if fix_s > baro_s else baro_s,  # altitude_valid_s: max(baro_s, fix_s)
             self._altitude_sources,  # altitude_sources
             std_z_m,  # altitude_std_m
             self._estimator_counts,  # estimator_counts

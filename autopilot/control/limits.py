@@ -106,7 +106,9 @@ def limit_setpoint(sp: Setpoint, x_hat, limits: MotionLimits, ratios: FeedbackRa
     # vertical: the command within [-descent, climb]
     z = float(x_hat[2])
     vz_cmd = vz + ratios.z_position_to_velocity_1_s * (pz - z)
-    vz_lim = min(max(vz_cmd, -limits.descent_max_m_s), limits.climb_max_m_s)
+    low, high = -limits.descent_max_m_s, limits.climb_max_m_s
+    vz_lim = low if low > vz_cmd else vz_cmd  # min(max(vz_cmd, low), high), spelled out (every sample)
+    vz_lim = high if high < vz_lim else vz_lim
     if vz_lim != vz_cmd:
         p_out[2], v_out[2], changed = z, vz_lim, True
     if sp.mode == "position":

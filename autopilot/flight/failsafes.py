@@ -304,8 +304,16 @@ class FailsafeMonitor:
             self._gcs(inputs)
             return
         self._was_armed = True
-        self._gcs(inputs)
-        self._battery(inputs, act=True)
+        c, bits, gcs_s = self.config, self._bits, inputs.gcs_last_s
+        # _gcs's and _battery's usual sample inline (every sample): the link heard (gcs_link_lost's test), the
+        # charge above every threshold
+        if not (gcs_s is not None and inputs.link_time_s - gcs_s > c.gcs_timeout_s) and not bits & _BIT.GCS_LINK:
+            self._gcs_lost_at, self._gcs_acted = None, False
+        else:
+            self._gcs(inputs)
+        soc = inputs.battery_soc
+        if not (soc >= c.battery_low and soc >= c.battery_critical and soc >= c.battery_emergency):
+            self._battery(inputs, act=True)
         self._altitude(inputs)
         # the checks below asked only on the samples they could act on (their own first tests, most samples)
         bits = self._bits
@@ -400,7 +408,8 @@ class FailsafeMonitor:
         the altitude.
         """
         c, m = self.config, self.modes
-        aided_s = max(i.ultrasonic_valid_s, i.altitude_valid_s)
+        us_s, alt_s = i.ultrasonic_valid_s, i.altitude_valid_s
+        aided_s = alt_s if alt_s > us_s else us_s  # max(us_s, alt_s) (every sample)
         if self._bits & _BIT.ULTRASONIC:
             if aided_s > self._ultrasonic_lost_at and i.altitude_std_m <= _ALTITUDE_STD_MAX_M:
                 back = "Ultrasonic sensor back" if i.ultrasonic_valid_s > self._ultrasonic_lost_at else "Altitude back"
@@ -412,7 +421,8 @@ class FailsafeMonitor:
         if self._flying_since is None:
             self._flying_since = i.time_s
         # on the ground the ultrasonic is below its minimum range: the clock starts at lift-off
-        silent = i.time_s - max(aided_s, self._flying_since) > c.ultrasonic_timeout_s
+        since = self._flying_since
+        silent = i.time_s - (since if since > aided_s else aided_s) > c.ultrasonic_timeout_s  # max(aided_s, since)
         if silent or i.altitude_std_m > _ALTITUDE_STD_MAX_M:
             self._ultrasonic_lost_at = i.time_s
             what = "no ultrasonic ranging" + "".join(f", no {s}" for s in i.altitude_sources)

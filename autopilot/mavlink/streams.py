@@ -234,7 +234,8 @@ class StreamScheduler:
                 if elapsed >= stream.next_slot * stream.interval_us:
                     out.append(msg_id)
                     stream.next_slot = elapsed // stream.interval_us + 1
-            next_due = min(next_due, stream.anchor_us + stream.next_slot * stream.interval_us)
+            slot_us = stream.anchor_us + stream.next_slot * stream.interval_us
+            next_due = slot_us if slot_us < next_due else next_due  # min(next_due, slot_us)
         self._set_next_due(next_due)
         for msg_id in self._once:
             if msg_id not in out:

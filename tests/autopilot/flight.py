@@ -83,8 +83,9 @@ class Flight:
     # ------------------------------------------------------------ traffic
     def decode(self, datagrams) -> list:
         out = []
+        parser = self.parser
         for data in datagrams:
-            for msg in self.parser.parse_buffer(data) or ():
+            for msg in parse_datagram(parser, data):
                 if msg.get_type() != "BAD_DATA":
                     out.append(msg)
         self.log += out
@@ -171,6 +172,31 @@ class Flight:
     def altitude_range(self, since_s: float) -> tuple[float, float]:
         zs = [z for t, z in self.z_true if t >= since_s]
         return min(zs), max(zs)
+
+
+def parse_datagram(parser, data: bytes):
+    """``parser.parse_buffer(data) or ()``: the messages of a datagram, with the parser's counters as it keeps them.
+
+    A datagram that is one whole MAVLink 2 frame, on a robust parser with nothing buffered and no callback (the
+    vehicle sends one frame a datagram), is decoded as parse_buffer would decode it, without its byte-by-byte
+    buffer bookkeeping (the flights decode every datagram the vehicle sends); anything else goes through it.
+    """
+    n, flags = len(data), data[2] if len(data) >= 3 else -1
+    if (parser.buf or parser.buf_index or parser.callback is not None or not parser.robust_parsing or n < 3
+            or data[0] != M.PROTOCOL_MARKER_V2 or flags & ~M.MAVLINK_IFLAG_SIGNED
+            or n != data[1] + M.HEADER_LEN_V2 + 2 + (M.MAVLINK_SIGNATURE_BLOCK_LEN if flags else 0)):  # fmt: skip
+        return parser.parse_buffer(data) or ()
+    parser.total_bytes_received += n
+    parser.have_prefix_error = False
+    parser.expected_length = M.HEADER_LEN_V2 + 2
+    frame = bytearray(data)
+    try:
+        msg = parser.decode(frame)
+    except M.MAVError as reason:
+        msg = M.MAVLink_bad_data(frame, reason.message)
+        parser.total_receive_errors += 1
+    parser.total_packets_received += 1
+    return (msg,)
 
 
 def texts_of(msgs) -> list[str]:
