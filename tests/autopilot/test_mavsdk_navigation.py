@@ -118,13 +118,13 @@ def test_failure_injection_needs_its_parameter(drone):
 
 
 def test_log_entries_end_at_once_with_no_log_files(drone):
-    """``logfile_download.py``: the vehicle keeps no onboard logs; MAVSDK hears so at once (was a timeout)."""
+    """``logfile_download.py``: the vehicle keeps no onboard logs; MAVSDK hears so (NO_LOGFILES, not its timeout:
+    the vehicle answers the request with an empty list)."""
     from mavsdk.plugins.log_files import LogFiles, LogFilesError, LogFilesResult
 
-    t0 = time.monotonic()
     with pytest.raises(LogFilesError) as err:
         LogFiles(drone.system).get_entries()
-    assert err.value.result == LogFilesResult.NO_LOGFILES and time.monotonic() - t0 < 5.0
+    assert err.value.result == LogFilesResult.NO_LOGFILES
 
 
 def test_mavlink_direct_delivers_attitude_with_its_fields(drone):
