@@ -140,7 +140,8 @@ async def test_arms_takes_off_and_shows_the_altitude_rising(autopilot):
             await pilot.pause(1.0)
         await until(pilot, lambda: "ARMED" in app.query_one("#statusbar").render().plain, "ARMED on the status bar")
         await pilot.press("t")
-        await until(pilot, lambda: (app.core.state.altitude_m or 0) > 1.0, "the climb")
+        # past 1.1 m (the panel rounds to cm: a state of 1.004 m is shown as 1.00, which is not above 1.0)
+        await until(pilot, lambda: (app.core.state.altitude_m or 0) > 1.1, "the climb")
         app.refresh_views()
         panel = app.query_one(TelemetryPanel).render().plain
         shown = float(panel.split("alt ")[1].split(" m")[0])
