@@ -114,20 +114,9 @@ class Health:
         modes = self._modes
         # without a position sensor the horizontal position is not known: the ceiling only
         fence = modes.fence_violation(x) if modes.flying else None  # (it reads x[0:3] only)
-        # (_position_stds_m and _position_valid inline: every sample)
-        p = getattr(self._onboard().estimator, "covariance", None)
-        if p is None:  # the truth passed through
-            eph_m = std_z_m = 0.0
-        else:
-            item = p.item  # (max(a, b, 0.0) spelled out: b if b > a else a, then the same with 0.0)
-            pxx, pyy, pzz = item(0, 0), item(1, 1), item(2, 2)
-            pxx = pyy if pyy > pxx else pxx
-            eph_m, std_z_m = math.sqrt(0.0 if 0.0 > pxx else pxx), math.sqrt(0.0 if 0.0 > pzz else pzz)
+        eph_m, std_z_m = self._position_stds_m()
+        position_valid = self._position_valid(now, eph_m)
         sensor = self._options.position_sensor
-        if not sensor or now - latest.fix_s > POSITION_AID_S:
-            position_valid = False
-        else:
-            position_valid = eph_m <= self._failsafes.config.position_eph_max_m
         baro_s, fix_s = latest.baro_s, latest.fix_s if sensor else -math.inf
         return position_valid, FailsafeInputs(
             now,  # time_s (the fields in order, as positional arguments: every sample)
@@ -174,8 +163,6 @@ class Health:
         and the estimate's horizontal 1-sigma error is below COM_POS_FS_EPH.
         """
         now = self._clock()
-        if not self._options.position_sensor or now - self._latest.fix_s > POSITION_AID_S:
-            return False
         return self._position_valid(now, self._position_stds_m()[0])
 
     def altitude_std_m(self) -> float:

@@ -304,16 +304,8 @@ class FailsafeMonitor:
             self._gcs(inputs)
             return
         self._was_armed = True
-        c, bits, gcs_s = self.config, self._bits, inputs.gcs_last_s
-        # _gcs's and _battery's usual sample inline (every sample): the link heard (gcs_link_lost's test), the
-        # charge above every threshold
-        if not (gcs_s is not None and inputs.link_time_s - gcs_s > c.gcs_timeout_s) and not bits & _BIT.GCS_LINK:
-            self._gcs_lost_at, self._gcs_acted = None, False
-        else:
-            self._gcs(inputs)
-        soc = inputs.battery_soc
-        if not (soc >= c.battery_low and soc >= c.battery_critical and soc >= c.battery_emergency):
-            self._battery(inputs, act=True)
+        self._gcs(inputs)
+        self._battery(inputs, act=True)
         self._altitude(inputs)
         # the checks below asked only on the samples they could act on (their own first tests, most samples)
         bits = self._bits

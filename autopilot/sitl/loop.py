@@ -240,7 +240,7 @@ class Runner:
                 if wait_s > PACE_AHEAD_S:  # a batch ahead of the wall clock: its frames out, then sleep
                     self._flush()
                     await self._idle(time.monotonic() + wait_s - TIMER_SLACK_S)
-                elif self._replies_waiting or self._outbox_bytes >= DATAGRAM_PACK_BYTES or k % 10 == 0:
+                elif self._outbox_bytes >= DATAGRAM_PACK_BYTES or k % 10 == 0:  # (replies left at the top)
                     self._flush()
                     if k % 10 == 0:
                         await asyncio.sleep(0)
